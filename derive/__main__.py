@@ -1,0 +1,60 @@
+"""Command line of the derivation: ``python -m derive {verify,generate,check}``.
+
+* ``verify``: print the verdict table; exit 1 when a self-consistency check fails.
+* ``generate [--out DIR]``: write the generated tree (default: ``generated/``).
+* ``check``: exit 1 when ``generated/`` is not what the generator writes now.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _table(verdicts: dict, consistency: list) -> str:
+    from derive.report import verdict_rows  # noqa: PLC0415 - keep --help fast
+
+    lines = [f"{'Eq.':<11} {'verdict':<58} how checked", "-" * 110]
+    for r in verdict_rows(verdicts):
+        method = r["method"] if len(r["method"]) < 80 else r["method"][:77] + "..."
+        lines.append(f"{r['equation']:<11} {r['label'][:58]:<58} {method}")
+        if r["counterexample"]:
+            lines.append(f"{'':<11} counterexample: {r['counterexample']}")
+    lines.append("")
+    lines += [f"[{'ok' if c.ok else 'FAILED'}] {c.name}" for c in consistency]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point."""
+    ap = argparse.ArgumentParser(prog="python -m derive", description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    sub.add_parser("verify", help="print the verdict table")
+    gen = sub.add_parser("generate", help="write generated/")
+    gen.add_argument("--out", type=Path, default=ROOT / "generated")
+    sub.add_parser("check", help="compare generated/ with a fresh generation")
+    args = ap.parse_args(argv)
+
+    from derive import generate  # noqa: PLC0415 - sympy import only when needed
+
+    if args.cmd == "verify":
+        verdicts, consistency = generate.run_checks()
+        print(_table(verdicts, consistency))
+        return 0 if all(c.ok for c in consistency) else 1
+    if args.cmd == "generate":
+        for path in generate.generate(args.out):
+            print(f"wrote {path}")
+        return 0
+    problems = generate.compare_directory(generate.render(), ROOT / "generated")
+    for p in problems:
+        print(p)
+    if problems:
+        print(f"generated/ is stale; update it with: {generate.UPDATE_COMMAND}")
+    return 1 if problems else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

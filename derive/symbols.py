@@ -1,0 +1,105 @@
+"""Every symbol of the derivation, with an English description and a unit.
+
+This module is the single source of truth for names and state orderings: the generator
+copies :data:`STATE_ORDER` and the descriptions into ``generated/manifest.json``, and the
+runtime reads them from there.
+
+Notation follows Viet et al. 2012: ``x, y`` platform position, ``alpha, beta`` projection
+angles of the rod on the x-z and y-z planes, measured from the upward z axis.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import sympy as sp
+from sympy.physics.mechanics import dynamicsymbols
+
+t = dynamicsymbols._t  # the time symbol sympy.physics.mechanics differentiates by
+
+
+@dataclass(frozen=True)
+class SymbolInfo:
+    """Description of one symbol: what it is, its unit."""
+
+    name: str
+    description: str
+    unit: str
+
+
+def _param(name: str, description: str, unit: str, **assumptions: bool) -> sp.Symbol:
+    sym = sp.Symbol(name, real=True, **assumptions)
+    DESCRIPTIONS[sym] = SymbolInfo(name, description, unit)
+    return sym
+
+
+DESCRIPTIONS: dict[sp.Basic, SymbolInfo] = {}
+
+# Parameters (Table 1 of the paper gives M, m, l, L, g, lambda, K1, K2).
+M = _param("M", "mass of the omnidirectional platform (OMP)", "kg", positive=True)
+m = _param("m", "mass of the rod", "kg", positive=True)
+l = _param("l", "distance from the rotary point O to the rod's centre of gravity", "m",
+           positive=True)
+g = _param("g", "gravitational acceleration", "m/s^2", positive=True)
+I = _param("I", "moment of inertia of the rod about a transverse axis through its COG",
+           "kg m^2", nonnegative=True)
+c = _param("c", "viscous friction of the universal joint, per projection angle (c_x = c_y)",
+           "N m s/rad", nonnegative=True)
+k = _param("k", "viscous friction of the platform, per axis (k_x = k_y)", "N s/m",
+           nonnegative=True)
+L = _param("L", "distance from a wheel's contact centre to the platform centre O", "m",
+           positive=True)
+K1 = _param("K1", "backstepping gain of the tracking error x_e", "1/s", positive=True)
+K2 = _param("K2", "backstepping gain of the backstepping error e_b", "1/s", positive=True)
+lam = _param("lambda", "adaptation gain of the estimate l^", "m^2 s/rad^2", positive=True)
+span = _param("Theta", "angle spanned by the potentiometer between V_min and V_max", "rad",
+              positive=True)
+
+# Inputs and reactions.
+F_x = _param("F_x", "horizontal control force on the platform, x direction", "N")
+F_y = _param("F_y", "horizontal control force on the platform, y direction", "N")
+H_x = _param("H_x", "horizontal reaction force of the joint on the rod, x direction", "N")
+V_r = _param("V", "vertical reaction force of the joint on the rod", "N")
+F1, F2, F3 = (
+    _param(f"F{i}", f"drive force of omni-wheel {i}, positive counter-clockwise about z", "N")
+    for i in (1, 2, 3)
+)
+V_pot = _param("V_x", "potentiometer voltage", "V")
+V_min = _param("V_min", "potentiometer voltage at one end of its travel", "V")
+V_max = _param("V_max", "potentiometer voltage at the other end of its travel", "V")
+
+# Generalized coordinates (functions of time).
+x, y, alpha, beta = dynamicsymbols("x y alpha beta", real=True)
+for _s, _d, _u in (
+    (x, "platform displacement along x", "m"),
+    (y, "platform displacement along y", "m"),
+    (alpha, "projection angle of the rod on the x-z plane, from +z towards +x", "rad"),
+    (beta, "projection angle of the rod on the y-z plane, from +z towards +y", "rad"),
+):
+    DESCRIPTIONS[_s] = SymbolInfo(str(_s.func), _d, _u)
+
+# Controller quantities (functions of time).
+x_r = dynamicsymbols("x_r", real=True)  # reference angle
+l_hat = dynamicsymbols("lhat", real=True)  # estimate of l
+DESCRIPTIONS[x_r] = SymbolInfo("x_r", "reference of the projection angle", "rad")
+DESCRIPTIONS[l_hat] = SymbolInfo("lhat", "adaptive estimate of l", "m")
+
+# State orderings: the one place they are defined.
+STATE_ORDER: dict[str, tuple[str, ...]] = {
+    "planar": ("x", "alpha", "xdot", "alphadot"),
+    "omip": ("x", "y", "alpha", "beta", "xdot", "ydot", "alphadot", "betadot"),
+}
+PLANAR_Q = (x, alpha)
+OMIP_Q = (x, y, alpha, beta)
+
+
+def describe(sym: sp.Basic) -> SymbolInfo:
+    """Return the description of ``sym`` (raises ``KeyError`` for an unknown symbol)."""
+    return DESCRIPTIONS[sym]
+
+
+def table1() -> dict[sp.Symbol, sp.Rational]:
+    """Table 1 of the paper as exact rationals (M, m, l, L, g, lambda, K1, K2)."""
+    R = sp.Rational
+    return {M: R(1, 2), m: R(1, 10), l: R(3, 10), L: R(1, 5), g: R(981, 100), lam: 2,
+            K1: 5, K2: 5}

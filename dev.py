@@ -1,0 +1,77 @@
+#!/usr/bin/env python3
+"""Bootstrap and run omip from a fresh clone with nothing but Python 3.11+ and gcc.
+
+Usage::
+
+    python3 dev.py run      # the main job
+    python3 dev.py test     # lint + the whole test suite (what CI runs)
+    python3 dev.py generate # rewrite generated/ from derive/
+    python3 dev.py shell    # print the path of the environment's python
+
+The first call creates ``.venv/`` beside this file and installs the project with its
+``derive`` and ``dev`` extras from ``pyproject.toml``; later calls reuse it unless
+``pyproject.toml`` changed.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import subprocess
+import sys
+import venv
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent
+VENV = ROOT / ".venv"
+STAMP = VENV / ".omip-installed"
+
+
+def _python() -> Path:
+    return VENV / ("Scripts/python.exe" if os.name == "nt" else "bin/python")
+
+
+def _want_stamp() -> str:
+    return hashlib.sha256((ROOT / "pyproject.toml").read_bytes()).hexdigest()
+
+
+def ensure_env() -> Path:
+    """Create and populate the project's virtual environment when needed."""
+    py = _python()
+    if py.exists() and STAMP.exists() and STAMP.read_text() == _want_stamp():
+        return py
+    if not py.exists():
+        print(f"dev.py: creating {VENV}", flush=True)
+        venv.EnvBuilder(with_pip=True).create(VENV)
+    pip = [str(py), "-m", "pip", "--disable-pip-version-check", "-q"]
+    print("dev.py: installing the project and its extras (first run only)", flush=True)
+    subprocess.run([*pip, "install", "--upgrade", "pip"], check=True)
+    subprocess.run([*pip, "install", "-e", f"{ROOT}[derive,dev]"], check=True)
+    STAMP.write_text(_want_stamp())
+    return py
+
+
+def main(argv: list[str]) -> int:
+    """Dispatch ``run``, ``test``, ``generate`` or ``shell``."""
+    if not argv or argv[0] not in {"run", "test", "generate", "shell"}:
+        print(__doc__, file=sys.stderr)
+        return 2
+    py = str(ensure_env())
+    cmd, rest = argv[0], argv[1:]
+    env = {**os.environ, "PYTHONDONTWRITEBYTECODE": "1"}
+    if cmd == "shell":
+        print(py)
+        return 0
+    if cmd == "run":
+        # Until the runtime's `omip reproduce` lands, the main job is the verification.
+        return subprocess.call([py, "-m", "derive", "verify", *rest], cwd=ROOT, env=env)
+    if cmd == "generate":
+        return subprocess.call([py, "-m", "derive", "generate", *rest], cwd=ROOT, env=env)
+    lint = subprocess.call([py, "-m", "ruff", "check", "."], cwd=ROOT, env=env)
+    if lint:
+        return lint
+    return subprocess.call([py, "-m", "pytest", *rest], cwd=ROOT, env=env)
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
