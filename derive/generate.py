@@ -12,9 +12,8 @@ from pathlib import Path
 
 import sympy as sp
 
-from derive import report
+from derive import checks_control, checks_model, report
 from derive import symbols as S
-from derive.checks_model import CHECKS
 from derive.consistency import CONSISTENCY, Consistency
 from derive.verdict import Verdict
 
@@ -23,7 +22,8 @@ UPDATE_COMMAND = "python3 dev.py generate"
 
 def run_checks() -> tuple[dict[str, Verdict], list[Consistency]]:
     """Evaluate every verdict and every self-consistency check."""
-    verdicts = {key: fn() for key, fn in CHECKS.items()}
+    checks = {**checks_model.CHECKS, **checks_control.CHECKS}
+    verdicts = {key: fn() for key, fn in checks.items()}
     consistency = [fn() for fn in CONSISTENCY]
     return verdicts, consistency
 

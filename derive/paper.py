@@ -33,6 +33,12 @@ x1, x2 = S.alpha, S.alpha.diff(S.t)
 x_r, K1, K2, lam, l_hat = S.x_r, S.K1, S.K2, S.lam, S.l_hat
 x_e, e_b, delta = sp.symbols("x_e e_b delta", real=True)
 l_tilde = sp.Symbol("ltilde", real=True)
+# time derivatives written in the printed proofs, as plain symbols
+xe_d, eb_d, delta_d, x2_d, V1_d, V2_d, V3_d, lhat_d, lt_d = sp.symbols(
+    "xedot ebdot deltadot x2dot V1dot V2dot V3dot lhatdot ltildedot", real=True)
+V1s, V2s, V3s = sp.symbols("V1 V2 V3", real=True)
+xr_dd = sp.Derivative(S.x_r, (S.t, 2))
+BRACKET = (K1 + K2) * e_b + (1 - K1**2) * x_e - xr_dd + phi
 Vx, Vmin, Vmax = S.V_pot, S.V_min, S.V_max
 Vy = sp.Symbol("V_y", real=True)
 pi3 = sp.pi / 3
@@ -148,6 +154,37 @@ PRINTED: dict[str, Printed] = {f"{p.number}:{p.reading}" if p.reading else str(p
     _p(28, "x2' = u/l + phi", sp.Eq(D(x2), u / l + phi)),
     _p(29, "F_x = (M + m) g tan a - u (M + m sin^2 a)/cos a",
        sp.Eq(F_x, (M + m) * g * sp.tan(a) - u * (M + m * sp.sin(a) ** 2) / sp.cos(a))),
+    _p(30, "x_e = x1 - x_r", sp.Eq(x_e, x1 - x_r)),
+    _p(31, "e_b = x2 - delta", sp.Eq(e_b, x2 - delta)),
+    _p(32, "delta = -K1 x_e + x_r'", sp.Eq(delta, -K1 * x_e + D(x_r))),
+    _p(33, "x_e' = e_b - K1 x_e", sp.Eq(xe_d, e_b - K1 * x_e)),
+    _p(34, "V1 = (1/2) x_e^2", sp.Eq(V1s, x_e**2 / 2)),
+    _p(35, "V1' = x_e x_e' = x_e (e_b - K1 x_e) = -K1 x_e^2 + x_e e_b",
+       sp.Eq(V1_d, x_e * xe_d), sp.Eq(V1_d, x_e * (e_b - K1 * x_e)),
+       sp.Eq(V1_d, -K1 * x_e**2 + x_e * e_b)),
+    _p(36, "e_b' = x2' - delta' = x2' + K1 x_e' - x_r''",
+       sp.Eq(eb_d, x2_d - delta_d), sp.Eq(eb_d, x2_d + K1 * xe_d - xr_dd)),
+    _p(37, "x_e' = e_b - K1 x_e", sp.Eq(xe_d, e_b - K1 * x_e)),
+    _p(38, "e_b' = -K1^2 x_e + K1 e_b - x_r'' + u/l + phi",
+       sp.Eq(eb_d, -K1**2 * x_e + K1 * e_b - xr_dd + u / l + phi)),
+    _p(39, "V2 = V1 + (1/2) e_b^2", sp.Eq(V2s, V1s + e_b**2 / 2)),
+    _p(40, "u = -l [ (K1 + K2) e_b + (1 - K1^2) x_e - x_r'' + phi ]", sp.Eq(u, -l * BRACKET)),
+    _p(41, "V2' = V1' + e_b e_b' = -K1 x_e^2 + x_e e_b + e_b (-K1^2 x_e + K1 e_b - x_r'' + phi "
+           "+ u/l) = -K1 x_e^2 - K2 e_b^2 <= 0",
+       sp.Eq(V2_d, V1_d + e_b * eb_d),
+       sp.Eq(V2_d, -K1 * x_e**2 + x_e * e_b
+             + e_b * (-K1**2 * x_e + K1 * e_b - xr_dd + phi + u / l)),
+       sp.Eq(V2_d, -K1 * x_e**2 - K2 * e_b**2)),
+    _p(42, "V3 = V2 + ltilde^2 / (2 lambda l)", sp.Eq(V3s, V2s + l_tilde**2 / (2 * lam * l))),
+    _p(43, "u = -lhat [ (K1 + K2) e_b + (1 - K1^2) x_e - x_r'' + phi ]",
+       sp.Eq(u, -l_hat * BRACKET)),
+    _p(44, "V3' = V2' + ltilde ltilde' / (lambda l) = -K1 x_e^2 - K2 e_b^2 + (ltilde / l) "
+           "( -(1/lambda) lhat' + e_b [ (K1 + K2) e_b + (1 - K1^2) x_e - x_r'' + phi ] )",
+       sp.Eq(V3_d, V2_d + l_tilde * lt_d / (lam * l)),
+       sp.Eq(V3_d, -K1 * x_e**2 - K2 * e_b**2
+             + (l_tilde / l) * (-lhat_d / lam + e_b * BRACKET))),
+    _p(45, "lhat' = lambda e_b [ (K1 + K2) e_b + (1 - K1^2) x_e - x_r'' + phi ]",
+       sp.Eq(lhat_d, lam * e_b * BRACKET)),
     _p(46, "V0 = (V_min + V_max)/2; alpha = (pi/3)(V_x - V0)/(V_max - V_min)",
        sp.Eq(a, pi3 * (Vx - (Vmin + Vmax) / 2) / (Vmax - Vmin))),
     _p(47, "beta = (pi/3)(V_y - V0)/(V_max - V_min)",

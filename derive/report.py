@@ -6,7 +6,7 @@ import json
 
 import sympy as sp
 
-from derive import decoupling, paper
+from derive import decoupling, paper, report_control
 from derive.consistency import Consistency
 from derive.verdict import Verdict
 
@@ -90,6 +90,8 @@ def markdown(verdicts: dict[str, Verdict], consistency: list[Consistency]) -> st
     for name, term in zip(("x''", "y''", "alpha''", "beta''"), dt.terms, strict=True):
         out.append(f"- `{name}`: `{sp.sstr(term)}`")
     out.append("")
+    out += report_control.controller_section()
+    out += report_control.linearization_section()
     return "\n".join(out)
 
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 import pytest
 import sympy as sp
 
-from derive import geometry, paper, sensor, wheels
+from derive import checks_control, geometry, paper, sensor, wheels
 from derive import symbols as S
 from derive.checks_model import CHECKS
 from derive.verdict import Kind
@@ -30,7 +30,8 @@ def _id(key: str) -> str:
 
 
 def test_every_printed_equation_has_a_check():
-    assert set(CHECKS) == set(paper.PRINTED) == set(EXPECTED)
+    assert set(CHECKS) == set(EXPECTED)
+    assert set(paper.PRINTED) == set(CHECKS) | set(checks_control.CHECKS)
 
 
 @pytest.mark.parametrize("key", list(EXPECTED), ids=_id)
