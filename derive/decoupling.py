@@ -74,7 +74,7 @@ def taylor(expr: sp.Expr, eps: sp.Symbol, order: int) -> list[sp.Expr]:
     out = []
     cur = expr
     for n in range(order + 1):
-        out.append(sp.expand(sp.simplify(cur.subs(eps, 0) / sp.factorial(n))))
+        out.append(sp.expand(cur.subs(eps, 0) / sp.factorial(n)))
         cur = cur.diff(eps)
     return out
 

@@ -67,9 +67,14 @@ def coupled_linearization(paper_assumption: bool = True) -> Linearization:
     u = (S.F_x, S.F_y)
     forcing = mdl.forcing.subs(reps)
     m0 = _at_zero(mdl.mass_matrix.subs(reps), z)
-    zeros = dict.fromkeys((*z, *u), 0)
-    df_dz = sp.simplify(forcing.jacobian(z).subs(zeros))
-    df_du = sp.simplify(forcing.jacobian(u).subs(zeros))
+    # Linear part by one derivative along the ray (z, u) -> eps (z, u) at eps = 0: cheaper
+    # than a full Jacobian of the large forcing, and exactly the same first-order terms.
+    eps = sp.Symbol("eps")
+    ray = {v: eps * v for v in (*z, *u)}
+    linear = forcing.xreplace(ray).diff(eps).subs(eps, 0)
+    linear = sp.expand(sp.simplify(linear))
+    df_dz = linear.jacobian(z)
+    df_du = linear.jacobian(u)
     m0_inv = sp.simplify(m0.inv())
     n = len(mdl.q)
     A = sp.zeros(2 * n, 2 * n)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import hashlib
+import json
 import os
 import subprocess
 import sys
@@ -22,10 +24,16 @@ def test_generated_tree_is_fresh(root, tmp_path):
 
 
 def test_every_generated_file_has_a_banner(root):
+    """Text files carry the banner; CasADi's format cannot, so the manifest hashes them."""
+    manifest = json.loads((root / "generated" / "manifest.json").read_text())
     for path in (root / "generated").rglob("*"):
-        if path.is_file():
-            head = path.read_text()[:300]
-            assert "do not edit" in head, path
+        if not path.is_file():
+            continue
+        rel = path.relative_to(root / "generated").as_posix()
+        if path.suffix == ".casadi":
+            assert manifest["files"][rel] == hashlib.sha256(path.read_bytes()).hexdigest()
+        else:
+            assert "do not edit" in path.read_text()[:300], path
 
 
 @pytest.mark.slow
