@@ -56,14 +56,6 @@ class Design:
     error_matrix: sp.Matrix
 
 
-def _to_errors(expr: sp.Expr, x_e: sp.Expr, delta: sp.Expr) -> sp.Expr:
-    """Rewrite an expression of ``alpha, alpha'`` in error coordinates."""
-    a, ad = S.alpha, S.alpha.diff(t)
-    # alpha' = e_b + delta, alpha = x_e + x_r (derivatives first)
-    expr = expr.subs(ad, Eb + delta)
-    return sp.expand(expr.subs(a, Xe + S.x_r).subs(x_e.subs(S.alpha, Xe + S.x_r), Xe))
-
-
 @cache
 def derive() -> Design:
     """Carry out the design for the x-z plane (the y-z plane is the same with beta)."""
@@ -81,7 +73,8 @@ def derive() -> Design:
     e_b = x2 - delta
 
     def errors(expr: sp.Expr) -> sp.Expr:
-        return sp.expand(expr.subs(x2, Eb + delta).subs(x1, Xe + xr).subs(x2, Eb + delta))
+        # x2 first (it is the derivative of x1); delta brings x1 back, replaced next
+        return sp.expand(expr.subs(x2, Eb + delta).subs(x1, Xe + xr))
 
     def rate(expr: sp.Expr) -> sp.Expr:
         """Time derivative along the design model, in error coordinates."""
@@ -114,7 +107,7 @@ def derive() -> Design:
     A = sp.Matrix([[dx_e.diff(Xe), dx_e.diff(Eb)], [de_b_closed.diff(Xe), de_b_closed.diff(Eb)]])
     return Design(x_e=x_e, delta=delta, e_b=e_b, V1=V1, dV1=dV1, dx_e=dx_e, de_b=de_b, V2=V2,
                   u_known=u_known, bracket=bracket, u_adaptive=u_ad, V3=V3,
-                  dV3_before_update=dV3.subs(lhd, sp.Symbol("lhatdot", real=True)),
+                  dV3_before_update=dV3,
                   lhat_dot=sp.factor(lhat_dot), error_matrix=A)
 
 

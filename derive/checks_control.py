@@ -104,9 +104,8 @@ def _eq39() -> Verdict:
     return _compare("39", [(rhs, d.V2)], "V2 (definition; positive definite in (x_e, e_b))")
 
 
-def _eq_u(key: str, gain: sp.Expr, derived: sp.Expr, what: str) -> Verdict:
+def _eq_u(key: str, derived: sp.Expr, what: str) -> Verdict:
     rhs = P.printed(int(key)).eqs[0].rhs.subs(_state_subs())
-    del gain
     return _compare(key, [(rhs, derived)], what,
                     detail="singular where the force law is: cos alpha = 0")
 
@@ -136,7 +135,7 @@ def _eq44() -> Verdict:
     subs = {**_state_subs(), P.l_tilde: S.l - S.l_hat, P.lt_d: -P.lhat_d}
     e = P.printed(44).eqs
     dV2_ad = sp.expand(d.dV1 + BS.Eb * d.de_b.subs(BS.U, d.u_adaptive))
-    dV3 = d.dV3_before_update.subs(sp.Symbol("lhatdot", real=True), P.lhat_d)
+    dV3 = d.dV3_before_update  # in terms of the symbol lhatdot, as P.lhat_d
     first = e[0].rhs.subs({P.V2_d: dV2_ad}).subs(subs)
     closed = BS.closed_loop_lyapunov()["V3"]
     pairs = [(first, dV3), (e[1].rhs.subs(subs), dV3), (closed, 0)]
@@ -164,11 +163,11 @@ _reg("36", _eq36)
 _reg("37", lambda: _eq_dxe("37"))
 _reg("38", _eq38)
 _reg("39", _eq39)
-_reg("40", lambda: _eq_u("40", S.l, BS.derive().u_known,
+_reg("40", lambda: _eq_u("40", BS.derive().u_known,
                          "known-l law solved from V2' = -K1 x_e^2 - K2 e_b^2"))
 _reg("41", _eq41)
 _reg("42", _eq42)
-_reg("43", lambda: _eq_u("43", S.l_hat, BS.derive().u_adaptive,
+_reg("43", lambda: _eq_u("43", BS.derive().u_adaptive,
                          "certainty equivalence: l -> lhat in the known-l law"))
 _reg("44", _eq44)
 _reg("45", _eq45)

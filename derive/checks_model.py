@@ -12,7 +12,7 @@ from functools import cache
 
 import sympy as sp
 
-from derive import coupled, feedback, geometry, planar, sensor, wheels
+from derive import feedback, geometry, planar, rod, sensor, wheels
 from derive import paper as P
 from derive import symbols as S
 from derive.verdict import Kind, Verdict, proportional, residual, small_angle_order, zero_check
@@ -122,41 +122,42 @@ def _cog_3d() -> sp.Matrix:
     return sp.Matrix([S.x, S.y, 0]) + S.l * geometry.rod_direction(S.alpha, S.beta)
 
 
-def _newton_component(key: str, printed_eq: sp.Expr, pos_printed: sp.Expr, pos_true: sp.Expr,
-                      approx_pos: sp.Expr, what: str) -> Verdict:
-    """Newton at the COG, one component: compare the printed COG coordinate with the true."""
-    del printed_eq
-    chk = zero_check(pos_printed.subs(P.l_xz_t, _geo().l_xz) - pos_true)
+def _newton_component(key: str, axis: int, what: str) -> Verdict:
+    """Newton at the COG, one component: the printed equation vs the 3-D rod's Newton."""
+    printed = P.printed(int(key))
+    G = _cog_3d()
+    R = sp.Matrix([S.H_x, sp.Symbol("H_y", real=True), S.V_r])
+    derived = rod.newton_residual(G, R)[axis]
+    exact = residual(printed.eqs[0]).subs(P.l_xz_t, _geo().l_xz).doit()
+    # second derivatives of square roots: simplify is slow and adds nothing over 50 digits
+    chk = zero_check(exact - derived, simplify=False)
     if not chk.zero:
-        return Verdict(key, Kind.FAILS, f"{what}: printed COG coordinate is wrong",
+        return Verdict(key, Kind.FAILS, f"{what}: printed residual - derived",
                        counterexample=f"at {chk.point}: {chk.value}")
-    order = small_angle_order(approx_pos - pos_true)
+    order = small_angle_order(residual(printed.approx[0]) - derived)
     return Verdict(key, Kind.EXACT,
-                   f"{what}: printed COG coordinate - 3-D COG coordinate {chk.method}, so the "
-                   "second derivatives agree",
+                   f"{what}: printed residual (l_xz from the geometry) - residual of the 3-D "
+                   f"rod's Newton {chk.method}",
                    detail=f"'~=' form (l for l_xz): error O(eps^{order}) in the 3-D model, "
                           "exact in the planar model (beta = 0)", checks=(chk,))
 
 
 @_check("5")
 def eq5() -> Verdict:
-    """Vertical Newton: the COG's height is l_xz cos alpha."""
-    return _newton_component("5", P.printed(5).eqs[0], P.l_xz_t * sp.cos(S.alpha),
-                             _cog_3d()[2], S.l * sp.cos(S.alpha), "vertical Newton at the COG")
+    """Vertical Newton at the COG."""
+    return _newton_component("5", 2, "vertical Newton at the COG")
 
 
 @_check("6")
 def eq6() -> Verdict:
-    """Horizontal Newton: the COG's x is x + l_xz sin alpha."""
-    return _newton_component("6", P.printed(6).eqs[0], S.x + P.l_xz_t * sp.sin(S.alpha),
-                             _cog_3d()[0], S.x + S.l * sp.sin(S.alpha),
-                             "horizontal Newton at the COG")
+    """Horizontal Newton at the COG."""
+    return _newton_component("6", 0, "horizontal Newton at the COG")
 
 
 @_check("8")
 def eq8() -> Verdict:
     """Eq. 8 repeats Eq. 6."""
-    v = eq6()
+    v = CHECKS["6"]()
     return Verdict("8", v.kind, "identical to Eq. 6: " + v.method, detail=v.detail,
                    checks=v.checks)
 
@@ -383,7 +384,3 @@ def _eq_sensor(key: str, volt: sp.Symbol) -> Verdict:
 CHECKS["46"] = cache(lambda: _eq_sensor("46", S.V_pot))
 CHECKS["47"] = cache(lambda: _eq_sensor("47", P.Vy))
 
-
-def coupled_model() -> coupled.CoupledModel:
-    """The 3-D model (re-exported for the model checks)."""
-    return coupled.derive()

@@ -8,7 +8,7 @@ from enum import Enum
 import sympy as sp
 
 from derive import symbols as S
-from derive.identity import ZeroCheck, evaluate, to_plain, zero_check
+from derive.identity import ZeroCheck, zero_check
 
 
 class Kind(Enum):
@@ -97,16 +97,5 @@ def small_angle_order(expr: sp.Expr, small: tuple = (S.alpha, S.beta), max_order
     return None
 
 
-def numeric(expr: sp.Expr, point: dict, digits: int = 6) -> str:
-    """``expr`` evaluated at ``point`` (time functions allowed), as a short string."""
-    plain, reps = to_plain(expr)
-    back = {}
-    for orig, sym in reps.items():
-        if orig in point:
-            back[sym] = point[orig]
-    pt = {**{k: v for k, v in point.items() if not time_dependent(k)}, **back}
-    return str(sp.N(evaluate(plain, pt), digits))
-
-
-__all__ = ["ASSUMPTIONS", "Kind", "Verdict", "numeric", "proportional", "residual",
-           "small_angle_order", "zero_check"]
+__all__ = ["ASSUMPTIONS", "Kind", "Verdict", "proportional", "residual", "small_angle_order",
+           "zero_check"]
