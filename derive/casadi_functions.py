@@ -61,14 +61,32 @@ def _map(symbols: tuple, sx: ca.SX) -> dict:
     return {s: sx[i] for i, s in enumerate(symbols)}
 
 
+def planar_expressions(full: bool) -> tuple[list[sp.Expr], tuple[sp.Symbol, ...]]:
+    """``(xddot, alphaddot)`` and the states ``(x, alpha, xdot, alphadot)``, plain symbols.
+
+    Shared by the CasADi and the C generators.
+    """
+    mdl = planar.derive("xz")
+    if not full:
+        mdl = mdl.simplified(I=0, c=0, k=0)
+    reps, z = linearize.plain_states((S.x, S.alpha))
+    return [mdl.accelerations[v.diff(S.t, 2)].subs(reps) for v in (S.x, S.alpha)], z
+
+
+def omip_expressions() -> tuple[list[sp.Expr], tuple[sp.Symbol, ...]]:
+    """The 3-D model's 16 mass-matrix entries (row-major), 4 forcing terms and 8 states.
+
+    All in plain state symbols.
+    """
+    mdl = coupled.derive()
+    reps, z = linearize.plain_states(mdl.q)
+    return [e.subs(reps) for e in (*mdl.mass_matrix, *mdl.forcing)], z
+
+
 def _planar(full: bool) -> Callable[[list[ca.SX]], list[ca.SX]]:
     def build(args: list[ca.SX]) -> list[ca.SX]:
         q, dq, F, p = args
-        mdl = planar.derive("xz")
-        if not full:
-            mdl = mdl.simplified(I=0, c=0, k=0)
-        reps, z = linearize.plain_states((S.x, S.alpha))
-        accs = [mdl.accelerations[v.diff(S.t, 2)].subs(reps) for v in (S.x, S.alpha)]
+        accs, z = planar_expressions(full)
         env = {**_map(z[:2], q), **_map(z[2:], dq), S.F_x: F[0],
                **_map(_FULL_P if full else _PLANAR_P, p)}
         return [ca.vertcat(*translate(accs, env))]
@@ -77,13 +95,18 @@ def _planar(full: bool) -> Callable[[list[ca.SX]], list[ca.SX]]:
 
 def _omip(args: list[ca.SX]) -> list[ca.SX]:
     q, dq, F, p = args
-    mdl = coupled.derive()
-    reps, z = linearize.plain_states(mdl.q)
-    exprs = [e.subs(reps) for e in (*mdl.mass_matrix, *mdl.forcing)]
+    exprs, z = omip_expressions()
     env = {**_map(z[:4], q), **_map(z[4:], dq), S.F_x: F[0], S.F_y: F[1], **_map(_FULL_P, p)}
     out = translate(exprs, env)
     mass = ca.reshape(ca.vertcat(*out[:16]), 4, 4)  # symmetric: row/column order moot
     return [ca.solve(mass, ca.vertcat(*out[16:]))]
+
+
+def sensor_expression() -> sp.Expr:
+    """Eq. 46 with the paper's pi/3 travel."""
+    from derive import sensor  # noqa: PLC0415 - tiny unit, keeps the import list short
+
+    return sensor.angle_from_voltage().subs(S.span, sp.pi / 3)
 
 
 def _wheel_forces(args: list[ca.SX]) -> list[ca.SX]:
@@ -135,11 +158,8 @@ def _linearization(three_d: bool) -> Callable[[list[ca.SX]], list[ca.SX]]:
 
 
 def _sensor(args: list[ca.SX]) -> list[ca.SX]:
-    from derive import sensor  # noqa: PLC0415 - tiny unit, keeps the import list short
-
     v, vmin, vmax = args
-    e = sensor.angle_from_voltage().subs(S.span, sp.pi / 3)
-    return translate([e], {S.V_pot: v, S.V_min: vmin, S.V_max: vmax})
+    return translate([sensor_expression()], {S.V_pot: v, S.V_min: vmin, S.V_max: vmax})
 
 
 _Q2 = Port("q", (2, 1), "planar coordinates (x, alpha)", ("m", "rad"))

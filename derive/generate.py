@@ -88,6 +88,9 @@ def render() -> dict[str, bytes]:
     }
     cfiles, functions = casadi_files()
     files.update(cfiles)
+    from derive import c_library  # noqa: PLC0415 - only the generator needs it
+
+    files.update(c_library.render())
     files["casadi/README.md"] = CASADI_README.encode()
     files["manifest.json"] = manifest(files, functions).encode()
     return files

@@ -1,0 +1,82 @@
+"""SymPy to C99: one function body per expression list, common subexpressions shared.
+
+The emitted code uses the type ``omip_real`` and the macros ``OMIP_SIN`` ... from
+``omip.h`` so that one source builds in double (default) or single precision
+(``-DOMIP_SINGLE``). Integer powers up to 4 become products; numbers are cast to
+``omip_real``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import sympy as sp
+from sympy.printing.c import C99CodePrinter
+
+_FUNCS = {"sin": "OMIP_SIN", "cos": "OMIP_COS", "tan": "OMIP_TAN", "sqrt": "OMIP_SQRT",
+          "atan": "OMIP_ATAN", "atan2": "OMIP_ATAN2", "fabs": "OMIP_FABS",
+          "exp": "OMIP_EXP", "log": "OMIP_LOG", "asin": "OMIP_ASIN", "acos": "OMIP_ACOS"}
+
+
+class _Printer(C99CodePrinter):
+    """C99 printer with omip_real literals, macro math and products for small powers."""
+
+    def __init__(self, names: Mapping[sp.Symbol, str]) -> None:
+        super().__init__({"user_functions": {}})
+        self.known_functions = {k: v for k, v in _FUNCS.items() if k != "fabs"}
+        self.known_functions["Abs"] = "OMIP_FABS"
+        self._names = dict(names)
+
+    def _print_Symbol(self, expr: sp.Symbol) -> str:
+        return self._names.get(expr, super()._print_Symbol(expr))
+
+    def _print_Float(self, expr: sp.Float) -> str:
+        return f"OMIP_R({float(expr)!r})"
+
+    def _print_Rational(self, expr: sp.Rational) -> str:
+        return f"(OMIP_R({float(expr.p)!r})/OMIP_R({float(expr.q)!r}))"
+
+    def _print_Integer(self, expr: sp.Integer) -> str:
+        return f"OMIP_R({float(expr)!r})"
+
+    def _print_Pi(self, expr: sp.Expr) -> str:
+        del expr
+        return "OMIP_PI"
+
+    def _print_Pow(self, expr: sp.Pow) -> str:
+        base, exp = expr.base, expr.exp
+        b = self.parenthesize(base, 100)
+        if exp.is_Integer and 0 < abs(int(exp)) <= 4:
+            prod = "*".join([b] * abs(int(exp)))
+            return f"({prod})" if exp > 0 else f"(OMIP_R(1.0)/({prod}))"
+        if exp == sp.S.Half:
+            return f"OMIP_SQRT({self._print(base)})"
+        if exp == -sp.S.Half:
+            return f"(OMIP_R(1.0)/OMIP_SQRT({self._print(base)}))"
+        return f"OMIP_POW({self._print(base)}, {self._print(exp)})"
+
+    def _print_Function(self, expr: sp.Function) -> str:
+        name = expr.func.__name__
+        if name in _FUNCS:
+            args = ", ".join(self._print(a) for a in expr.args)
+            return f"{_FUNCS[name]}({args})"
+        raise TypeError(f"no C translation for {name}")
+
+    def _print_Abs(self, expr: sp.Abs) -> str:
+        return f"OMIP_FABS({self._print(expr.args[0])})"
+
+
+def body(exprs: Sequence[sp.Expr], names: Mapping[sp.Symbol, str],
+         outputs: Sequence[str], indent: str = "    ") -> str:
+    """C statements computing ``outputs[i] = exprs[i]``, after ``sympy.cse``."""
+    replacements, reduced = sp.cse(list(exprs), symbols=sp.numbered_symbols("t"),
+                                   optimizations="basic")
+    names = dict(names)
+    lines = []
+    for sym, sub in replacements:
+        names[sym] = str(sym)
+        lines.append(f"{indent}const omip_real {sym} = {_Printer(names).doprint(sub)};")
+    printer = _Printer(names)
+    for out, e in zip(outputs, reduced, strict=True):
+        lines.append(f"{indent}{out} = {printer.doprint(e)};")
+    return "\n".join(lines)
