@@ -128,8 +128,46 @@ def _sensor() -> tuple[str, str]:
     return proto, code
 
 
+SCENARIO = {"alpha0": "0.2", "beta0": "0.1", "lhat0": "0.5"}
+"""Table 2 initial angles; l^(0) is not in the paper (this simulator's choice)."""
+CONTROLLER_LIMITS = {"l_min": "0.05", "l_max": "2.0", "angle_limit": "1.2", "force_max": "50.0"}
+
+
+def _simulator() -> str:
+    tab = S.table1()
+    plant = ", ".join(str(float(tab[s])) for s in (S.M, S.m, S.l, S.g)) + ", 0.0, 0.0, 0.0"
+    ctrl = ", ".join([*(str(float(tab[s])) for s in (S.M, S.m, S.g, S.K1, S.K2, S.lam)),
+                      *CONTROLLER_LIMITS.values()])
+    text = (TEMPLATES / "omip_sim.c.in").read_text()
+    for key, val in {"@BANNER@": BANNER, "@PLANT_P@": plant, "@CTRL_P@": ctrl,
+                     "@ALPHA0@": SCENARIO["alpha0"], "@BETA0@": SCENARIO["beta0"],
+                     "@LHAT0@": SCENARIO["lhat0"]}.items():
+        text = text.replace(key, val)
+    return text
+
+
+MAKEFILE = f"""# {BANNER}
+CC ?= gcc
+CFLAGS ?= -std=c99 -pedantic -Wall -Wextra -Werror -O2
+LIB = omip_model.c omip_controller.c
+
+sim: omip_sim
+
+omip_sim: omip_sim.c $(LIB) omip.h
+	$(CC) $(CFLAGS) -o $@ omip_sim.c $(LIB) -lm
+
+run: omip_sim
+	./omip_sim omip_sim.csv
+
+clean:
+	rm -f omip_sim omip_sim.csv
+
+.PHONY: sim run clean
+"""
+
+
 def render() -> dict[str, bytes]:
-    """``c/omip.h``, ``c/omip_model.c``, ``c/omip_controller.c``."""
+    """``c/omip.h``, ``c/omip_model.c``, ``c/omip_controller.c``, the simulator, Makefile."""
     parts = [_planar(False), _planar(True), _omip(), _wheel_forces(), _platform_force(),
              _backstepping(), _sensor()]
     protos = "\n".join(f"{p};" for p, _ in parts)
@@ -140,4 +178,5 @@ def render() -> dict[str, bytes]:
         model += [proto, "{", code, "}", ""]
     controller = (TEMPLATES / "omip_controller.c.in").read_text().replace("@BANNER@", BANNER)
     return {"c/omip.h": header.encode(), "c/omip_model.c": "\n".join(model).encode(),
-            "c/omip_controller.c": controller.encode()}
+            "c/omip_controller.c": controller.encode(), "c/omip_sim.c": _simulator().encode(),
+            "c/Makefile": MAKEFILE.encode()}

@@ -88,9 +88,10 @@ def render() -> dict[str, bytes]:
     }
     cfiles, functions = casadi_files()
     files.update(cfiles)
-    from derive import c_library  # noqa: PLC0415 - only the generator needs it
+    from derive import c_library, golden  # noqa: PLC0415 - only the generator needs them
 
     files.update(c_library.render())
+    files.update(golden.render())
     files["casadi/README.md"] = CASADI_README.encode()
     files["manifest.json"] = manifest(files, functions).encode()
     return files

@@ -167,3 +167,44 @@ def test_controller_under_sanitizers(root, tmp_path):
     run = subprocess.run([str(exe)], capture_output=True, text=True, check=False)
     assert run.returncode == 0, run.stdout + run.stderr
     assert "runtime error" not in run.stderr
+
+
+# name -> (input vector sizes, output size, C call style)
+GOLDEN = {
+    "planar_dynamics": ([2, 2, 1, 4], 2),
+    "omip_dynamics": ([4, 4, 2, 7], 4),
+    "backstepping": ([3, 3, 6], 4),
+    "wheel_forces": ([2], 3),
+    "platform_force": ([3, 1], 3),
+    "sensor_angle": ([1, 1, 1], 1),
+}
+
+
+@pytest.mark.parametrize("name", list(GOLDEN))
+def test_golden_vectors(lib, root, name):
+    """The compiled C reproduces the 30-digit SymPy reference tables (for target boards)."""
+    sizes, n_out = GOLDEN[name]
+    table = np.loadtxt(root / "generated" / "c" / "golden" / f"{name}.csv", delimiter=",",
+                       skiprows=2, ndmin=2)
+    f = getattr(lib, name if name.startswith("omip_") else f"omip_{name}")
+    dbl, arr = ctypes.c_double, ctypes.POINTER(ctypes.c_double)
+    if name == "sensor_angle":
+        f.restype, f.argtypes = dbl, [dbl] * 3
+    else:
+        f.restype = None
+        f.argtypes = [dbl if size == 1 and name in {"planar_dynamics", "platform_force"}
+                      else arr for size in sizes] + [arr]
+    for row in table:
+        args, pos = [], 0
+        for size, kind in zip(sizes, f.argtypes, strict=False):
+            chunk = np.ascontiguousarray(row[pos:pos + size])
+            args.append(float(chunk[0]) if kind is dbl else chunk)
+            pos += size
+        want = row[pos:]
+        if name == "sensor_angle":
+            got = np.array([f(*args)])
+        else:
+            out = np.empty(n_out)
+            f(*[_ptr(a) if isinstance(a, np.ndarray) else a for a in args], _ptr(out))
+            got = out
+        assert np.allclose(got, want, rtol=1e-12, atol=1e-12 * max(1.0, np.abs(want).max()))
