@@ -1,0 +1,109 @@
+"""Benchmarks of the generated C (issue 4 targets). Prints; asserts nothing.
+
+Run: ``.venv/bin/python bench/bench_c.py``. Measures, in one run:
+
+* ``omip_control_step`` (two planes, wheels, guard, projection): ns per call (target <= 80),
+  side by side with one call of the generated ``omip_backstepping`` alone;
+* controller code size at ``-Os`` (target <= 4 KiB) and its stack (``-fstack-usage``;
+  target: work memory + stack <= 512 B);
+* full regeneration (derive, verify, emit) wall time (target <= 20 s).
+"""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+CDIR = ROOT / "generated" / "c"
+
+HARNESS = r"""
+#define _POSIX_C_SOURCE 199309L
+#include <stdio.h>
+#include <time.h>
+#include "omip.h"
+static double now(void) { struct timespec ts; clock_gettime(CLOCK_MONOTONIC, &ts);
+                          return ts.tv_sec + 1e-9 * ts.tv_nsec; }
+int main(void) {
+    const omip_params p = {0.5, 0.1, 9.81, 5.0, 5.0, 2.0, 0.05, 2.0, 1.2, 50.0};
+    omip_reference r = {{0.0, 0.0, 0.0}, {0.0, 0.0, 0.0}};
+    omip_state s = {0.2, 0.0, 0.1, 0.0, 0.3, 0.3};
+    omip_command c;
+    const long n = 5000000;
+    volatile double sink = 0.0;
+    double t0, t1, t2;
+    long i;
+    omip_real in[3], out[4], pb[6] = {0.5, 0.1, 9.81, 5.0, 5.0, 2.0};
+    t0 = now();
+    for (i = 0; i < n; ++i) {
+        s.alpha = 0.2 + 1e-9 * (double)(i & 1023);
+        omip_control_step(&p, &s, &r, 0.001, &c);
+        sink += c.F_x;
+    }
+    t1 = now();
+    for (i = 0; i < n; ++i) {
+        in[0] = 0.2 + 1e-9 * (double)(i & 1023); in[1] = 0.0; in[2] = 0.3;
+        omip_backstepping(in, r.alpha_r, pb, out);
+        sink += out[0];
+    }
+    t2 = now();
+    printf("%.2f %.2f\n", 1e9 * (t1 - t0) / n, 1e9 * (t2 - t1) / n);
+    return sink == 12345.0;
+}
+"""
+
+
+def _run(cmd: list[str], **kw) -> str:
+    return subprocess.run(cmd, check=True, capture_output=True, text=True, **kw).stdout
+
+
+def main() -> int:
+    """Run the measurements and print them."""
+    with tempfile.TemporaryDirectory() as tmp:
+        t = Path(tmp)
+        (t / "bench.c").write_text(HARNESS)
+        exe = t / "bench"
+        _run(["gcc", "-std=c99", "-O2", "-I", str(CDIR), str(t / "bench.c"),
+              str(CDIR / "omip_model.c"), str(CDIR / "omip_controller.c"), "-lm",
+              "-o", str(exe)])
+        step_ns, bs_ns = (float(v) for v in _run([str(exe)]).split())
+        print(f"omip_control_step: {step_ns:.1f} ns/call (target <= 80 ns); one plane's "
+              f"omip_backstepping alone: {bs_ns:.1f} ns; ratio {step_ns / bs_ns:.2f}")
+
+        objs = []
+        for src in ("omip_controller.c", "omip_model.c"):
+            obj = t / f"{src}.o"
+            _run(["gcc", "-std=c99", "-Os", "-fstack-usage", "-ffunction-sections", "-c",
+                  str(CDIR / src), "-o", str(obj)], cwd=t)
+            objs.append(obj)
+        sizes = _run(["size", "-A", *map(str, objs)])
+        text = {m.group(1): int(m.group(2)) for m in
+                re.finditer(r"^(\.text\.omip_\w+|\.text\.\w+)\s+(\d+)", sizes, re.M)}
+        needed = [k for k in text if any(n in k for n in (
+            "omip_control_step", "omip_backstepping", "omip_wheel_forces", "clamp",
+            "all_finite", "params_ok", "safe_command"))]
+        code = sum(text[k] for k in needed)
+        stack = {}
+        for su in t.glob("*.su"):
+            for line in su.read_text().splitlines():
+                parts = line.split()
+                stack[parts[0].split(":")[-1]] = int(parts[1])
+        chain = stack.get("omip_control_step", 0) + max(stack.get("omip_backstepping", 0),
+                                                        stack.get("omip_wheel_forces", 0))
+        print(f"controller at -Os: {code} B of code (target <= 4096 B) in {len(needed)} "
+              f"functions; stack of the deepest call chain {chain} B; structs: params 80 B, "
+              f"state 48 B, reference 48 B, command 56 B (double) (target: work + stack "
+              f"<= 512 B)")
+
+        t0 = time.perf_counter()
+        _run([sys.executable, "-m", "derive", "generate", "--out", str(t / "gen")], cwd=ROOT)
+        print(f"full regeneration: {time.perf_counter() - t0:.1f} s (target <= 20 s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
