@@ -9,6 +9,8 @@ import subprocess
 import casadi as ca
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 STRICT = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror"]
 RNG = np.random.default_rng(46)
@@ -208,3 +210,42 @@ def test_golden_vectors(lib, root, name):
             f(*[_ptr(a) if isinstance(a, np.ndarray) else a for a in args], _ptr(out))
             got = out
         assert np.allclose(got, want, rtol=1e-12, atol=1e-12 * max(1.0, np.abs(want).max()))
+
+
+def test_single_precision_build_matches_within_float_error(root, tmp_path):
+    """-DOMIP_SINGLE: float rounding (~6e-8) relative to the largest term."""
+    so = _compile(root, tmp_path / "libomipf.so", ["-O2", "-shared", "-fPIC", "-DOMIP_SINGLE"])
+    lib = ctypes.CDLL(str(so))
+    fl, fptr = ctypes.c_float, ctypes.POINTER(ctypes.c_float)
+    f = lib.omip_planar_dynamics
+    f.restype = None
+    f.argtypes = [fptr, fptr, fl, fptr, fptr]
+    fun = ca.Function.load(str(root / "generated" / "casadi" / "planar_dynamics.casadi"))
+    p = P_PLANAR.astype(np.float32)
+    out = np.empty(2, np.float32)
+    for _ in range(2000):
+        q = np.array([RNG.uniform(-2, 2), RNG.uniform(-1.4, 1.4)], np.float32)
+        dq = RNG.uniform(-3, 3, 2).astype(np.float32)
+        F = np.float32(RNG.uniform(-20, 20))
+        f(q.ctypes.data_as(fptr), dq.ctypes.data_as(fptr), F, p.ctypes.data_as(fptr),
+          out.ctypes.data_as(fptr))
+        want = np.array(fun(q.astype(float), dq.astype(float), float(F), P_PLANAR)).ravel()
+        scale = 1.0 + abs(F) / 0.5 + 20.0 + 3.0 * float(dq[1]) ** 2
+        assert np.all(np.abs(out - want) <= 2e-6 * scale), (out, want)
+
+
+@settings(max_examples=300, deadline=None)
+@given(alpha=st.floats(-1.2, 1.2), alphadot=st.floats(-5, 5), lhat=st.floats(0.05, 2.0),
+       r0=st.floats(-0.5, 0.5), r1=st.floats(-1, 1), r2=st.floats(-1, 1))
+def test_backstepping_c_equals_casadi_hypothesis(lib, root, alpha, alphadot, lhat, r0, r1, r2):
+    fun = ca.Function.load(str(root / "generated" / "casadi" / "backstepping.casadi"))
+    f = lib.omip_backstepping
+    f.restype = None
+    f.argtypes = [ctypes.POINTER(ctypes.c_double)] * 4
+    s, r = np.array([alpha, alphadot, lhat]), np.array([r0, r1, r2])
+    p = np.array([0.5, 0.1, 9.81, 5.0, 5.0, 2.0])
+    out = np.empty(4)
+    f(_ptr(s), _ptr(r), _ptr(p), _ptr(out))
+    want = np.array([float(v) for v in fun(s, r, p)])
+    scale = 1.0 + np.abs(want) + 100.0 * (1 + alphadot**2)  # largest terms: K^2 x_e, a'^2
+    assert np.all(np.abs(out - want) <= 1e-13 * scale)
