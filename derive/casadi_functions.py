@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cache
 
 import casadi as ca
 import sympy as sp
@@ -61,7 +62,8 @@ def _map(symbols: tuple, sx: ca.SX) -> dict:
     return {s: sx[i] for i, s in enumerate(symbols)}
 
 
-def planar_expressions(full: bool) -> tuple[list[sp.Expr], tuple[sp.Symbol, ...]]:
+@cache  # pure; shared by the CasADi, C and golden generators
+def planar_expressions(full: bool) -> tuple[tuple[sp.Expr, ...], tuple[sp.Symbol, ...]]:
     """``(xddot, alphaddot)`` and the states ``(x, alpha, xdot, alphadot)``, plain symbols.
 
     Shared by the CasADi and the C generators.
@@ -70,17 +72,18 @@ def planar_expressions(full: bool) -> tuple[list[sp.Expr], tuple[sp.Symbol, ...]
     if not full:
         mdl = mdl.simplified(I=0, c=0, k=0)
     reps, z = linearize.plain_states((S.x, S.alpha))
-    return [mdl.accelerations[v.diff(S.t, 2)].subs(reps) for v in (S.x, S.alpha)], z
+    return tuple(mdl.accelerations[v.diff(S.t, 2)].subs(reps) for v in (S.x, S.alpha)), z
 
 
-def omip_expressions() -> tuple[list[sp.Expr], tuple[sp.Symbol, ...]]:
+@cache  # pure; shared by the CasADi, C and golden generators
+def omip_expressions() -> tuple[tuple[sp.Expr, ...], tuple[sp.Symbol, ...]]:
     """The 3-D model's 16 mass-matrix entries (row-major), 4 forcing terms and 8 states.
 
     All in plain state symbols.
     """
     mdl = coupled.derive()
     reps, z = linearize.plain_states(mdl.q)
-    return [e.subs(reps) for e in (*mdl.mass_matrix, *mdl.forcing)], z
+    return tuple(e.subs(reps) for e in (*mdl.mass_matrix, *mdl.forcing)), z
 
 
 def _planar(full: bool) -> Callable[[list[ca.SX]], list[ca.SX]]:
@@ -102,6 +105,7 @@ def _omip(args: list[ca.SX]) -> list[ca.SX]:
     return [ca.solve(mass, ca.vertcat(*out[16:]))]
 
 
+@cache  # pure; shared by the CasADi, C and golden generators
 def sensor_expression() -> sp.Expr:
     """Eq. 46 with the paper's pi/3 travel."""
     from derive import sensor  # noqa: PLC0415 - tiny unit, keeps the import list short
@@ -123,7 +127,8 @@ def _platform_force(args: list[ca.SX]) -> list[ca.SX]:
     return [ca.vertcat(*translate(list(net), env))]
 
 
-def backstepping_expressions() -> tuple[list[sp.Expr], tuple, tuple]:
+@cache  # pure; shared by the CasADi, C and golden generators
+def backstepping_expressions() -> tuple[tuple[sp.Expr, ...], tuple, tuple]:
     """(F, lhat', x_e, e_b) in plain symbols; the state and reference symbols."""
     des = BS.derive()
     fl = feedback.derive()
@@ -134,7 +139,7 @@ def backstepping_expressions() -> tuple[list[sp.Expr], tuple, tuple]:
              S.alpha.diff(t): ad, S.alpha: a, S.l_hat: lh}
     force = fl.force_law.subs(fl.u_sym, BS.in_state(des.u_adaptive, des))
     exprs = [force, BS.in_state(des.lhat_dot, des), des.x_e, des.e_b]
-    return [sp.simplify(e.subs(plain)) for e in exprs], (a, ad, lh), (r0, r1, r2)
+    return tuple(sp.simplify(e.subs(plain)) for e in exprs), (a, ad, lh), (r0, r1, r2)
 
 
 def _backstepping(args: list[ca.SX]) -> list[ca.SX]:

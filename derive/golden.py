@@ -41,7 +41,7 @@ def _fmt(v: sp.Expr) -> str:
 
 def _mp(args: tuple, exprs: list[sp.Expr]) -> Callable:
     """Evaluate ``exprs`` with mpmath at ``DIGITS`` digits (fast, and machine independent)."""
-    f = sp.lambdify(args, exprs, "mpmath")
+    f = sp.lambdify(args, list(exprs), "mpmath")
 
     def call(*values: sp.Rational) -> list:
         with mpmath.workdps(DIGITS):

@@ -38,9 +38,12 @@ def test_every_printed_equation_has_a_check():
 def test_printed_equation(key):
     verdict = CHECKS[key]()
     assert verdict.kind is EXPECTED[key], verdict
-    if verdict.kind is Kind.ASSUMPTION and int(key.partition(":")[0]) < 30:
-        # the model's assumption is the paper's (3), except the sensor's calibration
-        assert verdict.assumption == ("3" if key not in {"46", "47"} else verdict.assumption)
+    if verdict.kind is Kind.ASSUMPTION:
+        # the model's assumption is the paper's (3); the sensor's is its pi/3 calibration
+        if key in {"46", "47"}:
+            assert "pi/3" in verdict.assumption
+        else:
+            assert verdict.assumption == "3"
     if verdict.kind is Kind.FAILS:
         assert verdict.correct
         assert verdict.counterexample

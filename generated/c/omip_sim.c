@@ -23,22 +23,18 @@ static void rhs(int coupled, const omip_real z[N_STATE], const omip_real F[2],
     }
     if (coupled) {
         omip_dynamics(z, z + 4, F, PLANT_P, dz + 4);
-    } else { /* the paper's decoupled planes, Eqs. 12-15 */
-        omip_real q[2], dq[2], ddq[2];
-        q[0] = z[0];
-        q[1] = z[2];
-        dq[0] = z[4];
-        dq[1] = z[6];
-        omip_planar_dynamics(q, dq, F[0], PLANT_P, ddq);
-        dz[4] = ddq[0];
-        dz[6] = ddq[1];
-        q[0] = z[1];
-        q[1] = z[3];
-        dq[0] = z[5];
-        dq[1] = z[7];
-        omip_planar_dynamics(q, dq, F[1], PLANT_P, ddq);
-        dz[5] = ddq[0];
-        dz[7] = ddq[1];
+    } else { /* the paper's decoupled planes, Eqs. 12-15: (x, alpha), then (y, beta) */
+        int plane;
+        for (plane = 0; plane < 2; ++plane) {
+            omip_real q[2], dq[2], ddq[2];
+            q[0] = z[plane];
+            q[1] = z[2 + plane];
+            dq[0] = z[4 + plane];
+            dq[1] = z[6 + plane];
+            omip_planar_dynamics(q, dq, F[plane], PLANT_P, ddq);
+            dz[4 + plane] = ddq[0];
+            dz[6 + plane] = ddq[1];
+        }
     }
 }
 
