@@ -3,7 +3,7 @@
 
 Usage::
 
-    python3 dev.py run      # the main job
+    python3 dev.py run      # the main job: omip reproduce --out out/reproduce
     python3 dev.py test     # lint + the whole test suite (what CI runs)
     python3 dev.py generate # rewrite generated/ from derive/
     python3 dev.py shell    # print the path of the environment's python
@@ -63,8 +63,8 @@ def main(argv: list[str]) -> int:
         print(py)
         return 0
     if cmd == "run":
-        # Until the runtime's `omip reproduce` lands, the main job is the verification.
-        return subprocess.call([py, "-m", "derive", "verify", *rest], cwd=ROOT, env=env)
+        return subprocess.call([py, "-m", "omip", "reproduce", "--out", "out/reproduce", *rest],
+                               cwd=ROOT, env=env)
     if cmd == "generate":
         return subprocess.call([py, "-m", "derive", "generate", *rest], cwd=ROOT, env=env)
     lint = subprocess.call([py, "-m", "ruff", "check", "."], cwd=ROOT, env=env)

@@ -16,6 +16,7 @@ from pathlib import Path
 import sympy as sp
 
 from derive import casadi_functions as CF
+from derive import scenario as SC
 from derive import symbols as S
 from derive import wheels
 from derive.to_c import body
@@ -128,20 +129,18 @@ def _sensor() -> tuple[str, str]:
     return proto, code
 
 
-SCENARIO = {"alpha0": "0.2", "beta0": "0.1", "lhat0": "0.5"}
-"""Table 2 initial angles; l^(0) is not in the paper (this simulator's choice)."""
-CONTROLLER_LIMITS = {"l_min": "0.05", "l_max": "2.0", "angle_limit": "1.2", "force_max": "50.0"}
+CONTROLLER_LIMITS = tuple(SC.CHOICES[k][0] for k in ("l_min", "l_max", "angle_limit", "force_max"))
 
 
 def _simulator() -> str:
     tab = S.table1()
     plant = ", ".join(str(float(tab[s])) for s in (S.M, S.m, S.l, S.g)) + ", 0.0, 0.0, 0.0"
     ctrl = ", ".join([*(str(float(tab[s])) for s in (S.M, S.m, S.g, S.K1, S.K2, S.lam)),
-                      *CONTROLLER_LIMITS.values()])
+                      *CONTROLLER_LIMITS])
     text = (TEMPLATES / "omip_sim.c.in").read_text()
     for key, val in {"@BANNER@": BANNER, "@PLANT_P@": plant, "@CTRL_P@": ctrl,
-                     "@ALPHA0@": SCENARIO["alpha0"], "@BETA0@": SCENARIO["beta0"],
-                     "@LHAT0@": SCENARIO["lhat0"]}.items():
+                     "@ALPHA0@": SC.TABLE2["alpha0"], "@BETA0@": SC.TABLE2["beta0"],
+                     "@LHAT0@": SC.CHOICES["lhat0"][0]}.items():
         text = text.replace(key, val)
     return text
 

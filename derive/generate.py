@@ -13,7 +13,7 @@ from pathlib import Path
 
 import sympy as sp
 
-from derive import checks_control, checks_model, report
+from derive import checks_control, checks_model, report, scenario
 from derive import symbols as S
 from derive.consistency import CONSISTENCY, Consistency
 from derive.verdict import Verdict
@@ -74,6 +74,7 @@ def manifest(files: dict[str, bytes], functions: dict) -> str:
         "symbols": {info.name: {"description": info.description, "unit": info.unit}
                     for info in sorted(S.DESCRIPTIONS.values(), key=lambda i: i.name)},
         "functions": functions,
+        "scenario": scenario.manifest_entry(),
         "files": {name: hashlib.sha256(data).hexdigest() for name, data in sorted(files.items())},
     }
     return json.dumps(data, indent=2, sort_keys=True) + "\n"

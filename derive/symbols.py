@@ -88,6 +88,9 @@ DESCRIPTIONS[l_hat] = SymbolInfo("lhat", "adaptive estimate of l", "m")
 STATE_ORDER: dict[str, tuple[str, ...]] = {
     "planar": ("x", "alpha", "xdot", "alphadot"),
     "omip": ("x", "y", "alpha", "beta", "xdot", "ydot", "alphadot", "betadot"),
+    # the runtime's closed loop: the 3-D state, then the two adaptive estimates
+    "closed_loop": ("x", "y", "alpha", "beta", "xdot", "ydot", "alphadot", "betadot",
+                    "lhat_x", "lhat_y"),
 }
 PLANAR_Q = (x, alpha)
 OMIP_Q = (x, y, alpha, beta)

@@ -1,0 +1,7 @@
+"""``python -m omip``: the same as the ``omip`` console script."""
+
+import sys
+
+from omip.cli import main
+
+sys.exit(main())

@@ -1,0 +1,205 @@
+"""A virtual experiment: the paper's controller on a plant closer to the real robot.
+
+Differences from the paper's simulation, each a documented assumption (the paper gives no
+hardware numbers besides the 10-bit PIC18F452 ADC):
+
+- plant: the coupled 3-D rod, a uniform rod of length 2 l (``I = m (2 l)^2 / 12``), joint
+  friction ``c`` and platform friction ``k``;
+- sensor: Eqs. 46-47, potentiometers read by a ``adc_bits`` ADC over ``[v_min, v_max]``
+  (spanning pi/3), with Gaussian voltage noise and an angle bias; the rates come from a
+  filtered backward difference of the measured angles;
+- control at a fixed sample rate with zero-order hold, l^ updated by forward Euler as
+  firmware would, an optional one-sample delay, and wheel forces saturated at ``force_max``.
+
+The whole run is one CasADi ``mapaccum`` over the samples, with the plant integrated by RK4
+substeps inside each sample.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from functools import cache
+
+import casadi as ca
+import numpy as np
+
+from omip import artifacts
+from omip.loop import N_PARAM, SIGNALS, LoopSpec, all_finite, param_vector
+from omip.params import Initial, ParameterError, Params
+from omip.simulate import STATUS, Event, Simulation
+
+__all__ = ["Hardware", "run_experiment"]
+
+
+@dataclass(frozen=True)
+class Hardware:
+    """Assumed hardware of the virtual experiment (see the module docstring).
+
+    Attributes
+    ----------
+    sample_time : float
+        Control period [s], in [1e-3, 0.05].
+    substeps : int
+        RK4 steps of the plant per control period, in [1, 100].
+    adc_bits : int
+        ADC resolution, in [6, 16].
+    v_min, v_max : float
+        Potentiometer voltages at the ends of the pi/3 travel [V], v_min < v_max.
+    noise_v : float
+        Standard deviation of the voltage noise [V], >= 0.
+    bias : float
+        Angle bias of both sensors [rad], |bias| < 0.1.
+    rate_tau : float
+        Time constant of the rate filter [s], >= 0.
+    delay : int
+        Samples of command delay, 0 or 1.
+    force_max : float
+        Wheel force saturation [N], > 0.
+    joint_friction, platform_friction : float
+        ``c`` [N m s/rad] and ``k`` [N s/m], >= 0.
+    seed : int
+        Seed of the noise sequence.
+    """
+
+    sample_time: float = 0.01
+    substeps: int = 10
+    adc_bits: int = 10
+    v_min: float = 0.0
+    v_max: float = 5.0
+    noise_v: float = 0.005
+    bias: float = 0.0
+    rate_tau: float = 0.02
+    delay: int = 0
+    force_max: float = 2.0
+    joint_friction: float = 1e-3
+    platform_friction: float = 0.2
+    seed: int = 1
+
+    def __post_init__(self) -> None:
+        checks = [
+            ("sample_time", 1e-3 <= self.sample_time <= 0.05, "[0.001, 0.05]"),
+            ("substeps", isinstance(self.substeps, int) and 1 <= self.substeps <= 100,
+             "integers in [1, 100]"),
+            ("adc_bits", isinstance(self.adc_bits, int) and 6 <= self.adc_bits <= 16,
+             "integers in [6, 16]"),
+            ("v_max", math.isfinite(self.v_min) and self.v_min < self.v_max < math.inf,
+             "(v_min, inf)"),
+            ("noise_v", 0 <= self.noise_v < math.inf, "[0, inf)"),
+            ("bias", abs(self.bias) < 0.1, "(-0.1, 0.1)"),
+            ("rate_tau", 0 <= self.rate_tau < math.inf, "[0, inf)"),
+            ("delay", self.delay in (0, 1), "0 or 1"),
+            ("force_max", 0 < self.force_max < math.inf, "(0, inf)"),
+            ("joint_friction", 0 <= self.joint_friction < math.inf, "[0, inf)"),
+            ("platform_friction", 0 <= self.platform_friction < math.inf, "[0, inf)"),
+        ]
+        for name, ok, allowed in checks:
+            if not ok:
+                raise ParameterError(f"{name} = {getattr(self, name)!r} is out of range; "
+                                     f"allowed {allowed}")
+
+    def plant(self, params: Params) -> Params:
+        """The virtual robot: ``params`` with a uniform rod and the frictions."""
+        return params.with_(I=params.m * (2 * params.l) ** 2 / 12, c=self.joint_friction,
+                            k=self.platform_friction, force_max=self.force_max)
+
+
+_SPAN = math.pi / 3  # the potentiometer travel implied by Eqs. 46-47
+
+
+def _measure(angle: ca.SX, noise: ca.SX, H: ca.SX) -> ca.SX:
+    """Angle read through the potentiometer, the ADC and Eq. 46."""
+    v_min, v_max, levels, bias = H[0], H[1], H[2], H[3]
+    volt = v_min + (angle + bias + _SPAN / 2) * (v_max - v_min) / _SPAN + noise
+    code = ca.fmin(ca.fmax(ca.floor((volt - v_min) / (v_max - v_min) * levels + 0.5), 0), levels)
+    return artifacts.function("sensor_angle")(v_min + code / levels * (v_max - v_min),
+                                              v_min, v_max)
+
+
+@cache
+def sample_function(controller: str, hw_key: tuple) -> ca.Function:
+    """One control period: measure, control, hold, integrate ``substeps`` RK4 steps."""
+    ts, substeps = hw_key
+    spec = LoopSpec("coupled", controller)
+    n = len(artifacts.state_order("closed_loop"))
+    w = ca.SX.sym("w", n + 6)  # closed-loop state, last measurement (2), rate (2), command (2)
+    P, H, noise = ca.SX.sym("P", N_PARAM), ca.SX.sym("H", 7), ca.SX.sym("noise", 2)
+    z, last, rate, held = w[:n], w[n:n + 2], w[n + 2:n + 4], w[n + 4:n + 6]
+    angles = ca.vertcat(z[2], z[3])
+    meas = ca.vertcat(*(_measure(angles[k], noise[k], H) for k in (0, 1)))
+    filt = ts / (H[4] + ts)
+    rate_new = rate + filt * ((meas - last) / ts - rate)
+    force, lhat_dot, errors = spec.control(meas, rate_new, z[8:10], P)
+    delay = H[5]
+    command = ca.if_else(delay > 0, held, force)
+    applied, f123, nz = spec.actuate(command, P)
+    h = ts / substeps
+    x = z[:8]
+
+    def f(xx: ca.SX) -> ca.SX:
+        return ca.vertcat(xx[4:8], spec.acceleration(ca.vertcat(xx, z[8:10]), applied, P))
+
+    for _ in range(substeps):
+        k1 = f(x)
+        k2 = f(x + h / 2 * k1)
+        k3 = f(x + h / 2 * k2)
+        k4 = f(x + h * k3)
+        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    lhat = z[8:10] + ts * lhat_dot
+    new = ca.vertcat(x, lhat, meas, rate_new, force)
+    inside = spec.within_envelope(z, P)
+    finite = all_finite(new)
+    status = ca.if_else(inside, ca.if_else(finite, 0, 2), 1)
+    nxt = ca.if_else(ca.logic_and(inside, finite), new, w)
+    sig = ca.vertcat(command, f123, nz, errors, meas)
+    sig = ca.if_else(all_finite(sig), sig, ca.DM.zeros(sig.numel()))
+    return ca.Function("omip_sample", [w, P, H, noise], [nxt, ca.vertcat(sig, status)])
+
+
+@cache
+def _run_function(controller: str, hw_key: tuple, samples: int) -> ca.Function:
+    return sample_function(controller, hw_key).mapaccum("omip_experiment", samples)
+
+
+def run_experiment(params: Params | None = None, initial: Initial | None = None, *,
+                   hardware: Hardware | None = None, controller: str = "adaptive",
+                   duration: float = 20.0) -> Simulation:
+    """Run the virtual experiment; the result's grid is the control samples.
+
+    ``params`` is the nominal robot the controller is designed for (Table 1); the plant is
+    ``hardware.plant(params)``. ``Simulation.s`` also holds the measured angles
+    ``alpha_m``, ``beta_m``.
+    """
+    params = params or Params.paper()
+    initial = initial or Initial.paper()
+    hw = hardware or Hardware()
+    LoopSpec("coupled", controller)
+    if not hw.sample_time <= duration <= 3600:
+        raise ParameterError(f"duration = {duration!r} is out of range; allowed "
+                             f"[{hw.sample_time}, 3600]")
+    samples = round(duration / hw.sample_time)
+    run = _run_function(controller, (hw.sample_time, hw.substeps), samples + 1)
+    plant = hw.plant(params)
+    P = param_vector(plant, saturate=True, controller_params=params)
+    H = [hw.v_min, hw.v_max, 2.0**hw.adc_bits - 1, hw.bias, hw.rate_tau, hw.delay, 0.0]
+    rng = np.random.default_rng(hw.seed)
+    noise = hw.noise_v * rng.standard_normal((2, samples + 1))
+    z0 = np.array(initial.vector())
+    w0 = np.concatenate([z0, [initial.alpha0, initial.beta0, 0.0, 0.0, 0.0, 0.0]])
+    W, Y = (np.asarray(a) for a in run(w0, P, H, noise))
+    states = np.hstack([w0[:, None], W[:, :samples]])
+    names = artifacts.state_order("closed_loop")
+    t = hw.sample_time * np.arange(samples + 1)
+    status = Y[-1]
+    stop = np.flatnonzero(status != 0)
+    event, end = None, samples + 1
+    if stop.size:
+        end = int(stop[0]) + 1
+        event = Event(float(t[stop[0]]), STATUS[int(status[stop[0]])],
+                      {nm: float(states[i, stop[0]]) for i, nm in enumerate(names)})
+    sig_names = (*SIGNALS, "alpha_m", "beta_m")
+    return Simulation(
+        t=t[:end], x={nm: states[i, :end] for i, nm in enumerate(names)},
+        s={nm: Y[i, :end] for i, nm in enumerate(sig_names)}, params=plant, initial=initial,
+        plant="virtual", controller=controller, event=event,
+        meta={"hardware": asdict(hw), "duration": duration})

@@ -1,0 +1,119 @@
+"""python-control interop: the plant, the controller and the closed loop as I/O systems.
+
+Each is a :class:`control.NonlinearIOSystem` whose update and output functions call the
+generated CasADi functions, with python-control's signal order ``(t, x, u, params)``.
+``params`` may override fields of :class:`omip.params.Params` by name, e.g.
+``control.input_output_response(sys, T, U, X0, params={"l": 0.35})``.
+
+Signal names come from the manifest (``state_order``)::
+
+    plant       states  x, y, alpha, beta, xdot, ydot, alphadot, betadot
+                inputs  F_x, F_y                     outputs  the states
+    controller  states  lhat_x, lhat_y
+                inputs  alpha, beta, alphadot, betadot
+                outputs F_x, F_y
+    closed loop states  the closed-loop order (plant, then lhat_x, lhat_y)
+                inputs  d_x, d_y (force disturbances)  outputs  states, F_x, F_y
+"""
+
+from __future__ import annotations
+
+from functools import cache
+
+import casadi as ca
+import control
+import numpy as np
+
+from omip import artifacts
+from omip.loop import N_PARAM, LoopSpec, param_vector
+from omip.params import Params
+
+__all__ = ["closed_loop_iosys", "controller_iosys", "plant_iosys"]
+
+_MEASURED = ("alpha", "beta", "alphadot", "betadot")
+
+
+@cache
+def _plant_fn(plant: str) -> ca.Function:
+    spec = LoopSpec(plant, "adaptive")
+    n = len(artifacts.state_order("closed_loop"))
+    x, u, P = ca.SX.sym("x", 8), ca.SX.sym("u", 2), ca.SX.sym("P", N_PARAM)
+    z = ca.vertcat(x, ca.SX.zeros(n - 8))
+    return ca.Function("plant", [x, u, P], [ca.vertcat(x[4:8], spec.acceleration(z, u, P))])
+
+
+@cache
+def _controller_fn(controller: str) -> ca.Function:
+    spec = LoopSpec("decoupled", controller)
+    lh, y, P = ca.SX.sym("lhat", 2), ca.SX.sym("y", 4), ca.SX.sym("P", N_PARAM)
+    force, lhat_dot, _ = spec.control(y[0:2], y[2:4], lh, P)
+    return ca.Function("controller", [lh, y, P], [lhat_dot, force])
+
+
+@cache
+def _loop_fn(plant: str, controller: str) -> ca.Function:
+    spec = LoopSpec(plant, controller)
+    n = len(artifacts.state_order("closed_loop"))
+    z, d, P = ca.SX.sym("z", n), ca.SX.sym("d", 2), ca.SX.sym("P", N_PARAM)
+    i = {name: k for k, name in enumerate(artifacts.state_order("closed_loop"))}
+    angles = ca.vertcat(z[i["alpha"]], z[i["beta"]])
+    rates = ca.vertcat(z[i["alphadot"]], z[i["betadot"]])
+    force, lhat_dot, _ = spec.control(angles, rates, z[8:10], P)
+    applied, _, _ = spec.actuate(force, P)
+    dz = ca.vertcat(z[4:8], spec.acceleration(z, applied + d, P), lhat_dot)
+    return ca.Function("loop", [z, d, P], [dz, force])
+
+
+def _vector(base: Params, overrides: dict | None) -> list[float]:
+    p = base.with_(**overrides) if overrides else base
+    return param_vector(p)
+
+
+def plant_iosys(params: Params | None = None, plant: str = "decoupled",
+                name: str = "omip_plant") -> control.NonlinearIOSystem:
+    """The plant ``(F_x, F_y) -> state``: decoupled planes or the coupled 3-D rod."""
+    base = params or Params.paper()
+    fn = _plant_fn(plant)
+
+    def updfcn(t: float, x: np.ndarray, u: np.ndarray, params: dict | None) -> np.ndarray:  # noqa: ARG001
+        return np.asarray(fn(x, u, _vector(base, params))).ravel()
+
+    states = artifacts.state_order("omip")
+    return control.NonlinearIOSystem(
+        updfcn, None, inputs=("F_x", "F_y"), outputs=states, states=states, name=name)
+
+
+def controller_iosys(params: Params | None = None, controller: str = "adaptive",
+                     name: str = "omip_controller") -> control.NonlinearIOSystem:
+    """Both planes' (adaptive) backstepping: angles and rates in, ``(F_x, F_y)`` out."""
+    base = params or Params.paper()
+    fn = _controller_fn(controller)
+
+    def updfcn(t: float, x: np.ndarray, u: np.ndarray, params: dict | None) -> np.ndarray:  # noqa: ARG001
+        return np.asarray(fn(x, u, _vector(base, params))[0]).ravel()
+
+    def outfcn(t: float, x: np.ndarray, u: np.ndarray, params: dict | None) -> np.ndarray:  # noqa: ARG001
+        return np.asarray(fn(x, u, _vector(base, params))[1]).ravel()
+
+    return control.NonlinearIOSystem(
+        updfcn, outfcn, inputs=_MEASURED, outputs=("F_x", "F_y"), states=("lhat_x", "lhat_y"),
+        name=name)
+
+
+def closed_loop_iosys(params: Params | None = None, plant: str = "decoupled",
+                      controller: str = "adaptive",
+                      name: str = "omip_closed_loop") -> control.NonlinearIOSystem:
+    """Plant and controller in one system, with force disturbances ``(d_x, d_y)`` as inputs."""
+    base = params or Params.paper()
+    fn = _loop_fn(plant, controller)
+    states = artifacts.state_order("closed_loop")
+
+    def updfcn(t: float, x: np.ndarray, u: np.ndarray, params: dict | None) -> np.ndarray:  # noqa: ARG001
+        return np.asarray(fn(x, u, _vector(base, params))[0]).ravel()
+
+    def outfcn(t: float, x: np.ndarray, u: np.ndarray, params: dict | None) -> np.ndarray:  # noqa: ARG001
+        return np.concatenate([x, np.asarray(fn(x, u, _vector(base, params))[1]).ravel()])
+
+    return control.NonlinearIOSystem(
+        updfcn, outfcn, inputs=("d_x", "d_y"), outputs=(*states, "F_x", "F_y"), states=states,
+        name=name)

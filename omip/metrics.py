@@ -1,0 +1,81 @@
+"""Performance measures of a simulation: settling, peaks, energy, drift.
+
+All functions return plain floats (or ``None`` where a quantity does not exist, e.g. a run
+that never settles) so the results serialize to JSON without NaN.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from omip.simulate import Simulation
+
+__all__ = ["run_metrics", "settling_time", "summary_after"]
+
+SETTLE_ANGLE = 1e-3
+"""|alpha|, |beta| below this [rad] counts as settled (issue #6's definition)."""
+SETTLE_RATE = 1e-3
+"""|e_b| below this [rad/s] counts as settled."""
+
+
+def settling_time(t: np.ndarray, y: np.ndarray, tol: float) -> float | None:
+    """First time after which ``|y| < tol`` for the rest of the run; ``None`` if never."""
+    outside = np.flatnonzero(np.abs(y) >= tol)
+    if outside.size == 0:
+        return float(t[0])
+    if outside[-1] == len(t) - 1:
+        return None
+    return float(t[outside[-1] + 1])
+
+
+def summary_after(sim: Simulation, names: tuple[str, ...], t0: float) -> float | None:
+    """Max |signal or state| over ``t >= t0`` across ``names``; ``None`` if the run ends first."""
+    mask = sim.t >= t0
+    if not mask.any():
+        return None
+    data = {**sim.x, **sim.s}
+    return float(max(np.max(np.abs(data[n][mask])) for n in names))
+
+
+def _latest(values: list[float | None]) -> float | None:
+    return None if any(v is None for v in values) else max(values)
+
+
+def run_metrics(sim: Simulation) -> dict:
+    """Settling times, peaks, control energy, platform drift and final estimates."""
+    t, x, s = sim.t, sim.x, sim.s
+    wheels = np.vstack([s["F1"], s["F2"], s["F3"]])
+    dt = np.diff(t, prepend=t[0])
+    planes = {}
+    for plane, (angle, pos, vel, est, eb) in {
+        "xz": ("alpha", "x", "xdot", "lhat_x", "e_b_x"),
+        "yz": ("beta", "y", "ydot", "lhat_y", "e_b_y"),
+    }.items():
+        a0 = abs(float(x[angle][0]))
+        # how far the angle swings past zero, opposite to its initial side
+        overshoot = float(max(0.0, -np.min(np.sign(x[angle][0]) * x[angle])))
+        planes[plane] = {
+            "settling_time_angle": settling_time(t, x[angle], SETTLE_ANGLE),
+            "settling_time_e_b": settling_time(t, s[eb], SETTLE_RATE),
+            "overshoot": overshoot,
+            "overshoot_fraction": overshoot / a0 if a0 > 0 else None,
+            "peak_angle": float(np.max(np.abs(x[angle]))),
+            "peak_force": float(np.max(np.abs(s["F_" + plane[0]]))),
+            "final_position": float(x[pos][-1]),
+            "final_velocity": float(x[vel][-1]),
+            "final_lhat": float(x[est][-1]),
+        }
+    settle = _latest([planes[p]["settling_time_angle"] for p in planes])
+    return {
+        "planes": planes,
+        "settling_time": settle,
+        "peak_wheel_force": float(np.max(np.abs(wheels))),
+        "control_energy": float(np.sum(dt * np.sum(wheels**2, axis=0))),
+        "platform_displacement": float(np.hypot(x["x"][-1] - x["x"][0],
+                                                x["y"][-1] - x["y"][0])),
+        "final_speed": float(np.hypot(x["xdot"][-1], x["ydot"][-1])),
+        "duration": float(t[-1]),
+        "event": None if sim.event is None else {
+            "t": sim.event.t, "kind": sim.event.kind, "state": sim.event.state,
+            "description": sim.event.describe()},
+    }

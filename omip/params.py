@@ -1,0 +1,171 @@
+"""Parameters and initial states, with the paper's Tables 1-2 as defaults and validation.
+
+Every value is checked on construction; a bad one raises :class:`ParameterError` whose
+message names the field, the value and the allowed range. Defaults come from
+``generated/manifest.json`` (Table 1, Table 2 and the documented choices), never from a
+second copy here.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields, replace
+
+from omip import artifacts
+
+__all__ = ["Initial", "ParameterError", "Params"]
+
+
+class ParameterError(ValueError):
+    """A parameter or initial value outside its allowed range."""
+
+
+def _check(name: str, value: float, low: float, high: float = math.inf, *,
+           low_open: bool = True, high_open: bool = True) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} = {value!r} is not a number") from None
+    below = v <= low if low_open else v < low
+    above = v >= high if high_open else v > high
+    if not math.isfinite(v) or below or above:
+        lo = ("(" if low_open else "[") + f"{low:g}"
+        hi = f"{high:g}" + (")" if high_open else "]")
+        raise ParameterError(f"{name} = {value!r} is out of range; allowed {lo}, {hi}")
+    return v
+
+
+def _choice(key: str) -> float:
+    return artifacts.scenario()["choices"][key]["value"]
+
+
+@dataclass(frozen=True)
+class Params:
+    """Plant and controller parameters (SI units).
+
+    Attributes
+    ----------
+    M, m : float
+        Platform and rod mass [kg], > 0.
+    l : float
+        Distance from the joint to the rod's centre of gravity [m], > 0 (the plant's true l).
+    L : float
+        Wheel distance from the platform centre [m], > 0.
+    g : float
+        Gravitational acceleration [m/s^2], > 0.
+    lam, K1, K2 : float
+        Adaptation gain [m^2 s/rad^2] and backstepping gains [1/s], > 0.
+    l_min, l_max : float
+        Bounds of the l^ projection [m], 0 < l_min < l_max.
+    angle_limit : float
+        Envelope of |alpha|, |beta| [rad], in (0, pi/2): beyond it the run stops (fall).
+    force_max : float
+        Wheel force limit [N], > 0 (used when saturation is on).
+    I, c, k : float
+        Rod inertia about its COG [kg m^2], joint and platform viscous friction; >= 0. The
+        paper's model has all three zero (assumption 3).
+
+    Use :meth:`paper` for Table 1 and the documented limits.
+    """
+
+    M: float
+    m: float
+    l: float
+    L: float
+    g: float
+    lam: float
+    K1: float
+    K2: float
+    l_min: float
+    l_max: float
+    angle_limit: float
+    force_max: float
+    I: float = 0.0
+    c: float = 0.0
+    k: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("M", "m", "l", "L", "g", "lam", "K1", "K2", "force_max"):
+            object.__setattr__(self, name, _check(name, getattr(self, name), 0.0))
+        for name in ("I", "c", "k"):
+            object.__setattr__(self, name, _check(name, getattr(self, name), 0.0,
+                                                  low_open=False))
+        object.__setattr__(self, "l_min", _check("l_min", self.l_min, 0.0))
+        object.__setattr__(self, "l_max", _check("l_max", self.l_max, self.l_min))
+        object.__setattr__(self, "angle_limit",
+                           _check("angle_limit", self.angle_limit, 0.0, math.pi / 2))
+
+    @classmethod
+    def paper(cls, **overrides: float) -> Params:
+        """Table 1 of the paper and the documented limits, with ``overrides`` applied."""
+        tab = {k: v["value"] for k, v in artifacts.scenario()["parameters"].items()}
+        base = {"M": tab["M"], "m": tab["m"], "l": tab["l"], "L": tab["L"], "g": tab["g"],
+                "lam": tab["lambda"], "K1": tab["K1"], "K2": tab["K2"],
+                **{k: _choice(k) for k in ("l_min", "l_max", "angle_limit", "force_max")}}
+        unknown = set(overrides) - {f.name for f in fields(cls)}
+        if unknown:
+            raise ParameterError(f"unknown parameter {sorted(unknown)[0]!r}; known: "
+                                 + ", ".join(f.name for f in fields(cls)))
+        return cls(**{**base, **overrides})
+
+    def with_(self, **changes: float) -> Params:
+        """A copy with ``changes`` (validated)."""
+        return replace(self, **changes)
+
+    def plant_vector(self) -> list[float]:
+        """(M, m, l, g, I, c, k): the generated dynamics' parameter port."""
+        return [self.M, self.m, self.l, self.g, self.I, self.c, self.k]
+
+    def as_dict(self) -> dict[str, float]:
+        """Plain dictionary of the fields."""
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class Initial:
+    """Initial state of the closed loop (Table 2 by default).
+
+    Attributes
+    ----------
+    alpha0, beta0 : float
+        Projection angles [rad], |.| < pi/2.
+    alphadot0, betadot0 : float
+        Their rates [rad/s], finite.
+    x0, y0, xdot0, ydot0 : float
+        Platform position [m] and velocity [m/s], finite.
+    lhat0 : float
+        Initial estimate l^(0) [m], > 0 (not given by the paper).
+    """
+
+    alpha0: float
+    beta0: float
+    lhat0: float
+    alphadot0: float = 0.0
+    betadot0: float = 0.0
+    x0: float = 0.0
+    y0: float = 0.0
+    xdot0: float = 0.0
+    ydot0: float = 0.0
+
+    def __post_init__(self) -> None:
+        half = math.pi / 2
+        object.__setattr__(self, "alpha0", _check("alpha0", self.alpha0, -half, half))
+        object.__setattr__(self, "beta0", _check("beta0", self.beta0, -half, half))
+        object.__setattr__(self, "lhat0", _check("lhat0", self.lhat0, 0.0))
+        for name in ("alphadot0", "betadot0", "x0", "y0", "xdot0", "ydot0"):
+            object.__setattr__(self, name, _check(name, getattr(self, name), -math.inf))
+
+    @classmethod
+    def paper(cls, **overrides: float) -> Initial:
+        """Table 2 of the paper and the documented l^(0), with ``overrides`` applied."""
+        ini = artifacts.scenario()["initial"]
+        base = {"alpha0": ini["alpha0"]["value"], "beta0": ini["beta0"]["value"],
+                "x0": ini["x0"]["value"], "y0": ini["y0"]["value"], "lhat0": _choice("lhat0")}
+        return cls(**{**base, **overrides})
+
+    def vector(self) -> list[float]:
+        """The closed-loop state (manifest ``state_order['closed_loop']``)."""
+        values = {"x": self.x0, "y": self.y0, "alpha": self.alpha0, "beta": self.beta0,
+                  "xdot": self.xdot0, "ydot": self.ydot0, "alphadot": self.alphadot0,
+                  "betadot": self.betadot0, "lhat_x": self.lhat0, "lhat_y": self.lhat0}
+        return [values[name] for name in artifacts.state_order("closed_loop")]

@@ -1,0 +1,156 @@
+"""``omip reproduce``: the paper's Tables 1-2 scenario, its figures and claim verdicts.
+
+:func:`reproduce` runs the paper's simulation (decoupled plant, adaptive backstepping by
+default), a sweep over the unknown initial estimate l^(0), and the virtual experiment; it
+writes the figures, ``metrics.json`` and ``report.md`` into the output directory.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict
+from pathlib import Path
+
+from omip import artifacts
+from omip.claims import evaluate
+from omip.experiment import run_experiment
+from omip.figures import write_figures
+from omip.metrics import run_metrics
+from omip.params import Initial, Params
+from omip.simulate import Simulation, simulate
+
+__all__ = ["SWEEP", "report_markdown", "reproduce"]
+
+SWEEP = (0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0)
+"""Values of l^(0) [m] of the sweep."""
+
+
+def _sweep(params: Params, initial: Initial, plant: str, duration: float) -> list[dict]:
+    rows = []
+    for lhat0 in SWEEP:
+        sim = simulate(params, Initial(**{**asdict(initial), "lhat0": lhat0}), plant=plant,
+                       controller="adaptive", duration=duration)
+        rows.append({"lhat0": lhat0, "final_lhat_xz": float(sim.x["lhat_x"][-1]),
+                     "final_lhat_yz": float(sim.x["lhat_y"][-1]),
+                     "event": None if sim.event is None else sim.event.describe()})
+    return rows
+
+
+def reproduce(out: Path | None = None, params: Params | None = None,
+              initial: Initial | None = None, *, plant: str = "decoupled",
+              controller: str = "adaptive", duration: float = 20.0,
+              experiment: bool = True) -> dict:
+    """Run the scenario; write figures, ``metrics.json`` and ``report.md`` to ``out``.
+
+    Returns the metrics (the content of ``metrics.json``). With ``out=None`` nothing is
+    written.
+    """
+    params = params or Params.paper()
+    initial = initial or Initial.paper()
+    sim = simulate(params, initial, plant=plant, controller=controller, duration=duration)
+    sweep = _sweep(params, initial, plant, duration) if controller != "backstepping" else []
+    exp = (run_experiment(params, initial, controller=controller, duration=duration)
+           if experiment and controller != "backstepping" else None)
+    findings = evaluate(sim, exp, sweep)
+    metrics = {
+        "config": {"plant": plant, "controller": controller, "duration": duration,
+                   "dt": sim.meta["dt"], "params": params.as_dict(), "initial": asdict(initial),
+                   "lhat0_source": _lhat0_source(initial)},
+        "simulation": run_metrics(sim),
+        "claims": [f.as_dict() for f in findings],
+        "lhat0_sweep": sweep,
+        "experiment": None if exp is None else {
+            "hardware": exp.meta["hardware"], "metrics": run_metrics(exp)},
+    }
+    if out is not None:
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        figures = write_figures(out, sim, exp, sweep)
+        metrics["figures"] = [p.name for p in figures]
+        (out / "metrics.json").write_text(json.dumps(metrics, indent=2, allow_nan=False) + "\n")
+        (out / "report.md").write_text(report_markdown(metrics, sim, exp))
+    return metrics
+
+
+def _lhat0_source(initial: Initial) -> str:
+    default = artifacts.scenario()["choices"]["lhat0"]["value"]
+    if initial.lhat0 == default:
+        return "this project's default; the paper does not give l^(0)"
+    return "set by the user; the paper does not give l^(0)"
+
+
+def _cell(text: str) -> str:
+    return text.replace("|", "\\|")
+
+
+def _num(v: float | None, fmt: str = ".4g") -> str:
+    return "-" if v is None else format(v, fmt)
+
+
+def report_markdown(metrics: dict, sim: Simulation, exp: Simulation | None) -> str:
+    """The claim-by-claim report."""
+    cfg, m = metrics["config"], metrics["simulation"]
+    lines = [
+        "# Reproduction of Viet et al. 2012, Section 5 (Figs. 11-16)", "",
+        (f"Plant `{cfg['plant']}`, controller `{cfg['controller']}`, {cfg['duration']:g} s, "
+        f"RK4 step {cfg['dt']:g} s, Table 1 parameters, Table 2 initial values "
+        f"(alpha0 = {cfg['initial']['alpha0']:g} rad, beta0 = {cfg['initial']['beta0']:g} rad)."),
+        f"**l^(0) = {cfg['initial']['lhat0']:g} m** ({cfg['lhat0_source']}).", "",
+    ]
+    if sim.event is not None:
+        lines += [f"**The run stopped early**: {sim.event.describe()}.", ""]
+    lines += ["## Claims", "", "| claim | figure | criterion | measured | verdict |",
+              "|---|---|---|---|---|"]
+    for c in metrics["claims"]:
+        cells = (c["claim"], c["figure"], c["criterion"], c["measured"], f"**{c['verdict']}**")
+        lines.append("| " + " | ".join(_cell(x) for x in cells) + " |")
+    lines += ["", ("Experiment claims are compared with the virtual experiment (a model of the "
+              "hardware, not the robot): *consistent* means the model's numbers fall inside "
+              "the paper's reported bounds."), ""]
+    lines += _sweep_section(metrics["lhat0_sweep"])
+    lines += ["## Measured", "", "| quantity | x-z | y-z |", "|---|---|---|"]
+    for key, label in (("settling_time_angle", "settling time |angle| < 1e-3 rad [s]"),
+                       ("settling_time_e_b", "settling time |e_b| < 1e-3 rad/s [s]"),
+                       ("overshoot", "overshoot past zero [rad]"),
+                       ("peak_force", "peak platform force [N]"),
+                       ("final_position", "platform position at the end [m]"),
+                       ("final_velocity", "platform velocity at the end [m/s]"),
+                       ("final_lhat", "final l^ [m]")):
+        lines.append(f"| {_cell(label)} | {_num(m['planes']['xz'][key])} | "
+                     f"{_num(m['planes']['yz'][key])} |")
+    lines += ["", (f"Peak wheel force {m['peak_wheel_force']:.4g} N; control energy "
+              f"(sum of F_i^2 dt) {m['control_energy']:.4g} N^2 s. The paper's loop regulates "
+              "the angles only: the platform keeps moving (see `platform_path.png`)."), ""]
+    if exp is not None:
+        lines += _experiment_section(metrics["experiment"], exp)
+    lines += ["## Figures", ""] + [f"- `{name}`" for name in metrics.get("figures", [])]
+    return "\n".join(lines) + "\n"
+
+
+def _sweep_section(sweep: list[dict]) -> list[str]:
+    if not sweep:
+        return []
+    out = ["## Dependence on l^(0)", "",
+           ("The paper does not give l^(0); the final estimates depend on it (the adaptive "
+           "law only needs the angle errors to vanish, not l^ -> l)."), "",
+           "| l^(0) [m] | final l^ x-z [m] | final l^ y-z [m] | note |", "|---|---|---|---|"]
+    for r in sweep:
+        out.append(f"| {r['lhat0']:g} | {r['final_lhat_xz']:.4f} | {r['final_lhat_yz']:.4f} "
+                   f"| {r['event'] or ''} |")
+    return [*out, ""]
+
+
+def _experiment_section(data: dict, exp: Simulation) -> list[str]:
+    hw, m = data["hardware"], data["metrics"]
+    out = ["## Virtual experiment", "",
+           "Assumed hardware (not from the paper): " + ", ".join(
+               f"{k} = {v:g}" for k, v in hw.items()) + f"; uniform rod I = {exp.params.I:.4g} "
+           "kg m^2; coupled 3-D plant; wheel forces saturated.", ""]
+    if exp.event is not None:
+        out += [f"The virtual experiment stopped early: {exp.event.describe()}.", ""]
+    xz, yz = m["planes"]["xz"], m["planes"]["yz"]
+    out += [(f"Final l^: {xz['final_lhat']:.3f} m (x-z), {yz['final_lhat']:.3f} m (y-z); "
+            f"platform speed at the end {m['final_speed']:.3g} m/s; peak wheel force "
+            f"{m['peak_wheel_force']:.3g} N."), ""]
+    return out
+

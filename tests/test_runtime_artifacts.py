@@ -1,0 +1,51 @@
+"""The runtime reads only generated/, checks hashes, and never imports sympy."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+from omip import artifacts
+
+
+@pytest.fixture(autouse=True)
+def fresh_cache():
+    artifacts.manifest.cache_clear()
+    artifacts.function.cache_clear()
+    yield
+    artifacts.manifest.cache_clear()
+    artifacts.function.cache_clear()
+
+
+def test_runtime_never_imports_sympy(root):
+    code = ("import sys\n"
+            "import omip.cli, omip.reproduce, omip.iosys, omip.experiment\n"
+            "omip.reproduce.reproduce(None, duration=0.5, experiment=True)\n"
+            "bad = sorted(m for m in sys.modules if m.split('.')[0] in ('sympy', 'derive'))\n"
+            "assert not bad, bad\n")
+    subprocess.run([sys.executable, "-c", code], cwd=root, check=True)
+
+
+def test_a_tampered_function_file_is_refused(root, tmp_path, monkeypatch):
+    copy = tmp_path / "generated"
+    shutil.copytree(root / "generated", copy)
+    path = copy / "casadi" / "wheel_forces.casadi"
+    path.write_bytes(path.read_bytes() + b"\n")
+    monkeypatch.setenv("OMIP_GENERATED", str(copy))
+    with pytest.raises(artifacts.ArtifactError, match="does not match its manifest hash"):
+        artifacts.function("wheel_forces")
+    assert artifacts.function("backstepping").name() == "backstepping"
+
+
+def test_missing_artifacts_say_how_to_regenerate(tmp_path, monkeypatch):
+    monkeypatch.setenv("OMIP_GENERATED", str(tmp_path))
+    with pytest.raises(artifacts.ArtifactError, match=r"python3 dev\.py generate"):
+        artifacts.manifest()
+
+
+def test_unknown_function_lists_the_known_ones():
+    with pytest.raises(artifacts.ArtifactError, match="known: backstepping"):
+        artifacts.function("lqr")

@@ -1,0 +1,54 @@
+"""python-control interop: the I/O systems agree with the simulator and the linearization."""
+
+from __future__ import annotations
+
+import control
+import numpy as np
+import pytest
+
+from omip import artifacts
+from omip.iosys import closed_loop_iosys, controller_iosys, plant_iosys
+from omip.params import Initial, Params
+from omip.simulate import simulate
+
+TIGHT = {"rtol": 1e-10, "atol": 1e-12}
+
+
+def test_interconnected_plant_and_controller_match_the_simulator():
+    plant, ctrl = plant_iosys(), controller_iosys()
+    loop = control.interconnect([plant, ctrl], inplist=[], outlist=list(plant.output_labels))
+    T = np.linspace(0.0, 3.0, 301)
+    res = control.input_output_response(loop, T, 0, Initial.paper().vector(),
+                                        solve_ivp_kwargs=TIGHT)
+    sim = simulate(duration=3.0)
+    want = np.array([sim.x[n][-1] for n in plant.state_labels])
+    np.testing.assert_allclose(res.states[:8, -1], want, rtol=0, atol=1e-8)
+
+
+@pytest.mark.parametrize("plant", ["decoupled", "coupled"])
+def test_plant_linearization_equals_the_generated_one(plant):
+    p = Params.paper()
+    lin = control.linearize(plant_iosys(p, plant), np.zeros(8), np.zeros(2))
+    A, B = artifacts.function("linearization_3d")([p.M, p.m, p.l, p.g])
+    np.testing.assert_allclose(lin.A, np.asarray(A), rtol=0, atol=1e-7)
+    np.testing.assert_allclose(lin.B, np.asarray(B), rtol=0, atol=1e-7)
+
+
+def test_params_argument_overrides_fields():
+    sys = plant_iosys()
+    x = np.r_[0, 0, 0.1, 0, 0, 0, 0, 0]
+    a = sys.dynamics(0.0, x, np.zeros(2))
+    b = sys.dynamics(0.0, x, np.zeros(2), params={"l": 0.6})
+    assert b[6] == pytest.approx(a[6] / 2)  # alpha'' ~ g sin(alpha)/l at rest, F = 0
+
+
+def test_closed_loop_recovers_from_a_force_disturbance():
+    loop = closed_loop_iosys()
+    T = np.linspace(0.0, 4.0, 401)
+    U = np.zeros((2, T.size))
+    U[0, (T > 1) & (T < 1.2)] = 1.0  # 1 N push along x for 0.2 s
+    res = control.input_output_response(loop, T, U, Initial.paper().vector(),
+                                        solve_ivp_kwargs=TIGHT)
+    alpha = res.outputs[list(loop.output_labels).index("alpha")]
+    assert np.all(np.isfinite(res.outputs))
+    assert abs(alpha[-1]) < 1e-2 < np.max(np.abs(alpha[(T > 1) & (T < 1.5)]))
