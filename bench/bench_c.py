@@ -6,6 +6,9 @@ Run: ``.venv/bin/python bench/bench_c.py``. Measures, in one run:
   side by side with one call of the generated ``omip_backstepping`` alone;
 * controller code size at ``-Os`` (target <= 4 KiB) and its stack (``-fstack-usage``;
   target: work memory + stack <= 512 B);
+* the planar closed-loop right-hand side (plant + adaptive controller): the generated, jointly
+  simplified ``omip_closed_loop_planar`` against CasADi's code generation of the composition
+  plant(controller(.)) of the generated functions (target: <= 0.6x);
 * full regeneration (derive, verify, emit) wall time (target <= 20 s).
 """
 
@@ -57,6 +60,66 @@ int main(void) {
 """
 
 
+CL_HARNESS = r"""
+#define _POSIX_C_SOURCE 199309L
+#include <stdio.h>
+#include <time.h>
+#include "omip.h"
+int cl_composed(const double** arg, double** res, long long int* iw, double* w, int mem);
+static double now(void) { struct timespec ts; clock_gettime(CLOCK_MONOTONIC, &ts);
+                          return ts.tv_sec + 1e-9 * ts.tv_nsec; }
+int main(void) {
+    const long n = 5000000;
+    double s[5] = {0.0, 0.2, 0.0, 0.0, 0.5}, r[3] = {0.0, 0.0, 0.0};
+    const double p[7] = {0.5, 0.1, 0.3, 9.81, 5.0, 5.0, 2.0};
+    double ds[5], out[3], w[400], F, xe, eb;
+    long long int iw[10];
+    const double *arg[3];
+    double *res[4];
+    volatile double sink = 0.0;
+    double t0, t1, t2;
+    long i;
+    arg[0] = s; arg[1] = r; arg[2] = p;
+    res[0] = ds; res[1] = &F; res[2] = &xe; res[3] = &eb;
+    t0 = now();
+    for (i = 0; i < n; ++i) {
+        s[1] = 0.2 + 1e-9 * (double)(i & 1023);
+        omip_closed_loop_planar(s, r, p, ds, out);
+        sink += ds[3];
+    }
+    t1 = now();
+    for (i = 0; i < n; ++i) {
+        s[1] = 0.2 + 1e-9 * (double)(i & 1023);
+        cl_composed(arg, res, iw, w, 0);
+        sink += ds[3];
+    }
+    t2 = now();
+    printf("%.2f %.2f\n", 1e9 * (t1 - t0) / n, 1e9 * (t2 - t1) / n);
+    return sink == 12345.0;
+}
+"""
+
+
+def composed_closed_loop_c(directory: Path) -> Path:
+    """CasADi codegen of plant(controller(.)) from the generated functions, one plane."""
+    import casadi as ca  # noqa: PLC0415
+
+    from omip import artifacts  # noqa: PLC0415
+
+    s, r, p = ca.SX.sym("s", 5), ca.SX.sym("r", 3), ca.SX.sym("p", 7)
+    M, m, l, g, K1, K2, lam = (p[i] for i in range(7))
+    F, lhat_dot, xe, eb = artifacts.function("backstepping")(
+        ca.vertcat(s[1], s[3], s[4]), r, ca.vertcat(M, m, g, K1, K2, lam))
+    ddq = artifacts.function("planar_dynamics")(s[0:2], s[2:4], F, ca.vertcat(M, m, l, g))
+    fun = ca.Function("cl_composed", [s, r, p],
+                      [ca.vertcat(s[2], s[3], ddq, lhat_dot), F, xe, eb])
+    assert fun.sz_w() <= 400 and fun.sz_iw() <= 10
+    gen = ca.CodeGenerator("cl_composed.c", {"with_header": False, "casadi_int": "long long int"})
+    gen.add(fun)
+    gen.generate(str(directory) + "/")
+    return directory / "cl_composed.c"
+
+
 def _run(cmd: list[str], **kw) -> str:
     return subprocess.run(cmd, check=True, capture_output=True, text=True, **kw).stdout
 
@@ -73,6 +136,15 @@ def main() -> int:
         step_ns, bs_ns = (float(v) for v in _run([str(exe)]).split())
         print(f"omip_control_step: {step_ns:.1f} ns/call (target <= 80 ns); one plane's "
               f"omip_backstepping alone: {bs_ns:.1f} ns; ratio {step_ns / bs_ns:.2f}")
+
+        (t / "cl.c").write_text(CL_HARNESS)
+        _run(["gcc", "-std=c99", "-O2", "-I", str(CDIR), str(t / "cl.c"),
+              str(composed_closed_loop_c(t)), str(CDIR / "omip_model.c"), "-lm",
+              "-o", str(t / "cl")])
+        joint_ns, comp_ns = (float(v) for v in _run([str(t / "cl")]).split())
+        print(f"closed-loop planar RHS: generated joint {joint_ns:.1f} ns, CasADi codegen of "
+              f"the composition {comp_ns:.1f} ns: ratio {joint_ns / comp_ns:.2f} "
+              f"(target <= 0.6)")
 
         objs = []
         for src in ("omip_controller.c", "omip_model.c"):

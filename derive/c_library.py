@@ -16,9 +16,9 @@ from pathlib import Path
 import sympy as sp
 
 from derive import casadi_functions as CF
+from derive import closed_loop, wheels
 from derive import scenario as SC
 from derive import symbols as S
-from derive import wheels
 from derive.to_c import body
 
 TEMPLATES = Path(__file__).resolve().parent / "templates"
@@ -121,6 +121,16 @@ def _backstepping() -> tuple[str, str]:
     return proto, body(exprs, names, [f"out[{i}]" for i in range(4)])
 
 
+def _closed_loop() -> tuple[str, str]:
+    exprs, state, ref = closed_loop.planar_closed_loop()
+    proto = ("void omip_closed_loop_planar(const omip_real s[5], const omip_real r[3],\n"
+             "    const omip_real p[7], omip_real ds[5], omip_real out[3])")
+    names = {**_names(state, "s"), **_names(ref, "r"),
+             **_names((S.M, S.m, S.l, S.g, S.K1, S.K2, S.lam), "p")}
+    return proto, body(list(exprs), names, [*(f"ds[{i}]" for i in range(5)),
+                                            *(f"out[{i}]" for i in range(3))])
+
+
 def _sensor() -> tuple[str, str]:
     proto = "omip_real omip_sensor_angle(omip_real V, omip_real V_min, omip_real V_max)"
     code = ("    omip_real angle;\n" + body([CF.sensor_expression()],
@@ -168,7 +178,7 @@ clean:
 def render() -> dict[str, bytes]:
     """``c/omip.h``, ``c/omip_model.c``, ``c/omip_controller.c``, the simulator, Makefile."""
     parts = [_planar(False), _planar(True), _omip(), _wheel_forces(), _platform_force(),
-             _backstepping(), _sensor()]
+             _backstepping(), _closed_loop(), _sensor()]
     protos = "\n".join(f"{p};" for p, _ in parts)
     header = (TEMPLATES / "omip.h.in").read_text().replace("@BANNER@", BANNER)
     header = header.replace("@PROTOTYPES@", protos)

@@ -22,7 +22,7 @@ import casadi as ca
 import sympy as sp
 
 from derive import backstepping as BS
-from derive import coupled, feedback, linearize, planar, wheels
+from derive import closed_loop, coupled, feedback, linearize, planar, wheels
 from derive import symbols as S
 from derive.to_casadi import translate
 
@@ -149,6 +149,15 @@ def _backstepping(args: list[ca.SX]) -> list[ca.SX]:
     return translate(exprs, env)
 
 
+def _closed_loop(args: list[ca.SX]) -> list[ca.SX]:
+    s, r, p = args
+    exprs, state, ref = closed_loop.planar_closed_loop()
+    env = {**_map(state, s), **_map(ref, r),
+           **_map((S.M, S.m, S.l, S.g, S.K1, S.K2, S.lam), p)}
+    out = translate(list(exprs), env)
+    return [ca.vertcat(*out[:5]), *out[5:]]
+
+
 def _linearization(three_d: bool) -> Callable[[list[ca.SX]], list[ca.SX]]:
     def build(args: list[ca.SX]) -> list[ca.SX]:
         (p,) = args
@@ -209,6 +218,18 @@ SPECS: tuple[Spec, ...] = (
           Port("lhat_dot", (1, 1), "rate of the estimate lhat", ("m/s",)),
           Port("x_e", (1, 1), "tracking error", ("rad",)),
           Port("e_b", (1, 1), "backstepping error", ("rad/s",))), _backstepping),
+    Spec("closed_loop_planar", "paper plant + adaptive backstepping of one plane, simplified "
+         "jointly (alpha'' = u/l + phi; controller M, m, g = plant's, assumption 3)",
+         (Port("s", (5, 1), "state (x, alpha, xdot, alphadot, lhat)",
+               ("m", "rad", "m/s", "rad/s", "m")),
+          Port("r", (3, 1), "reference (alpha_r, alphadot_r, alphaddot_r)",
+               ("rad", "rad/s", "rad/s^2")),
+          Port("p", (7, 1), "parameters (M, m, l, g, K1, K2, lambda)",
+               tuple(_UNITS[s] for s in (S.M, S.m, S.l, S.g, S.K1, S.K2, S.lam)))),
+         (Port("ds", (5, 1), "state rates", ("m/s", "rad/s", "m/s^2", "rad/s^2", "m/s")),
+          Port("F", (1, 1), "force on the platform", ("N",)),
+          Port("x_e", (1, 1), "tracking error", ("rad",)),
+          Port("e_b", (1, 1), "backstepping error", ("rad/s",))), _closed_loop),
     Spec("linearization_planar", "planar linearization about upright (assumption 3)",
          (_pport(_PLANAR_P),), (_A4, _B4), _linearization(three_d=False)),
     Spec("linearization_3d", "3-D linearization about upright (assumption 3)",

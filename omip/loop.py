@@ -23,7 +23,8 @@ import casadi as ca
 from omip import artifacts
 from omip.params import ParameterError, Params
 
-__all__ = ["CONTROLLERS", "N_PARAM", "PLANTS", "SIGNALS", "LoopSpec", "all_finite", "param_vector"]
+__all__ = ["CONTROLLERS", "N_PARAM", "PLANTS", "SIGNALS", "LoopSpec", "all_finite",
+           "joint_applies", "param_vector"]
 
 PLANTS = ("decoupled", "coupled")
 """``decoupled``: the paper's two planes (Eqs. 12-15 or, with I, c, k, Eqs. 10-11);
@@ -60,12 +61,29 @@ def all_finite(v: ca.SX) -> ca.SX:
     return ok
 
 
+def joint_applies(params: Params, controller_params: Params | None, plant: str,
+                  saturate: bool) -> bool:
+    """Whether the jointly simplified closed loop (``closed_loop_planar``) is exact here.
+
+    It is when the plant is the paper's (decoupled, ``I = c = k = 0``), the controller's
+    ``M, m, g`` are the plant's and the wheels are not saturated.
+    """
+    c = controller_params or params
+    return (plant == "decoupled" and not saturate and params.I == params.c == params.k == 0
+            and (c.M, c.m, c.g) == (params.M, params.m, params.g))
+
+
 @dataclass(frozen=True)
 class LoopSpec:
-    """Which plant and controller; builds the SX pieces."""
+    """Which plant and controller; builds the SX pieces.
+
+    ``joint=True`` uses the generated, jointly simplified ``closed_loop_planar`` for the
+    dynamics (see :func:`joint_applies` for when that is exact); the signals are the same.
+    """
 
     plant: str = "decoupled"
     controller: str = "adaptive"
+    joint: bool = False
 
     def __post_init__(self) -> None:
         if self.plant not in PLANTS:
@@ -91,19 +109,13 @@ class LoopSpec:
                 P: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
         """Forces ``(F_x, F_y)``, ``lhat'`` (2) and errors ``(x_e_x, e_b_x, x_e_y, e_b_y)``."""
         law = artifacts.function("backstepping")
-        pc, l_known, l_min, l_max = P[7:13], P[13], P[14], P[15]
+        pc, l_known = P[7:13], P[13]
         forces, rates_l, errors = [], [], []
         for k in (0, 1):
             est = l_known if self.controller == "backstepping" else lhat[k]
             f, ld, xe, eb = law(ca.vertcat(angles[k], rates[k], est), ca.DM.zeros(3), pc)
-            if self.controller == "backstepping":
-                ld = ca.SX(0)
-            elif self.controller == "adaptive-projection":
-                stop = ca.logic_or(ca.logic_and(est <= l_min, ld < 0),
-                                   ca.logic_and(est >= l_max, ld > 0))
-                ld = ca.if_else(stop, 0, ld)
             forces.append(f)
-            rates_l.append(ld)
+            rates_l.append(self._lhat_rate(est, ld, P))
             errors += [xe, eb]
         return ca.vertcat(*forces), ca.vertcat(*rates_l), ca.vertcat(*errors)
 
@@ -121,8 +133,38 @@ class LoopSpec:
         net = artifacts.function("platform_force")(f123, L)
         return net[0:2], f123, net[2]
 
+    def _lhat_rate(self, est: ca.SX, ld: ca.SX, P: ca.SX) -> ca.SX:
+        if self.controller == "backstepping":
+            return ca.SX(0)
+        if self.controller == "adaptive-projection":
+            stop = ca.logic_or(ca.logic_and(est <= P[14], ld < 0),
+                               ca.logic_and(est >= P[15], ld > 0))
+            return ca.if_else(stop, 0, ld)
+        return ld
+
+    def _joint_rhs(self, z: ca.SX, P: ca.SX) -> tuple[ca.SX, ca.SX]:
+        i = _idx()
+        law = artifacts.function("closed_loop_planar")
+        p7 = ca.vertcat(P[7], P[8], P[2], P[9], P[10], P[11], P[12])
+        dz = [None] * z.numel()
+        forces, errors = [], []
+        for k, (pos, ang, est) in enumerate((("x", "alpha", "lhat_x"),
+                                             ("y", "beta", "lhat_y"))):
+            lhat = P[13] if self.controller == "backstepping" else z[i[est]]
+            s = ca.vertcat(z[i[pos]], z[i[ang]], z[4 + k], z[6 + k], lhat)
+            ds, f, xe, eb = law(s, ca.DM.zeros(3), p7)
+            dz[i[pos]], dz[i[ang]], dz[4 + k], dz[6 + k] = ds[0], ds[1], ds[2], ds[3]
+            dz[i[est]] = self._lhat_rate(lhat, ds[4], P)
+            forces.append(f)
+            errors += [xe, eb]
+        force = ca.vertcat(*forces)
+        _, f123, nz = self.actuate(force, P)
+        return ca.vertcat(*dz), ca.vertcat(force, f123, nz, *errors)
+
     def rhs(self, z: ca.SX, P: ca.SX) -> tuple[ca.SX, ca.SX]:
         """Continuous closed loop: ``z'`` and the signal vector :data:`SIGNALS`."""
+        if self.joint:
+            return self._joint_rhs(z, P)
         i = _idx()
         angles = ca.vertcat(z[i["alpha"]], z[i["beta"]])
         rates = ca.vertcat(z[i["alphadot"]], z[i["betadot"]])

@@ -54,7 +54,8 @@ def reproduce(out: Path | None = None, params: Params | None = None,
     findings = evaluate(sim, exp, sweep)
     metrics = {
         "config": {"plant": plant, "controller": controller, "duration": duration,
-                   "dt": sim.meta["dt"], "params": params.as_dict(), "initial": asdict(initial),
+                   "integrator": _integrator(sim.meta), "params": params.as_dict(),
+                   "initial": asdict(initial),
                    "lhat0_source": _lhat0_source(initial)},
         "simulation": run_metrics(sim),
         "claims": [f.as_dict() for f in findings],
@@ -70,6 +71,13 @@ def reproduce(out: Path | None = None, params: Params | None = None,
         (out / "metrics.json").write_text(json.dumps(metrics, indent=2, allow_nan=False) + "\n")
         (out / "report.md").write_text(report_markdown(metrics, sim, exp))
     return metrics
+
+
+def _integrator(meta: dict) -> str:
+    if meta["method"] == "rk4":
+        return f"fixed-step RK4, h = {meta['dt']:g} s"
+    return (f"adaptive Dormand-Prince 5(4), rtol {meta['rtol']:g}, atol {meta['atol']:g}, "
+            f"step <= {meta['h_max']:g} s")
 
 
 def _lhat0_source(initial: Initial) -> str:
@@ -93,7 +101,7 @@ def report_markdown(metrics: dict, sim: Simulation, exp: Simulation | None) -> s
     lines = [
         "# Reproduction of Viet et al. 2012, Section 5 (Figs. 11-16)", "",
         (f"Plant `{cfg['plant']}`, controller `{cfg['controller']}`, {cfg['duration']:g} s, "
-        f"RK4 step {cfg['dt']:g} s, Table 1 parameters, Table 2 initial values "
+        f"{cfg['integrator']}, Table 1 parameters, Table 2 initial values "
         f"(alpha0 = {cfg['initial']['alpha0']:g} rad, beta0 = {cfg['initial']['beta0']:g} rad)."),
         f"**l^(0) = {cfg['initial']['lhat0']:g} m** ({cfg['lhat0_source']}).", "",
     ]

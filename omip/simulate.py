@@ -16,12 +16,14 @@ import casadi as ca
 import numpy as np
 
 from omip import artifacts
-from omip.loop import N_PARAM, SIGNALS, LoopSpec, all_finite, param_vector
+from omip.integrate import dopri_step, rk4
+from omip.jit import compiled
+from omip.loop import N_PARAM, SIGNALS, LoopSpec, all_finite, joint_applies, param_vector
 from omip.params import Initial, ParameterError, Params
 
 __all__ = ["Event", "Simulation", "simulate"]
 
-STATUS = {0: "running", 1: "envelope", 2: "non-finite"}
+STATUS = {0: "running", 1: "envelope", 2: "non-finite", 3: "step budget"}
 
 
 @dataclass(frozen=True)
@@ -63,21 +65,21 @@ class Simulation:
         return {k: float(v[-1]) for k, v in self.x.items()}
 
 
-def _rk4(spec: LoopSpec, z: ca.SX, P: ca.SX, h: float) -> tuple[ca.SX, ca.SX]:
-    k1, sig = spec.rhs(z, P)
-    k2, _ = spec.rhs(z + h / 2 * k1, P)
-    k3, _ = spec.rhs(z + h / 2 * k2, P)
-    k4, _ = spec.rhs(z + h * k3, P)
-    return z + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4), sig
+@cache
+def rhs_function(plant: str, controller: str, joint: bool = False) -> ca.Function:
+    """The closed loop ``(z, P) -> (z', signals)``."""
+    spec = LoopSpec(plant, controller, joint)
+    z, P = ca.SX.sym("z", len(artifacts.state_order("closed_loop"))), ca.SX.sym("P", N_PARAM)
+    return ca.Function("omip_rhs", [z, P], list(spec.rhs(z, P)), ["z", "P"], ["dz", "y"])
 
 
 @cache
-def step_function(plant: str, controller: str, dt: float) -> ca.Function:
+def step_function(plant: str, controller: str, dt: float, joint: bool = False) -> ca.Function:
     """One guarded RK4 step ``(z, P) -> (z_next, [signals; status])``."""
-    spec = LoopSpec(plant, controller)
+    spec = LoopSpec(plant, controller, joint)
     n = len(artifacts.state_order("closed_loop"))
     z, P = ca.SX.sym("z", n), ca.SX.sym("P", N_PARAM)
-    new, sig = _rk4(spec, z, P, dt)
+    new, sig = rk4(spec.rhs, z, P, dt)
     inside = spec.within_envelope(z, P)
     finite = all_finite(new)
     status = ca.if_else(inside, ca.if_else(finite, 0, 2), 1)
@@ -88,15 +90,90 @@ def step_function(plant: str, controller: str, dt: float) -> ca.Function:
 
 
 @cache
-def trajectory_function(plant: str, controller: str, dt: float, steps: int) -> ca.Function:
+def trajectory_function(plant: str, controller: str, dt: float, steps: int,
+                        joint: bool = False) -> ca.Function:
     """``steps`` guarded RK4 steps in one CasADi function (``mapaccum``)."""
-    return step_function(plant, controller, dt).mapaccum("omip_run", steps)
+    return step_function(plant, controller, dt, joint).mapaccum("omip_run", steps)
+
+
+CHUNK = 32
+"""Attempted adaptive steps per call of the compiled stepper."""
+
+
+class _Buffered:
+    """A CasADi function called through preallocated numpy buffers (no per-call conversion).
+
+    Inputs after the first are broadcast over the ``mapaccum`` columns. Not thread-safe:
+    one instance per function and thread.
+    """
+
+    def __init__(self, fun: ca.Function) -> None:
+        self.fun = fun
+        self.buf, self.trigger = fun.buffer()
+        self.args = [np.zeros(fun.size_in(i), order="F") for i in range(fun.n_in())]
+        self.res = [np.zeros(fun.size_out(i), order="F") for i in range(fun.n_out())]
+        for i, a in enumerate(self.args):
+            self.buf.set_arg(i, memoryview(a.reshape(-1, order="F")))
+        for i, r in enumerate(self.res):
+            self.buf.set_res(i, memoryview(r.reshape(-1, order="F")))
+
+    def __call__(self, *args: np.ndarray) -> list[np.ndarray]:
+        for dst, src in zip(self.args, args, strict=True):
+            dst[...] = np.reshape(src, (dst.shape[0], -1))
+        self.trigger()
+        return self.res
+
+
+@cache
+def _buffered_dopri(plant: str, controller: str, joint: bool) -> _Buffered:
+    return _Buffered(dopri_function(plant, controller, joint))
+
+
+@cache
+def dopri_function(plant: str, controller: str, joint: bool = False) -> ca.Function:
+    """:data:`CHUNK` guarded Dormand-Prince steps, compiled (see :mod:`omip.jit`)."""
+    spec = LoopSpec(plant, controller, joint)
+    n = len(artifacts.state_order("closed_loop"))
+    tag = "joint" if joint else "composed"
+    step = dopri_step(spec.rhs, spec.within_envelope, n, len(SIGNALS), N_PARAM,
+                      f"omip_dopri_{plant}_{controller.replace('-', '_')}_{tag}")
+    return compiled(step.mapaccum(step.name() + "_chunk", CHUNK))
+
+
+def _dopri(plant: str, controller: str, joint: bool, z0: np.ndarray, P: list[float],
+           duration: float, tol: tuple[float, float, float]) -> tuple[np.ndarray, np.ndarray,
+                                                                     np.ndarray, int]:
+    """Accepted (t, z, signals) of an adaptive run, and its final status."""
+    rtol, atol, h_max = tol
+    dz0, y0 = (np.asarray(a).ravel() for a in rhs_function(plant, controller, joint)(z0, P))
+    w = np.concatenate([[0.0, min(1e-3, h_max), 0.0], z0, dz0])
+    n = len(z0)
+    Q = np.array([duration, rtol, atol, h_max])
+    chunk = _buffered_dopri(plant, controller, joint)
+    P = np.asarray(P, dtype=float)
+    ts, zs, ys = [np.zeros(1)], [z0[:, None]], [y0[:, None]]
+    for _ in range(MAX_STEPS // CHUNK):
+        W, Y = chunk(w, Q, P)
+        keep = Y[0] > 0.5
+        ts.append(W[0, keep])
+        zs.append(W[3:3 + n, keep])
+        ys.append(Y[1:, keep])
+        w = W[:, -1].copy()
+        if w[2] != 0 or w[0] >= duration:
+            break
+    else:
+        w[2] = 3  # step budget exhausted
+    return np.concatenate(ts), np.hstack(zs), np.hstack(ys), int(w[2])
+
+
+MAX_STEPS = 200_000
 
 
 def simulate(params: Params | None = None, initial: Initial | None = None, *,
              plant: str = "decoupled", controller: str = "adaptive", duration: float = 20.0,
-             dt: float = 1e-3, saturate: bool = False,
-             controller_params: Params | None = None) -> Simulation:
+             method: str = "dopri5", rtol: float = 1e-9, atol: float = 1e-11,
+             h_max: float = 0.5, dt: float = 1e-3, saturate: bool = False,
+             controller_params: Params | None = None, joint: bool | None = None) -> Simulation:
     """Simulate the closed loop from ``initial`` for ``duration`` seconds.
 
     Parameters
@@ -110,12 +187,19 @@ def simulate(params: Params | None = None, initial: Initial | None = None, *,
     controller : {'backstepping', 'adaptive', 'adaptive-projection'}
         Known-l backstepping (uses ``controller_params.l``), the paper's adaptive law, or
         the adaptive law with l^ projected onto [l_min, l_max].
-    duration, dt : float
-        Simulated time and RK4 step [s]; ``0 < dt <= 0.01``, ``dt <= duration <= 3600``.
+    duration : float
+        Simulated time [s], in (0, 3600].
+    method : {'dopri5', 'rk4'}
+        Adaptive Dormand-Prince 5(4) in compiled code (``rtol`` in [1e-13, 1e-3],
+        ``atol`` in [1e-15, 1e-3], step at most ``h_max`` in (0, 1] s), or fixed-step RK4
+        with step ``dt`` in (0, 0.01] s on a uniform grid (CasADi's virtual machine).
     saturate : bool
         Clip each wheel force at ``force_max``.
     controller_params : Params, optional
         The controller's model (M, m, g, gains, known l); default ``params`` (no mismatch).
+    joint : bool, optional
+        Use the jointly simplified closed loop; default: whenever it is exact
+        (:func:`omip.loop.joint_applies`). ``True`` where it is not raises.
 
     Returns
     -------
@@ -123,28 +207,50 @@ def simulate(params: Params | None = None, initial: Initial | None = None, *,
     """
     params = params or Params.paper()
     initial = initial or Initial.paper()
-    if not 0 < dt <= 0.01:
-        raise ParameterError(f"dt = {dt!r} is out of range; allowed (0, 0.01]")
-    if not dt <= duration <= 3600:
-        raise ParameterError(f"duration = {duration!r} is out of range; allowed [{dt:g}, 3600]")
+    _check_options(method, duration, rtol, atol, h_max, dt)
     LoopSpec(plant, controller)  # validates the names
-    steps = round(duration / dt)
-    run = trajectory_function(plant, controller, float(dt), steps + 1)
+    exact = joint_applies(params, controller_params, plant, saturate)
+    if joint and not exact:
+        raise ParameterError("joint = True needs the decoupled paper plant (I = c = k = 0), "
+                             "no saturation and the controller's M, m, g equal to the plant's")
+    joint = exact if joint is None else joint
     P = param_vector(params, saturate=saturate, controller_params=controller_params)
     z0 = np.array(initial.vector())
-    Z, Y = (np.asarray(a) for a in run(z0, P))
-    states = np.hstack([z0[:, None], Z[:, :steps]])
-    status = Y[-1]
+    if method == "rk4":
+        steps = round(duration / dt)
+        Z, Y = (np.asarray(a) for a in trajectory_function(plant, controller, float(dt),
+                                                            steps + 1, joint)(z0, P))
+        t = dt * np.arange(steps + 1)
+        states, sig, status = np.hstack([z0[:, None], Z[:, :steps]]), Y[:-1], Y[-1]
+        bad = np.flatnonzero(status != 0)
+        code, end = (int(status[bad[0]]), int(bad[0]) + 1) if bad.size else (0, steps + 1)
+    else:
+        t, states, sig, code = _dopri(plant, controller, joint, z0, P, duration,
+                                      (rtol, atol, h_max))
+        end = len(t)
     names = artifacts.state_order("closed_loop")
-    t = dt * np.arange(steps + 1)
-    stop = np.flatnonzero(status[: steps + 1] != 0)
-    event, end = None, steps + 1
-    if stop.size:
-        end = int(stop[0]) + 1
-        event = Event(float(t[stop[0]]), STATUS[int(status[stop[0]])],
-                      {n: float(states[i, stop[0]]) for i, n in enumerate(names)})
+    event = None
+    if code != 0:
+        event = Event(float(t[end - 1]), STATUS[code],
+                      {n: float(states[i, end - 1]) for i, n in enumerate(names)})
     return Simulation(
         t=t[:end], x={n: states[i, :end] for i, n in enumerate(names)},
-        s={n: Y[i, :end] for i, n in enumerate(SIGNALS)}, params=params, initial=initial,
+        s={n: sig[i, :end] for i, n in enumerate(SIGNALS)}, params=params, initial=initial,
         plant=plant, controller=controller, event=event,
-        meta={"dt": dt, "duration": duration, "saturate": saturate})
+        meta={"method": method, "dt": dt if method == "rk4" else None, "rtol": rtol,
+              "atol": atol, "h_max": h_max, "duration": duration, "saturate": saturate,
+              "rhs": "joint" if joint else "composed"})
+
+
+def _check_options(method: str, duration: float, rtol: float, atol: float, h_max: float,
+                   dt: float) -> None:
+    if method not in ("dopri5", "rk4"):
+        raise ParameterError(f"method = {method!r} is not one of dopri5, rk4")
+    checks = [("duration", duration, 0.0, 3600.0, "(0, 3600]"),
+              ("rtol", rtol, 1e-13, 1e-3, "[1e-13, 1e-3]"),
+              ("atol", atol, 1e-15, 1e-3, "[1e-15, 1e-3]"),
+              ("h_max", h_max, 0.0, 1.0, "(0, 1]"), ("dt", dt, 0.0, 0.01, "(0, 0.01]")]
+    for name, value, low, high, allowed in checks:
+        closed_low = allowed.startswith("[")
+        if not (low <= value if closed_low else low < value) or not value <= high:
+            raise ParameterError(f"{name} = {value!r} is out of range; allowed {allowed}")

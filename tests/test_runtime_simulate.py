@@ -14,7 +14,7 @@ from omip.simulate import simulate, step_function
 NAMES = artifacts.state_order("closed_loop")
 
 
-def _reference(plant, controller, duration, initial):
+def _reference(plant, controller, duration, initial, t_eval=None):
     """Tight-tolerance solve_ivp (DOP853) on the same closed-loop right-hand side."""
     import casadi as ca  # noqa: PLC0415
 
@@ -25,15 +25,16 @@ def _reference(plant, controller, duration, initial):
     f = ca.Function("f", [z, P], [spec.rhs(z, P)[0]])
     p = param_vector(Params.paper())
     sol = solve_ivp(lambda _t, x: np.asarray(f(x, p)).ravel(), (0, duration), initial.vector(),
-                    method="DOP853", rtol=1e-12, atol=1e-13)
-    return sol.y[:, -1]
+                    method="DOP853", rtol=1e-12, atol=1e-13, t_eval=t_eval)
+    return sol.y if t_eval is not None else sol.y[:, -1]
 
 
+@pytest.mark.parametrize("method", ["dopri5", "rk4"])
 @pytest.mark.parametrize("plant", PLANTS)
 @pytest.mark.parametrize("controller", CONTROLLERS)
-def test_final_state_matches_a_tight_reference(plant, controller):
+def test_final_state_matches_a_tight_reference(plant, controller, method):
     ini = Initial.paper()
-    sim = simulate(plant=plant, controller=controller, duration=5.0)
+    sim = simulate(plant=plant, controller=controller, duration=5.0, method=method)
     ref = _reference(plant, controller, 5.0, ini)
     got = np.array([sim.x[n][-1] for n in NAMES])
     assert np.max(np.abs(got - ref)) < 1e-6
@@ -42,7 +43,7 @@ def test_final_state_matches_a_tight_reference(plant, controller):
 def test_adaptive_lyapunov_function_decreases_as_designed():
     """V3 = x_e^2/2 + e_b^2/2 + (l - lhat)^2/(2 lambda l), V3' = -K1 x_e^2 - K2 e_b^2."""
     p = Params.paper()
-    sim = simulate(controller="adaptive", duration=6.0)
+    sim = simulate(controller="adaptive", duration=6.0, method="rk4")  # uniform grid
     for xe, eb, lh in (("x_e_x", "e_b_x", "lhat_x"), ("x_e_y", "e_b_y", "lhat_y")):
         x_e, e_b, lhat = sim.s[xe], sim.s[eb], sim.x[lh]
         V3 = x_e**2 / 2 + e_b**2 / 2 + (p.l - lhat) ** 2 / (2 * p.lam * p.l)
@@ -62,8 +63,8 @@ def test_known_l_backstepping_drifts_like_the_derivation():
 
 def test_coupled_plant_in_one_plane_equals_the_planar_model():
     ini = Initial.paper(beta0=0.0)
-    a = simulate(initial=ini, plant="decoupled", duration=3.0)
-    b = simulate(initial=ini, plant="coupled", duration=3.0)
+    a = simulate(initial=ini, plant="decoupled", duration=3.0, method="rk4")
+    b = simulate(initial=ini, plant="coupled", duration=3.0, method="rk4")
     for n in ("x", "alpha", "xdot", "alphadot", "lhat_x"):
         np.testing.assert_allclose(a.x[n], b.x[n], rtol=0, atol=1e-12)
     assert np.all(b.x["beta"] == 0.0)
@@ -90,6 +91,17 @@ def test_a_fall_is_reported_with_time_and_state():
     assert "stopped at t = " in sim.event.describe()
 
 
+def test_adaptive_steps_cover_the_run_and_are_accurate_at_every_point():
+    a = simulate(duration=8.0)
+    ref = _reference("decoupled", "adaptive", 8.0, Initial.paper(), t_eval=a.t)
+    assert a.t[0] == 0.0
+    assert a.t[-1] == pytest.approx(8.0, abs=1e-12)
+    assert np.all(np.diff(a.t) > 0)
+    assert np.max(np.diff(a.t)) <= 0.5 + 1e-12
+    got = np.array([a.x[n] for n in NAMES])
+    assert np.max(np.abs(got - ref)) < 1e-6
+
+
 def test_a_start_outside_the_envelope_stops_at_zero():
     sim = simulate(initial=Initial.paper(alpha0=1.3))
     assert sim.event is not None
@@ -110,10 +122,34 @@ def test_the_step_never_returns_non_finite_values():
 
 @pytest.mark.parametrize(("kwargs", "message"), [
     ({"dt": 0.0}, "dt = 0.0 is out of range"), ({"dt": 0.1}, "allowed (0, 0.01]"),
-    ({"duration": 1e5}, "duration = 100000.0"), ({"plant": "rigid"}, "plant = 'rigid'"),
+    ({"duration": 1e5}, "duration = 100000.0"), ({"rtol": 0.1}, "rtol = 0.1"),
+    ({"h_max": 0.0}, "h_max = 0.0"), ({"method": "euler"}, "method = 'euler'"),
+    ({"plant": "rigid"}, "plant = 'rigid'"),
     ({"controller": "pid"}, "controller = 'pid'"),
 ])
 def test_bad_simulation_options_are_refused(kwargs, message):
     with pytest.raises(ParameterError, match=message.replace("(", r"\(").replace("[", r"\[")
                        .replace("]", r"\]")):
         simulate(**kwargs)
+
+
+@pytest.mark.parametrize("controller", CONTROLLERS)
+def test_joint_closed_loop_equals_the_composition(controller):
+    """The generated closed_loop_planar against plant(controller(.)) on the same grid."""
+    a = simulate(controller=controller, duration=4.0, method="rk4", joint=True)
+    b = simulate(controller=controller, duration=4.0, method="rk4", joint=False)
+    assert (a.meta["rhs"], b.meta["rhs"]) == ("joint", "composed")
+    for n in NAMES:
+        np.testing.assert_allclose(a.x[n], b.x[n], rtol=1e-9, atol=1e-11)
+    for n in a.s:
+        np.testing.assert_allclose(a.s[n], b.s[n], rtol=1e-9, atol=1e-10)
+
+
+def test_joint_is_used_only_where_it_is_exact():
+    assert simulate(duration=1.0).meta["rhs"] == "joint"
+    mismatch = Params.paper(M=0.6)
+    assert simulate(duration=1.0, controller_params=mismatch).meta["rhs"] == "composed"
+    assert simulate(Params.paper(I=0.003), duration=1.0).meta["rhs"] == "composed"
+    assert simulate(duration=1.0, saturate=True).meta["rhs"] == "composed"
+    with pytest.raises(ParameterError, match="joint = True needs"):
+        simulate(duration=1.0, plant="coupled", joint=True)

@@ -89,6 +89,8 @@ void omip_wheel_forces(const omip_real F[2], omip_real F123[3]);
 void omip_platform_force(const omip_real F123[3], omip_real L, omip_real F[3]);
 void omip_backstepping(const omip_real s[3], const omip_real r[3], const omip_real p[6],
     omip_real out[4]);
+void omip_closed_loop_planar(const omip_real s[5], const omip_real r[3],
+    const omip_real p[7], omip_real ds[5], omip_real out[3]);
 omip_real omip_sensor_angle(omip_real V, omip_real V_min, omip_real V_max);
 
 /* One control period: both planes (Eqs. 29, 43, 45), wheel forces (Eqs. 17-20 with

@@ -1,0 +1,48 @@
+"""The jointly simplified planar closed loop equals plant(controller(state)).
+
+Under assumption (3), with the controller's M, m, g equal to the plant's, Eq. 29's force makes
+the plant's alpha'' exactly u/l + phi for any lhat (Eqs. 24-29). The generated
+``closed_loop_planar`` relies on that; here it is checked against the composition of the
+printed-equation-independent derivation (planar Newton-Euler with the force law substituted),
+symbolically and numerically, and shown to fail when the assumption is lifted.
+"""
+
+from __future__ import annotations
+
+import sympy as sp
+
+from derive import casadi_functions as CF
+from derive import symbols as S
+from derive.closed_loop import planar_closed_loop
+from derive.identity import zero_check
+
+
+def _composition(full: bool):
+    (xdd, add), (x, a, xd, ad) = CF.planar_expressions(full)
+    (force, lhat_dot, x_e, e_b), (a_b, ad_b, lh_b), ref_b = CF.backstepping_expressions()
+    exprs, state, ref = planar_closed_loop()
+    to_state = {a_b: state[1], ad_b: state[3], lh_b: state[4],
+                **dict(zip(ref_b, ref, strict=True))}
+    plain = {x: state[0], a: state[1], xd: state[2], ad: state[3]}
+    F = force.subs(to_state)
+    accs = [e.subs(plain).subs(S.F_x, F) for e in (xdd, add)]
+    return exprs, [accs[0], accs[1], lhat_dot.subs(to_state), F, x_e.subs(to_state),
+                   e_b.subs(to_state)]
+
+
+def test_closed_loop_equals_plant_of_controller():
+    exprs, composed = _composition(full=False)
+    joint = [exprs[2], exprs[3], exprs[4], exprs[5], exprs[6], exprs[7]]
+    for mine, ref in zip(joint, composed, strict=True):
+        check = zero_check(mine - ref, samples=8, simplify=False)
+        assert check.zero, check
+
+
+def test_the_cancellation_needs_assumption_3():
+    """With rod inertia I (Eqs. 10-11), alpha'' is no longer u/l + phi."""
+    exprs, composed = _composition(full=True)
+    with_inertia = composed[1].subs({S.c: 0, S.k: 0})
+    check = zero_check(exprs[3] - with_inertia, samples=4, simplify=False)
+    assert not check.zero
+    assert sp.Symbol("I", positive=True) in with_inertia.free_symbols or S.I in \
+        with_inertia.free_symbols
