@@ -113,7 +113,8 @@ def composed_closed_loop_c(directory: Path) -> Path:
     ddq = artifacts.function("planar_dynamics")(s[0:2], s[2:4], F, ca.vertcat(M, m, l, g))
     fun = ca.Function("cl_composed", [s, r, p],
                       [ca.vertcat(s[2], s[3], ddq, lhat_dot), F, xe, eb])
-    assert fun.sz_w() <= 400 and fun.sz_iw() <= 10
+    assert fun.sz_w() <= 400
+    assert fun.sz_iw() <= 10
     gen = ca.CodeGenerator("cl_composed.c", {"with_header": False, "casadi_int": "long long int"})
     gen.add(fun)
     gen.generate(str(directory) + "/")

@@ -41,5 +41,7 @@ def planar_closed_loop() -> tuple[tuple[sp.Expr, ...], tuple[sp.Symbol, ...],
     force = fl.force_law.subs(fl.u_sym, u)
     exprs = (xd, ad, x_acc, alpha_acc, BS.in_state(des.lhat_dot, des), force, des.x_e,
              des.e_b)
-    return (tuple(e.subs(plain) for e in exprs),
+    # sin(2a), cos(2a), tan(a) in terms of sin(a), cos(a): two transcendental calls in all
+    trig = {sp.tan(a): sp.sin(a) / sp.cos(a)}
+    return (tuple(sp.expand_trig(e.subs(plain)).subs(trig) for e in exprs),
             (x, a, xd, ad, lh), (r0, r1, r2))

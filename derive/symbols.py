@@ -88,9 +88,10 @@ DESCRIPTIONS[l_hat] = SymbolInfo("lhat", "adaptive estimate of l", "m")
 STATE_ORDER: dict[str, tuple[str, ...]] = {
     "planar": ("x", "alpha", "xdot", "alphadot"),
     "omip": ("x", "y", "alpha", "beta", "xdot", "ydot", "alphadot", "betadot"),
-    # the runtime's closed loop: the 3-D state, then the two adaptive estimates
+    # the runtime's closed loop: the 3-D state, the two adaptive estimates, then the
+    # outer loop's reference filter (alpha_r, alpha_r', beta_r, beta_r'); zero without it
     "closed_loop": ("x", "y", "alpha", "beta", "xdot", "ydot", "alphadot", "betadot",
-                    "lhat_x", "lhat_y"),
+                    "lhat_x", "lhat_y", "ref_x", "refdot_x", "ref_y", "refdot_y"),
 }
 PLANAR_Q = (x, alpha)
 OMIP_Q = (x, y, alpha, beta)

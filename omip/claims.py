@@ -132,8 +132,9 @@ def evaluate(sim: Simulation, experiment: Simulation | None,
                        f"max |F_i| for t >= {CONVERGE_BY:g} s: {_fmt(late, 'N')}",
                        {"max_wheel_force_late": late}))
     lx, ly = _final_lhat(sim)
-    if sim.controller == "backstepping":
-        out.append(Finding(by["lhat_simulation"], None, "known-l controller: no estimate", {}))
+    if not sim.controller.startswith("adaptive"):
+        out.append(Finding(by["lhat_simulation"], None,
+                           f"{sim.controller} has no estimate l^", {}))
         return out + _experiment_findings(by, sim, experiment)
     need = {"xz": lhat0_for(sweep, "xz", 0.57), "yz": lhat0_for(sweep, "yz", 0.18)}
     ok = abs(lx - 0.57) <= LHAT_TOL and abs(ly - 0.18) <= LHAT_TOL

@@ -125,11 +125,11 @@ def sample_function(controller: str, hw_key: tuple) -> ca.Function:
     w = ca.SX.sym("w", n + 6)  # closed-loop state, last measurement (2), rate (2), command (2)
     P, H, noise = ca.SX.sym("P", N_PARAM), ca.SX.sym("H", 7), ca.SX.sym("noise", 2)
     z, last, rate, held = w[:n], w[n:n + 2], w[n + 2:n + 4], w[n + 4:n + 6]
-    angles = ca.vertcat(z[2], z[3])
+    angles = ca.vertcat(z[2], z[3])  # closed-loop order: x, y, alpha, beta, ...
     meas = ca.vertcat(*(_measure(angles[k], noise[k], H) for k in (0, 1)))
     filt = ts / (H[4] + ts)
     rate_new = rate + filt * ((meas - last) / ts - rate)
-    force, lhat_dot, errors = spec.control(meas, rate_new, z[8:10], P)
+    force, rates_c, errors = spec.control(z, meas, rate_new, P)
     delay = H[5]
     command = ca.if_else(delay > 0, held, force)
     applied, f123, nz = spec.actuate(command, P)
@@ -137,7 +137,7 @@ def sample_function(controller: str, hw_key: tuple) -> ca.Function:
     x = z[:8]
 
     def f(xx: ca.SX) -> ca.SX:
-        return ca.vertcat(xx[4:8], spec.acceleration(ca.vertcat(xx, z[8:10]), applied, P))
+        return ca.vertcat(xx[4:8], spec.acceleration(ca.vertcat(xx, z[8:]), applied, P))
 
     for _ in range(substeps):
         k1 = f(x)
@@ -145,8 +145,9 @@ def sample_function(controller: str, hw_key: tuple) -> ca.Function:
         k3 = f(x + h / 2 * k2)
         k4 = f(x + h * k3)
         x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    lhat = z[8:10] + ts * lhat_dot
-    new = ca.vertcat(x, lhat, meas, rate_new, force)
+    names = artifacts.state_order("closed_loop")
+    ctrl = z[8:] + ts * ca.vertcat(*(rates_c[nm] for nm in names[8:]))  # forward Euler
+    new = ca.vertcat(x, ctrl, meas, rate_new, force)
     inside = spec.within_envelope(z, P)
     finite = all_finite(new)
     status = ca.if_else(inside, ca.if_else(finite, 0, 2), 1)

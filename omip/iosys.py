@@ -9,9 +9,8 @@ Signal names come from the manifest (``state_order``)::
 
     plant       states  x, y, alpha, beta, xdot, ydot, alphadot, betadot
                 inputs  F_x, F_y                     outputs  the states
-    controller  states  lhat_x, lhat_y
-                inputs  alpha, beta, alphadot, betadot
-                outputs F_x, F_y
+    controller  states  lhat_x, lhat_y, ref_x, refdot_x, ref_y, refdot_y
+                inputs  the plant states          outputs F_x, F_y
     closed loop states  the closed-loop order (plant, then lhat_x, lhat_y)
                 inputs  d_x, d_y (force disturbances)  outputs  states, F_x, F_y
 """
@@ -30,9 +29,6 @@ from omip.params import Params
 
 __all__ = ["closed_loop_iosys", "controller_iosys", "plant_iosys"]
 
-_MEASURED = ("alpha", "beta", "alphadot", "betadot")
-
-
 @cache
 def _plant_fn(plant: str) -> ca.Function:
     spec = LoopSpec(plant, "adaptive")
@@ -45,9 +41,12 @@ def _plant_fn(plant: str) -> ca.Function:
 @cache
 def _controller_fn(controller: str) -> ca.Function:
     spec = LoopSpec("decoupled", controller)
-    lh, y, P = ca.SX.sym("lhat", 2), ca.SX.sym("y", 4), ca.SX.sym("P", N_PARAM)
-    force, lhat_dot, _ = spec.control(y[0:2], y[2:4], lh, P)
-    return ca.Function("controller", [lh, y, P], [lhat_dot, force])
+    names = artifacts.state_order("closed_loop")
+    xc, y, P = ca.SX.sym("xc", len(names) - 8), ca.SX.sym("y", 8), ca.SX.sym("P", N_PARAM)
+    z = ca.vertcat(y, xc)
+    force, rates_c, _ = spec.control(z, y[2:4], y[6:8], P)
+    return ca.Function("controller", [xc, y, P],
+                       [ca.vertcat(*(rates_c[n] for n in names[8:])), force])
 
 
 @cache
@@ -58,9 +57,11 @@ def _loop_fn(plant: str, controller: str) -> ca.Function:
     i = {name: k for k, name in enumerate(artifacts.state_order("closed_loop"))}
     angles = ca.vertcat(z[i["alpha"]], z[i["beta"]])
     rates = ca.vertcat(z[i["alphadot"]], z[i["betadot"]])
-    force, lhat_dot, _ = spec.control(angles, rates, z[8:10], P)
+    force, rates_c, _ = spec.control(z, angles, rates, P)
     applied, _, _ = spec.actuate(force, P)
-    dz = ca.vertcat(z[4:8], spec.acceleration(z, applied + d, P), lhat_dot)
+    names = artifacts.state_order("closed_loop")
+    dz = ca.vertcat(z[4:8], spec.acceleration(z, applied + d, P),
+                    *(rates_c[n] for n in names[8:]))
     return ca.Function("loop", [z, d, P], [dz, force])
 
 
@@ -85,7 +86,7 @@ def plant_iosys(params: Params | None = None, plant: str = "decoupled",
 
 def controller_iosys(params: Params | None = None, controller: str = "adaptive",
                      name: str = "omip_controller") -> control.NonlinearIOSystem:
-    """Both planes' (adaptive) backstepping: angles and rates in, ``(F_x, F_y)`` out."""
+    """Both planes' controller: the plant state in, ``(F_x, F_y)`` out."""
     base = params or Params.paper()
     fn = _controller_fn(controller)
 
@@ -96,8 +97,8 @@ def controller_iosys(params: Params | None = None, controller: str = "adaptive",
         return np.asarray(fn(x, u, _vector(base, params))[1]).ravel()
 
     return control.NonlinearIOSystem(
-        updfcn, outfcn, inputs=_MEASURED, outputs=("F_x", "F_y"), states=("lhat_x", "lhat_y"),
-        name=name)
+        updfcn, outfcn, inputs=artifacts.state_order("omip"), outputs=("F_x", "F_y"),
+        states=artifacts.state_order("closed_loop")[8:], name=name)
 
 
 def closed_loop_iosys(params: Params | None = None, plant: str = "decoupled",

@@ -167,5 +167,6 @@ class Initial:
         """The closed-loop state (manifest ``state_order['closed_loop']``)."""
         values = {"x": self.x0, "y": self.y0, "alpha": self.alpha0, "beta": self.beta0,
                   "xdot": self.xdot0, "ydot": self.ydot0, "alphadot": self.alphadot0,
-                  "betadot": self.betadot0, "lhat_x": self.lhat0, "lhat_y": self.lhat0}
+                  "betadot": self.betadot0, "lhat_x": self.lhat0, "lhat_y": self.lhat0,
+                  "ref_x": 0.0, "refdot_x": 0.0, "ref_y": 0.0, "refdot_y": 0.0}
         return [values[name] for name in artifacts.state_order("closed_loop")]

@@ -48,9 +48,10 @@ def reproduce(out: Path | None = None, params: Params | None = None,
     params = params or Params.paper()
     initial = initial or Initial.paper()
     sim = simulate(params, initial, plant=plant, controller=controller, duration=duration)
-    sweep = _sweep(params, initial, plant, duration) if controller != "backstepping" else []
+    adaptive = controller.startswith("adaptive")
+    sweep = _sweep(params, initial, plant, duration) if adaptive else []
     exp = (run_experiment(params, initial, controller=controller, duration=duration)
-           if experiment and controller != "backstepping" else None)
+           if experiment else None)
     findings = evaluate(sim, exp, sweep)
     metrics = {
         "config": {"plant": plant, "controller": controller, "duration": duration,

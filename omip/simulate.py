@@ -16,6 +16,7 @@ import casadi as ca
 import numpy as np
 
 from omip import artifacts
+from omip.designs import OuterLoop
 from omip.integrate import dopri_step, rk4
 from omip.jit import compiled
 from omip.loop import N_PARAM, SIGNALS, LoopSpec, all_finite, joint_applies, param_vector
@@ -173,7 +174,8 @@ def simulate(params: Params | None = None, initial: Initial | None = None, *,
              plant: str = "decoupled", controller: str = "adaptive", duration: float = 20.0,
              method: str = "dopri5", rtol: float = 1e-9, atol: float = 1e-11,
              h_max: float = 0.5, dt: float = 1e-3, saturate: bool = False,
-             controller_params: Params | None = None, joint: bool | None = None) -> Simulation:
+             controller_params: Params | None = None, joint: bool | None = None,
+             outer: OuterLoop | None = None) -> Simulation:
     """Simulate the closed loop from ``initial`` for ``duration`` seconds.
 
     Parameters
@@ -184,9 +186,11 @@ def simulate(params: Params | None = None, initial: Initial | None = None, *,
         Initial state (default: Table 2 and the documented l^(0)).
     plant : {'decoupled', 'coupled'}
         The paper's two planes, or the 3-D rod on the universal joint.
-    controller : {'backstepping', 'adaptive', 'adaptive-projection'}
-        Known-l backstepping (uses ``controller_params.l``), the paper's adaptive law, or
-        the adaptive law with l^ projected onto [l_min, l_max].
+    controller : str
+        One of :data:`omip.loop.CONTROLLERS`:
+        Known-l backstepping (uses ``controller_params.l``), the paper's adaptive law, the
+        adaptive law with l^ projected onto [l_min, l_max], known-l backstepping with the
+        outer platform loop, or LQR (:mod:`omip.designs`).
     duration : float
         Simulated time [s], in (0, 3600].
     method : {'dopri5', 'rk4'}
@@ -200,6 +204,9 @@ def simulate(params: Params | None = None, initial: Initial | None = None, *,
     joint : bool, optional
         Use the jointly simplified closed loop; default: whenever it is exact
         (:func:`omip.loop.joint_applies`). ``True`` where it is not raises.
+    outer : OuterLoop, optional
+        Gains of the platform loop of ``backstepping-outer`` (default
+        :class:`omip.designs.OuterLoop`).
 
     Returns
     -------
@@ -209,12 +216,14 @@ def simulate(params: Params | None = None, initial: Initial | None = None, *,
     initial = initial or Initial.paper()
     _check_options(method, duration, rtol, atol, h_max, dt)
     LoopSpec(plant, controller)  # validates the names
-    exact = joint_applies(params, controller_params, plant, saturate)
+    exact = joint_applies(params, controller_params, plant, saturate, controller)
     if joint and not exact:
-        raise ParameterError("joint = True needs the decoupled paper plant (I = c = k = 0), "
-                             "no saturation and the controller's M, m, g equal to the plant's")
+        raise ParameterError("joint = True needs a backstepping controller without the outer "
+                             "loop, the decoupled paper plant (I = c = k = 0), no saturation "
+                             "and the controller's M, m, g equal to the plant's")
     joint = exact if joint is None else joint
-    P = param_vector(params, saturate=saturate, controller_params=controller_params)
+    P = param_vector(params, saturate=saturate, controller_params=controller_params,
+                     outer=outer)
     z0 = np.array(initial.vector())
     if method == "rk4":
         steps = round(duration / dt)

@@ -79,10 +79,11 @@ def test_a_guard_trip_is_reported_not_plotted_as_nan(tmp_path, capsys):
     assert {c["verdict"] for c in metrics["claims"][:4]} <= {"not reproduced", "not measurable"}
 
 
-def test_known_l_backstepping_has_no_estimate_claim(tmp_path):
-    metrics = main(["reproduce", "--out", str(tmp_path), "--controller", "backstepping",
-                    "--duration", "5"])
-    assert metrics == 0
+@pytest.mark.parametrize("controller", ["backstepping", "backstepping-outer", "lqr"])
+def test_controllers_without_an_estimate_have_no_estimate_claim(tmp_path, controller):
+    code = main(["reproduce", "--out", str(tmp_path), "--controller", controller,
+                 "--duration", "5"])
+    assert code == 0
     data = _strict_json((tmp_path / "metrics.json").read_text())
     assert data["claims"][3]["verdict"] == "not measurable"
 

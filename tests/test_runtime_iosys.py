@@ -21,6 +21,7 @@ def test_interconnected_plant_and_controller_match_the_simulator():
     res = control.input_output_response(loop, T, 0, Initial.paper().vector(),
                                         solve_ivp_kwargs=TIGHT)
     sim = simulate(duration=3.0)
+    assert list(loop.state_labels)[8:] == ["omip_controller_" + n for n in ctrl.state_labels]
     want = np.array([sim.x[n][-1] for n in plant.state_labels])
     np.testing.assert_allclose(res.states[:8, -1], want, rtol=0, atol=1e-8)
 

@@ -270,25 +270,25 @@ void omip_backstepping(const omip_real s[3], const omip_real r[3], const omip_re
 void omip_closed_loop_planar(const omip_real s[5], const omip_real r[3],
     const omip_real p[7], omip_real ds[5], omip_real out[3])
 {
-    const omip_real t0 = (OMIP_R(1.0)/((OMIP_COS(s[1]))));
-    const omip_real t1 = OMIP_R(2.0)*s[1];
-    const omip_real t2 = (s[3]*s[3])*p[1]*OMIP_SIN(t1)/(OMIP_R(2.0)*p[0] - p[1]*OMIP_COS(t1) + p[1]);
-    const omip_real t3 = s[1] - r[0];
-    const omip_real t4 = p[4]*s[1] - p[4]*r[0] + s[3] - r[1];
-    const omip_real t5 = (p[4]*p[4])*t3 - p[4]*t4 - p[5]*t4 - s[1] + r[0] + r[2] + t2;
-    const omip_real t6 = -t5;
-    const omip_real t7 = t2 + s[4]*t6/p[2];
-    const omip_real t8 = OMIP_SIN(s[1]);
-    const omip_real t9 = p[3]*t8;
-    const omip_real t10 = s[4]*t5;
+    const omip_real t0 = OMIP_COS(s[1]);
+    const omip_real t1 = (OMIP_R(1.0)/(t0));
+    const omip_real t2 = OMIP_SIN(s[1]);
+    const omip_real t3 = p[3]*t2;
+    const omip_real t4 = OMIP_R(2.0)*(s[3]*s[3])*p[1]*t0*t2/(OMIP_R(2.0)*p[0] - p[1]*(OMIP_R(2.0)*(t0*t0) + OMIP_R(-1.0)) + p[1]);
+    const omip_real t5 = s[1] - r[0];
+    const omip_real t6 = p[4]*s[1] - p[4]*r[0] + s[3] - r[1];
+    const omip_real t7 = (p[4]*p[4])*t5 - p[4]*t6 - p[5]*t6 - s[1] + r[0] + r[2] + t4;
+    const omip_real t8 = -t7;
+    const omip_real t9 = t4 + s[4]*t8/p[2];
+    const omip_real t10 = s[4]*t7;
     ds[0] = s[2];
     ds[1] = s[3];
-    ds[2] = p[3]*OMIP_TAN(s[1]) + p[2]*t0*t7;
-    ds[3] = -t7;
-    ds[4] = p[6]*t4*t6;
-    out[0] = t0*(-p[0]*t10 + p[0]*t9 - p[1]*t10*(t8*t8) + p[1]*t9);
-    out[1] = t3;
-    out[2] = t4;
+    ds[2] = t1*(p[2]*t9 + t3);
+    ds[3] = -t9;
+    ds[4] = p[6]*t6*t8;
+    out[0] = t1*(-p[0]*t10 + p[0]*t3 - p[1]*t10*(t2*t2) + p[1]*t3);
+    out[1] = t5;
+    out[2] = t6;
 }
 
 omip_real omip_sensor_angle(omip_real V, omip_real V_min, omip_real V_max)

@@ -1,0 +1,150 @@
+"""``omip compare``: the controllers side by side on the same scenarios.
+
+Nominal runs (continuous control, the paper's plant) of every controller of
+:data:`omip.loop.CONTROLLERS` on a few scenarios, with the metrics of
+:func:`omip.metrics.run_metrics`; then the robustness study of :mod:`omip.robustness`
+(Monte Carlo, region of attraction, disk margins). Writes figures, ``metrics.json`` and
+``report.md``.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from omip import robustness
+from omip.loop import CONTROLLERS
+from omip.metrics import run_metrics
+from omip.params import Initial, Params
+from omip.simulate import Simulation, simulate
+
+__all__ = ["SCENARIOS", "compare"]
+
+SCENARIOS = {
+    "table2": ("Table 2: alpha0 = 0.2, beta0 = 0.1 rad", {}, {}),
+    "large": ("large start: alpha0 = 0.6, beta0 = -0.4 rad", {"alpha0": 0.6, "beta0": -0.4},
+              {}),
+    "wrong_l": ("wrong l: the controller's model has l = 0.45 m (true 0.3 m); adaptive "
+                "laws start from l^(0) = 0.45 m", {"lhat0": 0.45}, {"l": 0.45}),
+}
+"""name -> (description, Initial overrides, controller-model overrides)."""
+
+COLUMNS = (
+    ("settling_time", "settling [s]", ".3g"),
+    ("overshoot", "overshoot [rad]", ".3g"),
+    ("peak_wheel_force", "peak wheel force [N]", ".3g"),
+    ("control_energy", "energy [N^2 s]", ".3g"),
+    ("platform_displacement", "platform displacement [m]", ".3g"),
+    ("final_speed", "final speed [m/s]", ".3g"),
+    ("final_lhat", "final l^ x / y [m]", ""),
+)
+
+
+def _row(controller: str, sim: Simulation) -> dict:
+    m = run_metrics(sim)
+    planes = m["planes"]
+    return {
+        "controller": controller,
+        "settling_time": m["settling_time"],
+        "overshoot": max(planes["xz"]["overshoot"], planes["yz"]["overshoot"]),
+        "peak_wheel_force": m["peak_wheel_force"],
+        "control_energy": m["control_energy"],
+        "platform_displacement": m["platform_displacement"],
+        "final_speed": m["final_speed"],
+        "final_lhat": ([planes["xz"]["final_lhat"], planes["yz"]["final_lhat"]]
+                       if controller.startswith("adaptive") else None),
+        "event": m["event"],
+    }
+
+
+def _cell(row: dict, key: str, fmt: str) -> str:
+    v = row[key]
+    if v is None:
+        return "never" if key == "settling_time" else "-"
+    if key == "final_lhat":
+        return f"{v[0]:.3f} / {v[1]:.3f}"
+    return format(v, fmt)
+
+
+def _figure(out: Path, name: str, title: str, runs: dict[str, Simulation]) -> str:
+    fig = Figure(figsize=(7.0, 5.2))
+    ax1, ax2 = fig.add_subplot(2, 1, 1), fig.add_subplot(2, 1, 2)
+    for controller, sim in runs.items():
+        for arr in (sim.t, sim.x["alpha"], sim.x["x"]):
+            if not np.all(np.isfinite(arr)):
+                raise ValueError("refusing to plot non-finite data")
+        ax1.plot(sim.t, sim.x["alpha"], label=controller, lw=1)
+        ax2.plot(sim.t, sim.x["x"], label=controller, lw=1)
+    ax1.set_title(title, fontsize=10)
+    ax1.set_ylabel("alpha [rad]")
+    ax2.set_ylabel("platform x [m]")
+    ax2.set_xlabel("t [s]")
+    for ax in (ax1, ax2):
+        ax.grid(alpha=0.3)
+    ax1.legend(fontsize=7)
+    fig.tight_layout()
+    path = out / f"compare_{name}.png"
+    fig.savefig(path, dpi=110)
+    return path.name
+
+
+def nominal(duration: float = 20.0) -> dict[str, dict[str, Simulation]]:
+    """Every controller on every scenario."""
+    params = Params.paper()
+    runs = {}
+    for name, (_, ini, model) in SCENARIOS.items():
+        initial = Initial.paper(**ini)
+        cparams = params.with_(**model) if model else None
+        runs[name] = {c: simulate(params, initial, controller=c, duration=duration,
+                                  controller_params=cparams) for c in CONTROLLERS}
+    return runs
+
+
+def compare(out: Path | None = None, *, duration: float = 20.0, runs: int = 3000,
+            seed: int = 1, progress: bool = True) -> dict:
+    """Run the comparison; write figures, ``metrics.json`` and ``report.md`` to ``out``."""
+    sims = nominal(duration)
+    table = {name: [_row(c, sim) for c, sim in by.items()] for name, by in sims.items()}
+    study = robustness.study(runs=runs, seed=seed, progress=progress)
+    metrics = {"duration": duration, "scenarios": {k: v[0] for k, v in SCENARIOS.items()},
+               "nominal": table, "robustness": study.summary(),
+               "lqr_weights": asdict(robustness.LqrWeights()),
+               "outer_loop": asdict(robustness.OuterLoop())}
+    if out is not None:
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        figures = [_figure(out, name, SCENARIOS[name][0], by) for name, by in sims.items()]
+        figures += study.figures(out)
+        metrics["figures"] = figures
+        (out / "metrics.json").write_text(json.dumps(metrics, indent=2, allow_nan=False) + "\n")
+        (out / "report.md").write_text(_report(metrics, study))
+    return metrics
+
+
+def _report(metrics: dict, study: robustness.Study) -> str:
+    lines = ["# Controllers compared: backstepping, adaptive, outer loop, LQR", "",
+             "Nominal runs: the paper's plant (decoupled, Table 1), continuous control, "
+             f"{metrics['duration']:g} s. Settling: |alpha|, |beta| < 1e-3 rad for good; "
+             "overshoot: swing past zero; energy: sum of F_i^2 dt over the wheels.", "",
+             "LQR weights (Bryson's rule): " + ", ".join(
+                 f"{k} = {v:g}" for k, v in metrics["lqr_weights"].items())
+             + ". Outer loop: " + ", ".join(f"{k} = {v:g}"
+                                            for k, v in metrics["outer_loop"].items()) + ".",
+             ""]
+    for name, rows in metrics["nominal"].items():
+        lines += [f"## {metrics['scenarios'][name]}", "",
+                  "| controller | " + " | ".join(h for _, h, _ in COLUMNS) + " |",
+                  "|---" * (len(COLUMNS) + 1) + "|"]
+        for row in rows:
+            cells = [_cell(row, k, f) for k, _, f in COLUMNS]
+            lines.append(f"| {row['controller']} | " + " | ".join(cells) + " |")
+            if row["event"]:
+                lines.append(f"| | {row['event']['description']} |")
+        lines.append("")
+    lines += study.markdown()
+    lines += ["## Figures", ""] + [f"- `{f}`" for f in metrics.get("figures", [])]
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,113 @@
+"""Controller designs that are not in the paper: LQR and the outer platform loop.
+
+Both are designed here from the generated linearization with python-control, with the
+weights and gains documented, and enter the closed loop through the parameter vector.
+
+LQR (``lqr``): per axis, state ``(s, angle, s', angle')`` of the planar linearization about
+upright (``linearization_planar``), Bryson's rule for the weights: ``Q = diag(1/s_max^2,
+1/angle_max^2, 1/v_max^2, 1/rate_max^2)``, ``R = 1/F_max^2``. The 3-D design on
+``linearization_3d`` gives the same gain in both axes (the linearization decouples), which
+:func:`lqr_gain_3d` exposes and the tests check.
+
+Outer loop (``backstepping-outer``): the paper's controller regulates the angles only, and
+the platform drifts. A slow loop commands the angle reference ``alpha_r = -(k_p s + k_v s')``
+(clipped to ``+-limit``) through a critically damped second-order filter whose states give
+``alpha_r, alpha_r', alpha_r''`` exactly. The inner loop's Lyapunov argument holds for any
+reference with known derivatives (the design was redone for a general ``x_r(t)``), so it is
+untouched. Holding the rod at ``alpha_r`` needs ``s'' = g tan(alpha_r)``, so to first order
+``s'' = -g (k_p s + k_v s')``: with the defaults ``omega = sqrt(g k_p) = 0.54 rad/s`` and
+damping ``g k_v / (2 omega) = 0.72``, slower than the inner loop (-5 +- i) and the filter.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cache
+
+import control
+import numpy as np
+
+from omip import artifacts
+from omip.params import ParameterError, Params
+
+__all__ = ["LqrWeights", "OuterLoop", "lqr_gain", "lqr_gain_3d"]
+
+
+@dataclass(frozen=True)
+class LqrWeights:
+    """Bryson's-rule bounds: platform travel [m], angle [rad], speeds, force [N]."""
+
+    s_max: float = 0.5
+    angle_max: float = 0.05
+    v_max: float = 0.5
+    rate_max: float = 0.5
+    force_max: float = 2.0
+
+    def __post_init__(self) -> None:
+        for name in ("s_max", "angle_max", "v_max", "rate_max", "force_max"):
+            v = getattr(self, name)
+            if not 0 < v < np.inf:
+                raise ParameterError(f"{name} = {v!r} is out of range; allowed (0, inf)")
+
+    def matrices(self) -> tuple[np.ndarray, np.ndarray]:
+        """``Q`` (4x4) and ``R`` (1x1)."""
+        q = [self.s_max, self.angle_max, self.v_max, self.rate_max]
+        return np.diag([1 / v**2 for v in q]), np.array([[1 / self.force_max**2]])
+
+
+@dataclass(frozen=True)
+class OuterLoop:
+    """Gains of the platform loop.
+
+    ``k_p`` [rad/m], ``k_v`` [rad s/m], filter ``wn`` [rad/s] and damping ``zeta``, and the
+    limit of the angle command [rad]; all > 0, the limit below 1 rad.
+    """
+
+    k_p: float = 0.03
+    k_v: float = 0.08
+    wn: float = 4.0
+    zeta: float = 1.0
+    limit: float = 0.1
+
+    def __post_init__(self) -> None:
+        for name, high in (("k_p", np.inf), ("k_v", np.inf), ("wn", np.inf), ("zeta", np.inf),
+                           ("limit", 1.0)):
+            v = getattr(self, name)
+            if not 0 < v < high:
+                raise ParameterError(f"{name} = {v!r} is out of range; allowed (0, {high:g})")
+
+    def vector(self) -> list[float]:
+        """``(k_p, k_v, wn, zeta, limit)``."""
+        return [self.k_p, self.k_v, self.wn, self.zeta, self.limit]
+
+
+def _planar(params: Params) -> tuple[np.ndarray, np.ndarray]:
+    A, B = artifacts.function("linearization_planar")([params.M, params.m, params.l, params.g])
+    return np.asarray(A), np.asarray(B)
+
+
+@cache
+def _gain(key: tuple[float, ...], weights: LqrWeights) -> tuple[float, ...]:
+    M, m, l, g = key
+    A, B = _planar(Params.paper(M=M, m=m, l=l, g=g))
+    Q, R = weights.matrices()
+    K, _, _ = control.lqr(A, B, Q, R)
+    return tuple(float(v) for v in np.asarray(K).ravel())
+
+
+def lqr_gain(params: Params, weights: LqrWeights | None = None) -> np.ndarray:
+    """Per-axis LQR gain ``K`` (4,) with ``F = -K (s, angle, s', angle')``."""
+    return np.array(_gain((params.M, params.m, params.l, params.g), weights or LqrWeights()))
+
+
+def lqr_gain_3d(params: Params, weights: LqrWeights | None = None) -> np.ndarray:
+    """The 3-D design (2x8) on ``linearization_3d`` with the same per-axis weights."""
+    w = weights or LqrWeights()
+    A, B = artifacts.function("linearization_3d")([params.M, params.m, params.l, params.g])
+    Q4, R1 = w.matrices()
+    order = artifacts.state_order("omip")
+    axis = {"x": 0, "y": 0, "alpha": 1, "beta": 1, "xdot": 2, "ydot": 2, "alphadot": 3,
+            "betadot": 3}
+    Q = np.diag([Q4[axis[n], axis[n]] for n in order])
+    K, _, _ = control.lqr(np.asarray(A), np.asarray(B), Q, np.eye(2) * R1[0, 0])
+    return np.asarray(K)
