@@ -1,4 +1,4 @@
-"""Command line: ``omip reproduce``.
+"""Command line: ``omip reproduce`` and ``omip compare``.
 
 Usage errors and out-of-range values exit with status 2 and one line on stderr that names
 the option and its allowed range; no traceback.
@@ -27,6 +27,13 @@ def _number(text: str) -> float:
         return float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+
+
+def _count(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
 
 
 def _assignment(text: str) -> tuple[str, float]:
@@ -59,6 +66,17 @@ def _parser() -> argparse.ArgumentParser:
     rep.add_argument("--no-experiment", action="store_true",
                      help="skip the virtual experiment")
     rep.add_argument("--json", action="store_true", help="print metrics.json to stdout")
+    cmp_ = sub.add_parser("compare", help="backstepping, adaptive, outer loop and LQR: nominal "
+                          "runs, Monte Carlo, region of attraction, disk margins")
+    cmp_.add_argument("--out", type=Path, default=Path("omip-compare"),
+                      help="output directory (default: ./omip-compare)")
+    cmp_.add_argument("--runs", type=_count, default=3000,
+                      help="Monte Carlo runs per controller, in [10, 100000] (default 3000)")
+    cmp_.add_argument("--seed", type=_count, default=1, help="Monte Carlo seed (default 1)")
+    cmp_.add_argument("--duration", type=_number, default=20.0,
+                      help="nominal runs' simulated time [s], in (0, 3600] (default 20)")
+    cmp_.add_argument("--no-progress", action="store_true", help="no progress bar")
+    cmp_.add_argument("--json", action="store_true", help="print metrics.json to stdout")
     return top
 
 
@@ -85,12 +103,32 @@ def _reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _compare(args: argparse.Namespace) -> int:
+    from omip.compare import compare  # noqa: PLC0415 - keep `omip --help` fast
+
+    if not 10 <= args.runs <= 100_000:
+        raise ParameterError(f"runs = {args.runs} is out of range; allowed [10, 100000]")
+    if not 0 < args.duration <= 3600:
+        raise ParameterError(f"duration = {args.duration!r} is out of range; allowed (0, 3600]")
+    metrics = compare(args.out, duration=args.duration, runs=args.runs, seed=args.seed,
+                      progress=not args.no_progress)
+    if args.json:
+        print(json.dumps(metrics, indent=2, allow_nan=False))
+        return 0
+    for c, r in metrics["robustness"]["monte_carlo"].items():
+        lo, hi = r["interval95"]
+        print(f"{c:>20}: failure rate {r['failure_rate']:6.2%} [{lo:.2%}, {hi:.2%}] over "
+              f"{r['runs']} runs")
+    print(f"wrote {args.out / 'report.md'}, metrics.json and {len(metrics['figures'])} figures")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``omip`` console script."""
     parser = _parser()
     args = parser.parse_args(argv)
     try:
-        return _reproduce(args)
+        return _compare(args) if args.command == "compare" else _reproduce(args)
     except ParameterError as err:
         print(f"omip {args.command}: error: {err}", file=sys.stderr)
         return 2

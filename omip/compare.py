@@ -28,8 +28,8 @@ SCENARIOS = {
     "table2": ("Table 2: alpha0 = 0.2, beta0 = 0.1 rad", {}, {}),
     "large": ("large start: alpha0 = 0.6, beta0 = -0.4 rad", {"alpha0": 0.6, "beta0": -0.4},
               {}),
-    "wrong_l": ("wrong l: the controller's model has l = 0.45 m (true 0.3 m); adaptive "
-                "laws start from l^(0) = 0.45 m", {"lhat0": 0.45}, {"l": 0.45}),
+    "wrong_l": (("wrong l: the controller's model has l = 0.45 m (true 0.3 m); adaptive "
+                "laws start from l^(0) = 0.45 m"), {"lhat0": 0.45}, {"l": 0.45}),
 }
 """name -> (description, Initial overrides, controller-model overrides)."""
 
@@ -127,9 +127,9 @@ def compare(out: Path | None = None, *, duration: float = 20.0, runs: int = 3000
 
 def _report(metrics: dict, study: robustness.Study) -> str:
     lines = ["# Controllers compared: backstepping, adaptive, outer loop, LQR", "",
-             "Nominal runs: the paper's plant (decoupled, Table 1), continuous control, "
+             ("Nominal runs: the paper's plant (decoupled, Table 1), continuous control, "
              f"{metrics['duration']:g} s. Settling: |alpha|, |beta| < 1e-3 rad for good; "
-             "overshoot: swing past zero; energy: sum of F_i^2 dt over the wheels.", "",
+             "overshoot: swing past zero; energy: sum of F_i^2 dt over the wheels."), "",
              "LQR weights (Bryson's rule): " + ", ".join(
                  f"{k} = {v:g}" for k, v in metrics["lqr_weights"].items())
              + ". Outer loop: " + ", ".join(f"{k} = {v:g}"

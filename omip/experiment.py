@@ -117,10 +117,16 @@ def _measure(angle: ca.SX, noise: ca.SX, H: ca.SX) -> ca.SX:
 
 
 @cache
-def sample_function(controller: str, hw_key: tuple) -> ca.Function:
-    """One control period: measure, control, hold, integrate ``substeps`` RK4 steps."""
+def sample_function(controller: str, hw_key: tuple, plant: str = "coupled",
+                    signals: bool = True) -> ca.Function:
+    """One control period: measure, control, hold, integrate ``substeps`` RK4 steps.
+
+    Status: 0 running, 1 envelope (fall), 2 non-finite state, 4 guard trip (non-finite
+    command: the embedded library would fault and command zero). With ``signals=False``
+    the second output is only ``(F1, F2, F3, status)`` (for batch statistics).
+    """
     ts, substeps = hw_key
-    spec = LoopSpec("coupled", controller)
+    spec = LoopSpec(plant, controller)
     n = len(artifacts.state_order("closed_loop"))
     w = ca.SX.sym("w", n + 6)  # closed-loop state, last measurement (2), rate (2), command (2)
     P, H, noise = ca.SX.sym("P", N_PARAM), ca.SX.sym("H", 7), ca.SX.sym("noise", 2)
@@ -150,8 +156,13 @@ def sample_function(controller: str, hw_key: tuple) -> ca.Function:
     new = ca.vertcat(x, ctrl, meas, rate_new, force)
     inside = spec.within_envelope(z, P)
     finite = all_finite(new)
-    status = ca.if_else(inside, ca.if_else(finite, 0, 2), 1)
-    nxt = ca.if_else(ca.logic_and(inside, finite), new, w)
+    command_ok = all_finite(force)
+    status = ca.if_else(inside, ca.if_else(command_ok, ca.if_else(finite, 0, 2), 4), 1)
+    nxt = ca.if_else(ca.logic_and(inside, ca.logic_and(command_ok, finite)), new, w)
+    if not signals:
+        f123 = ca.if_else(all_finite(f123), f123, ca.DM.zeros(3))
+        return ca.Function("omip_sample_lean", [w, P, H, noise],
+                           [nxt, ca.vertcat(f123, status)])
     sig = ca.vertcat(command, f123, nz, errors, meas)
     sig = ca.if_else(all_finite(sig), sig, ca.DM.zeros(sig.numel()))
     return ca.Function("omip_sample", [w, P, H, noise], [nxt, ca.vertcat(sig, status)])

@@ -35,8 +35,11 @@ def _compiler() -> str | None:
     return cc if shutil.which(cc) else None
 
 
-def compiled(fun: ca.Function) -> ca.Function:
-    """``fun`` as a compiled external function (same inputs and outputs)."""
+def compiled(fun: ca.Function, *, openmp: bool = False) -> ca.Function:
+    """``fun`` as a compiled external function (same inputs and outputs).
+
+    ``openmp=True`` compiles with ``-fopenmp`` (for ``map(..., "openmp", n)`` functions).
+    """
     cc = _compiler()
     if cc is None or os.environ.get("OMIP_NO_JIT"):
         if cc is None:
@@ -49,7 +52,8 @@ def compiled(fun: ca.Function) -> ca.Function:
         gen.add(fun)
         gen.generate(tmp + os.sep)
         source = (Path(tmp) / f"{name}.c").read_bytes()
-    key = hashlib.sha256(source + " ".join((cc, *FLAGS)).encode()).hexdigest()[:20]
+    flags = (*FLAGS, "-fopenmp") if openmp else FLAGS
+    key = hashlib.sha256(source + " ".join((cc, *flags)).encode()).hexdigest()[:20]
     target = cache_dir() / f"{name}-{key}.so"
     if not target.is_file():
         target.parent.mkdir(parents=True, exist_ok=True)
@@ -57,7 +61,7 @@ def compiled(fun: ca.Function) -> ca.Function:
             src = Path(tmp) / f"{name}.c"
             src.write_bytes(source)
             out = Path(tmp) / target.name
-            proc = subprocess.run([cc, *FLAGS, "-o", str(out), str(src), "-lm"],
+            proc = subprocess.run([cc, *flags, "-o", str(out), str(src), "-lm"],
                                   capture_output=True, text=True, check=False)
             if proc.returncode != 0:
                 warnings.warn(f"compiling {name} failed ({proc.stderr.strip()[:200]}); "

@@ -97,6 +97,8 @@ class LoopSpec:
 
     ``joint=True`` uses the generated, jointly simplified ``closed_loop_planar`` for the
     dynamics (see :func:`joint_applies` for when that is exact); the signals are the same.
+    Besides :data:`PLANTS`, ``plant='paper'`` is the decoupled plant of Eqs. 12-13 alone
+    (``I = c = k = 0`` whatever ``P`` says), used where the caller guarantees that.
     """
 
     plant: str = "decoupled"
@@ -104,7 +106,7 @@ class LoopSpec:
     joint: bool = False
 
     def __post_init__(self) -> None:
-        if self.plant not in PLANTS:
+        if self.plant not in (*PLANTS, "paper"):
             raise ParameterError(f"plant = {self.plant!r} is not one of {', '.join(PLANTS)}")
         if self.controller not in CONTROLLERS:
             raise ParameterError(f"controller = {self.controller!r} is not one of "
@@ -120,7 +122,10 @@ class LoopSpec:
         dq = ca.vertcat(*(z[i[n]] for n in ("xdot", "ydot", "alphadot", "betadot")))
         if self.plant == "coupled":
             return artifacts.function("omip_dynamics")(q, dq, force, pp)
-        planar = artifacts.function("planar_dynamics_full")
+        if self.plant == "paper":  # Eqs. 12-13 only: I, c, k are taken as zero
+            planar, pp = artifacts.function("planar_dynamics"), pp[0:4]
+        else:
+            planar = artifacts.function("planar_dynamics_full")
         out = [planar(ca.vertcat(q[k], q[2 + k]), ca.vertcat(dq[k], dq[2 + k]), force[k], pp)
                for k in (0, 1)]
         return ca.vertcat(out[0][0], out[1][0], out[0][1], out[1][1])

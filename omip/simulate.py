@@ -24,7 +24,7 @@ from omip.params import Initial, ParameterError, Params
 
 __all__ = ["Event", "Simulation", "simulate"]
 
-STATUS = {0: "running", 1: "envelope", 2: "non-finite", 3: "step budget"}
+STATUS = {0: "running", 1: "envelope", 2: "non-finite", 3: "step budget", 4: "guard trip"}
 
 
 @dataclass(frozen=True)
@@ -38,7 +38,9 @@ class Event:
     def describe(self) -> str:
         """One line: when, why and in which state."""
         what = {"envelope": "the rod left the envelope |alpha|, |beta| < angle_limit (fall)",
-                "non-finite": "the next step would not be finite"}[self.kind]
+                "non-finite": "the next step would not be finite",
+                "step budget": "the adaptive integrator ran out of steps",
+                "guard trip": "the controller's command was not finite"}[self.kind]
         st = ", ".join(f"{k} = {v:.4g}" for k, v in self.state.items())
         return f"stopped at t = {self.t:.3f} s: {what}; state {st}"
 

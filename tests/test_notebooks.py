@@ -12,7 +12,8 @@ NOTEBOOKS = sorted((Path(__file__).resolve().parent.parent / "notebooks").glob("
 
 
 def test_there_are_notebooks():
-    assert {p.name for p in NOTEBOOKS} >= {"derivation_tour.ipynb", "reproduce.ipynb"}
+    assert {p.name for p in NOTEBOOKS} >= {"derivation_tour.ipynb", "reproduce.ipynb",
+                                         "compare.ipynb"}
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)

@@ -1,0 +1,70 @@
+"""Benchmark of the Monte Carlo batch simulation (issue 6 target). Prints only.
+
+Run: ``.venv/bin/python bench/bench_mc.py``. In one run, on the same scenarios (plant l, M, m
+within +-50 %, saturated wheels, Table 2 start, 10 s):
+
+* omip's batch: ``omip.robustness`` runs ``BATCH`` sampled-control scenarios per compiled
+  CasADi call;
+* one CasADi ``cvodes`` integrator call per scenario on the continuous closed loop of the
+  same controller (rtol 1e-8), the per-scenario baseline.
+
+Target: >= 3x the scenarios per second of the cvodes baseline; the default sweep
+(3000 runs x 5 controllers) under 2 minutes.
+"""
+
+from __future__ import annotations
+
+import time
+
+import casadi as ca
+import numpy as np
+
+from omip import artifacts
+from omip import robustness as R
+from omip.loop import CONTROLLERS, N_PARAM, LoopSpec, param_vector
+from omip.params import Initial, Params
+
+N = 3000  # the default sweep size
+
+
+def cvodes_rate(controller: str, n: int) -> float:
+    spec = LoopSpec("decoupled", controller)
+    z = ca.SX.sym("z", len(artifacts.state_order("closed_loop")))
+    P = ca.SX.sym("P", N_PARAM)
+    integ = ca.integrator("cv", "cvodes", {"x": z, "p": P, "ode": spec.rhs(z, P)[0]}, 0.0,
+                          R.DURATION, {"abstol": 1e-10, "reltol": 1e-8})
+    rng = np.random.default_rng(1)
+    nominal = Params.paper(force_max=R.FORCE_MAX)
+    z0 = Initial.paper(lhat0=nominal.l).vector()
+    ps = []
+    for f in rng.uniform(0.5, 1.5, size=(n, 3)):
+        plant = nominal.with_(l=nominal.l * f[0], M=nominal.M * f[1], m=nominal.m * f[2])
+        ps.append(param_vector(plant, saturate=True, controller_params=nominal))
+    t0 = time.perf_counter()
+    for p in ps:
+        integ(x0=z0, p=p)
+    return n / (time.perf_counter() - t0)
+
+
+def main() -> None:
+    total = 0.0
+    for controller in CONTROLLERS:
+        R.monte_carlo(controller, runs=R.BATCH)  # compile once
+        t0 = time.perf_counter()
+        R.monte_carlo(controller, runs=N)
+        el = time.perf_counter() - t0
+        total += el
+        ours = N / el
+        base = cvodes_rate(controller, 200)
+        print(f"{controller:>20}: omip batch {ours:8.0f} scenarios/s, cvodes per scenario "
+              f"{base:7.0f} scenarios/s: ratio {ours / base:5.1f}x (target >= 3x)")
+    print(f"default sweep estimate (3000 runs x {len(CONTROLLERS)} controllers): "
+          f"{total * 3000 / N:.0f} s of Monte Carlo (target: whole compare < 120 s)")
+    t0 = time.perf_counter()
+    R.study(runs=3000, progress=False)
+    print("measured: robustness study with 3000 runs per controller "
+          f"{time.perf_counter() - t0:.0f} s")
+
+
+if __name__ == "__main__":
+    main()

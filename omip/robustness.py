@@ -1,0 +1,299 @@
+"""Robustness of the controllers: Monte Carlo, region of attraction, disk margins.
+
+Monte Carlo: the sampled "robot" of :mod:`omip.experiment` on the paper's plant (decoupled,
+Table 2 start, 10 s), each run with the plant's ``l, M, m`` drawn uniformly within +-50 %
+of Table 1 while the controller keeps the nominal model, potentiometer noise (0-2 LSB),
+an angle bias (+-0.01 rad), a one-sample command delay in half of the runs, and wheel
+forces saturated at 2 N. Runs are batched: one compiled CasADi call integrates a whole
+batch. Every run is classified:
+
+- ``fall``: |alpha| or |beta| reached ``angle_limit``;
+- ``guard trip``: the controller's command was not finite (the C library's guard);
+- ``divergence``: a non-finite state, or the run ended unsettled (|angle| > 0.05 rad or
+  |l^| > 100 m at the end).
+
+Region of attraction: the same robot without noise, bias and delay, nominal plant, over a
+grid of (alpha0, alpha0') with beta0 = 0. Disk margins: python-control's ``disk_margins`` of
+the loop broken at the wheel-force input, linearized about upright.
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing as mp
+import os
+import sys
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from functools import cache
+from pathlib import Path
+
+import casadi as ca
+import control
+import numpy as np
+from matplotlib.figure import Figure
+
+from omip import artifacts
+from omip.designs import LqrWeights, OuterLoop
+from omip.experiment import sample_function
+from omip.iosys import controller_iosys, plant_iosys
+from omip.jit import compiled
+from omip.loop import CONTROLLERS, N_PARAM, param_vector
+from omip.params import Initial, Params
+
+__all__ = ["LqrWeights", "OuterLoop", "Study", "failure_interval", "monte_carlo", "study"]
+
+TS, SUBSTEPS, DURATION, BATCH = 0.01, 1, 10.0, 250
+FORCE_MAX = 2.0
+CLASSES = ("ok", "fall", "guard trip", "divergence")
+
+
+@cache
+def _batch_function(controller: str) -> ca.Function:
+    """``BATCH`` runs of ``DURATION`` in one compiled call: final state, status, peak force."""
+    step = sample_function(controller, (TS, SUBSTEPS), "paper", signals=False)  # I=c=k=0
+    samples = round(DURATION / TS)
+    run = step.mapaccum("omip_mc_run", samples)
+    nw = step.size1_in(0)
+    w0, P = ca.MX.sym("w0", nw), ca.MX.sym("P", N_PARAM)
+    H, noise = ca.MX.sym("H", 7), ca.MX.sym("noise", 2, samples)
+    W, Y = run(w0, P, H, noise)
+    status = Y[-1, -1]
+    alive = ca.sum2(Y[-1, :] == 0)
+    peak = ca.mmax(ca.fabs(Y[0:3, :]))
+    one = ca.Function("omip_mc_one", [w0, P, H, noise],
+                      [W[:, -1], ca.vertcat(status, alive * TS, peak)])
+    name = f"omip_mc_{controller.replace('-', '_')}"
+    return compiled(one.map(name, "serial", BATCH, [], []))
+
+
+def _classify(final: np.ndarray, status: float) -> str:
+    names = artifacts.state_order("closed_loop")
+    code = int(status)
+    if code == 1:
+        return "fall"
+    if code == 4:
+        return "guard trip"
+    if code == 2:
+        return "divergence"
+    i = {n: k for k, n in enumerate(names)}
+    unsettled = max(abs(final[i["alpha"]]), abs(final[i["beta"]])) > 0.05
+    runaway = max(abs(final[i["lhat_x"]]), abs(final[i["lhat_y"]])) > 100
+    return "divergence" if unsettled or runaway else "ok"
+
+
+def failure_interval(failures: int, n: int) -> tuple[float, float]:
+    """95 % interval of a failure rate: Wilson's score, or the rule of three at zero."""
+    if failures == 0:
+        return 0.0, 3.0 / n
+    z = 1.959963984540054
+    p = failures / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def _batch_task(task: tuple) -> tuple[np.ndarray, np.ndarray]:
+    controller, w0, P, H, noise, take = task
+    Wf, I = _batch_function(controller)(w0, P, H, noise)
+    return np.asarray(Wf)[:, :take], np.asarray(I)[:, :take]
+
+
+def _tasks(controller: str, w0: np.ndarray, P: np.ndarray, H: np.ndarray,
+           noise: np.ndarray) -> Iterator[tuple]:
+    n = w0.shape[1]
+    samples = noise.shape[1] // n
+    for start in range(0, n, BATCH):
+        idx = np.arange(start, start + BATCH) % n  # the last batch is padded
+        cols = (idx[:, None] * samples + np.arange(samples)).ravel()
+        yield (controller, w0[:, idx], P[:, idx], H[:, idx], noise[:, cols],
+               min(BATCH, n - start))
+
+
+def _runs(controller: str, w0: np.ndarray, P: np.ndarray, H: np.ndarray,
+          noise: np.ndarray, progress: str | None) -> tuple[np.ndarray, np.ndarray]:
+    """Evaluate columns of runs in batches, in worker processes when there are cores."""
+    _batch_function(controller)  # build and load before forking: the workers inherit it
+    n = w0.shape[1]
+    workers = min(len(os.sched_getaffinity(0)), -(-n // BATCH))
+    finals, info = [], []
+    pool = mp.get_context("fork").Pool(workers) if workers > 1 else None
+    try:
+        results = (pool.imap(_batch_task, _tasks(controller, w0, P, H, noise)) if pool
+                   else map(_batch_task, _tasks(controller, w0, P, H, noise)))
+        for start, (wf, inf) in zip(range(0, n, BATCH), results, strict=True):
+            finals.append(wf)
+            info.append(inf)
+            if progress:
+                done = min(n, start + BATCH)
+                bar = "#" * (30 * done // n)
+                print(f"\r{progress:<26} [{bar:<30}] {done}/{n}", end="", file=sys.stderr,
+                      flush=True)
+    finally:
+        if pool is not None:
+            pool.close()
+            pool.join()
+    if progress:
+        print(file=sys.stderr)
+    return np.hstack(finals), np.hstack(info)
+
+
+def _initial_w(initial: Initial) -> np.ndarray:
+    z0 = initial.vector()
+    return np.concatenate([z0, [initial.alpha0, initial.beta0, 0.0, 0.0, 0.0, 0.0]])
+
+
+def _hardware(bias: float, delay: int) -> list[float]:
+    return [0.0, 5.0, 1023.0, bias, 0.02, float(delay), 0.0]
+
+
+def monte_carlo(controller: str, runs: int = 3000, seed: int = 1,
+                progress: bool = False) -> dict:
+    """Failure statistics of ``controller`` over ``runs`` random scenarios."""
+    rng = np.random.default_rng(seed)
+    nominal = Params.paper(force_max=FORCE_MAX)
+    samples = round(DURATION / TS)
+    factors = rng.uniform(0.5, 1.5, size=(runs, 3))
+    noise_v = rng.uniform(0.0, 2 * 5.0 / 1023, size=runs)
+    bias = rng.uniform(-0.01, 0.01, size=runs)
+    delay = rng.integers(0, 2, size=runs)
+    ini = Initial.paper(lhat0=nominal.l)
+    w0 = np.repeat(_initial_w(ini)[:, None], runs, axis=1)
+    P = np.empty((N_PARAM, runs))
+    H = np.empty((7, runs))
+    for k in range(runs):
+        plant = nominal.with_(l=nominal.l * factors[k, 0], M=nominal.M * factors[k, 1],
+                              m=nominal.m * factors[k, 2])
+        P[:, k] = param_vector(plant, saturate=True, controller_params=nominal)
+        H[:, k] = _hardware(bias[k], int(delay[k]))
+    noise = (noise_v[None, :, None] * rng.standard_normal((2, runs, samples))).reshape(
+        2, runs * samples)
+    finals, info = _runs(controller, w0, P, H, noise,
+                         f"Monte Carlo {controller}" if progress else None)
+    classes = [_classify(finals[:, k], info[0, k]) for k in range(runs)]
+    counts = {c: classes.count(c) for c in CLASSES}
+    failures = runs - counts["ok"]
+    low, high = failure_interval(failures, runs)
+    i = {n: j for j, n in enumerate(artifacts.state_order("closed_loop"))}
+    worst = [{"run": k, "class": classes[k], "t": float(info[1, k]),
+              "final_alpha": float(finals[i["alpha"], k]),
+              "final_beta": float(finals[i["beta"], k]),
+              "l_factor": float(factors[k, 0]), "M_factor": float(factors[k, 1]),
+              "m_factor": float(factors[k, 2]), "delay": int(delay[k])}
+             for k in range(runs) if classes[k] != "ok"][:20]
+    return {"controller": controller, "runs": runs, "counts": counts,
+            "failure_rate": failures / runs, "interval95": [low, high],
+            "failures": worst, "median_peak_force": float(np.median(info[2]))}
+
+
+def region_of_attraction(controller: str, n: int = 25) -> dict:
+    """Recovered or not, over a grid of (alpha0 [rad], alpha0' [rad/s])."""
+    alphas, rates = np.linspace(-1.1, 1.1, n), np.linspace(-5.0, 5.0, n)
+    nominal = Params.paper(force_max=FORCE_MAX)
+    runs = n * n
+    w0 = np.empty((len(_initial_w(Initial.paper())), runs))
+    for k, (a, r) in enumerate((a, r) for a in alphas for r in rates):
+        w0[:, k] = _initial_w(Initial.paper(alpha0=a, alphadot0=r, beta0=0.0,
+                                            lhat0=nominal.l))
+    P = np.repeat(np.array(param_vector(nominal, saturate=True))[:, None], runs, axis=1)
+    H = np.repeat(np.array(_hardware(0.0, 0))[:, None], runs, axis=1)
+    noise = np.zeros((2, runs * round(DURATION / TS)))
+    finals, info = _runs(controller, w0, P, H, noise, None)
+    ok = np.array([_classify(finals[:, k], info[0, k]) == "ok" for k in range(runs)])
+    return {"alpha0": alphas.tolist(), "alphadot0": rates.tolist(),
+            "recovered": ok.reshape(n, n).tolist(), "fraction": float(ok.mean())}
+
+
+def disk_margins(controller: str) -> dict:
+    """Disk margins at the wheel-force input, loop at a time (balanced, skew 0)."""
+    x0 = np.zeros(8)
+    P = control.linearize(plant_iosys(), x0, np.zeros(2))
+    names = artifacts.state_order("closed_loop")[8:]
+    lhat = Params.paper().l  # the adaptive laws about l^ = l (the force scales with l^)
+    xc0 = np.array([lhat if n.startswith("lhat") else 0.0 for n in names])
+    C = control.linearize(controller_iosys(controller=controller), xc0, x0)
+    L = -C * P  # loop at the plant input, negative-feedback convention
+    omega = np.logspace(-2, 3, 2000)
+    out = {}
+    for k, axis in enumerate(("F_x", "F_y")):
+        dm, dgm, dpm = control.disk_margins(L[k, k], omega)
+        out[axis] = {"disk_margin": float(dm), "gain_margin_db": float(20 * np.log10(dgm)),
+                     "phase_margin_deg": float(dpm)}
+    return out  # MIMO disk margins need slycot, which is not a dependency
+
+
+@dataclass
+class Study:
+    """Monte Carlo, region of attraction and margins of every controller."""
+
+    mc: dict[str, dict] = field(default_factory=dict)
+    roa: dict[str, dict] = field(default_factory=dict)
+    margins: dict[str, dict] = field(default_factory=dict)
+
+    def summary(self) -> dict:
+        """JSON-ready results."""
+        return {"monte_carlo": self.mc, "region_of_attraction": self.roa,
+                "disk_margins": self.margins,
+                "setup": {"sample_time": TS, "duration": DURATION, "force_max": FORCE_MAX,
+                          "mismatch": "l, M, m uniform in [0.5, 1.5] x Table 1",
+                          "noise": "0-2 LSB (10-bit ADC over pi/3)", "bias": "+-0.01 rad",
+                          "delay": "one sample in half the runs"}}
+
+    def markdown(self) -> list[str]:
+        """Report section."""
+        lines = ["## Robustness (Monte Carlo)", "",
+                 (f"Sampled control at {1 / TS:g} Hz, {DURATION:g} s, wheel forces saturated at "
+                 f"{FORCE_MAX:g} N; plant l, M, m each uniform within +-50 % of Table 1 (the "
+                 "controller keeps Table 1), potentiometer noise 0-2 LSB, bias +-0.01 rad, a "
+                 "one-sample delay in half the runs."), "",
+                 ("| controller | runs | failure rate | 95 % interval | fall | guard trip | "
+                 "divergence |"), "|---|---|---|---|---|---|---|"]
+        for c, r in self.mc.items():
+            lo, hi = r["interval95"]
+            k = r["counts"]
+            lines.append(f"| {c} | {r['runs']} | {r['failure_rate']:.2%} | "
+                         f"[{lo:.2%}, {hi:.2%}] | {k['fall']} | {k['guard trip']} | "
+                         f"{k['divergence']} |")
+        lines += ["", "## Region of attraction", "",
+                  ("Nominal robot, no noise or delay, saturated wheels; share of the grid "
+                  "alpha0 in [-1.1, 1.1] rad x alpha0' in [-5, 5] rad/s that recovers "
+                  "(see `roa.png`):"), ""]
+        lines += [f"- {c}: {r['fraction']:.1%}" for c, r in self.roa.items()]
+        lines += ["", "## Disk margins at the wheel-force input", "",
+                  "| controller | axis | disk margin | gain margin [dB] | phase margin [deg] |",
+                  "|---|---|---|---|---|"]
+        for c, r in self.margins.items():
+            for axis, m in r.items():
+                lines.append(f"| {c} | {axis} | {m['disk_margin']:.3f} | "
+                             f"{m['gain_margin_db']:.2f} | {m['phase_margin_deg']:.1f} |")
+        return [*lines, ""]
+
+    def figures(self, out: Path) -> list[str]:
+        """The region-of-attraction figure."""
+        if not self.roa:
+            return []
+        fig = Figure(figsize=(3.0 * len(self.roa), 3.2))
+        for k, (c, r) in enumerate(self.roa.items()):
+            ax = fig.add_subplot(1, len(self.roa), k + 1)
+            grid = np.array(r["recovered"], dtype=float).T
+            ax.imshow(grid, origin="lower", aspect="auto", cmap="Greens", vmin=0, vmax=1,
+                      extent=(r["alpha0"][0], r["alpha0"][-1], r["alphadot0"][0],
+                              r["alphadot0"][-1]))
+            ax.set_title(c, fontsize=8)
+            ax.set_xlabel("alpha0 [rad]", fontsize=8)
+            if k == 0:
+                ax.set_ylabel("alpha0' [rad/s]", fontsize=8)
+        fig.tight_layout()
+        fig.savefig(out / "roa.png", dpi=110)
+        return ["roa.png"]
+
+
+def study(runs: int = 3000, seed: int = 1, progress: bool = True,
+          controllers: tuple[str, ...] = CONTROLLERS) -> Study:
+    """Monte Carlo, region of attraction and disk margins of ``controllers``."""
+    result = Study()
+    for c in controllers:
+        result.mc[c] = monte_carlo(c, runs, seed, progress)
+        result.roa[c] = region_of_attraction(c)
+        result.margins[c] = disk_margins(c)
+    return result

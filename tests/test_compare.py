@@ -1,0 +1,94 @@
+"""`omip compare` and the robustness study (issue 6), on small Monte Carlo sizes."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from omip import robustness as R
+from omip.cli import main
+from omip.loop import CONTROLLERS
+
+
+def test_wilson_interval_and_rule_of_three():
+    assert R.failure_interval(0, 3000) == (0.0, 0.001)
+    lo, hi = R.failure_interval(30, 3000)
+    assert lo < 0.01 < hi
+    assert lo == pytest.approx(0.00701, abs=1e-4)
+    assert hi == pytest.approx(0.01425, abs=1e-4)
+
+
+def test_monte_carlo_is_reproducible_and_classifies_every_run():
+    a = R.monte_carlo("adaptive", runs=300, seed=7)
+    b = R.monte_carlo("adaptive", runs=300, seed=7)
+    assert a == b
+    assert sum(a["counts"].values()) == 300
+    assert set(a["counts"]) == set(R.CLASSES)
+    assert a["failure_rate"] == pytest.approx(1 - a["counts"]["ok"] / 300)
+
+
+def test_batched_runs_equal_single_runs():
+    """The compiled batch gives the same final state as one run at a time."""
+    ini = R.Initial.paper(lhat0=0.3)
+    w0 = np.repeat(R._initial_w(ini)[:, None], 3, axis=1)
+    p = R.Params.paper(force_max=R.FORCE_MAX)
+    P = np.stack([R.param_vector(p.with_(l=l), saturate=True, controller_params=p)
+                  for l in (0.2, 0.3, 0.4)], axis=1)
+    H = np.repeat(np.array(R._hardware(0.0, 0))[:, None], 3, axis=1)
+    noise = np.zeros((2, 3 * round(R.DURATION / R.TS)))
+    batch, _ = R._runs("lqr", w0, P, H, noise, None)
+    for k in range(3):
+        one, _ = R._runs("lqr", w0[:, [k]], P[:, [k]], H[:, [k]],
+                         noise[:, : round(R.DURATION / R.TS)], None)
+        np.testing.assert_array_equal(batch[:, k], one[:, 0])
+
+
+def test_projection_prevents_the_adaptive_failures():
+    free = R.monte_carlo("adaptive", runs=500)
+    projected = R.monte_carlo("adaptive-projection", runs=500)
+    assert projected["failure_rate"] < free["failure_rate"]
+
+
+def test_disk_margins_of_lqr_exceed_backstepping():
+    lqr, bs = R.disk_margins("lqr"), R.disk_margins("backstepping")
+    assert lqr["F_x"]["disk_margin"] > bs["F_x"]["disk_margin"] > 0
+    assert lqr["F_x"] == lqr["F_y"]  # both axes identical (decoupled linearization)
+
+
+def test_compare_command_writes_its_report(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "omip", "compare", "--out", str(tmp_path),
+                           "--runs", "50", "--duration", "5", "--no-progress"],
+                          capture_output=True, text=True, check=False)
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads((tmp_path / "metrics.json").read_text())
+    assert list(data["robustness"]["monte_carlo"]) == list(CONTROLLERS)
+    for rows in data["nominal"].values():
+        assert [r["controller"] for r in rows] == list(CONTROLLERS)
+    report = (tmp_path / "report.md").read_text()
+    assert "## Robustness (Monte Carlo)" in report
+    assert (tmp_path / "roa.png").read_bytes()[:4] == b"\x89PNG"
+
+
+@pytest.mark.parametrize(("args", "needle"), [
+    (["--runs", "5"], "runs = 5 is out of range; allowed [10, 100000]"),
+    (["--runs", "x"], "'x' is not an integer"),
+    (["--duration", "-1"], "duration = -1.0 is out of range"),
+])
+def test_compare_bad_input_exits_2(tmp_path, args, needle):
+    proc = subprocess.run([sys.executable, "-m", "omip", "compare", "--out", str(tmp_path),
+                           *args], capture_output=True, text=True, check=False)
+    assert proc.returncode == 2
+    assert len(proc.stderr.splitlines()) == 1
+    assert needle in proc.stderr
+
+
+@pytest.mark.slow
+def test_default_compare_run(tmp_path, capsys):
+    """The default sweep: 3000 runs per controller."""
+    assert main(["compare", "--out", str(tmp_path), "--no-progress"]) == 0
+    out = capsys.readouterr().out
+    assert out.count("over 3000 runs") == len(CONTROLLERS)
