@@ -125,6 +125,31 @@ def _run(cmd: list[str], **kw) -> str:
     return subprocess.run(cmd, check=True, capture_output=True, text=True, **kw).stdout
 
 
+def _size_and_stack(d: Path, flags: list[str]) -> tuple[int, int, int]:
+    """Code bytes of the controller's functions and the deepest stack chain at -Os."""
+    d.mkdir()
+    objs = []
+    for src in ("omip_controller.c", "omip_model.c"):
+        obj = d / f"{src}.o"
+        _run(["gcc", "-std=c99", "-Os", *flags, "-fstack-usage", "-ffunction-sections", "-c",
+              str(CDIR / src), "-o", str(obj)], cwd=d)
+        objs.append(obj)
+    sizes = _run(["size", "-A", *map(str, objs)])
+    text = {m.group(1): int(m.group(2)) for m in
+            re.finditer(r"^(\.text\.omip_\w+|\.text\.\w+)\s+(\d+)", sizes, re.M)}
+    needed = [k for k in text if any(n in k for n in (
+        "omip_control_step", "omip_backstepping", "omip_wheel_forces", "clamp",
+        "finite3", "state_ok", "params_ok", "safe_command"))]
+    stack = {}
+    for su in d.glob("*.su"):
+        for line in su.read_text().splitlines():
+            parts = line.split()
+            stack[parts[0].split(":")[-1]] = int(parts[1])
+    chain = stack.get("omip_control_step", 0) + max(stack.get("omip_backstepping", 0),
+                                                    stack.get("omip_wheel_forces", 0))
+    return sum(text[k] for k in needed), chain, len(needed)
+
+
 def main() -> int:
     """Run the measurements and print them."""
     with tempfile.TemporaryDirectory() as tmp:
@@ -147,30 +172,12 @@ def main() -> int:
               f"the composition {comp_ns:.1f} ns: ratio {joint_ns / comp_ns:.2f} "
               f"(target <= 0.6)")
 
-        objs = []
-        for src in ("omip_controller.c", "omip_model.c"):
-            obj = t / f"{src}.o"
-            _run(["gcc", "-std=c99", "-Os", "-fstack-usage", "-ffunction-sections", "-c",
-                  str(CDIR / src), "-o", str(obj)], cwd=t)
-            objs.append(obj)
-        sizes = _run(["size", "-A", *map(str, objs)])
-        text = {m.group(1): int(m.group(2)) for m in
-                re.finditer(r"^(\.text\.omip_\w+|\.text\.\w+)\s+(\d+)", sizes, re.M)}
-        needed = [k for k in text if any(n in k for n in (
-            "omip_control_step", "omip_backstepping", "omip_wheel_forces", "clamp",
-            "all_finite", "params_ok", "safe_command"))]
-        code = sum(text[k] for k in needed)
-        stack = {}
-        for su in t.glob("*.su"):
-            for line in su.read_text().splitlines():
-                parts = line.split()
-                stack[parts[0].split(":")[-1]] = int(parts[1])
-        chain = stack.get("omip_control_step", 0) + max(stack.get("omip_backstepping", 0),
-                                                        stack.get("omip_wheel_forces", 0))
-        print(f"controller at -Os: {code} B of code (target <= 4096 B) in {len(needed)} "
-              f"functions; stack of the deepest call chain {chain} B; structs: params 80 B, "
-              f"state 48 B, reference 48 B, command 56 B (double) (target: work + stack "
-              f"<= 512 B)")
+        for precision, flags, real in (("double", [], 8), ("single", ["-DOMIP_SINGLE"], 4)):
+            code, chain, n_fun = _size_and_stack(t / precision, flags)
+            structs = real * (10 + 6 + 6 + 7)  # params, state, reference, command
+            print(f"controller at -Os ({precision}): {code} B of code in {n_fun} functions "
+                  f"(target <= 4096 B); deepest stack {chain} B + structs {structs} B = "
+                  f"{chain + structs} B (target <= 512 B)")
 
         t0 = time.perf_counter()
         _run([sys.executable, "-m", "derive", "generate", "--out", str(t / "gen")], cwd=ROOT)

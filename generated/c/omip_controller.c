@@ -6,24 +6,27 @@ static omip_real clamp(omip_real v, omip_real lo, omip_real hi)
     return v < lo ? lo : (v > hi ? hi : v);
 }
 
-static int all_finite(const omip_real *v, int n)
+static int finite3(const omip_real v[3])
 {
-    int i;
-    for (i = 0; i < n; ++i) {
-        if (!isfinite(v[i])) {
-            return 0;
-        }
-    }
-    return 1;
+    return isfinite(v[0]) && isfinite(v[1]) && isfinite(v[2]);
 }
 
+/* Every check reads the fields in place: no copies on the stack (the work-memory budget). */
 static int params_ok(const omip_params *p)
 {
-    const omip_real v[10] = {p->M, p->m, p->g, p->K1, p->K2, p->lambda, p->l_min, p->l_max,
-                             p->angle_limit, p->force_max};
-    return all_finite(v, 10) && p->M > 0 && p->m > 0 && p->g > 0 && p->K1 > 0 && p->K2 > 0
+    return isfinite(p->M) && isfinite(p->m) && isfinite(p->g) && isfinite(p->K1)
+           && isfinite(p->K2) && isfinite(p->lambda) && isfinite(p->l_min)
+           && isfinite(p->l_max) && isfinite(p->angle_limit) && isfinite(p->force_max)
+           && p->M > 0 && p->m > 0 && p->g > 0 && p->K1 > 0 && p->K2 > 0
            && p->lambda > 0 && p->l_min > 0 && p->l_max >= p->l_min && p->angle_limit > 0
            && p->angle_limit <= OMIP_ANGLE_LIMIT_MAX && p->force_max > 0;
+}
+
+static int state_ok(const omip_state *s, const omip_reference *r, omip_real dt)
+{
+    return isfinite(s->alpha) && isfinite(s->alphadot) && isfinite(s->beta)
+           && isfinite(s->betadot) && isfinite(s->lhat_x) && isfinite(s->lhat_y)
+           && finite3(r->alpha_r) && finite3(r->beta_r) && isfinite(dt) && dt >= 0;
 }
 
 /* Zero forces; estimates held (projected), or l_min when not even they are usable. */
@@ -47,9 +50,8 @@ static void safe_command(const omip_params *p, const omip_state *s, int params_v
 int omip_control_step(const omip_params *params, const omip_state *state,
                       const omip_reference *reference, omip_real dt, omip_command *cmd)
 {
-    omip_real in[13];
-    omip_real s[3], pb[6], out_x[4], out_y[4], F[2], F123[3];
-    omip_real lx, ly, worst;
+    omip_real s[3], pb[6], out[4], F[2];
+    omip_real lx, ly, rate_x, worst;
     int i, status = OMIP_OK;
 
     if (params == 0 || state == 0 || reference == 0 || cmd == 0) {
@@ -59,18 +61,7 @@ int omip_control_step(const omip_params *params, const omip_state *state,
         safe_command(params, state, 0, cmd);
         return OMIP_FAULT_PARAMS;
     }
-    in[0] = state->alpha;
-    in[1] = state->alphadot;
-    in[2] = state->beta;
-    in[3] = state->betadot;
-    in[4] = state->lhat_x;
-    in[5] = state->lhat_y;
-    for (i = 0; i < 3; ++i) {
-        in[6 + i] = reference->alpha_r[i];
-        in[9 + i] = reference->beta_r[i];
-    }
-    in[12] = dt;
-    if (!all_finite(in, 13) || dt < 0) {
+    if (!state_ok(state, reference, dt)) {
         safe_command(params, state, 1, cmd);
         return OMIP_FAULT_NONFINITE;
     }
@@ -91,20 +82,21 @@ int omip_control_step(const omip_params *params, const omip_state *state,
     s[0] = state->alpha;
     s[1] = state->alphadot;
     s[2] = lx;
-    omip_backstepping(s, reference->alpha_r, pb, out_x);
+    omip_backstepping(s, reference->alpha_r, pb, out);
+    F[0] = out[0];
+    rate_x = out[1];
     s[0] = state->beta;
     s[1] = state->betadot;
     s[2] = ly;
-    omip_backstepping(s, reference->beta_r, pb, out_y);
-    F[0] = out_x[0];
-    F[1] = out_y[0];
-    omip_wheel_forces(F, F123);
+    omip_backstepping(s, reference->beta_r, pb, out);
+    F[1] = out[0];
+    omip_wheel_forces(F, cmd->F123);
 
     worst = OMIP_R(0.0);
     for (i = 0; i < 3; ++i) {
-        worst = OMIP_FABS(F123[i]) > worst ? OMIP_FABS(F123[i]) : worst;
+        worst = OMIP_FABS(cmd->F123[i]) > worst ? OMIP_FABS(cmd->F123[i]) : worst;
     }
-    if (!isfinite(worst) || !isfinite(out_x[1]) || !isfinite(out_y[1])) {
+    if (!isfinite(worst) || !isfinite(rate_x) || !isfinite(out[1])) {
         safe_command(params, state, 1, cmd);
         return OMIP_FAULT_NONFINITE;
     }
@@ -113,17 +105,14 @@ int omip_control_step(const omip_params *params, const omip_state *state,
         F[0] *= k;
         F[1] *= k;
         for (i = 0; i < 3; ++i) {
-            F123[i] *= k;
+            cmd->F123[i] *= k;
         }
         status |= OMIP_FAULT_SATURATED;
     }
     cmd->F_x = F[0];
     cmd->F_y = F[1];
-    for (i = 0; i < 3; ++i) {
-        cmd->F123[i] = F123[i];
-    }
-    cmd->lhat_x = clamp(lx + dt * out_x[1], params->l_min, params->l_max);
-    cmd->lhat_y = clamp(ly + dt * out_y[1], params->l_min, params->l_max);
+    cmd->lhat_x = clamp(lx + dt * rate_x, params->l_min, params->l_max);
+    cmd->lhat_y = clamp(ly + dt * out[1], params->l_min, params->l_max);
     if (!isfinite(cmd->lhat_x) || !isfinite(cmd->lhat_y)) {
         safe_command(params, state, 1, cmd);
         return OMIP_FAULT_NONFINITE;
