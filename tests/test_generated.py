@@ -15,12 +15,27 @@ from derive import generate
 UPDATE = f"generated/ is stale; update it with: {generate.UPDATE_COMMAND}"
 
 
-def test_generated_tree_is_fresh(root, tmp_path):
-    generate.generate(tmp_path)
-    expected = {p.relative_to(tmp_path).as_posix(): p.read_bytes()
-                for p in tmp_path.rglob("*") if p.is_file()}
-    problems = generate.compare_directory(expected, root / "generated")
-    assert not problems, f"{UPDATE}\n" + "\n".join(problems)
+def _tree(directory):
+    return {p.relative_to(directory).as_posix(): p.read_bytes()
+            for p in directory.rglob("*") if p.is_file()}
+
+
+@pytest.mark.slow
+def test_generated_tree_is_fresh_under_two_hash_seeds(root, tmp_path):
+    """Regenerate in-process and, in parallel, in a subprocess with another PYTHONHASHSEED."""
+    seeded, here = tmp_path / "seeded", tmp_path / "here"
+    env = {**os.environ, "PYTHONHASHSEED": "4242"}
+    proc = subprocess.Popen([sys.executable, "-m", "derive", "generate", "--out", str(seeded)],
+                            cwd=root, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    try:
+        generate.generate(here)
+    finally:
+        _, err = proc.communicate(timeout=1200)
+    assert proc.returncode == 0, err
+    for label, directory in (("in-process", here), ("PYTHONHASHSEED=4242", seeded)):
+        problems = generate.compare_directory(_tree(directory), root / "generated")
+        assert not problems, f"{label}: {UPDATE}\n" + "\n".join(problems)
 
 
 def test_every_generated_file_has_a_banner(root):
@@ -34,18 +49,6 @@ def test_every_generated_file_has_a_banner(root):
             assert manifest["files"][rel] == hashlib.sha256(path.read_bytes()).hexdigest()
         else:
             assert "do not edit" in path.read_text()[:300], path
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("seed", ["4242"])
-def test_generation_is_independent_of_hash_seed(root, tmp_path, seed):
-    env = {**os.environ, "PYTHONHASHSEED": seed}
-    subprocess.run([sys.executable, "-m", "derive", "generate", "--out", str(tmp_path)],
-                   cwd=root, env=env, check=True, capture_output=True)
-    expected = {p.relative_to(tmp_path).as_posix(): p.read_bytes()
-                for p in tmp_path.rglob("*") if p.is_file()}
-    problems = generate.compare_directory(expected, root / "generated")
-    assert not problems, f"PYTHONHASHSEED={seed}: {UPDATE}\n" + "\n".join(problems)
 
 
 def test_derive_modules_import_without_side_effects(root, tmp_path):
