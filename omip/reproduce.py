@@ -11,9 +11,11 @@ import json
 from dataclasses import asdict
 from pathlib import Path
 
+import numpy as np
+
 from omip import artifacts
 from omip.claims import evaluate
-from omip.experiment import run_experiment
+from omip.experiment import Hardware, run_experiment
 from omip.figures import write_figures
 from omip.metrics import run_metrics
 from omip.params import Initial, Params
@@ -62,7 +64,8 @@ def reproduce(out: Path | None = None, params: Params | None = None,
         "claims": [f.as_dict() for f in findings],
         "lhat0_sweep": sweep,
         "experiment": None if exp is None else {
-            "hardware": exp.meta["hardware"], "metrics": run_metrics(exp)},
+            "hardware": exp.meta["hardware"], "metrics": run_metrics(exp),
+            "ablation": _ablation(params, initial, controller, duration)},
     }
     if out is not None:
         out = Path(out)
@@ -149,6 +152,27 @@ def _sweep_section(sweep: list[dict]) -> list[str]:
     return [*out, ""]
 
 
+ABLATION = (("assumed hardware", {}), ("no platform friction", {"platform_friction": 0.0}),
+            ("no sensor noise", {"noise_v": 0.0}),
+            ("neither", {"platform_friction": 0.0, "noise_v": 0.0}))
+"""The virtual experiment with one assumed effect removed at a time (same seed)."""
+
+
+def _ablation(params: Params, initial: Initial, controller: str, duration: float) -> list:
+    rows = []
+    for label, change in ABLATION:
+        run = run_experiment(params, initial, hardware=Hardware(**change),
+                             controller=controller, duration=duration)
+        f = run.final()
+        late = run.t >= min(5.0, run.t[-1])
+        rows.append({"case": label, "final_lhat_xz": f["lhat_x"], "final_lhat_yz": f["lhat_y"],
+                     "max_angle_late": float(max(np.max(np.abs(run.x["alpha"][late])),
+                                                 np.max(np.abs(run.x["beta"][late])))),
+                     "final_speed": float(np.hypot(f["xdot"], f["ydot"])),
+                     "event": None if run.event is None else run.event.describe()})
+    return rows
+
+
 def _experiment_section(data: dict, exp: Simulation) -> list[str]:
     hw, m = data["hardware"], data["metrics"]
     out = ["## Virtual experiment", "",
@@ -160,6 +184,14 @@ def _experiment_section(data: dict, exp: Simulation) -> list[str]:
     xz, yz = m["planes"]["xz"], m["planes"]["yz"]
     out += [(f"Final l^: {xz['final_lhat']:.3f} m (x-z), {yz['final_lhat']:.3f} m (y-z); "
             f"platform speed at the end {m['final_speed']:.3g} m/s; peak wheel force "
-            f"{m['peak_wheel_force']:.3g} N."), ""]
-    return out
+            f"{m['peak_wheel_force']:.3g} N."), "",
+            ("What drives it (one assumed effect removed at a time, same noise seed; the "
+            "paper's update law has no projection or leakage, so a steady tracking error, "
+            "e.g. the tilt that platform friction needs, is integrated into l^):"), "",
+            ("| case | final l^ x-z [m] | final l^ y-z [m] | max angle after 5 s [rad] | "
+            "final speed [m/s] |"), "|---|---|---|---|---|"]
+    for r in data["ablation"]:
+        out.append(f"| {r['case']} | {r['final_lhat_xz']:.3f} | {r['final_lhat_yz']:.3f} | "
+                   f"{r['max_angle_late']:.4f} | {r['final_speed']:.3g} |")
+    return [*out, ""]
 
