@@ -58,7 +58,10 @@ def dopri_step(rhs: Rhs, inside: Callable[[ca.SX, ca.SX], ca.SX], n: int, n_sig:
     w, Q, P = ca.SX.sym("w", 3 + 2 * n), ca.SX.sym("Q", 4), ca.SX.sym("P", n_param)
     t, h, status, z, k1 = w[0], w[1], w[2], w[3:3 + n], w[3 + n:]
     t_end, rtol, atol, h_max = Q[0], Q[1], Q[2], Q[3]
-    hh = ca.fmin(ca.fmin(h, h_max), t_end - t)
+    rem = t_end - t
+    done_tol = 1e-12 * ca.fmax(1.0, t_end)
+    hh = ca.fmin(ca.fmin(h, h_max), rem)
+    hh = ca.if_else(rem - hh < 1e3 * done_tol, rem, hh)  # never leave a sliver for later
     ks = [k1]
     for row in _A[1:6]:  # k2 .. k6
         ks.append(rhs(z + hh * sum(a * k for a, k in zip(row, ks, strict=False) if a), P)[0])
@@ -68,7 +71,7 @@ def dopri_step(rhs: Rhs, inside: Callable[[ca.SX, ca.SX], ca.SX], n: int, n_sig:
     scale = atol + rtol * ca.fmax(ca.fabs(z), ca.fabs(z5))
     errn = ca.sqrt(ca.sumsqr(err / scale) / n)
     finite = ca.logic_and(_finite(z5), _finite(k7))
-    running = ca.logic_and(status == 0, t < t_end)
+    running = ca.logic_and(status == 0, rem > done_tol)
     ok_here = inside(z, P)
     accept = ca.logic_and(ca.logic_and(running, ok_here), ca.logic_and(finite, errn <= 1))
     grow = ca.fmin(5.0, ca.fmax(0.2, 0.9 * ca.power(ca.fmax(errn, 1e-10), -0.2)))

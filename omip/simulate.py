@@ -1,10 +1,11 @@
-"""Closed-loop simulation of the paper's scenario, integrated in one CasADi call.
+"""Closed-loop simulation of the paper's scenario in compiled CasADi code.
 
-The whole run is a ``mapaccum`` of a fixed-step RK4 step over the generated plant and
-controller, so one call to a compiled CasADi function integrates all steps; Python never
-loops over time. The step freezes the state when it leaves the envelope (|alpha| or |beta| at
-``angle_limit``) or would become non-finite, and the result reports that event instead of
-returning NaN.
+By default an adaptive Dormand-Prince 5(4) integrator (:mod:`omip.integrate`) compiled with
+gcc (:mod:`omip.jit`) runs 32 steps per call, so a 20 s run is a handful of calls; the
+alternative is fixed-step RK4 as one ``mapaccum`` call on a uniform grid. Python never loops
+over time steps. The integrators freeze the state when it leaves the envelope (|alpha| or
+|beta| at ``angle_limit``) or would become non-finite, and the result reports that event
+instead of returning NaN.
 """
 
 from __future__ import annotations
@@ -162,7 +163,7 @@ def _dopri(plant: str, controller: str, joint: bool, z0: np.ndarray, P: list[flo
         zs.append(W[3:3 + n, keep])
         ys.append(Y[1:, keep])
         w = W[:, -1].copy()
-        if w[2] != 0 or w[0] >= duration:
+        if w[2] != 0 or duration - w[0] <= 1e-12 * max(1.0, duration):  # as the stepper
             break
     else:
         w[2] = 3  # step budget exhausted

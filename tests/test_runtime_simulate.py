@@ -102,6 +102,13 @@ def test_adaptive_steps_cover_the_run_and_are_accurate_at_every_point():
     assert np.max(np.abs(got - ref)) < 1e-6
 
 
+@pytest.mark.parametrize("duration", [0.37, 7.3, 13.7, 20.0, 123.4])
+def test_adaptive_runs_end_exactly_at_the_duration_without_an_event(duration):
+    sim = simulate(duration=duration)
+    assert sim.event is None
+    assert sim.t[-1] == pytest.approx(duration, rel=1e-12)
+
+
 def test_a_start_outside_the_envelope_stops_at_zero():
     sim = simulate(initial=Initial.paper(alpha0=1.3))
     assert sim.event is not None
