@@ -7,6 +7,7 @@ that never settles) so the results serialize to JSON without NaN.
 from __future__ import annotations
 
 import numpy as np
+from scipy.integrate import trapezoid
 
 from omip.simulate import Simulation
 
@@ -19,13 +20,20 @@ SETTLE_RATE = 1e-3
 
 
 def settling_time(t: np.ndarray, y: np.ndarray, tol: float) -> float | None:
-    """First time after which ``|y| < tol`` for the rest of the run; ``None`` if never."""
+    """Time after which ``|y| < tol`` for the rest of the run; ``None`` if never.
+
+    The last exit from the band is interpolated linearly between the grid points around it.
+    """
     outside = np.flatnonzero(np.abs(y) >= tol)
     if outside.size == 0:
         return float(t[0])
-    if outside[-1] == len(t) - 1:
+    i = int(outside[-1])
+    if i == len(t) - 1:
         return None
-    return float(t[outside[-1] + 1])
+    # the exit crossing, interpolated linearly: independent of the (adaptive) grid
+    y0, y1 = abs(float(y[i])), abs(float(y[i + 1]))
+    frac = (y0 - tol) / (y0 - y1) if y0 > y1 else 1.0
+    return float(t[i] + min(max(frac, 0.0), 1.0) * (t[i + 1] - t[i]))
 
 
 def summary_after(sim: Simulation, names: tuple[str, ...], t0: float) -> float | None:
@@ -45,7 +53,6 @@ def run_metrics(sim: Simulation) -> dict:
     """Settling times, peaks, control energy, platform drift and final estimates."""
     t, x, s = sim.t, sim.x, sim.s
     wheels = np.vstack([s["F1"], s["F2"], s["F3"]])
-    dt = np.diff(t, prepend=t[0])
     planes = {}
     for plane, (angle, pos, vel, est, eb) in {
         "xz": ("alpha", "x", "xdot", "lhat_x", "e_b_x"),
@@ -70,7 +77,8 @@ def run_metrics(sim: Simulation) -> dict:
         "planes": planes,
         "settling_time": settle,
         "peak_wheel_force": float(np.max(np.abs(wheels))),
-        "control_energy": float(np.sum(dt * np.sum(wheels**2, axis=0))),
+        # trapezoid: the adaptive grid is not uniform
+        "control_energy": float(trapezoid(np.sum(wheels**2, axis=0), t)) if len(t) > 1 else 0.0,
         "platform_displacement": float(np.hypot(x["x"][-1] - x["x"][0],
                                                 x["y"][-1] - x["y"][0])),
         "final_speed": float(np.hypot(x["xdot"][-1], x["ydot"][-1])),
