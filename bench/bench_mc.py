@@ -6,7 +6,8 @@ within +-50 %, saturated wheels, Table 2 start, 10 s):
 * omip's batch: ``omip.robustness`` runs ``BATCH`` sampled-control scenarios per compiled
   CasADi call;
 * one CasADi ``cvodes`` integrator call per scenario on the continuous closed loop of the
-  same controller (rtol 1e-8), the per-scenario baseline.
+  same controller (rtol 1e-8), the per-scenario baseline;
+* for reference, ``omip.simulate`` on that continuous loop, one scenario per call.
 
 Target: >= 3x the scenarios per second of the cvodes baseline; the default sweep
 (3000 runs x 5 controllers) under 2 minutes.
@@ -23,6 +24,7 @@ from omip import artifacts
 from omip import robustness as R
 from omip.loop import CONTROLLERS, N_PARAM, LoopSpec, param_vector
 from omip.params import Initial, Params
+from omip.simulate import simulate
 
 N = 3000  # the default sweep size
 
@@ -46,6 +48,22 @@ def cvodes_rate(controller: str, n: int) -> float:
     return n / (time.perf_counter() - t0)
 
 
+def simulate_rate(controller: str, n: int) -> float:
+    """omip.simulate (continuous loop, compiled adaptive steps) one scenario at a time."""
+    rng = np.random.default_rng(1)
+    nominal = Params.paper(force_max=R.FORCE_MAX)
+    ini = Initial.paper(lhat0=nominal.l)
+    plants = [nominal.with_(l=nominal.l * f[0], M=nominal.M * f[1], m=nominal.m * f[2])
+              for f in rng.uniform(0.5, 1.5, size=(n, 3))]
+    simulate(plants[0], ini, controller=controller, duration=R.DURATION, saturate=True,
+             controller_params=nominal, rtol=1e-8, atol=1e-10)
+    t0 = time.perf_counter()
+    for plant in plants:
+        simulate(plant, ini, controller=controller, duration=R.DURATION, saturate=True,
+                 controller_params=nominal, rtol=1e-8, atol=1e-10)
+    return n / (time.perf_counter() - t0)
+
+
 def main() -> None:
     total = 0.0
     for controller in CONTROLLERS:
@@ -56,8 +74,10 @@ def main() -> None:
         total += el
         ours = N / el
         base = cvodes_rate(controller, 200)
+        cont = simulate_rate(controller, 200)
         print(f"{controller:>20}: omip batch {ours:8.0f} scenarios/s, cvodes per scenario "
-              f"{base:7.0f} scenarios/s: ratio {ours / base:5.1f}x (target >= 3x)")
+              f"{base:7.0f} scenarios/s: ratio {ours / base:5.1f}x (target >= 3x); "
+              f"continuous omip.simulate per scenario {cont:6.0f}/s ({cont / base:.1f}x)")
     print(f"default sweep estimate (3000 runs x {len(CONTROLLERS)} controllers): "
           f"{total * 3000 / N:.0f} s of Monte Carlo (target: whole compare < 120 s)")
     t0 = time.perf_counter()

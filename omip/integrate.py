@@ -15,7 +15,7 @@ from collections.abc import Callable
 
 import casadi as ca
 
-__all__ = ["dopri_chunk", "rk4"]
+__all__ = ["all_finite", "dopri_chunk", "dopri_step", "rk4"]
 
 _A = (
     (),
@@ -42,7 +42,8 @@ def rk4(rhs: Rhs, z: ca.SX, P: ca.SX, h: float | ca.SX) -> tuple[ca.SX, ca.SX]:
     return z + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4), sig
 
 
-def _finite(v: ca.SX) -> ca.SX:
+def all_finite(v: ca.SX) -> ca.SX:
+    """1 when every element of ``v`` is finite."""
     ok = ca.SX(1)
     for i in range(v.numel()):
         ok = ca.logic_and(ok, ca.fabs(v[i]) < ca.inf)
@@ -70,7 +71,7 @@ def dopri_step(rhs: Rhs, inside: Callable[[ca.SX, ca.SX], ca.SX], n: int, n_sig:
     err = hh * sum(e * k for e, k in zip(_E, [*ks[:6], k7], strict=True) if e)
     scale = atol + rtol * ca.fmax(ca.fabs(z), ca.fabs(z5))
     errn = ca.sqrt(ca.sumsqr(err / scale) / n)
-    finite = ca.logic_and(_finite(z5), _finite(k7))
+    finite = ca.logic_and(all_finite(z5), all_finite(k7))
     running = ca.logic_and(status == 0, rem > done_tol)
     ok_here = inside(z, P)
     accept = ca.logic_and(ca.logic_and(running, ok_here), ca.logic_and(finite, errn <= 1))
@@ -86,7 +87,7 @@ def dopri_step(rhs: Rhs, inside: Callable[[ca.SX, ca.SX], ca.SX], n: int, n_sig:
         ca.if_else(accept, z5, z),
         ca.if_else(accept, k7, k1),
     )
-    sig = ca.if_else(_finite(sig7), sig7, ca.DM.zeros(n_sig))
+    sig = ca.if_else(all_finite(sig7), sig7, ca.DM.zeros(n_sig))
     return ca.Function(name, [w, Q, P], [w_next, ca.vertcat(accept, sig)])
 
 

@@ -24,6 +24,7 @@ import casadi as ca
 
 from omip import artifacts
 from omip.designs import OuterLoop, lqr_gain
+from omip.integrate import all_finite
 from omip.params import ParameterError, Params
 
 __all__ = ["CONTROLLERS", "N_PARAM", "PLANTS", "SIGNALS", "SLOTS", "LoopSpec", "all_finite",
@@ -67,14 +68,6 @@ def param_vector(params: Params, *, saturate: bool = False,
 
 def _idx() -> dict[str, int]:
     return {name: i for i, name in enumerate(artifacts.state_order("closed_loop"))}
-
-
-def all_finite(v: ca.SX) -> ca.SX:
-    """1 when every element of ``v`` is finite."""
-    ok = ca.SX(1)
-    for i in range(v.numel()):
-        ok = ca.logic_and(ok, ca.fabs(v[i]) < ca.inf)
-    return ok
 
 
 def joint_applies(params: Params, controller_params: Params | None, plant: str,
