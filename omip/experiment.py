@@ -27,9 +27,9 @@ import numpy as np
 from omip import artifacts
 from omip.loop import N_PARAM, SIGNALS, LoopSpec, all_finite, param_vector
 from omip.params import Initial, ParameterError, Params
-from omip.simulate import STATUS, Event, Simulation
+from omip.simulate import Simulation, assemble
 
-__all__ = ["Hardware", "run_experiment"]
+__all__ = ["Hardware", "run_experiment", "sample_state"]
 
 
 @dataclass(frozen=True)
@@ -168,6 +168,15 @@ def sample_function(controller: str, hw_key: tuple, plant: str = "coupled",
     return ca.Function("omip_sample", [w, P, H, noise], [nxt, ca.vertcat(sig, status)])
 
 
+def sample_state(initial: Initial) -> np.ndarray:
+    """The sampled loop's state at t = 0.
+
+    The closed-loop state, then the last measurement (the true angles), the filtered rates
+    (0) and the held command (0).
+    """
+    return np.concatenate([initial.vector(), [initial.alpha0, initial.beta0, 0, 0, 0, 0]])
+
+
 @cache
 def _run_function(controller: str, hw_key: tuple, samples: int) -> ca.Function:
     return sample_function(controller, hw_key).mapaccum("omip_experiment", samples)
@@ -196,22 +205,12 @@ def run_experiment(params: Params | None = None, initial: Initial | None = None,
     H = [hw.v_min, hw.v_max, 2.0**hw.adc_bits - 1, hw.bias, hw.rate_tau, hw.delay, 0.0]
     rng = np.random.default_rng(hw.seed)
     noise = hw.noise_v * rng.standard_normal((2, samples + 1))
-    z0 = np.array(initial.vector())
-    w0 = np.concatenate([z0, [initial.alpha0, initial.beta0, 0.0, 0.0, 0.0, 0.0]])
+    w0 = sample_state(initial)
     W, Y = (np.asarray(a) for a in run(w0, P, H, noise))
     states = np.hstack([w0[:, None], W[:, :samples]])
-    names = artifacts.state_order("closed_loop")
     t = hw.sample_time * np.arange(samples + 1)
-    status = Y[-1]
-    stop = np.flatnonzero(status != 0)
-    event, end = None, samples + 1
-    if stop.size:
-        end = int(stop[0]) + 1
-        event = Event(float(t[stop[0]]), STATUS[int(status[stop[0]])],
-                      {nm: float(states[i, stop[0]]) for i, nm in enumerate(names)})
-    sig_names = (*SIGNALS, "alpha_m", "beta_m")
-    return Simulation(
-        t=t[:end], x={nm: states[i, :end] for i, nm in enumerate(names)},
-        s={nm: Y[i, :end] for i, nm in enumerate(sig_names)}, params=plant, initial=initial,
-        plant="virtual", controller=controller, event=event,
+    stop = np.flatnonzero(Y[-1] != 0)
+    last = int(stop[0]) if stop.size else samples
+    return assemble(t, states, Y[:-1], (*SIGNALS, "alpha_m", "beta_m"), last, int(Y[-1, last]),
+                    params=plant, initial=initial, plant="virtual", controller=controller,
         meta={"hardware": asdict(hw), "duration": duration})

@@ -8,7 +8,7 @@ writes the figures, ``metrics.json`` and ``report.md`` into the output directory
 from __future__ import annotations
 
 import json
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 
 import numpy as np
@@ -30,7 +30,7 @@ SWEEP = (0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0)
 def _sweep(params: Params, initial: Initial, plant: str, duration: float) -> list[dict]:
     rows = []
     for lhat0 in SWEEP:
-        sim = simulate(params, Initial(**{**asdict(initial), "lhat0": lhat0}), plant=plant,
+        sim = simulate(params, replace(initial, lhat0=lhat0), plant=plant,
                        controller="adaptive", duration=duration)
         rows.append({"lhat0": lhat0, "final_lhat_xz": float(sim.x["lhat_x"][-1]),
                      "final_lhat_yz": float(sim.x["lhat_y"][-1]),
@@ -65,7 +65,7 @@ def reproduce(out: Path | None = None, params: Params | None = None,
         "lhat0_sweep": sweep,
         "experiment": None if exp is None else {
             "hardware": exp.meta["hardware"], "metrics": run_metrics(exp),
-            "ablation": _ablation(params, initial, controller, duration)},
+            "ablation": _ablation(exp, params, initial, controller, duration)},
     }
     if out is not None:
         out = Path(out)
@@ -158,11 +158,13 @@ ABLATION = (("assumed hardware", {}), ("no platform friction", {"platform_fricti
 """The virtual experiment with one assumed effect removed at a time (same seed)."""
 
 
-def _ablation(params: Params, initial: Initial, controller: str, duration: float) -> list:
+def _ablation(exp: Simulation, params: Params, initial: Initial, controller: str,
+              duration: float) -> list:
     rows = []
     for label, change in ABLATION:
-        run = run_experiment(params, initial, hardware=Hardware(**change),
-                             controller=controller, duration=duration)
+        run = exp if not change else run_experiment(
+            params, initial, hardware=Hardware(**change), controller=controller,
+            duration=duration)
         f = run.final()
         late = run.t >= min(5.0, run.t[-1])
         rows.append({"case": label, "final_lhat_xz": f["lhat_x"], "final_lhat_yz": f["lhat_y"],

@@ -35,7 +35,7 @@ from matplotlib.figure import Figure
 
 from omip import artifacts
 from omip.designs import LqrWeights, OuterLoop
-from omip.experiment import sample_function
+from omip.experiment import sample_function, sample_state
 from omip.iosys import controller_iosys, plant_iosys
 from omip.jit import compiled
 from omip.loop import CONTROLLERS, N_PARAM, param_vector
@@ -138,11 +138,6 @@ def _runs(controller: str, w0: np.ndarray, P: np.ndarray, H: np.ndarray,
     return np.hstack(finals), np.hstack(info)
 
 
-def _initial_w(initial: Initial) -> np.ndarray:
-    z0 = initial.vector()
-    return np.concatenate([z0, [initial.alpha0, initial.beta0, 0.0, 0.0, 0.0, 0.0]])
-
-
 def _hardware(bias: float, delay: int) -> list[float]:
     return [0.0, 5.0, 1023.0, bias, 0.02, float(delay), 0.0]
 
@@ -158,7 +153,7 @@ def monte_carlo(controller: str, runs: int = 3000, seed: int = 1,
     bias = rng.uniform(-0.01, 0.01, size=runs)
     delay = rng.integers(0, 2, size=runs)
     ini = Initial.paper(lhat0=nominal.l)
-    w0 = np.repeat(_initial_w(ini)[:, None], runs, axis=1)
+    w0 = np.repeat(sample_state(ini)[:, None], runs, axis=1)
     P = np.empty((N_PARAM, runs))
     H = np.empty((7, runs))
     for k in range(runs):
@@ -191,9 +186,9 @@ def region_of_attraction(controller: str, n: int = 25) -> dict:
     alphas, rates = np.linspace(-1.1, 1.1, n), np.linspace(-5.0, 5.0, n)
     nominal = Params.paper(force_max=FORCE_MAX)
     runs = n * n
-    w0 = np.empty((len(_initial_w(Initial.paper())), runs))
+    w0 = np.empty((len(sample_state(Initial.paper())), runs))
     for k, (a, r) in enumerate((a, r) for a in alphas for r in rates):
-        w0[:, k] = _initial_w(Initial.paper(alpha0=a, alphadot0=r, beta0=0.0,
+        w0[:, k] = sample_state(Initial.paper(alpha0=a, alphadot0=r, beta0=0.0,
                                             lhat0=nominal.l))
     P = np.repeat(np.array(param_vector(nominal, saturate=True))[:, None], runs, axis=1)
     H = np.repeat(np.array(_hardware(0.0, 0))[:, None], runs, axis=1)

@@ -23,7 +23,7 @@ from omip.jit import compiled
 from omip.loop import N_PARAM, SIGNALS, LoopSpec, all_finite, joint_applies, param_vector
 from omip.params import Initial, ParameterError, Params
 
-__all__ = ["Event", "Simulation", "simulate"]
+__all__ = ["Event", "Simulation", "assemble", "simulate"]
 
 STATUS = {0: "running", 1: "envelope", 2: "non-finite", 3: "step budget", 4: "guard trip"}
 
@@ -240,18 +240,29 @@ def simulate(params: Params | None = None, initial: Initial | None = None, *,
         t, states, sig, code = _dopri(plant, controller, joint, z0, P, duration,
                                       (rtol, atol, h_max))
         end = len(t)
+    return assemble(t, states, sig, SIGNALS, end - 1, code, params=params, initial=initial,
+                    plant=plant, controller=controller,
+                    meta={"method": method, "dt": dt if method == "rk4" else None,
+                          "rtol": rtol, "atol": atol, "h_max": h_max, "duration": duration,
+                          "saturate": saturate, "rhs": "joint" if joint else "composed"})
+
+
+def assemble(t: np.ndarray, states: np.ndarray, signals: np.ndarray,
+             signal_names: tuple[str, ...], last: int, code: int, **fields) -> Simulation:
+    """A :class:`Simulation` ending at index ``last``, with the event ``code`` there.
+
+    ``code`` is a key of :data:`STATUS` (0: the run completed); ``fields`` are the remaining
+    :class:`Simulation` fields.
+    """
     names = artifacts.state_order("closed_loop")
     event = None
     if code != 0:
-        event = Event(float(t[end - 1]), STATUS[code],
-                      {n: float(states[i, end - 1]) for i, n in enumerate(names)})
-    return Simulation(
-        t=t[:end], x={n: states[i, :end] for i, n in enumerate(names)},
-        s={n: sig[i, :end] for i, n in enumerate(SIGNALS)}, params=params, initial=initial,
-        plant=plant, controller=controller, event=event,
-        meta={"method": method, "dt": dt if method == "rk4" else None, "rtol": rtol,
-              "atol": atol, "h_max": h_max, "duration": duration, "saturate": saturate,
-              "rhs": "joint" if joint else "composed"})
+        event = Event(float(t[last]), STATUS[code],
+                      {n: float(states[i, last]) for i, n in enumerate(names)})
+    end = last + 1
+    return Simulation(t=t[:end], x={n: states[i, :end] for i, n in enumerate(names)},
+                      s={n: signals[i, :end] for i, n in enumerate(signal_names)},
+                      event=event, **fields)
 
 
 def _check_options(method: str, duration: float, rtol: float, atol: float, h_max: float,

@@ -34,7 +34,7 @@ def test_monte_carlo_is_reproducible_and_classifies_every_run():
 def test_batched_runs_equal_single_runs():
     """The compiled batch gives the same final state as one run at a time."""
     ini = R.Initial.paper(lhat0=0.3)
-    w0 = np.repeat(R._initial_w(ini)[:, None], 3, axis=1)
+    w0 = np.repeat(R.sample_state(ini)[:, None], 3, axis=1)
     p = R.Params.paper(force_max=R.FORCE_MAX)
     P = np.stack([R.param_vector(p.with_(l=l), saturate=True, controller_params=p)
                   for l in (0.2, 0.3, 0.4)], axis=1)
