@@ -28,7 +28,7 @@ import control
 import numpy as np
 
 from omip import artifacts
-from omip.params import ParameterError, Params
+from omip.params import Params, check_range
 
 __all__ = ["LqrWeights", "OuterLoop", "lqr_gain", "lqr_gain_3d"]
 
@@ -45,9 +45,7 @@ class LqrWeights:
 
     def __post_init__(self) -> None:
         for name in ("s_max", "angle_max", "v_max", "rate_max", "force_max"):
-            v = getattr(self, name)
-            if not 0 < v < np.inf:
-                raise ParameterError(f"{name} = {v!r} is out of range; allowed (0, inf)")
+            check_range(name, getattr(self, name), 0.0)
 
     def matrices(self) -> tuple[np.ndarray, np.ndarray]:
         """``Q`` (4x4) and ``R`` (1x1)."""
@@ -70,11 +68,9 @@ class OuterLoop:
     limit: float = 0.1
 
     def __post_init__(self) -> None:
-        for name, high in (("k_p", np.inf), ("k_v", np.inf), ("wn", np.inf), ("zeta", np.inf),
-                           ("limit", 1.0)):
-            v = getattr(self, name)
-            if not 0 < v < high:
-                raise ParameterError(f"{name} = {v!r} is out of range; allowed (0, {high:g})")
+        for name in ("k_p", "k_v", "wn", "zeta"):
+            check_range(name, getattr(self, name), 0.0)
+        check_range("limit", self.limit, 0.0, 1.0)
 
     def vector(self) -> list[float]:
         """``(k_p, k_v, wn, zeta, limit)``."""

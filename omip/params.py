@@ -13,15 +13,19 @@ from dataclasses import asdict, dataclass, fields, replace
 
 from omip import artifacts
 
-__all__ = ["Initial", "ParameterError", "Params"]
+__all__ = ["Initial", "ParameterError", "Params", "check_range"]
 
 
 class ParameterError(ValueError):
     """A parameter or initial value outside its allowed range."""
 
 
-def _check(name: str, value: float, low: float, high: float = math.inf, *,
-           low_open: bool = True, high_open: bool = True) -> float:
+def check_range(name: str, value: float, low: float, high: float = math.inf, *,
+                low_open: bool = True, high_open: bool = True) -> float:
+    """``value`` as a finite float within the interval, or a :class:`ParameterError`.
+
+    The message names the field, the value and the allowed interval.
+    """
     try:
         v = float(value)
     except (TypeError, ValueError):
@@ -86,14 +90,14 @@ class Params:
 
     def __post_init__(self) -> None:
         for name in ("M", "m", "l", "L", "g", "lam", "K1", "K2", "force_max"):
-            object.__setattr__(self, name, _check(name, getattr(self, name), 0.0))
+            object.__setattr__(self, name, check_range(name, getattr(self, name), 0.0))
         for name in ("I", "c", "k"):
-            object.__setattr__(self, name, _check(name, getattr(self, name), 0.0,
+            object.__setattr__(self, name, check_range(name, getattr(self, name), 0.0,
                                                   low_open=False))
-        object.__setattr__(self, "l_min", _check("l_min", self.l_min, 0.0))
-        object.__setattr__(self, "l_max", _check("l_max", self.l_max, self.l_min))
+        object.__setattr__(self, "l_min", check_range("l_min", self.l_min, 0.0))
+        object.__setattr__(self, "l_max", check_range("l_max", self.l_max, self.l_min))
         object.__setattr__(self, "angle_limit",
-                           _check("angle_limit", self.angle_limit, 0.0, math.pi / 2))
+                           check_range("angle_limit", self.angle_limit, 0.0, math.pi / 2))
 
     @classmethod
     def paper(cls, **overrides: float) -> Params:
@@ -149,11 +153,11 @@ class Initial:
 
     def __post_init__(self) -> None:
         half = math.pi / 2
-        object.__setattr__(self, "alpha0", _check("alpha0", self.alpha0, -half, half))
-        object.__setattr__(self, "beta0", _check("beta0", self.beta0, -half, half))
-        object.__setattr__(self, "lhat0", _check("lhat0", self.lhat0, 0.0))
+        object.__setattr__(self, "alpha0", check_range("alpha0", self.alpha0, -half, half))
+        object.__setattr__(self, "beta0", check_range("beta0", self.beta0, -half, half))
+        object.__setattr__(self, "lhat0", check_range("lhat0", self.lhat0, 0.0))
         for name in ("alphadot0", "betadot0", "x0", "y0", "xdot0", "ydot0"):
-            object.__setattr__(self, name, _check(name, getattr(self, name), -math.inf))
+            object.__setattr__(self, name, check_range(name, getattr(self, name), -math.inf))
 
     @classmethod
     def paper(cls, **overrides: float) -> Initial:
