@@ -12,7 +12,7 @@ import sys
 from pathlib import Path
 
 from omip.loop import CONTROLLERS, PLANTS
-from omip.params import Initial, ParameterError, Params
+from omip.params import Initial, ParameterError, Params, check_range
 
 __all__ = ["main"]
 
@@ -106,10 +106,8 @@ def _reproduce(args: argparse.Namespace) -> int:
 def _compare(args: argparse.Namespace) -> int:
     from omip.compare import compare  # noqa: PLC0415 - keep `omip --help` fast
 
-    if not 10 <= args.runs <= 100_000:
-        raise ParameterError(f"runs = {args.runs} is out of range; allowed [10, 100000]")
-    if not 0 < args.duration <= 3600:
-        raise ParameterError(f"duration = {args.duration!r} is out of range; allowed (0, 3600]")
+    check_range("runs", args.runs, 10, 100_000, low_open=False, high_open=False)
+    check_range("duration", args.duration, 0.0, 3600.0, high_open=False)
     metrics = compare(args.out, duration=args.duration, runs=args.runs, seed=args.seed,
                       progress=not args.no_progress)
     if args.json:

@@ -13,10 +13,10 @@ import json
 from dataclasses import asdict
 from pathlib import Path
 
-import numpy as np
 from matplotlib.figure import Figure
 
 from omip import robustness
+from omip.figures import plot_finite
 from omip.loop import CONTROLLERS
 from omip.metrics import run_metrics
 from omip.params import Initial, Params
@@ -74,11 +74,8 @@ def _figure(out: Path, name: str, title: str, runs: dict[str, Simulation]) -> st
     fig = Figure(figsize=(7.0, 5.2))
     ax1, ax2 = fig.add_subplot(2, 1, 1), fig.add_subplot(2, 1, 2)
     for controller, sim in runs.items():
-        for arr in (sim.t, sim.x["alpha"], sim.x["x"]):
-            if not np.all(np.isfinite(arr)):
-                raise ValueError("refusing to plot non-finite data")
-        ax1.plot(sim.t, sim.x["alpha"], label=controller, lw=1)
-        ax2.plot(sim.t, sim.x["x"], label=controller, lw=1)
+        plot_finite(ax1, sim.t, sim.x["alpha"], label=controller, lw=1)
+        plot_finite(ax2, sim.t, sim.x["x"], label=controller, lw=1)
     ax1.set_title(title, fontsize=10)
     ax1.set_ylabel("alpha [rad]")
     ax2.set_ylabel("platform x [m]")

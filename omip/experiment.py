@@ -26,7 +26,7 @@ import numpy as np
 
 from omip import artifacts
 from omip.loop import N_PARAM, SIGNALS, LoopSpec, all_finite, param_vector
-from omip.params import Initial, ParameterError, Params
+from omip.params import Initial, ParameterError, Params, check_range
 from omip.simulate import Simulation, assemble
 
 __all__ = ["Hardware", "run_experiment", "sample_state"]
@@ -77,26 +77,19 @@ class Hardware:
     seed: int = 1
 
     def __post_init__(self) -> None:
-        checks = [
-            ("sample_time", 1e-3 <= self.sample_time <= 0.05, "[0.001, 0.05]"),
-            ("substeps", isinstance(self.substeps, int) and 1 <= self.substeps <= 100,
-             "integers in [1, 100]"),
-            ("adc_bits", isinstance(self.adc_bits, int) and 6 <= self.adc_bits <= 16,
-             "integers in [6, 16]"),
-            ("v_max", math.isfinite(self.v_min) and self.v_min < self.v_max < math.inf,
-             "(v_min, inf)"),
-            ("noise_v", 0 <= self.noise_v < math.inf, "[0, inf)"),
-            ("bias", abs(self.bias) < 0.1, "(-0.1, 0.1)"),
-            ("rate_tau", 0 <= self.rate_tau < math.inf, "[0, inf)"),
-            ("delay", self.delay in (0, 1), "0 or 1"),
-            ("force_max", 0 < self.force_max < math.inf, "(0, inf)"),
-            ("joint_friction", 0 <= self.joint_friction < math.inf, "[0, inf)"),
-            ("platform_friction", 0 <= self.platform_friction < math.inf, "[0, inf)"),
-        ]
-        for name, ok, allowed in checks:
-            if not ok:
-                raise ParameterError(f"{name} = {getattr(self, name)!r} is out of range; "
-                                     f"allowed {allowed}")
+        for name, low, high in (("substeps", 1, 100), ("adc_bits", 6, 16), ("delay", 0, 1)):
+            v = getattr(self, name)
+            if not isinstance(v, int) or not low <= v <= high:
+                raise ParameterError(f"{name} = {v!r} is out of range; allowed integers in "
+                                     f"[{low}, {high}]")
+        check_range("sample_time", self.sample_time, 1e-3, 0.05, low_open=False,
+                    high_open=False)
+        check_range("v_min", self.v_min, -math.inf)
+        check_range("v_max", self.v_max, self.v_min)
+        check_range("bias", self.bias, -0.1, 0.1)
+        check_range("force_max", self.force_max, 0.0)
+        for name in ("noise_v", "rate_tau", "joint_friction", "platform_friction"):
+            check_range(name, getattr(self, name), 0.0, low_open=False)
 
     def plant(self, params: Params) -> Params:
         """The virtual robot: ``params`` with a uniform rod and the frictions."""
@@ -195,9 +188,7 @@ def run_experiment(params: Params | None = None, initial: Initial | None = None,
     initial = initial or Initial.paper()
     hw = hardware or Hardware()
     LoopSpec("coupled", controller)
-    if not hw.sample_time <= duration <= 3600:
-        raise ParameterError(f"duration = {duration!r} is out of range; allowed "
-                             f"[{hw.sample_time}, 3600]")
+    check_range("duration", duration, hw.sample_time, 3600.0, low_open=False, high_open=False)
     samples = round(duration / hw.sample_time)
     run = _run_function(controller, (hw.sample_time, hw.substeps), samples + 1)
     plant = hw.plant(params)

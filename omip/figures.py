@@ -14,7 +14,7 @@ from matplotlib.figure import Figure
 
 from omip.simulate import Simulation
 
-__all__ = ["write_figures"]
+__all__ = ["plot_finite", "write_figures"]
 
 
 def _finite(*arrays: np.ndarray) -> None:
@@ -23,7 +23,8 @@ def _finite(*arrays: np.ndarray) -> None:
             raise ValueError("refusing to plot non-finite data")
 
 
-def _plot(ax, t: np.ndarray, y: np.ndarray, **kw) -> None:
+def plot_finite(ax, t: np.ndarray, y: np.ndarray, **kw) -> None:
+    """``ax.plot(t, y)``, refusing non-finite data."""
     _finite(t, y)
     ax.plot(t, y, **kw)
 
@@ -49,9 +50,9 @@ def _angle_figure(name: str, label: str, sim: Simulation, exp: Simulation | None
                   out: Path) -> Path:
     fig, (ax,) = _new(f"{label} (paper Fig. {'12' if name == 'alpha' else '13'})",
                       f"{label} [rad]")
-    _plot(ax, sim.t, sim.x[name], label="simulation")
+    plot_finite(ax, sim.t, sim.x[name], label="simulation")
     if exp is not None:
-        _plot(ax, exp.t, exp.x[name], label="virtual experiment", lw=0.8)
+        plot_finite(ax, exp.t, exp.x[name], label="virtual experiment", lw=0.8)
         ref = np.interp(exp.t, sim.t, sim.x[name])
         ax.fill_between(exp.t, ref - 0.025, ref + 0.025, alpha=0.15,
                         label="simulation +- 0.025 rad (paper's experiment)")
@@ -63,7 +64,7 @@ def _wheel_figure(sim: Simulation, out: Path, number: int, what: str,
                   band: float | None = None) -> Path:
     fig, (ax,) = _new(f"wheel forces, {what} (paper Fig. {number})", "F_i [N]")
     for k in (1, 2, 3):
-        _plot(ax, sim.t, sim.s[f"F{k}"], label=f"F{k}", lw=0.9)
+        plot_finite(ax, sim.t, sim.s[f"F{k}"], label=f"F{k}", lw=0.9)
     if band is not None:
         ax.axhspan(-band, band, color="k", alpha=0.1, label=f"+-{band:g} (paper's experiment)")
     ax.legend(fontsize=8)
@@ -82,7 +83,7 @@ def write_figures(out: Path, sim: Simulation, exp: Simulation | None,
     paths = []
     fig, axes = _new("backstepping errors e_b (paper Fig. 11)", "e_b [rad/s]", rows=2)
     for ax, name, plane in zip(axes, ("e_b_x", "e_b_y"), ("x-z", "y-z"), strict=True):
-        _plot(ax, sim.t, sim.s[name], label=f"{plane} plane")
+        plot_finite(ax, sim.t, sim.s[name], label=f"{plane} plane")
         ax.legend(fontsize=8)
     paths.append(_save(fig, out / "fig11_e_b.png"))
     paths.append(_angle_figure("alpha", "alpha", sim, exp, out))
@@ -92,9 +93,9 @@ def write_figures(out: Path, sim: Simulation, exp: Simulation | None,
         paths.append(_wheel_figure(exp, out, 15, "virtual experiment", band=0.04))
     fig, (ax,) = _new("estimates l^ (paper Fig. 16)", "l^ [m]")
     for name, plane in (("lhat_x", "x-z"), ("lhat_y", "y-z")):
-        _plot(ax, sim.t, sim.x[name], label=f"{plane}, simulation")
+        plot_finite(ax, sim.t, sim.x[name], label=f"{plane}, simulation")
         if exp is not None:
-            _plot(ax, exp.t, exp.x[name], label=f"{plane}, virtual experiment", lw=0.8)
+            plot_finite(ax, exp.t, exp.x[name], label=f"{plane}, virtual experiment", lw=0.8)
     ax.axhline(sim.params.l, color="k", ls=":", label="true l")
     _lines(ax, (0.57, 0.18), color="r", ls="--", lw=0.7)
     ax.legend(fontsize=8)
@@ -103,14 +104,14 @@ def write_figures(out: Path, sim: Simulation, exp: Simulation | None,
         fig, (ax,) = _new("final l^ against the initial estimate l^(0)", "final l^ [m]")
         x = np.array([r["lhat0"] for r in sweep])
         for plane, paper in (("xz", 0.57), ("yz", 0.18)):
-            _plot(ax, x, np.array([r[f"final_lhat_{plane}"] for r in sweep]), marker="o",
+            plot_finite(ax, x, np.array([r[f"final_lhat_{plane}"] for r in sweep]), marker="o",
                   label=f"{plane[0]}-{plane[1]} plane")
             ax.axhline(paper, ls="--", lw=0.7, color="r")
         ax.set_xlabel("l^(0) [m]")
         ax.legend(fontsize=8)
         paths.append(_save(fig, out / "sweep_lhat0.png"))
     fig, (ax,) = _new("platform path (the paper's loop does not regulate it)", "y [m]")
-    _plot(ax, sim.x["x"], sim.x["y"], label="simulation")
+    plot_finite(ax, sim.x["x"], sim.x["y"], label="simulation")
     ax.set_xlabel("x [m]")
     paths.append(_save(fig, out / "platform_path.png"))
     return paths

@@ -21,7 +21,7 @@ from omip.designs import OuterLoop
 from omip.integrate import dopri_step, rk4
 from omip.jit import compiled
 from omip.loop import N_PARAM, SIGNALS, LoopSpec, all_finite, joint_applies, param_vector
-from omip.params import Initial, ParameterError, Params
+from omip.params import Initial, ParameterError, Params, check_range
 
 __all__ = ["Event", "Simulation", "assemble", "simulate"]
 
@@ -269,11 +269,8 @@ def _check_options(method: str, duration: float, rtol: float, atol: float, h_max
                    dt: float) -> None:
     if method not in ("dopri5", "rk4"):
         raise ParameterError(f"method = {method!r} is not one of dopri5, rk4")
-    checks = [("duration", duration, 0.0, 3600.0, "(0, 3600]"),
-              ("rtol", rtol, 1e-13, 1e-3, "[1e-13, 1e-3]"),
-              ("atol", atol, 1e-15, 1e-3, "[1e-15, 1e-3]"),
-              ("h_max", h_max, 0.0, 1.0, "(0, 1]"), ("dt", dt, 0.0, 0.01, "(0, 0.01]")]
-    for name, value, low, high, allowed in checks:
-        closed_low = allowed.startswith("[")
-        if not (low <= value if closed_low else low < value) or not value <= high:
-            raise ParameterError(f"{name} = {value!r} is out of range; allowed {allowed}")
+    check_range("duration", duration, 0.0, 3600.0, high_open=False)
+    check_range("rtol", rtol, 1e-13, 1e-3, low_open=False, high_open=False)
+    check_range("atol", atol, 1e-15, 1e-3, low_open=False, high_open=False)
+    check_range("h_max", h_max, 0.0, 1.0, high_open=False)
+    check_range("dt", dt, 0.0, 0.01, high_open=False)
