@@ -122,7 +122,8 @@ def closed_loop_lyapunov() -> dict[str, sp.Expr]:
 
     The plant is the model's ``alpha''(F)`` (Eq. 24, derived), driven by the force of the
     derived inverse (Eq. 29) with ``u`` from the control law; ``l^`` follows the update law.
-    Both residuals (returned simplified) should be identically zero for every ``x_r(t)``.
+    Both residuals (returned as built; ``identity.zero_check`` decides them) should be
+    identically zero for every ``x_r(t)``.
     """
     des = derive()
     fl = feedback.derive()
@@ -135,7 +136,7 @@ def closed_loop_lyapunov() -> dict[str, sp.Expr]:
         reps = {add: alpha_dd, S.l_hat.diff(t): in_state(des.lhat_dot, des)}
         dV = V.diff(t).subs(reps)
         target = S.K1 * des.x_e**2 + S.K2 * des.e_b**2
-        out[name] = sp.simplify(dV + target)
+        out[name] = dV + target
     return out
 
 

@@ -24,6 +24,7 @@ import sympy as sp
 from derive import backstepping as BS
 from derive import closed_loop, coupled, feedback, linearize, planar, wheels
 from derive import symbols as S
+from derive.tidy import tidy
 from derive.to_casadi import translate
 
 
@@ -68,11 +69,10 @@ def planar_expressions(full: bool) -> tuple[tuple[sp.Expr, ...], tuple[sp.Symbol
 
     Shared by the CasADi and the C generators.
     """
-    mdl = planar.derive("xz")
-    if not full:
-        mdl = mdl.simplified(I=0, c=0, k=0)
+    mdl = planar.derive("xz") if full else planar.paper_model("xz")
     reps, z = linearize.plain_states((S.x, S.alpha))
-    return tuple(mdl.accelerations[v.diff(S.t, 2)].subs(reps) for v in (S.x, S.alpha)), z
+    return tuple(tidy(linearize.replace(mdl.accelerations[v.diff(S.t, 2)], reps))
+                 for v in (S.x, S.alpha)), z
 
 
 @cache  # pure; shared by the CasADi, C and golden generators
@@ -83,7 +83,7 @@ def omip_expressions() -> tuple[tuple[sp.Expr, ...], tuple[sp.Symbol, ...]]:
     """
     mdl = coupled.derive()
     reps, z = linearize.plain_states(mdl.q)
-    return tuple(e.subs(reps) for e in (*mdl.mass_matrix, *mdl.forcing)), z
+    return tuple(linearize.replace(e, reps) for e in (*mdl.mass_matrix, *mdl.forcing)), z
 
 
 def _planar(full: bool) -> Callable[[list[ca.SX]], list[ca.SX]]:
@@ -139,7 +139,8 @@ def backstepping_expressions() -> tuple[tuple[sp.Expr, ...], tuple, tuple]:
              S.alpha.diff(t): ad, S.alpha: a, S.l_hat: lh}
     force = fl.force_law.subs(fl.u_sym, BS.in_state(des.u_adaptive, des))
     exprs = [force, BS.in_state(des.lhat_dot, des), des.x_e, des.e_b]
-    return tuple(sp.simplify(e.subs(plain)) for e in exprs), (a, ad, lh), (r0, r1, r2)
+    # tidy, not simplify: simplify takes seconds here and leaves double angles (more trig)
+    return tuple(tidy(e.subs(plain)) for e in exprs), (a, ad, lh), (r0, r1, r2)
 
 
 def _backstepping(args: list[ca.SX]) -> list[ca.SX]:

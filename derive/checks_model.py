@@ -34,8 +34,7 @@ def _geo() -> geometry.JointGeometry:
 
 @cache
 def _plane(name: str, paper_assumption: bool = False) -> planar.PlanarModel:
-    mdl = planar.derive(name)
-    return mdl.simplified(I=0, c=0, k=0) if paper_assumption else mdl
+    return planar.paper_model(name) if paper_assumption else planar.derive(name)
 
 
 def _same_equation(key: str, printed_eq: sp.Eq, derived_residual: sp.Expr, kind: Kind,

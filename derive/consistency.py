@@ -14,6 +14,7 @@ import sympy as sp
 
 from derive import decoupling, linearize, planar, planar_kane, wheels
 from derive import symbols as S
+from derive.identity import is_zero
 
 
 @dataclass(frozen=True)
@@ -31,24 +32,24 @@ def routes_agree() -> Consistency:
     for plane in ("xz", "yz"):
         ne = planar.derive(plane).accelerations
         kane = planar_kane.derive_accelerations(plane)
-        diffs += [sp.simplify(ne[kk] - kane[kk]) for kk in ne]
-    ok = all(d == 0 for d in diffs)
+        diffs += [ne[kk] - kane[kk] for kk in ne]
+    ok = all(is_zero(d) for d in diffs)
     return Consistency("Newton-Euler = Kane (x-z and y-z, I, c, k symbolic)", ok,
-                       "accelerations: difference simplifies to 0" if ok else str(diffs))
+                       "accelerations: difference reduces to 0" if ok else str(diffs))
 
 
 def coupled_reduces() -> Consistency:
     """The 3-D model at beta = beta' = 0, y' = 0, F_y = 0 is the x-z model (Eqs. 12-13)."""
     res = decoupling.reduction_residual()
-    ok = res == sp.zeros(4, 1)
+    ok = all(is_zero(r) for r in res)
     return Consistency("3-D model at beta = 0, F_y = 0 reduces to Eqs. 12-13", ok,
-                       "(x'', y'', alpha'', beta'') differences simplify to 0" if ok else str(res))
+                       "M q'' - f with the planar q'' reduces to 0" if ok else str(res))
 
 
 def linearizations_agree() -> Consistency:
     """The 3-D linearization is block-diagonal and equals the two planar ones."""
     diff = decoupling.linearization_difference()
-    ok = diff == sp.zeros(*diff.shape)
+    ok = all(is_zero(d) for d in diff)
     return Consistency("3-D linearization about upright = decoupled pair", ok,
                        "A and B differences are exactly 0" if ok else str(diff))
 

@@ -37,13 +37,11 @@ class CoupledModel:
 
     def subs(self, reps: dict) -> CoupledModel:
         """The model with ``reps`` substituted (parameters or states)."""
-        return CoupledModel(self.q, self.qd, self.qdd, self.mass_matrix.subs(reps),
-                            self.forcing.subs(reps), self.kinetic.subs(reps),
-                            self.potential.subs(reps))
+        from derive.linearize import replace  # noqa: PLC0415 - linearize imports this module
 
-    def accelerations(self) -> sp.Matrix:
-        """``q''`` solved symbolically (only sensible after substitutions shrink it)."""
-        return sp.simplify(self.mass_matrix.LUsolve(self.forcing))
+        return CoupledModel(self.q, self.qd, self.qdd, replace(self.mass_matrix, reps),
+                            replace(self.forcing, reps), replace(self.kinetic, reps),
+                            replace(self.potential, reps))
 
 
 @cache

@@ -17,36 +17,38 @@ import sympy as sp
 
 from derive import coupled, linearize, planar
 from derive import symbols as S
+from derive.series import taylor
 
 PAPER = {S.I: 0, S.c: 0, S.k: 0}
 
 
 def decoupled_accelerations() -> list[sp.Expr]:
     """``(x'', y'', alpha'', beta'')`` of the two planar models side by side."""
-    xz = planar.derive("xz").simplified(I=0, c=0, k=0)
-    yz = planar.derive("yz").simplified(I=0, c=0, k=0)
+    xz = planar.paper_model("xz")
+    yz = planar.paper_model("yz")
     return [xz.accelerations[S.x.diff(S.t, 2)], yz.accelerations[S.y.diff(S.t, 2)],
             xz.accelerations[S.alpha.diff(S.t, 2)], yz.accelerations[S.beta.diff(S.t, 2)]]
 
 
 @cache
 def reduction_residual() -> sp.Matrix:
-    """Coupled minus planar x-z accelerations at ``beta = beta' = 0, F_y = 0`` (should be 0).
+    """The 3-D equations ``M q'' - f`` at ``beta = beta' = 0, F_y = 0`` (should be 0).
 
-    Also contains ``y''`` and ``beta''``, which must vanish there.
+    ``q''`` is the planar x-z model's ``(x'', 0, alpha'', 0)``: since the mass matrix is
+    invertible, a zero residual means the 3-D accelerations are exactly the planar ones,
+    with ``y'' = beta'' = 0``. Returned unsimplified; ``identity.is_zero`` decides it.
     """
     mdl = coupled.derive().subs(PAPER)
     at = {S.beta.diff(S.t): 0, S.y.diff(S.t): 0, S.F_y: 0}
     mdl = mdl.subs(at).subs({S.beta: 0})
-    acc = mdl.accelerations()
-    xz = planar.derive("xz").simplified(I=0, c=0, k=0).accelerations
-    return sp.simplify(sp.Matrix([acc[0] - xz[S.x.diff(S.t, 2)], acc[1],
-                                  acc[2] - xz[S.alpha.diff(S.t, 2)], acc[3]]))
+    xz = planar.paper_model("xz").accelerations
+    qdd = sp.Matrix([xz[S.x.diff(S.t, 2)], 0, xz[S.alpha.diff(S.t, 2)], 0])
+    return mdl.mass_matrix * qdd - mdl.forcing
 
 
 @cache
 def linearization_difference() -> sp.Matrix:
-    """Coupled minus block-diagonal decoupled (A | B), in the 3-D state order."""
+    """Coupled minus block-diagonal decoupled (A | B), 3-D state order (unsimplified)."""
     lin3 = linearize.coupled_linearization()
     xz = linearize.planar_linearization("xz")
     yz = linearize.planar_linearization("yz")
@@ -58,7 +60,7 @@ def linearization_difference() -> sp.Matrix:
             B[ii, col] = lin.B[i, 0]
             for j, jj in enumerate(idx):
                 A[ii, jj] = lin.A[i, j]
-    return sp.simplify(sp.Matrix.hstack(lin3.A - A, lin3.B - B))
+    return sp.Matrix.hstack(lin3.A - A, lin3.B - B)
 
 
 @dataclass(frozen=True)
@@ -67,16 +69,6 @@ class DroppedTerms:
 
     first_nonzero_order: int
     terms: tuple[sp.Expr, ...]
-
-
-def taylor(expr: sp.Expr, eps: sp.Symbol, order: int) -> list[sp.Expr]:
-    """Taylor coefficients of ``expr`` in ``eps`` at 0, up to ``order``, by differentiation."""
-    out = []
-    cur = expr
-    for n in range(order + 1):
-        out.append(sp.expand(cur.subs(eps, 0) / sp.factorial(n)))
-        cur = cur.diff(eps)
-    return out
 
 
 @cache
@@ -94,10 +86,10 @@ def dropped_terms() -> DroppedTerms:
     reps, z = linearize.plain_states(mdl.q)
     q, qd = z[:4], z[4:]
     qdd = tuple(sp.Symbol(f"{v}ddot", real=True) for v in q)
-    lag = (mdl.kinetic - mdl.potential).subs(reps)
+    lag = linearize.replace(mdl.kinetic - mdl.potential, reps)
     lag = lag.subs({v: eps * v for v in z}, simultaneous=True)
-    # Taylor coefficients by differentiation: sympy.series (1.14) silently drops the
-    # eps^4 velocity cross terms of this Lagrangian.
+    # Taylor coefficients by series arithmetic (derive.series): sympy.series (1.14)
+    # silently drops the eps^4 velocity cross terms of this Lagrangian.
     lag = sum(c * eps**n for n, c in enumerate(taylor(lag, eps, 4)))
     forces = [eps * S.F_x, eps * S.F_y, 0, 0]
 
@@ -114,15 +106,15 @@ def dropped_terms() -> DroppedTerms:
     # second order: lo(a1 + eps^2 a3) + eps^2 hi(a1) = 0  ->  J a3 = -hi(a1)
     J = sp.Matrix(lo).jacobian(qdd)
     a3 = J.LUsolve(-sp.Matrix(hi).subs(sol1))
-    coupled3 = [sp.expand(sp.simplify(e)) for e in a3]
+    coupled3 = [sp.expand(sp.cancel(e)) for e in a3]
     plain = {**{v.diff(S.t, 2): 0 for v in mdl.q}, **reps}
     dec = sp.Matrix([e.subs(plain) for e in decoupled_accelerations()])
     zscale = {w: eps * w for w in (*z, S.F_x, S.F_y)}
     dec = dec.subs(zscale, simultaneous=True)
     dec3 = [taylor(e, eps, 3)[3] for e in dec]
     dec1 = [taylor(e, eps, 1)[1] for e in dec]
-    first_diff = [sp.simplify(sol1[v] - d1) for v, d1 in zip(qdd, dec1, strict=True)]
-    terms = tuple(sp.factor(sp.simplify(c3 - d3))
+    first_diff = [sp.cancel(sol1[v] - d1) for v, d1 in zip(qdd, dec1, strict=True)]
+    terms = tuple(sp.factor(sp.cancel(c3 - d3))
                   for c3, d3 in zip(coupled3, dec3, strict=True))
     first = 1 if any(e != 0 for e in first_diff) else (3 if any(terms) else 5)
     return DroppedTerms(first_nonzero_order=first, terms=terms)

@@ -35,7 +35,7 @@ class DriftRun:
 def _rhs():
     des = BS.derive()
     fl = feedback.derive()
-    mdl = planar.derive("xz").simplified(I=0, c=0, k=0)
+    mdl = planar.paper_model("xz")
     u = BS.in_state(des.u_known, des).subs(S.x_r, 0).doit()
     force = fl.force_law.subs(fl.u_sym, u)
     reps, z = plain_states((S.x, S.alpha))

@@ -14,6 +14,8 @@ import sympy as sp
 
 from derive import planar
 from derive import symbols as S
+from derive.identity import is_zero
+from derive.tidy import trig_cancel
 
 
 @dataclass(frozen=True)
@@ -48,22 +50,22 @@ class FeedbackLinearization:
 @cache
 def derive(plane: str = "xz") -> FeedbackLinearization:
     """Derive the feedback linearization of ``plane``."""
-    mdl = planar.derive(plane).simplified(I=0, c=0, k=0)
+    mdl = planar.paper_model(plane)
     s, a, F = mdl.s, mdl.angle, mdl.force
     sdd, add = s.diff(S.t, 2), a.diff(S.t, 2)
     # Eq. 23: the rod equation solved for the platform acceleration.
     sdd_rod = sp.solve(mdl.eq_rod, sdd)[0]
     # Eq. 24: substitute into the platform equation and solve for the angle acceleration.
-    acc = sp.simplify(sp.solve(mdl.eq_platform.subs(sdd, sdd_rod), add)[0])
+    acc = trig_cancel(sp.solve(mdl.eq_platform.subs(sdd, sdd_rod), add)[0])
     # Split by the dependence on l: l * angle'' is affine in l, ``l angle'' = u + l phi``.
     # u (force and gravity) does not depend on l, nor does phi (the velocity term): the
     # property the adaptive design needs, since phi is computed without knowing l.
-    l_acc = sp.expand(sp.simplify(S.l * acc))
-    u = sp.simplify(l_acc.subs(S.l, 0))
-    phi = sp.simplify(sp.diff(l_acc, S.l))
-    if sp.simplify(l_acc - u - S.l * phi) != 0:  # guard: l * angle'' is affine in l
+    l_acc = sp.expand(trig_cancel(S.l * acc))
+    u = trig_cancel(l_acc.subs(S.l, 0))
+    phi = trig_cancel(sp.diff(l_acc, S.l))
+    if not is_zero(l_acc - u - S.l * phi):  # guard: l * angle'' is affine in l
         raise ArithmeticError("l * angle'' is not affine in l")
     u_sym = sp.Symbol("u", real=True)
-    force_law = sp.simplify(sp.solve(sp.Eq(u, u_sym), F)[0])
+    force_law = trig_cancel(sp.solve(sp.Eq(u, u_sym), F)[0])
     return FeedbackLinearization(angle_acc=acc, u=u, phi=phi, platform_acc_from_rod=sdd_rod,
                                  force_law=force_law, u_sym=u_sym)

@@ -8,11 +8,13 @@ exactly here. State ordering: see ``derive.symbols.STATE_ORDER["planar"]``.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cache
 
 import sympy as sp
 
 from derive import platform, rod
 from derive import symbols as S
+from derive.tidy import trig_cancel
 
 _PLANES = {
     # plane: (platform coordinate, angle, force, horizontal unit vector, horizontal reaction)
@@ -64,10 +66,12 @@ class PlanarModel:
             rod_moment=self.rod_moment.subs(reps), platform_newton=self.platform_newton.subs(reps),
             reactions={kk: v.subs(reps) for kk, v in self.reactions.items()},
             eq_platform=self.eq_platform.subs(reps), eq_rod=self.eq_rod.subs(reps),
-            accelerations={kk: sp.simplify(v.subs(reps)) for kk, v in self.accelerations.items()},
+            accelerations={kk: trig_cancel(v.xreplace(reps))
+                           for kk, v in self.accelerations.items()},
         )
 
 
+@cache  # pure and costly; every check and generator shares one derivation per plane
 def derive(plane: str = "xz") -> PlanarModel:
     """Derive the planar model of ``plane`` ("xz" or "yz") with I, c, k symbolic."""
     if plane not in _PLANES:
@@ -90,7 +94,13 @@ def derive(plane: str = "xz") -> PlanarModel:
 
     sdd, add = s.diff(S.t, 2), ang.diff(S.t, 2)
     sol = sp.solve([eq_platform, eq_rod], [sdd, add], dict=True)[0]
-    acc = {sdd: sp.simplify(sol[sdd]), add: sp.simplify(sol[add])}
+    acc = {sdd: trig_cancel(sol[sdd]), add: trig_cancel(sol[add])}
     return PlanarModel(s=s, angle=ang, force=F, G=G, rod_newton_h=rod_h, rod_newton_v=rod_v,
                        rod_moment=moment, platform_newton=plat, reactions=reactions,
                        eq_platform=eq_platform, eq_rod=eq_rod, accelerations=acc)
+
+
+@cache
+def paper_model(plane: str = "xz") -> PlanarModel:
+    """The model of ``plane`` under the paper's assumption (3): ``I = c = k = 0``."""
+    return derive(plane).simplified(I=0, c=0, k=0)

@@ -6,7 +6,6 @@ rigid body pinned to it; the joint friction is a couple between the two bodies.
 
 from __future__ import annotations
 
-import sympy as sp
 from sympy.physics.mechanics import (
     KanesMethod,
     Particle,
@@ -57,5 +56,5 @@ def derive_accelerations(plane: str = "xz") -> dict:
     kane.kanes_equations([cart, rod_body], loads)
     udot = kane.mass_matrix.LUsolve(kane.forcing)
     back = {u_s: s.diff(S.t), u_a: ang.diff(S.t)}
-    return {s.diff(S.t, 2): sp.simplify(udot[0].subs(back)),
-            ang.diff(S.t, 2): sp.simplify(udot[1].subs(back))}
+    # unsimplified: the comparison with Newton-Euler is decided by identity.is_zero
+    return {s.diff(S.t, 2): udot[0].subs(back), ang.diff(S.t, 2): udot[1].subs(back)}

@@ -20,8 +20,10 @@ INTRO = (
     "from free-body diagrams, Kane's method and Lagrange's equations in `derive/`. "
     "A verdict is one of: holds exactly / holds under assumption N / holds to first "
     "order / does not hold (with the correct form and a numeric counterexample). "
-    "\"simplifies to 0\" is a proof by SymPy; \"zero at N random points\" is a "
-    "50-digit evaluation where simplification did not reach 0.\n"
+    "\"reduces to 0\" is an exact decision: with sin and cos of each angle as new "
+    "variables, the numerator of the rational form is divided by sin^2 + cos^2 - 1 "
+    "(`derive/identity.py`); \"simplifies to 0\" is a proof by SymPy's `simplify`; "
+    "\"zero at N random points\" is a 50-digit evaluation where neither reached 0.\n"
 )
 WHEEL_NOTE = (
     "The force balance of Eq. 18 (which holds) gives `F2 - F3 = 2 F_y / sqrt(3)` with "

@@ -8,7 +8,8 @@ from enum import Enum
 import sympy as sp
 
 from derive import symbols as S
-from derive.identity import ZeroCheck, zero_check
+from derive.identity import ZeroCheck, is_zero, zero_check
+from derive.series import taylor
 
 
 class Kind(Enum):
@@ -90,9 +91,8 @@ def small_angle_order(expr: sp.Expr, small: tuple = (S.alpha, S.beta), max_order
     for old in sorted(reps, key=lambda o: -(o.derivative_count if isinstance(o, sp.Derivative)
                                             else 0)):
         e = e.subs(old, reps[old])
-    ser = sp.series(e, eps, 0, max_order + 1).removeO()
-    for n in range(max_order + 1):
-        if sp.simplify(ser.coeff(eps, n)) != 0:
+    for n, coeff in enumerate(taylor(e, eps, max_order)):
+        if not is_zero(coeff):
             return n
     return None
 

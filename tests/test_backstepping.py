@@ -11,12 +11,12 @@ import sympy as sp
 from derive import backstepping as BS
 from derive import coupled, drift, feedback, linearize, planar
 from derive import symbols as S
-from derive.identity import zero_check
+from derive.identity import trig_reduce, zero_check
 
 
 @pytest.mark.parametrize("name", ["V2", "V3"])
 def test_lyapunov_identity_along_real_closed_loop(name):
-    assert BS.closed_loop_lyapunov()[name] == 0  # simplified inside
+    assert trig_reduce(BS.closed_loop_lyapunov()[name]).zero
 
 
 def test_lyapunov_identity_fails_with_friction():
@@ -59,7 +59,7 @@ def test_platform_drift_matches_first_order_prediction():
 
 
 def _numeric_planar_system():
-    mdl = planar.derive("xz").simplified(I=0, c=0, k=0)
+    mdl = planar.paper_model("xz")
     reps, z = linearize.plain_states((S.x, S.alpha))
     acc = [mdl.accelerations[v.diff(S.t, 2)].subs(reps) for v in (S.x, S.alpha)]
     tab = {kk: float(v) for kk, v in S.table1().items()}

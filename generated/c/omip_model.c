@@ -46,11 +46,12 @@ void omip_planar_dynamics(const omip_real q[2], const omip_real dq[2], omip_real
 {
     const omip_real t0 = OMIP_SIN(q[1]);
     const omip_real t1 = (OMIP_R(1.0)/((p[0] + p[1]*(t0*t0))));
-    const omip_real t2 = ((OMIP_R(1.0)/OMIP_R(2.0)))*p[1]*OMIP_SIN(OMIP_R(2.0)*q[1]);
-    const omip_real t3 = (dq[1]*dq[1])*p[2];
+    const omip_real t2 = (dq[1]*dq[1])*p[2]*p[1]*t0;
+    const omip_real t3 = OMIP_COS(q[1]);
     const omip_real t4 = p[3]*t0;
-    ddq[0] = t1*(F - p[3]*t2 + p[1]*t0*t3);
-    ddq[1] = -t1*(F*OMIP_COS(q[1]) - p[0]*t4 - p[1]*t4 + t2*t3)/p[2];
+    const omip_real t5 = p[1]*t4;
+    ddq[0] = t1*(F + t2 - t3*t5);
+    ddq[1] = -t1*(F*t3 - p[0]*t4 + t2*t3 - t5)/p[2];
 }
 
 void omip_planar_dynamics_full(const omip_real q[2], const omip_real dq[2], omip_real F,
@@ -66,14 +67,16 @@ void omip_planar_dynamics_full(const omip_real q[2], const omip_real dq[2], omip
     const omip_real t7 = p[6]*dq[0];
     const omip_real t8 = dq[1]*p[5];
     const omip_real t9 = p[1]*t8;
-    const omip_real t10 = p[2]*OMIP_COS(q[1]);
-    const omip_real t11 = (dq[1]*dq[1]);
-    const omip_real t12 = t3*t4;
-    const omip_real t13 = ((OMIP_R(1.0)/OMIP_R(2.0)))*t5*OMIP_SIN(OMIP_R(2.0)*q[1]);
-    const omip_real t14 = p[1]*t10;
-    const omip_real t15 = p[3]*p[2];
-    ddq[0] = t6*(F*p[4] + F*t2 - p[4]*t7 - p[3]*t13 + (p[2]*p[2]*p[2])*t11*t12 + p[2]*t0*t11*t3 + t10*t9 - t2*t7);
-    ddq[1] = -t6*(F*t14 - p[0]*p[1]*t15*t3 + p[0]*t8 + t11*t13 - t12*t15 - t14*t7 + t9);
+    const omip_real t10 = OMIP_COS(q[1]);
+    const omip_real t11 = p[2]*t10;
+    const omip_real t12 = (dq[1]*dq[1]);
+    const omip_real t13 = t12*t3;
+    const omip_real t14 = t3*t4;
+    const omip_real t15 = t10*t5;
+    const omip_real t16 = p[1]*t11;
+    const omip_real t17 = p[3]*p[2];
+    ddq[0] = t6*(F*p[4] + F*t2 - p[4]*t7 - p[3]*t15*t3 + (p[2]*p[2]*p[2])*t12*t14 + p[2]*t0*t13 + t11*t9 - t2*t7);
+    ddq[1] = -t6*(F*t16 - p[0]*p[1]*t17*t3 + p[0]*t8 + t13*t15 - t14*t17 - t16*t7 + t9);
 }
 
 void omip_dynamics(const omip_real q[4], const omip_real dq[4], const omip_real F[2],
@@ -251,20 +254,18 @@ void omip_platform_force(const omip_real F123[3], omip_real L, omip_real F[3])
 void omip_backstepping(const omip_real s[3], const omip_real r[3], const omip_real p[6],
     omip_real out[4])
 {
-    const omip_real t0 = OMIP_SIN(s[0]);
-    const omip_real t1 = p[1]*(t0*t0);
-    const omip_real t2 = p[0] + t1;
-    const omip_real t3 = OMIP_R(2.0)*t2;
-    const omip_real t4 = (s[1]*s[1])*p[1]*OMIP_SIN(OMIP_R(2.0)*s[0]);
-    const omip_real t5 = s[0] - r[0];
-    const omip_real t6 = p[3]*s[0] - p[3]*r[0] + s[1] - r[1];
-    const omip_real t7 = (p[3]*p[3])*t5 - p[3]*t6 - p[4]*t6 - s[0] + r[0] + r[2];
-    const omip_real t8 = s[2]*(t3*t7 + t4);
-    const omip_real t9 = ((OMIP_R(1.0)/OMIP_R(2.0)))/t2;
-    out[0] = -t9*(p[0]*t8 - p[2]*t0*t3*(p[0] + p[1]) + t1*t8)/OMIP_COS(s[0]);
-    out[1] = -p[5]*t6*t9*(t3*t7 + t4);
-    out[2] = t5;
-    out[3] = t6;
+    const omip_real t0 = OMIP_COS(s[0]);
+    const omip_real t1 = OMIP_SIN(s[0]);
+    const omip_real t2 = p[2]*t1;
+    const omip_real t3 = s[0] - r[0];
+    const omip_real t4 = p[3]*s[0] - p[3]*r[0] + s[1] - r[1];
+    const omip_real t5 = p[1]*(t1*t1);
+    const omip_real t6 = (p[3]*p[3])*t3 - p[3]*t4 - p[4]*t4 - s[0] + r[0] + r[2] + (s[1]*s[1])*p[1]*t0*t1/(p[0] + t5);
+    const omip_real t7 = s[2]*t6;
+    out[0] = (p[0]*t2 - p[0]*t7 + p[1]*t2 - t5*t7)/t0;
+    out[1] = -p[5]*t4*t6;
+    out[2] = t3;
+    out[3] = t4;
 }
 
 void omip_closed_loop_planar(const omip_real s[5], const omip_real r[3],
@@ -274,21 +275,21 @@ void omip_closed_loop_planar(const omip_real s[5], const omip_real r[3],
     const omip_real t1 = (OMIP_R(1.0)/(t0));
     const omip_real t2 = OMIP_SIN(s[1]);
     const omip_real t3 = p[3]*t2;
-    const omip_real t4 = OMIP_R(2.0)*(s[3]*s[3])*p[1]*t0*t2/(OMIP_R(2.0)*p[0] - p[1]*(OMIP_R(2.0)*(t0*t0) + OMIP_R(-1.0)) + p[1]);
-    const omip_real t5 = s[1] - r[0];
-    const omip_real t6 = p[4]*s[1] - p[4]*r[0] + s[3] - r[1];
-    const omip_real t7 = (p[4]*p[4])*t5 - p[4]*t6 - p[5]*t6 - s[1] + r[0] + r[2] + t4;
-    const omip_real t8 = -t7;
-    const omip_real t9 = t4 + s[4]*t8/p[2];
-    const omip_real t10 = s[4]*t7;
+    const omip_real t4 = p[1]*(t2*t2);
+    const omip_real t5 = (s[3]*s[3])*p[1]*t0*t2/(p[0] + t4);
+    const omip_real t6 = s[1] - r[0];
+    const omip_real t7 = p[4]*s[1] - p[4]*r[0] + s[3] - r[1];
+    const omip_real t8 = (p[4]*p[4])*t6 - p[4]*t7 - p[5]*t7 - s[1] + r[0] + r[2] + t5;
+    const omip_real t9 = s[4]*t8;
+    const omip_real t10 = t5 - t9/p[2];
     ds[0] = s[2];
     ds[1] = s[3];
-    ds[2] = t1*(p[2]*t9 + t3);
-    ds[3] = -t9;
-    ds[4] = p[6]*t6*t8;
-    out[0] = t1*(-p[0]*t10 + p[0]*t3 - p[1]*t10*(t2*t2) + p[1]*t3);
-    out[1] = t5;
-    out[2] = t6;
+    ds[2] = t1*(p[2]*t10 + t3);
+    ds[3] = -t10;
+    ds[4] = -p[6]*t7*t8;
+    out[0] = t1*(p[0]*t3 - p[0]*t9 + p[1]*t3 - t4*t9);
+    out[1] = t6;
+    out[2] = t7;
 }
 
 omip_real omip_sensor_angle(omip_real V, omip_real V_min, omip_real V_max)

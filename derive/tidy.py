@@ -1,0 +1,53 @@
+"""Cheap, predictable rewriting of expressions before code generation.
+
+``sympy.simplify`` is slow (seconds per expression here) and optimizes a measure that is not
+the cost of the generated code: on the controller it turned ``sin(alpha)`` and ``cos(alpha)``
+into double angles, so the C needed more transcendental calls. :func:`tidy` does three
+exact rewrites instead:
+
+* ``expand_trig``: only sines and cosines of the angles themselves remain (one ``sin`` and
+  one ``cos`` call per angle in the generated code);
+* in every denominator, ``cos(a)^2 -> 1 - sin(a)^2``, expanded, with common factors pulled
+  out: ``-2 M + 2 m cos(a)^2 - 2 m`` becomes ``-2 (M + m sin(a)^2)``, the physical form.
+"""
+
+from __future__ import annotations
+
+import sympy as sp
+
+
+def tidy(expr: sp.Expr) -> sp.Expr:
+    """The rewritten ``expr`` (mathematically identical; see the module docstring)."""
+    expr = sp.expand_trig(sp.sympify(expr))
+    cos2 = {sp.cos(f.args[0]) ** 2: 1 - sp.sin(f.args[0]) ** 2 for f in expr.atoms(sp.cos)}
+
+    def clean(p: sp.Pow) -> sp.Expr:
+        return sp.factor_terms(sp.expand(p.base.subs(cos2))) ** p.exp
+
+    return expr.replace(lambda e: e.is_Pow and e.exp.is_negative, clean)
+
+
+def trig_cancel(expr: sp.Expr) -> sp.Expr:
+    """One fraction, reduced modulo ``sin^2 + cos^2 = 1``, with common factors cancelled.
+
+    With ``s = sin a`` and ``c = cos a`` for every angle ``a``, numerator and denominator
+    become polynomials in which ``c^2 -> 1 - s^2`` leaves ``c`` at most linear; the fraction
+    is then cancelled and mapped back. Much cheaper than ``simplify`` on the model's solved
+    accelerations, and exact.
+    """
+    expr = sp.expand_trig(sp.sympify(expr))
+    angles = sorted({f.args[0] for f in expr.atoms(sp.sin, sp.cos, sp.tan)},
+                    key=sp.default_sort_key)
+    fwd, back, pairs = {}, {}, []
+    for i, a in enumerate(angles):
+        sn, cs = sp.Dummy(f"s{i}"), sp.Dummy(f"c{i}")
+        fwd.update({sp.sin(a): sn, sp.cos(a): cs, sp.tan(a): sn / cs})
+        back.update({sn: sp.sin(a), cs: sp.cos(a)})
+        pairs.append((sn, cs))
+    num, den = sp.fraction(sp.together(expr.xreplace(fwd)))
+    for sn, cs in pairs:
+        num = sp.rem(num, cs**2 + sn**2 - 1, cs) if num.has(cs) else num
+        den = sp.rem(den, cs**2 + sn**2 - 1, cs) if den.has(cs) else den
+    ratio = sp.cancel(num / den)
+    num, den = sp.fraction(ratio)
+    return (sp.factor_terms(num) / sp.factor_terms(den)).xreplace(back)

@@ -1,0 +1,123 @@
+"""The derivation's own symbolic tools: the exact zero test, truncated series, and the cheap
+rewrites used before code generation. Each is checked against SymPy's slow general routes."""
+
+from __future__ import annotations
+
+import pytest
+import sympy as sp
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from derive.identity import is_zero, trig_reduce, zero_check
+from derive.series import taylor
+from derive.tidy import tidy, trig_cancel
+
+a, b, x, y = sp.symbols("a b x y", real=True)
+M, m = sp.symbols("M m", positive=True)
+eps = sp.Symbol("eps", positive=True)
+t = sp.Symbol("t")
+
+
+@pytest.mark.parametrize("expr", [
+    sp.sin(a) ** 2 + sp.cos(a) ** 2 - 1,
+    sp.tan(a) * sp.cos(a) - sp.sin(a),
+    sp.sin(2 * a) - 2 * sp.sin(a) * sp.cos(a),
+    sp.cos(2 * a) - 1 + 2 * sp.sin(a) ** 2,
+    sp.sin(a + b) - sp.sin(a) * sp.cos(b) - sp.cos(a) * sp.sin(b),
+    1 / sp.cos(a) ** 2 - 1 - sp.tan(a) ** 2,
+    (M + m * sp.sin(a) ** 2) / (M + m - m * sp.cos(a) ** 2) - 1,
+    sp.Function("q")(t).diff(t) * (sp.sin(sp.Function("q")(t)) ** 2
+                                    + sp.cos(sp.Function("q")(t)) ** 2 - 1),
+], ids=["pythagoras", "tan", "double-sin", "double-cos", "sum", "sec", "rational", "of-time"])
+def test_trig_reduce_proves_identities(expr):
+    assert trig_reduce(expr).zero
+    assert zero_check(expr).proved
+
+
+@pytest.mark.parametrize("expr", [
+    sp.sin(a) - sp.cos(a), sp.sin(a) ** 2 - sp.cos(a) ** 2, sp.sin(a) * x - y,
+    1 / (M + m * sp.sin(a) ** 2) - 1 / M,
+])
+def test_trig_reduce_refutes_non_identities(expr):
+    red = trig_reduce(expr)
+    assert red.complete
+    assert not red.zero
+    assert not is_zero(expr)
+    chk = zero_check(expr)
+    assert not chk.zero
+    assert chk.point is not None
+
+
+def test_trig_reduce_keeps_radicals_opaque_and_sound():
+    """sqrt atoms are independent variables: "zero" is still a proof, "nonzero" decides nothing."""
+    w = sp.sqrt(1 + sp.tan(a) ** 2)
+    assert trig_reduce(w * (sp.sin(a) ** 2 + sp.cos(a) ** 2) - w).zero
+    red = trig_reduce(w * sp.cos(a) - 1)  # true only for cos a > 0: must not be "proved"
+    assert not red.zero
+    assert not red.complete
+
+
+_polys = st.lists(st.tuples(st.integers(-3, 3), st.integers(0, 3), st.integers(0, 3),
+                            st.integers(0, 2)), min_size=1, max_size=6)
+
+
+def _poly(terms):
+    return sp.Add(*(k * sp.sin(a) ** i * sp.cos(a) ** j * x ** n for k, i, j, n in terms))
+
+
+@settings(max_examples=40, deadline=None)
+@given(_polys, _polys)
+def test_trig_reduce_decides_ideal_membership(p_terms, q_terms):
+    """p + (sin^2 + cos^2 - 1) q is zero exactly when p is, for random polynomials p, q."""
+    p, q = _poly(p_terms), _poly(q_terms)
+    expr = p + (sp.sin(a) ** 2 + sp.cos(a) ** 2 - 1) * q
+    red = trig_reduce(expr)
+    assert red.complete
+    # decided independently: p vanishes on the circle iff it does at 8 rational points of it
+    pts = [(sp.Rational(2 * k, k * k + 1), sp.Rational(k * k - 1, k * k + 1)) for k in range(2, 10)]
+    vanishes = all(sp.expand(p.subs({sp.sin(a): s, sp.cos(a): c, x: xv})) == 0
+                   for s, c in pts for xv in (sp.Rational(1, 3), 2, -5))
+    assert red.zero == vanishes
+
+
+@pytest.mark.parametrize("expr", [
+    sp.sqrt(1 + sp.tan(eps * a) ** 2 + sp.tan(eps * b) ** 2),
+    sp.sin(eps * a) / (M + m * sp.cos(eps * b) ** 2),
+    (1 + eps * x) ** sp.Rational(-3, 2) * sp.cos(1 + eps * a),
+    sp.exp(eps * x) * sp.tan(eps * a) ** 2 + eps ** 3 * y,
+    sp.cos(eps * a) ** 2 * x ** 2 / (1 + eps * y) ** 2,
+], ids=["rod-norm", "rational", "offset-angle", "exp", "lagrangian-like"])
+def test_taylor_matches_sympy_series(expr):
+    order = 5
+    ref = sp.series(expr, eps, 0, order + 1).removeO()
+    got = taylor(expr, eps, order)
+    assert len(got) == order + 1
+    for n, c in enumerate(got):
+        assert sp.simplify(c - ref.coeff(eps, n)) == 0, n
+
+
+def test_taylor_refuses_what_it_cannot_expand():
+    with pytest.raises(ValueError, match="vanishes"):
+        taylor(1 / sp.sin(eps * a), eps, 3)
+    with pytest.raises(NotImplementedError):
+        taylor(sp.atan(eps * a), eps, 3)
+
+
+_REWRITE_CASES = [
+    sp.sin(2 * a) * x / (-2 * M + m * sp.cos(2 * a) - m),
+    (sp.cos(a) * y - M * sp.sin(a)) / (M + m - m * sp.cos(a) ** 2) + sp.tan(a),
+    x * sp.sin(a) ** 2 / sp.cos(a) - sp.sin(2 * a) / (M + m * sp.sin(a) ** 2),
+]
+
+
+@pytest.mark.parametrize("rewrite", [tidy, trig_cancel])
+@pytest.mark.parametrize("expr", _REWRITE_CASES)
+def test_rewrites_are_exact_and_drop_double_angles(rewrite, expr):
+    out = rewrite(expr)
+    assert trig_reduce(out - expr).zero
+    assert all(f.args[0] == a for f in out.atoms(sp.sin, sp.cos))  # only sin a, cos a
+
+
+def test_tidy_gives_the_physical_denominator():
+    out = tidy(sp.sin(2 * a) / (-2 * M + m * sp.cos(2 * a) - m))
+    assert sp.denom(sp.factor(out)).has(M + m * sp.sin(a) ** 2)
