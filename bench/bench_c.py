@@ -7,8 +7,9 @@ Run: ``.venv/bin/python bench/bench_c.py``. Measures, in one run:
 * controller code size at ``-Os`` (target <= 4 KiB) and its stack (``-fstack-usage``;
   target: work memory + stack <= 512 B);
 * the planar closed-loop right-hand side (plant + adaptive controller): the generated, jointly
-  simplified ``omip_closed_loop_planar`` against CasADi's code generation of the composition
-  plant(controller(.)) of the generated functions (target: <= 0.6x);
+  simplified ``omip_closed_loop_planar`` against CasADi's code generation of the unsimplified
+  expressions (the issue's reference; target: <= 0.6x), and, stricter, against the
+  composition plant(controller(.)) of the generated, already tidied functions;
 * full regeneration (derive, verify, emit) wall time (target <= 20 s).
 """
 
@@ -66,6 +67,7 @@ CL_HARNESS = r"""
 #include <time.h>
 #include "omip.h"
 int cl_composed(const double** arg, double** res, long long int* iw, double* w, int mem);
+int cl_raw(const double** arg, double** res, long long int* iw, double* w, int mem);
 static double now(void) { struct timespec ts; clock_gettime(CLOCK_MONOTONIC, &ts);
                           return ts.tv_sec + 1e-9 * ts.tv_nsec; }
 int main(void) {
@@ -77,7 +79,7 @@ int main(void) {
     const double *arg[3];
     double *res[4];
     volatile double sink = 0.0;
-    double t0, t1, t2;
+    double t0, t1, t2, t3;
     long i;
     arg[0] = s; arg[1] = r; arg[2] = p;
     res[0] = ds; res[1] = &F; res[2] = &xe; res[3] = &eb;
@@ -94,7 +96,13 @@ int main(void) {
         sink += ds[3];
     }
     t2 = now();
-    printf("%.2f %.2f\n", 1e9 * (t1 - t0) / n, 1e9 * (t2 - t1) / n);
+    for (i = 0; i < n; ++i) {
+        s[1] = 0.2 + 1e-9 * (double)(i & 1023);
+        cl_raw(arg, res, iw, w, 0);
+        sink += ds[3];
+    }
+    t3 = now();
+    printf("%.2f %.2f %.2f\n", 1e9 * (t1 - t0) / n, 1e9 * (t2 - t1) / n, 1e9 * (t3 - t2) / n);
     return sink == 12345.0;
 }
 """
@@ -119,6 +127,58 @@ def composed_closed_loop_c(directory: Path) -> Path:
     gen.add(fun)
     gen.generate(str(directory) + "/")
     return directory / "cl_composed.c"
+
+
+def unsimplified_closed_loop_c(directory: Path) -> Path:
+    """CasADi codegen of the closed loop from unsimplified SymPy expressions (the issue's
+    reference): the plant's accelerations and the force law straight from ``sympy.solve`` of
+    the derived free-body equations, the control law as designed, no simplification at all;
+    CasADi gets them through ``derive.to_casadi`` (with its CSE) and generates the C."""
+    import casadi as ca  # noqa: PLC0415
+    import sympy as sp  # noqa: PLC0415
+
+    from derive import backstepping as BS  # noqa: PLC0415
+    from derive import planar  # noqa: PLC0415
+    from derive import symbols as S  # noqa: PLC0415
+    from derive.to_casadi import translate  # noqa: PLC0415
+
+    t = S.t
+    mdl = planar.derive("xz")
+    paper = {S.I: 0, S.c: 0, S.k: 0}
+    eq_p, eq_r = mdl.eq_platform.subs(paper), mdl.eq_rod.subs(paper)
+    xdd, add = S.x.diff(t, 2), S.alpha.diff(t, 2)
+    acc = sp.solve([eq_p, eq_r], [xdd, add], dict=True)[0]
+    # the controller's force law: u = l alpha'' - l phi with phi the l-free part, solved for F
+    xdd_rod = sp.solve(eq_r, xdd)[0]
+    a_dd = sp.solve(eq_p.subs(xdd, xdd_rod), add)[0]
+    l_acc = sp.expand(S.l * a_dd)
+    u_of_f, phi = l_acc.subs(S.l, 0), sp.diff(l_acc, S.l)
+    u_sym = sp.Symbol("u", real=True)
+    des = BS.derive()
+    in_state = {BS.Xe: des.x_e, BS.Eb: des.e_b, BS.Phi: phi}
+    force = sp.solve(sp.Eq(u_of_f, u_sym), S.F_x)[0].subs(u_sym, des.u_adaptive.subs(in_state))
+    lhat_dot = des.lhat_dot.subs(in_state)
+
+    s, r, p = ca.SX.sym("s", 5), ca.SX.sym("r", 3), ca.SX.sym("p", 7)
+    env = {S.x: s[0], S.alpha: s[1], S.x.diff(t): s[2], S.alpha.diff(t): s[3],
+           S.l_hat: s[4], S.x_r: r[0], S.x_r.diff(t): r[1], S.x_r.diff(t, 2): r[2],
+           **{v: p[i] for i, v in enumerate((S.M, S.m, S.l, S.g, S.K1, S.K2, S.lam))}}
+    plain = {k: sp.Symbol(f"_b{i}", real=True) for i, k in enumerate(
+        sorted(env, key=lambda k: -sp.count_ops(k)))}
+    exprs = [acc[xdd], acc[add], lhat_dot, force, des.x_e, des.e_b]
+    exprs = [e.subs(plain) for e in exprs]
+    f_sym = sp.Symbol("_F", real=True)
+    exprs[0], exprs[1] = exprs[0].subs(S.F_x, f_sym), exprs[1].subs(S.F_x, f_sym)
+    out = translate(exprs[3:], {plain[k]: v for k, v in env.items()})
+    plant = translate(exprs[:3], {**{plain[k]: v for k, v in env.items()}, f_sym: out[0]})
+    fun = ca.Function("cl_raw", [s, r, p],
+                      [ca.vertcat(s[2], s[3], plant[0], plant[1], plant[2]), *out])
+    assert fun.sz_w() <= 400
+    assert fun.sz_iw() <= 10
+    gen = ca.CodeGenerator("cl_raw.c", {"with_header": False, "casadi_int": "long long int"})
+    gen.add(fun)
+    gen.generate(str(directory) + "/")
+    return directory / "cl_raw.c"
 
 
 def _run(cmd: list[str], **kw) -> str:
@@ -165,12 +225,13 @@ def main() -> int:
 
         (t / "cl.c").write_text(CL_HARNESS)
         _run(["gcc", "-std=c99", "-O2", "-I", str(CDIR), str(t / "cl.c"),
-              str(composed_closed_loop_c(t)), str(CDIR / "omip_model.c"), "-lm",
-              "-o", str(t / "cl")])
-        joint_ns, comp_ns = (float(v) for v in _run([str(t / "cl")]).split())
-        print(f"closed-loop planar RHS: generated joint {joint_ns:.1f} ns, CasADi codegen of "
-              f"the composition {comp_ns:.1f} ns: ratio {joint_ns / comp_ns:.2f} "
-              f"(target <= 0.6)")
+              str(composed_closed_loop_c(t)), str(unsimplified_closed_loop_c(t)),
+              str(CDIR / "omip_model.c"), "-lm", "-o", str(t / "cl")])
+        joint_ns, comp_ns, raw_ns = (float(v) for v in _run([str(t / "cl")]).split())
+        print(f"closed-loop planar RHS: generated joint {joint_ns:.1f} ns; CasADi codegen of "
+              f"the unsimplified expressions {raw_ns:.1f} ns: ratio {joint_ns / raw_ns:.2f} "
+              f"(target <= 0.6); of the composition of the generated (tidied) functions "
+              f"{comp_ns:.1f} ns: ratio {joint_ns / comp_ns:.2f}")
 
         for precision, flags, real in (("double", [], 8), ("single", ["-DOMIP_SINGLE"], 4)):
             code, chain, n_fun = _size_and_stack(t / precision, flags)
