@@ -3,14 +3,14 @@
 Run: ``.venv/bin/python bench/bench_mc.py``. In one run, on the same scenarios (plant l, M, m
 within +-50 %, saturated wheels, Table 2 start, 10 s):
 
-* omip's batch: ``omip.robustness`` runs ``BATCH`` sampled-control scenarios per compiled
-  CasADi call;
+* omip's batch: ``omip.robustness.monte_carlo`` (sampling, the compiled step in
+  ``omip.batch``'s C loop on every core, classification);
 * one CasADi ``cvodes`` integrator call per scenario on the continuous closed loop of the
   same controller (rtol 1e-8), the per-scenario baseline;
 * for reference, ``omip.simulate`` on that continuous loop, one scenario per call.
 
 Target: >= 3x the scenarios per second of the cvodes baseline; the default sweep
-(3000 runs x 5 controllers) under 2 minutes.
+(3000 runs x 5 controllers) under 2 minutes. Both sides are the best of ``REPEAT`` timings.
 """
 
 from __future__ import annotations
@@ -27,6 +27,7 @@ from omip.params import Initial, Params
 from omip.simulate import simulate
 
 N = 3000  # the default sweep size
+REPEAT = 3  # both sides: best of REPEAT (the machine is shared and noisy)
 
 
 def cvodes_rate(controller: str, n: int) -> float:
@@ -42,10 +43,13 @@ def cvodes_rate(controller: str, n: int) -> float:
     for f in rng.uniform(0.5, 1.5, size=(n, 3)):
         plant = nominal.with_(l=nominal.l * f[0], M=nominal.M * f[1], m=nominal.m * f[2])
         ps.append(param_vector(plant, saturate=True, controller_params=nominal))
-    t0 = time.perf_counter()
-    for p in ps:
-        integ(x0=z0, p=p)
-    return n / (time.perf_counter() - t0)
+    best = float("inf")
+    for _ in range(REPEAT):
+        t0 = time.perf_counter()
+        for p in ps:
+            integ(x0=z0, p=p)
+        best = min(best, time.perf_counter() - t0)
+    return n / best
 
 
 def simulate_rate(controller: str, n: int) -> float:
@@ -68,9 +72,11 @@ def main() -> None:
     total = 0.0
     for controller in CONTROLLERS:
         R.monte_carlo(controller, runs=R.BATCH)  # compile once
-        t0 = time.perf_counter()
-        R.monte_carlo(controller, runs=N)
-        el = time.perf_counter() - t0
+        el = float("inf")
+        for _ in range(REPEAT):
+            t0 = time.perf_counter()
+            R.monte_carlo(controller, runs=N)
+            el = min(el, time.perf_counter() - t0)
         total += el
         ours = N / el
         base = cvodes_rate(controller, 200)

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import casadi as ca
 
-__all__ = ["cache_dir", "compiled"]
+__all__ = ["c_source", "cache_dir", "compiled", "shared_library"]
 
 FLAGS = ("-O2", "-shared", "-fPIC", "-fno-math-errno")
 
@@ -47,25 +47,43 @@ def compiled(fun: ca.Function, *, openmp: bool = False) -> ca.Function:
                           "(slower)", RuntimeWarning, stacklevel=2)
         return fun
     name = fun.name()
+    target = shared_library(name, c_source(fun), openmp=openmp)
+    return fun if target is None else ca.external(name, str(target))
+
+
+def c_source(fun: ca.Function) -> str:
+    """CasADi's C for ``fun`` (one file, no header)."""
+    name = fun.name()
     with tempfile.TemporaryDirectory() as tmp:
         gen = ca.CodeGenerator(f"{name}.c", {"with_header": False})
         gen.add(fun)
         gen.generate(tmp + os.sep)
-        source = (Path(tmp) / f"{name}.c").read_bytes()
+        return (Path(tmp) / f"{name}.c").read_text()
+
+
+def shared_library(name: str, source: str, *, openmp: bool = False) -> Path | None:
+    """Compile C ``source`` into the cache and return the library's path.
+
+    None when there is no compiler or ``OMIP_NO_JIT`` is set, or (with a warning) when
+    compiling fails.
+    """
+    cc = _compiler()
+    if cc is None or os.environ.get("OMIP_NO_JIT"):
+        return None
     flags = (*FLAGS, "-fopenmp") if openmp else FLAGS
-    key = hashlib.sha256(source + " ".join((cc, *flags)).encode()).hexdigest()[:20]
+    key = hashlib.sha256((source + " ".join((cc, *flags))).encode()).hexdigest()[:20]
     target = cache_dir() / f"{name}-{key}.so"
     if not target.is_file():
         target.parent.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
             src = Path(tmp) / f"{name}.c"
-            src.write_bytes(source)
+            src.write_text(source)
             out = Path(tmp) / target.name
             proc = subprocess.run([cc, *flags, "-o", str(out), str(src), "-lm"],
                                   capture_output=True, text=True, check=False)
             if proc.returncode != 0:
                 warnings.warn(f"compiling {name} failed ({proc.stderr.strip()[:200]}); "
-                              "using CasADi's virtual machine", RuntimeWarning, stacklevel=2)
-                return fun
+                              "using CasADi's virtual machine", RuntimeWarning, stacklevel=3)
+                return None
             out.replace(target)  # atomic: concurrent runs never see a partial file
-    return ca.external(name, str(target))
+    return target

@@ -4,8 +4,10 @@ Monte Carlo: the sampled "robot" of :mod:`omip.experiment` on the paper's plant 
 Table 2 start, 10 s), each run with the plant's ``l, M, m`` drawn uniformly within +-50 %
 of Table 1 while the controller keeps the nominal model, potentiometer noise (0-2 LSB),
 an angle bias (+-0.01 rad), a one-sample command delay in half of the runs, and wheel
-forces saturated at 2 N. Runs are batched: one compiled CasADi call integrates a whole
-batch. Every run is classified:
+forces saturated at 2 N. Each run's noise comes from its own random stream (seeded by the
+study's seed and the run's index), so results do not depend on batching or threads. Runs
+are evaluated in compiled batches (:mod:`omip.batch`) on every core. Every run is
+classified:
 
 - ``fall``: |alpha| or |beta| reached ``angle_limit``;
 - ``guard trip``: the controller's command was not finite (the C library's guard);
@@ -20,51 +22,27 @@ the loop broken at the wheel-force input, linearized about upright.
 from __future__ import annotations
 
 import math
-import multiprocessing as mp
-import os
 import sys
-from collections.abc import Iterator
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from functools import cache
 from pathlib import Path
 
-import casadi as ca
 import control
 import numpy as np
 from matplotlib.figure import Figure
 
-from omip import artifacts
+from omip import artifacts, batch
 from omip.designs import LqrWeights, OuterLoop
-from omip.experiment import sample_function, sample_state
+from omip.experiment import sample_state
 from omip.iosys import controller_iosys, plant_iosys
-from omip.jit import compiled
 from omip.loop import CONTROLLERS, N_PARAM, param_vector
 from omip.params import Initial, Params
 
 __all__ = ["LqrWeights", "OuterLoop", "Study", "failure_interval", "monte_carlo", "study"]
 
-TS, SUBSTEPS, DURATION, BATCH = 0.01, 1, 10.0, 250
+TS, DURATION, BATCH = 0.01, 10.0, 250
 FORCE_MAX = 2.0
 CLASSES = ("ok", "fall", "guard trip", "divergence")
-
-
-@cache
-def _batch_function(controller: str) -> ca.Function:
-    """``BATCH`` runs of ``DURATION`` in one compiled call: final state, status, peak force."""
-    step = sample_function(controller, (TS, SUBSTEPS), "paper", signals=False)  # I=c=k=0
-    samples = round(DURATION / TS)
-    run = step.mapaccum("omip_mc_run", samples)
-    nw = step.size1_in(0)
-    w0, P = ca.MX.sym("w0", nw), ca.MX.sym("P", N_PARAM)
-    H, noise = ca.MX.sym("H", 7), ca.MX.sym("noise", 2, samples)
-    W, Y = run(w0, P, H, noise)
-    status = Y[-1, -1]
-    alive = ca.sum2(Y[-1, :] == 0)
-    peak = ca.mmax(ca.fabs(Y[0:3, :]))
-    one = ca.Function("omip_mc_one", [w0, P, H, noise],
-                      [W[:, -1], ca.vertcat(status, alive * TS, peak)])
-    name = f"omip_mc_{controller.replace('-', '_')}"
-    return compiled(one.map(name, "serial", BATCH, [], []))
 
 
 def _classify(final: np.ndarray, status: float) -> str:
@@ -93,49 +71,20 @@ def failure_interval(failures: int, n: int) -> tuple[float, float]:
     return max(0.0, centre - half), min(1.0, centre + half)
 
 
-def _batch_task(task: tuple) -> tuple[np.ndarray, np.ndarray]:
-    controller, w0, P, H, noise, take = task
-    Wf, I = _batch_function(controller)(w0, P, H, noise)
-    return np.asarray(Wf)[:, :take], np.asarray(I)[:, :take]
-
-
-def _tasks(controller: str, w0: np.ndarray, P: np.ndarray, H: np.ndarray,
-           noise: np.ndarray) -> Iterator[tuple]:
-    n = w0.shape[1]
-    samples = noise.shape[1] // n
-    for start in range(0, n, BATCH):
-        idx = np.arange(start, start + BATCH) % n  # the last batch is padded
-        cols = (idx[:, None] * samples + np.arange(samples)).ravel()
-        yield (controller, w0[:, idx], P[:, idx], H[:, idx], noise[:, cols],
-               min(BATCH, n - start))
-
-
 def _runs(controller: str, w0: np.ndarray, P: np.ndarray, H: np.ndarray,
-          noise: np.ndarray, progress: str | None) -> tuple[np.ndarray, np.ndarray]:
-    """Evaluate columns of runs in batches, in worker processes when there are cores."""
-    _batch_function(controller)  # build and load before forking: the workers inherit it
+          noise: np.ndarray | Callable, progress: str | None) -> tuple[np.ndarray, np.ndarray]:
+    """Evaluate columns of runs (:mod:`omip.batch`), with a progress bar when labelled."""
     n = w0.shape[1]
-    workers = min(len(os.sched_getaffinity(0)), -(-n // BATCH))
-    finals, info = [], []
-    pool = mp.get_context("fork").Pool(workers) if workers > 1 else None
-    try:
-        results = (pool.imap(_batch_task, _tasks(controller, w0, P, H, noise)) if pool
-                   else map(_batch_task, _tasks(controller, w0, P, H, noise)))
-        for start, (wf, inf) in zip(range(0, n, BATCH), results, strict=True):
-            finals.append(wf)
-            info.append(inf)
-            if progress:
-                done = min(n, start + BATCH)
-                bar = "#" * (30 * done // n)
-                print(f"\r{progress:<26} [{bar:<30}] {done}/{n}", end="", file=sys.stderr,
-                      flush=True)
-    finally:
-        if pool is not None:
-            pool.close()
-            pool.join()
+
+    def bar(done: int) -> None:
+        print(f"\r{progress:<26} [{'#' * (30 * done // n):<30}] {done}/{n}", end="",
+              file=sys.stderr, flush=True)
+
+    out = batch.runner(controller, TS, round(DURATION / TS))(
+        w0, P, H, noise, BATCH, bar if progress else None)
     if progress:
         print(file=sys.stderr)
-    return np.hstack(finals), np.hstack(info)
+    return out
 
 
 def _hardware(bias: float, delay: int) -> list[float]:
@@ -161,8 +110,14 @@ def monte_carlo(controller: str, runs: int = 3000, seed: int = 1,
                               m=nominal.m * factors[k, 2])
         P[:, k] = param_vector(plant, saturate=True, controller_params=nominal)
         H[:, k] = _hardware(bias[k], int(delay[k]))
-    noise = (noise_v[None, :, None] * rng.standard_normal((2, runs, samples))).reshape(
-        2, runs * samples)
+
+    def noise(a: int, b: int) -> np.ndarray:  # run k's noise from its own stream
+        out = np.empty((2, (b - a) * samples), order="F")
+        for k in range(a, b):
+            z = np.random.default_rng([seed, k]).standard_normal((2, samples))
+            out[:, (k - a) * samples:(k - a + 1) * samples] = noise_v[k] * z
+        return out
+
     finals, info = _runs(controller, w0, P, H, noise,
                          f"Monte Carlo {controller}" if progress else None)
     classes = [_classify(finals[:, k], info[0, k]) for k in range(runs)]

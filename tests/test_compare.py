@@ -9,6 +9,7 @@ import sys
 import numpy as np
 import pytest
 
+from omip import batch
 from omip import robustness as R
 from omip.cli import main
 from omip.loop import CONTROLLERS
@@ -45,6 +46,27 @@ def test_batched_runs_equal_single_runs():
         one, _ = R._runs("lqr", w0[:, [k]], P[:, [k]], H[:, [k]],
                          noise[:, : round(R.DURATION / R.TS)], None)
         np.testing.assert_array_equal(batch[:, k], one[:, 0])
+
+
+@pytest.mark.parametrize("controller", ["adaptive", "backstepping-outer"])
+def test_compiled_batch_loop_equals_casadi_mapaccum(controller):
+    """omip.batch's C loop gives what CasADi's own mapaccum of the step gives, on noisy runs
+    with delay and bias, one of which falls (a large initial angle), whatever the chunking."""
+    samples = round(R.DURATION / R.TS)
+    p = R.Params.paper(force_max=R.FORCE_MAX)
+    w0 = np.stack([R.sample_state(R.Initial.paper(alpha0=a, lhat0=0.3))
+                   for a in (0.05, -0.1, 1.0, 0.02)], axis=1)
+    P = np.stack([R.param_vector(p.with_(l=l), saturate=True, controller_params=p)
+                  for l in (0.2, 0.3, 0.4, 0.45)], axis=1)
+    H = np.stack([R._hardware(b, d) for b, d in ((0.01, 0), (-0.01, 1), (0.0, 0), (0.0, 1))],
+                 axis=1)
+    noise = 0.005 * np.random.default_rng(2).standard_normal((2, 4 * samples))
+    fin, info = batch.runner(controller, R.TS, samples)(w0, P, H, noise, chunk_size=3)
+    ref_fin, ref_info = batch.reference(controller, R.TS, samples)(w0, P, H, noise)
+    np.testing.assert_allclose(fin, ref_fin, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(info, ref_info, rtol=1e-12, atol=1e-12)
+    assert info[0, 2] == 1  # the 1 rad start falls: status "envelope" at the end
+    assert 0 < info[1, 2] < R.DURATION
 
 
 def test_projection_prevents_the_adaptive_failures():

@@ -1,0 +1,162 @@
+"""Batches of sampled-robot runs for the Monte Carlo: a compiled step and a C loop around it.
+
+One control period of :func:`omip.experiment.sample_function` is generated as C by CasADi;
+:data:`DRIVER` (below) is appended to it: a plain loop over runs and samples that keeps the
+state in place and records only what the statistics need, the final state and, per run,
+``(status of the last sample, time alive, peak |wheel force|)``. Compared with CasADi's own
+``mapaccum``/``map`` of the same step, which materializes every intermediate state, this runs
+the same arithmetic at about a third of the cost per sample. The library is called through
+``ctypes``, which releases the GIL, so batches run in threads on every core.
+
+Without a C compiler (or with ``OMIP_NO_JIT``) :func:`runner` returns the equivalent
+CasADi-graph evaluation (slow, same results).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from functools import cache
+from itertools import pairwise
+
+import casadi as ca
+import numpy as np
+
+from omip.experiment import sample_function
+from omip.jit import c_source, shared_library
+
+__all__ = ["Runner", "reference", "runner"]
+
+Runner = Callable[..., tuple[np.ndarray, np.ndarray]]
+"""``(w0, P, H, noise, chunk_size=250, done=None) -> (finals, info)``. Runs are columns.
+``noise`` is the sensor noise [V], 2 x runs*samples, run-major, or a function ``noise(a, b)``
+giving that block for runs ``a..b-1`` (called in the worker threads, so that drawing it
+overlaps the simulation). ``info`` rows are (status, time alive [s], peak |F_i| [N]);
+``done(k)`` is called as the first ``k`` runs complete (for a progress bar)."""
+
+DRIVER = r"""
+/* omip batch driver (omip/batch.py): runs x samples of the step above, state kept in place */
+#include <string.h>
+CASADI_SYMBOL_EXPORT int omip_batch(long long n_runs, long long samples, double ts,
+                                    const double* w0, const double* P, const double* H,
+                                    const double* noise, double* final, double* info)
+{
+    casadi_real w[OMIP_NW], wn[OMIP_NW], y[OMIP_NY], work[OMIP_SZ_W + 1];
+    casadi_int iw[OMIP_SZ_IW + 1];
+    const casadi_real* arg[OMIP_SZ_ARG];
+    casadi_real* res[OMIP_SZ_RES];
+    long long k, s;
+    int j;
+    for (k = 0; k < n_runs; ++k) {
+        double status = 0.0, peak = 0.0;
+        long long alive = 0;
+        memcpy(w, w0 + k * OMIP_NW, sizeof w);
+        for (s = 0; s < samples; ++s) {
+            arg[0] = w;
+            arg[1] = P + k * OMIP_NP;
+            arg[2] = H + k * OMIP_NH;
+            arg[3] = noise + 2 * (k * samples + s);
+            res[0] = wn;
+            res[1] = y;
+            if (OMIP_STEP(arg, res, iw, work, 0)) return 1;
+            memcpy(w, wn, sizeof w);
+            status = y[OMIP_NY - 1];
+            if (status == 0.0) ++alive;
+            for (j = 0; j < OMIP_NY - 1; ++j) {
+                double a = fabs(y[j]);
+                if (a > peak) peak = a;
+            }
+        }
+        memcpy(final + k * OMIP_NW, w, sizeof w);
+        info[3 * k] = status;
+        info[3 * k + 1] = (double)alive * ts;
+        info[3 * k + 2] = peak;
+    }
+    return 0;
+}
+"""
+
+
+def _step(controller: str, ts: float) -> ca.Function:
+    step = sample_function(controller, (ts, 1), "paper", signals=False)  # I = c = k = 0
+    return ca.Function(f"omip_mc_step_{controller.replace('-', '_')}", step.sx_in(),
+                       step.call(step.sx_in()))
+
+
+@cache
+def _library(controller: str, ts: float) -> ctypes.CDLL | None:
+    step = _step(controller, ts)
+    sizes = {"NW": step.size1_in(0), "NP": step.size1_in(1), "NH": step.size1_in(2),
+             "NY": step.size1_out(1), "SZ_W": step.sz_w(), "SZ_IW": step.sz_iw(),
+             "SZ_ARG": step.sz_arg(), "SZ_RES": step.sz_res()}
+    defines = "".join(f"#define OMIP_{k} {v}\n" for k, v in sizes.items())
+    source = (c_source(step) + f"\n#define OMIP_STEP {step.name()}\n" + defines + DRIVER)
+    path = shared_library(step.name() + "_batch", source)
+    if path is None:
+        return None
+    lib = ctypes.CDLL(str(path))
+    ptr = ctypes.POINTER(ctypes.c_double)
+    lib.omip_batch.argtypes = [ctypes.c_longlong, ctypes.c_longlong, ctypes.c_double,
+                               ptr, ptr, ptr, ptr, ptr, ptr]
+    lib.omip_batch.restype = ctypes.c_int
+    return lib
+
+
+def reference(controller: str, ts: float, samples: int) -> Runner:
+    """The same statistics from CasADi's ``mapaccum`` of the step (virtual machine)."""
+    step = _step(controller, ts)
+    run = step.mapaccum("omip_mc_run", samples)
+    w0, P = ca.MX.sym("w0", step.size1_in(0)), ca.MX.sym("P", step.size1_in(1))
+    H, noise = ca.MX.sym("H", step.size1_in(2)), ca.MX.sym("noise", 2, samples)
+    W, Y = run(w0, P, H, noise)
+    info = ca.vertcat(Y[-1, -1], ca.sum2(Y[-1, :] == 0) * ts, ca.mmax(ca.fabs(Y[0:-1, :])))
+    one = ca.Function("omip_mc_one", [w0, P, H, noise], [W[:, -1], info])
+
+    def evaluate(w0v, Pv, Hv, noisev, chunk_size=250, done=None):
+        n = w0v.shape[1]
+        outs = []
+        for k in range(n):
+            nz = noisev(k, k + 1) if callable(noisev) else noisev[:, k * samples:(k + 1) * samples]
+            outs.append(one(w0v[:, k], Pv[:, k], Hv[:, k], nz))
+            if done is not None and ((k + 1) % chunk_size == 0 or k + 1 == n):
+                done(k + 1)
+        return (np.hstack([np.asarray(o[0]) for o in outs]),
+                np.hstack([np.asarray(o[1]) for o in outs]))
+    return evaluate
+
+
+def runner(controller: str, ts: float, samples: int) -> Runner:
+    """Batch evaluation of ``controller``'s sampled robot: compiled when possible."""
+    lib = _library(controller, ts)
+    if lib is None:
+        return reference(controller, ts, samples)
+    ptr = ctypes.POINTER(ctypes.c_double)
+
+    def chunk(w0, P, H, noise, span):
+        n = w0.shape[1]
+        if callable(noise):
+            noise = noise(*span)
+        final = np.empty((w0.shape[0], n), order="F")
+        info = np.empty((3, n), order="F")
+        arrays = [np.asfortranarray(a, dtype=float) for a in (w0, P, H, noise)]
+        if lib.omip_batch(n, samples, ts, *(a.ctypes.data_as(ptr) for a in arrays),
+                          final.ctypes.data_as(ptr), info.ctypes.data_as(ptr)):
+            raise RuntimeError(f"the compiled {controller} step failed")
+        return final, info
+
+    def evaluate(w0, P, H, noise, chunk_size=250, done=None):
+        n = w0.shape[1]
+        spans = list(pairwise([*range(0, n, chunk_size), n]))
+        jobs = [(w0[:, a:b], P[:, a:b], H[:, a:b],
+                 noise if callable(noise) else noise[:, a * samples:b * samples], (a, b))
+                for a, b in spans]
+        results = []
+        with ThreadPoolExecutor(len(os.sched_getaffinity(0))) as pool:
+            for (_, b), res in zip(spans, pool.map(lambda job: chunk(*job), jobs), strict=True):
+                results.append(res)
+                if done is not None:
+                    done(b)
+        return (np.hstack([r[0] for r in results]), np.hstack([r[1] for r in results]))
+    return evaluate
