@@ -198,14 +198,14 @@ def _size_and_stack(d: Path, flags: list[str]) -> tuple[int, int, int]:
     text = {m.group(1): int(m.group(2)) for m in
             re.finditer(r"^(\.text\.omip_\w+|\.text\.\w+)\s+(\d+)", sizes, re.M)}
     needed = [k for k in text if any(n in k for n in (
-        "omip_control_step", "omip_backstepping", "omip_wheel_forces", "clamp",
+        "omip_control_step", "plane_law", "omip_wheel_forces", "clamp",
         "finite3", "state_ok", "params_ok", "safe_command"))]
     stack = {}
     for su in d.glob("*.su"):
         for line in su.read_text().splitlines():
             parts = line.split()
             stack[parts[0].split(":")[-1]] = int(parts[1])
-    chain = stack.get("omip_control_step", 0) + max(stack.get("omip_backstepping", 0),
+    chain = stack.get("omip_control_step", 0) + max(stack.get("plane_law", 0),
                                                     stack.get("omip_wheel_forces", 0))
     return sum(text[k] for k in needed), chain, len(needed)
 

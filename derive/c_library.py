@@ -121,6 +121,16 @@ def _backstepping() -> tuple[str, str]:
     return proto, body(exprs, names, [f"out[{i}]" for i in range(4)])
 
 
+def _plane_law() -> str:
+    """Body of the controller's ``plane_law``: outputs F and lhat' of :func:`_backstepping`."""
+    exprs, state, ref = CF.backstepping_expressions()
+    names = {**dict(zip(state, ("angle", "rate", "lhat"), strict=True)), **_names(ref, "r"),
+             **{sym: f"params->{field}" for sym, field in (
+                 (S.M, "M"), (S.m, "m"), (S.g, "g"), (S.K1, "K1"), (S.K2, "K2"),
+                 (S.lam, "lambda"))}}
+    return body(exprs[:2], names, ["*F", "*lhat_dot"])
+
+
 def _closed_loop() -> tuple[str, str]:
     exprs, state, ref = closed_loop.planar_closed_loop()
     proto = ("void omip_closed_loop_planar(const omip_real s[5], const omip_real r[3],\n"
@@ -186,6 +196,7 @@ def render() -> dict[str, bytes]:
     for proto, code in parts:
         model += [proto, "{", code, "}", ""]
     controller = (TEMPLATES / "omip_controller.c.in").read_text().replace("@BANNER@", BANNER)
+    controller = controller.replace("@PLANE_LAW@", _plane_law())
     return {"c/omip.h": header.encode(), "c/omip_model.c": "\n".join(model).encode(),
             "c/omip_controller.c": controller.encode(), "c/omip_sim.c": _simulator().encode(),
             "c/Makefile": MAKEFILE.encode()}

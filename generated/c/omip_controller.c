@@ -47,11 +47,27 @@ static void safe_command(const omip_params *p, const omip_state *s, int params_v
     }
 }
 
+/* One plane of the adaptive law: the force and the l^ rate of omip_backstepping (the same
+ * expressions), reading the parameters in place instead of through a copied p[6] array. */
+static void plane_law(const omip_params *params, omip_real angle, omip_real rate,
+                      omip_real lhat, const omip_real r[3], omip_real *F, omip_real *lhat_dot)
+{
+    const omip_real t0 = OMIP_COS(angle);
+    const omip_real t1 = OMIP_SIN(angle);
+    const omip_real t2 = params->g*t1;
+    const omip_real t3 = params->K1*angle - params->K1*r[0] + rate - r[1];
+    const omip_real t4 = params->m*(t1*t1);
+    const omip_real t5 = (params->K1*params->K1)*(angle - r[0]) - params->K1*t3 - params->K2*t3 - angle + r[0] + r[2] + (rate*rate)*params->m*t0*t1/(params->M + t4);
+    const omip_real t6 = lhat*t5;
+    *F = (params->M*t2 - params->M*t6 + params->m*t2 - t4*t6)/t0;
+    *lhat_dot = -params->lambda*t3*t5;
+}
+
 int omip_control_step(const omip_params *params, const omip_state *state,
                       const omip_reference *reference, omip_real dt, omip_command *cmd)
 {
-    omip_real s[3], pb[6], out[4], F[2];
-    omip_real lx, ly, rate_x, worst;
+    omip_real F[2];
+    omip_real lx, ly, rate_x, rate_y, worst;
     int i, status = OMIP_OK;
 
     if (params == 0 || state == 0 || reference == 0 || cmd == 0) {
@@ -71,32 +87,17 @@ int omip_control_step(const omip_params *params, const omip_state *state,
         return OMIP_FAULT_ENVELOPE;
     }
 
-    pb[0] = params->M;
-    pb[1] = params->m;
-    pb[2] = params->g;
-    pb[3] = params->K1;
-    pb[4] = params->K2;
-    pb[5] = params->lambda;
     lx = clamp(state->lhat_x, params->l_min, params->l_max);
     ly = clamp(state->lhat_y, params->l_min, params->l_max);
-    s[0] = state->alpha;
-    s[1] = state->alphadot;
-    s[2] = lx;
-    omip_backstepping(s, reference->alpha_r, pb, out);
-    F[0] = out[0];
-    rate_x = out[1];
-    s[0] = state->beta;
-    s[1] = state->betadot;
-    s[2] = ly;
-    omip_backstepping(s, reference->beta_r, pb, out);
-    F[1] = out[0];
+    plane_law(params, state->alpha, state->alphadot, lx, reference->alpha_r, &F[0], &rate_x);
+    plane_law(params, state->beta, state->betadot, ly, reference->beta_r, &F[1], &rate_y);
     omip_wheel_forces(F, cmd->F123);
 
     worst = OMIP_R(0.0);
     for (i = 0; i < 3; ++i) {
         worst = OMIP_FABS(cmd->F123[i]) > worst ? OMIP_FABS(cmd->F123[i]) : worst;
     }
-    if (!isfinite(worst) || !isfinite(rate_x) || !isfinite(out[1])) {
+    if (!isfinite(worst) || !isfinite(rate_x) || !isfinite(rate_y)) {
         safe_command(params, state, 1, cmd);
         return OMIP_FAULT_NONFINITE;
     }
@@ -112,7 +113,7 @@ int omip_control_step(const omip_params *params, const omip_state *state,
     cmd->F_x = F[0];
     cmd->F_y = F[1];
     cmd->lhat_x = clamp(lx + dt * rate_x, params->l_min, params->l_max);
-    cmd->lhat_y = clamp(ly + dt * out[1], params->l_min, params->l_max);
+    cmd->lhat_y = clamp(ly + dt * rate_y, params->l_min, params->l_max);
     if (!isfinite(cmd->lhat_x) || !isfinite(cmd->lhat_y)) {
         safe_command(params, state, 1, cmd);
         return OMIP_FAULT_NONFINITE;
