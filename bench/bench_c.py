@@ -1,6 +1,7 @@
 """Benchmarks of the generated C (issue 4 targets). Prints; asserts nothing.
 
-Run: ``.venv/bin/python bench/bench_c.py``. Measures, in one run:
+Run: ``.venv/bin/python bench/bench_c.py``. Measures, in one run (timings: the best of three
+runs of each harness, every column alike):
 
 * ``omip_control_step`` (two planes, wheels, guard, projection): ns per call (target <= 80),
   side by side with one call of the generated ``omip_backstepping`` alone;
@@ -68,6 +69,8 @@ CL_HARNESS = r"""
 #include "omip.h"
 int cl_composed(const double** arg, double** res, long long int* iw, double* w, int mem);
 int cl_raw(const double** arg, double** res, long long int* iw, double* w, int mem);
+void floor_rhs(const double s[5], const double r[3], const double p[7], double ds[5],
+               double out[3]);
 static double now(void) { struct timespec ts; clock_gettime(CLOCK_MONOTONIC, &ts);
                           return ts.tv_sec + 1e-9 * ts.tv_nsec; }
 int main(void) {
@@ -79,7 +82,7 @@ int main(void) {
     const double *arg[3];
     double *res[4];
     volatile double sink = 0.0;
-    double t0, t1, t2, t3;
+    double t0, t1, t2, t3, t4;
     long i;
     arg[0] = s; arg[1] = r; arg[2] = p;
     res[0] = ds; res[1] = &F; res[2] = &xe; res[3] = &eb;
@@ -102,8 +105,29 @@ int main(void) {
         sink += ds[3];
     }
     t3 = now();
-    printf("%.2f %.2f %.2f\n", 1e9 * (t1 - t0) / n, 1e9 * (t2 - t1) / n, 1e9 * (t3 - t2) / n);
+    for (i = 0; i < n; ++i) {
+        s[1] = 0.2 + 1e-9 * (double)(i & 1023);
+        floor_rhs(s, r, p, ds, out);
+        sink += ds[3];
+    }
+    t4 = now();
+    printf("%.2f %.2f %.2f %.2f\n", 1e9 * (t1 - t0) / n, 1e9 * (t2 - t1) / n,
+           1e9 * (t3 - t2) / n, 1e9 * (t4 - t3) / n);
     return sink == 12345.0;
+}
+"""
+
+
+FLOOR = r"""
+#include <math.h>
+/* The same inputs and outputs with only the unavoidable part: one sin and cos of alpha (gcc
+ * fuses them into one sincos call) and one division. A lower bound for any closed-loop RHS. */
+void floor_rhs(const double s[5], const double r[3], const double p[7], double ds[5],
+               double out[3])
+{
+    const double c = cos(s[1]), sn = sin(s[1]);
+    ds[0] = s[2]; ds[1] = s[3]; ds[2] = sn / c; ds[3] = c * p[1]; ds[4] = r[0] * p[6];
+    out[0] = sn * p[0]; out[1] = r[1]; out[2] = r[2];
 }
 """
 
@@ -185,6 +209,12 @@ def _run(cmd: list[str], **kw) -> str:
     return subprocess.run(cmd, check=True, capture_output=True, text=True, **kw).stdout
 
 
+def _best(exe: Path, repeat: int = 3) -> list[float]:
+    """Per-column minimum over ``repeat`` runs of a timing harness (a noisy, shared machine)."""
+    runs = [[float(v) for v in _run([str(exe)]).split()] for _ in range(repeat)]
+    return [min(col) for col in zip(*runs, strict=True)]
+
+
 def _size_and_stack(d: Path, flags: list[str]) -> tuple[int, int, int]:
     """Code bytes of the controller's functions and the deepest stack chain at -Os."""
     d.mkdir()
@@ -219,19 +249,21 @@ def main() -> int:
         _run(["gcc", "-std=c99", "-O2", "-I", str(CDIR), str(t / "bench.c"),
               str(CDIR / "omip_model.c"), str(CDIR / "omip_controller.c"), "-lm",
               "-o", str(exe)])
-        step_ns, bs_ns = (float(v) for v in _run([str(exe)]).split())
+        step_ns, bs_ns = _best(exe)
         print(f"omip_control_step: {step_ns:.1f} ns/call (target <= 80 ns); one plane's "
               f"omip_backstepping alone: {bs_ns:.1f} ns; ratio {step_ns / bs_ns:.2f}")
 
         (t / "cl.c").write_text(CL_HARNESS)
+        (t / "floor.c").write_text(FLOOR)
         _run(["gcc", "-std=c99", "-O2", "-I", str(CDIR), str(t / "cl.c"),
               str(composed_closed_loop_c(t)), str(unsimplified_closed_loop_c(t)),
-              str(CDIR / "omip_model.c"), "-lm", "-o", str(t / "cl")])
-        joint_ns, comp_ns, raw_ns = (float(v) for v in _run([str(t / "cl")]).split())
+              str(t / "floor.c"), str(CDIR / "omip_model.c"), "-lm", "-o", str(t / "cl")])
+        joint_ns, comp_ns, raw_ns, floor_ns = _best(t / "cl")
         print(f"closed-loop planar RHS: generated joint {joint_ns:.1f} ns; CasADi codegen of "
               f"the unsimplified expressions {raw_ns:.1f} ns: ratio {joint_ns / raw_ns:.2f} "
               f"(target <= 0.6); of the composition of the generated (tidied) functions "
-              f"{comp_ns:.1f} ns: ratio {joint_ns / comp_ns:.2f}")
+              f"{comp_ns:.1f} ns: ratio {joint_ns / comp_ns:.2f}; floor (same I/O, one sincos "
+              f"and one division only) {floor_ns:.1f} ns = {floor_ns / raw_ns:.2f}x")
 
         for precision, flags, real in (("double", [], 8), ("single", ["-DOMIP_SINGLE"], 4)):
             code, chain, n_fun = _size_and_stack(t / precision, flags)
