@@ -120,14 +120,16 @@ int main(void) {
 
 FLOOR = r"""
 #include <math.h>
-/* The same inputs and outputs with only the unavoidable part: one sin and cos of alpha (gcc
- * fuses them into one sincos call) and one division. A lower bound for any closed-loop RHS. */
+/* The same inputs and outputs with only what the model cannot avoid: one sin and cos of
+ * alpha (gcc fuses them into one sincos call) and the three divisions, by cos(alpha), by
+ * M + m sin^2(alpha) and by l. A lower bound for any closed-loop RHS of this plant. */
 void floor_rhs(const double s[5], const double r[3], const double p[7], double ds[5],
                double out[3])
 {
     const double c = cos(s[1]), sn = sin(s[1]);
-    ds[0] = s[2]; ds[1] = s[3]; ds[2] = sn / c; ds[3] = c * p[1]; ds[4] = r[0] * p[6];
-    out[0] = sn * p[0]; out[1] = r[1]; out[2] = r[2];
+    const double ic = 1.0 / c, id = 1.0 / (p[0] + p[1] * sn * sn), rho = s[4] / p[2];
+    ds[0] = s[2]; ds[1] = s[3]; ds[2] = sn * ic; ds[3] = id * p[1]; ds[4] = r[0] * p[6];
+    out[0] = sn * rho; out[1] = r[1]; out[2] = r[2];
 }
 """
 
@@ -263,7 +265,7 @@ def main() -> int:
               f"the unsimplified expressions {raw_ns:.1f} ns: ratio {joint_ns / raw_ns:.2f} "
               f"(target <= 0.6); of the composition of the generated (tidied) functions "
               f"{comp_ns:.1f} ns: ratio {joint_ns / comp_ns:.2f}; floor (same I/O, one sincos "
-              f"and one division only) {floor_ns:.1f} ns = {floor_ns / raw_ns:.2f}x")
+              f"and the three divisions only) {floor_ns:.1f} ns = {floor_ns / raw_ns:.2f}x")
 
         for precision, flags, real in (("double", [], 8), ("single", ["-DOMIP_SINGLE"], 4)):
             code, chain, n_fun = _size_and_stack(t / precision, flags)

@@ -132,13 +132,14 @@ def _plane_law() -> str:
 
 
 def _closed_loop() -> tuple[str, str]:
-    exprs, state, ref = closed_loop.planar_closed_loop()
+    st = closed_loop.staged_closed_loop()
     proto = ("void omip_closed_loop_planar(const omip_real s[5], const omip_real r[3],\n"
              "    const omip_real p[7], omip_real ds[5], omip_real out[3])")
-    names = {**_names(state, "s"), **_names(ref, "r"),
+    names = {**_names(st.state, "s"), **_names(st.reference, "r"),
              **_names((S.M, S.m, S.l, S.g, S.K1, S.K2, S.lam), "p")}
-    return proto, body(list(exprs), names, [*(f"ds[{i}]" for i in range(5)),
-                                            *(f"out[{i}]" for i in range(3))])
+    return proto, body(list(st.outputs), names, [*(f"ds[{i}]" for i in range(5)),
+                                                 *(f"out[{i}]" for i in range(3))],
+                       definitions=st.definitions)
 
 
 def _sensor() -> tuple[str, str]:

@@ -152,10 +152,10 @@ def _backstepping(args: list[ca.SX]) -> list[ca.SX]:
 
 def _closed_loop(args: list[ca.SX]) -> list[ca.SX]:
     s, r, p = args
-    exprs, state, ref = closed_loop.planar_closed_loop()
-    env = {**_map(state, s), **_map(ref, r),
+    st = closed_loop.staged_closed_loop()
+    env = {**_map(st.state, s), **_map(st.reference, r),
            **_map((S.M, S.m, S.l, S.g, S.K1, S.K2, S.lam), p)}
-    out = translate(list(exprs), env)
+    out = translate(list(st.outputs), env, definitions=st.definitions)
     return [ca.vertcat(*out[:5]), *out[5:]]
 
 

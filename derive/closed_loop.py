@@ -12,6 +12,7 @@ State ``(x, alpha, xdot, alphadot, lhat)``; the known-l controller is ``lhat = l
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from functools import cache
 
 import sympy as sp
@@ -19,12 +20,37 @@ import sympy as sp
 from derive import backstepping as BS
 from derive import feedback
 from derive import symbols as S
+from derive.tidy import collect_in
+
+
+@dataclass(frozen=True)
+class Staged:
+    """The closed loop as named intermediate quantities, then the outputs.
+
+    ``definitions`` are ``(symbol, expression)`` in order, each using the state, the
+    reference, the parameters and earlier symbols: ``phi``, the errors ``x_e, e_b``, the
+    design's bracket ``B`` (``u = -lhat B``, Eq. 43) and ``rho = lhat/l``. Code generators
+    emit them as named temporaries, so the generated code follows the design's structure
+    instead of an expanded form: fewer operations, and the division by ``l`` does not wait
+    for the angle's sine and cosine.
+    """
+
+    definitions: tuple[tuple[sp.Symbol, sp.Expr], ...]
+    outputs: tuple[sp.Expr, ...]
+    state: tuple[sp.Symbol, ...]
+    reference: tuple[sp.Symbol, ...]
+
+    def expanded(self) -> tuple[sp.Expr, ...]:
+        """The outputs with every definition substituted (plain expressions)."""
+        outs = list(self.outputs)
+        for sym, expr in reversed(self.definitions):
+            outs = [o.xreplace({sym: expr}) for o in outs]
+        return tuple(outs)
 
 
 @cache
-def planar_closed_loop() -> tuple[tuple[sp.Expr, ...], tuple[sp.Symbol, ...],
-                                  tuple[sp.Symbol, ...]]:
-    """``(x', alpha', xdot', alphadot', lhat', F, x_e, e_b)``, the states and the reference.
+def staged_closed_loop() -> Staged:
+    """``(x', alpha', xdot', alphadot', lhat', F, x_e, e_b)`` in terms of ``phi, x_e, e_b, B``.
 
     Plain symbols: states ``(x, alpha, xdot, alphadot, lhat)``, reference ``(alpha_r,
     alphadot_r, alphaddot_r)``.
@@ -35,13 +61,39 @@ def planar_closed_loop() -> tuple[tuple[sp.Expr, ...], tuple[sp.Symbol, ...],
     t = S.t
     plain = {S.x_r.diff(t, 2): r2, S.x_r.diff(t): r1, S.x_r: r0, S.x.diff(t): xd,
              S.alpha.diff(t): ad, S.alpha: a, S.x: x, S.l_hat: lh}
-    u = BS.in_state(des.u_adaptive, des)
-    alpha_acc = u / S.l + fl.phi
-    x_acc = fl.platform_acc_from_rod.subs(S.alpha.diff(t, 2), alpha_acc)
-    force = fl.force_law.subs(fl.u_sym, u)
-    exprs = (xd, ad, x_acc, alpha_acc, BS.in_state(des.lhat_dot, des), force, des.x_e,
-             des.e_b)
     # sin(2a), cos(2a), tan(a) in terms of sin(a), cos(a): two transcendental calls in all
     trig = {sp.tan(a): sp.sin(a) / sp.cos(a)}
-    return (tuple(sp.expand_trig(e.subs(plain)).subs(trig) for e in exprs),
-            (x, a, xd, ad, lh), (r0, r1, r2))
+
+    def state_form(e: sp.Expr) -> sp.Expr:
+        return sp.expand_trig(e.subs(plain)).subs(trig)
+
+    phi, xe, eb, br, rho = sp.symbols("phi x_e e_b B rho", real=True)
+    errors = {BS.Xe: xe, BS.Eb: eb, BS.Phi: phi}
+    definitions = ((phi, state_form(fl.phi)), (xe, des.x_e.subs(plain)),
+                   (eb, sp.expand(des.e_b.subs(plain).subs(a, xe + r0))),
+                   (br, des.bracket.subs(errors).subs(plain)), (rho, lh / S.l))
+    # the adaptive law is u = -lhat B and l^' = lambda e_b B: checked, not assumed
+    if sp.expand(des.u_adaptive + S.l_hat * des.bracket) != 0:
+        raise ArithmeticError("the adaptive law is not -lhat * bracket")
+    gain = sp.cancel(des.lhat_dot / (BS.Eb * des.bracket))
+    if gain.free_symbols & {BS.Xe, BS.Eb, BS.Phi}:
+        raise ArithmeticError("the update law is not proportional to e_b * bracket")
+    u = -lh * br
+    alpha_acc = -rho * br + phi  # u/l + phi, with rho = lhat/l known before the angle
+    x_acc = state_form(fl.platform_acc_from_rod.subs(S.alpha.diff(t, 2), alpha_acc))
+    force = state_form(fl.force_law.subs(fl.u_sym, u))
+    outputs = (xd, ad, x_acc, alpha_acc, gain * eb * br, force, xe, eb)
+    # grouped by the state-dependent quantities: parameter combinations stay together
+    atoms = [*(sym for sym, _ in definitions), sp.sin(a), sp.cos(a), x, a, xd, ad, lh,
+             r0, r1, r2]
+    definitions = tuple((sym, collect_in(e, atoms)) for sym, e in definitions)
+    outputs = tuple(collect_in(e, atoms) for e in outputs)
+    return Staged(definitions, outputs, (x, a, xd, ad, lh), (r0, r1, r2))
+
+
+@cache
+def planar_closed_loop() -> tuple[tuple[sp.Expr, ...], tuple[sp.Symbol, ...],
+                                  tuple[sp.Symbol, ...]]:
+    """The outputs of :func:`staged_closed_loop`, expanded; the states and the reference."""
+    st = staged_closed_loop()
+    return st.expanded(), st.state, st.reference

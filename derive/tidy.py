@@ -51,3 +51,15 @@ def trig_cancel(expr: sp.Expr) -> sp.Expr:
     ratio = sp.cancel(num / den)
     num, den = sp.fraction(ratio)
     return (sp.factor_terms(num) / sp.factor_terms(den)).xreplace(back)
+
+
+def collect_in(expr: sp.Expr, atoms: list[sp.Expr]) -> sp.Expr:
+    """One fraction whose numerator and denominator are collected in ``atoms``.
+
+    Each coefficient (free of the atoms: parameters only, when the atoms are the state and
+    the intermediates) has its common factors pulled out, so that parameter combinations
+    such as ``K1 + K2`` or ``M + m`` are computed once instead of multiplying out.
+    """
+    num, den = sp.fraction(sp.together(sp.sympify(expr)))
+    return (sp.collect(sp.expand(num), atoms, func=sp.factor_terms)
+            / sp.collect(sp.expand(den), atoms, func=sp.factor_terms))

@@ -67,16 +67,29 @@ class _Printer(C99CodePrinter):
 
 
 def body(exprs: Sequence[sp.Expr], names: Mapping[sp.Symbol, str],
-         outputs: Sequence[str], indent: str = "    ") -> str:
-    """C statements computing ``outputs[i] = exprs[i]``, after ``sympy.cse``."""
-    replacements, reduced = sp.cse(list(exprs), symbols=sp.numbered_symbols("t"),
-                                   optimizations="basic")
+         outputs: Sequence[str], indent: str = "    ",
+         definitions: Sequence[tuple[sp.Symbol, sp.Expr]] = ()) -> str:
+    """C statements computing ``outputs[i] = exprs[i]``, after ``sympy.cse``.
+
+    ``definitions`` are named intermediates ``(symbol, expression)`` that the expressions
+    (and later definitions) use; each becomes a ``const`` temporary named after its symbol,
+    placed after what it depends on.
+    """
+    defs = list(definitions)
+    replacements, reduced = sp.cse([e for _, e in defs] + list(exprs),
+                                   symbols=sp.numbered_symbols("t"), optimizations="basic")
     names = dict(names)
-    lines = []
-    for sym, sub in replacements:
+    pending = list(replacements) + [(sym, e) for (sym, _), e in zip(defs, reduced, strict=False)]
+    for sym, _ in pending:
         names[sym] = str(sym)
+    lines, done = [], set()
+    while pending:  # dependency order, otherwise as listed (deterministic)
+        k = next(i for i, (_, e) in enumerate(pending)
+                 if not (e.free_symbols & {s for s, _ in pending}))
+        sym, sub = pending.pop(k)
+        done.add(sym)
         lines.append(f"{indent}const omip_real {sym} = {_Printer(names).doprint(sub)};")
     printer = _Printer(names)
-    for out, e in zip(outputs, reduced, strict=True):
+    for out, e in zip(outputs, reduced[len(defs):], strict=True):
         lines.append(f"{indent}{out} = {printer.doprint(e)};")
     return "\n".join(lines)

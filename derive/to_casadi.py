@@ -11,7 +11,7 @@ sign, sinh, cosh, tanh. Anything else raises ``TypeError`` naming the node.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 
 import casadi as ca
 import sympy as sp
@@ -44,7 +44,8 @@ def _power(base: ca.SX, exp: sp.Expr, conv) -> ca.SX:  # noqa: PLR0911 - one ret
 
 
 def translate(exprs: Iterable[sp.Expr], mapping: Mapping[sp.Symbol, ca.SX],
-              cse: bool = True) -> list[ca.SX]:
+              cse: bool = True,
+              definitions: Sequence[tuple[sp.Symbol, sp.Expr]] = ()) -> list[ca.SX]:
     """Translate ``exprs`` to CasADi, replacing each symbol by ``mapping[symbol]``.
 
     Parameters
@@ -55,10 +56,14 @@ def translate(exprs: Iterable[sp.Expr], mapping: Mapping[sp.Symbol, ca.SX],
         Every free symbol must be present.
     cse : bool
         Extract common subexpressions first (default).
+    definitions : sequence of (sympy.Symbol, sympy.Expr)
+        Named intermediates used by ``exprs`` (and by later definitions); translated once,
+        where first needed, sharing subexpressions with everything else.
     """
     exprs = [sp.sympify(e) for e in exprs]
     env: dict[sp.Basic, ca.SX] = dict(mapping)
     cache: dict[sp.Basic, ca.SX] = {}
+    pending: dict[sp.Basic, sp.Expr] = {}  # named intermediates, converted on first use
 
     def conv(e: sp.Basic) -> ca.SX:
         if e in env:
@@ -71,6 +76,9 @@ def translate(exprs: Iterable[sp.Expr], mapping: Mapping[sp.Symbol, ca.SX],
 
     def _convert(e: sp.Basic) -> ca.SX:  # noqa: PLR0911, PLR0912 - one branch per node type
         if e.is_Symbol:
+            if e in pending:
+                env[e] = conv(pending.pop(e))
+                return env[e]
             raise KeyError(f"no CasADi value for symbol {e}")
         if e.is_Integer or e.is_Rational or e.is_Float:
             return ca.SX(float(e))
@@ -108,10 +116,15 @@ def translate(exprs: Iterable[sp.Expr], mapping: Mapping[sp.Symbol, ca.SX],
             return ca.atan2(conv(e.args[0]), conv(e.args[1]))
         raise TypeError(f"cannot translate {e.func.__name__} node to CasADi: {e}")
 
+    defs = list(definitions)
+    exprs = [e for _, e in defs] + exprs
     if cse:
-        replacements, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("_cse"),
-                                       optimizations="basic")
-        for sym, sub in replacements:
-            env[sym] = conv(sub)
-        exprs = reduced
-    return [conv(e) for e in exprs]
+        replacements, exprs = sp.cse(exprs, symbols=sp.numbered_symbols("_cse"),
+                                     optimizations="basic")
+        if defs:
+            pending.update(replacements)
+        else:
+            for sym, sub in replacements:
+                env[sym] = conv(sub)
+    pending.update((sym, e) for (sym, _), e in zip(defs, exprs, strict=False))
+    return [conv(e) for e in exprs[len(defs):]]

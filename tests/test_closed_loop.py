@@ -46,3 +46,25 @@ def test_the_cancellation_needs_assumption_3():
     assert not check.zero
     assert sp.Symbol("I", positive=True) in with_inertia.free_symbols or S.I in \
         with_inertia.free_symbols
+
+
+def test_generated_closed_loop_evaluates_one_sin_and_one_cos():
+    """The staged form (phi, x_e, e_b, B, rho) is translated once: sin(alpha) and cos(alpha)
+    are shared by every output, as in the C (where gcc fuses them into one sincos)."""
+    import casadi as ca  # noqa: PLC0415 - only this test needs it
+
+    fun = CF.build(next(s for s in CF.SPECS if s.name == "closed_loop_planar"))
+    ops = [fun.instruction_id(i) for i in range(fun.n_instructions())]
+    assert ops.count(ca.OP_SIN) == 1
+    assert ops.count(ca.OP_COS) == 1
+    assert ops.count(ca.OP_TAN) == 0
+
+
+def test_staged_definitions_expand_to_the_closed_loop():
+    from derive.closed_loop import staged_closed_loop  # noqa: PLC0415
+
+    st = staged_closed_loop()
+    names = [str(s) for s, _ in st.definitions]
+    assert names == ["phi", "x_e", "e_b", "B", "rho"]
+    exprs, _, _ = planar_closed_loop()
+    assert all(not (e.free_symbols & {s for s, _ in st.definitions}) for e in exprs)

@@ -271,25 +271,26 @@ void omip_backstepping(const omip_real s[3], const omip_real r[3], const omip_re
 void omip_closed_loop_planar(const omip_real s[5], const omip_real r[3],
     const omip_real p[7], omip_real ds[5], omip_real out[3])
 {
-    const omip_real t0 = OMIP_COS(s[1]);
-    const omip_real t1 = (OMIP_R(1.0)/(t0));
-    const omip_real t2 = OMIP_SIN(s[1]);
-    const omip_real t3 = p[3]*t2;
-    const omip_real t4 = p[1]*(t2*t2);
-    const omip_real t5 = (s[3]*s[3])*p[1]*t0*t2/(p[0] + t4);
-    const omip_real t6 = s[1] - r[0];
-    const omip_real t7 = p[4]*s[1] - p[4]*r[0] + s[3] - r[1];
-    const omip_real t8 = (p[4]*p[4])*t6 - p[4]*t7 - p[5]*t7 - s[1] + r[0] + r[2] + t5;
-    const omip_real t9 = s[4]*t8;
-    const omip_real t10 = t5 - t9/p[2];
+    const omip_real t0 = OMIP_SIN(s[1]);
+    const omip_real t1 = OMIP_COS(s[1]);
+    const omip_real t2 = p[0] + p[1]*(t0*t0);
+    const omip_real t4 = (OMIP_R(1.0)/(t1));
+    const omip_real t5 = p[3]*t0;
+    const omip_real phi = -(s[3]*s[3])*p[1]*t0*t1/t2;
+    const omip_real t3 = -phi;
+    const omip_real x_e = s[1] - r[0];
+    const omip_real e_b = p[4]*x_e + s[3] - r[1];
+    const omip_real B = -r[2] + e_b*(p[4] + p[5]) - t3 - x_e*((p[4]*p[4]) + OMIP_R(-1.0));
+    const omip_real rho = s[4]/p[2];
+    const omip_real t6 = B*rho;
     ds[0] = s[2];
     ds[1] = s[3];
-    ds[2] = t1*(p[2]*t10 + t3);
-    ds[3] = -t10;
-    ds[4] = -p[6]*t7*t8;
-    out[0] = t1*(p[0]*t3 - p[0]*t9 + p[1]*t3 - t4*t9);
-    out[1] = t6;
-    out[2] = t7;
+    ds[2] = t4*(-p[2]*phi + p[2]*t6 + t5);
+    ds[3] = -t3 - t6;
+    ds[4] = B*e_b*p[6];
+    out[0] = t4*(B*s[4]*t2 + t5*(p[0] + p[1]));
+    out[1] = x_e;
+    out[2] = e_b;
 }
 
 omip_real omip_sensor_angle(omip_real V, omip_real V_min, omip_real V_max)
