@@ -32,9 +32,10 @@ REDUCED = "reduces to 0 (exact, modulo sin^2 + cos^2 = 1)"
 class ZeroCheck:
     """Outcome of :func:`zero_check`.
 
-    ``proved`` is True when simplification reached 0; ``zero`` is True when the expression is
-    zero (proved, or zero to ``ZERO_TOL`` at every sample); ``point`` and ``value`` give a
-    counterexample when it is not.
+    ``proved`` is True when an exact route decided (reduction or simplification reached 0, or
+    the complete reduction did not); ``zero`` is True when the expression is zero (proved, or
+    zero to ``ZERO_TOL`` at every sample); ``point`` and ``value`` give a counterexample when
+    it is not.
     """
 
     zero: bool
@@ -167,10 +168,16 @@ def zero_check(expr: sp.Expr, samples: int = 6, seed: int = 0, simplify: bool = 
     plain, _ = to_plain(expr_n)
     free = sorted(plain.free_symbols, key=str)
     rng = random.Random(seed)
-    points = [_sample_point(free, rng) for _ in range(samples)]
+    # a complete reduction that is not 0 is a proof of "not zero": then look harder for a
+    # counterexample to show, and never fall back to "zero at the samples"
+    n = samples * (8 if red.complete else 1)
+    points = [_sample_point(free, rng) for _ in range(n)]
     for pt, val in zip(points, evaluate(plain, points), strict=True):
         if not val.is_number or val is sp.nan or abs(val) > ZERO_TOL:
             return ZeroCheck(zero=False, proved=False, method="counterexample",
                              point=pt, value=val)
+    if red.complete:
+        return ZeroCheck(zero=False, proved=True, method=(
+            f"not zero (exact reduction), though below 1e-35 at {n} random points"))
     return ZeroCheck(zero=True, proved=False,
                      method=f"zero to 1e-35 at {samples} random points ({DIGITS} digits)")

@@ -121,3 +121,11 @@ def test_rewrites_are_exact_and_drop_double_angles(rewrite, expr):
 def test_tidy_gives_the_physical_denominator():
     out = tidy(sp.sin(2 * a) / (-2 * M + m * sp.cos(2 * a) - m))
     assert sp.denom(sp.factor(out)).has(M + m * sp.sin(a) ** 2)
+
+
+def test_zero_check_never_calls_a_proved_nonzero_expression_zero():
+    """Nonzero only far outside the sampled box: the exact reduction still says "not zero"."""
+    tiny = sp.Rational(1, 10**60) * x**2 * sp.sin(a)
+    chk = zero_check(tiny)
+    assert not chk.zero
+    assert chk.proved
