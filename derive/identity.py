@@ -87,31 +87,55 @@ class TrigReduction:
         return self.remainder == 0
 
 
+@dataclass(frozen=True)
+class CircleVariables:
+    """``sin a, cos a`` of every angle ``a`` as polynomial variables ``s, c``.
+
+    ``forward`` maps the trigonometric atoms to rational expressions in ``s, c``; ``back``
+    maps ``s, c`` to ``sin a, cos a``; :meth:`reduce` divides a polynomial by every
+    ``c^2 + s^2 - 1`` (``c^2 -> 1 - s^2``, leaving ``c`` at most linear).
+    """
+
+    forward: dict
+    back: dict
+    pairs: tuple
+
+    def reduce(self, poly: sp.Expr) -> sp.Expr:
+        """The remainder of ``poly`` modulo every ``c^2 + s^2 - 1``."""
+        for sn, cs in self.pairs:
+            if poly.has(cs):
+                poly = sp.rem(poly, cs**2 + sn**2 - 1, cs)
+        return poly
+
+
+def circle_variables(expr: sp.Expr) -> CircleVariables:
+    """Circle variables for the angles of the trigonometric atoms of ``expr``."""
+    angles = sorted({f.args[0] for f in expr.atoms(*_TRIG)}, key=sp.default_sort_key)
+    fwd, back, pairs = {}, {}, []
+    for i, a in enumerate(angles):
+        sn, cs = sp.Dummy(f"s{i}", real=True), sp.Dummy(f"c{i}", real=True)
+        fwd.update({sp.sin(a): sn, sp.cos(a): cs, sp.tan(a): sn / cs, sp.cot(a): cs / sn,
+                    sp.sec(a): 1 / cs, sp.csc(a): 1 / sn})
+        back.update({sn: sp.sin(a), cs: sp.cos(a)})
+        pairs.append((sn, cs))
+    return CircleVariables(fwd, back, tuple(pairs))
+
+
 def trig_reduce(expr: sp.Expr) -> TrigReduction:
     """Reduce ``expr`` modulo ``sin^2 + cos^2 = 1`` (see the module docstring)."""
     plain, _ = to_plain(sp.sympify(expr))
     plain = sp.expand_trig(plain)
-    trig = plain.atoms(*_TRIG)
-    angles = sorted({f.args[0] for f in trig}, key=sp.default_sort_key)
-    complete = all(a.is_Symbol for a in angles)
-    reps, pairs = {}, []
-    for i, a in enumerate(angles):
-        sn, cs = sp.Symbol(f"_s{i}", real=True), sp.Symbol(f"_c{i}", real=True)
-        reps.update({sp.sin(a): sn, sp.cos(a): cs, sp.tan(a): sn / cs, sp.cot(a): cs / sn,
-                     sp.sec(a): 1 / cs, sp.csc(a): 1 / sn})
-        pairs.append((sn, cs))
-    rational = plain.xreplace(reps)
+    circ = circle_variables(plain)
+    complete = all(a.is_Symbol for a in {f.args[0] for f in plain.atoms(*_TRIG)})
+    rational = plain.xreplace(circ.forward)
     opaque = sorted(set(rational.atoms(sp.Function))
                     | {p for p in rational.atoms(sp.Pow) if not p.exp.is_Integer},
                     key=sp.default_sort_key)
     if opaque:  # kept as independent variables: "zero" stays sound
         complete = False
         rational = rational.xreplace(
-            {a: sp.Symbol(f"_o{i}", real=True) for i, a in enumerate(opaque)})
-    num = sp.numer(sp.together(rational))
-    for sn, cs in pairs:
-        if num.has(cs):
-            num = sp.rem(num, cs**2 + sn**2 - 1, cs)
+            {a: sp.Dummy(f"o{i}", real=True) for i, a in enumerate(opaque)})
+    num = circ.reduce(sp.numer(sp.together(rational)))
     return TrigReduction(sp.expand(num), complete)
 
 

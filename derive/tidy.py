@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import sympy as sp
 
+from derive.identity import circle_variables
+
 
 def tidy(expr: sp.Expr) -> sp.Expr:
     """The rewritten ``expr`` (mathematically identical; see the module docstring)."""
@@ -36,21 +38,10 @@ def trig_cancel(expr: sp.Expr) -> sp.Expr:
     accelerations, and exact.
     """
     expr = sp.expand_trig(sp.sympify(expr))
-    angles = sorted({f.args[0] for f in expr.atoms(sp.sin, sp.cos, sp.tan)},
-                    key=sp.default_sort_key)
-    fwd, back, pairs = {}, {}, []
-    for i, a in enumerate(angles):
-        sn, cs = sp.Dummy(f"s{i}"), sp.Dummy(f"c{i}")
-        fwd.update({sp.sin(a): sn, sp.cos(a): cs, sp.tan(a): sn / cs})
-        back.update({sn: sp.sin(a), cs: sp.cos(a)})
-        pairs.append((sn, cs))
-    num, den = sp.fraction(sp.together(expr.xreplace(fwd)))
-    for sn, cs in pairs:
-        num = sp.rem(num, cs**2 + sn**2 - 1, cs) if num.has(cs) else num
-        den = sp.rem(den, cs**2 + sn**2 - 1, cs) if den.has(cs) else den
-    ratio = sp.cancel(num / den)
-    num, den = sp.fraction(ratio)
-    return (sp.factor_terms(num) / sp.factor_terms(den)).xreplace(back)
+    circ = circle_variables(expr)
+    num, den = sp.fraction(sp.together(expr.xreplace(circ.forward)))
+    num, den = sp.fraction(sp.cancel(circ.reduce(num) / circ.reduce(den)))
+    return (sp.factor_terms(num) / sp.factor_terms(den)).xreplace(circ.back)
 
 
 def collect_in(expr: sp.Expr, atoms: list[sp.Expr]) -> sp.Expr:

@@ -82,12 +82,11 @@ def body(exprs: Sequence[sp.Expr], names: Mapping[sp.Symbol, str],
     pending = list(replacements) + [(sym, e) for (sym, _), e in zip(defs, reduced, strict=False)]
     for sym, _ in pending:
         names[sym] = str(sym)
-    lines, done = [], set()
+    lines = []
     while pending:  # dependency order, otherwise as listed (deterministic)
         k = next(i for i, (_, e) in enumerate(pending)
                  if not (e.free_symbols & {s for s, _ in pending}))
         sym, sub = pending.pop(k)
-        done.add(sym)
         lines.append(f"{indent}const omip_real {sym} = {_Printer(names).doprint(sub)};")
     printer = _Printer(names)
     for out, e in zip(outputs, reduced[len(defs):], strict=True):
