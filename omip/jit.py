@@ -40,11 +40,7 @@ def compiled(fun: ca.Function, *, openmp: bool = False) -> ca.Function:
 
     ``openmp=True`` compiles with ``-fopenmp`` (for ``map(..., "openmp", n)`` functions).
     """
-    cc = _compiler()
-    if cc is None or os.environ.get("OMIP_NO_JIT"):
-        if cc is None:
-            warnings.warn("no C compiler found: simulating in CasADi's virtual machine "
-                          "(slower)", RuntimeWarning, stacklevel=2)
+    if os.environ.get("OMIP_NO_JIT"):
         return fun
     name = fun.name()
     target = shared_library(name, c_source(fun), openmp=openmp)
@@ -64,11 +60,15 @@ def c_source(fun: ca.Function) -> str:
 def shared_library(name: str, source: str, *, openmp: bool = False) -> Path | None:
     """Compile C ``source`` into the cache and return the library's path.
 
-    None when there is no compiler or ``OMIP_NO_JIT`` is set, or (with a warning) when
-    compiling fails.
+    None when ``OMIP_NO_JIT`` is set, and (with a warning: the caller then falls back to
+    CasADi's virtual machine) when there is no compiler or compiling fails.
     """
+    if os.environ.get("OMIP_NO_JIT"):
+        return None
     cc = _compiler()
-    if cc is None or os.environ.get("OMIP_NO_JIT"):
+    if cc is None:
+        warnings.warn("no C compiler found: using CasADi's virtual machine (slower)",
+                      RuntimeWarning, stacklevel=3)
         return None
     flags = (*FLAGS, "-fopenmp") if openmp else FLAGS
     key = hashlib.sha256((source + " ".join((cc, *flags))).encode()).hexdigest()[:20]

@@ -114,3 +114,26 @@ def test_default_compare_run(tmp_path, capsys):
     assert main(["compare", "--out", str(tmp_path), "--no-progress"]) == 0
     out = capsys.readouterr().out
     assert out.count("over 3000 runs") == len(CONTROLLERS)
+
+
+def test_batch_without_a_compiler_warns_and_gives_the_same_runs(monkeypatch):
+    """No gcc: a RuntimeWarning, then CasADi's virtual machine with the same results."""
+    from omip import jit  # noqa: PLC0415
+
+    samples = 50
+    p = R.Params.paper(force_max=R.FORCE_MAX)
+    w0 = np.repeat(R.sample_state(R.Initial.paper(lhat0=0.3))[:, None], 2, axis=1)
+    P = np.repeat(np.array(R.param_vector(p, saturate=True))[:, None], 2, axis=1)
+    H = np.stack([R._hardware(0.01, 0), R._hardware(0.0, 1)], axis=1)
+    noise = 0.003 * np.random.default_rng(5).standard_normal((2, 2 * samples))
+    compiled = batch.runner("lqr", R.TS, samples)(w0, P, H, noise)
+    monkeypatch.setattr(jit, "_compiler", lambda: None)
+    batch._library.cache_clear()
+    try:
+        with pytest.warns(RuntimeWarning, match="no C compiler"):
+            vm = batch.runner("lqr", R.TS, samples)
+        got = vm(w0, P, H, noise)
+    finally:
+        batch._library.cache_clear()
+    for a, b in zip(got, compiled, strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
