@@ -29,7 +29,8 @@ class Staged:
 
     ``definitions`` are ``(symbol, expression)`` in order, each using the state, the
     reference, the parameters and earlier symbols: ``phi``, the errors ``x_e, e_b``, the
-    design's bracket ``B`` (``u = -lhat B``, Eq. 43) and ``rho = lhat/l``. Code generators
+    design's bracket ``B`` (``u = -lhat B``, Eq. 43), ``rho = lhat/l`` and ``alphaddot``
+    (``u/l + phi``, which the platform's acceleration reuses). Code generators
     emit them as named temporaries, so the generated code follows the design's structure
     instead of an expanded form: fewer operations, and the division by ``l`` does not wait
     for the angle's sine and cosine.
@@ -79,8 +80,10 @@ def staged_closed_loop() -> Staged:
     if gain.free_symbols & {BS.Xe, BS.Eb, BS.Phi}:
         raise ArithmeticError("the update law is not proportional to e_b * bracket")
     u = -lh * br
-    alpha_acc = -rho * br + phi  # u/l + phi, with rho = lhat/l known before the angle
-    x_acc = state_form(fl.platform_acc_from_rod.subs(S.alpha.diff(t, 2), alpha_acc))
+    add = sp.Symbol("alphaddot", real=True)
+    definitions += ((add, -rho * br + phi),)  # u/l + phi, rho = lhat/l known before the angle
+    alpha_acc = add
+    x_acc = state_form(fl.platform_acc_from_rod.subs(S.alpha.diff(t, 2), add))
     force = state_form(fl.force_law.subs(fl.u_sym, u))
     outputs = (xd, ad, x_acc, alpha_acc, gain * eb * br, force, xe, eb)
     # grouped by the state-dependent quantities: parameter combinations stay together

@@ -49,8 +49,9 @@ def test_the_cancellation_needs_assumption_3():
 
 
 def test_generated_closed_loop_evaluates_one_sin_and_one_cos():
-    """The staged form (phi, x_e, e_b, B, rho) is translated once: sin(alpha) and cos(alpha)
-    are shared by every output, as in the C (where gcc fuses them into one sincos)."""
+    """The staged form (phi, x_e, e_b, B, rho, alphaddot) is translated once: sin(alpha) and
+    cos(alpha) are shared by every output, as in the C (where gcc fuses them into one
+    sincos)."""
     import casadi as ca  # noqa: PLC0415 - only this test needs it
 
     fun = CF.build(next(s for s in CF.SPECS if s.name == "closed_loop_planar"))
@@ -65,6 +66,6 @@ def test_staged_definitions_expand_to_the_closed_loop():
 
     st = staged_closed_loop()
     names = [str(s) for s, _ in st.definitions]
-    assert names == ["phi", "x_e", "e_b", "B", "rho"]
+    assert names == ["phi", "x_e", "e_b", "B", "rho", "alphaddot"]
     exprs, _, _ = planar_closed_loop()
     assert all(not (e.free_symbols & {s for s, _ in st.definitions}) for e in exprs)

@@ -282,11 +282,11 @@ void omip_closed_loop_planar(const omip_real s[5], const omip_real r[3],
     const omip_real e_b = p[4]*x_e + s[3] - r[1];
     const omip_real B = -r[2] + e_b*(p[4] + p[5]) - t3 - x_e*((p[4]*p[4]) + OMIP_R(-1.0));
     const omip_real rho = s[4]/p[2];
-    const omip_real t6 = B*rho;
+    const omip_real alphaddot = -B*rho - t3;
     ds[0] = s[2];
     ds[1] = s[3];
-    ds[2] = t4*(-p[2]*phi + p[2]*t6 + t5);
-    ds[3] = -t3 - t6;
+    ds[2] = -t4*(alphaddot*p[2] - t5);
+    ds[3] = alphaddot;
     ds[4] = B*e_b*p[6];
     out[0] = t4*(B*s[4]*t2 + t5*(p[0] + p[1]));
     out[1] = x_e;
