@@ -113,22 +113,24 @@ def _platform_force() -> tuple[str, str]:
 
 
 def _backstepping() -> tuple[str, str]:
-    exprs, state, ref = CF.backstepping_expressions()
+    st = closed_loop.staged_controller()  # = CF.backstepping_expressions(), in stages
     proto = ("void omip_backstepping(const omip_real s[3], const omip_real r[3], "
              "const omip_real p[6],\n    omip_real out[4])")
-    names = {**_names(state, "s"), **_names(ref, "r"),
+    names = {**_names(st.state, "s"), **_names(st.reference, "r"),
              **_names((S.M, S.m, S.g, S.K1, S.K2, S.lam), "p")}
-    return proto, body(exprs, names, [f"out[{i}]" for i in range(4)])
+    return proto, body(list(st.outputs), names, [f"out[{i}]" for i in range(4)],
+                       definitions=st.definitions)
 
 
 def _plane_law() -> str:
     """Body of the controller's ``plane_law``: outputs F and lhat' of :func:`_backstepping`."""
-    exprs, state, ref = CF.backstepping_expressions()
-    names = {**dict(zip(state, ("angle", "rate", "lhat"), strict=True)), **_names(ref, "r"),
+    st = closed_loop.staged_controller()
+    names = {**dict(zip(st.state, ("angle", "rate", "lhat"), strict=True)),
+             **_names(st.reference, "r"),
              **{sym: f"params->{field}" for sym, field in (
                  (S.M, "M"), (S.m, "m"), (S.g, "g"), (S.K1, "K1"), (S.K2, "K2"),
                  (S.lam, "lambda"))}}
-    return body(exprs[:2], names, ["*F", "*lhat_dot"])
+    return body(list(st.outputs[:2]), names, ["*F", "*lhat_dot"], definitions=st.definitions)
 
 
 def _closed_loop() -> tuple[str, str]:

@@ -145,9 +145,10 @@ def backstepping_expressions() -> tuple[tuple[sp.Expr, ...], tuple, tuple]:
 
 def _backstepping(args: list[ca.SX]) -> list[ca.SX]:
     s, r, p = args
-    exprs, state, ref = backstepping_expressions()
-    env = {**_map(state, s), **_map(ref, r), **_map((S.M, S.m, S.g, S.K1, S.K2, S.lam), p)}
-    return translate(exprs, env)
+    st = closed_loop.staged_controller()  # = backstepping_expressions(), in stages (tested)
+    env = {**_map(st.state, s), **_map(st.reference, r),
+           **_map((S.M, S.m, S.g, S.K1, S.K2, S.lam), p)}
+    return translate(list(st.outputs), env, definitions=st.definitions)
 
 
 def _closed_loop(args: list[ca.SX]) -> list[ca.SX]:

@@ -49,49 +49,66 @@ class Staged:
         return tuple(outs)
 
 
-@cache
-def staged_closed_loop() -> Staged:
-    """``(x', alpha', xdot', alphadot', lhat', F, x_e, e_b)`` in terms of ``phi, x_e, e_b, B``.
+_X, _A, _XD, _AD, _LH = sp.symbols("x alpha xdot alphadot lhat", real=True)
+_REF = sp.symbols("alpha_r alphadot_r alphaddot_r", real=True)
+_PLAIN = {S.x_r.diff(S.t, 2): _REF[2], S.x_r.diff(S.t): _REF[1], S.x_r: _REF[0],
+          S.x.diff(S.t): _XD, S.alpha.diff(S.t): _AD, S.alpha: _A, S.x: _X, S.l_hat: _LH}
+_ATOMS = [sp.sin(_A), sp.cos(_A), _X, _A, _XD, _AD, _LH, *_REF]
 
-    Plain symbols: states ``(x, alpha, xdot, alphadot, lhat)``, reference ``(alpha_r,
-    alphadot_r, alphaddot_r)``.
+
+def _state_form(e: sp.Expr) -> sp.Expr:
+    # sin(2a), cos(2a), tan(a) in terms of sin(a), cos(a): two transcendental calls in all
+    return sp.expand_trig(e.subs(_PLAIN)).subs({sp.tan(_A): sp.sin(_A) / sp.cos(_A)})
+
+
+def _collected(definitions: tuple, outputs: tuple, state: tuple) -> Staged:
+    # grouped by the state-dependent quantities: parameter combinations stay together
+    atoms = [*(sym for sym, _ in definitions), *_ATOMS]
+    return Staged(tuple((sym, collect_in(e, atoms)) for sym, e in definitions),
+                  tuple(collect_in(e, atoms) for e in outputs), state, _REF)
+
+
+@cache
+def staged_controller() -> Staged:
+    """The adaptive law ``(F, lhat', x_e, e_b)`` in stages ``phi, x_e, e_b, B``.
+
+    Plain symbols: state ``(alpha, alphadot, lhat)``, reference ``(alpha_r, alphadot_r,
+    alphaddot_r)``; the known-l law is ``lhat = l``.
     """
     des, fl = BS.derive(), feedback.derive()
-    x, a, xd, ad, lh = sp.symbols("x alpha xdot alphadot lhat", real=True)
-    r0, r1, r2 = sp.symbols("alpha_r alphadot_r alphaddot_r", real=True)
-    t = S.t
-    plain = {S.x_r.diff(t, 2): r2, S.x_r.diff(t): r1, S.x_r: r0, S.x.diff(t): xd,
-             S.alpha.diff(t): ad, S.alpha: a, S.x: x, S.l_hat: lh}
-    # sin(2a), cos(2a), tan(a) in terms of sin(a), cos(a): two transcendental calls in all
-    trig = {sp.tan(a): sp.sin(a) / sp.cos(a)}
-
-    def state_form(e: sp.Expr) -> sp.Expr:
-        return sp.expand_trig(e.subs(plain)).subs(trig)
-
-    phi, xe, eb, br, rho = sp.symbols("phi x_e e_b B rho", real=True)
+    phi, xe, eb, br = sp.symbols("phi x_e e_b B", real=True)
     errors = {BS.Xe: xe, BS.Eb: eb, BS.Phi: phi}
-    definitions = ((phi, state_form(fl.phi)), (xe, des.x_e.subs(plain)),
-                   (eb, sp.expand(des.e_b.subs(plain).subs(a, xe + r0))),
-                   (br, des.bracket.subs(errors).subs(plain)), (rho, lh / S.l))
+    definitions = ((phi, _state_form(fl.phi)), (xe, des.x_e.subs(_PLAIN)),
+                   (eb, sp.expand(des.e_b.subs(_PLAIN).subs(_A, xe + _REF[0]))),
+                   (br, des.bracket.subs(errors).subs(_PLAIN)))
     # the adaptive law is u = -lhat B and l^' = lambda e_b B: checked, not assumed
     if sp.expand(des.u_adaptive + S.l_hat * des.bracket) != 0:
         raise ArithmeticError("the adaptive law is not -lhat * bracket")
     gain = sp.cancel(des.lhat_dot / (BS.Eb * des.bracket))
     if gain.free_symbols & {BS.Xe, BS.Eb, BS.Phi}:
         raise ArithmeticError("the update law is not proportional to e_b * bracket")
-    u = -lh * br
-    add = sp.Symbol("alphaddot", real=True)
-    definitions += ((add, -rho * br + phi),)  # u/l + phi, rho = lhat/l known before the angle
-    alpha_acc = add
-    x_acc = state_form(fl.platform_acc_from_rod.subs(S.alpha.diff(t, 2), add))
-    force = state_form(fl.force_law.subs(fl.u_sym, u))
-    outputs = (xd, ad, x_acc, alpha_acc, gain * eb * br, force, xe, eb)
-    # grouped by the state-dependent quantities: parameter combinations stay together
-    atoms = [*(sym for sym, _ in definitions), sp.sin(a), sp.cos(a), x, a, xd, ad, lh,
-             r0, r1, r2]
-    definitions = tuple((sym, collect_in(e, atoms)) for sym, e in definitions)
-    outputs = tuple(collect_in(e, atoms) for e in outputs)
-    return Staged(definitions, outputs, (x, a, xd, ad, lh), (r0, r1, r2))
+    force = _state_form(fl.force_law.subs(fl.u_sym, -_LH * br))
+    return _collected(definitions, (force, gain * eb * br, xe, eb), (_A, _AD, _LH))
+
+
+@cache
+def staged_closed_loop() -> Staged:
+    """``(x', alpha', xdot', alphadot', lhat', F, x_e, e_b)`` of the closed loop, in stages.
+
+    The controller's stages, then ``rho = lhat/l`` and ``alphaddot = u/l + phi =
+    phi - rho B``. Plain symbols: states ``(x, alpha, xdot, alphadot, lhat)``, reference ``(alpha_r,
+    alphadot_r, alphaddot_r)``.
+    """
+    ctrl = staged_controller()
+    force, lhat_dot, xe, eb = ctrl.outputs
+    phi, _, _, br = (sym for sym, _ in ctrl.definitions)
+    rho, add = sp.symbols("rho alphaddot", real=True)
+    # rho = lhat/l does not wait for the angle's sine and cosine
+    definitions = (*ctrl.definitions, (rho, _LH / S.l), (add, -rho * br + phi))
+    x_acc = _state_form(feedback.derive().platform_acc_from_rod.subs(
+        S.alpha.diff(S.t, 2), add))
+    return _collected(definitions, (_XD, _AD, x_acc, add, lhat_dot, force, xe, eb),
+                      (_X, _A, _XD, _AD, _LH))
 
 
 @cache

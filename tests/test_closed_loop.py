@@ -69,3 +69,15 @@ def test_staged_definitions_expand_to_the_closed_loop():
     assert names == ["phi", "x_e", "e_b", "B", "rho", "alphaddot"]
     exprs, _, _ = planar_closed_loop()
     assert all(not (e.free_symbols & {s for s, _ in st.definitions}) for e in exprs)
+
+
+def test_staged_controller_is_the_designed_law():
+    """The generators' staged adaptive law equals the law built directly from the design."""
+    from derive.closed_loop import staged_controller  # noqa: PLC0415
+    from derive.identity import trig_reduce  # noqa: PLC0415
+
+    exprs, state, ref = CF.backstepping_expressions()
+    st = staged_controller()
+    assert (st.state, st.reference) == (state, ref)
+    for staged, direct in zip(st.expanded(), exprs, strict=True):
+        assert trig_reduce(staged - direct).zero

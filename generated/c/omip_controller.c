@@ -52,15 +52,15 @@ static void safe_command(const omip_params *p, const omip_state *s, int params_v
 static void plane_law(const omip_params *params, omip_real angle, omip_real rate,
                       omip_real lhat, const omip_real r[3], omip_real *F, omip_real *lhat_dot)
 {
-    const omip_real t0 = OMIP_COS(angle);
-    const omip_real t1 = OMIP_SIN(angle);
-    const omip_real t2 = params->g*t1;
-    const omip_real t3 = params->K1*angle - params->K1*r[0] + rate - r[1];
-    const omip_real t4 = params->m*(t1*t1);
-    const omip_real t5 = (params->K1*params->K1)*(angle - r[0]) - params->K1*t3 - params->K2*t3 - angle + r[0] + r[2] + (rate*rate)*params->m*t0*t1/(params->M + t4);
-    const omip_real t6 = lhat*t5;
-    *F = (params->M*t2 - params->M*t6 + params->m*t2 - t4*t6)/t0;
-    *lhat_dot = -params->lambda*t3*t5;
+    const omip_real t0 = OMIP_SIN(angle);
+    const omip_real t1 = OMIP_COS(angle);
+    const omip_real t2 = params->M + params->m*(t0*t0);
+    const omip_real phi = -(rate*rate)*params->m*t0*t1/t2;
+    const omip_real x_e = angle - r[0];
+    const omip_real e_b = params->K1*x_e + rate - r[1];
+    const omip_real B = -r[2] + e_b*(params->K1 + params->K2) + phi - x_e*((params->K1*params->K1) + OMIP_R(-1.0));
+    *F = (B*lhat*t2 + params->g*t0*(params->M + params->m))/t1;
+    *lhat_dot = B*e_b*params->lambda;
 }
 
 int omip_control_step(const omip_params *params, const omip_state *state,

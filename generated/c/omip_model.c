@@ -254,18 +254,17 @@ void omip_platform_force(const omip_real F123[3], omip_real L, omip_real F[3])
 void omip_backstepping(const omip_real s[3], const omip_real r[3], const omip_real p[6],
     omip_real out[4])
 {
-    const omip_real t0 = OMIP_COS(s[0]);
-    const omip_real t1 = OMIP_SIN(s[0]);
-    const omip_real t2 = p[2]*t1;
-    const omip_real t3 = s[0] - r[0];
-    const omip_real t4 = p[3]*s[0] - p[3]*r[0] + s[1] - r[1];
-    const omip_real t5 = p[1]*(t1*t1);
-    const omip_real t6 = (p[3]*p[3])*t3 - p[3]*t4 - p[4]*t4 - s[0] + r[0] + r[2] + (s[1]*s[1])*p[1]*t0*t1/(p[0] + t5);
-    const omip_real t7 = s[2]*t6;
-    out[0] = (p[0]*t2 - p[0]*t7 + p[1]*t2 - t5*t7)/t0;
-    out[1] = -p[5]*t4*t6;
-    out[2] = t3;
-    out[3] = t4;
+    const omip_real t0 = OMIP_SIN(s[0]);
+    const omip_real t1 = OMIP_COS(s[0]);
+    const omip_real t2 = p[0] + p[1]*(t0*t0);
+    const omip_real phi = -(s[1]*s[1])*p[1]*t0*t1/t2;
+    const omip_real x_e = s[0] - r[0];
+    const omip_real e_b = p[3]*x_e + s[1] - r[1];
+    const omip_real B = -r[2] + e_b*(p[3] + p[4]) + phi - x_e*((p[3]*p[3]) + OMIP_R(-1.0));
+    out[0] = (B*s[2]*t2 + p[2]*t0*(p[0] + p[1]))/t1;
+    out[1] = B*e_b*p[5];
+    out[2] = x_e;
+    out[3] = e_b;
 }
 
 void omip_closed_loop_planar(const omip_real s[5], const omip_real r[3],
