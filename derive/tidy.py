@@ -1,14 +1,17 @@
-"""Cheap, predictable rewriting of expressions before code generation.
+"""Cheap, predictable, exact rewriting of expressions before code generation.
 
 ``sympy.simplify`` is slow (seconds per expression here) and optimizes a measure that is not
 the cost of the generated code: on the controller it turned ``sin(alpha)`` and ``cos(alpha)``
-into double angles, so the C needed more transcendental calls. :func:`tidy` does three
-exact rewrites instead:
+into double angles, so the C needed more transcendental calls. Instead:
 
-* ``expand_trig``: only sines and cosines of the angles themselves remain (one ``sin`` and
-  one ``cos`` call per angle in the generated code);
-* in every denominator, ``cos(a)^2 -> 1 - sin(a)^2``, expanded, with common factors pulled
-  out: ``-2 M + 2 m cos(a)^2 - 2 m`` becomes ``-2 (M + m sin(a)^2)``, the physical form.
+* :func:`tidy`: ``expand_trig`` (only sines and cosines of the angles themselves remain: one
+  ``sin`` and one ``cos`` per angle in the generated code), and in every denominator
+  ``cos(a)^2 -> 1 - sin(a)^2``, expanded, with common factors pulled out:
+  ``-2 M + 2 m cos(a)^2 - 2 m`` becomes ``-2 (M + m sin(a)^2)``, the physical form;
+* :func:`trig_cancel`: one fraction reduced modulo ``sin^2 + cos^2 = 1`` and cancelled (for
+  the solved accelerations of the derivation);
+* :func:`collect_in`: numerator and denominator collected in the state quantities, so that
+  parameter combinations stay grouped.
 """
 
 from __future__ import annotations
