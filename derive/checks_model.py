@@ -128,7 +128,7 @@ def _newton_component(key: str, axis: int, what: str) -> Verdict:
     R = sp.Matrix([S.H_x, sp.Symbol("H_y", real=True), S.V_r])
     derived = rod.newton_residual(G, R)[axis]
     exact = residual(printed.eqs[0]).subs(P.l_xz_t, _geo().l_xz).doit()
-    # second derivatives of square roots: simplify is slow and adds nothing over 50 digits
+    # second derivatives of square roots: the exact reduction handles them; simplify is slow
     chk = zero_check(exact - derived, simplify=False)
     if not chk.zero:
         return Verdict(key, Kind.FAILS, f"{what}: printed residual - derived",

@@ -22,7 +22,9 @@ INTRO = (
     "order / does not hold (with the correct form and a numeric counterexample). "
     "\"reduces to 0\" is an exact decision: with sin and cos of each angle as new "
     "variables, the numerator of the rational form is divided by sin^2 + cos^2 - 1 "
-    "(`derive/identity.py`); \"simplifies to 0\" is a proof by SymPy's `simplify`; "
+    "(`derive/identity.py`; a square root sqrt(G) becomes a variable w with w^2 = G, which "
+    "holds on the model's domain |alpha|, |beta| < pi/2, `derive/radicals.py`); "
+    "\"simplifies to 0\" is a proof by SymPy's `simplify`; "
     "\"zero at N random points\" is a 50-digit evaluation where neither reached 0.\n"
 )
 WHEEL_NOTE = (

@@ -48,13 +48,22 @@ def test_trig_reduce_refutes_non_identities(expr):
     assert chk.point is not None
 
 
-def test_trig_reduce_keeps_radicals_opaque_and_sound():
-    """sqrt atoms are independent variables: "zero" is still a proof, "nonzero" decides nothing."""
+def test_trig_reduce_proves_radical_identities_only_on_the_domain():
+    """Square roots are handled for |angles| < pi/2: a proof there is marked as such, and
+    a root it cannot rewrite stays an independent variable (sound, undecided)."""
     w = sp.sqrt(1 + sp.tan(a) ** 2)
-    assert trig_reduce(w * (sp.sin(a) ** 2 + sp.cos(a) ** 2) - w).zero
-    red = trig_reduce(w * sp.cos(a) - 1)  # true only for cos a > 0: must not be "proved"
-    assert not red.zero
+    red = trig_reduce(w * sp.cos(a) - 1)  # true only for cos a > 0
+    assert red.zero
+    assert red.on_domain
     assert not red.complete
+    assert "pi/2" in zero_check(w * sp.cos(a) - 1).method
+    g = 1 - sp.sin(a) ** 2 * sp.sin(b) ** 2  # the rod's norm, and l_xz = l cos b / sqrt(g)
+    lxz = sp.sqrt(sp.cos(b) ** 2 / g)
+    red = trig_reduce(lxz * sp.sqrt(g) - sp.cos(b))
+    assert red.zero
+    assert red.radicals == (1 - sp.sin(a) ** 2 * sp.sin(b) ** 2,)
+    assert not trig_reduce(lxz * sp.sqrt(g) + sp.cos(b)).zero
+    assert not trig_reduce(sp.sqrt(x**2) - x).zero  # |x| for a real x: not rewritten
 
 
 _polys = st.lists(st.tuples(st.integers(-3, 3), st.integers(0, 3), st.integers(0, 3),
@@ -129,3 +138,18 @@ def test_zero_check_never_calls_a_proved_nonzero_expression_zero():
     chk = zero_check(tiny)
     assert not chk.zero
     assert chk.proved
+
+
+def test_positivity_certificate_on_the_domain():
+    """c0 > sum |c_k| over monomials in sines (|sin| < 1) and cosines (0 < cos <= 1)."""
+    from derive.identity import circle_variables  # noqa: PLC0415
+    from derive.radicals import certified_positive  # noqa: PLC0415
+
+    circ = circle_variables(sp.sin(a) + sp.sin(b), cos_positive=True)
+    (sa, ca), (sb, cb) = circ.pairs
+    assert certified_positive(1 - sa**2 * sb**2, circ.pairs)  # the rod's norm squared
+    assert certified_positive(ca**2 + cb**2 - ca**2 * cb**2, circ.pairs)  # the same, in cosines
+    assert certified_positive(2 - ca, circ.pairs)
+    assert not certified_positive(1 - ca, circ.pairs)  # zero at a = 0
+    assert not certified_positive(sp.Rational(1, 2) - sa**2, circ.pairs)  # negative near pi/2
+    assert not certified_positive(1 - x * sa**2, circ.pairs)  # a parameter: no certificate
