@@ -100,7 +100,7 @@ def canonical(expr: sp.Expr, pairs: tuple) -> Radicals:
             root = out / Q
         else:
             if radicand not in relations:
-                relations[radicand] = sp.Dummy(f"w{len(relations)}", positive=True)
+                relations[radicand] = sp.Dummy(f"w{len(relations)}")  # no assumptions: w^2 = G only
             root = out * relations[radicand] / Q
         reps[atom] = root ** atom.exp.p
     return Radicals(expr.xreplace(reps), tuple((w, g) for g, w in relations.items()))
