@@ -82,37 +82,19 @@ int main(void) {
     const double *arg[3];
     double *res[4];
     volatile double sink = 0.0;
-    double t0, t1, t2, t3, t4;
+    double t[5];
     long i;
     arg[0] = s; arg[1] = r; arg[2] = p;
     res[0] = ds; res[1] = &F; res[2] = &xe; res[3] = &eb;
-    t0 = now();
-    for (i = 0; i < n; ++i) {
-        s[1] = 0.2 + 1e-9 * (double)(i & 1023);
-        omip_closed_loop_planar(s, r, p, ds, out);
-        sink += ds[3];
-    }
-    t1 = now();
-    for (i = 0; i < n; ++i) {
-        s[1] = 0.2 + 1e-9 * (double)(i & 1023);
-        cl_composed(arg, res, iw, w, 0);
-        sink += ds[3];
-    }
-    t2 = now();
-    for (i = 0; i < n; ++i) {
-        s[1] = 0.2 + 1e-9 * (double)(i & 1023);
-        cl_raw(arg, res, iw, w, 0);
-        sink += ds[3];
-    }
-    t3 = now();
-    for (i = 0; i < n; ++i) {
-        s[1] = 0.2 + 1e-9 * (double)(i & 1023);
-        floor_rhs(s, r, p, ds, out);
-        sink += ds[3];
-    }
-    t4 = now();
-    printf("%.2f %.2f %.2f %.2f\n", 1e9 * (t1 - t0) / n, 1e9 * (t2 - t1) / n,
-           1e9 * (t3 - t2) / n, 1e9 * (t4 - t3) / n);
+#define TIMED(k, call) t[k] = now(); for (i = 0; i < n; ++i) { \
+        s[1] = 0.2 + 1e-9 * (double)(i & 1023); call; sink += ds[3]; }
+    TIMED(0, omip_closed_loop_planar(s, r, p, ds, out))
+    TIMED(1, cl_composed(arg, res, iw, w, 0))
+    TIMED(2, cl_raw(arg, res, iw, w, 0))
+    TIMED(3, floor_rhs(s, r, p, ds, out))
+    t[4] = now();
+    printf("%.2f %.2f %.2f %.2f\n", 1e9 * (t[1] - t[0]) / n, 1e9 * (t[2] - t[1]) / n,
+           1e9 * (t[3] - t[2]) / n, 1e9 * (t[4] - t[3]) / n);
     return sink == 12345.0;
 }
 """
