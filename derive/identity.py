@@ -25,6 +25,7 @@ import sympy as sp
 from sympy.physics.mechanics import dynamicsymbols
 
 from derive import radicals
+from derive.circle import TRIG, circle_variables
 
 DIGITS = 50
 ZERO_TOL = sp.Float(10) ** -35
@@ -68,9 +69,6 @@ def to_plain(expr: sp.Expr) -> tuple[sp.Expr, dict]:
     return expr.subs(freps), {**reps, **freps}
 
 
-_TRIG = (sp.sin, sp.cos, sp.tan, sp.cot, sp.sec, sp.csc)
-
-
 @dataclass(frozen=True)
 class TrigReduction:
     """Outcome of :func:`trig_reduce`.
@@ -94,45 +92,6 @@ class TrigReduction:
         return self.remainder == 0
 
 
-@dataclass(frozen=True)
-class CircleVariables:
-    """``sin a, cos a`` of every angle ``a`` as polynomial variables ``s, c``.
-
-    ``forward`` maps the trigonometric atoms to rational expressions in ``s, c``; ``back``
-    maps ``s, c`` to ``sin a, cos a``; :meth:`reduce` divides a polynomial by every
-    ``c^2 + s^2 - 1`` (``c^2 -> 1 - s^2``, leaving ``c`` at most linear).
-    """
-
-    forward: dict
-    back: dict
-    pairs: tuple
-
-    def reduce(self, poly: sp.Expr) -> sp.Expr:
-        """The remainder of ``poly`` modulo every ``c^2 + s^2 - 1``."""
-        for sn, cs in self.pairs:
-            if poly.has(cs):
-                poly = sp.rem(poly, cs**2 + sn**2 - 1, cs)
-        return poly
-
-
-def circle_variables(expr: sp.Expr, cos_positive: bool = False) -> CircleVariables:
-    """Circle variables for the angles of the trigonometric atoms of ``expr``.
-
-    ``cos_positive`` declares the cosines positive (the domain ``|angles| < pi/2``), so that
-    SymPy takes ``sqrt(cos^2) = cos``.
-    """
-    angles = sorted({f.args[0] for f in expr.atoms(*_TRIG)}, key=sp.default_sort_key)
-    fwd, back, pairs = {}, {}, []
-    for i, a in enumerate(angles):
-        sn = sp.Dummy(f"s{i}", real=True)
-        cs = sp.Dummy(f"c{i}", positive=True) if cos_positive else sp.Dummy(f"c{i}", real=True)
-        fwd.update({sp.sin(a): sn, sp.cos(a): cs, sp.tan(a): sn / cs, sp.cot(a): cs / sn,
-                    sp.sec(a): 1 / cs, sp.csc(a): 1 / sn})
-        back.update({sn: sp.sin(a), cs: sp.cos(a)})
-        pairs.append((sn, cs))
-    return CircleVariables(fwd, back, tuple(pairs))
-
-
 def trig_reduce(expr: sp.Expr) -> TrigReduction:
     """Reduce ``expr`` modulo ``sin^2 + cos^2 = 1`` (see the module docstring)."""
     plain, plain_map = to_plain(sp.sympify(expr))
@@ -142,8 +101,8 @@ def trig_reduce(expr: sp.Expr) -> TrigReduction:
     # radicals are handled on the domain |angles| < pi/2 (derive.radicals), where cos > 0
     has_roots = any(not p.exp.is_Integer for p in plain.atoms(sp.Pow))
     circ = circle_variables(plain, cos_positive=has_roots)
-    complete = all(a.is_Symbol for a in {f.args[0] for f in plain.atoms(*_TRIG)})
-    rad = radicals.canonical(plain.xreplace(circ.forward), circ.pairs)
+    complete = all(a.is_Symbol for a in {f.args[0] for f in plain.atoms(*TRIG)})
+    rad = radicals.canonical(plain.xreplace(circ.forward), circ)
     rational = rad.expr
     opaque = sorted(set(rational.atoms(sp.Function))
                     | {p for p in rational.atoms(sp.Pow) if not p.exp.is_Integer},

@@ -2,7 +2,7 @@
 
 The universal-joint geometry brings radicals such as ``sqrt(1 - sin^2 a sin^2 b)`` (the norm
 of the rod direction) and ``l_xz = l cos b / sqrt(1 - sin^2 a sin^2 b)``. With sines and
-cosines as variables (``identity.CircleVariables``) :func:`canonical` rewrites every
+cosines as variables (:mod:`derive.circle`) :func:`canonical` rewrites every
 ``base^(k/2)`` exactly, on that domain:
 
 1. the base becomes one fraction ``N / D`` with ``sin^2 -> 1 - cos^2`` (squares of cosines
@@ -24,6 +24,8 @@ from dataclasses import dataclass
 
 import sympy as sp
 
+from derive.circle import CircleVariables
+
 
 @dataclass(frozen=True)
 class Radicals:
@@ -33,66 +35,55 @@ class Radicals:
     relations: tuple[tuple[sp.Dummy, sp.Expr], ...]
 
 
-def _cos_form(poly: sp.Expr, pairs: tuple) -> sp.Expr:
-    for sn, cs in pairs:
-        if poly.has(sn):
-            poly = sp.rem(poly, sn**2 + cs**2 - 1, sn)
-    return sp.expand(poly)
-
-
-def certified_positive(poly: sp.Expr, pairs: tuple) -> bool:
+def certified_positive(poly: sp.Expr, circ: CircleVariables) -> bool:
     """True when ``poly`` (in the circle variables only) is positive for |angles| < pi/2.
 
     Certificate: with ``cos^2 -> 1 - sin^2``, ``poly = c0 + sum c_k m_k`` over monomials in
     sines and (linearly) cosines, all below 1 in magnitude on the domain except cosines at
     0; ``c0 > sum |c_k|``, or ``c0 >= sum |c_k|`` when every monomial has a sine, proves it.
     """
-    circle = {v for pair in pairs for v in pair}
-    reduced = sp.expand(poly)
-    for sn, cs in pairs:
-        if reduced.has(cs):
-            reduced = sp.expand(sp.rem(reduced, cs**2 + sn**2 - 1, cs))
-    if not reduced.free_symbols <= circle:
+    circle = sorted(circ.sines | circ.cosines, key=str)
+    reduced = sp.expand(circ.reduce(sp.expand(poly)))
+    if not reduced.free_symbols <= set(circle):
         return False
-    terms = sp.Poly(reduced, *sorted(circle, key=str)).terms()
+    terms = sp.Poly(reduced, *circle).terms()
     c0 = sum((c for m, c in terms if not any(m)), sp.S.Zero)
     rest = [(m, c) for m, c in terms if any(m)]
     bound = sum((abs(c) for _, c in rest), sp.S.Zero)
-    sines = [i for i, v in enumerate(sorted(circle, key=str)) if any(v == sn for sn, _ in pairs)]
+    sines = [i for i, v in enumerate(circle) if v in circ.sines]
     strict = all(any(m[i] for i in sines) for m, _ in rest)
     return bool(c0 > 0 and (c0 > bound or (strict and c0 >= bound)))
 
 
-def _split(base: sp.Expr, pairs: tuple) -> tuple[sp.Expr, sp.Expr, sp.Expr] | None:
+def _split(base: sp.Expr, circ: CircleVariables) -> tuple[sp.Expr, sp.Expr, sp.Expr] | None:
     """``sqrt(base) = out * sqrt(G) / Q`` on the domain, as ``(out, G, Q)``, or None."""
-    cosines = {cs for _, cs in pairs}
     num, den = sp.fraction(sp.together(base))
     out, const, kept = sp.S.One, sp.S.One, []
-    for part, sign in ((_cos_form(num, pairs), 1), (_cos_form(den, pairs), -1)):
+    for part, sign in ((circ.to_cosines(num), 1), (circ.to_cosines(den), -1)):
         coeff, factors = sp.factor_list(part)
         const *= coeff**sign
         k = sp.S.One
         for f, e in factors:
-            if f in cosines or f.is_positive:  # |f| = f on the domain: squares leave
+            if f in circ.cosines or f.is_positive:  # |f| = f on the domain: squares leave
                 out *= f ** (sign * (e // 2))
                 k *= f ** (e % 2)
             else:
                 k *= f**e
         kept.append(k)
     P, Q = sp.sign(const) * kept[0], kept[1]
-    if Q != 1 and not certified_positive(Q, pairs):
-        if not certified_positive(-Q, pairs):
+    if Q != 1 and not certified_positive(Q, circ):
+        if not certified_positive(-Q, circ):
             return None
         P, Q = -P, -Q  # P/Q = (-P)/(-Q) with the denominator positive
     return out * sp.sqrt(abs(const)), sp.expand(P * Q), Q
 
 
-def canonical(expr: sp.Expr, pairs: tuple) -> Radicals:
+def canonical(expr: sp.Expr, circ: CircleVariables) -> Radicals:
     """Rewrite the square roots of ``expr`` (in circle variables); see the module docstring."""
     atoms = [p for p in expr.atoms(sp.Pow) if p.exp.is_Rational and p.exp.q == 2]
     reps, relations = {}, {}
     for atom in sorted(atoms, key=sp.default_sort_key):
-        split = _split(atom.base, pairs)
+        split = _split(atom.base, circ)
         if split is None:
             continue
         out, radicand, Q = split

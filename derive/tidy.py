@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import sympy as sp
 
-from derive.identity import circle_variables
+from derive.circle import circle_variables
 
 
 def tidy(expr: sp.Expr) -> sp.Expr:

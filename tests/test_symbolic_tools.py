@@ -142,14 +142,14 @@ def test_zero_check_never_calls_a_proved_nonzero_expression_zero():
 
 def test_positivity_certificate_on_the_domain():
     """c0 > sum |c_k| over monomials in sines (|sin| < 1) and cosines (0 < cos <= 1)."""
-    from derive.identity import circle_variables  # noqa: PLC0415
+    from derive.circle import circle_variables  # noqa: PLC0415
     from derive.radicals import certified_positive  # noqa: PLC0415
 
     circ = circle_variables(sp.sin(a) + sp.sin(b), cos_positive=True)
     (sa, ca), (sb, cb) = circ.pairs
-    assert certified_positive(1 - sa**2 * sb**2, circ.pairs)  # the rod's norm squared
-    assert certified_positive(ca**2 + cb**2 - ca**2 * cb**2, circ.pairs)  # the same, in cosines
-    assert certified_positive(2 - ca, circ.pairs)
-    assert not certified_positive(1 - ca, circ.pairs)  # zero at a = 0
-    assert not certified_positive(sp.Rational(1, 2) - sa**2, circ.pairs)  # negative near pi/2
-    assert not certified_positive(1 - x * sa**2, circ.pairs)  # a parameter: no certificate
+    assert certified_positive(1 - sa**2 * sb**2, circ)  # the rod's norm squared
+    assert certified_positive(ca**2 + cb**2 - ca**2 * cb**2, circ)  # the same, in cosines
+    assert certified_positive(2 - ca, circ)
+    assert not certified_positive(1 - ca, circ)  # zero at a = 0
+    assert not certified_positive(sp.Rational(1, 2) - sa**2, circ)  # negative near pi/2
+    assert not certified_positive(1 - x * sa**2, circ)  # a parameter: no certificate
