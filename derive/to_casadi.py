@@ -121,10 +121,6 @@ def translate(exprs: Iterable[sp.Expr], mapping: Mapping[sp.Symbol, ca.SX],
     if cse:
         replacements, exprs = sp.cse(exprs, symbols=sp.numbered_symbols("_cse"),
                                      optimizations="basic")
-        if defs:
-            pending.update(replacements)
-        else:
-            for sym, sub in replacements:
-                env[sym] = conv(sub)
+        pending.update(replacements)
     pending.update((sym, e) for (sym, _), e in zip(defs, exprs, strict=False))
     return [conv(e) for e in exprs[len(defs):]]
