@@ -116,6 +116,19 @@ void floor_rhs(const double s[5], const double r[3], const double p[7], double d
 """
 
 
+def _harness_c(fun, directory: Path) -> Path:
+    """CasADi's C for ``fun``, sized for CL_HARNESS's work arrays."""
+    import casadi as ca  # noqa: PLC0415
+
+    assert fun.sz_w() <= 400
+    assert fun.sz_iw() <= 10
+    name = fun.name()
+    gen = ca.CodeGenerator(f"{name}.c", {"with_header": False, "casadi_int": "long long int"})
+    gen.add(fun)
+    gen.generate(str(directory) + "/")
+    return directory / f"{name}.c"
+
+
 def composed_closed_loop_c(directory: Path) -> Path:
     """CasADi codegen of plant(controller(.)) from the generated functions, one plane."""
     import casadi as ca  # noqa: PLC0415
@@ -127,14 +140,8 @@ def composed_closed_loop_c(directory: Path) -> Path:
     F, lhat_dot, xe, eb = artifacts.function("backstepping")(
         ca.vertcat(s[1], s[3], s[4]), r, ca.vertcat(M, m, g, K1, K2, lam))
     ddq = artifacts.function("planar_dynamics")(s[0:2], s[2:4], F, ca.vertcat(M, m, l, g))
-    fun = ca.Function("cl_composed", [s, r, p],
-                      [ca.vertcat(s[2], s[3], ddq, lhat_dot), F, xe, eb])
-    assert fun.sz_w() <= 400
-    assert fun.sz_iw() <= 10
-    gen = ca.CodeGenerator("cl_composed.c", {"with_header": False, "casadi_int": "long long int"})
-    gen.add(fun)
-    gen.generate(str(directory) + "/")
-    return directory / "cl_composed.c"
+    return _harness_c(ca.Function("cl_composed", [s, r, p],
+                                  [ca.vertcat(s[2], s[3], ddq, lhat_dot), F, xe, eb]), directory)
 
 
 def unsimplified_closed_loop_c(directory: Path) -> Path:
@@ -179,14 +186,8 @@ def unsimplified_closed_loop_c(directory: Path) -> Path:
     exprs[0], exprs[1] = exprs[0].subs(S.F_x, f_sym), exprs[1].subs(S.F_x, f_sym)
     out = translate(exprs[3:], {plain[k]: v for k, v in env.items()})
     plant = translate(exprs[:3], {**{plain[k]: v for k, v in env.items()}, f_sym: out[0]})
-    fun = ca.Function("cl_raw", [s, r, p],
-                      [ca.vertcat(s[2], s[3], plant[0], plant[1], plant[2]), *out])
-    assert fun.sz_w() <= 400
-    assert fun.sz_iw() <= 10
-    gen = ca.CodeGenerator("cl_raw.c", {"with_header": False, "casadi_int": "long long int"})
-    gen.add(fun)
-    gen.generate(str(directory) + "/")
-    return directory / "cl_raw.c"
+    return _harness_c(ca.Function("cl_raw", [s, r, p], [
+        ca.vertcat(s[2], s[3], plant[0], plant[1], plant[2]), *out]), directory)
 
 
 def _run(cmd: list[str], **kw) -> str:
