@@ -71,7 +71,7 @@ def planar_expressions(full: bool) -> tuple[tuple[sp.Expr, ...], tuple[sp.Symbol
     """
     mdl = planar.derive("xz") if full else planar.paper_model("xz")
     reps, z = linearize.plain_states((S.x, S.alpha))
-    return tuple(tidy(linearize.replace(mdl.accelerations[v.diff(S.t, 2)], reps))
+    return tuple(tidy(S.replace(mdl.accelerations[v.diff(S.t, 2)], reps))
                  for v in (S.x, S.alpha)), z
 
 
@@ -83,7 +83,7 @@ def omip_expressions() -> tuple[tuple[sp.Expr, ...], tuple[sp.Symbol, ...]]:
     """
     mdl = coupled.derive()
     reps, z = linearize.plain_states(mdl.q)
-    return tuple(linearize.replace(e, reps) for e in (*mdl.mass_matrix, *mdl.forcing)), z
+    return tuple(S.replace(e, reps) for e in (*mdl.mass_matrix, *mdl.forcing)), z
 
 
 def _planar(full: bool) -> Callable[[list[ca.SX]], list[ca.SX]]:

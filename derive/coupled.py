@@ -37,11 +37,9 @@ class CoupledModel:
 
     def subs(self, reps: dict) -> CoupledModel:
         """The model with ``reps`` substituted (parameters or states)."""
-        from derive.linearize import replace  # noqa: PLC0415 - linearize imports this module
-
-        return CoupledModel(self.q, self.qd, self.qdd, replace(self.mass_matrix, reps),
-                            replace(self.forcing, reps), replace(self.kinetic, reps),
-                            replace(self.potential, reps))
+        return CoupledModel(self.q, self.qd, self.qdd, S.replace(self.mass_matrix, reps),
+                            S.replace(self.forcing, reps), S.replace(self.kinetic, reps),
+                            S.replace(self.potential, reps))
 
 
 @cache

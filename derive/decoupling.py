@@ -86,7 +86,7 @@ def dropped_terms() -> DroppedTerms:
     reps, z = linearize.plain_states(mdl.q)
     q, qd = z[:4], z[4:]
     qdd = tuple(sp.Symbol(f"{v}ddot", real=True) for v in q)
-    lag = linearize.replace(mdl.kinetic - mdl.potential, reps)
+    lag = S.replace(mdl.kinetic - mdl.potential, reps)
     lag = lag.subs({v: eps * v for v in z}, simultaneous=True)
     # Taylor coefficients by series arithmetic (derive.series): sympy.series (1.14)
     # silently drops the eps^4 velocity cross terms of this Lagrangian.

@@ -38,21 +38,6 @@ def plain_states(q: tuple) -> tuple[dict, tuple[sp.Symbol, ...]]:
     return reps, (*pos, *vel)
 
 
-def replace(expr: sp.Basic, reps: dict) -> sp.Basic:
-    """``expr.subs(reps)``, by the much cheaper ``xreplace`` when that is the same.
-
-    ``xreplace`` matches subtrees literally. For maps like :func:`plain_states` (functions
-    of time and their derivatives to symbols) or parameters to values, it agrees with
-    ``subs`` when every key is a plain symbol other than ``t`` (parameters), or when every
-    derivative in ``expr`` is itself a key: otherwise it would replace ``alpha(t)`` inside
-    ``alpha''(t)`` and the derivative of a symbol would vanish.
-    """
-    if (all(isinstance(k, sp.Symbol) and k != S.t for k in reps)
-            or all(d in reps for d in expr.atoms(sp.Derivative))):
-        return expr.xreplace(reps)
-    return expr.subs(reps)
-
-
 def _at_zero(expr: sp.Matrix, z: tuple) -> sp.Matrix:
     return sp.simplify(expr.subs(dict.fromkeys(z, 0)))
 
@@ -63,7 +48,7 @@ def planar_linearization(plane: str = "xz", paper_assumption: bool = True) -> Li
     mdl = planar.paper_model(plane) if paper_assumption else planar.derive(plane)
     q = (mdl.s, mdl.angle)
     reps, z = plain_states(q)
-    acc = [replace(mdl.accelerations[v.diff(S.t, 2)], reps) for v in q]
+    acc = [S.replace(mdl.accelerations[v.diff(S.t, 2)], reps) for v in q]
     f = sp.Matrix([z[2], z[3], *acc])
     A = _at_zero(f.jacobian(z).subs(mdl.force, 0), z)
     B = _at_zero(f.diff(mdl.force).subs(mdl.force, 0), z)
@@ -78,8 +63,8 @@ def coupled_linearization(paper_assumption: bool = True) -> Linearization:
         mdl = mdl.subs({S.I: 0, S.c: 0, S.k: 0})
     reps, z = plain_states(mdl.q)
     u = (S.F_x, S.F_y)
-    forcing = replace(mdl.forcing, reps)
-    m0 = _at_zero(replace(mdl.mass_matrix, reps), z)
+    forcing = S.replace(mdl.forcing, reps)
+    m0 = _at_zero(S.replace(mdl.mass_matrix, reps), z)
     # Linear part by one derivative along the ray (z, u) -> eps (z, u) at eps = 0: cheaper
     # than a full Jacobian of the large forcing, and exactly the same first-order terms.
     eps = sp.Symbol("eps")

@@ -107,3 +107,18 @@ def table1() -> dict[sp.Symbol, sp.Rational]:
     R = sp.Rational
     return {M: R(1, 2), m: R(1, 10), l: R(3, 10), L: R(1, 5), g: R(981, 100), lam: 2,
             K1: 5, K2: 5}
+
+
+def replace(expr: sp.Basic, reps: dict) -> sp.Basic:
+    """``expr.subs(reps)``, by the much cheaper ``xreplace`` when that is the same.
+
+    ``xreplace`` matches subtrees literally. For maps like ``linearize.plain_states`` (functions
+    of time and their derivatives to symbols) or parameters to values, it agrees with
+    ``subs`` when every key is a plain symbol other than ``t`` (parameters), or when every
+    derivative in ``expr`` is itself a key: otherwise it would replace ``alpha(t)`` inside
+    ``alpha''(t)`` and the derivative of a symbol would vanish.
+    """
+    if (all(isinstance(k, sp.Symbol) and k != t for k in reps)
+            or all(d in reps for d in expr.atoms(sp.Derivative))):
+        return expr.xreplace(reps)
+    return expr.subs(reps)
