@@ -10,7 +10,10 @@ runs of each harness, every column alike):
 * the planar closed-loop right-hand side (plant + adaptive controller): the generated, jointly
   simplified ``omip_closed_loop_planar`` against CasADi's code generation of the unsimplified
   expressions (the issue's reference; target: <= 0.6x), and, stricter, against the
-  composition plant(controller(.)) of the generated, already tidied functions;
+  composition plant(controller(.)) of the generated, already tidied functions; beside them a
+  floor (same I/O, only the sincos and the three divisions the model needs) and the sincos
+  call alone, whose time no simplification can remove, so that the part beyond it is compared
+  too;
 * full regeneration (derive, verify, emit) wall time (target <= 20 s).
 """
 
@@ -71,6 +74,8 @@ int cl_composed(const double** arg, double** res, long long int* iw, double* w, 
 int cl_raw(const double** arg, double** res, long long int* iw, double* w, int mem);
 void floor_rhs(const double s[5], const double r[3], const double p[7], double ds[5],
                double out[3]);
+void trig_only(const double s[5], const double r[3], const double p[7], double ds[5],
+               double out[3]);
 static double now(void) { struct timespec ts; clock_gettime(CLOCK_MONOTONIC, &ts);
                           return ts.tv_sec + 1e-9 * ts.tv_nsec; }
 int main(void) {
@@ -82,7 +87,7 @@ int main(void) {
     const double *arg[3];
     double *res[4];
     volatile double sink = 0.0;
-    double t[5];
+    double t[6];
     long i;
     arg[0] = s; arg[1] = r; arg[2] = p;
     res[0] = ds; res[1] = &F; res[2] = &xe; res[3] = &eb;
@@ -92,9 +97,10 @@ int main(void) {
     TIMED(1, cl_composed(arg, res, iw, w, 0))
     TIMED(2, cl_raw(arg, res, iw, w, 0))
     TIMED(3, floor_rhs(s, r, p, ds, out))
-    t[4] = now();
-    printf("%.2f %.2f %.2f %.2f\n", 1e9 * (t[1] - t[0]) / n, 1e9 * (t[2] - t[1]) / n,
-           1e9 * (t[3] - t[2]) / n, 1e9 * (t[4] - t[3]) / n);
+    TIMED(4, trig_only(s, r, p, ds, out))
+    t[5] = now();
+    for (i = 0; i < 5; ++i) printf("%.2f ", 1e9 * (t[i + 1] - t[i]) / n);
+    printf("\n");
     return sink == 12345.0;
 }
 """
@@ -113,6 +119,15 @@ void floor_rhs(const double s[5], const double r[3], const double p[7], double d
     ds[0] = s[2]; ds[1] = s[3]; ds[2] = sn * ic; ds[3] = id * p[1]; ds[4] = r[0] * p[6];
     out[0] = sn * rho; out[1] = r[1]; out[2] = r[2];
 }
+
+/* Only the sincos call every implementation makes, with the same I/O: the loop, call and
+ * trigonometry share of each timing, which no simplification can remove. */
+void trig_only(const double s[5], const double r[3], const double p[7], double ds[5],
+               double out[3])
+{
+    (void)r; (void)p;
+    ds[3] = sin(s[1]); out[0] = cos(s[1]);
+}
 """
 
 
@@ -129,8 +144,8 @@ def _harness_c(fun, directory: Path) -> Path:
     return directory / f"{name}.c"
 
 
-def composed_closed_loop_c(directory: Path) -> Path:
-    """CasADi codegen of plant(controller(.)) from the generated functions, one plane."""
+def composed_closed_loop():
+    """plant(controller(.)) composed from the generated CasADi functions, one plane."""
     import casadi as ca  # noqa: PLC0415
 
     from omip import artifacts  # noqa: PLC0415
@@ -140,15 +155,14 @@ def composed_closed_loop_c(directory: Path) -> Path:
     F, lhat_dot, xe, eb = artifacts.function("backstepping")(
         ca.vertcat(s[1], s[3], s[4]), r, ca.vertcat(M, m, g, K1, K2, lam))
     ddq = artifacts.function("planar_dynamics")(s[0:2], s[2:4], F, ca.vertcat(M, m, l, g))
-    return _harness_c(ca.Function("cl_composed", [s, r, p],
-                                  [ca.vertcat(s[2], s[3], ddq, lhat_dot), F, xe, eb]), directory)
+    return ca.Function("cl_composed", [s, r, p], [ca.vertcat(s[2], s[3], ddq, lhat_dot), F, xe, eb])
 
 
-def unsimplified_closed_loop_c(directory: Path) -> Path:
-    """CasADi codegen of the closed loop from unsimplified SymPy expressions (the issue's
-    reference): the plant's accelerations and the force law straight from ``sympy.solve`` of
-    the derived free-body equations, the control law as designed, no simplification at all;
-    CasADi gets them through ``derive.to_casadi`` (with its CSE) and generates the C."""
+def unsimplified_closed_loop():
+    """The closed loop from unsimplified SymPy expressions (the issue's reference): the
+    plant's accelerations and the force law straight from ``sympy.solve`` of the derived
+    free-body equations, the control law as designed, no simplification at all; CasADi gets
+    them through ``derive.to_casadi`` (with its CSE)."""
     import casadi as ca  # noqa: PLC0415
     import sympy as sp  # noqa: PLC0415
 
@@ -186,8 +200,8 @@ def unsimplified_closed_loop_c(directory: Path) -> Path:
     exprs[0], exprs[1] = exprs[0].subs(S.F_x, f_sym), exprs[1].subs(S.F_x, f_sym)
     out = translate(exprs[3:], {plain[k]: v for k, v in env.items()})
     plant = translate(exprs[:3], {**{plain[k]: v for k, v in env.items()}, f_sym: out[0]})
-    return _harness_c(ca.Function("cl_raw", [s, r, p], [
-        ca.vertcat(s[2], s[3], plant[0], plant[1], plant[2]), *out]), directory)
+    return ca.Function("cl_raw", [s, r, p], [
+        ca.vertcat(s[2], s[3], plant[0], plant[1], plant[2]), *out])
 
 
 def _run(cmd: list[str], **kw) -> str:
@@ -241,14 +255,19 @@ def main() -> int:
         (t / "cl.c").write_text(CL_HARNESS)
         (t / "floor.c").write_text(FLOOR)
         _run(["gcc", "-std=c99", "-O2", "-I", str(CDIR), str(t / "cl.c"),
-              str(composed_closed_loop_c(t)), str(unsimplified_closed_loop_c(t)),
+              str(_harness_c(composed_closed_loop(), t)),
+              str(_harness_c(unsimplified_closed_loop(), t)),
               str(t / "floor.c"), str(CDIR / "omip_model.c"), "-lm", "-o", str(t / "cl")])
-        joint_ns, comp_ns, raw_ns, floor_ns = _best(t / "cl")
+        joint_ns, comp_ns, raw_ns, floor_ns, trig_ns = _best(t / "cl")
         print(f"closed-loop planar RHS: generated joint {joint_ns:.1f} ns; CasADi codegen of "
               f"the unsimplified expressions {raw_ns:.1f} ns: ratio {joint_ns / raw_ns:.2f} "
               f"(target <= 0.6); of the composition of the generated (tidied) functions "
               f"{comp_ns:.1f} ns: ratio {joint_ns / comp_ns:.2f}; floor (same I/O, one sincos "
               f"and the three divisions only) {floor_ns:.1f} ns = {floor_ns / raw_ns:.2f}x")
+        print(f"  beyond the one sincos call (loop + call + sincos alone: {trig_ns:.1f} ns = "
+              f"{trig_ns / raw_ns:.2f}x of the reference): joint {joint_ns - trig_ns:.1f} ns, "
+              f"unsimplified {raw_ns - trig_ns:.1f} ns: ratio "
+              f"{(joint_ns - trig_ns) / (raw_ns - trig_ns):.2f}")
 
         for precision, flags, real in (("double", [], 8), ("single", ["-DOMIP_SINGLE"], 4)):
             code, chain, n_fun = _size_and_stack(t / precision, flags)

@@ -81,3 +81,33 @@ def test_staged_controller_is_the_designed_law():
     assert (st.state, st.reference) == (state, ref)
     for staged, direct in zip(st.expanded(), exprs, strict=True):
         assert trig_reduce(staged - direct).zero
+
+
+def test_bench_references_compute_the_generated_closed_loop():
+    """``bench/bench_c.py`` times the generated RHS against two references (the unsimplified
+    expressions and the composition of generated functions); the ratio means something only
+    if all three compute the same outputs."""
+    import importlib.util  # noqa: PLC0415
+    from pathlib import Path  # noqa: PLC0415
+
+    import numpy as np  # noqa: PLC0415
+
+    from omip import artifacts  # noqa: PLC0415
+
+    path = Path(__file__).resolve().parent.parent / "bench" / "bench_c.py"
+    spec = importlib.util.spec_from_file_location("bench_c", path)
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    joint = artifacts.function("closed_loop_planar")
+    rng = np.random.default_rng(4)
+    refs = (bench.unsimplified_closed_loop(), bench.composed_closed_loop())
+    for _ in range(20):
+        s = [rng.uniform(-1, 1), rng.uniform(-1.3, 1.3), rng.uniform(-2, 2), rng.uniform(-2, 2),
+             rng.uniform(0.1, 1.5)]
+        r = rng.uniform(-0.5, 0.5, 3)
+        p = [rng.uniform(0.2, 2), rng.uniform(0.05, 1), rng.uniform(0.1, 1.5), 9.81,
+             *rng.uniform(0.5, 8, 3)]
+        want = np.concatenate([np.asarray(v).ravel() for v in joint(s, r, p)])
+        for ref in refs:
+            got = np.concatenate([np.asarray(v).ravel() for v in ref(s, r, p)])
+            np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9 * np.abs(want).max())
