@@ -72,10 +72,13 @@ CL_HARNESS = r"""
 #include "omip.h"
 int cl_composed(const double** arg, double** res, long long int* iw, double* w, int mem);
 int cl_raw(const double** arg, double** res, long long int* iw, double* w, int mem);
+int cl_raw_kernel(const double** arg, double** res, long long int* iw, double* w, int mem);
 void floor_rhs(const double s[5], const double r[3], const double p[7], double ds[5],
                double out[3]);
 void trig_only(const double s[5], const double r[3], const double p[7], double ds[5],
                double out[3]);
+void closed_loop_libm(const omip_real s[5], const omip_real r[3], const omip_real p[7],
+                      omip_real ds[5], omip_real out[3]);
 static double now(void) { struct timespec ts; clock_gettime(CLOCK_MONOTONIC, &ts);
                           return ts.tv_sec + 1e-9 * ts.tv_nsec; }
 int main(void) {
@@ -87,7 +90,7 @@ int main(void) {
     const double *arg[3];
     double *res[4];
     volatile double sink = 0.0;
-    double t[6];
+    double t[8];
     long i;
     arg[0] = s; arg[1] = r; arg[2] = p;
     res[0] = ds; res[1] = &F; res[2] = &xe; res[3] = &eb;
@@ -98,8 +101,10 @@ int main(void) {
     TIMED(2, cl_raw(arg, res, iw, w, 0))
     TIMED(3, floor_rhs(s, r, p, ds, out))
     TIMED(4, trig_only(s, r, p, ds, out))
-    t[5] = now();
-    for (i = 0; i < 5; ++i) printf("%.2f ", 1e9 * (t[i + 1] - t[i]) / n);
+    TIMED(5, closed_loop_libm(s, r, p, ds, out))
+    TIMED(6, cl_raw_kernel(arg, res, iw, w, 0))
+    t[7] = now();
+    for (i = 0; i < 7; ++i) printf("%.2f ", 1e9 * (t[i + 1] - t[i]) / n);
     printf("\n");
     return sink == 12345.0;
 }
@@ -204,6 +209,23 @@ def unsimplified_closed_loop():
         ca.vertcat(s[2], s[3], plant[0], plant[1], plant[2]), *out])
 
 
+def libm_closed_loop_c() -> str:
+    """``omip_closed_loop_planar``'s generated text, built with libm's sin and cos and renamed
+    ``closed_loop_libm`` (its own translation unit, so both builds sit in one harness)."""
+    model = (CDIR / "omip_model.c").read_text()
+    start = model.index("void omip_closed_loop_planar(")
+    end = model.index("\n}\n", start) + 3
+    text = model[start:end].replace("omip_closed_loop_planar", "closed_loop_libm")
+    return f'#define OMIP_LIBM_TRIG\n#include "omip.h"\n{text}'
+
+
+def kernel_reference_c(raw_c: Path) -> str:
+    """The reference's C, renamed ``cl_raw_kernel``, with sin and cos taken from the
+    generated kernel instead of libm (to compare at equal trigonometry)."""
+    text = raw_c.read_text().replace("cl_raw", "cl_raw_kernel")
+    return f'#include "omip.h"\n#define sin omip_sin\n#define cos omip_cos\n{text}'
+
+
 def _run(cmd: list[str], **kw) -> str:
     return subprocess.run(cmd, check=True, capture_output=True, text=True, **kw).stdout
 
@@ -228,13 +250,14 @@ def _size_and_stack(d: Path, flags: list[str]) -> tuple[int, int, int]:
             re.finditer(r"^(\.text\.omip_\w+|\.text\.\w+)\s+(\d+)", sizes, re.M)}
     needed = [k for k in text if any(n in k for n in (
         "omip_control_step", "plane_law", "omip_wheel_forces", "clamp",
-        "finite3", "state_ok", "params_ok", "safe_command"))]
+        "finite3", "state_ok", "params_ok", "safe_command", "omip_sin_kernel"))]
     stack = {}
     for su in d.glob("*.su"):
         for line in su.read_text().splitlines():
             parts = line.split()
             stack[parts[0].split(":")[-1]] = int(parts[1])
-    chain = stack.get("omip_control_step", 0) + max(stack.get("plane_law", 0),
+    kernel = stack.get("omip_sin_kernel", 0)  # out of line at -Os, called by plane_law
+    chain = stack.get("omip_control_step", 0) + max(stack.get("plane_law", 0) + kernel,
                                                     stack.get("omip_wheel_forces", 0))
     return sum(text[k] for k in needed), chain, len(needed)
 
@@ -254,20 +277,27 @@ def main() -> int:
 
         (t / "cl.c").write_text(CL_HARNESS)
         (t / "floor.c").write_text(FLOOR)
+        (t / "libm.c").write_text(libm_closed_loop_c())
+        raw_c = _harness_c(unsimplified_closed_loop(), t)
+        (t / "raw_kernel.c").write_text(kernel_reference_c(raw_c))
         _run(["gcc", "-std=c99", "-O2", "-I", str(CDIR), str(t / "cl.c"),
-              str(_harness_c(composed_closed_loop(), t)),
-              str(_harness_c(unsimplified_closed_loop(), t)),
-              str(t / "floor.c"), str(CDIR / "omip_model.c"), "-lm", "-o", str(t / "cl")])
-        joint_ns, comp_ns, raw_ns, floor_ns, trig_ns = _best(t / "cl")
-        print(f"closed-loop planar RHS: generated joint {joint_ns:.1f} ns; CasADi codegen of "
-              f"the unsimplified expressions {raw_ns:.1f} ns: ratio {joint_ns / raw_ns:.2f} "
-              f"(target <= 0.6); of the composition of the generated (tidied) functions "
-              f"{comp_ns:.1f} ns: ratio {joint_ns / comp_ns:.2f}; floor (same I/O, one sincos "
-              f"and the three divisions only) {floor_ns:.1f} ns = {floor_ns / raw_ns:.2f}x")
-        print(f"  beyond the one sincos call (loop + call + sincos alone: {trig_ns:.1f} ns = "
-              f"{trig_ns / raw_ns:.2f}x of the reference): joint {joint_ns - trig_ns:.1f} ns, "
-              f"unsimplified {raw_ns - trig_ns:.1f} ns: ratio "
-              f"{(joint_ns - trig_ns) / (raw_ns - trig_ns):.2f}")
+              str(_harness_c(composed_closed_loop(), t)), str(raw_c), str(t / "raw_kernel.c"),
+              str(t / "libm.c"), str(t / "floor.c"), str(CDIR / "omip_model.c"), "-lm",
+              "-o", str(t / "cl")])
+        joint, comp, raw, floor, trig, libm, raw_kernel = _best(t / "cl")
+        print(f"closed-loop planar RHS, against CasADi's codegen of the unsimplified expressions "
+              f"({raw:.1f} ns; target <= 0.6x):\n"
+              f"  generated (jointly simplified, own sin/cos kernel) {joint:.1f} ns = "
+              f"{joint / raw:.2f}x\n"
+              f"  the same trigonometry on both sides: libm's (-DOMIP_LIBM_TRIG) {libm:.1f} ns = "
+              f"{libm / raw:.2f}x; the kernel's (in the reference too, {raw_kernel:.1f} ns) "
+              f"{joint / raw_kernel:.2f}x\n"
+              f"  composition of the generated (tidied) functions {comp:.1f} ns = {comp / raw:.2f}x"
+              f" (the joint function: {joint / comp:.2f}x of it)\n"
+              f"  libm floor (same I/O, one sincos and the three divisions only) {floor:.1f} ns = "
+              f"{floor / raw:.2f}x; libm sincos alone {trig:.1f} ns = {trig / raw:.2f}x\n"
+              f"  beyond that sincos: with libm {libm - trig:.1f} ns, unsimplified "
+              f"{raw - trig:.1f} ns: {(libm - trig) / (raw - trig):.2f}x")
 
         for precision, flags, real in (("double", [], 8), ("single", ["-DOMIP_SINGLE"], 4)):
             code, chain, n_fun = _size_and_stack(t / precision, flags)

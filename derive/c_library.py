@@ -16,7 +16,7 @@ from pathlib import Path
 import sympy as sp
 
 from derive import casadi_functions as CF
-from derive import closed_loop, wheels
+from derive import closed_loop, trig_kernel, wheels
 from derive import scenario as SC
 from derive import symbols as S
 from derive.to_c import body
@@ -194,7 +194,8 @@ def render() -> dict[str, bytes]:
              _backstepping(), _closed_loop(), _sensor()]
     protos = "\n".join(f"{p};" for p, _ in parts)
     header = (TEMPLATES / "omip.h.in").read_text().replace("@BANNER@", BANNER)
-    header = header.replace("@PROTOTYPES@", protos)
+    header = header.replace("@PROTOTYPES@", protos).replace("@TRIG_KERNEL@",
+                                                             trig_kernel.c_source())
     model = [f"/* {BANNER} */", '#include "omip.h"', "", _SOLVE4]
     for proto, code in parts:
         model += [proto, "{", code, "}", ""]

@@ -2,7 +2,8 @@
 
 The emitted code uses the type ``omip_real`` and the macros ``OMIP_SIN`` ... from
 ``omip.h`` so that one source builds in double (default) or single precision
-(``-DOMIP_SINGLE``). Integer powers up to 4 become products; numbers are cast to
+(``-DOMIP_SINGLE``); in double precision ``OMIP_SIN`` and ``OMIP_COS`` are the header's own
+kernel (``derive.trig_kernel``). Integer powers up to 4 become products; numbers are cast to
 ``omip_real``.
 """
 

@@ -36,9 +36,10 @@ def lib(root, tmp_path_factory):
     return ctypes.CDLL(str(so))
 
 
-@pytest.mark.parametrize("precision", ["double", "single"])
-def test_compiles_strict(root, tmp_path, precision):
-    extra = ["-O2", "-c"] + (["-DOMIP_SINGLE"] if precision == "single" else [])
+@pytest.mark.parametrize("flags", [[], ["-DOMIP_SINGLE"], ["-DOMIP_LIBM_TRIG"]],
+                         ids=["double", "single", "double-libm-trig"])
+def test_compiles_strict(root, tmp_path, flags):
+    extra = ["-O2", "-c", *flags]
     for src in ("omip_model.c", "omip_controller.c"):
         _compile(root, tmp_path / f"{src}.o", extra, sources=(src,))
 

@@ -2,7 +2,9 @@
 /*
  * omip: generated model and embedded controller of Viet et al. 2012 (DOI
  * 10.1007/s12206-012-0710-2). C99, no heap, no recursion. Build with -DOMIP_SINGLE for
- * single precision. States and ports: see generated/manifest.json.
+ * single precision. In double precision sin and cos of |x| <= pi/2 come from the polynomial
+ * below (within 3 ulp; libm elsewhere); -DOMIP_LIBM_TRIG calls libm everywhere instead.
+ * States and ports: see generated/manifest.json.
  */
 #ifndef OMIP_H
 #define OMIP_H
@@ -27,8 +29,13 @@ typedef float omip_real;
 #else
 typedef double omip_real;
 #define OMIP_R(x) ((double)(x))
+#ifdef OMIP_LIBM_TRIG
 #define OMIP_SIN sin
 #define OMIP_COS cos
+#else
+#define OMIP_SIN omip_sin
+#define OMIP_COS omip_cos
+#endif
 #define OMIP_TAN tan
 #define OMIP_SQRT sqrt
 #define OMIP_ATAN atan
@@ -41,6 +48,37 @@ typedef double omip_real;
 #define OMIP_POW pow
 #endif
 #define OMIP_PI OMIP_R(3.14159265358979323846)
+
+#if !defined(OMIP_SINGLE) && !defined(OMIP_LIBM_TRIG)
+/* sin and cos for |x| <= pi/2 from one polynomial, no call (derive/trig_kernel.py); libm
+ * elsewhere and for NaN and infinities. sin x = x + x u Q(u), u = x^2, Q of degree 7 by
+ * Estrin's scheme; cos x = sin(pi/2 - |x|), with pi/2 = HI + LO in two doubles. */
+#define OMIP_HALF_PI_HI 1.5707963267948966
+#define OMIP_HALF_PI_LO 6.123233995736766e-17
+
+static inline double omip_sin_kernel(double x)
+{
+    const double u = x * x, u2 = u * u, u4 = u2 * u2;
+    const double q01 = -0.16666666666666666 + 0.008333333333333316 * u;
+    const double q23 = -0.00019841269841254974 + 2.7557319219163234e-06 * u;
+    const double q45 = -2.5052107616996182e-08 + 1.6058977312464087e-10 * u;
+    const double q67 = -7.643970296798572e-13 + 2.7314447669863995e-15 * u;
+    const double q = (q01 + u2 * q23) + u4 * (q45 + u2 * q67);
+    return x + x * u * q;
+}
+
+static inline double omip_sin(double x)
+{
+    return fabs(x) <= OMIP_HALF_PI_HI ? omip_sin_kernel(x) : sin(x);
+}
+
+static inline double omip_cos(double x)
+{
+    const double a = fabs(x);
+    return a <= OMIP_HALF_PI_HI ? omip_sin_kernel((OMIP_HALF_PI_HI - a) + OMIP_HALF_PI_LO)
+                                : cos(x);
+}
+#endif
 
 /* Status bits returned by omip_control_step (0: OK). */
 #define OMIP_OK 0
