@@ -9,11 +9,12 @@ runs of each harness, every column alike):
   target: work memory + stack <= 512 B);
 * the planar closed-loop right-hand side (plant + adaptive controller): the generated, jointly
   simplified ``omip_closed_loop_planar`` against CasADi's code generation of the unsimplified
-  expressions (the issue's reference; target: <= 0.6x), and, stricter, against the
-  composition plant(controller(.)) of the generated, already tidied functions; beside them a
-  floor (same I/O, only the sincos and the three divisions the model needs) and the sincos
-  call alone, whose time no simplification can remove, so that the part beyond it is compared
-  too;
+  expressions (the issue's reference; target: <= 0.6x). The generated C takes sin and cos from
+  its own kernel (``derive/trig_kernel.py``), the reference from libm, so the simplification
+  is also compared at equal trigonometry: the generated function built with libm
+  (``-DOMIP_LIBM_TRIG``), and the reference built with the kernel. Beside them: the
+  composition plant(controller(.)) of the generated, already tidied functions; a floor (same
+  I/O, only libm's sincos and the three divisions the model needs); libm's sincos alone;
 * full regeneration (derive, verify, emit) wall time (target <= 20 s).
 """
 
@@ -115,7 +116,7 @@ FLOOR = r"""
 #include <math.h>
 /* The same inputs and outputs with only what the model cannot avoid: one sin and cos of
  * alpha (gcc fuses them into one sincos call) and the three divisions, by cos(alpha), by
- * M + m sin^2(alpha) and by l. A lower bound for any closed-loop RHS of this plant. */
+ * M + m sin^2(alpha) and by l: a lower bound for any closed-loop RHS of this plant on libm. */
 void floor_rhs(const double s[5], const double r[3], const double p[7], double ds[5],
                double out[3])
 {
@@ -125,8 +126,8 @@ void floor_rhs(const double s[5], const double r[3], const double p[7], double d
     out[0] = sn * rho; out[1] = r[1]; out[2] = r[2];
 }
 
-/* Only the sincos call every implementation makes, with the same I/O: the loop, call and
- * trigonometry share of each timing, which no simplification can remove. */
+/* Only libm's sincos call, which the reference makes, with the same I/O: the loop, call and
+ * trigonometry share of its timing, which no simplification can remove. */
 void trig_only(const double s[5], const double r[3], const double p[7], double ds[5],
                double out[3])
 {
@@ -293,7 +294,7 @@ def main() -> int:
               f"{libm / raw:.2f}x; the kernel's (in the reference too, {raw_kernel:.1f} ns) "
               f"{joint / raw_kernel:.2f}x\n"
               f"  composition of the generated (tidied) functions {comp:.1f} ns = {comp / raw:.2f}x"
-              f" (the joint function: {joint / comp:.2f}x of it)\n"
+              f" (the joint function with libm: {libm / comp:.2f}x of it)\n"
               f"  libm floor (same I/O, one sincos and the three divisions only) {floor:.1f} ns = "
               f"{floor / raw:.2f}x; libm sincos alone {trig:.1f} ns = {trig / raw:.2f}x\n"
               f"  beyond that sincos: with libm {libm - trig:.1f} ns, unsimplified "
