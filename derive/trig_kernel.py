@@ -11,7 +11,7 @@ polynomial gives both, with no call::
 sin is about 1e-18, far below one ulp), evaluated by Estrin's scheme (short dependency
 chains). For |x| in [pi/4, pi/2] the subtraction ``hi - |x|`` is exact (Sterbenz), so cos is
 accurate to a few ulp even next to its zero. Outside |x| <= pi/2, and for NaN and infinities,
-the functions call libm, so the semantics never change; ``-DOMIP_LIBM_TRIG`` uses libm
+the functions call libm, so nothing changes there; ``-DOMIP_LIBM_TRIG`` uses libm
 everywhere, and the single-precision build (``-DOMIP_SINGLE``) uses ``sinf``/``cosf``. The
 tests bound the error against 50-digit mpmath.
 """
