@@ -161,7 +161,7 @@ def test_controller_under_sanitizers(root, tmp_path):
     driver = root / "tests" / "c" / "fault_driver.c"
     exe = tmp_path / "fault_driver"
     cdir = root / "generated" / "c"
-    cmd = ["gcc", *STRICT, "-Wno-unused-parameter", "-O1", "-g",
+    cmd = ["gcc", *STRICT, "-O1", "-g",
            "-fsanitize=address,undefined,float-divide-by-zero", "-fno-sanitize-recover=all",
            "-I", str(cdir), str(cdir / "omip_model.c"), str(cdir / "omip_controller.c"),
            str(driver), "-lm", "-o", str(exe)]
