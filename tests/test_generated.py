@@ -60,3 +60,13 @@ def test_derive_modules_import_without_side_effects(root, tmp_path):
                          capture_output=True, text=True, check=True)
     assert out.stdout == ""
     assert list(tmp_path.iterdir()) == []
+
+
+def test_manifest_records_the_pinned_toolchain(root):
+    """The manifest's versions are the project's version and the derive extra's exact pins."""
+    import tomllib  # noqa: PLC0415
+
+    project = tomllib.loads((root / "pyproject.toml").read_text())["project"]
+    pins = dict(req.split("==") for req in project["optional-dependencies"]["derive"])
+    versions = json.loads((root / "generated" / "manifest.json").read_text())["versions"]
+    assert versions == {"omip": project["version"], **pins}
