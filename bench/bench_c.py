@@ -238,29 +238,27 @@ def _best(exe: Path, repeat: int = 3) -> list[float]:
 
 
 def _size_and_stack(d: Path, flags: list[str]) -> tuple[int, int, int]:
-    """Code bytes of the controller's functions and the deepest stack chain at -Os."""
+    """Code bytes and deepest stack chain at -Os of what the controller links: every function
+    of ``omip_controller.c`` and, from ``omip_model.c``, ``omip_wheel_forces``."""
     d.mkdir()
-    objs = []
-    for src in ("omip_controller.c", "omip_model.c"):
+    text, stack = {}, {}
+    for src, keep in (("omip_controller.c", None), ("omip_model.c", "omip_wheel_forces")):
         obj = d / f"{src}.o"
         _run(["gcc", "-std=c99", "-Os", *flags, "-fstack-usage", "-ffunction-sections", "-c",
               str(CDIR / src), "-o", str(obj)], cwd=d)
-        objs.append(obj)
-    sizes = _run(["size", "-A", *map(str, objs)])
-    text = {m.group(1): int(m.group(2)) for m in
-            re.finditer(r"^(\.text\.omip_\w+|\.text\.\w+)\s+(\d+)", sizes, re.M)}
-    needed = [k for k in text if any(n in k for n in (
-        "omip_control_step", "plane_law", "omip_wheel_forces", "clamp",
-        "finite3", "state_ok", "params_ok", "safe_command", "omip_sin_kernel"))]
-    stack = {}
-    for su in d.glob("*.su"):
-        for line in su.read_text().splitlines():
-            parts = line.split()
-            stack[parts[0].split(":")[-1]] = int(parts[1])
-    kernel = stack.get("omip_sin_kernel", 0)  # out of line at -Os, called by plane_law
+        for m in re.finditer(r"^\.text\.(\w+)\S*\s+(\d+)", _run(["size", "-A", str(obj)]),
+                             re.M):
+            if keep in (None, m.group(1)):
+                text[m.group(1)] = int(m.group(2))
+        for line in obj.with_suffix(".su").read_text().splitlines():
+            name, size = line.split()[0].split(":")[-1], int(line.split()[1])
+            if keep in (None, name):
+                stack[name.split(".")[0]] = size
+    # the trigonometry, if gcc keeps it out of line (called by plane_law): both, to be safe
+    kernel = stack.get("omip_sincos", 0) + stack.get("omip_sin_kernel", 0)
     chain = stack.get("omip_control_step", 0) + max(stack.get("plane_law", 0) + kernel,
                                                     stack.get("omip_wheel_forces", 0))
-    return sum(text[k] for k in needed), chain, len(needed)
+    return sum(text.values()), chain, len(text)
 
 
 def main() -> int:
@@ -291,7 +289,8 @@ def main() -> int:
               f"  generated (jointly simplified, own sin/cos kernel) {joint:.1f} ns = "
               f"{joint / raw:.2f}x\n"
               f"  the same trigonometry on both sides: libm's (-DOMIP_LIBM_TRIG) {libm:.1f} ns = "
-              f"{libm / raw:.2f}x; the kernel's (in the reference too, {raw_kernel:.1f} ns) "
+              f"{libm / raw:.2f}x; the kernel's (in the reference too, as separate sin and cos: "
+              f"{raw_kernel:.1f} ns) "
               f"{joint / raw_kernel:.2f}x\n"
               f"  composition of the generated (tidied) functions {comp:.1f} ns = {comp / raw:.2f}x"
               f" (the joint function with libm: {libm / comp:.2f}x of it)\n"

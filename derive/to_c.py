@@ -67,6 +67,31 @@ class _Printer(C99CodePrinter):
         return f"OMIP_FABS({self._print(expr.args[0])})"
 
 
+def _trig_pairs(exprs: Sequence[sp.Expr]) -> list[tuple[sp.Symbol, sp.Expr]]:
+    """Temporaries for the sine and cosine of every argument that has both in ``exprs``.
+
+    Returns ``(sin_i, sin(a_i))`` and ``(cos_i, cos(a_i))`` entries, in a fixed order.
+    """
+    found = set().union(*(sp.sympify(e).atoms(sp.sin, sp.cos) for e in exprs))
+    both = ({f.args[0] for f in found if isinstance(f, sp.sin)}
+            & {f.args[0] for f in found if isinstance(f, sp.cos)})
+    out = []
+    for i, arg in enumerate(sorted(both, key=sp.default_sort_key)):
+        out += [(sp.Symbol(f"sin{i}"), sp.sin(arg)), (sp.Symbol(f"cos{i}"), sp.cos(arg))]
+    return out
+
+
+def _sincos_partner(expr: sp.Expr, pending: Sequence[tuple[sp.Symbol, sp.Expr]]) -> int | None:
+    """Index in ``pending`` of the other half of a sin(a), cos(a) pair, if any.
+
+    Such a pair becomes one ``OMIP_SINCOS`` call.
+    """
+    if not isinstance(expr, (sp.sin, sp.cos)):
+        return None
+    want = (sp.cos if isinstance(expr, sp.sin) else sp.sin)(expr.args[0])
+    return next((i for i, (_, e) in enumerate(pending) if e == want), None)
+
+
 def body(exprs: Sequence[sp.Expr], names: Mapping[sp.Symbol, str],
          outputs: Sequence[str], indent: str = "    ",
          definitions: Sequence[tuple[sp.Symbol, sp.Expr]] = ()) -> str:
@@ -77,10 +102,14 @@ def body(exprs: Sequence[sp.Expr], names: Mapping[sp.Symbol, str],
     placed after what it depends on.
     """
     defs = list(definitions)
-    replacements, reduced = sp.cse([e for _, e in defs] + list(exprs),
+    every = [e for _, e in defs] + list(exprs)
+    trig = _trig_pairs(every)  # sin(a) and cos(a) both used: one OMIP_SINCOS call
+    subs = {f: sym for sym, f in trig}
+    replacements, reduced = sp.cse([e.xreplace(subs) for e in every],
                                    symbols=sp.numbered_symbols("t"), optimizations="basic")
     names = dict(names)
-    pending = list(replacements) + [(sym, e) for (sym, _), e in zip(defs, reduced, strict=False)]
+    pending = trig + list(replacements) + [(sym, e) for (sym, _), e in
+                                           zip(defs, reduced, strict=False)]
     for sym, _ in pending:
         names[sym] = str(sym)
     lines = []
@@ -88,7 +117,14 @@ def body(exprs: Sequence[sp.Expr], names: Mapping[sp.Symbol, str],
         k = next(i for i, (_, e) in enumerate(pending)
                  if not (e.free_symbols & {s for s, _ in pending}))
         sym, sub = pending.pop(k)
-        lines.append(f"{indent}const omip_real {sym} = {_Printer(names).doprint(sub)};")
+        partner = _sincos_partner(sub, pending)
+        if partner is None:
+            lines.append(f"{indent}const omip_real {sym} = {_Printer(names).doprint(sub)};")
+            continue
+        other, _ = pending.pop(partner)
+        s, c = (sym, other) if isinstance(sub, sp.sin) else (other, sym)
+        lines += [f"{indent}omip_real {s}, {c};",
+                  f"{indent}OMIP_SINCOS({_Printer(names).doprint(sub.args[0])}, &{s}, &{c});"]
     printer = _Printer(names)
     for out, e in zip(outputs, reduced[len(defs):], strict=True):
         lines.append(f"{indent}{out} = {printer.doprint(e)};")

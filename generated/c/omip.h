@@ -2,8 +2,8 @@
 /*
  * omip: generated model and embedded controller of Viet et al. 2012 (DOI
  * 10.1007/s12206-012-0710-2). C99, no heap, no recursion. Build with -DOMIP_SINGLE for
- * single precision. In double precision sin and cos of |x| <= pi/2 come from the polynomial
- * below (within 3 ulp; libm elsewhere); -DOMIP_LIBM_TRIG calls libm everywhere instead.
+ * single precision. Sin and cos of |x| <= pi/2 come from the polynomial below (within a few
+ * ulp; libm elsewhere); -DOMIP_LIBM_TRIG calls libm everywhere instead.
  * States and ports: see generated/manifest.json.
  */
 #ifndef OMIP_H
@@ -14,8 +14,13 @@
 #ifdef OMIP_SINGLE
 typedef float omip_real;
 #define OMIP_R(x) ((float)(x))
+#ifdef OMIP_LIBM_TRIG
 #define OMIP_SIN sinf
 #define OMIP_COS cosf
+#else
+#define OMIP_SIN omip_sin
+#define OMIP_COS omip_cos
+#endif
 #define OMIP_TAN tanf
 #define OMIP_SQRT sqrtf
 #define OMIP_ATAN atanf
@@ -49,21 +54,66 @@ typedef double omip_real;
 #endif
 #define OMIP_PI OMIP_R(3.14159265358979323846)
 
-#if !defined(OMIP_SINGLE) && !defined(OMIP_LIBM_TRIG)
+#ifndef OMIP_LIBM_TRIG
 /* sin and cos for |x| <= pi/2 from one polynomial, no call (derive/trig_kernel.py); libm
- * elsewhere and for NaN and infinities. sin x = x + x u Q(u), u = x^2, Q of degree 7 by
- * Estrin's scheme; cos x = sin(pi/2 - |x|), with pi/2 = HI + LO in two doubles. */
+ * elsewhere and for NaN and infinities. sin x = x + x u Q(u), u = x^2, Q by Estrin's
+ * scheme; cos x = sin(pi/2 - |x|), with pi/2 = HI + LO split in two numbers. */
+#ifdef OMIP_SINGLE
+#define OMIP_HALF_PI_HI 1.5707964f
+#define OMIP_HALF_PI_LO -4.371139e-08f
+
+static inline float omip_sin_kernel(float x)
+{
+    const float u = x * x, u2 = u * u, u4 = u2 * u2;
+    const float q0 = -0.16666667f + 0.008333333f * u;
+    const float q2 = -0.00019841087f + 2.7536464e-06f * u;
+    const float q4 = -2.408019e-08f;
+    const float q = (q0 + u2 * q2) + u4 * q4;
+    return x + x * u * q;
+}
+
+static inline float omip_sin(float x)
+{
+    return fabsf(x) <= OMIP_HALF_PI_HI ? omip_sin_kernel(x) : sinf(x);
+}
+
+static inline float omip_cos(float x)
+{
+    const float a = fabsf(x);
+    return a <= OMIP_HALF_PI_HI ? omip_sin_kernel((OMIP_HALF_PI_HI - a) + OMIP_HALF_PI_LO)
+                                : cosf(x);
+}
+
+static inline void omip_sincos(float x, float *s, float *c)
+{
+    const float a = fabsf(x);
+    if (a <= OMIP_HALF_PI_HI) {
+        float v[2], r[2];
+        int k;
+        v[0] = x;
+        v[1] = (OMIP_HALF_PI_HI - a) + OMIP_HALF_PI_LO;
+        for (k = 0; k < 2; ++k) { /* one polynomial on two lanes, where there are vectors */
+            r[k] = omip_sin_kernel(v[k]);
+        }
+        *s = r[0];
+        *c = r[1];
+    } else {
+        *s = sinf(x);
+        *c = cosf(x);
+    }
+}
+#else
 #define OMIP_HALF_PI_HI 1.5707963267948966
 #define OMIP_HALF_PI_LO 6.123233995736766e-17
 
 static inline double omip_sin_kernel(double x)
 {
     const double u = x * x, u2 = u * u, u4 = u2 * u2;
-    const double q01 = -0.16666666666666666 + 0.008333333333333316 * u;
-    const double q23 = -0.00019841269841254974 + 2.7557319219163234e-06 * u;
-    const double q45 = -2.5052107616996182e-08 + 1.6058977312464087e-10 * u;
-    const double q67 = -7.643970296798572e-13 + 2.7314447669863995e-15 * u;
-    const double q = (q01 + u2 * q23) + u4 * (q45 + u2 * q67);
+    const double q0 = -0.16666666666666666 + 0.008333333333333316 * u;
+    const double q2 = -0.00019841269841254974 + 2.7557319219163234e-06 * u;
+    const double q4 = -2.5052107616996182e-08 + 1.6058977312464087e-10 * u;
+    const double q6 = -7.643970296798572e-13 + 2.7314447669863995e-15 * u;
+    const double q = (q0 + u2 * q2) + u4 * (q4 + u2 * q6);
     return x + x * u * q;
 }
 
@@ -78,6 +128,29 @@ static inline double omip_cos(double x)
     return a <= OMIP_HALF_PI_HI ? omip_sin_kernel((OMIP_HALF_PI_HI - a) + OMIP_HALF_PI_LO)
                                 : cos(x);
 }
+
+static inline void omip_sincos(double x, double *s, double *c)
+{
+    const double a = fabs(x);
+    if (a <= OMIP_HALF_PI_HI) {
+        double v[2], r[2];
+        int k;
+        v[0] = x;
+        v[1] = (OMIP_HALF_PI_HI - a) + OMIP_HALF_PI_LO;
+        for (k = 0; k < 2; ++k) { /* one polynomial on two lanes, where there are vectors */
+            r[k] = omip_sin_kernel(v[k]);
+        }
+        *s = r[0];
+        *c = r[1];
+    } else {
+        *s = sin(x);
+        *c = cos(x);
+    }
+}
+#endif
+#define OMIP_SINCOS omip_sincos
+#else
+#define OMIP_SINCOS(x, s, c) do { *(s) = OMIP_SIN(x); *(c) = OMIP_COS(x); } while (0)
 #endif
 
 /* Status bits returned by omip_control_step (0: OK). */

@@ -52,14 +52,14 @@ static void safe_command(const omip_params *p, const omip_state *s, int params_v
 static void plane_law(const omip_params *params, omip_real angle, omip_real rate,
                       omip_real lhat, const omip_real r[3], omip_real *F, omip_real *lhat_dot)
 {
-    const omip_real t0 = OMIP_SIN(angle);
-    const omip_real t1 = OMIP_COS(angle);
-    const omip_real t2 = params->M + params->m*(t0*t0);
-    const omip_real phi = -(rate*rate)*params->m*t0*t1/t2;
+    omip_real sin0, cos0;
+    OMIP_SINCOS(angle, &sin0, &cos0);
+    const omip_real t0 = params->M + params->m*(sin0*sin0);
+    const omip_real phi = -(rate*rate)*cos0*params->m*sin0/t0;
     const omip_real x_e = angle - r[0];
     const omip_real e_b = params->K1*x_e + rate - r[1];
     const omip_real B = -r[2] + e_b*(params->K1 + params->K2) + phi - x_e*((params->K1*params->K1) + OMIP_R(-1.0));
-    *F = (B*lhat*t2 + params->g*t0*(params->M + params->m))/t1;
+    *F = (B*lhat*t0 + params->g*sin0*(params->M + params->m))/cos0;
     *lhat_dot = B*e_b*params->lambda;
 }
 
