@@ -26,8 +26,8 @@ from functools import cache
 
 import mpmath
 
-# precision -> (C type, degree of Q, libm suffix, literal suffix)
-PRECISIONS = {"double": ("double", 7, "", ""), "single": ("float", 4, "f", "f")}
+# precision -> (C type, degree of Q)
+PRECISIONS = {"double": ("double", 7), "single": ("float", 4)}
 
 
 def _q(u):
@@ -102,7 +102,8 @@ def _powers(degree: int) -> str:
 
 
 def _kernel(precision: str) -> str:
-    real, degree, fn, _ = PRECISIONS[precision]
+    """The precision's constants and polynomial (``omip_sin_kernel``)."""
+    real, degree = PRECISIONS[precision]
     c = [_literal(v, precision) for v in coefficients(precision)[0]]
     hi, lo = (_literal(v, precision) for v in half_pi_split(precision))
     body = "\n".join(_estrin(c, real))
@@ -115,42 +116,14 @@ static inline {real} omip_sin_kernel({real} x)
     const {real} {_powers(degree)};
 {body}
     return x + x * u * q;
-}}
-
-static inline {real} omip_sin({real} x)
-{{
-    return fabs{fn}(x) <= OMIP_HALF_PI_HI ? omip_sin_kernel(x) : sin{fn}(x);
-}}
-
-static inline {real} omip_cos({real} x)
-{{
-    const {real} a = fabs{fn}(x);
-    return a <= OMIP_HALF_PI_HI ? omip_sin_kernel((OMIP_HALF_PI_HI - a) + OMIP_HALF_PI_LO)
-                                : cos{fn}(x);
-}}
-
-static inline void omip_sincos({real} x, {real} *s, {real} *c)
-{{
-    const {real} a = fabs{fn}(x);
-    if (a <= OMIP_HALF_PI_HI) {{
-        {real} v[2], r[2];
-        int k;
-        v[0] = x;
-        v[1] = (OMIP_HALF_PI_HI - a) + OMIP_HALF_PI_LO;
-        for (k = 0; k < 2; ++k) {{ /* one polynomial on two lanes, where there are vectors */
-            r[k] = omip_sin_kernel(v[k]);
-        }}
-        *s = r[0];
-        *c = r[1];
-    }} else {{
-        *s = sin{fn}(x);
-        *c = cos{fn}(x);
-    }}
 }}"""
 
 
 def c_source() -> str:
-    """The C99 text of the static inline ``omip_sin``, ``omip_cos``, ``omip_sincos``."""
+    """The C99 text of both precisions' ``omip_sin_kernel`` and constants.
+
+    The template ``omip.h.in`` wraps it in ``omip_sin``, ``omip_cos`` and ``omip_sincos``.
+    """
     return f"""\
 /* sin and cos for |x| <= pi/2 from one polynomial, no call (derive/trig_kernel.py); libm
  * elsewhere and for NaN and infinities. sin x = x + x u Q(u), u = x^2, Q by Estrin's

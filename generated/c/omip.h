@@ -14,13 +14,8 @@
 #ifdef OMIP_SINGLE
 typedef float omip_real;
 #define OMIP_R(x) ((float)(x))
-#ifdef OMIP_LIBM_TRIG
-#define OMIP_SIN sinf
-#define OMIP_COS cosf
-#else
-#define OMIP_SIN omip_sin
-#define OMIP_COS omip_cos
-#endif
+#define OMIP_LIBM_SIN sinf
+#define OMIP_LIBM_COS cosf
 #define OMIP_TAN tanf
 #define OMIP_SQRT sqrtf
 #define OMIP_ATAN atanf
@@ -34,13 +29,8 @@ typedef float omip_real;
 #else
 typedef double omip_real;
 #define OMIP_R(x) ((double)(x))
-#ifdef OMIP_LIBM_TRIG
-#define OMIP_SIN sin
-#define OMIP_COS cos
-#else
-#define OMIP_SIN omip_sin
-#define OMIP_COS omip_cos
-#endif
+#define OMIP_LIBM_SIN sin
+#define OMIP_LIBM_COS cos
 #define OMIP_TAN tan
 #define OMIP_SQRT sqrt
 #define OMIP_ATAN atan
@@ -71,37 +61,6 @@ static inline float omip_sin_kernel(float x)
     const float q = (q0 + u2 * q2) + u4 * q4;
     return x + x * u * q;
 }
-
-static inline float omip_sin(float x)
-{
-    return fabsf(x) <= OMIP_HALF_PI_HI ? omip_sin_kernel(x) : sinf(x);
-}
-
-static inline float omip_cos(float x)
-{
-    const float a = fabsf(x);
-    return a <= OMIP_HALF_PI_HI ? omip_sin_kernel((OMIP_HALF_PI_HI - a) + OMIP_HALF_PI_LO)
-                                : cosf(x);
-}
-
-static inline void omip_sincos(float x, float *s, float *c)
-{
-    const float a = fabsf(x);
-    if (a <= OMIP_HALF_PI_HI) {
-        float v[2], r[2];
-        int k;
-        v[0] = x;
-        v[1] = (OMIP_HALF_PI_HI - a) + OMIP_HALF_PI_LO;
-        for (k = 0; k < 2; ++k) { /* one polynomial on two lanes, where there are vectors */
-            r[k] = omip_sin_kernel(v[k]);
-        }
-        *s = r[0];
-        *c = r[1];
-    } else {
-        *s = sinf(x);
-        *c = cosf(x);
-    }
-}
 #else
 #define OMIP_HALF_PI_HI 1.5707963267948966
 #define OMIP_HALF_PI_LO 6.123233995736766e-17
@@ -116,24 +75,25 @@ static inline double omip_sin_kernel(double x)
     const double q = (q0 + u2 * q2) + u4 * (q4 + u2 * q6);
     return x + x * u * q;
 }
+#endif
 
-static inline double omip_sin(double x)
+static inline omip_real omip_sin(omip_real x)
 {
-    return fabs(x) <= OMIP_HALF_PI_HI ? omip_sin_kernel(x) : sin(x);
+    return OMIP_FABS(x) <= OMIP_HALF_PI_HI ? omip_sin_kernel(x) : OMIP_LIBM_SIN(x);
 }
 
-static inline double omip_cos(double x)
+static inline omip_real omip_cos(omip_real x)
 {
-    const double a = fabs(x);
+    const omip_real a = OMIP_FABS(x);
     return a <= OMIP_HALF_PI_HI ? omip_sin_kernel((OMIP_HALF_PI_HI - a) + OMIP_HALF_PI_LO)
-                                : cos(x);
+                                : OMIP_LIBM_COS(x);
 }
 
-static inline void omip_sincos(double x, double *s, double *c)
+static inline void omip_sincos(omip_real x, omip_real *s, omip_real *c)
 {
-    const double a = fabs(x);
+    const omip_real a = OMIP_FABS(x);
     if (a <= OMIP_HALF_PI_HI) {
-        double v[2], r[2];
+        omip_real v[2], r[2];
         int k;
         v[0] = x;
         v[1] = (OMIP_HALF_PI_HI - a) + OMIP_HALF_PI_LO;
@@ -143,13 +103,17 @@ static inline void omip_sincos(double x, double *s, double *c)
         *s = r[0];
         *c = r[1];
     } else {
-        *s = sin(x);
-        *c = cos(x);
+        *s = OMIP_LIBM_SIN(x);
+        *c = OMIP_LIBM_COS(x);
     }
 }
-#endif
+
+#define OMIP_SIN omip_sin
+#define OMIP_COS omip_cos
 #define OMIP_SINCOS omip_sincos
 #else
+#define OMIP_SIN OMIP_LIBM_SIN
+#define OMIP_COS OMIP_LIBM_COS
 #define OMIP_SINCOS(x, s, c) do { *(s) = OMIP_SIN(x); *(c) = OMIP_COS(x); } while (0)
 #endif
 
