@@ -2,9 +2,10 @@
 
 The emitted code uses the type ``omip_real`` and the macros ``OMIP_SIN`` ... from
 ``omip.h`` so that one source builds in double (default) or single precision
-(``-DOMIP_SINGLE``); in double precision ``OMIP_SIN`` and ``OMIP_COS`` are the header's own
-kernel (``derive.trig_kernel``). Integer powers up to 4 become products; numbers are cast to
-``omip_real``.
+(``-DOMIP_SINGLE``). ``OMIP_SIN``, ``OMIP_COS`` and ``OMIP_SINCOS`` (emitted once for every
+argument whose sine and cosine are both needed) are the header's own kernel
+(``derive.trig_kernel``) unless built with ``-DOMIP_LIBM_TRIG``. Integer powers up to 4
+become products; numbers are cast to ``omip_real``.
 """
 
 from __future__ import annotations

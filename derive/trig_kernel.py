@@ -93,11 +93,11 @@ def _estrin(c: list[str], real: str) -> list[str]:
 
 
 def _powers(degree: int) -> str:
-    names, power = ["u = x * x"], 2
+    """C declarators of ``u = x^2`` and of the squarings ``u2``, ``u4`` ... Estrin needs."""
+    names, prev, power = ["u = x * x"], "u", 2
     while power <= degree:
-        names.append(f"u{power} = {'u' if power == 2 else f'u{power // 2}'} * "
-                     f"{'u' if power == 2 else f'u{power // 2}'}")
-        power *= 2
+        names.append(f"u{power} = {prev} * {prev}")
+        prev, power = f"u{power}", 2 * power
     return ", ".join(names)
 
 
