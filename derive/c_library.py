@@ -168,9 +168,13 @@ def _simulator() -> str:
     return text
 
 
+# The C contract: every generated file compiles warning-free under these (the Makefile and
+# the tests use them).
+STRICT_CFLAGS = ("-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror")
+
 MAKEFILE = f"""# {BANNER}
 CC ?= gcc
-CFLAGS ?= -std=c99 -pedantic -Wall -Wextra -Werror -O2
+CFLAGS ?= {" ".join(STRICT_CFLAGS)} -O2
 LIB = omip_model.c omip_controller.c
 
 sim: omip_sim

@@ -12,7 +12,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-STRICT = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror"]
+from derive.c_library import STRICT_CFLAGS
+
+STRICT = list(STRICT_CFLAGS)
 RNG = np.random.default_rng(46)
 P_PLANAR = np.array([0.5, 0.1, 0.3, 9.81])
 

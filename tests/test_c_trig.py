@@ -16,8 +16,9 @@ import numpy as np
 import pytest
 
 from derive import trig_kernel
+from derive.c_library import STRICT_CFLAGS
 
-STRICT = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror"]
+STRICT = list(STRICT_CFLAGS)
 ULP_BOUND = 3.0
 PRECISIONS = {"double": (np.float64, ctypes.c_double, []),
               "single": (np.float32, ctypes.c_float, ["-DOMIP_SINGLE"])}
@@ -56,6 +57,8 @@ def trig(request, root, tmp_path_factory):
     for name in ("k_sin", "k_cos", "libm_sin", "libm_cos"):
         f = getattr(lib, name)
         f.restype, f.argtypes = ctype, [ctype]
+    lib.k_sincos.restype = None
+    lib.k_sincos.argtypes = [ctype, ctypes.POINTER(ctype), ctypes.POINTER(ctype)]
     return lib, dtype, trig_kernel.half_pi_split(precision)[0]
 
 
@@ -118,9 +121,7 @@ def test_sincos_is_sin_and_cos(trig):
     """``OMIP_SINCOS`` (what the generated functions call) gives omip_sin and omip_cos bit for
     bit, in the domain and outside it."""
     lib, dtype, hi = trig
-    ctype = ctypes.c_float if dtype is np.float32 else ctypes.c_double
-    lib.k_sincos.restype = None
-    lib.k_sincos.argtypes = [ctype, ctypes.POINTER(ctype), ctypes.POINTER(ctype)]
+    ctype = PRECISIONS["single" if dtype is np.float32 else "double"][1]
     s, c = ctype(), ctype()
     x = np.concatenate([np.random.default_rng(9).uniform(-hi, hi, 1000), _points(dtype, hi)[-6:],
                         [2.0, -7.0, 1e30]]).astype(dtype)
