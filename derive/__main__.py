@@ -1,8 +1,12 @@
 """Command line of the derivation: ``python -m derive {verify,generate,check}``.
 
-* ``verify``: print the verdict table; exit 1 when a self-consistency check fails.
-* ``generate [--out DIR]``: write the generated tree (default: ``generated/``).
+* ``verify``: print the verdict table; exit 1 when a self-consistency check fails or a
+  verdict's method errors out.
+* ``generate [--out DIR]``: run every check first; when one fails, write nothing and exit 1
+  with one line per failed check; else write the generated tree (default: ``generated/``).
 * ``check``: exit 1 when ``generated/`` is not what the generator writes now.
+
+A printed equation that does not hold is a result (its verdict says so), not a failure.
 """
 
 from __future__ import annotations
@@ -43,12 +47,19 @@ def main(argv: list[str] | None = None) -> int:
     if args.cmd == "verify":
         verdicts, consistency = generate.run_checks()
         print(_table(verdicts, consistency))
-        return 0 if all(c.ok for c in consistency) else 1
-    if args.cmd == "generate":
-        for path in generate.generate(args.out):
-            print(f"wrote {path}")
-        return 0
-    problems = generate.compare_directory(generate.render(), ROOT / "generated")
+        return 1 if generate.gate_problems(consistency) else 0
+    try:
+        if args.cmd == "generate":
+            for path in generate.generate(args.out):
+                print(f"wrote {path}")
+            return 0
+        expected = generate.render()
+    except generate.GateError as err:
+        for line in err.problems:
+            print(line, file=sys.stderr)
+        print("nothing written: fix the derivation first", file=sys.stderr)
+        return 1
+    problems = generate.compare_directory(expected, ROOT / "generated")
     for p in problems:
         print(p)
     if problems:

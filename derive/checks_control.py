@@ -15,7 +15,7 @@ import sympy as sp
 from derive import backstepping as BS
 from derive import paper as P
 from derive import symbols as S
-from derive.verdict import Kind, Verdict, zero_check
+from derive.verdict import Kind, Verdict, residual, zero_check
 
 t = S.t
 CHECKS: dict[str, Callable[[], Verdict]] = {}
@@ -31,16 +31,30 @@ def _state_subs() -> dict:
             P.V1_d: d.dV1, P.u: BS.U, P.phi: BS.Phi}
 
 
-def _compare(key: str, pairs: list[tuple[sp.Expr, sp.Expr]], what: str,
+def _compare(key: str, rows: list[sp.Expr], what: str, correct: str,
              kind: Kind = Kind.EXACT, assumption: str = "", detail: str = "") -> Verdict:
-    checks = tuple(zero_check(p - q) for p, q in pairs)
+    """Verdict from printed residuals with the design's quantities substituted (must be 0).
+
+    Every name a printed relation defines (its left side, ``x_e``, ``V1'`` ...) is replaced by
+    the design's expression for that name, never by whatever the printed left side is.
+    """
+    checks = tuple(zero_check(r) for r in rows)
     bad = [c for c in checks if not c.zero]
     if bad:
         return Verdict(key, Kind.FAILS, f"{what}: printed and derived differ", checks=checks,
-                       counterexample=f"at {bad[0].point}: printed - derived = {bad[0].value}")
+                       correct=correct,
+                       counterexample=f"at {bad[0].point}: printed residual = "
+                                      f"{sp.N(bad[0].value, 6)}")
     methods = ", ".join(sorted({c.method for c in checks}))
-    return Verdict(key, kind, f"{what}: printed - derived {methods}", assumption=assumption,
+    return Verdict(key, kind, f"{what}: printed residual {methods}", assumption=assumption,
                    detail=detail, checks=checks)
+
+
+def _rows(number: int, *reps: dict) -> list[sp.Expr]:
+    """Residuals of every printed form of ``number``, each with its own substitution."""
+    eqs = P.printed(number).eqs
+    reps = reps if len(reps) == len(eqs) else reps * len(eqs)
+    return [residual(e).subs(r) for e, r in zip(eqs, reps, strict=True)]
 
 
 def _reg(key: str, fn: Callable[[], Verdict]) -> None:
@@ -49,108 +63,109 @@ def _reg(key: str, fn: Callable[[], Verdict]) -> None:
 
 def _eq30() -> Verdict:
     d = BS.derive()
-    return _compare("30", [(P.printed(30).eqs[0].rhs, d.x_e)], "tracking error (definition)")
+    return _compare("30", _rows(30, {P.x_e: d.x_e}), "tracking error (definition)",
+                    f"x_e = {d.x_e}")
 
 
 def _eq31() -> Verdict:
     d = BS.derive()
-    rhs = P.printed(31).eqs[0].rhs.subs(P.delta, d.delta)
-    return _compare("31", [(rhs, d.e_b)], "backstepping error (definition)")
+    return _compare("31", _rows(31, {P.e_b: d.e_b, P.delta: d.delta}),
+                    "backstepping error (definition)", f"e_b = {d.e_b}")
 
 
 def _eq32() -> Verdict:
     d = BS.derive()
-    rhs = P.printed(32).eqs[0].rhs.subs(P.x_e, d.x_e)
-    return _compare("32", [(rhs, d.delta)],
+    return _compare("32", _rows(32, {P.delta: d.delta, P.x_e: d.x_e}),
                     "virtual control solved from V1' = -K1 x_e^2 when x2 = delta",
-                    detail="needs K1 > 0 for V1' < 0")
+                    f"delta = {d.delta}", detail="needs K1 > 0 for V1' < 0")
 
 
 def _eq_dxe(key: str) -> Verdict:
-    return _compare(key, [(P.printed(int(key)).eqs[0].rhs, BS.derive().dx_e)],
-                    "x_e' from x_e = x1 - x_r, x1' = x2 (Eq. 27) in error coordinates")
+    d = BS.derive()
+    return _compare(key, _rows(int(key), {P.xe_d: d.dx_e}),
+                    "x_e' from x_e = x1 - x_r, x1' = x2 (Eq. 27) in error coordinates",
+                    f"x_e' = {d.dx_e}")
 
 
 def _eq34() -> Verdict:
-    return _compare("34", [(P.printed(34).eqs[0].rhs.subs(P.x_e, BS.derive().x_e),
-                            BS.derive().V1)], "V1 (definition; positive definite in x_e)")
+    d = BS.derive()
+    return _compare("34", [r.xreplace({P.x_e: d.x_e}) for r in _rows(34, {P.V1s: d.V1})],
+                    "V1 (definition; positive definite in x_e)", f"V1 = {d.V1}")
 
 
 def _eq35() -> Verdict:
     d = BS.derive()
-    subs = _state_subs()
-    pairs = [(e.rhs.subs(subs), d.dV1) for e in P.printed(35).eqs]
-    return _compare("35", pairs, "each printed form vs V1' in error coordinates")
+    return _compare("35", _rows(35, _state_subs()), "each printed form vs V1' in error "
+                    "coordinates", f"V1' = {d.dV1}")
 
 
 def _eq36() -> Verdict:
     d = BS.derive()
-    a = S.alpha
-    reps = {P.x2_d: a.diff(t, 2), P.delta_d: d.delta.diff(t), P.xe_d: d.x_e.diff(t)}
-    pairs = [(e.rhs.subs(reps), d.e_b.diff(t)) for e in P.printed(36).eqs]
-    return _compare("36", pairs, "both forms vs d/dt of e_b = x2 - delta (before using the model)")
+    reps = {P.eb_d: d.e_b.diff(t), P.x2_d: S.alpha.diff(t, 2), P.delta_d: d.delta.diff(t),
+            P.xe_d: d.x_e.diff(t)}
+    return _compare("36", _rows(36, reps), "both forms vs d/dt of e_b = x2 - delta (before "
+                    "using the model)", f"e_b' = {d.e_b.diff(t)}")
 
 
 def _eq38() -> Verdict:
-    rhs = P.printed(38).eqs[0].rhs.subs(_state_subs())
-    return _compare("38", [(rhs, BS.derive().de_b)],
+    return _compare("38", _rows(38, _state_subs()),
                     "e_b' along the design model x2' = u/l + phi (Eq. 28), error coordinates",
-                    kind=Kind.ASSUMPTION, assumption="3")
+                    f"e_b' = {BS.derive().de_b}", kind=Kind.ASSUMPTION, assumption="3")
 
 
 def _eq39() -> Verdict:
     d = BS.derive()
-    rhs = P.printed(39).eqs[0].rhs.subs({P.V1s: d.V1, P.e_b: d.e_b})
-    return _compare("39", [(rhs, d.V2)], "V2 (definition; positive definite in (x_e, e_b))")
+    rows = [r.xreplace({P.V1s: d.V1, P.e_b: d.e_b}) for r in _rows(39, {P.V2s: d.V2})]
+    return _compare("39", rows, "V2 (definition; positive definite in (x_e, e_b))",
+                    f"V2 = {d.V2}")
 
 
 def _eq_u(key: str, derived: sp.Expr, what: str) -> Verdict:
-    rhs = P.printed(int(key)).eqs[0].rhs.subs(_state_subs())
-    return _compare(key, [(rhs, derived)], what,
+    subs = {**_state_subs(), P.u: derived}
+    return _compare(key, _rows(int(key), subs), what, f"u = {derived}",
                     detail="singular where the force law is: cos alpha = 0")
 
 
 def _eq41() -> Verdict:
     d = BS.derive()
     subs = _state_subs()
-    e = P.printed(41).eqs
     dV2_design = sp.expand(d.dV1 + BS.Eb * d.de_b)
     closed = BS.closed_loop_lyapunov()["V2"]
-    pairs = [(e[0].rhs.subs(subs), dV2_design), (e[1].rhs.subs(subs), dV2_design),
-             (e[2].rhs, dV2_design.subs(BS.U, d.u_known)), (closed, 0)]
-    return _compare("41", pairs, "the three forms vs the design's V2'; and V2' + K1 x_e^2 + "
-                    "K2 e_b^2 " + CLOSED_LOOP, kind=Kind.ASSUMPTION, assumption="3",
+    rows = _rows(41, {**subs, P.V2_d: dV2_design}, {**subs, P.V2_d: dV2_design},
+                 {P.V2_d: dV2_design.subs(BS.U, d.u_known)})
+    return _compare("41", [*rows, closed], "the three forms vs the design's V2'; and V2' + "
+                    "K1 x_e^2 + K2 e_b^2 " + CLOSED_LOOP, f"V2' = {dV2_design}",
+                    kind=Kind.ASSUMPTION, assumption="3",
                     detail="needs K1, K2 > 0; x_e, e_b -> 0 exponentially (Lyapunov)")
 
 
 def _eq42() -> Verdict:
     d = BS.derive()
-    rhs = P.printed(42).eqs[0].rhs.subs({P.V2s: d.V2, P.l_tilde: S.l - S.l_hat})
-    return _compare("42", [(rhs, d.V3)], "V3 (definition)",
+    rows = [r.xreplace({P.V2s: d.V2, P.l_tilde: S.l - S.l_hat}) for r in _rows(42, {P.V3s: d.V3})]
+    return _compare("42", rows, "V3 (definition)", f"V3 = {d.V3}",
                     detail="positive definite in (x_e, e_b, ltilde) only if lambda l > 0")
 
 
 def _eq44() -> Verdict:
     d = BS.derive()
     subs = {**_state_subs(), P.l_tilde: S.l - S.l_hat, P.lt_d: -P.lhat_d}
-    e = P.printed(44).eqs
     dV2_ad = sp.expand(d.dV1 + BS.Eb * d.de_b.subs(BS.U, d.u_adaptive))
     dV3 = d.dV3_before_update  # in terms of the symbol lhatdot, as P.lhat_d
-    first = e[0].rhs.subs({P.V2_d: dV2_ad}).subs(subs)
     closed = BS.closed_loop_lyapunov()["V3"]
-    pairs = [(first, dV3), (e[1].rhs.subs(subs), dV3), (closed, 0)]
-    return _compare("44", pairs, "both forms vs the design's V3' with the adaptive law and "
-                    "ltilde' = -lhat' (constant l); with Eq. 45, V3' + K1 x_e^2 + K2 e_b^2 " +
-                    CLOSED_LOOP, kind=Kind.ASSUMPTION, assumption="3",
+    rows = _rows(44, {**subs, P.V3_d: dV3, P.V2_d: dV2_ad}, {**subs, P.V3_d: dV3})
+    return _compare("44", [*rows, closed], "both forms vs the design's V3' with the adaptive "
+                    "law and ltilde' = -lhat' (constant l); with Eq. 45, V3' + K1 x_e^2 + "
+                    "K2 e_b^2 " + CLOSED_LOOP, f"V3' = {dV3}", kind=Kind.ASSUMPTION,
+                    assumption="3",
                     detail="V3' <= 0 gives bounded (x_e, e_b, lhat) and, by Barbalat, "
                            "x_e, e_b -> 0; it does not make lhat converge to l")
 
 
 def _eq45() -> Verdict:
-    rhs = P.printed(45).eqs[0].rhs.subs(_state_subs())
-    return _compare("45", [(rhs, BS.derive().lhat_dot)],
+    d = BS.derive()
+    return _compare("45", _rows(45, {**_state_subs(), P.lhat_d: d.lhat_dot}),
                     "update law solved from cancelling the ltilde terms of V3'",
-                    detail="needs lambda > 0")
+                    f"lhat' = {d.lhat_dot}", detail="needs lambda > 0")
 
 
 _reg("30", _eq30)

@@ -1,8 +1,11 @@
 """Checks of the printed model equations (Eqs. 1-29, 46-47) against the derivation.
 
 Each ``eqN`` function compares printed equation N (``derive.paper``) with what the
-derivation units produce and returns a :class:`derive.verdict.Verdict`. Nothing here feeds a
-printed equation back into the derivation.
+derivation units produce and returns a :class:`derive.verdict.Verdict`; what each kind of
+comparison decides is written in :mod:`derive.verdict`. Every check reads the whole printed
+relation (both sides), never only its right-hand side, and reads it from ``paper.PRINTED``
+at call time, so a wrong variant put there is judged like the printed one. Nothing here
+feeds a printed equation back into the derivation.
 """
 
 from __future__ import annotations
@@ -15,7 +18,16 @@ import sympy as sp
 from derive import feedback, geometry, planar, rod, sensor, wheels
 from derive import paper as P
 from derive import symbols as S
-from derive.verdict import Kind, Verdict, proportional, residual, small_angle_order, zero_check
+from derive.verdict import (
+    Kind,
+    Verdict,
+    residual,
+    same_equation,
+    same_sign,
+    same_system,
+    small_angle_leading,
+    zero_check,
+)
 
 CHECKS: dict[str, Callable[[], Verdict]] = {}
 
@@ -40,34 +52,51 @@ def _plane(name: str, paper_assumption: bool = False) -> planar.PlanarModel:
 def _same_equation(key: str, printed_eq: sp.Eq, derived_residual: sp.Expr, kind: Kind,
                    what: str, assumption: str = "", general: sp.Expr | None = None
                    ) -> Verdict:
-    """Verdict from a proportionality test of a printed and a derived residual.
+    """Verdict from :func:`derive.verdict.same_equation` of a printed and a derived residual.
 
     When ``general`` (the derived residual without the assumption) is given, it is also
     checked that the printed form does *not* hold without the assumption.
     """
-    ok, ratio = proportional(residual(printed_eq), derived_residual)
-    if not ok:
-        return Verdict(key, Kind.FAILS, f"ratio printed/derived = {ratio}: not constant",
-                       correct=f"{sp.simplify(derived_residual)} = 0")
-    method = f"printed residual = ({ratio}) x derived residual of the {what} (sympy cancel)"
+    cmp = same_equation(residual(printed_eq), derived_residual)
+    if not cmp.ok:
+        return Verdict(key, Kind.FAILS, f"{what}: {cmp.how}", checks=cmp.checks,
+                       correct=f"{sp.factor(derived_residual)} = 0",
+                       counterexample=cmp.counterexample)
+    method = f"{what}: {cmp.how} ({cmp.methods})"
     if general is not None:
-        ok_general, _ = proportional(residual(printed_eq), general)
-        if ok_general:
-            return Verdict(key, Kind.EXACT, method + "; holds without the assumption too")
+        if same_equation(residual(printed_eq), general).ok:
+            return Verdict(key, Kind.EXACT, method + "; holds without the assumption too",
+                           checks=cmp.checks)
         method += "; fails with the assumption lifted (I, c, k symbolic)"
-    return Verdict(key, kind, method, assumption=assumption)
+    return Verdict(key, kind, method, assumption=assumption, checks=cmp.checks)
 
 
-def _zero(key: str, exprs: list[sp.Expr], what: str, kind: Kind = Kind.EXACT,
+def _zero(key: str, exprs: list[sp.Expr], what: str, correct: str, kind: Kind = Kind.EXACT,
           assumption: str = "", detail: str = "") -> Verdict:
+    """Verdict from printed residuals with the derived quantities substituted (must be 0)."""
     checks = tuple(zero_check(e) for e in exprs)
     bad = [c for c in checks if not c.zero]
     if bad:
         return Verdict(key, Kind.FAILS, f"{what}: counterexample", checks=checks,
-                       counterexample=f"at {bad[0].point}: printed - derived = {bad[0].value}")
+                       correct=correct,
+                       counterexample=f"at {_show(bad[0].point)}: printed residual = "
+                                      f"{sp.N(bad[0].value, 6)}")
     methods = sorted({c.method for c in checks})
-    return Verdict(key, kind, f"{what}: printed - derived {', '.join(methods)}",
+    return Verdict(key, kind, f"{what}: printed residual {', '.join(methods)}",
                    assumption=assumption, detail=detail, checks=checks)
+
+
+def _show(point: dict) -> str:
+    return ", ".join(f"{k} = {v}" for k, v in sorted(point.items(), key=lambda kv: str(kv[0])))
+
+
+def _value_of(eq: sp.Eq, sym: sp.Expr) -> sp.Expr | None:
+    """The value of ``sym`` that the relation ``eq`` states, if it is linear in ``sym``."""
+    r = residual(eq)
+    d1 = r.diff(sym)
+    if d1 == 0 or d1.has(sym):
+        return None
+    return sp.cancel(-r.subs(sym, 0) / d1)
 
 
 # --- Eqs. 1-4: geometry ----------------------------------------------------------------------
@@ -75,17 +104,31 @@ def _zero(key: str, exprs: list[sp.Expr], what: str, kind: Kind = Kind.EXACT,
 @_check("1")
 def eq1() -> Verdict:
     """tan^2 theta from the rod direction (cos theta = d_z)."""
-    return _zero("1", [_geo().tan2_theta - P.printed(1).eqs[0].rhs],
-                 "tan^2(theta) = (d_x^2 + d_y^2)/d_z^2 of the unit rod vector")
+    exact = residual(P.printed(1).eqs[0]).subs(P.theta, sp.acos(_geo().cos_theta))
+    return _zero("1", [exact], "theta = acos(d_z) of the unit rod vector d in the printed "
+                 "residual", correct=f"tan^2(theta) = {sp.sstr(sp.factor(_geo().tan2_theta))}")
 
 
 def _eq_l_plane(key: str, derived: sp.Expr, cos_proj: sp.Expr) -> Verdict:
-    eqs = P.printed(int(key)).eqs
-    first = eqs[0].rhs.subs(P.theta, sp.acos(_geo().cos_theta))
-    # Both sides are positive lengths, so comparing squares is equivalent (and provable).
-    return _zero(key, [derived**2 - first**2, derived**2 - eqs[1].rhs ** 2],
-                 f"squares of |projection of l d| on the plane and of both printed forms "
-                 f"(positive, cos {cos_proj.func}, cos theta > 0)")
+    name = P.l_xz if key == "2" else P.l_yz
+    values = [_value_of(e.subs(P.theta, sp.acos(_geo().cos_theta)), name)
+              for e in P.printed(int(key)).eqs]
+    correct = f"{name} = {sp.sstr(derived)}"
+    if any(v is None for v in values):
+        return Verdict(key, Kind.FAILS, f"a printed form does not state {name}",
+                       correct=correct)
+    # derived > 0 is continuous on the connected domain: equal squares and one sign at a
+    # point make the two equal everywhere
+    v = _zero(key, [derived**2 - val**2 for val in values],
+              f"squares of |projection of l d| on the plane and of both printed forms "
+              f"(cos {cos_proj.func}, cos theta > 0)", correct=correct)
+    if v.kind is Kind.FAILS:
+        return v
+    sign = next((i for i, val in enumerate(values) if not same_sign(val, derived)), None)
+    if sign is not None:
+        return Verdict(key, Kind.FAILS, f"printed form {sign + 1} has the opposite sign",
+                       correct=correct, counterexample="the printed length is negative")
+    return Verdict(key, Kind.EXACT, v.method + "; the same sign at a point", checks=v.checks)
 
 
 @_check("2")
@@ -103,16 +146,27 @@ def eq3() -> Verdict:
 @_check("4")
 def eq4() -> Verdict:
     """l_xz ~= l_yz ~= l: the order of the error in the small angles."""
-    orders = [small_angle_order(_geo().l_xz - S.l), small_angle_order(_geo().l_yz - S.l)]
+    derived = (_geo().l_xz, _geo().l_yz)
+    errors = []
+    for e, name, d in zip(P.printed(4).approx, (P.l_xz, P.l_yz), derived, strict=True):
+        val = _value_of(e, name)
+        errors.append(None if val is None else small_angle_leading(val - d))
     bb = sp.Symbol("beta", real=True)
     series = sp.series(_geo().l_xz.subs({S.alpha: 0}).subs(S.beta, bb), bb, 0, 4).removeO()
-    if min(orders) < 2:
-        return Verdict("4", Kind.FAILS, f"error of order {min(orders)}")
+    correct = f"l_xz = {series} + ... at alpha = 0 (likewise l_yz)"
+    bad = next((i for i, err in enumerate(errors) if err is None or err[0] < 2), None)
+    if bad is not None:
+        err = errors[bad]
+        return Verdict("4", Kind.FAILS, "printed minus derived length: " + (
+            "not a value of the length" if err is None else f"error O(eps^{err[0]})"),
+            correct=correct, counterexample="" if err is None else
+            f"leading error term {sp.sstr(err[1])} (eps = 1): not 0")
+    order = min(err[0] for err in errors)
     return Verdict("4", Kind.FIRST_ORDER,
-                   "series in eps (alpha, beta -> eps alpha, eps beta): "
-                   f"error O(eps^{min(orders)})",
-                   detail=f"l_xz = {series} + ... at alpha = 0; exact when the rod stays in "
-                          "the plane (l_xz = l at beta = 0)")
+                   "series in eps (alpha, beta -> eps alpha, eps beta) of printed minus "
+                   f"derived: error O(eps^{order})",
+                   detail=f"{correct}; exact when the rod stays in the plane (l_xz = l at "
+                          "beta = 0)")
 
 
 # --- Eqs. 5-9: Newton-Euler of rod and platform ------------------------------------------------
@@ -121,24 +175,63 @@ def _cog_3d() -> sp.Matrix:
     return sp.Matrix([S.x, S.y, 0]) + S.l * geometry.rod_direction(S.alpha, S.beta)
 
 
+def _joint_reaction() -> sp.Matrix:
+    return sp.Matrix([S.H_x, sp.Symbol("H_y", real=True), S.V_r])
+
+
+def _in_plane(expr: sp.Expr) -> sp.Expr:
+    """``expr`` with the rod in the x-z plane: ``beta = beta' = beta'' = 0``."""
+    b = S.beta
+    return expr.subs({b.diff(S.t, 2): 0, b.diff(S.t): 0}).subs(b, 0)
+
+
+def _approx_note(approx: sp.Expr, exact: sp.Expr) -> tuple[str, bool, sp.Expr]:
+    """What the '~=' form drops: the order of its error against that of the term it keeps.
+
+    ``approx`` is the printed '~=' residual, ``exact`` the derived residual scaled like the
+    printed exact form. Returns the note, whether the '~=' form is exact in the plane
+    (``beta = 0``), and the error.
+    """
+    err = approx - exact
+    in_plane = zero_check(_in_plane(err)).zero
+    err_order, err_lead = small_angle_leading(err)
+    # the printed terms that carry l (the ones l_xz -> l changed), and their exact counterpart
+    kept = approx - approx.subs(S.l, 0) - err
+    kept_order, kept_lead = small_angle_leading(kept)
+    text = f"'~=' form (l for l_xz): error O(eps^{err_order}) in the 3-D model"
+    if kept_order is not None and err_order is not None and err_order <= kept_order:
+        text += (f", the same order as the term it approximates ({sp.sstr(kept_lead)} at "
+                 f"leading order, small quantities scaled by eps = 1): with beta != 0 it is "
+                 f"no approximation, it drops {sp.sstr(sp.factor(-err_lead))} of that term")
+    return text + ("; exact in the planar model (beta = 0, checked)" if in_plane else ""), \
+        in_plane, err
+
+
 def _newton_component(key: str, axis: int, what: str) -> Verdict:
     """Newton at the COG, one component: the printed equation vs the 3-D rod's Newton."""
     printed = P.printed(int(key))
-    G = _cog_3d()
-    R = sp.Matrix([S.H_x, sp.Symbol("H_y", real=True), S.V_r])
-    derived = rod.newton_residual(G, R)[axis]
+    derived = rod.newton_residual(_cog_3d(), _joint_reaction())[axis]
     exact = residual(printed.eqs[0]).subs(P.l_xz_t, _geo().l_xz).doit()
-    # second derivatives of square roots: the exact reduction handles them; simplify is slow
-    chk = zero_check(exact - derived, simplify=False)
-    if not chk.zero:
-        return Verdict(key, Kind.FAILS, f"{what}: printed residual - derived",
-                       counterexample=f"at {chk.point}: {chk.value}")
-    order = small_angle_order(residual(printed.approx[0]) - derived)
+    cmp = same_equation(exact, derived)
+    correct = f"{sp.sstr(derived)} = 0"
+    if not cmp.ok:
+        return Verdict(key, Kind.FAILS, f"{what}: {cmp.how}", checks=cmp.checks,
+                       correct=correct, counterexample=cmp.counterexample)
+    scaled = cmp.ratio * derived  # = the printed exact residual (proved above)
+    note, in_plane, err = _approx_note(residual(printed.approx[0]), scaled)
+    if not in_plane:
+        return Verdict(key, Kind.FAILS, f"{what}: the '~=' form is not exact even in the "
+                       "plane (beta = 0)", correct=correct,
+                       counterexample=_plane_counterexample(err))
     return Verdict(key, Kind.EXACT,
-                   f"{what}: printed residual (l_xz from the geometry) - residual of the 3-D "
-                   f"rod's Newton {chk.method}",
-                   detail=f"'~=' form (l for l_xz): error O(eps^{order}) in the 3-D model, "
-                          "exact in the planar model (beta = 0)", checks=(chk,))
+                   f"{what}: printed residual (l_xz from the geometry) vs the 3-D rod's "
+                   f"Newton: {cmp.how} ({cmp.methods})", detail=note, checks=cmp.checks)
+
+
+def _plane_counterexample(err: sp.Expr) -> str:
+    chk = zero_check(_in_plane(err))
+    return "" if chk.point is None else (f"beta = 0, at {_show(chk.point)}: '~=' minus exact "
+                                         f"= {sp.N(chk.value, 6)}")
 
 
 @_check("5")
@@ -155,10 +248,8 @@ def eq6() -> Verdict:
 
 @_check("8")
 def eq8() -> Verdict:
-    """Eq. 8 repeats Eq. 6."""
-    v = CHECKS["6"]()
-    return Verdict("8", v.kind, "identical to Eq. 6: " + v.method, detail=v.detail,
-                   checks=v.checks)
+    """Eq. 8 prints Eq. 6 again: checked again from its own printed form."""
+    return _newton_component("8", 0, "horizontal Newton at the COG (Eq. 6 printed again)")
 
 
 @_check("7")
@@ -166,20 +257,31 @@ def eq7() -> Verdict:
     """Moment about the COG: the y moment of the joint reaction in 3-D, and the planar balance."""
     G = _cog_3d()
     O = sp.Matrix([S.x, S.y, 0])
-    R = sp.Matrix([S.H_x, sp.Symbol("H_y", real=True), S.V_r])
-    torque_y = (O - G).cross(R)[1]
+    torque_y = (O - G).cross(_joint_reaction())[1]
     printed = P.printed(7)
-    rhs = printed.eqs[0].rhs.subs(P.l_xz_t, _geo().l_xz)
-    chk = zero_check(rhs - torque_y)
-    ok, ratio = proportional(residual(printed.approx[0]), _plane("xz").rod_moment)
-    if not (chk.zero and ok):
-        return Verdict("7", Kind.FAILS, "moment balance differs",
-                       counterexample=str(chk.point))
+    exact = residual(printed.eqs[0]).subs(P.l_xz_t, _geo().l_xz)
+    lhs = printed.eqs[0].lhs
+    # the right side: exact residual minus its left side (both printed)
+    chk = zero_check(lhs - exact - torque_y)
+    planar_moment = _plane("xz").rod_moment
+    in_plane = same_equation(_in_plane(exact.doit()), planar_moment)
+    approx = same_equation(residual(printed.approx[0]), planar_moment)
+    correct = f"{sp.sstr(planar_moment)} = 0 (planar)"
+    if not chk.zero:
+        return Verdict("7", Kind.FAILS, "right side differs from the y moment of the joint "
+                       "reaction about the COG", correct=f"right side = {sp.sstr(torque_y)}",
+                       counterexample=f"at {_show(chk.point)}: {sp.N(chk.value, 6)}")
+    for cmp, form in ((in_plane, "exact form at beta = 0"), (approx, "'~=' form")):
+        if not cmp.ok:
+            return Verdict("7", Kind.FAILS, f"{form} vs the planar moment balance: {cmp.how}",
+                           correct=correct, counterexample=cmp.counterexample)
     return Verdict("7", Kind.EXACT,
                    f"right side - y moment of the joint reaction about the COG (3-D) "
-                   f"{chk.method}; '~=' form = ({ratio}) x planar moment balance",
-                   detail="left side I alpha'' + c alpha' is the planar rate of angular momentum; "
-                          "exact for a point-mass rod (I = 0) in 3-D", checks=(chk,))
+                   f"{chk.method}; exact form at beta = 0 and '~=' form vs the planar moment "
+                   f"balance: {approx.how}",
+                   detail="the left side I alpha'' + c alpha' is checked in the plane only "
+                          "(beta = 0); in 3-D only the right side is compared",
+                   checks=(chk, *in_plane.checks, *approx.checks))
 
 
 @_check("9")
@@ -217,55 +319,67 @@ for _key, _plane_name, _which, _assume in [
 # --- Eqs. 16-20: wheels --------------------------------------------------------------------
 
 def _balance_eqs(fx: sp.Expr, fy: sp.Expr) -> list[sp.Expr]:
-    """Derived balance residuals in the printed order: moment, x force, y force."""
+    """Derived balance residuals: moment, x force, y force."""
     B = wheels.derive().balance
     f = sp.Matrix([S.F1, S.F2, S.F3])
     net = B * f
     return [S.L * net[2], net[0] - fx, net[1] - fy]
 
 
-def _eq_balance(key: str, fx: sp.Expr, fy: sp.Expr, order: tuple[int, int, int]) -> Verdict:
+def _eq_balance(key: str, fx: sp.Expr, fy: sp.Expr) -> Verdict:
     derived = _balance_eqs(fx, fy)
-    printed = P.printed(int(key)).eqs
-    ratios = []
-    for p_eq, idx in zip(printed, order, strict=True):
-        ok, ratio = proportional(residual(p_eq), derived[idx])
-        if not ok:
-            return Verdict(key, Kind.FAILS, f"balance row differs: ratio {ratio}")
-        ratios.append(str(ratio))
-    return Verdict(key, Kind.EXACT, "each printed row = (" + ", ".join(ratios) +
-                   ") x the derived moment / force balance of three omni-wheels at 90, -30, "
-                   "210 deg with counter-clockwise drive directions")
+    printed = [residual(e) for e in P.printed(int(key)).eqs]
+    cmp = same_system(printed, derived)
+    what = ("the printed system and the derived moment / force balance of three omni-wheels "
+            "at 90, -30, 210 deg with counter-clockwise drive directions")
+    if not cmp.ok:
+        return Verdict(key, Kind.FAILS, f"{what}: {cmp.how}", checks=cmp.checks,
+                       correct="; ".join(f"{sp.sstr(d)} = 0" for d in derived),
+                       counterexample=cmp.counterexample)
+    return Verdict(key, Kind.ASSUMPTION, f"{what}: {cmp.how} ({cmp.methods})",
+                   assumption="fig3", checks=cmp.checks)
 
 
 @_check("16")
 def eq16() -> Verdict:
     """Balance for motion along x."""
-    return _eq_balance("16", S.F_x, 0, (0, 1, 2))
+    return _eq_balance("16", S.F_x, 0)
 
 
 @_check("18")
 def eq18() -> Verdict:
     """Balance for motion along y."""
-    return _eq_balance("18", 0, S.F_y, (0, 2, 1))
+    return _eq_balance("18", 0, S.F_y)
+
+
+_WHEEL_NAMES = {"17": (P.F1x, P.F2x, P.F3x), "19": (P.F1y, P.F2y, P.F3y),
+                "20": (S.F1, S.F2, S.F3)}
 
 
 def _eq_alloc(key: str, fx: sp.Expr, fy: sp.Expr) -> Verdict:
     printed = P.PRINTED[key]
+    names = _WHEEL_NAMES[key.partition(":")[0]]
     derived = wheels.derive().wheel_forces(fx, fy)
-    diffs = [sp.simplify(p.rhs - d) for p, d in zip(printed.eqs, derived, strict=True)]
-    if all(dd == 0 for dd in diffs):
-        return Verdict(key, Kind.EXACT, "printed wheel forces - inverse of the derived "
-                       "balance (zero yaw moment) simplify to 0")
-    forces = sp.Matrix([p.rhs for p in printed.eqs])
-    net = wheels.derive().platform_force(forces).subs({S.F_x: 0, S.F_y: 1, S.L: sp.Rational(1, 5)})
-    test = {S.F_x: 0, S.F_y: 1}
+    correct = "; ".join(f"{n} = {sp.sstr(d)}" for n, d in zip(names, derived, strict=True))
+    exprs = [residual(e).xreplace(dict(zip(names, derived, strict=True))) for e in printed.eqs]
+    v = _zero(key, exprs, "printed wheel forces with the inverse of the derived balance "
+              "(zero yaw moment) substituted", correct, kind=Kind.ASSUMPTION,
+              assumption="fig3")
+    if v.kind is not Kind.FAILS:
+        return v
+    sol = sp.solve([residual(e) for e in printed.eqs], names, dict=True)
+    if len(sol) != 1 or set(sol[0]) != set(names):
+        return Verdict(key, Kind.FAILS, "the printed relations do not determine the wheel "
+                       "forces", correct=correct, counterexample=v.counterexample)
+    forces = sp.Matrix([sol[0][n] for n in names])
+    test = {S.F_x: 0 if fx == 0 else 1, S.F_y: 1 if fy != 0 else 0}
+    net = wheels.derive().platform_force(forces).subs({**test, S.L: sp.Rational(1, 5)})
     return Verdict(
-        key, Kind.FAILS, "printed wheel forces - derived do not vanish",
-        correct="; ".join(f"F{i + 1} = {sp.nsimplify(d)}" for i, d in enumerate(derived)),
-        counterexample=(f"F_x = 0, F_y = 1 N: printed forces {[str(f.subs(test)) for f in forces]}"
-                        f" give net (F_x, F_y, yaw) = ({', '.join(f'{float(v):.4f}' for v in net)})"
-                        " instead of (0, 1, 0)"))
+        key, Kind.FAILS, "printed wheel forces - derived do not vanish", correct=correct,
+        counterexample=(f"F_x = {test[S.F_x]}, F_y = {test[S.F_y]} N: printed forces "
+                        f"{[str(f.subs(test)) for f in forces]} give net (F_x, F_y, yaw) = "
+                        f"({', '.join(f'{float(n):.4f}' for n in net)}) instead of "
+                        f"({test[S.F_x]}, {test[S.F_y]}, 0)"))
 
 
 @_check("17")
@@ -281,18 +395,32 @@ for _reading in ("1/3", "1/sqrt3"):
 
 # --- Eqs. 23-29: feedback linearization ------------------------------------------------------
 
+def _xdd() -> sp.Expr:
+    return S.x.diff(S.t, 2)
+
+
+def _add() -> sp.Expr:
+    return S.alpha.diff(S.t, 2)
+
+
+def _feedback_names() -> dict:
+    """The printed names of the feedback linearization -> their derived expressions."""
+    fl = feedback.derive()
+    return {P.u: fl.u, P.phi: fl.phi}
+
+
 @_check("23")
 def eq23() -> Verdict:
     """Platform acceleration from the rod equation."""
     fl = feedback.derive()
-    full = _plane("xz")
-    xdd = S.x.diff(S.t, 2)
-    general = sp.solve(full.eq_rod, xdd)[0]
-    v = _zero("23", [P.printed(23).eqs[0].rhs - fl.platform_acc_from_rod],
-              "x'' solved from the derived rod equation (cos alpha != 0)",
+    general = sp.solve(_plane("xz").eq_rod, _xdd())[0]
+    r = residual(P.printed(23).eqs[0])
+    v = _zero("23", [r.subs(_xdd(), fl.platform_acc_from_rod)],
+              "x'' solved from the derived rod equation (cos alpha != 0), in the printed "
+              "relation", f"x'' = {sp.sstr(fl.platform_acc_from_rod)}",
               kind=Kind.ASSUMPTION, assumption="3")
-    if v.kind is Kind.ASSUMPTION and zero_check(P.printed(23).eqs[0].rhs - general).zero:
-        return Verdict("23", Kind.EXACT, v.method)
+    if v.kind is Kind.ASSUMPTION and zero_check(r.subs(_xdd(), general)).zero:
+        return Verdict("23", Kind.EXACT, v.method, checks=v.checks)
     return v
 
 
@@ -301,39 +429,35 @@ def eq24() -> Verdict:
     """The force in terms of alpha'' and alpha'' in terms of the force."""
     fl = feedback.derive()
     mdl = _plane("xz", True)
-    xdd = S.x.diff(S.t, 2)
-    first = residual(P.printed(24).eqs[0])
-    derived_first = mdl.eq_platform.subs(xdd, fl.platform_acc_from_rod)
-    ok, ratio = proportional(first, derived_first)
-    v = _zero("24", [P.printed(24).eqs[1].rhs - fl.angle_acc],
-              f"first form = ({ratio}) x derived platform equation with Eq. 23 substituted; "
-              "second form: alpha'' solved from the derived model", kind=Kind.ASSUMPTION,
-              assumption="3")
-    return v if ok else Verdict("24", Kind.FAILS, f"first form: ratio {ratio}")
-
-
-def _printed_u_phi() -> tuple[sp.Expr, sp.Expr]:
-    e = P.printed(26).eqs
-    return S.l * e[0].rhs, e[1].rhs
+    derived_first = mdl.eq_platform.subs(_xdd(), fl.platform_acc_from_rod)
+    cmp = same_equation(residual(P.printed(24).eqs[0]), derived_first)
+    if not cmp.ok:
+        return Verdict("24", Kind.FAILS, f"first form: {cmp.how}", checks=cmp.checks,
+                       correct=f"{sp.sstr(sp.factor(derived_first))} = 0",
+                       counterexample=cmp.counterexample)
+    return _zero("24", [residual(P.printed(24).eqs[1]).subs(_add(), fl.angle_acc)],
+                 f"first form vs the derived platform equation with Eq. 23 substituted: "
+                 f"{cmp.how}; second form with alpha'' solved from the derived model",
+                 f"alpha'' = {sp.sstr(fl.angle_acc)}", kind=Kind.ASSUMPTION, assumption="3")
 
 
 @_check("25")
 def eq25() -> Verdict:
-    """Alpha'' = u/l + phi with u and phi of Eq. 26."""
-    u, phi = _printed_u_phi()
-    rhs = P.printed(25).eqs[0].rhs.subs({P.u: u, P.phi: phi})
-    return _zero("25", [rhs - feedback.derive().angle_acc],
-                 "u/l + phi (printed Eq. 26) vs derived alpha''", kind=Kind.ASSUMPTION,
-                 assumption="3")
+    """Alpha'' = u/l + phi with the derived u and phi."""
+    fl = feedback.derive()
+    r = residual(P.printed(25).eqs[0]).subs(_add(), fl.angle_acc).subs(_feedback_names())
+    return _zero("25", [r], "derived alpha'', u and phi in the printed relation",
+                 f"alpha'' = u/l + phi with u = {sp.sstr(fl.u)}, phi = {sp.sstr(fl.phi)}",
+                 kind=Kind.ASSUMPTION, assumption="3")
 
 
 @_check("26")
 def eq26() -> Verdict:
     """The split of alpha'' into u/l (force, gravity) and phi (velocity)."""
     fl = feedback.derive()
-    u, phi = _printed_u_phi()
-    return _zero("26", [u - fl.u, phi - fl.phi],
-                 "printed u and phi vs the derived split of l alpha'' = u + l phi by powers of l",
+    exprs = [residual(e).subs(_feedback_names()) for e in P.printed(26).eqs]
+    return _zero("26", exprs, "the derived split of l alpha'' = u + l phi by powers of l "
+                 "in both printed relations", f"u = {sp.sstr(fl.u)}; phi = {sp.sstr(fl.phi)}",
                  kind=Kind.ASSUMPTION, assumption="3",
                  detail="the split is the one that keeps both u and phi free of l")
 
@@ -342,16 +466,17 @@ def eq26() -> Verdict:
 def eq27() -> Verdict:
     """x1 = alpha, x2 = alpha': x1' = x2."""
     e = P.printed(27).eqs[0]
-    return _zero("27", [residual(e)], "definition x1 = alpha, x2 = alpha'")
+    return _zero("27", [residual(e).doit()], "definition x1 = alpha, x2 = alpha'",
+                 "alpha' = alpha'")
 
 
 @_check("28")
 def eq28() -> Verdict:
     """x2' = u/l + phi."""
-    u, phi = _printed_u_phi()
-    e = P.printed(28).eqs[0]
-    return _zero("28", [e.rhs.subs({P.u: u, P.phi: phi}) - feedback.derive().angle_acc],
-                 "u/l + phi vs derived alpha''", kind=Kind.ASSUMPTION, assumption="3")
+    fl = feedback.derive()
+    r = residual(P.printed(28).eqs[0]).subs(_add(), fl.angle_acc).subs(_feedback_names())
+    return _zero("28", [r], "derived alpha'', u and phi in the printed relation",
+                 "x2' = u/l + phi", kind=Kind.ASSUMPTION, assumption="3")
 
 
 @_check("29")
@@ -359,27 +484,25 @@ def eq29() -> Verdict:
     """The force that realizes u."""
     fl = feedback.derive()
     law = fl.force_law.subs(fl.u_sym, P.u)
-    return _zero("29", [P.printed(29).eqs[0].rhs - law],
-                 "printed F_x(u) vs the derived inverse of u(F_x) (singular at cos alpha = 0)")
+    return _zero("29", [residual(P.printed(29).eqs[0]).subs(S.F_x, law)],
+                 "the derived inverse of u(F_x) in the printed relation (singular at "
+                 "cos alpha = 0)", f"F_x = {sp.sstr(law)}")
 
 
 # --- Eqs. 46-47: sensor --------------------------------------------------------------------
 
-def _eq_sensor(key: str, volt: sp.Symbol) -> Verdict:
+def _eq_sensor(key: str, angle: sp.Expr, volt: sp.Symbol) -> Verdict:
     derived = sensor.angle_from_voltage(v=volt)
-    printed = P.printed(int(key)).eqs[0].rhs
-    general = zero_check(printed - derived)
-    v = _zero(key, [printed - derived.subs(S.span, sp.pi / 3)],
-              "printed vs linear potentiometer interpolation with travel Theta = pi/3",
-              kind=Kind.ASSUMPTION,
-              assumption="a linear potentiometer whose travel V_min..V_max spans pi/3 rad "
-                         "(+-30 deg), upright at mid-travel",
+    r = residual(P.printed(int(key)).eqs[0])
+    v = _zero(key, [r.subs(angle, derived.subs(S.span, sp.pi / 3))],
+              "linear potentiometer interpolation with travel Theta = pi/3 in the printed "
+              "relation", f"{angle.func} = {sp.sstr(derived.subs(S.span, sp.pi / 3))}",
+              kind=Kind.ASSUMPTION, assumption="travel",
               detail=f"10-bit ADC over that travel: {float(sensor.resolution(10)):.3e} rad a step")
-    if general.zero:
-        return Verdict(key, Kind.EXACT, v.method)
+    if v.kind is not Kind.FAILS and zero_check(r.subs(angle, derived)).zero:
+        return Verdict(key, Kind.EXACT, v.method, checks=v.checks)
     return v
 
 
-CHECKS["46"] = cache(lambda: _eq_sensor("46", S.V_pot))
-CHECKS["47"] = cache(lambda: _eq_sensor("47", P.Vy))
-
+CHECKS["46"] = cache(lambda: _eq_sensor("46", S.alpha, S.V_pot))
+CHECKS["47"] = cache(lambda: _eq_sensor("47", S.beta, P.Vy))

@@ -1,9 +1,10 @@
 """What the paper's decoupling into two planar pendulums keeps and what it drops.
 
-Three statements about the coupled model (``derive.coupled``) under assumption (3):
+Three statements about the coupled model (``derive.coupled``):
 
-* with ``beta = beta' = 0`` and ``F_y = 0`` it is exactly the x-z model (Eqs. 12-13);
-* its linearization about upright equals that of the two decoupled planes;
+* with the other plane at rest (e.g. ``beta = beta' = 0``, ``F_y = 0``) it is exactly the
+  planar model of each plane, with ``I, c, k`` symbolic (Eqs. 10-11; Eqs. 12-15 under (3));
+* under assumption (3), its linearization about upright equals that of the two decoupled planes;
 * the accelerations differ from the decoupled ones first at third order in the small
   quantities (angles, rates, forces), by the terms :func:`dropped_terms` writes out.
 """
@@ -30,20 +31,31 @@ def decoupled_accelerations() -> list[sp.Expr]:
             xz.accelerations[S.alpha.diff(S.t, 2)], yz.accelerations[S.beta.diff(S.t, 2)]]
 
 
-@cache
-def reduction_residual() -> sp.Matrix:
-    """The 3-D equations ``M q'' - f`` at ``beta = beta' = 0, F_y = 0`` (should be 0).
+OTHER_PLANE = {
+    # plane: the other plane's angle, platform coordinate and force, held at rest / zero
+    "xz": (S.beta, S.y, S.F_y),
+    "yz": (S.alpha, S.x, S.F_x),
+}
 
-    ``q''`` is the planar x-z model's ``(x'', 0, alpha'', 0)``: since the mass matrix is
-    invertible, a zero residual means the 3-D accelerations are exactly the planar ones,
-    with ``y'' = beta'' = 0``. Returned unsimplified; ``identity.is_zero`` decides it.
+
+@cache
+def reduction_residual(plane: str = "xz", general: bool = True) -> sp.Matrix:
+    """The 3-D equations ``M q'' - f`` with the other plane at rest (should be 0).
+
+    For ``"xz"``: ``beta = beta' = 0``, ``y' = 0``, ``F_y = 0``, and ``q''`` the planar x-z
+    model's ``(x'', 0, alpha'', 0)``; ``"yz"`` likewise. With ``general`` the rod inertia and
+    both frictions stay symbolic (``I, c, k``) in both models; otherwise both use assumption
+    (3). Since the mass matrix is invertible, a zero residual means the 3-D accelerations are
+    exactly the planar ones, with the other plane's accelerations 0. Returned unsimplified;
+    ``identity.zero_check`` decides it.
     """
-    mdl = coupled.derive().subs(PAPER)
-    at = {S.beta.diff(S.t): 0, S.y.diff(S.t): 0, S.F_y: 0}
-    mdl = mdl.subs(at).subs({S.beta: 0})
-    xz = planar.paper_model("xz").accelerations
-    qdd = sp.Matrix([xz[S.x.diff(S.t, 2)], 0, xz[S.alpha.diff(S.t, 2)], 0])
-    return mdl.mass_matrix * qdd - mdl.forcing
+    other_angle, other_coord, other_force = OTHER_PLANE[plane]
+    mdl = coupled.derive() if general else coupled.derive().subs(PAPER)
+    at = {other_angle.diff(S.t): 0, other_coord.diff(S.t): 0, other_force: 0}
+    mdl = mdl.subs(at).subs({other_angle: 0})
+    acc = (planar.derive(plane) if general else planar.paper_model(plane)).accelerations
+    qdd = [acc.get(v.diff(S.t, 2), 0) for v in S.OMIP_Q]
+    return mdl.mass_matrix * sp.Matrix(qdd) - mdl.forcing
 
 
 @cache

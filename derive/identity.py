@@ -1,9 +1,10 @@
 """Deciding whether an expression is identically zero: proof first, numbers second.
 
-``zero_check`` first tries an exact decision (:func:`trig_reduce`), then SymPy's
-``simplify``; if neither reaches 0 it evaluates the expression at random points with 50
-significant digits. The result records which settled it, so the verification report can say
-how each equation was checked.
+``zero_check`` first tries an exact decision (:func:`trig_reduce`); where that cannot
+decide, it evaluates the expression at random points with 50 significant digits and says so
+(SymPy's ``simplify`` decides nothing here: its failure to reach 0 proves nothing). The
+result records which settled it, so the verification report can say how each equation was
+checked.
 
 :func:`trig_reduce` is a decision procedure for the expressions of this model, which are
 rational in the coordinates, rates, parameters and the sines and cosines of the angles:
@@ -36,8 +37,8 @@ REDUCED = "reduces to 0 (exact, modulo sin^2 + cos^2 = 1)"
 class ZeroCheck:
     """Outcome of :func:`zero_check`.
 
-    ``proved`` is True when an exact route decided (reduction or simplification reached 0, or
-    the complete reduction did not); ``zero`` is True when the expression is zero (proved, or
+    ``proved`` is True when the exact reduction decided (it reached 0, or it was complete
+    and did not); ``zero`` is True when the expression is zero (proved, or
     zero to ``ZERO_TOL`` at every sample); ``point`` and ``value`` give a counterexample when
     it is not.
     """
@@ -122,13 +123,8 @@ def trig_reduce(expr: sp.Expr) -> TrigReduction:
 
 
 def is_zero(expr: sp.Expr) -> bool:
-    """Exact test: :func:`trig_reduce`, then ``simplify`` when the reduction cannot decide."""
-    red = trig_reduce(expr)
-    if red.zero:
-        return True
-    if red.complete:
-        return False
-    return sp.simplify(expr) == 0
+    """``zero_check(expr).zero``: exact where the reduction decides, else 50-digit samples."""
+    return zero_check(expr).zero
 
 
 def evaluate(expr: sp.Expr, points: list[dict]) -> list[sp.Expr]:
@@ -158,8 +154,13 @@ def evaluate(expr: sp.Expr, points: list[dict]) -> list[sp.Expr]:
     return out
 
 
-def zero_check(expr: sp.Expr, samples: int = 6, seed: int = 0, simplify: bool = True) -> ZeroCheck:
-    """Decide whether ``expr`` is identically zero."""
+def zero_check(expr: sp.Expr, samples: int = 6, seed: int = 0) -> ZeroCheck:
+    """Decide whether ``expr`` is identically zero.
+
+    The exact reduction (:func:`trig_reduce`) decides when it reaches 0, or when it is
+    complete; otherwise ``expr`` is evaluated at ``samples`` random points with ``DIGITS``
+    digits, and the result says so (``proved`` False).
+    """
     expr = sp.sympify(expr)
     red = trig_reduce(expr)
     if red.zero:
@@ -170,14 +171,7 @@ def zero_check(expr: sp.Expr, samples: int = 6, seed: int = 0, simplify: bool = 
                if roots else "")
             + ", modulo sin^2 + cos^2 = 1)")
         return ZeroCheck(zero=True, proved=True, method=method)
-    if simplify and not red.complete:
-        s = sp.simplify(expr)
-        if s == 0:
-            return ZeroCheck(zero=True, proved=True, method="simplifies to 0")
-        expr_n = s
-    else:
-        expr_n = expr
-    plain, _ = to_plain(expr_n)
+    plain, _ = to_plain(expr)
     free = sorted(plain.free_symbols, key=str)
     rng = random.Random(seed)
     # a complete reduction that is not 0 is a proof of "not zero": then look harder for a

@@ -10,6 +10,7 @@ import sympy as sp
 from derive import backstepping as BS
 from derive import drift, linearize
 from derive import symbols as S
+from derive.identity import zero_check
 
 
 def _m(expr: sp.Basic) -> str:
@@ -24,12 +25,17 @@ def controller_section() -> list[str]:
     charpoly = sp.factor(A.charpoly(s).as_expr())
     eig_t1 = [sp.nsimplify(e.subs(S.table1())) for e in BS.error_eigenvalues()]
     dv = BS.platform_drift()
+    closed = BS.closed_loop_lyapunov()
+    proofs = [zero_check(closed[k]) for k in ("V2", "V3")]
+    how = ("each " + "; ".join(sorted({c.method for c in proofs}))
+           if all(c.zero for c in proofs) else "do NOT reduce to 0")
     out = [
         "## The controller: what the proof needs and what it covers\n",
         ("The design was carried out again by recipe (`derive/backstepping.py`) from the derived "
         "model, for a general reference `x_r(t)`. Along the real closed loop, the model's "
         "`alpha''(F)` driven by the force of Eq. 29, `V2' + K1 x_e^2 + K2 e_b^2` (known l, "
-        "Eq. 40) and `V3' + K1 x_e^2 + K2 e_b^2` (unknown l, Eqs. 43 and 45) simplify to 0.\n"),
+        f"Eq. 40) and `V3' + K1 x_e^2 + K2 e_b^2` (unknown l, Eqs. 43 and 45): {how}. This is "
+        "the planar model of assumption (3).\n"),
         ("- The argument needs `K1, K2 > 0` (negative definiteness), `lambda > 0` and `l > 0` "
         "(V3 positive definite), `cos alpha != 0` (the force law, Eq. 29, divides by it) and a "
         "constant `l` (`ltilde' = -lhat'`). It is a proof for the planar model under "

@@ -68,6 +68,14 @@ V_pot = _param("V_x", "potentiometer voltage", "V")
 V_min = _param("V_min", "potentiometer voltage at one end of its travel", "V")
 V_max = _param("V_max", "potentiometer voltage at the other end of its travel", "V")
 
+PARAMETERS = frozenset({M, m, l, g, I, c, k, L, K1, K2, lam, span, V_min, V_max})
+"""The model's constants: a verdict may scale an equation by a function of these only.
+
+Everything else in an equation (coordinates, rates, accelerations, forces, reactions,
+inputs, wheel forces, voltages, controller signals) is an unknown: two equations are the
+same only when they agree for every value of their unknowns.
+"""
+
 # Generalized coordinates (functions of time).
 x, y, alpha, beta = dynamicsymbols("x y alpha beta", real=True)
 for _s, _d, _u in (

@@ -14,10 +14,19 @@ import numpy as np
 from omip.metrics import SETTLE_ANGLE, SETTLE_RATE, settling_time, summary_after
 from omip.simulate import Simulation
 
-__all__ = ["CLAIMS", "Claim", "Finding", "evaluate", "lhat0_for"]
+__all__ = ["CLAIMS", "Claim", "Finding", "evaluate", "experiment_caveat", "lhat0_for"]
 
+PRINTED_SETTLING = 4.0
+"""The paper's 'about 4 s' [s]."""
 CONVERGE_BY = 5.0
-"""'about 4 s' is read as: settled no later than 4 s + 25 %."""
+"""'about 4 s' is read as: settled no later than 4 s + 25 %. One-sided: a run that settles
+much faster also passes, so the verdict states the ratio to the printed 4 s."""
+SATURATED_FRACTION = 0.05
+"""A virtual experiment whose wheels sit at ``force_max`` for more than this fraction of
+the samples after ``CONVERGE_BY`` is saturated: it is no evidence for or against a claim."""
+RUNAWAY_SPEED = 0.5
+"""A virtual experiment whose platform ends faster than this [m/s] is running away: no
+evidence either."""
 LHAT_TOL = 0.05
 """Tolerance on a final estimate l^ [m] for the simulation claims."""
 EXPERIMENT_LHAT_TOL = 0.1
@@ -37,9 +46,11 @@ class Claim:
 
 CLAIMS = (
     Claim("e_b_to_zero", "Fig. 11", "the tracking errors e_b in both planes go to zero from "
-          "about 4 s", f"|e_b| < {SETTLE_RATE:g} rad/s in both planes from t <= {CONVERGE_BY:g} s"),
+          "about 4 s", f"|e_b| < {SETTLE_RATE:g} rad/s in both planes from t <= {CONVERGE_BY:g} s "
+          "(one-sided: settling faster than 4 s also passes; the verdict gives the ratio)"),
     Claim("angles_to_zero", "Figs. 12, 13", "the projection angles converge to zero after "
-          "about 4 s", f"|alpha|, |beta| < {SETTLE_ANGLE:g} rad from t <= {CONVERGE_BY:g} s"),
+          "about 4 s", f"|alpha|, |beta| < {SETTLE_ANGLE:g} rad from t <= {CONVERGE_BY:g} s "
+          "(one-sided: settling faster than 4 s also passes; the verdict gives the ratio)"),
     Claim("forces_to_zero", "Fig. 14", "the wheel forces become zero once the angle errors "
           "are zero", f"max |F_i| < 1e-3 N for t >= {CONVERGE_BY:g} s"),
     Claim("lhat_simulation", "Fig. 16", "the estimate l^ converges to 0.57 m (x-z) and "
@@ -47,7 +58,9 @@ CLAIMS = (
           f"final l^ within {LHAT_TOL:g} m of 0.57 (x-z) and 0.18 (y-z)"),
     Claim("experiment_angles", "Figs. 12, 13", "the experiment stays within +-0.025 rad of "
           "the simulation", f"virtual experiment within 0.025 rad of the simulation for "
-          f"t >= {CONVERGE_BY:g} s", "experiment"),
+          f"t >= {CONVERGE_BY:g} s; a run saturated (wheels at force_max more than "
+          f"{SATURATED_FRACTION:.0%} of the time) or running away (final speed > "
+          f"{RUNAWAY_SPEED:g} m/s) is inconclusive", "experiment"),
     Claim("experiment_forces", "Fig. 15", "in the experiment the wheel forces stay within "
           "+-0.04 (printed unit N m)", f"virtual experiment: max |F_i| <= 0.04 N for "
           f"t >= {CONVERGE_BY:g} s", "experiment"),
@@ -65,19 +78,27 @@ class Finding:
     holds: bool | None  # None: could not be measured (e.g. the run stopped early)
     measured: str
     values: dict
+    qualifier: str = ""  # what the verdict word alone would overstate
+    inconclusive: bool = False  # the run is no evidence (saturated, running away)
 
     @property
     def verdict(self) -> str:
-        """The verdict word.
+        """The verdict, e.g. 'reproduced (one-sided: 0.46x the printed 4 s)'.
 
         'reproduced' / 'not reproduced' (simulation), 'consistent' / 'not consistent'
-        (experiment, against the virtual experiment), or 'not measurable'.
+        (experiment, against the virtual experiment), 'inconclusive' (the virtual experiment
+        is saturated or running away, so its numbers say nothing about the claim), or
+        'not measurable'; a qualifier in parentheses where the word alone claims more.
         """
         if self.holds is None:
-            return "not measurable"
-        if self.claim.kind == "experiment":
-            return "consistent" if self.holds else "not consistent"
-        return "reproduced" if self.holds else "not reproduced"
+            word = "not measurable"
+        elif self.inconclusive:
+            word = "inconclusive"
+        elif self.claim.kind == "experiment":
+            word = "consistent" if self.holds else "not consistent"
+        else:
+            word = "reproduced" if self.holds else "not reproduced"
+        return f"{word} ({self.qualifier})" if self.qualifier else word
 
     def as_dict(self) -> dict:
         """JSON-ready form."""
@@ -97,9 +118,16 @@ def _settle_claim(claim: Claim, sim: Simulation, names: tuple[str, str], tol: fl
     holds = all(t is not None and t <= CONVERGE_BY for t in times)
     if sim.event is not None:
         holds = False
-    measured = (f"settled ({unit}) at {_fmt(times[0])} (x-z) and {_fmt(times[1])} (y-z)")
-    return Finding(claim, holds, measured, {"settling_time": dict(zip(("xz", "yz"), times,
-                                                                       strict=True))})
+    ratios = [None if t is None else t / PRINTED_SETTLING for t in times]
+    shown = " and ".join(f"{r:.2f}x" for r in ratios if r is not None)
+    measured = (f"settled ({unit}) at {_fmt(times[0])} (x-z) and {_fmt(times[1])} (y-z)"
+                + (f": {shown} the printed {PRINTED_SETTLING:g} s" if shown else ""))
+    qualifier = (f"one-sided: {shown} the printed {PRINTED_SETTLING:g} s"
+                 if holds and shown else "")
+    return Finding(claim, holds, measured,
+                   {"settling_time": dict(zip(("xz", "yz"), times, strict=True)),
+                    "ratio_to_printed": dict(zip(("xz", "yz"), ratios, strict=True))},
+                   qualifier)
 
 
 def _final_lhat(sim: Simulation) -> tuple[float, float]:
@@ -148,6 +176,24 @@ def evaluate(sim: Simulation, experiment: Simulation | None,
     return out
 
 
+def experiment_caveat(exp: Simulation) -> str:
+    """Why the virtual experiment is no evidence ('' when it is): saturated or running away."""
+    late = exp.t >= CONVERGE_BY
+    reasons = []
+    if late.any():
+        wheels = np.max(np.abs(np.vstack([exp.s[n] for n in ("F1", "F2", "F3")])), axis=0)
+        at_limit = float(np.mean(wheels[late] >= exp.params.force_max * (1 - 1e-9)))
+        if at_limit > SATURATED_FRACTION:
+            reasons.append(f"wheels at their {exp.params.force_max:g} N limit {at_limit:.0%} "
+                           f"of the time after {CONVERGE_BY:g} s")
+    speed = float(np.hypot(exp.x["xdot"][-1], exp.x["ydot"][-1]))
+    travel = float(np.hypot(exp.x["x"][-1], exp.x["y"][-1]))
+    if speed > RUNAWAY_SPEED:
+        reasons.append(f"platform running away ({speed:.3g} m/s at the end, {travel:.3g} m "
+                       "from the start)")
+    return "; ".join(reasons)
+
+
 def _experiment_findings(by: dict, sim: Simulation,
                          exp: Simulation | None) -> list[Finding]:
     keys = ("experiment_angles", "experiment_forces", "experiment_lhat")
@@ -163,14 +209,19 @@ def _experiment_findings(by: dict, sim: Simulation,
     lx, ly = _final_lhat(exp)
     lhat_ok = abs(lx - 0.68) <= EXPERIMENT_LHAT_TOL and abs(ly - 0.3) <= EXPERIMENT_LHAT_TOL
     alive = exp.event is None
-    return [
-        Finding(by["experiment_angles"], dev_ok if alive else False,
-                f"max deviation {_fmt(devs['alpha'], 'rad')} (alpha), "
-                f"{_fmt(devs['beta'], 'rad')} (beta)", {"max_deviation": devs}),
-        Finding(by["experiment_forces"], None if late is None else late <= 0.04 and alive,
-                f"max |F_i| for t >= {CONVERGE_BY:g} s: {_fmt(late, 'N')}",
-                {"max_wheel_force_late": late}),
-        Finding(by["experiment_lhat"], lhat_ok and alive,
-                f"final l^ {lx:.3f} m (x-z), {ly:.3f} m (y-z)",
-                {"final_lhat": {"xz": lx, "yz": ly}}),
+    caveat = experiment_caveat(exp)
+    extra = f"; no evidence: {caveat}" if caveat else ""
+    found = [
+        (by["experiment_angles"], dev_ok if alive else False,
+         (f"max deviation {_fmt(devs['alpha'], 'rad')} (alpha), "
+         f"{_fmt(devs['beta'], 'rad')} (beta)"), {"max_deviation": devs}),
+        (by["experiment_forces"], None if late is None else late <= 0.04 and alive,
+         f"max |F_i| for t >= {CONVERGE_BY:g} s: {_fmt(late, 'N')}",
+         {"max_wheel_force_late": late}),
+        (by["experiment_lhat"], lhat_ok and alive,
+         f"final l^ {lx:.3f} m (x-z), {ly:.3f} m (y-z)", {"final_lhat": {"xz": lx, "yz": ly}}),
     ]
+    # a saturated or runaway run cannot support a claim; one that fails it still fails
+    return [Finding(claim, holds, measured + extra, {**values, "caveat": caveat},
+                    inconclusive=bool(caveat) and bool(holds))
+            for claim, holds, measured, values in found]

@@ -118,7 +118,8 @@ def report_markdown(metrics: dict, sim: Simulation, exp: Simulation | None) -> s
         lines.append("| " + " | ".join(_cell(x) for x in cells) + " |")
     lines += ["", ("Experiment claims are compared with the virtual experiment (a model of the "
               "hardware, not the robot): *consistent* means the model's numbers fall inside "
-              "the paper's reported bounds."), ""]
+              "the paper's reported bounds; *inconclusive* means they do, but the run is "
+              "saturated or running away, which is no evidence of consistency."), ""]
     lines += _sweep_section(metrics["lhat0_sweep"])
     lines += ["## Measured", "", "| quantity | x-z | y-z |", "|---|---|---|"]
     for key, label in (("settling_time_angle", "settling time |angle| < 1e-3 rad [s]"),

@@ -29,7 +29,7 @@ def test_lyapunov_identity_fails_with_friction():
     force = fl.force_law.subs(fl.u_sym, BS.in_state(des.u_known, des))
     dV = des.V2.diff(S.t).subs(add, acc.subs(S.F_x, force)).subs({S.I: 0, S.k: 0})
     res = dV + S.K1 * des.x_e**2 + S.K2 * des.e_b**2
-    assert not zero_check(res, simplify=False).zero
+    assert not zero_check(res).zero
 
 
 def test_error_dynamics_closed_form():

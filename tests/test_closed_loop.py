@@ -34,7 +34,7 @@ def test_closed_loop_equals_plant_of_controller():
     exprs, composed = _composition(full=False)
     joint = [exprs[2], exprs[3], exprs[4], exprs[5], exprs[6], exprs[7]]
     for mine, ref in zip(joint, composed, strict=True):
-        check = zero_check(mine - ref, samples=8, simplify=False)
+        check = zero_check(mine - ref, samples=8)
         assert check.zero, check
 
 
@@ -42,7 +42,7 @@ def test_the_cancellation_needs_assumption_3():
     """With rod inertia I (Eqs. 10-11), alpha'' is no longer u/l + phi."""
     exprs, composed = _composition(full=True)
     with_inertia = composed[1].subs({S.c: 0, S.k: 0})
-    check = zero_check(exprs[3] - with_inertia, samples=4, simplify=False)
+    check = zero_check(exprs[3] - with_inertia, samples=4)
     assert not check.zero
     assert sp.Symbol("I", positive=True) in with_inertia.free_symbols or S.I in \
         with_inertia.free_symbols

@@ -8,6 +8,7 @@ import sympy as sp
 
 from derive import consistency, coupled, decoupling, geometry, linearize
 from derive import symbols as S
+from derive.identity import is_zero
 
 
 @pytest.mark.parametrize("check", consistency.CONSISTENCY, ids=lambda f: f.__name__)
@@ -55,8 +56,8 @@ def test_dropped_terms_vanish_in_a_single_plane():
     """At beta = beta' = 0, F_y = 0 the x-z accelerations are exact: no dropped terms."""
     reps = {sp.Symbol("beta", real=True): 0, sp.Symbol("betadot", real=True): 0, S.F_y: 0}
     terms = decoupling.dropped_terms().terms
-    assert sp.simplify(terms[0].subs(reps)) == 0
-    assert sp.simplify(terms[2].subs(reps)) == 0
+    assert is_zero(terms[0].subs(reps))
+    assert is_zero(terms[2].subs(reps))
 
 
 def test_planar_linearization_closed_form():
@@ -65,5 +66,5 @@ def test_planar_linearization_closed_form():
     A = sp.Matrix([[0, 0, 1, 0], [0, 0, 0, 1], [0, -m * g / M, 0, 0],
                    [0, (M + m) * g / (M * l), 0, 0]])
     B = sp.Matrix([0, 0, 1 / M, -1 / (M * l)])
-    assert sp.simplify(lin.A - A) == sp.zeros(4, 4)
-    assert sp.simplify(lin.B - B) == sp.zeros(4, 1)
+    assert all(is_zero(e) for e in lin.A - A)
+    assert all(is_zero(e) for e in lin.B - B)

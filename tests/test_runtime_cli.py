@@ -49,9 +49,19 @@ def test_section5_claims_verdicts(main_job):
     """Viet et al. 2012 (DOI 10.1007/s12206-012-0710-2), Section 5, on the generated code."""
     _, out = main_job
     verdicts = {c["key"]: c for c in _strict_json((out / "metrics.json").read_text())["claims"]}
-    assert verdicts["e_b_to_zero"]["verdict"] == "reproduced"
-    assert verdicts["angles_to_zero"]["verdict"] == "reproduced"
+    # one-sided "about 4 s": reproduced, and the verdict says how much faster it settles
+    for key, ratios in (("e_b_to_zero", (0.52, 0.44)), ("angles_to_zero", (0.46, 0.39))):
+        ratio = verdicts[key]["values"]["ratio_to_printed"]
+        assert (ratio["xz"], ratio["yz"]) == pytest.approx(ratios, abs=0.01)
+        assert verdicts[key]["verdict"] == (
+            f"reproduced (one-sided: {ratio['xz']:.2f}x and {ratio['yz']:.2f}x the printed 4 s)")
     assert verdicts["forces_to_zero"]["verdict"] == "reproduced"
+    # the virtual experiment runs away (its wheels touch 2 N only now and then): no evidence
+    caveat = verdicts["experiment_angles"]["values"]["caveat"]
+    assert caveat.startswith("platform running away (5.0")
+    assert "wheels at their" not in caveat
+    assert verdicts["experiment_angles"]["verdict"] == "inconclusive"
+    assert verdicts["experiment_forces"]["verdict"] == "not consistent"
     lhat = verdicts["lhat_simulation"]
     assert lhat["verdict"] == "not reproduced"
     assert lhat["values"]["final_lhat"]["xz"] == pytest.approx(0.748, abs=2e-3)

@@ -102,7 +102,7 @@ def test_taylor_matches_sympy_series(expr):
     got = taylor(expr, eps, order)
     assert len(got) == order + 1
     for n, c in enumerate(got):
-        assert sp.simplify(c - ref.coeff(eps, n)) == 0, n
+        assert is_zero(c - ref.coeff(eps, n)), n
 
 
 def test_taylor_refuses_what_it_cannot_expand():

@@ -1,0 +1,263 @@
+"""Mutation harness: does the test suite notice a wrong sign, constant or operator?
+
+Not a test. Each mutant is one textual change of one line in ``derive/``, ``omip/`` or the C
+templates (a sign, a coefficient, a wheel angle, a gain, a projection bound, the integrator's
+error control, a claim threshold, the noise seeding, the saturation, an emitted C operator,
+a constant of the trig kernel). For each, a fresh copy of the working tree gets the change;
+where it is in ``derive/`` the copy is regenerated first (``python -m derive generate``), so
+the freshness test cannot be what catches it (a generator that refuses, exit 1, counts as
+caught: by the gate). Then the relevant tests run in the copy with ``-x``; the first failing
+test is the catcher.
+
+Usage::
+
+    .venv/bin/python bench/mutants.py            # all mutants, one line each, then the score
+    .venv/bin/python bench/mutants.py --list     # names only
+    .venv/bin/python bench/mutants.py NAME ...   # some of them
+
+Survivors are either killed by a new test or listed in the README with the reason they are
+harmless (equivalent mutants).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+PY = sys.executable
+
+PAPER = ("tests/test_paper_model.py", "tests/test_paper_control.py",
+         "tests/test_model_consistency.py", "tests/test_backstepping.py")
+VERDICTS = ("tests/test_verdicts_wrong_equations.py", "tests/test_paper_model.py",
+            "tests/test_paper_control.py")
+CODEGEN = ("tests/test_casadi_functions.py", "tests/test_closed_loop.py",
+           "tests/test_c_library.py", "tests/test_c_trig.py", "tests/test_equivalence.py")
+RUNTIME = ("tests/test_runtime_simulate.py", "tests/test_runtime_metrics.py",
+           "tests/test_runtime_cli.py", "tests/test_runtime_experiment.py",
+           "tests/test_runtime_iosys.py", "tests/test_runtime_params.py")
+STUDY = ("tests/test_compare.py", "tests/test_designs.py")
+
+
+@dataclass(frozen=True)
+class Mutant:
+    """One change: ``old`` (exactly once in ``path``) becomes ``new``; ``tests`` judge it."""
+
+    name: str
+    path: str
+    old: str
+    new: str
+    tests: tuple[str, ...]
+
+
+M = Mutant
+MUTANTS: tuple[Mutant, ...] = (
+    # --- derive/: the model -------------------------------------------------------------
+    M("rod-gravity-sign", "derive/rod.py", "R - mass * grav * E_Z", "R + mass * grav * E_Z",
+      PAPER),
+    M("rod-friction-sign", "derive/rod.py", "torque - friction * angle.diff(S.t)",
+      "torque + friction * angle.diff(S.t)", PAPER),
+    M("rod-inertia-coefficient", "derive/rod.py", "- inertia * angle.diff(S.t, 2)",
+      "- 2 * inertia * angle.diff(S.t, 2)", PAPER),
+    M("platform-friction-sign", "derive/platform.py", "force - reaction_h - friction",
+      "force - reaction_h + friction", PAPER),
+    M("planar-cog-cos", "derive/planar.py", "sp.cos(ang) * rod.E_Z", "sp.sin(ang) * rod.E_Z",
+      PAPER),
+    M("wheel-angle-rotated", "derive/wheels.py", "WHEEL_ANGLES = (sp.pi / 2,",
+      "WHEEL_ANGLES = (sp.pi / 2 + sp.pi / 12,", PAPER),
+    M("wheel-drive-direction", "derive/wheels.py", "return sp.Matrix([-sp.sin(phi), sp.cos(phi)])",
+      "return sp.Matrix([sp.sin(phi), sp.cos(phi)])", PAPER),
+    M("coupled-inertia", "derive/coupled.py", "S.I / 2 * (dd.T * dd)[0]",
+      "S.I * (dd.T * dd)[0]", PAPER),
+    M("coupled-platform-friction", "derive/coupled.py", "S.F_y - S.k * qd[1]",
+      "S.F_y + S.k * qd[1]", PAPER),
+    M("sensor-midpoint", "derive/sensor.py", "return -travel / 2 + slope * (v - v_min)",
+      "return -travel / 3 + slope * (v - v_min)", PAPER),
+    M("geometry-direction", "derive/geometry.py",
+      "v = sp.Matrix([sp.sin(a) * sp.cos(b), sp.cos(a) * sp.sin(b), sp.cos(a) * sp.cos(b)])",
+      "v = sp.Matrix([sp.sin(a) * sp.cos(b), sp.sin(a) * sp.sin(b), sp.cos(a) * sp.cos(b)])",
+      PAPER),
+    # --- derive/: the controller --------------------------------------------------------
+    M("virtual-control-gain", "derive/backstepping.py",
+      "delta = sp.solve(sp.Eq(dV1_if_x2_is_d, -S.K1 * x_e**2), d)[0]",
+      "delta = sp.solve(sp.Eq(dV1_if_x2_is_d, -2 * S.K1 * x_e**2), d)[0]", PAPER),
+    M("control-law-K2", "derive/backstepping.py",
+      "u_known = sp.solve(sp.Eq(dV2, -S.K1 * Xe**2 - S.K2 * Eb**2), U)[0]",
+      "u_known = sp.solve(sp.Eq(dV2, -S.K1 * Xe**2 + S.K2 * Eb**2), U)[0]", PAPER),
+    M("update-law-sign", "derive/backstepping.py",
+      "dV3 = sp.expand(dV2_ad + lt * (-lhd) / (S.lam * S.l))",
+      "dV3 = sp.expand(dV2_ad + lt * lhd / (S.lam * S.l))", PAPER),
+    M("lyapunov-V3-weight", "derive/backstepping.py", "V3 = V2 + lt**2 / (2 * S.lam * S.l)",
+      "V3 = V2 + lt**2 / (S.lam * S.l)", PAPER),
+    # --- derive/: the verdict machinery -------------------------------------------------
+    M("verdict-ratio-ignores-unknowns", "derive/verdict.py",
+      "    if chk.zero and not zero_check(c).zero:",
+      "    if True:", VERDICTS),
+    M("verdict-system-one-way", "derive/verdict.py",
+      'for src, dst in (("derived", "printed"), ("printed", "derived")):',
+      'for src, dst in (("printed", "derived"),):', VERDICTS),
+    M("zero-test-tolerance", "derive/identity.py", "ZERO_TOL = sp.Float(10) ** -35",
+      "ZERO_TOL = sp.Float(10) ** 3", VERDICTS + PAPER),
+    M("eq2-sign-unchecked", "derive/checks_model.py",
+      "if not same_sign(val, derived)), None)", "if False), None)", VERDICTS),
+    M("eq7-plane-unchecked", "derive/checks_model.py",
+      '    for cmp, form in ((in_plane, "exact form at beta = 0"), (approx, "\'~=\' form")):',
+      '    for cmp, form in ((approx, "\'~=\' form"),):', VERDICTS),
+    # --- derive/: code generation -------------------------------------------------------
+    M("c-inverse-sqrt", "derive/to_c.py", 'return f"(OMIP_R(1.0)/OMIP_SQRT(',
+      'return f"(OMIP_R(2.0)/OMIP_SQRT(', CODEGEN),
+    M("trig-half-pi-lo", "derive/trig_kernel.py",
+      "return hi, _round(mpmath.pi / 2 - mpmath.mpf(hi), precision)",
+      "return hi, _round(mpmath.pi / 2 - mpmath.mpf(hi), precision) * 2", CODEGEN),
+    M("trig-fit-degree", "derive/trig_kernel.py",
+      "mpmath.chebyfit(_q, [0, half_pi**2], degree + 1, error=True)",
+      "mpmath.chebyfit(_q, [0, half_pi**2], degree - 2, error=True)", CODEGEN),
+    M("c-guard-saturation", "derive/templates/omip_controller.c.in",
+      "if (worst > params->force_max) {", "if (worst > 2 * params->force_max) {", CODEGEN),
+    M("c-guard-envelope", "derive/templates/omip_controller.c.in",
+      "if (OMIP_FABS(state->alpha) > params->angle_limit",
+      "if (OMIP_FABS(state->alpha) > 2 * params->angle_limit", CODEGEN),
+    M("c-guard-lhat-clamp", "derive/templates/omip_controller.c.in",
+      "cmd->lhat_x = isfinite(s->lhat_x) ? clamp(s->lhat_x, p->l_min, p->l_max) : p->l_min;",
+      "cmd->lhat_x = isfinite(s->lhat_x) ? s->lhat_x : p->l_min;", CODEGEN),
+    # --- omip/: the runtime ---------------------------------------------------------------
+    M("projection-lower-bound", "omip/loop.py",
+      'ca.logic_and(est <= P[SLOTS["l_min"]], ld < 0)',
+      'ca.logic_and(est <= P[SLOTS["l_min"]], ld > 0)', RUNTIME + STUDY),
+    M("projection-upper-bound", "omip/loop.py",
+      'ca.logic_and(est >= P[SLOTS["l_max"]], ld > 0)',
+      'ca.logic_and(est >= 2 * P[SLOTS["l_max"]], ld > 0)', RUNTIME + STUDY),
+    M("saturation-bound", "omip/loop.py", "clipped = ca.fmin(ca.fmax(f123, -fmax), fmax)",
+      "clipped = ca.fmin(ca.fmax(f123, -fmax), 2 * fmax)", RUNTIME + STUDY),
+    M("saturation-off", "omip/loop.py", "f123 = ca.if_else(sat > 0, clipped, f123)",
+      "f123 = ca.if_else(sat > 1, clipped, f123)", RUNTIME + STUDY),
+    M("outer-loop-damping", "omip/loop.py",
+      "refddot = wn**2 * (cmd - ref) - 2 * zeta * wn * refdot",
+      "refddot = wn**2 * (cmd - ref) + 2 * zeta * wn * refdot", RUNTIME + STUDY),
+    M("lqr-feedback-sign", "omip/loop.py", "f = -(g[0] * z[i[pos]] + g[1] * angles[k]",
+      "f = -(-g[0] * z[i[pos]] + g[1] * angles[k]", RUNTIME + STUDY),
+    M("integrator-error-scale", "omip/integrate.py",
+      "scale = atol + rtol * ca.fmax(ca.fabs(z), ca.fabs(z5))",
+      "scale = atol + 1e6 * rtol * ca.fmax(ca.fabs(z), ca.fabs(z5))", RUNTIME),
+    M("integrator-step-growth", "omip/integrate.py",
+      "grow = ca.fmin(5.0, ca.fmax(0.2, 0.9 * ca.power(ca.fmax(errn, 1e-10), -0.2)))",
+      "grow = ca.fmin(5.0, ca.fmax(0.2, 0.9 * ca.power(ca.fmax(errn, 1e-10), -0.5)))", RUNTIME),
+    M("settling-band", "omip/metrics.py", "outside = np.flatnonzero(np.abs(y) >= tol)",
+      "outside = np.flatnonzero(np.abs(y) >= 10 * tol)", RUNTIME),
+    M("settling-interpolation", "omip/metrics.py",
+      "frac = (y0 - tol) / (y0 - y1) if y0 > y1 else 1.0",
+      "frac = (y0 - tol) / (y0 - y1) if y0 > y1 else 0.0", RUNTIME),
+    M("claim-converge-by", "omip/claims.py", "CONVERGE_BY = 5.0", "CONVERGE_BY = 1.0", RUNTIME),
+    M("claim-lhat-target", "omip/claims.py",
+      "ok = abs(lx - 0.57) <= LHAT_TOL and abs(ly - 0.18) <= LHAT_TOL",
+      "ok = abs(lx - 0.57) <= 10 * LHAT_TOL and abs(ly - 0.18) <= 10 * LHAT_TOL", RUNTIME),
+    M("claim-experiment-bound", "omip/claims.py",
+      "max(devs.values()) <= 0.025", "max(devs.values()) <= 0.25", RUNTIME),
+    M("claim-runaway-speed", "omip/claims.py", "RUNAWAY_SPEED = 0.5", "RUNAWAY_SPEED = 50.0",
+      RUNTIME),
+    M("noise-seed-per-run", "omip/robustness.py",
+      "z = np.random.default_rng([seed, k]).standard_normal((2, samples))",
+      "z = np.random.default_rng([seed, 0]).standard_normal((2, samples))", STUDY),
+    M("noise-amplitude", "omip/robustness.py",
+      "noise_v = rng.uniform(0.0, 2 * 5.0 / 1023, size=runs)",
+      "noise_v = rng.uniform(0.0, 20 * 5.0 / 1023, size=runs)", STUDY),
+    M("mismatch-range", "omip/robustness.py", "factors = rng.uniform(0.5, 1.5, size=(runs, 3))",
+      "factors = rng.uniform(0.9, 1.1, size=(runs, 3))", STUDY),
+    M("params-angle-limit", "omip/params.py",
+      'check_range("angle_limit", self.angle_limit, 0.0, math.pi / 2))',
+      'check_range("angle_limit", self.angle_limit, 0.0, math.pi))', RUNTIME),
+    M("params-l-max", "omip/params.py",
+      'object.__setattr__(self, "l_max", check_range("l_max", self.l_max, self.l_min))',
+      'object.__setattr__(self, "l_max", check_range("l_max", self.l_max, 0.0))', RUNTIME),
+)
+
+
+def _copy_tree(dest: Path) -> None:
+    """The tracked and untracked-but-not-ignored files of the working tree, as they are."""
+    names = subprocess.run(["git", "ls-files", "-z", "--cached", "--others",
+                            "--exclude-standard"], cwd=ROOT, check=True,
+                           capture_output=True).stdout.decode().split("\0")
+    for name in filter(None, names):
+        src = ROOT / name
+        if src.is_file():
+            (dest / name).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(src, dest / name)
+
+
+def _first_failure(output: str) -> str:
+    found = re.search(r"^(?:FAILED|ERROR) (\S+)", output, re.MULTILINE)
+    return found.group(1) if found else "?"
+
+
+def run(mutant: Mutant, base: Path) -> tuple[str, str, float]:
+    """``(outcome, catcher, seconds)``; outcome ``caught``, ``survived`` or ``error``."""
+    start = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="omip-mutant-") as tmp:
+        work = Path(tmp) / "tree"
+        shutil.copytree(base, work)
+        target = work / mutant.path
+        text = target.read_text()
+        if text.count(mutant.old) != 1:
+            return "error", f"'{mutant.old[:40]}' occurs {text.count(mutant.old)} times", 0.0
+        target.write_text(text.replace(mutant.old, mutant.new))
+        env = {**os.environ, "PYTHONDONTWRITEBYTECODE": "1"}
+        if mutant.path.startswith("derive/"):
+            gen = subprocess.run([PY, "-m", "derive", "generate"], cwd=work, env=env,
+                                 capture_output=True, text=True, check=False)
+            if gen.returncode != 0:
+                last = (gen.stderr.strip().splitlines() or ["?"])[-1][:80]
+                how = "generate gate" if gen.returncode == 1 else "generate crashed"
+                return "caught", f"{how}: {last}", time.perf_counter() - start
+        test = subprocess.run([PY, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider",
+                               *mutant.tests], cwd=work, env=env, capture_output=True,
+                              text=True, check=False)
+        seconds = time.perf_counter() - start
+        if test.returncode == 0:
+            return "survived", "", seconds
+        if test.returncode == 1:
+            return "caught", _first_failure(test.stdout), seconds
+        return "error", f"pytest exit {test.returncode}: {test.stdout[-200:]}", seconds
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the mutants; print one line each and the score."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("names", nargs="*", help="run only these mutants")
+    ap.add_argument("--list", action="store_true", help="list the mutants and exit")
+    args = ap.parse_args(argv)
+    by_name = {m.name: m for m in MUTANTS}
+    if args.list:
+        for m in MUTANTS:
+            print(f"{m.name:32s} {m.path}")
+        return 0
+    unknown = [n for n in args.names if n not in by_name]
+    if unknown:
+        print(f"unknown mutant(s): {', '.join(unknown)}; see --list", file=sys.stderr)
+        return 2
+    chosen = [by_name[n] for n in args.names] or list(MUTANTS)
+    counts = {"caught": 0, "survived": 0, "error": 0}
+    with tempfile.TemporaryDirectory(prefix="omip-mutants-base-") as tmp:
+        base = Path(tmp) / "tree"
+        base.mkdir()
+        _copy_tree(base)
+        for m in chosen:
+            outcome, catcher, seconds = run(m, base)
+            counts[outcome] += 1
+            print(f"{outcome:9s} {m.name:32s} {seconds:6.1f} s  {catcher}", flush=True)
+    judged = counts["caught"] + counts["survived"]
+    score = counts["caught"] / judged if judged else 0.0
+    print(f"score: {counts['caught']} of {judged} caught ({score:.1%}); "
+          f"{counts['survived']} survived, {counts['error']} harness errors")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
