@@ -154,6 +154,40 @@ def _sensor() -> tuple[str, str]:
 
 CONTROLLER_LIMITS = tuple(SC.CHOICES[k][0] for k in ("l_min", "l_max", "angle_limit", "force_max"))
 
+PARAMS_FIELDS = (
+    # C field, range key, meaning (the order is the struct's, and the simulator's initializer)
+    ("M", "M", "platform mass"), ("m", "m", "rod mass"), ("g", "g", "gravity"),
+    ("K1", "K1", "backstepping gain of x_e"), ("K2", "K2", "backstepping gain of e_b"),
+    ("lambda", "lambda", "adaptation gain"), ("l_min", "l_min", "lower bound of lhat"),
+    ("l_max", "l_max", "upper bound of lhat"),
+    ("angle_limit", "angle_limit", "envelope of |alpha|, |beta|"),
+    ("force_max", "force_max", "largest wheel force"),
+)
+"""The fields of ``omip_params``; their ranges are :data:`derive.scenario.RANGES`."""
+
+
+def _c_bound(value: str) -> str:
+    return f"p->{value}" if value.isidentifier() else f"OMIP_R({float(value)!r})"
+
+
+def _params_struct() -> str:
+    lines = ["typedef struct {"]
+    for field, key, meaning in PARAMS_FIELDS:
+        rng = SC.RANGES[key]
+        lines.append(f"    omip_real {field + ';':<13} /* {meaning} [{rng.unit}], in "
+                     f"{rng.text()} */")
+    return "\n".join([*lines, "} omip_params;"])
+
+
+def _params_ok() -> str:
+    tests = []
+    for field, key, _ in PARAMS_FIELDS:
+        rng = SC.RANGES[key]
+        lo, hi = _c_bound(rng.low), _c_bound(rng.high)
+        tests.append(f"omip_finite(p->{field}) && p->{field} {'>=' if rng.low_closed else '>'} "
+                     f"{lo} && p->{field} {'<=' if rng.high_closed else '<'} {hi}")
+    return "    return " + "\n           && ".join(tests) + ";"
+
 
 def _simulator() -> str:
     tab = S.table1()
@@ -200,11 +234,13 @@ def render() -> dict[str, bytes]:
     header = (TEMPLATES / "omip.h.in").read_text().replace("@BANNER@", BANNER)
     header = header.replace("@PROTOTYPES@", protos).replace("@TRIG_KERNEL@",
                                                              trig_kernel.c_source())
+    header = header.replace("@PARAMS_STRUCT@", _params_struct())
     model = [f"/* {BANNER} */", '#include "omip.h"', "", _SOLVE4]
     for proto, code in parts:
         model += [proto, "{", code, "}", ""]
     controller = (TEMPLATES / "omip_controller.c.in").read_text().replace("@BANNER@", BANNER)
-    controller = controller.replace("@PLANE_LAW@", _plane_law())
+    controller = controller.replace("@PLANE_LAW@", _plane_law()).replace("@PARAMS_OK@",
+                                                                         _params_ok())
     return {"c/omip.h": header.encode(), "c/omip_model.c": "\n".join(model).encode(),
             "c/omip_controller.c": controller.encode(), "c/omip_sim.c": _simulator().encode(),
             "c/Makefile": MAKEFILE.encode()}

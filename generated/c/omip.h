@@ -10,6 +10,8 @@
 #define OMIP_H
 
 #include <math.h>
+#include <stdint.h>
+#include <string.h>
 
 #ifdef OMIP_SINGLE
 typedef float omip_real;
@@ -124,17 +126,36 @@ static inline void omip_sincos(omip_real x, omip_real *s, omip_real *c)
 #define OMIP_FAULT_SATURATED 4 /* a wheel force beyond force_max: command scaled down */
 #define OMIP_FAULT_PARAMS 8    /* a parameter outside its range: zero command */
 #define OMIP_FAULT_NULL 16     /* a NULL pointer: nothing written */
+#define OMIP_FAULT_PROJECTED 32 /* an incoming lhat outside [l_min, l_max]: projected */
 
-/* Largest allowed angle_limit [rad]: keeps cos(angle) >= 0.07 in the force law. */
-#define OMIP_ANGLE_LIMIT_MAX OMIP_R(1.5)
+/* Finiteness from the representation (exponent bits not all ones): no compiler flag
+ * (-ffast-math, -Ofast, -ffinite-math-only) can fold this test away, as it can isfinite(). */
+static inline int omip_finite(omip_real v)
+{
+#ifdef OMIP_SINGLE
+    uint32_t bits;
+    memcpy(&bits, &v, sizeof bits);
+    return (bits & UINT32_C(0x7f800000)) != UINT32_C(0x7f800000);
+#else
+    uint64_t bits;
+    memcpy(&bits, &v, sizeof bits);
+    return (bits & UINT64_C(0x7ff0000000000000)) != UINT64_C(0x7ff0000000000000);
+#endif
+}
 
+/* Controller parameters; omip_control_step checks every one against its range first
+ * (OMIP_FAULT_PARAMS otherwise). */
 typedef struct {
-    omip_real M, m, g;      /* platform mass [kg], rod mass [kg], gravity [m/s^2], all > 0 */
-    omip_real K1, K2;       /* backstepping gains [1/s], > 0 */
-    omip_real lambda;       /* adaptation gain, > 0 */
-    omip_real l_min, l_max; /* projection interval of lhat [m], 0 < l_min <= l_max */
-    omip_real angle_limit;  /* envelope [rad], 0 < angle_limit <= OMIP_ANGLE_LIMIT_MAX */
-    omip_real force_max;    /* largest wheel force [N], > 0 */
+    omip_real M;            /* platform mass [kg], in (0, 1000] */
+    omip_real m;            /* rod mass [kg], in (0, 1000] */
+    omip_real g;            /* gravity [m/s^2], in (0, 100] */
+    omip_real K1;           /* backstepping gain of x_e [1/s], in (0, 10000] */
+    omip_real K2;           /* backstepping gain of e_b [1/s], in (0, 10000] */
+    omip_real lambda;       /* adaptation gain [m^2 s/rad^2], in (0, 10000] */
+    omip_real l_min;        /* lower bound of lhat [m], in (0, 10] */
+    omip_real l_max;        /* upper bound of lhat [m], in [l_min, 10] */
+    omip_real angle_limit;  /* envelope of |alpha|, |beta| [rad], in (0, 1.5] */
+    omip_real force_max;    /* largest wheel force [N], in (0, 10000] */
 } omip_params;
 
 typedef struct {
@@ -169,8 +190,10 @@ void omip_closed_loop_planar(const omip_real s[5], const omip_real r[3],
 omip_real omip_sensor_angle(omip_real V, omip_real V_min, omip_real V_max);
 
 /* One control period: both planes (Eqs. 29, 43, 45), wheel forces (Eqs. 17-20 with
- * 1/sqrt(3)), the lhat update over dt >= 0 [s] projected onto [l_min, l_max], and the
- * envelope guard. Returns a bitwise OR of OMIP_FAULT_* (0 when OK); cmd is always finite. */
+ * 1/sqrt(3)), the lhat update over a finite dt >= 0 [s] projected onto [l_min, l_max], and
+ * the envelope guard. Returns a bitwise OR of OMIP_FAULT_* (0 when OK). Whatever the inputs
+ * and the compiler flags, every field of cmd is finite and |F123[i]| <= force_max; any
+ * input outside its documented range, and any non-finite result, sets a fault bit. */
 int omip_control_step(const omip_params *params, const omip_state *state,
                       const omip_reference *reference, omip_real dt, omip_command *cmd);
 

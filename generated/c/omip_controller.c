@@ -8,25 +8,35 @@ static omip_real clamp(omip_real v, omip_real lo, omip_real hi)
 
 static int finite3(const omip_real v[3])
 {
-    return isfinite(v[0]) && isfinite(v[1]) && isfinite(v[2]);
+    return omip_finite(v[0]) && omip_finite(v[1]) && omip_finite(v[2]);
 }
 
-/* Every check reads the fields in place: no copies on the stack (the work-memory budget). */
+/* Every check reads the fields in place: no copies on the stack (the work-memory budget).
+ * Each parameter is tested finite (by its bits) before its range. */
 static int params_ok(const omip_params *p)
 {
-    return isfinite(p->M) && isfinite(p->m) && isfinite(p->g) && isfinite(p->K1)
-           && isfinite(p->K2) && isfinite(p->lambda) && isfinite(p->l_min)
-           && isfinite(p->l_max) && isfinite(p->angle_limit) && isfinite(p->force_max)
-           && p->M > 0 && p->m > 0 && p->g > 0 && p->K1 > 0 && p->K2 > 0
-           && p->lambda > 0 && p->l_min > 0 && p->l_max >= p->l_min && p->angle_limit > 0
-           && p->angle_limit <= OMIP_ANGLE_LIMIT_MAX && p->force_max > 0;
+    return omip_finite(p->M) && p->M > OMIP_R(0.0) && p->M <= OMIP_R(1000.0)
+           && omip_finite(p->m) && p->m > OMIP_R(0.0) && p->m <= OMIP_R(1000.0)
+           && omip_finite(p->g) && p->g > OMIP_R(0.0) && p->g <= OMIP_R(100.0)
+           && omip_finite(p->K1) && p->K1 > OMIP_R(0.0) && p->K1 <= OMIP_R(10000.0)
+           && omip_finite(p->K2) && p->K2 > OMIP_R(0.0) && p->K2 <= OMIP_R(10000.0)
+           && omip_finite(p->lambda) && p->lambda > OMIP_R(0.0) && p->lambda <= OMIP_R(10000.0)
+           && omip_finite(p->l_min) && p->l_min > OMIP_R(0.0) && p->l_min <= OMIP_R(10.0)
+           && omip_finite(p->l_max) && p->l_max >= p->l_min && p->l_max <= OMIP_R(10.0)
+           && omip_finite(p->angle_limit) && p->angle_limit > OMIP_R(0.0) && p->angle_limit <= OMIP_R(1.5)
+           && omip_finite(p->force_max) && p->force_max > OMIP_R(0.0) && p->force_max <= OMIP_R(10000.0);
 }
 
 static int state_ok(const omip_state *s, const omip_reference *r, omip_real dt)
 {
-    return isfinite(s->alpha) && isfinite(s->alphadot) && isfinite(s->beta)
-           && isfinite(s->betadot) && isfinite(s->lhat_x) && isfinite(s->lhat_y)
-           && finite3(r->alpha_r) && finite3(r->beta_r) && isfinite(dt) && dt >= 0;
+    return omip_finite(s->alpha) && omip_finite(s->alphadot) && omip_finite(s->beta)
+           && omip_finite(s->betadot) && omip_finite(s->lhat_x) && omip_finite(s->lhat_y)
+           && finite3(r->alpha_r) && finite3(r->beta_r) && omip_finite(dt) && dt >= 0;
+}
+
+static int outside(omip_real v, omip_real lo, omip_real hi)
+{
+    return v < lo || v > hi;
 }
 
 /* Zero forces; estimates held (projected), or l_min when not even they are usable. */
@@ -39,8 +49,8 @@ static void safe_command(const omip_params *p, const omip_state *s, int params_v
     cmd->F123[1] = OMIP_R(0.0);
     cmd->F123[2] = OMIP_R(0.0);
     if (params_valid) {
-        cmd->lhat_x = isfinite(s->lhat_x) ? clamp(s->lhat_x, p->l_min, p->l_max) : p->l_min;
-        cmd->lhat_y = isfinite(s->lhat_y) ? clamp(s->lhat_y, p->l_min, p->l_max) : p->l_min;
+        cmd->lhat_x = omip_finite(s->lhat_x) ? clamp(s->lhat_x, p->l_min, p->l_max) : p->l_min;
+        cmd->lhat_y = omip_finite(s->lhat_y) ? clamp(s->lhat_y, p->l_min, p->l_max) : p->l_min;
     } else {
         cmd->lhat_x = OMIP_R(0.0);
         cmd->lhat_y = OMIP_R(0.0);
@@ -87,26 +97,33 @@ int omip_control_step(const omip_params *params, const omip_state *state,
         return OMIP_FAULT_ENVELOPE;
     }
 
+    if (outside(state->lhat_x, params->l_min, params->l_max)
+        || outside(state->lhat_y, params->l_min, params->l_max)) {
+        status |= OMIP_FAULT_PROJECTED;
+    }
     lx = clamp(state->lhat_x, params->l_min, params->l_max);
     ly = clamp(state->lhat_y, params->l_min, params->l_max);
     plane_law(params, state->alpha, state->alphadot, lx, reference->alpha_r, &F[0], &rate_x);
     plane_law(params, state->beta, state->betadot, ly, reference->beta_r, &F[1], &rate_y);
     omip_wheel_forces(F, cmd->F123);
 
+    /* every result, by its bits: a NaN (inf - inf) compares false and would slip past a
+     * maximum, so each one is tested */
+    if (!omip_finite(F[0]) || !omip_finite(F[1]) || !finite3(cmd->F123)
+        || !omip_finite(rate_x) || !omip_finite(rate_y)) {
+        safe_command(params, state, 1, cmd);
+        return status | OMIP_FAULT_NONFINITE;
+    }
     worst = OMIP_R(0.0);
     for (i = 0; i < 3; ++i) {
         worst = OMIP_FABS(cmd->F123[i]) > worst ? OMIP_FABS(cmd->F123[i]) : worst;
-    }
-    if (!isfinite(worst) || !isfinite(rate_x) || !isfinite(rate_y)) {
-        safe_command(params, state, 1, cmd);
-        return OMIP_FAULT_NONFINITE;
     }
     if (worst > params->force_max) { /* scale the force vector: direction kept */
         const omip_real k = params->force_max / worst;
         F[0] *= k;
         F[1] *= k;
-        for (i = 0; i < 3; ++i) {
-            cmd->F123[i] *= k;
+        for (i = 0; i < 3; ++i) { /* the bound holds exactly, whatever k's rounding */
+            cmd->F123[i] = clamp(cmd->F123[i] * k, -params->force_max, params->force_max);
         }
         status |= OMIP_FAULT_SATURATED;
     }
@@ -114,9 +131,9 @@ int omip_control_step(const omip_params *params, const omip_state *state,
     cmd->F_y = F[1];
     cmd->lhat_x = clamp(lx + dt * rate_x, params->l_min, params->l_max);
     cmd->lhat_y = clamp(ly + dt * rate_y, params->l_min, params->l_max);
-    if (!isfinite(cmd->lhat_x) || !isfinite(cmd->lhat_y)) {
+    if (!omip_finite(cmd->lhat_x) || !omip_finite(cmd->lhat_y)) {
         safe_command(params, state, 1, cmd);
-        return OMIP_FAULT_NONFINITE;
+        return status | OMIP_FAULT_NONFINITE;
     }
     return status;
 }
