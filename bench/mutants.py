@@ -40,10 +40,13 @@ PAPER = ("tests/test_paper_model.py", "tests/test_paper_control.py",
 VERDICTS = ("tests/test_verdicts_wrong_equations.py", "tests/test_paper_model.py",
             "tests/test_paper_control.py")
 CODEGEN = ("tests/test_casadi_functions.py", "tests/test_closed_loop.py",
-           "tests/test_c_library.py", "tests/test_c_trig.py", "tests/test_equivalence.py")
+           "tests/test_c_library.py", "tests/test_c_hardening.py", "tests/test_c_trig.py",
+           "tests/test_equivalence.py")
 RUNTIME = ("tests/test_runtime_simulate.py", "tests/test_runtime_metrics.py",
-           "tests/test_runtime_cli.py", "tests/test_runtime_experiment.py",
+           "tests/test_runtime_claims.py", "tests/test_runtime_cli.py",
+           "tests/test_runtime_cli_inputs.py", "tests/test_runtime_experiment.py",
            "tests/test_runtime_iosys.py", "tests/test_runtime_params.py")
+JIT = ("tests/test_runtime_jit.py",)
 STUDY = ("tests/test_compare.py", "tests/test_designs.py")
 
 
@@ -128,7 +131,32 @@ MUTANTS: tuple[Mutant, ...] = (
     M("c-guard-lhat-clamp", "derive/templates/omip_controller.c.in",
       "cmd->lhat_x = isfinite(s->lhat_x) ? clamp(s->lhat_x, p->l_min, p->l_max) : p->l_min;",
       "cmd->lhat_x = isfinite(s->lhat_x) ? s->lhat_x : p->l_min;", CODEGEN),
+    M("c-finite-bit-test", "derive/templates/omip.h.in",
+      "return (bits & UINT64_C(0x7ff0000000000000)) != UINT64_C(0x7ff0000000000000);",
+      "return (bits & UINT64_C(0x7ff8000000000000)) != UINT64_C(0x7ff8000000000000);",
+      CODEGEN),
+    M("c-clamp-after-scaling", "derive/templates/omip_controller.c.in",
+      "cmd->F123[i] = clamp(cmd->F123[i] * k, -params->force_max, params->force_max);",
+      "cmd->F123[i] *= k;", CODEGEN),
+    M("c-projected-bit", "derive/templates/omip_controller.c.in",
+      "status |= OMIP_FAULT_PROJECTED;", "status |= OMIP_OK;", CODEGEN),
+    M("c-range-gravity", "derive/scenario.py", '"g": _r("0", "100", "m/s^2")',
+      '"g": _r("0", "1e308", "m/s^2")', CODEGEN + RUNTIME),
+    M("range-duration", "derive/scenario.py", '"duration": _r("0.01", "3600", "s", "[]")',
+      '"duration": _r("0", "3600", "s", "(]")', RUNTIME),
     # --- omip/: the runtime ---------------------------------------------------------------
+    M("jit-record-unchecked", "omip/jit.py",
+      "return record.read_text().strip() == _digest(target)", "return True", JIT),
+    M("jit-group-writable", "omip/jit.py", "if st.st_mode & (stat.S_IWGRP | stat.S_IWOTH):",
+      "if st.st_mode & stat.S_IWOTH:", JIT),
+    M("jit-owner-unchecked", "omip/jit.py",
+      'if hasattr(os, "getuid") and st.st_uid != os.getuid():', "if False:", JIT),
+    M("manifest-digest-unchecked", "omip/artifacts.py",
+      "if hashlib.sha256(data).hexdigest() != want:", "if False:", RUNTIME),
+    M("cli-negative-numbers", "omip/cli.py", 'out.append(f"{argv[i]}={argv[i + 1]}")',
+      "out.append(argv[i])", RUNTIME),
+    M("claim-saturated-fraction", "omip/claims.py", "SATURATED_FRACTION = 0.05",
+      "SATURATED_FRACTION = 5.0", RUNTIME),
     M("projection-lower-bound", "omip/loop.py",
       'ca.logic_and(est <= P[SLOTS["l_min"]], ld < 0)',
       'ca.logic_and(est <= P[SLOTS["l_min"]], ld > 0)', RUNTIME + STUDY),
@@ -213,9 +241,11 @@ def run(mutant: Mutant, base: Path) -> tuple[str, str, float]:
             gen = subprocess.run([PY, "-m", "derive", "generate"], cwd=work, env=env,
                                  capture_output=True, text=True, check=False)
             if gen.returncode != 0:
-                last = (gen.stderr.strip().splitlines() or ["?"])[-1][:80]
-                how = "generate gate" if gen.returncode == 1 else "generate crashed"
-                return "caught", f"{how}: {last}", time.perf_counter() - start
+                lines = gen.stderr.strip().splitlines() or ["?"]
+                gated = "nothing written" in gen.stderr
+                first = next((ln for ln in lines if ln.startswith("FAILED")), lines[-1])
+                how = "generate gate" if gated else "generate crashed"
+                return "caught", f"{how}: {first[:90]}", time.perf_counter() - start
         test = subprocess.run([PY, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider",
                                *mutant.tests], cwd=work, env=env, capture_output=True,
                               text=True, check=False)

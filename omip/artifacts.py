@@ -2,8 +2,11 @@
 
 The runtime never imports sympy. It finds ``generated/`` next to the package in a source
 checkout, or ``omip/_generated`` in an installed wheel, or the directory named by the
-environment variable ``OMIP_GENERATED``. Every CasADi file is checked against the SHA-256 in
-the manifest before it is loaded, so a hand-edited or stale file is refused.
+environment variable ``OMIP_GENERATED``. The manifest is checked against the SHA-256 in
+``manifest.sha256`` (outside the manifest, so an edit of the manifest cannot also fix its
+digest), and every CasADi file against the SHA-256 in the manifest before it is loaded: a
+hand-edited or stale file is refused. Every problem with the artifacts is one
+:class:`ArtifactError` with a one-line message.
 """
 
 from __future__ import annotations
@@ -16,7 +19,8 @@ from pathlib import Path
 
 import casadi as ca
 
-__all__ = ["ArtifactError", "function", "generated_dir", "manifest", "scenario", "state_order"]
+__all__ = ["ArtifactError", "function", "generated_dir", "manifest", "ranges", "scenario",
+           "state_order"]
 
 
 class ArtifactError(RuntimeError):
@@ -35,10 +39,32 @@ def generated_dir() -> Path:
                         + "; run `python3 dev.py generate` in the source tree")
 
 
+DIGEST = "manifest.sha256"
+"""The manifest's SHA-256, written by the generator beside it."""
+
+
+def _read(path: Path) -> bytes:
+    try:
+        return path.read_bytes()
+    except OSError as exc:
+        raise ArtifactError(f"cannot read {path}: {exc.strerror}; regenerate with "
+                            "`python3 dev.py generate`") from None
+
+
 @cache
 def manifest() -> dict:
-    """The generator's manifest (ports, units, state orderings, scenario, hashes)."""
-    return json.loads((generated_dir() / "manifest.json").read_text())
+    """The generator's manifest (ports, units, state orderings, scenario, hashes), verified."""
+    base = generated_dir()
+    data = _read(base / "manifest.json")
+    record = _read(base / DIGEST).decode(errors="replace").strip().splitlines()
+    want = record[-1].split()[0] if record and record[-1].split() else ""
+    if hashlib.sha256(data).hexdigest() != want:
+        raise ArtifactError(f"{base / 'manifest.json'} does not match {DIGEST} (edited by "
+                            "hand?); regenerate it with `python3 dev.py generate`")
+    try:
+        return json.loads(data)
+    except ValueError as exc:
+        raise ArtifactError(f"{base / 'manifest.json'} is not valid JSON ({exc})") from None
 
 
 @cache
@@ -49,8 +75,8 @@ def function(name: str) -> ca.Function:
         known = ", ".join(sorted(manifest()["functions"]))
         raise ArtifactError(f"no generated function {name!r}; known: {known}")
     path = generated_dir() / entry["file"]
-    digest = hashlib.sha256(path.read_bytes()).hexdigest()
-    if digest != manifest()["files"][entry["file"]]:
+    digest = hashlib.sha256(_read(path)).hexdigest()
+    if digest != manifest()["files"].get(entry["file"]):
         raise ArtifactError(f"{path} does not match its manifest hash; regenerate it with "
                             "`python3 dev.py generate`")
     return ca.Function.load(str(path))
@@ -58,7 +84,16 @@ def function(name: str) -> ca.Function:
 
 def state_order(kind: str) -> tuple[str, ...]:
     """State names of ``kind`` ('planar', 'omip' or 'closed_loop'), from the manifest."""
-    return tuple(manifest()["state_order"][kind])
+    orders = manifest()["state_order"]
+    if kind not in orders:
+        raise ArtifactError(f"the manifest has no state order {kind!r}; known: "
+                            + ", ".join(sorted(orders)))
+    return tuple(orders[kind])
+
+
+def ranges() -> dict:
+    """The allowed range of every input (the generator's one table), from the manifest."""
+    return manifest()["scenario"]["ranges"]
 
 
 def scenario() -> dict:

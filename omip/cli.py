@@ -1,7 +1,10 @@
 """Command line: ``omip reproduce`` and ``omip compare``.
 
-Usage errors and out-of-range values exit with status 2 and one line on stderr that names
-the option and its allowed range; no traceback.
+Every input is checked before any work starts, against the one table of allowed ranges the
+generator writes into the manifest (the same the C header states). Exit status: 0 done; 2 a
+usage error or a value out of range (one line on stderr naming the option and its range);
+3 a problem with the generated artifacts (missing, edited, not matching their hashes: one
+line). Never a traceback.
 """
 
 from __future__ import annotations
@@ -9,17 +12,26 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import tempfile
+import time
 from pathlib import Path
 
+from omip.artifacts import ArtifactError
 from omip.loop import CONTROLLERS, PLANTS
-from omip.params import Initial, ParameterError, Params, check_range
+from omip.params import Initial, ParameterError, Params, check_named, range_text
 
 __all__ = ["main"]
+
+EXIT_USAGE = 2
+EXIT_ARTIFACTS = 3
+PROGRESS_FROM = 100.0
+"""Runs at least this long [s simulated] report their progress on stderr."""
+NUMERIC = ("--alpha0", "--beta0", "--lhat0", "--duration", "--runs", "--seed")
 
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # one line, exit 2
-        self.exit(2, f"{self.prog}: error: {message}\n")
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
 
 
 def _number(text: str) -> float:
@@ -44,52 +56,108 @@ def _assignment(text: str) -> tuple[str, float]:
 
 
 def _parser() -> argparse.ArgumentParser:
+    r = range_text
     top = _Parser(prog="omip", description="Viet et al. 2012 OM-IP: verified, generated, "
                   "runnable.")
     sub = top.add_subparsers(dest="command", required=True, parser_class=_Parser)
     rep = sub.add_parser("reproduce", help="run the paper's scenario and report claim by claim")
-    rep.add_argument("--out", type=Path, default=Path("omip-reproduce"),
+    rep.add_argument("--out", default="omip-reproduce",
                      help="output directory (default: ./omip-reproduce)")
-    rep.add_argument("--alpha0", type=_number, help="initial alpha [rad], |alpha0| < pi/2 "
+    rep.add_argument("--alpha0", type=_number, help=f"initial alpha [rad], in {r('alpha0')} "
                      "(Table 2: 0.2)")
-    rep.add_argument("--beta0", type=_number, help="initial beta [rad], |beta0| < pi/2 "
+    rep.add_argument("--beta0", type=_number, help=f"initial beta [rad], in {r('beta0')} "
                      "(Table 2: 0.1)")
-    rep.add_argument("--lhat0", type=_number, help="initial estimate l^(0) [m], > 0 "
-                     "(not in the paper; default 0.5)")
+    rep.add_argument("--lhat0", type=_number, help=f"initial estimate l^(0) [m], in "
+                     f"{r('lhat0')} (not in the paper; default 0.5)")
     rep.add_argument("--duration", type=_number, default=20.0,
-                     help="simulated time [s], in [0.001, 3600] (default 20)")
+                     help=f"simulated time [s], in {r('duration')} (default 20)")
     rep.add_argument("--plant", choices=PLANTS, default="decoupled")
     rep.add_argument("--controller", choices=CONTROLLERS, default="adaptive")
     rep.add_argument("--set", type=_assignment, action="append", default=[],
                      metavar="NAME=VALUE", help="override a parameter of Table 1 or a limit, "
-                     "e.g. --set l=0.35 (repeatable)")
+                     "e.g. --set l=0.35 (repeatable; each in its range, e.g. M in "
+                     f"{r('M')} kg)")
     rep.add_argument("--no-experiment", action="store_true",
                      help="skip the virtual experiment")
     rep.add_argument("--json", action="store_true", help="print metrics.json to stdout")
     cmp_ = sub.add_parser("compare", help="backstepping, adaptive, outer loop and LQR: nominal "
                           "runs, Monte Carlo, region of attraction, disk margins")
-    cmp_.add_argument("--out", type=Path, default=Path("omip-compare"),
+    cmp_.add_argument("--out", default="omip-compare",
                       help="output directory (default: ./omip-compare)")
     cmp_.add_argument("--runs", type=_count, default=3000,
-                      help="Monte Carlo runs per controller, in [10, 100000] (default 3000)")
-    cmp_.add_argument("--seed", type=_count, default=1, help="Monte Carlo seed (default 1)")
+                      help=f"Monte Carlo runs per controller, in {r('runs')} (default 3000)")
+    cmp_.add_argument("--seed", type=_count, default=1,
+                      help=f"Monte Carlo seed, in {r('seed')} (default 1)")
     cmp_.add_argument("--duration", type=_number, default=20.0,
-                      help="nominal runs' simulated time [s], in (0, 3600] (default 20)")
+                      help=f"nominal runs' simulated time [s], in {r('duration')} (default 20)")
     cmp_.add_argument("--no-progress", action="store_true", help="no progress bar")
     cmp_.add_argument("--json", action="store_true", help="print metrics.json to stdout")
     return top
 
 
+def _negative_numbers(argv: list[str]) -> list[str]:
+    """``--alpha0 -1e-3`` as ``--alpha0=-1e-3``: argparse reads '-1e-3' as an option."""
+    out, i = [], 0
+    while i < len(argv):
+        if argv[i] in NUMERIC and i + 1 < len(argv) and argv[i + 1].startswith("-"):
+            try:
+                float(argv[i + 1])
+            except ValueError:
+                pass
+            else:
+                out.append(f"{argv[i]}={argv[i + 1]}")
+                i += 2
+                continue
+        out.append(argv[i])
+        i += 1
+    return out
+
+
+def _output_dir(text: str) -> Path:
+    """The output directory, created and probed for writing before any work starts."""
+    if not text.strip():
+        raise ParameterError("--out is empty; give a directory")
+    out = Path(text)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=out):
+            pass
+    except OSError as exc:
+        raise ParameterError(f"--out {text}: cannot write there ({exc.strerror or exc})"
+                             ) from None
+    return out
+
+
+class _Progress:
+    """``stage: NN %`` on stderr, at most every two seconds (a line each off a terminal)."""
+
+    def __init__(self) -> None:
+        self.last = 0.0
+        self.tty = sys.stderr.isatty()
+
+    def __call__(self, stage: str, fraction: float) -> None:
+        now = time.monotonic()
+        if now - self.last < 2.0:
+            return
+        self.last = now
+        end = "\r" if self.tty else "\n"
+        print(f"omip: {stage}: {100 * min(max(fraction, 0.0), 1.0):3.0f} %", end=end,
+              file=sys.stderr, flush=True)
+
+
 def _reproduce(args: argparse.Namespace) -> int:
-    from omip.reproduce import reproduce  # noqa: PLC0415 - keep `omip --help` fast
+    from omip.reproduce import _quiet, reproduce  # noqa: PLC0415 - keep `omip --help` fast
 
     params = Params.paper(**dict(args.set))
     given = {k: getattr(args, k) for k in ("alpha0", "beta0", "lhat0")
              if getattr(args, k) is not None}
     initial = Initial.paper(**given)
-    metrics = reproduce(args.out, params, initial, plant=args.plant,
-                        controller=args.controller, duration=args.duration,
-                        experiment=not args.no_experiment)
+    duration = check_named("duration", args.duration)
+    out = _output_dir(args.out)
+    progress = _Progress() if duration >= PROGRESS_FROM else _quiet
+    metrics = reproduce(out, params, initial, plant=args.plant, controller=args.controller,
+                        duration=duration, experiment=not args.no_experiment,
+                        progress=progress)
     if args.json:
         print(json.dumps(metrics, indent=2, allow_nan=False))
         return 0
@@ -98,17 +166,18 @@ def _reproduce(args: argparse.Namespace) -> int:
         print(f"omip reproduce: {event['description']}")
     for claim in metrics["claims"]:
         print(f"{claim['verdict']:>16}  {claim['figure']:<13} {claim['claim']}")
-    print(f"wrote {args.out / 'report.md'}, metrics.json and {len(metrics['figures'])} "
-          "figures")
+    print(f"wrote {out / 'report.md'}, metrics.json and {len(metrics['figures'])} figures")
     return 0
 
 
 def _compare(args: argparse.Namespace) -> int:
     from omip.compare import compare  # noqa: PLC0415 - keep `omip --help` fast
 
-    check_range("runs", args.runs, 10, 100_000, low_open=False, high_open=False)
-    check_range("duration", args.duration, 0.0, 3600.0, high_open=False)
-    metrics = compare(args.out, duration=args.duration, runs=args.runs, seed=args.seed,
+    runs = int(check_named("runs", args.runs))
+    seed = int(check_named("seed", args.seed))
+    duration = check_named("duration", args.duration)
+    out = _output_dir(args.out)
+    metrics = compare(out, duration=duration, runs=runs, seed=seed,
                       progress=not args.no_progress)
     if args.json:
         print(json.dumps(metrics, indent=2, allow_nan=False))
@@ -117,16 +186,21 @@ def _compare(args: argparse.Namespace) -> int:
         lo, hi = r["interval95"]
         print(f"{c:>20}: failure rate {r['failure_rate']:6.2%} [{lo:.2%}, {hi:.2%}] over "
               f"{r['runs']} runs")
-    print(f"wrote {args.out / 'report.md'}, metrics.json and {len(metrics['figures'])} figures")
+    print(f"wrote {out / 'report.md'}, metrics.json and {len(metrics['figures'])} figures")
     return 0
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``omip`` console script."""
-    parser = _parser()
-    args = parser.parse_args(argv)
+    argv = _negative_numbers(list(sys.argv[1:] if argv is None else argv))
+    command = f"omip {argv[0]}" if argv and argv[0] in ("reproduce", "compare") else "omip"
     try:
+        args = _parser().parse_args(argv)
+        command = f"omip {args.command}"
         return _compare(args) if args.command == "compare" else _reproduce(args)
     except ParameterError as err:
-        print(f"omip {args.command}: error: {err}", file=sys.stderr)
-        return 2
+        print(f"{command}: error: {err}", file=sys.stderr)
+        return EXIT_USAGE
+    except ArtifactError as err:
+        print(f"{command}: generated artifacts: {err}", file=sys.stderr)
+        return EXIT_ARTIFACTS

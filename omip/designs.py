@@ -28,7 +28,7 @@ import control
 import numpy as np
 
 from omip import artifacts
-from omip.params import Params, check_range
+from omip.params import ParameterError, Params, check_range
 
 __all__ = ["LqrWeights", "OuterLoop", "lqr_gain", "lqr_gain_3d"]
 
@@ -87,8 +87,16 @@ def _gain(key: tuple[float, ...], weights: LqrWeights) -> tuple[float, ...]:
     M, m, l, g = key
     A, B = _planar(Params.paper(M=M, m=m, l=l, g=g))
     Q, R = weights.matrices()
-    K, _, _ = control.lqr(A, B, Q, R)
-    return tuple(float(v) for v in np.asarray(K).ravel())
+    try:
+        K, _, _ = control.lqr(A, B, Q, R)
+    except Exception as exc:  # slycot and scipy raise several kinds
+        raise ParameterError(f"no LQR design for M = {M:g}, m = {m:g}, l = {l:g}, g = {g:g}: "
+                             f"{str(exc).splitlines()[0][:120]}") from None
+    gain = tuple(float(v) for v in np.asarray(K).ravel())
+    if not all(np.isfinite(gain)):
+        raise ParameterError(f"no finite LQR gain for M = {M:g}, m = {m:g}, l = {l:g}, "
+                             f"g = {g:g}")
+    return gain
 
 
 def lqr_gain(params: Params, weights: LqrWeights | None = None) -> np.ndarray:

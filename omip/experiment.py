@@ -26,7 +26,7 @@ import numpy as np
 
 from omip import artifacts
 from omip.loop import N_PARAM, SIGNALS, LoopSpec, all_finite, param_vector
-from omip.params import Initial, ParameterError, Params, check_range
+from omip.params import Initial, ParameterError, Params, check_named, check_range
 from omip.simulate import Simulation, assemble
 
 __all__ = ["Hardware", "run_experiment", "sample_state"]
@@ -87,7 +87,7 @@ class Hardware:
         check_range("v_min", self.v_min, -math.inf)
         check_range("v_max", self.v_max, self.v_min)
         check_range("bias", self.bias, -0.1, 0.1)
-        check_range("force_max", self.force_max, 0.0)
+        check_named("force_max", self.force_max)
         for name in ("noise_v", "rate_tau", "joint_friction", "platform_friction"):
             check_range(name, getattr(self, name), 0.0, low_open=False)
 
@@ -188,11 +188,14 @@ def run_experiment(params: Params | None = None, initial: Initial | None = None,
     initial = initial or Initial.paper()
     hw = hardware or Hardware()
     LoopSpec("coupled", controller)
-    check_range("duration", duration, hw.sample_time, 3600.0, low_open=False, high_open=False)
+    check_named("duration", duration)
+    if duration < hw.sample_time:
+        raise ParameterError(f"duration = {duration!r} is shorter than one control period "
+                             f"(sample_time = {hw.sample_time:g} s)")
     samples = round(duration / hw.sample_time)
     run = _run_function(controller, (hw.sample_time, hw.substeps), samples + 1)
     plant = hw.plant(params)
-    P = param_vector(plant, saturate=True, controller_params=params)
+    P = param_vector(plant, saturate=True, controller_params=params, controller=controller)
     H = [hw.v_min, hw.v_max, 2.0**hw.adc_bits - 1, hw.bias, hw.rate_tau, hw.delay, 0.0]
     rng = np.random.default_rng(hw.seed)
     noise = hw.noise_v * rng.standard_normal((2, samples + 1))

@@ -50,6 +50,10 @@ def all_finite(v: ca.SX) -> ca.SX:
     return ok
 
 
+H_MIN = 1e-12
+"""Smallest step [s] before the adaptive integrator gives up (status 2 or 5)."""
+
+
 def dopri_step(rhs: Rhs, inside: Callable[[ca.SX, ca.SX], ca.SX], n: int, n_sig: int,
                n_param: int, name: str = "dopri_step") -> ca.Function:
     """One attempted step ``(w, Q, P) -> (w_next, [accepted; signals at the new state])``.
@@ -77,9 +81,11 @@ def dopri_step(rhs: Rhs, inside: Callable[[ca.SX, ca.SX], ca.SX], n: int, n_sig:
     accept = ca.logic_and(ca.logic_and(running, ok_here), ca.logic_and(finite, errn <= 1))
     grow = ca.fmin(5.0, ca.fmax(0.2, 0.9 * ca.power(ca.fmax(errn, 1e-10), -0.2)))
     h_new = ca.if_else(finite, hh * grow, hh / 10)
-    collapsed = ca.logic_and(running, h_new < 1e-12)
+    collapsed = ca.logic_and(running, h_new < H_MIN)
+    # a collapse with finite values is the error test failing (stiff or singular), 5; with
+    # non-finite ones, the solution itself blew up, 2
     new_status = ca.if_else(ca.logic_and(running, ca.logic_not(ok_here)), 1,
-                            ca.if_else(collapsed, 2, status))
+                            ca.if_else(collapsed, ca.if_else(finite, 5, 2), status))
     w_next = ca.vertcat(
         ca.if_else(accept, t + hh, t),
         ca.if_else(running, h_new, h),

@@ -1,16 +1,26 @@
 """Compile CasADi functions to native code with the system C compiler, cached on disk.
 
 :func:`compiled` generates C for a CasADi function (``CodeGenerator``), compiles it with
-``$CC`` (default ``gcc``) into ``$OMIP_CACHE`` (default ``~/.cache/omip``) under a name
-derived from the SHA-256 of the source, and loads it with ``casadi.external``. A compiler
-failure falls back to CasADi's virtual machine with a warning, never silently.
+``$CC`` (default ``gcc``) into the cache directory under a name derived from the SHA-256 of
+the source, and loads it with ``casadi.external``. A compiler failure falls back to CasADi's
+virtual machine with a warning, never silently.
+
+Security model: the cache (``$OMIP_CACHE``, default ``~/.cache/omip``) is used only when it is
+a directory owned by the current user and writable by nobody else (it is created 0700);
+otherwise, or when it cannot be created (a read-only or missing home), a private temporary
+directory is used, with a warning. Every library compiled here has its SHA-256 recorded beside
+it, and a library is loaded only when it is owned by the current user, writable by nobody
+else, and its bytes match that record; anything else (planted, truncated, flipped) is
+compiled again.
 """
 
 from __future__ import annotations
 
+import atexit
 import hashlib
 import os
 import shutil
+import stat
 import subprocess
 import tempfile
 import warnings
@@ -24,9 +34,49 @@ __all__ = ["c_source", "cache_dir", "compiled", "shared_library"]
 FLAGS = ("-O2", "-shared", "-fPIC", "-fno-math-errno")
 
 
+def _insecure(path: Path, *, directory: bool) -> str:
+    """Why ``path`` may not be trusted ('' when it may): kind, owner, write permissions."""
+    try:
+        st = path.lstat()
+    except OSError as exc:
+        return f"cannot be read ({exc.strerror})"
+    kind_ok = stat.S_ISDIR(st.st_mode) if directory else stat.S_ISREG(st.st_mode)
+    if not kind_ok:
+        return "is not a directory" if directory else "is not a regular file"
+    if hasattr(os, "getuid") and st.st_uid != os.getuid():
+        return f"is owned by uid {st.st_uid}, not by you (uid {os.getuid()})"
+    if st.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
+        return "is writable by group or others"
+    return ""
+
+
+def _private_temporary() -> Path:
+    path = Path(tempfile.mkdtemp(prefix="omip-cache-"))  # 0700, ours
+    atexit.register(shutil.rmtree, path, ignore_errors=True)
+    return path
+
+
+@cache
 def cache_dir() -> Path:
-    """Where compiled functions are kept."""
-    return Path(os.environ.get("OMIP_CACHE", Path.home() / ".cache" / "omip"))
+    """Where compiled functions are kept: ``$OMIP_CACHE`` or ``~/.cache/omip``, if safe.
+
+    Falls back, with a warning, to a private temporary directory for this process when the
+    directory cannot be created or is not private to the current user (module docstring).
+    """
+    env = os.environ.get("OMIP_CACHE")
+    try:
+        wanted = Path(env) if env else Path.home() / ".cache" / "omip"
+        wanted.mkdir(mode=0o700, parents=True, exist_ok=True)
+    except (OSError, RuntimeError) as exc:  # read-only or missing home, bad path
+        warnings.warn(f"cannot create the compile cache ({exc}); using a private temporary "
+                      "directory", RuntimeWarning, stacklevel=2)
+        return _private_temporary()
+    problem = _insecure(wanted, directory=True)
+    if problem:
+        warnings.warn(f"refusing the compile cache {wanted}: it {problem}; using a private "
+                      "temporary directory", RuntimeWarning, stacklevel=2)
+        return _private_temporary()
+    return wanted
 
 
 @cache
@@ -57,11 +107,50 @@ def c_source(fun: ca.Function) -> str:
         return (Path(tmp) / f"{name}.c").read_text()
 
 
+def _digest(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _record(target: Path) -> Path:
+    return target.with_name(target.name + ".sha256")
+
+
+def _trusted(target: Path) -> bool:
+    """The library and its record are ours, private, and the bytes match the record."""
+    record = _record(target)
+    if _insecure(target, directory=False) or _insecure(record, directory=False):
+        return False
+    try:
+        return record.read_text().strip() == _digest(target)
+    except OSError:
+        return False
+
+
+def _compile(cc: str, flags: tuple[str, ...], name: str, source: str, target: Path) -> str:
+    """Compile into ``target`` and write its record, both atomically; '' or the error."""
+    with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
+        src = Path(tmp) / f"{name}.c"
+        src.write_text(source)
+        out = Path(tmp) / target.name
+        proc = subprocess.run([cc, *flags, "-o", str(out), str(src), "-lm"],
+                              capture_output=True, text=True, check=False)
+        if proc.returncode != 0:
+            return proc.stderr.strip()[:200] or f"exit {proc.returncode}"
+        out.chmod(0o700)
+        record = Path(tmp) / _record(target).name
+        record.write_text(_digest(out) + "\n")
+        out.replace(target)  # atomic: concurrent runs never see a partial file
+        record.replace(_record(target))
+    return ""
+
+
 def shared_library(name: str, source: str, *, openmp: bool = False) -> Path | None:
-    """Compile C ``source`` into the cache and return the library's path.
+    """Compile C ``source`` into the cache and return the verified library's path.
 
     None when ``OMIP_NO_JIT`` is set, and (with a warning: the caller then falls back to
-    CasADi's virtual machine) when there is no compiler or compiling fails.
+    CasADi's virtual machine) when there is no compiler or compiling fails. A cached library
+    that fails verification (module docstring) is compiled again; load the returned path
+    right away.
     """
     if os.environ.get("OMIP_NO_JIT"):
         return None
@@ -73,17 +162,16 @@ def shared_library(name: str, source: str, *, openmp: bool = False) -> Path | No
     flags = (*FLAGS, "-fopenmp") if openmp else FLAGS
     key = hashlib.sha256((source + " ".join((cc, *flags))).encode()).hexdigest()[:20]
     target = cache_dir() / f"{name}-{key}.so"
-    if not target.is_file():
-        target.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
-            src = Path(tmp) / f"{name}.c"
-            src.write_text(source)
-            out = Path(tmp) / target.name
-            proc = subprocess.run([cc, *flags, "-o", str(out), str(src), "-lm"],
-                                  capture_output=True, text=True, check=False)
-            if proc.returncode != 0:
-                warnings.warn(f"compiling {name} failed ({proc.stderr.strip()[:200]}); "
-                              "using CasADi's virtual machine", RuntimeWarning, stacklevel=3)
-                return None
-            out.replace(target)  # atomic: concurrent runs never see a partial file
-    return target
+    for _ in range(2):  # a concurrent writer may replace the pair between two steps
+        if _trusted(target):
+            return target
+        error = _compile(cc, flags, name, source, target)
+        if error:
+            warnings.warn(f"compiling {name} failed ({error}); using CasADi's virtual "
+                          "machine", RuntimeWarning, stacklevel=3)
+            return None
+    if _trusted(target):
+        return target
+    warnings.warn(f"the compiled {target.name} does not verify; using CasADi's virtual "
+                  "machine", RuntimeWarning, stacklevel=3)
+    return None

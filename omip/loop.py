@@ -54,13 +54,17 @@ _AXES = (("x", "alpha", "xdot", "alphadot", "lhat_x", "ref_x", "refdot_x"),
 
 def param_vector(params: Params, *, saturate: bool = False,
                  controller_params: Params | None = None, outer: OuterLoop | None = None,
-                 lqr: list[float] | None = None) -> list[float]:
+                 lqr: list[float] | None = None, controller: str = "lqr") -> list[float]:
     """``P`` for ``params`` (the plant) and ``controller_params`` (default: the same).
 
-    The LQR gain defaults to :func:`omip.designs.lqr_gain` of the controller's model.
+    The LQR gain defaults to :func:`omip.designs.lqr_gain` of the controller's model; it is
+    designed only when ``controller`` is ``"lqr"`` (zeros otherwise, where it is unused), so
+    a design that fails for extreme parameters cannot stop another controller's run.
     """
     c = controller_params or params
-    gain = list(lqr) if lqr is not None else list(lqr_gain(c))
+    if lqr is None:
+        lqr = lqr_gain(c) if controller == "lqr" else [0.0] * 4
+    gain = list(lqr)
     return [*params.plant_vector(), c.M, c.m, c.g, c.K1, c.K2, c.lam, c.l, c.l_min, c.l_max,
             params.L, params.force_max, float(saturate), params.angle_limit,
             *(outer or OuterLoop()).vector(), *gain]

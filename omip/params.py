@@ -13,7 +13,7 @@ from dataclasses import asdict, dataclass, fields, replace
 
 from omip import artifacts
 
-__all__ = ["Initial", "ParameterError", "Params", "check_range"]
+__all__ = ["Initial", "ParameterError", "Params", "check_named", "check_range", "range_text"]
 
 
 class ParameterError(ValueError):
@@ -43,6 +43,36 @@ def _choice(key: str) -> float:
     return artifacts.scenario()["choices"][key]["value"]
 
 
+RANGE_KEYS = {"lam": "lambda"}
+"""Field names whose range is listed under another name (the paper's lambda)."""
+
+
+def range_text(name: str) -> str:
+    """The allowed range of input ``name``, as stated in messages and ``--help``."""
+    return artifacts.ranges()[RANGE_KEYS.get(name, name)]["text"]
+
+
+def check_named(name: str, value: float, **bounds: float) -> float:
+    """``value`` checked against the generator's range of ``name`` (one table for all).
+
+    A bound given by name in the table (``l_max`` in ``[l_min, 10]``) is looked up in
+    ``bounds``; the message then shows both, e.g. ``allowed [l_min = 0.05, 10]``.
+    """
+    r = artifacts.ranges()[RANGE_KEYS.get(name, name)]
+    linked = r["low"] in bounds
+    low = bounds[r["low"]] if linked else float(r["low"])
+    try:
+        float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} = {value!r} is not a number") from None
+    try:
+        return check_range(name, value, low, float(r["high"]), low_open=not r["low_closed"],
+                           high_open=not r["high_closed"])
+    except ParameterError:
+        shown = r["text"].replace(r["low"], f"{r['low']} = {low:g}", 1) if linked else r["text"]
+        raise ParameterError(f"{name} = {value!r} is out of range; allowed {shown}") from None
+
+
 @dataclass(frozen=True)
 class Params:
     """Plant and controller parameters (SI units).
@@ -60,16 +90,18 @@ class Params:
     lam, K1, K2 : float
         Adaptation gain [m^2 s/rad^2] and backstepping gains [1/s], > 0.
     l_min, l_max : float
-        Bounds of the l^ projection [m], 0 < l_min < l_max.
+        Bounds of the l^ projection [m], l_min <= l_max.
     angle_limit : float
-        Envelope of |alpha|, |beta| [rad], in (0, pi/2): beyond it the run stops (fall).
+        Envelope of |alpha|, |beta| [rad]: beyond it the run stops (fall).
     force_max : float
-        Wheel force limit [N], > 0 (used when saturation is on).
+        Wheel force limit [N] (used when saturation is on).
     I, c, k : float
-        Rod inertia about its COG [kg m^2], joint and platform viscous friction; >= 0. The
+        Rod inertia about its COG [kg m^2], joint and platform viscous friction. The
         paper's model has all three zero (assumption 3).
 
-    Use :meth:`paper` for Table 1 and the documented limits.
+    Every field is checked against its physical range, the one table the generator writes
+    into the manifest (and the C header): :func:`range_text` gives it. Use :meth:`paper` for
+    Table 1 and the documented limits.
     """
 
     M: float
@@ -89,15 +121,10 @@ class Params:
     k: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("M", "m", "l", "L", "g", "lam", "K1", "K2", "force_max"):
-            object.__setattr__(self, name, check_range(name, getattr(self, name), 0.0))
-        for name in ("I", "c", "k"):
-            object.__setattr__(self, name, check_range(name, getattr(self, name), 0.0,
-                                                  low_open=False))
-        object.__setattr__(self, "l_min", check_range("l_min", self.l_min, 0.0))
-        object.__setattr__(self, "l_max", check_range("l_max", self.l_max, self.l_min))
-        object.__setattr__(self, "angle_limit",
-                           check_range("angle_limit", self.angle_limit, 0.0, math.pi / 2))
+        for f in fields(self):
+            if f.name != "l_max":
+                object.__setattr__(self, f.name, check_named(f.name, getattr(self, f.name)))
+        object.__setattr__(self, "l_max", check_named("l_max", self.l_max, l_min=self.l_min))
 
     @classmethod
     def paper(cls, **overrides: float) -> Params:
@@ -132,13 +159,13 @@ class Initial:
     Attributes
     ----------
     alpha0, beta0 : float
-        Projection angles [rad], |.| < pi/2.
+        Projection angles [rad] (range: :func:`range_text`).
     alphadot0, betadot0 : float
         Their rates [rad/s], finite.
     x0, y0, xdot0, ydot0 : float
         Platform position [m] and velocity [m/s], finite.
     lhat0 : float
-        Initial estimate l^(0) [m], > 0 (not given by the paper).
+        Initial estimate l^(0) [m] (not given by the paper).
     """
 
     alpha0: float
@@ -152,10 +179,8 @@ class Initial:
     ydot0: float = 0.0
 
     def __post_init__(self) -> None:
-        half = math.pi / 2
-        object.__setattr__(self, "alpha0", check_range("alpha0", self.alpha0, -half, half))
-        object.__setattr__(self, "beta0", check_range("beta0", self.beta0, -half, half))
-        object.__setattr__(self, "lhat0", check_range("lhat0", self.lhat0, 0.0))
+        for name in ("alpha0", "beta0", "lhat0"):
+            object.__setattr__(self, name, check_named(name, getattr(self, name)))
         for name in ("alphadot0", "betadot0", "x0", "y0", "xdot0", "ydot0"):
             object.__setattr__(self, name, check_range(name, getattr(self, name), -math.inf))
 

@@ -8,6 +8,7 @@ writes the figures, ``metrics.json`` and ``report.md`` into the output directory
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from dataclasses import asdict, replace
 from pathlib import Path
 
@@ -21,15 +22,20 @@ from omip.metrics import run_metrics
 from omip.params import Initial, Params
 from omip.simulate import Simulation, simulate
 
+Progress = Callable[[str, float], None]
+"""``progress(stage, fraction)``: how far a stage of :func:`reproduce` is, in [0, 1]."""
+
 __all__ = ["SWEEP", "report_markdown", "reproduce"]
 
 SWEEP = (0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0)
 """Values of l^(0) [m] of the sweep."""
 
 
-def _sweep(params: Params, initial: Initial, plant: str, duration: float) -> list[dict]:
+def _sweep(params: Params, initial: Initial, plant: str, duration: float,
+           progress: Progress) -> list[dict]:
     rows = []
-    for lhat0 in SWEEP:
+    for k, lhat0 in enumerate(SWEEP):
+        progress("l^(0) sweep", k / len(SWEEP))
         sim = simulate(params, replace(initial, lhat0=lhat0), plant=plant,
                        controller="adaptive", duration=duration)
         rows.append({"lhat0": lhat0, "final_lhat_xz": float(sim.x["lhat_x"][-1]),
@@ -38,20 +44,27 @@ def _sweep(params: Params, initial: Initial, plant: str, duration: float) -> lis
     return rows
 
 
+def _quiet(stage: str, fraction: float) -> None:
+    """The default progress report: none."""
+
+
 def reproduce(out: Path | None = None, params: Params | None = None,
               initial: Initial | None = None, *, plant: str = "decoupled",
               controller: str = "adaptive", duration: float = 20.0,
-              experiment: bool = True) -> dict:
+              experiment: bool = True, progress: Progress = _quiet) -> dict:
     """Run the scenario; write figures, ``metrics.json`` and ``report.md`` to ``out``.
 
     Returns the metrics (the content of ``metrics.json``). With ``out=None`` nothing is
-    written.
+    written. ``progress(stage, fraction)`` is told how far each stage is (for long runs).
     """
     params = params or Params.paper()
     initial = initial or Initial.paper()
-    sim = simulate(params, initial, plant=plant, controller=controller, duration=duration)
+    sim = simulate(params, initial, plant=plant, controller=controller, duration=duration,
+                   progress=lambda t: progress("simulation", t / duration))
     adaptive = controller.startswith("adaptive")
-    sweep = _sweep(params, initial, plant, duration) if adaptive else []
+    sweep = _sweep(params, initial, plant, duration, progress) if adaptive else []
+    if experiment:
+        progress("virtual experiment", 0.0)
     exp = (run_experiment(params, initial, controller=controller, duration=duration)
            if experiment else None)
     findings = evaluate(sim, exp, sweep)

@@ -108,7 +108,8 @@ def monte_carlo(controller: str, runs: int = 3000, seed: int = 1,
     for k in range(runs):
         plant = nominal.with_(l=nominal.l * factors[k, 0], M=nominal.M * factors[k, 1],
                               m=nominal.m * factors[k, 2])
-        P[:, k] = param_vector(plant, saturate=True, controller_params=nominal)
+        P[:, k] = param_vector(plant, saturate=True, controller_params=nominal,
+                               controller=controller)
         H[:, k] = _hardware(bias[k], int(delay[k]))
 
     def noise(a: int, b: int) -> np.ndarray:  # run k's noise from its own stream
@@ -145,7 +146,8 @@ def region_of_attraction(controller: str, n: int = 25) -> dict:
     for k, (a, r) in enumerate((a, r) for a in alphas for r in rates):
         w0[:, k] = sample_state(Initial.paper(alpha0=a, alphadot0=r, beta0=0.0,
                                             lhat0=nominal.l))
-    P = np.repeat(np.array(param_vector(nominal, saturate=True))[:, None], runs, axis=1)
+    P = np.repeat(np.array(param_vector(nominal, saturate=True, controller=controller))[:, None],
+                  runs, axis=1)
     H = np.repeat(np.array(_hardware(0.0, 0))[:, None], runs, axis=1)
     noise = np.zeros((2, runs * round(DURATION / TS)))
     finals, info = _runs(controller, w0, P, H, noise, None)

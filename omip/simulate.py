@@ -10,6 +10,7 @@ instead of returning NaN.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cache
 
@@ -18,14 +19,15 @@ import numpy as np
 
 from omip import artifacts
 from omip.designs import OuterLoop
-from omip.integrate import dopri_step, rk4
+from omip.integrate import H_MIN, dopri_step, rk4
 from omip.jit import compiled
 from omip.loop import N_PARAM, SIGNALS, LoopSpec, all_finite, joint_applies, param_vector
-from omip.params import Initial, ParameterError, Params, check_range
+from omip.params import Initial, ParameterError, Params, check_named, check_range
 
 __all__ = ["Event", "Simulation", "assemble", "simulate"]
 
-STATUS = {0: "running", 1: "envelope", 2: "non-finite", 3: "step budget", 4: "guard trip"}
+STATUS = {0: "running", 1: "envelope", 2: "non-finite", 3: "step budget", 4: "guard trip",
+          5: "step collapse"}
 
 
 @dataclass(frozen=True)
@@ -33,15 +35,19 @@ class Event:
     """Why and where a run stopped early."""
 
     t: float
-    kind: str  # "envelope" (the rod passed angle_limit: a fall) or "non-finite"
+    kind: str  # a value of STATUS: "envelope" (the rod passed angle_limit: a fall) ...
     state: dict[str, float]
 
     def describe(self) -> str:
-        """One line: when, why and in which state."""
+        """One line: when, why, in which state, and what to do where something can be done."""
         what = {"envelope": "the rod left the envelope |alpha|, |beta| < angle_limit (fall)",
-                "non-finite": "the next step would not be finite",
-                "step budget": "the adaptive integrator ran out of steps",
-                "guard trip": "the controller's command was not finite"}[self.kind]
+                "non-finite": "the state or its rate became NaN or infinite",
+                "step budget": (f"the adaptive integrator used its {MAX_STEPS} steps; use a "
+                                "looser rtol/atol or method='rk4'"),
+                "guard trip": "the controller's command was not finite",
+                "step collapse": (f"the adaptive step fell below {H_MIN:g} s: the error test "
+                                  "keeps failing (stiff or singular closed loop); use a looser "
+                                  "rtol/atol or method='rk4' with a fixed dt")}[self.kind]
         st = ", ".join(f"{k} = {v:.4g}" for k, v in self.state.items())
         return f"stopped at t = {self.t:.3f} s: {what}; state {st}"
 
@@ -145,11 +151,17 @@ def dopri_function(plant: str, controller: str, joint: bool = False) -> ca.Funct
 
 
 def _dopri(plant: str, controller: str, joint: bool, z0: np.ndarray, P: list[float],
-           duration: float, tol: tuple[float, float, float]) -> tuple[np.ndarray, np.ndarray,
-                                                                     np.ndarray, int]:
-    """Accepted (t, z, signals) of an adaptive run, and its final status."""
+           duration: float, tol: tuple[float, float, float],
+           progress: Callable[[float], None] | None = None
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """Accepted (t, z, signals) of an adaptive run, and its final status.
+
+    ``progress(t)`` is called with the simulated time before each chunk of steps.
+    """
     rtol, atol, h_max = tol
     dz0, y0 = (np.asarray(a).ravel() for a in rhs_function(plant, controller, joint)(z0, P))
+    if not (np.all(np.isfinite(dz0)) and np.all(np.isfinite(y0))):  # guard t = 0 as well
+        return np.zeros(1), z0[:, None], np.zeros((len(y0), 1)), 2
     w = np.concatenate([[0.0, min(1e-3, h_max), 0.0], z0, dz0])
     n = len(z0)
     Q = np.array([duration, rtol, atol, h_max])
@@ -157,6 +169,8 @@ def _dopri(plant: str, controller: str, joint: bool, z0: np.ndarray, P: list[flo
     P = np.asarray(P, dtype=float)
     ts, zs, ys = [np.zeros(1)], [z0[:, None]], [y0[:, None]]
     for _ in range(MAX_STEPS // CHUNK):
+        if progress is not None:
+            progress(float(w[0]))
         W, Y = chunk(w, Q, P)
         keep = Y[0] > 0.5
         ts.append(W[0, keep])
@@ -178,7 +192,8 @@ def simulate(params: Params | None = None, initial: Initial | None = None, *,
              method: str = "dopri5", rtol: float = 1e-9, atol: float = 1e-11,
              h_max: float = 0.5, dt: float = 1e-3, saturate: bool = False,
              controller_params: Params | None = None, joint: bool | None = None,
-             outer: OuterLoop | None = None) -> Simulation:
+             outer: OuterLoop | None = None,
+             progress: Callable[[float], None] | None = None) -> Simulation:
     """Simulate the closed loop from ``initial`` for ``duration`` seconds.
 
     Parameters
@@ -195,7 +210,7 @@ def simulate(params: Params | None = None, initial: Initial | None = None, *,
         adaptive law with l^ projected onto [l_min, l_max], known-l backstepping with the
         outer platform loop, or LQR (:mod:`omip.designs`).
     duration : float
-        Simulated time [s], in (0, 3600].
+        Simulated time [s], in the manifest's range of ``duration`` ([0.01, 3600]).
     method : {'dopri5', 'rk4'}
         Adaptive Dormand-Prince 5(4) in compiled code (``rtol`` in [1e-13, 1e-3],
         ``atol`` in [1e-15, 1e-3], step at most ``h_max`` in (0, 1] s), or fixed-step RK4
@@ -210,6 +225,8 @@ def simulate(params: Params | None = None, initial: Initial | None = None, *,
     outer : OuterLoop, optional
         Gains of the platform loop of ``backstepping-outer`` (default
         :class:`omip.designs.OuterLoop`).
+    progress : callable, optional
+        Called with the simulated time [s] as an adaptive run advances (for long runs).
 
     Returns
     -------
@@ -226,7 +243,7 @@ def simulate(params: Params | None = None, initial: Initial | None = None, *,
                              "and the controller's M, m, g equal to the plant's")
     joint = exact if joint is None else joint
     P = param_vector(params, saturate=saturate, controller_params=controller_params,
-                     outer=outer)
+                     outer=outer, controller=controller)
     z0 = np.array(initial.vector())
     if method == "rk4":
         steps = round(duration / dt)
@@ -238,7 +255,7 @@ def simulate(params: Params | None = None, initial: Initial | None = None, *,
         code, end = (int(status[bad[0]]), int(bad[0]) + 1) if bad.size else (0, steps + 1)
     else:
         t, states, sig, code = _dopri(plant, controller, joint, z0, P, duration,
-                                      (rtol, atol, h_max))
+                                      (rtol, atol, h_max), progress)
         end = len(t)
     return assemble(t, states, sig, SIGNALS, end - 1, code, params=params, initial=initial,
                     plant=plant, controller=controller,
@@ -269,7 +286,7 @@ def _check_options(method: str, duration: float, rtol: float, atol: float, h_max
                    dt: float) -> None:
     if method not in ("dopri5", "rk4"):
         raise ParameterError(f"method = {method!r} is not one of dopri5, rk4")
-    check_range("duration", duration, 0.0, 3600.0, high_open=False)
+    check_named("duration", duration)
     check_range("rtol", rtol, 1e-13, 1e-3, low_open=False, high_open=False)
     check_range("atol", atol, 1e-15, 1e-3, low_open=False, high_open=False)
     check_range("h_max", h_max, 0.0, 1.0, high_open=False)

@@ -8,6 +8,7 @@ import subprocess
 
 import numpy as np
 import pytest
+from c_api import Params, State, control_step
 
 from derive import c_library
 from derive import scenario as SC
@@ -72,25 +73,6 @@ def test_fuzz_under_sanitizers(root, tmp_path, precision):
     _fuzz(_build(root, tmp_path, [*SANITIZE, *precision], "fuzz_asan"), 200_000, 11)
 
 
-class Params(ctypes.Structure):
-    _fields_ = [(f, ctypes.c_double) for f, _, _ in c_library.PARAMS_FIELDS]
-
-
-class State(ctypes.Structure):
-    _fields_ = [(n, ctypes.c_double) for n in
-                ("alpha", "alphadot", "beta", "betadot", "lhat_x", "lhat_y")]
-
-
-class Reference(ctypes.Structure):
-    _fields_ = [("alpha_r", ctypes.c_double * 3), ("beta_r", ctypes.c_double * 3)]
-
-
-class Command(ctypes.Structure):
-    _fields_ = [("F_x", ctypes.c_double), ("F_y", ctypes.c_double),
-                ("F123", ctypes.c_double * 3), ("lhat_x", ctypes.c_double),
-                ("lhat_y", ctypes.c_double)]
-
-
 NOMINAL = {"M": 0.5, "m": 0.1, "g": 9.81, "K1": 5.0, "K2": 5.0, "lambda": 2.0, "l_min": 0.05,
            "l_max": 2.0, "angle_limit": 1.2, "force_max": 50.0}
 
@@ -106,13 +88,7 @@ def lib(root, tmp_path_factory):
 
 
 def _step(lib, state, **params):
-    p = Params(**{**NOMINAL, **params})
-    cmd = Command()
-    lib.omip_control_step.restype = ctypes.c_int
-    status = lib.omip_control_step(ctypes.byref(p), ctypes.byref(state),
-                                   ctypes.byref(Reference()), ctypes.c_double(0.01),
-                                   ctypes.byref(cmd))
-    return status, cmd
+    return control_step(lib, Params(**{**NOMINAL, **params}), state)
 
 
 @pytest.mark.parametrize(("field", "value"), [("g", 1e308), ("M", 1e38), ("K1", 1e308),

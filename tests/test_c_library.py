@@ -9,6 +9,7 @@ import subprocess
 import casadi as ca
 import numpy as np
 import pytest
+from c_api import Params, State, control_step
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -89,26 +90,6 @@ def test_omip_dynamics_equal_casadi(lib, root):
         assert np.allclose(out, want, rtol=1e-9, atol=1e-9)
 
 
-class Params(ctypes.Structure):
-    _fields_ = [(n, ctypes.c_double) for n in
-                ("M", "m", "g", "K1", "K2", "lam", "l_min", "l_max", "angle_limit", "force_max")]
-
-
-class State(ctypes.Structure):
-    _fields_ = [(n, ctypes.c_double) for n in
-                ("alpha", "alphadot", "beta", "betadot", "lhat_x", "lhat_y")]
-
-
-class Reference(ctypes.Structure):
-    _fields_ = [("alpha_r", ctypes.c_double * 3), ("beta_r", ctypes.c_double * 3)]
-
-
-class Command(ctypes.Structure):
-    _fields_ = [("F_x", ctypes.c_double), ("F_y", ctypes.c_double),
-                ("F123", ctypes.c_double * 3), ("lhat_x", ctypes.c_double),
-                ("lhat_y", ctypes.c_double)]
-
-
 PARAMS = Params(0.5, 0.1, 9.81, 5.0, 5.0, 2.0, 0.05, 2.0, 1.2, 50.0)
 HALF_PI = np.pi / 2
 BAD = [HALF_PI, -HALF_PI, np.nextafter(HALF_PI, 4), np.nextafter(HALF_PI, 0),
@@ -116,13 +97,8 @@ BAD = [HALF_PI, -HALF_PI, np.nextafter(HALF_PI, 4), np.nextafter(HALF_PI, 0),
 
 
 def _step(lib, state, dt=0.01, params=PARAMS):
-    cmd = Command()
-    f = lib.omip_control_step
-    f.restype = ctypes.c_int
-    status = f(ctypes.byref(params), ctypes.byref(state), ctypes.byref(Reference()),
-               ctypes.c_double(dt), ctypes.byref(cmd))
-    values = [cmd.F_x, cmd.F_y, *cmd.F123, cmd.lhat_x, cmd.lhat_y]
-    return status, values
+    status, cmd = control_step(lib, params, state, dt)
+    return status, [cmd.F_x, cmd.F_y, *cmd.F123, cmd.lhat_x, cmd.lhat_y]
 
 
 @pytest.mark.parametrize("field", ["alpha", "alphadot", "beta", "betadot", "lhat_x", "lhat_y"])

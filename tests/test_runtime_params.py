@@ -24,10 +24,10 @@ def test_paper_parameters_come_from_the_manifest():
 
 
 @pytest.mark.parametrize(("field", "value", "allowed"), [
-    ("M", 0.0, "(0, inf)"), ("m", -1.0, "(0, inf)"), ("l", math.nan, "(0, inf)"),
-    ("g", math.inf, "(0, inf)"), ("K1", 0.0, "(0, inf)"), ("lam", -2.0, "(0, inf)"),
-    ("I", -1e-9, "[0, inf)"), ("c", math.nan, "[0, inf)"),
-    ("angle_limit", math.pi / 2, "(0, 1.5708)"), ("l_max", 0.01, "(0.05, inf)"),
+    ("M", 0.0, "(0, 1000]"), ("m", -1.0, "(0, 1000]"), ("l", math.nan, "(0, 10]"),
+    ("g", math.inf, "(0, 100]"), ("K1", 0.0, "(0, 10000]"), ("lam", -2.0, "(0, 10000]"),
+    ("I", -1e-9, "[0, 100]"), ("c", math.nan, "[0, 10000]"),
+    ("angle_limit", math.pi / 2, "(0, 1.5]"), ("l_max", 0.01, "[l_min = 0.05, 10]"),
 ])
 def test_bad_parameter_names_itself_and_its_range(field, value, allowed):
     with pytest.raises(ParameterError) as err:

@@ -1,9 +1,10 @@
 """The verdict machinery says "does not hold" for deliberately wrong printed equations.
 
 For every printed equation (Eqs. 1-47, both readings of Eqs. 19-20) and every relation it
-prints (the exact forms and the '~=' forms), three wrong variants are made: one term's sign
-flipped, one term's coefficient doubled (or a term added where a side is 0), and one sine
-swapped for a cosine (or back). Each replaces the printed relation in ``derive.paper`` for
+prints (the exact forms and the '~=' forms), wrong variants are made: one term's sign
+flipped, one term's coefficient doubled (or a term added where a side is 0), the left side's
+first term negated (where the left side is a sum), and one sine swapped for a cosine (or
+back). Each replaces the printed relation in ``derive.paper`` for
 one call of the check, without any regeneration, and must come out "does not hold" with a
 correct form and a counterexample.
 """
@@ -57,6 +58,14 @@ def double_term(eq: sp.Eq) -> sp.Eq:
     return _replace(eq, side, 2 * expr)
 
 
+def flip_left(eq: sp.Eq) -> sp.Eq | None:
+    """Negate the first term of the left side when it is a sum (the others mutate the right)."""
+    if eq.rhs == 0 or not eq.lhs.is_Add:
+        return None
+    first, *rest = eq.lhs.args
+    return sp.Eq(sp.Add(-first, *rest), eq.rhs, evaluate=False)
+
+
 def swap_trig(eq: sp.Eq) -> sp.Eq | None:
     """Swap the first sine for a cosine (or the first cosine for a sine); None if neither."""
     atoms = sorted(sp.Tuple(eq.lhs, eq.rhs).atoms(sp.sin, sp.cos), key=sp.default_sort_key)
@@ -67,7 +76,8 @@ def swap_trig(eq: sp.Eq) -> sp.Eq | None:
     return sp.Eq(eq.lhs.xreplace({a: b}), eq.rhs.xreplace({a: b}), evaluate=False)
 
 
-MUTATORS = {"sign": flip_sign, "coefficient": double_term, "sin-cos": swap_trig}
+MUTATORS = {"sign": flip_sign, "coefficient": double_term, "left-sign": flip_left,
+            "sin-cos": swap_trig}
 
 
 def variants() -> list[tuple[str, str, paper.Printed]]:

@@ -1,7 +1,8 @@
 /* Test driver (hand-written, not generated): random and absurd inputs to omip_control_step.
  *
  * Usage: fuzz_step N SEED. Every call must return a finite command with |F123[i]| <=
- * force_max, and a fault bit whenever an input is outside its documented range. The ranges
+ * force_max and the estimates in [l_min, l_max] (valid parameters), and a fault bit
+ * whenever an input is outside its documented range. The ranges
  * come from fuzz_ranges.h, which the test writes from the generator's one table of them.
  * The checks here read the representation of each value, so they hold under -ffast-math.
  * Prints "fuzz: N calls, V violations" and exits 1 on any violation. */
@@ -174,6 +175,10 @@ int main(int argc, char **argv)
             }
             for (k = 0; k < 3 && params_valid && !bad; ++k) {
                 bad = fabs((double)c.F123[k]) > (double)p.force_max;
+            }
+            if (params_valid && !bad) { /* the estimates always leave projected */
+                bad = c.lhat_x < p.l_min || c.lhat_x > p.l_max || c.lhat_y < p.l_min
+                      || c.lhat_y > p.l_max;
             }
             if (bad) {
                 if (violations < 10) {
