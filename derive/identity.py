@@ -154,15 +154,61 @@ def evaluate(expr: sp.Expr, points: list[dict]) -> list[sp.Expr]:
     return out
 
 
+def surely_nonzero(expr: sp.Expr, seed: int = 1) -> bool:
+    """True when ``expr`` is clearly not 0 at one random point (50 digits).
+
+    Then it is not identically zero. False decides nothing (use :func:`zero_check`): this is
+    a cheap first test.
+    """
+    plain, _ = to_plain(sp.sympify(expr))
+    point = _sample_point(sorted(plain.free_symbols, key=str), random.Random(seed))
+    (val,) = evaluate(plain, [point])
+    return bool(val.is_number and val is not sp.nan and abs(val) > 1e-20)
+
+
+ALGEBRAIC = "reduces to 0 (exact: the minimal polynomial of every algebraic coefficient is x)"
+
+
+def algebraic_zero(expr: sp.Expr) -> bool | None:
+    """Exact test for a polynomial in the symbols with algebraic-number coefficients.
+
+    Each coefficient of the numerator (nested radicals such as ``sqrt(2 - sqrt(3))``, which
+    the reduction cannot take as polynomial coefficients) is zero exactly when its minimal
+    polynomial is ``x``. ``None`` when ``expr`` is not of that kind.
+    """
+    plain, _ = to_plain(sp.sympify(expr))
+    if any(f.free_symbols for f in plain.atoms(sp.Function)) or any(
+            p.free_symbols and not p.exp.is_Integer for p in plain.atoms(sp.Pow)):
+        return None
+    num = sp.numer(sp.together(plain))
+    free = sorted(num.free_symbols, key=str)
+    x = sp.Dummy("x")
+    try:
+        coeffs = sp.Poly(sp.expand(num), *free).coeffs() if free else [num]
+        return all(sp.minimal_polynomial(c, x) == x for c in coeffs)
+    except (sp.PolynomialError, NotImplementedError, ValueError):
+        return None
+
+
 def zero_check(expr: sp.Expr, samples: int = 6, seed: int = 0) -> ZeroCheck:
     """Decide whether ``expr`` is identically zero.
 
     The exact reduction (:func:`trig_reduce`) decides when it reaches 0, or when it is
-    complete; otherwise ``expr`` is evaluated at ``samples`` random points with ``DIGITS``
-    digits, and the result says so (``proved`` False).
+    complete; a polynomial with algebraic-number coefficients is decided exactly by
+    :func:`algebraic_zero`; otherwise ``expr`` is evaluated at ``samples`` random points with
+    ``DIGITS`` digits, and the result says so (``proved`` False).
     """
     expr = sp.sympify(expr)
-    red = trig_reduce(expr)
+    try:
+        red = trig_reduce(expr)
+    except (ValueError, sp.PolynomialError):  # e.g. nested numeric radicals as coefficients
+        red = TrigReduction(sp.nan, complete=False)
+    decided_nonzero = red.complete  # an exact "not zero": never "zero at the samples"
+    if not red.zero and not red.complete:
+        alg = algebraic_zero(expr)
+        if alg:
+            return ZeroCheck(zero=True, proved=True, method=ALGEBRAIC)
+        decided_nonzero = alg is False
     if red.zero:
         roots = ", ".join(f"sqrt({sp.sstr(g, order='rev-lex')})" for g in red.radicals)
         method = REDUCED if not red.on_domain else (
@@ -174,16 +220,16 @@ def zero_check(expr: sp.Expr, samples: int = 6, seed: int = 0) -> ZeroCheck:
     plain, _ = to_plain(expr)
     free = sorted(plain.free_symbols, key=str)
     rng = random.Random(seed)
-    # a complete reduction that is not 0 is a proof of "not zero": then look harder for a
-    # counterexample to show, and never fall back to "zero at the samples"
-    n = samples * (8 if red.complete else 1)
+    # an exact "not zero" (complete reduction, or an algebraic coefficient): then look harder
+    # for a counterexample to show, and never fall back to "zero at the samples"
+    n = samples * (8 if decided_nonzero else 1)
     points = [_sample_point(free, rng) for _ in range(n)]
     for pt, val in zip(points, evaluate(plain, points), strict=True):
         if not val.is_number or val is sp.nan or abs(val) > ZERO_TOL:
             return ZeroCheck(zero=False, proved=False, method="counterexample",
                              point=pt, value=val)
-    if red.complete:
+    if decided_nonzero:
         return ZeroCheck(zero=False, proved=True, method=(
-            f"not zero (exact reduction), though below 1e-35 at {n} random points"))
+            f"not zero (exact), though below 1e-35 at {n} random points"))
     return ZeroCheck(zero=True, proved=False,
                      method=f"zero to 1e-35 at {samples} random points ({DIGITS} digits)")

@@ -50,7 +50,7 @@ from enum import Enum
 import sympy as sp
 
 from derive import symbols as S
-from derive.identity import ZeroCheck, is_zero, to_plain, zero_check
+from derive.identity import ZeroCheck, is_zero, surely_nonzero, to_plain, zero_check
 from derive.series import taylor
 
 
@@ -133,14 +133,14 @@ def time_dependent(expr: sp.Expr) -> bool:
         expr.atoms(sp.Derivative))
 
 
-def _plain(*exprs: sp.Expr) -> tuple[list[sp.Expr], dict, list[sp.Symbol]]:
-    """``exprs`` with functions of time as plain real symbols, a names map, the unknowns."""
+def _plain(*exprs: sp.Expr) -> tuple[list[sp.Expr], list[sp.Symbol]]:
+    """``exprs`` with functions of time as plain real symbols, and their unknowns."""
     plain, mapping = to_plain(sp.Tuple(*exprs))
     # readable names (alpha, alphadot ...) so that methods and counterexamples read as such
     plain = plain.xreplace({v: sp.Symbol(_display_name(k), real=True)
                             for k, v in mapping.items()})
     unknowns = sorted((s for s in plain.free_symbols if s not in S.PARAMETERS), key=str)
-    return list(plain), {}, unknowns
+    return list(plain), unknowns
 
 
 def _display_name(atom: sp.Basic) -> str:
@@ -149,8 +149,8 @@ def _display_name(atom: sp.Basic) -> str:
     return str(atom.func)
 
 
-def _show_point(point: dict, names: dict) -> str:
-    return ", ".join(f"{names.get(s, s)} = {sp.sstr(v)}"
+def _show_point(point: dict) -> str:
+    return ", ".join(f"{s} = {sp.sstr(v)}"
                      for s, v in sorted(point.items(), key=lambda kv: str(kv[0])))
 
 
@@ -161,9 +161,13 @@ def _show_value(value: sp.Expr) -> str:
 def _linear_solution(expr: sp.Expr, unknowns: list[sp.Symbol]) -> tuple | None:
     """``(u, value)`` solving ``expr = 0`` for an unknown it is linear in, else ``None``.
 
-    Accelerations come first (names ``_d*`` of the highest derivatives), then the rest.
+    Accelerations come first (``alphaddot`` ...), then rates, then the rest.
     """
-    for u in sorted(unknowns, key=lambda s: (not str(s).startswith("_d"), str(s))):
+    def rank(s: sp.Symbol) -> tuple[int, str]:
+        name = str(s)
+        return (0 if name.endswith("ddot") else 1 if name.endswith("dot") else 2), name
+
+    for u in sorted(unknowns, key=rank):
         if u not in expr.free_symbols:
             continue
         d1 = expr.diff(u)
@@ -194,27 +198,27 @@ def same_equation(r_printed: sp.Expr, r_derived: sp.Expr, seed: int = 0) -> Comp
     test. If the true ratio is free of the unknowns it equals ``c`` everywhere and the test
     finds 0; if not, ``r_printed - c r_derived`` is not identically 0. So the test decides.
     """
-    (rp, rd), names, unknowns = _plain(r_printed, r_derived)
-    if zero_check(rd).zero:
+    (rp, rd), unknowns = _plain(r_printed, r_derived)
+    if not surely_nonzero(rd) and zero_check(rd).zero:
         raise ValueError("the derived residual is identically zero: nothing to compare with")
     for point in _ratio_points(sp.Tuple(rp, rd), unknowns, seed):
         num, den = rp.xreplace(point).doit(), rd.xreplace(point).doit()
-        if not zero_check(den).zero:
+        if surely_nonzero(den) or not zero_check(den).zero:
             break
     else:  # pragma: no cover - rd vanishes at 20 random points but not identically
         raise ValueError("no regular point found for the ratio")
     c = sp.factor(sp.cancel(sp.together(num / den)))
     chk = zero_check(rp - c * rd)
     if chk.zero and not zero_check(c).zero:
-        return Comparison(True, f"printed residual = ({c.xreplace(names)}) x derived residual, "
+        return Comparison(True, f"printed residual = ({c}) x derived residual, "
                           "a factor free of every unknown", (chk,), ratio=c)
-    ratio = sp.factor(sp.cancel(sp.together(rp / rd)).xreplace(names))
+    ratio = sp.factor(sp.cancel(sp.together(rp / rd)))
     why = "zero" if zero_check(c).zero else "depends on the unknowns"
     return Comparison(False, f"ratio printed/derived = {ratio}: {why}", (chk,),
-                      _counterexample(rp, [rd], names))
+                      _counterexample(rp, [rd]))
 
 
-def _counterexample(r_printed: sp.Expr, derived: list[sp.Expr], names: dict) -> str:
+def _counterexample(r_printed: sp.Expr, derived: list[sp.Expr]) -> str:
     """Values of the unknowns that satisfy the ``derived`` residuals, not ``r_printed``."""
     reps: dict = {}
     for row in derived:
@@ -225,16 +229,16 @@ def _counterexample(r_printed: sp.Expr, derived: list[sp.Expr], names: dict) -> 
             return ""
         reps = {k: v.xreplace({found[0]: found[1]}) for k, v in reps.items()}
         reps[found[0]] = found[1]
-    return _violation(r_printed.xreplace(reps), reps, names)
+    return _violation(r_printed.xreplace(reps), reps)
 
 
-def _violation(expr: sp.Expr, reps: dict, names: dict) -> str:
+def _violation(expr: sp.Expr, reps: dict) -> str:
     chk = zero_check(expr)
     if chk.zero or chk.point is None:
         return ""
-    solved = "; ".join(f"{names.get(u, u)} = {_show_value(v.xreplace(chk.point))}"
+    solved = "; ".join(f"{u} = {_show_value(v.xreplace(chk.point))}"
                        for u, v in reps.items())
-    where = _show_point(chk.point, names)
+    where = _show_point(chk.point)
     return (f"at {where}" + (f" and {solved} (the derived relations hold)" if solved else "")
             + f": printed residual = {_show_value(chk.value)}")
 
@@ -247,7 +251,7 @@ def same_system(printed: list[sp.Expr], derived: list[sp.Expr]) -> Comparison:
     ``ValueError`` when a system is not linear in its unknowns.
     """
     n = len(printed)
-    plain, names, unknowns = _plain(*printed, *derived)
+    plain, unknowns = _plain(*printed, *derived)
     rows = {"printed": plain[:n], "derived": plain[n:]}
     checks: list[ZeroCheck] = []
     for src, dst in (("derived", "printed"), ("printed", "derived")):
@@ -264,8 +268,8 @@ def same_system(printed: list[sp.Expr], derived: list[sp.Expr]) -> Comparison:
             if not chk.zero:
                 return Comparison(
                     False, f"the {src} system's solution does not satisfy {dst} row {i + 1}",
-                    tuple(checks), _violation(row.xreplace(reps), reps, names)
-                    if dst == "printed" else _counterexample(plain[0], plain[n:], names))
+                    tuple(checks), _violation(row.xreplace(reps), reps)
+                    if dst == "printed" else _counterexample(plain[0], plain[n:]))
     return Comparison(True, "the general solution of each system satisfies the other "
                       "(same solution set)", tuple(checks))
 
@@ -309,7 +313,7 @@ def same_sign(a: sp.Expr, b: sp.Expr, seed: int = 0) -> bool:
     With ``a^2 = b^2`` identically and ``b`` continuous and nonzero on a connected domain,
     ``a = s b`` for one constant sign ``s``: one point decides it.
     """
-    (pa, pb), _, _ = _plain(a, b)
+    (pa, pb), _ = _plain(a, b)
     rng = random.Random(seed)
     free = sorted(sp.Tuple(pa, pb).free_symbols, key=str)
     point = {s: sp.Rational(rng.randint(5, 50), 100) for s in free}

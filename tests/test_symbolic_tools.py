@@ -153,3 +153,30 @@ def test_positivity_certificate_on_the_domain():
     assert not certified_positive(1 - ca, circ)  # zero at a = 0
     assert not certified_positive(sp.Rational(1, 2) - sa**2, circ)  # negative near pi/2
     assert not certified_positive(1 - x * sa**2, circ)  # a parameter: no certificate
+
+
+def test_nested_numeric_radicals_are_decided_exactly():
+    """sqrt(2 - sqrt(3)) = (sqrt(6) - sqrt(2))/2: simplify cannot denest it; the test can."""
+    F = sp.Symbol("F", real=True)
+    same = sp.sqrt(2 - sp.sqrt(3)) - (sp.sqrt(6) - sp.sqrt(2)) / 2
+    chk = zero_check(same + F * (sp.sqrt(2 + sp.sqrt(3)) - (sp.sqrt(6) + sp.sqrt(2)) / 2))
+    assert chk.zero
+    assert chk.proved
+    wrong = zero_check(same + F * sp.sqrt(2 - sp.sqrt(3)) - F * sp.Rational(1, 4))
+    assert not wrong.zero
+    assert wrong.point is not None
+
+
+def test_a_rotated_wheel_layout_inverts_its_balance(monkeypatch):
+    """A correct map with nested radicals (wheels turned by 15 deg) is not reported FAILED."""
+    from derive import consistency, wheels  # noqa: PLC0415
+
+    quarter = sp.pi / 12
+    monkeypatch.setattr(wheels, "WHEEL_ANGLES", tuple(a + quarter for a in wheels.WHEEL_ANGLES))
+    wheels.derive.cache_clear()
+    try:
+        result = consistency.wheel_maps_inverse()
+    finally:
+        wheels.derive.cache_clear()
+    assert result.ok, result
+    assert "minimal polynomial" in result.detail
