@@ -25,6 +25,7 @@ from derive.verdict import (
     same_equation,
     same_sign,
     same_system,
+    show_point,
     small_angle_leading,
     zero_check,
 )
@@ -79,15 +80,11 @@ def _zero(key: str, exprs: list[sp.Expr], what: str, correct: str, kind: Kind = 
     if bad:
         return Verdict(key, Kind.FAILS, f"{what}: counterexample", checks=checks,
                        correct=correct,
-                       counterexample=f"at {_show(bad[0].point)}: printed residual = "
+                       counterexample=f"at {show_point(bad[0].point)}: printed residual = "
                                       f"{sp.N(bad[0].value, 6)}")
     methods = sorted({c.method for c in checks})
     return Verdict(key, kind, f"{what}: printed residual {', '.join(methods)}",
                    assumption=assumption, detail=detail, checks=checks)
-
-
-def _show(point: dict) -> str:
-    return ", ".join(f"{k} = {v}" for k, v in sorted(point.items(), key=lambda kv: str(kv[0])))
 
 
 def _value_of(eq: sp.Eq, sym: sp.Expr) -> sp.Expr | None:
@@ -230,7 +227,7 @@ def _newton_component(key: str, axis: int, what: str) -> Verdict:
 
 def _plane_counterexample(err: sp.Expr) -> str:
     chk = zero_check(_in_plane(err))
-    return "" if chk.point is None else (f"beta = 0, at {_show(chk.point)}: '~=' minus exact "
+    return "" if chk.point is None else (f"beta = 0, at {show_point(chk.point)}: '~=' minus exact "
                                          f"= {sp.N(chk.value, 6)}")
 
 
@@ -270,7 +267,7 @@ def eq7() -> Verdict:
     if not chk.zero:
         return Verdict("7", Kind.FAILS, "right side differs from the y moment of the joint "
                        "reaction about the COG", correct=f"right side = {sp.sstr(torque_y)}",
-                       counterexample=f"at {_show(chk.point)}: {sp.N(chk.value, 6)}")
+                       counterexample=f"at {show_point(chk.point)}: {sp.N(chk.value, 6)}")
     for cmp, form in ((in_plane, "exact form at beta = 0"), (approx, "'~=' form")):
         if not cmp.ok:
             return Verdict("7", Kind.FAILS, f"{form} vs the planar moment balance: {cmp.how}",

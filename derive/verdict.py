@@ -149,7 +149,8 @@ def _display_name(atom: sp.Basic) -> str:
     return str(atom.func)
 
 
-def _show_point(point: dict) -> str:
+def show_point(point: dict) -> str:
+    """``name = value, ...`` of a counterexample point, by name."""
     return ", ".join(f"{s} = {sp.sstr(v)}"
                      for s, v in sorted(point.items(), key=lambda kv: str(kv[0])))
 
@@ -232,15 +233,17 @@ def _counterexample(r_printed: sp.Expr, derived: list[sp.Expr]) -> str:
     return _violation(r_printed.xreplace(reps), reps)
 
 
-def _violation(expr: sp.Expr, reps: dict) -> str:
+def _violation(expr: sp.Expr, reps: dict, holds: str = "derived",
+               fails: str = "printed residual") -> str:
+    """Where ``expr`` (a row with the ``holds`` system's solution ``reps`` in it) is not 0."""
     chk = zero_check(expr)
     if chk.zero or chk.point is None:
         return ""
     solved = "; ".join(f"{u} = {_show_value(v.xreplace(chk.point))}"
                        for u, v in reps.items())
-    where = _show_point(chk.point)
-    return (f"at {where}" + (f" and {solved} (the derived relations hold)" if solved else "")
-            + f": printed residual = {_show_value(chk.value)}")
+    where = show_point(chk.point)
+    return (f"at {where}" + (f" and {solved} (the {holds} relations hold)" if solved else "")
+            + f": {fails} = {_show_value(chk.value)}")
 
 
 def same_system(printed: list[sp.Expr], derived: list[sp.Expr]) -> Comparison:
@@ -268,8 +271,8 @@ def same_system(printed: list[sp.Expr], derived: list[sp.Expr]) -> Comparison:
             if not chk.zero:
                 return Comparison(
                     False, f"the {src} system's solution does not satisfy {dst} row {i + 1}",
-                    tuple(checks), _violation(row.xreplace(reps), reps)
-                    if dst == "printed" else _counterexample(plain[0], plain[n:]))
+                    tuple(checks), _violation(row.xreplace(reps), reps, src,
+                                              f"{dst} row {i + 1} residual"))
     return Comparison(True, "the general solution of each system satisfies the other "
                       "(same solution set)", tuple(checks))
 
@@ -321,6 +324,17 @@ def same_sign(a: sp.Expr, b: sp.Expr, seed: int = 0) -> bool:
     return bool(va * vb > 0)
 
 
-__all__ = ["ASSUMPTIONS", "Comparison", "Kind", "Verdict", "residual", "same_equation",
-           "same_sign", "same_system", "small_angle_leading", "small_angle_order",
-           "zero_check"]
+__all__ = [
+    "ASSUMPTIONS",
+    "Comparison",
+    "Kind",
+    "Verdict",
+    "residual",
+    "same_equation",
+    "same_sign",
+    "same_system",
+    "show_point",
+    "small_angle_leading",
+    "small_angle_order",
+    "zero_check",
+]
