@@ -42,11 +42,13 @@ VERDICTS = ("tests/test_verdicts_wrong_equations.py", "tests/test_paper_model.py
 CODEGEN = ("tests/test_casadi_functions.py", "tests/test_closed_loop.py",
            "tests/test_c_library.py", "tests/test_c_hardening.py", "tests/test_c_trig.py",
            "tests/test_equivalence.py")
-RUNTIME = ("tests/test_runtime_simulate.py", "tests/test_runtime_metrics.py",
-           "tests/test_runtime_claims.py", "tests/test_runtime_cli.py",
+RUNTIME = ("tests/test_runtime_loop.py", "tests/test_runtime_simulate.py",
+           "tests/test_runtime_metrics.py", "tests/test_runtime_claims.py",
+           "tests/test_runtime_cli.py",
            "tests/test_runtime_cli_inputs.py", "tests/test_runtime_experiment.py",
            "tests/test_runtime_iosys.py", "tests/test_runtime_params.py")
 JIT = ("tests/test_runtime_jit.py",)
+ROBUST = ("tests/test_runtime_robustness.py",)
 STUDY = ("tests/test_compare.py", "tests/test_designs.py")
 
 
@@ -129,8 +131,8 @@ MUTANTS: tuple[Mutant, ...] = (
       "if (OMIP_FABS(state->alpha) > params->angle_limit",
       "if (OMIP_FABS(state->alpha) > 2 * params->angle_limit", CODEGEN),
     M("c-guard-lhat-clamp", "derive/templates/omip_controller.c.in",
-      "cmd->lhat_x = isfinite(s->lhat_x) ? clamp(s->lhat_x, p->l_min, p->l_max) : p->l_min;",
-      "cmd->lhat_x = isfinite(s->lhat_x) ? s->lhat_x : p->l_min;", CODEGEN),
+      "cmd->lhat_x = omip_finite(s->lhat_x) ? clamp(s->lhat_x, p->l_min, p->l_max) : p->l_min;",
+      "cmd->lhat_x = omip_finite(s->lhat_x) ? s->lhat_x : p->l_min;", CODEGEN),
     M("c-finite-bit-test", "derive/templates/omip.h.in",
       "return (bits & UINT64_C(0x7ff0000000000000)) != UINT64_C(0x7ff0000000000000);",
       "return (bits & UINT64_C(0x7ff8000000000000)) != UINT64_C(0x7ff8000000000000);",
@@ -180,9 +182,10 @@ MUTANTS: tuple[Mutant, ...] = (
       "grow = ca.fmin(5.0, ca.fmax(0.2, 0.9 * ca.power(ca.fmax(errn, 1e-10), -0.5)))", RUNTIME),
     M("settling-band", "omip/metrics.py", "outside = np.flatnonzero(np.abs(y) >= tol)",
       "outside = np.flatnonzero(np.abs(y) >= 10 * tol)", RUNTIME),
-    M("settling-interpolation", "omip/metrics.py",
-      "frac = (y0 - tol) / (y0 - y1) if y0 > y1 else 1.0",
-      "frac = (y0 - tol) / (y0 - y1) if y0 > y1 else 0.0", RUNTIME),
+    M("settling-last-exit", "omip/metrics.py", "i = int(outside[-1])", "i = int(outside[0])",
+      RUNTIME),
+    M("settling-interpolation", "omip/metrics.py", "frac = (y0 - tol) / (y0 - y1)",
+      "frac = (y0 - tol) / (y0 + y1)", RUNTIME),
     M("claim-converge-by", "omip/claims.py", "CONVERGE_BY = 5.0", "CONVERGE_BY = 1.0", RUNTIME),
     M("claim-lhat-target", "omip/claims.py",
       "ok = abs(lx - 0.57) <= LHAT_TOL and abs(ly - 0.18) <= LHAT_TOL",
@@ -192,19 +195,20 @@ MUTANTS: tuple[Mutant, ...] = (
     M("claim-runaway-speed", "omip/claims.py", "RUNAWAY_SPEED = 0.5", "RUNAWAY_SPEED = 50.0",
       RUNTIME),
     M("noise-seed-per-run", "omip/robustness.py",
-      "z = np.random.default_rng([seed, k]).standard_normal((2, samples))",
-      "z = np.random.default_rng([seed, 0]).standard_normal((2, samples))", STUDY),
+      "return noise_v * np.random.default_rng([seed, k]).standard_normal((2, samples))",
+      "return noise_v * np.random.default_rng([seed, 0]).standard_normal((2, samples))",
+      STUDY + ROBUST),
     M("noise-amplitude", "omip/robustness.py",
-      "noise_v = rng.uniform(0.0, 2 * 5.0 / 1023, size=runs)",
-      "noise_v = rng.uniform(0.0, 20 * 5.0 / 1023, size=runs)", STUDY),
-    M("mismatch-range", "omip/robustness.py", "factors = rng.uniform(0.5, 1.5, size=(runs, 3))",
-      "factors = rng.uniform(0.9, 1.1, size=(runs, 3))", STUDY),
-    M("params-angle-limit", "omip/params.py",
-      'check_range("angle_limit", self.angle_limit, 0.0, math.pi / 2))',
-      'check_range("angle_limit", self.angle_limit, 0.0, math.pi))', RUNTIME),
-    M("params-l-max", "omip/params.py",
-      'object.__setattr__(self, "l_max", check_range("l_max", self.l_max, self.l_min))',
-      'object.__setattr__(self, "l_max", check_range("l_max", self.l_max, 0.0))', RUNTIME),
+      "noise_v=rng.uniform(0.0, 2 * 5.0 / 1023, size=runs)",
+      "noise_v=rng.uniform(0.0, 20 * 5.0 / 1023, size=runs)", STUDY + ROBUST),
+    M("mismatch-range", "omip/robustness.py", "factors=rng.uniform(0.5, 1.5, size=(runs, 3))",
+      "factors=rng.uniform(0.9, 1.1, size=(runs, 3))", STUDY + ROBUST),
+    M("params-range-closed", "omip/params.py", "low_open=not r[\"low_closed\"]",
+      "low_open=False", RUNTIME),
+    M("params-l-max-linked", "omip/params.py",
+      'object.__setattr__(self, "l_max", check_named("l_max", self.l_max, l_min=self.l_min))',
+      'object.__setattr__(self, "l_max", check_named("l_max", self.l_max, l_min=0.0))',
+      RUNTIME),
 )
 
 
@@ -236,7 +240,8 @@ def run(mutant: Mutant, base: Path) -> tuple[str, str, float]:
         if text.count(mutant.old) != 1:
             return "error", f"'{mutant.old[:40]}' occurs {text.count(mutant.old)} times", 0.0
         target.write_text(text.replace(mutant.old, mutant.new))
-        env = {**os.environ, "PYTHONDONTWRITEBYTECODE": "1"}
+        # PYTHONPATH: subprocesses the tests start import the copy too, not an editable install
+        env = {**os.environ, "PYTHONDONTWRITEBYTECODE": "1", "PYTHONPATH": str(work)}
         if mutant.path.startswith("derive/"):
             gen = subprocess.run([PY, "-m", "derive", "generate"], cwd=work, env=env,
                                  capture_output=True, text=True, check=False)

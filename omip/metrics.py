@@ -30,9 +30,10 @@ def settling_time(t: np.ndarray, y: np.ndarray, tol: float) -> float | None:
     i = int(outside[-1])
     if i == len(t) - 1:
         return None
-    # the exit crossing, interpolated linearly: independent of the (adaptive) grid
+    # the exit crossing, interpolated linearly: independent of the (adaptive) grid; y0 >= tol
+    # > y1 here (the last point outside, the next inside), so the division is safe
     y0, y1 = abs(float(y[i])), abs(float(y[i + 1]))
-    frac = (y0 - tol) / (y0 - y1) if y0 > y1 else 1.0
+    frac = (y0 - tol) / (y0 - y1)
     return float(t[i] + min(max(frac, 0.0), 1.0) * (t[i + 1] - t[i]))
 
 

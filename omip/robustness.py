@@ -91,16 +91,52 @@ def _hardware(bias: float, delay: int) -> list[float]:
     return [0.0, 5.0, 1023.0, bias, 0.02, float(delay), 0.0]
 
 
+@dataclass(frozen=True)
+class Scenarios:
+    """The random draws of a Monte Carlo study, one entry per run.
+
+    Attributes
+    ----------
+    factors : numpy.ndarray
+        (runs, 3): the plant's ``l, M, m`` as multiples of Table 1, uniform in [0.5, 1.5].
+    noise_v : numpy.ndarray
+        Potentiometer noise [V], uniform in 0-2 LSB of a 10-bit ADC over 5 V.
+    bias : numpy.ndarray
+        Angle bias [rad], uniform in [-0.01, 0.01].
+    delay : numpy.ndarray
+        One-sample command delay (0 or 1), in half of the runs.
+    """
+
+    factors: np.ndarray
+    noise_v: np.ndarray
+    bias: np.ndarray
+    delay: np.ndarray
+
+
+def draw_scenarios(runs: int, seed: int) -> Scenarios:
+    """The :class:`Scenarios` of a study of ``runs`` runs with ``seed``."""
+    rng = np.random.default_rng(seed)
+    return Scenarios(factors=rng.uniform(0.5, 1.5, size=(runs, 3)),
+                     noise_v=rng.uniform(0.0, 2 * 5.0 / 1023, size=runs),
+                     bias=rng.uniform(-0.01, 0.01, size=runs),
+                     delay=rng.integers(0, 2, size=runs))
+
+
+def run_noise(seed: int, k: int, samples: int, noise_v: float) -> np.ndarray:
+    """Run ``k``'s sensor noise (2, samples) [V], from its own stream ``(seed, k)``.
+
+    So it does not depend on batching or threads.
+    """
+    return noise_v * np.random.default_rng([seed, k]).standard_normal((2, samples))
+
+
 def monte_carlo(controller: str, runs: int = 3000, seed: int = 1,
                 progress: bool = False) -> dict:
     """Failure statistics of ``controller`` over ``runs`` random scenarios."""
-    rng = np.random.default_rng(seed)
     nominal = Params.paper(force_max=FORCE_MAX)
     samples = round(DURATION / TS)
-    factors = rng.uniform(0.5, 1.5, size=(runs, 3))
-    noise_v = rng.uniform(0.0, 2 * 5.0 / 1023, size=runs)
-    bias = rng.uniform(-0.01, 0.01, size=runs)
-    delay = rng.integers(0, 2, size=runs)
+    draws = draw_scenarios(runs, seed)
+    factors, noise_v, bias, delay = draws.factors, draws.noise_v, draws.bias, draws.delay
     ini = Initial.paper(lhat0=nominal.l)
     w0 = np.repeat(sample_state(ini)[:, None], runs, axis=1)
     P = np.empty((N_PARAM, runs))
@@ -115,8 +151,8 @@ def monte_carlo(controller: str, runs: int = 3000, seed: int = 1,
     def noise(a: int, b: int) -> np.ndarray:  # run k's noise from its own stream
         out = np.empty((2, (b - a) * samples), order="F")
         for k in range(a, b):
-            z = np.random.default_rng([seed, k]).standard_normal((2, samples))
-            out[:, (k - a) * samples:(k - a + 1) * samples] = noise_v[k] * z
+            out[:, (k - a) * samples:(k - a + 1) * samples] = run_noise(seed, k, samples,
+                                                                        noise_v[k])
         return out
 
     finals, info = _runs(controller, w0, P, H, noise,

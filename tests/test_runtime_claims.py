@@ -54,3 +54,24 @@ def test_settling_claim_is_one_sided_with_its_ratio(settle, holds):
     assert ratio == pytest.approx(settle / 4.0, abs=1e-3)
     assert found.verdict == (f"reproduced (one-sided: {ratio:.2f}x and {ratio:.2f}x the "
                              "printed 4 s)" if holds else "not reproduced")
+
+
+def _pair(deviation: float):
+    t = np.linspace(0.0, 10.0, 1001)
+    sim = SimpleNamespace(t=t, x={"alpha": 0 * t, "beta": 0 * t})
+    exp = _run(0.01, 0.0)
+    exp.x.update({"alpha": np.full_like(t, deviation), "beta": 0 * t,
+                  "lhat_x": np.full_like(t, 0.68), "lhat_y": np.full_like(t, 0.3)})
+    exp.event = None
+    return sim, exp
+
+
+@pytest.mark.parametrize(("deviation", "verdict"), [(0.02, "consistent"),
+                                                   (0.03, "not consistent")])
+def test_experiment_angles_within_the_printed_0025_rad(deviation, verdict):
+    sim, exp = _pair(deviation)
+    by = {c.key: c for c in claims.CLAIMS}
+    found = claims._experiment_findings(by, sim, exp)
+    assert found[0].verdict == verdict
+    assert found[0].values["max_deviation"]["alpha"] == pytest.approx(deviation)
+    assert found[2].verdict == "consistent"  # l^ at the printed 0.68 and 0.3

@@ -159,3 +159,9 @@ def test_joint_is_used_only_where_it_is_exact():
     assert simulate(duration=1.0, saturate=True).meta["rhs"] == "composed"
     with pytest.raises(ParameterError, match="joint = True needs"):
         simulate(duration=1.0, plant="coupled", joint=True)
+
+
+def test_step_size_control_is_efficient():
+    """The 5(4) pair's controller (exponent -1/5): the 20 s paper run in under 350 steps."""
+    sim = simulate(Params.paper(), Initial.paper(), controller="adaptive")
+    assert 200 < len(sim.t) < 350
