@@ -215,11 +215,14 @@ def same_equation(r_printed: sp.Expr, r_derived: sp.Expr, seed: int = 0) -> Comp
                           "a factor free of every unknown", (chk,), ratio=c)
     ratio = sp.factor(sp.cancel(sp.together(rp / rd)))
     why = "zero" if zero_check(c).zero else "depends on the unknowns"
-    return Comparison(False, f"ratio printed/derived = {ratio}: {why}", (chk,),
-                      _counterexample(rp, [rd]))
+    # a solution of the derived equation that violates the printed one, or the other way
+    # round (the printed one may have extra solutions: F1 (F2 - F_x) = 0 against F2 = F_x)
+    cex = _counterexample(rp, [rd]) or _counterexample(rd, [rp], "printed", "derived residual")
+    return Comparison(False, f"ratio printed/derived = {ratio}: {why}", (chk,), cex)
 
 
-def _counterexample(r_printed: sp.Expr, derived: list[sp.Expr]) -> str:
+def _counterexample(r_printed: sp.Expr, derived: list[sp.Expr], holds: str = "derived",
+                    fails: str = "printed residual") -> str:
     """Values of the unknowns that satisfy the ``derived`` residuals, not ``r_printed``."""
     reps: dict = {}
     for row in derived:
@@ -230,7 +233,7 @@ def _counterexample(r_printed: sp.Expr, derived: list[sp.Expr]) -> str:
             return ""
         reps = {k: v.xreplace({found[0]: found[1]}) for k, v in reps.items()}
         reps[found[0]] = found[1]
-    return _violation(r_printed.xreplace(reps), reps)
+    return _violation(r_printed.xreplace(reps), reps, holds, fails)
 
 
 def _violation(expr: sp.Expr, reps: dict, holds: str = "derived",

@@ -17,7 +17,7 @@ import pytest
 import sympy as sp
 
 from derive import checks_control, checks_model, paper
-from derive.verdict import Kind
+from derive.verdict import Kind, same_equation, same_system
 
 CHECKS = {**checks_model.CHECKS, **checks_control.CHECKS}
 
@@ -134,3 +134,39 @@ def test_the_true_equations_are_restored():
     """The cached verdicts are those of the printed equations (no variant leaks)."""
     assert CHECKS["16"]().kind is Kind.ASSUMPTION
     assert CHECKS["27"]().kind is Kind.EXACT
+
+
+F1, F2, FX = sp.symbols("F1 F2 F_x", real=True)
+
+
+def test_a_system_with_fewer_solutions_is_not_the_same_system():
+    """Printed implies derived here, derived does not imply printed: both ways are needed."""
+    cmp = same_system([F1 - 1, F2 - 2], [F1 - 1, 0 * F2])
+    assert not cmp.ok
+    assert "derived system's solution does not satisfy printed row 2" in cmp.how
+    assert cmp.counterexample
+
+
+def test_a_system_with_more_solutions_is_not_the_same_system():
+    cmp = same_system([F1 - 1, 0 * F2], [F1 - 1, F2 - 2])
+    assert not cmp.ok
+    assert "printed system's solution does not satisfy derived row 2" in cmp.how
+
+
+def test_an_inconsistent_system_is_not_the_same_system():
+    assert not same_system([F1 - 1, F1 - 2], [F1 - 1, F2]).ok
+
+
+def test_rows_scaled_and_mixed_are_the_same_system():
+    """Row operations keep the solution set: no row needs to match a row of the other."""
+    derived = [F1 + F2 - FX, F1 - F2]
+    printed = [2 * F1 - FX, 3 * F1 + 3 * F2 - 3 * FX]
+    assert same_system(printed, derived).ok
+
+
+def test_a_ratio_with_an_unknown_is_not_the_same_equation():
+    """F1 (F2 - F_x) is F1 times F2 - F_x: not the same equation in (F1, F2, F_x)."""
+    cmp = same_equation(F1 * (F2 - FX), F2 - FX)
+    assert not cmp.ok
+    assert cmp.counterexample
+    assert same_equation(-3 * (F2 - FX), F2 - FX).ok
