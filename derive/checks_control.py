@@ -15,7 +15,7 @@ import sympy as sp
 from derive import backstepping as BS
 from derive import paper as P
 from derive import symbols as S
-from derive.verdict import Kind, Verdict, residual, zero_check
+from derive.verdict import Kind, Verdict, counterexample_text, residual, zero_check
 
 t = S.t
 CHECKS: dict[str, Callable[[], Verdict]] = {}
@@ -43,8 +43,7 @@ def _compare(key: str, rows: list[sp.Expr], what: str, correct: str,
     if bad:
         return Verdict(key, Kind.FAILS, f"{what}: printed and derived differ", checks=checks,
                        correct=correct,
-                       counterexample=f"at {bad[0].point}: printed residual = "
-                                      f"{sp.N(bad[0].value, 6)}")
+                       counterexample=counterexample_text(bad[0]))
     methods = ", ".join(sorted({c.method for c in checks}))
     return Verdict(key, kind, f"{what}: printed residual {methods}", assumption=assumption,
                    detail=detail, checks=checks)

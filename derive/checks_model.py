@@ -21,11 +21,11 @@ from derive import symbols as S
 from derive.verdict import (
     Kind,
     Verdict,
+    counterexample_text,
     residual,
     same_equation,
     same_sign,
     same_system,
-    show_point,
     small_angle_leading,
     zero_check,
 )
@@ -80,8 +80,7 @@ def _zero(key: str, exprs: list[sp.Expr], what: str, correct: str, kind: Kind = 
     if bad:
         return Verdict(key, Kind.FAILS, f"{what}: counterexample", checks=checks,
                        correct=correct,
-                       counterexample=f"at {show_point(bad[0].point)}: printed residual = "
-                                      f"{sp.N(bad[0].value, 6)}")
+                       counterexample=counterexample_text(bad[0]))
     methods = sorted({c.method for c in checks})
     return Verdict(key, kind, f"{what}: printed residual {', '.join(methods)}",
                    assumption=assumption, detail=detail, checks=checks)
@@ -226,9 +225,7 @@ def _newton_component(key: str, axis: int, what: str) -> Verdict:
 
 
 def _plane_counterexample(err: sp.Expr) -> str:
-    chk = zero_check(_in_plane(err))
-    return "" if chk.point is None else (f"beta = 0, at {show_point(chk.point)}: '~=' minus exact "
-                                         f"= {sp.N(chk.value, 6)}")
+    return "beta = 0, " + counterexample_text(zero_check(_in_plane(err)), "'~=' minus exact")
 
 
 @_check("5")
@@ -267,7 +264,7 @@ def eq7() -> Verdict:
     if not chk.zero:
         return Verdict("7", Kind.FAILS, "right side differs from the y moment of the joint "
                        "reaction about the COG", correct=f"right side = {sp.sstr(torque_y)}",
-                       counterexample=f"at {show_point(chk.point)}: {sp.N(chk.value, 6)}")
+                       counterexample=counterexample_text(chk, "difference"))
     for cmp, form in ((in_plane, "exact form at beta = 0"), (approx, "'~=' form")):
         if not cmp.ok:
             return Verdict("7", Kind.FAILS, f"{form} vs the planar moment balance: {cmp.how}",

@@ -155,6 +155,13 @@ def show_point(point: dict) -> str:
                      for s, v in sorted(point.items(), key=lambda kv: str(kv[0])))
 
 
+def counterexample_text(chk: ZeroCheck, what: str = "printed residual") -> str:
+    """``at name = value, ...: what = v`` of a failed zero test (its method when exact only)."""
+    if chk.point is None:
+        return chk.method
+    return f"at {show_point(chk.point)}: {what} = {_show_value(chk.value)}"
+
+
 def _show_value(value: sp.Expr) -> str:
     return sp.sstr(sp.N(value, 6)) if value is not None and value.is_number else str(value)
 

@@ -170,3 +170,14 @@ def test_a_ratio_with_an_unknown_is_not_the_same_equation():
     assert not cmp.ok
     assert cmp.counterexample
     assert same_equation(-3 * (F2 - FX), F2 - FX).ok
+
+
+def test_a_tiny_exact_error_is_reported_without_a_sample_point(monkeypatch):
+    """Off by 1e-40: exact reduction says not 0 though every sample is below 1e-35."""
+    p = paper.PRINTED["27"]
+    eq = p.eqs[0]
+    tiny = sp.Eq(eq.lhs, eq.rhs * (1 + sp.Rational(1, 10**40)), evaluate=False)
+    monkeypatch.setitem(paper.PRINTED, "27", dataclasses.replace(p, eqs=(tiny,)))
+    verdict = CHECKS["27"].__wrapped__()
+    assert verdict.kind is Kind.FAILS
+    assert verdict.counterexample.startswith("not zero (exact)")
