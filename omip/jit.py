@@ -136,9 +136,10 @@ def _compile(cc: str, flags: tuple[str, ...], name: str, source: str, target: Pa
                               capture_output=True, text=True, check=False)
         if proc.returncode != 0:
             return proc.stderr.strip()[:200] or f"exit {proc.returncode}"
-        out.chmod(0o700)
+        out.chmod(0o700)  # whatever the umask: nobody else may write what gets loaded
         record = Path(tmp) / _record(target).name
         record.write_text(_digest(out) + "\n")
+        record.chmod(0o600)
         out.replace(target)  # atomic: concurrent runs never see a partial file
         record.replace(_record(target))
     return ""

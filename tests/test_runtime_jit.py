@@ -160,3 +160,14 @@ def test_four_processes_racing_on_one_cache_all_get_a_verified_library(cache):
     assert len(paths) == 1
     assert "UNTRUSTED" not in paths
     assert _probe(Path(paths.pop())) == 7.0
+
+
+@pytest.mark.usefixtures("cache")
+def test_a_permissive_umask_still_gives_a_trusted_library():
+    old = os.umask(0o002)  # group-writable files by default, as on some systems
+    try:
+        lib = jit.shared_library("omip_jit_probe", SOURCE)
+    finally:
+        os.umask(old)
+    assert lib is not None
+    assert jit._trusted(lib)
