@@ -247,7 +247,7 @@ def run(mutant: Mutant, base: Path) -> tuple[str, str, float]:
                                  capture_output=True, text=True, check=False)
             if gen.returncode != 0:
                 lines = gen.stderr.strip().splitlines() or ["?"]
-                gated = "nothing written" in gen.stderr
+                gated = all(ln.startswith("FAILED: ") for ln in lines)
                 first = next((ln for ln in lines if ln.startswith("FAILED")), lines[-1])
                 how = "generate gate" if gated else "generate crashed"
                 return "caught", f"{how}: {first[:90]}", time.perf_counter() - start

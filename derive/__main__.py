@@ -55,9 +55,8 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         expected = generate.render()
     except generate.GateError as err:
-        for line in err.problems:
+        for line in err.problems:  # one line per failed check; nothing was written
             print(line, file=sys.stderr)
-        print("nothing written: fix the derivation first", file=sys.stderr)
         return 1
     problems = generate.compare_directory(expected, ROOT / "generated")
     for p in problems:

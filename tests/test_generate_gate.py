@@ -38,9 +38,7 @@ def test_failed_consistency_check_writes_nothing(out, monkeypatch, capsys):
     assert cli.main(["generate", "--out", str(out)]) == 1
     _assert_untouched(out)
     err = capsys.readouterr().err.splitlines()
-    assert err[0] == "FAILED: a broken self-consistency check: difference is x"
-    assert len(err) == 2
-    assert "nothing written" in err[1]
+    assert err == ["FAILED: a broken self-consistency check: difference is x"]
 
 
 def test_errored_verdict_method_writes_nothing(out, monkeypatch, capsys):
