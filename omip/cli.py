@@ -164,8 +164,9 @@ def _reproduce(args: argparse.Namespace) -> int:
     event = metrics["simulation"]["event"]
     if event is not None:
         print(f"omip reproduce: {event['description']}")
+    width = max(len(c["verdict"]) for c in metrics["claims"])
     for claim in metrics["claims"]:
-        print(f"{claim['verdict']:>16}  {claim['figure']:<13} {claim['claim']}")
+        print(f"{claim['verdict']:>{width}}  {claim['figure']:<13} {claim['claim']}")
     print(f"wrote {out / 'report.md'}, metrics.json and {len(metrics['figures'])} figures")
     return 0
 

@@ -43,6 +43,10 @@ def test_main_job_writes_figures_metrics_and_report(main_job):
     assert "the paper does not give l^(0)" in report
     for claim in CLAIMS:
         assert claim.text in report
+    # one line per claim, the verdicts right-aligned so that the figures form a column
+    lines = [ln for ln in proc.stdout.splitlines() if "Fig" in ln]
+    assert len(lines) == len(CLAIMS)
+    assert len({ln.index(" Fig") for ln in lines}) == 1
 
 
 def test_section5_claims_verdicts(main_job):
