@@ -15,7 +15,7 @@ import sympy as sp
 from derive import backstepping as BS
 from derive import paper as P
 from derive import symbols as S
-from derive.verdict import Kind, Verdict, counterexample_text, residual, zero_check
+from derive.verdict import Kind, Verdict, residual, residuals_vanish
 
 t = S.t
 CHECKS: dict[str, Callable[[], Verdict]] = {}
@@ -31,22 +31,10 @@ def _state_subs() -> dict:
             P.V1_d: d.dV1, P.u: BS.U, P.phi: BS.Phi}
 
 
-def _compare(key: str, rows: list[sp.Expr], what: str, correct: str,
-             kind: Kind = Kind.EXACT, assumption: str = "", detail: str = "") -> Verdict:
-    """Verdict from printed residuals with the design's quantities substituted (must be 0).
-
-    Every name a printed relation defines (its left side, ``x_e``, ``V1'`` ...) is replaced by
-    the design's expression for that name, never by whatever the printed left side is.
-    """
-    checks = tuple(zero_check(r) for r in rows)
-    bad = [c for c in checks if not c.zero]
-    if bad:
-        return Verdict(key, Kind.FAILS, f"{what}: printed and derived differ", checks=checks,
-                       correct=correct,
-                       counterexample=counterexample_text(bad[0]))
-    methods = ", ".join(sorted({c.method for c in checks}))
-    return Verdict(key, kind, f"{what}: printed residual {methods}", assumption=assumption,
-                   detail=detail, checks=checks)
+# Every name a printed relation defines (its left side, x_e, V1' ...) is replaced by the
+# design's expression for that name, never by whatever the printed left side is; then each
+# residual must vanish.
+_compare = residuals_vanish
 
 
 def _rows(number: int, *reps: dict) -> list[sp.Expr]:

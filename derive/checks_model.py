@@ -23,10 +23,12 @@ from derive.verdict import (
     Verdict,
     counterexample_text,
     residual,
+    residuals_vanish,
     same_equation,
     same_sign,
     same_system,
     small_angle_leading,
+    solve_linear,
     zero_check,
 )
 
@@ -72,27 +74,12 @@ def _same_equation(key: str, printed_eq: sp.Eq, derived_residual: sp.Expr, kind:
     return Verdict(key, kind, method, assumption=assumption, checks=cmp.checks)
 
 
-def _zero(key: str, exprs: list[sp.Expr], what: str, correct: str, kind: Kind = Kind.EXACT,
-          assumption: str = "", detail: str = "") -> Verdict:
-    """Verdict from printed residuals with the derived quantities substituted (must be 0)."""
-    checks = tuple(zero_check(e) for e in exprs)
-    bad = [c for c in checks if not c.zero]
-    if bad:
-        return Verdict(key, Kind.FAILS, f"{what}: counterexample", checks=checks,
-                       correct=correct,
-                       counterexample=counterexample_text(bad[0]))
-    methods = sorted({c.method for c in checks})
-    return Verdict(key, kind, f"{what}: printed residual {', '.join(methods)}",
-                   assumption=assumption, detail=detail, checks=checks)
+_zero = residuals_vanish
 
 
 def _value_of(eq: sp.Eq, sym: sp.Expr) -> sp.Expr | None:
     """The value of ``sym`` that the relation ``eq`` states, if it is linear in ``sym``."""
-    r = residual(eq)
-    d1 = r.diff(sym)
-    if d1 == 0 or d1.has(sym):
-        return None
-    return sp.cancel(-r.subs(sym, 0) / d1)
+    return solve_linear(residual(eq), sym)
 
 
 # --- Eqs. 1-4: geometry ----------------------------------------------------------------------

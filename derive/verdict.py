@@ -166,6 +166,15 @@ def _show_value(value: sp.Expr) -> str:
     return sp.sstr(sp.N(value, 6)) if value is not None and value.is_number else str(value)
 
 
+def solve_linear(expr: sp.Expr, sym: sp.Symbol) -> sp.Expr | None:
+    """The value of ``sym`` that solves ``expr = 0`` if ``expr`` is linear in it, else None."""
+    d1 = expr.diff(sym)
+    if d1 == 0 or d1.has(sym):
+        return None
+    sol = sp.cancel(-expr.subs(sym, 0) / d1)
+    return None if sol.has(sp.zoo, sp.nan) else sol
+
+
 def _linear_solution(expr: sp.Expr, unknowns: list[sp.Symbol]) -> tuple | None:
     """``(u, value)`` solving ``expr = 0`` for an unknown it is linear in, else ``None``.
 
@@ -176,15 +185,27 @@ def _linear_solution(expr: sp.Expr, unknowns: list[sp.Symbol]) -> tuple | None:
         return (0 if name.endswith("ddot") else 1 if name.endswith("dot") else 2), name
 
     for u in sorted(unknowns, key=rank):
-        if u not in expr.free_symbols:
-            continue
-        d1 = expr.diff(u)
-        if u in d1.free_symbols:
-            continue
-        sol = -expr.subs(u, 0) / d1
-        if not sol.has(sp.zoo, sp.nan):
+        sol = solve_linear(expr, u) if u in expr.free_symbols else None
+        if sol is not None:
             return u, sol
     return None
+
+
+def residuals_vanish(key: str, exprs: list[sp.Expr], what: str, correct: str,
+                     kind: Kind = Kind.EXACT, assumption: str = "", detail: str = ""
+                     ) -> Verdict:
+    """Verdict from printed residuals with the derived quantities substituted.
+
+    The explicit-value test of the module docstring: each residual must be decided zero.
+    """
+    checks = tuple(zero_check(e) for e in exprs)
+    bad = next((c for c in checks if not c.zero), None)
+    if bad is not None:
+        return Verdict(key, Kind.FAILS, f"{what}: counterexample", checks=checks,
+                       correct=correct, counterexample=counterexample_text(bad))
+    methods = ", ".join(sorted({c.method for c in checks}))
+    return Verdict(key, kind, f"{what}: printed residual {methods}", assumption=assumption,
+                   detail=detail, checks=checks)
 
 
 def _ratio_points(expr: sp.Expr, unknowns: list[sp.Symbol], seed: int):
