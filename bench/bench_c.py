@@ -10,7 +10,7 @@ runs of each harness, every column alike):
 * the planar closed-loop right-hand side (plant + adaptive controller): the generated, jointly
   simplified ``omip_closed_loop_planar`` against CasADi's code generation of the unsimplified
   expressions (the issue's reference; target: <= 0.6x). The generated C takes sin and cos from
-  its own kernel (``derive/trig_kernel.py``), the reference from libm, so the simplification
+  its own kernel (``derive/codegen/trig_kernel.py``), the reference from libm, so the simplification
   is also compared at equal trigonometry: the generated function built with libm
   (``-DOMIP_LIBM_TRIG``), and the reference built with the kernel. Beside them: the
   composition plant(controller(.)) of the generated, already tidied functions; a floor (same
@@ -168,14 +168,14 @@ def unsimplified_closed_loop():
     """The closed loop from unsimplified SymPy expressions (the issue's reference): the
     plant's accelerations and the force law straight from ``sympy.solve`` of the derived
     free-body equations, the control law as designed, no simplification at all; CasADi gets
-    them through ``derive.to_casadi`` (with its CSE)."""
+    them through ``derive.codegen.to_casadi`` (with its CSE)."""
     import casadi as ca  # noqa: PLC0415
     import sympy as sp  # noqa: PLC0415
 
-    from derive import backstepping as BS  # noqa: PLC0415
-    from derive import planar  # noqa: PLC0415
-    from derive import symbols as S  # noqa: PLC0415
-    from derive.to_casadi import translate  # noqa: PLC0415
+    from derive.codegen.to_casadi import translate  # noqa: PLC0415
+    from derive.control import backstepping as BS  # noqa: PLC0415
+    from derive.model import planar  # noqa: PLC0415
+    from derive.model import symbols as S  # noqa: PLC0415
 
     t = S.t
     mdl = planar.derive("xz")

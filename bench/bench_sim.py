@@ -22,8 +22,8 @@ import numpy as np
 import sympy as sp
 from scipy.integrate import solve_ivp
 
-from derive import casadi_functions as CF
-from derive import symbols as S
+from derive.codegen import casadi_functions as CF
+from derive.model import symbols as S
 from omip import artifacts
 from omip.loop import N_PARAM, LoopSpec, param_vector
 from omip.params import Initial, Params

@@ -35,21 +35,19 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 PY = sys.executable
 
-PAPER = ("tests/test_paper_model.py", "tests/test_paper_control.py",
-         "tests/test_model_consistency.py", "tests/test_backstepping.py")
-VERDICTS = ("tests/test_verdicts_wrong_equations.py", "tests/test_paper_model.py",
-            "tests/test_paper_control.py")
-CODEGEN = ("tests/test_casadi_functions.py", "tests/test_closed_loop.py",
-           "tests/test_c_library.py", "tests/test_c_hardening.py", "tests/test_c_trig.py",
-           "tests/test_equivalence.py")
-RUNTIME = ("tests/test_runtime_loop.py", "tests/test_runtime_simulate.py",
-           "tests/test_runtime_metrics.py", "tests/test_runtime_claims.py",
-           "tests/test_runtime_cli.py",
-           "tests/test_runtime_cli_inputs.py", "tests/test_runtime_experiment.py",
-           "tests/test_runtime_iosys.py", "tests/test_runtime_params.py")
-JIT = ("tests/test_runtime_jit.py",)
-ROBUST = ("tests/test_runtime_robustness.py",)
-STUDY = ("tests/test_compare.py", "tests/test_designs.py")
+D = "tests/derive/"
+PAPER = (D + "verify/test_paper_model.py", D + "verify/test_paper_control.py",
+         D + "model/test_model_consistency.py", D + "control/test_backstepping.py")
+VERDICTS = (D + "verify/test_verdicts_wrong_equations.py", D + "verify/test_paper_model.py",
+            D + "verify/test_paper_control.py")
+CODEGEN = (D + "codegen/test_casadi_functions.py", D + "control/test_closed_loop.py",
+           D + "codegen/test_c_library.py", D + "codegen/test_c_hardening.py",
+           D + "codegen/test_c_trig.py", D + "codegen/test_equivalence.py")
+RUNTIME = tuple(f"tests/omip/test_{name}.py" for name in (
+    "loop", "simulate", "metrics", "claims", "cli", "cli_inputs", "experiment", "iosys", "params"))
+JIT = ("tests/omip/test_jit.py",)
+ROBUST = ("tests/omip/test_robustness.py",)
+STUDY = ("tests/omip/test_compare.py", "tests/omip/test_designs.py")
 
 
 @dataclass(frozen=True)
@@ -66,85 +64,86 @@ class Mutant:
 M = Mutant
 MUTANTS: tuple[Mutant, ...] = (
     # --- derive/: the model -------------------------------------------------------------
-    M("rod-gravity-sign", "derive/rod.py", "R - mass * grav * E_Z", "R + mass * grav * E_Z",
+    M("rod-gravity-sign", "derive/model/rod.py", "R - mass * grav * E_Z", "R + mass * grav * E_Z",
       PAPER),
-    M("rod-friction-sign", "derive/rod.py", "torque - friction * angle.diff(S.t)",
+    M("rod-friction-sign", "derive/model/rod.py", "torque - friction * angle.diff(S.t)",
       "torque + friction * angle.diff(S.t)", PAPER),
-    M("rod-inertia-coefficient", "derive/rod.py", "- inertia * angle.diff(S.t, 2)",
+    M("rod-inertia-coefficient", "derive/model/rod.py", "- inertia * angle.diff(S.t, 2)",
       "- 2 * inertia * angle.diff(S.t, 2)", PAPER),
-    M("platform-friction-sign", "derive/platform.py", "force - reaction_h - friction",
+    M("platform-friction-sign", "derive/model/platform.py", "force - reaction_h - friction",
       "force - reaction_h + friction", PAPER),
-    M("planar-cog-cos", "derive/planar.py", "sp.cos(ang) * rod.E_Z", "sp.sin(ang) * rod.E_Z",
+    M("planar-cog-cos", "derive/model/planar.py", "sp.cos(ang) * rod.E_Z", "sp.sin(ang) * rod.E_Z",
       PAPER),
-    M("wheel-angle-rotated", "derive/wheels.py", "WHEEL_ANGLES = (sp.pi / 2,",
+    M("wheel-angle-rotated", "derive/model/wheels.py", "WHEEL_ANGLES = (sp.pi / 2,",
       "WHEEL_ANGLES = (sp.pi / 2 + sp.pi / 12,", PAPER),
-    M("wheel-drive-direction", "derive/wheels.py", "return sp.Matrix([-sp.sin(phi), sp.cos(phi)])",
+    M("wheel-drive-direction", "derive/model/wheels.py",
+      "return sp.Matrix([-sp.sin(phi), sp.cos(phi)])",
       "return sp.Matrix([sp.sin(phi), sp.cos(phi)])", PAPER),
-    M("coupled-inertia", "derive/coupled.py", "S.I / 2 * (dd.T * dd)[0]",
+    M("coupled-inertia", "derive/model/coupled.py", "S.I / 2 * (dd.T * dd)[0]",
       "S.I * (dd.T * dd)[0]", PAPER),
-    M("coupled-platform-friction", "derive/coupled.py", "S.F_y - S.k * qd[1]",
+    M("coupled-platform-friction", "derive/model/coupled.py", "S.F_y - S.k * qd[1]",
       "S.F_y + S.k * qd[1]", PAPER),
-    M("sensor-midpoint", "derive/sensor.py", "return -travel / 2 + slope * (v - v_min)",
+    M("sensor-midpoint", "derive/model/sensor.py", "return -travel / 2 + slope * (v - v_min)",
       "return -travel / 3 + slope * (v - v_min)", PAPER),
-    M("geometry-direction", "derive/geometry.py",
+    M("geometry-direction", "derive/model/geometry.py",
       "v = sp.Matrix([sp.sin(a) * sp.cos(b), sp.cos(a) * sp.sin(b), sp.cos(a) * sp.cos(b)])",
       "v = sp.Matrix([sp.sin(a) * sp.cos(b), sp.sin(a) * sp.sin(b), sp.cos(a) * sp.cos(b)])",
       PAPER),
     # --- derive/: the controller --------------------------------------------------------
-    M("virtual-control-gain", "derive/backstepping.py",
+    M("virtual-control-gain", "derive/control/backstepping.py",
       "delta = sp.solve(sp.Eq(dV1_if_x2_is_d, -S.K1 * x_e**2), d)[0]",
       "delta = sp.solve(sp.Eq(dV1_if_x2_is_d, -2 * S.K1 * x_e**2), d)[0]", PAPER),
-    M("control-law-K2", "derive/backstepping.py",
+    M("control-law-K2", "derive/control/backstepping.py",
       "u_known = sp.solve(sp.Eq(dV2, -S.K1 * Xe**2 - S.K2 * Eb**2), U)[0]",
       "u_known = sp.solve(sp.Eq(dV2, -S.K1 * Xe**2 + S.K2 * Eb**2), U)[0]", PAPER),
-    M("update-law-sign", "derive/backstepping.py",
+    M("update-law-sign", "derive/control/backstepping.py",
       "dV3 = sp.expand(dV2_ad + lt * (-lhd) / (S.lam * S.l))",
       "dV3 = sp.expand(dV2_ad + lt * lhd / (S.lam * S.l))", PAPER),
-    M("lyapunov-V3-weight", "derive/backstepping.py", "V3 = V2 + lt**2 / (2 * S.lam * S.l)",
+    M("lyapunov-V3-weight", "derive/control/backstepping.py", "V3 = V2 + lt**2 / (2 * S.lam * S.l)",
       "V3 = V2 + lt**2 / (S.lam * S.l)", PAPER),
     # --- derive/: the verdict machinery -------------------------------------------------
-    M("verdict-ratio-ignores-unknowns", "derive/verdict.py",
+    M("verdict-ratio-ignores-unknowns", "derive/verify/verdict.py",
       "    if chk.zero and not zero_check(c).zero:",
       "    if True:", VERDICTS),
-    M("verdict-system-one-way", "derive/verdict.py",
+    M("verdict-system-one-way", "derive/verify/verdict.py",
       'for src, dst in (("derived", "printed"), ("printed", "derived")):',
       'for src, dst in (("printed", "derived"),):', VERDICTS),
-    M("zero-test-tolerance", "derive/identity.py", "ZERO_TOL = sp.Float(10) ** -35",
+    M("zero-test-tolerance", "derive/symbolic/zero_test.py", "ZERO_TOL = sp.Float(10) ** -35",
       "ZERO_TOL = sp.Float(10) ** 3", VERDICTS + PAPER),
-    M("eq2-sign-unchecked", "derive/checks_model.py",
+    M("eq2-sign-unchecked", "derive/verify/checks_model.py",
       "if not same_sign(val, derived)), None)", "if False), None)", VERDICTS),
-    M("eq7-plane-unchecked", "derive/checks_model.py",
+    M("eq7-plane-unchecked", "derive/verify/checks_model.py",
       '    for cmp, form in ((in_plane, "exact form at beta = 0"), (approx, "\'~=\' form")):',
       '    for cmp, form in ((approx, "\'~=\' form"),):', VERDICTS),
     # --- derive/: code generation -------------------------------------------------------
-    M("c-inverse-sqrt", "derive/to_c.py", 'return f"(OMIP_R(1.0)/OMIP_SQRT(',
+    M("c-inverse-sqrt", "derive/codegen/to_c.py", 'return f"(OMIP_R(1.0)/OMIP_SQRT(',
       'return f"(OMIP_R(2.0)/OMIP_SQRT(', CODEGEN),
-    M("trig-half-pi-lo", "derive/trig_kernel.py",
+    M("trig-half-pi-lo", "derive/codegen/trig_kernel.py",
       "return hi, _round(mpmath.pi / 2 - mpmath.mpf(hi), precision)",
       "return hi, _round(mpmath.pi / 2 - mpmath.mpf(hi), precision) * 2", CODEGEN),
-    M("trig-fit-degree", "derive/trig_kernel.py",
+    M("trig-fit-degree", "derive/codegen/trig_kernel.py",
       "mpmath.chebyfit(_q, [0, half_pi**2], degree + 1, error=True)",
       "mpmath.chebyfit(_q, [0, half_pi**2], degree - 2, error=True)", CODEGEN),
-    M("c-guard-saturation", "derive/templates/omip_controller.c.in",
+    M("c-guard-saturation", "derive/codegen/templates/omip_controller.c.in",
       "if (worst > params->force_max) {", "if (worst > 2 * params->force_max) {", CODEGEN),
-    M("c-guard-envelope", "derive/templates/omip_controller.c.in",
+    M("c-guard-envelope", "derive/codegen/templates/omip_controller.c.in",
       "if (OMIP_FABS(state->alpha) > params->angle_limit",
       "if (OMIP_FABS(state->alpha) > 2 * params->angle_limit", CODEGEN),
-    M("c-guard-lhat-clamp", "derive/templates/omip_controller.c.in",
+    M("c-guard-lhat-clamp", "derive/codegen/templates/omip_controller.c.in",
       "cmd->lhat_x = omip_finite(s->lhat_x) ? clamp(s->lhat_x, p->l_min, p->l_max) : p->l_min;",
       "cmd->lhat_x = omip_finite(s->lhat_x) ? s->lhat_x : p->l_min;", CODEGEN),
-    M("c-finite-bit-test", "derive/templates/omip.h.in",
+    M("c-finite-bit-test", "derive/codegen/templates/omip.h.in",
       "return (bits & UINT64_C(0x7ff0000000000000)) != UINT64_C(0x7ff0000000000000);",
       "return (bits & UINT64_C(0x7ff8000000000000)) != UINT64_C(0x7ff8000000000000);",
       CODEGEN),
-    M("c-clamp-after-scaling", "derive/templates/omip_controller.c.in",
+    M("c-clamp-after-scaling", "derive/codegen/templates/omip_controller.c.in",
       "cmd->F123[i] = clamp(cmd->F123[i] * k, -params->force_max, params->force_max);",
       "cmd->F123[i] *= k;", CODEGEN),
-    M("c-projected-bit", "derive/templates/omip_controller.c.in",
+    M("c-projected-bit", "derive/codegen/templates/omip_controller.c.in",
       "status |= OMIP_FAULT_PROJECTED;", "status |= OMIP_OK;", CODEGEN),
-    M("c-range-gravity", "derive/scenario.py", '"g": _r("0", "100", "m/s^2")',
+    M("c-range-gravity", "derive/model/scenario.py", '"g": _r("0", "100", "m/s^2")',
       '"g": _r("0", "1e308", "m/s^2")', CODEGEN + RUNTIME),
-    M("range-duration", "derive/scenario.py", '"duration": _r("0.01", "3600", "s", "[]")',
+    M("range-duration", "derive/model/scenario.py", '"duration": _r("0.01", "3600", "s", "[]")',
       '"duration": _r("0", "3600", "s", "(]")', RUNTIME),
     # --- omip/: the runtime ---------------------------------------------------------------
     M("jit-record-unchecked", "omip/jit.py",

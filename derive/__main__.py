@@ -19,7 +19,7 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def _table(verdicts: dict, consistency: list) -> str:
-    from derive.report import verdict_rows  # noqa: PLC0415 - keep --help fast
+    from derive.verify.report import verdict_rows  # noqa: PLC0415 - keep --help fast
 
     lines = [f"{'Eq.':<11} {'verdict':<58} how checked", "-" * 110]
     for r in verdict_rows(verdicts):

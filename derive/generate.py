@@ -13,10 +13,12 @@ from pathlib import Path
 
 import sympy as sp
 
-from derive import checks_control, checks_model, report, scenario
-from derive import symbols as S
-from derive.consistency import CONSISTENCY, Consistency
-from derive.verdict import Verdict
+from derive.codegen import c_library, golden
+from derive.model import scenario
+from derive.model import symbols as S
+from derive.verify import checks_control, checks_model, report
+from derive.verify.consistency import CONSISTENCY, Consistency
+from derive.verify.verdict import Verdict
 
 UPDATE_COMMAND = "python3 dev.py generate"
 
@@ -77,7 +79,7 @@ def casadi_files() -> tuple[dict[str, bytes], dict]:
     The stock ``casadi.Function.load`` format has no room for a banner: the manifest lists
     and hashes the files, and ``casadi/README.md`` carries the banner.
     """
-    from derive import casadi_functions as CF  # noqa: PLC0415 - casadi only when generating
+    from derive.codegen import casadi_functions as CF  # noqa: PLC0415 - casadi only when generating
 
     files, entries = {}, {}
     with tempfile.TemporaryDirectory() as tmp:
@@ -141,7 +143,6 @@ def render() -> dict[str, bytes]:
     }
     cfiles, functions = casadi_files()
     files.update(cfiles)
-    from derive import c_library, golden  # noqa: PLC0415 - only the generator needs them
 
     files.update(c_library.render())
     files.update(golden.render())

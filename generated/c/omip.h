@@ -47,7 +47,7 @@ typedef double omip_real;
 #define OMIP_PI OMIP_R(3.14159265358979323846)
 
 #ifndef OMIP_LIBM_TRIG
-/* sin and cos for |x| <= pi/2 from one polynomial, no call (derive/trig_kernel.py); libm
+/* sin and cos for |x| <= pi/2 from one polynomial, no call (derive/codegen/trig_kernel.py); libm
  * elsewhere and for NaN and infinities. sin x = x + x u Q(u), u = x^2, Q by Estrin's
  * scheme; cos x = sin(pi/2 - |x|), with pi/2 = HI + LO split in two numbers. */
 #ifdef OMIP_SINGLE

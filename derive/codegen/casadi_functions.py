@@ -1,0 +1,260 @@
+"""The CasADi functions the runtime consumes, built from the derivation.
+
+Names, argument order and sizes are public API (see ``generated/manifest.json``):
+
+* ``planar_dynamics(q[2]=(x, alpha), dq[2], F, p=(M, m, l, g)) -> ddq[2]``   Eqs. 12-13
+* ``planar_dynamics_full(q[2], dq[2], F, p=(M, m, l, g, I, c, k)) -> ddq[2]`` Eqs. 10-11
+* ``omip_dynamics(q[4]=(x, y, alpha, beta), dq[4], F[2], p=(M, m, l, g, I, c, k)) -> ddq[4]``
+* ``wheel_forces(F[2]) -> F123[3]``; ``platform_force(F123[3], L) -> (F_x, F_y, N_z)``
+* ``backstepping(s[3]=(alpha, alpha', lhat), r[3]=(alpha_r, alpha_r', alpha_r''),
+  p=(M, m, g, K1, K2, lambda)) -> (F, lhat', x_e, e_b)``                     Eqs. 29, 43, 45
+* ``linearization_planar(p=(M, m, l, g)) -> (A, B)``, ``linearization_3d(p) -> (A, B)``
+* ``sensor_angle(V, V_min, V_max) -> angle``                                  Eq. 46
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from functools import cache
+
+import casadi as ca
+import sympy as sp
+
+from derive.codegen.to_casadi import translate
+from derive.control import backstepping as BS
+from derive.control import closed_loop
+from derive.control import feedback_linearization as FL
+from derive.model import coupled, linearize, planar, wheels
+from derive.model import symbols as S
+from derive.symbolic.tidy import tidy
+
+
+@dataclass(frozen=True)
+class Port:
+    """One input or output: name, shape (rows, cols), meaning and unit(s)."""
+
+    name: str
+    shape: tuple[int, int]
+    meaning: str
+    units: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class Spec:
+    """A generated function: its ports and the builder of its CasADi outputs."""
+
+    name: str
+    doc: str
+    inputs: tuple[Port, ...]
+    outputs: tuple[Port, ...]
+    build: Callable[[list[ca.SX]], list[ca.SX]]
+
+
+_PLANAR_P = (S.M, S.m, S.l, S.g)
+_FULL_P = (*_PLANAR_P, S.I, S.c, S.k)
+_UNITS = {s: S.describe(s).unit for s in (*_FULL_P, S.K1, S.K2, S.lam)}
+
+
+def _pport(params: tuple, what: str = "parameters") -> Port:
+    names = ", ".join(S.describe(s).name for s in params)
+    return Port("p", (len(params), 1), f"{what} ({names})", tuple(_UNITS[s] for s in params))
+
+
+def _map(symbols: tuple, sx: ca.SX) -> dict:
+    return {s: sx[i] for i, s in enumerate(symbols)}
+
+
+@cache  # pure; shared by the CasADi, C and golden generators
+def planar_expressions(full: bool) -> tuple[tuple[sp.Expr, ...], tuple[sp.Symbol, ...]]:
+    """``(xddot, alphaddot)`` and the states ``(x, alpha, xdot, alphadot)``, plain symbols.
+
+    Shared by the CasADi and the C generators.
+    """
+    mdl = planar.derive("xz") if full else planar.paper_model("xz")
+    reps, z = linearize.plain_states((S.x, S.alpha))
+    return tuple(tidy(S.replace(mdl.accelerations[v.diff(S.t, 2)], reps))
+                 for v in (S.x, S.alpha)), z
+
+
+@cache  # pure; shared by the CasADi, C and golden generators
+def omip_expressions() -> tuple[tuple[sp.Expr, ...], tuple[sp.Symbol, ...]]:
+    """The 3-D model's 16 mass-matrix entries (row-major), 4 forcing terms and 8 states.
+
+    All in plain state symbols.
+    """
+    mdl = coupled.derive()
+    reps, z = linearize.plain_states(mdl.q)
+    return tuple(S.replace(e, reps) for e in (*mdl.mass_matrix, *mdl.forcing)), z
+
+
+def _planar(full: bool) -> Callable[[list[ca.SX]], list[ca.SX]]:
+    def build(args: list[ca.SX]) -> list[ca.SX]:
+        q, dq, F, p = args
+        accs, z = planar_expressions(full)
+        env = {**_map(z[:2], q), **_map(z[2:], dq), S.F_x: F[0],
+               **_map(_FULL_P if full else _PLANAR_P, p)}
+        return [ca.vertcat(*translate(accs, env))]
+    return build
+
+
+def _omip(args: list[ca.SX]) -> list[ca.SX]:
+    q, dq, F, p = args
+    exprs, z = omip_expressions()
+    env = {**_map(z[:4], q), **_map(z[4:], dq), S.F_x: F[0], S.F_y: F[1], **_map(_FULL_P, p)}
+    out = translate(exprs, env)
+    mass = ca.reshape(ca.vertcat(*out[:16]), 4, 4)  # symmetric: row/column order moot
+    return [ca.solve(mass, ca.vertcat(*out[16:]))]
+
+
+@cache  # pure; shared by the CasADi, C and golden generators
+def sensor_expression() -> sp.Expr:
+    """Eq. 46 with the paper's pi/3 travel."""
+    from derive.model import sensor  # noqa: PLC0415 - tiny unit, keeps the import list short
+
+    return sensor.angle_from_voltage().subs(S.span, sp.pi / 3)
+
+
+def _wheel_forces(args: list[ca.SX]) -> list[ca.SX]:
+    (F,) = args
+    alloc = wheels.derive().allocation
+    return [ca.vertcat(*translate(list(alloc * sp.Matrix([S.F_x, S.F_y])),
+                                  {S.F_x: F[0], S.F_y: F[1]}))]
+
+
+def _platform_force(args: list[ca.SX]) -> list[ca.SX]:
+    f123, L = args
+    net = wheels.derive().platform_force(sp.Matrix([S.F1, S.F2, S.F3]))
+    env = {S.F1: f123[0], S.F2: f123[1], S.F3: f123[2], S.L: L}
+    return [ca.vertcat(*translate(list(net), env))]
+
+
+@cache  # pure; shared by the CasADi, C and golden generators
+def backstepping_expressions() -> tuple[tuple[sp.Expr, ...], tuple, tuple]:
+    """(F, lhat', x_e, e_b) in plain symbols; the state and reference symbols."""
+    des = BS.derive()
+    fl = FL.derive()
+    a, ad, lh = sp.symbols("alpha alphadot lhat", real=True)
+    r0, r1, r2 = sp.symbols("alpha_r alphadot_r alphaddot_r", real=True)
+    t = S.t
+    plain = {S.x_r.diff(t, 2): r2, S.x_r.diff(t): r1, S.x_r: r0,
+             S.alpha.diff(t): ad, S.alpha: a, S.l_hat: lh}
+    force = fl.force_law.subs(fl.u_sym, BS.in_state(des.u_adaptive, des))
+    exprs = [force, BS.in_state(des.lhat_dot, des), des.x_e, des.e_b]
+    # tidy, not simplify: simplify takes seconds here and leaves double angles (more trig)
+    return tuple(tidy(e.subs(plain)) for e in exprs), (a, ad, lh), (r0, r1, r2)
+
+
+def _backstepping(args: list[ca.SX]) -> list[ca.SX]:
+    s, r, p = args
+    st = closed_loop.staged_controller()  # = backstepping_expressions(), in stages (tested)
+    env = {**_map(st.state, s), **_map(st.reference, r),
+           **_map((S.M, S.m, S.g, S.K1, S.K2, S.lam), p)}
+    return translate(list(st.outputs), env, definitions=st.definitions)
+
+
+def _closed_loop(args: list[ca.SX]) -> list[ca.SX]:
+    s, r, p = args
+    st = closed_loop.staged_closed_loop()
+    env = {**_map(st.state, s), **_map(st.reference, r),
+           **_map((S.M, S.m, S.l, S.g, S.K1, S.K2, S.lam), p)}
+    out = translate(list(st.outputs), env, definitions=st.definitions)
+    return [ca.vertcat(*out[:5]), *out[5:]]
+
+
+def _linearization(three_d: bool) -> Callable[[list[ca.SX]], list[ca.SX]]:
+    def build(args: list[ca.SX]) -> list[ca.SX]:
+        (p,) = args
+        lin = (linearize.coupled_linearization() if three_d
+               else linearize.planar_linearization("xz"))
+        env = _map(_PLANAR_P, p)
+        n, m = lin.B.shape
+        a = translate(list(lin.A.T), env, cse=False)  # column-major for reshape
+        b = translate(list(lin.B.T), env, cse=False)
+        return [ca.reshape(ca.vertcat(*a), n, n), ca.reshape(ca.vertcat(*b), n, m)]
+    return build
+
+
+def _sensor(args: list[ca.SX]) -> list[ca.SX]:
+    v, vmin, vmax = args
+    return translate([sensor_expression()], {S.V_pot: v, S.V_min: vmin, S.V_max: vmax})
+
+
+_Q2 = Port("q", (2, 1), "planar coordinates (x, alpha)", ("m", "rad"))
+_DQ2 = Port("dq", (2, 1), "their rates (xdot, alphadot)", ("m/s", "rad/s"))
+_DDQ2 = Port("ddq", (2, 1), "accelerations (xddot, alphaddot)", ("m/s^2", "rad/s^2"))
+_F1 = Port("F", (1, 1), "control force on the platform, F_x", ("N",))
+_F2 = Port("F", (2, 1), "control forces on the platform (F_x, F_y)", ("N", "N"))
+_A4 = Port("A", (4, 4), "state matrix, states (x, alpha, xdot, alphadot)", ())
+_B4 = Port("B", (4, 1), "input matrix, input F_x", ())
+_A8 = Port("A", (8, 8), "state matrix, states (x, y, alpha, beta, xdot, ydot, alphadot, "
+           "betadot)", ())
+_B8 = Port("B", (8, 2), "input matrix, inputs (F_x, F_y)", ())
+_VOLT = ("V",)
+
+SPECS: tuple[Spec, ...] = (
+    Spec("planar_dynamics", "planar cart-pendulum, Eqs. 12-13 (assumption 3)",
+         (_Q2, _DQ2, _F1, _pport(_PLANAR_P)), (_DDQ2,), _planar(full=False)),
+    Spec("planar_dynamics_full", "planar cart-pendulum with rod inertia and frictions, "
+         "Eqs. 10-11", (_Q2, _DQ2, _F1, _pport(_FULL_P)), (_DDQ2,), _planar(full=True)),
+    Spec("omip_dynamics", "coupled 3-D model (rod on a universal joint, Lagrange)",
+         (Port("q", (4, 1), "coordinates (x, y, alpha, beta)", ("m", "m", "rad", "rad")),
+          Port("dq", (4, 1), "their rates", ("m/s", "m/s", "rad/s", "rad/s")), _F2,
+          _pport(_FULL_P)),
+         (Port("ddq", (4, 1), "accelerations", ("m/s^2", "m/s^2", "rad/s^2", "rad/s^2")),),
+         _omip),
+    Spec("wheel_forces", "wheel forces for (F_x, F_y) with zero yaw moment, Eqs. 17-20",
+         (_F2,), (Port("F123", (3, 1), "drive forces of wheels 1-3 (CCW positive)",
+                       ("N", "N", "N")),), _wheel_forces),
+    Spec("platform_force", "net force and yaw moment of the three wheel forces, Eqs. 16, 18",
+         (Port("F123", (3, 1), "drive forces of wheels 1-3", ("N", "N", "N")),
+          Port("L", (1, 1), "wheel distance from the platform centre", ("m",))),
+         (Port("F", (3, 1), "(F_x, F_y, N_z): net force and yaw moment", ("N", "N", "N m")),),
+         _platform_force),
+    Spec("backstepping", "adaptive backstepping of one plane, Eqs. 29, 43, 45 (known l: hold "
+         "lhat = l)",
+         (Port("s", (3, 1), "state (alpha, alphadot, lhat)", ("rad", "rad/s", "m")),
+          Port("r", (3, 1), "reference (alpha_r, alphadot_r, alphaddot_r)",
+               ("rad", "rad/s", "rad/s^2")),
+          Port("p", (6, 1), "parameters (M, m, g, K1, K2, lambda)",
+               tuple(_UNITS[s] for s in (S.M, S.m, S.g, S.K1, S.K2, S.lam)))),
+         (Port("F", (1, 1), "force on the platform", ("N",)),
+          Port("lhat_dot", (1, 1), "rate of the estimate lhat", ("m/s",)),
+          Port("x_e", (1, 1), "tracking error", ("rad",)),
+          Port("e_b", (1, 1), "backstepping error", ("rad/s",))), _backstepping),
+    Spec("closed_loop_planar", "paper plant + adaptive backstepping of one plane, simplified "
+         "jointly (alpha'' = u/l + phi; controller M, m, g = plant's, assumption 3)",
+         (Port("s", (5, 1), "state (x, alpha, xdot, alphadot, lhat)",
+               ("m", "rad", "m/s", "rad/s", "m")),
+          Port("r", (3, 1), "reference (alpha_r, alphadot_r, alphaddot_r)",
+               ("rad", "rad/s", "rad/s^2")),
+          Port("p", (7, 1), "parameters (M, m, l, g, K1, K2, lambda)",
+               tuple(_UNITS[s] for s in (S.M, S.m, S.l, S.g, S.K1, S.K2, S.lam)))),
+         (Port("ds", (5, 1), "state rates", ("m/s", "rad/s", "m/s^2", "rad/s^2", "m/s")),
+          Port("F", (1, 1), "force on the platform", ("N",)),
+          Port("x_e", (1, 1), "tracking error", ("rad",)),
+          Port("e_b", (1, 1), "backstepping error", ("rad/s",))), _closed_loop),
+    Spec("linearization_planar", "planar linearization about upright (assumption 3)",
+         (_pport(_PLANAR_P),), (_A4, _B4), _linearization(three_d=False)),
+    Spec("linearization_3d", "3-D linearization about upright (assumption 3)",
+         (_pport(_PLANAR_P),), (_A8, _B8), _linearization(three_d=True)),
+    Spec("sensor_angle", "potentiometer angle, Eq. 46 (travel pi/3)",
+         (Port("V", (1, 1), "potentiometer voltage", _VOLT),
+          Port("V_min", (1, 1), "voltage at one end stop", _VOLT),
+          Port("V_max", (1, 1), "voltage at the other end stop", _VOLT)),
+         (Port("angle", (1, 1), "projection angle", ("rad",)),), _sensor),
+)
+
+
+def build(spec: Spec) -> ca.Function:
+    """The CasADi Function of ``spec``."""
+    args = [ca.SX.sym(port.name, *port.shape) for port in spec.inputs]
+    outs = spec.build(args)
+    return ca.Function(spec.name, args, outs, [p.name for p in spec.inputs],
+                       [p.name for p in spec.outputs])
+
+
+def port_data(port: Port) -> dict:
+    """Manifest entry of a port."""
+    return {"name": port.name, "shape": list(port.shape), "meaning": port.meaning,
+            "units": list(port.units)}

@@ -1,0 +1,90 @@
+"""The paper's scenario (Tables 1-2) and this project's documented choices.
+
+One source for the numbers the generated simulator, the manifest and the runtime use. The
+paper's values are data; what the paper leaves open (``l^(0)``, the controller's envelope
+limits) is marked as a choice so the reports can say so.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import sympy as sp
+
+from derive.model import symbols as S
+
+TABLE1_ORDER = (S.M, S.m, S.l, S.L, S.g, S.lam, S.K1, S.K2)
+"""Table 1's symbols in the order the manifest lists them."""
+
+TABLE2 = {"alpha0": "0.2", "beta0": "0.1", "x0": "0", "y0": "0", "alpha_r": "0",
+          "beta_r": "0"}
+"""Table 2: initial values and references (rad, m)."""
+
+CHOICES = {
+    "lhat0": ("0.5", "m", "initial estimate l^(0); not given by the paper"),
+    "duration": ("20", "s", "simulated time of Figs. 11-16"),
+    "l_min": ("0.05", "m", "lower bound of the l^ projection"),
+    "l_max": ("2.0", "m", "upper bound of the l^ projection"),
+    "angle_limit": ("1.2", "rad", "envelope guard on |alpha|, |beta| (below pi/2)"),
+    "force_max": ("50.0", "N", "envelope guard and saturation of a wheel force"),
+}
+"""Values the paper does not give: (value, unit, meaning)."""
+
+
+@dataclass(frozen=True)
+class Range:
+    """The allowed interval of one input: ``low`` may name another input (``l_min``)."""
+
+    low: str
+    high: str
+    low_closed: bool
+    high_closed: bool
+    unit: str
+
+    def text(self) -> str:
+        """The interval as written in messages and the C header, e.g. ``(0, 1000]``."""
+        return (f"{'[' if self.low_closed else '('}{self.low}, {self.high}"
+                f"{']' if self.high_closed else ')'}")
+
+
+def _r(low: str, high: str, unit: str, closed: str = "(]") -> Range:
+    return Range(low, high, closed[0] == "[", closed[1] == "]", unit)
+
+
+RANGES = {
+    # physical ranges: wide enough for any table-top to room-sized robot, narrow enough that
+    # the controller's arithmetic stays far from overflow in single precision (the header
+    # and the runtime check the same intervals)
+    "M": _r("0", "1000", "kg"), "m": _r("0", "1000", "kg"), "l": _r("0", "10", "m"),
+    "L": _r("0", "10", "m"), "g": _r("0", "100", "m/s^2"),
+    "lambda": _r("0", "10000", "m^2 s/rad^2"), "K1": _r("0", "10000", "1/s"),
+    "K2": _r("0", "10000", "1/s"),
+    "l_min": _r("0", "10", "m"), "l_max": _r("l_min", "10", "m", "[]"),
+    # cos(1.5) = 0.07: the force law divides by cos(angle)
+    "angle_limit": _r("0", "1.5", "rad"), "force_max": _r("0", "10000", "N"),
+    "I": _r("0", "100", "kg m^2", "[]"), "c": _r("0", "10000", "N m s/rad", "[]"),
+    "k": _r("0", "10000", "N s/m", "[]"),
+    "alpha0": _r("-1.5", "1.5", "rad", "[]"), "beta0": _r("-1.5", "1.5", "rad", "[]"),
+    "lhat0": _r("0", "10", "m"),
+    "duration": _r("0.01", "3600", "s", "[]"),
+    "runs": _r("10", "100000", "", "[]"), "seed": _r("0", "4294967295", "", "[]"),
+}
+"""One allowed range per input: the C header's parameter checks, the runtime's validation
+and the command line's help all read these (through the manifest)."""
+
+
+def manifest_entry() -> dict:
+    """The scenario as JSON data for ``generated/manifest.json``."""
+    tab = S.table1()
+    params = {}
+    for sym in TABLE1_ORDER:
+        info = S.describe(sym)
+        params[info.name] = {"value": float(tab[sym]), "exact": str(sp.nsimplify(tab[sym])),
+                             "unit": info.unit, "source": "Table 1"}
+    return {
+        "parameters": params,
+        "initial": {k: {"value": float(v), "source": "Table 2"} for k, v in TABLE2.items()},
+        "choices": {k: {"value": float(v), "unit": u, "meaning": d}
+                    for k, (v, u, d) in CHOICES.items()},
+        "ranges": {k: {**asdict(r), "text": r.text()} for k, r in RANGES.items()},
+    }
