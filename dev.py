@@ -10,7 +10,8 @@ Usage::
 
 The first call creates ``.venv/`` beside this file and installs the project with its
 ``derive`` and ``dev`` extras from ``pyproject.toml``; later calls reuse it unless
-``pyproject.toml`` changed.
+``pyproject.toml`` changed. The checkout itself goes on the environment's path (a ``.pth``
+file), so the generator ``derive/`` imports there although the runtime wheel leaves it out.
 """
 
 from __future__ import annotations
@@ -35,10 +36,24 @@ def _want_stamp() -> str:
     return hashlib.sha256((ROOT / "pyproject.toml").read_bytes()).hexdigest()
 
 
+def _checkout_on_path(py: Path) -> None:
+    """Put this checkout on the environment's path (a ``.pth`` file).
+
+    The generator (``derive/``), which the runtime wheel does not carry, then imports from
+    anywhere in the environment, e.g. a notebook kernel.
+    """
+    probe = "import sysconfig; print(sysconfig.get_paths()['purelib'])"
+    site = subprocess.run([str(py), "-c", probe], capture_output=True, text=True, check=True)
+    pth = Path(site.stdout.strip()) / "omip_checkout.pth"
+    if not pth.exists() or pth.read_text() != f"{ROOT}\n":
+        pth.write_text(f"{ROOT}\n")
+
+
 def ensure_env() -> Path:
     """Create and populate the project's virtual environment when needed."""
     py = _python()
     if py.exists() and STAMP.exists() and STAMP.read_text() == _want_stamp():
+        _checkout_on_path(py)
         return py
     if not py.exists():
         print(f"dev.py: creating {VENV}", flush=True)
@@ -47,6 +62,7 @@ def ensure_env() -> Path:
     print("dev.py: installing the project and its extras (first run only)", flush=True)
     subprocess.run([*pip, "install", "--upgrade", "pip"], check=True)
     subprocess.run([*pip, "install", "-e", f"{ROOT}[derive,dev]"], check=True)
+    _checkout_on_path(py)
     STAMP.write_text(_want_stamp())
     return py
 

@@ -22,7 +22,7 @@ import numpy as np
 
 from omip import artifacts
 from omip import robustness as R
-from omip.loop import CONTROLLERS, N_PARAM, LoopSpec, param_vector
+from omip.loop import CONTROLLERS, LoopSpec, param_layout, param_vector
 from omip.params import Initial, Params
 from omip.simulate import simulate
 
@@ -33,7 +33,7 @@ REPEAT = 3  # both sides: best of REPEAT (the machine is shared and noisy)
 def cvodes_rate(controller: str, n: int) -> float:
     spec = LoopSpec("decoupled", controller)
     z = ca.SX.sym("z", len(artifacts.state_order("closed_loop")))
-    P = ca.SX.sym("P", N_PARAM)
+    P = ca.SX.sym("P", param_layout().size)
     integ = ca.integrator("cv", "cvodes", {"x": z, "p": P, "ode": spec.rhs(z, P)[0]}, 0.0,
                           R.DURATION, {"abstol": 1e-10, "reltol": 1e-8})
     rng = np.random.default_rng(1)

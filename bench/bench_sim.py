@@ -25,7 +25,7 @@ from scipy.integrate import solve_ivp
 from derive.codegen import casadi_functions as CF
 from derive.model import symbols as S
 from omip import artifacts
-from omip.loop import N_PARAM, LoopSpec, param_vector
+from omip.loop import LoopSpec, param_layout, param_vector
 from omip.params import Initial, Params
 from omip.simulate import simulate
 
@@ -70,7 +70,7 @@ def main() -> None:
     params, ini = Params.paper(), Initial.paper()
     z0, p = ini.vector(), param_vector(params)
     spec = LoopSpec("decoupled", "adaptive")
-    z, P = ca.SX.sym("z", len(NAMES)), ca.SX.sym("P", N_PARAM)
+    z, P = ca.SX.sym("z", len(NAMES)), ca.SX.sym("P", param_layout().size)
     dz = spec.rhs(z, P)[0]
     f = ca.Function("f", [z, P], [dz])
     ref = solve_ivp(lambda _t, x: np.asarray(f(x, p)).ravel(), (0, DURATION), z0,

@@ -47,7 +47,7 @@ def run_checks() -> tuple[dict[str, Verdict], list[Consistency]]:
     A check whose method raises is kept as a failed :class:`Consistency` named after it
     (``verdict of Eq. N errored: ...``), so that :func:`gate_problems` stops the generator.
     """
-    checks = {**checks_model.CHECKS, **checks_control.CHECKS}
+    checks = {**checks_model.CHECKS, **checks_control.CHECKS}  # live (tests patch them)
     verdicts, errors = {}, []
     for key, fn in checks.items():
         try:

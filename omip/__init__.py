@@ -1,1 +1,76 @@
-"""omip runtime."""
+"""omip: the runtime of Viet et al. 2012's omnidirectional mobile inverted pendulum.
+
+Everything here runs on the generated artifacts (``generated/``: CasADi functions, the C
+library, the manifest) and never imports sympy. The user-facing names:
+
+    >>> import omip
+    >>> sim = omip.simulate(omip.Params.paper(), omip.Initial.paper(), controller="adaptive")
+    >>> abs(sim.final()["alpha"]) < 1e-3      # the rod is upright after 20 s
+    True
+    >>> sys = omip.closed_loop_iosys(omip.Params.paper(), controller="lqr")  # python-control
+
+Parameters and the initial state (:class:`Params`, :class:`Initial`), one run
+(:func:`simulate`, :class:`Simulation`), the virtual experiment (:func:`run_experiment`,
+:class:`Hardware`), the paper's Section 5 again (:func:`reproduce`), the controllers side by
+side (:func:`compare`, :func:`monte_carlo`, :func:`region_of_attraction`,
+:func:`disk_margins`), the python-control systems (:func:`plant_iosys`,
+:func:`controller_iosys`, :func:`closed_loop_iosys`), the designs (:func:`lqr_gain`,
+:class:`OuterLoop`) and the lists of controllers and plants (:data:`CONTROLLERS`,
+:data:`CONTROLLER_TABLE`, :data:`PLANTS`), and the generated artifacts themselves
+(:func:`generated_dir`, :func:`generated_function`).
+
+Names are re-exported here from the flat topic modules (``omip.params``, ``omip.simulate``
+...), which stay importable for everything else.
+"""
+
+from importlib import metadata
+
+from omip.artifacts import ArtifactError, generated_dir
+from omip.artifacts import function as generated_function
+from omip.compare import compare
+from omip.designs import LqrWeights, OuterLoop, lqr_gain, lqr_gain_3d
+from omip.experiment import Hardware, run_experiment
+from omip.iosys import closed_loop_iosys, controller_iosys, plant_iosys
+from omip.loop import CONTROLLER_TABLE, CONTROLLERS, PLANTS, SIGNALS, Controller
+from omip.metrics import run_metrics
+from omip.params import Initial, ParameterError, Params
+from omip.reproduce import reproduce
+from omip.robustness import disk_margins, monte_carlo, region_of_attraction
+from omip.simulate import Simulation, simulate
+
+try:
+    __version__ = metadata.version("omip")
+except metadata.PackageNotFoundError:  # a source tree that was never installed
+    __version__ = "0+unknown"
+
+__all__ = [
+    "CONTROLLERS",
+    "CONTROLLER_TABLE",
+    "PLANTS",
+    "SIGNALS",
+    "ArtifactError",
+    "Controller",
+    "Hardware",
+    "Initial",
+    "LqrWeights",
+    "OuterLoop",
+    "ParameterError",
+    "Params",
+    "Simulation",
+    "__version__",
+    "closed_loop_iosys",
+    "compare",
+    "controller_iosys",
+    "disk_margins",
+    "generated_dir",
+    "generated_function",
+    "lqr_gain",
+    "lqr_gain_3d",
+    "monte_carlo",
+    "plant_iosys",
+    "region_of_attraction",
+    "reproduce",
+    "run_experiment",
+    "run_metrics",
+    "simulate",
+]

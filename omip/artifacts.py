@@ -91,6 +91,28 @@ def state_order(kind: str) -> tuple[str, ...]:
     return tuple(orders[kind])
 
 
+def elements(function_name: str, port: str) -> tuple[str, ...]:
+    """The element names of a parameter port, e.g. ``("M", "m", "l", "g")``.
+
+    Parameters
+    ----------
+    function_name : str
+        A generated function (a key of the manifest's ``functions``).
+    port : str
+        The name of one of its inputs that carries ``elements`` (its parameter vector).
+
+    Returns
+    -------
+    tuple of str
+        The names in the port's order.
+    """
+    entry = manifest()["functions"].get(function_name)
+    ports = {p["name"]: p for p in (entry or {}).get("inputs", ())}
+    if port not in ports or "elements" not in ports[port]:
+        raise ArtifactError(f"the manifest has no element names for {function_name}.{port}")
+    return tuple(ports[port]["elements"])
+
+
 def ranges() -> dict:
     """The allowed range of every input (the generator's one table), from the manifest."""
     return manifest()["scenario"]["ranges"]

@@ -77,37 +77,58 @@ class OuterLoop:
         return [self.k_p, self.k_v, self.wn, self.zeta, self.limit]
 
 
-def _planar(params: Params) -> tuple[np.ndarray, np.ndarray]:
-    A, B = artifacts.function("linearization_planar")([params.M, params.m, params.l, params.g])
+def _linearization(name: str, params: Params) -> tuple[np.ndarray, np.ndarray]:
+    A, B = artifacts.function(name)(params.port_vector(name))
     return np.asarray(A), np.asarray(B)
 
 
 @cache
-def _gain(key: tuple[float, ...], weights: LqrWeights) -> tuple[float, ...]:
-    M, m, l, g = key
-    A, B = _planar(Params.paper(M=M, m=m, l=l, g=g))
+def _gain(params: Params, weights: LqrWeights) -> tuple[float, ...]:
+    A, B = _linearization("linearization_planar", params)
     Q, R = weights.matrices()
+    where = ", ".join(f"{n} = {params.value(n):g}"
+                      for n in artifacts.elements("linearization_planar", "p"))
     try:
         K, _, _ = control.lqr(A, B, Q, R)
     except Exception as exc:  # slycot and scipy raise several kinds
-        raise ParameterError(f"no LQR design for M = {M:g}, m = {m:g}, l = {l:g}, g = {g:g}: "
+        raise ParameterError(f"no LQR design for {where}: "
                              f"{str(exc).splitlines()[0][:120]}") from None
     gain = tuple(float(v) for v in np.asarray(K).ravel())
     if not all(np.isfinite(gain)):
-        raise ParameterError(f"no finite LQR gain for M = {M:g}, m = {m:g}, l = {l:g}, "
-                             f"g = {g:g}")
+        raise ParameterError(f"no finite LQR gain for {where}")
     return gain
 
 
 def lqr_gain(params: Params, weights: LqrWeights | None = None) -> np.ndarray:
-    """Per-axis LQR gain ``K`` (4,) with ``F = -K (s, angle, s', angle')``."""
-    return np.array(_gain((params.M, params.m, params.l, params.g), weights or LqrWeights()))
+    """Per-axis LQR gain on the planar linearization (``F = -K (s, angle, s', angle')``).
+
+    Parameters
+    ----------
+    params : Params
+        The model the design uses (its ``M, m, l, g``).
+    weights : LqrWeights, optional
+        State and input weights (default :class:`LqrWeights`).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``K``, shape (4,): the gains of position, angle, velocity and angular rate.
+
+    Raises
+    ------
+    ParameterError
+        When python-control finds no (finite) stabilizing design for these parameters.
+    """
+    # the cache key keeps only what the linearization reads
+    names = artifacts.elements("linearization_planar", "p")
+    key = Params.paper(**{"lam" if n == "lambda" else n: params.value(n) for n in names})
+    return np.array(_gain(key, weights or LqrWeights()))
 
 
 def lqr_gain_3d(params: Params, weights: LqrWeights | None = None) -> np.ndarray:
     """The 3-D design (2x8) on ``linearization_3d`` with the same per-axis weights."""
     w = weights or LqrWeights()
-    A, B = artifacts.function("linearization_3d")([params.M, params.m, params.l, params.g])
+    A, B = _linearization("linearization_3d", params)
     Q4, R1 = w.matrices()
     order = artifacts.state_order("omip")
     axis = {"x": 0, "y": 0, "alpha": 1, "beta": 1, "xdot": 2, "ydot": 2, "alphadot": 3,

@@ -25,11 +25,11 @@ import casadi as ca
 import numpy as np
 
 from omip import artifacts
-from omip.loop import N_PARAM, SIGNALS, LoopSpec, all_finite, param_vector
+from omip.loop import SIGNALS, LoopSpec, all_finite, param_layout, param_vector
 from omip.params import Initial, ParameterError, Params, check_named, check_range
 from omip.simulate import Simulation, assemble
 
-__all__ = ["Hardware", "run_experiment", "sample_state"]
+__all__ = ["HARDWARE_SIGNALS", "Hardware", "run_experiment", "sample_function", "sample_state"]
 
 
 @dataclass(frozen=True)
@@ -91,6 +91,19 @@ class Hardware:
         for name in ("noise_v", "rate_tau", "joint_friction", "platform_friction"):
             check_range(name, getattr(self, name), 0.0, low_open=False)
 
+    def vector(self) -> list[float]:
+        """The sensor and actuator entries of the sampled loop, in :data:`HARDWARE_SIGNALS`.
+
+        Returns
+        -------
+        list of float
+            ``v_min, v_max``, the ADC's top code ``2**adc_bits - 1``, ``bias``,
+            ``rate_tau`` and ``delay``.
+        """
+        values = {"v_min": self.v_min, "v_max": self.v_max, "levels": 2.0**self.adc_bits - 1,
+                  "bias": self.bias, "rate_tau": self.rate_tau, "delay": float(self.delay)}
+        return [values[name] for name in HARDWARE_SIGNALS]
+
     def plant(self, params: Params) -> Params:
         """The virtual robot: ``params`` with a uniform rod and the frictions."""
         return params.with_(I=params.m * (2 * params.l) ** 2 / 12, c=self.joint_friction,
@@ -99,10 +112,17 @@ class Hardware:
 
 _SPAN = math.pi / 3  # the potentiometer travel implied by Eqs. 46-47
 
+HARDWARE_SIGNALS = ("v_min", "v_max", "levels", "bias", "rate_tau", "delay")
+"""The entries of the hardware vector ``H`` of :func:`sample_function`, in order."""
+
+
+def _h(H: ca.SX, name: str) -> ca.SX:
+    return H[HARDWARE_SIGNALS.index(name)]
+
 
 def _measure(angle: ca.SX, noise: ca.SX, H: ca.SX) -> ca.SX:
     """Angle read through the potentiometer, the ADC and Eq. 46."""
-    v_min, v_max, levels, bias = H[0], H[1], H[2], H[3]
+    v_min, v_max, levels, bias = (_h(H, n) for n in ("v_min", "v_max", "levels", "bias"))
     volt = v_min + (angle + bias + _SPAN / 2) * (v_max - v_min) / _SPAN + noise
     code = ca.fmin(ca.fmax(ca.floor((volt - v_min) / (v_max - v_min) * levels + 0.5), 0), levels)
     return artifacts.function("sensor_angle")(v_min + code / levels * (v_max - v_min),
@@ -122,21 +142,24 @@ def sample_function(controller: str, hw_key: tuple, plant: str = "coupled",
     spec = LoopSpec(plant, controller)
     n = len(artifacts.state_order("closed_loop"))
     w = ca.SX.sym("w", n + 6)  # closed-loop state, last measurement (2), rate (2), command (2)
-    P, H, noise = ca.SX.sym("P", N_PARAM), ca.SX.sym("H", 7), ca.SX.sym("noise", 2)
+    P, H = ca.SX.sym("P", param_layout().size), ca.SX.sym("H", len(HARDWARE_SIGNALS))
+    noise = ca.SX.sym("noise", 2)
     z, last, rate, held = w[:n], w[n:n + 2], w[n + 2:n + 4], w[n + 4:n + 6]
-    angles = ca.vertcat(z[2], z[3])  # closed-loop order: x, y, alpha, beta, ...
+    order = artifacts.state_order("closed_loop")
+    angles = ca.vertcat(z[order.index("alpha")], z[order.index("beta")])
     meas = ca.vertcat(*(_measure(angles[k], noise[k], H) for k in (0, 1)))
-    filt = ts / (H[4] + ts)
+    filt = ts / (_h(H, "rate_tau") + ts)
     rate_new = rate + filt * ((meas - last) / ts - rate)
     force, rates_c, errors = spec.control(z, meas, rate_new, P)
-    delay = H[5]
+    delay = _h(H, "delay")
     command = ca.if_else(delay > 0, held, force)
     applied, f123, nz = spec.actuate(command, P)
     h = ts / substeps
-    x = z[:8]
+    mech = len(artifacts.state_order("omip"))  # the closed loop starts with the 3-D state
+    x = z[:mech]
 
     def f(xx: ca.SX) -> ca.SX:
-        return ca.vertcat(xx[4:8], spec.acceleration(ca.vertcat(xx, z[8:]), applied, P))
+        return ca.vertcat(xx[mech // 2:], spec.acceleration(ca.vertcat(xx, z[mech:]), applied, P))
 
     for _ in range(substeps):
         k1 = f(x)
@@ -145,7 +168,7 @@ def sample_function(controller: str, hw_key: tuple, plant: str = "coupled",
         k4 = f(x + h * k3)
         x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     names = artifacts.state_order("closed_loop")
-    ctrl = z[8:] + ts * ca.vertcat(*(rates_c[nm] for nm in names[8:]))  # forward Euler
+    ctrl = z[mech:] + ts * ca.vertcat(*(rates_c[nm] for nm in names[mech:]))  # forward Euler
     new = ca.vertcat(x, ctrl, meas, rate_new, force)
     inside = spec.within_envelope(z, P)
     finite = all_finite(new)
@@ -196,7 +219,7 @@ def run_experiment(params: Params | None = None, initial: Initial | None = None,
     run = _run_function(controller, (hw.sample_time, hw.substeps), samples + 1)
     plant = hw.plant(params)
     P = param_vector(plant, saturate=True, controller_params=params, controller=controller)
-    H = [hw.v_min, hw.v_max, 2.0**hw.adc_bits - 1, hw.bias, hw.rate_tau, hw.delay, 0.0]
+    H = hw.vector()
     rng = np.random.default_rng(hw.seed)
     noise = hw.noise_v * rng.standard_normal((2, samples + 1))
     w0 = sample_state(initial)

@@ -24,44 +24,58 @@ import control
 import numpy as np
 
 from omip import artifacts
-from omip.loop import N_PARAM, LoopSpec, param_vector
+from omip.loop import LoopSpec, param_layout, param_vector
 from omip.params import Params
 
 __all__ = ["closed_loop_iosys", "controller_iosys", "plant_iosys"]
 
+def _split() -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """The closed-loop state: the 3-D (plant) state first, then the controller's."""
+    names, mech = artifacts.state_order("closed_loop"), artifacts.state_order("omip")
+    assert names[:len(mech)] == mech
+    return mech, names[len(mech):]
+
+
+def _pick(z: ca.SX, names: tuple[str, ...], *which: str) -> ca.SX:
+    return ca.vertcat(*(z[names.index(n)] for n in which))
+
+
 @cache
 def _plant_fn(plant: str) -> ca.Function:
     spec = LoopSpec(plant, "adaptive")
-    n = len(artifacts.state_order("closed_loop"))
-    x, u, P = ca.SX.sym("x", 8), ca.SX.sym("u", 2), ca.SX.sym("P", N_PARAM)
-    z = ca.vertcat(x, ca.SX.zeros(n - 8))
-    return ca.Function("plant", [x, u, P], [ca.vertcat(x[4:8], spec.acceleration(z, u, P))])
+    mech, ctrl = _split()
+    x, u = ca.SX.sym("x", len(mech)), ca.SX.sym("u", 2)
+    P = ca.SX.sym("P", param_layout().size)
+    z = ca.vertcat(x, ca.SX.zeros(len(ctrl)))
+    rates = _pick(x, mech, "xdot", "ydot", "alphadot", "betadot")
+    return ca.Function("plant", [x, u, P], [ca.vertcat(rates, spec.acceleration(z, u, P))])
 
 
 @cache
 def _controller_fn(controller: str) -> ca.Function:
     spec = LoopSpec("decoupled", controller)
-    names = artifacts.state_order("closed_loop")
-    xc, y, P = ca.SX.sym("xc", len(names) - 8), ca.SX.sym("y", 8), ca.SX.sym("P", N_PARAM)
+    mech, ctrl = _split()
+    xc, y = ca.SX.sym("xc", len(ctrl)), ca.SX.sym("y", len(mech))
+    P = ca.SX.sym("P", param_layout().size)
     z = ca.vertcat(y, xc)
-    force, rates_c, _ = spec.control(z, y[2:4], y[6:8], P)
+    force, rates_c, _ = spec.control(z, _pick(y, mech, "alpha", "beta"),
+                                     _pick(y, mech, "alphadot", "betadot"), P)
     return ca.Function("controller", [xc, y, P],
-                       [ca.vertcat(*(rates_c[n] for n in names[8:])), force])
+                       [ca.vertcat(*(rates_c[n] for n in ctrl)), force])
 
 
 @cache
 def _loop_fn(plant: str, controller: str) -> ca.Function:
     spec = LoopSpec(plant, controller)
-    n = len(artifacts.state_order("closed_loop"))
-    z, d, P = ca.SX.sym("z", n), ca.SX.sym("d", 2), ca.SX.sym("P", N_PARAM)
-    i = {name: k for k, name in enumerate(artifacts.state_order("closed_loop"))}
-    angles = ca.vertcat(z[i["alpha"]], z[i["beta"]])
-    rates = ca.vertcat(z[i["alphadot"]], z[i["betadot"]])
-    force, rates_c, _ = spec.control(z, angles, rates, P)
+    mech, ctrl = _split()
+    names = (*mech, *ctrl)
+    z, d = ca.SX.sym("z", len(names)), ca.SX.sym("d", 2)
+    P = ca.SX.sym("P", param_layout().size)
+    force, rates_c, _ = spec.control(z, _pick(z, names, "alpha", "beta"),
+                                     _pick(z, names, "alphadot", "betadot"), P)
     applied, _, _ = spec.actuate(force, P)
-    names = artifacts.state_order("closed_loop")
-    dz = ca.vertcat(z[4:8], spec.acceleration(z, applied + d, P),
-                    *(rates_c[n] for n in names[8:]))
+    dz = ca.vertcat(_pick(z, names, "xdot", "ydot", "alphadot", "betadot"),
+                    spec.acceleration(z, applied + d, P), *(rates_c[n] for n in ctrl))
     return ca.Function("loop", [z, d, P], [dz, force])
 
 

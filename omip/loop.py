@@ -5,20 +5,24 @@ The plant, the controller and the wheel allocation are compositions of the funct
 manifest's ``state_order['closed_loop']``: the 3-D state, ``lhat_x, lhat_y``, and the outer
 loop's reference filter ``ref_x, refdot_x, ref_y, refdot_y``.
 
-Parameter vector ``P`` of every builder (see :func:`param_vector` and :data:`SLOTS`)::
+Parameter vector ``P`` of every builder: :func:`param_layout` names its entries, grouped
+(``plant.M``, ``model.K1``, ``outer.k_p`` ...); the groups ``plant`` and ``model`` take their
+element names from the manifest's ports of ``omip_dynamics`` and ``backstepping``, so the
+order is the generated functions' own::
 
     plant      M, m, l, g, I, c, k            (the true rod)
-    model      M_c, m_c, g_c, K1, K2, lambda  (the controller's model)
-               l_known, l_min, l_max          (fixed l of `backstepping*`; projection bounds)
-    wheels     L, force_max, saturate (0/1)
-    guard      angle_limit
+    model      M, m, g, K1, K2, lambda        (the controller's model)
+    l_known, l_min, l_max                     (fixed l of known-l laws; projection bounds)
+    L, force_max, saturate (0/1)              (wheels)
+    angle_limit                               (guard)
     outer      k_p, k_v, wn, zeta, limit      (omip.designs.OuterLoop)
     lqr        k_s, k_angle, k_v, k_rate      (omip.designs.lqr_gain)
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
+from functools import cache
 
 import casadi as ca
 
@@ -27,29 +31,130 @@ from omip.designs import OuterLoop, lqr_gain
 from omip.integrate import all_finite
 from omip.params import ParameterError, Params
 
-__all__ = ["CONTROLLERS", "N_PARAM", "PLANTS", "SIGNALS", "SLOTS", "LoopSpec", "all_finite",
-           "joint_applies", "param_vector"]
+__all__ = ["CONTROLLERS", "CONTROLLER_TABLE", "PLANTS", "SIGNALS", "Controller", "LoopSpec",
+           "ParamLayout", "all_finite", "joint_applies", "param_layout", "param_vector"]
 
 PLANTS = ("decoupled", "coupled")
 """``decoupled``: the paper's two planes (Eqs. 12-15 or, with I, c, k, Eqs. 10-11);
 ``coupled``: the 3-D rod on the universal joint."""
 
-CONTROLLERS = ("backstepping", "adaptive", "adaptive-projection", "backstepping-outer", "lqr")
-"""Known-l backstepping, the paper's adaptive law, the adaptive law with l^ projected onto
-[l_min, l_max], known-l backstepping with the outer platform loop, and LQR."""
+
+@dataclass(frozen=True)
+class Controller:
+    """What a controller is, in the terms the builders and reports ask about.
+
+    Attributes
+    ----------
+    name : str
+        The name used on the command line and in the API.
+    law : str
+        ``"backstepping"`` (the generated law of Eqs. 29, 43, 45) or ``"lqr"``.
+    estimate : str
+        How the backstepping law gets ``l``: ``"known"`` (the plant's value), ``"adaptive"``
+        (the paper's update law, Eq. 45) or ``"projected"`` (the same, with l^ held in
+        ``[l_min, l_max]``); ``"none"`` for LQR.
+    outer : bool
+        Whether the outer platform loop feeds the angle reference.
+    joint : bool
+        Whether the jointly simplified ``closed_loop_planar`` can stand for it (see
+        :func:`joint_applies`).
+    description : str
+        One line for reports.
+    """
+
+    name: str
+    law: str
+    estimate: str
+    outer: bool
+    joint: bool
+    description: str
+
+    @property
+    def adaptive(self) -> bool:
+        """Whether l^ is a state (the paper's update law, with or without projection)."""
+        return self.estimate in ("adaptive", "projected")
+
+
+CONTROLLER_TABLE = {c.name: c for c in (
+    Controller("backstepping", "backstepping", "known", outer=False, joint=True,
+               description="known-l backstepping"),
+    Controller("adaptive", "backstepping", "adaptive", outer=False, joint=True,
+               description="the paper's adaptive backstepping"),
+    Controller("adaptive-projection", "backstepping", "projected", outer=False, joint=True,
+               description="adaptive backstepping with l^ projected onto [l_min, l_max]"),
+    Controller("backstepping-outer", "backstepping", "known", outer=True, joint=False,
+               description="known-l backstepping with the outer platform loop"),
+    Controller("lqr", "lqr", "none", outer=False, joint=False,
+               description="LQR on the planar linearization"),
+)}
+"""Every controller, by name: the one description the builders, reports and CLI read."""
+
+CONTROLLERS = tuple(CONTROLLER_TABLE)
+"""The controllers' names, in the order of :data:`CONTROLLER_TABLE`."""
 
 SIGNALS = ("F_x", "F_y", "F1", "F2", "F3", "N_z", "x_e_x", "e_b_x", "x_e_y", "e_b_y")
 """Per-step outputs besides the state: commanded platform forces, wheel forces (after
 saturation), yaw moment, and each plane's tracking and backstepping errors (for LQR: the
 angle and its rate)."""
 
-SLOTS = {"plant": slice(0, 7), "model": slice(7, 13), "l_known": 13, "l_min": 14,
-         "l_max": 15, "L": 16, "force_max": 17, "saturate": 18, "angle_limit": 19,
-         "outer": slice(20, 25), "lqr": slice(25, 29)}
-N_PARAM = 29
+_SCALARS = ("l_known", "l_min", "l_max", "L", "force_max", "saturate", "angle_limit")
+LQR_GAINS = ("k_s", "k_angle", "k_v", "k_rate")
+"""The per-axis LQR gain's entries (:func:`omip.designs.lqr_gain`)."""
 
-_AXES = (("x", "alpha", "xdot", "alphadot", "lhat_x", "ref_x", "refdot_x"),
-         ("y", "beta", "ydot", "betadot", "lhat_y", "ref_y", "refdot_y"))
+
+@dataclass(frozen=True)
+class ParamLayout:
+    """The entries of the parameter vector ``P``, by group.
+
+    Attributes
+    ----------
+    groups : tuple of (str, tuple of str)
+        Each group's name and its element names (empty for a scalar entry), in order.
+    """
+
+    groups: tuple[tuple[str, tuple[str, ...]], ...]
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Every entry's name (``group.element``, or the group's name for a scalar)."""
+        return tuple(f"{g}.{e}" if elems else g for g, elems in self.groups
+                     for e in (elems or ("",)))
+
+    @property
+    def size(self) -> int:
+        """The length of ``P``."""
+        return len(self.names)
+
+    def __getitem__(self, group: str) -> int | slice:
+        """The index of a scalar entry or the slice of a group."""
+        start = 0
+        for name, elems in self.groups:
+            if name == group:
+                return slice(start, start + len(elems)) if elems else start
+            start += len(elems) or 1
+        raise KeyError(f"no parameter group {group!r}; known: "
+                       + ", ".join(g for g, _ in self.groups))
+
+    def index(self, group: str, element: str) -> int:
+        """The index of one element of a group, e.g. ``index("plant", "l")``."""
+        span = self[group]
+        return span.start + dict(self.groups)[group].index(element)
+
+
+@cache
+def param_layout() -> ParamLayout:
+    """The layout of ``P``, with the model groups' element names from the manifest.
+
+    Returns
+    -------
+    ParamLayout
+        The groups ``plant``, ``model``, the scalars, ``outer`` and ``lqr``.
+    """
+    return ParamLayout((("plant", artifacts.elements("omip_dynamics", "p")),
+                        ("model", artifacts.elements("backstepping", "p")),
+                        *((name, ()) for name in _SCALARS),
+                        ("outer", tuple(f.name for f in fields(OuterLoop))),
+                        ("lqr", LQR_GAINS)))
 
 
 def param_vector(params: Params, *, saturate: bool = False,
@@ -57,17 +162,64 @@ def param_vector(params: Params, *, saturate: bool = False,
                  lqr: list[float] | None = None, controller: str = "lqr") -> list[float]:
     """``P`` for ``params`` (the plant) and ``controller_params`` (default: the same).
 
-    The LQR gain defaults to :func:`omip.designs.lqr_gain` of the controller's model; it is
-    designed only when ``controller`` is ``"lqr"`` (zeros otherwise, where it is unused), so
-    a design that fails for extreme parameters cannot stop another controller's run.
+    Parameters
+    ----------
+    params : Params
+        The plant (and the wheels, the guard and, by default, the controller's model).
+    saturate : bool, optional
+        Whether the wheel forces are clipped at ``force_max``.
+    controller_params : Params, optional
+        The controller's model and gains when they differ from the plant.
+    outer : OuterLoop, optional
+        Gains of the outer platform loop (default :class:`omip.designs.OuterLoop`).
+    lqr : list of float, optional
+        The per-axis LQR gain; by default :func:`omip.designs.lqr_gain` of the controller's
+        model, designed only when ``controller`` is ``"lqr"`` (zeros otherwise, where it is
+        unused), so a design that fails for extreme parameters cannot stop another run.
+    controller : str, optional
+        The controller the vector is for (see :data:`CONTROLLERS`).
+
+    Returns
+    -------
+    list of float
+        ``P`` in the order of :func:`param_layout`.
     """
     c = controller_params or params
     if lqr is None:
-        lqr = lqr_gain(c) if controller == "lqr" else [0.0] * 4
-    gain = list(lqr)
-    return [*params.plant_vector(), c.M, c.m, c.g, c.K1, c.K2, c.lam, c.l, c.l_min, c.l_max,
-            params.L, params.force_max, float(saturate), params.angle_limit,
-            *(outer or OuterLoop()).vector(), *gain]
+        lqr = lqr_gain(c) if controller == "lqr" else [0.0] * len(LQR_GAINS)
+    layout = param_layout()
+    groups = {"plant": params.port_vector("omip_dynamics"),
+              "model": c.port_vector("backstepping"),
+              "l_known": [c.l], "l_min": [c.l_min], "l_max": [c.l_max], "L": [params.L],
+              "force_max": [params.force_max], "saturate": [float(saturate)],
+              "angle_limit": [params.angle_limit],
+              "outer": [getattr(outer or OuterLoop(), f.name) for f in fields(OuterLoop)],
+              "lqr": [float(v) for v in lqr]}
+    vector = [v for name, _ in layout.groups for v in groups[name]]
+    assert len(vector) == layout.size
+    return vector
+
+
+_AXES = (("x", "alpha", "xdot", "alphadot", "lhat_x", "ref_x", "refdot_x"),
+         ("y", "beta", "ydot", "betadot", "lhat_y", "ref_y", "refdot_y"))
+
+
+def _port(P: ca.SX, function_name: str) -> ca.SX:
+    """The parameter port of a generated function, taken from ``P`` by element name.
+
+    Each element comes from the controller's model where the model has it, else from the
+    plant (the joint closed loop's ``l``).
+    """
+    layout = param_layout()
+    model = dict(layout.groups)["model"]
+    return ca.vertcat(*(P[layout.index("model" if n in model else "plant", n)]
+                        for n in artifacts.elements(function_name, "p")))
+
+
+def _plant_port(P: ca.SX, function_name: str) -> ca.SX:
+    layout = param_layout()
+    return ca.vertcat(*(P[layout.index("plant", n)]
+                        for n in artifacts.elements(function_name, "p")))
 
 
 def _idx() -> dict[str, int]:
@@ -83,7 +235,7 @@ def joint_applies(params: Params, controller_params: Params | None, plant: str,
     wheels are not saturated.
     """
     c = controller_params or params
-    return (controller in CONTROLLERS[:3] and plant == "decoupled" and not saturate
+    return (CONTROLLER_TABLE[controller].joint and plant == "decoupled" and not saturate
             and params.I == params.c == params.k == 0
             and (c.M, c.m, c.g) == (params.M, params.m, params.g))
 
@@ -108,19 +260,25 @@ class LoopSpec:
         if self.controller not in CONTROLLERS:
             raise ParameterError(f"controller = {self.controller!r} is not one of "
                                  + ", ".join(CONTROLLERS))
-        if self.joint and self.controller not in CONTROLLERS[:3]:
+        if self.joint and not self.info.joint:
             raise ParameterError(f"the joint closed loop does not cover {self.controller}")
+
+    @property
+    def info(self) -> Controller:
+        """The controller's entry in :data:`CONTROLLER_TABLE`."""
+        return CONTROLLER_TABLE[self.controller]
 
     def acceleration(self, z: ca.SX, force: ca.SX, P: ca.SX) -> ca.SX:
         """``(xddot, yddot, alphaddot, betaddot)`` of the plant under ``force = (F_x, F_y)``."""
         i = _idx()
-        pp = P[SLOTS["plant"]]
+        pp = P[param_layout()["plant"]]
         q = ca.vertcat(*(z[i[n]] for n in ("x", "y", "alpha", "beta")))
         dq = ca.vertcat(*(z[i[n]] for n in ("xdot", "ydot", "alphadot", "betadot")))
         if self.plant == "coupled":
             return artifacts.function("omip_dynamics")(q, dq, force, pp)
         if self.plant == "paper":  # Eqs. 12-13 only: I, c, k are taken as zero
-            planar, pp = artifacts.function("planar_dynamics"), pp[0:4]
+            planar, pp = (artifacts.function("planar_dynamics"),
+                          _plant_port(P, "planar_dynamics"))
         else:
             planar = artifacts.function("planar_dynamics_full")
         out = [planar(ca.vertcat(q[k], q[2 + k]), ca.vertcat(dq[k], dq[2 + k]), force[k], pp)
@@ -128,20 +286,23 @@ class LoopSpec:
         return ca.vertcat(out[0][0], out[1][0], out[0][1], out[1][1])
 
     def _lhat_rate(self, est: ca.SX, ld: ca.SX, P: ca.SX) -> ca.SX:
-        if self.controller not in ("adaptive", "adaptive-projection"):
+        if not self.info.adaptive:
             return ca.SX(0)
-        if self.controller == "adaptive-projection":
-            stop = ca.logic_or(ca.logic_and(est <= P[SLOTS["l_min"]], ld < 0),
-                               ca.logic_and(est >= P[SLOTS["l_max"]], ld > 0))
+        if self.info.estimate == "projected":
+            layout = param_layout()
+            stop = ca.logic_or(ca.logic_and(est <= P[layout["l_min"]], ld < 0),
+                               ca.logic_and(est >= P[layout["l_max"]], ld > 0))
             return ca.if_else(stop, 0, ld)
         return ld
 
     def _reference(self, z: ca.SX, axis: tuple[str, ...], P: ca.SX) -> tuple[ca.SX, ca.SX]:
         """``(alpha_r, alpha_r', alpha_r'')`` and the filter's ``(ref', refdot')``."""
         i = _idx()
-        if self.controller != "backstepping-outer":
+        if not self.info.outer:
             return ca.DM.zeros(3), ca.DM.zeros(2)
-        k_p, k_v, wn, zeta, limit = (P[SLOTS["outer"]][j] for j in range(5))
+        layout = param_layout()
+        k_p, k_v, wn, zeta, limit = (P[layout.index("outer", n)]
+                                     for n in ("k_p", "k_v", "wn", "zeta", "limit"))
         pos, vel, ref, refdot = (z[i[axis[j]]] for j in (0, 2, 5, 6))
         cmd = ca.fmin(ca.fmax(-(k_p * pos + k_v * vel), -limit), limit)
         refddot = wn**2 * (cmd - ref) - 2 * zeta * wn * refdot
@@ -157,16 +318,18 @@ class LoopSpec:
         forces, rates_c, errors = [], {}, []
         for k, axis in enumerate(_AXES):
             pos, _, vel, _, est_name, ref_name, refdot_name = axis
-            if self.controller == "lqr":
-                g = P[SLOTS["lqr"]]
-                f = -(g[0] * z[i[pos]] + g[1] * angles[k] + g[2] * z[i[vel]] + g[3] * rates[k])
+            if self.info.law == "lqr":
+                k_s, k_angle, k_v, k_rate = (P[param_layout().index("lqr", n)]
+                                             for n in LQR_GAINS)
+                f = -(k_s * z[i[pos]] + k_angle * angles[k] + k_v * z[i[vel]]
+                      + k_rate * rates[k])
                 ld, xe, eb, filt = ca.SX(0), angles[k], rates[k], ca.DM.zeros(2)
             else:
                 r, filt = self._reference(z, axis, P)
-                est = (P[SLOTS["l_known"]] if self.controller.startswith("backstepping")
+                est = (P[param_layout()["l_known"]] if self.info.estimate == "known"
                        else z[i[est_name]])
                 f, ld, xe, eb = artifacts.function("backstepping")(
-                    ca.vertcat(angles[k], rates[k], est), r, P[SLOTS["model"]])
+                    ca.vertcat(angles[k], rates[k], est), r, _port(P, "backstepping"))
                 ld = self._lhat_rate(est, ld, P)
             forces.append(f)
             errors += [xe, eb]
@@ -180,7 +343,8 @@ class LoopSpec:
         The command is allocated to the three wheels (Eqs. 17-20), optionally saturated at
         ``force_max``, and mapped back to the platform (Eqs. 16, 18).
         """
-        L, fmax, sat = P[SLOTS["L"]], P[SLOTS["force_max"]], P[SLOTS["saturate"]]
+        layout = param_layout()
+        L, fmax, sat = P[layout["L"]], P[layout["force_max"]], P[layout["saturate"]]
         f123 = artifacts.function("wheel_forces")(force)
         clipped = ca.fmin(ca.fmax(f123, -fmax), fmax)
         f123 = ca.if_else(sat > 0, clipped, f123)
@@ -190,14 +354,14 @@ class LoopSpec:
     def _joint_rhs(self, z: ca.SX, P: ca.SX) -> tuple[ca.SX, ca.SX]:
         i = _idx()
         law = artifacts.function("closed_loop_planar")
-        model = P[SLOTS["model"]]
-        p7 = ca.vertcat(model[0], model[1], P[2], model[2], model[3], model[4], model[5])
+        p_joint = _port(P, "closed_loop_planar")  # the plant's l, the controller's M, m, g
         dz = [ca.SX(0)] * z.numel()
         forces, errors = [], []
         for pos, ang, vel, rate, est, _, _ in _AXES:
-            lhat = P[SLOTS["l_known"]] if self.controller == "backstepping" else z[i[est]]
+            lhat = (P[param_layout()["l_known"]] if self.info.estimate == "known"
+                    else z[i[est]])
             s = ca.vertcat(z[i[pos]], z[i[ang]], z[i[vel]], z[i[rate]], lhat)
-            ds, f, xe, eb = law(s, ca.DM.zeros(3), p7)
+            ds, f, xe, eb = law(s, ca.DM.zeros(3), p_joint)
             for j, name in enumerate((pos, ang, vel, rate)):
                 dz[i[name]] = ds[j]
             dz[i[est]] = self._lhat_rate(lhat, ds[4], P)
@@ -217,14 +381,15 @@ class LoopSpec:
         force, rates_c, errors = self.control(z, angles, rates, P)
         applied, f123, nz = self.actuate(force, P)
         ddq = self.acceleration(z, applied, P)
-        names = artifacts.state_order("closed_loop")
-        dz = ca.vertcat(z[4:8], ddq, *(rates_c[n] for n in names[8:]))
+        dz = ca.vertcat(*(z[i[n]] for n in ("xdot", "ydot", "alphadot", "betadot")), ddq,
+                        *(rates_c[n] for n in artifacts.state_order("closed_loop")
+                          if n not in artifacts.state_order("omip")))
         return dz, ca.vertcat(force, f123, nz, errors)
 
     @staticmethod
     def within_envelope(z: ca.SX, P: ca.SX) -> ca.SX:
         """1 while |alpha| and |beta| are below ``angle_limit`` and the state is finite."""
         i = _idx()
-        lim = P[SLOTS["angle_limit"]]
+        lim = P[param_layout()["angle_limit"]]
         inside = ca.logic_and(ca.fabs(z[i["alpha"]]) < lim, ca.fabs(z[i["beta"]]) < lim)
         return ca.logic_and(inside, all_finite(z))

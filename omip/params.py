@@ -143,9 +143,45 @@ class Params:
         """A copy with ``changes`` (validated)."""
         return replace(self, **changes)
 
+    def value(self, name: str) -> float:
+        """The value of the parameter the generated functions call ``name``.
+
+        Parameters
+        ----------
+        name : str
+            A symbol name of the manifest (``"lambda"`` is the field ``lam``).
+
+        Returns
+        -------
+        float
+            The field's value.
+        """
+        return getattr(self, "lam" if name == "lambda" else name)
+
+    def port_vector(self, function_name: str) -> list[float]:
+        """The parameter port ``p`` of a generated function, in its manifest order.
+
+        Parameters
+        ----------
+        function_name : str
+            A generated function with a parameter port, e.g. ``"omip_dynamics"``.
+
+        Returns
+        -------
+        list of float
+            The values of the port's elements.
+        """
+        return [self.value(n) for n in artifacts.elements(function_name, "p")]
+
     def plant_vector(self) -> list[float]:
-        """(M, m, l, g, I, c, k): the generated dynamics' parameter port."""
-        return [self.M, self.m, self.l, self.g, self.I, self.c, self.k]
+        """The generated dynamics' parameter port (``omip_dynamics``: M, m, l, g, I, c, k).
+
+        Returns
+        -------
+        list of float
+            The values in the port's order.
+        """
+        return self.port_vector("omip_dynamics")
 
     def as_dict(self) -> dict[str, float]:
         """Plain dictionary of the fields."""

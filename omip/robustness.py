@@ -33,9 +33,9 @@ from matplotlib.figure import Figure
 
 from omip import artifacts, batch
 from omip.designs import LqrWeights, OuterLoop
-from omip.experiment import sample_state
+from omip.experiment import HARDWARE_SIGNALS, Hardware, sample_state
 from omip.iosys import controller_iosys, plant_iosys
-from omip.loop import CONTROLLERS, N_PARAM, param_vector
+from omip.loop import CONTROLLERS, param_layout, param_vector
 from omip.params import Initial, Params
 
 __all__ = ["LqrWeights", "OuterLoop", "Study", "failure_interval", "monte_carlo", "study"]
@@ -88,7 +88,7 @@ def _runs(controller: str, w0: np.ndarray, P: np.ndarray, H: np.ndarray,
 
 
 def _hardware(bias: float, delay: int) -> list[float]:
-    return [0.0, 5.0, 1023.0, bias, 0.02, float(delay), 0.0]
+    return Hardware(bias=float(bias), delay=delay).vector()
 
 
 @dataclass(frozen=True)
@@ -139,8 +139,8 @@ def monte_carlo(controller: str, runs: int = 3000, seed: int = 1,
     factors, noise_v, bias, delay = draws.factors, draws.noise_v, draws.bias, draws.delay
     ini = Initial.paper(lhat0=nominal.l)
     w0 = np.repeat(sample_state(ini)[:, None], runs, axis=1)
-    P = np.empty((N_PARAM, runs))
-    H = np.empty((7, runs))
+    P = np.empty((param_layout().size, runs))
+    H = np.empty((len(HARDWARE_SIGNALS), runs))
     for k in range(runs):
         plant = nominal.with_(l=nominal.l * factors[k, 0], M=nominal.M * factors[k, 1],
                               m=nominal.m * factors[k, 2])

@@ -21,7 +21,7 @@ from omip import artifacts
 from omip.designs import OuterLoop
 from omip.integrate import H_MIN, dopri_step, rk4
 from omip.jit import compiled
-from omip.loop import N_PARAM, SIGNALS, LoopSpec, all_finite, joint_applies, param_vector
+from omip.loop import SIGNALS, LoopSpec, all_finite, joint_applies, param_layout, param_vector
 from omip.params import Initial, ParameterError, Params, check_named, check_range
 
 __all__ = ["Event", "Simulation", "assemble", "simulate"]
@@ -79,7 +79,8 @@ class Simulation:
 def rhs_function(plant: str, controller: str, joint: bool = False) -> ca.Function:
     """The closed loop ``(z, P) -> (z', signals)``."""
     spec = LoopSpec(plant, controller, joint)
-    z, P = ca.SX.sym("z", len(artifacts.state_order("closed_loop"))), ca.SX.sym("P", N_PARAM)
+    z = ca.SX.sym("z", len(artifacts.state_order("closed_loop")))
+    P = ca.SX.sym("P", param_layout().size)
     return ca.Function("omip_rhs", [z, P], list(spec.rhs(z, P)), ["z", "P"], ["dz", "y"])
 
 
@@ -88,7 +89,7 @@ def step_function(plant: str, controller: str, dt: float, joint: bool = False) -
     """One guarded RK4 step ``(z, P) -> (z_next, [signals; status])``."""
     spec = LoopSpec(plant, controller, joint)
     n = len(artifacts.state_order("closed_loop"))
-    z, P = ca.SX.sym("z", n), ca.SX.sym("P", N_PARAM)
+    z, P = ca.SX.sym("z", n), ca.SX.sym("P", param_layout().size)
     new, sig = rk4(spec.rhs, z, P, dt)
     inside = spec.within_envelope(z, P)
     finite = all_finite(new)
@@ -145,7 +146,7 @@ def dopri_function(plant: str, controller: str, joint: bool = False) -> ca.Funct
     spec = LoopSpec(plant, controller, joint)
     n = len(artifacts.state_order("closed_loop"))
     tag = "joint" if joint else "composed"
-    step = dopri_step(spec.rhs, spec.within_envelope, n, len(SIGNALS), N_PARAM,
+    step = dopri_step(spec.rhs, spec.within_envelope, n, len(SIGNALS), param_layout().size,
                       f"omip_dopri_{plant}_{controller.replace('-', '_')}_{tag}")
     return compiled(step.mapaccum(step.name() + "_chunk", CHUNK))
 

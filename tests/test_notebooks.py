@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ast
 from pathlib import Path
 
 import nbformat
@@ -34,3 +35,27 @@ def test_notebook_executes(path):
     errors = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs
               if o.output_type == "error"]
     assert not errors
+
+
+def _imports(path: Path) -> list[str]:
+    nb = nbformat.read(path, as_version=4)
+    found = []
+    for cell in nb.cells:
+        if cell.cell_type == "code":
+            for node in ast.walk(ast.parse(cell.source)):
+                if isinstance(node, ast.Import):
+                    found += [a.name for a in node.names]
+                elif isinstance(node, ast.ImportFrom):
+                    found.append(node.module or "")
+    return found
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
+def test_notebooks_use_the_public_api_only(path):
+    """The runtime through ``import omip`` alone; the generator through its public modules,
+    never a registry such as ``CHECKS``."""
+    for module in _imports(path):
+        assert module == "omip" or not module.startswith("omip"), f"{path.name}: {module}"
+    text = path.read_text()
+    assert "CHECKS" not in text, path.name
+    assert "artifacts." not in text, path.name

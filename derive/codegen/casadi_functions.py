@@ -32,12 +32,17 @@ from derive.symbolic.tidy import tidy
 
 @dataclass(frozen=True)
 class Port:
-    """One input or output: name, shape (rows, cols), meaning and unit(s)."""
+    """One input or output: name, shape (rows, cols), meaning, unit(s) and element names.
+
+    ``elements`` names the entries of a parameter vector in order (empty for other ports);
+    the manifest carries them, and the runtime builds its parameter vectors from them.
+    """
 
     name: str
     shape: tuple[int, int]
     meaning: str
     units: tuple[str, ...]
+    elements: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -51,14 +56,20 @@ class Spec:
     build: Callable[[list[ca.SX]], list[ca.SX]]
 
 
-_PLANAR_P = (S.M, S.m, S.l, S.g)
-_FULL_P = (*_PLANAR_P, S.I, S.c, S.k)
-_UNITS = {s: S.describe(s).unit for s in (*_FULL_P, S.K1, S.K2, S.lam)}
+PLANAR_P = (S.M, S.m, S.l, S.g)
+"""Parameters of the paper's planar model (Eqs. 12-13) and of the linearizations."""
+FULL_P = (*PLANAR_P, S.I, S.c, S.k)
+"""Parameters of the models with rod inertia and frictions (planar Eqs. 10-11, 3-D)."""
+CONTROL_P = (S.M, S.m, S.g, S.K1, S.K2, S.lam)
+"""Parameters of one plane's backstepping law (its model and gains; l is estimated)."""
+CLOSED_LOOP_P = (S.M, S.m, S.l, S.g, S.K1, S.K2, S.lam)
+"""Parameters of the jointly simplified closed loop of one plane."""
 
 
 def _pport(params: tuple, what: str = "parameters") -> Port:
-    names = ", ".join(S.describe(s).name for s in params)
-    return Port("p", (len(params), 1), f"{what} ({names})", tuple(_UNITS[s] for s in params))
+    names = tuple(S.describe(s).name for s in params)
+    return Port("p", (len(params), 1), f"{what} ({', '.join(names)})",
+                tuple(S.describe(s).unit for s in params), names)
 
 
 def _map(symbols: tuple, sx: ca.SX) -> dict:
@@ -93,7 +104,7 @@ def _planar(full: bool) -> Callable[[list[ca.SX]], list[ca.SX]]:
         q, dq, F, p = args
         accs, z = planar_expressions(full)
         env = {**_map(z[:2], q), **_map(z[2:], dq), S.F_x: F[0],
-               **_map(_FULL_P if full else _PLANAR_P, p)}
+               **_map(FULL_P if full else PLANAR_P, p)}
         return [ca.vertcat(*translate(accs, env))]
     return build
 
@@ -101,7 +112,7 @@ def _planar(full: bool) -> Callable[[list[ca.SX]], list[ca.SX]]:
 def _omip(args: list[ca.SX]) -> list[ca.SX]:
     q, dq, F, p = args
     exprs, z = omip_expressions()
-    env = {**_map(z[:4], q), **_map(z[4:], dq), S.F_x: F[0], S.F_y: F[1], **_map(_FULL_P, p)}
+    env = {**_map(z[:4], q), **_map(z[4:], dq), S.F_x: F[0], S.F_y: F[1], **_map(FULL_P, p)}
     out = translate(exprs, env)
     mass = ca.reshape(ca.vertcat(*out[:16]), 4, 4)  # symmetric: row/column order moot
     return [ca.solve(mass, ca.vertcat(*out[16:]))]
@@ -149,7 +160,7 @@ def _backstepping(args: list[ca.SX]) -> list[ca.SX]:
     s, r, p = args
     st = closed_loop.staged_controller()  # = backstepping_expressions(), in stages (tested)
     env = {**_map(st.state, s), **_map(st.reference, r),
-           **_map((S.M, S.m, S.g, S.K1, S.K2, S.lam), p)}
+           **_map(CONTROL_P, p)}
     return translate(list(st.outputs), env, definitions=st.definitions)
 
 
@@ -157,7 +168,7 @@ def _closed_loop(args: list[ca.SX]) -> list[ca.SX]:
     s, r, p = args
     st = closed_loop.staged_closed_loop()
     env = {**_map(st.state, s), **_map(st.reference, r),
-           **_map((S.M, S.m, S.l, S.g, S.K1, S.K2, S.lam), p)}
+           **_map(CLOSED_LOOP_P, p)}
     out = translate(list(st.outputs), env, definitions=st.definitions)
     return [ca.vertcat(*out[:5]), *out[5:]]
 
@@ -167,7 +178,7 @@ def _linearization(three_d: bool) -> Callable[[list[ca.SX]], list[ca.SX]]:
         (p,) = args
         lin = (linearize.coupled_linearization() if three_d
                else linearize.planar_linearization("xz"))
-        env = _map(_PLANAR_P, p)
+        env = _map(PLANAR_P, p)
         n, m = lin.B.shape
         a = translate(list(lin.A.T), env, cse=False)  # column-major for reshape
         b = translate(list(lin.B.T), env, cse=False)
@@ -194,13 +205,13 @@ _VOLT = ("V",)
 
 SPECS: tuple[Spec, ...] = (
     Spec("planar_dynamics", "planar cart-pendulum, Eqs. 12-13 (assumption 3)",
-         (_Q2, _DQ2, _F1, _pport(_PLANAR_P)), (_DDQ2,), _planar(full=False)),
+         (_Q2, _DQ2, _F1, _pport(PLANAR_P)), (_DDQ2,), _planar(full=False)),
     Spec("planar_dynamics_full", "planar cart-pendulum with rod inertia and frictions, "
-         "Eqs. 10-11", (_Q2, _DQ2, _F1, _pport(_FULL_P)), (_DDQ2,), _planar(full=True)),
+         "Eqs. 10-11", (_Q2, _DQ2, _F1, _pport(FULL_P)), (_DDQ2,), _planar(full=True)),
     Spec("omip_dynamics", "coupled 3-D model (rod on a universal joint, Lagrange)",
          (Port("q", (4, 1), "coordinates (x, y, alpha, beta)", ("m", "m", "rad", "rad")),
           Port("dq", (4, 1), "their rates", ("m/s", "m/s", "rad/s", "rad/s")), _F2,
-          _pport(_FULL_P)),
+          _pport(FULL_P)),
          (Port("ddq", (4, 1), "accelerations", ("m/s^2", "m/s^2", "rad/s^2", "rad/s^2")),),
          _omip),
     Spec("wheel_forces", "wheel forces for (F_x, F_y) with zero yaw moment, Eqs. 17-20",
@@ -216,8 +227,7 @@ SPECS: tuple[Spec, ...] = (
          (Port("s", (3, 1), "state (alpha, alphadot, lhat)", ("rad", "rad/s", "m")),
           Port("r", (3, 1), "reference (alpha_r, alphadot_r, alphaddot_r)",
                ("rad", "rad/s", "rad/s^2")),
-          Port("p", (6, 1), "parameters (M, m, g, K1, K2, lambda)",
-               tuple(_UNITS[s] for s in (S.M, S.m, S.g, S.K1, S.K2, S.lam)))),
+          _pport(CONTROL_P)),
          (Port("F", (1, 1), "force on the platform", ("N",)),
           Port("lhat_dot", (1, 1), "rate of the estimate lhat", ("m/s",)),
           Port("x_e", (1, 1), "tracking error", ("rad",)),
@@ -228,22 +238,25 @@ SPECS: tuple[Spec, ...] = (
                ("m", "rad", "m/s", "rad/s", "m")),
           Port("r", (3, 1), "reference (alpha_r, alphadot_r, alphaddot_r)",
                ("rad", "rad/s", "rad/s^2")),
-          Port("p", (7, 1), "parameters (M, m, l, g, K1, K2, lambda)",
-               tuple(_UNITS[s] for s in (S.M, S.m, S.l, S.g, S.K1, S.K2, S.lam)))),
+          _pport(CLOSED_LOOP_P)),
          (Port("ds", (5, 1), "state rates", ("m/s", "rad/s", "m/s^2", "rad/s^2", "m/s")),
           Port("F", (1, 1), "force on the platform", ("N",)),
           Port("x_e", (1, 1), "tracking error", ("rad",)),
           Port("e_b", (1, 1), "backstepping error", ("rad/s",))), _closed_loop),
     Spec("linearization_planar", "planar linearization about upright (assumption 3)",
-         (_pport(_PLANAR_P),), (_A4, _B4), _linearization(three_d=False)),
+         (_pport(PLANAR_P),), (_A4, _B4), _linearization(three_d=False)),
     Spec("linearization_3d", "3-D linearization about upright (assumption 3)",
-         (_pport(_PLANAR_P),), (_A8, _B8), _linearization(three_d=True)),
+         (_pport(PLANAR_P),), (_A8, _B8), _linearization(three_d=True)),
     Spec("sensor_angle", "potentiometer angle, Eq. 46 (travel pi/3)",
          (Port("V", (1, 1), "potentiometer voltage", _VOLT),
           Port("V_min", (1, 1), "voltage at one end stop", _VOLT),
           Port("V_max", (1, 1), "voltage at the other end stop", _VOLT)),
          (Port("angle", (1, 1), "projection angle", ("rad",)),), _sensor),
 )
+
+
+SPEC = {spec.name: spec for spec in SPECS}
+"""The specs by function name."""
 
 
 def build(spec: Spec) -> ca.Function:
@@ -256,5 +269,8 @@ def build(spec: Spec) -> ca.Function:
 
 def port_data(port: Port) -> dict:
     """Manifest entry of a port."""
-    return {"name": port.name, "shape": list(port.shape), "meaning": port.meaning,
+    data = {"name": port.name, "shape": list(port.shape), "meaning": port.meaning,
             "units": list(port.units)}
+    if port.elements:
+        data["elements"] = list(port.elements)
+    return data

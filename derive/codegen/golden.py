@@ -17,6 +17,7 @@ import mpmath
 import sympy as sp
 
 from derive.codegen import casadi_functions as CF
+from derive.model import scenario as SC
 from derive.model import symbols as S
 from derive.model import wheels
 
@@ -61,8 +62,8 @@ def _vector(name: str, size: int) -> list[str]:
 
 def _planar(rng: random.Random) -> bytes:
     accs, z = CF.planar_expressions(full=False)
-    par = (S.M, S.m, S.l, S.g)
-    tab = S.table1()
+    par = CF.PLANAR_P
+    tab = SC.table1()
     f = _mp((*z, S.F_x, *par), accs)
     rows = []
     for _ in range(ROWS):
@@ -70,34 +71,35 @@ def _planar(rng: random.Random) -> bytes:
         F = _draw(rng, -20, 20)
         p = [sp.Rational(tab[s]) for s in par]
         rows.append([*st, F, *p, *f(*st, F, *p)])
-    return _table([*_vector("q", 2), *_vector("dq", 2), "F", *_vector("p", 4),
+    return _table([*_vector("q", 2), *_vector("dq", 2), "F", *_vector("p", len(par)),
                    *_vector("ddq", 2)], rows)
 
 
 def _omip(rng: random.Random) -> bytes:
     exprs, z = CF.omip_expressions()
-    par = (S.M, S.m, S.l, S.g, S.I, S.c, S.k)
+    par = CF.FULL_P
+    tab = SC.table1()
     f = _mp((*z, S.F_x, S.F_y, *par), exprs)
     rows = []
     for _ in range(ROWS // 2):  # the 3-D model is slow to evaluate at 30 digits
         st = [_draw(rng, -2, 2), _draw(rng, -2, 2), _draw(rng, -1.4, 1.4),
               _draw(rng, -1.4, 1.4), *(_draw(rng, -3, 3) for _ in range(4))]
         F = [_draw(rng, -20, 20), _draw(rng, -20, 20)]
-        p = [sp.Rational(1, 2), sp.Rational(1, 10), sp.Rational(3, 10), sp.Rational(981, 100),
+        p = [*(sp.Rational(tab[s]) for s in CF.PLANAR_P),  # and nonzero I, c, k:
              sp.Rational(3, 1000), sp.Rational(1, 100), sp.Rational(1, 20)]
         vals = f(*st, *F, *p)
         with mpmath.workdps(DIGITS):
             ddq = mpmath.lu_solve(mpmath.matrix([vals[4 * i:4 * i + 4] for i in range(4)]),
                                   mpmath.matrix(vals[16:]))
         rows.append([*st, *F, *p, *ddq])
-    return _table([*_vector("q", 4), *_vector("dq", 4), *_vector("F", 2), *_vector("p", 7),
+    return _table([*_vector("q", 4), *_vector("dq", 4), *_vector("F", 2), *_vector("p", len(par)),
                    *_vector("ddq", 4)], rows)
 
 
 def _backstepping(rng: random.Random) -> bytes:
     exprs, state, ref = CF.backstepping_expressions()
-    par = (S.M, S.m, S.g, S.K1, S.K2, S.lam)
-    tab = S.table1()
+    par = CF.CONTROL_P
+    tab = SC.table1()
     f = _mp((*state, *ref, *par), exprs)
     rows = []
     for _ in range(ROWS):
@@ -105,7 +107,7 @@ def _backstepping(rng: random.Random) -> bytes:
         r = [_draw(rng, -0.5, 0.5) for _ in range(3)]
         p = [sp.Rational(tab[x]) for x in par]
         rows.append([*s, *r, *p, *f(*s, *r, *p)])
-    return _table([*_vector("s", 3), *_vector("r", 3), *_vector("p", 6),
+    return _table([*_vector("s", 3), *_vector("r", 3), *_vector("p", len(par)),
                    *_vector("out", 4)], rows)
 
 

@@ -16,6 +16,7 @@ from scipy.integrate import solve_ivp
 from derive.control import backstepping as BS
 from derive.control import feedback_linearization as FL
 from derive.model import planar
+from derive.model import scenario as SC
 from derive.model import symbols as S
 from derive.model.linearize import plain_states
 
@@ -50,7 +51,7 @@ def _rhs():
 def run(angle0: float, duration: float = 20.0) -> DriftRun:
     """Integrate one plane from ``angle0`` (rest, platform at 0) for ``duration`` seconds."""
     f, params = _rhs()
-    tab = S.table1()
+    tab = SC.table1()
     p = tuple(float(tab[s]) for s in params)
     sol = solve_ivp(lambda _t, z: f(z, p), (0.0, duration), [0.0, angle0, 0.0, 0.0],
                     method="DOP853", rtol=1e-11, atol=1e-12)

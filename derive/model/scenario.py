@@ -13,8 +13,24 @@ import sympy as sp
 
 from derive.model import symbols as S
 
-TABLE1_ORDER = (S.M, S.m, S.l, S.L, S.g, S.lam, S.K1, S.K2)
+_R = sp.Rational
+TABLE1 = {S.M: _R(1, 2), S.m: _R(1, 10), S.l: _R(3, 10), S.L: _R(1, 5), S.g: _R(981, 100),
+          S.lam: 2, S.K1: 5, S.K2: 5}
+"""Table 1 of the paper as exact rationals, in the order the manifest lists them."""
+
+TABLE1_ORDER = tuple(TABLE1)
 """Table 1's symbols in the order the manifest lists them."""
+
+
+def table1() -> dict[sp.Symbol, sp.Rational]:
+    """Table 1 of the paper as exact rationals (a fresh copy of :data:`TABLE1`).
+
+    Returns
+    -------
+    dict
+        ``{M, m, l, L, g, lambda, K1, K2}`` to their values.
+    """
+    return dict(TABLE1)
 
 TABLE2 = {"alpha0": "0.2", "beta0": "0.1", "x0": "0", "y0": "0", "alpha_r": "0",
           "beta_r": "0"}
@@ -75,7 +91,7 @@ and the command line's help all read these (through the manifest)."""
 
 def manifest_entry() -> dict:
     """The scenario as JSON data for ``generated/manifest.json``."""
-    tab = S.table1()
+    tab = table1()
     params = {}
     for sym in TABLE1_ORDER:
         info = S.describe(sym)

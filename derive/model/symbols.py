@@ -101,20 +101,12 @@ STATE_ORDER: dict[str, tuple[str, ...]] = {
     "closed_loop": ("x", "y", "alpha", "beta", "xdot", "ydot", "alphadot", "betadot",
                     "lhat_x", "lhat_y", "ref_x", "refdot_x", "ref_y", "refdot_y"),
 }
-PLANAR_Q = (x, alpha)
 OMIP_Q = (x, y, alpha, beta)
 
 
 def describe(sym: sp.Basic) -> SymbolInfo:
     """Return the description of ``sym`` (raises ``KeyError`` for an unknown symbol)."""
     return DESCRIPTIONS[sym]
-
-
-def table1() -> dict[sp.Symbol, sp.Rational]:
-    """Table 1 of the paper as exact rationals (M, m, l, L, g, lambda, K1, K2)."""
-    R = sp.Rational
-    return {M: R(1, 2), m: R(1, 10), l: R(3, 10), L: R(1, 5), g: R(981, 100), lam: 2,
-            K1: 5, K2: 5}
 
 
 def replace(expr: sp.Basic, reps: dict) -> sp.Basic:

@@ -8,17 +8,17 @@ closed loop (``backstepping.closed_loop_lyapunov``), not along the paper's Eq. 3
 from __future__ import annotations
 
 from collections.abc import Callable
-from functools import cache
 
 import sympy as sp
 
 from derive.control import backstepping as BS
 from derive.model import symbols as S
 from derive.verify import paper as P
-from derive.verify.verdict import Kind, Verdict, residual, residuals_vanish
+from derive.verify.verdict import Check, Kind, Verdict, register, residual, residuals_vanish
 
 t = S.t
-CHECKS: dict[str, Callable[[], Verdict]] = {}
+CHECKS: dict[str, Check] = {}
+"""The controller's checks (Eqs. 23-45) by equation key."""
 
 CLOSED_LOOP = ("along the real closed loop (model alpha''(F) of Eq. 24 with the force of "
                "Eq. 29), for a general x_r(t)")
@@ -44,8 +44,8 @@ def _rows(number: int, *reps: dict) -> list[sp.Expr]:
     return [residual(e).subs(r) for e, r in zip(eqs, reps, strict=True)]
 
 
-def _reg(key: str, fn: Callable[[], Verdict]) -> None:
-    CHECKS[key] = cache(fn)
+def _check(key: str) -> Callable[[Check], Check]:
+    return register(CHECKS, key)
 
 
 def _eq30() -> Verdict:
@@ -155,21 +155,21 @@ def _eq45() -> Verdict:
                     f"lhat' = {d.lhat_dot}", detail="needs lambda > 0")
 
 
-_reg("30", _eq30)
-_reg("31", _eq31)
-_reg("32", _eq32)
-_reg("33", lambda: _eq_dxe("33"))
-_reg("34", _eq34)
-_reg("35", _eq35)
-_reg("36", _eq36)
-_reg("37", lambda: _eq_dxe("37"))
-_reg("38", _eq38)
-_reg("39", _eq39)
-_reg("40", lambda: _eq_u("40", BS.derive().u_known,
-                         "known-l law solved from V2' = -K1 x_e^2 - K2 e_b^2"))
-_reg("41", _eq41)
-_reg("42", _eq42)
-_reg("43", lambda: _eq_u("43", BS.derive().u_adaptive,
-                         "certainty equivalence: l -> lhat in the known-l law"))
-_reg("44", _eq44)
-_reg("45", _eq45)
+_check("30")(_eq30)
+_check("31")(_eq31)
+_check("32")(_eq32)
+_check("33")(lambda: _eq_dxe("33"))
+_check("34")(_eq34)
+_check("35")(_eq35)
+_check("36")(_eq36)
+_check("37")(lambda: _eq_dxe("37"))
+_check("38")(_eq38)
+_check("39")(_eq39)
+_check("40")(lambda: _eq_u("40", BS.derive().u_known,
+                          "known-l law solved from V2' = -K1 x_e^2 - K2 e_b^2"))
+_check("41")(_eq41)
+_check("42")(_eq42)
+_check("43")(lambda: _eq_u("43", BS.derive().u_adaptive,
+                          "certainty equivalence: l -> lhat in the known-l law"))
+_check("44")(_eq44)
+_check("45")(_eq45)

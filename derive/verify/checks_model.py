@@ -20,9 +20,11 @@ from derive.model import geometry, planar, rod, sensor, wheels
 from derive.model import symbols as S
 from derive.verify import paper as P
 from derive.verify.verdict import (
+    Check,
     Kind,
     Verdict,
     counterexample_text,
+    register,
     residual,
     residuals_vanish,
     same_equation,
@@ -33,14 +35,12 @@ from derive.verify.verdict import (
     zero_check,
 )
 
-CHECKS: dict[str, Callable[[], Verdict]] = {}
+CHECKS: dict[str, Check] = {}
+"""The model's checks (Eqs. 1-22, 46-47) by equation key."""
 
 
-def _check(key: str) -> Callable:
-    def deco(fn: Callable[[], Verdict]) -> Callable[[], Verdict]:
-        CHECKS[key] = cache(fn)  # pure: the report and the tests share one evaluation
-        return fn
-    return deco
+def _check(key: str) -> Callable[[Check], Check]:
+    return register(CHECKS, key)
 
 
 @cache
@@ -295,7 +295,7 @@ for _key, _plane_name, _which, _assume in [
     ("14", "yz", "platform", True), ("15", "yz", "rod", True),
     ("21", "xz", "platform", True), ("22", "xz", "rod", True),
 ]:
-    CHECKS[_key] = cache(lambda k=_key, p=_plane_name, w=_which, a=_assume: _planar_eq(k, p, w, a))
+    _check(_key)(lambda k=_key, p=_plane_name, w=_which, a=_assume: _planar_eq(k, p, w, a))
 
 
 # --- Eqs. 16-20: wheels --------------------------------------------------------------------
@@ -371,8 +371,8 @@ def eq17() -> Verdict:
 
 
 for _reading in ("1/3", "1/sqrt3"):
-    CHECKS[f"19:{_reading}"] = cache(lambda r=_reading: _eq_alloc(f"19:{r}", 0, S.F_y))
-    CHECKS[f"20:{_reading}"] = cache(lambda r=_reading: _eq_alloc(f"20:{r}", S.F_x, S.F_y))
+    _check(f"19:{_reading}")(lambda r=_reading: _eq_alloc(f"19:{r}", 0, S.F_y))
+    _check(f"20:{_reading}")(lambda r=_reading: _eq_alloc(f"20:{r}", S.F_x, S.F_y))
 
 
 # --- Eqs. 23-29: feedback linearization ------------------------------------------------------
@@ -486,5 +486,5 @@ def _eq_sensor(key: str, angle: sp.Expr, volt: sp.Symbol) -> Verdict:
     return v
 
 
-CHECKS["46"] = cache(lambda: _eq_sensor("46", S.alpha, S.V_pot))
-CHECKS["47"] = cache(lambda: _eq_sensor("47", S.beta, P.Vy))
+_check("46")(lambda: _eq_sensor("46", S.alpha, S.V_pot))
+_check("47")(lambda: _eq_sensor("47", S.beta, P.Vy))

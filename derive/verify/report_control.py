@@ -10,7 +10,7 @@ import sympy as sp
 from derive.control import backstepping as BS
 from derive.control import drift
 from derive.model import linearize
-from derive.model import symbols as S
+from derive.model import scenario as SC
 from derive.symbolic.zero_test import zero_check
 
 
@@ -24,7 +24,7 @@ def controller_section() -> list[str]:
     A = des.error_matrix
     s = sp.Symbol("s")
     charpoly = sp.factor(A.charpoly(s).as_expr())
-    eig_t1 = [sp.nsimplify(e.subs(S.table1())) for e in BS.error_eigenvalues()]
+    eig_t1 = [sp.nsimplify(e.subs(SC.table1())) for e in BS.error_eigenvalues()]
     dv = BS.platform_drift()
     closed = BS.closed_loop_lyapunov()
     proofs = [zero_check(closed[k]) for k in ("V2", "V3")]

@@ -45,8 +45,10 @@ exact reduction; otherwise it reports the 50-digit evaluation it used (never a p
 from __future__ import annotations
 
 import random
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import Enum
+from functools import cache
 
 import sympy as sp
 
@@ -121,6 +123,22 @@ class Comparison:
     def methods(self) -> str:
         """The zero test's methods used, e.g. 'reduces to 0 (exact ...)'."""
         return ", ".join(sorted({c.method for c in self.checks if c.zero}))
+
+
+Check = Callable[[], "Verdict"]
+
+
+def register(table: dict[str, Check], key: str) -> Callable[[Check], Check]:
+    """Decorator: add a check to ``table`` under the equation key ``key``, cached.
+
+    The one way a check is registered (``checks_model``, ``checks_control``): checks are
+    pure, so the report, the gate and the tests share one evaluation; ``__wrapped__`` is
+    the uncached check (the wrong-equation tests call it on their variants).
+    """
+    def add(fn: Check) -> Check:
+        table[key] = cache(fn)
+        return fn
+    return add
 
 
 def residual(eq: sp.Eq) -> sp.Expr:

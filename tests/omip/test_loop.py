@@ -6,15 +6,24 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from omip.loop import N_PARAM, SLOTS, LoopSpec, param_vector
+from omip import artifacts
+from omip.designs import OuterLoop
+from omip.loop import (
+    CONTROLLER_TABLE,
+    CONTROLLERS,
+    LoopSpec,
+    joint_applies,
+    param_layout,
+    param_vector,
+)
 from omip.params import Params
 
 
 def _P(**slots: float) -> ca.DM:
     P = np.array(param_vector(Params.paper(), controller="adaptive"), dtype=float)
     for name, value in slots.items():
-        P[SLOTS[name]] = value
-    assert P.size == N_PARAM
+        P[param_layout()[name]] = value
+    assert P.size == param_layout().size
     return ca.DM(P)
 
 
@@ -45,3 +54,39 @@ def test_saturation_clips_each_wheel_force_at_force_max(saturate):
     np.testing.assert_allclose(f123, want, rtol=1e-12)
     if not saturate:
         np.testing.assert_allclose(np.asarray(net).ravel(), [30.0, -5.0], rtol=1e-12)
+
+
+def test_the_parameter_layout_names_every_entry_once_from_the_manifest():
+    layout = param_layout()
+    assert len(set(layout.names)) == layout.size == len(layout.names)
+    groups = dict(layout.groups)
+    assert groups["plant"] == artifacts.elements("omip_dynamics", "p")
+    assert groups["model"] == artifacts.elements("backstepping", "p")
+
+
+def test_param_vector_puts_each_value_under_its_name():
+    plant = Params.paper(I=1e-3, c=2e-3, k=0.3)
+    ctrl = Params.paper(M=0.7, m=0.2, g=9.7, K1=4.0, K2=6.0, lam=3.0, l=0.4)
+    outer = OuterLoop(k_p=0.1, k_v=0.2, wn=3.0, zeta=0.9, limit=0.05)
+    P = param_vector(plant, controller_params=ctrl, outer=outer, lqr=[1.0, 2.0, 3.0, 4.0],
+                     saturate=True, controller="adaptive")
+    got = dict(zip(param_layout().names, P, strict=True))
+    want = {"plant.M": 0.5, "plant.m": 0.1, "plant.l": 0.3, "plant.g": 9.81, "plant.I": 1e-3,
+            "plant.c": 2e-3, "plant.k": 0.3, "model.M": 0.7, "model.m": 0.2, "model.g": 9.7,
+            "model.K1": 4.0, "model.K2": 6.0, "model.lambda": 3.0, "l_known": 0.4,
+            "l_min": 0.05, "l_max": 2.0, "L": 0.2, "force_max": 50.0, "saturate": 1.0,
+            "angle_limit": 1.2, "outer.k_p": 0.1, "outer.k_v": 0.2, "outer.wn": 3.0,
+            "outer.zeta": 0.9, "outer.limit": 0.05, "lqr.k_s": 1.0, "lqr.k_angle": 2.0,
+            "lqr.k_v": 3.0, "lqr.k_rate": 4.0}
+    assert got == want
+
+
+def test_the_controller_table_describes_every_controller():
+    assert tuple(CONTROLLER_TABLE) == CONTROLLERS
+    adaptive = {n for n, c in CONTROLLER_TABLE.items() if c.adaptive}
+    assert adaptive == {"adaptive", "adaptive-projection"}
+    assert {n for n, c in CONTROLLER_TABLE.items() if c.outer} == {"backstepping-outer"}
+    paper = Params.paper()
+    joint = {n for n in CONTROLLERS if joint_applies(paper, None, "decoupled", False, n)}
+    assert joint == {"backstepping", "adaptive", "adaptive-projection"}
+    assert not joint_applies(paper.with_(c=1e-3), None, "decoupled", False, "adaptive")

@@ -7,7 +7,7 @@ import pytest
 from scipy.integrate import cumulative_simpson, solve_ivp
 
 from omip import artifacts
-from omip.loop import CONTROLLERS, PLANTS, param_vector
+from omip.loop import CONTROLLERS, PLANTS, param_layout, param_vector
 from omip.params import Initial, ParameterError, Params
 from omip.simulate import simulate, step_function
 
@@ -18,10 +18,10 @@ def _reference(plant, controller, duration, initial, t_eval=None):
     """Tight-tolerance solve_ivp (DOP853) on the same closed-loop right-hand side."""
     import casadi as ca  # noqa: PLC0415
 
-    from omip.loop import N_PARAM, LoopSpec  # noqa: PLC0415
+    from omip.loop import LoopSpec  # noqa: PLC0415
 
     spec = LoopSpec(plant, controller)
-    z, P = ca.SX.sym("z", len(NAMES)), ca.SX.sym("P", N_PARAM)
+    z, P = ca.SX.sym("z", len(NAMES)), ca.SX.sym("P", param_layout().size)
     f = ca.Function("f", [z, P], [spec.rhs(z, P)[0]])
     p = param_vector(Params.paper())
     sol = solve_ivp(lambda _t, x: np.asarray(f(x, p)).ravel(), (0, duration), initial.vector(),

@@ -12,12 +12,13 @@ import sympy as sp
 
 from derive.codegen import casadi_functions as CF
 from derive.model import coupled, linearize, planar, wheels
+from derive.model import scenario as SC
 from derive.model import symbols as S
 
 HERE = Path(__file__).resolve().parent
 
 RNG = np.random.default_rng(20121)
-TABLE1 = {kk: float(v) for kk, v in S.table1().items()}
+TABLE1 = {kk: float(v) for kk, v in SC.table1().items()}
 P_PLANAR = [TABLE1[S.M], TABLE1[S.m], TABLE1[S.l], TABLE1[S.g]]
 
 

@@ -12,6 +12,7 @@ from derive.control import backstepping as BS
 from derive.control import drift
 from derive.control import feedback_linearization as FL
 from derive.model import coupled, linearize, planar
+from derive.model import scenario as SC
 from derive.model import symbols as S
 from derive.symbolic.zero_test import trig_reduce, zero_check
 
@@ -64,7 +65,7 @@ def _numeric_planar_system():
     mdl = planar.paper_model("xz")
     reps, z = linearize.plain_states((S.x, S.alpha))
     acc = [mdl.accelerations[v.diff(S.t, 2)].subs(reps) for v in (S.x, S.alpha)]
-    tab = {kk: float(v) for kk, v in S.table1().items()}
+    tab = {kk: float(v) for kk, v in SC.table1().items()}
     f_num = sp.lambdify((z, S.F_x), [e.subs(tab) for e in [z[2], z[3], *acc]], "numpy")
 
     def updfcn(_t, x, u, _params):  # python-control signal order
@@ -76,7 +77,7 @@ def _numeric_planar_system():
 def _numeric_coupled_system():
     mdl = coupled.derive().subs({S.I: 0, S.c: 0, S.k: 0})
     reps, z = linearize.plain_states(mdl.q)
-    tab = {kk: float(v) for kk, v in S.table1().items()}
+    tab = {kk: float(v) for kk, v in SC.table1().items()}
     mass = sp.lambdify((z,), mdl.mass_matrix.subs(reps).subs(tab), "numpy")
     forcing = sp.lambdify((z, (S.F_x, S.F_y)), mdl.forcing.subs(reps).subs(tab), "numpy")
 
@@ -95,7 +96,7 @@ def test_linearization_matches_python_control(which):
         sys_nl, lin = _numeric_coupled_system(), linearize.coupled_linearization()
     n, m = lin.A.shape[0], lin.B.shape[1]
     lin_num = control.linearize(sys_nl, np.zeros(n), np.zeros(m), eps=1e-6)
-    tab = S.table1()
+    tab = SC.table1()
     A = np.array(lin.A.subs(tab), dtype=float)
     B = np.array(lin.B.subs(tab), dtype=float)
     # python-control uses one-sided differences: error ~ eps * second derivative

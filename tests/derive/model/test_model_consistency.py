@@ -7,6 +7,7 @@ import pytest
 import sympy as sp
 
 from derive.model import coupled, decoupling, geometry, linearize
+from derive.model import scenario as SC
 from derive.model import symbols as S
 from derive.symbolic.zero_test import is_zero
 from derive.verify import consistency
@@ -37,7 +38,7 @@ def test_dropped_terms_match_exact_model_numerically():
     mass = mdl.mass_matrix.subs(reps)
     forcing = mdl.forcing.subs(reps)
     dec = sp.Matrix([e.subs(reps) for e in decoupling.decoupled_accelerations()])
-    par = S.table1()
+    par = SC.table1()
     R = sp.Rational
     base = dict(zip(z, [0, 0, R(3, 10), R(-2, 10), 0, 0, R(5, 10), R(7, 10)], strict=True))
     base.update({S.F_x: R(4, 10), S.F_y: R(-3, 10)})
