@@ -7,7 +7,7 @@ within +-50 %, saturated wheels, Table 2 start, 10 s):
   ``omip.batch``'s C loop on every core, classification);
 * one CasADi ``cvodes`` integrator call per scenario on the continuous closed loop of the
   same controller (rtol 1e-8), the per-scenario baseline;
-* for reference, ``omip.simulate`` on that continuous loop, one scenario per call.
+* for reference, ``omip.simulation`` on that continuous loop, one scenario per call.
 
 Target: >= 3x the scenarios per second of the cvodes baseline; the default sweep
 (3000 runs x 5 controllers) under 2 minutes. Both sides are the best of ``REPEAT`` timings.
@@ -24,7 +24,7 @@ from omip import artifacts
 from omip import robustness as R
 from omip.loop import CONTROLLERS, LoopSpec, param_layout, param_vector
 from omip.params import Initial, Params
-from omip.simulate import simulate
+from omip.simulation import simulate
 
 N = 3000  # the default sweep size
 REPEAT = 3  # both sides: best of REPEAT (the machine is shared and noisy)

@@ -3,7 +3,7 @@
 Run: ``.venv/bin/python bench/bench_sim.py``. In one run, side by side, the same closed loop
 (both planes, adaptive backstepping, three wheels, Tables 1-2, l^(0) = 0.5 m):
 
-* ``omip.simulate.simulate``: adaptive Dormand-Prince 5(4), rtol 1e-9, compiled with gcc
+* ``omip.simulation.simulate``: adaptive Dormand-Prince 5(4), rtol 1e-9, compiled with gcc
   (a handful of calls of a 32-step chunk), and its fixed-step RK4 (1 ms, one mapaccum call);
 * scipy ``solve_ivp`` (RK45) on a right-hand side lambdified from the SymPy derivation;
 * one CasADi ``cvodes`` integrator call on the same CasADi right-hand side (rtol 1e-9, the
@@ -27,7 +27,7 @@ from derive.model import symbols as S
 from omip import artifacts
 from omip.loop import LoopSpec, param_layout, param_vector
 from omip.params import Initial, Params
-from omip.simulate import simulate
+from omip.simulation import simulate
 
 DURATION = 20.0
 NAMES = artifacts.state_order("closed_loop")

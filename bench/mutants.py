@@ -44,10 +44,11 @@ CODEGEN = (D + "codegen/test_casadi_functions.py", D + "control/test_closed_loop
            D + "codegen/test_c_library.py", D + "codegen/test_c_hardening.py",
            D + "codegen/test_c_trig.py", D + "codegen/test_equivalence.py")
 RUNTIME = tuple(f"tests/omip/test_{name}.py" for name in (
-    "loop", "simulate", "metrics", "claims", "cli", "cli_inputs", "experiment", "iosys", "params"))
+    "loop", "simulation", "metrics", "claims", "cli", "cli_inputs", "experiment", "iosys",
+    "params"))
 JIT = ("tests/omip/test_jit.py",)
 ROBUST = ("tests/omip/test_robustness.py",)
-STUDY = ("tests/omip/test_compare.py", "tests/omip/test_designs.py")
+STUDY = ("tests/omip/test_comparison.py", "tests/omip/test_designs.py")
 
 
 @dataclass(frozen=True)

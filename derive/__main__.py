@@ -33,7 +33,19 @@ def _table(verdicts: dict, consistency: list) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point."""
+    """Entry point of ``python -m derive`` (``verify``, ``generate``, ``check``).
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments (default ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        The exit status: 0; 1 when the gate stops the generator or ``check`` finds
+        ``generated/`` stale.
+    """
     ap = argparse.ArgumentParser(prog="python -m derive", description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
     sub.add_parser("verify", help="print the verdict table")

@@ -46,6 +46,13 @@ def run_checks() -> tuple[dict[str, Verdict], list[Consistency]]:
 
     A check whose method raises is kept as a failed :class:`Consistency` named after it
     (``verdict of Eq. N errored: ...``), so that :func:`gate_problems` stops the generator.
+
+    Returns
+    -------
+    verdicts : dict
+        Equation key to :class:`Verdict`.
+    consistency : list of Consistency
+        The self-consistency checks, then one failed entry per errored verdict.
     """
     checks = {**checks_model.CHECKS, **checks_control.CHECKS}  # live (tests patch them)
     verdicts, errors = {}, []
@@ -66,9 +73,19 @@ def run_checks() -> tuple[dict[str, Verdict], list[Consistency]]:
 
 
 def gate_problems(consistency: list[Consistency]) -> list[str]:
-    """One line per failed self-consistency check or errored verdict (empty: all passed).
+    """One line per failed self-consistency check or errored verdict.
 
     A printed equation that does not hold is a result, not a failure: it is not listed.
+
+    Parameters
+    ----------
+    consistency : list of Consistency
+        The second result of :func:`run_checks`.
+
+    Returns
+    -------
+    list of str
+        ``FAILED: name: detail`` lines; empty when everything passed.
     """
     return [f"FAILED: {c.name}: {c.detail}" for c in consistency if not c.ok]
 
@@ -78,6 +95,13 @@ def casadi_files() -> tuple[dict[str, bytes], dict]:
 
     The stock ``casadi.Function.load`` format has no room for a banner: the manifest lists
     and hashes the files, and ``casadi/README.md`` carries the banner.
+
+    Returns
+    -------
+    files : dict
+        Path (relative to ``generated/``) to bytes.
+    functions : dict
+        Function name to its manifest entry (ports with units and element names).
     """
     from derive.codegen import casadi_functions as CF  # noqa: PLC0415 - casadi only when generating
 
@@ -110,7 +134,20 @@ def _project_version() -> str:
 
 
 def manifest(files: dict[str, bytes], functions: dict) -> str:
-    """Metadata for the runtime: state orderings, symbol descriptions, versions, hashes."""
+    """Metadata for the runtime: state orderings, symbol descriptions, versions, hashes.
+
+    Parameters
+    ----------
+    files : dict
+        Every other generated file (path to bytes), hashed into the manifest.
+    functions : dict
+        The functions' entries from :func:`casadi_files`.
+
+    Returns
+    -------
+    str
+        ``manifest.json``'s text.
+    """
     import casadi  # noqa: PLC0415 - only the generator needs the versions
     import mpmath  # noqa: PLC0415
 
@@ -131,7 +168,16 @@ def manifest(files: dict[str, bytes], functions: dict) -> str:
 def render() -> dict[str, bytes]:
     """All generated files, by path relative to ``generated/``.
 
-    Raises :class:`GateError` (before anything is emitted) when a check fails.
+    Returns
+    -------
+    dict
+        Path to bytes.
+
+    Raises
+    ------
+    GateError
+        Before anything is emitted, when a self-consistency check fails or a verdict's method
+        errors out.
     """
     verdicts, consistency = run_checks()
     problems = gate_problems(consistency)
@@ -156,10 +202,20 @@ def render() -> dict[str, bytes]:
 
 
 def generate(output_dir: Path) -> list[Path]:
-    """Write the generated tree into ``output_dir``; return the written paths.
+    """Write the generated tree into ``output_dir``.
 
     Everything is rendered in memory first: when :class:`GateError` is raised, nothing in
     ``output_dir`` has been touched.
+
+    Parameters
+    ----------
+    output_dir : pathlib.Path
+        The tree to write (``generated/`` for the repository).
+
+    Returns
+    -------
+    list of pathlib.Path
+        The paths written.
     """
     output_dir = Path(output_dir)
     written = []
@@ -172,7 +228,20 @@ def generate(output_dir: Path) -> list[Path]:
 
 
 def compare_directory(expected: dict[str, bytes], directory: Path) -> list[str]:
-    """Differences between ``expected`` files and ``directory`` (file list and bytes)."""
+    """Differences between ``expected`` files and ``directory`` (file list and bytes).
+
+    Parameters
+    ----------
+    expected : dict
+        Path to bytes, as from :func:`render`.
+    directory : pathlib.Path
+        The tree to compare.
+
+    Returns
+    -------
+    list of str
+        One line per missing, extra or differing file; empty when they agree.
+    """
     directory = Path(directory)
     have = {p.relative_to(directory).as_posix() for p in directory.rglob("*") if p.is_file()}
     problems = [f"missing: {n}" for n in sorted(set(expected) - have)]

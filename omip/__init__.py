@@ -19,7 +19,7 @@ side (:func:`compare`, :func:`monte_carlo`, :func:`region_of_attraction`,
 :data:`CONTROLLER_TABLE`, :data:`PLANTS`), and the generated artifacts themselves
 (:func:`generated_dir`, :func:`generated_function`).
 
-Names are re-exported here from the flat topic modules (``omip.params``, ``omip.simulate``
+Names are re-exported here from the flat topic modules (``omip.params``, ``omip.simulation``
 ...), which stay importable for everything else.
 """
 
@@ -27,16 +27,16 @@ from importlib import metadata
 
 from omip.artifacts import ArtifactError, generated_dir
 from omip.artifacts import function as generated_function
-from omip.compare import compare
+from omip.comparison import compare
 from omip.designs import LqrWeights, OuterLoop, lqr_gain, lqr_gain_3d
 from omip.experiment import Hardware, run_experiment
 from omip.iosys import closed_loop_iosys, controller_iosys, plant_iosys
 from omip.loop import CONTROLLER_TABLE, CONTROLLERS, PLANTS, SIGNALS, Controller
 from omip.metrics import run_metrics
 from omip.params import Initial, ParameterError, Params
-from omip.reproduce import reproduce
+from omip.reproduction import reproduce
 from omip.robustness import disk_margins, monte_carlo, region_of_attraction
-from omip.simulate import Simulation, simulate
+from omip.simulation import Simulation, simulate
 
 try:
     __version__ = metadata.version("omip")

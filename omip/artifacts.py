@@ -28,7 +28,15 @@ class ArtifactError(RuntimeError):
 
 
 def generated_dir() -> Path:
-    """Directory holding ``manifest.json`` and ``casadi/``."""
+    """Directory holding ``manifest.json`` and ``casadi/``.
+
+    The wheel's copy (``omip/_generated``) when installed, else the checkout's ``generated/``.
+
+    Returns
+    -------
+    pathlib.Path
+        The directory of the generated artifacts.
+    """
     here = Path(__file__).resolve().parent
     env = os.environ.get("OMIP_GENERATED")
     candidates = [Path(env)] if env else [here / "_generated", here.parent / "generated"]
@@ -53,7 +61,18 @@ def _read(path: Path) -> bytes:
 
 @cache
 def manifest() -> dict:
-    """The generator's manifest (ports, units, state orderings, scenario, hashes), verified."""
+    """The generator's manifest (ports, units, state orderings, scenario, hashes), verified.
+
+    Returns
+    -------
+    dict
+        The parsed ``manifest.json``, after its SHA-256 matched ``manifest.sha256``.
+
+    Raises
+    ------
+    ArtifactError
+        When the file is missing, edited by hand or not valid JSON.
+    """
     base = generated_dir()
     data = _read(base / "manifest.json")
     record = _read(base / DIGEST).decode(errors="replace").strip().splitlines()
@@ -69,7 +88,23 @@ def manifest() -> dict:
 
 @cache
 def function(name: str) -> ca.Function:
-    """Load the generated CasADi function ``name`` after checking its hash."""
+    """Load the generated CasADi function ``name`` after checking its hash.
+
+    Parameters
+    ----------
+    name : str
+        A key of the manifest's ``functions`` (e.g. ``"backstepping"``).
+
+    Returns
+    -------
+    casadi.Function
+        The function, with the ports the manifest documents.
+
+    Raises
+    ------
+    ArtifactError
+        For an unknown name or a file that does not match its manifest hash.
+    """
     entry = manifest()["functions"].get(name)
     if entry is None:
         known = ", ".join(sorted(manifest()["functions"]))
@@ -83,7 +118,19 @@ def function(name: str) -> ca.Function:
 
 
 def state_order(kind: str) -> tuple[str, ...]:
-    """State names of ``kind`` ('planar', 'omip' or 'closed_loop'), from the manifest."""
+    """State names of ``kind``, from the manifest.
+
+    Parameters
+    ----------
+    kind : str
+        ``"planar"``, ``"omip"`` (the 3-D state) or ``"closed_loop"`` (the 3-D state, the
+        two estimates l^ and the outer loop's reference filter: 14 states).
+
+    Returns
+    -------
+    tuple of str
+        The names in the generated functions' order.
+    """
     orders = manifest()["state_order"]
     if kind not in orders:
         raise ArtifactError(f"the manifest has no state order {kind!r}; known: "
@@ -114,10 +161,22 @@ def elements(function_name: str, port: str) -> tuple[str, ...]:
 
 
 def ranges() -> dict:
-    """The allowed range of every input (the generator's one table), from the manifest."""
+    """The allowed range of every input (the generator's one table), from the manifest.
+
+    Returns
+    -------
+    dict
+        Input name to ``{"low", "high", "low_closed", "high_closed", "unit"}``.
+    """
     return manifest()["scenario"]["ranges"]
 
 
 def scenario() -> dict:
-    """The paper's Tables 1-2 and the documented choices, from the manifest."""
+    """The paper's Tables 1-2 and the documented choices, from the manifest.
+
+    Returns
+    -------
+    dict
+        ``parameters`` (Table 1), ``initial`` (Table 2), ``choices`` and ``ranges``.
+    """
     return manifest()["scenario"]

@@ -105,7 +105,22 @@ def _library(controller: str, ts: float) -> ctypes.CDLL | None:
 
 
 def reference(controller: str, ts: float, samples: int) -> Runner:
-    """The same statistics from CasADi's ``mapaccum`` of the step (virtual machine)."""
+    """The same statistics from CasADi's ``mapaccum`` of the step (virtual machine).
+
+    Parameters
+    ----------
+    controller : str
+        One of :data:`omip.loop.CONTROLLERS`.
+    ts : float
+        The control period [s].
+    samples : int
+        The number of control periods.
+
+    Returns
+    -------
+    callable
+        A runner with the signature of :func:`runner`'s.
+    """
     step = _step(controller, ts)
     run = step.mapaccum("omip_mc_run", samples)
     w0, P = ca.MX.sym("w0", step.size1_in(0)), ca.MX.sym("P", step.size1_in(1))
@@ -128,7 +143,23 @@ def reference(controller: str, ts: float, samples: int) -> Runner:
 
 
 def runner(controller: str, ts: float, samples: int) -> Runner:
-    """Batch evaluation of ``controller``'s sampled robot: compiled when possible."""
+    """Batch evaluation of ``controller``'s sampled robot: compiled when possible.
+
+    Parameters
+    ----------
+    controller : str
+        One of :data:`omip.loop.CONTROLLERS`.
+    ts : float
+        The control period [s].
+    samples : int
+        The number of control periods.
+
+    Returns
+    -------
+    callable
+        ``run(w0, P, H, noise, batch, progress)`` with one column per run; it returns the
+        per-run statistics (module docstring).
+    """
     lib = _library(controller, ts)
     if lib is None:
         return reference(controller, ts, samples)

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from omip.metrics import SETTLE_ANGLE, SETTLE_RATE, settling_time, summary_after
-from omip.simulate import Simulation
+from omip.simulation import Simulation
 
 __all__ = ["CLAIMS", "Claim", "Finding", "evaluate", "experiment_caveat", "lhat0_for"]
 
@@ -35,7 +35,21 @@ EXPERIMENT_LHAT_TOL = 0.1
 
 @dataclass(frozen=True)
 class Claim:
-    """One statement of the paper's Section 5."""
+    """One statement of the paper's Section 5.
+
+    Attributes
+    ----------
+    key : str
+        Its identifier in reports and ``metrics.json``.
+    figure : str
+        Where the paper shows it.
+    text : str
+        The claim, as the paper makes it.
+    criterion : str
+        What is measured to decide it.
+    kind : str
+        ``"simulation"`` or ``"experiment"`` (compared with the virtual experiment).
+    """
 
     key: str
     figure: str
@@ -72,7 +86,23 @@ CLAIMS = (
 
 @dataclass(frozen=True)
 class Finding:
-    """A claim's measured numbers and verdict."""
+    """A claim's measured numbers and verdict.
+
+    Attributes
+    ----------
+    claim : Claim
+        The claim.
+    holds : bool or None
+        Whether it holds; None when it could not be measured (e.g. the run stopped early).
+    measured : str
+        The numbers, in words.
+    values : dict
+        The numbers.
+    qualifier : str
+        What the verdict word alone would overstate.
+    inconclusive : bool
+        The run is no evidence (saturated, running away).
+    """
 
     claim: Claim
     holds: bool | None  # None: could not be measured (e.g. the run stopped early)
@@ -101,7 +131,13 @@ class Finding:
         return f"{word} ({self.qualifier})" if self.qualifier else word
 
     def as_dict(self) -> dict:
-        """JSON-ready form."""
+        """JSON-ready form.
+
+        Returns
+        -------
+        dict
+            The claim's fields, the verdict and the numbers.
+        """
         return {"key": self.claim.key, "figure": self.claim.figure, "claim": self.claim.text,
                 "criterion": self.claim.criterion, "kind": self.claim.kind,
                 "verdict": self.verdict, "measured": self.measured, "values": self.values}
@@ -137,7 +173,19 @@ def _final_lhat(sim: Simulation) -> tuple[float, float]:
 def lhat0_for(sweep: list[dict], plane: str, target: float) -> float | None:
     """l^(0) giving the final ``target`` in ``plane``, interpolated in the sweep.
 
-    ``None`` when the sweep's range does not reach it or the map is not monotone.
+    Parameters
+    ----------
+    sweep : list of dict
+        Runs over l^(0), each with ``lhat0`` and the final estimates.
+    plane : str
+        ``"x"`` or ``"y"``.
+    target : float
+        The final estimate wanted [m].
+
+    Returns
+    -------
+    float or None
+        The l^(0); None when the sweep's range does not reach it or the map is not monotone.
     """
     x = np.array([row["lhat0"] for row in sweep])
     y = np.array([row[f"final_lhat_{plane}"] for row in sweep])
@@ -148,7 +196,22 @@ def lhat0_for(sweep: list[dict], plane: str, target: float) -> float | None:
 
 def evaluate(sim: Simulation, experiment: Simulation | None,
              sweep: list[dict]) -> list[Finding]:
-    """Verdicts of :data:`CLAIMS` on the paper run, the virtual experiment and the sweep."""
+    """Verdicts of :data:`CLAIMS` on the paper run, the virtual experiment and the sweep.
+
+    Parameters
+    ----------
+    sim : Simulation
+        The paper's scenario.
+    experiment : Simulation or None
+        The virtual experiment (None: its claims are not measurable).
+    sweep : list of dict
+        The l^(0) sweep.
+
+    Returns
+    -------
+    list of Finding
+        One per claim.
+    """
     by = {c.key: c for c in CLAIMS}
     out = [
         _settle_claim(by["e_b_to_zero"], sim, ("e_b_x", "e_b_y"), SETTLE_RATE, "|e_b| < 1e-3"),
@@ -177,7 +240,18 @@ def evaluate(sim: Simulation, experiment: Simulation | None,
 
 
 def experiment_caveat(exp: Simulation) -> str:
-    """Why the virtual experiment is no evidence ('' when it is): saturated or running away."""
+    """Why the virtual experiment is no evidence: its wheels saturate or its platform runs away.
+
+    Parameters
+    ----------
+    exp : Simulation
+        The virtual experiment.
+
+    Returns
+    -------
+    str
+        The reason, or ``""`` when the run is evidence.
+    """
     late = exp.t >= CONVERGE_BY
     reasons = []
     if late.any():

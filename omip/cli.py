@@ -146,7 +146,7 @@ class _Progress:
 
 
 def _reproduce(args: argparse.Namespace) -> int:
-    from omip.reproduce import _quiet, reproduce  # noqa: PLC0415 - keep `omip --help` fast
+    from omip.reproduction import _quiet, reproduce  # noqa: PLC0415 - keep `omip --help` fast
 
     params = Params.paper(**dict(args.set))
     given = {k: getattr(args, k) for k in ("alpha0", "beta0", "lhat0")
@@ -172,7 +172,7 @@ def _reproduce(args: argparse.Namespace) -> int:
 
 
 def _compare(args: argparse.Namespace) -> int:
-    from omip.compare import compare  # noqa: PLC0415 - keep `omip --help` fast
+    from omip.comparison import compare  # noqa: PLC0415 - keep `omip --help` fast
 
     runs = int(check_named("runs", args.runs))
     seed = int(check_named("seed", args.seed))
@@ -192,7 +192,18 @@ def _compare(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``omip`` console script."""
+    """Entry point of the ``omip`` console script.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments (default ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        The exit status: 0, 2 (bad input) or 3 (a problem with the generated artifacts).
+    """
     argv = _negative_numbers(list(sys.argv[1:] if argv is None else argv))
     command = f"omip {argv[0]}" if argv and argv[0] in ("reproduce", "compare") else "omip"
     try:

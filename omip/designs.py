@@ -35,7 +35,21 @@ __all__ = ["LqrWeights", "OuterLoop", "lqr_gain", "lqr_gain_3d"]
 
 @dataclass(frozen=True)
 class LqrWeights:
-    """Bryson's-rule bounds: platform travel [m], angle [rad], speeds, force [N]."""
+    """Bryson's-rule bounds of the LQR design: ``Q = diag(1/max^2)``, ``R = 1/force_max^2``.
+
+    Attributes
+    ----------
+    s_max : float
+        Acceptable platform travel [m].
+    angle_max : float
+        Acceptable angle [rad].
+    v_max : float
+        Acceptable platform speed [m/s].
+    rate_max : float
+        Acceptable angular rate [rad/s].
+    force_max : float
+        Acceptable force [N].
+    """
 
     s_max: float = 0.5
     angle_max: float = 0.05
@@ -48,17 +62,35 @@ class LqrWeights:
             check_range(name, getattr(self, name), 0.0)
 
     def matrices(self) -> tuple[np.ndarray, np.ndarray]:
-        """``Q`` (4x4) and ``R`` (1x1)."""
+        """The weights as matrices.
+
+        Returns
+        -------
+        Q : numpy.ndarray
+            4x4, for ``(s, angle, s', angle')``.
+        R : numpy.ndarray
+            1x1, for the force.
+        """
         q = [self.s_max, self.angle_max, self.v_max, self.rate_max]
         return np.diag([1 / v**2 for v in q]), np.array([[1 / self.force_max**2]])
 
 
 @dataclass(frozen=True)
 class OuterLoop:
-    """Gains of the platform loop.
+    """Gains of the platform loop (position and velocity feedback into the angle reference).
 
-    ``k_p`` [rad/m], ``k_v`` [rad s/m], filter ``wn`` [rad/s] and damping ``zeta``, and the
-    limit of the angle command [rad]; all > 0, the limit below 1 rad.
+    Attributes
+    ----------
+    k_p : float
+        Position gain [rad/m], > 0.
+    k_v : float
+        Velocity gain [rad s/m], > 0.
+    wn : float
+        Natural frequency of the reference filter [rad/s], > 0.
+    zeta : float
+        Its damping ratio, > 0.
+    limit : float
+        Limit of the angle command [rad], in (0, 1).
     """
 
     k_p: float = 0.03
@@ -73,7 +105,13 @@ class OuterLoop:
         check_range("limit", self.limit, 0.0, 1.0)
 
     def vector(self) -> list[float]:
-        """``(k_p, k_v, wn, zeta, limit)``."""
+        """The gains in field order.
+
+        Returns
+        -------
+        list of float
+            ``(k_p, k_v, wn, zeta, limit)``.
+        """
         return [self.k_p, self.k_v, self.wn, self.zeta, self.limit]
 
 
@@ -126,7 +164,20 @@ def lqr_gain(params: Params, weights: LqrWeights | None = None) -> np.ndarray:
 
 
 def lqr_gain_3d(params: Params, weights: LqrWeights | None = None) -> np.ndarray:
-    """The 3-D design (2x8) on ``linearization_3d`` with the same per-axis weights."""
+    """The 3-D LQR design on ``linearization_3d`` with the same per-axis weights.
+
+    Parameters
+    ----------
+    params : Params
+        The model (its ``M, m, l, g``).
+    weights : LqrWeights, optional
+        Per-axis weights (default :class:`LqrWeights`).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``K``, 2x8, for the state order ``state_order('omip')``.
+    """
     w = weights or LqrWeights()
     A, B = _linearization("linearization_3d", params)
     Q4, R1 = w.matrices()

@@ -27,7 +27,7 @@ import numpy as np
 from omip import artifacts
 from omip.loop import SIGNALS, LoopSpec, all_finite, param_layout, param_vector
 from omip.params import Initial, ParameterError, Params, check_named, check_range
-from omip.simulate import Simulation, assemble
+from omip.simulation import Simulation, assemble
 
 __all__ = ["HARDWARE_SIGNALS", "Hardware", "run_experiment", "sample_function", "sample_state"]
 
@@ -49,7 +49,7 @@ class Hardware:
     noise_v : float
         Standard deviation of the voltage noise [V], >= 0.
     bias : float
-        Angle bias of both sensors [rad], |bias| < 0.1.
+        Angle bias of both sensors [rad], ``|bias| < 0.1``.
     rate_tau : float
         Time constant of the rate filter [s], >= 0.
     delay : int
@@ -105,7 +105,18 @@ class Hardware:
         return [values[name] for name in HARDWARE_SIGNALS]
 
     def plant(self, params: Params) -> Params:
-        """The virtual robot: ``params`` with a uniform rod and the frictions."""
+        """The virtual robot: ``params`` with a uniform rod and the frictions.
+
+        Parameters
+        ----------
+        params : Params
+            The nominal robot (Table 1).
+
+        Returns
+        -------
+        Params
+            The plant: ``I = m (2 l)^2 / 12``, ``c`` and ``k`` from the frictions, ``force_max``.
+        """
         return params.with_(I=params.m * (2 * params.l) ** 2 / 12, c=self.joint_friction,
                             k=self.platform_friction, force_max=self.force_max)
 
@@ -135,8 +146,23 @@ def sample_function(controller: str, hw_key: tuple, plant: str = "coupled",
     """One control period: measure, control, hold, integrate ``substeps`` RK4 steps.
 
     Status: 0 running, 1 envelope (fall), 2 non-finite state, 4 guard trip (non-finite
-    command: the embedded library would fault and command zero). With ``signals=False``
-    the second output is only ``(F1, F2, F3, status)`` (for batch statistics).
+    command: the embedded library would fault and command zero).
+
+    Parameters
+    ----------
+    controller : str
+        One of :data:`omip.loop.CONTROLLERS`.
+    hw_key : tuple
+        ``(sample_time, substeps)``.
+    plant : str, optional
+        ``"coupled"`` (the 3-D rod) or ``"decoupled"``.
+    signals : bool, optional
+        With False the second output is only ``(F1, F2, F3, status)`` (batch statistics).
+
+    Returns
+    -------
+    casadi.Function
+        ``(w, P, H, noise) -> (w_next, [signals; status])``; ``H`` is :meth:`Hardware.vector`.
     """
     ts, substeps = hw_key
     spec = LoopSpec(plant, controller)
@@ -187,8 +213,16 @@ def sample_function(controller: str, hw_key: tuple, plant: str = "coupled",
 def sample_state(initial: Initial) -> np.ndarray:
     """The sampled loop's state at t = 0.
 
-    The closed-loop state, then the last measurement (the true angles), the filtered rates
-    (0) and the held command (0).
+    Parameters
+    ----------
+    initial : Initial
+        The initial state.
+
+    Returns
+    -------
+    numpy.ndarray
+        The closed-loop state, then the last measurement (the true angles), the filtered
+        rates (0) and the held command (0).
     """
     return np.concatenate([initial.vector(), [initial.alpha0, initial.beta0, 0, 0, 0, 0]])
 
@@ -203,9 +237,24 @@ def run_experiment(params: Params | None = None, initial: Initial | None = None,
                    duration: float = 20.0) -> Simulation:
     """Run the virtual experiment; the result's grid is the control samples.
 
-    ``params`` is the nominal robot the controller is designed for (Table 1); the plant is
-    ``hardware.plant(params)``. ``Simulation.s`` also holds the measured angles
-    ``alpha_m``, ``beta_m``.
+    Parameters
+    ----------
+    params : Params, optional
+        The nominal robot the controller is designed for (default Table 1); the plant is
+        ``hardware.plant(params)``.
+    initial : Initial, optional
+        The initial state (default Table 2).
+    hardware : Hardware, optional
+        The assumed hardware (default :class:`Hardware`).
+    controller : str, optional
+        One of :data:`omip.loop.CONTROLLERS`.
+    duration : float, optional
+        Simulated time [s].
+
+    Returns
+    -------
+    Simulation
+        The run; ``s`` also holds the measured angles ``alpha_m``, ``beta_m``.
     """
     params = params or Params.paper()
     initial = initial or Initial.paper()

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from omip.simulate import Simulation
+from omip.simulation import Simulation
 
 __all__ = ["plot_finite", "write_figures"]
 
@@ -24,7 +24,22 @@ def _finite(*arrays: np.ndarray) -> None:
 
 
 def plot_finite(ax, t: np.ndarray, y: np.ndarray, **kw) -> None:
-    """``ax.plot(t, y)``, refusing non-finite data."""
+    """``ax.plot(t, y)``, refusing non-finite data.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        Where to draw.
+    t, y : numpy.ndarray
+        The data.
+    **kw
+        Passed to ``ax.plot``.
+
+    Raises
+    ------
+    ValueError
+        When ``t`` or ``y`` holds NaN or infinity.
+    """
     _finite(t, y)
     ax.plot(t, y, **kw)
 
@@ -78,7 +93,24 @@ def _lines(ax, xs: Iterable[float], **kw) -> None:
 
 def write_figures(out: Path, sim: Simulation, exp: Simulation | None,
                   sweep: list[dict]) -> list[Path]:
-    """Write the PNG figures into ``out``; return their paths."""
+    """Write the PNG figures of a reproduction into ``out``.
+
+    Parameters
+    ----------
+    out : pathlib.Path
+        The directory.
+    sim : Simulation
+        The paper's scenario.
+    exp : Simulation or None
+        The virtual experiment.
+    sweep : list of dict
+        The l^(0) sweep.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files written.
+    """
     out = Path(out)
     paths = []
     fig, axes = _new("backstepping errors e_b (paper Fig. 11)", "e_b [rad/s]", rows=2)

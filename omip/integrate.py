@@ -1,9 +1,9 @@
 """Integrators as CasADi functions: a guarded adaptive Dormand-Prince 5(4) step and RK4.
 
-:func:`dopri_chunk` returns a function that performs ``n`` attempted adaptive steps (error
-per unit step in the RMS norm, ``rtol``/``atol``, step bounded by ``h_max``, FSAL), frozen
-once ``t`` reaches the end or the state leaves the envelope. Python calls it chunk by chunk
-until the run is done: a handful of calls per run, never one per step.
+:func:`dopri_step` is one attempted adaptive step (error per unit step in the RMS norm,
+``rtol``/``atol``, step bounded by ``h_max``, FSAL), frozen once ``t`` reaches the end or
+the state leaves the envelope; :mod:`omip.simulation` runs many of them per call, chunk by
+chunk until the run is done: a handful of calls per run, never one per step.
 
 Stepper state ``w = (t, h, status, z, k1)``; status 0 running, 1 envelope, 2 non-finite
 (the step size collapsed below 1e-12 s).
@@ -15,7 +15,7 @@ from collections.abc import Callable
 
 import casadi as ca
 
-__all__ = ["all_finite", "dopri_chunk", "dopri_step", "rk4"]
+__all__ = ["all_finite", "dopri_step", "rk4"]
 
 _A = (
     (),
@@ -34,7 +34,26 @@ Rhs = Callable[[ca.SX, ca.SX], tuple[ca.SX, ca.SX]]
 
 
 def rk4(rhs: Rhs, z: ca.SX, P: ca.SX, h: float | ca.SX) -> tuple[ca.SX, ca.SX]:
-    """One classical RK4 step; the signals at ``z``."""
+    """One classical RK4 step; the signals at ``z``.
+
+    Parameters
+    ----------
+    rhs : callable
+        ``rhs(z, P) -> (dz, signals)``.
+    z : casadi.SX
+        The state.
+    P : casadi.SX
+        The parameters.
+    h : float or casadi.SX
+        The step.
+
+    Returns
+    -------
+    z_next : casadi.SX
+        The state after one step.
+    signals : casadi.SX
+        The signals at ``z``.
+    """
     k1, sig = rhs(z, P)
     k2, _ = rhs(z + h / 2 * k1, P)
     k3, _ = rhs(z + h / 2 * k2, P)
@@ -43,7 +62,18 @@ def rk4(rhs: Rhs, z: ca.SX, P: ca.SX, h: float | ca.SX) -> tuple[ca.SX, ca.SX]:
 
 
 def all_finite(v: ca.SX) -> ca.SX:
-    """1 when every element of ``v`` is finite."""
+    """1 when every element of ``v`` is finite.
+
+    Parameters
+    ----------
+    v : casadi.SX
+        Any expression.
+
+    Returns
+    -------
+    casadi.SX
+        A scalar, 1 when no element is NaN or infinite, else 0.
+    """
     ok = ca.SX(1)
     for i in range(v.numel()):
         ok = ca.logic_and(ok, ca.fabs(v[i]) < ca.inf)
@@ -56,9 +86,30 @@ H_MIN = 1e-12
 
 def dopri_step(rhs: Rhs, inside: Callable[[ca.SX, ca.SX], ca.SX], n: int, n_sig: int,
                n_param: int, name: str = "dopri_step") -> ca.Function:
-    """One attempted step ``(w, Q, P) -> (w_next, [accepted; signals at the new state])``.
+    """One attempted adaptive Dormand-Prince 5(4) step as a CasADi function.
 
-    ``Q = (t_end, rtol, atol, h_max)``; ``P`` the model parameters.
+    The function maps ``(w, Q, P) -> (w_next, [accepted; signals at the new state])`` with
+    ``Q = (t_end, rtol, atol, h_max)`` and ``P`` the model parameters.
+
+    Parameters
+    ----------
+    rhs : callable
+        ``rhs(z, P) -> (dz, signals)``.
+    inside : callable
+        ``inside(z, P)``: 1 while the state is within its envelope (an event otherwise).
+    n : int
+        The number of states.
+    n_sig : int
+        The number of signals.
+    n_param : int
+        The length of ``P``.
+    name : str, optional
+        The function's name.
+
+    Returns
+    -------
+    casadi.Function
+        The step.
     """
     w, Q, P = ca.SX.sym("w", 3 + 2 * n), ca.SX.sym("Q", 4), ca.SX.sym("P", n_param)
     t, h, status, z, k1 = w[0], w[1], w[2], w[3:3 + n], w[3 + n:]
@@ -95,8 +146,3 @@ def dopri_step(rhs: Rhs, inside: Callable[[ca.SX, ca.SX], ca.SX], n: int, n_sig:
     )
     sig = ca.if_else(all_finite(sig7), sig7, ca.DM.zeros(n_sig))
     return ca.Function(name, [w, Q, P], [w_next, ca.vertcat(accept, sig)])
-
-
-def dopri_chunk(step: ca.Function, n_steps: int, name: str) -> ca.Function:
-    """``n_steps`` attempted steps in one call (``mapaccum``)."""
-    return step.mapaccum(name, n_steps)

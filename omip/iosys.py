@@ -86,7 +86,22 @@ def _vector(base: Params, overrides: dict | None) -> list[float]:
 
 def plant_iosys(params: Params | None = None, plant: str = "decoupled",
                 name: str = "omip_plant") -> control.NonlinearIOSystem:
-    """The plant ``(F_x, F_y) -> state``: decoupled planes or the coupled 3-D rod."""
+    """The plant ``(F_x, F_y) -> state`` as a python-control system.
+
+    Parameters
+    ----------
+    params : Params, optional
+        The plant (default Table 1).
+    plant : str, optional
+        ``"decoupled"`` (the paper's planes) or ``"coupled"`` (the 3-D rod).
+    name : str, optional
+        The system's name.
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        Inputs ``F_x, F_y``; states and outputs: the 3-D state (8).
+    """
     base = params or Params.paper()
     fn = _plant_fn(plant)
 
@@ -100,7 +115,23 @@ def plant_iosys(params: Params | None = None, plant: str = "decoupled",
 
 def controller_iosys(params: Params | None = None, controller: str = "adaptive",
                      name: str = "omip_controller") -> control.NonlinearIOSystem:
-    """Both planes' controller: the plant state in, ``(F_x, F_y)`` out."""
+    """Both planes' controller as a python-control system: the plant state in, forces out.
+
+    Parameters
+    ----------
+    params : Params, optional
+        The controller's model (default Table 1).
+    controller : str, optional
+        One of :data:`omip.loop.CONTROLLERS`.
+    name : str, optional
+        The system's name.
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        Inputs: the 3-D state (8); states: the estimates and the reference filter (6);
+        outputs ``F_x, F_y``.
+    """
     base = params or Params.paper()
     fn = _controller_fn(controller)
 
@@ -118,7 +149,26 @@ def controller_iosys(params: Params | None = None, controller: str = "adaptive",
 def closed_loop_iosys(params: Params | None = None, plant: str = "decoupled",
                       controller: str = "adaptive",
                       name: str = "omip_closed_loop") -> control.NonlinearIOSystem:
-    """Plant and controller in one system, with force disturbances ``(d_x, d_y)`` as inputs."""
+    """Plant and controller in one system, with force disturbances ``(d_x, d_y)`` as inputs.
+
+    Parameters
+    ----------
+    params : Params, optional
+        Plant and controller model (default Table 1).
+    plant : str, optional
+        ``"decoupled"`` or ``"coupled"``.
+    controller : str, optional
+        One of :data:`omip.loop.CONTROLLERS`.
+    name : str, optional
+        The system's name.
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        14 states: the manifest's ``state_order['closed_loop']`` (the 3-D state, ``lhat_x``,
+        ``lhat_y`` and the outer loop's reference filter, which stays at rest for the other
+        controllers); inputs ``d_x, d_y``; outputs the state and ``F_x, F_y``.
+    """
     base = params or Params.paper()
     fn = _loop_fn(plant, controller)
     states = artifacts.state_order("closed_loop")

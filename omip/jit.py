@@ -62,6 +62,11 @@ def cache_dir() -> Path:
 
     Falls back, with a warning, to a private temporary directory for this process when the
     directory cannot be created or is not private to the current user (module docstring).
+
+    Returns
+    -------
+    pathlib.Path
+        A directory owned by the current user that nobody else can write.
     """
     env = os.environ.get("OMIP_CACHE")
     try:
@@ -88,7 +93,17 @@ def _compiler() -> str | None:
 def compiled(fun: ca.Function, *, openmp: bool = False) -> ca.Function:
     """``fun`` as a compiled external function (same inputs and outputs).
 
-    ``openmp=True`` compiles with ``-fopenmp`` (for ``map(..., "openmp", n)`` functions).
+    Parameters
+    ----------
+    fun : casadi.Function
+        The function to compile.
+    openmp : bool, optional
+        Compile with ``-fopenmp`` (for ``map(..., "openmp", n)`` functions).
+
+    Returns
+    -------
+    casadi.Function
+        The compiled function, or ``fun`` itself where no compiler is available.
     """
     if os.environ.get("OMIP_NO_JIT"):
         return fun
@@ -98,7 +113,18 @@ def compiled(fun: ca.Function, *, openmp: bool = False) -> ca.Function:
 
 
 def c_source(fun: ca.Function) -> str:
-    """CasADi's C for ``fun`` (one file, no header)."""
+    """CasADi's C for ``fun`` (one file, no header).
+
+    Parameters
+    ----------
+    fun : casadi.Function
+        The function.
+
+    Returns
+    -------
+    str
+        The C source.
+    """
     name = fun.name()
     with tempfile.TemporaryDirectory() as tmp:
         gen = ca.CodeGenerator(f"{name}.c", {"with_header": False})
@@ -148,10 +174,23 @@ def _compile(cc: str, flags: tuple[str, ...], name: str, source: str, target: Pa
 def shared_library(name: str, source: str, *, openmp: bool = False) -> Path | None:
     """Compile C ``source`` into the cache and return the verified library's path.
 
-    None when ``OMIP_NO_JIT`` is set, and (with a warning: the caller then falls back to
-    CasADi's virtual machine) when there is no compiler or compiling fails. A cached library
-    that fails verification (module docstring) is compiled again; load the returned path
-    right away.
+    A cached library that fails verification (module docstring) is compiled again; load the
+    returned path right away.
+
+    Parameters
+    ----------
+    name : str
+        The library's name in the cache.
+    source : str
+        The C source.
+    openmp : bool, optional
+        Compile with ``-fopenmp``.
+
+    Returns
+    -------
+    pathlib.Path or None
+        The library; None when ``OMIP_NO_JIT`` is set, and (with a warning: the caller then
+        falls back to CasADi's virtual machine) when there is no compiler or compiling fails.
     """
     if os.environ.get("OMIP_NO_JIT"):
         return None

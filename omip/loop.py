@@ -136,7 +136,20 @@ class ParamLayout:
                        + ", ".join(g for g, _ in self.groups))
 
     def index(self, group: str, element: str) -> int:
-        """The index of one element of a group, e.g. ``index("plant", "l")``."""
+        """The index of one element of a group, e.g. ``index("plant", "l")``.
+
+        Parameters
+        ----------
+        group : str
+            A group with elements (``plant``, ``model``, ``outer``, ``lqr``).
+        element : str
+            One of its element names.
+
+        Returns
+        -------
+        int
+            The position in ``P``.
+        """
         span = self[group]
         return span.start + dict(self.groups)[group].index(element)
 
@@ -230,9 +243,27 @@ def joint_applies(params: Params, controller_params: Params | None, plant: str,
                   saturate: bool, controller: str = "adaptive") -> bool:
     """Whether the jointly simplified closed loop (``closed_loop_planar``) is exact here.
 
-    It is for the backstepping family without the outer loop when the plant is the paper's
-    (decoupled, ``I = c = k = 0``), the controller's ``M, m, g`` are the plant's and the
-    wheels are not saturated.
+    It is for the controllers whose :data:`CONTROLLER_TABLE` entry says ``joint`` when the
+    plant is the paper's (decoupled, ``I = c = k = 0``), the controller's ``M, m, g`` are the
+    plant's and the wheels are not saturated.
+
+    Parameters
+    ----------
+    params : Params
+        The plant.
+    controller_params : Params or None
+        The controller's model (None: the plant's).
+    plant : str
+        One of :data:`PLANTS`.
+    saturate : bool
+        Whether the wheel forces are clipped.
+    controller : str, optional
+        One of :data:`CONTROLLERS`.
+
+    Returns
+    -------
+    bool
+        True when the joint expressions give the same closed loop.
     """
     c = controller_params or params
     return (CONTROLLER_TABLE[controller].joint and plant == "decoupled" and not saturate
@@ -248,6 +279,15 @@ class LoopSpec:
     dynamics (see :func:`joint_applies` for when that is exact); the signals are the same.
     Besides :data:`PLANTS`, ``plant='paper'`` is the decoupled plant of Eqs. 12-13 alone
     (``I = c = k = 0`` whatever ``P`` says), used where the caller guarantees that.
+
+    Attributes
+    ----------
+    plant : str
+        One of :data:`PLANTS`, or ``"paper"``.
+    controller : str
+        One of :data:`CONTROLLERS`.
+    joint : bool
+        Use the jointly simplified closed loop.
     """
 
     plant: str = "decoupled"
@@ -269,7 +309,22 @@ class LoopSpec:
         return CONTROLLER_TABLE[self.controller]
 
     def acceleration(self, z: ca.SX, force: ca.SX, P: ca.SX) -> ca.SX:
-        """``(xddot, yddot, alphaddot, betaddot)`` of the plant under ``force = (F_x, F_y)``."""
+        """The plant's accelerations under a force on the platform.
+
+        Parameters
+        ----------
+        z : casadi.SX
+            The closed-loop state (manifest order).
+        force : casadi.SX
+            ``(F_x, F_y)`` [N].
+        P : casadi.SX
+            The parameter vector (:func:`param_layout`).
+
+        Returns
+        -------
+        casadi.SX
+            ``(xddot, yddot, alphaddot, betaddot)``.
+        """
         i = _idx()
         pp = P[param_layout()["plant"]]
         q = ca.vertcat(*(z[i[n]] for n in ("x", "y", "alpha", "beta")))
@@ -312,7 +367,24 @@ class LoopSpec:
                 P: ca.SX) -> tuple[ca.SX, dict[str, ca.SX], ca.SX]:
         """Forces ``(F_x, F_y)``, the controller states' rates by name, and the errors.
 
-        ``angles``, ``rates`` are what the controller sees (the state, or measurements).
+        Parameters
+        ----------
+        z : casadi.SX
+            The closed-loop state.
+        angles, rates : casadi.SX
+            What the controller sees of ``(alpha, beta)`` and their rates (the state, or
+            measurements).
+        P : casadi.SX
+            The parameter vector.
+
+        Returns
+        -------
+        force : casadi.SX
+            ``(F_x, F_y)``.
+        rates : dict
+            Controller state name to its rate.
+        errors : casadi.SX
+            ``(x_e, e_b)`` of each plane (for LQR: the angle and its rate).
         """
         i = _idx()
         forces, rates_c, errors = [], {}, []
@@ -342,6 +414,22 @@ class LoopSpec:
 
         The command is allocated to the three wheels (Eqs. 17-20), optionally saturated at
         ``force_max``, and mapped back to the platform (Eqs. 16, 18).
+
+        Parameters
+        ----------
+        force : casadi.SX
+            The commanded ``(F_x, F_y)``.
+        P : casadi.SX
+            The parameter vector.
+
+        Returns
+        -------
+        applied : casadi.SX
+            The net ``(F_x, F_y)`` the wheels produce.
+        F123 : casadi.SX
+            The wheel forces.
+        N_z : casadi.SX
+            The yaw moment.
         """
         layout = param_layout()
         L, fmax, sat = P[layout["L"]], P[layout["force_max"]], P[layout["saturate"]]
@@ -372,7 +460,22 @@ class LoopSpec:
         return ca.vertcat(*dz), ca.vertcat(force, f123, nz, *errors)
 
     def rhs(self, z: ca.SX, P: ca.SX) -> tuple[ca.SX, ca.SX]:
-        """Continuous closed loop: ``z'`` and the signal vector :data:`SIGNALS`."""
+        """Continuous closed loop: ``z'`` and the signal vector :data:`SIGNALS`.
+
+        Parameters
+        ----------
+        z : casadi.SX
+            The closed-loop state.
+        P : casadi.SX
+            The parameter vector.
+
+        Returns
+        -------
+        dz : casadi.SX
+            The state's rate.
+        signals : casadi.SX
+            The signals of :data:`SIGNALS`.
+        """
         if self.joint:
             return self._joint_rhs(z, P)
         i = _idx()
@@ -388,7 +491,20 @@ class LoopSpec:
 
     @staticmethod
     def within_envelope(z: ca.SX, P: ca.SX) -> ca.SX:
-        """1 while |alpha| and |beta| are below ``angle_limit`` and the state is finite."""
+        """1 while ``|alpha|`` and ``|beta|`` are below ``angle_limit`` and the state is finite.
+
+        Parameters
+        ----------
+        z : casadi.SX
+            The closed-loop state.
+        P : casadi.SX
+            The parameter vector.
+
+        Returns
+        -------
+        casadi.SX
+            1 inside the envelope, else 0.
+        """
         i = _idx()
         lim = P[param_layout()["angle_limit"]]
         inside = ca.logic_and(ca.fabs(z[i["alpha"]]) < lim, ca.fabs(z[i["beta"]]) < lim)

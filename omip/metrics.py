@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.integrate import trapezoid
 
-from omip.simulate import Simulation
+from omip.simulation import Simulation
 
 __all__ = ["run_metrics", "settling_time", "summary_after"]
 
@@ -20,9 +20,23 @@ SETTLE_RATE = 1e-3
 
 
 def settling_time(t: np.ndarray, y: np.ndarray, tol: float) -> float | None:
-    """Time after which ``|y| < tol`` for the rest of the run; ``None`` if never.
+    """Time after which ``|y| < tol`` for the rest of the run.
 
     The last exit from the band is interpolated linearly between the grid points around it.
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        Times [s].
+    y : numpy.ndarray
+        Values on ``t``.
+    tol : float
+        Half-width of the band.
+
+    Returns
+    -------
+    float or None
+        The settling time [s]; None if ``y`` never settles.
     """
     outside = np.flatnonzero(np.abs(y) >= tol)
     if outside.size == 0:
@@ -38,7 +52,22 @@ def settling_time(t: np.ndarray, y: np.ndarray, tol: float) -> float | None:
 
 
 def summary_after(sim: Simulation, names: tuple[str, ...], t0: float) -> float | None:
-    """Max |signal or state| over ``t >= t0`` across ``names``; ``None`` if the run ends first."""
+    """The largest |signal or state| over ``t >= t0`` across ``names``.
+
+    Parameters
+    ----------
+    sim : Simulation
+        A run.
+    names : tuple of str
+        States or signals of the run.
+    t0 : float
+        Start of the window [s].
+
+    Returns
+    -------
+    float or None
+        The maximum; None if the run ends before ``t0``.
+    """
     mask = sim.t >= t0
     if not mask.any():
         return None
@@ -51,7 +80,18 @@ def _latest(values: list[float | None]) -> float | None:
 
 
 def run_metrics(sim: Simulation) -> dict:
-    """Settling times, peaks, control energy, platform drift and final estimates."""
+    """Settling times, peaks, control energy, platform drift and final estimates of a run.
+
+    Parameters
+    ----------
+    sim : Simulation
+        A run.
+
+    Returns
+    -------
+    dict
+        JSON-ready numbers (no NaN: a quantity that cannot be measured is None).
+    """
     t, x, s = sim.t, sim.x, sim.s
     wheels = np.vstack([s["F1"], s["F2"], s["F3"]])
     planes = {}

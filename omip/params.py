@@ -25,6 +25,27 @@ def check_range(name: str, value: float, low: float, high: float = math.inf, *,
     """``value`` as a finite float within the interval, or a :class:`ParameterError`.
 
     The message names the field, the value and the allowed interval.
+
+    Parameters
+    ----------
+    name : str
+        The input's name, as the message shows it.
+    value : float
+        The value to check.
+    low, high : float
+        The interval's ends.
+    low_open, high_open : bool, optional
+        Whether each end is excluded (both by default).
+
+    Returns
+    -------
+    float
+        ``value`` as a float.
+
+    Raises
+    ------
+    ParameterError
+        When ``value`` is not a finite number within the interval.
     """
     try:
         v = float(value)
@@ -48,7 +69,18 @@ RANGE_KEYS = {"lam": "lambda"}
 
 
 def range_text(name: str) -> str:
-    """The allowed range of input ``name``, as stated in messages and ``--help``."""
+    """The allowed range of input ``name``, as stated in messages and ``--help``.
+
+    Parameters
+    ----------
+    name : str
+        An input of the generator's range table (manifest ``scenario.ranges``).
+
+    Returns
+    -------
+    str
+        E.g. ``(0, 1000] kg``.
+    """
     return artifacts.ranges()[RANGE_KEYS.get(name, name)]["text"]
 
 
@@ -57,6 +89,25 @@ def check_named(name: str, value: float, **bounds: float) -> float:
 
     A bound given by name in the table (``l_max`` in ``[l_min, 10]``) is looked up in
     ``bounds``; the message then shows both, e.g. ``allowed [l_min = 0.05, 10]``.
+
+    Parameters
+    ----------
+    name : str
+        An input of the range table.
+    value : float
+        The value to check.
+    **bounds : float
+        Values of the inputs that the range names as a bound.
+
+    Returns
+    -------
+    float
+        ``value`` as a float.
+
+    Raises
+    ------
+    ParameterError
+        When ``value`` lies outside its range.
     """
     r = artifacts.ranges()[RANGE_KEYS.get(name, name)]
     linked = r["low"] in bounds
@@ -92,7 +143,7 @@ class Params:
     l_min, l_max : float
         Bounds of the l^ projection [m], l_min <= l_max.
     angle_limit : float
-        Envelope of |alpha|, |beta| [rad]: beyond it the run stops (fall).
+        Envelope of ``|alpha|``, ``|beta|`` [rad]: beyond it the run stops (fall).
     force_max : float
         Wheel force limit [N] (used when saturation is on).
     I, c, k : float
@@ -128,7 +179,23 @@ class Params:
 
     @classmethod
     def paper(cls, **overrides: float) -> Params:
-        """Table 1 of the paper and the documented limits, with ``overrides`` applied."""
+        """Table 1 of the paper and the documented limits, with ``overrides`` applied.
+
+        Parameters
+        ----------
+        **overrides : float
+            Fields to change (validated), e.g. ``l=0.4`` or ``c=1e-3``.
+
+        Returns
+        -------
+        Params
+            The parameters.
+
+        Raises
+        ------
+        ParameterError
+            For an unknown field or a value outside its range.
+        """
         tab = {k: v["value"] for k, v in artifacts.scenario()["parameters"].items()}
         base = {"M": tab["M"], "m": tab["m"], "l": tab["l"], "L": tab["L"], "g": tab["g"],
                 "lam": tab["lambda"], "K1": tab["K1"], "K2": tab["K2"],
@@ -140,7 +207,18 @@ class Params:
         return cls(**{**base, **overrides})
 
     def with_(self, **changes: float) -> Params:
-        """A copy with ``changes`` (validated)."""
+        """A copy with ``changes`` (validated).
+
+        Parameters
+        ----------
+        **changes : float
+            Fields to change.
+
+        Returns
+        -------
+        Params
+            The new parameters.
+        """
         return replace(self, **changes)
 
     def value(self, name: str) -> float:
@@ -184,7 +262,13 @@ class Params:
         return self.port_vector("omip_dynamics")
 
     def as_dict(self) -> dict[str, float]:
-        """Plain dictionary of the fields."""
+        """Plain dictionary of the fields.
+
+        Returns
+        -------
+        dict
+            Field name to value.
+        """
         return asdict(self)
 
 
@@ -222,14 +306,32 @@ class Initial:
 
     @classmethod
     def paper(cls, **overrides: float) -> Initial:
-        """Table 2 of the paper and the documented l^(0), with ``overrides`` applied."""
+        """Table 2 of the paper and the documented l^(0), with ``overrides`` applied.
+
+        Parameters
+        ----------
+        **overrides : float
+            Fields to change (validated), e.g. ``alpha0=0.3``.
+
+        Returns
+        -------
+        Initial
+            The initial state.
+        """
         ini = artifacts.scenario()["initial"]
         base = {"alpha0": ini["alpha0"]["value"], "beta0": ini["beta0"]["value"],
                 "x0": ini["x0"]["value"], "y0": ini["y0"]["value"], "lhat0": _choice("lhat0")}
         return cls(**{**base, **overrides})
 
     def vector(self) -> list[float]:
-        """The closed-loop state (manifest ``state_order['closed_loop']``)."""
+        """The closed-loop state at t = 0, in the manifest's ``state_order['closed_loop']``.
+
+        Returns
+        -------
+        list of float
+            14 values: the 3-D state, ``lhat_x = lhat_y = lhat0`` and the outer loop's reference
+            filter at rest.
+        """
         values = {"x": self.x0, "y": self.y0, "alpha": self.alpha0, "beta": self.beta0,
                   "xdot": self.xdot0, "ydot": self.ydot0, "alphadot": self.alphadot0,
                   "betadot": self.betadot0, "lhat_x": self.lhat0, "lhat_y": self.lhat0,

@@ -61,7 +61,20 @@ def _classify(final: np.ndarray, status: float) -> str:
 
 
 def failure_interval(failures: int, n: int) -> tuple[float, float]:
-    """95 % interval of a failure rate: Wilson's score, or the rule of three at zero."""
+    """95 % interval of a failure rate: Wilson's score, or the rule of three at zero.
+
+    Parameters
+    ----------
+    failures : int
+        Failed runs.
+    n : int
+        All runs.
+
+    Returns
+    -------
+    tuple of float
+        ``(low, high)``, fractions.
+    """
     if failures == 0:
         return 0.0, 3.0 / n
     z = 1.959963984540054
@@ -114,7 +127,20 @@ class Scenarios:
 
 
 def draw_scenarios(runs: int, seed: int) -> Scenarios:
-    """The :class:`Scenarios` of a study of ``runs`` runs with ``seed``."""
+    """The :class:`Scenarios` of a study of ``runs`` runs with ``seed``.
+
+    Parameters
+    ----------
+    runs : int
+        The number of runs.
+    seed : int
+        The study's seed.
+
+    Returns
+    -------
+    Scenarios
+        One draw per run.
+    """
     rng = np.random.default_rng(seed)
     return Scenarios(factors=rng.uniform(0.5, 1.5, size=(runs, 3)),
                      noise_v=rng.uniform(0.0, 2 * 5.0 / 1023, size=runs),
@@ -123,16 +149,49 @@ def draw_scenarios(runs: int, seed: int) -> Scenarios:
 
 
 def run_noise(seed: int, k: int, samples: int, noise_v: float) -> np.ndarray:
-    """Run ``k``'s sensor noise (2, samples) [V], from its own stream ``(seed, k)``.
+    """Run ``k``'s sensor noise, from its own stream ``(seed, k)``.
 
     So it does not depend on batching or threads.
+
+    Parameters
+    ----------
+    seed : int
+        The study's seed.
+    k : int
+        The run's index.
+    samples : int
+        The number of control periods.
+    noise_v : float
+        Standard deviation [V].
+
+    Returns
+    -------
+    numpy.ndarray
+        (2, samples) voltages [V].
     """
     return noise_v * np.random.default_rng([seed, k]).standard_normal((2, samples))
 
 
 def monte_carlo(controller: str, runs: int = 3000, seed: int = 1,
                 progress: bool = False) -> dict:
-    """Failure statistics of ``controller`` over ``runs`` random scenarios."""
+    """Failure statistics of ``controller`` over ``runs`` random scenarios.
+
+    Parameters
+    ----------
+    controller : str
+        One of :data:`omip.loop.CONTROLLERS`.
+    runs : int, optional
+        The number of runs.
+    seed : int, optional
+        The study's seed.
+    progress : bool, optional
+        Show a progress bar on stderr.
+
+    Returns
+    -------
+    dict
+        Failure rate with its 95 % interval, failures by cause, peak forces.
+    """
     nominal = Params.paper(force_max=FORCE_MAX)
     samples = round(DURATION / TS)
     draws = draw_scenarios(runs, seed)
@@ -174,7 +233,20 @@ def monte_carlo(controller: str, runs: int = 3000, seed: int = 1,
 
 
 def region_of_attraction(controller: str, n: int = 25) -> dict:
-    """Recovered or not, over a grid of (alpha0 [rad], alpha0' [rad/s])."""
+    """Recovered or not, over a grid of (alpha0 [rad], alpha0' [rad/s]).
+
+    Parameters
+    ----------
+    controller : str
+        One of :data:`omip.loop.CONTROLLERS`.
+    n : int, optional
+        Grid points per axis.
+
+    Returns
+    -------
+    dict
+        The grid and a recovered flag per point.
+    """
     alphas, rates = np.linspace(-1.1, 1.1, n), np.linspace(-5.0, 5.0, n)
     nominal = Params.paper(force_max=FORCE_MAX)
     runs = n * n
@@ -193,7 +265,18 @@ def region_of_attraction(controller: str, n: int = 25) -> dict:
 
 
 def disk_margins(controller: str) -> dict:
-    """Disk margins at the wheel-force input, loop at a time (balanced, skew 0)."""
+    """Disk margins at the wheel-force input, loop at a time (balanced, skew 0).
+
+    Parameters
+    ----------
+    controller : str
+        One of :data:`omip.loop.CONTROLLERS`.
+
+    Returns
+    -------
+    dict
+        Disk margin and the gain and phase margins it guarantees, per input.
+    """
     x0 = np.zeros(8)
     P = control.linearize(plant_iosys(), x0, np.zeros(2))
     names = artifacts.state_order("closed_loop")[8:]
@@ -212,14 +295,30 @@ def disk_margins(controller: str) -> dict:
 
 @dataclass
 class Study:
-    """Monte Carlo, region of attraction and margins of every controller."""
+    """Monte Carlo, region of attraction and margins of every controller.
+
+    Attributes
+    ----------
+    mc : dict
+        Controller to :func:`monte_carlo`'s result.
+    roa : dict
+        Controller to :func:`region_of_attraction`'s result.
+    margins : dict
+        Controller to :func:`disk_margins`'s result.
+    """
 
     mc: dict[str, dict] = field(default_factory=dict)
     roa: dict[str, dict] = field(default_factory=dict)
     margins: dict[str, dict] = field(default_factory=dict)
 
     def summary(self) -> dict:
-        """JSON-ready results."""
+        """JSON-ready results.
+
+        Returns
+        -------
+        dict
+            The three studies and their setup.
+        """
         return {"monte_carlo": self.mc, "region_of_attraction": self.roa,
                 "disk_margins": self.margins,
                 "setup": {"sample_time": TS, "duration": DURATION, "force_max": FORCE_MAX,
@@ -228,7 +327,13 @@ class Study:
                           "delay": "one sample in half the runs"}}
 
     def markdown(self) -> list[str]:
-        """Report section."""
+        """The report's section on robustness.
+
+        Returns
+        -------
+        list of str
+            Markdown lines.
+        """
         lines = ["## Robustness (Monte Carlo)", "",
                  (f"Sampled control at {1 / TS:g} Hz, {DURATION:g} s, wheel forces saturated at "
                  f"{FORCE_MAX:g} N; plant l, M, m each uniform within +-50 % of Table 1 (the "
@@ -257,7 +362,18 @@ class Study:
         return [*lines, ""]
 
     def figures(self, out: Path) -> list[str]:
-        """The region-of-attraction figure."""
+        """The region-of-attraction figure.
+
+        Parameters
+        ----------
+        out : pathlib.Path
+            The directory.
+
+        Returns
+        -------
+        list of str
+            The file names written.
+        """
         if not self.roa:
             return []
         fig = Figure(figsize=(3.0 * len(self.roa), 3.2))
@@ -278,7 +394,24 @@ class Study:
 
 def study(runs: int = 3000, seed: int = 1, progress: bool = True,
           controllers: tuple[str, ...] = CONTROLLERS) -> Study:
-    """Monte Carlo, region of attraction and disk margins of ``controllers``."""
+    """Monte Carlo, region of attraction and disk margins of ``controllers``.
+
+    Parameters
+    ----------
+    runs : int, optional
+        Monte Carlo runs per controller.
+    seed : int, optional
+        The seed.
+    progress : bool, optional
+        Show progress on stderr.
+    controllers : tuple of str, optional
+        Which controllers.
+
+    Returns
+    -------
+    Study
+        The results.
+    """
     result = Study()
     for c in controllers:
         result.mc[c] = monte_carlo(c, runs, seed, progress)

@@ -12,6 +12,7 @@ in the ports' order, e.g.::
 
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 
 import sympy as sp
@@ -203,6 +204,18 @@ PARAMS_FIELDS = (
 """The fields of ``omip_params``; their ranges are :data:`derive.model.scenario.RANGES`."""
 
 
+def _frictions() -> str:
+    """The header's note on the model parameters I, c, k (from the symbol table)."""
+    extra = CF.FULL_P[len(CF.PLANAR_P):]
+    span = f"p[{CF.FULL_P.index(extra[0])}..{CF.FULL_P.index(extra[-1])}]"
+    lines = [f"/* Model parameters of omip_planar_dynamics_full and omip_dynamics ({span}):"]
+    for sym in extra:
+        info = S.describe(sym)
+        text = textwrap.wrap(f"{info.name} [{info.unit}]: {info.description}", 88)
+        lines += [f" *   {text[0]}", *(f" *     {more}" for more in text[1:])]
+    return "\n".join([*lines, " * All are zero in the paper's model (assumption 3). */"])
+
+
 def _c_bound(value: str) -> str:
     return f"p->{value}" if value.isidentifier() else f"OMIP_R({float(value)!r})"
 
@@ -272,6 +285,7 @@ def render() -> dict[str, bytes]:
     header = header.replace("@PROTOTYPES@", protos).replace("@TRIG_KERNEL@",
                                                              trig_kernel.c_source())
     header = header.replace("@PARAMS_STRUCT@", _params_struct())
+    header = header.replace("@FRICTIONS@", _frictions())
     model = [f"/* {BANNER} */", '#include "omip.h"', "", _SOLVE4]
     for proto, code in parts:
         model += [proto, "{", code, "}", ""]

@@ -43,10 +43,11 @@ l = _param("l", "distance from the rotary point O to the rod's centre of gravity
 g = _param("g", "gravitational acceleration", "m/s^2", positive=True)
 I = _param("I", "moment of inertia of the rod about a transverse axis through its COG",
            "kg m^2", nonnegative=True)
-c = _param("c", "viscous friction of the universal joint, per projection angle (c_x = c_y)",
+c = _param("c", "viscous friction of the universal joint, per projection angle (c_x = c_y): "
+           "a couple -c alpha' (-c beta') on the rod about the joint, against its rate",
            "N m s/rad", nonnegative=True)
-k = _param("k", "viscous friction of the platform, per axis (k_x = k_y)", "N s/m",
-           nonnegative=True)
+k = _param("k", "viscous friction of the platform, per axis (k_x = k_y): a force -k x' "
+           "(-k y') on the platform, against its velocity", "N s/m", nonnegative=True)
 L = _param("L", "distance from a wheel's contact centre to the platform centre O", "m",
            positive=True)
 K1 = _param("K1", "backstepping gain of the tracking error x_e", "1/s", positive=True)

@@ -26,6 +26,17 @@ WHEEL_ANGLES = (sp.pi / 2, -sp.pi / 6, sp.pi + sp.pi / 6)
 """Angular positions phi_i of wheels 1, 2, 3, counter-clockwise from +x."""
 
 
+def angles_text() -> str:
+    """The wheel angles in degrees as reports write them.
+
+    Returns
+    -------
+    str
+        E.g. ``"90, -30, 210"`` for :data:`WHEEL_ANGLES`.
+    """
+    return ", ".join(sp.sstr(sp.nsimplify(a * 180 / sp.pi)) for a in WHEEL_ANGLES)
+
+
 @dataclass(frozen=True)
 class WheelModel:
     """The linear maps between wheel forces and the platform's net force and yaw moment.

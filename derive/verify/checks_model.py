@@ -313,7 +313,7 @@ def _eq_balance(key: str, fx: sp.Expr, fy: sp.Expr) -> Verdict:
     printed = [residual(e) for e in P.printed(int(key)).eqs]
     cmp = same_system(printed, derived)
     what = ("the printed system and the derived moment / force balance of three omni-wheels "
-            "at 90, -30, 210 deg with counter-clockwise drive directions")
+            f"at {wheels.angles_text()} deg with counter-clockwise drive directions")
     if not cmp.ok:
         return Verdict(key, Kind.FAILS, f"{what}: {cmp.how}", checks=cmp.checks,
                        correct="; ".join(f"{sp.sstr(d)} = 0" for d in derived),

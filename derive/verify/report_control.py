@@ -11,7 +11,14 @@ from derive.control import backstepping as BS
 from derive.control import drift
 from derive.model import linearize
 from derive.model import scenario as SC
+from derive.model import symbols as S
 from derive.symbolic.zero_test import zero_check
+
+
+def _gains_text() -> str:
+    """Table 1's backstepping gains as the report writes them (``K1 = K2 = 5``)."""
+    k1, k2 = SC.TABLE1[S.K1], SC.TABLE1[S.K2]
+    return f"K1 = K2 = {k1}" if k1 == k2 else f"K1 = {k1}, K2 = {k2}"
 
 
 def _m(expr: sp.Basic) -> str:
@@ -49,7 +56,7 @@ def controller_section() -> list[str]:
         f"Known-l error dynamics `(x_e, e_b)' = A (x_e, e_b)`: `A = {sp.sstr(A.tolist())}`, "
         f"characteristic polynomial {_m(charpoly)}, eigenvalues "
         + ", ".join(_m(e) for e in BS.error_eigenvalues())
-        + f"; at Table 1 (K1 = K2 = 5): {', '.join(_m(e) for e in eig_t1)}.\n",
+        + f"; at Table 1 ({_gains_text()}): {', '.join(_m(e) for e in eig_t1)}.\n",
         "### What the proof does not cover: the platform\n",
         ("The controller regulates only the angle. With `x'' = (g sin alpha - l alpha'')/cos "
         "alpha` (Eq. 23) the platform velocity converges to a nonzero constant and the "

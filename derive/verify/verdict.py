@@ -53,6 +53,7 @@ from functools import cache
 import sympy as sp
 
 from derive.model import symbols as S
+from derive.model import wheels
 from derive.symbolic.series import taylor
 from derive.symbolic.zero_test import ZeroCheck, is_zero, surely_nonzero, to_plain, zero_check
 
@@ -70,7 +71,7 @@ ASSUMPTIONS = {
     "1": "(1) alpha, beta << 1",
     "2": "(2) mass concentrated at the COG",
     "3": "(3) no friction, no rod inertia about the COG (I = c = k = 0)",
-    "fig3": ("(Fig. 3, as read) wheels at 90, -30, 210 deg, drive directions "
+    "fig3": (f"(Fig. 3, as read) wheels at {wheels.angles_text()} deg, drive directions "
              "counter-clockwise: a reading of the figure, not a printed equation"),
     "travel": ("(Eq. 46, as read) the potentiometer's travel V_min..V_max spans pi/3 rad "
                "(+-30 deg), upright at mid-travel: read off the printed equation itself, so "

@@ -175,6 +175,13 @@ typedef struct {
     omip_real lhat_x, lhat_y; /* updated, projected estimates [m] */
 } omip_command;
 
+/* Model parameters of omip_planar_dynamics_full and omip_dynamics (p[4..6]):
+ *   I [kg m^2]: moment of inertia of the rod about a transverse axis through its COG
+ *   c [N m s/rad]: viscous friction of the universal joint, per projection angle (c_x =
+ *     c_y): a couple -c alpha' (-c beta') on the rod about the joint, against its rate
+ *   k [N s/m]: viscous friction of the platform, per axis (k_x = k_y): a force -k x' (-k y')
+ *     on the platform, against its velocity
+ * All are zero in the paper's model (assumption 3). */
 void omip_planar_dynamics(const omip_real q[2], const omip_real dq[2], omip_real F,
     const omip_real p[4], omip_real ddq[2]);
 void omip_planar_dynamics_full(const omip_real q[2], const omip_real dq[2], omip_real F,

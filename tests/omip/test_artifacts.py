@@ -22,8 +22,8 @@ def fresh_cache():
 
 def test_runtime_never_imports_sympy(root):
     code = ("import sys\n"
-            "import omip.cli, omip.reproduce, omip.iosys, omip.experiment\n"
-            "omip.reproduce.reproduce(None, duration=0.5, experiment=True)\n"
+            "import omip.cli, omip.reproduction, omip.iosys, omip.experiment\n"
+            "omip.reproduction.reproduce(None, duration=0.5, experiment=True)\n"
             "bad = sorted(m for m in sys.modules if m.split('.')[0] in ('sympy', 'derive'))\n"
             "assert not bad, bad\n")
     subprocess.run([sys.executable, "-c", code], cwd=root, check=True)

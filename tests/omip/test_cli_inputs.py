@@ -15,7 +15,7 @@ from omip import artifacts
 from omip.cli import _negative_numbers, main
 from omip.loop import param_vector
 from omip.params import ParameterError, Params, range_text
-from omip.simulate import Event, simulate
+from omip.simulation import Event, simulate
 
 
 def _run(args, capsys):

@@ -8,7 +8,7 @@ import pytest
 from omip import artifacts
 from omip.designs import LqrWeights, OuterLoop, lqr_gain, lqr_gain_3d
 from omip.params import Initial, ParameterError, Params
-from omip.simulate import simulate
+from omip.simulation import simulate
 
 
 def test_3d_lqr_is_the_per_axis_design_in_both_axes():

@@ -9,7 +9,7 @@ import pytest
 
 from omip.experiment import Hardware, run_experiment
 from omip.params import ParameterError, Params
-from omip.simulate import simulate
+from omip.simulation import simulate
 
 
 def test_measured_angles_lie_on_the_adc_grid():

@@ -9,7 +9,7 @@ import pytest
 from omip import artifacts
 from omip.iosys import closed_loop_iosys, controller_iosys, plant_iosys
 from omip.params import Initial, Params
-from omip.simulate import simulate
+from omip.simulation import simulate
 
 TIGHT = {"rtol": 1e-10, "atol": 1e-12}
 

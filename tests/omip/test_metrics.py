@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from omip.metrics import run_metrics, settling_time
-from omip.simulate import simulate
+from omip.simulation import simulate
 
 
 def test_settling_time_is_the_last_exit_from_the_band():

@@ -20,7 +20,7 @@ from omip.figures import plot_finite
 from omip.loop import CONTROLLERS
 from omip.metrics import run_metrics
 from omip.params import Initial, Params
-from omip.simulate import Simulation, simulate
+from omip.simulation import Simulation, simulate
 
 __all__ = ["SCENARIOS", "compare"]
 
@@ -90,7 +90,18 @@ def _figure(out: Path, name: str, title: str, runs: dict[str, Simulation]) -> st
 
 
 def nominal(duration: float = 20.0) -> dict[str, dict[str, Simulation]]:
-    """Every controller on every scenario."""
+    """Every controller on every scenario of :data:`SCENARIOS`.
+
+    Parameters
+    ----------
+    duration : float, optional
+        Simulated time [s].
+
+    Returns
+    -------
+    dict
+        Scenario name to controller name to :class:`omip.simulation.Simulation`.
+    """
     params = Params.paper()
     runs = {}
     for name, (_, ini, model) in SCENARIOS.items():
@@ -103,7 +114,26 @@ def nominal(duration: float = 20.0) -> dict[str, dict[str, Simulation]]:
 
 def compare(out: Path | None = None, *, duration: float = 20.0, runs: int = 3000,
             seed: int = 1, progress: bool = True) -> dict:
-    """Run the comparison; write figures, ``metrics.json`` and ``report.md`` to ``out``."""
+    """Run the comparison; write figures, ``metrics.json`` and ``report.md`` to ``out``.
+
+    Parameters
+    ----------
+    out : pathlib.Path, optional
+        The directory; with None nothing is written.
+    duration : float, optional
+        Simulated time of the nominal scenarios [s].
+    runs : int, optional
+        Monte Carlo runs per controller.
+    seed : int, optional
+        The Monte Carlo seed.
+    progress : bool, optional
+        Show progress on stderr.
+
+    Returns
+    -------
+    dict
+        The metrics (the content of ``metrics.json``).
+    """
     sims = nominal(duration)
     table = {name: [_row(c, sim) for c, sim in by.items()] for name, by in sims.items()}
     study = robustness.study(runs=runs, seed=seed, progress=progress)

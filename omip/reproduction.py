@@ -20,12 +20,12 @@ from omip.experiment import Hardware, run_experiment
 from omip.figures import write_figures
 from omip.metrics import run_metrics
 from omip.params import Initial, Params
-from omip.simulate import Simulation, simulate
+from omip.simulation import Simulation, simulate
 
 Progress = Callable[[str, float], None]
 """``progress(stage, fraction)``: how far a stage of :func:`reproduce` is, in [0, 1]."""
 
-__all__ = ["SWEEP", "report_markdown", "reproduce"]
+__all__ = ["SWEEP", "reproduce"]
 
 SWEEP = (0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0)
 """Values of l^(0) [m] of the sweep."""
@@ -52,10 +52,31 @@ def reproduce(out: Path | None = None, params: Params | None = None,
               initial: Initial | None = None, *, plant: str = "decoupled",
               controller: str = "adaptive", duration: float = 20.0,
               experiment: bool = True, progress: Progress = _quiet) -> dict:
-    """Run the scenario; write figures, ``metrics.json`` and ``report.md`` to ``out``.
+    """Run the paper's scenario; write figures, ``metrics.json`` and ``report.md`` to ``out``.
 
-    Returns the metrics (the content of ``metrics.json``). With ``out=None`` nothing is
-    written. ``progress(stage, fraction)`` is told how far each stage is (for long runs).
+    Parameters
+    ----------
+    out : pathlib.Path, optional
+        The directory; with None nothing is written.
+    params : Params, optional
+        The robot (default Table 1).
+    initial : Initial, optional
+        The initial state (default Table 2 and the documented l^(0)).
+    plant : str, optional
+        ``"decoupled"`` or ``"coupled"``.
+    controller : str, optional
+        One of :data:`omip.loop.CONTROLLERS`.
+    duration : float, optional
+        Simulated time [s].
+    experiment : bool, optional
+        Also run the virtual experiment.
+    progress : callable, optional
+        ``progress(stage, fraction)`` is told how far each stage is (for long runs).
+
+    Returns
+    -------
+    dict
+        The metrics (the content of ``metrics.json``), claim by claim.
     """
     params = params or Params.paper()
     initial = initial or Initial.paper()
@@ -86,7 +107,7 @@ def reproduce(out: Path | None = None, params: Params | None = None,
         figures = write_figures(out, sim, exp, sweep)
         metrics["figures"] = [p.name for p in figures]
         (out / "metrics.json").write_text(json.dumps(metrics, indent=2, allow_nan=False) + "\n")
-        (out / "report.md").write_text(report_markdown(metrics, sim, exp))
+        (out / "report.md").write_text(_report_markdown(metrics, sim, exp))
     return metrics
 
 
@@ -112,7 +133,7 @@ def _num(v: float | None, fmt: str = ".4g") -> str:
     return "-" if v is None else format(v, fmt)
 
 
-def report_markdown(metrics: dict, sim: Simulation, exp: Simulation | None) -> str:
+def _report_markdown(metrics: dict, sim: Simulation, exp: Simulation | None) -> str:
     """The claim-by-claim report."""
     cfg, m = metrics["config"], metrics["simulation"]
     lines = [

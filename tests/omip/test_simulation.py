@@ -9,7 +9,7 @@ from scipy.integrate import cumulative_simpson, solve_ivp
 from omip import artifacts
 from omip.loop import CONTROLLERS, PLANTS, param_layout, param_vector
 from omip.params import Initial, ParameterError, Params
-from omip.simulate import simulate, step_function
+from omip.simulation import simulate, step_function
 
 NAMES = artifacts.state_order("closed_loop")
 

@@ -32,14 +32,31 @@ STATUS = {0: "running", 1: "envelope", 2: "non-finite", 3: "step budget", 4: "gu
 
 @dataclass(frozen=True)
 class Event:
-    """Why and where a run stopped early."""
+    """Why and where a run stopped early.
+
+    Attributes
+    ----------
+    t : float
+        When [s].
+    kind : str
+        A value of :data:`STATUS`: ``"envelope"`` (the rod passed ``angle_limit``: a fall),
+        ``"non-finite"``, ``"step budget"``, ``"guard trip"`` or ``"step collapse"``.
+    state : dict
+        The closed-loop state there, by name.
+    """
 
     t: float
     kind: str  # a value of STATUS: "envelope" (the rod passed angle_limit: a fall) ...
     state: dict[str, float]
 
     def describe(self) -> str:
-        """One line: when, why, in which state, and what to do where something can be done."""
+        """One line: when, why, in which state, and what to do where something can be done.
+
+        Returns
+        -------
+        str
+            The description.
+        """
         what = {"envelope": "the rod left the envelope |alpha|, |beta| < angle_limit (fall)",
                 "non-finite": "the state or its rate became NaN or infinite",
                 "step budget": (f"the adaptive integrator used its {MAX_STEPS} steps; use a "
@@ -56,8 +73,29 @@ class Event:
 class Simulation:
     """Result of :func:`simulate`: time, states and signals on the step grid.
 
-    ``x[name]`` holds each closed-loop state, ``s[name]`` each signal of
-    :data:`omip.loop.SIGNALS`. After an :class:`Event`, the arrays end at the event.
+    After an :class:`Event`, the arrays end at the event.
+
+    Attributes
+    ----------
+    t : numpy.ndarray
+        Times [s].
+    x : dict
+        Each closed-loop state (manifest ``state_order['closed_loop']``) on ``t``.
+    s : dict
+        Each signal of :data:`omip.loop.SIGNALS` on ``t`` (the virtual experiment adds the
+        measured angles ``alpha_m``, ``beta_m``).
+    params : Params
+        The plant.
+    initial : Initial
+        The initial state.
+    plant : str
+        The plant (``"virtual"`` for the virtual experiment).
+    controller : str
+        The controller.
+    event : Event or None
+        Why the run stopped early; None when it completed.
+    meta : dict
+        Run options (method, tolerances, hardware ...).
     """
 
     t: np.ndarray
@@ -71,12 +109,18 @@ class Simulation:
     meta: dict = field(default_factory=dict)
 
     def final(self) -> dict[str, float]:
-        """The last state."""
+        """The last state.
+
+        Returns
+        -------
+        dict
+            State name to its last value.
+        """
         return {k: float(v[-1]) for k, v in self.x.items()}
 
 
 @cache
-def rhs_function(plant: str, controller: str, joint: bool = False) -> ca.Function:
+def _rhs_function(plant: str, controller: str, joint: bool = False) -> ca.Function:
     """The closed loop ``(z, P) -> (z', signals)``."""
     spec = LoopSpec(plant, controller, joint)
     z = ca.SX.sym("z", len(artifacts.state_order("closed_loop")))
@@ -86,7 +130,24 @@ def rhs_function(plant: str, controller: str, joint: bool = False) -> ca.Functio
 
 @cache
 def step_function(plant: str, controller: str, dt: float, joint: bool = False) -> ca.Function:
-    """One guarded RK4 step ``(z, P) -> (z_next, [signals; status])``."""
+    """One guarded RK4 step ``(z, P) -> (z_next, [signals; status])``.
+
+    Parameters
+    ----------
+    plant : str
+        One of :data:`omip.loop.PLANTS` (or ``"paper"``).
+    controller : str
+        One of :data:`omip.loop.CONTROLLERS`.
+    dt : float
+        The step [s].
+    joint : bool, optional
+        Use the jointly simplified closed loop.
+
+    Returns
+    -------
+    casadi.Function
+        The step.
+    """
     spec = LoopSpec(plant, controller, joint)
     n = len(artifacts.state_order("closed_loop"))
     z, P = ca.SX.sym("z", n), ca.SX.sym("P", param_layout().size)
@@ -101,7 +162,7 @@ def step_function(plant: str, controller: str, dt: float, joint: bool = False) -
 
 
 @cache
-def trajectory_function(plant: str, controller: str, dt: float, steps: int,
+def _trajectory_function(plant: str, controller: str, dt: float, steps: int,
                         joint: bool = False) -> ca.Function:
     """``steps`` guarded RK4 steps in one CasADi function (``mapaccum``)."""
     return step_function(plant, controller, dt, joint).mapaccum("omip_run", steps)
@@ -137,11 +198,11 @@ class _Buffered:
 
 @cache
 def _buffered_dopri(plant: str, controller: str, joint: bool) -> _Buffered:
-    return _Buffered(dopri_function(plant, controller, joint))
+    return _Buffered(_dopri_function(plant, controller, joint))
 
 
 @cache
-def dopri_function(plant: str, controller: str, joint: bool = False) -> ca.Function:
+def _dopri_function(plant: str, controller: str, joint: bool = False) -> ca.Function:
     """:data:`CHUNK` guarded Dormand-Prince steps, compiled (see :mod:`omip.jit`)."""
     spec = LoopSpec(plant, controller, joint)
     n = len(artifacts.state_order("closed_loop"))
@@ -160,7 +221,7 @@ def _dopri(plant: str, controller: str, joint: bool, z0: np.ndarray, P: list[flo
     ``progress(t)`` is called with the simulated time before each chunk of steps.
     """
     rtol, atol, h_max = tol
-    dz0, y0 = (np.asarray(a).ravel() for a in rhs_function(plant, controller, joint)(z0, P))
+    dz0, y0 = (np.asarray(a).ravel() for a in _rhs_function(plant, controller, joint)(z0, P))
     if not (np.all(np.isfinite(dz0)) and np.all(np.isfinite(y0))):  # guard t = 0 as well
         return np.zeros(1), z0[:, None], np.zeros((len(y0), 1)), 2
     w = np.concatenate([[0.0, min(1e-3, h_max), 0.0], z0, dz0])
@@ -213,9 +274,15 @@ def simulate(params: Params | None = None, initial: Initial | None = None, *,
     duration : float
         Simulated time [s], in the manifest's range of ``duration`` ([0.01, 3600]).
     method : {'dopri5', 'rk4'}
-        Adaptive Dormand-Prince 5(4) in compiled code (``rtol`` in [1e-13, 1e-3],
-        ``atol`` in [1e-15, 1e-3], step at most ``h_max`` in (0, 1] s), or fixed-step RK4
-        with step ``dt`` in (0, 0.01] s on a uniform grid (CasADi's virtual machine).
+        Adaptive Dormand-Prince 5(4) in compiled code, or fixed-step RK4 on a uniform grid
+        (CasADi's virtual machine).
+    rtol, atol : float
+        Relative and absolute tolerances of ``dopri5``, in [1e-13, 1e-3] and
+        [1e-15, 1e-3].
+    h_max : float
+        The largest ``dopri5`` step [s], in (0, 1].
+    dt : float
+        The ``rk4`` step [s], in (0, 0.01].
     saturate : bool
         Clip each wheel force at ``force_max``.
     controller_params : Params, optional
@@ -248,7 +315,7 @@ def simulate(params: Params | None = None, initial: Initial | None = None, *,
     z0 = np.array(initial.vector())
     if method == "rk4":
         steps = round(duration / dt)
-        Z, Y = (np.asarray(a) for a in trajectory_function(plant, controller, float(dt),
+        Z, Y = (np.asarray(a) for a in _trajectory_function(plant, controller, float(dt),
                                                             steps + 1, joint)(z0, P))
         t = dt * np.arange(steps + 1)
         states, sig, status = np.hstack([z0[:, None], Z[:, :steps]]), Y[:-1], Y[-1]
@@ -269,8 +336,27 @@ def assemble(t: np.ndarray, states: np.ndarray, signals: np.ndarray,
              signal_names: tuple[str, ...], last: int, code: int, **fields) -> Simulation:
     """A :class:`Simulation` ending at index ``last``, with the event ``code`` there.
 
-    ``code`` is a key of :data:`STATUS` (0: the run completed); ``fields`` are the remaining
-    :class:`Simulation` fields.
+    Parameters
+    ----------
+    t : numpy.ndarray
+        Times [s].
+    states : numpy.ndarray
+        (n_states, len(t)), in the closed-loop order.
+    signals : numpy.ndarray
+        (n_signals, len(t)).
+    signal_names : tuple of str
+        The names of the rows of ``signals``.
+    last : int
+        The index of the last valid sample.
+    code : int
+        A key of :data:`STATUS` (0: the run completed).
+    **fields
+        The remaining :class:`Simulation` fields.
+
+    Returns
+    -------
+    Simulation
+        The run.
     """
     names = artifacts.state_order("closed_loop")
     event = None

@@ -1,0 +1,16 @@
+"""The Sphinx documentation (user guide and API reference) builds with warnings as errors."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+
+def test_sphinx_builds_without_warnings(root, tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b",
+                           "html", str(root / "docs"), str(tmp_path / "html")],
+                          capture_output=True, text=True, check=False)
+    assert proc.returncode == 0, proc.stderr
+    index = (tmp_path / "html" / "api.html").read_text()
+    for name in ("omip.simulate", "omip.Params", "omip.closed_loop_iosys", "omip.reproduce"):
+        assert name in index, name
