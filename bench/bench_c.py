@@ -1,4 +1,4 @@
-"""Benchmarks of the generated C (issue 4 targets). Prints; asserts nothing.
+"""Benchmarks of the generated C, against their targets. Prints; asserts nothing.
 
 Run: ``.venv/bin/python bench/bench_c.py``. Measures, in one run (timings: the best of three
 runs of each harness, every column alike):
@@ -9,7 +9,7 @@ runs of each harness, every column alike):
   target: work memory + stack <= 512 B);
 * the planar closed-loop right-hand side (plant + adaptive controller): the generated, jointly
   simplified ``omip_closed_loop_planar`` against CasADi's code generation of the unsimplified
-  expressions (the issue's reference; target: <= 0.6x). The generated C takes sin and cos from
+  expressions (the reference; target: <= 0.6x). The generated C takes sin and cos from
   its own kernel (``derive/codegen/trig_kernel.py``), the reference from libm, so the simplification
   is also compared at equal trigonometry: the generated function built with libm
   (``-DOMIP_LIBM_TRIG``), and the reference built with the kernel. Beside them: the
@@ -165,7 +165,7 @@ def composed_closed_loop():
 
 
 def unsimplified_closed_loop():
-    """The closed loop from unsimplified SymPy expressions (the issue's reference): the
+    """The closed loop from unsimplified SymPy expressions (the reference): the
     plant's accelerations and the force law straight from ``sympy.solve`` of the derived
     free-body equations, the control law as designed, no simplification at all; CasADi gets
     them through ``derive.codegen.to_casadi`` (with its CSE)."""

@@ -1,4 +1,4 @@
-"""Benchmark of the Monte Carlo batch simulation (issue 6 target). Prints only.
+"""Benchmark of the Monte Carlo batch simulation. Prints only.
 
 Run: ``.venv/bin/python bench/bench_mc.py``. In one run, on the same scenarios (plant l, M, m
 within +-50 %, saturated wheels, Table 2 start, 10 s):

@@ -1,4 +1,4 @@
-"""Benchmark of the 20 s scenario through omip's Python API (issue 5 target). Prints only.
+"""Benchmark of the 20 s scenario through omip's Python API. Prints only.
 
 Run: ``.venv/bin/python bench/bench_sim.py``. In one run, side by side, the same closed loop
 (both planes, adaptive backstepping, three wheels, Tables 1-2, l^(0) = 0.5 m):

@@ -16,6 +16,7 @@ from pathlib import Path
 from matplotlib.figure import Figure
 
 from omip import robustness
+from omip.designs import LqrWeights, OuterLoop
 from omip.figures import plot_finite
 from omip.loop import CONTROLLERS
 from omip.metrics import run_metrics
@@ -139,8 +140,8 @@ def compare(out: Path | None = None, *, duration: float = 20.0, runs: int = 3000
     study = robustness.study(runs=runs, seed=seed, progress=progress)
     metrics = {"duration": duration, "scenarios": {k: v[0] for k, v in SCENARIOS.items()},
                "nominal": table, "robustness": study.summary(),
-               "lqr_weights": asdict(robustness.LqrWeights()),
-               "outer_loop": asdict(robustness.OuterLoop())}
+               "lqr_weights": asdict(LqrWeights()),
+               "outer_loop": asdict(OuterLoop())}
     if out is not None:
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)

@@ -14,7 +14,7 @@ from omip.simulation import Simulation
 __all__ = ["run_metrics", "settling_time", "summary_after"]
 
 SETTLE_ANGLE = 1e-3
-"""|alpha|, |beta| below this [rad] counts as settled (issue #6's definition)."""
+"""|alpha|, |beta| below this [rad] counts as settled (the comparison's definition)."""
 SETTLE_RATE = 1e-3
 """|e_b| below this [rad/s] counts as settled."""
 

@@ -32,13 +32,13 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from omip import artifacts, batch
-from omip.designs import LqrWeights, OuterLoop
 from omip.experiment import HARDWARE_SIGNALS, Hardware, sample_state
 from omip.iosys import controller_iosys, plant_iosys
 from omip.loop import CONTROLLERS, param_layout, param_vector
 from omip.params import Initial, Params
 
-__all__ = ["LqrWeights", "OuterLoop", "Study", "failure_interval", "monte_carlo", "study"]
+__all__ = ["Scenarios", "Study", "disk_margins", "draw_scenarios", "failure_interval",
+           "monte_carlo", "region_of_attraction", "run_noise", "study"]
 
 TS, DURATION, BATCH = 0.01, 10.0, 250
 FORCE_MAX = 2.0

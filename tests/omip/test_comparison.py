@@ -1,4 +1,4 @@
-"""`omip compare` and the robustness study (issue 6), on small Monte Carlo sizes."""
+"""`omip compare` and the robustness study, on small Monte Carlo sizes."""
 
 from __future__ import annotations
 

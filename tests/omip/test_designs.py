@@ -1,4 +1,4 @@
-"""LQR and the outer platform loop (issue 6): designs and their closed-loop effect."""
+"""LQR and the outer platform loop designs and their closed-loop effect."""
 
 from __future__ import annotations
 
