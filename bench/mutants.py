@@ -109,7 +109,7 @@ MUTANTS: tuple[Mutant, ...] = (
     M("verdict-system-one-way", "derive/verify/verdict.py",
       'for src, dst in (("derived", "printed"), ("printed", "derived")):',
       'for src, dst in (("printed", "derived"),):', VERDICTS),
-    M("zero-test-tolerance", "derive/symbolic/zero_test.py", "ZERO_TOL = sp.Float(10) ** -35",
+    M("zero-test-tolerance", "derive/symbolic/exact_zero.py", "ZERO_TOL = sp.Float(10) ** -35",
       "ZERO_TOL = sp.Float(10) ** 3", VERDICTS + PAPER),
     M("eq2-sign-unchecked", "derive/verify/checks_model.py",
       "if not same_sign(val, derived)), None)", "if False), None)", VERDICTS),

@@ -122,7 +122,7 @@ def closed_loop_lyapunov() -> dict[str, sp.Expr]:
 
     The plant is the model's ``alpha''(F)`` (Eq. 24, derived), driven by the force of the
     derived inverse (Eq. 29) with ``u`` from the control law; ``l^`` follows the update law.
-    Both residuals (returned as built; ``zero_test.zero_check`` decides them) should be
+    Both residuals (returned as built; ``exact_zero.zero_check`` decides them) should be
     identically zero for every ``x_r(t)``.
     """
     des = derive()

@@ -14,8 +14,8 @@ import sympy as sp
 
 from derive.model import planar
 from derive.model import symbols as S
+from derive.symbolic.exact_zero import is_zero
 from derive.symbolic.tidy import trig_cancel
-from derive.symbolic.zero_test import is_zero
 
 
 @dataclass(frozen=True)

@@ -47,7 +47,7 @@ def reduction_residual(plane: str = "xz", general: bool = True) -> sp.Matrix:
     both frictions stay symbolic (``I, c, k``) in both models; otherwise both use assumption
     (3). Since the mass matrix is invertible, a zero residual means the 3-D accelerations are
     exactly the planar ones, with the other plane's accelerations 0. Returned unsimplified;
-    ``zero_test.zero_check`` decides it.
+    ``exact_zero.zero_check`` decides it.
     """
     other_angle, other_coord, other_force = OTHER_PLANE[plane]
     mdl = coupled.derive() if general else coupled.derive().subs(PAPER)

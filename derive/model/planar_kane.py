@@ -56,5 +56,5 @@ def derive_accelerations(plane: str = "xz") -> dict:
     kane.kanes_equations([cart, rod_body], loads)
     udot = kane.mass_matrix.LUsolve(kane.forcing)
     back = {u_s: s.diff(S.t), u_a: ang.diff(S.t)}
-    # unsimplified: the comparison with Newton-Euler is decided by zero_test.is_zero
+    # unsimplified: the comparison with Newton-Euler is decided by exact_zero.is_zero
     return {s.diff(S.t, 2): udot[0].subs(back), ang.diff(S.t, 2): udot[1].subs(back)}

@@ -2,6 +2,6 @@
 
 The lowest layer of the generator: it knows nothing about the robot. ``circle`` replaces
 sine and cosine by variables on the unit circle, ``radicals`` eliminates square roots,
-``zero_test`` decides whether an expression is identically zero, ``series`` truncates
+``exact_zero`` decides whether an expression is identically zero, ``series`` truncates
 power series and ``tidy`` rewrites expressions before code generation.
 """

@@ -1,6 +1,6 @@
 """Sines and cosines of the angles as polynomial variables, with ``s^2 + c^2 = 1``.
 
-Shared by the exact zero test (:mod:`derive.symbolic.zero_test`), the radicals
+Shared by the exact zero test (:mod:`derive.symbolic.exact_zero`), the radicals
 (:mod:`derive.symbolic.radicals`) and the rewrites before code generation
 (:mod:`derive.symbolic.tidy`).
 """

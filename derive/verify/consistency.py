@@ -14,7 +14,7 @@ import sympy as sp
 
 from derive.model import decoupling, linearize, planar, planar_kane, wheels
 from derive.model import symbols as S
-from derive.symbolic.zero_test import zero_check
+from derive.symbolic.exact_zero import zero_check
 
 
 @dataclass(frozen=True)

@@ -26,7 +26,7 @@ INTRO = (
     "other); `derive/verify/verdict.py` states what each kind of verdict claims. "
     "\"reduces to 0\" is an exact decision: with sin and cos of each angle as new "
     "variables, the numerator of the rational form is divided by sin^2 + cos^2 - 1 "
-    "(`derive/symbolic/zero_test.py`; a square root sqrt(G) becomes a variable w with w^2 = G, "
+    "(`derive/symbolic/exact_zero.py`; a square root sqrt(G) becomes a variable w with w^2 = G, "
     "which "
     "holds on the model's domain |alpha|, |beta| < pi/2, `derive/symbolic/radicals.py`); "
     "\"zero at N random points\" is a 50-digit evaluation, reported where the exact "

@@ -12,7 +12,7 @@ from derive.control import drift
 from derive.model import linearize
 from derive.model import scenario as SC
 from derive.model import symbols as S
-from derive.symbolic.zero_test import zero_check
+from derive.symbolic.exact_zero import zero_check
 
 
 def _gains_text() -> str:

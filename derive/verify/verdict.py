@@ -7,7 +7,7 @@ residual are everything in it that is not a model constant
 (:data:`derive.model.symbols.PARAMETERS`): coordinates, rates, accelerations, forces,
 reactions, inputs, wheel forces, sensor voltages, controller signals. Every identity below
 is decided by the project's zero test
-(:func:`derive.symbolic.zero_test.zero_check`), which says how it decided: "reduces to 0" is an
+(:func:`derive.symbolic.exact_zero.zero_check`), which says how it decided: "reduces to 0" is an
 exact reduction; otherwise it reports the 50-digit evaluation it used (never a proof).
 
 *holds exactly*
@@ -54,8 +54,8 @@ import sympy as sp
 
 from derive.model import symbols as S
 from derive.model import wheels
+from derive.symbolic.exact_zero import ZeroCheck, is_zero, surely_nonzero, to_plain, zero_check
 from derive.symbolic.series import taylor
-from derive.symbolic.zero_test import ZeroCheck, is_zero, surely_nonzero, to_plain, zero_check
 
 
 class Kind(Enum):

@@ -81,7 +81,7 @@ def test_an_upward_or_sideways_import_is_reported(module, source):
 @pytest.mark.parametrize(("module", "source"), [
     ("derive.control.drift", "from derive.model import planar\nfrom derive.control import FL\n"),
     ("derive.generate", "from derive.verify import report\nfrom derive.codegen import golden\n"),
-    ("derive.verify.report", "from derive.symbolic.zero_test import zero_check\n"),
+    ("derive.verify.report", "from derive.symbolic.exact_zero import zero_check\n"),
 ])
 def test_a_downward_import_is_allowed(module, source):
     assert not violations(module, source)

@@ -14,7 +14,7 @@ from derive.control import feedback_linearization as FL
 from derive.model import coupled, linearize, planar
 from derive.model import scenario as SC
 from derive.model import symbols as S
-from derive.symbolic.zero_test import trig_reduce, zero_check
+from derive.symbolic.exact_zero import trig_reduce, zero_check
 
 
 @pytest.mark.parametrize("name", ["V2", "V3"])

@@ -14,7 +14,7 @@ import sympy as sp
 from derive.codegen import casadi_functions as CF
 from derive.control.closed_loop import planar_closed_loop
 from derive.model import symbols as S
-from derive.symbolic.zero_test import zero_check
+from derive.symbolic.exact_zero import zero_check
 
 
 def _composition(full: bool):
@@ -74,7 +74,7 @@ def test_staged_definitions_expand_to_the_closed_loop():
 def test_staged_controller_is_the_designed_law():
     """The generators' staged adaptive law equals the law built directly from the design."""
     from derive.control.closed_loop import staged_controller  # noqa: PLC0415
-    from derive.symbolic.zero_test import trig_reduce  # noqa: PLC0415
+    from derive.symbolic.exact_zero import trig_reduce  # noqa: PLC0415
 
     exprs, state, ref = CF.backstepping_expressions()
     st = staged_controller()

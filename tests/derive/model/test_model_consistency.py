@@ -9,7 +9,7 @@ import sympy as sp
 from derive.model import coupled, decoupling, geometry, linearize
 from derive.model import scenario as SC
 from derive.model import symbols as S
-from derive.symbolic.zero_test import is_zero
+from derive.symbolic.exact_zero import is_zero
 from derive.verify import consistency
 
 

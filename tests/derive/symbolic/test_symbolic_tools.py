@@ -8,9 +8,9 @@ import sympy as sp
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from derive.symbolic.exact_zero import is_zero, trig_reduce, zero_check
 from derive.symbolic.series import taylor
 from derive.symbolic.tidy import tidy, trig_cancel
-from derive.symbolic.zero_test import is_zero, trig_reduce, zero_check
 
 a, b, x, y = sp.symbols("a b x y", real=True)
 M, m = sp.symbols("M m", positive=True)

@@ -11,7 +11,7 @@ import sympy as sp
 
 from derive.model import geometry, sensor, wheels
 from derive.model import symbols as S
-from derive.symbolic.zero_test import is_zero
+from derive.symbolic.exact_zero import is_zero
 from derive.verify import checks_control, paper
 from derive.verify.checks_model import CHECKS
 from derive.verify.verdict import Kind
