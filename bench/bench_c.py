@@ -38,7 +38,7 @@ HARNESS = r"""
 static double now(void) { struct timespec ts; clock_gettime(CLOCK_MONOTONIC, &ts);
                           return ts.tv_sec + 1e-9 * ts.tv_nsec; }
 int main(void) {
-    const omip_params p = {0.5, 0.1, 9.81, 5.0, 5.0, 2.0, 0.05, 2.0, 1.2, 50.0};
+    const omip_params p = {@C_PARAMS@};
     omip_reference r = {{0.0, 0.0, 0.0}, {0.0, 0.0, 0.0}};
     omip_state s = {0.2, 0.0, 0.1, 0.0, 0.3, 0.3};
     omip_command c;
@@ -46,7 +46,7 @@ int main(void) {
     volatile double sink = 0.0;
     double t0, t1, t2;
     long i;
-    omip_real in[3], out[4], pb[6] = {0.5, 0.1, 9.81, 5.0, 5.0, 2.0};
+    omip_real in[3], out[4], pb[6] = {@P_BACKSTEPPING@};
     t0 = now();
     for (i = 0; i < n; ++i) {
         s.alpha = 0.2 + 1e-9 * (double)(i & 1023);
@@ -85,7 +85,7 @@ static double now(void) { struct timespec ts; clock_gettime(CLOCK_MONOTONIC, &ts
 int main(void) {
     const long n = 5000000;
     double s[5] = {0.0, 0.2, 0.0, 0.0, 0.5}, r[3] = {0.0, 0.0, 0.0};
-    const double p[7] = {0.5, 0.1, 0.3, 9.81, 5.0, 5.0, 2.0};
+    const double p[7] = {@P_CLOSED_LOOP@};
     double ds[5], out[3], w[400], F, xe, eb;
     long long int iw[10];
     const double *arg[3];
@@ -135,6 +135,21 @@ void trig_only(const double s[5], const double r[3], const double p[7], double d
     ds[3] = sin(s[1]); out[0] = cos(s[1]);
 }
 """
+
+
+def _with_values(source: str) -> str:
+    """Table 1 and the documented limits, from the manifest, in the C harness."""
+    from derive.codegen.c_library import PARAMS_FIELDS  # noqa: PLC0415
+    from omip.params import Params  # noqa: PLC0415
+
+    paper = Params.paper()
+
+    def c(values: list[float]) -> str:
+        return ", ".join(repr(float(v)) for v in values)
+
+    return (source.replace("@C_PARAMS@", c([paper.value(k) for _, k, _ in PARAMS_FIELDS]))
+            .replace("@P_BACKSTEPPING@", c(paper.port_vector("backstepping")))
+            .replace("@P_CLOSED_LOOP@", c(paper.port_vector("closed_loop_planar"))))
 
 
 def _harness_c(fun, directory: Path) -> Path:
@@ -265,7 +280,7 @@ def main() -> int:
     """Run the measurements and print them."""
     with tempfile.TemporaryDirectory() as tmp:
         t = Path(tmp)
-        (t / "bench.c").write_text(HARNESS)
+        (t / "bench.c").write_text(_with_values(HARNESS))
         exe = t / "bench"
         _run(["gcc", "-std=c99", "-O2", "-I", str(CDIR), str(t / "bench.c"),
               str(CDIR / "omip_model.c"), str(CDIR / "omip_controller.c"), "-lm",
@@ -274,7 +289,7 @@ def main() -> int:
         print(f"omip_control_step: {step_ns:.1f} ns/call (target <= 80 ns); one plane's "
               f"omip_backstepping alone: {bs_ns:.1f} ns; ratio {step_ns / bs_ns:.2f}")
 
-        (t / "cl.c").write_text(CL_HARNESS)
+        (t / "cl.c").write_text(_with_values(CL_HARNESS))
         (t / "floor.c").write_text(FLOOR)
         (t / "libm.c").write_text(libm_closed_loop_c())
         raw_c = _harness_c(unsimplified_closed_loop(), t)

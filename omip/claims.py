@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from omip.loop import CONTROLLER_TABLE
 from omip.metrics import SETTLE_ANGLE, SETTLE_RATE, settling_time, summary_after
 from omip.simulation import Simulation
 
@@ -178,7 +179,7 @@ def lhat0_for(sweep: list[dict], plane: str, target: float) -> float | None:
     sweep : list of dict
         Runs over l^(0), each with ``lhat0`` and the final estimates.
     plane : str
-        ``"x"`` or ``"y"``.
+        ``"xz"`` or ``"yz"``.
     target : float
         The final estimate wanted [m].
 
@@ -223,7 +224,7 @@ def evaluate(sim: Simulation, experiment: Simulation | None,
                        f"max |F_i| for t >= {CONVERGE_BY:g} s: {_fmt(late, 'N')}",
                        {"max_wheel_force_late": late}))
     lx, ly = _final_lhat(sim)
-    if not sim.controller.startswith("adaptive"):
+    if not CONTROLLER_TABLE[sim.controller].adaptive:
         out.append(Finding(by["lhat_simulation"], None,
                            f"{sim.controller} has no estimate l^", {}))
         return out + _experiment_findings(by, sim, experiment)

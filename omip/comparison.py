@@ -18,7 +18,7 @@ from matplotlib.figure import Figure
 from omip import robustness
 from omip.designs import LqrWeights, OuterLoop
 from omip.figures import plot_finite
-from omip.loop import CONTROLLERS
+from omip.loop import CONTROLLER_TABLE, CONTROLLERS
 from omip.metrics import run_metrics
 from omip.params import Initial, Params
 from omip.simulation import Simulation, simulate
@@ -57,7 +57,7 @@ def _row(controller: str, sim: Simulation) -> dict:
         "platform_displacement": m["platform_displacement"],
         "final_speed": m["final_speed"],
         "final_lhat": ([planes["xz"]["final_lhat"], planes["yz"]["final_lhat"]]
-                       if controller.startswith("adaptive") else None),
+                       if CONTROLLER_TABLE[controller].adaptive else None),
         "event": m["event"],
     }
 

@@ -18,6 +18,7 @@ from omip import artifacts
 from omip.claims import evaluate
 from omip.experiment import Hardware, run_experiment
 from omip.figures import write_figures
+from omip.loop import CONTROLLER_TABLE
 from omip.metrics import run_metrics
 from omip.params import Initial, Params
 from omip.simulation import Simulation, simulate
@@ -82,7 +83,7 @@ def reproduce(out: Path | None = None, params: Params | None = None,
     initial = initial or Initial.paper()
     sim = simulate(params, initial, plant=plant, controller=controller, duration=duration,
                    progress=lambda t: progress("simulation", t / duration))
-    adaptive = controller.startswith("adaptive")
+    adaptive = CONTROLLER_TABLE[controller].adaptive
     sweep = _sweep(params, initial, plant, duration, progress) if adaptive else []
     if experiment:
         progress("virtual experiment", 0.0)

@@ -14,6 +14,7 @@ from derive.codegen import c_library
 from derive.codegen.c_library import STRICT_CFLAGS
 from derive.model import scenario as SC
 from tests.derive.codegen.c_api import Params, State, control_step
+from tests.values import c_fields
 
 HERE = Path(__file__).resolve().parent
 
@@ -76,8 +77,7 @@ def test_fuzz_under_sanitizers(root, tmp_path, precision):
     _fuzz(_build(root, tmp_path, [*SANITIZE, *precision], "fuzz_asan"), 200_000, 11)
 
 
-NOMINAL = {"M": 0.5, "m": 0.1, "g": 9.81, "K1": 5.0, "K2": 5.0, "lambda": 2.0, "l_min": 0.05,
-           "l_max": 2.0, "angle_limit": 1.2, "force_max": 50.0}
+NOMINAL = c_fields()
 
 
 @pytest.fixture(scope="module")

@@ -15,12 +15,13 @@ from hypothesis import strategies as st
 
 from derive.codegen.c_library import STRICT_CFLAGS
 from tests.derive.codegen.c_api import Params, State, control_step
+from tests.values import c_fields, paper_port
 
 HERE = Path(__file__).resolve().parent
 
 STRICT = list(STRICT_CFLAGS)
 RNG = np.random.default_rng(46)
-P_PLANAR = np.array([0.5, 0.1, 0.3, 9.81])
+P_PLANAR = paper_port("planar_dynamics")
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
 
@@ -82,7 +83,7 @@ def test_omip_dynamics_equal_casadi(lib, root):
     f = lib.omip_dynamics
     f.restype = None
     f.argtypes = [ctypes.POINTER(ctypes.c_double)] * 5
-    p = np.array([0.5, 0.1, 0.3, 9.81, 0.003, 0.01, 0.05])
+    p = paper_port("omip_dynamics", I=0.003, c=0.01, k=0.05)
     out = np.empty(4)
     for _ in range(5000):
         q = np.r_[RNG.uniform(-2, 2, 2), RNG.uniform(-1.4, 1.4, 2)]
@@ -93,7 +94,7 @@ def test_omip_dynamics_equal_casadi(lib, root):
         assert np.allclose(out, want, rtol=1e-9, atol=1e-9)
 
 
-PARAMS = Params(0.5, 0.1, 9.81, 5.0, 5.0, 2.0, 0.05, 2.0, 1.2, 50.0)
+PARAMS = Params(**c_fields())
 HALF_PI = np.pi / 2
 BAD = [HALF_PI, -HALF_PI, np.nextafter(HALF_PI, 4), np.nextafter(HALF_PI, 0),
        -np.nextafter(HALF_PI, 4), float(np.float32(HALF_PI)), np.nan, np.inf, -np.inf, 1e300]
@@ -120,7 +121,7 @@ def test_fault_injection_gives_fault_and_finite_command(lib, field, value):
 
 
 def test_saturation_and_projection(lib):
-    tight = Params(0.5, 0.1, 9.81, 5.0, 5.0, 2.0, 0.05, 2.0, 1.2, 5.0)
+    tight = Params(**c_fields(force_max=5.0))
     status, values = _step(lib, State(1.0, 5.0, 0.5, 0.0, 0.3, 0.3), params=tight)
     assert status == 4  # OMIP_FAULT_SATURATED
     assert max(abs(v) for v in values[2:5]) == pytest.approx(5.0)
@@ -132,7 +133,7 @@ def test_saturation_and_projection(lib):
 
 
 def test_bad_parameters_fault(lib):
-    bad = Params(0.5, 0.1, 9.81, 5.0, 5.0, 2.0, 0.05, 2.0, HALF_PI, 50.0)  # limit > 1.5
+    bad = Params(**{**c_fields(), "angle_limit": HALF_PI})  # limit > 1.5
     status, values = _step(lib, State(0.1, 0.0, 0.0, 0.0, 0.3, 0.3), params=bad)
     assert status == 8
     assert values[:5] == [0.0] * 5
@@ -225,7 +226,7 @@ def test_backstepping_c_equals_casadi_hypothesis(lib, root, alpha, alphadot, lha
     f.restype = None
     f.argtypes = [ctypes.POINTER(ctypes.c_double)] * 4
     s, r = np.array([alpha, alphadot, lhat]), np.array([r0, r1, r2])
-    p = np.array([0.5, 0.1, 9.81, 5.0, 5.0, 2.0])
+    p = paper_port("backstepping")
     out = np.empty(4)
     f(_ptr(s), _ptr(r), _ptr(p), _ptr(out))
     want = np.array([float(v) for v in fun(s, r, p)])

@@ -14,12 +14,13 @@ from derive.codegen import casadi_functions as CF
 from derive.model import coupled, linearize, planar, wheels
 from derive.model import scenario as SC
 from derive.model import symbols as S
+from tests.values import paper_port
 
 HERE = Path(__file__).resolve().parent
 
 RNG = np.random.default_rng(20121)
 TABLE1 = {kk: float(v) for kk, v in SC.table1().items()}
-P_PLANAR = [TABLE1[S.M], TABLE1[S.m], TABLE1[S.l], TABLE1[S.g]]
+P_PLANAR = [TABLE1[s] for s in CF.PLANAR_P]
 
 
 @pytest.fixture(scope="module")
@@ -114,10 +115,9 @@ def test_wheel_maps_are_inverse(load):
 
 def test_backstepping_equals_sympy(load):
     exprs, state, ref = CF.backstepping_expressions()
-    params = (S.M, S.m, S.g, S.K1, S.K2, S.lam)
-    f_ref = sp.lambdify((state, ref, params), exprs, "numpy")
+    f_ref = sp.lambdify((state, ref, CF.CONTROL_P), exprs, "numpy")
     fun = load("backstepping")
-    p = [0.5, 0.1, 9.81, 5.0, 5.0, 2.0]
+    p = list(paper_port("backstepping"))
     for _ in range(300):
         s = [RNG.uniform(-1.4, 1.4), RNG.uniform(-3, 3), RNG.uniform(0.05, 1.0)]
         r = RNG.uniform(-0.5, 0.5, size=3)

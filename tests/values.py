@@ -1,0 +1,24 @@
+"""The paper's values as the tests use them: read from the manifest, never retyped.
+
+Port vectors come in the order of the generated functions' ports (their element names), the
+C struct in the order of ``omip_params``'s fields.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from omip.params import Params
+
+
+def paper_port(function_name: str, **overrides: float) -> np.ndarray:
+    """The parameter port of a generated function at Table 1 (with ``overrides``)."""
+    return np.array(Params.paper(**overrides).port_vector(function_name))
+
+
+def c_fields(**overrides: float) -> dict[str, float]:
+    """``omip_params``'s fields at Table 1 and the documented limits (with ``overrides``)."""
+    from derive.codegen.c_library import PARAMS_FIELDS  # noqa: PLC0415 - the C tests only
+
+    paper = Params.paper(**overrides)
+    return {field: paper.value(key) for field, key, _ in PARAMS_FIELDS}
