@@ -189,6 +189,7 @@ def param_vector(params: Params, *, saturate: bool = False,
         The per-axis LQR gain; by default :func:`omip.designs.lqr_gain` of the controller's
         model, designed only when ``controller`` is ``"lqr"`` (zeros otherwise, where it is
         unused), so a design that fails for extreme parameters cannot stop another run.
+        Four gains, :data:`LQR_GAINS`.
     controller : str, optional
         The controller the vector is for (see :data:`CONTROLLERS`).
 
@@ -200,6 +201,9 @@ def param_vector(params: Params, *, saturate: bool = False,
     c = controller_params or params
     if lqr is None:
         lqr = lqr_gain(c) if controller == "lqr" else [0.0] * len(LQR_GAINS)
+    if len(lqr) != len(LQR_GAINS):
+        raise ParameterError(f"lqr has {len(lqr)} gains; it needs {len(LQR_GAINS)} "
+                             f"({', '.join(LQR_GAINS)})")
     layout = param_layout()
     groups = {"plant": params.port_vector("omip_dynamics"),
               "model": c.port_vector("backstepping"),
@@ -208,30 +212,22 @@ def param_vector(params: Params, *, saturate: bool = False,
               "angle_limit": [params.angle_limit],
               "outer": [getattr(outer or OuterLoop(), f.name) for f in fields(OuterLoop)],
               "lqr": [float(v) for v in lqr]}
-    vector = [v for name, _ in layout.groups for v in groups[name]]
-    assert len(vector) == layout.size
-    return vector
+    return [v for name, _ in layout.groups for v in groups[name]]
 
 
 _AXES = (("x", "alpha", "xdot", "alphadot", "lhat_x", "ref_x", "refdot_x"),
          ("y", "beta", "ydot", "betadot", "lhat_y", "ref_y", "refdot_y"))
 
 
-def _port(P: ca.SX, function_name: str) -> ca.SX:
+def _port(P: ca.SX, function_name: str, groups: tuple[str, ...] = ("model", "plant")) -> ca.SX:
     """The parameter port of a generated function, taken from ``P`` by element name.
 
-    Each element comes from the controller's model where the model has it, else from the
-    plant (the joint closed loop's ``l``).
+    Each element comes from the first of ``groups`` that has it: by default the controller's
+    model, else the plant (the joint closed loop's ``l``).
     """
     layout = param_layout()
-    model = dict(layout.groups)["model"]
-    return ca.vertcat(*(P[layout.index("model" if n in model else "plant", n)]
-                        for n in artifacts.elements(function_name, "p")))
-
-
-def _plant_port(P: ca.SX, function_name: str) -> ca.SX:
-    layout = param_layout()
-    return ca.vertcat(*(P[layout.index("plant", n)]
+    have = dict(layout.groups)
+    return ca.vertcat(*(P[layout.index(next(g for g in groups if n in have[g]), n)]
                         for n in artifacts.elements(function_name, "p")))
 
 
@@ -333,7 +329,7 @@ class LoopSpec:
             return artifacts.function("omip_dynamics")(q, dq, force, pp)
         if self.plant == "paper":  # Eqs. 12-13 only: I, c, k are taken as zero
             planar, pp = (artifacts.function("planar_dynamics"),
-                          _plant_port(P, "planar_dynamics"))
+                          _port(P, "planar_dynamics", ("plant",)))
         else:
             planar = artifacts.function("planar_dynamics_full")
         out = [planar(ca.vertcat(q[k], q[2 + k]), ca.vertcat(dq[k], dq[2 + k]), force[k], pp)

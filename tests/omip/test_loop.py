@@ -16,7 +16,7 @@ from omip.loop import (
     param_layout,
     param_vector,
 )
-from omip.params import Params
+from omip.params import ParameterError, Params
 
 
 def _P(**slots: float) -> ca.DM:
@@ -90,3 +90,8 @@ def test_the_controller_table_describes_every_controller():
     joint = {n for n in CONTROLLERS if joint_applies(paper, None, "decoupled", False, n)}
     assert joint == {"backstepping", "adaptive", "adaptive-projection"}
     assert not joint_applies(paper.with_(c=1e-3), None, "decoupled", False, "adaptive")
+
+
+def test_a_wrong_number_of_lqr_gains_is_a_parameter_error():
+    with pytest.raises(ParameterError, match="lqr has 3 gains; it needs 4"):
+        param_vector(Params.paper(), lqr=[1.0, 2.0, 3.0])
