@@ -11,7 +11,7 @@ Signal names come from the manifest (``state_order``)::
                 inputs  F_x, F_y                     outputs  the states
     controller  states  lhat_x, lhat_y, ref_x, refdot_x, ref_y, refdot_y
                 inputs  the plant states          outputs F_x, F_y
-    closed loop states  the closed-loop order (plant, then lhat_x, lhat_y)
+    closed loop states  the closed-loop order: the plant's 8, then the controller's 6 (14)
                 inputs  d_x, d_y (force disturbances)  outputs  states, F_x, F_y
 """
 

@@ -53,3 +53,11 @@ def test_closed_loop_recovers_from_a_force_disturbance():
     alpha = res.outputs[list(loop.output_labels).index("alpha")]
     assert np.all(np.isfinite(res.outputs))
     assert abs(alpha[-1]) < 1e-2 < np.max(np.abs(alpha[(T > 1) & (T < 1.5)]))
+
+
+def test_the_closed_loop_has_the_manifests_fourteen_states():
+    loop = closed_loop_iosys(controller="lqr")
+    order = artifacts.state_order("closed_loop")
+    assert loop.nstates == len(order) == 14
+    assert list(loop.state_labels) == list(order)
+    assert list(loop.input_labels) == ["d_x", "d_y"]
