@@ -95,3 +95,19 @@ def test_the_controller_table_describes_every_controller():
 def test_a_wrong_number_of_lqr_gains_is_a_parameter_error():
     with pytest.raises(ParameterError, match="lqr has 3 gains; it needs 4"):
         param_vector(Params.paper(), lqr=[1.0, 2.0, 3.0])
+
+
+def test_the_controller_uses_its_own_model_not_the_plants():
+    plant, ctrl = Params.paper(), Params.paper(M=0.8, m=0.2, g=9.7, K1=4.0)
+    P = ca.DM(param_vector(plant, controller_params=ctrl, controller="backstepping"))
+    order = artifacts.state_order("closed_loop")
+    z = ca.DM([{"alpha": 0.2, "beta": -0.1, "alphadot": 0.3}.get(n, 0.0) for n in order])
+    angles, rates = ca.DM([0.2, -0.1]), ca.DM([0.3, 0.0])
+    force, _, _ = LoopSpec("decoupled", "backstepping").control(z, angles, rates, P)
+    law = artifacts.function("backstepping")
+    for k in (0, 1):
+        s = ca.DM([float(angles[k]), float(rates[k]), ctrl.l])
+        want = float(law(s, ca.DM.zeros(3), ctrl.port_vector("backstepping"))[0])
+        plant_law = float(law(s, ca.DM.zeros(3), plant.port_vector("backstepping"))[0])
+        assert float(force[k]) == want
+        assert want != plant_law
