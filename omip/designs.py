@@ -159,7 +159,7 @@ def lqr_gain(params: Params, weights: LqrWeights | None = None) -> np.ndarray:
     """
     # the cache key keeps only what the linearization reads
     names = artifacts.elements("linearization_planar", "p")
-    key = Params.paper(**{"lam" if n == "lambda" else n: params.value(n) for n in names})
+    key = Params.paper(**{Params.field(n): params.value(n) for n in names})
     return np.array(_gain(key, weights or LqrWeights()))
 
 

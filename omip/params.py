@@ -197,8 +197,7 @@ class Params:
             For an unknown field or a value outside its range.
         """
         tab = {k: v["value"] for k, v in artifacts.scenario()["parameters"].items()}
-        base = {"M": tab["M"], "m": tab["m"], "l": tab["l"], "L": tab["L"], "g": tab["g"],
-                "lam": tab["lambda"], "K1": tab["K1"], "K2": tab["K2"],
+        base = {**{cls.field(k): v for k, v in tab.items()},  # Table 1, by the manifest
                 **{k: _choice(k) for k in ("l_min", "l_max", "angle_limit", "force_max")}}
         unknown = set(overrides) - {f.name for f in fields(cls)}
         if unknown:
@@ -234,7 +233,23 @@ class Params:
         float
             The field's value.
         """
-        return getattr(self, "lam" if name == "lambda" else name)
+        return getattr(self, self.field(name))
+
+    @staticmethod
+    def field(name: str) -> str:
+        """The field that holds the generated functions' parameter ``name``.
+
+        Parameters
+        ----------
+        name : str
+            A symbol name of the manifest.
+
+        Returns
+        -------
+        str
+            The field's name: ``"lam"`` for ``"lambda"`` (a Python keyword), else ``name``.
+        """
+        return "lam" if name == "lambda" else name
 
     def port_vector(self, function_name: str) -> list[float]:
         """The parameter port ``p`` of a generated function, in its manifest order.
