@@ -4,13 +4,15 @@ Run: ``.venv/bin/python bench/bench_sim.py``. In one run, side by side, the same
 (both planes, adaptive backstepping, three wheels, Tables 1-2, l^(0) = 0.5 m):
 
 * ``omip.simulation.simulate``: adaptive Dormand-Prince 5(4), rtol 1e-9, compiled with gcc
-  (a handful of calls of a 32-step chunk), and its fixed-step RK4 (1 ms, one mapaccum call);
+  (the whole run in one call of a C loop; the time of that call and the Python around it
+  are printed, beside the older chunked path), and its fixed-step RK4 (1 ms, one mapaccum
+  call);
 * scipy ``solve_ivp`` (RK45) on a right-hand side lambdified from the SymPy derivation;
 * one CasADi ``cvodes`` integrator call on the same CasADi right-hand side (rtol 1e-9, the
   same output count as omip's adaptive run).
 
 Each method's final state is compared with a tight reference (DOP853, rtol 1e-12); the
-target is >= 20x solve_ivp and >= 2x cvodes with every final state within 1e-6.
+targets are >= 300x solve_ivp and >= 10x cvodes with every final state within 1e-6.
 """
 
 from __future__ import annotations
@@ -83,6 +85,21 @@ def main() -> None:
     t_rk4, sim4 = best_of(lambda: simulate(params, ini, method="rk4"), repeat=3)
     e_rk4 = np.max(np.abs(np.array([sim4.x[n][-1] for n in NAMES]) - ref))
 
+    # where the time of one adaptive run goes: the compiled call itself, the rest is Python
+    from omip import simulation  # noqa: PLC0415
+
+    driver = simulation._run_driver("decoupled", "adaptive", sim.meta["rhs"] == "joint")
+    z_0 = np.array(ini.vector())
+    dz_0 = np.asarray(simulation._rhs_function("decoupled", "adaptive", True)(z_0, p)[0]).ravel()
+    w_0 = np.concatenate([[0.0, 1e-3, 0.0], z_0, dz_0])
+    Q = np.array([DURATION, 1e-9, 1e-11, 0.5])
+    p_np = np.asarray(p, dtype=float)
+    t_call, _ = best_of(lambda: driver(w_0.copy(), Q, p_np, simulation.RUN_CAPACITY,
+                                       simulation.MAX_STEPS))
+    t_chunk, _ = best_of(lambda: simulation._dopri("decoupled", "adaptive", True, z_0, p,
+                                                   DURATION, (1e-9, 1e-11, 0.5),
+                                                   chunked=True))
+
     rhs = lambdified_rhs(params)
     t_ivp, sol = best_of(lambda: solve_ivp(rhs, (0, DURATION), z0, rtol=1e-9, atol=1e-11,
                                            t_eval=np.linspace(0, DURATION, 2001)), repeat=2)
@@ -102,8 +119,11 @@ def main() -> None:
           f"final-state error {e_ivp:.1e}")
     print(f"CasADi cvodes, one call ({len(sim.t)} outputs):     {t_cv * 1e3:8.2f} ms, "
           f"final-state error {e_cv:.1e}")
-    print(f"ratio solve_ivp / omip = {t_ivp / t_omip:5.1f}x (target >= 20x)")
-    print(f"ratio cvodes / omip    = {t_cv / t_omip:5.1f}x (target >= 2x)")
+    print(f"  of which the one compiled call {t_call * 1e3:.3f} ms; Python around it "
+          f"{(t_omip - t_call) * 1e3:.3f} ms ({(t_omip - t_call) / t_omip:.0%}); the chunked "
+          f"path (32 attempts per call) {t_chunk * 1e3:.3f} ms for the same steps")
+    print(f"ratio solve_ivp / omip = {t_ivp / t_omip:5.1f}x (target >= 300x)")
+    print(f"ratio cvodes / omip    = {t_cv / t_omip:5.1f}x (target >= 10x)")
     ok = max(e_omip, e_rk4, e_ivp, e_cv) < 1e-6
     print(f"all final states within 1e-6 of the DOP853 reference: {ok}")
 

@@ -2,8 +2,8 @@
 
 :func:`dopri_step` is one attempted adaptive step (error per unit step in the RMS norm,
 ``rtol``/``atol``, step bounded by ``h_max``, FSAL), frozen once ``t`` reaches the end or
-the state leaves the envelope; :mod:`omip.simulation` runs many of them per call, chunk by
-chunk until the run is done: a handful of calls per run, never one per step.
+the state leaves the envelope; :mod:`omip.simulation` runs a whole run of them in one
+compiled call (:mod:`omip.driver`), never one Python call per step.
 
 Stepper state ``w = (t, h, status, z, k1)``; status 0 running, 1 envelope, 2 non-finite
 (the step size collapsed below 1e-12 s).

@@ -1,8 +1,9 @@
 """Closed-loop simulation of the paper's scenario in compiled CasADi code.
 
 By default an adaptive Dormand-Prince 5(4) integrator (:mod:`omip.integrate`) compiled with
-gcc (:mod:`omip.jit`) runs 32 steps per call, so a 20 s run is a handful of calls; the
-alternative is fixed-step RK4 as one ``mapaccum`` call on a uniform grid. Python never loops
+gcc (:mod:`omip.jit`) runs the whole run in one call of a C loop (:mod:`omip.driver`; 32
+steps per call of a ``mapaccum`` without a compiler); the alternative is fixed-step RK4 as
+one ``mapaccum`` call on a uniform grid. Python never loops
 over time steps. The integrators freeze the state when it leaves the envelope (|alpha| or
 |beta| at ``angle_limit``) or would become non-finite, and the result reports that event
 instead of returning NaN.
@@ -19,6 +20,7 @@ import numpy as np
 
 from omip import artifacts
 from omip.designs import OuterLoop
+from omip.driver import Run, run_library
 from omip.integrate import H_MIN, dopri_step, rk4
 from omip.jit import compiled
 from omip.loop import SIGNALS, LoopSpec, all_finite, joint_applies, param_layout, param_vector
@@ -202,23 +204,39 @@ def _buffered_dopri(plant: str, controller: str, joint: bool) -> _Buffered:
 
 
 @cache
-def _dopri_function(plant: str, controller: str, joint: bool = False) -> ca.Function:
-    """:data:`CHUNK` guarded Dormand-Prince steps, compiled (see :mod:`omip.jit`)."""
+def _dopri_step_function(plant: str, controller: str, joint: bool = False) -> ca.Function:
+    """One guarded Dormand-Prince step of the closed loop (:func:`omip.integrate.dopri_step`)."""
     spec = LoopSpec(plant, controller, joint)
     n = len(artifacts.state_order("closed_loop"))
     tag = "joint" if joint else "composed"
-    step = dopri_step(spec.rhs, spec.within_envelope, n, len(SIGNALS), param_layout().size,
+    return dopri_step(spec.rhs, spec.within_envelope, n, len(SIGNALS), param_layout().size,
                       f"omip_dopri_{plant}_{controller.replace('-', '_')}_{tag}")
+
+
+@cache
+def _dopri_function(plant: str, controller: str, joint: bool = False) -> ca.Function:
+    """:data:`CHUNK` guarded Dormand-Prince steps, compiled (see :mod:`omip.jit`)."""
+    step = _dopri_step_function(plant, controller, joint)
     return compiled(step.mapaccum(step.name() + "_chunk", CHUNK))
+
+
+@cache
+def _run_driver(plant: str, controller: str, joint: bool = False) -> Run | None:
+    """The whole run in one compiled call (:mod:`omip.driver`); None without a compiler."""
+    return run_library(_dopri_step_function(plant, controller, joint),
+                       len(artifacts.state_order("closed_loop")))
 
 
 def _dopri(plant: str, controller: str, joint: bool, z0: np.ndarray, P: list[float],
            duration: float, tol: tuple[float, float, float],
-           progress: Callable[[float], None] | None = None
+           progress: Callable[[float], None] | None = None, *, chunked: bool = False
            ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
     """Accepted (t, z, signals) of an adaptive run, and its final status.
 
-    ``progress(t)`` is called with the simulated time before each chunk of steps.
+    The whole run is one call of the compiled driver (:mod:`omip.driver`) where a compiler
+    is available (a long run with ``progress`` is split into a few calls); otherwise, or
+    with ``chunked=True``, :data:`CHUNK` attempted steps per call of the ``mapaccum``.
+    ``progress(t)`` is called with the simulated time before each call.
     """
     rtol, atol, h_max = tol
     dz0, y0 = (np.asarray(a).ravel() for a in _rhs_function(plant, controller, joint)(z0, P))
@@ -227,9 +245,27 @@ def _dopri(plant: str, controller: str, joint: bool, z0: np.ndarray, P: list[flo
     w = np.concatenate([[0.0, min(1e-3, h_max), 0.0], z0, dz0])
     n = len(z0)
     Q = np.array([duration, rtol, atol, h_max])
-    chunk = _buffered_dopri(plant, controller, joint)
     P = np.asarray(P, dtype=float)
     ts, zs, ys = [np.zeros(1)], [z0[:, None]], [y0[:, None]]
+    driver = None if chunked else _run_driver(plant, controller, joint)
+    if driver is not None:
+        left = MAX_STEPS
+        capacity = RUN_CAPACITY if progress is None else RUN_CAPACITY // 16
+        while True:
+            if progress is not None:
+                progress(float(w[0]))
+            t, z, y, used = driver(w, Q, P, capacity, left)
+            ts.append(t)
+            zs.append(z)
+            ys.append(y)
+            left -= used
+            if w[2] != 0 or duration - w[0] <= 1e-12 * max(1.0, duration):  # as the stepper
+                break
+            if left <= 0:
+                w[2] = 3  # step budget exhausted
+                break
+        return np.concatenate(ts), np.hstack(zs), np.hstack(ys), int(w[2])
+    chunk = _buffered_dopri(plant, controller, joint)
     for _ in range(MAX_STEPS // CHUNK):
         if progress is not None:
             progress(float(w[0]))
@@ -247,6 +283,10 @@ def _dopri(plant: str, controller: str, joint: bool, z0: np.ndarray, P: list[flo
 
 
 MAX_STEPS = 200_000
+"""Attempted adaptive steps of one run at most (then the run stops: "step budget")."""
+
+RUN_CAPACITY = 8192
+"""Accepted steps recorded per call of the compiled driver (a 20 s run takes about 300)."""
 
 
 def simulate(params: Params | None = None, initial: Initial | None = None, *,

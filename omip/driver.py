@@ -1,0 +1,150 @@
+"""A whole adaptive run in one compiled call: CasADi's C of the step and a C loop around it.
+
+One attempted Dormand-Prince step (:func:`omip.integrate.dopri_step`) is generated as C by
+CasADi; :data:`DRIVER` is appended: it attempts steps until the run ends (the end time, an
+event, the attempt budget or a full output buffer) and records each accepted step's time,
+state and signals in the caller's arrays. The same steps in the same order as the chunked
+``mapaccum`` path, so the results are bit-identical to it (tested); Python calls once per
+run instead of once per 32 attempts. The library is loaded through ``ctypes`` after the
+checks of :mod:`omip.jit`; without a compiler (or with ``OMIP_NO_JIT``) :func:`run_library`
+returns None and the caller keeps the chunked path.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+
+import casadi as ca
+import numpy as np
+
+from omip.jit import c_source, shared_library
+
+__all__ = ["DRIVER", "Run", "run_library"]
+
+DRIVER = r"""
+/* omip single-run driver (omip/driver.py): attempted steps of the step above until done */
+#include <string.h>
+CASADI_SYMBOL_EXPORT long long omip_run(double* w, const double* Q, const double* P,
+                                        long long capacity, long long* attempts,
+                                        double* T, double* Z, double* Y)
+{
+    casadi_real wn[OMIP_NW], y[OMIP_NY], work[OMIP_SZ_W + 1];
+    casadi_int iw[OMIP_SZ_IW + 1];
+    const casadi_real* arg[OMIP_SZ_ARG];
+    casadi_real* res[OMIP_SZ_RES];
+    const double end = Q[0], slack = 1e-12 * (end > 1.0 ? end : 1.0);
+    long long kept = 0, used = 0;
+    while (used < *attempts && kept < capacity) {
+        arg[0] = w;
+        arg[1] = Q;
+        arg[2] = P;
+        res[0] = wn;
+        res[1] = y;
+        if (OMIP_STEP(arg, res, iw, work, 0)) return -1;
+        ++used;
+        memcpy(w, wn, sizeof wn);
+        if (y[0] > 0.5) {
+            T[kept] = w[0];
+            memcpy(Z + kept * OMIP_NZ, w + 3, OMIP_NZ * sizeof(double));
+            memcpy(Y + kept * OMIP_NSIG, y + 1, OMIP_NSIG * sizeof(double));
+            ++kept;
+        }
+        if (w[2] != 0.0 || end - w[0] <= slack) break;
+    }
+    *attempts = used;
+    return kept;
+}
+"""
+
+
+class Run:
+    """The compiled single-run driver of one step function.
+
+    Parameters
+    ----------
+    lib : ctypes.CDLL
+        The loaded library with ``omip_run``.
+    n_state : int
+        The number of states ``n`` (the step's state is ``(t, h, status, z, k1)``).
+    n_signal : int
+        The number of signals.
+    """
+
+    def __init__(self, lib: ctypes.CDLL, n_state: int, n_signal: int) -> None:
+        self.lib, self.n_state, self.n_signal = lib, n_state, n_signal
+
+    def __call__(self, w: np.ndarray, Q: np.ndarray, P: np.ndarray, capacity: int,
+                 attempts: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+        """Attempt steps from ``w`` (updated in place) until the run ends or a limit.
+
+        Parameters
+        ----------
+        w : numpy.ndarray
+            The stepper state ``(t, h, status, z, k1)``, float64, contiguous; updated.
+        Q : numpy.ndarray
+            ``(t_end, rtol, atol, h_max)``.
+        P : numpy.ndarray
+            The parameter vector.
+        capacity : int
+            The most accepted steps to record in this call.
+        attempts : int
+            The most steps to attempt in this call.
+
+        Returns
+        -------
+        t : numpy.ndarray
+            Times of the accepted steps.
+        z : numpy.ndarray
+            Their states, (n_state, kept).
+        y : numpy.ndarray
+            Their signals, (n_signal, kept).
+        used : int
+            The steps attempted.
+        """
+        T = np.empty(capacity)
+        Z = np.empty((capacity, self.n_state))
+        Y = np.empty((capacity, self.n_signal))
+        used = ctypes.c_longlong(attempts)
+        dbl = ctypes.POINTER(ctypes.c_double)
+        kept = self.lib.omip_run(w.ctypes.data_as(dbl), Q.ctypes.data_as(dbl),
+                                 P.ctypes.data_as(dbl), capacity, ctypes.byref(used),
+                                 T.ctypes.data_as(dbl), Z.ctypes.data_as(dbl),
+                                 Y.ctypes.data_as(dbl))
+        if kept < 0:
+            raise RuntimeError(f"{self.lib._name}: the generated step reported an error")
+        return T[:kept], Z[:kept].T, Y[:kept].T, int(used.value)
+
+
+def run_library(step: ca.Function, n_state: int) -> Run | None:
+    """Compile ``step`` with :data:`DRIVER` into the verified cache and load it.
+
+    Parameters
+    ----------
+    step : casadi.Function
+        One attempted step ``(w, Q, P) -> (w_next, [accepted; signals])``.
+    n_state : int
+        The number of states in ``w = (t, h, status, z, k1)``.
+
+    Returns
+    -------
+    Run or None
+        The driver; None without a compiler or with ``OMIP_NO_JIT`` set.
+    """
+    if os.environ.get("OMIP_NO_JIT"):
+        return None
+    n_sig = step.size1_out(1) - 1
+    sizes = {"NW": step.size1_in(0), "NY": step.size1_out(1), "NZ": n_state, "NSIG": n_sig,
+             "SZ_W": step.sz_w(), "SZ_IW": step.sz_iw(), "SZ_ARG": step.sz_arg(),
+             "SZ_RES": step.sz_res()}
+    defines = "".join(f"#define OMIP_{k} {v}\n" for k, v in sizes.items())
+    source = c_source(step) + f"\n#define OMIP_STEP {step.name()}\n" + defines + DRIVER
+    path = shared_library(step.name() + "_run", source)
+    if path is None:
+        return None
+    lib = ctypes.CDLL(str(path))
+    dbl = ctypes.POINTER(ctypes.c_double)
+    lib.omip_run.argtypes = [dbl, dbl, dbl, ctypes.c_longlong,
+                             ctypes.POINTER(ctypes.c_longlong), dbl, dbl, dbl]
+    lib.omip_run.restype = ctypes.c_longlong
+    return Run(lib, n_state, n_sig)

@@ -1,0 +1,75 @@
+"""The single-call driver: the same steps as the chunked path, bit for bit, in one call."""
+
+from __future__ import annotations
+
+import shutil
+
+import numpy as np
+import pytest
+
+from omip import simulation
+from omip.loop import param_vector
+from omip.params import Initial, Params
+
+pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
+
+
+def _both(plant, controller, joint, params, initial, duration, tol=(1e-9, 1e-11, 0.5),
+          progress=None, saturate=False):
+    P = param_vector(params, controller=controller, saturate=saturate)
+    z0 = np.array(initial.vector())
+    one = simulation._dopri(plant, controller, joint, z0, P, duration, tol, progress)
+    chunked = simulation._dopri(plant, controller, joint, z0, P, duration, tol, chunked=True)
+    return one, chunked
+
+
+@pytest.mark.parametrize(("plant", "controller", "joint", "initial"), [
+    ("decoupled", "adaptive", True, Initial.paper()),
+    ("coupled", "backstepping-outer", False, Initial.paper()),
+    ("decoupled", "lqr", False, Initial.paper(alpha0=0.5, beta0=-0.3)),
+])
+@pytest.mark.parametrize("weak", [False, True])  # True: wheels saturated at 0.5 N, a fall
+def test_the_driver_takes_the_chunked_paths_steps_bit_for_bit(plant, controller, joint,
+                                                               initial, weak):
+    params = Params.paper(force_max=0.5) if weak else Params.paper()
+    one, chunked = _both(plant, controller, joint and not weak, params, initial, 20.0,
+                         saturate=weak)
+    for a, b in zip(one[:3], chunked[:3], strict=True):
+        assert a.shape == b.shape
+        assert np.array_equal(a, b)
+    assert one[3] == chunked[3]
+
+
+def test_a_fall_ends_the_run_with_the_envelope_event():
+    one, _ = _both("coupled", "adaptive", False, Params.paper(force_max=0.5),
+                   Initial.paper(alpha0=0.5), 20.0, saturate=True)
+    t, _, _, status = one
+    assert status == 1
+    assert t[-1] < 20.0
+
+
+def test_the_driver_is_one_call_for_a_paper_run_and_reports_progress_when_asked(monkeypatch):
+    calls = []
+    real = simulation._run_driver("decoupled", "adaptive", True)
+    assert real is not None
+
+    def counting(*args):
+        calls.append(args[-1])
+        return real(*args)
+
+    monkeypatch.setattr(simulation, "_run_driver", lambda *_: counting)
+    seen = []
+    sim = simulation.simulate(Params.paper(), Initial.paper())
+    assert len(calls) == 1
+    assert sim.t[-1] == pytest.approx(20.0)
+    calls.clear()
+    simulation.simulate(Params.paper(), Initial.paper(), duration=200.0, progress=seen.append)
+    assert len(calls) == len(seen) > 1
+    assert seen == sorted(seen)
+
+
+def test_the_step_budget_stops_the_driver(monkeypatch):
+    monkeypatch.setattr(simulation, "MAX_STEPS", 2 * simulation.CHUNK)  # whole chunks
+    one, chunked = _both("decoupled", "adaptive", True, Params.paper(), Initial.paper(), 20.0)
+    assert one[3] == chunked[3] == 3
+    assert np.array_equal(one[0], chunked[0])
