@@ -44,8 +44,8 @@ CODEGEN = (D + "codegen/test_casadi_functions.py", D + "control/test_closed_loop
            D + "codegen/test_c_library.py", D + "codegen/test_c_hardening.py",
            D + "codegen/test_c_trig.py", D + "codegen/test_equivalence.py")
 RUNTIME = tuple(f"tests/omip/test_{name}.py" for name in (
-    "loop", "simulation", "metrics", "claims", "cli", "cli_inputs", "experiment", "iosys",
-    "params"))
+    "loop", "simulation", "driver", "metrics", "claims", "cli", "cli_inputs", "experiment",
+    "iosys", "params"))
 JIT = ("tests/omip/test_jit.py",)
 ROBUST = ("tests/omip/test_robustness.py",)
 STUDY = ("tests/omip/test_comparison.py", "tests/omip/test_designs.py")
@@ -174,6 +174,10 @@ MUTANTS: tuple[Mutant, ...] = (
       "refddot = wn**2 * (cmd - ref) + 2 * zeta * wn * refdot", RUNTIME + STUDY),
     M("lqr-feedback-sign", "omip/loop.py", "f = -(k_s * z[i[pos]] + k_angle * angles[k]",
       "f = -(-k_s * z[i[pos]] + k_angle * angles[k]", RUNTIME + STUDY),
+    M("driver-records-rejected", "omip/driver.py", "if (y[0] > 0.5) {", "if (y[0] > -0.5) {",
+      RUNTIME),
+    M("driver-ignores-events", "omip/driver.py", "if (w[2] != 0.0 || end - w[0] <= slack) break;",
+      "if (end - w[0] <= slack) break;", RUNTIME),
     M("port-from-plant-first", "omip/loop.py", 'groups: tuple[str, ...] = ("model", "plant")',
       'groups: tuple[str, ...] = ("plant", "model")', RUNTIME + STUDY),
     M("layout-groups-swapped", "omip/loop.py",

@@ -73,3 +73,17 @@ def test_the_step_budget_stops_the_driver(monkeypatch):
     one, chunked = _both("decoupled", "adaptive", True, Params.paper(), Initial.paper(), 20.0)
     assert one[3] == chunked[3] == 3
     assert np.array_equal(one[0], chunked[0])
+
+
+def test_the_driver_stops_at_an_event_instead_of_spending_its_budget():
+    params = Params.paper(force_max=0.5)
+    P = np.asarray(param_vector(params, controller="adaptive", saturate=True), dtype=float)
+    z0 = np.array(Initial.paper(alpha0=0.5).vector())
+    rhs = simulation._rhs_function("coupled", "adaptive", False)
+    dz0 = np.asarray(rhs(z0, P)[0]).ravel()
+    w = np.concatenate([[0.0, 1e-3, 0.0], z0, dz0])
+    driver = simulation._run_driver("coupled", "adaptive", False)
+    t, _, _, used = driver(w, np.array([20.0, 1e-9, 1e-11, 0.5]), P, 8192,
+                           simulation.MAX_STEPS)
+    assert w[2] == 1  # the envelope: a fall
+    assert used < 2 * len(t) + 10  # a few rejected steps, none after the event
