@@ -25,7 +25,7 @@ import casadi as ca
 import numpy as np
 
 from omip.experiment import sample_function
-from omip.jit import c_source, shared_library
+from omip.jit import step_driver
 
 __all__ = ["Runner", "reference", "runner"]
 
@@ -88,15 +88,10 @@ def _step(controller: str, ts: float) -> ca.Function:
 @cache
 def _library(controller: str, ts: float) -> ctypes.CDLL | None:
     step = _step(controller, ts)
-    sizes = {"NW": step.size1_in(0), "NP": step.size1_in(1), "NH": step.size1_in(2),
-             "NY": step.size1_out(1), "SZ_W": step.sz_w(), "SZ_IW": step.sz_iw(),
-             "SZ_ARG": step.sz_arg(), "SZ_RES": step.sz_res()}
-    defines = "".join(f"#define OMIP_{k} {v}\n" for k, v in sizes.items())
-    source = (c_source(step) + f"\n#define OMIP_STEP {step.name()}\n" + defines + DRIVER)
-    path = shared_library(step.name() + "_batch", source)
-    if path is None:
+    lib = step_driver(step, "_batch", DRIVER, NW=step.size1_in(0), NP=step.size1_in(1),
+                      NH=step.size1_in(2), NY=step.size1_out(1))
+    if lib is None:
         return None
-    lib = ctypes.CDLL(str(path))
     ptr = ctypes.POINTER(ctypes.c_double)
     lib.omip_batch.argtypes = [ctypes.c_longlong, ctypes.c_longlong, ctypes.c_double,
                                ptr, ptr, ptr, ptr, ptr, ptr]

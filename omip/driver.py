@@ -13,12 +13,11 @@ returns None and the caller keeps the chunked path.
 from __future__ import annotations
 
 import ctypes
-import os
 
 import casadi as ca
 import numpy as np
 
-from omip.jit import c_source, shared_library
+from omip.jit import step_driver
 
 __all__ = ["DRIVER", "Run", "run_library"]
 
@@ -131,18 +130,11 @@ def run_library(step: ca.Function, n_state: int) -> Run | None:
     Run or None
         The driver; None without a compiler or with ``OMIP_NO_JIT`` set.
     """
-    if os.environ.get("OMIP_NO_JIT"):
-        return None
     n_sig = step.size1_out(1) - 1
-    sizes = {"NW": step.size1_in(0), "NY": step.size1_out(1), "NZ": n_state, "NSIG": n_sig,
-             "SZ_W": step.sz_w(), "SZ_IW": step.sz_iw(), "SZ_ARG": step.sz_arg(),
-             "SZ_RES": step.sz_res()}
-    defines = "".join(f"#define OMIP_{k} {v}\n" for k, v in sizes.items())
-    source = c_source(step) + f"\n#define OMIP_STEP {step.name()}\n" + defines + DRIVER
-    path = shared_library(step.name() + "_run", source)
-    if path is None:
+    lib = step_driver(step, "_run", DRIVER, NW=step.size1_in(0), NY=step.size1_out(1),
+                      NZ=n_state, NSIG=n_sig)
+    if lib is None:
         return None
-    lib = ctypes.CDLL(str(path))
     dbl = ctypes.POINTER(ctypes.c_double)
     lib.omip_run.argtypes = [dbl, dbl, dbl, ctypes.c_longlong,
                              ctypes.POINTER(ctypes.c_longlong), dbl, dbl, dbl]

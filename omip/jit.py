@@ -17,6 +17,7 @@ compiled again.
 from __future__ import annotations
 
 import atexit
+import ctypes
 import hashlib
 import os
 import shutil
@@ -215,3 +216,35 @@ def shared_library(name: str, source: str, *, openmp: bool = False) -> Path | No
     warnings.warn(f"the compiled {target.name} does not verify; using CasADi's virtual "
                   "machine", RuntimeWarning, stacklevel=3)
     return None
+
+
+def step_driver(step: ca.Function, suffix: str, driver: str,
+                **sizes: int) -> ctypes.CDLL | None:
+    """CasADi's C of ``step`` with a C ``driver`` appended, compiled, verified and loaded.
+
+    The driver sees ``OMIP_STEP`` (the step's C name), ``OMIP_SZ_W``, ``OMIP_SZ_IW``,
+    ``OMIP_SZ_ARG``, ``OMIP_SZ_RES`` (its work sizes) and ``OMIP_<NAME>`` for each of
+    ``sizes``.
+
+    Parameters
+    ----------
+    step : casadi.Function
+        The function the driver calls.
+    suffix : str
+        Appended to the step's name for the library's name in the cache.
+    driver : str
+        The C source of the driver.
+    **sizes : int
+        Further ``#define OMIP_<NAME>`` values (array sizes).
+
+    Returns
+    -------
+    ctypes.CDLL or None
+        The library; None when :func:`shared_library` gives none.
+    """
+    work = {"SZ_W": step.sz_w(), "SZ_IW": step.sz_iw(), "SZ_ARG": step.sz_arg(),
+            "SZ_RES": step.sz_res()}
+    defines = "".join(f"#define OMIP_{k} {v}\n" for k, v in {**sizes, **work}.items())
+    source = c_source(step) + f"\n#define OMIP_STEP {step.name()}\n" + defines + driver
+    path = shared_library(step.name() + suffix, source)
+    return None if path is None else ctypes.CDLL(str(path))
