@@ -45,7 +45,9 @@ CODEGEN = (D + "codegen/test_casadi_functions.py", D + "control/test_closed_loop
            D + "codegen/test_c_trig.py", D + "codegen/test_equivalence.py")
 RUNTIME = tuple(f"tests/omip/test_{name}.py" for name in (
     "loop", "simulation", "driver", "metrics", "claims", "cli", "cli_inputs", "experiment",
-    "iosys", "params"))
+    "iosys", "params", "heading"))
+ROBOT = (D + "model/test_robot.py", D + "model/test_wheels_layout.py",
+         D + "control/test_yaw.py")
 JIT = ("tests/omip/test_jit.py",)
 ROBUST = ("tests/omip/test_robustness.py",)
 STUDY = ("tests/omip/test_comparison.py", "tests/omip/test_designs.py")
@@ -90,7 +92,18 @@ MUTANTS: tuple[Mutant, ...] = (
       "v = sp.Matrix([sp.sin(a) * sp.cos(b), sp.cos(a) * sp.sin(b), sp.cos(a) * sp.cos(b)])",
       "v = sp.Matrix([sp.sin(a) * sp.cos(b), sp.sin(a) * sp.sin(b), sp.cos(a) * sp.cos(b)])",
       PAPER),
+    M("wheel-allocation-scale", "derive/model/wheels.py",
+      "A = (B.T * gram.adjugate()).applyfunc(lambda e: tidy(tidy(e) / det))",
+      "A = (B.T * gram.adjugate()).applyfunc(lambda e: tidy(2 * tidy(e) / det))", ROBOT),
+    M("yaw-inertia-dropped", "derive/model/platform.py",
+      "psi_ddot = sp.solve(sp.Eq(S.I_z * acc, S.N_z), acc)[0]",
+      "psi_ddot = sp.solve(sp.Eq(acc, S.N_z), acc)[0]", ROBOT + RUNTIME),
     # --- derive/: the controller --------------------------------------------------------
+    M("yaw-law-sign", "derive/control/yaw.py",
+      "target = -S.yaw_wn**2 * (psi - S.psi_r) - 2 * S.yaw_zeta * S.yaw_wn * psidot",
+      "target = S.yaw_wn**2 * (psi - S.psi_r) - 2 * S.yaw_zeta * S.yaw_wn * psidot", ROBOT),
+    M("yaw-not-inverse", "derive/control/yaw.py",
+      "inverse = platform.rotation(psi).T", "inverse = platform.rotation(psi)", ROBOT),
     M("virtual-control-gain", "derive/control/backstepping.py",
       "delta = sp.solve(sp.Eq(dV1_if_x2_is_d, -S.K1 * x_e**2), d)[0]",
       "delta = sp.solve(sp.Eq(dV1_if_x2_is_d, -2 * S.K1 * x_e**2), d)[0]", PAPER),
@@ -138,8 +151,8 @@ MUTANTS: tuple[Mutant, ...] = (
       "return (bits & UINT64_C(0x7ff8000000000000)) != UINT64_C(0x7ff8000000000000);",
       CODEGEN),
     M("c-clamp-after-scaling", "derive/codegen/templates/omip_controller.c.in",
-      "cmd->F123[i] = clamp(cmd->F123[i] * k, -params->force_max, params->force_max);",
-      "cmd->F123[i] *= k;", CODEGEN),
+      "cmd->F_w[i] = clamp(cmd->F_w[i] * k, -params->force_max, params->force_max);",
+      "cmd->F_w[i] *= k;", CODEGEN),
     M("c-projected-bit", "derive/codegen/templates/omip_controller.c.in",
       "status |= OMIP_FAULT_PROJECTED;", "status |= OMIP_OK;", CODEGEN),
     M("c-range-gravity", "derive/model/scenario.py", '"g": _r("0", "100", "m/s^2")',
@@ -187,6 +200,17 @@ MUTANTS: tuple[Mutant, ...] = (
     M("prototype-scalar-by-pointer", "derive/codegen/c_library.py",
       'args.append(f"omip_real {port.name}" if size == 1',
       'args.append(f"omip_real *{port.name}" if size == 1', CODEGEN),
+    M("heading-not-turned", "omip/loop.py",
+      'body = ca.if_else(hold, artifacts.function("world_to_body")(force, psi), force)',
+      "body = force", RUNTIME),
+    M("wheel-gain-ignored", "omip/loop.py", 'return fw * P[layout["wheel_gain"]], nz',
+      "return fw, nz", RUNTIME),
+    M("yaw-moment-dropped", "omip/loop.py",
+      'fw = artifacts.function("wheel_forces")(ca.vertcat(body, nz), L)',
+      'fw = artifacts.function("wheel_forces")(ca.vertcat(body, 0), L)', RUNTIME),
+    M("c-heading-sign", "derive/codegen/templates/omip_controller.c.in",
+      "omip_world_to_body(F, state->psi, wrench);", "omip_world_to_body(F, -state->psi, wrench);",
+      CODEGEN),
     M("integrator-error-scale", "omip/integrate.py",
       "scale = atol + rtol * ca.fmax(ca.fabs(z), ca.fabs(z5))",
       "scale = atol + 1e6 * rtol * ca.fmax(ca.fabs(z), ca.fabs(z5))", RUNTIME),

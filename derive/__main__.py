@@ -2,8 +2,10 @@
 
 * ``verify``: print the verdict table; exit 1 when a self-consistency check fails or a
   verdict's method errors out.
-* ``generate [--out DIR]``: run every check first; when one fails, write nothing and exit 1
-  with one line per failed check; else write the generated tree (default: ``generated/``).
+* ``generate [--robot FILE] [--out DIR]``: run every check first; when one fails, write
+  nothing and exit 1 with one line per failed check; else write the generated tree for the
+  robot described in FILE (default: ``robots/viet2012.toml``, the paper's) into DIR
+  (default: ``generated/``). A robot file that is not valid: one line, exit 2.
 * ``check``: exit 1 when ``generated/`` is not what the generator writes now.
 
 A printed equation that does not hold is a result (its verdict says so), not a failure.
@@ -44,17 +46,35 @@ def main(argv: list[str] | None = None) -> int:
     -------
     int
         The exit status: 0; 1 when the gate stops the generator or ``check`` finds
-        ``generated/`` stale.
+        ``generated/`` stale; 2 for a robot file that is not valid.
     """
     ap = argparse.ArgumentParser(prog="python -m derive", description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
     sub.add_parser("verify", help="print the verdict table")
-    gen = sub.add_parser("generate", help="write generated/")
-    gen.add_argument("--out", type=Path, default=ROOT / "generated")
+    gen = sub.add_parser("generate", help="write generated/ (or DIR, for a robot of your own)")
+    gen.add_argument("--robot", type=Path, help="robot description (TOML; default: the "
+                     "paper's, robots/viet2012.toml)")
+    gen.add_argument("--out", type=Path, default=None, help="output directory (default: "
+                     "generated/ for the paper's robot; required with --robot)")
     sub.add_parser("check", help="compare generated/ with a fresh generation")
     args = ap.parse_args(argv)
 
     from derive import generate  # noqa: PLC0415 - sympy import only when needed
+    from derive.model import robot as R  # noqa: PLC0415
+
+    robot = None
+    if args.cmd == "generate":
+        if args.robot is not None and args.out is None:
+            ap.exit(2, "python -m derive generate: error: --robot needs --out DIR (generated/ "
+                    "stays the paper's robot)\n")
+        try:
+            robot = R.load(args.robot) if args.robot is not None else None
+        except R.RobotError as err:
+            ap.exit(2, f"python -m derive generate: error: {err}\n")
+        if (robot is not None and robot != R.paper()
+                and (args.out.resolve() == (ROOT / "generated").resolve())):
+            ap.exit(2, "python -m derive generate: error: generated/ is the paper's robot; "
+                    "write another robot's tree elsewhere with --out DIR\n")
 
     if args.cmd == "verify":
         verdicts, consistency = generate.run_checks()
@@ -62,7 +82,7 @@ def main(argv: list[str] | None = None) -> int:
         return 1 if generate.gate_problems(consistency) else 0
     try:
         if args.cmd == "generate":
-            for path in generate.generate(args.out):
+            for path in generate.generate(args.out or ROOT / "generated", robot):
                 print(f"wrote {path}")
             return 0
         expected = generate.render()

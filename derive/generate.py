@@ -15,9 +15,10 @@ import sympy as sp
 
 from derive.codegen import c_library, golden
 from derive.codegen.banner import BANNER, UPDATE_COMMAND
+from derive.model import robot as R
 from derive.model import scenario
 from derive.model import symbols as S
-from derive.verify import checks_control, checks_model, report
+from derive.verify import checks_control, checks_model, report, robot_checks
 from derive.verify.consistency import CONSISTENCY, Consistency
 from derive.verify.verdict import Verdict
 
@@ -88,11 +89,16 @@ def gate_problems(consistency: list[Consistency]) -> list[str]:
     return [f"FAILED: {c.name}: {c.detail}" for c in consistency if not c.ok]
 
 
-def casadi_files() -> tuple[dict[str, bytes], dict]:
+def casadi_files(robot: R.Robot) -> tuple[dict[str, bytes], dict]:
     """``casadi/NAME.casadi`` for every spec, and their manifest entries.
 
     The stock ``casadi.Function.load`` format has no room for a banner: the manifest lists
     and hashes the files, and ``casadi/README.md`` carries the banner.
+
+    Parameters
+    ----------
+    robot : Robot
+        The robot generated for.
 
     Returns
     -------
@@ -105,7 +111,7 @@ def casadi_files() -> tuple[dict[str, bytes], dict]:
 
     files, entries = {}, {}
     with tempfile.TemporaryDirectory() as tmp:
-        for spec in CF.SPECS:
+        for spec in CF.specs(robot):
             fun = CF.build(spec)
             path = Path(tmp) / f"{spec.name}.casadi"
             fun.save(str(path))
@@ -131,11 +137,13 @@ def _project_version() -> str:
     return version("omip")
 
 
-def manifest(files: dict[str, bytes], functions: dict) -> str:
+def manifest(files: dict[str, bytes], functions: dict, robot: R.Robot) -> str:
     """Metadata for the runtime: state orderings, symbol descriptions, versions, hashes.
 
     Parameters
     ----------
+    robot : Robot
+        The robot generated for (its values, with their sources, and its wheels).
     files : dict
         Every other generated file (path to bytes), hashed into the manifest.
     functions : dict
@@ -157,14 +165,21 @@ def manifest(files: dict[str, bytes], functions: dict) -> str:
         "symbols": {info.name: {"description": info.description, "unit": info.unit}
                     for info in sorted(S.DESCRIPTIONS.values(), key=lambda i: i.name)},
         "functions": functions,
-        "scenario": scenario.manifest_entry(),
+        "scenario": scenario.manifest_entry(robot.symbol_values(), robot.sources()),
+        "robot": robot.manifest_entry(),
         "files": {name: hashlib.sha256(data).hexdigest() for name, data in sorted(files.items())},
     }
     return json.dumps(data, indent=2, sort_keys=True) + "\n"
 
 
-def render() -> dict[str, bytes]:
+def render(robot: R.Robot | None = None) -> dict[str, bytes]:
     """All generated files, by path relative to ``generated/``.
+
+    Parameters
+    ----------
+    robot : Robot, optional
+        The robot generated for (default: the paper's, ``robots/viet2012.toml``). The
+        printed equations are checked against the paper's geometry whatever it is.
 
     Returns
     -------
@@ -177,22 +192,25 @@ def render() -> dict[str, bytes]:
         Before anything is emitted, when a self-consistency check fails or a verdict's method
         errors out.
     """
+    robot = robot or R.paper()
     verdicts, consistency = run_checks()
-    problems = gate_problems(consistency)
+    own = robot_checks.run(robot)
+    problems = gate_problems([*consistency, *own])
     if problems:
         raise GateError(problems)
     files = {
         "VERIFICATION.md": (f"<!-- {BANNER} -->\n\n"
-                            + report.markdown(verdicts, consistency)).encode(),
-        "verification.json": report.json_text(verdicts, consistency, BANNER).encode(),
+                            + report.markdown(verdicts, consistency) + "\n"
+                            + robot_checks.markdown(robot, own)).encode(),
+        "verification.json": report.json_text(verdicts, [*consistency, *own], BANNER).encode(),
     }
-    cfiles, functions = casadi_files()
+    cfiles, functions = casadi_files(robot)
     files.update(cfiles)
 
-    files.update(c_library.render())
-    files.update(golden.render())
+    files.update(c_library.render(robot))
+    files.update(golden.render(robot))
     files["casadi/README.md"] = CASADI_README.encode()
-    files["manifest.json"] = manifest(files, functions).encode()
+    files["manifest.json"] = manifest(files, functions, robot).encode()
     # the manifest's own digest lives outside it: an edit of the manifest cannot fix it too
     files["manifest.sha256"] = (f"# {BANNER}\n"
                                 f"{hashlib.sha256(files['manifest.json']).hexdigest()}  "
@@ -200,7 +218,7 @@ def render() -> dict[str, bytes]:
     return files
 
 
-def generate(output_dir: Path) -> list[Path]:
+def generate(output_dir: Path, robot: R.Robot | None = None) -> list[Path]:
     """Write the generated tree into ``output_dir``.
 
     Everything is rendered in memory first: when :class:`GateError` is raised, nothing in
@@ -210,6 +228,8 @@ def generate(output_dir: Path) -> list[Path]:
     ----------
     output_dir : pathlib.Path
         The tree to write (``generated/`` for the repository).
+    robot : Robot, optional
+        The robot generated for (default: the paper's).
 
     Returns
     -------
@@ -218,7 +238,7 @@ def generate(output_dir: Path) -> list[Path]:
     """
     output_dir = Path(output_dir)
     written = []
-    for name, data in render().items():
+    for name, data in render(robot).items():
         path = output_dir / name
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_bytes(data)

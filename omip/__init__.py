@@ -17,7 +17,9 @@ side (:func:`compare`, :func:`monte_carlo`, :func:`region_of_attraction`,
 :func:`controller_iosys`, :func:`closed_loop_iosys`), the designs (:func:`lqr_gain`,
 :class:`OuterLoop`) and the lists of controllers and plants (:data:`CONTROLLERS`,
 :data:`CONTROLLER_TABLE`, :data:`PLANTS`), and the generated artifacts themselves
-(:func:`generated_dir`, :func:`generated_function`).
+(:func:`generated_dir`, :func:`generated_function`, :func:`generated_robot`); another
+robot's tree, written by ``python -m derive generate --robot FILE --out DIR``, is used after
+:func:`use_generated` (``DIR``).
 
 Names are re-exported here from the flat topic modules (``omip.params``, ``omip.simulation``
 ...), which stay importable for everything else.
@@ -27,11 +29,13 @@ from importlib import metadata
 
 from omip.artifacts import ArtifactError, generated_dir
 from omip.artifacts import function as generated_function
+from omip.artifacts import robot as generated_robot
+from omip.artifacts import use as use_generated
 from omip.comparison import compare
 from omip.designs import LqrWeights, OuterLoop, lqr_gain, lqr_gain_3d
 from omip.experiment import Hardware, run_experiment
 from omip.iosys import closed_loop_iosys, controller_iosys, plant_iosys
-from omip.loop import CONTROLLER_TABLE, CONTROLLERS, PLANTS, SIGNALS, Controller
+from omip.loop import CONTROLLER_TABLE, CONTROLLERS, PLANTS, Controller, signals, wheel_names
 from omip.metrics import run_metrics
 from omip.params import Initial, ParameterError, Params
 from omip.reproduction import reproduce
@@ -47,7 +51,6 @@ __all__ = [
     "CONTROLLERS",
     "CONTROLLER_TABLE",
     "PLANTS",
-    "SIGNALS",
     "ArtifactError",
     "Controller",
     "Hardware",
@@ -64,6 +67,7 @@ __all__ = [
     "disk_margins",
     "generated_dir",
     "generated_function",
+    "generated_robot",
     "lqr_gain",
     "lqr_gain_3d",
     "monte_carlo",
@@ -72,5 +76,8 @@ __all__ = [
     "reproduce",
     "run_experiment",
     "run_metrics",
+    "signals",
     "simulate",
+    "use_generated",
+    "wheel_names",
 ]

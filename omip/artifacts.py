@@ -2,7 +2,9 @@
 
 The runtime never imports sympy. It finds ``generated/`` next to the package in a source
 checkout, or ``omip/_generated`` in an installed wheel, or the directory named by the
-environment variable ``OMIP_GENERATED``. The manifest is checked against the SHA-256 in
+environment variable ``OMIP_GENERATED``, or the tree chosen by :func:`use` (a robot of one's
+own: ``python -m derive generate --robot FILE --out DIR``, then ``use(DIR)`` or
+``omip ... --generated DIR``). The manifest is checked against the SHA-256 in
 ``manifest.sha256`` (outside the manifest, so an edit of the manifest cannot also fix its
 digest), and every CasADi file against the SHA-256 in the manifest before it is loaded: a
 hand-edited or stale file is refused. Every problem with the artifacts is one
@@ -14,29 +16,85 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+from collections.abc import Callable
 from functools import cache
 from pathlib import Path
 
 import casadi as ca
 
-__all__ = ["ArtifactError", "function", "generated_dir", "manifest", "ranges", "scenario",
-           "state_order"]
+__all__ = ["ArtifactError", "cached", "function", "generated_dir", "manifest", "ranges",
+           "robot", "robot_line", "scenario", "state_order", "use", "wheel_count"]
 
 
 class ArtifactError(RuntimeError):
     """``generated/`` is missing, incomplete or does not match its manifest."""
 
 
+_CHOSEN: list[Path] = []
+_CACHES: list = []
+
+
+def cached(fn: Callable) -> Callable:
+    """:func:`functools.cache`, cleared when :func:`use` switches the generated tree.
+
+    Parameters
+    ----------
+    fn : callable
+        A function of the artifacts (it reads the manifest or a generated function).
+
+    Returns
+    -------
+    callable
+        The cached function.
+    """
+    wrapped = cache(fn)
+    _CACHES.append(wrapped)
+    return wrapped
+
+
+def use(path: Path | str | None) -> Path | None:
+    """Read the generated tree in ``path`` from now on (``None``: the default again).
+
+    Every cache of the artifacts is cleared, so nothing of the previous tree is reused.
+
+    Parameters
+    ----------
+    path : pathlib.Path or str or None
+        A directory written by ``python -m derive generate --out DIR``.
+
+    Returns
+    -------
+    pathlib.Path or None
+        The directory now in use.
+
+    Raises
+    ------
+    ArtifactError
+        When ``path`` holds no ``manifest.json``.
+    """
+    chosen = None if path is None else Path(path).resolve()
+    if chosen is not None and not (chosen / "manifest.json").is_file():
+        raise ArtifactError(f"{chosen} holds no manifest.json; write a generated tree there "
+                            "with `python -m derive generate --robot FILE --out DIR`")
+    _CHOSEN[:] = [] if chosen is None else [chosen]
+    for fn in _CACHES:
+        fn.cache_clear()
+    return chosen
+
+
 def generated_dir() -> Path:
     """Directory holding ``manifest.json`` and ``casadi/``.
 
-    The wheel's copy (``omip/_generated``) when installed, else the checkout's ``generated/``.
+    The tree chosen by :func:`use`, else ``$OMIP_GENERATED``, else the wheel's copy
+    (``omip/_generated``) when installed, else the checkout's ``generated/``.
 
     Returns
     -------
     pathlib.Path
         The directory of the generated artifacts.
     """
+    if _CHOSEN:
+        return _CHOSEN[0]
     here = Path(__file__).resolve().parent
     env = os.environ.get("OMIP_GENERATED")
     candidates = [Path(env)] if env else [here / "_generated", here.parent / "generated"]
@@ -59,7 +117,7 @@ def _read(path: Path) -> bytes:
                             "`python3 dev.py generate`") from None
 
 
-@cache
+@cached
 def manifest() -> dict:
     """The generator's manifest (ports, units, state orderings, scenario, hashes), verified.
 
@@ -86,7 +144,7 @@ def manifest() -> dict:
         raise ArtifactError(f"{base / 'manifest.json'} is not valid JSON ({exc})") from None
 
 
-@cache
+@cached
 def function(name: str) -> ca.Function:
     """Load the generated CasADi function ``name`` after checking its hash.
 
@@ -180,3 +238,44 @@ def scenario() -> dict:
         ``parameters`` (Table 1), ``initial`` (Table 2), ``choices`` and ``ranges``.
     """
     return manifest()["scenario"]
+
+
+def robot() -> dict:
+    """The robot the tree was generated for: name, wheels and every value with its note.
+
+    Returns
+    -------
+    dict
+        ``name``, ``description``, ``wheels`` (``count``, ``angles_deg``) and ``values``
+        (``section.key`` to ``value``, ``unit``, ``meaning`` and ``source`` or ``assumed``).
+    """
+    data = manifest().get("robot")
+    if data is None:
+        raise ArtifactError(f"{generated_dir() / 'manifest.json'} names no robot; regenerate "
+                            "it with `python3 dev.py generate`")
+    return data
+
+
+def wheel_count() -> int:
+    """The number of wheels of the robot generated for.
+
+    Returns
+    -------
+    int
+        The wheel count (3 for the paper's robot).
+    """
+    return int(robot()["wheels"]["count"])
+
+
+def robot_line() -> str:
+    """One line for reports: the robot, its wheels and the generated tree.
+
+    Returns
+    -------
+    str
+        E.g. ``Robot `viet2012`: 3 omni-wheels at 90, -30, 210 deg (generated tree `...`).``
+    """
+    data = robot()
+    deg = ", ".join(f"{a:g}" for a in data["wheels"]["angles_deg"])
+    return (f"Robot `{data['name']}`: {data['wheels']['count']} omni-wheels at {deg} deg "
+            f"(generated tree `{generated_dir()}`).")

@@ -18,12 +18,12 @@ import ctypes
 import os
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
-from functools import cache
 from itertools import pairwise
 
 import casadi as ca
 import numpy as np
 
+from omip import artifacts
 from omip.experiment import sample_function
 from omip.jit import step_driver
 
@@ -85,7 +85,7 @@ def _step(controller: str, ts: float) -> ca.Function:
                        step.call(step.sx_in()))
 
 
-@cache
+@artifacts.cached
 def _library(controller: str, ts: float) -> ctypes.CDLL | None:
     step = _step(controller, ts)
     lib = step_driver(step, "_batch", DRIVER, NW=step.size1_in(0), NP=step.size1_in(1),

@@ -219,7 +219,7 @@ def evaluate(sim: Simulation, experiment: Simulation | None,
         _settle_claim(by["angles_to_zero"], sim, ("alpha", "beta"), SETTLE_ANGLE,
                       "|angle| < 1e-3"),
     ]
-    late = summary_after(sim, ("F1", "F2", "F3"), CONVERGE_BY)
+    late = summary_after(sim, sim.wheels, CONVERGE_BY)
     out.append(Finding(by["forces_to_zero"], None if late is None else late < 1e-3,
                        f"max |F_i| for t >= {CONVERGE_BY:g} s: {_fmt(late, 'N')}",
                        {"max_wheel_force_late": late}))
@@ -256,7 +256,7 @@ def experiment_caveat(exp: Simulation) -> str:
     late = exp.t >= CONVERGE_BY
     reasons = []
     if late.any():
-        wheels = np.max(np.abs(np.vstack([exp.s[n] for n in ("F1", "F2", "F3")])), axis=0)
+        wheels = np.max(np.abs(np.vstack([exp.s[n] for n in exp.wheels])), axis=0)
         at_limit = float(np.mean(wheels[late] >= exp.params.force_max * (1 - 1e-9)))
         if at_limit > SATURATED_FRACTION:
             reasons.append(f"wheels at their {exp.params.force_max:g} N limit {at_limit:.0%} "
@@ -280,7 +280,7 @@ def _experiment_findings(by: dict, sim: Simulation,
         ref = np.interp(exp.t, sim.t, sim.x[name])
         devs[name] = float(np.max(np.abs(exp.x[name] - ref)[mask])) if mask.any() else None
     dev_ok = None if None in devs.values() else max(devs.values()) <= 0.025
-    late = summary_after(exp, ("F1", "F2", "F3"), CONVERGE_BY)
+    late = summary_after(exp, exp.wheels, CONVERGE_BY)
     lx, ly = _final_lhat(exp)
     lhat_ok = abs(lx - 0.68) <= EXPERIMENT_LHAT_TOL and abs(ly - 0.3) <= EXPERIMENT_LHAT_TOL
     alive = exp.event is None

@@ -16,6 +16,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from omip import artifacts
 from omip.artifacts import ArtifactError
 from omip.loop import CONTROLLERS, PLANTS
 from omip.params import Initial, ParameterError, Params, check_named, range_text
@@ -26,6 +27,8 @@ EXIT_USAGE = 2
 EXIT_ARTIFACTS = 3
 PROGRESS_FROM = 100.0
 """Runs at least this long [s simulated] report their progress on stderr."""
+GENERATED_HELP = ("a generated tree for a robot of your own (python -m derive generate --robot "
+                  "FILE --out DIR); default: the paper's robot")
 NUMERIC = ("--alpha0", "--beta0", "--lhat0", "--duration", "--runs", "--seed")
 
 
@@ -79,6 +82,7 @@ def _parser() -> argparse.ArgumentParser:
                      f"{r('M')} kg)")
     rep.add_argument("--no-experiment", action="store_true",
                      help="skip the virtual experiment")
+    rep.add_argument("--generated", metavar="DIR", help=GENERATED_HELP)
     rep.add_argument("--json", action="store_true", help="print metrics.json to stdout")
     cmp_ = sub.add_parser("compare", help="backstepping, adaptive, outer loop and LQR: nominal "
                           "runs, Monte Carlo, region of attraction, disk margins")
@@ -91,6 +95,7 @@ def _parser() -> argparse.ArgumentParser:
     cmp_.add_argument("--duration", type=_number, default=20.0,
                       help=f"nominal runs' simulated time [s], in {r('duration')} (default 20)")
     cmp_.add_argument("--no-progress", action="store_true", help="no progress bar")
+    cmp_.add_argument("--generated", metavar="DIR", help=GENERATED_HELP)
     cmp_.add_argument("--json", action="store_true", help="print metrics.json to stdout")
     return top
 
@@ -209,6 +214,11 @@ def main(argv: list[str] | None = None) -> int:
     try:
         args = _parser().parse_args(argv)
         command = f"omip {args.command}"
+        if args.generated is not None:
+            try:
+                artifacts.use(args.generated)
+            except ArtifactError as err:
+                raise ParameterError(f"--generated {args.generated}: {err}") from None
         return _compare(args) if args.command == "compare" else _reproduce(args)
     except ParameterError as err:
         print(f"{command}: error: {err}", file=sys.stderr)
@@ -216,3 +226,5 @@ def main(argv: list[str] | None = None) -> int:
     except ArtifactError as err:
         print(f"{command}: generated artifacts: {err}", file=sys.stderr)
         return EXIT_ARTIFACTS
+    finally:
+        artifacts.use(None)  # the next call (in this process) starts from the default tree

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from matplotlib.figure import Figure
 
-from omip import robustness
+from omip import artifacts, robustness
 from omip.designs import LqrWeights, OuterLoop
 from omip.figures import plot_finite
 from omip.loop import CONTROLLER_TABLE, CONTROLLERS
@@ -141,7 +141,7 @@ def compare(out: Path | None = None, *, duration: float = 20.0, runs: int = 3000
     metrics = {"duration": duration, "scenarios": {k: v[0] for k, v in SCENARIOS.items()},
                "nominal": table, "robustness": study.summary(),
                "lqr_weights": asdict(LqrWeights()),
-               "outer_loop": asdict(OuterLoop())}
+               "outer_loop": asdict(OuterLoop()), "robot": artifacts.robot_line()}
     if out is not None:
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
@@ -155,6 +155,7 @@ def compare(out: Path | None = None, *, duration: float = 20.0, runs: int = 3000
 
 def _report(metrics: dict, study: robustness.Study) -> str:
     lines = ["# Controllers compared: backstepping, adaptive, outer loop, LQR", "",
+             metrics["robot"], "",
              ("Nominal runs: the paper's plant (decoupled, Table 1), continuous control, "
              f"{metrics['duration']:g} s. Settling: |alpha|, |beta| < 1e-3 rad for good; "
              "overshoot: swing past zero; energy: sum of F_i^2 dt over the wheels."), "",

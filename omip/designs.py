@@ -22,7 +22,6 @@ damping ``g k_v / (2 omega) = 0.72``, slower than the inner loop (-5 +- i) and t
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cache
 
 import control
 import numpy as np
@@ -120,7 +119,7 @@ def _linearization(name: str, params: Params) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(A), np.asarray(B)
 
 
-@cache
+@artifacts.cached
 def _gain(params: Params, weights: LqrWeights) -> tuple[float, ...]:
     A, B = _linearization("linearization_planar", params)
     Q, R = weights.matrices()

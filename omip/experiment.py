@@ -19,13 +19,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
-from functools import cache
 
 import casadi as ca
 import numpy as np
 
 from omip import artifacts
-from omip.loop import SIGNALS, LoopSpec, all_finite, param_layout, param_vector
+from omip.loop import LoopSpec, all_finite, param_layout, param_vector, signals
 from omip.params import Initial, ParameterError, Params, check_named, check_range
 from omip.simulation import Simulation, assemble
 
@@ -140,7 +139,7 @@ def _measure(angle: ca.SX, noise: ca.SX, H: ca.SX) -> ca.SX:
                                               v_min, v_max)
 
 
-@cache
+@artifacts.cached
 def sample_function(controller: str, hw_key: tuple, plant: str = "coupled",
                     signals: bool = True) -> ca.Function:
     """One control period: measure, control, hold, integrate ``substeps`` RK4 steps.
@@ -179,13 +178,19 @@ def sample_function(controller: str, hw_key: tuple, plant: str = "coupled",
     force, rates_c, errors = spec.control(z, meas, rate_new, P)
     delay = _h(H, "delay")
     command = ca.if_else(delay > 0, held, force)
-    applied, f123, nz = spec.actuate(command, P)
+    fw, _ = spec.actuate(command, z, P)  # wheel forces held over the period (zero-order hold)
     h = ts / substeps
+    order = artifacts.state_order("closed_loop")
     mech = len(artifacts.state_order("omip"))  # the closed loop starts with the 3-D state
-    x = z[:mech]
+    moving = [*range(mech), order.index("psi"), order.index("psidot")]  # and the heading
+    x = ca.vertcat(*(z[j] for j in moving))
 
     def f(xx: ca.SX) -> ca.SX:
-        return ca.vertcat(xx[mech // 2:], spec.acceleration(ca.vertcat(xx, z[mech:]), applied, P))
+        zz = ca.vertcat(*(xx[moving.index(j)] if j in moving else z[j]
+                          for j in range(len(order))))
+        applied, _, psiddot = spec.platform(fw, zz, P)
+        return ca.vertcat(xx[mech // 2:mech], spec.acceleration(zz, applied, P),
+                          xx[mech + 1], psiddot)
 
     for _ in range(substeps):
         k1 = f(x)
@@ -193,19 +198,22 @@ def sample_function(controller: str, hw_key: tuple, plant: str = "coupled",
         k3 = f(x + h / 2 * k2)
         k4 = f(x + h * k3)
         x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    names = artifacts.state_order("closed_loop")
-    ctrl = z[mech:] + ts * ca.vertcat(*(rates_c[nm] for nm in names[mech:]))  # forward Euler
-    new = ca.vertcat(x, ctrl, meas, rate_new, force)
+    _, nz, _ = spec.platform(fw, z, P)
+    euler = {nm: z[j] + ts * rates_c[nm] for j, nm in enumerate(order) if nm in rates_c}
+    stepped = {j: x[k] for k, j in enumerate(moving)}
+    nxt_z = ca.vertcat(*(stepped[j] if j in stepped else euler[nm]  # forward Euler
+                         for j, nm in enumerate(order)))
+    new = ca.vertcat(nxt_z, meas, rate_new, force)
     inside = spec.within_envelope(z, P)
     finite = all_finite(new)
     command_ok = all_finite(force)
     status = ca.if_else(inside, ca.if_else(command_ok, ca.if_else(finite, 0, 2), 4), 1)
     nxt = ca.if_else(ca.logic_and(inside, ca.logic_and(command_ok, finite)), new, w)
     if not signals:
-        f123 = ca.if_else(all_finite(f123), f123, ca.DM.zeros(3))
+        fw = ca.if_else(all_finite(fw), fw, ca.DM.zeros(fw.numel()))
         return ca.Function("omip_sample_lean", [w, P, H, noise],
-                           [nxt, ca.vertcat(f123, status)])
-    sig = ca.vertcat(command, f123, nz, errors, meas)
+                           [nxt, ca.vertcat(fw, status)])
+    sig = ca.vertcat(command, fw, nz, errors, meas)
     sig = ca.if_else(all_finite(sig), sig, ca.DM.zeros(sig.numel()))
     return ca.Function("omip_sample", [w, P, H, noise], [nxt, ca.vertcat(sig, status)])
 
@@ -227,7 +235,7 @@ def sample_state(initial: Initial) -> np.ndarray:
     return np.concatenate([initial.vector(), [initial.alpha0, initial.beta0, 0, 0, 0, 0]])
 
 
-@cache
+@artifacts.cached
 def _run_function(controller: str, hw_key: tuple, samples: int) -> ca.Function:
     return sample_function(controller, hw_key).mapaccum("omip_experiment", samples)
 
@@ -277,6 +285,6 @@ def run_experiment(params: Params | None = None, initial: Initial | None = None,
     t = hw.sample_time * np.arange(samples + 1)
     stop = np.flatnonzero(Y[-1] != 0)
     last = int(stop[0]) if stop.size else samples
-    return assemble(t, states, Y[:-1], (*SIGNALS, "alpha_m", "beta_m"), last, int(Y[-1, last]),
+    return assemble(t, states, Y[:-1], (*signals(), "alpha_m", "beta_m"), last, int(Y[-1, last]),
                     params=plant, initial=initial, plant="virtual", controller=controller,
         meta={"hardware": asdict(hw), "duration": duration})

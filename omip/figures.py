@@ -78,8 +78,8 @@ def _angle_figure(name: str, label: str, sim: Simulation, exp: Simulation | None
 def _wheel_figure(sim: Simulation, out: Path, number: int, what: str,
                   band: float | None = None) -> Path:
     fig, (ax,) = _new(f"wheel forces, {what} (paper Fig. {number})", "F_i [N]")
-    for k in (1, 2, 3):
-        plot_finite(ax, sim.t, sim.s[f"F{k}"], label=f"F{k}", lw=0.9)
+    for name in sim.wheels:
+        plot_finite(ax, sim.t, sim.s[name], label=name, lw=0.9)
     if band is not None:
         ax.axhspan(-band, band, color="k", alpha=0.1, label=f"+-{band:g} (paper's experiment)")
     ax.legend(fontsize=8)

@@ -17,8 +17,6 @@ Signal names come from the manifest (``state_order``)::
 
 from __future__ import annotations
 
-from functools import cache
-
 import casadi as ca
 import control
 import numpy as np
@@ -30,53 +28,63 @@ from omip.params import Params
 __all__ = ["closed_loop_iosys", "controller_iosys", "plant_iosys"]
 
 def _split() -> tuple[tuple[str, ...], tuple[str, ...]]:
-    """The closed-loop state: the 3-D (plant) state first, then the controller's."""
-    names, mech = artifacts.state_order("closed_loop"), artifacts.state_order("omip")
-    assert names[:len(mech)] == mech
-    return mech, names[len(mech):]
+    """The systems' states: the 3-D (plant) state first, then the controller's.
+
+    The heading is not among them: these systems hold it at rest (``psi = 0``), where the
+    body frame is the world's.
+    """
+    return artifacts.state_order("omip"), artifacts.state_order("controller")
+
+
+def _embed(z: ca.SX, names: tuple[str, ...]) -> ca.SX:
+    """The closed-loop state of the runtime with ``z`` (named ``names``), zero elsewhere."""
+    return ca.vertcat(*(z[names.index(n)] if n in names else ca.SX(0)
+                        for n in artifacts.state_order("closed_loop")))
 
 
 def _pick(z: ca.SX, names: tuple[str, ...], *which: str) -> ca.SX:
     return ca.vertcat(*(z[names.index(n)] for n in which))
 
 
-@cache
+@artifacts.cached
 def _plant_fn(plant: str) -> ca.Function:
     spec = LoopSpec(plant, "adaptive")
-    mech, ctrl = _split()
+    mech, _ctrl = _split()
     x, u = ca.SX.sym("x", len(mech)), ca.SX.sym("u", 2)
     P = ca.SX.sym("P", param_layout().size)
-    z = ca.vertcat(x, ca.SX.zeros(len(ctrl)))
+    z = _embed(x, mech)
     rates = _pick(x, mech, "xdot", "ydot", "alphadot", "betadot")
     return ca.Function("plant", [x, u, P], [ca.vertcat(rates, spec.acceleration(z, u, P))])
 
 
-@cache
+@artifacts.cached
 def _controller_fn(controller: str) -> ca.Function:
     spec = LoopSpec("decoupled", controller)
     mech, ctrl = _split()
     xc, y = ca.SX.sym("xc", len(ctrl)), ca.SX.sym("y", len(mech))
     P = ca.SX.sym("P", param_layout().size)
-    z = ca.vertcat(y, xc)
+    z = _embed(ca.vertcat(y, xc), (*mech, *ctrl))
     force, rates_c, _ = spec.control(z, _pick(y, mech, "alpha", "beta"),
                                      _pick(y, mech, "alphadot", "betadot"), P)
     return ca.Function("controller", [xc, y, P],
                        [ca.vertcat(*(rates_c[n] for n in ctrl)), force])
 
 
-@cache
+@artifacts.cached
 def _loop_fn(plant: str, controller: str) -> ca.Function:
     spec = LoopSpec(plant, controller)
-    mech, ctrl = _split()
-    names = (*mech, *ctrl)
+    names = artifacts.state_order("closed_loop")
     z, d = ca.SX.sym("z", len(names)), ca.SX.sym("d", 2)
     P = ca.SX.sym("P", param_layout().size)
     force, rates_c, _ = spec.control(z, _pick(z, names, "alpha", "beta"),
                                      _pick(z, names, "alphadot", "betadot"), P)
-    applied, _, _ = spec.actuate(force, P)
-    dz = ca.vertcat(_pick(z, names, "xdot", "ydot", "alphadot", "betadot"),
-                    spec.acceleration(z, applied + d, P), *(rates_c[n] for n in ctrl))
-    return ca.Function("loop", [z, d, P], [dz, force])
+    applied, _, psiddot = spec.platform(spec.actuate(force, z, P)[0], z, P)
+    rates = {**dict(zip(artifacts.state_order("omip"),
+                        ca.vertsplit(ca.vertcat(
+                            _pick(z, names, "xdot", "ydot", "alphadot", "betadot"),
+                            spec.acceleration(z, applied + d, P))), strict=True)),
+             **rates_c, "psi": z[names.index("psidot")], "psidot": psiddot}
+    return ca.Function("loop", [z, d, P], [ca.vertcat(*(rates[n] for n in names)), force])
 
 
 def _vector(base: Params, overrides: dict | None) -> list[float]:
@@ -143,7 +151,7 @@ def controller_iosys(params: Params | None = None, controller: str = "adaptive",
 
     return control.NonlinearIOSystem(
         updfcn, outfcn, inputs=artifacts.state_order("omip"), outputs=("F_x", "F_y"),
-        states=artifacts.state_order("closed_loop")[8:], name=name)
+        states=artifacts.state_order("controller"), name=name)
 
 
 def closed_loop_iosys(params: Params | None = None, plant: str = "decoupled",
@@ -165,9 +173,10 @@ def closed_loop_iosys(params: Params | None = None, plant: str = "decoupled",
     Returns
     -------
     control.NonlinearIOSystem
-        14 states: the manifest's ``state_order['closed_loop']`` (the 3-D state, ``lhat_x``,
-        ``lhat_y`` and the outer loop's reference filter, which stays at rest for the other
-        controllers); inputs ``d_x, d_y``; outputs the state and ``F_x, F_y``.
+        16 states: the manifest's ``state_order['closed_loop']`` (the 3-D state, ``lhat_x``,
+        ``lhat_y``, the outer loop's reference filter, which stays at rest for the other
+        controllers, and the heading); inputs ``d_x, d_y`` (world-frame force disturbances);
+        outputs the state and ``F_x, F_y``.
     """
     base = params or Params.paper()
     fn = _loop_fn(plant, controller)

@@ -2,8 +2,16 @@
 
 The plant, the controller and the wheel allocation are compositions of the functions in
 ``generated/casadi``; nothing here re-derives a model. The closed-loop state is the
-manifest's ``state_order['closed_loop']``: the 3-D state, ``lhat_x, lhat_y``, and the outer
-loop's reference filter ``ref_x, refdot_x, ref_y, refdot_y``.
+manifest's ``state_order['closed_loop']``: the 3-D state, ``lhat_x, lhat_y``, the outer
+loop's reference filter ``ref_x, refdot_x, ref_y, refdot_y``, and the heading ``psi,
+psidot``.
+
+The wheels are the robot's (any number, ``artifacts.wheel_count()``): the controller's
+world-frame force is turned into the body frame at the heading and allocated with the yaw
+moment of the heading law (``yaw_hold = 1``), or, as in the paper, commanded as if the body
+frame were the world's with no yaw moment (``yaw_hold = 0``). Each wheel's force is scaled by
+its ``wheel_gain`` (1: exact; 1.05: a 5 % torque error), and the wheels' body-frame wrench
+moves the platform (``platform_motion``: world-frame force and ``I_z psi'' = N_z``).
 
 Parameter vector ``P`` of every builder: :func:`param_layout` names its entries, grouped
 (``plant.M``, ``model.K1``, ``outer.k_p`` ...); the groups ``plant`` and ``model`` take their
@@ -15,24 +23,26 @@ order is the generated functions' own::
     l_known, l_min, l_max                     (fixed l of known-l laws; projection bounds)
     L, force_max, saturate (0/1)              (wheels)
     angle_limit                               (guard)
+    I_z, yaw_wn, yaw_zeta, yaw_hold (0/1)     (heading)
     outer      k_p, k_v, wn, zeta, limit      (omip.designs.OuterLoop)
     lqr        k_s, k_angle, k_v, k_rate      (omip.designs.lqr_gain)
+    wheel_gain F1 ... Fn                      (each wheel's force factor)
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
-from functools import cache
 
 import casadi as ca
 
 from omip import artifacts
 from omip.designs import OuterLoop, lqr_gain
 from omip.integrate import all_finite
-from omip.params import ParameterError, Params
+from omip.params import ParameterError, Params, check_named
 
-__all__ = ["CONTROLLERS", "CONTROLLER_TABLE", "PLANTS", "SIGNALS", "Controller", "LoopSpec",
-           "ParamLayout", "all_finite", "joint_applies", "param_layout", "param_vector"]
+__all__ = ["CONTROLLERS", "CONTROLLER_TABLE", "PLANTS", "Controller", "LoopSpec", "ParamLayout",
+           "all_finite", "joint_applies", "param_layout", "param_vector", "signals",
+           "wheel_names"]
 
 PLANTS = ("decoupled", "coupled")
 """``decoupled``: the paper's two planes (Eqs. 12-15 or, with I, c, k, Eqs. 10-11);
@@ -92,12 +102,32 @@ CONTROLLER_TABLE = {c.name: c for c in (
 CONTROLLERS = tuple(CONTROLLER_TABLE)
 """The controllers' names, in the order of :data:`CONTROLLER_TABLE`."""
 
-SIGNALS = ("F_x", "F_y", "F1", "F2", "F3", "N_z", "x_e_x", "e_b_x", "x_e_y", "e_b_y")
-"""Per-step outputs besides the state: commanded platform forces, wheel forces (after
-saturation), yaw moment, and each plane's tracking and backstepping errors (for LQR: the
-angle and its rate)."""
+def wheel_names() -> tuple[str, ...]:
+    """The wheel forces' names, ``F1 ... Fn`` for the robot's ``n`` wheels.
 
-_SCALARS = ("l_known", "l_min", "l_max", "L", "force_max", "saturate", "angle_limit")
+    Returns
+    -------
+    tuple of str
+        One name per wheel.
+    """
+    return tuple(f"F{i + 1}" for i in range(artifacts.wheel_count()))
+
+
+def signals() -> tuple[str, ...]:
+    """Per-step outputs besides the state.
+
+    Returns
+    -------
+    tuple of str
+        The commanded world-frame forces ``F_x, F_y``, the wheel forces (after saturation
+        and the wheels' gains), the yaw moment ``N_z`` the wheels produce, and each plane's
+        tracking and backstepping errors (for LQR: the angle and its rate).
+    """
+    return ("F_x", "F_y", *wheel_names(), "N_z", "x_e_x", "e_b_x", "x_e_y", "e_b_y")
+
+
+_SCALARS = ("l_known", "l_min", "l_max", "L", "force_max", "saturate", "angle_limit", "I_z",
+            "yaw_wn", "yaw_zeta", "yaw_hold")
 LQR_GAINS = ("k_s", "k_angle", "k_v", "k_rate")
 """The per-axis LQR gain's entries (:func:`omip.designs.lqr_gain`)."""
 
@@ -154,25 +184,28 @@ class ParamLayout:
         return span.start + dict(self.groups)[group].index(element)
 
 
-@cache
+@artifacts.cached
 def param_layout() -> ParamLayout:
     """The layout of ``P``, with the model groups' element names from the manifest.
 
     Returns
     -------
     ParamLayout
-        The groups ``plant``, ``model``, the scalars, ``outer`` and ``lqr``.
+        The groups ``plant``, ``model``, the scalars, ``outer``, ``lqr`` and
+        ``wheel_gain``.
     """
     return ParamLayout((("plant", artifacts.elements("omip_dynamics", "p")),
                         ("model", artifacts.elements("backstepping", "p")),
                         *((name, ()) for name in _SCALARS),
                         ("outer", tuple(f.name for f in fields(OuterLoop))),
-                        ("lqr", LQR_GAINS)))
+                        ("lqr", LQR_GAINS), ("wheel_gain", wheel_names())))
 
 
 def param_vector(params: Params, *, saturate: bool = False,
                  controller_params: Params | None = None, outer: OuterLoop | None = None,
-                 lqr: list[float] | None = None, controller: str = "lqr") -> list[float]:
+                 lqr: list[float] | None = None, controller: str = "lqr",
+                 yaw_hold: bool = True, wheel_gain: tuple[float, ...] | None = None
+                 ) -> list[float]:
     """``P`` for ``params`` (the plant) and ``controller_params`` (default: the same).
 
     Parameters
@@ -192,6 +225,12 @@ def param_vector(params: Params, *, saturate: bool = False,
         Four gains, :data:`LQR_GAINS`.
     controller : str, optional
         The controller the vector is for (see :data:`CONTROLLERS`).
+    yaw_hold : bool, optional
+        Whether the controller holds the heading and turns its force into the body frame
+        (False: the paper's controller, blind to the heading).
+    wheel_gain : tuple of float, optional
+        Each wheel's force factor (default all 1; 1.05 is a 5 % torque error), one per wheel,
+        each in the manifest's range of ``wheel_gain``.
 
     Returns
     -------
@@ -199,6 +238,12 @@ def param_vector(params: Params, *, saturate: bool = False,
         ``P`` in the order of :func:`param_layout`.
     """
     c = controller_params or params
+    names = wheel_names()
+    gains = (1.0,) * len(names) if wheel_gain is None else tuple(wheel_gain)
+    if len(gains) != len(names):
+        raise ParameterError(f"wheel_gain has {len(gains)} entries; the robot has "
+                             f"{len(names)} wheels")
+    gains = tuple(check_named("wheel_gain", g) for g in gains)
     if lqr is None:
         lqr = lqr_gain(c) if controller == "lqr" else [0.0] * len(LQR_GAINS)
     if len(lqr) != len(LQR_GAINS):
@@ -209,9 +254,10 @@ def param_vector(params: Params, *, saturate: bool = False,
               "model": c.port_vector("backstepping"),
               "l_known": [c.l], "l_min": [c.l_min], "l_max": [c.l_max], "L": [params.L],
               "force_max": [params.force_max], "saturate": [float(saturate)],
-              "angle_limit": [params.angle_limit],
+              "angle_limit": [params.angle_limit], "I_z": [params.I_z],
+              "yaw_wn": [c.yaw_wn], "yaw_zeta": [c.yaw_zeta], "yaw_hold": [float(yaw_hold)],
               "outer": [getattr(outer or OuterLoop(), f.name) for f in fields(OuterLoop)],
-              "lqr": [float(v) for v in lqr]}
+              "lqr": [float(v) for v in lqr], "wheel_gain": list(gains)}
     return [v for name, _ in layout.groups for v in groups[name]]
 
 
@@ -236,7 +282,8 @@ def _idx() -> dict[str, int]:
 
 
 def joint_applies(params: Params, controller_params: Params | None, plant: str,
-                  saturate: bool, controller: str = "adaptive") -> bool:
+                  saturate: bool, controller: str = "adaptive", *,
+                  yaw_idle: bool = True) -> bool:
     """Whether the jointly simplified closed loop (``closed_loop_planar``) is exact here.
 
     It is for the controllers whose :data:`CONTROLLER_TABLE` entry says ``joint`` when the
@@ -255,6 +302,9 @@ def joint_applies(params: Params, controller_params: Params | None, plant: str,
         Whether the wheel forces are clipped.
     controller : str, optional
         One of :data:`CONTROLLERS`.
+    yaw_idle : bool, optional
+        Whether the heading stays at rest (it starts at rest and every wheel is exact: the
+        allocated forces then give no yaw moment).
 
     Returns
     -------
@@ -263,6 +313,7 @@ def joint_applies(params: Params, controller_params: Params | None, plant: str,
     """
     c = controller_params or params
     return (CONTROLLER_TABLE[controller].joint and plant == "decoupled" and not saturate
+            and yaw_idle
             and params.I == params.c == params.k == 0
             and (c.M, c.m, c.g) == (params.M, params.m, params.g))
 
@@ -405,35 +456,71 @@ class LoopSpec:
         return ca.vertcat(*forces), rates_c, ca.vertcat(*errors)
 
     @staticmethod
-    def actuate(force: ca.SX, P: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
-        """Applied ``(F_x, F_y)``, wheel forces ``F123`` and yaw moment through the wheels.
+    def actuate(force: ca.SX, z: ca.SX, P: ca.SX) -> tuple[ca.SX, ca.SX]:
+        """The wheel forces for a world-frame command, and the commanded yaw moment.
 
-        The command is allocated to the three wheels (Eqs. 17-20), optionally saturated at
-        ``force_max``, and mapped back to the platform (Eqs. 16, 18).
+        With ``yaw_hold``, the command is turned into the body frame at the heading and the
+        heading law adds its yaw moment; without, the command goes to the wheels as it is
+        with no yaw moment (the paper's controller). The minimum-norm allocation gives the
+        wheel forces, optionally saturated at ``force_max``, each then scaled by its
+        ``wheel_gain``.
 
         Parameters
         ----------
         force : casadi.SX
-            The commanded ``(F_x, F_y)``.
+            The commanded ``(F_x, F_y)`` [N], world frame.
+        z : casadi.SX
+            The closed-loop state (its heading).
+        P : casadi.SX
+            The parameter vector.
+
+        Returns
+        -------
+        F_w : casadi.SX
+            The wheel forces the wheels produce.
+        N_z : casadi.SX
+            The commanded yaw moment.
+        """
+        i, layout = _idx(), param_layout()
+        L, fmax, sat = P[layout["L"]], P[layout["force_max"]], P[layout["saturate"]]
+        hold = P[layout["yaw_hold"]] > 0
+        psi, psidot = z[i["psi"]], z[i["psidot"]]
+        body = ca.if_else(hold, artifacts.function("world_to_body")(force, psi), force)
+        yaw_p = ca.vertcat(*(P[layout[n]] for n in ("I_z", "yaw_wn", "yaw_zeta")))
+        nz = ca.if_else(hold, artifacts.function("yaw_control")(ca.vertcat(psi, psidot), 0,
+                                                                 yaw_p), 0)
+        fw = artifacts.function("wheel_forces")(ca.vertcat(body, nz), L)
+        clipped = ca.fmin(ca.fmax(fw, -fmax), fmax)
+        fw = ca.if_else(sat > 0, clipped, fw)
+        return fw * P[layout["wheel_gain"]], nz
+
+    @staticmethod
+    def platform(fw: ca.SX, z: ca.SX, P: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
+        """What the wheel forces do to the platform at its heading.
+
+        Parameters
+        ----------
+        fw : casadi.SX
+            The wheel forces [N].
+        z : casadi.SX
+            The closed-loop state (its heading).
         P : casadi.SX
             The parameter vector.
 
         Returns
         -------
         applied : casadi.SX
-            The net ``(F_x, F_y)`` the wheels produce.
-        F123 : casadi.SX
-            The wheel forces.
+            The net ``(F_x, F_y)``, world frame.
         N_z : casadi.SX
-            The yaw moment.
+            The wheels' yaw moment.
+        psiddot : casadi.SX
+            The heading acceleration.
         """
         layout = param_layout()
-        L, fmax, sat = P[layout["L"]], P[layout["force_max"]], P[layout["saturate"]]
-        f123 = artifacts.function("wheel_forces")(force)
-        clipped = ca.fmin(ca.fmax(f123, -fmax), fmax)
-        f123 = ca.if_else(sat > 0, clipped, f123)
-        net = artifacts.function("platform_force")(f123, L)
-        return net[0:2], f123, net[2]
+        wrench = artifacts.function("platform_force")(fw, P[layout["L"]])
+        applied, psiddot = artifacts.function("platform_motion")(wrench, z[_idx()["psi"]],
+                                                                 P[layout["I_z"]])
+        return applied, wrench[2], psiddot
 
     def _joint_rhs(self, z: ca.SX, P: ca.SX) -> tuple[ca.SX, ca.SX]:
         i = _idx()
@@ -452,11 +539,12 @@ class LoopSpec:
             forces.append(f)
             errors += [xe, eb]
         force = ca.vertcat(*forces)
-        _, f123, nz = self.actuate(force, P)
-        return ca.vertcat(*dz), ca.vertcat(force, f123, nz, *errors)
+        fw, _ = self.actuate(force, z, P)
+        _, nz, _ = self.platform(fw, z, P)  # zero: the heading stays at rest (joint_applies)
+        return ca.vertcat(*dz), ca.vertcat(force, fw, nz, *errors)
 
     def rhs(self, z: ca.SX, P: ca.SX) -> tuple[ca.SX, ca.SX]:
-        """Continuous closed loop: ``z'`` and the signal vector :data:`SIGNALS`.
+        """Continuous closed loop: ``z'`` and the signal vector :func:`signals`.
 
         Parameters
         ----------
@@ -470,7 +558,7 @@ class LoopSpec:
         dz : casadi.SX
             The state's rate.
         signals : casadi.SX
-            The signals of :data:`SIGNALS`.
+            The signals of :func:`signals`.
         """
         if self.joint:
             return self._joint_rhs(z, P)
@@ -478,12 +566,14 @@ class LoopSpec:
         angles = ca.vertcat(z[i["alpha"]], z[i["beta"]])
         rates = ca.vertcat(z[i["alphadot"]], z[i["betadot"]])
         force, rates_c, errors = self.control(z, angles, rates, P)
-        applied, f123, nz = self.actuate(force, P)
+        fw, _ = self.actuate(force, z, P)
+        applied, nz, psiddot = self.platform(fw, z, P)
         ddq = self.acceleration(z, applied, P)
+        rates_c.update({"psi": z[i["psidot"]], "psidot": psiddot})
         dz = ca.vertcat(*(z[i[n]] for n in ("xdot", "ydot", "alphadot", "betadot")), ddq,
                         *(rates_c[n] for n in artifacts.state_order("closed_loop")
                           if n not in artifacts.state_order("omip")))
-        return dz, ca.vertcat(force, f123, nz, errors)
+        return dz, ca.vertcat(force, fw, nz, errors)
 
     @staticmethod
     def within_envelope(z: ca.SX, P: ca.SX) -> ca.SX:

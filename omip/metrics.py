@@ -93,7 +93,7 @@ def run_metrics(sim: Simulation) -> dict:
         JSON-ready numbers (no NaN: a quantity that cannot be measured is None).
     """
     t, x, s = sim.t, sim.x, sim.s
-    wheels = np.vstack([s["F1"], s["F2"], s["F3"]])
+    wheels = np.vstack([s[n] for n in sim.wheels])
     planes = {}
     for plane, (angle, pos, vel, est, eb) in {
         "xz": ("alpha", "x", "xdot", "lhat_x", "e_b_x"),

@@ -13,7 +13,8 @@ from dataclasses import asdict, dataclass, fields, replace
 
 from omip import artifacts
 
-__all__ = ["Initial", "ParameterError", "Params", "check_named", "check_range", "range_text"]
+__all__ = ["Initial", "ParameterError", "Params", "check_named", "check_range", "range_text",
+           "robot_value"]
 
 
 class ParameterError(ValueError):
@@ -62,6 +63,27 @@ def check_range(name: str, value: float, low: float, high: float = math.inf, *,
 
 def _choice(key: str) -> float:
     return artifacts.scenario()["choices"][key]["value"]
+
+
+ROBOT_FIELDS = {"I_z": "platform.I_z", "yaw_wn": "control.yaw_wn",
+                "yaw_zeta": "control.yaw_zeta"}
+"""Fields whose default is the robot's value (manifest ``robot.values``)."""
+
+
+def robot_value(path: str) -> float:
+    """A value of the robot the artifacts were generated for.
+
+    Parameters
+    ----------
+    path : str
+        ``section.key`` of the robot description, e.g. ``"platform.I_z"``.
+
+    Returns
+    -------
+    float
+        The value.
+    """
+    return artifacts.robot()["values"][path]["value"]
 
 
 RANGE_KEYS = {"lam": "lambda"}
@@ -149,6 +171,10 @@ class Params:
     I, c, k : float
         Rod inertia about its COG [kg m^2], joint and platform viscous friction. The
         paper's model has all three zero (assumption 3).
+    I_z : float or None
+        Platform inertia about the vertical [kg m^2]; ``None``: the robot's (manifest).
+    yaw_wn, yaw_zeta : float or None
+        Natural frequency [rad/s] and damping of the heading loop; ``None``: the robot's.
 
     Every field is checked against its physical range, the one table the generator writes
     into the manifest (and the C header): :func:`range_text` gives it. Use :meth:`paper` for
@@ -170,8 +196,14 @@ class Params:
     I: float = 0.0
     c: float = 0.0
     k: float = 0.0
+    I_z: float | None = None
+    yaw_wn: float | None = None
+    yaw_zeta: float | None = None
 
     def __post_init__(self) -> None:
+        for name, path in ROBOT_FIELDS.items():
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, robot_value(path))
         for f in fields(self):
             if f.name != "l_max":
                 object.__setattr__(self, f.name, check_named(f.name, getattr(self, f.name)))
@@ -198,6 +230,8 @@ class Params:
         """
         tab = {k: v["value"] for k, v in artifacts.scenario()["parameters"].items()}
         base = {**{cls.field(k): v for k, v in tab.items()},  # Table 1, by the manifest
+                **{k: robot_value(f"rod.{k}") for k in ("I", "c")},
+                "k": robot_value("platform.k"),
                 **{k: _choice(k) for k in ("l_min", "l_max", "angle_limit", "force_max")}}
         unknown = set(overrides) - {f.name for f in fields(cls)}
         if unknown:
@@ -301,6 +335,10 @@ class Initial:
         Platform position [m] and velocity [m/s], finite.
     lhat0 : float
         Initial estimate l^(0) [m] (not given by the paper).
+    psi0 : float
+        Initial heading [rad] (range: :func:`range_text`).
+    psidot0 : float
+        Initial heading rate [rad/s], finite.
     """
 
     alpha0: float
@@ -312,11 +350,13 @@ class Initial:
     y0: float = 0.0
     xdot0: float = 0.0
     ydot0: float = 0.0
+    psi0: float = 0.0
+    psidot0: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("alpha0", "beta0", "lhat0"):
+        for name in ("alpha0", "beta0", "lhat0", "psi0"):
             object.__setattr__(self, name, check_named(name, getattr(self, name)))
-        for name in ("alphadot0", "betadot0", "x0", "y0", "xdot0", "ydot0"):
+        for name in ("alphadot0", "betadot0", "x0", "y0", "xdot0", "ydot0", "psidot0"):
             object.__setattr__(self, name, check_range(name, getattr(self, name), -math.inf))
 
     @classmethod
@@ -344,11 +384,12 @@ class Initial:
         Returns
         -------
         list of float
-            14 values: the 3-D state, ``lhat_x = lhat_y = lhat0`` and the outer loop's reference
-            filter at rest.
+            16 values: the 3-D state, ``lhat_x = lhat_y = lhat0``, the outer loop's reference
+            filter at rest, and the heading.
         """
         values = {"x": self.x0, "y": self.y0, "alpha": self.alpha0, "beta": self.beta0,
                   "xdot": self.xdot0, "ydot": self.ydot0, "alphadot": self.alphadot0,
                   "betadot": self.betadot0, "lhat_x": self.lhat0, "lhat_y": self.lhat0,
-                  "ref_x": 0.0, "refdot_x": 0.0, "ref_y": 0.0, "refdot_y": 0.0}
+                  "ref_x": 0.0, "refdot_x": 0.0, "ref_y": 0.0, "refdot_y": 0.0,
+                  "psi": self.psi0, "psidot": self.psidot0}
         return [values[name] for name in artifacts.state_order("closed_loop")]

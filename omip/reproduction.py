@@ -18,7 +18,7 @@ from omip import artifacts
 from omip.claims import evaluate
 from omip.experiment import Hardware, run_experiment
 from omip.figures import write_figures
-from omip.loop import CONTROLLER_TABLE
+from omip.loop import CONTROLLER_TABLE, wheel_names
 from omip.metrics import run_metrics
 from omip.params import Initial, Params
 from omip.simulation import Simulation, simulate
@@ -42,6 +42,52 @@ def _sweep(params: Params, initial: Initial, plant: str, duration: float,
         rows.append({"lhat0": lhat0, "final_lhat_xz": float(sim.x["lhat_x"][-1]),
                      "final_lhat_yz": float(sim.x["lhat_y"][-1]),
                      "event": None if sim.event is None else sim.event.describe()})
+    return rows
+
+
+HEADING_ERROR = 0.05
+"""The torque error of the heading study: wheel 1 pushes this fraction more than commanded."""
+
+
+def heading_study(params: Params, initial: Initial, controller: str,
+                  duration: float) -> list[dict]:
+    """The paper's controller with one wheel's torque off by 5 %, with and without the heading loop.
+
+    The plant is the coupled 3-D rod with its heading and saturated wheels; wheel 1 pushes
+    :data:`HEADING_ERROR` more than commanded. Without the heading loop (the paper's
+    controller) the error turns the platform, and every commanded force with it.
+
+    Parameters
+    ----------
+    params : Params
+        The robot.
+    initial : Initial
+        The initial state.
+    controller : str
+        One of :data:`omip.loop.CONTROLLERS`.
+    duration : float
+        Simulated time [s].
+
+    Returns
+    -------
+    list of dict
+        One row per case: ``case``, ``yaw_hold``, ``event`` (None, or when and why the run
+        stopped), ``t_end``, ``max_heading`` [rad], ``final_heading`` [rad],
+        ``max_angle`` [rad].
+    """
+    gains = (1.0 + HEADING_ERROR, *(1.0,) * (len(wheel_names()) - 1))
+    rows = []
+    for case, hold in (("paper's controller (heading free)", False),
+                       ("with the heading loop", True)):
+        run = simulate(params, initial, plant="coupled", controller=controller,
+                       duration=duration, saturate=True, yaw_hold=hold, wheel_gain=gains)
+        rows.append({"case": case, "yaw_hold": hold,
+                     "event": None if run.event is None else run.event.describe(),
+                     "t_end": float(run.t[-1]),
+                     "max_heading": float(np.max(np.abs(run.x["psi"]))),
+                     "final_heading": float(run.x["psi"][-1]),
+                     "max_angle": float(max(np.max(np.abs(run.x["alpha"])),
+                                            np.max(np.abs(run.x["beta"]))))})
     return rows
 
 
@@ -90,7 +136,12 @@ def reproduce(out: Path | None = None, params: Params | None = None,
     exp = (run_experiment(params, initial, controller=controller, duration=duration)
            if experiment else None)
     findings = evaluate(sim, exp, sweep)
+    progress("heading study", 0.0)
+    robot = artifacts.robot()
     metrics = {
+        "robot": {"name": robot["name"], "wheels": robot["wheels"],
+                  "generated": str(artifacts.generated_dir()), "line": artifacts.robot_line()},
+        "heading": heading_study(params, initial, controller, duration),
         "config": {"plant": plant, "controller": controller, "duration": duration,
                    "integrator": _integrator(sim.meta), "params": params.as_dict(),
                    "initial": asdict(initial),
@@ -138,7 +189,8 @@ def _report_markdown(metrics: dict, sim: Simulation, exp: Simulation | None) -> 
     """The claim-by-claim report."""
     cfg, m = metrics["config"], metrics["simulation"]
     lines = [
-        "# Reproduction of Viet et al. 2012, Section 5 (Figs. 11-16)", "",
+        "# Reproduction of Viet et al. 2012, Section 5 (Figs. 11-16)", "", metrics["robot"]["line"],
+        "",
         (f"Plant `{cfg['plant']}`, controller `{cfg['controller']}`, {cfg['duration']:g} s, "
         f"{cfg['integrator']}, Table 1 parameters, Table 2 initial values "
         f"(alpha0 = {cfg['initial']['alpha0']:g} rad, beta0 = {cfg['initial']['beta0']:g} rad)."),
@@ -171,8 +223,22 @@ def _report_markdown(metrics: dict, sim: Simulation, exp: Simulation | None) -> 
               "the angles only: the platform keeps moving (see `platform_path.png`)."), ""]
     if exp is not None:
         lines += _experiment_section(metrics["experiment"], exp)
+    lines += _heading_section(metrics["heading"])
     lines += ["## Figures", ""] + [f"- `{name}`" for name in metrics.get("figures", [])]
     return "\n".join(lines) + "\n"
+
+
+def _heading_section(rows: list[dict]) -> list[str]:
+    out = ["## Heading (not in the paper)", "",
+           (f"The paper leaves the heading free. Coupled plant with its heading, saturated "
+            f"wheels, wheel 1 pushing {HEADING_ERROR:.0%} more than commanded:"), "",
+           "| case | outcome | max heading [rad] | final heading [rad] | max angle [rad] |",
+           "|---|---|---|---|---|"]
+    for r in rows:
+        outcome = r["event"] or f"balanced to t = {r['t_end']:g} s"
+        out.append(f"| {r['case']} | {_cell(outcome)} | {r['max_heading']:.4g} | "
+                   f"{r['final_heading']:.4g} | {r['max_angle']:.4g} |")
+    return [*out, ""]
 
 
 def _sweep_section(sweep: list[dict]) -> list[str]:

@@ -279,7 +279,7 @@ def disk_margins(controller: str) -> dict:
     """
     x0 = np.zeros(8)
     P = control.linearize(plant_iosys(), x0, np.zeros(2))
-    names = artifacts.state_order("closed_loop")[8:]
+    names = artifacts.state_order("controller")
     lhat = Params.paper().l  # the adaptive laws about l^ = l (the force scales with l^)
     xc0 = np.array([lhat if n.startswith("lhat") else 0.0 for n in names])
     C = control.linearize(controller_iosys(controller=controller), xc0, x0)

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from functools import cache
 
 import casadi as ca
 import numpy as np
@@ -23,7 +22,7 @@ from omip.designs import OuterLoop
 from omip.driver import Run, run_library
 from omip.integrate import H_MIN, dopri_step, rk4
 from omip.jit import compiled
-from omip.loop import SIGNALS, LoopSpec, all_finite, joint_applies, param_layout, param_vector
+from omip.loop import LoopSpec, all_finite, joint_applies, param_layout, param_vector, signals
 from omip.params import Initial, ParameterError, Params, check_named, check_range
 
 __all__ = ["Event", "Simulation", "assemble", "simulate"]
@@ -84,7 +83,7 @@ class Simulation:
     x : dict
         Each closed-loop state (manifest ``state_order['closed_loop']``) on ``t``.
     s : dict
-        Each signal of :data:`omip.loop.SIGNALS` on ``t`` (the virtual experiment adds the
+        Each signal of :func:`omip.loop.signals` on ``t`` (the virtual experiment adds the
         measured angles ``alpha_m``, ``beta_m``).
     params : Params
         The plant.
@@ -120,8 +119,13 @@ class Simulation:
         """
         return {k: float(v[-1]) for k, v in self.x.items()}
 
+    @property
+    def wheels(self) -> tuple[str, ...]:
+        """The names of the wheel-force signals, ``F1 ... Fn`` (the robot's wheels)."""
+        return tuple(n for n in self.s if n[:1] == "F" and n[1:].isdigit())
 
-@cache
+
+@artifacts.cached
 def _rhs_function(plant: str, controller: str, joint: bool = False) -> ca.Function:
     """The closed loop ``(z, P) -> (z', signals)``."""
     spec = LoopSpec(plant, controller, joint)
@@ -130,7 +134,7 @@ def _rhs_function(plant: str, controller: str, joint: bool = False) -> ca.Functi
     return ca.Function("omip_rhs", [z, P], list(spec.rhs(z, P)), ["z", "P"], ["dz", "y"])
 
 
-@cache
+@artifacts.cached
 def step_function(plant: str, controller: str, dt: float, joint: bool = False) -> ca.Function:
     """One guarded RK4 step ``(z, P) -> (z_next, [signals; status])``.
 
@@ -163,7 +167,7 @@ def step_function(plant: str, controller: str, dt: float, joint: bool = False) -
                        ["z", "P"], ["z_next", "y"])
 
 
-@cache
+@artifacts.cached
 def _trajectory_function(plant: str, controller: str, dt: float, steps: int,
                         joint: bool = False) -> ca.Function:
     """``steps`` guarded RK4 steps in one CasADi function (``mapaccum``)."""
@@ -198,29 +202,29 @@ class _Buffered:
         return self.res
 
 
-@cache
+@artifacts.cached
 def _buffered_dopri(plant: str, controller: str, joint: bool) -> _Buffered:
     return _Buffered(_dopri_function(plant, controller, joint))
 
 
-@cache
+@artifacts.cached
 def _dopri_step_function(plant: str, controller: str, joint: bool = False) -> ca.Function:
     """One guarded Dormand-Prince step of the closed loop (:func:`omip.integrate.dopri_step`)."""
     spec = LoopSpec(plant, controller, joint)
     n = len(artifacts.state_order("closed_loop"))
     tag = "joint" if joint else "composed"
-    return dopri_step(spec.rhs, spec.within_envelope, n, len(SIGNALS), param_layout().size,
+    return dopri_step(spec.rhs, spec.within_envelope, n, len(signals()), param_layout().size,
                       f"omip_dopri_{plant}_{controller.replace('-', '_')}_{tag}")
 
 
-@cache
+@artifacts.cached
 def _dopri_function(plant: str, controller: str, joint: bool = False) -> ca.Function:
     """:data:`CHUNK` guarded Dormand-Prince steps, compiled (see :mod:`omip.jit`)."""
     step = _dopri_step_function(plant, controller, joint)
     return compiled(step.mapaccum(step.name() + "_chunk", CHUNK))
 
 
-@cache
+@artifacts.cached
 def _run_driver(plant: str, controller: str, joint: bool = False) -> Run | None:
     """The whole run in one compiled call (:mod:`omip.driver`); None without a compiler."""
     return run_library(_dopri_step_function(plant, controller, joint),
@@ -295,7 +299,8 @@ def simulate(params: Params | None = None, initial: Initial | None = None, *,
              h_max: float = 0.5, dt: float = 1e-3, saturate: bool = False,
              controller_params: Params | None = None, joint: bool | None = None,
              outer: OuterLoop | None = None,
-             progress: Callable[[float], None] | None = None) -> Simulation:
+             progress: Callable[[float], None] | None = None, yaw_hold: bool = True,
+             wheel_gain: tuple[float, ...] | None = None) -> Simulation:
     """Simulate the closed loop from ``initial`` for ``duration`` seconds.
 
     Parameters
@@ -335,6 +340,12 @@ def simulate(params: Params | None = None, initial: Initial | None = None, *,
         :class:`omip.designs.OuterLoop`).
     progress : callable, optional
         Called with the simulated time [s] as an adaptive run advances (for long runs).
+    yaw_hold : bool, optional
+        The controller holds the heading and turns its force into the body frame (default);
+        False: the paper's controller, which ignores the heading.
+    wheel_gain : tuple of float, optional
+        Each wheel's force factor (default all 1; ``(1.05, 1, 1)``: wheel 1 pushes 5 % more
+        than commanded), one per wheel of the robot.
 
     Returns
     -------
@@ -344,14 +355,19 @@ def simulate(params: Params | None = None, initial: Initial | None = None, *,
     initial = initial or Initial.paper()
     _check_options(method, duration, rtol, atol, h_max, dt)
     LoopSpec(plant, controller)  # validates the names
-    exact = joint_applies(params, controller_params, plant, saturate, controller)
+    idle = (initial.psi0 == initial.psidot0 == 0
+            and (wheel_gain is None or all(g == 1 for g in wheel_gain)))
+    exact = joint_applies(params, controller_params, plant, saturate, controller,
+                          yaw_idle=idle)
     if joint and not exact:
         raise ParameterError("joint = True needs a backstepping controller without the outer "
-                             "loop, the decoupled paper plant (I = c = k = 0), no saturation "
-                             "and the controller's M, m, g equal to the plant's")
+                             "loop, the decoupled paper plant (I = c = k = 0), no saturation, "
+                             "the controller's M, m, g equal to the plant's and the heading "
+                             "at rest (psi0 = psidot0 = 0, every wheel_gain 1)")
     joint = exact if joint is None else joint
     P = param_vector(params, saturate=saturate, controller_params=controller_params,
-                     outer=outer, controller=controller)
+                     outer=outer, controller=controller, yaw_hold=yaw_hold,
+                     wheel_gain=wheel_gain)
     z0 = np.array(initial.vector())
     if method == "rk4":
         steps = round(duration / dt)
@@ -365,11 +381,12 @@ def simulate(params: Params | None = None, initial: Initial | None = None, *,
         t, states, sig, code = _dopri(plant, controller, joint, z0, P, duration,
                                       (rtol, atol, h_max), progress)
         end = len(t)
-    return assemble(t, states, sig, SIGNALS, end - 1, code, params=params, initial=initial,
+    return assemble(t, states, sig, signals(), end - 1, code, params=params, initial=initial,
                     plant=plant, controller=controller,
                     meta={"method": method, "dt": dt if method == "rk4" else None,
                           "rtol": rtol, "atol": atol, "h_max": h_max, "duration": duration,
-                          "saturate": saturate, "rhs": "joint" if joint else "composed"})
+                          "saturate": saturate, "rhs": "joint" if joint else "composed",
+                          "yaw_hold": yaw_hold, "wheel_gain": list(wheel_gain or ())})
 
 
 def assemble(t: np.ndarray, states: np.ndarray, signals: np.ndarray,

@@ -14,3 +14,11 @@ def test_sphinx_builds_without_warnings(root, tmp_path):
     index = (tmp_path / "html" / "api.html").read_text()
     for name in ("omip.simulate", "omip.Params", "omip.closed_loop_iosys", "omip.reproduce"):
         assert name in index, name
+
+
+def test_robot_schema_table_is_current(root):
+    from derive.model.robot import schema_table  # noqa: PLC0415 - the generator's schema
+
+    text = (root / "docs" / "robots.rst").read_text()
+    assert text.endswith(schema_table()), ("docs/robots.rst's schema table is stale: replace "
+                                           "it with derive.model.robot.schema_table()")

@@ -21,10 +21,10 @@ from derive.codegen import casadi_functions as CF
 from derive.codegen import trig_kernel
 from derive.codegen.banner import BANNER
 from derive.codegen.to_c import body
-from derive.control import closed_loop
+from derive.control import closed_loop, yaw
 from derive.model import scenario as SC
 from derive.model import symbols as S
-from derive.model import wheels
+from derive.model.robot import Robot
 
 TEMPLATES = Path(__file__).resolve().parent / "templates"
 
@@ -64,9 +64,22 @@ def _c_arguments(spec: CF.Spec) -> tuple[str, list[str]]:
     return "void", args
 
 
-def prototype(name: str) -> str:
-    """The C prototype of the generated function ``name`` (no semicolon), from its ports."""
-    ret, args = _c_arguments(CF.SPEC[name])
+def prototype(name: str, robot: Robot) -> str:
+    """The C prototype of the generated function ``name`` (no semicolon), from its ports.
+
+    Parameters
+    ----------
+    name : str
+        A generated function.
+    robot : Robot
+        The robot generated for (the wheel ports' sizes).
+
+    Returns
+    -------
+    str
+        The prototype.
+    """
+    ret, args = _c_arguments(CF.spec(name, robot))
     lines = [f"{ret} {name if name.startswith('omip_') else 'omip_' + name}("]
     for k, arg in enumerate(args):
         piece = arg + (", " if k < len(args) - 1 else ")")
@@ -77,9 +90,9 @@ def prototype(name: str) -> str:
     return "\n".join(lines)
 
 
-def _planar(full: bool) -> tuple[str, str]:
+def _planar(full: bool, robot: Robot) -> tuple[str, str]:
     accs, z = CF.planar_expressions(full)
-    proto = prototype("planar_dynamics_full" if full else "planar_dynamics")
+    proto = prototype("planar_dynamics_full" if full else "planar_dynamics", robot)
     names = {**_names(z[:2], "q"), **_names(z[2:], "dq"), S.F_x: "F",
              **_names(CF.FULL_P if full else CF.PLANAR_P, "p")}
     return proto, body(accs, names, ["ddq[0]", "ddq[1]"])
@@ -128,9 +141,9 @@ static void omip_solve4(omip_real A[16], omip_real b[4], omip_real x[4])
 """
 
 
-def _omip() -> tuple[str, str]:
+def _omip(robot: Robot) -> tuple[str, str]:
     exprs, z = CF.omip_expressions()
-    proto = prototype("omip_dynamics")
+    proto = prototype("omip_dynamics", robot)
     names = {**_names(z[:4], "q"), **_names(z[4:], "dq"), S.F_x: "F[0]", S.F_y: "F[1]",
              **_names(CF.FULL_P, "p")}
     outs = [f"A[{i}]" for i in range(16)] + [f"b[{i}]" for i in range(4)]
@@ -139,23 +152,46 @@ def _omip() -> tuple[str, str]:
     return proto, code
 
 
-def _wheel_forces() -> tuple[str, str]:
-    alloc = wheels.derive().allocation * sp.Matrix([S.F_x, S.F_y])
-    proto = prototype("wheel_forces")
-    return proto, body(list(alloc), {S.F_x: "F[0]", S.F_y: "F[1]"},
-                       [f"F123[{i}]" for i in range(3)])
+def _wheel_forces(robot: Robot) -> tuple[str, str]:
+    alloc, _ = CF.wheel_expressions(robot)
+    names = {S.F_bx: "F[0]", S.F_by: "F[1]", S.N_z: "F[2]", S.L: "L"}
+    return prototype("wheel_forces", robot), body(list(alloc), names,
+                                                  [f"F_w[{i}]" for i in range(len(alloc))])
 
 
-def _platform_force() -> tuple[str, str]:
-    net = wheels.derive().platform_force(sp.Matrix([S.F1, S.F2, S.F3]))
-    proto = prototype("platform_force")
-    names = {S.F1: "F123[0]", S.F2: "F123[1]", S.F3: "F123[2]", S.L: "L"}
-    return proto, body(list(net), names, [f"F[{i}]" for i in range(3)])
+def _platform_force(robot: Robot) -> tuple[str, str]:
+    _, net = CF.wheel_expressions(robot)
+    n = robot.layout().count
+    names = {**_names(CF.wheel_symbols(n), "F_w"), S.L: "L"}
+    return prototype("platform_force", robot), body(list(net), names,
+                                                    [f"F[{i}]" for i in range(3)])
 
 
-def _backstepping() -> tuple[str, str]:
+def _platform_motion(robot: Robot) -> tuple[str, str]:
+    names = {S.F_bx: "F[0]", S.F_by: "F[1]", S.N_z: "F[2]", sp.Symbol("psi", real=True): "psi",
+             S.I_z: "I_z"}
+    outs = ["F_world[0]", "F_world[1]", "out[0]"]
+    return prototype("platform_motion", robot), body(list(CF.motion_expressions()), names,
+                                                     outs)
+
+
+def _world_to_body(robot: Robot) -> tuple[str, str]:
+    law = yaw.derive()
+    names = {S.F_x: "F[0]", S.F_y: "F[1]", law.state[0]: "psi"}
+    return prototype("world_to_body", robot), body(list(law.body_force), names,
+                                                   ["F_b[0]", "F_b[1]"])
+
+
+def _yaw_control(robot: Robot) -> tuple[str, str]:
+    law = yaw.derive()
+    names = {**_names(law.state, "s"), S.psi_r: "psi_r", **_names(CF.YAW_P, "p")}
+    code = "    omip_real N_z;\n" + body([law.moment], names, ["N_z"]) + "\n    return N_z;"
+    return prototype("yaw_control", robot), code
+
+
+def _backstepping(robot: Robot) -> tuple[str, str]:
     st = closed_loop.staged_controller()  # = CF.backstepping_expressions(), in stages
-    proto = prototype("backstepping")
+    proto = prototype("backstepping", robot)
     names = {**_names(st.state, "s"), **_names(st.reference, "r"), **_names(CF.CONTROL_P, "p")}
     return proto, body(list(st.outputs), names, [f"out[{i}]" for i in range(4)],
                        definitions=st.definitions)
@@ -172,9 +208,9 @@ def _plane_law() -> str:
     return body(list(st.outputs[:2]), names, ["*F", "*lhat_dot"], definitions=st.definitions)
 
 
-def _closed_loop() -> tuple[str, str]:
+def _closed_loop(robot: Robot) -> tuple[str, str]:
     st = closed_loop.staged_closed_loop()
-    proto = prototype("closed_loop_planar")
+    proto = prototype("closed_loop_planar", robot)
     names = {**_names(st.state, "s"), **_names(st.reference, "r"),
              **_names(CF.CLOSED_LOOP_P, "p")}
     return proto, body(list(st.outputs), names, [*(f"ds[{i}]" for i in range(5)),
@@ -182,9 +218,9 @@ def _closed_loop() -> tuple[str, str]:
                        definitions=st.definitions)
 
 
-def _sensor() -> tuple[str, str]:
-    proto = prototype("sensor_angle")
-    code = ("    omip_real angle;\n" + body([CF.sensor_expression()],
+def _sensor(robot: Robot) -> tuple[str, str]:
+    proto = prototype("sensor_angle", robot)
+    code = ("    omip_real angle;\n" + body([CF.sensor_expression(robot)],
                                            {S.V_pot: "V", S.V_min: "V_min", S.V_max: "V_max"},
                                            ["angle"]) + "\n    return angle;")
     return proto, code
@@ -200,6 +236,10 @@ PARAMS_FIELDS = (
     ("l_max", "l_max", "upper bound of lhat"),
     ("angle_limit", "angle_limit", "envelope of |alpha|, |beta|"),
     ("force_max", "force_max", "largest wheel force"),
+    ("L", "L", "wheel distance from the platform centre"),
+    ("I_z", "I_z", "platform inertia about the vertical"),
+    ("yaw_wn", "yaw_wn", "natural frequency of the heading loop"),
+    ("yaw_zeta", "yaw_zeta", "damping ratio of the heading loop"),
 )
 """The fields of ``omip_params``; their ranges are :data:`derive.model.scenario.RANGES`."""
 
@@ -239,13 +279,16 @@ def _params_ok() -> str:
     return "    return " + "\n           && ".join(tests) + ";"
 
 
-def _simulator() -> str:
-    tab = SC.table1()
-    plant = ", ".join(str(float(tab.get(s, 0))) for s in CF.FULL_P)  # I = c = k = 0
+def _simulator(robot: Robot) -> str:
+    tab = robot.symbol_values()
+    plant = ", ".join(str(float(tab[s])) for s in CF.FULL_P)
+    yaw_p = [str(float(robot.value(k))) for k in ("platform.L", "platform.I_z",
+                                                  "control.yaw_wn", "control.yaw_zeta")]
     ctrl = ", ".join([*(str(float(tab[s])) for s in CF.CONTROL_P),
-                      *CONTROLLER_LIMITS])
+                      *CONTROLLER_LIMITS, *yaw_p])
     text = (TEMPLATES / "omip_sim.c.in").read_text()
     for key, val in {"@BANNER@": BANNER, "@PLANT_P@": plant, "@CTRL_P@": ctrl,
+                     "@L@": yaw_p[0], "@I_Z@": yaw_p[1],
                      "@ALPHA0@": SC.TABLE2["alpha0"], "@BETA0@": SC.TABLE2["beta0"],
                      "@LHAT0@": SC.CHOICES["lhat0"][0]}.items():
         text = text.replace(key, val)
@@ -276,12 +319,28 @@ clean:
 """
 
 
-def render() -> dict[str, bytes]:
-    """``c/omip.h``, ``c/omip_model.c``, ``c/omip_controller.c``, the simulator, Makefile."""
-    parts = [_planar(False), _planar(True), _omip(), _wheel_forces(), _platform_force(),
-             _backstepping(), _closed_loop(), _sensor()]
+def render(robot: Robot) -> dict[str, bytes]:
+    """``c/omip.h``, ``c/omip_model.c``, ``c/omip_controller.c``, the simulator, Makefile.
+
+    Parameters
+    ----------
+    robot : Robot
+        The robot generated for (its wheels and its defaults).
+
+    Returns
+    -------
+    dict
+        Path (relative to ``generated/``) to bytes.
+    """
+    parts = [_planar(False, robot), _planar(True, robot), _omip(robot), _wheel_forces(robot),
+             _platform_force(robot), _platform_motion(robot), _world_to_body(robot),
+             _yaw_control(robot), _backstepping(robot), _closed_loop(robot), _sensor(robot)]
     protos = "\n".join(f"{p};" for p, _ in parts)
     header = (TEMPLATES / "omip.h.in").read_text().replace("@BANNER@", BANNER)
+    deg = ", ".join(sp.sstr(a) for a in robot.angles_deg)
+    header = header.replace("@ROBOT_LINE@", f"{robot.name}, {robot.layout().count} wheels at "
+                            f"{deg} deg").replace("@ROBOT@", robot.name)
+    header = header.replace("@N_WHEELS@", str(robot.layout().count))
     header = header.replace("@PROTOTYPES@", protos).replace("@TRIG_KERNEL@",
                                                              trig_kernel.c_source())
     header = header.replace("@PARAMS_STRUCT@", _params_struct())
@@ -293,5 +352,6 @@ def render() -> dict[str, bytes]:
     controller = controller.replace("@PLANE_LAW@", _plane_law()).replace("@PARAMS_OK@",
                                                                          _params_ok())
     return {"c/omip.h": header.encode(), "c/omip_model.c": "\n".join(model).encode(),
-            "c/omip_controller.c": controller.encode(), "c/omip_sim.c": _simulator().encode(),
+            "c/omip_controller.c": controller.encode(),
+            "c/omip_sim.c": _simulator(robot).encode(),
             "c/Makefile": MAKEFILE.encode()}

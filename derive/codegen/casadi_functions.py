@@ -5,7 +5,10 @@ Names, argument order and sizes are public API (see ``generated/manifest.json``)
 * ``planar_dynamics(q[2]=(x, alpha), dq[2], F, p=(M, m, l, g)) -> ddq[2]``   Eqs. 12-13
 * ``planar_dynamics_full(q[2], dq[2], F, p=(M, m, l, g, I, c, k)) -> ddq[2]`` Eqs. 10-11
 * ``omip_dynamics(q[4]=(x, y, alpha, beta), dq[4], F[2], p=(M, m, l, g, I, c, k)) -> ddq[4]``
-* ``wheel_forces(F[2]) -> F123[3]``; ``platform_force(F123[3], L) -> (F_x, F_y, N_z)``
+* ``wheel_forces(F[3]=(F_bx, F_by, N_z), L) -> F_w[n]``, ``platform_force(F_w[n], L) -> F[3]``
+  (the robot's n wheels, body frame); ``platform_motion(F[3], psi, I_z) -> (F[2], psiddot)``
+* ``world_to_body(F[2], psi) -> F_b[2]``; ``yaw_control(s[2]=(psi, psidot), psi_r,
+  p=(I_z, omega_psi, zeta_psi)) -> N_z``
 * ``backstepping(s[3]=(alpha, alpha', lhat), r[3]=(alpha_r, alpha_r', alpha_r''),
   p=(M, m, g, K1, K2, lambda)) -> (F, lhat', x_e, e_b)``                     Eqs. 29, 43, 45
 * ``linearization_planar(p=(M, m, l, g)) -> (A, B)``, ``linearization_3d(p) -> (A, B)``
@@ -23,10 +26,11 @@ import sympy as sp
 
 from derive.codegen.to_casadi import translate
 from derive.control import backstepping as BS
-from derive.control import closed_loop
+from derive.control import closed_loop, yaw
 from derive.control import feedback_linearization as FL
-from derive.model import coupled, linearize, planar, wheels
+from derive.model import coupled, linearize, planar, platform
 from derive.model import symbols as S
+from derive.model.robot import Robot
 from derive.symbolic.tidy import tidy
 
 
@@ -119,25 +123,84 @@ def _omip(args: list[ca.SX]) -> list[ca.SX]:
 
 
 @cache  # pure; shared by the CasADi, C and golden generators
-def sensor_expression() -> sp.Expr:
-    """Eq. 46 with the paper's pi/3 travel."""
+def sensor_expression(robot: Robot) -> sp.Expr:
+    """Eq. 46 with the robot's potentiometer travel (the paper's: pi/3)."""
     from derive.model import sensor  # noqa: PLC0415 - tiny unit, keeps the import list short
 
-    return sensor.angle_from_voltage().subs(S.span, sp.pi / 3)
+    return sensor.angle_from_voltage().subs(S.span, robot.value("sensor.travel_deg")
+                                            * sp.pi / 180)
 
 
-def _wheel_forces(args: list[ca.SX]) -> list[ca.SX]:
-    (F,) = args
-    alloc = wheels.derive().allocation
-    return [ca.vertcat(*translate(list(alloc * sp.Matrix([S.F_x, S.F_y])),
-                                  {S.F_x: F[0], S.F_y: F[1]}))]
+def wheel_symbols(n: int) -> tuple[sp.Symbol, ...]:
+    """The drive forces ``F1 ... Fn`` of ``n`` wheels."""
+    return tuple(S.wheel_force(i + 1) for i in range(n))
 
 
-def _platform_force(args: list[ca.SX]) -> list[ca.SX]:
-    f123, L = args
-    net = wheels.derive().platform_force(sp.Matrix([S.F1, S.F2, S.F3]))
-    env = {S.F1: f123[0], S.F2: f123[1], S.F3: f123[2], S.L: L}
-    return [ca.vertcat(*translate(list(net), env))]
+@cache  # pure; shared by the CasADi, C and golden generators
+def wheel_expressions(robot: Robot) -> tuple[tuple[sp.Expr, ...], tuple[sp.Expr, ...]]:
+    """The robot's allocation ``F_w(F_bx, F_by, N_z, L)`` and balance ``(F_bx, F_by, N_z)(F_w, L)``.
+
+    Exact radicals where the angles give them, else 30-digit constants
+    (:meth:`derive.model.wheels.WheelLayout.for_code`).
+    """
+    lay = robot.layout()
+    alloc = lay.for_code(lay.allocation) * sp.Matrix([S.F_bx, S.F_by, S.N_z / S.L])
+    forces = sp.Matrix(wheel_symbols(lay.count))
+    bal = lay.for_code(lay.balance) * forces
+    return tuple(alloc), (bal[0], bal[1], S.L * bal[2])
+
+
+def _wheel_forces(robot: Robot) -> Callable[[list[ca.SX]], list[ca.SX]]:
+    def build(args: list[ca.SX]) -> list[ca.SX]:
+        F, L = args
+        alloc, _ = wheel_expressions(robot)
+        return [ca.vertcat(*translate(list(alloc), {S.F_bx: F[0], S.F_by: F[1], S.N_z: F[2],
+                                                    S.L: L}))]
+    return build
+
+
+def _platform_force(robot: Robot) -> Callable[[list[ca.SX]], list[ca.SX]]:
+    def build(args: list[ca.SX]) -> list[ca.SX]:
+        fw, L = args
+        _, net = wheel_expressions(robot)
+        n = robot.layout().count
+        env = {**_map(wheel_symbols(n), fw), S.L: L}
+        return [ca.vertcat(*translate(list(net), env))]
+    return build
+
+
+@cache  # pure; shared by the CasADi, C and golden generators
+def motion_expressions() -> tuple[sp.Expr, ...]:
+    """``(F_x, F_y, psi'')`` of the body-frame wrench at the heading, plain symbols."""
+    mdl = platform.yaw_model()
+    psi = sp.Symbol("psi", real=True)
+    return tuple(e.subs(S.psi, psi) for e in (*mdl.world_force, mdl.psi_ddot))
+
+
+def _platform_motion(args: list[ca.SX]) -> list[ca.SX]:
+    F, psi, I_z = args
+    env = {S.F_bx: F[0], S.F_by: F[1], S.N_z: F[2], sp.Symbol("psi", real=True): psi,
+           S.I_z: I_z}
+    out = translate(list(motion_expressions()), env)
+    return [ca.vertcat(out[0], out[1]), out[2]]
+
+
+YAW_P = (S.I_z, S.yaw_wn, S.yaw_zeta)
+"""Parameters of the heading law."""
+
+
+def _world_to_body(args: list[ca.SX]) -> list[ca.SX]:
+    F, psi = args
+    law = yaw.derive()
+    return [ca.vertcat(*translate(list(law.body_force), {S.F_x: F[0], S.F_y: F[1],
+                                                        law.state[0]: psi}))]
+
+
+def _yaw_control(args: list[ca.SX]) -> list[ca.SX]:
+    s, psi_r, p = args
+    law = yaw.derive()
+    env = {**_map(law.state, s), S.psi_r: psi_r, **_map(YAW_P, p)}
+    return translate([law.moment], env)
 
 
 @cache  # pure; shared by the CasADi, C and golden generators
@@ -186,9 +249,12 @@ def _linearization(three_d: bool) -> Callable[[list[ca.SX]], list[ca.SX]]:
     return build
 
 
-def _sensor(args: list[ca.SX]) -> list[ca.SX]:
-    v, vmin, vmax = args
-    return translate([sensor_expression()], {S.V_pot: v, S.V_min: vmin, S.V_max: vmax})
+def _sensor(robot: Robot) -> Callable[[list[ca.SX]], list[ca.SX]]:
+    def build(args: list[ca.SX]) -> list[ca.SX]:
+        v, vmin, vmax = args
+        return translate([sensor_expression(robot)], {S.V_pot: v, S.V_min: vmin,
+                                                      S.V_max: vmax})
+    return build
 
 
 _Q2 = Port("q", (2, 1), "planar coordinates (x, alpha)", ("m", "rad"))
@@ -203,60 +269,117 @@ _A8 = Port("A", (8, 8), "state matrix, states (x, y, alpha, beta, xdot, ydot, al
 _B8 = Port("B", (8, 2), "input matrix, inputs (F_x, F_y)", ())
 _VOLT = ("V",)
 
-SPECS: tuple[Spec, ...] = (
-    Spec("planar_dynamics", "planar cart-pendulum, Eqs. 12-13 (assumption 3)",
-         (_Q2, _DQ2, _F1, _pport(PLANAR_P)), (_DDQ2,), _planar(full=False)),
-    Spec("planar_dynamics_full", "planar cart-pendulum with rod inertia and frictions, "
-         "Eqs. 10-11", (_Q2, _DQ2, _F1, _pport(FULL_P)), (_DDQ2,), _planar(full=True)),
-    Spec("omip_dynamics", "coupled 3-D model (rod on a universal joint, Lagrange)",
-         (Port("q", (4, 1), "coordinates (x, y, alpha, beta)", ("m", "m", "rad", "rad")),
-          Port("dq", (4, 1), "their rates", ("m/s", "m/s", "rad/s", "rad/s")), _F2,
-          _pport(FULL_P)),
-         (Port("ddq", (4, 1), "accelerations", ("m/s^2", "m/s^2", "rad/s^2", "rad/s^2")),),
-         _omip),
-    Spec("wheel_forces", "wheel forces for (F_x, F_y) with zero yaw moment, Eqs. 17-20",
-         (_F2,), (Port("F123", (3, 1), "drive forces of wheels 1-3 (CCW positive)",
-                       ("N", "N", "N")),), _wheel_forces),
-    Spec("platform_force", "net force and yaw moment of the three wheel forces, Eqs. 16, 18",
-         (Port("F123", (3, 1), "drive forces of wheels 1-3", ("N", "N", "N")),
-          Port("L", (1, 1), "wheel distance from the platform centre", ("m",))),
-         (Port("F", (3, 1), "(F_x, F_y, N_z): net force and yaw moment", ("N", "N", "N m")),),
-         _platform_force),
-    Spec("backstepping", "adaptive backstepping of one plane, Eqs. 29, 43, 45 (known l: hold "
-         "lhat = l)",
-         (Port("s", (3, 1), "state (alpha, alphadot, lhat)", ("rad", "rad/s", "m")),
-          Port("r", (3, 1), "reference (alpha_r, alphadot_r, alphaddot_r)",
-               ("rad", "rad/s", "rad/s^2")),
-          _pport(CONTROL_P)),
-         (Port("F", (1, 1), "force on the platform", ("N",)),
-          Port("lhat_dot", (1, 1), "rate of the estimate lhat", ("m/s",)),
-          Port("x_e", (1, 1), "tracking error", ("rad",)),
-          Port("e_b", (1, 1), "backstepping error", ("rad/s",))), _backstepping),
-    Spec("closed_loop_planar", "paper plant + adaptive backstepping of one plane, simplified "
-         "jointly (alpha'' = u/l + phi; controller M, m, g = plant's, assumption 3)",
-         (Port("s", (5, 1), "state (x, alpha, xdot, alphadot, lhat)",
-               ("m", "rad", "m/s", "rad/s", "m")),
-          Port("r", (3, 1), "reference (alpha_r, alphadot_r, alphaddot_r)",
-               ("rad", "rad/s", "rad/s^2")),
-          _pport(CLOSED_LOOP_P)),
-         (Port("ds", (5, 1), "state rates", ("m/s", "rad/s", "m/s^2", "rad/s^2", "m/s")),
-          Port("F", (1, 1), "force on the platform", ("N",)),
-          Port("x_e", (1, 1), "tracking error", ("rad",)),
-          Port("e_b", (1, 1), "backstepping error", ("rad/s",))), _closed_loop),
-    Spec("linearization_planar", "planar linearization about upright (assumption 3)",
-         (_pport(PLANAR_P),), (_A4, _B4), _linearization(three_d=False)),
-    Spec("linearization_3d", "3-D linearization about upright (assumption 3)",
-         (_pport(PLANAR_P),), (_A8, _B8), _linearization(three_d=True)),
-    Spec("sensor_angle", "potentiometer angle, Eq. 46 (travel pi/3)",
-         (Port("V", (1, 1), "potentiometer voltage", _VOLT),
-          Port("V_min", (1, 1), "voltage at one end stop", _VOLT),
-          Port("V_max", (1, 1), "voltage at the other end stop", _VOLT)),
-         (Port("angle", (1, 1), "projection angle", ("rad",)),), _sensor),
-)
+def _wheel_specs(robot: Robot) -> tuple[Spec, ...]:
+    n = robot.layout().count
+    units = ("N",) * n
+    deg = ", ".join(sp.sstr(a) for a in robot.angles_deg)
+    fw = Port("F_w", (n, 1), f"drive forces of wheels 1-{n} at {deg} deg (counter-clockwise "
+              "positive)", units)
+    wrench = Port("F", (3, 1), "(F_bx, F_by, N_z): force in the body frame and yaw moment",
+                  ("N", "N", "N m"))
+    length = Port("L", (1, 1), "wheel distance from the platform centre", ("m",))
+    return (
+        Spec("wheel_forces", f"minimum-norm forces of the {n} wheels for a body-frame force "
+             "and yaw moment (Eqs. 17-20 for the paper's three wheels at zero moment)",
+             (wrench, length), (fw,), _wheel_forces(robot)),
+        Spec("platform_force", f"net body-frame force and yaw moment of the {n} wheel forces "
+             "(Eqs. 16, 18 for the paper's three)", (fw, length), (wrench,),
+             _platform_force(robot)),
+        Spec("platform_motion", "world-frame force and heading acceleration of the wheels' "
+             "body-frame wrench (I_z psi'' = N_z)",
+             (wrench, Port("psi", (1, 1), "heading", ("rad",)),
+              Port("I_z", (1, 1), "platform inertia about the vertical", ("kg m^2",))),
+             (Port("F_world", (2, 1), "(F_x, F_y) in the world frame", ("N", "N")),
+              Port("psiddot", (1, 1), "heading acceleration", ("rad/s^2",))),
+             _platform_motion),
+        Spec("world_to_body", "a world-frame force in the body frame at the heading psi",
+             (_F2, Port("psi", (1, 1), "heading", ("rad",))),
+             (Port("F_b", (2, 1), "(F_bx, F_by) in the body frame", ("N", "N")),),
+             _world_to_body),
+        Spec("yaw_control", "heading law: I_z psi'' = N_z with poles at omega_psi, damping "
+             "zeta_psi",
+             (Port("s", (2, 1), "heading state (psi, psidot)", ("rad", "rad/s")),
+              Port("psi_r", (1, 1), "reference heading", ("rad",)), _pport(YAW_P)),
+             (Port("N_z", (1, 1), "yaw moment", ("N m",)),), _yaw_control),
+    )
 
 
-SPEC = {spec.name: spec for spec in SPECS}
-"""The specs by function name."""
+@cache
+def specs(robot: Robot) -> tuple[Spec, ...]:
+    """Every generated function for ``robot`` (only the wheel maps depend on it).
+
+    Parameters
+    ----------
+    robot : Robot
+        The robot generated for.
+
+    Returns
+    -------
+    tuple of Spec
+        The functions, in the manifest's order.
+    """
+    return (
+        Spec("planar_dynamics", "planar cart-pendulum, Eqs. 12-13 (assumption 3)",
+             (_Q2, _DQ2, _F1, _pport(PLANAR_P)), (_DDQ2,), _planar(full=False)),
+        Spec("planar_dynamics_full", "planar cart-pendulum with rod inertia and frictions, "
+             "Eqs. 10-11", (_Q2, _DQ2, _F1, _pport(FULL_P)), (_DDQ2,), _planar(full=True)),
+        Spec("omip_dynamics", "coupled 3-D model (rod on a universal joint, Lagrange)",
+             (Port("q", (4, 1), "coordinates (x, y, alpha, beta)", ("m", "m", "rad", "rad")),
+              Port("dq", (4, 1), "their rates", ("m/s", "m/s", "rad/s", "rad/s")), _F2,
+              _pport(FULL_P)),
+             (Port("ddq", (4, 1), "accelerations", ("m/s^2", "m/s^2", "rad/s^2", "rad/s^2")),),
+             _omip),
+        *_wheel_specs(robot),
+        Spec("backstepping", "adaptive backstepping of one plane, Eqs. 29, 43, 45 (known l: hold "
+             "lhat = l)",
+             (Port("s", (3, 1), "state (alpha, alphadot, lhat)", ("rad", "rad/s", "m")),
+              Port("r", (3, 1), "reference (alpha_r, alphadot_r, alphaddot_r)",
+                   ("rad", "rad/s", "rad/s^2")),
+              _pport(CONTROL_P)),
+             (Port("F", (1, 1), "force on the platform", ("N",)),
+              Port("lhat_dot", (1, 1), "rate of the estimate lhat", ("m/s",)),
+              Port("x_e", (1, 1), "tracking error", ("rad",)),
+              Port("e_b", (1, 1), "backstepping error", ("rad/s",))), _backstepping),
+        Spec("closed_loop_planar", "paper plant + adaptive backstepping of one plane, simplified "
+             "jointly (alpha'' = u/l + phi; controller M, m, g = plant's, assumption 3)",
+             (Port("s", (5, 1), "state (x, alpha, xdot, alphadot, lhat)",
+                   ("m", "rad", "m/s", "rad/s", "m")),
+              Port("r", (3, 1), "reference (alpha_r, alphadot_r, alphaddot_r)",
+                   ("rad", "rad/s", "rad/s^2")),
+              _pport(CLOSED_LOOP_P)),
+             (Port("ds", (5, 1), "state rates", ("m/s", "rad/s", "m/s^2", "rad/s^2", "m/s")),
+              Port("F", (1, 1), "force on the platform", ("N",)),
+              Port("x_e", (1, 1), "tracking error", ("rad",)),
+              Port("e_b", (1, 1), "backstepping error", ("rad/s",))), _closed_loop),
+        Spec("linearization_planar", "planar linearization about upright (assumption 3)",
+             (_pport(PLANAR_P),), (_A4, _B4), _linearization(three_d=False)),
+        Spec("linearization_3d", "3-D linearization about upright (assumption 3)",
+             (_pport(PLANAR_P),), (_A8, _B8), _linearization(three_d=True)),
+        Spec("sensor_angle", "potentiometer angle, Eq. 46 (travel "
+             f"{sp.sstr(robot.value('sensor.travel_deg'))} deg)",
+             (Port("V", (1, 1), "potentiometer voltage", _VOLT),
+              Port("V_min", (1, 1), "voltage at one end stop", _VOLT),
+              Port("V_max", (1, 1), "voltage at the other end stop", _VOLT)),
+             (Port("angle", (1, 1), "projection angle", ("rad",)),), _sensor(robot)),
+    )
+
+
+def spec(name: str, robot: Robot) -> Spec:
+    """The spec called ``name`` for ``robot``.
+
+    Parameters
+    ----------
+    name : str
+        A generated function's name.
+    robot : Robot
+        The robot generated for.
+
+    Returns
+    -------
+    Spec
+        Its spec.
+    """
+    return next(s for s in specs(robot) if s.name == name)
 
 
 def build(spec: Spec) -> ca.Function:

@@ -18,9 +18,9 @@ import sympy as sp
 
 from derive.codegen import casadi_functions as CF
 from derive.codegen.banner import BANNER
-from derive.model import scenario as SC
+from derive.control import yaw
 from derive.model import symbols as S
-from derive.model import wheels
+from derive.model.robot import Robot
 
 ROWS = 16
 DIGITS = 30
@@ -60,10 +60,10 @@ def _vector(name: str, size: int) -> list[str]:
     return [f"{name}[{i}]" for i in range(size)]
 
 
-def _planar(rng: random.Random) -> bytes:
+def _planar(rng: random.Random, robot: Robot) -> bytes:
     accs, z = CF.planar_expressions(full=False)
     par = CF.PLANAR_P
-    tab = SC.table1()
+    tab = robot.symbol_values()
     f = _mp((*z, S.F_x, *par), accs)
     rows = []
     for _ in range(ROWS):
@@ -75,10 +75,10 @@ def _planar(rng: random.Random) -> bytes:
                    *_vector("ddq", 2)], rows)
 
 
-def _omip(rng: random.Random) -> bytes:
+def _omip(rng: random.Random, robot: Robot) -> bytes:
     exprs, z = CF.omip_expressions()
     par = CF.FULL_P
-    tab = SC.table1()
+    tab = robot.symbol_values()
     f = _mp((*z, S.F_x, S.F_y, *par), exprs)
     rows = []
     for _ in range(ROWS // 2):  # the 3-D model is slow to evaluate at 30 digits
@@ -96,10 +96,10 @@ def _omip(rng: random.Random) -> bytes:
                    *_vector("ddq", 4)], rows)
 
 
-def _backstepping(rng: random.Random) -> bytes:
+def _backstepping(rng: random.Random, robot: Robot) -> bytes:
     exprs, state, ref = CF.backstepping_expressions()
     par = CF.CONTROL_P
-    tab = SC.table1()
+    tab = robot.symbol_values()
     f = _mp((*state, *ref, *par), exprs)
     rows = []
     for _ in range(ROWS):
@@ -111,28 +111,52 @@ def _backstepping(rng: random.Random) -> bytes:
                    *_vector("out", 4)], rows)
 
 
-def _wheels(rng: random.Random) -> bytes:
-    alloc = wheels.derive().allocation
+def _wheels(rng: random.Random, robot: Robot) -> bytes:
+    lay = robot.layout()
     rows = []
     for _ in range(ROWS):
-        F = [_draw(rng, -20, 20), _draw(rng, -20, 20)]
-        rows.append([*F, *(alloc * sp.Matrix(F))])
-    return _table([*_vector("F", 2), *_vector("F123", 3)], rows)
-
-
-def _platform(rng: random.Random) -> bytes:
-    w = wheels.derive()
-    rows = []
-    for _ in range(ROWS):
-        f = [_draw(rng, -20, 20) for _ in range(3)]
+        F = [_draw(rng, -20, 20), _draw(rng, -20, 20), _draw(rng, -2, 2)]
         L = _draw(rng, 0.05, 0.5)
-        net = w.platform_force(sp.Matrix(f)).subs(S.L, L)
+        rows.append([*F, L, *lay.wheel_forces(*F).subs(S.L, L)])
+    return _table([*_vector("F", 3), "L", *_vector("F_w", lay.count)], rows)
+
+
+def _platform(rng: random.Random, robot: Robot) -> bytes:
+    lay = robot.layout()
+    rows = []
+    for _ in range(ROWS):
+        f = [_draw(rng, -20, 20) for _ in range(lay.count)]
+        L = _draw(rng, 0.05, 0.5)
+        net = lay.platform_force(sp.Matrix(f)).subs(S.L, L)
         rows.append([*f, L, *net])
-    return _table([*_vector("F123", 3), "L", *_vector("F", 3)], rows)
+    return _table([*_vector("F_w", lay.count), "L", *_vector("F", 3)], rows)
 
 
-def _sensor(rng: random.Random) -> bytes:
-    e = CF.sensor_expression()
+def _world_to_body(rng: random.Random, robot: Robot) -> bytes:
+    del robot  # the rotation is the same for every robot
+    law = yaw.derive()
+    rows = []
+    for _ in range(ROWS):
+        F, psi = [_draw(rng, -20, 20), _draw(rng, -20, 20)], _draw(rng, -3.5, 3.5)
+        rows.append([*F, psi, *law.body_force.subs({S.F_x: F[0], S.F_y: F[1],
+                                                    law.state[0]: psi})])
+    return _table([*_vector("F", 2), "psi", *_vector("F_b", 2)], rows)
+
+
+def _yaw_control(rng: random.Random, robot: Robot) -> bytes:
+    law = yaw.derive()
+    p = [robot.value(k) for k in ("platform.I_z", "control.yaw_wn", "control.yaw_zeta")]
+    rows = []
+    for _ in range(ROWS):
+        st, ref = [_draw(rng, -1, 1), _draw(rng, -5, 5)], _draw(rng, -1, 1)
+        env = {**dict(zip(law.state, st, strict=True)), S.psi_r: ref,
+               **dict(zip(CF.YAW_P, p, strict=True))}
+        rows.append([*st, ref, *p, law.moment.subs(env)])
+    return _table([*_vector("s", 2), "psi_r", *_vector("p", 3), "N_z"], rows)
+
+
+def _sensor(rng: random.Random, robot: Robot) -> bytes:
+    e = CF.sensor_expression(robot)
     rows = []
     for _ in range(ROWS):
         vmin, vmax = _draw(rng, 0, 1), _draw(rng, 4, 5)
@@ -141,13 +165,25 @@ def _sensor(rng: random.Random) -> bytes:
     return _table(["V", "V_min", "V_max", "angle"], rows)
 
 
-TABLES: dict[str, Callable[[random.Random], bytes]] = {
+TABLES: dict[str, Callable[[random.Random, Robot], bytes]] = {
     "planar_dynamics": _planar, "omip_dynamics": _omip, "backstepping": _backstepping,
-    "wheel_forces": _wheels, "platform_force": _platform, "sensor_angle": _sensor,
+    "wheel_forces": _wheels, "platform_force": _platform, "world_to_body": _world_to_body,
+    "yaw_control": _yaw_control, "sensor_angle": _sensor,
 }
 
 
-def render() -> dict[str, bytes]:
-    """``c/golden/NAME.csv`` for each table, each from its own seeded generator."""
-    return {f"c/golden/{name}.csv": make(random.Random(f"omip-golden-{name}"))
+def render(robot: Robot) -> dict[str, bytes]:
+    """``c/golden/NAME.csv`` for each table, each from its own seeded generator.
+
+    Parameters
+    ----------
+    robot : Robot
+        The robot generated for (its parameters and wheel layout).
+
+    Returns
+    -------
+    dict
+        Path (relative to ``generated/``) to bytes.
+    """
+    return {f"c/golden/{name}.csv": make(random.Random(f"omip-golden-{name}"), robot)
             for name, make in TABLES.items()}

@@ -25,6 +25,7 @@ class _Printer(C99CodePrinter):
 
     def __init__(self, names: Mapping[sp.Symbol, str]) -> None:
         super().__init__({"user_functions": {}})
+        self.math_macros = {}  # M_SQRT1_2 and the like are POSIX, not C99: print numbers
         self.known_functions = {k: v for k, v in _FUNCS.items() if k != "fabs"}
         self.known_functions["Abs"] = "OMIP_FABS"
         self._names = dict(names)

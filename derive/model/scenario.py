@@ -84,19 +84,41 @@ RANGES = {
     "lhat0": _r("0", "10", "m"),
     "duration": _r("0.01", "3600", "s", "[]"),
     "runs": _r("10", "100000", "", "[]"), "seed": _r("0", "4294967295", "", "[]"),
+    # the robot description (robots/*.toml): yaw, wheels, motors, sensor
+    "I_z": _r("0", "100", "kg m^2"), "wheel_radius": _r("0", "1", "m"),
+    "yaw_wn": _r("0", "1000", "rad/s"), "yaw_zeta": _r("0", "10", ""),
+    "gear_ratio": _r("1", "1000", "", "[]"), "efficiency": _r("0", "1", ""),
+    "torque_constant": _r("0", "10", "N m/A"), "resistance": _r("0", "1000", "ohm"),
+    "supply_voltage": _r("0", "1000", "V"), "travel_deg": _r("0", "360", "deg"),
+    "wheel_angle_deg": _r("-360", "360", "deg", "[]"), "wheel_count": _r("3", "12", "", "[]"),
+    "wheel_gain": _r("0", "2", "", "(]"), "psi0": _r("-3.15", "3.15", "rad", "[]"),
 }
 """One allowed range per input: the C header's parameter checks, the runtime's validation
 and the command line's help all read these (through the manifest)."""
 
 
-def manifest_entry() -> dict:
-    """The scenario as JSON data for ``generated/manifest.json``."""
-    tab = table1()
+def manifest_entry(values: dict | None = None, sources: dict | None = None) -> dict:
+    """The scenario as JSON data for ``generated/manifest.json``.
+
+    Parameters
+    ----------
+    values : dict, optional
+        The robot's values of Table 1's symbols (default: Table 1).
+    sources : dict, optional
+        Where each comes from, by symbol (default: ``"Table 1"``).
+
+    Returns
+    -------
+    dict
+        ``parameters``, ``initial``, ``choices`` and ``ranges``.
+    """
+    tab = {**table1(), **(values or {})}
     params = {}
     for sym in TABLE1_ORDER:
         info = S.describe(sym)
         params[info.name] = {"value": float(tab[sym]), "exact": str(sp.nsimplify(tab[sym])),
-                             "unit": info.unit, "source": "Table 1"}
+                             "unit": info.unit,
+                             "source": (sources or {}).get(sym, "Table 1")}
     return {
         "parameters": params,
         "initial": {k: {"value": float(v), "source": "Table 2"} for k, v in TABLE2.items()},

@@ -53,6 +53,10 @@ L = _param("L", "distance from a wheel's contact centre to the platform centre O
 K1 = _param("K1", "backstepping gain of the tracking error x_e", "1/s", positive=True)
 K2 = _param("K2", "backstepping gain of the backstepping error e_b", "1/s", positive=True)
 lam = _param("lambda", "adaptation gain of the estimate l^", "m^2 s/rad^2", positive=True)
+I_z = _param("I_z", "moment of inertia of the platform about the vertical axis through O",
+             "kg m^2", positive=True)
+yaw_wn = _param("omega_psi", "natural frequency of the heading loop", "rad/s", positive=True)
+yaw_zeta = _param("zeta_psi", "damping ratio of the heading loop", "", positive=True)
 span = _param("Theta", "angle spanned by the potentiometer between V_min and V_max", "rad",
               positive=True)
 
@@ -65,11 +69,17 @@ F1, F2, F3 = (
     _param(f"F{i}", f"drive force of omni-wheel {i}, positive counter-clockwise about z", "N")
     for i in (1, 2, 3)
 )
+N_z = _param("N_z", "yaw moment of the wheel forces about the vertical axis through O",
+             "N m")
+F_bx = _param("F_bx", "net wheel force along the platform's own x axis (body frame)", "N")
+F_by = _param("F_by", "net wheel force along the platform's own y axis (body frame)", "N")
+psi_r = _param("psi_r", "reference heading", "rad")
 V_pot = _param("V_x", "potentiometer voltage", "V")
 V_min = _param("V_min", "potentiometer voltage at one end of its travel", "V")
 V_max = _param("V_max", "potentiometer voltage at the other end of its travel", "V")
 
-PARAMETERS = frozenset({M, m, l, g, I, c, k, L, K1, K2, lam, span, V_min, V_max})
+PARAMETERS = frozenset({M, m, l, g, I, c, k, L, K1, K2, lam, span, V_min, V_max, I_z, yaw_wn,
+                        yaw_zeta})
 """The model's constants: a verdict may scale an equation by a function of these only.
 
 Everything else in an equation (coordinates, rates, accelerations, forces, reactions,
@@ -87,6 +97,10 @@ for _s, _d, _u in (
 ):
     DESCRIPTIONS[_s] = SymbolInfo(str(_s.func), _d, _u)
 
+psi = dynamicsymbols("psi", real=True)
+DESCRIPTIONS[psi] = SymbolInfo("psi", "heading of the platform: angle from the world x axis "
+                               "to the platform's x axis, counter-clockwise", "rad")
+
 # Controller quantities (functions of time).
 x_r = dynamicsymbols("x_r", real=True)  # reference angle
 l_hat = dynamicsymbols("lhat", real=True)  # estimate of l
@@ -100,9 +114,17 @@ STATE_ORDER: dict[str, tuple[str, ...]] = {
     # the runtime's closed loop: the 3-D state, the two adaptive estimates, then the
     # outer loop's reference filter (alpha_r, alpha_r', beta_r, beta_r'); zero without it
     "closed_loop": ("x", "y", "alpha", "beta", "xdot", "ydot", "alphadot", "betadot",
-                    "lhat_x", "lhat_y", "ref_x", "refdot_x", "ref_y", "refdot_y"),
+                    "lhat_x", "lhat_y", "ref_x", "refdot_x", "ref_y", "refdot_y",
+                    "psi", "psidot"),
+    # the closed loop's controller states (the estimates and the reference filter)
+    "controller": ("lhat_x", "lhat_y", "ref_x", "refdot_x", "ref_y", "refdot_y"),
 }
 OMIP_Q = (x, y, alpha, beta)
+
+
+def wheel_force(i: int) -> sp.Symbol:
+    """The drive force of omni-wheel ``i`` (1-based): ``F1, F2, F3`` above, ``F4 ...`` alike."""
+    return sp.Symbol(f"F{i}", real=True)
 
 
 def describe(sym: sp.Basic) -> SymbolInfo:

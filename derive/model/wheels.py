@@ -80,3 +80,130 @@ def derive() -> WheelModel:
     B = sp.Matrix([rows_x, rows_y, rows_n]).applyfunc(sp.nsimplify)
     A = sp.simplify(B.inv()[:, :2])
     return WheelModel(balance=B, allocation=A)
+
+
+class LayoutError(ValueError):
+    """A wheel layout that cannot produce every planar force and yaw moment (the reason)."""
+
+
+@dataclass(frozen=True)
+class WheelLayout:
+    """The force balance of ``n`` omni-wheels at any angles, and its minimum-norm inverse.
+
+    Every wheel sits on the circle of radius ``L`` at its angle ``phi_i`` (counter-clockwise
+    from the body's x axis) and pushes along its counter-clockwise tangent, as in the paper.
+
+    Attributes
+    ----------
+    angles : tuple of sympy.Expr
+        The wheels' angular positions [rad], exact.
+    balance : sympy.Matrix
+        3 x n matrix ``B`` with ``(F_x, F_y, N_z / L) = B f`` (body frame).
+    allocation : sympy.Matrix
+        n x 3 matrix ``A = B^T (B B^T)^-1`` with ``f = A (F_x, F_y, N_z / L)``: of all wheel
+        forces that produce the wrench, the one of least Euclidean norm (``A = B^-1`` for
+        three wheels).
+    """
+
+    angles: tuple
+    balance: sp.Matrix
+    allocation: sp.Matrix
+
+    @property
+    def count(self) -> int:
+        """The number of wheels."""
+        return len(self.angles)
+
+    def platform_force(self, forces: sp.Matrix) -> sp.Matrix:
+        """``(F_x, F_y, N_z)`` of the wheel forces, in the body frame."""
+        out = self.balance * forces
+        return sp.Matrix([out[0], out[1], S.L * out[2]])
+
+    def wheel_forces(self, fx: sp.Expr, fy: sp.Expr, nz: sp.Expr) -> sp.Matrix:
+        """The minimum-norm wheel forces for the body-frame wrench ``(fx, fy, nz)``."""
+        return self.allocation * sp.Matrix([fx, fy, nz / S.L])
+
+    def for_code(self, matrix: sp.Matrix) -> sp.Matrix:
+        """``matrix`` as code generation takes it.
+
+        Exact radicals stay as they are; other exact trig values (which sympy cannot fold)
+        become 30-digit numbers.
+        """
+        return matrix if not matrix.has(sp.sin, sp.cos) else matrix.evalf(30)
+
+
+def degrees(angle: sp.Expr) -> sp.Expr:
+    """An exact angle in degrees (e.g. ``pi/4`` -> ``45``).
+
+    Parameters
+    ----------
+    angle : sympy.Expr
+        The angle [rad], exact.
+
+    Returns
+    -------
+    sympy.Expr
+        The same angle in degrees.
+    """
+    return sp.nsimplify(angle * 180 / sp.pi)
+
+
+CONDITION_FLOOR = 1e-6
+"""A layout is rejected when ``det(B B^T) / trace(B B^T)^3`` falls below this (a layout
+nearly unable to produce some wrench needs huge wheel forces for it; three wheels evenly
+spaced give ``1/54``)."""
+
+
+def _ill_conditioned(angles: tuple) -> str:
+    deg = ", ".join(sp.sstr(degrees(a)) for a in angles)
+    return (f"the wheels at {deg} deg all sit close to one side of the platform: their forces "
+            "can barely produce some combination of force and yaw moment (det(B B^T) / "
+            f"trace(B B^T)^3 below {CONDITION_FLOOR:g}; three wheels 120 deg apart give 1/54)")
+
+
+def layout(angles: tuple) -> WheelLayout:
+    """The balance of omni-wheels at ``angles`` and its minimum-norm allocation.
+
+    Parameters
+    ----------
+    angles : tuple of sympy.Expr
+        The wheels' angular positions [rad], exact; at least three, no two the same.
+
+    Returns
+    -------
+    WheelLayout
+        The maps between wheel forces and the body-frame wrench.
+
+    Raises
+    ------
+    LayoutError
+        With the reason, for fewer than three wheels, two at one place, or a layout that
+        cannot produce every planar force and yaw moment.
+    """
+    angles = tuple(sp.nsimplify(a) for a in angles)
+    if len(angles) < 3:
+        raise LayoutError(f"{len(angles)} wheels cannot produce a planar force and a yaw "
+                          "moment: at least three are needed")
+    turns = [sp.nsimplify(a / (2 * sp.pi)) % 1 for a in angles]
+    for i in range(len(angles)):
+        for j in range(i):
+            if turns[i] == turns[j]:
+                raise LayoutError(f"wheels {j + 1} and {i + 1} sit at the same angle "
+                                  f"({degrees(angles[i])} and {degrees(angles[j])} deg)")
+    cols = []
+    for phi in angles:
+        pos = S.L * sp.Matrix([sp.cos(phi), sp.sin(phi)])
+        u = drive_direction(phi)
+        cols.append([u[0], u[1], sp.trigsimp((pos[0] * u[1] - pos[1] * u[0]) / S.L)])
+    B = sp.Matrix(cols).T
+    # the inverse of B B^T by its adjugate: B A = I is then a polynomial identity in the
+    # sines and cosines. Angles whose sines and cosines are radicals (multiples of 15 deg,
+    # 18 deg, ...) are tidied to radicals; others keep their exact trig values unexpanded
+    radical = not any(e.has(sp.sin, sp.cos) for e in B)
+    tidy = (lambda e: sp.radsimp(sp.expand(e))) if radical else (lambda e: e)
+    gram = (B * B.T).applyfunc(tidy)
+    det = tidy(gram.det())
+    if abs(float(det)) < CONDITION_FLOOR * float(gram.trace()) ** 3:
+        raise LayoutError(_ill_conditioned(angles))
+    A = (B.T * gram.adjugate()).applyfunc(lambda e: tidy(tidy(e) / det))
+    return WheelLayout(angles=angles, balance=B, allocation=A)

@@ -156,23 +156,34 @@ typedef struct {
     omip_real l_max;        /* upper bound of lhat [m], in [l_min, 10] */
     omip_real angle_limit;  /* envelope of |alpha|, |beta| [rad], in (0, 1.5] */
     omip_real force_max;    /* largest wheel force [N], in (0, 10000] */
+    omip_real L;            /* wheel distance from the platform centre [m], in (0, 10] */
+    omip_real I_z;          /* platform inertia about the vertical [kg m^2], in (0, 100] */
+    omip_real yaw_wn;       /* natural frequency of the heading loop [rad/s], in (0, 1000] */
+    omip_real yaw_zeta;     /* damping ratio of the heading loop [], in (0, 10] */
 } omip_params;
 
+/* The robot generated for: viet2012, 3 wheels at 90, -30, 210 deg */
+#define OMIP_ROBOT "viet2012"
+#define OMIP_N_WHEELS 3
+
 typedef struct {
-    omip_real alpha, alphadot; /* x-z projection angle [rad] and rate [rad/s] */
-    omip_real beta, betadot;   /* y-z projection angle [rad] and rate [rad/s] */
+    omip_real alpha, alphadot; /* x-z projection angle [rad] and rate [rad/s], world frame */
+    omip_real beta, betadot;   /* y-z projection angle [rad] and rate [rad/s], world frame */
     omip_real lhat_x, lhat_y;  /* current estimates of l [m], one per plane */
+    omip_real psi, psidot;     /* heading [rad] and its rate [rad/s] */
 } omip_state;
 
 typedef struct {
     omip_real alpha_r[3]; /* reference angle, rate, acceleration, x-z */
     omip_real beta_r[3];  /* the same, y-z */
+    omip_real psi_r;      /* reference heading [rad] */
 } omip_reference;
 
 typedef struct {
-    omip_real F_x, F_y;       /* platform forces [N] */
-    omip_real F123[3];        /* wheel forces [N], counter-clockwise positive */
-    omip_real lhat_x, lhat_y; /* updated, projected estimates [m] */
+    omip_real F_x, F_y;             /* platform forces [N], world frame */
+    omip_real N_z;                  /* yaw moment [N m] */
+    omip_real F_w[OMIP_N_WHEELS];   /* wheel forces [N], counter-clockwise positive */
+    omip_real lhat_x, lhat_y;       /* updated, projected estimates [m] */
 } omip_command;
 
 /* Model parameters of omip_planar_dynamics_full and omip_dynamics (p[4..6]):
@@ -188,19 +199,25 @@ void omip_planar_dynamics_full(const omip_real q[2], const omip_real dq[2], omip
     const omip_real p[7], omip_real ddq[2]);
 void omip_dynamics(const omip_real q[4], const omip_real dq[4], const omip_real F[2],
     const omip_real p[7], omip_real ddq[4]);
-void omip_wheel_forces(const omip_real F[2], omip_real F123[3]);
-void omip_platform_force(const omip_real F123[3], omip_real L, omip_real F[3]);
+void omip_wheel_forces(const omip_real F[3], omip_real L, omip_real F_w[3]);
+void omip_platform_force(const omip_real F_w[3], omip_real L, omip_real F[3]);
+void omip_platform_motion(const omip_real F[3], omip_real psi, omip_real I_z,
+    omip_real F_world[2], omip_real out[1]);
+void omip_world_to_body(const omip_real F[2], omip_real psi, omip_real F_b[2]);
+omip_real omip_yaw_control(const omip_real s[2], omip_real psi_r, const omip_real p[3]);
 void omip_backstepping(const omip_real s[3], const omip_real r[3], const omip_real p[6],
     omip_real out[4]);
 void omip_closed_loop_planar(const omip_real s[5], const omip_real r[3],
     const omip_real p[7], omip_real ds[5], omip_real out[3]);
 omip_real omip_sensor_angle(omip_real V, omip_real V_min, omip_real V_max);
 
-/* One control period: both planes (Eqs. 29, 43, 45), wheel forces (Eqs. 17-20 with
- * 1/sqrt(3)), the lhat update over a finite dt >= 0 [s] projected onto [l_min, l_max], and
- * the envelope guard. Returns a bitwise OR of OMIP_FAULT_* (0 when OK). Whatever the inputs
- * and the compiler flags, every field of cmd is finite and |F123[i]| <= force_max; any
- * input outside its documented range, and any non-finite result, sets a fault bit. */
+/* One control period: both planes (Eqs. 29, 43, 45) in the world frame, the heading law,
+ * the force turned into the body frame and allocated to the wheels (minimum norm; Eqs.
+ * 17-20 for the paper's three), the lhat update over a finite dt >= 0 [s] projected onto
+ * [l_min, l_max], and the envelope guard. Returns a bitwise OR of OMIP_FAULT_* (0 when OK).
+ * Whatever the inputs and the compiler flags, every field of cmd is finite and
+ * |F_w[i]| <= force_max; any input outside its documented range, and any non-finite
+ * result, sets a fault bit. */
 int omip_control_step(const omip_params *params, const omip_state *state,
                       const omip_reference *reference, omip_real dt, omip_command *cmd);
 

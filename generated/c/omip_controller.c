@@ -6,9 +6,15 @@ static omip_real clamp(omip_real v, omip_real lo, omip_real hi)
     return v < lo ? lo : (v > hi ? hi : v);
 }
 
-static int finite3(const omip_real v[3])
+static int finite_n(const omip_real *v, int n)
 {
-    return omip_finite(v[0]) && omip_finite(v[1]) && omip_finite(v[2]);
+    int i;
+    for (i = 0; i < n; ++i) {
+        if (!omip_finite(v[i])) {
+            return 0;
+        }
+    }
+    return 1;
 }
 
 /* Every check reads the fields in place: no copies on the stack (the work-memory budget).
@@ -24,14 +30,19 @@ static int params_ok(const omip_params *p)
            && omip_finite(p->l_min) && p->l_min > OMIP_R(0.0) && p->l_min <= OMIP_R(10.0)
            && omip_finite(p->l_max) && p->l_max >= p->l_min && p->l_max <= OMIP_R(10.0)
            && omip_finite(p->angle_limit) && p->angle_limit > OMIP_R(0.0) && p->angle_limit <= OMIP_R(1.5)
-           && omip_finite(p->force_max) && p->force_max > OMIP_R(0.0) && p->force_max <= OMIP_R(10000.0);
+           && omip_finite(p->force_max) && p->force_max > OMIP_R(0.0) && p->force_max <= OMIP_R(10000.0)
+           && omip_finite(p->L) && p->L > OMIP_R(0.0) && p->L <= OMIP_R(10.0)
+           && omip_finite(p->I_z) && p->I_z > OMIP_R(0.0) && p->I_z <= OMIP_R(100.0)
+           && omip_finite(p->yaw_wn) && p->yaw_wn > OMIP_R(0.0) && p->yaw_wn <= OMIP_R(1000.0)
+           && omip_finite(p->yaw_zeta) && p->yaw_zeta > OMIP_R(0.0) && p->yaw_zeta <= OMIP_R(10.0);
 }
 
 static int state_ok(const omip_state *s, const omip_reference *r, omip_real dt)
 {
     return omip_finite(s->alpha) && omip_finite(s->alphadot) && omip_finite(s->beta)
            && omip_finite(s->betadot) && omip_finite(s->lhat_x) && omip_finite(s->lhat_y)
-           && finite3(r->alpha_r) && finite3(r->beta_r) && omip_finite(dt) && dt >= 0;
+           && omip_finite(s->psi) && omip_finite(s->psidot) && omip_finite(r->psi_r)
+           && finite_n(r->alpha_r, 3) && finite_n(r->beta_r, 3) && omip_finite(dt) && dt >= 0;
 }
 
 static int outside(omip_real v, omip_real lo, omip_real hi)
@@ -43,11 +54,13 @@ static int outside(omip_real v, omip_real lo, omip_real hi)
 static void safe_command(const omip_params *p, const omip_state *s, int params_valid,
                          omip_command *cmd)
 {
+    int i;
     cmd->F_x = OMIP_R(0.0);
     cmd->F_y = OMIP_R(0.0);
-    cmd->F123[0] = OMIP_R(0.0);
-    cmd->F123[1] = OMIP_R(0.0);
-    cmd->F123[2] = OMIP_R(0.0);
+    cmd->N_z = OMIP_R(0.0);
+    for (i = 0; i < OMIP_N_WHEELS; ++i) {
+        cmd->F_w[i] = OMIP_R(0.0);
+    }
     if (params_valid) {
         cmd->lhat_x = omip_finite(s->lhat_x) ? clamp(s->lhat_x, p->l_min, p->l_max) : p->l_min;
         cmd->lhat_y = omip_finite(s->lhat_y) ? clamp(s->lhat_y, p->l_min, p->l_max) : p->l_min;
@@ -76,7 +89,7 @@ static void plane_law(const omip_params *params, omip_real angle, omip_real rate
 int omip_control_step(const omip_params *params, const omip_state *state,
                       const omip_reference *reference, omip_real dt, omip_command *cmd)
 {
-    omip_real F[2];
+    omip_real F[2], wrench[3], heading[2], yaw_p[3];
     omip_real lx, ly, rate_x, rate_y, worst;
     int i, status = OMIP_OK;
 
@@ -105,30 +118,41 @@ int omip_control_step(const omip_params *params, const omip_state *state,
     ly = clamp(state->lhat_y, params->l_min, params->l_max);
     plane_law(params, state->alpha, state->alphadot, lx, reference->alpha_r, &F[0], &rate_x);
     plane_law(params, state->beta, state->betadot, ly, reference->beta_r, &F[1], &rate_y);
-    omip_wheel_forces(F, cmd->F123);
+    /* the heading: hold psi_r, and turn the world-frame force into the body frame */
+    heading[0] = state->psi;
+    heading[1] = state->psidot;
+    yaw_p[0] = params->I_z;
+    yaw_p[1] = params->yaw_wn;
+    yaw_p[2] = params->yaw_zeta;
+    wrench[2] = omip_yaw_control(heading, reference->psi_r, yaw_p);
+    omip_world_to_body(F, state->psi, wrench);
+    omip_wheel_forces(wrench, params->L, cmd->F_w);
 
     /* every result, by its bits: a NaN (inf - inf) compares false and would slip past a
      * maximum, so each one is tested */
-    if (!omip_finite(F[0]) || !omip_finite(F[1]) || !finite3(cmd->F123)
-        || !omip_finite(rate_x) || !omip_finite(rate_y)) {
+    if (!omip_finite(F[0]) || !omip_finite(F[1]) || !omip_finite(wrench[2])
+        || !finite_n(cmd->F_w, OMIP_N_WHEELS) || !omip_finite(rate_x)
+        || !omip_finite(rate_y)) {
         safe_command(params, state, 1, cmd);
         return status | OMIP_FAULT_NONFINITE;
     }
     worst = OMIP_R(0.0);
-    for (i = 0; i < 3; ++i) {
-        worst = OMIP_FABS(cmd->F123[i]) > worst ? OMIP_FABS(cmd->F123[i]) : worst;
+    for (i = 0; i < OMIP_N_WHEELS; ++i) {
+        worst = OMIP_FABS(cmd->F_w[i]) > worst ? OMIP_FABS(cmd->F_w[i]) : worst;
     }
-    if (worst > params->force_max) { /* scale the force vector: direction kept */
+    if (worst > params->force_max) { /* scale the force and moment: direction kept */
         const omip_real k = params->force_max / worst;
         F[0] *= k;
         F[1] *= k;
-        for (i = 0; i < 3; ++i) { /* the bound holds exactly, whatever k's rounding */
-            cmd->F123[i] = clamp(cmd->F123[i] * k, -params->force_max, params->force_max);
+        wrench[2] *= k;
+        for (i = 0; i < OMIP_N_WHEELS; ++i) { /* the bound holds exactly, whatever k's rounding */
+            cmd->F_w[i] = clamp(cmd->F_w[i] * k, -params->force_max, params->force_max);
         }
         status |= OMIP_FAULT_SATURATED;
     }
     cmd->F_x = F[0];
     cmd->F_y = F[1];
+    cmd->N_z = wrench[2];
     cmd->lhat_x = clamp(lx + dt * rate_x, params->l_min, params->l_max);
     cmd->lhat_y = clamp(ly + dt * rate_y, params->l_min, params->l_max);
     if (!omip_finite(cmd->lhat_x) || !omip_finite(cmd->lhat_y)) {

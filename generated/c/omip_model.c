@@ -245,19 +245,46 @@ void omip_dynamics(const omip_real q[4], const omip_real dq[4], const omip_real 
     omip_solve4(A, b, ddq);
 }
 
-void omip_wheel_forces(const omip_real F[2], omip_real F123[3])
+void omip_wheel_forces(const omip_real F[3], omip_real L, omip_real F_w[3])
 {
-    const omip_real t0 = OMIP_SQRT(OMIP_R(3.0))*F[1];
-    F123[0] = -(OMIP_R(2.0)/OMIP_R(3.0))*F[0];
-    F123[1] = ((OMIP_R(1.0)/OMIP_R(3.0)))*F[0] + ((OMIP_R(1.0)/OMIP_R(3.0)))*t0;
-    F123[2] = ((OMIP_R(1.0)/OMIP_R(3.0)))*F[0] - (OMIP_R(1.0)/OMIP_R(3.0))*t0;
+    const omip_real t0 = (OMIP_R(1.0)/(L));
+    const omip_real t1 = OMIP_SQRT(OMIP_R(3.0))*F[1];
+    const omip_real t2 = F[0] + F[2]*t0;
+    F_w[0] = -(OMIP_R(2.0)/OMIP_R(3.0))*F[0] + ((OMIP_R(1.0)/OMIP_R(3.0)))*F[2]*t0;
+    F_w[1] = ((OMIP_R(1.0)/OMIP_R(3.0)))*t1 + ((OMIP_R(1.0)/OMIP_R(3.0)))*t2;
+    F_w[2] = -(OMIP_R(1.0)/OMIP_R(3.0))*t1 + ((OMIP_R(1.0)/OMIP_R(3.0)))*t2;
 }
 
-void omip_platform_force(const omip_real F123[3], omip_real L, omip_real F[3])
+void omip_platform_force(const omip_real F_w[3], omip_real L, omip_real F[3])
 {
-    F[0] = -F123[0] + ((OMIP_R(1.0)/OMIP_R(2.0)))*F123[1] + ((OMIP_R(1.0)/OMIP_R(2.0)))*F123[2];
-    F[1] = ((OMIP_R(1.0)/OMIP_R(2.0)))*OMIP_SQRT(OMIP_R(3.0))*(F123[1] - F123[2]);
-    F[2] = L*(F123[0] + F123[1] + F123[2]);
+    F[0] = -F_w[0] + ((OMIP_R(1.0)/OMIP_R(2.0)))*F_w[1] + ((OMIP_R(1.0)/OMIP_R(2.0)))*F_w[2];
+    F[1] = ((OMIP_R(1.0)/OMIP_R(2.0)))*OMIP_SQRT(OMIP_R(3.0))*(F_w[1] - F_w[2]);
+    F[2] = L*(F_w[0] + F_w[1] + F_w[2]);
+}
+
+void omip_platform_motion(const omip_real F[3], omip_real psi, omip_real I_z,
+    omip_real F_world[2], omip_real out[1])
+{
+    omip_real sin0, cos0;
+    OMIP_SINCOS(psi, &sin0, &cos0);
+    F_world[0] = F[0]*cos0 - F[1]*sin0;
+    F_world[1] = F[0]*sin0 + F[1]*cos0;
+    out[0] = F[2]/I_z;
+}
+
+void omip_world_to_body(const omip_real F[2], omip_real psi, omip_real F_b[2])
+{
+    omip_real sin0, cos0;
+    OMIP_SINCOS(psi, &sin0, &cos0);
+    F_b[0] = F[0]*cos0 + F[1]*sin0;
+    F_b[1] = -F[0]*sin0 + F[1]*cos0;
+}
+
+omip_real omip_yaw_control(const omip_real s[2], omip_real psi_r, const omip_real p[3])
+{
+    omip_real N_z;
+    N_z = -p[0]*p[1]*(p[1]*s[0] - p[1]*psi_r + OMIP_R(2.0)*s[1]*p[2]);
+    return N_z;
 }
 
 void omip_backstepping(const omip_real s[3], const omip_real r[3], const omip_real p[6],

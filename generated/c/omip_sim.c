@@ -10,17 +10,24 @@
 #include <string.h>
 #include "omip.h"
 
-#define N_STATE 8 /* x, y, alpha, beta, xdot, ydot, alphadot, betadot */
+/* x, y, alpha, beta, xdot, ydot, alphadot, betadot, psi, psidot */
+#define N_STATE 10
 
 static const omip_real PLANT_P[7] = {0.5, 0.1, 0.3, 9.81, 0.0, 0.0, 0.0}; /* M, m, l, g, I, c, k */
+static const omip_real L = 0.2, I_Z = 0.01;
 
-static void rhs(int coupled, const omip_real z[N_STATE], const omip_real F[2],
+/* the wheels' forces (held over the step) act in the body frame: turned by the heading */
+static void rhs(int coupled, const omip_real z[N_STATE], const omip_real Fw[OMIP_N_WHEELS],
                 omip_real dz[N_STATE])
 {
+    omip_real wrench[3], F[2];
     int i;
     for (i = 0; i < 4; ++i) {
         dz[i] = z[4 + i];
     }
+    omip_platform_force(Fw, L, wrench);
+    omip_platform_motion(wrench, z[8], I_Z, F, &dz[9]); /* F: world frame */
+    dz[8] = z[9];
     if (coupled) {
         omip_dynamics(z, z + 4, F, PLANT_P, dz + 4);
     } else { /* the paper's decoupled planes, Eqs. 12-15: (x, alpha), then (y, beta) */
@@ -40,10 +47,10 @@ static void rhs(int coupled, const omip_real z[N_STATE], const omip_real F[2],
 
 int main(int argc, char **argv)
 {
-    const omip_params params = {0.5, 0.1, 9.81, 5.0, 5.0, 2.0, 0.05, 2.0, 1.2, 50.0};
-    const omip_reference ref = {{0.0, 0.0, 0.0}, {0.0, 0.0, 0.0}};
+    const omip_params params = {0.5, 0.1, 9.81, 5.0, 5.0, 2.0, 0.05, 2.0, 1.2, 50.0, 0.2, 0.01, 10.0, 1.0};
+    const omip_reference ref = {{0.0, 0.0, 0.0}, {0.0, 0.0, 0.0}, 0.0};
     const omip_real h = OMIP_R(0.001), duration = OMIP_R(20.0);
-    omip_real z[N_STATE] = {0.0, 0.0, 0.2, 0.1, 0.0, 0.0, 0.0, 0.0};
+    omip_real z[N_STATE] = {0.0, 0.0, 0.2, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
     omip_real lhat = 0.5;
     int coupled = argc > 2 && strcmp(argv[2], "coupled") == 0;
     long k, steps = (long)(duration / h + OMIP_R(0.5));
@@ -65,24 +72,35 @@ int main(int argc, char **argv)
         omip_command c;
         s.lhat_x = lhat;
         s.lhat_y = lhat;
-        fprintf(out, "t,x,y,alpha,beta,xdot,ydot,alphadot,betadot,lhat_x,lhat_y,"
-                     "F_x,F_y,F1,F2,F3,status\n");
+        int w;
+        fprintf(out, "t,x,y,alpha,beta,xdot,ydot,alphadot,betadot,psi,psidot,lhat_x,lhat_y,"
+                     "F_x,F_y,N_z");
+        for (w = 0; w < OMIP_N_WHEELS; ++w) {
+            fprintf(out, ",F%d", w + 1);
+        }
+        fprintf(out, ",status\n");
         for (k = 0; k <= steps; ++k) {
-            omip_real k1[N_STATE], k2[N_STATE], k3[N_STATE], k4[N_STATE], tmp[N_STATE], F[2];
+            omip_real k1[N_STATE], k2[N_STATE], k3[N_STATE], k4[N_STATE], tmp[N_STATE];
             int i, status;
             s.alpha = z[2];
             s.beta = z[3];
             s.alphadot = z[6];
             s.betadot = z[7];
+            s.psi = z[8];
+            s.psidot = z[9];
             status = omip_control_step(&params, &s, &ref, h, &c);
             worst |= status;
             if (k % 10 == 0) {
-                fprintf(out, "%.3f,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,"
-                             "%.9g,%.9g,%.9g,%.9g,%.9g,%d\n",
-                        (double)(k * h), (double)z[0], (double)z[1], (double)z[2],
-                        (double)z[3], (double)z[4], (double)z[5], (double)z[6], (double)z[7],
-                        (double)s.lhat_x, (double)s.lhat_y, (double)c.F_x, (double)c.F_y,
-                        (double)c.F123[0], (double)c.F123[1], (double)c.F123[2], status);
+                fprintf(out, "%.3f", (double)(k * h));
+                for (i = 0; i < N_STATE; ++i) {
+                    fprintf(out, ",%.9g", (double)z[i]);
+                }
+                fprintf(out, ",%.9g,%.9g,%.9g,%.9g,%.9g", (double)s.lhat_x, (double)s.lhat_y,
+                        (double)c.F_x, (double)c.F_y, (double)c.N_z);
+                for (w = 0; w < OMIP_N_WHEELS; ++w) {
+                    fprintf(out, ",%.9g", (double)c.F_w[w]);
+                }
+                fprintf(out, ",%d\n", status);
             }
             if (status & (OMIP_FAULT_NONFINITE | OMIP_FAULT_ENVELOPE | OMIP_FAULT_PARAMS)) {
                 fprintf(stderr, "omip_sim: fault %d at t = %.3f s\n", status, (double)(k * h));
@@ -90,15 +108,13 @@ int main(int argc, char **argv)
             }
             s.lhat_x = c.lhat_x;
             s.lhat_y = c.lhat_y;
-            F[0] = c.F_x;
-            F[1] = c.F_y;
-            rhs(coupled, z, F, k1);
+            rhs(coupled, z, c.F_w, k1);
             for (i = 0; i < N_STATE; ++i) tmp[i] = z[i] + h / 2 * k1[i];
-            rhs(coupled, tmp, F, k2);
+            rhs(coupled, tmp, c.F_w, k2);
             for (i = 0; i < N_STATE; ++i) tmp[i] = z[i] + h / 2 * k2[i];
-            rhs(coupled, tmp, F, k3);
+            rhs(coupled, tmp, c.F_w, k3);
             for (i = 0; i < N_STATE; ++i) tmp[i] = z[i] + h * k3[i];
-            rhs(coupled, tmp, F, k4);
+            rhs(coupled, tmp, c.F_w, k4);
             for (i = 0; i < N_STATE; ++i) {
                 z[i] += h / 6 * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i]);
             }

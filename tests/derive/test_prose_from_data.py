@@ -1,8 +1,9 @@
 """Every number and layout in the generated reports comes from the data it describes.
 
 A scratch copy of the generator gets another wheel layout (every wheel turned by 15 deg) and
-another gain (K1 = 7 in Table 1), regenerates into a scratch tree, and no generated file may
-still state the old layout or gain; the new ones must be there.
+another gain (K1 = 7 in Table 1), in the paper's data and in the paper's robot file alike,
+regenerates into a scratch tree, and no generated file may still state the old layout or
+gain; the new ones must be there.
 """
 
 from __future__ import annotations
@@ -27,6 +28,12 @@ def test_a_changed_layout_and_gain_leave_no_stale_text(root, tmp_path):
     src = tmp_path / "src"
     shutil.copytree(root / "derive", src / "derive",
                     ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copytree(root / "robots", src / "robots")
+    shutil.copy(root / "pyproject.toml", src / "pyproject.toml")
+    _edit(src / "robots" / "viet2012.toml", "angles_deg = [90, -30, 210]",
+          "angles_deg = [105, -15, 225]")
+    _edit(src / "robots" / "viet2012.toml", 'K1 = { value = 5, source = "Table 1" }',
+          'K1 = { value = 7, source = "Table 1" }')
     _edit(src / "derive" / "model" / "wheels.py",
           "WHEEL_ANGLES = (sp.pi / 2, -sp.pi / 6, sp.pi + sp.pi / 6)",
           "WHEEL_ANGLES = tuple(a + sp.pi / 12 for a in (sp.pi / 2, -sp.pi / 6, "

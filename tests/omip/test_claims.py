@@ -14,7 +14,7 @@ def _run(force: float, speed: float, force_max: float = 2.0):
     t = np.linspace(0.0, 10.0, 1001)
     wheels = np.full_like(t, force)
     return SimpleNamespace(
-        t=t, s={"F1": wheels, "F2": -wheels, "F3": 0 * wheels},
+        t=t, s={"F1": wheels, "F2": -wheels, "F3": 0 * wheels}, wheels=("F1", "F2", "F3"),
         x={"x": speed * t, "y": 0 * t, "xdot": np.full_like(t, speed), "ydot": 0 * t},
         params=SimpleNamespace(force_max=force_max))
 

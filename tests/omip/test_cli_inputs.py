@@ -13,7 +13,7 @@ import pytest
 
 from omip import artifacts
 from omip.cli import _negative_numbers, main
-from omip.loop import param_vector
+from omip.loop import param_layout, param_vector
 from omip.params import ParameterError, Params, range_text
 from omip.simulation import Event, simulate
 
@@ -159,7 +159,8 @@ def test_lqr_is_designed_only_for_the_lqr_controller(monkeypatch):
 
     monkeypatch.setattr(loop, "lqr_gain", broken)
     p = Params.paper()
-    assert param_vector(p, controller="adaptive")[-4:] == [0.0] * 4
+    lqr = param_layout()["lqr"]
+    assert param_vector(p, controller="adaptive")[lqr] == [0.0] * 4
     with pytest.raises(ParameterError, match="no LQR design"):
         param_vector(p, controller="lqr")
     sim = simulate(p, controller="adaptive", duration=0.5)

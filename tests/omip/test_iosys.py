@@ -18,8 +18,9 @@ def test_interconnected_plant_and_controller_match_the_simulator():
     plant, ctrl = plant_iosys(), controller_iosys()
     loop = control.interconnect([plant, ctrl], inplist=[], outlist=list(plant.output_labels))
     T = np.linspace(0.0, 3.0, 301)
-    res = control.input_output_response(loop, T, 0, Initial.paper().vector(),
-                                        solve_ivp_kwargs=TIGHT)
+    full = dict(zip(artifacts.state_order("closed_loop"), Initial.paper().vector(), strict=True))
+    x0 = [full[n] for n in (*plant.state_labels, *ctrl.state_labels)]
+    res = control.input_output_response(loop, T, 0, x0, solve_ivp_kwargs=TIGHT)
     sim = simulate(duration=3.0)
     assert list(loop.state_labels)[8:] == ["omip_controller_" + n for n in ctrl.state_labels]
     want = np.array([sim.x[n][-1] for n in plant.state_labels])
@@ -55,9 +56,9 @@ def test_closed_loop_recovers_from_a_force_disturbance():
     assert abs(alpha[-1]) < 1e-2 < np.max(np.abs(alpha[(T > 1) & (T < 1.5)]))
 
 
-def test_the_closed_loop_has_the_manifests_fourteen_states():
+def test_the_closed_loop_has_the_manifests_sixteen_states():
     loop = closed_loop_iosys(controller="lqr")
     order = artifacts.state_order("closed_loop")
-    assert loop.nstates == len(order) == 14
+    assert loop.nstates == len(order) == 16
     assert list(loop.state_labels) == list(order)
     assert list(loop.input_labels) == ["d_x", "d_y"]

@@ -46,7 +46,10 @@ def test_the_paper_law_is_not_projected():
 @pytest.mark.parametrize("saturate", [0.0, 1.0])
 def test_saturation_clips_each_wheel_force_at_force_max(saturate):
     force = ca.DM([30.0, -5.0])  # F1 = -(2/3) 30 = -20 N; F2, F3 about 10 -/+ 2.9 N
-    net, f123, _ = LoopSpec.actuate(force, _P(force_max=12.0, saturate=saturate))
+    z = ca.DM.zeros(len(artifacts.state_order("closed_loop")))  # heading 0
+    P = _P(force_max=12.0, saturate=saturate)
+    f123, _ = LoopSpec.actuate(force, z, P)
+    net, _, _ = LoopSpec.platform(f123, z, P)
     f123 = np.asarray(f123).ravel()
     want = np.array([-20.0, 10.0 - 5.0 / np.sqrt(3), 10.0 + 5.0 / np.sqrt(3)])
     if saturate:
@@ -77,7 +80,8 @@ def test_param_vector_puts_each_value_under_its_name():
             "l_min": 0.05, "l_max": 2.0, "L": 0.2, "force_max": 50.0, "saturate": 1.0,
             "angle_limit": 1.2, "outer.k_p": 0.1, "outer.k_v": 0.2, "outer.wn": 3.0,
             "outer.zeta": 0.9, "outer.limit": 0.05, "lqr.k_s": 1.0, "lqr.k_angle": 2.0,
-            "lqr.k_v": 3.0, "lqr.k_rate": 4.0}
+            "lqr.k_v": 3.0, "lqr.k_rate": 4.0, "I_z": 0.01, "yaw_wn": 10.0, "yaw_zeta": 1.0,
+            "yaw_hold": 1.0, "wheel_gain.F1": 1.0, "wheel_gain.F2": 1.0, "wheel_gain.F3": 1.0}
     assert got == want
 
 

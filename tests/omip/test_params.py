@@ -57,4 +57,5 @@ def test_initial_vector_follows_the_manifest_order():
     vec = dict(zip(artifacts.state_order("closed_loop"), ini.vector(), strict=True))
     assert vec == {"x": 1.5, "y": 0.0, "alpha": 0.2, "beta": 0.1, "xdot": 0.0, "ydot": 0.0,
                    "alphadot": 0.3, "betadot": 0.0, "lhat_x": 0.4, "lhat_y": 0.4,
-                   "ref_x": 0.0, "refdot_x": 0.0, "ref_y": 0.0, "refdot_y": 0.0}
+                   "ref_x": 0.0, "refdot_x": 0.0, "ref_y": 0.0, "refdot_y": 0.0, "psi": 0.0,
+                   "psidot": 0.0}

@@ -5,6 +5,7 @@ from __future__ import annotations
 import ctypes
 
 from derive.codegen.c_library import PARAMS_FIELDS
+from omip.artifacts import wheel_count
 
 
 class Params(ctypes.Structure):
@@ -17,20 +18,21 @@ class State(ctypes.Structure):
     """``omip_state``."""
 
     _fields_ = [(n, ctypes.c_double) for n in
-                ("alpha", "alphadot", "beta", "betadot", "lhat_x", "lhat_y")]
+                ("alpha", "alphadot", "beta", "betadot", "lhat_x", "lhat_y", "psi", "psidot")]
 
 
 class Reference(ctypes.Structure):
     """``omip_reference``."""
 
-    _fields_ = [("alpha_r", ctypes.c_double * 3), ("beta_r", ctypes.c_double * 3)]
+    _fields_ = [("alpha_r", ctypes.c_double * 3), ("beta_r", ctypes.c_double * 3),
+                ("psi_r", ctypes.c_double)]
 
 
 class Command(ctypes.Structure):
     """``omip_command``."""
 
-    _fields_ = [("F_x", ctypes.c_double), ("F_y", ctypes.c_double),
-                ("F123", ctypes.c_double * 3), ("lhat_x", ctypes.c_double),
+    _fields_ = [("F_x", ctypes.c_double), ("F_y", ctypes.c_double), ("N_z", ctypes.c_double),
+                ("F_w", ctypes.c_double * wheel_count()), ("lhat_x", ctypes.c_double),
                 ("lhat_y", ctypes.c_double)]
 
 

@@ -100,7 +100,7 @@ def _step(lib, state, **params):
 def test_parameter_outside_its_range_faults(lib, field, value):
     status, cmd = _step(lib, State(0.1, 0.0, 0.0, 0.0, 0.3, 0.3), **{field: value})
     assert status == 8  # OMIP_FAULT_PARAMS
-    assert [cmd.F_x, cmd.F_y, *cmd.F123] == [0.0] * 5
+    assert [cmd.F_x, cmd.F_y, *cmd.F_w] == [0.0] * (2 + len(cmd.F_w))
 
 
 def test_saturated_forces_never_exceed_force_max_by_an_ulp(lib):
@@ -111,7 +111,7 @@ def test_saturated_forces_never_exceed_force_max_by_an_ulp(lib):
         for fmax in (1e-300, 3e-310, 0.7, 49.999):
             status, cmd = _step(lib, state, force_max=fmax)
             assert status & 4 or fmax > 1e-200  # OMIP_FAULT_SATURATED
-            assert max(abs(f) for f in cmd.F123) <= fmax
+            assert max(abs(f) for f in cmd.F_w) <= fmax
 
 
 def test_an_estimate_outside_the_projection_interval_sets_a_bit(lib):

@@ -94,6 +94,7 @@ def test_omip_dynamics_equal_casadi(lib, root):
         assert np.allclose(out, want, rtol=1e-9, atol=1e-9)
 
 
+ROOT = Path(__file__).resolve().parents[3] / "generated"
 PARAMS = Params(**c_fields())
 HALF_PI = np.pi / 2
 BAD = [HALF_PI, -HALF_PI, np.nextafter(HALF_PI, 4), np.nextafter(HALF_PI, 0),
@@ -102,10 +103,11 @@ BAD = [HALF_PI, -HALF_PI, np.nextafter(HALF_PI, 4), np.nextafter(HALF_PI, 0),
 
 def _step(lib, state, dt=0.01, params=PARAMS):
     status, cmd = control_step(lib, params, state, dt)
-    return status, [cmd.F_x, cmd.F_y, *cmd.F123, cmd.lhat_x, cmd.lhat_y]
+    return status, [cmd.F_x, cmd.F_y, cmd.N_z, *cmd.F_w, cmd.lhat_x, cmd.lhat_y]
 
 
-@pytest.mark.parametrize("field", ["alpha", "alphadot", "beta", "betadot", "lhat_x", "lhat_y"])
+@pytest.mark.parametrize("field", ["alpha", "alphadot", "beta", "betadot", "lhat_x", "lhat_y",
+                                   "psi", "psidot"])
 @pytest.mark.parametrize("value", BAD, ids=repr)
 def test_fault_injection_gives_fault_and_finite_command(lib, field, value):
     state = State(0.1, 0.0, -0.1, 0.0, 0.3, 0.3)
@@ -116,27 +118,48 @@ def test_fault_injection_gives_fault_and_finite_command(lib, field, value):
             field.endswith("dot") and abs(value) > 1e100):
         assert status != 0
     if field.startswith("lhat"):
-        assert 0.05 <= values[5] <= 2.0
-        assert 0.05 <= values[6] <= 2.0
+        assert 0.05 <= values[-2] <= 2.0
+        assert 0.05 <= values[-1] <= 2.0
+
+
+@pytest.mark.parametrize("psi", [0.0, np.pi / 2, -2.5])
+def test_the_control_step_holds_the_heading_in_the_body_frame(lib, psi):
+    """The world-frame force turned by -psi, plus the heading law's moment, allocated."""
+    state = State(0.1, 0.2, -0.05, 0.0, 0.3, 0.3, psi, 0.4)
+    status, values = _step(lib, state)
+    assert status == 0
+    p = c_fields()
+    F = np.array(values[:2])
+    body = np.asarray(ca.Function.load(str(ROOT / "casadi" / "world_to_body.casadi"))(
+        F, psi)).ravel()
+    nz = float(ca.Function.load(str(ROOT / "casadi" / "yaw_control.casadi"))(
+        [psi, 0.4], 0.0, [p["I_z"], p["yaw_wn"], p["yaw_zeta"]]))
+    fw = np.asarray(ca.Function.load(str(ROOT / "casadi" / "wheel_forces.casadi"))(
+        [*body, nz], p["L"])).ravel()
+    assert values[2] == pytest.approx(nz, rel=1e-12)
+    np.testing.assert_allclose(values[3:-2], fw, rtol=1e-12, atol=1e-12)
+    if psi:  # the world-frame force itself does not depend on the heading
+        _, at_zero = _step(lib, State(0.1, 0.2, -0.05, 0.0, 0.3, 0.3, 0.0, 0.4))
+        assert values[:2] == at_zero[:2]
 
 
 def test_saturation_and_projection(lib):
     tight = Params(**c_fields(force_max=5.0))
     status, values = _step(lib, State(1.0, 5.0, 0.5, 0.0, 0.3, 0.3), params=tight)
     assert status == 4  # OMIP_FAULT_SATURATED
-    assert max(abs(v) for v in values[2:5]) == pytest.approx(5.0)
+    assert max(abs(v) for v in values[3:-2]) == pytest.approx(5.0)
     _, free = _step(lib, State(1.0, 5.0, 0.5, 0.0, 0.3, 0.3))
     assert values[0] / values[1] == pytest.approx(free[0] / free[1])  # direction kept
     # a huge dt drives lhat to a bound, never outside
     status, values = _step(lib, State(0.5, 1.0, 0.0, 0.0, 0.3, 0.3), dt=1e6)
-    assert values[5] in (0.05, 2.0)
+    assert values[-2] in (0.05, 2.0)
 
 
 def test_bad_parameters_fault(lib):
     bad = Params(**{**c_fields(), "angle_limit": HALF_PI})  # limit > 1.5
     status, values = _step(lib, State(0.1, 0.0, 0.0, 0.0, 0.3, 0.3), params=bad)
     assert status == 8
-    assert values[:5] == [0.0] * 5
+    assert values[:-2] == [0.0] * (len(values) - 2)
 
 
 def test_controller_under_sanitizers(root, tmp_path):
@@ -159,8 +182,10 @@ GOLDEN = {
     "planar_dynamics": ([2, 2, 1, 4], 2),
     "omip_dynamics": ([4, 4, 2, 7], 4),
     "backstepping": ([3, 3, 6], 4),
-    "wheel_forces": ([2], 3),
+    "wheel_forces": ([3, 1], 3),
     "platform_force": ([3, 1], 3),
+    "world_to_body": ([2, 1], 2),
+    "yaw_control": ([2, 1, 3], 1),
     "sensor_angle": ([1, 1, 1], 1),
 }
 
@@ -175,9 +200,12 @@ def test_golden_vectors(lib, root, name):
     dbl, arr = ctypes.c_double, ctypes.POINTER(ctypes.c_double)
     if name == "sensor_angle":
         f.restype, f.argtypes = dbl, [dbl] * 3
+    elif name == "yaw_control":
+        f.restype, f.argtypes = dbl, [arr, dbl, arr]
     else:
         f.restype = None
-        f.argtypes = [dbl if size == 1 and name in {"planar_dynamics", "platform_force"}
+        f.argtypes = [dbl if size == 1 and name in {"planar_dynamics", "platform_force",
+                                                    "wheel_forces", "world_to_body"}
                       else arr for size in sizes] + [arr]
     for row in table:
         args, pos = [], 0
@@ -186,8 +214,8 @@ def test_golden_vectors(lib, root, name):
             args.append(float(chunk[0]) if kind is dbl else chunk)
             pos += size
         want = row[pos:]
-        if name == "sensor_angle":
-            got = np.array([f(*args)])
+        if name in {"sensor_angle", "yaw_control"}:
+            got = np.array([f(*[_ptr(a) if isinstance(a, np.ndarray) else a for a in args])])
         else:
             out = np.empty(n_out)
             f(*[_ptr(a) if isinstance(a, np.ndarray) else a for a in args], _ptr(out))

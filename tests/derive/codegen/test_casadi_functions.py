@@ -14,6 +14,7 @@ from derive.codegen import casadi_functions as CF
 from derive.model import coupled, linearize, planar, wheels
 from derive.model import scenario as SC
 from derive.model import symbols as S
+from derive.model.robot import paper
 from tests.values import paper_port
 
 HERE = Path(__file__).resolve().parent
@@ -36,7 +37,7 @@ def load(root):
 
 
 def test_every_spec_has_a_file_matching_the_manifest(manifest, load):
-    assert set(manifest["functions"]) == {s.name for s in CF.SPECS}
+    assert set(manifest["functions"]) == {s.name for s in CF.specs(paper())}
     for name, entry in manifest["functions"].items():
         fun = load(name)
         assert fun.name() == name
@@ -106,11 +107,12 @@ def test_omip_dynamics_equal_sympy_solve(load):
 
 def test_wheel_maps_are_inverse(load):
     wf, pf = load("wheel_forces"), load("platform_force")
-    for F in RNG.uniform(-10, 10, size=(50, 2)):
-        f123 = np.array(wf(F)).ravel()
-        assert np.allclose(np.array(pf(f123, 0.2)).ravel(), [F[0], F[1], 0.0], atol=1e-12)
-    alloc = np.array(wheels.derive().allocation, dtype=float)
-    assert np.allclose(np.array(wf([0.0, 1.0])).ravel(), alloc[:, 1])
+    for F in RNG.uniform(-10, 10, size=(50, 3)):
+        L = RNG.uniform(0.05, 1.0)
+        f123 = np.array(wf(F, L)).ravel()
+        assert np.allclose(np.array(pf(f123, L)).ravel(), F, atol=1e-12)
+    alloc = np.array(wheels.derive().allocation, dtype=float)  # Eqs. 17-20, zero moment
+    assert np.allclose(np.array(wf([0.0, 1.0, 0.0], 0.2)).ravel(), alloc[:, 1])
 
 
 def test_backstepping_equals_sympy(load):

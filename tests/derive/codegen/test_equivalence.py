@@ -30,9 +30,9 @@ import pytest
 import sympy as sp
 
 from derive.codegen import casadi_functions as CF
-from derive.control import closed_loop
+from derive.control import closed_loop, yaw
+from derive.model import robot as R
 from derive.model import symbols as S
-from derive.model import wheels
 
 HERE = Path(__file__).resolve().parent
 
@@ -75,8 +75,11 @@ def cases() -> dict:
     (pdf, _) = CF.planar_expressions(True)
     bs, bs_state, bs_ref = CF.backstepping_expressions()
     cl, cl_state, cl_ref = closed_loop.planar_closed_loop()
-    alloc = list(wheels.derive().allocation * sp.Matrix([S.F_x, S.F_y]))
-    net = list(wheels.derive().platform_force(sp.Matrix([S.F1, S.F2, S.F3])))
+    robot = R.paper()
+    alloc, net = (list(e) for e in CF.wheel_expressions(robot))
+    n = robot.layout().count
+    psi = sp.Symbol("psi", real=True)
+    law = yaw.derive()
 
     def planar_sampler(full):
         def sample(rng, n):
@@ -111,16 +114,28 @@ def cases() -> dict:
         "planar_dynamics": (list(pd), [*z4, S.F_x, *planar_p], planar_sampler(False)),
         "planar_dynamics_full": (list(pdf), [*z4, S.F_x, *planar_p, S.I, S.c, S.k],
                                  planar_sampler(True)),
-        "wheel_forces": (alloc, [S.F_x, S.F_y],
-                         lambda rng, n: rng.uniform(-20, 20, (n, 2))),
-        "platform_force": (net, [S.F1, S.F2, S.F3, S.L],
-                           lambda rng, n: np.column_stack([rng.uniform(-20, 20, (n, 3)),
-                                                           _u(rng, 0.1, 0.5, n)])),
+        "wheel_forces": (alloc, [S.F_bx, S.F_by, S.N_z, S.L],
+                         lambda rng, k: np.column_stack([rng.uniform(-20, 20, (k, 3)),
+                                                         _u(rng, 0.1, 0.5, k)])),
+        "platform_force": (net, [*CF.wheel_symbols(n), S.L],
+                           lambda rng, k: np.column_stack([rng.uniform(-20, 20, (k, n)),
+                                                           _u(rng, 0.1, 0.5, k)])),
+        "platform_motion": (list(CF.motion_expressions()), [S.F_bx, S.F_by, S.N_z, psi, S.I_z],
+                            lambda rng, k: np.column_stack([rng.uniform(-20, 20, (k, 3)),
+                                                            _u(rng, -4, 4, k),
+                                                            _u(rng, 0.001, 1, k)])),
+        "world_to_body": (list(law.body_force), [S.F_x, S.F_y, law.state[0]],
+                          lambda rng, k: np.column_stack([rng.uniform(-20, 20, (k, 2)),
+                                                          _u(rng, -4, 4, k)])),
+        "yaw_control": ([law.moment], [*law.state, S.psi_r, *CF.YAW_P],
+                        lambda rng, k: np.column_stack([
+                            _u(rng, -4, 4, k), _u(rng, -20, 20, k), _u(rng, -4, 4, k),
+                            _u(rng, 0.001, 1, k), _u(rng, 0.1, 50, k), _u(rng, 0.1, 3, k)])),
         "backstepping": (list(bs), [*bs_state, *bs_ref, S.M, S.m, S.g, S.K1, S.K2, S.lam],
                          bs_sample),
         "closed_loop_planar": (list(cl), [*cl_state, *cl_ref, S.M, S.m, S.l, S.g, S.K1,
                                           S.K2, S.lam], cl_sample),
-        "sensor_angle": ([CF.sensor_expression()], [S.V_pot, S.V_min, S.V_max],
+        "sensor_angle": ([CF.sensor_expression(robot)], [S.V_pot, S.V_min, S.V_max],
                          sensor_sample),
     }
 
@@ -165,7 +180,8 @@ def _mp(outputs, symbols, x):
 
 
 @pytest.mark.parametrize("name", ["planar_dynamics", "planar_dynamics_full", "wheel_forces",
-                                  "platform_force", "backstepping", "closed_loop_planar",
+                                  "platform_force", "platform_motion", "world_to_body",
+                                  "yaw_control", "backstepping", "closed_loop_planar",
                                   "sensor_angle"])
 def test_sympy_casadi_c_agree(root, batch, name):
     outputs, symbols, sample = cases()[name]

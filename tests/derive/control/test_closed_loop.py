@@ -14,6 +14,7 @@ import sympy as sp
 from derive.codegen import casadi_functions as CF
 from derive.control.closed_loop import planar_closed_loop
 from derive.model import symbols as S
+from derive.model.robot import paper
 from derive.symbolic.exact_zero import zero_check
 
 
@@ -54,7 +55,7 @@ def test_generated_closed_loop_evaluates_one_sin_and_one_cos():
     sincos)."""
     import casadi as ca  # noqa: PLC0415 - only this test needs it
 
-    fun = CF.build(next(s for s in CF.SPECS if s.name == "closed_loop_planar"))
+    fun = CF.build(CF.spec("closed_loop_planar", paper()))
     ops = [fun.instruction_id(i) for i in range(fun.n_instructions())]
     assert ops.count(ca.OP_SIN) == 1
     assert ops.count(ca.OP_COS) == 1

@@ -33,7 +33,7 @@ void b_wheel_forces(long n, const double *in, double *out)
 {
     long i;
     for (i = 0; i < n; ++i) {
-        omip_wheel_forces(in + 2 * i, out + 3 * i);
+        omip_wheel_forces(in + 4 * i, in[4 * i + 3], out + OMIP_N_WHEELS * i);
     }
 }
 
@@ -41,7 +41,34 @@ void b_platform_force(long n, const double *in, double *out)
 {
     long i;
     for (i = 0; i < n; ++i) {
-        omip_platform_force(in + 4 * i, in[4 * i + 3], out + 3 * i);
+        const double *r = in + (OMIP_N_WHEELS + 1) * i;
+        omip_platform_force(r, r[OMIP_N_WHEELS], out + 3 * i);
+    }
+}
+
+void b_platform_motion(long n, const double *in, double *out)
+{
+    long i;
+    for (i = 0; i < n; ++i) {
+        const double *r = in + 5 * i;
+        omip_platform_motion(r, r[3], r[4], out + 3 * i, out + 3 * i + 2);
+    }
+}
+
+void b_world_to_body(long n, const double *in, double *out)
+{
+    long i;
+    for (i = 0; i < n; ++i) {
+        omip_world_to_body(in + 3 * i, in[3 * i + 2], out + 2 * i);
+    }
+}
+
+void b_yaw_control(long n, const double *in, double *out)
+{
+    long i;
+    for (i = 0; i < n; ++i) {
+        const double *r = in + 6 * i;
+        out[i] = omip_yaw_control(r, r[2], r + 3);
     }
 }
 

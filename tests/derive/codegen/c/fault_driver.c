@@ -7,14 +7,19 @@
 
 static int finite_cmd(const omip_command *c)
 {
-    return isfinite(c->F_x) && isfinite(c->F_y) && isfinite(c->F123[0]) && isfinite(c->F123[1])
-           && isfinite(c->F123[2]) && isfinite(c->lhat_x) && isfinite(c->lhat_y);
+    int i, ok = isfinite(c->F_x) && isfinite(c->F_y) && isfinite(c->N_z)
+                && isfinite(c->lhat_x) && isfinite(c->lhat_y);
+    for (i = 0; i < OMIP_N_WHEELS; ++i) {
+        ok = ok && isfinite(c->F_w[i]);
+    }
+    return ok;
 }
 
 int main(void)
 {
-    const omip_params p = {0.5, 0.1, 9.81, 5.0, 5.0, 2.0, 0.05, 2.0, 1.2, 50.0};
-    const omip_reference r = {{0.0, 0.0, 0.0}, {0.0, 0.0, 0.0}};
+    const omip_params p = {0.5, 0.1, 9.81, 5.0, 5.0, 2.0, 0.05, 2.0, 1.2, 50.0,
+                           0.2, 0.01, 10.0, 1.0};
+    const omip_reference r = {{0.0, 0.0, 0.0}, {0.0, 0.0, 0.0}, 0.0};
     const omip_real half_pi = OMIP_R(1.57079632679489661923);
     omip_real bad[10];
     int i, field, failures = 0;
@@ -31,7 +36,7 @@ int main(void)
     bad[7] = -INFINITY;
     bad[8] = OMIP_R(1e300);
     bad[9] = OMIP_R(-1e300);
-    for (field = 0; field < 6; ++field) {
+    for (field = 0; field < 8; ++field) {
         for (i = 0; i < 10; ++i) {
             omip_real *slot;
             int status;
@@ -41,6 +46,8 @@ int main(void)
             s.betadot = 0.0;
             s.lhat_x = 0.3;
             s.lhat_y = 0.3;
+            s.psi = 0.0;
+            s.psidot = 0.0;
             slot = &s.alpha + field;
             *slot = bad[i];
             status = omip_control_step(&p, &s, &r, 0.01, &c);
@@ -48,8 +55,10 @@ int main(void)
                 printf("field %d case %d: non-finite command (status %d)\n", field, i, status);
                 ++failures;
             }
-            /* angles past the limit, NaN, Inf must fault; 1e300 rates must fault too */
-            if ((field == 0 || field == 2 || i >= 5) && field < 4 && status == OMIP_OK) {
+            /* angles past the limit, NaN, Inf must fault; 1e300 rates must fault too; a
+             * NaN or Inf heading must fault */
+            if ((((field == 0 || field == 2 || i >= 5) && field < 4)
+                 || (field >= 6 && i >= 5 && i <= 7)) && status == OMIP_OK) {
                 printf("field %d case %d: no fault\n", field, i);
                 ++failures;
             }
@@ -66,6 +75,8 @@ int main(void)
         s.betadot = 0.0;
         s.lhat_x = 0.5;
         s.lhat_y = 0.5;
+        s.psi = 0.0;
+        s.psidot = 0.0;
         for (k = 0; k < 5000; ++k) {
             int status;
             s.alpha = q[1];

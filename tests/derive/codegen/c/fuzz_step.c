@@ -1,6 +1,6 @@
 /* Test driver (hand-written, not generated): random and absurd inputs to omip_control_step.
  *
- * Usage: fuzz_step N SEED. Every call must return a finite command with |F123[i]| <=
+ * Usage: fuzz_step N SEED. Every call must return a finite command with |F_w[i]| <=
  * force_max and the estimates in [l_min, l_max] (valid parameters), and a fault bit
  * whenever an input is outside its documented range. The ranges
  * come from fuzz_ranges.h, which the test writes from the generator's one table of them.
@@ -109,7 +109,7 @@ int main(int argc, char **argv)
         omip_state s;
         omip_reference r;
         omip_command c;
-        omip_real dt, *fields[6];
+        omip_real dt, *fields[8];
         int status, k, want, params_valid;
         wild = uniform() < 0.5;
         random_params(&p);
@@ -122,6 +122,9 @@ int main(int argc, char **argv)
         s.betadot = value(-50.0, 50.0);
         s.lhat_x = uniform() < 0.2 ? value(0.0, 3.0) : p.l_min + (p.l_max - p.l_min) * value(0, 1);
         s.lhat_y = uniform() < 0.2 ? value(0.0, 3.0) : p.l_min + (p.l_max - p.l_min) * value(0, 1);
+        s.psi = uniform() < 0.5 ? OMIP_R(0.0) : value(-4.0, 4.0);
+        s.psidot = uniform() < 0.5 ? OMIP_R(0.0) : value(-20.0, 20.0);
+        r.psi_r = uniform() < 0.8 ? OMIP_R(0.0) : value(-4.0, 4.0);
         for (k = 0; k < 3; ++k) {
             r.alpha_r[k] = uniform() < 0.8 ? OMIP_R(0.0) : value(-1.0, 1.0);
             r.beta_r[k] = uniform() < 0.8 ? OMIP_R(0.0) : value(-1.0, 1.0);
@@ -138,13 +141,16 @@ int main(int argc, char **argv)
         fields[3] = &s.betadot;
         fields[4] = &s.lhat_x;
         fields[5] = &s.lhat_y;
+        fields[6] = &s.psi;
+        fields[7] = &s.psidot;
         if (!params_valid) {
             want = OMIP_FAULT_PARAMS;
         } else {
             int finite = bits_finite(dt) && dt >= 0;
-            for (k = 0; k < 6; ++k) {
+            for (k = 0; k < 8; ++k) {
                 finite = finite && bits_finite(*fields[k]);
             }
+            finite = finite && bits_finite(r.psi_r);
             for (k = 0; k < 3; ++k) {
                 finite = finite && bits_finite(r.alpha_r[k]) && bits_finite(r.beta_r[k]);
             }
@@ -167,14 +173,16 @@ int main(int argc, char **argv)
             ++violations;
         }
         {
-            const omip_real out[7] = {c.F_x, c.F_y, c.F123[0], c.F123[1], c.F123[2],
-                                      c.lhat_x, c.lhat_y};
+            const omip_real out[5] = {c.F_x, c.F_y, c.N_z, c.lhat_x, c.lhat_y};
             int bad = 0;
-            for (k = 0; k < 7; ++k) {
+            for (k = 0; k < 5; ++k) {
                 bad = bad || !bits_finite(out[k]);
             }
-            for (k = 0; k < 3 && params_valid && !bad; ++k) {
-                bad = fabs((double)c.F123[k]) > (double)p.force_max;
+            for (k = 0; k < OMIP_N_WHEELS; ++k) {
+                bad = bad || !bits_finite(c.F_w[k]);
+            }
+            for (k = 0; k < OMIP_N_WHEELS && params_valid && !bad; ++k) {
+                bad = fabs((double)c.F_w[k]) > (double)p.force_max;
             }
             if (params_valid && !bad) { /* the estimates always leave projected */
                 bad = c.lhat_x < p.l_min || c.lhat_x > p.l_max || c.lhat_y < p.l_min
@@ -182,9 +190,9 @@ int main(int argc, char **argv)
             }
             if (bad) {
                 if (violations < 10) {
-                    printf("call %ld: status %d, command %g %g %g %g %g %g %g (force_max %g)\n",
-                           call, status, (double)out[0], (double)out[1], (double)out[2],
-                           (double)out[3], (double)out[4], (double)out[5], (double)out[6],
+                    printf("call %ld: status %d, command %g %g %g %g %g, F_w[0] %g "
+                           "(force_max %g)\n", call, status, (double)out[0], (double)out[1],
+                           (double)out[2], (double)out[3], (double)out[4], (double)c.F_w[0],
                            (double)p.force_max);
                 }
                 ++violations;

@@ -1,0 +1,162 @@
+"""The robot's own self-consistency: its wheel maps and its heading loop, checked exactly.
+
+The paper's printed equations are always checked against the paper's geometry
+(:mod:`derive.verify.checks`); these checks are about the robot being generated for
+(:mod:`derive.model.robot`): whatever its wheel layout, the allocation must reproduce every
+commanded force and yaw moment exactly, and be the least-norm one.
+"""
+
+from __future__ import annotations
+
+from functools import cache
+
+import sympy as sp
+
+from derive.control import yaw
+from derive.model import platform
+from derive.model import symbols as S
+from derive.model.robot import Robot
+from derive.verify.consistency import Consistency, _all_zero
+
+
+def allocation_exact(robot: Robot) -> Consistency:
+    """Balance times allocation is the identity: every ``(F_x, F_y, N_z)`` reproduced.
+
+    Parameters
+    ----------
+    robot : Robot
+        The robot.
+
+    Returns
+    -------
+    Consistency
+        Decided by the project's zero test on ``B A - I``.
+    """
+    lay = robot.layout()
+    fx, fy, nz = sp.symbols("F_x F_y N_z", real=True)
+    net = lay.platform_force(lay.wheel_forces(fx, fy, nz))
+    diff = [net[0] - fx, net[1] - fy, net[2] - nz]
+    return _all_zero(f"{lay.count} wheels reproduce any (F_x, F_y, N_z) exactly", diff,
+                     "net force and moment of the allocated wheel forces minus the command")
+
+
+def allocation_least_norm(robot: Robot) -> Consistency:
+    """The allocation lies in the row space of the balance: the least-norm solution.
+
+    Parameters
+    ----------
+    robot : Robot
+        The robot.
+
+    Returns
+    -------
+    Consistency
+        ``(I - B^T (B B^T)^-1 B) A = 0``: no part of the wheel forces lies in the null space
+        of the balance (which would change no wrench and only add force).
+    """
+    lay = robot.layout()
+    B, A = lay.balance, lay.allocation
+    gram = B * B.T
+    proj = sp.eye(lay.count) - B.T * gram.adjugate() * B / gram.det()
+    return _all_zero(f"{lay.count}-wheel allocation is the least-norm one", list(proj * A),
+                     "component of the allocation in the balance's null space")
+
+
+def heading_loop(robot: Robot) -> Consistency:
+    """The heading law's closed loop is ``s^2 + 2 zeta w s + w^2`` and stable at its gains.
+
+    Parameters
+    ----------
+    robot : Robot
+        The robot (its ``yaw_wn``, ``yaw_zeta``).
+
+    Returns
+    -------
+    Consistency
+        The characteristic polynomial compared exactly, and its roots at the robot's gains.
+    """
+    law = yaw.derive()
+    s = sp.Symbol("s")
+    want = s**2 + 2 * S.yaw_zeta * S.yaw_wn * s + S.yaw_wn**2
+    same = sp.expand(law.characteristic - want) == 0
+    gains = {S.yaw_wn: robot.value("control.yaw_wn"), S.yaw_zeta: robot.value("control.yaw_zeta")}
+    roots = sp.Poly(law.characteristic.subs(gains), s).nroots()
+    stable = all(sp.re(r) < 0 for r in roots)
+    return Consistency("heading loop: I_z psi'' = N_z closed by the law has poles at "
+                       "omega_psi, damping zeta_psi", same and stable,
+                       f"characteristic {sp.sstr(law.characteristic)}; poles at the robot's "
+                       f"gains {', '.join(sp.sstr(sp.N(r, 4)) for r in roots)}")
+
+
+def rotation_orthogonal(robot: Robot) -> Consistency:
+    """The body-to-world rotation and the controller's world-to-body map are inverses.
+
+    Parameters
+    ----------
+    robot : Robot
+        The robot (unused: the maps do not depend on it).
+
+    Returns
+    -------
+    Consistency
+        ``R(psi) R(psi)^T F - F`` decided zero.
+    """
+    del robot
+    law = yaw.derive()
+    psi = law.state[0]
+    back = platform.rotation(psi) * law.body_force - sp.Matrix([S.F_x, S.F_y])
+    return _all_zero("world-to-body then body-to-world gives back the force", list(back),
+                     "difference")
+
+
+CHECKS = (allocation_exact, allocation_least_norm, heading_loop, rotation_orthogonal)
+
+
+@cache
+def run(robot: Robot) -> tuple[Consistency, ...]:
+    """Every robot check, in order.
+
+    Parameters
+    ----------
+    robot : Robot
+        The robot generated for.
+
+    Returns
+    -------
+    tuple of Consistency
+        One result per check; a check that raises becomes a failed result naming it.
+    """
+    out = []
+    for fn in CHECKS:
+        try:
+            out.append(fn(robot))
+        except Exception as exc:  # a failed check, reported (the gate stops the generator)
+            out.append(Consistency(f"{fn.__name__} errored", False,
+                                   f"{type(exc).__name__}: {exc}"))
+    return tuple(out)
+
+
+def markdown(robot: Robot, checks: tuple[Consistency, ...]) -> str:
+    """The robot's section of the verification report.
+
+    Parameters
+    ----------
+    robot : Robot
+        The robot generated for.
+    checks : tuple of Consistency
+        :func:`run`'s results.
+
+    Returns
+    -------
+    str
+        Markdown: the robot, its wheels, and one line per check.
+    """
+    lay = robot.layout()
+    deg = ", ".join(sp.sstr(a) for a in robot.angles_deg)
+    lines = [f"## The robot generated for: {robot.name}", "",
+             robot.description or "(no description)", "",
+             (f"{lay.count} omni-wheels at {deg} deg. The printed equations above are checked "
+             "against the paper's own geometry whatever robot is generated; these checks are "
+             "the robot's own."), ""]
+    lines += [f"- [{'ok' if c.ok else 'FAILED'}] {c.name}: {c.detail}" for c in checks]
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,75 @@
+"""Omni-wheels at any angles: the balance and its minimum-norm allocation, checked exactly."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import sympy as sp
+
+from derive.model import wheels
+from derive.model.robot import Robot
+from derive.symbolic.exact_zero import zero_check
+from derive.verify import robot_checks
+
+DEG = sp.pi / 180
+
+
+def _layout(*deg):
+    return wheels.layout(tuple(sp.Rational(d) * DEG for d in deg))
+
+
+@pytest.mark.parametrize("deg", [(90, -30, 210), (45, 135, 225, 315), (0, 72, 144, 216, 288),
+                                 (10, 100, 200, 290, 37)])
+def test_allocation_reproduces_any_wrench_exactly(deg):
+    robot = Robot("t", "", (), tuple(sp.Rational(d) for d in deg))
+    for check in (robot_checks.allocation_exact, robot_checks.allocation_least_norm):
+        result = check(robot)
+        assert result.ok, result.detail
+        assert "exact" in result.detail  # decided, not sampled
+
+
+def test_four_wheels_at_45_deg_share_the_force_evenly():
+    lay = _layout(45, 135, 225, 315)
+    fx, fy, nz = sp.symbols("F_x F_y N_z", real=True)
+    f = lay.wheel_forces(fx, fy, nz)
+    r2 = sp.sqrt(2)
+    want = [(-fx + fy) * r2 / 4, (-fx - fy) * r2 / 4, (fx - fy) * r2 / 4, (fx + fy) * r2 / 4]
+    for got, w in zip(f, want, strict=True):
+        assert zero_check(got - w - nz / (4 * wheels.S.L)).zero
+
+
+def test_three_wheels_give_the_papers_allocation():
+    lay = _layout(90, -30, 210)
+    assert all(zero_check(e).zero for e in lay.allocation[:, :2] - wheels.derive().allocation)
+
+
+def test_allocation_is_the_least_norm_solution_numerically():
+    lay = _layout(0, 80, 170, 260)
+    B = np.array(lay.balance.evalf(), dtype=float)
+    A = np.array(lay.allocation.evalf(), dtype=float)
+    w = np.array([3.0, -2.0, 0.5])
+    f = A @ w
+    assert np.allclose(B @ f, w)
+    null = np.linalg.svd(B)[2][3:]  # the wheel forces that change no wrench
+    assert np.allclose(null @ f, 0)  # none of them in the allocation
+    g = f + 2.0 * null[0]
+    assert np.allclose(B @ g, w)
+    assert np.linalg.norm(g) > np.linalg.norm(f)
+
+
+def test_a_least_norm_mutant_is_caught(monkeypatch):
+    lay = _layout(45, 135, 225, 315)
+    bad = wheels.WheelLayout(lay.angles, lay.balance,
+                             lay.allocation + sp.Matrix([1, -1, 1, -1]) * sp.Matrix([[0, 0, 1]]))
+    robot = Robot("t", "", (), (45, 135, 225, 315))
+    monkeypatch.setattr(Robot, "layout", lambda _self: bad)
+    assert robot_checks.allocation_exact(robot).ok  # (1,-1,1,-1) changes no wrench...
+    assert not robot_checks.allocation_least_norm(robot).ok  # ...but is not least-norm
+
+
+@pytest.mark.parametrize(("deg", "reason"), [((0, 180), "at least three"),
+                                             ((0, 90, -270), "same angle"),
+                                             ((0, 1, 2), "close to one side")])
+def test_a_layout_that_cannot_produce_every_wrench_is_rejected(deg, reason):
+    with pytest.raises(wheels.LayoutError, match=reason):
+        _layout(*deg)
