@@ -59,6 +59,9 @@ class Hardware:
         ``c`` [N m s/rad] and ``k`` [N s/m], >= 0.
     seed : int
         Seed of the noise sequence.
+    motors : bool
+        Drive the wheels through the robot's DC motors (their supply voltage and back-EMF
+        limit the force; the constants are the robot's, ``Params``).
     """
 
     sample_time: float = 0.01
@@ -74,6 +77,7 @@ class Hardware:
     joint_friction: float = 1e-3
     platform_friction: float = 0.2
     seed: int = 1
+    motors: bool = False
 
     def __post_init__(self) -> None:
         for name, low, high in (("substeps", 1, 100), ("adc_bits", 6, 16), ("delay", 0, 1)):
@@ -178,7 +182,11 @@ def sample_function(controller: str, hw_key: tuple, plant: str = "coupled",
     force, rates_c, errors = spec.control(z, meas, rate_new, P)
     delay = _h(H, "delay")
     command = ca.if_else(delay > 0, held, force)
-    fw, _ = spec.actuate(command, z, P)  # wheel forces held over the period (zero-order hold)
+    # the allocated forces and the duty cycles are held over the period (zero-order hold);
+    # with motors the force follows the back-EMF within it
+    fw_cmd, _ = spec.allocate(command, z, P)
+    duty, msat = spec.duty(fw_cmd, z, P)
+    fw = spec.drive(fw_cmd, duty, z, P)
     h = ts / substeps
     order = artifacts.state_order("closed_loop")
     mech = len(artifacts.state_order("omip"))  # the closed loop starts with the 3-D state
@@ -188,7 +196,7 @@ def sample_function(controller: str, hw_key: tuple, plant: str = "coupled",
     def f(xx: ca.SX) -> ca.SX:
         zz = ca.vertcat(*(xx[moving.index(j)] if j in moving else z[j]
                           for j in range(len(order))))
-        applied, _, psiddot = spec.platform(fw, zz, P)
+        applied, _, psiddot = spec.platform(spec.drive(fw_cmd, duty, zz, P), zz, P)
         return ca.vertcat(xx[mech // 2:mech], spec.acceleration(zz, applied, P),
                           xx[mech + 1], psiddot)
 
@@ -213,7 +221,7 @@ def sample_function(controller: str, hw_key: tuple, plant: str = "coupled",
         fw = ca.if_else(all_finite(fw), fw, ca.DM.zeros(fw.numel()))
         return ca.Function("omip_sample_lean", [w, P, H, noise],
                            [nxt, ca.vertcat(fw, status)])
-    sig = ca.vertcat(command, fw, nz, errors, meas)
+    sig = ca.vertcat(command, fw, nz, msat, errors, meas)
     sig = ca.if_else(all_finite(sig), sig, ca.DM.zeros(sig.numel()))
     return ca.Function("omip_sample", [w, P, H, noise], [nxt, ca.vertcat(sig, status)])
 
@@ -275,7 +283,8 @@ def run_experiment(params: Params | None = None, initial: Initial | None = None,
     samples = round(duration / hw.sample_time)
     run = _run_function(controller, (hw.sample_time, hw.substeps), samples + 1)
     plant = hw.plant(params)
-    P = param_vector(plant, saturate=True, controller_params=params, controller=controller)
+    P = param_vector(plant, saturate=True, controller_params=params, controller=controller,
+                     motors=hw.motors)
     H = hw.vector()
     rng = np.random.default_rng(hw.seed)
     noise = hw.noise_v * rng.standard_normal((2, samples + 1))

@@ -27,6 +27,7 @@ order is the generated functions' own::
     outer      k_p, k_v, wn, zeta, limit      (omip.designs.OuterLoop)
     lqr        k_s, k_angle, k_v, k_rate      (omip.designs.lqr_gain)
     wheel_gain F1 ... Fn                      (each wheel's force factor)
+    motors (0/1); motor L, r_w, N_g, eta, K_t, R_a, V_s   (the plant's DC motors)
 """
 
 from __future__ import annotations
@@ -119,15 +120,17 @@ def signals() -> tuple[str, ...]:
     Returns
     -------
     tuple of str
-        The commanded world-frame forces ``F_x, F_y``, the wheel forces (after saturation
-        and the wheels' gains), the yaw moment ``N_z`` the wheels produce, and each plane's
+        The commanded world-frame forces ``F_x, F_y``, the wheel forces (after saturation,
+        the motors and the wheels' gains), the yaw moment ``N_z`` the wheels produce, 1 where
+        a motor needs more than its supply voltage (with ``motors``), and each plane's
         tracking and backstepping errors (for LQR: the angle and its rate).
     """
-    return ("F_x", "F_y", *wheel_names(), "N_z", "x_e_x", "e_b_x", "x_e_y", "e_b_y")
+    return ("F_x", "F_y", *wheel_names(), "N_z", "motor_saturated", "x_e_x", "e_b_x", "x_e_y",
+            "e_b_y")
 
 
 _SCALARS = ("l_known", "l_min", "l_max", "L", "force_max", "saturate", "angle_limit", "I_z",
-            "yaw_wn", "yaw_zeta", "yaw_hold")
+            "yaw_wn", "yaw_zeta", "yaw_hold", "motors")
 LQR_GAINS = ("k_s", "k_angle", "k_v", "k_rate")
 """The per-axis LQR gain's entries (:func:`omip.designs.lqr_gain`)."""
 
@@ -198,14 +201,15 @@ def param_layout() -> ParamLayout:
                         ("model", artifacts.elements("backstepping", "p")),
                         *((name, ()) for name in _SCALARS),
                         ("outer", tuple(f.name for f in fields(OuterLoop))),
-                        ("lqr", LQR_GAINS), ("wheel_gain", wheel_names())))
+                        ("lqr", LQR_GAINS), ("wheel_gain", wheel_names()),
+                        ("motor", artifacts.elements("motor_command", "p"))))
 
 
 def param_vector(params: Params, *, saturate: bool = False,
                  controller_params: Params | None = None, outer: OuterLoop | None = None,
                  lqr: list[float] | None = None, controller: str = "lqr",
-                 yaw_hold: bool = True, wheel_gain: tuple[float, ...] | None = None
-                 ) -> list[float]:
+                 yaw_hold: bool = True, wheel_gain: tuple[float, ...] | None = None,
+                 motors: bool = False) -> list[float]:
     """``P`` for ``params`` (the plant) and ``controller_params`` (default: the same).
 
     Parameters
@@ -231,6 +235,9 @@ def param_vector(params: Params, *, saturate: bool = False,
     wheel_gain : tuple of float, optional
         Each wheel's force factor (default all 1; 1.05 is a 5 % torque error), one per wheel,
         each in the manifest's range of ``wheel_gain``.
+    motors : bool, optional
+        Drive the wheels through the plant's DC motors (their supply voltage and back-EMF
+        limit the force; ``params`` gives their constants).
 
     Returns
     -------
@@ -257,7 +264,8 @@ def param_vector(params: Params, *, saturate: bool = False,
               "angle_limit": [params.angle_limit], "I_z": [params.I_z],
               "yaw_wn": [c.yaw_wn], "yaw_zeta": [c.yaw_zeta], "yaw_hold": [float(yaw_hold)],
               "outer": [getattr(outer or OuterLoop(), f.name) for f in fields(OuterLoop)],
-              "lqr": [float(v) for v in lqr], "wheel_gain": list(gains)}
+              "lqr": [float(v) for v in lqr], "wheel_gain": list(gains),
+              "motors": [float(motors)], "motor": params.port_vector("motor_command")}
     return [v for name, _ in layout.groups for v in groups[name]]
 
 
@@ -456,14 +464,41 @@ class LoopSpec:
         return ca.vertcat(*forces), rates_c, ca.vertcat(*errors)
 
     @staticmethod
-    def actuate(force: ca.SX, z: ca.SX, P: ca.SX) -> tuple[ca.SX, ca.SX]:
+    def actuate(force: ca.SX, z: ca.SX, P: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
+        """The wheel forces produced for a world-frame command.
+
+        :meth:`allocate`, then the motors (:meth:`duty` and :meth:`drive`).
+
+        Parameters
+        ----------
+        force : casadi.SX
+            The commanded ``(F_x, F_y)`` [N], world frame.
+        z : casadi.SX
+            The closed-loop state.
+        P : casadi.SX
+            The parameter vector.
+
+        Returns
+        -------
+        F_w : casadi.SX
+            The wheel forces the wheels produce.
+        N_z : casadi.SX
+            The commanded yaw moment.
+        motor_saturated : casadi.SX
+            1 where a motor needs more than its supply voltage (with ``motors``), else 0.
+        """
+        fw, nz = LoopSpec.allocate(force, z, P)
+        duty, motor_sat = LoopSpec.duty(fw, z, P)
+        return LoopSpec.drive(fw, duty, z, P), nz, motor_sat
+
+    @staticmethod
+    def allocate(force: ca.SX, z: ca.SX, P: ca.SX) -> tuple[ca.SX, ca.SX]:
         """The wheel forces for a world-frame command, and the commanded yaw moment.
 
         With ``yaw_hold``, the command is turned into the body frame at the heading and the
         heading law adds its yaw moment; without, the command goes to the wheels as it is
         with no yaw moment (the paper's controller). The minimum-norm allocation gives the
-        wheel forces, optionally saturated at ``force_max``, each then scaled by its
-        ``wheel_gain``.
+        wheel forces, optionally saturated at ``force_max``.
 
         Parameters
         ----------
@@ -477,7 +512,7 @@ class LoopSpec:
         Returns
         -------
         F_w : casadi.SX
-            The wheel forces the wheels produce.
+            The allocated wheel forces.
         N_z : casadi.SX
             The commanded yaw moment.
         """
@@ -491,8 +526,61 @@ class LoopSpec:
                                                                  yaw_p), 0)
         fw = artifacts.function("wheel_forces")(ca.vertcat(body, nz), L)
         clipped = ca.fmin(ca.fmax(fw, -fmax), fmax)
-        fw = ca.if_else(sat > 0, clipped, fw)
-        return fw * P[layout["wheel_gain"]], nz
+        return ca.if_else(sat > 0, clipped, fw), nz
+
+    @staticmethod
+    def duty(fw: ca.SX, z: ca.SX, P: ca.SX) -> tuple[ca.SX, ca.SX]:
+        """The motors' duty cycles for wheel forces at the platform's motion in ``z``.
+
+        Parameters
+        ----------
+        fw : casadi.SX
+            The wheel forces wanted [N].
+        z : casadi.SX
+            The closed-loop state (the platform's velocity and heading).
+        P : casadi.SX
+            The parameter vector.
+
+        Returns
+        -------
+        duty : casadi.SX
+            The duty cycles, clipped to [-1, 1].
+        saturated : casadi.SX
+            1 where one was clipped and ``motors`` is on, else 0.
+        """
+        i, layout = _idx(), param_layout()
+        v = ca.vertcat(z[i["xdot"]], z[i["ydot"]])
+        duty, sat = artifacts.function("motor_command")(fw, v, z[i["psi"]], z[i["psidot"]],
+                                                        P[layout["motor"]])
+        return duty, ca.if_else(P[layout["motors"]] > 0, sat, 0)
+
+    @staticmethod
+    def drive(fw: ca.SX, duty: ca.SX, z: ca.SX, P: ca.SX) -> tuple[ca.SX, ca.SX]:
+        """The forces the wheels produce, each scaled by its ``wheel_gain``.
+
+        Through the motors at ``duty`` with ``motors``, else ``fw``.
+
+        Parameters
+        ----------
+        fw : casadi.SX
+            The allocated wheel forces [N].
+        duty : casadi.SX
+            The motors' duty cycles (:meth:`duty`).
+        z : casadi.SX
+            The closed-loop state now (the back-EMF follows the platform's motion).
+        P : casadi.SX
+            The parameter vector.
+
+        Returns
+        -------
+        casadi.SX
+            The wheel forces [N].
+        """
+        i, layout = _idx(), param_layout()
+        v = ca.vertcat(z[i["xdot"]], z[i["ydot"]])
+        motor = artifacts.function("motor_force")(duty, v, z[i["psi"]], z[i["psidot"]],
+                                                  P[layout["motor"]])
+        return ca.if_else(P[layout["motors"]] > 0, motor, fw) * P[layout["wheel_gain"]]
 
     @staticmethod
     def platform(fw: ca.SX, z: ca.SX, P: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
@@ -539,9 +627,9 @@ class LoopSpec:
             forces.append(f)
             errors += [xe, eb]
         force = ca.vertcat(*forces)
-        fw, _ = self.actuate(force, z, P)
+        fw, _, msat = self.actuate(force, z, P)
         _, nz, _ = self.platform(fw, z, P)  # zero: the heading stays at rest (joint_applies)
-        return ca.vertcat(*dz), ca.vertcat(force, fw, nz, *errors)
+        return ca.vertcat(*dz), ca.vertcat(force, fw, nz, msat, *errors)
 
     def rhs(self, z: ca.SX, P: ca.SX) -> tuple[ca.SX, ca.SX]:
         """Continuous closed loop: ``z'`` and the signal vector :func:`signals`.
@@ -566,14 +654,14 @@ class LoopSpec:
         angles = ca.vertcat(z[i["alpha"]], z[i["beta"]])
         rates = ca.vertcat(z[i["alphadot"]], z[i["betadot"]])
         force, rates_c, errors = self.control(z, angles, rates, P)
-        fw, _ = self.actuate(force, z, P)
+        fw, _, msat = self.actuate(force, z, P)
         applied, nz, psiddot = self.platform(fw, z, P)
         ddq = self.acceleration(z, applied, P)
         rates_c.update({"psi": z[i["psidot"]], "psidot": psiddot})
         dz = ca.vertcat(*(z[i[n]] for n in ("xdot", "ydot", "alphadot", "betadot")), ddq,
                         *(rates_c[n] for n in artifacts.state_order("closed_loop")
                           if n not in artifacts.state_order("omip")))
-        return dz, ca.vertcat(force, fw, nz, errors)
+        return dz, ca.vertcat(force, fw, nz, msat, errors)
 
     @staticmethod
     def within_envelope(z: ca.SX, P: ca.SX) -> ca.SX:

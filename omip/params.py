@@ -66,7 +66,10 @@ def _choice(key: str) -> float:
 
 
 ROBOT_FIELDS = {"I_z": "platform.I_z", "yaw_wn": "control.yaw_wn",
-                "yaw_zeta": "control.yaw_zeta"}
+                "yaw_zeta": "control.yaw_zeta", "r_w": "wheels.radius",
+                "N_g": "motors.gear_ratio", "eta": "motors.efficiency",
+                "K_t": "motors.torque_constant", "R_a": "motors.resistance",
+                "V_s": "motors.supply_voltage"}
 """Fields whose default is the robot's value (manifest ``robot.values``)."""
 
 
@@ -175,6 +178,9 @@ class Params:
         Platform inertia about the vertical [kg m^2]; ``None``: the robot's (manifest).
     yaw_wn, yaw_zeta : float or None
         Natural frequency [rad/s] and damping of the heading loop; ``None``: the robot's.
+    r_w, N_g, eta, K_t, R_a, V_s : float or None
+        The DC motors: wheel radius [m], gear ratio, gearbox efficiency, torque constant
+        [N m/A], winding resistance [ohm], supply voltage [V]; ``None``: the robot's.
 
     Every field is checked against its physical range, the one table the generator writes
     into the manifest (and the C header): :func:`range_text` gives it. Use :meth:`paper` for
@@ -199,6 +205,12 @@ class Params:
     I_z: float | None = None
     yaw_wn: float | None = None
     yaw_zeta: float | None = None
+    r_w: float | None = None
+    N_g: float | None = None
+    eta: float | None = None
+    K_t: float | None = None
+    R_a: float | None = None
+    V_s: float | None = None
 
     def __post_init__(self) -> None:
         for name, path in ROBOT_FIELDS.items():

@@ -91,6 +91,50 @@ def heading_study(params: Params, initial: Initial, controller: str,
     return rows
 
 
+def motor_study(params: Params, initial: Initial, controller: str,
+                duration: float) -> list[dict]:
+    """The paper's loop with the robot's DC motors: when they run out of voltage, what follows.
+
+    Parameters
+    ----------
+    params : Params
+        The robot (its motor constants, most of them assumed for the paper's robot).
+    initial : Initial
+        The initial state.
+    controller : str
+        One of :data:`omip.loop.CONTROLLERS`.
+    duration : float
+        Simulated time [s].
+
+    Returns
+    -------
+    list of dict
+        One row per case (the paper's simulation on the coupled plant, the virtual
+        experiment): ``case``, ``first_saturation`` [s] (None: never), ``saturated_fraction``
+        (of the run's samples), ``speed_at_saturation`` [m/s], ``event``, ``t_end``.
+    """
+    no_load = params.V_s * params.r_w / (params.K_t * params.N_g)
+    runs = (("the paper's loop, coupled plant", simulate(
+                params, initial, plant="coupled", controller=controller, duration=duration,
+                saturate=True, motors=True)),
+            ("virtual experiment", run_experiment(
+                params, initial, hardware=Hardware(motors=True), controller=controller,
+                duration=duration)))
+    rows = []
+    for case, run in runs:
+        sat = np.asarray(run.s["motor_saturated"]) > 0
+        first = int(np.argmax(sat)) if sat.any() else None
+        speed = np.hypot(run.x["xdot"], run.x["ydot"])
+        rows.append({"case": case, "first_saturation": None if first is None
+                     else float(run.t[first]),
+                     "saturated_fraction": float(np.mean(sat)),
+                     "speed_at_saturation": None if first is None else float(speed[first]),
+                     "no_load_rim_speed": float(no_load),
+                     "event": None if run.event is None else run.event.describe(),
+                     "t_end": float(run.t[-1])})
+    return rows
+
+
 def _quiet(stage: str, fraction: float) -> None:
     """The default progress report: none."""
 
@@ -142,6 +186,7 @@ def reproduce(out: Path | None = None, params: Params | None = None,
         "robot": {"name": robot["name"], "wheels": robot["wheels"],
                   "generated": str(artifacts.generated_dir()), "line": artifacts.robot_line()},
         "heading": heading_study(params, initial, controller, duration),
+        "motors": motor_study(params, initial, controller, duration) if experiment else [],
         "config": {"plant": plant, "controller": controller, "duration": duration,
                    "integrator": _integrator(sim.meta), "params": params.as_dict(),
                    "initial": asdict(initial),
@@ -224,6 +269,7 @@ def _report_markdown(metrics: dict, sim: Simulation, exp: Simulation | None) -> 
     if exp is not None:
         lines += _experiment_section(metrics["experiment"], exp)
     lines += _heading_section(metrics["heading"])
+    lines += _motor_section(metrics["motors"])
     lines += ["## Figures", ""] + [f"- `{name}`" for name in metrics.get("figures", [])]
     return "\n".join(lines) + "\n"
 
@@ -238,6 +284,23 @@ def _heading_section(rows: list[dict]) -> list[str]:
         outcome = r["event"] or f"balanced to t = {r['t_end']:g} s"
         out.append(f"| {r['case']} | {_cell(outcome)} | {r['max_heading']:.4g} | "
                    f"{r['final_heading']:.4g} | {r['max_angle']:.4g} |")
+    return [*out, ""]
+
+
+def _motor_section(rows: list[dict]) -> list[str]:
+    if not rows:
+        return []
+    out = ["## DC motors (not in the paper)", "",
+           (f"The wheels driven through the robot's DC motors (constants from the robot file, "
+            f"most assumed for the paper's robot): the back-EMF uses up the supply at a rim "
+            f"speed of {rows[0]['no_load_rim_speed']:.3g} m/s with no load."), "",
+           ("| case | first motor out of voltage [s] | platform speed then [m/s] | "
+           "samples out of voltage | outcome |"), "|---|---|---|---|---|"]
+    for r in rows:
+        outcome = r["event"] or f"balanced to t = {r['t_end']:g} s"
+        out.append(f"| {r['case']} | {_num(r['first_saturation'], '.3g')} | "
+                   f"{_num(r['speed_at_saturation'], '.3g')} | {r['saturated_fraction']:.0%} | "
+                   f"{_cell(outcome)} |")
     return [*out, ""]
 
 

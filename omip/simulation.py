@@ -300,7 +300,7 @@ def simulate(params: Params | None = None, initial: Initial | None = None, *,
              controller_params: Params | None = None, joint: bool | None = None,
              outer: OuterLoop | None = None,
              progress: Callable[[float], None] | None = None, yaw_hold: bool = True,
-             wheel_gain: tuple[float, ...] | None = None) -> Simulation:
+             wheel_gain: tuple[float, ...] | None = None, motors: bool = False) -> Simulation:
     """Simulate the closed loop from ``initial`` for ``duration`` seconds.
 
     Parameters
@@ -346,6 +346,9 @@ def simulate(params: Params | None = None, initial: Initial | None = None, *,
     wheel_gain : tuple of float, optional
         Each wheel's force factor (default all 1; ``(1.05, 1, 1)``: wheel 1 pushes 5 % more
         than commanded), one per wheel of the robot.
+    motors : bool, optional
+        Drive the wheels through the DC motors of ``params`` (supply voltage and back-EMF
+        limit the force; the signal ``motor_saturated`` says when).
 
     Returns
     -------
@@ -355,7 +358,7 @@ def simulate(params: Params | None = None, initial: Initial | None = None, *,
     initial = initial or Initial.paper()
     _check_options(method, duration, rtol, atol, h_max, dt)
     LoopSpec(plant, controller)  # validates the names
-    idle = (initial.psi0 == initial.psidot0 == 0
+    idle = (initial.psi0 == initial.psidot0 == 0 and not motors
             and (wheel_gain is None or all(g == 1 for g in wheel_gain)))
     exact = joint_applies(params, controller_params, plant, saturate, controller,
                           yaw_idle=idle)
@@ -363,11 +366,11 @@ def simulate(params: Params | None = None, initial: Initial | None = None, *,
         raise ParameterError("joint = True needs a backstepping controller without the outer "
                              "loop, the decoupled paper plant (I = c = k = 0), no saturation, "
                              "the controller's M, m, g equal to the plant's and the heading "
-                             "at rest (psi0 = psidot0 = 0, every wheel_gain 1)")
+                             "at rest (psi0 = psidot0 = 0, every wheel_gain 1), without motors")
     joint = exact if joint is None else joint
     P = param_vector(params, saturate=saturate, controller_params=controller_params,
                      outer=outer, controller=controller, yaw_hold=yaw_hold,
-                     wheel_gain=wheel_gain)
+                     wheel_gain=wheel_gain, motors=motors)
     z0 = np.array(initial.vector())
     if method == "rk4":
         steps = round(duration / dt)
@@ -386,7 +389,8 @@ def simulate(params: Params | None = None, initial: Initial | None = None, *,
                     meta={"method": method, "dt": dt if method == "rk4" else None,
                           "rtol": rtol, "atol": atol, "h_max": h_max, "duration": duration,
                           "saturate": saturate, "rhs": "joint" if joint else "composed",
-                          "yaw_hold": yaw_hold, "wheel_gain": list(wheel_gain or ())})
+                          "yaw_hold": yaw_hold, "wheel_gain": list(wheel_gain or ()),
+                          "motors": motors})
 
 
 def assemble(t: np.ndarray, states: np.ndarray, signals: np.ndarray,

@@ -175,6 +175,44 @@ def _platform_motion(robot: Robot) -> tuple[str, str]:
                                                      outs)
 
 
+def _motor_names(robot: Robot) -> dict:
+    me = CF.motor_expressions(robot)
+    return {**dict(zip(me.motion, ("v[0]", "v[1]", "psi", "psidot"), strict=True)),
+            **_names(CF.MOTOR_P, "p")}
+
+
+_CLIP_DUTY = """    {{
+        int i;
+        out[0] = OMIP_R(0.0);
+        for (i = 0; i < {n}; ++i) {{ /* the supply voltage bounds every duty cycle */
+            if (duty[i] > OMIP_R(1.0) || duty[i] < OMIP_R(-1.0)) {{
+                out[0] = OMIP_R(1.0);
+                duty[i] = duty[i] > OMIP_R(0.0) ? OMIP_R(1.0) : OMIP_R(-1.0);
+            }}
+        }}
+    }}"""
+
+
+def _motor_command(robot: Robot) -> tuple[str, str]:
+    me = CF.motor_expressions(robot)
+    n = len(me.duty)
+    names = {**_motor_names(robot), **_names(me.forces, "F_w")}
+    code = body(list(me.duty), names, [f"duty[{i}]" for i in range(n)])
+    return prototype("motor_command", robot), code + "\n" + _CLIP_DUTY.format(n=n)
+
+
+def _motor_force(robot: Robot) -> tuple[str, str]:
+    me = CF.motor_expressions(robot)
+    n = len(me.force)
+    clip = [f"d[{i}]" for i in range(n)]
+    names = {**_motor_names(robot), **dict(zip(me.duties, clip, strict=True))}
+    head = (f"    omip_real d[{n}];\n    int i;\n    for (i = 0; i < {n}; ++i) {{\n"
+            "        d[i] = duty[i] > OMIP_R(1.0) ? OMIP_R(1.0)\n"
+            "             : (duty[i] < OMIP_R(-1.0) ? OMIP_R(-1.0) : duty[i]);\n    }\n")
+    return prototype("motor_force", robot), head + body(list(me.force), names,
+                                                        [f"F_w[{i}]" for i in range(n)])
+
+
 def _world_to_body(robot: Robot) -> tuple[str, str]:
     law = yaw.derive()
     names = {S.F_x: "F[0]", S.F_y: "F[1]", law.state[0]: "psi"}
@@ -333,7 +371,8 @@ def render(robot: Robot) -> dict[str, bytes]:
         Path (relative to ``generated/``) to bytes.
     """
     parts = [_planar(False, robot), _planar(True, robot), _omip(robot), _wheel_forces(robot),
-             _platform_force(robot), _platform_motion(robot), _world_to_body(robot),
+             _platform_force(robot), _platform_motion(robot), _motor_command(robot),
+             _motor_force(robot), _world_to_body(robot),
              _yaw_control(robot), _backstepping(robot), _closed_loop(robot), _sensor(robot)]
     protos = "\n".join(f"{p};" for p, _ in parts)
     header = (TEMPLATES / "omip.h.in").read_text().replace("@BANNER@", BANNER)

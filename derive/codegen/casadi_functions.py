@@ -28,7 +28,7 @@ from derive.codegen.to_casadi import translate
 from derive.control import backstepping as BS
 from derive.control import closed_loop, yaw
 from derive.control import feedback_linearization as FL
-from derive.model import coupled, linearize, planar, platform
+from derive.model import coupled, linearize, motor, planar, platform
 from derive.model import symbols as S
 from derive.model.robot import Robot
 from derive.symbolic.tidy import tidy
@@ -187,6 +187,62 @@ def _platform_motion(args: list[ca.SX]) -> list[ca.SX]:
 
 YAW_P = (S.I_z, S.yaw_wn, S.yaw_zeta)
 """Parameters of the heading law."""
+MOTOR_P = (S.L, S.r_w, S.N_g, S.eta, S.K_t, S.R_a, S.V_s)
+"""Parameters of the wheels' DC motors (and the wheel distance of their kinematics)."""
+
+
+@dataclass(frozen=True)
+class MotorExpressions:
+    """The motor chain of every wheel of a robot, in plain symbols.
+
+    Attributes
+    ----------
+    duty : tuple of sympy.Expr
+        Each wheel's duty cycle (before saturation) for its force at the platform's motion.
+    force : tuple of sympy.Expr
+        Each wheel's force for a duty cycle at the platform's motion.
+    forces, duties, motion : tuple of sympy.Symbol
+        The wheel forces, the duty cycles, and ``(xdot, ydot, psi, psidot)``.
+    """
+
+    duty: tuple
+    force: tuple
+    forces: tuple
+    duties: tuple
+    motion: tuple
+
+
+@cache  # pure; shared by the CasADi, C and golden generators
+def motor_expressions(robot: Robot) -> MotorExpressions:
+    """The robot's motor command and its inverse (:mod:`derive.model.motor`)."""
+    lay = robot.layout()
+    mc = motor.chain()
+    xd, yd, psi, psid = sp.symbols("xdot ydot psi psidot", real=True)
+    v_body = platform.rotation(psi).T * sp.Matrix([xd, yd])
+    speeds = motor.rim_speeds(lay.__class__(lay.angles, lay.for_code(lay.balance),
+                                            lay.allocation), v_body, psid)
+    forces = wheel_symbols(lay.count)
+    duties = tuple(sp.Symbol(f"d{i + 1}", real=True) for i in range(lay.count))
+    inverse = mc.force_at(sp.Symbol("d", real=True))
+    duty = tuple(tidy(mc.duty.subs({mc.force: f, mc.speed: sp_}))
+                 for f, sp_ in zip(forces, speeds, strict=True))
+    force = tuple(tidy(inverse.subs({sp.Symbol("d", real=True): d, mc.speed: sp_}))
+                  for d, sp_ in zip(duties, speeds, strict=True))
+    return MotorExpressions(duty, force, forces, duties, (xd, yd, psi, psid))
+
+
+def _motor(robot: Robot, inverse: bool) -> Callable[[list[ca.SX]], list[ca.SX]]:
+    def build(args: list[ca.SX]) -> list[ca.SX]:
+        given, v, psi, psid, p = args
+        me = motor_expressions(robot)
+        env = {**_map(me.motion, ca.vertcat(v, psi, psid)), **_map(MOTOR_P, p)}
+        if inverse:
+            clipped = ca.fmin(ca.fmax(given, -1), 1)
+            return [ca.vertcat(*translate(list(me.force), {**env, **_map(me.duties, clipped)}))]
+        raw = ca.vertcat(*translate(list(me.duty), {**env, **_map(me.forces, given)}))
+        saturated = ca.mmax(ca.fabs(raw)) > 1
+        return [ca.fmin(ca.fmax(raw, -1), 1), saturated]
+    return build
 
 
 def _world_to_body(args: list[ca.SX]) -> list[ca.SX]:
@@ -292,6 +348,22 @@ def _wheel_specs(robot: Robot) -> tuple[Spec, ...]:
              (Port("F_world", (2, 1), "(F_x, F_y) in the world frame", ("N", "N")),
               Port("psiddot", (1, 1), "heading acceleration", ("rad/s^2",))),
              _platform_motion),
+        Spec("motor_command", f"duty cycles of the {n} wheels' DC motors for their forces at "
+             "the platform's motion (back-EMF from the wheel speeds), clipped to [-1, 1]",
+             (fw, Port("v", (2, 1), "platform velocity (xdot, ydot), world frame",
+                       ("m/s", "m/s")), Port("psi", (1, 1), "heading", ("rad",)),
+              Port("psidot", (1, 1), "heading rate", ("rad/s",)), _pport(MOTOR_P)),
+             (Port("duty", (n, 1), f"PWM duty cycles of motors 1-{n}, in [-1, 1]",
+                   ("",) * n),
+              Port("saturated", (1, 1), "1 when a duty cycle was clipped, else 0", ("",))),
+             _motor(robot, inverse=False)),
+        Spec("motor_force", f"the forces the {n} wheels' DC motors give for duty cycles at the "
+             "platform's motion (the duty cycles clipped to [-1, 1]: the voltage limit)",
+             (Port("duty", (n, 1), f"PWM duty cycles of motors 1-{n}", ("",) * n),
+              Port("v", (2, 1), "platform velocity (xdot, ydot), world frame",
+                   ("m/s", "m/s")), Port("psi", (1, 1), "heading", ("rad",)),
+              Port("psidot", (1, 1), "heading rate", ("rad/s",)), _pport(MOTOR_P)),
+             (fw,), _motor(robot, inverse=True)),
         Spec("world_to_body", "a world-frame force in the body frame at the heading psi",
              (_F2, Port("psi", (1, 1), "heading", ("rad",))),
              (Port("F_b", (2, 1), "(F_bx, F_by) in the body frame", ("N", "N")),),

@@ -155,6 +155,25 @@ def _yaw_control(rng: random.Random, robot: Robot) -> bytes:
     return _table([*_vector("s", 2), "psi_r", *_vector("p", 3), "N_z"], rows)
 
 
+def _motor_command(rng: random.Random, robot: Robot) -> bytes:
+    me = CF.motor_expressions(robot)
+    n = len(me.duty)
+    p = [robot.symbol_values()[s] for s in CF.MOTOR_P]
+    rows = []
+    for _ in range(ROWS):
+        fw = [_draw(rng, -8, 8) for _ in range(n)]
+        motion = [_draw(rng, -0.8, 0.8), _draw(rng, -0.8, 0.8), _draw(rng, -3.5, 3.5),
+                  _draw(rng, -2, 2)]
+        env = {**dict(zip(me.forces, fw, strict=True)),
+               **dict(zip(me.motion, motion, strict=True)),
+               **dict(zip(CF.MOTOR_P, p, strict=True))}
+        raw = [sp.N(d.subs(env), DIGITS) for d in me.duty]
+        duty = [max(-1, min(1, d)) for d in raw]
+        rows.append([*fw, *motion, *p, *duty, int(any(abs(d) > 1 for d in raw))])
+    return _table([*_vector("F_w", n), *_vector("v", 2), "psi", "psidot", *_vector("p", 7),
+                   *_vector("duty", n), "saturated"], rows)
+
+
 def _sensor(rng: random.Random, robot: Robot) -> bytes:
     e = CF.sensor_expression(robot)
     rows = []
@@ -168,7 +187,7 @@ def _sensor(rng: random.Random, robot: Robot) -> bytes:
 TABLES: dict[str, Callable[[random.Random, Robot], bytes]] = {
     "planar_dynamics": _planar, "omip_dynamics": _omip, "backstepping": _backstepping,
     "wheel_forces": _wheels, "platform_force": _platform, "world_to_body": _world_to_body,
-    "yaw_control": _yaw_control, "sensor_angle": _sensor,
+    "yaw_control": _yaw_control, "motor_command": _motor_command, "sensor_angle": _sensor,
 }
 
 

@@ -85,11 +85,11 @@ RANGES = {
     "duration": _r("0.01", "3600", "s", "[]"),
     "runs": _r("10", "100000", "", "[]"), "seed": _r("0", "4294967295", "", "[]"),
     # the robot description (robots/*.toml): yaw, wheels, motors, sensor
-    "I_z": _r("0", "100", "kg m^2"), "wheel_radius": _r("0", "1", "m"),
+    "I_z": _r("0", "100", "kg m^2"), "r_w": _r("0", "1", "m"),
     "yaw_wn": _r("0", "1000", "rad/s"), "yaw_zeta": _r("0", "10", ""),
-    "gear_ratio": _r("1", "1000", "", "[]"), "efficiency": _r("0", "1", ""),
-    "torque_constant": _r("0", "10", "N m/A"), "resistance": _r("0", "1000", "ohm"),
-    "supply_voltage": _r("0", "1000", "V"), "travel_deg": _r("0", "360", "deg"),
+    "N_g": _r("1", "1000", "", "[]"), "eta": _r("0", "1", ""),
+    "K_t": _r("0", "10", "N m/A"), "R_a": _r("0", "1000", "ohm"),
+    "V_s": _r("0", "1000", "V"), "travel_deg": _r("0", "360", "deg"),
     "wheel_angle_deg": _r("-360", "360", "deg", "[]"), "wheel_count": _r("3", "12", "", "[]"),
     "wheel_gain": _r("0", "2", "", "(]"), "psi0": _r("-3.15", "3.15", "rad", "[]"),
 }

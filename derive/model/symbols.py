@@ -57,6 +57,14 @@ I_z = _param("I_z", "moment of inertia of the platform about the vertical axis t
              "kg m^2", positive=True)
 yaw_wn = _param("omega_psi", "natural frequency of the heading loop", "rad/s", positive=True)
 yaw_zeta = _param("zeta_psi", "damping ratio of the heading loop", "", positive=True)
+r_w = _param("r_w", "omni-wheel radius", "m", positive=True)
+N_g = _param("N_g", "gear ratio: motor turns per wheel turn", "", positive=True)
+eta = _param("eta", "gearbox efficiency (wheel torque = eta N_g motor torque)", "",
+             positive=True)
+K_t = _param("K_t", "motor torque constant, equal to its back-EMF constant in SI units",
+             "N m/A", positive=True)
+R_a = _param("R_a", "motor winding resistance", "ohm", positive=True)
+V_s = _param("V_s", "supply voltage of the motor drivers", "V", positive=True)
 span = _param("Theta", "angle spanned by the potentiometer between V_min and V_max", "rad",
               positive=True)
 
@@ -79,7 +87,7 @@ V_min = _param("V_min", "potentiometer voltage at one end of its travel", "V")
 V_max = _param("V_max", "potentiometer voltage at the other end of its travel", "V")
 
 PARAMETERS = frozenset({M, m, l, g, I, c, k, L, K1, K2, lam, span, V_min, V_max, I_z, yaw_wn,
-                        yaw_zeta})
+                        yaw_zeta, r_w, N_g, eta, K_t, R_a, V_s})
 """The model's constants: a verdict may scale an equation by a function of these only.
 
 Everything else in an equation (coordinates, rates, accelerations, forces, reactions,

@@ -13,7 +13,7 @@ from functools import cache
 import sympy as sp
 
 from derive.control import yaw
-from derive.model import platform
+from derive.model import motor, platform
 from derive.model import symbols as S
 from derive.model.robot import Robot
 from derive.verify.consistency import Consistency, _all_zero
@@ -109,7 +109,55 @@ def rotation_orthogonal(robot: Robot) -> Consistency:
                      "difference")
 
 
-CHECKS = (allocation_exact, allocation_least_norm, heading_loop, rotation_orthogonal)
+def motor_energy_balance(robot: Robot) -> Consistency:
+    """Electrical power = mechanical power + copper loss, exactly, for every wheel's motor.
+
+    Parameters
+    ----------
+    robot : Robot
+        The robot (the chain is the same for every motor).
+
+    Returns
+    -------
+    Consistency
+        ``v i - (tau_m w_m + R_a i^2)`` and ``eta tau_m w_m - f s`` (the wheel's power after
+        the gearbox) decided zero.
+    """
+    del robot
+    mc = motor.chain()
+    exprs = [mc.voltage * mc.current - (mc.motor_torque * mc.motor_speed
+                                        + S.R_a * mc.current**2),
+             S.eta * mc.motor_torque * mc.motor_speed - mc.force * mc.speed]
+    return _all_zero("DC motor: electrical power = mechanical power + copper loss", exprs,
+                     "v i - tau_m w_m - R_a i^2 and eta tau_m w_m - f s")
+
+
+def wheel_virtual_work(robot: Robot) -> Consistency:
+    """The wheels' power is the platform's: ``sum f_i s_i = F_b . v_b + N_z psi'``.
+
+    Parameters
+    ----------
+    robot : Robot
+        The robot (its wheels).
+
+    Returns
+    -------
+    Consistency
+        The rim speeds from the kinematics against the balance: decided zero for any wheel
+        forces and any twist.
+    """
+    lay = robot.layout()
+    forces = sp.Matrix(sp.symbols(f"f1:{lay.count + 1}", real=True))
+    vx, vy, w = sp.symbols("v_bx v_by psidot", real=True)
+    speeds = motor.rim_speeds(lay, sp.Matrix([vx, vy]), w)
+    wrench = lay.platform_force(forces)
+    diff = (forces.T * speeds)[0] - (wrench[0] * vx + wrench[1] * vy + wrench[2] * w)
+    return _all_zero(f"{lay.count} wheels: rim speeds from the kinematics do the platform's "
+                     "work (sum f_i s_i = F_b . v_b + N_z psi')", [diff], "difference")
+
+
+CHECKS = (allocation_exact, allocation_least_norm, heading_loop, rotation_orthogonal,
+          motor_energy_balance, wheel_virtual_work)
 
 
 @cache

@@ -203,6 +203,10 @@ void omip_wheel_forces(const omip_real F[3], omip_real L, omip_real F_w[3]);
 void omip_platform_force(const omip_real F_w[3], omip_real L, omip_real F[3]);
 void omip_platform_motion(const omip_real F[3], omip_real psi, omip_real I_z,
     omip_real F_world[2], omip_real out[1]);
+void omip_motor_command(const omip_real F_w[3], const omip_real v[2], omip_real psi,
+    omip_real psidot, const omip_real p[7], omip_real duty[3], omip_real out[1]);
+void omip_motor_force(const omip_real duty[3], const omip_real v[2], omip_real psi,
+    omip_real psidot, const omip_real p[7], omip_real F_w[3]);
 void omip_world_to_body(const omip_real F[2], omip_real psi, omip_real F_b[2]);
 omip_real omip_yaw_control(const omip_real s[2], omip_real psi_r, const omip_real p[3]);
 void omip_backstepping(const omip_real s[3], const omip_real r[3], const omip_real p[6],

@@ -272,6 +272,66 @@ void omip_platform_motion(const omip_real F[3], omip_real psi, omip_real I_z,
     out[0] = F[2]/I_z;
 }
 
+void omip_motor_command(const omip_real F_w[3], const omip_real v[2], omip_real psi,
+    omip_real psidot, const omip_real p[7], omip_real duty[3], omip_real out[1])
+{
+    omip_real sin0, cos0;
+    OMIP_SINCOS(psi, &sin0, &cos0);
+    const omip_real t0 = (OMIP_R(1.0)/(p[6]));
+    const omip_real t1 = p[5]*p[1]/(p[4]*p[2]*p[3]);
+    const omip_real t2 = cos0*v[0];
+    const omip_real t3 = sin0*v[1];
+    const omip_real t4 = p[0]*psidot;
+    const omip_real t5 = p[4]*p[2]/p[1];
+    const omip_real t6 = OMIP_SQRT(OMIP_R(3.0));
+    const omip_real t7 = OMIP_R(2.0)*cos0*v[1];
+    const omip_real t8 = OMIP_R(2.0)*sin0*v[0];
+    const omip_real t9 = t4*t6;
+    const omip_real t10 = OMIP_R(2.0)*t2 + OMIP_R(2.0)*t3 + t4;
+    const omip_real t11 = ((OMIP_R(1.0)/OMIP_R(4.0)))*t5;
+    duty[0] = t0*(F_w[0]*t1 - t5*(t2 + t3 - t4));
+    duty[1] = t0*(F_w[1]*t1 + t11*(t10 + t6*(t7 - t8 + t9)));
+    duty[2] = t0*(F_w[2]*t1 + t11*(t10 + t6*(-t7 + t8 + t9)));
+    {
+        int i;
+        out[0] = OMIP_R(0.0);
+        for (i = 0; i < 3; ++i) { /* the supply voltage bounds every duty cycle */
+            if (duty[i] > OMIP_R(1.0) || duty[i] < OMIP_R(-1.0)) {
+                out[0] = OMIP_R(1.0);
+                duty[i] = duty[i] > OMIP_R(0.0) ? OMIP_R(1.0) : OMIP_R(-1.0);
+            }
+        }
+    }
+}
+
+void omip_motor_force(const omip_real duty[3], const omip_real v[2], omip_real psi,
+    omip_real psidot, const omip_real p[7], omip_real F_w[3])
+{
+    omip_real d[3];
+    int i;
+    for (i = 0; i < 3; ++i) {
+        d[i] = duty[i] > OMIP_R(1.0) ? OMIP_R(1.0)
+             : (duty[i] < OMIP_R(-1.0) ? OMIP_R(-1.0) : duty[i]);
+    }
+    omip_real sin0, cos0;
+    OMIP_SINCOS(psi, &sin0, &cos0);
+    const omip_real t0 = p[6]*p[1];
+    const omip_real t1 = cos0*v[0];
+    const omip_real t2 = sin0*v[1];
+    const omip_real t3 = p[0]*psidot;
+    const omip_real t4 = p[4]*p[2];
+    const omip_real t5 = p[3]*t4/(p[5]*(p[1]*p[1]));
+    const omip_real t6 = OMIP_SQRT(OMIP_R(3.0));
+    const omip_real t7 = OMIP_R(2.0)*cos0*v[1];
+    const omip_real t8 = OMIP_R(2.0)*sin0*v[0];
+    const omip_real t9 = t3*t6;
+    const omip_real t10 = OMIP_R(2.0)*t1 + OMIP_R(2.0)*t2 + t3;
+    const omip_real t11 = ((OMIP_R(1.0)/OMIP_R(4.0)))*t4;
+    F_w[0] = t5*(d[0]*t0 + t4*(t1 + t2 - t3));
+    F_w[1] = -t5*(-d[1]*t0 + t11*(t10 + t6*(t7 - t8 + t9)));
+    F_w[2] = -t5*(-d[2]*t0 + t11*(t10 + t6*(-t7 + t8 + t9)));
+}
+
 void omip_world_to_body(const omip_real F[2], omip_real psi, omip_real F_b[2])
 {
     omip_real sin0, cos0;

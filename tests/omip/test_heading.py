@@ -20,7 +20,7 @@ def _actuation(hold: bool, psi: float, force: tuple[float, float]) -> tuple:
     z[artifacts.state_order("closed_loop").index("psi")] = psi
     P = param_vector(Params.paper(), yaw_hold=hold)
     zs, Ps, fs = ca.SX.sym("z", n), ca.SX.sym("P", param_layout().size), ca.SX.sym("F", 2)
-    fw, _nz_cmd = spec.actuate(fs, zs, Ps)
+    fw, _, _ = spec.actuate(fs, zs, Ps)
     applied, nz, _psidd = spec.platform(fw, zs, Ps)
     fn = ca.Function("a", [zs, Ps, fs], [applied, nz, fw])
     return tuple(np.asarray(v).ravel() for v in fn(z, P, list(force)))
@@ -72,3 +72,24 @@ def test_wheel_gains_are_checked():
         simulate(wheel_gain=(3.0, 1.0, 1.0))
     with pytest.raises(ParameterError, match="psi0"):
         Initial.paper(psi0=4.0)
+
+
+def test_motors_far_from_their_limits_change_nothing():
+    big = Params.paper(V_s=1000.0)  # no duty cycle near 1
+    plain = simulate(big, plant="coupled", duration=5.0)
+    driven = simulate(big, plant="coupled", duration=5.0, motors=True)
+    assert np.max(driven.s["motor_saturated"]) == 0
+    np.testing.assert_allclose(driven.x["alpha"][-1], plain.x["alpha"][-1], atol=1e-9)
+    np.testing.assert_allclose(driven.x["x"][-1], plain.x["x"][-1], rtol=1e-6)
+
+
+def test_the_motor_study_reports_when_the_motors_run_out_of_voltage():
+    from omip.reproduction import motor_study  # noqa: PLC0415
+
+    loop, exp = motor_study(Params.paper(), Initial.paper(), "adaptive", 20.0)
+    p = Params.paper()
+    assert loop["no_load_rim_speed"] == pytest.approx(p.V_s * p.r_w / (p.K_t * p.N_g))
+    assert loop["first_saturation"] is None  # the paper's loop stays below 0.95 m/s
+    assert exp["first_saturation"] is not None
+    assert exp["saturated_fraction"] > 0
+    assert exp["speed_at_saturation"] > 0.5 * loop["no_load_rim_speed"]

@@ -48,7 +48,7 @@ def test_saturation_clips_each_wheel_force_at_force_max(saturate):
     force = ca.DM([30.0, -5.0])  # F1 = -(2/3) 30 = -20 N; F2, F3 about 10 -/+ 2.9 N
     z = ca.DM.zeros(len(artifacts.state_order("closed_loop")))  # heading 0
     P = _P(force_max=12.0, saturate=saturate)
-    f123, _ = LoopSpec.actuate(force, z, P)
+    f123, _, _ = LoopSpec.actuate(force, z, P)
     net, _, _ = LoopSpec.platform(f123, z, P)
     f123 = np.asarray(f123).ravel()
     want = np.array([-20.0, 10.0 - 5.0 / np.sqrt(3), 10.0 + 5.0 / np.sqrt(3)])
@@ -81,7 +81,9 @@ def test_param_vector_puts_each_value_under_its_name():
             "angle_limit": 1.2, "outer.k_p": 0.1, "outer.k_v": 0.2, "outer.wn": 3.0,
             "outer.zeta": 0.9, "outer.limit": 0.05, "lqr.k_s": 1.0, "lqr.k_angle": 2.0,
             "lqr.k_v": 3.0, "lqr.k_rate": 4.0, "I_z": 0.01, "yaw_wn": 10.0, "yaw_zeta": 1.0,
-            "yaw_hold": 1.0, "wheel_gain.F1": 1.0, "wheel_gain.F2": 1.0, "wheel_gain.F3": 1.0}
+            "yaw_hold": 1.0, "wheel_gain.F1": 1.0, "wheel_gain.F2": 1.0, "wheel_gain.F3": 1.0,
+            "motors": 0.0, "motor.L": 0.2, "motor.r_w": 0.03, "motor.N_g": 19.0,
+            "motor.eta": 0.8, "motor.K_t": 0.02, "motor.R_a": 2.5, "motor.V_s": 12.0}
     assert got == want
 
 

@@ -186,6 +186,7 @@ GOLDEN = {
     "platform_force": ([3, 1], 3),
     "world_to_body": ([2, 1], 2),
     "yaw_control": ([2, 1, 3], 1),
+    "motor_command": ([3, 2, 1, 1, 7], 4),
     "sensor_angle": ([1, 1, 1], 1),
 }
 
@@ -205,8 +206,10 @@ def test_golden_vectors(lib, root, name):
     else:
         f.restype = None
         f.argtypes = [dbl if size == 1 and name in {"planar_dynamics", "platform_force",
-                                                    "wheel_forces", "world_to_body"}
-                      else arr for size in sizes] + [arr]
+                                                    "wheel_forces", "world_to_body",
+                                                    "motor_command"}
+                      else arr for size in sizes] + [arr] * (2 if name == "motor_command"
+                                                             else 1)
     for row in table:
         args, pos = [], 0
         for size, kind in zip(sizes, f.argtypes, strict=False):
@@ -216,6 +219,11 @@ def test_golden_vectors(lib, root, name):
         want = row[pos:]
         if name in {"sensor_angle", "yaw_control"}:
             got = np.array([f(*[_ptr(a) if isinstance(a, np.ndarray) else a for a in args])])
+        elif name == "motor_command":  # duty[3] and the saturation flag
+            duty, flag = np.empty(n_out - 1), np.empty(1)
+            f(*[_ptr(a) if isinstance(a, np.ndarray) else a for a in args], _ptr(duty),
+              _ptr(flag))
+            got = np.r_[duty, flag]
         else:
             out = np.empty(n_out)
             f(*[_ptr(a) if isinstance(a, np.ndarray) else a for a in args], _ptr(out))

@@ -1,0 +1,65 @@
+"""The DC motor chain: force -> torque -> current -> voltage -> duty, and its energy balance."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import sympy as sp
+
+from derive.codegen import casadi_functions as CF
+from derive.model import motor, robot, wheels
+from derive.model import symbols as S
+from derive.symbolic.exact_zero import zero_check
+from derive.verify import robot_checks
+
+
+def test_energy_balance_holds_exactly():
+    result = robot_checks.motor_energy_balance(robot.paper())
+    assert result.ok, result.detail
+    assert "exact" in result.detail
+
+
+def test_a_wrong_back_emf_breaks_the_energy_balance(monkeypatch):
+    good = motor.chain()
+    bad = motor.MotorChain(good.force, good.speed, good.wheel_torque, good.motor_torque,
+                           good.current, good.motor_speed,
+                           S.R_a * good.current - S.K_t * good.motor_speed, good.duty)
+    monkeypatch.setattr(motor, "chain", lambda: bad)
+    assert not robot_checks.motor_energy_balance(robot.paper()).ok
+
+
+def test_the_duty_cycle_inverts():
+    mc = motor.chain()
+    d = sp.Symbol("d", real=True)
+    assert zero_check(mc.duty.subs(mc.force, mc.force_at(d)) - d).zero
+
+
+@pytest.mark.parametrize("deg", [(90, -30, 210), (45, 135, 225, 315)])
+def test_rim_speeds_from_kinematics_are_the_balance_transposed(deg):
+    lay = wheels.layout(tuple(sp.Rational(a) * sp.pi / 180 for a in deg))
+    vx, vy, w = sp.symbols("v_x v_y w", real=True)
+    got = motor.rim_speeds(lay, sp.Matrix([vx, vy]), w)
+    want = lay.balance.T * sp.Matrix([vx, vy, S.L * w])
+    assert all(zero_check(e).zero for e in got - want)
+
+
+def test_generated_motor_command_and_force_round_trip():
+    bot = robot.paper()
+    cmd = CF.build(CF.spec("motor_command", bot))
+    force = CF.build(CF.spec("motor_force", bot))
+    p = [float(bot.value(k)) for k in ("platform.L", "wheels.radius", "motors.gear_ratio",
+                                       "motors.efficiency", "motors.torque_constant",
+                                       "motors.resistance", "motors.supply_voltage")]
+    rng = np.random.default_rng(5)
+    for _ in range(50):
+        fw, v = rng.uniform(-3, 3, 3), rng.uniform(-0.3, 0.3, 2)
+        psi, psid = rng.uniform(-3, 3), rng.uniform(-1, 1)
+        duty, sat = cmd(fw, v, psi, psid, p)
+        assert float(sat) == 0.0
+        np.testing.assert_allclose(np.asarray(force(duty, v, psi, psid, p)).ravel(), fw,
+                                   rtol=1e-12, atol=1e-12)
+    # beyond the supply: clipped to one, flagged, and less force than asked
+    duty, sat = cmd([60.0, 0.0, 0.0], [0.0, 0.0], 0.0, 0.0, p)  # 14.8 V at standstill
+    assert float(sat) == 1.0
+    assert np.asarray(duty).ravel()[0] == 1.0
+    assert 0 < float(force(duty, [0.0, 0.0], 0.0, 0.0, p)[0]) < 60.0
