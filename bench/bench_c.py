@@ -35,12 +35,13 @@ HARNESS = r"""
 #include <stdio.h>
 #include <time.h>
 #include "omip.h"
+#include "omip_model.h"
 static double now(void) { struct timespec ts; clock_gettime(CLOCK_MONOTONIC, &ts);
                           return ts.tv_sec + 1e-9 * ts.tv_nsec; }
 int main(void) {
     const omip_params p = {@C_PARAMS@};
-    omip_reference r = {{0.0, 0.0, 0.0}, {0.0, 0.0, 0.0}};
-    omip_state s = {0.2, 0.0, 0.1, 0.0, 0.3, 0.3};
+    omip_reference r = OMIP_REFERENCE_UPRIGHT;
+    omip_state s = {0.2, 0.0, 0.1, 0.0, 0.3, 0.3, 0.0, 0.0};
     omip_command c;
     const long n = 5000000;
     volatile double sink = 0.0;
@@ -70,7 +71,7 @@ CL_HARNESS = r"""
 #define _POSIX_C_SOURCE 199309L
 #include <stdio.h>
 #include <time.h>
-#include "omip.h"
+#include "omip_internal.h"
 int cl_composed(const double** arg, double** res, long long int* iw, double* w, int mem);
 int cl_raw(const double** arg, double** res, long long int* iw, double* w, int mem);
 int cl_raw_kernel(const double** arg, double** res, long long int* iw, double* w, int mem);
@@ -232,14 +233,14 @@ def libm_closed_loop_c() -> str:
     start = model.index("void omip_closed_loop_planar(")
     end = model.index("\n}\n", start) + 3
     text = model[start:end].replace("omip_closed_loop_planar", "closed_loop_libm")
-    return f'#define OMIP_LIBM_TRIG\n#include "omip.h"\n{text}'
+    return f'#define OMIP_LIBM_TRIG\n#include "omip_internal.h"\n{text}'
 
 
 def kernel_reference_c(raw_c: Path) -> str:
     """The reference's C, renamed ``cl_raw_kernel``, with sin and cos taken from the
     generated kernel instead of libm (to compare at equal trigonometry)."""
     text = raw_c.read_text().replace("cl_raw", "cl_raw_kernel")
-    return f'#include "omip.h"\n#define sin omip_sin\n#define cos omip_cos\n{text}'
+    return f'#include "omip_internal.h"\n#define sin omip_sin\n#define cos omip_cos\n{text}'
 
 
 def _run(cmd: list[str], **kw) -> str:

@@ -42,12 +42,14 @@ VERDICTS = (D + "verify/test_verdicts_wrong_equations.py", D + "verify/test_pape
             D + "verify/test_paper_control.py")
 CODEGEN = (D + "codegen/test_casadi_functions.py", D + "control/test_closed_loop.py",
            D + "codegen/test_c_library.py", D + "codegen/test_c_hardening.py",
-           D + "codegen/test_c_trig.py", D + "codegen/test_equivalence.py")
+           D + "codegen/test_c_trig.py", D + "codegen/test_equivalence.py",
+           D + "codegen/test_c_firmware.py", D + "codegen/test_firmware_equivalence.py")
 RUNTIME = tuple(f"tests/omip/test_{name}.py" for name in (
     "loop", "simulation", "driver", "metrics", "claims", "cli", "cli_inputs", "experiment",
     "iosys", "params", "heading"))
 ROBOT = (D + "model/test_robot.py", D + "model/test_wheels_layout.py",
-         D + "control/test_yaw.py")
+         D + "control/test_yaw.py", D + "model/test_motor.py")
+FIRMWARE = (D + "codegen/test_firmware_equivalence.py", D + "codegen/test_c_firmware.py")
 JIT = ("tests/omip/test_jit.py",)
 ROBUST = ("tests/omip/test_robustness.py",)
 STUDY = ("tests/omip/test_comparison.py", "tests/omip/test_designs.py")
@@ -178,10 +180,24 @@ MUTANTS: tuple[Mutant, ...] = (
     M("projection-upper-bound", "omip/loop.py",
       'ca.logic_and(est >= P[layout["l_max"]], ld > 0)',
       'ca.logic_and(est >= 2 * P[layout["l_max"]], ld > 0)', RUNTIME + STUDY),
-    M("saturation-bound", "omip/loop.py", "clipped = ca.fmin(ca.fmax(f123, -fmax), fmax)",
-      "clipped = ca.fmin(ca.fmax(f123, -fmax), 2 * fmax)", RUNTIME + STUDY),
-    M("saturation-off", "omip/loop.py", "f123 = ca.if_else(sat > 0, clipped, f123)",
-      "f123 = ca.if_else(sat > 1, clipped, f123)", RUNTIME + STUDY),
+    M("saturation-bound", "omip/loop.py", "clipped = ca.fmin(ca.fmax(fw, -fmax), fmax)",
+      "clipped = ca.fmin(ca.fmax(fw, -fmax), 2 * fmax)", RUNTIME + STUDY),
+    M("saturation-off", "omip/loop.py", "return ca.if_else(sat > 0, clipped, fw), nz",
+      "return ca.if_else(sat > 1, clipped, fw), nz", RUNTIME + STUDY),
+    M("motor-back-emf-sign", "derive/model/motor.py",
+      "voltage = S.R_a * current + S.K_t * w_m", "voltage = S.R_a * current - S.K_t * w_m",
+      ROBOT),
+    M("motor-gear-in-speed", "derive/model/motor.py", "w_m = S.N_g * s / S.r_w",
+      "w_m = s / S.r_w", ROBOT),
+    M("motor-duty-clip", "derive/codegen/casadi_functions.py",
+      "clipped = ca.fmin(ca.fmax(given, -1), 1)", "clipped = given", ROBOT + RUNTIME),
+    M("motors-ignored", "omip/loop.py",
+      'return ca.if_else(P[layout["motors"]] > 0, motor, fw) * P[layout["wheel_gain"]]',
+      'return fw * P[layout["wheel_gain"]]', RUNTIME),
+    M("firmware-saturation-moment", "omip/firmware.py", "force, nz = force * k, nz * k",
+      "force, nz = force * k, nz", FIRMWARE),
+    M("c-moment-not-scaled", "derive/codegen/templates/omip_controller.c.in",
+      "        wrench[2] *= k;\n", "", CODEGEN),
     M("outer-loop-damping", "omip/loop.py",
       "refddot = wn**2 * (cmd - ref) - 2 * zeta * wn * refdot",
       "refddot = wn**2 * (cmd - ref) + 2 * zeta * wn * refdot", RUNTIME + STUDY),

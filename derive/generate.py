@@ -207,7 +207,7 @@ def render(robot: R.Robot | None = None) -> dict[str, bytes]:
     cfiles, functions = casadi_files(robot)
     files.update(cfiles)
 
-    files.update(c_library.render(robot))
+    files.update(c_library.render(robot, _project_version()))
     files.update(golden.render(robot))
     files["casadi/README.md"] = CASADI_README.encode()
     files["manifest.json"] = manifest(files, functions, robot).encode()

@@ -34,6 +34,7 @@ from omip.artifacts import use as use_generated
 from omip.comparison import compare
 from omip.designs import LqrWeights, OuterLoop, lqr_gain, lqr_gain_3d
 from omip.experiment import Hardware, run_experiment
+from omip.firmware import StepCommand, StepReference, StepState, control_step, motor_duty
 from omip.iosys import closed_loop_iosys, controller_iosys, plant_iosys
 from omip.loop import CONTROLLER_TABLE, CONTROLLERS, PLANTS, Controller, signals, wheel_names
 from omip.metrics import run_metrics
@@ -60,9 +61,13 @@ __all__ = [
     "ParameterError",
     "Params",
     "Simulation",
+    "StepCommand",
+    "StepReference",
+    "StepState",
     "__version__",
     "closed_loop_iosys",
     "compare",
+    "control_step",
     "controller_iosys",
     "disk_margins",
     "generated_dir",
@@ -71,6 +76,7 @@ __all__ = [
     "lqr_gain",
     "lqr_gain_3d",
     "monte_carlo",
+    "motor_duty",
     "plant_iosys",
     "region_of_attraction",
     "reproduce",

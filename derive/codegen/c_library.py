@@ -12,6 +12,7 @@ in the ports' order, e.g.::
 
 from __future__ import annotations
 
+import hashlib
 import textwrap
 from pathlib import Path
 
@@ -62,6 +63,31 @@ def _c_arguments(spec: CF.Spec) -> tuple[str, list[str]]:
         if port is not None:
             args.append(f"omip_real {port.name}[{size}]")
     return "void", args
+
+
+def output_names(spec: CF.Spec) -> dict[str, str]:
+    """Where each scalar output of ``spec`` goes in C.
+
+    Parameters
+    ----------
+    spec : Spec
+        A generated function.
+
+    Returns
+    -------
+    dict
+        Scalar output name to ``""`` (the return value) or ``out[k]``.
+    """
+    if len(spec.outputs) == 1 and spec.outputs[0].shape == (1, 1):
+        return {spec.outputs[0].name: ""}
+    names, k = {}, 0
+    for port in spec.outputs:
+        if port.shape == (1, 1):
+            names[port.name] = f"out[{k}]"
+            k += 1
+        else:
+            k = 0  # the next run of scalars starts a new out[] (see _c_arguments)
+    return names
 
 
 def prototype(name: str, robot: Robot) -> str:
@@ -278,6 +304,9 @@ PARAMS_FIELDS = (
     ("I_z", "I_z", "platform inertia about the vertical"),
     ("yaw_wn", "yaw_wn", "natural frequency of the heading loop"),
     ("yaw_zeta", "yaw_zeta", "damping ratio of the heading loop"),
+    ("r_w", "r_w", "omni-wheel radius"), ("N_g", "N_g", "gear ratio"),
+    ("eta", "eta", "gearbox efficiency"), ("K_t", "K_t", "motor torque constant"),
+    ("R_a", "R_a", "motor winding resistance"), ("V_s", "V_s", "motor supply voltage"),
 )
 """The fields of ``omip_params``; their ranges are :data:`derive.model.scenario.RANGES`."""
 
@@ -317,15 +346,87 @@ def _params_ok() -> str:
     return "    return " + "\n           && ".join(tests) + ";"
 
 
+def defaults(robot: Robot) -> dict[str, float]:
+    """The robot's value of every field of ``omip_params`` (``OMIP_ROBOT_DEFAULTS``).
+
+    Parameters
+    ----------
+    robot : Robot
+        The robot generated for.
+
+    Returns
+    -------
+    dict
+        Field name to value, in :data:`PARAMS_FIELDS`' order.
+    """
+    values = {S.describe(sym).name: float(v) for sym, v in robot.symbol_values().items()}
+    values.update({k: float(robot.value(path)) for k, path in (
+        ("I_z", "platform.I_z"), ("yaw_wn", "control.yaw_wn"),
+        ("yaw_zeta", "control.yaw_zeta"))})
+    values.update({k: float(SC.CHOICES[k][0])
+                   for k in ("l_min", "l_max", "angle_limit", "force_max")})
+    return {field: values[key] for field, key, _ in PARAMS_FIELDS}
+
+
+def _defaults_macro(robot: Robot) -> str:
+    items = [f"OMIP_R({v!r})" for v in defaults(robot).values()]
+    lines, line = [], "{"
+    for k, item in enumerate(items):
+        piece = item + (", " if k < len(items) - 1 else "}")
+        if len(line) + len(piece) > 80:
+            lines.append(line.rstrip() + " \\")
+            line = "    "
+        line += piece
+    return "\n".join([*lines, line])
+
+
+def _model_header(robot: Robot, protos: list[str]) -> str:
+    """``omip_model.h``: every model function with each port documented from its data."""
+    out = [f"/* {BANNER} */",
+           ("/* The generated model functions (the same expressions as the CasADi functions "
+            "of generated/casadi)."), " * Every array is in its port's order; units in [ ]. */",
+           "#ifndef OMIP_MODEL_H", "#define OMIP_MODEL_H", "", '#include "omip.h"', "",
+           "#ifdef __cplusplus", 'extern "C" {', "#endif", "", _frictions(), ""]
+    for spec, proto in zip((s for s in CF.specs(robot) if s.name in _C_FUNCTIONS), protos,
+                           strict=True):
+        doc = [f"/* {piece}" if k == 0 else f" * {piece}"
+               for k, piece in enumerate(textwrap.wrap(spec.doc + ".", 86))]
+        c_names = output_names(spec)
+        for kind, ports in (("in", spec.inputs), ("out", spec.outputs)):
+            for port in ports:
+                size = port.shape[0] * port.shape[1]
+                name = port.name if size == 1 else f"{port.name}[{size}]"
+                label = kind
+                if kind == "out" and port.name in c_names:
+                    label = "returns" if c_names[port.name] == "" else "out"
+                    name = f"{c_names[port.name]} = {port.name}" if c_names[port.name] else name
+                units = ", ".join(u or "-" for u in port.units)
+                what = (", ".join(f"{e} [{u or '-'}]" for e, u in
+                                  zip(port.elements, port.units, strict=True))
+                        if port.elements else port.meaning)
+                text = f"{label} {name}: {what}" + ("" if port.elements or not units
+                                                  else f" [{units}]")
+                for k, piece in enumerate(textwrap.wrap(text, 84)):
+                    doc.append(f" *   {piece}" if k == 0 else f" *       {piece}")
+        out += [*doc[:-1], doc[-1] + " */", f"{proto};", ""]
+    out += ["#ifdef __cplusplus", "}", "#endif", "", "#endif /* OMIP_MODEL_H */", ""]
+    return "\n".join(out)
+
+
+_C_FUNCTIONS = ("planar_dynamics", "planar_dynamics_full", "omip_dynamics", "wheel_forces",
+                "platform_force", "platform_motion", "motor_command", "motor_force",
+                "world_to_body", "yaw_control", "backstepping", "closed_loop_planar",
+                "sensor_angle")
+"""The model functions the C library has, in the manifest's order of their specs."""
+
+
 def _simulator(robot: Robot) -> str:
     tab = robot.symbol_values()
     plant = ", ".join(str(float(tab[s])) for s in CF.FULL_P)
     yaw_p = [str(float(robot.value(k))) for k in ("platform.L", "platform.I_z",
                                                   "control.yaw_wn", "control.yaw_zeta")]
-    ctrl = ", ".join([*(str(float(tab[s])) for s in CF.CONTROL_P),
-                      *CONTROLLER_LIMITS, *yaw_p])
     text = (TEMPLATES / "omip_sim.c.in").read_text()
-    for key, val in {"@BANNER@": BANNER, "@PLANT_P@": plant, "@CTRL_P@": ctrl,
+    for key, val in {"@BANNER@": BANNER, "@PLANT_P@": plant,
                      "@L@": yaw_p[0], "@I_Z@": yaw_p[1],
                      "@ALPHA0@": SC.TABLE2["alpha0"], "@BETA0@": SC.TABLE2["beta0"],
                      "@LHAT0@": SC.CHOICES["lhat0"][0]}.items():
@@ -339,31 +440,53 @@ STRICT_CFLAGS = ("-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror")
 
 MAKEFILE = f"""# {BANNER}
 CC ?= gcc
+AR ?= ar
 CFLAGS ?= {" ".join(STRICT_CFLAGS)} -O2
 LIB = omip_model.c omip_controller.c
+HEADERS = omip.h omip_model.h omip_internal.h
+
+lib: libomip.a
+
+libomip.a: $(LIB:.c=.o)
+	$(AR) rcs $@ $^
+
+%.o: %.c $(HEADERS)
+	$(CC) $(CFLAGS) -c -o $@ $<
+
+check: omip_check
+	./omip_check
+
+omip_check: omip_check.c libomip.a $(HEADERS)
+	$(CC) $(CFLAGS) -o $@ omip_check.c libomip.a -lm
 
 sim: omip_sim
 
-omip_sim: omip_sim.c $(LIB) omip.h
-	$(CC) $(CFLAGS) -o $@ omip_sim.c $(LIB) -lm
+omip_sim: omip_sim.c libomip.a $(HEADERS)
+	$(CC) $(CFLAGS) -o $@ omip_sim.c libomip.a -lm
 
 run: omip_sim
 	./omip_sim omip_sim.csv
 
 clean:
-	rm -f omip_sim omip_sim.csv
+	rm -f omip_sim omip_sim.csv omip_check libomip.a *.o
 
-.PHONY: sim run clean
+.PHONY: lib check sim run clean
 """
 
 
-def render(robot: Robot) -> dict[str, bytes]:
-    """``c/omip.h``, ``c/omip_model.c``, ``c/omip_controller.c``, the simulator, Makefile.
+def render(robot: Robot, version: str) -> dict[str, bytes]:
+    """The C library: public header, model header, internal header, sources, Makefile.
+
+    ``c/omip.h`` has the API only, ``c/omip_model.h`` the model functions (every port
+    documented), ``c/omip_internal.h`` the trig kernel and libm aliases; then the sources, the
+    simulator and the Makefile.
 
     Parameters
     ----------
     robot : Robot
         The robot generated for (its wheels and its defaults).
+    version : str
+        The generator's version (``OMIP_VERSION``).
 
     Returns
     -------
@@ -374,23 +497,30 @@ def render(robot: Robot) -> dict[str, bytes]:
              _platform_force(robot), _platform_motion(robot), _motor_command(robot),
              _motor_force(robot), _world_to_body(robot),
              _yaw_control(robot), _backstepping(robot), _closed_loop(robot), _sensor(robot)]
-    protos = "\n".join(f"{p};" for p, _ in parts)
-    header = (TEMPLATES / "omip.h.in").read_text().replace("@BANNER@", BANNER)
+    n = robot.layout().count
     deg = ", ".join(sp.sstr(a) for a in robot.angles_deg)
-    header = header.replace("@ROBOT_LINE@", f"{robot.name}, {robot.layout().count} wheels at "
-                            f"{deg} deg").replace("@ROBOT@", robot.name)
-    header = header.replace("@N_WHEELS@", str(robot.layout().count))
-    header = header.replace("@PROTOTYPES@", protos).replace("@TRIG_KERNEL@",
-                                                             trig_kernel.c_source())
-    header = header.replace("@PARAMS_STRUCT@", _params_struct())
-    header = header.replace("@FRICTIONS@", _frictions())
-    model = [f"/* {BANNER} */", '#include "omip.h"', "", _SOLVE4]
+    model = [f"/* {BANNER} */", '#include "omip_internal.h"', "", _SOLVE4]
     for proto, code in parts:
         model += [proto, "{", code, "}", ""]
+    model_c = "\n".join(model)
+    header = (TEMPLATES / "omip.h.in").read_text()
+    for key, val in {"@BANNER@": BANNER, "@ROBOT_LINE@": f"{robot.name}, {n} wheels at {deg} deg",
+                     "@ROBOT@": robot.name, "@N_WHEELS@": str(n), "@VERSION@": version,
+                     "@MODEL_SHA256@": hashlib.sha256(model_c.encode()).hexdigest(),
+                     "@PARAMS_STRUCT@": _params_struct(),
+                     "@DEFAULTS@": _defaults_macro(robot)}.items():
+        header = header.replace(key, val)
+    internal = (TEMPLATES / "omip_internal.h.in").read_text().replace("@BANNER@", BANNER)
+    internal = internal.replace("@TRIG_KERNEL@", trig_kernel.c_source())
     controller = (TEMPLATES / "omip_controller.c.in").read_text().replace("@BANNER@", BANNER)
+    motor_p = "\n".join(f"    p[{k}] = params->{S.describe(sym).name};"
+                         for k, sym in enumerate(CF.MOTOR_P))
     controller = controller.replace("@PLANE_LAW@", _plane_law()).replace("@PARAMS_OK@",
                                                                          _params_ok())
-    return {"c/omip.h": header.encode(), "c/omip_model.c": "\n".join(model).encode(),
+    controller = controller.replace("@MOTOR_P@", motor_p)
+    return {"c/omip.h": header.encode(),
+            "c/omip_model.h": _model_header(robot, [p for p, _ in parts]).encode(),
+            "c/omip_internal.h": internal.encode(), "c/omip_model.c": model_c.encode(),
             "c/omip_controller.c": controller.encode(),
             "c/omip_sim.c": _simulator(robot).encode(),
             "c/Makefile": MAKEFILE.encode()}

@@ -8,7 +8,7 @@ Names, argument order and sizes are public API (see ``generated/manifest.json``)
 * ``wheel_forces(F[3]=(F_bx, F_by, N_z), L) -> F_w[n]``, ``platform_force(F_w[n], L) -> F[3]``
   (the robot's n wheels, body frame); ``platform_motion(F[3], psi, I_z) -> (F[2], psiddot)``
 * ``world_to_body(F[2], psi) -> F_b[2]``; ``yaw_control(s[2]=(psi, psidot), psi_r,
-  p=(I_z, omega_psi, zeta_psi)) -> N_z``
+  p=(I_z, yaw_wn, yaw_zeta)) -> N_z``
 * ``backstepping(s[3]=(alpha, alpha', lhat), r[3]=(alpha_r, alpha_r', alpha_r''),
   p=(M, m, g, K1, K2, lambda)) -> (F, lhat', x_e, e_b)``                     Eqs. 29, 43, 45
 * ``linearization_planar(p=(M, m, l, g)) -> (A, B)``, ``linearization_3d(p) -> (A, B)``
@@ -368,8 +368,8 @@ def _wheel_specs(robot: Robot) -> tuple[Spec, ...]:
              (_F2, Port("psi", (1, 1), "heading", ("rad",))),
              (Port("F_b", (2, 1), "(F_bx, F_by) in the body frame", ("N", "N")),),
              _world_to_body),
-        Spec("yaw_control", "heading law: I_z psi'' = N_z with poles at omega_psi, damping "
-             "zeta_psi",
+        Spec("yaw_control", "heading law: I_z psi'' = N_z with poles at yaw_wn, damping "
+             "yaw_zeta",
              (Port("s", (2, 1), "heading state (psi, psidot)", ("rad", "rad/s")),
               Port("psi_r", (1, 1), "reference heading", ("rad",)), _pport(YAW_P)),
              (Port("N_z", (1, 1), "yaw moment", ("N m",)),), _yaw_control),

@@ -174,6 +174,82 @@ def _motor_command(rng: random.Random, robot: Robot) -> bytes:
                    *_vector("duty", n), "saturated"], rows)
 
 
+def control_step_reference(robot: Robot, params: dict, state: list, ref: list,
+                           dt: sp.Rational) -> list:
+    """``omip_control_step`` from the derivation at 30 digits: status, then the command.
+
+    Parameters
+    ----------
+    robot : Robot
+        The robot (its wheels).
+    params : dict
+        ``omip_params``' fields to exact values.
+    state : list
+        ``alpha, alphadot, beta, betadot, lhat_x, lhat_y, psi, psidot``.
+    ref : list
+        ``alpha_r[3], beta_r[3], psi_r``.
+    dt : sympy.Rational
+        The period [s].
+
+    Returns
+    -------
+    list
+        ``status, F_x, F_y, N_z, F_w[n], lhat_x, lhat_y`` (the guard's branches of the C;
+        inputs inside the envelope and finite, as the golden rows are drawn).
+    """
+    exprs, st_sym, ref_sym = CF.backstepping_expressions()
+    law_p = [params[f] for f in ("M", "m", "g", "K1", "K2", "lambda")]
+    plane = _mp((*st_sym, *ref_sym, *CF.CONTROL_P), exprs[:2])
+    yl = yaw.derive()
+    lay = robot.layout()
+    alpha, alphadot, beta, betadot, lhx, lhy, psi, psid = state
+    lo, hi = params["l_min"], params["l_max"]
+    status = 0 if lo <= lhx <= hi and lo <= lhy <= hi else 32
+    lx, ly = min(max(lhx, lo), hi), min(max(lhy, lo), hi)
+    fx, rx = plane(alpha, alphadot, lx, *ref[0:3], *law_p)
+    fy, ry = plane(beta, betadot, ly, *ref[3:6], *law_p)
+    with mpmath.workdps(DIGITS):
+        env = {yl.state[0]: psi, yl.state[1]: psid, S.psi_r: ref[6], S.I_z: params["I_z"],
+               S.yaw_wn: params["yaw_wn"], S.yaw_zeta: params["yaw_zeta"]}
+        nz = mpmath.mpf(sp.N(yl.moment.subs(env), DIGITS))
+        c, s_ = mpmath.cos(mpmath.mpf(psi.p) / psi.q), mpmath.sin(mpmath.mpf(psi.p) / psi.q)
+        body = [c * fx + s_ * fy, -s_ * fx + c * fy]
+        alloc = [[mpmath.mpf(sp.N(v, DIGITS)) for v in row]
+                 for row in lay.allocation.tolist()]
+        L = mpmath.mpf(params["L"].p) / params["L"].q
+        fw = [a[0] * body[0] + a[1] * body[1] + a[2] * nz / L for a in alloc]
+        worst, fmax = max(abs(f) for f in fw), mpmath.mpf(params["force_max"].p) / params[
+            "force_max"].q
+        if worst > fmax:
+            k = fmax / worst
+            fx, fy, nz = fx * k, fy * k, nz * k
+            fw = [min(max(f * k, -fmax), fmax) for f in fw]
+            status |= 4
+        dtm = mpmath.mpf(dt.p) / dt.q
+        new = [min(max(mpmath.mpf(lh.p) / lh.q + dtm * r, mpmath.mpf(lo.p) / lo.q),
+                   mpmath.mpf(hi.p) / hi.q) for lh, r in ((lx, rx), (ly, ry))]
+    return [sp.Integer(status), fx, fy, nz, *fw, *new]
+
+
+def _control_step(rng: random.Random, robot: Robot) -> bytes:
+    from derive.codegen import c_library  # noqa: PLC0415 - the C struct's fields
+
+    params = {f: sp.Rational(str(v)) for f, v in c_library.defaults(robot).items()}
+    n = robot.layout().count
+    rows = []
+    for k in range(ROWS):
+        state = [_draw(rng, -1.0, 1.0), _draw(rng, -3, 3), _draw(rng, -1.0, 1.0),
+                 _draw(rng, -3, 3), _draw(rng, 0.0, 2.5), _draw(rng, 0.02, 2.2),
+                 _draw(rng, -3.5, 3.5), _draw(rng, -2, 2)]
+        ref = [_draw(rng, -0.2, 0.2) if k % 2 else sp.Integer(0) for _ in range(7)]
+        dt = sp.Rational(1, 100)
+        out = control_step_reference(robot, params, state, ref, dt)
+        rows.append([*state, *ref, dt, *out])
+    return _table(["alpha", "alphadot", "beta", "betadot", "lhat_x", "lhat_y", "psi", "psidot",
+                   *_vector("alpha_r", 3), *_vector("beta_r", 3), "psi_r", "dt", "status",
+                   "F_x", "F_y", "N_z", *_vector("F_w", n), "lhat_x_new", "lhat_y_new"], rows)
+
+
 def _sensor(rng: random.Random, robot: Robot) -> bytes:
     e = CF.sensor_expression(robot)
     rows = []
@@ -188,7 +264,133 @@ TABLES: dict[str, Callable[[random.Random, Robot], bytes]] = {
     "planar_dynamics": _planar, "omip_dynamics": _omip, "backstepping": _backstepping,
     "wheel_forces": _wheels, "platform_force": _platform, "world_to_body": _world_to_body,
     "yaw_control": _yaw_control, "motor_command": _motor_command, "sensor_angle": _sensor,
+    "control_step": _control_step,
 }
+
+
+def _input_glue(spec: CF.Spec) -> tuple[list[str], list[str]]:
+    """Declarations that copy a row's inputs, and the call's input arguments."""
+    decl, args, pos = [], [], 0
+    for k, port in enumerate(spec.inputs):
+        size = port.shape[0] * port.shape[1]
+        if size == 1:
+            args.append(f"(omip_real)x[{pos}]")
+        else:
+            decl.append(f"omip_real in{k}[{size}];")
+            decl += [f"in{k}[{j}] = (omip_real)x[{pos + j}];" for j in range(size)]
+            args.append(f"in{k}")
+        pos += size
+    return decl, args
+
+
+def _output_glue(spec: CF.Spec, where: dict) -> tuple[list[str], list[str], list[str]]:
+    """Declarations of the outputs, the call's output arguments, the outputs in CSV order."""
+    decl, args, outs = [], [], []
+    if any(where.values()):
+        decl.append(f"omip_real out[{sum(1 for v in where.values() if v)}];")
+    for k, port in enumerate(spec.outputs):  # the order of c_library._c_arguments
+        if port.name in where:
+            outs.append(where[port.name] or "got")
+            if where[port.name] and "out" not in args[-1:]:
+                args.append("out")
+        else:
+            size = port.shape[0] * port.shape[1]
+            decl.append(f"omip_real o{k}[{size}];")
+            outs += [f"o{k}[{j}]" for j in range(size)]
+            args.append(f"o{k}")
+    return decl, args, outs
+
+
+def _c_glue(name: str, robot: Robot) -> tuple[str, list[str]]:
+    """The call of model function ``name`` on row ``x``, and its outputs' C names in order."""
+    from derive.codegen import c_library  # noqa: PLC0415 - the C arguments of a spec
+
+    spec = CF.spec(name, robot)
+    where = c_library.output_names(spec)
+    in_decl, in_args = _input_glue(spec)
+    out_decl, out_args, outs = _output_glue(spec, where)
+    ret = "got = " if "" in where.values() else ""
+    c_name = name if name.startswith("omip_") else f"omip_{name}"
+    call = f"{ret}{c_name}({', '.join([*in_args, *out_args])});"
+    return "\n".join(["omip_real got = 0;", *in_decl, *out_decl, call, "(void)got;"]), outs
+
+
+def check_program(robot: Robot, tables: dict[str, bytes]) -> str:
+    """``c/omip_check.c``: every golden table compiled in, run on the host by ``make check``.
+
+    Parameters
+    ----------
+    robot : Robot
+        The robot generated for.
+    tables : dict
+        The golden tables, by function name (the CSV bytes of :func:`render`).
+
+    Returns
+    -------
+    str
+        The C program: exit status 0 when every output is within the tolerance.
+    """
+    lines = [f"/* {BANNER} */",
+             ("/* The golden vectors (generated/c/golden, one CSV per function) compiled in: "
+              "each row's inputs"),
+             " * through the C function, its outputs against the 30-digit reference. Tolerance",
+             " * relative to the row's largest output: 1e-9 in double precision, 2e-3 with",
+             " * -DOMIP_SINGLE (float rounding through the longest expressions). */",
+             "#include <math.h>", "#include <stdio.h>", '#include "omip.h"',
+             '#include "omip_model.h"', "",
+             "#ifdef OMIP_SINGLE", "#define TOL 2e-3", "#else", "#define TOL 1e-9", "#endif",
+             "", "static int close(double got, double want, double scale)", "{",
+             "    return fabs(got - want) <= TOL * scale;", "}", ""]
+    mains = []
+    for name, data in tables.items():
+        text = data.decode().splitlines()
+        columns = text[1].split(",")
+        rows = [r.split(",") for r in text[2:]]
+        body, outs = (_step_glue(robot) if name == "control_step"
+                      else _c_glue(name, robot))
+        n_out = len(outs)
+        n_in = len(columns) - n_out
+        lines += [f"static int check_{name}(void)", "{",
+                  f"    static const double rows[{len(rows)}][{len(columns)}] = {{"]
+        lines += ["        {" + ", ".join(rows[r]) + "}," for r in range(len(rows))]
+        lines += ["    };", "    int r, bad = 0;", f"    for (r = 0; r < {len(rows)}; ++r) {{",
+                  "        const double *x = rows[r];", "        double scale = 1.0;",
+                  "        int k;"]
+        lines += [f"        {ln}" for ln in body.splitlines()]
+        lines += [f"        const double outs[{n_out}] = {{"
+                  + ", ".join(f"(double){o}" for o in outs) + "};",
+                  f"        for (k = 0; k < {n_out}; ++k) {{",
+                  f"            scale = fabs(x[{n_in} + k]) > scale ? fabs(x[{n_in} + k]) : scale;",
+                  "        }", f"        for (k = 0; k < {n_out}; ++k) {{",
+                  f"            if (!close(outs[k], x[{n_in} + k], scale)) {{",
+                  f'                printf("{name} row %d output %d: %.17g, want %.17g\\n", r, k,',
+                  f"                       outs[k], x[{n_in} + k]);",
+                  "                ++bad;", "            }", "        }", "    }",
+                  f'    printf("{name}: %d rows, %s\\n", {len(rows)}, bad ? "FAILED" : "ok");',
+                  "    return bad;", "}", ""]
+        mains.append(f"    bad += check_{name}();")
+    lines += ["int main(void)", "{", "    int bad = 0;", *mains, "    return bad ? 1 : 0;", "}",
+              ""]
+    return "\n".join(lines)
+
+
+def _step_glue(robot: Robot) -> tuple[str, list[str]]:
+    """The call of ``omip_control_step`` on a golden row (the robot's defaults)."""
+    n = robot.layout().count
+    body = ["omip_real got = 0;", "const omip_params p = OMIP_ROBOT_DEFAULTS;",
+            "omip_state s;", "omip_reference ref;", "omip_command c;", "int status;",
+            "s.alpha = (omip_real)x[0]; s.alphadot = (omip_real)x[1];",
+            "s.beta = (omip_real)x[2]; s.betadot = (omip_real)x[3];",
+            "s.lhat_x = (omip_real)x[4]; s.lhat_y = (omip_real)x[5];",
+            "s.psi = (omip_real)x[6]; s.psidot = (omip_real)x[7];",
+            "for (k = 0; k < 3; ++k) {", "    ref.alpha_r[k] = (omip_real)x[8 + k];",
+            "    ref.beta_r[k] = (omip_real)x[11 + k];", "}",
+            "ref.psi_r = (omip_real)x[14];",
+            "status = omip_control_step(&p, &s, &ref, (omip_real)x[15], &c);",
+            "got = (omip_real)status;", "(void)got;"]
+    outs = ["got", "c.F_x", "c.F_y", "c.N_z", *(f"c.F_w[{i}]" for i in range(n)),
+            "c.lhat_x", "c.lhat_y"]
+    return "\n".join(body), outs
 
 
 def render(robot: Robot) -> dict[str, bytes]:
@@ -204,5 +406,7 @@ def render(robot: Robot) -> dict[str, bytes]:
     dict
         Path (relative to ``generated/``) to bytes.
     """
-    return {f"c/golden/{name}.csv": make(random.Random(f"omip-golden-{name}"), robot)
-            for name, make in TABLES.items()}
+    tables = {name: make(random.Random(f"omip-golden-{name}"), robot)
+              for name, make in TABLES.items()}
+    return {**{f"c/golden/{name}.csv": data for name, data in tables.items()},
+            "c/omip_check.c": check_program(robot, tables).encode()}

@@ -6,7 +6,7 @@ turns the commanded world-frame force into the body frame before the allocation.
 
 From ``I_z psi'' = N_z`` (:func:`derive.model.platform.yaw_model`), the moment that gives the
 chosen second-order error dynamics
-``e'' + 2 zeta_psi omega_psi e' + omega_psi^2 e = 0`` (``e = psi - psi_r``, a constant
+``e'' + 2 yaw_zeta yaw_wn e' + yaw_wn^2 e = 0`` (``e = psi - psi_r``, a constant
 reference) is found by solving the model for ``N_z``: feedback linearization, exact here.
 """
 
@@ -46,7 +46,7 @@ class YawLaw:
 
 @cache
 def derive() -> YawLaw:
-    """Solve the heading dynamics for the moment that places both poles at ``omega_psi``.
+    """Solve the heading dynamics for the moment that places both poles at ``yaw_wn``.
 
     Returns
     -------

@@ -55,8 +55,8 @@ K2 = _param("K2", "backstepping gain of the backstepping error e_b", "1/s", posi
 lam = _param("lambda", "adaptation gain of the estimate l^", "m^2 s/rad^2", positive=True)
 I_z = _param("I_z", "moment of inertia of the platform about the vertical axis through O",
              "kg m^2", positive=True)
-yaw_wn = _param("omega_psi", "natural frequency of the heading loop", "rad/s", positive=True)
-yaw_zeta = _param("zeta_psi", "damping ratio of the heading loop", "", positive=True)
+yaw_wn = _param("yaw_wn", "natural frequency of the heading loop", "rad/s", positive=True)
+yaw_zeta = _param("yaw_zeta", "damping ratio of the heading loop", "", positive=True)
 r_w = _param("r_w", "omni-wheel radius", "m", positive=True)
 N_g = _param("N_g", "gear ratio: motor turns per wheel turn", "", positive=True)
 eta = _param("eta", "gearbox efficiency (wheel torque = eta N_g motor torque)", "",

@@ -83,7 +83,7 @@ def heading_loop(robot: Robot) -> Consistency:
     roots = sp.Poly(law.characteristic.subs(gains), s).nroots()
     stable = all(sp.re(r) < 0 for r in roots)
     return Consistency("heading loop: I_z psi'' = N_z closed by the law has poles at "
-                       "omega_psi, damping zeta_psi", same and stable,
+                       "yaw_wn, damping yaw_zeta", same and stable,
                        f"characteristic {sp.sstr(law.characteristic)}; poles at the robot's "
                        f"gains {', '.join(sp.sstr(sp.N(r, 4)) for r in roots)}")
 

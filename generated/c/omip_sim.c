@@ -9,6 +9,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include "omip.h"
+#include "omip_model.h"
 
 /* x, y, alpha, beta, xdot, ydot, alphadot, betadot, psi, psidot */
 #define N_STATE 10
@@ -47,7 +48,7 @@ static void rhs(int coupled, const omip_real z[N_STATE], const omip_real Fw[OMIP
 
 int main(int argc, char **argv)
 {
-    const omip_params params = {0.5, 0.1, 9.81, 5.0, 5.0, 2.0, 0.05, 2.0, 1.2, 50.0, 0.2, 0.01, 10.0, 1.0};
+    const omip_params params = OMIP_ROBOT_DEFAULTS;
     const omip_reference ref = {{0.0, 0.0, 0.0}, {0.0, 0.0, 0.0}, 0.0};
     const omip_real h = OMIP_R(0.001), duration = OMIP_R(20.0);
     omip_real z[N_STATE] = {0.0, 0.0, 0.2, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0};

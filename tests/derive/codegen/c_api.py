@@ -36,6 +36,12 @@ class Command(ctypes.Structure):
                 ("lhat_y", ctypes.c_double)]
 
 
+class Motion(ctypes.Structure):
+    """``omip_motion``."""
+
+    _fields_ = [(n, ctypes.c_double) for n in ("xdot", "ydot", "psi", "psidot")]
+
+
 def control_step(lib: ctypes.CDLL, params: Params, state: State, dt: float = 0.01
                  ) -> tuple[int, Command]:
     """``omip_control_step`` with a zero reference: the status and the command."""

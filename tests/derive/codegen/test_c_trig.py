@@ -26,7 +26,7 @@ PRECISIONS = {"double": (np.float64, ctypes.c_double, []),
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
 
 SHIM = """\
-#include "omip.h"
+#include "omip_internal.h"
 omip_real k_sin(omip_real x) { return omip_sin(x); }
 omip_real k_cos(omip_real x) { return omip_cos(x); }
 void k_sincos(omip_real x, omip_real *s, omip_real *c) { OMIP_SINCOS(x, s, c); }

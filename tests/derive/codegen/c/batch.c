@@ -1,6 +1,7 @@
 /* Batch wrappers over the generated C library for tests/derive/codegen/test_equivalence.py: each evaluates
  * one function on n rows of packed inputs (the ports' order) into n rows of outputs. */
 #include "omip.h"
+#include "omip_model.h"
 
 void b_planar_dynamics(long n, const double *in, double *out)
 {

@@ -3,7 +3,7 @@
  * Exit code 0 when every case gives a fault code (or OK) and a finite command. */
 #include <float.h>
 #include <stdio.h>
-#include "omip.h"
+#include "omip_internal.h"
 
 static int finite_cmd(const omip_command *c)
 {
@@ -17,8 +17,7 @@ static int finite_cmd(const omip_command *c)
 
 int main(void)
 {
-    const omip_params p = {0.5, 0.1, 9.81, 5.0, 5.0, 2.0, 0.05, 2.0, 1.2, 50.0,
-                           0.2, 0.01, 10.0, 1.0};
+    const omip_params p = OMIP_ROBOT_DEFAULTS;
     const omip_reference r = {{0.0, 0.0, 0.0}, {0.0, 0.0, 0.0}, 0.0};
     const omip_real half_pi = OMIP_R(1.57079632679489661923);
     omip_real bad[10];

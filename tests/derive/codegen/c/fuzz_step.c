@@ -6,6 +6,7 @@
  * come from fuzz_ranges.h, which the test writes from the generator's one table of them.
  * The checks here read the representation of each value, so they hold under -ffast-math.
  * Prints "fuzz: N calls, V violations" and exits 1 on any violation. */
+#include <math.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
