@@ -93,3 +93,12 @@ def test_the_motor_study_reports_when_the_motors_run_out_of_voltage():
     assert exp["first_saturation"] is not None
     assert exp["saturated_fraction"] > 0
     assert exp["speed_at_saturation"] > 0.5 * loop["no_load_rim_speed"]
+
+
+def test_motors_out_of_voltage_limit_the_force():
+    low = Params.paper(V_s=6.0)  # no-load rim speed 0.47 m/s, below the paper loop's drift
+    plain = simulate(low, plant="coupled", duration=10.0, saturate=True)
+    driven = simulate(low, plant="coupled", duration=10.0, saturate=True, motors=True)
+    assert np.max(driven.s["motor_saturated"]) == 1
+    speed = np.hypot(driven.x["xdot"], driven.x["ydot"])
+    assert np.max(speed) < np.max(np.hypot(plain.x["xdot"], plain.x["ydot"])) - 0.05

@@ -63,3 +63,12 @@ def test_generated_motor_command_and_force_round_trip():
     assert float(sat) == 1.0
     assert np.asarray(duty).ravel()[0] == 1.0
     assert 0 < float(force(duty, [0.0, 0.0], 0.0, 0.0, p)[0]) < 60.0
+
+
+def test_the_force_of_a_duty_beyond_the_supply_is_that_of_full_duty():
+    bot = robot.paper()
+    force = CF.build(CF.spec("motor_force", bot))
+    p = [0.2, 0.03, 19.0, 0.8, 0.02, 2.5, 12.0]
+    full = np.asarray(force([1.0, -1.0, 0.5], [0.3, 0.1], 0.2, 0.1, p)).ravel()
+    beyond = np.asarray(force([2.5, -7.0, 0.5], [0.3, 0.1], 0.2, 0.1, p)).ravel()
+    np.testing.assert_array_equal(beyond, full)
