@@ -255,6 +255,8 @@ def experiment_caveat(exp: Simulation) -> str:
     """
     late = exp.t >= CONVERGE_BY
     reasons = []
+    if exp.event is not None:
+        reasons.append(f"it stopped at t = {exp.event.t:.3g} s ({exp.event.kind})")
     if late.any():
         wheels = np.max(np.abs(np.vstack([exp.s[n] for n in exp.wheels])), axis=0)
         at_limit = float(np.mean(wheels[late] >= exp.params.force_max * (1 - 1e-9)))
@@ -286,12 +288,14 @@ def _experiment_findings(by: dict, sim: Simulation,
     alive = exp.event is None
     caveat = experiment_caveat(exp)
     extra = f"; no evidence: {caveat}" if caveat else ""
+    early = (None if mask.any() else
+             f"the run ended at t = {exp.t[-1]:.3g} s, before {CONVERGE_BY:g} s")
     found = [
         (by["experiment_angles"], dev_ok if alive else False,
-         (f"max deviation {_fmt(devs['alpha'], 'rad')} (alpha), "
-         f"{_fmt(devs['beta'], 'rad')} (beta)"), {"max_deviation": devs}),
+         early or (f"max deviation {_fmt(devs['alpha'], 'rad')} (alpha), "
+                   f"{_fmt(devs['beta'], 'rad')} (beta)"), {"max_deviation": devs}),
         (by["experiment_forces"], None if late is None else late <= 0.04 and alive,
-         f"max |F_i| for t >= {CONVERGE_BY:g} s: {_fmt(late, 'N')}",
+         early or f"max |F_i| for t >= {CONVERGE_BY:g} s: {_fmt(late, 'N')}",
          {"max_wheel_force_late": late}),
         (by["experiment_lhat"], lhat_ok and alive,
          f"final l^ {lx:.3f} m (x-z), {ly:.3f} m (y-z)", {"final_lhat": {"xz": lx, "yz": ly}}),

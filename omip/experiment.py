@@ -60,8 +60,10 @@ class Hardware:
     seed : int
         Seed of the noise sequence.
     motors : bool
-        Drive the wheels through the robot's DC motors (their supply voltage and back-EMF
-        limit the force; the constants are the robot's, ``Params``).
+        Drive the wheels through the robot's DC motors with current-controlled drivers: each
+        wheel gives its force unless the supply voltage cannot overcome the back-EMF at the
+        wheel's speed (the constants are the robot's, ``Params``). False: ideal force
+        sources.
     """
 
     sample_time: float = 0.01
@@ -77,7 +79,7 @@ class Hardware:
     joint_friction: float = 1e-3
     platform_friction: float = 0.2
     seed: int = 1
-    motors: bool = False
+    motors: bool = True
 
     def __post_init__(self) -> None:
         for name, low, high in (("substeps", 1, 100), ("adc_bits", 6, 16), ("delay", 0, 1)):
@@ -182,11 +184,11 @@ def sample_function(controller: str, hw_key: tuple, plant: str = "coupled",
     force, rates_c, errors = spec.control(z, meas, rate_new, P)
     delay = _h(H, "delay")
     command = ca.if_else(delay > 0, held, force)
-    # the allocated forces and the duty cycles are held over the period (zero-order hold);
-    # with motors the force follows the back-EMF within it
+    # the allocated forces are held over the period (zero-order hold); with motors, what
+    # each can give follows the back-EMF within it
     fw_cmd, _ = spec.allocate(command, z, P)
-    duty, msat = spec.duty(fw_cmd, z, P)
-    fw = spec.drive(fw_cmd, duty, z, P)
+    _, msat = spec.duty(fw_cmd, z, P)
+    fw = spec.drive(fw_cmd, z, P)
     h = ts / substeps
     order = artifacts.state_order("closed_loop")
     mech = len(artifacts.state_order("omip"))  # the closed loop starts with the 3-D state
@@ -196,7 +198,7 @@ def sample_function(controller: str, hw_key: tuple, plant: str = "coupled",
     def f(xx: ca.SX) -> ca.SX:
         zz = ca.vertcat(*(xx[moving.index(j)] if j in moving else z[j]
                           for j in range(len(order))))
-        applied, _, psiddot = spec.platform(spec.drive(fw_cmd, duty, zz, P), zz, P)
+        applied, _, psiddot = spec.platform(spec.drive(fw_cmd, zz, P), zz, P)
         return ca.vertcat(xx[mech // 2:mech], spec.acceleration(zz, applied, P),
                           xx[mech + 1], psiddot)
 

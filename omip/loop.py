@@ -467,7 +467,7 @@ class LoopSpec:
     def actuate(force: ca.SX, z: ca.SX, P: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
         """The wheel forces produced for a world-frame command.
 
-        :meth:`allocate`, then the motors (:meth:`duty` and :meth:`drive`).
+        :meth:`allocate`, then the motors (:meth:`drive`; :meth:`duty` for the flag).
 
         Parameters
         ----------
@@ -488,8 +488,8 @@ class LoopSpec:
             1 where a motor needs more than its supply voltage (with ``motors``), else 0.
         """
         fw, nz = LoopSpec.allocate(force, z, P)
-        duty, motor_sat = LoopSpec.duty(fw, z, P)
-        return LoopSpec.drive(fw, duty, z, P), nz, motor_sat
+        _, motor_sat = LoopSpec.duty(fw, z, P)
+        return LoopSpec.drive(fw, z, P), nz, motor_sat
 
     @staticmethod
     def allocate(force: ca.SX, z: ca.SX, P: ca.SX) -> tuple[ca.SX, ca.SX]:
@@ -555,17 +555,18 @@ class LoopSpec:
         return duty, ca.if_else(P[layout["motors"]] > 0, sat, 0)
 
     @staticmethod
-    def drive(fw: ca.SX, duty: ca.SX, z: ca.SX, P: ca.SX) -> tuple[ca.SX, ca.SX]:
+    def drive(fw: ca.SX, z: ca.SX, P: ca.SX) -> ca.SX:
         """The forces the wheels produce, each scaled by its ``wheel_gain``.
 
-        Through the motors at ``duty`` with ``motors``, else ``fw``.
+        With ``motors`` each wheel's force is what its motor can give at the wheel's present
+        speed: the allocated force, within the forces of full reverse and full forward duty
+        (``motor_force`` at -1 and 1; a current-controlled driver, whose voltage the supply
+        and the back-EMF bound). Without, the allocated force.
 
         Parameters
         ----------
         fw : casadi.SX
             The allocated wheel forces [N].
-        duty : casadi.SX
-            The motors' duty cycles (:meth:`duty`).
         z : casadi.SX
             The closed-loop state now (the back-EMF follows the platform's motion).
         P : casadi.SX
@@ -578,9 +579,11 @@ class LoopSpec:
         """
         i, layout = _idx(), param_layout()
         v = ca.vertcat(z[i["xdot"]], z[i["ydot"]])
-        motor = artifacts.function("motor_force")(duty, v, z[i["psi"]], z[i["psidot"]],
-                                                  P[layout["motor"]])
-        return ca.if_else(P[layout["motors"]] > 0, motor, fw) * P[layout["wheel_gain"]]
+        full = ca.DM.ones(fw.numel())
+        at = [artifacts.function("motor_force")(d, v, z[i["psi"]], z[i["psidot"]],
+                                                P[layout["motor"]]) for d in (-full, full)]
+        limited = ca.fmin(ca.fmax(fw, at[0]), at[1])
+        return ca.if_else(P[layout["motors"]] > 0, limited, fw) * P[layout["wheel_gain"]]
 
     @staticmethod
     def platform(fw: ca.SX, z: ca.SX, P: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:

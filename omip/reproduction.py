@@ -319,7 +319,8 @@ def _sweep_section(sweep: list[dict]) -> list[str]:
 
 ABLATION = (("assumed hardware", {}), ("no platform friction", {"platform_friction": 0.0}),
             ("no sensor noise", {"noise_v": 0.0}),
-            ("neither", {"platform_friction": 0.0, "noise_v": 0.0}))
+            ("neither", {"platform_friction": 0.0, "noise_v": 0.0}),
+            ("ideal force sources (no motors)", {"motors": False}))
 """The virtual experiment with one assumed effect removed at a time (same seed)."""
 
 

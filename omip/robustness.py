@@ -3,9 +3,11 @@
 Monte Carlo: the sampled "robot" of :mod:`omip.experiment` on the paper's plant (decoupled,
 Table 2 start, 10 s), each run with the plant's ``l, M, m`` drawn uniformly within +-50 %
 of Table 1 while the controller keeps the nominal model, potentiometer noise (0-2 LSB),
-an angle bias (+-0.01 rad), a one-sample command delay in half of the runs, and wheel
-forces saturated at 2 N. Each run's noise comes from its own random stream (seeded by the
-study's seed and the run's index), so results do not depend on batching or threads. Runs
+an angle bias (+-0.01 rad), a one-sample command delay in half of the runs, wheel
+forces saturated at 2 N and driven through the robot's DC motors (the force a motor can give
+falls with the wheel's speed: its supply voltage against the back-EMF). Each run's noise
+comes from its own random stream (seeded by the study's seed and the run's index), so
+results do not depend on batching or threads. Runs
 are evaluated in compiled batches (:mod:`omip.batch`) on every core. Every run is
 classified:
 
@@ -204,7 +206,7 @@ def monte_carlo(controller: str, runs: int = 3000, seed: int = 1,
         plant = nominal.with_(l=nominal.l * factors[k, 0], M=nominal.M * factors[k, 1],
                               m=nominal.m * factors[k, 2])
         P[:, k] = param_vector(plant, saturate=True, controller_params=nominal,
-                               controller=controller)
+                               controller=controller, motors=True)
         H[:, k] = _hardware(bias[k], int(delay[k]))
 
     def noise(a: int, b: int) -> np.ndarray:  # run k's noise from its own stream
@@ -335,7 +337,8 @@ class Study:
             Markdown lines.
         """
         lines = ["## Robustness (Monte Carlo)", "",
-                 (f"Sampled control at {1 / TS:g} Hz, {DURATION:g} s, wheel forces saturated at "
+                 (f"Sampled control at {1 / TS:g} Hz, {DURATION:g} s, DC motors (the robot's "
+                  "constants; the force falls with the wheel's speed), wheel forces saturated at "
                  f"{FORCE_MAX:g} N; plant l, M, m each uniform within +-50 % of Table 1 (the "
                  "controller keeps Table 1), potentiometer noise 0-2 LSB, bias +-0.01 rad, a "
                  "one-sample delay in half the runs."), "",

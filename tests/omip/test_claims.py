@@ -16,7 +16,7 @@ def _run(force: float, speed: float, force_max: float = 2.0):
     return SimpleNamespace(
         t=t, s={"F1": wheels, "F2": -wheels, "F3": 0 * wheels}, wheels=("F1", "F2", "F3"),
         x={"x": speed * t, "y": 0 * t, "xdot": np.full_like(t, speed), "ydot": 0 * t},
-        params=SimpleNamespace(force_max=force_max))
+        params=SimpleNamespace(force_max=force_max), event=None)
 
 
 def test_a_quiet_run_is_evidence():
@@ -26,6 +26,12 @@ def test_a_quiet_run_is_evidence():
 def test_saturated_wheels_make_a_run_inconclusive():
     caveat = claims.experiment_caveat(_run(2.0, 0.01))
     assert caveat == "wheels at their 2 N limit 100% of the time after 5 s"
+
+
+def test_a_run_that_stopped_says_so_first():
+    run = _run(0.1, 0.6)
+    run.event = SimpleNamespace(t=3.114, kind="envelope")
+    assert claims.experiment_caveat(run).startswith("it stopped at t = 3.11 s (envelope); ")
 
 
 def test_a_runaway_platform_makes_a_run_inconclusive():

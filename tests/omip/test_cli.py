@@ -60,12 +60,15 @@ def test_section5_claims_verdicts(main_job):
         assert verdicts[key]["verdict"] == (
             f"reproduced (one-sided: {ratio['xz']:.2f}x and {ratio['yz']:.2f}x the printed 4 s)")
     assert verdicts["forces_to_zero"]["verdict"] == "reproduced"
-    # the virtual experiment runs away (its wheels touch 2 N only now and then): no evidence
+    # the virtual experiment's motors run out of voltage as the platform speeds up; it falls
     caveat = verdicts["experiment_angles"]["values"]["caveat"]
-    assert caveat.startswith("platform running away (5.0")
+    assert caveat.startswith("it stopped at t = 3.11 s (envelope)")
     assert "wheels at their" not in caveat
-    assert verdicts["experiment_angles"]["verdict"] == "inconclusive"
-    assert verdicts["experiment_forces"]["verdict"] == "not consistent"
+    assert verdicts["experiment_angles"]["verdict"] == "not consistent"
+    assert verdicts["experiment_angles"]["measured"].startswith(
+        "the run ended at t = 3.11 s, before 5 s")
+    assert verdicts["experiment_forces"]["verdict"] == "not measurable"
+    assert verdicts["experiment_lhat"]["verdict"] == "not consistent"
     lhat = verdicts["lhat_simulation"]
     assert lhat["verdict"] == "not reproduced"
     assert lhat["values"]["final_lhat"]["xz"] == pytest.approx(0.748, abs=2e-3)

@@ -40,7 +40,7 @@ def test_same_seed_same_run_and_other_seed_other_run():
 
 def test_ideal_hardware_approaches_the_continuous_simulation():
     ideal = Hardware(sample_time=0.001, substeps=1, adc_bits=16, noise_v=0.0, rate_tau=0.0,
-                     force_max=1e4, joint_friction=0.0, platform_friction=0.0)
+                     force_max=1e4, joint_friction=0.0, platform_friction=0.0, motors=False)
     exp = run_experiment(Params.paper(), hardware=ideal, duration=3.0)
     assert exp.params.I > 0  # still the uniform rod
     rod = exp.params.with_(I=0.0)
