@@ -4,7 +4,8 @@
 Usage::
 
     python3 dev.py run      # the main job: omip reproduce --out out/reproduce
-    python3 dev.py test     # lint + the whole test suite (what CI runs)
+    python3 dev.py test     # lint + the whole test suite (what CI runs); as root it first
+                            # installs the on-target tests' Debian packages when missing
     python3 dev.py generate # rewrite generated/ from derive/
     python3 dev.py shell    # print the path of the environment's python
 
@@ -67,6 +68,38 @@ def ensure_env() -> Path:
     return py
 
 
+TARGET_PACKAGES = {"avr-gcc": "gcc-avr", "avr-size": "binutils-avr", "simavr": "simavr",
+                   "avr-libc": "avr-libc"}
+"""Debian packages of the on-target tests (the ATmega328P in simavr), by the tool they give."""
+
+
+def ensure_target_tools() -> None:
+    """Install the on-target tests' Debian packages when missing and possible (root, apt-get).
+
+    One line either way; a failure never stops the tests (they skip with a line of their own).
+    """
+    import shutil  # noqa: PLC0415
+
+    have_libc = Path("/usr/lib/avr/include/avr/io.h").is_file()
+    wanted = sorted({pkg for tool, pkg in TARGET_PACKAGES.items()
+                     if (tool == "avr-libc" and not have_libc)
+                     or (tool != "avr-libc" and shutil.which(tool) is None)})
+    if not wanted:
+        return
+    if os.geteuid() != 0 or shutil.which("apt-get") is None:
+        print(f"dev.py: not root or no apt-get: {', '.join(wanted)} not installed; the "
+              "on-target tests will be skipped", file=sys.stderr)
+        return
+    quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
+    apt = ["apt-get", "install", "-y", "-qq", "--no-install-recommends", *wanted]
+    env = {**os.environ, "DEBIAN_FRONTEND": "noninteractive"}
+    ok = subprocess.call(apt, env=env, **quiet) == 0 or (
+        subprocess.call(["apt-get", "update", "-qq"], env=env, **quiet) == 0
+        and subprocess.call(apt, env=env, **quiet) == 0)
+    print(f"dev.py: {'installed' if ok else 'could not install'} {', '.join(wanted)} for the "
+          "on-target tests", file=sys.stderr)
+
+
 def main(argv: list[str]) -> int:
     """Dispatch ``run``, ``test``, ``generate`` or ``shell``."""
     if not argv or argv[0] not in {"run", "test", "generate", "shell"}:
@@ -86,6 +119,7 @@ def main(argv: list[str]) -> int:
     lint = subprocess.call([py, "-m", "ruff", "check", "."], cwd=ROOT, env=env)
     if lint:
         return lint
+    ensure_target_tools()
     return subprocess.call([py, "-m", "pytest", *rest], cwd=ROOT, env=env)
 
 
