@@ -164,9 +164,10 @@ MUTANTS: tuple[Mutant, ...] = (
     # --- omip/: the runtime ---------------------------------------------------------------
     M("jit-record-unchecked", "omip/jit.py",
       "return record.read_text().strip() == _digest(target)", "return True", JIT),
-    M("jit-group-writable", "omip/jit.py", "if st.st_mode & (stat.S_IWGRP | stat.S_IWOTH):",
-      "if st.st_mode & stat.S_IWOTH:", JIT),
-    M("jit-owner-unchecked", "omip/jit.py",
+    M("jit-group-writable", "omip/artifacts.py",
+      "if st.st_mode & (stat.S_IWGRP | stat.S_IWOTH):", "if st.st_mode & stat.S_IWOTH:",
+      (*JIT, "tests/omip/test_generated_robot.py")),
+    M("jit-owner-unchecked", "omip/artifacts.py",
       'if hasattr(os, "getuid") and st.st_uid != os.getuid():', "if False:", JIT),
     M("manifest-digest-unchecked", "omip/artifacts.py",
       "if hashlib.sha256(data).hexdigest() != want:", "if False:", RUNTIME),

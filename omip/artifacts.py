@@ -16,6 +16,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import stat
 from collections.abc import Callable
 from functools import cache
 from pathlib import Path
@@ -28,6 +29,35 @@ __all__ = ["ArtifactError", "cached", "function", "generated_dir", "manifest", "
 
 class ArtifactError(RuntimeError):
     """``generated/`` is missing, incomplete or does not match its manifest."""
+
+
+def untrusted(path: Path, *, directory: bool) -> str:
+    """Why ``path`` may not be trusted (``""`` when it may): kind, owner, write permissions.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        A file or directory to load from.
+    directory : bool
+        Whether it must be a directory (else a regular file); a symbolic link is neither.
+
+    Returns
+    -------
+    str
+        The reason, e.g. ``"is writable by group or others"``; empty when it is ours.
+    """
+    try:
+        st = path.lstat()
+    except OSError as exc:
+        return f"cannot be read ({exc.strerror})"
+    kind_ok = stat.S_ISDIR(st.st_mode) if directory else stat.S_ISREG(st.st_mode)
+    if not kind_ok:
+        return "is not a directory" if directory else "is not a regular file"
+    if hasattr(os, "getuid") and st.st_uid != os.getuid():
+        return f"is owned by uid {st.st_uid}, not by you (uid {os.getuid()})"
+    if st.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
+        return "is writable by group or others"
+    return ""
 
 
 _CHOSEN: list[Path] = []
@@ -70,12 +100,21 @@ def use(path: Path | str | None) -> Path | None:
     Raises
     ------
     ArtifactError
-        When ``path`` holds no ``manifest.json``.
+        When ``path`` holds no ``manifest.json``, or when the tree, its ``casadi/``, its
+        manifest or the manifest's digest is not the current user's or others can write it
+        (the files are then checked against the manifest's hashes as they are loaded).
     """
     chosen = None if path is None else Path(path).resolve()
     if chosen is not None and not (chosen / "manifest.json").is_file():
         raise ArtifactError(f"{chosen} holds no manifest.json; write a generated tree there "
                             "with `python -m derive generate --robot FILE --out DIR`")
+    if chosen is not None:  # another user's tree could hold any code: only one's own
+        for part, is_dir in ((chosen, True), (chosen / "casadi", True),
+                             (chosen / "manifest.json", False), (chosen / DIGEST, False)):
+            problem = untrusted(part, directory=is_dir)
+            if problem:
+                raise ArtifactError(f"refusing the generated tree {chosen}: {part.name} "
+                                    f"{problem}")
     _CHOSEN[:] = [] if chosen is None else [chosen]
     for fn in _CACHES:
         fn.cache_clear()

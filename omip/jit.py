@@ -21,7 +21,6 @@ import ctypes
 import hashlib
 import os
 import shutil
-import stat
 import subprocess
 import tempfile
 import warnings
@@ -30,25 +29,11 @@ from pathlib import Path
 
 import casadi as ca
 
+from omip.artifacts import untrusted as _insecure
+
 __all__ = ["c_source", "cache_dir", "compiled", "shared_library"]
 
 FLAGS = ("-O2", "-shared", "-fPIC", "-fno-math-errno")
-
-
-def _insecure(path: Path, *, directory: bool) -> str:
-    """Why ``path`` may not be trusted ('' when it may): kind, owner, write permissions."""
-    try:
-        st = path.lstat()
-    except OSError as exc:
-        return f"cannot be read ({exc.strerror})"
-    kind_ok = stat.S_ISDIR(st.st_mode) if directory else stat.S_ISREG(st.st_mode)
-    if not kind_ok:
-        return "is not a directory" if directory else "is not a regular file"
-    if hasattr(os, "getuid") and st.st_uid != os.getuid():
-        return f"is owned by uid {st.st_uid}, not by you (uid {os.getuid()})"
-    if st.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
-        return "is writable by group or others"
-    return ""
 
 
 def _private_temporary() -> Path:

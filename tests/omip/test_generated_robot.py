@@ -105,3 +105,14 @@ def test_a_missing_tree_is_one_line_and_exit_2(tmp_path, capsys):
     assert err.count("\n") == 1
     assert "--generated" in err
     assert "manifest.json" in err
+
+
+def test_a_tree_others_can_write_is_refused(four_wheels, tmp_path):
+    import shutil  # noqa: PLC0415
+
+    tree = tmp_path / "tree"
+    shutil.copytree(four_wheels, tree)
+    (tree / "manifest.json").chmod(0o666)
+    with pytest.raises(artifacts.ArtifactError, match=r"manifest\.json is writable by group"):
+        use_generated(tree)
+    assert artifacts.wheel_count() == 3  # still the default tree

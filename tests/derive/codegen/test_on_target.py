@@ -15,13 +15,14 @@ from tests.targets import avr
 
 pytestmark = pytest.mark.slow
 
+if avr.missing():  # one line in the summary for the whole module
+    pytest.skip(f"{', '.join(avr.missing())} not installed: the ATmega328P tests did not run "
+                "(python3 dev.py test installs gcc-avr, avr-libc and simavr as root)",
+                allow_module_level=True)
+
 
 @pytest.fixture(scope="module")
 def avr_run(root, tmp_path_factory):
-    gone = avr.missing()
-    if gone:
-        pytest.skip(f"{', '.join(gone)} not installed: the ATmega328P tests did not run "
-                    "(python3 dev.py test installs gcc-avr, avr-libc and simavr as root)")
     cdir = root / "generated" / "c"
     elf = avr.build(cdir, tmp_path_factory.mktemp("avr"))
     return cdir, avr.parse(avr.run(elf))
