@@ -290,8 +290,6 @@ def _sensor(robot: Robot) -> tuple[str, str]:
     return proto, code
 
 
-CONTROLLER_LIMITS = tuple(SC.CHOICES[k][0] for k in ("l_min", "l_max", "angle_limit", "force_max"))
-
 PARAMS_FIELDS = (
     # C field, range key, meaning (the order is the struct's, and the simulator's initializer)
     ("M", "M", "platform mass"), ("m", "m", "rod mass"), ("g", "g", "gravity"),

@@ -219,8 +219,9 @@ def motor_expressions(robot: Robot) -> MotorExpressions:
     mc = motor.chain()
     xd, yd, psi, psid = sp.symbols("xdot ydot psi psidot", real=True)
     v_body = platform.rotation(psi).T * sp.Matrix([xd, yd])
-    speeds = motor.rim_speeds(lay.__class__(lay.angles, lay.for_code(lay.balance),
-                                            lay.allocation), v_body, psid)
+    speeds = motor.rim_speeds(lay, v_body, psid)
+    if lay.balance.has(sp.sin, sp.cos):  # exact trig values sympy cannot fold: as numbers
+        speeds = speeds.evalf(30)
     forces = wheel_symbols(lay.count)
     duties = tuple(sp.Symbol(f"d{i + 1}", real=True) for i in range(lay.count))
     inverse = mc.force_at(sp.Symbol("d", real=True))
