@@ -339,8 +339,16 @@ def check_program(robot: Robot, tables: dict[str, bytes]) -> str:
              "#include <math.h>", "#include <stdio.h>", '#include "omip.h"',
              '#include "omip_model.h"', "",
              "#ifdef OMIP_SINGLE", "#define TOL 2e-3", "#else", "#define TOL 1e-9", "#endif",
-             "", "static int close(double got, double want, double scale)", "{",
-             "    return fabs(got - want) <= TOL * scale;", "}", ""]
+             "", "/* Outputs against the row's references; one line per miss. */",
+             "static int compare(const char *name, int r, const double *got, const double *want,",
+             "                   int n)", "{", "    double scale = 1.0;", "    int k, bad = 0;",
+             "    for (k = 0; k < n; ++k) {",
+             "        scale = fabs(want[k]) > scale ? fabs(want[k]) : scale;", "    }",
+             "    for (k = 0; k < n; ++k) {",
+             "        if (!(fabs(got[k] - want[k]) <= TOL * scale)) {",
+             '            printf("%s row %d output %d: %.17g, want %.17g\\n", name, r, k, got[k],',
+             "                   want[k]);", "            ++bad;", "        }", "    }",
+             "    return bad;", "}", ""]
     mains = []
     for name, data in tables.items():
         text = data.decode().splitlines()
@@ -354,18 +362,11 @@ def check_program(robot: Robot, tables: dict[str, bytes]) -> str:
                   f"    static const double rows[{len(rows)}][{len(columns)}] = {{"]
         lines += ["        {" + ", ".join(rows[r]) + "}," for r in range(len(rows))]
         lines += ["    };", "    int r, bad = 0;", f"    for (r = 0; r < {len(rows)}; ++r) {{",
-                  "        const double *x = rows[r];", "        double scale = 1.0;",
-                  "        int k;"]
+                  "        const double *x = rows[r];"]
         lines += [f"        {ln}" for ln in body.splitlines()]
         lines += [f"        const double outs[{n_out}] = {{"
                   + ", ".join(f"(double){o}" for o in outs) + "};",
-                  f"        for (k = 0; k < {n_out}; ++k) {{",
-                  f"            scale = fabs(x[{n_in} + k]) > scale ? fabs(x[{n_in} + k]) : scale;",
-                  "        }", f"        for (k = 0; k < {n_out}; ++k) {{",
-                  f"            if (!close(outs[k], x[{n_in} + k], scale)) {{",
-                  f'                printf("{name} row %d output %d: %.17g, want %.17g\\n", r, k,',
-                  f"                       outs[k], x[{n_in} + k]);",
-                  "                ++bad;", "            }", "        }", "    }",
+                  f'        bad += compare("{name}", r, outs, x + {n_in}, {n_out});', "    }",
                   f'    printf("{name}: %d rows, %s\\n", {len(rows)}, bad ? "FAILED" : "ok");',
                   "    return bad;", "}", ""]
         mains.append(f"    bad += check_{name}();")
@@ -378,7 +379,7 @@ def _step_glue(robot: Robot) -> tuple[str, list[str]]:
     """The call of ``omip_control_step`` on a golden row (the robot's defaults)."""
     n = robot.layout().count
     body = ["omip_real got = 0;", "const omip_params p = OMIP_ROBOT_DEFAULTS;",
-            "omip_state s;", "omip_reference ref;", "omip_command c;", "int status;",
+            "omip_state s;", "omip_reference ref;", "omip_command c;", "int k, status;",
             "s.alpha = (omip_real)x[0]; s.alphadot = (omip_real)x[1];",
             "s.beta = (omip_real)x[2]; s.betadot = (omip_real)x[3];",
             "s.lhat_x = (omip_real)x[4]; s.lhat_y = (omip_real)x[5];",

@@ -14,9 +14,23 @@
 #define TOL 1e-9
 #endif
 
-static int close(double got, double want, double scale)
+/* Outputs against the row's references; one line per miss. */
+static int compare(const char *name, int r, const double *got, const double *want,
+                   int n)
 {
-    return fabs(got - want) <= TOL * scale;
+    double scale = 1.0;
+    int k, bad = 0;
+    for (k = 0; k < n; ++k) {
+        scale = fabs(want[k]) > scale ? fabs(want[k]) : scale;
+    }
+    for (k = 0; k < n; ++k) {
+        if (!(fabs(got[k] - want[k]) <= TOL * scale)) {
+            printf("%s row %d output %d: %.17g, want %.17g\n", name, r, k, got[k],
+                   want[k]);
+            ++bad;
+        }
+    }
+    return bad;
 }
 
 static int check_planar_dynamics(void)
@@ -42,8 +56,6 @@ static int check_planar_dynamics(void)
     int r, bad = 0;
     for (r = 0; r < 16; ++r) {
         const double *x = rows[r];
-        double scale = 1.0;
-        int k;
         omip_real got = 0;
         omip_real in0[2];
         in0[0] = (omip_real)x[0];
@@ -60,16 +72,7 @@ static int check_planar_dynamics(void)
         omip_planar_dynamics(in0, in1, (omip_real)x[4], in3, o0);
         (void)got;
         const double outs[2] = {(double)o0[0], (double)o0[1]};
-        for (k = 0; k < 2; ++k) {
-            scale = fabs(x[9 + k]) > scale ? fabs(x[9 + k]) : scale;
-        }
-        for (k = 0; k < 2; ++k) {
-            if (!close(outs[k], x[9 + k], scale)) {
-                printf("planar_dynamics row %d output %d: %.17g, want %.17g\n", r, k,
-                       outs[k], x[9 + k]);
-                ++bad;
-            }
-        }
+        bad += compare("planar_dynamics", r, outs, x + 9, 2);
     }
     printf("planar_dynamics: %d rows, %s\n", 16, bad ? "FAILED" : "ok");
     return bad;
@@ -90,8 +93,6 @@ static int check_omip_dynamics(void)
     int r, bad = 0;
     for (r = 0; r < 8; ++r) {
         const double *x = rows[r];
-        double scale = 1.0;
-        int k;
         omip_real got = 0;
         omip_real in0[4];
         in0[0] = (omip_real)x[0];
@@ -118,16 +119,7 @@ static int check_omip_dynamics(void)
         omip_dynamics(in0, in1, in2, in3, o0);
         (void)got;
         const double outs[4] = {(double)o0[0], (double)o0[1], (double)o0[2], (double)o0[3]};
-        for (k = 0; k < 4; ++k) {
-            scale = fabs(x[17 + k]) > scale ? fabs(x[17 + k]) : scale;
-        }
-        for (k = 0; k < 4; ++k) {
-            if (!close(outs[k], x[17 + k], scale)) {
-                printf("omip_dynamics row %d output %d: %.17g, want %.17g\n", r, k,
-                       outs[k], x[17 + k]);
-                ++bad;
-            }
-        }
+        bad += compare("omip_dynamics", r, outs, x + 17, 4);
     }
     printf("omip_dynamics: %d rows, %s\n", 8, bad ? "FAILED" : "ok");
     return bad;
@@ -156,8 +148,6 @@ static int check_backstepping(void)
     int r, bad = 0;
     for (r = 0; r < 16; ++r) {
         const double *x = rows[r];
-        double scale = 1.0;
-        int k;
         omip_real got = 0;
         omip_real in0[3];
         in0[0] = (omip_real)x[0];
@@ -178,16 +168,7 @@ static int check_backstepping(void)
         omip_backstepping(in0, in1, in2, out);
         (void)got;
         const double outs[4] = {(double)out[0], (double)out[1], (double)out[2], (double)out[3]};
-        for (k = 0; k < 4; ++k) {
-            scale = fabs(x[12 + k]) > scale ? fabs(x[12 + k]) : scale;
-        }
-        for (k = 0; k < 4; ++k) {
-            if (!close(outs[k], x[12 + k], scale)) {
-                printf("backstepping row %d output %d: %.17g, want %.17g\n", r, k,
-                       outs[k], x[12 + k]);
-                ++bad;
-            }
-        }
+        bad += compare("backstepping", r, outs, x + 12, 4);
     }
     printf("backstepping: %d rows, %s\n", 16, bad ? "FAILED" : "ok");
     return bad;
@@ -216,8 +197,6 @@ static int check_wheel_forces(void)
     int r, bad = 0;
     for (r = 0; r < 16; ++r) {
         const double *x = rows[r];
-        double scale = 1.0;
-        int k;
         omip_real got = 0;
         omip_real in0[3];
         in0[0] = (omip_real)x[0];
@@ -227,16 +206,7 @@ static int check_wheel_forces(void)
         omip_wheel_forces(in0, (omip_real)x[3], o0);
         (void)got;
         const double outs[3] = {(double)o0[0], (double)o0[1], (double)o0[2]};
-        for (k = 0; k < 3; ++k) {
-            scale = fabs(x[4 + k]) > scale ? fabs(x[4 + k]) : scale;
-        }
-        for (k = 0; k < 3; ++k) {
-            if (!close(outs[k], x[4 + k], scale)) {
-                printf("wheel_forces row %d output %d: %.17g, want %.17g\n", r, k,
-                       outs[k], x[4 + k]);
-                ++bad;
-            }
-        }
+        bad += compare("wheel_forces", r, outs, x + 4, 3);
     }
     printf("wheel_forces: %d rows, %s\n", 16, bad ? "FAILED" : "ok");
     return bad;
@@ -265,8 +235,6 @@ static int check_platform_force(void)
     int r, bad = 0;
     for (r = 0; r < 16; ++r) {
         const double *x = rows[r];
-        double scale = 1.0;
-        int k;
         omip_real got = 0;
         omip_real in0[3];
         in0[0] = (omip_real)x[0];
@@ -276,16 +244,7 @@ static int check_platform_force(void)
         omip_platform_force(in0, (omip_real)x[3], o0);
         (void)got;
         const double outs[3] = {(double)o0[0], (double)o0[1], (double)o0[2]};
-        for (k = 0; k < 3; ++k) {
-            scale = fabs(x[4 + k]) > scale ? fabs(x[4 + k]) : scale;
-        }
-        for (k = 0; k < 3; ++k) {
-            if (!close(outs[k], x[4 + k], scale)) {
-                printf("platform_force row %d output %d: %.17g, want %.17g\n", r, k,
-                       outs[k], x[4 + k]);
-                ++bad;
-            }
-        }
+        bad += compare("platform_force", r, outs, x + 4, 3);
     }
     printf("platform_force: %d rows, %s\n", 16, bad ? "FAILED" : "ok");
     return bad;
@@ -314,8 +273,6 @@ static int check_world_to_body(void)
     int r, bad = 0;
     for (r = 0; r < 16; ++r) {
         const double *x = rows[r];
-        double scale = 1.0;
-        int k;
         omip_real got = 0;
         omip_real in0[2];
         in0[0] = (omip_real)x[0];
@@ -324,16 +281,7 @@ static int check_world_to_body(void)
         omip_world_to_body(in0, (omip_real)x[2], o0);
         (void)got;
         const double outs[2] = {(double)o0[0], (double)o0[1]};
-        for (k = 0; k < 2; ++k) {
-            scale = fabs(x[3 + k]) > scale ? fabs(x[3 + k]) : scale;
-        }
-        for (k = 0; k < 2; ++k) {
-            if (!close(outs[k], x[3 + k], scale)) {
-                printf("world_to_body row %d output %d: %.17g, want %.17g\n", r, k,
-                       outs[k], x[3 + k]);
-                ++bad;
-            }
-        }
+        bad += compare("world_to_body", r, outs, x + 3, 2);
     }
     printf("world_to_body: %d rows, %s\n", 16, bad ? "FAILED" : "ok");
     return bad;
@@ -362,8 +310,6 @@ static int check_yaw_control(void)
     int r, bad = 0;
     for (r = 0; r < 16; ++r) {
         const double *x = rows[r];
-        double scale = 1.0;
-        int k;
         omip_real got = 0;
         omip_real in0[2];
         in0[0] = (omip_real)x[0];
@@ -375,16 +321,7 @@ static int check_yaw_control(void)
         got = omip_yaw_control(in0, (omip_real)x[2], in2);
         (void)got;
         const double outs[1] = {(double)got};
-        for (k = 0; k < 1; ++k) {
-            scale = fabs(x[6 + k]) > scale ? fabs(x[6 + k]) : scale;
-        }
-        for (k = 0; k < 1; ++k) {
-            if (!close(outs[k], x[6 + k], scale)) {
-                printf("yaw_control row %d output %d: %.17g, want %.17g\n", r, k,
-                       outs[k], x[6 + k]);
-                ++bad;
-            }
-        }
+        bad += compare("yaw_control", r, outs, x + 6, 1);
     }
     printf("yaw_control: %d rows, %s\n", 16, bad ? "FAILED" : "ok");
     return bad;
@@ -413,8 +350,6 @@ static int check_motor_command(void)
     int r, bad = 0;
     for (r = 0; r < 16; ++r) {
         const double *x = rows[r];
-        double scale = 1.0;
-        int k;
         omip_real got = 0;
         omip_real in0[3];
         in0[0] = (omip_real)x[0];
@@ -436,16 +371,7 @@ static int check_motor_command(void)
         omip_motor_command(in0, in1, (omip_real)x[5], (omip_real)x[6], in4, o0, out);
         (void)got;
         const double outs[4] = {(double)o0[0], (double)o0[1], (double)o0[2], (double)out[0]};
-        for (k = 0; k < 4; ++k) {
-            scale = fabs(x[14 + k]) > scale ? fabs(x[14 + k]) : scale;
-        }
-        for (k = 0; k < 4; ++k) {
-            if (!close(outs[k], x[14 + k], scale)) {
-                printf("motor_command row %d output %d: %.17g, want %.17g\n", r, k,
-                       outs[k], x[14 + k]);
-                ++bad;
-            }
-        }
+        bad += compare("motor_command", r, outs, x + 14, 4);
     }
     printf("motor_command: %d rows, %s\n", 16, bad ? "FAILED" : "ok");
     return bad;
@@ -474,22 +400,11 @@ static int check_sensor_angle(void)
     int r, bad = 0;
     for (r = 0; r < 16; ++r) {
         const double *x = rows[r];
-        double scale = 1.0;
-        int k;
         omip_real got = 0;
         got = omip_sensor_angle((omip_real)x[0], (omip_real)x[1], (omip_real)x[2]);
         (void)got;
         const double outs[1] = {(double)got};
-        for (k = 0; k < 1; ++k) {
-            scale = fabs(x[3 + k]) > scale ? fabs(x[3 + k]) : scale;
-        }
-        for (k = 0; k < 1; ++k) {
-            if (!close(outs[k], x[3 + k], scale)) {
-                printf("sensor_angle row %d output %d: %.17g, want %.17g\n", r, k,
-                       outs[k], x[3 + k]);
-                ++bad;
-            }
-        }
+        bad += compare("sensor_angle", r, outs, x + 3, 1);
     }
     printf("sensor_angle: %d rows, %s\n", 16, bad ? "FAILED" : "ok");
     return bad;
@@ -518,14 +433,12 @@ static int check_control_step(void)
     int r, bad = 0;
     for (r = 0; r < 16; ++r) {
         const double *x = rows[r];
-        double scale = 1.0;
-        int k;
         omip_real got = 0;
         const omip_params p = OMIP_ROBOT_DEFAULTS;
         omip_state s;
         omip_reference ref;
         omip_command c;
-        int status;
+        int k, status;
         s.alpha = (omip_real)x[0]; s.alphadot = (omip_real)x[1];
         s.beta = (omip_real)x[2]; s.betadot = (omip_real)x[3];
         s.lhat_x = (omip_real)x[4]; s.lhat_y = (omip_real)x[5];
@@ -539,16 +452,7 @@ static int check_control_step(void)
         got = (omip_real)status;
         (void)got;
         const double outs[9] = {(double)got, (double)c.F_x, (double)c.F_y, (double)c.N_z, (double)c.F_w[0], (double)c.F_w[1], (double)c.F_w[2], (double)c.lhat_x, (double)c.lhat_y};
-        for (k = 0; k < 9; ++k) {
-            scale = fabs(x[16 + k]) > scale ? fabs(x[16 + k]) : scale;
-        }
-        for (k = 0; k < 9; ++k) {
-            if (!close(outs[k], x[16 + k], scale)) {
-                printf("control_step row %d output %d: %.17g, want %.17g\n", r, k,
-                       outs[k], x[16 + k]);
-                ++bad;
-            }
-        }
+        bad += compare("control_step", r, outs, x + 16, 9);
     }
     printf("control_step: %d rows, %s\n", 16, bad ? "FAILED" : "ok");
     return bad;
