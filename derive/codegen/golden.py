@@ -312,7 +312,7 @@ def _c_glue(name: str, robot: Robot) -> tuple[str, list[str]]:
     ret = "got = " if "" in where.values() else ""
     c_name = name if name.startswith("omip_") else f"omip_{name}"
     call = f"{ret}{c_name}({', '.join([*in_args, *out_args])});"
-    return "\n".join(["omip_real got = 0;", *in_decl, *out_decl, call, "(void)got;"]), outs
+    return "\n".join([*(["omip_real got;"] if ret else []), *in_decl, *out_decl, call]), outs
 
 
 def check_program(robot: Robot, tables: dict[str, bytes]) -> str:
@@ -378,7 +378,7 @@ def check_program(robot: Robot, tables: dict[str, bytes]) -> str:
 def _step_glue(robot: Robot) -> tuple[str, list[str]]:
     """The call of ``omip_control_step`` on a golden row (the robot's defaults)."""
     n = robot.layout().count
-    body = ["omip_real got = 0;", "const omip_params p = OMIP_ROBOT_DEFAULTS;",
+    body = ["omip_real got;", "const omip_params p = OMIP_ROBOT_DEFAULTS;",
             "omip_state s;", "omip_reference ref;", "omip_command c;", "int k, status;",
             "s.alpha = (omip_real)x[0]; s.alphadot = (omip_real)x[1];",
             "s.beta = (omip_real)x[2]; s.betadot = (omip_real)x[3];",
@@ -388,7 +388,7 @@ def _step_glue(robot: Robot) -> tuple[str, list[str]]:
             "    ref.beta_r[k] = (omip_real)x[11 + k];", "}",
             "ref.psi_r = (omip_real)x[14];",
             "status = omip_control_step(&p, &s, &ref, (omip_real)x[15], &c);",
-            "got = (omip_real)status;", "(void)got;"]
+            "got = (omip_real)status;"]
     outs = ["got", "c.F_x", "c.F_y", "c.N_z", *(f"c.F_w[{i}]" for i in range(n)),
             "c.lhat_x", "c.lhat_y"]
     return "\n".join(body), outs

@@ -26,7 +26,7 @@ class Consistency:
     detail: str
 
 
-def _all_zero(name: str, exprs: list[sp.Expr], what: str) -> Consistency:
+def all_zero(name: str, exprs: list[sp.Expr], what: str) -> Consistency:
     """Every expression decided zero by the project's zero test, with its methods."""
     checks = [zero_check(e) for e in exprs]
     bad = next((c for c in checks if not c.zero), None)
@@ -43,21 +43,21 @@ def routes_agree() -> Consistency:
         ne = planar.derive(plane).accelerations
         kane = planar_kane.derive_accelerations(plane)
         diffs += [ne[kk] - kane[kk] for kk in ne]
-    return _all_zero("Newton-Euler = Kane (x-z and y-z, I, c, k symbolic)", diffs,
+    return all_zero("Newton-Euler = Kane (x-z and y-z, I, c, k symbolic)", diffs,
                      "accelerations, difference")
 
 
 def coupled_reduces() -> Consistency:
     """The 3-D model with either plane at rest is that plane's model (I, c, k symbolic)."""
     res = [r for plane in ("xz", "yz") for r in decoupling.reduction_residual(plane)]
-    return _all_zero("3-D model with the other plane at rest reduces to the planar model "
+    return all_zero("3-D model with the other plane at rest reduces to the planar model "
                      "(x-z and y-z, I, c, k symbolic; Eqs. 12-15 under (3))", res,
                      "M q'' - f with the planar q''")
 
 
 def linearizations_agree() -> Consistency:
     """The 3-D linearization is block-diagonal and equals the two planar ones."""
-    return _all_zero("3-D linearization about upright = decoupled pair",
+    return all_zero("3-D linearization about upright = decoupled pair",
                      list(decoupling.linearization_difference()), "A and B differences")
 
 
@@ -73,7 +73,7 @@ def wheel_maps_inverse() -> Consistency:
     """Allocation followed by the balance gives back (F_x, F_y) with zero yaw moment."""
     w = wheels.derive()
     prod = w.balance * w.allocation - sp.Matrix([[1, 0], [0, 1], [0, 0]])
-    return _all_zero("wheel allocation inverts the force balance (zero yaw)", list(prod),
+    return all_zero("wheel allocation inverts the force balance (zero yaw)", list(prod),
                      "balance x allocation - [[1, 0], [0, 1], [0, 0]]")
 
 

@@ -16,7 +16,7 @@ from derive.control import yaw
 from derive.model import motor, platform
 from derive.model import symbols as S
 from derive.model.robot import Robot
-from derive.verify.consistency import Consistency, _all_zero
+from derive.verify.consistency import Consistency, all_zero
 
 
 def allocation_exact(robot: Robot) -> Consistency:
@@ -36,7 +36,7 @@ def allocation_exact(robot: Robot) -> Consistency:
     fx, fy, nz = sp.symbols("F_x F_y N_z", real=True)
     net = lay.platform_force(lay.wheel_forces(fx, fy, nz))
     diff = [net[0] - fx, net[1] - fy, net[2] - nz]
-    return _all_zero(f"{lay.count} wheels reproduce any (F_x, F_y, N_z) exactly", diff,
+    return all_zero(f"{lay.count} wheels reproduce any (F_x, F_y, N_z) exactly", diff,
                      "net force and moment of the allocated wheel forces minus the command")
 
 
@@ -58,7 +58,7 @@ def allocation_least_norm(robot: Robot) -> Consistency:
     B, A = lay.balance, lay.allocation
     gram = B * B.T
     proj = sp.eye(lay.count) - B.T * gram.adjugate() * B / gram.det()
-    return _all_zero(f"{lay.count}-wheel allocation is the least-norm one", list(proj * A),
+    return all_zero(f"{lay.count}-wheel allocation is the least-norm one", list(proj * A),
                      "component of the allocation in the balance's null space")
 
 
@@ -105,7 +105,7 @@ def rotation_orthogonal(robot: Robot) -> Consistency:
     law = yaw.derive()
     psi = law.state[0]
     back = platform.rotation(psi) * law.body_force - sp.Matrix([S.F_x, S.F_y])
-    return _all_zero("world-to-body then body-to-world gives back the force", list(back),
+    return all_zero("world-to-body then body-to-world gives back the force", list(back),
                      "difference")
 
 
@@ -128,7 +128,7 @@ def motor_energy_balance(robot: Robot) -> Consistency:
     exprs = [mc.voltage * mc.current - (mc.motor_torque * mc.motor_speed
                                         + S.R_a * mc.current**2),
              S.eta * mc.motor_torque * mc.motor_speed - mc.force * mc.speed]
-    return _all_zero("DC motor: electrical power = mechanical power + copper loss", exprs,
+    return all_zero("DC motor: electrical power = mechanical power + copper loss", exprs,
                      "v i - tau_m w_m - R_a i^2 and eta tau_m w_m - f s")
 
 
@@ -152,7 +152,7 @@ def wheel_virtual_work(robot: Robot) -> Consistency:
     speeds = motor.rim_speeds(lay, sp.Matrix([vx, vy]), w)
     wrench = lay.platform_force(forces)
     diff = (forces.T * speeds)[0] - (wrench[0] * vx + wrench[1] * vy + wrench[2] * w)
-    return _all_zero(f"{lay.count} wheels: rim speeds from the kinematics do the platform's "
+    return all_zero(f"{lay.count} wheels: rim speeds from the kinematics do the platform's "
                      "work (sum f_i s_i = F_b . v_b + N_z psi')", [diff], "difference")
 
 

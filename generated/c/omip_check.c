@@ -56,7 +56,6 @@ static int check_planar_dynamics(void)
     int r, bad = 0;
     for (r = 0; r < 16; ++r) {
         const double *x = rows[r];
-        omip_real got = 0;
         omip_real in0[2];
         in0[0] = (omip_real)x[0];
         in0[1] = (omip_real)x[1];
@@ -70,7 +69,6 @@ static int check_planar_dynamics(void)
         in3[3] = (omip_real)x[8];
         omip_real o0[2];
         omip_planar_dynamics(in0, in1, (omip_real)x[4], in3, o0);
-        (void)got;
         const double outs[2] = {(double)o0[0], (double)o0[1]};
         bad += compare("planar_dynamics", r, outs, x + 9, 2);
     }
@@ -93,7 +91,6 @@ static int check_omip_dynamics(void)
     int r, bad = 0;
     for (r = 0; r < 8; ++r) {
         const double *x = rows[r];
-        omip_real got = 0;
         omip_real in0[4];
         in0[0] = (omip_real)x[0];
         in0[1] = (omip_real)x[1];
@@ -117,7 +114,6 @@ static int check_omip_dynamics(void)
         in3[6] = (omip_real)x[16];
         omip_real o0[4];
         omip_dynamics(in0, in1, in2, in3, o0);
-        (void)got;
         const double outs[4] = {(double)o0[0], (double)o0[1], (double)o0[2], (double)o0[3]};
         bad += compare("omip_dynamics", r, outs, x + 17, 4);
     }
@@ -148,7 +144,6 @@ static int check_backstepping(void)
     int r, bad = 0;
     for (r = 0; r < 16; ++r) {
         const double *x = rows[r];
-        omip_real got = 0;
         omip_real in0[3];
         in0[0] = (omip_real)x[0];
         in0[1] = (omip_real)x[1];
@@ -166,7 +161,6 @@ static int check_backstepping(void)
         in2[5] = (omip_real)x[11];
         omip_real out[4];
         omip_backstepping(in0, in1, in2, out);
-        (void)got;
         const double outs[4] = {(double)out[0], (double)out[1], (double)out[2], (double)out[3]};
         bad += compare("backstepping", r, outs, x + 12, 4);
     }
@@ -197,14 +191,12 @@ static int check_wheel_forces(void)
     int r, bad = 0;
     for (r = 0; r < 16; ++r) {
         const double *x = rows[r];
-        omip_real got = 0;
         omip_real in0[3];
         in0[0] = (omip_real)x[0];
         in0[1] = (omip_real)x[1];
         in0[2] = (omip_real)x[2];
         omip_real o0[3];
         omip_wheel_forces(in0, (omip_real)x[3], o0);
-        (void)got;
         const double outs[3] = {(double)o0[0], (double)o0[1], (double)o0[2]};
         bad += compare("wheel_forces", r, outs, x + 4, 3);
     }
@@ -235,14 +227,12 @@ static int check_platform_force(void)
     int r, bad = 0;
     for (r = 0; r < 16; ++r) {
         const double *x = rows[r];
-        omip_real got = 0;
         omip_real in0[3];
         in0[0] = (omip_real)x[0];
         in0[1] = (omip_real)x[1];
         in0[2] = (omip_real)x[2];
         omip_real o0[3];
         omip_platform_force(in0, (omip_real)x[3], o0);
-        (void)got;
         const double outs[3] = {(double)o0[0], (double)o0[1], (double)o0[2]};
         bad += compare("platform_force", r, outs, x + 4, 3);
     }
@@ -273,13 +263,11 @@ static int check_world_to_body(void)
     int r, bad = 0;
     for (r = 0; r < 16; ++r) {
         const double *x = rows[r];
-        omip_real got = 0;
         omip_real in0[2];
         in0[0] = (omip_real)x[0];
         in0[1] = (omip_real)x[1];
         omip_real o0[2];
         omip_world_to_body(in0, (omip_real)x[2], o0);
-        (void)got;
         const double outs[2] = {(double)o0[0], (double)o0[1]};
         bad += compare("world_to_body", r, outs, x + 3, 2);
     }
@@ -310,7 +298,7 @@ static int check_yaw_control(void)
     int r, bad = 0;
     for (r = 0; r < 16; ++r) {
         const double *x = rows[r];
-        omip_real got = 0;
+        omip_real got;
         omip_real in0[2];
         in0[0] = (omip_real)x[0];
         in0[1] = (omip_real)x[1];
@@ -319,7 +307,6 @@ static int check_yaw_control(void)
         in2[1] = (omip_real)x[4];
         in2[2] = (omip_real)x[5];
         got = omip_yaw_control(in0, (omip_real)x[2], in2);
-        (void)got;
         const double outs[1] = {(double)got};
         bad += compare("yaw_control", r, outs, x + 6, 1);
     }
@@ -350,7 +337,6 @@ static int check_motor_command(void)
     int r, bad = 0;
     for (r = 0; r < 16; ++r) {
         const double *x = rows[r];
-        omip_real got = 0;
         omip_real in0[3];
         in0[0] = (omip_real)x[0];
         in0[1] = (omip_real)x[1];
@@ -369,7 +355,6 @@ static int check_motor_command(void)
         omip_real out[1];
         omip_real o0[3];
         omip_motor_command(in0, in1, (omip_real)x[5], (omip_real)x[6], in4, o0, out);
-        (void)got;
         const double outs[4] = {(double)o0[0], (double)o0[1], (double)o0[2], (double)out[0]};
         bad += compare("motor_command", r, outs, x + 14, 4);
     }
@@ -400,9 +385,8 @@ static int check_sensor_angle(void)
     int r, bad = 0;
     for (r = 0; r < 16; ++r) {
         const double *x = rows[r];
-        omip_real got = 0;
+        omip_real got;
         got = omip_sensor_angle((omip_real)x[0], (omip_real)x[1], (omip_real)x[2]);
-        (void)got;
         const double outs[1] = {(double)got};
         bad += compare("sensor_angle", r, outs, x + 3, 1);
     }
@@ -433,7 +417,7 @@ static int check_control_step(void)
     int r, bad = 0;
     for (r = 0; r < 16; ++r) {
         const double *x = rows[r];
-        omip_real got = 0;
+        omip_real got;
         const omip_params p = OMIP_ROBOT_DEFAULTS;
         omip_state s;
         omip_reference ref;
@@ -450,7 +434,6 @@ static int check_control_step(void)
         ref.psi_r = (omip_real)x[14];
         status = omip_control_step(&p, &s, &ref, (omip_real)x[15], &c);
         got = (omip_real)status;
-        (void)got;
         const double outs[9] = {(double)got, (double)c.F_x, (double)c.F_y, (double)c.N_z, (double)c.F_w[0], (double)c.F_w[1], (double)c.F_w[2], (double)c.lhat_x, (double)c.lhat_y};
         bad += compare("control_step", r, outs, x + 16, 9);
     }
