@@ -69,8 +69,14 @@ def ensure_env() -> Path:
 
 
 TARGET_PACKAGES = {"avr-gcc": "gcc-avr", "avr-size": "binutils-avr", "simavr": "simavr",
-                   "avr-libc": "avr-libc"}
-"""Debian packages of the on-target tests (the ATmega328P in simavr), by the tool they give."""
+                   "/usr/lib/avr/include/avr/io.h": "avr-libc",
+                   "arm-none-eabi-gcc": "gcc-arm-none-eabi",
+                   "arm-none-eabi-size": "binutils-arm-none-eabi",
+                   "/usr/lib/arm-none-eabi/newlib/thumb/v7e-m+fp/hard/libm.a":
+                       "libnewlib-arm-none-eabi",
+                   "qemu-system-arm": "qemu-system-arm"}
+"""Debian packages of the on-target tests (the ATmega328P in simavr, the Cortex-M4F in QEMU),
+by the tool (or, for a library, the file) they give."""
 
 
 def ensure_target_tools() -> None:
@@ -80,10 +86,9 @@ def ensure_target_tools() -> None:
     """
     import shutil  # noqa: PLC0415
 
-    have_libc = Path("/usr/lib/avr/include/avr/io.h").is_file()
-    wanted = sorted({pkg for tool, pkg in TARGET_PACKAGES.items()
-                     if (tool == "avr-libc" and not have_libc)
-                     or (tool != "avr-libc" and shutil.which(tool) is None)})
+    wanted = sorted({pkg for probe, pkg in TARGET_PACKAGES.items()
+                     if not (Path(probe).is_file() if probe.startswith("/")
+                             else shutil.which(probe))})
     if not wanted:
         return
     if os.geteuid() != 0 or shutil.which("apt-get") is None:

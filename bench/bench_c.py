@@ -3,7 +3,8 @@
 Run: ``.venv/bin/python bench/bench_c.py``. Measures, in one run (timings: the best of three
 runs of each harness, every column alike):
 
-* ``omip_control_step`` (two planes, wheels, guard, projection): ns per call (target <= 80),
+* ``omip_step`` (planes, heading, wheels, guard, projection; after ``omip_init``): ns per
+  call (target <= 80),
   side by side with one call of the generated ``omip_backstepping`` alone;
 * controller code size at ``-Os`` (target <= 4 KiB) and its stack (``-fstack-usage``;
   target: work memory + stack <= 512 B);
@@ -43,15 +44,19 @@ int main(void) {
     omip_reference r = OMIP_REFERENCE_UPRIGHT;
     omip_state s = {0.2, 0.0, 0.1, 0.0, 0.3, 0.3, 0.0, 0.0};
     omip_command c;
+    static omip_controller ctl;
     const long n = 5000000;
     volatile double sink = 0.0;
     double t0, t1, t2;
     long i;
     omip_real in[3], out[4], pb[6] = {@P_BACKSTEPPING@};
+    if (omip_init(&p, &ctl) != OMIP_OK) {
+        return 1;
+    }
     t0 = now();
     for (i = 0; i < n; ++i) {
         s.alpha = 0.2 + 1e-9 * (double)(i & 1023);
-        omip_control_step(&p, &s, &r, 0.001, &c);
+        omip_step(&ctl, &s, &r, 0.001, &c);
         sink += c.F_x;
     }
     t1 = now();
@@ -255,10 +260,10 @@ def _best(exe: Path, repeat: int = 3) -> list[float]:
 
 def _size_and_stack(d: Path, flags: list[str]) -> tuple[int, int, int]:
     """Code bytes and deepest stack chain at -Os of what the controller links: every function
-    of ``omip_controller.c`` and, from ``omip_model.c``, ``omip_wheel_forces``."""
+    of ``omip_controller.c`` (it calls nothing of ``omip_model.c``)."""
     d.mkdir()
     text, stack = {}, {}
-    for src, keep in (("omip_controller.c", None), ("omip_model.c", "omip_wheel_forces")):
+    for src, keep in (("omip_controller.c", None),):
         obj = d / f"{src}.o"
         _run(["gcc", "-std=c99", "-Os", *flags, "-fstack-usage", "-ffunction-sections", "-c",
               str(CDIR / src), "-o", str(obj)], cwd=d)
@@ -271,9 +276,9 @@ def _size_and_stack(d: Path, flags: list[str]) -> tuple[int, int, int]:
             if keep in (None, name):
                 stack[name.split(".")[0]] = size
     # the trigonometry, if gcc keeps it out of line (called by plane_law): both, to be safe
-    kernel = stack.get("omip_sincos", 0) + stack.get("omip_sin_kernel", 0)
-    chain = stack.get("omip_control_step", 0) + max(stack.get("plane_law", 0) + kernel,
-                                                    stack.get("omip_wheel_forces", 0))
+    kernel = stack.get("omip_sincos", 0) + stack.get("omip_trig_poly", 0)
+    chain = stack.get("omip_step", 0) + max(stack.get("plane_law", 0),
+                                            stack.get("heading_wheels", 0)) + kernel
     return sum(text.values()), chain, len(text)
 
 
@@ -287,7 +292,7 @@ def main() -> int:
               str(CDIR / "omip_model.c"), str(CDIR / "omip_controller.c"), "-lm",
               "-o", str(exe)])
         step_ns, bs_ns = _best(exe)
-        print(f"omip_control_step: {step_ns:.1f} ns/call (target <= 80 ns); one plane's "
+        print(f"omip_step: {step_ns:.1f} ns/call (target <= 80 ns); one plane's "
               f"omip_backstepping alone: {bs_ns:.1f} ns; ratio {step_ns / bs_ns:.2f}")
 
         (t / "cl.c").write_text(_with_values(CL_HARNESS))

@@ -19,7 +19,7 @@ from pathlib import Path
 import sympy as sp
 
 from derive.codegen import casadi_functions as CF
-from derive.codegen import trig_kernel
+from derive.codegen import controller_c, trig_kernel
 from derive.codegen.banner import BANNER
 from derive.codegen.to_c import body
 from derive.control import closed_loop, yaw
@@ -261,17 +261,6 @@ def _backstepping(robot: Robot) -> tuple[str, str]:
                        definitions=st.definitions)
 
 
-def _plane_law() -> str:
-    """Body of the controller's ``plane_law``: outputs F and lhat' of :func:`_backstepping`."""
-    st = closed_loop.staged_controller()
-    names = {**dict(zip(st.state, ("angle", "rate", "lhat"), strict=True)),
-             **_names(st.reference, "r"),
-             **{sym: f"params->{field}" for sym, field in (
-                 (S.M, "M"), (S.m, "m"), (S.g, "g"), (S.K1, "K1"), (S.K2, "K2"),
-                 (S.lam, "lambda"))}}
-    return body(list(st.outputs[:2]), names, ["*F", "*lhat_dot"], definitions=st.definitions)
-
-
 def _closed_loop(robot: Robot) -> tuple[str, str]:
     st = closed_loop.staged_closed_loop()
     proto = prototype("closed_loop_planar", robot)
@@ -510,12 +499,11 @@ def render(robot: Robot, version: str) -> dict[str, bytes]:
         header = header.replace(key, val)
     internal = (TEMPLATES / "omip_internal.h.in").read_text().replace("@BANNER@", BANNER)
     internal = internal.replace("@TRIG_KERNEL@", trig_kernel.c_source())
+    pieces = controller_c.render(robot)
+    header = header.replace("@N_K@", pieces.pop("@N_K@"))
     controller = (TEMPLATES / "omip_controller.c.in").read_text().replace("@BANNER@", BANNER)
-    motor_p = "\n".join(f"    p[{k}] = params->{S.describe(sym).name};"
-                         for k, sym in enumerate(CF.MOTOR_P))
-    controller = controller.replace("@PLANE_LAW@", _plane_law()).replace("@PARAMS_OK@",
-                                                                         _params_ok())
-    controller = controller.replace("@MOTOR_P@", motor_p)
+    for key, val in {**pieces, "@PARAMS_OK@": _params_ok()}.items():
+        controller = controller.replace(key, val)
     return {"c/omip.h": header.encode(),
             "c/omip_model.h": _model_header(robot, [p for p, _ in parts]).encode(),
             "c/omip_internal.h": internal.encode(), "c/omip_model.c": model_c.encode(),

@@ -1,22 +1,24 @@
-"""The generated C's sine and cosine on the model's domain |x| <= pi/2.
+"""The generated C's sine and cosine: two short polynomials on |r| <= pi/4, Cody-Waite reduced.
 
-Every function of the model takes sin and cos of the tilt angles, and the closed loop and the
-controller are only defined for |alpha|, |beta| < pi/2 (they divide by cos). There one odd
-polynomial gives both, with no call::
+The tilt angles of the controller stay within its envelope (|alpha|, |beta| <= angle_limit
+<= 1.5 rad), and the heading is any angle, so the C has its own sine and cosine instead of
+libm's (which, on a microcontroller without a floating-point unit, takes about 1,750 cycles
+per call; the pair below about a third of that)::
 
-    sin x = x + x u Q(u),  u = x^2,  Q(u) = (sin(sqrt u)/sqrt u - 1)/u,  0 <= u <= (pi/2)^2
-    cos x = sin y,  y = pi/2 - |x| = (hi - |x|) + lo,  with pi/2 = hi + lo in two numbers
+    |x| <= pi/4:   sin x = x + x u S(u),  cos x = 1 - u/2 + u^2 C(u),  u = x^2
+    |x| <= 8192:   k = round(x 2/pi), r = ((x - k P1) - k P2) - k P3,  P1 + P2 + P3 = pi/2,
+                   (sin x, cos x) = the quadrant k mod 4's turn of (sin r, cos r)
 
-``Q`` is a Chebyshev fit (:func:`coefficients`, mpmath at 50 digits) of degree 7 in double
-precision and 4 in single precision; its error in sin (about 1e-18 and 1e-10) is far below
-one ulp. It is evaluated by Estrin's scheme (short dependency chains). For |x| in
-[pi/4, pi/2] the subtraction ``hi - |x|`` is exact (Sterbenz), so cos is accurate to a few
-ulp even next to its zero. Outside |x| <= hi, and for NaN and infinities, the functions call
-libm (``sin``/``cos``, ``sinf``/``cosf``), so nothing changes there; ``-DOMIP_LIBM_TRIG``
-calls libm everywhere. ``omip_sincos`` (``OMIP_SINCOS``, which ``derive.codegen.to_c`` emits
-wherever a function needs both of one argument) runs the polynomial on x and y as two lanes of
-a loop, which gcc -O2 turns into one vector evaluation. The tests bound the error against 50-digit
-mpmath and check that ``omip_sincos`` equals ``omip_sin`` and ``omip_cos`` bit for bit.
+``S`` and ``C`` are Chebyshev fits (:func:`coefficients`, mpmath at 50 digits) on
+0 <= u <= (pi/4)^2, of the lowest degree whose error is below a tenth of an ulp (2 and 2 in
+single precision, 5 and 5 in double). ``P1`` and ``P2`` have few significant bits
+(:func:`half_pi_split`), so ``k P1`` and ``k P2`` are exact for every k of the reduced range,
+and the reduction loses nothing; ``P3`` carries the rest of pi/2. Beyond 8192 rad, and for NaN
+and infinities, the functions call libm (``sin``/``cos``, ``sinf``/``cosf``);
+``-DOMIP_LIBM_TRIG`` calls libm everywhere. ``omip_sincos`` (``OMIP_SINCOS``, which
+``derive.codegen.to_c`` emits wherever a function needs both of one argument) shares the
+reduction and ``u``. The tests bound the error against 50-digit mpmath (3 ulp) and check that
+``omip_sincos`` equals ``omip_sin`` and ``omip_cos`` bit for bit.
 """
 
 from __future__ import annotations
@@ -26,15 +28,24 @@ from functools import cache
 
 import mpmath
 
-# precision -> (C type, degree of Q)
-PRECISIONS = {"double": ("double", 7), "single": ("float", 4)}
+# precision -> (C type, degree of S, degree of C, significant bits of P1 and P2)
+PRECISIONS = {"double": ("double", 5, 5, 40), "single": ("float", 2, 2, 11)}
+REDUCE_MAX = 8192.0
+"""Largest |x| the C reduces itself; libm beyond."""
 
 
-def _q(u):
+def _s(u):
     if u == 0:
         return mpmath.mpf(-1) / 6
     r = mpmath.sqrt(u)
     return (mpmath.sin(r) / r - 1) / u
+
+
+def _c(u):
+    if u == 0:
+        return mpmath.mpf(1) / 24
+    r = mpmath.sqrt(u)
+    return (mpmath.cos(r) - 1 + u / 2) / u**2
 
 
 def _round(x, precision: str) -> float:
@@ -50,84 +61,91 @@ def _literal(x: float, precision: str) -> str:
     for digits in range(6, 10):
         text = f"{x:.{digits}g}"
         if _round(float(text), "single") == x:
-            return text + "f"
+            return text + ("f" if any(ch in text for ch in ".en") else ".0f")
     raise ValueError(x)  # unreachable: 9 significant digits always round-trip
 
 
 @cache
-def coefficients(precision: str = "double") -> tuple[tuple[float, ...], float]:
-    """The coefficients of ``Q`` and the fit's error.
+def coefficients(precision: str = "double") -> tuple[tuple[float, ...], tuple[float, ...],
+                                                     float]:
+    """The coefficients of ``S`` and ``C`` and the fits' error.
 
-    Returns ``(c, err)``: ``c[k]`` multiplies ``u^k`` (rounded to ``precision``); ``err``
-    bounds the fit's error in ``sin`` on [0, pi/2] (``|x|^3`` times the error in ``Q``).
+    Returns ``(s, c, err)``: ``s[k]`` and ``c[k]`` multiply ``u^k`` (rounded to
+    ``precision``); ``err`` bounds either fit's error in sin or cos on [0, pi/4]
+    (``|x|^3`` times the error in ``S``, ``x^4`` times the error in ``C``).
     """
-    degree = PRECISIONS[precision][1]
+    _, ds, dc, _ = PRECISIONS[precision]
     with mpmath.workdps(50):
-        half_pi = mpmath.pi / 2
-        coef, err = mpmath.chebyfit(_q, [0, half_pi**2], degree + 1, error=True)
-        return (tuple(_round(c, precision) for c in reversed(coef)),
-                float(err * half_pi**3))
+        q = mpmath.pi / 4
+        s, es = mpmath.chebyfit(_s, [0, q**2], ds + 1, error=True)
+        c, ec = mpmath.chebyfit(_c, [0, q**2], dc + 1, error=True)
+        return (tuple(_round(v, precision) for v in reversed(s)),
+                tuple(_round(v, precision) for v in reversed(c)),
+                float(max(es * q**3, ec * q**4)))
 
 
-def half_pi_split(precision: str = "double") -> tuple[float, float]:
-    """``(hi, lo)``: ``hi`` the number nearest pi/2, ``lo`` the one nearest pi/2 - hi."""
-    with mpmath.workdps(50):
-        hi = _round(mpmath.pi / 2, precision)
-        return hi, _round(mpmath.pi / 2 - mpmath.mpf(hi), precision)
+def _bits(x, bits: int):
+    """``x`` rounded to ``bits`` significant bits."""
+    e = mpmath.floor(mpmath.log(abs(x), 2))
+    scale = mpmath.mpf(2) ** (bits - 1 - e)
+    return mpmath.nint(x * scale) / scale
 
 
-def _estrin(c: list[str], real: str) -> list[str]:
-    """C lines computing ``q = sum c[k] u^k`` by Estrin's scheme (``u``, ``u2``, ... given)."""
-    lines, terms = [], []
-    for k in range(0, len(c), 2):
-        pair = f"{c[k]} + {c[k + 1]} * u" if k + 1 < len(c) else c[k]
-        lines.append(f"    const {real} q{k} = {pair};")
-        terms.append(f"q{k}")
-    power = 2
-    while len(terms) > 1:
-        terms = [f"({terms[i]} + u{power} * {terms[i + 1]})" if i + 1 < len(terms)
-                 else terms[i] for i in range(0, len(terms), 2)]
-        power *= 2
-    lines.append(f"    const {real} q = {terms[0].removeprefix('(').removesuffix(')')};")
-    return lines
+@cache
+def half_pi_split(precision: str = "double") -> tuple[float, float, float]:
+    """``(P1, P2, P3)``: pi/2 in three numbers; P1 and P2 of few bits (exact products)."""
+    bits = PRECISIONS[precision][3]
+    with mpmath.workdps(60):
+        p1 = _bits(mpmath.pi / 2, bits)
+        p2 = _bits(mpmath.pi / 2 - p1, bits)
+        p3 = _round(mpmath.pi / 2 - p1 - p2, precision)
+        return float(p1), float(p2), p3
 
 
-def _powers(degree: int) -> str:
-    """C declarators of ``u = x^2`` and of the squarings ``u2``, ``u4`` ... Estrin needs."""
-    names, prev, power = ["u = x * x"], "u", 2
-    while power <= degree:
-        names.append(f"u{power} = {prev} * {prev}")
-        prev, power = f"u{power}", 2 * power
-    return ", ".join(names)
+def _horner(c: list[str]) -> str:
+    """``c[0] + u (c[1] + u (...))``."""
+    text = c[-1]
+    for v in reversed(c[:-1]):
+        text = f"{v} + u * ({text})"
+    return text
 
 
 def _kernel(precision: str) -> str:
-    """The precision's constants and polynomial (``omip_sin_kernel``)."""
-    real, degree = PRECISIONS[precision]
-    c = [_literal(v, precision) for v in coefficients(precision)[0]]
-    hi, lo = (_literal(v, precision) for v in half_pi_split(precision))
-    body = "\n".join(_estrin(c, real))
+    """The precision's constants and the two polynomials (``omip_trig_poly``)."""
+    real = PRECISIONS[precision][0]
+    s, c, _ = coefficients(precision)
+    sl = [_literal(v, precision) for v in s]
+    cl = [_literal(v, precision) for v in c]
+    p = [_literal(v, precision) for v in half_pi_split(precision)]
+    half = _literal(0.5, precision)
+    one = _literal(1.0, precision)
     return f"""\
-#define OMIP_HALF_PI_HI {hi}
-#define OMIP_HALF_PI_LO {lo}
+#define OMIP_QUARTER_PI {_literal(_round(mpmath.pi / 4, precision), precision)}
+#define OMIP_TWO_OVER_PI {_literal(_round(2 / mpmath.pi, precision), precision)}
+#define OMIP_PIO2_1 {p[0]}
+#define OMIP_PIO2_2 {p[1]}
+#define OMIP_PIO2_3 {p[2]}
+#define OMIP_REDUCE_MAX {_literal(REDUCE_MAX, precision)}
 
-static inline {real} omip_sin_kernel({real} x)
+/* sin and cos of |r| <= pi/4 (a little beyond: the reduction's rounding) */
+static inline void omip_trig_poly({real} r, {real} *s, {real} *c)
 {{
-    const {real} {_powers(degree)};
-{body}
-    return x + x * u * q;
+    const {real} u = r * r;
+    *s = r + r * u * ({_horner(sl)});
+    *c = ({one} - {half} * u) + u * u * ({_horner(cl)});
 }}"""
 
 
 def c_source() -> str:
-    """The C99 text of both precisions' ``omip_sin_kernel`` and constants.
+    """The C99 text of both precisions' ``omip_trig_poly`` and constants.
 
-    The template ``omip.h.in`` wraps it in ``omip_sin``, ``omip_cos`` and ``omip_sincos``.
+    The template ``omip_internal.h.in`` wraps it in ``omip_sincos``, ``omip_sin`` and
+    ``omip_cos`` (the reduction and the quadrants).
     """
     return f"""\
-/* sin and cos for |x| <= pi/2 from one polynomial, no call (derive/codegen/trig_kernel.py); libm
- * elsewhere and for NaN and infinities. sin x = x + x u Q(u), u = x^2, Q by Estrin's
- * scheme; cos x = sin(pi/2 - |x|), with pi/2 = HI + LO split in two numbers. */
+/* sin and cos from two polynomials on |r| <= pi/4 (derive/codegen/trig_kernel.py), after a
+ * Cody-Waite reduction r = x - k pi/2 for |x| <= OMIP_REDUCE_MAX; libm beyond and for NaN
+ * and infinities. */
 #ifdef OMIP_SINGLE
 {_kernel("single")}
 #else

@@ -2,22 +2,26 @@
 /*
  * omip: the embedded controller of Viet et al. 2012 (DOI 10.1007/s12206-012-0710-2) for the
  * robot viet2012, 3 wheels at 90, -30, 210 deg. This header is the whole API a firmware needs:
- * the types, the fault bits, omip_control_step, omip_motor_duty and the robot's defaults.
+ * the types, the fault bits, omip_init, omip_step, omip_duty and the robot's defaults.
  * C99 (and C++), no heap, no recursion. Build with -DOMIP_SINGLE for single precision;
  * `make -C generated/c lib` gives libomip.a, `make -C generated/c check` runs the golden
  * vectors on the host. The model functions are in omip_model.h.
  *
  * A control loop:
  *     omip_params params = OMIP_ROBOT_DEFAULTS;
+ *     omip_controller ctl;
  *     omip_state state = {0};          (lhat_x, lhat_y: the initial estimates of l)
  *     omip_reference ref = OMIP_REFERENCE_UPRIGHT;
  *     omip_command cmd;
  *     omip_motion motion;                (velocity and heading, for the back-EMF)
  *     omip_real duty[OMIP_N_WHEELS];
+ *     once: if (omip_init(&params, &ctl) != OMIP_OK) { the parameters are out of range }
  *     every period dt: fill state (angles, rates, heading) from the sensors, then
- *         status = omip_control_step(&params, &state, &ref, dt, &cmd);
+ *         status = omip_step(&ctl, &state, &ref, dt, &cmd);
  *         state.lhat_x = cmd.lhat_x; state.lhat_y = cmd.lhat_y;
- *         omip_motor_duty(&params, &motion, cmd.F_w, duty);   (PWM of each motor)
+ *         omip_duty(&ctl, &motion, cmd.F_w, duty);   (PWM of each motor)
+ * omip_control_step and omip_motor_duty do the same from the parameters in one call each
+ * (validating them and computing the constants every time: for hosts and tests).
  */
 #ifndef OMIP_H
 #define OMIP_H
@@ -40,7 +44,7 @@ typedef double omip_real;
 #define OMIP_ROBOT "viet2012"
 #define OMIP_N_WHEELS 3
 
-/* Status bits returned by omip_control_step (0: OK). */
+/* Status bits returned by omip_step and omip_duty (0: OK). */
 #define OMIP_OK 0
 #define OMIP_FAULT_NONFINITE 1 /* an input or a result is NaN or infinite: zero command */
 #define OMIP_FAULT_ENVELOPE 2  /* |alpha| or |beta| beyond angle_limit: zero command */
@@ -49,7 +53,7 @@ typedef double omip_real;
 #define OMIP_FAULT_NULL 16     /* a NULL pointer: nothing written */
 #define OMIP_FAULT_PROJECTED 32 /* an incoming lhat outside [l_min, l_max]: projected */
 
-/* Controller parameters; omip_control_step checks every one against its range first
+/* Controller parameters; omip_init checks every one against its range
  * (OMIP_FAULT_PARAMS otherwise). */
 typedef struct {
     omip_real M;            /* platform mass [kg], in (0, 1000] */
@@ -98,6 +102,20 @@ typedef struct {
     omip_real lhat_x, lhat_y;       /* updated, projected estimates [m] */
 } omip_command;
 
+/* The parameters validated once, and the constants of the step computed from them
+ * (k[i] is listed in omip_controller.c). Fill it with omip_init only; it is read-only
+ * afterwards. */
+typedef struct {
+    omip_params p;           /* the parameters omip_init was given */
+    omip_real k[12];         /* constants of the parameters (K1 + K2, 1/(3 L), ...) */
+    unsigned long ready;     /* set by omip_init when the parameters are in range */
+} omip_controller;
+
+/* Check every parameter against its range and compute the step's constants. Returns OMIP_OK,
+ * OMIP_FAULT_PARAMS (a parameter out of range: omip_step and omip_duty then refuse, with a
+ * zero command) or OMIP_FAULT_NULL. */
+int omip_init(const omip_params *params, omip_controller *ctl);
+
 /* One control period: both planes (Eqs. 29, 43, 45) in the world frame, the heading law,
  * the force turned into the body frame and allocated to the wheels (minimum norm; Eqs.
  * 17-20 for the paper's three), the lhat update over a finite dt >= 0 [s] projected onto
@@ -105,6 +123,11 @@ typedef struct {
  * Whatever the inputs and the compiler flags, every field of cmd is finite and
  * |F_w[i]| <= force_max; any input outside its documented range, and any non-finite
  * result, sets a fault bit. */
+int omip_step(const omip_controller *ctl, const omip_state *state,
+              const omip_reference *reference, omip_real dt, omip_command *cmd);
+
+/* omip_init and omip_step in one call (OMIP_FAULT_PARAMS with a zero command when the
+ * parameters are out of range). */
 int omip_control_step(const omip_params *params, const omip_state *state,
                       const omip_reference *reference, omip_real dt, omip_command *cmd);
 
@@ -125,7 +148,11 @@ typedef struct {
  * wheel's speed, over the supply voltage, clipped to [-1, 1]. Returns OMIP_OK, or
  * OMIP_FAULT_SATURATED when a duty cycle was clipped (the motor cannot give that force at
  * that speed), OMIP_FAULT_NONFINITE (zero duty cycles) for a non-finite input, or
- * OMIP_FAULT_PARAMS / OMIP_FAULT_NULL as omip_control_step. */
+ * OMIP_FAULT_PARAMS / OMIP_FAULT_NULL as omip_step. */
+int omip_duty(const omip_controller *ctl, const omip_motion *motion,
+              const omip_real F_w[OMIP_N_WHEELS], omip_real duty[OMIP_N_WHEELS]);
+
+/* omip_init and omip_duty in one call. */
 int omip_motor_duty(const omip_params *params, const omip_motion *motion,
                     const omip_real F_w[OMIP_N_WHEELS], omip_real duty[OMIP_N_WHEELS]);
 

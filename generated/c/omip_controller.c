@@ -76,33 +76,110 @@ static void safe_command(const omip_params *p, const omip_state *s, int params_v
     }
 }
 
+/* The constants of omip_controller.k, from the parameters (omip_init):
+ *   k[0] = K1 + K2
+ *   k[1] = 1 - K1**2
+ *   k[2] = g*(M + m)
+ *   k[3] = I_z*yaw_wn**2
+ *   k[4] = -2*I_z*yaw_wn*yaw_zeta
+ *   k[5] = 1/(3*L)
+ *   k[6] = sqrt(3)/3
+ *   k[7] = K_t*L*N_g/(V_s*r_w)
+ *   k[8] = -K_t*N_g/(V_s*r_w)
+ *   k[9] = R_a*r_w/(K_t*N_g*V_s*eta)
+ *   k[10] = K_t*N_g/(2*V_s*r_w)
+ *   k[11] = sqrt(3)*K_t*N_g/(2*V_s*r_w)
+ */
+
+#define OMIP_READY 0x6f6d6970UL /* "omip": omip_init accepted the parameters */
+
+int omip_init(const omip_params *params, omip_controller *ctl)
+{
+    if (params == 0 || ctl == 0) {
+        return OMIP_FAULT_NULL;
+    }
+    ctl->ready = 0;
+    ctl->p = *params;
+    if (!params_ok(params)) {
+        return OMIP_FAULT_PARAMS;
+    }
+    {
+        const omip_real t0 = OMIP_SQRT(OMIP_R(3.0));
+        const omip_real inv_K_t = (OMIP_R(1.0)/(params->K_t));
+        const omip_real inv_L = (OMIP_R(1.0)/(params->L));
+        const omip_real inv_N_g = (OMIP_R(1.0)/(params->N_g));
+        const omip_real inv_V_s = (OMIP_R(1.0)/(params->V_s));
+        const omip_real inv_eta = (OMIP_R(1.0)/(params->eta));
+        const omip_real inv_r_w = (OMIP_R(1.0)/(params->r_w));
+        const omip_real t1 = params->K_t*params->N_g*inv_V_s*inv_r_w;
+        const omip_real t2 = ((OMIP_R(1.0)/OMIP_R(2.0)))*t1;
+        ctl->k[0] = params->K1 + params->K2;
+        ctl->k[1] = OMIP_R(1.0) - (params->K1*params->K1);
+        ctl->k[2] = params->g*(params->M + params->m);
+        ctl->k[3] = params->I_z*(params->yaw_wn*params->yaw_wn);
+        ctl->k[4] = -OMIP_R(2.0)*params->I_z*params->yaw_wn*params->yaw_zeta;
+        ctl->k[5] = ((OMIP_R(1.0)/OMIP_R(3.0)))*inv_L;
+        ctl->k[6] = ((OMIP_R(1.0)/OMIP_R(3.0)))*t0;
+        ctl->k[7] = params->L*t1;
+        ctl->k[8] = -t1;
+        ctl->k[9] = params->R_a*inv_K_t*inv_N_g*inv_V_s*inv_eta*params->r_w;
+        ctl->k[10] = t2;
+        ctl->k[11] = t0*t2;
+    }
+    ctl->ready = OMIP_READY;
+    return OMIP_OK;
+}
+
 /* One plane of the adaptive law: the force and the l^ rate of omip_backstepping (the same
- * expressions), reading the parameters in place instead of through a copied p[6] array. */
-static void plane_law(const omip_params *params, omip_real angle, omip_real rate,
-                      omip_real lhat, const omip_real r[3], omip_real *F, omip_real *lhat_dot)
+ * derived expressions, with the parameter constants k[] of omip_init). */
+static void plane_law(const omip_params *p, const omip_real *k, omip_real angle,
+                      omip_real rate, omip_real lhat, const omip_real r[3], omip_real *F,
+                      omip_real *lhat_dot)
 {
     omip_real sin0, cos0;
     OMIP_SINCOS(angle, &sin0, &cos0);
-    const omip_real t0 = params->M + params->m*(sin0*sin0);
-    const omip_real phi = -(rate*rate)*cos0*params->m*sin0/t0;
+    const omip_real t0 = p->M + p->m*(sin0*sin0);
+    const omip_real phi = -(rate*rate)*cos0*p->m*sin0/t0;
     const omip_real x_e = angle - r[0];
-    const omip_real e_b = params->K1*x_e + rate - r[1];
-    const omip_real B = -r[2] + e_b*(params->K1 + params->K2) + phi - x_e*((params->K1*params->K1) + OMIP_R(-1.0));
-    *F = (B*lhat*t0 + params->g*sin0*(params->M + params->m))/cos0;
-    *lhat_dot = B*e_b*params->lambda;
+    const omip_real e_b = p->K1*x_e + rate - r[1];
+    const omip_real B = -r[2] + e_b*k[0] + k[1]*x_e + phi;
+    *F = (B*lhat*t0 + k[2]*sin0)/cos0;
+    *lhat_dot = B*e_b*p->lambda;
 }
 
-int omip_control_step(const omip_params *params, const omip_state *state,
-                      const omip_reference *reference, omip_real dt, omip_command *cmd)
+/* The heading moment (hold psi_r), the world-frame force turned into the body frame, and
+ * the wheel forces of the allocation (omip_yaw_control, omip_world_to_body,
+ * omip_wheel_forces: the same expressions, with k[]). */
+static void heading_wheels(const omip_real *k, const omip_real F[2], omip_real psi,
+                           omip_real psidot, omip_real psi_r, omip_real *N_z_out,
+                           omip_real F_w[OMIP_N_WHEELS])
 {
-    omip_real F[2], wrench[3], heading[2], yaw_p[3];
+    omip_real sin0, cos0;
+    OMIP_SINCOS(psi, &sin0, &cos0);
+    const omip_real N_z = -k[3]*psi + k[3]*psi_r + k[4]*psidot;
+    const omip_real F_b0 = F[0]*cos0 + F[1]*sin0;
+    const omip_real t1 = ((OMIP_R(1.0)/OMIP_R(3.0)))*F_b0 + N_z*k[5];
+    const omip_real F_b1 = -F[0]*sin0 + F[1]*cos0;
+    const omip_real t0 = F_b1*k[6];
+    *N_z_out = N_z;
+    F_w[0] = -(OMIP_R(2.0)/OMIP_R(3.0))*F_b0 + N_z*k[5];
+    F_w[1] = t0 + t1;
+    F_w[2] = -t0 + t1;
+}
+
+int omip_step(const omip_controller *ctl, const omip_state *state,
+              const omip_reference *reference, omip_real dt, omip_command *cmd)
+{
+    const omip_params *params;
+    omip_real F[2], N_z;
     omip_real lx, ly, rate_x, rate_y, worst;
     int i, status = OMIP_OK;
 
-    if (params == 0 || state == 0 || reference == 0 || cmd == 0) {
+    if (ctl == 0 || state == 0 || reference == 0 || cmd == 0) {
         return OMIP_FAULT_NULL;
     }
-    if (!params_ok(params)) {
+    params = &ctl->p;
+    if (ctl->ready != OMIP_READY) {
         safe_command(params, state, 0, cmd);
         return OMIP_FAULT_PARAMS;
     }
@@ -122,21 +199,15 @@ int omip_control_step(const omip_params *params, const omip_state *state,
     }
     lx = clamp(state->lhat_x, params->l_min, params->l_max);
     ly = clamp(state->lhat_y, params->l_min, params->l_max);
-    plane_law(params, state->alpha, state->alphadot, lx, reference->alpha_r, &F[0], &rate_x);
-    plane_law(params, state->beta, state->betadot, ly, reference->beta_r, &F[1], &rate_y);
-    /* the heading: hold psi_r, and turn the world-frame force into the body frame */
-    heading[0] = state->psi;
-    heading[1] = state->psidot;
-    yaw_p[0] = params->I_z;
-    yaw_p[1] = params->yaw_wn;
-    yaw_p[2] = params->yaw_zeta;
-    wrench[2] = omip_yaw_control(heading, reference->psi_r, yaw_p);
-    omip_world_to_body(F, state->psi, wrench);
-    omip_wheel_forces(wrench, params->L, cmd->F_w);
+    plane_law(params, ctl->k, state->alpha, state->alphadot, lx, reference->alpha_r, &F[0],
+              &rate_x);
+    plane_law(params, ctl->k, state->beta, state->betadot, ly, reference->beta_r, &F[1],
+              &rate_y);
+    heading_wheels(ctl->k, F, state->psi, state->psidot, reference->psi_r, &N_z, cmd->F_w);
 
     /* every result, by its bits: a NaN (inf - inf) compares false and would slip past a
      * maximum, so each one is tested */
-    if (!omip_finite(F[0]) || !omip_finite(F[1]) || !omip_finite(wrench[2])
+    if (!omip_finite(F[0]) || !omip_finite(F[1]) || !omip_finite(N_z)
         || !finite_n(cmd->F_w, OMIP_N_WHEELS) || !omip_finite(rate_x)
         || !omip_finite(rate_y)) {
         safe_command(params, state, 1, cmd);
@@ -147,18 +218,18 @@ int omip_control_step(const omip_params *params, const omip_state *state,
         worst = OMIP_FABS(cmd->F_w[i]) > worst ? OMIP_FABS(cmd->F_w[i]) : worst;
     }
     if (worst > params->force_max) { /* scale the force and moment: direction kept */
-        const omip_real k = params->force_max / worst;
-        F[0] *= k;
-        F[1] *= k;
-        wrench[2] *= k;
-        for (i = 0; i < OMIP_N_WHEELS; ++i) { /* the bound holds exactly, whatever k's rounding */
-            cmd->F_w[i] = clamp(cmd->F_w[i] * k, -params->force_max, params->force_max);
+        const omip_real s = params->force_max / worst;
+        F[0] *= s;
+        F[1] *= s;
+        N_z *= s;
+        for (i = 0; i < OMIP_N_WHEELS; ++i) { /* the bound holds exactly, whatever s's rounding */
+            cmd->F_w[i] = clamp(cmd->F_w[i] * s, -params->force_max, params->force_max);
         }
         status |= OMIP_FAULT_SATURATED;
     }
     cmd->F_x = F[0];
     cmd->F_y = F[1];
-    cmd->N_z = wrench[2];
+    cmd->N_z = N_z;
     cmd->lhat_x = clamp(lx + dt * rate_x, params->l_min, params->l_max);
     cmd->lhat_y = clamp(ly + dt * rate_y, params->l_min, params->l_max);
     if (!omip_finite(cmd->lhat_x) || !omip_finite(cmd->lhat_y)) {
@@ -168,40 +239,81 @@ int omip_control_step(const omip_params *params, const omip_state *state,
     return status;
 }
 
-int omip_motor_duty(const omip_params *params, const omip_motion *motion,
-                    const omip_real F_w[OMIP_N_WHEELS], omip_real duty[OMIP_N_WHEELS])
+int omip_control_step(const omip_params *params, const omip_state *state,
+                      const omip_reference *reference, omip_real dt, omip_command *cmd)
 {
-    omip_real p[7], v[2], saturated;
-    int i;
+    omip_controller ctl;
+    if (params == 0 || state == 0 || reference == 0 || cmd == 0) {
+        return OMIP_FAULT_NULL;
+    }
+    if (omip_init(params, &ctl) != OMIP_OK) {
+        safe_command(params, state, 0, cmd);
+        return OMIP_FAULT_PARAMS;
+    }
+    return omip_step(&ctl, state, reference, dt, cmd);
+}
 
-    if (params == 0 || motion == 0 || F_w == 0 || duty == 0) {
+int omip_duty(const omip_controller *ctl, const omip_motion *motion,
+              const omip_real F_w[OMIP_N_WHEELS], omip_real duty[OMIP_N_WHEELS])
+{
+    const omip_real *k;
+    int i, status = OMIP_OK;
+
+    if (ctl == 0 || motion == 0 || F_w == 0 || duty == 0) {
         return OMIP_FAULT_NULL;
     }
     for (i = 0; i < OMIP_N_WHEELS; ++i) {
         duty[i] = OMIP_R(0.0);
     }
-    if (!params_ok(params)) {
+    if (ctl->ready != OMIP_READY) {
         return OMIP_FAULT_PARAMS;
     }
     if (!omip_finite(motion->xdot) || !omip_finite(motion->ydot) || !omip_finite(motion->psi)
         || !omip_finite(motion->psidot) || !finite_n(F_w, OMIP_N_WHEELS)) {
         return OMIP_FAULT_NONFINITE;
     }
-    p[0] = params->L;
-    p[1] = params->r_w;
-    p[2] = params->N_g;
-    p[3] = params->eta;
-    p[4] = params->K_t;
-    p[5] = params->R_a;
-    p[6] = params->V_s;
-    v[0] = motion->xdot;
-    v[1] = motion->ydot;
-    omip_motor_command(F_w, v, motion->psi, motion->psidot, p, duty, &saturated);
+    k = ctl->k;
+    {
+        omip_real sin0, cos0;
+        OMIP_SINCOS(motion->psi, &sin0, &cos0);
+        const omip_real t0 = k[7]*motion->psidot;
+        const omip_real t1 = cos0*motion->xdot;
+        const omip_real t2 = sin0*motion->ydot;
+        const omip_real t3 = cos0*k[11]*motion->ydot;
+        const omip_real t4 = k[11]*sin0*motion->xdot;
+        const omip_real t5 = k[10]*t1 + k[10]*t2 + t0;
+        duty[0] = F_w[0]*k[9] + k[8]*t1 + k[8]*t2 + t0;
+        duty[1] = F_w[1]*k[9] + t3 - t4 + t5;
+        duty[2] = F_w[2]*k[9] - t3 + t4 + t5;
+    }
     if (!finite_n(duty, OMIP_N_WHEELS)) {
         for (i = 0; i < OMIP_N_WHEELS; ++i) {
             duty[i] = OMIP_R(0.0);
         }
         return OMIP_FAULT_NONFINITE;
     }
-    return saturated > OMIP_R(0.0) ? OMIP_FAULT_SATURATED : OMIP_OK;
+    for (i = 0; i < OMIP_N_WHEELS; ++i) { /* the supply voltage bounds every duty cycle */
+        if (duty[i] > OMIP_R(1.0) || duty[i] < OMIP_R(-1.0)) {
+            duty[i] = duty[i] > OMIP_R(0.0) ? OMIP_R(1.0) : OMIP_R(-1.0);
+            status = OMIP_FAULT_SATURATED;
+        }
+    }
+    return status;
+}
+
+int omip_motor_duty(const omip_params *params, const omip_motion *motion,
+                    const omip_real F_w[OMIP_N_WHEELS], omip_real duty[OMIP_N_WHEELS])
+{
+    omip_controller ctl;
+    int i;
+    if (params == 0 || motion == 0 || F_w == 0 || duty == 0) {
+        return OMIP_FAULT_NULL;
+    }
+    if (omip_init(params, &ctl) != OMIP_OK) {
+        for (i = 0; i < OMIP_N_WHEELS; ++i) {
+            duty[i] = OMIP_R(0.0);
+        }
+        return OMIP_FAULT_PARAMS;
+    }
+    return omip_duty(&ctl, motion, F_w, duty);
 }

@@ -52,9 +52,10 @@ def test_make_check_fails_on_a_wrong_controller(cdir):
         pytest.skip("make is not installed")
     src = cdir / "omip_controller.c"
     text = src.read_text()
-    src.write_text(text.replace("wrench[2] *= k;", "wrench[2] *= k * OMIP_R(1.01);"))
+    src.write_text(text.replace("N_z *= s;", "N_z *= s * OMIP_R(1.01);"))
     assert _make(cdir, "check").returncode != 0  # a saturated row's moment is off by 1 %
-    src.write_text(text.replace("heading[1] = state->psidot;", "heading[1] = OMIP_R(0.0);"))
+    src.write_text(text.replace("state->psi, state->psidot, reference->psi_r",
+                                "state->psi, OMIP_R(0.0), reference->psi_r"))
     res = _make(cdir, "clean", "check")
     assert res.returncode != 0
     assert "control_step" in res.stdout

@@ -1,8 +1,9 @@
 """The generated C's own sin and cos (``derive/codegen/trig_kernel.py``) against 50-digit mpmath.
 
-Both precisions evaluate sin and cos of |x| <= pi/2 by one polynomial; elsewhere they call
-libm. Bound: 3 ulp of the correctly rounded value in the build's precision (observed: about
-2.1 in both), including next to cos's zero at pi/2 and for subnormal arguments.
+Both precisions reduce |x| <= 8192 to |r| <= pi/4 and evaluate two polynomials there; beyond
+they call libm. Bound: 3 ulp of the correctly rounded value in the build's precision, on the
+tilt envelope, around the multiples of pi/2 (next to the zeros of sin and cos), across the
+reduced range and for subnormal arguments.
 """
 
 from __future__ import annotations
@@ -59,15 +60,19 @@ def trig(request, root, tmp_path_factory):
         f.restype, f.argtypes = ctype, [ctype]
     lib.k_sincos.restype = None
     lib.k_sincos.argtypes = [ctype, ctypes.POINTER(ctype), ctypes.POINTER(ctype)]
-    return lib, dtype, trig_kernel.half_pi_split(precision)[0]
+    return lib, dtype, trig_kernel.REDUCE_MAX
 
 
 def _points(dtype, hi) -> np.ndarray:
     rng = np.random.default_rng(7)
-    below = hi - np.geomspace(float(np.finfo(dtype).eps), 0.5, 300)
     tiny = np.geomspace(float(np.finfo(dtype).smallest_subnormal), 1e-3, 300)
-    x = np.concatenate([rng.uniform(-hi, hi, 6000), tiny, -tiny, below, -below,
-                        [0.0, -0.0, hi, -hi, np.pi / 4, np.nextafter(np.pi / 4, 0)]])
+    step = np.geomspace(1e-4, 0.3, 12)
+    near = np.arange(-60, 61)[:, None] * (np.pi / 2) + np.concatenate([step, -step])[None, :]
+    q = np.pi / 4
+    x = np.concatenate([rng.uniform(-1.5, 1.5, 3000), rng.uniform(-10, 10, 2000),
+                        rng.uniform(-hi, hi, 1000), tiny, -tiny, near.ravel(),
+                        [0.0, -0.0, hi, -hi, q, np.nextafter(q, 0), np.nextafter(q, 1),
+                         np.pi / 2, -np.pi / 2, 1.5, -1.5]])
     return x.astype(dtype)
 
 
@@ -87,10 +92,10 @@ def test_kernel_within_3_ulp_on_the_domain(trig, name, exact):
     assert worst <= ULP_BOUND, worst
 
 
-@pytest.mark.parametrize("x", [2.0, -3.5, 100.0, 1e30, np.inf, -np.inf, np.nan])
+@pytest.mark.parametrize("x", [8200.0, -1e4, 1e30, np.inf, -np.inf, np.nan])
 def test_outside_the_domain_it_is_libm(trig, x):
     lib, dtype, hi = trig
-    for v in (x, np.nextafter(dtype(hi), dtype(4)), -np.nextafter(dtype(hi), dtype(4))):
+    for v in (x, np.nextafter(dtype(hi), dtype(1e5)), -np.nextafter(dtype(hi), dtype(1e5))):
         for name in ("sin", "cos"):
             got = getattr(lib, f"k_{name}")(float(v))
             want = getattr(lib, f"libm_{name}")(float(v))
@@ -98,23 +103,30 @@ def test_outside_the_domain_it_is_libm(trig, x):
 
 
 def test_odd_and_even_exactly(trig):
-    lib, dtype, hi = trig
-    x = np.random.default_rng(8).uniform(0, hi, 2000).astype(dtype)
+    lib, dtype, _ = trig
+    x = np.concatenate([np.random.default_rng(8).uniform(0, 10, 2000), [np.pi / 4, 3.0, 100.0]])
+    x = x.astype(dtype)
     assert all(lib.k_sin(float(-v)) == -lib.k_sin(float(v)) for v in x)
     assert all(lib.k_cos(float(-v)) == lib.k_cos(float(v)) for v in x)
 
 
 @pytest.mark.parametrize(("precision", "dtype"), [("double", np.float64), ("single", np.float32)])
 def test_fit_and_split_are_below_an_ulp(precision, dtype):
-    coef, err = trig_kernel.coefficients(precision)
-    assert len(coef) == trig_kernel.PRECISIONS[precision][1] + 1
-    assert err < 0.1 * float(np.finfo(dtype).eps)  # the fit's own error in sin
-    assert all(float(dtype(c)) == c for c in coef)  # representable: the C literals are exact
-    hi, lo = trig_kernel.half_pi_split(precision)
+    s, c, err = trig_kernel.coefficients(precision)
+    _, ds, dc, bits = trig_kernel.PRECISIONS[precision]
+    assert (len(s), len(c)) == (ds + 1, dc + 1)
+    assert err < 0.1 * float(np.finfo(dtype).eps)  # the fits' own error in sin and cos
+    assert all(float(dtype(v)) == v for v in (*s, *c))  # representable: the C literals are exact
+    p1, p2, p3 = trig_kernel.half_pi_split(precision)
     with mpmath.workdps(50):
-        rest = mpmath.pi / 2 - mpmath.mpf(hi)
-        assert abs(mpmath.mpf(lo) - rest) <= float(np.spacing(dtype(abs(lo)))) / 2
-    assert abs(lo) < float(np.spacing(dtype(hi)))
+        rest = mpmath.pi / 2 - mpmath.mpf(p1) - mpmath.mpf(p2)
+        assert abs(mpmath.mpf(p3) - rest) <= float(np.spacing(dtype(abs(p3)))) / 2
+    # k P1 and k P2 are exact for every k of the reduced range
+    k_max = int(trig_kernel.REDUCE_MAX * 2 / np.pi) + 1
+    for part in (p1, p2):
+        m, e = np.frexp(part)
+        assert float(np.ldexp(np.round(np.ldexp(m, bits)), e - bits)) == part
+        assert bits + k_max.bit_length() <= np.finfo(dtype).nmant + 1
 
 
 def test_sincos_is_sin_and_cos(trig):
@@ -123,7 +135,7 @@ def test_sincos_is_sin_and_cos(trig):
     lib, dtype, hi = trig
     ctype = PRECISIONS["single" if dtype is np.float32 else "double"][1]
     s, c = ctype(), ctype()
-    x = np.concatenate([np.random.default_rng(9).uniform(-hi, hi, 1000), _points(dtype, hi)[-6:],
+    x = np.concatenate([np.random.default_rng(9).uniform(-20, 20, 1000), _points(dtype, hi)[-11:],
                         [2.0, -7.0, 1e30]]).astype(dtype)
     for v in x:
         lib.k_sincos(float(v), ctypes.byref(s), ctypes.byref(c))

@@ -1,9 +1,11 @@
-"""The generated controller on a simulated microcontroller: the golden vectors of
-``omip_control_step`` on the ATmega328P (8-bit, no FPU) in simavr, cycle-accurate.
+"""The generated controller on simulated microcontrollers: the golden vectors of ``omip_step``
+and of the motor command (``omip_duty``) on the ATmega328P (8-bit, no FPU; simavr,
+cycle-accurate) and on a Cortex-M4F (single-precision FPU; QEMU).
 
-The toolchain (Debian's gcc-avr, avr-libc, simavr) is installed by ``python3 dev.py test``
-when it is missing and it can (root and apt-get); otherwise these tests are skipped with a
-line saying what is missing.
+The toolchains (Debian's gcc-avr, avr-libc, simavr, gcc-arm-none-eabi, libnewlib-arm-none-eabi,
+qemu-system-arm) are installed by ``python3 dev.py test`` when they are missing and it can
+(root and apt-get); otherwise a target's tests are skipped with one line saying what is
+missing.
 """
 
 from __future__ import annotations
@@ -11,37 +13,80 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tests.targets import avr
+from derive.codegen import c_library
+from derive.codegen import casadi_functions as CF
+from derive.model import robot as R
+from derive.model import symbols as S
+from tests.targets import avr, cortex_m4, harness
 
 pytestmark = pytest.mark.slow
 
-if avr.missing():  # one line in the summary for the whole module
-    pytest.skip(f"{', '.join(avr.missing())} not installed: the ATmega328P tests did not run "
-                "(python3 dev.py test installs gcc-avr, avr-libc and simavr as root)",
-                allow_module_level=True)
+TARGETS = {"atmega328p": avr, "cortex-m4f": cortex_m4}
 
 
-@pytest.fixture(scope="module")
-def avr_run(root, tmp_path_factory):
+@pytest.fixture(scope="module", params=list(TARGETS))
+def target_run(request, root, tmp_path_factory):
+    """``(target module, generated/c, the harness's calls)`` per target."""
+    target = TARGETS[request.param]
+    gone = target.missing()
+    if gone:
+        pytest.skip(f"{', '.join(gone)} not installed: the {target.NAME} tests did not run "
+                    "(python3 dev.py test installs them as root)")
     cdir = root / "generated" / "c"
-    elf = avr.build(cdir, tmp_path_factory.mktemp("avr"))
-    return cdir, avr.parse(avr.run(elf))
+    return target, cdir, target.run(target.build(cdir, tmp_path_factory.mktemp(request.param)))
 
 
-def test_the_golden_vectors_pass_on_the_atmega328p(avr_run):
-    cdir, rows = avr_run
-    columns, golden = avr.golden_rows(cdir)
-    n_in = columns.index("status")
-    assert len(rows) == len(golden) > 0
-    for (status, _, outs), row in zip(rows, golden, strict=True):
-        want = np.array([float(v) for v in row[n_in:]])
+def _want(row: list[str], first: int) -> np.ndarray:
+    return np.array([float(v) for v in row[first:]])
+
+
+def test_the_harness_ran_to_its_end(target_run):
+    _, _, calls = target_run
+    assert calls.ended
+    assert calls.init[0] == 0  # omip_init accepts the robot's defaults
+
+
+def test_the_golden_vectors_of_the_step_pass_on_target(target_run):
+    _, cdir, calls = target_run
+    _, golden = harness.table(cdir, harness.CONTROL_TABLE)
+    n_in = harness.control_inputs(cdir)
+    assert len(calls.steps) == len(golden) > 0
+    for (status, _, _, outs), row in zip(calls.steps, golden, strict=True):
+        want = _want(row, n_in)
         assert status == int(want[0])
         scale = max(1.0, float(np.max(np.abs(want[1:]))))
         # single precision through the longest expressions: the error model of make check
         np.testing.assert_allclose(outs, want[1:], rtol=0, atol=2e-3 * scale)
 
 
-def test_cycles_are_counted(avr_run):
-    _, rows = avr_run
-    cycles = [c for _, c, _ in rows]
-    assert all(1000 < c < 10_000_000 for c in cycles)
+def test_the_golden_vectors_of_the_motor_command_pass_on_target(target_run):
+    _, cdir, calls = target_run
+    columns, golden = harness.table(cdir, harness.MOTOR_TABLE)
+    n_in = harness.motor_inputs(cdir)
+    # the harness runs omip_duty on the robot's defaults: the table must have been made with them
+    defaults = c_library.defaults(R.paper())
+    p_cols = [c for c in columns[:n_in] if c.startswith("p[")]
+    fields = [S.describe(sym).name for sym in CF.MOTOR_P]
+    assert len(p_cols) == len(fields)
+    assert len(calls.duties) == len(golden) > 0
+    for (status, _, _, duty), row in zip(calls.duties, golden, strict=True):
+        p = [float(row[columns.index(c)]) for c in p_cols]
+        assert p == pytest.approx([defaults[f] for f in fields], rel=1e-12)
+        want = _want(row, n_in)
+        n = len(duty)
+        np.testing.assert_allclose(duty, want[:n], rtol=0, atol=1e-4)
+        assert status == (4 if want[n] > 0 else 0)  # OMIP_FAULT_SATURATED when clipped
+
+
+def test_the_stack_is_measured(target_run):
+    _, _, calls = target_run
+    stacks = [s for _, _, s, _ in calls.steps + calls.duties]
+    assert all(16 < s < 1024 for s in stacks)
+
+
+@pytest.mark.parametrize("target_run", ["atmega328p"], indirect=True)  # QEMU counts none
+def test_cycles_are_counted_on_the_atmega328p(target_run):
+    _, _, calls = target_run
+    assert calls.init[1] > 1000
+    cycles = [c for _, c, _, _ in calls.steps + calls.duties]
+    assert all(1000 < c < 1_000_000 for c in cycles)

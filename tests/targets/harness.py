@@ -1,0 +1,282 @@
+"""The on-target golden harness, common to every microcontroller target.
+
+Not generated: test tooling. :func:`source` writes one C program for a target: the golden rows
+of ``omip_control_step`` (``golden/control_step.csv``) and of the motor command
+(``golden/motor_command.csv``) as tables in flash; it calls ``omip_init`` once on the robot's
+defaults, then ``omip_step`` on every control row and ``omip_duty`` on every motor row, and
+prints one line per call with the status, the cycles the call took (0 where the target has
+no cycle counter), the deepest stack the call used (painting: the free RAM below the stack is
+filled with a pattern before the call, and the lowest overwritten byte found after it) and
+each output's IEEE-754 bits in hex::
+
+    I <status> <cycles> <stack> <sizeof(omip_controller)>      omip_init
+    R <status> <cycles> <stack> F_x F_y N_z F_w... lhat_x lhat_y
+    D <status> <cycles> <stack> duty...
+    E
+
+A target supplies a prelude (:attr:`Target.prelude`) that defines ``FLASH`` (the attribute
+that puts a table in flash), ``READ_ROW(dst, src, size)``, ``put(char)``, ``TARGET_INIT()``,
+``CYCLES_START()``, ``CYCLES_STOP()`` (a ``uint32_t``), ``STACK_NOW()`` (the stack pointer),
+``RAM_FLOOR`` (the lowest free RAM address), ``PAINT_WINDOW`` and ``TARGET_DONE()``.
+:func:`parse` reads the lines back. Built with ``-DOMIP_HARNESS_STUB`` the program calls no
+controller, so the difference of the two builds' sizes is the controller's flash and static
+RAM (with the floating-point and libm routines it pulls in).
+"""
+
+from __future__ import annotations
+
+import re
+import shutil
+import struct
+import subprocess
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+CONTROL_TABLE = "control_step.csv"
+MOTOR_TABLE = "motor_command.csv"
+
+
+def table(cdir: Path, name: str) -> tuple[list[str], list[list[str]]]:
+    """The columns and rows of the golden table ``name`` in ``cdir/golden``."""
+    lines = (cdir / "golden" / name).read_text().splitlines()
+    return lines[1].split(","), [r.split(",") for r in lines[2:]]
+
+
+def control_inputs(cdir: Path) -> int:
+    """How many leading columns of the control table are inputs (up to ``status``)."""
+    return table(cdir, CONTROL_TABLE)[0].index("status")
+
+
+def motor_inputs(cdir: Path) -> int:
+    """How many leading columns of the motor table are inputs (up to ``duty[0]``)."""
+    return table(cdir, MOTOR_TABLE)[0].index("duty[0]")
+
+
+_STATE = ("alpha", "alphadot", "beta", "betadot", "lhat_x", "lhat_y", "psi", "psidot")
+
+
+def _control_assign(column: str, i: int) -> str:
+    """The C statement that puts input column ``column`` (read into ``x[i]``) in place."""
+    if column in _STATE:
+        return f"s.{column} = x[{i}];"
+    if column == "psi_r" or re.fullmatch(r"(alpha|beta)_r\[\d\]", column):
+        return f"ref.{column} = x[{i}];"
+    if column == "dt":
+        return f"dt = x[{i}];"
+    raise ValueError(f"control_step.csv: no C field for input column {column!r}")
+
+
+def _motor_assign(column: str, i: int) -> str:
+    if column.startswith("F_w["):
+        return f"F_w{column[3:]} = y[{i}];"
+    motion = {"v[0]": "xdot", "v[1]": "ydot", "psi": "psi", "psidot": "psidot"}
+    if column in motion:
+        return f"m.{motion[column]} = y[{i}];"
+    if column.startswith("p["):
+        return ""  # the robot's defaults: the host side checks the table was made with them
+    raise ValueError(f"motor_command.csv: no C field for input column {column!r}")
+
+
+def _rows(rows: list[list[str]], n: int) -> str:
+    return ",\n".join("    {" + ", ".join(f"{float(v)!r}f" for v in r[:n]) + "}" for r in rows)
+
+
+def source(cdir: Path, prelude: str) -> str:
+    """The harness's C source for the golden tables in ``cdir``, after a target's prelude."""
+    ccols, crows = table(cdir, CONTROL_TABLE)
+    mcols, mrows = table(cdir, MOTOR_TABLE)
+    nc, nm = control_inputs(cdir), motor_inputs(cdir)
+    cset = "\n".join(f"        {_control_assign(c, i)}" for i, c in enumerate(ccols[:nc]))
+    mset = "\n".join(f"        {a}" for a in (_motor_assign(c, i) for i, c in
+                                              enumerate(mcols[:nm])) if a)
+    return f"""/* on-target golden harness (written by tests/targets/harness.py) */
+#include <stdint.h>
+#include <string.h>
+#include "omip.h"
+#ifdef OMIP_HARNESS_STUB /* the harness alone: the controller's size by difference */
+#define omip_init(p, c) ((void)(p), memset((c), 0, sizeof *(c)), 0)
+#define omip_step(c, s, r, t, o) \\
+    ((void)(c), (void)(s), (void)(r), (void)(t), memset((o), 0, sizeof *(o)), 0)
+#define omip_duty(c, m, f, d) \\
+    ((void)(c), (void)(m), (void)(f), memset((d), 0, sizeof(float) * OMIP_N_WHEELS), 0)
+#endif
+{prelude}
+#define N_CONTROL {len(crows)}
+#define N_CONTROL_IN {nc}
+#define N_MOTOR {len(mrows)}
+#define N_MOTOR_IN {nm}
+static const float CONTROL[N_CONTROL][N_CONTROL_IN] FLASH = {{
+{_rows(crows, nc)}
+}};
+static const float MOTOR[N_MOTOR][N_MOTOR_IN] FLASH = {{
+{_rows(mrows, nm)}
+}};
+
+#define PATTERN 0xA5u
+
+/* Fill the free RAM below the caller's stack (down to RAM_FLOOR, at most PAINT_WINDOW bytes)
+ * with the pattern; inlined, so that it has no frame of its own. */
+#define PAINT(top) do {{ \\
+        uint8_t *q_ = (uint8_t *)((top) - PAINT_WINDOW > RAM_FLOOR ? (top) - PAINT_WINDOW \\
+                                                                   : RAM_FLOOR); \\
+        while ((uintptr_t)q_ < (top) - 8u) {{ \\
+            *q_++ = PATTERN; \\
+        }} \\
+    }} while (0)
+
+/* The bytes a call used below ``top``: from the lowest byte no longer the pattern. */
+static uint32_t used(uintptr_t top)
+{{
+    const uint8_t *q = (const uint8_t *)(top - PAINT_WINDOW > RAM_FLOOR ? top - PAINT_WINDOW
+                                                                        : RAM_FLOOR);
+    while (*q == PATTERN && (uintptr_t)q < top) {{
+        ++q;
+    }}
+    return (uint32_t)(top - (uintptr_t)q);
+}}
+
+static void hex32(uint32_t v)
+{{
+    int k;
+    put(' ');
+    for (k = 7; k >= 0; --k) {{
+        const uint8_t d = (uint8_t)((v >> (4 * k)) & 0xFu);
+        put((char)(d < 10 ? '0' + d : 'a' + d - 10));
+    }}
+}}
+
+static void bits(float f)
+{{
+    uint32_t v;
+    memcpy(&v, &f, sizeof v);
+    hex32(v);
+}}
+
+static void head(char tag, int status, uint32_t cycles, uint32_t stack)
+{{
+    put(tag);
+    hex32((uint32_t)status);
+    hex32(cycles);
+    hex32(stack);
+}}
+
+int main(void)
+{{
+    static omip_controller ctl; /* static: the firmware's RAM, counted apart from the stack */
+    const omip_params p = OMIP_ROBOT_DEFAULTS;
+    float x[N_CONTROL_IN], y[N_MOTOR_IN];
+    uintptr_t top;
+    uint32_t cycles;
+    int r, k, status;
+    TARGET_INIT();
+    top = STACK_NOW();
+    PAINT(top);
+    CYCLES_START();
+    status = omip_init(&p, &ctl);
+    cycles = CYCLES_STOP();
+    head('I', status, cycles, used(top));
+    hex32((uint32_t)sizeof ctl);
+    put('\\n');
+    for (r = 0; r < N_CONTROL; ++r) {{
+        omip_state s;
+        omip_reference ref;
+        omip_command c;
+        float dt = 0.0f;
+        READ_ROW(x, CONTROL[r], sizeof x);
+{cset}
+        PAINT(top);
+        CYCLES_START();
+        status = omip_step(&ctl, &s, &ref, dt, &c);
+        cycles = CYCLES_STOP();
+        head('R', status, cycles, used(top));
+        bits(c.F_x); bits(c.F_y); bits(c.N_z);
+        for (k = 0; k < OMIP_N_WHEELS; ++k) {{
+            bits(c.F_w[k]);
+        }}
+        bits(c.lhat_x); bits(c.lhat_y);
+        put('\\n');
+    }}
+    for (r = 0; r < N_MOTOR; ++r) {{
+        omip_motion m;
+        float F_w[OMIP_N_WHEELS], duty[OMIP_N_WHEELS];
+        READ_ROW(y, MOTOR[r], sizeof y);
+{mset}
+        PAINT(top);
+        CYCLES_START();
+        status = omip_duty(&ctl, &m, F_w, duty);
+        cycles = CYCLES_STOP();
+        head('D', status, cycles, used(top));
+        for (k = 0; k < OMIP_N_WHEELS; ++k) {{
+            bits(duty[k]);
+        }}
+        put('\\n');
+    }}
+    put('E');
+    put('\\n');
+    TARGET_DONE();
+    return 0;
+}}
+"""
+
+
+@dataclass
+class Calls:
+    """What the harness printed: one ``(status, cycles, stack, outputs)`` per call."""
+
+    init: tuple[int, int, int] = (0, 0, 0)
+    controller_bytes: int = 0
+    steps: list[tuple[int, int, int, list[float]]] = field(default_factory=list)
+    duties: list[tuple[int, int, int, list[float]]] = field(default_factory=list)
+    ended: bool = False
+
+
+def parse(text: str) -> Calls:
+    """The calls in a harness's output (``simavr`` ends each UART line with a dot)."""
+    out = Calls()
+    for raw in text.splitlines():
+        line = raw.strip().rstrip(".")
+        tag, _, rest = line.partition(" ")
+        if line == "E":
+            out.ended = True
+        if tag not in ("I", "R", "D"):
+            continue
+        words = rest.split()
+        status, cycles, stack = (int(w, 16) for w in words[:3])
+        values = [struct.unpack("<f", bytes.fromhex(w)[::-1])[0] for w in words[3:]]
+        if tag == "I":
+            out.init = (status, cycles, stack)
+            out.controller_bytes = int(words[3], 16)
+        else:
+            (out.steps if tag == "R" else out.duties).append((status, cycles, stack, values))
+    return out
+
+
+def size(tool: str, elf: Path) -> tuple[int, int, int]:
+    """``(text, data, bss)`` of ``elf`` in bytes, by a binutils ``size`` (``tool``)."""
+    out = subprocess.run([tool, str(elf)], capture_output=True, text=True, check=True)
+    text, data, bss = (int(v) for v in out.stdout.splitlines()[1].split()[:3])
+    return text, data, bss
+
+
+def missing(tools: Sequence[str]) -> list[str]:
+    """The ``tools`` that are not installed."""
+    return [t for t in tools if shutil.which(t) is None]
+
+
+def build(cc: str, flags: Sequence[str], prelude: str, cdir: Path, out: Path, stub: bool,
+          link: Sequence[str] = ()) -> Path:
+    """Compile the harness with a target's prelude and the controller by ``cc`` (with
+    ``stub``, the harness alone); returns the ELF file.
+
+    Raises ``subprocess.CalledProcessError`` with the compiler's output.
+    """
+    out.mkdir(parents=True, exist_ok=True)
+    src = out / "harness.c"
+    src.write_text(source(cdir, prelude))
+    elf = out / ("stub.elf" if stub else "harness.elf")
+    sources = [str(src), str(cdir / "omip_model.c"), str(cdir / "omip_controller.c")]
+    stub_flag = ["-DOMIP_HARNESS_STUB"] if stub else []
+    subprocess.run([cc, *flags, *stub_flag, *link, "-I", str(cdir), "-o", str(elf), *sources,
+                    "-lm"], check=True, capture_output=True, text=True)
+    return elf
