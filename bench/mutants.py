@@ -43,7 +43,8 @@ VERDICTS = (D + "verify/test_verdicts_wrong_equations.py", D + "verify/test_pape
 CODEGEN = (D + "codegen/test_casadi_functions.py", D + "control/test_closed_loop.py",
            D + "codegen/test_c_library.py", D + "codegen/test_c_hardening.py",
            D + "codegen/test_c_trig.py", D + "codegen/test_equivalence.py",
-           D + "codegen/test_c_firmware.py", D + "codegen/test_firmware_equivalence.py")
+           D + "codegen/test_c_firmware.py", D + "codegen/test_firmware_equivalence.py",
+           D + "codegen/test_controller_c.py")
 RUNTIME = tuple(f"tests/omip/test_{name}.py" for name in (
     "loop", "simulation", "driver", "metrics", "claims", "cli", "cli_inputs", "experiment",
     "iosys", "params", "heading"))
@@ -53,6 +54,7 @@ FIRMWARE = (D + "codegen/test_firmware_equivalence.py", D + "codegen/test_c_firm
 JIT = ("tests/omip/test_jit.py",)
 ROBUST = ("tests/omip/test_robustness.py",)
 STUDY = ("tests/omip/test_comparison.py", "tests/omip/test_designs.py")
+SWEEP = ("tests/omip/test_sweeps.py", "tests/omip/test_robustness.py")
 
 
 @dataclass(frozen=True)
@@ -237,6 +239,15 @@ MUTANTS: tuple[Mutant, ...] = (
     M("yaw-moment-dropped", "omip/loop.py",
       'fw = artifacts.function("wheel_forces")(ca.vertcat(body, nz), L)',
       'fw = artifacts.function("wheel_forces")(ca.vertcat(body, 0), L)', RUNTIME),
+    M("sweep-chunk-unchecked", "omip/sweeps.py",
+      'return cols if np.array_equal(cols["run"], np.arange(a, b)) else None', "return cols",
+      SWEEP),
+    M("sweep-columns-unchecked", "omip/sweeps.py",
+      "    if table.column_names != list(COLUMNS):", "    if False:", SWEEP),
+    M("sweep-grid-order", "omip/sweeps.py", "x, y = xs[k // len(ys)], ys[k % len(ys)]",
+      "x, y = xs[k % len(xs)], ys[k // len(xs)]", SWEEP),
+    M("mc-chunk-noise-offset", "omip/robustness.py", "            j = k - a - lo",
+      "            j = k - a", SWEEP),
     M("c-heading-sign", "derive/codegen/templates/omip_controller.c.in",
       "heading_wheels(ctl->k, F, state->psi,", "heading_wheels(ctl->k, F, -state->psi,",
       CODEGEN),

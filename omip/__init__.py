@@ -13,7 +13,8 @@ Parameters and the initial state (:class:`Params`, :class:`Initial`), one run
 (:func:`simulate`, :class:`Simulation`), the virtual experiment (:func:`run_experiment`,
 :class:`Hardware`), the paper's Section 5 again (:func:`reproduce`), the controllers side by
 side (:func:`compare`, :func:`monte_carlo`, :func:`region_of_attraction`,
-:func:`disk_margins`), the python-control systems (:func:`plant_iosys`,
+:func:`disk_margins`), sweeps of many runs on this machine or a Dask cluster
+(:func:`sweep`, :class:`SweepSpec`), the python-control systems (:func:`plant_iosys`,
 :func:`controller_iosys`, :func:`closed_loop_iosys`), the designs (:func:`lqr_gain`,
 :class:`OuterLoop`) and the lists of controllers and plants (:data:`CONTROLLERS`,
 :data:`CONTROLLER_TABLE`, :data:`PLANTS`), and the generated artifacts themselves
@@ -42,6 +43,7 @@ from omip.params import Initial, ParameterError, Params
 from omip.reproduction import reproduce
 from omip.robustness import disk_margins, monte_carlo, region_of_attraction
 from omip.simulation import Simulation, simulate
+from omip.sweeps import SweepError, SweepSpec, sweep
 
 try:
     __version__ = metadata.version("omip")
@@ -64,6 +66,8 @@ __all__ = [
     "StepCommand",
     "StepReference",
     "StepState",
+    "SweepError",
+    "SweepSpec",
     "__version__",
     "closed_loop_iosys",
     "compare",
@@ -84,6 +88,7 @@ __all__ = [
     "run_metrics",
     "signals",
     "simulate",
+    "sweep",
     "use_generated",
     "wheel_names",
 ]

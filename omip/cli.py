@@ -1,4 +1,4 @@
-"""Command line: ``omip reproduce`` and ``omip compare``.
+"""Command line: ``omip reproduce``, ``omip compare`` and ``omip sweep``.
 
 Every input is checked before any work starts, against the one table of allowed ranges the
 generator writes into the manifest (the same the C header states). Exit status: 0 done; 2 a
@@ -29,7 +29,8 @@ PROGRESS_FROM = 100.0
 """Runs at least this long [s simulated] report their progress on stderr."""
 GENERATED_HELP = ("a generated tree for a robot of your own (python -m derive generate --robot "
                   "FILE --out DIR); default: the paper's robot")
-NUMERIC = ("--alpha0", "--beta0", "--lhat0", "--duration", "--runs", "--seed")
+NUMERIC = ("--alpha0", "--beta0", "--lhat0", "--duration", "--runs", "--seed", "--random",
+           "--chunk")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -56,6 +57,20 @@ def _assignment(text: str) -> tuple[str, float]:
     if not sep:
         raise argparse.ArgumentTypeError(f"{text!r} is not NAME=VALUE")
     return name.strip(), _number(value)
+
+
+def _axis(text: str) -> tuple[str, float, float, int]:
+    parts = text.split(":")
+    if len(parts) != 4:
+        raise argparse.ArgumentTypeError(f"{text!r} is not NAME:LOW:HIGH:POINTS")
+    try:
+        return parts[0].strip(), float(parts[1]), float(parts[2]), int(parts[3])
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not NAME:LOW:HIGH:POINTS") from None
+
+
+SCHEDULER_HELP = ("a Dask scheduler's address (e.g. tcp://10.0.0.5:8786): run the batches as "
+                  "tasks on that cluster; default: this machine")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -96,7 +111,29 @@ def _parser() -> argparse.ArgumentParser:
                       help=f"nominal runs' simulated time [s], in {r('duration')} (default 20)")
     cmp_.add_argument("--no-progress", action="store_true", help="no progress bar")
     cmp_.add_argument("--generated", metavar="DIR", help=GENERATED_HELP)
+    cmp_.add_argument("--scheduler", metavar="ADDRESS", help=SCHEDULER_HELP)
     cmp_.add_argument("--json", action="store_true", help="print metrics.json to stdout")
+    swp = sub.add_parser("sweep", help="a grid (region of attraction) or a random study of "
+                         "many runs, chunk by chunk into Parquet, locally or on Dask")
+    swp.add_argument("--out", default="omip-sweep", help="output directory (default: "
+                     "./omip-sweep)")
+    kind = swp.add_mutually_exclusive_group(required=True)
+    kind.add_argument("--grid", type=_axis, nargs=2, metavar="NAME:LOW:HIGH:POINTS",
+                      help="two axes, each an initial condition (alpha0, beta0, alphadot0, "
+                      "betadot0) or a plant parameter (l, M, m), e.g. alpha0:-0.6:0.6:41")
+    kind.add_argument("--random", type=_count, metavar="RUNS",
+                      help="random scenarios per controller (the Monte Carlo mix of "
+                      "omip compare)")
+    swp.add_argument("--controller", choices=CONTROLLERS, action="append",
+                     help="a controller (repeatable; default: every one)")
+    swp.add_argument("--seed", type=_count, default=1, help=f"seed of --random, in {r('seed')}")
+    swp.add_argument("--chunk", type=_count, default=250, help="runs per task and file, in "
+                     "[1, 100000] (default 250)")
+    swp.add_argument("--scheduler", metavar="ADDRESS", help=SCHEDULER_HELP)
+    swp.add_argument("--resume", action="store_true",
+                     help="finish the sweep in --out: run only the missing chunks")
+    swp.add_argument("--no-progress", action="store_true", help="no progress bar")
+    swp.add_argument("--generated", metavar="DIR", help=GENERATED_HELP)
     return top
 
 
@@ -183,8 +220,13 @@ def _compare(args: argparse.Namespace) -> int:
     seed = int(check_named("seed", args.seed))
     duration = check_named("duration", args.duration)
     out = _output_dir(args.out)
-    metrics = compare(out, duration=duration, runs=runs, seed=seed,
-                      progress=not args.no_progress)
+    client = _connect(args.scheduler)
+    try:
+        metrics = compare(out, duration=duration, runs=runs, seed=seed,
+                          progress=not args.no_progress, client=client)
+    finally:
+        if client is not None:
+            client.close()
     if args.json:
         print(json.dumps(metrics, indent=2, allow_nan=False))
         return 0
@@ -194,6 +236,50 @@ def _compare(args: argparse.Namespace) -> int:
               f"{r['runs']} runs")
     print(f"wrote {out / 'report.md'}, metrics.json and {len(metrics['figures'])} figures")
     return 0
+
+
+def _connect(address: str | None):
+    """A Dask client of ``address`` (None: none), or one line and exit 2."""
+    if address is None:
+        return None
+    from omip.sweeps import SweepError, connect  # noqa: PLC0415
+
+    try:
+        return connect(address)
+    except SweepError as err:
+        raise ParameterError(str(err)) from None
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from omip import sweeps as S  # noqa: PLC0415 - keep `omip --help` fast
+
+    controllers = tuple(dict.fromkeys(args.controller or CONTROLLERS))
+    grid = args.grid or (None, None)
+    spec = S.SweepSpec(controllers=controllers, x=grid[0], y=grid[1],
+                       runs=args.random or 0, seed=args.seed, chunk=args.chunk)
+    try:
+        spec.check()
+        out = _output_dir(args.out)
+        client = _connect(args.scheduler)
+        try:
+            done = S.sweep(spec, out, client=client, resume=args.resume,
+                           progress=not args.no_progress)
+        finally:
+            if client is not None:
+                client.close()
+        _, results = S.load(out)
+        written = S.figures(out) if spec.grid else []
+    except S.SweepError as err:
+        raise ParameterError(str(err)) from None
+    for c, cols in results.items():
+        ok = float((cols["class"] == S.CLASSES.index("ok")).mean())
+        print(f"{c:>20}: {ok:6.1%} of {len(cols['run'])} runs recovered")
+    print(f"wrote {out}: {done['computed']} of {done['chunks']} chunks computed now"
+          + (f", {', '.join(written)}" if written else ""))
+    return 0
+
+
+COMMANDS = {"reproduce": _reproduce, "compare": _compare, "sweep": _sweep}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -210,7 +296,7 @@ def main(argv: list[str] | None = None) -> int:
         The exit status: 0, 2 (bad input) or 3 (a problem with the generated artifacts).
     """
     argv = _negative_numbers(list(sys.argv[1:] if argv is None else argv))
-    command = f"omip {argv[0]}" if argv and argv[0] in ("reproduce", "compare") else "omip"
+    command = f"omip {argv[0]}" if argv and argv[0] in COMMANDS else "omip"
     try:
         args = _parser().parse_args(argv)
         command = f"omip {args.command}"
@@ -219,7 +305,7 @@ def main(argv: list[str] | None = None) -> int:
                 artifacts.use(args.generated)
             except ArtifactError as err:
                 raise ParameterError(f"--generated {args.generated}: {err}") from None
-        return _compare(args) if args.command == "compare" else _reproduce(args)
+        return COMMANDS[args.command](args)
     except ParameterError as err:
         print(f"{command}: error: {err}", file=sys.stderr)
         return EXIT_USAGE

@@ -114,7 +114,7 @@ def nominal(duration: float = 20.0) -> dict[str, dict[str, Simulation]]:
 
 
 def compare(out: Path | None = None, *, duration: float = 20.0, runs: int = 3000,
-            seed: int = 1, progress: bool = True) -> dict:
+            seed: int = 1, progress: bool = True, client=None) -> dict:
     """Run the comparison; write figures, ``metrics.json`` and ``report.md`` to ``out``.
 
     Parameters
@@ -129,6 +129,8 @@ def compare(out: Path | None = None, *, duration: float = 20.0, runs: int = 3000
         The Monte Carlo seed.
     progress : bool, optional
         Show progress on stderr.
+    client : distributed.Client, optional
+        Run the Monte Carlo batches as tasks on this Dask cluster (the same numbers).
 
     Returns
     -------
@@ -137,7 +139,7 @@ def compare(out: Path | None = None, *, duration: float = 20.0, runs: int = 3000
     """
     sims = nominal(duration)
     table = {name: [_row(c, sim) for c, sim in by.items()] for name, by in sims.items()}
-    study = robustness.study(runs=runs, seed=seed, progress=progress)
+    study = robustness.study(runs=runs, seed=seed, progress=progress, client=client)
     metrics = {"duration": duration, "scenarios": {k: v[0] for k, v in SCENARIOS.items()},
                "nominal": table, "robustness": study.summary(),
                "lqr_weights": asdict(LqrWeights()),

@@ -39,15 +39,30 @@ from omip.iosys import controller_iosys, plant_iosys
 from omip.loop import CONTROLLERS, param_layout, param_vector
 from omip.params import Initial, Params
 
-__all__ = ["Scenarios", "Study", "disk_margins", "draw_scenarios", "failure_interval",
-           "monte_carlo", "region_of_attraction", "run_noise", "study"]
+__all__ = ["CLASSES", "Scenarios", "Study", "classify", "disk_margins", "draw_scenarios",
+           "failure_interval", "monte_carlo", "monte_carlo_chunk", "region_of_attraction",
+           "run_noise", "study"]
 
 TS, DURATION, BATCH = 0.01, 10.0, 250
 FORCE_MAX = 2.0
 CLASSES = ("ok", "fall", "guard trip", "divergence")
 
 
-def _classify(final: np.ndarray, status: float) -> str:
+def classify(final: np.ndarray, status: float) -> str:
+    """The class of one run (module docstring): ``ok``, ``fall``, ``guard trip``, ``divergence``.
+
+    Parameters
+    ----------
+    final : numpy.ndarray
+        The run's final closed-loop state.
+    status : float
+        The batch kernel's status of its last sample.
+
+    Returns
+    -------
+    str
+        One of :data:`CLASSES`.
+    """
     names = artifacts.state_order("closed_loop")
     code = int(status)
     if code == 1:
@@ -174,8 +189,79 @@ def run_noise(seed: int, k: int, samples: int, noise_v: float) -> np.ndarray:
     return noise_v * np.random.default_rng([seed, k]).standard_normal((2, samples))
 
 
+def _mc_inputs(controller: str, runs: int, seed: int, a: int, b: int):
+    """``(w0, P, H, noise)`` of runs ``a..b-1`` of a study of ``runs`` runs.
+
+    The noise is a function of a span of those columns, each run's from its own stream.
+    """
+    nominal = Params.paper(force_max=FORCE_MAX)
+    samples = round(DURATION / TS)
+    draws = draw_scenarios(runs, seed)
+    n = b - a
+    w0 = np.repeat(sample_state(Initial.paper(lhat0=nominal.l))[:, None], n, axis=1)
+    P = np.empty((param_layout().size, n))
+    H = np.empty((len(HARDWARE_SIGNALS), n))
+    for j, k in enumerate(range(a, b)):
+        f = draws.factors[k]
+        plant = nominal.with_(l=nominal.l * f[0], M=nominal.M * f[1], m=nominal.m * f[2])
+        P[:, j] = param_vector(plant, saturate=True, controller_params=nominal,
+                               controller=controller, motors=True)
+        H[:, j] = _hardware(draws.bias[k], int(draws.delay[k]))
+
+    def noise(lo: int, hi: int) -> np.ndarray:  # run k's noise from its own stream
+        out = np.empty((2, (hi - lo) * samples), order="F")
+        for k in range(a + lo, a + hi):
+            j = k - a - lo
+            out[:, j * samples:(j + 1) * samples] = run_noise(seed, k, samples,
+                                                              draws.noise_v[k])
+        return out
+
+    return w0, P, H, noise
+
+
+def monte_carlo_chunk(controller: str, runs: int, seed: int, a: int,
+                      b: int) -> tuple[np.ndarray, np.ndarray]:
+    """Runs ``a..b-1`` of :func:`monte_carlo`'s study: what a Dask task of it computes.
+
+    Parameters
+    ----------
+    controller : str
+        One of :data:`omip.loop.CONTROLLERS`.
+    runs : int
+        The study's number of runs.
+    seed : int
+        The study's seed.
+    a, b : int
+        The chunk's first run and its end.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        The final states (one column per run) and the per-run statistics (:mod:`omip.batch`).
+    """
+    w0, P, H, noise = _mc_inputs(controller, runs, seed, a, b)
+    return batch.runner(controller, TS, round(DURATION / TS))(w0, P, H, noise,
+                                                             chunk_size=b - a)
+
+
+def _on_cluster(client, controller: str, runs: int, seed: int,
+                progress: str | None) -> tuple[np.ndarray, np.ndarray]:
+    from distributed import wait  # noqa: PLC0415 - the sweep extra
+
+    spans = [(a, min(a + BATCH, runs)) for a in range(0, runs, BATCH)]
+    futures = [client.submit(monte_carlo_chunk, controller, runs, seed, a, b, pure=False,
+                             retries=3, key=f"omip-mc-{controller}-{seed}-{runs}-{a}")
+               for a, b in spans]
+    if progress:
+        print(f"{progress:<26} on {client.scheduler.address}", file=sys.stderr, flush=True)
+    wait(futures)
+    parts = [f.result() for f in futures]
+    return (np.concatenate([p[0] for p in parts], axis=1),
+            np.concatenate([p[1] for p in parts], axis=1))
+
+
 def monte_carlo(controller: str, runs: int = 3000, seed: int = 1,
-                progress: bool = False) -> dict:
+                progress: bool = False, client=None) -> dict:
     """Failure statistics of ``controller`` over ``runs`` random scenarios.
 
     Parameters
@@ -188,37 +274,23 @@ def monte_carlo(controller: str, runs: int = 3000, seed: int = 1,
         The study's seed.
     progress : bool, optional
         Show a progress bar on stderr.
+    client : distributed.Client, optional
+        Run the batches as tasks on this Dask cluster (the same numbers as locally).
 
     Returns
     -------
     dict
         Failure rate with its 95 % interval, failures by cause, peak forces.
     """
-    nominal = Params.paper(force_max=FORCE_MAX)
-    samples = round(DURATION / TS)
     draws = draw_scenarios(runs, seed)
-    factors, noise_v, bias, delay = draws.factors, draws.noise_v, draws.bias, draws.delay
-    ini = Initial.paper(lhat0=nominal.l)
-    w0 = np.repeat(sample_state(ini)[:, None], runs, axis=1)
-    P = np.empty((param_layout().size, runs))
-    H = np.empty((len(HARDWARE_SIGNALS), runs))
-    for k in range(runs):
-        plant = nominal.with_(l=nominal.l * factors[k, 0], M=nominal.M * factors[k, 1],
-                              m=nominal.m * factors[k, 2])
-        P[:, k] = param_vector(plant, saturate=True, controller_params=nominal,
-                               controller=controller, motors=True)
-        H[:, k] = _hardware(bias[k], int(delay[k]))
-
-    def noise(a: int, b: int) -> np.ndarray:  # run k's noise from its own stream
-        out = np.empty((2, (b - a) * samples), order="F")
-        for k in range(a, b):
-            out[:, (k - a) * samples:(k - a + 1) * samples] = run_noise(seed, k, samples,
-                                                                        noise_v[k])
-        return out
-
-    finals, info = _runs(controller, w0, P, H, noise,
-                         f"Monte Carlo {controller}" if progress else None)
-    classes = [_classify(finals[:, k], info[0, k]) for k in range(runs)]
+    factors, delay = draws.factors, draws.delay
+    label = f"Monte Carlo {controller}" if progress else None
+    if client is not None:
+        finals, info = _on_cluster(client, controller, runs, seed, label)
+    else:
+        w0, P, H, noise = _mc_inputs(controller, runs, seed, 0, runs)
+        finals, info = _runs(controller, w0, P, H, noise, label)
+    classes = [classify(finals[:, k], info[0, k]) for k in range(runs)]
     counts = {c: classes.count(c) for c in CLASSES}
     failures = runs - counts["ok"]
     low, high = failure_interval(failures, runs)
@@ -261,7 +333,7 @@ def region_of_attraction(controller: str, n: int = 25) -> dict:
     H = np.repeat(np.array(_hardware(0.0, 0))[:, None], runs, axis=1)
     noise = np.zeros((2, runs * round(DURATION / TS)))
     finals, info = _runs(controller, w0, P, H, noise, None)
-    ok = np.array([_classify(finals[:, k], info[0, k]) == "ok" for k in range(runs)])
+    ok = np.array([classify(finals[:, k], info[0, k]) == "ok" for k in range(runs)])
     return {"alpha0": alphas.tolist(), "alphadot0": rates.tolist(),
             "recovered": ok.reshape(n, n).tolist(), "fraction": float(ok.mean())}
 
@@ -396,7 +468,7 @@ class Study:
 
 
 def study(runs: int = 3000, seed: int = 1, progress: bool = True,
-          controllers: tuple[str, ...] = CONTROLLERS) -> Study:
+          controllers: tuple[str, ...] = CONTROLLERS, client=None) -> Study:
     """Monte Carlo, region of attraction and disk margins of ``controllers``.
 
     Parameters
@@ -409,6 +481,8 @@ def study(runs: int = 3000, seed: int = 1, progress: bool = True,
         Show progress on stderr.
     controllers : tuple of str, optional
         Which controllers.
+    client : distributed.Client, optional
+        Run the Monte Carlo batches on this Dask cluster.
 
     Returns
     -------
@@ -417,7 +491,7 @@ def study(runs: int = 3000, seed: int = 1, progress: bool = True,
     """
     result = Study()
     for c in controllers:
-        result.mc[c] = monte_carlo(c, runs, seed, progress)
+        result.mc[c] = monte_carlo(c, runs, seed, progress, client=client)
         result.roa[c] = region_of_attraction(c)
         result.margins[c] = disk_margins(c)
     return result

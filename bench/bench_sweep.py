@@ -1,0 +1,62 @@
+"""Sweep throughput: the local thread pool against a local Dask cluster, side by side.
+
+Not a test: prints, asserts nothing. Runs the same random sweep (the Monte Carlo mix, one
+controller) twice into fresh directories, first on this machine's thread pool (one thread per
+core), then on a ``distributed.LocalCluster`` of 2 single-threaded worker processes, and
+prints runs per second of each and their ratio (target of the speed issue: Dask at least 85 %
+of the thread pool on 1e5 runs). The kernels are compiled before either clock starts (the
+workers compile their own, in a warm-up sweep).
+
+Usage: ``.venv/bin/python bench/bench_sweep.py [--runs 100000] [--chunk 2000]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from omip import sweeps as S  # noqa: E402
+
+
+def _timed(spec: S.SweepSpec, out: Path, **kw) -> float:
+    start = time.perf_counter()
+    S.sweep(spec, out, **kw)
+    return spec.size / (time.perf_counter() - start)
+
+
+def main() -> int:
+    """Measure and print both throughputs and their ratio."""
+    from distributed import Client, LocalCluster  # noqa: PLC0415
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=100_000)
+    ap.add_argument("--chunk", type=int, default=2000)
+    ap.add_argument("--controller", default="adaptive")
+    args = ap.parse_args()
+    spec = S.SweepSpec(controllers=(args.controller,), runs=args.runs, chunk=args.chunk)
+    warm = S.SweepSpec(controllers=(args.controller,), runs=4, chunk=1)
+    with tempfile.TemporaryDirectory() as name:
+        tmp = Path(name)
+        S.sweep(warm, tmp / "warm-local")
+        local = _timed(spec, tmp / "local")
+        with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                          dashboard_address=None) as cluster, Client(cluster) as client:
+            S.sweep(warm, tmp / "warm-dask", client=client)
+            dask = _timed(spec, tmp / "dask", client=client)
+        a, b = S.load(tmp / "local")[1], S.load(tmp / "dask")[1]
+        same = all((a[c][k] == b[c][k]).all() for c in spec.controllers for k in S.COLUMNS)
+    print(f"sweep of {args.runs} runs ({args.controller}, chunks of {args.chunk}):")
+    print(f"  local thread pool: {local:8.0f} runs/s")
+    print(f"  Dask, 2 workers x 1 thread: {dask:8.0f} runs/s = {dask / local:.2f}x the pool "
+          f"(target >= 0.85x); results identical: {same}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
