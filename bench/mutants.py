@@ -55,6 +55,7 @@ JIT = ("tests/omip/test_jit.py",)
 ROBUST = ("tests/omip/test_robustness.py",)
 STUDY = ("tests/omip/test_comparison.py", "tests/omip/test_designs.py")
 SWEEP = ("tests/omip/test_sweeps.py", "tests/omip/test_robustness.py")
+ANIMATION = ("tests/omip/test_animation.py",)
 
 
 @dataclass(frozen=True)
@@ -239,6 +240,14 @@ MUTANTS: tuple[Mutant, ...] = (
     M("yaw-moment-dropped", "omip/loop.py",
       'fw = artifacts.function("wheel_forces")(ca.vertcat(body, nz), L)',
       'fw = artifacts.function("wheel_forces")(ca.vertcat(body, 0), L)', RUNTIME),
+    M("animation-trust-unchecked", "omip/animation.py",
+      "    why = artifacts.untrusted(path, directory=False)", '    why = ""', ANIMATION),
+    M("animation-nan-drawn", "omip/animation.py",
+      "    if len(t) < 2 or not finite or np.any(np.diff(t) <= 0):",
+      "    if len(t) < 2 or np.any(np.diff(t) <= 0):", ANIMATION),
+    M("animation-frame-rate", "omip/animation.py",
+      "    return run.t[0] + np.arange(n) / fps", "    return run.t[0] + np.arange(n) / (2 * fps)",
+      ANIMATION),
     M("sweep-chunk-unchecked", "omip/sweeps.py",
       'return cols if np.array_equal(cols["run"], np.arange(a, b)) else None', "return cols",
       SWEEP),

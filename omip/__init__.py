@@ -13,14 +13,15 @@ Parameters and the initial state (:class:`Params`, :class:`Initial`), one run
 (:func:`simulate`, :class:`Simulation`), the virtual experiment (:func:`run_experiment`,
 :class:`Hardware`), the paper's Section 5 again (:func:`reproduce`), the controllers side by
 side (:func:`compare`, :func:`monte_carlo`, :func:`region_of_attraction`,
-:func:`disk_margins`), sweeps of many runs on this machine or a Dask cluster
-(:func:`sweep`, :class:`SweepSpec`), the python-control systems (:func:`plant_iosys`,
-:func:`controller_iosys`, :func:`closed_loop_iosys`), the designs (:func:`lqr_gain`,
-:class:`OuterLoop`) and the lists of controllers and plants (:data:`CONTROLLERS`,
-:data:`CONTROLLER_TABLE`, :data:`PLANTS`), and the generated artifacts themselves
-(:func:`generated_dir`, :func:`generated_function`, :func:`generated_robot`); another
-robot's tree, written by ``python -m derive generate --robot FILE --out DIR``, is used after
-:func:`use_generated` (``DIR``).
+:func:`disk_margins`), sweeps of many runs on this machine or a Dask cluster (:func:`sweep`,
+:class:`SweepSpec`), the robot as a moving picture (:func:`save_simulation`,
+:func:`load_simulation`, :func:`animate`, :func:`filmstrip`), the python-control systems
+(:func:`plant_iosys`, :func:`controller_iosys`, :func:`closed_loop_iosys`), the designs
+(:func:`lqr_gain`, :class:`OuterLoop`) and the lists of controllers and plants
+(:data:`CONTROLLERS`, :data:`CONTROLLER_TABLE`, :data:`PLANTS`), and the generated artifacts
+themselves (:func:`generated_dir`, :func:`generated_function`, :func:`generated_robot`);
+another robot's tree, written by ``python -m derive generate --robot FILE --out DIR``, is used
+after :func:`use_generated` (``DIR``).
 
 Names are re-exported here from the flat topic modules (``omip.params``, ``omip.simulation``
 ...), which stay importable for everything else.
@@ -28,6 +29,9 @@ Names are re-exported here from the flat topic modules (``omip.params``, ``omip.
 
 from importlib import metadata
 
+from omip.animation import AnimationError, animate, filmstrip
+from omip.animation import load as load_simulation
+from omip.animation import save as save_simulation
 from omip.artifacts import ArtifactError, generated_dir
 from omip.artifacts import function as generated_function
 from omip.artifacts import robot as generated_robot
@@ -54,6 +58,7 @@ __all__ = [
     "CONTROLLERS",
     "CONTROLLER_TABLE",
     "PLANTS",
+    "AnimationError",
     "ArtifactError",
     "Controller",
     "Hardware",
@@ -69,14 +74,17 @@ __all__ = [
     "SweepError",
     "SweepSpec",
     "__version__",
+    "animate",
     "closed_loop_iosys",
     "compare",
     "control_step",
     "controller_iosys",
     "disk_margins",
+    "filmstrip",
     "generated_dir",
     "generated_function",
     "generated_robot",
+    "load_simulation",
     "lqr_gain",
     "lqr_gain_3d",
     "monte_carlo",
@@ -86,6 +94,7 @@ __all__ = [
     "reproduce",
     "run_experiment",
     "run_metrics",
+    "save_simulation",
     "signals",
     "simulate",
     "sweep",

@@ -1,4 +1,4 @@
-"""Command line: ``omip reproduce``, ``omip compare`` and ``omip sweep``.
+"""Command line: ``omip reproduce``, ``omip compare``, ``omip sweep`` and ``omip animate``.
 
 Every input is checked before any work starts, against the one table of allowed ranges the
 generator writes into the manifest (the same the C header states). Exit status: 0 done; 2 a
@@ -30,7 +30,7 @@ PROGRESS_FROM = 100.0
 GENERATED_HELP = ("a generated tree for a robot of your own (python -m derive generate --robot "
                   "FILE --out DIR); default: the paper's robot")
 NUMERIC = ("--alpha0", "--beta0", "--lhat0", "--duration", "--runs", "--seed", "--random",
-           "--chunk")
+           "--chunk", "--fps", "--frames")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -98,6 +98,8 @@ def _parser() -> argparse.ArgumentParser:
     rep.add_argument("--no-experiment", action="store_true",
                      help="skip the virtual experiment")
     rep.add_argument("--generated", metavar="DIR", help=GENERATED_HELP)
+    rep.add_argument("--animate", action="store_true", help="also write animation.gif (and "
+                     ".mp4 with ffmpeg) and filmstrip.png")
     rep.add_argument("--json", action="store_true", help="print metrics.json to stdout")
     cmp_ = sub.add_parser("compare", help="backstepping, adaptive, outer loop and LQR: nominal "
                           "runs, Monte Carlo, region of attraction, disk margins")
@@ -134,6 +136,15 @@ def _parser() -> argparse.ArgumentParser:
                      help="finish the sweep in --out: run only the missing chunks")
     swp.add_argument("--no-progress", action="store_true", help="no progress bar")
     swp.add_argument("--generated", metavar="DIR", help=GENERATED_HELP)
+    ani = sub.add_parser("animate", help="a stored simulation (simulation.npz of omip "
+                         "reproduce) as an animated GIF and a filmstrip")
+    ani.add_argument("simulation", help="the .npz file")
+    ani.add_argument("--out", default=None, help="output directory (default: the file's)")
+    ani.add_argument("--fps", type=_number, default=10.0, help="frames per simulated second, "
+                     "in [1, 60] (default 10)")
+    ani.add_argument("--frames", type=_count, default=5, help="pictures in the filmstrip, in "
+                     "[2, 12] (default 5)")
+    ani.set_defaults(generated=None)
     return top
 
 
@@ -199,7 +210,7 @@ def _reproduce(args: argparse.Namespace) -> int:
     progress = _Progress() if duration >= PROGRESS_FROM else _quiet
     metrics = reproduce(out, params, initial, plant=args.plant, controller=args.controller,
                         duration=duration, experiment=not args.no_experiment,
-                        progress=progress)
+                        progress=progress, animate=args.animate)
     if args.json:
         print(json.dumps(metrics, indent=2, allow_nan=False))
         return 0
@@ -209,7 +220,9 @@ def _reproduce(args: argparse.Namespace) -> int:
     width = max(len(c["verdict"]) for c in metrics["claims"])
     for claim in metrics["claims"]:
         print(f"{claim['verdict']:>{width}}  {claim['figure']:<13} {claim['claim']}")
-    print(f"wrote {out / 'report.md'}, metrics.json and {len(metrics['figures'])} figures")
+    extra = "".join(f", {name}" for name in metrics["animation"])
+    print(f"wrote {out / 'report.md'}, metrics.json, simulation.npz{extra} and "
+          f"{len(metrics['figures'])} figures")
     return 0
 
 
@@ -279,7 +292,23 @@ def _sweep(args: argparse.Namespace) -> int:
     return 0
 
 
-COMMANDS = {"reproduce": _reproduce, "compare": _compare, "sweep": _sweep}
+def _animate(args: argparse.Namespace) -> int:
+    from omip import animation as A  # noqa: PLC0415 - keep `omip --help` fast
+
+    try:
+        run = A.load(Path(args.simulation))
+        out = _output_dir(args.out if args.out is not None
+                          else str(Path(args.simulation).parent))
+        written = A.animate(run, out / "animation.gif", fps=args.fps)
+        written.append(A.filmstrip(run, out / "filmstrip.png", frames=args.frames))
+    except A.AnimationError as err:
+        raise ParameterError(str(err)) from None
+    print(f"wrote {', '.join(str(p) for p in written)}")
+    return 0
+
+
+COMMANDS = {"reproduce": _reproduce, "compare": _compare, "sweep": _sweep,
+            "animate": _animate}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from omip import artifacts
+from omip import animation, artifacts
 from omip.claims import evaluate
 from omip.experiment import Hardware, run_experiment
 from omip.figures import write_figures
@@ -142,8 +142,11 @@ def _quiet(stage: str, fraction: float) -> None:
 def reproduce(out: Path | None = None, params: Params | None = None,
               initial: Initial | None = None, *, plant: str = "decoupled",
               controller: str = "adaptive", duration: float = 20.0,
-              experiment: bool = True, progress: Progress = _quiet) -> dict:
+              experiment: bool = True, progress: Progress = _quiet,
+              animate: bool = False) -> dict:
     """Run the paper's scenario; write figures, ``metrics.json`` and ``report.md`` to ``out``.
+
+    ``out`` also gets ``simulation.npz``, the run for ``omip animate``.
 
     Parameters
     ----------
@@ -163,6 +166,8 @@ def reproduce(out: Path | None = None, params: Params | None = None,
         Also run the virtual experiment.
     progress : callable, optional
         ``progress(stage, fraction)`` is told how far each stage is (for long runs).
+    animate : bool, optional
+        Also write ``animation.gif`` (and ``.mp4`` with ffmpeg) and ``filmstrip.png``.
 
     Returns
     -------
@@ -203,6 +208,13 @@ def reproduce(out: Path | None = None, params: Params | None = None,
         out.mkdir(parents=True, exist_ok=True)
         figures = write_figures(out, sim, exp, sweep)
         metrics["figures"] = [p.name for p in figures]
+        stored = animation.save(sim, out / "simulation.npz")  # for omip animate
+        metrics["animation"] = []
+        if animate:
+            progress("animation", 0.0)
+            run = animation.load(stored)
+            metrics["animation"] = [p.name for p in animation.animate(run, out / "animation.gif")]
+            metrics["animation"].append(animation.filmstrip(run, out / "filmstrip.png").name)
         (out / "metrics.json").write_text(json.dumps(metrics, indent=2, allow_nan=False) + "\n")
         (out / "report.md").write_text(_report_markdown(metrics, sim, exp))
     return metrics

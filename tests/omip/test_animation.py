@@ -1,0 +1,99 @@
+"""The robot as a moving picture (``omip/animation.py``, ``omip animate``, ``--animate``)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from PIL import Image, ImageChops
+
+import omip
+from omip import animation as A
+from omip.cli import main
+
+
+@pytest.fixture(scope="module")
+def stored(tmp_path_factory):
+    sim = omip.simulate(omip.Params.paper(), omip.Initial.paper(), controller="adaptive",
+                        duration=2.0)
+    path = tmp_path_factory.mktemp("anim") / "simulation.npz"
+    A.save(sim, path)
+    return path, sim
+
+
+def test_a_stored_run_reads_back_as_it_was(stored):
+    path, sim = stored
+    run = A.load(path)
+    assert np.array_equal(run.t, sim.t)
+    assert all(np.array_equal(run.x[k], sim.x[k]) for k in sim.x)
+    assert run.meta["wheel_angles_deg"] == [90.0, -30.0, 210.0]
+    assert run.meta["L"] == sim.params.L
+
+
+def test_the_gif_has_a_frame_per_tenth_of_a_second_and_the_robot_moves(stored, tmp_path):
+    path, _ = stored
+    files = A.animate(A.load(path), tmp_path / "a.gif", fps=10)
+    assert files[0] == tmp_path / "a.gif"
+    with Image.open(files[0]) as im:
+        assert im.n_frames == 21  # 0 to 2 s at 10 frames per second
+        im.seek(0)
+        first = im.convert("RGB")
+        im.seek(20)
+        last = im.convert("RGB")
+    assert ImageChops.difference(first, last).getbbox() is not None  # the rod moved
+
+
+def test_the_filmstrip_puts_the_frames_side_by_side(stored, tmp_path):
+    path, _ = stored
+    out = A.filmstrip(A.load(path), tmp_path / "f.png", frames=4)
+    with Image.open(out) as im:
+        width, height = im.size
+    assert width > 3 * height
+
+
+def test_a_file_others_can_write_is_not_loaded(stored, tmp_path):
+    path, _ = stored
+    mine = tmp_path / "s.npz"
+    mine.write_bytes(path.read_bytes())
+    mine.chmod(0o666)
+    with pytest.raises(A.AnimationError, match="writable"):
+        A.load(mine)
+
+
+def test_anything_else_is_refused_in_one_line(stored, tmp_path):
+    path, _ = stored
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"not a zip")
+    with pytest.raises(A.AnimationError, match="not a stored simulation"):
+        A.load(bad)
+    with np.load(path) as data:
+        arrays = {k: data[k] for k in data.files}
+    arrays["x.alpha"] = arrays["x.alpha"].copy()
+    arrays["x.alpha"][3] = np.nan  # no NaN reaches a picture
+    nan = tmp_path / "nan.npz"
+    np.savez(nan, **arrays)
+    with pytest.raises(A.AnimationError, match="not finite"):
+        A.load(nan)
+    with pytest.raises(A.AnimationError, match="fps"):
+        A.animate(A.load(path), tmp_path / "x.gif", fps=0.5)
+
+
+def test_the_command_writes_the_gif_and_the_filmstrip(stored, tmp_path, capsys):
+    path, _ = stored
+    assert main(["animate", str(path), "--out", str(tmp_path), "--fps", "5"]) == 0
+    assert "animation.gif" in capsys.readouterr().out
+    assert (tmp_path / "animation.gif").is_file()
+    assert (tmp_path / "filmstrip.png").is_file()
+    assert main(["animate", str(tmp_path / "none.npz")]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.slow
+def test_reproduce_animate_writes_a_20_s_run_under_5_mb(tmp_path):
+    assert main(["reproduce", "--no-experiment", "--animate", "--out", str(tmp_path)]) == 0
+    gif = tmp_path / "animation.gif"
+    assert gif.stat().st_size < 5 * 2**20
+    with Image.open(gif) as im:
+        assert im.n_frames == 201
+    assert (tmp_path / "filmstrip.png").is_file()
+    assert A.load(tmp_path / "simulation.npz").t[-1] == pytest.approx(20.0)
