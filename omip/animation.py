@@ -28,7 +28,7 @@ from matplotlib.figure import Figure
 
 from omip import artifacts
 
-__all__ = ["AnimationError", "Stored", "animate", "filmstrip", "load", "save"]
+__all__ = ["AnimationError", "Stored", "animate", "filmstrip", "frame_times", "load", "save"]
 
 FORMAT = 1
 MAX_FRAMES = 2000
@@ -133,7 +133,21 @@ def load(path: Path) -> Stored:
     return Stored(t=t, x=x, s=s, meta=meta)
 
 
-def _frames(run: Stored, fps: float) -> np.ndarray:
+def frame_times(run: Stored, fps: float) -> np.ndarray:
+    """The simulated times of the animation's frames: from the start, every ``1/fps`` s.
+
+    Parameters
+    ----------
+    run : Stored
+        The run.
+    fps : float
+        Frames per simulated second (1 to 60).
+
+    Returns
+    -------
+    numpy.ndarray
+        The times [s].
+    """
     if not 1 <= fps <= 60:
         raise AnimationError(f"fps {fps}: not in [1, 60]")
     n = int(np.floor((run.t[-1] - run.t[0]) * fps)) + 1
@@ -215,7 +229,7 @@ def animate(run: Stored, out: Path, fps: float = 10.0, dpi: int = 60) -> list[Pa
     """
     from matplotlib.animation import FFMpegWriter, FuncAnimation, PillowWriter  # noqa: PLC0415
 
-    times = _frames(run, fps)
+    times = frame_times(run, fps)
     state = _at(run, times)
     fig, scene = _figure(run)
     title = f"{run.meta['controller']} on the {run.meta['plant']} plant"

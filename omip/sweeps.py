@@ -80,7 +80,7 @@ class SweepSpec:
         Controllers, each of :data:`omip.loop.CONTROLLERS`.
     x, y : tuple or None
         Grid axes ``(name, low, high, points)``, ``name`` in :data:`GRID_NAMES`; ``None`` for
-        a random sweep.
+        a random sweep. Run ``k`` of a grid is the point ``(k // points_y, k % points_y)``.
     runs : int
         Random scenarios per controller (random sweeps; a grid has ``points_x * points_y``).
     seed : int

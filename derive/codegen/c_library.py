@@ -328,8 +328,8 @@ def _params_ok() -> str:
     for field, key, _ in PARAMS_FIELDS:
         rng = SC.RANGES[key]
         lo, hi = _c_bound(rng.low), _c_bound(rng.high)
-        tests.append(f"omip_finite(p->{field}) && p->{field} {'>=' if rng.low_closed else '>'} "
-                     f"{lo} && p->{field} {'<=' if rng.high_closed else '<'} {hi}")
+        closed = int(rng.low_closed) + 2 * int(rng.high_closed)
+        tests.append(f"in_range(p->{field}, {lo}, {hi}, {closed})")
     return "    return " + "\n           && ".join(tests) + ";"
 
 

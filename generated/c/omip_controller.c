@@ -17,30 +17,37 @@ static int finite_n(const omip_real *v, int n)
     return 1;
 }
 
-/* Every check reads the fields in place: no copies on the stack (the work-memory budget).
- * Each parameter is tested finite (by its bits) before its range. */
+/* v finite (by its bits) and within its range; closed: 1 the low end is in it, 2 the high
+ * end (one function for every parameter: a small controller in flash). */
+static int in_range(omip_real v, omip_real lo, omip_real hi, int closed)
+{
+    return omip_finite(v) && ((closed & 1) ? v >= lo : v > lo)
+           && ((closed & 2) ? v <= hi : v < hi);
+}
+
+/* Every check reads the fields in place: no copies on the stack (the work-memory budget). */
 static int params_ok(const omip_params *p)
 {
-    return omip_finite(p->M) && p->M > OMIP_R(0.0) && p->M <= OMIP_R(1000.0)
-           && omip_finite(p->m) && p->m > OMIP_R(0.0) && p->m <= OMIP_R(1000.0)
-           && omip_finite(p->g) && p->g > OMIP_R(0.0) && p->g <= OMIP_R(100.0)
-           && omip_finite(p->K1) && p->K1 > OMIP_R(0.0) && p->K1 <= OMIP_R(10000.0)
-           && omip_finite(p->K2) && p->K2 > OMIP_R(0.0) && p->K2 <= OMIP_R(10000.0)
-           && omip_finite(p->lambda) && p->lambda > OMIP_R(0.0) && p->lambda <= OMIP_R(10000.0)
-           && omip_finite(p->l_min) && p->l_min > OMIP_R(0.0) && p->l_min <= OMIP_R(10.0)
-           && omip_finite(p->l_max) && p->l_max >= p->l_min && p->l_max <= OMIP_R(10.0)
-           && omip_finite(p->angle_limit) && p->angle_limit > OMIP_R(0.0) && p->angle_limit <= OMIP_R(1.5)
-           && omip_finite(p->force_max) && p->force_max > OMIP_R(0.0) && p->force_max <= OMIP_R(10000.0)
-           && omip_finite(p->L) && p->L > OMIP_R(0.0) && p->L <= OMIP_R(10.0)
-           && omip_finite(p->I_z) && p->I_z > OMIP_R(0.0) && p->I_z <= OMIP_R(100.0)
-           && omip_finite(p->yaw_wn) && p->yaw_wn > OMIP_R(0.0) && p->yaw_wn <= OMIP_R(1000.0)
-           && omip_finite(p->yaw_zeta) && p->yaw_zeta > OMIP_R(0.0) && p->yaw_zeta <= OMIP_R(10.0)
-           && omip_finite(p->r_w) && p->r_w > OMIP_R(0.0) && p->r_w <= OMIP_R(1.0)
-           && omip_finite(p->N_g) && p->N_g >= OMIP_R(1.0) && p->N_g <= OMIP_R(1000.0)
-           && omip_finite(p->eta) && p->eta > OMIP_R(0.0) && p->eta <= OMIP_R(1.0)
-           && omip_finite(p->K_t) && p->K_t > OMIP_R(0.0) && p->K_t <= OMIP_R(10.0)
-           && omip_finite(p->R_a) && p->R_a > OMIP_R(0.0) && p->R_a <= OMIP_R(1000.0)
-           && omip_finite(p->V_s) && p->V_s > OMIP_R(0.0) && p->V_s <= OMIP_R(1000.0);
+    return in_range(p->M, OMIP_R(0.0), OMIP_R(1000.0), 2)
+           && in_range(p->m, OMIP_R(0.0), OMIP_R(1000.0), 2)
+           && in_range(p->g, OMIP_R(0.0), OMIP_R(100.0), 2)
+           && in_range(p->K1, OMIP_R(0.0), OMIP_R(10000.0), 2)
+           && in_range(p->K2, OMIP_R(0.0), OMIP_R(10000.0), 2)
+           && in_range(p->lambda, OMIP_R(0.0), OMIP_R(10000.0), 2)
+           && in_range(p->l_min, OMIP_R(0.0), OMIP_R(10.0), 2)
+           && in_range(p->l_max, p->l_min, OMIP_R(10.0), 3)
+           && in_range(p->angle_limit, OMIP_R(0.0), OMIP_R(1.5), 2)
+           && in_range(p->force_max, OMIP_R(0.0), OMIP_R(10000.0), 2)
+           && in_range(p->L, OMIP_R(0.0), OMIP_R(10.0), 2)
+           && in_range(p->I_z, OMIP_R(0.0), OMIP_R(100.0), 2)
+           && in_range(p->yaw_wn, OMIP_R(0.0), OMIP_R(1000.0), 2)
+           && in_range(p->yaw_zeta, OMIP_R(0.0), OMIP_R(10.0), 2)
+           && in_range(p->r_w, OMIP_R(0.0), OMIP_R(1.0), 2)
+           && in_range(p->N_g, OMIP_R(1.0), OMIP_R(1000.0), 3)
+           && in_range(p->eta, OMIP_R(0.0), OMIP_R(1.0), 2)
+           && in_range(p->K_t, OMIP_R(0.0), OMIP_R(10.0), 2)
+           && in_range(p->R_a, OMIP_R(0.0), OMIP_R(1000.0), 2)
+           && in_range(p->V_s, OMIP_R(0.0), OMIP_R(1000.0), 2);
 }
 
 static int state_ok(const omip_state *s, const omip_reference *r, omip_real dt)

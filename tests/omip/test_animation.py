@@ -31,6 +31,8 @@ def test_a_stored_run_reads_back_as_it_was(stored):
 
 def test_the_gif_has_a_frame_per_tenth_of_a_second_and_the_robot_moves(stored, tmp_path):
     path, _ = stored
+    times = A.frame_times(A.load(path), 10)
+    np.testing.assert_allclose(times, np.arange(21) / 10, rtol=0, atol=1e-12)
     files = A.animate(A.load(path), tmp_path / "a.gif", fps=10)
     assert files[0] == tmp_path / "a.gif"
     with Image.open(files[0]) as im:

@@ -34,8 +34,12 @@ def grid_run(tmp_path_factory):
 def test_a_grid_sweep_recovers_near_upright_and_not_far_from_it(grid_run):
     _, results = grid_run
     ok = S.CLASSES.index("ok")
+    xs, ys = np.linspace(-0.7, 0.7, 7), np.linspace(-0.7, 0.7, 5)
     for cols in results.values():
         assert np.array_equal(cols["run"], np.arange(35))
+        # run k is grid point (k // points_y, k % points_y): the figure's reshape relies on it
+        assert np.array_equal(cols["x"], np.repeat(xs, 5))
+        assert np.array_equal(cols["y"], np.tile(ys, 7))
         centre = (cols["x"] == 0.0) & (cols["y"] == 0.0)
         corner = (cols["x"] == -0.7) & (cols["y"] == -0.7)
         assert cols["class"][centre] == ok
