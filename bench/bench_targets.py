@@ -4,13 +4,15 @@ Not a test: prints, asserts nothing. Builds the golden harness of ``tests/target
 ATmega328P (16 MHz, simavr, cycle-accurate: Timer1 counts CPU cycles around each call) and
 the Cortex-M4F (QEMU, which counts no cycles), runs it, and prints one table row per target:
 
-- flash: the controller's code and constant data, the harness's size subtracted (a build with
-  the calls stubbed out), the floating-point and libm routines it pulls in included;
+- flash: the controller's code and constant data as a firmware links it (``omip_init`` and
+  ``omip_period``), the harness's size subtracted (a build with the calls stubbed out), the
+  floating-point and libm routines it pulls in included;
 - RAM: the controller's static data (by the same difference), ``omip_controller`` (the
   firmware's one static object) and the deepest stack of ``omip_step`` and ``omip_duty``
   (painted: measured below the caller's frame);
-- cycles of ``omip_step`` and of ``omip_duty`` over the golden inputs (min, median, max), and
-  their sum in the worst case: one full control period, and the highest control rate it allows.
+- cycles of ``omip_step``, ``omip_duty`` and ``omip_period`` (the two in one call, sharing
+  the heading's sine and cosine: one full control period) over the golden inputs (min, median,
+  max), and the highest control rate the worst period allows.
 
 Targets of the microcontroller issue, for the ATmega328P: at most 12,000 cycles per full step,
 8 KiB of flash, 512 B of RAM.
@@ -38,16 +40,17 @@ def _spread(values: list[int]) -> str:
 def measure(target, cdir: Path, tmp: Path) -> dict:
     """Flash, RAM and cycles of the controller on ``target``."""
     calls = target.run(target.build(cdir, tmp / "full"))
-    full = harness.size(target.SIZE, tmp / "full" / "harness.elf")
-    stub = harness.size(target.SIZE, target.build(cdir, tmp / "stub", stub=True))
-    step, duty = calls.steps, calls.duties
+    stub = harness.size(target.SIZE, target.build(cdir, tmp / "stub", stub="all"))
+    linked = harness.size(target.SIZE, target.build(cdir, tmp / "period", stub="period"))
+    step, duty, period = calls.steps, calls.duties, calls.periods
     return {"ok": calls.ended and len(step) > 0 and len(duty) > 0,
-            "flash": (full[0] + full[1]) - (stub[0] + stub[1]),
-            "static": (full[1] + full[2]) - (stub[1] + stub[2]),
+            "flash": (linked[0] + linked[1]) - (stub[0] + stub[1]),
+            "static": (linked[1] + linked[2]) - (stub[1] + stub[2]),
             "controller": calls.controller_bytes,
-            "stack": max(s for _, _, s, _ in step + duty),
+            "stack": max(s for _, _, s, _ in step + duty + period),
             "init": calls.init[1],
-            "step": [c for _, c, _, _ in step], "duty": [c for _, c, _, _ in duty]}
+            "step": [c for _, c, _, _ in step], "duty": [c for _, c, _, _ in duty],
+            "period": [c for _, c, _, _ in period]}
 
 
 def main() -> int:
@@ -67,10 +70,11 @@ def main() -> int:
         print(f"  flash {m['flash']} B; RAM {ram} B = static {m['static']} + omip_controller "
               f"{m['controller']} + deepest stack {m['stack']}")
         if target is avr:
-            worst = max(m["step"]) + max(m["duty"])
+            worst = max(m["period"])
             print(f"  cycles min / median / max: omip_step {_spread(m['step'])}, omip_duty "
-                  f"{_spread(m['duty'])}; omip_init {m['init']} (once)")
-            print(f"  full control period (step + duty, worst case): {worst} cycles = "
+                  f"{_spread(m['duty'])}, omip_period {_spread(m['period'])}; omip_init "
+                  f"{m['init']} (once)")
+            print(f"  full control period (omip_period, worst case): {worst} cycles = "
                   f"{worst / avr.F_CPU * 1e3:.2f} ms at {avr.F_CPU / 1e6:g} MHz, at most "
                   f"{avr.F_CPU / worst:.0f} Hz (targets: 12000 cycles, 8192 B, 512 B)")
     return 0

@@ -101,13 +101,23 @@ def _staged(table: Constants, defs, outs, names, targets, expand: bool) -> Block
                  tuple(table.hoist(grow(e)) for e in outs), names, tuple(targets), original)
 
 
+SIN_PSI, COS_PSI = sp.symbols("sin_psi cos_psi", real=True)
+"""The heading's sine and cosine, computed once a period and shared by the step and the duty."""
+
+
+def _shared_trig(e: sp.Expr, psi: sp.Symbol) -> sp.Expr:
+    return sp.sympify(e).xreplace({sp.sin(psi): SIN_PSI, sp.cos(psi): COS_PSI})
+
+
 def blocks(robot: Robot) -> tuple[Constants, dict[str, Block]]:
     """The hoisted blocks of the controller and their shared constant table.
 
     ``plane``: one plane's force and l^ rate (Eqs. 29, 43, 45); ``heading``: the heading
     moment, the body-frame force and the wheel forces; ``duty``: the motor duty cycles.
     Polynomial outputs (the heading, the wheels, the duty cycles are linear in their inputs)
-    are expanded first, so that each term's parameter factor becomes one constant.
+    are expanded first, so that each term's parameter factor becomes one constant. The
+    heading and the duty read the heading's sine and cosine as inputs (``sc[0]``, ``sc[1]``):
+    one evaluation serves both in ``omip_period``.
     """
     table = Constants(FIELDS)
     st = closed_loop.staged_controller()
@@ -117,13 +127,15 @@ def blocks(robot: Robot) -> tuple[Constants, dict[str, Block]]:
                     expand=False)
 
     law = yaw.derive()
+    psi = law.state[0]
+    trig = {SIN_PSI: "sc[0]", COS_PSI: "sc[1]"}
     alloc, _ = CF.wheel_expressions(robot)
     n = len(alloc)
     N_z, F_bx, F_by = sp.symbols("N_z F_b0 F_b1", real=True)
-    body_force = [e.subs({S.F_x: sp.Symbol("F_x_in"), S.F_y: sp.Symbol("F_y_in")})
-                  for e in law.body_force]
-    heading_names = {law.state[0]: "psi", law.state[1]: "psidot", S.psi_r: "psi_r",
-                     sp.Symbol("F_x_in"): "F[0]", sp.Symbol("F_y_in"): "F[1]"}
+    body_force = [_shared_trig(e.subs({S.F_x: sp.Symbol("F_x_in"), S.F_y: sp.Symbol("F_y_in")}),
+                               psi) for e in law.body_force]
+    heading_names = {psi: "psi", law.state[1]: "psidot", S.psi_r: "psi_r",
+                     sp.Symbol("F_x_in"): "F[0]", sp.Symbol("F_y_in"): "F[1]", **trig}
     wheel_out = [e.subs({S.F_bx: F_bx, S.F_by: F_by, S.N_z: N_z}) for e in alloc]
     heading = _staged(table, ((N_z, law.moment), (F_bx, body_force[0]),
                               (F_by, body_force[1])),
@@ -131,10 +143,12 @@ def blocks(robot: Robot) -> tuple[Constants, dict[str, Block]]:
                       ("*N_z_out", *(f"F_w[{i}]" for i in range(n))), expand=True)
 
     me = CF.motor_expressions(robot)
-    duty_names = {**dict(zip(me.motion, ("motion->xdot", "motion->ydot", "motion->psi",
-                                         "motion->psidot"), strict=True)),
+    duty_exprs = [_shared_trig(e, me.motion[2]) for e in me.duty]
+    if any(me.motion[2] in e.free_symbols for e in duty_exprs):
+        raise ValueError("the duty cycles depend on the heading other than by its sin and cos")
+    duty_names = {me.motion[0]: "v[0]", me.motion[1]: "v[1]", me.motion[3]: "psidot", **trig,
                   **{f: f"F_w[{i}]" for i, f in enumerate(me.forces)}}
-    duty = _staged(table, (), list(me.duty), duty_names, tuple(f"duty[{i}]" for i in range(n)),
+    duty = _staged(table, (), duty_exprs, duty_names, tuple(f"duty[{i}]" for i in range(n)),
                    expand=True)
     return table, {"plane": plane, "heading": heading, "duty": duty}
 
@@ -201,11 +215,15 @@ def render(robot: Robot) -> dict[str, str]:
 def check(robot: Robot) -> Sequence[sp.Expr]:
     """Every hoisted expression minus its derived original, the constants substituted back.
 
-    All must simplify to zero.
+    The heading's shared sine and cosine are put back as ``sin(psi)``, ``cos(psi)``. All must
+    simplify to zero.
     """
     table, parts = blocks(robot)
+    psi = yaw.derive().state[0]
+    trig = {SIN_PSI: sp.sin(psi), COS_PSI: sp.cos(psi)}
     out = []
     for blk in parts.values():
         new = [e for _, e in blk.definitions] + list(blk.outputs)
-        out += [table.back(a) - b for a, b in zip(new, blk.original, strict=True)]
+        out += [table.back(a).xreplace(trig) - b.xreplace(trig)
+                for a, b in zip(new, blk.original, strict=True)]
     return out

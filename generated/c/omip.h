@@ -2,7 +2,8 @@
 /*
  * omip: the embedded controller of Viet et al. 2012 (DOI 10.1007/s12206-012-0710-2) for the
  * robot viet2012, 3 wheels at 90, -30, 210 deg. This header is the whole API a firmware needs:
- * the types, the fault bits, omip_init, omip_step, omip_duty and the robot's defaults.
+ * the types, the fault bits, omip_init, omip_period (omip_step, omip_duty) and the robot's
+ * defaults.
  * C99 (and C++), no heap, no recursion. Build with -DOMIP_SINGLE for single precision;
  * `make -C generated/c lib` gives libomip.a, `make -C generated/c check` runs the golden
  * vectors on the host. The model functions are in omip_model.h.
@@ -13,14 +14,15 @@
  *     omip_state state = {0};          (lhat_x, lhat_y: the initial estimates of l)
  *     omip_reference ref = OMIP_REFERENCE_UPRIGHT;
  *     omip_command cmd;
- *     omip_motion motion;                (velocity and heading, for the back-EMF)
+ *     omip_real velocity[2];             (platform velocity, world frame, for the back-EMF)
  *     omip_real duty[OMIP_N_WHEELS];
  *     once: if (omip_init(&params, &ctl) != OMIP_OK) { the parameters are out of range }
- *     every period dt: fill state (angles, rates, heading) from the sensors, then
- *         status = omip_step(&ctl, &state, &ref, dt, &cmd);
+ *     every period dt: fill state (angles, rates, heading) and velocity from the sensors, then
+ *         status = omip_period(&ctl, &state, &ref, velocity, dt, &cmd, duty);
  *         state.lhat_x = cmd.lhat_x; state.lhat_y = cmd.lhat_y;
- *         omip_duty(&ctl, &motion, cmd.F_w, duty);   (PWM of each motor)
- * omip_control_step and omip_motor_duty do the same from the parameters in one call each
+ *         (duty[i]: the PWM of motor i)
+ * omip_period is omip_step then omip_duty, sharing the heading's sine and cosine.
+ * omip_control_step and omip_motor_duty do those two from the parameters in one call each
  * (validating them and computing the constants every time: for hosts and tests).
  */
 #ifndef OMIP_H
@@ -151,6 +153,16 @@ typedef struct {
  * OMIP_FAULT_PARAMS / OMIP_FAULT_NULL as omip_step. */
 int omip_duty(const omip_controller *ctl, const omip_motion *motion,
               const omip_real F_w[OMIP_N_WHEELS], omip_real duty[OMIP_N_WHEELS]);
+
+/* One whole control period: omip_step, then omip_duty for its wheel forces at the platform's
+ * velocity (xdot, ydot [m/s], world frame) with the state's heading and heading rate, the
+ * heading's sine and cosine computed once for both. cmd is omip_step's; duty omip_duty's
+ * (for the zero command when the step faults). Returns the OR of both statuses
+ * (OMIP_FAULT_SATURATED: a wheel force or a duty cycle was limited; call omip_step and
+ * omip_duty apart to tell which). */
+int omip_period(const omip_controller *ctl, const omip_state *state,
+                const omip_reference *reference, const omip_real velocity[2], omip_real dt,
+                omip_command *cmd, omip_real duty[OMIP_N_WHEELS]);
 
 /* omip_init and omip_duty in one call. */
 int omip_motor_duty(const omip_params *params, const omip_motion *motion,

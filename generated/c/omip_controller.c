@@ -154,19 +154,17 @@ static void plane_law(const omip_params *p, const omip_real *k, omip_real angle,
     *lhat_dot = B*e_b*p->lambda;
 }
 
-/* The heading moment (hold psi_r), the world-frame force turned into the body frame, and
- * the wheel forces of the allocation (omip_yaw_control, omip_world_to_body,
- * omip_wheel_forces: the same expressions, with k[]). */
-static void heading_wheels(const omip_real *k, const omip_real F[2], omip_real psi,
-                           omip_real psidot, omip_real psi_r, omip_real *N_z_out,
+/* The heading moment (hold psi_r), the world-frame force turned into the body frame by the
+ * heading's sine and cosine sc, and the wheel forces of the allocation (omip_yaw_control,
+ * omip_world_to_body, omip_wheel_forces: the same expressions, with k[]). */
+static void heading_wheels(const omip_real *k, const omip_real F[2], const omip_real sc[2],
+                           omip_real psi, omip_real psidot, omip_real psi_r, omip_real *N_z_out,
                            omip_real F_w[OMIP_N_WHEELS])
 {
-    omip_real sin0, cos0;
-    OMIP_SINCOS(psi, &sin0, &cos0);
     const omip_real N_z = -k[3]*psi + k[3]*psi_r + k[4]*psidot;
-    const omip_real F_b0 = F[0]*cos0 + F[1]*sin0;
+    const omip_real F_b0 = F[0]*sc[1] + F[1]*sc[0];
     const omip_real t1 = ((OMIP_R(1.0)/OMIP_R(3.0)))*F_b0 + N_z*k[5];
-    const omip_real F_b1 = -F[0]*sin0 + F[1]*cos0;
+    const omip_real F_b1 = -F[0]*sc[0] + F[1]*sc[1];
     const omip_real t0 = F_b1*k[6];
     *N_z_out = N_z;
     F_w[0] = -(OMIP_R(2.0)/OMIP_R(3.0))*F_b0 + N_z*k[5];
@@ -174,14 +172,18 @@ static void heading_wheels(const omip_real *k, const omip_real F[2], omip_real p
     F_w[2] = -t0 + t1;
 }
 
-int omip_step(const omip_controller *ctl, const omip_state *state,
-              const omip_reference *reference, omip_real dt, omip_command *cmd)
+/* omip_step, with the heading's sine and cosine left in sc (*have_sc set) whenever the state
+ * is finite, for omip_period. */
+static int step_core(const omip_controller *ctl, const omip_state *state,
+                     const omip_reference *reference, omip_real dt, omip_command *cmd,
+                     omip_real sc[2], int *have_sc)
 {
     const omip_params *params;
     omip_real F[2], N_z;
     omip_real lx, ly, rate_x, rate_y, worst;
     int i, status = OMIP_OK;
 
+    *have_sc = 0;
     if (ctl == 0 || state == 0 || reference == 0 || cmd == 0) {
         return OMIP_FAULT_NULL;
     }
@@ -194,6 +196,8 @@ int omip_step(const omip_controller *ctl, const omip_state *state,
         safe_command(params, state, 1, cmd);
         return OMIP_FAULT_NONFINITE;
     }
+    OMIP_SINCOS(state->psi, &sc[0], &sc[1]);
+    *have_sc = 1;
     if (OMIP_FABS(state->alpha) > params->angle_limit
         || OMIP_FABS(state->beta) > params->angle_limit) {
         safe_command(params, state, 1, cmd);
@@ -210,7 +214,8 @@ int omip_step(const omip_controller *ctl, const omip_state *state,
               &rate_x);
     plane_law(params, ctl->k, state->beta, state->betadot, ly, reference->beta_r, &F[1],
               &rate_y);
-    heading_wheels(ctl->k, F, state->psi, state->psidot, reference->psi_r, &N_z, cmd->F_w);
+    heading_wheels(ctl->k, F, sc, state->psi, state->psidot, reference->psi_r, &N_z,
+                   cmd->F_w);
 
     /* every result, by its bits: a NaN (inf - inf) compares false and would slip past a
      * maximum, so each one is tested */
@@ -246,6 +251,14 @@ int omip_step(const omip_controller *ctl, const omip_state *state,
     return status;
 }
 
+int omip_step(const omip_controller *ctl, const omip_state *state,
+              const omip_reference *reference, omip_real dt, omip_command *cmd)
+{
+    omip_real sc[2];
+    int have_sc;
+    return step_core(ctl, state, reference, dt, cmd, sc, &have_sc);
+}
+
 int omip_control_step(const omip_params *params, const omip_state *state,
                       const omip_reference *reference, omip_real dt, omip_command *cmd)
 {
@@ -260,43 +273,40 @@ int omip_control_step(const omip_params *params, const omip_state *state,
     return omip_step(&ctl, state, reference, dt, cmd);
 }
 
-int omip_duty(const omip_controller *ctl, const omip_motion *motion,
-              const omip_real F_w[OMIP_N_WHEELS], omip_real duty[OMIP_N_WHEELS])
+static void zero_duty(omip_real duty[OMIP_N_WHEELS])
 {
-    const omip_real *k;
-    int i, status = OMIP_OK;
-
-    if (ctl == 0 || motion == 0 || F_w == 0 || duty == 0) {
-        return OMIP_FAULT_NULL;
-    }
+    int i;
     for (i = 0; i < OMIP_N_WHEELS; ++i) {
         duty[i] = OMIP_R(0.0);
     }
-    if (ctl->ready != OMIP_READY) {
-        return OMIP_FAULT_PARAMS;
-    }
-    if (!omip_finite(motion->xdot) || !omip_finite(motion->ydot) || !omip_finite(motion->psi)
-        || !omip_finite(motion->psidot) || !finite_n(F_w, OMIP_N_WHEELS)) {
+}
+
+/* The duty cycles at the velocity v (world frame), the heading rate and the heading's sine
+ * and cosine sc; zero and OMIP_FAULT_NONFINITE for a non-finite input or result. */
+static int duty_core(const omip_real *k, const omip_real v[2], omip_real psidot,
+                     const omip_real sc[2], const omip_real F_w[OMIP_N_WHEELS],
+                     omip_real duty[OMIP_N_WHEELS])
+{
+    int i, status = OMIP_OK;
+
+    if (!omip_finite(v[0]) || !omip_finite(v[1]) || !omip_finite(psidot)
+        || !finite_n(sc, 2) || !finite_n(F_w, OMIP_N_WHEELS)) {
+        zero_duty(duty);
         return OMIP_FAULT_NONFINITE;
     }
-    k = ctl->k;
     {
-        omip_real sin0, cos0;
-        OMIP_SINCOS(motion->psi, &sin0, &cos0);
-        const omip_real t0 = k[7]*motion->psidot;
-        const omip_real t1 = cos0*motion->xdot;
-        const omip_real t2 = sin0*motion->ydot;
-        const omip_real t3 = cos0*k[11]*motion->ydot;
-        const omip_real t4 = k[11]*sin0*motion->xdot;
+        const omip_real t0 = k[7]*psidot;
+        const omip_real t1 = sc[1]*v[0];
+        const omip_real t2 = sc[0]*v[1];
+        const omip_real t3 = sc[1]*k[11]*v[1];
+        const omip_real t4 = k[11]*sc[0]*v[0];
         const omip_real t5 = k[10]*t1 + k[10]*t2 + t0;
         duty[0] = F_w[0]*k[9] + k[8]*t1 + k[8]*t2 + t0;
         duty[1] = F_w[1]*k[9] + t3 - t4 + t5;
         duty[2] = F_w[2]*k[9] - t3 + t4 + t5;
     }
     if (!finite_n(duty, OMIP_N_WHEELS)) {
-        for (i = 0; i < OMIP_N_WHEELS; ++i) {
-            duty[i] = OMIP_R(0.0);
-        }
+        zero_duty(duty);
         return OMIP_FAULT_NONFINITE;
     }
     for (i = 0; i < OMIP_N_WHEELS; ++i) { /* the supply voltage bounds every duty cycle */
@@ -308,18 +318,57 @@ int omip_duty(const omip_controller *ctl, const omip_motion *motion,
     return status;
 }
 
+int omip_duty(const omip_controller *ctl, const omip_motion *motion,
+              const omip_real F_w[OMIP_N_WHEELS], omip_real duty[OMIP_N_WHEELS])
+{
+    omip_real v[2], sc[2];
+
+    if (ctl == 0 || motion == 0 || F_w == 0 || duty == 0) {
+        return OMIP_FAULT_NULL;
+    }
+    zero_duty(duty);
+    if (ctl->ready != OMIP_READY) {
+        return OMIP_FAULT_PARAMS;
+    }
+    if (!omip_finite(motion->psi)) {
+        return OMIP_FAULT_NONFINITE;
+    }
+    OMIP_SINCOS(motion->psi, &sc[0], &sc[1]);
+    v[0] = motion->xdot;
+    v[1] = motion->ydot;
+    return duty_core(ctl->k, v, motion->psidot, sc, F_w, duty);
+}
+
+int omip_period(const omip_controller *ctl, const omip_state *state,
+                const omip_reference *reference, const omip_real velocity[2], omip_real dt,
+                omip_command *cmd, omip_real duty[OMIP_N_WHEELS])
+{
+    omip_real sc[2];
+    int have_sc, status;
+
+    if (velocity == 0 || duty == 0) {
+        return OMIP_FAULT_NULL;
+    }
+    zero_duty(duty);
+    status = step_core(ctl, state, reference, dt, cmd, sc, &have_sc);
+    if (status & (OMIP_FAULT_NULL | OMIP_FAULT_PARAMS)) {
+        return status;
+    }
+    if (!have_sc) { /* a non-finite state: no heading to drive by */
+        return status | OMIP_FAULT_NONFINITE;
+    }
+    return status | duty_core(ctl->k, velocity, state->psidot, sc, cmd->F_w, duty);
+}
+
 int omip_motor_duty(const omip_params *params, const omip_motion *motion,
                     const omip_real F_w[OMIP_N_WHEELS], omip_real duty[OMIP_N_WHEELS])
 {
     omip_controller ctl;
-    int i;
     if (params == 0 || motion == 0 || F_w == 0 || duty == 0) {
         return OMIP_FAULT_NULL;
     }
     if (omip_init(params, &ctl) != OMIP_OK) {
-        for (i = 0; i < OMIP_N_WHEELS; ++i) {
-            duty[i] = OMIP_R(0.0);
-        }
+        zero_duty(duty);
         return OMIP_FAULT_PARAMS;
     }
     return omip_duty(&ctl, motion, F_w, duty);

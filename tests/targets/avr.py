@@ -60,7 +60,7 @@ def missing() -> list[str]:
     return harness.missing(TOOLS)
 
 
-def build(cdir: Path, out: Path, stub: bool = False) -> Path:
+def build(cdir: Path, out: Path, stub: str = "") -> Path:
     """The harness's ELF file for the ATmega328P (:func:`tests.targets.harness.build`)."""
     return harness.build("avr-gcc", FLAGS, PRELUDE, cdir, out, stub)
 

@@ -112,7 +112,7 @@ def missing() -> list[str]:
     return harness.missing(TOOLS)
 
 
-def build(cdir: Path, out: Path, stub: bool = False) -> Path:
+def build(cdir: Path, out: Path, stub: str = "") -> Path:
     """The harness's ELF file for the Cortex-M4F (:func:`tests.targets.harness.build`), with
     this board's linker script."""
     out.mkdir(parents=True, exist_ok=True)

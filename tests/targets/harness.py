@@ -10,17 +10,23 @@ filled with a pattern before the call, and the lowest overwritten byte found aft
 each output's IEEE-754 bits in hex::
 
     I <status> <cycles> <stack> <sizeof(omip_controller)>      omip_init
-    R <status> <cycles> <stack> F_x F_y N_z F_w... lhat_x lhat_y
-    D <status> <cycles> <stack> duty...
+    R <status> <cycles> <stack> F_x F_y N_z F_w... lhat_x lhat_y   omip_step, per control row
+    D <status> <cycles> <stack> duty...                            omip_duty, per motor row
+    P <status> <cycles> <stack> F_x ... lhat_y duty...              omip_period, per control row
+    Q <status> 0 0 duty...          omip_duty apart on P's forces, at P's heading and velocity
     E
+
+``omip_period`` runs each control row at the velocity of the motor row of the same index
+(cyclically).
 
 A target supplies a prelude (:attr:`Target.prelude`) that defines ``FLASH`` (the attribute
 that puts a table in flash), ``READ_ROW(dst, src, size)``, ``put(char)``, ``TARGET_INIT()``,
 ``CYCLES_START()``, ``CYCLES_STOP()`` (a ``uint32_t``), ``STACK_NOW()`` (the stack pointer),
 ``RAM_FLOOR`` (the lowest free RAM address), ``PAINT_WINDOW`` and ``TARGET_DONE()``.
 :func:`parse` reads the lines back. Built with ``-DOMIP_HARNESS_STUB`` the program calls no
-controller, so the difference of the two builds' sizes is the controller's flash and static
-RAM (with the floating-point and libm routines it pulls in).
+controller, with ``-DOMIP_HARNESS_PERIOD_ONLY`` only ``omip_init`` and ``omip_period``, so the
+difference of two builds' sizes is the controller's flash and static RAM as a firmware links it
+(with the floating-point and libm routines it pulls in).
 """
 
 from __future__ import annotations
@@ -87,6 +93,7 @@ def source(cdir: Path, prelude: str) -> str:
     ccols, crows = table(cdir, CONTROL_TABLE)
     mcols, mrows = table(cdir, MOTOR_TABLE)
     nc, nm = control_inputs(cdir), motor_inputs(cdir)
+    iv = [mcols.index("v[0]"), mcols.index("v[1]")]
     cset = "\n".join(f"        {_control_assign(c, i)}" for i, c in enumerate(ccols[:nc]))
     mset = "\n".join(f"        {a}" for a in (_motor_assign(c, i) for i, c in
                                               enumerate(mcols[:nm])) if a)
@@ -94,12 +101,18 @@ def source(cdir: Path, prelude: str) -> str:
 #include <stdint.h>
 #include <string.h>
 #include "omip.h"
-#ifdef OMIP_HARNESS_STUB /* the harness alone: the controller's size by difference */
-#define omip_init(p, c) ((void)(p), memset((c), 0, sizeof *(c)), 0)
+#if defined(OMIP_HARNESS_STUB) || defined(OMIP_HARNESS_PERIOD_ONLY)
+/* the harness alone (or with omip_init and omip_period only, what a firmware links): the
+ * controller's size by difference */
 #define omip_step(c, s, r, t, o) \\
     ((void)(c), (void)(s), (void)(r), (void)(t), memset((o), 0, sizeof *(o)), 0)
 #define omip_duty(c, m, f, d) \\
     ((void)(c), (void)(m), (void)(f), memset((d), 0, sizeof(float) * OMIP_N_WHEELS), 0)
+#endif
+#ifdef OMIP_HARNESS_STUB
+#define omip_init(p, c) ((void)(p), memset((c), 0, sizeof *(c)), 0)
+#define omip_period(c, s, r, v, t, o, d) ((void)(c), (void)(s), (void)(r), (void)(v), \\
+    (void)(t), memset((o), 0, sizeof *(o)), memset((d), 0, sizeof(float) * OMIP_N_WHEELS), 0)
 #endif
 {prelude}
 #define N_CONTROL {len(crows)}
@@ -116,10 +129,12 @@ static const float MOTOR[N_MOTOR][N_MOTOR_IN] FLASH = {{
 #define PATTERN 0xA5u
 
 /* Fill the free RAM below the caller's stack (down to RAM_FLOOR, at most PAINT_WINDOW bytes)
- * with the pattern; inlined, so that it has no frame of its own. */
+ * with the pattern; inlined, so that it has no frame of its own, and through a volatile
+ * pointer, so that the compiler cannot make it a call to memset (whose own frame, below the
+ * stack pointer, it would paint over). */
 #define PAINT(top) do {{ \\
-        uint8_t *q_ = (uint8_t *)((top) - PAINT_WINDOW > RAM_FLOOR ? (top) - PAINT_WINDOW \\
-                                                                   : RAM_FLOOR); \\
+        volatile uint8_t *q_ = (volatile uint8_t *)((top) - PAINT_WINDOW > RAM_FLOOR \\
+                                                    ? (top) - PAINT_WINDOW : RAM_FLOOR); \\
         while ((uintptr_t)q_ < (top) - 8u) {{ \\
             *q_++ = PATTERN; \\
         }} \\
@@ -212,6 +227,41 @@ int main(void)
         }}
         put('\\n');
     }}
+    for (r = 0; r < N_CONTROL; ++r) {{
+        omip_state s;
+        omip_reference ref;
+        omip_command c;
+        omip_motion m;
+        float dt = 0.0f, velocity[2], duty[OMIP_N_WHEELS], apart[OMIP_N_WHEELS];
+        READ_ROW(x, CONTROL[r], sizeof x);
+{cset}
+        READ_ROW(y, MOTOR[r % N_MOTOR], sizeof y);
+        velocity[0] = y[{iv[0]}];
+        velocity[1] = y[{iv[1]}];
+        PAINT(top);
+        CYCLES_START();
+        status = omip_period(&ctl, &s, &ref, velocity, dt, &c, duty);
+        cycles = CYCLES_STOP();
+        head('P', status, cycles, used(top));
+        bits(c.F_x); bits(c.F_y); bits(c.N_z);
+        for (k = 0; k < OMIP_N_WHEELS; ++k) {{
+            bits(c.F_w[k]);
+        }}
+        bits(c.lhat_x); bits(c.lhat_y);
+        for (k = 0; k < OMIP_N_WHEELS; ++k) {{
+            bits(duty[k]);
+        }}
+        put('\\n');
+        m.xdot = velocity[0];
+        m.ydot = velocity[1];
+        m.psi = s.psi;
+        m.psidot = s.psidot;
+        head('Q', omip_duty(&ctl, &m, c.F_w, apart), 0u, 0u);
+        for (k = 0; k < OMIP_N_WHEELS; ++k) {{
+            bits(apart[k]);
+        }}
+        put('\\n');
+    }}
     put('E');
     put('\\n');
     TARGET_DONE();
@@ -228,6 +278,8 @@ class Calls:
     controller_bytes: int = 0
     steps: list[tuple[int, int, int, list[float]]] = field(default_factory=list)
     duties: list[tuple[int, int, int, list[float]]] = field(default_factory=list)
+    periods: list[tuple[int, int, int, list[float]]] = field(default_factory=list)
+    apart: list[tuple[int, int, int, list[float]]] = field(default_factory=list)
     ended: bool = False
 
 
@@ -239,7 +291,7 @@ def parse(text: str) -> Calls:
         tag, _, rest = line.partition(" ")
         if line == "E":
             out.ended = True
-        if tag not in ("I", "R", "D"):
+        if tag not in ("I", "R", "D", "P", "Q"):
             continue
         words = rest.split()
         status, cycles, stack = (int(w, 16) for w in words[:3])
@@ -248,7 +300,8 @@ def parse(text: str) -> Calls:
             out.init = (status, cycles, stack)
             out.controller_bytes = int(words[3], 16)
         else:
-            (out.steps if tag == "R" else out.duties).append((status, cycles, stack, values))
+            lists = {"R": out.steps, "D": out.duties, "P": out.periods, "Q": out.apart}
+            lists[tag].append((status, cycles, stack, values))
     return out
 
 
@@ -264,19 +317,23 @@ def missing(tools: Sequence[str]) -> list[str]:
     return [t for t in tools if shutil.which(t) is None]
 
 
-def build(cc: str, flags: Sequence[str], prelude: str, cdir: Path, out: Path, stub: bool,
+STUBS = {"": [], "all": ["-DOMIP_HARNESS_STUB"], "period": ["-DOMIP_HARNESS_PERIOD_ONLY"]}
+"""Builds of the harness: every call real, none (the harness alone), or only ``omip_init`` and
+``omip_period`` (what a firmware links)."""
+
+
+def build(cc: str, flags: Sequence[str], prelude: str, cdir: Path, out: Path, stub: str = "",
           link: Sequence[str] = ()) -> Path:
-    """Compile the harness with a target's prelude and the controller by ``cc`` (with
-    ``stub``, the harness alone); returns the ELF file.
+    """Compile the harness with a target's prelude and the controller by ``cc`` (``stub``: a
+    key of :data:`STUBS`); returns the ELF file.
 
     Raises ``subprocess.CalledProcessError`` with the compiler's output.
     """
     out.mkdir(parents=True, exist_ok=True)
     src = out / "harness.c"
     src.write_text(source(cdir, prelude))
-    elf = out / ("stub.elf" if stub else "harness.elf")
+    elf = out / (f"stub-{stub}.elf" if stub else "harness.elf")
     sources = [str(src), str(cdir / "omip_model.c"), str(cdir / "omip_controller.c")]
-    stub_flag = ["-DOMIP_HARNESS_STUB"] if stub else []
-    subprocess.run([cc, *flags, *stub_flag, *link, "-I", str(cdir), "-o", str(elf), *sources,
+    subprocess.run([cc, *flags, *STUBS[stub], *link, "-I", str(cdir), "-o", str(elf), *sources,
                     "-lm"], check=True, capture_output=True, text=True)
     return elf

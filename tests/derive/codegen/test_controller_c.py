@@ -158,3 +158,36 @@ def test_duty_equals_motor_duty(lib, controller_type):
         sb = lib.omip_motor_duty(ctypes.byref(params), ctypes.byref(motion), forces, b)
         assert sa == sb
         assert list(a) == list(b)
+
+
+def test_period_is_step_then_duty_bit_for_bit(lib, controller_type):
+    """omip_period shares the heading's sine and cosine; the numbers are those of omip_step
+    and omip_duty called apart, through the faults too."""
+    params = Params(**c_fields())
+    ctl = controller_type()
+    assert lib.omip_init(ctypes.byref(params), ctypes.byref(ctl)) == 0
+    n = len(Command().F_w)
+    rng = np.random.default_rng(5)
+    seen = set()
+    for trial in range(400):
+        v = rng.uniform(-1, 1, 10)
+        state = State(1.6 * v[0], 3 * v[1], 1.6 * v[2], 3 * v[3], 0.5 + 0.6 * v[4],
+                      0.5 + 0.4 * v[5], 10 * v[6], v[7])
+        if trial % 50 == 7:
+            state.psi = float("nan")
+        velocity = (ctypes.c_double * 2)(2 * v[8], 2 * v[9])
+        if trial % 50 == 9:
+            velocity[1] = float("inf")
+        cmd, duty = Command(), (ctypes.c_double * n)()
+        status = lib.omip_period(ctypes.byref(ctl), ctypes.byref(state),
+                                 ctypes.byref(Reference()), velocity, ctypes.c_double(0.01),
+                                 ctypes.byref(cmd), duty)
+        s_step, c_step = _step(lib, ctl, state)
+        apart = (ctypes.c_double * n)()
+        motion = Motion(velocity[0], velocity[1], state.psi, state.psidot)
+        s_duty = lib.omip_duty(ctypes.byref(ctl), ctypes.byref(motion), c_step.F_w, apart)
+        assert _values(cmd) == _values(c_step)
+        assert list(duty) == list(apart)
+        assert status == s_step | s_duty
+        seen.add(status)
+    assert len(seen) >= 4  # OK, projected, saturated, envelope, non-finite: several branches

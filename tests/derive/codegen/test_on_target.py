@@ -90,3 +90,16 @@ def test_cycles_are_counted_on_the_atmega328p(target_run):
     assert calls.init[1] > 1000
     cycles = [c for _, c, _, _ in calls.steps + calls.duties]
     assert all(1000 < c < 1_000_000 for c in cycles)
+
+
+def test_a_whole_period_on_target_is_the_step_and_the_duty(target_run):
+    """omip_period (the heading's sine and cosine shared) gives on the target, bit for bit,
+    the step of the same row and omip_duty called apart on its forces."""
+    _, _, calls = target_run
+    assert len(calls.periods) == len(calls.steps) == len(calls.apart) > 0
+    for (status, _, _, outs), step, apart in zip(calls.periods, calls.steps, calls.apart,
+                                                 strict=True):
+        n = len(step[3])
+        assert outs[:n] == step[3]
+        assert outs[n:] == apart[3]
+        assert status == step[0] | apart[0]
