@@ -156,6 +156,43 @@ def _read(path: Path) -> bytes:
                             "`python3 dev.py generate`") from None
 
 
+def tree() -> tuple[str, str]:
+    """The generated tree in use: its directory and its manifest's SHA-256 (verified).
+
+    What a task on another process or machine needs to use the same tree (:func:`ensure`).
+
+    Returns
+    -------
+    tuple of str
+        ``(directory, digest)``.
+    """
+    manifest()  # verifies the digest against the manifest's bytes
+    record = _read(generated_dir() / DIGEST).decode(errors="replace").strip().splitlines()
+    return str(generated_dir()), record[-1].split()[0]
+
+
+def ensure(wanted: tuple[str, str]) -> None:
+    """Use the generated tree ``wanted`` (:func:`tree` of the caller) in this process.
+
+    Parameters
+    ----------
+    wanted : tuple of str
+        ``(directory, digest)``.
+
+    Raises
+    ------
+    ArtifactError
+        When that directory is not a trusted tree here, or its manifest is not the caller's.
+    """
+    path, digest = wanted
+    if str(generated_dir()) != path:
+        use(path)
+    here = tree()
+    if here[1] != digest:
+        raise ArtifactError(f"the generated tree {path} here is not the caller's (manifest "
+                            f"SHA-256 {here[1][:12]}... against {digest[:12]}...)")
+
+
 @cached
 def manifest() -> dict:
     """The generator's manifest (ports, units, state orderings, scenario, hashes), verified.

@@ -219,8 +219,8 @@ def _mc_inputs(controller: str, runs: int, seed: int, a: int, b: int):
     return w0, P, H, noise
 
 
-def monte_carlo_chunk(controller: str, runs: int, seed: int, a: int,
-                      b: int) -> tuple[np.ndarray, np.ndarray]:
+def monte_carlo_chunk(controller: str, runs: int, seed: int, a: int, b: int,
+                      tree: tuple[str, str] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Runs ``a..b-1`` of :func:`monte_carlo`'s study: what a Dask task of it computes.
 
     Parameters
@@ -233,12 +233,16 @@ def monte_carlo_chunk(controller: str, runs: int, seed: int, a: int,
         The study's seed.
     a, b : int
         The chunk's first run and its end.
+    tree : tuple of str, optional
+        The caller's generated tree (:func:`omip.artifacts.tree`), used here too.
 
     Returns
     -------
     tuple of numpy.ndarray
         The final states (one column per run) and the per-run statistics (:mod:`omip.batch`).
     """
+    if tree is not None:
+        artifacts.ensure(tree)
     w0, P, H, noise = _mc_inputs(controller, runs, seed, a, b)
     return batch.runner(controller, TS, round(DURATION / TS))(w0, P, H, noise,
                                                              chunk_size=b - a)
@@ -249,9 +253,9 @@ def _on_cluster(client, controller: str, runs: int, seed: int,
     from distributed import wait  # noqa: PLC0415 - the sweep extra
 
     spans = [(a, min(a + BATCH, runs)) for a in range(0, runs, BATCH)]
-    futures = [client.submit(monte_carlo_chunk, controller, runs, seed, a, b, pure=False,
-                             retries=3, key=f"omip-mc-{controller}-{seed}-{runs}-{a}")
-               for a, b in spans]
+    tree = artifacts.tree()
+    futures = [client.submit(monte_carlo_chunk, controller, runs, seed, a, b, tree, pure=False,
+                             retries=3) for a, b in spans]
     if progress:
         print(f"{progress:<26} on {client.scheduler.address}", file=sys.stderr, flush=True)
     wait(futures)

@@ -219,9 +219,9 @@ def _grid_inputs(spec: SweepSpec, controller: str, a: int, b: int):
         x, y = xs[k // len(ys)], ys[k % len(ys)]
         coords[:, j] = (x, y)
         values = {spec.x[0]: x, spec.y[0]: y}
-        w0[:, j] = sample_state(_initial({k: v for k, v in values.items()
-                                          if k in INITIAL_NAMES}))
-        plant = nominal.with_(**{k: v for k, v in values.items() if k in PLANT_NAMES})
+        w0[:, j] = sample_state(_initial({name: v for name, v in values.items()
+                                          if name in INITIAL_NAMES}))
+        plant = nominal.with_(**{name: v for name, v in values.items() if name in PLANT_NAMES})
         P[:, j] = param_vector(plant, saturate=True, controller_params=nominal,
                                controller=controller, motors=True)
     H = np.repeat(np.array(Hardware().vector())[:, None], n, axis=1)
@@ -229,7 +229,8 @@ def _grid_inputs(spec: SweepSpec, controller: str, a: int, b: int):
     return coords, w0, P, H, np.zeros((2, n * samples))
 
 
-def run_chunk(spec: dict, controller: str, a: int, b: int) -> dict[str, np.ndarray]:
+def run_chunk(spec: dict, controller: str, a: int, b: int,
+              tree: tuple[str, str] | None = None) -> dict[str, np.ndarray]:
     """Runs ``a..b-1`` of ``controller`` in the sweep ``spec`` (:meth:`SweepSpec.to_json`).
 
     A pure function of its arguments (what a Dask task runs): the same numbers wherever and
@@ -243,12 +244,17 @@ def run_chunk(spec: dict, controller: str, a: int, b: int) -> dict[str, np.ndarr
         One of the spec's controllers.
     a, b : int
         The chunk's first run and its end.
+    tree : tuple of str, optional
+        The client's generated tree (:func:`omip.artifacts.tree`): a worker uses it too, and
+        refuses to run on another.
 
     Returns
     -------
     dict
         :data:`COLUMNS` to arrays of ``b - a`` values.
     """
+    if tree is not None:
+        artifacts.ensure(tree)
     s = SweepSpec.from_json(spec)
     if s.grid:
         coords, w0, P, H, noise = _grid_inputs(s, controller, a, b)
@@ -376,10 +382,17 @@ def _dask(todo: Sequence[tuple[str, int, int]], spec: dict,
           client) -> Iterator[tuple[tuple[str, int, int], dict]]:
     from distributed import as_completed as dask_completed  # noqa: PLC0415
 
-    futures = {client.submit(run_chunk, spec, *job, key=f"omip-sweep-{job[0]}-{job[1]}",
-                             pure=False, retries=3): job for job in todo}
+    tree = artifacts.tree()  # every worker runs on the client's generated tree, or refuses
+    futures = {client.submit(run_chunk, spec, *job, tree, pure=False, retries=3): job
+               for job in todo}
     for fut in dask_completed(list(futures)):
-        yield futures[fut], fut.result()
+        try:
+            columns = fut.result()
+        except Exception as err:  # whatever failed there, one line here
+            reason = str(err).splitlines()[0] if str(err) else type(err).__name__
+            raise SweepError(f"runs {futures[fut][1]}.. of {futures[fut][0]} failed on the "
+                             f"cluster: {reason}") from None
+        yield futures[fut], columns
 
 
 def sweep(spec: SweepSpec, out: Path, *, scheduler: str | None = None, client=None,

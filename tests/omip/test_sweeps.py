@@ -183,3 +183,17 @@ def test_a_worker_killed_mid_sweep_loses_nothing(cluster, tmp_path):
         assert np.array_equal(cols["run"], np.arange(64))  # every run exactly once
     S.sweep(spec, tmp_path / "local", workers=1)
     assert _same(got, S.load(tmp_path / "local")[1])
+
+
+def test_a_task_on_another_generated_tree_refuses(tmp_path):
+    """A worker runs on the client's generated tree, or not at all."""
+    from omip import artifacts  # noqa: PLC0415
+
+    path, digest = artifacts.tree()
+    with pytest.raises(artifacts.ArtifactError, match="not the caller's"):
+        S.run_chunk(GRID.to_json(), "lqr", 0, 2, tree=(path, "0" * 64))
+    with pytest.raises(artifacts.ArtifactError):
+        S.run_chunk(GRID.to_json(), "lqr", 0, 2, tree=(str(tmp_path), digest))
+    artifacts.use(None)
+    cols = S.run_chunk(GRID.to_json(), "lqr", 0, 2, tree=(path, digest))
+    assert np.array_equal(cols["run"], [0, 1])
