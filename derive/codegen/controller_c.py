@@ -5,13 +5,16 @@ and 480 for a division (ATmega328P, avr-libc), so a step must not recompute what
 the parameters only: ``K1 + K2``, ``1 - K1^2``, ``g (M + m)``, the heading gains, the
 allocation's ``1/(3L)``, the motor chain's ``R_a r_w / (K_t N_g eta V_s)`` and the like.
 
-:func:`hoist` finds them in the derived expressions themselves: every subexpression whose
+:meth:`Constants.hoist` finds them in the derived expressions themselves: every subexpression whose
 symbols are all parameters (and that is not a lone symbol or a rational number, which the C
 compiler folds) becomes a constant ``k[i]``; inside a sum or a product, the parameter-only
 terms or factors are grouped into one. The expressions of the step, the heading, the wheels
 and the motor duty (:func:`blocks`) share one table, so a constant used twice is computed
-once. The rewrite is checked exactly (``tests/derive/codegen/test_controller_c.py``):
-substituting each constant's definition back gives the derived expression.
+once; ``omip_init`` computes them from reciprocals of single parameters (:func:`init_code`).
+The heading's sine and cosine are inputs of the heading and duty blocks, so that
+``omip_period`` evaluates them once for both. The rewrite is checked exactly
+(``tests/derive/codegen/test_controller_c.py``): substituting each constant's definition and
+the heading's sine and cosine back gives the derived expression.
 """
 
 from __future__ import annotations
