@@ -161,7 +161,7 @@ MUTANTS: tuple[Mutant, ...] = (
     M("c-guard-lhat-clamp", "derive/codegen/templates/omip_controller.c.in",
       "cmd->lhat_x = omip_finite(s->lhat_x) ? clamp(s->lhat_x, p->l_min, p->l_max) : p->l_min;",
       "cmd->lhat_x = omip_finite(s->lhat_x) ? s->lhat_x : p->l_min;", CODEGEN),
-    M("c-finite-bit-test", "derive/codegen/templates/omip.h.in",
+    M("c-finite-bit-test", "derive/codegen/templates/omip_internal.h.in",
       "return (bits & UINT64_C(0x7ff0000000000000)) != UINT64_C(0x7ff0000000000000);",
       "return (bits & UINT64_C(0x7ff8000000000000)) != UINT64_C(0x7ff8000000000000);",
       CODEGEN),
