@@ -125,12 +125,25 @@ def load(path: Path) -> Stored:
             s = {k[2:]: data[k] for k in data.files if k.startswith("s.")}
     except (OSError, ValueError, KeyError, json.JSONDecodeError) as err:
         raise AnimationError(f"{path}: not a stored simulation ({err})") from None
-    if meta.get("format") != FORMAT or not {"x", "y", "alpha", "beta", "psi"} <= set(x):
+    if (not isinstance(meta, dict) or meta.get("format") != FORMAT
+            or not {"x", "y", "alpha", "beta", "psi"} <= set(x) or not _meta_ok(meta)):
         raise AnimationError(f"{path}: not a stored simulation of this version")
     finite = all(np.all(np.isfinite(v)) for v in (t, *x.values()))
     if len(t) < 2 or not finite or np.any(np.diff(t) <= 0):
         raise AnimationError(f"{path}: times or states are not finite and increasing")
     return Stored(t=t, x=x, s=s, meta=meta)
+
+
+def _meta_ok(meta: dict) -> bool:
+    """What the drawing reads of the metadata is there and sane."""
+    def length(v) -> bool:
+        return isinstance(v, (int, float)) and np.isfinite(v) and 0 < v < 100
+
+    angles = meta.get("wheel_angles_deg")
+    return (isinstance(meta.get("controller"), str) and isinstance(meta.get("plant"), str)
+            and length(meta.get("L")) and length(meta.get("l")) and isinstance(angles, list)
+            and 3 <= len(angles) <= 64
+            and all(isinstance(a, (int, float)) and np.isfinite(a) for a in angles))
 
 
 def frame_times(run: Stored, fps: float) -> np.ndarray:

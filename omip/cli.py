@@ -228,6 +228,7 @@ def _reproduce(args: argparse.Namespace) -> int:
 
 def _compare(args: argparse.Namespace) -> int:
     from omip.comparison import compare  # noqa: PLC0415 - keep `omip --help` fast
+    from omip.robustness import ClusterError  # noqa: PLC0415
 
     runs = int(check_named("runs", args.runs))
     seed = int(check_named("seed", args.seed))
@@ -237,6 +238,8 @@ def _compare(args: argparse.Namespace) -> int:
     try:
         metrics = compare(out, duration=duration, runs=runs, seed=seed,
                           progress=not args.no_progress, client=client)
+    except ClusterError as err:
+        raise ParameterError(str(err)) from None
     finally:
         if client is not None:
             client.close()

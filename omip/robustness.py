@@ -27,6 +27,7 @@ import math
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 
 import control
@@ -39,13 +40,17 @@ from omip.iosys import controller_iosys, plant_iosys
 from omip.loop import CONTROLLERS, param_layout, param_vector
 from omip.params import Initial, Params
 
-__all__ = ["CLASSES", "Scenarios", "Study", "classify", "disk_margins", "draw_scenarios",
-           "failure_interval", "monte_carlo", "monte_carlo_chunk", "region_of_attraction",
-           "run_noise", "study"]
+__all__ = ["CLASSES", "ClusterError", "Scenarios", "Study", "classify", "disk_margins",
+           "draw_scenarios", "failure_interval", "monte_carlo", "monte_carlo_chunk",
+           "region_of_attraction", "run_noise", "study"]
 
 TS, DURATION, BATCH = 0.01, 10.0, 250
 FORCE_MAX = 2.0
 CLASSES = ("ok", "fall", "guard trip", "divergence")
+
+
+class ClusterError(RuntimeError):
+    """A batch that failed on a Dask cluster (one line: which, and why)."""
 
 
 def classify(final: np.ndarray, status: float) -> str:
@@ -158,11 +163,23 @@ def draw_scenarios(runs: int, seed: int) -> Scenarios:
     Scenarios
         One draw per run.
     """
+    return _draws(int(runs), int(seed))
+
+
+@lru_cache(maxsize=4)
+def _draws(runs: int, seed: int) -> Scenarios:
+    """The draws, made once per process and read-only.
+
+    Every chunk of a study reads its runs from them: one stream serves the whole study, so
+    run k's draws are the same whatever the chunking.
+    """
     rng = np.random.default_rng(seed)
-    return Scenarios(factors=rng.uniform(0.5, 1.5, size=(runs, 3)),
-                     noise_v=rng.uniform(0.0, 2 * 5.0 / 1023, size=runs),
-                     bias=rng.uniform(-0.01, 0.01, size=runs),
-                     delay=rng.integers(0, 2, size=runs))
+    arrays = (rng.uniform(0.5, 1.5, size=(runs, 3)),
+              rng.uniform(0.0, 2 * 5.0 / 1023, size=runs),
+              rng.uniform(-0.01, 0.01, size=runs), rng.integers(0, 2, size=runs))
+    for a in arrays:
+        a.flags.writeable = False  # shared by every caller in this process
+    return Scenarios(factors=arrays[0], noise_v=arrays[1], bias=arrays[2], delay=arrays[3])
 
 
 def run_noise(seed: int, k: int, samples: int, noise_v: float) -> np.ndarray:
@@ -259,7 +276,11 @@ def _on_cluster(client, controller: str, runs: int, seed: int,
     if progress:
         print(f"{progress:<26} on {client.scheduler.address}", file=sys.stderr, flush=True)
     wait(futures)
-    parts = [f.result() for f in futures]
+    try:
+        parts = [f.result() for f in futures]
+    except Exception as err:  # whatever failed there, one line here
+        reason = str(err).splitlines()[0] if str(err) else type(err).__name__
+        raise ClusterError(f"Monte Carlo {controller} failed on the cluster: {reason}") from None
     return (np.concatenate([p[0] for p in parts], axis=1),
             np.concatenate([p[1] for p in parts], axis=1))
 

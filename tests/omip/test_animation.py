@@ -75,6 +75,11 @@ def test_anything_else_is_refused_in_one_line(stored, tmp_path):
     np.savez(nan, **arrays)
     with pytest.raises(A.AnimationError, match="not finite"):
         A.load(nan)
+    arrays["x.alpha"][3] = 0.0
+    arrays["meta"] = np.frombuffer(b'{"format": 1, "L": -1}', dtype=np.uint8)
+    np.savez(nan, **arrays)
+    with pytest.raises(A.AnimationError, match="this version"):
+        A.load(nan)
     with pytest.raises(A.AnimationError, match="fps"):
         A.animate(A.load(path), tmp_path / "x.gif", fps=0.5)
 
