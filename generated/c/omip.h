@@ -46,7 +46,7 @@ typedef double omip_real;
 #define OMIP_ROBOT "viet2012"
 #define OMIP_N_WHEELS 3
 
-/* Status bits returned by omip_step and omip_duty (0: OK). */
+/* Status bits returned by omip_step, omip_duty and omip_period (0: OK). */
 #define OMIP_OK 0
 #define OMIP_FAULT_NONFINITE 1 /* an input or a result is NaN or infinite: zero command */
 #define OMIP_FAULT_ENVELOPE 2  /* |alpha| or |beta| beyond angle_limit: zero command */
@@ -109,7 +109,7 @@ typedef struct {
  * afterwards. */
 typedef struct {
     omip_params p;           /* the parameters omip_init was given */
-    omip_real k[12];         /* constants of the parameters (K1 + K2, 1/(3 L), ...) */
+    omip_real k[12];  /* constants of the parameters (K1 + K2, 1/(3 L), ...) */
     unsigned long ready;     /* set by omip_init when the parameters are in range */
 } omip_controller;
 
@@ -118,7 +118,7 @@ typedef struct {
  * zero command) or OMIP_FAULT_NULL. */
 int omip_init(const omip_params *params, omip_controller *ctl);
 
-/* One control period: both planes (Eqs. 29, 43, 45) in the world frame, the heading law,
+/* The controller's step: both planes (Eqs. 29, 43, 45) in the world frame, the heading law,
  * the force turned into the body frame and allocated to the wheels (minimum norm; Eqs.
  * 17-20 for the paper's three), the lhat update over a finite dt >= 0 [s] projected onto
  * [l_min, l_max], and the envelope guard. Returns a bitwise OR of OMIP_FAULT_* (0 when OK).
