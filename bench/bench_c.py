@@ -277,8 +277,9 @@ def _size_and_stack(d: Path, flags: list[str]) -> tuple[int, int, int]:
                 stack[name.split(".")[0]] = size
     # the trigonometry, if gcc keeps it out of line (called by plane_law): both, to be safe
     kernel = stack.get("omip_sincos", 0) + stack.get("omip_trig_poly", 0)
-    chain = stack.get("omip_step", 0) + max(stack.get("plane_law", 0),
-                                            stack.get("heading_wheels", 0)) + kernel
+    entry = max(stack.get("omip_step", 0), stack.get("omip_period", 0))  # the firmware's call
+    chain = entry + stack.get("step_core", 0) + max(stack.get("plane_law", 0),
+                                                    stack.get("heading_wheels", 0)) + kernel
     return sum(text.values()), chain, len(text)
 
 
