@@ -43,7 +43,7 @@ def measure(target, cdir: Path, tmp: Path) -> dict:
     stub = harness.size(target.SIZE, target.build(cdir, tmp / "stub", stub="all"))
     linked = harness.size(target.SIZE, target.build(cdir, tmp / "period", stub="period"))
     step, duty, period = calls.steps, calls.duties, calls.periods
-    return {"ok": calls.ended and len(step) > 0 and len(duty) > 0,
+    return {"ok": calls.ended and len(step) > 0 and len(duty) > 0 and len(period) > 0,
             "flash": (linked[0] + linked[1]) - (stub[0] + stub[1]),
             "static": (linked[1] + linked[2]) - (stub[1] + stub[2]),
             "controller": calls.controller_bytes,

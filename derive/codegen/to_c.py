@@ -69,11 +69,6 @@ class _Printer(C99CodePrinter):
         return f"OMIP_FABS({self._print(expr.args[0])})"
 
 
-def expression(expr: sp.Expr, names: Mapping[sp.Symbol, str]) -> str:
-    """One expression in C, symbols printed by ``names`` (no common subexpressions)."""
-    return _Printer(names).doprint(expr)
-
-
 def _trig_pairs(exprs: Sequence[sp.Expr]) -> list[tuple[sp.Symbol, sp.Expr]]:
     """Temporaries for the sine and cosine of every argument that has both in ``exprs``.
 
