@@ -56,6 +56,8 @@ ROBUST = ("tests/omip/test_robustness.py",)
 STUDY = ("tests/omip/test_comparison.py", "tests/omip/test_designs.py")
 SWEEP = ("tests/omip/test_sweeps.py", "tests/omip/test_robustness.py")
 ANIMATION = ("tests/omip/test_animation.py",)
+NMPC = ("tests/omip/test_nmpc.py", "tests/omip/test_paths.py", "tests/omip/test_sampled.py",
+        "tests/omip/test_tracking.py")
 
 
 @dataclass(frozen=True)
@@ -249,6 +251,30 @@ MUTANTS: tuple[Mutant, ...] = (
     M("animation-frame-rate", "omip/animation.py",
       "    return run.t[0] + np.arange(n) / fps", "    return run.t[0] + np.arange(n) / (2 * fps)",
       ANIMATION),
+    M("nmpc-wheel-bound-loose", "omip/nmpc.py", "self._lba, self._uba = -bound, bound",
+      "self._lba, self._uba = -2 * bound, 2 * bound", NMPC),
+    M("nmpc-terminal-cost-dropped", "omip/nmpc.py", "weight[n * width:, n * width:] = P",
+      "weight[n * width:, n * width:] = 0 * P", NMPC),
+    M("nmpc-gradient-sign", "omip/nmpc.py", "grad = 2 * self._weight @ (w - ref)",
+      "grad = 2 * self._weight @ (ref - w)", NMPC),
+    M("nmpc-angle-bound-ignored", "omip/nmpc.py", "for j in (2, 3):  # alpha, beta",
+      "for j in ():  # alpha, beta", NMPC),
+    M("nmpc-no-shift", "omip/nmpc.py",
+      "self._guess = np.r_[self._guess[width:], self._guess[-_NX - _NU:]]",
+      "self._guess = self._guess", NMPC),
+    M("nmpc-jacobian-order", "omip/nmpc.py",
+      "A = ca.DM(self._sparsity, blocks.ravel()[self._order])",
+      "A = ca.DM(self._sparsity, blocks.ravel())", NMPC),
+    M("nmpc-seen-rates-swapped", "omip/sampled.py", "seen[2:4], seen[6:8] = meas[:2], meas[2:]",
+      "seen[2:4], seen[6:8] = meas[2:], meas[:2]", NMPC),
+    M("lqr-feed-forward-dropped", "omip/experiment.py", "return force + r[8:10], rates_c, errors",
+      "return force, rates_c, errors", NMPC),
+    M("path-lean-sign", "omip/paths.py", "rhs = np.hstack([a, np.zeros_like(a)])",
+      "rhs = np.hstack([-a, np.zeros_like(a)])", NMPC),
+    M("path-figure8-rate", "omip/paths.py",
+      'self.size * (math.sqrt(2) if self.name == "figure8" else 1.0)', "self.size", NMPC),
+    M("off-path-unchecked", "omip/sampled.py", "over = np.flatnonzero(err[:last + 1] > limit)",
+      "over = np.flatnonzero(err[:last + 1] > 10 * limit)", NMPC),
     M("period-status-dropped", "derive/codegen/templates/omip_controller.c.in",
       "    return status | duty_core(ctl->k, velocity, state->psidot, sc, cmd->F_w, duty);",
       "    return duty_core(ctl->k, velocity, state->psidot, sc, cmd->F_w, duty);", CODEGEN),

@@ -14,11 +14,14 @@ Parameters and the initial state (:class:`Params`, :class:`Initial`), one run
 :class:`Hardware`), the paper's Section 5 again (:func:`reproduce`), the controllers side by
 side (:func:`compare`, :func:`monte_carlo`, :func:`region_of_attraction`,
 :func:`disk_margins`), sweeps of many runs on this machine or a Dask cluster (:func:`sweep`,
-:class:`SweepSpec`), the robot as a moving picture (:func:`save_simulation`,
+:class:`SweepSpec`), the constrained NMPC on the generated model (:class:`Nmpc`,
+:class:`NmpcOptions`), sampled runs of any controller (:func:`run_sampled`), paths to follow
+(:func:`track`, :class:`ReferencePath`), the robot as a moving picture (:func:`save_simulation`,
 :func:`load_simulation`, :func:`animate`, :func:`filmstrip`), the python-control systems
 (:func:`plant_iosys`, :func:`controller_iosys`, :func:`closed_loop_iosys`), the designs
 (:func:`lqr_gain`, :class:`OuterLoop`) and the lists of controllers and plants
-(:data:`CONTROLLERS`, :data:`CONTROLLER_TABLE`, :data:`PLANTS`), and the generated artifacts
+(:data:`CONTROLLERS`, :data:`ALL_CONTROLLERS`, :data:`CONTROLLER_TABLE`, :data:`PLANTS`), and
+the generated artifacts
 themselves (:func:`generated_dir`, :func:`generated_function`, :func:`generated_robot`);
 another robot's tree, written by ``python -m derive generate --robot FILE --out DIR``, is used
 after :func:`use_generated` (``DIR``).
@@ -41,13 +44,25 @@ from omip.designs import LqrWeights, OuterLoop, lqr_gain, lqr_gain_3d
 from omip.experiment import Hardware, run_experiment
 from omip.firmware import StepCommand, StepReference, StepState, control_step, motor_duty
 from omip.iosys import closed_loop_iosys, controller_iosys, plant_iosys
-from omip.loop import CONTROLLER_TABLE, CONTROLLERS, PLANTS, Controller, signals, wheel_names
+from omip.loop import (
+    ALL_CONTROLLERS,
+    CONTROLLER_TABLE,
+    CONTROLLERS,
+    PLANTS,
+    Controller,
+    signals,
+    wheel_names,
+)
 from omip.metrics import run_metrics
+from omip.nmpc import Nmpc, NmpcOptions, NmpcStep
 from omip.params import Initial, ParameterError, Params
+from omip.paths import ReferencePath
 from omip.reproduction import reproduce
 from omip.robustness import disk_margins, monte_carlo, region_of_attraction
+from omip.sampled import run as run_sampled
 from omip.simulation import Simulation, simulate
 from omip.sweeps import SweepError, SweepSpec, sweep
+from omip.tracking import track
 
 try:
     __version__ = metadata.version("omip")
@@ -55,6 +70,7 @@ except metadata.PackageNotFoundError:  # a source tree that was never installed
     __version__ = "0+unknown"
 
 __all__ = [
+    "ALL_CONTROLLERS",
     "CONTROLLERS",
     "CONTROLLER_TABLE",
     "PLANTS",
@@ -64,9 +80,13 @@ __all__ = [
     "Hardware",
     "Initial",
     "LqrWeights",
+    "Nmpc",
+    "NmpcOptions",
+    "NmpcStep",
     "OuterLoop",
     "ParameterError",
     "Params",
+    "ReferencePath",
     "Simulation",
     "StepCommand",
     "StepReference",
@@ -94,10 +114,12 @@ __all__ = [
     "reproduce",
     "run_experiment",
     "run_metrics",
+    "run_sampled",
     "save_simulation",
     "signals",
     "simulate",
     "sweep",
+    "track",
     "use_generated",
     "wheel_names",
 ]

@@ -7,7 +7,8 @@ is the user's own and nobody else can write it or replace it (the artifacts' rul
 :func:`animate` draws the platform disk at its position and heading with its wheels at their
 angles, the rod from the joint at the platform's centre (its direction from the two projection
 angles: ``tan alpha`` and ``tan beta`` are its x and y slopes), the path the platform has
-traced and a time stamp, with the camera following the platform (the paper's loop lets it
+traced (and, dashed, the reference it follows when the run has one: ``omip track``) and a
+time stamp, with the camera following the platform (the paper's loop lets it
 drift for metres); it writes an animated GIF (Pillow), and an MP4 as well when ``ffmpeg`` is
 installed. :func:`filmstrip` puts a few frames side by side in one PNG for reports.
 
@@ -28,7 +29,8 @@ from matplotlib.figure import Figure
 
 from omip import artifacts
 
-__all__ = ["AnimationError", "Stored", "animate", "filmstrip", "frame_times", "load", "save"]
+__all__ = ["AnimationError", "Stored", "animate", "filmstrip", "frame_times", "load", "save",
+           "write"]
 
 FORMAT = 1
 MAX_FRAMES = 2000
@@ -128,7 +130,9 @@ def load(path: Path) -> Stored:
     if (not isinstance(meta, dict) or meta.get("format") != FORMAT
             or not {"x", "y", "alpha", "beta", "psi"} <= set(x) or not _meta_ok(meta)):
         raise AnimationError(f"{path}: not a stored simulation of this version")
-    finite = all(np.all(np.isfinite(v)) for v in (t, *x.values()))
+    drawn = (*x.values(), *(s[k] for k in ("x_ref", "y_ref") if k in s))
+    finite = (all(np.shape(v) == np.shape(t) for v in drawn)
+              and all(np.all(np.isfinite(v)) for v in (t, *drawn)))
     if len(t) < 2 or not finite or np.any(np.diff(t) <= 0):
         raise AnimationError(f"{path}: times or states are not finite and increasing")
     return Stored(t=t, x=x, s=s, meta=meta)
@@ -191,6 +195,8 @@ class _Scene:
         self.wheels = [ax.plot([], [], [], color="tab:blue", lw=3)[0] for _ in self.angles]
         (self.rod_line,) = ax.plot([], [], [], color="tab:red", lw=2.5)
         (self.trace,) = ax.plot([], [], [], color="tab:green", lw=0.8)
+        (self.path,) = ax.plot([], [], [], color="0.5", lw=0.8, ls="--")
+        self.reference = (run.s["x_ref"], run.s["y_ref"]) if "x_ref" in run.s else None
         self.stamp = ax.text2D(0.02, 0.95, "", transform=ax.transAxes, fontsize=8)
 
     def draw(self, k: int, state: dict[str, np.ndarray], label: str) -> None:
@@ -213,6 +219,10 @@ class _Scene:
         px, py = self.run.x["x"][near], self.run.x["y"][near]
         keep = (np.abs(px - x) <= self.span) & (np.abs(py - y) <= self.span)
         self.trace.set_data_3d(px[keep], py[keep], np.zeros(int(keep.sum())))
+        if self.reference is not None:  # the whole reference path, clipped to the view
+            rx, ry = self.reference
+            keep = (np.abs(rx - x) <= self.span) & (np.abs(ry - y) <= self.span)
+            self.path.set_data_3d(rx[keep], ry[keep], np.zeros(int(keep.sum())))
         self.stamp.set_text(label)
 
 
@@ -291,3 +301,30 @@ def filmstrip(run: Stored, out: Path, frames: int = 5, dpi: int = 80) -> Path:
         scene.draw(k, state, f"t = {times[k]:.1f} s")
     fig.savefig(out, dpi=dpi)
     return Path(out)
+
+
+def write(sim, out: Path, drawn: bool) -> list[str]:
+    """Store ``sim`` as ``out/simulation.npz`` and, when ``drawn``, draw it there.
+
+    What ``omip reproduce`` and ``omip track`` write for ``omip animate`` and ``--animate``.
+
+    Parameters
+    ----------
+    sim : omip.Simulation
+        The run.
+    out : pathlib.Path
+        The directory.
+    drawn : bool
+        Also write ``animation.gif`` (and ``.mp4`` with ffmpeg) and ``filmstrip.png``.
+
+    Returns
+    -------
+    list of str
+        The names of the pictures written (none unless ``drawn``).
+    """
+    stored = save(sim, Path(out) / "simulation.npz")
+    if not drawn:
+        return []
+    run = load(stored)
+    names = [p.name for p in animate(run, Path(out) / "animation.gif")]
+    return [*names, filmstrip(run, Path(out) / "filmstrip.png").name]

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from omip.loop import CONTROLLER_TABLE
+from omip.loop import estimates_l
 from omip.metrics import SETTLE_ANGLE, SETTLE_RATE, settling_time, summary_after
 from omip.simulation import Simulation
 
@@ -224,7 +224,7 @@ def evaluate(sim: Simulation, experiment: Simulation | None,
                        f"max |F_i| for t >= {CONVERGE_BY:g} s: {_fmt(late, 'N')}",
                        {"max_wheel_force_late": late}))
     lx, ly = _final_lhat(sim)
-    if not CONTROLLER_TABLE[sim.controller].adaptive:
+    if not estimates_l(sim.controller):
         out.append(Finding(by["lhat_simulation"], None,
                            f"{sim.controller} has no estimate l^", {}))
         return out + _experiment_findings(by, sim, experiment)

@@ -1,4 +1,4 @@
-"""Command line: ``omip reproduce``, ``omip compare``, ``omip sweep`` and ``omip animate``.
+"""Command line: ``omip reproduce``, ``compare``, ``track``, ``sweep`` and ``animate``.
 
 Every input is checked before any work starts, against the one table of allowed ranges the
 generator writes into the manifest (the same the C header states). Exit status: 0 done; 2 a
@@ -18,8 +18,9 @@ from pathlib import Path
 
 from omip import artifacts
 from omip.artifacts import ArtifactError
-from omip.loop import CONTROLLERS, PLANTS
+from omip.loop import ALL_CONTROLLERS, CONTROLLERS, NMPC, PLANTS
 from omip.params import Initial, ParameterError, Params, check_named, range_text
+from omip.paths import PATHS
 
 __all__ = ["main"]
 
@@ -30,7 +31,11 @@ PROGRESS_FROM = 100.0
 GENERATED_HELP = ("a generated tree for a robot of your own (python -m derive generate --robot "
                   "FILE --out DIR); default: the paper's robot")
 NUMERIC = ("--alpha0", "--beta0", "--lhat0", "--duration", "--runs", "--seed", "--random",
-           "--chunk", "--fps", "--frames")
+           "--chunk", "--fps", "--frames", "--size", "--speed", "--nmpc-runs", "--off-path",
+           "--horizon")
+TRACKERS = ("backstepping-outer", "lqr", NMPC)
+"""The controllers of ``omip track`` (:data:`omip.tracking.TRACKERS`; a test holds them
+equal)."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -73,6 +78,33 @@ SCHEDULER_HELP = ("a Dask scheduler's address (e.g. tcp://10.0.0.5:8786): run th
                   "tasks on that cluster; default: this machine")
 
 
+def _track_parser(sub) -> None:
+    """``omip track``'s options."""
+    r = range_text
+    trk = sub.add_parser("track", help="follow a path (point, circle, figure8) while the rod "
+                         "balances: outer loop, LQR and NMPC on the virtual robot")
+    trk.add_argument("--path", choices=PATHS, default="circle")
+    trk.add_argument("--size", type=_number, default=0.5, help="the move's length, the "
+                     "circle's radius, the figure-eight's half width [m], in (0, 20] "
+                     "(default 0.5)")
+    trk.add_argument("--speed", type=_number, default=0.2, help="peak or cruising speed "
+                     "[m/s], in (0, 3] (default 0.2)")
+    trk.add_argument("--controller", choices=TRACKERS, action="append",
+                     help="a controller (repeatable; default: all three)")
+    trk.add_argument("--duration", type=_number, default=20.0,
+                     help=f"simulated time [s], in {r('duration')} (default 20)")
+    trk.add_argument("--off-path", type=_number, default=1.0, help="end a run this far from "
+                     "the path [m], > 0 (default 1)")
+    trk.add_argument("--horizon", type=_count, default=30, help="the NMPC's horizon in "
+                     "control periods, in [5, 200] (default 30)")
+    trk.add_argument("--out", default="omip-track", help="output directory (default: "
+                     "./omip-track)")
+    trk.add_argument("--animate", action="store_true", help="also write animation.gif (and "
+                     ".mp4 with ffmpeg) and filmstrip.png of the last controller's run")
+    trk.add_argument("--generated", metavar="DIR", help=GENERATED_HELP)
+    trk.add_argument("--json", action="store_true", help="print metrics.json to stdout")
+
+
 def _parser() -> argparse.ArgumentParser:
     r = range_text
     top = _Parser(prog="omip", description="Viet et al. 2012 OM-IP: verified, generated, "
@@ -90,7 +122,7 @@ def _parser() -> argparse.ArgumentParser:
     rep.add_argument("--duration", type=_number, default=20.0,
                      help=f"simulated time [s], in {r('duration')} (default 20)")
     rep.add_argument("--plant", choices=PLANTS, default="decoupled")
-    rep.add_argument("--controller", choices=CONTROLLERS, default="adaptive")
+    rep.add_argument("--controller", choices=ALL_CONTROLLERS, default="adaptive")
     rep.add_argument("--set", type=_assignment, action="append", default=[],
                      metavar="NAME=VALUE", help="override a parameter of Table 1 or a limit, "
                      "e.g. --set l=0.35 (repeatable; each in its range, e.g. M in "
@@ -111,10 +143,14 @@ def _parser() -> argparse.ArgumentParser:
                       help=f"Monte Carlo seed, in {r('seed')} (default 1)")
     cmp_.add_argument("--duration", type=_number, default=20.0,
                       help=f"nominal runs' simulated time [s], in {r('duration')} (default 20)")
+    cmp_.add_argument("--nmpc-runs", type=_count, default=100,
+                      help="the NMPC's Monte Carlo runs, the first of the same draws, in "
+                      "[0, 100000] (0: leave the NMPC out; default 100)")
     cmp_.add_argument("--no-progress", action="store_true", help="no progress bar")
     cmp_.add_argument("--generated", metavar="DIR", help=GENERATED_HELP)
     cmp_.add_argument("--scheduler", metavar="ADDRESS", help=SCHEDULER_HELP)
     cmp_.add_argument("--json", action="store_true", help="print metrics.json to stdout")
+    _track_parser(sub)
     swp = sub.add_parser("sweep", help="a grid (region of attraction) or a random study of "
                          "many runs, chunk by chunk into Parquet, locally or on Dask")
     swp.add_argument("--out", default="omip-sweep", help="output directory (default: "
@@ -237,7 +273,8 @@ def _compare(args: argparse.Namespace) -> int:
     client = _connect(args.scheduler)
     try:
         metrics = compare(out, duration=duration, runs=runs, seed=seed,
-                          progress=not args.no_progress, client=client)
+                          progress=not args.no_progress, client=client,
+                          nmpc_runs=args.nmpc_runs)
     except ClusterError as err:
         raise ParameterError(str(err)) from None
     finally:
@@ -251,6 +288,32 @@ def _compare(args: argparse.Namespace) -> int:
         print(f"{c:>20}: failure rate {r['failure_rate']:6.2%} [{lo:.2%}, {hi:.2%}] over "
               f"{r['runs']} runs")
     print(f"wrote {out / 'report.md'}, metrics.json and {len(metrics['figures'])} figures")
+    return 0
+
+
+def _track(args: argparse.Namespace) -> int:
+    from omip.nmpc import NmpcOptions  # noqa: PLC0415 - keep `omip --help` fast
+    from omip.paths import ReferencePath  # noqa: PLC0415
+    from omip.tracking import track  # noqa: PLC0415
+
+    route = ReferencePath(args.path, size=args.size, speed=args.speed)
+    duration = check_named("duration", args.duration)
+    controllers = tuple(dict.fromkeys(args.controller or TRACKERS))
+    options = NmpcOptions(horizon=args.horizon)
+    out = _output_dir(args.out)
+    metrics = track(out, route, controllers=controllers, duration=duration,
+                    off_path=args.off_path, nmpc=options, animate=args.animate,
+                    progress=_Progress())
+    if args.json:
+        print(json.dumps(metrics, indent=2, allow_nan=False))
+        return 0
+    for c, m in metrics["controllers"].items():
+        end = "" if m["completed"] else f"; {m['event']}"
+        print(f"{c:>20}: RMS error {m['rms_error']:.3g} m, peak {m['peak_error']:.3g} m, "
+              f"peak wheel force {m['peak_wheel_force']:.3g} N{end}")
+    extra = "".join(f", {name}" for name in metrics["animation"])
+    print(f"wrote {out / 'report.md'}, metrics.json, simulation.npz{extra} and "
+          f"{len(metrics['figures'])} figures")
     return 0
 
 
@@ -310,7 +373,7 @@ def _animate(args: argparse.Namespace) -> int:
     return 0
 
 
-COMMANDS = {"reproduce": _reproduce, "compare": _compare, "sweep": _sweep,
+COMMANDS = {"reproduce": _reproduce, "compare": _compare, "track": _track, "sweep": _sweep,
             "animate": _animate}
 
 

@@ -2,7 +2,8 @@
 
 Nominal runs (continuous control, the paper's plant) of every controller of
 :data:`omip.loop.CONTROLLERS` on a few scenarios, with the metrics of
-:func:`omip.metrics.run_metrics`; then the robustness study of :mod:`omip.robustness`
+:func:`omip.metrics.run_metrics`, and the NMPC sampled at 100 Hz on the same plant with the
+true state (:mod:`omip.sampled`); then the robustness study of :mod:`omip.robustness`
 (Monte Carlo, region of attraction, disk margins). Writes figures, ``metrics.json`` and
 ``report.md``.
 """
@@ -15,13 +16,15 @@ from pathlib import Path
 
 from matplotlib.figure import Figure
 
-from omip import artifacts, robustness
+from omip import artifacts, robustness, sampled
 from omip.designs import LqrWeights, OuterLoop
+from omip.experiment import Hardware
 from omip.figures import plot_finite
-from omip.loop import CONTROLLER_TABLE, CONTROLLERS
+from omip.loop import CONTROLLERS, NMPC, estimates_l
 from omip.metrics import run_metrics
-from omip.params import Initial, Params
+from omip.params import Initial, Params, check_range
 from omip.simulation import Simulation, simulate
+from omip.tracking import nmpc_lines
 
 __all__ = ["SCENARIOS", "compare"]
 
@@ -57,7 +60,7 @@ def _row(controller: str, sim: Simulation) -> dict:
         "platform_displacement": m["platform_displacement"],
         "final_speed": m["final_speed"],
         "final_lhat": ([planes["xz"]["final_lhat"], planes["yz"]["final_lhat"]]
-                       if CONTROLLER_TABLE[controller].adaptive else None),
+                       if estimates_l(controller) else None),
         "event": m["event"],
     }
 
@@ -90,13 +93,15 @@ def _figure(out: Path, name: str, title: str, runs: dict[str, Simulation]) -> st
     return path.name
 
 
-def nominal(duration: float = 20.0) -> dict[str, dict[str, Simulation]]:
+def nominal(duration: float = 20.0, nmpc: bool = True) -> dict[str, dict[str, Simulation]]:
     """Every controller on every scenario of :data:`SCENARIOS`.
 
     Parameters
     ----------
     duration : float, optional
         Simulated time [s].
+    nmpc : bool, optional
+        Also the NMPC (sampled at 100 Hz, the true state, wheels not clipped).
 
     Returns
     -------
@@ -110,11 +115,17 @@ def nominal(duration: float = 20.0) -> dict[str, dict[str, Simulation]]:
         cparams = params.with_(**model) if model else None
         runs[name] = {c: simulate(params, initial, controller=c, duration=duration,
                                   controller_params=cparams) for c in CONTROLLERS}
+        if nmpc:
+            runs[name][NMPC] = sampled.run(
+                NMPC, params, initial, hardware=Hardware.ideal(params.force_max),
+                controller_params=cparams, duration=duration, plant="decoupled",
+                sensing="true", saturate=False)
     return runs
 
 
 def compare(out: Path | None = None, *, duration: float = 20.0, runs: int = 3000,
-            seed: int = 1, progress: bool = True, client=None) -> dict:
+            seed: int = 1, progress: bool = True, client=None,
+            nmpc_runs: int = robustness.NMPC_RUNS) -> dict:
     """Run the comparison; write figures, ``metrics.json`` and ``report.md`` to ``out``.
 
     Parameters
@@ -131,17 +142,27 @@ def compare(out: Path | None = None, *, duration: float = 20.0, runs: int = 3000
         Show progress on stderr.
     client : distributed.Client, optional
         Run the Monte Carlo batches as tasks on this Dask cluster (the same numbers).
+    nmpc_runs : int, optional
+        The NMPC's Monte Carlo runs (the first of the same draws, at most ``runs``); 0
+        leaves the NMPC out of the comparison.
 
     Returns
     -------
     dict
         The metrics (the content of ``metrics.json``).
     """
-    sims = nominal(duration)
+    nmpc_runs = int(check_range("nmpc_runs", nmpc_runs, 0, 100000, low_open=False,
+                                high_open=False))
+    with_nmpc = nmpc_runs > 0
+    sims = nominal(duration, with_nmpc)
     table = {name: [_row(c, sim) for c, sim in by.items()] for name, by in sims.items()}
-    study = robustness.study(runs=runs, seed=seed, progress=progress, client=client)
+    controllers = (*CONTROLLERS, NMPC) if with_nmpc else CONTROLLERS
+    study = robustness.study(runs=runs, seed=seed, progress=progress, client=client,
+                             controllers=controllers, nmpc_runs=max(nmpc_runs, 1))
     metrics = {"duration": duration, "scenarios": {k: v[0] for k, v in SCENARIOS.items()},
                "nominal": table, "robustness": study.summary(),
+               "nmpc": ({name: sampled.nmpc_summary(by[NMPC]) for name, by in sims.items()}
+                        if with_nmpc else None),
                "lqr_weights": asdict(LqrWeights()),
                "outer_loop": asdict(OuterLoop()), "robot": artifacts.robot_line()}
     if out is not None:
@@ -156,9 +177,11 @@ def compare(out: Path | None = None, *, duration: float = 20.0, runs: int = 3000
 
 
 def _report(metrics: dict, study: robustness.Study) -> str:
-    lines = ["# Controllers compared: backstepping, adaptive, outer loop, LQR", "",
+    title = "backstepping, adaptive, outer loop, LQR" + (", NMPC" if metrics["nmpc"] else "")
+    lines = [f"# Controllers compared: {title}", "",
              metrics["robot"], "",
-             ("Nominal runs: the paper's plant (decoupled, Table 1), continuous control, "
+             ("Nominal runs: the paper's plant (decoupled, Table 1), continuous control "
+             "(the NMPC: sampled at 100 Hz, the true state, its QP solved each sample), "
              f"{metrics['duration']:g} s. Settling: |alpha|, |beta| < 1e-3 rad for good; "
              "overshoot: swing past zero; energy: sum of F_i^2 dt over the wheels."), "",
              "LQR weights (Bryson's rule): " + ", ".join(
@@ -176,6 +199,8 @@ def _report(metrics: dict, study: robustness.Study) -> str:
             if row["event"]:
                 lines.append(f"| | {row['event']['description']} |")
         lines.append("")
+        if metrics["nmpc"]:
+            lines += nmpc_lines(metrics["nmpc"][name])
     lines += study.markdown()
     lines += ["## Figures", ""] + [f"- `{f}`" for f in metrics.get("figures", [])]
     return "\n".join(lines) + "\n"

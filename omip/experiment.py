@@ -24,11 +24,12 @@ import casadi as ca
 import numpy as np
 
 from omip import artifacts
-from omip.loop import LoopSpec, all_finite, param_layout, param_vector, signals
+from omip.loop import NMPC, LoopSpec, all_finite, param_layout, param_vector, signals
 from omip.params import Initial, ParameterError, Params, check_named, check_range
 from omip.simulation import Simulation, assemble
 
-__all__ = ["HARDWARE_SIGNALS", "Hardware", "run_experiment", "sample_function", "sample_state"]
+__all__ = ["EXTERNAL", "HARDWARE_SIGNALS", "REFERENCE", "TRACKING", "Hardware", "run_experiment",
+           "sample_function", "sample_state"]
 
 
 @dataclass(frozen=True)
@@ -96,6 +97,23 @@ class Hardware:
         for name in ("noise_v", "rate_tau", "joint_friction", "platform_friction"):
             check_range(name, getattr(self, name), 0.0, low_open=False)
 
+    @classmethod
+    def ideal(cls, force_max: float) -> Hardware:
+        """No noise, bias, delay, friction or motors, a 16-bit ADC: the loop on its model.
+
+        Parameters
+        ----------
+        force_max : float
+            The wheels' saturation [N].
+
+        Returns
+        -------
+        Hardware
+            The hardware.
+        """
+        return cls(adc_bits=16, noise_v=0.0, bias=0.0, delay=0, force_max=force_max,
+                   joint_friction=0.0, platform_friction=0.0, motors=False)
+
     def vector(self) -> list[float]:
         """The sensor and actuator entries of the sampled loop, in :data:`HARDWARE_SIGNALS`.
 
@@ -128,8 +146,68 @@ class Hardware:
 
 _SPAN = math.pi / 3  # the potentiometer travel implied by Eqs. 46-47
 
+EXTERNAL = "external"
+"""The controller name of :func:`sample_function` whose command is an input."""
+
 HARDWARE_SIGNALS = ("v_min", "v_max", "levels", "bias", "rate_tau", "delay")
 """The entries of the hardware vector ``H`` of :func:`sample_function`, in order."""
+
+
+REFERENCE = ("x", "y", "alpha", "beta", "xdot", "ydot", "alphadot", "betadot", "F_x", "F_y")
+"""A sampled reference: the 3-D state to follow (``state_order('omip')``, the lean included)
+and the feed-forward force."""
+
+TRACKING = ("backstepping-outer", "lqr")
+"""The continuous-law controllers that can follow a reference path (besides the NMPC)."""
+
+
+def _sense(w: ca.SX, H: ca.SX, noise: ca.SX, ts: float) -> tuple[ca.SX, ca.SX]:
+    """The measured angles and their filtered backward-difference rates."""
+    order = artifacts.state_order("closed_loop")
+    n = len(order)
+    last, rate = w[n:n + 2], w[n + 2:n + 4]
+    angles = ca.vertcat(w[order.index("alpha")], w[order.index("beta")])
+    meas = ca.vertcat(*(_measure(angles[k], noise[k], H) for k in (0, 1)))
+    filt = ts / (_h(H, "rate_tau") + ts)
+    return meas, rate + filt * ((meas - last) / ts - rate)
+
+
+def _decide(spec: LoopSpec, external: bool, reference: bool, z: ca.SX, meas: ca.SX,
+            rates: ca.SX, P: ca.SX) -> tuple[list, ca.SX, dict, ca.SX]:
+    """The sample's command: the extra inputs, the force, the controller states' rates, errors.
+
+    External: the command is the input (:mod:`omip.nmpc`) and no controller state moves; the
+    errors are the measured angles and rates, as LQR's.
+    """
+    if external:
+        force = ca.SX.sym("command", 2)
+        order = artifacts.state_order("closed_loop")
+        rates_c = {nm: ca.SX(0) for nm in order[len(artifacts.state_order("omip")):]
+                   if nm not in ("psi", "psidot")}
+        return [force], force, rates_c, ca.vertcat(meas[0], rates[0], meas[1], rates[1])
+    if reference:
+        r = ca.SX.sym("reference", len(REFERENCE))
+        return [r], *_tracking_control(spec, z, meas, rates, P, r)
+    return [], *spec.control(z, meas, rates, P)
+
+
+def _tracking_control(spec: LoopSpec, z: ca.SX, angles: ca.SX, rates: ca.SX, P: ca.SX,
+                      r: ca.SX) -> tuple[ca.SX, dict, ca.SX]:
+    """The controller on the errors from the reference ``r`` (:data:`REFERENCE`).
+
+    LQR: ``F = F_ff - K (s - s_ref)``, every state against the reference (the lean and the
+    feed-forward force included). The outer platform loop: its position and velocity
+    feedback acts on the errors from the path; the inner backstepping loop is untouched and
+    there is no feed-forward (the loop was designed as a regulator).
+    """
+    order = artifacts.state_order("closed_loop")
+    moved = ("x", "y", "xdot", "ydot")
+    zc = ca.vertcat(*(z[j] - r[REFERENCE.index(nm)] if nm in moved else z[j]
+                      for j, nm in enumerate(order)))
+    if spec.controller == "lqr":
+        force, rates_c, errors = spec.control(zc, angles - r[2:4], rates - r[6:8], P)
+        return force + r[8:10], rates_c, errors
+    return spec.control(zc, angles, rates, P)
 
 
 def _h(H: ca.SX, name: str) -> ca.SX:
@@ -147,7 +225,7 @@ def _measure(angle: ca.SX, noise: ca.SX, H: ca.SX) -> ca.SX:
 
 @artifacts.cached
 def sample_function(controller: str, hw_key: tuple, plant: str = "coupled",
-                    signals: bool = True) -> ca.Function:
+                    signals: bool = True, reference: bool = False) -> ca.Function:
     """One control period: measure, control, hold, integrate ``substeps`` RK4 steps.
 
     Status: 0 running, 1 envelope (fall), 2 non-finite state, 4 guard trip (non-finite
@@ -156,13 +234,19 @@ def sample_function(controller: str, hw_key: tuple, plant: str = "coupled",
     Parameters
     ----------
     controller : str
-        One of :data:`omip.loop.CONTROLLERS`.
+        One of :data:`omip.loop.CONTROLLERS`, or :data:`EXTERNAL`: the command ``(F_x,
+        F_y)`` is a fifth input (a controller outside the loop, :mod:`omip.nmpc`), and a third
+        output gives what that controller sees, ``(alpha_m, beta_m, alphadot_m, betadot_m)``
+        (the measurements are a function of ``w`` and ``noise`` alone).
     hw_key : tuple
         ``(sample_time, substeps)``.
     plant : str, optional
         ``"coupled"`` (the 3-D rod) or ``"decoupled"``.
     signals : bool, optional
         With False the second output is only ``(F1, F2, F3, status)`` (batch statistics).
+    reference : bool, optional
+        A fifth input, the sample's reference :data:`REFERENCE`, for the controllers of
+        :data:`TRACKING` (see :func:`_tracking_control`).
 
     Returns
     -------
@@ -170,18 +254,19 @@ def sample_function(controller: str, hw_key: tuple, plant: str = "coupled",
         ``(w, P, H, noise) -> (w_next, [signals; status])``; ``H`` is :meth:`Hardware.vector`.
     """
     ts, substeps = hw_key
-    spec = LoopSpec(plant, controller)
-    n = len(artifacts.state_order("closed_loop"))
+    external = controller == EXTERNAL
+    if reference and controller not in TRACKING:
+        raise ParameterError(f"controller {controller!r} cannot follow a path; those that can: "
+                             + ", ".join((*TRACKING, NMPC)))
+    spec = LoopSpec(plant, "lqr" if external else controller)
+    order = artifacts.state_order("closed_loop")
+    n = len(order)
     w = ca.SX.sym("w", n + 6)  # closed-loop state, last measurement (2), rate (2), command (2)
     P, H = ca.SX.sym("P", param_layout().size), ca.SX.sym("H", len(HARDWARE_SIGNALS))
     noise = ca.SX.sym("noise", 2)
-    z, last, rate, held = w[:n], w[n:n + 2], w[n + 2:n + 4], w[n + 4:n + 6]
-    order = artifacts.state_order("closed_loop")
-    angles = ca.vertcat(z[order.index("alpha")], z[order.index("beta")])
-    meas = ca.vertcat(*(_measure(angles[k], noise[k], H) for k in (0, 1)))
-    filt = ts / (_h(H, "rate_tau") + ts)
-    rate_new = rate + filt * ((meas - last) / ts - rate)
-    force, rates_c, errors = spec.control(z, meas, rate_new, P)
+    z, held = w[:n], w[n + 4:n + 6]
+    meas, rate_new = _sense(w, H, noise, ts)
+    extra, force, rates_c, errors = _decide(spec, external, reference, z, meas, rate_new, P)
     delay = _h(H, "delay")
     command = ca.if_else(delay > 0, held, force)
     # the allocated forces are held over the period (zero-order hold); with motors, what
@@ -190,7 +275,6 @@ def sample_function(controller: str, hw_key: tuple, plant: str = "coupled",
     _, msat = spec.duty(fw_cmd, z, P)
     fw = spec.drive(fw_cmd, z, P)
     h = ts / substeps
-    order = artifacts.state_order("closed_loop")
     mech = len(artifacts.state_order("omip"))  # the closed loop starts with the 3-D state
     moving = [*range(mech), order.index("psi"), order.index("psidot")]  # and the heading
     x = ca.vertcat(*(z[j] for j in moving))
@@ -219,13 +303,16 @@ def sample_function(controller: str, hw_key: tuple, plant: str = "coupled",
     command_ok = all_finite(force)
     status = ca.if_else(inside, ca.if_else(command_ok, ca.if_else(finite, 0, 2), 4), 1)
     nxt = ca.if_else(ca.logic_and(inside, ca.logic_and(command_ok, finite)), new, w)
+    inputs = [w, P, H, noise, *extra]
     if not signals:
         fw = ca.if_else(all_finite(fw), fw, ca.DM.zeros(fw.numel()))
-        return ca.Function("omip_sample_lean", [w, P, H, noise],
-                           [nxt, ca.vertcat(fw, status)])
+        return ca.Function("omip_sample_lean", inputs, [nxt, ca.vertcat(fw, status)])
     sig = ca.vertcat(command, fw, nz, msat, errors, meas)
     sig = ca.if_else(all_finite(sig), sig, ca.DM.zeros(sig.numel()))
-    return ca.Function("omip_sample", [w, P, H, noise], [nxt, ca.vertcat(sig, status)])
+    outputs = [nxt, ca.vertcat(sig, status)]
+    if external:  # what the controller sees: the measured angles and the filtered rates
+        outputs.append(ca.vertcat(meas, rate_new))
+    return ca.Function("omip_sample", inputs, outputs)
 
 
 def sample_state(initial: Initial) -> np.ndarray:

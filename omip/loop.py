@@ -41,9 +41,23 @@ from omip.designs import OuterLoop, lqr_gain
 from omip.integrate import all_finite
 from omip.params import ParameterError, Params, check_named
 
-__all__ = ["CONTROLLERS", "CONTROLLER_TABLE", "PLANTS", "Controller", "LoopSpec", "ParamLayout",
-           "all_finite", "joint_applies", "param_layout", "param_vector", "signals",
-           "wheel_names"]
+__all__ = [
+    "ALL_CONTROLLERS",
+    "CONTROLLERS",
+    "CONTROLLER_TABLE",
+    "NMPC",
+    "PLANTS",
+    "Controller",
+    "LoopSpec",
+    "ParamLayout",
+    "all_finite",
+    "estimates_l",
+    "joint_applies",
+    "param_layout",
+    "param_vector",
+    "signals",
+    "wheel_names",
+]
 
 PLANTS = ("decoupled", "coupled")
 """``decoupled``: the paper's two planes (Eqs. 12-15 or, with I, c, k, Eqs. 10-11);
@@ -102,6 +116,29 @@ CONTROLLER_TABLE = {c.name: c for c in (
 
 CONTROLLERS = tuple(CONTROLLER_TABLE)
 """The controllers' names, in the order of :data:`CONTROLLER_TABLE`."""
+
+NMPC = "nmpc"
+"""The model-predictive controller (:mod:`omip.nmpc`): an optimization per sample, not a law
+in the closed loop's expressions, so it runs only sampled (:mod:`omip.sampled`)."""
+
+ALL_CONTROLLERS = (*CONTROLLERS, NMPC)
+"""Every controller: the continuous laws of :data:`CONTROLLERS` and the NMPC."""
+
+
+def estimates_l(controller: str) -> bool:
+    """Whether a controller of :data:`ALL_CONTROLLERS` estimates ``l`` (has ``l^`` states).
+
+    Parameters
+    ----------
+    controller : str
+        The controller's name.
+
+    Returns
+    -------
+    bool
+        True for the adaptive laws; False for the others and the NMPC (it uses the model's).
+    """
+    return controller in CONTROLLER_TABLE and CONTROLLER_TABLE[controller].adaptive
 
 def wheel_names() -> tuple[str, ...]:
     """The wheel forces' names, ``F1 ... Fn`` for the robot's ``n`` wheels.

@@ -14,14 +14,15 @@ from pathlib import Path
 
 import numpy as np
 
-from omip import animation, artifacts
+from omip import animation, artifacts, sampled
 from omip.claims import evaluate
 from omip.experiment import Hardware, run_experiment
 from omip.figures import write_figures
-from omip.loop import CONTROLLER_TABLE, wheel_names
+from omip.loop import ALL_CONTROLLERS, NMPC, estimates_l, wheel_names
 from omip.metrics import run_metrics
-from omip.params import Initial, Params
+from omip.params import Initial, ParameterError, Params
 from omip.simulation import Simulation, simulate
+from omip.tracking import nmpc_lines
 
 Progress = Callable[[str, float], None]
 """``progress(stage, fraction)``: how far a stage of :func:`reproduce` is, in [0, 1]."""
@@ -159,7 +160,8 @@ def reproduce(out: Path | None = None, params: Params | None = None,
     plant : str, optional
         ``"decoupled"`` or ``"coupled"``.
     controller : str, optional
-        One of :data:`omip.loop.CONTROLLERS`.
+        One of :data:`omip.loop.ALL_CONTROLLERS` (the NMPC runs sampled: on its own model
+        with the true state, and in the virtual experiment).
     duration : float, optional
         Simulated time [s].
     experiment : bool, optional
@@ -176,22 +178,37 @@ def reproduce(out: Path | None = None, params: Params | None = None,
     """
     params = params or Params.paper()
     initial = initial or Initial.paper()
-    sim = simulate(params, initial, plant=plant, controller=controller, duration=duration,
-                   progress=lambda t: progress("simulation", t / duration))
-    adaptive = CONTROLLER_TABLE[controller].adaptive
-    sweep = _sweep(params, initial, plant, duration, progress) if adaptive else []
+    if controller not in ALL_CONTROLLERS:
+        raise ParameterError(f"controller = {controller!r} is not one of "
+                             + ", ".join(ALL_CONTROLLERS))
+    nmpc = controller == NMPC
     if experiment:
         progress("virtual experiment", 0.0)
-    exp = (run_experiment(params, initial, controller=controller, duration=duration)
-           if experiment else None)
+    if nmpc:  # sampled: on its own model with the true state, then on the virtual robot
+        progress("simulation", 0.0)
+        sim = sampled.run(NMPC, params, initial, hardware=Hardware.ideal(params.force_max),
+                          plant=plant, sensing="true", saturate=False, duration=duration)
+        exp = (sampled.run(NMPC, Hardware().plant(params), initial, controller_params=params,
+                           duration=duration) if experiment else None)
+    else:
+        sim = simulate(params, initial, plant=plant, controller=controller, duration=duration,
+                       progress=lambda t: progress("simulation", t / duration))
+        exp = (run_experiment(params, initial, controller=controller, duration=duration)
+               if experiment else None)
+    adaptive = estimates_l(controller)
+    sweep = _sweep(params, initial, plant, duration, progress) if adaptive else []
     findings = evaluate(sim, exp, sweep)
     progress("heading study", 0.0)
     robot = artifacts.robot()
+    studies = experiment and not nmpc
     metrics = {
         "robot": {"name": robot["name"], "wheels": robot["wheels"],
                   "generated": str(artifacts.generated_dir()), "line": artifacts.robot_line()},
-        "heading": heading_study(params, initial, controller, duration),
-        "motors": motor_study(params, initial, controller, duration) if experiment else [],
+        "heading": [] if nmpc else heading_study(params, initial, controller, duration),
+        "motors": motor_study(params, initial, controller, duration) if studies else [],
+        "nmpc": None if not nmpc else {
+            "simulation": sampled.nmpc_summary(sim),
+            "experiment": None if exp is None else sampled.nmpc_summary(exp)},
         "config": {"plant": plant, "controller": controller, "duration": duration,
                    "integrator": _integrator(sim.meta), "params": params.as_dict(),
                    "initial": asdict(initial),
@@ -201,26 +218,27 @@ def reproduce(out: Path | None = None, params: Params | None = None,
         "lhat0_sweep": sweep,
         "experiment": None if exp is None else {
             "hardware": exp.meta["hardware"], "metrics": run_metrics(exp),
-            "ablation": _ablation(exp, params, initial, controller, duration)},
+            "ablation": [] if nmpc else _ablation(exp, params, initial, controller,
+                                                  duration)},
     }
     if out is not None:
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
         figures = write_figures(out, sim, exp, sweep)
         metrics["figures"] = [p.name for p in figures]
-        stored = animation.save(sim, out / "simulation.npz")  # for omip animate
-        metrics["animation"] = []
         if animate:
             progress("animation", 0.0)
-            run = animation.load(stored)
-            metrics["animation"] = [p.name for p in animation.animate(run, out / "animation.gif")]
-            metrics["animation"].append(animation.filmstrip(run, out / "filmstrip.png").name)
+        metrics["animation"] = animation.write(sim, out, animate)  # and simulation.npz
         (out / "metrics.json").write_text(json.dumps(metrics, indent=2, allow_nan=False) + "\n")
         (out / "report.md").write_text(_report_markdown(metrics, sim, exp))
     return metrics
 
 
 def _integrator(meta: dict) -> str:
+    if "nmpc" in meta:
+        hw = meta["hardware"]
+        return (f"sampled at {1 / hw['sample_time']:g} Hz ({hw['substeps']} RK4 substeps), "
+                "NMPC by real-time iteration on the true state")
     if meta["method"] == "rk4":
         return f"fixed-step RK4, h = {meta['dt']:g} s"
     return (f"adaptive Dormand-Prince 5(4), rtol {meta['rtol']:g}, atol {meta['atol']:g}, "
@@ -275,11 +293,20 @@ def _report_markdown(metrics: dict, sim: Simulation, exp: Simulation | None) -> 
                        ("final_lhat", "final l^ [m]")):
         lines.append(f"| {_cell(label)} | {_num(m['planes']['xz'][key])} | "
                      f"{_num(m['planes']['yz'][key])} |")
+    moving = (f"the platform is still moving at {m['final_speed']:.3g} m/s at the end"
+              if m["final_speed"] > 1e-3 else "the platform comes to rest")
     lines += ["", (f"Peak wheel force {m['peak_wheel_force']:.4g} N; control energy "
-              f"(sum of F_i^2 dt) {m['control_energy']:.4g} N^2 s. The paper's loop regulates "
-              "the angles only: the platform keeps moving (see `platform_path.png`)."), ""]
+              f"(sum of F_i^2 dt) {m['control_energy']:.4g} N^2 s; {moving} (see "
+              "`platform_path.png`)."), ""]
     if exp is not None:
         lines += _experiment_section(metrics["experiment"], exp)
+    if metrics["nmpc"] is not None:
+        lines += ["## NMPC", "", ("On its own model (true state, wheels not clipped, so a "
+                  "broken bound would show):"), "", *nmpc_lines(metrics["nmpc"]["simulation"])]
+        if metrics["nmpc"]["experiment"] is not None:
+            lines += ["On the virtual robot:", "", *nmpc_lines(metrics["nmpc"]["experiment"])]
+        lines += [("The heading and motor studies and the experiment's ablation are run for "
+                   "the paper's laws only."), ""]
     lines += _heading_section(metrics["heading"])
     lines += _motor_section(metrics["motors"])
     lines += ["## Figures", ""] + [f"- `{name}`" for name in metrics.get("figures", [])]
@@ -287,6 +314,8 @@ def _report_markdown(metrics: dict, sim: Simulation, exp: Simulation | None) -> 
 
 
 def _heading_section(rows: list[dict]) -> list[str]:
+    if not rows:
+        return []
     out = ["## Heading (not in the paper)", "",
            (f"The paper leaves the heading free. Coupled plant with its heading, saturated "
             f"wheels, wheel 1 pushing {HEADING_ERROR:.0%} more than commanded:"), "",
@@ -370,6 +399,8 @@ def _experiment_section(data: dict, exp: Simulation) -> list[str]:
             "e.g. the tilt that platform friction needs, is integrated into l^):"), "",
             ("| case | final l^ x-z [m] | final l^ y-z [m] | max angle after 5 s [rad] | "
             "final speed [m/s] |"), "|---|---|---|---|---|"]
+    if not data["ablation"]:
+        return out[:-4]  # the ablation is not run
     for r in data["ablation"]:
         out.append(f"| {r['case']} | {r['final_lhat_xz']:.3f} | {r['final_lhat_yz']:.3f} | "
                    f"{r['max_angle_late']:.4f} | {r['final_speed']:.3g} |")

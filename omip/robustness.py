@@ -14,7 +14,14 @@ classified:
 - ``fall``: |alpha| or |beta| reached ``angle_limit``;
 - ``guard trip``: the controller's command was not finite (the C library's guard);
 - ``divergence``: a non-finite state, or the run ended unsettled (|angle| > 0.05 rad or
-  |l^| > 100 m at the end).
+  |l^| > 100 m at the end);
+- ``qp failure``: the NMPC's QP was not solved (its hard bounds may have no solution, or
+  the solver stopped short).
+
+The NMPC (:mod:`omip.nmpc`) runs the same robot sample by sample through
+:func:`omip.sampled.nmpc_loop`, on the first runs of the same draws (fewer: each sample
+solves a QP); the region of attraction and the disk margins are not computed for it (the
+first would take hours of QPs, the second is defined for a linear loop).
 
 Region of attraction: the same robot without noise, bias and delay, nominal plant, over a
 grid of (alpha0, alpha0') with beta0 = 0. Disk margins: python-control's ``disk_margins`` of
@@ -37,8 +44,10 @@ from matplotlib.figure import Figure
 from omip import artifacts, batch
 from omip.experiment import HARDWARE_SIGNALS, Hardware, sample_state
 from omip.iosys import controller_iosys, plant_iosys
-from omip.loop import CONTROLLERS, param_layout, param_vector
-from omip.params import Initial, Params
+from omip.loop import CONTROLLERS, NMPC, param_layout, param_vector, signals, wheel_names
+from omip.nmpc import Nmpc
+from omip.params import Initial, ParameterError, Params
+from omip.sampled import nmpc_loop
 
 __all__ = ["CLASSES", "ClusterError", "Scenarios", "Study", "classify", "disk_margins",
            "draw_scenarios", "failure_interval", "monte_carlo", "monte_carlo_chunk",
@@ -46,7 +55,10 @@ __all__ = ["CLASSES", "ClusterError", "Scenarios", "Study", "classify", "disk_ma
 
 TS, DURATION, BATCH = 0.01, 10.0, 250
 FORCE_MAX = 2.0
-CLASSES = ("ok", "fall", "guard trip", "divergence")
+CLASSES = ("ok", "fall", "guard trip", "divergence", "qp failure")
+NMPC_RUNS = 100
+"""The NMPC's default Monte Carlo runs (the first of the study's draws: each solves a QP per
+sample in Python, about 3 s per run here)."""
 
 
 class ClusterError(RuntimeError):
@@ -76,6 +88,8 @@ def classify(final: np.ndarray, status: float) -> str:
         return "guard trip"
     if code == 2:
         return "divergence"
+    if code == 6:
+        return "qp failure"
     i = {n: k for k, n in enumerate(names)}
     unsettled = max(abs(final[i["alpha"]]), abs(final[i["beta"]])) > 0.05
     runaway = max(abs(final[i["lhat_x"]]), abs(final[i["lhat_y"]])) > 100
@@ -106,17 +120,23 @@ def failure_interval(failures: int, n: int) -> tuple[float, float]:
     return max(0.0, centre - half), min(1.0, centre + half)
 
 
+def _bar(label: str | None, n: int) -> Callable | None:
+    """A progress bar on stderr for ``n`` runs, or None without a label."""
+    if not label:
+        return None
+
+    def bar(done: int) -> None:
+        print(f"\r{label:<26} [{'#' * (30 * done // n):<30}] {done}/{n}", end="",
+              file=sys.stderr, flush=True)
+
+    return bar
+
+
 def _runs(controller: str, w0: np.ndarray, P: np.ndarray, H: np.ndarray,
           noise: np.ndarray | Callable, progress: str | None) -> tuple[np.ndarray, np.ndarray]:
     """Evaluate columns of runs (:mod:`omip.batch`), with a progress bar when labelled."""
-    n = w0.shape[1]
-
-    def bar(done: int) -> None:
-        print(f"\r{progress:<26} [{'#' * (30 * done // n):<30}] {done}/{n}", end="",
-              file=sys.stderr, flush=True)
-
     out = batch.runner(controller, TS, round(DURATION / TS))(
-        w0, P, H, noise, BATCH, bar if progress else None)
+        w0, P, H, noise, BATCH, _bar(progress, w0.shape[1]))
     if progress:
         print(file=sys.stderr)
     return out
@@ -260,16 +280,41 @@ def monte_carlo_chunk(controller: str, runs: int, seed: int, a: int, b: int,
     """
     if tree is not None:
         artifacts.ensure(tree)
+    if controller == NMPC:
+        return _nmpc_chunk(runs, seed, a, b)
     w0, P, H, noise = _mc_inputs(controller, runs, seed, a, b)
     return batch.runner(controller, TS, round(DURATION / TS))(w0, P, H, noise,
                                                              chunk_size=b - a)
 
 
-def _on_cluster(client, controller: str, runs: int, seed: int,
-                progress: str | None) -> tuple[np.ndarray, np.ndarray]:
+def _nmpc_chunk(runs: int, seed: int, a: int, b: int,
+                done: Callable | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The NMPC on runs ``a..b-1``: the statistics :mod:`omip.batch` gives the others."""
+    samples = round(DURATION / TS)
+    w0, P, H, noise = _mc_inputs(NMPC, runs, seed, a, b)
+    mpc = Nmpc(Params.paper(force_max=FORCE_MAX), TS)
+    t = TS * np.arange(samples)
+    wheels = [signals().index(n) for n in wheel_names()]
+    finals, info = np.empty((w0.shape[0], b - a)), np.empty((3, b - a))
+    for j in range(b - a):
+        mpc.reset()
+        _, Y, last, code, _, _, final = nmpc_loop(
+            mpc, (TS, 1), "paper", w0[:, j], P[:, j], H[:, j], noise(j, j + 1), t)
+        finals[:, j] = final
+        alive = last if code else samples
+        info[:, j] = (code, alive * TS, np.abs(Y[wheels, :last + 1]).max())
+        if done is not None:
+            done(j + 1)
+    return finals, info
+
+
+def _on_cluster(client, controller: str, runs: int, seed: int, progress: str | None,
+                count: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     from distributed import wait  # noqa: PLC0415 - the sweep extra
 
-    spans = [(a, min(a + BATCH, runs)) for a in range(0, runs, BATCH)]
+    end = runs if count is None else count
+    size = 1 if controller == NMPC else BATCH  # an NMPC run is seconds of QPs
+    spans = [(a, min(a + size, end)) for a in range(0, end, size)]
     tree = artifacts.tree()
     futures = [client.submit(monte_carlo_chunk, controller, runs, seed, a, b, tree, pure=False,
                              retries=3) for a, b in spans]
@@ -286,7 +331,7 @@ def _on_cluster(client, controller: str, runs: int, seed: int,
 
 
 def monte_carlo(controller: str, runs: int = 3000, seed: int = 1,
-                progress: bool = False, client=None) -> dict:
+                progress: bool = False, client=None, first: int | None = None) -> dict:
     """Failure statistics of ``controller`` over ``runs`` random scenarios.
 
     Parameters
@@ -301,19 +346,30 @@ def monte_carlo(controller: str, runs: int = 3000, seed: int = 1,
         Show a progress bar on stderr.
     client : distributed.Client, optional
         Run the batches as tasks on this Dask cluster (the same numbers as locally).
+    first : int, optional
+        Evaluate only the study's first runs (its draws stay those of ``runs``), in
+        [1, runs]; the NMPC's way to a shorter study paired with the others'.
 
     Returns
     -------
     dict
-        Failure rate with its 95 % interval, failures by cause, peak forces.
+        Failure rate with its 95 % interval, failures by cause (the first 20 in detail, every
+        failed run's index in ``failed_runs``), peak forces.
     """
     draws = draw_scenarios(runs, seed)
     factors, delay = draws.factors, draws.delay
+    study_runs, runs = runs, runs if first is None else first
+    if not 1 <= runs <= study_runs:
+        raise ParameterError(f"first = {first!r} is not in [1, runs = {study_runs}]")
     label = f"Monte Carlo {controller}" if progress else None
     if client is not None:
-        finals, info = _on_cluster(client, controller, runs, seed, label)
+        finals, info = _on_cluster(client, controller, study_runs, seed, label, runs)
+    elif controller == NMPC:
+        finals, info = _nmpc_chunk(study_runs, seed, 0, runs, _bar(label, runs))
+        if label:
+            print(file=sys.stderr)
     else:
-        w0, P, H, noise = _mc_inputs(controller, runs, seed, 0, runs)
+        w0, P, H, noise = _mc_inputs(controller, study_runs, seed, 0, runs)
         finals, info = _runs(controller, w0, P, H, noise, label)
     classes = [classify(finals[:, k], info[0, k]) for k in range(runs)]
     counts = {c: classes.count(c) for c in CLASSES}
@@ -328,7 +384,8 @@ def monte_carlo(controller: str, runs: int = 3000, seed: int = 1,
              for k in range(runs) if classes[k] != "ok"][:20]
     return {"controller": controller, "runs": runs, "counts": counts,
             "failure_rate": failures / runs, "interval95": [low, high],
-            "failures": worst, "median_peak_force": float(np.median(info[2]))}
+            "failures": worst, "failed_runs": [k for k in range(runs) if classes[k] != "ok"],
+            "median_peak_force": float(np.median(info[2]))}
 
 
 def region_of_attraction(controller: str, n: int = 25) -> dict:
@@ -440,13 +497,20 @@ class Study:
                  "controller keeps Table 1), potentiometer noise 0-2 LSB, bias +-0.01 rad, a "
                  "one-sample delay in half the runs."), "",
                  ("| controller | runs | failure rate | 95 % interval | fall | guard trip | "
-                 "divergence |"), "|---|---|---|---|---|---|---|"]
+                 "divergence | QP failure |"), "|---|---|---|---|---|---|---|---|"]
         for c, r in self.mc.items():
             lo, hi = r["interval95"]
             k = r["counts"]
             lines.append(f"| {c} | {r['runs']} | {r['failure_rate']:.2%} | "
                          f"[{lo:.2%}, {hi:.2%}] | {k['fall']} | {k['guard trip']} | "
-                         f"{k['divergence']} |")
+                         f"{k['divergence']} | {k['qp failure']} |")
+        if NMPC in self.mc:
+            n = self.mc[NMPC]["runs"]
+            paired = ", ".join(f"{c} {sum(k < n for k in r['failed_runs'])}"
+                               for c, r in self.mc.items() if c != NMPC)
+            lines += ["", (f"The NMPC ran the first {n} of the same draws (a QP per sample, "
+                           f"solved in Python); on those {n} runs the others failed: {paired}. "
+                           "Its region of attraction and disk margins are not computed.")]
         lines += ["", "## Region of attraction", "",
                   ("Nominal robot, no noise or delay, saturated wheels; share of the grid "
                   "alpha0 in [-1.1, 1.1] rad x alpha0' in [-5, 5] rad/s that recovers "
@@ -493,7 +557,8 @@ class Study:
 
 
 def study(runs: int = 3000, seed: int = 1, progress: bool = True,
-          controllers: tuple[str, ...] = CONTROLLERS, client=None) -> Study:
+          controllers: tuple[str, ...] = CONTROLLERS, client=None,
+          nmpc_runs: int = NMPC_RUNS) -> Study:
     """Monte Carlo, region of attraction and disk margins of ``controllers``.
 
     Parameters
@@ -508,6 +573,8 @@ def study(runs: int = 3000, seed: int = 1, progress: bool = True,
         Which controllers.
     client : distributed.Client, optional
         Run the Monte Carlo batches on this Dask cluster.
+    nmpc_runs : int, optional
+        The NMPC's runs (at most ``runs``): the first of the same draws.
 
     Returns
     -------
@@ -516,6 +583,10 @@ def study(runs: int = 3000, seed: int = 1, progress: bool = True,
     """
     result = Study()
     for c in controllers:
+        if c == NMPC:
+            result.mc[c] = monte_carlo(c, runs, seed, progress, client=client,
+                                       first=min(runs, nmpc_runs))
+            continue
         result.mc[c] = monte_carlo(c, runs, seed, progress, client=client)
         result.roa[c] = region_of_attraction(c)
         result.margins[c] = disk_margins(c)

@@ -28,7 +28,7 @@ from omip.params import Initial, ParameterError, Params, check_named, check_rang
 __all__ = ["Event", "Simulation", "assemble", "simulate"]
 
 STATUS = {0: "running", 1: "envelope", 2: "non-finite", 3: "step budget", 4: "guard trip",
-          5: "step collapse"}
+          5: "step collapse", 6: "qp failure", 7: "off the path"}
 
 
 @dataclass(frozen=True)
@@ -41,14 +41,19 @@ class Event:
         When [s].
     kind : str
         A value of :data:`STATUS`: ``"envelope"`` (the rod passed ``angle_limit``: a fall),
-        ``"non-finite"``, ``"step budget"``, ``"guard trip"`` or ``"step collapse"``.
+        ``"non-finite"``, ``"step budget"``, ``"guard trip"``, ``"step collapse"``,
+        ``"qp failure"`` (the NMPC's QP was not solved) or ``"off the path"`` (a tracked
+        path was lost).
     state : dict
         The closed-loop state there, by name.
+    detail : str
+        What else is known (the QP solver's status, the tracking error), or empty.
     """
 
     t: float
     kind: str  # a value of STATUS: "envelope" (the rod passed angle_limit: a fall) ...
     state: dict[str, float]
+    detail: str = ""
 
     def describe(self) -> str:
         """One line: when, why, in which state, and what to do where something can be done.
@@ -65,7 +70,13 @@ class Event:
                 "guard trip": "the controller's command was not finite",
                 "step collapse": (f"the adaptive step fell below {H_MIN:g} s: the error test "
                                   "keeps failing (stiff or singular closed loop); use a looser "
-                                  "rtol/atol or method='rk4' with a fixed dt")}[self.kind]
+                                  "rtol/atol or method='rk4' with a fixed dt"),
+                "qp failure": ("the NMPC's QP was not solved: its wheel-force and angle "
+                               "bounds may have no solution from this state, or the solver "
+                               "stopped short"),
+                "off the path": "the platform lost the reference path"}[self.kind]
+        if self.detail:
+            what = f"{what} ({self.detail})"
         st = ", ".join(f"{k} = {v:.4g}" for k, v in self.state.items())
         return f"stopped at t = {self.t:.3f} s: {what}; state {st}"
 
@@ -394,7 +405,8 @@ def simulate(params: Params | None = None, initial: Initial | None = None, *,
 
 
 def assemble(t: np.ndarray, states: np.ndarray, signals: np.ndarray,
-             signal_names: tuple[str, ...], last: int, code: int, **fields) -> Simulation:
+             signal_names: tuple[str, ...], last: int, code: int, detail: str = "",
+             **fields) -> Simulation:
     """A :class:`Simulation` ending at index ``last``, with the event ``code`` there.
 
     Parameters
@@ -411,6 +423,8 @@ def assemble(t: np.ndarray, states: np.ndarray, signals: np.ndarray,
         The index of the last valid sample.
     code : int
         A key of :data:`STATUS` (0: the run completed).
+    detail : str, optional
+        The event's :attr:`Event.detail`.
     **fields
         The remaining :class:`Simulation` fields.
 
@@ -423,7 +437,7 @@ def assemble(t: np.ndarray, states: np.ndarray, signals: np.ndarray,
     event = None
     if code != 0:
         event = Event(float(t[last]), STATUS[code],
-                      {n: float(states[i, last]) for i, n in enumerate(names)})
+                      {n: float(states[i, last]) for i, n in enumerate(names)}, detail)
     end = last + 1
     return Simulation(t=t[:end], x={n: states[i, :end] for i, n in enumerate(names)},
                       s={n: signals[i, :end] for i, n in enumerate(signal_names)},

@@ -12,7 +12,7 @@ import pytest
 from omip import batch
 from omip import robustness as R
 from omip.cli import main
-from omip.loop import CONTROLLERS
+from omip.loop import ALL_CONTROLLERS, CONTROLLERS
 
 
 def test_wilson_interval_and_rule_of_three():
@@ -83,15 +83,22 @@ def test_disk_margins_of_lqr_exceed_backstepping():
 
 def test_compare_command_writes_its_report(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "omip", "compare", "--out", str(tmp_path),
-                           "--runs", "50", "--duration", "5", "--no-progress"],
-                          capture_output=True, text=True, check=False)
+                           "--runs", "50", "--duration", "5", "--no-progress",
+                           "--nmpc-runs", "2"], capture_output=True, text=True, check=False)
     assert proc.returncode == 0, proc.stderr
     data = json.loads((tmp_path / "metrics.json").read_text())
-    assert list(data["robustness"]["monte_carlo"]) == list(CONTROLLERS)
-    for rows in data["nominal"].values():
-        assert [r["controller"] for r in rows] == list(CONTROLLERS)
+    assert list(data["robustness"]["monte_carlo"]) == list(ALL_CONTROLLERS)
+    assert data["robustness"]["monte_carlo"]["nmpc"]["runs"] == 2
+    assert data["robustness"]["monte_carlo"]["lqr"]["runs"] == 50
+    assert "nmpc" not in data["robustness"]["region_of_attraction"]
+    for name, rows in data["nominal"].items():
+        assert [r["controller"] for r in rows] == list(ALL_CONTROLLERS)
+        nmpc = data["nmpc"][name]
+        assert nmpc["wheel_force_violations"] == nmpc["angle_violations"] == 0
     report = (tmp_path / "report.md").read_text()
     assert "## Robustness (Monte Carlo)" in report
+    assert "The NMPC ran the first 2 of the same draws" in report
+    assert report.count("NMPC (hpipm, horizon 30 x 10 ms") == len(data["nominal"])
     assert (tmp_path / "roa.png").read_bytes()[:4] == b"\x89PNG"
 
 
@@ -111,9 +118,10 @@ def test_compare_bad_input_exits_2(tmp_path, args, needle):
 @pytest.mark.slow
 def test_default_compare_run(tmp_path, capsys):
     """The default sweep: 3000 runs per controller."""
-    assert main(["compare", "--out", str(tmp_path), "--no-progress"]) == 0
+    assert main(["compare", "--out", str(tmp_path), "--no-progress", "--nmpc-runs", "6"]) == 0
     out = capsys.readouterr().out
     assert out.count("over 3000 runs") == len(CONTROLLERS)
+    assert out.count("over 6 runs") == 1
 
 
 def test_batch_without_a_compiler_warns_and_gives_the_same_runs(monkeypatch):
