@@ -167,3 +167,19 @@ def test_the_other_qp_solvers_give_the_same_first_move(solver):
     assert ref.ok
     assert other.ok
     np.testing.assert_allclose(other.force, ref.force, atol=1e-5)
+
+
+def test_one_sqp_step_from_the_shifted_solution_is_the_converged_optimum():
+    """Real-time iteration works because the guess is the last solution shifted by one
+    interval: at the predicted next state, one SQP step lands on what 30 iterations from
+    rest reach (within 1e-4 N here; an unshifted guess is off by 1e-2 to 1 N)."""
+    p = Params.paper(force_max=50.0)
+    mpc = N.Nmpc(p, 0.01, N.NmpcOptions(warm_up=30))
+    mpc(np.array([0.0, 0.0, 0.2, 0.1, 0.0, 0.0, 0.0, 0.0]))
+    for _ in range(3):
+        x = mpc.predicted()[0][1]  # where the model goes under the first move
+        step = mpc(x)
+        converged = N.Nmpc(p, 0.01, N.NmpcOptions(warm_up=30))(x)
+        assert step.ok
+        assert converged.ok
+        np.testing.assert_allclose(step.force, converged.force, atol=1e-4)

@@ -32,6 +32,13 @@ def test_lqr_follows_the_circle_with_its_feed_forward():
     assert m["peak_wheel_force"] < 2.0
 
 
+def test_lqr_feed_forward_force_cuts_the_lag_on_an_ideal_robot():
+    """Without noise or friction the error is the controller's own: 0.0077 m RMS on the
+    circle with the feed-forward force, 0.012 m with only the lean."""
+    sim = _robot_run("lqr", ReferencePath("circle"), hardware=Hardware.ideal(2.0))
+    assert tracking.tracking_metrics(sim)["rms_error"] < 0.01
+
+
 def test_nmpc_follows_the_figure_eight_within_its_bounds():
     sim = _robot_run("nmpc", ReferencePath("figure8", size=0.4, speed=0.2), duration=8.0)
     m = tracking.tracking_metrics(sim)
