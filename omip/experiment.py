@@ -252,6 +252,8 @@ def sample_function(controller: str, hw_key: tuple, plant: str = "coupled",
     -------
     casadi.Function
         ``(w, P, H, noise) -> (w_next, [signals; status])``; ``H`` is :meth:`Hardware.vector`.
+        :data:`EXTERNAL` adds the command as an input and the measurements as an output;
+        ``reference`` adds the reference as an input.
     """
     ts, substeps = hw_key
     external = controller == EXTERNAL

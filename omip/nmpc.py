@@ -17,8 +17,8 @@ minimum-norm allocation of the force turned into the body frame at the measured 
 with the heading law's yaw moment held over the horizon: linear in ``u``.
 
 Real-time iteration: one SQP step per sample. The constraints are linearized at the guess
-(the previous solution shifted by one interval; :func:`numpy` assembles the constant Gauss-
-Newton Hessian, which is exact for this quadratic cost), and one QP is solved by HPIPM
+(the previous solution shifted by one interval); the Hessian is the cost's own, constant
+(the Gauss-Newton Hessian, exact for this quadratic cost); one QP is solved by HPIPM
 (shipped with CasADi; ``qpoases`` and ``osqp`` are the alternatives). The Jacobians come from
 one compiled CasADi function. A QP the solver does not solve is an event of the run (kind
 ``"qp failure"``, with when and the solver's status: the bounds may have no solution from
