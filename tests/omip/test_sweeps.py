@@ -161,6 +161,8 @@ def test_on_a_dask_cluster_the_numbers_are_the_local_ones(cluster, grid_run, tmp
     assert _same(S.load(tmp_path)[1], results)
     mc = robustness.monte_carlo("lqr", runs=300, seed=2, client=cluster)
     assert mc == robustness.monte_carlo("lqr", runs=300, seed=2)
+    nmpc = robustness.monte_carlo("nmpc", runs=300, seed=2, client=cluster, first=2)
+    assert nmpc == robustness.monte_carlo("nmpc", runs=300, seed=2, first=2)
 
 
 @pytest.mark.slow
