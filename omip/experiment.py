@@ -28,8 +28,8 @@ from omip.loop import NMPC, LoopSpec, all_finite, param_layout, param_vector, si
 from omip.params import Initial, ParameterError, Params, check_named, check_range
 from omip.simulation import Simulation, assemble
 
-__all__ = ["EXTERNAL", "HARDWARE_SIGNALS", "REFERENCE", "TRACKING", "Hardware", "run_experiment",
-           "sample_function", "sample_state"]
+__all__ = ["EXTERNAL", "HARDWARE_SIGNALS", "TRACKING", "Hardware", "reference_names",
+           "run_experiment", "sample_function", "sample_state"]
 
 
 @dataclass(frozen=True)
@@ -153,9 +153,15 @@ HARDWARE_SIGNALS = ("v_min", "v_max", "levels", "bias", "rate_tau", "delay")
 """The entries of the hardware vector ``H`` of :func:`sample_function`, in order."""
 
 
-REFERENCE = ("x", "y", "alpha", "beta", "xdot", "ydot", "alphadot", "betadot", "F_x", "F_y")
-"""A sampled reference: the 3-D state to follow (``state_order('omip')``, the lean included)
-and the feed-forward force."""
+def reference_names() -> tuple[str, ...]:
+    """The entries of a sampled reference: the 3-D state to follow, then the feed-forward force.
+
+    Returns
+    -------
+    tuple of str
+        ``state_order('omip')`` (the lean included) and ``F_x, F_y``.
+    """
+    return (*artifacts.state_order("omip"), "F_x", "F_y")
 
 TRACKING = ("backstepping-outer", "lqr")
 """The continuous-law controllers that can follow a reference path (besides the NMPC)."""
@@ -186,27 +192,31 @@ def _decide(spec: LoopSpec, external: bool, reference: bool, z: ca.SX, meas: ca.
                    if nm not in ("psi", "psidot")}
         return [force], force, rates_c, ca.vertcat(meas[0], rates[0], meas[1], rates[1])
     if reference:
-        r = ca.SX.sym("reference", len(REFERENCE))
+        r = ca.SX.sym("reference", len(reference_names()))
         return [r], *_tracking_control(spec, z, meas, rates, P, r)
     return [], *spec.control(z, meas, rates, P)
 
 
 def _tracking_control(spec: LoopSpec, z: ca.SX, angles: ca.SX, rates: ca.SX, P: ca.SX,
                       r: ca.SX) -> tuple[ca.SX, dict, ca.SX]:
-    """The controller on the errors from the reference ``r`` (:data:`REFERENCE`).
+    """The controller on the errors from the reference ``r`` (:func:`reference_names`).
 
     LQR: ``F = F_ff - K (s - s_ref)``, every state against the reference (the lean and the
     feed-forward force included). The outer platform loop: its position and velocity
     feedback acts on the errors from the path; the inner backstepping loop is untouched and
     there is no feed-forward (the loop was designed as a regulator).
     """
-    order = artifacts.state_order("closed_loop")
+    order, names = artifacts.state_order("closed_loop"), reference_names()
+
+    def ref(*which: str) -> ca.SX:
+        return ca.vertcat(*(r[names.index(nm)] for nm in which))
+
     moved = ("x", "y", "xdot", "ydot")
-    zc = ca.vertcat(*(z[j] - r[REFERENCE.index(nm)] if nm in moved else z[j]
-                      for j, nm in enumerate(order)))
+    zc = ca.vertcat(*(z[j] - ref(nm) if nm in moved else z[j] for j, nm in enumerate(order)))
     if spec.controller == "lqr":
-        force, rates_c, errors = spec.control(zc, angles - r[2:4], rates - r[6:8], P)
-        return force + r[8:10], rates_c, errors
+        force, rates_c, errors = spec.control(zc, angles - ref("alpha", "beta"),
+                                              rates - ref("alphadot", "betadot"), P)
+        return force + ref("F_x", "F_y"), rates_c, errors
     return spec.control(zc, angles, rates, P)
 
 
@@ -245,7 +255,7 @@ def sample_function(controller: str, hw_key: tuple, plant: str = "coupled",
     signals : bool, optional
         With False the second output is only ``(F1, F2, F3, status)`` (batch statistics).
     reference : bool, optional
-        A fifth input, the sample's reference :data:`REFERENCE`, for the controllers of
+        A fifth input, the sample's reference (:func:`reference_names`), for the controllers of
         :data:`TRACKING` (see :func:`_tracking_control`).
 
     Returns

@@ -40,6 +40,7 @@ import control
 import numpy as np
 
 from omip import artifacts
+from omip.artifacts import ArtifactError
 from omip.designs import LqrWeights
 from omip.jit import compiled
 from omip.loop import NMPC
@@ -50,7 +51,7 @@ __all__ = ["NMPC", "QP_SOLVERS", "Nmpc", "NmpcOptions", "NmpcStep"]
 QP_SOLVERS = ("hpipm", "qpoases", "osqp")
 """The QP solvers shipped with CasADi that the real-time iteration can use."""
 
-_NX, _NU = 8, 2
+_NX, _NU = 8, 2  # omip_dynamics' (q, dq) in state_order('omip'), and F; checked
 _FREE = 1e3  # a free variable's bound on its step: HPIPM fails on infinite ones
 _HPIPM = {0: "solved", 1: "maximum iterations", 2: "minimum step length",
           3: "NaN in the solution", 4: "inconsistent equality constraints"}
@@ -137,6 +138,10 @@ def _linearization(horizon: int, ts: float) -> ca.Function:
     HPIPM's stage structure asks for). One interval is an SX function mapped over the
     horizon, so the compiled code holds it once.
     """
+    dyn = artifacts.function("omip_dynamics")
+    if (dyn.nnz_in(0) + dyn.nnz_in(1), dyn.nnz_in(2)) != (_NX, _NU):
+        raise ArtifactError(f"omip_dynamics has {dyn.nnz_in(0)} + {dyn.nnz_in(1)} states and "
+                            f"{dyn.nnz_in(2)} forces; the NMPC is built for {_NX} and {_NU}")
     n_p = len(artifacts.elements("omip_dynamics", "p"))
     s, u, s1 = ca.SX.sym("s", _NX), ca.SX.sym("u", _NU), ca.SX.sym("s1", _NX)
     p, psi, nz, L = ca.SX.sym("p", n_p), ca.SX.sym("psi"), ca.SX.sym("N_z"), ca.SX.sym("L")
@@ -255,6 +260,8 @@ class Nmpc:
         bound = np.tile(np.r_[np.zeros(_NX), np.full(self.n_wheels, params.force_max)], n)
         self._lba, self._uba = -bound, bound
         self._guess: np.ndarray | None = None
+        order = artifacts.state_order("omip")
+        self._angles = [order.index("alpha"), order.index("beta")]
 
     @property
     def horizon(self) -> int:
@@ -307,7 +314,7 @@ class Nmpc:
         bound = self.options.angle_bound
         for k in range(1, n + 1):
             o = k * width
-            for j in (2, 3):  # alpha, beta
+            for j in self._angles:  # alpha, beta
                 lbx[o + j], ubx[o + j] = -bound - w[o + j], bound - w[o + j]
         grad = 2 * self._weight @ (w - ref)
         sol = self._qp(h=self._hessian, g=grad, a=A, lba=self._lba - c, uba=self._uba - c,

@@ -146,8 +146,10 @@ class ReferencePath:
         """
         p, v, a = self.motion(t)
         lean, force = _steady(params, v, a)
-        zero = np.zeros((p.shape[0], 2))
-        return np.hstack([p, lean, v, zero]), force
+        columns = {"x": p[:, 0], "y": p[:, 1], "alpha": lean[:, 0], "beta": lean[:, 1],
+                   "xdot": v[:, 0], "ydot": v[:, 1]}  # the rod's rates are zero
+        zero = np.zeros(p.shape[0])
+        return np.stack([columns.get(n, zero) for n in artifacts.state_order("omip")], 1), force
 
     def check(self, params: Params, duration: float, angle_bound: float) -> None:
         """Refuse a path the robot cannot follow within its wheel forces and lean.

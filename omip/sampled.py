@@ -3,7 +3,7 @@
 The loop is :func:`omip.experiment.sample_function`'s: measure, control, hold the wheel
 forces over the period, integrate the plant by RK4 substeps. The continuous-law controllers
 run as one CasADi ``mapaccum`` over the samples (a path enters as a per-sample reference,
-:data:`omip.experiment.REFERENCE`); the NMPC (:mod:`omip.nmpc`) decides each sample's
+:func:`omip.experiment.reference_names`); the NMPC (:mod:`omip.nmpc`) decides each sample's
 command in Python between two calls of the compiled loop with the command as an input.
 
 What the NMPC sees: with ``sensing="measured"`` the platform's position and velocity
@@ -225,6 +225,7 @@ def nmpc_loop(mpc: Nmpc, key: tuple, plant: str, w0: np.ndarray, P: np.ndarray,
     yaw_p = [P[layout[n]] for n in ("I_z", "yaw_wn", "yaw_zeta")]
     hold = P[layout["yaw_hold"]] > 0
     omip = artifacts.state_order("omip")
+    measured = [omip.index(n) for n in ("alpha", "beta", "alphadot", "betadot")]
     reference = (None if path is None else (lambda times: path.reference(times, model)))
     p_ref = None if path is None else path.motion(t)[0]
     w, zero = w0.copy(), np.zeros(2)
@@ -232,12 +233,10 @@ def nmpc_loop(mpc: Nmpc, key: tuple, plant: str, w0: np.ndarray, P: np.ndarray,
     last, code, detail = len(t) - 1, 0, ""
     for k in range(len(t)):
         z = w[:len(i)]
-        if true_state:
-            seen = z[[i[n] for n in omip]]
-        else:
+        seen = z[[i[n] for n in omip]].copy()
+        if not true_state:  # the measured angles and filtered rates, in their order
             meas = np.asarray(fun(w, P, H, noise[:, k], zero)[2]).ravel()
-            seen = z[[i[n] for n in omip]].copy()
-            seen[2:4], seen[6:8] = meas[:2], meas[2:]
+            seen[measured] = meas
         psi, psidot = z[i["psi"]], z[i["psidot"]]
         nz = float(yaw([psi, psidot], 0.0, yaw_p)) if hold else 0.0
         step = mpc(seen, psi, nz, t[k], reference)
