@@ -179,7 +179,7 @@ def _off_path(states: np.ndarray, t: np.ndarray, path: ReferencePath, limit: flo
     over = np.flatnonzero(err[:last + 1] > limit)
     if over.size:
         k = int(over[0])
-        return k, 7, f"{err[k]:.3g} m from the reference, more than off_path = {limit:g} m"
+        return k, 7, f"{err[k]:.4g} m from the reference, more than off_path = {limit:g} m"
     return last, code, ""
 
 
@@ -254,7 +254,7 @@ def nmpc_loop(mpc: Nmpc, key: tuple, plant: str, w0: np.ndarray, P: np.ndarray,
             err = float(np.hypot(z[i["x"]] - p_ref[k, 0], z[i["y"]] - p_ref[k, 1]))
             if err > off_path:
                 last, code = k, 7
-                detail = f"{err:.3g} m from the reference, more than off_path = {off_path:g} m"
+                detail = f"{err:.4g} m from the reference, more than off_path = {off_path:g} m"
                 break
         if k < len(t) - 1:
             states.append(nxt)

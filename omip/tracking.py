@@ -230,7 +230,7 @@ def _report(metrics: dict) -> str:
               "peak wheel force [N] | motor saturated [s] | completed |"),
              "|---|---|---|---|---|---|---|"]
     for c, m in metrics["controllers"].items():
-        lines.append(f"| {c} | {m['rms_error']:.3g} | {m['peak_error']:.3g} | "
+        lines.append(f"| {c} | {m['rms_error']:.3g} | {m['peak_error']:.4g} | "
                      f"{m['peak_angle']:.3g} | {m['peak_wheel_force']:.3g} | "
                      f"{m['motor_saturation_time']:.3g} | "
                      f"{'yes' if m['completed'] else 'no'} |")
