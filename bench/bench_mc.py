@@ -5,12 +5,15 @@ within +-50 %, saturated wheels, Table 2 start, 10 s):
 
 * omip's batch: ``omip.robustness.monte_carlo`` (sampling, the compiled step in
   ``omip.batch``'s C loop on every core, classification);
+* the same batch with the vectorized kernel of ``omip.simd`` (``kernel="simd"``: several
+  runs per instruction, its own sine and cosine), beside the CasADi kernel above;
 * one CasADi ``cvodes`` integrator call per scenario on the continuous closed loop of the
   same controller (rtol 1e-8), the per-scenario baseline;
 * for reference, ``omip.simulation`` on that continuous loop, one scenario per call.
 
-Target: >= 3x the scenarios per second of the cvodes baseline; the default sweep
-(3000 runs x 5 controllers) under 2 minutes. Both sides are the best of ``REPEAT`` timings.
+Targets: >= 3x the scenarios per second of the cvodes baseline; the default sweep
+(3000 runs x 5 controllers) under 2 minutes; the simd kernel >= 12,000 scenarios/s and >= 3x
+the CasADi kernel measured in the same run. Both sides are the best of ``REPEAT`` timings.
 """
 
 from __future__ import annotations
@@ -20,7 +23,7 @@ import time
 import casadi as ca
 import numpy as np
 
-from omip import artifacts
+from omip import artifacts, simd
 from omip import robustness as R
 from omip.loop import CONTROLLERS, LoopSpec, param_layout, param_vector
 from omip.params import Initial, Params
@@ -68,22 +71,31 @@ def simulate_rate(controller: str, n: int) -> float:
     return n / (time.perf_counter() - t0)
 
 
+def batch_rate(controller: str, kernel: str) -> float:
+    """omip.robustness.monte_carlo of N runs with ``kernel``: the best of REPEAT."""
+    R.monte_carlo(controller, runs=R.BATCH, kernel=kernel)  # compile once
+    el = float("inf")
+    for _ in range(REPEAT):
+        t0 = time.perf_counter()
+        R.monte_carlo(controller, runs=N, kernel=kernel)
+        el = min(el, time.perf_counter() - t0)
+    return N / el
+
+
 def main() -> None:
     total = 0.0
+    print(f"omip.simd lanes on this CPU: {simd.best_lanes()}")
     for controller in CONTROLLERS:
-        R.monte_carlo(controller, runs=R.BATCH)  # compile once
-        el = float("inf")
-        for _ in range(REPEAT):
-            t0 = time.perf_counter()
-            R.monte_carlo(controller, runs=N)
-            el = min(el, time.perf_counter() - t0)
-        total += el
-        ours = N / el
+        ours = batch_rate(controller, "casadi")
+        wide = batch_rate(controller, "simd")
+        total += N / ours
         base = cvodes_rate(controller, 200)
         cont = simulate_rate(controller, 200)
         print(f"{controller:>20}: omip batch {ours:8.0f} scenarios/s, cvodes per scenario "
               f"{base:7.0f} scenarios/s: ratio {ours / base:5.1f}x (target >= 3x); "
               f"continuous omip.simulate per scenario {cont:6.0f}/s ({cont / base:.1f}x)")
+        print(f"{'':>20}  simd kernel {wide:8.0f} scenarios/s (target >= 12000), "
+              f"{wide / ours:4.2f}x the CasADi kernel (target >= 3x)")
     print(f"default sweep estimate (3000 runs x {len(CONTROLLERS)} controllers): "
           f"{total * 3000 / N:.0f} s of Monte Carlo (target: whole compare < 120 s)")
     t0 = time.perf_counter()

@@ -220,6 +220,35 @@ def manifest() -> dict:
         raise ArtifactError(f"{base / 'manifest.json'} is not valid JSON ({exc})") from None
 
 
+def text(relative: str) -> str:
+    """A generated file's text (``relative`` to the tree, e.g. ``"c/omip_internal.h"``), checked.
+
+    Parameters
+    ----------
+    relative : str
+        A key of the manifest's ``files``.
+
+    Returns
+    -------
+    str
+        The file's text, after its SHA-256 matched the manifest's.
+
+    Raises
+    ------
+    ArtifactError
+        For a file the manifest does not list or whose bytes do not match.
+    """
+    want = manifest()["files"].get(relative)
+    if want is None:
+        raise ArtifactError(f"no generated file {relative!r} in the manifest")
+    path = generated_dir() / relative
+    data = _read(path)
+    if hashlib.sha256(data).hexdigest() != want:
+        raise ArtifactError(f"{path} does not match its manifest hash; regenerate it with "
+                            "`python3 dev.py generate`")
+    return data.decode()
+
+
 @cached
 def function(name: str) -> ca.Function:
     """Load the generated CasADi function ``name`` after checking its hash.

@@ -23,7 +23,7 @@ from itertools import pairwise
 import casadi as ca
 import numpy as np
 
-from omip import artifacts
+from omip import artifacts, simd
 from omip.experiment import sample_function
 from omip.jit import step_driver
 
@@ -85,11 +85,20 @@ def _step(controller: str, ts: float) -> ca.Function:
                        step.call(step.sx_in()))
 
 
+KERNELS = ("casadi", "simd")
+"""``casadi``: CasADi's C of the step in :data:`DRIVER`'s loop, one run at a time (libm's
+sine); ``simd``: :mod:`omip.simd`'s kernel, the widest lanes this CPU runs (its own sine)."""
+
+
 @artifacts.cached
-def _library(controller: str, ts: float) -> ctypes.CDLL | None:
+def _library(controller: str, ts: float, kernel: str = "casadi",
+             lanes: int | None = None) -> ctypes.CDLL | None:
     step = _step(controller, ts)
-    lib = step_driver(step, "_batch", DRIVER, NW=step.size1_in(0), NP=step.size1_in(1),
-                      NH=step.size1_in(2), NY=step.size1_out(1))
+    if kernel == "simd":
+        lib = simd.library(step, simd.best_lanes() if lanes is None else lanes)
+    else:
+        lib = step_driver(step, "_batch", DRIVER, NW=step.size1_in(0), NP=step.size1_in(1),
+                          NH=step.size1_in(2), NY=step.size1_out(1))
     if lib is None:
         return None
     ptr = ctypes.POINTER(ctypes.c_double)
@@ -137,7 +146,8 @@ def reference(controller: str, ts: float, samples: int) -> Runner:
     return evaluate
 
 
-def runner(controller: str, ts: float, samples: int) -> Runner:
+def runner(controller: str, ts: float, samples: int, kernel: str = "casadi",
+           lanes: int | None = None) -> Runner:
     """Batch evaluation of ``controller``'s sampled robot: compiled when possible.
 
     Parameters
@@ -148,6 +158,11 @@ def runner(controller: str, ts: float, samples: int) -> Runner:
         The control period [s].
     samples : int
         The number of control periods.
+    kernel : str, optional
+        One of :data:`KERNELS`.
+    lanes : int, optional
+        The ``simd`` kernel's width (:data:`omip.simd.LANES`; default the widest this CPU
+        runs).
 
     Returns
     -------
@@ -155,7 +170,9 @@ def runner(controller: str, ts: float, samples: int) -> Runner:
         ``run(w0, P, H, noise, batch, progress)`` with one column per run; it returns the
         per-run statistics (module docstring).
     """
-    lib = _library(controller, ts)
+    if kernel not in KERNELS:
+        raise ValueError(f"kernel = {kernel!r} is not one of {', '.join(KERNELS)}")
+    lib = _library(controller, ts, kernel, lanes)
     if lib is None:
         return reference(controller, ts, samples)
     ptr = ctypes.POINTER(ctypes.c_double)

@@ -18,6 +18,7 @@ from pathlib import Path
 
 from omip import artifacts
 from omip.artifacts import ArtifactError
+from omip.batch import KERNELS
 from omip.loop import ALL_CONTROLLERS, CONTROLLERS, NMPC, PLANTS
 from omip.params import Initial, ParameterError, Params, check_named, range_text
 from omip.paths import PATHS
@@ -146,6 +147,9 @@ def _parser() -> argparse.ArgumentParser:
     cmp_.add_argument("--nmpc-runs", type=_count, default=100,
                       help="the NMPC's Monte Carlo runs, the first of the same draws, in "
                       "[0, 100000] (0: leave the NMPC out; default 100)")
+    cmp_.add_argument("--kernel", choices=KERNELS, default="casadi",
+                      help="the Monte Carlo's batch kernel: CasADi's C one run at a time "
+                      "(default), or several runs per instruction (omip.simd)")
     cmp_.add_argument("--no-progress", action="store_true", help="no progress bar")
     cmp_.add_argument("--generated", metavar="DIR", help=GENERATED_HELP)
     cmp_.add_argument("--scheduler", metavar="ADDRESS", help=SCHEDULER_HELP)
@@ -274,7 +278,7 @@ def _compare(args: argparse.Namespace) -> int:
     try:
         metrics = compare(out, duration=duration, runs=runs, seed=seed,
                           progress=not args.no_progress, client=client,
-                          nmpc_runs=args.nmpc_runs)
+                          nmpc_runs=args.nmpc_runs, kernel=args.kernel)
     except ClusterError as err:
         raise ParameterError(str(err)) from None
     finally:

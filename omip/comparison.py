@@ -125,7 +125,7 @@ def nominal(duration: float = 20.0, nmpc: bool = True) -> dict[str, dict[str, Si
 
 def compare(out: Path | None = None, *, duration: float = 20.0, runs: int = 3000,
             seed: int = 1, progress: bool = True, client=None,
-            nmpc_runs: int = robustness.NMPC_RUNS) -> dict:
+            nmpc_runs: int = robustness.NMPC_RUNS, kernel: str = "casadi") -> dict:
     """Run the comparison; write figures, ``metrics.json`` and ``report.md`` to ``out``.
 
     Parameters
@@ -145,6 +145,8 @@ def compare(out: Path | None = None, *, duration: float = 20.0, runs: int = 3000
     nmpc_runs : int, optional
         The NMPC's Monte Carlo runs (the first of the same draws, at most ``runs``); 0
         leaves the NMPC out of the comparison.
+    kernel : str, optional
+        The Monte Carlo's batch kernel (:data:`omip.batch.KERNELS`).
 
     Returns
     -------
@@ -158,7 +160,8 @@ def compare(out: Path | None = None, *, duration: float = 20.0, runs: int = 3000
     table = {name: [_row(c, sim) for c, sim in by.items()] for name, by in sims.items()}
     controllers = (*CONTROLLERS, NMPC) if with_nmpc else CONTROLLERS
     study = robustness.study(runs=runs, seed=seed, progress=progress, client=client,
-                             controllers=controllers, nmpc_runs=max(nmpc_runs, 1))
+                             controllers=controllers, nmpc_runs=max(nmpc_runs, 1),
+                             kernel=kernel)
     metrics = {"duration": duration, "scenarios": {k: v[0] for k, v in SCENARIOS.items()},
                "nominal": table, "robustness": study.summary(),
                "nmpc": ({name: sampled.nmpc_summary(by[NMPC]) for name, by in sims.items()}

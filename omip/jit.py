@@ -157,7 +157,8 @@ def _compile(cc: str, flags: tuple[str, ...], name: str, source: str, target: Pa
     return ""
 
 
-def shared_library(name: str, source: str, *, openmp: bool = False) -> Path | None:
+def shared_library(name: str, source: str, *, openmp: bool = False,
+                   extra_flags: tuple[str, ...] = ()) -> Path | None:
     """Compile C ``source`` into the cache and return the verified library's path.
 
     A cached library that fails verification (module docstring) is compiled again; load the
@@ -171,6 +172,8 @@ def shared_library(name: str, source: str, *, openmp: bool = False) -> Path | No
         The C source.
     openmp : bool, optional
         Compile with ``-fopenmp``.
+    extra_flags : tuple of str, optional
+        More compiler flags (part of the cache key).
 
     Returns
     -------
@@ -185,7 +188,7 @@ def shared_library(name: str, source: str, *, openmp: bool = False) -> Path | No
         warnings.warn("no C compiler found: using CasADi's virtual machine (slower)",
                       RuntimeWarning, stacklevel=3)
         return None
-    flags = (*FLAGS, "-fopenmp") if openmp else FLAGS
+    flags = (*FLAGS, *(("-fopenmp",) if openmp else ()), *extra_flags)
     key = hashlib.sha256((source + " ".join((cc, *flags))).encode()).hexdigest()[:20]
     target = cache_dir() / f"{name}-{key}.so"
     for _ in range(2):  # a concurrent writer may replace the pair between two steps

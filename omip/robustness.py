@@ -133,9 +133,10 @@ def _bar(label: str | None, n: int) -> Callable | None:
 
 
 def _runs(controller: str, w0: np.ndarray, P: np.ndarray, H: np.ndarray,
-          noise: np.ndarray | Callable, progress: str | None) -> tuple[np.ndarray, np.ndarray]:
+          noise: np.ndarray | Callable, progress: str | None,
+          kernel: str = "casadi") -> tuple[np.ndarray, np.ndarray]:
     """Evaluate columns of runs (:mod:`omip.batch`), with a progress bar when labelled."""
-    out = batch.runner(controller, TS, round(DURATION / TS))(
+    out = batch.runner(controller, TS, round(DURATION / TS), kernel)(
         w0, P, H, noise, BATCH, _bar(progress, w0.shape[1]))
     if progress:
         print(file=sys.stderr)
@@ -236,13 +237,15 @@ def _mc_inputs(controller: str, runs: int, seed: int, a: int, b: int):
     draws = draw_scenarios(runs, seed)
     n = b - a
     w0 = np.repeat(sample_state(Initial.paper(lhat0=nominal.l))[:, None], n, axis=1)
-    P = np.empty((param_layout().size, n))
+    # one vector, then each run's plant l, M, m: the only entries its draw changes (the
+    # test holds this equal to building every run's vector from its Params)
+    P = np.repeat(np.array(param_vector(nominal, saturate=True, controller_params=nominal,
+                                        controller=controller, motors=True))[:, None], n, axis=1)
+    layout = param_layout()
+    for col, name in enumerate(("l", "M", "m")):
+        P[layout.index("plant", name)] = getattr(nominal, name) * draws.factors[a:b, col]
     H = np.empty((len(HARDWARE_SIGNALS), n))
     for j, k in enumerate(range(a, b)):
-        f = draws.factors[k]
-        plant = nominal.with_(l=nominal.l * f[0], M=nominal.M * f[1], m=nominal.m * f[2])
-        P[:, j] = param_vector(plant, saturate=True, controller_params=nominal,
-                               controller=controller, motors=True)
         H[:, j] = _hardware(draws.bias[k], int(draws.delay[k]))
 
     def noise(lo: int, hi: int) -> np.ndarray:  # run k's noise from its own stream
@@ -257,7 +260,8 @@ def _mc_inputs(controller: str, runs: int, seed: int, a: int, b: int):
 
 
 def monte_carlo_chunk(controller: str, runs: int, seed: int, a: int, b: int,
-                      tree: tuple[str, str] | None = None) -> tuple[np.ndarray, np.ndarray]:
+                      tree: tuple[str, str] | None = None,
+                      kernel: str = "casadi") -> tuple[np.ndarray, np.ndarray]:
     """Runs ``a..b-1`` of :func:`monte_carlo`'s study: what a Dask task of it computes.
 
     Parameters
@@ -272,6 +276,8 @@ def monte_carlo_chunk(controller: str, runs: int, seed: int, a: int, b: int,
         The chunk's first run and its end.
     tree : tuple of str, optional
         The caller's generated tree (:func:`omip.artifacts.tree`), used here too.
+    kernel : str, optional
+        One of :data:`omip.batch.KERNELS`.
 
     Returns
     -------
@@ -283,8 +289,8 @@ def monte_carlo_chunk(controller: str, runs: int, seed: int, a: int, b: int,
     if controller == NMPC:
         return _nmpc_chunk(runs, seed, a, b)
     w0, P, H, noise = _mc_inputs(controller, runs, seed, a, b)
-    return batch.runner(controller, TS, round(DURATION / TS))(w0, P, H, noise,
-                                                             chunk_size=b - a)
+    return batch.runner(controller, TS, round(DURATION / TS), kernel)(w0, P, H, noise,
+                                                                     chunk_size=b - a)
 
 
 def _nmpc_chunk(runs: int, seed: int, a: int, b: int,
@@ -309,15 +315,16 @@ def _nmpc_chunk(runs: int, seed: int, a: int, b: int,
 
 
 def _on_cluster(client, controller: str, runs: int, seed: int, progress: str | None,
-                count: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+                count: int | None = None,
+                kernel: str = "casadi") -> tuple[np.ndarray, np.ndarray]:
     from distributed import wait  # noqa: PLC0415 - the sweep extra
 
     end = runs if count is None else count
     size = 1 if controller == NMPC else BATCH  # an NMPC run is seconds of QPs
     spans = [(a, min(a + size, end)) for a in range(0, end, size)]
     tree = artifacts.tree()
-    futures = [client.submit(monte_carlo_chunk, controller, runs, seed, a, b, tree, pure=False,
-                             retries=3) for a, b in spans]
+    futures = [client.submit(monte_carlo_chunk, controller, runs, seed, a, b, tree, kernel,
+                             pure=False, retries=3) for a, b in spans]
     if progress:
         print(f"{progress:<26} on {client.scheduler.address}", file=sys.stderr, flush=True)
     wait(futures)
@@ -331,7 +338,8 @@ def _on_cluster(client, controller: str, runs: int, seed: int, progress: str | N
 
 
 def monte_carlo(controller: str, runs: int = 3000, seed: int = 1,
-                progress: bool = False, client=None, first: int | None = None) -> dict:
+                progress: bool = False, client=None, first: int | None = None,
+                kernel: str = "casadi") -> dict:
     """Failure statistics of ``controller`` over ``runs`` random scenarios.
 
     Parameters
@@ -349,6 +357,8 @@ def monte_carlo(controller: str, runs: int = 3000, seed: int = 1,
     first : int, optional
         Evaluate only the study's first runs (its draws stay those of ``runs``), in
         [1, runs]; the NMPC's way to a shorter study paired with the others'.
+    kernel : str, optional
+        The batch kernel (:data:`omip.batch.KERNELS`; the NMPC ignores it).
 
     Returns
     -------
@@ -363,14 +373,14 @@ def monte_carlo(controller: str, runs: int = 3000, seed: int = 1,
         raise ParameterError(f"first = {first!r} is not in [1, runs = {study_runs}]")
     label = f"Monte Carlo {controller}" if progress else None
     if client is not None:
-        finals, info = _on_cluster(client, controller, study_runs, seed, label, runs)
+        finals, info = _on_cluster(client, controller, study_runs, seed, label, runs, kernel)
     elif controller == NMPC:
         finals, info = _nmpc_chunk(study_runs, seed, 0, runs, _bar(label, runs))
         if label:
             print(file=sys.stderr)
     else:
         w0, P, H, noise = _mc_inputs(controller, study_runs, seed, 0, runs)
-        finals, info = _runs(controller, w0, P, H, noise, label)
+        finals, info = _runs(controller, w0, P, H, noise, label, kernel)
     classes = [classify(finals[:, k], info[0, k]) for k in range(runs)]
     counts = {c: classes.count(c) for c in CLASSES}
     failures = runs - counts["ok"]
@@ -382,13 +392,13 @@ def monte_carlo(controller: str, runs: int = 3000, seed: int = 1,
               "l_factor": float(factors[k, 0]), "M_factor": float(factors[k, 1]),
               "m_factor": float(factors[k, 2]), "delay": int(delay[k])}
              for k in range(runs) if classes[k] != "ok"][:20]
-    return {"controller": controller, "runs": runs, "counts": counts,
+    return {"controller": controller, "runs": runs, "kernel": kernel, "counts": counts,
             "failure_rate": failures / runs, "interval95": [low, high],
             "failures": worst, "failed_runs": [k for k in range(runs) if classes[k] != "ok"],
             "median_peak_force": float(np.median(info[2]))}
 
 
-def region_of_attraction(controller: str, n: int = 25) -> dict:
+def region_of_attraction(controller: str, n: int = 25, kernel: str = "casadi") -> dict:
     """Recovered or not, over a grid of (alpha0 [rad], alpha0' [rad/s]).
 
     Parameters
@@ -397,6 +407,8 @@ def region_of_attraction(controller: str, n: int = 25) -> dict:
         One of :data:`omip.loop.CONTROLLERS`.
     n : int, optional
         Grid points per axis.
+    kernel : str, optional
+        One of :data:`omip.batch.KERNELS`.
 
     Returns
     -------
@@ -414,7 +426,7 @@ def region_of_attraction(controller: str, n: int = 25) -> dict:
                   runs, axis=1)
     H = np.repeat(np.array(_hardware(0.0, 0))[:, None], runs, axis=1)
     noise = np.zeros((2, runs * round(DURATION / TS)))
-    finals, info = _runs(controller, w0, P, H, noise, None)
+    finals, info = _runs(controller, w0, P, H, noise, None, kernel)
     ok = np.array([classify(finals[:, k], info[0, k]) == "ok" for k in range(runs)])
     return {"alpha0": alphas.tolist(), "alphadot0": rates.tolist(),
             "recovered": ok.reshape(n, n).tolist(), "fraction": float(ok.mean())}
@@ -558,7 +570,7 @@ class Study:
 
 def study(runs: int = 3000, seed: int = 1, progress: bool = True,
           controllers: tuple[str, ...] = CONTROLLERS, client=None,
-          nmpc_runs: int = NMPC_RUNS) -> Study:
+          nmpc_runs: int = NMPC_RUNS, kernel: str = "casadi") -> Study:
     """Monte Carlo, region of attraction and disk margins of ``controllers``.
 
     Parameters
@@ -575,6 +587,9 @@ def study(runs: int = 3000, seed: int = 1, progress: bool = True,
         Run the Monte Carlo batches on this Dask cluster.
     nmpc_runs : int, optional
         The NMPC's runs (at most ``runs``): the first of the same draws.
+    kernel : str, optional
+        The batch kernel of the Monte Carlo and the region of attraction
+        (:data:`omip.batch.KERNELS`).
 
     Returns
     -------
@@ -587,7 +602,7 @@ def study(runs: int = 3000, seed: int = 1, progress: bool = True,
             result.mc[c] = monte_carlo(c, runs, seed, progress, client=client,
                                        first=min(runs, nmpc_runs))
             continue
-        result.mc[c] = monte_carlo(c, runs, seed, progress, client=client)
-        result.roa[c] = region_of_attraction(c)
+        result.mc[c] = monte_carlo(c, runs, seed, progress, client=client, kernel=kernel)
+        result.roa[c] = region_of_attraction(c, kernel=kernel)
         result.margins[c] = disk_margins(c)
     return result

@@ -145,3 +145,16 @@ def test_batch_without_a_compiler_warns_and_gives_the_same_runs(monkeypatch):
         batch._library.cache_clear()
     for a, b in zip(got, compiled, strict=True):
         np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
+
+
+def test_the_monte_carlo_parameter_vectors_are_each_runs_own():
+    """The vectorized build of the runs' parameter vectors equals one Params per run."""
+    _, P, _, _ = R._mc_inputs("lqr", 300, 7, 10, 20)
+    nominal = R.Params.paper(force_max=R.FORCE_MAX)
+    draws = R.draw_scenarios(300, 7)
+    for j, k in enumerate(range(10, 20)):
+        f = draws.factors[k]
+        plant = nominal.with_(l=nominal.l * f[0], M=nominal.M * f[1], m=nominal.m * f[2])
+        want = R.param_vector(plant, saturate=True, controller_params=nominal,
+                              controller="lqr", motors=True)
+        assert np.array_equal(P[:, j], want)

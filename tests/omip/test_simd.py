@@ -1,0 +1,113 @@
+"""The vectorized Monte Carlo kernel (omip.simd)."""
+
+from __future__ import annotations
+
+import ctypes
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from omip import batch, simd
+from omip import robustness as R
+
+SAMPLES = round(R.DURATION / R.TS)
+WIDE = [n for n in simd.LANES if n > 1]
+
+
+def _lanes_or_skip(lanes: int) -> None:
+    if lanes > simd.best_lanes():
+        pytest.skip(f"this CPU has no {simd._CPU[lanes]} for the {lanes}-lane kernel")
+
+
+def _mixed_runs(controller: str):
+    """11 runs (not a multiple of any width): noisy, delayed, biased; one falls (1 rad), one
+    trips the guard (its controller's model has g = NaN), the others settle."""
+    p = R.Params.paper(force_max=R.FORCE_MAX)
+    starts = (0.05, -0.1, 1.0, 0.02, 0.3, -0.25, 0.1, 0.0, 0.15, -0.05, 0.2)
+    w0 = np.stack([R.sample_state(R.Initial.paper(alpha0=a, lhat0=0.3)) for a in starts], 1)
+    P = np.stack([R.param_vector(p.with_(l=0.2 + 0.02 * k), saturate=True,
+                                 controller_params=p, controller=controller, motors=True)
+                  for k in range(len(starts))], 1)
+    P[R.param_layout().index("model", "g"), 4] = np.nan  # run 4's command is not finite
+    H = np.stack([R._hardware(0.01 * (k % 3 - 1), k % 2) for k in range(len(starts))], 1)
+    noise = 0.005 * np.random.default_rng(3).standard_normal((2, len(starts) * SAMPLES))
+    return w0, P, H, noise
+
+
+@pytest.mark.parametrize("lanes", WIDE)
+@pytest.mark.parametrize("controller", ["backstepping", "lqr"])
+def test_every_width_gives_the_one_lane_kernels_numbers_bit_for_bit(controller, lanes):
+    _lanes_or_skip(lanes)
+    w0, P, H, noise = _mixed_runs(controller)
+    one = batch.runner(controller, R.TS, SAMPLES, "simd", 1)(w0, P, H, noise, chunk_size=5)
+    wide = batch.runner(controller, R.TS, SAMPLES, "simd", lanes)(w0, P, H, noise,
+                                                                    chunk_size=5)
+    for a, b in zip(one, wide, strict=True):
+        assert np.array_equal(a, b)
+    if controller == "backstepping":
+        assert set(one[1][0]) == {0.0, 1.0, 4.0}  # settled, fell, tripped the guard
+        assert one[1][0, 2] == 1
+        assert one[1][0, 4] == 4
+
+
+def test_the_simd_kernel_is_the_casadi_kernels_physics():
+    """Not bit for bit (its sine is its own, and the ADC turns a last-bit difference into
+    another code now and then), but the same robot: on 600 runs of the Monte Carlo the
+    classes agree in at least 98 % and the failure counts within 2 % of the runs."""
+    for controller in ("adaptive", "lqr"):
+        got = {k: R.monte_carlo(controller, runs=600, seed=4, kernel=k)
+               for k in batch.KERNELS}
+        failed = [set(got[k]["failed_runs"]) for k in batch.KERNELS]
+        assert len(failed[0] ^ failed[1]) <= 0.02 * 600
+        assert abs(got["casadi"]["failure_rate"] - got["simd"]["failure_rate"]) <= 0.02
+
+
+def _trig_kernel(lanes: int):
+    """A step whose state after one sample is (sin x, cos x): the kernel's own trig."""
+    w, P, H, e = (ca.SX.sym(n, k) for n, k in (("w", 2), ("P", 1), ("H", 1), ("e", 2)))
+    step = ca.Function("omip_trig_probe", [w, P, H, e],
+                       [ca.vertcat(ca.sin(w[0]), ca.cos(w[0])), ca.vertcat(0, 0)])
+    lib = simd.library(step, lanes)
+    if lib is None:
+        pytest.skip("no C compiler for the SIMD kernel")
+    return lib
+
+
+@pytest.mark.parametrize("lanes", simd.LANES)
+def test_the_kernels_sine_and_cosine_are_within_4_ulp_of_libm(lanes):
+    _lanes_or_skip(lanes)
+    lib = _trig_kernel(lanes)
+    x = np.concatenate([np.linspace(-60.0, 60.0, 4001),
+                        np.pi / 2 * np.arange(-40, 41) + 1e-9, [0.0, -0.0, 1e-300, 8000.0]])
+    n = x.size
+    w0 = np.stack([x, np.zeros(n)])
+    final, info = np.empty((2, n), order="F"), np.empty((3, n), order="F")
+    ptr = ctypes.POINTER(ctypes.c_double)
+    arrays = [np.asfortranarray(a) for a in (w0, np.zeros((1, n)), np.zeros((1, n)),
+                                             np.zeros((2, n)))]
+    lib.omip_batch.argtypes = [ctypes.c_longlong, ctypes.c_longlong, ctypes.c_double,
+                               ptr, ptr, ptr, ptr, ptr, ptr]
+    assert lib.omip_batch(n, 1, 0.01, *(a.ctypes.data_as(ptr) for a in arrays),
+                          final.ctypes.data_as(ptr), info.ctypes.data_as(ptr)) == 0
+    for got, want in ((final[0], np.sin(x)), (final[1], np.cos(x))):
+        ulp = np.spacing(np.maximum(np.abs(want), np.finfo(float).tiny))
+        assert np.max(np.abs(got - want) / ulp) <= 4
+
+
+def test_an_operation_without_a_simd_form_is_named():
+    w, p, h, e = (ca.SX.sym(n, 2) for n in "wphe")
+    step = ca.Function("omip_atan2_probe", [w, p, h, e], [ca.atan2(w, p), h])
+    with pytest.raises(NotImplementedError, match="no SIMD form of OP_ATAN2"):
+        simd.kernel_source(step, 4)
+
+
+def test_a_width_that_is_not_offered_is_refused():
+    w, p, h, e = (ca.SX.sym(n) for n in "wphe")
+    with pytest.raises(ValueError, match="lanes = 2 is not one of 1, 4, 8"):
+        simd.kernel_source(ca.Function("f", [w, p, h, e], [w, p]), 2)
+
+
+def test_an_unknown_kernel_is_refused():
+    with pytest.raises(ValueError, match="kernel = 'gpu' is not one of casadi, simd"):
+        batch.runner("lqr", R.TS, 10, "gpu")
