@@ -171,6 +171,9 @@ def _parser() -> argparse.ArgumentParser:
     swp.add_argument("--seed", type=_count, default=1, help=f"seed of --random, in {r('seed')}")
     swp.add_argument("--chunk", type=_count, default=250, help="runs per task and file, in "
                      "[1, 100000] (default 250)")
+    swp.add_argument("--kernel", choices=KERNELS, default="casadi",
+                     help="the batch kernel (default casadi; simd: several runs per "
+                     "instruction)")
     swp.add_argument("--scheduler", metavar="ADDRESS", help=SCHEDULER_HELP)
     swp.add_argument("--resume", action="store_true",
                      help="finish the sweep in --out: run only the missing chunks")
@@ -339,7 +342,8 @@ def _sweep(args: argparse.Namespace) -> int:
     controllers = tuple(dict.fromkeys(args.controller or CONTROLLERS))
     grid = args.grid or (None, None)
     spec = S.SweepSpec(controllers=controllers, x=grid[0], y=grid[1],
-                       runs=args.random or 0, seed=args.seed, chunk=args.chunk)
+                       runs=args.random or 0, seed=args.seed, chunk=args.chunk,
+                       kernel=args.kernel)
     try:
         spec.check()
         out = _output_dir(args.out)

@@ -87,6 +87,9 @@ class SweepSpec:
         Seed of the random sweep's streams.
     chunk : int
         Runs per chunk (a task, and a file).
+    kernel : str
+        The batch kernel, one of :data:`omip.batch.KERNELS` (the numbers are each kernel's
+        own, so a sweep is resumed only with its kernel).
     """
 
     controllers: tuple[str, ...]
@@ -95,6 +98,7 @@ class SweepSpec:
     runs: int = 0
     seed: int = 1
     chunk: int = 250
+    kernel: str = "casadi"
 
     @property
     def grid(self) -> bool:
@@ -144,7 +148,8 @@ class SweepSpec:
         return cls(controllers=tuple(data["controllers"]),
                    x=None if data["x"] is None else tuple(data["x"]),
                    y=None if data["y"] is None else tuple(data["y"]),
-                   runs=int(data["runs"]), seed=int(data["seed"]), chunk=int(data["chunk"]))
+                   runs=int(data["runs"]), seed=int(data["seed"]), chunk=int(data["chunk"]),
+                   kernel=str(data.get("kernel", "casadi")))
 
     def check(self) -> SweepSpec:
         """Check every field against its range.
@@ -175,6 +180,8 @@ class SweepSpec:
             raise SweepError(f"runs {self.runs}: not in [1, {MAX_RUNS}]")
         if not 1 <= self.chunk <= 100_000:
             raise SweepError(f"chunk {self.chunk}: not in [1, 100000]")
+        if self.kernel not in batch.KERNELS:
+            raise SweepError(f"kernel {self.kernel!r}: not one of {', '.join(batch.KERNELS)}")
         try:
             check_named("seed", self.seed)
         except ParameterError as err:
@@ -258,11 +265,11 @@ def run_chunk(spec: dict, controller: str, a: int, b: int,
     s = SweepSpec.from_json(spec)
     if s.grid:
         coords, w0, P, H, noise = _grid_inputs(s, controller, a, b)
-        finals, info = batch.runner(controller, TS, round(DURATION / TS))(
+        finals, info = batch.runner(controller, TS, round(DURATION / TS), s.kernel)(
             w0, P, H, noise, chunk_size=b - a)
     else:  # the Monte Carlo study's runs a..b-1, the same numbers as omip compare's
         coords = draw_scenarios(s.runs, s.seed).factors[a:b, :2].T
-        finals, info = monte_carlo_chunk(controller, s.runs, s.seed, a, b)
+        finals, info = monte_carlo_chunk(controller, s.runs, s.seed, a, b, kernel=s.kernel)
     i = {n: j for j, n in enumerate(artifacts.state_order("closed_loop"))}
     classes = [CLASSES.index(classify(finals[:, j], info[0, j])) for j in range(b - a)]
     return {"run": np.arange(a, b, dtype=np.int64), "x": coords[0], "y": coords[1],

@@ -199,3 +199,17 @@ def test_a_task_on_another_generated_tree_refuses(tmp_path):
     artifacts.use(None)
     cols = S.run_chunk(GRID.to_json(), "lqr", 0, 2, tree=(path, digest))
     assert np.array_equal(cols["run"], [0, 1])
+
+
+def test_a_sweep_with_the_simd_kernel_is_resumed_only_with_it(tmp_path):
+    spec = S.SweepSpec(controllers=("lqr",), runs=40, seed=3, chunk=20, kernel="simd")
+    S.sweep(spec, tmp_path, workers=1)
+    _, got = S.load(tmp_path)
+    want = robustness.monte_carlo("lqr", runs=40, seed=3, kernel="simd")
+    ok = S.CLASSES.index("ok")
+    assert int(np.sum(got["lqr"]["class"] != ok)) == len(want["failed_runs"])
+    with pytest.raises(S.SweepError):
+        S.sweep(S.SweepSpec(controllers=("lqr",), runs=40, seed=3, chunk=20), tmp_path,
+                resume=True)
+    with pytest.raises(S.SweepError, match="kernel 'gpu': not one of casadi, simd"):
+        S.SweepSpec(controllers=("lqr",), runs=40, kernel="gpu").check()
