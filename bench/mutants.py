@@ -56,6 +56,7 @@ ROBUST = ("tests/omip/test_robustness.py",)
 STUDY = ("tests/omip/test_comparison.py", "tests/omip/test_designs.py")
 SWEEP = ("tests/omip/test_sweeps.py", "tests/omip/test_robustness.py")
 ANIMATION = ("tests/omip/test_animation.py",)
+SIMD = ("tests/omip/test_simd.py",)
 NMPC = ("tests/omip/test_nmpc.py", "tests/omip/test_paths.py", "tests/omip/test_sampled.py",
         "tests/omip/test_tracking.py")
 
@@ -275,6 +276,17 @@ MUTANTS: tuple[Mutant, ...] = (
       'self.size * (math.sqrt(2) if self.name == "figure8" else 1.0)', "self.size", NMPC),
     M("off-path-unchecked", "omip/sampled.py", "over = np.flatnonzero(err[:last + 1] > limit)",
       "over = np.flatnonzero(err[:last + 1] > 10 * limit)", NMPC),
+    M("simd-fmin-swapped", "omip/simd.py", '"OP_FMIN": "SEL({a} < {b}, {a}, {b})"',
+      '"OP_FMIN": "SEL({a} < {b}, {b}, {a})"', SIMD),
+    M("simd-cos-quadrant", "omip/simd.py", "*c = SEL((q == 1.0) | (q == 2.0), -cc, cc);",
+      "*c = SEL((q == 1.0) | (q == 3.0), -cc, cc);", SIMD),
+    M("simd-noise-channel", "omip/simd.py", "e[L + j] = noise[2 * (k * samples + s) + 1];",
+      "e[L + j] = noise[2 * (k * samples + s)];", SIMD),
+    M("simd-contraction-allowed", "omip/simd.py",
+      'flags = ("-ffp-contract=off", "-fno-trapping-math", *_FLAGS[lanes])',
+      'flags = ("-ffp-contract=fast", "-mfma", "-fno-trapping-math", *_FLAGS[lanes])', SIMD),
+    M("simd-alive-always", "omip/simd.py", "if (status[j] == 0.0) ++alive[j];", "++alive[j];",
+      SIMD),
     M("period-status-dropped", "derive/codegen/templates/omip_controller.c.in",
       "    return status | duty_core(ctl->k, velocity, state->psidot, sc, cmd->F_w, duty);",
       "    return duty_core(ctl->k, velocity, state->psidot, sc, cmd->F_w, duty);", CODEGEN),

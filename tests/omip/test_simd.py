@@ -111,3 +111,30 @@ def test_a_width_that_is_not_offered_is_refused():
 def test_an_unknown_kernel_is_refused():
     with pytest.raises(ValueError, match="kernel = 'gpu' is not one of casadi, simd"):
         batch.runner("lqr", R.TS, 10, "gpu")
+
+
+@pytest.mark.parametrize("controller", ["adaptive", "backstepping-outer"])
+def test_over_a_few_samples_the_simd_kernel_is_the_casadi_kernel_to_rounding(controller):
+    """Twenty samples of the Monte Carlo's noisy, delayed, biased runs: before an ADC code
+    can flip, the two kernels differ only by the sines' last bits."""
+    w0, P, H, noise = R._mc_inputs(controller, 300, 9, 0, 16)
+    samples = 20
+    noise = np.hstack([noise(k, k + 1)[:, :samples] for k in range(16)])
+    a = batch.runner(controller, R.TS, samples, "casadi")(w0, P, H, noise)
+    b = batch.runner(controller, R.TS, samples, "simd", 1)(w0, P, H, noise)
+    np.testing.assert_allclose(b[0], a[0], rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(b[1], a[1], rtol=1e-9, atol=1e-12)  # status, time up, peak
+    fell = batch.runner(controller, R.TS, samples, "simd", 1)(
+        w0[:, :2], P[:, :2], H[:, :2], np.zeros((2, 2 * samples)))[1]
+    assert np.all(fell[1] == samples * R.TS)  # alive the whole time: every sample counted
+
+
+def test_falls_and_guard_trips_come_at_the_casadi_kernels_samples():
+    """On the mixed runs (most fall: known-l backstepping with the motors) both kernels stop
+    each run at the same sample with the same status."""
+    w0, P, H, noise = _mixed_runs("backstepping")
+    a = batch.runner("backstepping", R.TS, SAMPLES, "casadi")(w0, P, H, noise)[1]
+    b = batch.runner("backstepping", R.TS, SAMPLES, "simd")(w0, P, H, noise)[1]
+    np.testing.assert_array_equal(b[:2], a[:2])  # status, time up
+    assert np.sum(a[0] == 1) >= 5
+    assert np.all(a[1][a[0] == 1] < R.DURATION)
