@@ -277,7 +277,17 @@ def library(fun: ca.Function, lanes: int) -> ctypes.CDLL | None:
     -------
     ctypes.CDLL or None
         The library, or None where :func:`omip.jit.shared_library` gives none.
+
+    Raises
+    ------
+    ValueError
+        For a width this CPU does not run.
     """
+    if lanes not in LANES:
+        raise ValueError(f"lanes = {lanes!r} is not one of {', '.join(map(str, LANES))}")
+    if lanes > best_lanes():  # its instructions would stop the process (SIGILL)
+        raise ValueError(f"lanes = {lanes}: this CPU has no {_CPU[lanes]}; at most "
+                         f"{best_lanes()} here")
     flags = ("-ffp-contract=off", "-fno-trapping-math", *_FLAGS[lanes])
     path = shared_library(f"{fun.name()}_simd{lanes}", kernel_source(fun, lanes),
                           extra_flags=flags)

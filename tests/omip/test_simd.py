@@ -138,3 +138,10 @@ def test_falls_and_guard_trips_come_at_the_casadi_kernels_samples():
     np.testing.assert_array_equal(b[:2], a[:2])  # status, time up
     assert np.sum(a[0] == 1) >= 5
     assert np.all(a[1][a[0] == 1] < R.DURATION)
+
+
+def test_a_width_this_cpu_cannot_run_is_refused_before_it_is_loaded(monkeypatch):
+    monkeypatch.setattr(simd, "best_lanes", lambda: 1)
+    w, p, h, e = (ca.SX.sym(n) for n in "wphe")
+    with pytest.raises(ValueError, match="lanes = 4: this CPU has no avx2; at most 1 here"):
+        simd.library(ca.Function("omip_width_probe", [w, p, h, e], [w, p]), 4)
