@@ -123,7 +123,7 @@ def run(controller: str, params: Params | None = None, initial: Initial | None =
         meta["nmpc"] = {"options": asdict(options), "solve_times": times}
     else:
         if path is not None:
-            path.check(model, duration, 1.0)
+            path.check(model, duration, model.angle_limit)
         args = [w0, P, H, noise]
         if path is not None:
             s_ref, f_ref = path.reference(t, model)

@@ -164,7 +164,7 @@ def track(out: Path | None = None, path: ReferencePath | None = None, *,
                                  + ", ".join(TRACKERS))
     options = nmpc or NmpcOptions()
     model = params.with_(force_max=hw.force_max)
-    path.check(model, duration, options.angle_bound if NMPC in controllers else 1.0)
+    path.check(model, duration, options.angle_bound if NMPC in controllers else model.angle_limit)
     initial = Initial.paper(alpha0=0.0, beta0=0.0, lhat0=params.l)
     runs = {}
     for k, c in enumerate(controllers):
