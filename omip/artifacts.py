@@ -238,15 +238,19 @@ def text(relative: str) -> str:
     ArtifactError
         For a file the manifest does not list or whose bytes do not match.
     """
-    want = manifest()["files"].get(relative)
-    if want is None:
+    if relative not in manifest()["files"]:
         raise ArtifactError(f"no generated file {relative!r} in the manifest")
+    return _checked(relative).decode()
+
+
+def _checked(relative: str) -> bytes:
+    """The bytes of a generated file, after they matched the manifest's SHA-256."""
     path = generated_dir() / relative
     data = _read(path)
-    if hashlib.sha256(data).hexdigest() != want:
+    if hashlib.sha256(data).hexdigest() != manifest()["files"].get(relative):
         raise ArtifactError(f"{path} does not match its manifest hash; regenerate it with "
                             "`python3 dev.py generate`")
-    return data.decode()
+    return data
 
 
 @cached
@@ -272,12 +276,8 @@ def function(name: str) -> ca.Function:
     if entry is None:
         known = ", ".join(sorted(manifest()["functions"]))
         raise ArtifactError(f"no generated function {name!r}; known: {known}")
-    path = generated_dir() / entry["file"]
-    digest = hashlib.sha256(_read(path)).hexdigest()
-    if digest != manifest()["files"].get(entry["file"]):
-        raise ArtifactError(f"{path} does not match its manifest hash; regenerate it with "
-                            "`python3 dev.py generate`")
-    return ca.Function.load(str(path))
+    _checked(entry["file"])
+    return ca.Function.load(str(generated_dir() / entry["file"]))
 
 
 def state_order(kind: str) -> tuple[str, ...]:
