@@ -261,7 +261,8 @@ class Nmpc:
         self._lba, self._uba = -bound, bound
         self._guess: np.ndarray | None = None
         order = artifacts.state_order("omip")
-        self._angles = [order.index("alpha"), order.index("beta")]
+        self._bounded = np.array([k * width + order.index(name) for k in range(1, n + 1)
+                                  for name in ("alpha", "beta")])  # the angles, nodes 1..N
 
     @property
     def horizon(self) -> int:
@@ -311,11 +312,8 @@ class Nmpc:
         lbx = np.full(w.size, -_FREE)
         ubx = np.full(w.size, _FREE)
         lbx[:_NX] = ubx[:_NX] = state - w[:_NX]
-        bound = self.options.angle_bound
-        for k in range(1, n + 1):
-            o = k * width
-            for j in self._angles:  # alpha, beta
-                lbx[o + j], ubx[o + j] = -bound - w[o + j], bound - w[o + j]
+        bound, idx = self.options.angle_bound, self._bounded
+        lbx[idx], ubx[idx] = -bound - w[idx], bound - w[idx]
         grad = 2 * self._weight @ (w - ref)
         sol = self._qp(h=self._hessian, g=grad, a=A, lba=self._lba - c, uba=self._uba - c,
                        lbx=lbx, ubx=ubx)
