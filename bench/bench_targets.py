@@ -30,7 +30,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from tests.targets import avr, cortex_m4, harness  # noqa: E402
+from tests.targets import avr, cortex_m4, fixed_harness, harness  # noqa: E402
 
 
 def _spread(values: list[int]) -> str:
@@ -53,8 +53,39 @@ def measure(target, cdir: Path, tmp: Path) -> dict:
             "period": [c for _, c, _, _ in period]}
 
 
+def measure_fixed(target, cdir: Path, tmp: Path) -> dict:
+    """Flash, RAM and cycles of the fixed-point period (``omip_fixed.c``) on ``target``, and
+    whether every row gave the host's integers."""
+    rows, pairs = fixed_harness.rows(cdir), fixed_harness.pairs()
+    calls = fixed_harness.parse(target.text(target.build_fixed(cdir, tmp / "fx", rows, pairs)))
+    host = fixed_harness.parse(fixed_harness.host(cdir, tmp / "host", rows, pairs))
+    linked = harness.size(target.SIZE, target.build_fixed(cdir, tmp / "fp", rows, pairs,
+                                                          "period"))
+    stub = harness.size(target.SIZE, target.build_fixed(cdir, tmp / "fs", rows, pairs, "stub"))
+    same = [(s, o) for s, _, _, o in calls.periods] == [(s, o) for s, _, _, o in host.periods]
+    return {"ok": calls.ended and same and calls.products == host.products,
+            "flash": (linked[0] + linked[1]) - (stub[0] + stub[1]),
+            "static": (linked[1] + linked[2]) - (stub[1] + stub[2]),
+            "stack": max(s for _, _, s, _ in calls.periods),
+            "period": [c for _, c, _, _ in calls.periods], "rows": len(calls.periods)}
+
+
+def _fixed_row(target, cdir: Path) -> None:
+    with tempfile.TemporaryDirectory() as name:
+        m = measure_fixed(target, cdir, Path(name))
+    print(f"{target.NAME} fixed point (omip_q_period, 32-bit integers): {m['rows']} rows, "
+          f"{'the host integers bit for bit' if m['ok'] else 'DIFFERENT FROM THE HOST'}")
+    print(f"  flash {m['flash']} B; RAM {m['static'] + m['stack']} B = static {m['static']} "
+          f"+ deepest stack {m['stack']} (no controller object: the parameters are built in)")
+    if target is avr:
+        worst = max(m["period"])
+        print(f"  cycles min / median / max: omip_q_period {_spread(m['period'])}; worst "
+              f"{worst / avr.F_CPU * 1e3:.2f} ms, at most {avr.F_CPU / worst:.0f} Hz "
+              "(targets: 12000 cycles, 8192 B, 512 B)")
+
+
 def main() -> int:
-    """Measure and print each installed target's row."""
+    """Measure and print each installed target's rows (floating point, then fixed point)."""
     cdir = ROOT / "generated" / "c"
     for target in (avr, cortex_m4):
         gone = target.missing()
@@ -77,6 +108,7 @@ def main() -> int:
             print(f"  full control period (omip_period, worst case): {worst} cycles = "
                   f"{worst / avr.F_CPU * 1e3:.2f} ms at {avr.F_CPU / 1e6:g} MHz, at most "
                   f"{avr.F_CPU / worst:.0f} Hz (targets: 12000 cycles, 8192 B, 512 B)")
+        _fixed_row(target, cdir)
     return 0
 
 

@@ -57,6 +57,7 @@ STUDY = ("tests/omip/test_comparison.py", "tests/omip/test_designs.py")
 SWEEP = ("tests/omip/test_sweeps.py", "tests/omip/test_robustness.py")
 ANIMATION = ("tests/omip/test_animation.py",)
 SIMD = ("tests/omip/test_simd.py",)
+FIXED = (D + "codegen/test_fixed_point.py", D + "codegen/test_on_target_fixed.py")
 NMPC = ("tests/omip/test_nmpc.py", "tests/omip/test_paths.py", "tests/omip/test_sampled.py",
         "tests/omip/test_tracking.py")
 
@@ -279,6 +280,25 @@ MUTANTS: tuple[Mutant, ...] = (
       'self.size * (math.sqrt(2) if self.name == "figure8" else 1.0)', "self.size", NMPC),
     M("off-path-unchecked", "omip/sampled.py", "over = np.flatnonzero(err[:last + 1] > limit)",
       "over = np.flatnonzero(err[:last + 1] > 10 * limit)", NMPC),
+    # --- derive/: the fixed-point period ----------------------------------------------------
+    M("fixed-mul-units", "derive/codegen/fixed_point.py", "MUL_ULPS = 4\n", "MUL_ULPS = 3\n",
+      FIXED),
+    M("fixed-quadrant-sign", "derive/codegen/fixed_point.py",
+      'f"case 1: {out_s} = {c.c}; {out_c} = -{s.c}; break;"',
+      'f"case 1: {out_s} = -{c.c}; {out_c} = {s.c}; break;"', FIXED),
+    M("fixed-one-newton-step", "derive/codegen/fixed_point.py", "    while r > NEWTON_TARGET:",
+      "    while r > 1e-3:", FIXED),
+    M("fixed-guard-open", "derive/codegen/fixed_point.py",
+      '    guard_c = "\\n        || ".join(guard)', '    guard_c = "\\n        && ".join(guard)',
+      FIXED),
+    M("fixed-product-bytes", "derive/codegen/fixed_point.py",
+      "        for (j = 3 - i; j < 4; ++j) {", "        for (j = 4 - i; j < 4; ++j) {", FIXED),
+    M("fixed-saturation-scale", "derive/codegen/fixed_point.py",
+      '    fmax_q = bld.constant(pd.vals["force_max"])',
+      '    fmax_q = bld.constant(pd.vals["force_max"] * Fraction(101, 100))', FIXED),
+    M("fixed-lhat-step", "derive/codegen/fixed_point.py",
+      '        total = bld.var(f"{lq} + {step.c}"', '        total = bld.var(f"{lq} - {step.c}"',
+      FIXED),
     M("simd-fmin-swapped", "omip/simd.py", '"OP_FMIN": "SEL({a} < {b}, {a}, {b})"',
       '"OP_FMIN": "SEL({a} < {b}, {b}, {a})"', SIMD),
     M("simd-cos-quadrant", "omip/simd.py", "*c = SEL((q == 1.0) | (q == 2.0), -cc, cc);",

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import sympy as sp
 
-from derive.codegen import c_library, golden
+from derive.codegen import c_library, fixed_point, golden
 from derive.codegen.banner import BANNER, UPDATE_COMMAND
 from derive.model import robot as R
 from derive.model import scenario
@@ -208,6 +208,7 @@ def render(robot: R.Robot | None = None) -> dict[str, bytes]:
     files.update(cfiles)
 
     files.update(c_library.render(robot, _project_version()))
+    files.update(fixed_point.render(robot))
     files.update(golden.render(robot))
     files["casadi/README.md"] = CASADI_README.encode()
     files["manifest.json"] = manifest(files, functions, robot).encode()

@@ -429,8 +429,8 @@ MAKEFILE = f"""# {BANNER}
 CC ?= gcc
 AR ?= ar
 CFLAGS ?= {" ".join(STRICT_CFLAGS)} -O2
-LIB = omip_model.c omip_controller.c
-HEADERS = omip.h omip_model.h omip_internal.h
+LIB = omip_model.c omip_controller.c omip_fixed.c
+HEADERS = omip.h omip_model.h omip_internal.h omip_fixed.h
 
 lib: libomip.a
 

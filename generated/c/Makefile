@@ -2,8 +2,8 @@
 CC ?= gcc
 AR ?= ar
 CFLAGS ?= -std=c99 -pedantic -Wall -Wextra -Werror -O2
-LIB = omip_model.c omip_controller.c
-HEADERS = omip.h omip_model.h omip_internal.h
+LIB = omip_model.c omip_controller.c omip_fixed.c
+HEADERS = omip.h omip_model.h omip_internal.h omip_fixed.h
 
 lib: libomip.a
 

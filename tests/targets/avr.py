@@ -13,7 +13,7 @@ import re
 import subprocess
 from pathlib import Path
 
-from tests.targets import harness
+from tests.targets import fixed_harness, harness
 
 MCU = "atmega328p"
 F_CPU = 16_000_000
@@ -65,10 +65,19 @@ def build(cdir: Path, out: Path, stub: str = "") -> Path:
     return harness.build("avr-gcc", FLAGS, PRELUDE, cdir, out, stub)
 
 
-def run(elf: Path, timeout: float = 120.0) -> harness.Calls:
-    """The calls the harness made in simavr."""
+def text(elf: Path, timeout: float = 120.0) -> str:
+    """What a program printed in simavr (its colour codes and carriage returns removed)."""
     res = subprocess.run(["simavr", "-m", MCU, "-f", str(F_CPU), str(elf)],
                          capture_output=True, text=True, timeout=timeout, check=False)
-    return harness.parse(re.sub(r"\x1b\[[0-9;]*m", "", res.stdout + res.stderr)
-                         .replace("\r", ""))
+    return re.sub(r"\x1b\[[0-9;]*m", "", res.stdout + res.stderr).replace("\r", "")
+
+
+def run(elf: Path, timeout: float = 120.0) -> harness.Calls:
+    """The calls the harness made in simavr."""
+    return harness.parse(text(elf, timeout))
+
+
+def build_fixed(cdir: Path, out: Path, rows, pairs, variant: str = "") -> Path:
+    """The fixed-point harness's ELF file (:func:`tests.targets.fixed_harness.build`)."""
+    return fixed_harness.build("avr-gcc", FLAGS, PRELUDE, cdir, out, rows, pairs, variant)
 

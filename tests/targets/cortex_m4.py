@@ -13,7 +13,7 @@ from __future__ import annotations
 import subprocess
 from pathlib import Path
 
-from tests.targets import harness
+from tests.targets import fixed_harness, harness
 
 SIZE = "arm-none-eabi-size"
 TOOLS = ("arm-none-eabi-gcc", "arm-none-eabi-size", "qemu-system-arm")
@@ -121,11 +121,24 @@ def build(cdir: Path, out: Path, stub: str = "") -> Path:
                          link=["-T", str(out / "link.ld")])
 
 
-def run(elf: Path, timeout: float = 120.0) -> harness.Calls:
-    """The calls the harness made in QEMU."""
+def text(elf: Path, timeout: float = 120.0) -> str:
+    """What a program printed in QEMU (through semihosting)."""
     res = subprocess.run(["qemu-system-arm", "-M", MACHINE, "-nographic", "-monitor", "none",
                           "-serial", "none", "-semihosting-config", "enable=on,target=native",
                           "-kernel", str(elf)],
                          capture_output=True, text=True, timeout=timeout, check=False)
-    return harness.parse(res.stdout + res.stderr)
+    return res.stdout + res.stderr
+
+
+def run(elf: Path, timeout: float = 120.0) -> harness.Calls:
+    """The calls the harness made in QEMU."""
+    return harness.parse(text(elf, timeout))
+
+
+def build_fixed(cdir: Path, out: Path, rows, pairs, variant: str = "") -> Path:
+    """The fixed-point harness's ELF file, with this board's linker script."""
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "link.ld").write_text(LINKER)
+    return fixed_harness.build("arm-none-eabi-gcc", FLAGS, PRELUDE, cdir, out, rows, pairs,
+                               variant, link=["-T", str(out / "link.ld")])
 

@@ -84,6 +84,47 @@ def _motor_assign(column: str, i: int) -> str:
     raise ValueError(f"motor_command.csv: no C field for input column {column!r}")
 
 
+STACK_AND_HEX = r"""#define PATTERN 0xA5u
+
+/* Fill the free RAM below the caller's stack (down to RAM_FLOOR, at most PAINT_WINDOW bytes)
+ * with the pattern; inlined, so that it has no frame of its own, and through a volatile
+ * pointer, so that the compiler cannot make it a call to memset (whose own frame, below the
+ * stack pointer, it would paint over). */
+#define PAINT(top) do { \
+        volatile uint8_t *q_ = (volatile uint8_t *)((top) - PAINT_WINDOW > RAM_FLOOR \
+                                                    ? (top) - PAINT_WINDOW : RAM_FLOOR); \
+        while ((uintptr_t)q_ + 8u < (top)) { \
+            *q_++ = PATTERN; \
+        } \
+    } while (0)
+
+/* The bytes a call used below ``top``: from the lowest byte no longer the pattern. */
+static uint32_t used(uintptr_t top)
+{
+    const uint8_t *q = (const uint8_t *)(top - PAINT_WINDOW > RAM_FLOOR ? top - PAINT_WINDOW
+                                                                        : RAM_FLOOR);
+    if (PAINT_WINDOW == 0u) { /* no painting (the host) */
+        return 0u;
+    }
+    while (*q == PATTERN && (uintptr_t)q < top) {
+        ++q;
+    }
+    return (uint32_t)(top - (uintptr_t)q);
+}
+
+static void hex32(uint32_t v)
+{
+    int k;
+    put(' ');
+    for (k = 7; k >= 0; --k) {
+        const uint8_t d = (uint8_t)((v >> (4 * k)) & 0xFu);
+        put((char)(d < 10 ? '0' + d : 'a' + d - 10));
+    }
+}
+"""
+"""The C both harnesses share: the stack painting (``PAINT``, ``used``) and ``hex32``."""
+
+
 def _rows(rows: list[list[str]], n: int) -> str:
     return ",\n".join("    {" + ", ".join(f"{float(v)!r}f" for v in r[:n]) + "}" for r in rows)
 
@@ -126,41 +167,7 @@ static const float MOTOR[N_MOTOR][N_MOTOR_IN] FLASH = {{
 {_rows(mrows, nm)}
 }};
 
-#define PATTERN 0xA5u
-
-/* Fill the free RAM below the caller's stack (down to RAM_FLOOR, at most PAINT_WINDOW bytes)
- * with the pattern; inlined, so that it has no frame of its own, and through a volatile
- * pointer, so that the compiler cannot make it a call to memset (whose own frame, below the
- * stack pointer, it would paint over). */
-#define PAINT(top) do {{ \\
-        volatile uint8_t *q_ = (volatile uint8_t *)((top) - PAINT_WINDOW > RAM_FLOOR \\
-                                                    ? (top) - PAINT_WINDOW : RAM_FLOOR); \\
-        while ((uintptr_t)q_ < (top) - 8u) {{ \\
-            *q_++ = PATTERN; \\
-        }} \\
-    }} while (0)
-
-/* The bytes a call used below ``top``: from the lowest byte no longer the pattern. */
-static uint32_t used(uintptr_t top)
-{{
-    const uint8_t *q = (const uint8_t *)(top - PAINT_WINDOW > RAM_FLOOR ? top - PAINT_WINDOW
-                                                                        : RAM_FLOOR);
-    while (*q == PATTERN && (uintptr_t)q < top) {{
-        ++q;
-    }}
-    return (uint32_t)(top - (uintptr_t)q);
-}}
-
-static void hex32(uint32_t v)
-{{
-    int k;
-    put(' ');
-    for (k = 7; k >= 0; --k) {{
-        const uint8_t d = (uint8_t)((v >> (4 * k)) & 0xFu);
-        put((char)(d < 10 ? '0' + d : 'a' + d - 10));
-    }}
-}}
-
+{STACK_AND_HEX}
 static void bits(float f)
 {{
     uint32_t v;

@@ -1,0 +1,274 @@
+"""The fixed-point period (``omip_fixed.c``) against the double-precision ``omip_period``:
+every output within its derived bound on random inputs over the whole envelope, the guard,
+the bounds small enough to matter, and the pieces of the derivation (the polynomial fits, the
+one reciprocal, the product's error)."""
+
+from __future__ import annotations
+
+import ctypes
+import json
+import math
+import subprocess
+
+import numpy as np
+import pytest
+import sympy as sp
+
+from derive.codegen import fixed_point as FP
+from derive.codegen.c_library import STRICT_CFLAGS
+from derive.model.robot import paper
+from derive.symbolic.exact_zero import is_zero
+from tests.derive.codegen.c_api import Command, Params, Reference, State
+from tests.values import c_fields
+
+N_WHEELS = 3
+OK, ENVELOPE, SATURATED, NULL, PROJECTED = 0, 2, 4, 16, 32
+NOMINAL = c_fields()
+
+
+class QState(ctypes.Structure):
+    _fields_ = [(n, ctypes.c_int32) for n in
+                ("alpha", "alphadot", "beta", "betadot", "lhat_x", "lhat_y", "psi", "psidot")]
+
+
+class QReference(ctypes.Structure):
+    _fields_ = [("alpha_r", ctypes.c_int32 * 3), ("beta_r", ctypes.c_int32 * 3),
+                ("psi_r", ctypes.c_int32)]
+
+
+class QCommand(ctypes.Structure):
+    _fields_ = [("F_x", ctypes.c_int32), ("F_y", ctypes.c_int32), ("N_z", ctypes.c_int32),
+                ("F_w", ctypes.c_int32 * N_WHEELS), ("lhat_x", ctypes.c_int32),
+                ("lhat_y", ctypes.c_int32)]
+
+
+@pytest.fixture(scope="module")
+def meta(root):
+    return json.loads((root / "generated" / "c" / "omip_fixed.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def lib(root, tmp_path_factory):
+    """The double library and the fixed-point period in one shared object (strict flags,
+    and -Wconversion for the fixed-point file)."""
+    cdir = root / "generated" / "c"
+    out = tmp_path_factory.mktemp("fixed")
+    so = out / "libfixed.so"
+    subprocess.run(["gcc", *STRICT_CFLAGS, "-Wconversion", "-Wshadow", "-O2", "-fPIC", "-c",
+                    "-I", str(cdir), str(cdir / "omip_fixed.c"), "-o", str(out / "f.o")],
+                   check=True)
+    subprocess.run(["gcc", *STRICT_CFLAGS, "-O2", "-shared", "-fPIC", "-I", str(cdir),
+                    str(cdir / "omip_model.c"), str(cdir / "omip_controller.c"),
+                    str(out / "f.o"), "-lm", "-o", str(so)], check=True)
+    return ctypes.CDLL(str(so))
+
+
+class Runner:
+    """Both controllers on the same inputs (the fixed point's integers, the double's the
+    numbers those integers mean)."""
+
+    def __init__(self, lib, meta) -> None:
+        self.lib, self.meta = lib, meta
+        self.ctl = ctypes.create_string_buffer(4096)
+        assert lib.omip_init(ctypes.byref(Params(**NOMINAL)), self.ctl) == 0
+
+    def quantize(self, values: dict) -> dict:
+        return {k: round(v * 2.0 ** self.meta["inputs"][k]["frac"]) for k, v in values.items()}
+
+    def fixed(self, q: dict):
+        s = QState(*(q[k] for k, _ in QState._fields_))
+        r = QReference((ctypes.c_int32 * 3)(*(q[f"alpha_r[{i}]"] for i in range(3))),
+                       (ctypes.c_int32 * 3)(*(q[f"beta_r[{i}]"] for i in range(3))),
+                       q["psi_r"])
+        v = (ctypes.c_int32 * 2)(q["velocity[0]"], q["velocity[1]"])
+        cmd, duty = QCommand(), (ctypes.c_int32 * N_WHEELS)()
+        status = self.lib.omip_q_period(ctypes.byref(s), ctypes.byref(r), v,
+                                        ctypes.c_int32(q["dt"]), ctypes.byref(cmd), duty)
+        return status, self._outputs(cmd, duty, scaled=True)
+
+    def exact(self, q: dict):
+        x = {k: v / 2.0 ** self.meta["inputs"][k]["frac"] for k, v in q.items()}
+        s = State(*(x[k] for k, _ in State._fields_))
+        r = Reference((ctypes.c_double * 3)(*(x[f"alpha_r[{i}]"] for i in range(3))),
+                      (ctypes.c_double * 3)(*(x[f"beta_r[{i}]"] for i in range(3))), x["psi_r"])
+        v = (ctypes.c_double * 2)(x["velocity[0]"], x["velocity[1]"])
+        cmd, duty = Command(), (ctypes.c_double * N_WHEELS)()
+        self.lib.omip_period.restype = ctypes.c_int
+        status = self.lib.omip_period(self.ctl, ctypes.byref(s), ctypes.byref(r), v,
+                                      ctypes.c_double(x["dt"]), ctypes.byref(cmd), duty)
+        return status, self._outputs(cmd, duty, scaled=False)
+
+    def _outputs(self, cmd, duty, scaled: bool) -> dict:
+        out = {"F_x": cmd.F_x, "F_y": cmd.F_y, "N_z": cmd.N_z, "lhat_x": cmd.lhat_x,
+               "lhat_y": cmd.lhat_y}
+        out.update({f"F_w[{i}]": cmd.F_w[i] for i in range(N_WHEELS)})
+        out.update({f"duty[{i}]": duty[i] for i in range(N_WHEELS)})
+        if scaled:
+            out = {k: v / 2.0 ** self.meta["outputs"][k]["frac"] for k, v in out.items()}
+        return out
+
+
+@pytest.fixture(scope="module")
+def runner(lib, meta):
+    return Runner(lib, meta)
+
+
+def _random_inputs(meta, rng, n: int) -> list[dict]:
+    """Inputs over the whole envelope: uniform, with a third of the rows at smaller scales
+    (the typical flight) and some at the very edges."""
+    rows = []
+    for k in range(n):
+        scale = (1.0, 0.1, 0.01)[k % 3]
+        x = {}
+        for name, spec in meta["inputs"].items():
+            lo, hi = spec["low"], spec["high"]
+            if name == "dt":
+                x[name] = rng.uniform(0, hi)
+            elif name.startswith("lhat"):
+                x[name] = rng.uniform(0.0, 2.5)
+            elif k % 17 == 0:
+                x[name] = rng.choice([lo, hi]) * (1 - 2.0 ** -20)
+            else:
+                x[name] = rng.uniform(lo, hi) * (scale if not name.endswith("r[0]") else 1)
+        rows.append(x)
+    return rows
+
+
+@pytest.fixture(scope="module")
+def compared(runner, meta):
+    """Per output: the largest error over 6000 random rows, and each status pair."""
+    rng = np.random.default_rng(20261217)
+    worst = dict.fromkeys(meta["outputs"], 0.0)
+    statuses = []
+    for x in _random_inputs(meta, rng, 6000):
+        q = runner.quantize(x)
+        (sf, fo), (sd, do) = runner.fixed(q), runner.exact(q)
+        statuses.append((sf, sd, do))
+        for k in worst:
+            worst[k] = max(worst[k], abs(fo[k] - do[k]))
+    return worst, statuses
+
+
+def test_every_output_is_within_its_derived_bound_over_the_envelope(compared, meta):
+    worst, _ = compared
+    for name, spec in meta["outputs"].items():
+        assert worst[name] <= spec["bound"], (name, worst[name], spec["bound"])
+
+
+def test_the_comparison_sees_the_fixed_points_own_error(compared, meta):
+    """Not vacuous: the fixed point is not the double (errors above zero), and the bounds are
+    not absurdly loose (within a factor 10^4 of what is seen)."""
+    worst, _ = compared
+    for name, spec in meta["outputs"].items():
+        assert worst[name] > 0, name
+        assert spec["bound"] < 1e4 * worst[name], (name, worst[name], spec["bound"])
+
+
+def test_the_status_is_the_doubles_but_at_a_threshold(compared):
+    _, statuses = compared
+    fmax = NOMINAL["force_max"]
+    flips = 0
+    for sf, sd, do in statuses:
+        assert sf & ENVELOPE == sd & ENVELOPE
+        if sf != sd:
+            near = (any(abs(abs(do[f"F_w[{i}]"]) - fmax) < 1e-2 for i in range(N_WHEELS))
+                    or any(abs(abs(do[f"duty[{i}]"]) - 1) < 1e-3 for i in range(N_WHEELS)))
+            assert (sf ^ sd) & ~SATURATED == 0, (sf, sd)
+            assert near, (sf, sd, do)
+            flips += 1
+    assert flips <= len(statuses) // 100
+    assert sum(1 for sf, _, _ in statuses if sf & SATURATED) > 100  # both branches run
+
+
+def test_the_bounds_are_finer_than_the_actuators(meta):
+    """Over the whole envelope: the duty cycles within a 12-bit PWM's step, the wheel forces
+    within 0.02 N (a 10-bit PWM's step is 0.05 N of wheel force here), l^ within a
+    millimetre a step."""
+    out = meta["outputs"]
+    assert all(out[f"duty[{i}]"]["bound"] < 2.0**-12 for i in range(N_WHEELS))
+    assert all(out[f"F_w[{i}]"]["bound"] < 2e-2 for i in range(N_WHEELS))
+    assert out["lhat_x"]["bound"] < 1e-3
+
+
+def test_an_input_outside_the_envelope_gives_a_zero_command(runner, meta):
+    rng = np.random.default_rng(3)
+    base = runner.quantize(_random_inputs(meta, rng, 1)[0])
+    for name, spec in meta["inputs"].items():
+        for beyond in (spec["low"], spec["high"]):
+            q = dict(base)
+            q[name] = round(beyond * 2.0 ** spec["frac"]) + (1 if beyond == spec["high"] else -1)
+            if name.startswith("lhat"):
+                continue  # l^ is projected, not refused: below
+            status, out = runner.fixed(q)
+            assert status & ENVELOPE, name
+            assert all(out[k] == 0 for k in out if not k.startswith("lhat")), name
+
+
+def test_an_incoming_lhat_outside_its_bounds_is_projected(runner, meta):
+    q = runner.quantize(_random_inputs(meta, np.random.default_rng(4), 1)[0])
+    q["lhat_x"] = round(5.0 * 2.0 ** meta["inputs"]["lhat_x"]["frac"])
+    status, out = runner.fixed(q)
+    assert status & PROJECTED
+    assert out["lhat_x"] <= 2.0
+
+
+def test_null_pointers_are_refused(lib):
+    assert lib.omip_q_period(None, None, None, 0, None, None) == NULL
+
+
+def test_the_polynomial_fits_bound_their_error():
+    """The proven bound of each fit covers its error on a grid ten times finer, and is tight
+    (within a factor 2 of it)."""
+    R = math.pi / 4 + 1e-6
+    for func, odd, deg in ((np.sin, True, FP.SIN_DEGREE), (np.cos, False, FP.COS_DEGREE)):
+        fit = FP.fit(func, odd, deg, R)
+        grid = np.linspace(-R, R, 2_000_001)
+        powers = [2 * i + (1 if odd else 0) for i in range(deg // 2 + 1)]
+        err = np.abs(sum(c * grid**p for c, p in zip(fit.coefficients, powers, strict=True))
+                     - func(grid)).max()
+        assert err <= fit.bound < 2 * err + 1e-15
+
+
+def test_the_one_reciprocal_gives_the_law_back():
+    """Both divisions of the plane law through one reciprocal: exact (checked by SymPy in
+    the generator too), and nothing divides after it."""
+    a, b, c = sp.symbols("a b c", positive=True)
+    D, out = FP.one_reciprocal([c / a, 1 / b + c])
+    assert a * b == D
+    assert all(is_zero(e.subs(FP.Y_SYM, 1 / D) - want)
+               for e, want in zip(out, [c / a, 1 / b + c], strict=True))
+    assert all(not any(p.exp.is_negative for p in e.atoms(sp.Pow)) for e in out)
+
+
+def _mul_reference(a: int, b: int) -> int:
+    ua, ub = a & 0xFFFFFFFF, b & 0xFFFFFFFF
+    s = sum(((ua >> 8 * i) & 255) * ((ub >> 8 * j) & 255) << 8 * (i + j)
+            for i in range(4) for j in range(4) if i + j >= 3)
+    hi = (s >> 32) - (ub if a < 0 else 0) - (ua if b < 0 else 0)
+    return ((hi + 2**31) & 0xFFFFFFFF) - 2**31
+
+
+def test_the_product_is_within_its_stated_units():
+    """MUL_DOC's formula (what the C and the AVR assembly compute) is within
+    (a b 2^-32 - MUL_ULPS, a b 2^-32], edge values included."""
+    rng = np.random.default_rng(5)
+    edges = [2**31 - 1, -(2**31) + 1, 0, 1, -1, 2**16, -(2**16)]
+    pairs = [(int(a), int(b)) for a, b in rng.integers(-(2**31) + 1, 2**31, size=(20000, 2))]
+    pairs += [(a, b) for a in edges for b in edges]
+    for a, b in pairs:
+        d = a * b / 2**32 - _mul_reference(a, b)
+        assert 0 <= d < FP.MUL_ULPS, (a, b, d)
+
+
+def test_the_design_refuses_a_divisor_that_reaches_zero():
+    bld = FP.Builder()
+    with pytest.raises(ArithmeticError, match="reaches zero"):
+        FP.reciprocal(bld, FP.Q("d", 30, -0.1, 1.0, 0.0), "d")
+
+
+def test_the_generated_metadata_is_the_design(meta):
+    d = FP.design(paper())
+    assert {o.field: o.bound for o in d.outputs} == {k: v["bound"] for k, v in
+                                                     meta["outputs"].items()}
+    assert {k: v[0] for k, v in d.inputs.items()} == {k: v["frac"] for k, v in
+                                                      meta["inputs"].items()}

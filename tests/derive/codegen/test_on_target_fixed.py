@@ -1,0 +1,81 @@
+"""The fixed-point period (``omip_fixed.c``) on the simulated microcontrollers: the same
+integers as on the host, for every row and every product, on the ATmega328P (simavr,
+cycle-accurate, with the AVR assembly products) and the Cortex-M4F (QEMU, the portable C).
+
+The host's values are checked against the double-precision law within the derived bounds in
+``test_fixed_point.py``; equal bits carry that over to each target.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from tests.targets import avr, cortex_m4, fixed_harness
+
+pytestmark = pytest.mark.slow
+
+TARGETS = {"atmega328p": avr, "cortex-m4f": cortex_m4}
+SATURATED = 4
+
+
+@pytest.fixture(scope="module")
+def cdir(root):
+    return root / "generated" / "c"
+
+
+@pytest.fixture(scope="module")
+def inputs(cdir):
+    return fixed_harness.rows(cdir), fixed_harness.pairs()
+
+
+@pytest.fixture(scope="module")
+def host(cdir, inputs, tmp_path_factory):
+    return fixed_harness.parse(fixed_harness.host(cdir, tmp_path_factory.mktemp("host"),
+                                                  *inputs))
+
+
+@pytest.fixture(scope="module", params=list(TARGETS))
+def target_run(request, cdir, inputs, tmp_path_factory):
+    """``(target module, what its harness printed)``."""
+    target = TARGETS[request.param]
+    gone = target.missing()
+    if gone:
+        pytest.skip(f"{', '.join(gone)} not installed: the {target.NAME} fixed-point tests "
+                    "did not run (python3 dev.py test installs them as root)")
+    elf = target.build_fixed(cdir, tmp_path_factory.mktemp(request.param), *inputs)
+    return target, fixed_harness.parse(target.text(elf))
+
+
+def test_the_host_harness_covers_both_branches(host, inputs):
+    assert host.ended
+    assert len(host.periods) == len(inputs[0]) > 30
+    statuses = [s for s, _, _, _ in host.periods]
+    assert any(s & SATURATED for s in statuses)
+    assert any(s == 0 for s in statuses)
+
+
+def test_every_period_gives_the_hosts_integers(target_run, host):
+    _, calls = target_run
+    assert calls.ended
+    assert len(calls.periods) == len(host.periods)
+    for (s, _, _, out), (hs, _, _, hout) in zip(calls.periods, host.periods, strict=True):
+        assert s == hs
+        assert out == hout
+
+
+def test_every_product_gives_the_hosts_integers(target_run, host):
+    """On the ATmega328P the products are the assembly routines: the same formula."""
+    _, calls = target_run
+    assert len(calls.products) == len(host.products) > 40
+    assert calls.products == host.products
+
+
+def test_the_stack_is_measured(target_run):
+    _, calls = target_run
+    assert all(16 < s < 1024 for _, _, s, _ in calls.periods)
+
+
+@pytest.mark.parametrize("target_run", ["atmega328p"], indirect=True)  # QEMU counts none
+def test_cycles_are_counted_on_the_atmega328p(target_run):
+    _, calls = target_run
+    assert all(2000 < c < 200_000 for _, c, _, _ in calls.periods)
