@@ -281,7 +281,7 @@ MUTANTS: tuple[Mutant, ...] = (
     M("off-path-unchecked", "omip/sampled.py", "over = np.flatnonzero(err[:last + 1] > limit)",
       "over = np.flatnonzero(err[:last + 1] > 10 * limit)", NMPC),
     # --- derive/: the fixed-point period ----------------------------------------------------
-    M("fixed-mul-units", "derive/codegen/fixed_point.py", "MUL_ULPS = 4\n", "MUL_ULPS = 3\n",
+    M("fixed-mul-units", "derive/codegen/fixed_point.py", "MUL_ULPS = 2\n", "MUL_ULPS = 1\n",
       FIXED),
     M("fixed-quadrant-sign", "derive/codegen/fixed_point.py",
       'f"case 1: {out_s} = {c.c}; {out_c} = -{s.c}; break;"',

@@ -17,7 +17,7 @@ The generator walks the computation once (:class:`Builder`), and for each value 
   :data:`ENVELOPE`: the firmware's guard refuses anything outside them);
 - a bound ``e`` on ``|computed - exact|``: the inputs' errors carried through (first order
   plus the product of errors, so it is a bound, not an estimate), each operation's rounding
-  (a floor: under one unit of the last place; the product: under four, :data:`MUL_ULPS`),
+  (a floor: under one unit of the last place; the product: two, centred, :data:`MUL_ULPS`),
   each constant's rounding, and the approximation error of the reciprocal and of the sine and
   cosine (below);
 - ``f``, the largest that keeps ``|exact| + e`` below ``2^31 - 64`` in ``f`` (so nothing
@@ -58,15 +58,17 @@ from derive.symbolic.exact_zero import is_zero
 LIMIT = 2**31 - 64
 """Largest magnitude a value may reach (in its own scale): headroom for every floor."""
 
-MUL_ULPS = 4
-"""``omip_q_mul(a, b)`` is within ``(a b 2^-32 - 4, a b 2^-32]``: :data:`MUL_DOC`."""
+MUL_ULPS = 2
+"""``omip_q_mul(a, b)`` is within ``(a b 2^-32 - 2, a b 2^-32 + 2]``: :data:`MUL_DOC`."""
 
 MUL_DOC = """\
 omip_q_mul(a, b): the upper word of the product a b, from the byte products a_i b_j with
-i + j >= 3 only (ten of the sixteen, as unsigned bytes) and the two sign corrections
--(a < 0) b - (b < 0) a; the six dropped products are below 2.99 2^32 together, so the result
-is within (a b 2^-32 - 4, a b 2^-32]. The same integer on every target: AVR assembly (the
-ATmega's MUL) on __AVR__, the same byte sums in C elsewhere."""
+i + j >= 3 only (ten of the sixteen, as unsigned bytes), plus 2, and the two sign
+corrections -(a < 0) b - (b < 0) a; the six dropped products are below 2.99 2^32 together,
+so the floor alone is within (a b 2^-32 - 4, a b 2^-32], and the 2 centres that range:
+within (a b 2^-32 - 2, a b 2^-32 + 2] (0.76 above on average for random operands, against
+1.25 below without it). The same integer on every target: AVR assembly (the ATmega's MUL)
+on __AVR__, the same byte sums in C elsewhere."""
 
 ENVELOPE = {
     "angle": ("angle_limit", "rad", "the tilts and their references"),
@@ -974,6 +976,7 @@ __attribute__((noinline)) static int32_t omip_q_mul(int32_t a, int32_t b)
         "adc r17, r28\n\t"
         "mul %C1, %D2\n\t" "add r31, r0\n\t" "adc r16, r1\n\t" "adc r17, r28\n\t"
         "mul %D1, %C2\n\t" "add r31, r0\n\t" "adc r16, r1\n\t" "adc r17, r28\n\t"
+        "subi r30, 0xFE\n\t" "sbci r31, 0xFF\n\t" "sbci r16, 0xFF\n\t" "sbci r17, 0xFF\n\t"
         "sbrs %D1, 7\n\t" "rjmp 1f\n\t"
         "sub r30, %A2\n\t" "sbc r31, %B2\n\t" "sbc r16, %C2\n\t" "sbc r17, %D2\n\t"
         "1:\n\t" "sbrs %D2, 7\n\t" "rjmp 2f\n\t"
@@ -1039,7 +1042,7 @@ static int32_t omip_q_mul(int32_t a, int32_t b)
             s += (uint64_t)((ua >> (8 * i)) & 0xFFu) * ((ub >> (8 * j)) & 0xFFu) << (8 * (i + j));
         }
     }
-    hi = (uint32_t)(s >> 32);
+    hi = (uint32_t)(s >> 32) + 2u;
     if (a < 0) {
         hi -= ub;
     }

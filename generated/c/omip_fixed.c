@@ -20,10 +20,12 @@ static int32_t omip_q_clamp(int32_t x, int32_t lo, int32_t hi)
 #define omip_q_shl(x, k) ((int32_t)((uint32_t)(x) << (k)))
 
 /* omip_q_mul(a, b): the upper word of the product a b, from the byte products a_i b_j with
- * i + j >= 3 only (ten of the sixteen, as unsigned bytes) and the two sign corrections
- * -(a < 0) b - (b < 0) a; the six dropped products are below 2.99 2^32 together, so the result
- * is within (a b 2^-32 - 4, a b 2^-32]. The same integer on every target: AVR assembly (the
- * ATmega's MUL) on __AVR__, the same byte sums in C elsewhere. */
+ * i + j >= 3 only (ten of the sixteen, as unsigned bytes), plus 2, and the two sign
+ * corrections -(a < 0) b - (b < 0) a; the six dropped products are below 2.99 2^32 together,
+ * so the floor alone is within (a b 2^-32 - 4, a b 2^-32], and the 2 centres that range:
+ * within (a b 2^-32 - 2, a b 2^-32 + 2] (0.76 above on average for random operands, against
+ * 1.25 below without it). The same integer on every target: AVR assembly (the ATmega's MUL)
+ * on __AVR__, the same byte sums in C elsewhere. */
 #if defined(__AVR__) && !defined(OMIP_Q_PORTABLE)
 /* the ATmega's MUL: byte products into p3..p7 (r26, r30, r31, r16, r17; zero in r28) */
 __attribute__((noinline)) static int32_t omip_q_mul(int32_t a, int32_t b)
@@ -47,6 +49,7 @@ __attribute__((noinline)) static int32_t omip_q_mul(int32_t a, int32_t b)
         "adc r17, r28\n\t"
         "mul %C1, %D2\n\t" "add r31, r0\n\t" "adc r16, r1\n\t" "adc r17, r28\n\t"
         "mul %D1, %C2\n\t" "add r31, r0\n\t" "adc r16, r1\n\t" "adc r17, r28\n\t"
+        "subi r30, 0xFE\n\t" "sbci r31, 0xFF\n\t" "sbci r16, 0xFF\n\t" "sbci r17, 0xFF\n\t"
         "sbrs %D1, 7\n\t" "rjmp 1f\n\t"
         "sub r30, %A2\n\t" "sbc r31, %B2\n\t" "sbc r16, %C2\n\t" "sbc r17, %D2\n\t"
         "1:\n\t" "sbrs %D2, 7\n\t" "rjmp 2f\n\t"
@@ -112,7 +115,7 @@ static int32_t omip_q_mul(int32_t a, int32_t b)
             s += (uint64_t)((ua >> (8 * i)) & 0xFFu) * ((ub >> (8 * j)) & 0xFFu) << (8 * (i + j));
         }
     }
-    hi = (uint32_t)(s >> 32);
+    hi = (uint32_t)(s >> 32) + 2u;
     if (a < 0) {
         hi -= ub;
     }
@@ -167,14 +170,14 @@ static void plane_law(int32_t angle, int32_t rate, int32_t lhat, const int32_t r
     const int32_t v22 = INT32_C(1073741824) + (v21 >> 2);
     const int32_t v23 = omip_q_mul(v22, c18);
     int32_t y24c0, y24c1;
-    if (v23 <= INT32_C(65246299)) {
-        y24c0 = INT32_C(1279095725); y24c1 = INT32_C(-1507513470);
-    } else if (v23 <= INT32_C(87531516)) {
-        y24c0 = INT32_C(953442436); y24c1 = INT32_C(-837614259);
-    } else if (v23 <= INT32_C(117428367)) {
-        y24c0 = INT32_C(710699333); y24c1 = INT32_C(-465400582);
+    if (v23 <= INT32_C(65246302)) {
+        y24c0 = INT32_C(1279095653); y24c1 = INT32_C(-1507513303);
+    } else if (v23 <= INT32_C(87531519)) {
+        y24c0 = INT32_C(953442403); y24c1 = INT32_C(-837614203);
+    } else if (v23 <= INT32_C(117428368)) {
+        y24c0 = INT32_C(710699324); y24c1 = INT32_C(-465400571);
     } else {
-        y24c0 = INT32_C(529757773); y24c1 = INT32_C(-258588843);
+        y24c0 = INT32_C(529757778); y24c1 = INT32_C(-258588848);
     }
     const int32_t v25 = omip_q_shl(v23, 3);
     const int32_t v26 = omip_q_mul(y24c1, v25);
@@ -270,15 +273,15 @@ int omip_q_period(const omip_q_state *s, const omip_q_reference *ref,
     const int32_t v67 = omip_q_shl((s->psi - n66 * INT32_C(26353589)), 7) - n66 * INT32_C(34);
     const int32_t v68 = omip_q_mul(v67, v67);
     const int32_t v69 = omip_q_shl(v68, 1);
-    const int32_t v70 = omip_q_mul(INT32_C(-1714666045), v69);
+    const int32_t v70 = omip_q_mul(INT32_C(-1714666074), v69);
     const int32_t v71 = (v70 >> 5) + INT32_C(1145135584);
     const int32_t v72 = omip_q_mul(v71, v69);
     const int32_t v73 = (v72 >> 3) + INT32_C(-1431654350);
     const int32_t v74 = omip_q_mul(v73, v69);
     const int32_t v75 = (v74 >> 2) + INT32_C(1073741824);
     const int32_t v76 = omip_q_mul(v75, v67);
-    const int32_t v77 = omip_q_mul(INT32_C(-1494962394), v69);
-    const int32_t v78 = (v77 >> 4) + INT32_C(1431295530);
+    const int32_t v77 = omip_q_mul(INT32_C(-1494962424), v69);
+    const int32_t v78 = (v77 >> 4) + INT32_C(1431295531);
     const int32_t v79 = omip_q_mul(v78, v69);
     const int32_t v80 = (v79 >> 2) + INT32_C(-2147479026);
     const int32_t v81 = omip_q_mul(v80, v69);
@@ -316,36 +319,36 @@ int omip_q_period(const omip_q_state *s, const omip_q_reference *ref,
     int32_t o0, o1, o2, o3, o4, o5;
     if (w103 > INT32_C(13107200)) {
     int32_t y104c0, y104c1;
-    if (w103 <= INT32_C(17562463)) {
-        y104c0 = INT32_C(1187345435); y104c1 = INT32_C(-1299102408);
-    } else if (w103 <= INT32_C(23535337)) {
-        y104c0 = INT32_C(886017088); y104c1 = INT32_C(-723391514);
-    } else if (w103 <= INT32_C(31539544)) {
-        y104c0 = INT32_C(661160819); y104c1 = INT32_C(-402812957);
-    } else if (w103 <= INT32_C(42265927)) {
-        y104c0 = INT32_C(493369297); y104c1 = INT32_C(-224302159);
-    } else if (w103 <= INT32_C(56640279)) {
-        y104c0 = INT32_C(368160449); y104c1 = INT32_C(-124900298);
-    } else if (w103 <= INT32_C(75903251)) {
-        y104c0 = INT32_C(274727505); y104c1 = INT32_C(-69549417);
-    } else if (w103 <= INT32_C(101717427)) {
-        y104c0 = INT32_C(205006274); y104c1 = INT32_C(-38727862);
-    } else if (w103 <= INT32_C(136310828)) {
-        y104c0 = INT32_C(152979122); y104c1 = INT32_C(-21565202);
-    } else if (w103 <= INT32_C(182669208)) {
-        y104c0 = INT32_C(114155588); y104c1 = INT32_C(-12008356);
-    } else if (w103 <= INT32_C(244793755)) {
-        y104c0 = INT32_C(85184815); y104c1 = INT32_C(-6686727);
-    } else if (w103 <= INT32_C(328046436)) {
-        y104c0 = INT32_C(63566338); y104c1 = INT32_C(-3723434);
-    } else if (w103 <= INT32_C(439612784)) {
-        y104c0 = INT32_C(47434268); y104c1 = INT32_C(-2073355);
-    } else if (w103 <= INT32_C(589122083)) {
-        y104c0 = INT32_C(35396247); y104c1 = INT32_C(-1154526);
-    } else if (w103 <= INT32_C(789478471)) {
-        y104c0 = INT32_C(26413274); y104c1 = INT32_C(-642886);
+    if (w103 <= INT32_C(17563242)) {
+        y104c0 = INT32_C(1187290912); y104c1 = INT32_C(-1298983398);
+    } else if (w103 <= INT32_C(23536305)) {
+        y104c0 = INT32_C(885979226); y104c1 = INT32_C(-723329855);
+    } else if (w103 <= INT32_C(31540741)) {
+        y104c0 = INT32_C(661134673); y104c1 = INT32_C(-402781190);
+    } else if (w103 <= INT32_C(42267396)) {
+        y104c0 = INT32_C(493351359); y104c1 = INT32_C(-224285900);
+    } else if (w103 <= INT32_C(56642068)) {
+        y104c0 = INT32_C(368148236); y104c1 = INT32_C(-124892041);
+    } else if (w103 <= INT32_C(75905406)) {
+        y104c0 = INT32_C(274719267); y104c1 = INT32_C(-69545263);
+    } else if (w103 <= INT32_C(101719991)) {
+        y104c0 = INT32_C(205000781); y104c1 = INT32_C(-38725795);
+    } else if (w103 <= INT32_C(136313829)) {
+        y104c0 = INT32_C(152975510); y104c1 = INT32_C(-21564189);
+    } else if (w103 <= INT32_C(182672647)) {
+        y104c0 = INT32_C(114153256); y104c1 = INT32_C(-12007869);
+    } else if (w103 <= INT32_C(244797585)) {
+        y104c0 = INT32_C(85183347); y104c1 = INT32_C(-6686498);
+    } else if (w103 <= INT32_C(328050522)) {
+        y104c0 = INT32_C(63565446); y104c1 = INT32_C(-3723330);
+    } else if (w103 <= INT32_C(439616858)) {
+        y104c0 = INT32_C(47433753); y104c1 = INT32_C(-2073310);
+    } else if (w103 <= INT32_C(589125665)) {
+        y104c0 = INT32_C(35395975); y104c1 = INT32_C(-1154508);
+    } else if (w103 <= INT32_C(789480756)) {
+        y104c0 = INT32_C(26413155); y104c1 = INT32_C(-642880);
     } else {
-        y104c0 = INT32_C(19710028); y104c1 = INT32_C(-357984);
+        y104c0 = INT32_C(19710002); y104c1 = INT32_C(-357983);
     }
     const int32_t v105 = omip_q_mul(y104c1, w103);
     const int32_t v106 = (y104c0 >> 7) + v105;

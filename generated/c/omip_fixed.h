@@ -25,17 +25,17 @@
  *
  * Outputs (Q, meaning, and the bound on their distance from the exact law at the same
  * inputs, derived by derive/codegen/fixed_point.py for every input in range):
- *   F_x          Q16  world-frame force, x, within 0.0278 N
- *   F_y          Q16  world-frame force, y, within 0.0278 N
- *   N_z          Q21  heading moment, within 0.0042 N m
- *   F_w[0]       Q17  wheel 1's force, within 0.00954 N
- *   F_w[1]       Q17  wheel 2's force, within 0.0105 N
- *   F_w[2]       Q17  wheel 3's force, within 0.0105 N
- *   lhat_x       Q27  the new l^, x-plane, within 0.000457 m
- *   lhat_y       Q27  the new l^, y-plane, within 0.000457 m
- *   duty[0]      Q21  motor 1's duty cycle, within 0.0002
- *   duty[1]      Q21  motor 2's duty cycle, within 0.00022
- *   duty[2]      Q21  motor 3's duty cycle, within 0.00022
+ *   F_x          Q16  world-frame force, x, within 0.0181 N
+ *   F_y          Q16  world-frame force, y, within 0.0181 N
+ *   N_z          Q21  heading moment, within 0.00273 N m
+ *   F_w[0]       Q17  wheel 1's force, within 0.00621 N
+ *   F_w[1]       Q17  wheel 2's force, within 0.00681 N
+ *   F_w[2]       Q17  wheel 3's force, within 0.00681 N
+ *   lhat_x       Q27  the new l^, x-plane, within 0.000366 m
+ *   lhat_y       Q27  the new l^, y-plane, within 0.000366 m
+ *   duty[0]      Q21  motor 1's duty cycle, within 0.00013
+ *   duty[1]      Q21  motor 2's duty cycle, within 0.000143
+ *   duty[2]      Q21  motor 3's duty cycle, within 0.000143
  *
  * Use: fill the state from the sensors (omip_q_from(x, OMIP_Q_FRAC_...) on a host), call
  * omip_q_period every period, and feed cmd.lhat_x and cmd.lhat_y back into the state.

@@ -244,20 +244,23 @@ def _mul_reference(a: int, b: int) -> int:
     ua, ub = a & 0xFFFFFFFF, b & 0xFFFFFFFF
     s = sum(((ua >> 8 * i) & 255) * ((ub >> 8 * j) & 255) << 8 * (i + j)
             for i in range(4) for j in range(4) if i + j >= 3)
-    hi = (s >> 32) - (ub if a < 0 else 0) - (ua if b < 0 else 0)
+    hi = (s >> 32) + 2 - (ub if a < 0 else 0) - (ua if b < 0 else 0)
     return ((hi + 2**31) & 0xFFFFFFFF) - 2**31
 
 
 def test_the_product_is_within_its_stated_units():
     """MUL_DOC's formula (what the C and the AVR assembly compute) is within
-    (a b 2^-32 - MUL_ULPS, a b 2^-32], edge values included."""
+    (a b 2^-32 - MUL_ULPS, a b 2^-32 + MUL_ULPS], edge values included."""
     rng = np.random.default_rng(5)
     edges = [2**31 - 1, -(2**31) + 1, 0, 1, -1, 2**16, -(2**16)]
     pairs = [(int(a), int(b)) for a, b in rng.integers(-(2**31) + 1, 2**31, size=(20000, 2))]
     pairs += [(a, b) for a in edges for b in edges]
+    seen = []
     for a, b in pairs:
         d = a * b / 2**32 - _mul_reference(a, b)
-        assert 0 <= d < FP.MUL_ULPS, (a, b, d)
+        assert -FP.MUL_ULPS <= d < FP.MUL_ULPS, (a, b, d)
+        seen.append(d)
+    assert -0.8 < np.mean(seen) < -0.7  # 0.76 above on average, as MUL_DOC says
 
 
 def test_the_design_refuses_a_divisor_that_reaches_zero():
@@ -272,3 +275,29 @@ def test_the_generated_metadata_is_the_design(meta):
                                                      meta["outputs"].items()}
     assert {k: v[0] for k, v in d.inputs.items()} == {k: v["frac"] for k, v in
                                                       meta["inputs"].items()}
+
+
+def test_in_closed_loop_the_fixed_point_flies_the_papers_scenario_as_the_double(root, tmp_path):
+    """20 s of the Table 2 start on the coupled plant, both controllers every 10 ms: the
+    tilts within 2e-5 rad of each other throughout, the wheel forces within 1e-3 N, l^
+    within 3 mm (the adaptation integrates the small differences of the transient), both
+    settled, neither faulted."""
+    cdir = root / "generated" / "c"
+    exe = tmp_path / "fixed_loop"
+    subprocess.run(["gcc", *STRICT_CFLAGS, "-O2", "-I", str(cdir),
+                    str(root / "tests" / "derive" / "codegen" / "c" / "fixed_loop.c"),
+                    str(cdir / "omip_model.c"), str(cdir / "omip_controller.c"),
+                    str(cdir / "omip_fixed.c"), "-lm", "-o", str(exe)], check=True)
+    words = subprocess.run([str(exe)], capture_output=True, text=True,
+                           check=True).stdout.split()
+    assert words[0] == "fixed_loop:"
+    dalpha, dbeta, dlhat, dF, ad, bd, aq, bq, _, _ = (float(w) for w in words[1:11])
+    status_d, status_q = int(words[11]), int(words[12])
+    assert 0 < dalpha < 2e-5
+    assert 0 < dbeta < 2e-5
+    assert dF < 1e-3
+    assert dlhat < 3e-3
+    assert max(abs(ad), abs(bd)) < 1e-9
+    assert max(abs(aq), abs(bq)) < 2e-5
+    assert status_d & ~SATURATED == 0
+    assert status_q & ~SATURATED == 0
