@@ -24,7 +24,8 @@ The generator walks the computation once (:class:`Builder`), and for each value 
   overflows for any input in range; checked for every value).
 
 Where the float C divides, here one reciprocal per plane: ``1/cos`` and ``1/(M + m sin^2)``
-both come from ``y = 1/D``, ``D = cos (M + m sin^2)`` (exact: checked by SymPy). ``y`` is a
+both come from ``y = 1/D``, ``D = cos (M + m sin^2)`` (checked by the project's zero test,
+:func:`derive.symbolic.exact_zero.is_zero`). ``y`` is a
 linear guess from a few geometric segments of ``D``'s interval, then Newton's
 ``y (2 - D y)``: with ``r = 1 - D y`` the relative error, one step gives ``r^2`` plus the
 step's rounding, so the bound follows ``r`` through the steps (:func:`reciprocal`). Sine and
@@ -32,10 +33,12 @@ cosine: ``n = round(x 2/pi)``, ``r = x - n pi/2`` in two parts (the first exact)
 polynomials on ``|r| <= pi/4`` fitted here, their error bounded on a fine grid with the second
 derivative's bound between the points (:func:`fit`), then the quadrant ``n mod 4``.
 
-The C uses right shifts of negative numbers (arithmetic on gcc and clang; the file refuses to
-compile otherwise) and no other implementation-defined behaviour, so it gives the same bits on
-every target; the tests compare the ATmega328P's bits with the host's, and the host's values
-with the double-precision ``omip_period`` within the bounds.
+The C relies on two implementation-defined behaviours, both two's complement on gcc and clang:
+right shifts of negative numbers (the file refuses to compile where they are not arithmetic)
+and conversions of unsigned values beyond ``INT32_MAX`` to ``int32_t`` (the left shifts and
+``2 - d y`` go through ``uint32_t``). So it gives the same bits on every target; the tests
+compare the ATmega328P's bits with the host's, and the host's values with the
+double-precision ``omip_period`` within the bounds.
 """
 
 from __future__ import annotations
@@ -363,7 +366,9 @@ def _guess(bld: Builder, d: Q, dlo: float, dhi: float, what: str) -> tuple[Q, fl
     corners = (k1.lo * dlo, k1.hi * dhi, k1.lo * dhi, k1.hi * dlo)
     prod = bld.product(k1, d, min(corners), max(corners),
                        k1.amax * d.e + dhi * k1.e + k1.e * d.e, f"{what}: guess")
-    h = _ulp(d.f)
+    # the segment is chosen by the computed d: the exact d may lie a unit and d's error
+    # beyond it
+    h = _ulp(d.f) + d.e
     E = max(_quad_max(c0, c1, max(a - h, dlo), min(b + h, dhi))
             for (a, b), (c0, c1) in zip(segs, guesses, strict=True))
     # y0's error against c0 + c1 d (exact d), then r0 = |1 - d y0^| <= E + d_max e(y0)
@@ -392,14 +397,17 @@ def reciprocal(bld: Builder, d: Q, what: str) -> Q:
         ymax = (1 + r) / dlo
         span = r + d.e * ymax + 1e-9  # |1 - d^ y| <= r + e_d |y|
         fq = min(30, frac_for(1 + span))
-        fp = d.f + y.f - 32
-        eta1 = MUL_ULPS * _ulp(fp) + (_ulp(fq) if fq < fp else 0.0)
         fy = frac_for((1 + 2 * r) / dlo * 1.01)
-        fp2 = y.f + fq - 32
+        # the step's roundings at the products' points (the operands as the products take
+        # them, moved left by their room): to decide whether it is worth taking
+        fp = d.f + d.room + y.f + y.room - 32
+        eta1 = MUL_ULPS * _ulp(fp) + (_ulp(fq) if fq < fp else 0.0)
+        fp2 = y.f + y.room + fq - 32
         eta2 = MUL_ULPS * _ulp(fp2) + (_ulp(fy) if fy < fp2 else 0.0)
         if r * r + (1 + r) * (d.e * ymax + eta1) + dhi * eta2 > r / 2:
             break  # at the rounding's floor: one more step would not halve r
         p = bld.product(d, y, 1 - span, 1 + span, 0.0, f"{what}: d y", fq)
+        eta1 = p.e  # the product's own rounding, as emitted
         two = (f"(int32_t)(UINT32_C({1 << (fq + 1)}) - (uint32_t){p.c})")
         q = bld.var(two, fq, 1 - span - eta1, 1 + span + eta1, 0.0, f"{what}: 2 - d y")
         r_new = r * r + (1 + r) * d.e * ymax + (1 + r) * eta1
@@ -481,8 +489,12 @@ def sincos(bld: Builder, x: Q, what: str) -> tuple[Q, Q]:
                          f"({x.c} < -INT32_C({quarter}));")
         slack = _ulp(x.f)
     else:
-        bld.lines.append(f"const int32_t {tag} = (omip_q_mul({x.c}, {two_pi.c}) + INT32_C("
-                         f"{1 << (fp - 1)})) >> {fp};")
+        t = f"omip_q_mul({x.c}, {two_pi.c})"
+        if fp > 16:  # the same integer: (t + 2^(fp-1)) >> fp, with the AVR's byte moves first
+            bld.lines.append(f"const int32_t {tag} = (({t} >> 16) + INT32_C({1 << (fp - 17)}))"
+                             f" >> {fp - 16};")
+        else:
+            bld.lines.append(f"const int32_t {tag} = ({t} + INT32_C({1 << (fp - 1)})) >> {fp};")
         bld.muls += 1
         slack = math.pi / 2 * (x.mag * two_pi.e + MUL_ULPS * _ulp(fp))
     fr = frac_for(math.pi / 4 * 1.001 + x.e)
@@ -1136,8 +1148,8 @@ def render(robot: Robot) -> dict[str, bytes]:
 {ofracs}
 
 /* a real number in Q f, rounded to nearest (hosts and tests; a firmware scales its sensors) */
-#define omip_q_from(x, f) ((int32_t)((x) * (double)(1L << (f)) + ((x) < 0 ? -0.5 : 0.5)))
-#define omip_q_to(v, f) ((double)(v) / (double)(1L << (f)))
+#define omip_q_from(x, f) ((int32_t)((x) * (double)(1ULL << (f)) + ((x) < 0 ? -0.5 : 0.5)))
+#define omip_q_to(v, f) ((double)(v) / (double)(1ULL << (f)))
 
 typedef struct {{
     int32_t alpha, alphadot, beta, betadot, lhat_x, lhat_y, psi, psidot;

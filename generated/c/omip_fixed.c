@@ -269,7 +269,7 @@ int omip_q_period(const omip_q_state *s, const omip_q_reference *ref,
     }
     plane_law(s->alpha, s->alphadot, lx, ref->alpha_r, &Fx, &rx);
     plane_law(s->beta, s->betadot, ly, ref->beta_r, &Fy, &ry);
-    const int32_t n66 = (omip_q_mul(s->psi, INT32_C(1367130551)) + INT32_C(4194304)) >> 23;
+    const int32_t n66 = ((omip_q_mul(s->psi, INT32_C(1367130551)) >> 16) + INT32_C(64)) >> 7;
     const int32_t v67 = omip_q_shl((s->psi - n66 * INT32_C(26353589)), 7) - n66 * INT32_C(34);
     const int32_t v68 = omip_q_mul(v67, v67);
     const int32_t v69 = omip_q_shl(v68, 1);
@@ -319,36 +319,36 @@ int omip_q_period(const omip_q_state *s, const omip_q_reference *ref,
     int32_t o0, o1, o2, o3, o4, o5;
     if (w103 > INT32_C(13107200)) {
     int32_t y104c0, y104c1;
-    if (w103 <= INT32_C(17563242)) {
-        y104c0 = INT32_C(1187290912); y104c1 = INT32_C(-1298983398);
-    } else if (w103 <= INT32_C(23536305)) {
-        y104c0 = INT32_C(885979226); y104c1 = INT32_C(-723329855);
-    } else if (w103 <= INT32_C(31540741)) {
-        y104c0 = INT32_C(661134673); y104c1 = INT32_C(-402781190);
-    } else if (w103 <= INT32_C(42267396)) {
-        y104c0 = INT32_C(493351359); y104c1 = INT32_C(-224285900);
-    } else if (w103 <= INT32_C(56642068)) {
-        y104c0 = INT32_C(368148236); y104c1 = INT32_C(-124892041);
-    } else if (w103 <= INT32_C(75905406)) {
-        y104c0 = INT32_C(274719267); y104c1 = INT32_C(-69545263);
-    } else if (w103 <= INT32_C(101719991)) {
-        y104c0 = INT32_C(205000781); y104c1 = INT32_C(-38725795);
-    } else if (w103 <= INT32_C(136313829)) {
-        y104c0 = INT32_C(152975510); y104c1 = INT32_C(-21564189);
-    } else if (w103 <= INT32_C(182672647)) {
-        y104c0 = INT32_C(114153256); y104c1 = INT32_C(-12007869);
-    } else if (w103 <= INT32_C(244797585)) {
-        y104c0 = INT32_C(85183347); y104c1 = INT32_C(-6686498);
-    } else if (w103 <= INT32_C(328050522)) {
-        y104c0 = INT32_C(63565446); y104c1 = INT32_C(-3723330);
-    } else if (w103 <= INT32_C(439616858)) {
-        y104c0 = INT32_C(47433753); y104c1 = INT32_C(-2073310);
-    } else if (w103 <= INT32_C(589125665)) {
-        y104c0 = INT32_C(35395975); y104c1 = INT32_C(-1154508);
-    } else if (w103 <= INT32_C(789480756)) {
-        y104c0 = INT32_C(26413155); y104c1 = INT32_C(-642880);
+    if (w103 <= INT32_C(17563519)) {
+        y104c0 = INT32_C(1187271468); y104c1 = INT32_C(-1298940959);
+    } else if (w103 <= INT32_C(23536650)) {
+        y104c0 = INT32_C(885965724); y104c1 = INT32_C(-723307868);
+    } else if (w103 <= INT32_C(31541168)) {
+        y104c0 = INT32_C(661125349); y104c1 = INT32_C(-402769863);
+    } else if (w103 <= INT32_C(42267920)) {
+        y104c0 = INT32_C(493344962); y104c1 = INT32_C(-224280102);
+    } else if (w103 <= INT32_C(56642706)) {
+        y104c0 = INT32_C(368143881); y104c1 = INT32_C(-124889096);
+    } else if (w103 <= INT32_C(75906174)) {
+        y104c0 = INT32_C(274716330); y104c1 = INT32_C(-69543781);
+    } else if (w103 <= INT32_C(101720905)) {
+        y104c0 = INT32_C(204998822); y104c1 = INT32_C(-38725058);
+    } else if (w103 <= INT32_C(136314900)) {
+        y104c0 = INT32_C(152974222); y104c1 = INT32_C(-21563828);
+    } else if (w103 <= INT32_C(182673874)) {
+        y104c0 = INT32_C(114152425); y104c1 = INT32_C(-12007695);
+    } else if (w103 <= INT32_C(244798950)) {
+        y104c0 = INT32_C(85182823); y104c1 = INT32_C(-6686416);
+    } else if (w103 <= INT32_C(328051979)) {
+        y104c0 = INT32_C(63565127); y104c1 = INT32_C(-3723293);
+    } else if (w103 <= INT32_C(439618311)) {
+        y104c0 = INT32_C(47433570); y104c1 = INT32_C(-2073294);
+    } else if (w103 <= INT32_C(589126943)) {
+        y104c0 = INT32_C(35395879); y104c1 = INT32_C(-1154502);
+    } else if (w103 <= INT32_C(789481570)) {
+        y104c0 = INT32_C(26413113); y104c1 = INT32_C(-642878);
     } else {
-        y104c0 = INT32_C(19710002); y104c1 = INT32_C(-357983);
+        y104c0 = INT32_C(19709993); y104c1 = INT32_C(-357983);
     }
     const int32_t v105 = omip_q_mul(y104c1, w103);
     const int32_t v106 = (y104c0 >> 7) + v105;

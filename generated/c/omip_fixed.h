@@ -25,17 +25,17 @@
  *
  * Outputs (Q, meaning, and the bound on their distance from the exact law at the same
  * inputs, derived by derive/codegen/fixed_point.py for every input in range):
- *   F_x          Q16  world-frame force, x, within 0.0181 N
- *   F_y          Q16  world-frame force, y, within 0.0181 N
- *   N_z          Q21  heading moment, within 0.00273 N m
- *   F_w[0]       Q17  wheel 1's force, within 0.00621 N
- *   F_w[1]       Q17  wheel 2's force, within 0.00681 N
- *   F_w[2]       Q17  wheel 3's force, within 0.00681 N
- *   lhat_x       Q27  the new l^, x-plane, within 0.000366 m
- *   lhat_y       Q27  the new l^, y-plane, within 0.000366 m
- *   duty[0]      Q21  motor 1's duty cycle, within 0.00013
- *   duty[1]      Q21  motor 2's duty cycle, within 0.000143
- *   duty[2]      Q21  motor 3's duty cycle, within 0.000143
+ *   F_x          Q16  world-frame force, x, within 0.0147 N
+ *   F_y          Q16  world-frame force, y, within 0.0147 N
+ *   N_z          Q21  heading moment, within 0.00222 N m
+ *   F_w[0]       Q17  wheel 1's force, within 0.00505 N
+ *   F_w[1]       Q17  wheel 2's force, within 0.00553 N
+ *   F_w[2]       Q17  wheel 3's force, within 0.00553 N
+ *   lhat_x       Q27  the new l^, x-plane, within 0.000332 m
+ *   lhat_y       Q27  the new l^, y-plane, within 0.000332 m
+ *   duty[0]      Q21  motor 1's duty cycle, within 0.000106
+ *   duty[1]      Q21  motor 2's duty cycle, within 0.000117
+ *   duty[2]      Q21  motor 3's duty cycle, within 0.000117
  *
  * Use: fill the state from the sensors (omip_q_from(x, OMIP_Q_FRAC_...) on a host), call
  * omip_q_period every period, and feed cmd.lhat_x and cmd.lhat_y back into the state.
@@ -80,8 +80,8 @@
 #define OMIP_Q_FRAC_OUT_DUTY_2 21
 
 /* a real number in Q f, rounded to nearest (hosts and tests; a firmware scales its sensors) */
-#define omip_q_from(x, f) ((int32_t)((x) * (double)(1L << (f)) + ((x) < 0 ? -0.5 : 0.5)))
-#define omip_q_to(v, f) ((double)(v) / (double)(1L << (f)))
+#define omip_q_from(x, f) ((int32_t)((x) * (double)(1ULL << (f)) + ((x) < 0 ? -0.5 : 0.5)))
+#define omip_q_to(v, f) ((double)(v) / (double)(1ULL << (f)))
 
 typedef struct {
     int32_t alpha, alphadot, beta, betadot, lhat_x, lhat_y, psi, psidot;
