@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -17,15 +16,6 @@ import pytest
 from omip import artifacts, cli, simulate, use_generated
 
 pytestmark = pytest.mark.slow
-
-
-@pytest.fixture(scope="module")
-def four_wheels(root, tmp_path_factory):
-    out = tmp_path_factory.mktemp("four-wheel")
-    subprocess.run([sys.executable, "-m", "derive", "generate", "--robot",
-                    str(root / "robots" / "four_wheel.toml"), "--out", str(out)], cwd=root,
-                   check=True, capture_output=True)
-    return out
 
 
 @pytest.fixture

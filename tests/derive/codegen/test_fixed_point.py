@@ -15,15 +15,14 @@ import pytest
 import sympy as sp
 
 from derive.codegen import fixed_point as FP
-from derive.codegen.c_library import STRICT_CFLAGS
-from derive.model.robot import paper
+from derive.codegen.c_library import STRICT_CFLAGS, defaults
+from derive.model.robot import load, paper
 from derive.symbolic.exact_zero import is_zero
-from tests.derive.codegen.c_api import Command, Params, Reference, State
-from tests.values import c_fields
+from tests.derive.codegen.c_api import Params, Reference, State
 
-N_WHEELS = 3
+N_WHEELS = 3  # the paper's robot
 OK, ENVELOPE, SATURATED, NULL, PROJECTED = 0, 2, 4, 16, 32
-NOMINAL = c_fields()
+NOMINAL = defaults(paper())
 
 
 class QState(ctypes.Structure):
@@ -36,23 +35,16 @@ class QReference(ctypes.Structure):
                 ("psi_r", ctypes.c_int32)]
 
 
-class QCommand(ctypes.Structure):
-    _fields_ = [("F_x", ctypes.c_int32), ("F_y", ctypes.c_int32), ("N_z", ctypes.c_int32),
-                ("F_w", ctypes.c_int32 * N_WHEELS), ("lhat_x", ctypes.c_int32),
-                ("lhat_y", ctypes.c_int32)]
+def _command(kind, n: int) -> type:
+    """``omip_q_command`` (``kind`` int32) or ``omip_command`` (double) for ``n`` wheels."""
+    return type(f"Command{n}", (ctypes.Structure,), {"_fields_": [
+        ("F_x", kind), ("F_y", kind), ("N_z", kind), ("F_w", kind * n), ("lhat_x", kind),
+        ("lhat_y", kind)]})
 
 
-@pytest.fixture(scope="module")
-def meta(root):
-    return json.loads((root / "generated" / "c" / "omip_fixed.json").read_text())
-
-
-@pytest.fixture(scope="module")
-def lib(root, tmp_path_factory):
-    """The double library and the fixed-point period in one shared object (strict flags,
-    and -Wconversion for the fixed-point file)."""
-    cdir = root / "generated" / "c"
-    out = tmp_path_factory.mktemp("fixed")
+def _lib(cdir, out):
+    """The double library and the fixed-point period of the tree ``cdir`` in one shared
+    object (strict flags, and -Wconversion for the fixed-point file)."""
     so = out / "libfixed.so"
     subprocess.run(["gcc", *STRICT_CFLAGS, "-Wconversion", "-Wshadow", "-O2", "-fPIC", "-c",
                     "-I", str(cdir), str(cdir / "omip_fixed.c"), "-o", str(out / "f.o")],
@@ -64,13 +56,16 @@ def lib(root, tmp_path_factory):
 
 
 class Runner:
-    """Both controllers on the same inputs (the fixed point's integers, the double's the
-    numbers those integers mean)."""
+    """Both controllers of one tree on the same inputs (the fixed point's integers, the
+    double's the numbers those integers mean)."""
 
-    def __init__(self, lib, meta) -> None:
+    def __init__(self, lib, meta, params: dict) -> None:
         self.lib, self.meta = lib, meta
+        self.n = sum(1 for k in meta["outputs"] if k.startswith("F_w"))
+        self.qcmd, self.cmd = _command(ctypes.c_int32, self.n), _command(ctypes.c_double,
+                                                                          self.n)
         self.ctl = ctypes.create_string_buffer(4096)
-        assert lib.omip_init(ctypes.byref(Params(**NOMINAL)), self.ctl) == 0
+        assert lib.omip_init(ctypes.byref(Params(**params)), self.ctl) == 0
 
     def quantize(self, values: dict) -> dict:
         return {k: round(v * 2.0 ** self.meta["inputs"][k]["frac"]) for k, v in values.items()}
@@ -81,7 +76,7 @@ class Runner:
                        (ctypes.c_int32 * 3)(*(q[f"beta_r[{i}]"] for i in range(3))),
                        q["psi_r"])
         v = (ctypes.c_int32 * 2)(q["velocity[0]"], q["velocity[1]"])
-        cmd, duty = QCommand(), (ctypes.c_int32 * N_WHEELS)()
+        cmd, duty = self.qcmd(), (ctypes.c_int32 * self.n)()
         status = self.lib.omip_q_period(ctypes.byref(s), ctypes.byref(r), v,
                                         ctypes.c_int32(q["dt"]), ctypes.byref(cmd), duty)
         return status, self._outputs(cmd, duty, scaled=True)
@@ -92,7 +87,7 @@ class Runner:
         r = Reference((ctypes.c_double * 3)(*(x[f"alpha_r[{i}]"] for i in range(3))),
                       (ctypes.c_double * 3)(*(x[f"beta_r[{i}]"] for i in range(3))), x["psi_r"])
         v = (ctypes.c_double * 2)(x["velocity[0]"], x["velocity[1]"])
-        cmd, duty = Command(), (ctypes.c_double * N_WHEELS)()
+        cmd, duty = self.cmd(), (ctypes.c_double * self.n)()
         self.lib.omip_period.restype = ctypes.c_int
         status = self.lib.omip_period(self.ctl, ctypes.byref(s), ctypes.byref(r), v,
                                       ctypes.c_double(x["dt"]), ctypes.byref(cmd), duty)
@@ -101,16 +96,43 @@ class Runner:
     def _outputs(self, cmd, duty, scaled: bool) -> dict:
         out = {"F_x": cmd.F_x, "F_y": cmd.F_y, "N_z": cmd.N_z, "lhat_x": cmd.lhat_x,
                "lhat_y": cmd.lhat_y}
-        out.update({f"F_w[{i}]": cmd.F_w[i] for i in range(N_WHEELS)})
-        out.update({f"duty[{i}]": duty[i] for i in range(N_WHEELS)})
+        out.update({f"F_w[{i}]": cmd.F_w[i] for i in range(self.n)})
+        out.update({f"duty[{i}]": duty[i] for i in range(self.n)})
         if scaled:
             out = {k: v / 2.0 ** self.meta["outputs"][k]["frac"] for k, v in out.items()}
         return out
 
 
+TREES = ("paper", "four-wheel")
+
+
+@pytest.fixture(scope="module", params=TREES)
+def tree(request, root, tmp_path_factory):
+    """``(runner, meta, force_max)`` of the paper's tree and of ``robots/four_wheel.toml``'s."""
+    if request.param == "paper":
+        cdir, robot = root / "generated" / "c", paper()
+    else:
+        cdir = request.getfixturevalue("four_wheels") / "c"
+        robot = load(root / "robots" / "four_wheel.toml")
+    meta = json.loads((cdir / "omip_fixed.json").read_text())
+    params = defaults(robot)
+    lib = _lib(cdir, tmp_path_factory.mktemp(request.param))
+    return Runner(lib, meta, params), meta, params["force_max"]
+
+
+@pytest.fixture(scope="module")
+def meta(root):
+    return json.loads((root / "generated" / "c" / "omip_fixed.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def lib(root, tmp_path_factory):
+    return _lib(root / "generated" / "c", tmp_path_factory.mktemp("fixed"))
+
+
 @pytest.fixture(scope="module")
 def runner(lib, meta):
-    return Runner(lib, meta)
+    return Runner(lib, meta, NOMINAL)
 
 
 def _random_inputs(meta, rng, n: int) -> list[dict]:
@@ -135,8 +157,9 @@ def _random_inputs(meta, rng, n: int) -> list[dict]:
 
 
 @pytest.fixture(scope="module")
-def compared(runner, meta):
+def compared(tree):
     """Per output: the largest error over 6000 random rows, and each status pair."""
+    runner, meta, fmax = tree
     rng = np.random.default_rng(20261217)
     worst = dict.fromkeys(meta["outputs"], 0.0)
     statuses = []
@@ -146,33 +169,32 @@ def compared(runner, meta):
         statuses.append((sf, sd, do))
         for k in worst:
             worst[k] = max(worst[k], abs(fo[k] - do[k]))
-    return worst, statuses
+    return worst, statuses, meta, runner.n, fmax
 
 
-def test_every_output_is_within_its_derived_bound_over_the_envelope(compared, meta):
-    worst, _ = compared
+def test_every_output_is_within_its_derived_bound_over_the_envelope(compared):
+    worst, _, meta, _, _ = compared
     for name, spec in meta["outputs"].items():
         assert worst[name] <= spec["bound"], (name, worst[name], spec["bound"])
 
 
-def test_the_comparison_sees_the_fixed_points_own_error(compared, meta):
+def test_the_comparison_sees_the_fixed_points_own_error(compared):
     """Not vacuous: the fixed point is not the double (errors above zero), and the bounds are
     not absurdly loose (within a factor 10^4 of what is seen)."""
-    worst, _ = compared
+    worst, _, meta, _, _ = compared
     for name, spec in meta["outputs"].items():
         assert worst[name] > 0, name
         assert spec["bound"] < 1e4 * worst[name], (name, worst[name], spec["bound"])
 
 
 def test_the_status_is_the_doubles_but_at_a_threshold(compared):
-    _, statuses = compared
-    fmax = NOMINAL["force_max"]
+    _, statuses, _, n, fmax = compared
     flips = 0
     for sf, sd, do in statuses:
         assert sf & ENVELOPE == sd & ENVELOPE
         if sf != sd:
-            near = (any(abs(abs(do[f"F_w[{i}]"]) - fmax) < 1e-2 for i in range(N_WHEELS))
-                    or any(abs(abs(do[f"duty[{i}]"]) - 1) < 1e-3 for i in range(N_WHEELS)))
+            near = (any(abs(abs(do[f"F_w[{i}]"]) - fmax) < 1e-2 for i in range(n))
+                    or any(abs(abs(do[f"duty[{i}]"]) - 1) < 1e-3 for i in range(n)))
             assert (sf ^ sd) & ~SATURATED == 0, (sf, sd)
             assert near, (sf, sd, do)
             flips += 1
