@@ -3,7 +3,7 @@
 On the ATmega328P a single-precision multiplication costs about 135 cycles, an addition 105
 and a division 480 (avr-libc's soft float); a whole control period (``omip_period``) about
 27,000. Integers cost a fraction of that: a 32-bit addition is 4 cycles, and the signed
-32 x 32 product's upper word (:data:`MUL_DOC`) about 95 with the AVR's 8 x 8 multiplier. This
+32 x 32 product's upper word (:data:`MUL_DOC`) about 90 with the AVR's 8 x 8 multiplier. This
 module writes ``omip_fixed.c`` / ``omip_fixed.h``: the same derived expressions as
 ``omip_period`` (the two planes' adaptive law, the heading moment, the turn into the body
 frame, the wheel allocation, the saturation, the l^ update and the motor duty cycles), with the
@@ -625,7 +625,7 @@ def _grouped(e: sp.Add) -> list[sp.Expr] | None:
     return out
 
 
-Y_SYM, D_SYM = sp.symbols("Y_inv D_den", positive=True)
+Y_SYM = sp.Symbol("Y_inv", positive=True)
 
 
 def one_reciprocal(exprs: Sequence[sp.Expr]) -> tuple[sp.Expr | None, list[sp.Expr]]:
@@ -1196,10 +1196,7 @@ int omip_q_period(const omip_q_state *s, const omip_q_reference *ref,
     }}
     lx = omip_q_clamp(s->lhat_x, INT32_C({lmin}), INT32_C({lmax}));
     ly = omip_q_clamp(s->lhat_y, INT32_C({lmin}), INT32_C({lmax}));
-    if (lx != s->lhat_x || ly != s->lhat_y) {{
-        status |= OMIP_FAULT_PROJECTED;
-    }}
-    if ({guard_c}) {{
+    if ({guard_c}) {{ /* the envelope: as omip_period, OMIP_FAULT_ENVELOPE alone */
         cmd->F_x = 0;
         cmd->F_y = 0;
         cmd->N_z = 0;
@@ -1209,7 +1206,10 @@ int omip_q_period(const omip_q_state *s, const omip_q_reference *ref,
         }}
         cmd->lhat_x = lx;
         cmd->lhat_y = ly;
-        return status | OMIP_FAULT_ENVELOPE;
+        return OMIP_FAULT_ENVELOPE;
+    }}
+    if (lx != s->lhat_x || ly != s->lhat_y) {{
+        status |= OMIP_FAULT_PROJECTED;
     }}
     plane_law(s->alpha, s->alphadot, lx, ref->alpha_r, &Fx, &rx);
     plane_law(s->beta, s->betadot, ly, ref->beta_r, &Fy, &ry);

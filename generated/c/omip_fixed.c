@@ -235,9 +235,6 @@ int omip_q_period(const omip_q_state *s, const omip_q_reference *ref,
     }
     lx = omip_q_clamp(s->lhat_x, INT32_C(6710887), INT32_C(268435456));
     ly = omip_q_clamp(s->lhat_y, INT32_C(6710887), INT32_C(268435456));
-    if (lx != s->lhat_x || ly != s->lhat_y) {
-        status |= OMIP_FAULT_PROJECTED;
-    }
     if (s->alpha < INT32_C(-1288490188) || s->alpha > INT32_C(1288490188)
         || s->alphadot < INT32_C(-1342177280) || s->alphadot > INT32_C(1342177280)
         || s->beta < INT32_C(-1288490188) || s->beta > INT32_C(1288490188)
@@ -255,7 +252,7 @@ int omip_q_period(const omip_q_state *s, const omip_q_reference *ref,
         || ref->psi_r < INT32_C(-1677721600) || ref->psi_r > INT32_C(1677721600)
         || velocity[0] < INT32_C(-1342177280) || velocity[0] > INT32_C(1342177280)
         || velocity[1] < INT32_C(-1342177280) || velocity[1] > INT32_C(1342177280)
-        || dt < INT32_C(0) || dt > INT32_C(107374182)) {
+        || dt < INT32_C(0) || dt > INT32_C(107374182)) { /* the envelope: as omip_period, OMIP_FAULT_ENVELOPE alone */
         cmd->F_x = 0;
         cmd->F_y = 0;
         cmd->N_z = 0;
@@ -265,7 +262,10 @@ int omip_q_period(const omip_q_state *s, const omip_q_reference *ref,
         }
         cmd->lhat_x = lx;
         cmd->lhat_y = ly;
-        return status | OMIP_FAULT_ENVELOPE;
+        return OMIP_FAULT_ENVELOPE;
+    }
+    if (lx != s->lhat_x || ly != s->lhat_y) {
+        status |= OMIP_FAULT_PROJECTED;
     }
     plane_law(s->alpha, s->alphadot, lx, ref->alpha_r, &Fx, &rx);
     plane_law(s->beta, s->betadot, ly, ref->beta_r, &Fy, &ry);

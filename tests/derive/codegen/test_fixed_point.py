@@ -222,7 +222,7 @@ def test_an_input_outside_the_envelope_gives_a_zero_command(runner, meta):
             if name.startswith("lhat"):
                 continue  # l^ is projected, not refused: below
             status, out = runner.fixed(q)
-            assert status & ENVELOPE, name
+            assert status == ENVELOPE, name  # as omip_period: the envelope's bit alone
             assert all(out[k] == 0 for k in out if not k.startswith("lhat")), name
 
 
