@@ -681,7 +681,6 @@ class Design:
     outputs: list[Output]
     plane: Builder
     period: Builder
-    multiplications: int
     notes: list[str]
 
 
@@ -705,30 +704,45 @@ def _input_format(bound: float) -> int:
     return min(30, frac_for(bound * (1 + 1e-9)))
 
 
-def _plane(robot: Robot, env: dict, fmt: dict) -> tuple[Builder, Q, Q, list[str]]:
+@dataclass
+class _Period:
+    """What the period's pieces share: the builder, the robot's values, the blocks."""
+
+    bld: Builder
+    vals: dict
+    env: dict
+    fmt: dict
+    table: controller_c.Constants
+    parts: dict
+    subs: dict
+
+    def law(self, e: sp.Expr) -> sp.Expr:
+        """A block's expression in the robot's numbers."""
+        return self.table.back(e).xreplace(self.subs)
+
+    def inp(self, c: str, key: str) -> Q:
+        """The input ``c`` of :data:`ENVELOPE` class ``key``."""
+        lo = 0.0 if key == "dt" else -self.env[key]
+        return Q(c, self.fmt[key], lo, self.env[key], 0.0)
+
+
+def _plane(pd: _Period) -> tuple[Builder, Q, Q, list[str]]:
     """One plane's law as the body of ``plane_law``: ``(builder, F, lhat_dot, notes)``."""
-    table, parts = controller_c.blocks(robot)
-    blk = parts["plane"]
-    subs = _symbol_values(robot)
+    blk = pd.parts["plane"]
     inv = {v: k for k, v in blk.names.items()}
-    defs = [(sym, table.back(e).xreplace(subs)) for sym, e in blk.definitions]
-    outs = [table.back(e).xreplace(subs) for e in blk.outputs]
-    D, rewritten = one_reciprocal([e for _, e in defs] + outs)
-    defs = [(sym, e) for (sym, _), e in zip(defs, rewritten, strict=False)]
+    defs = [(sym, pd.law(e)) for sym, e in blk.definitions]
+    D, rewritten = one_reciprocal([e for _, e in defs] + [pd.law(e) for e in blk.outputs])
     outs = rewritten[len(defs):]
+    defs = [(sym, e) for (sym, _), e in zip(defs, rewritten, strict=False)]
     bld = Builder()
-    ang, lim = inv["angle"], env["angle"]
-    vals = values(robot)
-    f_l = fmt["lhat"]
-    lmin, lmax = float(vals["l_min"]), float(vals["l_max"])
-    names = {inv["angle"]: Q("angle", fmt["angle"], -lim, lim, 0.0),
-             inv["rate"]: Q("rate", fmt["rate"], -env["rate"], env["rate"], 0.0),
-             inv["lhat"]: Q("lhat", f_l, lmin, lmax, _ulp(f_l)),
-             inv["r[0]"]: Q("r[0]", fmt["angle"], -lim, lim, 0.0),
-             inv["r[1]"]: Q("r[1]", fmt["rate"], -env["rate"], env["rate"], 0.0),
-             inv["r[2]"]: Q("r[2]", fmt["accel"], -env["accel"], env["accel"], 0.0)}
-    s, c = sincos(bld, names[ang], "the tilt's sine and cosine")
-    names[sp.sin(ang)], names[sp.cos(ang)] = s, c
+    f_l = pd.fmt["lhat"]
+    names = {inv["angle"]: pd.inp("angle", "angle"), inv["rate"]: pd.inp("rate", "rate"),
+             inv["lhat"]: Q("lhat", f_l, float(pd.vals["l_min"]), float(pd.vals["l_max"]),
+                            _ulp(f_l)),  # projected: the clamp's bounds rounded inwards
+             inv["r[0]"]: pd.inp("r[0]", "angle"), inv["r[1]"]: pd.inp("r[1]", "rate"),
+             inv["r[2]"]: pd.inp("r[2]", "accel")}
+    ang = inv["angle"]
+    names[sp.sin(ang)], names[sp.cos(ang)] = sincos(bld, names[ang], "the tilt's sine and cosine")
     memo: dict = {}
     notes = []
     if D is not None:
@@ -771,28 +785,6 @@ def _reach(hb, table, subs, fmax: float) -> list[float]:
 
 def _clamp_c(c: str, lo: int, hi: int) -> str:
     return f"omip_q_clamp({c}, INT32_C({lo}), INT32_C({hi}))"
-
-
-@dataclass
-class _Period:
-    """What the period's pieces share: the builder, the robot's values, the blocks."""
-
-    bld: Builder
-    vals: dict
-    env: dict
-    fmt: dict
-    table: controller_c.Constants
-    parts: dict
-    subs: dict
-
-    def law(self, e: sp.Expr) -> sp.Expr:
-        """A block's expression in the robot's numbers."""
-        return self.table.back(e).xreplace(self.subs)
-
-    def inp(self, c: str, key: str) -> Q:
-        """The input ``c`` of :data:`ENVELOPE` class ``key``."""
-        lo = 0.0 if key == "dt" else -self.env[key]
-        return Q(c, self.fmt[key], lo, self.env[key], 0.0)
 
 
 def _heading(pd: _Period, F: Sequence[Q], sc: tuple[Q, Q]) -> tuple[Q, list[Q]]:
@@ -910,11 +902,11 @@ def design(robot: Robot) -> Design:
     """The fixed-point period: analysis and C of ``omip_q_period`` for ``robot``."""
     env = envelope(robot)
     fmt = {k: _input_format(v) for k, v in env.items()}
-    plane, F1, R1, notes = _plane(robot, env, fmt)
     table, parts = controller_c.blocks(robot)
-    pd = _Period(Builder(count=plane.count), values(robot), env, fmt, table, parts,
-                 _symbol_values(robot))
+    pd = _Period(Builder(), values(robot), env, fmt, table, parts, _symbol_values(robot))
+    plane, F1, R1, notes = _plane(pd)
     bld = pd.bld
+    bld.count = plane.count  # the period's locals are numbered after the plane law's
     F = [Q(c, F1.f, F1.lo, F1.hi, F1.e) for c in ("Fx", "Fy")]
     rates = [Q(c, R1.f, R1.lo, R1.hi, R1.e) for c in ("rx", "ry")]
     sc = sincos(bld, pd.inp("s->psi", "psi"), "the heading's sine and cosine")
@@ -940,7 +932,7 @@ def design(robot: Robot) -> Design:
     for field_, key in (*STATE_INPUTS, *REFERENCE_INPUTS, *OTHER_INPUTS):
         inputs[field_] = (fmt[key], 0.0 if key == "dt" else -env[key], env[key])
     plane.lines += [f"*F = {F1.c};", f"*lhat_dot = {R1.c};"]
-    return Design(inputs, outputs, plane, bld, plane.muls + bld.muls, notes)
+    return Design(inputs, outputs, plane, bld, notes)
 
 
 # ---------------------------------------------------------------- C
