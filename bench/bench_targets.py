@@ -37,15 +37,21 @@ def _spread(values: list[int]) -> str:
     return f"{min(values)} / {statistics.median(values):.0f} / {max(values)}"
 
 
+def _by_difference(linked: tuple[int, int, int], stub: tuple[int, int, int]) -> tuple[int, int]:
+    """``(flash, static RAM)`` of what a build links beyond the harness's stub build."""
+    return ((linked[0] + linked[1]) - (stub[0] + stub[1]),
+            (linked[1] + linked[2]) - (stub[1] + stub[2]))
+
+
 def measure(target, cdir: Path, tmp: Path) -> dict:
     """Flash, RAM and cycles of the controller on ``target``."""
     calls = target.run(target.build(cdir, tmp / "full"))
     stub = harness.size(target.SIZE, target.build(cdir, tmp / "stub", stub="all"))
     linked = harness.size(target.SIZE, target.build(cdir, tmp / "period", stub="period"))
     step, duty, period = calls.steps, calls.duties, calls.periods
+    flash, static = _by_difference(linked, stub)
     return {"ok": calls.ended and len(step) > 0 and len(duty) > 0 and len(period) > 0,
-            "flash": (linked[0] + linked[1]) - (stub[0] + stub[1]),
-            "static": (linked[1] + linked[2]) - (stub[1] + stub[2]),
+            "flash": flash, "static": static,
             "controller": calls.controller_bytes,
             "stack": max(s for _, _, s, _ in step + duty + period),
             "init": calls.init[1],
@@ -63,9 +69,9 @@ def measure_fixed(target, cdir: Path, tmp: Path) -> dict:
                                                           "period"))
     stub = harness.size(target.SIZE, target.build_fixed(cdir, tmp / "fs", rows, pairs, "stub"))
     same = [(s, o) for s, _, _, o in calls.periods] == [(s, o) for s, _, _, o in host.periods]
+    flash, static = _by_difference(linked, stub)
     return {"ok": calls.ended and same and calls.products == host.products,
-            "flash": (linked[0] + linked[1]) - (stub[0] + stub[1]),
-            "static": (linked[1] + linked[2]) - (stub[1] + stub[2]),
+            "flash": flash, "static": static,
             "stack": max(s for _, _, s, _ in calls.periods),
             "period": [c for _, c, _, _ in calls.periods], "rows": len(calls.periods)}
 
