@@ -140,7 +140,33 @@ def _pad(lo: float, hi: float) -> tuple[float, float]:
 
 
 def _shr(c: str, k: int) -> str:
-    return c if k == 0 else f"({c} >> {k})"
+    """``c >> k`` (an arithmetic shift: the floor of ``c 2^-k``)."""
+    if k == 0:
+        return c
+    return f"omip_q_asr({c}, {k})" if _unrolled(c, k) else f"({c} >> {k})"
+
+
+def _shl(c: str, k: int) -> str:
+    """``c << k`` through ``uint32_t`` (:data:`_RUNTIME`'s ``omip_q_shl``)."""
+    if k == 0:
+        return c
+    return f"omip_q_asl({c}, {k})" if _unrolled(c, k) else f"omip_q_shl({c}, {k})"
+
+
+def _unrolled(c: str, k: int) -> bool:
+    """Whether a shift goes through ``omip_q_asr`` / ``omip_q_asl``.
+
+    They are unrolled on the ATmega, where avr-gcc's size-optimized loop takes 7 cycles a
+    bit: counts 2, 3, 4 (4 cycles a bit)
+    and 6, 7 (a byte move and 2 or 1 shifts the other way) of a value that is not a constant
+    (the compiler folds those); counts 1 and 8 are cheap already, and 5 stays a loop: 20
+    words each would take the ATmega328P's controller past 8 KiB of flash.
+    """
+    return k in UNROLLED and not c.startswith("INT32_C(")
+
+
+UNROLLED = (2, 3, 4, 6, 7)
+"""The shift counts :func:`_unrolled` writes out."""
 
 
 @dataclass
@@ -232,7 +258,7 @@ class Builder:
             prod = f"omip_q_mul({a.c}, {b.c})"
             c = _shr(prod, fp - f) if f <= fp else prod
         if f > fp:
-            c = f"omip_q_shl({c}, {f - fp})"
+            c = _shl(c, f - fp)
         del room
         return self.var(c, f, lo, hi, e, what)
 
@@ -240,7 +266,7 @@ class Builder:
         """``a`` moved left by its :attr:`Q.room` (exact; one local however often used)."""
         if a.room <= 0:
             return a
-        return self.var(f"omip_q_shl({a.c}, {a.room})", a.f + a.room, a.lo, a.hi, a.e,
+        return self.var(_shl(a.c, a.room), a.f + a.room, a.lo, a.hi, a.e,
                         "normalized")
 
     def _dyadic(self, a: Q, k: Fraction, what: str) -> Q:
@@ -255,7 +281,7 @@ class Builder:
         f = min(moved.f, frac_for(max(abs(lo), abs(hi)) + moved.e * num + _ulp(moved.f) * num))
         e = (moved.e + (_ulp(f) if f < moved.f else 0.0)) * num
         x = _shr(moved.c, moved.f - f)
-        terms = [x if b == 0 else f"omip_q_shl({x}, {b})" for b in bits]
+        terms = [_shl(x, b) for b in bits]
         expr = " + ".join(terms)
         if k < 0:
             expr = f"-({expr})"
@@ -511,7 +537,7 @@ def sincos(bld: Builder, x: Q, what: str) -> tuple[Q, Q]:
         raise OverflowError(f"fixed point: {what}: the argument is finer than 2^-30")
     turn = (f"({tag} > 0 ? {x.c} - INT32_C({p1}) : ({tag} < 0 ? {x.c} + INT32_C({p1}) : "
             f"{x.c}))" if n_max <= 1 else f"({x.c} - {tag} * INT32_C({p1}))")
-    r1 = turn if fr == x.f else f"omip_q_shl({turn}, {fr - x.f})"
+    r1 = _shl(turn, fr - x.f)
     rr = bld.var(f"{r1} - {tag} * INT32_C({p2})" if p2 else r1, fr, -R, R,
                  x.e + n_max * delta, f"{what}: reduced argument")
     u = bld.mul(rr, rr, f"{what}: r^2")
@@ -743,6 +769,10 @@ def _plane(pd: _Period) -> tuple[Builder, Q, Q, list[str]]:
              inv["r[2]"]: pd.inp("r[2]", "accel")}
     ang = inv["angle"]
     names[sp.sin(ang)], names[sp.cos(ang)] = sincos(bld, names[ang], "the tilt's sine and cosine")
+    # cos^2 = 1 - sin^2, exactly: the divisor's sin^2 serves, one product fewer
+    pythagoras = {sp.cos(ang) ** 2: 1 - sp.sin(ang) ** 2}
+    defs = [(sym, e.xreplace(pythagoras)) for sym, e in defs]
+    outs = [e.xreplace(pythagoras) for e in outs]
     memo: dict = {}
     notes = []
     if D is not None:
@@ -938,6 +968,80 @@ def design(robot: Robot) -> Design:
 # ---------------------------------------------------------------- C
 
 
+def _avr_byte(k: int) -> str:
+    """The register of byte ``k`` of the product in :func:`_avr_product`.
+
+    The upper word (bytes 4-7) ends in r30, r31, r26, r27; a lower byte shares its register
+    with the byte three above it, which starts only once the lower one is done.
+    """
+    return "r27" if k == 7 else ("r26", "r30", "r31")[k % 3]
+
+
+def _avr_product(name: str, first: int) -> str:
+    """The ATmega's routine ``name(a, b)``: the upper word of ``a b`` from some byte products.
+
+    The byte products ``a_i b_j`` with ``i + j >= first``.
+
+    Column by column: a product's low byte into byte ``i + j``, its high byte into the next,
+    the carry into the one after (the first product moved, not added), in call-clobbered
+    registers (r26, r27, r30, r31) and one zero register (the only one a call saves). With
+    ``first = 0`` byte 3 starts at 0x80 (``+ 2^31``: rounding to nearest), with ``first =
+    3`` the word gets ``+ 2``; then the sign corrections ``-(a < 0) b - (b < 0) a``. The same
+    sum as the portable C, so the same integer.
+    """
+    reg, fresh = _avr_byte, True
+    ops: list[list[str]] = [["clr %1"]]
+    for col in range(first, 7):
+        if col + 2 <= 7:
+            ops.append(["ldi r26, 0x80" if first == 0 and col + 2 == 3 else f"clr {reg(col + 2)}"])
+        for i in range(max(0, col - 3), min(3, col) + 1):
+            line = [f"mul %{'ABCD'[i]}0, %{'ABCD'[col - i]}2"]
+            if fresh:  # the first product: its bytes are new
+                line += [f"mov {reg(col)}, r0"] if col > 0 else []
+                line += [f"mov {reg(col + 1)}, r1"]
+                fresh = False
+            else:
+                line += [f"add {reg(col)}, r0"] if col > 0 else []
+                line += [f"{'adc' if col > 0 else 'add'} {reg(col + 1)}, r1"]
+                line += [f"adc {reg(col + 2)}, %1"] if col + 2 <= 7 else []
+            ops.append(line)
+    w = [reg(k) for k in range(4, 8)]
+    if name == "omip_q_mul":
+        ops.append([f"subi {w[0]}, 0xFE"] + [f"sbci {r}, 0xFF" for r in w[1:]])
+    ops.append(["clr r1"])
+    for x, y, label in (("%D0", "2", "1"), ("%D2", "0", "2")):
+        ops.append([f"sbrs {x}, 7", f"rjmp {label}f"])
+        ops.append([f"sub {w[0]}, %A{y}"] + [f"sbc {r}, %{'BCD'[n]}{y}"
+                                               for n, r in enumerate(w[1:])])
+        ops.append([f"{label}:"])
+    ops.append([f"movw %A0, {w[0]}", f"movw %C0, {w[2]}"])
+    body = "\n".join("        " + " ".join(f'"{o}\\n\\t"' for o in line) for line in ops)
+    return f"""__attribute__((noinline)) static int32_t {name}(int32_t a, int32_t b)
+{{
+    uint8_t zero;
+    __asm__(
+{body}
+        : "+r"(a), "=&r"(zero) : "r"(b) : "r0", "r26", "r27", "r30", "r31");
+    return a;
+}}"""
+
+
+def _runtime() -> str:
+    """The C helpers before the period.
+
+    :data:`_RUNTIME` with the product's description and the ATmega's product routines in place.
+    """
+    avr = "\n\n".join((
+        "/* the ATmega's MUL, column by column in call-clobbered registers */",
+        _avr_product("omip_q_mul", 3),
+        ("/* all sixteen byte products with 2^31 in byte 3, the upper word, the sign"
+         " corrections:\n * exactly floor((a b + 2^31) / 2^32) */"),
+        _avr_product("omip_q_mul_round", 0)))
+    avr = avr.replace("*/\n\n__attr", "*/\n__attr")
+    return (_RUNTIME.replace("@MUL_DOC@", MUL_DOC.replace("\n", "\n * "))
+            .replace("@AVR@", "#if defined(__AVR__) && !defined(OMIP_Q_PORTABLE)\n" + avr + "\n"))
+
+
 _RUNTIME = r"""
 /* the C needs arithmetic right shifts of negative numbers (gcc, clang): a compile error
  * otherwise */
@@ -956,85 +1060,30 @@ static int32_t omip_q_clamp(int32_t x, int32_t lo, int32_t hi)
 /* a left shift as unsigned (defined for negative values; the ranges keep it exact) */
 #define omip_q_shl(x, k) ((int32_t)((uint32_t)(x) << (k)))
 
-/* @MUL_DOC@ */
+/* omip_q_asr(x, k), omip_q_asl(x, k): x >> k and omip_q_shl(x, k), for k = 2, 3, 4, 6, 7
+ * (no other k). On the ATmega unrolled, 4 cycles a bit (avr-gcc's loop for -Os takes 7), and
+ * for k = 6, 7 as 8 - k shifts the other way through a fifth byte, then a byte move: the same
+ * integers. */
 #if defined(__AVR__) && !defined(OMIP_Q_PORTABLE)
-/* the ATmega's MUL: byte products into p3..p7 (r26, r30, r31, r16, r17; zero in r28) */
-__attribute__((noinline)) static int32_t omip_q_mul(int32_t a, int32_t b)
-{
-    int32_t r;
-    __asm__(
-        "clr r28\n\t"
-        "mul %D1, %D2\n\t" "movw r16, r0\n\t"
-        "mul %C1, %C2\n\t" "movw r30, r0\n\t"
-        "mul %A1, %D2\n\t" "mov r26, r0\n\t" "add r30, r1\n\t" "adc r31, r28\n\t"
-        "adc r16, r28\n\t" "adc r17, r28\n\t"
-        "mul %B1, %C2\n\t" "add r26, r0\n\t" "adc r30, r1\n\t" "adc r31, r28\n\t"
-        "adc r16, r28\n\t" "adc r17, r28\n\t"
-        "mul %C1, %B2\n\t" "add r26, r0\n\t" "adc r30, r1\n\t" "adc r31, r28\n\t"
-        "adc r16, r28\n\t" "adc r17, r28\n\t"
-        "mul %D1, %A2\n\t" "add r26, r0\n\t" "adc r30, r1\n\t" "adc r31, r28\n\t"
-        "adc r16, r28\n\t" "adc r17, r28\n\t"
-        "mul %B1, %D2\n\t" "add r30, r0\n\t" "adc r31, r1\n\t" "adc r16, r28\n\t"
-        "adc r17, r28\n\t"
-        "mul %D1, %B2\n\t" "add r30, r0\n\t" "adc r31, r1\n\t" "adc r16, r28\n\t"
-        "adc r17, r28\n\t"
-        "mul %C1, %D2\n\t" "add r31, r0\n\t" "adc r16, r1\n\t" "adc r17, r28\n\t"
-        "mul %D1, %C2\n\t" "add r31, r0\n\t" "adc r16, r1\n\t" "adc r17, r28\n\t"
-        "subi r30, 0xFE\n\t" "sbci r31, 0xFF\n\t" "sbci r16, 0xFF\n\t" "sbci r17, 0xFF\n\t"
-        "sbrs %D1, 7\n\t" "rjmp 1f\n\t"
-        "sub r30, %A2\n\t" "sbc r31, %B2\n\t" "sbc r16, %C2\n\t" "sbc r17, %D2\n\t"
-        "1:\n\t" "sbrs %D2, 7\n\t" "rjmp 2f\n\t"
-        "sub r30, %A1\n\t" "sbc r31, %B1\n\t" "sbc r16, %C1\n\t" "sbc r17, %D1\n\t"
-        "2:\n\t" "movw %A0, r30\n\t" "movw %C0, r16\n\t" "clr r1\n\t"
-        : "=&r"(r) : "r"(a), "r"(b) : "r0", "r16", "r17", "r26", "r28", "r30", "r31");
-    return r;
-}
-
-/* all sixteen byte products (the lowest byte's low half carries nothing), plus 2^31, the
- * upper word, the sign corrections: exactly floor((a b + 2^31) / 2^32) */
-__attribute__((noinline)) static int32_t omip_q_mul_round(int32_t a, int32_t b)
-{
-    int32_t r;
-    __asm__(
-        "clr r29\n\t"
-        "mul %A1, %A2\n\t" "mov r26, r1\n\t" "clr r27\n\t" "clr r28\n\t"
-        "mul %A1, %C2\n\t" "movw r14, r0\n\t" "add r27, r14\n\t" "adc r28, r15\n\t"
-        "mul %D1, %D2\n\t" "movw r16, r0\n\t"
-        "mul %B1, %D2\n\t" "movw r30, r0\n\t"
-        "mul %A1, %B2\n\t" "add r26, r0\n\t" "adc r27, r1\n\t" "adc r28, r29\n\t"
-        "adc r30, r29\n\t" "adc r31, r29\n\t" "adc r16, r29\n\t" "adc r17, r29\n\t"
-        "mul %B1, %A2\n\t" "add r26, r0\n\t" "adc r27, r1\n\t" "adc r28, r29\n\t"
-        "adc r30, r29\n\t" "adc r31, r29\n\t" "adc r16, r29\n\t" "adc r17, r29\n\t"
-        "mul %B1, %B2\n\t" "add r27, r0\n\t" "adc r28, r1\n\t" "adc r30, r29\n\t"
-        "adc r31, r29\n\t" "adc r16, r29\n\t" "adc r17, r29\n\t"
-        "mul %C1, %A2\n\t" "add r27, r0\n\t" "adc r28, r1\n\t" "adc r30, r29\n\t"
-        "adc r31, r29\n\t" "adc r16, r29\n\t" "adc r17, r29\n\t"
-        "mul %A1, %D2\n\t" "add r28, r0\n\t" "adc r30, r1\n\t" "adc r31, r29\n\t"
-        "adc r16, r29\n\t" "adc r17, r29\n\t"
-        "mul %B1, %C2\n\t" "add r28, r0\n\t" "adc r30, r1\n\t" "adc r31, r29\n\t"
-        "adc r16, r29\n\t" "adc r17, r29\n\t"
-        "mul %C1, %B2\n\t" "add r28, r0\n\t" "adc r30, r1\n\t" "adc r31, r29\n\t"
-        "adc r16, r29\n\t" "adc r17, r29\n\t"
-        "mul %D1, %A2\n\t" "add r28, r0\n\t" "adc r30, r1\n\t" "adc r31, r29\n\t"
-        "adc r16, r29\n\t" "adc r17, r29\n\t"
-        "mul %C1, %C2\n\t" "add r30, r0\n\t" "adc r31, r1\n\t" "adc r16, r29\n\t"
-        "adc r17, r29\n\t"
-        "mul %D1, %B2\n\t" "add r30, r0\n\t" "adc r31, r1\n\t" "adc r16, r29\n\t"
-        "adc r17, r29\n\t"
-        "mul %C1, %D2\n\t" "add r31, r0\n\t" "adc r16, r1\n\t" "adc r17, r29\n\t"
-        "mul %D1, %C2\n\t" "add r31, r0\n\t" "adc r16, r1\n\t" "adc r17, r29\n\t"
-        "ldi r26, 0x80\n\t" "add r28, r26\n\t" "adc r30, r29\n\t" "adc r31, r29\n\t"
-        "adc r16, r29\n\t" "adc r17, r29\n\t"
-        "sbrs %D1, 7\n\t" "rjmp 1f\n\t"
-        "sub r30, %A2\n\t" "sbc r31, %B2\n\t" "sbc r16, %C2\n\t" "sbc r17, %D2\n\t"
-        "1:\n\t" "sbrs %D2, 7\n\t" "rjmp 2f\n\t"
-        "sub r30, %A1\n\t" "sbc r31, %B1\n\t" "sbc r16, %C1\n\t" "sbc r17, %D1\n\t"
-        "2:\n\t" "movw %A0, r30\n\t" "movw %C0, r16\n\t" "clr r1\n\t"
-        : "=&r"(r) : "r"(a), "r"(b)
-        : "r0", "r14", "r15", "r16", "r17", "r26", "r27", "r28", "r29", "r30", "r31");
-    return r;
-}
+#define omip_q_asr(x, k) __extension__({ int32_t t_ = (x); uint8_t s_; __asm__( \
+    ".if " #k " >= 6\n\t" "mov %1, %D0\n\t" "lsl %1\n\t" "sbc %1, %1\n\t" \
+    ".rept 8 - " #k "\n\t" "lsl %A0\n\t" "rol %B0\n\t" "rol %C0\n\t" "rol %D0\n\t" "rol %1\n\t" \
+    ".endr\n\t" "mov %A0, %B0\n\t" "mov %B0, %C0\n\t" "mov %C0, %D0\n\t" "mov %D0, %1\n\t" \
+    ".else\n\t" ".rept " #k "\n\t" "asr %D0\n\t" "ror %C0\n\t" "ror %B0\n\t" "ror %A0\n\t" \
+    ".endr\n\t" ".endif" : "+r"(t_), "=&r"(s_)); t_; })
+#define omip_q_asl(x, k) __extension__({ int32_t t_ = (x); uint8_t s_; __asm__( \
+    ".if " #k " >= 6\n\t" "clr %1\n\t" \
+    ".rept 8 - " #k "\n\t" "lsr %D0\n\t" "ror %C0\n\t" "ror %B0\n\t" "ror %A0\n\t" "ror %1\n\t" \
+    ".endr\n\t" "mov %D0, %C0\n\t" "mov %C0, %B0\n\t" "mov %B0, %A0\n\t" "mov %A0, %1\n\t" \
+    ".else\n\t" ".rept " #k "\n\t" "lsl %A0\n\t" "rol %B0\n\t" "rol %C0\n\t" "rol %D0\n\t" \
+    ".endr\n\t" ".endif" : "+r"(t_), "=&r"(s_)); t_; })
 #else
+#define omip_q_asr(x, k) ((x) >> (k))
+#define omip_q_asl(x, k) omip_q_shl(x, k)
+#endif
+
+/* @MUL_DOC@ */
+@AVR@#else
 static int32_t omip_q_mul(int32_t a, int32_t b)
 {
     const uint32_t ua = (uint32_t)a, ub = (uint32_t)b;
@@ -1167,7 +1216,7 @@ int omip_q_period(const omip_q_state *s, const omip_q_reference *ref,
     source = f"""/* {BANNER} */
 #include "omip_fixed.h"
 #include "omip.h"
-{_RUNTIME.replace("@MUL_DOC@", MUL_DOC.replace(chr(10), chr(10) + " * "))}
+{_runtime()}
 /* One plane's adaptive law (F and the l^ rate): angle Q{d.inputs["alpha"][0]}, rate
  * Q{d.inputs["alphadot"][0]}, lhat Q{f_l} (projected), r = (angle, rate, acceleration)
  * references. */

@@ -19,6 +19,28 @@ static int32_t omip_q_clamp(int32_t x, int32_t lo, int32_t hi)
 /* a left shift as unsigned (defined for negative values; the ranges keep it exact) */
 #define omip_q_shl(x, k) ((int32_t)((uint32_t)(x) << (k)))
 
+/* omip_q_asr(x, k), omip_q_asl(x, k): x >> k and omip_q_shl(x, k), for k = 2, 3, 4, 6, 7
+ * (no other k). On the ATmega unrolled, 4 cycles a bit (avr-gcc's loop for -Os takes 7), and
+ * for k = 6, 7 as 8 - k shifts the other way through a fifth byte, then a byte move: the same
+ * integers. */
+#if defined(__AVR__) && !defined(OMIP_Q_PORTABLE)
+#define omip_q_asr(x, k) __extension__({ int32_t t_ = (x); uint8_t s_; __asm__( \
+    ".if " #k " >= 6\n\t" "mov %1, %D0\n\t" "lsl %1\n\t" "sbc %1, %1\n\t" \
+    ".rept 8 - " #k "\n\t" "lsl %A0\n\t" "rol %B0\n\t" "rol %C0\n\t" "rol %D0\n\t" "rol %1\n\t" \
+    ".endr\n\t" "mov %A0, %B0\n\t" "mov %B0, %C0\n\t" "mov %C0, %D0\n\t" "mov %D0, %1\n\t" \
+    ".else\n\t" ".rept " #k "\n\t" "asr %D0\n\t" "ror %C0\n\t" "ror %B0\n\t" "ror %A0\n\t" \
+    ".endr\n\t" ".endif" : "+r"(t_), "=&r"(s_)); t_; })
+#define omip_q_asl(x, k) __extension__({ int32_t t_ = (x); uint8_t s_; __asm__( \
+    ".if " #k " >= 6\n\t" "clr %1\n\t" \
+    ".rept 8 - " #k "\n\t" "lsr %D0\n\t" "ror %C0\n\t" "ror %B0\n\t" "ror %A0\n\t" "ror %1\n\t" \
+    ".endr\n\t" "mov %D0, %C0\n\t" "mov %C0, %B0\n\t" "mov %B0, %A0\n\t" "mov %A0, %1\n\t" \
+    ".else\n\t" ".rept " #k "\n\t" "lsl %A0\n\t" "rol %B0\n\t" "rol %C0\n\t" "rol %D0\n\t" \
+    ".endr\n\t" ".endif" : "+r"(t_), "=&r"(s_)); t_; })
+#else
+#define omip_q_asr(x, k) ((x) >> (k))
+#define omip_q_asl(x, k) omip_q_shl(x, k)
+#endif
+
 /* omip_q_mul(a, b): the upper word of the product a b, from the byte products a_i b_j with
  * i + j >= 3 only (ten of the sixteen, as unsigned bytes), plus 2, and the two sign
  * corrections -(a < 0) b - (b < 0) a; the six dropped products are below 2.99 2^32 together,
@@ -27,81 +49,77 @@ static int32_t omip_q_clamp(int32_t x, int32_t lo, int32_t hi)
  * 1.25 below without it). The same integer on every target: AVR assembly (the ATmega's MUL)
  * on __AVR__, the same byte sums in C elsewhere. */
 #if defined(__AVR__) && !defined(OMIP_Q_PORTABLE)
-/* the ATmega's MUL: byte products into p3..p7 (r26, r30, r31, r16, r17; zero in r28) */
+/* the ATmega's MUL, column by column in call-clobbered registers */
 __attribute__((noinline)) static int32_t omip_q_mul(int32_t a, int32_t b)
 {
-    int32_t r;
+    uint8_t zero;
     __asm__(
-        "clr r28\n\t"
-        "mul %D1, %D2\n\t" "movw r16, r0\n\t"
-        "mul %C1, %C2\n\t" "movw r30, r0\n\t"
-        "mul %A1, %D2\n\t" "mov r26, r0\n\t" "add r30, r1\n\t" "adc r31, r28\n\t"
-        "adc r16, r28\n\t" "adc r17, r28\n\t"
-        "mul %B1, %C2\n\t" "add r26, r0\n\t" "adc r30, r1\n\t" "adc r31, r28\n\t"
-        "adc r16, r28\n\t" "adc r17, r28\n\t"
-        "mul %C1, %B2\n\t" "add r26, r0\n\t" "adc r30, r1\n\t" "adc r31, r28\n\t"
-        "adc r16, r28\n\t" "adc r17, r28\n\t"
-        "mul %D1, %A2\n\t" "add r26, r0\n\t" "adc r30, r1\n\t" "adc r31, r28\n\t"
-        "adc r16, r28\n\t" "adc r17, r28\n\t"
-        "mul %B1, %D2\n\t" "add r30, r0\n\t" "adc r31, r1\n\t" "adc r16, r28\n\t"
-        "adc r17, r28\n\t"
-        "mul %D1, %B2\n\t" "add r30, r0\n\t" "adc r31, r1\n\t" "adc r16, r28\n\t"
-        "adc r17, r28\n\t"
-        "mul %C1, %D2\n\t" "add r31, r0\n\t" "adc r16, r1\n\t" "adc r17, r28\n\t"
-        "mul %D1, %C2\n\t" "add r31, r0\n\t" "adc r16, r1\n\t" "adc r17, r28\n\t"
-        "subi r30, 0xFE\n\t" "sbci r31, 0xFF\n\t" "sbci r16, 0xFF\n\t" "sbci r17, 0xFF\n\t"
-        "sbrs %D1, 7\n\t" "rjmp 1f\n\t"
-        "sub r30, %A2\n\t" "sbc r31, %B2\n\t" "sbc r16, %C2\n\t" "sbc r17, %D2\n\t"
-        "1:\n\t" "sbrs %D2, 7\n\t" "rjmp 2f\n\t"
-        "sub r30, %A1\n\t" "sbc r31, %B1\n\t" "sbc r16, %C1\n\t" "sbc r17, %D1\n\t"
-        "2:\n\t" "movw %A0, r30\n\t" "movw %C0, r16\n\t" "clr r1\n\t"
-        : "=&r"(r) : "r"(a), "r"(b) : "r0", "r16", "r17", "r26", "r28", "r30", "r31");
-    return r;
+        "clr %1\n\t"
+        "clr r31\n\t"
+        "mul %A0, %D2\n\t" "mov r26, r0\n\t" "mov r30, r1\n\t"
+        "mul %B0, %C2\n\t" "add r26, r0\n\t" "adc r30, r1\n\t" "adc r31, %1\n\t"
+        "mul %C0, %B2\n\t" "add r26, r0\n\t" "adc r30, r1\n\t" "adc r31, %1\n\t"
+        "mul %D0, %A2\n\t" "add r26, r0\n\t" "adc r30, r1\n\t" "adc r31, %1\n\t"
+        "clr r26\n\t"
+        "mul %B0, %D2\n\t" "add r30, r0\n\t" "adc r31, r1\n\t" "adc r26, %1\n\t"
+        "mul %C0, %C2\n\t" "add r30, r0\n\t" "adc r31, r1\n\t" "adc r26, %1\n\t"
+        "mul %D0, %B2\n\t" "add r30, r0\n\t" "adc r31, r1\n\t" "adc r26, %1\n\t"
+        "clr r27\n\t"
+        "mul %C0, %D2\n\t" "add r31, r0\n\t" "adc r26, r1\n\t" "adc r27, %1\n\t"
+        "mul %D0, %C2\n\t" "add r31, r0\n\t" "adc r26, r1\n\t" "adc r27, %1\n\t"
+        "mul %D0, %D2\n\t" "add r26, r0\n\t" "adc r27, r1\n\t"
+        "subi r30, 0xFE\n\t" "sbci r31, 0xFF\n\t" "sbci r26, 0xFF\n\t" "sbci r27, 0xFF\n\t"
+        "clr r1\n\t"
+        "sbrs %D0, 7\n\t" "rjmp 1f\n\t"
+        "sub r30, %A2\n\t" "sbc r31, %B2\n\t" "sbc r26, %C2\n\t" "sbc r27, %D2\n\t"
+        "1:\n\t"
+        "sbrs %D2, 7\n\t" "rjmp 2f\n\t"
+        "sub r30, %A0\n\t" "sbc r31, %B0\n\t" "sbc r26, %C0\n\t" "sbc r27, %D0\n\t"
+        "2:\n\t"
+        "movw %A0, r30\n\t" "movw %C0, r26\n\t"
+        : "+r"(a), "=&r"(zero) : "r"(b) : "r0", "r26", "r27", "r30", "r31");
+    return a;
 }
 
-/* all sixteen byte products (the lowest byte's low half carries nothing), plus 2^31, the
- * upper word, the sign corrections: exactly floor((a b + 2^31) / 2^32) */
+/* all sixteen byte products with 2^31 in byte 3, the upper word, the sign corrections:
+ * exactly floor((a b + 2^31) / 2^32) */
 __attribute__((noinline)) static int32_t omip_q_mul_round(int32_t a, int32_t b)
 {
-    int32_t r;
+    uint8_t zero;
     __asm__(
-        "clr r29\n\t"
-        "mul %A1, %A2\n\t" "mov r26, r1\n\t" "clr r27\n\t" "clr r28\n\t"
-        "mul %A1, %C2\n\t" "movw r14, r0\n\t" "add r27, r14\n\t" "adc r28, r15\n\t"
-        "mul %D1, %D2\n\t" "movw r16, r0\n\t"
-        "mul %B1, %D2\n\t" "movw r30, r0\n\t"
-        "mul %A1, %B2\n\t" "add r26, r0\n\t" "adc r27, r1\n\t" "adc r28, r29\n\t"
-        "adc r30, r29\n\t" "adc r31, r29\n\t" "adc r16, r29\n\t" "adc r17, r29\n\t"
-        "mul %B1, %A2\n\t" "add r26, r0\n\t" "adc r27, r1\n\t" "adc r28, r29\n\t"
-        "adc r30, r29\n\t" "adc r31, r29\n\t" "adc r16, r29\n\t" "adc r17, r29\n\t"
-        "mul %B1, %B2\n\t" "add r27, r0\n\t" "adc r28, r1\n\t" "adc r30, r29\n\t"
-        "adc r31, r29\n\t" "adc r16, r29\n\t" "adc r17, r29\n\t"
-        "mul %C1, %A2\n\t" "add r27, r0\n\t" "adc r28, r1\n\t" "adc r30, r29\n\t"
-        "adc r31, r29\n\t" "adc r16, r29\n\t" "adc r17, r29\n\t"
-        "mul %A1, %D2\n\t" "add r28, r0\n\t" "adc r30, r1\n\t" "adc r31, r29\n\t"
-        "adc r16, r29\n\t" "adc r17, r29\n\t"
-        "mul %B1, %C2\n\t" "add r28, r0\n\t" "adc r30, r1\n\t" "adc r31, r29\n\t"
-        "adc r16, r29\n\t" "adc r17, r29\n\t"
-        "mul %C1, %B2\n\t" "add r28, r0\n\t" "adc r30, r1\n\t" "adc r31, r29\n\t"
-        "adc r16, r29\n\t" "adc r17, r29\n\t"
-        "mul %D1, %A2\n\t" "add r28, r0\n\t" "adc r30, r1\n\t" "adc r31, r29\n\t"
-        "adc r16, r29\n\t" "adc r17, r29\n\t"
-        "mul %C1, %C2\n\t" "add r30, r0\n\t" "adc r31, r1\n\t" "adc r16, r29\n\t"
-        "adc r17, r29\n\t"
-        "mul %D1, %B2\n\t" "add r30, r0\n\t" "adc r31, r1\n\t" "adc r16, r29\n\t"
-        "adc r17, r29\n\t"
-        "mul %C1, %D2\n\t" "add r31, r0\n\t" "adc r16, r1\n\t" "adc r17, r29\n\t"
-        "mul %D1, %C2\n\t" "add r31, r0\n\t" "adc r16, r1\n\t" "adc r17, r29\n\t"
-        "ldi r26, 0x80\n\t" "add r28, r26\n\t" "adc r30, r29\n\t" "adc r31, r29\n\t"
-        "adc r16, r29\n\t" "adc r17, r29\n\t"
-        "sbrs %D1, 7\n\t" "rjmp 1f\n\t"
-        "sub r30, %A2\n\t" "sbc r31, %B2\n\t" "sbc r16, %C2\n\t" "sbc r17, %D2\n\t"
-        "1:\n\t" "sbrs %D2, 7\n\t" "rjmp 2f\n\t"
-        "sub r30, %A1\n\t" "sbc r31, %B1\n\t" "sbc r16, %C1\n\t" "sbc r17, %D1\n\t"
-        "2:\n\t" "movw %A0, r30\n\t" "movw %C0, r16\n\t" "clr r1\n\t"
-        : "=&r"(r) : "r"(a), "r"(b)
-        : "r0", "r14", "r15", "r16", "r17", "r26", "r27", "r28", "r29", "r30", "r31");
-    return r;
+        "clr %1\n\t"
+        "clr r31\n\t"
+        "mul %A0, %A2\n\t" "mov r30, r1\n\t"
+        "ldi r26, 0x80\n\t"
+        "mul %A0, %B2\n\t" "add r30, r0\n\t" "adc r31, r1\n\t" "adc r26, %1\n\t"
+        "mul %B0, %A2\n\t" "add r30, r0\n\t" "adc r31, r1\n\t" "adc r26, %1\n\t"
+        "clr r30\n\t"
+        "mul %A0, %C2\n\t" "add r31, r0\n\t" "adc r26, r1\n\t" "adc r30, %1\n\t"
+        "mul %B0, %B2\n\t" "add r31, r0\n\t" "adc r26, r1\n\t" "adc r30, %1\n\t"
+        "mul %C0, %A2\n\t" "add r31, r0\n\t" "adc r26, r1\n\t" "adc r30, %1\n\t"
+        "clr r31\n\t"
+        "mul %A0, %D2\n\t" "add r26, r0\n\t" "adc r30, r1\n\t" "adc r31, %1\n\t"
+        "mul %B0, %C2\n\t" "add r26, r0\n\t" "adc r30, r1\n\t" "adc r31, %1\n\t"
+        "mul %C0, %B2\n\t" "add r26, r0\n\t" "adc r30, r1\n\t" "adc r31, %1\n\t"
+        "mul %D0, %A2\n\t" "add r26, r0\n\t" "adc r30, r1\n\t" "adc r31, %1\n\t"
+        "clr r26\n\t"
+        "mul %B0, %D2\n\t" "add r30, r0\n\t" "adc r31, r1\n\t" "adc r26, %1\n\t"
+        "mul %C0, %C2\n\t" "add r30, r0\n\t" "adc r31, r1\n\t" "adc r26, %1\n\t"
+        "mul %D0, %B2\n\t" "add r30, r0\n\t" "adc r31, r1\n\t" "adc r26, %1\n\t"
+        "clr r27\n\t"
+        "mul %C0, %D2\n\t" "add r31, r0\n\t" "adc r26, r1\n\t" "adc r27, %1\n\t"
+        "mul %D0, %C2\n\t" "add r31, r0\n\t" "adc r26, r1\n\t" "adc r27, %1\n\t"
+        "mul %D0, %D2\n\t" "add r26, r0\n\t" "adc r27, r1\n\t"
+        "clr r1\n\t"
+        "sbrs %D0, 7\n\t" "rjmp 1f\n\t"
+        "sub r30, %A2\n\t" "sbc r31, %B2\n\t" "sbc r26, %C2\n\t" "sbc r27, %D2\n\t"
+        "1:\n\t"
+        "sbrs %D2, 7\n\t" "rjmp 2f\n\t"
+        "sub r30, %A0\n\t" "sbc r31, %B0\n\t" "sbc r26, %C0\n\t" "sbc r27, %D0\n\t"
+        "2:\n\t"
+        "movw %A0, r30\n\t" "movw %C0, r26\n\t"
+        : "+r"(a), "=&r"(zero) : "r"(b) : "r0", "r26", "r27", "r30", "r31");
+    return a;
 }
 #else
 static int32_t omip_q_mul(int32_t a, int32_t b)
@@ -146,14 +164,14 @@ static void plane_law(int32_t angle, int32_t rate, int32_t lhat, const int32_t r
     const int32_t v4 = omip_q_mul(INT32_C(-1714666104), v3);
     const int32_t v5 = (v4 >> 5) + INT32_C(1145135585);
     const int32_t v6 = omip_q_mul(v5, v3);
-    const int32_t v7 = (v6 >> 3) + INT32_C(-1431654350);
+    const int32_t v7 = omip_q_asr(v6, 3) + INT32_C(-1431654350);
     const int32_t v8 = omip_q_mul(v7, v3);
-    const int32_t v9 = (v8 >> 2) + INT32_C(1073741824);
+    const int32_t v9 = omip_q_asr(v8, 2) + INT32_C(1073741824);
     const int32_t v10 = omip_q_mul(v9, v1);
     const int32_t v11 = omip_q_mul(INT32_C(-1494962455), v3);
-    const int32_t v12 = (v11 >> 4) + INT32_C(1431295531);
+    const int32_t v12 = omip_q_asr(v11, 4) + INT32_C(1431295531);
     const int32_t v13 = omip_q_mul(v12, v3);
-    const int32_t v14 = (v13 >> 2) + INT32_C(-2147479026);
+    const int32_t v14 = omip_q_asr(v13, 2) + INT32_C(-2147479026);
     const int32_t v15 = omip_q_mul(v14, v3);
     const int32_t v16 = (v15 >> 1) + INT32_C(1073741824);
     const int32_t v17 = (v16 >> 1);
@@ -167,7 +185,7 @@ static void plane_law(int32_t angle, int32_t rate, int32_t lhat, const int32_t r
     const int32_t v19 = omip_q_mul(s18, s18);
     const int32_t v20 = omip_q_shl(v19, 5);
     const int32_t v21 = omip_q_mul(INT32_C(1717986918), v20);
-    const int32_t v22 = INT32_C(1073741824) + (v21 >> 2);
+    const int32_t v22 = INT32_C(1073741824) + omip_q_asr(v21, 2);
     const int32_t v23 = omip_q_mul(v22, c18);
     int32_t y24c0, y24c1;
     if (v23 <= INT32_C(65246302)) {
@@ -179,44 +197,44 @@ static void plane_law(int32_t angle, int32_t rate, int32_t lhat, const int32_t r
     } else {
         y24c0 = INT32_C(529757778); y24c1 = INT32_C(-258588848);
     }
-    const int32_t v25 = omip_q_shl(v23, 3);
+    const int32_t v25 = omip_q_asl(v23, 3);
     const int32_t v26 = omip_q_mul(y24c1, v25);
-    const int32_t v27 = (y24c0 >> 2) + v26;
-    const int32_t v28 = omip_q_shl(v27, 3);
-    const int32_t v29 = omip_q_shl(omip_q_mul(v25, v28), 3);
+    const int32_t v27 = omip_q_asr(y24c0, 2) + v26;
+    const int32_t v28 = omip_q_asl(v27, 3);
+    const int32_t v29 = omip_q_asl(omip_q_mul(v25, v28), 3);
     const int32_t v30 = (int32_t)(UINT32_C(2147483648) - (uint32_t)v29);
-    const int32_t v31 = omip_q_shl(omip_q_mul(v28, v30), 2);
-    const int32_t v32 = omip_q_shl(omip_q_mul(v25, v31), 3);
+    const int32_t v31 = omip_q_asl(omip_q_mul(v28, v30), 2);
+    const int32_t v32 = omip_q_asl(omip_q_mul(v25, v31), 3);
     const int32_t v33 = (int32_t)(UINT32_C(2147483648) - (uint32_t)v32);
-    const int32_t v34 = omip_q_shl(omip_q_mul(v31, v33), 2);
+    const int32_t v34 = omip_q_asl(omip_q_mul(v31, v33), 2);
     const int32_t v35 = omip_q_mul(rate, rate);
-    const int32_t v36 = omip_q_shl(v35, 2);
+    const int32_t v36 = omip_q_asl(v35, 2);
     const int32_t v37 = omip_q_mul(v34, v36);
-    const int32_t v38 = omip_q_shl(v37, 1);
-    const int32_t v39 = omip_q_mul(v38, s18);
-    const int32_t v40 = omip_q_mul(c18, c18);
-    const int32_t v41 = omip_q_shl(v39, 3);
-    const int32_t v42 = omip_q_shl(v40, 4);
-    const int32_t v43 = omip_q_mul(v41, v42);
-    const int32_t v44 = omip_q_shl(v43, 2);
+    const int32_t v38 = (INT32_C(1073741824) >> 4) - v19;
+    const int32_t v39 = omip_q_shl(v37, 1);
+    const int32_t v40 = omip_q_asl(v38, 4);
+    const int32_t v41 = omip_q_mul(v39, v40);
+    const int32_t v42 = omip_q_asl(v41, 2);
+    const int32_t v43 = omip_q_mul(v42, s18);
+    const int32_t v44 = omip_q_asl(v43, 3);
     const int32_t v45 = omip_q_mul(INT32_C(-1717986918), v44);
     const int32_t v46 = (angle >> 1) - (r[0] >> 1);
     const int32_t v47 = (rate >> 1) - (r[1] >> 1);
-    const int32_t v48 = (v46 >> 2) + omip_q_shl((v46 >> 2), 2);
-    const int32_t v49 = (v47 >> 1) + (v48 >> 2);
-    const int32_t v50 = omip_q_shl((v49 >> 3), 1) + omip_q_shl((v49 >> 3), 3);
-    const int32_t v51 = v50 - (r[2] >> 2);
+    const int32_t v48 = omip_q_asr(v46, 2) + omip_q_asl(omip_q_asr(v46, 2), 2);
+    const int32_t v49 = (v47 >> 1) + omip_q_asr(v48, 2);
+    const int32_t v50 = omip_q_shl(omip_q_asr(v49, 3), 1) + omip_q_asl(omip_q_asr(v49, 3), 3);
+    const int32_t v51 = v50 - omip_q_asr(r[2], 2);
     const int32_t v52 = v51 + (v45 >> 1);
-    const int32_t v53 = omip_q_shl((v46 >> 4), 3) + omip_q_shl((v46 >> 4), 4);
-    const int32_t v54 = (v52 >> 1) - (v53 >> 4);
+    const int32_t v53 = omip_q_asl(omip_q_asr(v46, 4), 3) + omip_q_asl(omip_q_asr(v46, 4), 4);
+    const int32_t v54 = (v52 >> 1) - omip_q_asr(v53, 4);
     const int32_t v55 = omip_q_mul(v54, lhat);
-    const int32_t v56 = omip_q_shl(v55, 4);
+    const int32_t v56 = omip_q_asl(v55, 4);
     const int32_t v57 = omip_q_mul(v56, v22);
     const int32_t v58 = omip_q_mul(INT32_C(1580011094), s18);
-    const int32_t v59 = v57 + (v58 >> 6);
-    const int32_t v60 = omip_q_shl(v59, 2);
+    const int32_t v59 = v57 + omip_q_asr(v58, 6);
+    const int32_t v60 = omip_q_asl(v59, 2);
     const int32_t v61 = omip_q_mul(v34, v60);
-    const int32_t v62 = omip_q_shl(v61, 2);
+    const int32_t v62 = omip_q_asl(v61, 2);
     const int32_t v63 = omip_q_mul(v62, v22);
     const int32_t v64 = omip_q_mul_round(v54, v49);
     const int32_t v65 = omip_q_shl(v64, 1);
@@ -270,20 +288,20 @@ int omip_q_period(const omip_q_state *s, const omip_q_reference *ref,
     plane_law(s->alpha, s->alphadot, lx, ref->alpha_r, &Fx, &rx);
     plane_law(s->beta, s->betadot, ly, ref->beta_r, &Fy, &ry);
     const int32_t n66 = ((omip_q_mul(s->psi, INT32_C(1367130551)) >> 16) + INT32_C(64)) >> 7;
-    const int32_t v67 = omip_q_shl((s->psi - n66 * INT32_C(26353589)), 7) - n66 * INT32_C(34);
+    const int32_t v67 = omip_q_asl((s->psi - n66 * INT32_C(26353589)), 7) - n66 * INT32_C(34);
     const int32_t v68 = omip_q_mul(v67, v67);
     const int32_t v69 = omip_q_shl(v68, 1);
     const int32_t v70 = omip_q_mul(INT32_C(-1714666074), v69);
     const int32_t v71 = (v70 >> 5) + INT32_C(1145135584);
     const int32_t v72 = omip_q_mul(v71, v69);
-    const int32_t v73 = (v72 >> 3) + INT32_C(-1431654350);
+    const int32_t v73 = omip_q_asr(v72, 3) + INT32_C(-1431654350);
     const int32_t v74 = omip_q_mul(v73, v69);
-    const int32_t v75 = (v74 >> 2) + INT32_C(1073741824);
+    const int32_t v75 = omip_q_asr(v74, 2) + INT32_C(1073741824);
     const int32_t v76 = omip_q_mul(v75, v67);
     const int32_t v77 = omip_q_mul(INT32_C(-1494962424), v69);
-    const int32_t v78 = (v77 >> 4) + INT32_C(1431295531);
+    const int32_t v78 = omip_q_asr(v77, 4) + INT32_C(1431295531);
     const int32_t v79 = omip_q_mul(v78, v69);
-    const int32_t v80 = (v79 >> 2) + INT32_C(-2147479026);
+    const int32_t v80 = omip_q_asr(v79, 2) + INT32_C(-2147479026);
     const int32_t v81 = omip_q_mul(v80, v69);
     const int32_t v82 = (v81 >> 1) + INT32_C(1073741824);
     const int32_t v83 = (v82 >> 1);
@@ -296,7 +314,7 @@ int omip_q_period(const omip_q_state *s, const omip_q_reference *ref,
     }
     const int32_t v85 = (ref->psi_r >> 1) - (s->psi >> 1);
     const int32_t v86 = omip_q_mul(INT32_C(1717986918), s->psidot);
-    const int32_t v87 = v85 - (v86 >> 4);
+    const int32_t v87 = v85 - omip_q_asr(v86, 4);
     const int32_t v88 = omip_q_mul(Fx, c84);
     const int32_t v89 = omip_q_mul(Fy, s84);
     const int32_t v90 = v88 + v89;
@@ -304,11 +322,11 @@ int omip_q_period(const omip_q_state *s, const omip_q_reference *ref,
     const int32_t v92 = omip_q_mul(Fx, s84);
     const int32_t v93 = v91 - v92;
     const int32_t v94 = omip_q_mul(INT32_C(1789569707), v87);
-    const int32_t v95 = omip_q_shl(v90, 4);
+    const int32_t v95 = omip_q_asl(v90, 4);
     const int32_t v96 = omip_q_mul(INT32_C(1431655765), v95);
-    const int32_t v97 = (v94 >> 3) - v96;
-    const int32_t v98 = v96 + (v94 >> 2);
-    const int32_t v99 = omip_q_shl(v93, 4);
+    const int32_t v97 = omip_q_asr(v94, 3) - v96;
+    const int32_t v98 = v96 + omip_q_asr(v94, 2);
+    const int32_t v99 = omip_q_asl(v93, 4);
     const int32_t v100 = omip_q_mul(INT32_C(1239850262), v99);
     const int32_t v101 = (v98 >> 1) + v100;
     const int32_t v102 = (v98 >> 1) - v100;
@@ -319,46 +337,46 @@ int omip_q_period(const omip_q_state *s, const omip_q_reference *ref,
     int32_t o0, o1, o2, o3, o4, o5;
     if (w103 > INT32_C(13107200)) {
     int32_t y104c0, y104c1;
-    if (w103 <= INT32_C(17563519)) {
-        y104c0 = INT32_C(1187271468); y104c1 = INT32_C(-1298940959);
-    } else if (w103 <= INT32_C(23536650)) {
-        y104c0 = INT32_C(885965724); y104c1 = INT32_C(-723307868);
-    } else if (w103 <= INT32_C(31541168)) {
-        y104c0 = INT32_C(661125349); y104c1 = INT32_C(-402769863);
-    } else if (w103 <= INT32_C(42267920)) {
-        y104c0 = INT32_C(493344962); y104c1 = INT32_C(-224280102);
-    } else if (w103 <= INT32_C(56642706)) {
-        y104c0 = INT32_C(368143881); y104c1 = INT32_C(-124889096);
-    } else if (w103 <= INT32_C(75906174)) {
-        y104c0 = INT32_C(274716330); y104c1 = INT32_C(-69543781);
-    } else if (w103 <= INT32_C(101720905)) {
-        y104c0 = INT32_C(204998822); y104c1 = INT32_C(-38725058);
-    } else if (w103 <= INT32_C(136314900)) {
-        y104c0 = INT32_C(152974222); y104c1 = INT32_C(-21563828);
-    } else if (w103 <= INT32_C(182673874)) {
-        y104c0 = INT32_C(114152425); y104c1 = INT32_C(-12007695);
-    } else if (w103 <= INT32_C(244798950)) {
-        y104c0 = INT32_C(85182823); y104c1 = INT32_C(-6686416);
-    } else if (w103 <= INT32_C(328051979)) {
-        y104c0 = INT32_C(63565127); y104c1 = INT32_C(-3723293);
-    } else if (w103 <= INT32_C(439618311)) {
-        y104c0 = INT32_C(47433570); y104c1 = INT32_C(-2073294);
-    } else if (w103 <= INT32_C(589126943)) {
+    if (w103 <= INT32_C(17563517)) {
+        y104c0 = INT32_C(1187271618); y104c1 = INT32_C(-1298941286);
+    } else if (w103 <= INT32_C(23536648)) {
+        y104c0 = INT32_C(885965828); y104c1 = INT32_C(-723308037);
+    } else if (w103 <= INT32_C(31541164)) {
+        y104c0 = INT32_C(661125420); y104c1 = INT32_C(-402769950);
+    } else if (w103 <= INT32_C(42267916)) {
+        y104c0 = INT32_C(493345012); y104c1 = INT32_C(-224280147);
+    } else if (w103 <= INT32_C(56642701)) {
+        y104c0 = INT32_C(368143915); y104c1 = INT32_C(-124889119);
+    } else if (w103 <= INT32_C(75906169)) {
+        y104c0 = INT32_C(274716352); y104c1 = INT32_C(-69543793);
+    } else if (w103 <= INT32_C(101720898)) {
+        y104c0 = INT32_C(204998837); y104c1 = INT32_C(-38725064);
+    } else if (w103 <= INT32_C(136314891)) {
+        y104c0 = INT32_C(152974232); y104c1 = INT32_C(-21563831);
+    } else if (w103 <= INT32_C(182673865)) {
+        y104c0 = INT32_C(114152431); y104c1 = INT32_C(-12007696);
+    } else if (w103 <= INT32_C(244798940)) {
+        y104c0 = INT32_C(85182827); y104c1 = INT32_C(-6686417);
+    } else if (w103 <= INT32_C(328051968)) {
+        y104c0 = INT32_C(63565130); y104c1 = INT32_C(-3723293);
+    } else if (w103 <= INT32_C(439618300)) {
+        y104c0 = INT32_C(47433571); y104c1 = INT32_C(-2073294);
+    } else if (w103 <= INT32_C(589126933)) {
         y104c0 = INT32_C(35395879); y104c1 = INT32_C(-1154502);
-    } else if (w103 <= INT32_C(789481570)) {
+    } else if (w103 <= INT32_C(789481564)) {
         y104c0 = INT32_C(26413113); y104c1 = INT32_C(-642878);
     } else {
         y104c0 = INT32_C(19709993); y104c1 = INT32_C(-357983);
     }
     const int32_t v105 = omip_q_mul(y104c1, w103);
-    const int32_t v106 = (y104c0 >> 7) + v105;
+    const int32_t v106 = omip_q_asr(y104c0, 7) + v105;
     const int32_t v107 = omip_q_shl(v106, 8);
     const int32_t v108 = omip_q_shl(omip_q_mul(w103, v107), 8);
     const int32_t v109 = (int32_t)(UINT32_C(2147483648) - (uint32_t)v108);
-    const int32_t v110 = omip_q_shl(omip_q_mul(v107, v109), 2);
+    const int32_t v110 = omip_q_asl(omip_q_mul(v107, v109), 2);
     const int32_t v111 = omip_q_shl(omip_q_mul(w103, v110), 8);
     const int32_t v112 = (int32_t)(UINT32_C(2147483648) - (uint32_t)v111);
-    const int32_t v113 = omip_q_shl(omip_q_mul(v110, v112), 2);
+    const int32_t v113 = omip_q_asl(omip_q_mul(v110, v112), 2);
     const int32_t v114 = omip_q_mul(INT32_C(1677721600), v113);
     const int32_t v115 = omip_q_shl(v114, 1);
     const int32_t v116 = omip_q_mul(Fx, v115);
@@ -378,11 +396,11 @@ int omip_q_period(const omip_q_state *s, const omip_q_reference *ref,
     o5 = omip_q_clamp(v124, INT32_C(-6553600), INT32_C(6553600));
     status |= OMIP_FAULT_SATURATED;
     } else {
-    const int32_t v125 = (Fx >> 2);
+    const int32_t v125 = omip_q_asr(Fx, 2);
     o0 = v125;
-    const int32_t v126 = (Fy >> 2);
+    const int32_t v126 = omip_q_asr(Fy, 2);
     o1 = v126;
-    const int32_t v127 = (v87 >> 2);
+    const int32_t v127 = omip_q_asr(v87, 2);
     o2 = v127;
     const int32_t v128 = (v97 >> 1);
     o3 = v128;
@@ -406,23 +424,23 @@ int omip_q_period(const omip_q_state *s, const omip_q_reference *ref,
     const int32_t v143 = omip_q_mul(c84, velocity[0]);
     const int32_t v144 = omip_q_mul(s84, velocity[1]);
     const int32_t v145 = v143 + v144;
-    const int32_t v146 = omip_q_shl(v145, 2);
+    const int32_t v146 = omip_q_asl(v145, 2);
     const int32_t v147 = omip_q_mul(INT32_C(-1133394148), v146);
-    const int32_t v148 = (v141 >> 6) + v142;
-    const int32_t v149 = v148 + (v147 >> 4);
+    const int32_t v148 = omip_q_asr(v141, 6) + v142;
+    const int32_t v149 = v148 + omip_q_asr(v147, 4);
     const int32_t v150 = omip_q_mul(INT32_C(1412818189), o4);
     const int32_t v151 = -v147;
     const int32_t v152 = omip_q_mul(c84, velocity[1]);
     const int32_t v153 = omip_q_mul(s84, velocity[0]);
     const int32_t v154 = v152 - v153;
-    const int32_t v155 = omip_q_shl(v154, 2);
+    const int32_t v155 = omip_q_asl(v154, 2);
     const int32_t v156 = omip_q_mul(INT32_C(1963096249), v155);
-    const int32_t v157 = (v141 >> 6) + v150;
+    const int32_t v157 = omip_q_asr(v141, 6) + v150;
     const int32_t v158 = v157 + (v151 >> 5);
     const int32_t v159 = v158 + (v156 >> 5);
     const int32_t v160 = omip_q_mul(INT32_C(1412818189), o5);
     const int32_t v161 = -v156;
-    const int32_t v162 = (v141 >> 6) + v160;
+    const int32_t v162 = omip_q_asr(v141, 6) + v160;
     const int32_t v163 = v162 + (v151 >> 5);
     const int32_t v164 = v163 + (v161 >> 5);
     if (v149 > INT32_C(2097152) || v149 < -INT32_C(2097152)) { duty[0] = v149 > 0 ? INT32_C(2097152) : -INT32_C(2097152); status |= OMIP_FAULT_SATURATED; } else { duty[0] = v149; }

@@ -28,11 +28,11 @@
  *   F_x          Q16  world-frame force, x, within 0.0147 N
  *   F_y          Q16  world-frame force, y, within 0.0147 N
  *   N_z          Q21  heading moment, within 0.00222 N m
- *   F_w[0]       Q17  wheel 1's force, within 0.00505 N
- *   F_w[1]       Q17  wheel 2's force, within 0.00553 N
- *   F_w[2]       Q17  wheel 3's force, within 0.00553 N
- *   lhat_x       Q27  the new l^, x-plane, within 0.000332 m
- *   lhat_y       Q27  the new l^, y-plane, within 0.000332 m
+ *   F_w[0]       Q17  wheel 1's force, within 0.00506 N
+ *   F_w[1]       Q17  wheel 2's force, within 0.00554 N
+ *   F_w[2]       Q17  wheel 3's force, within 0.00554 N
+ *   lhat_x       Q27  the new l^, x-plane, within 0.000335 m
+ *   lhat_y       Q27  the new l^, y-plane, within 0.000335 m
  *   duty[0]      Q21  motor 1's duty cycle, within 0.000106
  *   duty[1]      Q21  motor 2's duty cycle, within 0.000117
  *   duty[2]      Q21  motor 3's duty cycle, within 0.000117
