@@ -46,6 +46,7 @@ from __future__ import annotations
 import itertools
 import json
 import math
+import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
@@ -63,6 +64,12 @@ LIMIT = 2**31 - 64
 
 MUL_ULPS = 2
 """``omip_q_mul(a, b)`` is within ``(a b 2^-32 - 2, a b 2^-32 + 2]``: :data:`MUL_DOC`."""
+
+MUL_FAST_ULPS = 511
+"""``omip_q_mul_fast(a, b)``, from the six byte products with ``i + j >= 4`` plus 510: within
+``(a b 2^-32 - 511, a b 2^-32 + 511)`` (the ten dropped are below ``1019.0000001 2^32``; 256
+above on average for random operands). For the products whose rounding does not matter:
+:attr:`Builder.fast`."""
 
 MUL_DOC = """\
 omip_q_mul(a, b): the upper word of the product a b, from the byte products a_i b_j with
@@ -165,7 +172,7 @@ def _unrolled(c: str, k: int) -> bool:
     return k in UNROLLED and not c.startswith("INT32_C(")
 
 
-UNROLLED = (2, 3, 4, 6, 7)
+UNROLLED = (2, 3, 4, 5, 6, 7)
 """The shift counts :func:`_unrolled` writes out."""
 
 
@@ -182,6 +189,15 @@ class Builder:
     rounding: bool = False
     """Products rounded to nearest (``omip_q_mul_round``: half a unit, no bias) instead of
     :data:`MUL_DOC`'s: for what l^ integrates, where a bias would drift."""
+    prescale: dict[tuple[str, str], int] = field(default_factory=dict)
+    """``(constant, operand) -> k``: a product whose every use shifts it right by ``k`` (found
+    by :func:`_prescales` on an earlier walk) takes the constant ``k`` bits coarser, so that it
+    lands where its uses want it: no shift at run time."""
+    const_products: dict[str, tuple[str, str]] = field(default_factory=dict)
+    """The local of each product with a constant: ``(constant, operand)``."""
+    fast: bool = False
+    """Products from six byte products (``omip_q_mul_fast``, :data:`MUL_FAST_ULPS`): where the
+    caller has shown that their rounding is far below the error already there."""
 
     def var(self, expr: str, f: int, lo: float, hi: float, e: float, what: str) -> Q:
         """A new ``int32_t`` local holding ``expr`` (the same C expression: the same local)."""
@@ -206,8 +222,11 @@ class Builder:
         v = float(exact)
         return _check(Q(f"INT32_C({raw})", f, v, v, e, exact), f"constant {v!r}")
 
-    def mul(self, a: Q, b: Q, what: str = "product") -> Q:
-        """``a b``: :data:`MUL_DOC`, then a right shift if the range needs it."""
+    def mul(self, a: Q, b: Q, what: str = "product", prescale: bool = True) -> Q:
+        """``a b``: :data:`MUL_DOC`, then a right shift if the range needs it.
+
+        A constant is taken at its :attr:`prescale` point, unless ``prescale`` is false.
+        """
         for x, y in ((a, b), (b, a)):
             if x.const is not None and x.const != 0:
                 k = Fraction(abs(x.const))
@@ -219,7 +238,12 @@ class Builder:
                 if key in self.scaled:  # y c' done: y c = (y c') 2^j' (exact, a sign free)
                     prev, jp, neg = self.scaled[key]
                     return self._scale(prev, jp - j, neg != (x.const < 0))
+                pkey = (x.c, y.c)
+                if prescale and self.prescale.get(pkey):  # rounded at the coarser point
+                    xq = self.constant(x.const, x.f - self.prescale[pkey])
+                    a, b = (xq, y) if x is a else (y, xq)
                 out = self._mul(a, b, what)
+                self.const_products[out.c] = pkey
                 self.scaled[key] = (out, j, x.const < 0)
                 return out
         return self._mul(a, b, what)
@@ -243,7 +267,7 @@ class Builder:
         """
         a, b = self.normal(a), self.normal(b)
         fp = a.f + b.f - 32
-        e += (0.5 if self.rounding else MUL_ULPS) * _ulp(fp)
+        e += self.ulps() * _ulp(fp)
         room = 0
         if f is None:  # the finest point, but never a left shift here: see Q.room
             f = frac_for(max(abs(lo), abs(hi)) + e + _ulp(fp))
@@ -255,12 +279,16 @@ class Builder:
             prod = f"omip_q_mul_round({a.c}, {b.c})"
             c = prod if f >= fp else f"(({prod} + INT32_C({1 << (fp - f - 1)})) >> {fp - f})"
         else:
-            prod = f"omip_q_mul({a.c}, {b.c})"
+            prod = f"omip_q_mul{'_fast' if self.fast else ''}({a.c}, {b.c})"
             c = _shr(prod, fp - f) if f <= fp else prod
         if f > fp:
             c = _shl(c, f - fp)
         del room
         return self.var(c, f, lo, hi, e, what)
+
+    def ulps(self) -> float:
+        """The rounding of the products now emitted, in units of their last place."""
+        return 0.5 if self.rounding else (MUL_FAST_ULPS if self.fast else MUL_ULPS)
 
     def normal(self, a: Q) -> Q:
         """``a`` moved left by its :attr:`Q.room` (exact; one local however often used)."""
@@ -366,44 +394,57 @@ def _guess(bld: Builder, d: Q, dlo: float, dhi: float, what: str) -> tuple[Q, fl
     """The first ``y ~ 1/d`` and ``r``, a bound of ``|1 - d y|``.
 
     The segment of ``d`` comes from comparisons, then ``y = c0 + c1 d``; ``r`` is the largest
-    over the segments (exact: a quadratic), plus the roundings.
+    over the segments (exact: a quadratic), plus the roundings. ``c0`` is written at ``y``'s
+    own point (no shift at run time, and half a unit instead of a floor's one).
     """
     segs = _segments(dlo, dhi)
     guesses = [_linear_guess(a, b) for a, b in segs]
-    f0 = frac_for(max(abs(g[0]) for g in guesses))
     f1 = frac_for(max(abs(g[1]) for g in guesses))
-    c0s = [bld.constant(Fraction(c0), f0) for c0, _ in guesses]
     c1s = [bld.constant(Fraction(c1), f1) for _, c1 in guesses]
     name = f"y{bld.count}"
     bld.count += 1
     edges = [bld.raw(b, d.f, up=True) for _, b in segs[:-1]]
     bld.lines.append(f"int32_t {name}c0, {name}c1;")
-    for i, (q0, q1) in enumerate(zip(c0s, c1s, strict=True)):
-        head = "" if i == 0 else "} else "
-        cond = f"if ({d.c} <= INT32_C({edges[i]})) " if i < len(edges) else ""
-        bld.lines.append(f"{head}{cond}{{")
-        bld.lines.append(f"    {name}c0 = {q0.c}; {name}c1 = {q1.c};")
-    bld.lines.append("}")
-    # the guess c0 + c1 d^ as ordinary values (hulls of the segments' constants)
-    k0 = Q(f"{name}c0", f0, min(g[0] for g in guesses), max(g[0] for g in guesses),
-           max(q.e for q in c0s))
+    at = len(bld.lines)  # the segments' lines go here, once c0's point is known
     k1 = Q(f"{name}c1", f1, min(g[1] for g in guesses), max(g[1] for g in guesses),
            max(q.e for q in c1s))
-    corners = (k1.lo * dlo, k1.hi * dhi, k1.lo * dhi, k1.hi * dlo)
-    prod = bld.product(k1, d, min(corners), max(corners),
-                       k1.amax * d.e + dhi * k1.e + k1.e * d.e, f"{what}: guess")
     # the segment is chosen by the computed d: the exact d may lie a unit and d's error
     # beyond it
     h = _ulp(d.f) + d.e
     E = max(_quad_max(c0, c1, max(a - h, dlo), min(b + h, dhi))
             for (a, b), (c0, c1) in zip(segs, guesses, strict=True))
+    corners = (k1.lo * dlo, k1.hi * dhi, k1.lo * dhi, k1.hi * dlo)
+    # fast where its rounding is below a sixteenth of the guess's own error
+    bld.fast = MUL_FAST_ULPS * _ulp(k1.f + d.f + d.room - 32) * dhi <= E / 16
+    prod = bld.product(k1, d, min(corners), max(corners),
+                       k1.amax * d.e + dhi * k1.e + k1.e * d.e, f"{what}: guess")
+    bld.fast = False
+    fy = min(frac_for(max(abs(g[0]) for g in guesses)), prod.f,
+             frac_for((1 + E) / dlo * 1.01))
+    c0s = [bld.constant(Fraction(c0), fy) for c0, _ in guesses]
+    sets = [f"{name}c0 = {q0.c}; {name}c1 = {q1.c};" for q0, q1 in zip(c0s, c1s, strict=True)]
+    bld.lines[at:at] = _bisect(d.c, edges, sets, 0, len(sets) - 1, "")
     # y0's error against c0 + c1 d (exact d), then r0 = |1 - d y0^| <= E + d_max e(y0)
-    fy = min(f0, prod.f, frac_for((1 + E) / dlo * 1.01))
-    e_y0 = k0.e + prod.e + (_ulp(fy) if f0 > fy else 0) + (_ulp(fy) if prod.f > fy else 0)
+    e_y0 = max(q.e for q in c0s) + prod.e + (_ulp(fy) if prod.f > fy else 0)
     r = E + dhi * e_y0
-    y = bld.var(f"{_shr(k0.c, f0 - fy)} + {_shr(prod.c, prod.f - fy)}", fy, (1 - r) / dhi,
+    y = bld.var(f"{name}c0 + {_shr(prod.c, prod.f - fy)}", fy, (1 - r) / dhi,
                 (1 + r) / dlo, 0.0, f"{what}: guess")
     return y, r
+
+
+def _bisect(x: str, edges: Sequence[int], sets: Sequence[str], lo: int, hi: int,
+            indent: str) -> list[str]:
+    """C choosing ``sets[i]`` for ``edges[i-1] < x <= edges[i]`` (``lo <= i <= hi``).
+
+    By halving: ``ceil(log2 n)`` comparisons for ``n`` segments.
+    """
+    if lo == hi:
+        return [indent + sets[lo]]
+    mid = (lo + hi) // 2
+    inner = indent + "    "
+    return [f"{indent}if ({x} <= INT32_C({edges[mid]})) {{",
+            *_bisect(x, edges, sets, lo, mid, inner), f"{indent}}} else {{",
+            *_bisect(x, edges, sets, mid + 1, hi, inner), f"{indent}}}"]
 
 
 def reciprocal(bld: Builder, d: Q, what: str) -> Q:
@@ -432,6 +473,9 @@ def reciprocal(bld: Builder, d: Q, what: str) -> Q:
         eta2 = MUL_ULPS * _ulp(fp2) + (_ulp(fy) if fy < fp2 else 0.0)
         if r * r + (1 + r) * (d.e * ymax + eta1) + dhi * eta2 > r / 2:
             break  # at the rounding's floor: one more step would not halve r
+        # a step whose r^2 dwarfs the fast products' rounding (16 times) takes them
+        fast = (1 + r) * MUL_FAST_ULPS * _ulp(fp) + dhi * MUL_FAST_ULPS * _ulp(fp2)
+        bld.fast = fast <= r * r
         p = bld.product(d, y, 1 - span, 1 + span, 0.0, f"{what}: d y", fq)
         eta1 = p.e  # the product's own rounding, as emitted
         two = (f"(int32_t)(UINT32_C({1 << (fq + 1)}) - (uint32_t){p.c})")
@@ -439,6 +483,7 @@ def reciprocal(bld: Builder, d: Q, what: str) -> Q:
         r_new = r * r + (1 + r) * d.e * ymax + (1 + r) * eta1
         y_new = bld.product(y, q, (1 - 2 * r) / dhi, (1 + 2 * r) / dlo, 0.0,
                             f"{what}: Newton step", fy)
+        bld.fast = False
         r_new += dhi * y_new.e
         y = Q(y_new.c, y_new.f, (1 - r_new) / dhi, (1 + r_new) / dlo, 0.0)
         r = r_new
@@ -481,11 +526,26 @@ def fit(func: Callable, odd: bool, degree: int, R: float, points: int = 200_001)
 SIN_DEGREE, COS_DEGREE = 7, 6
 
 
-def _poly(bld: Builder, r: Q, u: Q, coeffs: Sequence[float], odd: bool, what: str) -> Q:
-    """``p(r)`` by Horner in ``u = r^2``: ``c0 + u (c1 + u (c2 + ...))`` (times ``r`` if odd)."""
+def _poly(bld: Builder, r: Q, u: Q, p: Fit, odd: bool, what: str) -> Q:
+    """``p(r)`` by Horner in ``u = r^2``: ``c0 + u (c1 + u (c2 + ...))`` (times ``r`` if odd).
+
+    A step's product is :attr:`Builder.fast` where its rounding, times what the later steps
+    multiply it by, is below a sixteenth of the fit's own error bound.
+    """
+    coeffs = p.coefficients
     acc = bld.constant(Fraction(coeffs[-1]))
-    for c in reversed(coeffs[:-1]):
-        acc = bld.add(bld.mul(acc, u, what), bld.constant(Fraction(c)), what=what)
+    for k, c in enumerate(reversed(coeffs[:-1])):
+        later = u.amax ** (len(coeffs) - 2 - k) * (r.amax if odd else 1.0)
+        fp = acc.f + acc.room + u.f + u.room - 32
+
+        def fast(shift: int, fp: int = fp, later: float = later) -> bool:
+            return MUL_FAST_ULPS * _ulp(fp - shift) * later <= p.bound / 16
+        pre = bld.prescale.get((acc.c, u.c), 0)  # a constant's coarser point (first step)
+        keep = fast(pre) or not fast(0)  # fast, or the shift saved: whichever both allow
+        bld.fast = fast(pre if keep else 0)
+        prod = bld.mul(acc, u, what, prescale=keep)
+        bld.fast = False
+        acc = bld.add(prod, bld.constant(Fraction(c)), what=what)
     return bld.mul(acc, r, what) if odd else acc
 
 
@@ -543,8 +603,8 @@ def sincos(bld: Builder, x: Q, what: str) -> tuple[Q, Q]:
     u = bld.mul(rr, rr, f"{what}: r^2")
     sfit = fit(np.sin, True, SIN_DEGREE, R)
     cfit = fit(np.cos, False, COS_DEGREE, R)
-    s = _poly(bld, rr, u, sfit.coefficients, True, f"{what}: sine")
-    c = _poly(bld, rr, u, cfit.coefficients, False, f"{what}: cosine")
+    s = _poly(bld, rr, u, sfit, True, f"{what}: sine")
+    c = _poly(bld, rr, u, cfit, False, f"{what}: cosine")
     f = min(s.f, c.f, 30)
     s, c = bld.at(s, f), bld.at(c, f)
     out_s, out_c = f"s{bld.count}", f"c{bld.count}"
@@ -760,7 +820,7 @@ def _plane(pd: _Period) -> tuple[Builder, Q, Q, list[str]]:
     D, rewritten = one_reciprocal([e for _, e in defs] + [pd.law(e) for e in blk.outputs])
     outs = rewritten[len(defs):]
     defs = [(sym, e) for (sym, _), e in zip(defs, rewritten, strict=False)]
-    bld = Builder()
+    bld = Builder(prescale=pd.bld.prescale)
     f_l = pd.fmt["lhat"]
     names = {inv["angle"]: pd.inp("angle", "angle"), inv["rate"]: pd.inp("rate", "rate"),
              inv["lhat"]: Q("lhat", f_l, float(pd.vals["l_min"]), float(pd.vals["l_max"]),
@@ -928,12 +988,43 @@ def _duty(pd: _Period, sc: tuple[Q, Q], wheels: Sequence[Q]) -> tuple[int, list[
     return fd, duties
 
 
+def _prescales(blds: Sequence[Builder]) -> dict[tuple[str, str], int]:
+    """:attr:`Builder.prescale` for another walk.
+
+    The products with a constant whose every use shifts them right by the same ``k``.
+    """
+    lines = [line for b in blds for line in b.lines]
+    out = {}
+    for b in blds:
+        for name, key in b.const_products.items():
+            uses = [line for line in lines if re.search(rf"\b{name}\b", line)
+                    and not line.startswith(f"const int32_t {name} = ")]
+            n = sum(len(re.findall(rf"\b{name}\b", line)) for line in uses)
+            ks = [int(k) for line in uses for k in
+                  re.findall(rf"omip_q_asr\({name}, (\d+)\)|\({name} >> (\d+)\)", line)
+                  for k in k if k]
+            if n and len(ks) == n and len(set(ks)) == 1:
+                out[key] = ks[0]
+    return out
+
+
 def design(robot: Robot) -> Design:
-    """The fixed-point period: analysis and C of ``omip_q_period`` for ``robot``."""
+    """The fixed-point period: analysis and C of ``omip_q_period`` for ``robot``.
+
+    Walked twice: the second walk writes the products that the first one only ever shifted
+    right with their constants already shifted (:attr:`Builder.prescale`).
+    """
+    first = _design(robot, {})
+    pre = _prescales([first.plane, first.period])
+    return _design(robot, pre) if pre else first
+
+
+def _design(robot: Robot, prescale: dict) -> Design:
     env = envelope(robot)
     fmt = {k: _input_format(v) for k, v in env.items()}
     table, parts = controller_c.blocks(robot)
-    pd = _Period(Builder(), values(robot), env, fmt, table, parts, _symbol_values(robot))
+    pd = _Period(Builder(prescale=prescale), values(robot), env, fmt, table, parts,
+                 _symbol_values(robot))
     plane, F1, R1, notes = _plane(pd)
     bld = pd.bld
     bld.count = plane.count  # the period's locals are numbered after the plane law's
@@ -977,39 +1068,55 @@ def _avr_byte(k: int) -> str:
     return "r27" if k == 7 else ("r26", "r30", "r31")[k % 3]
 
 
-def _avr_product(name: str, first: int) -> str:
+def _avr_product(name: str, first: int, centre: int) -> str:
     """The ATmega's routine ``name(a, b)``: the upper word of ``a b`` from some byte products.
 
     The byte products ``a_i b_j`` with ``i + j >= first``.
 
     Column by column: a product's low byte into byte ``i + j``, its high byte into the next,
     the carry into the one after (the first product moved, not added), in call-clobbered
-    registers (r26, r27, r30, r31) and one zero register (the only one a call saves). With
-    ``first = 0`` byte 3 starts at 0x80 (``+ 2^31``: rounding to nearest), with ``first =
-    3`` the word gets ``+ 2``; then the sign corrections ``-(a < 0) b - (b < 0) a``. The same
-    sum as the portable C, so the same integer.
+    registers only (r26, r27, r30, r31: a call saves nothing), byte 7's register serving as
+    the zero until column 5 starts it (then r1, cleared after its MUL). With
+    ``first = 0`` byte 3 starts at 0x80 (``+ 2^31``: rounding to nearest), otherwise bytes 4
+    and 5 start at ``centre``; then the sign corrections ``-(a < 0) b - (b < 0) a``. The same sum as
+    the portable C, so the same integer.
     """
-    reg, fresh = _avr_byte, True
-    ops: list[list[str]] = [["clr %1"]]
+    if centre >> 16:
+        raise ValueError("the ATmega product: a centre of two bytes at most")
+    reg = _avr_byte
+
+    def value(k: int) -> int:  # what byte k starts at: 2^31 (rounding), or the centre
+        if first == 0 and k == 3:
+            return 0x80
+        return centre >> (8 * (k - 4)) & 0xFF if k >= 4 else 0
+
+    def start(k: int) -> str:
+        return f"ldi {reg(k)}, 0x{value(k):02X}" if value(k) else f"clr {reg(k)}"
+
+    held = {k for k in (first, first + 1) if k >= 1 and value(k)}  # bytes holding a value
+    ops: list[list[str]] = [["clr r27", *(start(k) for k in sorted(held))]]  # r27: the zero
     for col in range(first, 7):
-        if col + 2 <= 7:
-            ops.append(["ldi r26, 0x80" if first == 0 and col + 2 == 3 else f"clr {reg(col + 2)}"])
-        for i in range(max(0, col - 3), min(3, col) + 1):
-            line = [f"mul %{'ABCD'[i]}0, %{'ABCD'[col - i]}2"]
-            if fresh:  # the first product: its bytes are new
-                line += [f"mov {reg(col)}, r0"] if col > 0 else []
-                line += [f"mov {reg(col + 1)}, r1"]
-                fresh = False
+        if col + 2 < 7:
+            ops.append([start(col + 2)])
+            held.add(col + 2)
+        for n, i in enumerate(range(max(0, col - 3), min(3, col) + 1)):
+            line = [f"mul %{'ABCD'[i]}0, %{'ABCD'[col - i]}1"]
+            carry = col > 0 and col in held
+            if col > 0:  # the low byte: added, or moved into a byte not yet started
+                line.append(f"{'add' if carry else 'mov'} {reg(col)}, r0")
+            if carry or col + 1 in held:
+                line.append(f"{'adc' if carry else 'add'} {reg(col + 1)}, r1")
+                if col + 2 < 7:
+                    line.append(f"adc {reg(col + 2)}, r27")
+                elif col + 2 == 7:  # into byte 7: zero still for the column's first product
+                    line += ["adc r27, r27"] if n == 0 else ["clr r1", "adc r27, r1"]
             else:
-                line += [f"add {reg(col)}, r0"] if col > 0 else []
-                line += [f"{'adc' if col > 0 else 'add'} {reg(col + 1)}, r1"]
-                line += [f"adc {reg(col + 2)}, %1"] if col + 2 <= 7 else []
+                line.append(f"mov {reg(col + 1)}, r1")
+            held.update((col, col + 1))
             ops.append(line)
     w = [reg(k) for k in range(4, 8)]
-    if name == "omip_q_mul":
-        ops.append([f"subi {w[0]}, 0xFE"] + [f"sbci {r}, 0xFF" for r in w[1:]])
     ops.append(["clr r1"])
-    for x, y, label in (("%D0", "2", "1"), ("%D2", "0", "2")):
+    for x, y, label in (("%D0", "1", "1"), ("%D1", "0", "2")):
         ops.append([f"sbrs {x}, 7", f"rjmp {label}f"])
         ops.append([f"sub {w[0]}, %A{y}"] + [f"sbc {r}, %{'BCD'[n]}{y}"
                                                for n, r in enumerate(w[1:])])
@@ -1018,28 +1125,36 @@ def _avr_product(name: str, first: int) -> str:
     body = "\n".join("        " + " ".join(f'"{o}\\n\\t"' for o in line) for line in ops)
     return f"""__attribute__((noinline)) static int32_t {name}(int32_t a, int32_t b)
 {{
-    uint8_t zero;
     __asm__(
 {body}
-        : "+r"(a), "=&r"(zero) : "r"(b) : "r0", "r26", "r27", "r30", "r31");
+        : "+r"(a) : "r"(b) : "r0", "r26", "r27", "r30", "r31");
     return a;
 }}"""
 
 
-def _runtime() -> str:
+def _runtime(fast: bool) -> str:
     """The C helpers before the period.
 
-    :data:`_RUNTIME` with the product's description and the ATmega's product routines in place.
+    :data:`_RUNTIME` with the product's description and the ATmega's product routines in
+    place, with ``omip_q_mul_fast`` (:data:`MUL_FAST_ULPS`) if the period uses it.
     """
-    avr = "\n\n".join((
-        "/* the ATmega's MUL, column by column in call-clobbered registers */",
-        _avr_product("omip_q_mul", 3),
-        ("/* all sixteen byte products with 2^31 in byte 3, the upper word, the sign"
-         " corrections:\n * exactly floor((a b + 2^31) / 2^32) */"),
-        _avr_product("omip_q_mul_round", 0)))
-    avr = avr.replace("*/\n\n__attr", "*/\n__attr")
+    avr = ["/* the ATmega's MUL, column by column in call-clobbered registers */",
+           _avr_product("omip_q_mul", 3, 2)]
+    if fast:
+        avr += ["/* the six byte products with i + j >= 4, plus 510 */",
+                _avr_product("omip_q_mul_fast", 4, 510)]
+    avr += [("/* all sixteen byte products with 2^31 in byte 3, the upper word, the sign"
+             " corrections:\n * exactly floor((a b + 2^31) / 2^32) */"),
+            _avr_product("omip_q_mul_round", 0, 0)]
+    code = "\n\n".join(avr).replace("*/\n\n__attr", "*/\n__attr")
+    portable = ("\n/* the six byte products with i + j >= 4, plus 510 */\n"
+                "static int32_t omip_q_mul_fast(int32_t a, int32_t b)\n{\n"
+                "    return omip_q_upper(a, b, 4, 510u);\n}\n") if fast else ""
+    flag = "#define OMIP_Q_MUL_FAST 1 /* omip_q_mul_fast is here */\n" if fast else ""
     return (_RUNTIME.replace("@MUL_DOC@", MUL_DOC.replace("\n", "\n * "))
-            .replace("@AVR@", "#if defined(__AVR__) && !defined(OMIP_Q_PORTABLE)\n" + avr + "\n"))
+            .replace("@AVR@", flag + "#if defined(__AVR__) && !defined(OMIP_Q_PORTABLE)\n" + code
+                     + "\n")
+            .replace("@FAST_PORTABLE@", portable))
 
 
 _RUNTIME = r"""
@@ -1084,18 +1199,20 @@ static int32_t omip_q_clamp(int32_t x, int32_t lo, int32_t hi)
 
 /* @MUL_DOC@ */
 @AVR@#else
-static int32_t omip_q_mul(int32_t a, int32_t b)
+/* the byte products a_i b_j with i + j >= first, the upper word, plus centre, the sign
+ * corrections */
+static int32_t omip_q_upper(int32_t a, int32_t b, int first, uint32_t centre)
 {
     const uint32_t ua = (uint32_t)a, ub = (uint32_t)b;
     uint64_t s = 0;
     uint32_t hi;
     int i, j;
     for (i = 0; i < 4; ++i) {
-        for (j = 3 - i; j < 4; ++j) {
+        for (j = first - i < 0 ? 0 : first - i; j < 4; ++j) {
             s += (uint64_t)((ua >> (8 * i)) & 0xFFu) * ((ub >> (8 * j)) & 0xFFu) << (8 * (i + j));
         }
     }
-    hi = (uint32_t)(s >> 32) + 2u;
+    hi = (uint32_t)(s >> 32) + centre;
     if (a < 0) {
         hi -= ub;
     }
@@ -1105,6 +1222,11 @@ static int32_t omip_q_mul(int32_t a, int32_t b)
     return (int32_t)hi;
 }
 
+static int32_t omip_q_mul(int32_t a, int32_t b)
+{
+    return omip_q_upper(a, b, 3, 2u);
+}
+@FAST_PORTABLE@
 /* the product's upper word rounded to nearest (half a unit), exact: for what l^ integrates */
 static int32_t omip_q_mul_round(int32_t a, int32_t b)
 {
@@ -1216,7 +1338,7 @@ int omip_q_period(const omip_q_state *s, const omip_q_reference *ref,
     source = f"""/* {BANNER} */
 #include "omip_fixed.h"
 #include "omip.h"
-{_runtime()}
+{_runtime(any("omip_q_mul_fast(" in x for x in d.plane.lines + d.period.lines))}
 /* One plane's adaptive law (F and the l^ rate): angle Q{d.inputs["alpha"][0]}, rate
  * Q{d.inputs["alphadot"][0]}, lhat Q{f_l} (projected), r = (angle, rate, acceleration)
  * references. */

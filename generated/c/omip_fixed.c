@@ -48,36 +48,58 @@ static int32_t omip_q_clamp(int32_t x, int32_t lo, int32_t hi)
  * within (a b 2^-32 - 2, a b 2^-32 + 2] (0.76 above on average for random operands, against
  * 1.25 below without it). The same integer on every target: AVR assembly (the ATmega's MUL)
  * on __AVR__, the same byte sums in C elsewhere. */
+#define OMIP_Q_MUL_FAST 1 /* omip_q_mul_fast is here */
 #if defined(__AVR__) && !defined(OMIP_Q_PORTABLE)
 /* the ATmega's MUL, column by column in call-clobbered registers */
 __attribute__((noinline)) static int32_t omip_q_mul(int32_t a, int32_t b)
 {
-    uint8_t zero;
     __asm__(
-        "clr %1\n\t"
+        "clr r27\n\t" "ldi r30, 0x02\n\t"
         "clr r31\n\t"
-        "mul %A0, %D2\n\t" "mov r26, r0\n\t" "mov r30, r1\n\t"
-        "mul %B0, %C2\n\t" "add r26, r0\n\t" "adc r30, r1\n\t" "adc r31, %1\n\t"
-        "mul %C0, %B2\n\t" "add r26, r0\n\t" "adc r30, r1\n\t" "adc r31, %1\n\t"
-        "mul %D0, %A2\n\t" "add r26, r0\n\t" "adc r30, r1\n\t" "adc r31, %1\n\t"
+        "mul %A0, %D1\n\t" "mov r26, r0\n\t" "add r30, r1\n\t" "adc r31, r27\n\t"
+        "mul %B0, %C1\n\t" "add r26, r0\n\t" "adc r30, r1\n\t" "adc r31, r27\n\t"
+        "mul %C0, %B1\n\t" "add r26, r0\n\t" "adc r30, r1\n\t" "adc r31, r27\n\t"
+        "mul %D0, %A1\n\t" "add r26, r0\n\t" "adc r30, r1\n\t" "adc r31, r27\n\t"
         "clr r26\n\t"
-        "mul %B0, %D2\n\t" "add r30, r0\n\t" "adc r31, r1\n\t" "adc r26, %1\n\t"
-        "mul %C0, %C2\n\t" "add r30, r0\n\t" "adc r31, r1\n\t" "adc r26, %1\n\t"
-        "mul %D0, %B2\n\t" "add r30, r0\n\t" "adc r31, r1\n\t" "adc r26, %1\n\t"
-        "clr r27\n\t"
-        "mul %C0, %D2\n\t" "add r31, r0\n\t" "adc r26, r1\n\t" "adc r27, %1\n\t"
-        "mul %D0, %C2\n\t" "add r31, r0\n\t" "adc r26, r1\n\t" "adc r27, %1\n\t"
-        "mul %D0, %D2\n\t" "add r26, r0\n\t" "adc r27, r1\n\t"
-        "subi r30, 0xFE\n\t" "sbci r31, 0xFF\n\t" "sbci r26, 0xFF\n\t" "sbci r27, 0xFF\n\t"
+        "mul %B0, %D1\n\t" "add r30, r0\n\t" "adc r31, r1\n\t" "adc r26, r27\n\t"
+        "mul %C0, %C1\n\t" "add r30, r0\n\t" "adc r31, r1\n\t" "adc r26, r27\n\t"
+        "mul %D0, %B1\n\t" "add r30, r0\n\t" "adc r31, r1\n\t" "adc r26, r27\n\t"
+        "mul %C0, %D1\n\t" "add r31, r0\n\t" "adc r26, r1\n\t" "adc r27, r27\n\t"
+        "mul %D0, %C1\n\t" "add r31, r0\n\t" "adc r26, r1\n\t" "clr r1\n\t" "adc r27, r1\n\t"
+        "mul %D0, %D1\n\t" "add r26, r0\n\t" "adc r27, r1\n\t"
         "clr r1\n\t"
         "sbrs %D0, 7\n\t" "rjmp 1f\n\t"
-        "sub r30, %A2\n\t" "sbc r31, %B2\n\t" "sbc r26, %C2\n\t" "sbc r27, %D2\n\t"
+        "sub r30, %A1\n\t" "sbc r31, %B1\n\t" "sbc r26, %C1\n\t" "sbc r27, %D1\n\t"
         "1:\n\t"
-        "sbrs %D2, 7\n\t" "rjmp 2f\n\t"
+        "sbrs %D1, 7\n\t" "rjmp 2f\n\t"
         "sub r30, %A0\n\t" "sbc r31, %B0\n\t" "sbc r26, %C0\n\t" "sbc r27, %D0\n\t"
         "2:\n\t"
         "movw %A0, r30\n\t" "movw %C0, r26\n\t"
-        : "+r"(a), "=&r"(zero) : "r"(b) : "r0", "r26", "r27", "r30", "r31");
+        : "+r"(a) : "r"(b) : "r0", "r26", "r27", "r30", "r31");
+    return a;
+}
+
+/* the six byte products with i + j >= 4, plus 510 */
+__attribute__((noinline)) static int32_t omip_q_mul_fast(int32_t a, int32_t b)
+{
+    __asm__(
+        "clr r27\n\t" "ldi r30, 0xFE\n\t" "ldi r31, 0x01\n\t"
+        "clr r26\n\t"
+        "mul %B0, %D1\n\t" "add r30, r0\n\t" "adc r31, r1\n\t" "adc r26, r27\n\t"
+        "mul %C0, %C1\n\t" "add r30, r0\n\t" "adc r31, r1\n\t" "adc r26, r27\n\t"
+        "mul %D0, %B1\n\t" "add r30, r0\n\t" "adc r31, r1\n\t" "adc r26, r27\n\t"
+        "mul %C0, %D1\n\t" "add r31, r0\n\t" "adc r26, r1\n\t" "adc r27, r27\n\t"
+        "mul %D0, %C1\n\t" "add r31, r0\n\t" "adc r26, r1\n\t" "clr r1\n\t" "adc r27, r1\n\t"
+        "mul %D0, %D1\n\t" "add r26, r0\n\t" "adc r27, r1\n\t"
+        "clr r1\n\t"
+        "sbrs %D0, 7\n\t" "rjmp 1f\n\t"
+        "sub r30, %A1\n\t" "sbc r31, %B1\n\t" "sbc r26, %C1\n\t" "sbc r27, %D1\n\t"
+        "1:\n\t"
+        "sbrs %D1, 7\n\t" "rjmp 2f\n\t"
+        "sub r30, %A0\n\t" "sbc r31, %B0\n\t" "sbc r26, %C0\n\t" "sbc r27, %D0\n\t"
+        "2:\n\t"
+        "movw %A0, r30\n\t" "movw %C0, r26\n\t"
+        : "+r"(a) : "r"(b) : "r0", "r26", "r27", "r30", "r31");
     return a;
 }
 
@@ -85,55 +107,55 @@ __attribute__((noinline)) static int32_t omip_q_mul(int32_t a, int32_t b)
  * exactly floor((a b + 2^31) / 2^32) */
 __attribute__((noinline)) static int32_t omip_q_mul_round(int32_t a, int32_t b)
 {
-    uint8_t zero;
     __asm__(
-        "clr %1\n\t"
-        "clr r31\n\t"
-        "mul %A0, %A2\n\t" "mov r30, r1\n\t"
-        "ldi r26, 0x80\n\t"
-        "mul %A0, %B2\n\t" "add r30, r0\n\t" "adc r31, r1\n\t" "adc r26, %1\n\t"
-        "mul %B0, %A2\n\t" "add r30, r0\n\t" "adc r31, r1\n\t" "adc r26, %1\n\t"
-        "clr r30\n\t"
-        "mul %A0, %C2\n\t" "add r31, r0\n\t" "adc r26, r1\n\t" "adc r30, %1\n\t"
-        "mul %B0, %B2\n\t" "add r31, r0\n\t" "adc r26, r1\n\t" "adc r30, %1\n\t"
-        "mul %C0, %A2\n\t" "add r31, r0\n\t" "adc r26, r1\n\t" "adc r30, %1\n\t"
-        "clr r31\n\t"
-        "mul %A0, %D2\n\t" "add r26, r0\n\t" "adc r30, r1\n\t" "adc r31, %1\n\t"
-        "mul %B0, %C2\n\t" "add r26, r0\n\t" "adc r30, r1\n\t" "adc r31, %1\n\t"
-        "mul %C0, %B2\n\t" "add r26, r0\n\t" "adc r30, r1\n\t" "adc r31, %1\n\t"
-        "mul %D0, %A2\n\t" "add r26, r0\n\t" "adc r30, r1\n\t" "adc r31, %1\n\t"
-        "clr r26\n\t"
-        "mul %B0, %D2\n\t" "add r30, r0\n\t" "adc r31, r1\n\t" "adc r26, %1\n\t"
-        "mul %C0, %C2\n\t" "add r30, r0\n\t" "adc r31, r1\n\t" "adc r26, %1\n\t"
-        "mul %D0, %B2\n\t" "add r30, r0\n\t" "adc r31, r1\n\t" "adc r26, %1\n\t"
         "clr r27\n\t"
-        "mul %C0, %D2\n\t" "add r31, r0\n\t" "adc r26, r1\n\t" "adc r27, %1\n\t"
-        "mul %D0, %C2\n\t" "add r31, r0\n\t" "adc r26, r1\n\t" "adc r27, %1\n\t"
-        "mul %D0, %D2\n\t" "add r26, r0\n\t" "adc r27, r1\n\t"
+        "clr r31\n\t"
+        "mul %A0, %A1\n\t" "mov r30, r1\n\t"
+        "ldi r26, 0x80\n\t"
+        "mul %A0, %B1\n\t" "add r30, r0\n\t" "adc r31, r1\n\t" "adc r26, r27\n\t"
+        "mul %B0, %A1\n\t" "add r30, r0\n\t" "adc r31, r1\n\t" "adc r26, r27\n\t"
+        "clr r30\n\t"
+        "mul %A0, %C1\n\t" "add r31, r0\n\t" "adc r26, r1\n\t" "adc r30, r27\n\t"
+        "mul %B0, %B1\n\t" "add r31, r0\n\t" "adc r26, r1\n\t" "adc r30, r27\n\t"
+        "mul %C0, %A1\n\t" "add r31, r0\n\t" "adc r26, r1\n\t" "adc r30, r27\n\t"
+        "clr r31\n\t"
+        "mul %A0, %D1\n\t" "add r26, r0\n\t" "adc r30, r1\n\t" "adc r31, r27\n\t"
+        "mul %B0, %C1\n\t" "add r26, r0\n\t" "adc r30, r1\n\t" "adc r31, r27\n\t"
+        "mul %C0, %B1\n\t" "add r26, r0\n\t" "adc r30, r1\n\t" "adc r31, r27\n\t"
+        "mul %D0, %A1\n\t" "add r26, r0\n\t" "adc r30, r1\n\t" "adc r31, r27\n\t"
+        "clr r26\n\t"
+        "mul %B0, %D1\n\t" "add r30, r0\n\t" "adc r31, r1\n\t" "adc r26, r27\n\t"
+        "mul %C0, %C1\n\t" "add r30, r0\n\t" "adc r31, r1\n\t" "adc r26, r27\n\t"
+        "mul %D0, %B1\n\t" "add r30, r0\n\t" "adc r31, r1\n\t" "adc r26, r27\n\t"
+        "mul %C0, %D1\n\t" "add r31, r0\n\t" "adc r26, r1\n\t" "adc r27, r27\n\t"
+        "mul %D0, %C1\n\t" "add r31, r0\n\t" "adc r26, r1\n\t" "clr r1\n\t" "adc r27, r1\n\t"
+        "mul %D0, %D1\n\t" "add r26, r0\n\t" "adc r27, r1\n\t"
         "clr r1\n\t"
         "sbrs %D0, 7\n\t" "rjmp 1f\n\t"
-        "sub r30, %A2\n\t" "sbc r31, %B2\n\t" "sbc r26, %C2\n\t" "sbc r27, %D2\n\t"
+        "sub r30, %A1\n\t" "sbc r31, %B1\n\t" "sbc r26, %C1\n\t" "sbc r27, %D1\n\t"
         "1:\n\t"
-        "sbrs %D2, 7\n\t" "rjmp 2f\n\t"
+        "sbrs %D1, 7\n\t" "rjmp 2f\n\t"
         "sub r30, %A0\n\t" "sbc r31, %B0\n\t" "sbc r26, %C0\n\t" "sbc r27, %D0\n\t"
         "2:\n\t"
         "movw %A0, r30\n\t" "movw %C0, r26\n\t"
-        : "+r"(a), "=&r"(zero) : "r"(b) : "r0", "r26", "r27", "r30", "r31");
+        : "+r"(a) : "r"(b) : "r0", "r26", "r27", "r30", "r31");
     return a;
 }
 #else
-static int32_t omip_q_mul(int32_t a, int32_t b)
+/* the byte products a_i b_j with i + j >= first, the upper word, plus centre, the sign
+ * corrections */
+static int32_t omip_q_upper(int32_t a, int32_t b, int first, uint32_t centre)
 {
     const uint32_t ua = (uint32_t)a, ub = (uint32_t)b;
     uint64_t s = 0;
     uint32_t hi;
     int i, j;
     for (i = 0; i < 4; ++i) {
-        for (j = 3 - i; j < 4; ++j) {
+        for (j = first - i < 0 ? 0 : first - i; j < 4; ++j) {
             s += (uint64_t)((ua >> (8 * i)) & 0xFFu) * ((ub >> (8 * j)) & 0xFFu) << (8 * (i + j));
         }
     }
-    hi = (uint32_t)(s >> 32) + 2u;
+    hi = (uint32_t)(s >> 32) + centre;
     if (a < 0) {
         hi -= ub;
     }
@@ -141,6 +163,17 @@ static int32_t omip_q_mul(int32_t a, int32_t b)
         hi -= ua;
     }
     return (int32_t)hi;
+}
+
+static int32_t omip_q_mul(int32_t a, int32_t b)
+{
+    return omip_q_upper(a, b, 3, 2u);
+}
+
+/* the six byte products with i + j >= 4, plus 510 */
+static int32_t omip_q_mul_fast(int32_t a, int32_t b)
+{
+    return omip_q_upper(a, b, 4, 510u);
 }
 
 /* the product's upper word rounded to nearest (half a unit), exact: for what l^ integrates */
@@ -161,14 +194,14 @@ static void plane_law(int32_t angle, int32_t rate, int32_t lhat, const int32_t r
     const int32_t v1 = omip_q_shl((n0 > 0 ? angle - INT32_C(1686629713) : (n0 < 0 ? angle + INT32_C(1686629713) : angle)), 1);
     const int32_t v2 = omip_q_mul(v1, v1);
     const int32_t v3 = omip_q_shl(v2, 1);
-    const int32_t v4 = omip_q_mul(INT32_C(-1714666104), v3);
-    const int32_t v5 = (v4 >> 5) + INT32_C(1145135585);
+    const int32_t v4 = omip_q_mul_fast(INT32_C(-1714666104), v3);
+    const int32_t v5 = omip_q_asr(v4, 5) + INT32_C(1145135585);
     const int32_t v6 = omip_q_mul(v5, v3);
     const int32_t v7 = omip_q_asr(v6, 3) + INT32_C(-1431654350);
     const int32_t v8 = omip_q_mul(v7, v3);
     const int32_t v9 = omip_q_asr(v8, 2) + INT32_C(1073741824);
     const int32_t v10 = omip_q_mul(v9, v1);
-    const int32_t v11 = omip_q_mul(INT32_C(-1494962455), v3);
+    const int32_t v11 = omip_q_mul_fast(INT32_C(-1494962455), v3);
     const int32_t v12 = omip_q_asr(v11, 4) + INT32_C(1431295531);
     const int32_t v13 = omip_q_mul(v12, v3);
     const int32_t v14 = omip_q_asr(v13, 2) + INT32_C(-2147479026);
@@ -183,27 +216,31 @@ static void plane_law(int32_t angle, int32_t rate, int32_t lhat, const int32_t r
     default: s18 = -v17; c18 = v10; break;
     }
     const int32_t v19 = omip_q_mul(s18, s18);
-    const int32_t v20 = omip_q_shl(v19, 5);
-    const int32_t v21 = omip_q_mul(INT32_C(1717986918), v20);
-    const int32_t v22 = INT32_C(1073741824) + omip_q_asr(v21, 2);
+    const int32_t v20 = omip_q_asl(v19, 5);
+    const int32_t v21 = omip_q_mul(INT32_C(429496730), v20);
+    const int32_t v22 = INT32_C(1073741824) + v21;
     const int32_t v23 = omip_q_mul(v22, c18);
     int32_t y24c0, y24c1;
-    if (v23 <= INT32_C(65246302)) {
-        y24c0 = INT32_C(1279095653); y24c1 = INT32_C(-1507513303);
-    } else if (v23 <= INT32_C(87531519)) {
-        y24c0 = INT32_C(953442403); y24c1 = INT32_C(-837614203);
-    } else if (v23 <= INT32_C(117428368)) {
-        y24c0 = INT32_C(710699324); y24c1 = INT32_C(-465400571);
+    if (v23 <= INT32_C(87531518)) {
+        if (v23 <= INT32_C(65246302)) {
+            y24c0 = INT32_C(319773914); y24c1 = INT32_C(-1507513311);
+        } else {
+            y24c0 = INT32_C(238360601); y24c1 = INT32_C(-837614205);
+        }
     } else {
-        y24c0 = INT32_C(529757778); y24c1 = INT32_C(-258588848);
+        if (v23 <= INT32_C(117428368)) {
+            y24c0 = INT32_C(177674831); y24c1 = INT32_C(-465400572);
+        } else {
+            y24c0 = INT32_C(132439445); y24c1 = INT32_C(-258588848);
+        }
     }
     const int32_t v25 = omip_q_asl(v23, 3);
-    const int32_t v26 = omip_q_mul(y24c1, v25);
-    const int32_t v27 = omip_q_asr(y24c0, 2) + v26;
+    const int32_t v26 = omip_q_mul_fast(y24c1, v25);
+    const int32_t v27 = y24c0 + v26;
     const int32_t v28 = omip_q_asl(v27, 3);
-    const int32_t v29 = omip_q_asl(omip_q_mul(v25, v28), 3);
+    const int32_t v29 = omip_q_asl(omip_q_mul_fast(v25, v28), 3);
     const int32_t v30 = (int32_t)(UINT32_C(2147483648) - (uint32_t)v29);
-    const int32_t v31 = omip_q_asl(omip_q_mul(v28, v30), 2);
+    const int32_t v31 = omip_q_asl(omip_q_mul_fast(v28, v30), 2);
     const int32_t v32 = omip_q_asl(omip_q_mul(v25, v31), 3);
     const int32_t v33 = (int32_t)(UINT32_C(2147483648) - (uint32_t)v32);
     const int32_t v34 = omip_q_asl(omip_q_mul(v31, v33), 2);
@@ -217,21 +254,21 @@ static void plane_law(int32_t angle, int32_t rate, int32_t lhat, const int32_t r
     const int32_t v42 = omip_q_asl(v41, 2);
     const int32_t v43 = omip_q_mul(v42, s18);
     const int32_t v44 = omip_q_asl(v43, 3);
-    const int32_t v45 = omip_q_mul(INT32_C(-1717986918), v44);
+    const int32_t v45 = omip_q_mul(INT32_C(-858993459), v44);
     const int32_t v46 = (angle >> 1) - (r[0] >> 1);
     const int32_t v47 = (rate >> 1) - (r[1] >> 1);
     const int32_t v48 = omip_q_asr(v46, 2) + omip_q_asl(omip_q_asr(v46, 2), 2);
     const int32_t v49 = (v47 >> 1) + omip_q_asr(v48, 2);
     const int32_t v50 = omip_q_shl(omip_q_asr(v49, 3), 1) + omip_q_asl(omip_q_asr(v49, 3), 3);
     const int32_t v51 = v50 - omip_q_asr(r[2], 2);
-    const int32_t v52 = v51 + (v45 >> 1);
+    const int32_t v52 = v51 + v45;
     const int32_t v53 = omip_q_asl(omip_q_asr(v46, 4), 3) + omip_q_asl(omip_q_asr(v46, 4), 4);
     const int32_t v54 = (v52 >> 1) - omip_q_asr(v53, 4);
     const int32_t v55 = omip_q_mul(v54, lhat);
     const int32_t v56 = omip_q_asl(v55, 4);
     const int32_t v57 = omip_q_mul(v56, v22);
-    const int32_t v58 = omip_q_mul(INT32_C(1580011094), s18);
-    const int32_t v59 = v57 + omip_q_asr(v58, 6);
+    const int32_t v58 = omip_q_mul(INT32_C(24687673), s18);
+    const int32_t v59 = v57 + v58;
     const int32_t v60 = omip_q_asl(v59, 2);
     const int32_t v61 = omip_q_mul(v34, v60);
     const int32_t v62 = omip_q_asl(v61, 2);
@@ -291,14 +328,14 @@ int omip_q_period(const omip_q_state *s, const omip_q_reference *ref,
     const int32_t v67 = omip_q_asl((s->psi - n66 * INT32_C(26353589)), 7) - n66 * INT32_C(34);
     const int32_t v68 = omip_q_mul(v67, v67);
     const int32_t v69 = omip_q_shl(v68, 1);
-    const int32_t v70 = omip_q_mul(INT32_C(-1714666074), v69);
-    const int32_t v71 = (v70 >> 5) + INT32_C(1145135584);
+    const int32_t v70 = omip_q_mul_fast(INT32_C(-1714666074), v69);
+    const int32_t v71 = omip_q_asr(v70, 5) + INT32_C(1145135584);
     const int32_t v72 = omip_q_mul(v71, v69);
     const int32_t v73 = omip_q_asr(v72, 3) + INT32_C(-1431654350);
     const int32_t v74 = omip_q_mul(v73, v69);
     const int32_t v75 = omip_q_asr(v74, 2) + INT32_C(1073741824);
     const int32_t v76 = omip_q_mul(v75, v67);
-    const int32_t v77 = omip_q_mul(INT32_C(-1494962424), v69);
+    const int32_t v77 = omip_q_mul_fast(INT32_C(-1494962424), v69);
     const int32_t v78 = omip_q_asr(v77, 4) + INT32_C(1431295531);
     const int32_t v79 = omip_q_mul(v78, v69);
     const int32_t v80 = omip_q_asr(v79, 2) + INT32_C(-2147479026);
@@ -313,8 +350,8 @@ int omip_q_period(const omip_q_state *s, const omip_q_reference *ref,
     default: s84 = -v83; c84 = v76; break;
     }
     const int32_t v85 = (ref->psi_r >> 1) - (s->psi >> 1);
-    const int32_t v86 = omip_q_mul(INT32_C(1717986918), s->psidot);
-    const int32_t v87 = v85 - omip_q_asr(v86, 4);
+    const int32_t v86 = omip_q_mul(INT32_C(107374182), s->psidot);
+    const int32_t v87 = v85 - v86;
     const int32_t v88 = omip_q_mul(Fx, c84);
     const int32_t v89 = omip_q_mul(Fy, s84);
     const int32_t v90 = v88 + v89;
@@ -337,39 +374,65 @@ int omip_q_period(const omip_q_state *s, const omip_q_reference *ref,
     int32_t o0, o1, o2, o3, o4, o5;
     if (w103 > INT32_C(13107200)) {
     int32_t y104c0, y104c1;
-    if (w103 <= INT32_C(17563517)) {
-        y104c0 = INT32_C(1187271618); y104c1 = INT32_C(-1298941286);
-    } else if (w103 <= INT32_C(23536648)) {
-        y104c0 = INT32_C(885965828); y104c1 = INT32_C(-723308037);
-    } else if (w103 <= INT32_C(31541164)) {
-        y104c0 = INT32_C(661125420); y104c1 = INT32_C(-402769950);
-    } else if (w103 <= INT32_C(42267916)) {
-        y104c0 = INT32_C(493345012); y104c1 = INT32_C(-224280147);
-    } else if (w103 <= INT32_C(56642701)) {
-        y104c0 = INT32_C(368143915); y104c1 = INT32_C(-124889119);
-    } else if (w103 <= INT32_C(75906169)) {
-        y104c0 = INT32_C(274716352); y104c1 = INT32_C(-69543793);
-    } else if (w103 <= INT32_C(101720898)) {
-        y104c0 = INT32_C(204998837); y104c1 = INT32_C(-38725064);
-    } else if (w103 <= INT32_C(136314891)) {
-        y104c0 = INT32_C(152974232); y104c1 = INT32_C(-21563831);
-    } else if (w103 <= INT32_C(182673865)) {
-        y104c0 = INT32_C(114152431); y104c1 = INT32_C(-12007696);
-    } else if (w103 <= INT32_C(244798940)) {
-        y104c0 = INT32_C(85182827); y104c1 = INT32_C(-6686417);
-    } else if (w103 <= INT32_C(328051968)) {
-        y104c0 = INT32_C(63565130); y104c1 = INT32_C(-3723293);
-    } else if (w103 <= INT32_C(439618300)) {
-        y104c0 = INT32_C(47433571); y104c1 = INT32_C(-2073294);
-    } else if (w103 <= INT32_C(589126933)) {
-        y104c0 = INT32_C(35395879); y104c1 = INT32_C(-1154502);
-    } else if (w103 <= INT32_C(789481564)) {
-        y104c0 = INT32_C(26413113); y104c1 = INT32_C(-642878);
+    if (w103 <= INT32_C(136314794)) {
+        if (w103 <= INT32_C(42267868)) {
+            if (w103 <= INT32_C(23536616)) {
+                if (w103 <= INT32_C(17563492)) {
+                    y104c0 = INT32_C(9275573); y104c1 = INT32_C(-1298945160);
+                } else {
+                    y104c0 = INT32_C(6921618); y104c1 = INT32_C(-723310044);
+                }
+            } else {
+                if (w103 <= INT32_C(31541125)) {
+                    y104c0 = INT32_C(5165049); y104c1 = INT32_C(-402770984);
+                } else {
+                    y104c0 = INT32_C(3854262); y104c1 = INT32_C(-224280676);
+                }
+            }
+        } else {
+            if (w103 <= INT32_C(75906098)) {
+                if (w103 <= INT32_C(56642643)) {
+                    y104c0 = INT32_C(2876127); y104c1 = INT32_C(-124889388);
+                } else {
+                    y104c0 = INT32_C(2146224); y104c1 = INT32_C(-69543928);
+                }
+            } else {
+                if (w103 <= INT32_C(101720815)) {
+                    y104c0 = INT32_C(1601555); y104c1 = INT32_C(-38725131);
+                } else {
+                    y104c0 = INT32_C(1195112); y104c1 = INT32_C(-21563864);
+                }
+            }
+        }
     } else {
-        y104c0 = INT32_C(19709993); y104c1 = INT32_C(-357983);
+        if (w103 <= INT32_C(439618167)) {
+            if (w103 <= INT32_C(244798815)) {
+                if (w103 <= INT32_C(182673753)) {
+                    y104c0 = INT32_C(891816); y104c1 = INT32_C(-12007712);
+                } else {
+                    y104c0 = INT32_C(665491); y104c1 = INT32_C(-6686424);
+                }
+            } else {
+                if (w103 <= INT32_C(328051835)) {
+                    y104c0 = INT32_C(496603); y104c1 = INT32_C(-3723296);
+                } else {
+                    y104c0 = INT32_C(370575); y104c1 = INT32_C(-2073296);
+                }
+            }
+        } else {
+            if (w103 <= INT32_C(789481489)) {
+                if (w103 <= INT32_C(589126816)) {
+                    y104c0 = INT32_C(276530); y104c1 = INT32_C(-1154503);
+                } else {
+                    y104c0 = INT32_C(206352); y104c1 = INT32_C(-642878);
+                }
+            } else {
+                y104c0 = INT32_C(153984); y104c1 = INT32_C(-357983);
+            }
+        }
     }
     const int32_t v105 = omip_q_mul(y104c1, w103);
-    const int32_t v106 = omip_q_asr(y104c0, 7) + v105;
+    const int32_t v106 = y104c0 + v105;
     const int32_t v107 = omip_q_shl(v106, 8);
     const int32_t v108 = omip_q_shl(omip_q_mul(w103, v107), 8);
     const int32_t v109 = (int32_t)(UINT32_C(2147483648) - (uint32_t)v108);
@@ -419,14 +482,14 @@ int omip_q_period(const omip_q_state *s, const omip_q_reference *ref,
     const int32_t v138 = (int32_t)((uint32_t)v137 << 15);
     const int32_t v139 = ly + v138;
     const int32_t v140 = omip_q_clamp(v139, INT32_C(6710887), INT32_C(268435456));
-    const int32_t v141 = omip_q_mul(INT32_C(1813430636), s->psidot);
+    const int32_t v141 = omip_q_mul(INT32_C(28334854), s->psidot);
     const int32_t v142 = omip_q_mul(INT32_C(1412818189), o3);
     const int32_t v143 = omip_q_mul(c84, velocity[0]);
     const int32_t v144 = omip_q_mul(s84, velocity[1]);
     const int32_t v145 = v143 + v144;
     const int32_t v146 = omip_q_asl(v145, 2);
     const int32_t v147 = omip_q_mul(INT32_C(-1133394148), v146);
-    const int32_t v148 = omip_q_asr(v141, 6) + v142;
+    const int32_t v148 = v141 + v142;
     const int32_t v149 = v148 + omip_q_asr(v147, 4);
     const int32_t v150 = omip_q_mul(INT32_C(1412818189), o4);
     const int32_t v151 = -v147;
@@ -435,14 +498,14 @@ int omip_q_period(const omip_q_state *s, const omip_q_reference *ref,
     const int32_t v154 = v152 - v153;
     const int32_t v155 = omip_q_asl(v154, 2);
     const int32_t v156 = omip_q_mul(INT32_C(1963096249), v155);
-    const int32_t v157 = omip_q_asr(v141, 6) + v150;
-    const int32_t v158 = v157 + (v151 >> 5);
-    const int32_t v159 = v158 + (v156 >> 5);
+    const int32_t v157 = v141 + v150;
+    const int32_t v158 = v157 + omip_q_asr(v151, 5);
+    const int32_t v159 = v158 + omip_q_asr(v156, 5);
     const int32_t v160 = omip_q_mul(INT32_C(1412818189), o5);
     const int32_t v161 = -v156;
-    const int32_t v162 = omip_q_asr(v141, 6) + v160;
-    const int32_t v163 = v162 + (v151 >> 5);
-    const int32_t v164 = v163 + (v161 >> 5);
+    const int32_t v162 = v141 + v160;
+    const int32_t v163 = v162 + omip_q_asr(v151, 5);
+    const int32_t v164 = v163 + omip_q_asr(v161, 5);
     if (v149 > INT32_C(2097152) || v149 < -INT32_C(2097152)) { duty[0] = v149 > 0 ? INT32_C(2097152) : -INT32_C(2097152); status |= OMIP_FAULT_SATURATED; } else { duty[0] = v149; }
     if (v159 > INT32_C(2097152) || v159 < -INT32_C(2097152)) { duty[1] = v159 > 0 ? INT32_C(2097152) : -INT32_C(2097152); status |= OMIP_FAULT_SATURATED; } else { duty[1] = v159; }
     if (v164 > INT32_C(2097152) || v164 < -INT32_C(2097152)) { duty[2] = v164 > 0 ? INT32_C(2097152) : -INT32_C(2097152); status |= OMIP_FAULT_SATURATED; } else { duty[2] = v164; }

@@ -25,17 +25,17 @@
  *
  * Outputs (Q, meaning, and the bound on their distance from the exact law at the same
  * inputs, derived by derive/codegen/fixed_point.py for every input in range):
- *   F_x          Q16  world-frame force, x, within 0.0147 N
- *   F_y          Q16  world-frame force, y, within 0.0147 N
- *   N_z          Q21  heading moment, within 0.00222 N m
- *   F_w[0]       Q17  wheel 1's force, within 0.00506 N
- *   F_w[1]       Q17  wheel 2's force, within 0.00554 N
- *   F_w[2]       Q17  wheel 3's force, within 0.00554 N
- *   lhat_x       Q27  the new l^, x-plane, within 0.000335 m
- *   lhat_y       Q27  the new l^, y-plane, within 0.000335 m
- *   duty[0]      Q21  motor 1's duty cycle, within 0.000106
- *   duty[1]      Q21  motor 2's duty cycle, within 0.000117
- *   duty[2]      Q21  motor 3's duty cycle, within 0.000117
+ *   F_x          Q16  world-frame force, x, within 0.015 N
+ *   F_y          Q16  world-frame force, y, within 0.015 N
+ *   N_z          Q21  heading moment, within 0.00227 N m
+ *   F_w[0]       Q17  wheel 1's force, within 0.00516 N
+ *   F_w[1]       Q17  wheel 2's force, within 0.00566 N
+ *   F_w[2]       Q17  wheel 3's force, within 0.00566 N
+ *   lhat_x       Q27  the new l^, x-plane, within 0.000337 m
+ *   lhat_y       Q27  the new l^, y-plane, within 0.000337 m
+ *   duty[0]      Q21  motor 1's duty cycle, within 0.000109
+ *   duty[1]      Q21  motor 2's duty cycle, within 0.00012
+ *   duty[2]      Q21  motor 3's duty cycle, within 0.00012
  *
  * Use: fill the state from the sensors (omip_q_from(x, OMIP_Q_FRAC_...) on a host), call
  * omip_q_period every period, and feed cmd.lhat_x and cmd.lhat_y back into the state.

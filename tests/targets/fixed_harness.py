@@ -6,7 +6,7 @@ on each, and the product routines on a list of pairs. It includes ``omip_fixed.c
 that it can call the file's static products). One line per call::
 
     P <status> <cycles> <stack> F_x F_y N_z F_w... lhat_x lhat_y duty...   omip_q_period
-    M <a> <b> omip_q_mul(a, b) omip_q_mul_round(a, b)                      the products
+    M <a> <b> omip_q_mul(a, b) omip_q_mul_round(a, b) [omip_q_mul_fast(a, b)]   the products
     E
 
 all in hex (the outputs as 32-bit two's complement). The integers are the same on every
@@ -180,6 +180,9 @@ int main(void)
         hex32((uint32_t)ab[0]); hex32((uint32_t)ab[1]);
         hex32((uint32_t)omip_q_mul(ab[0], ab[1]));
         hex32((uint32_t)omip_q_mul_round(ab[0], ab[1]));
+#ifdef OMIP_Q_MUL_FAST
+        hex32((uint32_t)omip_q_mul_fast(ab[0], ab[1]));
+#endif
         put('\\n');
     }}
 #endif

@@ -19,6 +19,7 @@ from derive.codegen.c_library import STRICT_CFLAGS, defaults
 from derive.model.robot import load, paper
 from derive.symbolic.exact_zero import is_zero
 from tests.derive.codegen.c_api import Params, Reference, State
+from tests.targets import fixed_harness
 
 N_WHEELS = 3  # the paper's robot
 OK, ENVELOPE, SATURATED, NULL, PROJECTED = 0, 2, 4, 16, 32
@@ -262,27 +263,57 @@ def test_the_one_reciprocal_gives_the_law_back():
     assert all(not any(p.exp.is_negative for p in e.atoms(sp.Pow)) for e in out)
 
 
-def _mul_reference(a: int, b: int) -> int:
+def _mul_reference(a: int, b: int, first: int = 3, centre: int = 2) -> int:
+    """The documented formula: the byte products with ``i + j >= first``, the upper word,
+    plus ``centre``, the sign corrections (``first = 4, centre = 510``: the fast one)."""
     ua, ub = a & 0xFFFFFFFF, b & 0xFFFFFFFF
     s = sum(((ua >> 8 * i) & 255) * ((ub >> 8 * j) & 255) << 8 * (i + j)
-            for i in range(4) for j in range(4) if i + j >= 3)
-    hi = (s >> 32) + 2 - (ub if a < 0 else 0) - (ua if b < 0 else 0)
+            for i in range(4) for j in range(4) if i + j >= first)
+    hi = (s >> 32) + centre - (ub if a < 0 else 0) - (ua if b < 0 else 0)
     return ((hi + 2**31) & 0xFFFFFFFF) - 2**31
 
 
-def test_the_product_is_within_its_stated_units():
-    """MUL_DOC's formula (what the C and the AVR assembly compute) is within
-    (a b 2^-32 - MUL_ULPS, a b 2^-32 + MUL_ULPS], edge values included."""
+def _round_reference(a: int, b: int) -> int:
+    return (a * b + 2**31) >> 32
+
+
+def _pairs(n: int) -> list[tuple[int, int]]:
     rng = np.random.default_rng(5)
     edges = [2**31 - 1, -(2**31) + 1, 0, 1, -1, 2**16, -(2**16)]
-    pairs = [(int(a), int(b)) for a, b in rng.integers(-(2**31) + 1, 2**31, size=(20000, 2))]
-    pairs += [(a, b) for a in edges for b in edges]
+    pairs = [(int(a), int(b)) for a, b in rng.integers(-(2**31) + 1, 2**31, size=(n, 2))]
+    return pairs + [(a, b) for a in edges for b in edges]
+
+
+@pytest.mark.parametrize(("first", "centre", "units", "mean"),
+                         [(3, 2, FP.MUL_ULPS, (-0.8, -0.7)),
+                          (4, 510, FP.MUL_FAST_ULPS, (-257.0, -255.0))])
+def test_the_product_is_within_its_stated_units(first, centre, units, mean):
+    """MUL_DOC's formula (what the C and the AVR assembly compute) is within
+    (a b 2^-32 - MUL_ULPS, a b 2^-32 + MUL_ULPS], edge values included; the fast one within
+    MUL_FAST_ULPS, centred on the worst case (so 256 above on average for random operands)."""
     seen = []
-    for a, b in pairs:
-        d = a * b / 2**32 - _mul_reference(a, b)
-        assert -FP.MUL_ULPS <= d < FP.MUL_ULPS, (a, b, d)
+    for a, b in _pairs(20000):
+        d = a * b / 2**32 - _mul_reference(a, b, first, centre)
+        assert -units <= d < units, (a, b, d)
         seen.append(d)
-    assert -0.8 < np.mean(seen) < -0.7  # 0.76 above on average, as MUL_DOC says
+    assert mean[0] < np.mean(seen) < mean[1]  # 0.76 above on average (MUL_DOC), 256
+    if first == 4:
+        assert max(np.abs(seen)) > units / 2  # the fast one's rounding is real, not a unit
+
+
+def test_the_host_c_products_are_the_documented_formulas(root, tmp_path):
+    """The generated C's products (the portable code, run on this host) are the formulas
+    above, bit for bit, on edge and random operands: the Python model the bounds use."""
+    cdir = root / "generated" / "c"
+    pairs = _pairs(200)
+    lines = fixed_harness.parse(fixed_harness.host(cdir, tmp_path, fixed_harness.rows(cdir, 0),
+                                                   pairs))
+    assert len(lines.products) == len(pairs)
+    for a, b, *got in lines.products:
+        sa, sb = (x - 2**32 if x >= 2**31 else x for x in (a, b))
+        want = [_mul_reference(sa, sb), _round_reference(sa, sb),
+                _mul_reference(sa, sb, 4, 510)]
+        assert [w & 0xFFFFFFFF for w in want] == got, (sa, sb)
 
 
 def test_the_design_refuses_a_divisor_that_reaches_zero():
