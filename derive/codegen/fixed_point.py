@@ -3,7 +3,7 @@
 On the ATmega328P a single-precision multiplication costs about 135 cycles, an addition 105
 and a division 480 (avr-libc's soft float); a whole control period (``omip_period``) about
 27,000. Integers cost a fraction of that: a 32-bit addition is 4 cycles, and the signed
-32 x 32 product's upper word (:data:`MUL_DOC`) about 90 with the AVR's 8 x 8 multiplier. This
+32 x 32 product's upper word (:data:`MUL_DOC`) about 70 with the AVR's 8 x 8 multiplier. This
 module writes ``omip_fixed.c`` / ``omip_fixed.h``: the same derived expressions as
 ``omip_period`` (the two planes' adaptive law, the heading moment, the turn into the body
 frame, the wheel allocation, the saturation, the l^ update and the motor duty cycles), with the
@@ -32,6 +32,11 @@ step's rounding, so the bound follows ``r`` through the steps (:func:`reciprocal
 cosine: ``n = round(x 2/pi)``, ``r = x - n pi/2`` in two parts (the first exact), odd and even
 polynomials on ``|r| <= pi/4`` fitted here, their error bounded on a fine grid with the second
 derivative's bound between the points (:func:`fit`), then the quadrant ``n mod 4``.
+
+For speed on the ATmega (about 11,800 cycles a period in the worst case seen): a cheaper
+product (:data:`MUL_FAST_ULPS`) where its rounding is shown negligible (:attr:`Builder.fast`),
+constants pre-shifted where a product is only ever shifted right (:attr:`Builder.prescale`, a
+second walk), and alignment shifts unrolled (:func:`_unrolled`); every bound follows.
 
 The C relies on two implementation-defined behaviours, both two's complement on gcc and clang:
 right shifts of negative numbers (the file refuses to compile where they are not arithmetic)
