@@ -33,7 +33,7 @@ cosine: ``n = round(x 2/pi)``, ``r = x - n pi/2`` in two parts (the first exact)
 polynomials on ``|r| <= pi/4`` fitted here, their error bounded on a fine grid with the second
 derivative's bound between the points (:func:`fit`), then the quadrant ``n mod 4``.
 
-For speed on the ATmega (about 11,800 cycles a period in the worst case seen): a cheaper
+For speed on the ATmega (about 11,700 cycles a period in the worst case seen): a cheaper
 product (:data:`MUL_FAST_ULPS`) where its rounding is shown negligible (:attr:`Builder.fast`),
 constants pre-shifted where a product is only ever shifted right (:attr:`Builder.prescale`, a
 second walk), and alignment shifts unrolled (:func:`_unrolled`); every bound follows.
@@ -152,14 +152,24 @@ def _pad(lo: float, hi: float) -> tuple[float, float]:
 
 
 def _shr(c: str, k: int) -> str:
-    """``c >> k`` (an arithmetic shift: the floor of ``c 2^-k``)."""
+    """``c >> k``, an arithmetic shift: the floor of ``c 2^-k``.
+
+    Beyond 8 bits the whole bytes first (byte moves), then the rest (floors compose).
+    """
+    if k > 8 and k % 8 and not c.startswith("INT32_C("):
+        return _shr(f"({c} >> {k - k % 8})", k % 8)
     if k == 0:
         return c
     return f"omip_q_asr({c}, {k})" if _unrolled(c, k) else f"({c} >> {k})"
 
 
 def _shl(c: str, k: int) -> str:
-    """``c << k`` through ``uint32_t`` (:data:`_RUNTIME`'s ``omip_q_shl``)."""
+    """``c << k`` through ``uint32_t`` (:data:`_RUNTIME`'s ``omip_q_shl``).
+
+    Beyond 8 bits the whole bytes first, then the rest.
+    """
+    if k > 8 and k % 8 and not c.startswith("INT32_C("):
+        return _shl(f"omip_q_shl({c}, {k - k % 8})", k % 8)
     if k == 0:
         return c
     return f"omip_q_asl({c}, {k})" if _unrolled(c, k) else f"omip_q_shl({c}, {k})"
@@ -282,7 +292,7 @@ class Builder:
         self.muls += 1
         if self.rounding:
             prod = f"omip_q_mul_round({a.c}, {b.c})"
-            c = prod if f >= fp else f"(({prod} + INT32_C({1 << (fp - f - 1)})) >> {fp - f})"
+            c = prod if f >= fp else _shr(f"({prod} + INT32_C({1 << (fp - f - 1)}))", fp - f)
         else:
             prod = f"omip_q_mul{'_fast' if self.fast else ''}({a.c}, {b.c})"
             c = _shr(prod, fp - f) if f <= fp else prod
@@ -347,7 +357,7 @@ class Builder:
             return a
         if f < a.f:
             return self.var(_shr(a.c, a.f - f), f, a.lo, a.hi, a.e + _ulp(f), "rescale")
-        return self.var(f"(int32_t)((uint32_t){a.c} << {f - a.f})", f, a.lo, a.hi, a.e,
+        return self.var(_shl(a.c, f - a.f), f, a.lo, a.hi, a.e,
                         "rescale")
 
     def raw(self, value: float, f: int, up: bool) -> int:
@@ -582,10 +592,11 @@ def sincos(bld: Builder, x: Q, what: str) -> tuple[Q, Q]:
     else:
         t = f"omip_q_mul({x.c}, {two_pi.c})"
         if fp > 16:  # the same integer: (t + 2^(fp-1)) >> fp, with the AVR's byte moves first
-            bld.lines.append(f"const int32_t {tag} = (({t} >> 16) + INT32_C({1 << (fp - 17)}))"
-                             f" >> {fp - 16};")
+            inner = f"(({t} >> 16) + INT32_C({1 << (fp - 17)}))"
+            bld.lines.append(f"const int32_t {tag} = {_shr(inner, fp - 16)};")
         else:
-            bld.lines.append(f"const int32_t {tag} = ({t} + INT32_C({1 << (fp - 1)})) >> {fp};")
+            half = f"({t} + INT32_C({1 << (fp - 1)}))"
+            bld.lines.append(f"const int32_t {tag} = {_shr(half, fp)};")
         bld.muls += 1
         slack = math.pi / 2 * (x.mag * two_pi.e + MUL_ULPS * _ulp(fp))
     fr = frac_for(math.pi / 4 * 1.001 + x.e)

@@ -324,7 +324,7 @@ int omip_q_period(const omip_q_state *s, const omip_q_reference *ref,
     }
     plane_law(s->alpha, s->alphadot, lx, ref->alpha_r, &Fx, &rx);
     plane_law(s->beta, s->betadot, ly, ref->beta_r, &Fy, &ry);
-    const int32_t n66 = ((omip_q_mul(s->psi, INT32_C(1367130551)) >> 16) + INT32_C(64)) >> 7;
+    const int32_t n66 = omip_q_asr(((omip_q_mul(s->psi, INT32_C(1367130551)) >> 16) + INT32_C(64)), 7);
     const int32_t v67 = omip_q_asl((s->psi - n66 * INT32_C(26353589)), 7) - n66 * INT32_C(34);
     const int32_t v68 = omip_q_mul(v67, v67);
     const int32_t v69 = omip_q_shl(v68, 1);
@@ -474,12 +474,12 @@ int omip_q_period(const omip_q_state *s, const omip_q_reference *ref,
     }
     const int32_t v131 = omip_q_mul_round(dt, rx);
     const int32_t v132 = omip_q_clamp(v131, INT32_C(-7987), INT32_C(7987));
-    const int32_t v133 = (int32_t)((uint32_t)v132 << 15);
+    const int32_t v133 = omip_q_asl(omip_q_shl(v132, 8), 7);
     const int32_t v134 = lx + v133;
     const int32_t v135 = omip_q_clamp(v134, INT32_C(6710887), INT32_C(268435456));
     const int32_t v136 = omip_q_mul_round(dt, ry);
     const int32_t v137 = omip_q_clamp(v136, INT32_C(-7987), INT32_C(7987));
-    const int32_t v138 = (int32_t)((uint32_t)v137 << 15);
+    const int32_t v138 = omip_q_asl(omip_q_shl(v137, 8), 7);
     const int32_t v139 = ly + v138;
     const int32_t v140 = omip_q_clamp(v139, INT32_C(6710887), INT32_C(268435456));
     const int32_t v141 = omip_q_mul(INT32_C(28334854), s->psidot);
