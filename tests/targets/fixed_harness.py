@@ -97,11 +97,12 @@ def _clip(spec: dict, v: float) -> int:
 
 
 def pairs(n: int = 48, seed: int = 5) -> list[tuple[int, int]]:
-    """Operands for the products: edges and random ones."""
-    edges = [2**31 - 1, -(2**31) + 1, 0, -1, 1, 2**24 + 3]
+    """Operands for the products: edges (each with each: bytes of 0xFF take every carry of
+    the byte sums) and random ones."""
+    edges = [2**31 - 1, -(2**31) + 1, 0, -1, 1, 2**24 + 3, -2, -256, 2**24 - 1]
     rng = np.random.default_rng(seed)
     rand = [(int(a), int(b)) for a, b in rng.integers(-(2**31) + 1, 2**31, size=(n, 2))]
-    return [(a, b) for a in edges for b in edges[:3]] + rand
+    return [(a, b) for a in edges for b in edges] + rand
 
 
 def _table(rows_: Sequence[Sequence[int]]) -> str:

@@ -8,6 +8,7 @@ from __future__ import annotations
 import ctypes
 import json
 import math
+import re
 import subprocess
 
 import numpy as np
@@ -314,6 +315,80 @@ def test_the_host_c_products_are_the_documented_formulas(root, tmp_path):
         want = [_mul_reference(sa, sb), _round_reference(sa, sb),
                 _mul_reference(sa, sb, 4, 510)]
         assert [w & 0xFFFFFFFF for w in want] == got, (sa, sb)
+
+
+def _run_avr(asm: str, a: int, b: int) -> int:
+    """The generated ATmega routine's instructions, interpreted (8-bit registers, C flag):
+    what the chip computes from the text that the C file holds. Checks on the way that it
+    writes only the registers it declares clobbered and leaves r1 (avr-gcc's zero) zero."""
+    ops = re.findall(r'"([^"]*)\\n\\t"', asm)
+    r = dict.fromkeys(range(32), 0)
+    ua, ub = a & 0xFFFFFFFF, b & 0xFFFFFFFF
+    byte = {f"%{'ABCD'[k]}{n}": (v >> 8 * k) & 0xFF for n, v in ((0, ua), (1, ub))
+            for k in range(4)}
+
+    def get(x: str) -> int:
+        return byte[x] if x.startswith("%") else r[int(x[1:])]
+
+    c, pc = 0, 0
+    out = [0, 0, 0, 0]
+    while pc < len(ops):
+        name, _, rest = ops[pc].partition(" ")
+        args = [x.strip() for x in rest.split(",")] if rest else []
+        pc += 1
+        if name.endswith(":"):
+            continue
+        if name == "mul":
+            p = get(args[0]) * get(args[1])
+            r[0], r[1] = p & 0xFF, p >> 8
+        elif name in ("clr", "ldi", "mov"):
+            r[int(args[0][1:])] = (0 if name == "clr" else int(args[1], 0) if name == "ldi"
+                                   else get(args[1]))
+        elif name in ("add", "adc", "sub", "sbc"):
+            d, x = int(args[0][1:]), get(args[1])
+            cin = c if name in ("adc", "sbc") else 0
+            v = r[d] + x + cin if name in ("add", "adc") else r[d] - x - cin
+            c, r[d] = int(v > 0xFF or v < 0), v & 0xFF
+        elif name == "sbrs":
+            if get(args[0]) >> int(args[1]) & 1:
+                pc += 1
+        elif name == "rjmp":
+            pc = ops.index(args[0][:-1] + ":")
+        elif name == "movw":
+            k = 0 if args[0] == "%A0" else 2
+            out[k], out[k + 1] = get(args[1]), r[int(args[1][1:]) + 1]
+        else:
+            raise AssertionError(f"instruction {name!r} not interpreted")
+        if name in ("mul", "clr", "ldi", "mov", "add", "adc", "sub", "sbc"):
+            assert name == "mul" or int(args[0][1:]) in (26, 27, 30, 31, 1), ops[pc - 1]
+    assert r[1] == 0
+    v = out[0] | out[1] << 8 | out[2] << 16 | out[3] << 24
+    return v - 2**32 if v >= 2**31 else v
+
+
+def _carry_heavy(n: int) -> list[tuple[int, int]]:
+    """Operands whose bytes are mostly 0x00, 0x01, 0x7F, 0x80, 0xFE, 0xFF: every carry
+    chain of the byte sums is taken."""
+    rng = np.random.default_rng(9)
+    special = [0x00, 0x01, 0x7F, 0x80, 0xFE, 0xFF]
+
+    def word() -> int:
+        v = sum((int(rng.choice(special)) if rng.random() < 0.8 else int(rng.integers(256)))
+                << 8 * k for k in range(4))
+        return v - 2**32 if v >= 2**31 else v
+    return [(word(), word()) for _ in range(n)]
+
+
+@pytest.mark.parametrize(("name", "first", "centre"),
+                         [("omip_q_mul", 3, 2), ("omip_q_mul_fast", 4, 510),
+                          ("omip_q_mul_round", 0, None)])
+def test_the_avr_assembly_is_the_documented_formula(name, first, centre):
+    """The ATmega routines' instructions (as generated), interpreted, give the formulas bit
+    for bit, on random and carry-heavy operands (the on-target test runs few of these)."""
+    asm = FP._avr_product(name, first, centre or 0)
+    for a, b in _pairs(3000) + _carry_heavy(6000):
+        want = _round_reference(a, b) if centre is None else _mul_reference(a, b, first, centre)
+        assert _run_avr(asm, a, b) == want, (name, a, b)
 
 
 def test_the_design_refuses_a_divisor_that_reaches_zero():
