@@ -70,6 +70,9 @@ LIMIT = 2**31 - 64
 MUL_ULPS = 2
 """``omip_q_mul(a, b)`` is within ``(a b 2^-32 - 2, a b 2^-32 + 2]``: :data:`MUL_DOC`."""
 
+MUL_FAST_CENTRE = 510
+"""What ``omip_q_mul_fast`` adds to centre the ten dropped byte products' share."""
+
 MUL_FAST_ULPS = 511
 """``omip_q_mul_fast(a, b)``, from the six byte products with ``i + j >= 4`` plus 510: within
 ``(a b 2^-32 - 511, a b 2^-32 + 511)`` (the ten dropped are below ``1019.0000001 2^32``; 256
@@ -179,10 +182,9 @@ def _unrolled(c: str, k: int) -> bool:
     """Whether a shift goes through ``omip_q_asr`` / ``omip_q_asl``.
 
     They are unrolled on the ATmega, where avr-gcc's size-optimized loop takes 7 cycles a
-    bit: counts 2, 3, 4 (4 cycles a bit)
-    and 6, 7 (a byte move and 2 or 1 shifts the other way) of a value that is not a constant
-    (the compiler folds those); counts 1 and 8 are cheap already, and 5 stays a loop: 20
-    words each would take the ATmega328P's controller past 8 KiB of flash.
+    bit: counts 2 to 5 (4 cycles a bit) and 6, 7 (a byte move and 2 or 1 shifts the other
+    way) of a value that is not a constant (the compiler folds those); counts 1 and 8 are
+    cheap already. About 700 B of flash on the ATmega328P for about 700 cycles a period.
     """
     return k in UNROLLED and not c.startswith("INT32_C(")
 
@@ -488,7 +490,8 @@ def reciprocal(bld: Builder, d: Q, what: str) -> Q:
         eta2 = MUL_ULPS * _ulp(fp2) + (_ulp(fy) if fy < fp2 else 0.0)
         if r * r + (1 + r) * (d.e * ymax + eta1) + dhi * eta2 > r / 2:
             break  # at the rounding's floor: one more step would not halve r
-        # a step whose r^2 dwarfs the fast products' rounding (16 times) takes them
+        # a step whose r^2 is at least the fast products' rounding takes them: its r at most
+        # doubles, and the next step squares it
         fast = (1 + r) * MUL_FAST_ULPS * _ulp(fp) + dhi * MUL_FAST_ULPS * _ulp(fp2)
         bld.fast = fast <= r * r
         p = bld.product(d, y, 1 - span, 1 + span, 0.0, f"{what}: d y", fq)
@@ -1016,9 +1019,8 @@ def _prescales(blds: Sequence[Builder]) -> dict[tuple[str, str], int]:
             uses = [line for line in lines if re.search(rf"\b{name}\b", line)
                     and not line.startswith(f"const int32_t {name} = ")]
             n = sum(len(re.findall(rf"\b{name}\b", line)) for line in uses)
-            ks = [int(k) for line in uses for k in
-                  re.findall(rf"omip_q_asr\({name}, (\d+)\)|\({name} >> (\d+)\)", line)
-                  for k in k if k]
+            ks = [int(k1 or k2) for line in uses for k1, k2 in
+                  re.findall(rf"omip_q_asr\({name}, (\d+)\)|\({name} >> (\d+)\)", line)]
             if n and len(ks) == n and len(set(ks)) == 1:
                 out[key] = ks[0]
     return out
@@ -1094,8 +1096,8 @@ def _avr_product(name: str, first: int, centre: int) -> str:
     registers only (r26, r27, r30, r31: a call saves nothing), byte 7's register serving as
     the zero until column 5 starts it (then r1, cleared after its MUL). With
     ``first = 0`` byte 3 starts at 0x80 (``+ 2^31``: rounding to nearest), otherwise bytes 4
-    and 5 start at ``centre``; then the sign corrections ``-(a < 0) b - (b < 0) a``. The same sum as
-    the portable C, so the same integer.
+    and 5 start at ``centre``; then the sign corrections ``-(a < 0) b - (b < 0) a``. The same
+    sum as the portable C, so the same integer.
     """
     if centre >> 16:
         raise ValueError("the ATmega product: a centre of two bytes at most")
@@ -1157,15 +1159,15 @@ def _runtime(fast: bool) -> str:
     avr = ["/* the ATmega's MUL, column by column in call-clobbered registers */",
            _avr_product("omip_q_mul", 3, 2)]
     if fast:
-        avr += ["/* the six byte products with i + j >= 4, plus 510 */",
-                _avr_product("omip_q_mul_fast", 4, 510)]
+        avr += [f"/* the six byte products with i + j >= 4, plus {MUL_FAST_CENTRE} */",
+                _avr_product("omip_q_mul_fast", 4, MUL_FAST_CENTRE)]
     avr += [("/* all sixteen byte products with 2^31 in byte 3, the upper word, the sign"
              " corrections:\n * exactly floor((a b + 2^31) / 2^32) */"),
             _avr_product("omip_q_mul_round", 0, 0)]
     code = "\n\n".join(avr).replace("*/\n\n__attr", "*/\n__attr")
-    portable = ("\n/* the six byte products with i + j >= 4, plus 510 */\n"
+    portable = (f"\n/* the six byte products with i + j >= 4, plus {MUL_FAST_CENTRE} */\n"
                 "static int32_t omip_q_mul_fast(int32_t a, int32_t b)\n{\n"
-                "    return omip_q_upper(a, b, 4, 510u);\n}\n") if fast else ""
+                f"    return omip_q_upper(a, b, 4, {MUL_FAST_CENTRE}u);\n}}\n") if fast else ""
     flag = "#define OMIP_Q_MUL_FAST 1 /* omip_q_mul_fast is here */\n" if fast else ""
     return (_RUNTIME.replace("@MUL_DOC@", MUL_DOC.replace("\n", "\n * "))
             .replace("@AVR@", flag + "#if defined(__AVR__) && !defined(OMIP_Q_PORTABLE)\n" + code

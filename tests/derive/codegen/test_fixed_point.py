@@ -287,7 +287,7 @@ def _pairs(n: int) -> list[tuple[int, int]]:
 
 @pytest.mark.parametrize(("first", "centre", "units", "mean"),
                          [(3, 2, FP.MUL_ULPS, (-0.8, -0.7)),
-                          (4, 510, FP.MUL_FAST_ULPS, (-257.0, -255.0))])
+                          (4, FP.MUL_FAST_CENTRE, FP.MUL_FAST_ULPS, (-257.0, -255.0))])
 def test_the_product_is_within_its_stated_units(first, centre, units, mean):
     """MUL_DOC's formula (what the C and the AVR assembly compute) is within
     (a b 2^-32 - MUL_ULPS, a b 2^-32 + MUL_ULPS], edge values included; the fast one within
@@ -313,7 +313,7 @@ def test_the_host_c_products_are_the_documented_formulas(root, tmp_path):
     for a, b, *got in lines.products:
         sa, sb = (x - 2**32 if x >= 2**31 else x for x in (a, b))
         want = [_mul_reference(sa, sb), _round_reference(sa, sb),
-                _mul_reference(sa, sb, 4, 510)]
+                _mul_reference(sa, sb, 4, FP.MUL_FAST_CENTRE)]
         assert [w & 0xFFFFFFFF for w in want] == got, (sa, sb)
 
 
@@ -380,7 +380,7 @@ def _carry_heavy(n: int) -> list[tuple[int, int]]:
 
 
 @pytest.mark.parametrize(("name", "first", "centre"),
-                         [("omip_q_mul", 3, 2), ("omip_q_mul_fast", 4, 510),
+                         [("omip_q_mul", 3, 2), ("omip_q_mul_fast", 4, FP.MUL_FAST_CENTRE),
                           ("omip_q_mul_round", 0, None)])
 def test_the_avr_assembly_is_the_documented_formula(name, first, centre):
     """The ATmega routines' instructions (as generated), interpreted, give the formulas bit
