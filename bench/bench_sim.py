@@ -55,7 +55,8 @@ def lambdified_rhs(params: Params):
     inv3 = 1 / np.sqrt(3.0)
 
     def rhs(_t, z):
-        x, y, a, b, xd, yd, ad, bd, lx, ly = z[:10]  # then the (unused) outer-loop filter
+        x, y, a, b, xd, yd, ad, bd, lx, ly = z[:10]  # then the outer-loop filter and the
+        # heading: both at rest at zero in this scenario (no outer loop, psi_r = 0: N_z = 0)
         fx, lxd = ctrl(a, ad, lx)
         fy, lyd = ctrl(b, bd, ly)
         f123 = (-fx * 2 / 3, fx / 3 + fy * inv3, fx / 3 - fy * inv3)  # Eqs. 17-20, 1/sqrt3
@@ -63,7 +64,7 @@ def lambdified_rhs(params: Params):
         fy = (f123[1] - f123[2]) * np.sqrt(3.0) / 2
         xdd_, add_ = plant(x, a, xd, ad, fx, params.l)
         ydd_, bdd_ = plant(y, b, yd, bd, fy, params.l)
-        return [xd, yd, ad, bd, xdd_, ydd_, add_, bdd_, lxd, lyd, 0.0, 0.0, 0.0, 0.0]
+        return [xd, yd, ad, bd, xdd_, ydd_, add_, bdd_, lxd, lyd, *([0.0] * (len(z) - 10))]
 
     return rhs
 

@@ -294,13 +294,14 @@ def param_vector(params: Params, *, saturate: bool = False,
         raise ParameterError(f"lqr has {len(lqr)} gains; it needs {len(LQR_GAINS)} "
                              f"({', '.join(LQR_GAINS)})")
     layout = param_layout()
+    loop = outer or OuterLoop()  # once: not once per gain
     groups = {"plant": params.port_vector("omip_dynamics"),
               "model": c.port_vector("backstepping"),
               "l_known": [c.l], "l_min": [c.l_min], "l_max": [c.l_max], "L": [params.L],
               "force_max": [params.force_max], "saturate": [float(saturate)],
               "angle_limit": [params.angle_limit], "I_z": [params.I_z],
               "yaw_wn": [c.yaw_wn], "yaw_zeta": [c.yaw_zeta], "yaw_hold": [float(yaw_hold)],
-              "outer": [getattr(outer or OuterLoop(), f.name) for f in fields(OuterLoop)],
+              "outer": [getattr(loop, f.name) for f in fields(OuterLoop)],
               "lqr": [float(v) for v in lqr], "wheel_gain": list(gains),
               "motors": [float(motors)], "motor": params.port_vector("motor_command")}
     return [v for name, _ in layout.groups for v in groups[name]]
