@@ -154,28 +154,29 @@ def _pad(lo: float, hi: float) -> tuple[float, float]:
     return lo - s, hi + s
 
 
-def _shr(c: str, k: int) -> str:
-    """``c >> k``, an arithmetic shift: the floor of ``c 2^-k``.
+def _shift(c: str, k: int, left: bool) -> str:
+    """``c << k`` (``left``) or ``c >> k``.
 
-    Beyond 8 bits the whole bytes first (byte moves), then the rest (floors compose).
+    The left shift goes through ``uint32_t`` (:data:`_RUNTIME`'s ``omip_q_shl``), the right
+    one is arithmetic (the floor of ``c 2^-k``). Beyond 8 bits the whole bytes first (byte
+    moves), then the rest (floors compose).
     """
-    if k > 8 and k % 8 and not c.startswith("INT32_C("):
-        return _shr(f"({c} >> {k - k % 8})", k % 8)
     if k == 0:
         return c
-    return f"omip_q_asr({c}, {k})" if _unrolled(c, k) else f"({c} >> {k})"
+    plain = f"omip_q_shl({c}, {k})" if left else f"({c} >> {k})"
+    if k > 8 and k % 8 and not c.startswith("INT32_C("):
+        return _shift(_shift(c, k - k % 8, left), k % 8, left)
+    return f"omip_q_as{'l' if left else 'r'}({c}, {k})" if _unrolled(c, k) else plain
+
+
+def _shr(c: str, k: int) -> str:
+    """``c >> k``: :func:`_shift`."""
+    return _shift(c, k, left=False)
 
 
 def _shl(c: str, k: int) -> str:
-    """``c << k`` through ``uint32_t`` (:data:`_RUNTIME`'s ``omip_q_shl``).
-
-    Beyond 8 bits the whole bytes first, then the rest.
-    """
-    if k > 8 and k % 8 and not c.startswith("INT32_C("):
-        return _shl(f"omip_q_shl({c}, {k - k % 8})", k % 8)
-    if k == 0:
-        return c
-    return f"omip_q_asl({c}, {k})" if _unrolled(c, k) else f"omip_q_shl({c}, {k})"
+    """``c << k``: :func:`_shift`."""
+    return _shift(c, k, left=True)
 
 
 def _unrolled(c: str, k: int) -> bool:
@@ -285,10 +286,8 @@ class Builder:
         a, b = self.normal(a), self.normal(b)
         fp = a.f + b.f - 32
         e += self.ulps() * _ulp(fp)
-        room = 0
         if f is None:  # the finest point, but never a left shift here: see Q.room
-            f = frac_for(max(abs(lo), abs(hi)) + e + _ulp(fp))
-            room, f = max(0, f - fp), min(f, fp)
+            f = min(frac_for(max(abs(lo), abs(hi)) + e + _ulp(fp)), fp)
         if f < fp:
             e += (0.5 if self.rounding else 1.0) * _ulp(f)
         self.muls += 1
@@ -300,7 +299,6 @@ class Builder:
             c = _shr(prod, fp - f) if f <= fp else prod
         if f > fp:
             c = _shl(c, f - fp)
-        del room
         return self.var(c, f, lo, hi, e, what)
 
     def ulps(self) -> float:
@@ -1156,15 +1154,15 @@ def _runtime(fast: bool) -> str:
     :data:`_RUNTIME` with the product's description and the ATmega's product routines in
     place, with ``omip_q_mul_fast`` (:data:`MUL_FAST_ULPS`) if the period uses it.
     """
-    avr = ["/* the ATmega's MUL, column by column in call-clobbered registers */",
-           _avr_product("omip_q_mul", 3, 2)]
+    avr = [("the ATmega's MUL, column by column in call-clobbered registers",
+            _avr_product("omip_q_mul", 3, 2))]
     if fast:
-        avr += [f"/* the six byte products with i + j >= 4, plus {MUL_FAST_CENTRE} */",
-                _avr_product("omip_q_mul_fast", 4, MUL_FAST_CENTRE)]
-    avr += [("/* all sixteen byte products with 2^31 in byte 3, the upper word, the sign"
-             " corrections:\n * exactly floor((a b + 2^31) / 2^32) */"),
-            _avr_product("omip_q_mul_round", 0, 0)]
-    code = "\n\n".join(avr).replace("*/\n\n__attr", "*/\n__attr")
+        avr.append((f"the six byte products with i + j >= 4, plus {MUL_FAST_CENTRE}",
+                    _avr_product("omip_q_mul_fast", 4, MUL_FAST_CENTRE)))
+    avr.append((("all sixteen byte products with 2^31 in byte 3, the upper word, the sign "
+                 "corrections:\n * exactly floor((a b + 2^31) / 2^32)"),
+                _avr_product("omip_q_mul_round", 0, 0)))
+    code = "\n\n".join(f"/* {doc} */\n{fn}" for doc, fn in avr)
     portable = (f"\n/* the six byte products with i + j >= 4, plus {MUL_FAST_CENTRE} */\n"
                 "static int32_t omip_q_mul_fast(int32_t a, int32_t b)\n{\n"
                 f"    return omip_q_upper(a, b, 4, {MUL_FAST_CENTRE}u);\n}}\n") if fast else ""
