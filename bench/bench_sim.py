@@ -11,8 +11,10 @@ Run: ``.venv/bin/python bench/bench_sim.py``. In one run, side by side, the same
 * one CasADi ``cvodes`` integrator call on the same CasADi right-hand side (rtol 1e-9, the
   same output count as omip's adaptive run).
 
-Each method's final state is compared with a tight reference (DOP853, rtol 1e-12); the
-targets are >= 300x solve_ivp and >= 10x cvodes with every final state within 1e-6.
+The methods are timed side by side in rounds (each once or more per round, the least time
+of each over all rounds), so the machine's noise falls on all of them alike. Each method's
+final state is compared with a tight reference (DOP853, rtol 1e-12); the targets are >= 300x
+solve_ivp and >= 10x cvodes with every final state within 1e-6.
 """
 
 from __future__ import annotations
@@ -35,13 +37,28 @@ DURATION = 20.0
 NAMES = artifacts.state_order("closed_loop")
 
 
-def best_of(fn, repeat=5):
+def best_of(fn, repeat=5, budget=0.5):
+    """The least time of ``fn`` over at least ``repeat`` calls and ``budget`` seconds."""
     times = []
-    for _ in range(repeat):
+    while len(times) < repeat or sum(times) < budget:
         t0 = time.perf_counter()
         out = fn()
         times.append(time.perf_counter() - t0)
     return min(times), out
+
+
+def side_by_side(fns: dict, rounds=9, budget=0.05):
+    """Each of ``fns`` timed in every one of ``rounds`` rounds: the least time of each.
+
+    In a round every method runs for at least ``budget`` seconds (at least once), one after
+    the other, so the machine's slow and quiet spells fall on all of them alike.
+    """
+    best, outs = dict.fromkeys(fns, float("inf")), {}
+    for _ in range(rounds):
+        for name, fn in fns.items():
+            t, outs[name] = best_of(fn, repeat=1, budget=budget)
+            best[name] = min(best[name], t)
+    return best, outs
 
 
 def lambdified_rhs(params: Params):
@@ -80,36 +97,40 @@ def main() -> None:
                     method="DOP853", rtol=1e-12, atol=1e-13).y[:, -1]
 
     simulate(params, ini)  # build, compile and cache once
-    simulate(params, ini, method="rk4")
-    t_omip, sim = best_of(lambda: simulate(params, ini))
-    e_omip = np.max(np.abs(np.array([sim.x[n][-1] for n in NAMES]) - ref))
     t_rk4, sim4 = best_of(lambda: simulate(params, ini, method="rk4"), repeat=3)
     e_rk4 = np.max(np.abs(np.array([sim4.x[n][-1] for n in NAMES]) - ref))
 
     # where the time of one adaptive run goes: the compiled call itself, the rest is Python
     from omip import simulation  # noqa: PLC0415
 
-    driver = simulation._run_driver("decoupled", "adaptive", sim.meta["rhs"] == "joint")
+    driver = simulation._run_driver("decoupled", "adaptive", True)
     z_0 = np.array(ini.vector())
-    dz_0 = np.asarray(simulation._rhs_function("decoupled", "adaptive", True)(z_0, p)[0]).ravel()
-    w_0 = np.concatenate([[0.0, 1e-3, 0.0], z_0, dz_0])
     Q = np.array([DURATION, 1e-9, 1e-11, 0.5])
     p_np = np.asarray(p, dtype=float)
-    t_call, _ = best_of(lambda: driver(w_0.copy(), Q, p_np, simulation.RUN_CAPACITY,
-                                       simulation.MAX_STEPS))
-    t_chunk, _ = best_of(lambda: simulation._dopri("decoupled", "adaptive", True, z_0, p,
-                                                   DURATION, (1e-9, 1e-11, 0.5),
-                                                   chunked=True))
+
+    def call():
+        w = np.zeros(3 + 2 * len(z_0))
+        w[1], w[3:3 + len(z_0)] = 1e-3, z_0
+        return driver(w, Q, p_np, simulation.RUN_CAPACITY, simulation.MAX_STEPS, start=True)
 
     rhs = lambdified_rhs(params)
-    t_ivp, sol = best_of(lambda: solve_ivp(rhs, (0, DURATION), z0, rtol=1e-9, atol=1e-11,
-                                           t_eval=np.linspace(0, DURATION, 2001)), repeat=2)
-    e_ivp = np.max(np.abs(sol.y[:, -1] - ref))
-
+    sim = simulate(params, ini)
     grid = np.linspace(0, DURATION, len(sim.t))
     cv = ca.integrator("cv", "cvodes", {"x": z, "p": P, "ode": dz}, 0.0, grid[1:],
                        {"abstol": 1e-11, "reltol": 1e-9})
-    t_cv, res = best_of(lambda: cv(x0=z0, p=p))
+    best, outs = side_by_side({
+        "omip": lambda: simulate(params, ini),
+        "call": call,
+        "chunk": lambda: simulation._dopri("decoupled", "adaptive", True, z_0, p, DURATION,
+                                           (1e-9, 1e-11, 0.5), chunked=True),
+        "ivp": lambda: solve_ivp(rhs, (0, DURATION), z0, rtol=1e-9, atol=1e-11,
+                                 t_eval=np.linspace(0, DURATION, 2001)),
+        "cvodes": lambda: cv(x0=z0, p=p)})
+    t_omip, t_call, t_chunk, t_ivp, t_cv = (best[k] for k in ("omip", "call", "chunk", "ivp",
+                                                             "cvodes"))
+    sim, sol, res = outs["omip"], outs["ivp"], outs["cvodes"]
+    e_omip = np.max(np.abs(np.array([sim.x[n][-1] for n in NAMES]) - ref))
+    e_ivp = np.max(np.abs(sol.y[:, -1] - ref))
     e_cv = np.max(np.abs(np.asarray(res["xf"])[:, -1] - ref))
 
     print(f"omip.simulate dopri5 ({len(sim.t)} points):        {t_omip * 1e3:8.2f} ms, "

@@ -57,6 +57,7 @@ STUDY = ("tests/omip/test_comparison.py", "tests/omip/test_designs.py")
 SWEEP = ("tests/omip/test_sweeps.py", "tests/omip/test_robustness.py")
 ANIMATION = ("tests/omip/test_animation.py",)
 SIMD = ("tests/omip/test_simd.py",)
+NOISE = ("tests/omip/test_noise.py",)
 FIXED = (D + "codegen/test_fixed_point.py", D + "codegen/test_on_target_fixed.py")
 NMPC = ("tests/omip/test_nmpc.py", "tests/omip/test_paths.py", "tests/omip/test_sampled.py",
         "tests/omip/test_tracking.py")
@@ -226,6 +227,13 @@ MUTANTS: tuple[Mutant, ...] = (
       "refddot = wn**2 * (cmd - ref) + 2 * zeta * wn * refdot", RUNTIME + STUDY),
     M("lqr-feedback-sign", "omip/loop.py", "f = -(k_s * z[i[pos]] + k_angle * angles[k]",
       "f = -(-k_s * z[i[pos]] + k_angle * angles[k]", RUNTIME + STUDY),
+    M("driver-start-status", "omip/driver.py", "w[2] = 2.0;", "w[2] = 0.0;", RUNTIME),
+    M("driver-start-rate", "omip/driver.py", "res[0] = w + 3 + OMIP_NZ;", "res[0] = wn;",
+      RUNTIME),
+    M("integrator-zero-rate", "omip/integrate.py",
+      "k1 = ca.vertcat(*(ca.SX(0) if rate[j].is_zero() else k1[j] for j in range(n)))",
+      "k1 = ca.vertcat(*(ca.SX(0) if rate[j].is_zero() else 0 * k1[j] for j in range(n)))",
+      RUNTIME),
     M("driver-records-rejected", "omip/driver.py", "if (y[0] > 0.5) {", "if (y[0] > -0.5) {",
       RUNTIME),
     M("driver-ignores-events", "omip/driver.py", "if (w[2] != 0.0 || end - w[0] <= slack) break;",
@@ -352,9 +360,20 @@ MUTANTS: tuple[Mutant, ...] = (
     M("claim-runaway-speed", "omip/claims.py", "RUNAWAY_SPEED = 0.5", "RUNAWAY_SPEED = 50.0",
       RUNTIME),
     M("noise-seed-per-run", "omip/robustness.py",
-      "return noise_v * np.random.default_rng([seed, k]).standard_normal((2, samples))",
-      "return noise_v * np.random.default_rng([seed, 0]).standard_normal((2, samples))",
+      "return noise.runs(seed, k, np.array([noise_v]), 2 * samples).reshape(samples, 2).T",
+      "return noise.runs(seed, 0, np.array([noise_v]), 2 * samples).reshape(samples, 2).T",
       STUDY + ROBUST),
+    M("noise-c-run-index", "omip/noise.py",
+      "uint64_t t = mix(mix(seed) + (uint64_t)(first + j)), s[4];",
+      "uint64_t t = mix(mix(seed) + (uint64_t)(first)), s[4];", NOISE),
+    M("noise-c-wedge", "omip/noise.py",
+      "if (fs[i] + unit(s) * (fs[i + 1] - fs[i]) < density(x)) return sign * x;",
+      "if (fs[i] + unit(s) * (fs[i + 1] - fs[i]) > density(x)) return sign * x;", NOISE),
+    M("noise-c-tail", "omip/noise.py", "} while (b + b < a * a);", "} while (b < a * a);",
+      NOISE),
+    M("noise-layers-area", "omip/noise.py", "V = 4.92867323399e-3", "V = 4.9e-3", NOISE),
+    M("noise-chunk-channels", "omip/robustness.py", "return one.reshape(-1, 2).T",
+      "return one.reshape(2, -1)", STUDY + ROBUST + SWEEP),
     M("noise-amplitude", "omip/robustness.py", "rng.uniform(0.0, 2 * 5.0 / 1023, size=runs)",
       "rng.uniform(0.0, 20 * 5.0 / 1023, size=runs)", STUDY + ROBUST),
     M("mismatch-range", "omip/robustness.py", "rng.uniform(0.5, 1.5, size=(runs, 3))",

@@ -18,7 +18,7 @@ import json
 import os
 import stat
 from collections.abc import Callable
-from functools import cache
+from functools import cache, lru_cache
 from pathlib import Path
 
 import casadi as ca
@@ -64,20 +64,26 @@ _CHOSEN: list[Path] = []
 _CACHES: list = []
 
 
-def cached(fn: Callable) -> Callable:
+def cached(fn: Callable | None = None, *, maxsize: int | None = None) -> Callable:
     """:func:`functools.cache`, cleared when :func:`use` switches the generated tree.
 
     Parameters
     ----------
-    fn : callable
-        A function of the artifacts (it reads the manifest or a generated function).
+    fn : callable, optional
+        A function of the artifacts (it reads the manifest or a generated function). Without
+        it, the decorator with ``maxsize``.
+    maxsize : int, optional
+        Keep only the most recent ``maxsize`` results (:func:`functools.lru_cache`); default
+        all of them.
 
     Returns
     -------
     callable
-        The cached function.
+        The cached function (or the decorator that makes it).
     """
-    wrapped = cache(fn)
+    if fn is None:
+        return lambda f: cached(f, maxsize=maxsize)
+    wrapped = cache(fn) if maxsize is None else lru_cache(maxsize)(fn)
     _CACHES.append(wrapped)
     return wrapped
 

@@ -114,6 +114,11 @@ def dopri_step(rhs: Rhs, inside: Callable[[ca.SX, ca.SX], ca.SX], n: int, n_sig:
     w, Q, P = ca.SX.sym("w", 3 + 2 * n), ca.SX.sym("Q", 4), ca.SX.sym("P", n_param)
     t, h, status, z, k1 = w[0], w[1], w[2], w[3:3 + n], w[3 + n:]
     t_end, rtol, atol, h_max = Q[0], Q[1], Q[2], Q[3]
+    # a state whose rate is zero whatever z and P (the heading and the outer loop's filter
+    # in the joint closed loop) has k = 0 at every stage, k1 included: the step drops its
+    # terms instead of carrying them (the same numbers, with a k1 that is the rate at z)
+    rate = rhs(z, P)[0]
+    k1 = ca.vertcat(*(ca.SX(0) if rate[j].is_zero() else k1[j] for j in range(n)))
     rem = t_end - t
     done_tol = 1e-12 * ca.fmax(1.0, t_end)
     hh = ca.fmin(ca.fmin(h, h_max), rem)

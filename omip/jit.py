@@ -98,13 +98,15 @@ def compiled(fun: ca.Function, *, openmp: bool = False) -> ca.Function:
     return fun if target is None else ca.external(name, str(target))
 
 
-def c_source(fun: ca.Function) -> str:
-    """CasADi's C for ``fun`` (one file, no header).
+def c_source(fun: ca.Function, *more: ca.Function) -> str:
+    """CasADi's C for ``fun`` (and ``more`` functions: one file, no header).
 
     Parameters
     ----------
     fun : casadi.Function
-        The function.
+        The function (its name names the file).
+    *more : casadi.Function
+        Further functions in the same file.
 
     Returns
     -------
@@ -114,7 +116,8 @@ def c_source(fun: ca.Function) -> str:
     name = fun.name()
     with tempfile.TemporaryDirectory() as tmp:
         gen = ca.CodeGenerator(f"{name}.c", {"with_header": False})
-        gen.add(fun)
+        for f in (fun, *more):
+            gen.add(f)
         gen.generate(tmp + os.sep)
         return (Path(tmp) / f"{name}.c").read_text()
 
@@ -207,12 +210,13 @@ def shared_library(name: str, source: str, *, openmp: bool = False,
 
 
 def step_driver(step: ca.Function, suffix: str, driver: str,
+                others: dict[str, ca.Function] | None = None,
                 **sizes: int) -> ctypes.CDLL | None:
     """CasADi's C of ``step`` with a C ``driver`` appended, compiled, verified and loaded.
 
-    The driver sees ``OMIP_STEP`` (the step's C name), ``OMIP_SZ_W``, ``OMIP_SZ_IW``,
-    ``OMIP_SZ_ARG``, ``OMIP_SZ_RES`` (its work sizes) and ``OMIP_<NAME>`` for each of
-    ``sizes``.
+    The driver sees ``OMIP_STEP`` (the step's C name), ``OMIP_<ROLE>`` (the C name of each of
+    ``others``), ``OMIP_SZ_W``, ``OMIP_SZ_IW``, ``OMIP_SZ_ARG``, ``OMIP_SZ_RES`` (work sizes
+    enough for every function) and ``OMIP_<NAME>`` for each of ``sizes``.
 
     Parameters
     ----------
@@ -222,6 +226,8 @@ def step_driver(step: ca.Function, suffix: str, driver: str,
         Appended to the step's name for the library's name in the cache.
     driver : str
         The C source of the driver.
+    others : dict of str to casadi.Function, optional
+        More functions the driver calls, by role (``{"START": rhs}`` defines ``OMIP_START``).
     **sizes : int
         Further ``#define OMIP_<NAME>`` values (array sizes).
 
@@ -230,9 +236,12 @@ def step_driver(step: ca.Function, suffix: str, driver: str,
     ctypes.CDLL or None
         The library; None when :func:`shared_library` gives none.
     """
-    work = {"SZ_W": step.sz_w(), "SZ_IW": step.sz_iw(), "SZ_ARG": step.sz_arg(),
-            "SZ_RES": step.sz_res()}
-    defines = "".join(f"#define OMIP_{k} {v}\n" for k, v in {**sizes, **work}.items())
-    source = c_source(step) + f"\n#define OMIP_STEP {step.name()}\n" + defines + driver
+    others = others or {}
+    funs = (step, *others.values())
+    work = {k: max(getattr(f, f"sz_{k[3:].lower()}")() for f in funs)
+            for k in ("SZ_W", "SZ_IW", "SZ_ARG", "SZ_RES")}
+    names = {"STEP": step.name()} | {role: f.name() for role, f in others.items()}
+    defines = "".join(f"#define OMIP_{k} {v}\n" for k, v in {**names, **sizes, **work}.items())
+    source = c_source(*funs) + "\n" + defines + driver
     path = shared_library(step.name() + suffix, source)
     return None if path is None else ctypes.CDLL(str(path))

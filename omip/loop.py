@@ -281,6 +281,17 @@ def param_vector(params: Params, *, saturate: bool = False,
     list of float
         ``P`` in the order of :func:`param_layout`.
     """
+    return list(_param_vector(params, saturate, controller_params, outer,
+                              None if lqr is None else tuple(lqr), controller, yaw_hold,
+                              None if wheel_gain is None else tuple(wheel_gain), motors))
+
+
+@artifacts.cached(maxsize=64)
+def _param_vector(params: Params, saturate: bool, controller_params: Params | None,
+                  outer: OuterLoop | None, lqr: tuple[float, ...] | None, controller: str,
+                  yaw_hold: bool, wheel_gain: tuple[float, ...] | None,
+                  motors: bool) -> tuple[float, ...]:
+    """:func:`param_vector`, the recent ones kept (its inputs are frozen; equal as floats)."""
     c = controller_params or params
     names = wheel_names()
     gains = (1.0,) * len(names) if wheel_gain is None else tuple(wheel_gain)
@@ -304,7 +315,7 @@ def param_vector(params: Params, *, saturate: bool = False,
               "outer": [getattr(loop, f.name) for f in fields(OuterLoop)],
               "lqr": [float(v) for v in lqr], "wheel_gain": list(gains),
               "motors": [float(motors)], "motor": params.port_vector("motor_command")}
-    return [v for name, _ in layout.groups for v in groups[name]]
+    return tuple(v for name, _ in layout.groups for v in groups[name])
 
 
 _AXES = (("x", "alpha", "xdot", "alphadot", "lhat_x", "ref_x", "refdot_x"),
@@ -668,9 +679,13 @@ class LoopSpec:
             forces.append(f)
             errors += [xe, eb]
         force = ca.vertcat(*forces)
-        fw, _, msat = self.actuate(force, z, P)
-        _, nz, _ = self.platform(fw, z, P)  # zero: the heading stays at rest (joint_applies)
-        return ca.vertcat(*dz), ca.vertcat(force, fw, nz, msat, *errors)
+        # what actuate and platform give where the joint loop is exact (joint_applies): the
+        # heading at rest at zero (the body frame is the world's, no yaw moment is commanded),
+        # no motors, no saturation, every wheel_gain 1; built without their unused branches
+        L = P[param_layout()["L"]]
+        fw = artifacts.function("wheel_forces")(ca.vertcat(force, 0), L)
+        nz = artifacts.function("platform_force")(fw, L)[2]  # zero up to rounding
+        return ca.vertcat(*dz), ca.vertcat(force, fw, nz, 0, *errors)
 
     def rhs(self, z: ca.SX, P: ca.SX) -> tuple[ca.SX, ca.SX]:
         """Continuous closed loop: ``z'`` and the signal vector :func:`signals`.

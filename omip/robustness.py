@@ -41,7 +41,7 @@ import control
 import numpy as np
 from matplotlib.figure import Figure
 
-from omip import artifacts, batch
+from omip import artifacts, batch, noise
 from omip.experiment import HARDWARE_SIGNALS, Hardware, sample_state
 from omip.iosys import controller_iosys, plant_iosys
 from omip.loop import CONTROLLERS, NMPC, param_layout, param_vector, signals, wheel_names
@@ -204,9 +204,10 @@ def _draws(runs: int, seed: int) -> Scenarios:
 
 
 def run_noise(seed: int, k: int, samples: int, noise_v: float) -> np.ndarray:
-    """Run ``k``'s sensor noise, from its own stream ``(seed, k)``.
+    """Run ``k``'s sensor noise, from its own stream ``(seed, k)`` (:mod:`omip.noise`).
 
-    So it does not depend on batching or threads.
+    So it does not depend on batching or threads: sample ``s``'s two voltages are the run's
+    normals ``2 s`` and ``2 s + 1`` times ``noise_v``.
 
     Parameters
     ----------
@@ -224,7 +225,7 @@ def run_noise(seed: int, k: int, samples: int, noise_v: float) -> np.ndarray:
     numpy.ndarray
         (2, samples) voltages [V].
     """
-    return noise_v * np.random.default_rng([seed, k]).standard_normal((2, samples))
+    return noise.runs(seed, k, np.array([noise_v]), 2 * samples).reshape(samples, 2).T
 
 
 def _mc_inputs(controller: str, runs: int, seed: int, a: int, b: int):
@@ -248,15 +249,13 @@ def _mc_inputs(controller: str, runs: int, seed: int, a: int, b: int):
     for j, k in enumerate(range(a, b)):
         H[:, j] = _hardware(draws.bias[k], int(draws.delay[k]))
 
-    def noise(lo: int, hi: int) -> np.ndarray:  # run k's noise from its own stream
-        out = np.empty((2, (hi - lo) * samples), order="F")
-        for k in range(a + lo, a + hi):
-            j = k - a - lo
-            out[:, j * samples:(j + 1) * samples] = run_noise(seed, k, samples,
-                                                              draws.noise_v[k])
-        return out
+    def sensed(lo: int, hi: int) -> np.ndarray:  # run k's noise from its own stream
+        # (runs, 2 * samples) in each run's stream order (sample-major, both channels) is
+        # the batch's (2, runs * samples) in Fortran order
+        one = noise.runs(seed, a + lo, draws.noise_v[a + lo:a + hi], 2 * samples)
+        return one.reshape(-1, 2).T
 
-    return w0, P, H, noise
+    return w0, P, H, sensed
 
 
 def monte_carlo_chunk(controller: str, runs: int, seed: int, a: int, b: int,

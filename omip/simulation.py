@@ -239,7 +239,8 @@ def _dopri_function(plant: str, controller: str, joint: bool = False) -> ca.Func
 def _run_driver(plant: str, controller: str, joint: bool = False) -> Run | None:
     """The whole run in one compiled call (:mod:`omip.driver`); None without a compiler."""
     return run_library(_dopri_step_function(plant, controller, joint),
-                       len(artifacts.state_order("closed_loop")))
+                       len(artifacts.state_order("closed_loop")),
+                       _rhs_function(plant, controller, joint))
 
 
 def _dopri(plant: str, controller: str, joint: bool, z0: np.ndarray, P: list[float],
@@ -254,22 +255,20 @@ def _dopri(plant: str, controller: str, joint: bool, z0: np.ndarray, P: list[flo
     ``progress(t)`` is called with the simulated time before each call.
     """
     rtol, atol, h_max = tol
-    dz0, y0 = (np.asarray(a).ravel() for a in _rhs_function(plant, controller, joint)(z0, P))
-    if not (np.all(np.isfinite(dz0)) and np.all(np.isfinite(y0))):  # guard t = 0 as well
-        return np.zeros(1), z0[:, None], np.zeros((len(y0), 1)), 2
-    w = np.concatenate([[0.0, min(1e-3, h_max), 0.0], z0, dz0])
     n = len(z0)
     Q = np.array([duration, rtol, atol, h_max])
     P = np.asarray(P, dtype=float)
-    ts, zs, ys = [np.zeros(1)], [z0[:, None]], [y0[:, None]]
     driver = None if chunked else _run_driver(plant, controller, joint)
-    if driver is not None:
+    if driver is not None:  # the first point's rate and signals too (start=True)
+        w = np.zeros(3 + 2 * n)
+        w[1], w[3:3 + n] = min(1e-3, h_max), z0
+        ts, zs, ys = [], [], []
         left = MAX_STEPS
         capacity = RUN_CAPACITY if progress is None else RUN_CAPACITY // 16
         while True:
             if progress is not None:
                 progress(float(w[0]))
-            t, z, y, used = driver(w, Q, P, capacity, left)
+            t, z, y, used = driver(w, Q, P, capacity, left, start=not ts)
             ts.append(t)
             zs.append(z)
             ys.append(y)
@@ -279,7 +278,14 @@ def _dopri(plant: str, controller: str, joint: bool, z0: np.ndarray, P: list[flo
             if left <= 0:
                 w[2] = 3  # step budget exhausted
                 break
+        if len(ts) == 1:  # the whole run in one call
+            return ts[0], zs[0], ys[0], int(w[2])
         return np.concatenate(ts), np.hstack(zs), np.hstack(ys), int(w[2])
+    dz0, y0 = (np.asarray(a).ravel() for a in _rhs_function(plant, controller, joint)(z0, P))
+    if not (np.all(np.isfinite(dz0)) and np.all(np.isfinite(y0))):  # guard t = 0 as well
+        return np.zeros(1), z0[:, None], np.zeros((len(y0), 1)), 2
+    w = np.concatenate([[0.0, min(1e-3, h_max), 0.0], z0, dz0])
+    ts, zs, ys = [np.zeros(1)], [z0[:, None]], [y0[:, None]]
     chunk = _buffered_dopri(plant, controller, joint)
     for _ in range(MAX_STEPS // CHUNK):
         if progress is not None:

@@ -53,18 +53,19 @@ def test_the_driver_is_one_call_for_a_paper_run_and_reports_progress_when_asked(
     real = simulation._run_driver("decoupled", "adaptive", True)
     assert real is not None
 
-    def counting(*args):
-        calls.append(args[-1])
-        return real(*args)
+    def counting(*args, **kwargs):
+        calls.append(kwargs)
+        return real(*args, **kwargs)
 
     monkeypatch.setattr(simulation, "_run_driver", lambda *_: counting)
     seen = []
     sim = simulation.simulate(Params.paper(), Initial.paper())
-    assert len(calls) == 1
+    assert calls == [{"start": True}]  # the first point's rate and signals in C as well
     assert sim.t[-1] == pytest.approx(20.0)
     calls.clear()
     simulation.simulate(Params.paper(), Initial.paper(), duration=200.0, progress=seen.append)
     assert len(calls) == len(seen) > 1
+    assert [c["start"] for c in calls] == [True] + [False] * (len(calls) - 1)
     assert seen == sorted(seen)
 
 
@@ -87,3 +88,20 @@ def test_the_driver_stops_at_an_event_instead_of_spending_its_budget():
                            simulation.MAX_STEPS)
     assert w[2] == 1  # the envelope: a fall
     assert used < 2 * len(t) + 10  # a few rejected steps, none after the event
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf])
+def test_a_start_that_is_not_finite_ends_both_paths_at_once_alike(bad):
+    """The driver's own first evaluation guards t = 0 as the chunked path's does."""
+    z0 = np.array(Initial.paper().vector())
+    z0[2] = bad  # xdot
+    P = param_vector(Params.paper(), controller="adaptive")
+    one = simulation._dopri("decoupled", "adaptive", True, z0, P, 20.0, (1e-9, 1e-11, 0.5))
+    chunked = simulation._dopri("decoupled", "adaptive", True, z0, P, 20.0,
+                                (1e-9, 1e-11, 0.5), chunked=True)
+    assert one[3] == chunked[3] == 2
+    for a, b in zip(one[:3], chunked[:3], strict=True):
+        assert a.shape == b.shape
+        assert np.array_equal(a, b, equal_nan=True)
+    assert np.array_equal(one[0], [0.0])
+    assert not one[2].any()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from omip import noise
 from omip import robustness as R
 
 LSB = 5.0 / 1023
@@ -36,5 +37,6 @@ def test_each_run_has_its_own_noise_stream():
     other = R.run_noise(1, 1, 500, 2 * LSB)
     assert abs(np.corrcoef(first.ravel(), other.ravel())[0, 1]) < 0.1
     assert 0.9 * 2 * LSB < np.std(first) < 1.1 * 2 * LSB
+    # sample s's two voltages are the run's normals 2s and 2s + 1 (omip.noise's reference)
     np.testing.assert_array_equal(R.run_noise(1, 3, 10, 0.5),
-                                  0.5 * np.random.default_rng([1, 3]).standard_normal((2, 10)))
+                                  0.5 * noise.normals(1, 3, 20).reshape(10, 2).T)
