@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -49,3 +50,14 @@ def test_the_normals_are_standard_normal_and_the_runs_uncorrelated():
 def test_a_seed_or_run_index_out_of_range_is_refused(seed, first):
     with pytest.raises(ValueError, match="outside"):
         noise.runs(seed, first, np.ones(1), 4)
+
+
+def test_the_ziggurat_closes_at_the_peak_and_its_base_holds_the_tail():
+    """R and V are the 256-layer pair: the top layer ends at exp(0) = 1 with area V, and the
+    base layer's area beyond R is the normal density's tail."""
+    xs, fs = noise._layers()
+    assert xs[noise.LAYERS - 1] * (1.0 - fs[noise.LAYERS - 1]) == pytest.approx(noise.V,
+                                                                                rel=1e-8)
+    tail = math.sqrt(math.pi / 2) * math.erfc(noise.R / math.sqrt(2))
+    assert noise.V - noise.R * math.exp(-noise.R**2 / 2) == pytest.approx(tail, rel=1e-9)
+    assert all(a > b for a, b in itertools.pairwise(xs))  # the layers narrow, base first
