@@ -4,8 +4,9 @@
 Usage::
 
     python3 dev.py run      # the main job: omip reproduce --out out/reproduce
-    python3 dev.py test     # lint + the whole test suite (what CI runs); as root it first
-                            # installs the on-target tests' Debian packages when missing
+    python3 dev.py test     # lint + the whole test suite (what CI runs), one pytest worker
+                            # per core (pytest-xdist; pass -n N to choose); as root it
+                            # first installs the on-target tests' Debian packages when missing
     python3 dev.py generate # rewrite generated/ from derive/
     python3 dev.py shell    # print the path of the environment's python
 
@@ -125,7 +126,15 @@ def main(argv: list[str]) -> int:
     if lint:
         return lint
     ensure_target_tools()
-    return subprocess.call([py, "-m", "pytest", *rest], cwd=ROOT, env=env)
+    return subprocess.call([py, "-m", "pytest", *_workers(rest), *rest], cwd=ROOT, env=env)
+
+
+def _workers(rest: list[str]) -> list[str]:
+    """``-n CORES`` (pytest-xdist) unless the arguments choose the workers themselves."""
+    if any(a.startswith(("-n", "--numprocesses", "--dist")) or a == "-p" for a in rest):
+        return []
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    return ["-n", str(cores or 1)]
 
 
 if __name__ == "__main__":
