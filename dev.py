@@ -130,8 +130,8 @@ def main(argv: list[str]) -> int:
 
 
 def _workers(rest: list[str]) -> list[str]:
-    """``-n CORES`` (pytest-xdist) unless the arguments choose the workers themselves."""
-    if any(a.startswith(("-n", "--numprocesses", "--dist")) or a == "-p" for a in rest):
+    """``-n CORES`` (pytest-xdist) unless the arguments choose the workers or turn xdist off."""
+    if any(a.startswith(("-n", "--numprocesses", "--dist")) or "no:xdist" in a for a in rest):
         return []
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     return ["-n", str(cores or 1)]

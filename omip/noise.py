@@ -7,8 +7,9 @@ ziggurat method of Marsaglia and Tsang (2000) with 256 layers: the low 8 bits of
 draw pick the layer, bit 8 the sign, the top 53 bits the position (so no bit is used twice),
 with the exponential tail beyond ``R`` and the wedge test on ``exp(-x^2/2)``. So a run's
 numbers depend only on ``(seed, k)``: not on the chunking, the threads or the machine's
-count of workers. The layers are computed once with libm's ``exp``, ``log`` and ``sqrt``
-(as the tail and wedge tests are), like numpy's own generators.
+count of workers. The layers are computed once, in Python (:func:`_layers`, libm's ``exp``,
+``log`` and ``sqrt`` through :mod:`math`), and handed to the C, so both draw from the same
+table; the tail and wedge tests use libm's ``exp`` and ``log``, like numpy's own generators.
 
 :func:`normals` is the same algorithm in Python (exact integers; the same libm through
 :mod:`math`): the reference the tests hold the C to, and the path without a compiler
@@ -43,6 +44,7 @@ SOURCE = r"""
 /* omip noise (omip/noise.py): per-run xoshiro256** streams, 256-layer ziggurat normals */
 #include <math.h>
 #include <stdint.h>
+#include <string.h>
 #define OMIP_LAYERS 256
 static double xs[OMIP_LAYERS + 1], fs[OMIP_LAYERS + 1];
 
@@ -67,14 +69,11 @@ static uint64_t next(uint64_t* s)
 static double unit(uint64_t* s) { return (double)(next(s) >> 11) * 0x1.0p-53; }  /* [0, 1) */
 static double density(double x) { return exp(-0.5 * x * x); }
 
-void omip_noise_init(double r, double v)
+/* the layers' edges and their densities, from omip/noise.py's _layers */
+void omip_noise_init(const double* x, const double* f)
 {
-    int i;
-    xs[0] = v / density(r);
-    xs[1] = r;
-    for (i = 1; i < OMIP_LAYERS - 1; ++i) xs[i + 1] = sqrt(-2.0 * log(v / xs[i] + density(xs[i])));
-    xs[OMIP_LAYERS] = 0.0;
-    for (i = 0; i <= OMIP_LAYERS; ++i) fs[i] = density(xs[i]);
+    memcpy(xs, x, sizeof xs);
+    memcpy(fs, f, sizeof fs);
 }
 
 static double normal(uint64_t* s)
@@ -211,12 +210,13 @@ def _library() -> ctypes.CDLL | None:
     if path is None:
         return None
     lib = ctypes.CDLL(str(path))
-    lib.omip_noise_init.argtypes = [ctypes.c_double, ctypes.c_double]
-    lib.omip_noise_init.restype = None
     ptr, size = ctypes.c_void_p, ctypes.c_longlong
+    lib.omip_noise_init.argtypes = [ptr, ptr]
+    lib.omip_noise_init.restype = None
     lib.omip_noise_runs.argtypes = [ctypes.c_uint64, size, size, size, ptr, ptr]
     lib.omip_noise_runs.restype = ctypes.c_int
-    lib.omip_noise_init(R, V)  # the layers, once, before any caller can draw
+    xs, fs = (np.array(t) for t in _layers())  # once, before any caller can draw
+    lib.omip_noise_init(xs.ctypes.data, fs.ctypes.data)
     return lib
 
 

@@ -133,11 +133,11 @@ def _bar(label: str | None, n: int) -> Callable | None:
 
 
 def _runs(controller: str, w0: np.ndarray, P: np.ndarray, H: np.ndarray,
-          noise: np.ndarray | Callable, progress: str | None,
+          sensed: np.ndarray | Callable, progress: str | None,
           kernel: str = "casadi") -> tuple[np.ndarray, np.ndarray]:
     """Evaluate columns of runs (:mod:`omip.batch`), with a progress bar when labelled."""
     out = batch.runner(controller, TS, round(DURATION / TS), kernel)(
-        w0, P, H, noise, BATCH, _bar(progress, w0.shape[1]))
+        w0, P, H, sensed, BATCH, _bar(progress, w0.shape[1]))
     if progress:
         print(file=sys.stderr)
     return out
@@ -287,8 +287,8 @@ def monte_carlo_chunk(controller: str, runs: int, seed: int, a: int, b: int,
         artifacts.ensure(tree)
     if controller == NMPC:
         return _nmpc_chunk(runs, seed, a, b)
-    w0, P, H, noise = _mc_inputs(controller, runs, seed, a, b)
-    return batch.runner(controller, TS, round(DURATION / TS), kernel)(w0, P, H, noise,
+    w0, P, H, sensed = _mc_inputs(controller, runs, seed, a, b)
+    return batch.runner(controller, TS, round(DURATION / TS), kernel)(w0, P, H, sensed,
                                                                      chunk_size=b - a)
 
 
@@ -296,7 +296,7 @@ def _nmpc_chunk(runs: int, seed: int, a: int, b: int,
                 done: Callable | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The NMPC on runs ``a..b-1``: the statistics :mod:`omip.batch` gives the others."""
     samples = round(DURATION / TS)
-    w0, P, H, noise = _mc_inputs(NMPC, runs, seed, a, b)
+    w0, P, H, sensed = _mc_inputs(NMPC, runs, seed, a, b)
     mpc = Nmpc(Params.paper(force_max=FORCE_MAX), TS)
     t = TS * np.arange(samples)
     wheels = [signals().index(n) for n in wheel_names()]
@@ -304,7 +304,7 @@ def _nmpc_chunk(runs: int, seed: int, a: int, b: int,
     for j in range(b - a):
         mpc.reset()
         _, Y, last, code, _, _, final = nmpc_loop(
-            mpc, (TS, 1), "paper", w0[:, j], P[:, j], H[:, j], noise(j, j + 1), t)
+            mpc, (TS, 1), "paper", w0[:, j], P[:, j], H[:, j], sensed(j, j + 1), t)
         finals[:, j] = final
         alive = last if code else samples
         info[:, j] = (code, alive * TS, np.abs(Y[wheels, :last + 1]).max())
@@ -378,8 +378,8 @@ def monte_carlo(controller: str, runs: int = 3000, seed: int = 1,
         if label:
             print(file=sys.stderr)
     else:
-        w0, P, H, noise = _mc_inputs(controller, study_runs, seed, 0, runs)
-        finals, info = _runs(controller, w0, P, H, noise, label, kernel)
+        w0, P, H, sensed = _mc_inputs(controller, study_runs, seed, 0, runs)
+        finals, info = _runs(controller, w0, P, H, sensed, label, kernel)
     classes = [classify(finals[:, k], info[0, k]) for k in range(runs)]
     counts = {c: classes.count(c) for c in CLASSES}
     failures = runs - counts["ok"]
@@ -424,8 +424,8 @@ def region_of_attraction(controller: str, n: int = 25, kernel: str = "casadi") -
     P = np.repeat(np.array(param_vector(nominal, saturate=True, controller=controller))[:, None],
                   runs, axis=1)
     H = np.repeat(np.array(_hardware(0.0, 0))[:, None], runs, axis=1)
-    noise = np.zeros((2, runs * round(DURATION / TS)))
-    finals, info = _runs(controller, w0, P, H, noise, None, kernel)
+    quiet = np.zeros((2, runs * round(DURATION / TS)))
+    finals, info = _runs(controller, w0, P, H, quiet, None, kernel)
     ok = np.array([classify(finals[:, k], info[0, k]) == "ok" for k in range(runs)])
     return {"alpha0": alphas.tolist(), "alphadot0": rates.tolist(),
             "recovered": ok.reshape(n, n).tolist(), "fraction": float(ok.mean())}

@@ -357,8 +357,7 @@ class Builder:
             return a
         if f < a.f:
             return self.var(_shr(a.c, a.f - f), f, a.lo, a.hi, a.e + _ulp(f), "rescale")
-        return self.var(_shl(a.c, f - a.f), f, a.lo, a.hi, a.e,
-                        "rescale")
+        return self.var(_shl(a.c, f - a.f), f, a.lo, a.hi, a.e, "rescale")
 
     def raw(self, value: float, f: int, up: bool) -> int:
         """The integer of ``value`` at point ``f``, rounded inwards of a range."""
