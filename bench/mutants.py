@@ -338,7 +338,7 @@ MUTANTS: tuple[Mutant, ...] = (
       "one = noise.runs(seed, a + lo, draws.noise_v[a + lo:a + hi], 2 * samples)",
       "one = noise.runs(seed, a, draws.noise_v[a + lo:a + hi], 2 * samples)", SWEEP),
     M("c-heading-sign", "derive/codegen/templates/omip_controller.c.in",
-      "heading_wheels(ctl->k, F, state->psi,", "heading_wheels(ctl->k, F, -state->psi,",
+      "heading_wheels(ctl->k, F, sc, state->psi,", "heading_wheels(ctl->k, F, sc, -state->psi,",
       CODEGEN),
     M("integrator-error-scale", "omip/integrate.py",
       "scale = atol + rtol * ca.fmax(ca.fabs(z), ca.fabs(z5))",
