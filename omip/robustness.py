@@ -49,7 +49,7 @@ from omip.nmpc import Nmpc
 from omip.params import Initial, ParameterError, Params
 from omip.sampled import nmpc_loop
 
-__all__ = ["CLASSES", "ClusterError", "Scenarios", "Study", "classify", "disk_margins",
+__all__ = ["CLASSES", "ClusterError", "Scenarios", "Study", "classes", "classify", "disk_margins",
            "draw_scenarios", "failure_interval", "monte_carlo", "monte_carlo_chunk",
            "region_of_attraction", "run_noise", "study"]
 
@@ -80,20 +80,37 @@ def classify(final: np.ndarray, status: float) -> str:
     str
         One of :data:`CLASSES`.
     """
-    names = artifacts.state_order("closed_loop")
-    code = int(status)
-    if code == 1:
-        return "fall"
-    if code == 4:
-        return "guard trip"
-    if code == 2:
-        return "divergence"
-    if code == 6:
-        return "qp failure"
-    i = {n: k for k, n in enumerate(names)}
-    unsettled = max(abs(final[i["alpha"]]), abs(final[i["beta"]])) > 0.05
-    runaway = max(abs(final[i["lhat_x"]]), abs(final[i["lhat_y"]])) > 100
-    return "divergence" if unsettled or runaway else "ok"
+    return CLASSES[int(classes(np.asarray(final, dtype=float)[:, None], [status])[0])]
+
+
+_CODES = {1: "fall", 4: "guard trip", 2: "divergence", 6: "qp failure"}
+"""The classes a kernel's status names; status 0 is ``ok`` or ``divergence`` by the state."""
+
+
+def classes(finals: np.ndarray, status) -> np.ndarray:
+    """:func:`classify` of many runs at once, as indices into :data:`CLASSES`.
+
+    Parameters
+    ----------
+    finals : numpy.ndarray
+        The final closed-loop states, one column per run.
+    status : array_like
+        The kernel's status of each run's last sample.
+
+    Returns
+    -------
+    numpy.ndarray
+        One index per run (integers).
+    """
+    i = {n: k for k, n in enumerate(artifacts.state_order("closed_loop"))}
+    code = np.asarray(status, dtype=float).astype(int)
+    with np.errstate(invalid="ignore"):  # a NaN state is not below any bound
+        unsettled = ~(np.maximum(abs(finals[i["alpha"]]), abs(finals[i["beta"]])) <= 0.05)
+        runaway = ~(np.maximum(abs(finals[i["lhat_x"]]), abs(finals[i["lhat_y"]])) <= 100)
+    out = np.where(unsettled | runaway, CLASSES.index("divergence"), CLASSES.index("ok"))
+    for c, name in _CODES.items():
+        out[code == c] = CLASSES.index(name)
+    return out
 
 
 def failure_interval(failures: int, n: int) -> tuple[float, float]:
@@ -245,9 +262,11 @@ def _mc_inputs(controller: str, runs: int, seed: int, a: int, b: int):
     layout = param_layout()
     for col, name in enumerate(("l", "M", "m")):
         P[layout.index("plant", name)] = getattr(nominal, name) * draws.factors[a:b, col]
-    H = np.empty((len(HARDWARE_SIGNALS), n))
-    for j, k in enumerate(range(a, b)):
-        H[:, j] = _hardware(draws.bias[k], int(draws.delay[k]))
+    # likewise one hardware vector, then each run's bias and delay (both drawn inside
+    # Hardware's ranges; the same test holds this equal to one Hardware per run)
+    H = np.repeat(np.array(_hardware(0.0, 0))[:, None], n, axis=1)
+    H[HARDWARE_SIGNALS.index("bias")] = draws.bias[a:b]
+    H[HARDWARE_SIGNALS.index("delay")] = draws.delay[a:b]
 
     def sensed(lo: int, hi: int) -> np.ndarray:  # run k's noise from its own stream
         # (runs, 2 * samples) in each run's stream order (sample-major, both channels) is
@@ -380,20 +399,20 @@ def monte_carlo(controller: str, runs: int = 3000, seed: int = 1,
     else:
         w0, P, H, sensed = _mc_inputs(controller, study_runs, seed, 0, runs)
         finals, info = _runs(controller, w0, P, H, sensed, label, kernel)
-    classes = [classify(finals[:, k], info[0, k]) for k in range(runs)]
-    counts = {c: classes.count(c) for c in CLASSES}
+    found = [CLASSES[c] for c in classes(finals, info[0])]
+    counts = {c: found.count(c) for c in CLASSES}
     failures = runs - counts["ok"]
     low, high = failure_interval(failures, runs)
     i = {n: j for j, n in enumerate(artifacts.state_order("closed_loop"))}
-    worst = [{"run": k, "class": classes[k], "t": float(info[1, k]),
+    worst = [{"run": k, "class": found[k], "t": float(info[1, k]),
               "final_alpha": float(finals[i["alpha"], k]),
               "final_beta": float(finals[i["beta"], k]),
               "l_factor": float(factors[k, 0]), "M_factor": float(factors[k, 1]),
               "m_factor": float(factors[k, 2]), "delay": int(delay[k])}
-             for k in range(runs) if classes[k] != "ok"][:20]
+             for k in range(runs) if found[k] != "ok"][:20]
     return {"controller": controller, "runs": runs, "kernel": kernel, "counts": counts,
             "failure_rate": failures / runs, "interval95": [low, high],
-            "failures": worst, "failed_runs": [k for k in range(runs) if classes[k] != "ok"],
+            "failures": worst, "failed_runs": [k for k in range(runs) if found[k] != "ok"],
             "median_peak_force": float(np.median(info[2]))}
 
 
@@ -426,7 +445,7 @@ def region_of_attraction(controller: str, n: int = 25, kernel: str = "casadi") -
     H = np.repeat(np.array(_hardware(0.0, 0))[:, None], runs, axis=1)
     quiet = np.zeros((2, runs * round(DURATION / TS)))
     finals, info = _runs(controller, w0, P, H, quiet, None, kernel)
-    ok = np.array([classify(finals[:, k], info[0, k]) == "ok" for k in range(runs)])
+    ok = classes(finals, info[0]) == CLASSES.index("ok")
     return {"alpha0": alphas.tolist(), "alphadot0": rates.tolist(),
             "recovered": ok.reshape(n, n).tolist(), "fraction": float(ok.mean())}
 

@@ -45,6 +45,10 @@ LANES = (1, 4, 8)
 
 _FLAGS = {1: (), 4: ("-mavx2",), 8: ("-mavx512f",)}
 _CPU = {4: "avx2", 8: "avx512f"}
+_SCHEDULE = ("-fschedule-insns", "-fsched-pressure")
+"""Schedule before register allocation, minding register pressure: the step is one basic block
+of some 2,000 vector operations in CasADi's order, and ordered for 16 registers it spills
+less (about 1.35x the runs per second of plain ``-O2`` here; the arithmetic is unchanged)."""
 
 _OPS = {getattr(ca, name): name for name in dir(ca) if name.startswith("OP_")}
 _BINARY = {"OP_ADD": "{a} + {b}", "OP_SUB": "{a} - {b}", "OP_MUL": "{a} * {b}",
@@ -102,8 +106,10 @@ static inline vr VSQRT(vr a) { return sqrt(a); }
 
 _TRIG = r"""
 /* sin and cos together, branch-free: k = round(x 2/pi) half away from zero, r = x - k pi/2
- * in three parts, the polynomials on |r| <= pi/4, the quadrant k mod 4 by selection */
-static inline void VSINCOS(vr x, vr *s, vr *c)
+ * in three parts, the polynomials on |r| <= pi/4, the quadrant k mod 4 by selection. Always
+ * inlined: a call would spill every live vector register around it (the ABI saves none), and
+ * inlined, the sine and cosine of one argument are computed once */
+static inline __attribute__((always_inline)) void VSINCOS(vr x, vr *s, vr *c)
 {
     const vr kf = VTRUNC(x * OMIP_TWO_OVER_PI + VCOPYSIGN(B(0.5), x));
     const vr r = ((x - kf * OMIP_PIO2_1) - kf * OMIP_PIO2_2) - kf * OMIP_PIO2_3;
@@ -288,7 +294,7 @@ def library(fun: ca.Function, lanes: int) -> ctypes.CDLL | None:
     if lanes > best_lanes():  # its instructions would stop the process (SIGILL)
         raise ValueError(f"lanes = {lanes}: this CPU has no {_CPU[lanes]}; at most "
                          f"{best_lanes()} here")
-    flags = ("-ffp-contract=off", "-fno-trapping-math", *_FLAGS[lanes])
+    flags = ("-ffp-contract=off", "-fno-trapping-math", *_SCHEDULE, *_FLAGS[lanes])
     path = shared_library(f"{fun.name()}_simd{lanes}", kernel_source(fun, lanes),
                           extra_flags=flags)
     return None if path is None else ctypes.CDLL(str(path))

@@ -44,7 +44,7 @@ from omip.robustness import (
     DURATION,
     FORCE_MAX,
     TS,
-    classify,
+    classes,
     draw_scenarios,
     monte_carlo_chunk,
 )
@@ -271,9 +271,8 @@ def run_chunk(spec: dict, controller: str, a: int, b: int,
         coords = draw_scenarios(s.runs, s.seed).factors[a:b, :2].T
         finals, info = monte_carlo_chunk(controller, s.runs, s.seed, a, b, kernel=s.kernel)
     i = {n: j for j, n in enumerate(artifacts.state_order("closed_loop"))}
-    classes = [CLASSES.index(classify(finals[:, j], info[0, j])) for j in range(b - a)]
     return {"run": np.arange(a, b, dtype=np.int64), "x": coords[0], "y": coords[1],
-            "class": np.array(classes, dtype=np.int8), "t_alive": info[1].copy(),
+            "class": classes(finals, info[0]).astype(np.int8), "t_alive": info[1].copy(),
             "peak_force": info[2].copy(), "final_alpha": finals[i["alpha"]].copy(),
             "final_beta": finals[i["beta"]].copy()}
 

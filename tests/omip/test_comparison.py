@@ -148,8 +148,9 @@ def test_batch_without_a_compiler_warns_and_gives_the_same_runs(monkeypatch):
 
 
 def test_the_monte_carlo_parameter_vectors_are_each_runs_own():
-    """The vectorized build of the runs' parameter vectors equals one Params per run."""
-    _, P, _, _ = R._mc_inputs("lqr", 300, 7, 10, 20)
+    """The vectorized build of the runs' parameter and hardware vectors equals one Params
+    and one Hardware per run."""
+    _, P, H, _ = R._mc_inputs("lqr", 300, 7, 10, 20)
     nominal = R.Params.paper(force_max=R.FORCE_MAX)
     draws = R.draw_scenarios(300, 7)
     for j, k in enumerate(range(10, 20)):
@@ -158,3 +159,6 @@ def test_the_monte_carlo_parameter_vectors_are_each_runs_own():
         want = R.param_vector(plant, saturate=True, controller_params=nominal,
                               controller="lqr", motors=True)
         assert np.array_equal(P[:, j], want)
+        hardware = R.Hardware(bias=float(draws.bias[k]), delay=int(draws.delay[k])).vector()
+        assert np.array_equal(H[:, j], hardware)
+    assert set(H[R.HARDWARE_SIGNALS.index("delay")]) == {0.0, 1.0}  # both kinds of run

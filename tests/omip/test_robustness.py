@@ -40,3 +40,22 @@ def test_each_run_has_its_own_noise_stream():
     # sample s's two voltages are the run's normals 2s and 2s + 1 (omip.noise's reference)
     np.testing.assert_array_equal(R.run_noise(1, 3, 10, 0.5),
                                   0.5 * noise.normals(1, 3, 20).reshape(10, 2).T)
+
+
+def test_runs_are_classified_by_status_then_by_their_final_state():
+    """Status names the failure; a run that ran to the end is ``ok`` only when it settled
+    (|alpha|, |beta| <= 0.05 rad) with bounded estimates (|l_hat| <= 100 m)."""
+    order = R.artifacts.state_order("closed_loop")
+    i = {n: k for k, n in enumerate(order)}
+    finals = np.zeros((len(order), 9))
+    finals[i["alpha"], 1] = 0.051  # unsettled
+    finals[i["beta"], 2] = -0.051
+    finals[i["lhat_y"], 3] = 100.5  # a runaway estimate
+    finals[i["alpha"], 4] = 0.049  # settled, just
+    finals[i["beta"], 5] = np.nan  # not finite: not settled
+    status = [0, 0, 0, 0, 0, 0, 1, 4, 2]
+    want = ["ok", "divergence", "divergence", "divergence", "ok", "divergence", "fall",
+            "guard trip", "divergence"]
+    assert [R.CLASSES[c] for c in R.classes(finals, status)] == want
+    assert [R.classify(finals[:, k], s) for k, s in enumerate(status)] == want
+    assert R.classify(finals[:, 0], 6) == "qp failure"
