@@ -3,10 +3,14 @@
 One control period of :func:`omip.experiment.sample_function` is generated as C by CasADi;
 :data:`DRIVER` (below) is appended to it: a plain loop over runs and samples that keeps the
 state in place and records only what the statistics need, the final state and, per run,
-``(status of the last sample, time alive, peak |wheel force|)``. Compared with CasADi's own
-``mapaccum``/``map`` of the same step, which materializes every intermediate state, this runs
-the same arithmetic at about a third of the cost per sample. The library is called through
-``ctypes``, which releases the GIL, so batches run in threads on every core.
+``(status, time alive, peak |wheel force|)``. A run ends at its first event (a sample whose
+status is not 0: a fall, a guard trip, a state that is not finite), as the NMPC's loop ends:
+its status is that sample's (0 for a run that lasted), its time alive the samples before it,
+its peak force the peak up to and including it, its final state the one it was frozen at.
+Compared with CasADi's own ``mapaccum``/``map`` of the same step, which materializes every
+intermediate state, this runs the same arithmetic at about a third of the cost per sample.
+The library is called through ``ctypes``, which releases the GIL, so batches run in threads
+on every core.
 
 Without a C compiler (or with ``OMIP_NO_JIT``) :func:`runner` returns the equivalent
 CasADi-graph evaluation (slow, same results).
@@ -33,7 +37,8 @@ Runner = Callable[..., tuple[np.ndarray, np.ndarray]]
 """``(w0, P, H, noise, chunk_size=250, done=None) -> (finals, info)``. Runs are columns.
 ``noise`` is the sensor noise [V], 2 x runs*samples, run-major, or a function ``noise(a, b)``
 giving that block for runs ``a..b-1`` (called in the worker threads, so that drawing it
-overlaps the simulation). ``info`` rows are (status, time alive [s], peak |F_i| [N]);
+overlaps the simulation). ``info`` rows are (status, time alive [s], peak |F_i| [N]), each
+run's up to its first event (module docstring);
 ``done(k)`` is called as the first ``k`` runs complete (for a progress bar)."""
 
 DRIVER = r"""
@@ -63,11 +68,12 @@ CASADI_SYMBOL_EXPORT int omip_batch(long long n_runs, long long samples, double 
             if (OMIP_STEP(arg, res, iw, work, 0)) return 1;
             memcpy(w, wn, sizeof w);
             status = y[OMIP_NY - 1];
-            if (status == 0.0) ++alive;
             for (j = 0; j < OMIP_NY - 1; ++j) {
                 double a = fabs(y[j]);
                 if (a > peak) peak = a;
             }
+            if (status != 0.0) break;  /* the run ends at its first event */
+            ++alive;
         }
         memcpy(final + k * OMIP_NW, w, sizeof w);
         info[3 * k] = status;
@@ -129,20 +135,22 @@ def reference(controller: str, ts: float, samples: int) -> Runner:
     run = step.mapaccum("omip_mc_run", samples)
     w0, P = ca.MX.sym("w0", step.size1_in(0)), ca.MX.sym("P", step.size1_in(1))
     H, noise = ca.MX.sym("H", step.size1_in(2)), ca.MX.sym("noise", 2, samples)
-    W, Y = run(w0, P, H, noise)
-    info = ca.vertcat(Y[-1, -1], ca.sum2(Y[-1, :] == 0) * ts, ca.mmax(ca.fabs(Y[0:-1, :])))
-    one = ca.Function("omip_mc_one", [w0, P, H, noise], [W[:, -1], info])
+    one = ca.Function("omip_mc_one", [w0, P, H, noise], run(w0, P, H, noise))
 
     def evaluate(w0v, Pv, Hv, noisev, chunk_size=250, done=None):
         n = w0v.shape[1]
-        outs = []
+        finals, info = np.empty((w0v.shape[0], n)), np.empty((3, n))
         for k in range(n):
             nz = noisev(k, k + 1) if callable(noisev) else noisev[:, k * samples:(k + 1) * samples]
-            outs.append(one(w0v[:, k], Pv[:, k], Hv[:, k], nz))
+            W, Y = (np.asarray(v) for v in one(w0v[:, k], Pv[:, k], Hv[:, k], nz))
+            events = np.flatnonzero(Y[-1] != 0)  # the run ends at its first event
+            end = int(events[0]) if events.size else samples - 1
+            finals[:, k] = W[:, end]
+            info[:, k] = (Y[-1, end], (end if events.size else samples) * ts,
+                          np.abs(Y[:-1, :end + 1]).max())
             if done is not None and ((k + 1) % chunk_size == 0 or k + 1 == n):
                 done(k + 1)
-        return (np.hstack([np.asarray(o[0]) for o in outs]),
-                np.hstack([np.asarray(o[1]) for o in outs]))
+        return finals, info
     return evaluate
 
 

@@ -73,7 +73,7 @@ def classify(final: np.ndarray, status: float) -> str:
     final : numpy.ndarray
         The run's final closed-loop state.
     status : float
-        The batch kernel's status of its last sample.
+        The batch kernel's status of the event that ended the run (0: it ran to the end).
 
     Returns
     -------
@@ -95,7 +95,7 @@ def classes(finals: np.ndarray, status) -> np.ndarray:
     finals : numpy.ndarray
         The final closed-loop states, one column per run.
     status : array_like
-        The kernel's status of each run's last sample.
+        The kernel's status of the event that ended each run (0: it ran to the end).
 
     Returns
     -------

@@ -20,9 +20,11 @@ sine) to within those ulps per evaluation; its runs are not bit-identical to tha
 tests compare the two statistically. Beyond 8192 rad the reduction loses accuracy (the
 rod has long fallen by then; the run ends at the envelope).
 
-:data:`DRIVER` runs groups of ``lanes`` runs: every state, parameter and noise entry is laid
+:data:`DRIVER` keeps ``lanes`` runs in flight: every state, parameter and noise entry is laid
 out lane-minor (``x[i * lanes + j]``), and per run it records what :mod:`omip.batch`'s driver
-records (the last sample's status, the time alive, the peak |wheel force|).
+records (the status of the event that ended it, the time alive, the peak |wheel force|). A
+run ends at its first event, as there, and its lane takes the next run at once: a study with
+many falls costs only the samples its runs lived.
 """
 
 from __future__ import annotations
@@ -127,49 +129,67 @@ static inline vr VCOS(vr x) { vr s, c; VSINCOS(x, &s, &c); return c; }
 """
 
 DRIVER = r"""
-/* omip SIMD batch driver (omip/simd.py): groups of OMIP_LANES runs, lane-minor arrays */
+/* omip SIMD batch driver (omip/simd.py): OMIP_LANES runs at a time, lane-minor arrays. A run
+ * ends at its first event (a status that is not 0) or after the last sample; its lane then
+ * takes the next run, so a lane never idles while runs remain. A lane with no run left keeps
+ * stepping its last state on zero noise, and nothing of it is recorded. */
+static void omip_lane_load(int j, long long k, const double* w0, const double* P,
+                           const double* H, double* w, double* p, double* h,
+                           long long* s, long long* alive, double* peak)
+{
+    enum { L = OMIP_LANES };
+    int i;
+    for (i = 0; i < OMIP_NW; ++i) w[i * L + j] = w0[k * OMIP_NW + i];
+    for (i = 0; i < OMIP_NP; ++i) p[i * L + j] = P[k * OMIP_NP + i];
+    for (i = 0; i < OMIP_NH; ++i) h[i * L + j] = H[k * OMIP_NH + i];
+    s[j] = alive[j] = 0;
+    peak[j] = 0.0;
+}
+
 int omip_batch(long long n_runs, long long samples, double ts, const double* w0,
                const double* P, const double* H, const double* noise, double* final,
                double* info)
 {
     enum { L = OMIP_LANES };
     double w[OMIP_NW * L], wn[OMIP_NW * L], p[OMIP_NP * L], h[OMIP_NH * L], e[2 * L];
-    double y[OMIP_NY * L], status[L], peak[L];
-    long long alive[L], g, s;
-    int j, i;
-    for (g = 0; g < n_runs; g += L) {
-        const int lanes = n_runs - g < L ? (int)(n_runs - g) : L;
-        for (j = 0; j < L; ++j) {  /* the lanes past the last run repeat the group's first */
-            const long long k = g + (j < lanes ? j : 0);
-            for (i = 0; i < OMIP_NW; ++i) w[i * L + j] = w0[k * OMIP_NW + i];
-            for (i = 0; i < OMIP_NP; ++i) p[i * L + j] = P[k * OMIP_NP + i];
-            for (i = 0; i < OMIP_NH; ++i) h[i * L + j] = H[k * OMIP_NH + i];
-            status[j] = 0.0;
-            peak[j] = 0.0;
-            alive[j] = 0;
+    double y[OMIP_NY * L], peak[L];
+    long long run[L], s[L], alive[L], next = 0;
+    int j, i, busy = 0;
+    if (samples < 1) return 1;  /* a run is at least one sample */
+    if (n_runs < 1) return 0;
+    for (j = 0; j < L; ++j) {  /* lanes past the last run start as copies of the first */
+        run[j] = next < n_runs ? next++ : -1;
+        busy += run[j] >= 0;
+        omip_lane_load(j, run[j] >= 0 ? run[j] : 0, w0, P, H, w, p, h, s, alive, peak);
+    }
+    while (busy) {
+        for (j = 0; j < L; ++j) {
+            const long long at = 2 * (run[j] * samples + s[j]);
+            e[j] = run[j] >= 0 ? noise[at] : 0.0;
+            e[L + j] = run[j] >= 0 ? noise[at + 1] : 0.0;
         }
-        for (s = 0; s < samples; ++s) {
-            for (j = 0; j < L; ++j) {
-                const long long k = g + (j < lanes ? j : 0);
-                e[j] = noise[2 * (k * samples + s)];
-                e[L + j] = noise[2 * (k * samples + s) + 1];
+        omip_step_lanes(w, p, h, e, wn, y);
+        memcpy(w, wn, sizeof w);
+        for (j = 0; j < L; ++j) {
+            const long long k = run[j];
+            const double status = y[(OMIP_NY - 1) * L + j];
+            if (k < 0) continue;
+            for (i = 0; i < OMIP_NY - 1; ++i) {
+                const double a = fabs(y[i * L + j]);
+                if (a > peak[j]) peak[j] = a;
             }
-            omip_step_lanes(w, p, h, e, wn, y);
-            memcpy(w, wn, sizeof w);
-            for (j = 0; j < L; ++j) {
-                status[j] = y[(OMIP_NY - 1) * L + j];
-                if (status[j] == 0.0) ++alive[j];
-                for (i = 0; i < OMIP_NY - 1; ++i) {
-                    const double a = fabs(y[i * L + j]);
-                    if (a > peak[j]) peak[j] = a;
-                }
+            if (status == 0.0) ++alive[j];
+            if (status == 0.0 && ++s[j] < samples) continue;
+            for (i = 0; i < OMIP_NW; ++i) final[k * OMIP_NW + i] = w[i * L + j];
+            info[3 * k] = status;
+            info[3 * k + 1] = (double)alive[j] * ts;
+            info[3 * k + 2] = peak[j];
+            run[j] = next < n_runs ? next++ : -1;  /* the lane's next run */
+            if (run[j] < 0) {
+                --busy;
+                continue;
             }
-        }
-        for (j = 0; j < lanes; ++j) {
-            for (i = 0; i < OMIP_NW; ++i) final[(g + j) * OMIP_NW + i] = w[i * L + j];
-            info[3 * (g + j)] = status[j];
-            info[3 * (g + j) + 1] = (double)alive[j] * ts;
-            info[3 * (g + j) + 2] = peak[j];
+            omip_lane_load(j, run[j], w0, P, H, w, p, h, s, alive, peak);
         }
     }
     return 0;

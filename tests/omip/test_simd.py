@@ -8,7 +8,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from omip import batch, simd
+from omip import batch, jit, simd
 from omip import robustness as R
 
 SAMPLES = round(R.DURATION / R.TS)
@@ -145,3 +145,49 @@ def test_a_width_this_cpu_cannot_run_is_refused_before_it_is_loaded(monkeypatch)
     w, p, h, e = (ca.SX.sym(n) for n in "wphe")
     with pytest.raises(ValueError, match="lanes = 4: this CPU has no avx2; at most 1 here"):
         simd.library(ca.Function("omip_width_probe", [w, p, h, e], [w, p]), 4)
+
+
+def _event_probe():
+    """A step that counts its samples and sums its first noise channel, with an event
+    (status 4) at the sample its run's P gives, then none: the real step freezes its state
+    on an event (as here), and a kernel that ran on would count the later samples."""
+    w, P, H, e = ca.SX.sym("w", 2), ca.SX.sym("P"), ca.SX.sym("H"), ca.SX.sym("e", 2)
+    status = ca.if_else(w[0] == P, 4, 0)
+    new = ca.vertcat(w[0] + 1, w[1] + e[0])
+    return ca.Function("omip_event_probe", [w, P, H, e],
+                       [ca.if_else(status == 0, new, w), ca.vertcat(w[0], -2 * e[1], 0, status)])
+
+
+@pytest.mark.parametrize("kernel", ["casadi", 1, *WIDE])
+def test_a_run_ends_at_its_first_event_and_its_lane_takes_the_next(kernel):
+    """11 runs of 20 samples with an event at sample 0, 3, 19 or none (P = 99): each run's
+    status is its event's, its time alive the samples before it, its peak force the peak up
+    to and including it, its final state the frozen one; in every width, whichever lane."""
+    if kernel != "casadi":
+        _lanes_or_skip(kernel)
+    step, samples = _event_probe(), 20
+    if kernel == "casadi":
+        lib = jit.step_driver(step, "_batch", batch.DRIVER, NW=2, NP=1, NH=1, NY=4)
+    else:
+        lib = simd.library(step, kernel)
+    if lib is None:
+        pytest.skip("no C compiler for the batch kernels")
+    at = [3, 99, 0, 19, 3, 99, 5, 0, 99, 12, 1]
+    n = len(at)
+    noise = np.random.default_rng(8).standard_normal((2, n * samples))
+    final, info = np.empty((2, n), order="F"), np.empty((3, n), order="F")
+    ptr = ctypes.POINTER(ctypes.c_double)
+    args = [np.asfortranarray(a) for a in (np.zeros((2, n)), np.array([at], float),
+                                          np.zeros((1, n)), noise)]
+    lib.omip_batch.argtypes = [ctypes.c_longlong, ctypes.c_longlong, ctypes.c_double,
+                               *[ptr] * 6]
+    assert lib.omip_batch(n, samples, 0.5, *(a.ctypes.data_as(ptr) for a in args),
+                          final.ctypes.data_as(ptr), info.ctypes.data_as(ptr)) == 0
+    for k, a in enumerate(at):
+        lived = min(a, samples)
+        e = noise[:, k * samples:(k + 1) * samples]
+        assert info[0, k] == (4.0 if a < samples else 0.0)
+        assert info[1, k] == 0.5 * lived
+        assert info[2, k] == max(np.abs(2 * e[1, :lived + 1]).max(), min(a, samples - 1))
+        assert final[0, k] == lived
+        assert final[1, k] == sum(e[0, :lived].tolist())  # summed in sample order
