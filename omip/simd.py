@@ -50,7 +50,7 @@ _CPU = {4: "avx2", 8: "avx512f"}
 _SCHEDULE = ("-fschedule-insns", "-fsched-pressure")
 """Schedule before register allocation, minding register pressure: the step is one basic block
 of some 2,000 vector operations in CasADi's order, and ordered for 16 registers it spills
-less (about 1.35x the runs per second of plain ``-O2`` here; the arithmetic is unchanged)."""
+less (1.2 to 1.4x the runs per second of plain ``-O2`` here; the arithmetic is unchanged)."""
 
 _OPS = {getattr(ca, name): name for name in dir(ca) if name.startswith("OP_")}
 _BINARY = {"OP_ADD": "{a} + {b}", "OP_SUB": "{a} - {b}", "OP_MUL": "{a} * {b}",
