@@ -99,7 +99,11 @@ sine); ``simd``: :mod:`omip.simd`'s kernel, the widest lanes this CPU runs (its 
 @artifacts.cached
 def _library(controller: str, ts: float, kernel: str = "casadi",
              lanes: int | None = None) -> ctypes.CDLL | None:
-    step = _step(controller, ts)
+    return _kernel(_step(controller, ts), kernel, lanes)
+
+
+def _kernel(step: ca.Function, kernel: str, lanes: int | None = None) -> ctypes.CDLL | None:
+    """``step`` (``(w, P, H, noise) -> (w_next, [forces; status])``) in ``kernel``'s driver."""
     if kernel == "simd":
         lib = simd.library(step, simd.best_lanes() if lanes is None else lanes)
     else:
@@ -112,6 +116,20 @@ def _library(controller: str, ts: float, kernel: str = "casadi",
                                ptr, ptr, ptr, ptr, ptr, ptr]
     lib.omip_batch.restype = ctypes.c_int
     return lib
+
+
+def _call(lib: ctypes.CDLL, samples: int, ts: float, w0: np.ndarray, P: np.ndarray,
+          H: np.ndarray, noise: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """One ``omip_batch`` call on columns of runs: ``(finals, info)``, None if it failed."""
+    n = w0.shape[1]
+    final = np.empty((w0.shape[0], n), order="F")
+    info = np.empty((3, n), order="F")
+    ptr = ctypes.POINTER(ctypes.c_double)
+    arrays = [np.asfortranarray(a, dtype=float) for a in (w0, P, H, noise)]
+    if lib.omip_batch(n, samples, ts, *(a.ctypes.data_as(ptr) for a in arrays),
+                      final.ctypes.data_as(ptr), info.ctypes.data_as(ptr)):
+        return None
+    return final, info
 
 
 def reference(controller: str, ts: float, samples: int) -> Runner:
@@ -183,19 +201,12 @@ def runner(controller: str, ts: float, samples: int, kernel: str = "casadi",
     lib = _library(controller, ts, kernel, lanes)
     if lib is None:
         return reference(controller, ts, samples)
-    ptr = ctypes.POINTER(ctypes.c_double)
 
     def chunk(w0, P, H, noise, span):
-        n = w0.shape[1]
-        if callable(noise):
-            noise = noise(*span)
-        final = np.empty((w0.shape[0], n), order="F")
-        info = np.empty((3, n), order="F")
-        arrays = [np.asfortranarray(a, dtype=float) for a in (w0, P, H, noise)]
-        if lib.omip_batch(n, samples, ts, *(a.ctypes.data_as(ptr) for a in arrays),
-                          final.ctypes.data_as(ptr), info.ctypes.data_as(ptr)):
+        out = _call(lib, samples, ts, w0, P, H, noise(*span) if callable(noise) else noise)
+        if out is None:
             raise RuntimeError(f"the compiled {controller} step failed")
-        return final, info
+        return out
 
     def evaluate(w0, P, H, noise, chunk_size=250, done=None):
         n = w0.shape[1]

@@ -2,13 +2,11 @@
 
 from __future__ import annotations
 
-import ctypes
-
 import casadi as ca
 import numpy as np
 import pytest
 
-from omip import batch, jit, simd
+from omip import batch, simd
 from omip import robustness as R
 
 SAMPLES = round(R.DURATION / R.TS)
@@ -68,7 +66,7 @@ def _trig_kernel(lanes: int):
     w, P, H, e = (ca.SX.sym(n, k) for n, k in (("w", 2), ("P", 1), ("H", 1), ("e", 2)))
     step = ca.Function("omip_trig_probe", [w, P, H, e],
                        [ca.vertcat(ca.sin(w[0]), ca.cos(w[0])), ca.vertcat(0, 0)])
-    lib = simd.library(step, lanes)
+    lib = batch._kernel(step, "simd", lanes)
     if lib is None:
         pytest.skip("no C compiler for the SIMD kernel")
     return lib
@@ -81,15 +79,8 @@ def test_the_kernels_sine_and_cosine_are_within_4_ulp_of_libm(lanes):
     x = np.concatenate([np.linspace(-60.0, 60.0, 4001),
                         np.pi / 2 * np.arange(-40, 41) + 1e-9, [0.0, -0.0, 1e-300, 8000.0]])
     n = x.size
-    w0 = np.stack([x, np.zeros(n)])
-    final, info = np.empty((2, n), order="F"), np.empty((3, n), order="F")
-    ptr = ctypes.POINTER(ctypes.c_double)
-    arrays = [np.asfortranarray(a) for a in (w0, np.zeros((1, n)), np.zeros((1, n)),
-                                             np.zeros((2, n)))]
-    lib.omip_batch.argtypes = [ctypes.c_longlong, ctypes.c_longlong, ctypes.c_double,
-                               ptr, ptr, ptr, ptr, ptr, ptr]
-    assert lib.omip_batch(n, 1, 0.01, *(a.ctypes.data_as(ptr) for a in arrays),
-                          final.ctypes.data_as(ptr), info.ctypes.data_as(ptr)) == 0
+    final, _ = batch._call(lib, 1, 0.01, np.stack([x, np.zeros(n)]), np.zeros((1, n)),
+                           np.zeros((1, n)), np.zeros((2, n)))
     for got, want in ((final[0], np.sin(x)), (final[1], np.cos(x))):
         ulp = np.spacing(np.maximum(np.abs(want), np.finfo(float).tiny))
         assert np.max(np.abs(got - want) / ulp) <= 4
@@ -160,29 +151,22 @@ def _event_probe():
 
 @pytest.mark.parametrize("kernel", ["casadi", 1, *WIDE])
 def test_a_run_ends_at_its_first_event_and_its_lane_takes_the_next(kernel):
-    """11 runs of 20 samples with an event at sample 0, 3, 19 or none (P = 99): each run's
-    status is its event's, its time alive the samples before it, its peak force the peak up
-    to and including it, its final state the frozen one; in every width, whichever lane."""
+    """11 runs of 20 samples with an event at sample 0, 1, 3, 5, 12, 19 or none (P = 99): each
+    run's status is its event's, its time alive the samples before it, its peak force the
+    peak up to and including it, its final state the frozen one; in every width, whichever
+    lane."""
     if kernel != "casadi":
         _lanes_or_skip(kernel)
-    step, samples = _event_probe(), 20
-    if kernel == "casadi":
-        lib = jit.step_driver(step, "_batch", batch.DRIVER, NW=2, NP=1, NH=1, NY=4)
-    else:
-        lib = simd.library(step, kernel)
+    samples = 20
+    lib = batch._kernel(_event_probe(), "casadi" if kernel == "casadi" else "simd",
+                        None if kernel == "casadi" else kernel)
     if lib is None:
         pytest.skip("no C compiler for the batch kernels")
     at = [3, 99, 0, 19, 3, 99, 5, 0, 99, 12, 1]
     n = len(at)
     noise = np.random.default_rng(8).standard_normal((2, n * samples))
-    final, info = np.empty((2, n), order="F"), np.empty((3, n), order="F")
-    ptr = ctypes.POINTER(ctypes.c_double)
-    args = [np.asfortranarray(a) for a in (np.zeros((2, n)), np.array([at], float),
-                                          np.zeros((1, n)), noise)]
-    lib.omip_batch.argtypes = [ctypes.c_longlong, ctypes.c_longlong, ctypes.c_double,
-                               *[ptr] * 6]
-    assert lib.omip_batch(n, samples, 0.5, *(a.ctypes.data_as(ptr) for a in args),
-                          final.ctypes.data_as(ptr), info.ctypes.data_as(ptr)) == 0
+    final, info = batch._call(lib, samples, 0.5, np.zeros((2, n)), np.array([at], float),
+                              np.zeros((1, n)), noise)
     for k, a in enumerate(at):
         lived = min(a, samples)
         e = noise[:, k * samples:(k + 1) * samples]
