@@ -286,6 +286,7 @@ def function(name: str) -> ca.Function:
     return ca.Function.load(str(generated_dir() / entry["file"]))
 
 
+@cached
 def state_order(kind: str) -> tuple[str, ...]:
     """State names of ``kind``, from the manifest.
 

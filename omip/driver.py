@@ -5,16 +5,17 @@ rate (for the first point) are generated as C by CasADi; :data:`DRIVER` is appen
 evaluates the first point (its rate ``k1`` and signals, guarded: a value that is not finite
 ends the run there), then attempts steps until the run ends (the end time, an event, the
 attempt budget or a full output buffer) and records each accepted step's time, state and
-signals in the caller's arrays. The same steps in the same order as the chunked
-``mapaccum`` path, so the results are bit-identical to it (tested); Python calls once per
-run instead of once per 32 attempts and evaluates nothing itself. The library is loaded
-through ``ctypes`` after the checks of :mod:`omip.jit`; without a compiler (or with
+signals as one record ``(t, z, signals)`` in a buffer. The same steps in the same order as
+the chunked ``mapaccum`` path, so the results are bit-identical to it (tested); Python calls
+once per run instead of once per 32 attempts and evaluates nothing itself. The library is
+loaded through ``ctypes`` after the checks of :mod:`omip.jit`; without a compiler (or with
 ``OMIP_NO_JIT``) :func:`run_library` returns None and the caller keeps the chunked path.
 """
 
 from __future__ import annotations
 
 import ctypes
+import threading
 
 import casadi as ca
 import numpy as np
@@ -29,7 +30,7 @@ DRIVER = r"""
 #include <string.h>
 CASADI_SYMBOL_EXPORT long long omip_run(double* w, const double* Q, const double* P,
                                         long long capacity, long long* attempts,
-                                        double* T, double* Z, double* Y, int start)
+                                        double* R, int start)
 {
     casadi_real wn[OMIP_NW], y[OMIP_NY], work[OMIP_SZ_W + 1];
     casadi_int iw[OMIP_SZ_IW + 1];
@@ -48,12 +49,12 @@ CASADI_SYMBOL_EXPORT long long omip_run(double* w, const double* Q, const double
         if (OMIP_START(arg, res, iw, work, 0)) return -1;
         for (int i = 0; i < OMIP_NZ; ++i) finite = finite && isfinite(w[3 + OMIP_NZ + i]);
         for (int i = 0; i < OMIP_NSIG; ++i) finite = finite && isfinite(y[i]);
-        T[0] = w[0];
-        memcpy(Z, w + 3, OMIP_NZ * sizeof(double));
+        R[0] = w[0];
+        memcpy(R + 1, w + 3, OMIP_NZ * sizeof(double));
         if (finite) {
-            memcpy(Y, y, OMIP_NSIG * sizeof(double));
+            memcpy(R + 1 + OMIP_NZ, y, OMIP_NSIG * sizeof(double));
         } else {
-            memset(Y, 0, OMIP_NSIG * sizeof(double));
+            memset(R + 1 + OMIP_NZ, 0, OMIP_NSIG * sizeof(double));
             w[2] = 2.0;
             *attempts = 0;
             return 1;
@@ -69,10 +70,11 @@ CASADI_SYMBOL_EXPORT long long omip_run(double* w, const double* Q, const double
         if (OMIP_STEP(arg, res, iw, work, 0)) return -1;
         ++used;
         memcpy(w, wn, sizeof wn);
-        if (y[0] > 0.5) {
-            T[kept] = w[0];
-            memcpy(Z + kept * OMIP_NZ, w + 3, OMIP_NZ * sizeof(double));
-            memcpy(Y + kept * OMIP_NSIG, y + 1, OMIP_NSIG * sizeof(double));
+        if (y[0] > 0.5) {  /* one record (t, z, signals) per accepted step */
+            double* r = R + kept * (1 + OMIP_NZ + OMIP_NSIG);
+            r[0] = w[0];
+            memcpy(r + 1, w + 3, OMIP_NZ * sizeof(double));
+            memcpy(r + 1 + OMIP_NZ, y + 1, OMIP_NSIG * sizeof(double));
             ++kept;
         }
         if (w[2] != 0.0 || end - w[0] <= slack) break;
@@ -86,6 +88,10 @@ CASADI_SYMBOL_EXPORT long long omip_run(double* w, const double* Q, const double
 class Run:
     """The compiled single-run driver of one step function.
 
+    The driver writes its records into a buffer of this thread's (kept between calls, so
+    no call allocates or faults in a large array); each call returns a copy of the records
+    it kept. Thread-safe: each thread has its own buffer.
+
     Parameters
     ----------
     lib : ctypes.CDLL
@@ -98,6 +104,15 @@ class Run:
 
     def __init__(self, lib: ctypes.CDLL, n_state: int, n_signal: int) -> None:
         self.lib, self.n_state, self.n_signal = lib, n_state, n_signal
+        self._local = threading.local()
+
+    def _buffer(self, capacity: int) -> tuple[np.ndarray, int]:
+        """The record buffer of this thread (at least ``capacity`` records), its address."""
+        have = getattr(self._local, "buffer", None)
+        if have is None or len(have[0]) < capacity:
+            buf = np.empty((capacity, 1 + self.n_state + self.n_signal))
+            have = self._local.buffer = (buf, buf.ctypes.data)
+        return have
 
     def __call__(self, w: np.ndarray, Q: np.ndarray, P: np.ndarray, capacity: int,
                  attempts: int, start: bool = False
@@ -113,7 +128,7 @@ class Run:
         P : numpy.ndarray
             The parameter vector, float64, contiguous.
         capacity : int
-            The most points to record in this call.
+            The most points to record in this call (at least 0).
         attempts : int
             The most steps to attempt in this call.
         start : bool, optional
@@ -134,16 +149,30 @@ class Run:
         for a in (w, Q, P):
             if a.dtype != np.float64 or not a.flags.c_contiguous:
                 raise TypeError("w, Q and P must be contiguous float64 arrays")
-        T = np.empty(capacity)
-        Z = np.empty((capacity, self.n_state))
-        Y = np.empty((capacity, self.n_signal))
+        if w.size != 3 + 2 * self.n_state or Q.size != 4 or capacity < 0:
+            raise ValueError(f"w needs {3 + 2 * self.n_state} values, Q 4 and capacity >= 0 "
+                             f"(given {w.size}, {Q.size}, {capacity})")
+        buf, at = self._buffer(capacity)
         used = ctypes.c_longlong(attempts)
-        kept = self.lib.omip_run(w.ctypes.data, Q.ctypes.data, P.ctypes.data, capacity,
-                                 ctypes.byref(used), T.ctypes.data, Z.ctypes.data,
-                                 Y.ctypes.data, int(start))
+        kept = self.lib.omip_run(_address(w), _address(Q), _address(P), capacity,
+                                 ctypes.byref(used), at, int(start))
         if kept < 0:
             raise RuntimeError(f"{self.lib._name}: the generated step reported an error")
-        return T[:kept], Z[:kept].T, Y[:kept].T, int(used.value)
+        rec = buf[:kept].copy()  # (t, z, signals) per point, only as many as were kept
+        n = self.n_state
+        return rec[:, 0], rec[:, 1:1 + n].T, rec[:, 1 + n:].T, int(used.value)
+
+
+def _address(a: np.ndarray) -> int:
+    """The address of a contiguous array's first element.
+
+    Through the buffer protocol where the array is writable and not empty: a third of the
+    time of ``a.ctypes.data``, which builds a helper object on every call.
+    """
+    try:
+        return ctypes.addressof(ctypes.c_char.from_buffer(a))
+    except (TypeError, ValueError):  # read-only, or empty
+        return a.ctypes.data
 
 
 def run_library(step: ca.Function, n_state: int, start: ca.Function) -> Run | None:
@@ -169,7 +198,6 @@ def run_library(step: ca.Function, n_state: int, start: ca.Function) -> Run | No
     if lib is None:
         return None
     ptr, size = ctypes.c_void_p, ctypes.c_longlong
-    lib.omip_run.argtypes = [ptr, ptr, ptr, size, ctypes.POINTER(size), ptr, ptr, ptr,
-                             ctypes.c_int]
+    lib.omip_run.argtypes = [ptr, ptr, ptr, size, ctypes.POINTER(size), ptr, ctypes.c_int]
     lib.omip_run.restype = size
     return Run(lib, n_state, n_sig)

@@ -151,6 +151,7 @@ def wheel_names() -> tuple[str, ...]:
     return tuple(f"F{i + 1}" for i in range(artifacts.wheel_count()))
 
 
+@artifacts.cached
 def signals() -> tuple[str, ...]:
     """Per-step outputs besides the state.
 

@@ -445,9 +445,12 @@ def assemble(t: np.ndarray, states: np.ndarray, signals: np.ndarray,
         event = Event(float(t[last]), STATUS[code],
                       {n: float(states[i, last]) for i, n in enumerate(names)}, detail)
     end = last + 1
-    return Simulation(t=t[:end], x={n: states[i, :end] for i, n in enumerate(names)},
-                      s={n: signals[i, :end] for i, n in enumerate(signal_names)},
-                      event=event, **fields)
+    rows, sig = states[:, :end], signals[:, :end]  # rows past the names are not states
+    if len(rows) < len(names) or len(sig) < len(signal_names):
+        raise ValueError(f"{len(rows)} state and {len(sig)} signal rows for {len(names)} "
+                         f"states and {len(signal_names)} signals")
+    return Simulation(t=t[:end], x=dict(zip(names, rows, strict=False)),
+                      s=dict(zip(signal_names, sig, strict=False)), event=event, **fields)
 
 
 def _check_options(method: str, duration: float, rtol: float, atol: float, h_max: float,
