@@ -1,13 +1,14 @@
 """Sweep throughput: the local thread pool against a local Dask cluster, side by side.
 
 Not a test: prints, asserts nothing. Runs the same random sweep (the Monte Carlo mix, one
-controller) twice into fresh directories, first on this machine's thread pool (one thread per
-core), then on a ``distributed.LocalCluster`` of 2 single-threaded worker processes, and
-prints runs per second of each and their ratio (target of the speed issue: Dask at least 85 %
-of the thread pool on 1e5 runs). The kernels are compiled before either clock starts (the
-workers compile their own, in a warm-up sweep).
+controller) into fresh directories on this machine's thread pool (one thread per core) and on
+a ``distributed.LocalCluster`` of 2 single-threaded worker processes, one after the other in
+each of ``--rounds`` rounds, so the machine's slow and quiet spells fall on both alike; it
+prints runs per second of each in every round, the best of each and their ratio (target of
+the speed issue: Dask at least 85 % of the thread pool on 1e5 runs). The kernels are built
+before any clock starts: here, and on every worker (each builds its own).
 
-Usage: ``.venv/bin/python bench/bench_sweep.py [--runs 100000] [--chunk 2000]``
+Usage: ``.venv/bin/python bench/bench_sweep.py [--runs 100000] [--chunk 2000] [--rounds 2]``
 """
 
 from __future__ import annotations
@@ -38,23 +39,29 @@ def main() -> int:
     ap.add_argument("--runs", type=int, default=100_000)
     ap.add_argument("--chunk", type=int, default=2000)
     ap.add_argument("--controller", default="adaptive")
+    ap.add_argument("--rounds", type=int, default=2)
     args = ap.parse_args()
     spec = S.SweepSpec(controllers=(args.controller,), runs=args.runs, chunk=args.chunk)
-    warm = S.SweepSpec(controllers=(args.controller,), runs=4, chunk=1)
+    warm = S.SweepSpec(controllers=(args.controller,), runs=4, chunk=1).to_json()
+    print(f"sweep of {args.runs} runs ({args.controller}, chunks of {args.chunk}):")
+    local = dask = 0.0
     with tempfile.TemporaryDirectory() as name:
         tmp = Path(name)
-        S.sweep(warm, tmp / "warm-local")
-        local = _timed(spec, tmp / "local")
+        S.run_chunk(warm, args.controller, 0, 1)
         with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                           dashboard_address=None) as cluster, Client(cluster) as client:
-            S.sweep(warm, tmp / "warm-dask", client=client)
-            dask = _timed(spec, tmp / "dask", client=client)
-        a, b = S.load(tmp / "local")[1], S.load(tmp / "dask")[1]
+            client.run(S.run_chunk, warm, args.controller, 0, 1)  # on every worker
+            for k in range(args.rounds):
+                here = _timed(spec, tmp / f"local{k}")
+                there = _timed(spec, tmp / f"dask{k}", client=client)
+                print(f"  round {k + 1}: thread pool {here:6.0f} runs/s, Dask {there:6.0f} "
+                      f"runs/s ({there / here:.2f}x)")
+                local, dask = max(local, here), max(dask, there)
+        a, b = S.load(tmp / "local0")[1], S.load(tmp / "dask0")[1]
         same = all((a[c][k] == b[c][k]).all() for c in spec.controllers for k in S.COLUMNS)
-    print(f"sweep of {args.runs} runs ({args.controller}, chunks of {args.chunk}):")
-    print(f"  local thread pool: {local:8.0f} runs/s")
-    print(f"  Dask, 2 workers x 1 thread: {dask:8.0f} runs/s = {dask / local:.2f}x the pool "
-          f"(target >= 0.85x); results identical: {same}")
+    print(f"  local thread pool, best: {local:8.0f} runs/s")
+    print(f"  Dask, 2 workers x 1 thread, best: {dask:8.0f} runs/s = {dask / local:.2f}x the "
+          f"pool (target >= 0.85x); results identical: {same}")
     return 0
 
 

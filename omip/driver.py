@@ -32,7 +32,8 @@ CASADI_SYMBOL_EXPORT long long omip_run(double* w, const double* Q, const double
                                         long long capacity, long long* attempts,
                                         double* R, int start)
 {
-    casadi_real wn[OMIP_NW], y[OMIP_NY], work[OMIP_SZ_W + 1];
+    casadi_real other[OMIP_NW], y[OMIP_NY], work[OMIP_SZ_W + 1];
+    casadi_real *cur = w, *nxt = other;  /* the step writes nxt; then the two swap roles */
     casadi_int iw[OMIP_SZ_IW + 1];
     const casadi_real* arg[OMIP_SZ_ARG];
     casadi_real* res[OMIP_SZ_RES];
@@ -62,23 +63,29 @@ CASADI_SYMBOL_EXPORT long long omip_run(double* w, const double* Q, const double
         kept = 1;
     }
     while (used < *attempts && kept < capacity) {
-        arg[0] = w;
+        casadi_real* was = cur;
+        arg[0] = cur;
         arg[1] = Q;
         arg[2] = P;
-        res[0] = wn;
+        res[0] = nxt;
         res[1] = y;
-        if (OMIP_STEP(arg, res, iw, work, 0)) return -1;
+        if (OMIP_STEP(arg, res, iw, work, 0)) {
+            if (cur != w) memcpy(w, cur, sizeof other);
+            return -1;
+        }
         ++used;
-        memcpy(w, wn, sizeof wn);
+        cur = nxt;
+        nxt = was;
         if (y[0] > 0.5) {  /* one record (t, z, signals) per accepted step */
             double* r = R + kept * (1 + OMIP_NZ + OMIP_NSIG);
-            r[0] = w[0];
-            memcpy(r + 1, w + 3, OMIP_NZ * sizeof(double));
+            r[0] = cur[0];
+            memcpy(r + 1, cur + 3, OMIP_NZ * sizeof(double));
             memcpy(r + 1 + OMIP_NZ, y + 1, OMIP_NSIG * sizeof(double));
             ++kept;
         }
-        if (w[2] != 0.0 || end - w[0] <= slack) break;
+        if (cur[2] != 0.0 || end - cur[0] <= slack) break;
     }
+    if (cur != w) memcpy(w, cur, sizeof other);  /* the caller's w: the last state */
     *attempts = used;
     return kept;
 }

@@ -399,9 +399,17 @@ class Initial:
             16 values: the 3-D state, ``lhat_x = lhat_y = lhat0``, the outer loop's reference
             filter at rest, and the heading.
         """
-        values = {"x": self.x0, "y": self.y0, "alpha": self.alpha0, "beta": self.beta0,
-                  "xdot": self.xdot0, "ydot": self.ydot0, "alphadot": self.alphadot0,
-                  "betadot": self.betadot0, "lhat_x": self.lhat0, "lhat_y": self.lhat0,
-                  "ref_x": 0.0, "refdot_x": 0.0, "ref_y": 0.0, "refdot_y": 0.0,
-                  "psi": self.psi0, "psidot": self.psidot0}
-        return [values[name] for name in artifacts.state_order("closed_loop")]
+        return [0.0 if f is None else getattr(self, f) for f in _initial_fields()]
+
+
+_INITIAL_FIELD = {"x": "x0", "y": "y0", "alpha": "alpha0", "beta": "beta0", "xdot": "xdot0",
+                  "ydot": "ydot0", "alphadot": "alphadot0", "betadot": "betadot0",
+                  "lhat_x": "lhat0", "lhat_y": "lhat0", "ref_x": None, "refdot_x": None,
+                  "ref_y": None, "refdot_y": None, "psi": "psi0", "psidot": "psidot0"}
+"""The :class:`Initial` field of each closed-loop state (None: the state starts at zero)."""
+
+
+@artifacts.cached
+def _initial_fields() -> tuple[str | None, ...]:
+    """The :class:`Initial` field of each state, in the manifest's closed-loop order."""
+    return tuple(_INITIAL_FIELD[name] for name in artifacts.state_order("closed_loop"))

@@ -105,3 +105,36 @@ def test_a_start_that_is_not_finite_ends_both_paths_at_once_alike(bad):
         assert np.array_equal(a, b, equal_nan=True)
     assert np.array_equal(one[0], [0.0])
     assert not one[2].any()
+
+
+def test_each_run_owns_its_arrays_though_the_driver_reuses_its_buffer():
+    """The records are copied out of the driver's buffer: a later run changes no earlier one,
+    and a run keeps only its own points (not the buffer's 8192)."""
+    first = simulation.simulate(Params.paper(), Initial.paper())
+    kept = {k: v.copy() for k, v in (*first.x.items(), *first.s.items(), ("t", first.t))}
+    simulation.simulate(Params.paper(), Initial.paper(alpha0=0.3, beta0=-0.1))
+    for k, v in (*first.x.items(), *first.s.items(), ("t", first.t)):
+        assert np.array_equal(v, kept[k]), k
+    assert first.t.base is None or first.t.base.size <= first.t.size * 40  # no 8192-point block
+
+
+def test_threads_running_at_once_get_the_numbers_of_runs_one_after_another():
+    from concurrent.futures import ThreadPoolExecutor  # noqa: PLC0415
+
+    starts = [Initial.paper(alpha0=a, beta0=-a / 2) for a in (0.05, 0.1, 0.2, 0.3)] * 3
+    alone = [simulation.simulate(Params.paper(), s) for s in starts]
+    with ThreadPoolExecutor(4) as pool:
+        together = list(pool.map(lambda s: simulation.simulate(Params.paper(), s), starts))
+    for a, b in zip(alone, together, strict=True):
+        assert np.array_equal(a.t, b.t)
+        for k in a.x:
+            assert np.array_equal(a.x[k], b.x[k]), k
+
+
+@pytest.mark.parametrize(("w_size", "q_size", "capacity"), [(34, 4, 10), (35, 3, 10),
+                                                             (35, 4, -1)])
+def test_the_driver_refuses_inputs_of_the_wrong_size(w_size, q_size, capacity):
+    driver = simulation._run_driver("decoupled", "adaptive", True)
+    P = np.asarray(param_vector(Params.paper(), controller="adaptive"), dtype=float)
+    with pytest.raises(ValueError, match="w needs 35 values, Q 4 and capacity >= 0"):
+        driver(np.zeros(w_size), np.zeros(q_size), P, capacity, 10)
