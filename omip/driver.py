@@ -156,6 +156,8 @@ class Run:
         for a in (w, Q, P):
             if a.dtype != np.float64 or not a.flags.c_contiguous:
                 raise TypeError("w, Q and P must be contiguous float64 arrays")
+        if not w.flags.writeable:
+            raise TypeError("w must be writable: the driver updates it")
         if w.size != 3 + 2 * self.n_state or Q.size != 4 or capacity < 0:
             raise ValueError(f"w needs {3 + 2 * self.n_state} values, Q 4 and capacity >= 0 "
                              f"(given {w.size}, {Q.size}, {capacity})")

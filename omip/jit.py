@@ -40,7 +40,7 @@ FLAGS = ("-O2", "-shared", "-fPIC", "-fno-math-errno", "-fno-semantic-interposit
 ``-fno-semantic-interposition``: CasADi's C defines its helpers (``casadi_sq``,
 ``casadi_fabs``, ``casadi_fmin``, ``casadi_fmax``) as global functions; in a ``-fPIC``
 library each call would otherwise go through the PLT and never be inlined (about 140 calls
-per Dormand-Prince step, a third of its time). ``-ffp-contract=off``: no multiply-add is
+per Dormand-Prince step, about 30 % of its time). ``-ffp-contract=off``: no multiply-add is
 fused, on any target, so the numbers are the same wherever the library is built.
 """
 

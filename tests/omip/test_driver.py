@@ -138,3 +138,12 @@ def test_the_driver_refuses_inputs_of_the_wrong_size(w_size, q_size, capacity):
     P = np.asarray(param_vector(Params.paper(), controller="adaptive"), dtype=float)
     with pytest.raises(ValueError, match="w needs 35 values, Q 4 and capacity >= 0"):
         driver(np.zeros(w_size), np.zeros(q_size), P, capacity, 10)
+
+
+def test_the_driver_refuses_a_w_it_cannot_write():
+    driver = simulation._run_driver("decoupled", "adaptive", True)
+    P = np.asarray(param_vector(Params.paper(), controller="adaptive"), dtype=float)
+    w = np.zeros(35)
+    w.flags.writeable = False
+    with pytest.raises(TypeError, match="w must be writable"):
+        driver(w, np.array([20.0, 1e-9, 1e-11, 0.5]), P, 10, 10)
