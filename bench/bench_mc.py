@@ -40,7 +40,7 @@ def cvodes_rate(controller: str, n: int) -> float:
     integ = ca.integrator("cv", "cvodes", {"x": z, "p": P, "ode": spec.rhs(z, P)[0]}, 0.0,
                           R.DURATION, {"abstol": 1e-10, "reltol": 1e-8})
     rng = np.random.default_rng(1)
-    nominal = Params.paper(force_max=R.FORCE_MAX)
+    nominal = Params.paper()
     z0 = Initial.paper(lhat0=nominal.l).vector()
     ps = []
     for f in rng.uniform(0.5, 1.5, size=(n, 3)):
@@ -58,7 +58,7 @@ def cvodes_rate(controller: str, n: int) -> float:
 def simulate_rate(controller: str, n: int) -> float:
     """omip.simulate (continuous loop, compiled adaptive steps) one scenario at a time."""
     rng = np.random.default_rng(1)
-    nominal = Params.paper(force_max=R.FORCE_MAX)
+    nominal = Params.paper()
     ini = Initial.paper(lhat0=nominal.l)
     plants = [nominal.with_(l=nominal.l * f[0], M=nominal.M * f[1], m=nominal.m * f[2])
               for f in rng.uniform(0.5, 1.5, size=(n, 3))]

@@ -56,6 +56,8 @@ def main(argv: list[str] | None = None) -> int:
                      "paper's, robots/viet2012.toml)")
     gen.add_argument("--out", type=Path, default=None, help="output directory (default: "
                      "generated/ for the paper's robot; required with --robot)")
+    gen.add_argument("--no-fixed-point", action="store_true", help="leave out the fixed-point "
+                     "controller (c/omip_fixed.*): the float controller only")
     sub.add_parser("check", help="compare generated/ with a fresh generation")
     args = ap.parse_args(argv)
 
@@ -82,8 +84,10 @@ def main(argv: list[str] | None = None) -> int:
         return 1 if generate.gate_problems(consistency) else 0
     try:
         if args.cmd == "generate":
-            for path in generate.generate(args.out or ROOT / "generated", robot):
-                print(f"wrote {path}")
+            out = args.out or ROOT / "generated"
+            written = generate.generate(out, robot, not args.no_fixed_point,
+                                        say=lambda line: print(line, flush=True))
+            print(f"wrote {len(written)} files to {out}")
             return 0
         expected = generate.render()
     except generate.GateError as err:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import hashlib
 import json
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 
 import sympy as sp
@@ -172,7 +173,13 @@ def manifest(files: dict[str, bytes], functions: dict, robot: R.Robot) -> str:
     return json.dumps(data, indent=2, sort_keys=True) + "\n"
 
 
-def render(robot: R.Robot | None = None) -> dict[str, bytes]:
+FIXED_POINT_LIMITS = (ArithmeticError, NotImplementedError)
+"""What the fixed-point design raises for a robot it cannot serve (a reciprocal whose Newton
+steps stop, a format beyond 32 bits): the artifact is then left out, with the reason."""
+
+
+def render(robot: R.Robot | None = None, fixed_point_artifact: bool = True,
+           say: Callable[[str], None] | None = None) -> dict[str, bytes]:
     """All generated files, by path relative to ``generated/``.
 
     Parameters
@@ -180,6 +187,11 @@ def render(robot: R.Robot | None = None) -> dict[str, bytes]:
     robot : Robot, optional
         The robot generated for (default: the paper's, ``robots/viet2012.toml``). The
         printed equations are checked against the paper's geometry whatever it is.
+    fixed_point_artifact : bool, optional
+        Design the fixed-point controller (``c/omip_fixed.*``). A robot whose design fails
+        (:data:`FIXED_POINT_LIMITS`) gets a tree without it and a line through ``say``.
+    say : callable, optional
+        Called with one line as each stage starts (and when the fixed point is left out).
 
     Returns
     -------
@@ -193,7 +205,10 @@ def render(robot: R.Robot | None = None) -> dict[str, bytes]:
         errors out.
     """
     robot = robot or R.paper()
+    say = say or (lambda _line: None)
+    say("checking the paper's equations and the derivation")
     verdicts, consistency = run_checks()
+    say(f"checking the robot {robot.name}")
     own = robot_checks.run(robot)
     problems = gate_problems([*consistency, *own])
     if problems:
@@ -204,11 +219,21 @@ def render(robot: R.Robot | None = None) -> dict[str, bytes]:
                             + robot_checks.markdown(robot, own)).encode(),
         "verification.json": report.json_text(verdicts, [*consistency, *own], BANNER).encode(),
     }
+    say("building the CasADi functions")
     cfiles, functions = casadi_files(robot)
     files.update(cfiles)
-
-    files.update(c_library.render(robot, _project_version()))
-    files.update(fixed_point.render(robot))
+    fixed = {}
+    if fixed_point_artifact:
+        say("designing the fixed-point controller")
+        try:
+            fixed = fixed_point.render(robot)
+        except FIXED_POINT_LIMITS as err:
+            say(f"fixed point left out: {str(err).splitlines()[0]} (the tree has the float "
+                "controller only)")
+    say("writing the C library")
+    files.update(c_library.render(robot, _project_version(), fixed_point=bool(fixed)))
+    files.update(fixed)
+    say("computing the golden vectors")
     files.update(golden.render(robot))
     files["casadi/README.md"] = CASADI_README.encode()
     files["manifest.json"] = manifest(files, functions, robot).encode()
@@ -219,7 +244,8 @@ def render(robot: R.Robot | None = None) -> dict[str, bytes]:
     return files
 
 
-def generate(output_dir: Path, robot: R.Robot | None = None) -> list[Path]:
+def generate(output_dir: Path, robot: R.Robot | None = None, fixed_point_artifact: bool = True,
+             say: Callable[[str], None] | None = None) -> list[Path]:
     """Write the generated tree into ``output_dir``.
 
     Everything is rendered in memory first: when :class:`GateError` is raised, nothing in
@@ -231,6 +257,8 @@ def generate(output_dir: Path, robot: R.Robot | None = None) -> list[Path]:
         The tree to write (``generated/`` for the repository).
     robot : Robot, optional
         The robot generated for (default: the paper's).
+    fixed_point_artifact, say
+        As for :func:`render`.
 
     Returns
     -------
@@ -239,7 +267,7 @@ def generate(output_dir: Path, robot: R.Robot | None = None) -> list[Path]:
     """
     output_dir = Path(output_dir)
     written = []
-    for name, data in render(robot).items():
+    for name, data in render(robot, fixed_point_artifact, say).items():
         path = output_dir / name
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_bytes(data)

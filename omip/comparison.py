@@ -22,20 +22,46 @@ from omip.experiment import Hardware
 from omip.figures import plot_finite
 from omip.loop import CONTROLLERS, NMPC, estimates_l
 from omip.metrics import run_metrics
-from omip.params import Initial, Params, check_range
+from omip.params import Initial, Params, check_range, nominal_label
 from omip.simulation import Simulation, simulate
 from omip.tracking import nmpc_lines
 
-__all__ = ["SCENARIOS", "compare"]
+__all__ = ["SCENARIOS", "WRONG_L", "compare", "scenarios"]
 
-SCENARIOS = {
-    "table2": ("Table 2: alpha0 = 0.2, beta0 = 0.1 rad", {}, {}),
-    "large": ("large start: alpha0 = 0.6, beta0 = -0.4 rad", {"alpha0": 0.6, "beta0": -0.4},
-              {}),
-    "wrong_l": (("wrong l: the controller's model has l = 0.45 m (true 0.3 m); adaptive "
-                "laws start from l^(0) = 0.45 m"), {"lhat0": 0.45}, {"l": 0.45}),
-}
-"""name -> (description, Initial overrides, controller-model overrides)."""
+SCENARIOS = ("table2", "large", "wrong_l")
+"""The nominal scenarios (:func:`scenarios`)."""
+
+WRONG_L = 1.5
+"""The wrong-l scenario's model: ``l`` this many times the true one."""
+
+
+def scenarios(params: Params) -> dict[str, tuple[str, dict, dict]]:
+    """The nominal scenarios for the robot ``params``, as ratios of its own values.
+
+    Parameters
+    ----------
+    params : Params
+        The robot (its ``l`` and ``angle_limit`` set the scenarios).
+
+    Returns
+    -------
+    dict
+        Name (:data:`SCENARIOS`) to ``(description, Initial overrides, controller-model
+        overrides)``: Table 2's start; a large start at half and a third of the envelope;
+        the controller's model with ``l`` :data:`WRONG_L` times the true one (and the adaptive
+        laws starting there).
+    """
+    ini = Initial.paper()
+    big = {"alpha0": params.angle_limit / 2, "beta0": -params.angle_limit / 3}
+    wrong = WRONG_L * params.l
+    return {
+        "table2": (f"Table 2: alpha0 = {ini.alpha0:g}, beta0 = {ini.beta0:g} rad", {}, {}),
+        "large": ((f"large start: alpha0 = {big['alpha0']:.3g}, beta0 = {big['beta0']:.3g} "
+                   "rad (half and a third of the envelope)"), big, {}),
+        "wrong_l": ((f"wrong l: the controller's model has l = {wrong:.3g} m (true "
+                     f"{params.l:.3g} m); adaptive laws start from l^(0) = {wrong:.3g} m"),
+                    {"lhat0": wrong}, {"l": wrong}),
+    }
 
 COLUMNS = (
     ("settling_time", "settling [s]", ".3g"),
@@ -94,14 +120,14 @@ def _figure(out: Path, name: str, title: str, runs: dict[str, Simulation]) -> st
 
 
 def nominal(duration: float = 20.0, nmpc: bool = True) -> dict[str, dict[str, Simulation]]:
-    """Every controller on every scenario of :data:`SCENARIOS`.
+    """Every controller on every scenario of :func:`scenarios`.
 
     Parameters
     ----------
     duration : float, optional
         Simulated time [s].
     nmpc : bool, optional
-        Also the NMPC (sampled at 100 Hz, the true state, wheels not clipped).
+        Also the NMPC (sampled at the robot's rate, the true state, wheels not clipped).
 
     Returns
     -------
@@ -110,14 +136,14 @@ def nominal(duration: float = 20.0, nmpc: bool = True) -> dict[str, dict[str, Si
     """
     params = Params.paper()
     runs = {}
-    for name, (_, ini, model) in SCENARIOS.items():
+    for name, (_, ini, model) in scenarios(params).items():
         initial = Initial.paper(**ini)
         cparams = params.with_(**model) if model else None
         runs[name] = {c: simulate(params, initial, controller=c, duration=duration,
                                   controller_params=cparams) for c in CONTROLLERS}
         if nmpc:
             runs[name][NMPC] = sampled.run(
-                NMPC, params, initial, hardware=Hardware.ideal(params.force_max),
+                NMPC, params, initial, hardware=Hardware.ideal(),
                 controller_params=cparams, duration=duration, plant="decoupled",
                 sensing="true", saturate=False)
     return runs
@@ -162,7 +188,8 @@ def compare(out: Path | None = None, *, duration: float = 20.0, runs: int = 3000
     study = robustness.study(runs=runs, seed=seed, progress=progress, client=client,
                              controllers=controllers, nmpc_runs=max(nmpc_runs, 1),
                              kernel=kernel)
-    metrics = {"duration": duration, "scenarios": {k: v[0] for k, v in SCENARIOS.items()},
+    described = scenarios(Params.paper())
+    metrics = {"duration": duration, "scenarios": {k: v[0] for k, v in described.items()},
                "nominal": table, "robustness": study.summary(),
                "nmpc": ({name: sampled.nmpc_summary(by[NMPC]) for name, by in sims.items()}
                         if with_nmpc else None),
@@ -171,7 +198,7 @@ def compare(out: Path | None = None, *, duration: float = 20.0, runs: int = 3000
     if out is not None:
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
-        figures = [_figure(out, name, SCENARIOS[name][0], by) for name, by in sims.items()]
+        figures = [_figure(out, name, described[name][0], by) for name, by in sims.items()]
         figures += study.figures(out)
         metrics["figures"] = figures
         (out / "metrics.json").write_text(json.dumps(metrics, indent=2, allow_nan=False) + "\n")
@@ -183,8 +210,9 @@ def _report(metrics: dict, study: robustness.Study) -> str:
     title = "backstepping, adaptive, outer loop, LQR" + (", NMPC" if metrics["nmpc"] else "")
     lines = [f"# Controllers compared: {title}", "",
              metrics["robot"], "",
-             ("Nominal runs: the paper's plant (decoupled, Table 1), continuous control "
-             "(the NMPC: sampled at 100 Hz, the true state, its QP solved each sample), "
+             (f"Nominal runs: the model plant (decoupled, {nominal_label()}), continuous control "
+             f"(the NMPC: sampled at {1 / Hardware().sample_time:g} Hz, the true state, its QP "
+             "solved each sample), "
              f"{metrics['duration']:g} s. Settling: |alpha|, |beta| < 1e-3 rad for good; "
              "overshoot: swing past zero; energy: sum of F_i^2 dt over the wheels."), "",
              "LQR weights (Bryson's rule): " + ", ".join(

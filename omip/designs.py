@@ -21,6 +21,7 @@ damping ``g k_v / (2 omega) = 0.72``, slower than the inner loop (-5 +- i) and t
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import control
@@ -32,33 +33,65 @@ from omip.params import ParameterError, Params, check_range
 __all__ = ["LqrWeights", "OuterLoop", "lqr_gain", "lqr_gain_3d"]
 
 
+_BRYSON = {"s_max": 5 / 3, "angle_max": 0.05, "v_max": 0.5 / math.sqrt(9.81 * 0.3),
+           "rate_max": 0.5 / math.sqrt(9.81 / 0.3), "force_max": 2.0 / (0.6 * 9.81)}
+"""The default Bryson bounds in dimensionless form: travel per ``l``, speed per
+``sqrt(g l)``, rate per ``sqrt(g / l)``, force per ``(M + m) g`` (chosen on the paper's robot:
+0.5 m, 0.05 rad, 0.5 m/s, 0.5 rad/s and 2 N there). A dynamically similar robot gets the
+similar design."""
+
+
 @dataclass(frozen=True)
 class LqrWeights:
     """Bryson's-rule bounds of the LQR design: ``Q = diag(1/max^2)``, ``R = 1/force_max^2``.
 
+    A bound left at ``None`` is the robot's (the generated tree's): :data:`_BRYSON` times its
+    own scale of length, speed, rate or force.
+
     Attributes
     ----------
-    s_max : float
+    s_max : float or None
         Acceptable platform travel [m].
-    angle_max : float
+    angle_max : float or None
         Acceptable angle [rad].
-    v_max : float
+    v_max : float or None
         Acceptable platform speed [m/s].
-    rate_max : float
+    rate_max : float or None
         Acceptable angular rate [rad/s].
-    force_max : float
+    force_max : float or None
         Acceptable force [N].
     """
 
-    s_max: float = 0.5
-    angle_max: float = 0.05
-    v_max: float = 0.5
-    rate_max: float = 0.5
-    force_max: float = 2.0
+    s_max: float | None = None
+    angle_max: float | None = None
+    v_max: float | None = None
+    rate_max: float | None = None
+    force_max: float | None = None
 
     def __post_init__(self) -> None:
+        scale = None
         for name in ("s_max", "angle_max", "v_max", "rate_max", "force_max"):
-            check_range(name, getattr(self, name), 0.0)
+            if getattr(self, name) is None:
+                scale = scale or _scales(Params.paper())
+                object.__setattr__(self, name, _BRYSON[name] * scale[name])
+            object.__setattr__(self, name, check_range(name, getattr(self, name), 0.0))
+
+    @classmethod
+    def for_robot(cls, params: Params) -> LqrWeights:
+        """The default bounds for the robot ``params`` (its ``l``, ``g``, ``M + m``).
+
+        Parameters
+        ----------
+        params : Params
+            The robot.
+
+        Returns
+        -------
+        LqrWeights
+            The bounds.
+        """
+        scale = _scales(params)
+        return cls(**{k: v * scale[k] for k, v in _BRYSON.items()})
 
     def matrices(self) -> tuple[np.ndarray, np.ndarray]:
         """The weights as matrices.
@@ -72,6 +105,13 @@ class LqrWeights:
         """
         q = [self.s_max, self.angle_max, self.v_max, self.rate_max]
         return np.diag([1 / v**2 for v in q]), np.array([[1 / self.force_max**2]])
+
+
+def _scales(params: Params) -> dict[str, float]:
+    """The robot's own scales of the Bryson bounds (see :data:`_BRYSON`)."""
+    return {"s_max": params.l, "angle_max": 1.0, "v_max": math.sqrt(params.g * params.l),
+            "rate_max": math.sqrt(params.g / params.l), "force_max": (params.M + params.m)
+            * params.g}
 
 
 @dataclass(frozen=True)

@@ -1,12 +1,13 @@
 """A virtual experiment: the paper's controller on a plant closer to the real robot.
 
-Differences from the paper's simulation, each a documented assumption (the paper gives no
-hardware numbers besides the 10-bit PIC18F452 ADC):
+Differences from the paper's simulation, each from the robot's file (``[sensor]`` and
+``[virtual]``, with documented defaults where the file is silent):
 
-- plant: the coupled 3-D rod, a uniform rod of length 2 l (``I = m (2 l)^2 / 12``), joint
-  friction ``c`` and platform friction ``k``;
-- sensor: Eqs. 46-47, potentiometers read by a ``adc_bits`` ADC over ``[v_min, v_max]``
-  (spanning pi/3), with Gaussian voltage noise and an angle bias; the rates come from a
+- plant: the coupled 3-D rod, with the virtual robot's rod inertia ``I``, joint friction
+  ``c`` and platform friction ``k`` (the paper's robot file: a uniform rod of length 2 l and a
+  little friction);
+- sensor: Eqs. 46-47, potentiometers of the robot's travel read by an ``adc_bits`` ADC over
+  ``[v_min, v_max]``, with Gaussian voltage noise and an angle bias; the rates come from a
   filtered backward difference of the measured angles;
 - control at a fixed sample rate with zero-order hold, l^ updated by forward Euler as
   firmware would, an optional one-sample delay, and wheel forces saturated at ``force_max``.
@@ -18,46 +19,63 @@ substeps inside each sample.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import casadi as ca
 import numpy as np
 
 from omip import artifacts
 from omip.loop import NMPC, LoopSpec, all_finite, param_layout, param_vector, signals
-from omip.params import Initial, ParameterError, Params, check_named, check_range
+from omip.params import Initial, ParameterError, Params, check_named
 from omip.simulation import Simulation, assemble
 
 __all__ = ["EXTERNAL", "HARDWARE_SIGNALS", "TRACKING", "Hardware", "reference_names",
-           "run_experiment", "sample_function", "sample_state"]
+           "run_experiment", "sample_function", "sample_state", "travel"]
+
+
+HARDWARE_FIELDS = {"sample_time": "virtual.sample_time", "adc_bits": "sensor.adc_bits",
+                   "v_min": "sensor.v_min", "v_max": "sensor.v_max",
+                   "noise_v": "virtual.noise_v", "bias": "virtual.bias",
+                   "rate_tau": "virtual.rate_tau", "delay": "virtual.delay",
+                   "rod_inertia": "virtual.I", "joint_friction": "virtual.c",
+                   "platform_friction": "virtual.k"}
+"""Fields of :class:`Hardware` whose default is the robot's value (``[sensor]`` and
+``[virtual]`` of its file, through the manifest)."""
+
+_RANGE = {"v_min": "v_pot", "v_max": "v_pot", "rod_inertia": "I", "joint_friction": "c",
+          "platform_friction": "k"}
+_INTEGERS = {"substeps": (1, 100), "adc_bits": None, "delay": None}
 
 
 @dataclass(frozen=True)
 class Hardware:
-    """Assumed hardware of the virtual experiment (see the module docstring).
+    """Hardware of the virtual robot (see the module docstring).
+
+    A field left at ``None`` takes the robot's value: its file's ``[sensor]`` and
+    ``[virtual]`` sections (:data:`HARDWARE_FIELDS`), each with its documented default.
 
     Attributes
     ----------
-    sample_time : float
-        Control period [s], in [1e-3, 0.05].
+    sample_time : float or None
+        Control period [s] (range: :func:`omip.range_text`).
     substeps : int
         RK4 steps of the plant per control period, in [1, 100].
-    adc_bits : int
-        ADC resolution, in [6, 16].
-    v_min, v_max : float
-        Potentiometer voltages at the ends of the pi/3 travel [V], v_min < v_max.
-    noise_v : float
-        Standard deviation of the voltage noise [V], >= 0.
-    bias : float
-        Angle bias of both sensors [rad], ``|bias| < 0.1``.
-    rate_tau : float
-        Time constant of the rate filter [s], >= 0.
-    delay : int
+    adc_bits : int or None
+        ADC resolution.
+    v_min, v_max : float or None
+        Potentiometer voltages at the ends of its travel [V], v_min < v_max.
+    noise_v : float or None
+        Standard deviation of the voltage noise [V].
+    bias : float or None
+        Angle bias of both sensors [rad].
+    rate_tau : float or None
+        Time constant of the rate filter [s].
+    delay : int or None
         Samples of command delay, 0 or 1.
-    force_max : float
-        Wheel force saturation [N], > 0.
-    joint_friction, platform_friction : float
-        ``c`` [N m s/rad] and ``k`` [N s/m], >= 0.
+    force_max : float or None
+        Wheel force saturation [N]; None: the robot's (``Params.force_max``).
+    rod_inertia, joint_friction, platform_friction : float or None
+        The virtual plant's ``I`` [kg m^2], ``c`` [N m s/rad] and ``k`` [N s/m].
     seed : int
         Seed of the noise sequence.
     motors : bool
@@ -67,52 +85,64 @@ class Hardware:
         sources.
     """
 
-    sample_time: float = 0.01
+    sample_time: float | None = None
     substeps: int = 10
-    adc_bits: int = 10
-    v_min: float = 0.0
-    v_max: float = 5.0
-    noise_v: float = 0.005
-    bias: float = 0.0
-    rate_tau: float = 0.02
-    delay: int = 0
-    force_max: float = 2.0
-    joint_friction: float = 1e-3
-    platform_friction: float = 0.2
+    adc_bits: int | None = None
+    v_min: float | None = None
+    v_max: float | None = None
+    noise_v: float | None = None
+    bias: float | None = None
+    rate_tau: float | None = None
+    delay: int | None = None
+    force_max: float | None = None
+    rod_inertia: float | None = None
+    joint_friction: float | None = None
+    platform_friction: float | None = None
     seed: int = 1
     motors: bool = True
 
     def __post_init__(self) -> None:
-        for name, low, high in (("substeps", 1, 100), ("adc_bits", 6, 16), ("delay", 0, 1)):
+        values = artifacts.robot()["values"]
+        for name, path in HARDWARE_FIELDS.items():
+            if getattr(self, name) is None:
+                value = values[path]["value"]
+                object.__setattr__(self, name, int(value) if name in _INTEGERS else value)
+        for name, fixed in _INTEGERS.items():
             v = getattr(self, name)
-            if not isinstance(v, int) or not low <= v <= high:
+            low, high = fixed or (artifacts.ranges()[name]["low"],
+                                  artifacts.ranges()[name]["high"])
+            if not isinstance(v, int) or isinstance(v, bool) or not int(low) <= v <= int(high):
                 raise ParameterError(f"{name} = {v!r} is out of range; allowed integers in "
                                      f"[{low}, {high}]")
-        check_range("sample_time", self.sample_time, 1e-3, 0.05, low_open=False,
-                    high_open=False)
-        check_range("v_min", self.v_min, -math.inf)
-        check_range("v_max", self.v_max, self.v_min)
-        check_range("bias", self.bias, -0.1, 0.1)
-        check_named("force_max", self.force_max)
-        for name in ("noise_v", "rate_tau", "joint_friction", "platform_friction"):
-            check_range(name, getattr(self, name), 0.0, low_open=False)
+        for name in ("sample_time", "v_min", "v_max", "noise_v", "bias", "rate_tau",
+                     "rod_inertia", "joint_friction", "platform_friction"):
+            object.__setattr__(self, name, check_named(name, getattr(self, name),
+                                                       key=_RANGE.get(name)))
+        if self.v_max <= self.v_min:
+            high = artifacts.ranges()["v_pot"]["high"]
+            raise ParameterError(f"v_max = {self.v_max!r} is out of range; allowed (v_min = "
+                                 f"{self.v_min:g}, {high}]")
+        if self.force_max is not None:
+            object.__setattr__(self, "force_max", check_named("force_max", self.force_max))
 
     @classmethod
-    def ideal(cls, force_max: float) -> Hardware:
-        """No noise, bias, delay, friction or motors, a 16-bit ADC: the loop on its model.
+    def ideal(cls, force_max: float | None = None) -> Hardware:
+        """No noise, bias or delay, the model's rod and frictions, no motors, a 16-bit ADC.
 
         Parameters
         ----------
-        force_max : float
-            The wheels' saturation [N].
+        force_max : float, optional
+            The wheels' saturation [N] (default: the robot's).
 
         Returns
         -------
         Hardware
             The hardware.
         """
+        model = artifacts.robot()["values"]
         return cls(adc_bits=16, noise_v=0.0, bias=0.0, delay=0, force_max=force_max,
-                   joint_friction=0.0, platform_friction=0.0, motors=False)
+                   rod_inertia=model["rod.I"]["value"], joint_friction=model["rod.c"]["value"],
+                   platform_friction=model["platform.k"]["value"], motors=False)
 
     def vector(self) -> list[float]:
         """The sensor and actuator entries of the sampled loop, in :data:`HARDWARE_SIGNALS`.
@@ -127,24 +157,60 @@ class Hardware:
                   "bias": self.bias, "rate_tau": self.rate_tau, "delay": float(self.delay)}
         return [values[name] for name in HARDWARE_SIGNALS]
 
-    def plant(self, params: Params) -> Params:
-        """The virtual robot: ``params`` with a uniform rod and the frictions.
+    def resolution(self) -> float:
+        """One step of the ADC as an angle [rad]: the travel over ``2**adc_bits - 1``.
+
+        Returns
+        -------
+        float
+            The angle of one code.
+        """
+        return travel() / (2.0**self.adc_bits - 1)
+
+    def resolved(self, params: Params) -> Hardware:
+        """The hardware with its wheel-force limit set: its own, or the robot's ``params``.
 
         Parameters
         ----------
         params : Params
-            The nominal robot (Table 1).
+            The nominal robot (its ``force_max``).
+
+        Returns
+        -------
+        Hardware
+            The same hardware, ``force_max`` a number.
+        """
+        return self if self.force_max is not None else replace(self,
+                                                                force_max=params.force_max)
+
+    def plant(self, params: Params) -> Params:
+        """The virtual robot: ``params`` with the virtual rod's inertia and the frictions.
+
+        Parameters
+        ----------
+        params : Params
+            The nominal robot (the model the controller is designed on).
 
         Returns
         -------
         Params
-            The plant: ``I = m (2 l)^2 / 12``, ``c`` and ``k`` from the frictions, ``force_max``.
+            The plant: ``I``, ``c``, ``k`` of this hardware and its ``force_max`` if set.
         """
-        return params.with_(I=params.m * (2 * params.l) ** 2 / 12, c=self.joint_friction,
-                            k=self.platform_friction, force_max=self.force_max)
+        return params.with_(I=self.rod_inertia, c=self.joint_friction,
+                            k=self.platform_friction,
+                            force_max=self.force_max or params.force_max)
 
 
-_SPAN = math.pi / 3  # the potentiometer travel implied by Eqs. 46-47
+def travel() -> float:
+    """The potentiometers' travel [rad], the robot's (``[sensor] travel_deg``).
+
+    Returns
+    -------
+    float
+        The angle between the end stops.
+    """
+    return math.radians(artifacts.robot()["values"]["sensor.travel_deg"]["value"])
+
 
 EXTERNAL = "external"
 """The controller name of :func:`sample_function` whose command is an input."""
@@ -227,7 +293,8 @@ def _h(H: ca.SX, name: str) -> ca.SX:
 def _measure(angle: ca.SX, noise: ca.SX, H: ca.SX) -> ca.SX:
     """Angle read through the potentiometer, the ADC and Eq. 46."""
     v_min, v_max, levels, bias = (_h(H, n) for n in ("v_min", "v_max", "levels", "bias"))
-    volt = v_min + (angle + bias + _SPAN / 2) * (v_max - v_min) / _SPAN + noise
+    span = travel()  # the robot's, as the generated sensor_angle's
+    volt = v_min + (angle + bias + span / 2) * (v_max - v_min) / span + noise
     code = ca.fmin(ca.fmax(ca.floor((volt - v_min) / (v_max - v_min) * levels + 0.5), 0), levels)
     return artifacts.function("sensor_angle")(v_min + code / levels * (v_max - v_min),
                                               v_min, v_max)
@@ -375,7 +442,7 @@ def run_experiment(params: Params | None = None, initial: Initial | None = None,
     """
     params = params or Params.paper()
     initial = initial or Initial.paper()
-    hw = hardware or Hardware()
+    hw = (hardware or Hardware()).resolved(params)
     LoopSpec("coupled", controller)
     check_named("duration", duration)
     if duration < hw.sample_time:

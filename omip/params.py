@@ -13,8 +13,8 @@ from dataclasses import asdict, dataclass, fields, replace
 
 from omip import artifacts
 
-__all__ = ["Initial", "ParameterError", "Params", "check_named", "check_range", "range_text",
-           "robot_value"]
+__all__ = ["Initial", "ParameterError", "Params", "check_named", "check_range", "nominal_label",
+           "range_text", "robot_value"]
 
 
 class ParameterError(ValueError):
@@ -89,6 +89,21 @@ def robot_value(path: str) -> float:
     return artifacts.robot()["values"][path]["value"]
 
 
+def nominal_label() -> str:
+    """How reports name the robot's nominal values: ``Table 1`` only where they are the paper's.
+
+    Returns
+    -------
+    str
+        ``"Table 1"`` when every one of Table 1's parameters comes from Table 1 in the robot's
+        file, else ``"the NAME robot file"``.
+    """
+    table = artifacts.scenario()["parameters"].values()
+    if all(entry.get("source") == "Table 1" for entry in table):
+        return "Table 1"
+    return f"the {artifacts.robot()['name']} robot file"
+
+
 RANGE_KEYS = {"lam": "lambda"}
 """Field names whose range is listed under another name (the paper's lambda)."""
 
@@ -109,7 +124,7 @@ def range_text(name: str) -> str:
     return artifacts.ranges()[RANGE_KEYS.get(name, name)]["text"]
 
 
-def check_named(name: str, value: float, **bounds: float) -> float:
+def check_named(name: str, value: float, *, key: str | None = None, **bounds: float) -> float:
     """``value`` checked against the generator's range of ``name`` (one table for all).
 
     A bound given by name in the table (``l_max`` in ``[l_min, 10]``) is looked up in
@@ -121,6 +136,9 @@ def check_named(name: str, value: float, **bounds: float) -> float:
         An input of the range table.
     value : float
         The value to check.
+    key : str, optional
+        The range table's entry, when it is not ``name`` (e.g. ``I`` for a field
+        ``rod_inertia``); messages still name ``name``.
     **bounds : float
         Values of the inputs that the range names as a bound.
 
@@ -134,7 +152,7 @@ def check_named(name: str, value: float, **bounds: float) -> float:
     ParameterError
         When ``value`` lies outside its range.
     """
-    r = artifacts.ranges()[RANGE_KEYS.get(name, name)]
+    r = artifacts.ranges()[key or RANGE_KEYS.get(name, name)]
     linked = r["low"] in bounds
     low = bounds[r["low"]] if linked else float(r["low"])
     try:
@@ -243,8 +261,8 @@ class Params:
         tab = {k: v["value"] for k, v in artifacts.scenario()["parameters"].items()}
         base = {**{cls.field(k): v for k, v in tab.items()},  # Table 1, by the manifest
                 **{k: robot_value(f"rod.{k}") for k in ("I", "c")},
-                "k": robot_value("platform.k"),
-                **{k: _choice(k) for k in ("l_min", "l_max", "angle_limit", "force_max")}}
+                "k": robot_value("platform.k"), "force_max": robot_value("motors.force_max"),
+                **{k: _choice(k) for k in ("l_min", "l_max", "angle_limit")}}
         unknown = set(overrides) - {f.name for f in fields(cls)}
         if unknown:
             raise ParameterError(f"unknown parameter {sorted(unknown)[0]!r}; known: "

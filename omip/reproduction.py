@@ -20,7 +20,7 @@ from omip.experiment import Hardware, run_experiment
 from omip.figures import write_figures
 from omip.loop import ALL_CONTROLLERS, NMPC, estimates_l, wheel_names
 from omip.metrics import run_metrics
-from omip.params import Initial, ParameterError, Params
+from omip.params import Initial, ParameterError, Params, nominal_label
 from omip.simulation import Simulation, simulate
 from omip.tracking import nmpc_lines
 
@@ -267,7 +267,7 @@ def _report_markdown(metrics: dict, sim: Simulation, exp: Simulation | None) -> 
         "# Reproduction of Viet et al. 2012, Section 5 (Figs. 11-16)", "", metrics["robot"]["line"],
         "",
         (f"Plant `{cfg['plant']}`, controller `{cfg['controller']}`, {cfg['duration']:g} s, "
-        f"{cfg['integrator']}, Table 1 parameters, Table 2 initial values "
+        f"{cfg['integrator']}, {nominal_label()} parameters, Table 2 initial values "
         f"(alpha0 = {cfg['initial']['alpha0']:g} rad, beta0 = {cfg['initial']['beta0']:g} rad)."),
         f"**l^(0) = {cfg['initial']['lhat0']:g} m** ({cfg['lhat0_source']}).", "",
     ]

@@ -1,11 +1,12 @@
 """Robustness of the controllers: Monte Carlo, region of attraction, disk margins.
 
-Monte Carlo: the sampled "robot" of :mod:`omip.experiment` on the paper's plant (decoupled,
-Table 2 start, 10 s), each run with the plant's ``l, M, m`` drawn uniformly within +-50 %
-of Table 1 while the controller keeps the nominal model, potentiometer noise (0-2 LSB),
-an angle bias (+-0.01 rad), a one-sample command delay in half of the runs, wheel
-forces saturated at 2 N and driven through the robot's DC motors (the force a motor can give
-falls with the wheel's speed: its supply voltage against the back-EMF). Each run's noise
+Monte Carlo: the sampled "robot" of :mod:`omip.experiment` on the robot's model plant
+(decoupled, Table 2 start, 10 s, at the robot's control period), each run with the plant's
+``l, M, m`` drawn uniformly within +-50 % of the robot's while the controller keeps the
+nominal model, potentiometer noise (0-2 steps of the robot's ADC), an angle bias (+-0.01
+rad), a one-sample command delay in half of the runs, wheel forces saturated at the robot's
+``force_max`` and driven through its DC motors (the force a motor can give falls with the
+wheel's speed: its supply voltage against the back-EMF). Each run's noise
 comes from its own random stream (seeded by the study's seed and the run's index), so
 results do not depend on batching or threads. Runs
 are evaluated in compiled batches (:mod:`omip.batch`) on every core. Every run is
@@ -24,8 +25,10 @@ solves a QP); the region of attraction and the disk margins are not computed for
 first would take hours of QPs, the second is defined for a linear loop).
 
 Region of attraction: the same robot without noise, bias and delay, nominal plant, over a
-grid of (alpha0, alpha0') with beta0 = 0. Disk margins: python-control's ``disk_margins`` of
-the loop broken at the wheel-force input, linearized about upright.
+grid of (alpha0, alpha0') with beta0 = 0: angles within 11/12 of the envelope
+``angle_limit``, rates within that angle times the rod's own rate ``sqrt(g / l)``. Disk
+margins: python-control's ``disk_margins`` of the loop broken at the wheel-force input,
+linearized about upright.
 """
 
 from __future__ import annotations
@@ -34,7 +37,6 @@ import math
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from functools import lru_cache
 from pathlib import Path
 
 import control
@@ -42,19 +44,18 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from omip import artifacts, batch, noise
-from omip.experiment import HARDWARE_SIGNALS, Hardware, sample_state
+from omip.experiment import HARDWARE_SIGNALS, Hardware, sample_state, travel
 from omip.iosys import controller_iosys, plant_iosys
 from omip.loop import CONTROLLERS, NMPC, param_layout, param_vector, signals, wheel_names
 from omip.nmpc import Nmpc
-from omip.params import Initial, ParameterError, Params
+from omip.params import Initial, ParameterError, Params, nominal_label
 from omip.sampled import nmpc_loop
 
 __all__ = ["CLASSES", "ClusterError", "Scenarios", "Study", "classes", "classify", "disk_margins",
            "draw_scenarios", "failure_interval", "monte_carlo", "monte_carlo_chunk",
-           "region_of_attraction", "run_noise", "study"]
+           "region_of_attraction", "roa_extent", "run_noise", "sample_time", "study"]
 
-TS, DURATION, BATCH = 0.01, 10.0, 250
-FORCE_MAX = 2.0
+DURATION, BATCH = 10.0, 250
 CLASSES = ("ok", "fall", "guard trip", "divergence", "qp failure")
 NMPC_RUNS = 100
 """The NMPC's default Monte Carlo runs (the first of the study's draws: each solves a QP per
@@ -149,11 +150,23 @@ def _bar(label: str | None, n: int) -> Callable | None:
     return bar
 
 
+def sample_time() -> float:
+    """The studies' control period [s]: the robot's (``[virtual] sample_time``).
+
+    Returns
+    -------
+    float
+        The period.
+    """
+    return Hardware().sample_time
+
+
 def _runs(controller: str, w0: np.ndarray, P: np.ndarray, H: np.ndarray,
           sensed: np.ndarray | Callable, progress: str | None,
           kernel: str = "casadi") -> tuple[np.ndarray, np.ndarray]:
     """Evaluate columns of runs (:mod:`omip.batch`), with a progress bar when labelled."""
-    out = batch.runner(controller, TS, round(DURATION / TS), kernel)(
+    ts = sample_time()
+    out = batch.runner(controller, ts, round(DURATION / ts), kernel)(
         w0, P, H, sensed, BATCH, _bar(progress, w0.shape[1]))
     if progress:
         print(file=sys.stderr)
@@ -171,9 +184,9 @@ class Scenarios:
     Attributes
     ----------
     factors : numpy.ndarray
-        (runs, 3): the plant's ``l, M, m`` as multiples of Table 1, uniform in [0.5, 1.5].
+        (runs, 3): the plant's ``l, M, m`` as multiples of the robot's, uniform in [0.5, 1.5].
     noise_v : numpy.ndarray
-        Potentiometer noise [V], uniform in 0-2 LSB of a 10-bit ADC over 5 V.
+        Potentiometer noise [V], uniform in 0-2 steps of the robot's ADC.
     bias : numpy.ndarray
         Angle bias [rad], uniform in [-0.01, 0.01].
     delay : numpy.ndarray
@@ -204,7 +217,7 @@ def draw_scenarios(runs: int, seed: int) -> Scenarios:
     return _draws(int(runs), int(seed))
 
 
-@lru_cache(maxsize=4)
+@artifacts.cached(maxsize=4)
 def _draws(runs: int, seed: int) -> Scenarios:
     """The draws, made once per process and read-only.
 
@@ -212,8 +225,10 @@ def _draws(runs: int, seed: int) -> Scenarios:
     run k's draws are the same whatever the chunking.
     """
     rng = np.random.default_rng(seed)
+    hw = Hardware()
+    lsb = (hw.v_max - hw.v_min) / (2**hw.adc_bits - 1)
     arrays = (rng.uniform(0.5, 1.5, size=(runs, 3)),
-              rng.uniform(0.0, 2 * 5.0 / 1023, size=runs),
+              rng.uniform(0.0, 2 * lsb, size=runs),
               rng.uniform(-0.01, 0.01, size=runs), rng.integers(0, 2, size=runs))
     for a in arrays:
         a.flags.writeable = False  # shared by every caller in this process
@@ -250,8 +265,8 @@ def _mc_inputs(controller: str, runs: int, seed: int, a: int, b: int):
 
     The noise is a function of a span of those columns, each run's from its own stream.
     """
-    nominal = Params.paper(force_max=FORCE_MAX)
-    samples = round(DURATION / TS)
+    nominal = Params.paper()
+    samples = round(DURATION / sample_time())
     draws = draw_scenarios(runs, seed)
     n = b - a
     w0 = np.repeat(sample_state(Initial.paper(lhat0=nominal.l))[:, None], n, axis=1)
@@ -307,26 +322,28 @@ def monte_carlo_chunk(controller: str, runs: int, seed: int, a: int, b: int,
     if controller == NMPC:
         return _nmpc_chunk(runs, seed, a, b)
     w0, P, H, sensed = _mc_inputs(controller, runs, seed, a, b)
-    return batch.runner(controller, TS, round(DURATION / TS), kernel)(w0, P, H, sensed,
+    ts = sample_time()
+    return batch.runner(controller, ts, round(DURATION / ts), kernel)(w0, P, H, sensed,
                                                                      chunk_size=b - a)
 
 
 def _nmpc_chunk(runs: int, seed: int, a: int, b: int,
                 done: Callable | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The NMPC on runs ``a..b-1``: the statistics :mod:`omip.batch` gives the others."""
-    samples = round(DURATION / TS)
+    ts = sample_time()
+    samples = round(DURATION / ts)
     w0, P, H, sensed = _mc_inputs(NMPC, runs, seed, a, b)
-    mpc = Nmpc(Params.paper(force_max=FORCE_MAX), TS)
-    t = TS * np.arange(samples)
+    mpc = Nmpc(Params.paper(), ts)
+    t = ts * np.arange(samples)
     wheels = [signals().index(n) for n in wheel_names()]
     finals, info = np.empty((w0.shape[0], b - a)), np.empty((3, b - a))
     for j in range(b - a):
         mpc.reset()
         _, Y, last, code, _, _, final = nmpc_loop(
-            mpc, (TS, 1), "paper", w0[:, j], P[:, j], H[:, j], sensed(j, j + 1), t)
+            mpc, (ts, 1), "paper", w0[:, j], P[:, j], H[:, j], sensed(j, j + 1), t)
         finals[:, j] = final
         alive = last if code else samples
-        info[:, j] = (code, alive * TS, np.abs(Y[wheels, :last + 1]).max())
+        info[:, j] = (code, alive * ts, np.abs(Y[wheels, :last + 1]).max())
         if done is not None:
             done(j + 1)
     return finals, info
@@ -416,6 +433,23 @@ def monte_carlo(controller: str, runs: int = 3000, seed: int = 1,
             "median_peak_force": float(np.median(info[2]))}
 
 
+def roa_extent(params: Params) -> tuple[float, float]:
+    """The region of attraction's grid: ``|alpha0| <= angle``, ``|alpha0'| <= rate``.
+
+    Parameters
+    ----------
+    params : Params
+        The robot.
+
+    Returns
+    -------
+    tuple of float
+        ``angle = 11/12 angle_limit`` [rad] and ``rate = angle sqrt(g / l)`` [rad/s].
+    """
+    angle = params.angle_limit * 11 / 12
+    return angle, angle * math.sqrt(params.g / params.l)
+
+
 def region_of_attraction(controller: str, n: int = 25, kernel: str = "casadi") -> dict:
     """Recovered or not, over a grid of (alpha0 [rad], alpha0' [rad/s]).
 
@@ -433,8 +467,9 @@ def region_of_attraction(controller: str, n: int = 25, kernel: str = "casadi") -
     dict
         The grid and a recovered flag per point.
     """
-    alphas, rates = np.linspace(-1.1, 1.1, n), np.linspace(-5.0, 5.0, n)
-    nominal = Params.paper(force_max=FORCE_MAX)
+    nominal = Params.paper()
+    angle, rate = roa_extent(nominal)
+    alphas, rates = np.linspace(-angle, angle, n), np.linspace(-rate, rate, n)
     runs = n * n
     w0 = np.empty((len(sample_state(Initial.paper())), runs))
     for k, (a, r) in enumerate((a, r) for a in alphas for r in rates):
@@ -443,7 +478,7 @@ def region_of_attraction(controller: str, n: int = 25, kernel: str = "casadi") -
     P = np.repeat(np.array(param_vector(nominal, saturate=True, controller=controller))[:, None],
                   runs, axis=1)
     H = np.repeat(np.array(_hardware(0.0, 0))[:, None], runs, axis=1)
-    quiet = np.zeros((2, runs * round(DURATION / TS)))
+    quiet = np.zeros((2, runs * round(DURATION / sample_time())))
     finals, info = _runs(controller, w0, P, H, quiet, None, kernel)
     ok = classes(finals, info[0]) == CLASSES.index("ok")
     return {"alpha0": alphas.tolist(), "alphadot0": rates.tolist(),
@@ -507,10 +542,12 @@ class Study:
         """
         return {"monte_carlo": self.mc, "region_of_attraction": self.roa,
                 "disk_margins": self.margins,
-                "setup": {"sample_time": TS, "duration": DURATION, "force_max": FORCE_MAX,
-                          "mismatch": "l, M, m uniform in [0.5, 1.5] x Table 1",
-                          "noise": "0-2 LSB (10-bit ADC over pi/3)", "bias": "+-0.01 rad",
-                          "delay": "one sample in half the runs"}}
+                "setup": {"sample_time": sample_time(), "duration": DURATION,
+                          "force_max": Params.paper().force_max,
+                          "mismatch": f"l, M, m uniform in [0.5, 1.5] x {nominal_label()}",
+                          "noise": (f"0-2 LSB ({Hardware().adc_bits}-bit ADC over "
+                                    f"{math.degrees(travel()):g} deg)"),
+                          "bias": "+-0.01 rad", "delay": "one sample in half the runs"}}
 
     def markdown(self) -> list[str]:
         """The report's section on robustness.
@@ -520,12 +557,14 @@ class Study:
         list of str
             Markdown lines.
         """
+        nominal, label = Params.paper(), nominal_label()
+        angle, rate = roa_extent(nominal)
         lines = ["## Robustness (Monte Carlo)", "",
-                 (f"Sampled control at {1 / TS:g} Hz, {DURATION:g} s, DC motors (the robot's "
-                  "constants; the force falls with the wheel's speed), wheel forces saturated at "
-                 f"{FORCE_MAX:g} N; plant l, M, m each uniform within +-50 % of Table 1 (the "
-                 "controller keeps Table 1), potentiometer noise 0-2 LSB, bias +-0.01 rad, a "
-                 "one-sample delay in half the runs."), "",
+                 (f"Sampled control at {1 / sample_time():g} Hz, {DURATION:g} s, DC motors (the "
+                  "robot's constants; the force falls with the wheel's speed), wheel forces "
+                  f"saturated at {nominal.force_max:g} N; plant l, M, m each uniform within "
+                  f"+-50 % of {label} (the controller keeps {label}), potentiometer noise 0-2 "
+                  "LSB, bias +-0.01 rad, a one-sample delay in half the runs."), "",
                  ("| controller | runs | failure rate | 95 % interval | fall | guard trip | "
                  "divergence | QP failure |"), "|---|---|---|---|---|---|---|---|"]
         for c, r in self.mc.items():
@@ -543,8 +582,8 @@ class Study:
                            "Its region of attraction and disk margins are not computed.")]
         lines += ["", "## Region of attraction", "",
                   ("Nominal robot, no noise or delay, saturated wheels; share of the grid "
-                  "alpha0 in [-1.1, 1.1] rad x alpha0' in [-5, 5] rad/s that recovers "
-                  "(see `roa.png`):"), ""]
+                   f"alpha0 in [-{angle:.3g}, {angle:.3g}] rad x alpha0' in [-{rate:.3g}, "
+                   f"{rate:.3g}] rad/s that recovers (see `roa.png`):"), ""]
         lines += [f"- {c}: {r['fraction']:.1%}" for c, r in self.roa.items()]
         lines += ["", "## Disk margins at the wheel-force input", "",
                   "| controller | axis | disk margin | gain margin [dB] | phase margin [deg] |",

@@ -99,7 +99,7 @@ def run(controller: str, params: Params | None = None, initial: Initial | None =
     """
     params = params or Params.paper()
     initial = initial or Initial.paper()
-    hw = hardware or Hardware()
+    hw = (hardware or Hardware()).resolved(params)
     _check(controller, path, sensing, plant, duration, hw, off_path)
     model = (controller_params or params).with_(force_max=hw.force_max)
     samples = round(duration / hw.sample_time)

@@ -42,11 +42,10 @@ from omip.params import Initial, ParameterError, Params, check_named
 from omip.robustness import (
     CLASSES,
     DURATION,
-    FORCE_MAX,
-    TS,
     classes,
     draw_scenarios,
     monte_carlo_chunk,
+    sample_time,
 )
 
 __all__ = ["CLASSES", "GRID_NAMES", "SweepError", "SweepSpec", "connect", "figures", "load",
@@ -199,14 +198,13 @@ def _check_axis(axis: tuple) -> None:
         raise SweepError(f"axis {name}: low {low} is not below high {high}")
     for value in (low, high):
         try:
-            _initial({name: value}) if name in INITIAL_NAMES else Params.paper(
-                force_max=FORCE_MAX, **{name: value})
+            _initial({name: value}) if name in INITIAL_NAMES else Params.paper(**{name: value})
         except ParameterError as err:
             raise SweepError(f"axis {name}: {err}") from None
 
 
 def _initial(values: dict) -> Initial:
-    nominal = Params.paper(force_max=FORCE_MAX)
+    nominal = Params.paper()
     base = {"alpha0": 0.0, "beta0": 0.0, "lhat0": nominal.l}
     return Initial.paper(**{**base, **values})
 
@@ -217,7 +215,7 @@ def _axis(axis: tuple) -> np.ndarray:
 
 def _grid_inputs(spec: SweepSpec, controller: str, a: int, b: int):
     xs, ys = _axis(spec.x), _axis(spec.y)
-    nominal = Params.paper(force_max=FORCE_MAX)
+    nominal = Params.paper()
     n = b - a
     w0 = np.empty((len(sample_state(_initial({}))), n))
     P = np.empty((param_layout().size, n))
@@ -232,7 +230,7 @@ def _grid_inputs(spec: SweepSpec, controller: str, a: int, b: int):
         P[:, j] = param_vector(plant, saturate=True, controller_params=nominal,
                                controller=controller, motors=True)
     H = np.repeat(np.array(Hardware().vector())[:, None], n, axis=1)
-    samples = round(DURATION / TS)
+    samples = round(DURATION / sample_time())
     return coords, w0, P, H, np.zeros((2, n * samples))
 
 
@@ -265,7 +263,8 @@ def run_chunk(spec: dict, controller: str, a: int, b: int,
     s = SweepSpec.from_json(spec)
     if s.grid:
         coords, w0, P, H, noise = _grid_inputs(s, controller, a, b)
-        finals, info = batch.runner(controller, TS, round(DURATION / TS), s.kernel)(
+        ts = sample_time()
+        finals, info = batch.runner(controller, ts, round(DURATION / ts), s.kernel)(
             w0, P, H, noise, chunk_size=b - a)
     else:  # the Monte Carlo study's runs a..b-1, the same numbers as omip compare's
         coords = draw_scenarios(s.runs, s.seed).factors[a:b, :2].T

@@ -154,7 +154,7 @@ def track(out: Path | None = None, path: ReferencePath | None = None, *,
     """
     path = path or ReferencePath()
     params = params or Params.paper()
-    hw = hardware or Hardware()
+    hw = (hardware or Hardware()).resolved(params)
     check_range("off_path", off_path, 0.0)
     if not controllers:
         raise ParameterError("controllers is empty; choose from " + ", ".join(TRACKERS))

@@ -349,9 +349,8 @@ def defaults(robot: Robot) -> dict[str, float]:
     values = {S.describe(sym).name: float(v) for sym, v in robot.symbol_values().items()}
     values.update({k: float(robot.value(path)) for k, path in (
         ("I_z", "platform.I_z"), ("yaw_wn", "control.yaw_wn"),
-        ("yaw_zeta", "control.yaw_zeta"))})
-    values.update({k: float(SC.CHOICES[k][0])
-                   for k in ("l_min", "l_max", "angle_limit", "force_max")})
+        ("yaw_zeta", "control.yaw_zeta"), ("force_max", "motors.force_max"))})
+    values.update({k: float(SC.CHOICES[k][0]) for k in ("l_min", "l_max", "angle_limit")})
     return {field: values[key] for field, key, _ in PARAMS_FIELDS}
 
 
@@ -425,12 +424,12 @@ def _simulator(robot: Robot) -> str:
 # the tests use them).
 STRICT_CFLAGS = ("-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror")
 
-MAKEFILE = f"""# {BANNER}
+_MAKEFILE = f"""# {BANNER}
 CC ?= gcc
 AR ?= ar
 CFLAGS ?= {" ".join(STRICT_CFLAGS)} -O2
-LIB = omip_model.c omip_controller.c omip_fixed.c
-HEADERS = omip.h omip_model.h omip_internal.h omip_fixed.h
+LIB = omip_model.c omip_controller.c@FIXED_C@
+HEADERS = omip.h omip_model.h omip_internal.h@FIXED_H@
 
 lib: libomip.a
 
@@ -461,7 +460,24 @@ clean:
 """
 
 
-def render(robot: Robot, version: str) -> dict[str, bytes]:
+def makefile(fixed_point: bool = True) -> str:
+    """The tree's ``c/Makefile``: the library with the fixed-point controller or without.
+
+    Parameters
+    ----------
+    fixed_point : bool, optional
+        Whether the tree has ``omip_fixed.c`` (:mod:`derive.codegen.fixed_point`).
+
+    Returns
+    -------
+    str
+        The Makefile.
+    """
+    return (_MAKEFILE.replace("@FIXED_C@", " omip_fixed.c" if fixed_point else "")
+            .replace("@FIXED_H@", " omip_fixed.h" if fixed_point else ""))
+
+
+def render(robot: Robot, version: str, fixed_point: bool = True) -> dict[str, bytes]:
     """The C library: public header, model header, internal header, sources, Makefile.
 
     ``c/omip.h`` has the API only, ``c/omip_model.h`` the model functions (every port
@@ -474,6 +490,8 @@ def render(robot: Robot, version: str) -> dict[str, bytes]:
         The robot generated for (its wheels and its defaults).
     version : str
         The generator's version (``OMIP_VERSION``).
+    fixed_point : bool, optional
+        Whether the tree has the fixed-point controller (its Makefile builds it).
 
     Returns
     -------
@@ -509,4 +527,4 @@ def render(robot: Robot, version: str) -> dict[str, bytes]:
             "c/omip_internal.h": internal.encode(), "c/omip_model.c": model_c.encode(),
             "c/omip_controller.c": controller.encode(),
             "c/omip_sim.c": _simulator(robot).encode(),
-            "c/Makefile": MAKEFILE.encode()}
+            "c/Makefile": makefile(fixed_point).encode()}

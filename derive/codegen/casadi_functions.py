@@ -11,7 +11,7 @@ Names, argument order and sizes are public API (see ``generated/manifest.json``)
   p=(I_z, yaw_wn, yaw_zeta)) -> N_z``
 * ``backstepping(s[3]=(alpha, alpha', lhat), r[3]=(alpha_r, alpha_r', alpha_r''),
   p=(M, m, g, K1, K2, lambda)) -> (F, lhat', x_e, e_b)``                     Eqs. 29, 43, 45
-* ``linearization_planar(p=(M, m, l, g)) -> (A, B)``, ``linearization_3d(p) -> (A, B)``
+* ``linearization_planar(p=(M, m, l, g, I, c, k)) -> (A, B)``, ``linearization_3d(p) -> (A, B)``
 * ``sensor_angle(V, V_min, V_max) -> angle``                                  Eq. 46
 """
 
@@ -61,9 +61,10 @@ class Spec:
 
 
 PLANAR_P = (S.M, S.m, S.l, S.g)
-"""Parameters of the paper's planar model (Eqs. 12-13) and of the linearizations."""
+"""Parameters of the paper's planar model (Eqs. 12-13)."""
 FULL_P = (*PLANAR_P, S.I, S.c, S.k)
-"""Parameters of the models with rod inertia and frictions (planar Eqs. 10-11, 3-D)."""
+"""Parameters of the models with rod inertia and frictions (planar Eqs. 10-11, 3-D) and of
+the linearizations."""
 CONTROL_P = (S.M, S.m, S.g, S.K1, S.K2, S.lam)
 """Parameters of one plane's backstepping law (its model and gains; l is estimated)."""
 CLOSED_LOOP_P = (S.M, S.m, S.l, S.g, S.K1, S.K2, S.lam)
@@ -296,9 +297,9 @@ def _closed_loop(args: list[ca.SX]) -> list[ca.SX]:
 def _linearization(three_d: bool) -> Callable[[list[ca.SX]], list[ca.SX]]:
     def build(args: list[ca.SX]) -> list[ca.SX]:
         (p,) = args
-        lin = (linearize.coupled_linearization() if three_d
-               else linearize.planar_linearization("xz"))
-        env = _map(PLANAR_P, p)
+        lin = (linearize.coupled_linearization(paper_assumption=False) if three_d
+               else linearize.planar_linearization("xz", paper_assumption=False))
+        env = _map(FULL_P, p)
         n, m = lin.B.shape
         a = translate(list(lin.A.T), env, cse=False)  # column-major for reshape
         b = translate(list(lin.B.T), env, cse=False)
@@ -424,10 +425,11 @@ def specs(robot: Robot) -> tuple[Spec, ...]:
               Port("F", (1, 1), "force on the platform", ("N",)),
               Port("x_e", (1, 1), "tracking error", ("rad",)),
               Port("e_b", (1, 1), "backstepping error", ("rad/s",))), _closed_loop),
-        Spec("linearization_planar", "planar linearization about upright (assumption 3)",
-             (_pport(PLANAR_P),), (_A4, _B4), _linearization(three_d=False)),
-        Spec("linearization_3d", "3-D linearization about upright (assumption 3)",
-             (_pport(PLANAR_P),), (_A8, _B8), _linearization(three_d=True)),
+        Spec("linearization_planar", "planar linearization about upright, with rod inertia and "
+             "frictions (Eqs. 10-11)", (_pport(FULL_P),), (_A4, _B4),
+             _linearization(three_d=False)),
+        Spec("linearization_3d", "3-D linearization about upright, with rod inertia and "
+             "frictions", (_pport(FULL_P),), (_A8, _B8), _linearization(three_d=True)),
         Spec("sensor_angle", "potentiometer angle, Eq. 46 (travel "
              f"{sp.sstr(robot.value('sensor.travel_deg'))} deg)",
              (Port("V", (1, 1), "potentiometer voltage", _VOLT),

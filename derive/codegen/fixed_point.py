@@ -100,7 +100,7 @@ ENVELOPE = {
 }
 """The fixed-point step's input ranges: ``|v| <= bound`` (``dt`` in ``[0, bound]``); the
 guard refuses an input outside (``OMIP_FAULT_ENVELOPE``, zero command). A name as bound: the
-robot's own value (``SC.CHOICES``)."""
+robot's own value (:func:`derive.codegen.c_library.defaults`)."""
 
 NEWTON_TARGET = 2.0**-30
 SEGMENT_RATIO = 1.35
@@ -692,12 +692,18 @@ def _sum(bld: Builder, e: sp.Add, env: dict, memo: dict, what: str) -> Q:
     return out
 
 
+def _equals(k: sp.Expr, value: int) -> bool:
+    """Whether the number ``k`` is ``value``: a Float too (SymPy: ``Float(1.0) != 1``)."""
+    return bool((k - value).is_zero)
+
+
 def _product(bld: Builder, e: sp.Mul, env: dict, memo: dict, what: str) -> Q:
     coeff = sp.Mul(*(a for a in e.args if a.is_number))
-    if coeff != 1:
+    if not _equals(coeff, 1):
         inner = translate(bld, sp.Mul(*(a for a in e.args if not a.is_number)), env, memo,
                           what)
-        return bld.neg(inner) if coeff == -1 else bld.mul(bld.constant(coeff), inner, what)
+        return (bld.neg(inner) if _equals(coeff, -1)
+                else bld.mul(bld.constant(coeff), inner, what))
     factors = sorted(e.args, key=sp.default_sort_key)
     out = translate(bld, factors[0], env, memo, what)
     for fac in factors[1:]:
@@ -714,11 +720,11 @@ def _grouped(e: sp.Add) -> list[sp.Expr] | None:
     for t in e.args:
         num = sp.Mul(*(a for a in sp.Mul.make_args(t) if a.is_number))
         groups.setdefault(abs(num), []).append(t)
-    if not any(len(ts) > 1 and k != 1 for k, ts in groups.items()):
+    if not any(len(ts) > 1 and not _equals(k, 1) for k, ts in groups.items()):
         return None
     out = []
     for k, ts in groups.items():
-        if len(ts) == 1 or k == 1:
+        if len(ts) == 1 or _equals(k, 1):
             out.extend(ts)
             continue
         inner = sp.Add(*(t / k for t in ts))
@@ -1321,6 +1327,10 @@ def render(robot: Robot) -> dict[str, bytes]:
 
 #include <stdint.h>
 
+#ifdef __cplusplus
+extern "C" {{
+#endif
+
 #define OMIP_Q_N_WHEELS {n}
 {fracs}
 {ofracs}
@@ -1345,7 +1355,11 @@ int omip_q_period(const omip_q_state *s, const omip_q_reference *ref,
                   const int32_t velocity[2], int32_t dt, omip_q_command *cmd,
                   int32_t duty[OMIP_Q_N_WHEELS]);
 
+#ifdef __cplusplus
+}}
 #endif
+
+#endif /* OMIP_FIXED_H */
 """
     body_plane = "\n".join("    " + ln for ln in d.plane.lines)
     body = "\n".join("    " + ln for ln in d.period.lines)

@@ -26,6 +26,7 @@ from __future__ import annotations
 import math
 import re
 import tomllib
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
@@ -55,6 +56,10 @@ class Key:
         What it is, for the documentation and the manifest.
     symbol : sympy.Symbol or None
         The derivation's symbol it sets, if any.
+    default : Default or None
+        The value when the file leaves the key out (None: the key is required).
+    integer : bool
+        Whether only whole numbers are allowed.
     """
 
     section: str
@@ -62,6 +67,8 @@ class Key:
     range_key: str
     meaning: str
     symbol: sp.Symbol | None = None
+    default: Default | None = None
+    integer: bool = False
 
     @property
     def path(self) -> str:
@@ -74,9 +81,40 @@ class Key:
         return SC.RANGES[self.range_key].unit
 
 
+@dataclass(frozen=True)
+class Default:
+    """The value of a key the file leaves out: a function of the keys before it, and why.
+
+    Attributes
+    ----------
+    value : callable
+        ``value(get)`` with ``get(path)`` the exact value of an earlier key.
+    reason : str
+        How the default is chosen, as the manifest and the documentation state it.
+    """
+
+    value: Callable[[Callable[[str], sp.Rational]], sp.Rational]
+    reason: str
+
+
+def _const(value: str, reason: str) -> Default:
+    return Default(lambda _get: sp.Rational(value), reason)
+
+
+def _same(path: str) -> Default:
+    return Default(lambda get: get(path), f"the model's value, [{path.replace('.', '] ')}")
+
+
+def _stall_force(get: Callable[[str], sp.Rational]) -> sp.Rational:
+    """The force at the rim of a stalled motor on the full supply: eta N_g K_t V_s/(R_a r_w)."""
+    return (get("motors.efficiency") * get("motors.gear_ratio") * get("motors.torque_constant")
+            * get("motors.supply_voltage") / (get("motors.resistance") * get("wheels.radius")))
+
+
 def _k(section: str, name: str, meaning: str, symbol: sp.Symbol | None = None,
-       range_key: str | None = None) -> Key:
-    return Key(section, name, range_key or name, meaning, symbol)
+       range_key: str | None = None, default: Default | None = None,
+       integer: bool = False) -> Key:
+    return Key(section, name, range_key or name, meaning, symbol, default, integer)
 
 
 SCHEMA: tuple[Key, ...] = (
@@ -96,16 +134,44 @@ SCHEMA: tuple[Key, ...] = (
        "K_t"),
     _k("motors", "resistance", "winding resistance", S.R_a, "R_a"),
     _k("motors", "supply_voltage", "supply voltage of the motor drivers", S.V_s, "V_s"),
+    _k("motors", "force_max", "largest wheel force commanded (the drivers' saturation and "
+       "the controller's guard)", default=Default(
+           _stall_force, "the motors' stall force at the rim on the full supply, "
+           "eta N_g K_t V_s / (R_a r_w)")),
     _k("sensor", "travel_deg", "angle spanned by a potentiometer between its end stops "
        "(Eq. 46)"),
+    _k("sensor", "adc_bits", "resolution of the ADC that reads the potentiometers",
+       default=_const("10", "a 10-bit ADC, as the paper's PIC18F452"), integer=True),
+    _k("sensor", "v_min", "potentiometer voltage at the end stop of negative angle",
+       range_key="v_pot", default=_const("0", "a potentiometer across a 0-5 V reference")),
+    _k("sensor", "v_max", "potentiometer voltage at the end stop of positive angle",
+       range_key="v_pot", default=_const("5", "a potentiometer across a 0-5 V reference")),
     _k("environment", "g", "gravitational acceleration", S.g),
     _k("control", "K1", "backstepping gain of the tracking error", S.K1),
     _k("control", "K2", "backstepping gain of the backstepping error", S.K2),
     _k("control", "lambda", "adaptation gain of l^", S.lam),
     _k("control", "yaw_wn", "natural frequency of the heading loop"),
     _k("control", "yaw_zeta", "damping ratio of the heading loop"),
+    # the virtual robot: what the model leaves out, for the virtual experiment and the studies
+    _k("virtual", "sample_time", "control period of the sampled loop",
+       default=_const("0.01", "100 Hz, a rate a small microcontroller keeps")),
+    _k("virtual", "noise_v", "standard deviation of the potentiometers' voltage noise",
+       default=_const("0.005", "5 mV, about one step of a 10-bit ADC over 5 V")),
+    _k("virtual", "bias", "angle bias of both potentiometers (a mounting error)",
+       default=_const("0", "none")),
+    _k("virtual", "rate_tau", "time constant of the filter of the measured angles' rates",
+       default=_const("0.02", "twice the default control period")),
+    _k("virtual", "delay", "samples of command delay (0 or 1)",
+       default=_const("0", "none"), integer=True),
+    _k("virtual", "I", "the virtual rod's inertia about its COG, where the real rod differs "
+       "from the model", default=_same("rod.I")),
+    _k("virtual", "c", "the virtual joint's viscous friction, where it differs from the "
+       "model", default=_same("rod.c")),
+    _k("virtual", "k", "the virtual platform's viscous friction, where it differs from the "
+       "model", default=_same("platform.k")),
 )
-"""Every numeric key of a robot file, by section (besides ``[wheels] angles_deg``)."""
+"""Every numeric key of a robot file, by section (besides ``[wheels] angles_deg``). A key
+with a ``default`` may be left out; a section of such keys only may be left out whole."""
 
 TOP_KEYS = ("name", "description")
 NOTES = ("source", "assumed")
@@ -125,9 +191,10 @@ class Value:
     exact : sympy.Rational
         The value as written (a decimal is exact).
     note : str
-        ``"source"``, ``"assumed"`` or ``""`` (a plain number: measured by the user).
+        ``"source"``, ``"assumed"``, ``"default"`` (left out of the file: :class:`Default`)
+        or ``""`` (a plain number: measured by the user).
     text : str
-        The source or the reasoning.
+        The source, the reasoning or the default's.
     """
 
     exact: sp.Rational
@@ -216,6 +283,11 @@ def _check_range(where: str, key: str, value: object, range_key: str) -> sp.Rati
 
 def _entry(where: str, key: Key, raw: object) -> Value:
     label = f"[{key.section}] {key.name}"
+    number = raw.get("value") if isinstance(raw, dict) else raw
+    if key.integer and not (isinstance(number, int) and not isinstance(number, bool)):
+        rng = SC.RANGES[key.range_key]
+        raise RobotError(f"{where}: {label} = {number!r} is not a whole number; allowed "
+                         f"integers in {rng.text()} {rng.unit}".rstrip())
     if isinstance(raw, dict):
         unknown = sorted(set(raw) - {"value", *NOTES})
         if unknown:
@@ -242,6 +314,35 @@ def _angles(where: str, raw: object) -> tuple[sp.Rational, ...]:
                          f"{count.text()}")
     return tuple(_check_range(where, f"[wheels] angles_deg[{i}]", a, "wheel_angle_deg")
                  for i, a in enumerate(raw))
+
+
+def _values(where: str, data: dict, sections: set[str]) -> dict[str, Value]:
+    """Every key of :data:`SCHEMA` from the file's sections, the left-out ones defaulted."""
+    values: dict[str, Value] = {}
+    for section in sorted(sections):
+        keys = [k for k in SCHEMA if k.section == section]
+        allowed = [k.name for k in keys] + (["angles_deg"] if section == "wheels" else [])
+        table = data.get(section, {} if all(k.default for k in keys) else None)
+        if not isinstance(table, dict):
+            raise RobotError(f"{where}: missing section [{section}] (keys: "
+                             f"{', '.join(allowed)})")
+        for extra in sorted(set(table) - set(allowed)):
+            raise RobotError(f"{where}: unknown key [{section}] {extra}; allowed: "
+                             + ", ".join(allowed))
+        for key in keys:
+            if key.name in table:
+                values[key.path] = _entry(where, key, table[key.name])
+            elif key.default is None:
+                rng = SC.RANGES[key.range_key]
+                raise RobotError(f"{where}: missing [{section}] {key.name} ({key.meaning}, in "
+                                 f"{rng.text()} {rng.unit})".replace(" )", ")"))
+    for key in SCHEMA:  # the defaults, from the values given (in the schema's order)
+        if key.path not in values:
+            exact = key.default.value(lambda path: values[path].exact)
+            _check_range(where, f"[{key.section}] {key.name} (default: {key.default.reason})",
+                         float(exact), key.range_key)
+            values[key.path] = Value(exact, "default", key.default.reason)
+    return values
 
 
 def parse(data: dict, where: str = "robot") -> Robot:
@@ -276,29 +377,14 @@ def parse(data: dict, where: str = "robot") -> Robot:
     description = data.get("description", "")
     if not isinstance(description, str):
         raise RobotError(f"{where}: description must be a string")
-    values = []
-    for section in sorted(sections):
-        table = data.get(section)
-        keys = [k for k in SCHEMA if k.section == section]
-        allowed = [k.name for k in keys] + (["angles_deg"] if section == "wheels" else [])
-        if not isinstance(table, dict):
-            raise RobotError(f"{where}: missing section [{section}] (keys: "
-                             f"{', '.join(allowed)})")
-        for extra in sorted(set(table) - set(allowed)):
-            raise RobotError(f"{where}: unknown key [{section}] {extra}; allowed: "
-                             + ", ".join(allowed))
-        for key in keys:
-            if key.name not in table:
-                rng = SC.RANGES[key.range_key]
-                raise RobotError(f"{where}: missing [{section}] {key.name} ({key.meaning}, in "
-                                 f"{rng.text()} {rng.unit})".replace(" )", ")"))
-            values.append((key.path, _entry(where, key, table[key.name])))
+    values = _values(where, data, sections)
+    if values["sensor.v_max"].exact <= values["sensor.v_min"].exact:
+        raise RobotError(f"{where}: [sensor] v_max = {float(values['sensor.v_max'].exact):g} "
+                         f"must exceed v_min = {float(values['sensor.v_min'].exact):g} V")
     if "angles_deg" not in data["wheels"]:
         raise RobotError(f"{where}: missing [wheels] angles_deg (the wheels' positions [deg])")
     angles = _angles(where, data["wheels"]["angles_deg"])
-    order = {k.path: i for i, k in enumerate(SCHEMA)}
-    robot = Robot(name, description, tuple(sorted(values, key=lambda kv: order[kv[0]])),
-                  angles)
+    robot = Robot(name, description, tuple((k.path, values[k.path]) for k in SCHEMA), angles)
     l_max = float(SC.CHOICES["l_max"][0])
     if float(robot.value("rod.l")) > l_max:
         raise RobotError(f"{where}: [rod] l = {float(robot.value('rod.l')):g} is beyond the "
@@ -362,7 +448,9 @@ def schema_rows() -> list[tuple[str, str, str, str]]:
     list of tuple of str
         One row per key, ``[wheels] angles_deg`` included.
     """
-    rows = [(f"[{k.section}] {k.name}", k.unit, SC.RANGES[k.range_key].text(), k.meaning)
+    rows = [(f"[{k.section}] {k.name}", k.unit,
+             SC.RANGES[k.range_key].text() + (", whole" if k.integer else ""),
+             k.meaning + (f"; if left out: {k.default.reason}" if k.default else ""))
             for k in SCHEMA]
     rows.insert(8, ("[wheels] angles_deg", "deg",
                     (f"{SC.RANGES['wheel_count'].text()} wheels, each in "

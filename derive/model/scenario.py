@@ -42,7 +42,6 @@ CHOICES = {
     "l_min": ("0.05", "m", "lower bound of the l^ projection"),
     "l_max": ("2.0", "m", "upper bound of the l^ projection"),
     "angle_limit": ("1.2", "rad", "envelope guard on |alpha|, |beta| (below pi/2)"),
-    "force_max": ("50.0", "N", "envelope guard and saturation of a wheel force"),
 }
 """Values the paper does not give: (value, unit, meaning)."""
 
@@ -92,6 +91,11 @@ RANGES = {
     "V_s": _r("0", "1000", "V"), "travel_deg": _r("0", "360", "deg"),
     "wheel_angle_deg": _r("-360", "360", "deg", "[]"), "wheel_count": _r("3", "12", "", "[]"),
     "wheel_gain": _r("0", "2", "", "(]"), "psi0": _r("-3.15", "3.15", "rad", "[]"),
+    "adc_bits": _r("6", "16", "", "[]"), "v_pot": _r("-100", "100", "V", "[]"),
+    # the virtual robot's test hardware (robot files' [virtual], omip.Hardware)
+    "sample_time": _r("0.001", "0.05", "s", "[]"), "noise_v": _r("0", "1", "V", "[]"),
+    "bias": _r("-0.1", "0.1", "rad", "()"), "rate_tau": _r("0", "1", "s", "[]"),
+    "delay": _r("0", "1", "", "[]"),
 }
 """One allowed range per input: the C header's parameter checks, the runtime's validation
 and the command line's help all read these (through the manifest)."""

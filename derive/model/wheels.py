@@ -151,14 +151,14 @@ def degrees(angle: sp.Expr) -> sp.Expr:
 CONDITION_FLOOR = 1e-6
 """A layout is rejected when ``det(B B^T) / trace(B B^T)^3`` falls below this (a layout
 nearly unable to produce some wrench needs huge wheel forces for it; three wheels evenly
-spaced give ``1/54``)."""
+spaced give ``1/32``)."""
 
 
 def _ill_conditioned(angles: tuple) -> str:
     deg = ", ".join(sp.sstr(degrees(a)) for a in angles)
     return (f"the wheels at {deg} deg all sit close to one side of the platform: their forces "
             "can barely produce some combination of force and yaw moment (det(B B^T) / "
-            f"trace(B B^T)^3 below {CONDITION_FLOOR:g}; three wheels 120 deg apart give 1/54)")
+            f"trace(B B^T)^3 below {CONDITION_FLOOR:g}; three wheels 120 deg apart give 1/32)")
 
 
 def layout(angles: tuple) -> WheelLayout:

@@ -12,6 +12,7 @@ from functools import cache
 
 import sympy as sp
 
+from derive.control import backstepping as BS
 from derive.control import yaw
 from derive.model import motor, platform
 from derive.model import symbols as S
@@ -80,12 +81,34 @@ def heading_loop(robot: Robot) -> Consistency:
     want = s**2 + 2 * S.yaw_zeta * S.yaw_wn * s + S.yaw_wn**2
     same = sp.expand(law.characteristic - want) == 0
     gains = {S.yaw_wn: robot.value("control.yaw_wn"), S.yaw_zeta: robot.value("control.yaw_zeta")}
-    roots = sp.Poly(law.characteristic.subs(gains), s).nroots()
-    stable = all(sp.re(r) < 0 for r in roots)
+    # exact roots (a quadratic): a critically damped loop's double root stalls nroots
+    roots = sp.roots(sp.Poly(law.characteristic.subs(gains), s), multiple=True)
+    stable = len(roots) == 2 and all(bool(sp.re(r) < 0) for r in roots)
     return Consistency("heading loop: I_z psi'' = N_z closed by the law has poles at "
                        "yaw_wn, damping yaw_zeta", same and stable,
                        f"characteristic {sp.sstr(law.characteristic)}; poles at the robot's "
                        f"gains {', '.join(sp.sstr(sp.N(r, 4)) for r in roots)}")
+
+
+def backstepping_loop(robot: Robot) -> Consistency:
+    """The known-l error dynamics are stable at the robot's own gains ``K1, K2``.
+
+    Parameters
+    ----------
+    robot : Robot
+        The robot (its ``K1``, ``K2``).
+
+    Returns
+    -------
+    Consistency
+        The eigenvalues of ``(x_e, e_b)' = A (x_e, e_b)`` at the robot's gains, exactly.
+    """
+    gains = {S.K1: robot.value("control.K1"), S.K2: robot.value("control.K2")}
+    eig = [sp.nsimplify(sp.simplify(e.subs(gains))) for e in BS.error_eigenvalues()]
+    stable = all(bool(sp.re(e) < 0) for e in eig)
+    return Consistency(f"backstepping error dynamics stable at the robot's gains (K1 = "
+                       f"{sp.sstr(gains[S.K1])}, K2 = {sp.sstr(gains[S.K2])})", stable,
+                       f"eigenvalues {', '.join(sp.sstr(e) for e in eig)}")
 
 
 def rotation_orthogonal(robot: Robot) -> Consistency:
@@ -156,8 +179,8 @@ def wheel_virtual_work(robot: Robot) -> Consistency:
                      "work (sum f_i s_i = F_b . v_b + N_z psi')", [diff], "difference")
 
 
-CHECKS = (allocation_exact, allocation_least_norm, heading_loop, rotation_orthogonal,
-          motor_energy_balance, wheel_virtual_work)
+CHECKS = (allocation_exact, allocation_least_norm, heading_loop, backstepping_loop,
+          rotation_orthogonal, motor_energy_balance, wheel_virtual_work)
 
 
 @cache

@@ -48,6 +48,10 @@
 
 #include <stdint.h>
 
+#ifdef __cplusplus
+extern "C" {
+#endif
+
 #define OMIP_Q_N_WHEELS 3
 #define OMIP_Q_FRAC_ALPHA 30
 #define OMIP_Q_FRAC_ALPHADOT 27
@@ -99,4 +103,8 @@ int omip_q_period(const omip_q_state *s, const omip_q_reference *ref,
                   const int32_t velocity[2], int32_t dt, omip_q_command *cmd,
                   int32_t duty[OMIP_Q_N_WHEELS]);
 
+#ifdef __cplusplus
+}
 #endif
+
+#endif /* OMIP_FIXED_H */

@@ -36,15 +36,15 @@ def test_batched_runs_equal_single_runs():
     """The compiled batch gives the same final state as one run at a time."""
     ini = R.Initial.paper(lhat0=0.3)
     w0 = np.repeat(R.sample_state(ini)[:, None], 3, axis=1)
-    p = R.Params.paper(force_max=R.FORCE_MAX)
+    p = R.Params.paper()
     P = np.stack([R.param_vector(p.with_(l=l), saturate=True, controller_params=p)
                   for l in (0.2, 0.3, 0.4)], axis=1)
     H = np.repeat(np.array(R._hardware(0.0, 0))[:, None], 3, axis=1)
-    noise = np.zeros((2, 3 * round(R.DURATION / R.TS)))
+    noise = np.zeros((2, 3 * round(R.DURATION / R.sample_time())))
     batch, _ = R._runs("lqr", w0, P, H, noise, None)
     for k in range(3):
         one, _ = R._runs("lqr", w0[:, [k]], P[:, [k]], H[:, [k]],
-                         noise[:, : round(R.DURATION / R.TS)], None)
+                         noise[:, : round(R.DURATION / R.sample_time())], None)
         np.testing.assert_array_equal(batch[:, k], one[:, 0])
 
 
@@ -52,8 +52,8 @@ def test_batched_runs_equal_single_runs():
 def test_compiled_batch_loop_equals_casadi_mapaccum(controller):
     """omip.batch's C loop gives what CasADi's own mapaccum of the step gives, on noisy runs
     with delay and bias, one of which falls (a large initial angle), whatever the chunking."""
-    samples = round(R.DURATION / R.TS)
-    p = R.Params.paper(force_max=R.FORCE_MAX)
+    samples = round(R.DURATION / R.sample_time())
+    p = R.Params.paper()
     w0 = np.stack([R.sample_state(R.Initial.paper(alpha0=a, lhat0=0.3))
                    for a in (0.05, -0.1, 1.0, 0.02)], axis=1)
     P = np.stack([R.param_vector(p.with_(l=l), saturate=True, controller_params=p)
@@ -61,8 +61,8 @@ def test_compiled_batch_loop_equals_casadi_mapaccum(controller):
     H = np.stack([R._hardware(b, d) for b, d in ((0.01, 0), (-0.01, 1), (0.0, 0), (0.0, 1))],
                  axis=1)
     noise = 0.005 * np.random.default_rng(2).standard_normal((2, 4 * samples))
-    fin, info = batch.runner(controller, R.TS, samples)(w0, P, H, noise, chunk_size=3)
-    ref_fin, ref_info = batch.reference(controller, R.TS, samples)(w0, P, H, noise)
+    fin, info = batch.runner(controller, R.sample_time(), samples)(w0, P, H, noise, chunk_size=3)
+    ref_fin, ref_info = batch.reference(controller, R.sample_time(), samples)(w0, P, H, noise)
     np.testing.assert_allclose(fin, ref_fin, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(info, ref_info, rtol=1e-12, atol=1e-12)
     assert info[0, 2] == 1  # the 1 rad start falls: status "envelope" at the end
@@ -129,17 +129,17 @@ def test_batch_without_a_compiler_warns_and_gives_the_same_runs(monkeypatch):
     from omip import jit  # noqa: PLC0415
 
     samples = 50
-    p = R.Params.paper(force_max=R.FORCE_MAX)
+    p = R.Params.paper()
     w0 = np.repeat(R.sample_state(R.Initial.paper(lhat0=0.3))[:, None], 2, axis=1)
     P = np.repeat(np.array(R.param_vector(p, saturate=True))[:, None], 2, axis=1)
     H = np.stack([R._hardware(0.01, 0), R._hardware(0.0, 1)], axis=1)
     noise = 0.003 * np.random.default_rng(5).standard_normal((2, 2 * samples))
-    compiled = batch.runner("lqr", R.TS, samples)(w0, P, H, noise)
+    compiled = batch.runner("lqr", R.sample_time(), samples)(w0, P, H, noise)
     monkeypatch.setattr(jit, "_compiler", lambda: None)
     batch._library.cache_clear()
     try:
         with pytest.warns(RuntimeWarning, match="no C compiler"):
-            vm = batch.runner("lqr", R.TS, samples)
+            vm = batch.runner("lqr", R.sample_time(), samples)
         got = vm(w0, P, H, noise)
     finally:
         batch._library.cache_clear()
@@ -151,7 +151,7 @@ def test_the_monte_carlo_parameter_vectors_are_each_runs_own():
     """The vectorized build of the runs' parameter and hardware vectors equals one Params
     and one Hardware per run."""
     _, P, H, _ = R._mc_inputs("lqr", 300, 7, 10, 20)
-    nominal = R.Params.paper(force_max=R.FORCE_MAX)
+    nominal = R.Params.paper()
     draws = R.draw_scenarios(300, 7)
     for j, k in enumerate(range(10, 20)):
         f = draws.factors[k]

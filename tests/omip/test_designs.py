@@ -26,7 +26,7 @@ def test_3d_lqr_is_the_per_axis_design_in_both_axes():
 def test_lqr_closed_loop_is_stable_and_regulates_the_platform():
     p = Params.paper()
     A, B = (np.asarray(m) for m in artifacts.function("linearization_planar")(
-        [p.M, p.m, p.l, p.g]))
+        p.port_vector("linearization_planar")))
     eig = np.linalg.eigvals(A - B @ lqr_gain(p)[None, :])
     assert np.all(eig.real < 0)
     sim = simulate(controller="lqr", duration=20.0)

@@ -58,6 +58,11 @@ def test_one_sample_delay_changes_the_response():
     ({"sample_time": 0.5}, "sample_time"), ({"adc_bits": 4}, "adc_bits"),
     ({"noise_v": -1.0}, "noise_v"), ({"delay": 2}, "delay"), ({"v_max": -1.0}, "v_max"),
     ({"force_max": 0.0}, "force_max"), ({"substeps": 0}, "substeps"),
+    ({"bias": 0.1}, "bias"), ({"bias": -0.1}, "bias"), ({"adc_bits": 10.0}, "adc_bits"),
+    ({"adc_bits": 17}, "adc_bits"), ({"noise_v": 1.5}, "noise_v"), ({"rate_tau": -1e-9},
+                                                                    "rate_tau"),
+    ({"v_min": 4.0, "v_max": 4.0}, "v_max"), ({"rod_inertia": -1.0}, "rod_inertia"),
+    ({"sample_time": 0.0009}, "sample_time"),
 ])
 def test_bad_hardware_is_refused(kwargs, name):
     with pytest.raises(ParameterError, match=f"^{name} = .* allowed"):

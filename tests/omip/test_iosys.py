@@ -28,10 +28,13 @@ def test_interconnected_plant_and_controller_match_the_simulator():
 
 
 @pytest.mark.parametrize("plant", ["decoupled", "coupled"])
-def test_plant_linearization_equals_the_generated_one(plant):
-    p = Params.paper()
+@pytest.mark.parametrize("extra", [{}, {"I": 0.004, "c": 0.01, "k": 0.3}], ids=["paper", "full"])
+def test_plant_linearization_equals_the_generated_one(plant, extra):
+    """The generated linearization against a numerical Jacobian of the generated plant, with
+    the rod's inertia and the frictions (which LQR, the feed-forward and the NMPC use)."""
+    p = Params.paper(**extra)
     lin = control.linearize(plant_iosys(p, plant), np.zeros(8), np.zeros(2))
-    A, B = artifacts.function("linearization_3d")([p.M, p.m, p.l, p.g])
+    A, B = artifacts.function("linearization_3d")(p.port_vector("linearization_3d"))
     np.testing.assert_allclose(lin.A, np.asarray(A), rtol=0, atol=1e-7)
     np.testing.assert_allclose(lin.B, np.asarray(B), rtol=0, atol=1e-7)
 

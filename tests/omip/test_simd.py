@@ -9,7 +9,8 @@ import pytest
 from omip import batch, simd
 from omip import robustness as R
 
-SAMPLES = round(R.DURATION / R.TS)
+TS = R.sample_time()
+SAMPLES = round(R.DURATION / TS)
 WIDE = [n for n in simd.LANES if n > 1]
 
 
@@ -21,7 +22,7 @@ def _lanes_or_skip(lanes: int) -> None:
 def _mixed_runs(controller: str):
     """11 runs (not a multiple of any width): noisy, delayed, biased; one falls (1 rad), one
     trips the guard (its controller's model has g = NaN), the others settle."""
-    p = R.Params.paper(force_max=R.FORCE_MAX)
+    p = R.Params.paper()
     starts = (0.05, -0.1, 1.0, 0.02, 0.3, -0.25, 0.1, 0.0, 0.15, -0.05, 0.2)
     w0 = np.stack([R.sample_state(R.Initial.paper(alpha0=a, lhat0=0.3)) for a in starts], 1)
     P = np.stack([R.param_vector(p.with_(l=0.2 + 0.02 * k), saturate=True,
@@ -38,8 +39,8 @@ def _mixed_runs(controller: str):
 def test_every_width_gives_the_one_lane_kernels_numbers_bit_for_bit(controller, lanes):
     _lanes_or_skip(lanes)
     w0, P, H, noise = _mixed_runs(controller)
-    one = batch.runner(controller, R.TS, SAMPLES, "simd", 1)(w0, P, H, noise, chunk_size=5)
-    wide = batch.runner(controller, R.TS, SAMPLES, "simd", lanes)(w0, P, H, noise,
+    one = batch.runner(controller, TS, SAMPLES, "simd", 1)(w0, P, H, noise, chunk_size=5)
+    wide = batch.runner(controller, TS, SAMPLES, "simd", lanes)(w0, P, H, noise,
                                                                     chunk_size=5)
     for a, b in zip(one, wide, strict=True):
         assert np.array_equal(a, b)
@@ -49,16 +50,32 @@ def test_every_width_gives_the_one_lane_kernels_numbers_bit_for_bit(controller, 
         assert one[1][0, 4] == 4
 
 
-def test_the_simd_kernel_is_the_casadi_kernels_physics():
+def _classes(controller: str, kernel: str, runs: int, force_max: float | None) -> np.ndarray:
+    """The Monte Carlo's classes of ``runs`` runs (seed 4), the wheels clipped at
+    ``force_max`` (None: the robot's own limit)."""
+    w0, P, H, sensed = R._mc_inputs(controller, runs, 4, 0, runs)
+    if force_max is not None:
+        P[R.param_layout()["force_max"]] = force_max
+    finals, info = batch.runner(controller, TS, SAMPLES, kernel)(
+        w0, P, H, sensed, 250)
+    return R.classes(finals, info[0])
+
+
+@pytest.mark.parametrize("controller", ["adaptive", "lqr"])
+def test_the_simd_kernel_is_the_casadi_kernels_physics(controller):
     """Not bit for bit (its sine is its own, and the ADC turns a last-bit difference into
-    another code now and then), but the same robot: on 600 runs of the Monte Carlo the
-    classes agree in at least 98 % and the failure counts within 2 % of the runs."""
-    for controller in ("adaptive", "lqr"):
-        got = {k: R.monte_carlo(controller, runs=600, seed=4, kernel=k)
-               for k in batch.KERNELS}
-        failed = [set(got[k]["failed_runs"]) for k in batch.KERNELS]
-        assert len(failed[0] ^ failed[1]) <= 0.02 * 600
-        assert abs(got["casadi"]["failure_rate"] - got["simd"]["failure_rate"]) <= 0.02
+    another code now and then), but the same robot. On 600 runs of the Monte Carlo with the
+    wheels clipped at 2 N, where the runs are tame, the classes agree in at least 98 %; at
+    the robot's own limit, where many runs are violent (a fall, a runaway l^) and a last bit
+    can decide one, the failure rates agree within their 95 % intervals."""
+    ok = R.CLASSES.index("ok")
+    tame = [_classes(controller, k, 600, 2.0) for k in batch.KERNELS]
+    assert np.sum(tame[0] != tame[1]) <= 0.02 * 600
+    own = [_classes(controller, k, 600, None) for k in batch.KERNELS]
+    fails = [int(np.sum(c != ok)) for c in own]
+    for a, b in (fails, fails[::-1]):
+        low, high = R.failure_interval(a, 600)
+        assert low <= b / 600 <= high
 
 
 def _trig_kernel(lanes: int):
@@ -101,7 +118,7 @@ def test_a_width_that_is_not_offered_is_refused():
 
 def test_an_unknown_kernel_is_refused():
     with pytest.raises(ValueError, match="kernel = 'gpu' is not one of casadi, simd"):
-        batch.runner("lqr", R.TS, 10, "gpu")
+        batch.runner("lqr", TS, 10, "gpu")
 
 
 @pytest.mark.parametrize("controller", ["adaptive", "backstepping-outer"])
@@ -111,21 +128,21 @@ def test_over_a_few_samples_the_simd_kernel_is_the_casadi_kernel_to_rounding(con
     w0, P, H, noise = R._mc_inputs(controller, 300, 9, 0, 16)
     samples = 20
     noise = np.hstack([noise(k, k + 1)[:, :samples] for k in range(16)])
-    a = batch.runner(controller, R.TS, samples, "casadi")(w0, P, H, noise)
-    b = batch.runner(controller, R.TS, samples, "simd", 1)(w0, P, H, noise)
+    a = batch.runner(controller, TS, samples, "casadi")(w0, P, H, noise)
+    b = batch.runner(controller, TS, samples, "simd", 1)(w0, P, H, noise)
     np.testing.assert_allclose(b[0], a[0], rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(b[1], a[1], rtol=1e-9, atol=1e-12)  # status, time up, peak
-    fell = batch.runner(controller, R.TS, samples, "simd", 1)(
+    fell = batch.runner(controller, TS, samples, "simd", 1)(
         w0[:, :2], P[:, :2], H[:, :2], np.zeros((2, 2 * samples)))[1]
-    assert np.all(fell[1] == samples * R.TS)  # alive the whole time: every sample counted
+    assert np.all(fell[1] == samples * TS)  # alive the whole time: every sample counted
 
 
 def test_falls_and_guard_trips_come_at_the_casadi_kernels_samples():
     """On the mixed runs (most fall: known-l backstepping with the motors) both kernels stop
     each run at the same sample with the same status."""
     w0, P, H, noise = _mixed_runs("backstepping")
-    a = batch.runner("backstepping", R.TS, SAMPLES, "casadi")(w0, P, H, noise)[1]
-    b = batch.runner("backstepping", R.TS, SAMPLES, "simd")(w0, P, H, noise)[1]
+    a = batch.runner("backstepping", TS, SAMPLES, "casadi")(w0, P, H, noise)[1]
+    b = batch.runner("backstepping", TS, SAMPLES, "simd")(w0, P, H, noise)[1]
     np.testing.assert_array_equal(b[:2], a[:2])  # status, time up
     assert np.sum(a[0] == 1) >= 5
     assert np.all(a[1][a[0] == 1] < R.DURATION)

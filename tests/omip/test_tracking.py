@@ -13,7 +13,7 @@ from PIL import Image
 from omip import cli, sampled, tracking
 from omip import robustness as R
 from omip.experiment import Hardware
-from omip.params import Initial, Params
+from omip.params import Initial, ParameterError, Params
 from omip.paths import ReferencePath
 
 
@@ -79,8 +79,17 @@ def test_track_refuses_a_path_beyond_the_robot_before_any_run(tmp_path):
                           capture_output=True, text=True, check=False)
     assert proc.returncode == 2
     assert len(proc.stderr.splitlines()) == 1
-    assert "needs a wheel force of 8 N" in proc.stderr
+    # the paper's robot's wheels give 50 N (its file): the lean is what the path exceeds
+    assert "needs a lean of 2.04 rad" in proc.stderr
     assert not any(tmp_path.iterdir())
+
+
+def test_a_path_beyond_the_wheels_force_is_refused_naming_the_robots_limit():
+    weak = Params.paper(force_max=1.0)
+    with pytest.raises(ParameterError, match=r"needs a wheel force of 1.6 N .*the robot "
+                       r"allows 1 N"):
+        tracking.track(None, ReferencePath("circle", size=1.0, speed=2.0), params=weak,
+                       controllers=("lqr",))
 
 
 @pytest.mark.parametrize(("args", "needle"), [

@@ -268,3 +268,27 @@ def test_backstepping_c_equals_casadi_hypothesis(lib, root, alpha, alphadot, lha
     want = np.array([float(v) for v in fun(s, r, p)])
     scale = 1.0 + np.abs(want) + 100.0 * (1 + alphadot**2)  # largest terms: K^2 x_e, a'^2
     assert np.all(np.abs(out - want) <= 1e-13 * scale)
+
+
+@pytest.mark.skipif(shutil.which("g++") is None, reason="needs g++")
+def test_a_cpp_firmware_links_every_public_header(root, tmp_path):
+    """Every public header declares C linkage: a C++ translation unit links the C objects."""
+    cdir = root / "generated" / "c"
+    main = tmp_path / "firmware.cpp"
+    main.write_text('#include "omip.h"\n#include "omip_model.h"\n#include "omip_fixed.h"\n'
+                    "int main() {\n    omip_params p = OMIP_ROBOT_DEFAULTS;\n"
+                    "    omip_controller m;\n    omip_q_state s = {};\n"
+                    "    omip_q_reference r = {};\n"
+                    "    omip_q_command c;\n    int32_t v[2] = {0, 0}, d[OMIP_Q_N_WHEELS];\n"
+                    "    return (omip_init(&p, &m) | omip_q_period(&s, &r, v, 0, &c, d)) < 0;\n"
+                    "}\n")
+    objects = []
+    for src in ("omip_model.c", "omip_controller.c", "omip_fixed.c"):
+        obj = tmp_path / src.replace(".c", ".o")
+        subprocess.run(["gcc", *STRICT, "-I", str(cdir), "-c", str(cdir / src), "-o",
+                        str(obj)], check=True)
+        objects.append(str(obj))
+    res = subprocess.run(["g++", "-std=c++17", "-Wall", "-Wextra", "-Werror", "-I", str(cdir),
+                          str(main), *objects, "-lm", "-o", str(tmp_path / "fw")],
+                         capture_output=True, text=True, check=False)
+    assert res.returncode == 0, res.stderr

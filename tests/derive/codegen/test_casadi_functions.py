@@ -129,12 +129,19 @@ def test_backstepping_equals_sympy(load):
 
 
 @pytest.mark.parametrize("name", ["linearization_planar", "linearization_3d"])
-def test_linearization_equals_sympy(load, name):
-    lin = (linearize.planar_linearization("xz") if name.endswith("planar")
-           else linearize.coupled_linearization())
-    A, B = load(name)(P_PLANAR)
-    assert np.allclose(np.array(A), np.array(lin.A.subs(TABLE1), float), rtol=1e-14)
-    assert np.allclose(np.array(B), np.array(lin.B.subs(TABLE1), float), rtol=1e-14)
+@pytest.mark.parametrize("extra", [(0.0, 0.0, 0.0), (0.004, 0.01, 0.3)], ids=["paper", "full"])
+def test_linearization_equals_sympy(load, name, extra):
+    """The linearizations carry the rod's inertia and the frictions (I, c, k)."""
+    lin = (linearize.planar_linearization("xz", paper_assumption=False)
+           if name.endswith("planar") else linearize.coupled_linearization(False))
+    values = {**TABLE1, **dict(zip((S.I, S.c, S.k), extra, strict=True))}
+    A, B = load(name)([values[s] for s in CF.FULL_P])
+    assert np.allclose(np.array(A), np.array(lin.A.subs(values), float), rtol=1e-14)
+    assert np.allclose(np.array(B), np.array(lin.B.subs(values), float), rtol=1e-14)
+    paper_lin = (linearize.planar_linearization("xz") if name.endswith("planar")
+                 else linearize.coupled_linearization())
+    if not any(extra):  # assumption 3: the paper's linearization
+        assert np.allclose(np.array(A), np.array(paper_lin.A.subs(values), float), rtol=1e-14)
 
 
 def test_sensor_angle_end_stops(load):

@@ -429,3 +429,15 @@ def test_in_closed_loop_the_fixed_point_flies_the_papers_scenario_as_the_double(
     assert max(abs(aq), abs(bq)) < 2e-5
     assert status_d & ~SATURATED == 0
     assert status_q & ~SATURATED == 0
+
+
+def test_float_coefficients_regroup_and_end():
+    """SymPy 1.14: ``Float(1.0) != 1``. A layout whose allocation has float coefficients
+    (irregular angles) once looped in the regrouping until ``RecursionError``."""
+    x, y, z = sp.symbols("x y z")
+    assert FP._grouped(sp.Float(1.0) * x + sp.Float(1.0) * y) is None
+    grouped = FP._grouped(sp.Float(0.25) * x - sp.Float(0.25) * y + z)
+    assert grouped is not None
+    assert sp.expand(sp.Add(*grouped) - (0.25 * x - 0.25 * y + z)) == 0
+    assert FP._equals(sp.Float(-1.0), -1)
+    assert not FP._equals(sp.Float(1.0000001), 1)

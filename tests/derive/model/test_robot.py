@@ -68,6 +68,17 @@ def _parse(data: dict) -> R.Robot:
      "angles_deg[2] = 400 is out of range; allowed [-360, 360] deg"),
     (lambda d: d["control"].update(K1="5"), "[control] K1 = '5' is not a finite number"),
     (lambda d: d.update(name="my robot"), "name = 'my robot' must be"),
+    (lambda d: d["sensor"].update(adc_bits=10.5), ("[sensor] adc_bits = 10.5 is not a whole "
+     "number; allowed integers in [6, 16]")),
+    (lambda d: d["sensor"].update(adc_bits={"value": 17, "source": "x"}),
+     "[sensor] adc_bits = 17 is out of range; allowed [6, 16]"),
+    (lambda d: d["sensor"].update(v_min=5), "[sensor] v_max = 5 must exceed v_min = 5 V"),
+    (lambda d: d["virtual"].update(delay=2), "[virtual] delay = 2 is out of range"),
+    (lambda d: d["virtual"].update(bias=0.1),
+     "[virtual] bias = 0.1 is out of range; allowed (-0.1, 0.1) rad"),
+    (lambda d: d.update(hardware={}), "unknown key 'hardware'"),
+    (lambda d: (d["motors"].update(resistance=1e-6), d["motors"].pop("force_max")),
+     "[motors] force_max (default: the motors' stall force at the rim"),
 ])
 def test_a_bad_description_is_refused_naming_the_key(paper_data, change, message):
     data = copy.deepcopy(paper_data)
@@ -100,3 +111,32 @@ def test_generated_stays_the_paper_robot(root):
                           text=True, cwd=root, check=False)
     assert proc.returncode == 2
     assert "--robot needs --out" in proc.stderr
+
+
+def test_left_out_keys_take_their_documented_defaults(paper_data):
+    data = copy.deepcopy(paper_data)
+    del data["virtual"]
+    for key in ("adc_bits", "v_min", "v_max"):
+        del data["sensor"][key]
+    del data["motors"]["force_max"]
+    robot = _parse(data)
+    values = dict(robot.values)
+    get = robot.value
+    stall = (get("motors.efficiency") * get("motors.gear_ratio") * get("motors.torque_constant")
+             * get("motors.supply_voltage") / (get("motors.resistance") * get("wheels.radius")))
+    assert get("motors.force_max") == stall  # exact: 48.64 N for the paper's motors
+    assert stall == sp.Rational(4864, 100)
+    assert (get("sensor.adc_bits"), get("sensor.v_min"), get("sensor.v_max")) == (10, 0, 5)
+    for virtual, model in (("I", "rod.I"), ("c", "rod.c"), ("k", "platform.k")):
+        assert get(f"virtual.{virtual}") == get(model)
+        assert values[f"virtual.{virtual}"].note == "default"
+    entry = robot.manifest_entry()["values"]["motors.force_max"]
+    assert entry["default"].startswith("the motors' stall force at the rim")
+
+
+def test_the_paper_robot_file_states_its_virtual_robot():
+    values = dict(R.paper().values)
+    assert R.paper().value("virtual.I") == sp.Rational(3, 1000)  # m (2 l)^2 / 12
+    assert R.paper().value("motors.force_max") == 50
+    for path in ("virtual.I", "virtual.c", "virtual.k", "motors.force_max"):
+        assert values[path].note == "assumed", path

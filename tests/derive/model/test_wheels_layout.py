@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 import sympy as sp
@@ -73,3 +75,12 @@ def test_a_least_norm_mutant_is_caught(monkeypatch):
 def test_a_layout_that_cannot_produce_every_wrench_is_rejected(deg, reason):
     with pytest.raises(wheels.LayoutError, match=reason):
         _layout(*deg)
+
+
+def test_three_even_wheels_give_the_conditioning_the_message_states():
+    lay = wheels.layout((sp.pi / 2, -sp.pi / 6, 7 * sp.pi / 6))
+    gram = lay.balance * lay.balance.T
+    ratio = sp.nsimplify(gram.det() / gram.trace() ** 3)
+    assert ratio == sp.Rational(1, 32)
+    stated = re.search(r"apart give (1/\d+)", wheels._ill_conditioned(lay.angles)).group(1)
+    assert sp.Rational(stated) == ratio

@@ -1,0 +1,146 @@
+"""A robot unlike the paper's in every respect, all the way through the studies.
+
+``robots/five_wheel.toml``: five omni-wheels at irregular angles, a 2 kg platform, a 1 m rod
+with inertia and friction, other motors (a stall force of about 250 N at the rim), a
+300-degree potentiometer read by a 12-bit ADC over 0.15-3.15 V, other gains. Most of its
+virtual hardware is left to the defaults. Every value a study uses must be this robot's:
+the sensor chain, the force limit, the rod and the frictions, the scenarios.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from omip import Initial, Params, artifacts, cli, simulate, use_generated
+from omip.comparison import scenarios
+from omip.designs import LqrWeights, lqr_gain
+from omip.experiment import Hardware, run_experiment, travel
+from omip.paths import ReferencePath
+from omip.robustness import draw_scenarios, roa_extent, sample_time
+from omip.tracking import track
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture
+def five(five_wheels):
+    use_generated(five_wheels)
+    yield five_wheels
+    use_generated(None)
+
+
+def _value(path: str) -> float:
+    return artifacts.robot()["values"][path]["value"]
+
+
+@pytest.mark.usefixtures("five")
+def test_the_tree_is_the_robot_files():
+    assert artifacts.robot()["wheels"]["angles_deg"] == [0.0, 70.0, 150.0, 220.0, 290.0]
+    assert travel() == pytest.approx(math.radians(300), rel=1e-15)
+    hw = Hardware()
+    assert (hw.adc_bits, hw.v_min, hw.v_max) == (12, 0.15, 3.15)
+    # left out of the file: the virtual robot is the model
+    assert (hw.rod_inertia, hw.joint_friction, hw.platform_friction) == (0.025, 0.002, 0.5)
+    assert artifacts.robot()["values"]["virtual.I"]["default"].startswith("the model's value")
+
+
+@pytest.mark.usefixtures("five")
+def test_the_force_limit_is_the_motors_stall_force():
+    stall = 0.7 * 30 * 0.05 * 24 / (2.0 * 0.05)  # eta N_g K_t V_s / (R_a r_w)
+    assert _value("motors.force_max") == pytest.approx(stall, rel=1e-15)
+    assert Params.paper().force_max == pytest.approx(stall, rel=1e-15)
+    plant = Hardware().plant(Params.paper())
+    assert plant.force_max == Params.paper().force_max
+    assert (plant.I, plant.c, plant.k) == (0.025, 0.002, 0.5)
+
+
+@pytest.mark.parametrize("controller", ["lqr", "adaptive"])
+@pytest.mark.usefixtures("five")
+def test_the_virtual_robot_reads_the_true_tilt_within_one_adc_step(controller):
+    hw = Hardware(noise_v=0.0, bias=0.0)
+    run = run_experiment(Params.paper(), Initial.paper(alpha0=0.1, beta0=-0.05),
+                         hardware=hw, controller=controller, duration=3.0)
+    assert run.event is None
+    step = hw.resolution()
+    assert step == pytest.approx(math.radians(300) / 4095)
+    for true, measured in (("alpha", "alpha_m"), ("beta", "beta_m")):
+        err = np.abs(np.asarray(run.s[measured]) - np.asarray(run.x[true]))
+        assert err.max() <= step
+        assert err.max() > step / 20  # quantized, not read through some other chain
+
+
+@pytest.mark.usefixtures("five")
+def test_lqr_is_designed_on_the_full_model():
+    p = Params.paper()
+    k_full = lqr_gain(p)
+    k_bare = lqr_gain(p.with_(I=0.0, c=0.0, k=0.0))
+    assert not np.allclose(k_full, k_bare, rtol=1e-3)
+    w = LqrWeights()
+    assert w.force_max == pytest.approx(2.0 / 0.6 * (p.M + p.m))  # the paper's 2 N, scaled
+    assert w.s_max == pytest.approx(0.5 / 0.3 * p.l)
+
+
+@pytest.mark.usefixtures("five")
+def test_lqr_balances_it_from_a_tilt():
+    sim = simulate(plant="coupled", controller="lqr", initial=Initial.paper(alpha0=0.2,
+                                                                            beta0=0.1))
+    assert sim.event is None
+    final = sim.final()
+    assert max(abs(final["alpha"]), abs(final["beta"])) < 1e-4
+    assert set(sim.wheels) == {"F1", "F2", "F3", "F4", "F5"}
+
+
+@pytest.mark.usefixtures("five")
+def test_lqr_tracks_the_figure_eight_on_the_virtual_robot_as_on_ideal_hardware():
+    path = ReferencePath("figure8", size=0.5, speed=0.2)
+    real = track(None, path, controllers=("lqr",), duration=20.0)["controllers"]["lqr"]
+    ideal = track(None, path, controllers=("lqr",), duration=20.0,
+                  hardware=Hardware.ideal())["controllers"]["lqr"]
+    assert real["completed"]
+    assert ideal["completed"]
+    assert real["rms_error"] <= 1.5 * ideal["rms_error"]
+
+
+@pytest.mark.usefixtures("five")
+def test_the_studies_scale_with_the_robot():
+    p = Params.paper()
+    wrong = scenarios(p)["wrong_l"]
+    assert wrong[2] == {"l": pytest.approx(0.75)}
+    assert "true 0.5 m" in wrong[0]
+    angle, rate = roa_extent(p)
+    assert angle == pytest.approx(1.1)
+    assert rate == pytest.approx(1.1 * math.sqrt(9.81 / 0.5))
+    lsb = 3.0 / 4095
+    noise = draw_scenarios(2000, 3).noise_v
+    assert noise.max() <= 2 * lsb
+    assert noise.max() > 1.9 * lsb
+    assert sample_time() == 0.01
+
+
+def _no_paper_values(text: str) -> None:
+    assert "Table 1" not in text
+    assert " 2 N" not in text
+    assert "0.45 m" not in text
+
+
+def test_reproduce_compare_track_and_sweep_name_no_paper_value(five_wheels, tmp_path):
+    tree = ["--generated", str(five_wheels)]
+    assert cli.main(["reproduce", *tree, "--out", str(tmp_path / "rep"), "--duration",
+                     "10"]) == 0
+    assert cli.main(["compare", *tree, "--out", str(tmp_path / "cmp"), "--runs", "20",
+                     "--nmpc-runs", "0", "--duration", "5", "--no-progress"]) == 0
+    assert cli.main(["track", *tree, "--out", str(tmp_path / "trk"), "--path", "figure8",
+                     "--controller", "lqr", "--duration", "10"]) == 0
+    assert cli.main(["sweep", *tree, "--out", str(tmp_path / "swp"), "--random", "20",
+                     "--controller", "lqr", "--chunk", "10", "--no-progress"]) == 0
+    for name in ("rep", "cmp", "trk"):
+        _no_paper_values((tmp_path / name / "report.md").read_text())
+    cmp = json.loads((tmp_path / "cmp" / "metrics.json").read_text())
+    assert cmp["robustness"]["setup"]["force_max"] == pytest.approx(252.0)
+    assert "12-bit ADC over 300 deg" in cmp["robustness"]["setup"]["noise"]
+    rep = json.loads((tmp_path / "rep" / "metrics.json").read_text())
+    assert rep["robot"]["name"] == "five-wheel"
