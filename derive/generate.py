@@ -138,7 +138,8 @@ def _project_version() -> str:
     return version("omip")
 
 
-def manifest(files: dict[str, bytes], functions: dict, robot: R.Robot) -> str:
+def manifest(files: dict[str, bytes], functions: dict, robot: R.Robot,
+             partial: str | None = None) -> str:
     """Metadata for the runtime: state orderings, symbol descriptions, versions, hashes.
 
     Parameters
@@ -149,6 +150,8 @@ def manifest(files: dict[str, bytes], functions: dict, robot: R.Robot) -> str:
         Every other generated file (path to bytes), hashed into the manifest.
     functions : dict
         The functions' entries from :func:`casadi_files`.
+    partial : str, optional
+        Why the tree holds only some of the artifacts (the manifest's ``partial``).
 
     Returns
     -------
@@ -169,6 +172,7 @@ def manifest(files: dict[str, bytes], functions: dict, robot: R.Robot) -> str:
         "scenario": scenario.manifest_entry(robot.symbol_values(), robot.sources()),
         "robot": robot.manifest_entry(),
         "files": {name: hashlib.sha256(data).hexdigest() for name, data in sorted(files.items())},
+        **({"partial": partial} if partial else {}),
     }
     return json.dumps(data, indent=2, sort_keys=True) + "\n"
 
@@ -179,7 +183,8 @@ steps stop, a format beyond 32 bits): the artifact is then left out, with the re
 
 
 def render(robot: R.Robot | None = None, fixed_point_artifact: bool = True,
-           say: Callable[[str], None] | None = None) -> dict[str, bytes]:
+           say: Callable[[str], None] | None = None,
+           runtime_only: bool = False) -> dict[str, bytes]:
     """All generated files, by path relative to ``generated/``.
 
     Parameters
@@ -192,6 +197,9 @@ def render(robot: R.Robot | None = None, fixed_point_artifact: bool = True,
         (:data:`FIXED_POINT_LIMITS`) gets a tree without it and a line through ``say``.
     say : callable, optional
         Called with one line as each stage starts (and when the fixed point is left out).
+    runtime_only : bool, optional
+        Only what ``omip`` reads (the CasADi functions and the manifest, which says so), with
+        no check run and no C: the tests' fast trees of many robots, never one to deploy.
 
     Returns
     -------
@@ -206,6 +214,11 @@ def render(robot: R.Robot | None = None, fixed_point_artifact: bool = True,
     """
     robot = robot or R.paper()
     say = say or (lambda _line: None)
+    if runtime_only:
+        files, functions = casadi_files(robot)
+        files["manifest.json"] = manifest(files, functions, robot, "runtime only, unchecked: "
+                                          "for tests").encode()
+        return _sealed(files)
     say("checking the paper's equations and the derivation")
     verdicts, consistency = run_checks()
     say(f"checking the robot {robot.name}")
@@ -237,7 +250,14 @@ def render(robot: R.Robot | None = None, fixed_point_artifact: bool = True,
     files.update(golden.render(robot))
     files["casadi/README.md"] = CASADI_README.encode()
     files["manifest.json"] = manifest(files, functions, robot).encode()
-    # the manifest's own digest lives outside it: an edit of the manifest cannot fix it too
+    return _sealed(files)
+
+
+def _sealed(files: dict[str, bytes]) -> dict[str, bytes]:
+    """``files`` with ``manifest.sha256``, the manifest's own digest.
+
+    It lives outside the manifest: an edit of the manifest cannot fix it too.
+    """
     files["manifest.sha256"] = (f"# {BANNER}\n"
                                 f"{hashlib.sha256(files['manifest.json']).hexdigest()}  "
                                 "manifest.json\n").encode()
@@ -245,7 +265,8 @@ def render(robot: R.Robot | None = None, fixed_point_artifact: bool = True,
 
 
 def generate(output_dir: Path, robot: R.Robot | None = None, fixed_point_artifact: bool = True,
-             say: Callable[[str], None] | None = None) -> list[Path]:
+             say: Callable[[str], None] | None = None,
+             runtime_only: bool = False) -> list[Path]:
     """Write the generated tree into ``output_dir``.
 
     Everything is rendered in memory first: when :class:`GateError` is raised, nothing in
@@ -257,7 +278,7 @@ def generate(output_dir: Path, robot: R.Robot | None = None, fixed_point_artifac
         The tree to write (``generated/`` for the repository).
     robot : Robot, optional
         The robot generated for (default: the paper's).
-    fixed_point_artifact, say
+    fixed_point_artifact, say, runtime_only
         As for :func:`render`.
 
     Returns
@@ -267,7 +288,7 @@ def generate(output_dir: Path, robot: R.Robot | None = None, fixed_point_artifac
     """
     output_dir = Path(output_dir)
     written = []
-    for name, data in render(robot, fixed_point_artifact, say).items():
+    for name, data in render(robot, fixed_point_artifact, say, runtime_only).items():
         path = output_dir / name
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_bytes(data)

@@ -62,6 +62,33 @@ class WheelModel:
         return self.allocation * sp.Matrix([fx, fy])
 
 
+@dataclass(frozen=True)
+class GenericMaps:
+    """The balance and allocation on one symbol per sine and cosine: ``A = B^T adj / det``.
+
+    ``adj`` and ``det`` are the adjugate and the determinant of ``G = B B^T``, polynomials
+    in the symbols. Every identity of the maps follows from ``G adj = adj G = det I`` (true
+    for every value of the symbols, hence for the exact sines and cosines): decided as a
+    polynomial identity it takes a second, on the nested trig values minutes.
+
+    Attributes
+    ----------
+    balance : sympy.Matrix
+        ``B``, 3 x n, on the symbols.
+    adjugate : sympy.Matrix
+        ``adj(B B^T)``, 3 x 3.
+    det : sympy.Expr
+        ``det(B B^T)``.
+    values : dict
+        Each symbol to its exact sine or cosine.
+    """
+
+    balance: sp.Matrix
+    adjugate: sp.Matrix
+    det: sp.Expr
+    values: dict
+
+
 def drive_direction(phi: sp.Expr) -> sp.Matrix:
     """Unit drive direction of a wheel at angular position ``phi`` (CCW tangent)."""
     return sp.Matrix([-sp.sin(phi), sp.cos(phi)])
@@ -103,11 +130,15 @@ class WheelLayout:
         n x 3 matrix ``A = B^T (B B^T)^-1`` with ``f = A (F_x, F_y, N_z / L)``: of all wheel
         forces that produce the wrench, the one of least Euclidean norm (``A = B^-1`` for
         three wheels).
+    generic : GenericMaps or None
+        The same maps on one symbol per sine and cosine, for angles whose sines and cosines
+        are not radicals (None for those that are).
     """
 
     angles: tuple
     balance: sp.Matrix
     allocation: sp.Matrix
+    generic: GenericMaps | None = None
 
     @property
     def count(self) -> int:
@@ -180,7 +211,21 @@ def layout(angles: tuple) -> WheelLayout:
         With the reason, for fewer than three wheels, two at one place, or a layout that
         cannot produce every planar force and yaw moment.
     """
-    angles = tuple(sp.nsimplify(a) for a in angles)
+    return _layout(tuple(_exact_angle(a) for a in angles))
+
+
+def _exact_angle(angle: sp.Expr) -> sp.Expr:
+    """``angle`` exact: a rational multiple of pi as it is, else :func:`sympy.nsimplify`'s.
+
+    nsimplify's search on some rational multiples of pi takes long.
+    """
+    angle = sp.sympify(angle)
+    return angle if (angle / sp.pi).is_rational else sp.nsimplify(angle)
+
+
+@cache
+def _layout(angles: tuple) -> WheelLayout:
+    """:func:`layout` of exact angles, computed once per layout."""
     if len(angles) < 3:
         raise LayoutError(f"{len(angles)} wheels cannot produce a planar force and a yaw "
                           "moment: at least three are needed")
@@ -198,12 +243,33 @@ def layout(angles: tuple) -> WheelLayout:
     B = sp.Matrix(cols).T
     # the inverse of B B^T by its adjugate: B A = I is then a polynomial identity in the
     # sines and cosines. Angles whose sines and cosines are radicals (multiples of 15 deg,
-    # 18 deg, ...) are tidied to radicals; others keep their exact trig values unexpanded
-    radical = not any(e.has(sp.sin, sp.cos) for e in B)
-    tidy = (lambda e: sp.radsimp(sp.expand(e))) if radical else (lambda e: e)
-    gram = (B * B.T).applyfunc(tidy)
-    det = tidy(gram.det())
-    if abs(float(det)) < CONDITION_FLOOR * float(gram.trace()) ** 3:
+    # 18 deg, ...) are tidied to radicals; for others the algebra runs on one symbol per
+    # sine and cosine (SymPy's determinant of nested radicals and unexpanded trig values
+    # takes minutes), and their exact values go in at the end
+    if not any(e.has(sp.sin, sp.cos) for e in B):
+        tidy = lambda e: sp.radsimp(sp.expand(e))  # noqa: E731 - the radical case's tidy-up
+        gram = (B * B.T).applyfunc(tidy)
+        det = tidy(gram.det())
+        _condition(angles, float(det), float(gram.trace()))
+        A = (B.T * gram.adjugate()).applyfunc(lambda e: tidy(tidy(e) / det))
+        return WheelLayout(angles=angles, balance=B, allocation=A)
+    sin = [sp.Symbol(f"s_{i}", real=True) for i in range(len(angles))]
+    cos = [sp.Symbol(f"c_{i}", real=True) for i in range(len(angles))]
+    # the moment arm of each wheel, (r x u)_z / L = c^2 + s^2, is 1
+    arm = [sp.expand(c * c + s * s).subs(c**2, 1 - s**2) for s, c in zip(sin, cos, strict=True)]
+    Bs = sp.Matrix([[-s for s in sin], cos, arm])
+    gram = (Bs * Bs.T).applyfunc(sp.expand)
+    det = sp.expand(gram.det(method="berkowitz"))
+    exact = {**dict(zip(sin, (sp.sin(a) for a in angles), strict=True)),
+             **dict(zip(cos, (sp.cos(a) for a in angles), strict=True))}
+    _condition(angles, float(det.xreplace(exact)), float(gram.trace().xreplace(exact)))
+    adj = gram.adjugate(method="berkowitz").applyfunc(sp.expand)
+    A = (Bs.T * adj).applyfunc(lambda e: sp.expand(e) / det)
+    return WheelLayout(angles=angles, balance=Bs.xreplace(exact), allocation=A.xreplace(exact),
+                       generic=GenericMaps(Bs, adj, det, exact))
+
+
+def _condition(angles: tuple, det: float, trace: float) -> None:
+    """Refuse a layout whose ``det(B B^T) / trace(B B^T)^3`` is below the floor."""
+    if abs(det) < CONDITION_FLOOR * trace**3:
         raise LayoutError(_ill_conditioned(angles))
-    A = (B.T * gram.adjugate()).applyfunc(lambda e: tidy(tidy(e) / det))
-    return WheelLayout(angles=angles, balance=B, allocation=A)

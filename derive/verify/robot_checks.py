@@ -34,6 +34,10 @@ def allocation_exact(robot: Robot) -> Consistency:
         Decided by the project's zero test on ``B A - I``.
     """
     lay = robot.layout()
+    if lay.generic is not None:
+        g = lay.generic  # B A - I = (G adj - det I) / det
+        return all_zero(f"{lay.count} wheels reproduce any (F_x, F_y, N_z) exactly",
+                        list(_cayley(g)), "B B^T adj - det I, the sines and cosines as symbols")
     fx, fy, nz = sp.symbols("F_x F_y N_z", real=True)
     net = lay.platform_force(lay.wheel_forces(fx, fy, nz))
     diff = [net[0] - fx, net[1] - fy, net[2] - nz]
@@ -56,11 +60,23 @@ def allocation_least_norm(robot: Robot) -> Consistency:
         of the balance (which would change no wrench and only add force).
     """
     lay = robot.layout()
+    if lay.generic is not None:
+        g = lay.generic  # (I - B^T adj B / det) A det^2 = B^T adj (det I - G adj)
+        residual = g.balance.T * g.adjugate * -_cayley(g)
+        return all_zero(f"{lay.count}-wheel allocation is the least-norm one",
+                        list(residual.applyfunc(sp.expand)), "component of the allocation in "
+                        "the balance's null space times det^2, the sines and cosines as symbols")
     B, A = lay.balance, lay.allocation
     gram = B * B.T
     proj = sp.eye(lay.count) - B.T * gram.adjugate() * B / gram.det()
     return all_zero(f"{lay.count}-wheel allocation is the least-norm one", list(proj * A),
                      "component of the allocation in the balance's null space")
+
+
+def _cayley(g) -> sp.Matrix:
+    """``G adj(G) - det(G) I`` expanded (zero: the adjugate's defining identity)."""
+    gram = g.balance * g.balance.T
+    return (gram * g.adjugate - g.det * sp.eye(3)).applyfunc(sp.expand)
 
 
 def heading_loop(robot: Robot) -> Consistency:
@@ -169,14 +185,19 @@ def wheel_virtual_work(robot: Robot) -> Consistency:
         The rim speeds from the kinematics against the balance: decided zero for any wheel
         forces and any twist.
     """
-    lay = robot.layout()
+    lay = robot.layout()  # the kinematics need the angles themselves
     forces = sp.Matrix(sp.symbols(f"f1:{lay.count + 1}", real=True))
     vx, vy, w = sp.symbols("v_bx v_by psidot", real=True)
     speeds = motor.rim_speeds(lay, sp.Matrix([vx, vy]), w)
     wrench = lay.platform_force(forces)
-    diff = (forces.T * speeds)[0] - (wrench[0] * vx + wrench[1] * vy + wrench[2] * w)
+    diff = sp.expand((forces.T * speeds)[0] - (wrench[0] * vx + wrench[1] * vy + wrench[2] * w))
+    # linear in the forces with no other term: zero for all forces iff each coefficient is
+    # (one wheel's angle each: cheap to decide whatever the layout)
+    parts = [diff.coeff(f) for f in forces]
+    rest = sp.expand(diff - sum(p * f for p, f in zip(parts, forces, strict=True)))
     return all_zero(f"{lay.count} wheels: rim speeds from the kinematics do the platform's "
-                     "work (sum f_i s_i = F_b . v_b + N_z psi')", [diff], "difference")
+                     "work (sum f_i s_i = F_b . v_b + N_z psi')", [*parts, rest],
+                     "difference, per wheel force")
 
 
 CHECKS = (allocation_exact, allocation_least_norm, heading_loop, backstepping_loop,

@@ -10,6 +10,7 @@ import json
 import math
 import re
 import subprocess
+import tomllib
 
 import numpy as np
 import pytest
@@ -441,3 +442,28 @@ def test_float_coefficients_regroup_and_end():
     assert sp.expand(sp.Add(*grouped) - (0.25 * x - 0.25 * y + z)) == 0
     assert FP._equals(sp.Float(-1.0), -1)
     assert not FP._equals(sp.Float(1.0000001), 1)
+
+
+@pytest.mark.parametrize(("section", "key", "value"), [
+    ("platform", "M", 500), ("platform", "M", 5e-324), ("environment", "g", 1e-300)])
+def test_a_robot_the_fixed_point_cannot_serve_fails_in_a_way_the_generator_catches(
+        root, section, key, value):
+    """Valid robot files whose fixed-point design fails (the reciprocal's Newton steps stop,
+    a format beyond 32 bits): the generator leaves the artifact out with one line."""
+    from derive.generate import FIXED_POINT_LIMITS  # noqa: PLC0415 - the generator's list
+    from derive.model.robot import parse  # noqa: PLC0415
+
+    data = tomllib.loads((root / "robots" / "viet2012.toml").read_text())
+    data[section][key] = value
+    with pytest.raises(FIXED_POINT_LIMITS) as err:
+        FP.render(parse(data, "edge"))
+    assert "\n" not in str(err.value)
+
+
+def test_a_tree_without_the_fixed_point_builds_without_it():
+    from derive.codegen.c_library import makefile  # noqa: PLC0415
+
+    assert "omip_fixed.c" in makefile(True)
+    assert "omip_fixed" not in makefile(False)
+    assert makefile(True).replace(" omip_fixed.c", "").replace(" omip_fixed.h", "") == \
+        makefile(False)
