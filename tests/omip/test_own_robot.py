@@ -144,3 +144,20 @@ def test_reproduce_compare_track_and_sweep_name_no_paper_value(five_wheels, tmp_
     assert "12-bit ADC over 300 deg" in cmp["robustness"]["setup"]["noise"]
     rep = json.loads((tmp_path / "rep" / "metrics.json").read_text())
     assert rep["robot"]["name"] == "five-wheel"
+
+
+@pytest.mark.parametrize("psi0", [1.0, -2.5])
+@pytest.mark.usefixtures("five")
+def test_off_heading_zero_it_reads_and_balances_the_same(psi0):
+    """The potentiometers sit on the rod's joint: the reading does not depend on the heading,
+    and LQR (with the heading loop) balances from a tilt whatever the platform's heading."""
+    hw = Hardware(noise_v=0.0, bias=0.0)
+    start = {"alpha0": 0.1, "beta0": -0.05}
+    turned = run_experiment(Params.paper(), Initial.paper(**start, psi0=psi0), hardware=hw,
+                            controller="lqr", duration=3.0)
+    assert turned.event is None
+    err = np.abs(np.asarray(turned.s["alpha_m"]) - np.asarray(turned.x["alpha"]))
+    assert err.max() <= hw.resolution()
+    final = turned.final()
+    assert max(abs(final["alpha"]), abs(final["beta"])) < 0.02
+    assert abs(final["psi"]) < abs(psi0) / 10  # the heading loop brings it back to psi_r = 0
