@@ -76,23 +76,6 @@ class LqrWeights:
                 object.__setattr__(self, name, _BRYSON[name] * scale[name])
             object.__setattr__(self, name, check_range(name, getattr(self, name), 0.0))
 
-    @classmethod
-    def for_robot(cls, params: Params) -> LqrWeights:
-        """The default bounds for the robot ``params`` (its ``l``, ``g``, ``M + m``).
-
-        Parameters
-        ----------
-        params : Params
-            The robot.
-
-        Returns
-        -------
-        LqrWeights
-            The bounds.
-        """
-        scale = _scales(params)
-        return cls(**{k: v * scale[k] for k, v in _BRYSON.items()})
-
     def matrices(self) -> tuple[np.ndarray, np.ndarray]:
         """The weights as matrices.
 
