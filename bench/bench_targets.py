@@ -68,12 +68,15 @@ def measure_fixed(target, cdir: Path, tmp: Path) -> dict:
     linked = harness.size(target.SIZE, target.build_fixed(cdir, tmp / "fp", rows, pairs,
                                                           "period"))
     stub = harness.size(target.SIZE, target.build_fixed(cdir, tmp / "fs", rows, pairs, "stub"))
-    same = [(s, o) for s, _, _, o in calls.periods] == [(s, o) for s, _, _, o in host.periods]
+    same = ([(s, o) for s, _, _, o in calls.periods + calls.lqr + calls.outer]
+            == [(s, o) for s, _, _, o in host.periods + host.lqr + host.outer])
     flash, static = _by_difference(linked, stub)
     return {"ok": calls.ended and same and calls.products == host.products,
             "flash": flash, "static": static,
             "stack": max(s for _, _, s, _ in calls.periods),
-            "period": [c for _, c, _, _ in calls.periods], "rows": len(calls.periods)}
+            "period": [c for _, c, _, _ in calls.periods], "rows": len(calls.periods),
+            "lqr": [c for _, c, _, _ in calls.lqr],
+            "outer": [c for _, c, _, _ in calls.outer]}
 
 
 def _fixed_row(target, cdir: Path) -> None:
@@ -85,7 +88,9 @@ def _fixed_row(target, cdir: Path) -> None:
           f"+ deepest stack {m['stack']} (no controller object: the parameters are built in)")
     if target is avr:
         worst = max(m["period"])
-        print(f"  cycles min / median / max: omip_q_period {_spread(m['period'])}; worst "
+        print(f"  cycles min / median / max: omip_q_period {_spread(m['period'])}, "
+              f"omip_q_lqr_period {_spread(m['lqr'])}, omip_q_outer_period "
+              f"{_spread(m['outer'])}; omip_q_period's worst "
               f"{worst / avr.F_CPU * 1e3:.2f} ms, at most {avr.F_CPU / worst:.0f} Hz "
               "(targets: 12000 cycles, 8192 B, 512 B)")
 

@@ -16,6 +16,7 @@ import sympy as sp
 
 from derive.codegen import c_library, fixed_point, golden
 from derive.codegen.banner import BANNER, UPDATE_COMMAND
+from derive.control import lqr
 from derive.model import robot as R
 from derive.model import scenario
 from derive.model import symbols as S
@@ -171,6 +172,7 @@ def manifest(files: dict[str, bytes], functions: dict, robot: R.Robot,
         "functions": functions,
         "scenario": scenario.manifest_entry(robot.symbol_values(), robot.sources()),
         "robot": robot.manifest_entry(),
+        "designs": lqr.manifest_entry(robot),
         "files": {name: hashlib.sha256(data).hexdigest() for name, data in sorted(files.items())},
         **({"partial": partial} if partial else {}),
     }

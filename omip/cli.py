@@ -75,6 +75,52 @@ def _axis(text: str) -> tuple[str, float, float, int]:
         raise argparse.ArgumentTypeError(f"{text!r} is not NAME:LOW:HIGH:POINTS") from None
 
 
+HARDWARE_HELP = ("override the virtual robot's test hardware (the robot file's [sensor] and "
+                 "[virtual]: an omip.Hardware field, e.g. --hardware noise_v=0.01, "
+                 "--hardware delay=1; repeatable, each in its range)")
+
+
+def _hardware(pairs: list[tuple[str, float]]):
+    """The :class:`omip.Hardware` of ``--hardware`` assignments (None: none given)."""
+    from dataclasses import fields  # noqa: PLC0415
+
+    from omip.experiment import Hardware  # noqa: PLC0415 - keep `omip --help` fast
+
+    if not pairs:
+        return None
+    names = [f.name for f in fields(Hardware)]
+    given = {}
+    for name, value in pairs:
+        if name not in names:
+            raise ParameterError(f"--hardware {name}: not a hardware field; the fields: "
+                                 + ", ".join(names))
+        if name in WHOLE_HARDWARE and value != int(value):
+            raise ParameterError(f"--hardware {name} = {value!r} is not a whole number")
+        if name == "motors" and value not in (0, 1):
+            raise ParameterError(f"--hardware motors = {value!r} is not 0 or 1")
+        given[name] = (bool(value) if name == "motors" else
+                       int(value) if name in WHOLE_HARDWARE else value)
+    return Hardware(**given)
+
+
+WHOLE_HARDWARE = ("substeps", "adc_bits", "delay", "seed", "motors")
+"""The :class:`omip.Hardware` fields that take whole numbers (``motors``: 0 or 1)."""
+
+
+MONTE_CARLO_HARDWARE = ("refused: the Monte Carlo draws the noise, bias and delay per run and "
+                        "takes every other hardware value from the robot file ([sensor], "
+                        "[virtual]); change them there, or use reproduce or track")
+
+
+def _refuse_hardware(args: argparse.Namespace, command: str) -> None:
+    """One line and exit 2 for ``--hardware`` where the study cannot honour it."""
+    if args.hardware:
+        raise ParameterError(f"--hardware: omip {command} cannot honour it: the Monte Carlo "
+                             "draws the noise, bias and delay per run and takes every other "
+                             "hardware value from the robot file ([sensor], [virtual]); change "
+                             "them there, or use omip reproduce or omip track")
+
+
 SCHEDULER_HELP = ("a Dask scheduler's address (e.g. tcp://10.0.0.5:8786): run the batches as "
                   "tasks on that cluster; default: this machine")
 
@@ -102,6 +148,8 @@ def _track_parser(sub) -> None:
                      "./omip-track)")
     trk.add_argument("--animate", action="store_true", help="also write animation.gif (and "
                      ".mp4 with ffmpeg) and filmstrip.png of the last controller's run")
+    trk.add_argument("--hardware", type=_assignment, action="append", default=[],
+                     metavar="NAME=VALUE", help=HARDWARE_HELP)
     trk.add_argument("--generated", metavar="DIR", help=GENERATED_HELP)
     trk.add_argument("--json", action="store_true", help="print metrics.json to stdout")
 
@@ -130,6 +178,8 @@ def _parser() -> argparse.ArgumentParser:
                      f"{r('M')} kg)")
     rep.add_argument("--no-experiment", action="store_true",
                      help="skip the virtual experiment")
+    rep.add_argument("--hardware", type=_assignment, action="append", default=[],
+                     metavar="NAME=VALUE", help=HARDWARE_HELP + "; for the virtual experiment")
     rep.add_argument("--generated", metavar="DIR", help=GENERATED_HELP)
     rep.add_argument("--animate", action="store_true", help="also write animation.gif (and "
                      ".mp4 with ffmpeg) and filmstrip.png")
@@ -151,6 +201,8 @@ def _parser() -> argparse.ArgumentParser:
                       help="the Monte Carlo's batch kernel: CasADi's C one run at a time "
                       "(default), or several runs per instruction (omip.simd)")
     cmp_.add_argument("--no-progress", action="store_true", help="no progress bar")
+    cmp_.add_argument("--hardware", type=_assignment, action="append", default=[],
+                      metavar="NAME=VALUE", help=MONTE_CARLO_HARDWARE)
     cmp_.add_argument("--generated", metavar="DIR", help=GENERATED_HELP)
     cmp_.add_argument("--scheduler", metavar="ADDRESS", help=SCHEDULER_HELP)
     cmp_.add_argument("--json", action="store_true", help="print metrics.json to stdout")
@@ -178,6 +230,8 @@ def _parser() -> argparse.ArgumentParser:
     swp.add_argument("--resume", action="store_true",
                      help="finish the sweep in --out: run only the missing chunks")
     swp.add_argument("--no-progress", action="store_true", help="no progress bar")
+    swp.add_argument("--hardware", type=_assignment, action="append", default=[],
+                     metavar="NAME=VALUE", help=MONTE_CARLO_HARDWARE)
     swp.add_argument("--generated", metavar="DIR", help=GENERATED_HELP)
     ani = sub.add_parser("animate", help="a stored simulation (simulation.npz of omip "
                          "reproduce) as an animated GIF and a filmstrip")
@@ -249,11 +303,15 @@ def _reproduce(args: argparse.Namespace) -> int:
              if getattr(args, k) is not None}
     initial = Initial.paper(**given)
     duration = check_named("duration", args.duration)
+    hardware = _hardware(args.hardware)
+    if hardware is not None and args.no_experiment:
+        raise ParameterError("--hardware: reproduce --no-experiment runs no virtual "
+                             "experiment, the only study that uses the hardware")
     out = _output_dir(args.out)
     progress = _Progress() if duration >= PROGRESS_FROM else _quiet
     metrics = reproduce(out, params, initial, plant=args.plant, controller=args.controller,
                         duration=duration, experiment=not args.no_experiment,
-                        progress=progress, animate=args.animate)
+                        progress=progress, animate=args.animate, hardware=hardware)
     if args.json:
         print(json.dumps(metrics, indent=2, allow_nan=False))
         return 0
@@ -273,6 +331,7 @@ def _compare(args: argparse.Namespace) -> int:
     from omip.comparison import compare  # noqa: PLC0415 - keep `omip --help` fast
     from omip.robustness import ClusterError  # noqa: PLC0415
 
+    _refuse_hardware(args, "compare")
     runs = int(check_named("runs", args.runs))
     seed = int(check_named("seed", args.seed))
     duration = check_named("duration", args.duration)
@@ -307,10 +366,11 @@ def _track(args: argparse.Namespace) -> int:
     duration = check_named("duration", args.duration)
     controllers = tuple(dict.fromkeys(args.controller or TRACKERS))
     options = NmpcOptions(horizon=args.horizon)
+    hardware = _hardware(args.hardware)
     out = _output_dir(args.out)
     metrics = track(out, route, controllers=controllers, duration=duration,
                     off_path=args.off_path, nmpc=options, animate=args.animate,
-                    progress=_Progress())
+                    progress=_Progress(), hardware=hardware)
     if args.json:
         print(json.dumps(metrics, indent=2, allow_nan=False))
         return 0
@@ -339,6 +399,7 @@ def _connect(address: str | None):
 def _sweep(args: argparse.Namespace) -> int:
     from omip import sweeps as S  # noqa: PLC0415 - keep `omip --help` fast
 
+    _refuse_hardware(args, "sweep")
     controllers = tuple(dict.fromkeys(args.controller or CONTROLLERS))
     grid = args.grid or (None, None)
     spec = S.SweepSpec(controllers=controllers, x=grid[0], y=grid[1],

@@ -28,25 +28,31 @@ import control
 import numpy as np
 
 from omip import artifacts
-from omip.params import ParameterError, Params, check_range
+from omip.params import ParameterError, Params, check_named, check_range
 
-__all__ = ["LqrWeights", "OuterLoop", "lqr_gain", "lqr_gain_3d"]
+__all__ = ["LqrWeights", "OuterLoop", "designs", "lqr_gain", "lqr_gain_3d"]
 
 
-_BRYSON = {"s_max": 5 / 3, "angle_max": 0.05, "v_max": 0.5 / math.sqrt(9.81 * 0.3),
-           "rate_max": 0.5 / math.sqrt(9.81 / 0.3), "force_max": 2.0 / (0.6 * 9.81)}
-"""The default Bryson bounds in dimensionless form: travel per ``l``, speed per
-``sqrt(g l)``, rate per ``sqrt(g / l)``, force per ``(M + m) g`` (chosen on the paper's robot:
-0.5 m, 0.05 rad, 0.5 m/s, 0.5 rad/s and 2 N there). A dynamically similar robot gets the
-similar design."""
+def designs() -> dict:
+    """The generated tree's designs (``derive/control/lqr.py``, the manifest's ``designs``).
+
+    Returns
+    -------
+    dict
+        ``lqr``: ``bryson`` (the dimensionless Bryson bounds: travel per ``l``, speed per
+        ``sqrt(g l)``, rate per ``sqrt(g / l)``, force per ``(M + m) g``), ``bounds`` (the
+        robot's), ``gain`` and ``poles`` (designed at generation for the robot: the firmware's
+        defaults); ``outer``: the outer loop's gains.
+    """
+    return artifacts.manifest()["designs"]
 
 
 @dataclass(frozen=True)
 class LqrWeights:
     """Bryson's-rule bounds of the LQR design: ``Q = diag(1/max^2)``, ``R = 1/force_max^2``.
 
-    A bound left at ``None`` is the robot's (the generated tree's): :data:`_BRYSON` times its
-    own scale of length, speed, rate or force.
+    A bound left at ``None`` is the robot's (the generated tree's): the dimensionless bound of
+    :func:`designs` times its own scale of length, speed, rate or force.
 
     Attributes
     ----------
@@ -73,7 +79,8 @@ class LqrWeights:
         for name in ("s_max", "angle_max", "v_max", "rate_max", "force_max"):
             if getattr(self, name) is None:
                 scale = scale or _scales(Params.paper())
-                object.__setattr__(self, name, _BRYSON[name] * scale[name])
+                bound = designs()["lqr"]["bryson"][name]
+                object.__setattr__(self, name, bound * scale[name])
             object.__setattr__(self, name, check_range(name, getattr(self, name), 0.0))
 
     def matrices(self) -> tuple[np.ndarray, np.ndarray]:
@@ -91,7 +98,7 @@ class LqrWeights:
 
 
 def _scales(params: Params) -> dict[str, float]:
-    """The robot's own scales of the Bryson bounds (see :data:`_BRYSON`)."""
+    """The robot's own scales of the Bryson bounds (see :func:`designs`)."""
     return {"s_max": params.l, "angle_max": 1.0, "v_max": math.sqrt(params.g * params.l),
             "rate_max": math.sqrt(params.g / params.l), "force_max": (params.M + params.m)
             * params.g}
@@ -101,30 +108,33 @@ def _scales(params: Params) -> dict[str, float]:
 class OuterLoop:
     """Gains of the platform loop (position and velocity feedback into the angle reference).
 
+    A gain left at ``None`` is the generated tree's (:func:`designs`, the firmware's default).
+
     Attributes
     ----------
-    k_p : float
+    k_p : float or None
         Position gain [rad/m], > 0.
-    k_v : float
+    k_v : float or None
         Velocity gain [rad s/m], > 0.
-    wn : float
+    wn : float or None
         Natural frequency of the reference filter [rad/s], > 0.
-    zeta : float
+    zeta : float or None
         Its damping ratio, > 0.
-    limit : float
+    limit : float or None
         Limit of the angle command [rad], in (0, 1).
     """
 
-    k_p: float = 0.03
-    k_v: float = 0.08
-    wn: float = 4.0
-    zeta: float = 1.0
-    limit: float = 0.1
+    k_p: float | None = None
+    k_v: float | None = None
+    wn: float | None = None
+    zeta: float | None = None
+    limit: float | None = None
 
     def __post_init__(self) -> None:
-        for name in ("k_p", "k_v", "wn", "zeta"):
-            check_range(name, getattr(self, name), 0.0)
-        check_range("limit", self.limit, 0.0, 1.0)
+        for name in ("k_p", "k_v", "wn", "zeta", "limit"):
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, float(designs()["outer"][name]))
+            check_named(name, getattr(self, name), key=f"outer_{name}")
 
     def vector(self) -> list[float]:
         """The gains in field order.

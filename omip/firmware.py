@@ -16,9 +16,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from omip import artifacts
-from omip.params import Params
+from omip.designs import OuterLoop, designs
+from omip.loop import LQR_GAINS
+from omip.params import ParameterError, Params
 
-__all__ = ["FAULTS", "StepCommand", "StepReference", "StepState", "control_step",
+__all__ = ["FAULTS", "LAWS", "StepCommand", "StepReference", "StepState", "control_step",
            "motor_duty"]
 
 FAULTS = {"nonfinite": 1, "envelope": 2, "saturated": 4, "params": 8, "null": 16,
@@ -38,6 +40,12 @@ class StepState:
         The current estimates of l [m].
     psi, psidot : float
         The heading [rad] and its rate [rad/s].
+    x, y, xdot, ydot : float
+        The platform's position [m] and velocity [m/s], world frame (read by the LQR and the
+        outer loop).
+    ref_x, refdot_x, ref_y, refdot_y : float
+        The outer loop's reference filter: each plane's angle reference [rad] and its rate
+        [rad/s].
     """
 
     alpha: float
@@ -48,6 +56,14 @@ class StepState:
     lhat_y: float
     psi: float = 0.0
     psidot: float = 0.0
+    x: float = 0.0
+    y: float = 0.0
+    xdot: float = 0.0
+    ydot: float = 0.0
+    ref_x: float = 0.0
+    refdot_x: float = 0.0
+    ref_y: float = 0.0
+    refdot_y: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -82,7 +98,10 @@ class StepCommand:
     F_w : tuple of float
         The wheel forces [N].
     lhat_x, lhat_y : float
-        The updated, projected estimates [m].
+        The updated, projected estimates [m] (held unless the law is adaptive).
+    filter : tuple of float
+        The outer loop's filter after ``dt``: ``ref_x, refdot_x, ref_y, refdot_y`` (zeros for
+        the other laws and after a fault).
     """
 
     status: int
@@ -92,6 +111,7 @@ class StepCommand:
     F_w: tuple[float, ...] = field(default=())
     lhat_x: float = 0.0
     lhat_y: float = 0.0
+    filter: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)
 
 
 def _finite(*values: float) -> bool:
@@ -105,29 +125,63 @@ def _safe(params: Params, state: StepState, status: int) -> StepCommand:
                        held(state.lhat_x), held(state.lhat_y))
 
 
+LAWS = ("adaptive", "lqr", "outer")
+"""The controllers of ``omip_params.law`` (``OMIP_LAW_ADAPTIVE``, ``_LQR``, ``_OUTER``), the
+runtime's ``adaptive``, ``lqr`` and ``backstepping-outer``."""
+
+_PLATFORM = ("x", "y", "xdot", "ydot")
+_FILTER = ("ref_x", "refdot_x", "ref_y", "refdot_y")
+
+
+def _read(law: str) -> tuple[str, ...]:
+    """The state's fields the law reads (the C's ``state_ok``)."""
+    names = [f for f in StepState.__dataclass_fields__ if f not in (*_PLATFORM, *_FILTER)]
+    return (*names, *(_PLATFORM if law != "adaptive" else ()),
+            *(_FILTER if law == "outer" else ()))
+
+
+def _outer_axis(outer: OuterLoop, s: float, v: float, ref: float, refdot: float,
+                dt: float) -> tuple[list[float], list[float]]:
+    cmd = min(max(-(outer.k_p * s + outer.k_v * v), -outer.limit), outer.limit)
+    acc = outer.wn * outer.wn * (cmd - ref) - 2.0 * outer.zeta * outer.wn * refdot
+    return [ref, refdot, acc], [ref + dt * refdot, refdot + dt * acc]
+
+
 def control_step(params: Params, state: StepState, reference: StepReference | None = None,
-                 dt: float = 0.01) -> StepCommand:
+                 dt: float = 0.01, law: str = "adaptive",
+                 lqr: tuple[float, ...] | None = None,
+                 outer: OuterLoop | None = None) -> StepCommand:
     """One control period, as ``omip_control_step`` computes it.
 
     Parameters
     ----------
     params : Params
         The controller's parameters (``omip_params``; validated on construction, so
-        ``OMIP_FAULT_PARAMS`` cannot occur).
+        ``OMIP_FAULT_PARAMS`` cannot occur). The outer loop's known l is ``params.l``.
     state : StepState
         The measurements and estimates.
     reference : StepReference, optional
-        The references (default: upright, heading 0).
+        The references (default: upright, heading 0); the LQR and the outer loop read
+        ``psi_r`` only.
     dt : float, optional
-        The period [s] of the l^ update, finite and >= 0.
+        The period [s] of the l^ and filter updates, finite and >= 0.
+    law : str, optional
+        One of :data:`LAWS`.
+    lqr : tuple of float, optional
+        The LQR's ``k_s, k_angle, k_v, k_rate`` (default: the tree's design, the firmware's
+        ``OMIP_ROBOT_DEFAULTS``).
+    outer : OuterLoop, optional
+        The outer loop's gains (default :class:`omip.designs.OuterLoop`).
 
     Returns
     -------
     StepCommand
         The status and the command.
     """
+    if law not in LAWS:
+        raise ParameterError(f"law = {law!r} is not one of {', '.join(LAWS)}")
     ref = reference or StepReference()
-    inputs = (*(getattr(state, f) for f in StepState.__dataclass_fields__), *ref.alpha_r,
+    inputs = (*(getattr(state, f) for f in _read(law)), *ref.alpha_r,
               *ref.beta_r, ref.psi_r, dt)
     if not _finite(*inputs) or dt < 0:
         return _safe(params, state, FAULTS["nonfinite"])
@@ -135,20 +189,33 @@ def control_step(params: Params, state: StepState, reference: StepReference | No
         return _safe(params, state, FAULTS["envelope"])
     status = 0
     lo, hi = params.l_min, params.l_max
-    if not (lo <= state.lhat_x <= hi and lo <= state.lhat_y <= hi):
+    if law == "adaptive" and not (lo <= state.lhat_x <= hi and lo <= state.lhat_y <= hi):
         status |= FAULTS["projected"]
     lx, ly = min(max(state.lhat_x, lo), hi), min(max(state.lhat_y, lo), hi)
-    law, p = artifacts.function("backstepping"), params.port_vector("backstepping")
-    plane = [law([a, rate, lh], list(r), p) for a, rate, lh, r in (
-        (state.alpha, state.alphadot, lx, ref.alpha_r),
-        (state.beta, state.betadot, ly, ref.beta_r))]
-    force = np.array([float(out[0]) for out in plane])
-    rates = [float(out[1]) for out in plane]
+    backstepping, p = artifacts.function("backstepping"), params.port_vector("backstepping")
+    axes = ((state.x, state.alpha, state.xdot, state.alphadot, lx, ref.alpha_r, state.ref_x,
+             state.refdot_x),
+            (state.y, state.beta, state.ydot, state.betadot, ly, ref.beta_r, state.ref_y,
+             state.refdot_y))
+    force, rates, nxt = np.zeros(2), [0.0, 0.0], [0.0] * 4
+    for k, (s, a, v, rate, lh, r, fr, frd) in enumerate(axes):
+        if law == "lqr":
+            g = designs()["lqr"]["gain"] if lqr is None else dict(zip(LQR_GAINS, lqr,
+                                                                        strict=True))
+            force[k] = -(g["k_s"] * s + g["k_angle"] * a + g["k_v"] * v + g["k_rate"] * rate)
+            continue
+        est, angles_r = lh, r
+        if law == "outer":
+            angles_r, nxt[2 * k:2 * k + 2] = _outer_axis(outer or OuterLoop(), s, v, fr, frd, dt)
+            est = params.l
+        out = backstepping([a, rate, est], list(angles_r), p)
+        force[k] = float(out[0])
+        rates[k] = float(out[1]) if law == "adaptive" else 0.0
     nz = float(artifacts.function("yaw_control")([state.psi, state.psidot], ref.psi_r,
                                                   params.port_vector("yaw_control")))
     body = np.asarray(artifacts.function("world_to_body")(force, state.psi)).ravel()
     fw = np.asarray(artifacts.function("wheel_forces")([*body, nz], params.L)).ravel()
-    if not _finite(*force, nz, *fw, *rates):
+    if not _finite(*force, nz, *fw, *rates, *nxt):
         return _safe(params, state, status | FAULTS["nonfinite"])
     worst = float(np.max(np.abs(fw)))
     if worst > params.force_max:  # the force and the moment scaled: their direction kept
@@ -160,7 +227,7 @@ def control_step(params: Params, state: StepState, reference: StepReference | No
     if not _finite(*new):
         return _safe(params, state, status | FAULTS["nonfinite"])
     return StepCommand(status, float(force[0]), float(force[1]), nz, tuple(map(float, fw)),
-                       new[0], new[1])
+                       new[0], new[1], tuple(float(v) for v in nxt))
 
 
 def motor_duty(params: Params, velocity: tuple[float, float], psi: float, psidot: float,

@@ -93,7 +93,7 @@ def heading_study(params: Params, initial: Initial, controller: str,
 
 
 def motor_study(params: Params, initial: Initial, controller: str,
-                duration: float) -> list[dict]:
+                duration: float, hardware: Hardware | None = None) -> list[dict]:
     """The paper's loop with the robot's DC motors: when they run out of voltage, what follows.
 
     Parameters
@@ -106,6 +106,8 @@ def motor_study(params: Params, initial: Initial, controller: str,
         One of :data:`omip.loop.CONTROLLERS`.
     duration : float
         Simulated time [s].
+    hardware : Hardware, optional
+        The virtual experiment's hardware (default :class:`Hardware`; its motors on).
 
     Returns
     -------
@@ -119,8 +121,8 @@ def motor_study(params: Params, initial: Initial, controller: str,
                 params, initial, plant="coupled", controller=controller, duration=duration,
                 saturate=True, motors=True)),
             ("virtual experiment", run_experiment(
-                params, initial, hardware=Hardware(motors=True), controller=controller,
-                duration=duration)))
+                params, initial, hardware=replace(hardware or Hardware(), motors=True),
+                controller=controller, duration=duration)))
     rows = []
     for case, run in runs:
         sat = np.asarray(run.s["motor_saturated"]) > 0
@@ -144,7 +146,7 @@ def reproduce(out: Path | None = None, params: Params | None = None,
               initial: Initial | None = None, *, plant: str = "decoupled",
               controller: str = "adaptive", duration: float = 20.0,
               experiment: bool = True, progress: Progress = _quiet,
-              animate: bool = False) -> dict:
+              animate: bool = False, hardware: Hardware | None = None) -> dict:
     """Run the paper's scenario; write figures, ``metrics.json`` and ``report.md`` to ``out``.
 
     ``out`` also gets ``simulation.npz``, the run for ``omip animate``.
@@ -170,11 +172,20 @@ def reproduce(out: Path | None = None, params: Params | None = None,
         ``progress(stage, fraction)`` is told how far each stage is (for long runs).
     animate : bool, optional
         Also write ``animation.gif`` (and ``.mp4`` with ffmpeg) and ``filmstrip.png``.
+    hardware : Hardware, optional
+        The virtual experiment's hardware (default: the robot file's, :class:`Hardware`);
+        its ablation and motor study start from it.
 
     Returns
     -------
     dict
         The metrics (the content of ``metrics.json``), claim by claim.
+
+    Raises
+    ------
+    ParameterError
+        For a ``hardware`` without the virtual experiment (``experiment=False``): nothing
+        would use it.
     """
     params = params or Params.paper()
     initial = initial or Initial.paper()
@@ -182,19 +193,23 @@ def reproduce(out: Path | None = None, params: Params | None = None,
         raise ParameterError(f"controller = {controller!r} is not one of "
                              + ", ".join(ALL_CONTROLLERS))
     nmpc = controller == NMPC
+    if hardware is not None and not experiment:
+        raise ParameterError("hardware is given without the virtual experiment, which alone "
+                             "uses it: drop --no-experiment or the hardware")
+    base = hardware or Hardware()
     if experiment:
         progress("virtual experiment", 0.0)
     if nmpc:  # sampled: on its own model with the true state, then on the virtual robot
         progress("simulation", 0.0)
         sim = sampled.run(NMPC, params, initial, hardware=Hardware.ideal(params.force_max),
                           plant=plant, sensing="true", saturate=False, duration=duration)
-        exp = (sampled.run(NMPC, Hardware().plant(params), initial, controller_params=params,
-                           duration=duration) if experiment else None)
+        exp = (sampled.run(NMPC, base.plant(params), initial, controller_params=params,
+                           hardware=base, duration=duration) if experiment else None)
     else:
         sim = simulate(params, initial, plant=plant, controller=controller, duration=duration,
                        progress=lambda t: progress("simulation", t / duration))
-        exp = (run_experiment(params, initial, controller=controller, duration=duration)
-               if experiment else None)
+        exp = (run_experiment(params, initial, hardware=base, controller=controller,
+                              duration=duration) if experiment else None)
     adaptive = estimates_l(controller)
     sweep = _sweep(params, initial, plant, duration, progress) if adaptive else []
     findings = evaluate(sim, exp, sweep)
@@ -205,7 +220,8 @@ def reproduce(out: Path | None = None, params: Params | None = None,
         "robot": {"name": robot["name"], "wheels": robot["wheels"],
                   "generated": str(artifacts.generated_dir()), "line": artifacts.robot_line()},
         "heading": [] if nmpc else heading_study(params, initial, controller, duration),
-        "motors": motor_study(params, initial, controller, duration) if studies else [],
+        "motors": (motor_study(params, initial, controller, duration, base) if studies
+                   else []),
         "nmpc": None if not nmpc else {
             "simulation": sampled.nmpc_summary(sim),
             "experiment": None if exp is None else sampled.nmpc_summary(exp)},
@@ -219,7 +235,7 @@ def reproduce(out: Path | None = None, params: Params | None = None,
         "experiment": None if exp is None else {
             "hardware": exp.meta["hardware"], "metrics": run_metrics(exp),
             "ablation": [] if nmpc else _ablation(exp, params, initial, controller,
-                                                  duration)},
+                                                  duration, base)},
     }
     if out is not None:
         out = Path(out)
@@ -366,11 +382,11 @@ ABLATION = (("assumed hardware", {}), ("no platform friction", {"platform_fricti
 
 
 def _ablation(exp: Simulation, params: Params, initial: Initial, controller: str,
-              duration: float) -> list:
+              duration: float, base: Hardware) -> list:
     rows = []
     for label, change in ABLATION:
         run = exp if not change else run_experiment(
-            params, initial, hardware=Hardware(**change), controller=controller,
+            params, initial, hardware=replace(base, **change), controller=controller,
             duration=duration)
         f = run.final()
         late = run.t >= min(5.0, run.t[-1])

@@ -19,6 +19,12 @@ def paper_port(function_name: str, **overrides: float) -> np.ndarray:
 def c_fields(**overrides: float) -> dict[str, float]:
     """``omip_params``'s fields at Table 1 and the documented limits (with ``overrides``)."""
     from derive.codegen.c_library import PARAMS_FIELDS  # noqa: PLC0415 - the C tests only
+    from omip.designs import designs  # noqa: PLC0415
 
+    d = designs()
+    extra = {**{f"lqr_{k}": v for k, v in d["lqr"]["gain"].items()},
+             **{f"outer_{k}": v for k, v in d["outer"].items()}}
+    extra.update({k: overrides.pop(k) for k in list(overrides) if k in extra})
     paper = Params.paper(**overrides)
-    return {field: paper.value(key) for field, key, _ in PARAMS_FIELDS}
+    return {field: extra[key] if key in extra else paper.value(key)
+            for field, key, _ in PARAMS_FIELDS}

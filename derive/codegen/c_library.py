@@ -22,7 +22,7 @@ from derive.codegen import casadi_functions as CF
 from derive.codegen import controller_c, trig_kernel
 from derive.codegen.banner import BANNER
 from derive.codegen.to_c import body
-from derive.control import closed_loop, yaw
+from derive.control import closed_loop, lqr, yaw
 from derive.model import scenario as SC
 from derive.model import symbols as S
 from derive.model.robot import Robot
@@ -294,8 +294,23 @@ PARAMS_FIELDS = (
     ("r_w", "r_w", "omni-wheel radius"), ("N_g", "N_g", "gear ratio"),
     ("eta", "eta", "gearbox efficiency"), ("K_t", "K_t", "motor torque constant"),
     ("R_a", "R_a", "motor winding resistance"), ("V_s", "V_s", "motor supply voltage"),
+    ("l", "l", "rod COG distance, of the known-l law"),
+    ("lqr_k_s", "lqr_k_s", "LQR gain of the position"),
+    ("lqr_k_angle", "lqr_k_angle", "LQR gain of the angle"),
+    ("lqr_k_v", "lqr_k_v", "LQR gain of the velocity"),
+    ("lqr_k_rate", "lqr_k_rate", "LQR gain of the angular rate"),
+    ("outer_k_p", "outer_k_p", "outer loop's position gain"),
+    ("outer_k_v", "outer_k_v", "outer loop's velocity gain"),
+    ("outer_wn", "outer_wn", "outer loop filter's natural frequency"),
+    ("outer_zeta", "outer_zeta", "outer loop filter's damping ratio"),
+    ("outer_limit", "outer_limit", "outer loop's angle command limit"),
 )
-"""The fields of ``omip_params``; their ranges are :data:`derive.model.scenario.RANGES`."""
+"""The real fields of ``omip_params``, then ``law`` (:data:`LAWS`); their ranges are
+:data:`derive.model.scenario.RANGES`."""
+
+LAWS = ("OMIP_LAW_ADAPTIVE", "OMIP_LAW_LQR", "OMIP_LAW_OUTER")
+"""The values of ``omip_params.law``, in order (0, 1, 2): the controller ``omip_init`` picks;
+``OMIP_ROBOT_DEFAULTS`` has the first, the paper's."""
 
 
 def _frictions() -> str:
@@ -320,6 +335,7 @@ def _params_struct() -> str:
         rng = SC.RANGES[key]
         lines.append(f"    omip_real {field + ';':<13} /* {meaning} [{rng.unit}], in "
                      f"{rng.text()} */")
+    lines.append(f"    int law;                /* the controller: {', '.join(LAWS)} */")
     return "\n".join([*lines, "} omip_params;"])
 
 
@@ -330,6 +346,7 @@ def _params_ok() -> str:
         lo, hi = _c_bound(rng.low), _c_bound(rng.high)
         closed = int(rng.low_closed) + 2 * int(rng.high_closed)
         tests.append(f"in_range(p->{field}, {lo}, {hi}, {closed})")
+    tests.append(f"p->law >= 0 && p->law <= {len(LAWS) - 1}")
     return "    return " + "\n           && ".join(tests) + ";"
 
 
@@ -351,11 +368,12 @@ def defaults(robot: Robot) -> dict[str, float]:
         ("I_z", "platform.I_z"), ("yaw_wn", "control.yaw_wn"),
         ("yaw_zeta", "control.yaw_zeta"), ("force_max", "motors.force_max"))})
     values.update({k: float(SC.CHOICES[k][0]) for k in ("l_min", "l_max", "angle_limit")})
+    values.update(lqr.defaults(robot))
     return {field: values[key] for field, key, _ in PARAMS_FIELDS}
 
 
 def _defaults_macro(robot: Robot) -> str:
-    items = [f"OMIP_R({v!r})" for v in defaults(robot).values()]
+    items = [*(f"OMIP_R({v!r})" for v in defaults(robot).values()), LAWS[0]]
     lines, line = [], "{"
     for k, item in enumerate(items):
         piece = item + (", " if k < len(items) - 1 else "}")

@@ -61,6 +61,7 @@ import sympy as sp
 
 from derive.codegen import c_library, controller_c
 from derive.codegen.banner import BANNER
+from derive.control import lqr
 from derive.model.robot import Robot
 from derive.symbolic.exact_zero import is_zero
 
@@ -97,10 +98,15 @@ ENVELOPE = {
     "psidot": (20.0, "rad/s", "the heading rate"),
     "velocity": (5.0, "m/s", "the world-frame platform velocity"),
     "dt": (0.1, "s", "the period"),
+    "position": (10.0, "m", "the platform's position from its setpoint (the LQR)"),
+    "filter_angle": (lambda v: 2 * v["outer_limit"], "rad",
+                     "the outer loop's reference, 2 limit (the filter keeps +-limit)"),
+    "filter_rate": (lambda v: 2 * v["outer_limit"] * v["outer_wn"], "rad/s",
+                    "its rate, 2 limit wn (the filter keeps 0.74 limit wn)"),
 }
 """The fixed-point step's input ranges: ``|v| <= bound`` (``dt`` in ``[0, bound]``); the
 guard refuses an input outside (``OMIP_FAULT_ENVELOPE``, zero command). A name as bound: the
-robot's own value (:func:`derive.codegen.c_library.defaults`)."""
+robot's own value (:func:`derive.codegen.c_library.defaults`); a function: of those values."""
 
 NEWTON_TARGET = 2.0**-30
 SEGMENT_RATIO = 1.35
@@ -766,8 +772,8 @@ def values(robot: Robot) -> dict:
 def envelope(robot: Robot) -> dict[str, float]:
     """:data:`ENVELOPE`'s bounds, the robot's own where named."""
     vals = values(robot)
-    return {k: float(vals[b]) if isinstance(b, str) else float(b)
-            for k, (b, _, _) in ENVELOPE.items()}
+    return {k: float(vals[b]) if isinstance(b, str) else float(b(vals)) if callable(b)
+            else float(b) for k, (b, _, _) in ENVELOPE.items()}
 
 
 @dataclass
@@ -790,6 +796,9 @@ class Design:
     plane: Builder
     period: Builder
     notes: list[str]
+    accel_frac: int = 0
+    """The outer loop's acceleration reference's binary point (``plane_law_known``'s
+    ``r[2]``)."""
 
 
 def _symbol_values(robot: Robot) -> dict:
@@ -806,6 +815,22 @@ REFERENCE_INPUTS = (("alpha_r[0]", "angle"), ("alpha_r[1]", "rate"), ("alpha_r[2
 OTHER_INPUTS = (("velocity[0]", "velocity"), ("velocity[1]", "velocity"), ("dt", "dt"))
 """The step's inputs (C field, :data:`ENVELOPE` key), in ``omip_q_state``,
 ``omip_q_reference`` and the arguments."""
+
+PLATFORM_INPUTS = (("x", "position"), ("y", "position"), ("xdot", "velocity"),
+                   ("ydot", "velocity"))
+"""The LQR's further inputs, ``omip_q_platform``'s fields."""
+
+LQR_INPUTS = (*(i for i in STATE_INPUTS if not i[0].startswith("lhat")), ("psi_r", "psi"),
+              *PLATFORM_INPUTS)
+"""What ``omip_q_lqr_period`` reads (the guard's inputs): the tilts, their rates, the
+heading, the reference heading, the platform's position and velocity."""
+
+FILTER_INPUTS = (("ref_x", "filter_angle"), ("refdot_x", "filter_rate"),
+                 ("ref_y", "filter_angle"), ("refdot_y", "filter_rate"))
+"""The outer loop's filter, ``omip_q_filter``'s fields."""
+
+OUTER_INPUTS = (*LQR_INPUTS, *FILTER_INPUTS, ("dt", "dt"))
+"""What ``omip_q_outer_period`` reads."""
 
 
 def _input_format(bound: float) -> int:
@@ -834,21 +859,31 @@ class _Period:
         return Q(c, self.fmt[key], lo, self.env[key], 0.0)
 
 
-def _plane(pd: _Period) -> tuple[Builder, Q, Q, list[str]]:
-    """One plane's law as the body of ``plane_law``: ``(builder, F, lhat_dot, notes)``."""
+def _plane(pd: _Period, known_l: sp.Rational | None = None,
+           refs: tuple[Q, Q, Q] | None = None) -> tuple[Builder, Q, Q | None, list[str]]:
+    """One plane's law as the body of ``plane_law``: ``(builder, F, lhat_dot, notes)``.
+
+    With ``known_l`` the law at that l (folded into the constants, no l^ rate: the outer
+    loop's ``plane_law_known``); ``refs`` are the references ``r[0..2]`` as they come in
+    (default: the envelope's inputs).
+    """
     blk = pd.parts["plane"]
     inv = {v: k for k, v in blk.names.items()}
-    defs = [(sym, pd.law(e)) for sym, e in blk.definitions]
-    D, rewritten = one_reciprocal([e for _, e in defs] + [pd.law(e) for e in blk.outputs])
+    fixed = {} if known_l is None else {inv["lhat"]: known_l}
+    defs = [(sym, pd.law(e).xreplace(fixed)) for sym, e in blk.definitions]
+    outs_law = [pd.law(e).xreplace(fixed) for e in blk.outputs]
+    D, rewritten = one_reciprocal([e for _, e in defs] + outs_law)
     outs = rewritten[len(defs):]
     defs = [(sym, e) for (sym, _), e in zip(defs, rewritten, strict=False)]
     bld = Builder(prescale=pd.bld.prescale)
     f_l = pd.fmt["lhat"]
     names = {inv["angle"]: pd.inp("angle", "angle"), inv["rate"]: pd.inp("rate", "rate"),
-             inv["lhat"]: Q("lhat", f_l, float(pd.vals["l_min"]), float(pd.vals["l_max"]),
-                            _ulp(f_l)),  # projected: the clamp's bounds rounded inwards
-             inv["r[0]"]: pd.inp("r[0]", "angle"), inv["r[1]"]: pd.inp("r[1]", "rate"),
-             inv["r[2]"]: pd.inp("r[2]", "accel")}
+             **dict(zip((inv["r[0]"], inv["r[1]"], inv["r[2]"]),
+                        refs or (pd.inp("r[0]", "angle"), pd.inp("r[1]", "rate"),
+                                 pd.inp("r[2]", "accel")), strict=True))}
+    if known_l is None:
+        names[inv["lhat"]] = Q("lhat", f_l, float(pd.vals["l_min"]), float(pd.vals["l_max"]),
+                               _ulp(f_l))  # projected: the clamp's bounds rounded inwards
     ang = inv["angle"]
     names[sp.sin(ang)], names[sp.cos(ang)] = sincos(bld, names[ang], "the tilt's sine and cosine")
     # cos^2 = 1 - sin^2, exactly: the divisor's sin^2 serves, one product fewer
@@ -864,6 +899,8 @@ def _plane(pd: _Period) -> tuple[Builder, Q, Q, list[str]]:
     for sym, e in defs:
         names[sym] = translate(bld, e, names, memo, str(sym))
     F = translate(bld, outs[0], names, memo, "F")
+    if known_l is not None:
+        return bld, F, None, notes
     bld.rounding = True  # l^'s rate: integrated, so rounded to nearest
     rate = translate(bld, outs[1], names, memo, "lhat_dot")
     bld.rounding = False
@@ -1077,6 +1114,134 @@ def _design(robot: Robot, prescale: dict) -> Design:
     return Design(inputs, outputs, plane, bld, notes)
 
 
+def lqr_design(robot: Robot) -> Design:
+    """The fixed-point LQR period (``omip_q_lqr_period``) for ``robot``.
+
+    Per axis ``F = -K (s, angle, s', angle')`` (:func:`derive.control.lqr.lqr_force`) with the
+    robot's designed gain (``OMIP_ROBOT_DEFAULTS``' ``lqr_k_*``), then the same heading,
+    allocation, saturation and duty cycles as :func:`design` (the motors' back-EMF at the
+    platform's velocity). One walk: no prescaled constants.
+    """
+    env = envelope(robot)
+    fmt = {k: _input_format(v) for k, v in env.items()}
+    table, parts = controller_c.blocks(robot)
+    pd = _Period(Builder(), values(robot), env, fmt, table, parts, _symbol_values(robot))
+    bld = pd.bld
+    gain = [sp.Rational(str(pd.vals[f"lqr_{n}"])) for n in lqr.LQR_GAINS]
+    sym = sp.symbols("s angle v rate", real=True)
+    law = lqr.lqr_force(gain, *sym)
+    F = []
+    for axis, fields in (("x", ("pl->x", "s->alpha", "pl->xdot", "s->alphadot")),
+                         ("y", ("pl->y", "s->beta", "pl->ydot", "s->betadot"))):
+        kinds = ("position", "angle", "velocity", "rate")
+        env_q = {v: pd.inp(c, k) for v, c, k in zip(sym, fields, kinds, strict=True)}
+        F.append(translate(bld, law, env_q, {}, f"F_{axis}"))
+    sc = sincos(bld, pd.inp("s->psi", "psi"), "the heading's sine and cosine")
+    Nz, wheels = _heading(pd, F, sc)
+    final = _saturate(pd, [*F, Nz, *wheels])
+    fd, duties = _duty(pd, sc, final[3:])
+    n = len(wheels)
+    cmd = ["F_x", "F_y", "N_z", *(f"F_w[{i}]" for i in range(n))]
+    bld.lines += [f"cmd->{f} = {q.c};" for f, q in zip(cmd, final, strict=True)]
+    units = ["N", "N", "N m", *(["N"] * n)]
+    meanings = ["world-frame force, x", "world-frame force, y", "heading moment",
+                *(f"wheel {i + 1}'s force" for i in range(n))]
+    outputs = [Output(f, q.f, q.e, u, m) for f, q, u, m in
+               zip(cmd, final, units, meanings, strict=True)]
+    outputs += [Output(f"duty[{i}]", fd, q.e, "1", f"motor {i + 1}'s duty cycle")
+                for i, q in enumerate(duties)]
+    inputs = {f: (fmt[k], -env[k], env[k]) for f, k in LQR_INPUTS}
+    return Design(inputs, outputs, Builder(), bld, [])
+
+
+def _outer_reference(pd: _Period, axis: str) -> tuple[Q, Q, Q]:
+    """One axis's ``(ref, refdot, refddot)``.
+
+    The command ``clip(-(k_p s + k_v s'), +-limit)`` and the filter's acceleration
+    ``wn^2 (command - ref) - 2 zeta wn refdot``.
+    """
+    bld, vals = pd.bld, pd.vals
+    k_p, k_v, wn, zeta, limit = (sp.Rational(str(vals[f"outer_{n}"])) for n in lqr.OUTER)
+    s, v, c, r, rd = sp.symbols("s v c r rd", real=True)
+    raw = translate(bld, -(k_p * s + k_v * v), {s: pd.inp(f"pl->{axis}", "position"),
+                                              v: pd.inp(f"pl->{axis}dot", "velocity")}, {},
+                    "the outer loop's command")
+    lim = bld.raw(float(limit), raw.f, up=True)  # rounded inwards: within a unit
+    clipped = bld.var(_clamp_c(raw.c, -lim, lim), raw.f, max(raw.lo, -float(limit)),
+                      min(raw.hi, float(limit)), raw.e + _ulp(raw.f), "the clipped command")
+    ref = pd.inp(f"f->ref_{axis}", "filter_angle")
+    refdot = pd.inp(f"f->refdot_{axis}", "filter_rate")
+    acc = translate(bld, wn**2 * (c - r) - 2 * zeta * wn * rd,
+                    {c: clipped, r: ref, rd: refdot}, {}, "the filter's acceleration")
+    return ref, refdot, acc
+
+
+def _integrated(pd: _Period, x: Q, rate: Q, dt: Q, field_: str) -> Q:
+    """``x + dt rate`` at ``x``'s binary point, the product rounded to nearest."""
+    bld = pd.bld
+    bld.rounding = True
+    inc = bld.mul(dt, rate, f"dt {field_}'s rate")
+    bld.rounding = False
+    step = bld.at(inc, x.f)
+    return bld.var(f"{x.c} + {step.c}", x.f, x.lo + inc.lo, x.hi + inc.hi, step.e + x.e,
+                   f"the next {field_}")
+
+
+def outer_design(robot: Robot) -> tuple[Design, Builder]:
+    """The fixed-point outer loop (``omip_q_outer_period``) and its plane law.
+
+    Per axis the reference of :func:`_outer_reference` into the backstepping law at the
+    robot's known ``l`` (``plane_law_known``: l folded into its constants, no l^ rate), then
+    the heading, allocation, saturation and duty cycles of :func:`design`, and the filter's
+    states after ``dt`` (forward Euler, as the double's). One walk.
+    """
+    env = envelope(robot)
+    fmt = {k: _input_format(v) for k, v in env.items()}
+    table, parts = controller_c.blocks(robot)
+    pd = _Period(Builder(), values(robot), env, fmt, table, parts, _symbol_values(robot))
+    bld = pd.bld
+    axes = {a: _outer_reference(pd, a) for a in ("x", "y")}
+    accs = [acc for _, _, acc in axes.values()]
+    f_acc = min(q.f for q in accs)
+    accel = Q("r[2]", f_acc, min(q.lo for q in accs), max(q.hi for q in accs),
+              max(q.e for q in accs) + _ulp(f_acc))
+    refs = (pd.inp("r[0]", "filter_angle"), pd.inp("r[1]", "filter_rate"), accel)
+    plane, F1, _, notes = _plane(pd, known_l=sp.Rational(str(pd.vals["l"])), refs=refs)
+    bld.count = max(bld.count, plane.count)
+    calls = {"x": ("s->alpha", "s->alphadot", "Fx"), "y": ("s->beta", "s->betadot", "Fy")}
+    for a, (ref, refdot, acc) in axes.items():
+        angle, rate, out = calls[a]
+        bld.lines.append(f"const int32_t r{a}[3] = {{{ref.c}, {refdot.c}, "
+                         f"{bld.at(acc, f_acc).c}}};")
+        bld.lines.append(f"plane_law_known({angle}, {rate}, r{a}, &{out});")
+    F = [Q(c, F1.f, F1.lo, F1.hi, F1.e) for c in ("Fx", "Fy")]
+    sc = sincos(bld, pd.inp("s->psi", "psi"), "the heading's sine and cosine")
+    Nz, wheels = _heading(pd, F, sc)
+    final = _saturate(pd, [*F, Nz, *wheels])
+    dt = pd.inp("dt", "dt")
+    nxt = {}
+    for a, (ref, refdot, acc) in axes.items():
+        nxt[f"ref_{a}"] = _integrated(pd, ref, refdot, dt, f"ref_{a}")
+        nxt[f"refdot_{a}"] = _integrated(pd, refdot, acc, dt, f"refdot_{a}")
+    fd, duties = _duty(pd, sc, final[3:])
+    n = len(wheels)
+    cmd = ["F_x", "F_y", "N_z", *(f"F_w[{i}]" for i in range(n))]
+    bld.lines += [f"cmd->{f} = {q.c};" for f, q in zip(cmd, final, strict=True)]
+    bld.lines += [f"next->{f} = {q.c};" for f, q in nxt.items()]
+    units = ["N", "N", "N m", *(["N"] * n)]
+    meanings = ["world-frame force, x", "world-frame force, y", "heading moment",
+                *(f"wheel {i + 1}'s force" for i in range(n))]
+    outputs = [Output(f, q.f, q.e, u, m) for f, q, u, m in
+               zip(cmd, final, units, meanings, strict=True)]
+    outputs += [Output(f"next.{f}", q.f, q.e, "rad" if f.startswith("ref_") else "rad/s",
+                       f"the filter's {f} after dt") for f, q in nxt.items()]
+    outputs += [Output(f"duty[{i}]", fd, q.e, "1", f"motor {i + 1}'s duty cycle")
+                for i, q in enumerate(duties)]
+    plane.lines.append(f"*F = {F1.c};")
+    inputs = {f: (fmt[k], 0.0 if k == "dt" else -env[k], env[k]) for f, k in OUTER_INPUTS}
+    return Design(inputs, outputs, plane, bld, notes, f_acc), plane
+
+
 # ---------------------------------------------------------------- C
 
 
@@ -1258,14 +1423,15 @@ static int32_t omip_q_mul_round(int32_t a, int32_t b)
 """
 
 
-def _input_doc(d: Design) -> list[str]:
+def _input_doc(d: Design, told: set | None = None) -> list[str]:
     """One comment line per input: format, range, unit; each range's meaning once."""
-    keys = dict((*STATE_INPUTS, *REFERENCE_INPUTS, *OTHER_INPUTS))
-    told, out = set(), []
+    keys = dict((*STATE_INPUTS, *REFERENCE_INPUTS, *OTHER_INPUTS, *PLATFORM_INPUTS,
+                 *FILTER_INPUTS))
+    told, out = set() if told is None else told, []
     for name, (f, lo, hi) in d.inputs.items():
         key = keys[name]
         _, unit, meaning = ENVELOPE[key]
-        line = f" *   {name:<12} Q{f:<3} [{lo:g}, {hi:g}] {unit}"
+        line = f" *   {name:<14} Q{f:<3} [{lo:g}, {hi:g}] {unit}"
         out.append(line if key in told else f"{line}: {meaning}")
         told.add(key)
     return out
@@ -1275,8 +1441,26 @@ def _output_doc(d: Design) -> list[str]:
     out = []
     for o in d.outputs:
         unit = "" if o.unit == "1" else f" {o.unit}"
-        out.append(f" *   {o.field:<12} Q{o.frac:<3} {o.meaning}, within {o.bound:.3g}{unit}")
+        out.append(f" *   {o.field:<14} Q{o.frac:<3} {o.meaning}, within {o.bound:.3g}{unit}")
     return out
+
+
+def _guard(d: Design) -> str:
+    """The envelope test of every input of ``d`` (true: an input is outside)."""
+    guard = []
+    for fld, (f, lo, hi) in d.inputs.items():
+        c = (f"s->{fld}" if fld in dict(STATE_INPUTS) else
+             f"pl->{fld}" if fld in dict(PLATFORM_INPUTS) else
+             f"f->{fld}" if fld in dict(FILTER_INPUTS) else
+             f"ref->{fld}" if fld in dict(REFERENCE_INPUTS) else fld)
+        guard.append(f"{c} < INT32_C({math.ceil(lo * 2**f)}) || {c} > INT32_C("
+                     f"{math.floor(hi * 2**f)})")
+    return "\n        || ".join(guard)
+
+
+def _fracs(prefix: str, names) -> str:
+    return "\n".join(f"#define {prefix}{k.upper().replace('[', '_').replace(']', '')} {f}"
+                     for k, f in names)
 
 
 def render(robot: Robot) -> dict[str, bytes]:
@@ -1285,25 +1469,30 @@ def render(robot: Robot) -> dict[str, bytes]:
     Paths are relative to ``generated/``.
     """
     d = design(robot)
+    lq = lqr_design(robot)
+    ou, known = outer_design(robot)
     n = sum(1 for o in d.outputs if o.field.startswith("F_w"))
     units = {k: u for k, (_, u, _) in ENVELOPE.items()}
-    keys = dict((*STATE_INPUTS, *REFERENCE_INPUTS, *OTHER_INPUTS))
-    guard = []
-    for fld, (f, lo, hi) in d.inputs.items():
-        c = (f"s->{fld}" if fld in dict(STATE_INPUTS) else
-             f"ref->{fld}" if fld in dict(REFERENCE_INPUTS) else fld)
-        guard.append(f"{c} < INT32_C({math.ceil(lo * 2**f)}) || {c} > INT32_C("
-                     f"{math.floor(hi * 2**f)})")
+    keys = dict((*STATE_INPUTS, *REFERENCE_INPUTS, *OTHER_INPUTS, *PLATFORM_INPUTS,
+                 *FILTER_INPUTS))
     vals = values(robot)
     f_l = d.inputs["lhat_x"][0]
     lmin = math.ceil(float(vals["l_min"]) * 2**f_l)
     lmax = math.floor(float(vals["l_max"]) * 2**f_l)
-    doc_in, doc_out = _input_doc(d), _output_doc(d)
-    fracs = "\n".join(f"#define OMIP_Q_FRAC_{k.upper().replace('[', '_').replace(']', '')} {f}"
-                      for k, (f, _, _) in d.inputs.items())
-    ofracs = "\n".join(
-        f"#define OMIP_Q_FRAC_OUT_{o.field.upper().replace('[', '_').replace(']', '')} {o.frac}"
-        for o in d.outputs)
+    told: set = set()
+    doc_in, doc_out = _input_doc(d, told), _output_doc(d)
+    platform = {k: v for k, v in lq.inputs.items() if k in dict(PLATFORM_INPUTS)}
+    doc_lqr_in = _input_doc(Design(platform, [], lq.plane, lq.period, []), told)
+    doc_lqr_out = _output_doc(lq)
+    filt = {k: v for k, v in ou.inputs.items() if k in dict(FILTER_INPUTS)}
+    doc_outer_in = _input_doc(Design(filt, [], ou.plane, ou.period, []), told)
+    doc_outer_out = _output_doc(ou)
+    fracs = _fracs("OMIP_Q_FRAC_", [(k, f) for k, (f, _, _) in d.inputs.items()]
+                   + [(k, f) for k, (f, _, _) in (*platform.items(), *filt.items())])
+    ofracs = _fracs("OMIP_Q_FRAC_OUT_", [(o.field, o.frac) for o in d.outputs])
+    lfracs = _fracs("OMIP_Q_LQR_FRAC_OUT_", [(o.field, o.frac) for o in lq.outputs])
+    lfracs += "\n" + _fracs("OMIP_Q_OUTER_FRAC_OUT_", [(o.field.replace(".", "_"), o.frac)
+                                                      for o in ou.outputs])
     header = f"""/* {BANNER} */
 /* The controller's period in fixed point (omip_period's derived expressions, for the
  * robot's parameters fixed at generation): 32-bit integers only, for microcontrollers
@@ -1321,6 +1510,23 @@ def render(robot: Robot) -> dict[str, bytes]:
  * Returns a bitwise OR of OMIP_FAULT_* (omip.h's values): OMIP_FAULT_ENVELOPE with a zero
  * command (the l^ held, projected) when an input is outside its range,
  * OMIP_FAULT_PROJECTED, OMIP_FAULT_SATURATED, OMIP_FAULT_NULL (nothing written).
+ *
+ * omip_q_lqr_period: the LQR of omip.h's OMIP_LAW_LQR with the robot's designed gain, the
+ * same heading law, allocation, saturation and duty cycles (the back-EMF at the platform's
+ * velocity pl->xdot, pl->ydot). It reads the state's tilts, rates and heading, ref->psi_r
+ * and the platform (further inputs:
+{chr(10).join(doc_lqr_in)}
+ * ), holds l^ (projected), and writes (Q, meaning, bound):
+{chr(10).join(doc_lqr_out)}
+ * The guard, the status bits and the zero command are omip_q_period's.
+ *
+ * omip_q_outer_period: the outer loop of OMIP_LAW_OUTER (the robot's gains and known l): per
+ * axis the command clip(-(k_p x + k_v xdot), +-limit) through the critically damped filter
+ * into the backstepping law, the heading, allocation, saturation and duty cycles, and the
+ * filter after dt in *next (feed it back into f; zeros after a fault). Further inputs:
+{chr(10).join(doc_outer_in)}
+ * Outputs (Q, meaning, bound):
+{chr(10).join(doc_outer_out)}
  */
 #ifndef OMIP_FIXED_H
 #define OMIP_FIXED_H
@@ -1334,6 +1540,7 @@ extern "C" {{
 #define OMIP_Q_N_WHEELS {n}
 {fracs}
 {ofracs}
+{lfracs}
 
 /* a real number in Q f, rounded to nearest (hosts and tests; a firmware scales its sensors) */
 #define omip_q_from(x, f) ((int32_t)((x) * (double)(1ULL << (f)) + ((x) < 0 ? -0.5 : 0.5)))
@@ -1351,9 +1558,26 @@ typedef struct {{
     int32_t F_x, F_y, N_z, F_w[OMIP_Q_N_WHEELS], lhat_x, lhat_y;
 }} omip_q_command;
 
+typedef struct {{
+    int32_t x, y, xdot, ydot;
+}} omip_q_platform;
+
+typedef struct {{
+    int32_t ref_x, refdot_x, ref_y, refdot_y;
+}} omip_q_filter;
+
 int omip_q_period(const omip_q_state *s, const omip_q_reference *ref,
                   const int32_t velocity[2], int32_t dt, omip_q_command *cmd,
                   int32_t duty[OMIP_Q_N_WHEELS]);
+
+int omip_q_lqr_period(const omip_q_state *s, const omip_q_platform *pl,
+                      const omip_q_reference *ref, omip_q_command *cmd,
+                      int32_t duty[OMIP_Q_N_WHEELS]);
+
+int omip_q_outer_period(const omip_q_state *s, const omip_q_platform *pl,
+                        const omip_q_filter *f, const omip_q_reference *ref, int32_t dt,
+                        omip_q_command *cmd, int32_t duty[OMIP_Q_N_WHEELS],
+                        omip_q_filter *next);
 
 #ifdef __cplusplus
 }}
@@ -1363,11 +1587,15 @@ int omip_q_period(const omip_q_state *s, const omip_q_reference *ref,
 """
     body_plane = "\n".join("    " + ln for ln in d.plane.lines)
     body = "\n".join("    " + ln for ln in d.period.lines)
-    guard_c = "\n        || ".join(guard)
+    body_lqr = "\n".join("    " + ln for ln in lq.period.lines)
+    body_outer = "\n".join("    " + ln for ln in ou.period.lines)
+    body_known = "\n".join("    " + ln for ln in known.lines)
+    guard_c, guard_lqr, guard_outer = _guard(d), _guard(lq), _guard(ou)
     source = f"""/* {BANNER} */
 #include "omip_fixed.h"
 #include "omip.h"
-{_runtime(any("omip_q_mul_fast(" in x for x in d.plane.lines + d.period.lines))}
+{_runtime(any("omip_q_mul_fast(" in x for x in d.plane.lines + d.period.lines
+              + lq.period.lines + ou.period.lines + known.lines))}
 /* One plane's adaptive law (F and the l^ rate): angle Q{d.inputs["alpha"][0]}, rate
  * Q{d.inputs["alphadot"][0]}, lhat Q{f_l} (projected), r = (angle, rate, acceleration)
  * references. */
@@ -1408,6 +1636,73 @@ int omip_q_period(const omip_q_state *s, const omip_q_reference *ref,
 {body}
     return status;
 }}
+
+static void zero_command(omip_q_command *cmd, int32_t duty[OMIP_Q_N_WHEELS])
+{{
+    int i;
+    cmd->F_x = 0;
+    cmd->F_y = 0;
+    cmd->N_z = 0;
+    for (i = 0; i < OMIP_Q_N_WHEELS; ++i) {{
+        cmd->F_w[i] = 0;
+        duty[i] = 0;
+    }}
+}}
+
+int omip_q_lqr_period(const omip_q_state *s, const omip_q_platform *pl,
+                      const omip_q_reference *ref, omip_q_command *cmd,
+                      int32_t duty[OMIP_Q_N_WHEELS])
+{{
+    int32_t velocity[2];
+    int status = OMIP_OK;
+    if (s == 0 || pl == 0 || ref == 0 || cmd == 0 || duty == 0) {{
+        return OMIP_FAULT_NULL;
+    }}
+    cmd->lhat_x = omip_q_clamp(s->lhat_x, INT32_C({lmin}), INT32_C({lmax}));
+    cmd->lhat_y = omip_q_clamp(s->lhat_y, INT32_C({lmin}), INT32_C({lmax}));
+    if ({guard_lqr}) {{
+        zero_command(cmd, duty);
+        return OMIP_FAULT_ENVELOPE;
+    }}
+    velocity[0] = pl->xdot;
+    velocity[1] = pl->ydot;
+{body_lqr}
+    return status;
+}}
+
+/* One plane's backstepping law at the robot's known l (folded into the constants): the
+ * outer loop's. angle, rate as plane_law's; r = (reference, its rate, the filter's
+ * acceleration at Q{ou.accel_frac}). */
+static void plane_law_known(int32_t angle, int32_t rate, const int32_t r[3], int32_t *F)
+{{
+{body_known}
+}}
+
+int omip_q_outer_period(const omip_q_state *s, const omip_q_platform *pl,
+                        const omip_q_filter *f, const omip_q_reference *ref, int32_t dt,
+                        omip_q_command *cmd, int32_t duty[OMIP_Q_N_WHEELS],
+                        omip_q_filter *next)
+{{
+    int32_t velocity[2], Fx, Fy;
+    int status = OMIP_OK;
+    if (s == 0 || pl == 0 || f == 0 || ref == 0 || cmd == 0 || duty == 0 || next == 0) {{
+        return OMIP_FAULT_NULL;
+    }}
+    cmd->lhat_x = omip_q_clamp(s->lhat_x, INT32_C({lmin}), INT32_C({lmax}));
+    cmd->lhat_y = omip_q_clamp(s->lhat_y, INT32_C({lmin}), INT32_C({lmax}));
+    if ({guard_outer}) {{
+        zero_command(cmd, duty);
+        next->ref_x = 0;
+        next->refdot_x = 0;
+        next->ref_y = 0;
+        next->refdot_y = 0;
+        return OMIP_FAULT_ENVELOPE;
+    }}
+    velocity[0] = pl->xdot;
+    velocity[1] = pl->ydot;
+{body_outer}
+    return status;
+}}
 """
     meta = {"_generated": BANNER,
             "about": "omip_fixed.c: each value an int32_t V meaning V 2^-frac; bound: the "
@@ -1416,7 +1711,18 @@ int omip_q_period(const omip_q_state *s, const omip_q_reference *ref,
                        for k, (f, lo, hi) in d.inputs.items()},
             "outputs": {o.field: {"frac": o.frac, "bound": o.bound, "unit": o.unit,
                                   "meaning": o.meaning} for o in d.outputs},
-            "multiplications": {"plane_law": d.plane.muls, "omip_q_period": d.period.muls},
-            "notes": d.notes}
+            "multiplications": {"plane_law": d.plane.muls, "omip_q_period": d.period.muls,
+                                "omip_q_lqr_period": lq.period.muls,
+                                "plane_law_known": known.muls,
+                                "omip_q_outer_period": ou.period.muls},
+            "notes": d.notes,
+            "lqr": {"inputs": {k: {"frac": f, "low": lo, "high": hi, "unit": units[keys[k]]}
+                               for k, (f, lo, hi) in lq.inputs.items()},
+                    "outputs": {o.field: {"frac": o.frac, "bound": o.bound, "unit": o.unit,
+                                          "meaning": o.meaning} for o in lq.outputs}},
+            "outer": {"inputs": {k: {"frac": f, "low": lo, "high": hi, "unit": units[keys[k]]}
+                                 for k, (f, lo, hi) in ou.inputs.items()},
+                      "outputs": {o.field: {"frac": o.frac, "bound": o.bound, "unit": o.unit,
+                                            "meaning": o.meaning} for o in ou.outputs}}}
     return {"c/omip_fixed.h": header.encode(), "c/omip_fixed.c": source.encode(),
             "c/omip_fixed.json": (json.dumps(meta, indent=2, sort_keys=True) + "\n").encode()}

@@ -18,7 +18,7 @@ import sympy as sp
 
 from derive.codegen import casadi_functions as CF
 from derive.codegen.banner import BANNER
-from derive.control import yaw
+from derive.control import lqr, yaw
 from derive.model import symbols as S
 from derive.model.robot import Robot
 
@@ -46,7 +46,7 @@ def _mp(args: tuple, exprs: list[sp.Expr]) -> Callable:
 
     def call(*values: sp.Rational) -> list:
         with mpmath.workdps(DIGITS):
-            return f(*(mpmath.mpf(v.p) / v.q for v in values))
+            return f(*(_mpf(v) for v in values))
     return call
 
 
@@ -174,8 +174,53 @@ def _motor_command(rng: random.Random, robot: Robot) -> bytes:
                    *_vector("duty", n), "saturated"], rows)
 
 
+LAW_NAMES = ("adaptive", "lqr", "outer")
+"""``omip_params.law``'s values by name (``OMIP_LAW_ADAPTIVE``, ``_LQR``, ``_OUTER``)."""
+
+
+def _mpf(v) -> mpmath.mpf:
+    """An exact rational (or an mpmath number) at the working precision."""
+    return mpmath.mpf(v.p) / v.q if isinstance(v, sp.Rational) else mpmath.mpf(v)
+
+
+def _forces(params: dict, state: list, ref: list, dt: sp.Rational, law: str,
+            platform: list, filt: list) -> tuple:
+    """Both planes' forces, l^ rates and the outer loop's next filter state, by the law."""
+    exprs, st_sym, ref_sym = CF.backstepping_expressions()
+    law_p = [params[f] for f in ("M", "m", "g", "K1", "K2", "lambda")]
+    plane = _mp((*st_sym, *ref_sym, *CF.CONTROL_P), exprs[:2])
+    alpha, alphadot, beta, betadot = state[:4]
+    lo, hi = params["l_min"], params["l_max"]
+    lx, ly = min(max(state[4], lo), hi), min(max(state[5], lo), hi)
+    rx = ry = 0
+    nxt = [0] * 4
+    if law == "lqr":
+        with mpmath.workdps(DIGITS):  # every number at the working precision, whatever mp's
+            gain = [_mpf(params[f"lqr_{n}"]) for n in lqr.LQR_GAINS]
+            fx = lqr.lqr_force(gain, *(_mpf(v) for v in (platform[0], alpha, platform[2],
+                                                           alphadot)))
+            fy = lqr.lqr_force(gain, *(_mpf(v) for v in (platform[1], beta, platform[3],
+                                                           betadot)))
+    elif law == "outer":
+        with mpmath.workdps(DIGITS):
+            k = [_mpf(params[f"outer_{n}"]) for n in lqr.OUTER]
+            r_x, nx = lqr.outer_filter(*k, *(_mpf(v) for v in (platform[0], platform[2],
+                                                                 filt[0], filt[1], dt)))
+            r_y, ny = lqr.outer_filter(*k, *(_mpf(v) for v in (platform[1], platform[3],
+                                                                 filt[2], filt[3], dt)))
+        fx, _ = plane(alpha, alphadot, params["l"], *r_x,
+                      *law_p)
+        fy, _ = plane(beta, betadot, params["l"], *r_y, *law_p)
+        nxt = [*nx, *ny]
+    else:
+        fx, rx = plane(alpha, alphadot, lx, *ref[0:3], *law_p)
+        fy, ry = plane(beta, betadot, ly, *ref[3:6], *law_p)
+    return fx, fy, rx, ry, lx, ly, nxt
+
+
 def control_step_reference(robot: Robot, params: dict, state: list, ref: list,
-                           dt: sp.Rational) -> list:
+                           dt: sp.Rational, law: str = "adaptive", platform: list | None = None,
+                           filt: list | None = None) -> list:
     """``omip_control_step`` from the derivation at 30 digits: status, then the command.
 
     Parameters
@@ -183,55 +228,62 @@ def control_step_reference(robot: Robot, params: dict, state: list, ref: list,
     robot : Robot
         The robot (its wheels).
     params : dict
-        ``omip_params``' fields to exact values.
+        ``omip_params``' real fields to exact values.
     state : list
         ``alpha, alphadot, beta, betadot, lhat_x, lhat_y, psi, psidot``.
     ref : list
         ``alpha_r[3], beta_r[3], psi_r``.
     dt : sympy.Rational
         The period [s].
+    law : str, optional
+        One of :data:`LAW_NAMES`.
+    platform : list, optional
+        ``x, y, xdot, ydot`` (the LQR and the outer loop).
+    filt : list, optional
+        ``ref_x, refdot_x, ref_y, refdot_y`` (the outer loop).
 
     Returns
     -------
     list
         ``status, F_x, F_y, N_z, F_w[n], lhat_x, lhat_y`` (the guard's branches of the C;
-        inputs inside the envelope and finite, as the golden rows are drawn).
+        inputs inside the envelope and finite, as the golden rows are drawn), then with a
+        ``platform`` the filter's next ``ref_x, refdot_x, ref_y, refdot_y``.
     """
-    exprs, st_sym, ref_sym = CF.backstepping_expressions()
-    law_p = [params[f] for f in ("M", "m", "g", "K1", "K2", "lambda")]
-    plane = _mp((*st_sym, *ref_sym, *CF.CONTROL_P), exprs[:2])
     yl = yaw.derive()
     lay = robot.layout()
-    alpha, alphadot, beta, betadot, lhx, lhy, psi, psid = state
+    psi, psid = state[6:8]
     lo, hi = params["l_min"], params["l_max"]
-    status = 0 if lo <= lhx <= hi and lo <= lhy <= hi else 32
-    lx, ly = min(max(lhx, lo), hi), min(max(lhy, lo), hi)
-    fx, rx = plane(alpha, alphadot, lx, *ref[0:3], *law_p)
-    fy, ry = plane(beta, betadot, ly, *ref[3:6], *law_p)
+    projected = law == "adaptive" and not (lo <= state[4] <= hi and lo <= state[5] <= hi)
+    status = 32 if projected else 0
+    fx, fy, rx, ry, lx, ly, nxt = _forces(params, state, ref, dt, law,
+                                          platform or [0] * 4, filt or [0] * 4)
     with mpmath.workdps(DIGITS):
         env = {yl.state[0]: psi, yl.state[1]: psid, S.psi_r: ref[6], S.I_z: params["I_z"],
                S.yaw_wn: params["yaw_wn"], S.yaw_zeta: params["yaw_zeta"]}
         nz = mpmath.mpf(sp.N(yl.moment.subs(env), DIGITS))
-        c, s_ = mpmath.cos(mpmath.mpf(psi.p) / psi.q), mpmath.sin(mpmath.mpf(psi.p) / psi.q)
+        c, s_ = mpmath.cos(_mpf(psi)), mpmath.sin(_mpf(psi))
         body = [c * fx + s_ * fy, -s_ * fx + c * fy]
         alloc = [[mpmath.mpf(sp.N(v, DIGITS)) for v in row]
                  for row in lay.allocation.tolist()]
-        L = mpmath.mpf(params["L"].p) / params["L"].q
+        L = _mpf(params["L"])
         fw = [a[0] * body[0] + a[1] * body[1] + a[2] * nz / L for a in alloc]
-        worst, fmax = max(abs(f) for f in fw), mpmath.mpf(params["force_max"].p) / params[
-            "force_max"].q
+        worst, fmax = max(abs(f) for f in fw), _mpf(params["force_max"])
         if worst > fmax:
             k = fmax / worst
             fx, fy, nz = fx * k, fy * k, nz * k
             fw = [min(max(f * k, -fmax), fmax) for f in fw]
             status |= 4
-        dtm = mpmath.mpf(dt.p) / dt.q
-        new = [min(max(mpmath.mpf(lh.p) / lh.q + dtm * r, mpmath.mpf(lo.p) / lo.q),
-                   mpmath.mpf(hi.p) / hi.q) for lh, r in ((lx, rx), (ly, ry))]
-    return [sp.Integer(status), fx, fy, nz, *fw, *new]
+        dtm = _mpf(dt)
+        new = [min(max(_mpf(lh) + dtm * r, _mpf(lo)), _mpf(hi)) for lh, r in ((lx, rx), (ly, ry))]
+    out = [sp.Integer(status), fx, fy, nz, *fw, *new]
+    return out if platform is None else [*out, *nxt]
 
 
-def _control_step(rng: random.Random, robot: Robot) -> bytes:
+_STEP_COLUMNS = ["alpha", "alphadot", "beta", "betadot", "lhat_x", "lhat_y", "psi", "psidot"]
+_PLATFORM_COLUMNS = ["x", "y", "xdot", "ydot", "ref_x", "refdot_x", "ref_y", "refdot_y"]
+
+
+def _step_table(rng: random.Random, robot: Robot, law: str) -> bytes:
     from derive.codegen import c_library  # noqa: PLC0415 - the C struct's fields
 
     params = {f: sp.Rational(str(v)) for f, v in c_library.defaults(robot).items()}
@@ -243,11 +295,35 @@ def _control_step(rng: random.Random, robot: Robot) -> bytes:
                  _draw(rng, -3.5, 3.5), _draw(rng, -2, 2)]
         ref = [_draw(rng, -0.2, 0.2) if k % 2 else sp.Integer(0) for _ in range(7)]
         dt = sp.Rational(1, 100)
-        out = control_step_reference(robot, params, state, ref, dt)
-        rows.append([*state, *ref, dt, *out])
-    return _table(["alpha", "alphadot", "beta", "betadot", "lhat_x", "lhat_y", "psi", "psidot",
-                   *_vector("alpha_r", 3), *_vector("beta_r", 3), "psi_r", "dt", "status",
-                   "F_x", "F_y", "N_z", *_vector("F_w", n), "lhat_x_new", "lhat_y_new"], rows)
+        if law == "adaptive":
+            out = control_step_reference(robot, params, state, ref, dt)
+            rows.append([*state, *ref, dt, *out])
+            continue
+        # small states in even rows (inside the force limit), large in odd (saturated)
+        big = 10 if k % 2 else 1
+        platform = [_draw(rng, -0.5 * big, 0.5 * big) for _ in range(4)]
+        filt = [_draw(rng, -0.1, 0.1), _draw(rng, -0.5, 0.5), _draw(rng, -0.1, 0.1),
+                _draw(rng, -0.5, 0.5)]
+        out = control_step_reference(robot, params, state, ref, dt, law, platform, filt)
+        rows.append([*state, *platform, *filt, *ref, dt, *out])
+    head = [*_STEP_COLUMNS, *([] if law == "adaptive" else _PLATFORM_COLUMNS),
+            *_vector("alpha_r", 3), *_vector("beta_r", 3), "psi_r", "dt", "status",
+            "F_x", "F_y", "N_z", *_vector("F_w", n), "lhat_x_new", "lhat_y_new"]
+    if law != "adaptive":
+        head += [f"{c}_new" for c in _PLATFORM_COLUMNS[4:]]
+    return _table(head, rows)
+
+
+def _control_step(rng: random.Random, robot: Robot) -> bytes:
+    return _step_table(rng, robot, "adaptive")
+
+
+def _control_step_lqr(rng: random.Random, robot: Robot) -> bytes:
+    return _step_table(rng, robot, "lqr")
+
+
+def _control_step_outer(rng: random.Random, robot: Robot) -> bytes:
+    return _step_table(rng, robot, "outer")
 
 
 def _sensor(rng: random.Random, robot: Robot) -> bytes:
@@ -264,7 +340,8 @@ TABLES: dict[str, Callable[[random.Random, Robot], bytes]] = {
     "planar_dynamics": _planar, "omip_dynamics": _omip, "backstepping": _backstepping,
     "wheel_forces": _wheels, "platform_force": _platform, "world_to_body": _world_to_body,
     "yaw_control": _yaw_control, "motor_command": _motor_command, "sensor_angle": _sensor,
-    "control_step": _control_step,
+    "control_step": _control_step, "control_step_lqr": _control_step_lqr,
+    "control_step_outer": _control_step_outer,
 }
 
 
@@ -354,7 +431,7 @@ def check_program(robot: Robot, tables: dict[str, bytes]) -> str:
         text = data.decode().splitlines()
         columns = text[1].split(",")
         rows = [r.split(",") for r in text[2:]]
-        body, outs = (_step_glue(robot) if name == "control_step"
+        body, outs = (_step_glue(robot, name) if name.startswith("control_step")
                       else _c_glue(name, robot))
         n_out = len(outs)
         n_in = len(columns) - n_out
@@ -375,23 +452,41 @@ def check_program(robot: Robot, tables: dict[str, bytes]) -> str:
     return "\n".join(lines)
 
 
-def _step_glue(robot: Robot) -> tuple[str, list[str]]:
-    """The call of ``omip_control_step`` on a golden row (the robot's defaults)."""
+def _step_glue(robot: Robot, table: str) -> tuple[str, list[str]]:
+    """The call of ``omip_control_step`` on a golden row.
+
+    The robot's defaults, with the law of the table ``control_step[_lqr|_outer]``.
+    """
     n = robot.layout().count
-    body = ["omip_real got;", "const omip_params p = OMIP_ROBOT_DEFAULTS;",
-            "omip_state s;", "omip_reference ref;", "omip_command c;", "int k, status;",
+    law = table.removeprefix("control_step").removeprefix("_") or "adaptive"
+    extra = law != "adaptive"
+    at = 16 if extra else 8  # where the references start
+    body = ["omip_real got;", "omip_params p = OMIP_ROBOT_DEFAULTS;",
+            "omip_state s = {0};", "omip_reference ref;", "omip_command c;", "int k, status;",
+            f"p.law = {c_law(law)};",
             "s.alpha = (omip_real)x[0]; s.alphadot = (omip_real)x[1];",
             "s.beta = (omip_real)x[2]; s.betadot = (omip_real)x[3];",
             "s.lhat_x = (omip_real)x[4]; s.lhat_y = (omip_real)x[5];",
-            "s.psi = (omip_real)x[6]; s.psidot = (omip_real)x[7];",
-            "for (k = 0; k < 3; ++k) {", "    ref.alpha_r[k] = (omip_real)x[8 + k];",
-            "    ref.beta_r[k] = (omip_real)x[11 + k];", "}",
-            "ref.psi_r = (omip_real)x[14];",
-            "status = omip_control_step(&p, &s, &ref, (omip_real)x[15], &c);",
-            "got = (omip_real)status;"]
+            "s.psi = (omip_real)x[6]; s.psidot = (omip_real)x[7];"]
+    if extra:
+        body += [f"s.{f} = (omip_real)x[{8 + j}];" for j, f in enumerate(_PLATFORM_COLUMNS)]
+    body += ["for (k = 0; k < 3; ++k) {", f"    ref.alpha_r[k] = (omip_real)x[{at} + k];",
+             f"    ref.beta_r[k] = (omip_real)x[{at + 3} + k];", "}",
+             f"ref.psi_r = (omip_real)x[{at + 6}];",
+             f"status = omip_control_step(&p, &s, &ref, (omip_real)x[{at + 7}], &c);",
+             "got = (omip_real)status;"]
     outs = ["got", "c.F_x", "c.F_y", "c.N_z", *(f"c.F_w[{i}]" for i in range(n)),
             "c.lhat_x", "c.lhat_y"]
+    if extra:
+        outs += [f"c.{f}" for f in _PLATFORM_COLUMNS[4:]]
     return "\n".join(body), outs
+
+
+def c_law(name: str) -> str:
+    """The C constant of the law ``name`` (:data:`LAW_NAMES`)."""
+    from derive.codegen import c_library  # noqa: PLC0415 - the C names
+
+    return c_library.LAWS[LAW_NAMES.index(name)]
 
 
 def render(robot: Robot) -> dict[str, bytes]:

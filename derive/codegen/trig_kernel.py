@@ -119,9 +119,12 @@ def _kernel(precision: str) -> str:
     p = [_literal(v, precision) for v in half_pi_split(precision)]
     half = _literal(0.5, precision)
     one = _literal(1.0, precision)
+    with mpmath.workdps(60):  # pi to 60 digits, whatever the caller's mpmath precision
+        quarter = _literal(_round(mpmath.pi / 4, precision), precision)
+        two_over = _literal(_round(2 / mpmath.pi, precision), precision)
     return f"""\
-#define OMIP_QUARTER_PI {_literal(_round(mpmath.pi / 4, precision), precision)}
-#define OMIP_TWO_OVER_PI {_literal(_round(2 / mpmath.pi, precision), precision)}
+#define OMIP_QUARTER_PI {quarter}
+#define OMIP_TWO_OVER_PI {two_over}
 #define OMIP_PIO2_1 {p[0]}
 #define OMIP_PIO2_2 {p[1]}
 #define OMIP_PIO2_3 {p[2]}

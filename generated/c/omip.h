@@ -10,6 +10,7 @@
  *
  * A control loop:
  *     omip_params params = OMIP_ROBOT_DEFAULTS;
+ *     params.law = OMIP_LAW_LQR;        (or OMIP_LAW_ADAPTIVE, the default, or OMIP_LAW_OUTER)
  *     omip_controller ctl;
  *     omip_state state = {0};          (lhat_x, lhat_y: the initial estimates of l)
  *     omip_reference ref = OMIP_REFERENCE_UPRIGHT;
@@ -17,9 +18,11 @@
  *     omip_real velocity[2];             (platform velocity, world frame, for the back-EMF)
  *     omip_real duty[OMIP_N_WHEELS];
  *     once: if (omip_init(&params, &ctl) != OMIP_OK) { the parameters are out of range }
- *     every period dt: fill state (angles, rates, heading) and velocity from the sensors, then
+ *     every period dt: fill state (angles, rates, heading; the platform's position and
+ *         velocity for OMIP_LAW_LQR and OMIP_LAW_OUTER) and velocity from the sensors, then
  *         status = omip_period(&ctl, &state, &ref, velocity, dt, &cmd, duty);
  *         state.lhat_x = cmd.lhat_x; state.lhat_y = cmd.lhat_y;
+ *         (OMIP_LAW_OUTER: also state.ref_x = cmd.ref_x and the other three filter states)
  *         (duty[i]: the PWM of motor i)
  * omip_period is omip_step then omip_duty, sharing the heading's sine and cosine.
  * omip_control_step and omip_motor_duty do those two from the parameters in one call each
@@ -55,6 +58,11 @@ typedef double omip_real;
 #define OMIP_FAULT_NULL 16     /* a NULL pointer: nothing written */
 #define OMIP_FAULT_PROJECTED 32 /* an incoming lhat outside [l_min, l_max]: projected */
 
+/* The controllers omip_init can pick (omip_params.law). */
+#define OMIP_LAW_ADAPTIVE 0 /* the paper's adaptive backstepping (Eqs. 29, 43, 45) */
+#define OMIP_LAW_LQR 1      /* per-axis LQR of (position, angle, velocity, rate) */
+#define OMIP_LAW_OUTER 2    /* known-l backstepping, angle reference from the platform loop */
+
 /* Controller parameters; omip_init checks every one against its range
  * (OMIP_FAULT_PARAMS otherwise). */
 typedef struct {
@@ -78,6 +86,17 @@ typedef struct {
     omip_real K_t;          /* motor torque constant [N m/A], in (0, 10] */
     omip_real R_a;          /* motor winding resistance [ohm], in (0, 1000] */
     omip_real V_s;          /* motor supply voltage [V], in (0, 1000] */
+    omip_real l;            /* rod COG distance, of the known-l law [m], in (0, 10] */
+    omip_real lqr_k_s;      /* LQR gain of the position [N/m], in [-1000000, 1000000] */
+    omip_real lqr_k_angle;  /* LQR gain of the angle [N/rad], in [-1000000, 1000000] */
+    omip_real lqr_k_v;      /* LQR gain of the velocity [N s/m], in [-1000000, 1000000] */
+    omip_real lqr_k_rate;   /* LQR gain of the angular rate [N s/rad], in [-1000000, 1000000] */
+    omip_real outer_k_p;    /* outer loop's position gain [rad/m], in (0, 100] */
+    omip_real outer_k_v;    /* outer loop's velocity gain [rad s/m], in (0, 100] */
+    omip_real outer_wn;     /* outer loop filter's natural frequency [rad/s], in (0, 1000] */
+    omip_real outer_zeta;   /* outer loop filter's damping ratio [], in (0, 10] */
+    omip_real outer_limit;  /* outer loop's angle command limit [rad], in (0, 1) */
+    int law;                /* the controller: OMIP_LAW_ADAPTIVE, OMIP_LAW_LQR, OMIP_LAW_OUTER */
 } omip_params;
 
 typedef struct {
@@ -85,8 +104,16 @@ typedef struct {
     omip_real beta, betadot;   /* y-z projection angle [rad] and rate [rad/s], world frame */
     omip_real lhat_x, lhat_y;  /* current estimates of l [m], one per plane */
     omip_real psi, psidot;     /* heading [rad] and its rate [rad/s] */
+    /* read by OMIP_LAW_LQR and OMIP_LAW_OUTER only: */
+    omip_real x, y;            /* platform position [m], world frame (from the setpoint) */
+    omip_real xdot, ydot;      /* platform velocity [m/s], world frame */
+    /* read by OMIP_LAW_OUTER only: the reference filter's states */
+    omip_real ref_x, refdot_x; /* x-z angle reference [rad] and its rate [rad/s] */
+    omip_real ref_y, refdot_y; /* the same, y-z */
 } omip_state;
 
+/* The angle references; OMIP_LAW_LQR and OMIP_LAW_OUTER regulate to upright at the origin
+ * and read psi_r only. */
 typedef struct {
     omip_real alpha_r[3]; /* reference angle, rate, acceleration, x-z */
     omip_real beta_r[3];  /* the same, y-z */
@@ -101,7 +128,9 @@ typedef struct {
     omip_real F_x, F_y;             /* platform forces [N], world frame */
     omip_real N_z;                  /* yaw moment [N m] */
     omip_real F_w[OMIP_N_WHEELS];   /* wheel forces [N], counter-clockwise positive */
-    omip_real lhat_x, lhat_y;       /* updated, projected estimates [m] */
+    omip_real lhat_x, lhat_y;       /* updated, projected estimates [m] (held unless adaptive) */
+    omip_real ref_x, refdot_x;      /* OMIP_LAW_OUTER: the filter's states after dt (else 0) */
+    omip_real ref_y, refdot_y;
 } omip_command;
 
 /* The parameters validated once, and the constants of the step computed from them
@@ -118,7 +147,11 @@ typedef struct {
  * zero command) or OMIP_FAULT_NULL. */
 int omip_init(const omip_params *params, omip_controller *ctl);
 
-/* The controller's step: both planes (Eqs. 29, 43, 45) in the world frame, the heading law,
+/* The controller's step: both planes in the world frame by params.law (the adaptive law of
+ * Eqs. 29, 43, 45; the LQR F = -(k_s x + k_angle alpha + k_v xdot + k_rate alphadot), the
+ * same gains in y-z; or the outer loop: alpha_r = clip(-(k_p x + k_v xdot), +-limit) through
+ * the critically damped filter, integrated over dt, into the backstepping law at l), the
+ * heading law,
  * the force turned into the body frame and allocated to the wheels (minimum norm; Eqs.
  * 17-20 for the paper's three), the lhat update over a finite dt >= 0 [s] projected onto
  * [l_min, l_max], and the envelope guard. Returns a bitwise OR of OMIP_FAULT_* (0 when OK).
@@ -138,7 +171,10 @@ int omip_control_step(const omip_params *params, const omip_state *state,
 #define OMIP_ROBOT_DEFAULTS {OMIP_R(0.5), OMIP_R(0.1), OMIP_R(9.81), OMIP_R(5.0), OMIP_R(5.0), OMIP_R(2.0), \
     OMIP_R(0.05), OMIP_R(2.0), OMIP_R(1.2), OMIP_R(50.0), OMIP_R(0.2), \
     OMIP_R(0.01), OMIP_R(10.0), OMIP_R(1.0), OMIP_R(0.03), OMIP_R(19.0), \
-    OMIP_R(0.8), OMIP_R(0.02), OMIP_R(2.5), OMIP_R(12.0)}
+    OMIP_R(0.8), OMIP_R(0.02), OMIP_R(2.5), OMIP_R(12.0), OMIP_R(0.3), \
+    OMIP_R(-4.0), OMIP_R(-58.080659977231456), OMIP_R(-7.65274150751355), \
+    OMIP_R(-8.169849860529364), OMIP_R(0.03), OMIP_R(0.08), OMIP_R(4.0), \
+    OMIP_R(1.0), OMIP_R(0.1), OMIP_LAW_ADAPTIVE}
 
 typedef struct {
     omip_real xdot, ydot;  /* platform velocity [m/s], world frame */

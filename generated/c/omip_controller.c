@@ -47,11 +47,34 @@ static int params_ok(const omip_params *p)
            && in_range(p->eta, OMIP_R(0.0), OMIP_R(1.0), 2)
            && in_range(p->K_t, OMIP_R(0.0), OMIP_R(10.0), 2)
            && in_range(p->R_a, OMIP_R(0.0), OMIP_R(1000.0), 2)
-           && in_range(p->V_s, OMIP_R(0.0), OMIP_R(1000.0), 2);
+           && in_range(p->V_s, OMIP_R(0.0), OMIP_R(1000.0), 2)
+           && in_range(p->l, OMIP_R(0.0), OMIP_R(10.0), 2)
+           && in_range(p->lqr_k_s, OMIP_R(-1000000.0), OMIP_R(1000000.0), 3)
+           && in_range(p->lqr_k_angle, OMIP_R(-1000000.0), OMIP_R(1000000.0), 3)
+           && in_range(p->lqr_k_v, OMIP_R(-1000000.0), OMIP_R(1000000.0), 3)
+           && in_range(p->lqr_k_rate, OMIP_R(-1000000.0), OMIP_R(1000000.0), 3)
+           && in_range(p->outer_k_p, OMIP_R(0.0), OMIP_R(100.0), 2)
+           && in_range(p->outer_k_v, OMIP_R(0.0), OMIP_R(100.0), 2)
+           && in_range(p->outer_wn, OMIP_R(0.0), OMIP_R(1000.0), 2)
+           && in_range(p->outer_zeta, OMIP_R(0.0), OMIP_R(10.0), 2)
+           && in_range(p->outer_limit, OMIP_R(0.0), OMIP_R(1.0), 0)
+           && p->law >= 0 && p->law <= 2;
 }
 
-static int state_ok(const omip_state *s, const omip_reference *r, omip_real dt)
+/* Every field the law reads is finite (a law does not read what it does not need: the
+ * adaptive law leaves the platform's state and the filter alone). */
+static int state_ok(const omip_state *s, const omip_reference *r, omip_real dt, int law)
 {
+    if (law != OMIP_LAW_ADAPTIVE
+        && !(omip_finite(s->x) && omip_finite(s->y) && omip_finite(s->xdot)
+             && omip_finite(s->ydot))) {
+        return 0;
+    }
+    if (law == OMIP_LAW_OUTER
+        && !(omip_finite(s->ref_x) && omip_finite(s->refdot_x) && omip_finite(s->ref_y)
+             && omip_finite(s->refdot_y))) {
+        return 0;
+    }
     return omip_finite(s->alpha) && omip_finite(s->alphadot) && omip_finite(s->beta)
            && omip_finite(s->betadot) && omip_finite(s->lhat_x) && omip_finite(s->lhat_y)
            && omip_finite(s->psi) && omip_finite(s->psidot) && omip_finite(r->psi_r)
@@ -74,6 +97,10 @@ static void safe_command(const omip_params *p, const omip_state *s, int params_v
     for (i = 0; i < OMIP_N_WHEELS; ++i) {
         cmd->F_w[i] = OMIP_R(0.0);
     }
+    cmd->ref_x = OMIP_R(0.0); /* the outer loop's filter restarts from rest */
+    cmd->refdot_x = OMIP_R(0.0);
+    cmd->ref_y = OMIP_R(0.0);
+    cmd->refdot_y = OMIP_R(0.0);
     if (params_valid) {
         cmd->lhat_x = omip_finite(s->lhat_x) ? clamp(s->lhat_x, p->l_min, p->l_max) : p->l_min;
         cmd->lhat_y = omip_finite(s->lhat_y) ? clamp(s->lhat_y, p->l_min, p->l_max) : p->l_min;
@@ -154,6 +181,29 @@ static void plane_law(const omip_params *p, const omip_real *k, omip_real angle,
     *lhat_dot = B*e_b*p->lambda;
 }
 
+/* One axis's LQR force, F = -K (s, angle, s', angle') (derive/control/lqr.py). */
+static omip_real lqr_force(const omip_params *p, omip_real s, omip_real angle, omip_real v,
+                           omip_real rate)
+{
+    return -(p->lqr_k_s * s + p->lqr_k_angle * angle + p->lqr_k_v * v + p->lqr_k_rate * rate);
+}
+
+/* One axis of the outer loop: the angle reference r (value, rate, acceleration) from the
+ * filter's state (ref, refdot) and the command clip(-(k_p s + k_v v), +-limit), and the
+ * filter's state after dt, forward Euler (derive/control/lqr.py's outer_filter). */
+static void outer_axis(const omip_params *p, omip_real s, omip_real v, omip_real ref,
+                       omip_real refdot, omip_real dt, omip_real r[3], omip_real next[2])
+{
+    const omip_real c = clamp(-(p->outer_k_p * s + p->outer_k_v * v), -p->outer_limit,
+                              p->outer_limit);
+    r[0] = ref;
+    r[1] = refdot;
+    r[2] = p->outer_wn * p->outer_wn * (c - ref)
+           - OMIP_R(2.0) * p->outer_zeta * p->outer_wn * refdot;
+    next[0] = ref + dt * refdot;
+    next[1] = refdot + dt * r[2];
+}
+
 /* The heading moment (hold psi_r), the world-frame force turned into the body frame by the
  * heading's sine and cosine sc, and the wheel forces of the allocation (omip_yaw_control,
  * omip_world_to_body, omip_wheel_forces: the same expressions, with k[]). */
@@ -180,7 +230,7 @@ static int step_core(const omip_controller *ctl, const omip_state *state,
 {
     const omip_params *params;
     omip_real F[2], N_z;
-    omip_real lx, ly, rate_x, rate_y, worst;
+    omip_real lx, ly, rate_x, rate_y, worst, next_x[2], next_y[2];
     int i, status = OMIP_OK;
 
     *have_sc = 0;
@@ -192,7 +242,7 @@ static int step_core(const omip_controller *ctl, const omip_state *state,
         safe_command(params, state, 0, cmd);
         return OMIP_FAULT_PARAMS;
     }
-    if (!state_ok(state, reference, dt)) {
+    if (!state_ok(state, reference, dt, params->law)) {
         safe_command(params, state, 1, cmd);
         return OMIP_FAULT_NONFINITE;
     }
@@ -204,16 +254,30 @@ static int step_core(const omip_controller *ctl, const omip_state *state,
         return OMIP_FAULT_ENVELOPE;
     }
 
-    if (outside(state->lhat_x, params->l_min, params->l_max)
-        || outside(state->lhat_y, params->l_min, params->l_max)) {
-        status |= OMIP_FAULT_PROJECTED;
-    }
     lx = clamp(state->lhat_x, params->l_min, params->l_max);
     ly = clamp(state->lhat_y, params->l_min, params->l_max);
-    plane_law(params, ctl->k, state->alpha, state->alphadot, lx, reference->alpha_r, &F[0],
-              &rate_x);
-    plane_law(params, ctl->k, state->beta, state->betadot, ly, reference->beta_r, &F[1],
-              &rate_y);
+    rate_x = OMIP_R(0.0);
+    rate_y = OMIP_R(0.0);
+    next_x[0] = next_x[1] = next_y[0] = next_y[1] = OMIP_R(0.0);
+    if (params->law == OMIP_LAW_LQR) {
+        F[0] = lqr_force(params, state->x, state->alpha, state->xdot, state->alphadot);
+        F[1] = lqr_force(params, state->y, state->beta, state->ydot, state->betadot);
+    } else if (params->law == OMIP_LAW_OUTER) { /* the known l, not adapted */
+        omip_real r[3], unused;
+        outer_axis(params, state->x, state->xdot, state->ref_x, state->refdot_x, dt, r, next_x);
+        plane_law(params, ctl->k, state->alpha, state->alphadot, params->l, r, &F[0], &unused);
+        outer_axis(params, state->y, state->ydot, state->ref_y, state->refdot_y, dt, r, next_y);
+        plane_law(params, ctl->k, state->beta, state->betadot, params->l, r, &F[1], &unused);
+    } else {
+        if (outside(state->lhat_x, params->l_min, params->l_max)
+            || outside(state->lhat_y, params->l_min, params->l_max)) {
+            status |= OMIP_FAULT_PROJECTED;
+        }
+        plane_law(params, ctl->k, state->alpha, state->alphadot, lx, reference->alpha_r, &F[0],
+                  &rate_x);
+        plane_law(params, ctl->k, state->beta, state->betadot, ly, reference->beta_r, &F[1],
+                  &rate_y);
+    }
     heading_wheels(ctl->k, F, sc, state->psi, state->psidot, reference->psi_r, &N_z,
                    cmd->F_w);
 
@@ -221,7 +285,7 @@ static int step_core(const omip_controller *ctl, const omip_state *state,
      * maximum, so each one is tested */
     if (!omip_finite(F[0]) || !omip_finite(F[1]) || !omip_finite(N_z)
         || !finite_n(cmd->F_w, OMIP_N_WHEELS) || !omip_finite(rate_x)
-        || !omip_finite(rate_y)) {
+        || !omip_finite(rate_y) || !finite_n(next_x, 2) || !finite_n(next_y, 2)) {
         safe_command(params, state, 1, cmd);
         return status | OMIP_FAULT_NONFINITE;
     }
@@ -244,6 +308,10 @@ static int step_core(const omip_controller *ctl, const omip_state *state,
     cmd->N_z = N_z;
     cmd->lhat_x = clamp(lx + dt * rate_x, params->l_min, params->l_max);
     cmd->lhat_y = clamp(ly + dt * rate_y, params->l_min, params->l_max);
+    cmd->ref_x = next_x[0];
+    cmd->refdot_x = next_x[1];
+    cmd->ref_y = next_y[0];
+    cmd->refdot_y = next_y[1];
     if (!omip_finite(cmd->lhat_x) || !omip_finite(cmd->lhat_y)) {
         safe_command(params, state, 1, cmd);
         return status | OMIP_FAULT_NONFINITE;

@@ -519,3 +519,542 @@ int omip_q_period(const omip_q_state *s, const omip_q_reference *ref,
     cmd->lhat_y = v140;
     return status;
 }
+
+static void zero_command(omip_q_command *cmd, int32_t duty[OMIP_Q_N_WHEELS])
+{
+    int i;
+    cmd->F_x = 0;
+    cmd->F_y = 0;
+    cmd->N_z = 0;
+    for (i = 0; i < OMIP_Q_N_WHEELS; ++i) {
+        cmd->F_w[i] = 0;
+        duty[i] = 0;
+    }
+}
+
+int omip_q_lqr_period(const omip_q_state *s, const omip_q_platform *pl,
+                      const omip_q_reference *ref, omip_q_command *cmd,
+                      int32_t duty[OMIP_Q_N_WHEELS])
+{
+    int32_t velocity[2];
+    int status = OMIP_OK;
+    if (s == 0 || pl == 0 || ref == 0 || cmd == 0 || duty == 0) {
+        return OMIP_FAULT_NULL;
+    }
+    cmd->lhat_x = omip_q_clamp(s->lhat_x, INT32_C(6710887), INT32_C(268435456));
+    cmd->lhat_y = omip_q_clamp(s->lhat_y, INT32_C(6710887), INT32_C(268435456));
+    if (s->alpha < INT32_C(-1288490188) || s->alpha > INT32_C(1288490188)
+        || s->alphadot < INT32_C(-1342177280) || s->alphadot > INT32_C(1342177280)
+        || s->beta < INT32_C(-1288490188) || s->beta > INT32_C(1288490188)
+        || s->betadot < INT32_C(-1342177280) || s->betadot > INT32_C(1342177280)
+        || s->psi < INT32_C(-1677721600) || s->psi > INT32_C(1677721600)
+        || s->psidot < INT32_C(-1342177280) || s->psidot > INT32_C(1342177280)
+        || ref->psi_r < INT32_C(-1677721600) || ref->psi_r > INT32_C(1677721600)
+        || pl->x < INT32_C(-1342177280) || pl->x > INT32_C(1342177280)
+        || pl->y < INT32_C(-1342177280) || pl->y > INT32_C(1342177280)
+        || pl->xdot < INT32_C(-1342177280) || pl->xdot > INT32_C(1342177280)
+        || pl->ydot < INT32_C(-1342177280) || pl->ydot > INT32_C(1342177280)) {
+        zero_command(cmd, duty);
+        return OMIP_FAULT_ENVELOPE;
+    }
+    velocity[0] = pl->xdot;
+    velocity[1] = pl->ydot;
+    const int32_t v0 = omip_q_mul(INT32_C(1948863556), s->alpha);
+    const int32_t v1 = omip_q_mul(INT32_C(1096538686), s->alphadot);
+    const int32_t v2 = (v0 >> 1) + v1;
+    const int32_t v3 = omip_q_asl(omip_q_asr(pl->x, 2), 2);
+    const int32_t v4 = v2 + omip_q_asr(v3, 3);
+    const int32_t v5 = omip_q_mul(INT32_C(2054267156), pl->xdot);
+    const int32_t v6 = v4 + omip_q_asr(v5, 2);
+    const int32_t v7 = omip_q_mul(INT32_C(1948863556), s->beta);
+    const int32_t v8 = omip_q_mul(INT32_C(1096538686), s->betadot);
+    const int32_t v9 = (v7 >> 1) + v8;
+    const int32_t v10 = omip_q_asl(omip_q_asr(pl->y, 2), 2);
+    const int32_t v11 = v9 + omip_q_asr(v10, 3);
+    const int32_t v12 = omip_q_mul(INT32_C(2054267156), pl->ydot);
+    const int32_t v13 = v11 + omip_q_asr(v12, 2);
+    const int32_t n14 = omip_q_asr(((omip_q_mul(s->psi, INT32_C(1367130551)) >> 16) + INT32_C(64)), 7);
+    const int32_t v15 = omip_q_asl((s->psi - n14 * INT32_C(26353589)), 7) - n14 * INT32_C(34);
+    const int32_t v16 = omip_q_mul(v15, v15);
+    const int32_t v17 = omip_q_shl(v16, 1);
+    const int32_t v18 = omip_q_mul_fast(INT32_C(-1714666074), v17);
+    const int32_t v19 = omip_q_asr(v18, 5) + INT32_C(1145135584);
+    const int32_t v20 = omip_q_mul(v19, v17);
+    const int32_t v21 = omip_q_asr(v20, 3) + INT32_C(-1431654350);
+    const int32_t v22 = omip_q_mul(v21, v17);
+    const int32_t v23 = omip_q_asr(v22, 2) + INT32_C(1073741824);
+    const int32_t v24 = omip_q_mul(v23, v15);
+    const int32_t v25 = omip_q_mul_fast(INT32_C(-1494962424), v17);
+    const int32_t v26 = omip_q_asr(v25, 4) + INT32_C(1431295531);
+    const int32_t v27 = omip_q_mul(v26, v17);
+    const int32_t v28 = omip_q_asr(v27, 2) + INT32_C(-2147479026);
+    const int32_t v29 = omip_q_mul(v28, v17);
+    const int32_t v30 = (v29 >> 1) + INT32_C(1073741824);
+    const int32_t v31 = (v30 >> 1);
+    int32_t s32, c32;
+    switch (n14 & 3) {
+    case 0: s32 = v24; c32 = v31; break;
+    case 1: s32 = v31; c32 = -v24; break;
+    case 2: s32 = -v24; c32 = -v31; break;
+    default: s32 = -v31; c32 = v24; break;
+    }
+    const int32_t v33 = (ref->psi_r >> 1) - (s->psi >> 1);
+    const int32_t v34 = omip_q_mul(INT32_C(1717986918), s->psidot);
+    const int32_t v35 = v33 - omip_q_asr(v34, 4);
+    const int32_t v36 = omip_q_shl(v6, 1);
+    const int32_t v37 = omip_q_mul(v36, c32);
+    const int32_t v38 = omip_q_shl(v13, 1);
+    const int32_t v39 = omip_q_mul(v38, s32);
+    const int32_t v40 = v37 + v39;
+    const int32_t v41 = omip_q_mul(v38, c32);
+    const int32_t v42 = omip_q_mul(v36, s32);
+    const int32_t v43 = v41 - v42;
+    const int32_t v44 = omip_q_mul(INT32_C(1789569707), v35);
+    const int32_t v45 = omip_q_asl(v40, 2);
+    const int32_t v46 = omip_q_mul(INT32_C(1431655765), v45);
+    const int32_t v47 = v44 - v46;
+    const int32_t v48 = (v46 >> 1) + v44;
+    const int32_t v49 = omip_q_asl(v43, 2);
+    const int32_t v50 = omip_q_mul(INT32_C(1239850262), v49);
+    const int32_t v51 = v48 + v50;
+    const int32_t v52 = v48 - v50;
+    int32_t w53 = 0;
+    if (omip_q_abs(v47) > w53) { w53 = omip_q_abs(v47); }
+    if (omip_q_abs(v51) > w53) { w53 = omip_q_abs(v51); }
+    if (omip_q_abs(v52) > w53) { w53 = omip_q_abs(v52); }
+    int32_t o0, o1, o2, o3, o4, o5;
+    if (w53 > INT32_C(104857600)) {
+    int32_t y54c0, y54c1;
+    if (w53 <= INT32_C(408350702)) {
+        if (w53 <= INT32_C(237060805)) {
+            if (w53 <= INT32_C(180622970)) {
+                if (w53 <= INT32_C(137621474)) {
+                    y54c0 = INT32_C(74977079); y54c1 = INT32_C(-1328049688);
+                } else {
+                    y54c0 = INT32_C(57127043); y54c1 = INT32_C(-770975849);
+                }
+            } else {
+                y54c0 = INT32_C(43526623); y54c1 = INT32_C(-447576446);
+            }
+        } else {
+            if (w53 <= INT32_C(311133325)) {
+                y54c0 = INT32_C(33164098); y54c1 = INT32_C(-259832621);
+            } else {
+                y54c0 = INT32_C(25268614); y54c1 = INT32_C(-150841250);
+            }
+        }
+    } else {
+        if (w53 <= INT32_C(923195400)) {
+            if (w53 <= INT32_C(703407276)) {
+                if (w53 <= INT32_C(535944824)) {
+                    y54c0 = INT32_C(19252833); y54c1 = INT32_C(-87568230);
+                } else {
+                    y54c0 = INT32_C(14669249); y54c1 = INT32_C(-50836193);
+                }
+            } else {
+                y54c0 = INT32_C(11176893); y54c1 = INT32_C(-29512056);
+            }
+        } else {
+            if (w53 <= INT32_C(1211658984)) {
+                y54c0 = INT32_C(8515974); y54c1 = INT32_C(-17132704);
+            } else {
+                y54c0 = INT32_C(6488548); y54c1 = INT32_C(-9946090);
+            }
+        }
+    }
+    const int32_t v55 = omip_q_mul_fast(y54c1, w53);
+    const int32_t v56 = y54c0 + v55;
+    const int32_t v57 = omip_q_asl(v56, 5);
+    const int32_t v58 = omip_q_asl(omip_q_mul_fast(w53, v57), 5);
+    const int32_t v59 = (int32_t)(UINT32_C(2147483648) - (uint32_t)v58);
+    const int32_t v60 = omip_q_asl(omip_q_mul_fast(v57, v59), 2);
+    const int32_t v61 = omip_q_asl(omip_q_mul(w53, v60), 5);
+    const int32_t v62 = (int32_t)(UINT32_C(2147483648) - (uint32_t)v61);
+    const int32_t v63 = omip_q_asl(omip_q_mul(v60, v62), 2);
+    const int32_t v64 = omip_q_mul(INT32_C(1677721600), v63);
+    const int32_t v65 = omip_q_shl(v64, 1);
+    const int32_t v66 = omip_q_mul(v36, v65);
+    const int32_t v67 = omip_q_mul(v38, v65);
+    const int32_t v68 = omip_q_mul(v35, v65);
+    const int32_t v69 = omip_q_mul(v47, v65);
+    const int32_t v70 = omip_q_mul(v51, v65);
+    const int32_t v71 = omip_q_mul(v52, v65);
+    o0 = v66;
+    o1 = v67;
+    o2 = v68;
+    o3 = omip_q_clamp(v69, INT32_C(-26214400), INT32_C(26214400));
+    o4 = omip_q_clamp(v70, INT32_C(-26214400), INT32_C(26214400));
+    o5 = omip_q_clamp(v71, INT32_C(-26214400), INT32_C(26214400));
+    status |= OMIP_FAULT_SATURATED;
+    } else {
+    const int32_t v72 = (v6 >> 1);
+    o0 = v72;
+    const int32_t v73 = (v13 >> 1);
+    o1 = v73;
+    const int32_t v74 = omip_q_asr(v35, 2);
+    o2 = v74;
+    const int32_t v75 = omip_q_asr(v47, 2);
+    o3 = v75;
+    const int32_t v76 = omip_q_asr(v51, 2);
+    o4 = v76;
+    const int32_t v77 = omip_q_asr(v52, 2);
+    o5 = v77;
+    }
+    const int32_t v78 = omip_q_mul(INT32_C(1813430636), s->psidot);
+    const int32_t v79 = omip_q_mul(INT32_C(1412818189), o3);
+    const int32_t v80 = omip_q_mul(c32, velocity[0]);
+    const int32_t v81 = omip_q_mul(s32, velocity[1]);
+    const int32_t v82 = v80 + v81;
+    const int32_t v83 = omip_q_asl(v82, 2);
+    const int32_t v84 = omip_q_mul(INT32_C(-1133394148), v83);
+    const int32_t v85 = omip_q_asr(v78, 4) + v79;
+    const int32_t v86 = v85 + omip_q_asr(v84, 2);
+    const int32_t v87 = omip_q_mul(INT32_C(1412818189), o4);
+    const int32_t v88 = -v84;
+    const int32_t v89 = omip_q_mul(c32, velocity[1]);
+    const int32_t v90 = omip_q_mul(s32, velocity[0]);
+    const int32_t v91 = v89 - v90;
+    const int32_t v92 = omip_q_asl(v91, 2);
+    const int32_t v93 = omip_q_mul(INT32_C(1963096249), v92);
+    const int32_t v94 = omip_q_asr(v78, 4) + v87;
+    const int32_t v95 = v94 + omip_q_asr(v88, 3);
+    const int32_t v96 = v95 + omip_q_asr(v93, 3);
+    const int32_t v97 = omip_q_mul(INT32_C(1412818189), o5);
+    const int32_t v98 = -v93;
+    const int32_t v99 = omip_q_asr(v78, 4) + v97;
+    const int32_t v100 = v99 + omip_q_asr(v88, 3);
+    const int32_t v101 = v100 + omip_q_asr(v98, 3);
+    if (v86 > INT32_C(8388608) || v86 < -INT32_C(8388608)) { duty[0] = v86 > 0 ? INT32_C(8388608) : -INT32_C(8388608); status |= OMIP_FAULT_SATURATED; } else { duty[0] = v86; }
+    if (v96 > INT32_C(8388608) || v96 < -INT32_C(8388608)) { duty[1] = v96 > 0 ? INT32_C(8388608) : -INT32_C(8388608); status |= OMIP_FAULT_SATURATED; } else { duty[1] = v96; }
+    if (v101 > INT32_C(8388608) || v101 < -INT32_C(8388608)) { duty[2] = v101 > 0 ? INT32_C(8388608) : -INT32_C(8388608); status |= OMIP_FAULT_SATURATED; } else { duty[2] = v101; }
+    cmd->F_x = o0;
+    cmd->F_y = o1;
+    cmd->N_z = o2;
+    cmd->F_w[0] = o3;
+    cmd->F_w[1] = o4;
+    cmd->F_w[2] = o5;
+    return status;
+}
+
+/* One plane's backstepping law at the robot's known l (folded into the constants): the
+ * outer loop's. angle, rate as plane_law's; r = (reference, its rate, the filter's
+ * acceleration at Q27). */
+static void plane_law_known(int32_t angle, int32_t rate, const int32_t r[3], int32_t *F)
+{
+    const int32_t n0 = (angle > INT32_C(843314856)) - (angle < -INT32_C(843314856));
+    const int32_t v1 = omip_q_shl((n0 > 0 ? angle - INT32_C(1686629713) : (n0 < 0 ? angle + INT32_C(1686629713) : angle)), 1);
+    const int32_t v2 = omip_q_mul(v1, v1);
+    const int32_t v3 = omip_q_shl(v2, 1);
+    const int32_t v4 = omip_q_mul_fast(INT32_C(-1714666104), v3);
+    const int32_t v5 = omip_q_asr(v4, 5) + INT32_C(1145135585);
+    const int32_t v6 = omip_q_mul(v5, v3);
+    const int32_t v7 = omip_q_asr(v6, 3) + INT32_C(-1431654350);
+    const int32_t v8 = omip_q_mul(v7, v3);
+    const int32_t v9 = omip_q_asr(v8, 2) + INT32_C(1073741824);
+    const int32_t v10 = omip_q_mul(v9, v1);
+    const int32_t v11 = omip_q_mul_fast(INT32_C(-1494962455), v3);
+    const int32_t v12 = omip_q_asr(v11, 4) + INT32_C(1431295531);
+    const int32_t v13 = omip_q_mul(v12, v3);
+    const int32_t v14 = omip_q_asr(v13, 2) + INT32_C(-2147479026);
+    const int32_t v15 = omip_q_mul(v14, v3);
+    const int32_t v16 = (v15 >> 1) + INT32_C(1073741824);
+    const int32_t v17 = (v16 >> 1);
+    int32_t s18, c18;
+    switch (n0 & 3) {
+    case 0: s18 = v10; c18 = v17; break;
+    case 1: s18 = v17; c18 = -v10; break;
+    case 2: s18 = -v10; c18 = -v17; break;
+    default: s18 = -v17; c18 = v10; break;
+    }
+    const int32_t v19 = omip_q_mul(s18, s18);
+    const int32_t v20 = omip_q_asl(v19, 5);
+    const int32_t v21 = omip_q_mul(INT32_C(1717986918), v20);
+    const int32_t v22 = INT32_C(1073741824) + omip_q_asr(v21, 2);
+    const int32_t v23 = omip_q_mul(v22, c18);
+    int32_t y24c0, y24c1;
+    if (v23 <= INT32_C(87531518)) {
+        if (v23 <= INT32_C(65246302)) {
+            y24c0 = INT32_C(319773914); y24c1 = INT32_C(-1507513307);
+        } else {
+            y24c0 = INT32_C(238360601); y24c1 = INT32_C(-837614204);
+        }
+    } else {
+        if (v23 <= INT32_C(117428368)) {
+            y24c0 = INT32_C(177674831); y24c1 = INT32_C(-465400572);
+        } else {
+            y24c0 = INT32_C(132439445); y24c1 = INT32_C(-258588848);
+        }
+    }
+    const int32_t v25 = omip_q_asl(v23, 3);
+    const int32_t v26 = omip_q_mul_fast(y24c1, v25);
+    const int32_t v27 = y24c0 + v26;
+    const int32_t v28 = omip_q_asl(v27, 3);
+    const int32_t v29 = omip_q_asl(omip_q_mul_fast(v25, v28), 3);
+    const int32_t v30 = (int32_t)(UINT32_C(2147483648) - (uint32_t)v29);
+    const int32_t v31 = omip_q_asl(omip_q_mul_fast(v28, v30), 2);
+    const int32_t v32 = omip_q_asl(omip_q_mul(v25, v31), 3);
+    const int32_t v33 = (int32_t)(UINT32_C(2147483648) - (uint32_t)v32);
+    const int32_t v34 = omip_q_asl(omip_q_mul(v31, v33), 2);
+    const int32_t v35 = omip_q_mul(rate, rate);
+    const int32_t v36 = omip_q_asl(v35, 2);
+    const int32_t v37 = omip_q_mul(v34, v36);
+    const int32_t v38 = (INT32_C(1073741824) >> 4) - v19;
+    const int32_t v39 = omip_q_shl(v37, 1);
+    const int32_t v40 = omip_q_asl(v38, 4);
+    const int32_t v41 = omip_q_mul(v39, v40);
+    const int32_t v42 = omip_q_asl(v41, 2);
+    const int32_t v43 = omip_q_mul(v42, s18);
+    const int32_t v44 = omip_q_asl(v43, 3);
+    const int32_t v45 = omip_q_mul(INT32_C(-1717986918), v44);
+    const int32_t v46 = angle - r[0];
+    const int32_t v47 = rate - omip_q_asr(r[1], 3);
+    const int32_t v48 = omip_q_asr(v46, 2) + omip_q_asl(omip_q_asr(v46, 2), 2);
+    const int32_t v49 = (v47 >> 1) + omip_q_asr(v48, 2);
+    const int32_t v50 = omip_q_shl(omip_q_asr(v49, 3), 1) + omip_q_asl(omip_q_asr(v49, 3), 3);
+    const int32_t v51 = v50 - omip_q_asr(r[2], 4);
+    const int32_t v52 = v51 + v45;
+    const int32_t v53 = omip_q_asl(omip_q_asr(v46, 5), 3) + omip_q_asl(omip_q_asr(v46, 5), 4);
+    const int32_t v54 = (v52 >> 1) - omip_q_asr(v53, 3);
+    const int32_t v55 = omip_q_mul(v54, v22);
+    const int32_t v56 = omip_q_asl(v55, 2);
+    const int32_t v57 = omip_q_mul(INT32_C(1288490189), v56);
+    const int32_t v58 = omip_q_mul(INT32_C(1580011094), s18);
+    const int32_t v59 = v57 + omip_q_asr(v58, 2);
+    const int32_t v60 = omip_q_asl(v59, 2);
+    const int32_t v61 = omip_q_mul(v34, v60);
+    const int32_t v62 = omip_q_shl(v61, 1);
+    const int32_t v63 = omip_q_mul(v62, v22);
+    *F = v63;
+}
+
+int omip_q_outer_period(const omip_q_state *s, const omip_q_platform *pl,
+                        const omip_q_filter *f, const omip_q_reference *ref, int32_t dt,
+                        omip_q_command *cmd, int32_t duty[OMIP_Q_N_WHEELS],
+                        omip_q_filter *next)
+{
+    int32_t velocity[2], Fx, Fy;
+    int status = OMIP_OK;
+    if (s == 0 || pl == 0 || f == 0 || ref == 0 || cmd == 0 || duty == 0 || next == 0) {
+        return OMIP_FAULT_NULL;
+    }
+    cmd->lhat_x = omip_q_clamp(s->lhat_x, INT32_C(6710887), INT32_C(268435456));
+    cmd->lhat_y = omip_q_clamp(s->lhat_y, INT32_C(6710887), INT32_C(268435456));
+    if (s->alpha < INT32_C(-1288490188) || s->alpha > INT32_C(1288490188)
+        || s->alphadot < INT32_C(-1342177280) || s->alphadot > INT32_C(1342177280)
+        || s->beta < INT32_C(-1288490188) || s->beta > INT32_C(1288490188)
+        || s->betadot < INT32_C(-1342177280) || s->betadot > INT32_C(1342177280)
+        || s->psi < INT32_C(-1677721600) || s->psi > INT32_C(1677721600)
+        || s->psidot < INT32_C(-1342177280) || s->psidot > INT32_C(1342177280)
+        || ref->psi_r < INT32_C(-1677721600) || ref->psi_r > INT32_C(1677721600)
+        || pl->x < INT32_C(-1342177280) || pl->x > INT32_C(1342177280)
+        || pl->y < INT32_C(-1342177280) || pl->y > INT32_C(1342177280)
+        || pl->xdot < INT32_C(-1342177280) || pl->xdot > INT32_C(1342177280)
+        || pl->ydot < INT32_C(-1342177280) || pl->ydot > INT32_C(1342177280)
+        || f->ref_x < INT32_C(-214748364) || f->ref_x > INT32_C(214748364)
+        || f->refdot_x < INT32_C(-858993459) || f->refdot_x > INT32_C(858993459)
+        || f->ref_y < INT32_C(-214748364) || f->ref_y > INT32_C(214748364)
+        || f->refdot_y < INT32_C(-858993459) || f->refdot_y > INT32_C(858993459)
+        || dt < INT32_C(0) || dt > INT32_C(107374182)) {
+        zero_command(cmd, duty);
+        next->ref_x = 0;
+        next->refdot_x = 0;
+        next->ref_y = 0;
+        next->refdot_y = 0;
+        return OMIP_FAULT_ENVELOPE;
+    }
+    velocity[0] = pl->xdot;
+    velocity[1] = pl->ydot;
+    const int32_t v0 = omip_q_mul(INT32_C(2061584302), pl->x);
+    const int32_t v1 = omip_q_mul(INT32_C(1374389535), pl->xdot);
+    const int32_t v2 = (v0 >> 1) + v1;
+    const int32_t v3 = -v2;
+    const int32_t v4 = omip_q_clamp(v3, INT32_C(-107374182), INT32_C(107374182));
+    const int32_t v5 = v4 - f->ref_x;
+    const int32_t v6 = omip_q_asl(omip_q_asr(v5, 2), 4);
+    const int32_t v7 = -(omip_q_asl(omip_q_asr(f->refdot_x, 2), 3));
+    const int32_t v8 = (v6 >> 1) + (v7 >> 1);
+    const int32_t v9 = omip_q_mul(INT32_C(2061584302), pl->y);
+    const int32_t v10 = omip_q_mul(INT32_C(1374389535), pl->ydot);
+    const int32_t v11 = (v9 >> 1) + v10;
+    const int32_t v12 = -v11;
+    const int32_t v13 = omip_q_clamp(v12, INT32_C(-107374182), INT32_C(107374182));
+    const int32_t v14 = v13 - f->ref_y;
+    const int32_t v15 = omip_q_asl(omip_q_asr(v14, 2), 4);
+    const int32_t v16 = -(omip_q_asl(omip_q_asr(f->refdot_y, 2), 3));
+    const int32_t v17 = (v15 >> 1) + (v16 >> 1);
+    const int32_t rx[3] = {f->ref_x, f->refdot_x, v8};
+    plane_law_known(s->alpha, s->alphadot, rx, &Fx);
+    const int32_t ry[3] = {f->ref_y, f->refdot_y, v17};
+    plane_law_known(s->beta, s->betadot, ry, &Fy);
+    const int32_t n64 = omip_q_asr(((omip_q_mul(s->psi, INT32_C(1367130551)) >> 16) + INT32_C(64)), 7);
+    const int32_t v65 = omip_q_asl((s->psi - n64 * INT32_C(26353589)), 7) - n64 * INT32_C(34);
+    const int32_t v66 = omip_q_mul(v65, v65);
+    const int32_t v67 = omip_q_shl(v66, 1);
+    const int32_t v68 = omip_q_mul_fast(INT32_C(-1714666074), v67);
+    const int32_t v69 = omip_q_asr(v68, 5) + INT32_C(1145135584);
+    const int32_t v70 = omip_q_mul(v69, v67);
+    const int32_t v71 = omip_q_asr(v70, 3) + INT32_C(-1431654350);
+    const int32_t v72 = omip_q_mul(v71, v67);
+    const int32_t v73 = omip_q_asr(v72, 2) + INT32_C(1073741824);
+    const int32_t v74 = omip_q_mul(v73, v65);
+    const int32_t v75 = omip_q_mul_fast(INT32_C(-1494962424), v67);
+    const int32_t v76 = omip_q_asr(v75, 4) + INT32_C(1431295531);
+    const int32_t v77 = omip_q_mul(v76, v67);
+    const int32_t v78 = omip_q_asr(v77, 2) + INT32_C(-2147479026);
+    const int32_t v79 = omip_q_mul(v78, v67);
+    const int32_t v80 = (v79 >> 1) + INT32_C(1073741824);
+    const int32_t v81 = (v80 >> 1);
+    int32_t s82, c82;
+    switch (n64 & 3) {
+    case 0: s82 = v74; c82 = v81; break;
+    case 1: s82 = v81; c82 = -v74; break;
+    case 2: s82 = -v74; c82 = -v81; break;
+    default: s82 = -v81; c82 = v74; break;
+    }
+    const int32_t v83 = (ref->psi_r >> 1) - (s->psi >> 1);
+    const int32_t v84 = omip_q_mul(INT32_C(1717986918), s->psidot);
+    const int32_t v85 = v83 - omip_q_asr(v84, 4);
+    const int32_t v86 = omip_q_mul(Fx, c82);
+    const int32_t v87 = omip_q_mul(Fy, s82);
+    const int32_t v88 = v86 + v87;
+    const int32_t v89 = omip_q_mul(Fy, c82);
+    const int32_t v90 = omip_q_mul(Fx, s82);
+    const int32_t v91 = v89 - v90;
+    const int32_t v92 = omip_q_mul(INT32_C(1789569707), v85);
+    const int32_t v93 = omip_q_asl(v88, 4);
+    const int32_t v94 = omip_q_mul(INT32_C(1431655765), v93);
+    const int32_t v95 = v92 - v94;
+    const int32_t v96 = (v94 >> 1) + v92;
+    const int32_t v97 = omip_q_asl(v91, 4);
+    const int32_t v98 = omip_q_mul(INT32_C(1239850262), v97);
+    const int32_t v99 = v96 + v98;
+    const int32_t v100 = v96 - v98;
+    int32_t w101 = 0;
+    if (omip_q_abs(v95) > w101) { w101 = omip_q_abs(v95); }
+    if (omip_q_abs(v99) > w101) { w101 = omip_q_abs(v99); }
+    if (omip_q_abs(v100) > w101) { w101 = omip_q_abs(v100); }
+    int32_t o0, o1, o2, o3, o4, o5;
+    if (w101 > INT32_C(104857600)) {
+    int32_t y102c0, y102c1;
+    if (w101 <= INT32_C(438655062)) {
+        if (w101 <= INT32_C(247464382)) {
+            if (w101 <= INT32_C(185869220)) {
+                if (w101 <= INT32_C(139605411)) {
+                    y102c0 = INT32_C(74441911); y102c1 = INT32_C(-1307872627);
+                } else {
+                    y102c0 = INT32_C(55912935); y102c1 = INT32_C(-737827783);
+                }
+            } else {
+                y102c0 = INT32_C(41995917); y102c1 = INT32_C(-416240715);
+            }
+        } else {
+            if (w101 <= INT32_C(329471552)) {
+                y102c0 = INT32_C(31542916); y102c1 = INT32_C(-234819475);
+            } else {
+                y102c0 = INT32_C(23691722); y102c1 = INT32_C(-132471870);
+            }
+        }
+    } else {
+        if (w101 <= INT32_C(777559428)) {
+            if (w101 <= INT32_C(584020872)) {
+                y102c0 = INT32_C(17794730); y102c1 = INT32_C(-74733138);
+            } else {
+                y102c0 = INT32_C(13365530); y102c1 = INT32_C(-42160211);
+            }
+        } else {
+            if (w101 <= INT32_C(1035234686)) {
+                y102c0 = INT32_C(10038780); y102c1 = INT32_C(-23784407);
+            } else {
+                y102c0 = INT32_C(7540076); y102c1 = INT32_C(-13417818);
+            }
+        }
+    }
+    const int32_t v103 = omip_q_mul_fast(y102c1, w101);
+    const int32_t v104 = y102c0 + v103;
+    const int32_t v105 = omip_q_asl(v104, 5);
+    const int32_t v106 = omip_q_asl(omip_q_mul_fast(w101, v105), 5);
+    const int32_t v107 = (int32_t)(UINT32_C(2147483648) - (uint32_t)v106);
+    const int32_t v108 = omip_q_asl(omip_q_mul_fast(v105, v107), 2);
+    const int32_t v109 = omip_q_asl(omip_q_mul(w101, v108), 5);
+    const int32_t v110 = (int32_t)(UINT32_C(2147483648) - (uint32_t)v109);
+    const int32_t v111 = omip_q_asl(omip_q_mul(v108, v110), 2);
+    const int32_t v112 = omip_q_mul(INT32_C(1677721600), v111);
+    const int32_t v113 = omip_q_shl(v112, 1);
+    const int32_t v114 = omip_q_mul(Fx, v113);
+    const int32_t v115 = omip_q_mul(Fy, v113);
+    const int32_t v116 = omip_q_mul(v85, v113);
+    const int32_t v117 = omip_q_mul(v95, v113);
+    const int32_t v118 = omip_q_mul(v99, v113);
+    const int32_t v119 = omip_q_mul(v100, v113);
+    o0 = v114;
+    o1 = v115;
+    o2 = v116;
+    o3 = omip_q_clamp(v117, INT32_C(-26214400), INT32_C(26214400));
+    o4 = omip_q_clamp(v118, INT32_C(-26214400), INT32_C(26214400));
+    o5 = omip_q_clamp(v119, INT32_C(-26214400), INT32_C(26214400));
+    status |= OMIP_FAULT_SATURATED;
+    } else {
+    const int32_t v120 = omip_q_asr(Fx, 2);
+    o0 = v120;
+    const int32_t v121 = omip_q_asr(Fy, 2);
+    o1 = v121;
+    const int32_t v122 = omip_q_asr(v85, 2);
+    o2 = v122;
+    const int32_t v123 = omip_q_asr(v95, 2);
+    o3 = v123;
+    const int32_t v124 = omip_q_asr(v99, 2);
+    o4 = v124;
+    const int32_t v125 = omip_q_asr(v100, 2);
+    o5 = v125;
+    }
+    const int32_t v126 = omip_q_mul_round(dt, f->refdot_x);
+    const int32_t v127 = omip_q_asl(v126, 2);
+    const int32_t v128 = f->ref_x + v127;
+    const int32_t v129 = omip_q_mul_round(dt, v8);
+    const int32_t v130 = omip_q_asl(v129, 5);
+    const int32_t v131 = f->refdot_x + v130;
+    const int32_t v132 = omip_q_mul_round(dt, f->refdot_y);
+    const int32_t v133 = omip_q_asl(v132, 2);
+    const int32_t v134 = f->ref_y + v133;
+    const int32_t v135 = omip_q_mul_round(dt, v17);
+    const int32_t v136 = omip_q_asl(v135, 5);
+    const int32_t v137 = f->refdot_y + v136;
+    const int32_t v138 = omip_q_mul(INT32_C(1813430636), s->psidot);
+    const int32_t v139 = omip_q_mul(INT32_C(1412818189), o3);
+    const int32_t v140 = omip_q_mul(c82, velocity[0]);
+    const int32_t v141 = omip_q_mul(s82, velocity[1]);
+    const int32_t v142 = v140 + v141;
+    const int32_t v143 = omip_q_asl(v142, 2);
+    const int32_t v144 = omip_q_mul(INT32_C(-1133394148), v143);
+    const int32_t v145 = omip_q_asr(v138, 4) + v139;
+    const int32_t v146 = v145 + omip_q_asr(v144, 2);
+    const int32_t v147 = omip_q_mul(INT32_C(1412818189), o4);
+    const int32_t v148 = -v144;
+    const int32_t v149 = omip_q_mul(c82, velocity[1]);
+    const int32_t v150 = omip_q_mul(s82, velocity[0]);
+    const int32_t v151 = v149 - v150;
+    const int32_t v152 = omip_q_asl(v151, 2);
+    const int32_t v153 = omip_q_mul(INT32_C(1963096249), v152);
+    const int32_t v154 = omip_q_asr(v138, 4) + v147;
+    const int32_t v155 = v154 + omip_q_asr(v148, 3);
+    const int32_t v156 = v155 + omip_q_asr(v153, 3);
+    const int32_t v157 = omip_q_mul(INT32_C(1412818189), o5);
+    const int32_t v158 = -v153;
+    const int32_t v159 = omip_q_asr(v138, 4) + v157;
+    const int32_t v160 = v159 + omip_q_asr(v148, 3);
+    const int32_t v161 = v160 + omip_q_asr(v158, 3);
+    if (v146 > INT32_C(8388608) || v146 < -INT32_C(8388608)) { duty[0] = v146 > 0 ? INT32_C(8388608) : -INT32_C(8388608); status |= OMIP_FAULT_SATURATED; } else { duty[0] = v146; }
+    if (v156 > INT32_C(8388608) || v156 < -INT32_C(8388608)) { duty[1] = v156 > 0 ? INT32_C(8388608) : -INT32_C(8388608); status |= OMIP_FAULT_SATURATED; } else { duty[1] = v156; }
+    if (v161 > INT32_C(8388608) || v161 < -INT32_C(8388608)) { duty[2] = v161 > 0 ? INT32_C(8388608) : -INT32_C(8388608); status |= OMIP_FAULT_SATURATED; } else { duty[2] = v161; }
+    cmd->F_x = o0;
+    cmd->F_y = o1;
+    cmd->N_z = o2;
+    cmd->F_w[0] = o3;
+    cmd->F_w[1] = o4;
+    cmd->F_w[2] = o5;
+    next->ref_x = v128;
+    next->refdot_x = v131;
+    next->ref_y = v134;
+    next->refdot_y = v137;
+    return status;
+}

@@ -4,44 +4,87 @@
  * without a floating-point unit. Each value is an int32_t V meaning V 2^-Q.
  *
  * Inputs (Q, the range the guard lets through, unit):
- *   alpha        Q30  [-1.2, 1.2] rad: the tilts and their references
- *   alphadot     Q27  [-10, 10] rad/s: the tilt rates and their references
- *   beta         Q30  [-1.2, 1.2] rad
- *   betadot      Q27  [-10, 10] rad/s
- *   lhat_x       Q27  [-10, 10] m: projected into [l_min, l_max] first
- *   lhat_y       Q27  [-10, 10] m
- *   psi          Q24  [-100, 100] rad: a firmware unwinds psi and psi_r by the same 2 pi k
- *   psidot       Q26  [-20, 20] rad/s: the heading rate
- *   alpha_r[0]   Q30  [-1.2, 1.2] rad
- *   alpha_r[1]   Q27  [-10, 10] rad/s
- *   alpha_r[2]   Q24  [-100, 100] rad/s^2: the tilt accelerations' references
- *   beta_r[0]    Q30  [-1.2, 1.2] rad
- *   beta_r[1]    Q27  [-10, 10] rad/s
- *   beta_r[2]    Q24  [-100, 100] rad/s^2
- *   psi_r        Q24  [-100, 100] rad
- *   velocity[0]  Q28  [-5, 5] m/s: the world-frame platform velocity
- *   velocity[1]  Q28  [-5, 5] m/s
- *   dt           Q30  [0, 0.1] s: the period
+ *   alpha          Q30  [-1.2, 1.2] rad: the tilts and their references
+ *   alphadot       Q27  [-10, 10] rad/s: the tilt rates and their references
+ *   beta           Q30  [-1.2, 1.2] rad
+ *   betadot        Q27  [-10, 10] rad/s
+ *   lhat_x         Q27  [-10, 10] m: projected into [l_min, l_max] first
+ *   lhat_y         Q27  [-10, 10] m
+ *   psi            Q24  [-100, 100] rad: a firmware unwinds psi and psi_r by the same 2 pi k
+ *   psidot         Q26  [-20, 20] rad/s: the heading rate
+ *   alpha_r[0]     Q30  [-1.2, 1.2] rad
+ *   alpha_r[1]     Q27  [-10, 10] rad/s
+ *   alpha_r[2]     Q24  [-100, 100] rad/s^2: the tilt accelerations' references
+ *   beta_r[0]      Q30  [-1.2, 1.2] rad
+ *   beta_r[1]      Q27  [-10, 10] rad/s
+ *   beta_r[2]      Q24  [-100, 100] rad/s^2
+ *   psi_r          Q24  [-100, 100] rad
+ *   velocity[0]    Q28  [-5, 5] m/s: the world-frame platform velocity
+ *   velocity[1]    Q28  [-5, 5] m/s
+ *   dt             Q30  [0, 0.1] s: the period
  *
  * Outputs (Q, meaning, and the bound on their distance from the exact law at the same
  * inputs, derived by derive/codegen/fixed_point.py for every input in range):
- *   F_x          Q16  world-frame force, x, within 0.015 N
- *   F_y          Q16  world-frame force, y, within 0.015 N
- *   N_z          Q21  heading moment, within 0.00227 N m
- *   F_w[0]       Q17  wheel 1's force, within 0.00516 N
- *   F_w[1]       Q17  wheel 2's force, within 0.00566 N
- *   F_w[2]       Q17  wheel 3's force, within 0.00566 N
- *   lhat_x       Q27  the new l^, x-plane, within 0.000337 m
- *   lhat_y       Q27  the new l^, y-plane, within 0.000337 m
- *   duty[0]      Q21  motor 1's duty cycle, within 0.000109
- *   duty[1]      Q21  motor 2's duty cycle, within 0.00012
- *   duty[2]      Q21  motor 3's duty cycle, within 0.00012
+ *   F_x            Q16  world-frame force, x, within 0.015 N
+ *   F_y            Q16  world-frame force, y, within 0.015 N
+ *   N_z            Q21  heading moment, within 0.00227 N m
+ *   F_w[0]         Q17  wheel 1's force, within 0.00516 N
+ *   F_w[1]         Q17  wheel 2's force, within 0.00566 N
+ *   F_w[2]         Q17  wheel 3's force, within 0.00566 N
+ *   lhat_x         Q27  the new l^, x-plane, within 0.000337 m
+ *   lhat_y         Q27  the new l^, y-plane, within 0.000337 m
+ *   duty[0]        Q21  motor 1's duty cycle, within 0.000109
+ *   duty[1]        Q21  motor 2's duty cycle, within 0.00012
+ *   duty[2]        Q21  motor 3's duty cycle, within 0.00012
  *
  * Use: fill the state from the sensors (omip_q_from(x, OMIP_Q_FRAC_...) on a host), call
  * omip_q_period every period, and feed cmd.lhat_x and cmd.lhat_y back into the state.
  * Returns a bitwise OR of OMIP_FAULT_* (omip.h's values): OMIP_FAULT_ENVELOPE with a zero
  * command (the l^ held, projected) when an input is outside its range,
  * OMIP_FAULT_PROJECTED, OMIP_FAULT_SATURATED, OMIP_FAULT_NULL (nothing written).
+ *
+ * omip_q_lqr_period: the LQR of omip.h's OMIP_LAW_LQR with the robot's designed gain, the
+ * same heading law, allocation, saturation and duty cycles (the back-EMF at the platform's
+ * velocity pl->xdot, pl->ydot). It reads the state's tilts, rates and heading, ref->psi_r
+ * and the platform (further inputs:
+ *   x              Q27  [-10, 10] m: the platform's position from its setpoint (the LQR)
+ *   y              Q27  [-10, 10] m
+ *   xdot           Q28  [-5, 5] m/s
+ *   ydot           Q28  [-5, 5] m/s
+ * ), holds l^ (projected), and writes (Q, meaning, bound):
+ *   F_x            Q21  world-frame force, x, within 0.000252 N
+ *   F_y            Q21  world-frame force, y, within 0.000252 N
+ *   N_z            Q21  heading moment, within 4.22e-05 N m
+ *   F_w[0]         Q19  wheel 1's force, within 9.45e-05 N
+ *   F_w[1]         Q19  wheel 2's force, within 0.000102 N
+ *   F_w[2]         Q19  wheel 3's force, within 0.000102 N
+ *   duty[0]        Q23  motor 1's duty cycle, within 3.07e-06
+ *   duty[1]        Q23  motor 2's duty cycle, within 3.55e-06
+ *   duty[2]        Q23  motor 3's duty cycle, within 3.55e-06
+ * The guard, the status bits and the zero command are omip_q_period's.
+ *
+ * omip_q_outer_period: the outer loop of OMIP_LAW_OUTER (the robot's gains and known l): per
+ * axis the command clip(-(k_p x + k_v xdot), +-limit) through the critically damped filter
+ * into the backstepping law, the heading, allocation, saturation and duty cycles, and the
+ * filter after dt in *next (feed it back into f; zeros after a fault). Further inputs:
+ *   ref_x          Q30  [-0.2, 0.2] rad: the outer loop's reference, 2 limit (the filter keeps +-limit)
+ *   refdot_x       Q30  [-0.8, 0.8] rad/s: its rate, 2 limit wn (the filter keeps 0.74 limit wn)
+ *   ref_y          Q30  [-0.2, 0.2] rad
+ *   refdot_y       Q30  [-0.8, 0.8] rad/s
+ * Outputs (Q, meaning, bound):
+ *   F_x            Q19  world-frame force, x, within 0.00136 N
+ *   F_y            Q19  world-frame force, y, within 0.00136 N
+ *   N_z            Q21  heading moment, within 0.000208 N m
+ *   F_w[0]         Q19  wheel 1's force, within 0.000471 N
+ *   F_w[1]         Q19  wheel 2's force, within 0.000516 N
+ *   F_w[2]         Q19  wheel 3's force, within 0.000516 N
+ *   next.ref_x     Q30  the filter's ref_x after dt, within 1.86e-09 rad
+ *   next.refdot_x  Q30  the filter's refdot_x after dt, within 3.29e-08 rad/s
+ *   next.ref_y     Q30  the filter's ref_y after dt, within 1.86e-09 rad
+ *   next.refdot_y  Q30  the filter's refdot_y after dt, within 3.29e-08 rad/s
+ *   duty[0]        Q23  motor 1's duty cycle, within 1.08e-05
+ *   duty[1]        Q23  motor 2's duty cycle, within 1.21e-05
+ *   duty[2]        Q23  motor 3's duty cycle, within 1.21e-05
  */
 #ifndef OMIP_FIXED_H
 #define OMIP_FIXED_H
@@ -71,6 +114,14 @@ extern "C" {
 #define OMIP_Q_FRAC_VELOCITY_0 28
 #define OMIP_Q_FRAC_VELOCITY_1 28
 #define OMIP_Q_FRAC_DT 30
+#define OMIP_Q_FRAC_X 27
+#define OMIP_Q_FRAC_Y 27
+#define OMIP_Q_FRAC_XDOT 28
+#define OMIP_Q_FRAC_YDOT 28
+#define OMIP_Q_FRAC_REF_X 30
+#define OMIP_Q_FRAC_REFDOT_X 30
+#define OMIP_Q_FRAC_REF_Y 30
+#define OMIP_Q_FRAC_REFDOT_Y 30
 #define OMIP_Q_FRAC_OUT_F_X 16
 #define OMIP_Q_FRAC_OUT_F_Y 16
 #define OMIP_Q_FRAC_OUT_N_Z 21
@@ -82,6 +133,28 @@ extern "C" {
 #define OMIP_Q_FRAC_OUT_DUTY_0 21
 #define OMIP_Q_FRAC_OUT_DUTY_1 21
 #define OMIP_Q_FRAC_OUT_DUTY_2 21
+#define OMIP_Q_LQR_FRAC_OUT_F_X 21
+#define OMIP_Q_LQR_FRAC_OUT_F_Y 21
+#define OMIP_Q_LQR_FRAC_OUT_N_Z 21
+#define OMIP_Q_LQR_FRAC_OUT_F_W_0 19
+#define OMIP_Q_LQR_FRAC_OUT_F_W_1 19
+#define OMIP_Q_LQR_FRAC_OUT_F_W_2 19
+#define OMIP_Q_LQR_FRAC_OUT_DUTY_0 23
+#define OMIP_Q_LQR_FRAC_OUT_DUTY_1 23
+#define OMIP_Q_LQR_FRAC_OUT_DUTY_2 23
+#define OMIP_Q_OUTER_FRAC_OUT_F_X 19
+#define OMIP_Q_OUTER_FRAC_OUT_F_Y 19
+#define OMIP_Q_OUTER_FRAC_OUT_N_Z 21
+#define OMIP_Q_OUTER_FRAC_OUT_F_W_0 19
+#define OMIP_Q_OUTER_FRAC_OUT_F_W_1 19
+#define OMIP_Q_OUTER_FRAC_OUT_F_W_2 19
+#define OMIP_Q_OUTER_FRAC_OUT_NEXT_REF_X 30
+#define OMIP_Q_OUTER_FRAC_OUT_NEXT_REFDOT_X 30
+#define OMIP_Q_OUTER_FRAC_OUT_NEXT_REF_Y 30
+#define OMIP_Q_OUTER_FRAC_OUT_NEXT_REFDOT_Y 30
+#define OMIP_Q_OUTER_FRAC_OUT_DUTY_0 23
+#define OMIP_Q_OUTER_FRAC_OUT_DUTY_1 23
+#define OMIP_Q_OUTER_FRAC_OUT_DUTY_2 23
 
 /* a real number in Q f, rounded to nearest (hosts and tests; a firmware scales its sensors) */
 #define omip_q_from(x, f) ((int32_t)((x) * (double)(1ULL << (f)) + ((x) < 0 ? -0.5 : 0.5)))
@@ -99,9 +172,26 @@ typedef struct {
     int32_t F_x, F_y, N_z, F_w[OMIP_Q_N_WHEELS], lhat_x, lhat_y;
 } omip_q_command;
 
+typedef struct {
+    int32_t x, y, xdot, ydot;
+} omip_q_platform;
+
+typedef struct {
+    int32_t ref_x, refdot_x, ref_y, refdot_y;
+} omip_q_filter;
+
 int omip_q_period(const omip_q_state *s, const omip_q_reference *ref,
                   const int32_t velocity[2], int32_t dt, omip_q_command *cmd,
                   int32_t duty[OMIP_Q_N_WHEELS]);
+
+int omip_q_lqr_period(const omip_q_state *s, const omip_q_platform *pl,
+                      const omip_q_reference *ref, omip_q_command *cmd,
+                      int32_t duty[OMIP_Q_N_WHEELS]);
+
+int omip_q_outer_period(const omip_q_state *s, const omip_q_platform *pl,
+                        const omip_q_filter *f, const omip_q_reference *ref, int32_t dt,
+                        omip_q_command *cmd, int32_t duty[OMIP_Q_N_WHEELS],
+                        omip_q_filter *next);
 
 #ifdef __cplusplus
 }

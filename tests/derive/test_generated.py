@@ -8,6 +8,7 @@ import os
 import subprocess
 import sys
 
+import mpmath
 import pytest
 
 from derive import generate
@@ -22,14 +23,19 @@ def _tree(directory):
 
 @pytest.mark.slow
 def test_generated_tree_is_fresh_under_two_hash_seeds(root, tmp_path):
-    """Regenerate in-process and, in parallel, in a subprocess with another PYTHONHASHSEED."""
+    """Regenerate in-process and, in parallel, in a subprocess with another PYTHONHASHSEED.
+
+    The in-process run has mpmath's global precision lowered: a number the generator takes at
+    the caller's precision instead of its own would change the bytes.
+    """
     seeded, here = tmp_path / "seeded", tmp_path / "here"
     env = {**os.environ, "PYTHONHASHSEED": "4242"}
     proc = subprocess.Popen([sys.executable, "-m", "derive", "generate", "--out", str(seeded)],
                             cwd=root, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
     try:
-        generate.generate(here)
+        with mpmath.workdps(8):
+            generate.generate(here)
     finally:
         _, err = proc.communicate(timeout=1200)
     assert proc.returncode == 0, err

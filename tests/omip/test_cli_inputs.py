@@ -42,6 +42,18 @@ BAD = [
     (["compare", "--seed", "-1"], "seed = -1 is out of range; allowed [0, 4294967295]"),
     (["compare", "--runs", "5"], "runs = 5 is out of range; allowed [10, 100000]"),
     (["reproduce", "--set", "nope=1"], "unknown parameter 'nope'"),
+    # test hardware: honoured where a study can, refused (never ignored) where it cannot
+    (["compare", "--hardware", "noise_v=0.01"], "omip compare cannot honour it"),
+    (["sweep", "--random", "10", "--hardware", "delay=1"], "omip sweep cannot honour it"),
+    (["reproduce", "--no-experiment", "--hardware", "delay=1"],
+     "--no-experiment runs no virtual experiment"),
+    (["reproduce", "--hardware", "wind=1"], "--hardware wind: not a hardware field"),
+    (["reproduce", "--hardware", "delay=0.5"], "--hardware delay = 0.5 is not a whole number"),
+    (["reproduce", "--hardware", "motors=2"], "--hardware motors = 2.0 is not 0 or 1"),
+    (["reproduce", "--hardware", "delay=2"],
+     "delay = 2 is out of range; allowed integers in [0, 1]"),
+    (["reproduce", "--hardware", "noise_v=1.5"], "noise_v = 1.5 is out of range"),
+    (["track", "--hardware", "sample_time=0.2"], "sample_time = 0.2 is out of range"),
 ]
 
 
@@ -191,3 +203,24 @@ def test_long_runs_show_progress(tmp_path):
                            str(tmp_path)], capture_output=True, text=True, check=False)
     assert proc.returncode == 0, proc.stderr
     assert "omip: simulation:   0 %" in proc.stderr
+
+
+def test_a_hardware_override_reaches_every_run_that_uses_it(capsys, tmp_path):
+    """--hardware is honoured, not ignored: the virtual experiment and its ablation (one effect
+    removed from the overridden hardware) run with it."""
+    import json  # noqa: PLC0415
+    from dataclasses import replace  # noqa: PLC0415
+
+    from omip.experiment import Hardware, run_experiment  # noqa: PLC0415
+
+    code, err = _run(["reproduce", "--duration", "1", "--hardware", "delay=1", "--hardware",
+                      "bias=0.02", "--out", str(tmp_path / "out")], capsys)
+    assert code == 0, err
+    m = json.loads((tmp_path / "out" / "metrics.json").read_text())
+    hw = m["experiment"]["hardware"]
+    assert (hw["delay"], hw["bias"]) == (1, 0.02)
+    quiet = run_experiment(duration=1.0, hardware=Hardware(delay=1, bias=0.02, noise_v=0.0))
+    row = next(r for r in m["experiment"]["ablation"] if r["case"] == "no sensor noise")
+    assert row["final_lhat_xz"] == pytest.approx(quiet.final()["lhat_x"], rel=1e-12)
+    default = run_experiment(duration=1.0, hardware=replace(Hardware(), noise_v=0.0))
+    assert row["final_lhat_xz"] != pytest.approx(default.final()["lhat_x"], rel=1e-9)

@@ -65,3 +65,36 @@ def test_the_closed_loop_has_the_manifests_sixteen_states():
     assert loop.nstates == len(order) == 16
     assert list(loop.state_labels) == list(order)
     assert list(loop.input_labels) == ["d_x", "d_y"]
+
+
+@pytest.mark.parametrize("psi0", [0.0, 1.0, -2.5])
+def test_the_linearization_holds_at_every_heading(psi0):
+    """The designs' linearization (world frame) against a numerical Jacobian of the generated
+    plant actuated as the loop actuates it at the heading psi0: the world-frame command turned
+    into the body frame, allocated to the wheels, their forces back on the platform at psi0.
+    With the heading held the linearization does not depend on psi; without the turn it would
+    (the B matrix rotated by psi0)."""
+    import casadi as ca  # noqa: PLC0415 - this test alone builds SX
+
+    from omip.loop import LoopSpec, param_layout, param_vector  # noqa: PLC0415
+
+    p = Params.paper(I=0.004, c=0.01, k=0.3)
+    order = artifacts.state_order("closed_loop")
+    mech = artifacts.state_order("omip")
+    z, F = ca.SX.sym("z", len(order)), ca.SX.sym("F", 2)
+    P = ca.DM(param_vector(p, saturate=False, controller="lqr"))
+    spec = LoopSpec("coupled", "lqr")
+    fw, _ = spec.allocate(F, z, P)
+    applied, _, _ = spec.platform(fw, z, P)
+    acc = spec.acceleration(z, applied, P)
+    moving = [order.index(n) for n in mech]
+    x = ca.vertcat(*(z[j] for j in moving))
+    rhs = ca.vertcat(x[len(mech) // 2:], acc)
+    jac = ca.Function("linear_part", [z, F], [ca.jacobian(rhs, z)[:, moving], ca.jacobian(rhs, F)])
+    at = np.zeros(len(order))
+    at[order.index("psi")] = psi0
+    A_num, B_num = (np.asarray(m) for m in jac(at, np.zeros(2)))
+    A, B = artifacts.function("linearization_3d")(p.port_vector("linearization_3d"))
+    np.testing.assert_allclose(A_num, np.asarray(A), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(B_num, np.asarray(B), rtol=0, atol=1e-9)
+    assert float(P[param_layout()["yaw_hold"]]) == 1.0  # the loop holds the heading

@@ -6,6 +6,8 @@ on each, and the product routines on a list of pairs. It includes ``omip_fixed.c
 that it can call the file's static products). One line per call::
 
     P <status> <cycles> <stack> F_x F_y N_z F_w... lhat_x lhat_y duty...   omip_q_period
+    L <status> <cycles> <stack> F_x F_y N_z F_w... lhat_x lhat_y duty...   omip_q_lqr_period
+    O <status> <cycles> <stack> F_x ... duty... ref_x refdot_x ref_y refdot_y  omip_q_outer_period
     M <a> <b> omip_q_mul(a, b) omip_q_mul_round(a, b) [omip_q_mul_fast(a, b)]   the products
     E
 
@@ -46,6 +48,8 @@ static void put(char c)
 """
 
 _STATE = ("alpha", "alphadot", "beta", "betadot", "lhat_x", "lhat_y", "psi", "psidot")
+_PLATFORM = ("x", "y", "xdot", "ydot")
+_FILTER = ("ref_x", "refdot_x", "ref_y", "refdot_y")
 
 
 def inputs(cdir: Path) -> list[str]:
@@ -53,15 +57,15 @@ def inputs(cdir: Path) -> list[str]:
     return list(json.loads((cdir / "omip_fixed.json").read_text())["inputs"])
 
 
-def _assign(name: str, i: int) -> str:
-    if name in _STATE:
-        return f"s.{name} = x[{i}];"
-    if name.startswith(("alpha_r", "beta_r", "psi_r")):
-        return f"ref.{name} = x[{i}];"
-    if name.startswith("velocity"):
-        return f"{name} = x[{i}];"
-    if name == "dt":
-        return f"dt = x[{i}];"
+def _assign(name: str, i: int, buf: str = "x") -> str:
+    """The C statement that puts input ``name`` (read into ``buf[i]``) in place."""
+    struct = ("s" if name in _STATE else "pl" if name in _PLATFORM else
+              "f" if name in _FILTER else
+              "ref" if name.startswith(("alpha_r", "beta_r", "psi_r")) else None)
+    if struct is not None:
+        return f"{struct}.{name} = {buf}[{i}];"
+    if name.startswith("velocity") or name == "dt":
+        return f"{name} = {buf}[{i}];"
     raise ValueError(f"omip_fixed.json: no C field for input {name!r}")
 
 
@@ -91,6 +95,20 @@ def rows(cdir: Path, n_random: int = 24, seed: int = 17) -> list[list[int]]:
     return out
 
 
+def law_rows(cdir: Path, law: str, n: int = 24, seed: int = 19) -> list[list[int]]:
+    """Rows for ``omip_q_lqr_period`` or ``omip_q_outer_period`` (``omip_fixed.json``'s
+    ``law`` inputs, in order) drawn over the envelope, a third at full scale (saturating the
+    wheels)."""
+    meta = json.loads((cdir / "omip_fixed.json").read_text())[law]["inputs"]
+    rng = np.random.default_rng(seed)
+    out = []
+    for k in range(n):
+        scale = (1.0, 0.1, 0.01)[k % 3]
+        out.append([_clip(spec, rng.uniform(spec["low"], spec["high"]) * scale)
+                    for spec in meta.values()])
+    return out
+
+
 def _clip(spec: dict, v: float) -> int:
     f = spec["frac"]
     return int(np.clip(round(v * 2.0**f), -(2**31) + 1, 2**31 - 1))
@@ -114,6 +132,11 @@ def source(cdir: Path, prelude: str, rows_: Sequence[Sequence[int]],
     """The harness's C source."""
     names = inputs(cdir)
     sets = "\n".join(f"        {_assign(n, i)}" for i, n in enumerate(names))
+    laws = json.loads((cdir / "omip_fixed.json").read_text())
+    lnames, onames = list(laws["lqr"]["inputs"]), list(laws["outer"]["inputs"])
+    lrows, orows = law_rows(cdir, "lqr"), law_rows(cdir, "outer")
+    lsets = "\n".join(f"        {_assign(n, i, 'z')}" for i, n in enumerate(lnames))
+    osets = "\n".join(f"        {_assign(n, i, 'z')}" for i, n in enumerate(onames))
     return f"""/* fixed-point on-target harness (written by tests/targets/fixed_harness.py) */
 #include <stdint.h>
 #include <string.h>
@@ -136,14 +159,44 @@ static const int32_t ROWS[N_ROWS][N_IN] FLASH = {{
 static const int32_t PAIRS[N_PAIRS][2] FLASH = {{
 {_table(pairs_)}
 }};
+static const int32_t LQR_ROWS[{len(lrows)}][{len(lnames)}] FLASH = {{
+{_table(lrows)}
+}};
+static const int32_t OUTER_ROWS[{len(orows)}][{len(onames)}] FLASH = {{
+{_table(orows)}
+}};
 #endif
 
 {harness.STACK_AND_HEX}
+/* One line: the tag, the status, the cycles, the stack, the command and the duty cycles. */
+static void report(char tag, int status, uint32_t cycles, uint32_t stack,
+                   const omip_q_command *c, const int32_t *duty, const omip_q_filter *next)
+{{
+    int k;
+    put(tag);
+    hex32((uint32_t)status);
+    hex32(cycles);
+    hex32(stack);
+    hex32((uint32_t)c->F_x); hex32((uint32_t)c->F_y); hex32((uint32_t)c->N_z);
+    for (k = 0; k < OMIP_Q_N_WHEELS; ++k) {{
+        hex32((uint32_t)c->F_w[k]);
+    }}
+    hex32((uint32_t)c->lhat_x); hex32((uint32_t)c->lhat_y);
+    for (k = 0; k < OMIP_Q_N_WHEELS; ++k) {{
+        hex32((uint32_t)duty[k]);
+    }}
+    if (next != 0) {{
+        hex32((uint32_t)next->ref_x); hex32((uint32_t)next->refdot_x);
+        hex32((uint32_t)next->ref_y); hex32((uint32_t)next->refdot_y);
+    }}
+    put('\\n');
+}}
+
 int main(void)
 {{
     int32_t x[N_IN];
     uintptr_t top;
-    int r, k;
+    int r;
     TARGET_INIT();
     top = STACK_NOW();
     for (r = 0; r < N_ROWS; ++r) {{
@@ -159,21 +212,44 @@ int main(void)
         CYCLES_START();
         status = omip_q_period(&s, &ref, velocity, dt, &c, duty);
         cycles = CYCLES_STOP();
-        put('P');
-        hex32((uint32_t)status);
-        hex32(cycles);
-        hex32(used(top));
-        hex32((uint32_t)c.F_x); hex32((uint32_t)c.F_y); hex32((uint32_t)c.N_z);
-        for (k = 0; k < OMIP_Q_N_WHEELS; ++k) {{
-            hex32((uint32_t)c.F_w[k]);
-        }}
-        hex32((uint32_t)c.lhat_x); hex32((uint32_t)c.lhat_y);
-        for (k = 0; k < OMIP_Q_N_WHEELS; ++k) {{
-            hex32((uint32_t)duty[k]);
-        }}
-        put('\\n');
+        report('P', status, cycles, used(top), &c, duty, 0);
     }}
 #if !defined(OMIP_Q_PERIOD_ONLY) && !defined(OMIP_Q_STUB)
+    for (r = 0; r < {len(lrows)}; ++r) {{
+        omip_q_state s;
+        omip_q_platform pl;
+        omip_q_reference ref;
+        omip_q_command c;
+        int32_t z[{len(lnames)}], duty[OMIP_Q_N_WHEELS];
+        uint32_t cycles;
+        int status;
+        memset(&s, 0, sizeof s);
+        READ_ROW(z, LQR_ROWS[r], sizeof z);
+{lsets}
+        PAINT(top);
+        CYCLES_START();
+        status = omip_q_lqr_period(&s, &pl, &ref, &c, duty);
+        cycles = CYCLES_STOP();
+        report('L', status, cycles, used(top), &c, duty, 0);
+    }}
+    for (r = 0; r < {len(orows)}; ++r) {{
+        omip_q_state s;
+        omip_q_platform pl;
+        omip_q_filter f, next;
+        omip_q_reference ref;
+        omip_q_command c;
+        int32_t z[{len(onames)}], duty[OMIP_Q_N_WHEELS], dt = 0;
+        uint32_t cycles;
+        int status;
+        memset(&s, 0, sizeof s);
+        READ_ROW(z, OUTER_ROWS[r], sizeof z);
+{osets}
+        PAINT(top);
+        CYCLES_START();
+        status = omip_q_outer_period(&s, &pl, &f, &ref, dt, &c, duty, &next);
+        cycles = CYCLES_STOP();
+        report('O', status, cycles, used(top), &c, duty, &next);
+    }}
     for (r = 0; r < N_PAIRS; ++r) {{
         int32_t ab[2];
         READ_ROW(ab, PAIRS[r], sizeof ab);
@@ -228,6 +304,8 @@ class Lines:
     """What the harness printed."""
 
     periods: list[tuple[int, int, int, list[int]]] = field(default_factory=list)
+    lqr: list[tuple[int, int, int, list[int]]] = field(default_factory=list)
+    outer: list[tuple[int, int, int, list[int]]] = field(default_factory=list)
     products: list[tuple[int, ...]] = field(default_factory=list)
     ended: bool = False
 
@@ -240,11 +318,12 @@ def parse(text: str) -> Lines:
         tag, _, rest = line.partition(" ")
         if line == "E":
             out.ended = True
-        if tag not in ("P", "M"):
+        if tag not in ("P", "L", "O", "M"):
             continue
         words = [int(w, 16) for w in rest.split()]
-        if tag == "P":
-            out.periods.append((words[0], words[1], words[2], words[3:]))
+        if tag in ("P", "L", "O"):
+            lists = {"P": out.periods, "L": out.lqr, "O": out.outer}
+            lists[tag].append((words[0], words[1], words[2], words[3:]))
         else:
             out.products.append(tuple(words))
     return out

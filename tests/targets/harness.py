@@ -14,7 +14,12 @@ each output's IEEE-754 bits in hex::
     D <status> <cycles> <stack> duty...                            omip_duty, per motor row
     P <status> <cycles> <stack> F_x ... lhat_y duty...              omip_period, per control row
     Q <status> 0 0 duty...          omip_duty apart on P's forces, at P's heading and velocity
+    L <status> <cycles> <stack> F_x ... lhat_y ref_x ... refdot_y   omip_step, OMIP_LAW_LQR
+    O <status> <cycles> <stack> F_x ... lhat_y ref_x ... refdot_y   omip_step, OMIP_LAW_OUTER
     E
+
+The ``L`` and ``O`` rows are the golden tables ``control_step_lqr.csv`` and
+``control_step_outer.csv``, after ``omip_init`` on the defaults with ``law`` set.
 
 ``omip_period`` runs each control row at the velocity of the motor row of the same index
 (cyclically).
@@ -41,6 +46,9 @@ from pathlib import Path
 
 CONTROL_TABLE = "control_step.csv"
 MOTOR_TABLE = "motor_command.csv"
+LAW_TABLES = {"L": ("control_step_lqr.csv", "OMIP_LAW_LQR"),
+              "O": ("control_step_outer.csv", "OMIP_LAW_OUTER")}
+"""The other controllers' golden tables, by the harness's line tag, and their ``law``."""
 
 
 def table(cdir: Path, name: str) -> tuple[list[str], list[list[str]]]:
@@ -49,9 +57,9 @@ def table(cdir: Path, name: str) -> tuple[list[str], list[list[str]]]:
     return lines[1].split(","), [r.split(",") for r in lines[2:]]
 
 
-def control_inputs(cdir: Path) -> int:
-    """How many leading columns of the control table are inputs (up to ``status``)."""
-    return table(cdir, CONTROL_TABLE)[0].index("status")
+def control_inputs(cdir: Path, name: str = CONTROL_TABLE) -> int:
+    """How many leading columns of a control table are inputs (up to ``status``)."""
+    return table(cdir, name)[0].index("status")
 
 
 def motor_inputs(cdir: Path) -> int:
@@ -59,17 +67,18 @@ def motor_inputs(cdir: Path) -> int:
     return table(cdir, MOTOR_TABLE)[0].index("duty[0]")
 
 
-_STATE = ("alpha", "alphadot", "beta", "betadot", "lhat_x", "lhat_y", "psi", "psidot")
+_STATE = ("alpha", "alphadot", "beta", "betadot", "lhat_x", "lhat_y", "psi", "psidot",
+          "x", "y", "xdot", "ydot", "ref_x", "refdot_x", "ref_y", "refdot_y")
 
 
-def _control_assign(column: str, i: int) -> str:
-    """The C statement that puts input column ``column`` (read into ``x[i]``) in place."""
+def _control_assign(column: str, i: int, buf: str = "x") -> str:
+    """The C statement that puts input column ``column`` (read into ``buf[i]``) in place."""
     if column in _STATE:
-        return f"s.{column} = x[{i}];"
+        return f"s.{column} = {buf}[{i}];"
     if column == "psi_r" or re.fullmatch(r"(alpha|beta)_r\[\d\]", column):
-        return f"ref.{column} = x[{i}];"
+        return f"ref.{column} = {buf}[{i}];"
     if column == "dt":
-        return f"dt = x[{i}];"
+        return f"dt = {buf}[{i}];"
     raise ValueError(f"control_step.csv: no C field for input column {column!r}")
 
 
@@ -138,6 +147,14 @@ def source(cdir: Path, prelude: str) -> str:
     cset = "\n".join(f"        {_control_assign(c, i)}" for i, c in enumerate(ccols[:nc]))
     mset = "\n".join(f"        {a}" for a in (_motor_assign(c, i) for i, c in
                                               enumerate(mcols[:nm])) if a)
+    laws, loops = [], []
+    for tag, (name, law) in LAW_TABLES.items():
+        lcols, lrows = table(cdir, name)
+        nl = control_inputs(cdir, name)
+        lset = "\n".join(f"        {_control_assign(c, i, 'z')}" for i, c in enumerate(lcols[:nl]))
+        laws.append(f"static const float LAW_{tag}[{len(lrows)}][{nl}] FLASH = {{\n"
+                    f"{_rows(lrows, nl)}\n}};")
+        loops.append(_law_loop(tag, law, len(lrows), nl, lset))
     return f"""/* on-target golden harness (written by tests/targets/harness.py) */
 #include <stdint.h>
 #include <string.h>
@@ -166,6 +183,7 @@ static const float CONTROL[N_CONTROL][N_CONTROL_IN] FLASH = {{
 static const float MOTOR[N_MOTOR][N_MOTOR_IN] FLASH = {{
 {_rows(mrows, nm)}
 }};
+{chr(10).join(laws)}
 
 {STACK_AND_HEX}
 static void bits(float f)
@@ -269,7 +287,7 @@ int main(void)
         }}
         put('\\n');
     }}
-    put('E');
+{"".join(loops)}    put('E');
     put('\\n');
     TARGET_DONE();
     return 0;
@@ -287,6 +305,7 @@ class Calls:
     duties: list[tuple[int, int, int, list[float]]] = field(default_factory=list)
     periods: list[tuple[int, int, int, list[float]]] = field(default_factory=list)
     apart: list[tuple[int, int, int, list[float]]] = field(default_factory=list)
+    laws: dict[str, list[tuple[int, int, int, list[float]]]] = field(default_factory=dict)
     ended: bool = False
 
 
@@ -298,7 +317,7 @@ def parse(text: str) -> Calls:
         tag, _, rest = line.partition(" ")
         if line == "E":
             out.ended = True
-        if tag not in ("I", "R", "D", "P", "Q"):
+        if tag not in ("I", "R", "D", "P", "Q", *LAW_TABLES):
             continue
         words = rest.split()
         status, cycles, stack = (int(w, 16) for w in words[:3])
@@ -308,8 +327,43 @@ def parse(text: str) -> Calls:
             out.controller_bytes = int(words[3], 16)
         else:
             lists = {"R": out.steps, "D": out.duties, "P": out.periods, "Q": out.apart}
-            lists[tag].append((status, cycles, stack, values))
+            if tag in LAW_TABLES:
+                out.laws.setdefault(tag, []).append((status, cycles, stack, values))
+            else:
+                lists[tag].append((status, cycles, stack, values))
     return out
+
+
+def _law_loop(tag: str, law: str, rows: int, inputs: int, assign: str) -> str:
+    """The harness's loop over one law's golden rows (``omip_init`` with ``law`` first)."""
+    return f"""    {{
+        omip_params q = p;
+        float z[{inputs}];
+        q.law = {law};
+        (void)omip_init(&q, &ctl);
+        for (r = 0; r < {rows}; ++r) {{
+            omip_state s;
+            omip_reference ref;
+            omip_command c;
+            float dt = 0.0f;
+            memset(&s, 0, sizeof s);
+            READ_ROW(z, LAW_{tag}[r], sizeof z);
+{assign}
+            PAINT(top);
+            CYCLES_START();
+            status = omip_step(&ctl, &s, &ref, dt, &c);
+            cycles = CYCLES_STOP();
+            head('{tag}', status, cycles, used(top));
+            bits(c.F_x); bits(c.F_y); bits(c.N_z);
+            for (k = 0; k < OMIP_N_WHEELS; ++k) {{
+                bits(c.F_w[k]);
+            }}
+            bits(c.lhat_x); bits(c.lhat_y);
+            bits(c.ref_x); bits(c.refdot_x); bits(c.ref_y); bits(c.refdot_y);
+            put('\\n');
+        }}
+    }}
+"""
 
 
 def size(tool: str, elf: Path) -> tuple[int, int, int]:

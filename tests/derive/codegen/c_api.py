@@ -11,14 +11,16 @@ from omip.artifacts import wheel_count
 class Params(ctypes.Structure):
     """``omip_params`` (double precision), in the generator's field order."""
 
-    _fields_ = [(field, ctypes.c_double) for field, _, _ in PARAMS_FIELDS]
+    _fields_ = [*((field, ctypes.c_double) for field, _, _ in PARAMS_FIELDS),
+                ("law", ctypes.c_int)]
 
 
 class State(ctypes.Structure):
     """``omip_state``."""
 
     _fields_ = [(n, ctypes.c_double) for n in
-                ("alpha", "alphadot", "beta", "betadot", "lhat_x", "lhat_y", "psi", "psidot")]
+                ("alpha", "alphadot", "beta", "betadot", "lhat_x", "lhat_y", "psi", "psidot",
+                 "x", "y", "xdot", "ydot", "ref_x", "refdot_x", "ref_y", "refdot_y")]
 
 
 class Reference(ctypes.Structure):
@@ -33,7 +35,9 @@ class Command(ctypes.Structure):
 
     _fields_ = [("F_x", ctypes.c_double), ("F_y", ctypes.c_double), ("N_z", ctypes.c_double),
                 ("F_w", ctypes.c_double * wheel_count()), ("lhat_x", ctypes.c_double),
-                ("lhat_y", ctypes.c_double)]
+                ("lhat_y", ctypes.c_double), ("ref_x", ctypes.c_double),
+                ("refdot_x", ctypes.c_double), ("ref_y", ctypes.c_double),
+                ("refdot_y", ctypes.c_double)]
 
 
 class Motion(ctypes.Structure):

@@ -40,9 +40,11 @@ class QReference(ctypes.Structure):
 
 def _command(kind, n: int) -> type:
     """``omip_q_command`` (``kind`` int32) or ``omip_command`` (double) for ``n`` wheels."""
-    return type(f"Command{n}", (ctypes.Structure,), {"_fields_": [
-        ("F_x", kind), ("F_y", kind), ("N_z", kind), ("F_w", kind * n), ("lhat_x", kind),
-        ("lhat_y", kind)]})
+    fields = [("F_x", kind), ("F_y", kind), ("N_z", kind), ("F_w", kind * n), ("lhat_x", kind),
+              ("lhat_y", kind)]
+    if kind is ctypes.c_double:  # the outer loop's filter states
+        fields += [(f, kind) for f in ("ref_x", "refdot_x", "ref_y", "refdot_y")]
+    return type(f"Command{n}", (ctypes.Structure,), {"_fields_": fields})
 
 
 def _lib(cdir, out):
@@ -86,7 +88,7 @@ class Runner:
 
     def exact(self, q: dict):
         x = {k: v / 2.0 ** self.meta["inputs"][k]["frac"] for k, v in q.items()}
-        s = State(*(x[k] for k, _ in State._fields_))
+        s = State(**{k: x[k] for k, _ in State._fields_ if k in x})
         r = Reference((ctypes.c_double * 3)(*(x[f"alpha_r[{i}]"] for i in range(3))),
                       (ctypes.c_double * 3)(*(x[f"beta_r[{i}]"] for i in range(3))), x["psi_r"])
         v = (ctypes.c_double * 2)(x["velocity[0]"], x["velocity[1]"])
@@ -109,14 +111,18 @@ class Runner:
 TREES = ("paper", "four-wheel")
 
 
+def tree_of(request, root):
+    """``(c directory, robot)`` of the tree ``request.param`` (one of :data:`TREES`)."""
+    if request.param == "paper":
+        return root / "generated" / "c", paper()
+    return (request.getfixturevalue("four_wheels") / "c",
+            load(root / "robots" / "four_wheel.toml"))
+
+
 @pytest.fixture(scope="module", params=TREES)
 def tree(request, root, tmp_path_factory):
     """``(runner, meta, force_max)`` of the paper's tree and of ``robots/four_wheel.toml``'s."""
-    if request.param == "paper":
-        cdir, robot = root / "generated" / "c", paper()
-    else:
-        cdir = request.getfixturevalue("four_wheels") / "c"
-        robot = load(root / "robots" / "four_wheel.toml")
+    cdir, robot = tree_of(request, root)
     meta = json.loads((cdir / "omip_fixed.json").read_text())
     params = defaults(robot)
     lib = _lib(cdir, tmp_path_factory.mktemp(request.param))

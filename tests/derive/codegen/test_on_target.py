@@ -103,3 +103,20 @@ def test_a_whole_period_on_target_is_the_step_and_the_duty(target_run):
         assert outs[:n] == step[3]
         assert outs[n:] == apart[3]
         assert status == step[0] | apart[0]
+
+
+@pytest.mark.parametrize("tag", list(harness.LAW_TABLES))
+def test_the_lqr_and_the_outer_loop_pass_their_golden_vectors_on_target(target_run, tag):
+    """The other controllers omip_init picks (OMIP_LAW_LQR, OMIP_LAW_OUTER): their golden rows
+    through omip_step on the target, saturated rows included."""
+    _, cdir, calls = target_run
+    name = harness.LAW_TABLES[tag][0]
+    _, golden = harness.table(cdir, name)
+    n_in = harness.control_inputs(cdir, name)
+    got = calls.laws.get(tag, [])
+    assert len(got) == len(golden) > 0
+    for (status, _, _, outs), row in zip(got, golden, strict=True):
+        want = _want(row, n_in)
+        assert status == int(want[0])
+        scale = max(1.0, float(np.max(np.abs(want[1:]))))
+        np.testing.assert_allclose(outs, want[1:], rtol=0, atol=2e-3 * scale)

@@ -63,6 +63,18 @@ def test_every_period_gives_the_hosts_integers(target_run, host):
         assert out == hout
 
 
+@pytest.mark.parametrize("law", ["lqr", "outer"])
+def test_the_fixed_point_lqr_and_outer_loop_give_the_hosts_integers(target_run, host, law):
+    """omip_q_lqr_period and omip_q_outer_period (its filter too) on the target, row for row
+    the host's bits (saturated rows too)."""
+    _, calls = target_run
+    mine, theirs = getattr(calls, law), getattr(host, law)
+    assert len(mine) == len(theirs) > 20
+    assert any(s & SATURATED for s, _, _, _ in theirs)
+    assert any(s == 0 for s, _, _, _ in theirs)
+    assert [(s, out) for s, _, _, out in mine] == [(s, out) for s, _, _, out in theirs]
+
+
 def test_every_product_gives_the_hosts_integers(target_run, host):
     """On the ATmega328P the products are the assembly routines: the same formula."""
     _, calls = target_run
@@ -78,4 +90,4 @@ def test_the_stack_is_measured(target_run):
 @pytest.mark.parametrize("target_run", ["atmega328p"], indirect=True)  # QEMU counts none
 def test_cycles_are_counted_on_the_atmega328p(target_run):
     _, calls = target_run
-    assert all(2000 < c < 200_000 for _, c, _, _ in calls.periods)
+    assert all(2000 < c < 200_000 for _, c, _, _ in calls.periods + calls.lqr + calls.outer)

@@ -32,26 +32,26 @@ def test_rod_direction_forms_agree_and_are_unit():
 
 def test_dropped_terms_match_exact_model_numerically():
     """(coupled - decoupled)/eps^3 at a state scaled by eps -> the eps^3 terms, eps = 1e-3."""
-    mpmath.mp.dps = 40
-    mdl = coupled.derive().subs(decoupling.PAPER)
-    reps, z = linearize.plain_states(mdl.q)
-    mass = mdl.mass_matrix.subs(reps)
-    forcing = mdl.forcing.subs(reps)
-    dec = sp.Matrix([e.subs(reps) for e in decoupling.decoupled_accelerations()])
-    par = SC.table1()
-    R = sp.Rational
-    base = dict(zip(z, [0, 0, R(3, 10), R(-2, 10), 0, 0, R(5, 10), R(7, 10)], strict=True))
-    base.update({S.F_x: R(4, 10), S.F_y: R(-3, 10)})
-    eps = R(1, 1000)
-    point = {**{kk: v * eps for kk, v in base.items()}, **par}
-    acc = sp.N(mass.subs(point), 40).LUsolve(sp.N(forcing.subs(point), 40))
-    d = sp.N(dec.subs(point), 40)
-    terms = decoupling.dropped_terms().terms
-    for i in range(4):
-        measured = (acc[i] - d[i]) / eps**3
-        predicted = sp.N(terms[i].subs({**base, **par}), 40)
-        # the next term is O(eps^2) relative: 1e-6 of the eps^3 coefficient's size
-        assert abs(measured - predicted) < 1e-5 * (1 + abs(predicted)), (i, measured, predicted)
+    with mpmath.workdps(40):  # not mp.dps = 40: that would leak into every later test
+        mdl = coupled.derive().subs(decoupling.PAPER)
+        reps, z = linearize.plain_states(mdl.q)
+        mass = mdl.mass_matrix.subs(reps)
+        forcing = mdl.forcing.subs(reps)
+        dec = sp.Matrix([e.subs(reps) for e in decoupling.decoupled_accelerations()])
+        par = SC.table1()
+        R = sp.Rational
+        base = dict(zip(z, [0, 0, R(3, 10), R(-2, 10), 0, 0, R(5, 10), R(7, 10)], strict=True))
+        base.update({S.F_x: R(4, 10), S.F_y: R(-3, 10)})
+        eps = R(1, 1000)
+        point = {**{kk: v * eps for kk, v in base.items()}, **par}
+        acc = sp.N(mass.subs(point), 40).LUsolve(sp.N(forcing.subs(point), 40))
+        d = sp.N(dec.subs(point), 40)
+        terms = decoupling.dropped_terms().terms
+        for i in range(4):
+            measured = (acc[i] - d[i]) / eps**3
+            predicted = sp.N(terms[i].subs({**base, **par}), 40)
+            # the next term is O(eps^2) relative: 1e-6 of the eps^3 coefficient's size
+            assert abs(measured - predicted) < 1e-5 * (1 + abs(predicted)), (i, measured, predicted)
 
 
 def test_dropped_terms_vanish_in_a_single_plane():
