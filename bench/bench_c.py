@@ -40,7 +40,7 @@ HARNESS = r"""
 static double now(void) { struct timespec ts; clock_gettime(CLOCK_MONOTONIC, &ts);
                           return ts.tv_sec + 1e-9 * ts.tv_nsec; }
 int main(void) {
-    const omip_params p = {@C_PARAMS@};
+    const omip_params p = OMIP_ROBOT_DEFAULTS;
     omip_reference r = OMIP_REFERENCE_UPRIGHT;
     omip_state s = {0.2, 0.0, 0.1, 0.0, 0.3, 0.3, 0.0, 0.0};
     omip_command c;
@@ -144,8 +144,8 @@ void trig_only(const double s[5], const double r[3], const double p[7], double d
 
 
 def _with_values(source: str) -> str:
-    """Table 1 and the documented limits, from the manifest, in the C harness."""
-    from derive.codegen.c_library import PARAMS_FIELDS  # noqa: PLC0415
+    """Table 1's ports, from the manifest, in the C harness (omip_params: the header's
+    OMIP_ROBOT_DEFAULTS, the robot's values and designs)."""
     from omip.params import Params  # noqa: PLC0415
 
     paper = Params.paper()
@@ -153,8 +153,7 @@ def _with_values(source: str) -> str:
     def c(values: list[float]) -> str:
         return ", ".join(repr(float(v)) for v in values)
 
-    return (source.replace("@C_PARAMS@", c([paper.value(k) for _, k, _ in PARAMS_FIELDS]))
-            .replace("@P_BACKSTEPPING@", c(paper.port_vector("backstepping")))
+    return (source.replace("@P_BACKSTEPPING@", c(paper.port_vector("backstepping")))
             .replace("@P_CLOSED_LOOP@", c(paper.port_vector("closed_loop_planar"))))
 
 

@@ -84,9 +84,11 @@ class LqrDesign:
     poles: tuple
 
 
-DIGITS = 40
-"""Working precision of the Riccati solution (mpmath: the same digits on every machine, so the
-generated gains are the same bytes everywhere)."""
+DIGITS = (40, 80, 160)
+"""Working precisions of the Riccati solution, tried in turn until the closed loop is stable
+(mpmath: the same digits on every machine, so the generated gains are the same bytes
+everywhere). A stiff robot (a tiny rod with a large joint friction: eigenvalues ten orders
+apart) needs more than 40."""
 
 
 def _care(A: mpmath.matrix, B: mpmath.matrix, Q: mpmath.matrix, r: mpmath.mpf) -> mpmath.matrix:
@@ -116,7 +118,7 @@ def _care(A: mpmath.matrix, B: mpmath.matrix, Q: mpmath.matrix, r: mpmath.mpf) -
 
 @cache
 def design(robot: Robot) -> LqrDesign:
-    """The LQR of the robot's planar linearization (the Riccati equation at 40 digits).
+    """The LQR of the robot's planar linearization (the Riccati equation at 40 digits or more).
 
     Parameters
     ----------
@@ -139,22 +141,31 @@ def design(robot: Robot) -> LqrDesign:
     named = {S.describe(s).name: float(v) for s, v in sub.items()}
     scale = scales(named)
     bounds = {k: BRYSON[k] * scale[k] for k in BRYSON}
-    with mpmath.workdps(DIGITS):
-        A = mpmath.matrix([[mpmath.mpmathify(sp.N(v, DIGITS)) for v in row]
+    for digits in DIGITS:
+        gain, poles = _solve(lin, sub, bounds, digits)
+        if all(math.isfinite(g) for g in gain) and all(p.real < 0 for p in poles):
+            return LqrDesign(bounds, gain, poles)
+    raise ArithmeticError(f"no stabilizing LQR for the robot {robot.name} at "
+                          f"{DIGITS[-1]} digits")
+
+
+def _solve(lin, sub: dict, bounds: dict, digits: int) -> tuple[tuple, tuple]:
+    """The gain and the closed-loop poles at ``digits`` digits."""
+    with mpmath.workdps(digits):
+        A = mpmath.matrix([[mpmath.mpmathify(sp.N(v, digits)) for v in row]
                            for row in lin.A.subs(sub).tolist()])
-        B = mpmath.matrix([[mpmath.mpmathify(sp.N(v, DIGITS))] for v in lin.B.subs(sub)])
+        B = mpmath.matrix([[mpmath.mpmathify(sp.N(v, digits))] for v in lin.B.subs(sub)])
         Q = mpmath.diag([1 / mpmath.mpf(bounds[k]) ** 2
                          for k in ("s_max", "angle_max", "v_max", "rate_max")])
         r = 1 / mpmath.mpf(bounds["force_max"]) ** 2
-        X = _care(A, B, Q, r)
+        try:
+            X = _care(A, B, Q, r)
+        except ArithmeticError:
+            return (math.nan,), ()
         K = (B.T * X) / r
-        closed = A - B * K
-        poles = mpmath.eig(closed, left=False, right=False)
-        gain = tuple(float(K[0, j]) for j in range(K.cols))
-        poles = tuple(complex(p) for p in poles)
-    if not all(math.isfinite(g) for g in gain) or not all(p.real < 0 for p in poles):
-        raise ArithmeticError(f"no stabilizing LQR for the robot {robot.name}")
-    return LqrDesign(bounds, gain, poles)
+        poles = mpmath.eig(A - B * K, left=False, right=False)
+        return (tuple(float(K[0, j]) for j in range(K.cols)),
+                tuple(complex(p) for p in poles))
 
 
 def defaults(robot: Robot) -> dict[str, float]:

@@ -96,11 +96,14 @@ RANGES = {
     "sample_time": _r("0.001", "0.05", "s", "[]"), "noise_v": _r("0", "1", "V", "[]"),
     "bias": _r("-0.1", "0.1", "rad", "()"), "rate_tau": _r("0", "1", "s", "[]"),
     "delay": _r("0", "1", "", "[]"),
-    # the designs beyond the paper (derive/control/lqr.py; omip_params of the firmware)
-    "lqr_k_s": _r("-1000000", "1000000", "N/m", "[]"),
-    "lqr_k_angle": _r("-1000000", "1000000", "N/rad", "[]"),
-    "lqr_k_v": _r("-1000000", "1000000", "N s/m", "[]"),
-    "lqr_k_rate": _r("-1000000", "1000000", "N s/rad", "[]"),
+    # the designs beyond the paper (derive/control/lqr.py; omip_params of the firmware): the
+    # LQR's gains: 1e10, the largest power of ten a float holds exactly (a bound must be the
+    # same number in single and double precision); a robot whose design needs more (a 4 mm
+    # rod with a large joint friction: 5e14 N/rad) is refused by the generator's robot check
+    "lqr_k_s": _r("-1e10", "1e10", "N/m", "[]"),
+    "lqr_k_angle": _r("-1e10", "1e10", "N/rad", "[]"),
+    "lqr_k_v": _r("-1e10", "1e10", "N s/m", "[]"),
+    "lqr_k_rate": _r("-1e10", "1e10", "N s/rad", "[]"),
     "outer_k_p": _r("0", "100", "rad/m"), "outer_k_v": _r("0", "100", "rad s/m"),
     "outer_wn": _r("0", "1000", "rad/s"), "outer_zeta": _r("0", "10", ""),
     "outer_limit": _r("0", "1", "rad", "()"),

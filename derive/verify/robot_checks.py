@@ -13,8 +13,9 @@ from functools import cache
 import sympy as sp
 
 from derive.control import backstepping as BS
-from derive.control import yaw
-from derive.model import motor, platform
+from derive.control import lqr, yaw
+from derive.model import linearize, motor, platform
+from derive.model import scenario as SC
 from derive.model import symbols as S
 from derive.model.robot import Robot
 from derive.verify.consistency import Consistency, all_zero
@@ -127,6 +128,45 @@ def backstepping_loop(robot: Robot) -> Consistency:
                        f"eigenvalues {', '.join(sp.sstr(e) for e in eig)}")
 
 
+def lqr_design(robot: Robot) -> Consistency:
+    """The generated LQR stabilizes the robot's linearization, and fits the firmware's range.
+
+    Checked exactly, apart from the design's own eigenvalues: the characteristic polynomial of
+    ``A - B K`` with the generated gain taken as the exact rationals of its doubles, and
+    Routh-Hurwitz's conditions on it.
+
+    Parameters
+    ----------
+    robot : Robot
+        The robot (its M, m, l, g, I, c, k).
+
+    Returns
+    -------
+    Consistency
+        Whether the four conditions hold and every gain lies in its ``omip_params`` range.
+    """
+    lin = linearize.planar_linearization("xz", paper_assumption=False)
+    tab = robot.symbol_values()
+    sub = {v: tab[v] for v in (S.M, S.m, S.l, S.g, S.I, S.c, S.k)}
+    gain = lqr.design(robot).gain
+    K = sp.Matrix([[sp.Rational(g) for g in gain]])
+    s = sp.Symbol("s")
+    closed = (lin.A.subs(sub) - lin.B.subs(sub) * K)
+    a0, a1, a2, a3, a4 = sp.Poly(closed.charpoly(s).as_expr(), s).all_coeffs()
+    conditions = [a0 > 0, a1 > 0, a2 > 0, a3 > 0, a4 > 0, a1 * a2 - a0 * a3 > 0,
+                  a3 * (a1 * a2 - a0 * a3) - a1**2 * a4 > 0]
+    hurwitz = all(bool(c) for c in conditions)
+    ranges = [SC.RANGES[f"lqr_{n}"] for n in lqr.LQR_GAINS]
+    inside = all(float(r.low) <= g <= float(r.high) for g, r in zip(gain, ranges, strict=True))
+    return Consistency("the generated LQR stabilizes the linearization (Routh-Hurwitz, exact) "
+                       "and fits omip_params' ranges", hurwitz and inside,
+                       "gain " + ", ".join(f"{n} = {g:.6g}" for n, g in
+                                           zip(lqr.LQR_GAINS, gain, strict=True))
+                       + ("" if inside else f"; beyond {ranges[0].text()}: the robot is too "
+                          "stiff for the firmware's LQR (its rod's l, M, m or the joint "
+                          "friction c)"))
+
+
 def rotation_orthogonal(robot: Robot) -> Consistency:
     """The body-to-world rotation and the controller's world-to-body map are inverses.
 
@@ -201,7 +241,7 @@ def wheel_virtual_work(robot: Robot) -> Consistency:
 
 
 CHECKS = (allocation_exact, allocation_least_norm, heading_loop, backstepping_loop,
-          rotation_orthogonal, motor_energy_balance, wheel_virtual_work)
+          lqr_design, rotation_orthogonal, motor_energy_balance, wheel_virtual_work)
 
 
 @cache

@@ -87,10 +87,10 @@ typedef struct {
     omip_real R_a;          /* motor winding resistance [ohm], in (0, 1000] */
     omip_real V_s;          /* motor supply voltage [V], in (0, 1000] */
     omip_real l;            /* rod COG distance, of the known-l law [m], in (0, 10] */
-    omip_real lqr_k_s;      /* LQR gain of the position [N/m], in [-1000000, 1000000] */
-    omip_real lqr_k_angle;  /* LQR gain of the angle [N/rad], in [-1000000, 1000000] */
-    omip_real lqr_k_v;      /* LQR gain of the velocity [N s/m], in [-1000000, 1000000] */
-    omip_real lqr_k_rate;   /* LQR gain of the angular rate [N s/rad], in [-1000000, 1000000] */
+    omip_real lqr_k_s;      /* LQR gain of the position [N/m], in [-1e10, 1e10] */
+    omip_real lqr_k_angle;  /* LQR gain of the angle [N/rad], in [-1e10, 1e10] */
+    omip_real lqr_k_v;      /* LQR gain of the velocity [N s/m], in [-1e10, 1e10] */
+    omip_real lqr_k_rate;   /* LQR gain of the angular rate [N s/rad], in [-1e10, 1e10] */
     omip_real outer_k_p;    /* outer loop's position gain [rad/m], in (0, 100] */
     omip_real outer_k_v;    /* outer loop's velocity gain [rad s/m], in (0, 100] */
     omip_real outer_wn;     /* outer loop filter's natural frequency [rad/s], in (0, 1000] */
