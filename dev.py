@@ -7,6 +7,7 @@ Usage::
     python3 dev.py test     # lint + the whole test suite (what CI runs), one pytest worker
                             # per core (pytest-xdist; pass -n N to choose); as root it
                             # first installs the on-target tests' Debian packages when missing
+    python3 dev.py test --fast  # the same without the tests marked slow (the edit loop)
     python3 dev.py generate # rewrite generated/ from derive/
     python3 dev.py shell    # print the path of the environment's python
 
@@ -125,8 +126,13 @@ def main(argv: list[str]) -> int:
     lint = subprocess.call([py, "-m", "ruff", "check", "."], cwd=ROOT, env=env)
     if lint:
         return lint
-    ensure_target_tools()
-    return subprocess.call([py, "-m", "pytest", *_workers(rest), *rest], cwd=ROOT, env=env)
+    fast = "--fast" in rest
+    rest = [a for a in rest if a != "--fast"]
+    if not fast:
+        ensure_target_tools()
+    tier = ["-m", "not slow"] if fast else []
+    return subprocess.call([py, "-m", "pytest", *_workers(rest), *tier, *rest], cwd=ROOT,
+                           env=env)
 
 
 def _workers(rest: list[str]) -> list[str]:

@@ -59,6 +59,9 @@ ANIMATION = ("tests/omip/test_animation.py",)
 SIMD = ("tests/omip/test_simd.py",)
 NOISE = ("tests/omip/test_noise.py",)
 FIXED = (D + "codegen/test_fixed_point.py", D + "codegen/test_on_target_fixed.py")
+LAWS = (D + "codegen/test_firmware_equivalence.py", "tests/omip/test_firmware_laws.py",
+        D + "codegen/test_on_target.py", D + "control/test_lqr.py")
+FIXED_LAWS = (D + "codegen/test_fixed_point_laws.py", D + "codegen/test_on_target_fixed.py")
 NMPC = ("tests/omip/test_nmpc.py", "tests/omip/test_paths.py", "tests/omip/test_sampled.py",
         "tests/omip/test_tracking.py")
 
@@ -305,7 +308,7 @@ MUTANTS: tuple[Mutant, ...] = (
     M("fixed-one-newton-step", "derive/codegen/fixed_point.py", "    while r > NEWTON_TARGET:",
       "    while r > 1e-3:", FIXED),
     M("fixed-guard-open", "derive/codegen/fixed_point.py",
-      '    guard_c = "\\n        || ".join(guard)', '    guard_c = "\\n        && ".join(guard)',
+      '    return "\\n        || ".join(guard)', '    return "\\n        && ".join(guard)',
       FIXED),
     M("fixed-product-bytes", "derive/codegen/fixed_point.py",
       "    return omip_q_upper(a, b, 3, 2u);", "    return omip_q_upper(a, b, 4, 2u);", FIXED),
@@ -401,8 +404,8 @@ MUTANTS: tuple[Mutant, ...] = (
     M("mc-hardware-delay-row", "omip/robustness.py",
       'H[HARDWARE_SIGNALS.index("delay")] = draws.delay[a:b]',
       'H[HARDWARE_SIGNALS.index("delay")] = draws.delay[:b - a]', STUDY),
-    M("noise-amplitude", "omip/robustness.py", "rng.uniform(0.0, 2 * 5.0 / 1023, size=runs)",
-      "rng.uniform(0.0, 20 * 5.0 / 1023, size=runs)", STUDY + ROBUST),
+    M("noise-amplitude", "omip/robustness.py", "rng.uniform(0.0, 2 * lsb, size=runs)",
+      "rng.uniform(0.0, 20 * lsb, size=runs)", STUDY + ROBUST),
     M("mismatch-range", "omip/robustness.py", "rng.uniform(0.5, 1.5, size=(runs, 3))",
       "rng.uniform(0.9, 1.1, size=(runs, 3))", STUDY + ROBUST),
     M("params-range-closed", "omip/params.py", "low_open=not r[\"low_closed\"]",
@@ -411,6 +414,22 @@ MUTANTS: tuple[Mutant, ...] = (
       'object.__setattr__(self, "l_max", check_named("l_max", self.l_max, l_min=self.l_min))',
       'object.__setattr__(self, "l_max", check_named("l_max", self.l_max, l_min=0.0))',
       RUNTIME),
+    # --- the firmware's other laws (LQR, the outer loop) -----------------------------------
+    M("c-lqr-rate-sign", "derive/codegen/templates/omip_controller.c.in",
+      "p->lqr_k_v * v + p->lqr_k_rate * rate", "p->lqr_k_v * v - p->lqr_k_rate * rate", LAWS),
+    M("c-outer-filter-euler", "derive/codegen/templates/omip_controller.c.in",
+      "    next[1] = refdot + dt * r[2];", "    next[1] = refdot + dt * r[1];", LAWS),
+    M("c-outer-adapts", "derive/codegen/templates/omip_controller.c.in",
+      "params->l, r, &F[0], &unused);", "lx, r, &F[0], &unused);", LAWS),
+    M("c-adaptive-reads-platform", "derive/codegen/templates/omip_controller.c.in",
+      "    if (law != OMIP_LAW_ADAPTIVE\n", "    if (law != OMIP_LAW_OUTER\n", LAWS),
+    M("lqr-bryson-force", "derive/control/lqr.py", "r = 1 / mpmath.mpf(bounds[\"force_max\"]) ** 2",
+      "r = 1 / mpmath.mpf(bounds[\"force_max\"])", LAWS),
+    M("fixed-outer-clip", "derive/codegen/fixed_point.py",
+      "_clamp_c(raw.c, -lim, lim)", "_clamp_c(raw.c, -lim, 2 * lim)", FIXED_LAWS),
+    M("fixed-lqr-velocity", "derive/codegen/fixed_point.py",
+      '    velocity[0] = pl->xdot;\n    velocity[1] = pl->ydot;\n{body_lqr}',
+      '    velocity[0] = pl->xdot;\n    velocity[1] = pl->xdot;\n{body_lqr}', FIXED_LAWS),
 )
 
 
