@@ -20,7 +20,7 @@ from omip import artifacts
 from omip.artifacts import ArtifactError
 from omip.batch import KERNELS
 from omip.loop import ALL_CONTROLLERS, CONTROLLERS, NMPC, PLANTS
-from omip.params import Initial, ParameterError, Params, check_named, range_text
+from omip.params import Initial, ParameterError, Params, check_named, check_range, range_text
 from omip.paths import PATHS
 
 __all__ = ["main"]
@@ -367,6 +367,7 @@ def _track(args: argparse.Namespace) -> int:
     controllers = tuple(dict.fromkeys(args.controller or TRACKERS))
     options = NmpcOptions(horizon=args.horizon)
     hardware = _hardware(args.hardware)
+    check_range("off_path", args.off_path, 0.0)  # before the output directory exists
     out = _output_dir(args.out)
     metrics = track(out, route, controllers=controllers, duration=duration,
                     off_path=args.off_path, nmpc=options, animate=args.animate,

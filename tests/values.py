@@ -28,3 +28,13 @@ def c_fields(**overrides: float) -> dict[str, float]:
     paper = Params.paper(**overrides)
     return {field: extra[key] if key in extra else paper.value(key)
             for field, key, _ in PARAMS_FIELDS}
+
+
+def exit_status(argv: list[str]) -> int:
+    """``omip.cli.main(argv)``'s exit status, argparse's own ``SystemExit`` included."""
+    from omip.cli import main  # noqa: PLC0415
+
+    try:
+        return main(argv)
+    except SystemExit as exc:
+        return int(exc.code)

@@ -34,6 +34,7 @@ def _assert_untouched(out: Path):
     assert (out / "keep.txt").read_text() == "untouched"
 
 
+@pytest.mark.slow
 def test_failed_consistency_check_writes_nothing(out, monkeypatch, capsys):
     monkeypatch.setattr(generate, "CONSISTENCY", (*generate.CONSISTENCY, _broken))
     assert cli.main(["generate", "--out", str(out)]) == 1

@@ -10,6 +10,8 @@ import pytest
 
 from omip.claims import CLAIMS, lhat0_for
 from omip.cli import main
+from tests.tiers import only
+from tests.values import exit_status
 
 
 def _strict_json(text):
@@ -96,7 +98,8 @@ def test_a_guard_trip_is_reported_not_plotted_as_nan(tmp_path, capsys):
     assert {c["verdict"] for c in metrics["claims"][:4]} <= {"not reproduced", "not measurable"}
 
 
-@pytest.mark.parametrize("controller", ["backstepping", "backstepping-outer", "lqr"])
+@pytest.mark.parametrize("controller", only(["backstepping", "backstepping-outer", "lqr"],
+                                            ["lqr"]))
 def test_controllers_without_an_estimate_have_no_estimate_claim(tmp_path, controller):
     code = main(["reproduce", "--out", str(tmp_path), "--controller", controller,
                  "--duration", "5"])
@@ -119,14 +122,26 @@ def test_controllers_without_an_estimate_have_no_estimate_claim(tmp_path, contro
     (["--plant", "rigid"], "invalid choice: 'rigid'"),
     (["--frobnicate"], "unrecognized arguments: --frobnicate"),
 ])
-def test_bad_input_exits_2_with_one_line(tmp_path, args, needle):
+def test_bad_input_exits_2_with_one_line(tmp_path, args, needle, capsys):
+    """In-process (``omip.cli.main``, as the console script calls it); the subprocess test
+    below runs one case as a user would."""
+    code = exit_status(["reproduce", "--out", str(tmp_path / "out"), *args])
+    out, err = capsys.readouterr()
+    assert code == 2
+    assert out == ""
+    lines = err.splitlines()
+    assert len(lines) == 1, err
+    assert needle in lines[0]
+    assert "Traceback" not in err
+
+
+def test_bad_input_from_the_shell_is_one_line_and_exit_2(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "omip", "reproduce", "--out", str(tmp_path),
-                           *args], capture_output=True, text=True, check=False)
+                           "--set", "l=-0.3"], capture_output=True, text=True, check=False)
     assert proc.returncode == 2
     assert proc.stdout == ""
-    lines = proc.stderr.splitlines()
-    assert len(lines) == 1, proc.stderr
-    assert needle in lines[0]
+    assert proc.stderr.splitlines() == [proc.stderr.strip()]
+    assert "l = -0.3 is out of range" in proc.stderr
     assert "Traceback" not in proc.stderr
 
 

@@ -16,6 +16,7 @@ from omip.cli import _negative_numbers, main
 from omip.loop import param_layout, param_vector
 from omip.params import ParameterError, Params, range_text
 from omip.simulation import Event, simulate
+from tests.tiers import only
 
 
 def _run(args, capsys):
@@ -126,8 +127,8 @@ def _edit(path: Path, old: str, new: str) -> None:
     path.write_text(text.replace(old, new, 1))
 
 
-@pytest.mark.parametrize("damage", ["table1-value", "bad-json", "digest-missing",
-                                    "casadi-file", "casadi-missing"])
+@pytest.mark.parametrize("damage", only(["table1-value", "bad-json", "digest-missing",
+                                    "casadi-file", "casadi-missing"], ["casadi-file"]))
 def test_artifact_problems_are_one_line_and_exit_3(tree, damage, tmp_path):
     manifest = tree / "manifest.json"
     if damage == "table1-value":

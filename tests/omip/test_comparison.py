@@ -13,6 +13,7 @@ from omip import batch
 from omip import robustness as R
 from omip.cli import main
 from omip.loop import ALL_CONTROLLERS, CONTROLLERS
+from tests.values import exit_status
 
 
 def test_wilson_interval_and_rule_of_three():
@@ -81,6 +82,7 @@ def test_disk_margins_of_lqr_exceed_backstepping():
     assert lqr["F_x"] == lqr["F_y"]  # both axes identical (decoupled linearization)
 
 
+@pytest.mark.slow
 def test_compare_command_writes_its_report(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "omip", "compare", "--out", str(tmp_path),
                            "--runs", "50", "--duration", "5", "--no-progress",
@@ -107,12 +109,15 @@ def test_compare_command_writes_its_report(tmp_path):
     (["--runs", "x"], "'x' is not an integer"),
     (["--duration", "-1"], "duration = -1.0 is out of range"),
 ])
-def test_compare_bad_input_exits_2(tmp_path, args, needle):
-    proc = subprocess.run([sys.executable, "-m", "omip", "compare", "--out", str(tmp_path),
-                           *args], capture_output=True, text=True, check=False)
-    assert proc.returncode == 2
-    assert len(proc.stderr.splitlines()) == 1
-    assert needle in proc.stderr
+def test_compare_bad_input_exits_2(tmp_path, args, needle, capsys):
+    """In-process (``omip.cli.main``); ``tests/omip/test_cli.py`` runs one case as a user
+    would, in a subprocess."""
+    code = exit_status(["compare", "--out", str(tmp_path / "out"), *args])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert len(err.splitlines()) == 1
+    assert needle in err
+    assert not (tmp_path / "out").exists()
 
 
 @pytest.mark.slow

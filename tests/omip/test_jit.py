@@ -146,6 +146,7 @@ def test_no_home_at_all_falls_back(monkeypatch):
         jit.cache_dir.cache_clear()
 
 
+@pytest.mark.slow
 def test_four_processes_racing_on_one_cache_all_get_a_verified_library(cache):
     code = ("import sys; from omip import jit; "
             f"src = {SOURCE!r}; "

@@ -15,6 +15,7 @@ from omip import robustness as R
 from omip.experiment import Hardware
 from omip.params import Initial, ParameterError, Params
 from omip.paths import ReferencePath
+from tests.values import exit_status
 
 
 def _robot_run(controller, path, duration=10.0, hardware=None, off_path=None):
@@ -100,12 +101,15 @@ def test_a_path_beyond_the_wheels_force_is_refused_naming_the_robots_limit():
     (["--horizon", "2"], "horizon = 2 is out of range"),
     (["--off-path", "0"], "off_path = 0.0 is out of range"),
 ])
-def test_track_bad_input_exits_2(tmp_path, args, needle):
-    proc = subprocess.run([sys.executable, "-m", "omip", "track", "--out", str(tmp_path),
-                           *args], capture_output=True, text=True, check=False)
-    assert proc.returncode == 2
-    assert len(proc.stderr.splitlines()) == 1, proc.stderr
-    assert needle in proc.stderr
+def test_track_bad_input_exits_2(tmp_path, args, needle, capsys):
+    """In-process (``omip.cli.main``); ``tests/omip/test_cli.py`` runs a case in a
+    subprocess."""
+    code = exit_status(["track", "--out", str(tmp_path / "out"), *args])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert len(err.splitlines()) == 1, err
+    assert needle in err
+    assert not (tmp_path / "out").exists()
 
 
 def test_the_cli_offers_the_trackers():
@@ -134,6 +138,7 @@ def test_track_circle_writes_its_report_figures_and_animation(tmp_path):
     assert (tmp_path / "animation.gif").stat().st_size < 5e6
 
 
+@pytest.mark.slow
 def test_the_nmpc_monte_carlo_pairs_its_runs_with_the_others():
     """The NMPC's first runs are the study's: the same plant and hardware draws."""
     _, P_n, H_n, noise_n = R._mc_inputs("nmpc", 300, 7, 0, 3)

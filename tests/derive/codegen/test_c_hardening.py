@@ -14,6 +14,7 @@ from derive.codegen import c_library
 from derive.codegen.c_library import STRICT_CFLAGS
 from derive.model import scenario as SC
 from tests.derive.codegen.c_api import Params, State, control_step
+from tests.tiers import only
 from tests.values import c_fields
 
 HERE = Path(__file__).resolve().parent
@@ -64,7 +65,8 @@ def _fuzz(exe, calls, seed):
     return run.stdout
 
 
-@pytest.mark.parametrize("build", list(BUILDS))
+# the fast tier: the build that once found a bound a float could not hold
+@pytest.mark.parametrize("build", only(BUILDS, ["single-O2"]))
 def test_fuzz_a_million_calls(root, tmp_path, build):
     """1e6 random and absurd inputs: finite commands, |F_i| <= force_max, fault bits."""
     out = _fuzz(_build(root, tmp_path, BUILDS[build], build), 1_000_000, 7)
@@ -72,6 +74,7 @@ def test_fuzz_a_million_calls(root, tmp_path, build):
     assert 100_000 < faulted < 900_000  # both kinds of input are exercised
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("precision", [[], ["-DOMIP_SINGLE"]], ids=["double", "single"])
 def test_fuzz_under_sanitizers(root, tmp_path, precision):
     _fuzz(_build(root, tmp_path, [*SANITIZE, *precision], "fuzz_asan"), 200_000, 11)

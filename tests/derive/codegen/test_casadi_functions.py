@@ -15,6 +15,7 @@ from derive.model import coupled, linearize, planar, wheels
 from derive.model import scenario as SC
 from derive.model import symbols as S
 from derive.model.robot import paper
+from tests.tiers import only
 from tests.values import paper_port
 
 HERE = Path(__file__).resolve().parent
@@ -88,6 +89,7 @@ def test_planar_dynamics_equal_sympy(load, full):
     assert np.all(np.abs(got - want) <= 1e-12 * _scale(want, F / p[0], st[:, 3] ** 2 * 10))
 
 
+@pytest.mark.slow
 def test_omip_dynamics_equal_sympy_solve(load):
     mdl = coupled.derive()
     reps, z = linearize.plain_states(mdl.q)
@@ -128,7 +130,8 @@ def test_backstepping_equals_sympy(load):
         assert np.allclose(got, want, rtol=1e-10, atol=1e-10)
 
 
-@pytest.mark.parametrize("name", ["linearization_planar", "linearization_3d"])
+@pytest.mark.parametrize("name", only(["linearization_planar", "linearization_3d"],
+                                      ["linearization_planar"]))
 @pytest.mark.parametrize("extra", [(0.0, 0.0, 0.0), (0.004, 0.01, 0.3)], ids=["paper", "full"])
 def test_linearization_equals_sympy(load, name, extra):
     """The linearizations carry the rod's inertia and the frictions (I, c, k)."""

@@ -22,6 +22,7 @@ from derive.model.robot import load, paper
 from derive.symbolic.exact_zero import is_zero
 from tests.derive.codegen.c_api import Params, Reference, State
 from tests.targets import fixed_harness
+from tests.tiers import only
 
 N_WHEELS = 3  # the paper's robot
 OK, ENVELOPE, SATURATED, NULL, PROJECTED = 0, 2, 4, 16, 32
@@ -119,7 +120,7 @@ def tree_of(request, root):
             load(root / "robots" / "four_wheel.toml"))
 
 
-@pytest.fixture(scope="module", params=TREES)
+@pytest.fixture(scope="module", params=only(TREES, ["paper"]))
 def tree(request, root, tmp_path_factory):
     """``(runner, meta, force_max)`` of the paper's tree and of ``robots/four_wheel.toml``'s."""
     cdir, robot = tree_of(request, root)

@@ -82,8 +82,9 @@ class LawRunner:
         return out
 
 
-@pytest.fixture(scope="module", params=[(t, law) for t in TREES for law in ("lqr", "outer")],
-                ids=lambda p: f"{p[0]}-{p[1]}")
+@pytest.fixture(scope="module", params=[
+    pytest.param((t, law), id=f"{t}-{law}", marks=() if t == "paper" else pytest.mark.slow)
+    for t in TREES for law in ("lqr", "outer")])
 def runner(request, root, tmp_path_factory):
     tree, law = request.param
     request.param = tree  # tree_of reads the tree's name

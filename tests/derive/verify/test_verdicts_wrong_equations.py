@@ -18,6 +18,7 @@ import sympy as sp
 
 from derive.verify import checks_control, checks_model, paper
 from derive.verify.verdict import Kind, same_equation, same_system
+from tests.tiers import first_of_each
 
 CHECKS = {**checks_model.CHECKS, **checks_control.CHECKS}
 
@@ -117,8 +118,9 @@ def test_every_printed_equation_has_wrong_variants():
     assert len(VARIANTS) >= 2 * len(paper.PRINTED)
 
 
-@pytest.mark.parametrize("variant", VARIANTS, ids=_id)
+@pytest.mark.parametrize("variant", first_of_each(VARIANTS, lambda v: v[0], _id))
 def test_wrong_variant_does_not_hold(variant, monkeypatch):
+    """Every wrong variant (the fast tier: the first of each equation) does not hold."""
     key, label, wrong = variant
     monkeypatch.setitem(paper.PRINTED, key, wrong)
     verdict = CHECKS[key].__wrapped__()  # the check itself, past the cache of the true one
