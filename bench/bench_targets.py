@@ -4,9 +4,13 @@ Not a test: prints, asserts nothing. Builds the golden harness of ``tests/target
 ATmega328P (16 MHz, simavr, cycle-accurate: Timer1 counts CPU cycles around each call) and
 the Cortex-M4F (QEMU, which counts no cycles), runs it, and prints one table row per target:
 
-- flash: the controller's code and constant data as a firmware links it (``omip_init`` and
-  ``omip_period``), the harness's size subtracted (a build with the calls stubbed out), the
-  floating-point and libm routines it pulls in included;
+- flash: the controller's code and constant data as a firmware links it: a minimal ``main``
+  that runs one period (``omip_init`` and ``omip_period``, or ``omip_q_period``) from
+  volatile inputs, less the same ``main`` without the calls, the controller compiled apart as
+  a firmware's build compiles it (:func:`tests.targets.harness.firmware_size`), the
+  floating-point and libm routines it pulls in included; beside it the harness's difference
+  (its golden tables and output code in both builds, the controller in the harness's own
+  translation unit for the fixed point);
 - RAM: the controller's static data (by the same difference), ``omip_controller`` (the
   firmware's one static object) and the deepest stack of ``omip_step`` and ``omip_duty``
   (painted: measured below the caller's frame);
@@ -49,9 +53,10 @@ def measure(target, cdir: Path, tmp: Path) -> dict:
     stub = harness.size(target.SIZE, target.build(cdir, tmp / "stub", stub="all"))
     linked = harness.size(target.SIZE, target.build(cdir, tmp / "period", stub="period"))
     step, duty, period = calls.steps, calls.duties, calls.periods
-    flash, static = _by_difference(linked, stub)
+    flash, _ = _by_difference(linked, stub)
+    fw_flash, fw_static = target.firmware_size(cdir, tmp / "fw")
     return {"ok": calls.ended and len(step) > 0 and len(duty) > 0 and len(period) > 0,
-            "flash": flash, "static": static,
+            "flash": fw_flash, "static": fw_static, "harness_flash": flash,
             "controller": calls.controller_bytes,
             "stack": max(s for _, _, s, _ in step + duty + period),
             "init": calls.init[1],
@@ -70,9 +75,10 @@ def measure_fixed(target, cdir: Path, tmp: Path) -> dict:
     stub = harness.size(target.SIZE, target.build_fixed(cdir, tmp / "fs", rows, pairs, "stub"))
     same = ([(s, o) for s, _, _, o in calls.periods + calls.lqr + calls.outer]
             == [(s, o) for s, _, _, o in host.periods + host.lqr + host.outer])
-    flash, static = _by_difference(linked, stub)
+    flash, _ = _by_difference(linked, stub)
+    fw_flash, fw_static = target.firmware_size(cdir, tmp / "fw", fixed=True)
     return {"ok": calls.ended and same and calls.products == host.products,
-            "flash": flash, "static": static,
+            "flash": fw_flash, "static": fw_static, "harness_flash": flash,
             "stack": max(s for _, _, s, _ in calls.periods),
             "period": [c for _, c, _, _ in calls.periods], "rows": len(calls.periods),
             "lqr": [c for _, c, _, _ in calls.lqr],
@@ -84,8 +90,9 @@ def _fixed_row(target, cdir: Path) -> None:
         m = measure_fixed(target, cdir, Path(name))
     print(f"{target.NAME} fixed point (omip_q_period, 32-bit integers): {m['rows']} rows, "
           f"{'the host integers bit for bit' if m['ok'] else 'DIFFERENT FROM THE HOST'}")
-    print(f"  flash {m['flash']} B; RAM {m['static'] + m['stack']} B = static {m['static']} "
-          f"+ deepest stack {m['stack']} (no controller object: the parameters are built in)")
+    print(f"  flash {m['flash']} B (in the harness: {m['harness_flash']} B); RAM "
+          f"{m['static'] + m['stack']} B = static {m['static']} + deepest stack {m['stack']} "
+          "(no controller object: the parameters are built in)")
     if target is avr:
         worst = max(m["period"])
         print(f"  cycles min / median / max: omip_q_period {_spread(m['period'])}, "
@@ -106,11 +113,12 @@ def main() -> int:
             continue
         with tempfile.TemporaryDirectory() as name:
             m = measure(target, cdir, Path(name))
-        ram = m["static"] + m["controller"] + m["stack"]
+        ram = m["static"] + m["stack"]  # the static omip_controller included
         print(f"{target.NAME} (single precision, -Os): golden run "
               f"{'complete' if m['ok'] else 'INCOMPLETE'}")
-        print(f"  flash {m['flash']} B; RAM {ram} B = static {m['static']} + omip_controller "
-              f"{m['controller']} + deepest stack {m['stack']}")
+        print(f"  flash {m['flash']} B (in the harness: {m['harness_flash']} B); RAM {ram} B = "
+              f"static {m['static']} (omip_controller {m['controller']} of it) + deepest "
+              f"stack {m['stack']}")
         if target is avr:
             worst = max(m["period"])
             print(f"  cycles min / median / max: omip_step {_spread(m['step'])}, omip_duty "

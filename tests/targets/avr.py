@@ -81,3 +81,9 @@ def build_fixed(cdir: Path, out: Path, rows, pairs, variant: str = "") -> Path:
     """The fixed-point harness's ELF file (:func:`tests.targets.fixed_harness.build`)."""
     return fixed_harness.build("avr-gcc", FLAGS, PRELUDE, cdir, out, rows, pairs, variant)
 
+
+
+def firmware_size(cdir: Path, out: Path, fixed: bool = False) -> tuple[int, int]:
+    """``(flash, static RAM)`` the controller adds to a minimal firmware for the ATmega328P
+    (:func:`tests.targets.harness.firmware_size`)."""
+    return harness.firmware_size("avr-gcc", FLAGS, PRELUDE, cdir, out, SIZE, fixed)

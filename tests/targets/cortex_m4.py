@@ -142,3 +142,12 @@ def build_fixed(cdir: Path, out: Path, rows, pairs, variant: str = "") -> Path:
     return fixed_harness.build("arm-none-eabi-gcc", FLAGS, PRELUDE, cdir, out, rows, pairs,
                                variant, link=["-T", str(out / "link.ld")])
 
+
+
+def firmware_size(cdir: Path, out: Path, fixed: bool = False) -> tuple[int, int]:
+    """``(flash, static RAM)`` the controller adds to a minimal firmware for the Cortex-M4F
+    (:func:`tests.targets.harness.firmware_size`), with this board's linker script."""
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "link.ld").write_text(LINKER)
+    return harness.firmware_size("arm-none-eabi-gcc", FLAGS, PRELUDE, cdir, out, SIZE, fixed,
+                                 link=["-T", str(out / "link.ld")])

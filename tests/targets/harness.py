@@ -398,3 +398,111 @@ def build(cc: str, flags: Sequence[str], prelude: str, cdir: Path, out: Path, st
     subprocess.run([cc, *flags, *STUBS[stub], *link, "-I", str(cdir), "-o", str(elf), *sources,
                     "-lm"], check=True, capture_output=True, text=True)
     return elf
+
+
+FIRMWARE = r"""/* a minimal firmware (tests/targets/harness.py): one period, volatile inputs */
+#include <stdint.h>
+#include <string.h>
+#include "omip.h"
+@FIXED_INCLUDE@
+@PRELUDE@
+volatile float omip_fw_in[8];
+volatile float omip_fw_out[OMIP_N_WHEELS + 1];
+
+int main(void)
+{
+    int k;
+    TARGET_INIT();
+@BODY@
+    TARGET_DONE();
+    return 0;
+}
+"""
+
+_FLOAT_BODY = r"""    {
+        static omip_controller ctl;
+        omip_params p = OMIP_ROBOT_DEFAULTS;
+        omip_state s;
+        omip_reference ref = OMIP_REFERENCE_UPRIGHT;
+        omip_command cmd;
+        omip_real v[2], duty[OMIP_N_WHEELS];
+        int status = 0;
+        memset(&s, 0, sizeof s);
+        s.alpha = omip_fw_in[0];
+        s.alphadot = omip_fw_in[1];
+        s.beta = omip_fw_in[2];
+        s.betadot = omip_fw_in[3];
+        s.lhat_x = s.lhat_y = omip_fw_in[4];
+        s.psi = omip_fw_in[5];
+        v[0] = omip_fw_in[6];
+        v[1] = omip_fw_in[7];
+        memset(duty, 0, sizeof duty);
+        memset(&cmd, 0, sizeof cmd);
+#ifndef OMIP_FIRMWARE_STUB
+        if (omip_init(&p, &ctl) == OMIP_OK) {
+            status = omip_period(&ctl, &s, &ref, v, OMIP_R(0.01), &cmd, duty);
+        }
+#else
+        (void)p;
+        (void)ref;
+        (void)v;
+#endif
+        for (k = 0; k < OMIP_N_WHEELS; ++k) {
+            omip_fw_out[k] = duty[k];
+        }
+        omip_fw_out[OMIP_N_WHEELS] = (float)status + cmd.lhat_x;
+    }
+"""
+
+_FIXED_BODY = r"""    {
+        omip_q_state s;
+        omip_q_reference ref;
+        omip_q_command cmd;
+        int32_t v[2], duty[OMIP_Q_N_WHEELS];
+        int status = 0;
+        memset(&s, 0, sizeof s);
+        memset(&ref, 0, sizeof ref);
+        s.alpha = (int32_t)omip_fw_in[0];
+        s.alphadot = (int32_t)omip_fw_in[1];
+        s.beta = (int32_t)omip_fw_in[2];
+        s.betadot = (int32_t)omip_fw_in[3];
+        s.lhat_x = s.lhat_y = (int32_t)omip_fw_in[4];
+        s.psi = (int32_t)omip_fw_in[5];
+        v[0] = (int32_t)omip_fw_in[6];
+        v[1] = (int32_t)omip_fw_in[7];
+        memset(duty, 0, sizeof duty);
+        memset(&cmd, 0, sizeof cmd);
+#ifndef OMIP_FIRMWARE_STUB
+        status = omip_q_period(&s, &ref, v, (int32_t)omip_fw_in[0], &cmd, duty);
+#else
+        (void)v;
+#endif
+        for (k = 0; k < OMIP_Q_N_WHEELS; ++k) {
+            omip_fw_out[k] = (float)duty[k];
+        }
+        omip_fw_out[OMIP_Q_N_WHEELS] = (float)status + (float)cmd.lhat_x;
+    }
+"""
+
+
+def firmware_size(cc: str, flags: Sequence[str], prelude: str, cdir: Path, out: Path,
+                  tool: str, fixed: bool = False, link: Sequence[str] = ()) -> tuple[int, int]:
+    """``(flash, static RAM)`` the controller adds to a minimal firmware: a ``main`` that
+    runs one period (``omip_init`` and ``omip_period``, or ``omip_q_period`` with ``fixed``)
+    from volatile inputs, less the same ``main`` without the calls. No test tables, no
+    output code: what a firmware links for the controller, its floating-point and libm
+    routines included."""
+    out.mkdir(parents=True, exist_ok=True)
+    src = out / ("fw_fixed.c" if fixed else "fw.c")
+    src.write_text(FIRMWARE.replace("@PRELUDE@", prelude)
+                   .replace("@FIXED_INCLUDE@", '#include "omip_fixed.h"' if fixed else "")
+                   .replace("@BODY@", _FIXED_BODY if fixed else _FLOAT_BODY))
+    lib = [str(cdir / ("omip_fixed.c" if fixed else "omip_controller.c"))]
+    sizes = []
+    for stub in ([], ["-DOMIP_FIRMWARE_STUB"]):
+        elf = out / f"fw{'-stub' if stub else ''}{'-fixed' if fixed else ''}.elf"
+        subprocess.run([cc, *flags, *stub, *link, "-I", str(cdir), "-o", str(elf), str(src),
+                        *lib, "-lm"], check=True, capture_output=True, text=True)
+        sizes.append(size(tool, elf))
+    (t1, d1, b1), (t0, d0, b0) = sizes
+    return (t1 + d1) - (t0 + d0), (d1 + b1) - (d0 + b0)
