@@ -352,8 +352,6 @@ def _nmpc_chunk(runs: int, seed: int, a: int, b: int,
 def _on_cluster(client, controller: str, runs: int, seed: int, progress: str | None,
                 count: int | None = None,
                 kernel: str = "casadi") -> tuple[np.ndarray, np.ndarray]:
-    from distributed import wait  # noqa: PLC0415 - the sweep extra
-
     end = runs if count is None else count
     size = 1 if controller == NMPC else BATCH  # an NMPC run is seconds of QPs
     spans = [(a, min(a + size, end)) for a in range(0, end, size)]
@@ -362,9 +360,8 @@ def _on_cluster(client, controller: str, runs: int, seed: int, progress: str | N
                              pure=False, retries=3) for a, b in spans]
     if progress:
         print(f"{progress:<26} on {client.scheduler.address}", file=sys.stderr, flush=True)
-    wait(futures)
-    try:
-        parts = [f.result() for f in futures]
+    try:  # through this client: distributed.wait would look for a default one
+        parts = client.gather(futures)
     except Exception as err:  # whatever failed there, one line here
         reason = str(err).splitlines()[0] if str(err) else type(err).__name__
         raise ClusterError(f"Monte Carlo {controller} failed on the cluster: {reason}") from None

@@ -390,7 +390,7 @@ def _dask(todo: Sequence[tuple[str, int, int]], spec: dict,
     tree = artifacts.tree()  # every worker runs on the client's generated tree, or refuses
     futures = {client.submit(run_chunk, spec, *job, tree, pure=False, retries=3): job
                for job in todo}
-    for fut in dask_completed(list(futures)):
+    for fut in dask_completed(list(futures), loop=client.loop):  # this client, not a default
         try:
             columns = fut.result()
         except Exception as err:  # whatever failed there, one line here
