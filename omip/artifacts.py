@@ -114,34 +114,59 @@ def use(path: Path | str | None) -> Path | None:
     if chosen is not None and not (chosen / "manifest.json").is_file():
         raise ArtifactError(f"{chosen} holds no manifest.json; write a generated tree there "
                             "with `python -m derive generate --robot FILE --out DIR`")
-    if chosen is not None:  # another user's tree could hold any code: only one's own
-        for part, is_dir in ((chosen, True), (chosen / "casadi", True),
-                             (chosen / "manifest.json", False), (chosen / DIGEST, False)):
-            problem = untrusted(part, directory=is_dir)
-            if problem:
-                raise ArtifactError(f"refusing the generated tree {chosen}: {part.name} "
-                                    f"{problem}")
+    if chosen is not None:
+        _check_trusted(chosen)
     _CHOSEN[:] = [] if chosen is None else [chosen]
     for fn in _CACHES:
         fn.cache_clear()
     return chosen
 
 
+def _check_trusted(tree_dir: Path) -> None:
+    """Refuse a tree that is not the current user's alone.
+
+    Another user's tree could hold any code: a generated tree, like a Python package, is code.
+    """
+    for part, is_dir in ((tree_dir, True), (tree_dir / "casadi", True),
+                         (tree_dir / "manifest.json", False), (tree_dir / DIGEST, False)):
+        problem = untrusted(part, directory=is_dir)
+        if problem:
+            raise ArtifactError(f"refusing the generated tree {tree_dir}: {part.name} "
+                                f"{problem}")
+
+
+_TRUSTED_ENV: dict[str, Path] = {}
+"""``$OMIP_GENERATED`` values already checked by :func:`_check_trusted` in this process."""
+
+
 def generated_dir() -> Path:
     """Directory holding ``manifest.json`` and ``casadi/``.
 
-    The tree chosen by :func:`use`, else ``$OMIP_GENERATED``, else the wheel's copy
+    The tree chosen by :func:`use`, else ``$OMIP_GENERATED`` (refused, as by :func:`use`,
+    unless it is the current user's and nobody else can write it), else the wheel's copy
     (``omip/_generated``) when installed, else the checkout's ``generated/``.
 
     Returns
     -------
     pathlib.Path
         The directory of the generated artifacts.
+
+    Raises
+    ------
+    ArtifactError
+        When no tree is found, or ``$OMIP_GENERATED`` names one that is not trusted.
     """
     if _CHOSEN:
         return _CHOSEN[0]
     here = Path(__file__).resolve().parent
     env = os.environ.get("OMIP_GENERATED")
+    if env and env in _TRUSTED_ENV:
+        return _TRUSTED_ENV[env]
+    if env and (Path(env) / "manifest.json").is_file():  # the same trust rule as use()
+        chosen = Path(env).resolve()
+        _check_trusted(chosen)
+        _TRUSTED_ENV[env] = chosen
+        return chosen
     candidates = [Path(env)] if env else [here / "_generated", here.parent / "generated"]
     for path in candidates:
         if (path / "manifest.json").is_file():
