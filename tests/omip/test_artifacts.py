@@ -55,12 +55,10 @@ def test_unknown_function_lists_the_known_ones():
 def test_omip_generated_is_held_to_the_trust_rule_of_use(root, tmp_path, monkeypatch, part):
     """A tree named by $OMIP_GENERATED that others can write is refused, as through use()
     and --generated (it was read without the check)."""
-    import os  # noqa: PLC0415
-
     copy = tmp_path / "generated"
     shutil.copytree(root / "generated", copy)
     target = copy / part if part else copy
-    os.chmod(target, target.stat().st_mode | 0o020)  # group-writable
+    target.chmod(target.stat().st_mode | 0o020)  # group-writable
     monkeypatch.setenv("OMIP_GENERATED", str(copy))
     with pytest.raises(artifacts.ArtifactError, match="refusing the generated tree"):
         artifacts.generated_dir()
