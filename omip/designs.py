@@ -43,8 +43,18 @@ def designs() -> dict:
         ``sqrt(g l)``, rate per ``sqrt(g / l)``, force per ``(M + m) g``), ``bounds`` (the
         robot's), ``gain`` and ``poles`` (designed at generation for the robot: the firmware's
         defaults); ``outer``: the outer loop's gains.
+
+    Raises
+    ------
+    ArtifactError
+        When the tree predates the designs (regenerate it).
     """
-    return artifacts.manifest()["designs"]
+    found = artifacts.manifest().get("designs")
+    if found is None:
+        raise artifacts.ArtifactError(f"the generated tree {artifacts.generated_dir()} has no "
+                                      "designs (it predates them); regenerate it with "
+                                      "`python -m derive generate`")
+    return found
 
 
 @dataclass(frozen=True)

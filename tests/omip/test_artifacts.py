@@ -64,3 +64,30 @@ def test_omip_generated_is_held_to_the_trust_rule_of_use(root, tmp_path, monkeyp
         artifacts.generated_dir()
     with pytest.raises(artifacts.ArtifactError, match="refusing the generated tree"):
         artifacts.use(copy)
+
+
+def test_a_tree_from_before_the_designs_asks_to_be_regenerated(root, tmp_path):
+    """A tree written before the manifest carried the LQR and outer-loop designs (its digest
+    right): one clear error, not a KeyError."""
+    import hashlib  # noqa: PLC0415
+    import json  # noqa: PLC0415
+
+    from omip.designs import OuterLoop  # noqa: PLC0415
+
+    copy = tmp_path / "generated"
+    shutil.copytree(root / "generated", copy)
+    data = json.loads((copy / "manifest.json").read_text())
+    del data["designs"]
+    text = json.dumps(data, indent=2, sort_keys=True) + "\n"
+    (copy / "manifest.json").write_text(text)
+    digest = (copy / artifacts.DIGEST).read_text().splitlines()
+    digest[-1] = digest[-1].replace(digest[-1].split()[0],
+                                    hashlib.sha256(text.encode()).hexdigest())
+    (copy / artifacts.DIGEST).write_text("\n".join(digest) + "\n")
+    artifacts.use(copy)
+    try:
+        with pytest.raises(artifacts.ArtifactError,
+                           match=r"has no designs \(it predates them\); regenerate"):
+            OuterLoop()
+    finally:
+        artifacts.use(None)
