@@ -198,15 +198,16 @@ def control_step(params: Params, state: StepState, reference: StepReference | No
             (state.y, state.beta, state.ydot, state.betadot, ly, ref.beta_r, state.ref_y,
              state.refdot_y))
     force, rates, nxt = np.zeros(2), [0.0, 0.0], [0.0] * 4
+    g = (designs()["lqr"]["gain"] if lqr is None else dict(zip(LQR_GAINS, lqr, strict=True))
+         ) if law == "lqr" else None
+    loop = (outer or OuterLoop()) if law == "outer" else None
     for k, (s, a, v, rate, lh, r, fr, frd) in enumerate(axes):
-        if law == "lqr":
-            g = designs()["lqr"]["gain"] if lqr is None else dict(zip(LQR_GAINS, lqr,
-                                                                        strict=True))
+        if g is not None:
             force[k] = -(g["k_s"] * s + g["k_angle"] * a + g["k_v"] * v + g["k_rate"] * rate)
             continue
         est, angles_r = lh, r
-        if law == "outer":
-            angles_r, nxt[2 * k:2 * k + 2] = _outer_axis(outer or OuterLoop(), s, v, fr, frd, dt)
+        if loop is not None:
+            angles_r, nxt[2 * k:2 * k + 2] = _outer_axis(loop, s, v, fr, frd, dt)
             est = params.l
         out = backstepping([a, rate, est], list(angles_r), p)
         force[k] = float(out[0])

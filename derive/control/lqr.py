@@ -116,6 +116,27 @@ def _care(A: mpmath.matrix, B: mpmath.matrix, Q: mpmath.matrix, r: mpmath.mpf) -
     return X.apply(mpmath.re)
 
 
+def plant(robot: Robot) -> tuple[sp.Matrix, sp.Matrix]:
+    """The robot's planar linearization ``(A, B)`` about upright, exact.
+
+    With the robot's own ``M, m, l, g, I, c, k``: what the LQR is designed on.
+
+    Parameters
+    ----------
+    robot : Robot
+        The robot.
+
+    Returns
+    -------
+    tuple of sympy.Matrix
+        ``A`` (4x4) and ``B`` (4x1) for the state ``(s, angle, s', angle')``.
+    """
+    lin = linearize.planar_linearization("xz", paper_assumption=False)
+    tab = robot.symbol_values()
+    sub = {s: tab[s] for s in (S.M, S.m, S.l, S.g, S.I, S.c, S.k)}
+    return lin.A.subs(sub), lin.B.subs(sub)
+
+
 @cache
 def design(robot: Robot) -> LqrDesign:
     """The LQR of the robot's planar linearization (the Riccati equation at 40 digits or more).
@@ -135,26 +156,25 @@ def design(robot: Robot) -> LqrDesign:
     ArithmeticError
         When the Riccati equation has no stabilizing solution.
     """
-    lin = linearize.planar_linearization("xz", paper_assumption=False)
+    A, B = plant(robot)
     tab = robot.symbol_values()
-    sub = {s: tab[s] for s in (S.M, S.m, S.l, S.g, S.I, S.c, S.k)}
-    named = {S.describe(s).name: float(v) for s, v in sub.items()}
-    scale = scales(named)
+    scale = scales({S.describe(s).name: float(tab[s]) for s in (S.M, S.m, S.l, S.g)})
     bounds = {k: BRYSON[k] * scale[k] for k in BRYSON}
     for digits in DIGITS:
-        gain, poles = _solve(lin, sub, bounds, digits)
+        gain, poles = _solve(A, B, bounds, digits)
         if all(math.isfinite(g) for g in gain) and all(p.real < 0 for p in poles):
             return LqrDesign(bounds, gain, poles)
     raise ArithmeticError(f"no stabilizing LQR for the robot {robot.name} at "
                           f"{DIGITS[-1]} digits")
 
 
-def _solve(lin, sub: dict, bounds: dict, digits: int) -> tuple[tuple, tuple]:
+def _solve(A_exact: sp.Matrix, B_exact: sp.Matrix, bounds: dict,
+           digits: int) -> tuple[tuple, tuple]:
     """The gain and the closed-loop poles at ``digits`` digits."""
     with mpmath.workdps(digits):
         A = mpmath.matrix([[mpmath.mpmathify(sp.N(v, digits)) for v in row]
-                           for row in lin.A.subs(sub).tolist()])
-        B = mpmath.matrix([[mpmath.mpmathify(sp.N(v, digits))] for v in lin.B.subs(sub)])
+                           for row in A_exact.tolist()])
+        B = mpmath.matrix([[mpmath.mpmathify(sp.N(v, digits))] for v in B_exact])
         Q = mpmath.diag([1 / mpmath.mpf(bounds[k]) ** 2
                          for k in ("s_max", "angle_max", "v_max", "rate_max")])
         r = 1 / mpmath.mpf(bounds["force_max"]) ** 2

@@ -14,7 +14,7 @@ import sympy as sp
 
 from derive.control import backstepping as BS
 from derive.control import lqr, yaw
-from derive.model import linearize, motor, platform
+from derive.model import motor, platform
 from derive.model import scenario as SC
 from derive.model import symbols as S
 from derive.model.robot import Robot
@@ -145,13 +145,11 @@ def lqr_design(robot: Robot) -> Consistency:
     Consistency
         Whether the four conditions hold and every gain lies in its ``omip_params`` range.
     """
-    lin = linearize.planar_linearization("xz", paper_assumption=False)
-    tab = robot.symbol_values()
-    sub = {v: tab[v] for v in (S.M, S.m, S.l, S.g, S.I, S.c, S.k)}
+    A, B = lqr.plant(robot)
     gain = lqr.design(robot).gain
     K = sp.Matrix([[sp.Rational(g) for g in gain]])
     s = sp.Symbol("s")
-    closed = (lin.A.subs(sub) - lin.B.subs(sub) * K)
+    closed = A - B * K
     a0, a1, a2, a3, a4 = sp.Poly(closed.charpoly(s).as_expr(), s).all_coeffs()
     conditions = [a0 > 0, a1 > 0, a2 > 0, a3 > 0, a4 > 0, a1 * a2 - a0 * a3 > 0,
                   a3 * (a1 * a2 - a0 * a3) - a1**2 * a4 > 0]

@@ -8,7 +8,6 @@ import mpmath
 import sympy as sp
 
 from derive.control import lqr
-from derive.model import linearize
 from derive.model import robot as R
 from derive.model import symbols as S
 from derive.verify import robot_checks
@@ -30,12 +29,10 @@ class _Stiff:
 def test_the_riccati_solution_solves_the_riccati_equation():
     robot = R.paper()
     d = lqr.design(robot)
-    lin = linearize.planar_linearization("xz", paper_assumption=False)
-    sub = {s: robot.symbol_values()[s] for s in (S.M, S.m, S.l, S.g, S.I, S.c, S.k)}
+    A_exact, B_exact = lqr.plant(robot)
     with mpmath.workdps(40):
-        A = mpmath.matrix([[mpmath.mpf(sp.N(v, 40)) for v in row]
-                           for row in lin.A.subs(sub).tolist()])
-        B = mpmath.matrix([[mpmath.mpf(sp.N(v, 40))] for v in lin.B.subs(sub)])
+        A = mpmath.matrix([[mpmath.mpf(sp.N(v, 40)) for v in row] for row in A_exact.tolist()])
+        B = mpmath.matrix([[mpmath.mpf(sp.N(v, 40))] for v in B_exact])
         Q = mpmath.diag([1 / mpmath.mpf(d.bounds[k]) ** 2
                          for k in ("s_max", "angle_max", "v_max", "rate_max")])
         r = 1 / mpmath.mpf(d.bounds["force_max"]) ** 2
@@ -49,8 +46,7 @@ def test_a_stiff_robot_gets_the_digits_it_needs():
     d = lqr.design(_Stiff())
     assert all(p.real < 0 for p in d.poles)
     # at 40 digits alone the closed loop's slow pole comes out unstable
-    lin = linearize.planar_linearization("xz", paper_assumption=False)
-    _, poles = lqr._solve(lin, _Stiff().symbol_values(), d.bounds, lqr.DIGITS[0])
+    _, poles = lqr._solve(*lqr.plant(_Stiff()), d.bounds, lqr.DIGITS[0])
     assert not all(p.real < 0 for p in poles)
     # and its gain (5e14 N/rad) is beyond the firmware's range: the generator refuses it
     check = robot_checks.lqr_design(_Stiff())
