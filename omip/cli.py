@@ -107,18 +107,16 @@ WHOLE_HARDWARE = ("substeps", "adc_bits", "delay", "seed", "motors")
 """The :class:`omip.Hardware` fields that take whole numbers (``motors``: 0 or 1)."""
 
 
-MONTE_CARLO_HARDWARE = ("refused: the Monte Carlo draws the noise, bias and delay per run and "
-                        "takes every other hardware value from the robot file ([sensor], "
-                        "[virtual]); change them there, or use reproduce or track")
+_MONTE_CARLO_WHY = ("the Monte Carlo draws the noise, bias and delay per run and takes every "
+                    "other hardware value from the robot file ([sensor], [virtual]); change "
+                    "them there, or use omip reproduce or omip track")
+MONTE_CARLO_HARDWARE = f"refused: {_MONTE_CARLO_WHY}"
 
 
 def _refuse_hardware(args: argparse.Namespace, command: str) -> None:
     """One line and exit 2 for ``--hardware`` where the study cannot honour it."""
     if args.hardware:
-        raise ParameterError(f"--hardware: omip {command} cannot honour it: the Monte Carlo "
-                             "draws the noise, bias and delay per run and takes every other "
-                             "hardware value from the robot file ([sensor], [virtual]); change "
-                             "them there, or use omip reproduce or omip track")
+        raise ParameterError(f"--hardware: omip {command} cannot honour it: {_MONTE_CARLO_WHY}")
 
 
 SCHEDULER_HELP = ("a Dask scheduler's address (e.g. tcp://10.0.0.5:8786): run the batches as "
