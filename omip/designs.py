@@ -21,7 +21,6 @@ damping ``g k_v / (2 omega) = 0.72``, slower than the inner loop (-5 +- i) and t
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import control
@@ -61,8 +60,8 @@ def designs() -> dict:
 class LqrWeights:
     """Bryson's-rule bounds of the LQR design: ``Q = diag(1/max^2)``, ``R = 1/force_max^2``.
 
-    A bound left at ``None`` is the robot's (the generated tree's): the dimensionless bound of
-    :func:`designs` times its own scale of length, speed, rate or force.
+    A bound left at ``None`` is the robot's (the generated tree's ``designs()["lqr"]["bounds"]``:
+    a dimensionless bound times the robot's own scale of length, speed, rate or force).
 
     Attributes
     ----------
@@ -85,12 +84,9 @@ class LqrWeights:
     force_max: float | None = None
 
     def __post_init__(self) -> None:
-        scale = None
         for name in ("s_max", "angle_max", "v_max", "rate_max", "force_max"):
             if getattr(self, name) is None:
-                scale = scale or _scales(Params.paper())
-                bound = designs()["lqr"]["bryson"][name]
-                object.__setattr__(self, name, bound * scale[name])
+                object.__setattr__(self, name, float(designs()["lqr"]["bounds"][name]))
             object.__setattr__(self, name, check_range(name, getattr(self, name), 0.0))
 
     def matrices(self) -> tuple[np.ndarray, np.ndarray]:
@@ -105,13 +101,6 @@ class LqrWeights:
         """
         q = [self.s_max, self.angle_max, self.v_max, self.rate_max]
         return np.diag([1 / v**2 for v in q]), np.array([[1 / self.force_max**2]])
-
-
-def _scales(params: Params) -> dict[str, float]:
-    """The robot's own scales of the Bryson bounds (see :func:`designs`)."""
-    return {"s_max": params.l, "angle_max": 1.0, "v_max": math.sqrt(params.g * params.l),
-            "rate_max": math.sqrt(params.g / params.l), "force_max": (params.M + params.m)
-            * params.g}
 
 
 @dataclass(frozen=True)
