@@ -1507,9 +1507,10 @@ def render(robot: Robot) -> dict[str, bytes]:
  *
  * Use: fill the state from the sensors (omip_q_from(x, OMIP_Q_FRAC_...) on a host), call
  * omip_q_period every period, and feed cmd.lhat_x and cmd.lhat_y back into the state.
- * Returns a bitwise OR of OMIP_FAULT_* (omip.h's values): OMIP_FAULT_ENVELOPE with a zero
- * command (the l^ held, projected) when an input is outside its range,
- * OMIP_FAULT_PROJECTED, OMIP_FAULT_SATURATED, OMIP_FAULT_NULL (nothing written).
+ * Returns a bitwise OR of OMIP_FAULT_* (omip.h's values): OMIP_FAULT_ENVELOPE alone with a
+ * zero command (the l^ held, projected) and zero duty cycles, the motors stopped (the
+ * fail-safe of omip_period), when an input is outside its range; OMIP_FAULT_PROJECTED,
+ * OMIP_FAULT_SATURATED, OMIP_FAULT_NULL (nothing written).
  *
  * omip_q_lqr_period: the LQR of omip.h's OMIP_LAW_LQR with the robot's designed gain, the
  * same heading law, allocation, saturation and duty cycles (the back-EMF at the platform's

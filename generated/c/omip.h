@@ -192,10 +192,14 @@ int omip_duty(const omip_controller *ctl, const omip_motion *motion,
 
 /* One whole control period: omip_step, then omip_duty for its wheel forces at the platform's
  * velocity (xdot, ydot [m/s], world frame) with the state's heading and heading rate, the
- * heading's sine and cosine computed once for both. cmd is omip_step's; duty omip_duty's
- * (for the zero command when the step faults). Returns the OR of both statuses
- * (OMIP_FAULT_SATURATED: a wheel force or a duty cycle was limited; call omip_step and
- * omip_duty apart to tell which). */
+ * heading's sine and cosine computed once for both. cmd is omip_step's; duty omip_duty's.
+ * Returns the OR of both statuses (OMIP_FAULT_SATURATED: a wheel force or a duty cycle was
+ * limited; call omip_step and omip_duty apart to tell which).
+ * The fail-safe, the same as omip_q_period's: when the step faults (OMIP_FAULT_ENVELOPE,
+ * OMIP_FAULT_NONFINITE, OMIP_FAULT_PARAMS) or the velocity is not finite, the command is zero
+ * (the estimates held, the filter at rest) and every duty cycle is 0, the motors stopped;
+ * the status then has the fault's bit and no OMIP_FAULT_SATURATED. After a fall a firmware
+ * keeps calling: the motors stay stopped until the state is back inside the envelope. */
 int omip_period(const omip_controller *ctl, const omip_state *state,
                 const omip_reference *reference, const omip_real velocity[2], omip_real dt,
                 omip_command *cmd, omip_real duty[OMIP_N_WHEELS]);

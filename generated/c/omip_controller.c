@@ -412,20 +412,24 @@ int omip_period(const omip_controller *ctl, const omip_state *state,
                 omip_command *cmd, omip_real duty[OMIP_N_WHEELS])
 {
     omip_real sc[2];
-    int have_sc, status;
+    int have_sc, status, duty_status;
 
     if (velocity == 0 || duty == 0) {
         return OMIP_FAULT_NULL;
     }
     zero_duty(duty);
     status = step_core(ctl, state, reference, dt, cmd, sc, &have_sc);
-    if (status & (OMIP_FAULT_NULL | OMIP_FAULT_PARAMS)) {
-        return status;
+    if (status & (OMIP_FAULT_NULL | OMIP_FAULT_PARAMS | OMIP_FAULT_ENVELOPE
+                  | OMIP_FAULT_NONFINITE)) {
+        /* the fail-safe: a zero command and the motors stopped (duty 0), nothing saturated */
+        return status & ~OMIP_FAULT_SATURATED;
     }
-    if (!have_sc) { /* a non-finite state: no heading to drive by */
-        return status | OMIP_FAULT_NONFINITE;
+    duty_status = duty_core(ctl->k, velocity, state->psidot, sc, cmd->F_w, duty);
+    if (duty_status & OMIP_FAULT_NONFINITE) { /* a non-finite velocity: the same fail-safe */
+        safe_command(&ctl->p, state, 1, cmd);
+        return (status & ~OMIP_FAULT_SATURATED) | OMIP_FAULT_NONFINITE;
     }
-    return status | duty_core(ctl->k, velocity, state->psidot, sc, cmd->F_w, duty);
+    return status | duty_status;
 }
 
 int omip_motor_duty(const omip_params *params, const omip_motion *motion,

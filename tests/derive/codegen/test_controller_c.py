@@ -18,7 +18,7 @@ from derive.verify.consistency import all_zero
 from tests.derive.codegen.c_api import Command, Motion, Params, Reference, State, control_step
 from tests.values import c_fields
 
-FAULT_PARAMS, FAULT_NULL = 8, 16
+NONFINITE, ENVELOPE, SATURATED, FAULT_PARAMS, FAULT_NULL = 1, 2, 4, 8, 16
 
 
 def test_the_hoisted_expressions_are_the_derived_ones():
@@ -186,8 +186,15 @@ def test_period_is_step_then_duty_bit_for_bit(lib, controller_type):
         apart = (ctypes.c_double * n)()
         motion = Motion(velocity[0], velocity[1], state.psi, state.psidot)
         s_duty = lib.omip_duty(ctypes.byref(ctl), ctypes.byref(motion), c_step.F_w, apart)
-        assert _values(cmd) == _values(c_step)
-        assert list(duty) == list(apart)
-        assert status == s_step | s_duty
+        if s_step & (ENVELOPE | NONFINITE) or s_duty & NONFINITE:  # the fail-safe
+            assert list(duty) == [0.0] * n
+            assert _values(cmd)[:3 + n] == [0.0] * (3 + n)  # a zero command
+            assert status & (ENVELOPE | NONFINITE)
+            assert not status & SATURATED
+        else:
+            assert _values(cmd) == _values(c_step)
+            assert list(duty) == list(apart)
+            assert status == s_step | s_duty
         seen.add(status)
     assert len(seen) >= 4  # OK, projected, saturated, envelope, non-finite: several branches
+    assert {ENVELOPE, NONFINITE} <= seen

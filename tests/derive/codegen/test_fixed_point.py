@@ -474,3 +474,15 @@ def test_a_tree_without_the_fixed_point_builds_without_it():
     assert "omip_fixed" not in makefile(False)
     assert makefile(True).replace(" omip_fixed.c", "").replace(" omip_fixed.h", "") == \
         makefile(False)
+
+
+def test_float_and_fixed_point_fail_safe_alike(runner, meta):
+    """Beyond the envelope, moving at 1 m/s: both periods stop the motors (duty 0), command
+    zero and report the envelope's bit alone (omip_period once drove the motors at the
+    platform's speed and reported SATURATED)."""
+    q = runner.quantize({**dict.fromkeys(meta["inputs"], 0.0), "velocity[0]": 1.0,
+                         "velocity[1]": -1.0, "lhat_x": 0.3, "lhat_y": 0.3, "dt": 0.01})
+    q["alpha"] = round(1.3 * 2.0 ** meta["inputs"]["alpha"]["frac"])  # past angle_limit = 1.2
+    for status, out in (runner.fixed(q), runner.exact(q)):
+        assert status == ENVELOPE
+        assert all(out[k] == 0 for k in out if not k.startswith("lhat")), out
