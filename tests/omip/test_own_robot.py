@@ -161,3 +161,23 @@ def test_off_heading_zero_it_reads_and_balances_the_same(psi0):
     final = turned.final()
     assert max(abs(final["alpha"]), abs(final["beta"])) < 0.02
     assert abs(final["psi"]) < abs(psi0) / 10  # the heading loop brings it back to psi_r = 0
+
+
+@pytest.mark.parametrize("precision", [[], ["-DOMIP_SINGLE"]], ids=["double", "single"])
+def test_its_firmware_passes_its_golden_vectors_for_every_law(five_wheels, tmp_path, precision):
+    """The five-wheel robot's own C (irregular wheels, its potentiometers and motors): the
+    golden vectors of every law omip_init picks (the adaptive law, LQR, the outer loop) and
+    of its model, in double and single precision, by the tree's own ``make check``."""
+    import shutil  # noqa: PLC0415
+    import subprocess  # noqa: PLC0415
+
+    cdir = tmp_path / "c"
+    shutil.copytree(five_wheels / "c", cdir)
+    flags = " ".join(["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-O2",
+                      *precision])
+    run = subprocess.run(["make", "-s", "-C", str(cdir), "check", f"CFLAGS={flags}"],
+                         capture_output=True, text=True, check=False)
+    assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-2000:]
+    for table in ("control_step", "control_step_lqr", "control_step_outer"):
+        assert f"{table}: 16 rows, ok" in run.stdout
+    assert "OMIP_N_WHEELS 5" in (cdir / "omip.h").read_text()

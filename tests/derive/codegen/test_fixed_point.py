@@ -112,12 +112,14 @@ class Runner:
 TREES = ("paper", "four-wheel")
 
 
-def tree_of(request, root):
-    """``(c directory, robot)`` of the tree ``request.param`` (one of :data:`TREES`)."""
-    if request.param == "paper":
+def tree_of(request, root, name: str | None = None):
+    """``(c directory, robot)`` of the tree ``name`` (default ``request.param``): ``paper``,
+    ``four-wheel`` or ``five-wheel`` (the session's generated trees of ``robots/``)."""
+    name = name or request.param
+    if name == "paper":
         return root / "generated" / "c", paper()
-    return (request.getfixturevalue("four_wheels") / "c",
-            load(root / "robots" / "four_wheel.toml"))
+    stem = name.replace("-", "_")
+    return (request.getfixturevalue(f"{stem}s") / "c", load(root / "robots" / f"{stem}.toml"))
 
 
 @pytest.fixture(scope="module", params=only(TREES, ["paper"]))

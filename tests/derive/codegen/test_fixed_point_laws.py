@@ -14,7 +14,7 @@ import pytest
 
 from derive.codegen.c_library import LAWS, defaults
 from tests.derive.codegen.c_api import Params, Reference, State
-from tests.derive.codegen.test_fixed_point import TREES, QReference, QState, _command, _lib, tree_of
+from tests.derive.codegen.test_fixed_point import QReference, QState, _command, _lib, tree_of
 
 ENVELOPE, SATURATED, NULL = 2, 4, 16
 FILTER = ("ref_x", "refdot_x", "ref_y", "refdot_y")
@@ -82,13 +82,17 @@ class LawRunner:
         return out
 
 
+LAW_TREES = ("paper", "five-wheel")
+"""The paper's tree and the five-wheel robot's (irregular wheels, its own motors and
+potentiometers)."""
+
+
 @pytest.fixture(scope="module", params=[
     pytest.param((t, law), id=f"{t}-{law}", marks=() if t == "paper" else pytest.mark.slow)
-    for t in TREES for law in ("lqr", "outer")])
+    for t in LAW_TREES for law in ("lqr", "outer")])
 def runner(request, root, tmp_path_factory):
     tree, law = request.param
-    request.param = tree  # tree_of reads the tree's name
-    cdir, robot = tree_of(request, root)
+    cdir, robot = tree_of(request, root, tree)
     meta = json.loads((cdir / "omip_fixed.json").read_text())
     params = defaults(robot)
     lib = _lib(cdir, tmp_path_factory.mktemp(f"{tree}-{law}"))
