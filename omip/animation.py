@@ -29,7 +29,8 @@ from matplotlib.figure import Figure
 
 from omip import artifacts
 
-__all__ = ["AnimationError", "Stored", "animate", "filmstrip", "frame_times", "load", "save",
+__all__ = ["AnimationError", "Stored", "animate", "auto_fps", "check_frames", "filmstrip",
+           "frame_times", "load", "save",
            "write"]
 
 FORMAT = 1
@@ -173,6 +174,26 @@ def frame_times(run: Stored, fps: float) -> np.ndarray:
     return run.t[0] + np.arange(n) / fps
 
 
+def auto_fps(run: Stored) -> float:
+    """Frames per simulated second for ``--animate``: 10, or fewer for a long run.
+
+    Fewer where 10 would pass :data:`MAX_FRAMES`; the GIF then plays faster than the simulated
+    time.
+
+    Parameters
+    ----------
+    run : Stored
+        The run.
+
+    Returns
+    -------
+    float
+        At most 10, and at most ``(MAX_FRAMES - 1)`` frames over the run's span.
+    """
+    span = float(run.t[-1] - run.t[0])
+    return 10.0 if span <= 0 else min(10.0, (MAX_FRAMES - 1) / span)
+
+
 def _at(run: Stored, times: np.ndarray) -> dict[str, np.ndarray]:
     return {"t": times, **{k: np.interp(times, run.t, run.x[k])
                            for k in ("x", "y", "alpha", "beta", "psi")}}
@@ -231,7 +252,7 @@ def _figure(run: Stored, size: float = 4.0):
     return fig, _Scene(fig.add_subplot(projection="3d"), run)
 
 
-def animate(run: Stored, out: Path, fps: float = 10.0, dpi: int = 60) -> list[Path]:
+def animate(run: Stored, out: Path, fps: float | None = 10.0, dpi: int = 60) -> list[Path]:
     """Write the run as an animated GIF (``out``), and beside it an MP4 when ffmpeg is there.
 
     Parameters
@@ -240,8 +261,9 @@ def animate(run: Stored, out: Path, fps: float = 10.0, dpi: int = 60) -> list[Pa
         The run (:func:`load`, or :func:`save` then :func:`load`).
     out : pathlib.Path
         The ``.gif`` file.
-    fps : float, optional
-        Frames per simulated second (1 to 60).
+    fps : float or None, optional
+        Frames per simulated second (1 to 60), or None: :func:`auto_fps`'s, played at 10
+        frames a second.
     dpi : int, optional
         Resolution of the 4-inch square frames.
 
@@ -252,7 +274,12 @@ def animate(run: Stored, out: Path, fps: float = 10.0, dpi: int = 60) -> list[Pa
     """
     from matplotlib.animation import FFMpegWriter, FuncAnimation, PillowWriter  # noqa: PLC0415
 
-    times = frame_times(run, fps)
+    if fps is None:  # as many frames as fit, played at 10 a second
+        sample = auto_fps(run)
+        times = run.t[0] + np.arange(int(np.floor((run.t[-1] - run.t[0]) * sample)) + 1) / sample
+        fps = 10.0
+    else:
+        times = frame_times(run, fps)
     state = _at(run, times)
     fig, scene = _figure(run)
     title = f"{run.meta['controller']} on the {run.meta['plant']} plant"
@@ -270,6 +297,23 @@ def animate(run: Stored, out: Path, fps: float = 10.0, dpi: int = 60) -> list[Pa
         anim.save(mp4, writer=FFMpegWriter(fps=fps), dpi=dpi)
         written.append(mp4)
     return written
+
+
+def check_frames(frames: int) -> None:
+    """Refuse a filmstrip of other than 2 to 12 pictures.
+
+    Parameters
+    ----------
+    frames : int
+        The pictures asked for.
+
+    Raises
+    ------
+    AnimationError
+        When ``frames`` is not in [2, 12].
+    """
+    if not 2 <= frames <= 12:
+        raise AnimationError(f"frames {frames}: not in [2, 12]")
 
 
 def filmstrip(run: Stored, out: Path, frames: int = 5, dpi: int = 80) -> Path:
@@ -291,8 +335,7 @@ def filmstrip(run: Stored, out: Path, frames: int = 5, dpi: int = 80) -> Path:
     pathlib.Path
         ``out``.
     """
-    if not 2 <= frames <= 12:
-        raise AnimationError(f"frames {frames}: not in [2, 12]")
+    check_frames(frames)
     times = np.linspace(run.t[0], run.t[-1], frames)
     state = _at(run, times)
     fig = Figure(figsize=(2.4 * frames, 2.8), layout="constrained")
@@ -325,6 +368,6 @@ def write(sim, out: Path, drawn: bool) -> list[str]:
     stored = save(sim, Path(out) / "simulation.npz")
     if not drawn:
         return []
-    run = load(stored)
-    names = [p.name for p in animate(run, Path(out) / "animation.gif")]
+    run = load(stored)  # any length: the frame rate fits the run (auto_fps)
+    names = [p.name for p in animate(run, Path(out) / "animation.gif", fps=None)]
     return [*names, filmstrip(run, Path(out) / "filmstrip.png").name]

@@ -431,6 +431,8 @@ def _animate(args: argparse.Namespace) -> int:
 
     try:
         run = A.load(Path(args.simulation))
+        A.frame_times(run, args.fps)  # every option checked before anything is drawn
+        A.check_frames(args.frames)
         out = _output_dir(args.out if args.out is not None
                           else str(Path(args.simulation).parent))
         written = A.animate(run, out / "animation.gif", fps=args.fps)

@@ -104,3 +104,25 @@ def test_reproduce_animate_writes_a_20_s_run_under_5_mb(tmp_path):
         assert im.n_frames == 201
     assert (tmp_path / "filmstrip.png").is_file()
     assert A.load(tmp_path / "simulation.npz").t[-1] == pytest.approx(20.0)
+
+
+def test_a_run_longer_than_the_frame_budget_is_drawn_at_a_lower_rate(tmp_path, monkeypatch):
+    """--animate on a run with more frames than MAX_FRAMES at 10 fps: drawn with fewer frames
+    a second, not refused after the work (which lost the report)."""
+    monkeypatch.setattr(A, "MAX_FRAMES", 25)
+    sim = omip.simulate(duration=5.0)  # 51 frames at 10 fps
+    names = A.write(sim, tmp_path, drawn=True)
+    assert "animation.gif" in names
+    with Image.open(tmp_path / "animation.gif") as gif:
+        assert 2 < gif.n_frames <= 25
+    run = A.load(tmp_path / "simulation.npz")
+    assert A.auto_fps(run) == pytest.approx(24 / 5.0)
+    with pytest.raises(A.AnimationError, match="more than 25"):
+        A.frame_times(run, 10.0)  # an explicit --fps is still held to the budget
+
+
+def test_animate_checks_every_option_before_drawing(stored, tmp_path, capsys):
+    code = main(["animate", str(stored[0]), "--out", str(tmp_path / "o"), "--frames", "20"])
+    assert code == 2
+    assert "frames 20: not in [2, 12]" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()  # nothing written, not even the GIF
