@@ -146,7 +146,7 @@ void trig_only(const double s[5], const double r[3], const double p[7], double d
 def _with_values(source: str) -> str:
     """Table 1's ports, from the manifest, in the C harness (omip_params: the header's
     OMIP_ROBOT_DEFAULTS, the robot's values and designs)."""
-    from omip.params import Params  # noqa: PLC0415
+    from omip.core.params import Params  # noqa: PLC0415
 
     paper = Params.paper()
 
@@ -174,7 +174,7 @@ def composed_closed_loop():
     """plant(controller(.)) composed from the generated CasADi functions, one plane."""
     import casadi as ca  # noqa: PLC0415
 
-    from omip import artifacts  # noqa: PLC0415
+    from omip.core import artifacts  # noqa: PLC0415
 
     s, r, p = ca.SX.sym("s", 5), ca.SX.sym("r", 3), ca.SX.sym("p", 7)
     M, m, l, g, K1, K2, lam = (p[i] for i in range(7))

@@ -1,7 +1,7 @@
 """Benchmark of the NMPC's solve time per sample against the control period. Prints only.
 
 Run: ``.venv/bin/python bench/bench_nmpc.py``. In one run, side by side, the NMPC of
-``omip.nmpc`` (real-time iteration, one QP per sample) on its own model (coupled 3-D plant,
+``omip.model.nmpc`` (real-time iteration, one QP per sample) on its own model (coupled 3-D plant,
 the true state, Table 2 start, wheels bounded at 2 N, 100 Hz, 10 s) for each QP solver
 shipped with CasADi that it can use and a few horizons: the median and the maximum solve
 time after the first sample, the first (warm-up) sample, how many samples took longer than
@@ -10,10 +10,10 @@ the 10 ms period, and whether the run held its bounds.
 
 from __future__ import annotations
 
-from omip import sampled
-from omip.experiment import Hardware
-from omip.nmpc import QP_SOLVERS, NmpcOptions
-from omip.params import Initial, Params
+from omip.core.params import Initial, Params
+from omip.model.nmpc import QP_SOLVERS, NmpcOptions
+from omip.run import sampled
+from omip.run.experiment import Hardware
 
 HORIZONS = (20, 30, 50)
 DURATION = 10.0

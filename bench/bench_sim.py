@@ -3,7 +3,7 @@
 Run: ``.venv/bin/python bench/bench_sim.py``. In one run, side by side, the same closed loop
 (both planes, adaptive backstepping, three wheels, Tables 1-2, l^(0) = 0.5 m):
 
-* ``omip.simulation.simulate``: adaptive Dormand-Prince 5(4), rtol 1e-9, compiled with gcc
+* ``omip.run.simulation.simulate``: adaptive Dormand-Prince 5(4), rtol 1e-9, compiled with gcc
   (the whole run in one call of a C loop; the time of that call and the Python around it
   are printed, beside the older chunked path), and its fixed-step RK4 (1 ms, one mapaccum
   call);
@@ -26,12 +26,13 @@ import numpy as np
 import sympy as sp
 from scipy.integrate import solve_ivp
 
-from derive.codegen import casadi_functions as CF
+from derive.codegen import spec as SP
 from derive.model import symbols as S
-from omip import artifacts
-from omip.loop import LoopSpec, param_layout, param_vector
-from omip.params import Initial, Params
-from omip.simulation import simulate
+from omip.core import artifacts
+from omip.core.params import Initial, Params
+from omip.model.layout import param_layout, param_vector
+from omip.model.loop import LoopSpec
+from omip.run.simulation import simulate
 
 DURATION = 20.0
 NAMES = artifacts.state_order("closed_loop")
@@ -63,8 +64,8 @@ def side_by_side(fns: dict, rounds=9, budget=0.05):
 
 def lambdified_rhs(params: Params):
     """The closed loop from the SymPy expressions, lambdified to numpy (no CasADi)."""
-    (xdd, add), syms = CF.planar_expressions(False)
-    (force, lhat_dot, _, _), state, ref = CF.backstepping_expressions()
+    (xdd, add), syms = SP.planar_expressions(False)
+    (force, lhat_dot, _, _), state, ref = SP.backstepping_expressions()
     num = {S.M: params.M, S.m: params.m, S.g: params.g, S.K1: params.K1, S.K2: params.K2,
            S.lam: params.lam, **dict.fromkeys(ref, 0)}
     plant = sp.lambdify([*syms[:4], S.F_x, S.l], [xdd.subs(num), add.subs(num)], "math")
@@ -101,7 +102,7 @@ def main() -> None:
     e_rk4 = np.max(np.abs(np.array([sim4.x[n][-1] for n in NAMES]) - ref))
 
     # where the time of one adaptive run goes: the compiled call itself, the rest is Python
-    from omip import simulation  # noqa: PLC0415
+    from omip.run import simulation  # noqa: PLC0415
 
     driver = simulation._run_driver("decoupled", "adaptive", True)
     z_0 = np.array(ini.vector())

@@ -22,7 +22,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from omip import sweeps as S  # noqa: E402
+from omip.studies import sweeps as S  # noqa: E402
 
 
 def _timed(spec: S.SweepSpec, out: Path, **kw) -> float:

@@ -15,7 +15,7 @@ from pathlib import Path
 import sympy as sp
 
 from derive.codegen import c_library, fixed_point, golden
-from derive.codegen.banner import BANNER, UPDATE_COMMAND
+from derive.codegen.banner import UPDATE_COMMAND, banner
 from derive.control import lqr
 from derive.model import robot as R
 from derive.model import scenario
@@ -24,7 +24,7 @@ from derive.verify import checks_control, checks_model, report, robot_checks
 from derive.verify.consistency import CONSISTENCY, Consistency
 from derive.verify.verdict import Verdict
 
-CASADI_README = f"""<!-- {BANNER} -->
+CASADI_README = f"""<!-- {banner("derive/generate.py")} -->
 # CasADi functions
 
 One file per function, written by `casadi.Function.save` and loaded with
@@ -110,19 +110,20 @@ def casadi_files(robot: R.Robot) -> tuple[dict[str, bytes], dict]:
         Function name to its manifest entry (ports with units and element names).
     """
     from derive.codegen import casadi_functions as CF  # noqa: PLC0415 - casadi only when generating
+    from derive.codegen import spec as SP  # noqa: PLC0415
 
     files, entries = {}, {}
     with tempfile.TemporaryDirectory() as tmp:
-        for spec in CF.specs(robot):
-            fun = CF.build(spec)
+        for spec in SP.specs(robot):
+            fun = CF.build(spec, robot)
             path = Path(tmp) / f"{spec.name}.casadi"
             fun.save(str(path))
             name = f"casadi/{spec.name}.casadi"
             files[name] = path.read_bytes()
             entries[spec.name] = {
                 "doc": spec.doc, "file": name, "n_instructions": fun.n_instructions(),
-                "inputs": [CF.port_data(p) for p in spec.inputs],
-                "outputs": [CF.port_data(p) for p in spec.outputs],
+                "inputs": [SP.port_data(p) for p in spec.inputs],
+                "outputs": [SP.port_data(p) for p in spec.outputs],
             }
     return files, entries
 
@@ -163,7 +164,7 @@ def manifest(files: dict[str, bytes], functions: dict, robot: R.Robot,
     import mpmath  # noqa: PLC0415
 
     data = {
-        "_generated": BANNER,
+        "_generated": banner("derive/generate.py"),
         "versions": {"omip": _project_version(), "sympy": sp.__version__,
                      "casadi": casadi.__version__, "mpmath": mpmath.__version__},
         "state_order": {k: list(v) for k, v in S.STATE_ORDER.items()},
@@ -229,10 +230,11 @@ def render(robot: R.Robot | None = None, fixed_point_artifact: bool = True,
     if problems:
         raise GateError(problems)
     files = {
-        "VERIFICATION.md": (f"<!-- {BANNER} -->\n\n"
+        "VERIFICATION.md": (f"<!-- {banner('derive/verify/report.py')} -->\n\n"
                             + report.markdown(verdicts, consistency) + "\n"
                             + robot_checks.markdown(robot, own)).encode(),
-        "verification.json": report.json_text(verdicts, [*consistency, *own], BANNER).encode(),
+        "verification.json": report.json_text(verdicts, [*consistency, *own],
+                                               banner("derive/verify/report.py")).encode(),
     }
     say("building the CasADi functions")
     cfiles, functions = casadi_files(robot)
@@ -260,7 +262,7 @@ def _sealed(files: dict[str, bytes]) -> dict[str, bytes]:
 
     It lives outside the manifest: an edit of the manifest cannot fix it too.
     """
-    files["manifest.sha256"] = (f"# {BANNER}\n"
+    files["manifest.sha256"] = (f"# {banner('derive/generate.py')}\n"
                                 f"{hashlib.sha256(files['manifest.json']).hexdigest()}  "
                                 "manifest.json\n").encode()
     return files

@@ -26,43 +26,47 @@ themselves (:func:`generated_dir`, :func:`generated_function`, :func:`generated_
 another robot's tree, written by ``python -m derive generate --robot FILE --out DIR``, is used
 after :func:`use_generated` (``DIR``).
 
-Names are re-exported here from the flat topic modules (``omip.params``, ``omip.simulation``
-...), which stay importable for everything else.
+Names are re-exported here from the sub-packages, which read in the order data flows:
+:mod:`omip.core` (artifacts, parameters, compiling), :mod:`omip.model` (controllers, the
+parameter layout, the loop, designs, NMPC, paths, python-control systems, the firmware's
+step), :mod:`omip.run` (one run, the virtual robot, batches, the Monte Carlo definition,
+metrics), :mod:`omip.show` (figures, the animation, report text) and :mod:`omip.studies`
+(claims, reproduction, comparison, robustness, sweeps, tracking), with :mod:`omip.cli` on top.
+Each layer imports only from the layers below it (``tests/omip/test_layers.py``).
 """
 
 from importlib import metadata
 
-from omip.animation import AnimationError, animate, filmstrip
-from omip.animation import load as load_simulation
-from omip.animation import save as save_simulation
-from omip.artifacts import ArtifactError, generated_dir
-from omip.artifacts import function as generated_function
-from omip.artifacts import robot as generated_robot
-from omip.artifacts import use as use_generated
-from omip.comparison import compare
-from omip.designs import LqrWeights, OuterLoop, lqr_gain, lqr_gain_3d
-from omip.experiment import Hardware, run_experiment
-from omip.firmware import StepCommand, StepReference, StepState, control_step, motor_duty
-from omip.iosys import closed_loop_iosys, controller_iosys, plant_iosys
-from omip.loop import (
+from omip.core.artifacts import ArtifactError, generated_dir
+from omip.core.artifacts import function as generated_function
+from omip.core.artifacts import robot as generated_robot
+from omip.core.artifacts import use as use_generated
+from omip.core.params import Initial, ParameterError, Params
+from omip.model.controllers import (
     ALL_CONTROLLERS,
     CONTROLLER_TABLE,
     CONTROLLERS,
     PLANTS,
     Controller,
-    signals,
-    wheel_names,
 )
-from omip.metrics import run_metrics
-from omip.nmpc import Nmpc, NmpcOptions, NmpcStep
-from omip.params import Initial, ParameterError, Params
-from omip.paths import ReferencePath
-from omip.reproduction import reproduce
-from omip.robustness import disk_margins, monte_carlo, region_of_attraction
-from omip.sampled import run as run_sampled
-from omip.simulation import Simulation, simulate
-from omip.sweeps import SweepError, SweepSpec, sweep
-from omip.tracking import track
+from omip.model.designs import LqrWeights, OuterLoop, lqr_gain, lqr_gain_3d
+from omip.model.firmware import StepCommand, StepReference, StepState, control_step, motor_duty
+from omip.model.iosys import closed_loop_iosys, controller_iosys, plant_iosys
+from omip.model.layout import signals, wheel_names
+from omip.model.nmpc import Nmpc, NmpcOptions, NmpcStep
+from omip.model.paths import ReferencePath
+from omip.run.experiment import Hardware, run_experiment
+from omip.run.metrics import run_metrics
+from omip.run.sampled import run as run_sampled
+from omip.run.simulation import Simulation, simulate
+from omip.show.animation import AnimationError, animate, filmstrip
+from omip.show.animation import load as load_simulation
+from omip.show.animation import save as save_simulation
+from omip.studies.comparison import compare
+from omip.studies.reproduction import reproduce
+from omip.studies.robustness import disk_margins, monte_carlo, region_of_attraction
+from omip.studies.sweeps import SweepError, SweepSpec, sweep
+from omip.studies.tracking import track
 
 try:
     __version__ = metadata.version("omip")

@@ -16,12 +16,12 @@ import tempfile
 import time
 from pathlib import Path
 
-from omip import artifacts
-from omip.artifacts import ArtifactError
-from omip.batch import KERNELS
-from omip.loop import ALL_CONTROLLERS, CONTROLLERS, NMPC, PLANTS
-from omip.params import Initial, ParameterError, Params, check_named, check_range, range_text
-from omip.paths import PATHS
+from omip.core import artifacts
+from omip.core.artifacts import ArtifactError
+from omip.core.params import Initial, ParameterError, Params, check_named, check_range, range_text
+from omip.model.controllers import ALL_CONTROLLERS, CONTROLLERS, NMPC, PLANTS
+from omip.model.paths import PATHS
+from omip.run.batch import KERNELS
 
 __all__ = ["main"]
 
@@ -35,7 +35,7 @@ NUMERIC = ("--alpha0", "--beta0", "--lhat0", "--duration", "--runs", "--seed", "
            "--chunk", "--fps", "--frames", "--size", "--speed", "--nmpc-runs", "--off-path",
            "--horizon")
 TRACKERS = ("backstepping-outer", "lqr", NMPC)
-"""The controllers of ``omip track`` (:data:`omip.tracking.TRACKERS`; a test holds them
+"""The controllers of ``omip track`` (:data:`omip.studies.tracking.TRACKERS`; a test holds them
 equal)."""
 
 
@@ -84,7 +84,7 @@ def _hardware(pairs: list[tuple[str, float]]):
     """The :class:`omip.Hardware` of ``--hardware`` assignments (None: none given)."""
     from dataclasses import fields  # noqa: PLC0415
 
-    from omip.experiment import Hardware  # noqa: PLC0415 - keep `omip --help` fast
+    from omip.run.experiment import Hardware  # noqa: PLC0415 - keep `omip --help` fast
 
     if not pairs:
         return None
@@ -197,7 +197,7 @@ def _parser() -> argparse.ArgumentParser:
                       "[0, 100000] (0: leave the NMPC out; default 100)")
     cmp_.add_argument("--kernel", choices=KERNELS, default="casadi",
                       help="the Monte Carlo's batch kernel: CasADi's C one run at a time "
-                      "(default), or several runs per instruction (omip.simd)")
+                      "(default), or several runs per instruction (omip.run.simd)")
     cmp_.add_argument("--no-progress", action="store_true", help="no progress bar")
     cmp_.add_argument("--hardware", type=_assignment, action="append", default=[],
                       metavar="NAME=VALUE", help=MONTE_CARLO_HARDWARE)
@@ -294,7 +294,8 @@ class _Progress:
 
 
 def _reproduce(args: argparse.Namespace) -> int:
-    from omip.reproduction import _quiet, reproduce  # noqa: PLC0415 - keep `omip --help` fast
+    from omip.show.report import quiet  # noqa: PLC0415 - keep `omip --help` fast
+    from omip.studies.reproduction import reproduce  # noqa: PLC0415 - keep `omip --help` fast
 
     params = Params.paper(**dict(args.set))
     given = {k: getattr(args, k) for k in ("alpha0", "beta0", "lhat0")
@@ -306,7 +307,7 @@ def _reproduce(args: argparse.Namespace) -> int:
         raise ParameterError("--hardware: reproduce --no-experiment runs no virtual "
                              "experiment, the only study that uses the hardware")
     out = _output_dir(args.out)
-    progress = _Progress() if duration >= PROGRESS_FROM else _quiet
+    progress = _Progress() if duration >= PROGRESS_FROM else quiet
     metrics = reproduce(out, params, initial, plant=args.plant, controller=args.controller,
                         duration=duration, experiment=not args.no_experiment,
                         progress=progress, animate=args.animate, hardware=hardware)
@@ -326,8 +327,8 @@ def _reproduce(args: argparse.Namespace) -> int:
 
 
 def _compare(args: argparse.Namespace) -> int:
-    from omip.comparison import compare  # noqa: PLC0415 - keep `omip --help` fast
-    from omip.robustness import ClusterError  # noqa: PLC0415
+    from omip.studies.comparison import compare  # noqa: PLC0415 - keep `omip --help` fast
+    from omip.studies.robustness import ClusterError  # noqa: PLC0415
 
     _refuse_hardware(args, "compare")
     runs = int(check_named("runs", args.runs))
@@ -356,9 +357,9 @@ def _compare(args: argparse.Namespace) -> int:
 
 
 def _track(args: argparse.Namespace) -> int:
-    from omip.nmpc import NmpcOptions  # noqa: PLC0415 - keep `omip --help` fast
-    from omip.paths import ReferencePath  # noqa: PLC0415
-    from omip.tracking import track  # noqa: PLC0415
+    from omip.model.nmpc import NmpcOptions  # noqa: PLC0415 - keep `omip --help` fast
+    from omip.model.paths import ReferencePath  # noqa: PLC0415
+    from omip.studies.tracking import track  # noqa: PLC0415
 
     route = ReferencePath(args.path, size=args.size, speed=args.speed)
     duration = check_named("duration", args.duration)
@@ -387,7 +388,7 @@ def _connect(address: str | None):
     """A Dask client of ``address`` (None: none), or one line and exit 2."""
     if address is None:
         return None
-    from omip.sweeps import SweepError, connect  # noqa: PLC0415
+    from omip.studies.sweeps import SweepError, connect  # noqa: PLC0415
 
     try:
         return connect(address)
@@ -396,7 +397,7 @@ def _connect(address: str | None):
 
 
 def _sweep(args: argparse.Namespace) -> int:
-    from omip import sweeps as S  # noqa: PLC0415 - keep `omip --help` fast
+    from omip.studies import sweeps as S  # noqa: PLC0415 - keep `omip --help` fast
 
     _refuse_hardware(args, "sweep")
     controllers = tuple(dict.fromkeys(args.controller or CONTROLLERS))
@@ -427,7 +428,7 @@ def _sweep(args: argparse.Namespace) -> int:
 
 
 def _animate(args: argparse.Namespace) -> int:
-    from omip import animation as A  # noqa: PLC0415 - keep `omip --help` fast
+    from omip.show import animation as A  # noqa: PLC0415 - keep `omip --help` fast
 
     try:
         run = A.load(Path(args.simulation))

@@ -23,8 +23,8 @@ GENERATOR_ENTRY_POINTS = ("derive.generate", "derive.__main__", "derive.verify.c
 
 
 def _runtime_modules() -> list[str]:
-    return ["omip", *(f"omip.{m.name}" for m in pkgutil.iter_modules(omip.__path__)
-                      if m.name != "__main__")]
+    return ["omip", *(m.name for m in pkgutil.walk_packages(omip.__path__, "omip.")
+                      if not m.name.endswith("__main__") and "_generated" not in m.name)]
 
 
 def _sections(doc: str) -> dict[str, str]:

@@ -88,7 +88,7 @@ def test_wheel_installs_and_runs_without_sympy_or_the_source_tree(built, tmp_pat
                           check=False, env={"PATH": "/usr/bin:/bin"})
     assert proc.returncode == 0, proc.stderr
     assert (run_dir / "out" / "report.md").is_file()
-    probe = ("import importlib.metadata as m, omip, omip.artifacts as a; "
+    probe = ("import importlib.metadata as m, omip, omip.core.artifacts as a; "
              "print(a.generated_dir()); print(omip.__version__ == m.version('omip'))")
     where, same = subprocess.run([str(py), "-c", probe], capture_output=True, text=True,
                                  check=True, cwd=run_dir).stdout.split()

@@ -16,7 +16,7 @@ def test_the_readme_python_example_runs(root, tmp_path, monkeypatch):
     exec(compile(block, "README.md", "exec"), scope)
     assert abs(scope["sim"].final()["alpha"]) < 1e-3
     assert (tmp_path / "out" / "reproduce" / "report.md").is_file()
-    assert scope["loop"].nstates == len(omip.artifacts.state_order("closed_loop")) == 16
+    assert scope["loop"].nstates == len(omip.core.artifacts.state_order("closed_loop")) == 16
 
 
 def test_the_package_docstring_example_holds():

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from omip.params import Params
+from omip.core.params import Params
 
 
 def paper_port(function_name: str, **overrides: float) -> np.ndarray:
@@ -18,8 +18,8 @@ def paper_port(function_name: str, **overrides: float) -> np.ndarray:
 
 def c_fields(**overrides: float) -> dict[str, float]:
     """``omip_params``'s fields at Table 1 and the documented limits (with ``overrides``)."""
-    from derive.codegen.c_library import PARAMS_FIELDS  # noqa: PLC0415 - the C tests only
-    from omip.designs import designs  # noqa: PLC0415
+    from derive.codegen.spec import PARAMS_FIELDS  # noqa: PLC0415 - the C tests only
+    from omip.model.designs import designs  # noqa: PLC0415
 
     d = designs()
     extra = {**{f"lqr_{k}": v for k, v in d["lqr"]["gain"].items()},

@@ -1,7 +1,7 @@
 """The embedded C library: ``generated/c/omip.h``, ``omip_model.c``, ``omip_controller.c``.
 
 Model functions are emitted from the same SymPy expressions as the CasADi functions
-(``derive.codegen.casadi_functions``); the header and the controller come from the templates in
+(``derive.codegen.spec``); the header and the controller come from the templates in
 ``derive/codegen/templates``. Every prototype comes from its function's ports
 (:func:`prototype`), the same data as the manifest; all are ``omip_``-prefixed, with arrays
 in the ports' order, e.g.::
@@ -18,16 +18,18 @@ from pathlib import Path
 
 import sympy as sp
 
-from derive.codegen import casadi_functions as CF
 from derive.codegen import controller_c, trig_kernel
-from derive.codegen.banner import BANNER
+from derive.codegen import spec as SP
+from derive.codegen.banner import banner
 from derive.codegen.to_c import body
-from derive.control import closed_loop, lqr, yaw
+from derive.control import closed_loop, yaw
 from derive.model import scenario as SC
 from derive.model import symbols as S
 from derive.model.robot import Robot
 
 TEMPLATES = Path(__file__).resolve().parent / "templates"
+WRITER = banner("derive/codegen/c_library.py")
+"""The banner of the files this module writes itself (the others name their template)."""
 
 PROTOTYPE_WIDTH = 90
 """Prototypes longer than this continue on an indented second line."""
@@ -37,7 +39,7 @@ def _names(symbols: tuple, array: str) -> dict:
     return {s: f"{array}[{i}]" for i, s in enumerate(symbols)}
 
 
-def _c_arguments(spec: CF.Spec) -> tuple[str, list[str]]:
+def _c_arguments(spec: SP.Spec) -> tuple[str, list[str]]:
     """The C return type and parameters of ``spec``'s function, from its ports.
 
     Inputs come first in the ports' order: a scalar port by value, an array as
@@ -65,7 +67,7 @@ def _c_arguments(spec: CF.Spec) -> tuple[str, list[str]]:
     return "void", args
 
 
-def output_names(spec: CF.Spec) -> dict[str, str]:
+def output_names(spec: SP.Spec) -> dict[str, str]:
     """Where each scalar output of ``spec`` goes in C.
 
     Parameters
@@ -105,7 +107,7 @@ def prototype(name: str, robot: Robot) -> str:
     str
         The prototype.
     """
-    ret, args = _c_arguments(CF.spec(name, robot))
+    ret, args = _c_arguments(SP.spec(name, robot))
     lines = [f"{ret} {name if name.startswith('omip_') else 'omip_' + name}("]
     for k, arg in enumerate(args):
         piece = arg + (", " if k < len(args) - 1 else ")")
@@ -117,10 +119,10 @@ def prototype(name: str, robot: Robot) -> str:
 
 
 def _planar(full: bool, robot: Robot) -> tuple[str, str]:
-    accs, z = CF.planar_expressions(full)
+    accs, z = SP.planar_expressions(full)
     proto = prototype("planar_dynamics_full" if full else "planar_dynamics", robot)
     names = {**_names(z[:2], "q"), **_names(z[2:], "dq"), S.F_x: "F",
-             **_names(CF.FULL_P if full else CF.PLANAR_P, "p")}
+             **_names(SP.FULL_P if full else SP.PLANAR_P, "p")}
     return proto, body(accs, names, ["ddq[0]", "ddq[1]"])
 
 
@@ -168,10 +170,10 @@ static void omip_solve4(omip_real A[16], omip_real b[4], omip_real x[4])
 
 
 def _omip(robot: Robot) -> tuple[str, str]:
-    exprs, z = CF.omip_expressions()
+    exprs, z = SP.omip_expressions()
     proto = prototype("omip_dynamics", robot)
     names = {**_names(z[:4], "q"), **_names(z[4:], "dq"), S.F_x: "F[0]", S.F_y: "F[1]",
-             **_names(CF.FULL_P, "p")}
+             **_names(SP.FULL_P, "p")}
     outs = [f"A[{i}]" for i in range(16)] + [f"b[{i}]" for i in range(4)]
     code = ("    omip_real A[16], b[4];\n" + body(exprs, names, outs)
             + "\n    omip_solve4(A, b, ddq);")
@@ -179,16 +181,16 @@ def _omip(robot: Robot) -> tuple[str, str]:
 
 
 def _wheel_forces(robot: Robot) -> tuple[str, str]:
-    alloc, _ = CF.wheel_expressions(robot)
+    alloc, _ = SP.wheel_expressions(robot)
     names = {S.F_bx: "F[0]", S.F_by: "F[1]", S.N_z: "F[2]", S.L: "L"}
     return prototype("wheel_forces", robot), body(list(alloc), names,
                                                   [f"F_w[{i}]" for i in range(len(alloc))])
 
 
 def _platform_force(robot: Robot) -> tuple[str, str]:
-    _, net = CF.wheel_expressions(robot)
+    _, net = SP.wheel_expressions(robot)
     n = robot.layout().count
-    names = {**_names(CF.wheel_symbols(n), "F_w"), S.L: "L"}
+    names = {**_names(SP.wheel_symbols(n), "F_w"), S.L: "L"}
     return prototype("platform_force", robot), body(list(net), names,
                                                     [f"F[{i}]" for i in range(3)])
 
@@ -197,14 +199,14 @@ def _platform_motion(robot: Robot) -> tuple[str, str]:
     names = {S.F_bx: "F[0]", S.F_by: "F[1]", S.N_z: "F[2]", sp.Symbol("psi", real=True): "psi",
              S.I_z: "I_z"}
     outs = ["F_world[0]", "F_world[1]", "out[0]"]
-    return prototype("platform_motion", robot), body(list(CF.motion_expressions()), names,
+    return prototype("platform_motion", robot), body(list(SP.motion_expressions()), names,
                                                      outs)
 
 
 def _motor_names(robot: Robot) -> dict:
-    me = CF.motor_expressions(robot)
+    me = SP.motor_expressions(robot)
     return {**dict(zip(me.motion, ("v[0]", "v[1]", "psi", "psidot"), strict=True)),
-            **_names(CF.MOTOR_P, "p")}
+            **_names(SP.MOTOR_P, "p")}
 
 
 _CLIP_DUTY = """    {{
@@ -220,7 +222,7 @@ _CLIP_DUTY = """    {{
 
 
 def _motor_command(robot: Robot) -> tuple[str, str]:
-    me = CF.motor_expressions(robot)
+    me = SP.motor_expressions(robot)
     n = len(me.duty)
     names = {**_motor_names(robot), **_names(me.forces, "F_w")}
     code = body(list(me.duty), names, [f"duty[{i}]" for i in range(n)])
@@ -228,7 +230,7 @@ def _motor_command(robot: Robot) -> tuple[str, str]:
 
 
 def _motor_force(robot: Robot) -> tuple[str, str]:
-    me = CF.motor_expressions(robot)
+    me = SP.motor_expressions(robot)
     n = len(me.force)
     clip = [f"d[{i}]" for i in range(n)]
     names = {**_motor_names(robot), **dict(zip(me.duties, clip, strict=True))}
@@ -248,15 +250,15 @@ def _world_to_body(robot: Robot) -> tuple[str, str]:
 
 def _yaw_control(robot: Robot) -> tuple[str, str]:
     law = yaw.derive()
-    names = {**_names(law.state, "s"), S.psi_r: "psi_r", **_names(CF.YAW_P, "p")}
+    names = {**_names(law.state, "s"), S.psi_r: "psi_r", **_names(SP.YAW_P, "p")}
     code = "    omip_real N_z;\n" + body([law.moment], names, ["N_z"]) + "\n    return N_z;"
     return prototype("yaw_control", robot), code
 
 
 def _backstepping(robot: Robot) -> tuple[str, str]:
-    st = closed_loop.staged_controller()  # = CF.backstepping_expressions(), in stages
+    st = closed_loop.staged_controller()  # = SP.backstepping_expressions(), in stages
     proto = prototype("backstepping", robot)
-    names = {**_names(st.state, "s"), **_names(st.reference, "r"), **_names(CF.CONTROL_P, "p")}
+    names = {**_names(st.state, "s"), **_names(st.reference, "r"), **_names(SP.CONTROL_P, "p")}
     return proto, body(list(st.outputs), names, [f"out[{i}]" for i in range(4)],
                        definitions=st.definitions)
 
@@ -265,7 +267,7 @@ def _closed_loop(robot: Robot) -> tuple[str, str]:
     st = closed_loop.staged_closed_loop()
     proto = prototype("closed_loop_planar", robot)
     names = {**_names(st.state, "s"), **_names(st.reference, "r"),
-             **_names(CF.CLOSED_LOOP_P, "p")}
+             **_names(SP.CLOSED_LOOP_P, "p")}
     return proto, body(list(st.outputs), names, [*(f"ds[{i}]" for i in range(5)),
                                                  *(f"out[{i}]" for i in range(3))],
                        definitions=st.definitions)
@@ -273,50 +275,16 @@ def _closed_loop(robot: Robot) -> tuple[str, str]:
 
 def _sensor(robot: Robot) -> tuple[str, str]:
     proto = prototype("sensor_angle", robot)
-    code = ("    omip_real angle;\n" + body([CF.sensor_expression(robot)],
+    code = ("    omip_real angle;\n" + body([SP.sensor_expression(robot)],
                                            {S.V_pot: "V", S.V_min: "V_min", S.V_max: "V_max"},
                                            ["angle"]) + "\n    return angle;")
     return proto, code
 
 
-PARAMS_FIELDS = (
-    # C field, range key, meaning (the order is the struct's, and the simulator's initializer)
-    ("M", "M", "platform mass"), ("m", "m", "rod mass"), ("g", "g", "gravity"),
-    ("K1", "K1", "backstepping gain of x_e"), ("K2", "K2", "backstepping gain of e_b"),
-    ("lambda", "lambda", "adaptation gain"), ("l_min", "l_min", "lower bound of lhat"),
-    ("l_max", "l_max", "upper bound of lhat"),
-    ("angle_limit", "angle_limit", "envelope of |alpha|, |beta|"),
-    ("force_max", "force_max", "largest wheel force"),
-    ("L", "L", "wheel distance from the platform centre"),
-    ("I_z", "I_z", "platform inertia about the vertical"),
-    ("yaw_wn", "yaw_wn", "natural frequency of the heading loop"),
-    ("yaw_zeta", "yaw_zeta", "damping ratio of the heading loop"),
-    ("r_w", "r_w", "omni-wheel radius"), ("N_g", "N_g", "gear ratio"),
-    ("eta", "eta", "gearbox efficiency"), ("K_t", "K_t", "motor torque constant"),
-    ("R_a", "R_a", "motor winding resistance"), ("V_s", "V_s", "motor supply voltage"),
-    ("l", "l", "rod COG distance, of the known-l law"),
-    ("lqr_k_s", "lqr_k_s", "LQR gain of the position"),
-    ("lqr_k_angle", "lqr_k_angle", "LQR gain of the angle"),
-    ("lqr_k_v", "lqr_k_v", "LQR gain of the velocity"),
-    ("lqr_k_rate", "lqr_k_rate", "LQR gain of the angular rate"),
-    ("outer_k_p", "outer_k_p", "outer loop's position gain"),
-    ("outer_k_v", "outer_k_v", "outer loop's velocity gain"),
-    ("outer_wn", "outer_wn", "outer loop filter's natural frequency"),
-    ("outer_zeta", "outer_zeta", "outer loop filter's damping ratio"),
-    ("outer_limit", "outer_limit", "outer loop's angle command limit"),
-)
-"""The real fields of ``omip_params``, then ``law`` (:data:`LAWS`); their ranges are
-:data:`derive.model.scenario.RANGES`."""
-
-LAWS = ("OMIP_LAW_ADAPTIVE", "OMIP_LAW_LQR", "OMIP_LAW_OUTER")
-"""The values of ``omip_params.law``, in order (0, 1, 2): the controller ``omip_init`` picks;
-``OMIP_ROBOT_DEFAULTS`` has the first, the paper's."""
-
-
 def _frictions() -> str:
     """The header's note on the model parameters I, c, k (from the symbol table)."""
-    extra = CF.FULL_P[len(CF.PLANAR_P):]
-    span = f"p[{CF.FULL_P.index(extra[0])}..{CF.FULL_P.index(extra[-1])}]"
+    extra = SP.FULL_P[len(SP.PLANAR_P):]
+    span = f"p[{SP.FULL_P.index(extra[0])}..{SP.FULL_P.index(extra[-1])}]"
     lines = [f"/* Model parameters of omip_planar_dynamics_full and omip_dynamics ({span}):"]
     for sym in extra:
         info = S.describe(sym)
@@ -331,49 +299,27 @@ def _c_bound(value: str) -> str:
 
 def _params_struct() -> str:
     lines = ["typedef struct {"]
-    for field, key, meaning in PARAMS_FIELDS:
+    for field, key, meaning in SP.PARAMS_FIELDS:
         rng = SC.RANGES[key]
         lines.append(f"    omip_real {field + ';':<13} /* {meaning} [{rng.unit}], in "
                      f"{rng.text()} */")
-    lines.append(f"    int law;                /* the controller: {', '.join(LAWS)} */")
+    lines.append(f"    int law;                /* the controller: {', '.join(SP.LAWS)} */")
     return "\n".join([*lines, "} omip_params;"])
 
 
 def _params_ok() -> str:
     tests = []
-    for field, key, _ in PARAMS_FIELDS:
+    for field, key, _ in SP.PARAMS_FIELDS:
         rng = SC.RANGES[key]
         lo, hi = _c_bound(rng.low), _c_bound(rng.high)
         closed = int(rng.low_closed) + 2 * int(rng.high_closed)
         tests.append(f"in_range(p->{field}, {lo}, {hi}, {closed})")
-    tests.append(f"p->law >= 0 && p->law <= {len(LAWS) - 1}")
+    tests.append(f"p->law >= 0 && p->law <= {len(SP.LAWS) - 1}")
     return "    return " + "\n           && ".join(tests) + ";"
 
 
-def defaults(robot: Robot) -> dict[str, float]:
-    """The robot's value of every field of ``omip_params`` (``OMIP_ROBOT_DEFAULTS``).
-
-    Parameters
-    ----------
-    robot : Robot
-        The robot generated for.
-
-    Returns
-    -------
-    dict
-        Field name to value, in :data:`PARAMS_FIELDS`' order.
-    """
-    values = {S.describe(sym).name: float(v) for sym, v in robot.symbol_values().items()}
-    values.update({k: float(robot.value(path)) for k, path in (
-        ("I_z", "platform.I_z"), ("yaw_wn", "control.yaw_wn"),
-        ("yaw_zeta", "control.yaw_zeta"), ("force_max", "motors.force_max"))})
-    values.update({k: float(SC.CHOICES[k][0]) for k in ("l_min", "l_max", "angle_limit")})
-    values.update(lqr.defaults(robot))
-    return {field: values[key] for field, key, _ in PARAMS_FIELDS}
-
-
 def _defaults_macro(robot: Robot) -> str:
-    items = [*(f"OMIP_R({v!r})" for v in defaults(robot).values()), LAWS[0]]
+    items = [*(f"OMIP_R({v!r})" for v in SP.defaults(robot).values()), SP.LAWS[0]]
     lines, line = [], "{"
     for k, item in enumerate(items):
         piece = item + (", " if k < len(items) - 1 else "}")
@@ -386,12 +332,12 @@ def _defaults_macro(robot: Robot) -> str:
 
 def _model_header(robot: Robot, protos: list[str]) -> str:
     """``omip_model.h``: every model function with each port documented from its data."""
-    out = [f"/* {BANNER} */",
+    out = [f"/* {WRITER} */",
            ("/* The generated model functions (the same expressions as the CasADi functions "
             "of generated/casadi)."), " * Every array is in its port's order; units in [ ]. */",
            "#ifndef OMIP_MODEL_H", "#define OMIP_MODEL_H", "", '#include "omip.h"', "",
            "#ifdef __cplusplus", 'extern "C" {', "#endif", "", _frictions(), ""]
-    for spec, proto in zip((s for s in CF.specs(robot) if s.name in _C_FUNCTIONS), protos,
+    for spec, proto in zip((s for s in SP.specs(robot) if s.name in _C_FUNCTIONS), protos,
                            strict=True):
         doc = [f"/* {piece}" if k == 0 else f" * {piece}"
                for k, piece in enumerate(textwrap.wrap(spec.doc + ".", 86))]
@@ -426,11 +372,12 @@ _C_FUNCTIONS = ("planar_dynamics", "planar_dynamics_full", "omip_dynamics", "whe
 
 def _simulator(robot: Robot) -> str:
     tab = robot.symbol_values()
-    plant = ", ".join(str(float(tab[s])) for s in CF.FULL_P)
+    plant = ", ".join(str(float(tab[s])) for s in SP.FULL_P)
     yaw_p = [str(float(robot.value(k))) for k in ("platform.L", "platform.I_z",
                                                   "control.yaw_wn", "control.yaw_zeta")]
     text = (TEMPLATES / "omip_sim.c.in").read_text()
-    for key, val in {"@BANNER@": BANNER, "@PLANT_P@": plant,
+    for key, val in {"@BANNER@": banner("derive/codegen/templates/omip_sim.c.in"),
+                     "@PLANT_P@": plant,
                      "@L@": yaw_p[0], "@I_Z@": yaw_p[1],
                      "@ALPHA0@": SC.TABLE2["alpha0"], "@BETA0@": SC.TABLE2["beta0"],
                      "@LHAT0@": SC.CHOICES["lhat0"][0]}.items():
@@ -442,7 +389,7 @@ def _simulator(robot: Robot) -> str:
 # the tests use them).
 STRICT_CFLAGS = ("-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror")
 
-_MAKEFILE = f"""# {BANNER}
+_MAKEFILE = f"""# {banner("derive/codegen/c_library.py")}
 CC ?= gcc
 AR ?= ar
 CFLAGS ?= {" ".join(STRICT_CFLAGS)} -O2
@@ -522,22 +469,25 @@ def render(robot: Robot, version: str, fixed_point: bool = True) -> dict[str, by
              _yaw_control(robot), _backstepping(robot), _closed_loop(robot), _sensor(robot)]
     n = robot.layout().count
     deg = ", ".join(sp.sstr(a) for a in robot.angles_deg)
-    model = [f"/* {BANNER} */", '#include "omip_internal.h"', "", _SOLVE4]
+    model = [f"/* {WRITER} */", '#include "omip_internal.h"', "", _SOLVE4]
     for proto, code in parts:
         model += [proto, "{", code, "}", ""]
     model_c = "\n".join(model)
     header = (TEMPLATES / "omip.h.in").read_text()
-    for key, val in {"@BANNER@": BANNER, "@ROBOT_LINE@": f"{robot.name}, {n} wheels at {deg} deg",
+    for key, val in {"@BANNER@": banner("derive/codegen/templates/omip.h.in"),
+                     "@ROBOT_LINE@": f"{robot.name}, {n} wheels at {deg} deg",
                      "@ROBOT@": robot.name, "@N_WHEELS@": str(n), "@VERSION@": version,
                      "@MODEL_SHA256@": hashlib.sha256(model_c.encode()).hexdigest(),
                      "@PARAMS_STRUCT@": _params_struct(),
                      "@DEFAULTS@": _defaults_macro(robot)}.items():
         header = header.replace(key, val)
-    internal = (TEMPLATES / "omip_internal.h.in").read_text().replace("@BANNER@", BANNER)
+    internal = (TEMPLATES / "omip_internal.h.in").read_text().replace(
+        "@BANNER@", banner("derive/codegen/templates/omip_internal.h.in"))
     internal = internal.replace("@TRIG_KERNEL@", trig_kernel.c_source())
     pieces = controller_c.render(robot)
     header = header.replace("@N_K@", pieces.pop("@N_K@"))
-    controller = (TEMPLATES / "omip_controller.c.in").read_text().replace("@BANNER@", BANNER)
+    controller = (TEMPLATES / "omip_controller.c.in").read_text().replace(
+        "@BANNER@", banner("derive/codegen/templates/omip_controller.c.in"))
     for key, val in {**pieces, "@PARAMS_OK@": _params_ok()}.items():
         controller = controller.replace(key, val)
     return {"c/omip.h": header.encode(),

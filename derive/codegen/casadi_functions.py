@@ -1,160 +1,55 @@
-"""The CasADi functions the runtime consumes, built from the derivation.
+"""The CasADi backend: one CasADi Function per spec of :mod:`derive.codegen.spec`.
 
-Names, argument order and sizes are public API (see ``generated/manifest.json``):
-
-* ``planar_dynamics(q[2]=(x, alpha), dq[2], F, p=(M, m, l, g)) -> ddq[2]``   Eqs. 12-13
-* ``planar_dynamics_full(q[2], dq[2], F, p=(M, m, l, g, I, c, k)) -> ddq[2]`` Eqs. 10-11
-* ``omip_dynamics(q[4]=(x, y, alpha, beta), dq[4], F[2], p=(M, m, l, g, I, c, k)) -> ddq[4]``
-* ``wheel_forces(F[3]=(F_bx, F_by, N_z), L) -> F_w[n]``, ``platform_force(F_w[n], L) -> F[3]``
-  (the robot's n wheels, body frame); ``platform_motion(F[3], psi, I_z) -> (F[2], psiddot)``
-* ``world_to_body(F[2], psi) -> F_b[2]``; ``yaw_control(s[2]=(psi, psidot), psi_r,
-  p=(I_z, yaw_wn, yaw_zeta)) -> N_z``
-* ``backstepping(s[3]=(alpha, alpha', lhat), r[3]=(alpha_r, alpha_r', alpha_r''),
-  p=(M, m, g, K1, K2, lambda)) -> (F, lhat', x_e, e_b)``                     Eqs. 29, 43, 45
-* ``linearization_planar(p=(M, m, l, g, I, c, k)) -> (A, B)``, ``linearization_3d(p) -> (A, B)``
-* ``sensor_angle(V, V_min, V_max) -> angle``                                  Eq. 46
+Names, argument order and sizes are public API (the specs; ``generated/manifest.json``);
+this module only builds each function's outputs from the spec's expressions, translated
+node by node (:mod:`derive.codegen.to_casadi`).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
-from functools import cache
 
 import casadi as ca
 import sympy as sp
 
+from derive.codegen import spec as SP
 from derive.codegen.to_casadi import translate
-from derive.control import backstepping as BS
 from derive.control import closed_loop, yaw
-from derive.control import feedback_linearization as FL
-from derive.model import coupled, linearize, motor, planar, platform
+from derive.model import linearize
 from derive.model import symbols as S
 from derive.model.robot import Robot
-from derive.symbolic.tidy import tidy
 
-
-@dataclass(frozen=True)
-class Port:
-    """One input or output: name, shape (rows, cols), meaning, unit(s) and element names.
-
-    ``elements`` names the entries of a parameter vector in order (empty for other ports);
-    the manifest carries them, and the runtime builds its parameter vectors from them.
-    """
-
-    name: str
-    shape: tuple[int, int]
-    meaning: str
-    units: tuple[str, ...]
-    elements: tuple[str, ...] = ()
-
-
-@dataclass(frozen=True)
-class Spec:
-    """A generated function: its ports and the builder of its CasADi outputs."""
-
-    name: str
-    doc: str
-    inputs: tuple[Port, ...]
-    outputs: tuple[Port, ...]
-    build: Callable[[list[ca.SX]], list[ca.SX]]
-
-
-PLANAR_P = (S.M, S.m, S.l, S.g)
-"""Parameters of the paper's planar model (Eqs. 12-13)."""
-FULL_P = (*PLANAR_P, S.I, S.c, S.k)
-"""Parameters of the models with rod inertia and frictions (planar Eqs. 10-11, 3-D) and of
-the linearizations."""
-CONTROL_P = (S.M, S.m, S.g, S.K1, S.K2, S.lam)
-"""Parameters of one plane's backstepping law (its model and gains; l is estimated)."""
-CLOSED_LOOP_P = (S.M, S.m, S.l, S.g, S.K1, S.K2, S.lam)
-"""Parameters of the jointly simplified closed loop of one plane."""
-
-
-def _pport(params: tuple, what: str = "parameters") -> Port:
-    names = tuple(S.describe(s).name for s in params)
-    return Port("p", (len(params), 1), f"{what} ({', '.join(names)})",
-                tuple(S.describe(s).unit for s in params), names)
+Builder = Callable[[list[ca.SX]], list[ca.SX]]
+"""The outputs of one function from its symbolic inputs, in the spec's port order."""
 
 
 def _map(symbols: tuple, sx: ca.SX) -> dict:
     return {s: sx[i] for i, s in enumerate(symbols)}
 
 
-@cache  # pure; shared by the CasADi, C and golden generators
-def planar_expressions(full: bool) -> tuple[tuple[sp.Expr, ...], tuple[sp.Symbol, ...]]:
-    """``(xddot, alphaddot)`` and the states ``(x, alpha, xdot, alphadot)``, plain symbols.
-
-    Shared by the CasADi and the C generators.
-    """
-    mdl = planar.derive("xz") if full else planar.paper_model("xz")
-    reps, z = linearize.plain_states((S.x, S.alpha))
-    return tuple(tidy(S.replace(mdl.accelerations[v.diff(S.t, 2)], reps))
-                 for v in (S.x, S.alpha)), z
-
-
-@cache  # pure; shared by the CasADi, C and golden generators
-def omip_expressions() -> tuple[tuple[sp.Expr, ...], tuple[sp.Symbol, ...]]:
-    """The 3-D model's 16 mass-matrix entries (row-major), 4 forcing terms and 8 states.
-
-    All in plain state symbols.
-    """
-    mdl = coupled.derive()
-    reps, z = linearize.plain_states(mdl.q)
-    return tuple(S.replace(e, reps) for e in (*mdl.mass_matrix, *mdl.forcing)), z
-
-
 def _planar(full: bool) -> Callable[[list[ca.SX]], list[ca.SX]]:
     def build(args: list[ca.SX]) -> list[ca.SX]:
         q, dq, F, p = args
-        accs, z = planar_expressions(full)
+        accs, z = SP.planar_expressions(full)
         env = {**_map(z[:2], q), **_map(z[2:], dq), S.F_x: F[0],
-               **_map(FULL_P if full else PLANAR_P, p)}
+               **_map(SP.FULL_P if full else SP.PLANAR_P, p)}
         return [ca.vertcat(*translate(accs, env))]
     return build
 
 
 def _omip(args: list[ca.SX]) -> list[ca.SX]:
     q, dq, F, p = args
-    exprs, z = omip_expressions()
-    env = {**_map(z[:4], q), **_map(z[4:], dq), S.F_x: F[0], S.F_y: F[1], **_map(FULL_P, p)}
+    exprs, z = SP.omip_expressions()
+    env = {**_map(z[:4], q), **_map(z[4:], dq), S.F_x: F[0], S.F_y: F[1], **_map(SP.FULL_P, p)}
     out = translate(exprs, env)
     mass = ca.reshape(ca.vertcat(*out[:16]), 4, 4)  # symmetric: row/column order moot
     return [ca.solve(mass, ca.vertcat(*out[16:]))]
 
 
-@cache  # pure; shared by the CasADi, C and golden generators
-def sensor_expression(robot: Robot) -> sp.Expr:
-    """Eq. 46 with the robot's potentiometer travel (the paper's: pi/3)."""
-    from derive.model import sensor  # noqa: PLC0415 - tiny unit, keeps the import list short
-
-    return sensor.angle_from_voltage().subs(S.span, robot.value("sensor.travel_deg")
-                                            * sp.pi / 180)
-
-
-def wheel_symbols(n: int) -> tuple[sp.Symbol, ...]:
-    """The drive forces ``F1 ... Fn`` of ``n`` wheels."""
-    return tuple(S.wheel_force(i + 1) for i in range(n))
-
-
-@cache  # pure; shared by the CasADi, C and golden generators
-def wheel_expressions(robot: Robot) -> tuple[tuple[sp.Expr, ...], tuple[sp.Expr, ...]]:
-    """The robot's allocation ``F_w(F_bx, F_by, N_z, L)`` and balance ``(F_bx, F_by, N_z)(F_w, L)``.
-
-    Exact radicals where the angles give them, else 30-digit constants
-    (:meth:`derive.model.wheels.WheelLayout.for_code`).
-    """
-    lay = robot.layout()
-    alloc = lay.for_code(lay.allocation) * sp.Matrix([S.F_bx, S.F_by, S.N_z / S.L])
-    forces = sp.Matrix(wheel_symbols(lay.count))
-    bal = lay.for_code(lay.balance) * forces
-    return tuple(alloc), (bal[0], bal[1], S.L * bal[2])
-
-
 def _wheel_forces(robot: Robot) -> Callable[[list[ca.SX]], list[ca.SX]]:
     def build(args: list[ca.SX]) -> list[ca.SX]:
         F, L = args
-        alloc, _ = wheel_expressions(robot)
+        alloc, _ = SP.wheel_expressions(robot)
         return [ca.vertcat(*translate(list(alloc), {S.F_bx: F[0], S.F_by: F[1], S.N_z: F[2],
                                                     S.L: L}))]
     return build
@@ -163,81 +58,26 @@ def _wheel_forces(robot: Robot) -> Callable[[list[ca.SX]], list[ca.SX]]:
 def _platform_force(robot: Robot) -> Callable[[list[ca.SX]], list[ca.SX]]:
     def build(args: list[ca.SX]) -> list[ca.SX]:
         fw, L = args
-        _, net = wheel_expressions(robot)
+        _, net = SP.wheel_expressions(robot)
         n = robot.layout().count
-        env = {**_map(wheel_symbols(n), fw), S.L: L}
+        env = {**_map(SP.wheel_symbols(n), fw), S.L: L}
         return [ca.vertcat(*translate(list(net), env))]
     return build
-
-
-@cache  # pure; shared by the CasADi, C and golden generators
-def motion_expressions() -> tuple[sp.Expr, ...]:
-    """``(F_x, F_y, psi'')`` of the body-frame wrench at the heading, plain symbols."""
-    mdl = platform.yaw_model()
-    psi = sp.Symbol("psi", real=True)
-    return tuple(e.subs(S.psi, psi) for e in (*mdl.world_force, mdl.psi_ddot))
 
 
 def _platform_motion(args: list[ca.SX]) -> list[ca.SX]:
     F, psi, I_z = args
     env = {S.F_bx: F[0], S.F_by: F[1], S.N_z: F[2], sp.Symbol("psi", real=True): psi,
            S.I_z: I_z}
-    out = translate(list(motion_expressions()), env)
+    out = translate(list(SP.motion_expressions()), env)
     return [ca.vertcat(out[0], out[1]), out[2]]
-
-
-YAW_P = (S.I_z, S.yaw_wn, S.yaw_zeta)
-"""Parameters of the heading law."""
-MOTOR_P = (S.L, S.r_w, S.N_g, S.eta, S.K_t, S.R_a, S.V_s)
-"""Parameters of the wheels' DC motors (and the wheel distance of their kinematics)."""
-
-
-@dataclass(frozen=True)
-class MotorExpressions:
-    """The motor chain of every wheel of a robot, in plain symbols.
-
-    Attributes
-    ----------
-    duty : tuple of sympy.Expr
-        Each wheel's duty cycle (before saturation) for its force at the platform's motion.
-    force : tuple of sympy.Expr
-        Each wheel's force for a duty cycle at the platform's motion.
-    forces, duties, motion : tuple of sympy.Symbol
-        The wheel forces, the duty cycles, and ``(xdot, ydot, psi, psidot)``.
-    """
-
-    duty: tuple
-    force: tuple
-    forces: tuple
-    duties: tuple
-    motion: tuple
-
-
-@cache  # pure; shared by the CasADi, C and golden generators
-def motor_expressions(robot: Robot) -> MotorExpressions:
-    """The robot's motor command and its inverse (:mod:`derive.model.motor`)."""
-    lay = robot.layout()
-    mc = motor.chain()
-    xd, yd, psi, psid = sp.symbols("xdot ydot psi psidot", real=True)
-    v_body = platform.rotation(psi).T * sp.Matrix([xd, yd])
-    speeds = motor.rim_speeds(lay, v_body, psid)
-    if lay.balance.has(sp.sin, sp.cos):  # exact trig values sympy cannot fold: as numbers
-        speeds = speeds.evalf(30)
-    forces = wheel_symbols(lay.count)
-    duties = tuple(sp.Symbol(f"d{i + 1}", real=True) for i in range(lay.count))
-    inverse = mc.force_at(sp.Symbol("d", real=True))
-    duty = tuple(tidy(mc.duty.subs({mc.force: f, mc.speed: sp_}))
-                 for f, sp_ in zip(forces, speeds, strict=True))
-    force = tuple(tidy(inverse.subs({sp.Symbol("d", real=True): d, mc.speed: sp_}))
-                  for d, sp_ in zip(duties, speeds, strict=True))
-    return MotorExpressions(duty, force, forces, duties, (xd, yd, psi, psid))
 
 
 def _motor(robot: Robot, inverse: bool) -> Callable[[list[ca.SX]], list[ca.SX]]:
     def build(args: list[ca.SX]) -> list[ca.SX]:
         given, v, psi, psid, p = args
-        me = motor_expressions(robot)
-        env = {**_map(me.motion, ca.vertcat(v, psi, psid)), **_map(MOTOR_P, p)}
+        me = SP.motor_expressions(robot)
+        env = {**_map(me.motion, ca.vertcat(v, psi, psid)), **_map(SP.MOTOR_P, p)}
         if inverse:
             clipped = ca.fmin(ca.fmax(given, -1), 1)
             return [ca.vertcat(*translate(list(me.force), {**env, **_map(me.duties, clipped)}))]
@@ -257,31 +97,15 @@ def _world_to_body(args: list[ca.SX]) -> list[ca.SX]:
 def _yaw_control(args: list[ca.SX]) -> list[ca.SX]:
     s, psi_r, p = args
     law = yaw.derive()
-    env = {**_map(law.state, s), S.psi_r: psi_r, **_map(YAW_P, p)}
+    env = {**_map(law.state, s), S.psi_r: psi_r, **_map(SP.YAW_P, p)}
     return translate([law.moment], env)
-
-
-@cache  # pure; shared by the CasADi, C and golden generators
-def backstepping_expressions() -> tuple[tuple[sp.Expr, ...], tuple, tuple]:
-    """(F, lhat', x_e, e_b) in plain symbols; the state and reference symbols."""
-    des = BS.derive()
-    fl = FL.derive()
-    a, ad, lh = sp.symbols("alpha alphadot lhat", real=True)
-    r0, r1, r2 = sp.symbols("alpha_r alphadot_r alphaddot_r", real=True)
-    t = S.t
-    plain = {S.x_r.diff(t, 2): r2, S.x_r.diff(t): r1, S.x_r: r0,
-             S.alpha.diff(t): ad, S.alpha: a, S.l_hat: lh}
-    force = fl.force_law.subs(fl.u_sym, BS.in_state(des.u_adaptive, des))
-    exprs = [force, BS.in_state(des.lhat_dot, des), des.x_e, des.e_b]
-    # tidy, not simplify: simplify takes seconds here and leaves double angles (more trig)
-    return tuple(tidy(e.subs(plain)) for e in exprs), (a, ad, lh), (r0, r1, r2)
 
 
 def _backstepping(args: list[ca.SX]) -> list[ca.SX]:
     s, r, p = args
     st = closed_loop.staged_controller()  # = backstepping_expressions(), in stages (tested)
     env = {**_map(st.state, s), **_map(st.reference, r),
-           **_map(CONTROL_P, p)}
+           **_map(SP.CONTROL_P, p)}
     return translate(list(st.outputs), env, definitions=st.definitions)
 
 
@@ -289,7 +113,7 @@ def _closed_loop(args: list[ca.SX]) -> list[ca.SX]:
     s, r, p = args
     st = closed_loop.staged_closed_loop()
     env = {**_map(st.state, s), **_map(st.reference, r),
-           **_map(CLOSED_LOOP_P, p)}
+           **_map(SP.CLOSED_LOOP_P, p)}
     out = translate(list(st.outputs), env, definitions=st.definitions)
     return [ca.vertcat(*out[:5]), *out[5:]]
 
@@ -299,7 +123,7 @@ def _linearization(three_d: bool) -> Callable[[list[ca.SX]], list[ca.SX]]:
         (p,) = args
         lin = (linearize.coupled_linearization(paper_assumption=False) if three_d
                else linearize.planar_linearization("xz", paper_assumption=False))
-        env = _map(FULL_P, p)
+        env = _map(SP.FULL_P, p)
         n, m = lin.B.shape
         a = translate(list(lin.A.T), env, cse=False)  # column-major for reshape
         b = translate(list(lin.B.T), env, cse=False)
@@ -310,77 +134,13 @@ def _linearization(three_d: bool) -> Callable[[list[ca.SX]], list[ca.SX]]:
 def _sensor(robot: Robot) -> Callable[[list[ca.SX]], list[ca.SX]]:
     def build(args: list[ca.SX]) -> list[ca.SX]:
         v, vmin, vmax = args
-        return translate([sensor_expression(robot)], {S.V_pot: v, S.V_min: vmin,
+        return translate([SP.sensor_expression(robot)], {S.V_pot: v, S.V_min: vmin,
                                                       S.V_max: vmax})
     return build
 
 
-_Q2 = Port("q", (2, 1), "planar coordinates (x, alpha)", ("m", "rad"))
-_DQ2 = Port("dq", (2, 1), "their rates (xdot, alphadot)", ("m/s", "rad/s"))
-_DDQ2 = Port("ddq", (2, 1), "accelerations (xddot, alphaddot)", ("m/s^2", "rad/s^2"))
-_F1 = Port("F", (1, 1), "control force on the platform, F_x", ("N",))
-_F2 = Port("F", (2, 1), "control forces on the platform (F_x, F_y)", ("N", "N"))
-_A4 = Port("A", (4, 4), "state matrix, states (x, alpha, xdot, alphadot)", ())
-_B4 = Port("B", (4, 1), "input matrix, input F_x", ())
-_A8 = Port("A", (8, 8), "state matrix, states (x, y, alpha, beta, xdot, ydot, alphadot, "
-           "betadot)", ())
-_B8 = Port("B", (8, 2), "input matrix, inputs (F_x, F_y)", ())
-_VOLT = ("V",)
-
-def _wheel_specs(robot: Robot) -> tuple[Spec, ...]:
-    n = robot.layout().count
-    units = ("N",) * n
-    deg = ", ".join(sp.sstr(a) for a in robot.angles_deg)
-    fw = Port("F_w", (n, 1), f"drive forces of wheels 1-{n} at {deg} deg (counter-clockwise "
-              "positive)", units)
-    wrench = Port("F", (3, 1), "(F_bx, F_by, N_z): force in the body frame and yaw moment",
-                  ("N", "N", "N m"))
-    length = Port("L", (1, 1), "wheel distance from the platform centre", ("m",))
-    return (
-        Spec("wheel_forces", f"minimum-norm forces of the {n} wheels for a body-frame force "
-             "and yaw moment (Eqs. 17-20 for the paper's three wheels at zero moment)",
-             (wrench, length), (fw,), _wheel_forces(robot)),
-        Spec("platform_force", f"net body-frame force and yaw moment of the {n} wheel forces "
-             "(Eqs. 16, 18 for the paper's three)", (fw, length), (wrench,),
-             _platform_force(robot)),
-        Spec("platform_motion", "world-frame force and heading acceleration of the wheels' "
-             "body-frame wrench (I_z psi'' = N_z)",
-             (wrench, Port("psi", (1, 1), "heading", ("rad",)),
-              Port("I_z", (1, 1), "platform inertia about the vertical", ("kg m^2",))),
-             (Port("F_world", (2, 1), "(F_x, F_y) in the world frame", ("N", "N")),
-              Port("psiddot", (1, 1), "heading acceleration", ("rad/s^2",))),
-             _platform_motion),
-        Spec("motor_command", f"duty cycles of the {n} wheels' DC motors for their forces at "
-             "the platform's motion (back-EMF from the wheel speeds), clipped to [-1, 1]",
-             (fw, Port("v", (2, 1), "platform velocity (xdot, ydot), world frame",
-                       ("m/s", "m/s")), Port("psi", (1, 1), "heading", ("rad",)),
-              Port("psidot", (1, 1), "heading rate", ("rad/s",)), _pport(MOTOR_P)),
-             (Port("duty", (n, 1), f"PWM duty cycles of motors 1-{n}, in [-1, 1]",
-                   ("",) * n),
-              Port("saturated", (1, 1), "1 when a duty cycle was clipped, else 0", ("",))),
-             _motor(robot, inverse=False)),
-        Spec("motor_force", f"the forces the {n} wheels' DC motors give for duty cycles at the "
-             "platform's motion (the duty cycles clipped to [-1, 1]: the voltage limit)",
-             (Port("duty", (n, 1), f"PWM duty cycles of motors 1-{n}", ("",) * n),
-              Port("v", (2, 1), "platform velocity (xdot, ydot), world frame",
-                   ("m/s", "m/s")), Port("psi", (1, 1), "heading", ("rad",)),
-              Port("psidot", (1, 1), "heading rate", ("rad/s",)), _pport(MOTOR_P)),
-             (fw,), _motor(robot, inverse=True)),
-        Spec("world_to_body", "a world-frame force in the body frame at the heading psi",
-             (_F2, Port("psi", (1, 1), "heading", ("rad",))),
-             (Port("F_b", (2, 1), "(F_bx, F_by) in the body frame", ("N", "N")),),
-             _world_to_body),
-        Spec("yaw_control", "heading law: I_z psi'' = N_z with poles at yaw_wn, damping "
-             "yaw_zeta",
-             (Port("s", (2, 1), "heading state (psi, psidot)", ("rad", "rad/s")),
-              Port("psi_r", (1, 1), "reference heading", ("rad",)), _pport(YAW_P)),
-             (Port("N_z", (1, 1), "yaw moment", ("N m",)),), _yaw_control),
-    )
-
-
-@cache
-def specs(robot: Robot) -> tuple[Spec, ...]:
-    """Every generated function for ``robot`` (only the wheel maps depend on it).
+def builders(robot: Robot) -> dict[str, Builder]:
+    """The builder of every spec of :func:`derive.codegen.spec.specs`, by name.
 
     Parameters
     ----------
@@ -389,86 +149,38 @@ def specs(robot: Robot) -> tuple[Spec, ...]:
 
     Returns
     -------
-    tuple of Spec
-        The functions, in the manifest's order.
+    dict
+        Function name to its builder.
     """
-    return (
-        Spec("planar_dynamics", "planar cart-pendulum, Eqs. 12-13 (assumption 3)",
-             (_Q2, _DQ2, _F1, _pport(PLANAR_P)), (_DDQ2,), _planar(full=False)),
-        Spec("planar_dynamics_full", "planar cart-pendulum with rod inertia and frictions, "
-             "Eqs. 10-11", (_Q2, _DQ2, _F1, _pport(FULL_P)), (_DDQ2,), _planar(full=True)),
-        Spec("omip_dynamics", "coupled 3-D model (rod on a universal joint, Lagrange)",
-             (Port("q", (4, 1), "coordinates (x, y, alpha, beta)", ("m", "m", "rad", "rad")),
-              Port("dq", (4, 1), "their rates", ("m/s", "m/s", "rad/s", "rad/s")), _F2,
-              _pport(FULL_P)),
-             (Port("ddq", (4, 1), "accelerations", ("m/s^2", "m/s^2", "rad/s^2", "rad/s^2")),),
-             _omip),
-        *_wheel_specs(robot),
-        Spec("backstepping", "adaptive backstepping of one plane, Eqs. 29, 43, 45 (known l: hold "
-             "lhat = l)",
-             (Port("s", (3, 1), "state (alpha, alphadot, lhat)", ("rad", "rad/s", "m")),
-              Port("r", (3, 1), "reference (alpha_r, alphadot_r, alphaddot_r)",
-                   ("rad", "rad/s", "rad/s^2")),
-              _pport(CONTROL_P)),
-             (Port("F", (1, 1), "force on the platform", ("N",)),
-              Port("lhat_dot", (1, 1), "rate of the estimate lhat", ("m/s",)),
-              Port("x_e", (1, 1), "tracking error", ("rad",)),
-              Port("e_b", (1, 1), "backstepping error", ("rad/s",))), _backstepping),
-        Spec("closed_loop_planar", "paper plant + adaptive backstepping of one plane, simplified "
-             "jointly (alpha'' = u/l + phi; controller M, m, g = plant's, assumption 3)",
-             (Port("s", (5, 1), "state (x, alpha, xdot, alphadot, lhat)",
-                   ("m", "rad", "m/s", "rad/s", "m")),
-              Port("r", (3, 1), "reference (alpha_r, alphadot_r, alphaddot_r)",
-                   ("rad", "rad/s", "rad/s^2")),
-              _pport(CLOSED_LOOP_P)),
-             (Port("ds", (5, 1), "state rates", ("m/s", "rad/s", "m/s^2", "rad/s^2", "m/s")),
-              Port("F", (1, 1), "force on the platform", ("N",)),
-              Port("x_e", (1, 1), "tracking error", ("rad",)),
-              Port("e_b", (1, 1), "backstepping error", ("rad/s",))), _closed_loop),
-        Spec("linearization_planar", "planar linearization about upright, with rod inertia and "
-             "frictions (Eqs. 10-11)", (_pport(FULL_P),), (_A4, _B4),
-             _linearization(three_d=False)),
-        Spec("linearization_3d", "3-D linearization about upright, with rod inertia and "
-             "frictions", (_pport(FULL_P),), (_A8, _B8), _linearization(three_d=True)),
-        Spec("sensor_angle", "potentiometer angle, Eq. 46 (travel "
-             f"{sp.sstr(robot.value('sensor.travel_deg'))} deg)",
-             (Port("V", (1, 1), "potentiometer voltage", _VOLT),
-              Port("V_min", (1, 1), "voltage at one end stop", _VOLT),
-              Port("V_max", (1, 1), "voltage at the other end stop", _VOLT)),
-             (Port("angle", (1, 1), "projection angle", ("rad",)),), _sensor(robot)),
-    )
+    return {
+        "planar_dynamics": _planar(full=False), "planar_dynamics_full": _planar(full=True),
+        "omip_dynamics": _omip, "wheel_forces": _wheel_forces(robot),
+        "platform_force": _platform_force(robot), "platform_motion": _platform_motion,
+        "motor_command": _motor(robot, inverse=False),
+        "motor_force": _motor(robot, inverse=True), "world_to_body": _world_to_body,
+        "yaw_control": _yaw_control, "backstepping": _backstepping,
+        "closed_loop_planar": _closed_loop,
+        "linearization_planar": _linearization(three_d=False),
+        "linearization_3d": _linearization(three_d=True), "sensor_angle": _sensor(robot),
+    }
 
 
-def spec(name: str, robot: Robot) -> Spec:
-    """The spec called ``name`` for ``robot``.
+def build(spec: SP.Spec, robot: Robot) -> ca.Function:
+    """The CasADi Function of ``spec`` for ``robot``.
 
     Parameters
     ----------
-    name : str
-        A generated function's name.
+    spec : Spec
+        One of :func:`derive.codegen.spec.specs` of ``robot``.
     robot : Robot
         The robot generated for.
 
     Returns
     -------
-    Spec
-        Its spec.
+    casadi.Function
+        Named as the spec, its inputs and outputs named as its ports.
     """
-    return next(s for s in specs(robot) if s.name == name)
-
-
-def build(spec: Spec) -> ca.Function:
-    """The CasADi Function of ``spec``."""
     args = [ca.SX.sym(port.name, *port.shape) for port in spec.inputs]
-    outs = spec.build(args)
+    outs = builders(robot)[spec.name](args)
     return ca.Function(spec.name, args, outs, [p.name for p in spec.inputs],
                        [p.name for p in spec.outputs])
-
-
-def port_data(port: Port) -> dict:
-    """Manifest entry of a port."""
-    data = {"name": port.name, "shape": list(port.shape), "meaning": port.meaning,
-            "units": list(port.units)}
-    if port.elements:
-        data["elements"] = list(port.elements)
-    return data

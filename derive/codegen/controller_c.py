@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from derive.codegen import casadi_functions as CF
+from derive.codegen import spec as SP
 from derive.codegen.to_c import body
 from derive.control import closed_loop, yaw
 from derive.model import symbols as S
@@ -132,7 +132,7 @@ def blocks(robot: Robot) -> tuple[Constants, dict[str, Block]]:
     law = yaw.derive()
     psi = law.state[0]
     trig = {SIN_PSI: "sc[0]", COS_PSI: "sc[1]"}
-    alloc, _ = CF.wheel_expressions(robot)
+    alloc, _ = SP.wheel_expressions(robot)
     n = len(alloc)
     N_z, F_bx, F_by = sp.symbols("N_z F_b0 F_b1", real=True)
     body_force = [_shared_trig(e.subs({S.F_x: sp.Symbol("F_x_in"), S.F_y: sp.Symbol("F_y_in")}),
@@ -145,7 +145,7 @@ def blocks(robot: Robot) -> tuple[Constants, dict[str, Block]]:
                       [N_z, *wheel_out], heading_names,
                       ("*N_z_out", *(f"F_w[{i}]" for i in range(n))), expand=True)
 
-    me = CF.motor_expressions(robot)
+    me = SP.motor_expressions(robot)
     duty_exprs = [_shared_trig(e, me.motion[2]) for e in me.duty]
     if any(me.motion[2] in e.free_symbols for e in duty_exprs):
         raise ValueError("the duty cycles depend on the heading other than by its sin and cos")

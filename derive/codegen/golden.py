@@ -16,14 +16,17 @@ from decimal import Decimal
 import mpmath
 import sympy as sp
 
-from derive.codegen import casadi_functions as CF
-from derive.codegen.banner import BANNER
+from derive.codegen import spec as SP
+from derive.codegen.banner import banner
 from derive.control import lqr, yaw
 from derive.model import symbols as S
 from derive.model.robot import Robot
 
 ROWS = 16
 DIGITS = 30
+
+WRITER = banner("derive/codegen/golden.py")
+"""The banner of the golden vectors and their C check."""
 
 
 def _draw(rng: random.Random, lo: float, hi: float) -> sp.Rational:
@@ -51,7 +54,7 @@ def _mp(args: tuple, exprs: list[sp.Expr]) -> Callable:
 
 
 def _table(columns: list[str], rows: list[list[sp.Expr]]) -> bytes:
-    lines = [f"# {BANNER}", ",".join(columns)]
+    lines = [f"# {WRITER}", ",".join(columns)]
     lines += [",".join(_fmt(v) for v in row) for row in rows]
     return ("\n".join(lines) + "\n").encode()
 
@@ -61,8 +64,8 @@ def _vector(name: str, size: int) -> list[str]:
 
 
 def _planar(rng: random.Random, robot: Robot) -> bytes:
-    accs, z = CF.planar_expressions(full=False)
-    par = CF.PLANAR_P
+    accs, z = SP.planar_expressions(full=False)
+    par = SP.PLANAR_P
     tab = robot.symbol_values()
     f = _mp((*z, S.F_x, *par), accs)
     rows = []
@@ -76,8 +79,8 @@ def _planar(rng: random.Random, robot: Robot) -> bytes:
 
 
 def _omip(rng: random.Random, robot: Robot) -> bytes:
-    exprs, z = CF.omip_expressions()
-    par = CF.FULL_P
+    exprs, z = SP.omip_expressions()
+    par = SP.FULL_P
     tab = robot.symbol_values()
     f = _mp((*z, S.F_x, S.F_y, *par), exprs)
     rows = []
@@ -85,7 +88,7 @@ def _omip(rng: random.Random, robot: Robot) -> bytes:
         st = [_draw(rng, -2, 2), _draw(rng, -2, 2), _draw(rng, -1.4, 1.4),
               _draw(rng, -1.4, 1.4), *(_draw(rng, -3, 3) for _ in range(4))]
         F = [_draw(rng, -20, 20), _draw(rng, -20, 20)]
-        p = [*(sp.Rational(tab[s]) for s in CF.PLANAR_P),  # and nonzero I, c, k:
+        p = [*(sp.Rational(tab[s]) for s in SP.PLANAR_P),  # and nonzero I, c, k:
              sp.Rational(3, 1000), sp.Rational(1, 100), sp.Rational(1, 20)]
         vals = f(*st, *F, *p)
         with mpmath.workdps(DIGITS):
@@ -97,8 +100,8 @@ def _omip(rng: random.Random, robot: Robot) -> bytes:
 
 
 def _backstepping(rng: random.Random, robot: Robot) -> bytes:
-    exprs, state, ref = CF.backstepping_expressions()
-    par = CF.CONTROL_P
+    exprs, state, ref = SP.backstepping_expressions()
+    par = SP.CONTROL_P
     tab = robot.symbol_values()
     f = _mp((*state, *ref, *par), exprs)
     rows = []
@@ -150,15 +153,15 @@ def _yaw_control(rng: random.Random, robot: Robot) -> bytes:
     for _ in range(ROWS):
         st, ref = [_draw(rng, -1, 1), _draw(rng, -5, 5)], _draw(rng, -1, 1)
         env = {**dict(zip(law.state, st, strict=True)), S.psi_r: ref,
-               **dict(zip(CF.YAW_P, p, strict=True))}
+               **dict(zip(SP.YAW_P, p, strict=True))}
         rows.append([*st, ref, *p, law.moment.subs(env)])
     return _table([*_vector("s", 2), "psi_r", *_vector("p", 3), "N_z"], rows)
 
 
 def _motor_command(rng: random.Random, robot: Robot) -> bytes:
-    me = CF.motor_expressions(robot)
+    me = SP.motor_expressions(robot)
     n = len(me.duty)
-    p = [robot.symbol_values()[s] for s in CF.MOTOR_P]
+    p = [robot.symbol_values()[s] for s in SP.MOTOR_P]
     rows = []
     for _ in range(ROWS):
         fw = [_draw(rng, -8, 8) for _ in range(n)]
@@ -166,7 +169,7 @@ def _motor_command(rng: random.Random, robot: Robot) -> bytes:
                   _draw(rng, -2, 2)]
         env = {**dict(zip(me.forces, fw, strict=True)),
                **dict(zip(me.motion, motion, strict=True)),
-               **dict(zip(CF.MOTOR_P, p, strict=True))}
+               **dict(zip(SP.MOTOR_P, p, strict=True))}
         raw = [sp.N(d.subs(env), DIGITS) for d in me.duty]
         duty = [max(-1, min(1, d)) for d in raw]
         rows.append([*fw, *motion, *p, *duty, int(any(abs(d) > 1 for d in raw))])
@@ -186,9 +189,9 @@ def _mpf(v) -> mpmath.mpf:
 def _forces(params: dict, state: list, ref: list, dt: sp.Rational, law: str,
             platform: list, filt: list) -> tuple:
     """Both planes' forces, l^ rates and the outer loop's next filter state, by the law."""
-    exprs, st_sym, ref_sym = CF.backstepping_expressions()
+    exprs, st_sym, ref_sym = SP.backstepping_expressions()
     law_p = [params[f] for f in ("M", "m", "g", "K1", "K2", "lambda")]
-    plane = _mp((*st_sym, *ref_sym, *CF.CONTROL_P), exprs[:2])
+    plane = _mp((*st_sym, *ref_sym, *SP.CONTROL_P), exprs[:2])
     alpha, alphadot, beta, betadot = state[:4]
     lo, hi = params["l_min"], params["l_max"]
     lx, ly = min(max(state[4], lo), hi), min(max(state[5], lo), hi)
@@ -284,9 +287,8 @@ _PLATFORM_COLUMNS = ["x", "y", "xdot", "ydot", "ref_x", "refdot_x", "ref_y", "re
 
 
 def _step_table(rng: random.Random, robot: Robot, law: str) -> bytes:
-    from derive.codegen import c_library  # noqa: PLC0415 - the C struct's fields
 
-    params = {f: sp.Rational(str(v)) for f, v in c_library.defaults(robot).items()}
+    params = {f: sp.Rational(str(v)) for f, v in SP.defaults(robot).items()}
     n = robot.layout().count
     rows = []
     for k in range(ROWS):
@@ -327,7 +329,7 @@ def _control_step_outer(rng: random.Random, robot: Robot) -> bytes:
 
 
 def _sensor(rng: random.Random, robot: Robot) -> bytes:
-    e = CF.sensor_expression(robot)
+    e = SP.sensor_expression(robot)
     rows = []
     for _ in range(ROWS):
         vmin, vmax = _draw(rng, 0, 1), _draw(rng, 4, 5)
@@ -345,7 +347,7 @@ TABLES: dict[str, Callable[[random.Random, Robot], bytes]] = {
 }
 
 
-def _input_glue(spec: CF.Spec) -> tuple[list[str], list[str]]:
+def _input_glue(spec: SP.Spec) -> tuple[list[str], list[str]]:
     """Declarations that copy a row's inputs, and the call's input arguments."""
     decl, args, pos = [], [], 0
     for k, port in enumerate(spec.inputs):
@@ -360,7 +362,7 @@ def _input_glue(spec: CF.Spec) -> tuple[list[str], list[str]]:
     return decl, args
 
 
-def _output_glue(spec: CF.Spec, where: dict) -> tuple[list[str], list[str], list[str]]:
+def _output_glue(spec: SP.Spec, where: dict) -> tuple[list[str], list[str], list[str]]:
     """Declarations of the outputs, the call's output arguments, the outputs in CSV order."""
     decl, args, outs = [], [], []
     if any(where.values()):
@@ -382,7 +384,7 @@ def _c_glue(name: str, robot: Robot) -> tuple[str, list[str]]:
     """The call of model function ``name`` on row ``x``, and its outputs' C names in order."""
     from derive.codegen import c_library  # noqa: PLC0415 - the C arguments of a spec
 
-    spec = CF.spec(name, robot)
+    spec = SP.spec(name, robot)
     where = c_library.output_names(spec)
     in_decl, in_args = _input_glue(spec)
     out_decl, out_args, outs = _output_glue(spec, where)
@@ -407,7 +409,7 @@ def check_program(robot: Robot, tables: dict[str, bytes]) -> str:
     str
         The C program: exit status 0 when every output is within the tolerance.
     """
-    lines = [f"/* {BANNER} */",
+    lines = [f"/* {WRITER} */",
              ("/* The golden vectors (generated/c/golden, one CSV per function) compiled in: "
               "each row's inputs"),
              " * through the C function, its outputs against the 30-digit reference. Tolerance",
@@ -484,9 +486,7 @@ def _step_glue(robot: Robot, table: str) -> tuple[str, list[str]]:
 
 def c_law(name: str) -> str:
     """The C constant of the law ``name`` (:data:`LAW_NAMES`)."""
-    from derive.codegen import c_library  # noqa: PLC0415 - the C names
-
-    return c_library.LAWS[LAW_NAMES.index(name)]
+    return SP.LAWS[LAW_NAMES.index(name)]
 
 
 def render(robot: Robot) -> dict[str, bytes]:

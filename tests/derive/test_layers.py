@@ -91,3 +91,37 @@ def test_the_runtime_never_imports_the_generator(root):
     for path in sorted((root / "omip").rglob("*.py")):
         for line, target in imported_modules(ast.parse(path.read_text())):
             pytest.fail(f"{path.relative_to(root)}:{line} imports {target}")
+
+
+BACKENDS = ("casadi_functions", "c_library", "controller_c", "golden", "fixed_point")
+"""The code generator's backends; each reads the model from ``derive.codegen.spec``."""
+ALLOWED = {"c_library": {"controller_c"},  # the float C embeds the controller's hoisted blocks
+           "fixed_point": {"controller_c"},  # the fixed point walks those same blocks
+           "golden": {"c_library"}}  # the golden check is a C program calling the C API
+"""The backends a backend may build on (its own output, not the model's expressions)."""
+
+
+def _backend(target: str) -> str | None:
+    parts = target.split(".")
+    return parts[2] if len(parts) > 2 and parts[:2] == ["derive", "codegen"] \
+        and parts[2] in BACKENDS else None
+
+
+def test_every_backend_reads_the_model_from_the_spec(root):
+    problems = []
+    for module, path in derive_modules(root).items():
+        mine = _backend(module)
+        for line, target in imported_modules(ast.parse(path.read_text())):
+            theirs = _backend(target)
+            if theirs and theirs != mine and module != "derive.generate" \
+                    and theirs not in ALLOWED.get(mine, set()):
+                problems.append(f"{module}:{line} imports the backend {target}")
+    assert not problems, "\n".join(problems)
+
+
+def test_the_spec_is_sympy_only(root):
+    tree = ast.parse((root / "derive" / "codegen" / "spec.py").read_text())
+    names = [a.name for node in ast.walk(tree) if isinstance(node, ast.Import) for a in node.names]
+    names += [node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)
+              and node.module]
+    assert not [n for n in names if n.split(".")[0] == "casadi" or _backend(n)], names

@@ -8,8 +8,8 @@ import sys
 
 import pytest
 
-from omip.claims import CLAIMS, lhat0_for
 from omip.cli import main
+from omip.studies.claims import CLAIMS, lhat0_for
 from tests.tiers import only
 from tests.values import exit_status
 

@@ -11,11 +11,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from omip import artifacts
 from omip.cli import _negative_numbers, main
-from omip.loop import param_layout, param_vector
-from omip.params import ParameterError, Params, range_text
-from omip.simulation import Event, simulate
+from omip.core import artifacts
+from omip.core.params import ParameterError, Params, range_text
+from omip.model.layout import param_layout, param_vector
+from omip.run.simulation import Event, simulate
 from tests.tiers import only
 
 
@@ -165,24 +165,30 @@ def test_unknown_state_order_is_an_artifact_error():
 
 
 def test_lqr_is_designed_only_for_the_lqr_controller(monkeypatch):
-    from omip import loop  # noqa: PLC0415
+    """Packing P designs nothing; a run designs the LQR gain only for the LQR controller, so
+    a design that fails for extreme parameters cannot stop another controller's run."""
+    from omip.model import designs  # noqa: PLC0415
 
-    def broken(_params):
+    def broken(_params, _weights=None):
         raise ParameterError("no LQR design")
 
-    monkeypatch.setattr(loop, "lqr_gain", broken)
+    monkeypatch.setattr(designs, "lqr_gain", broken)
     p = Params.paper()
     lqr = param_layout()["lqr"]
     assert param_vector(p, controller="adaptive")[lqr] == [0.0] * 4
+    assert designs.gains_for("adaptive", p) is None
     with pytest.raises(ParameterError, match="no LQR design"):
-        param_vector(p, controller="lqr")
+        designs.gains_for("lqr", p)
+    with pytest.raises(ParameterError, match="controller 'lqr' needs its gain"):
+        param_vector(p, controller="lqr")  # never silently zero gains
+    assert param_vector(p, controller="lqr", lqr=[1.0, 2.0, 3.0, 4.0])[lqr] == [1, 2, 3, 4]
     sim = simulate(p, controller="adaptive", duration=0.5)
     assert sim.event is None
 
 
 def test_a_non_finite_start_is_an_event_not_nan():
     """The t = 0 signals are guarded like every later step."""
-    from omip.params import Initial  # noqa: PLC0415
+    from omip.core.params import Initial  # noqa: PLC0415
 
     sim = simulate(Params.paper(), Initial.paper(alphadot0=1e308), duration=1.0)
     assert sim.event is not None
@@ -212,7 +218,7 @@ def test_a_hardware_override_reaches_every_run_that_uses_it(capsys, tmp_path):
     import json  # noqa: PLC0415
     from dataclasses import replace  # noqa: PLC0415
 
-    from omip.experiment import Hardware, run_experiment  # noqa: PLC0415
+    from omip.run.experiment import Hardware, run_experiment  # noqa: PLC0415
 
     code, err = _run(["reproduce", "--duration", "1", "--hardware", "delay=1", "--hardware",
                       "bias=0.02", "--out", str(tmp_path / "out")], capsys)

@@ -13,7 +13,8 @@ import subprocess
 import numpy as np
 import pytest
 
-from omip import artifacts, cli, simulate, use_generated
+from omip import cli, simulate, use_generated
+from omip.core import artifacts
 
 pytestmark = pytest.mark.slow
 

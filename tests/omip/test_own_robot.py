@@ -15,13 +15,15 @@ import math
 import numpy as np
 import pytest
 
-from omip import Initial, Params, artifacts, cli, simulate, use_generated
-from omip.comparison import scenarios
-from omip.designs import LqrWeights, lqr_gain
-from omip.experiment import Hardware, run_experiment, travel
-from omip.paths import ReferencePath
-from omip.robustness import draw_scenarios, roa_extent, sample_time
-from omip.tracking import track
+from omip import Initial, Params, cli, simulate, use_generated
+from omip.core import artifacts
+from omip.model.designs import LqrWeights, lqr_gain
+from omip.model.paths import ReferencePath
+from omip.run.experiment import Hardware, run_experiment, travel
+from omip.run.montecarlo import draw_scenarios, sample_time
+from omip.studies.comparison import scenarios
+from omip.studies.robustness import roa_extent
+from omip.studies.tracking import track
 
 pytestmark = pytest.mark.slow
 

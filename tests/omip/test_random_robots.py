@@ -16,11 +16,12 @@ import pytest
 
 from derive import generate
 from derive.model import robot as R
-from omip import Initial, Params, artifacts, simulate, use_generated
-from omip.comparison import scenarios
-from omip.designs import LqrWeights
-from omip.experiment import Hardware, run_experiment, travel
-from omip.robustness import Study, roa_extent
+from omip import Initial, Params, simulate, use_generated
+from omip.core import artifacts
+from omip.model.designs import LqrWeights
+from omip.run.experiment import Hardware, run_experiment, travel
+from omip.studies.comparison import scenarios
+from omip.studies.robustness import Study, roa_extent
 
 pytestmark = pytest.mark.slow
 

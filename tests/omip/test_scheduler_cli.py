@@ -12,8 +12,8 @@ import time
 
 import pytest
 
-from omip import sweeps as S
-from tests.omip.test_sweeps import _same
+from omip.studies import sweeps as S
+from tests.omip.studies.test_sweeps import _same
 
 pytestmark = pytest.mark.slow
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import ctypes
 
-from derive.codegen.c_library import PARAMS_FIELDS
-from omip.artifacts import wheel_count
+from derive.codegen.spec import PARAMS_FIELDS
+from omip.core.artifacts import wheel_count
 
 
 class Params(ctypes.Structure):

@@ -12,8 +12,9 @@ from pathlib import Path
 
 import pytest
 
-from derive.codegen import casadi_functions as CF
-from derive.codegen.c_library import STRICT_CFLAGS, defaults
+from derive.codegen import spec as SP
+from derive.codegen.c_library import STRICT_CFLAGS
+from derive.codegen.spec import defaults
 from derive.model.robot import paper
 
 HERE = Path(__file__).resolve().parent
@@ -116,7 +117,7 @@ def test_every_array_port_is_documented_in_the_model_header(root):
     found = re.findall(r"/\* ((?:(?!\*/).)*)\*/\n\w+ (omip_\w+)\(", text, flags=re.S)
     blocks = {name: doc for doc, name in found}
     assert len(blocks) >= 12
-    for spec in CF.specs(paper()):
+    for spec in SP.specs(paper()):
         c_name = spec.name if spec.name.startswith("omip_") else f"omip_{spec.name}"
         if c_name not in blocks:
             continue  # linearizations: CasADi only

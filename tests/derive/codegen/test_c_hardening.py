@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from derive.codegen import c_library
+from derive.codegen import spec as SP
 from derive.codegen.c_library import STRICT_CFLAGS
 from derive.model import scenario as SC
 from tests.derive.codegen.c_api import Params, State, control_step
@@ -36,7 +36,7 @@ SANITIZE = ["-O1", "-g", "-fsanitize=address,undefined,float-divide-by-zero",
 def fuzz_ranges_header() -> str:
     """``OMIP_FUZZ_RANGES(X)``: the generator's table of parameter ranges, for the driver."""
     rows = []
-    for field, key, _ in c_library.PARAMS_FIELDS:
+    for field, key, _ in SP.PARAMS_FIELDS:
         r = SC.RANGES[key]
         lo = f"p->{r.low}" if r.low.isidentifier() else repr(float(r.low))
         rows.append(f"X({field}, {lo}, {int(r.low_closed)}, {float(r.high)!r}, "
@@ -126,5 +126,5 @@ def test_an_estimate_outside_the_projection_interval_sets_a_bit(lib):
 
 def test_header_documents_the_ranges_of_the_one_table(root):
     header = (root / "generated" / "c" / "omip.h").read_text()
-    for field, key, _ in c_library.PARAMS_FIELDS:
+    for field, key, _ in SP.PARAMS_FIELDS:
         assert f"in {SC.RANGES[key].text()} */" in header.split(f"omip_real {field};")[1][:80]

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from derive.codegen import casadi_functions as CF
+from derive.codegen import spec as SP
 from derive.model import coupled, linearize, planar, wheels
 from derive.model import scenario as SC
 from derive.model import symbols as S
@@ -22,7 +22,7 @@ HERE = Path(__file__).resolve().parent
 
 RNG = np.random.default_rng(20121)
 TABLE1 = {kk: float(v) for kk, v in SC.table1().items()}
-P_PLANAR = [TABLE1[s] for s in CF.PLANAR_P]
+P_PLANAR = [TABLE1[s] for s in SP.PLANAR_P]
 
 
 @pytest.fixture(scope="module")
@@ -38,7 +38,7 @@ def load(root):
 
 
 def test_every_spec_has_a_file_matching_the_manifest(manifest, load):
-    assert set(manifest["functions"]) == {s.name for s in CF.specs(paper())}
+    assert set(manifest["functions"]) == {s.name for s in SP.specs(paper())}
     for name, entry in manifest["functions"].items():
         fun = load(name)
         assert fun.name() == name
@@ -118,8 +118,8 @@ def test_wheel_maps_are_inverse(load):
 
 
 def test_backstepping_equals_sympy(load):
-    exprs, state, ref = CF.backstepping_expressions()
-    f_ref = sp.lambdify((state, ref, CF.CONTROL_P), exprs, "numpy")
+    exprs, state, ref = SP.backstepping_expressions()
+    f_ref = sp.lambdify((state, ref, SP.CONTROL_P), exprs, "numpy")
     fun = load("backstepping")
     p = list(paper_port("backstepping"))
     for _ in range(300):
@@ -138,7 +138,7 @@ def test_linearization_equals_sympy(load, name, extra):
     lin = (linearize.planar_linearization("xz", paper_assumption=False)
            if name.endswith("planar") else linearize.coupled_linearization(False))
     values = {**TABLE1, **dict(zip((S.I, S.c, S.k), extra, strict=True))}
-    A, B = load(name)([values[s] for s in CF.FULL_P])
+    A, B = load(name)([values[s] for s in SP.FULL_P])
     assert np.allclose(np.array(A), np.array(lin.A.subs(values), float), rtol=1e-14)
     assert np.allclose(np.array(B), np.array(lin.B.subs(values), float), rtol=1e-14)
     paper_lin = (linearize.planar_linearization("xz") if name.endswith("planar")

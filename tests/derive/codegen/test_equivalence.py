@@ -29,7 +29,7 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from derive.codegen import casadi_functions as CF
+from derive.codegen import spec as SP
 from derive.control import closed_loop, yaw
 from derive.model import robot as R
 from derive.model import symbols as S
@@ -71,12 +71,12 @@ def _u(rng, lo, hi, n):
 @cache
 def cases() -> dict:
     """name -> (outputs, packed input symbols, sampler)."""
-    (pd, z4) = CF.planar_expressions(False)
-    (pdf, _) = CF.planar_expressions(True)
-    bs, bs_state, bs_ref = CF.backstepping_expressions()
+    (pd, z4) = SP.planar_expressions(False)
+    (pdf, _) = SP.planar_expressions(True)
+    bs, bs_state, bs_ref = SP.backstepping_expressions()
     cl, cl_state, cl_ref = closed_loop.planar_closed_loop()
     robot = R.paper()
-    alloc, net = (list(e) for e in CF.wheel_expressions(robot))
+    alloc, net = (list(e) for e in SP.wheel_expressions(robot))
     n = robot.layout().count
     psi = sp.Symbol("psi", real=True)
     law = yaw.derive()
@@ -117,17 +117,17 @@ def cases() -> dict:
         "wheel_forces": (alloc, [S.F_bx, S.F_by, S.N_z, S.L],
                          lambda rng, k: np.column_stack([rng.uniform(-20, 20, (k, 3)),
                                                          _u(rng, 0.1, 0.5, k)])),
-        "platform_force": (net, [*CF.wheel_symbols(n), S.L],
+        "platform_force": (net, [*SP.wheel_symbols(n), S.L],
                            lambda rng, k: np.column_stack([rng.uniform(-20, 20, (k, n)),
                                                            _u(rng, 0.1, 0.5, k)])),
-        "platform_motion": (list(CF.motion_expressions()), [S.F_bx, S.F_by, S.N_z, psi, S.I_z],
+        "platform_motion": (list(SP.motion_expressions()), [S.F_bx, S.F_by, S.N_z, psi, S.I_z],
                             lambda rng, k: np.column_stack([rng.uniform(-20, 20, (k, 3)),
                                                             _u(rng, -4, 4, k),
                                                             _u(rng, 0.001, 1, k)])),
         "world_to_body": (list(law.body_force), [S.F_x, S.F_y, law.state[0]],
                           lambda rng, k: np.column_stack([rng.uniform(-20, 20, (k, 2)),
                                                           _u(rng, -4, 4, k)])),
-        "yaw_control": ([law.moment], [*law.state, S.psi_r, *CF.YAW_P],
+        "yaw_control": ([law.moment], [*law.state, S.psi_r, *SP.YAW_P],
                         lambda rng, k: np.column_stack([
                             _u(rng, -4, 4, k), _u(rng, -20, 20, k), _u(rng, -4, 4, k),
                             _u(rng, 0.001, 1, k), _u(rng, 0.1, 50, k), _u(rng, 0.1, 3, k)])),
@@ -135,7 +135,7 @@ def cases() -> dict:
                          bs_sample),
         "closed_loop_planar": (list(cl), [*cl_state, *cl_ref, S.M, S.m, S.l, S.g, S.K1,
                                           S.K2, S.lam], cl_sample),
-        "sensor_angle": ([CF.sensor_expression(robot)], [S.V_pot, S.V_min, S.V_max],
+        "sensor_angle": ([SP.sensor_expression(robot)], [S.V_pot, S.V_min, S.V_max],
                          sensor_sample),
     }
 
@@ -202,7 +202,7 @@ def test_sympy_casadi_c_agree(root, batch, name):
 
 
 def test_omip_dynamics_sympy_casadi_c_agree(root, batch):
-    entries, z8 = CF.omip_expressions()
+    entries, z8 = SP.omip_expressions()
     symbols = [*z8, S.F_x, S.F_y, S.M, S.m, S.l, S.g, S.I, S.c, S.k]
     rng = np.random.default_rng(8)
     n = N

@@ -1,4 +1,4 @@
-"""``omip.firmware.control_step`` (Python) gives the numbers of ``omip_control_step`` (C).
+"""``omip.model.firmware.control_step`` (Python) gives the numbers of ``omip_control_step`` (C).
 
 The documented way to compute on the host what the firmware must output; held equal here on
 random inputs that reach every branch (projection, saturation, envelope, non-finite).
@@ -13,8 +13,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from omip import firmware
-from omip.params import Params as PyParams
+from omip.core.params import Params as PyParams
+from omip.model import firmware
 from tests.derive.codegen.c_api import Motion, Params, Reference, State, control_step
 from tests.values import c_fields
 
@@ -70,7 +70,7 @@ def test_python_control_step_equals_the_c_one(lib):
 
 @pytest.mark.parametrize("law", ["lqr", "outer"])
 def test_python_lqr_and_outer_loop_equal_the_c_ones(lib, law):
-    """omip_init's other controllers against omip.firmware.control_step, off heading zero,
+    """omip_init's other controllers against omip.model.firmware.control_step, off heading zero,
     away from the origin, saturated or not; the fields a law does not read are NaN."""
     rng = np.random.default_rng(31 + len(law))
     seen = 0

@@ -17,7 +17,9 @@ import pytest
 import sympy as sp
 
 from derive.codegen import fixed_point as FP
-from derive.codegen.c_library import STRICT_CFLAGS, defaults
+from derive.codegen.c_library import STRICT_CFLAGS
+from derive.codegen.fixed_point import emission, translation
+from derive.codegen.spec import defaults
 from derive.model.robot import load, paper
 from derive.symbolic.exact_zero import is_zero
 from tests.derive.codegen.c_api import Params, Reference, State
@@ -395,7 +397,7 @@ def _carry_heavy(n: int) -> list[tuple[int, int]]:
 def test_the_avr_assembly_is_the_documented_formula(name, first, centre):
     """The ATmega routines' instructions (as generated), interpreted, give the formulas bit
     for bit, on random and carry-heavy operands (the on-target test runs few of these)."""
-    asm = FP._avr_product(name, first, centre or 0)
+    asm = emission._avr_product(name, first, centre or 0)
     for a, b in _pairs(3000) + _carry_heavy(6000):
         want = _round_reference(a, b) if centre is None else _mul_reference(a, b, first, centre)
         assert _run_avr(asm, a, b) == want, (name, a, b)
@@ -445,12 +447,12 @@ def test_float_coefficients_regroup_and_end():
     """SymPy 1.14: ``Float(1.0) != 1``. A layout whose allocation has float coefficients
     (irregular angles) once looped in the regrouping until ``RecursionError``."""
     x, y, z = sp.symbols("x y z")
-    assert FP._grouped(sp.Float(1.0) * x + sp.Float(1.0) * y) is None
-    grouped = FP._grouped(sp.Float(0.25) * x - sp.Float(0.25) * y + z)
+    assert translation._grouped(sp.Float(1.0) * x + sp.Float(1.0) * y) is None
+    grouped = translation._grouped(sp.Float(0.25) * x - sp.Float(0.25) * y + z)
     assert grouped is not None
     assert sp.expand(sp.Add(*grouped) - (0.25 * x - 0.25 * y + z)) == 0
-    assert FP._equals(sp.Float(-1.0), -1)
-    assert not FP._equals(sp.Float(1.0000001), 1)
+    assert translation._equals(sp.Float(-1.0), -1)
+    assert not translation._equals(sp.Float(1.0000001), 1)
 
 
 @pytest.mark.parametrize(("section", "key", "value"), [

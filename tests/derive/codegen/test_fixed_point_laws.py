@@ -12,7 +12,7 @@ import json
 import numpy as np
 import pytest
 
-from derive.codegen.c_library import LAWS, defaults
+from derive.codegen.spec import LAWS, defaults
 from tests.derive.codegen.c_api import Params, Reference, State
 from tests.derive.codegen.test_fixed_point import QReference, QState, _command, _lib, tree_of
 

@@ -13,8 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from derive.codegen import c_library
-from derive.codegen import casadi_functions as CF
+from derive.codegen import spec as SP
 from derive.model import robot as R
 from derive.model import symbols as S
 from tests.targets import avr, cortex_m4, harness
@@ -64,9 +63,9 @@ def test_the_golden_vectors_of_the_motor_command_pass_on_target(target_run):
     columns, golden = harness.table(cdir, harness.MOTOR_TABLE)
     n_in = harness.motor_inputs(cdir)
     # the harness runs omip_duty on the robot's defaults: the table must have been made with them
-    defaults = c_library.defaults(R.paper())
+    defaults = SP.defaults(R.paper())
     p_cols = [c for c in columns[:n_in] if c.startswith("p[")]
-    fields = [S.describe(sym).name for sym in CF.MOTOR_P]
+    fields = [S.describe(sym).name for sym in SP.MOTOR_P]
     assert len(p_cols) == len(fields)
     assert len(calls.duties) == len(golden) > 0
     for (status, _, _, duty), row in zip(calls.duties, golden, strict=True):

@@ -12,6 +12,7 @@ from __future__ import annotations
 import sympy as sp
 
 from derive.codegen import casadi_functions as CF
+from derive.codegen import spec as SP
 from derive.control.closed_loop import planar_closed_loop
 from derive.model import symbols as S
 from derive.model.robot import paper
@@ -19,8 +20,8 @@ from derive.symbolic.exact_zero import zero_check
 
 
 def _composition(full: bool):
-    (xdd, add), (x, a, xd, ad) = CF.planar_expressions(full)
-    (force, lhat_dot, x_e, e_b), (a_b, ad_b, lh_b), ref_b = CF.backstepping_expressions()
+    (xdd, add), (x, a, xd, ad) = SP.planar_expressions(full)
+    (force, lhat_dot, x_e, e_b), (a_b, ad_b, lh_b), ref_b = SP.backstepping_expressions()
     exprs, state, ref = planar_closed_loop()
     to_state = {a_b: state[1], ad_b: state[3], lh_b: state[4],
                 **dict(zip(ref_b, ref, strict=True))}
@@ -55,7 +56,7 @@ def test_generated_closed_loop_evaluates_one_sin_and_one_cos():
     sincos)."""
     import casadi as ca  # noqa: PLC0415 - only this test needs it
 
-    fun = CF.build(CF.spec("closed_loop_planar", paper()))
+    fun = CF.build(SP.spec("closed_loop_planar", paper()), paper())
     ops = [fun.instruction_id(i) for i in range(fun.n_instructions())]
     assert ops.count(ca.OP_SIN) == 1
     assert ops.count(ca.OP_COS) == 1
@@ -77,7 +78,7 @@ def test_staged_controller_is_the_designed_law():
     from derive.control.closed_loop import staged_controller  # noqa: PLC0415
     from derive.symbolic.exact_zero import trig_reduce  # noqa: PLC0415
 
-    exprs, state, ref = CF.backstepping_expressions()
+    exprs, state, ref = SP.backstepping_expressions()
     st = staged_controller()
     assert (st.state, st.reference) == (state, ref)
     for staged, direct in zip(st.expanded(), exprs, strict=True):
@@ -93,7 +94,7 @@ def test_bench_references_compute_the_generated_closed_loop():
 
     import numpy as np  # noqa: PLC0415
 
-    from omip import artifacts  # noqa: PLC0415
+    from omip.core import artifacts  # noqa: PLC0415
 
     path = Path(__file__).resolve().parents[3] / "bench" / "bench_c.py"
     spec = importlib.util.spec_from_file_location("bench_c", path)

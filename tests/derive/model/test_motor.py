@@ -7,6 +7,7 @@ import pytest
 import sympy as sp
 
 from derive.codegen import casadi_functions as CF
+from derive.codegen import spec as SP
 from derive.model import motor, robot, wheels
 from derive.model import symbols as S
 from derive.symbolic.exact_zero import zero_check
@@ -45,8 +46,8 @@ def test_rim_speeds_from_kinematics_are_the_balance_transposed(deg):
 
 def test_generated_motor_command_and_force_round_trip():
     bot = robot.paper()
-    cmd = CF.build(CF.spec("motor_command", bot))
-    force = CF.build(CF.spec("motor_force", bot))
+    cmd = CF.build(SP.spec("motor_command", bot), bot)
+    force = CF.build(SP.spec("motor_force", bot), bot)
     p = [float(bot.value(k)) for k in ("platform.L", "wheels.radius", "motors.gear_ratio",
                                        "motors.efficiency", "motors.torque_constant",
                                        "motors.resistance", "motors.supply_voltage")]
@@ -67,7 +68,7 @@ def test_generated_motor_command_and_force_round_trip():
 
 def test_the_force_of_a_duty_beyond_the_supply_is_that_of_full_duty():
     bot = robot.paper()
-    force = CF.build(CF.spec("motor_force", bot))
+    force = CF.build(SP.spec("motor_force", bot), bot)
     p = [0.2, 0.03, 19.0, 0.8, 0.02, 2.5, 12.0]
     full = np.asarray(force([1.0, -1.0, 0.5], [0.3, 0.1], 0.2, 0.1, p)).ravel()
     beyond = np.asarray(force([2.5, -7.0, 0.5], [0.3, 0.1], 0.2, 0.1, p)).ravel()

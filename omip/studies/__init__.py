@@ -1,0 +1,11 @@
+"""Studies: the paper's claims and Section 5, comparisons, robustness, sweeps, tracking.
+
+- :mod:`omip.studies.claims`: the paper's claims, each with its verdict from a run.
+- :mod:`omip.studies.reproduction`: Section 5 again (:func:`omip.reproduce`).
+- :mod:`omip.studies.comparison`: the controllers side by side (:func:`omip.compare`).
+- :mod:`omip.studies.robustness`: Monte Carlo, region of attraction, disk margins.
+- :mod:`omip.studies.sweeps`: grids of runs on this machine or a Dask cluster.
+- :mod:`omip.studies.tracking`: following a path (:func:`omip.track`).
+
+The top of the runtime; only the command line (:mod:`omip.cli`) stands above it.
+"""

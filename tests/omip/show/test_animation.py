@@ -1,0 +1,128 @@
+"""The robot as a moving picture (``omip/show/animation.py``, ``omip animate``, ``--animate``)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from PIL import Image, ImageChops
+
+import omip
+from omip.cli import main
+from omip.show import animation as A
+
+
+@pytest.fixture(scope="module")
+def stored(tmp_path_factory):
+    sim = omip.simulate(omip.Params.paper(), omip.Initial.paper(), controller="adaptive",
+                        duration=2.0)
+    path = tmp_path_factory.mktemp("anim") / "simulation.npz"
+    A.save(sim, path)
+    return path, sim
+
+
+def test_a_stored_run_reads_back_as_it_was(stored):
+    path, sim = stored
+    run = A.load(path)
+    assert np.array_equal(run.t, sim.t)
+    assert all(np.array_equal(run.x[k], sim.x[k]) for k in sim.x)
+    assert run.meta["wheel_angles_deg"] == [90.0, -30.0, 210.0]
+    assert run.meta["L"] == sim.params.L
+
+
+def test_the_gif_has_a_frame_per_tenth_of_a_second_and_the_robot_moves(stored, tmp_path):
+    path, _ = stored
+    times = A.frame_times(A.load(path), 10)
+    np.testing.assert_allclose(times, np.arange(21) / 10, rtol=0, atol=1e-12)
+    files = A.animate(A.load(path), tmp_path / "a.gif", fps=10)
+    assert files[0] == tmp_path / "a.gif"
+    with Image.open(files[0]) as im:
+        assert im.n_frames == 21  # 0 to 2 s at 10 frames per second
+        im.seek(0)
+        first = im.convert("RGB")
+        im.seek(20)
+        last = im.convert("RGB")
+    assert ImageChops.difference(first, last).getbbox() is not None  # the rod moved
+
+
+def test_the_filmstrip_puts_the_frames_side_by_side(stored, tmp_path):
+    path, _ = stored
+    out = A.filmstrip(A.load(path), tmp_path / "f.png", frames=4)
+    with Image.open(out) as im:
+        width, height = im.size
+    assert width > 3 * height
+
+
+def test_a_file_others_can_write_is_not_loaded(stored, tmp_path):
+    path, _ = stored
+    mine = tmp_path / "s.npz"
+    mine.write_bytes(path.read_bytes())
+    mine.chmod(0o666)
+    with pytest.raises(A.AnimationError, match="writable"):
+        A.load(mine)
+
+
+def test_anything_else_is_refused_in_one_line(stored, tmp_path):
+    path, _ = stored
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"not a zip")
+    with pytest.raises(A.AnimationError, match="not a stored simulation"):
+        A.load(bad)
+    with np.load(path) as data:
+        arrays = {k: data[k] for k in data.files}
+    arrays["x.alpha"] = arrays["x.alpha"].copy()
+    arrays["x.alpha"][3] = np.nan  # no NaN reaches a picture
+    nan = tmp_path / "nan.npz"
+    np.savez(nan, **arrays)
+    with pytest.raises(A.AnimationError, match="not finite"):
+        A.load(nan)
+    arrays["x.alpha"][3] = 0.0
+    arrays["meta"] = np.frombuffer(b'{"format": 1, "L": -1}', dtype=np.uint8)
+    np.savez(nan, **arrays)
+    with pytest.raises(A.AnimationError, match="this version"):
+        A.load(nan)
+    with pytest.raises(A.AnimationError, match="fps"):
+        A.animate(A.load(path), tmp_path / "x.gif", fps=0.5)
+
+
+def test_the_command_writes_the_gif_and_the_filmstrip(stored, tmp_path, capsys):
+    path, _ = stored
+    assert main(["animate", str(path), "--out", str(tmp_path), "--fps", "5"]) == 0
+    assert "animation.gif" in capsys.readouterr().out
+    assert (tmp_path / "animation.gif").is_file()
+    assert (tmp_path / "filmstrip.png").is_file()
+    assert main(["animate", str(tmp_path / "none.npz")]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.slow
+def test_reproduce_animate_writes_a_20_s_run_under_5_mb(tmp_path):
+    assert main(["reproduce", "--no-experiment", "--animate", "--out", str(tmp_path)]) == 0
+    gif = tmp_path / "animation.gif"
+    assert gif.stat().st_size < 5 * 2**20
+    with Image.open(gif) as im:
+        assert im.n_frames == 201
+    assert (tmp_path / "filmstrip.png").is_file()
+    assert A.load(tmp_path / "simulation.npz").t[-1] == pytest.approx(20.0)
+
+
+def test_a_run_longer_than_the_frame_budget_is_drawn_at_a_lower_rate(tmp_path, monkeypatch):
+    """--animate on a run with more frames than MAX_FRAMES at 10 fps: drawn with fewer frames
+    a second, not refused after the work (which lost the report)."""
+    monkeypatch.setattr(A, "MAX_FRAMES", 25)
+    sim = omip.simulate(duration=5.0)  # 51 frames at 10 fps
+    names = A.write(sim, tmp_path, drawn=True)
+    assert "animation.gif" in names
+    with Image.open(tmp_path / "animation.gif") as gif:
+        assert 2 < gif.n_frames <= 25
+    run = A.load(tmp_path / "simulation.npz")
+    assert A.auto_fps(run) == pytest.approx(24 / 5.0)
+    with pytest.raises(A.AnimationError, match="more than 25"):
+        A.frame_times(run, 10.0)  # an explicit --fps is still held to the budget
+
+
+def test_animate_checks_every_option_before_drawing(stored, tmp_path, capsys):
+    code = main(["animate", str(stored[0]), "--out", str(tmp_path / "o"), "--frames", "20"])
+    assert code == 2
+    assert "frames 20: not in [2, 12]" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()  # nothing written, not even the GIF
