@@ -158,9 +158,16 @@ class WheelLayout:
         """``matrix`` as code generation takes it.
 
         Exact radicals stay as they are; other exact trig values (which sympy cannot fold)
-        become 30-digit numbers.
+        become 30-digit numbers. Each sine and cosine is evaluated once, to
+        :data:`WORKING_DIGITS`, before the matrix's arithmetic (evaluating the exact entries
+        recursively took minutes for irregular layouts); the layout's condition floor keeps
+        the cancellation far below the 30 digits kept.
         """
-        return matrix if not matrix.has(sp.sin, sp.cos) else matrix.evalf(30)
+        if not matrix.has(sp.sin, sp.cos):
+            return matrix
+        trig = {e: sp.Float(e.evalf(WORKING_DIGITS), WORKING_DIGITS)
+                for e in matrix.atoms(sp.sin, sp.cos)}
+        return matrix.xreplace(trig).evalf(30)
 
 
 def degrees(angle: sp.Expr) -> sp.Expr:
@@ -178,6 +185,9 @@ def degrees(angle: sp.Expr) -> sp.Expr:
     """
     return sp.nsimplify(angle * 180 / sp.pi)
 
+
+WORKING_DIGITS = 60
+"""Digits of the sines and cosines :meth:`WheelLayout.for_code` computes with (30 are kept)."""
 
 CONDITION_FLOOR = 1e-6
 """A layout is rejected when ``det(B B^T) / trace(B B^T)^3`` falls below this (a layout
