@@ -7,7 +7,11 @@ own: ``python -m derive generate --robot FILE --out DIR``, then ``use(DIR)`` or
 ``omip ... --generated DIR``). The manifest is checked against the SHA-256 in
 ``manifest.sha256`` (outside the manifest, so an edit of the manifest cannot also fix its
 digest), and every CasADi file against the SHA-256 in the manifest before it is loaded: a
-hand-edited or stale file is refused. Every problem with the artifacts is one
+hand-edited or stale file is refused. A generated tree, like a Python package, is code: every
+file read must be a regular file (not a symbolic link) of the current user, writable by no
+one else, and checked on the open file; a CasADi function must be one plain SX function (no
+``External``, no just-in-time compilation), checked on the hashed bytes, which are then the
+ones deserialized. Every problem with the artifacts is one
 :class:`ArtifactError` with a one-line message.
 """
 
@@ -16,12 +20,14 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import re
 import stat
 from collections.abc import Callable
 from functools import cache, lru_cache
 from pathlib import Path
 
 import casadi as ca
+import numpy as np
 
 __all__ = ["ArtifactError", "cached", "function", "generated_dir", "manifest", "ranges",
            "robot", "robot_line", "scenario", "state_order", "use", "wheel_count"]
@@ -50,6 +56,11 @@ def untrusted(path: Path, *, directory: bool) -> str:
         st = path.lstat()
     except OSError as exc:
         return f"cannot be read ({exc.strerror})"
+    return _untrusted_stat(st, directory)
+
+
+def _untrusted_stat(st: os.stat_result, directory: bool) -> str:
+    """:func:`untrusted` of a file's status (of an open file: no race with its path)."""
     kind_ok = stat.S_ISDIR(st.st_mode) if directory else stat.S_ISREG(st.st_mode)
     if not kind_ok:
         return "is not a directory" if directory else "is not a regular file"
@@ -180,11 +191,54 @@ DIGEST = "manifest.sha256"
 
 
 def _read(path: Path) -> bytes:
+    """The bytes of a generated file, checked on the open file (no race with its path).
+
+    The file must not be a symbolic link, must be the user's own and writable by no one else.
+    """
     try:
-        return path.read_bytes()
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0))
     except OSError as exc:
+        if Path(path).is_symlink():
+            raise ArtifactError(f"refusing {path}: it is a symbolic link (a generated tree, "
+                                "like a Python package, is code)") from None
         raise ArtifactError(f"cannot read {path}: {exc.strerror}; regenerate with "
                             "`python3 dev.py generate`") from None
+    with os.fdopen(fd, "rb") as handle:
+        problem = _untrusted_stat(os.fstat(handle.fileno()), directory=False)
+        if problem:
+            raise ArtifactError(f"refusing {path}: it {problem} (a generated tree, like a "
+                                "Python package, is code)")
+        return handle.read()
+
+
+_NOT_PLAIN = (b"External", b"DllLibrary", b"Importer", b"MXFunction", b"Jit", b"Compiler")
+"""Class names in a serialized CasADi function that load or run code besides the
+expression graph (a shared library, a compiler): none of them is what the generator
+writes."""
+_JIT_MARK = b"\x06\x00\x00\x00source"
+"""The option ``jit_serialize = "source"`` of a serialized function; the byte two before it
+is its ``jit`` flag (casadi is pinned; ``tests/omip/core/test_artifacts.py`` holds it)."""
+
+
+def _plain_sx(data: bytes, path: Path) -> None:
+    """Refuse a serialized function that is not one plain SX function without JIT.
+
+    Checked on the bytes, before CasADi deserializes them: deserializing an ``External``
+    opens the shared library it names, and a JIT function runs a compiler.
+    """
+    raw = data.strip()
+    letters = raw.translate(None, b"abcdefghijklmnop")  # CasADi's encoding: a nibble a letter
+    codes = np.frombuffer(raw[:len(raw) - len(raw) % 2], dtype=np.uint8).astype(np.int16) - 97
+    stream = (codes[0::2] | codes[1::2] << 4).astype(np.uint8).tobytes()
+    marks = [m.start() for m in re.finditer(re.escape(_JIT_MARK), stream)]
+    problem = ("is not a serialized CasADi function" if not raw or letters or len(raw) % 2 else
+               "loads code besides its expressions" if any(n in stream for n in _NOT_PLAIN)
+               else "is not one SX function" if stream.count(b"SXFunction") != 1
+               else "asks for just-in-time compilation" if len(marks) != 1
+               or stream[marks[0] - 2] != 0 else "")
+    if problem:
+        raise ArtifactError(f"refusing {path}: it {problem} (the generator writes plain SX "
+                            "functions only)")
 
 
 def tree() -> tuple[str, str]:
@@ -307,8 +361,17 @@ def function(name: str) -> ca.Function:
     if entry is None:
         known = ", ".join(sorted(manifest()["functions"]))
         raise ArtifactError(f"no generated function {name!r}; known: {known}")
-    _checked(entry["file"])
-    return ca.Function.load(str(generated_dir() / entry["file"]))
+    data = _checked(entry["file"])
+    path = generated_dir() / entry["file"]
+    _plain_sx(data, path)
+    try:  # the very bytes that were hashed and checked, not the path again
+        fun = ca.StringDeserializer(data.decode("ascii")).unpack()
+    except Exception as exc:  # whatever CasADi raises on a damaged stream, one line here
+        raise ArtifactError(f"{path} is not a CasADi function ({str(exc).splitlines()[0]})"
+                            ) from None
+    if not isinstance(fun, ca.Function) or fun.name() != name:
+        raise ArtifactError(f"{path} does not hold the function {name!r}")
+    return fun
 
 
 @cached

@@ -22,10 +22,15 @@ controller.
 
 from __future__ import annotations
 
+import asyncio
+import contextlib
+import hashlib
 import json
+import logging
 import os
 import re
 import sys
+import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor, as_completed
@@ -66,6 +71,8 @@ MAX_RUNS = 10_000_000
 ADDRESS = re.compile(r"((tcp|tls|ws|wss|ucx)://)?[\w.\-]+:\d{1,5}|\[[0-9a-fA-F:]+\]:\d{1,5}")
 """A scheduler's address: ``[protocol://]host:port``."""
 FORMAT = 1
+CONNECT_DEADLINE = 10.0
+"""Seconds :func:`connect` waits for a scheduler's answer, whatever the peer does."""
 
 
 class SweepError(ValueError):
@@ -284,29 +291,68 @@ def _chunk_path(out: Path, controller: str, a: int, b: int) -> Path:
     return out / "chunks" / controller / f"{a:09d}-{b:09d}.parquet"
 
 
-def _write_chunk(path: Path, columns: dict[str, np.ndarray]) -> None:
+def _sweep_digest(spec: SweepSpec) -> str:
+    """What a chunk belongs to: the spec and the generated tree its numbers come from."""
+    text = json.dumps(spec.to_json(), sort_keys=True) + " " + artifacts.tree()[1]
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _columns_digest(columns: dict[str, np.ndarray]) -> str:
+    """SHA-256 of the columns' names, types and bytes, in :data:`COLUMNS`' order."""
+    h = hashlib.sha256()
+    for k in COLUMNS:
+        a = np.ascontiguousarray(columns[k])
+        h.update(f"{k}:{a.dtype.str}:{a.shape}".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def _chunk_name(controller: str, a: int, b: int) -> str:
+    return f"{controller} {a} {b}"
+
+
+def _write_chunk(path: Path, digest: str, job: tuple[str, int, int],
+                 columns: dict[str, np.ndarray]) -> None:
+    """Write a chunk, tied to its sweep (``digest``) and itself, with its data's SHA-256."""
     import pyarrow as pa  # noqa: PLC0415 - the sweep extra
     import pyarrow.parquet as pq  # noqa: PLC0415
 
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    pq.write_table(pa.table({k: columns[k] for k in COLUMNS}), tmp)
+    table = pa.table({k: columns[k] for k in COLUMNS})
+    stored = {k: table.column(k).to_numpy() for k in COLUMNS}  # as a reader will see them
+    table = table.replace_schema_metadata({"omip.sweep": digest,
+                                           "omip.chunk": _chunk_name(*job),
+                                           "omip.sha256": _columns_digest(stored)})
+    pq.write_table(table, tmp, write_page_checksum=True)
     tmp.replace(path)  # atomic: a chunk file is whole or absent
 
 
-def _read_chunk(path: Path, a: int, b: int) -> dict[str, np.ndarray] | None:
-    """The chunk's columns, or None when the file is absent or not that chunk whole."""
+def _read_chunk(path: Path, digest: str, job: tuple[str, int, int]
+                ) -> dict[str, np.ndarray] | None:
+    """The chunk's columns, or None when the file is absent, damaged, or not this chunk.
+
+    Its recorded sweep, chunk and SHA-256 are checked, and Parquet's page checksums.
+    """
     import pyarrow.parquet as pq  # noqa: PLC0415
 
-    if not path.is_file():
+    if not (path.exists() or path.is_symlink()):
         return None
-    try:
-        table = pq.read_table(path)
-    except (OSError, ValueError):
+    if path.is_symlink() or not path.is_file():
+        raise SweepError(f"{path} is not a chunk file; remove it and resume")
+    try:  # a damaged file can raise any of Arrow's errors: then it is computed again
+        table = pq.read_table(path, page_checksum_verification=True)
+        meta = {k.decode(errors="replace"): v.decode(errors="replace")
+                for k, v in (table.schema.metadata or {}).items()}
+        if (table.column_names != list(COLUMNS) or meta.get("omip.sweep") != digest
+                or meta.get("omip.chunk") != _chunk_name(*job)):
+            return None
+        cols = {k: table.column(k).to_numpy() for k in COLUMNS}
+    except Exception:
         return None
-    if table.column_names != list(COLUMNS):
+    if meta.get("omip.sha256") != _columns_digest(cols):
         return None
-    cols = {k: table.column(k).to_numpy() for k in COLUMNS}
+    _, a, b = job
     return cols if np.array_equal(cols["run"], np.arange(a, b)) else None
 
 
@@ -371,7 +417,9 @@ def connect(address: str):
     Raises
     ------
     SweepError
-        One line: dask.distributed is not installed, or the scheduler cannot be reached.
+        One line: dask.distributed is not installed, or no scheduler answered at
+        ``address`` within :data:`CONNECT_DEADLINE` (nothing there, another kind of
+        service, a protocol without its setup).
     """
     try:
         from distributed import Client  # noqa: PLC0415 - the sweep extra
@@ -380,11 +428,47 @@ def connect(address: str):
                          ) from None
     if not ADDRESS.fullmatch(address.strip()):
         raise SweepError(f"--scheduler {address}: not an address like tcp://HOST:PORT")
+    deadline = CONNECT_DEADLINE
+    box: dict = {}
+    abandoned = threading.Event()
+
+    async def probe() -> None:  # an asynchronous client, closed whatever happens
+        trial = Client(address.strip(), asynchronous=True, timeout=deadline / 2,
+                       set_as_default=False)
+        try:
+            await trial
+        finally:
+            with contextlib.suppress(Exception):  # the first error is the one to tell
+                await trial.close()
+
+    def attempt() -> None:  # in a thread: a peer that never answers cannot hold the caller
+        try:
+            asyncio.run(probe())
+            client = Client(address.strip(), timeout=deadline / 2, set_as_default=False)
+        except BaseException as err:
+            box["error"] = err
+            return
+        if abandoned.is_set():  # the caller gave up: close what was built late
+            client.close()
+        box["client"] = client
+
+    quiet = logging.getLogger("distributed")
+    level, quiet.level = quiet.level, logging.CRITICAL  # its retries' logs: our one line
     try:
-        return Client(address.strip(), timeout=5, set_as_default=False)
-    except (OSError, TimeoutError, ValueError, TypeError) as err:
-        reason = str(err).splitlines()[0] if str(err) else type(err).__name__
-        raise SweepError(f"--scheduler {address}: cannot connect ({reason})") from None
+        worker = threading.Thread(target=attempt, name="omip-connect", daemon=True)
+        worker.start()
+        worker.join(deadline)
+    finally:
+        quiet.setLevel(level)
+    if worker.is_alive():
+        abandoned.set()
+        raise SweepError(f"--scheduler {address}: no Dask scheduler answered within "
+                         f"{deadline:g} s")
+    if "error" in box:
+        err = box["error"]
+        reason = str(err).splitlines()[0] if str(err).strip() else type(err).__name__
+        raise SweepError(f"--scheduler {address}: no Dask scheduler there ({reason})")
+    return box["client"]
 
 
 def _dask(todo: Sequence[tuple[str, int, int]], spec: dict,
@@ -436,8 +520,9 @@ def sweep(spec: SweepSpec, out: Path, *, scheduler: str | None = None, client=No
     spec = spec.check()
     out = Path(out)
     _prepare(out, spec, resume)
+    digest = _sweep_digest(spec)
     todo = [job for job in spec.chunks()
-            if _read_chunk(_chunk_path(out, *job), job[1], job[2]) is None]
+            if _read_chunk(_chunk_path(out, *job), digest, job) is None]
     bar = _Bar(sum(b - a for _, a, b in todo), progress)
     data = spec.to_json()
     own = None
@@ -447,7 +532,8 @@ def sweep(spec: SweepSpec, out: Path, *, scheduler: str | None = None, client=No
         results = (_dask(todo, data, client) if client is not None
                    else _local(todo, data, workers or os.cpu_count() or 1))
         for count, ((controller, a, b), columns) in enumerate(results, start=1):
-            _write_chunk(_chunk_path(out, controller, a, b), columns)
+            _write_chunk(_chunk_path(out, controller, a, b), digest, (controller, a, b),
+                         columns)
             bar.step(b - a)
             if done is not None:
                 done(count)
@@ -474,13 +560,13 @@ def load(out: Path) -> tuple[SweepSpec, dict[str, dict[str, np.ndarray]]]:
     """
     out = Path(out)
     spec = _recorded(out)
-    results = {}
+    results, digest = {}, _sweep_digest(spec)
     for controller in spec.controllers:
         parts = []
         for c, a, b in spec.chunks():
             if c != controller:
                 continue
-            cols = _read_chunk(_chunk_path(out, c, a, b), a, b)
+            cols = _read_chunk(_chunk_path(out, c, a, b), digest, (c, a, b))
             if cols is None:
                 raise SweepError(f"{out}: runs {a}..{b - 1} of {c} are missing; "
                                  "finish the sweep with --resume")

@@ -75,6 +75,60 @@ def test_resume_computes_only_the_missing_chunks(grid_run, tmp_path):
     assert _same(S.load(tmp_path)[1], results)
 
 
+def test_a_chunk_of_another_sweep_is_recomputed_not_kept(grid_run, tmp_path):
+    """A chunk copied from a sweep with a wider axis has the right columns and run indices,
+    and another sweep's numbers: its recorded sweep digest sends it back to be computed."""
+    _, results = grid_run
+    wider = S.SweepSpec(**{**GRID.__dict__, "x": ("alpha0", -0.9, 0.9, 7)})
+    S.sweep(wider, tmp_path / "wider", workers=2)
+    S.sweep(GRID, tmp_path / "mine", workers=2)
+    name = "chunks/adaptive/000000006-000000012.parquet"
+    (tmp_path / "mine" / name).write_bytes((tmp_path / "wider" / name).read_bytes())
+    assert S.sweep(GRID, tmp_path / "mine", resume=True)["computed"] == 1
+    assert _same(S.load(tmp_path / "mine")[1], results)
+
+
+def test_no_bit_flip_in_a_chunk_is_kept_with_changed_values(grid_run, tmp_path):
+    """Flip single bits all over a chunk file: each read gives the chunk's own numbers, or
+    nothing (then it is recomputed); never other numbers."""
+    out, _ = grid_run
+    job = ("lqr", 6, 12)
+    path = out / "chunks" / "lqr" / "000000006-000000012.parquet"
+    digest = S._sweep_digest(GRID)
+    want = S._read_chunk(path, digest, job)
+    assert want is not None
+    data = path.read_bytes()
+    rng = np.random.default_rng(41)
+    kept = 0
+    for bit in rng.choice(8 * len(data), size=300, replace=False):
+        flipped = bytearray(data)
+        flipped[bit // 8] ^= 1 << (bit % 8)
+        target = tmp_path / "flipped.parquet"
+        target.write_bytes(bytes(flipped))
+        got = S._read_chunk(target, digest, job)
+        if got is not None:
+            kept += 1
+            assert all(np.array_equal(got[k], want[k]) for k in S.COLUMNS), bit
+    assert kept < 300  # the flips that matter are refused
+
+
+def test_a_chunk_replaced_by_a_directory_is_one_line_on_resume(tmp_path, capsys):
+    S.sweep(GRID, tmp_path, workers=2)
+    chunk = tmp_path / "chunks" / "lqr" / "000000000-000000006.parquet"
+    chunk.unlink()
+    chunk.mkdir()
+    with pytest.raises(S.SweepError, match="is not a chunk file"):
+        S.sweep(GRID, tmp_path, resume=True)
+    argv = ["sweep", "--controller", "adaptive", "--controller", "lqr", "--grid",
+            "alpha0:-0.7:0.7:7", "beta0:-0.7:0.7:5", "--chunk", "6", "--out", str(tmp_path),
+            "--resume", "--no-progress"]
+    capsys.readouterr()
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert "is not a chunk file" in err
+
+
 def test_a_different_sweep_in_the_directory_is_refused(grid_run):
     out, _ = grid_run
     with pytest.raises(S.SweepError, match="different sweep"):
