@@ -54,6 +54,8 @@ ROBOT = (D + "model/test_robot.py", D + "model/test_wheels_layout.py",
          D + "control/test_yaw.py", D + "model/test_motor.py")
 FIRMWARE = (D + "codegen/test_firmware_equivalence.py", D + "codegen/test_c_firmware.py")
 JIT = ("tests/omip/core/test_jit.py",)
+TRUST = ("tests/omip/core/test_artifacts_trust.py", "tests/omip/core/test_artifacts.py")
+GENERATE = ("tests/derive/test_generate_output.py", "tests/derive/test_generate_gate.py")
 ROBUST = ("tests/omip/studies/test_robustness.py",)
 STUDY = ("tests/omip/studies/test_comparison.py", "tests/omip/model/test_designs.py")
 SWEEP = ("tests/omip/studies/test_sweeps.py", "tests/omip/studies/test_robustness.py")
@@ -351,7 +353,36 @@ MUTANTS: tuple[Mutant, ...] = (
       'return cols if np.array_equal(cols["run"], np.arange(a, b)) else None', "return cols",
       SWEEP),
     M("sweep-columns-unchecked", "omip/studies/sweeps.py",
-      "    if table.column_names != list(COLUMNS):", "    if False:", SWEEP),
+      'if meta.get("omip.sweep") != digest or meta.get("omip.chunk")',
+      'if meta.get("omip.chunk")', SWEEP),
+    M("artifacts-external-loaded", "omip/core/artifacts.py",
+      '"loads code besides its expressions" if any(n in stream for n in _NOT_PLAIN)',
+      '"loads code besides its expressions" if False', TRUST),
+    M("artifacts-jit-loaded", "omip/core/artifacts.py", "or stream[marks[0] - 2] != 0 else",
+      "or False else", TRUST),
+    M("artifacts-file-owner-unchecked", "omip/core/artifacts.py",
+      "problem = _untrusted_stat(os.fstat(handle.fileno()), directory=False)",
+      'problem = ""', TRUST),
+    M("artifacts-path-reopened", "omip/core/artifacts.py",
+      'fun = ca.StringDeserializer(data.decode("ascii")).unpack()',
+      "fun = ca.Function.load(str(path))", TRUST),
+    M("c-init-constants-unchecked", "derive/codegen/templates/omip_controller.c.in",
+      "            if (!omip_finite(ctl->k[i])) {", "            if (0) {",
+      (D + "codegen/test_c_hardening.py",)),
+    M("generate-stale-files-kept", "derive/generate.py", "            shutil.rmtree(old)\n",
+      "            shutil.copytree(old / 'tree', output_dir, dirs_exist_ok=True)\n"
+      "            shutil.rmtree(old)\n", GENERATE),
+    M("generate-foreign-dir-written", "derive/generate.py",
+      'if any(output_dir.iterdir()) and not (output_dir / "manifest.json").is_file():',
+      "if False:", GENERATE),
+    M("connect-no-deadline", "omip/studies/sweeps.py", "        worker.join(deadline)",
+      "        worker.join(30 * deadline)", ("tests/omip/test_scheduler_addresses.py",)),
+    M("sampled-segment-state-lost", "omip/run/sampled.py", "        w = W[:, -1]\n",
+      "        w = args[0]\n", ("tests/omip/run/test_sampled.py",)),
+    M("sweep-chunk-digest-unchecked", "omip/studies/sweeps.py",
+      'if meta.get("omip.sha256") != _columns_digest(cols):', "if False:", SWEEP),
+    M("sweep-chunk-of-another-controller", "omip/studies/sweeps.py",
+      'or meta.get("omip.chunk") != _chunk_name(*job):', ":", SWEEP),
     M("sweep-grid-order", "omip/studies/sweeps.py", "x, y = xs[k // len(ys)], ys[k % len(ys)]",
       "x, y = xs[k % len(xs)], ys[k // len(xs)]", SWEEP),
     M("mc-chunk-noise-offset", "omip/run/montecarlo.py",

@@ -77,6 +77,14 @@ def main(argv: list[str] | None = None) -> int:
                 and (args.out.resolve() == (ROOT / "generated").resolve())):
             ap.exit(2, "python -m derive generate: error: generated/ is the paper's robot; "
                     "write another robot's tree elsewhere with --out DIR\n")
+        paper_tree = (ROOT / "generated").resolve()
+        if args.out is not None and paper_tree in args.out.resolve().parents:
+            ap.exit(2, f"python -m derive generate: error: --out {args.out} is inside "
+                    "generated/ (the paper's tree); choose a directory outside it\n")
+        try:
+            generate.check_output(args.out or ROOT / "generated")
+        except generate.OutputError as err:
+            ap.exit(2, f"python -m derive generate: error: {err}\n")
 
     if args.cmd == "verify":
         verdicts, consistency = generate.run_checks()

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
+import shutil
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
@@ -268,18 +270,52 @@ def _sealed(files: dict[str, bytes]) -> dict[str, bytes]:
     return files
 
 
+class OutputError(ValueError):
+    """An output directory the generator will not write (one line: which, and why)."""
+
+
+def check_output(output_dir: Path) -> None:
+    """Refuse, before any work, a directory the tree cannot be written to.
+
+    Parameters
+    ----------
+    output_dir : pathlib.Path
+        Where the tree is to go: a new directory, an empty one, or a generated tree (replaced
+        whole, so no stale file stays).
+
+    Raises
+    ------
+    OutputError
+        When it is a file, a directory holding anything but a generated tree, or not
+        writable.
+    """
+    output_dir = Path(output_dir)
+    if output_dir.exists() or output_dir.is_symlink():
+        if output_dir.is_symlink() or not output_dir.is_dir():
+            raise OutputError(f"--out {output_dir} is not a directory")
+        if any(output_dir.iterdir()) and not (output_dir / "manifest.json").is_file():
+            raise OutputError(f"--out {output_dir} holds files that are not a generated tree; "
+                              "choose a new or empty directory")
+    parent = output_dir.absolute().parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
+        raise OutputError(f"--out {output_dir}: cannot write in {parent}")
+
+
 def generate(output_dir: Path, robot: R.Robot | None = None, fixed_point_artifact: bool = True,
              say: Callable[[str], None] | None = None,
              runtime_only: bool = False) -> list[Path]:
     """Write the generated tree into ``output_dir``.
 
     Everything is rendered in memory first: when :class:`GateError` is raised, nothing in
-    ``output_dir`` has been touched.
+    ``output_dir`` has been touched. The tree is written into a fresh directory beside it,
+    which then replaces it: no file of an older tree stays.
 
     Parameters
     ----------
     output_dir : pathlib.Path
-        The tree to write (``generated/`` for the repository).
+        The tree to write (``generated/`` for the repository); see :func:`check_output`.
     robot : Robot, optional
         The robot generated for (default: the paper's).
     fixed_point_artifact, say, runtime_only
@@ -289,15 +325,39 @@ def generate(output_dir: Path, robot: R.Robot | None = None, fixed_point_artifac
     -------
     list of pathlib.Path
         The paths written.
+
+    Raises
+    ------
+    OutputError
+        Before any work, for a directory :func:`check_output` refuses.
     """
     output_dir = Path(output_dir)
-    written = []
-    for name, data in render(robot, fixed_point_artifact, say, runtime_only).items():
-        path = output_dir / name
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_bytes(data)
-        written.append(path)
-    return written
+    check_output(output_dir)
+    files = render(robot, fixed_point_artifact, say, runtime_only)
+    output_dir.absolute().parent.mkdir(parents=True, exist_ok=True)
+    fresh = Path(tempfile.mkdtemp(prefix=f".{output_dir.name}.", dir=output_dir.absolute().parent))
+    try:
+        for name, data in files.items():
+            path = fresh / name
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_bytes(data)
+        fresh.chmod(0o755)  # mkdtemp's 0700, as a directory the user made
+        if output_dir.exists():
+            old = Path(tempfile.mkdtemp(prefix=f".{output_dir.name}.old.",
+                                        dir=output_dir.absolute().parent))
+            output_dir.rename(old / "tree")
+            try:
+                fresh.rename(output_dir)
+            except OSError:
+                (old / "tree").rename(output_dir)  # the older tree back, whole
+                raise
+            shutil.rmtree(old)
+        else:
+            fresh.rename(output_dir)
+    finally:
+        if fresh.exists():
+            shutil.rmtree(fresh)
+    return [output_dir / name for name in files]
 
 
 def compare_directory(expected: dict[str, bytes], directory: Path) -> list[str]:

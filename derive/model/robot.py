@@ -296,7 +296,7 @@ def _entry(where: str, key: Key, raw: object) -> Value:
         notes = [n for n in NOTES if n in raw]
         if "value" not in raw or len(notes) > 1:
             raise RobotError(f"{where}: {label} must be a number or {{ value = ..., source = "
-                             "\"...\" }} or {{ value = ..., assumed = \"...\" }}")
+                             "\"...\" } or { value = ..., assumed = \"...\" }")
         text = raw[notes[0]] if notes else ""
         if not isinstance(text, str) or (notes and not text.strip()):
             raise RobotError(f"{where}: {label}: {notes[0]} must be a non-empty string")

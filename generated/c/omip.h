@@ -143,8 +143,9 @@ typedef struct {
 } omip_controller;
 
 /* Check every parameter against its range and compute the step's constants. Returns OMIP_OK,
- * OMIP_FAULT_PARAMS (a parameter out of range: omip_step and omip_duty then refuse, with a
- * zero command) or OMIP_FAULT_NULL. */
+ * OMIP_FAULT_PARAMS (a parameter out of range, or in range with a step constant beyond the
+ * type, e.g. a subnormal V_s: omip_step and omip_duty then refuse, with a zero command) or
+ * OMIP_FAULT_NULL. */
 int omip_init(const omip_params *params, omip_controller *ctl);
 
 /* The controller's step: both planes in the world frame by params.law (the adaptive law of

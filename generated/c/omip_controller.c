@@ -160,6 +160,15 @@ int omip_init(const omip_params *params, omip_controller *ctl)
         ctl->k[10] = t2;
         ctl->k[11] = t0*t2;
     }
+    {   /* in-range parameters can still give constants beyond the type (a subnormal V_s,
+         * whose reciprocal overflows): then every period would fault, so refuse them here */
+        int i;
+        for (i = 0; i < (int)(sizeof ctl->k / sizeof ctl->k[0]); ++i) {
+            if (!omip_finite(ctl->k[i])) {
+                return OMIP_FAULT_PARAMS;
+            }
+        }
+    }
     ctl->ready = OMIP_READY;
     return OMIP_OK;
 }

@@ -102,7 +102,11 @@ def cached(fn: Callable | None = None, *, maxsize: int | None = None) -> Callabl
 def use(path: Path | str | None) -> Path | None:
     """Read the generated tree in ``path`` from now on (``None``: the default again).
 
-    Every cache of the artifacts is cleared, so nothing of the previous tree is reused.
+    Every cache of the artifacts is cleared, so nothing of the previous tree is reused. The
+    choice is process-wide, like the working directory: switch trees only while no other
+    thread is running a simulation or a study (those read the tree as they go, and one switched
+    under them fails, or reports a hash mismatch). For several robots at once, use one
+    process per tree (``--generated DIR``, or a Dask task, which calls :func:`ensure`).
 
     Parameters
     ----------

@@ -14,6 +14,7 @@ own model).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import asdict
 
 import numpy as np
@@ -45,6 +46,30 @@ def _mapped(controller: str, hw_key: tuple, plant: str, reference: bool, samples
     return _loop(controller, hw_key, plant, reference).mapaccum("omip_sampled", samples)
 
 
+SEGMENT = 2000
+"""Samples per evaluation of the compiled loop: a long run goes segment by segment (the same
+numbers as in one go), so its progress shows."""
+
+
+def _segments(controller: str, key: tuple, plant: str, reference: bool, args: list,
+              samples: int, progress: Callable[[float], None] | None
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """The mapped loop over ``samples``, :data:`SEGMENT` at a time, the state carried on."""
+    w, fixed, noise = args[0], args[1:3], args[3]
+    ref = args[4] if reference else None
+    parts_w, parts_y = [], []
+    for a in range(0, samples, SEGMENT):
+        b = min(a + SEGMENT, samples)
+        inputs = [w, *fixed, noise[:, a:b], *([] if ref is None else [ref[:, a:b]])]
+        W, Y = (np.asarray(v) for v in _mapped(controller, key, plant, reference, b - a)(*inputs))
+        parts_w.append(W)
+        parts_y.append(Y)
+        w = W[:, -1]
+        if progress is not None:
+            progress(b / samples)
+    return np.hstack(parts_w), np.hstack(parts_y)
+
+
 @artifacts.cached
 def _external(hw_key: tuple, plant: str):
     return compiled(sample_function(EXTERNAL, hw_key, plant))
@@ -58,7 +83,8 @@ def run(controller: str, params: Params | None = None, initial: Initial | None =
         hardware: Hardware | None = None, controller_params: Params | None = None,
         duration: float = 20.0, plant: str = "coupled", path: ReferencePath | None = None,
         sensing: str = "measured", nmpc: NmpcOptions | None = None,
-        off_path: float | None = None, saturate: bool = True) -> Simulation:
+        off_path: float | None = None, saturate: bool = True,
+        progress: Callable[[float], None] | None = None) -> Simulation:
     """One sampled-data run.
 
     Parameters
@@ -91,6 +117,9 @@ def run(controller: str, params: Params | None = None, initial: Initial | None =
     saturate : bool, optional
         Clip the wheel forces at ``force_max`` (False: the wheel-force signals are what the
         controller commanded, so a bound it breaks shows).
+    progress : callable, optional
+        Called with the fraction of the samples done, after every :data:`SEGMENT` samples
+        (the continuous laws; the NMPC reports nothing).
 
     Returns
     -------
@@ -130,8 +159,8 @@ def run(controller: str, params: Params | None = None, initial: Initial | None =
         if path is not None:
             s_ref, f_ref = path.reference(t, model)
             args.append(np.hstack([s_ref, f_ref]).T)
-        W, Y = (np.asarray(a) for a in _mapped(controller, key, plant, path is not None,
-                                                samples + 1)(*args))
+        W, Y = _segments(controller, key, plant, path is not None, args, samples + 1,
+                         progress)
         states = np.hstack([w0[:, None], W[:, :samples]])
         stop = np.flatnonzero(Y[-1] != 0)
         last = int(stop[0]) if stop.size else samples

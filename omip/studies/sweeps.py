@@ -344,8 +344,7 @@ def _read_chunk(path: Path, digest: str, job: tuple[str, int, int]
         table = pq.read_table(path, page_checksum_verification=True)
         meta = {k.decode(errors="replace"): v.decode(errors="replace")
                 for k, v in (table.schema.metadata or {}).items()}
-        if (table.column_names != list(COLUMNS) or meta.get("omip.sweep") != digest
-                or meta.get("omip.chunk") != _chunk_name(*job)):
+        if meta.get("omip.sweep") != digest or meta.get("omip.chunk") != _chunk_name(*job):
             return None
         cols = {k: table.column(k).to_numpy() for k in COLUMNS}
     except Exception:

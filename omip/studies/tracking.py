@@ -168,9 +168,13 @@ def track(out: Path | None = None, path: ReferencePath | None = None, *,
     runs = {}
     for k, c in enumerate(controllers):
         progress(f"track {c}", k / len(controllers))
+
+        def within(fraction: float, k: int = k, c: str = c) -> None:  # along one run
+            progress(f"track {c}", (k + fraction) / len(controllers))
+
         runs[c] = sampled.run(c, hw.plant(params), initial, hardware=hw,
                               controller_params=params, duration=duration, path=path,
-                              nmpc=options, off_path=off_path)
+                              nmpc=options, off_path=off_path, progress=within)
     metrics = {"path": {**asdict(path), "description": path.describe()},
                "duration": duration, "off_path": off_path, "hardware": asdict(hw),
                "robot": artifacts.robot_line(),

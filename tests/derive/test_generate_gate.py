@@ -25,12 +25,13 @@ def _raises():
 def out(tmp_path):
     out = tmp_path / "out"
     out.mkdir()
+    (out / "manifest.json").write_text("an older tree")  # a tree it may replace, after the gate
     (out / "keep.txt").write_text("untouched")
     return out
 
 
 def _assert_untouched(out: Path):
-    assert sorted(p.name for p in out.iterdir()) == ["keep.txt"]
+    assert sorted(p.name for p in out.iterdir()) == ["keep.txt", "manifest.json"]
     assert (out / "keep.txt").read_text() == "untouched"
 
 

@@ -128,3 +128,22 @@ def test_header_documents_the_ranges_of_the_one_table(root):
     header = (root / "generated" / "c" / "omip.h").read_text()
     for field, key, _ in SP.PARAMS_FIELDS:
         assert f"in {SC.RANGES[key].text()} */" in header.split(f"omip_real {field};")[1][:80]
+
+
+SMALLEST = 5e-324
+"""The smallest positive double: in the range of every field open at 0."""
+
+
+@pytest.mark.parametrize("field", [f for f, key, _ in SP.PARAMS_FIELDS
+                                   if SC.RANGES[key].low == "0" and not SC.RANGES[key].low_closed])
+def test_a_parameter_at_the_smallest_double_initializes_or_is_refused(lib, field):
+    """In range, yet its step constants may overflow (a subnormal V_s: 1/V_s is infinite):
+    omip_init then refuses (OMIP_FAULT_PARAMS, zero command), instead of every period
+    faulting on a non-finite result."""
+    status, cmd = _step(lib, State(0.1, 0.0, 0.0, 0.0, 0.3, 0.3), **{field: SMALLEST})
+    assert not status & 1, status  # never OMIP_FAULT_NONFINITE from a parameter in range
+    forces = [cmd.F_x, cmd.F_y, *cmd.F_w]
+    if status & 8:
+        assert forces == [0.0] * len(forces)
+    else:
+        assert all(np.isfinite(forces))

@@ -60,6 +60,9 @@ def _parse(data: dict) -> R.Robot:
      "[wheels] radius = 5 is out of range; allowed (0, 1] m"),
     (lambda d: d["rod"].update(l={"value": 0.3, "soruce": "Table 1"}),
      "unknown field 'soruce'"),
+    (lambda d: d["rod"].update(l={"value": 0.3, "source": "Table 1", "assumed": "x"}),
+     ('must be a number or { value = ..., source = "..." } or { value = ..., assumed = '
+      '"..." }')),
     (lambda d: d["wheels"].update(angles_deg=[0, 180]), "has 2 wheels; allowed [3, 12]"),
     (lambda d: d["wheels"].update(angles_deg=[0, 90, 360]), ("wheels 1 and 3 sit at the same "
      "angle")),

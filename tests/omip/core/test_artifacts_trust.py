@@ -163,3 +163,22 @@ def test_a_foreign_manifest_digest_is_refused(root, tmp_path):
     (tree / artifacts.DIGEST).chmod(0o646)
     with pytest.raises(artifacts.ArtifactError, match="writable by group or others"):
         artifacts.use(tree)
+
+
+def test_the_bytes_loaded_are_the_bytes_checked(root, tmp_path, monkeypatch):
+    """A file swapped on disk between the check and the load (a race) changes nothing: the
+    function comes from the bytes that were hashed, never from the path again."""
+    tree = tmp_path / "generated"
+    shutil.copytree(root / "generated", tree)
+    artifacts.use(tree)
+    path = tree / "casadi" / f"{NAME}.casadi"
+    v = [ca.SX.sym(n) for n in ("V", "V_min", "V_max")]
+    checked = artifacts._plain_sx
+
+    def swap_after_the_check(data, where):
+        checked(data, where)
+        ca.Function(NAME, v, [v[0] * 0 + 42]).save(str(path))  # what a racer would write
+
+    monkeypatch.setattr(artifacts, "_plain_sx", swap_after_the_check)
+    fun = artifacts.function(NAME)
+    assert float(fun(1.0, 0.0, 3.0)) != 42.0

@@ -82,3 +82,21 @@ def test_the_parameter_vector_layout_has_every_entry_the_loop_reads():
     layout = param_layout()
     for group in ("yaw_hold", "I_z", "yaw_wn", "yaw_zeta", "force_max", "saturate"):
         assert isinstance(layout[group], int)
+
+
+@pytest.mark.parametrize("controller", ["lqr", "backstepping-outer"])
+def test_a_run_segment_by_segment_is_the_run_in_one_go(controller, monkeypatch):
+    """A long run goes SEGMENT samples at a time, so its progress shows; the numbers are
+    those of one evaluation, bit for bit, with a path and without."""
+    path = ReferencePath("circle", size=0.2)
+    whole = sampled.run(controller, duration=3.0, path=path)
+    monkeypatch.setattr(sampled, "SEGMENT", 37)
+    seen = []
+    parts = sampled.run(controller, duration=3.0, path=path, progress=seen.append)
+    for name in whole.x:
+        assert np.array_equal(whole.x[name], parts.x[name]), name
+    for name in whole.s:
+        assert np.array_equal(whole.s[name], parts.s[name]), name
+    assert seen == sorted(seen)
+    assert seen[-1] == 1.0
+    assert len(seen) == -(-301 // 37)

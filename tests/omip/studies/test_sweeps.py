@@ -88,6 +88,34 @@ def test_a_chunk_of_another_sweep_is_recomputed_not_kept(grid_run, tmp_path):
     assert _same(S.load(tmp_path / "mine")[1], results)
 
 
+def test_another_controllers_chunk_of_the_same_runs_is_recomputed(grid_run, tmp_path):
+    """The same sweep, the same runs, another controller's numbers: the chunk's recorded
+    identity sends it back."""
+    _, results = grid_run
+    S.sweep(GRID, tmp_path, workers=2)
+    name = "000000006-000000012.parquet"
+    chunks = tmp_path / "chunks"
+    (chunks / "lqr" / name).write_bytes((chunks / "adaptive" / name).read_bytes())
+    assert S.sweep(GRID, tmp_path, resume=True)["computed"] == 1
+    assert _same(S.load(tmp_path)[1], results)
+
+
+def test_a_chunk_whose_numbers_are_not_its_recorded_ones_is_recomputed(grid_run, tmp_path):
+    """A chunk rewritten with one value changed and its metadata kept (Parquet's own page
+    checksums are then right): the SHA-256 of its columns does not match."""
+    _, results = grid_run
+    S.sweep(GRID, tmp_path, workers=2)
+    path = tmp_path / "chunks" / "lqr" / "000000006-000000012.parquet"
+    table = pq.read_table(path)
+    alive = table.column("t_alive").to_numpy().copy()
+    alive[2] += 1.0
+    changed = table.set_column(table.column_names.index("t_alive"), "t_alive", pa.array(alive))
+    pq.write_table(changed.replace_schema_metadata(table.schema.metadata), path,
+                   write_page_checksum=True)
+    assert S.sweep(GRID, tmp_path, resume=True)["computed"] == 1
+    assert _same(S.load(tmp_path)[1], results)
+
+
 def test_no_bit_flip_in_a_chunk_is_kept_with_changed_values(grid_run, tmp_path):
     """Flip single bits all over a chunk file: each read gives the chunk's own numbers, or
     nothing (then it is recomputed); never other numbers."""

@@ -89,6 +89,23 @@ static int params_in_range(const omip_params *p)
     return ok;
 }
 
+/* Whether omip_init's step constants for in-range parameters are all finite (in range, a
+ * subnormal V_s still gives an infinite 1/V_s: omip_init must then refuse the parameters). */
+static int constants_finite(const omip_params *p)
+{
+    omip_controller ctl;
+    size_t i;
+    if (omip_init(p, &ctl) == OMIP_OK) {
+        return 1;  /* accepted: a non-finite constant would show in the command */
+    }
+    for (i = 0; i < sizeof ctl.k / sizeof ctl.k[0]; ++i) {
+        if (!bits_finite(ctl.k[i])) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
 static void random_params(omip_params *p)
 {
 #define DRAW(field, lo, lo_closed, hi, hi_closed) \
@@ -135,7 +152,7 @@ int main(int argc, char **argv)
         faults += (status & (OMIP_FAULT_NONFINITE | OMIP_FAULT_ENVELOPE | OMIP_FAULT_PARAMS)) != 0;
 
         /* what the documented ranges demand */
-        params_valid = params_in_range(&p);
+        params_valid = params_in_range(&p) && constants_finite(&p);
         fields[0] = &s.alpha;
         fields[1] = &s.alphadot;
         fields[2] = &s.beta;
