@@ -19,8 +19,11 @@ after an :class:`omip.run.simulation.Event` the picture stops where the run stop
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import stat
+import zipfile
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -121,13 +124,16 @@ def load(path: Path) -> Stored:
     if why:
         raise AnimationError(f"{path}: {why}; not loaded")
     try:
-        with np.load(path, allow_pickle=False) as data:
-            meta = json.loads(bytes(data["meta"]).decode())
-            t = data["t"]
-            x = {k[2:]: data[k] for k in data.files if k.startswith("x.")}
-            s = {k[2:]: data[k] for k in data.files if k.startswith("s.")}
-    except (OSError, ValueError, KeyError, json.JSONDecodeError) as err:
+        arrays = _members(path)
+        meta = json.loads(arrays.pop("meta").tobytes().decode())
+        t = arrays.pop("t")
+    except AnimationError as err:
         raise AnimationError(f"{path}: not a stored simulation ({err})") from None
+    except (KeyError, UnicodeDecodeError, ValueError, RecursionError) as err:
+        reason = str(err).splitlines()[0] if str(err).strip() else type(err).__name__
+        raise AnimationError(f"{path}: not a stored simulation ({reason[:120]})") from None
+    x = {k[2:]: v for k, v in arrays.items() if k.startswith("x.")}
+    s = {k[2:]: v for k, v in arrays.items() if k.startswith("s.")}
     if (not isinstance(meta, dict) or meta.get("format") != FORMAT
             or not {"x", "y", "alpha", "beta", "psi"} <= set(x) or not _meta_ok(meta)):
         raise AnimationError(f"{path}: not a stored simulation of this version")
@@ -137,6 +143,61 @@ def load(path: Path) -> Stored:
     if len(t) < 2 or not finite or np.any(np.diff(t) <= 0):
         raise AnimationError(f"{path}: times or states are not finite and increasing")
     return Stored(t=t, x=x, s=s, meta=meta)
+
+
+MAX_MEMBERS = 256
+"""At most this many arrays in a stored run (a run stores about 40)."""
+MAX_SAMPLES = 20_000_000
+"""At most this many samples per array (a day at 200 Hz)."""
+MAX_META = 65_536
+"""At most this many bytes of metadata."""
+_MEMBER = re.compile(r"(meta|t|[xs]\.[A-Za-z_][A-Za-z0-9_]{0,63})\.npy")
+
+
+def _members(path: Path) -> dict[str, np.ndarray]:
+    """The arrays of a stored run, each checked before it is read.
+
+    Each member's name, its array header (a 1-D, little-endian float64 array, or the
+    metadata's bytes), and its size (the header's shape against the member's size in the
+    archive, and the caps above) are checked first, so a hostile file neither allocates more
+    than it holds nor draws a complex or integer array as something else.
+    """
+    try:
+        with zipfile.ZipFile(path) as archive:
+            infos = archive.infolist()
+            if len(infos) > MAX_MEMBERS:
+                raise AnimationError(f"{len(infos)} arrays, more than {MAX_MEMBERS}")
+            out = {}
+            for info in infos:
+                match = _MEMBER.fullmatch(info.filename)
+                if match is None or match.group(1) in out:
+                    raise AnimationError(f"an unexpected member {info.filename[:80]!r}")
+                name = match.group(1)
+                with archive.open(info) as fh:
+                    version = np.lib.format.read_magic(fh)
+                    readers = {(1, 0): np.lib.format.read_array_header_1_0,
+                               (2, 0): np.lib.format.read_array_header_2_0}
+                    if version not in readers:
+                        raise AnimationError(f"{name}: array format {version}")
+                    shape, fortran, dtype = readers[version](fh, max_header_size=1024)
+                    want = np.dtype("u1") if name == "meta" else np.dtype("<f8")
+                    cap = MAX_META if name == "meta" else MAX_SAMPLES
+                    if dtype != want or len(shape) != 1 or fortran or shape[0] > cap:
+                        raise AnimationError(f"{name}: {dtype}, shape {shape}; expected a "
+                                             f"1-D {want} array of at most {cap} values")
+                    body = info.file_size - fh.tell()
+                    if body != shape[0] * want.itemsize:
+                        raise AnimationError(f"{name}: {body} bytes for {shape[0]} values")
+                    out[name] = np.frombuffer(fh.read(body), dtype=want).copy()
+                    if out[name].size != shape[0]:
+                        raise AnimationError(f"{name}: truncated")
+            return out
+    except AnimationError:
+        raise
+    except (OSError, EOFError, ValueError, zipfile.BadZipFile, zlib.error,
+            NotImplementedError, RuntimeError) as err:
+        reason = str(err).splitlines()[0] if str(err).strip() else type(err).__name__
+        raise AnimationError(reason[:120]) from None
 
 
 def _meta_ok(meta: dict) -> bool:

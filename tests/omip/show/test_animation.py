@@ -126,3 +126,80 @@ def test_animate_checks_every_option_before_drawing(stored, tmp_path, capsys):
     assert code == 2
     assert "frames 20: not in [2, 12]" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()  # nothing written, not even the GIF
+
+
+def _arrays(stored) -> dict:
+    with np.load(stored[0]) as data:
+        return {k: data[k] for k in data.files}
+
+
+def _hostile(kind: str, stored, tmp_path):
+    """A damaged or hostile ``simulation.npz`` of one kind; the path."""
+    import zipfile  # noqa: PLC0415
+
+    out = tmp_path / f"{kind}.npz"
+    good = stored[0].read_bytes()
+    arrays = _arrays(stored)
+    if kind == "empty":
+        out.write_bytes(b"")
+    elif kind == "truncated":
+        out.write_bytes(good[: len(good) // 2])
+    elif kind == "bad-crc":
+        with zipfile.ZipFile(out, "w") as z:  # stored uncompressed, one byte changed after
+            z.writestr("t.npy", b"x" * 10)
+        raw = bytearray(out.read_bytes())
+        raw[raw.index(b"x" * 10) + 3] ^= 1
+        out.write_bytes(bytes(raw))
+    elif kind == "deep-json":
+        arrays["meta"] = np.frombuffer(b"[" * 100_000 + b"]" * 100_000, dtype=np.uint8)[:60_000]
+        np.savez(out, **arrays)
+    elif kind == "integer-states":
+        arrays["x.alpha"] = arrays["x.alpha"].astype(np.int64)
+        np.savez(out, **arrays)
+    elif kind == "complex-states":
+        arrays["x.alpha"] = arrays["x.alpha"] + 1j
+        np.savez(out, **arrays)
+    elif kind == "two-d":
+        arrays["t"] = np.stack([arrays["t"], arrays["t"]])
+        np.savez(out, **arrays)
+    elif kind == "object-array":
+        arrays["x.alpha"] = np.array([{"a": 1}] * 3, dtype=object)
+        np.savez(out, **arrays)  # pickled: never loaded
+    elif kind == "long-name":
+        arrays["x." + "a" * 60_000] = arrays["t"]  # (a zip name holds at most 65,535)
+        np.savez(out, **arrays)
+    elif kind == "huge-header":
+        # a 4 MB file whose header promises 4 GB of float64 (half a billion values)
+        with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as z:
+            for name, value in arrays.items():
+                if name != "t":
+                    with z.open(f"{name}.npy", "w") as fh:
+                        np.lib.format.write_array(fh, value)
+            header = {"descr": "<f8", "fortran_order": False, "shape": (500_000_000,)}
+            with z.open("t.npy", "w") as fh:
+                np.lib.format.write_array_header_1_0(fh, header)
+                fh.write(b"\0" * 4_000_000)
+    return out
+
+
+@pytest.mark.parametrize("kind", ["empty", "truncated", "bad-crc", "deep-json",
+                                  "integer-states", "complex-states", "two-d", "object-array",
+                                  "long-name", "huge-header"])
+def test_a_damaged_or_hostile_stored_run_is_one_line(kind, stored, tmp_path, capsys):
+    """Each refused in one line, quickly, without reading more than the file holds."""
+    import resource  # noqa: PLC0415
+    import time  # noqa: PLC0415
+
+    path = _hostile(kind, stored, tmp_path)
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    start = time.monotonic()
+    with pytest.raises(A.AnimationError) as err:
+        A.load(path)
+    assert "\n" not in str(err.value)
+    assert len(str(err.value)) < 400
+    assert time.monotonic() - start < 5
+    grown_mb = (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before) / 1024
+    assert grown_mb < 200, grown_mb  # not the 4 GB a header promises
+    capsys.readouterr()
+    assert main(["animate", str(path), "--out", str(tmp_path / "gif")]) == 2
+    assert capsys.readouterr().err.count("\n") == 1
