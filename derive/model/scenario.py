@@ -70,8 +70,12 @@ RANGES = {
     # physical ranges: wide enough for any table-top to room-sized robot, narrow enough that
     # the controller's arithmetic stays far from overflow in single precision (the header
     # and the runtime check the same intervals)
-    "M": _r("0", "1000", "kg"), "m": _r("0", "1000", "kg"), "l": _r("0", "10", "m"),
-    "L": _r("0", "10", "m"), "g": _r("0", "100", "m/s^2"),
+    # the masses, the rod's length and gravity start above zero: a subnormal one (M = 5e-324,
+    # g = 1e-300) leaves no stabilizing LQR and overflows the fixed point's formats, and no
+    # robot is lighter than a gram, shorter than a millimetre, or under 0.1 m/s^2 of gravity
+    "M": _r("0.001", "1000", "kg", "[]"), "m": _r("0.001", "1000", "kg", "[]"),
+    "l": _r("0.001", "10", "m", "[]"),
+    "L": _r("0", "10", "m"), "g": _r("0.1", "100", "m/s^2", "[]"),
     "lambda": _r("0", "10000", "m^2 s/rad^2"), "K1": _r("0", "10000", "1/s"),
     "K2": _r("0", "10000", "1/s"),
     "l_min": _r("0", "10", "m"), "l_max": _r("l_min", "10", "m", "[]"),

@@ -165,6 +165,12 @@ class WheelLayout:
         """
         if not matrix.has(sp.sin, sp.cos):
             return matrix
+        if self.generic is not None and matrix is self.allocation:  # B^T adj / det, in numbers
+            g = self.generic
+            values = {s: sp.Float(v.evalf(WORKING_DIGITS), WORKING_DIGITS)
+                      for s, v in g.values.items()}
+            B, adj = g.balance.xreplace(values), g.adjugate.xreplace(values)
+            return (B.T * adj / g.det.xreplace(values)).evalf(30)
         trig = {e: sp.Float(e.evalf(WORKING_DIGITS), WORKING_DIGITS)
                 for e in matrix.atoms(sp.sin, sp.cos)}
         return matrix.xreplace(trig).evalf(30)

@@ -66,9 +66,9 @@ typedef double omip_real;
 /* Controller parameters; omip_init checks every one against its range
  * (OMIP_FAULT_PARAMS otherwise). */
 typedef struct {
-    omip_real M;            /* platform mass [kg], in (0, 1000] */
-    omip_real m;            /* rod mass [kg], in (0, 1000] */
-    omip_real g;            /* gravity [m/s^2], in (0, 100] */
+    omip_real M;            /* platform mass [kg], in [0.001, 1000] */
+    omip_real m;            /* rod mass [kg], in [0.001, 1000] */
+    omip_real g;            /* gravity [m/s^2], in [0.1, 100] */
     omip_real K1;           /* backstepping gain of x_e [1/s], in (0, 10000] */
     omip_real K2;           /* backstepping gain of e_b [1/s], in (0, 10000] */
     omip_real lambda;       /* adaptation gain [m^2 s/rad^2], in (0, 10000] */
@@ -86,7 +86,7 @@ typedef struct {
     omip_real K_t;          /* motor torque constant [N m/A], in (0, 10] */
     omip_real R_a;          /* motor winding resistance [ohm], in (0, 1000] */
     omip_real V_s;          /* motor supply voltage [V], in (0, 1000] */
-    omip_real l;            /* rod COG distance, of the known-l law [m], in (0, 10] */
+    omip_real l;            /* rod COG distance, of the known-l law [m], in [0.001, 10] */
     omip_real lqr_k_s;      /* LQR gain of the position [N/m], in [-1e10, 1e10] */
     omip_real lqr_k_angle;  /* LQR gain of the angle [N/rad], in [-1e10, 1e10] */
     omip_real lqr_k_v;      /* LQR gain of the velocity [N s/m], in [-1e10, 1e10] */

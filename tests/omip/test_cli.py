@@ -113,7 +113,7 @@ def test_controllers_without_an_estimate_have_no_estimate_claim(tmp_path, contro
     (["--alpha0", "-1.5707963267948966"], "alpha0 = "),
     (["--beta0", "nan"], "beta0 = nan is out of range"),
     (["--lhat0", "-1"], "lhat0 = -1.0 is out of range; allowed (0, 10]"),
-    (["--set", "M=0"], "M = 0.0 is out of range; allowed (0, 1000]"),
+    (["--set", "M=0"], "M = 0.0 is out of range; allowed [0.001, 1000]"),
     (["--set", "l=-0.3"], "l = -0.3 is out of range"),
     (["--set", "mass=1"], "unknown parameter 'mass'"),
     (["--set", "M"], "'M' is not NAME=VALUE"),

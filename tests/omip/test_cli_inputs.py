@@ -26,9 +26,9 @@ def _run(args, capsys):
 
 
 BAD = [
-    (["reproduce", "--set", "M=1e308"], "M = 1e+308 is out of range; allowed (0, 1000]"),
-    (["reproduce", "--set", "g=1e308"], "g = 1e+308 is out of range; allowed (0, 100]"),
-    (["reproduce", "--set", "l=1e308"], "l = 1e+308 is out of range; allowed (0, 10]"),
+    (["reproduce", "--set", "M=1e308"], "M = 1e+308 is out of range; allowed [0.001, 1000]"),
+    (["reproduce", "--set", "g=1e308"], "g = 1e+308 is out of range; allowed [0.1, 100]"),
+    (["reproduce", "--set", "l=1e308"], "l = 1e+308 is out of range; allowed [0.001, 10]"),
     (["reproduce", "--set", "K1=1e308"], "K1 = 1e+308 is out of range; allowed (0, 10000]"),
     (["reproduce", "--lhat0", "1e308"], "lhat0 = 1e+308 is out of range; allowed (0, 10]"),
     (["reproduce", "--alpha0", "-inf"], "alpha0 = -inf is out of range; allowed [-1.5, 1.5]"),

@@ -455,8 +455,7 @@ def test_float_coefficients_regroup_and_end():
     assert not translation._equals(sp.Float(1.0000001), 1)
 
 
-@pytest.mark.parametrize(("section", "key", "value"), [
-    ("platform", "M", 500), ("platform", "M", 5e-324), ("environment", "g", 1e-300)])
+@pytest.mark.parametrize(("section", "key", "value"), [("platform", "M", 500)])
 def test_a_robot_the_fixed_point_cannot_serve_fails_in_a_way_the_generator_catches(
         root, section, key, value):
     """Valid robot files whose fixed-point design fails (the reciprocal's Newton steps stop,

@@ -55,7 +55,12 @@ def _parse(data: dict) -> R.Robot:
     (lambda d: d.update(colour="red"), "unknown key 'colour'"),
     (lambda d: d["platform"].pop("L"), "missing [platform] L"),
     (lambda d: d["platform"].update(M=-1.0), ("[platform] M = -1.0 is out of range; "
-     "allowed (0, 1000] kg")),
+     "allowed [0.001, 1000] kg")),
+    # in range once, and then no LQR and no fixed point for them: refused up front now
+    (lambda d: d["platform"].update(M=5e-324), ("[platform] M = 5e-324 is out of range; "
+     "allowed [0.001, 1000] kg")),
+    (lambda d: d["environment"].update(g=1e-300), ("[environment] g = 1e-300 is out of "
+     "range; allowed [0.1, 100] m/s^2")),
     (lambda d: d["wheels"].update(radius={"value": 5, "source": "x"}),
      "[wheels] radius = 5 is out of range; allowed (0, 1] m"),
     (lambda d: d["rod"].update(l={"value": 0.3, "soruce": "Table 1"}),

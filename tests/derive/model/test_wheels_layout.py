@@ -84,3 +84,21 @@ def test_three_even_wheels_give_the_conditioning_the_message_states():
     assert ratio == sp.Rational(1, 32)
     stated = re.search(r"apart give (1/\d+)", wheels._ill_conditioned(lay.angles)).group(1)
     assert sp.Rational(stated) == ratio
+
+
+@pytest.mark.parametrize("deg", [
+    (0, 10, 180),  # a RecursionError once
+    tuple(round(30 * i + 0.37 * i, 2) for i in range(12)),  # twelve decimal angles: > 900 s
+    (0, 97.3, 181.9, 275.4),
+])
+def test_irregular_layouts_give_their_numeric_maps_quickly(deg):
+    """What code generation takes of a layout (:meth:`WheelLayout.for_code`): numbers that
+    invert the balance, within seconds."""
+    import time  # noqa: PLC0415
+
+    start = time.monotonic()
+    lay = wheels.layout(tuple(sp.Rational(str(d)) * sp.pi / 180 for d in deg))
+    alloc = np.array(lay.for_code(lay.allocation).subs(wheels.S.L, 1), dtype=float)
+    balance = np.array(lay.for_code(lay.balance), dtype=float)
+    assert time.monotonic() - start < 60
+    np.testing.assert_allclose(balance @ alloc, np.eye(3), atol=1e-12)
