@@ -132,8 +132,9 @@ def test_an_external_is_refused_through_the_environment_and_the_command_line(
     assert not mark.exists()
 
 
+@pytest.mark.parametrize("via", ["use", "environment", "command-line"])
 @pytest.mark.parametrize("damage", ["world-writable", "symlink", "foreign-owner"])
-def test_every_file_loaded_is_checked(root, tmp_path, damage):
+def test_every_file_loaded_is_checked(root, tmp_path, damage, via, monkeypatch, capsys):
     tree = tmp_path / "generated"
     shutil.copytree(root / "generated", tree)
     path = tree / "casadi" / f"{NAME}.casadi"
@@ -151,7 +152,18 @@ def test_every_file_loaded_is_checked(root, tmp_path, damage):
             pytest.skip("needs root to give a file to another user")
         os.chown(path, 65534, 65534)
         want = "owned by uid 65534"
-    artifacts.use(tree)
+    if via == "command-line":
+        status = exit_status(["reproduce", "--generated", str(tree), "--duration", "0.5",
+                              "--out", str(tmp_path / "out")])
+        err = capsys.readouterr().err
+        assert status == 3, err
+        assert err.count("\n") == 1
+        assert want in err
+        return
+    if via == "use":
+        artifacts.use(tree)
+    else:
+        monkeypatch.setenv("OMIP_GENERATED", str(tree))
     with pytest.raises(artifacts.ArtifactError, match=want):
         artifacts.function(NAME)
     assert artifacts.function("backstepping").name() == "backstepping"  # the others load
