@@ -147,3 +147,33 @@ def test_a_parameter_at_the_smallest_double_initializes_or_is_refused(lib, field
         assert forces == [0.0] * len(forces)
     else:
         assert all(np.isfinite(forces))
+
+
+def _c_edges():
+    """``(field, value, admitted)`` at both ends of every ``omip_params`` range, one ulp
+    either side, from the one range table (a new field is probed without a new test)."""
+    import math  # noqa: PLC0415
+
+    out = []
+    for field, key, _ in SP.PARAMS_FIELDS:
+        r = SC.RANGES[key]
+        low = NOMINAL[r.low] if r.low.isidentifier() else float(r.low)
+        high = float(r.high)
+        for value, ok in ((low, r.low_closed), (math.nextafter(low, -math.inf), False),
+                          (high, r.high_closed), (math.nextafter(high, math.inf), False),
+                          (math.nextafter(high, -math.inf), True)):
+            out.append((field, value, ok))
+        if low != 0:  # one ulp above zero may overflow a constant: the smallest-double test
+            out.append((field, math.nextafter(low, math.inf), True))
+    return out
+
+
+C_EDGES = _c_edges()
+
+
+@pytest.mark.parametrize(("field", "value", "admitted"), C_EDGES,
+                         ids=[f"{f}-{v!r}" for f, v, _ in C_EDGES])
+def test_omip_init_admits_each_last_value_and_refuses_the_next(lib, field, value, admitted):
+    others = {"l_max": 10.0} if field == "l_min" else {}  # l_min's top end needs room above
+    status, _ = _step(lib, State(0.01, 0.0, 0.0, 0.0, 0.3, 0.3), **{**others, field: value})
+    assert bool(status & 8) != admitted, (field, value, status)  # OMIP_FAULT_PARAMS
