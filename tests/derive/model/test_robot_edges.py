@@ -1,0 +1,73 @@
+"""The robot file at every range's edges: each key of the schema, its range's ends and one ulp
+beyond them, from the one table (a key or range added is probed without a new test), and a
+fraction where a whole number is required."""
+
+from __future__ import annotations
+
+import copy
+import math
+import re
+import tomllib
+
+import pytest
+
+from derive.model import robot as R
+from derive.model import scenario as SC
+
+
+def _number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def _cases() -> list[tuple[R.Key, float, bool]]:
+    out = []
+    for key in R.SCHEMA:
+        r = SC.RANGES[key.range_key]
+        if not (_number(r.low) and _number(r.high)):
+            continue
+        low, high = float(r.low), float(r.high)
+        ends = [(low, r.low_closed), (high, r.high_closed)]
+        if key.integer:
+            ends += [(low - 1, False), (high + 1, False), (low + 0.5, False)]
+        else:
+            ends += [(math.nextafter(low, -math.inf), False),
+                     (math.nextafter(high, math.inf), False),
+                     (math.nextafter(high, -math.inf), True)]
+        out += [(key, v, ok) for v, ok in ends]
+    return out
+
+
+CASES = _cases()
+
+
+@pytest.fixture(scope="module")
+def paper(root) -> dict:
+    return tomllib.loads((root / "robots" / "viet2012.toml").read_text())
+
+
+@pytest.mark.parametrize(("key", "value", "admitted"), CASES,
+                         ids=[f"{k.path}-{v!r}" for k, v, _ in CASES])
+def test_each_key_admits_its_last_value_and_refuses_the_next(paper, key, value, admitted):
+    data = copy.deepcopy(paper)
+    data.setdefault(key.section, {})[key.name] = int(value) if value.is_integer() \
+        and key.integer else value
+    mine = re.compile(rf"\[{key.section}\] {re.escape(key.name)} = \S+ is (out of range|not "
+                      "a whole number)")
+    try:
+        R.parse(data, "edge.toml")
+        message = ""
+    except R.RobotError as err:
+        message = str(err)
+    if admitted:  # parsed, or refused by another rule of the file, never by this range
+        assert not mine.search(message), message
+    else:
+        assert mine.search(message), f"[{key.section}] {key.name} = {value!r}: {message!r}"
+
+
+def test_every_numeric_key_is_probed():
+    probed = {k.path for k, _, _ in CASES}
+    assert len(probed) >= 25, sorted(probed)
