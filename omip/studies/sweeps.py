@@ -452,7 +452,8 @@ def connect(address: str):
         box["client"] = client
 
     quiet = logging.getLogger("distributed")
-    level, quiet.level = quiet.level, logging.CRITICAL  # its retries' logs: our one line
+    level = quiet.level
+    quiet.setLevel(logging.CRITICAL)  # its retries' logs: our one line says it
     try:
         worker = threading.Thread(target=attempt, name="omip-connect", daemon=True)
         worker.start()
