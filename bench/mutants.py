@@ -182,8 +182,10 @@ MUTANTS: tuple[Mutant, ...] = (
       "cmd->F_w[i] *= s;", CODEGEN),
     M("c-projected-bit", "derive/codegen/templates/omip_controller.c.in",
       "status |= OMIP_FAULT_PROJECTED;", "status |= OMIP_OK;", CODEGEN),
-    M("c-range-gravity", "derive/model/scenario.py", '"g": _r("0", "100", "m/s^2")',
-      '"g": _r("0", "1e308", "m/s^2")', CODEGEN + RUNTIME),
+    M("c-range-gravity", "derive/model/scenario.py", '"g": _r("0.1", "100", "m/s^2", "[]")',
+      '"g": _r("0.1", "1e308", "m/s^2", "[]")', CODEGEN + RUNTIME),
+    M("range-mass-open", "derive/model/scenario.py", '"M": _r("0.001", "1000", "kg", "[]")',
+      '"M": _r("0.001", "1000", "kg", "(]")', CODEGEN + RUNTIME),
     M("range-duration", "derive/model/scenario.py", '"duration": _r("0.01", "3600", "s", "[]")',
       '"duration": _r("0", "3600", "s", "(]")', RUNTIME),
     # --- omip/: the runtime ---------------------------------------------------------------
