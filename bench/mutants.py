@@ -200,7 +200,7 @@ MUTANTS: tuple[Mutant, ...] = (
       "if hashlib.sha256(data).hexdigest() != want:", "if False:", RUNTIME),
     M("file-digest-unchecked", "omip/core/artifacts.py",
       'if hashlib.sha256(data).hexdigest() != manifest()["files"].get(relative):', "if False:",
-      RUNTIME),
+      RUNTIME + TRUST),
     M("cli-negative-numbers", "omip/cli.py", 'out.append(f"{argv[i]}={argv[i + 1]}")',
       "out.append(argv[i])", RUNTIME),
     M("claim-saturated-fraction", "omip/studies/claims.py", "SATURATED_FRACTION = 0.05",

@@ -194,3 +194,15 @@ def test_the_bytes_loaded_are_the_bytes_checked(root, tmp_path, monkeypatch):
     monkeypatch.setattr(artifacts, "_plain_sx", swap_after_the_check)
     fun = artifacts.function(NAME)
     assert float(fun(1.0, 0.0, 3.0)) != 42.0
+
+
+def test_a_plain_function_that_is_not_the_generated_one_is_refused(root, tmp_path):
+    """A valid SX function of the right name whose bytes the manifest does not hash (another
+    generation's, or a hand-made one): only the hash tells, and it does."""
+    tree = tmp_path / "generated"
+    shutil.copytree(root / "generated", tree)
+    v = [ca.SX.sym(n) for n in ("V", "V_min", "V_max")]
+    ca.Function(NAME, v, [v[0] * 2]).save(str(tree / "casadi" / f"{NAME}.casadi"))
+    artifacts.use(tree)
+    with pytest.raises(artifacts.ArtifactError, match="does not match its manifest hash"):
+        artifacts.function(NAME)
