@@ -116,6 +116,20 @@ def test_a_chunk_whose_numbers_are_not_its_recorded_ones_is_recomputed(grid_run,
     assert _same(S.load(tmp_path)[1], results)
 
 
+def test_a_chunk_whose_runs_are_not_its_own_is_recomputed(grid_run, tmp_path):
+    """Recorded as this chunk of this sweep, with a right checksum, but holding other runs
+    (what a writer's bug would leave): its run indices send it back."""
+    _, results = grid_run
+    S.sweep(GRID, tmp_path, workers=2)
+    job = ("lqr", 6, 12)
+    path = tmp_path / "chunks" / "lqr" / "000000006-000000012.parquet"
+    other = S._read_chunk(tmp_path / "chunks" / "lqr" / "000000000-000000006.parquet",
+                          S._sweep_digest(GRID), ("lqr", 0, 6))
+    S._write_chunk(path, S._sweep_digest(GRID), job, other)
+    assert S.sweep(GRID, tmp_path, resume=True)["computed"] == 1
+    assert _same(S.load(tmp_path)[1], results)
+
+
 def test_no_bit_flip_in_a_chunk_is_kept_with_changed_values(grid_run, tmp_path):
     """Flip single bits all over a chunk file: each read gives the chunk's own numbers, or
     nothing (then it is recomputed); never other numbers."""
