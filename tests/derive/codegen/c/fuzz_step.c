@@ -130,7 +130,10 @@ int main(int argc, char **argv)
         omip_real dt, *fields[8];
         int status, k, want, params_valid;
         wild = uniform() < 0.5;
+        memset(&p, 0, sizeof p); /* nothing read uninitialized: the fields below overwrite */
+        memset(&s, 0, sizeof s); /* these, and the platform's are the adaptive law's zeros */
         random_params(&p);
+        p.law = OMIP_LAW_ADAPTIVE; /* not a range of the table: set, never left to the stack */
         if (uniform() < 0.5) { /* the estimates inside [l_min, l_max] most of the time */
             p.l_max = p.l_min + (p.l_max - p.l_min) * (omip_real)uniform();
         }
