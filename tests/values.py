@@ -38,3 +38,34 @@ def exit_status(argv: list[str]) -> int:
         return main(argv)
     except SystemExit as exc:
         return int(exc.code)
+
+
+def range_edges(low: float, high: float, low_closed: bool, high_closed: bool, *,
+                integer: bool = False, inside_low: bool = True) -> list[tuple[float, bool]]:
+    """``(value, admitted)`` at both ends of a range: each end, the first value beyond it and
+    the last one inside (one ulp, or for whole numbers one unit and a fraction).
+
+    ``inside_low=False`` leaves out the value just above the low end (one ulp above zero can
+    be admitted by the range and still refused by another rule).
+    """
+    import math  # noqa: PLC0415
+
+    if integer:
+        out = [(low, low_closed), (high, high_closed), (low - 1, False), (high + 1, False),
+               (low + 0.5, False)]
+    else:
+        out = [(low, low_closed), (math.nextafter(low, -math.inf), False),
+               (high, high_closed), (math.nextafter(high, math.inf), False),
+               (math.nextafter(high, -math.inf), True)]
+        if inside_low:
+            out.append((math.nextafter(low, math.inf), True))
+    return [(v, ok) for v, ok in out if math.isfinite(v)]
+
+
+def is_number(text: str) -> bool:
+    """Whether a range table's bound is a number (not another input's name)."""
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True

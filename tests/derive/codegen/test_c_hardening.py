@@ -15,7 +15,7 @@ from derive.codegen.c_library import STRICT_CFLAGS
 from derive.model import scenario as SC
 from tests.derive.codegen.c_api import Params, State, control_step
 from tests.tiers import only
-from tests.values import c_fields
+from tests.values import c_fields, range_edges
 
 HERE = Path(__file__).resolve().parent
 
@@ -151,20 +151,14 @@ def test_a_parameter_at_the_smallest_double_initializes_or_is_refused(lib, field
 
 def _c_edges():
     """``(field, value, admitted)`` at both ends of every ``omip_params`` range, one ulp
-    either side, from the one range table (a new field is probed without a new test)."""
-    import math  # noqa: PLC0415
-
+    either side, from the one range table (a new field is probed without a new test); one
+    ulp above zero is the smallest-double test's (it may overflow a constant)."""
     out = []
     for field, key, _ in SP.PARAMS_FIELDS:
         r = SC.RANGES[key]
         low = NOMINAL[r.low] if r.low.isidentifier() else float(r.low)
-        high = float(r.high)
-        for value, ok in ((low, r.low_closed), (math.nextafter(low, -math.inf), False),
-                          (high, r.high_closed), (math.nextafter(high, math.inf), False),
-                          (math.nextafter(high, -math.inf), True)):
-            out.append((field, value, ok))
-        if low != 0:  # one ulp above zero may overflow a constant: the smallest-double test
-            out.append((field, math.nextafter(low, math.inf), True))
+        out += [(field, v, ok) for v, ok in range_edges(low, float(r.high), r.low_closed,
+                                                        r.high_closed, inside_low=low != 0)]
     return out
 
 

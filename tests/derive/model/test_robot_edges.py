@@ -5,7 +5,6 @@ fraction where a whole number is required."""
 from __future__ import annotations
 
 import copy
-import math
 import re
 import tomllib
 
@@ -13,30 +12,17 @@ import pytest
 
 from derive.model import robot as R
 from derive.model import scenario as SC
-
-
-def _number(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
+from tests.values import is_number, range_edges
 
 
 def _cases() -> list[tuple[R.Key, float, bool]]:
     out = []
     for key in R.SCHEMA:
         r = SC.RANGES[key.range_key]
-        if not (_number(r.low) and _number(r.high)):
+        if not (is_number(r.low) and is_number(r.high)):
             continue
-        low, high = float(r.low), float(r.high)
-        ends = [(low, r.low_closed), (high, r.high_closed)]
-        if key.integer:
-            ends += [(low - 1, False), (high + 1, False), (low + 0.5, False)]
-        else:
-            ends += [(math.nextafter(low, -math.inf), False),
-                     (math.nextafter(high, math.inf), False),
-                     (math.nextafter(high, -math.inf), True)]
+        ends = range_edges(float(r.low), float(r.high), r.low_closed, r.high_closed,
+                           integer=key.integer, inside_low=False)
         out += [(key, v, ok) for v, ok in ends]
     return out
 

@@ -6,36 +6,22 @@ test."""
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import pytest
 
 from omip.core import artifacts
 from omip.core.params import ParameterError, Params, check_named
+from tests.values import is_number, range_edges
 
 RANGES = artifacts.ranges()
 
 
-def _is_number(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
-
-
 def _edges(r: dict, low: float) -> list[tuple[float, bool]]:
-    """``(value, admitted)`` at both ends of a range: the end itself and one ulp either side."""
-    high = float(r["high"])
-    out = [(low, r["low_closed"]), (math.nextafter(low, -math.inf), False),
-           (math.nextafter(low, math.inf), True),
-           (high, r["high_closed"]), (math.nextafter(high, math.inf), False),
-           (math.nextafter(high, -math.inf), True)]
-    return [(v, ok) for v, ok in out if math.isfinite(v)]
+    return range_edges(low, float(r["high"]), r["low_closed"], r["high_closed"])
 
 
-CASES = [(name, value, ok) for name, r in sorted(RANGES.items()) if _is_number(r["high"])
-         for value, ok in _edges(r, float(r["low"]) if _is_number(r["low"]) else 0.05)]
+CASES = [(name, value, ok) for name, r in sorted(RANGES.items()) if is_number(r["high"])
+         for value, ok in _edges(r, float(r["low"]) if is_number(r["low"]) else 0.05)]
 """Every numeric range's edges; a range whose low end is another input (``l_max`` in
 ``[l_min, 10]``) is probed with that input at 0.05."""
 
@@ -44,7 +30,7 @@ CASES = [(name, value, ok) for name, r in sorted(RANGES.items()) if _is_number(r
                          ids=[f"{n}-{v!r}" for n, v, _ in CASES])
 def test_every_range_admits_its_last_value_and_refuses_the_next(name, value, admitted):
     r = RANGES[name]
-    bounds = {} if _is_number(r["low"]) else {r["low"]: 0.05}
+    bounds = {} if is_number(r["low"]) else {r["low"]: 0.05}
     if admitted:
         assert check_named(name, value, **bounds) == value
     else:
@@ -55,7 +41,7 @@ def test_every_range_admits_its_last_value_and_refuses_the_next(name, value, adm
 def test_every_range_is_probed():
     """Each range of the table has both ends probed (or names why not)."""
     probed = {n for n, _, _ in CASES}
-    assert probed == {n for n, r in RANGES.items() if _is_number(r["high"])}
+    assert probed == {n for n, r in RANGES.items() if is_number(r["high"])}
     assert probed, "no ranges"
 
 
@@ -69,7 +55,7 @@ def test_params_refuses_one_ulp_beyond_each_end_and_admits_the_edge(field):
     """The same edges through :class:`omip.Params`: the public way in."""
     r = RANGES[PARAMS_KEYS[field]]
     paper = Params.paper()
-    low = float(r["low"]) if _is_number(r["low"]) else getattr(paper, r["low"])
+    low = float(r["low"]) if is_number(r["low"]) else getattr(paper, r["low"])
     for value, admitted in _edges(r, low):
         if field == "l" and value > paper.l_max:  # the rod beyond the projection: its own rule
             continue
