@@ -39,10 +39,9 @@ def test_every_range_admits_its_last_value_and_refuses_the_next(name, value, adm
 
 
 def test_every_range_is_probed():
-    """Each range of the table has both ends probed (or names why not)."""
-    probed = {n for n, _, _ in CASES}
-    assert probed == {n for n, r in RANGES.items() if is_number(r["high"])}
-    assert probed, "no ranges"
+    """No range of the table slips past the probes (a bound that is neither a number nor
+    another input's name would)."""
+    assert {n for n, _, _ in CASES} == set(RANGES)
 
 
 PARAMS_KEYS = {f.name: {"lam": "lambda"}.get(f.name, f.name) for f in dataclasses.fields(Params)
