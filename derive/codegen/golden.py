@@ -116,11 +116,12 @@ def _backstepping(rng: random.Random, robot: Robot) -> bytes:
 
 def _wheels(rng: random.Random, robot: Robot) -> bytes:
     lay = robot.layout()
+    alloc = lay.allocation_for_evaluation(DIGITS)
     rows = []
     for _ in range(ROWS):
         F = [_draw(rng, -20, 20), _draw(rng, -20, 20), _draw(rng, -2, 2)]
         L = _draw(rng, 0.05, 0.5)
-        rows.append([*F, L, *lay.wheel_forces(*F).subs(S.L, L)])
+        rows.append([*F, L, *(alloc * sp.Matrix([F[0], F[1], F[2] / L]))])
     return _table([*_vector("F", 3), "L", *_vector("F_w", lay.count)], rows)
 
 
@@ -267,7 +268,7 @@ def control_step_reference(robot: Robot, params: dict, state: list, ref: list,
         c, s_ = mpmath.cos(_mpf(psi)), mpmath.sin(_mpf(psi))
         body = [c * fx + s_ * fy, -s_ * fx + c * fy]
         alloc = [[mpmath.mpf(sp.N(v, DIGITS)) for v in row]
-                 for row in lay.allocation.tolist()]
+                 for row in lay.allocation_for_evaluation(DIGITS).tolist()]
         L = _mpf(params["L"])
         fw = [a[0] * body[0] + a[1] * body[1] + a[2] * nz / L for a in alloc]
         worst, fmax = max(abs(f) for f in fw), _mpf(params["force_max"])

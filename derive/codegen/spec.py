@@ -126,7 +126,7 @@ def wheel_expressions(robot: Robot) -> tuple[tuple[sp.Expr, ...], tuple[sp.Expr,
     (:meth:`derive.model.wheels.WheelLayout.for_code`).
     """
     lay = robot.layout()
-    alloc = lay.for_code(lay.allocation) * sp.Matrix([S.F_bx, S.F_by, S.N_z / S.L])
+    alloc = lay.allocation_for_code() * sp.Matrix([S.F_bx, S.F_by, S.N_z / S.L])
     forces = sp.Matrix(wheel_symbols(lay.count))
     bal = lay.for_code(lay.balance) * forces
     return tuple(alloc), (bal[0], bal[1], S.L * bal[2])

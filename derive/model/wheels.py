@@ -16,7 +16,7 @@ freely along the axle)::
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cache
+from functools import cache, cached_property
 
 import sympy as sp
 
@@ -126,10 +126,9 @@ class WheelLayout:
         The wheels' angular positions [rad], exact.
     balance : sympy.Matrix
         3 x n matrix ``B`` with ``(F_x, F_y, N_z / L) = B f`` (body frame).
-    allocation : sympy.Matrix
-        n x 3 matrix ``A = B^T (B B^T)^-1`` with ``f = A (F_x, F_y, N_z / L)``: of all wheel
-        forces that produce the wrench, the one of least Euclidean norm (``A = B^-1`` for
-        three wheels).
+    exact : sympy.Matrix or None
+        The allocation as given (None: computed from ``generic`` when first asked for, see
+        :attr:`allocation`).
     generic : GenericMaps or None
         The same maps on one symbol per sine and cosine, for angles whose sines and cosines
         are not radicals (None for those that are).
@@ -137,8 +136,53 @@ class WheelLayout:
 
     angles: tuple
     balance: sp.Matrix
-    allocation: sp.Matrix
+    exact: sp.Matrix | None = None
     generic: GenericMaps | None = None
+
+    def __post_init__(self) -> None:
+        if self.exact is None and self.generic is None:
+            raise ValueError("a wheel layout needs its allocation or its generic maps")
+
+    @cached_property
+    def allocation(self) -> sp.Matrix:
+        """The n x 3 matrix ``A = B^T (B B^T)^-1`` with ``f = A (F_x, F_y, N_z / L)``.
+
+        Of all wheel forces that produce the wrench, the one of least Euclidean norm
+        (``A = B^-1`` for three wheels). For a generic layout its exact entries (nested trig
+        values) take long to build, so they are built here, once, when asked for; code
+        generation takes :meth:`allocation_for_code` instead.
+        """
+        if self.exact is not None:
+            return self.exact
+        g = self.generic
+        return (g.balance.T * g.adjugate).applyfunc(
+            lambda e: sp.expand(e) / g.det).xreplace(g.values)
+
+    def allocation_for_code(self) -> sp.Matrix:
+        """:attr:`allocation` as code generation takes it (:meth:`for_code`).
+
+        For a generic layout ``B^T adj / det`` in 30-digit numbers, without building the
+        exact entries.
+        """
+        if self.generic is None:
+            return self.for_code(self.allocation)
+        return self.allocation_for_evaluation(30)
+
+    def allocation_for_evaluation(self, digits: int) -> sp.Matrix:
+        """:attr:`allocation` to evaluate at ``digits`` digits (``digits`` < 50).
+
+        The exact entries where the sines and cosines are radicals; for a generic layout
+        ``B^T adj / det`` with each sine and cosine at :data:`WORKING_DIGITS`, rounded to
+        ``digits`` (evaluating the exact nested entries takes minutes; the condition floor
+        keeps the cancellation far below the digits kept).
+        """
+        if self.generic is None:
+            return self.allocation
+        g = self.generic
+        values = {s: sp.Float(v.evalf(WORKING_DIGITS), WORKING_DIGITS)
+                  for s, v in g.values.items()}
+        B, adj = g.balance.xreplace(values), g.adjugate.xreplace(values)
+        return (B.T * adj / g.det.xreplace(values)).evalf(digits)
 
     @property
     def count(self) -> int:
@@ -165,12 +209,8 @@ class WheelLayout:
         """
         if not matrix.has(sp.sin, sp.cos):
             return matrix
-        if self.generic is not None and matrix is self.allocation:  # B^T adj / det, in numbers
-            g = self.generic
-            values = {s: sp.Float(v.evalf(WORKING_DIGITS), WORKING_DIGITS)
-                      for s, v in g.values.items()}
-            B, adj = g.balance.xreplace(values), g.adjugate.xreplace(values)
-            return (B.T * adj / g.det.xreplace(values)).evalf(30)
+        if self.generic is not None and matrix is self.__dict__.get("allocation"):
+            return self.allocation_for_code()
         trig = {e: sp.Float(e.evalf(WORKING_DIGITS), WORKING_DIGITS)
                 for e in matrix.atoms(sp.sin, sp.cos)}
         return matrix.xreplace(trig).evalf(30)
@@ -268,7 +308,7 @@ def _layout(angles: tuple) -> WheelLayout:
         det = tidy(gram.det())
         _condition(angles, float(det), float(gram.trace()))
         A = (B.T * gram.adjugate()).applyfunc(lambda e: tidy(tidy(e) / det))
-        return WheelLayout(angles=angles, balance=B, allocation=A)
+        return WheelLayout(angles=angles, balance=B, exact=A)
     sin = [sp.Symbol(f"s_{i}", real=True) for i in range(len(angles))]
     cos = [sp.Symbol(f"c_{i}", real=True) for i in range(len(angles))]
     # the moment arm of each wheel, (r x u)_z / L = c^2 + s^2, is 1
@@ -280,8 +320,7 @@ def _layout(angles: tuple) -> WheelLayout:
              **dict(zip(cos, (sp.cos(a) for a in angles), strict=True))}
     _condition(angles, float(det.xreplace(exact)), float(gram.trace().xreplace(exact)))
     adj = gram.adjugate(method="berkowitz").applyfunc(sp.expand)
-    A = (Bs.T * adj).applyfunc(lambda e: sp.expand(e) / det)
-    return WheelLayout(angles=angles, balance=Bs.xreplace(exact), allocation=A.xreplace(exact),
+    return WheelLayout(angles=angles, balance=Bs.xreplace(exact),
                        generic=GenericMaps(Bs, adj, det, exact))
 
 

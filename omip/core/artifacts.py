@@ -73,6 +73,9 @@ def _untrusted_stat(st: os.stat_result, directory: bool) -> str:
 
 _CHOSEN: list[Path] = []
 _CACHES: list = []
+_SWITCHES = [0]
+"""How often :func:`use` began or ended switching the tree (odd while it switches): a read
+that fails across a change of it failed because of the switch, not because of the tree."""
 
 
 def cached(fn: Callable | None = None, *, maxsize: int | None = None) -> Callable:
@@ -104,9 +107,10 @@ def use(path: Path | str | None) -> Path | None:
 
     Every cache of the artifacts is cleared, so nothing of the previous tree is reused. The
     choice is process-wide, like the working directory: switch trees only while no other
-    thread is running a simulation or a study (those read the tree as they go, and one switched
-    under them fails, or reports a hash mismatch). For several robots at once, use one
-    process per tree (``--generated DIR``, or a Dask task, which calls :func:`ensure`).
+    thread is running a simulation or a study: those read the tree as they go, and a read
+    that a switch broke fails with an :class:`ArtifactError` that says so (not a false hash
+    alarm). For several robots at once, use one process per tree (``--generated DIR``, or a
+    Dask task, which calls :func:`ensure`).
 
     Parameters
     ----------
@@ -131,9 +135,13 @@ def use(path: Path | str | None) -> Path | None:
                             "with `python -m derive generate --robot FILE --out DIR`")
     if chosen is not None:
         _check_trusted(chosen)
-    _CHOSEN[:] = [] if chosen is None else [chosen]
-    for fn in _CACHES:
-        fn.cache_clear()
+    _SWITCHES[0] += 1
+    try:
+        _CHOSEN[:] = [] if chosen is None else [chosen]
+        for fn in _CACHES:
+            fn.cache_clear()
+    finally:
+        _SWITCHES[0] += 1
     return chosen
 
 
@@ -333,12 +341,23 @@ def text(relative: str) -> str:
 
 
 def _checked(relative: str) -> bytes:
-    """The bytes of a generated file, after they matched the manifest's SHA-256."""
-    path = generated_dir() / relative
-    data = _read(path)
-    if hashlib.sha256(data).hexdigest() != manifest()["files"].get(relative):
-        raise ArtifactError(f"{path} does not match its manifest hash; regenerate it with "
-                            "`python3 dev.py generate`")
+    """The bytes of a generated file, after they matched the manifest's SHA-256.
+
+    A read that fails while :func:`use` switches the tree says so.
+    """
+    switches = _SWITCHES[0]
+    try:
+        path = generated_dir() / relative
+        data = _read(path)
+        if hashlib.sha256(data).hexdigest() != manifest()["files"].get(relative):
+            raise ArtifactError(f"{path} does not match its manifest hash; regenerate it with "
+                                "`python3 dev.py generate`")
+    except ArtifactError:
+        if switches % 2 or _SWITCHES[0] != switches:
+            raise ArtifactError(f"reading {relative!r}: the generated tree was switched "
+                                "(omip.use_generated) during the read; switch trees only "
+                                "while no other thread simulates") from None
+        raise
     return data
 
 

@@ -20,7 +20,8 @@ Real-time iteration: one SQP step per sample. The constraints are linearized at 
 (the previous solution shifted by one interval); the Hessian is the cost's own, constant
 (the Gauss-Newton Hessian, exact for this quadratic cost); one QP is solved by HPIPM
 (shipped with CasADi; ``qpoases`` and ``osqp`` are the alternatives). The Jacobians come from
-one compiled CasADi function. A QP the solver does not solve is an event of the run (kind
+one compiled CasADi function of one interval, mapped over the horizon: one library serves
+every horizon and control period. A QP the solver does not solve is an event of the run (kind
 ``"qp failure"``, with when and the solver's status: the bounds may have no solution from
 that state, or the solver stopped short; neither is certified), never a held command.
 
@@ -116,10 +117,10 @@ class NmpcStep:
     solve_time: float
 
 
-def _rk4(s: ca.SX, u: ca.SX, p: ca.SX, h: float) -> ca.SX:
+def _rk4(s: ca.MX, u: ca.MX, p: ca.MX, h: ca.MX | float) -> ca.MX:
     dyn = artifacts.function("omip_dynamics")
 
-    def f(x: ca.SX) -> ca.SX:
+    def f(x: ca.MX) -> ca.MX:
         return ca.vertcat(x[4:], dyn(x[:4], x[4:], u, p))
 
     k1 = f(s)
@@ -127,38 +128,6 @@ def _rk4(s: ca.SX, u: ca.SX, p: ca.SX, h: float) -> ca.SX:
     k3 = f(s + h / 2 * k2)
     k4 = f(s + h * k3)
     return s + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-
-
-@artifacts.cached
-def _linearization(horizon: int, ts: float) -> ca.Function:
-    """``(w, p, psi, N_z, L) -> (A, c)``: the constraints ``c(w)`` and their Jacobian.
-
-    ``w`` is ``s_0, u_0, s_1, u_1, ..., s_N``; the rows of ``c`` are, per interval, the
-    shooting gap ``RK4(s_k, u_k) - s_{k+1}`` and the wheel forces of ``u_k`` (the order
-    HPIPM's stage structure asks for). One interval is an SX function mapped over the
-    horizon, so the compiled code holds it once.
-    """
-    dyn = artifacts.function("omip_dynamics")
-    if (dyn.nnz_in(0) + dyn.nnz_in(1), dyn.nnz_in(2)) != (_NX, _NU):
-        raise ArtifactError(f"omip_dynamics has {dyn.nnz_in(0)} + {dyn.nnz_in(1)} states and "
-                            f"{dyn.nnz_in(2)} forces; the NMPC is built for {_NX} and {_NU}")
-    n_p = len(artifacts.elements("omip_dynamics", "p"))
-    s, u, s1 = ca.SX.sym("s", _NX), ca.SX.sym("u", _NU), ca.SX.sym("s1", _NX)
-    p, psi, nz, L = ca.SX.sym("p", n_p), ca.SX.sym("psi"), ca.SX.sym("N_z"), ca.SX.sym("L")
-    body = artifacts.function("world_to_body")(u, psi)
-    wheels = artifacts.function("wheel_forces")(ca.vertcat(body, nz), L)
-    rows = ca.vertcat(_rk4(s, u, p, ts) - s1, wheels)
-    z = ca.vertcat(s, u, s1)
-    stage = ca.Function("omip_nmpc_stage", [z, p, psi, nz, L],
-                        [rows, ca.jacobian(rows, z)])
-    width = _NX + _NU
-    W = ca.MX.sym("w", width * horizon + _NX)
-    Pm, psim, nzm, Lm = ca.MX.sym("p", n_p), ca.MX.sym("psi"), ca.MX.sym("N_z"), ca.MX.sym("L")
-    blocks = ca.horzcat(*(W[k * width:k * width + width + _NX] for k in range(horizon)))
-    c, J = stage.map(horizon)(blocks, Pm, psim, nzm, Lm)
-    fun = ca.Function("omip_nmpc_linearization", [W, Pm, psim, nzm, Lm],
-                      [ca.vec(c), J])
-    return compiled(fun)
 
 
 def _mask() -> np.ndarray:
@@ -177,14 +146,68 @@ def _mask() -> np.ndarray:
 
 @artifacts.cached
 def _pattern(horizon: int) -> tuple[ca.Sparsity, np.ndarray]:
-    """The sparsity of the constraints' Jacobian, and the order of its nonzeros."""
+    """The sparsity of the constraints' Jacobian, and where its nonzeros come from.
+
+    The nonzeros, column-major as CasADi stores them, are picked from the column-major
+    stack of the intervals' dense blocks.
+    """
     mask = _mask()
     rows_per, width = mask.shape[0], _NX + _NU
-    i, j = np.nonzero(mask)  # row-major, as numpy's boolean indexing reads a block
+    cols_per = width + _NX
+    i, j = np.nonzero(mask)
     r = np.concatenate([k * rows_per + i for k in range(horizon)])
     c = np.concatenate([k * width + j for k in range(horizon)])
+    source = np.concatenate([k * rows_per * cols_per + j * rows_per + i for k in range(horizon)])
     sp = ca.Sparsity.triplet(rows_per * horizon, width * horizon + _NX, r.tolist(), c.tolist())
-    return sp, np.lexsort((r, c))  # column-major, as CasADi stores nonzeros
+    return sp, source[np.lexsort((r, c))]
+
+
+@artifacts.cached
+def _stage() -> ca.Function:
+    """``(z, p, psi, N_z, L, h) -> (rows, J)`` of one interval of ``h`` seconds.
+
+    Compiled once per generated tree, for every horizon and control period.
+
+    ``z = (s_k, u_k, s_{k+1})``; the rows are the shooting gap ``RK4(s_k, u_k) - s_{k+1}``
+    and the wheel forces of ``u_k``, ``J`` their dense Jacobian. Built on the generated
+    functions as calls (MX), so CasADi's C holds the model and its derivative once each,
+    not the four RK4 stages' expressions expanded.
+    """
+    dyn = artifacts.function("omip_dynamics")
+    if (dyn.nnz_in(0) + dyn.nnz_in(1), dyn.nnz_in(2)) != (_NX, _NU):
+        raise ArtifactError(f"omip_dynamics has {dyn.nnz_in(0)} + {dyn.nnz_in(1)} states and "
+                            f"{dyn.nnz_in(2)} forces; the NMPC is built for {_NX} and {_NU}")
+    n_p = len(artifacts.elements("omip_dynamics", "p"))
+    s, u, s1 = ca.MX.sym("s", _NX), ca.MX.sym("u", _NU), ca.MX.sym("s1", _NX)
+    p, psi, nz, L = ca.MX.sym("p", n_p), ca.MX.sym("psi"), ca.MX.sym("N_z"), ca.MX.sym("L")
+    h = ca.MX.sym("h")
+    body = artifacts.function("world_to_body")(u, psi)
+    wheels = artifacts.function("wheel_forces")(ca.vertcat(body, nz), L)
+    rows = ca.vertcat(_rk4(s, u, p, h) - s1, wheels)
+    z = ca.vertcat(s, u, s1)
+    return compiled(ca.Function("omip_nmpc_stage", [z, p, psi, nz, L, h],
+                                [rows, ca.densify(ca.jacobian(rows, z))]))
+
+
+@artifacts.cached
+def _linearization(horizon: int, ts: float) -> ca.Function:
+    """``(w, p, psi, N_z, L) -> (c, A)``: the constraints ``c(w)`` and their Jacobian.
+
+    ``w`` is ``s_0, u_0, s_1, u_1, ..., s_N``; the rows of ``c`` are, per interval, the
+    shooting gap and the wheel forces of :func:`_stage` (the order HPIPM's stage structure
+    asks for). ``A`` has the sparsity of :func:`_pattern`, so it goes to the QP as it comes.
+    The compiled interval is mapped over the horizon: one library serves every horizon.
+    """
+    stage = _stage()
+    width = _NX + _NU
+    W = ca.MX.sym("w", width * horizon + _NX)
+    Pm, psim, nzm, Lm = (ca.MX.sym(n, *stage.size_in(i)) for i, n in
+                         enumerate(("z", "p", "psi", "N_z", "L")) if i)
+    blocks = ca.horzcat(*(W[k * width:k * width + width + _NX] for k in range(horizon)))
+    c, J = stage.map(horizon)(blocks, Pm, psim, nzm, Lm, ts)
+    sp, source = _pattern(horizon)
+    A = ca.sparsity_cast(ca.vec(J)[source.tolist()], sp)
+    return ca.Function("omip_nmpc_linearization", [W, Pm, psim, nzm, Lm], [ca.vec(c), A])
 
 
 def _terminal(params: Params, weights: LqrWeights, ts: float) -> tuple[np.ndarray, ...]:
@@ -242,8 +265,7 @@ class Nmpc:
         self._weight = weight
         self._hessian = ca.sparsify(ca.DM(2 * weight))
         self._lin = _linearization(n, self.ts)
-        self._sparsity, self._order = _pattern(n)
-        self._mask = _mask()
+        self._sparsity = _pattern(n)[0]
         qp_opts = {"error_on_fail": False}
         if self.options.qp_solver == "hpipm":
             qp_opts.update({"N": n, "nx": [_NX] * (n + 1), "nu": [_NU] * n + [0],
@@ -301,14 +323,9 @@ class Nmpc:
 
     def _sqp_step(self, state: np.ndarray, psi: float, nz: float,
                   ref: np.ndarray) -> tuple[bool, str]:
-        n, width = self.horizon, _NX + _NU
         w = self._guess
-        c, J = self._lin(w, self._p, psi, nz, self.params.L)
-        c, J = np.asarray(c).ravel(), np.asarray(J)
-        # J is (rows_per, horizon * (width + nx)): stage k's block in columns k*(width+nx)...
-        rows_per = _NX + self.n_wheels
-        blocks = J.reshape(rows_per, n, width + _NX).transpose(1, 0, 2)[:, self._mask]
-        A = ca.DM(self._sparsity, blocks.ravel()[self._order])
+        c, A = self._lin(w, self._p, psi, nz, self.params.L)
+        c = c.full().ravel()
         lbx = np.full(w.size, -_FREE)
         ubx = np.full(w.size, _FREE)
         lbx[:_NX] = ubx[:_NX] = state - w[:_NX]

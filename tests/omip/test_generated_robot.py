@@ -107,3 +107,28 @@ def test_a_tree_others_can_write_is_refused(four_wheels, tmp_path):
     with pytest.raises(artifacts.ArtifactError, match=r"manifest\.json is writable by group"):
         use_generated(tree)
     assert artifacts.wheel_count() == 3  # still the default tree
+
+
+def test_a_switch_during_a_read_says_so_not_a_hash_alarm(four_wheels, monkeypatch):
+    """``use_generated`` from another thread lands while a file is read: the file comes from
+    the new tree, the manifest still from the old one's cache. The error names the switch (it
+    used to report a hash mismatch of two intact trees)."""
+    use_generated(None)
+    artifacts.manifest()  # the paper's manifest, cached
+    real = artifacts.generated_dir
+
+    def switch_under_the_reader():
+        artifacts._SWITCHES[0] += 1  # the other thread's use(): first the counter and the
+        artifacts._CHOSEN[:] = [four_wheels]  # choice, then (not yet) the caches
+        return real()
+
+    monkeypatch.setattr(artifacts, "generated_dir", switch_under_the_reader)
+    try:
+        with pytest.raises(artifacts.ArtifactError, match="switched"):
+            artifacts.text("c/omip.h")
+    finally:
+        monkeypatch.undo()
+        artifacts._SWITCHES[0] += 1  # the other thread's use() ends
+        use_generated(None)
+    assert artifacts._SWITCHES[0] % 2 == 0
+    assert "omip" in artifacts.text("c/omip.h")  # afterwards, reads are fine

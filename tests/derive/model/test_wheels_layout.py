@@ -91,14 +91,22 @@ def test_three_even_wheels_give_the_conditioning_the_message_states():
     tuple(round(30 * i + 0.37 * i, 2) for i in range(12)),  # twelve decimal angles: > 900 s
     (0, 97.3, 181.9, 275.4),
 ])
-def test_irregular_layouts_give_their_numeric_maps_quickly(deg):
-    """What code generation takes of a layout (:meth:`WheelLayout.for_code`): numbers that
-    invert the balance, within seconds."""
-    import time  # noqa: PLC0415
-
-    start = time.monotonic()
+def test_irregular_layouts_give_their_numeric_maps(deg):
+    """What code generation takes of a layout (:meth:`WheelLayout.allocation_for_code`):
+    numbers that invert the balance, built without the exact entries (twelve decimal angles
+    once took over 900 s; the entries' cost is the bench's business, not a wall time here)."""
     lay = wheels.layout(tuple(sp.Rational(str(d)) * sp.pi / 180 for d in deg))
-    alloc = np.array(lay.for_code(lay.allocation).subs(wheels.S.L, 1), dtype=float)
+    alloc = np.array(lay.allocation_for_code().subs(wheels.S.L, 1), dtype=float)
     balance = np.array(lay.for_code(lay.balance), dtype=float)
-    assert time.monotonic() - start < 60
     np.testing.assert_allclose(balance @ alloc, np.eye(3), atol=1e-12)
+    assert "allocation" not in lay.__dict__ or lay.generic is None  # not built on the way
+
+
+def test_a_generic_layouts_exact_allocation_agrees_with_its_numbers():
+    """The exact entries, built when asked for, are the numbers code generation takes."""
+    lay = wheels.layout(tuple(sp.Rational(d) * sp.pi / 180 for d in ("0", "97.3", "181.9",
+                                                                      "275.4")))
+    assert lay.generic is not None
+    exact = np.array(lay.allocation.evalf(20), dtype=float)
+    np.testing.assert_allclose(exact, np.array(lay.allocation_for_code(), dtype=float),
+                               rtol=0, atol=1e-14)
