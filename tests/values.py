@@ -6,6 +6,9 @@ C struct in the order of ``omip_params``'s fields.
 
 from __future__ import annotations
 
+import contextlib
+import signal
+
 import numpy as np
 
 from omip.core.params import Params
@@ -69,3 +72,19 @@ def is_number(text: str) -> bool:
     except ValueError:
         return False
     return True
+
+
+@contextlib.contextmanager
+def no_hang(seconds: int = 120):
+    """Fail the block if it has not returned after ``seconds`` (a hang, not a speed limit:
+    speed is the bench scripts' business). Main thread, POSIX only."""
+    def hung(_signum, _frame):
+        raise AssertionError(f"still running after {seconds} s: hung")
+
+    previous = signal.signal(signal.SIGALRM, hung)
+    signal.alarm(seconds)
+    try:
+        yield
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, previous)

@@ -349,6 +349,9 @@ def animate(run: Stored, out: Path, fps: float | None = 10.0, dpi: int = 60) -> 
         scene.draw(k, state, f"{title}\nt = {times[k]:5.2f} s")
         return []
 
+    frame(0)  # lay the figure out once, at the first frame: the frames then keep one layout
+    fig.draw_without_rendering()  # (and drawing them skips the layout, a third of the work)
+    fig.set_layout_engine("none")
     anim = FuncAnimation(fig, frame, frames=len(times), blit=False)
     out = Path(out)
     anim.save(out, writer=PillowWriter(fps=fps), dpi=dpi)

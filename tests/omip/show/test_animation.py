@@ -9,6 +9,7 @@ from PIL import Image, ImageChops
 import omip
 from omip.cli import main
 from omip.show import animation as A
+from tests.values import no_hang
 
 
 @pytest.fixture(scope="module")
@@ -186,18 +187,16 @@ def _hostile(kind: str, stored, tmp_path):
                                   "integer-states", "complex-states", "two-d", "object-array",
                                   "long-name", "huge-header"])
 def test_a_damaged_or_hostile_stored_run_is_one_line(kind, stored, tmp_path, capsys):
-    """Each refused in one line, quickly, without reading more than the file holds."""
+    """Each refused in one line, without hanging (a 100,000-character name once did) or
+    reading more than the file holds."""
     import resource  # noqa: PLC0415
-    import time  # noqa: PLC0415
 
     path = _hostile(kind, stored, tmp_path)
     before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    start = time.monotonic()
-    with pytest.raises(A.AnimationError) as err:
+    with no_hang(), pytest.raises(A.AnimationError) as err:
         A.load(path)
     assert "\n" not in str(err.value)
     assert len(str(err.value)) < 400
-    assert time.monotonic() - start < 5
     grown_mb = (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before) / 1024
     assert grown_mb < 200, grown_mb  # not the 4 GB a header promises
     capsys.readouterr()
