@@ -48,7 +48,8 @@ CODEGEN = (D + "codegen/test_casadi_functions.py", D + "control/test_closed_loop
 RUNTIME = tuple(f"tests/omip/{name}.py" for name in (
     "model/test_loop", "model/test_layout", "model/test_controllers", "run/test_simulation",
     "run/test_driver", "run/test_metrics",
-    "studies/test_claims", "test_cli", "test_cli_inputs", "run/test_experiment",
+    "studies/test_claims", "studies/test_claims_constructed", "test_cli", "test_cli_inputs",
+    "test_cli_edges", "test_differential", "run/test_experiment",
     "model/test_iosys", "core/test_params", "model/test_loop_heading"))
 ROBOT = (D + "model/test_robot.py", D + "model/test_wheels_layout.py",
          D + "control/test_yaw.py", D + "model/test_motor.py")
@@ -403,8 +404,13 @@ MUTANTS: tuple[Mutant, ...] = (
       "outside = np.flatnonzero(np.abs(y) >= 10 * tol)", RUNTIME),
     M("settling-last-exit", "omip/run/metrics.py", "i = int(outside[-1])", "i = int(outside[0])",
       RUNTIME),
-    M("settling-interpolation", "omip/run/metrics.py", "frac = (y0 - tol) / (y0 - y1)",
-      "frac = (y0 - tol) / (y0 + y1)", RUNTIME),
+    M("settling-interpolation", "omip/run/metrics.py", "frac = (y0 - edge) / (y0 - y1)",
+      "frac = (y0 - edge) / (y0 + y1)", RUNTIME),
+    M("settling-edge-unsigned", "omip/run/metrics.py", "edge = math.copysign(tol, y0)",
+      "edge = tol", RUNTIME),
+    M("forces-claim-ignores-event", "omip/studies/claims.py",
+      "None if late is None else late < 1e-3 and sim.event is None,",
+      "None if late is None else late < 1e-3,", RUNTIME),
     M("claim-converge-by", "omip/studies/claims.py", "CONVERGE_BY = 5.0", "CONVERGE_BY = 1.0",
       RUNTIME),
     M("claim-lhat-target", "omip/studies/claims.py",

@@ -6,6 +6,8 @@ that never settles) so the results serialize to JSON without NaN.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy.integrate import trapezoid
 
@@ -44,10 +46,13 @@ def settling_time(t: np.ndarray, y: np.ndarray, tol: float) -> float | None:
     i = int(outside[-1])
     if i == len(t) - 1:
         return None
-    # the exit crossing, interpolated linearly: independent of the (adaptive) grid; y0 >= tol
-    # > y1 here (the last point outside, the next inside), so the division is safe
-    y0, y1 = abs(float(y[i])), abs(float(y[i + 1]))
-    frac = (y0 - tol) / (y0 - y1)
+    # the exit crossing of the segment between the last point outside and the next (inside),
+    # interpolated linearly: independent of the (adaptive) grid. The segment leaves the band
+    # through the edge on the outside point's side, also when it crosses zero on the way in:
+    # |y0| >= tol > |y1|, so y0 - y1 has y0's sign and is at least |y0| - |y1| > 0
+    y0, y1 = float(y[i]), float(y[i + 1])
+    edge = math.copysign(tol, y0)
+    frac = (y0 - edge) / (y0 - y1)
     return float(t[i] + min(max(frac, 0.0), 1.0) * (t[i + 1] - t[i]))
 
 

@@ -220,8 +220,12 @@ def evaluate(sim: Simulation, experiment: Simulation | None,
                       "|angle| < 1e-3"),
     ]
     late = summary_after(sim, sim.wheels, CONVERGE_BY)
-    out.append(Finding(by["forces_to_zero"], None if late is None else late < 1e-3,
-                       f"max |F_i| for t >= {CONVERGE_BY:g} s: {_fmt(late, 'N')}",
+    # a run that stopped at an event is no evidence, however small its forces were till then
+    out.append(Finding(by["forces_to_zero"],
+                       None if late is None else late < 1e-3 and sim.event is None,
+                       f"max |F_i| for t >= {CONVERGE_BY:g} s: {_fmt(late, 'N')}"
+                       + ("" if sim.event is None else f" (until the run stopped at "
+                          f"{sim.event.t:.3g} s: {sim.event.kind})"),
                        {"max_wheel_force_late": late}))
     lx, ly = _final_lhat(sim)
     if not estimates_l(sim.controller):

@@ -5,6 +5,8 @@ client anywhere): the cluster's numbers are the local ones."""
 from __future__ import annotations
 
 import json
+import os
+import signal
 import socket
 import subprocess
 import sys
@@ -33,11 +35,12 @@ def scheduler(root, tmp_path_factory):
     log = tmp_path_factory.mktemp("dask")
     procs = [subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler",
                                "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
-                              cwd=root, stdout=(log / "s.out").open("w"), stderr=subprocess.STDOUT)]
+                              cwd=root, stdout=(log / "s.out").open("w"), stderr=subprocess.STDOUT,
+                              start_new_session=True)]
     procs.append(subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", address,
                                    "--nworkers", "2", "--nthreads", "1", "--no-dashboard"],
                                   cwd=root, stdout=(log / "w.out").open("w"),
-                                  stderr=subprocess.STDOUT))
+                                  stderr=subprocess.STDOUT, start_new_session=True))
     try:
         from distributed import Client  # noqa: PLC0415
 
@@ -54,9 +57,9 @@ def scheduler(root, tmp_path_factory):
                             + (log / "w.out").read_text()[-2000:])
             time.sleep(0.5)
         yield address
-    finally:
+    finally:  # a graceful Dask shutdown takes seconds; the tests are done with it
         for p in procs[::-1]:
-            p.terminate()
+            os.killpg(p.pid, signal.SIGKILL)  # the nanny's worker processes with it
         for p in procs:
             p.wait(timeout=30)
 

@@ -240,6 +240,26 @@ def test_an_input_outside_the_envelope_gives_a_zero_command(runner, meta):
             assert all(out[k] == 0 for k in out if not k.startswith("lhat")), name
 
 
+def test_the_guard_is_exact_at_the_envelopes_edge(runner, meta):
+    """One least-significant bit either side of every input's envelope: the last code inside
+    runs, the first outside gives the envelope's status and a zero command (an off-by-one
+    would admit a value the derived error bounds do not cover)."""
+    base = runner.quantize(dict.fromkeys(meta["inputs"], 0.0))
+    base.update({k: runner.quantize({**dict.fromkeys(meta["inputs"], 0.0), k: 0.3})[k]
+                 for k in meta["inputs"] if k.startswith("lhat")})  # inside [l_min, l_max]
+    for name, spec in meta["inputs"].items():
+        if name.startswith("lhat"):
+            continue  # l^ is projected, not refused
+        scale = 2.0 ** spec["frac"]
+        for edge, step in ((int(np.ceil(spec["low"] * scale)), -1),
+                           (int(np.floor(spec["high"] * scale)), 1)):
+            status, _ = runner.fixed({**base, name: edge})
+            assert not status & ENVELOPE, (name, edge)
+            status, out = runner.fixed({**base, name: edge + step})
+            assert status == ENVELOPE, (name, edge + step)
+            assert all(out[k] == 0 for k in out if not k.startswith("lhat")), name
+
+
 def test_an_incoming_lhat_outside_its_bounds_is_projected(runner, meta):
     q = runner.quantize(_random_inputs(meta, np.random.default_rng(4), 1)[0])
     q["lhat_x"] = round(5.0 * 2.0 ** meta["inputs"]["lhat_x"]["frac"])

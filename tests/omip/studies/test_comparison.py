@@ -9,7 +9,6 @@ import sys
 import numpy as np
 import pytest
 
-from omip.cli import main
 from omip.model.controllers import ALL_CONTROLLERS, CONTROLLERS
 from omip.run import batch
 from omip.run import montecarlo as MC
@@ -85,15 +84,19 @@ def test_disk_margins_of_lqr_exceed_backstepping():
 
 
 @pytest.mark.slow
-def test_compare_command_writes_its_report(tmp_path):
+def test_the_default_compare_command_writes_its_report(tmp_path):
+    """``omip compare`` as a user runs it, with its defaults (3000 runs per controller, the
+    20 s nominal scenarios), the NMPC's Monte Carlo cut to its first 2 draws."""
     proc = subprocess.run([sys.executable, "-m", "omip", "compare", "--out", str(tmp_path),
-                           "--runs", "50", "--duration", "5", "--no-progress",
-                           "--nmpc-runs", "2"], capture_output=True, text=True, check=False)
+                           "--no-progress", "--nmpc-runs", "2"], capture_output=True,
+                          text=True, check=False)
     assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.count("over 3000 runs") == len(CONTROLLERS)
+    assert proc.stdout.count("over 2 runs") == 1
     data = json.loads((tmp_path / "metrics.json").read_text())
     assert list(data["robustness"]["monte_carlo"]) == list(ALL_CONTROLLERS)
     assert data["robustness"]["monte_carlo"]["nmpc"]["runs"] == 2
-    assert data["robustness"]["monte_carlo"]["lqr"]["runs"] == 50
+    assert data["robustness"]["monte_carlo"]["lqr"]["runs"] == 3000
     assert "nmpc" not in data["robustness"]["region_of_attraction"]
     for name, rows in data["nominal"].items():
         assert [r["controller"] for r in rows] == list(ALL_CONTROLLERS)
@@ -120,15 +123,6 @@ def test_compare_bad_input_exits_2(tmp_path, args, needle, capsys):
     assert len(err.splitlines()) == 1
     assert needle in err
     assert not (tmp_path / "out").exists()
-
-
-@pytest.mark.slow
-def test_default_compare_run(tmp_path, capsys):
-    """The default sweep: 3000 runs per controller."""
-    assert main(["compare", "--out", str(tmp_path), "--no-progress", "--nmpc-runs", "6"]) == 0
-    out = capsys.readouterr().out
-    assert out.count("over 3000 runs") == len(CONTROLLERS)
-    assert out.count("over 6 runs") == 1
 
 
 def test_batch_without_a_compiler_warns_and_gives_the_same_runs(monkeypatch):
