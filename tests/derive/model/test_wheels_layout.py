@@ -110,3 +110,24 @@ def test_a_generic_layouts_exact_allocation_agrees_with_its_numbers():
     exact = np.array(lay.allocation.evalf(20), dtype=float)
     np.testing.assert_allclose(exact, np.array(lay.allocation_for_code(), dtype=float),
                                rtol=0, atol=1e-14)
+
+
+@pytest.mark.parametrize("deg", [(90, -30, 210), (45, 135, 225, 315), (0, 70, 150, 220, 290)])
+def test_relabelling_the_wheels_permutes_their_forces_and_speeds(deg):
+    """The same wheels listed in another order: the balance's columns, the allocation's rows
+    and the rim speeds come permuted, nothing else changes (exactly, for radical layouts;
+    to the code's 30 digits for the five-wheel robot's)."""
+    from derive.model import motor  # noqa: PLC0415
+
+    order = list(range(len(deg)))[::-1]
+    order = order[1:] + order[:1]  # a permutation that moves every wheel
+    lay, rel = _layout(*deg), _layout(*(deg[i] for i in order))
+    v = sp.Matrix(sp.symbols("v_x v_y", real=True))
+    w = sp.Symbol("w", real=True)
+    speeds, speeds_rel = motor.rim_speeds(lay, v, w), motor.rim_speeds(rel, v, w)
+    alloc, alloc_rel = lay.allocation_for_code(), rel.allocation_for_code()
+    for k, i in enumerate(order):
+        assert sp.simplify(rel.balance[:, k] - lay.balance[:, i]) == sp.zeros(3, 1)
+        assert sp.simplify(speeds_rel[k] - speeds[i]) == 0
+        diff = (alloc_rel[k, :] - alloc[i, :]).subs(wheels.S.L, 1)
+        assert max(abs(float(e)) for e in diff) < 1e-25, (k, i)
