@@ -127,7 +127,7 @@ def test_relabelling_the_wheels_permutes_their_forces_and_speeds(deg):
     speeds, speeds_rel = motor.rim_speeds(lay, v, w), motor.rim_speeds(rel, v, w)
     alloc, alloc_rel = lay.allocation_for_code(), rel.allocation_for_code()
     for k, i in enumerate(order):
-        assert sp.simplify(rel.balance[:, k] - lay.balance[:, i]) == sp.zeros(3, 1)
-        assert sp.simplify(speeds_rel[k] - speeds[i]) == 0
+        assert all(zero_check(e).zero for e in rel.balance[:, k] - lay.balance[:, i])
+        assert zero_check(speeds_rel[k] - speeds[i]).zero
         diff = (alloc_rel[k, :] - alloc[i, :]).subs(wheels.S.L, 1)
         assert max(abs(float(e)) for e in diff) < 1e-25, (k, i)
