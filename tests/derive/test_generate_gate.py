@@ -9,7 +9,7 @@ import pytest
 
 from derive import __main__ as cli
 from derive import generate
-from derive.verify import checks_model
+from derive.verify import checks_control, checks_model
 from derive.verify.consistency import Consistency
 
 
@@ -35,25 +35,35 @@ def _assert_untouched(out: Path):
     assert (out / "keep.txt").read_text() == "untouched"
 
 
-@pytest.mark.slow
-def test_failed_consistency_check_writes_nothing(out, monkeypatch, capsys):
-    monkeypatch.setattr(generate, "CONSISTENCY", (*generate.CONSISTENCY, _broken))
+@pytest.fixture
+def only(monkeypatch):
+    """Run only the checks a test names: the gate's behaviour, not the whole derivation's
+    (every real check passes the gate in the freshness and prose tests)."""
+    def choose(verdicts: dict, consistency: tuple) -> None:
+        monkeypatch.setattr(checks_model, "CHECKS", verdicts)
+        monkeypatch.setattr(checks_control, "CHECKS", {})
+        monkeypatch.setattr(generate, "CONSISTENCY", consistency)
+    return choose
+
+
+def test_failed_consistency_check_writes_nothing(out, only, capsys):
+    only({"5": checks_model.CHECKS["5"]}, (generate.CONSISTENCY[0], _broken))
     assert cli.main(["generate", "--out", str(out)]) == 1
     _assert_untouched(out)
     err = capsys.readouterr().err.splitlines()
     assert err == ["FAILED: a broken self-consistency check: difference is x"]
 
 
-def test_errored_verdict_method_writes_nothing(out, monkeypatch, capsys):
-    monkeypatch.setitem(checks_model.CHECKS, "9", _raises)
+def test_errored_verdict_method_writes_nothing(out, only, capsys):
+    only({"5": checks_model.CHECKS["5"], "9": _raises}, (generate.CONSISTENCY[0],))
     assert cli.main(["generate", "--out", str(out)]) == 1
     _assert_untouched(out)
     err = capsys.readouterr().err
     assert "FAILED: verdict of Eq. 9 errored: ZeroDivisionError: the method broke" in err
 
 
-def test_verify_and_check_are_gated_too(monkeypatch, capsys):
-    monkeypatch.setattr(generate, "CONSISTENCY", (*generate.CONSISTENCY, _broken))
+def test_verify_and_check_are_gated_too(only, capsys):
+    only({"5": checks_model.CHECKS["5"]}, (generate.CONSISTENCY[0], _broken))
     assert cli.main(["verify"]) == 1
     assert "[FAILED] a broken self-consistency check" in capsys.readouterr().out
     assert cli.main(["check"]) == 1

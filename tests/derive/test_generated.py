@@ -8,7 +8,6 @@ import os
 import subprocess
 import sys
 
-import mpmath
 import pytest
 
 from derive import generate
@@ -21,27 +20,27 @@ def _tree(directory):
             for p in directory.rglob("*") if p.is_file()}
 
 
-@pytest.mark.slow
-def test_generated_tree_is_fresh_under_two_hash_seeds(root, tmp_path):
-    """Regenerate in-process and, in parallel, in a subprocess with another PYTHONHASHSEED.
+LOW_PRECISION = ("import sys, mpmath; from derive.__main__ import main; mpmath.mp.dps = 8; "
+                 "sys.exit(main(sys.argv[1:]))")
+"""The generator's command line, its modules imported, then mpmath's global precision lowered
+to 8 digits."""
 
-    The in-process run has mpmath's global precision lowered: a number the generator takes at
-    the caller's precision instead of its own would change the bytes.
-    """
-    seeded, here = tmp_path / "seeded", tmp_path / "here"
+
+@pytest.mark.slow
+def test_generated_tree_is_fresh_under_another_hash_seed_and_precision(root, tmp_path):
+    """Regenerate in a subprocess under ``PYTHONHASHSEED=4242`` with mpmath's global precision
+    at 8 digits, and compare with the committed tree (written under another seed, at the
+    default precision): a set iterated in hash order, or a number the generator takes at the
+    caller's precision instead of its own, would change the bytes."""
+    out = tmp_path / "seeded"
     env = {**os.environ, "PYTHONHASHSEED": "4242"}
-    proc = subprocess.Popen([sys.executable, "-m", "derive", "generate", "--out", str(seeded)],
-                            cwd=root, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
-    try:
-        with mpmath.workdps(8):
-            generate.generate(here)
-    finally:
-        _, err = proc.communicate(timeout=1200)
-    assert proc.returncode == 0, err
-    for label, directory in (("in-process", here), ("PYTHONHASHSEED=4242", seeded)):
-        problems = generate.compare_directory(_tree(directory), root / "generated")
-        assert not problems, f"{label}: {UPDATE}\n" + "\n".join(problems)
+    proc = subprocess.run([sys.executable, "-c", LOW_PRECISION, "generate", "--out", str(out)],
+                          cwd=root, env=env, capture_output=True, text=True, check=False,
+                          timeout=1200)
+    assert proc.returncode == 0, proc.stderr
+    problems = generate.compare_directory(_tree(out), root / "generated")
+    assert not problems, "PYTHONHASHSEED=4242, mpmath at 8 digits: " + UPDATE + "\n" + \
+        "\n".join(problems)
 
 
 def test_every_generated_file_has_a_banner(root):
