@@ -202,15 +202,14 @@ class WheelLayout:
         """``matrix`` as code generation takes it.
 
         Exact radicals stay as they are; other exact trig values (which sympy cannot fold)
-        become 30-digit numbers. Each sine and cosine is evaluated once, to
-        :data:`WORKING_DIGITS`, before the matrix's arithmetic (evaluating the exact entries
-        recursively took minutes for irregular layouts); the layout's condition floor keeps
-        the cancellation far below the 30 digits kept.
+        become 30-digit numbers (the allocation of a generic layout: take
+        :meth:`allocation_for_code`, which never builds its exact entries). Each sine and
+        cosine is evaluated once, to :data:`WORKING_DIGITS`, before the matrix's arithmetic
+        (evaluating the exact entries recursively took minutes for irregular layouts); the
+        layout's condition floor keeps the cancellation far below the 30 digits kept.
         """
         if not matrix.has(sp.sin, sp.cos):
             return matrix
-        if self.generic is not None and matrix is self.__dict__.get("allocation"):
-            return self.allocation_for_code()
         trig = {e: sp.Float(e.evalf(WORKING_DIGITS), WORKING_DIGITS)
                 for e in matrix.atoms(sp.sin, sp.cos)}
         return matrix.xreplace(trig).evalf(30)

@@ -201,8 +201,8 @@ def _linearization(horizon: int, ts: float) -> ca.Function:
     stage = _stage()
     width = _NX + _NU
     W = ca.MX.sym("w", width * horizon + _NX)
-    Pm, psim, nzm, Lm = (ca.MX.sym(n, *stage.size_in(i)) for i, n in
-                         enumerate(("z", "p", "psi", "N_z", "L")) if i)
+    Pm = ca.MX.sym("p", stage.sparsity_in(1))
+    psim, nzm, Lm = ca.MX.sym("psi"), ca.MX.sym("N_z"), ca.MX.sym("L")
     blocks = ca.horzcat(*(W[k * width:k * width + width + _NX] for k in range(horizon)))
     c, J = stage.map(horizon)(blocks, Pm, psim, nzm, Lm, ts)
     sp, source = _pattern(horizon)
