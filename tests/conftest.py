@@ -39,6 +39,8 @@ def _tree(tmp_path_factory, robot: str) -> Path:
     paper's checks, which every tree's gate runs, and the derivation are then computed once
     (the trees are the same bytes as one ``derive generate --robot`` each).
     """
+    if robot not in TREES:
+        raise ValueError(f"no test tree for {robot!r}; add it to TREES")
     base = tmp_path_factory.getbasetemp()
     shared = base.parent if base.name.startswith("popen-gw") else base
     with (shared / "trees.lock").open("w") as lock:

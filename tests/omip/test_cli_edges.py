@@ -58,12 +58,9 @@ CASES = (
     + [("reproduce", [f"--{n}", repr(v)], n, _api(Initial.paper, **{n: v}))
        for n in ("alpha0", "beta0", "lhat0") for v, _ in _edges(n)]
     + [("reproduce", ["--hardware", f"{f.name}={v!r}"], f.name,
-        _api(_hardware, **{f.name: int(v) if f.name in WHOLE else v}))
-       for f in dataclasses.fields(Hardware) if _numeric(f.name)
-       for v, _ in _edges(f.name) if f.name not in WHOLE or v == int(v)]
-    + [("reproduce", ["--hardware", f"{n}={v!r}"], n, False)  # a fraction: not whole
-       for n in sorted(WHOLE - {"runs", "seed"}) if _numeric(n)
-       for v in (float(RANGES[n]["low"]) + 0.5,)]
+        v == int(v) and _api(_hardware, **{f.name: int(v)}) if f.name in WHOLE
+        else _api(_hardware, **{f.name: v}))  # a whole-number field refuses a fraction
+       for f in dataclasses.fields(Hardware) if _numeric(f.name) for v, _ in _edges(f.name)]
     + [(cmd, ["--duration", repr(v)], "duration", _api(check_named, name="duration", value=v))
        for cmd in ("reproduce", "compare") for v, _ in _edges("duration")]
     + [("compare", [f"--{n}", str(int(v))], n, ok)
