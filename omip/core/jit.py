@@ -150,13 +150,14 @@ def _trusted(target: Path) -> bool:
         return False
 
 
-def _compile(cc: str, flags: tuple[str, ...], name: str, source: str, target: Path) -> str:
+def _compile(cc: str, flags: tuple[str, ...], name: str, source: str, target: Path,
+             libraries: tuple[str, ...] = ()) -> str:
     """Compile into ``target`` and write its record, both atomically; '' or the error."""
     with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
         src = Path(tmp) / f"{name}.c"
         src.write_text(source)
         out = Path(tmp) / target.name
-        proc = subprocess.run([cc, *flags, "-o", str(out), str(src), "-lm"],
+        proc = subprocess.run([cc, *flags, "-o", str(out), str(src), *libraries, "-lm"],
                               capture_output=True, text=True, check=False)
         if proc.returncode != 0:
             return proc.stderr.strip()[:200] or f"exit {proc.returncode}"
@@ -170,7 +171,8 @@ def _compile(cc: str, flags: tuple[str, ...], name: str, source: str, target: Pa
 
 
 def shared_library(name: str, source: str, *, openmp: bool = False,
-                   extra_flags: tuple[str, ...] = ()) -> Path | None:
+                   extra_flags: tuple[str, ...] = (),
+                   libraries: tuple[str, ...] = ()) -> Path | None:
     """Compile C ``source`` into the cache and return the verified library's path.
 
     A cached library that fails verification (module docstring) is compiled again; load the
@@ -186,6 +188,8 @@ def shared_library(name: str, source: str, *, openmp: bool = False,
         Compile with ``-fopenmp``.
     extra_flags : tuple of str, optional
         More compiler flags (part of the cache key).
+    libraries : tuple of str, optional
+        Linker arguments after the source (``-L``, ``-l``; part of the cache key).
 
     Returns
     -------
@@ -201,12 +205,12 @@ def shared_library(name: str, source: str, *, openmp: bool = False,
                       RuntimeWarning, stacklevel=3)
         return None
     flags = (*FLAGS, *(("-fopenmp",) if openmp else ()), *extra_flags)
-    key = hashlib.sha256((source + " ".join((cc, *flags))).encode()).hexdigest()[:20]
+    key = hashlib.sha256((source + " ".join((cc, *flags, *libraries))).encode()).hexdigest()[:20]
     target = cache_dir() / f"{name}-{key}.so"
     for _ in range(2):  # a concurrent writer may replace the pair between two steps
         if _trusted(target):
             return target
-        error = _compile(cc, flags, name, source, target)
+        error = _compile(cc, flags, name, source, target, libraries)
         if error:
             warnings.warn(f"compiling {name} failed ({error}); using CasADi's virtual "
                           "machine", RuntimeWarning, stacklevel=3)
@@ -219,7 +223,8 @@ def shared_library(name: str, source: str, *, openmp: bool = False,
 
 
 def step_driver(step: ca.Function, suffix: str, driver: str,
-                others: dict[str, ca.Function] | None = None,
+                others: dict[str, ca.Function] | None = None, *,
+                link: tuple[tuple[str, ...], tuple[str, ...]] = ((), ()),
                 **sizes: int) -> ctypes.CDLL | None:
     """CasADi's C of ``step`` with a C ``driver`` appended, compiled, verified and loaded.
 
@@ -237,6 +242,8 @@ def step_driver(step: ca.Function, suffix: str, driver: str,
         The C source of the driver.
     others : dict of str to casadi.Function, optional
         More functions the driver calls, by role (``{"START": rhs}`` defines ``OMIP_START``).
+    link : tuple of two tuples of str, optional
+        Extra compiler flags and linker arguments (:func:`shared_library`).
     **sizes : int
         Further ``#define OMIP_<NAME>`` values (array sizes).
 
@@ -252,5 +259,5 @@ def step_driver(step: ca.Function, suffix: str, driver: str,
     names = {"STEP": step.name()} | {role: f.name() for role, f in others.items()}
     defines = "".join(f"#define OMIP_{k} {v}\n" for k, v in {**names, **sizes, **work}.items())
     source = c_source(*funs) + "\n" + defines + driver
-    path = shared_library(step.name() + suffix, source)
+    path = shared_library(step.name() + suffix, source, extra_flags=link[0], libraries=link[1])
     return None if path is None else ctypes.CDLL(str(path))

@@ -47,7 +47,7 @@ from omip.core.params import ParameterError, Params, check_range
 from omip.model.controllers import NMPC
 from omip.model.designs import LqrWeights
 
-__all__ = ["NMPC", "QP_SOLVERS", "Nmpc", "NmpcOptions", "NmpcStep"]
+__all__ = ["NMPC", "QP_SOLVERS", "Nmpc", "NmpcOptions", "NmpcStep", "stage_function"]
 
 QP_SOLVERS = ("hpipm", "qpoases", "osqp")
 """The QP solvers shipped with CasADi that the real-time iteration can use."""
@@ -118,6 +118,7 @@ class NmpcStep:
 
 
 def _rk4(s: ca.MX, u: ca.MX, p: ca.MX, h: ca.MX | float) -> ca.MX:
+    """One RK4 step of the model: the reference of :func:`_rk4_sensitivity` (the tests)."""
     dyn = artifacts.function("omip_dynamics")
 
     def f(x: ca.MX) -> ca.MX:
@@ -128,6 +129,43 @@ def _rk4(s: ca.MX, u: ca.MX, p: ca.MX, h: ca.MX | float) -> ca.MX:
     k3 = f(s + h / 2 * k2)
     k4 = f(s + h * k3)
     return s + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+@artifacts.cached
+def _acceleration() -> ca.Function:
+    """``(q, q', F, p) -> (q'', dq''/d(q, q'), dq''/dF)``: the model and its Jacobians (SX)."""
+    dyn = artifacts.function("omip_dynamics")
+    q, dq = ca.SX.sym("q", dyn.sparsity_in(0)), ca.SX.sym("dq", dyn.sparsity_in(1))
+    u, p = ca.SX.sym("u", dyn.sparsity_in(2)), ca.SX.sym("p", dyn.sparsity_in(3))
+    a = dyn(q, dq, u, p)
+    return ca.Function("omip_nmpc_acceleration", [q, dq, u, p],
+                       [a, ca.jacobian(a, ca.vertcat(q, dq)), ca.jacobian(a, u)])
+
+
+def _rk4_sensitivity(s: ca.MX, u: ca.MX, p: ca.MX, h: ca.MX) -> tuple[ca.MX, ca.MX]:
+    """One RK4 step and its Jacobian with respect to ``(s, u)``, by the chain rule.
+
+    Each stage's slope ``k_i = f(x_i, u)`` is differentiated with the model's own Jacobians
+    at ``x_i`` (:func:`_acceleration`): ``dk_i = f_x dx_i + f_u du``, ``dx_i`` from the
+    previous slope's. The same numbers as CasADi's AD of :func:`_rk4` (a test holds them
+    together) in about half the operations: the model's Jacobian is built once, with its
+    common subexpressions shared, instead of propagated through each stage.
+    """
+    acc = _acceleration()
+    half = _NX // 2
+    seed = ca.DM(np.eye(_NX, _NX + _NU))  # d(s, u) of s
+
+    def slope(x: ca.MX, dx: ca.MX) -> tuple[ca.MX, ca.MX]:
+        a, ja, ju = acc(x[:half], x[half:], u, p)
+        return (ca.vertcat(x[half:], a),
+                ca.vertcat(dx[half:, :], ca.mtimes(ja, dx) + ca.horzcat(ca.MX(half, _NX), ju)))
+
+    k1, d1 = slope(s, seed)
+    k2, d2 = slope(s + h / 2 * k1, seed + h / 2 * d1)
+    k3, d3 = slope(s + h / 2 * k2, seed + h / 2 * d2)
+    k4, d4 = slope(s + h * k3, seed + h * d3)
+    return (s + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4),
+            seed + h / 6 * (d1 + 2 * d2 + 2 * d3 + d4))
 
 
 def _mask() -> np.ndarray:
@@ -163,30 +201,36 @@ def _pattern(horizon: int) -> tuple[ca.Sparsity, np.ndarray]:
 
 
 @artifacts.cached
-def _stage() -> ca.Function:
+def stage_function() -> ca.Function:
     """``(z, p, psi, N_z, L, h) -> (rows, J)`` of one interval of ``h`` seconds.
 
-    Compiled once per generated tree, for every horizon and control period.
+    Also the compiled path's linearization (:mod:`omip.run.rti`).
 
     ``z = (s_k, u_k, s_{k+1})``; the rows are the shooting gap ``RK4(s_k, u_k) - s_{k+1}``
-    and the wheel forces of ``u_k``, ``J`` their dense Jacobian. Built on the generated
-    functions as calls (MX), so CasADi's C holds the model and its derivative once each,
-    not the four RK4 stages' expressions expanded.
+    and the wheel forces of ``u_k``, ``J`` their dense Jacobian: the step's by the chain
+    rule (:func:`_rk4_sensitivity`), ``-I`` on ``s_{k+1}``, and the wheels' on ``u_k``. Built
+    on the generated functions as calls (MX), so CasADi's C holds the model and its
+    Jacobians once each, not the four RK4 stages' expressions expanded.
     """
     dyn = artifacts.function("omip_dynamics")
     if (dyn.nnz_in(0) + dyn.nnz_in(1), dyn.nnz_in(2)) != (_NX, _NU):
         raise ArtifactError(f"omip_dynamics has {dyn.nnz_in(0)} + {dyn.nnz_in(1)} states and "
                             f"{dyn.nnz_in(2)} forces; the NMPC is built for {_NX} and {_NU}")
     n_p = len(artifacts.elements("omip_dynamics", "p"))
-    s, u, s1 = ca.MX.sym("s", _NX), ca.MX.sym("u", _NU), ca.MX.sym("s1", _NX)
+    z = ca.MX.sym("z", 2 * _NX + _NU)
+    s, u, s1 = z[:_NX], z[_NX:_NX + _NU], z[_NX + _NU:]
     p, psi, nz, L = ca.MX.sym("p", n_p), ca.MX.sym("psi"), ca.MX.sym("N_z"), ca.MX.sym("L")
     h = ca.MX.sym("h")
     body = artifacts.function("world_to_body")(u, psi)
     wheels = artifacts.function("wheel_forces")(ca.vertcat(body, nz), L)
-    rows = ca.vertcat(_rk4(s, u, p, h) - s1, wheels)
-    z = ca.vertcat(s, u, s1)
-    return compiled(ca.Function("omip_nmpc_stage", [z, p, psi, nz, L, h],
-                                [rows, ca.densify(ca.jacobian(rows, z))]))
+    nxt, step = _rk4_sensitivity(s, u, p, h)
+    J = ca.vertcat(ca.horzcat(step, -ca.DM.eye(_NX)), ca.jacobian(wheels, z))
+    return ca.Function("omip_nmpc_stage", [z, p, psi, nz, L, h],
+                       [ca.vertcat(nxt - s1, wheels), ca.densify(J)])
+@artifacts.cached
+def _stage() -> ca.Function:
+    """:func:`stage_function`, compiled once per generated tree (every horizon and period)."""
+    return compiled(stage_function())
 
 
 @artifacts.cached
@@ -254,6 +298,7 @@ class Nmpc:
         n = self.options.horizon
         self.n_wheels = artifacts.wheel_count()
         q, r, P = _terminal(params, self.options.weights, self.ts)
+        self.weights = (q * self.ts, r * self.ts, P)
         width = _NX + _NU
         size = width * n + _NX
         weight = np.zeros((size, size))
@@ -285,6 +330,9 @@ class Nmpc:
         order = artifacts.state_order("omip")
         self._bounded = np.array([k * width + order.index(name) for k in range(1, n + 1)
                                   for name in ("alpha", "beta")])  # the angles, nodes 1..N
+
+    weights: tuple[np.ndarray, np.ndarray, np.ndarray]
+    """The stage cost's diagonals (state, force; times the period) and the terminal ``P``."""
 
     @property
     def horizon(self) -> int:

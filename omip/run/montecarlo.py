@@ -14,8 +14,11 @@ task computes). Every run ends in one of :data:`CLASSES` (:func:`classify`).
 from __future__ import annotations
 
 import math
+import os
 import sys
+import threading
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,9 +29,8 @@ from omip.model.controllers import NMPC
 from omip.model.designs import gains_for
 from omip.model.layout import param_layout, param_vector, signals, wheel_names
 from omip.model.nmpc import Nmpc
-from omip.run import batch, noise
+from omip.run import batch, noise, rti, sampled
 from omip.run.experiment import HARDWARE_SIGNALS, Hardware, sample_state
-from omip.run.sampled import nmpc_loop
 
 __all__ = ["BATCH", "CLASSES", "DURATION", "NMPC_RUNS", "Scenarios", "classes", "classify",
            "draw_scenarios", "evaluate", "failure_interval", "hardware_vector", "inputs",
@@ -366,9 +368,12 @@ def monte_carlo_chunk(controller: str, runs: int, seed: int, a: int, b: int,
                                                                      chunk_size=b - a)
 
 
-def nmpc_chunk(runs: int, seed: int, a: int, b: int,
-               done: Callable | None = None) -> tuple[np.ndarray, np.ndarray]:
+def nmpc_chunk(runs: int, seed: int, a: int, b: int, done: Callable | None = None,
+               engine: str | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The NMPC on runs ``a..b-1``: the statistics :mod:`omip.run.batch` gives the others.
+
+    Compiled (:mod:`omip.run.rti`), the runs go to one thread per core, each with its own
+    controller; in Python, one after the other.
 
     Parameters
     ----------
@@ -379,7 +384,10 @@ def nmpc_chunk(runs: int, seed: int, a: int, b: int,
     a, b : int
         The chunk's first run and its end.
     done : callable, optional
-        Called with the number of runs done after each.
+        Called with the number of runs done, as they complete in order.
+    engine : str, optional
+        One of :data:`omip.run.rti.ENGINES`; None: compiled where it can be
+        (:func:`omip.run.sampled.engine`).
 
     Returns
     -------
@@ -390,16 +398,31 @@ def nmpc_chunk(runs: int, seed: int, a: int, b: int,
     samples = round(DURATION / ts)
     w0, P, H, sensed = inputs(NMPC, runs, seed, a, b)
     mpc = Nmpc(Params.paper(), ts)
+    how = sampled.engine(mpc.options, engine)
     t = ts * np.arange(samples)
     wheels = [signals().index(n) for n in wheel_names()]
-    finals, info = np.empty((w0.shape[0], b - a)), np.empty((3, b - a))
-    for j in range(b - a):
-        mpc.reset()
-        _, Y, last, code, _, _, final = nmpc_loop(
-            mpc, (ts, 1), "paper", w0[:, j], P[:, j], H[:, j], sensed(j, j + 1), t)
-        finals[:, j] = final
+    local = threading.local()
+
+    def one(j: int) -> tuple[np.ndarray, tuple]:
+        if how == "compiled":
+            if not hasattr(local, "mpc"):  # a context per thread: its guess is its own
+                local.mpc = rti.CompiledNmpc(mpc, (ts, 1), "paper")
+            _, Y, last, code, _, _, final = rti.loop(
+                mpc, (ts, 1), "paper", w0[:, j], P[:, j], H[:, j], sensed(j, j + 1), t,
+                compiled_mpc=local.mpc)
+        else:
+            mpc.reset()
+            _, Y, last, code, _, _, final = sampled.nmpc_loop(
+                mpc, (ts, 1), "paper", w0[:, j], P[:, j], H[:, j], sensed(j, j + 1), t)
         alive = last if code else samples
-        info[:, j] = (code, alive * ts, np.abs(Y[wheels, :last + 1]).max())
-        if done is not None:
-            done(j + 1)
+        return final, (code, alive * ts, np.abs(Y[wheels, :last + 1]).max())
+
+    finals, info = np.empty((w0.shape[0], b - a)), np.empty((3, b - a))
+    workers = len(os.sched_getaffinity(0)) if how == "compiled" else 1
+    with ThreadPoolExecutor(workers) as pool:
+        for j, (final, stats) in enumerate(pool.map(one, range(b - a))):
+            finals[:, j] = final
+            info[:, j] = stats
+            if done is not None:
+                done(j + 1)
     return finals, info

@@ -14,6 +14,7 @@ own model).
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable
 from dataclasses import asdict
 
@@ -27,10 +28,11 @@ from omip.model.designs import gains_for
 from omip.model.layout import param_layout, param_vector, signals
 from omip.model.nmpc import Nmpc, NmpcOptions
 from omip.model.paths import ReferencePath
+from omip.run import rti
 from omip.run.experiment import EXTERNAL, TRACKING, Hardware, sample_function, sample_state
 from omip.run.simulation import Simulation, assemble
 
-__all__ = ["SENSING", "nmpc_loop", "nmpc_summary", "run"]
+__all__ = ["SENSING", "engine", "nmpc_loop", "nmpc_summary", "run"]
 
 SENSING = ("measured", "true")
 """What the NMPC sees (module docstring)."""
@@ -84,7 +86,8 @@ def run(controller: str, params: Params | None = None, initial: Initial | None =
         duration: float = 20.0, plant: str = "coupled", path: ReferencePath | None = None,
         sensing: str = "measured", nmpc: NmpcOptions | None = None,
         off_path: float | None = None, saturate: bool = True,
-        progress: Callable[[float], None] | None = None) -> Simulation:
+        progress: Callable[[float], None] | None = None,
+        nmpc_engine: str | None = None) -> Simulation:
     """One sampled-data run.
 
     Parameters
@@ -120,6 +123,9 @@ def run(controller: str, params: Params | None = None, initial: Initial | None =
     progress : callable, optional
         Called with the fraction of the samples done, after every :data:`SEGMENT` samples
         (the continuous laws; the NMPC reports nothing).
+    nmpc_engine : str, optional
+        How the NMPC runs, one of :data:`omip.run.rti.ENGINES`; None: compiled where it can
+        be (:func:`engine`).
 
     Returns
     -------
@@ -148,10 +154,11 @@ def run(controller: str, params: Params | None = None, initial: Initial | None =
         options = nmpc or NmpcOptions()
         if path is not None:
             path.check(model, duration, options.angle_bound)
-        states, Y, last, code, detail, times, _ = nmpc_loop(
+        how = engine(options, nmpc_engine)
+        states, Y, last, code, detail, times, _ = (rti.loop if how == "compiled" else nmpc_loop)(
             Nmpc(model, hw.sample_time, options), key, plant, w0, P, H, noise, t, path,
             true_state=sensing == "true", off_path=off_path)
-        meta["nmpc"] = {"options": asdict(options), "solve_times": times}
+        meta["nmpc"] = {"options": asdict(options), "solve_times": times, "engine": how}
     else:
         if path is not None:
             path.check(model, duration, model.angle_limit)
@@ -176,6 +183,42 @@ def run(controller: str, params: Params | None = None, initial: Initial | None =
     n = states.shape[0] - 6
     return assemble(t, states[:n], sig, names, last, code, detail, params=params,
                     initial=initial, plant=plant, controller=controller, meta=meta)
+
+
+def engine(options: NmpcOptions, wanted: str | None = None) -> str:
+    """How the NMPC will run: ``wanted``, or compiled where it can be.
+
+    Parameters
+    ----------
+    options : NmpcOptions
+        The NMPC's options (the compiled path solves with ``hpipm`` only).
+    wanted : str, optional
+        One of :data:`omip.run.rti.ENGINES`; None: ``compiled`` for ``hpipm`` when
+        :func:`omip.run.rti.available`, else ``python`` (with a warning when only the machine
+        is missing something).
+
+    Returns
+    -------
+    str
+        ``"compiled"`` or ``"python"``.
+
+    Raises
+    ------
+    ParameterError
+        For an engine not in :data:`omip.run.rti.ENGINES`, or ``compiled`` where it cannot run.
+    """
+    if wanted is not None and wanted not in rti.ENGINES:
+        raise ParameterError(f"nmpc_engine = {wanted!r} is not one of {', '.join(rti.ENGINES)}")
+    if wanted == "python" or (wanted is None and options.qp_solver != "hpipm"):
+        return "python"
+    problem = rti.available() if options.qp_solver == "hpipm" else (
+        f"qp_solver = {options.qp_solver!r}: the compiled NMPC solves with hpipm only")
+    if not problem:
+        return "compiled"
+    if wanted == "compiled":
+        raise ParameterError(f"nmpc_engine = 'compiled' cannot run here: {problem}")
+    warnings.warn(f"the NMPC runs in Python: {problem}", RuntimeWarning, stacklevel=3)
+    return "python"
 
 
 def _check(controller: str, path: ReferencePath | None, sensing: str, plant: str, duration: float,

@@ -184,3 +184,23 @@ def test_one_sqp_step_from_the_shifted_solution_is_the_converged_optimum():
         assert step.ok
         assert converged.ok
         np.testing.assert_allclose(step.force, converged.force, atol=1e-4)
+
+
+def test_the_chain_rule_jacobian_of_an_interval_is_casadis_ad_of_rk4():
+    """The stage's Jacobian (the model's Jacobians through the four RK4 slopes) against
+    CasADi's AD of the plain RK4 step, at random states, forces, headings and periods."""
+    stage = N.stage_function()
+    z, h = ca.MX.sym("z", 18), ca.MX.sym("h")
+    p = ca.MX.sym("p", stage.sparsity_in(1))
+    gap = N._rk4(z[:8], z[8:10], p, h) - z[10:]
+    ad = ca.Function("ad", [z, p, h], [gap, ca.jacobian(gap, z)])
+    params = Params.paper()
+    pv = params.port_vector("omip_dynamics")
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        zz = rng.normal(0, 0.4, 18)
+        ts = rng.uniform(0.002, 0.05)
+        rows, J = (np.asarray(v) for v in stage(zz, pv, rng.uniform(-3, 3), 0.01, params.L, ts))
+        g_ad, J_ad = (np.asarray(v) for v in ad(zz, pv, ts))
+        np.testing.assert_allclose(rows[:8, 0], g_ad.ravel(), rtol=0, atol=1e-15)
+        np.testing.assert_allclose(J[:8], J_ad, rtol=0, atol=1e-13 * np.abs(J_ad).max())

@@ -1,0 +1,402 @@
+/* omip compiled NMPC (omip/run/rti.py): the real-time iteration of omip/model/nmpc.py in C.
+ *
+ * Appended to CasADi's C of three functions, their C names given as macros:
+ *   OMIP_STAGE (z, p, psi, N_z, L, h) -> (rows, J)   one shooting interval (nmpc._stage)
+ *   OMIP_STEP  (w, P, H, noise, F) -> (w+, y, meas)  one control period of the robot
+ *   OMIP_YAW   ((psi, psidot), psi_ref, gains) -> N_z the heading law
+ * and the sizes OMIP_NX (8 states), OMIP_NU (2 forces), OMIP_NG (wheels), OMIP_NP (model
+ * parameters), OMIP_NW, OMIP_NY, OMIP_NM (the loop's state, signal rows, measurements) and
+ * OMIP_SZ_W, OMIP_SZ_IW, OMIP_SZ_ARG, OMIP_SZ_RES (CasADi's work sizes, enough for all three).
+ *
+ * One sample (omip_rti_sample): shift the guess by one interval, linearize every interval at it
+ * (OMIP_STAGE), hand the QP in the step dw to HPIPM's OCP interface, add the step. Stage k of
+ * the QP has x = ds_k, u = du_k; the dynamics are the gap's Jacobian blocks and the gap itself;
+ * the cost is the stage cost's own Hessian and gradient at the guess; the wheel rows are D_k du_k
+ * within the force bound; the first state is fixed at the measurement; the angles are boxed on
+ * nodes 1..N. It is the problem the Python path (omip.model.nmpc.Nmpc) hands to the same solver
+ * through casadi.conic, without the +-1e3 boxes that interface needs on the free variables.
+ *
+ * Every function returns a status: 0 success; OMIP_RTI_QP the QP was not solved (HPIPM's
+ * status in *qp_status); OMIP_RTI_STATE the state was not finite; OMIP_RTI_EVAL a CasADi
+ * function failed; OMIP_RTI_MEMORY out of memory or a bad size.
+ */
+#include <math.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+#include <hpipm_common.h>
+#include <hpipm_d_ocp_qp_dim.h>
+#include <hpipm_d_ocp_qp.h>
+#include <hpipm_d_ocp_qp_sol.h>
+#include <hpipm_d_ocp_qp_ipm.h>
+
+#define OMIP_WIDTH (OMIP_NX + OMIP_NU)
+#define OMIP_ROWS (OMIP_NX + OMIP_NG)
+#define OMIP_COLS (OMIP_WIDTH + OMIP_NX)
+#define OMIP_MAX_N 200
+#define OMIP_RTI_QP 1
+#define OMIP_RTI_STATE 2
+#define OMIP_RTI_EVAL 3
+#define OMIP_RTI_MEMORY 4
+
+typedef struct {
+    int N, warm_up, has_guess, ia, ib, qp_status, qp_iter;
+    double t_lin, t_qp;         /* the last sample's time in the linearization and in HPIPM [s] */
+    double ts, bound, fmax, L;
+    double p[OMIP_NP], q[OMIP_NX], r[OMIP_NU], P[OMIP_NX * OMIP_NX];
+    double *w, *dw, *rows, *J;  /* the guess, the step, each interval's rows and Jacobian */
+    void *block[5];             /* HPIPM's memory: dimensions, QP, solution, options, workspace */
+    struct d_ocp_qp_dim dim;
+    struct d_ocp_qp qp;
+    struct d_ocp_qp_sol sol;
+    struct d_ocp_qp_ipm_arg arg;
+    struct d_ocp_qp_ipm_ws ws;
+    casadi_real work[OMIP_SZ_W + 1];
+    casadi_int iw[OMIP_SZ_IW + 1];
+} omip_rti;
+
+/* Finiteness from the representation: no compiler flag (-ffast-math, -ffinite-math-only) can
+ * fold it away, as it can isfinite() or x - x == 0. */
+static int omip_rti_finite(double v)
+{
+    uint64_t bits;
+    memcpy(&bits, &v, sizeof bits);
+    return (bits & UINT64_C(0x7ff0000000000000)) != UINT64_C(0x7ff0000000000000);
+}
+
+static void *omip_block(hpipm_size_t size)
+{
+    size_t n = ((size_t)size + 63) / 64 * 64 + 64;
+    return aligned_alloc(64, n);
+}
+
+CASADI_SYMBOL_EXPORT void omip_rti_free(omip_rti *c)
+{
+    int k;
+    if (!c) return;
+    for (k = 0; k < 5; ++k) free(c->block[k]);
+    free(c->w);
+    free(c);
+}
+
+/* A context for horizon N (NULL when out of memory or N is out of range). q, r: the stage
+ * weights' diagonals, already times ts; P: the terminal cost, column-major; ia, ib: where
+ * alpha and beta sit in the state. */
+CASADI_SYMBOL_EXPORT omip_rti *omip_rti_new(int N, double ts, const double *p, double L,
+                                            double fmax, double bound, const double *q,
+                                            const double *r, const double *P, int warm_up,
+                                            int iter_max, int ia, int ib)
+{
+    int nx[OMIP_MAX_N + 1], nu[OMIP_MAX_N + 1], nbx[OMIP_MAX_N + 1], nbu[OMIP_MAX_N + 1];
+    int ng[OMIP_MAX_N + 1], ns[OMIP_MAX_N + 1], idx0[OMIP_NX], idxa[2], k;
+    double zeros[OMIP_NG * OMIP_NX];
+    size_t size = (size_t)OMIP_WIDTH * N + OMIP_NX;
+    omip_rti *c;
+    if (N < 1 || N > OMIP_MAX_N || warm_up < 1 || iter_max < 1) return NULL;
+    c = calloc(1, sizeof *c);
+    if (!c) return NULL;
+    c->N = N; c->ts = ts; c->L = L; c->fmax = fmax; c->bound = bound;
+    c->warm_up = warm_up; c->ia = ia; c->ib = ib;
+    memcpy(c->p, p, sizeof c->p);
+    memcpy(c->q, q, sizeof c->q);
+    memcpy(c->r, r, sizeof c->r);
+    memcpy(c->P, P, sizeof c->P);
+    c->w = malloc(sizeof(double) * (2 * size + (size_t)N * (OMIP_ROWS + OMIP_ROWS * OMIP_COLS)));
+    if (!c->w) { omip_rti_free(c); return NULL; }
+    c->dw = c->w + size;
+    c->rows = c->dw + size;
+    c->J = c->rows + (size_t)N * OMIP_ROWS;
+    for (k = 0; k <= N; ++k) {
+        nx[k] = OMIP_NX;
+        nu[k] = k < N ? OMIP_NU : 0;
+        nbx[k] = k == 0 ? OMIP_NX : 2;
+        nbu[k] = 0;
+        ng[k] = k < N ? OMIP_NG : 0;
+        ns[k] = 0;
+    }
+    if (!(c->block[0] = omip_block(d_ocp_qp_dim_memsize(N)))) { omip_rti_free(c); return NULL; }
+    d_ocp_qp_dim_create(N, &c->dim, c->block[0]);
+    d_ocp_qp_dim_set_all(nx, nu, nbx, nbu, ng, ns, &c->dim);
+    if (!(c->block[1] = omip_block(d_ocp_qp_memsize(&c->dim)))
+        || !(c->block[2] = omip_block(d_ocp_qp_sol_memsize(&c->dim)))
+        || !(c->block[3] = omip_block(d_ocp_qp_ipm_arg_memsize(&c->dim)))) {
+        omip_rti_free(c);
+        return NULL;
+    }
+    d_ocp_qp_create(&c->dim, &c->qp, c->block[1]);
+    d_ocp_qp_sol_create(&c->dim, &c->sol, c->block[2]);
+    d_ocp_qp_ipm_arg_create(&c->dim, &c->arg, c->block[3]);
+    d_ocp_qp_ipm_arg_set_default(SPEED, &c->arg);
+    d_ocp_qp_ipm_arg_set_iter_max(&iter_max, &c->arg);
+    if (!(c->block[4] = omip_block(d_ocp_qp_ipm_ws_memsize(&c->dim, &c->arg)))) {
+        omip_rti_free(c);
+        return NULL;
+    }
+    d_ocp_qp_ipm_ws_create(&c->dim, &c->arg, &c->ws, c->block[4]);
+    for (k = 0; k < OMIP_NX; ++k) idx0[k] = k;
+    idxa[0] = ia;
+    idxa[1] = ib;
+    memset(zeros, 0, sizeof zeros);
+    d_ocp_qp_set_idxbx(0, idx0, &c->qp);
+    for (k = 1; k <= N; ++k) d_ocp_qp_set_idxbx(k, idxa, &c->qp);
+    for (k = 0; k < N; ++k) {  /* the constant parts: the weights, C = 0 (forces on u only) */
+        double Q[OMIP_NX * OMIP_NX], R[OMIP_NU * OMIP_NU];
+        int i;
+        memset(Q, 0, sizeof Q);
+        memset(R, 0, sizeof R);
+        for (i = 0; i < OMIP_NX; ++i) Q[i * (OMIP_NX + 1)] = 2.0 * q[i];
+        for (i = 0; i < OMIP_NU; ++i) R[i * (OMIP_NU + 1)] = 2.0 * r[i];
+        d_ocp_qp_set_Q(k, Q, &c->qp);
+        d_ocp_qp_set_R(k, R, &c->qp);
+        d_ocp_qp_set_C(k, zeros, &c->qp);
+    }
+    {
+        double PN[OMIP_NX * OMIP_NX];
+        for (k = 0; k < OMIP_NX * OMIP_NX; ++k) PN[k] = 2.0 * P[k];
+        d_ocp_qp_set_Q(N, PN, &c->qp);
+    }
+    return c;
+}
+
+/* Forget the warm start: the next sample starts from rest at the reference. */
+CASADI_SYMBOL_EXPORT void omip_rti_reset(omip_rti *c)
+{
+    c->has_guess = 0;
+}
+
+/* The guess (s_0, u_0, s_1, ..., s_N) into out; 0 when there is none. */
+CASADI_SYMBOL_EXPORT int omip_rti_guess(const omip_rti *c, double *out)
+{
+    if (!c->has_guess) return 0;
+    memcpy(out, c->w, sizeof(double) * ((size_t)OMIP_WIDTH * c->N + OMIP_NX));
+    return 1;
+}
+
+/* HPIPM's status of the last QP (0 solved; 1 maximum iterations; 2 minimum step; 3 NaN). */
+CASADI_SYMBOL_EXPORT int omip_rti_qp_status(const omip_rti *c)
+{
+    return c->qp_status;
+}
+
+static double omip_rti_seconds(const struct timespec *a, const struct timespec *b)
+{
+    return (double)(b->tv_sec - a->tv_sec) + 1e-9 * (double)(b->tv_nsec - a->tv_nsec);
+}
+
+/* The last sample's HPIPM iterations (of its last SQP step), and its time spent linearizing
+ * and in HPIPM [s]: out[0..2]. */
+CASADI_SYMBOL_EXPORT void omip_rti_stats(const omip_rti *c, double *out)
+{
+    out[0] = c->qp_iter;
+    out[1] = c->t_lin;
+    out[2] = c->t_qp;
+}
+
+/* One SQP step at the guess: linearize, solve, add the step. */
+static int omip_sqp(omip_rti *c, const double *state, double psi, double nz, const double *ref)
+{
+    const casadi_real *arg[OMIP_SZ_ARG];
+    casadi_real *res[OMIP_SZ_RES];
+    double h = c->ts, L = c->L;
+    int N = c->N, k, i;
+    struct timespec t0, t1, t2;
+    clock_gettime(CLOCK_MONOTONIC, &t0);
+    for (k = 0; k < N; ++k) {  /* every interval at the guess */
+        arg[0] = c->w + (size_t)k * OMIP_WIDTH;
+        arg[1] = c->p;
+        arg[2] = &psi;
+        arg[3] = &nz;
+        arg[4] = &L;
+        arg[5] = &h;
+        res[0] = c->rows + (size_t)k * OMIP_ROWS;
+        res[1] = c->J + (size_t)k * OMIP_ROWS * OMIP_COLS;
+        if (OMIP_STAGE(arg, res, c->iw, c->work, 0)) return OMIP_RTI_EVAL;
+    }
+    for (k = 0; k <= N; ++k) {
+        const double *s = c->w + (size_t)k * OMIP_WIDTH, *sr = ref + (size_t)k * OMIP_WIDTH;
+        double qv[OMIP_NX], lo[OMIP_NX], hi[OMIP_NX];
+        if (k < N) {
+            const double *row = c->rows + (size_t)k * OMIP_ROWS;
+            const double *J = c->J + (size_t)k * OMIP_ROWS * OMIP_COLS;
+            double A[OMIP_NX * OMIP_NX], B[OMIP_NX * OMIP_NU], D[OMIP_NG * OMIP_NU];
+            double rv[OMIP_NU], lg[OMIP_NG], ug[OMIP_NG];
+            int j;
+            for (j = 0; j < OMIP_NX; ++j)       /* J is column-major, OMIP_ROWS rows */
+                for (i = 0; i < OMIP_NX; ++i) A[i + j * OMIP_NX] = J[i + j * OMIP_ROWS];
+            for (j = 0; j < OMIP_NU; ++j) {
+                for (i = 0; i < OMIP_NX; ++i) B[i + j * OMIP_NX] = J[i + (OMIP_NX + j) * OMIP_ROWS];
+                for (i = 0; i < OMIP_NG; ++i)
+                    D[i + j * OMIP_NG] = J[OMIP_NX + i + (OMIP_NX + j) * OMIP_ROWS];
+            }
+            for (i = 0; i < OMIP_NG; ++i) {
+                lg[i] = -c->fmax - row[OMIP_NX + i];
+                ug[i] = c->fmax - row[OMIP_NX + i];
+            }
+            for (i = 0; i < OMIP_NU; ++i) rv[i] = 2.0 * c->r[i] * (s[OMIP_NX + i] - sr[OMIP_NX + i]);
+            for (i = 0; i < OMIP_NX; ++i) qv[i] = 2.0 * c->q[i] * (s[i] - sr[i]);
+            d_ocp_qp_set_A(k, A, &c->qp);
+            d_ocp_qp_set_B(k, B, &c->qp);
+            d_ocp_qp_set_b(k, (double *)row, &c->qp);
+            d_ocp_qp_set_D(k, D, &c->qp);
+            d_ocp_qp_set_lg(k, lg, &c->qp);
+            d_ocp_qp_set_ug(k, ug, &c->qp);
+            d_ocp_qp_set_r(k, rv, &c->qp);
+        } else {  /* the terminal cost 2 P (s_N - r_N) */
+            int j;
+            for (i = 0; i < OMIP_NX; ++i) {
+                qv[i] = 0.0;
+                for (j = 0; j < OMIP_NX; ++j) qv[i] += 2.0 * c->P[i + j * OMIP_NX] * (s[j] - sr[j]);
+            }
+        }
+        d_ocp_qp_set_q(k, qv, &c->qp);
+        if (k == 0) {
+            for (i = 0; i < OMIP_NX; ++i) lo[i] = hi[i] = state[i] - s[i];
+        } else {
+            lo[0] = -c->bound - s[c->ia];
+            hi[0] = c->bound - s[c->ia];
+            lo[1] = -c->bound - s[c->ib];
+            hi[1] = c->bound - s[c->ib];
+        }
+        d_ocp_qp_set_lbx(k, lo, &c->qp);
+        d_ocp_qp_set_ubx(k, hi, &c->qp);
+    }
+    clock_gettime(CLOCK_MONOTONIC, &t1);
+    d_ocp_qp_ipm_solve(&c->qp, &c->sol, &c->arg, &c->ws);
+    clock_gettime(CLOCK_MONOTONIC, &t2);
+    c->t_lin += omip_rti_seconds(&t0, &t1);
+    c->t_qp += omip_rti_seconds(&t1, &t2);
+    d_ocp_qp_ipm_get_status(&c->ws, &c->qp_status);
+    d_ocp_qp_ipm_get_iter(&c->ws, &c->qp_iter);
+    if (c->qp_status != 0) return OMIP_RTI_QP;
+    for (k = 0; k <= N; ++k) {
+        double *d = c->dw + (size_t)k * OMIP_WIDTH;
+        d_ocp_qp_sol_get_x(k, &c->sol, d);
+        if (k < N) d_ocp_qp_sol_get_u(k, &c->sol, d + OMIP_NX);
+    }
+    for (k = 0; k < OMIP_WIDTH * N + OMIP_NX; ++k) {
+        if (!omip_rti_finite(c->dw[k])) { c->qp_status = 3; return OMIP_RTI_QP; }
+    }
+    for (k = 0; k < OMIP_WIDTH * N + OMIP_NX; ++k) c->w[k] += c->dw[k];
+    return 0;
+}
+
+/* One sample of the NMPC (omip.model.nmpc.Nmpc.__call__): the first force of the new guess
+ * into force (zeros unless 0 is returned). ref: (s_0, u_0, ..., s_N) to track. */
+CASADI_SYMBOL_EXPORT int omip_rti_sample(omip_rti *c, const double *state, double psi, double nz,
+                                         const double *ref, double *force)
+{
+    int N = c->N, iterations = 1, k, status = 0;
+    size_t size = (size_t)OMIP_WIDTH * N + OMIP_NX;
+    force[0] = force[1] = 0.0;
+    c->t_lin = c->t_qp = 0.0;
+    c->qp_iter = 0;
+    for (k = 0; k < OMIP_NX; ++k)
+        if (!omip_rti_finite(state[k])) { c->has_guess = 0; return OMIP_RTI_STATE; }
+    if (!c->has_guess) {  /* from the reference, the first state measured */
+        memcpy(c->w, ref, sizeof(double) * size);
+        memcpy(c->w, state, sizeof(double) * OMIP_NX);
+        iterations = c->warm_up;
+    } else {  /* shift by one interval; repeat the last input and state */
+        memmove(c->w, c->w + OMIP_WIDTH, sizeof(double) * (size - OMIP_WIDTH));
+        memcpy(c->w + size - OMIP_WIDTH, c->w + size - 2 * OMIP_WIDTH,
+               sizeof(double) * OMIP_WIDTH);  /* the old (u_{N-1}, s_N), now one back */
+    }
+    c->has_guess = 1;
+    for (k = 0; k < iterations; ++k) {
+        status = omip_sqp(c, state, psi, nz, ref);
+        if (status) break;
+    }
+    if (status) {
+        c->has_guess = 0;
+        return status;
+    }
+    force[0] = c->w[OMIP_NX];
+    force[1] = c->w[OMIP_NX + 1];
+    return 0;
+}
+
+/* The whole sampled closed loop of omip.run.sampled.nmpc_loop, one call per run: measure
+ * (OMIP_STEP's measurements at zero force, unless true_state), the heading law's moment
+ * (OMIP_YAW, when hold), one NMPC sample, one control period of the robot; it stops at the
+ * first event. Inputs: samples; w0 (OMIP_NW); P, H (the loop's parameter and hardware
+ * vectors); noise (2 per sample); ref (rows (s_j, u_j) of OMIP_WIDTH for j = k .. k+N at sample
+ * k, ref_stride OMIP_WIDTH, or one window and ref_stride 0); path (x, y of the reference per
+ * sample, or NULL) and off_path; yaw_p (3); sel (where the NMPC's 8 states sit in the loop's
+ * state), meas (where the 4 measurements go among them), ipsi, ipsidot. Outputs: states
+ * (OMIP_NW per sample, from w0), rows (OMIP_NY per sample), times (each sample's NMPC time
+ * [s]), final (the loop's state after the last sample), out = (last sample, status code, QP
+ * status, samples stored). The status code is the signal row's (a fall, a guard trip, ...), 6
+ * for a QP the solver did not solve, 7 off the path. */
+CASADI_SYMBOL_EXPORT int omip_rti_loop(omip_rti *c, long long samples, const double *w0,
+                                       const double *P, const double *H, const double *noise,
+                                       const double *ref, long long ref_stride,
+                                       const double *path, double off_path, int true_state,
+                                       int hold, const double *yaw_p, const int *sel,
+                                       const int *meas, int ipsi, int ipsidot, double *states,
+                                       double *rows, double *times, double *final,
+                                       long long *out)
+{
+    const casadi_real *arg[OMIP_SZ_ARG];
+    casadi_real *res[OMIP_SZ_RES];
+    double w[OMIP_NW], nxt[OMIP_NW], y[OMIP_NY], m[OMIP_NM], seen[OMIP_NX], zero[2] = {0, 0};
+    double force[2], yawin[2], psi_ref = 0.0, nz;
+    long long k, last = samples - 1, code = 0;
+    int i, status;
+    struct timespec t0, t1;
+    memcpy(w, w0, sizeof w);
+    memcpy(states, w0, sizeof w);
+    out[2] = 0;
+    for (k = 0; k < samples; ++k) {
+        for (i = 0; i < OMIP_NX; ++i) seen[i] = w[sel[i]];
+        if (!true_state) {  /* the measured angles and filtered rates */
+            arg[0] = w; arg[1] = P; arg[2] = H; arg[3] = noise + 2 * k; arg[4] = zero;
+            res[0] = nxt; res[1] = y; res[2] = m;
+            if (OMIP_STEP(arg, res, c->iw, c->work, 0)) return OMIP_RTI_EVAL;
+            for (i = 0; i < 4; ++i) seen[meas[i]] = m[i];
+        }
+        nz = 0.0;
+        if (hold) {
+            yawin[0] = w[ipsi];
+            yawin[1] = w[ipsidot];
+            arg[0] = yawin; arg[1] = &psi_ref; arg[2] = yaw_p;
+            res[0] = &nz;
+            if (OMIP_YAW(arg, res, c->iw, c->work, 0)) return OMIP_RTI_EVAL;
+        }
+        clock_gettime(CLOCK_MONOTONIC, &t0);
+        status = omip_rti_sample(c, seen, w[ipsi], nz, ref + k * ref_stride, force);
+        clock_gettime(CLOCK_MONOTONIC, &t1);
+        times[k] = omip_rti_seconds(&t0, &t1);
+        if (status == OMIP_RTI_EVAL || status == OMIP_RTI_MEMORY) return status;
+        arg[0] = w; arg[1] = P; arg[2] = H; arg[3] = noise + 2 * k; arg[4] = force;
+        res[0] = nxt; res[1] = y; res[2] = m;
+        if (OMIP_STEP(arg, res, c->iw, c->work, 0)) return OMIP_RTI_EVAL;
+        memcpy(rows + k * OMIP_NY, y, sizeof y);
+        if (status) {  /* the QP (or a state that is not finite) ends the run */
+            last = k;
+            code = 6;
+            out[2] = status == OMIP_RTI_STATE ? -1 : c->qp_status;
+            break;
+        }
+        if (y[OMIP_NY - 1] != 0.0) {
+            last = k;
+            code = (long long)y[OMIP_NY - 1];
+            break;
+        }
+        if (path) {  /* sel[0], sel[1]: x and y, the NMPC state's first two */
+            double dx = w[sel[0]] - path[2 * k], dy = w[sel[1]] - path[2 * k + 1];
+            if (sqrt(dx * dx + dy * dy) > off_path) {
+                last = k;
+                code = 7;
+                break;
+            }
+        }
+        if (k < samples - 1) memcpy(states + (k + 1) * OMIP_NW, nxt, sizeof nxt);
+        memcpy(w, nxt, sizeof w);
+    }
+    memcpy(final, w, sizeof w);
+    out[0] = last;
+    out[1] = code;
+    out[3] = last + 1;
+    return 0;
+}

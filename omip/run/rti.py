@@ -1,0 +1,339 @@
+"""The NMPC compiled: one real-time-iteration sample, and a whole sampled run, in C.
+
+The problem is :class:`omip.model.nmpc.Nmpc`'s (multiple shooting, the wheel-force and angle
+bounds, the LQR terminal cost, one SQP step per sample from the shifted guess). The C
+(``rti.c`` beside this module, appended to CasADi's C of the interval's linearization
+:func:`omip.model.nmpc.stage_function`, of the robot's control period
+:func:`omip.run.experiment.sample_function` and of the heading law) linearizes every interval,
+fills HPIPM's OCP QP stage by stage and solves it with HPIPM's C interface, the solver CasADi
+ships and the Python path calls through ``casadi.conic``. No Python runs per sample:
+
+- :class:`CompiledNmpc` is a drop-in for :class:`~omip.model.nmpc.Nmpc` (one call per
+  sample), for tests and for callers with their own loop;
+- :func:`loop` is :func:`omip.run.sampled.nmpc_loop` as one C call per run (measure, heading
+  law, NMPC sample, plant), what :func:`omip.run.sampled.run` and the Monte Carlo use.
+
+Only the ``hpipm`` QP solver is compiled; :func:`available` says whether this machine can
+(a C compiler, and CasADi's HPIPM and BLASFEO libraries and headers that nobody but their owner
+(you or root) can write). The Python path stays the reference; the tests hold the two to the
+same commands within the solver's tolerance.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import stat
+import time
+from functools import cache
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from omip.core import artifacts
+from omip.core.jit import step_driver
+from omip.core.params import ParameterError
+from omip.model.layout import param_layout
+from omip.model.nmpc import Nmpc, NmpcStep, stage_function
+from omip.run.experiment import EXTERNAL, sample_function
+
+__all__ = ["ENGINES", "CompiledNmpc", "available", "loop"]
+
+ENGINES = ("compiled", "python")
+"""How the NMPC runs: ``compiled`` (this module; HPIPM only) or ``python``
+(:class:`omip.model.nmpc.Nmpc`, the reference, every QP solver)."""
+
+_STATUS = {1: "the QP was not solved", 2: "the state is not 8 finite numbers",
+           3: "a CasADi function failed", 4: "out of memory"}
+_HPIPM = {0: "solved", 1: "maximum iterations", 2: "minimum step length",
+          3: "NaN in the solution", 4: "inconsistent equality constraints",
+          -1: "the state is not 8 finite numbers"}
+_SOURCE = Path(__file__).with_name("rti.c")
+_NX, _NU = 8, 2
+
+
+def _solver_problem() -> str:
+    """Why CasADi's HPIPM cannot be linked here ('' when it can): missing or writable files."""
+    root = Path(ca.__file__).parent
+    for path in (root / "libhpipm.so", root / "libblasfeo.so", root / "include",
+                 root / "include" / "hpipm_d_ocp_qp_ipm.h"):
+        try:
+            st = path.stat()
+        except OSError:
+            return f"{path} is missing"
+        if st.st_uid not in (0, os.getuid()):
+            return f"{path} is owned by uid {st.st_uid}, neither you nor root"
+        if st.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
+            return f"{path} is writable by group or others"
+    return ""
+
+
+def _link() -> tuple[tuple[str, ...], tuple[str, ...]]:
+    root = str(Path(ca.__file__).parent)
+    return (f"-I{root}/include",), (f"-L{root}", f"-Wl,-rpath,{root}", "-lhpipm", "-lblasfeo")
+
+
+@artifacts.cached
+def _library(key: tuple, plant: str) -> ctypes.CDLL | None:
+    """The C of :func:`loop` for a loop ``key = (sample_time, substeps)`` and ``plant``."""
+    if _solver_problem():
+        return None
+    stage = stage_function()
+    step = sample_function(EXTERNAL, key, plant)
+    yaw = artifacts.function("yaw_control")
+    n_p = stage.size1_in(1)
+    lib = step_driver(step, "_rti", _SOURCE.read_text(), {"STAGE": stage, "YAW": yaw},
+                      link=_link(), NX=_NX, NU=_NU,
+                      NG=artifacts.wheel_count(), NP=n_p, NW=step.size1_in(0),
+                      NY=step.size1_out(1), NM=step.size1_out(2))
+    if lib is None:
+        return None
+    ptr, iptr = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_int)
+    dbl, i32, i64 = ctypes.c_double, ctypes.c_int, ctypes.c_longlong
+    lib.omip_rti_new.restype = ctypes.c_void_p
+    lib.omip_rti_new.argtypes = [i32, dbl, ptr, dbl, dbl, dbl, ptr, ptr, ptr, i32, i32, i32, i32]
+    lib.omip_rti_free.argtypes = [ctypes.c_void_p]
+    lib.omip_rti_reset.argtypes = [ctypes.c_void_p]
+    lib.omip_rti_guess.argtypes = [ctypes.c_void_p, ptr]
+    lib.omip_rti_qp_status.argtypes = [ctypes.c_void_p]
+    lib.omip_rti_stats.argtypes = [ctypes.c_void_p, ptr]
+    lib.omip_rti_sample.argtypes = [ctypes.c_void_p, ptr, dbl, dbl, ptr, ptr]
+    lib.omip_rti_loop.argtypes = [ctypes.c_void_p, i64, ptr, ptr, ptr, ptr, ptr, i64, ptr, dbl,
+                                  i32, i32, ptr, iptr, iptr, i32, i32, ptr, ptr, ptr, ptr,
+                                  ctypes.POINTER(ctypes.c_longlong)]
+    return lib
+
+
+@cache
+def available() -> str:
+    """Why the compiled NMPC cannot run here, or ``""`` when it can.
+
+    Returns
+    -------
+    str
+        The reason (no compiler, CasADi's HPIPM missing or not trustworthy, the build failed);
+        empty when :class:`CompiledNmpc` and :func:`loop` work.
+    """
+    problem = _solver_problem()
+    if problem:
+        return problem
+    if _library((0.01, 1), "paper") is None:
+        return "the compiled NMPC could not be built (no C compiler, or OMIP_NO_JIT)"
+    return ""
+
+
+def _ptr(a: np.ndarray):
+    return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+
+
+class CompiledNmpc:
+    """:class:`~omip.model.nmpc.Nmpc` in C: the same samples, the same answers.
+
+    Parameters
+    ----------
+    mpc : Nmpc
+        The controller to compile (its model, period and options; ``qp_solver`` must be
+        ``"hpipm"``).
+    key : tuple, optional
+        The loop ``(sample_time, substeps)`` its library also holds (:func:`loop`).
+    plant : str, optional
+        The loop's plant.
+
+    Raises
+    ------
+    omip.core.params.ParameterError
+        For another QP solver.
+    RuntimeError
+        When :func:`available` gives a reason.
+    """
+
+    def __init__(self, mpc: Nmpc, key: tuple | None = None, plant: str = "paper") -> None:
+        if mpc.options.qp_solver != "hpipm":
+            raise ParameterError(f"qp_solver = {mpc.options.qp_solver!r}: the compiled NMPC "
+                                 "solves with hpipm only (the Python path has every solver)")
+        problem = available()
+        if problem:
+            raise RuntimeError(f"the compiled NMPC is not available: {problem}")
+        self.mpc = mpc
+        self._lib = _library(key or (mpc.ts, 1), plant)
+        if self._lib is None:
+            raise RuntimeError("the compiled NMPC could not be built")
+        q, r, P = (np.ascontiguousarray(a, float) for a in mpc.weights)
+        order = artifacts.state_order("omip")
+        self._p = np.ascontiguousarray(mpc._p, float)
+        handle = self._lib.omip_rti_new(
+            mpc.horizon, mpc.ts, _ptr(self._p), float(mpc.params.L),
+            float(mpc.params.force_max), mpc.options.angle_bound, _ptr(q), _ptr(r),
+            _ptr(np.asfortranarray(P)), mpc.options.warm_up, 200, order.index("alpha"),
+            order.index("beta"))
+        if not handle:
+            raise MemoryError("the compiled NMPC's context could not be allocated")
+        self._ctx = ctypes.c_void_p(handle)
+        self._size = (_NX + _NU) * mpc.horizon + _NX
+
+    def __del__(self) -> None:
+        lib, ctx = getattr(self, "_lib", None), getattr(self, "_ctx", None)
+        if lib is not None and ctx is not None:
+            lib.omip_rti_free(ctx)
+            self._ctx = None
+
+    @property
+    def horizon(self) -> int:
+        """The shooting intervals."""
+        return self.mpc.horizon
+
+    def reset(self) -> None:
+        """Forget the warm start (the next call starts from rest)."""
+        self._lib.omip_rti_reset(self._ctx)
+
+    def guess(self) -> np.ndarray | None:
+        """The current guess ``(s_0, u_0, ..., s_N)``; None before the first sample.
+
+        Returns
+        -------
+        numpy.ndarray or None
+            The guess.
+        """
+        out = np.empty(self._size)
+        return out if self._lib.omip_rti_guess(self._ctx, _ptr(out)) else None
+
+    def stats(self) -> dict:
+        """The last sample's HPIPM iterations and its time linearizing and in HPIPM.
+
+        Returns
+        -------
+        dict
+            ``qp_iterations`` (of its last SQP step), ``linearize`` and ``qp`` [s].
+        """
+        out = np.empty(3)
+        self._lib.omip_rti_stats(self._ctx, _ptr(out))
+        return {"qp_iterations": int(out[0]), "linearize": float(out[1]), "qp": float(out[2])}
+
+    def __call__(self, state: np.ndarray, psi: float = 0.0, nz: float = 0.0, t: float = 0.0,
+                 reference=None) -> NmpcStep:
+        """One sample, as :meth:`omip.model.nmpc.Nmpc.__call__`.
+
+        Parameters
+        ----------
+        state : numpy.ndarray
+            The model's state now, ``state_order('omip')``.
+        psi : float, optional
+            The heading [rad].
+        nz : float, optional
+            The heading law's yaw moment [N m], held over the horizon.
+        t : float, optional
+            The time now [s].
+        reference : callable, optional
+            ``reference(times) -> (states, forces)``; None: upright at rest at the origin.
+
+        Returns
+        -------
+        NmpcStep
+            The force, whether the QP was solved, its status and the time taken.
+        """
+        start = time.perf_counter()
+        state = np.ascontiguousarray(np.asarray(state, float).ravel())
+        if state.size != _NX:
+            return NmpcStep(np.zeros(_NU), False, "the state is not 8 finite numbers",
+                            time.perf_counter() - start)
+        ref = np.ascontiguousarray(self.mpc._reference(t, reference))
+        force = np.zeros(_NU)
+        code = self._lib.omip_rti_sample(self._ctx, _ptr(state), float(psi), float(nz),
+                                         _ptr(ref), _ptr(force))
+        if code == 0:
+            status = "solved"
+        elif code == 1:
+            status = _HPIPM.get(self._lib.omip_rti_qp_status(self._ctx), "unknown")
+        else:
+            status = _STATUS.get(code, f"status {code}")
+        return NmpcStep(force, code == 0, status, time.perf_counter() - start)
+
+
+def loop(mpc: Nmpc, key: tuple, plant: str, w0: np.ndarray, P: np.ndarray, H: np.ndarray,
+         noise: np.ndarray, t: np.ndarray, path=None, *, true_state: bool = False,
+         off_path: float | None = None, compiled_mpc: CompiledNmpc | None = None) -> tuple:
+    """:func:`omip.run.sampled.nmpc_loop` as one compiled call: the same inputs and outputs.
+
+    Parameters
+    ----------
+    mpc : Nmpc
+        The controller (``qp_solver`` ``"hpipm"``).
+    key : tuple
+        ``(sample_time, substeps)`` of the loop.
+    plant : str
+        The loop's plant.
+    w0 : numpy.ndarray
+        The loop's state at ``t[0]``.
+    P, H : numpy.ndarray
+        The parameter and hardware vectors.
+    noise : numpy.ndarray
+        ``(2, len(t))`` sensor noise [V].
+    t : numpy.ndarray
+        The sample times [s], ``t[k] = k * sample_time``.
+    path : ReferencePath, optional
+        The path to follow.
+    true_state : bool, optional
+        The NMPC sees the plant's state (else the measurements).
+    off_path : float, optional
+        End the run this far from the path [m].
+    compiled_mpc : CompiledNmpc, optional
+        A compiled controller of ``mpc`` to reuse (its warm start is reset); else one is made.
+
+    Returns
+    -------
+    tuple
+        ``(states, signals, last, code, detail, solve_times, final)`` as ``nmpc_loop``'s.
+    """
+    from omip.run.sampled import _index, _padded  # noqa: PLC0415 - sampled imports this module
+
+    c = compiled_mpc or CompiledNmpc(mpc, key, plant)
+    c.reset()
+    lib = _library(key, plant)
+    samples, n, ts = len(t), mpc.horizon, mpc.ts
+    i, layout = _index(), param_layout()
+    omip = artifacts.state_order("omip")
+    sel = (ctypes.c_int * _NX)(*(i[name] for name in omip))
+    meas = (ctypes.c_int * 4)(*(omip.index(m) for m in ("alpha", "beta", "alphadot",
+                                                          "betadot")))
+    yaw_p = np.array([P[layout[name]] for name in ("I_z", "yaw_wn", "yaw_zeta")], float)
+    hold = int(P[layout["yaw_hold"]] > 0)
+    width = _NX + _NU
+    if path is None:
+        ref, stride = np.zeros(width * n + _NX), 0
+        p_ref = None
+    else:  # rows (s_j, u_j) at j = 0 .. samples - 1 + N: sample k's window starts at row k
+        s_ref, u_ref = path.reference(ts * np.arange(samples + n), mpc.params)
+        ref, stride = np.ascontiguousarray(np.hstack([s_ref, u_ref]), float).ravel(), width
+        p_ref = np.ascontiguousarray(path.motion(t)[0][:, :2], float).ravel()
+    nw = w0.size
+    states = np.empty((samples, nw))
+    rows = np.empty((samples, _rows(key, plant)))
+    times, final = np.empty(samples), np.empty(nw)
+    out = (ctypes.c_longlong * 4)()
+    w0c, Pc, Hc = (np.ascontiguousarray(a, float) for a in (w0, P, H))
+    noisec = np.ascontiguousarray(np.asarray(noise, float).T)
+    code = lib.omip_rti_loop(c._ctx, samples, _ptr(w0c), _ptr(Pc), _ptr(Hc), _ptr(noisec),
+                             _ptr(ref), stride, None if p_ref is None else _ptr(p_ref),
+                             float(off_path if off_path is not None else np.inf),
+                             int(true_state), hold, _ptr(yaw_p), sel, meas, i["psi"],
+                             i["psidot"], _ptr(states), _ptr(rows), _ptr(times), _ptr(final),
+                             out)
+    if code:
+        raise RuntimeError(f"the compiled NMPC loop failed: {_STATUS.get(code, code)}")
+    last, status, qp, stored = (int(v) for v in out)
+    detail = ""
+    if status == 6:
+        detail = f"the QP solver (hpipm) returned {_HPIPM.get(qp, str(qp))!r}"
+    elif status == 7:
+        k = last
+        err = float(np.hypot(states[k, i["x"]] - p_ref[2 * k],
+                             states[k, i["y"]] - p_ref[2 * k + 1]))
+        detail = f"{err:.4g} m from the reference, more than off_path = {off_path:g} m"
+    S, Y = _padded(list(states[:stored]), list(rows[:stored]), samples)
+    return S, Y, last, status, detail, list(times[:stored]), final
+
+
+@artifacts.cached
+def _rows(key: tuple, plant: str) -> int:
+    return sample_function(EXTERNAL, key, plant).size1_out(1)

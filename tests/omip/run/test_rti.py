@@ -1,0 +1,204 @@
+"""The compiled NMPC (omip.run.rti) against the Python path (omip.model.nmpc), its reference.
+
+Two implementations of one real-time iteration: the Python path hands the QP to HPIPM through
+``casadi.conic`` (with the +-1e3 boxes that interface needs); the C fills HPIPM's OCP QP stage
+by stage. They must give the same commands within the interior-point solver's tolerance, on
+samples and on whole runs that reach the bounds, off heading zero, with a reference, on the
+paper's robot and on one with five wheels at irregular angles.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from omip import use_generated
+from omip.core.params import Initial, ParameterError, Params
+from omip.model import nmpc as N
+from omip.model.paths import ReferencePath
+from omip.run import montecarlo, rti, sampled
+from omip.run.experiment import Hardware
+
+pytestmark = pytest.mark.skipif(bool(rti.available()), reason=rti.available() or "available")
+
+FORCE = 1e-4  # [N]: both stop at HPIPM's tolerance; the commands are of order 1 N
+BOUND = 2.0
+
+
+def _pair(params=None, **options):
+    mpc = N.Nmpc(params or Params.paper(force_max=BOUND), 0.01, N.NmpcOptions(**options))
+    return mpc, rti.CompiledNmpc(N.Nmpc(mpc.params, 0.01, mpc.options))
+
+
+def _states(rng, n):
+    """Leaning starts, some near the angle bound, moving, anywhere on the floor."""
+    s = np.zeros((n, 8))
+    s[:, :2] = rng.uniform(-1, 1, (n, 2))
+    s[:, 2:4] = rng.uniform(-0.3, 0.3, (n, 2))
+    s[:, 4:] = rng.uniform(-0.5, 0.5, (n, 4))
+    return s
+
+
+@pytest.mark.parametrize(("psi", "nz"), [(0.0, 0.0), (0.9, 0.05), (-2.6, -0.1)])
+def test_every_sample_is_the_python_paths_off_heading_zero(psi, nz):
+    """Warm-up from rest, then samples along a moving state, at three headings."""
+    rng = np.random.default_rng(7)
+    py, c = _pair()
+    state = _states(rng, 1)[0]
+    for k in range(12):
+        a, b = py(state, psi, nz, 0.01 * k), c(state, psi, nz, 0.01 * k)
+        assert a.ok
+        assert b.ok
+        assert b.status == "solved"
+        np.testing.assert_allclose(b.force, a.force, atol=FORCE)
+        np.testing.assert_allclose(c.guess(), py._guess, atol=10 * FORCE)
+        state = py.predicted()[0][1] + rng.normal(0, 1e-3, 8)
+
+
+def test_the_wheel_bound_binds_in_both_and_neither_breaks_it():
+    py, c = _pair(warm_up=5)
+    state = np.array([0.0, 0.0, 0.25, -0.2, 0.0, 0.0, 0.0, 0.0])
+    a, b = py(state, 0.4), c(state, 0.4)
+    np.testing.assert_allclose(b.force, a.force, atol=FORCE)
+    wheels = np.asarray(N.artifacts.function("wheel_forces")(
+        np.r_[np.asarray(N.artifacts.function("world_to_body")(b.force, 0.4)).ravel(), 0.0],
+        py.params.L)).ravel()
+    assert np.abs(wheels).max() == pytest.approx(BOUND, rel=1e-5)  # on the bound, not past
+
+
+def test_a_reference_is_tracked_the_same():
+    path = ReferencePath("circle", size=0.5, speed=0.3, ramp=0.5)
+    model = Params.paper(force_max=BOUND)
+    py, c = _pair(model)
+
+    def reference(times):
+        return path.reference(times, model)
+
+    state = np.zeros(8)
+    for k in range(8):
+        a, b = py(state, 0.0, 0.0, 0.01 * k, reference), c(state, 0.0, 0.0, 0.01 * k, reference)
+        np.testing.assert_allclose(b.force, a.force, atol=FORCE)
+        state = py.predicted()[0][1]
+    assert np.abs(a.force).max() > 1e-3  # the reference moves it
+
+
+@pytest.mark.parametrize("horizon", [5, 50])
+def test_the_horizons_edges_agree(horizon):
+    py, c = _pair(horizon=horizon, warm_up=1)
+    state = np.array([0.1, -0.2, 0.15, 0.1, 0.0, 0.1, -0.2, 0.0])
+    np.testing.assert_allclose(c(state).force, py(state).force, atol=FORCE)
+
+
+def test_a_non_finite_state_gets_no_command_and_forgets_the_guess():
+    _, c = _pair()
+    c(np.full(8, 0.01))
+    step = c(np.array([0.0, 0, np.nan, 0, 0, 0, 0, 0]))
+    assert not step.ok
+    assert np.all(step.force == 0)
+    assert "not 8 finite numbers" in step.status
+    assert c.guess() is None
+    assert not c(np.array([0.0, 0, 0, np.inf, 0, 0, 0, 0])).ok
+
+
+def test_reset_starts_from_rest_again():
+    _, c = _pair()
+    state = np.array([0.0, 0.0, 0.2, 0.1, 0.0, 0.0, 0.0, 0.0])
+    first = c(state).force
+    c(state * 0.5)
+    c.reset()
+    np.testing.assert_array_equal(c(state).force, first)  # deterministic, from rest
+
+
+def test_an_infeasible_start_is_a_qp_failure_in_both():
+    """Leaning 0.55 rad with 0.05 N per wheel: no command keeps the rod within 0.6 rad."""
+    py, c = _pair(Params.paper(force_max=0.05))
+    state = np.array([0.0, 0.0, 0.55, 0.0, 0.0, 0.0, 0.0, 0.0])
+    a, b = py(state), c(state)
+    assert not a.ok
+    assert not b.ok
+    assert np.all(b.force == 0)
+    assert b.status in ("maximum iterations", "minimum step length", "NaN in the solution")
+
+
+def test_only_hpipm_is_compiled():
+    mpc = N.Nmpc(Params.paper(), 0.01, N.NmpcOptions(qp_solver="osqp"))
+    with pytest.raises(ParameterError, match="hpipm only"):
+        rti.CompiledNmpc(mpc)
+    assert sampled.engine(mpc.options) == "python"
+    with pytest.raises(ParameterError, match="cannot run here"):
+        sampled.engine(mpc.options, "compiled")
+    with pytest.raises(ParameterError, match=r"nmpc_engine = 'c' is not one of compiled, python"):
+        sampled.engine(mpc.options, "c")
+
+
+def test_without_the_compiled_path_the_default_warns_and_runs_python(monkeypatch):
+    monkeypatch.setattr(rti, "available", lambda: "no C compiler (test)")
+    options = N.NmpcOptions()
+    with pytest.warns(RuntimeWarning, match="the NMPC runs in Python: no C compiler"):
+        assert sampled.engine(options) == "python"
+    with pytest.raises(ParameterError, match="no C compiler"):
+        sampled.engine(options, "compiled")
+
+
+def _bounded(engine, **kw):
+    p = Params.paper(force_max=kw.pop("force_max", BOUND))
+    return sampled.run("nmpc", p, kw.pop("initial", Initial.paper()),
+                       hardware=Hardware.ideal(p.force_max), sensing="true", saturate=False,
+                       nmpc_engine=engine, **kw)
+
+
+def test_a_whole_run_on_the_bounds_is_the_python_loops():
+    """The true state, wheels on their bound at the start: the compiled loop's states and
+    commands are the Python loop's, sample by sample."""
+    a, b = _bounded("python", duration=2.0), _bounded("compiled", duration=2.0)
+    assert a.meta["nmpc"]["engine"] == "python"
+    assert b.meta["nmpc"]["engine"] == "compiled"
+    assert a.event is None
+    assert b.event is None
+    for name in a.x:
+        np.testing.assert_allclose(b.x[name], a.x[name], atol=1e-6, err_msg=name)
+    wa = np.vstack([a.s[n] for n in a.wheels])
+    wb = np.vstack([b.s[n] for n in b.wheels])
+    assert np.abs(wa).max() > 0.999 * BOUND
+    np.testing.assert_allclose(wb, wa, atol=FORCE)
+    assert len(b.meta["nmpc"]["solve_times"]) == len(b.t)
+
+
+def test_a_qp_failure_ends_both_runs_at_the_same_sample_with_the_same_words():
+    kw = {"force_max": 0.05, "initial": Initial.paper(alpha0=0.55, beta0=0.0), "duration": 2.0}
+    a, b = _bounded("python", **kw), _bounded("compiled", **kw)
+    assert a.event.kind == b.event.kind == "qp failure"
+    assert a.t[-1] == b.t[-1]
+    assert "hpipm" in b.event.describe()
+
+
+def test_off_the_path_ends_both_runs_at_the_same_sample():
+    path = ReferencePath("circle", size=0.5, speed=0.3, ramp=2.0)
+    kw = {"path": path, "duration": 3.0, "off_path": 0.004, "sensing": "true"}
+    a, b = (sampled.run("nmpc", Params.paper(), Initial.paper(), nmpc_engine=e, **kw)
+            for e in ("python", "compiled"))
+    assert a.event.kind == b.event.kind == "off the path"
+    assert a.t[-1] == b.t[-1] < 3.0
+    assert "more than off_path = 0.004 m" in b.event.describe()
+
+
+def test_the_monte_carlos_runs_do_not_depend_on_the_threads_chunking():
+    """Each run resets its thread's controller: a chunk's numbers are the runs' own."""
+    whole = montecarlo.nmpc_chunk(3000, 1, 0, 6, engine="compiled")
+    parts = [montecarlo.nmpc_chunk(3000, 1, a, a + 2, engine="compiled") for a in (0, 2, 4)]
+    np.testing.assert_array_equal(whole[0], np.hstack([p[0] for p in parts]))
+    np.testing.assert_array_equal(whole[1], np.hstack([p[1] for p in parts]))
+
+
+@pytest.mark.slow
+def test_a_robot_with_five_irregular_wheels_agrees(five_wheels):
+    use_generated(five_wheels)
+    try:
+        py, c = _pair(Params.paper(), warm_up=3)
+        state = np.array([0.0, 0.0, 0.2, -0.15, 0.1, 0.0, 0.0, 0.3])
+        for psi in (0.0, 1.1):
+            np.testing.assert_allclose(c(state, psi, 0.02).force, py(state, psi, 0.02).force,
+                                       atol=FORCE)
+            state = py.predicted()[0][1]
+    finally:
+        use_generated(None)
