@@ -1,15 +1,16 @@
 /* omip compiled NMPC (omip/run/rti.py): the real-time iteration of omip/model/nmpc.py in C.
  *
- * Appended to CasADi's C of three functions, their C names given as macros:
- *   OMIP_STAGE (z, p, psi, N_z, L, h) -> (rows, J)   one shooting interval (nmpc._stage)
+ * Appended to CasADi's C of two functions, their C names given as macros:
  *   OMIP_STEP  (w, P, H, noise, F) -> (w+, y, meas)  one control period of the robot
  *   OMIP_YAW   ((psi, psidot), psi_ref, gains) -> N_z the heading law
- * and the sizes OMIP_NX (8 states), OMIP_NU (2 forces), OMIP_NG (wheels), OMIP_NP (model
- * parameters), OMIP_NW, OMIP_NY, OMIP_NM (the loop's state, signal rows, measurements) and
- * OMIP_SZ_W, OMIP_SZ_IW, OMIP_SZ_ARG, OMIP_SZ_RES (CasADi's work sizes, enough for all three).
+ * and to omip_stage_lanes (z, p, psi, N_z, L, h) -> (rows, J), one shooting interval
+ * (omip.model.nmpc.stage_function) for OMIP_LANES intervals at a time, lane-minor
+ * (omip.run.simd); with the sizes OMIP_NX (8 states), OMIP_NU (2 forces), OMIP_NG (wheels),
+ * OMIP_NP (model parameters), OMIP_NW, OMIP_NY, OMIP_NM (the loop's state, signal rows,
+ * measurements) and OMIP_SZ_W, OMIP_SZ_IW, OMIP_SZ_ARG, OMIP_SZ_RES (CasADi's work sizes).
  *
  * One sample (omip_rti_sample): shift the guess by one interval, linearize every interval at it
- * (OMIP_STAGE), hand the QP in the step dw to HPIPM's OCP interface, add the step. Stage k of
+ * (omip_stage_lanes), hand the QP in the step dw to HPIPM's OCP interface, add the step. Stage k of
  * the QP has x = ds_k, u = du_k; the dynamics are the gap's Jacobian blocks and the gap itself;
  * the cost is the stage cost's own Hessian and gradient at the guess; the wheel rows are D_k du_k
  * within the force bound; the first state is fixed at the measurement; the angles are boxed on
@@ -30,6 +31,7 @@
 #include <hpipm_d_ocp_qp.h>
 #include <hpipm_d_ocp_qp_sol.h>
 #include <hpipm_d_ocp_qp_ipm.h>
+#include <hpipm_d_part_cond.h>
 
 #define OMIP_WIDTH (OMIP_NX + OMIP_NU)
 #define OMIP_ROWS (OMIP_NX + OMIP_NG)
@@ -46,14 +48,21 @@ typedef struct {
     double ts, bound, fmax, L;
     double p[OMIP_NP], q[OMIP_NX], r[OMIP_NU], P[OMIP_NX * OMIP_NX];
     double *w, *dw, *rows, *J;  /* the guess, the step, each interval's rows and Jacobian */
-    void *block[5];             /* HPIPM's memory: dimensions, QP, solution, options, workspace */
-    struct d_ocp_qp_dim dim;
-    struct d_ocp_qp qp;
-    struct d_ocp_qp_sol sol;
+    int N2;                     /* the blocks of the partially condensed QP (N: none) */
+    void *block[10];            /* HPIPM's memory */
+    struct d_ocp_qp_dim dim, dim2;
+    struct d_ocp_qp qp, qp2;
+    struct d_ocp_qp_sol sol, sol2;
+    struct d_part_cond_qp_arg carg;
+    struct d_part_cond_qp_ws cws;
     struct d_ocp_qp_ipm_arg arg;
     struct d_ocp_qp_ipm_ws ws;
     casadi_real work[OMIP_SZ_W + 1];
     casadi_int iw[OMIP_SZ_IW + 1];
+    /* the intervals' linearization, OMIP_LANES at a time, lane-minor */
+    double zin[OMIP_COLS * OMIP_LANES], pin[OMIP_NP * OMIP_LANES], psin[OMIP_LANES];
+    double nzin[OMIP_LANES], Lin[OMIP_LANES], hin[OMIP_LANES], rout[OMIP_ROWS * OMIP_LANES];
+    double jout[OMIP_ROWS * OMIP_COLS * OMIP_LANES];
 } omip_rti;
 
 /* Finiteness from the representation: no compiler flag (-ffast-math, -ffinite-math-only) can
@@ -75,7 +84,7 @@ CASADI_SYMBOL_EXPORT void omip_rti_free(omip_rti *c)
 {
     int k;
     if (!c) return;
-    for (k = 0; k < 5; ++k) free(c->block[k]);
+    for (k = 0; k < 10; ++k) free(c->block[k]);
     free(c->w);
     free(c);
 }
@@ -86,22 +95,30 @@ CASADI_SYMBOL_EXPORT void omip_rti_free(omip_rti *c)
 CASADI_SYMBOL_EXPORT omip_rti *omip_rti_new(int N, double ts, const double *p, double L,
                                             double fmax, double bound, const double *q,
                                             const double *r, const double *P, int warm_up,
-                                            int iter_max, int ia, int ib)
+                                            int iter_max, int ia, int ib, int N2)
 {
     int nx[OMIP_MAX_N + 1], nu[OMIP_MAX_N + 1], nbx[OMIP_MAX_N + 1], nbu[OMIP_MAX_N + 1];
     int ng[OMIP_MAX_N + 1], ns[OMIP_MAX_N + 1], idx0[OMIP_NX], idxa[2], k;
+    int blocks[OMIP_MAX_N + 1];
+    struct d_ocp_qp_dim *solved;
     double zeros[OMIP_NG * OMIP_NX];
     size_t size = (size_t)OMIP_WIDTH * N + OMIP_NX;
     omip_rti *c;
-    if (N < 1 || N > OMIP_MAX_N || warm_up < 1 || iter_max < 1) return NULL;
+    if (N < 1 || N > OMIP_MAX_N || warm_up < 1 || iter_max < 1 || N2 < 1 || N2 > N) return NULL;
     c = calloc(1, sizeof *c);
     if (!c) return NULL;
     c->N = N; c->ts = ts; c->L = L; c->fmax = fmax; c->bound = bound;
-    c->warm_up = warm_up; c->ia = ia; c->ib = ib;
+    c->warm_up = warm_up; c->ia = ia; c->ib = ib; c->N2 = N2;
     memcpy(c->p, p, sizeof c->p);
     memcpy(c->q, q, sizeof c->q);
     memcpy(c->r, r, sizeof c->r);
     memcpy(c->P, P, sizeof c->P);
+    for (k = 0; k < OMIP_LANES; ++k) {
+        int i;
+        for (i = 0; i < OMIP_NP; ++i) c->pin[i * OMIP_LANES + k] = p[i];
+        c->Lin[k] = L;
+        c->hin[k] = ts;
+    }
     c->w = malloc(sizeof(double) * (2 * size + (size_t)N * (OMIP_ROWS + OMIP_ROWS * OMIP_COLS)));
     if (!c->w) { omip_rti_free(c); return NULL; }
     c->dw = c->w + size;
@@ -126,14 +143,42 @@ CASADI_SYMBOL_EXPORT omip_rti *omip_rti_new(int N, double ts, const double *p, d
     }
     d_ocp_qp_create(&c->dim, &c->qp, c->block[1]);
     d_ocp_qp_sol_create(&c->dim, &c->sol, c->block[2]);
-    d_ocp_qp_ipm_arg_create(&c->dim, &c->arg, c->block[3]);
-    d_ocp_qp_ipm_arg_set_default(SPEED, &c->arg);
-    d_ocp_qp_ipm_arg_set_iter_max(&iter_max, &c->arg);
-    if (!(c->block[4] = omip_block(d_ocp_qp_ipm_ws_memsize(&c->dim, &c->arg)))) {
+    solved = &c->dim;
+    if (N2 < N) {  /* HPIPM solves the partially condensed QP of N2 stages */
+        d_part_cond_qp_compute_block_size(N, N2, blocks);
+        if (!(c->block[5] = omip_block(d_ocp_qp_dim_memsize(N2)))) { omip_rti_free(c); return NULL; }
+        d_ocp_qp_dim_create(N2, &c->dim2, c->block[5]);
+        d_part_cond_qp_compute_dim(&c->dim, blocks, &c->dim2);
+        if (!(c->block[6] = omip_block(d_ocp_qp_memsize(&c->dim2)))
+            || !(c->block[7] = omip_block(d_ocp_qp_sol_memsize(&c->dim2)))
+            || !(c->block[8] = omip_block(d_part_cond_qp_arg_memsize(N2)))) {
+            omip_rti_free(c);
+            return NULL;
+        }
+        d_ocp_qp_create(&c->dim2, &c->qp2, c->block[6]);
+        d_ocp_qp_sol_create(&c->dim2, &c->sol2, c->block[7]);
+        d_part_cond_qp_arg_create(N2, &c->carg, c->block[8]);
+        d_part_cond_qp_arg_set_default(&c->carg);
+        if (!(c->block[9] = omip_block(d_part_cond_qp_ws_memsize(&c->dim, blocks, &c->dim2,
+                                                                  &c->carg)))) {
+            omip_rti_free(c);
+            return NULL;
+        }
+        d_part_cond_qp_ws_create(&c->dim, blocks, &c->dim2, &c->carg, &c->cws, c->block[9]);
+        solved = &c->dim2;
+    }
+    if (!(c->block[3] = omip_block(d_ocp_qp_ipm_arg_memsize(solved)))) {
         omip_rti_free(c);
         return NULL;
     }
-    d_ocp_qp_ipm_ws_create(&c->dim, &c->arg, &c->ws, c->block[4]);
+    d_ocp_qp_ipm_arg_create(solved, &c->arg, c->block[3]);
+    d_ocp_qp_ipm_arg_set_default(SPEED, &c->arg);
+    d_ocp_qp_ipm_arg_set_iter_max(&iter_max, &c->arg);
+    if (!(c->block[4] = omip_block(d_ocp_qp_ipm_ws_memsize(solved, &c->arg)))) {
+        omip_rti_free(c);
+        return NULL;
+    }
+    d_ocp_qp_ipm_ws_create(solved, &c->arg, &c->ws, c->block[4]);
     for (k = 0; k < OMIP_NX; ++k) idx0[k] = k;
     idxa[0] = ia;
     idxa[1] = ib;
@@ -196,22 +241,23 @@ CASADI_SYMBOL_EXPORT void omip_rti_stats(const omip_rti *c, double *out)
 /* One SQP step at the guess: linearize, solve, add the step. */
 static int omip_sqp(omip_rti *c, const double *state, double psi, double nz, const double *ref)
 {
-    const casadi_real *arg[OMIP_SZ_ARG];
-    casadi_real *res[OMIP_SZ_RES];
-    double h = c->ts, L = c->L;
-    int N = c->N, k, i;
+    int N = c->N, k, k0, i, j;
     struct timespec t0, t1, t2;
     clock_gettime(CLOCK_MONOTONIC, &t0);
-    for (k = 0; k < N; ++k) {  /* every interval at the guess */
-        arg[0] = c->w + (size_t)k * OMIP_WIDTH;
-        arg[1] = c->p;
-        arg[2] = &psi;
-        arg[3] = &nz;
-        arg[4] = &L;
-        arg[5] = &h;
-        res[0] = c->rows + (size_t)k * OMIP_ROWS;
-        res[1] = c->J + (size_t)k * OMIP_ROWS * OMIP_COLS;
-        if (OMIP_STAGE(arg, res, c->iw, c->work, 0)) return OMIP_RTI_EVAL;
+    for (k0 = 0; k0 < N; k0 += OMIP_LANES) {  /* every interval at the guess, lanes at a time */
+        for (j = 0; j < OMIP_LANES; ++j) {  /* lanes past the last interval repeat it */
+            const double *z = c->w + (size_t)(k0 + j < N ? k0 + j : N - 1) * OMIP_WIDTH;
+            for (i = 0; i < OMIP_COLS; ++i) c->zin[i * OMIP_LANES + j] = z[i];
+            c->psin[j] = psi;
+            c->nzin[j] = nz;
+        }
+        omip_stage_lanes(c->zin, c->pin, c->psin, c->nzin, c->Lin, c->hin, c->rout, c->jout);
+        for (j = 0; j < OMIP_LANES && k0 + j < N; ++j) {
+            double *row = c->rows + (size_t)(k0 + j) * OMIP_ROWS;
+            double *J = c->J + (size_t)(k0 + j) * OMIP_ROWS * OMIP_COLS;
+            for (i = 0; i < OMIP_ROWS; ++i) row[i] = c->rout[i * OMIP_LANES + j];
+            for (i = 0; i < OMIP_ROWS * OMIP_COLS; ++i) J[i] = c->jout[i * OMIP_LANES + j];
+        }
     }
     for (k = 0; k <= N; ++k) {
         const double *s = c->w + (size_t)k * OMIP_WIDTH, *sr = ref + (size_t)k * OMIP_WIDTH;
@@ -262,7 +308,13 @@ static int omip_sqp(omip_rti *c, const double *state, double psi, double nz, con
         d_ocp_qp_set_ubx(k, hi, &c->qp);
     }
     clock_gettime(CLOCK_MONOTONIC, &t1);
-    d_ocp_qp_ipm_solve(&c->qp, &c->sol, &c->arg, &c->ws);
+    if (c->N2 < N) {
+        d_part_cond_qp_cond(&c->qp, &c->qp2, &c->carg, &c->cws);
+        d_ocp_qp_ipm_solve(&c->qp2, &c->sol2, &c->arg, &c->ws);
+        d_part_cond_qp_expand_sol(&c->qp, &c->sol2, &c->sol, &c->carg, &c->cws);
+    } else {
+        d_ocp_qp_ipm_solve(&c->qp, &c->sol, &c->arg, &c->ws);
+    }
     clock_gettime(CLOCK_MONOTONIC, &t2);
     c->t_lin += omip_rti_seconds(&t0, &t1);
     c->t_qp += omip_rti_seconds(&t1, &t2);

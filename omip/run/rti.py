@@ -2,11 +2,13 @@
 
 The problem is :class:`omip.model.nmpc.Nmpc`'s (multiple shooting, the wheel-force and angle
 bounds, the LQR terminal cost, one SQP step per sample from the shifted guess). The C
-(``rti.c`` beside this module, appended to CasADi's C of the interval's linearization
-:func:`omip.model.nmpc.stage_function`, of the robot's control period
-:func:`omip.run.experiment.sample_function` and of the heading law) linearizes every interval,
-fills HPIPM's OCP QP stage by stage and solves it with HPIPM's C interface, the solver CasADi
-ships and the Python path calls through ``casadi.conic``. No Python runs per sample:
+(``rti.c`` beside this module) is appended to CasADi's C of the robot's control period
+(:func:`omip.run.experiment.sample_function`) and of the heading law, and to the interval's
+linearization (:func:`omip.model.nmpc.stage_function`) written by :mod:`omip.run.simd` for
+several intervals per instruction. It linearizes every interval, fills HPIPM's OCP QP stage by
+stage, condenses it into stages of :data:`BLOCK` intervals (HPIPM's partial condensing), and
+solves it with HPIPM's C interface: the solver CasADi ships and the Python path calls through
+``casadi.conic``. No Python runs per sample:
 
 - :class:`CompiledNmpc` is a drop-in for :class:`~omip.model.nmpc.Nmpc` (one call per
   sample), for tests and for callers with their own loop;
@@ -36,6 +38,7 @@ from omip.core.jit import step_driver
 from omip.core.params import ParameterError
 from omip.model.layout import param_layout
 from omip.model.nmpc import Nmpc, NmpcStep, stage_function
+from omip.run import simd
 from omip.run.experiment import EXTERNAL, sample_function
 
 __all__ = ["ENGINES", "CompiledNmpc", "available", "loop"]
@@ -50,6 +53,11 @@ _HPIPM = {0: "solved", 1: "maximum iterations", 2: "minimum step length",
           3: "NaN in the solution", 4: "inconsistent equality constraints",
           -1: "the state is not 8 finite numbers"}
 _SOURCE = Path(__file__).with_name("rti.c")
+BLOCK = 4
+"""Shooting intervals per stage of the QP HPIPM solves: it condenses the horizon's QP into
+stages of about this many intervals (HPIPM's partial condensing), then solves that one and
+expands the solution. Here 3 to 5 intervals per stage took about 20 % less time per QP than
+none at horizons 20 to 50 (``bench/bench_nmpc.py`` prints the sample times)."""
 _NX, _NU = 8, 2
 
 
@@ -76,23 +84,31 @@ def _link() -> tuple[tuple[str, ...], tuple[str, ...]]:
 
 @artifacts.cached
 def _library(key: tuple, plant: str) -> ctypes.CDLL | None:
-    """The C of :func:`loop` for a loop ``key = (sample_time, substeps)`` and ``plant``."""
+    """The C of :func:`loop` for a loop ``key = (sample_time, substeps)`` and ``plant``.
+
+    The intervals' linearization is :func:`omip.model.nmpc.stage_function`'s instructions for
+    the widest lanes this CPU runs (:mod:`omip.run.simd`: several intervals per instruction,
+    its own sine within a few ulp of libm's).
+    """
     if _solver_problem():
         return None
-    stage = stage_function()
+    stage = stage_function().expand()
     step = sample_function(EXTERNAL, key, plant)
-    yaw = artifacts.function("yaw_control")
-    n_p = stage.size1_in(1)
-    lib = step_driver(step, "_rti", _SOURCE.read_text(), {"STAGE": stage, "YAW": yaw},
-                      link=_link(), NX=_NX, NU=_NU,
-                      NG=artifacts.wheel_count(), NP=n_p, NW=step.size1_in(0),
+    lanes = simd.best_lanes()
+    driver = (simd.preamble(lanes) + simd.function_source(stage, "omip_stage_lanes")
+              + _SOURCE.read_text())
+    include, libraries = _link()
+    lib = step_driver(step, "_rti", driver, {"YAW": artifacts.function("yaw_control")},
+                      link=((*include, *simd.flags(lanes)), libraries), NX=_NX, NU=_NU,
+                      NG=artifacts.wheel_count(), NP=stage.size1_in(1), NW=step.size1_in(0),
                       NY=step.size1_out(1), NM=step.size1_out(2))
     if lib is None:
         return None
     ptr, iptr = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_int)
     dbl, i32, i64 = ctypes.c_double, ctypes.c_int, ctypes.c_longlong
     lib.omip_rti_new.restype = ctypes.c_void_p
-    lib.omip_rti_new.argtypes = [i32, dbl, ptr, dbl, dbl, dbl, ptr, ptr, ptr, i32, i32, i32, i32]
+    lib.omip_rti_new.argtypes = [i32, dbl, ptr, dbl, dbl, dbl, ptr, ptr, ptr, i32, i32, i32, i32,
+                                 i32]
     lib.omip_rti_free.argtypes = [ctypes.c_void_p]
     lib.omip_rti_reset.argtypes = [ctypes.c_void_p]
     lib.omip_rti_guess.argtypes = [ctypes.c_void_p, ptr]
@@ -166,7 +182,7 @@ class CompiledNmpc:
             mpc.horizon, mpc.ts, _ptr(self._p), float(mpc.params.L),
             float(mpc.params.force_max), mpc.options.angle_bound, _ptr(q), _ptr(r),
             _ptr(np.asfortranarray(P)), mpc.options.warm_up, 200, order.index("alpha"),
-            order.index("beta"))
+            order.index("beta"), -(-mpc.horizon // BLOCK))
         if not handle:
             raise MemoryError("the compiled NMPC's context could not be allocated")
         self._ctx = ctypes.c_void_p(handle)

@@ -40,7 +40,8 @@ import casadi as ca
 from omip.core import artifacts
 from omip.core.jit import shared_library
 
-__all__ = ["DRIVER", "LANES", "best_lanes", "kernel_source", "library"]
+__all__ = ["DRIVER", "LANES", "best_lanes", "flags", "function_source", "kernel_source",
+           "library", "preamble"]
 
 LANES = (1, 4, 8)
 """The widths: a plain ``double``, AVX2 (4 doubles), AVX-512 (8 doubles)."""
@@ -205,9 +206,25 @@ def _constant(value: float) -> str:
     return repr(value)
 
 
+def _power(a: str, exponent: float) -> str:
+    """``a ** exponent`` for a whole or half-whole constant exponent.
+
+    From products and one square root (a lane cannot call libm's ``pow``); within an ulp or
+    two of it.
+    """
+    twice = 2 * exponent
+    if twice != round(twice) or abs(exponent) > 8:
+        raise NotImplementedError(f"no SIMD form of a constant power {exponent!r}")
+    whole, half = divmod(abs(round(twice)), 2)
+    factors = [a] * whole + ([f"VSQRT({a})"] if half else [])
+    product = " * ".join(factors) if factors else "B(1.0)"
+    return f"B(1.0) / ({product})" if exponent < 0 else f"({product})"
+
+
 def _body(fun: ca.Function) -> list[str]:
     """One C statement per instruction of ``fun``, on ``w<k>`` variables of type ``vr``."""
     lines = []
+    constant: dict[int, float] = {}  # which work variables hold a constant now
     for k in range(fun.n_instructions()):
         op = _OPS[fun.instruction_id(k)]
         o, i = fun.instruction_output(k), fun.instruction_input(k)
@@ -215,15 +232,84 @@ def _body(fun: ca.Function) -> list[str]:
             lines.append(f"LOAD(w{o[0]}, in{i[0]} + {i[1]} * OMIP_LANES);")
         elif op == "OP_OUTPUT":
             lines.append(f"STORE(out{o[0]} + {o[1]} * OMIP_LANES, w{i[0]});")
+            continue
         elif op == "OP_CONST":
-            lines.append(f"w{o[0]} = B({_constant(float(fun.instruction_constant(k)))});")
+            value = float(fun.instruction_constant(k))
+            lines.append(f"w{o[0]} = B({_constant(value)});")
+            constant[o[0]] = value
+            continue
         elif op in _BINARY:
             lines.append(f"w{o[0]} = " + _BINARY[op].format(a=f"w{i[0]}", b=f"w{i[1]}") + ";")
         elif op in _UNARY:
             lines.append(f"w{o[0]} = " + _UNARY[op].format(a=f"w{i[0]}") + ";")
+        elif op == "OP_CONSTPOW" and i[1] in constant:
+            lines.append(f"w{o[0]} = {_power(f'w{i[0]}', constant[i[1]])};")
         else:
             raise NotImplementedError(f"{fun.name()}: no SIMD form of {op}")
+        constant.pop(o[0], None)
     return lines
+
+
+def function_source(fun: ca.Function, name: str) -> str:
+    """``static void name(in0, ..., out0, ...)``: ``fun`` for ``OMIP_LANES`` at a time.
+
+    Every argument is lane-minor (entry ``i`` of lane ``j`` at ``[i * OMIP_LANES + j]``); the
+    C needs :func:`preamble` before it.
+
+    Parameters
+    ----------
+    fun : casadi.Function
+        An SX function.
+    name : str
+        The C function's name.
+
+    Returns
+    -------
+    str
+        Its C.
+    """
+    body = _body(fun)
+    used = sorted({int(m) for line in body for m in re.findall(r"\bw(\d+)\b", line)})
+    args = ", ".join([*(f"const double* restrict in{k}" for k in range(fun.n_in())),
+                      *(f"double* restrict out{k}" for k in range(fun.n_out()))])
+    return (f"static void {name}({args})\n{{\n"
+            f"    vr {', '.join(f'w{k}' for k in used)};\n"
+            + "".join(f"    {line}\n" for line in body) + "}\n")
+
+
+def preamble(lanes: int) -> str:
+    """The C every :func:`function_source` needs: the lane type, its helpers, the sine.
+
+    Parameters
+    ----------
+    lanes : int
+        One of :data:`LANES`.
+
+    Returns
+    -------
+    str
+        The C (``OMIP_LANES`` defined).
+    """
+    if lanes not in LANES:
+        raise ValueError(f"lanes = {lanes!r} is not one of {', '.join(map(str, LANES))}")
+    return (f"#include <math.h>\n#include <string.h>\n#define OMIP_LANES {lanes}\n"
+            + (_SCALAR if lanes == 1 else _VECTOR) + _trig_constants() + _TRIG)
+
+
+def flags(lanes: int) -> tuple[str, ...]:
+    """The compiler flags of a ``lanes``-wide kernel (the same arithmetic in every width).
+
+    Parameters
+    ----------
+    lanes : int
+        One of :data:`LANES`.
+
+    Returns
+    -------
+    tuple of str
+        The flags.
+    """
+    return ("-ffp-contract=off", "-fno-trapping-math", *_SCHEDULE, *_FLAGS[lanes])
 
 
 @artifacts.cached
@@ -254,21 +340,12 @@ def kernel_source(fun: ca.Function, lanes: int) -> str:
     str
         The C source (``omip_batch`` as :mod:`omip.run.batch`'s driver).
     """
-    if lanes not in LANES:
-        raise ValueError(f"lanes = {lanes!r} is not one of {', '.join(map(str, LANES))}")
-    body = _body(fun)
-    used = sorted({int(m) for line in body for m in re.findall(r"\bw(\d+)\b", line)})
-    args = ", ".join(f"const double* restrict in{k}" for k in range(fun.n_in()))
-    outs = ", ".join(f"double* restrict out{k}" for k in range(fun.n_out()))
-    step = (f"static void omip_step_lanes({args}, {outs})\n{{\n"
-            f"    vr {', '.join(f'w{k}' for k in used)};\n"
-            + "".join(f"    {line}\n" for line in body) + "}\n")
-    sizes = {"LANES": lanes, "NW": fun.nnz_in(0), "NP": fun.nnz_in(1), "NH": fun.nnz_in(2),
+    head = preamble(lanes)
+    step = function_source(fun, "omip_step_lanes")
+    sizes = {"NW": fun.nnz_in(0), "NP": fun.nnz_in(1), "NH": fun.nnz_in(2),
              "NY": fun.nnz_out(1)}
     return ("/* generated by omip/run/simd.py from the CasADi step's instructions */\n"
-            "#include <math.h>\n#include <string.h>\n"
-            + "".join(f"#define OMIP_{k} {v}\n" for k, v in sizes.items())
-            + (_SCALAR if lanes == 1 else _VECTOR) + _trig_constants() + _TRIG
+            + head + "".join(f"#define OMIP_{k} {v}\n" for k, v in sizes.items())
             + step + DRIVER)
 
 
@@ -314,7 +391,6 @@ def library(fun: ca.Function, lanes: int) -> ctypes.CDLL | None:
     if lanes > best_lanes():  # its instructions would stop the process (SIGILL)
         raise ValueError(f"lanes = {lanes}: this CPU has no {_CPU[lanes]}; at most "
                          f"{best_lanes()} here")
-    flags = ("-ffp-contract=off", "-fno-trapping-math", *_SCHEDULE, *_FLAGS[lanes])
     path = shared_library(f"{fun.name()}_simd{lanes}", kernel_source(fun, lanes),
-                          extra_flags=flags)
+                          extra_flags=flags(lanes))
     return None if path is None else ctypes.CDLL(str(path))
