@@ -192,12 +192,13 @@ def _parser() -> argparse.ArgumentParser:
                       help=f"Monte Carlo seed, in {r('seed')} (default 1)")
     cmp_.add_argument("--duration", type=_number, default=20.0,
                       help=f"nominal runs' simulated time [s], in {r('duration')} (default 20)")
-    cmp_.add_argument("--nmpc-runs", type=_count, default=100,
+    cmp_.add_argument("--nmpc-runs", type=_count, default=None,
                       help="the NMPC's Monte Carlo runs, the first of the same draws, in "
-                      "[0, 100000] (0: leave the NMPC out; default 100)")
-    cmp_.add_argument("--kernel", choices=KERNELS, default="casadi",
-                      help="the Monte Carlo's batch kernel: CasADi's C one run at a time "
-                      "(default), or several runs per instruction (omip.run.simd)")
+                      "[0, 100000] (0: leave the NMPC out; default: all the runs)")
+    cmp_.add_argument("--kernel", choices=KERNELS, default=None,
+                      help="the Monte Carlo's batch kernel: CasADi's C one run at a time (the "
+                      "reference), or several runs per instruction (omip.run.simd); default: "
+                      "the fastest this CPU runs")
     cmp_.add_argument("--no-progress", action="store_true", help="no progress bar")
     cmp_.add_argument("--hardware", type=_assignment, action="append", default=[],
                       metavar="NAME=VALUE", help=MONTE_CARLO_HARDWARE)
@@ -221,9 +222,9 @@ def _parser() -> argparse.ArgumentParser:
     swp.add_argument("--seed", type=_count, default=1, help=f"seed of --random, in {r('seed')}")
     swp.add_argument("--chunk", type=_count, default=250, help="runs per task and file, in "
                      "[1, 100000] (default 250)")
-    swp.add_argument("--kernel", choices=KERNELS, default="casadi",
-                     help="the batch kernel (default casadi; simd: several runs per "
-                     "instruction)")
+    swp.add_argument("--kernel", choices=KERNELS, default=None,
+                     help="the batch kernel (casadi: the reference; simd: several runs per "
+                     "instruction; default: the fastest this CPU runs)")
     swp.add_argument("--scheduler", metavar="ADDRESS", help=SCHEDULER_HELP)
     swp.add_argument("--resume", action="store_true",
                      help="finish the sweep in --out: run only the missing chunks")
@@ -404,7 +405,7 @@ def _sweep(args: argparse.Namespace) -> int:
     grid = args.grid or (None, None)
     spec = S.SweepSpec(controllers=controllers, x=grid[0], y=grid[1],
                        runs=args.random or 0, seed=args.seed, chunk=args.chunk,
-                       kernel=args.kernel)
+                       **({"kernel": args.kernel} if args.kernel else {}))
     try:
         spec.check()
         out = _output_dir(args.out)

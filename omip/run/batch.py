@@ -32,7 +32,7 @@ from omip.core.jit import step_driver
 from omip.run import simd
 from omip.run.experiment import sample_function
 
-__all__ = ["Runner", "reference", "runner"]
+__all__ = ["KERNELS", "Runner", "fastest_kernel", "kernel_or_fastest", "reference", "runner"]
 
 Runner = Callable[..., tuple[np.ndarray, np.ndarray]]
 """``(w0, P, H, noise, chunk_size=250, done=None) -> (finals, info)``. Runs are columns.
@@ -95,6 +95,45 @@ def _step(controller: str, ts: float) -> ca.Function:
 KERNELS = ("casadi", "simd")
 """``casadi``: CasADi's C of the step in :data:`DRIVER`'s loop, one run at a time (libm's
 sine); ``simd``: :mod:`omip.run.simd`'s kernel, the widest lanes this CPU runs (its own sine)."""
+
+
+def fastest_kernel() -> str:
+    """The fastest of :data:`KERNELS` on this CPU: ``simd`` where it has 4 or 8 lanes.
+
+    The studies' default (``omip compare``, ``omip sweep``); ``casadi`` stays the reference.
+    The two are not bit-identical (the sine), so their agreement is tested statistically.
+
+    Returns
+    -------
+    str
+        ``"simd"`` with AVX2 or AVX-512, else ``"casadi"``.
+    """
+    return "simd" if simd.best_lanes() > 1 else "casadi"
+
+
+def kernel_or_fastest(kernel: str | None) -> str:
+    """``kernel`` checked against :data:`KERNELS`, or :func:`fastest_kernel` for None.
+
+    Parameters
+    ----------
+    kernel : str or None
+        A kernel's name, or None.
+
+    Returns
+    -------
+    str
+        The kernel.
+
+    Raises
+    ------
+    ValueError
+        For a name not in :data:`KERNELS`.
+    """
+    if kernel is None:
+        return fastest_kernel()
+    if kernel not in KERNELS:
+        raise ValueError(f"kernel = {kernel!r} is not one of {', '.join(KERNELS)}")
+    return kernel
 
 
 @artifacts.cached

@@ -32,15 +32,18 @@ from omip.model.nmpc import Nmpc
 from omip.run import batch, noise, rti, sampled
 from omip.run.experiment import HARDWARE_SIGNALS, Hardware, sample_state
 
-__all__ = ["BATCH", "CLASSES", "DURATION", "NMPC_RUNS", "Scenarios", "classes", "classify",
-           "draw_scenarios", "evaluate", "failure_interval", "hardware_vector", "inputs",
-           "monte_carlo_chunk", "nmpc_chunk", "progress_bar", "run_noise", "sample_time"]
+__all__ = ["BATCH", "CLASSES", "DURATION", "NMPC_BATCH", "NMPC_RUNS", "Scenarios", "classes",
+           "classify", "draw_scenarios", "evaluate", "failure_interval", "hardware_vector",
+           "inputs", "monte_carlo_chunk", "nmpc_chunk", "progress_bar", "run_noise",
+           "sample_time"]
 
 DURATION, BATCH = 10.0, 250
+NMPC_BATCH = 25
+"""The NMPC's runs per Dask task (each a fraction of a second compiled)."""
 CLASSES = ("ok", "fall", "guard trip", "divergence", "qp failure")
-NMPC_RUNS = 100
-"""The NMPC's default Monte Carlo runs (the first of the study's draws: each solves a QP per
-sample in Python, about 3 s per run here)."""
+NMPC_RUNS = None
+"""The NMPC's default Monte Carlo runs: None, all of the study's (compiled, :mod:`omip.run.rti`,
+a run is a fraction of a second; a number takes the first of the same draws)."""
 
 
 def classify(final: np.ndarray, status: float) -> str:

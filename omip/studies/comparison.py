@@ -153,7 +153,7 @@ def nominal(duration: float = 20.0, nmpc: bool = True) -> dict[str, dict[str, Si
 
 def compare(out: Path | None = None, *, duration: float = 20.0, runs: int = 3000,
             seed: int = 1, progress: bool = True, client=None,
-            nmpc_runs: int = montecarlo.NMPC_RUNS, kernel: str = "casadi") -> dict:
+            nmpc_runs: int | None = montecarlo.NMPC_RUNS, kernel: str | None = None) -> dict:
     """Run the comparison; write figures, ``metrics.json`` and ``report.md`` to ``out``.
 
     Parameters
@@ -171,16 +171,18 @@ def compare(out: Path | None = None, *, duration: float = 20.0, runs: int = 3000
     client : distributed.Client, optional
         Run the Monte Carlo batches as tasks on this Dask cluster (the same numbers).
     nmpc_runs : int, optional
-        The NMPC's Monte Carlo runs (the first of the same draws, at most ``runs``); 0
-        leaves the NMPC out of the comparison.
+        The NMPC's Monte Carlo runs (the first of the same draws, at most ``runs``); None:
+        all of them; 0 leaves the NMPC out of the comparison.
     kernel : str, optional
-        The Monte Carlo's batch kernel (:data:`omip.run.batch.KERNELS`).
+        The Monte Carlo's batch kernel (:data:`omip.run.batch.KERNELS`); None: the fastest on
+        this CPU (:func:`omip.run.batch.fastest_kernel`).
 
     Returns
     -------
     dict
         The metrics (the content of ``metrics.json``).
     """
+    nmpc_runs = runs if nmpc_runs is None else nmpc_runs
     nmpc_runs = int(check_range("nmpc_runs", nmpc_runs, 0, 100000, low_open=False,
                                 high_open=False))
     with_nmpc = nmpc_runs > 0

@@ -48,11 +48,14 @@ from omip.model.controllers import CONTROLLERS, NMPC
 from omip.model.designs import gains_for
 from omip.model.iosys import controller_iosys, plant_iosys
 from omip.model.layout import param_vector
+from omip.model.nmpc import NmpcOptions
+from omip.run import batch, sampled
 from omip.run.experiment import Hardware, sample_state, travel
 from omip.run.montecarlo import (
     BATCH,
     CLASSES,
     DURATION,
+    NMPC_BATCH,
     NMPC_RUNS,
     classes,
     draw_scenarios,
@@ -77,7 +80,7 @@ def _on_cluster(client, controller: str, runs: int, seed: int, progress: str | N
                 count: int | None = None,
                 kernel: str = "casadi") -> tuple[np.ndarray, np.ndarray]:
     end = runs if count is None else count
-    size = 1 if controller == NMPC else BATCH  # an NMPC run is seconds of QPs
+    size = NMPC_BATCH if controller == NMPC else BATCH  # an NMPC run: a thousand QPs
     spans = [(a, min(a + size, end)) for a in range(0, end, size)]
     tree = artifacts.tree()
     futures = [client.submit(monte_carlo_chunk, controller, runs, seed, a, b, tree, kernel,
@@ -95,7 +98,7 @@ def _on_cluster(client, controller: str, runs: int, seed: int, progress: str | N
 
 def monte_carlo(controller: str, runs: int = 3000, seed: int = 1,
                 progress: bool = False, client=None, first: int | None = None,
-                kernel: str = "casadi") -> dict:
+                kernel: str | None = None) -> dict:
     """Failure statistics of ``controller`` over ``runs`` random scenarios.
 
     Parameters
@@ -114,7 +117,8 @@ def monte_carlo(controller: str, runs: int = 3000, seed: int = 1,
         Evaluate only the study's first runs (its draws stay those of ``runs``), in
         [1, runs]; the NMPC's way to a shorter study paired with the others'.
     kernel : str, optional
-        The batch kernel (:data:`omip.run.batch.KERNELS`; the NMPC ignores it).
+        The batch kernel (:data:`omip.run.batch.KERNELS`; the NMPC ignores it); None: the
+        fastest on this CPU (:func:`omip.run.batch.fastest_kernel`).
 
     Returns
     -------
@@ -122,6 +126,7 @@ def monte_carlo(controller: str, runs: int = 3000, seed: int = 1,
         Failure rate with its 95 % interval, failures by cause (the first 20 in detail, every
         failed run's index in ``failed_runs``), peak forces.
     """
+    kernel = batch.kernel_or_fastest(kernel)
     draws = draw_scenarios(runs, seed)
     factors, delay = draws.factors, draws.delay
     study_runs, runs = runs, runs if first is None else first
@@ -148,7 +153,8 @@ def monte_carlo(controller: str, runs: int = 3000, seed: int = 1,
               "l_factor": float(factors[k, 0]), "M_factor": float(factors[k, 1]),
               "m_factor": float(factors[k, 2]), "delay": int(delay[k])}
              for k in range(runs) if found[k] != "ok"][:20]
-    return {"controller": controller, "runs": runs, "kernel": kernel, "counts": counts,
+    engine = {"engine": sampled.engine(NmpcOptions())} if controller == NMPC else {}
+    return {"controller": controller, "runs": runs, "kernel": kernel, **engine, "counts": counts,
             "failure_rate": failures / runs, "interval95": [low, high],
             "failures": worst, "failed_runs": [k for k in range(runs) if found[k] != "ok"],
             "median_peak_force": float(np.median(info[2]))}
@@ -171,7 +177,7 @@ def roa_extent(params: Params) -> tuple[float, float]:
     return angle, angle * math.sqrt(params.g / params.l)
 
 
-def region_of_attraction(controller: str, n: int = 25, kernel: str = "casadi") -> dict:
+def region_of_attraction(controller: str, n: int = 25, kernel: str | None = None) -> dict:
     """Recovered or not, over a grid of (alpha0 [rad], alpha0' [rad/s]).
 
     Parameters
@@ -181,13 +187,14 @@ def region_of_attraction(controller: str, n: int = 25, kernel: str = "casadi") -
     n : int, optional
         Grid points per axis.
     kernel : str, optional
-        One of :data:`omip.run.batch.KERNELS`.
+        One of :data:`omip.run.batch.KERNELS`; None: the fastest on this CPU.
 
     Returns
     -------
     dict
         The grid and a recovered flag per point.
     """
+    kernel = batch.kernel_or_fastest(kernel)
     nominal = Params.paper()
     angle, rate = roa_extent(nominal)
     alphas, rates = np.linspace(-angle, angle, n), np.linspace(-rate, rate, n)
@@ -299,8 +306,12 @@ class Study:
             n = self.mc[NMPC]["runs"]
             paired = ", ".join(f"{c} {sum(k < n for k in r['failed_runs'])}"
                                for c, r in self.mc.items() if c != NMPC)
-            lines += ["", (f"The NMPC ran the first {n} of the same draws (a QP per sample, "
-                           f"solved in Python); on those {n} runs the others failed: {paired}. "
+            engine = self.mc[NMPC].get("engine", "python")
+            share = ("all" if n == max(r["runs"] for r in self.mc.values())
+                     else f"the first {n}")
+            lines += ["", (f"The NMPC ran {share} of the same draws (a QP per sample, "
+                           f"{'compiled' if engine == 'compiled' else 'solved in Python'}); "
+                           f"on those {n} runs the others failed: {paired}. "
                            "Its region of attraction and disk margins are not computed.")]
         lines += ["", "## Region of attraction", "",
                   ("Nominal robot, no noise or delay, saturated wheels; share of the grid "
@@ -349,7 +360,7 @@ class Study:
 
 def study(runs: int = 3000, seed: int = 1, progress: bool = True,
           controllers: tuple[str, ...] = CONTROLLERS, client=None,
-          nmpc_runs: int = NMPC_RUNS, kernel: str = "casadi") -> Study:
+          nmpc_runs: int | None = NMPC_RUNS, kernel: str | None = None) -> Study:
     """Monte Carlo, region of attraction and disk margins of ``controllers``.
 
     Parameters
@@ -365,10 +376,10 @@ def study(runs: int = 3000, seed: int = 1, progress: bool = True,
     client : distributed.Client, optional
         Run the Monte Carlo batches on this Dask cluster.
     nmpc_runs : int, optional
-        The NMPC's runs (at most ``runs``): the first of the same draws.
+        The NMPC's runs (at most ``runs``): the first of the same draws; None: all of them.
     kernel : str, optional
         The batch kernel of the Monte Carlo and the region of attraction
-        (:data:`omip.run.batch.KERNELS`).
+        (:data:`omip.run.batch.KERNELS`); None: the fastest on this CPU.
 
     Returns
     -------
@@ -378,8 +389,8 @@ def study(runs: int = 3000, seed: int = 1, progress: bool = True,
     result = Study()
     for c in controllers:
         if c == NMPC:
-            result.mc[c] = monte_carlo(c, runs, seed, progress, client=client,
-                                       first=min(runs, nmpc_runs))
+            first = runs if nmpc_runs is None else min(runs, nmpc_runs)
+            result.mc[c] = monte_carlo(c, runs, seed, progress, client=client, first=first)
             continue
         result.mc[c] = monte_carlo(c, runs, seed, progress, client=client, kernel=kernel)
         result.roa[c] = region_of_attraction(c, kernel=kernel)

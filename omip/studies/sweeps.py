@@ -34,7 +34,7 @@ import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor, as_completed
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -98,7 +98,8 @@ class SweepSpec:
         Runs per chunk (a task, and a file).
     kernel : str
         The batch kernel, one of :data:`omip.run.batch.KERNELS` (the numbers are each kernel's
-        own, so a sweep is resumed only with its kernel).
+        own, so a sweep is resumed only with its kernel); by default the fastest on this CPU
+        (:func:`omip.run.batch.fastest_kernel`).
     """
 
     controllers: tuple[str, ...]
@@ -107,7 +108,7 @@ class SweepSpec:
     runs: int = 0
     seed: int = 1
     chunk: int = 250
-    kernel: str = "casadi"
+    kernel: str = field(default_factory=batch.fastest_kernel)
 
     @property
     def grid(self) -> bool:

@@ -6,6 +6,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from omip.model.controllers import CONTROLLERS
 from omip.run import batch, simd
 from omip.run import montecarlo as MC
 
@@ -122,7 +123,7 @@ def test_an_unknown_kernel_is_refused():
         batch.runner("lqr", TS, 10, "gpu")
 
 
-@pytest.mark.parametrize("controller", ["adaptive", "backstepping-outer"])
+@pytest.mark.parametrize("controller", CONTROLLERS)
 def test_over_a_few_samples_the_simd_kernel_is_the_casadi_kernel_to_rounding(controller):
     """Twenty samples of the Monte Carlo's noisy, delayed, biased runs: before an ADC code
     can flip, the two kernels differ only by the sines' last bits."""
@@ -130,7 +131,7 @@ def test_over_a_few_samples_the_simd_kernel_is_the_casadi_kernel_to_rounding(con
     samples = 20
     noise = np.hstack([noise(k, k + 1)[:, :samples] for k in range(16)])
     a = batch.runner(controller, TS, samples, "casadi")(w0, P, H, noise)
-    b = batch.runner(controller, TS, samples, "simd", 1)(w0, P, H, noise)
+    b = batch.runner(controller, TS, samples, "simd")(w0, P, H, noise)  # the widest lanes
     np.testing.assert_allclose(b[0], a[0], rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(b[1], a[1], rtol=1e-9, atol=1e-12)  # status, time up, peak
     fell = batch.runner(controller, TS, samples, "simd", 1)(
@@ -193,3 +194,38 @@ def test_a_run_ends_at_its_first_event_and_its_lane_takes_the_next(kernel):
         assert info[2, k] == max(np.abs(2 * e[1, :lived + 1]).max(), min(a, samples - 1))
         assert final[0, k] == lived
         assert final[1, k] == sum(e[0, :lived].tolist())  # summed in sample order
+
+
+@pytest.mark.parametrize("controller", CONTROLLERS)
+def test_over_the_studys_3000_draws_the_kernels_failure_rates_agree(controller):
+    """The study ``omip compare`` runs by default (3,000 draws, seed 1), once per kernel: each
+    kernel's failure rate lies within the other's 95 % interval."""
+    from omip.studies.robustness import monte_carlo  # noqa: PLC0415
+
+    a, b = (monte_carlo(controller, 3000, 1, kernel=k) for k in batch.KERNELS)
+    assert a["runs"] == b["runs"] == 3000
+    for x, y in ((a, b), (b, a)):
+        low, high = x["interval95"]
+        assert low <= y["failure_rate"] <= high, (controller, a["counts"], b["counts"])
+
+
+@pytest.mark.parametrize("exponent", [-2.5, -1.5, -1.0, 0.5, 2.0, 3.5])
+def test_a_constant_power_is_within_two_ulp_of_numpys(exponent):
+    """The model's Jacobian has ``x ** -1.5`` and ``x ** -2.5``: products and a square root."""
+    w, P, H, e = (ca.SX.sym(n, k) for n, k in (("w", 2), ("P", 1), ("H", 1), ("e", 2)))
+    step = ca.Function(f"omip_pow_probe_{abs(int(4 * exponent))}", [w, P, H, e],
+                       [ca.vertcat(w[0] ** exponent, w[1]), ca.vertcat(0, 0)])
+    lib = batch._kernel(step, "simd", simd.best_lanes())
+    if lib is None:
+        pytest.skip("no C compiler for the SIMD kernel")
+    x = np.geomspace(1e-3, 1e3, 501)
+    final, _ = batch._call(lib, 1, 0.01, np.stack([x, np.zeros(x.size)]), np.zeros((1, x.size)),
+                           np.zeros((1, x.size)), np.zeros((2, x.size)))
+    want = x ** exponent
+    assert np.all(np.abs(final[0] - want) <= 2 * np.spacing(want))
+
+
+def test_a_power_a_lane_cannot_take_is_refused():
+    x = ca.SX.sym("x")
+    with pytest.raises(NotImplementedError, match=r"constant power 0\.3"):
+        simd.function_source(ca.Function("f", [x], [x ** 0.3]), "f")

@@ -298,6 +298,11 @@ def test_a_task_on_another_generated_tree_refuses(tmp_path):
     assert np.array_equal(cols["run"], [0, 1])
 
 
+def test_a_sweeps_default_kernel_is_the_fastest_this_cpu_runs():
+    assert S.SweepSpec(controllers=("lqr",), runs=4).kernel == S.batch.fastest_kernel()
+    assert S.batch.fastest_kernel() == ("simd" if S.batch.simd.best_lanes() > 1 else "casadi")
+
+
 def test_a_sweep_with_the_simd_kernel_is_resumed_only_with_it(tmp_path):
     spec = S.SweepSpec(controllers=("lqr",), runs=40, seed=3, chunk=20, kernel="simd")
     S.sweep(spec, tmp_path, workers=1)
@@ -306,7 +311,7 @@ def test_a_sweep_with_the_simd_kernel_is_resumed_only_with_it(tmp_path):
     ok = S.CLASSES.index("ok")
     assert int(np.sum(got["lqr"]["class"] != ok)) == len(want["failed_runs"])
     with pytest.raises(S.SweepError):
-        S.sweep(S.SweepSpec(controllers=("lqr",), runs=40, seed=3, chunk=20), tmp_path,
-                resume=True)
+        S.sweep(S.SweepSpec(controllers=("lqr",), runs=40, seed=3, chunk=20, kernel="casadi"),
+                tmp_path, resume=True)
     with pytest.raises(S.SweepError, match="kernel 'gpu': not one of casadi, simd"):
         S.SweepSpec(controllers=("lqr",), runs=40, kernel="gpu").check()
