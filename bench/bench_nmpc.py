@@ -1,39 +1,69 @@
-"""Benchmark of the NMPC's solve time per sample against the control period. Prints only.
+"""Benchmark of the NMPC's time per sample, compiled and in Python, side by side. Prints only.
 
-Run: ``.venv/bin/python bench/bench_nmpc.py``. In one run, side by side, the NMPC of
-``omip.model.nmpc`` (real-time iteration, one QP per sample) on its own model (coupled 3-D plant,
-the true state, Table 2 start, wheels bounded at 2 N, 100 Hz, 10 s) for each QP solver
-shipped with CasADi that it can use and a few horizons: the median and the maximum solve
-time after the first sample, the first (warm-up) sample, how many samples took longer than
-the 10 ms period, and whether the run held its bounds.
+Run: ``.venv/bin/python bench/bench_nmpc.py``. In one run, for horizons 20, 30 and 50: the NMPC
+of ``omip.model.nmpc`` (real-time iteration, one QP per sample) on its own model (coupled 3-D
+plant, the true state, Table 2's start, wheels bounded at 2 N, 100 Hz, 10 s), compiled
+(``omip.run.rti``: the whole run one C call, HPIPM's C interface) and in Python (the reference:
+``casadi.conic`` with each QP solver shipped with CasADi that it can use; only HPIPM is
+compiled). Per row: the median, 99th percentile and maximum time per sample after the first,
+the first (warm-up) sample, how many samples took longer than the 10 ms period, whether the run
+held its bounds, and the Python path's median over the compiled one's at the same horizon.
+Last, the virtual experiment (the robot's sensors, motors and delay) compiled, warm-up
+included, and one NMPC Monte Carlo run's wall time per core.
+
+Targets of the compiled-NMPC issue, at horizon 30: median at most 0.2 ms, maximum at most 2 ms,
+at least 7x faster than the Python path; no sample over the period in the virtual experiment.
 """
 
 from __future__ import annotations
 
+import time
+
+import numpy as np
+
 from omip.core.params import Initial, Params
 from omip.model.nmpc import QP_SOLVERS, NmpcOptions
-from omip.run import sampled
+from omip.run import montecarlo, sampled
 from omip.run.experiment import Hardware
 
 HORIZONS = (20, 30, 50)
 DURATION = 10.0
 
 
+def _row(label: str, sim) -> tuple[str, float]:
+    s = sampled.nmpc_summary(sim)
+    times = np.asarray(sim.meta["nmpc"]["solve_times"][1:])
+    bad = s["wheel_force_violations"] + s["angle_violations"]
+    line = (f"{label:>17} {s['horizon']:>4} {1e3 * s['solve_time_median']:>9.3f} "
+            f"{1e3 * np.percentile(times, 99):>8.3f} {1e3 * s['solve_time_max']:>8.3f} "
+            f"{1e3 * s['solve_time_first']:>9.2f} {s['samples_over_period']:>10} {bad:>10} "
+            f"{'-' if sim.event is None else sim.event.kind:>6}")
+    return line, s["solve_time_median"]
+
+
 def main() -> None:
     params = Params.paper(force_max=2.0)
-    print(f"{'solver':>8} {'N':>4} {'median ms':>10} {'max ms':>8} {'first ms':>9} "
-          f"{'over 10 ms':>10} {'violations':>10} event")
-    for solver in QP_SOLVERS:
-        for horizon in HORIZONS:
+    print(f"{'engine / solver':>17} {'N':>4} {'median ms':>9} {'p99 ms':>8} {'max ms':>8} "
+          f"{'first ms':>9} {'over 10 ms':>10} {'violations':>10} {'event':>6} python/compiled")
+    for horizon in HORIZONS:
+        medians = {}
+        for engine, solver in [("compiled", "hpipm"), *(("python", q) for q in QP_SOLVERS)]:
             sim = sampled.run("nmpc", params, Initial.paper(), hardware=Hardware.ideal(2.0),
                               duration=DURATION, sensing="true", saturate=False,
-                              nmpc=NmpcOptions(horizon=horizon, qp_solver=solver))
-            s = sampled.nmpc_summary(sim)
-            bad = s["wheel_force_violations"] + s["angle_violations"]
-            print(f"{solver:>8} {horizon:>4} {1e3 * s['solve_time_median']:>10.2f} "
-                  f"{1e3 * s['solve_time_max']:>8.2f} {1e3 * s['solve_time_first']:>9.1f} "
-                  f"{s['samples_over_period']:>10} {bad:>10} "
-                  f"{'-' if sim.event is None else sim.event.kind}", flush=True)
+                              nmpc=NmpcOptions(horizon=horizon, qp_solver=solver),
+                              nmpc_engine=engine)
+            line, medians[engine, solver] = _row(f"{engine} {solver}", sim)
+            ratio = medians[engine, solver] / medians["compiled", "hpipm"]
+            print(line, f"{ratio:>8.1f}x" if engine == "python" else "", flush=True)
+    sim = sampled.run("nmpc", Params.paper(), Initial.paper(), duration=DURATION)
+    line, _ = _row("virtual compiled", sim)
+    print(line, "(the robot's sensors, motors, delay)")
+    montecarlo.nmpc_chunk(3000, 1, 0, 2)  # builds and loads the library
+    start = time.perf_counter()
+    montecarlo.nmpc_chunk(3000, 1, 0, 40)
+    per_run = (time.perf_counter() - start) / 40
+    print(f"NMPC Monte Carlo: {per_run:.3f} s per run of {montecarlo.DURATION:g} s on all cores; "
+          f"3,000 runs take about {3000 * per_run / 60:.1f} min")
 
 
 if __name__ == "__main__":

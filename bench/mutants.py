@@ -68,7 +68,9 @@ LAWS = (D + "codegen/test_firmware_equivalence.py", "tests/omip/model/test_firmw
         D + "codegen/test_on_target.py", D + "control/test_lqr.py")
 FIXED_LAWS = (D + "codegen/test_fixed_point_laws.py", D + "codegen/test_on_target_fixed.py")
 NMPC = ("tests/omip/model/test_nmpc.py", "tests/omip/model/test_paths.py",
-        "tests/omip/run/test_sampled.py", "tests/omip/studies/test_tracking.py")
+        "tests/omip/run/test_sampled.py", "tests/omip/studies/test_tracking.py",
+        "tests/omip/run/test_rti.py")
+RTI = ("tests/omip/run/test_rti.py", "tests/omip/model/test_nmpc.py")
 
 
 @dataclass(frozen=True)
@@ -296,6 +298,24 @@ MUTANTS: tuple[Mutant, ...] = (
     M("nmpc-jacobian-order", "omip/model/nmpc.py",
       "A = ca.sparsity_cast(ca.vec(J)[source.tolist()], sp)",
       "A = ca.sparsity_cast(ca.vec(J)[np.sort(source).tolist()], sp)", NMPC),
+    M("rti-no-shift", "omip/run/rti.c",
+      "        memmove(c->w, c->w + OMIP_WIDTH, sizeof(double) * (size - OMIP_WIDTH));", "", RTI),
+    M("rti-force-bound-loose", "omip/run/rti.c", "ug[i] = c->fmax - row[OMIP_NX + i];",
+      "ug[i] = 2 * c->fmax - row[OMIP_NX + i];", RTI),
+    M("rti-beta-boxed-as-alpha", "omip/run/rti.c", "lo[1] = -c->bound - s[c->ib];",
+      "lo[1] = -c->bound - s[c->ia];", RTI),
+    M("rti-terminal-cost-dropped", "omip/run/rti.c", "PN[k] = 2.0 * P[k];", "PN[k] = 0.0 * P[k];",
+      RTI),
+    M("rti-qp-status-ignored", "omip/run/rti.c",
+      "    if (c->qp_status != 0) return OMIP_RTI_QP;\n", "", RTI),
+    M("rti-warm-up-once", "omip/run/rti.c", "iterations = c->warm_up;", "iterations = 1;", RTI),
+    M("rti-measurements-unused", "omip/run/rti.c",
+      "for (i = 0; i < 4; ++i) seen[meas[i]] = m[i];", "(void)meas;", RTI),
+    M("rti-stage-lane-mixup", "omip/run/rti.c",
+      "for (i = 0; i < OMIP_ROWS; ++i) row[i] = c->rout[i * OMIP_LANES + j];",
+      "for (i = 0; i < OMIP_ROWS; ++i) row[i] = c->rout[i * OMIP_LANES];", RTI),
+    M("rti-chain-rule-input-column", "omip/model/nmpc.py",
+      "ca.horzcat(ca.MX(half, _NX), ju)", "ca.horzcat(ca.MX(half, _NX), 0 * ju)", RTI),
     M("nmpc-seen-rates-swapped", "omip/run/sampled.py", "seen[measured] = meas",
       "seen[measured] = meas[[2, 3, 0, 1]]", NMPC),
     M("lqr-feed-forward-dropped", "omip/run/experiment.py",
@@ -345,8 +365,8 @@ MUTANTS: tuple[Mutant, ...] = (
       "            if (status != 0.0) break;  /* the run ends at its first event */\n", "",
       SIMD),
     M("simd-contraction-allowed", "omip/run/simd.py",
-      'flags = ("-ffp-contract=off", "-fno-trapping-math", *_SCHEDULE, *_FLAGS[lanes])',
-      'flags = ("-ffp-contract=fast", "-mfma", "-fno-trapping-math", *_FLAGS[lanes])', SIMD),
+      'return ("-ffp-contract=off", "-fno-trapping-math", *_SCHEDULE, *_FLAGS[lanes])',
+      'return ("-ffp-contract=fast", "-mfma", "-fno-trapping-math", *_FLAGS[lanes])', SIMD),
     M("simd-alive-always", "omip/run/simd.py", "if (status == 0.0) ++alive[j];", "++alive[j];",
       SIMD),
     M("period-status-dropped", "derive/codegen/templates/omip_controller.c.in",

@@ -41,7 +41,7 @@ from omip.model.nmpc import Nmpc, NmpcStep, stage_function
 from omip.run import simd
 from omip.run.experiment import EXTERNAL, sample_function
 
-__all__ = ["ENGINES", "CompiledNmpc", "available", "loop"]
+__all__ = ["BLOCK", "ENGINES", "CompiledNmpc", "available", "loop", "padded"]
 
 ENGINES = ("compiled", "python")
 """How the NMPC runs: ``compiled`` (this module; HPIPM only) or ``python``
@@ -301,13 +301,12 @@ def loop(mpc: Nmpc, key: tuple, plant: str, w0: np.ndarray, P: np.ndarray, H: np
     tuple
         ``(states, signals, last, code, detail, solve_times, final)`` as ``nmpc_loop``'s.
     """
-    from omip.run.sampled import _index, _padded  # noqa: PLC0415 - sampled imports this module
-
     c = compiled_mpc or CompiledNmpc(mpc, key, plant)
     c.reset()
     lib = _library(key, plant)
     samples, n, ts = len(t), mpc.horizon, mpc.ts
-    i, layout = _index(), param_layout()
+    i = {name: k for k, name in enumerate(artifacts.state_order("closed_loop"))}
+    layout = param_layout()
     omip = artifacts.state_order("omip")
     sel = (ctypes.c_int * _NX)(*(i[name] for name in omip))
     meas = (ctypes.c_int * 4)(*(omip.index(m) for m in ("alpha", "beta", "alphadot",
@@ -346,8 +345,31 @@ def loop(mpc: Nmpc, key: tuple, plant: str, w0: np.ndarray, P: np.ndarray, H: np
         err = float(np.hypot(states[k, i["x"]] - p_ref[2 * k],
                              states[k, i["y"]] - p_ref[2 * k + 1]))
         detail = f"{err:.4g} m from the reference, more than off_path = {off_path:g} m"
-    S, Y = _padded(list(states[:stored]), list(rows[:stored]), samples)
+    S, Y = padded(list(states[:stored]), list(rows[:stored]), samples)
     return S, Y, last, status, detail, list(times[:stored]), final
+
+
+def padded(states: list, rows: list, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """A run's states and signal rows as arrays of ``n`` samples, the last repeated past an event.
+
+    Parameters
+    ----------
+    states, rows : list of numpy.ndarray
+        The loop's states and signal rows, one per sample run.
+    n : int
+        The samples the run would have had.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``(states, rows)``, one column per sample (``assemble`` cuts at the event).
+    """
+    S, Y = np.array(states).T, np.array(rows).T
+    if S.shape[1] < n:
+        S = np.hstack([S, np.repeat(S[:, -1:], n - S.shape[1], axis=1)])
+    if Y.shape[1] < n:
+        Y = np.hstack([Y, np.repeat(Y[:, -1:], n - Y.shape[1], axis=1)])
+    return S, Y
 
 
 @artifacts.cached

@@ -333,17 +333,7 @@ def nmpc_loop(mpc: Nmpc, key: tuple, plant: str, w0: np.ndarray, P: np.ndarray,
         if k < len(t) - 1:
             states.append(nxt)
         w = nxt
-    return (*_padded(states, rows, len(t)), last, code, detail, times, w)
-
-
-def _padded(states: list, rows: list, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """States and signal rows as arrays of ``n`` samples, repeating the last past an event."""
-    S, Y = np.array(states).T, np.array(rows).T
-    if S.shape[1] < n:  # the run ended early: pad past the event (assemble cuts there)
-        S = np.hstack([S, np.repeat(S[:, -1:], n - S.shape[1], axis=1)])
-    if Y.shape[1] < n:
-        Y = np.hstack([Y, np.repeat(Y[:, -1:], n - Y.shape[1], axis=1)])
-    return S, Y
+    return (*rti.padded(states, rows, len(t)), last, code, detail, times, w)
 
 
 def nmpc_summary(sim: Simulation) -> dict:
@@ -359,7 +349,8 @@ def nmpc_summary(sim: Simulation) -> dict:
     dict
         ``period`` [s]; the solve time's ``median``, ``max`` (after the first sample) and
         ``first`` (the warm-up's SQP iterations) [s] and the samples over the period; the
-        peak wheel force and angle beside their bounds, and the samples past each.
+        peak wheel force and angle beside their bounds, and the samples past each; the QP
+        solver, the horizon and the ``engine`` (compiled or Python).
     """
     info = sim.meta["nmpc"]
     times = np.asarray(info["solve_times"], float)
@@ -376,4 +367,5 @@ def nmpc_summary(sim: Simulation) -> dict:
             "wheel_force_violations": int(np.sum(wheels.max(axis=0) > bound_f * (1 + 1e-9))),
             "peak_angle": float(angles.max()), "angle_bound": bound_a,
             "angle_violations": int(np.sum(angles.max(axis=0) > bound_a)),
-            "qp_solver": info["options"]["qp_solver"], "horizon": info["options"]["horizon"]}
+            "qp_solver": info["options"]["qp_solver"], "horizon": info["options"]["horizon"],
+            "engine": info.get("engine", "python")}

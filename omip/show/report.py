@@ -42,8 +42,9 @@ def nmpc_lines(m: dict) -> list[str]:
         Markdown lines.
     """
     ms = 1e3
-    return [(f"NMPC ({m['qp_solver']}, horizon {m['horizon']} x {m['period'] * ms:g} ms, one SQP "
-            f"step per sample): solve time median {m['solve_time_median'] * ms:.2f} ms, max "
+    return [(f"NMPC ({m.get('engine', 'python')}, {m['qp_solver']}, horizon {m['horizon']} x "
+            f"{m['period'] * ms:g} ms, one SQP step per sample): solve time median "
+            f"{m['solve_time_median'] * ms:.2f} ms, max "
             f"{m['solve_time_max'] * ms:.2f} ms against the {m['period'] * ms:g} ms period "
             f"({m['samples_over_period']} of {m['samples']} samples over it; the first, "
             f"warm-up sample took {m['solve_time_first'] * ms:.1f} ms). Peak wheel force "

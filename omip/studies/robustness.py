@@ -153,8 +153,9 @@ def monte_carlo(controller: str, runs: int = 3000, seed: int = 1,
               "l_factor": float(factors[k, 0]), "M_factor": float(factors[k, 1]),
               "m_factor": float(factors[k, 2]), "delay": int(delay[k])}
              for k in range(runs) if found[k] != "ok"][:20]
-    engine = {"engine": sampled.engine(NmpcOptions())} if controller == NMPC else {}
-    return {"controller": controller, "runs": runs, "kernel": kernel, **engine, "counts": counts,
+    how = ({"kernel": None, "engine": sampled.engine(NmpcOptions())} if controller == NMPC
+           else {"kernel": kernel})  # the NMPC has no batch kernel
+    return {"controller": controller, "runs": runs, **how, "counts": counts,
             "failure_rate": failures / runs, "interval95": [low, high],
             "failures": worst, "failed_runs": [k for k in range(runs) if found[k] != "ok"],
             "median_peak_force": float(np.median(info[2]))}

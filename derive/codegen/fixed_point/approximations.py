@@ -13,6 +13,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
 
+import mpmath
 import numpy as np
 import sympy as sp
 
@@ -169,27 +170,52 @@ class Fit:
     bound: float
 
 
-def fit(func: Callable, odd: bool, degree: int, R: float, points: int = 200_001) -> Fit:
-    """A polynomial for ``func`` on ``|r| <= R``, with a proven bound on its error.
+def _taylor(grid: np.ndarray, odd: bool) -> np.ndarray:
+    """``sin`` (odd) or ``cos`` on ``|grid| < 1`` by their Taylor series to the 26th power.
 
-    Least squares on Chebyshev nodes, then ``max |p - func|`` on a grid of ``points`` plus
-    ``h^2/8 max |(p - func)''|`` (the error between grid points, bounded by the second
-    derivative: ``|p''|`` summed term by term, ``|func''| <= 1``).
+    Only IEEE products and sums, element by element: the same bits with any numpy, BLAS or
+    CPU (numpy's own ``sin`` differs in the last bits between versions and SIMD widths). The
+    series' truncation is below 1e-26 here; its rounding a few ulps, as libm's.
     """
-    k = np.arange(4 * degree + 8)
-    r = R * np.cos(np.pi * (k + 0.5) / len(k))
+    u = grid * grid
+    terms = [(-1) ** k / math.factorial(2 * k + (1 if odd else 0)) for k in range(14)]
+    acc = np.full_like(grid, terms[-1])
+    for t in reversed(terms[:-1]):
+        acc = acc * u + t
+    return acc * grid if odd else acc
+
+
+def fit(odd: bool, degree: int, R: float, points: int = 200_001) -> Fit:
+    """A polynomial for ``sin`` (odd) or ``cos`` on ``|r| <= R``, with a proven error bound.
+
+    Least squares on Chebyshev nodes (in mpmath at 40 digits), then ``max |p - func|`` on a
+    grid of ``points`` plus ``h^2/8 max |(p - func)''|`` (the error between grid points,
+    bounded by the second derivative: ``|p''|`` summed term by term, ``|func''| <= 1``). Every
+    step is exact or an IEEE operation (:func:`_taylor`), so the bits do not depend on the
+    numerical libraries installed: the generated tree is the same wherever it is made.
+    """
+    if not 0 < R < 1:
+        raise ArithmeticError(f"fixed point: a fit on |r| <= {R!r} is outside (0, 1)")
+    n = 4 * degree + 8
     powers = [2 * i + (1 if odd else 0) for i in range(degree // 2 + 1)]
-    A = np.stack([r**p for p in powers], axis=1)
-    # the leading coefficient is 1 (sin r ~ r, cos r ~ 1): an exact constant in the C
-    c = np.linalg.lstsq(A[:, 1:], func(r) - A[:, 0], rcond=None)[0]
-    c = np.concatenate([[1.0], c])
+    with mpmath.workdps(40):
+        nodes = [mpmath.mpf(float(R * mpmath.cos(mpmath.pi * (k + 0.5) / n))) for k in range(n)]
+        func = mpmath.sin if odd else mpmath.cos
+        # the leading coefficient is 1 (sin r ~ r, cos r ~ 1): an exact constant in the C
+        A = mpmath.matrix([[r**p for p in powers[1:]] for r in nodes])
+        b = mpmath.matrix([func(r) - r ** powers[0] for r in nodes])
+        c = [1.0, *(float(v) for v in mpmath.qr_solve(A, b)[0])]
     grid = np.linspace(-R, R, points)
-    err = np.abs(sum(ci * grid**p for ci, p in zip(c, powers, strict=True)) - func(grid))
+    u = grid * grid
+    power, poly = (grid.copy() if odd else np.ones_like(grid)), np.zeros_like(grid)
+    for ci in c:
+        poly = poly + ci * power
+        power = power * u
+    err = np.abs(poly - _taylor(grid, odd))
     h = grid[1] - grid[0]
     second = sum(abs(ci) * p * (p - 1) * R ** max(p - 2, 0) for ci, p in
                  zip(c, powers, strict=True)) + 1.0
-    return Fit(tuple(float(x) for x in c), float(err.max() * (1 + 1e-9)
-                                                + h * h / 8 * second + 1e-17))
+    return Fit(tuple(c), float(err.max() * (1 + 1e-9) + h * h / 8 * second + 1e-17))
 
 
 SIN_DEGREE, COS_DEGREE = 7, 6
@@ -271,8 +297,8 @@ def sincos(bld: Builder, x: Q, what: str) -> tuple[Q, Q]:
     rr = bld.var(f"{r1} - {tag} * INT32_C({p2})" if p2 else r1, fr, -R, R,
                  x.e + n_max * delta, f"{what}: reduced argument")
     u = bld.mul(rr, rr, f"{what}: r^2")
-    sfit = fit(np.sin, True, SIN_DEGREE, R)
-    cfit = fit(np.cos, False, COS_DEGREE, R)
+    sfit = fit(True, SIN_DEGREE, R)
+    cfit = fit(False, COS_DEGREE, R)
     s = _poly(bld, rr, u, sfit, True, f"{what}: sine")
     c = _poly(bld, rr, u, cfit, False, f"{what}: cosine")
     f = min(s.f, c.f, 30)

@@ -12,6 +12,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from fractions import Fraction
 
+import mpmath
 import numpy as np
 import sympy as sp
 
@@ -185,10 +186,14 @@ def _reach(hb, table, subs, fmax: float) -> list[float]:
     """
     nz, fb0, fb1 = (sym for sym, _ in hb.definitions)  # N_z, F_b0, F_b1
     wheels = [table.back(e).xreplace(subs) for e in hb.outputs[1:]]
-    A = np.array([[float(sp.diff(w, v)) for v in (fb0, fb1, nz)] for w in wheels])
-    if np.linalg.matrix_rank(A) < 3:
-        raise ArithmeticError("fixed point: the wheels do not determine the force and moment")
-    G = np.abs(np.linalg.pinv(A)).sum(axis=1) * (1 + 1e-9)
+    with mpmath.workdps(40):  # the pseudo-inverse exactly enough, whatever LAPACK is installed
+        A = mpmath.matrix([[sp.N(sp.diff(w, v), 45) for v in (fb0, fb1, nz)] for w in wheels])
+        normal = A.T * A
+        if abs(mpmath.det(normal)) < mpmath.mpf(10) ** -20:
+            raise ArithmeticError("fixed point: the wheels do not determine the force and moment")
+        pinv = mpmath.inverse(normal) * A.T
+        G = np.array([float(sum(abs(pinv[i, j]) for j in range(pinv.cols)))
+                      for i in range(3)]) * (1 + 1e-9)
     return [(G[0] + G[1]) * fmax] * 2 + [G[2] * fmax] + [fmax] * len(wheels)
 
 

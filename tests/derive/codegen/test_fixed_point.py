@@ -19,6 +19,7 @@ import sympy as sp
 from derive.codegen import fixed_point as FP
 from derive.codegen.c_library import STRICT_CFLAGS
 from derive.codegen.fixed_point import emission, translation
+from derive.codegen.fixed_point.approximations import _taylor
 from derive.codegen.spec import defaults
 from derive.model.robot import load, paper
 from derive.symbolic.exact_zero import is_zero
@@ -277,12 +278,33 @@ def test_the_polynomial_fits_bound_their_error():
     (within a factor 2 of it)."""
     R = math.pi / 4 + 1e-6
     for func, odd, deg in ((np.sin, True, FP.SIN_DEGREE), (np.cos, False, FP.COS_DEGREE)):
-        fit = FP.fit(func, odd, deg, R)
+        fit = FP.fit(odd, deg, R)
         grid = np.linspace(-R, R, 2_000_001)
         powers = [2 * i + (1 if odd else 0) for i in range(deg // 2 + 1)]
         err = np.abs(sum(c * grid**p for c, p in zip(fit.coefficients, powers, strict=True))
                      - func(grid)).max()
         assert err <= fit.bound < 2 * err + 1e-15
+
+
+def test_the_fits_bits_do_not_depend_on_numpys_sine(monkeypatch):
+    """The generated tree must be the same with any numpy: the fit calls no numpy sine,
+    cosine or power (they differ in the last bits across versions and SIMD widths), and its
+    Taylor reference is within 2 ulp of libm's."""
+    R = math.pi / 4 + 1e-6
+    want = [FP.fit(odd, deg, R) for odd, deg in ((True, FP.SIN_DEGREE), (False, FP.COS_DEGREE))]
+
+    def refuse(*_args, **_kwargs):
+        raise AssertionError("the fit called a numpy function it must not")
+
+    for name in ("sin", "cos", "power"):
+        monkeypatch.setattr(np, name, refuse)
+    got = [FP.fit(odd, deg, R) for odd, deg in ((True, FP.SIN_DEGREE), (False, FP.COS_DEGREE))]
+    monkeypatch.undo()
+    assert got == want
+    x = np.linspace(-R, R, 10_001)
+    for odd, fn in ((True, math.sin), (False, math.cos)):
+        ref = np.array([fn(v) for v in x])
+        assert np.all(np.abs(_taylor(x, odd) - ref) <= 2 * np.abs(np.spacing(ref)))
 
 
 def test_the_one_reciprocal_gives_the_law_back():

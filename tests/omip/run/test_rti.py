@@ -109,10 +109,13 @@ def test_reset_starts_from_rest_again():
     np.testing.assert_array_equal(c(state).force, first)  # deterministic, from rest
 
 
-def test_an_infeasible_start_is_a_qp_failure_in_both():
-    """Leaning 0.55 rad with 0.05 N per wheel: no command keeps the rod within 0.6 rad."""
+@pytest.mark.parametrize(("alpha", "beta"), [(0.55, 0.0), (0.1, -0.55), (-0.55, 0.2),
+                                            (-0.2, 0.55)])
+def test_an_infeasible_start_is_a_qp_failure_in_both(alpha, beta):
+    """Leaning 0.55 rad, either way, either axis, with 0.05 N per wheel: no command keeps the
+    rod within 0.6 rad. The other axis leans too, so each bound is its own angle's."""
     py, c = _pair(Params.paper(force_max=0.05))
-    state = np.array([0.0, 0.0, 0.55, 0.0, 0.0, 0.0, 0.0, 0.0])
+    state = np.array([0.0, 0.0, alpha, beta, 0.0, 0.0, 0.0, 0.0])
     a, b = py(state), c(state)
     assert not a.ok
     assert not b.ok
@@ -164,6 +167,21 @@ def test_a_whole_run_on_the_bounds_is_the_python_loops():
     assert len(b.meta["nmpc"]["solve_times"]) == len(b.t)
 
 
+def test_a_run_where_the_lean_bound_binds_holds_it_in_both():
+    """Falling sideways (beta) while leaning forward (alpha), with a 0.36 rad bound: both runs
+    ride beta on the bound, never past it, and agree sample by sample."""
+    kw = {"force_max": 3.0, "initial": Initial.paper(alpha0=0.25, beta0=-0.3, betadot0=-1.5),
+          "duration": 1.0, "nmpc": N.NmpcOptions(angle_bound=0.36)}
+    a, b = _bounded("python", **kw), _bounded("compiled", **kw)
+    assert a.event is None
+    assert b.event is None
+    assert np.abs(a.x["beta"]).max() == pytest.approx(0.36, abs=1e-6)
+    assert np.abs(b.x["beta"]).max() <= 0.36 + 1e-6
+    assert np.abs(a.x["alpha"]).max() < 0.3  # the other bound is not what holds it
+    for name in a.x:
+        np.testing.assert_allclose(b.x[name], a.x[name], atol=1e-6, err_msg=name)
+
+
 def test_a_qp_failure_ends_both_runs_at_the_same_sample_with_the_same_words():
     kw = {"force_max": 0.05, "initial": Initial.paper(alpha0=0.55, beta0=0.0), "duration": 2.0}
     a, b = _bounded("python", **kw), _bounded("compiled", **kw)
@@ -202,3 +220,15 @@ def test_a_robot_with_five_irregular_wheels_agrees(five_wheels):
             state = py.predicted()[0][1]
     finally:
         use_generated(None)
+
+
+def test_on_the_virtual_robot_the_measured_run_is_the_python_loops():
+    """The robot's sensors (ADC, filter, delay): over 0.3 s, before a last-bit difference
+    can turn into another ADC code, the compiled loop's commands are the Python loop's."""
+    a, b = (sampled.run("nmpc", Params.paper(), Initial.paper(), duration=0.3, nmpc_engine=e)
+            for e in ("python", "compiled"))
+    wa = np.vstack([a.s[n] for n in a.wheels])
+    wb = np.vstack([b.s[n] for n in b.wheels])
+    assert np.abs(wa).max() > 0.1
+    np.testing.assert_allclose(wb, wa, atol=FORCE)
+    np.testing.assert_allclose(b.s["alpha_m"], a.s["alpha_m"], atol=1e-12)

@@ -105,7 +105,7 @@ def test_the_default_compare_command_writes_its_report(tmp_path):
     report = (tmp_path / "report.md").read_text()
     assert "## Robustness (Monte Carlo)" in report
     assert "The NMPC ran the first 2 of the same draws" in report
-    assert report.count("NMPC (hpipm, horizon 30 x 10 ms") == len(data["nominal"])
+    assert report.count("NMPC (compiled, hpipm, horizon 30 x 10 ms") == len(data["nominal"])
     assert (tmp_path / "roa.png").read_bytes()[:4] == b"\x89PNG"
 
 
