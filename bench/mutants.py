@@ -71,6 +71,7 @@ NMPC = ("tests/omip/model/test_nmpc.py", "tests/omip/model/test_paths.py",
         "tests/omip/run/test_sampled.py", "tests/omip/studies/test_tracking.py",
         "tests/omip/run/test_rti.py")
 RTI = ("tests/omip/run/test_rti.py", "tests/omip/model/test_nmpc.py")
+HEADING = ("tests/omip/run/test_sampled_symmetry.py",)
 
 
 @dataclass(frozen=True)
@@ -316,6 +317,16 @@ MUTANTS: tuple[Mutant, ...] = (
       "for (i = 0; i < OMIP_ROWS; ++i) row[i] = c->rout[i * OMIP_LANES];", RTI),
     M("rti-chain-rule-input-column", "omip/model/nmpc.py",
       "ca.horzcat(ca.MX(half, _NX), ju)", "ca.horzcat(ca.MX(half, _NX), 0 * ju)", RTI),
+    M("rti-told-heading-zero", "omip/run/rti.c",
+      "status = omip_rti_sample(c, seen, w[ipsi], nz,",
+      "status = omip_rti_sample(c, seen, 0.0, nz,",
+      (*HEADING, "tests/omip/run/test_rti.py")),
+    M("nmpc-told-the-opposite-heading", "omip/run/sampled.py",
+      "step = mpc(seen, psi, nz, t[k], reference)", "step = mpc(seen, -psi, nz, t[k], reference)",
+      ("tests/omip/run/test_rti.py",)),
+    M("heading-reference-ignored", "omip/model/loop.py",
+      'ca.vertcat(psi, psidot), P[layout["psi_ref"]], yaw_p), 0)',
+      "ca.vertcat(psi, psidot), 0, yaw_p), 0)", HEADING),
     M("nmpc-seen-rates-swapped", "omip/run/sampled.py", "seen[measured] = meas",
       "seen[measured] = meas[[2, 3, 0, 1]]", NMPC),
     M("lqr-feed-forward-dropped", "omip/run/experiment.py",

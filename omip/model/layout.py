@@ -46,7 +46,7 @@ def signals() -> tuple[str, ...]:
 
 
 _SCALARS = ("l_known", "l_min", "l_max", "L", "force_max", "saturate", "angle_limit", "I_z",
-            "yaw_wn", "yaw_zeta", "yaw_hold", "motors")
+            "yaw_wn", "yaw_zeta", "yaw_hold", "psi_ref", "motors")
 LQR_GAINS = ("k_s", "k_angle", "k_v", "k_rate")
 """The per-axis LQR gain's entries (:func:`omip.model.designs.lqr_gain`)."""
 
@@ -125,7 +125,7 @@ def param_vector(params: Params, *, saturate: bool = False,
                  controller_params: Params | None = None, outer: OuterLoop | None = None,
                  lqr: list[float] | None = None, controller: str = "adaptive",
                  yaw_hold: bool = True, wheel_gain: tuple[float, ...] | None = None,
-                 motors: bool = False) -> list[float]:
+                 motors: bool = False, psi_ref: float = 0.0) -> list[float]:
     """``P`` for ``params`` (the plant) and ``controller_params`` (default: the same).
 
     Parameters
@@ -153,6 +153,9 @@ def param_vector(params: Params, *, saturate: bool = False,
     motors : bool, optional
         Drive the wheels through the plant's DC motors (their supply voltage and back-EMF
         limit the force; ``params`` gives their constants).
+    psi_ref : float, optional
+        The heading the heading law holds [rad] (with ``yaw_hold``), in the initial heading's
+        range (``psi0``).
 
     Returns
     -------
@@ -161,14 +164,15 @@ def param_vector(params: Params, *, saturate: bool = False,
     """
     return list(_param_vector(params, saturate, controller_params, outer,
                               None if lqr is None else tuple(lqr), controller, yaw_hold,
-                              None if wheel_gain is None else tuple(wheel_gain), motors))
+                              None if wheel_gain is None else tuple(wheel_gain), motors,
+                              float(check_named("psi_ref", psi_ref, key="psi0"))))
 
 
 @artifacts.cached(maxsize=64)
 def _param_vector(params: Params, saturate: bool, controller_params: Params | None,
                   outer: OuterLoop | None, lqr: tuple[float, ...] | None, controller: str,
                   yaw_hold: bool, wheel_gain: tuple[float, ...] | None,
-                  motors: bool) -> tuple[float, ...]:
+                  motors: bool, psi_ref: float = 0.0) -> tuple[float, ...]:
     """:func:`param_vector`, the recent ones kept (its inputs are frozen; equal as floats)."""
     c = controller_params or params
     names = wheel_names()
@@ -193,6 +197,7 @@ def _param_vector(params: Params, saturate: bool, controller_params: Params | No
               "force_max": [params.force_max], "saturate": [float(saturate)],
               "angle_limit": [params.angle_limit], "I_z": [params.I_z],
               "yaw_wn": [c.yaw_wn], "yaw_zeta": [c.yaw_zeta], "yaw_hold": [float(yaw_hold)],
+              "psi_ref": [psi_ref],
               "outer": [getattr(loop, f.name) for f in fields(OuterLoop)],
               "lqr": [float(v) for v in lqr], "wheel_gain": list(gains),
               "motors": [float(motors)], "motor": params.port_vector("motor_command")}

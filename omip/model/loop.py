@@ -297,8 +297,8 @@ class LoopSpec:
         psi, psidot = z[i["psi"]], z[i["psidot"]]
         body = ca.if_else(hold, artifacts.function("world_to_body")(force, psi), force)
         yaw_p = ca.vertcat(*(P[layout[n]] for n in ("I_z", "yaw_wn", "yaw_zeta")))
-        nz = ca.if_else(hold, artifacts.function("yaw_control")(ca.vertcat(psi, psidot), 0,
-                                                                 yaw_p), 0)
+        nz = ca.if_else(hold, artifacts.function("yaw_control")(
+            ca.vertcat(psi, psidot), P[layout["psi_ref"]], yaw_p), 0)
         fw = artifacts.function("wheel_forces")(ca.vertcat(body, nz), L)
         clipped = ca.fmin(ca.fmax(fw, -fmax), fmax)
         return ca.if_else(sat > 0, clipped, fw), nz

@@ -374,7 +374,7 @@ CASADI_SYMBOL_EXPORT int omip_rti_sample(omip_rti *c, const double *state, doubl
  * first event. Inputs: samples; w0 (OMIP_NW); P, H (the loop's parameter and hardware
  * vectors); noise (2 per sample); ref (rows (s_j, u_j) of OMIP_WIDTH for j = k .. k+N at sample
  * k, ref_stride OMIP_WIDTH, or one window and ref_stride 0); path (x, y of the reference per
- * sample, or NULL) and off_path; yaw_p (3); sel (where the NMPC's 8 states sit in the loop's
+ * sample, or NULL) and off_path; yaw_p (3) and psi_ref (the heading law's gains and heading); sel (where the NMPC's 8 states sit in the loop's
  * state), meas (where the 4 measurements go among them), ipsi, ipsidot. Outputs: states
  * (OMIP_NW per sample, from w0), rows (OMIP_NY per sample), times (each sample's NMPC time
  * [s]), final (the loop's state after the last sample), out = (last sample, status code, QP
@@ -384,7 +384,8 @@ CASADI_SYMBOL_EXPORT int omip_rti_loop(omip_rti *c, long long samples, const dou
                                        const double *P, const double *H, const double *noise,
                                        const double *ref, long long ref_stride,
                                        const double *path, double off_path, int true_state,
-                                       int hold, const double *yaw_p, const int *sel,
+                                       int hold, const double *yaw_p, double psi_ref,
+                                       const int *sel,
                                        const int *meas, int ipsi, int ipsidot, double *states,
                                        double *rows, double *times, double *final,
                                        long long *out)
@@ -392,7 +393,7 @@ CASADI_SYMBOL_EXPORT int omip_rti_loop(omip_rti *c, long long samples, const dou
     const casadi_real *arg[OMIP_SZ_ARG];
     casadi_real *res[OMIP_SZ_RES];
     double w[OMIP_NW], nxt[OMIP_NW], y[OMIP_NY], m[OMIP_NM], seen[OMIP_NX], zero[2] = {0, 0};
-    double force[2], yawin[2], psi_ref = 0.0, nz;
+    double force[2], yawin[2], nz;
     long long k, last = samples - 1, code = 0;
     int i, status;
     struct timespec t0, t1;

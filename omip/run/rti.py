@@ -116,7 +116,7 @@ def _library(key: tuple, plant: str) -> ctypes.CDLL | None:
     lib.omip_rti_stats.argtypes = [ctypes.c_void_p, ptr]
     lib.omip_rti_sample.argtypes = [ctypes.c_void_p, ptr, dbl, dbl, ptr, ptr]
     lib.omip_rti_loop.argtypes = [ctypes.c_void_p, i64, ptr, ptr, ptr, ptr, ptr, i64, ptr, dbl,
-                                  i32, i32, ptr, iptr, iptr, i32, i32, ptr, ptr, ptr, ptr,
+                                  i32, i32, ptr, dbl, iptr, iptr, i32, i32, ptr, ptr, ptr, ptr,
                                   ctypes.POINTER(ctypes.c_longlong)]
     return lib
 
@@ -331,7 +331,8 @@ def loop(mpc: Nmpc, key: tuple, plant: str, w0: np.ndarray, P: np.ndarray, H: np
     code = lib.omip_rti_loop(c._ctx, samples, _ptr(w0c), _ptr(Pc), _ptr(Hc), _ptr(noisec),
                              _ptr(ref), stride, None if p_ref is None else _ptr(p_ref),
                              float(off_path if off_path is not None else np.inf),
-                             int(true_state), hold, _ptr(yaw_p), sel, meas, i["psi"],
+                             int(true_state), hold, _ptr(yaw_p), float(P[layout["psi_ref"]]),
+                             sel, meas, i["psi"],
                              i["psidot"], _ptr(states), _ptr(rows), _ptr(times), _ptr(final),
                              out)
     if code:

@@ -87,7 +87,7 @@ def run(controller: str, params: Params | None = None, initial: Initial | None =
         sensing: str = "measured", nmpc: NmpcOptions | None = None,
         off_path: float | None = None, saturate: bool = True,
         progress: Callable[[float], None] | None = None,
-        nmpc_engine: str | None = None) -> Simulation:
+        nmpc_engine: str | None = None, psi_ref: float = 0.0) -> Simulation:
     """One sampled-data run.
 
     Parameters
@@ -126,6 +126,8 @@ def run(controller: str, params: Params | None = None, initial: Initial | None =
     nmpc_engine : str, optional
         How the NMPC runs, one of :data:`omip.run.rti.ENGINES`; None: compiled where it can
         be (:func:`engine`).
+    psi_ref : float, optional
+        The heading the heading law holds [rad].
 
     Returns
     -------
@@ -143,7 +145,8 @@ def run(controller: str, params: Params | None = None, initial: Initial | None =
     t = hw.sample_time * np.arange(samples + 1)
     P = np.asarray(param_vector(params.with_(force_max=hw.force_max), saturate=saturate,
                                 controller_params=model, controller=controller,
-                                lqr=gains_for(controller, model), motors=hw.motors), float)
+                                lqr=gains_for(controller, model), motors=hw.motors,
+                                psi_ref=psi_ref), float)
     H = np.asarray(hw.vector(), float)
     noise = hw.noise_v * np.random.default_rng(hw.seed).standard_normal((2, samples + 1))
     w0 = sample_state(initial)
@@ -297,7 +300,7 @@ def nmpc_loop(mpc: Nmpc, key: tuple, plant: str, w0: np.ndarray, P: np.ndarray,
     i, layout = _index(), param_layout()
     yaw = artifacts.function("yaw_control")
     yaw_p = [P[layout[n]] for n in ("I_z", "yaw_wn", "yaw_zeta")]
-    hold = P[layout["yaw_hold"]] > 0
+    hold, psi_ref = P[layout["yaw_hold"]] > 0, float(P[layout["psi_ref"]])
     omip = artifacts.state_order("omip")
     measured = [omip.index(n) for n in ("alpha", "beta", "alphadot", "betadot")]
     reference = (None if path is None else (lambda times: path.reference(times, model)))
@@ -312,7 +315,7 @@ def nmpc_loop(mpc: Nmpc, key: tuple, plant: str, w0: np.ndarray, P: np.ndarray,
             meas = np.asarray(fun(w, P, H, noise[:, k], zero)[2]).ravel()
             seen[measured] = meas
         psi, psidot = z[i["psi"]], z[i["psidot"]]
-        nz = float(yaw([psi, psidot], 0.0, yaw_p)) if hold else 0.0
+        nz = float(yaw([psi, psidot], psi_ref, yaw_p)) if hold else 0.0
         step = mpc(seen, psi, nz, t[k], reference)
         times.append(step.solve_time)
         nxt, y = (np.asarray(a).ravel() for a in fun(w, P, H, noise[:, k], step.force)[:2])

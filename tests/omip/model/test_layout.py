@@ -24,7 +24,7 @@ def test_param_vector_puts_each_value_under_its_name():
     ctrl = Params.paper(M=0.7, m=0.2, g=9.7, K1=4.0, K2=6.0, lam=3.0, l=0.4)
     outer = OuterLoop(k_p=0.1, k_v=0.2, wn=3.0, zeta=0.9, limit=0.05)
     P = param_vector(plant, controller_params=ctrl, outer=outer, lqr=[1.0, 2.0, 3.0, 4.0],
-                     saturate=True, controller="adaptive")
+                     saturate=True, controller="adaptive", psi_ref=-0.25)
     got = dict(zip(param_layout().names, P, strict=True))
     want = {"plant.M": 0.5, "plant.m": 0.1, "plant.l": 0.3, "plant.g": 9.81, "plant.I": 1e-3,
             "plant.c": 2e-3, "plant.k": 0.3, "model.M": 0.7, "model.m": 0.2, "model.g": 9.7,
@@ -33,10 +33,16 @@ def test_param_vector_puts_each_value_under_its_name():
             "angle_limit": 1.2, "outer.k_p": 0.1, "outer.k_v": 0.2, "outer.wn": 3.0,
             "outer.zeta": 0.9, "outer.limit": 0.05, "lqr.k_s": 1.0, "lqr.k_angle": 2.0,
             "lqr.k_v": 3.0, "lqr.k_rate": 4.0, "I_z": 0.01, "yaw_wn": 10.0, "yaw_zeta": 1.0,
-            "yaw_hold": 1.0, "wheel_gain.F1": 1.0, "wheel_gain.F2": 1.0, "wheel_gain.F3": 1.0,
+            "yaw_hold": 1.0, "psi_ref": -0.25, "wheel_gain.F1": 1.0, "wheel_gain.F2": 1.0,
+            "wheel_gain.F3": 1.0,
             "motors": 0.0, "motor.L": 0.2, "motor.r_w": 0.03, "motor.N_g": 19.0,
             "motor.eta": 0.8, "motor.K_t": 0.02, "motor.R_a": 2.5, "motor.V_s": 12.0}
     assert got == want
+
+
+def test_a_reference_heading_outside_the_initial_headings_range_is_refused():
+    with pytest.raises(ParameterError, match=r"psi_ref = 100\.0 is out of range"):
+        param_vector(Params.paper(), psi_ref=100.0)
 
 
 def test_a_wrong_number_of_lqr_gains_is_a_parameter_error():

@@ -167,6 +167,17 @@ def test_a_whole_run_on_the_bounds_is_the_python_loops():
     assert len(b.meta["nmpc"]["solve_times"]) == len(b.t)
 
 
+def test_a_run_on_the_bounds_off_heading_zero_is_the_python_loops():
+    """At heading 0.9 (held there), wheels on their 2 N bound: the wheel rows are the body
+    frame's, so both paths must be told the heading, and the same one."""
+    kw = {"duration": 1.0, "initial": Initial.paper(psi0=0.9), "psi_ref": 0.9}
+    a, b = _bounded("python", **kw), _bounded("compiled", **kw)
+    wa = np.vstack([a.s[n] for n in a.wheels])
+    assert np.abs(wa).max() > 0.999 * BOUND
+    for name in a.x:
+        np.testing.assert_allclose(b.x[name], a.x[name], atol=1e-6, err_msg=name)
+
+
 def test_a_run_where_the_lean_bound_binds_holds_it_in_both():
     """Falling sideways (beta) while leaning forward (alpha), with a 0.36 rad bound: both runs
     ride beta on the bound, never past it, and agree sample by sample."""
