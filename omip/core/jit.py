@@ -31,7 +31,7 @@ import casadi as ca
 
 from omip.core.artifacts import untrusted as _insecure
 
-__all__ = ["c_source", "cache_dir", "compiled", "shared_library"]
+__all__ = ["c_source", "cache_dir", "compiled", "compiler", "shared_library"]
 
 FLAGS = ("-O2", "-shared", "-fPIC", "-fno-math-errno", "-fno-semantic-interposition",
          "-ffp-contract=off")
@@ -80,7 +80,14 @@ def cache_dir() -> Path:
 
 
 @cache
-def _compiler() -> str | None:
+def compiler() -> str | None:
+    """The C compiler every library here is built with: ``$CC`` (default ``gcc``).
+
+    Returns
+    -------
+    str or None
+        Its name, or None when it is not on the ``PATH``.
+    """
     cc = os.environ.get("CC", "gcc")
     return cc if shutil.which(cc) else None
 
@@ -199,7 +206,7 @@ def shared_library(name: str, source: str, *, openmp: bool = False,
     """
     if os.environ.get("OMIP_NO_JIT"):
         return None
-    cc = _compiler()
+    cc = compiler()
     if cc is None:
         warnings.warn("no C compiler found: using CasADi's virtual machine (slower)",
                       RuntimeWarning, stacklevel=3)

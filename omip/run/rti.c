@@ -397,6 +397,7 @@ CASADI_SYMBOL_EXPORT int omip_rti_loop(omip_rti *c, long long samples, const dou
     long long k, last = samples - 1, code = 0;
     int i, status;
     struct timespec t0, t1;
+    if (samples < 1) return OMIP_RTI_MEMORY;  /* a run is at least one sample */
     memcpy(w, w0, sizeof w);
     memcpy(states, w0, sizeof w);
     out[2] = 0;

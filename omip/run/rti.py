@@ -27,13 +27,13 @@ import ctypes
 import os
 import stat
 import time
-from functools import cache
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
-from omip.core import artifacts
+from omip.core import artifacts, jit
+from omip.core.artifacts import ArtifactError
 from omip.core.jit import step_driver
 from omip.core.params import ParameterError
 from omip.model.layout import param_layout
@@ -59,6 +59,7 @@ stages of about this many intervals (HPIPM's partial condensing), then solves th
 expands the solution. Here 3 to 5 intervals per stage took about 20 % less time per QP than
 none at horizons 20 to 50 (``bench/bench_nmpc.py`` prints the sample times)."""
 _NX, _NU = 8, 2
+_MEASURED = ("alpha", "beta", "alphadot", "betadot")  # the loop's measurements, in order
 
 
 def _solver_problem() -> str:
@@ -94,6 +95,9 @@ def _library(key: tuple, plant: str) -> ctypes.CDLL | None:
         return None
     stage = stage_function().expand()
     step = sample_function(EXTERNAL, key, plant)
+    if step.size1_out(2) != len(_MEASURED):
+        raise ArtifactError(f"the loop measures {step.size1_out(2)} values; the compiled NMPC "
+                            f"reads {len(_MEASURED)} ({', '.join(_MEASURED)})")
     lanes = simd.best_lanes()
     driver = (simd.preamble(lanes) + simd.function_source(stage, "omip_stage_lanes")
               + _SOURCE.read_text())
@@ -121,22 +125,23 @@ def _library(key: tuple, plant: str) -> ctypes.CDLL | None:
     return lib
 
 
-@cache
 def available() -> str:
     """Why the compiled NMPC cannot run here, or ``""`` when it can.
+
+    Checked without building anything: a build that then fails is an error of
+    :class:`CompiledNmpc`.
 
     Returns
     -------
     str
-        The reason (no compiler, CasADi's HPIPM missing or not trustworthy, the build failed);
-        empty when :class:`CompiledNmpc` and :func:`loop` work.
+        The reason (``OMIP_NO_JIT``, no C compiler, CasADi's HPIPM missing or not
+        trustworthy); empty when :class:`CompiledNmpc` and :func:`loop` can be built.
     """
-    problem = _solver_problem()
-    if problem:
-        return problem
-    if _library((0.01, 1), "paper") is None:
-        return "the compiled NMPC could not be built (no C compiler, or OMIP_NO_JIT)"
-    return ""
+    if os.environ.get("OMIP_NO_JIT"):
+        return "OMIP_NO_JIT is set"
+    if not jit.compiler():
+        return f"no C compiler ({os.environ.get('CC', 'gcc')}) on the PATH"
+    return _solver_problem()
 
 
 def _ptr(a: np.ndarray):
@@ -172,7 +177,8 @@ class CompiledNmpc:
         if problem:
             raise RuntimeError(f"the compiled NMPC is not available: {problem}")
         self.mpc = mpc
-        self._lib = _library(key or (mpc.ts, 1), plant)
+        self.loop_key = (key or (mpc.ts, 1), plant)
+        self._lib = _library(*self.loop_key)
         if self._lib is None:
             raise RuntimeError("the compiled NMPC could not be built")
         q, r, P = (np.ascontiguousarray(a, float) for a in mpc.weights)
@@ -302,15 +308,16 @@ def loop(mpc: Nmpc, key: tuple, plant: str, w0: np.ndarray, P: np.ndarray, H: np
         ``(states, signals, last, code, detail, solve_times, final)`` as ``nmpc_loop``'s.
     """
     c = compiled_mpc or CompiledNmpc(mpc, key, plant)
+    if c.loop_key != (tuple(key), plant):  # its context is sized for its own library
+        raise ValueError(f"compiled_mpc holds the loop {c.loop_key}, not {(tuple(key), plant)}")
     c.reset()
-    lib = _library(key, plant)
+    lib = c._lib
     samples, n, ts = len(t), mpc.horizon, mpc.ts
     i = {name: k for k, name in enumerate(artifacts.state_order("closed_loop"))}
     layout = param_layout()
     omip = artifacts.state_order("omip")
     sel = (ctypes.c_int * _NX)(*(i[name] for name in omip))
-    meas = (ctypes.c_int * 4)(*(omip.index(m) for m in ("alpha", "beta", "alphadot",
-                                                          "betadot")))
+    meas = (ctypes.c_int * len(_MEASURED))(*(omip.index(m) for m in _MEASURED))
     yaw_p = np.array([P[layout[name]] for name in ("I_z", "yaw_wn", "yaw_zeta")], float)
     hold = int(P[layout["yaw_hold"]] > 0)
     width = _NX + _NU

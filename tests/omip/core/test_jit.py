@@ -13,7 +13,7 @@ import pytest
 
 from omip.core import jit
 
-pytestmark = pytest.mark.skipif(jit._compiler() is None, reason="needs a C compiler")
+pytestmark = pytest.mark.skipif(jit.compiler() is None, reason="needs a C compiler")
 
 SOURCE = "double omip_jit_probe(double x) { return 2.0 * x + 1.0; }\n"
 PLANTED = r"""

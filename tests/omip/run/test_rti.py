@@ -243,3 +243,13 @@ def test_on_the_virtual_robot_the_measured_run_is_the_python_loops():
     assert np.abs(wa).max() > 0.1
     np.testing.assert_allclose(wb, wa, atol=FORCE)
     np.testing.assert_allclose(b.s["alpha_m"], a.s["alpha_m"], atol=1e-12)
+
+
+def test_a_compiled_controller_of_another_loop_is_refused():
+    """Its context's work space is sized for its own library's functions."""
+    mpc = N.Nmpc(Params.paper(), 0.01)
+    other = rti.CompiledNmpc(mpc, (0.01, 1), "paper")
+    w0 = np.zeros(3)
+    with pytest.raises(ValueError, match="compiled_mpc holds the loop"):
+        rti.loop(mpc, (0.01, 10), "coupled", w0, w0, w0, np.zeros((2, 2)), np.arange(2) * 0.01,
+                 compiled_mpc=other)

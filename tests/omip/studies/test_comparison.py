@@ -137,7 +137,7 @@ def test_batch_without_a_compiler_warns_and_gives_the_same_runs(monkeypatch):
     H = np.stack([MC.hardware_vector(0.01, 0), MC.hardware_vector(0.0, 1)], axis=1)
     noise = 0.003 * np.random.default_rng(5).standard_normal((2, 2 * samples))
     compiled = batch.runner("lqr", MC.sample_time(), samples)(w0, P, H, noise)
-    monkeypatch.setattr(jit, "_compiler", lambda: None)
+    monkeypatch.setattr(jit, "compiler", lambda: None)
     batch._library.cache_clear()
     try:
         with pytest.warns(RuntimeWarning, match="no C compiler"):
