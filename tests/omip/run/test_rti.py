@@ -82,7 +82,7 @@ def test_a_reference_is_tracked_the_same():
     assert np.abs(a.force).max() > 1e-3  # the reference moves it
 
 
-@pytest.mark.parametrize("horizon", [5, 50])
+@pytest.mark.parametrize("horizon", [5, 200])
 def test_the_horizons_edges_agree(horizon):
     py, c = _pair(horizon=horizon, warm_up=1)
     state = np.array([0.1, -0.2, 0.15, 0.1, 0.0, 0.1, -0.2, 0.0])
