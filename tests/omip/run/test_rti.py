@@ -253,3 +253,12 @@ def test_a_compiled_controller_of_another_loop_is_refused():
     with pytest.raises(ValueError, match="compiled_mpc holds the loop"):
         rti.loop(mpc, (0.01, 10), "coupled", w0, w0, w0, np.zeros((2, 2)), np.arange(2) * 0.01,
                  compiled_mpc=other)
+
+
+@pytest.mark.parametrize("ts", [1e-3, 0.05])
+def test_the_control_periods_edges_agree(ts):
+    py = N.Nmpc(Params.paper(force_max=BOUND), ts, N.NmpcOptions(horizon=10, warm_up=2))
+    # the library of the 10 ms loop: a sample's period is an input of its C, not built in
+    c = rti.CompiledNmpc(N.Nmpc(py.params, ts, py.options), (0.01, 1), "paper")
+    state = np.array([0.0, 0.1, 0.12, -0.08, 0.05, 0.0, 0.2, 0.0])
+    np.testing.assert_allclose(c(state, 0.4).force, py(state, 0.4).force, atol=FORCE)
