@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import math
 import os
+import queue
 import sys
-import threading
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -375,8 +375,8 @@ def nmpc_chunk(runs: int, seed: int, a: int, b: int, done: Callable | None = Non
                engine: str | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The NMPC on runs ``a..b-1``: the statistics :mod:`omip.run.batch` gives the others.
 
-    Compiled (:mod:`omip.run.rti`), the runs go to one thread per core, each with its own
-    controller; in Python, one after the other.
+    Compiled (:mod:`omip.run.rti`), the runs go to one thread per core, each run to a
+    controller of its own while it runs; in Python, one after the other.
 
     Parameters
     ----------
@@ -404,15 +404,20 @@ def nmpc_chunk(runs: int, seed: int, a: int, b: int, done: Callable | None = Non
     how = sampled.engine(mpc.options, engine)
     t = ts * np.arange(samples)
     wheels = [signals().index(n) for n in wheel_names()]
-    local = threading.local()
+    workers = len(os.sched_getaffinity(0)) if how == "compiled" else 1
+    contexts: queue.SimpleQueue = queue.SimpleQueue()  # one per worker, built here, not racing
+    for _ in range(workers if how == "compiled" else 0):
+        contexts.put(rti.CompiledNmpc(mpc, (ts, 1), "paper"))
 
     def one(j: int) -> tuple[np.ndarray, tuple]:
         if how == "compiled":
-            if not hasattr(local, "mpc"):  # a context per thread: its guess is its own
-                local.mpc = rti.CompiledNmpc(mpc, (ts, 1), "paper")
-            _, Y, last, code, _, _, final = rti.loop(
-                mpc, (ts, 1), "paper", w0[:, j], P[:, j], H[:, j], sensed(j, j + 1), t,
-                compiled_mpc=local.mpc)
+            c = contexts.get()  # its guess is its own while it runs
+            try:
+                _, Y, last, code, _, _, final = rti.loop(
+                    mpc, (ts, 1), "paper", w0[:, j], P[:, j], H[:, j], sensed(j, j + 1), t,
+                    compiled_mpc=c)
+            finally:
+                contexts.put(c)
         else:
             mpc.reset()
             _, Y, last, code, _, _, final = sampled.nmpc_loop(
@@ -421,7 +426,6 @@ def nmpc_chunk(runs: int, seed: int, a: int, b: int, done: Callable | None = Non
         return final, (code, alive * ts, np.abs(Y[wheels, :last + 1]).max())
 
     finals, info = np.empty((w0.shape[0], b - a)), np.empty((3, b - a))
-    workers = len(os.sched_getaffinity(0)) if how == "compiled" else 1
     with ThreadPoolExecutor(workers) as pool:
         for j, (final, stats) in enumerate(pool.map(one, range(b - a))):
             finals[:, j] = final
