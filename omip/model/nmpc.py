@@ -28,6 +28,9 @@ that state, or the solver stopped short; neither is certified), never a held com
 HPIPM runs in its ``speed`` mode, and a free variable's step is bounded at ``1e3``
 (infinite bounds make it fail at once; in ``robust`` mode, or with ``1e4``, it hit its
 iteration limit on some of the Monte Carlo's QPs).
+
+This class is the reference; :mod:`omip.run.rti` runs the same iteration compiled (HPIPM's C
+interface, no such boxes), and the tests hold the two together.
 """
 
 from __future__ import annotations

@@ -3,8 +3,10 @@
 The loop is :func:`omip.run.experiment.sample_function`'s: measure, control, hold the wheel
 forces over the period, integrate the plant by RK4 substeps. The continuous-law controllers
 run as one CasADi ``mapaccum`` over the samples (a path enters as a per-sample reference,
-:func:`omip.run.experiment.reference_names`); the NMPC (:mod:`omip.model.nmpc`) decides each
-sample's command in Python between two calls of the compiled loop with the command as an input.
+:func:`omip.run.experiment.reference_names`). The NMPC runs the loop with the command as an
+input: compiled, the whole run in one C call (:mod:`omip.run.rti`), or, its reference
+(:func:`nmpc_loop`), deciding each sample's command in Python (:mod:`omip.model.nmpc`) between
+two calls of the compiled loop. The heading law holds ``psi_ref``.
 
 What the NMPC sees: with ``sensing="measured"`` the platform's position and velocity
 (assumed exact, from the wheel encoders), the measured angles and the filtered rates, as
