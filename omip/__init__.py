@@ -17,7 +17,9 @@ side (:func:`compare`, :func:`monte_carlo`, :func:`region_of_attraction`,
 :class:`SweepSpec`), the constrained NMPC on the generated model (:class:`Nmpc`,
 :class:`NmpcOptions`), sampled runs of any controller (:func:`run_sampled`), paths to follow
 (:func:`track`, :class:`ReferencePath`), the robot as a moving picture (:func:`save_simulation`,
-:func:`load_simulation`, :func:`animate`, :func:`filmstrip`), the python-control systems
+:func:`load_simulation`, :func:`animate`, :func:`filmstrip`), the robot's logs and the
+parameters identified from them (:func:`read_log`, :func:`write_log`, :class:`Log`,
+:func:`fit_parameters`, :class:`Fit`, :func:`identify`), the python-control systems
 (:func:`plant_iosys`, :func:`controller_iosys`, :func:`closed_loop_iosys`), the designs
 (:func:`lqr_gain`, :class:`OuterLoop`) and the lists of controllers and plants
 (:data:`CONTROLLERS`, :data:`ALL_CONTROLLERS`, :data:`CONTROLLER_TABLE`, :data:`PLANTS`), and
@@ -31,7 +33,8 @@ Names are re-exported here from the sub-packages, which read in the order data f
 parameter layout, the loop, designs, NMPC, paths, python-control systems, the firmware's
 step), :mod:`omip.run` (one run, the virtual robot, batches, the Monte Carlo definition,
 metrics), :mod:`omip.show` (figures, the animation, report text) and :mod:`omip.studies`
-(claims, reproduction, comparison, robustness, sweeps, tracking), with :mod:`omip.cli` on top.
+(claims, reproduction, comparison, robustness, sweeps, tracking, identification), with
+:mod:`omip.cli` on top.
 Each layer imports only from the layers below it (``tests/omip/test_layers.py``).
 """
 
@@ -56,6 +59,7 @@ from omip.model.layout import signals, wheel_names
 from omip.model.nmpc import Nmpc, NmpcOptions, NmpcStep
 from omip.model.paths import ReferencePath
 from omip.run.experiment import Hardware, run_experiment
+from omip.run.logs import Log, LogError, read_log, write_log
 from omip.run.metrics import run_metrics
 from omip.run.sampled import run as run_sampled
 from omip.run.simulation import Simulation, simulate
@@ -63,6 +67,8 @@ from omip.show.animation import AnimationError, animate, filmstrip
 from omip.show.animation import load as load_simulation
 from omip.show.animation import save as save_simulation
 from omip.studies.comparison import compare
+from omip.studies.identify import Fit, IdentifyError, identify
+from omip.studies.identify import fit as fit_parameters
 from omip.studies.reproduction import reproduce
 from omip.studies.robustness import disk_margins, monte_carlo, region_of_attraction
 from omip.studies.sweeps import SweepError, SweepSpec, sweep
@@ -81,8 +87,12 @@ __all__ = [
     "AnimationError",
     "ArtifactError",
     "Controller",
+    "Fit",
     "Hardware",
+    "IdentifyError",
     "Initial",
+    "Log",
+    "LogError",
     "LqrWeights",
     "Nmpc",
     "NmpcOptions",
@@ -105,15 +115,18 @@ __all__ = [
     "controller_iosys",
     "disk_margins",
     "filmstrip",
+    "fit_parameters",
     "generated_dir",
     "generated_function",
     "generated_robot",
+    "identify",
     "load_simulation",
     "lqr_gain",
     "lqr_gain_3d",
     "monte_carlo",
     "motor_duty",
     "plant_iosys",
+    "read_log",
     "region_of_attraction",
     "reproduce",
     "run_experiment",
@@ -126,4 +139,5 @@ __all__ = [
     "track",
     "use_generated",
     "wheel_names",
+    "write_log",
 ]

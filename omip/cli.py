@@ -1,4 +1,4 @@
-"""Command line: ``omip reproduce``, ``compare``, ``track``, ``sweep`` and ``animate``.
+"""Command line: ``omip reproduce``, ``compare``, ``track``, ``sweep``, ``animate``, ``identify``.
 
 Every input is checked before any work starts, against the one table of allowed ranges the
 generator writes into the manifest (the same the C header states). Exit status: 0 done; 2 a
@@ -33,7 +33,7 @@ GENERATED_HELP = ("a generated tree for a robot of your own (python -m derive ge
                   "FILE --out DIR); default: the paper's robot")
 NUMERIC = ("--alpha0", "--beta0", "--lhat0", "--duration", "--runs", "--seed", "--random",
            "--chunk", "--fps", "--frames", "--size", "--speed", "--nmpc-runs", "--off-path",
-           "--horizon")
+           "--horizon", "--window", "--substeps")
 TRACKERS = ("backstepping-outer", "lqr", NMPC)
 """The controllers of ``omip track`` (:data:`omip.studies.tracking.TRACKERS`; a test holds them
 equal)."""
@@ -205,7 +205,8 @@ def _parser() -> argparse.ArgumentParser:
     cmp_.add_argument("--generated", metavar="DIR", help=GENERATED_HELP)
     cmp_.add_argument("--scheduler", metavar="ADDRESS", help=SCHEDULER_HELP)
     cmp_.add_argument("--json", action="store_true", help="print metrics.json to stdout")
-    _track_parser(sub)
+    for add in (_track_parser, _identify_parser):
+        add(sub)
     swp = sub.add_parser("sweep", help="a grid (region of attraction) or a random study of "
                          "many runs, chunk by chunk into Parquet, locally or on Dask")
     swp.add_argument("--out", default="omip-sweep", help="output directory (default: "
@@ -242,6 +243,29 @@ def _parser() -> argparse.ArgumentParser:
                      "[2, 12] (default 5)")
     ani.set_defaults(generated=None)
     return top
+
+
+def _identify_parser(sub) -> None:
+    """``omip identify``'s options."""
+    idf = sub.add_parser("identify", help="estimate the robot's parameters from its logs, "
+                         "with 95 % intervals and an identifiability verdict")
+    idf.add_argument("--log", action="append", required=True, metavar="FILE",
+                     help="a log (.csv or .parquet; docs/identify.rst gives the format); "
+                     "repeatable")
+    idf.add_argument("--robot", required=True, metavar="FILE",
+                     help="the robot file the generated tree was made from")
+    idf.add_argument("--out", required=True, metavar="FILE",
+                     help="the identified robot file to write (.toml); the report, the "
+                     "metrics and the residuals' figure go beside it")
+    idf.add_argument("--estimate", action="append", metavar="NAME",
+                     help="a parameter to estimate (repeatable; default: l, I, c, k, "
+                     "bias_alpha, bias_beta)")
+    idf.add_argument("--window", type=_count, default=50, help="periods per window (the "
+                     "rod's states start afresh in each), in [1, 10000] (default 50)")
+    idf.add_argument("--substeps", type=_count, default=2, help="RK4 steps per period, in "
+                     "[1, 100] (default 2)")
+    idf.add_argument("--generated", metavar="DIR", help=GENERATED_HELP)
+    idf.add_argument("--json", action="store_true", help="print the metrics to stdout")
 
 
 def _negative_numbers(argv: list[str]) -> list[str]:
@@ -445,8 +469,32 @@ def _animate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _identify(args: argparse.Namespace) -> int:
+    from omip.studies.identify import identify  # noqa: PLC0415 - keep `omip --help` fast
+
+    out = Path(args.out)
+    if not args.out.strip() or out.suffix != ".toml":
+        raise ParameterError(f"--out {args.out!r}: the identified robot file must end in .toml")
+    _output_dir(str(out.parent) if str(out.parent) else ".")
+    metrics = identify(out, [Path(p) for p in args.log], Path(args.robot),
+                       estimate=None if args.estimate is None else tuple(args.estimate),
+                       substeps=args.substeps, window=args.window)
+    if args.json:
+        print(json.dumps(metrics, indent=2, allow_nan=False))
+        return 0
+    for p in metrics["parameters"]:
+        lo, hi = p["interval95"]
+        span = f"[{lo:.4g}, {hi:.4g}]" if lo is not None else "[unbounded]"
+        verdict = ("at its bound" if p["at_bound"] else
+                   "identifiable" if p["identifiable"] else "not identifiable")
+        print(f"{p['name']:>12}: {p['estimate']:.5g} {span} {p['unit']}  {verdict}")
+    stem = out.with_suffix("")
+    print(f"wrote {out}, {stem}-report.md, {stem}-identify.json and {stem}-residuals.png")
+    return 0
+
+
 COMMANDS = {"reproduce": _reproduce, "compare": _compare, "track": _track, "sweep": _sweep,
-            "animate": _animate}
+            "animate": _animate, "identify": _identify}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -174,7 +174,7 @@ SCHEMA: tuple[Key, ...] = (
 with a ``default`` may be left out; a section of such keys only may be left out whole."""
 
 TOP_KEYS = ("name", "description")
-NOTES = ("source", "assumed")
+NOTES = ("source", "assumed", "identified")
 NAME = re.compile(r"[A-Za-z0-9_-]{1,64}")
 
 
@@ -191,7 +191,8 @@ class Value:
     exact : sympy.Rational
         The value as written (a decimal is exact).
     note : str
-        ``"source"``, ``"assumed"``, ``"default"`` (left out of the file: :class:`Default`)
+        ``"source"``, ``"assumed"``, ``"identified"`` (estimated from logs by ``omip
+        identify``), ``"default"`` (left out of the file: :class:`Default`)
         or ``""`` (a plain number: measured by the user).
     text : str
         The source, the reasoning or the default's.
@@ -236,7 +237,7 @@ class Robot:
             if k.symbol is not None:
                 v = dict(self.values)[k.path]
                 out[k.symbol] = (v.text if v.note == "source" else
-                                 f"assumed: {v.text}" if v.note else f"robot file {self.name}")
+                                 f"{v.note}: {v.text}" if v.note else f"robot file {self.name}")
         return out
 
     @property
@@ -292,11 +293,11 @@ def _entry(where: str, key: Key, raw: object) -> Value:
         unknown = sorted(set(raw) - {"value", *NOTES})
         if unknown:
             raise RobotError(f"{where}: {label} has an unknown field {unknown[0]!r}; allowed: "
-                             "value, source, assumed")
+                             "value, " + ", ".join(NOTES))
         notes = [n for n in NOTES if n in raw]
         if "value" not in raw or len(notes) > 1:
-            raise RobotError(f"{where}: {label} must be a number or {{ value = ..., source = "
-                             "\"...\" } or { value = ..., assumed = \"...\" }")
+            raise RobotError(f"{where}: {label} must be a number or {{ value = ..., NOTE = "
+                             "\"...\" }, with one NOTE of " + ", ".join(NOTES))
         text = raw[notes[0]] if notes else ""
         if not isinstance(text, str) or (notes and not text.strip()):
             raise RobotError(f"{where}: {label}: {notes[0]} must be a non-empty string")

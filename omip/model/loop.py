@@ -361,6 +361,38 @@ class LoopSpec:
         return ca.if_else(P[layout["motors"]] > 0, limited, fw) * P[layout["wheel_gain"]]
 
     @staticmethod
+    def wheel_speeds(z: ca.SX, P: ca.SX) -> ca.SX:
+        """The wheels' speeds at the platform's motion in ``z`` (what encoders read).
+
+        By virtual power, a wheel's rim speed is what its unit force contributes to the
+        body's wrench, dotted with the body's twist: the transpose of ``platform_force``'s
+        (linear) map applied to the body-frame velocity (``world_to_body``) and the heading
+        rate, over the wheel radius. Nothing here re-derives the wheels' geometry.
+
+        Parameters
+        ----------
+        z : casadi.SX
+            The closed-loop state (the platform's velocity and heading).
+        P : casadi.SX
+            The parameter vector (its ``L`` and the motors' ``r_w``).
+
+        Returns
+        -------
+        casadi.SX
+            One speed per wheel [rad/s], counter-clockwise positive as the wheel forces.
+        """
+        i, layout = _idx(), param_layout()
+        n = artifacts.wheel_count()
+        fw, length = ca.SX.sym("F_w", n), ca.SX.sym("L")
+        wrench_map = ca.Function("wrench_map", [fw, length], [ca.jacobian(
+            artifacts.function("platform_force")(fw, length), fw)])
+        v = artifacts.function("world_to_body")(ca.vertcat(z[i["xdot"]], z[i["ydot"]]),
+                                                z[i["psi"]])
+        twist = ca.vertcat(v, z[i["psidot"]])
+        G = wrench_map(ca.DM.zeros(n), P[layout["L"]])
+        return ca.mtimes(G.T, twist) / P[layout.index("motor", "r_w")]
+
+    @staticmethod
     def platform(fw: ca.SX, z: ca.SX, P: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
         """What the wheel forces do to the platform at its heading.
 

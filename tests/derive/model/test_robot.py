@@ -66,8 +66,8 @@ def _parse(data: dict) -> R.Robot:
     (lambda d: d["rod"].update(l={"value": 0.3, "soruce": "Table 1"}),
      "unknown field 'soruce'"),
     (lambda d: d["rod"].update(l={"value": 0.3, "source": "Table 1", "assumed": "x"}),
-     ('must be a number or { value = ..., source = "..." } or { value = ..., assumed = '
-      '"..." }')),
+     ('must be a number or { value = ..., NOTE = "..." }, with one NOTE of source, '
+      'assumed, identified')),
     (lambda d: d["wheels"].update(angles_deg=[0, 180]), "has 2 wheels; allowed [3, 12]"),
     (lambda d: d["wheels"].update(angles_deg=[0, 90, 360]), ("wheels 1 and 3 sit at the same "
      "angle")),

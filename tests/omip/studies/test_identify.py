@@ -1,0 +1,174 @@
+"""Grey-box identification (omip.studies.identify): estimates, intervals, the verdict, files."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from omip import Hardware, IdentifyError, Initial, Params, read_log, run_experiment, write_log
+from omip.studies import identify as I
+
+ROOT = Path(__file__).resolve().parents[3]
+BIAS = 0.01
+
+
+def _truth() -> dict[str, float]:
+    plant = Hardware().plant(Params.paper())
+    return {"M": plant.M, "m": plant.m, "l": plant.l, "I": plant.I, "c": plant.c,
+            "k": plant.k, "bias_alpha": BIAS, "bias_beta": BIAS}
+
+
+@pytest.fixture(scope="module")
+def log(tmp_path_factory):
+    """3 s of the virtual robot balancing from a tilt: noise, a 10-bit ADC, both sensors biased."""
+    sim = run_experiment(initial=Initial.paper(alpha0=0.1, beta0=0.05), duration=3.0,
+                         hardware=Hardware(seed=7, bias=BIAS), controller="lqr")
+    return write_log(sim, tmp_path_factory.mktemp("logs") / "run.csv")
+
+
+@pytest.fixture(scope="module")
+def fitted(log):
+    return I.fit(read_log(log), Params.paper())
+
+
+def test_each_interval_holds_the_virtual_robots_value(fitted):
+    """Every parameter the verdict calls identifiable; the rod and the sensors at least."""
+    truth = _truth()
+    assert fitted.status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+    assert fitted.rank == len(fitted.names)
+    for name in ("l", "I", "k", "bias_alpha", "bias_beta"):
+        assert fitted.identifiable[fitted.names.index(name)], name
+    for j, name in enumerate(fitted.names):
+        if fitted.identifiable[j]:
+            assert not fitted.at_bound[j], name
+            lo, hi = fitted.interval95[j]
+            assert lo <= truth[name] <= hi, (name, lo, hi)
+    # the residuals are the sensor's noise: about 5 mV over 5 V and 60 deg, plus the ADC step
+    assert 0.7e-3 < fitted.angle_rms() < 1.5e-3
+
+
+def test_the_identified_robot_replays_the_log_better_than_the_assumed(log, fitted):
+    logs = [read_log(log)]
+    assumed = I.replay_fit(logs, Params.paper())
+    values = fitted.values()
+    robot = Params.paper(**{n: values[n] for n in ("l", "I", "c", "k")})
+    identified = I.replay_fit(logs, robot, biases={n: values[n] for n in
+                                                   ("bias_alpha", "bias_beta")})
+    assert identified < 0.2 * assumed
+    assert identified == pytest.approx(fitted.angle_rms(), rel=0.05)
+
+
+@pytest.mark.slow
+def test_a_combination_the_data_cannot_fix_is_called_so_and_really_is_one(log):
+    """M, m, l and I: the outputs fix M + m, m l and I + m l^2, three of the four.
+
+    The verdict must say so (rank 3 of 4), and moving along that combination by 20 % in m
+    must leave the replay's residuals where they were.
+    """
+    logs = [read_log(log)]
+    truth = Params.paper(I=0.003, c=0.001, k=0.2)
+    f = I.fit(logs, truth, ("M", "m", "l", "I", "bias_alpha", "bias_beta"))
+    assert f.rank == len(f.names) - 1
+    for name in ("M", "m", "l", "I"):
+        assert not f.identifiable[f.names.index(name)], name
+    for name in ("m", "l", "I"):  # M's share is small in units of its size
+        assert abs(f.weakest[name]) > 0.1, f.weakest
+    biases = dict.fromkeys(("bias_alpha", "bias_beta"), BIAS)
+    m2 = 1.2 * truth.m
+    l2 = truth.m * truth.l / m2
+    moved = truth.with_(m=m2, l=l2, M=truth.M + truth.m - m2,
+                        I=truth.I + truth.m * truth.l**2 - m2 * l2**2)
+    same = I.replay_fit(logs, truth, biases=biases)
+    assert I.replay_fit(logs, moved, biases=biases) == pytest.approx(same, rel=1e-3)
+    # and a change the data do see is seen: l alone by 20 %
+    assert I.replay_fit(logs, truth.with_(l=1.2 * truth.l), biases=biases) > 1.1 * same
+
+
+@pytest.mark.parametrize(("estimate", "message"), [
+    (("l", "mass"), "cannot estimate 'mass'"),
+    ((), "nothing to estimate"),
+    (("l", "l"), "named twice"),
+])
+def test_a_bad_choice_of_parameters_is_refused(log, estimate, message):
+    with pytest.raises(IdentifyError, match=message):
+        I.fit(read_log(log), Params.paper(), estimate)
+
+
+@pytest.mark.parametrize(("option", "value"), [("substeps", 0), ("substeps", 101),
+                                               ("window", 0), ("substeps", 2.0),
+                                               ("window", True)])
+def test_the_options_ranges(log, option, value):
+    with pytest.raises(IdentifyError, match=f"{option} = .* out of range"):
+        I.fit(read_log(log), Params.paper(), **{option: value})
+
+
+def test_a_fit_that_does_not_converge_says_so(log):
+    with pytest.raises(IdentifyError, match="did not converge: IPOPT stopped with "
+                       "Maximum_Iterations_Exceeded"):
+        I.fit(read_log(log), Params.paper(), max_iter=2)
+
+
+def test_the_identified_robot_file_is_a_valid_robot_with_each_value_marked(log, tmp_path):
+    robot = pytest.importorskip("derive.model.robot", reason="the derive extra (sympy)")
+    out = tmp_path / "mine.toml"
+    metrics = I.identify(out, [log], ROOT / "robots" / "viet2012.toml")
+    loaded = robot.load(out)
+    assert loaded.name == "viet2012-identified"
+    values = dict(loaded.values)
+    for p in metrics["parameters"]:
+        e = I.ESTIMABLE[p["name"]]
+        if e.robot is None or not p["identifiable"]:
+            continue
+        v = values[e.robot]
+        assert v.note == "identified"
+        assert "run.csv" in v.text
+        assert "95 % interval" in v.text
+        assert float(v.exact) == pytest.approx(p["estimate"], rel=1e-5)
+        if e.robot in ("rod.I", "rod.c", "platform.k"):  # the virtual robot is the real one
+            assert dict(loaded.values)["virtual." + e.robot.split(".")[1]].note == "identified"
+    assert metrics["angle_rms"]["identified"] < metrics["angle_rms"]["assumed"]
+    for name in ("mine-report.md", "mine-identify.json", "mine-residuals.png"):
+        assert (tmp_path / name).stat().st_size > 0
+    report = (tmp_path / "mine-report.md").read_text()
+    assert "rank 6 of 6" in report
+    assert "nan" not in report.lower()
+
+
+def test_a_robot_file_other_than_the_trees_is_refused(log, tmp_path):
+    mine = tmp_path / "other.toml"
+    mine.write_text((ROOT / "robots" / "viet2012.toml").read_text().replace(
+        'l = { value = 0.3, source = "Table 1" }', 'l = { value = 0.35, source = "Table 1" }'))
+    with pytest.raises(IdentifyError, match=r"\[rod\] l = 0.35, but the generated tree has "
+                       "0.3; regenerate"):
+        I.identify(tmp_path / "out.toml", [log], mine)
+    with pytest.raises(IdentifyError, match="but the generated tree is for 'viet2012'"):
+        I.identify(tmp_path / "out.toml", [log], ROOT / "robots" / "five_wheel.toml")
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["--log", "none.csv"], "none.csv: no such file"),
+    (["--log", "LOG", "--out", "x.json"], "must end in .toml"),
+    (["--log", "LOG", "--estimate", "mass"], "cannot estimate 'mass'"),
+    (["--log", "LOG", "--window", "0"], "window = 0 is out of range"),
+])
+def test_the_command_refuses_bad_input_in_one_line(log, tmp_path, args, message):
+    argv = [a.replace("LOG", str(log)) for a in args]
+    if "--out" not in argv:
+        argv += ["--out", str(tmp_path / "x.toml")]
+    proc = subprocess.run([sys.executable, "-m", "omip", "identify", *argv, "--robot",
+                           str(ROOT / "robots" / "viet2012.toml")], capture_output=True,
+                          text=True, cwd=tmp_path, check=False)
+    assert proc.returncode == 2, proc.stderr
+    assert message in proc.stderr
+    assert proc.stderr.count("\n") == 1
+    assert "Traceback" not in proc.stderr
+
+
+def test_the_noise_is_the_residuals_own(fitted):
+    """Each output's noise estimate is its residuals' RMS (never below the ADC's step)."""
+    for noise, r in zip(fitted.noise, fitted.residuals, strict=True):
+        np.testing.assert_allclose(noise[:2], np.sqrt(np.mean(r[:2] ** 2, axis=1)), rtol=0.2)
