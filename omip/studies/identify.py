@@ -87,11 +87,11 @@ RATE_FLOOR = 0.01
 noise, and the resolution of a 1,000-count encoder read at 100 Hz over a gear (an exact
 log, as the virtual robot's, would otherwise weigh the rates' last bits)."""
 
-ACCEPTABLE_CHANGE = 1e-6
-"""IPOPT stops once the objective (half the weighted residuals' sum of squares) changes by
-less than this fraction over five iterations, with the constraints met: the Gauss-Newton
-steps can crawl along a valley, and a change this small moves no estimate by a noticeable
-fraction of its standard deviation (a change of one in the objective is one)."""
+ACCEPTABLE_CHANGE = 1e-9
+"""IPOPT also stops once the objective (half the weighted residuals' sum of squares) changes
+by less than this fraction over five iterations, the constraints met: the Gauss-Newton steps
+can crawl along a valley, and a change this small moves no estimate by a noticeable fraction
+of its standard deviation (a change of one in the objective is one)."""
 
 DAMPING = 1e-6
 """Added to the Gauss-Newton Hessian's diagonal (Levenberg-Marquardt): a state or parameter
