@@ -14,9 +14,10 @@ is cut into windows of ``window`` periods: the rod's states start afresh in each
 window is an experiment of its own), the heading runs through. CasADi's IPOPT solves it,
 with exact first derivatives and the Gauss-Newton Hessian, the practice for least squares.
 The robot's position is left out of the state (nothing measured depends on it); the log's
-frame is the robot's heading at its start. Each output's noise is the residuals' own
-(re-weighted once). Without wheel speeds in the log the platform's velocity is seen only
-through the friction and the biases trade against it: log the encoders.
+frame is the robot's heading at its start. Each output's noise is the residuals' own (the
+fit re-weighted until the weights settle, at most twice). Without wheel speeds in the log
+the platform's velocity is seen only through the friction and the biases trade against it:
+log the encoders.
 
 Uncertainty is the Gauss-Newton one at the solution: the Fisher information of the
 parameters with the states profiled out (the states' best response to a change of the
@@ -74,13 +75,15 @@ STATE = ("alpha", "beta", "xdot", "ydot", "alphadot", "betadot", "psi", "psidot"
 depends on it) and without the controller's states (the inputs are logged)."""
 
 THROUGH = ("psi", "psidot")
-"""The states that stay continuous across the fit's windows: the platform's motion, which the
-rod's instability does not drive away."""
+"""The states that stay continuous across the fit's windows: the heading (the log's frame is
+its start) and its rate; the rod's states and the platform's velocity start afresh."""
 
 PRIOR_WIDTH = 10.0
 """A weak prior on each parameter: its start, with a standard deviation of ten times its
 size. It keeps a parameter the data do not fix from wandering to absurd values while IPOPT
-iterates; the intervals and the verdict are the data's alone (the prior is left out)."""
+iterates. It is in the objective, so it pulls an estimate towards its start by the ratio of
+the data's variance to the prior's (below 1e-3 for a parameter called identifiable); the
+intervals and the verdict are the data's alone (the prior left out)."""
 
 RATE_FLOOR = 0.01
 """The smallest noise [rad/s] the fit gives the gyro and the wheel speeds: a MEMS gyro's
@@ -589,7 +592,8 @@ def fit(logs: Log | list[Log], params: Params | None = None,
         Periods per window (the rod's states start afresh in each), in [1, 10000].
     motors : bool, optional
         Whether force commands are limited by the motors' supply voltage and back-EMF (the
-        virtual robot's drivers); duty cycles always go through the motors.
+        virtual robot's drivers). Off by default: the limit's kink makes IPOPT cycle, and a
+        logged force is what the wheel gave. Duty cycles always go through the motors.
     max_iter : int, optional
         IPOPT's iteration limit per pass.
 

@@ -15,7 +15,8 @@ before any run (:meth:`omip.model.paths.ReferencePath.check`); a run farther tha
 the path ends with the event ``"off the path"``. Metrics per controller: RMS and peak distance from
 the reference, peak angle, peak wheel force, time with a motor saturated (its supply voltage
 short of the force asked). Writes figures, ``metrics.json``, ``report.md``, the animated run's
-``simulation.npz`` and, with ``animate``, the animation and a filmstrip.
+``simulation.npz``, each run as a log (``log-<controller>.csv``, :mod:`omip.run.logs`, for
+``omip identify``) and, with ``animate``, the animation and a filmstrip.
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ from omip.model.nmpc import NmpcOptions
 from omip.model.paths import ReferencePath
 from omip.run import sampled
 from omip.run.experiment import TRACKING, Hardware
+from omip.run.logs import write_log
 from omip.run.simulation import Simulation
 from omip.show import animation
 from omip.show.figures import plot_finite
@@ -115,7 +117,7 @@ def track(out: Path | None = None, path: ReferencePath | None = None, *,
           params: Params | None = None, hardware: Hardware | None = None,
           off_path: float = OFF_PATH, nmpc: NmpcOptions | None = None,
           animate: bool = False, progress: Callable[[str, float], None] = quiet) -> dict:
-    """Follow ``path`` with each controller; write figures, ``metrics.json`` and ``report.md``.
+    """Follow ``path`` with each controller; write figures, logs, ``metrics.json``, ``report.md``.
 
     Parameters
     ----------
@@ -189,6 +191,7 @@ def track(out: Path | None = None, path: ReferencePath | None = None, *,
         if animate:
             progress("animation", 0.0)
         metrics["animation"] = animation.write(runs[controllers[-1]], out, animate)
+        metrics["logs"] = [write_log(sim, out / f"log-{c}.csv").name for c, sim in runs.items()]
         (out / "metrics.json").write_text(json.dumps(metrics, indent=2, allow_nan=False) + "\n")
         (out / "report.md").write_text(_report(metrics))
     return metrics

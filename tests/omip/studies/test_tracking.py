@@ -16,6 +16,7 @@ from omip.model.paths import ReferencePath
 from omip.run import montecarlo as MC
 from omip.run import sampled
 from omip.run.experiment import Hardware
+from omip.run.logs import read_log
 from omip.studies import robustness as R
 from omip.studies import tracking
 from tests.values import exit_status
@@ -136,6 +137,12 @@ def test_track_circle_writes_its_report_figures_and_animation(tmp_path):
     assert "solve time median" in report
     for name in ("track_path.png", "track_error.png", "filmstrip.png"):
         assert (tmp_path / name).read_bytes()[:4] == b"\x89PNG"
+    assert data["logs"] == [f"log-{c}.csv" for c in tracking.TRACKERS]
+    for name in data["logs"]:  # each run, as omip identify reads it
+        log = read_log(tmp_path / name)
+        assert log.rows == 2001 or "nmpc" not in name  # the NMPC's run completes
+        assert log.speeds is not None
+        assert np.max(np.abs(log.speeds)) > 1.0  # the circle turns the wheels
     gif = Image.open(tmp_path / "animation.gif")
     assert gif.n_frames == 201  # 20 s at 10 frames per second, and t = 0
     assert (tmp_path / "animation.gif").stat().st_size < 5e6
