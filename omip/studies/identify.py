@@ -13,11 +13,12 @@ period, the logged inputs held) joins each to the next. The rod is unstable, so 
 is cut into windows of ``window`` periods: the rod's states start afresh in each (each
 window is an experiment of its own), the heading runs through. CasADi's IPOPT solves it,
 with exact first derivatives and the Gauss-Newton Hessian, the practice for least squares.
-The robot's position is left out of the state (nothing measured depends on it); the log's
-frame is the robot's heading at its start. Each output's noise is the residuals' own (the
-fit re-weighted until the weights settle, at most twice). Without wheel speeds in the log
-the platform's velocity is seen only through the friction and the biases trade against it:
-log the encoders.
+The robot's position is left out of the state (nothing measured depends on it). The
+encoders see the platform's velocity in its own frame, so the heading is estimated with the
+rest; a log without them is read in the frame of the robot's heading at its start. Each
+output's noise is the residuals' own (the fit re-weighted until the weights settle, at most
+twice). Without wheel speeds in the log the platform's velocity is seen only through the
+friction and the biases trade against it: log the encoders.
 
 Uncertainty is the Gauss-Newton one at the solution: the Fisher information of the
 parameters with the states profiled out (the states' best response to a change of the
@@ -388,8 +389,9 @@ def _problem(logs: list[Log], params: Params, names: tuple[str, ...], scales: np
     lbw = np.concatenate([lo, np.full(n_s, -np.inf)])
     ubw = np.concatenate([hi, np.full(n_s, np.inf)])
     offset = len(names)
-    for S in nodes:  # each log's frame is the robot's heading at its start
-        lbw[offset + STATE.index("psi")] = ubw[offset + STATE.index("psi")] = 0.0
+    for S, log in zip(nodes, logs, strict=True):
+        if log.speeds is None:  # the heading is then unseen: the log's frame is its start
+            lbw[offset + STATE.index("psi")] = ubw[offset + STATE.index("psi")] = 0.0
         offset += int(S.numel())
     return _Problem(w, theta, nodes, residuals, measured, ca.vertcat(*defects),
                     np.concatenate([start, *guess]), lbw, ubw, used)

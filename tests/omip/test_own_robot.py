@@ -25,6 +25,8 @@ from omip.studies.comparison import scenarios
 from omip.studies.robustness import roa_extent
 from omip.studies.tracking import track
 
+ROOT = __import__("pathlib").Path(__file__).resolve().parents[2]
+
 pytestmark = pytest.mark.slow
 
 
@@ -183,3 +185,36 @@ def test_its_firmware_passes_its_golden_vectors_for_every_law(five_wheels, tmp_p
     for table in ("control_step", "control_step_lqr", "control_step_outer"):
         assert f"{table}: 16 rows, ok" in run.stdout
     assert "OMIP_N_WHEELS 5" in (cdir / "omip.h").read_text()
+
+
+@pytest.mark.usefixtures("five")
+@pytest.mark.parametrize("tilt", [0.03, pytest.param(0.1, marks=pytest.mark.xfail(
+    strict=True, reason="known defect (#37): from a 0.1 rad tilt the fit calls k and both "
+    "biases identifiable with intervals that miss the truth (bias_alpha -0.011 for +0.01, k "
+    "0.94 for 0.5); the replay of the true states with the motors off errs by 0.06 m/s a "
+    "period in xdot on this robot, 3e-3 with them on"))])
+def test_its_logs_read_and_its_rod_is_identified(tmp_path, tilt):
+    """Five wheels at irregular angles, a 300-degree potentiometer, other motors: the log
+    has five force and five encoder columns, and omip identify fits its rod from its own
+    robot file."""
+    from omip.run.logs import read_log, write_log  # noqa: PLC0415
+    from omip.studies import identify as I  # noqa: PLC0415
+
+    hw = Hardware(seed=3, bias=0.01)
+    params = Params.paper()
+    sim = run_experiment(params, Initial.paper(alpha0=tilt, beta0=tilt / 2), hardware=hw,
+                         controller="lqr", duration=3.0)
+    path = write_log(sim, tmp_path / "five.csv")
+    log = read_log(path)
+    assert log.inputs.shape[1] == log.speeds.shape[1] == 5
+    plant = hw.plant(params)
+    out = tmp_path / "five-id.toml"
+    metrics = I.identify(out, [path], ROOT / "robots" / "five_wheel.toml")
+    truth = {"l": plant.l, "I": plant.I, "c": plant.c, "k": plant.k, "bias_alpha": 0.01,
+             "bias_beta": 0.01}
+    called = [p for p in metrics["parameters"] if p["identifiable"]]
+    assert {p["name"] for p in called} >= {"l", "bias_alpha", "bias_beta"}
+    for p in called:
+        lo, hi = p["interval95"]
+        assert lo <= truth[p["name"]] <= hi, p
+    assert metrics["angle_rms"]["identified"] < metrics["angle_rms"]["assumed"]

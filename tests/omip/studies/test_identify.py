@@ -51,6 +51,24 @@ def test_each_interval_holds_the_virtual_robots_value(fitted):
     assert 0.7e-3 < fitted.angle_rms() < 1.5e-3
 
 
+@pytest.mark.slow
+def test_off_heading_zero_the_intervals_still_hold(tmp_path):
+    """The robot starts at a heading of 0.7 rad and its heading law turns it back to 0: the
+    encoders see the velocity in the turning body's frame, so the fit estimates the heading
+    (pinning it at 0 gave a bias of beta's sensor called identifiable, its interval 0.01 rad
+    off)."""
+    sim = run_experiment(initial=Initial.paper(alpha0=0.1, beta0=0.05, psi0=0.7), duration=3.0,
+                         hardware=Hardware(seed=7, bias=BIAS), controller="lqr")
+    assert np.ptp(sim.x["psi"]) > 0.5
+    f = I.fit(read_log(write_log(sim, tmp_path / "turning.csv")), Params.paper())
+    truth = _truth()
+    assert f.identifiable[f.names.index("bias_beta")]
+    for j, name in enumerate(f.names):
+        if f.identifiable[j]:
+            lo, hi = f.interval95[j]
+            assert lo <= truth[name] <= hi, (name, lo, hi)
+
+
 def test_the_identified_robot_replays_the_log_better_than_the_assumed(log, fitted):
     logs = [read_log(log)]
     assumed = I.replay_fit(logs, Params.paper())
