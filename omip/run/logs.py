@@ -200,6 +200,15 @@ def _pick(name: str, cols: dict, *choices: tuple[str, ...]) -> tuple[str, ...]:
     raise LogError(f"{name}: no column {missing!r}; the log needs {wanted}")
 
 
+def _typed(path: str | Path) -> Path:
+    """``path`` as a Path, refused unless it ends in one of :data:`FORMATS`."""
+    path = Path(path)
+    if path.suffix not in FORMATS:
+        raise LogError(f"{path.name}: unknown log type {path.suffix or '(none)'!r}; allowed: "
+                       + ", ".join(FORMATS))
+    return path
+
+
 def read_log(path: str | Path) -> Log:
     """Read and check a log (see the module docstring for the format).
 
@@ -221,11 +230,8 @@ def read_log(path: str | Path) -> Log:
         supply voltage not above zero, or fewer than 20 rows: the message names the row
         (1 is the first data row) and the column.
     """
-    path = Path(path)
+    path = _typed(path)
     name = path.name
-    if path.suffix not in FORMATS:
-        raise LogError(f"{name}: unknown log type {path.suffix or '(none)'!r}; allowed: "
-                       + ", ".join(FORMATS))
     if not path.is_file():
         raise LogError(f"{name}: no such file ({path})")
     header, data = _raw(path)
@@ -376,10 +382,7 @@ def write_log(sim: Simulation, path: str | Path) -> Path:
     Path
         The file written.
     """
-    path = Path(path)
-    if path.suffix not in FORMATS:
-        raise LogError(f"{path.name}: unknown log type {path.suffix or '(none)'!r}; allowed: "
-                       + ", ".join(FORMATS))
+    path = _typed(path)
     header, rows = log_table(sim)
     if path.suffix == ".parquet":
         import pyarrow as pa  # noqa: PLC0415 - optional (the sweep extra)

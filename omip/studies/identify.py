@@ -194,7 +194,6 @@ def _bounds(name: str) -> tuple[float, float]:
 def _step_function(kind: str, substeps: int) -> ca.Function:
     """One period: ``(s, u, V_s, dt, P) -> s_next``, the inputs held, RK4 substeps."""
     spec = LoopSpec("coupled", "lqr")
-    order = artifacts.state_order("closed_loop")
     layout = param_layout()
     n = artifacts.wheel_count()
     s, u = ca.SX.sym("s", len(STATE)), ca.SX.sym("u", n)
@@ -204,7 +203,7 @@ def _step_function(kind: str, substeps: int) -> ca.Function:
     P = ca.vertcat(P0[:vs], supply, P0[vs + 1:])
 
     def f(x: ca.SX) -> ca.SX:
-        z = ca.vertcat(*(x[STATE.index(nm)] if nm in STATE else 0 for nm in order))
+        z = _closed_loop(x)
         if kind == "force":
             fw = spec.drive(u, z, P)
         else:
@@ -256,14 +255,14 @@ def _output_function(names: tuple[str, ...]) -> ca.Function:
     q, P0 = ca.SX.sym("q", len(names)), ca.SX.sym("P0", param_layout().size)
     P, bias = _place(names, q, P0)
     y = ca.vertcat(*(s[STATE.index(o)] for o in OUTPUTS)) + bias
-    return ca.Function("identify_outputs", [s, q, P0], [ca.vertcat(y, _wheel_speeds(s, P))])
+    speeds = LoopSpec.wheel_speeds(_closed_loop(s), P)
+    return ca.Function("identify_outputs", [s, q, P0], [ca.vertcat(y, speeds)])
 
 
-def _wheel_speeds(s: ca.SX, P: ca.SX) -> ca.SX:
-    """The wheels' speeds [rad/s] at the fit's state ``s`` (:meth:`LoopSpec.wheel_speeds`)."""
-    order = artifacts.state_order("closed_loop")
-    z = ca.vertcat(*(s[STATE.index(nm)] if nm in STATE else 0 for nm in order))
-    return LoopSpec.wheel_speeds(z, P)
+def _closed_loop(s: ca.SX) -> ca.SX:
+    """The fit's state ``s`` as a closed-loop state (the position and the rest at zero)."""
+    return ca.vertcat(*(s[STATE.index(nm)] if nm in STATE else 0
+                        for nm in artifacts.state_order("closed_loop")))
 
 
 @dataclass
@@ -279,7 +278,6 @@ class _Problem:
     guess: np.ndarray
     lbw: np.ndarray
     ubw: np.ndarray
-    rows_used: list
 
 
 def _output_rows(log: Log) -> list[int]:
@@ -293,29 +291,30 @@ def _output_rows(log: Log) -> list[int]:
     return rows
 
 
-def _initial_nodes(log: Log, rows: np.ndarray, params: Params) -> np.ndarray:
-    """A starting state at each node, from the log and the assumed robot.
+def _initial_nodes(log: Log, params: Params) -> np.ndarray:
+    """A starting state at every row, ``(states, rows)``, from the log and the assumed robot.
 
     The angles as measured, their rates by central differences, the heading by integrating
-    the gyro; the platform's velocity from the momentum the logged forces give the robot,
-    less the rod's share (``(M + m) v + m l cos(alpha) alphadot = integral of F``,
-    friction left out), from rest.
+    the gyro. The platform's velocity and heading rate from the encoders when logged; else
+    the velocity from the momentum the logged forces give the robot, less the rod's share
+    (``(M + m) v + m l cos(alpha) alphadot = integral of F``, friction left out), from rest.
     """
     t, a = log.t, log.angles
     rate = np.gradient(a, t, axis=0)
     gyro = log.gyro if log.gyro is not None else np.zeros(t.size)
     psi = np.concatenate([[0.0], np.cumsum(0.5 * (gyro[1:] + gyro[:-1]) * np.diff(t))])
-    forces = _world_forces(log, psi, params)
-    dt = np.diff(t, append=t[-1] + np.median(np.diff(t)))
-    impulse = np.concatenate([np.zeros((1, 2)), np.cumsum(forces * dt[:, None], axis=0)[:-1]])
-    total, ml = params.M + params.m, params.m * params.l
-    v = (impulse - ml * np.cos(a) * rate) / total
-    v -= v[0]
-    if log.speeds is not None:  # the encoders say it better
+    if log.speeds is not None:
         v, gyro = _motion_from_speeds(log, psi, params)
+    else:
+        forces = _world_forces(log, psi, params)
+        dt = np.diff(t, append=t[-1] + np.median(np.diff(t)))
+        impulse = np.concatenate([np.zeros((1, 2)),
+                                  np.cumsum(forces * dt[:, None], axis=0)[:-1]])
+        v = (impulse - params.m * params.l * np.cos(a) * rate) / (params.M + params.m)
+        v -= v[0]
     cols = {"alpha": a[:, 0], "beta": a[:, 1], "alphadot": rate[:, 0], "betadot": rate[:, 1],
             "xdot": v[:, 0], "ydot": v[:, 1], "psi": psi, "psidot": gyro}
-    return np.array([[cols[nm][r] for nm in STATE] for r in rows]).T
+    return np.array([cols[nm] for nm in STATE])
 
 
 def _motion_from_speeds(log: Log, psi: np.ndarray,
@@ -325,15 +324,13 @@ def _motion_from_speeds(log: Log, psi: np.ndarray,
     z, P = ca.SX.sym("z", len(order)), ca.SX.sym("P", param_layout().size)
     moving = ca.vertcat(*(z[order.index(n)] for n in ("xdot", "ydot", "psidot")))
     speeds = LoopSpec.wheel_speeds(z, P)
-    jac = ca.Function("identify_speed_map", [z, P], [ca.jacobian(speeds, moving)])
-    p = param_vector(params)
-    v, rate = np.zeros((log.rows, 2)), np.zeros(log.rows)
-    zz = np.zeros(len(order))
-    for r in range(log.rows):
-        zz[order.index("psi")] = psi[r]
-        sol = np.linalg.lstsq(np.asarray(jac(zz, p)), log.speeds[r], rcond=None)[0]
-        v[r], rate[r] = sol[:2], sol[2]
-    return v, rate
+    jac = ca.Function("identify_speed_map", [z, P], [ca.vec(ca.jacobian(speeds, moving))])
+    Z = np.zeros((len(order), log.rows))
+    Z[order.index("psi")] = psi
+    n = log.speeds.shape[1]
+    maps = np.asarray(jac.map(log.rows)(Z, param_vector(params))).T.reshape(-1, 3, n)
+    sol = np.einsum("rij,rj->ri", np.linalg.pinv(maps.transpose(0, 2, 1)), log.speeds)
+    return sol[:, :2], sol[:, 2]
 
 
 def _world_forces(log: Log, psi: np.ndarray, params: Params) -> np.ndarray:
@@ -358,7 +355,7 @@ def _problem(logs: list[Log], params: Params, names: tuple[str, ...], scales: np
     q = theta * ca.DM(scales) if names else theta
     P0 = ca.DM(param_vector(params, saturate=False, motors=motors))
     through = [STATE.index(nm) for nm in THROUGH]
-    variables, guess, nodes, residuals, measured, defects, used = [theta], [], [], [], [], [], []
+    variables, guess, nodes, residuals, measured, defects = [theta], [], [], [], [], []
     for log in logs:
         count = log.rows - 1
         S = ca.MX.sym(f"S_{len(nodes)}", len(STATE), log.rows)
@@ -369,7 +366,7 @@ def _problem(logs: list[Log], params: Params, names: tuple[str, ...], scales: np
         meas = np.vstack([log.angles.T, *([log.gyro[None, :]] if log.gyro is not None else []),
                           *([log.speeds.T] if log.speeds is not None else [])])
         variables.append(ca.vec(S))
-        guess.append(_initial_nodes(log, np.arange(log.rows), params).ravel(order="F"))
+        guess.append(_initial_nodes(log, params).ravel(order="F"))
         nodes.append(S)
         residuals.append(model)
         measured.append(meas)
@@ -380,7 +377,6 @@ def _problem(logs: list[Log], params: Params, names: tuple[str, ...], scales: np
         defects.append(ca.vec(S[:, [j + 1 for j in joined]] - s_end[:, joined]))
         if cut:
             defects.append(ca.vec(S[through, [j + 1 for j in cut]] - s_end[through, cut]))
-        used.append(log.rows)
     w = ca.vertcat(*variables)
     lo = np.array([_bounds(nm)[0] for nm in names]) / scales
     hi = np.array([_bounds(nm)[1] for nm in names]) / scales
@@ -394,7 +390,7 @@ def _problem(logs: list[Log], params: Params, names: tuple[str, ...], scales: np
             lbw[offset + STATE.index("psi")] = ubw[offset + STATE.index("psi")] = 0.0
         offset += int(S.numel())
     return _Problem(w, theta, nodes, residuals, measured, ca.vertcat(*defects),
-                    np.concatenate([start, *guess]), lbw, ubw, used)
+                    np.concatenate([start, *guess]), lbw, ubw)
 
 
 def _weighted(problem: _Problem, sigmas: list[np.ndarray]) -> ca.MX:
@@ -454,7 +450,7 @@ class Fit:
     status : str
         IPOPT's return status.
     meta : dict
-        The fit's options and the rows used per log.
+        The fit's options.
     """
 
     names: tuple[str, ...]
@@ -645,9 +641,7 @@ def fit(logs: Log | list[Log], params: Params | None = None,
             break
     S = _sensitivity(problem, sigmas, x, p)
     return _summary(names, start, scales, x[:p], S, sigmas, residual, logs, iterations, status,
-                    {"substeps": substeps, "window": window,
-                     "motors": motors,
-                     "rows_used": problem.rows_used})
+                    {"substeps": substeps, "window": window, "motors": motors})
 
 
 def _residuals(problem: _Problem, x: np.ndarray) -> list[np.ndarray]:
