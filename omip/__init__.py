@@ -19,7 +19,8 @@ side (:func:`compare`, :func:`monte_carlo`, :func:`region_of_attraction`,
 (:func:`track`, :class:`ReferencePath`), the robot as a moving picture (:func:`save_simulation`,
 :func:`load_simulation`, :func:`animate`, :func:`filmstrip`), the robot's logs and the
 parameters identified from them (:func:`read_log`, :func:`write_log`, :class:`Log`,
-:func:`fit_parameters`, :class:`Fit`, :func:`identify`), the python-control systems
+:func:`fit_parameters`, :class:`Fit`, :func:`identify`, and the experiment to record for
+them: :func:`design_experiment`, :class:`Design`, :class:`Excitation`), the python-control systems
 (:func:`plant_iosys`, :func:`controller_iosys`, :func:`closed_loop_iosys`), the designs
 (:func:`lqr_gain`, :class:`OuterLoop`) and the lists of controllers and plants
 (:data:`CONTROLLERS`, :data:`ALL_CONTROLLERS`, :data:`CONTROLLER_TABLE`, :data:`PLANTS`), and
@@ -67,6 +68,8 @@ from omip.show.animation import AnimationError, animate, filmstrip
 from omip.show.animation import load as load_simulation
 from omip.show.animation import save as save_simulation
 from omip.studies.comparison import compare
+from omip.studies.design import Design, Excitation
+from omip.studies.design import design as design_experiment
 from omip.studies.identify import Fit, IdentifyError, identify
 from omip.studies.identify import fit as fit_parameters
 from omip.studies.reproduction import reproduce
@@ -87,6 +90,8 @@ __all__ = [
     "AnimationError",
     "ArtifactError",
     "Controller",
+    "Design",
+    "Excitation",
     "Fit",
     "Hardware",
     "IdentifyError",
@@ -113,6 +118,7 @@ __all__ = [
     "compare",
     "control_step",
     "controller_iosys",
+    "design_experiment",
     "disk_margins",
     "filmstrip",
     "fit_parameters",

@@ -22,6 +22,7 @@ from omip.core.params import Initial, ParameterError, Params, check_named, check
 from omip.model.controllers import ALL_CONTROLLERS, CONTROLLERS, NMPC, PLANTS
 from omip.model.paths import PATHS
 from omip.run.batch import KERNELS
+from omip.studies.identify import WINDOW
 
 __all__ = ["main"]
 
@@ -249,19 +250,31 @@ def _identify_parser(sub) -> None:
     """``omip identify``'s options."""
     idf = sub.add_parser("identify", help="estimate the robot's parameters from its logs, "
                          "with 95 % intervals and an identifiability verdict")
-    idf.add_argument("--log", action="append", required=True, metavar="FILE",
+    idf.add_argument("--log", action="append", metavar="FILE",
                      help="a log (.csv or .parquet; docs/identify.rst gives the format); "
-                     "repeatable")
+                     "repeatable; required unless --design")
+    idf.add_argument("--design", action="store_true",
+                     help="no fit: propose the experiment to record (a tilt to let go from or "
+                     "a reference path) that makes the parameters identifiable; --out is then "
+                     "a directory")
+    idf.add_argument("--sensors", default="angles,gyro,encoders", metavar="LIST",
+                     help="--design: the robot's sensors, comma-separated from angles, gyro, "
+                     "encoders (default: all three)")
+    idf.add_argument("--duration", type=_number, default=10.0,
+                     help="--design: the log's length [s], in [1, 120] (default 10)")
+    idf.add_argument("--criterion", choices=("eigenvalue", "determinant"),
+                     default="eigenvalue", help="--design: maximise the Fisher information's "
+                     "smallest eigenvalue (default) or its determinant")
     idf.add_argument("--robot", required=True, metavar="FILE",
                      help="the robot file the generated tree was made from")
     idf.add_argument("--out", required=True, metavar="FILE",
                      help="the identified robot file to write (.toml); the report, the "
-                     "metrics and the residuals' figure go beside it")
+                     "metrics and the residuals' figure go beside it (--design: a directory)")
     idf.add_argument("--estimate", action="append", metavar="NAME",
                      help="a parameter to estimate (repeatable; default: l, I, c, k, "
                      "bias_alpha, bias_beta)")
-    idf.add_argument("--window", type=_count, default=50, help="periods per window (the "
-                     "rod's states start afresh in each), in [1, 10000] (default 50)")
+    idf.add_argument("--window", type=_count, default=WINDOW, help="periods per window (the "
+                     f"rod's states start afresh in each), in [1, 10000] (default {WINDOW})")
     idf.add_argument("--substeps", type=_count, default=2, help="RK4 steps per period, in "
                      "[1, 100] (default 2)")
     idf.add_argument("--generated", metavar="DIR", help=GENERATED_HELP)
@@ -470,8 +483,16 @@ def _animate(args: argparse.Namespace) -> int:
 
 
 def _identify(args: argparse.Namespace) -> int:
-    from omip.studies.identify import identify  # noqa: PLC0415 - keep `omip --help` fast
+    from omip.studies.identify import check_robot_file, identify  # noqa: PLC0415 - keep `omip --help` fast
 
+    if args.design:
+        if args.log:
+            raise ParameterError("--log: --design proposes an experiment before any log; "
+                                 "give one or the other")
+        check_robot_file(Path(args.robot))
+        return _design(args)
+    if not args.log:
+        raise ParameterError("--log is required (or --design, to plan the experiment)")
     out = Path(args.out)
     if not args.out.strip() or out.suffix != ".toml":
         raise ParameterError(f"--out {args.out!r}: the identified robot file must end in .toml")
@@ -490,6 +511,30 @@ def _identify(args: argparse.Namespace) -> int:
         print(f"{p['name']:>12}: {p['estimate']:.5g} {span} {p['unit']}  {verdict}")
     stem = out.with_suffix("")
     print(f"wrote {out}, {stem}-report.md, {stem}-identify.json and {stem}-residuals.png")
+    return 0
+
+
+def _design(args: argparse.Namespace) -> int:
+    from omip.studies.design import design, write_design  # noqa: PLC0415 - keep `omip --help` fast
+
+    sensors = tuple(x.strip() for x in args.sensors.split(","))
+    estimate = None if args.estimate is None else tuple(args.estimate)
+    out = _output_dir(args.out)
+    d = design(Params.paper(), estimate, sensors=sensors, duration=args.duration,
+               criterion=args.criterion)
+    metrics = write_design(out, d)
+    if args.json:
+        print(json.dumps(metrics, indent=2, allow_nan=False))
+        return 0
+    print(f"record: {metrics['chosen']['description']}")
+    for v in metrics["verdict"]:
+        h = v["half_width"]
+        span = "unbounded" if h is None else f"+-{100 * h:.3g} %"
+        verdict = ("identifiable" if v["identifiable"] else
+                   "not from this run" if v["reachable"] else
+                   "cannot be made identifiable from these sensors by any candidate tried")
+        print(f"{v['name']:>12}: predicted 95 % half-width {span} of its size  {verdict}")
+    print(f"wrote {out / 'design.md'}, design.json, design.png and design-log.csv")
     return 0
 
 

@@ -468,4 +468,5 @@ def run_experiment(params: Params | None = None, initial: Initial | None = None,
     last = int(stop[0]) if stop.size else samples
     return assemble(t, states, Y[:-1], (*signals(), "alpha_m", "beta_m"), last, int(Y[-1, last]),
                     params=plant, initial=initial, plant="virtual", controller=controller,
-        meta={"hardware": asdict(hw), "duration": duration})
+                    meta={"hardware": asdict(hw), "duration": duration,
+                          "P": [float(v) for v in P]})

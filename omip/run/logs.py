@@ -338,19 +338,33 @@ def log_table(sim: Simulation) -> tuple[list[str], np.ndarray]:
     rows : numpy.ndarray
         One row per control period: the angles as the ADC read them, the true heading rate
         and wheel speeds (the virtual robot's gyro and encoders are exact), and each wheel's
-        force over the period (what its current-controlled driver gave at the period's
-        start).
+        force command over the period (what the controller sent its current-controlled
+        driver, after the firmware's clip at ``force_max``; where the motor runs out of
+        voltage the wheel gives less, as on a robot).
     """
-    if "alpha_m" not in sim.s:
-        raise LogError("the run has no measured angles (alpha_m, beta_m): only a sampled run "
-                       "of the virtual robot can be written as a log")
+    if "alpha_m" not in sim.s or "P" not in sim.meta:
+        raise LogError("the run has no measured angles (alpha_m, beta_m) or no parameter "
+                       "vector: only a sampled run of the virtual robot can be written as a "
+                       "log")
     supply = (sim.params.V_s,) * sim.t.size
     header = ["t [s]", "alpha [rad]", "beta [rad]", "psidot [rad/s]",
               *(f"{w} [N]" for w in sim.wheels), "V_s [V]",
               *(f"omega{i + 1} [rad/s]" for i in range(len(sim.wheels)))]
     rows = np.column_stack([sim.t, sim.s["alpha_m"], sim.s["beta_m"], sim.x["psidot"],
-                            *(sim.s[w] for w in sim.wheels), supply, _speeds(sim).T])
+                            _commands(sim).T, supply, _speeds(sim).T])
     return header, rows
+
+
+def _commands(sim: Simulation) -> np.ndarray:
+    """Each wheel's force command along the run: the allocation of the held ``(F_x, F_y)``."""
+    order = artifacts.state_order("closed_loop")
+    z, f = ca.SX.sym("z", len(order)), ca.SX.sym("F", 2)
+    P = ca.SX.sym("P", param_layout().size)
+    fw, _ = LoopSpec.allocate(f, z, P)
+    g = ca.Function("wheel_commands", [f, z, P], [fw])
+    Z = np.array([sim.x[n] for n in order])
+    F = np.vstack([sim.s["F_x"], sim.s["F_y"]])
+    return np.asarray(g.map(Z.shape[1])(F, Z, np.asarray(sim.meta["P"], float)))
 
 
 def _speeds(sim: Simulation) -> np.ndarray:

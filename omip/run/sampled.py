@@ -153,7 +153,7 @@ def run(controller: str, params: Params | None = None, initial: Initial | None =
     noise = hw.noise_v * np.random.default_rng(hw.seed).standard_normal((2, samples + 1))
     w0 = sample_state(initial)
     meta = {"hardware": asdict(hw), "duration": duration, "sensing": sensing,
-            "path": asdict(path) if path else None}
+            "path": asdict(path) if path else None, "P": [float(v) for v in P]}
     key = (hw.sample_time, hw.substeps)
     if controller == NMPC:
         options = nmpc or NmpcOptions()

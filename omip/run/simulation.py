@@ -108,7 +108,8 @@ class Simulation:
     event : Event or None
         Why the run stopped early; None when it completed.
     meta : dict
-        Run options (method, tolerances, hardware ...).
+        Run options (method, tolerances, hardware ...; a sampled run's parameter vector
+        ``P``).
     """
 
     t: np.ndarray

@@ -16,8 +16,9 @@ with exact first derivatives and the Gauss-Newton Hessian, the practice for leas
 The robot's position is left out of the state (nothing measured depends on it). The
 encoders see the platform's velocity in its own frame, so the heading is estimated with the
 rest; a log without them is read in the frame of the robot's heading at its start. Each
-output's noise is the residuals' own (the fit re-weighted until the weights settle, at most
-twice). Without wheel speeds in the log the platform's velocity is seen only through the
+output's noise is the residuals' own (the fit re-weighted until the weights settle to
+:data:`WEIGHTS_SETTLE`); the intervals are those of the weights the estimate was computed
+with. Without wheel speeds in the log the platform's velocity is seen only through the
 friction and the biases trade against it: log the encoders.
 
 Uncertainty is the Gauss-Newton one at the solution: the Fisher information of the
@@ -39,6 +40,7 @@ reason: never a silent estimate.
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import re
@@ -60,9 +62,9 @@ from omip.model.loop import LoopSpec
 from omip.run.logs import Log, read_log
 from omip.show.figures import plot_finite
 
-__all__ = ["DEFAULT_ESTIMATE", "ESTIMABLE", "IDENTIFIABLE_WITHIN", "Estimable", "Fit",
-           "IdentifyError", "check_robot_file", "estimable", "fit", "identified_robot",
-           "identify", "replay_fit"]
+__all__ = ["DEFAULT_ESTIMATE", "ESTIMABLE", "IDENTIFIABLE_WITHIN", "WINDOW", "Estimable", "Fit",
+           "IdentifyError", "Information", "check_estimate", "check_robot_file", "estimable", "fit",
+           "identified_robot", "identify", "information", "noise_floor", "replay_fit"]
 
 IDENTIFIABLE_WITHIN = 0.5
 """A parameter is identifiable when its 95 % half-width is at most this fraction of its size."""
@@ -78,6 +80,13 @@ depends on it) and without the controller's states (the inputs are logged)."""
 THROUGH = ("psi", "psidot")
 """The states that stay continuous across the fit's windows: the heading (the log's frame is
 its start) and its rate; the rod's states and the platform's velocity start afresh."""
+
+WINDOW = 100
+"""Periods per window by default (1 s at the paper's 100 Hz). The logged inputs answer the
+noise (the robot is in closed loop), and each window's fresh states are fitted to the rows
+after its start, whose inputs already answered the noise before them: the more windows a log
+is cut into, the more its intervals understate the estimates' scatter (docs/identify.rst
+gives the coverage at 50 and 100)."""
 
 PRIOR_WIDTH = 10.0
 """A weak prior on each parameter: its start, with a standard deviation of ten times its
@@ -96,6 +105,19 @@ ACCEPTABLE_CHANGE = 1e-9
 by less than this fraction over five iterations, the constraints met: the Gauss-Newton steps
 can crawl along a valley, and a change this small moves no estimate by a noticeable fraction
 of its standard deviation (a change of one in the objective is one)."""
+
+WEIGHT_PASSES = 4
+"""At most this many solves, each weighted by the previous one's residuals."""
+
+WEIGHTS_SETTLE = 0.05
+"""The weights have settled when no output's noise moved by more than this fraction."""
+
+FINE_SUBSTEPS = 10
+"""RK4 steps in a period where a motor's limit may bind (:func:`_near_limit`): the virtual
+robot's own."""
+
+LIMIT_MARGIN = 0.2
+"""A command within this fraction of its motor's full-duty force counts as near the limit."""
 
 DAMPING = 1e-6
 """Added to the Gauss-Newton Hessian's diagonal (Levenberg-Marquardt): a state or parameter
@@ -278,6 +300,8 @@ class _Problem:
     guess: np.ndarray
     lbw: np.ndarray
     ubw: np.ndarray
+    fine: list  # per log: the periods integrated with FINE_SUBSTEPS
+    solvers: dict = field(default_factory=dict)  # (max_iter, warm) -> IPOPT, by _solve
 
 
 def _output_rows(log: Log) -> list[int]:
@@ -348,6 +372,47 @@ def _world_forces(log: Log, psi: np.ndarray, params: Params) -> np.ndarray:
     return np.asarray(applied).T
 
 
+@artifacts.cached
+def _limit_function() -> ca.Function:
+    """Each wheel's force at full reverse and full forward duty: ``(s, V_s, P) -> [lo; hi]``."""
+    layout = param_layout()
+    s, supply = ca.SX.sym("s", len(STATE)), ca.SX.sym("V_s")
+    P0 = ca.SX.sym("P", layout.size)
+    vs = layout.index("motor", "V_s")
+    motor = ca.vertcat(P0[:vs], supply, P0[vs + 1:])[layout["motor"]]
+    v = ca.vertcat(s[STATE.index("xdot")], s[STATE.index("ydot")])
+    full = ca.DM.ones(artifacts.wheel_count())
+    at = [artifacts.function("motor_force")(d, v, s[STATE.index("psi")],
+                                            s[STATE.index("psidot")], motor)
+          for d in (-full, full)]
+    return ca.Function("identify_limits", [s, supply, P0], [ca.vertcat(*at)])
+
+
+def _near_limit(log: Log, nodes: np.ndarray, params: Params) -> np.ndarray:
+    """The periods in which a wheel's force command may meet its motor's limit.
+
+    A command within :data:`LIMIT_MARGIN` of the force its motor gives at full duty, at the
+    period's start or end (the starting nodes' motion), and the periods either side. A limit
+    met inside a period is a kink RK4 steps over with the order of Euler's, so these periods
+    get :data:`FINE_SUBSTEPS` (a turning run's heading rate erred by 8e-3 rad/s a period with
+    two, 2e-15 with ten, against the virtual robot's ten).
+    """
+    count = log.rows - 1
+    if log.kind != "force":
+        return np.zeros(count, bool)
+    P = param_vector(params, saturate=False, motors=True)
+    n = log.inputs.shape[1]
+    at = np.asarray(_limit_function().map(log.rows)(nodes, log.supply[None, :], P))
+    lo, hi = at[:n].T, at[n:].T
+    near = ((log.inputs >= hi - LIMIT_MARGIN * np.abs(hi))
+            | (log.inputs <= lo + LIMIT_MARGIN * np.abs(lo))).any(axis=1)
+    # the command of period j against the limits at its start (row j) and its end (row j + 1)
+    ends = ((log.inputs[:-1] >= hi[1:] - LIMIT_MARGIN * np.abs(hi[1:]))
+            | (log.inputs[:-1] <= lo[1:] + LIMIT_MARGIN * np.abs(lo[1:]))).any(axis=1)
+    period = near[:-1] | ends
+    return period | np.r_[False, period[:-1]] | np.r_[period[1:], False]
+
+
 def _problem(logs: list[Log], params: Params, names: tuple[str, ...], scales: np.ndarray,
              substeps: int, motors: bool, window: int) -> _Problem:
     """The least squares: a node (a free state) at every period, continuity within windows."""
@@ -356,17 +421,26 @@ def _problem(logs: list[Log], params: Params, names: tuple[str, ...], scales: np
     P0 = ca.DM(param_vector(params, saturate=False, motors=motors))
     through = [STATE.index(nm) for nm in THROUGH]
     variables, guess, nodes, residuals, measured, defects = [theta], [], [], [], [], []
+    fine = []
     for log in logs:
         count = log.rows - 1
         S = ca.MX.sym(f"S_{len(nodes)}", len(STATE), log.rows)
-        F = _period_function(log.kind, substeps, names).map(count, "thread", 2)
-        s_end = F(S[:, :-1], ca.DM(log.inputs[:count].T), ca.DM(log.supply[None, :count]),
-                  ca.DM(np.diff(log.t)[None, :]), q, P0)
+        start_nodes = _initial_nodes(log, params)
+        near = _near_limit(log, start_nodes, params) if motors else np.zeros(count, bool)
+        fine.append(int(near.sum()))
+        inputs = (log.inputs[:count].T, log.supply[None, :count], np.diff(log.t)[None, :])
+        parts = []  # one mapped step per run of periods alike, in order (slices, no gather)
+        edges = [0, *(np.flatnonzero(np.diff(near.astype(int))) + 1).tolist(), count]
+        for a, b in itertools.pairwise(edges):
+            k = max(substeps, FINE_SUBSTEPS) if near[a] else substeps
+            F = _period_function(log.kind, k, names).map(b - a, "thread", 2)
+            parts.append(F(S[:, a:b], *(ca.DM(x[:, a:b]) for x in inputs), q, P0))
+        s_end = ca.horzcat(*parts)
         model = _output_function(names).map(log.rows)(S, q, P0)[_output_rows(log), :]
         meas = np.vstack([log.angles.T, *([log.gyro[None, :]] if log.gyro is not None else []),
                           *([log.speeds.T] if log.speeds is not None else [])])
         variables.append(ca.vec(S))
-        guess.append(_initial_nodes(log, params).ravel(order="F"))
+        guess.append(start_nodes.ravel(order="F"))
         nodes.append(S)
         residuals.append(model)
         measured.append(meas)
@@ -390,18 +464,38 @@ def _problem(logs: list[Log], params: Params, names: tuple[str, ...], scales: np
             lbw[offset + STATE.index("psi")] = ubw[offset + STATE.index("psi")] = 0.0
         offset += int(S.numel())
     return _Problem(w, theta, nodes, residuals, measured, ca.vertcat(*defects),
-                    np.concatenate([start, *guess]), lbw, ubw)
+                    np.concatenate([start, *guess]), lbw, ubw, fine)
 
 
-def _weighted(problem: _Problem, sigmas: list[np.ndarray]) -> ca.MX:
-    """The residuals divided by each output's noise, stacked."""
-    return ca.vertcat(*(ca.vec((model - meas) / ca.DM(np.tile(sig[:, None], meas.shape[1])))
-                        for model, meas, sig in zip(problem.residuals, problem.measured, sigmas,
-                                                    strict=True)))
+def _weighted(problem: _Problem, inverse: ca.MX | ca.DM) -> ca.MX:
+    """The residuals times each output's inverse noise (one entry per log's output), stacked."""
+    parts, k = [], 0
+    for model, meas in zip(problem.residuals, problem.measured, strict=True):
+        rows = meas.shape[0]
+        parts.append(ca.vec((model - meas) * ca.repmat(inverse[k:k + rows], 1, meas.shape[1])))
+        k += rows
+    return ca.vertcat(*parts)
 
 
-def _noise_floor(log: Log) -> np.ndarray:
-    """The smallest noise each output is given: an ADC step over sqrt(12), :data:`RATE_FLOOR`."""
+def _inverse(sigmas: list[np.ndarray]) -> ca.DM:
+    """Each log's outputs' noise as the inverse weights :func:`_weighted` takes."""
+    return ca.DM(np.concatenate([1.0 / s for s in sigmas]))
+
+
+def noise_floor(log: Log) -> np.ndarray:
+    """The smallest noise each output of ``log`` is given.
+
+    Parameters
+    ----------
+    log : Log
+        A log (which sensors it has).
+
+    Returns
+    -------
+    numpy.ndarray
+        The angles' (the robot's ADC step over sqrt(12)), then the gyro's and each wheel
+        speed's (:data:`RATE_FLOOR`) when logged [rad, rad/s].
+    """
     values = artifacts.robot()["values"]
     step = math.radians(values["sensor.travel_deg"]["value"]) / (
         2.0 ** values["sensor.adc_bits"]["value"] - 1)
@@ -494,7 +588,86 @@ class Fit:
         return float(np.sqrt(np.mean(r**2)))
 
 
-def _check_names(names: tuple[str, ...], logs: list[Log]) -> None:
+@dataclass(frozen=True)
+class Information:
+    """What a Fisher information of the scaled parameters decides (the module docstring).
+
+    Attributes
+    ----------
+    fisher : numpy.ndarray
+        ``(p, p)``: the information, each parameter scaled by its size.
+    eigenvalues : numpy.ndarray
+        Its eigenvalues, smallest first (negative round-off set to zero).
+    rank : int
+        Its numerical rank (:data:`RANK_TOLERANCE`).
+    covariance : numpy.ndarray
+        Its inverse on the fixed directions (inf where a direction is not fixed).
+    variance : numpy.ndarray
+        Each scaled parameter's variance (inf when it has a share of an unfixed direction).
+    half_width : numpy.ndarray
+        Each scaled parameter's 95 % half-width (1.96 standard deviations), a fraction of
+        its size.
+    identifiable : tuple of bool
+        Per parameter, ``half_width <= IDENTIFIABLE_WITHIN``.
+    weakest : numpy.ndarray
+        The smallest eigenvalue's unit direction, its largest component positive.
+    """
+
+    fisher: np.ndarray
+    eigenvalues: np.ndarray
+    rank: int
+    covariance: np.ndarray
+    variance: np.ndarray
+    half_width: np.ndarray
+    identifiable: tuple[bool, ...]
+    weakest: np.ndarray
+
+    @classmethod
+    def of(cls, fisher: np.ndarray) -> Information:
+        """The verdict of a scaled Fisher information.
+
+        Parameters
+        ----------
+        fisher : numpy.ndarray
+            ``(p, p)``, symmetric positive semi-definite.
+
+        Returns
+        -------
+        Information
+            Its eigen-analysis, covariance and per-parameter verdict.
+        """
+        p = fisher.shape[0]
+        lam, vec = np.linalg.eigh(fisher)
+        lam = np.maximum(lam, 0.0)
+        rank = int(np.sum(lam > RANK_TOLERANCE * lam[-1])) if lam[-1] > 0 else 0
+        with np.errstate(divide="ignore"):
+            inv = np.where(lam > RANK_TOLERANCE * max(lam[-1], 1e-300), 1.0 / lam, np.inf)
+        with np.errstate(invalid="ignore"):
+            cov = (vec * inv) @ vec.T
+            var = np.array([np.sum(vec[j] ** 2 * inv)
+                            if np.all(np.isfinite(inv[vec[j] != 0])) else np.inf
+                            for j in range(p)])
+        half = 1.96 * np.sqrt(var)
+        weak = vec[:, 0] * np.sign(vec[np.argmax(np.abs(vec[:, 0])), 0])
+        return cls(fisher, lam, rank, cov, var, half,
+                   tuple(bool(h <= IDENTIFIABLE_WITHIN) for h in half), weak)
+
+
+def check_estimate(names: tuple[str, ...], gyro: bool = True) -> None:
+    """Refuse a list of parameters the fit cannot estimate.
+
+    Parameters
+    ----------
+    names : tuple of str
+        The parameters, names of :data:`ESTIMABLE`, each once, at least one.
+    gyro : bool, optional
+        Whether every log has the gyro (``gyro_offset`` needs it).
+
+    Raises
+    ------
+    IdentifyError
+        Naming the parameter and the ones that can be estimated.
+    """
     if not names:
         raise IdentifyError("nothing to estimate: name at least one parameter; the "
                             "parameters: " + ", ".join(ESTIMABLE))
@@ -504,31 +677,54 @@ def _check_names(names: tuple[str, ...], logs: list[Log]) -> None:
                                 + ", ".join(ESTIMABLE))
     if len(set(names)) != len(names):
         raise IdentifyError("a parameter is named twice: " + ", ".join(names))
-    if "gyro_offset" in names and any(log.gyro is None for log in logs):
+    if "gyro_offset" in names and not gyro:
         raise IdentifyError("gyro_offset: a log has no gyro (column psidot)")
 
 
 def _solve(problem: _Problem, sigmas: list[np.ndarray], x0: np.ndarray,
-           max_iter: int) -> tuple[np.ndarray, dict]:
-    """IPOPT on the least squares, with the Gauss-Newton Hessian ``J^T J`` of the residuals."""
-    r = _weighted(problem, sigmas)
+           max_iter: int, warm: tuple | None = None) -> tuple[np.ndarray, dict]:
+    """IPOPT on the least squares, with the Gauss-Newton Hessian ``J^T J`` of the residuals.
+
+    The outputs' noise is the solver's parameter, so every re-weighting pass of one problem
+    reuses its solvers (built on first use and kept on ``problem``); ``warm``, the previous
+    pass's multipliers ``(lam_x, lam_g)``, starts IPOPT there with a small barrier.
+    """
+    ng = int(problem.continuity.numel())
+    key = (max_iter, warm is not None)
+    if key not in problem.solvers:
+        problem.solvers[key] = _solver(problem, max_iter, warm is not None)
+    solver = problem.solvers[key]
+    extra = {} if warm is None else {"lam_x0": warm[0], "lam_g0": warm[1]}
+    sol = solver(x0=x0, p=_inverse(sigmas), lbx=problem.lbw, ubx=problem.ubw, lbg=np.zeros(ng),
+                 ubg=np.zeros(ng), **extra)
+    stats = dict(solver.stats())
+    stats["multipliers"] = (np.asarray(sol["lam_x"]).ravel(), np.asarray(sol["lam_g"]).ravel())
+    return np.asarray(sol["x"]).ravel(), stats
+
+
+def _solver(problem: _Problem, max_iter: int, warm: bool) -> ca.Function:
+    """The IPOPT solver of ``problem``, each output's inverse noise its parameter ``p``."""
+    inverse = ca.MX.sym("p", sum(m.shape[0] for m in problem.measured))
     w = problem.w
     ng = int(problem.continuity.numel())
     lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", ng)
     p = int(problem.theta.numel())
     prior = (w[:p] - problem.guess[:p]) / PRIOR_WIDTH
-    r = ca.vertcat(r, prior)
+    r = ca.vertcat(_weighted(problem, inverse), prior)
     jr = ca.jacobian(r, w)
-    hess = ca.Function("identify_hess", [w, ca.MX.sym("p", 0), lam_f, lam_g],
+    hess = ca.Function("identify_hess", [w, inverse, lam_f, lam_g],
                        [lam_f * ca.triu(ca.mtimes(jr.T, jr) + DAMPING * ca.MX.eye(w.numel()))],
                        ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
-    nlp = {"x": w, "f": 0.5 * ca.sumsqr(r), "g": problem.continuity}
-    solver = ca.nlpsol("identify", "ipopt", nlp, {
+    nlp = {"x": w, "p": inverse, "f": 0.5 * ca.sumsqr(r), "g": problem.continuity}
+    options = {
         "print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes", "hess_lag": hess,
         "ipopt.max_iter": max_iter, "ipopt.tol": 1e-8, "ipopt.acceptable_tol": 1e-2,
-        "ipopt.acceptable_iter": 5, "ipopt.acceptable_obj_change_tol": ACCEPTABLE_CHANGE})
-    sol = solver(x0=x0, lbx=problem.lbw, ubx=problem.ubw, lbg=np.zeros(ng), ubg=np.zeros(ng))
-    return np.asarray(sol["x"]).ravel(), solver.stats()
+        "ipopt.acceptable_iter": 5, "ipopt.acceptable_obj_change_tol": ACCEPTABLE_CHANGE}
+    if warm:
+        options.update({"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-6,
+                        "ipopt.warm_start_bound_push": 1e-9,
+                        "ipopt.warm_start_mult_bound_push": 1e-9})
+    return ca.nlpsol("identify", "ipopt", nlp, options)
 
 
 def _sensitivity(problem: _Problem, sigmas: list[np.ndarray], w: np.ndarray,
@@ -539,7 +735,7 @@ def _sensitivity(problem: _Problem, sigmas: list[np.ndarray], w: np.ndarray,
     the linearized continuity: ``min |J_s ds + J_t dtheta|^2`` subject to
     ``A_s ds + A_t dtheta = 0``; then ``S = J_t + J_s (ds/dtheta)``.
     """
-    r = _weighted(problem, sigmas)
+    r = _weighted(problem, _inverse(sigmas))
     jac = ca.Function("identify_jac", [problem.w], [ca.jacobian(r, problem.w),
                                                     ca.jacobian(problem.continuity,
                                                                 problem.w)])
@@ -569,8 +765,8 @@ def _scipy(m: ca.DM) -> sps.csc_matrix:
 
 
 def fit(logs: Log | list[Log], params: Params | None = None,
-        estimate: tuple[str, ...] | None = None, *, substeps: int = 2, window: int = 50,
-        motors: bool = False, max_iter: int = 200) -> Fit:
+        estimate: tuple[str, ...] | None = None, *, substeps: int = 2, window: int = WINDOW,
+        motors: bool = True, max_iter: int = 200) -> Fit:
     """Estimate ``estimate`` from ``logs``, starting from (and knowing the rest of) ``params``.
 
     Parameters
@@ -589,9 +785,12 @@ def fit(logs: Log | list[Log], params: Params | None = None,
     window : int, optional
         Periods per window (the rod's states start afresh in each), in [1, 10000].
     motors : bool, optional
-        Whether force commands are limited by the motors' supply voltage and back-EMF (the
-        virtual robot's drivers). Off by default: the limit's kink makes IPOPT cycle, and a
-        logged force is what the wheel gave. Duty cycles always go through the motors.
+        Whether the force commands go through the motors' model: each wheel's force within
+        what its motor gives at full duty at its present speed (the supply against the
+        back-EMF), as the virtual robot's current-controlled drivers. Where that limit binds,
+        ideal force sources replay a force the wheel did not give (a five-wheel robot let go
+        from 0.1 rad: 0.06 m/s a period in the platform's velocity, and intervals that
+        missed). False: ideal force sources. Duty cycles always go through the motors.
     max_iter : int, optional
         IPOPT's iteration limit per pass.
 
@@ -611,7 +810,7 @@ def fit(logs: Log | list[Log], params: Params | None = None,
         raise IdentifyError("no log given")
     params = params or Params.paper()
     names = tuple(DEFAULT_ESTIMATE if estimate is None else estimate)
-    _check_names(names, logs)
+    check_estimate(names, all(log.gyro is not None for log in logs))
     for key, value, high in (("substeps", substeps, 100), ("window", window, 10000)):
         if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= high:
             raise IdentifyError(f"{key} = {value!r} is out of range; allowed integers in "
@@ -620,11 +819,13 @@ def fit(logs: Log | list[Log], params: Params | None = None,
     scales = np.array([abs(v) if v != 0 else ESTIMABLE[n].typical
                        for n, v in zip(names, start, strict=True)])
     problem = _problem(logs, params, names, scales, substeps, motors, window)
-    sigmas = [_noise_floor(log) * 3 for log in logs]
+    sigmas = [noise_floor(log) * 3 for log in logs]
     p = len(names)
     x, iterations, status = problem.guess, 0, ""
-    for _ in range(3):  # weights from the residuals, then once more if they moved
-        x, stats = _solve(problem, sigmas, x, max_iter)
+    warm = None
+    for solve in range(WEIGHT_PASSES):  # weights from the residuals until they settle
+        x, stats = _solve(problem, sigmas, x, max_iter, warm)
+        warm = stats["multipliers"]
         iterations += int(stats.get("iter_count", 0))
         status = stats["return_status"]
         if not stats["success"]:
@@ -632,16 +833,74 @@ def fit(logs: Log | list[Log], params: Params | None = None,
                                 f"{iterations} iterations; try a longer or livelier log, fewer "
                                 "parameters, or a start nearer the truth")
         residual = _residuals(problem, x)
-        new = [np.maximum(np.sqrt(np.mean(r**2, axis=1)), _noise_floor(log))
+        new = [np.maximum(np.sqrt(np.mean(r**2, axis=1)), noise_floor(log))
                for r, log in zip(residual, logs, strict=True)]
         moved = max(float(np.max(np.abs(np.log(n / s)))) for n, s in zip(new, sigmas,
                                                                            strict=True))
-        sigmas = new
-        if moved < math.log(1.2):
+        if moved < math.log(1 + WEIGHTS_SETTLE) or solve == WEIGHT_PASSES - 1:
             break
+        sigmas = new
+    # the information of the weights the estimate was computed with: weights that differ
+    # from the ones the estimate used claim information the estimate did not use
     S = _sensitivity(problem, sigmas, x, p)
     return _summary(names, start, scales, x[:p], S, sigmas, residual, logs, iterations, status,
-                    {"substeps": substeps, "window": window, "motors": motors})
+                    {"substeps": substeps, "window": window, "motors": motors,
+                     "fine_periods": problem.fine})
+
+
+def information(logs: Log | list[Log], states: np.ndarray | list[np.ndarray],
+                params: Params | None = None, estimate: tuple[str, ...] | None = None, *,
+                noise: np.ndarray | list[np.ndarray] | None = None, substeps: int = 2,
+                window: int = WINDOW, motors: bool = True) -> Information:
+    """The Fisher information a log would carry, at known states and parameters.
+
+    The same profiled sensitivity as :func:`fit`'s, evaluated at ``states`` and ``params``
+    instead of at a solution: what a fit of such a log would know (experiment design,
+    :mod:`omip.studies.design`). Only the logs' inputs, times and which sensors they have
+    matter; their measured values do not.
+
+    Parameters
+    ----------
+    logs : Log or list of Log
+        The logs (their inputs and sensors).
+    states : numpy.ndarray or list of numpy.ndarray
+        Per log, ``(len(STATE), rows)``: the state at every row (:data:`STATE`).
+    params : Params, optional
+        The robot (default: the paper's); the estimated parameters at its values.
+    estimate : tuple of str, optional
+        As :func:`fit`.
+    noise : numpy.ndarray or list of numpy.ndarray, optional
+        Per log, each output's noise (angles, gyro when logged, wheel speeds when logged);
+        default: the fit's floors (:func:`noise_floor`).
+    substeps, window : int, optional
+        As :func:`fit`.
+    motors : bool, optional
+        As :func:`fit`.
+
+    Returns
+    -------
+    Information
+        The scaled information and its verdict.
+    """
+    logs = [logs] if isinstance(logs, Log) else list(logs)
+    states = [states] if isinstance(states, np.ndarray) else list(states)
+    params = params or Params.paper()
+    names = tuple(DEFAULT_ESTIMATE if estimate is None else estimate)
+    check_estimate(names, all(log.gyro is not None for log in logs))
+    if noise is None:
+        noise = [noise_floor(log) for log in logs]
+    noise = [noise] if isinstance(noise, np.ndarray) else list(noise)
+    start = np.array([_start(params, n) for n in names])
+    scales = np.array([abs(v) if v != 0 else ESTIMABLE[n].typical
+                       for n, v in zip(names, start, strict=True)])
+    problem = _problem(logs, params, names, scales, substeps, motors, window)
+    for log, x in zip(logs, states, strict=True):
+        if x.shape != (len(STATE), log.rows):
+            raise IdentifyError(f"states of {log.name}: shape {x.shape}, want "
+                                f"{(len(STATE), log.rows)}")
+    w = np.concatenate([start / scales, *(x.ravel(order="F") for x in states)])
+    S = _sensitivity(problem, noise, w, len(names))
+    return Information.of(S.T @ S)
 
 
 def _residuals(problem: _Problem, x: np.ndarray) -> list[np.ndarray]:
@@ -655,18 +914,9 @@ def _residuals(problem: _Problem, x: np.ndarray) -> list[np.ndarray]:
 def _summary(names: tuple[str, ...], start: np.ndarray, scales: np.ndarray, theta: np.ndarray,
              S: np.ndarray, sigmas: list, residual: list, logs: list[Log], iterations: int,
              status: str, meta: dict) -> Fit:
-    p = len(names)
-    fisher = S.T @ S
-    lam, vec = np.linalg.eigh(fisher)
-    lam = np.maximum(lam, 0.0)
-    rank = int(np.sum(lam > RANK_TOLERANCE * lam[-1])) if lam[-1] > 0 else 0
-    with np.errstate(divide="ignore"):
-        inv = np.where(lam > RANK_TOLERANCE * max(lam[-1], 1e-300), 1.0 / lam, np.inf)
-    with np.errstate(invalid="ignore"):
-        cov_u = (vec * inv) @ vec.T
-        var_u = np.array([np.sum(vec[j] ** 2 * inv) if np.all(np.isfinite(inv[vec[j] != 0]))
-                          else np.inf for j in range(p)])
-    half_u = 1.96 * np.sqrt(var_u)
+    info = Information.of(S.T @ S)
+    lam, rank, cov_u, var_u, half_u = (info.eigenvalues, info.rank, info.covariance,
+                                       info.variance, info.half_width)
     estimate = theta * scales
     cov = cov_u * np.outer(scales, scales)
     finite = np.isfinite(var_u)
@@ -677,21 +927,19 @@ def _summary(names: tuple[str, ...], start: np.ndarray, scales: np.ndarray, thet
     sd = np.sqrt(np.where(finite, var_u, np.nan))
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = cov_u / np.outer(sd, sd)
-    identifiable = tuple(bool(h <= IDENTIFIABLE_WITHIN) for h in half_u)
+    identifiable = info.identifiable
     lo = np.array([_bounds(n)[0] for n in names])
     hi = np.array([_bounds(n)[1] for n in names])
     at_bound = tuple(bool(min(e - a, b - e) <= 1e-6 * s)
                      for e, a, b, s in zip(estimate, lo, hi, scales, strict=True))
-    weak = vec[:, 0]
-    weak = weak * np.sign(weak[np.argmax(np.abs(weak))])
     return Fit(names, start, estimate, cov, interval, corr, identifiable, at_bound, rank, lam,
-               {n: float(c) for n, c in zip(names, weak, strict=True)}, sigmas, residual,
+               {n: float(c) for n, c in zip(names, info.weakest, strict=True)}, sigmas, residual,
                [log.t[:len(r[0])] for log, r in zip(logs, residual, strict=True)],
                tuple(log.name for log in logs), iterations, status, meta)
 
 
 def replay_fit(logs: Log | list[Log], params: Params, *, substeps: int = 2,
-               window: int = 50, motors: bool = False,
+               window: int = WINDOW, motors: bool = True,
                biases: dict[str, float] | None = None) -> float:
     """How well a robot's parameters explain its logs: the angles' RMS residual [rad].
 
@@ -723,7 +971,7 @@ def replay_fit(logs: Log | list[Log], params: Params, *, substeps: int = 2,
     problem = _problem(logs, params, names, np.ones(len(names)), substeps, motors, window)
     held = np.array([biases[n] for n in names])
     problem.lbw[:len(names)] = problem.ubw[:len(names)] = problem.guess[:len(names)] = held
-    sigmas = [_noise_floor(log) * 3 for log in logs]
+    sigmas = [noise_floor(log) * 3 for log in logs]
     x, stats = _solve(problem, sigmas, problem.guess, 200)
     if not stats["success"]:
         raise IdentifyError(f"the replay did not converge: IPOPT stopped with "
@@ -862,7 +1110,7 @@ def _residual_figure(fit_: Fit, path: Path) -> Path:
 
 
 def identify(out: Path, logs: list[Path], robot: Path, *, estimate: tuple[str, ...] | None = None,
-             substeps: int = 2, window: int = 50) -> dict:
+             substeps: int = 2, window: int = WINDOW) -> dict:
     """``omip identify``: fit, then write the identified robot file, a report and a figure.
 
     Writes ``out`` (the robot file), and beside it ``<stem>-report.md``,

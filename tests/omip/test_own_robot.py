@@ -189,15 +189,13 @@ def test_its_firmware_passes_its_golden_vectors_for_every_law(five_wheels, tmp_p
 
 
 @pytest.mark.usefixtures("five")
-@pytest.mark.parametrize("tilt", [0.03, pytest.param(0.1, marks=pytest.mark.xfail(
-    strict=True, reason="known defect (#37): from a 0.1 rad tilt the fit calls k and both "
-    "biases identifiable with intervals that miss the truth (bias_alpha -0.011 for +0.01, k "
-    "0.94 for 0.5); the replay of the true states with the motors off errs by 0.06 m/s a "
-    "period in xdot on this robot, 3e-3 with them on"))])
+@pytest.mark.parametrize("tilt", [0.03, 0.1])
 def test_its_logs_read_and_its_rod_is_identified(tmp_path, tilt):
     """Five wheels at irregular angles, a 300-degree potentiometer, other motors: the log
     has five force and five encoder columns, and omip identify fits its rod from its own
-    robot file."""
+    robot file. From 0.1 rad its motors' limit binds within periods: a fit with ideal force
+    sources called k and both biases identifiable with intervals that missed (bias_alpha
+    -0.011 for +0.01, k 0.94 for 0.5)."""
     from omip.run.logs import read_log, write_log  # noqa: PLC0415
     from omip.studies import identify as I  # noqa: PLC0415
 

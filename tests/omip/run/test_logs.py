@@ -36,6 +36,23 @@ def test_a_run_reads_back_as_written(run, tmp_path, suffix):
     assert log.speeds.shape == (run.t.size, artifacts.wheel_count())
 
 
+def test_the_force_columns_are_the_commands_not_what_the_motors_gave(tmp_path):
+    """A turn that drives the motors to their limit: a period's logged force is the command
+    the controller allocated (recomputed from ``F_x, F_y`` and the state), what the wheel gave
+    is less where its motor ran out of voltage, and the same where it did not."""
+    run = run_experiment(initial=Initial.paper(alpha0=0.1, beta0=0.05, psi0=0.7),
+                         duration=0.2, hardware=Hardware(seed=2), controller="lqr")
+    log = read_log(write_log(run, tmp_path / "turn.csv"))
+    gave = np.column_stack([run.s[w] for w in run.wheels])
+    limited = np.asarray(run.s["motor_saturated"]) > 0
+    assert limited.any()
+    assert not limited.all()
+    np.testing.assert_allclose(log.inputs[~limited], gave[~limited], rtol=0, atol=1e-12)
+    less = np.abs(gave[limited]) < np.abs(log.inputs[limited]) - 1e-9
+    assert less.any(axis=1).all()
+    assert np.all(np.abs(gave) <= np.abs(log.inputs) + 1e-12)
+
+
 def test_the_encoders_read_the_rim_speeds_of_each_wheel():
     """Independent kinematics: wheel i at angle th_i, its rim speed is
     -sin(th_i) v_bx + cos(th_i) v_by + L psidot (the body-frame velocity)."""

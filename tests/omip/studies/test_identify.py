@@ -35,8 +35,11 @@ def fitted(log):
     return I.fit(read_log(log), Params.paper())
 
 
-def test_each_interval_holds_the_virtual_robots_value(fitted):
-    """Every parameter the verdict calls identifiable; the rod and the sensors at least."""
+def test_each_estimate_is_within_its_uncertainty_of_the_virtual_robots_value(fitted):
+    """Every parameter the verdict calls identifiable (the rod and the sensors at least) is
+    within 3.29 of its standard deviations (its 99.9 % interval) of the truth. One seed: a
+    95 % interval misses one time in twenty; the coverage over seeds is measured by
+    bench/bench_identify.py (docs/identify.rst)."""
     truth = _truth()
     assert fitted.status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
     assert fitted.rank == len(fitted.names)
@@ -46,27 +49,35 @@ def test_each_interval_holds_the_virtual_robots_value(fitted):
         if fitted.identifiable[j]:
             assert not fitted.at_bound[j], name
             lo, hi = fitted.interval95[j]
-            assert lo <= truth[name] <= hi, (name, lo, hi)
+            sd = (hi - lo) / 2 / 1.96
+            assert np.sqrt(fitted.covariance[j, j]) == pytest.approx(sd)
+            assert abs(fitted.estimate[j] - truth[name]) <= 3.29 * sd, (name, lo, hi)
     # the residuals are the sensor's noise: about 5 mV over 5 V and 60 deg, plus the ADC step
     assert 0.7e-3 < fitted.angle_rms() < 1.5e-3
 
 
 @pytest.mark.slow
-def test_off_heading_zero_the_intervals_still_hold(tmp_path):
-    """The robot starts at a heading of 0.7 rad and its heading law turns it back to 0: the
-    encoders see the velocity in the turning body's frame, so the fit estimates the heading
-    (pinning it at 0 gave a bias of beta's sensor called identifiable, its interval 0.01 rad
-    off)."""
+def test_off_heading_zero_the_fit_replays_the_turn(tmp_path):
+    """The robot starts at a heading of 0.7 rad and its heading law turns it back to 0,
+    its motors at their limit for a few periods: the encoders see the velocity in the
+    turning body's frame, so the fit estimates the heading (pinning it at 0 gave a bias of
+    beta's sensor called identifiable, its interval 0.01 rad off), and the periods at the
+    limit get the finer step (with two RK4 steps the kink left the gyro's residual at
+    0.09 rad/s and the estimates 2 to 4 standard deviations off)."""
     sim = run_experiment(initial=Initial.paper(alpha0=0.1, beta0=0.05, psi0=0.7), duration=3.0,
                          hardware=Hardware(seed=7, bias=BIAS), controller="lqr")
     assert np.ptp(sim.x["psi"]) > 0.5
+    assert np.any(sim.s["motor_saturated"] > 0)
     f = I.fit(read_log(write_log(sim, tmp_path / "turning.csv")), Params.paper())
+    assert f.meta["fine_periods"][0] > 0
+    # the gyro and the encoders are exact: the fit's model replays them to their floor
+    np.testing.assert_array_equal(f.noise[0][2:], I.RATE_FLOOR)
     truth = _truth()
     assert f.identifiable[f.names.index("bias_beta")]
     for j, name in enumerate(f.names):
         if f.identifiable[j]:
-            lo, hi = f.interval95[j]
-            assert lo <= truth[name] <= hi, (name, lo, hi)
+            sd = np.sqrt(f.covariance[j, j])
+            assert abs(f.estimate[j] - truth[name]) <= 3.29 * sd, (name, f.interval95[j])
 
 
 def test_the_identified_robot_replays_the_log_better_than_the_assumed(log, fitted):
