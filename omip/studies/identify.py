@@ -113,8 +113,8 @@ WEIGHTS_SETTLE = 0.05
 """The weights have settled when no output's noise moved by more than this fraction."""
 
 FINE_SUBSTEPS = 10
-"""RK4 steps in a period where a motor's limit may bind (:func:`_near_limit`): the virtual
-robot's own."""
+"""RK4 steps in a period the motors' dynamics reach into (:func:`_near_limit`: near a
+motor's limit, or every period of a duty-cycle log): the virtual robot's own."""
 
 LIMIT_MARGIN = 0.2
 """A command within this fraction of its motor's full-duty force counts as near the limit."""
@@ -389,17 +389,19 @@ def _limit_function() -> ca.Function:
 
 
 def _near_limit(log: Log, nodes: np.ndarray, params: Params) -> np.ndarray:
-    """The periods in which a wheel's force command may meet its motor's limit.
+    """The periods the motors' dynamics may reach into, which get :data:`FINE_SUBSTEPS`.
 
-    A command within :data:`LIMIT_MARGIN` of the force its motor gives at full duty, at the
-    period's start or end (the starting nodes' motion), and the periods either side. A limit
-    met inside a period is a kink RK4 steps over with the order of Euler's, so these periods
-    get :data:`FINE_SUBSTEPS` (a turning run's heading rate erred by 8e-3 rad/s a period with
-    two, 2e-15 with ten, against the virtual robot's ten).
+    For force commands: a command within :data:`LIMIT_MARGIN` of the force its motor gives
+    at full duty, at the period's start or end (the starting nodes' motion), and the periods
+    either side. A limit met inside a period is a kink RK4 steps over with the order of
+    Euler's (a turning run's heading rate erred by 8e-3 rad/s a period with two steps,
+    2e-15 with ten, against the virtual robot's ten). For duty cycles: every period, since
+    the back-EMF's damping acts in all of them and is fast against the period (with two
+    steps a log made by the model with ten gave ``R_a`` 2.43 [2.42, 2.44] for 2.5).
     """
     count = log.rows - 1
     if log.kind != "force":
-        return np.zeros(count, bool)
+        return np.ones(count, bool)
     P = param_vector(params, saturate=False, motors=True)
     n = log.inputs.shape[1]
     at = np.asarray(_limit_function().map(log.rows)(nodes, log.supply[None, :], P))
@@ -426,7 +428,8 @@ def _problem(logs: list[Log], params: Params, names: tuple[str, ...], scales: np
         count = log.rows - 1
         S = ca.MX.sym(f"S_{len(nodes)}", len(STATE), log.rows)
         start_nodes = _initial_nodes(log, params)
-        near = _near_limit(log, start_nodes, params) if motors else np.zeros(count, bool)
+        near = (_near_limit(log, start_nodes, params) if motors or log.kind == "duty"
+                else np.zeros(count, bool))
         fine.append(int(near.sum()))
         inputs = (log.inputs[:count].T, log.supply[None, :count], np.diff(log.t)[None, :])
         parts = []  # one mapped step per run of periods alike, in order (slices, no gather)

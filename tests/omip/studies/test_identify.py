@@ -201,3 +201,62 @@ def test_the_noise_is_the_residuals_own(fitted):
     """Each output's noise estimate is its residuals' RMS (never below the ADC's step)."""
     for noise, r in zip(fitted.noise, fitted.residuals, strict=True):
         np.testing.assert_allclose(noise[:2], np.sqrt(np.mean(r[:2] ** 2, axis=1)), rtol=0.2)
+
+
+def _duty_log(K_t: float, R_a: float, window: int) -> tuple[I.Log, Params]:
+    """2 s of duty cycles and what the model itself makes of them, with motors of their own.
+
+    The duties are those the firmware would send for the virtual robot's LQR commands (its
+    file's motor constants); each window is replayed from the virtual robot's state at its
+    start (the heading carried through) with the motors ``K_t``, ``R_a``, ten RK4 steps a
+    period, the angles read with 1 mrad of noise, the gyro and encoders exact.
+    """
+    from omip.core import artifacts  # noqa: PLC0415
+    from omip.model.layout import param_layout, param_vector  # noqa: PLC0415
+    from omip.run.logs import Log, log_table  # noqa: PLC0415
+
+    hw = Hardware(seed=4)
+    sim = run_experiment(initial=Initial.paper(alpha0=0.1, beta0=0.05), duration=2.0,
+                         hardware=hw, controller="lqr")
+    params = Params.paper()
+    plant = hw.plant(params)
+    n, rows = artifacts.wheel_count(), sim.t.size
+    commands = log_table(sim)[1][:, 4:4 + n]
+    motor = np.asarray(param_vector(params, motors=True))[param_layout()["motor"]]
+    v = np.vstack([sim.x["xdot"], sim.x["ydot"]])
+    duty = np.asarray(artifacts.function("motor_command").map(rows)(
+        commands.T, v, sim.x["psi"][None, :], sim.x["psidot"][None, :], motor)[0])
+    names, q = ("K_t", "R_a"), np.array([K_t, R_a])
+    P0 = np.asarray(param_vector(plant, saturate=False, motors=True))
+    step = I._period_function("duty", 10, names)
+    true = np.array([sim.x[s] for s in I.STATE])
+    X = np.zeros_like(true)
+    s = true[:, 0]
+    for j in range(rows):
+        if j % window == 0 and j:
+            s = np.r_[true[:6, j], s[6:]]  # the rod and the velocity afresh, the heading on
+        X[:, j] = s
+        if j < rows - 1:
+            s = np.asarray(step(s, duty[:, j], plant.V_s, sim.t[1] - sim.t[0], q, P0)).ravel()
+    y = np.asarray(I._output_function(names).map(rows)(X, q, P0))
+    angles = y[:2].T + 1e-3 * np.random.default_rng(0).standard_normal((rows, 2))
+    return Log("duty.csv", "", sim.t, angles, y[2], duty.T, "duty",
+               np.full(rows, plant.V_s), y[3:].T), plant
+
+
+@pytest.mark.slow
+def test_a_duty_cycle_log_fixes_the_motors_constants():
+    """Duty cycles go through the motors' model: motors 20 % stronger and 10 % less resistive
+    than the file says, both found (with the rod's length) from the file's values; every
+    period of a duty log gets the fine step (with two RK4 steps R_a came out 3 % low, its
+    interval missing)."""
+    window, nominal = 50, Params.paper()
+    truth = {"K_t": nominal.K_t * 1.2, "R_a": nominal.R_a * 0.9}
+    log, plant = _duty_log(truth["K_t"], truth["R_a"], window)
+    truth["l"] = plant.l
+    f = I.fit(log, plant, ("K_t", "R_a", "l"), window=window)
+    assert f.meta["fine_periods"] == [log.rows - 1]
+    for j, name in enumerate(f.names):
+        assert f.identifiable[j], name
+        sd = np.sqrt(f.covariance[j, j])
+        assert abs(f.estimate[j] - truth[name]) <= 3.29 * sd, (name, f.interval95[j])
