@@ -22,7 +22,8 @@ from omip.core.params import Initial, ParameterError, Params, check_named, check
 from omip.model.controllers import ALL_CONTROLLERS, CONTROLLERS, NMPC, PLANTS
 from omip.model.paths import PATHS
 from omip.run.batch import KERNELS
-from omip.studies.identify import WINDOW
+from omip.studies.design import CRITERIA, SENSORS, design, verdict_words, write_design
+from omip.studies.identify import WINDOW, check_robot_file, identify
 
 __all__ = ["main"]
 
@@ -257,14 +258,14 @@ def _identify_parser(sub) -> None:
                      help="no fit: propose the experiment to record (a tilt to let go from or "
                      "a reference path) that makes the parameters identifiable; --out is then "
                      "a directory")
-    idf.add_argument("--sensors", default="angles,gyro,encoders", metavar="LIST",
-                     help="--design: the robot's sensors, comma-separated from angles, gyro, "
-                     "encoders (default: all three)")
+    idf.add_argument("--sensors", default=",".join(SENSORS), metavar="LIST",
+                     help="--design: the robot's sensors, comma-separated from "
+                     f"{', '.join(SENSORS)} (default: all)")
     idf.add_argument("--duration", type=_number, default=10.0,
                      help="--design: the log's length [s], in [1, 120] (default 10)")
-    idf.add_argument("--criterion", choices=("eigenvalue", "determinant"),
-                     default="eigenvalue", help="--design: maximise the Fisher information's "
-                     "smallest eigenvalue (default) or its determinant")
+    idf.add_argument("--criterion", choices=CRITERIA, default=CRITERIA[0],
+                     help="--design: maximise the Fisher information's smallest eigenvalue "
+                     "(default) or its determinant")
     idf.add_argument("--robot", required=True, metavar="FILE",
                      help="the robot file the generated tree was made from")
     idf.add_argument("--out", required=True, metavar="FILE",
@@ -483,8 +484,6 @@ def _animate(args: argparse.Namespace) -> int:
 
 
 def _identify(args: argparse.Namespace) -> int:
-    from omip.studies.identify import check_robot_file, identify  # noqa: PLC0415 - keep `omip --help` fast
-
     if args.design:
         if args.log:
             raise ParameterError("--log: --design proposes an experiment before any log; "
@@ -515,8 +514,6 @@ def _identify(args: argparse.Namespace) -> int:
 
 
 def _design(args: argparse.Namespace) -> int:
-    from omip.studies.design import design, write_design  # noqa: PLC0415 - keep `omip --help` fast
-
     sensors = tuple(x.strip() for x in args.sensors.split(","))
     estimate = None if args.estimate is None else tuple(args.estimate)
     out = _output_dir(args.out)
@@ -529,11 +526,8 @@ def _design(args: argparse.Namespace) -> int:
     print(f"record: {metrics['chosen']['description']}")
     for v in metrics["verdict"]:
         h = v["half_width"]
-        span = "unbounded" if h is None else f"+-{100 * h:.3g} %"
-        verdict = ("identifiable" if v["identifiable"] else
-                   "not from this run" if v["reachable"] else
-                   "cannot be made identifiable from these sensors by any candidate tried")
-        print(f"{v['name']:>12}: predicted 95 % half-width {span} of its size  {verdict}")
+        span = "unbounded" if h is None else f"+-{100 * h:.3g} % of its size"
+        print(f"{v['name']:>12}: predicted 95 % half-width {span}; {verdict_words(v)}")
     print(f"wrote {out / 'design.md'}, design.json, design.png and design-log.csv")
     return 0
 

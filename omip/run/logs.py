@@ -41,7 +41,7 @@ import numpy as np
 
 from omip.core import artifacts
 from omip.core.params import ParameterError
-from omip.model.layout import param_layout, param_vector
+from omip.model.layout import param_layout
 from omip.model.loop import LoopSpec
 from omip.run.simulation import Simulation
 
@@ -355,26 +355,25 @@ def log_table(sim: Simulation) -> tuple[list[str], np.ndarray]:
     return header, rows
 
 
-def _commands(sim: Simulation) -> np.ndarray:
-    """Each wheel's force command along the run: the allocation of the held ``(F_x, F_y)``."""
+def _along(sim: Simulation, build) -> np.ndarray:
+    """``build(z, F, P)`` at every row (the state, the held ``F_x, F_y``, the run's ``P``)."""
     order = artifacts.state_order("closed_loop")
     z, f = ca.SX.sym("z", len(order)), ca.SX.sym("F", 2)
     P = ca.SX.sym("P", param_layout().size)
-    fw, _ = LoopSpec.allocate(f, z, P)
-    g = ca.Function("wheel_commands", [f, z, P], [fw])
+    g = ca.Function("log_column", [z, f, P], [build(z, f, P)])
     Z = np.array([sim.x[n] for n in order])
     F = np.vstack([sim.s["F_x"], sim.s["F_y"]])
-    return np.asarray(g.map(Z.shape[1])(F, Z, np.asarray(sim.meta["P"], float)))
+    return np.asarray(g.map(Z.shape[1])(Z, F, np.asarray(sim.meta["P"], float)))
+
+
+def _commands(sim: Simulation) -> np.ndarray:
+    """Each wheel's force command along the run: the allocation of the held ``(F_x, F_y)``."""
+    return _along(sim, lambda z, f, P: LoopSpec.allocate(f, z, P)[0])
 
 
 def _speeds(sim: Simulation) -> np.ndarray:
     """The wheels' true speeds along the run (the virtual robot's encoders are exact)."""
-    order = artifacts.state_order("closed_loop")
-    z = ca.SX.sym("z", len(order))
-    P = ca.SX.sym("P", param_layout().size)
-    f = ca.Function("wheel_speeds", [z, P], [LoopSpec.wheel_speeds(z, P)])
-    Z = np.array([sim.x[n] for n in order])
-    return np.asarray(f.map(Z.shape[1])(Z, param_vector(sim.params)))
+    return _along(sim, lambda z, _f, P: LoopSpec.wheel_speeds(z, P))
 
 
 def write_log(sim: Simulation, path: str | Path) -> Path:

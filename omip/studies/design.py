@@ -59,7 +59,7 @@ from omip.studies.identify import (
 )
 
 __all__ = ["CRITERIA", "SENSORS", "Candidate", "Design", "Excitation", "candidates", "design",
-           "write_design"]
+           "verdict_words", "write_design"]
 
 CRITERIA = ("eigenvalue", "determinant")
 """The design criteria (the module docstring)."""
@@ -346,9 +346,7 @@ def design(params: Params | None = None, estimate: tuple[str, ...] | None = None
         raise IdentifyError("gyro_offset: the robot has no gyro (add gyro to the sensors)")
     check_estimate(names)
     base = (hardware or Hardware()).resolved(params)
-    quiet = Hardware.ideal(base.force_max)
-    hw = replace(quiet, sample_time=base.sample_time, substeps=base.substeps,
-                 motors=base.motors, v_min=base.v_min, v_max=base.v_max)
+    hw = replace(base, noise_v=0.0, bias=0.0, adc_bits=16)  # the robot's loop, noise-free
     noise = np.array([max(_angle_noise(base), 1e-9)] * 2
                      + [RATE_FLOOR] * (("gyro" in sensors)
                                        + artifacts.wheel_count() * ("encoders" in sensors)))
@@ -452,6 +450,26 @@ def _metrics(d: Design) -> dict:
             "structural": d.structural(), "candidates": rows}
 
 
+def verdict_words(v: dict) -> str:
+    """A parameter's verdict in words.
+
+    Parameters
+    ----------
+    v : dict
+        Its entry of ``design.json``'s ``verdict`` (``identifiable``, ``reachable``).
+
+    Returns
+    -------
+    str
+        Whether the chosen run makes it identifiable, another candidate does, or none.
+    """
+    if v["identifiable"]:
+        return "identifiable from this run"
+    if v["reachable"]:
+        return "not from this run; another candidate makes it identifiable"
+    return "cannot be made identifiable from these sensors by any candidate tried"
+
+
 def _report(m: dict) -> str:
     chosen = m["chosen"]
     feasible = sum(c["feasible"] for c in m["candidates"])
@@ -465,13 +483,7 @@ def _report(m: dict) -> str:
     for v in m["verdict"]:
         h = v["half_width"]
         span = "unbounded" if h is None else f"{100 * h:.3g} % of its size"
-        if v["identifiable"]:
-            verdict = "identifiable from this run"
-        elif v["reachable"]:
-            verdict = "not from this run; another candidate makes it identifiable"
-        else:
-            verdict = "cannot be made identifiable from these sensors by any candidate tried"
-        lines.append(f"| {v['name']} | {span} | {verdict} |")
+        lines.append(f"| {v['name']} | {span} | {verdict_words(v)} |")
     weak = ", ".join(f"{k} {w:+.2f}" for k, w in chosen["weakest_direction"].items()
                      if abs(w) >= 0.05)
     lines += ["", (f"Fisher information of the chosen run: rank {chosen['rank']} of "

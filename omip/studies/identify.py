@@ -201,6 +201,13 @@ def _start(params: Params, name: str) -> float:
     return 0.0 if ESTIMABLE[name].entry[0] == "sensor" else float(getattr(params, name))
 
 
+def _sizes(params: Params, names: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """The parameters' starting values and sizes (the start, or a typical magnitude at 0)."""
+    start = np.array([_start(params, n) for n in names])
+    return start, np.array([abs(v) if v != 0 else ESTIMABLE[n].typical
+                            for n, v in zip(names, start, strict=True)])
+
+
 def _bounds(name: str) -> tuple[float, float]:
     """The parameter's allowed range (the manifest's table; a bias within the travel)."""
     if ESTIMABLE[name].entry[0] == "sensor":
@@ -818,9 +825,7 @@ def fit(logs: Log | list[Log], params: Params | None = None,
         if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= high:
             raise IdentifyError(f"{key} = {value!r} is out of range; allowed integers in "
                                 f"[1, {high}]")
-    start = np.array([_start(params, n) for n in names])
-    scales = np.array([abs(v) if v != 0 else ESTIMABLE[n].typical
-                       for n, v in zip(names, start, strict=True)])
+    start, scales = _sizes(params, names)
     problem = _problem(logs, params, names, scales, substeps, motors, window)
     sigmas = [noise_floor(log) * 3 for log in logs]
     p = len(names)
@@ -893,14 +898,12 @@ def information(logs: Log | list[Log], states: np.ndarray | list[np.ndarray],
     if noise is None:
         noise = [noise_floor(log) for log in logs]
     noise = [noise] if isinstance(noise, np.ndarray) else list(noise)
-    start = np.array([_start(params, n) for n in names])
-    scales = np.array([abs(v) if v != 0 else ESTIMABLE[n].typical
-                       for n, v in zip(names, start, strict=True)])
-    problem = _problem(logs, params, names, scales, substeps, motors, window)
+    start, scales = _sizes(params, names)
     for log, x in zip(logs, states, strict=True):
         if x.shape != (len(STATE), log.rows):
             raise IdentifyError(f"states of {log.name}: shape {x.shape}, want "
                                 f"{(len(STATE), log.rows)}")
+    problem = _problem(logs, params, names, scales, substeps, motors, window)
     w = np.concatenate([start / scales, *(x.ravel(order="F") for x in states)])
     S = _sensitivity(problem, noise, w, len(names))
     return Information.of(S.T @ S)
