@@ -382,7 +382,7 @@ def _candidate(ex: Excitation, params: Params, hw: Hardware, duration: float,
 
 def _figure(d: Design, path: Path) -> Path:
     """Each feasible candidate's criterion, and the chosen one's predicted half-widths."""
-    fig = Figure(figsize=(9, 4.5))
+    fig = Figure(figsize=(10, 4.5))
     ax, bx = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)
     rows = [(k, c) for k, c in enumerate(d.candidates) if c.feasible]
     worst = min(c.score for _, c in rows if math.isfinite(c.score)) if any(
@@ -409,7 +409,7 @@ def _figure(d: Design, path: Path) -> Path:
             bx.annotate("unbounded", (bar.get_x() + bar.get_width() / 2, bar.get_height()),
                         ha="center", va="bottom", fontsize=6)
     bx.axhline(100 * IDENTIFIABLE_WITHIN, color="k", lw=0.8, ls="--")
-    bx.set_xticks(range(len(d.names)), d.names, fontsize=7)
+    bx.set_xticks(range(len(d.names)), d.names, fontsize=7, rotation=30)
     bx.set_ylabel("predicted 95 % half-width [% of size]", fontsize=8)
     bx.set_yscale("log")
     bx.set_title("The chosen excitation", fontsize=9)

@@ -117,6 +117,26 @@ def test_a_combination_the_data_cannot_fix_is_called_so_and_really_is_one(log):
     assert I.replay_fit(logs, truth.with_(l=1.2 * truth.l), biases=biases) > 1.1 * same
 
 
+def test_a_parameter_called_unidentifiable_really_is(log, fitted):
+    """The joint's friction over 3 s: called unidentifiable, and a robot whose c differs by
+    half its size (the verdict's threshold) replays the log as well, to a small fraction of
+    the noise, where the same change of the rod's length (identifiable) is seen."""
+    j = fitted.names.index("c")
+    assert not fitted.identifiable[j]
+    values = fitted.values()
+    biases = {b: values[b] for b in ("bias_alpha", "bias_beta")}
+    robot = Params.paper().with_(**{n: values[n] for n in ("l", "I", "c", "k")})
+    size = I.ESTIMABLE["c"].typical  # the paper's c is 0
+    logs = [read_log(log)]
+    here = I.replay_fit(logs, robot, biases=biases)
+    there = I.replay_fit(logs, robot.with_(c=values["c"] + I.IDENTIFIABLE_WITHIN * size),
+                         biases=biases)
+    assert abs(there - here) < 0.01 * here
+    longer = I.replay_fit(logs, robot.with_(l=values["l"] * (1 + I.IDENTIFIABLE_WITHIN)),
+                          biases=biases)
+    assert longer > 1.1 * here
+
+
 @pytest.mark.parametrize(("estimate", "message"), [
     (("l", "mass"), "cannot estimate 'mass'"),
     ((), "nothing to estimate"),
