@@ -137,6 +137,22 @@ def test_a_parameter_called_unidentifiable_really_is(log, fitted):
     assert longer > 1.1 * here
 
 
+def test_the_gyros_offset_is_found(log):
+    """The log's gyro read 0.02 rad/s high: the encoders see the true heading rate, so the
+    offset is told apart from the robot's turning, and found within its interval."""
+    from dataclasses import replace  # noqa: PLC0415
+
+    read = read_log(log)
+    shifted = replace(read, gyro=read.gyro + 0.02)
+    plant = Hardware().plant(Params.paper())
+    f = I.fit(shifted, plant, ("l", "bias_alpha", "bias_beta", "gyro_offset"))
+    j = f.names.index("gyro_offset")
+    assert f.identifiable[j]
+    lo, hi = f.interval95[j]
+    assert lo <= 0.02 <= hi, (lo, hi)
+    np.testing.assert_array_equal(f.noise[0][2:], I.RATE_FLOOR)  # the gyro replayed
+
+
 @pytest.mark.parametrize(("estimate", "message"), [
     (("l", "mass"), "cannot estimate 'mass'"),
     ((), "nothing to estimate"),
