@@ -68,6 +68,7 @@ def test_a_sensor_more_never_tells_less():
     assert fe[k, k] > 10 * fa[k, k]  # the platform's friction is seen through its velocity
 
 
+@pytest.mark.slow
 def test_the_prediction_is_what_a_fit_of_the_proposed_run_knows(tmp_path):
     """The design's half-widths against a fit of the run on the virtual robot, noise on: the
     robot assumed as it is, so the two see the same robot."""

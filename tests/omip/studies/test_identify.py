@@ -80,6 +80,7 @@ def test_off_heading_zero_the_fit_replays_the_turn(tmp_path):
             assert abs(f.estimate[j] - truth[name]) <= 3.29 * sd, (name, f.interval95[j])
 
 
+@pytest.mark.slow
 def test_the_identified_robot_replays_the_log_better_than_the_assumed(log, fitted):
     logs = [read_log(log)]
     assumed = I.replay_fit(logs, Params.paper())
@@ -117,6 +118,7 @@ def test_a_combination_the_data_cannot_fix_is_called_so_and_really_is_one(log):
     assert I.replay_fit(logs, truth.with_(l=1.2 * truth.l), biases=biases) > 1.1 * same
 
 
+@pytest.mark.slow
 def test_a_parameter_called_unidentifiable_really_is(log, fitted):
     """The joint's friction over 3 s: called unidentifiable, and a robot whose c differs by
     half its size (the verdict's threshold) replays the log as well, to a small fraction of
@@ -177,6 +179,7 @@ def test_a_fit_that_does_not_converge_says_so(log):
         I.fit(read_log(log), Params.paper(), max_iter=2)
 
 
+@pytest.mark.slow
 def test_the_identified_robot_file_is_a_valid_robot_with_each_value_marked(log, tmp_path):
     robot = pytest.importorskip("derive.model.robot", reason="the derive extra (sympy)")
     out = tmp_path / "mine.toml"
