@@ -217,3 +217,23 @@ def test_its_logs_read_and_its_rod_is_identified(tmp_path, tilt):
         lo, hi = p["interval95"]
         assert lo <= truth[p["name"]] <= hi, p
     assert metrics["angle_rms"]["identified"] < metrics["angle_rms"]["assumed"]
+
+
+@pytest.mark.usefixtures("five")
+def test_the_experiment_design_weighs_its_own_sensors():
+    """omip identify --design on the five-wheel robot: its five encoders and its 12-bit ADC
+    over 300 degrees. The angles' noise the design weighs by is the one its virtual robot's
+    sensor chain gives (measured minus true angle over a run), and a turn away from heading
+    zero is a candidate like any other."""
+    from omip.studies import design as D  # noqa: PLC0415
+
+    ex = (D.Excitation("release", tilt=0.03), D.Excitation("turn", tilt=0.03, heading=0.5))
+    d = D.design(Params.paper(), excitations=ex, duration=2.0)
+    assert d.noise.size == 2 + 1 + 5
+    sim = run_experiment(Params.paper(), Initial.paper(alpha0=0.03, beta0=0.015),
+                         hardware=Hardware(seed=5, bias=0.0), controller="lqr", duration=5.0)
+    error = np.concatenate([sim.s["alpha_m"] - sim.x["alpha"], sim.s["beta_m"] - sim.x["beta"]])
+    assert d.noise[0] == pytest.approx(np.std(error), rel=0.1)
+    turn = d.candidates[1]
+    assert turn.feasible, turn.reason
+    assert turn.information.rank == len(d.names)
