@@ -43,7 +43,7 @@ from omip.core import artifacts
 from omip.core.params import ParameterError, Params, check_range
 from omip.model.paths import PATHS, ReferencePath
 from omip.run import sampled
-from omip.run.experiment import Hardware, Initial
+from omip.run.experiment import Hardware, Initial, travel
 from omip.run.logs import Log, log_table, write_log
 from omip.run.simulation import Simulation
 from omip.studies.identify import (
@@ -254,10 +254,8 @@ class Design:
 
 def _angle_noise(hw: Hardware) -> float:
     """The angles' noise [rad]: the voltage noise through Eq. 46, and the ADC's step."""
-    values = artifacts.robot()["values"]
-    span = math.radians(values["sensor.travel_deg"]["value"])
-    step = span / (2.0 ** hw.adc_bits - 1)
-    return math.hypot(hw.noise_v * span / (hw.v_max - hw.v_min), step / math.sqrt(12))
+    return math.hypot(hw.noise_v * travel() / (hw.v_max - hw.v_min),
+                      hw.resolution() / math.sqrt(12))
 
 
 def _log(sim: Simulation, sensors: tuple[str, ...], name: str) -> tuple[Log, np.ndarray]:

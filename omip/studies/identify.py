@@ -59,6 +59,7 @@ from omip.core.params import ParameterError, Params
 from omip.model.integrate import rk4
 from omip.model.layout import param_layout, param_vector
 from omip.model.loop import LoopSpec
+from omip.run.experiment import Hardware
 from omip.run.logs import Log, read_log
 from omip.show.figures import plot_finite
 
@@ -395,7 +396,7 @@ def _limit_function() -> ca.Function:
     return ca.Function("identify_limits", [s, supply, P0], [ca.vertcat(*at)])
 
 
-def _near_limit(log: Log, nodes: np.ndarray, params: Params) -> np.ndarray:
+def _near_limit(log: Log, nodes: np.ndarray, params: Params, motors: bool) -> np.ndarray:
     """The periods the motors' dynamics may reach into, which get :data:`FINE_SUBSTEPS`.
 
     For force commands: a command within :data:`LIMIT_MARGIN` of the force its motor gives
@@ -409,16 +410,19 @@ def _near_limit(log: Log, nodes: np.ndarray, params: Params) -> np.ndarray:
     count = log.rows - 1
     if log.kind != "force":
         return np.ones(count, bool)
+    if not motors:  # ideal force sources: no limit, no kink
+        return np.zeros(count, bool)
     P = param_vector(params, saturate=False, motors=True)
     n = log.inputs.shape[1]
     at = np.asarray(_limit_function().map(log.rows)(nodes, log.supply[None, :], P))
     lo, hi = at[:n].T, at[n:].T
-    near = ((log.inputs >= hi - LIMIT_MARGIN * np.abs(hi))
-            | (log.inputs <= lo + LIMIT_MARGIN * np.abs(lo))).any(axis=1)
-    # the command of period j against the limits at its start (row j) and its end (row j + 1)
-    ends = ((log.inputs[:-1] >= hi[1:] - LIMIT_MARGIN * np.abs(hi[1:]))
-            | (log.inputs[:-1] <= lo[1:] + LIMIT_MARGIN * np.abs(lo[1:]))).any(axis=1)
-    period = near[:-1] | ends
+    command = log.inputs[:-1]  # period j's, against the limits at its start and its end
+
+    def close(k: slice) -> np.ndarray:
+        return ((command >= hi[k] - LIMIT_MARGIN * np.abs(hi[k]))
+                | (command <= lo[k] + LIMIT_MARGIN * np.abs(lo[k]))).any(axis=1)
+
+    period = close(slice(None, -1)) | close(slice(1, None))
     return period | np.r_[False, period[:-1]] | np.r_[period[1:], False]
 
 
@@ -435,8 +439,7 @@ def _problem(logs: list[Log], params: Params, names: tuple[str, ...], scales: np
         count = log.rows - 1
         S = ca.MX.sym(f"S_{len(nodes)}", len(STATE), log.rows)
         start_nodes = _initial_nodes(log, params)
-        near = (_near_limit(log, start_nodes, params) if motors or log.kind == "duty"
-                else np.zeros(count, bool))
+        near = _near_limit(log, start_nodes, params, motors)
         fine.append(int(near.sum()))
         inputs = (log.inputs[:count].T, log.supply[None, :count], np.diff(log.t)[None, :])
         parts = []  # one mapped step per run of periods alike, in order (slices, no gather)
@@ -506,10 +509,7 @@ def noise_floor(log: Log) -> np.ndarray:
         The angles' (the robot's ADC step over sqrt(12)), then the gyro's and each wheel
         speed's (:data:`RATE_FLOOR`) when logged [rad, rad/s].
     """
-    values = artifacts.robot()["values"]
-    step = math.radians(values["sensor.travel_deg"]["value"]) / (
-        2.0 ** values["sensor.adc_bits"]["value"] - 1)
-    floor = [step / math.sqrt(12)] * 2
+    floor = [Hardware().resolution() / math.sqrt(12)] * 2  # the robot file's ADC
     return np.array(floor + ([RATE_FLOOR] if log.gyro is not None else [])
                     + ([RATE_FLOOR] * log.speeds.shape[1] if log.speeds is not None else []))
 
