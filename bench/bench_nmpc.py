@@ -8,8 +8,10 @@ plant, the true state, Table 2's start, wheels bounded at 2 N, 100 Hz, 10 s), co
 compiled). Per row: the median, 99th percentile and maximum time per sample after the first,
 the first (warm-up) sample, how many samples took longer than the 10 ms period, whether the run
 held its bounds, and the Python path's median over the compiled one's at the same horizon.
-Last, the virtual experiment (the robot's sensors, motors and delay) compiled, warm-up
-included, and one NMPC Monte Carlo run's wall time per core.
+Then, per horizon, the compiled QP alone with and without its unconstrained shortcut (HPIPM on
+every QP), from the controller's own statistics along the same start, and how many samples the
+shortcut answered. Last, the virtual experiment (the robot's sensors, motors and delay)
+compiled, warm-up included, and one NMPC Monte Carlo run's wall time per core.
 
 Targets of the compiled-NMPC issue, at horizon 30: median at most 0.2 ms, maximum at most 2 ms,
 at least 7x faster than the Python path; no sample over the period in the virtual experiment.
@@ -21,9 +23,10 @@ import time
 
 import numpy as np
 
+from omip.core import artifacts
 from omip.core.params import Initial, Params
-from omip.model.nmpc import QP_SOLVERS, NmpcOptions
-from omip.run import montecarlo, sampled
+from omip.model.nmpc import QP_SOLVERS, Nmpc, NmpcOptions
+from omip.run import montecarlo, rti, sampled
 from omip.run.experiment import Hardware
 
 HORIZONS = (20, 30, 50)
@@ -41,6 +44,28 @@ def _row(label: str, sim) -> tuple[str, float]:
     return line, s["solve_time_median"]
 
 
+def _qp_alone(params: Params, horizon: int) -> str:
+    """The compiled QP's time per sample with the shortcut and with HPIPM on every QP."""
+    mpc = Nmpc(params, 0.01, NmpcOptions(horizon=horizon))
+    times, answered = {}, 0
+    start, closed = Initial.paper().vector(), artifacts.state_order("closed_loop")
+    for shortcut in (True, False):
+        c = rti.CompiledNmpc(mpc)
+        c.shortcut = shortcut
+        state = np.array([start[closed.index(n)] for n in artifacts.state_order("omip")])
+        qp = []
+        for k in range(round(DURATION / 0.01)):
+            c(state, 0.0, 0.0, 0.01 * k)
+            stats = c.stats()
+            qp.append(stats["qp"])
+            answered += shortcut and stats["unconstrained"]
+            state = c.guess()[10:18]  # the model's next state
+        times[shortcut] = 1e6 * np.asarray(qp[1:])
+    on, off = times[True], times[False]
+    return (f"{'':>17} {horizon:>4} {np.median(on):>12.1f} / {on.max():>7.1f} "
+            f"{np.median(off):>18.1f} / {off.max():>7.1f} {answered:>16} of {len(on) + 1}")
+
+
 def main() -> None:
     params = Params.paper(force_max=2.0)
     print(f"{'engine / solver':>17} {'N':>4} {'median ms':>9} {'p99 ms':>8} {'max ms':>8} "
@@ -55,6 +80,10 @@ def main() -> None:
             line, medians[engine, solver] = _row(f"{engine} {solver}", sim)
             ratio = medians[engine, solver] / medians["compiled", "hpipm"]
             print(line, f"{ratio:>8.1f}x" if engine == "python" else "", flush=True)
+    print(f"{'QP alone, us':>17} {'N':>4} {'shortcut median / max':>22} "
+          f"{'HPIPM every QP median / max':>28} {'answered by the shortcut':>25}")
+    for horizon in HORIZONS:
+        print(_qp_alone(params, horizon), flush=True)
     sim = sampled.run("nmpc", Params.paper(), Initial.paper(), duration=DURATION)
     line, _ = _row("virtual compiled", sim)
     print(line, "(the robot's sensors, motors, delay)")

@@ -52,8 +52,11 @@ from omip.model.designs import LqrWeights
 
 __all__ = ["NMPC", "QP_SOLVERS", "Nmpc", "NmpcOptions", "NmpcStep", "stage_function"]
 
-QP_SOLVERS = ("hpipm", "qpoases", "osqp")
-"""The QP solvers shipped with CasADi that the real-time iteration can use."""
+QP_SOLVERS = ("hpipm", "qpoases", "osqp", "qrqp", "daqp")
+"""The QP solvers shipped with CasADi that the real-time iteration can use: HPIPM (interior
+point on the OCP structure, the default and the one compiled), qpOASES (dense active set),
+OSQP (ADMM), qrqp (CasADi's own active set, which CasADi can generate C for) and DAQP (dual
+active set)."""
 
 _NX, _NU = 8, 2  # omip_dynamics' (q, dq) in state_order('omip'), and F; checked
 _FREE = 1e3  # a free variable's bound on its step: HPIPM fails on infinite ones
@@ -321,9 +324,11 @@ class Nmpc:
                             "hpipm": {"iter_max": 200, "mode": "speed"}})
         elif self.options.qp_solver == "qpoases":
             qp_opts.update({"printLevel": "none"})
-        else:
+        elif self.options.qp_solver == "qrqp":
+            qp_opts.update({"print_iter": False, "print_header": False, "print_info": False})
+        elif self.options.qp_solver == "osqp":
             qp_opts.update({"osqp": {"verbose": False, "eps_abs": 1e-8, "eps_rel": 1e-8,
-                                     "max_iter": 20000}})
+                                     "max_iter": 20000}})  # daqp: its defaults
         self._qp = ca.conic("omip_nmpc_qp", self.options.qp_solver,
                             {"h": self._hessian.sparsity(), "a": self._sparsity}, qp_opts)
         self._p = np.asarray(params.port_vector("omip_dynamics"), float)

@@ -10,7 +10,8 @@
  * measurements) and OMIP_SZ_W, OMIP_SZ_IW, OMIP_SZ_ARG, OMIP_SZ_RES (CasADi's work sizes).
  *
  * One sample (omip_rti_sample): shift the guess by one interval, linearize every interval at it
- * (omip_stage_lanes), hand the QP in the step dw to HPIPM's OCP interface, add the step. Stage k of
+ * (omip_stage_lanes), solve the QP in the step dw (its unconstrained minimizer when that meets
+ * every bound, omip_rti_riccati; else HPIPM's OCP interface), add the step. Stage k of
  * the QP has x = ds_k, u = du_k; the dynamics are the gap's Jacobian blocks and the gap itself;
  * the cost is the stage cost's own Hessian and gradient at the guess; the wheel rows are D_k du_k
  * within the force bound; the first state is fixed at the measurement; the angles are boxed on
@@ -36,6 +37,9 @@
 #define OMIP_WIDTH (OMIP_NX + OMIP_NU)
 #define OMIP_ROWS (OMIP_NX + OMIP_NG)
 #define OMIP_COLS (OMIP_WIDTH + OMIP_NX)
+/* a stage's QP data: A, B, b, D, lg, ug, r, K, f */
+#define OMIP_STAGE (OMIP_NX * OMIP_NX + OMIP_NX * OMIP_NU + OMIP_NX + OMIP_NG * OMIP_NU \
+                    + 2 * OMIP_NG + OMIP_NU + OMIP_NU * OMIP_NX + OMIP_NU)
 #define OMIP_MAX_N 200
 #define OMIP_RTI_QP 1
 #define OMIP_RTI_STATE 2
@@ -44,10 +48,14 @@
 
 typedef struct {
     int N, warm_up, has_guess, ia, ib, qp_status, qp_iter;
+    int shortcut;               /* try the unconstrained minimizer first (omip_rti_riccati) */
+    int unconstrained;          /* the last QP's answer was that minimizer */
     double t_lin, t_qp;         /* the last sample's time in the linearization and in HPIPM [s] */
     double ts, bound, fmax, L;
     double p[OMIP_NP], q[OMIP_NX], r[OMIP_NU], P[OMIP_NX * OMIP_NX];
     double *w, *dw, *rows, *J;  /* the guess, the step, each interval's rows and Jacobian */
+    /* the QP's stage data (column-major), as handed to HPIPM, and the Riccati gains */
+    double *A, *B, *b, *D, *lg, *ug, *lbx, *ubx, *gq, *gr, *K, *f;
     int N2;                     /* the blocks of the partially condensed QP (N: none) */
     void *block[10];            /* HPIPM's memory */
     struct d_ocp_qp_dim dim, dim2;
@@ -108,7 +116,7 @@ CASADI_SYMBOL_EXPORT omip_rti *omip_rti_new(int N, double ts, const double *p, d
     c = calloc(1, sizeof *c);
     if (!c) return NULL;
     c->N = N; c->ts = ts; c->L = L; c->fmax = fmax; c->bound = bound;
-    c->warm_up = warm_up; c->ia = ia; c->ib = ib; c->N2 = N2;
+    c->warm_up = warm_up; c->ia = ia; c->ib = ib; c->N2 = N2; c->shortcut = 1;
     memcpy(c->p, p, sizeof c->p);
     memcpy(c->q, q, sizeof c->q);
     memcpy(c->r, r, sizeof c->r);
@@ -119,11 +127,24 @@ CASADI_SYMBOL_EXPORT omip_rti *omip_rti_new(int N, double ts, const double *p, d
         c->Lin[k] = L;
         c->hin[k] = ts;
     }
-    c->w = malloc(sizeof(double) * (2 * size + (size_t)N * (OMIP_ROWS + OMIP_ROWS * OMIP_COLS)));
+    c->w = malloc(sizeof(double) * (2 * size + (size_t)N * (OMIP_ROWS + OMIP_ROWS * OMIP_COLS)
+                                    + (size_t)N * OMIP_STAGE + (size_t)(N + 1) * (OMIP_NX + 4)));
     if (!c->w) { omip_rti_free(c); return NULL; }
     c->dw = c->w + size;
     c->rows = c->dw + size;
     c->J = c->rows + (size_t)N * OMIP_ROWS;
+    c->A = c->J + (size_t)N * OMIP_ROWS * OMIP_COLS;
+    c->B = c->A + (size_t)N * OMIP_NX * OMIP_NX;
+    c->b = c->B + (size_t)N * OMIP_NX * OMIP_NU;
+    c->D = c->b + (size_t)N * OMIP_NX;
+    c->lg = c->D + (size_t)N * OMIP_NG * OMIP_NU;
+    c->ug = c->lg + (size_t)N * OMIP_NG;
+    c->gr = c->ug + (size_t)N * OMIP_NG;
+    c->K = c->gr + (size_t)N * OMIP_NU;
+    c->f = c->K + (size_t)N * OMIP_NU * OMIP_NX;
+    c->gq = c->f + (size_t)N * OMIP_NU;
+    c->lbx = c->gq + (size_t)(N + 1) * OMIP_NX;
+    c->ubx = c->lbx + (size_t)(N + 1) * 2;
     for (k = 0; k <= N; ++k) {
         nx[k] = OMIP_NX;
         nu[k] = k < N ? OMIP_NU : 0;
@@ -229,19 +250,170 @@ static double omip_rti_seconds(const struct timespec *a, const struct timespec *
     return (double)(b->tv_sec - a->tv_sec) + 1e-9 * (double)(b->tv_nsec - a->tv_nsec);
 }
 
-/* The last sample's HPIPM iterations (of its last SQP step), and its time spent linearizing
- * and in HPIPM [s]: out[0..2]. */
+/* The last sample's HPIPM iterations (of its last SQP step; 0 when the unconstrained
+ * minimizer answered), its time spent linearizing and solving the QP [s], and 1 when the last
+ * QP's answer was the unconstrained minimizer: out[0..3]. */
 CASADI_SYMBOL_EXPORT void omip_rti_stats(const omip_rti *c, double *out)
 {
     out[0] = c->qp_iter;
     out[1] = c->t_lin;
     out[2] = c->t_qp;
+    out[3] = c->unconstrained;
+}
+
+/* Whether a QP first tries its unconstrained minimizer (1, the default) or always goes to
+ * HPIPM (0: the reference the tests hold the shortcut to). */
+CASADI_SYMBOL_EXPORT void omip_rti_set_shortcut(omip_rti *c, int on)
+{
+    c->shortcut = on != 0;
+}
+
+/* The QP's minimizer when none of its inequalities binds, by the Riccati recursion.
+ *
+ * The QP is convex with R > 0 and Q, P >= 0, so the minimizer of the cost under the dynamics
+ * alone (the equality-constrained LQ problem, x_0 fixed) is unique. When it also satisfies
+ * every wheel row and angle box (non-strictly), it satisfies the KKT conditions of the whole QP
+ * with zero multipliers on the inequalities, so it *is* the QP's solution, exactly, not an
+ * approximation: no inequality is dropped. Then HPIPM is not called. When it breaks any
+ * inequality, or a pivot of R + B'PB is not positive, it returns 0 and HPIPM solves the QP.
+ *
+ * Backward, from P_N and p_N (the terminal cost's Hessian and gradient), for k = N-1 .. 0:
+ *   H = R + B'PB,  G = B'PA,  h = r + B'(Pb + p),  K = -H^-1 G,  f = -H^-1 h,
+ *   P <- Q + A'PA + G'K,  p <- q + A'(Pb + p) + G'f;
+ * forward from x_0: u_k = K_k x_k + f_k, x_{k+1} = A x_k + B u_k + b. Matrices column-major.
+ * The stage data (A, B, b, D, bounds, q, r) are the ones handed to HPIPM, kept in c. */
+static int omip_rti_riccati(omip_rti *c, const double *x0)
+{
+    enum { NX = OMIP_NX, NU = OMIP_NU, NG = OMIP_NG };
+    int N = c->N, k, i, j, l;
+    double Pm[NX * NX], pv[NX], x[NX];
+    for (i = 0; i < NX * NX; ++i) Pm[i] = 2.0 * c->P[i];
+    for (i = 0; i < NX; ++i) pv[i] = c->gq[(size_t)N * NX + i];
+    for (k = N - 1; k >= 0; --k) {
+        const double *A = c->A + (size_t)k * NX * NX, *B = c->B + (size_t)k * NX * NU;
+        const double *b = c->b + (size_t)k * NX;
+        double *K = c->K + (size_t)k * NU * NX, *f = c->f + (size_t)k * NU;
+        double PA[NX * NX], PB[NX * NU], Pbp[NX], H[NU * NU], G[NU * NX], h[NU], L[NU * NU];
+        double Pn[NX * NX], pn[NX];
+        for (j = 0; j < NX; ++j)
+            for (i = 0; i < NX; ++i) {
+                double s = 0.0;
+                for (l = 0; l < NX; ++l) s += Pm[i + l * NX] * A[l + j * NX];
+                PA[i + j * NX] = s;
+            }
+        for (j = 0; j < NU; ++j)
+            for (i = 0; i < NX; ++i) {
+                double s = 0.0;
+                for (l = 0; l < NX; ++l) s += Pm[i + l * NX] * B[l + j * NX];
+                PB[i + j * NX] = s;
+            }
+        for (i = 0; i < NX; ++i) {
+            double s = pv[i];
+            for (l = 0; l < NX; ++l) s += Pm[i + l * NX] * b[l];
+            Pbp[i] = s;
+        }
+        for (i = 0; i < NU; ++i) {
+            double s = 0.0;
+            for (l = 0; l < NX; ++l) s += B[l + i * NX] * Pbp[l];
+            h[i] = c->gr[(size_t)k * NU + i] + s;
+            for (j = 0; j < NU; ++j) {
+                double t = i == j ? 2.0 * c->r[i] : 0.0;
+                for (l = 0; l < NX; ++l) t += B[l + i * NX] * PB[l + j * NX];
+                H[i + j * NU] = t;
+            }
+            for (j = 0; j < NX; ++j) {
+                double t = 0.0;
+                for (l = 0; l < NX; ++l) t += B[l + i * NX] * PA[l + j * NX];
+                G[i + j * NU] = t;
+            }
+        }
+        for (j = 0; j < NU; ++j) {  /* Cholesky H = L L' (lower) */
+            double d = H[j + j * NU];
+            for (l = 0; l < j; ++l) d -= L[j + l * NU] * L[j + l * NU];
+            if (!(d > 0.0)) return 0;
+            L[j + j * NU] = sqrt(d);
+            for (i = j + 1; i < NU; ++i) {
+                double s = H[i + j * NU];
+                for (l = 0; l < j; ++l) s -= L[i + l * NU] * L[j + l * NU];
+                L[i + j * NU] = s / L[j + j * NU];
+            }
+        }
+        for (j = 0; j <= NX; ++j) {  /* the columns of -H^-1 [G h]: K's, then f */
+            double y[NU];
+            for (i = 0; i < NU; ++i) {  /* L y = -(G or h) */
+                double s = -(j < NX ? G[i + j * NU] : h[i]);
+                for (l = 0; l < i; ++l) s -= L[i + l * NU] * y[l];
+                y[i] = s / L[i + i * NU];
+            }
+            for (i = NU - 1; i >= 0; --i) {  /* L' z = y */
+                double s = y[i];
+                for (l = i + 1; l < NU; ++l) s -= L[l + i * NU] * y[l];
+                y[i] = s / L[i + i * NU];
+            }
+            for (i = 0; i < NU; ++i) {
+                if (j < NX) K[i + j * NU] = y[i];
+                else f[i] = y[i];
+            }
+        }
+        for (j = 0; j < NX; ++j) {
+            for (i = j; i < NX; ++i) {  /* Q + A'PA + G'K, symmetric: the lower half, mirrored */
+                double s = i == j ? 2.0 * c->q[i] : 0.0;
+                for (l = 0; l < NX; ++l) s += A[l + i * NX] * PA[l + j * NX];
+                for (l = 0; l < NU; ++l) s += G[l + i * NU] * K[l + j * NU];
+                Pn[i + j * NX] = Pn[j + i * NX] = s;
+            }
+            {
+                double s = c->gq[(size_t)k * NX + j];
+                for (l = 0; l < NX; ++l) s += A[l + j * NX] * Pbp[l];
+                for (l = 0; l < NU; ++l) s += G[l + j * NU] * f[l];
+                pn[j] = s;
+            }
+        }
+        memcpy(Pm, Pn, sizeof Pm);
+        memcpy(pv, pn, sizeof pv);
+    }
+    memcpy(x, x0, sizeof x);
+    for (k = 0; k <= N; ++k) {
+        double *d = c->dw + (size_t)k * OMIP_WIDTH;
+        memcpy(d, x, sizeof x);
+        if (k > 0) {  /* the angle boxes on nodes 1 .. N */
+            const double *lo = c->lbx + (size_t)k * 2, *hi = c->ubx + (size_t)k * 2;
+            if (!(x[c->ia] >= lo[0] && x[c->ia] <= hi[0] && x[c->ib] >= lo[1]
+                  && x[c->ib] <= hi[1])) return 0;
+        }
+        if (k < N) {
+            const double *A = c->A + (size_t)k * NX * NX, *B = c->B + (size_t)k * NX * NU;
+            const double *K = c->K + (size_t)k * NU * NX, *f = c->f + (size_t)k * NU;
+            const double *D = c->D + (size_t)k * NG * NU, *b = c->b + (size_t)k * NX;
+            double u[NU], xn[NX];
+            for (i = 0; i < NU; ++i) {
+                double s = f[i];
+                for (l = 0; l < NX; ++l) s += K[i + l * NU] * x[l];
+                u[i] = s;
+            }
+            for (i = 0; i < NG; ++i) {  /* the wheel rows */
+                double s = 0.0;
+                for (l = 0; l < NU; ++l) s += D[i + l * NG] * u[l];
+                if (!(s >= c->lg[(size_t)k * NG + i] && s <= c->ug[(size_t)k * NG + i])) return 0;
+            }
+            for (i = 0; i < NX; ++i) {
+                double s = b[i];
+                for (l = 0; l < NX; ++l) s += A[i + l * NX] * x[l];
+                for (l = 0; l < NU; ++l) s += B[i + l * NX] * u[l];
+                xn[i] = s;
+            }
+            memcpy(d + NX, u, sizeof u);
+            memcpy(x, xn, sizeof x);
+        }
+    }
+    return 1;
 }
 
 /* One SQP step at the guess: linearize, solve, add the step. */
 static int omip_sqp(omip_rti *c, const double *state, double psi, double nz, const double *ref)
 {
     int N = c->N, k, k0, i, j;
+    double x0[OMIP_NX];
     struct timespec t0, t1, t2;
     clock_gettime(CLOCK_MONOTONIC, &t0);
     for (k0 = 0; k0 < N; k0 += OMIP_LANES) {  /* every interval at the guess, lanes at a time */
@@ -259,15 +431,16 @@ static int omip_sqp(omip_rti *c, const double *state, double psi, double nz, con
             for (i = 0; i < OMIP_ROWS * OMIP_COLS; ++i) J[i] = c->jout[i * OMIP_LANES + j];
         }
     }
-    for (k = 0; k <= N; ++k) {
+    for (k = 0; k <= N; ++k) {  /* the QP's stage data */
         const double *s = c->w + (size_t)k * OMIP_WIDTH, *sr = ref + (size_t)k * OMIP_WIDTH;
-        double qv[OMIP_NX], lo[OMIP_NX], hi[OMIP_NX];
+        double *qv = c->gq + (size_t)k * OMIP_NX;
         if (k < N) {
             const double *row = c->rows + (size_t)k * OMIP_ROWS;
             const double *J = c->J + (size_t)k * OMIP_ROWS * OMIP_COLS;
-            double A[OMIP_NX * OMIP_NX], B[OMIP_NX * OMIP_NU], D[OMIP_NG * OMIP_NU];
-            double rv[OMIP_NU], lg[OMIP_NG], ug[OMIP_NG];
-            int j;
+            double *A = c->A + (size_t)k * OMIP_NX * OMIP_NX, *B = c->B + (size_t)k * OMIP_NX * OMIP_NU;
+            double *D = c->D + (size_t)k * OMIP_NG * OMIP_NU;
+            double *lg = c->lg + (size_t)k * OMIP_NG, *ug = c->ug + (size_t)k * OMIP_NG;
+            double *rv = c->gr + (size_t)k * OMIP_NU;
             for (j = 0; j < OMIP_NX; ++j)       /* J is column-major, OMIP_ROWS rows */
                 for (i = 0; i < OMIP_NX; ++i) A[i + j * OMIP_NX] = J[i + j * OMIP_ROWS];
             for (j = 0; j < OMIP_NU; ++j) {
@@ -275,53 +448,64 @@ static int omip_sqp(omip_rti *c, const double *state, double psi, double nz, con
                 for (i = 0; i < OMIP_NG; ++i)
                     D[i + j * OMIP_NG] = J[OMIP_NX + i + (OMIP_NX + j) * OMIP_ROWS];
             }
+            memcpy(c->b + (size_t)k * OMIP_NX, row, sizeof(double) * OMIP_NX);
             for (i = 0; i < OMIP_NG; ++i) {
                 lg[i] = -c->fmax - row[OMIP_NX + i];
                 ug[i] = c->fmax - row[OMIP_NX + i];
             }
             for (i = 0; i < OMIP_NU; ++i) rv[i] = 2.0 * c->r[i] * (s[OMIP_NX + i] - sr[OMIP_NX + i]);
             for (i = 0; i < OMIP_NX; ++i) qv[i] = 2.0 * c->q[i] * (s[i] - sr[i]);
-            d_ocp_qp_set_A(k, A, &c->qp);
-            d_ocp_qp_set_B(k, B, &c->qp);
-            d_ocp_qp_set_b(k, (double *)row, &c->qp);
-            d_ocp_qp_set_D(k, D, &c->qp);
-            d_ocp_qp_set_lg(k, lg, &c->qp);
-            d_ocp_qp_set_ug(k, ug, &c->qp);
-            d_ocp_qp_set_r(k, rv, &c->qp);
         } else {  /* the terminal cost 2 P (s_N - r_N) */
-            int j;
             for (i = 0; i < OMIP_NX; ++i) {
                 qv[i] = 0.0;
                 for (j = 0; j < OMIP_NX; ++j) qv[i] += 2.0 * c->P[i + j * OMIP_NX] * (s[j] - sr[j]);
             }
         }
-        d_ocp_qp_set_q(k, qv, &c->qp);
         if (k == 0) {
-            for (i = 0; i < OMIP_NX; ++i) lo[i] = hi[i] = state[i] - s[i];
+            for (i = 0; i < OMIP_NX; ++i) x0[i] = state[i] - s[i];
         } else {
+            double *lo = c->lbx + (size_t)k * 2, *hi = c->ubx + (size_t)k * 2;
             lo[0] = -c->bound - s[c->ia];
             hi[0] = c->bound - s[c->ia];
             lo[1] = -c->bound - s[c->ib];
             hi[1] = c->bound - s[c->ib];
         }
-        d_ocp_qp_set_lbx(k, lo, &c->qp);
-        d_ocp_qp_set_ubx(k, hi, &c->qp);
     }
     clock_gettime(CLOCK_MONOTONIC, &t1);
-    if (c->N2 < N) {
-        d_part_cond_qp_cond(&c->qp, &c->qp2, &c->carg, &c->cws);
-        d_ocp_qp_ipm_solve(&c->qp2, &c->sol2, &c->arg, &c->ws);
-        d_part_cond_qp_expand_sol(&c->qp, &c->sol2, &c->sol, &c->carg, &c->cws);
+    c->unconstrained = c->shortcut && omip_rti_riccati(c, x0);
+    if (c->unconstrained) {
+        c->qp_status = 0;
+        c->qp_iter = 0;
     } else {
-        d_ocp_qp_ipm_solve(&c->qp, &c->sol, &c->arg, &c->ws);
+        for (k = 0; k <= N; ++k) {  /* HPIPM's QP from the same data */
+            if (k < N) {
+                d_ocp_qp_set_A(k, c->A + (size_t)k * OMIP_NX * OMIP_NX, &c->qp);
+                d_ocp_qp_set_B(k, c->B + (size_t)k * OMIP_NX * OMIP_NU, &c->qp);
+                d_ocp_qp_set_b(k, c->b + (size_t)k * OMIP_NX, &c->qp);
+                d_ocp_qp_set_D(k, c->D + (size_t)k * OMIP_NG * OMIP_NU, &c->qp);
+                d_ocp_qp_set_lg(k, c->lg + (size_t)k * OMIP_NG, &c->qp);
+                d_ocp_qp_set_ug(k, c->ug + (size_t)k * OMIP_NG, &c->qp);
+                d_ocp_qp_set_r(k, c->gr + (size_t)k * OMIP_NU, &c->qp);
+            }
+            d_ocp_qp_set_q(k, c->gq + (size_t)k * OMIP_NX, &c->qp);
+            d_ocp_qp_set_lbx(k, k == 0 ? x0 : c->lbx + (size_t)k * 2, &c->qp);
+            d_ocp_qp_set_ubx(k, k == 0 ? x0 : c->ubx + (size_t)k * 2, &c->qp);
+        }
+        if (c->N2 < N) {
+            d_part_cond_qp_cond(&c->qp, &c->qp2, &c->carg, &c->cws);
+            d_ocp_qp_ipm_solve(&c->qp2, &c->sol2, &c->arg, &c->ws);
+            d_part_cond_qp_expand_sol(&c->qp, &c->sol2, &c->sol, &c->carg, &c->cws);
+        } else {
+            d_ocp_qp_ipm_solve(&c->qp, &c->sol, &c->arg, &c->ws);
+        }
+        d_ocp_qp_ipm_get_status(&c->ws, &c->qp_status);
+        d_ocp_qp_ipm_get_iter(&c->ws, &c->qp_iter);
     }
     clock_gettime(CLOCK_MONOTONIC, &t2);
     c->t_lin += omip_rti_seconds(&t0, &t1);
     c->t_qp += omip_rti_seconds(&t1, &t2);
-    d_ocp_qp_ipm_get_status(&c->ws, &c->qp_status);
-    d_ocp_qp_ipm_get_iter(&c->ws, &c->qp_iter);
     if (c->qp_status != 0) return OMIP_RTI_QP;
-    for (k = 0; k <= N; ++k) {
+    for (k = 0; !c->unconstrained && k <= N; ++k) {
         double *d = c->dw + (size_t)k * OMIP_WIDTH;
         d_ocp_qp_sol_get_x(k, &c->sol, d);
         if (k < N) d_ocp_qp_sol_get_u(k, &c->sol, d + OMIP_NX);

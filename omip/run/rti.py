@@ -5,9 +5,11 @@ bounds, the LQR terminal cost, one SQP step per sample from the shifted guess). 
 (``rti.c`` beside this module) is appended to CasADi's C of the robot's control period
 (:func:`omip.run.experiment.sample_function`) and of the heading law, and to the interval's
 linearization (:func:`omip.model.nmpc.stage_function`) written by :mod:`omip.run.simd` for
-several intervals per instruction. It linearizes every interval, fills HPIPM's OCP QP stage by
-stage, condenses it into stages of :data:`BLOCK` intervals (HPIPM's partial condensing), and
-solves it with HPIPM's C interface: the solver CasADi ships and the Python path calls through
+several intervals per instruction. It linearizes every interval and first solves the QP without
+its inequalities (one Riccati recursion): when that minimizer meets every bound it is the QP's
+solution (:attr:`CompiledNmpc.shortcut`). Otherwise it fills HPIPM's OCP QP stage by stage,
+condenses it into stages of :data:`BLOCK` intervals (HPIPM's partial condensing), and solves it
+with HPIPM's C interface: the solver CasADi ships and the Python path calls through
 ``casadi.conic``. No Python runs per sample:
 
 - :class:`CompiledNmpc` is a drop-in for :class:`~omip.model.nmpc.Nmpc` (one call per
@@ -118,6 +120,7 @@ def _library(key: tuple, plant: str) -> ctypes.CDLL | None:
     lib.omip_rti_guess.argtypes = [ctypes.c_void_p, ptr]
     lib.omip_rti_qp_status.argtypes = [ctypes.c_void_p]
     lib.omip_rti_stats.argtypes = [ctypes.c_void_p, ptr]
+    lib.omip_rti_set_shortcut.argtypes = [ctypes.c_void_p, i32]
     lib.omip_rti_sample.argtypes = [ctypes.c_void_p, ptr, dbl, dbl, ptr, ptr]
     lib.omip_rti_loop.argtypes = [ctypes.c_void_p, i64, ptr, ptr, ptr, ptr, ptr, i64, ptr, dbl,
                                   i32, i32, ptr, dbl, iptr, iptr, i32, i32, ptr, ptr, ptr, ptr,
@@ -192,6 +195,7 @@ class CompiledNmpc:
         if not handle:
             raise MemoryError("the compiled NMPC's context could not be allocated")
         self._ctx = ctypes.c_void_p(handle)
+        self._shortcut = True
         self._size = (_NX + _NU) * mpc.horizon + _NX
 
     def __del__(self) -> None:
@@ -221,16 +225,37 @@ class CompiledNmpc:
         return out if self._lib.omip_rti_guess(self._ctx, _ptr(out)) else None
 
     def stats(self) -> dict:
-        """The last sample's HPIPM iterations and its time linearizing and in HPIPM.
+        """The last sample's QP: how it was solved and its time linearizing and solving.
 
         Returns
         -------
         dict
-            ``qp_iterations`` (of its last SQP step), ``linearize`` and ``qp`` [s].
+            ``qp_iterations`` (HPIPM's, of its last SQP step; 0 when the unconstrained
+            minimizer answered), ``linearize`` and ``qp`` [s], and ``unconstrained`` (True
+            when the last QP's answer was its unconstrained minimizer, see
+            :attr:`shortcut`).
         """
-        out = np.empty(3)
+        out = np.empty(4)
         self._lib.omip_rti_stats(self._ctx, _ptr(out))
-        return {"qp_iterations": int(out[0]), "linearize": float(out[1]), "qp": float(out[2])}
+        return {"qp_iterations": int(out[0]), "linearize": float(out[1]), "qp": float(out[2]),
+                "unconstrained": bool(out[3])}
+
+    @property
+    def shortcut(self) -> bool:
+        """Whether each QP first tries its unconstrained minimizer (default True).
+
+        The QP is convex (positive definite input weights), so the minimizer of its cost under
+        the dynamics alone, one Riccati recursion, is unique; when it also meets every wheel
+        row and angle box it is the whole QP's solution (the KKT conditions hold with zero
+        multipliers), and HPIPM is not called. When it breaks any bound, HPIPM solves the QP.
+        False: HPIPM solves every QP (the reference the tests hold the shortcut to).
+        """
+        return self._shortcut
+
+    @shortcut.setter
+    def shortcut(self, on: bool) -> None:
+        self._shortcut = bool(on)
+        self._lib.omip_rti_set_shortcut(self._ctx, int(self._shortcut))
 
     def __call__(self, state: np.ndarray, psi: float = 0.0, nz: float = 0.0, t: float = 0.0,
                  reference=None) -> NmpcStep:

@@ -159,7 +159,7 @@ def test_a_non_finite_state_gets_no_command():
     assert "not 8 finite numbers" in step.status
 
 
-@pytest.mark.parametrize("solver", ["qpoases", "osqp"])
+@pytest.mark.parametrize("solver", [s for s in N.QP_SOLVERS if s != "hpipm"])
 def test_the_other_qp_solvers_give_the_same_first_move(solver):
     p = Params.paper(force_max=BOUND)
     x0 = np.array([0.0, 0.0, 0.2, 0.1, 0.0, 0.0, 0.0, 0.0])

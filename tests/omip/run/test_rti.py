@@ -66,6 +66,69 @@ def test_the_wheel_bound_binds_in_both_and_neither_breaks_it():
     assert np.abs(wheels).max() == pytest.approx(BOUND, rel=1e-5)  # on the bound, not past
 
 
+def _shortcut_pair(**options):
+    """The same compiled controller twice: the shortcut on (default) and HPIPM on every QP."""
+    _, c = _pair(**options)
+    ref = rti.CompiledNmpc(N.Nmpc(c.mpc.params, 0.01, c.mpc.options))
+    ref.shortcut = False
+    return c, ref
+
+
+def _binds(c, psi):
+    """Whether the guess HPIPM just gave rides a wheel bound or an angle bound anywhere."""
+    g = c.guess()
+    u = np.array([g[10 * k + 8:10 * k + 10] for k in range(c.horizon)])
+    s = np.array([g[10 * k:10 * k + 8] for k in range(1, c.horizon + 1)])
+    wheels = np.array([np.asarray(N.artifacts.function("wheel_forces")(
+        np.r_[np.asarray(N.artifacts.function("world_to_body")(f, psi)).ravel(), 0.0],
+        c.mpc.params.L)).ravel() for f in u])
+    return (np.abs(wheels).max() > c.mpc.params.force_max - 1e-4
+            or np.abs(s[:, 2:4]).max() > c.mpc.options.angle_bound - 1e-6)
+
+
+def _far(times):
+    """A reference 1.4 m away, at rest: reaching it leans the rod (about 0.07 rad)."""
+    s = np.zeros((len(times), 8))
+    s[:, :2] = 1.0, -1.0
+    return s, np.zeros((len(times), 2))
+
+
+@pytest.mark.parametrize(("force_max", "bound", "psi", "start", "reference"),
+                         [(BOUND, 0.6, 0.0, (0.2, -0.3), None),
+                          (BOUND, 0.6, 1.1, (0.2, -0.3), None),
+                          (50.0, 0.05, -0.7, (0.0, 0.0), _far)],
+                         ids=["wheels", "wheels-turned", "lean"])
+def test_the_unconstrained_shortcut_is_hpipms_answer_and_yields_where_a_bound_binds(
+        force_max, bound, psi, start, reference):
+    """Along a run that starts on a bound (the wheels' at 2 N from a lean; with strong wheels,
+    the lean's 0.05 rad on the way to a far reference): while a bound binds anywhere on the
+    horizon, HPIPM answers (the unconstrained minimizer breaks it); where none does, the
+    Riccati recursion answers, with HPIPM's forces and the same guess."""
+    mpc = N.Nmpc(Params.paper(force_max=force_max), 0.01, N.NmpcOptions(angle_bound=bound))
+    c = rti.CompiledNmpc(mpc)
+    ref = rti.CompiledNmpc(N.Nmpc(mpc.params, 0.01, mpc.options))
+    ref.shortcut = False
+    state = np.array([0.1, -0.2, *start, 0.0, 0.1, 0.0, 0.0])
+    binding, used = [], []
+    for k in range(150):
+        t = 0.01 * k
+        a, b = c(state, psi, 0.0, t, reference), ref(state, psi, 0.0, t, reference)
+        assert a.ok
+        assert b.ok
+        np.testing.assert_allclose(a.force, b.force, atol=1e-5)
+        np.testing.assert_allclose(c.guess(), ref.guess(), atol=1e-4)
+        assert not ref.stats()["unconstrained"]
+        stats = c.stats()
+        assert (stats["qp_iterations"] == 0) == stats["unconstrained"]
+        used.append(stats["unconstrained"])
+        binding.append(_binds(ref, psi))
+        state = ref.guess()[10:18]  # the predicted next state, s_1
+    binding, used = np.array(binding), np.array(used)
+    assert binding[:3].all()  # the start needs the bound
+    assert not (binding & used).any()  # where a bound binds, the shortcut is not taken
+    assert used[~binding].mean() > 0.9  # and it answers nearly every other sample
+
+
 def test_a_reference_is_tracked_the_same():
     path = ReferencePath("circle", size=0.5, speed=0.3, ramp=0.5)
     model = Params.paper(force_max=BOUND)
