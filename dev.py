@@ -9,6 +9,9 @@ Usage::
                             # first installs the on-target tests' Debian packages when missing
     python3 dev.py test --fast  # the same without the tests marked slow (the edit loop)
     python3 dev.py generate # rewrite generated/ from derive/
+    python3 dev.py mutate   # mutation testing by cosmic-ray on a seeded sample (hours; not
+                            # part of the tests): installs the mutation extra, runs
+                            # bench/mutation.py with the arguments given
     python3 dev.py shell    # print the path of the environment's python
 
 The first call creates ``.venv/`` beside this file and installs the project with its
@@ -29,6 +32,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent
 VENV = ROOT / ".venv"
 STAMP = VENV / ".omip-installed"
+_QUIET = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
 
 
 def _python() -> Path:
@@ -97,19 +101,18 @@ def ensure_target_tools() -> None:
         print(f"dev.py: not root or no apt-get: {', '.join(wanted)} not installed; the "
               "on-target tests will be skipped", file=sys.stderr)
         return
-    quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
     apt = ["apt-get", "install", "-y", "-qq", "--no-install-recommends", *wanted]
     env = {**os.environ, "DEBIAN_FRONTEND": "noninteractive"}
-    ok = subprocess.call(apt, env=env, **quiet) == 0 or (
-        subprocess.call(["apt-get", "update", "-qq"], env=env, **quiet) == 0
-        and subprocess.call(apt, env=env, **quiet) == 0)
+    ok = subprocess.call(apt, env=env, **_QUIET) == 0 or (
+        subprocess.call(["apt-get", "update", "-qq"], env=env, **_QUIET) == 0
+        and subprocess.call(apt, env=env, **_QUIET) == 0)
     print(f"dev.py: {'installed' if ok else 'could not install'} {', '.join(wanted)} for the "
           "on-target tests", file=sys.stderr)
 
 
 def main(argv: list[str]) -> int:
-    """Dispatch ``run``, ``test``, ``generate`` or ``shell``."""
-    if not argv or argv[0] not in {"run", "test", "generate", "shell"}:
+    """Dispatch ``run``, ``test``, ``generate``, ``mutate`` or ``shell``."""
+    if not argv or argv[0] not in {"run", "test", "generate", "mutate", "shell"}:
         print(__doc__, file=sys.stderr)
         return 2
     py = str(ensure_env())
@@ -118,11 +121,8 @@ def main(argv: list[str]) -> int:
     if cmd == "shell":
         print(py)
         return 0
-    if cmd == "run":
-        return subprocess.call([py, "-m", "omip", "reproduce", "--out", "out/reproduce", *rest],
-                               cwd=ROOT, env=env)
-    if cmd == "generate":
-        return subprocess.call([py, "-m", "derive", "generate", *rest], cwd=ROOT, env=env)
+    if cmd in ("run", "generate", "mutate"):
+        return subprocess.call(_command(py, cmd, rest), cwd=ROOT, env=env)
     lint = subprocess.call([py, "-m", "ruff", "check", "."], cwd=ROOT, env=env)
     if lint:
         return lint
@@ -133,6 +133,22 @@ def main(argv: list[str]) -> int:
     tier = ["-m", "not slow"] if fast else []
     return subprocess.call([py, "-m", "pytest", *_workers(rest), *tier, *rest], cwd=ROOT,
                            env=env)
+
+
+def _command(py: str, cmd: str, rest: list[str]) -> list[str]:
+    """The command line of ``run``, ``generate`` or ``mutate``.
+
+    ``mutate`` first installs the ``mutation`` extra when it is missing.
+    """
+    if cmd == "run":
+        return [py, "-m", "omip", "reproduce", "--out", "out/reproduce", *rest]
+    if cmd == "generate":
+        return [py, "-m", "derive", "generate", *rest]
+    if subprocess.call([py, "-c", "import cosmic_ray, pytest_cov"], **_QUIET):
+        print("dev.py: installing the mutation extra", flush=True)
+        subprocess.run([py, "-m", "pip", "--disable-pip-version-check", "-q", "install",
+                        "-e", f"{ROOT}[derive,dev,mutation]"], check=True)
+    return [py, str(ROOT / "bench" / "mutation.py"), *rest]
 
 
 def _workers(rest: list[str]) -> list[str]:

@@ -1,0 +1,305 @@
+"""Mutation testing by a tool: cosmic-ray's operators on a seeded sample. Prints and writes only.
+
+Run: ``python3 dev.py mutate [--sample 300] [--seed 20261224] [--jobs 2] [--out build/mutation]``
+(which installs the ``mutation`` extra: cosmic-ray and pytest-cov), or this script with those
+installed. Hours, not minutes; resumable: a second call with the same commit, sample and seed
+runs only the mutants without a result.
+
+What it does, in a clean clone of the checkout's ``HEAD`` (``OUT/tree-J``, one per job; the
+mutants are written to disk there, never here):
+
+1. **Which tests run which line**: the whole suite once under coverage with one context per
+   test (pytest-cov's ``--cov-context=test``) and its durations (JUnit XML).
+2. **Every mutant the tool defines** over ``omip/`` and ``derive/``: each occurrence of each of
+   cosmic-ray's core operators (arithmetic, comparison, unary and boolean operators, ``and`` /
+   ``or``, ``True`` / ``False``, numbers +-1, ``break`` / ``continue``, exception types,
+   removed decorators, loops run zero times), and one operator the tool does not have, a call
+   statement removed (``f(x)`` on its own line becomes ``None``). cosmic-ray's two random
+   operators (``VariableReplacer``, ``VariableInserter``) are left out: a mutant must be the
+   same every time.
+3. **A seeded sample** of ``--sample`` of them spread over every module: each module with
+   mutants gets at least two, the rest in proportion to its mutants, drawn by
+   ``random.Random(seed)``.
+4. **Each mutant against the tests that run its lines**, fastest first, stopping at the
+   first failure (``pytest -x``): ``killed`` (a test failed or the module no longer imports),
+   ``survived`` (every covering test passed), ``uncovered`` (no test runs its lines: counted as
+   survived), ``timeout`` (over ``--timeout`` seconds: reported apart, not counted as killed).
+
+Results: ``OUT/results.jsonl`` (one line per mutant, with its diff) and ``OUT/report.md``
+(the score per module and overall, and every survivor's diff). The score is
+``killed / (killed + survived + uncovered)``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import difflib
+import json
+import os
+import random
+import re
+import shutil
+import subprocess
+import sys
+import time
+import xml.etree.ElementTree as ET
+from collections import defaultdict
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+PACKAGES = ("omip", "derive")
+RANDOM_OPERATORS = {"core/VariableReplacer", "core/VariableInserter"}
+REMOVE_CALL = "omip/RemoveCallStatement"
+
+
+def _remove_call_operator():
+    """A call on a line of its own replaced by ``None`` (cosmic-ray has no removed call)."""
+    import parso  # noqa: PLC0415
+    from cosmic_ray.operators.operator import Example, Operator  # noqa: PLC0415
+
+    class RemoveCallStatement(Operator):
+        def mutation_positions(self, node):
+            if (node.type == "atom_expr" and node.parent is not None
+                    and node.parent.type == "simple_stmt"
+                    and node.children[-1].type == "trailer"
+                    and node.children[-1].children[0].value == "("):
+                yield (node.start_pos, node.end_pos)
+
+        def mutate(self, node, index):
+            assert index == 0
+            none = parso.parse("None").children[0]
+            none.prefix = node.prefix
+            return none
+
+        @classmethod
+        def examples(cls):
+            return (Example("f(x)\n", "None\n"),)
+
+    return RemoveCallStatement()
+
+
+def _operators() -> dict:
+    from cosmic_ray import plugins  # noqa: PLC0415
+
+    ops = {name: plugins.get_operator(name)() for name in sorted(plugins.operator_names())
+           if name not in RANDOM_OPERATORS and not plugins.get_operator(name).arguments()}
+    ops[REMOVE_CALL] = _remove_call_operator()
+    return ops
+
+
+def _modules(tree: Path) -> list[Path]:
+    return sorted(p.relative_to(tree) for pkg in PACKAGES for p in (tree / pkg).rglob("*.py"))
+
+
+def enumerate_mutants(tree: Path, ops: dict) -> list[dict]:
+    """Every (module, operator, occurrence) with the lines it changes."""
+    from cosmic_ray.ast import ast_nodes, get_ast_from_path  # noqa: PLC0415
+
+    out = []
+    for module in _modules(tree):
+        ast = get_ast_from_path(tree / module)
+        for name, op in ops.items():
+            positions = ((s, e) for node in ast_nodes(ast) for s, e in op.mutation_positions(node))
+            for occurrence, (start, end) in enumerate(positions):
+                out.append({"module": str(module), "operator": name, "occurrence": occurrence,
+                            "lines": [start[0], end[0]]})
+    return out
+
+
+def sample(mutants: list[dict], size: int, seed: int) -> list[dict]:
+    """At least two per module, the rest in proportion, seeded."""
+    rng = random.Random(seed)
+    by_module = defaultdict(list)
+    for m in mutants:
+        by_module[m["module"]].append(m)
+    total = len(mutants)
+    quota = {mod: min(len(ms), max(2, round(size * len(ms) / total)))
+             for mod, ms in sorted(by_module.items())}
+    picked = []
+    for mod, ms in sorted(by_module.items()):
+        picked += rng.sample(ms, quota[mod])
+    rest = [m for m in mutants if m not in picked]
+    if len(picked) < size:
+        picked += rng.sample(rest, min(size - len(picked), len(rest)))
+    return sorted(picked, key=lambda m: (m["module"], m["operator"], m["occurrence"]))
+
+
+def _clone(dest: Path) -> None:
+    if dest.exists():
+        shutil.rmtree(dest)
+    subprocess.run(["git", "clone", "-q", str(ROOT), str(dest)], check=True)
+
+
+def _env(tree: Path) -> dict:
+    return {**os.environ, "PYTHONPATH": str(tree), "PYTHONDONTWRITEBYTECODE": "1"}
+
+
+def coverage_map(tree: Path, out: Path, jobs: int) -> tuple[dict, dict]:
+    """``{module: {line: [test ids]}}`` and ``{test id: seconds}`` from one covered suite run."""
+    cov, junit = out / "coverage.sqlite", out / "junit.xml"
+    if not (cov.exists() and junit.exists()):
+        print("mutation: the suite under coverage, one context per test", flush=True)
+        subprocess.call([sys.executable, "-m", "pytest", "-q", "-n", str(jobs),
+                         "-p", "no:cacheprovider", *[f"--cov={p}" for p in PACKAGES],
+                         "--cov-context=test", "--cov-report=", f"--junitxml={junit}"],
+                        cwd=tree, env={**_env(tree), "COVERAGE_FILE": str(cov)})
+    import coverage  # noqa: PLC0415
+
+    data = coverage.CoverageData(basename=str(cov))
+    data.read()
+    lines: dict = {}
+    for path in data.measured_files():
+        rel = Path(path).resolve().relative_to(tree.resolve()) if path.startswith(str(tree)) \
+            else None
+        if rel is None:
+            continue
+        per_line = defaultdict(set)
+        for line, contexts in data.contexts_by_lineno(path).items():
+            for c in contexts:
+                if c:
+                    per_line[line].add(c.split("|")[0])
+        lines[str(rel)] = per_line
+    durations = {}
+    for case in ET.parse(junit).getroot().iter("testcase"):
+        cls, name = case.get("classname", ""), case.get("name", "")
+        parts = cls.split(".")
+        file = "/".join(parts[:-1] if parts[-1][:1].isupper() else parts) + ".py"
+        klass = parts[-1] + "::" if parts[-1][:1].isupper() else ""
+        durations[f"{file}::{klass}{name}"] = float(case.get("time", 0) or 0)
+    return lines, durations
+
+
+def _tests_for(m: dict, lines: dict, durations: dict) -> list[str]:
+    per_line = lines.get(m["module"], {})
+    tests = set()
+    for line in range(m["lines"][0], m["lines"][1] + 1):
+        tests |= per_line.get(line, set())
+    return sorted(tests, key=lambda t: (durations.get(t, 1.0), t))
+
+
+def run_mutant(tree: Path, m: dict, ops: dict, tests: list[str], timeout: float) -> dict:
+    """Apply one mutant in ``tree``, run its tests, put the module back."""
+    from cosmic_ray.mutating import use_mutation  # noqa: PLC0415
+
+    path = tree / m["module"]
+    start = time.perf_counter()
+    with use_mutation(path, ops[m["operator"]], m["occurrence"]) as (before, after):
+        diff = "".join(difflib.unified_diff(before.splitlines(True), (after or "").splitlines(True),
+                                            m["module"], m["module"], n=1))
+        if after is None:
+            outcome, detail = "not-applied", ""
+        elif not tests:
+            outcome, detail = "uncovered", ""
+        else:
+            args = tree / ".mutation-tests"
+            args.write_text("\n".join(tests) + "\n")
+            try:
+                proc = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-n0",
+                                       "-p", "no:cacheprovider", f"@{args}"], cwd=tree,
+                                      env=_env(tree), capture_output=True, text=True,
+                                      timeout=timeout, check=False)
+                outcome = "survived" if proc.returncode == 0 else "killed"
+                if proc.returncode == 5:
+                    outcome = "error"  # no test collected: the map is stale
+                failed = re.findall(r"^(?:FAILED|ERROR) (\S+)", proc.stdout, re.M)
+                last = proc.stdout.strip().splitlines() or [""]
+                detail = failed[0] if failed else last[-1]
+            except subprocess.TimeoutExpired:
+                outcome, detail = "timeout", f"over {timeout:g} s"
+    subprocess.run(["git", "checkout", "-q", "--", "."], cwd=tree, check=True)
+    return {**m, "outcome": outcome, "tests": len(tests), "detail": detail,
+            "seconds": round(time.perf_counter() - start, 1), "diff": diff}
+
+
+def report(results: list[dict], out: Path, head: str, seed: int, size: int) -> str:
+    per = defaultdict(lambda: defaultdict(int))
+    for r in results:
+        per[r["module"]][r["outcome"]] += 1
+    def score(c):
+        n = c["killed"] + c["survived"] + c["uncovered"]
+        return c["killed"] / n if n else float("nan")
+    total = defaultdict(int)
+    for c in per.values():
+        for k, v in c.items():
+            total[k] += v
+    lines = ["# Mutation testing: cosmic-ray on a seeded sample", "",
+             (f"Commit {head}, seed {seed}, sample {size}, {len(results)} mutants run. "
+              "Score = killed / (killed + survived + uncovered)."), "",
+             "| module | mutants | killed | survived | uncovered | timeout | score |",
+             "|---|---|---|---|---|---|---|"]
+    for mod, c in sorted(per.items()):
+        lines.append(f"| {mod} | {sum(c.values())} | {c['killed']} | {c['survived']} | "
+                     f"{c['uncovered']} | {c['timeout']} | {score(c):.0%} |")
+    lines.append(f"| **all** | {sum(total.values())} | {total['killed']} | {total['survived']} "
+                 f"| {total['uncovered']} | {total['timeout']} | {score(total):.1%} |")
+    lines += ["", "## Survivors", ""]
+    for r in results:
+        if r["outcome"] in ("survived", "uncovered"):
+            title = (f"### {r['module']}:{r['lines'][0]} {r['operator']} #{r['occurrence']} "
+                     f"({r['outcome']}, {r['tests']} tests)")
+            lines += [title, "", "```diff", r["diff"].rstrip(), "```", ""]
+    text = "\n".join(lines) + "\n"
+    (out / "report.md").write_text(text)
+    scored = sum(total.values()) - total["timeout"] - total["not-applied"]
+    return f"{total['killed']} of {scored} killed ({score(total):.1%}), {total['timeout']} timeouts"
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sample", type=int, default=300)
+    ap.add_argument("--seed", type=int, default=20261224)
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--timeout", type=float, default=1200.0)
+    ap.add_argument("--out", type=Path, default=ROOT / "build" / "mutation")
+    ap.add_argument("--list", action="store_true", help="print the sample and stop")
+    a = ap.parse_args(argv)
+    head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
+                          text=True, check=True).stdout.strip()
+    out = a.out / head
+    out.mkdir(parents=True, exist_ok=True)
+    trees = [out / f"tree-{j}" for j in range(a.jobs)]
+    for t in trees:
+        if not (t / ".git").exists():
+            _clone(t)
+    ops = _operators()
+    mutants = enumerate_mutants(trees[0], ops)
+    chosen = sample(mutants, a.sample, a.seed)
+    modules = len({m["module"] for m in mutants})
+    print(f"mutation: {len(mutants)} mutants over {modules} modules; sample {len(chosen)} "
+          f"(seed {a.seed})", flush=True)
+    if a.list:
+        for m in chosen:
+            print(m["module"], m["lines"][0], m["operator"], m["occurrence"])
+        return 0
+    lines, durations = coverage_map(trees[0], out, a.jobs)
+    results_file = out / f"results-{a.seed}-{a.sample}.jsonl"
+    done = {}
+    if results_file.exists():
+        for row in results_file.read_text().splitlines():
+            r = json.loads(row)
+            done[r["module"], r["operator"], r["occurrence"]] = r
+    todo = [m for m in chosen if (m["module"], m["operator"], m["occurrence"]) not in done]
+    free = list(trees)
+
+    def one(m: dict) -> dict:
+        tree = free.pop()
+        try:
+            return run_mutant(tree, m, ops, _tests_for(m, lines, durations), a.timeout)
+        finally:
+            free.append(tree)
+
+    with ThreadPoolExecutor(a.jobs) as pool, results_file.open("a") as f:
+        for r in pool.map(one, todo):
+            f.write(json.dumps(r) + "\n")
+            f.flush()
+            done[r["module"], r["operator"], r["occurrence"]] = r
+            print(f"[{len(done)}/{len(chosen)}] {r['outcome']:>9} {r['seconds']:>6.1f} s "
+                  f"{r['module']}:{r['lines'][0]} {r['operator']}", flush=True)
+    results = [done[m["module"], m["operator"], m["occurrence"]] for m in chosen]
+    print("mutation:", report(results, out, head, a.seed, a.sample))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
