@@ -68,7 +68,7 @@ def measure_fixed(target, cdir: Path, tmp: Path) -> dict:
     """Flash, RAM and cycles of the fixed-point period (``omip_fixed.c``) on ``target``, and
     whether every row gave the host's integers."""
     rows, pairs = fixed_harness.rows(cdir), fixed_harness.pairs()
-    calls = fixed_harness.parse(target.text(target.build_fixed(cdir, tmp / "fx", rows, pairs)))
+    calls = fixed_harness.on_target(target, cdir, tmp / "fx", rows, pairs)
     host = fixed_harness.parse(fixed_harness.host(cdir, tmp / "host", rows, pairs))
     linked = harness.size(target.SIZE, target.build_fixed(cdir, tmp / "fp", rows, pairs,
                                                           "period"))

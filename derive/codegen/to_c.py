@@ -68,6 +68,18 @@ class _Printer(C99CodePrinter):
     def _print_Abs(self, expr: sp.Abs) -> str:
         return f"OMIP_FABS({self._print(expr.args[0])})"
 
+    def _print_Min(self, expr: sp.Min) -> str:
+        return self._pairwise("OMIP_FMIN", expr.args)
+
+    def _print_Max(self, expr: sp.Max) -> str:
+        return self._pairwise("OMIP_FMAX", expr.args)
+
+    def _pairwise(self, name: str, args: Sequence[sp.Expr]) -> str:
+        out = self._print(args[0])
+        for a in args[1:]:
+            out = f"{name}({out}, {self._print(a)})"
+        return out
+
 
 def _trig_pairs(exprs: Sequence[sp.Expr]) -> list[tuple[sp.Symbol, sp.Expr]]:
     """Temporaries for the sine and cosine of every argument that has both in ``exprs``.
@@ -79,7 +91,8 @@ def _trig_pairs(exprs: Sequence[sp.Expr]) -> list[tuple[sp.Symbol, sp.Expr]]:
             & {f.args[0] for f in found if isinstance(f, sp.cos)})
     out = []
     for i, arg in enumerate(sorted(both, key=sp.default_sort_key)):
-        out += [(sp.Symbol(f"sin{i}"), sp.sin(arg)), (sp.Symbol(f"cos{i}"), sp.cos(arg))]
+        out += [(sp.Symbol(f"sin{i}", real=True), sp.sin(arg)),
+                (sp.Symbol(f"cos{i}", real=True), sp.cos(arg))]
     return out
 
 

@@ -6,7 +6,7 @@ common subexpression becomes one CasADi node, used wherever it appears.
 
 Supported: symbols, integers, rationals, floats, pi, E, +, *, powers (integer powers as
 repeated products, ``1/2`` as sqrt), sin, cos, tan, asin, acos, atan, atan2, exp, log, Abs,
-sign, sinh, cosh, tanh. Anything else raises ``TypeError`` naming the node.
+sign, sinh, cosh, tanh, Min, Max. Anything else raises ``TypeError`` naming the node.
 """
 
 from __future__ import annotations
@@ -114,6 +114,13 @@ def translate(exprs: Iterable[sp.Expr], mapping: Mapping[sp.Symbol, ca.SX],
             return _UNARY[e.func](conv(e.args[0]))
         if e.func is sp.atan2:
             return ca.atan2(conv(e.args[0]), conv(e.args[1]))
+        if e.func in (sp.Min, sp.Max):  # n arguments: pairwise, in SymPy's order
+            pair = ca.fmin if e.func is sp.Min else ca.fmax
+            args = [conv(a) for a in e.args]
+            out = args[0]
+            for a in args[1:]:
+                out = pair(out, a)
+            return out
         raise TypeError(f"cannot translate {e.func.__name__} node to CasADi: {e}")
 
     defs = list(definitions)

@@ -4,11 +4,29 @@ Each omni-wheel is driven by a DC motor through a gearbox. For a wheel whose dri
 ``f`` (along its drive direction) and whose rim moves at ``s`` along the same direction::
 
     wheel torque     tau_w = f r_w                      (radius r_w)
-    motor torque     tau_m = tau_w / (eta N_g)           (gear ratio N_g, efficiency eta)
+    motor torque     tau_m = g tau_w / N_g               (gear ratio N_g, gear factor g)
     current          i     = tau_m / K_t                 (torque constant K_t)
     motor speed      w_m   = N_g s / r_w
     voltage          v     = R_a i + K_t w_m             (winding resistance, back-EMF)
     duty cycle       d     = v / V_s, clipped to [-1, 1] (supply V_s)
+
+The gearbox loses a fraction ``1 - eta`` of the power that goes *through* it, whichever way it
+flows. Driving (``f s > 0``: the motor pushes the wheel along its motion) the motor gives
+``tau_m w_m = f s / eta``, so ``g = 1/eta``; braking (``f s < 0``: the wheel's force is against
+its motion and the wheel drives the gearbox) the motor receives only ``eta`` of the wheel's
+power, ``tau_m w_m = eta f s``, so ``g = eta``. The textbook ``g = 1/eta`` in both would have
+the gearbox *create* power when braking (``tau_m w_m - f s = f s (1/eta - 1) > 0`` with
+``f s < 0``). The regime turns over the rim speeds ``|s| <= GEAR_BAND`` (``c`` below goes
+linearly from -1 to 1), where no power flows at standstill and the model stays continuous::
+
+    c = clamp(s / GEAR_BAND, -1, 1),  g f = f + a f |c| + b |f| c,
+    a = (1 - eta)^2 / (2 eta),  b = (1 - eta^2) / (2 eta)
+
+so ``g = 1/eta`` when ``f`` and ``c = +-1`` share their sign, ``g = eta`` when they do not, and
+``g = 1`` at ``s = 0``; the gearbox's loss ``tau_m w_m - f s = f s (g - 1)`` is never negative
+(:func:`derive.verify.robot_checks.motor_energy_balance` decides it region by region). ``g``
+lies in ``[eta, 1/eta]`` and is positive, so the force has the sign of the motor's torque and
+the chain inverts in closed form (:meth:`MotorChain.force_at`).
 
 The rim speed comes from the omni-wheel kinematics: the contact point of a wheel at
 ``r_i = L (cos phi_i, sin phi_i)`` moves at ``v_b + psi' z x r_i`` (body-frame platform
@@ -26,6 +44,23 @@ import sympy as sp
 
 from derive.model import symbols as S
 from derive.model.wheels import WheelLayout, drive_direction
+
+GEAR_BAND = sp.Rational(1, 128)
+"""The rim speed [m/s], about 8 mm/s, over which the gearbox turns from braking to driving (a
+modelling choice, like a gear-loss model's velocity threshold): the force changes by up to
+``(1/eta - eta) f`` across twice it, so a narrower band makes the model stiffer and the
+fixed-point duty's error bound larger (that bound grows with ``1 / GEAR_BAND``). A power of
+two, so that the fixed point scales the speed by a shift."""
+
+
+def gear_coefficients() -> tuple[sp.Expr, sp.Expr]:
+    """``(a, b)`` of ``g f = f + a f |c| + b |f| c`` from the efficiency ``eta``."""
+    return (1 - S.eta) ** 2 / (2 * S.eta), (1 - S.eta**2) / (2 * S.eta)
+
+
+def gear_regime(speed: sp.Expr) -> sp.Expr:
+    """``c = clamp(s / GEAR_BAND, -1, 1)``: -1 moving backwards, 1 forwards, linear between."""
+    return sp.Min(1, sp.Max(-1, speed / GEAR_BAND))
 
 
 @dataclass(frozen=True)
@@ -50,8 +85,23 @@ class MotorChain:
     duty: sp.Expr
 
     def force_at(self, duty: sp.Expr) -> sp.Expr:
-        """The force a duty cycle gives at the rim speed ``speed`` (the chain inverted)."""
-        return sp.solve(sp.Eq(self.duty, duty), self.force)[0]
+        """The force a duty cycle gives at the rim speed ``speed`` (the chain inverted).
+
+        The voltage gives the current, hence the motor's torque and the lossless force
+        ``T = tau_m N_g / r_w = g f``; ``g > 0``, so ``f`` has the sign of ``T`` and
+        ``f = max(T, 0) / (1 + a|c| + b c) + min(T, 0) / (1 + a|c| - b c)``.
+        """
+        current = (duty * S.V_s - S.K_t * self.motor_speed) / S.R_a
+        lossless = S.K_t * current * S.N_g / S.r_w
+        a, b = gear_coefficients()
+        c = gear_regime(self.speed)
+        return (sp.Max(lossless, 0) / (1 + a * sp.Abs(c) + b * c)
+                + sp.Min(lossless, 0) / (1 + a * sp.Abs(c) - b * c))
+
+    @property
+    def gear_loss(self) -> sp.Expr:
+        """The power the gearbox loses, ``tau_m w_m - f s`` [W] (never negative)."""
+        return self.motor_torque * self.motor_speed - self.force * self.speed
 
 
 def chain() -> MotorChain:
@@ -64,7 +114,9 @@ def chain() -> MotorChain:
     """
     f, s = sp.symbols("f s", real=True)
     tau_w = f * S.r_w
-    tau_m = tau_w / (S.eta * S.N_g)
+    a, b = gear_coefficients()
+    c = gear_regime(s)
+    tau_m = (f + a * f * sp.Abs(c) + b * sp.Abs(f) * c) * S.r_w / S.N_g  # g tau_w / N_g
     current = tau_m / S.K_t
     w_m = S.N_g * s / S.r_w
     voltage = S.R_a * current + S.K_t * w_m

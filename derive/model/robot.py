@@ -129,7 +129,7 @@ SCHEMA: tuple[Key, ...] = (
     _k("rod", "c", "viscous friction of the universal joint per angle", S.c),
     _k("wheels", "radius", "omni-wheel radius", S.r_w, "r_w"),
     _k("motors", "gear_ratio", "motor turns per wheel turn", S.N_g, "N_g"),
-    _k("motors", "efficiency", "gearbox efficiency", S.eta, "eta"),
+    _k("motors", "efficiency", "gearbox efficiency, driving and braking", S.eta, "eta"),
     _k("motors", "torque_constant", "motor torque per ampere (= back-EMF per rad/s)", S.K_t,
        "K_t"),
     _k("motors", "resistance", "winding resistance", S.R_a, "R_a"),

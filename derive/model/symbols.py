@@ -59,7 +59,8 @@ yaw_wn = _param("yaw_wn", "natural frequency of the heading loop", "rad/s", posi
 yaw_zeta = _param("yaw_zeta", "damping ratio of the heading loop", "", positive=True)
 r_w = _param("r_w", "omni-wheel radius", "m", positive=True)
 N_g = _param("N_g", "gear ratio: motor turns per wheel turn", "", positive=True)
-eta = _param("eta", "gearbox efficiency (wheel torque = eta N_g motor torque)", "",
+eta = _param("eta", "gearbox efficiency: the share of the power through the gearbox that it "
+             "passes on, driving and braking (derive.model.motor)", "",
              positive=True)
 K_t = _param("K_t", "motor torque constant, equal to its back-EMF constant in SI units",
              "N m/A", positive=True)

@@ -18,6 +18,7 @@ from derive.model import motor, platform
 from derive.model import scenario as SC
 from derive.model import symbols as S
 from derive.model.robot import Robot
+from derive.symbolic.exact_zero import zero_check
 from derive.verify.consistency import Consistency, all_zero
 
 
@@ -187,7 +188,7 @@ def rotation_orthogonal(robot: Robot) -> Consistency:
 
 
 def motor_energy_balance(robot: Robot) -> Consistency:
-    """Electrical power = mechanical power + copper loss, exactly, for every wheel's motor.
+    """The motor's powers balance and the gearbox never creates power, for every wheel's motor.
 
     Parameters
     ----------
@@ -197,16 +198,62 @@ def motor_energy_balance(robot: Robot) -> Consistency:
     Returns
     -------
     Consistency
-        ``v i - (tau_m w_m + R_a i^2)`` and ``eta tau_m w_m - f s`` (the wheel's power after
-        the gearbox) decided zero.
+        ``v i - (tau_m w_m + R_a i^2)`` decided zero (electrical power = mechanical power +
+        copper loss); the gearbox's loss ``tau_m w_m - f s`` decided non-negative in each of
+        the eight regions of ``f``'s sign and the rim speed (beyond the band either way,
+        within it either side of zero), for any efficiency in ``(0, 1)``; and ``g`` decided
+        ``1/eta`` driving and ``eta`` braking beyond the band.
     """
     del robot
     mc = motor.chain()
-    exprs = [mc.voltage * mc.current - (mc.motor_torque * mc.motor_speed
-                                        + S.R_a * mc.current**2),
-             S.eta * mc.motor_torque * mc.motor_speed - mc.force * mc.speed]
-    return all_zero("DC motor: electrical power = mechanical power + copper loss", exprs,
-                     "v i - tau_m w_m - R_a i^2 and eta tau_m w_m - f s")
+    balance = all_zero("DC motor: electrical power = mechanical power + copper loss",
+                       [mc.voltage * mc.current - (mc.motor_torque * mc.motor_speed
+                                                   + S.R_a * mc.current**2)],
+                       "v i - tau_m w_m - R_a i^2")
+    if not balance.ok:
+        return balance
+    bad = _gear_loss_negative(mc)
+    name = ("DC motor: electrical power = mechanical power + copper loss; the gearbox loses "
+            "power driving and braking")
+    if bad:
+        return Consistency(name, False, bad)
+    return Consistency(name, True, f"{balance.detail}; tau_m w_m - f s >= 0 in every region "
+                       "(positive coefficients), g = 1/eta driving and eta braking: exact")
+
+
+def _gear_loss_negative(mc: motor.MotorChain) -> str:
+    """Where the gearbox's loss is not shown non-negative, or ``g`` is wrong ('' if nowhere).
+
+    In each region the clamp ``c`` is its value there (1, -1 or ``s / GEAR_BAND``), ``f`` is
+    ``+-P`` and ``s`` a positive symbol's image in the region, ``eta = 1 / (1 + H)``, all of
+    ``P, Q, H`` positive: the loss is then a rational function whose numerator and denominator
+    have only positive coefficients (a sufficient condition, so "not shown" is not "false").
+    """
+    P, Q, H = sp.symbols("P Q H", positive=True)
+    band = motor.GEAR_BAND
+    c = motor.gear_regime(mc.speed)
+    eta = 1 / (1 + H)
+    regions = {"s > band": (band + Q, 1), "0 < s < band": (band * Q / (1 + Q), None),
+               "-band < s < 0": (-band * Q / (1 + Q), None), "s < -band": (-band - Q, -1)}
+    for f_sign in (1, -1):
+        for where, (speed, clamp) in regions.items():
+            value = speed / band if clamp is None else sp.Integer(clamp)
+            loss = mc.gear_loss.subs(c, value).subs({mc.force: f_sign * P, mc.speed: speed,
+                                                     S.eta: eta})
+            num, den = sp.fraction(sp.factor(sp.together(loss)))
+            for part in (num, den):
+                poly = sp.Poly(sp.expand(part), P, Q, H)
+                if any(k < 0 for k in poly.coeffs()):
+                    sign = ">" if f_sign > 0 else "<"
+                    return (f"the gearbox's loss is not shown >= 0 for f {sign} 0, {where}: "
+                            f"{sp.factor(loss)}")
+            if clamp is not None:  # beyond the band: the textbook factors
+                g = (mc.motor_torque * S.N_g / (S.r_w * mc.force)).subs(c, value).subs(
+                    {mc.force: f_sign * P, mc.speed: speed})
+                want = 1 / S.eta if f_sign * clamp > 0 else S.eta
+                if not zero_check(g - want).zero:
+                    return f"g = {sp.simplify(g)} for f {'>' if f_sign > 0 else '<'} 0, {where}"
+    return ""
 
 
 def wheel_virtual_work(robot: Robot) -> Consistency:

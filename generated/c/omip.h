@@ -44,7 +44,7 @@ typedef double omip_real;
 #endif
 
 #define OMIP_VERSION "0.1.0"            /* the generator's version */
-#define OMIP_MODEL_SHA256 "0d8e02ea108a45f69685f39386ce76a96a644fbf27ea4bb9e591763d3f09d4b4"  /* SHA-256 of omip_model.c, this generation's */
+#define OMIP_MODEL_SHA256 "60981099592bab1bbb9085bea982cb1acb6a16b54a07c2df674bf949d1151bec"  /* SHA-256 of omip_model.c, this generation's */
 /* The robot generated for: viet2012, 3 wheels at 90, -30, 210 deg */
 #define OMIP_ROBOT "viet2012"
 #define OMIP_N_WHEELS 3
@@ -138,7 +138,7 @@ typedef struct {
  * afterwards. */
 typedef struct {
     omip_params p;           /* the parameters omip_init was given */
-    omip_real k[12];  /* constants of the parameters (K1 + K2, 1/(3 L), ...) */
+    omip_real k[16];  /* constants of the parameters (K1 + K2, 1/(3 L), ...) */
     unsigned long ready;     /* set by omip_init when the parameters are in range */
 } omip_controller;
 

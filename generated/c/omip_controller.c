@@ -118,11 +118,15 @@ static void safe_command(const omip_params *p, const omip_state *s, int params_v
  *   k[4] = -2*I_z*yaw_wn*yaw_zeta
  *   k[5] = 1/(3*L)
  *   k[6] = sqrt(3)/3
- *   k[7] = K_t*L*N_g/(V_s*r_w)
- *   k[8] = -K_t*N_g/(V_s*r_w)
- *   k[9] = R_a*r_w/(K_t*N_g*V_s*eta)
- *   k[10] = K_t*N_g/(2*V_s*r_w)
- *   k[11] = sqrt(3)*K_t*N_g/(2*V_s*r_w)
+ *   k[7] = R_a*r_w/(K_t*N_g*V_s)
+ *   k[8] = K_t*L*N_g/(V_s*r_w)
+ *   k[9] = -K_t*N_g/(V_s*r_w)
+ *   k[10] = 128*L
+ *   k[11] = R_a*eta*r_w/(2*K_t*N_g*V_s)
+ *   k[12] = R_a*r_w/(2*K_t*N_g*V_s*eta)
+ *   k[13] = K_t*N_g/(2*V_s*r_w)
+ *   k[14] = sqrt(3)*K_t*N_g/(2*V_s*r_w)
+ *   k[15] = -64*sqrt(3)
  */
 
 #define OMIP_READY 0x6f6d6970UL /* "omip": omip_init accepted the parameters */
@@ -143,10 +147,12 @@ int omip_init(const omip_params *params, omip_controller *ctl)
         const omip_real inv_L = (OMIP_R(1.0)/(params->L));
         const omip_real inv_N_g = (OMIP_R(1.0)/(params->N_g));
         const omip_real inv_V_s = (OMIP_R(1.0)/(params->V_s));
+        const omip_real t1 = params->R_a*inv_K_t*inv_N_g*inv_V_s*params->r_w;
+        const omip_real t3 = ((OMIP_R(1.0)/OMIP_R(2.0)))*t1;
         const omip_real inv_eta = (OMIP_R(1.0)/(params->eta));
         const omip_real inv_r_w = (OMIP_R(1.0)/(params->r_w));
-        const omip_real t1 = params->K_t*params->N_g*inv_V_s*inv_r_w;
-        const omip_real t2 = ((OMIP_R(1.0)/OMIP_R(2.0)))*t1;
+        const omip_real t2 = params->K_t*params->N_g*inv_V_s*inv_r_w;
+        const omip_real t4 = ((OMIP_R(1.0)/OMIP_R(2.0)))*t2;
         ctl->k[0] = params->K1 + params->K2;
         ctl->k[1] = OMIP_R(1.0) - (params->K1*params->K1);
         ctl->k[2] = params->g*(params->M + params->m);
@@ -154,11 +160,15 @@ int omip_init(const omip_params *params, omip_controller *ctl)
         ctl->k[4] = -OMIP_R(2.0)*params->I_z*params->yaw_wn*params->yaw_zeta;
         ctl->k[5] = ((OMIP_R(1.0)/OMIP_R(3.0)))*inv_L;
         ctl->k[6] = ((OMIP_R(1.0)/OMIP_R(3.0)))*t0;
-        ctl->k[7] = params->L*t1;
-        ctl->k[8] = -t1;
-        ctl->k[9] = params->R_a*inv_K_t*inv_N_g*inv_V_s*inv_eta*params->r_w;
-        ctl->k[10] = t2;
-        ctl->k[11] = t0*t2;
+        ctl->k[7] = t1;
+        ctl->k[8] = params->L*t2;
+        ctl->k[9] = -t2;
+        ctl->k[10] = OMIP_R(128.0)*params->L;
+        ctl->k[11] = params->eta*t3;
+        ctl->k[12] = inv_eta*t3;
+        ctl->k[13] = t4;
+        ctl->k[14] = t0*t4;
+        ctl->k[15] = -OMIP_R(64.0)*t0;
     }
     {   /* in-range parameters can still give constants beyond the type (a subnormal V_s,
          * whose reciprocal overflows): then every period would fault, so refuse them here */
@@ -372,15 +382,35 @@ static int duty_core(const omip_real *k, const omip_real v[2], omip_real psidot,
         return OMIP_FAULT_NONFINITE;
     }
     {
-        const omip_real t0 = k[7]*psidot;
-        const omip_real t1 = sc[1]*v[0];
-        const omip_real t2 = sc[0]*v[1];
-        const omip_real t3 = sc[1]*k[11]*v[1];
-        const omip_real t4 = k[11]*sc[0]*v[0];
-        const omip_real t5 = k[10]*t1 + k[10]*t2 + t0;
-        duty[0] = F_w[0]*k[9] + k[8]*t1 + k[8]*t2 + t0;
-        duty[1] = F_w[1]*k[9] + t3 - t4 + t5;
-        duty[2] = F_w[2]*k[9] - t3 + t4 + t5;
+        const omip_real t0 = F_w[0]*k[7];
+        const omip_real t1 = k[8]*psidot;
+        const omip_real t2 = sc[1]*v[0];
+        const omip_real t3 = sc[0]*v[1];
+        const omip_real t4 = OMIP_FMIN(OMIP_R(1.0), OMIP_FMAX(OMIP_R(-1.0), k[10]*psidot - OMIP_R(128.0)*t2 - OMIP_R(128.0)*t3));
+        const omip_real t5 = OMIP_FABS(t4);
+        const omip_real t6 = F_w[0]*t5;
+        const omip_real t7 = t4*OMIP_FABS(F_w[0]);
+        const omip_real t8 = F_w[1]*k[7];
+        const omip_real t9 = sc[0]*v[0];
+        const omip_real t10 = k[15]*t9;
+        const omip_real t11 = sc[1]*v[1];
+        const omip_real t12 = k[15]*t11;
+        const omip_real t13 = k[10]*psidot + OMIP_R(64.0)*t2 + OMIP_R(64.0)*t3;
+        const omip_real t14 = OMIP_FMIN(OMIP_R(1.0), OMIP_FMAX(OMIP_R(-1.0), t10 - t12 + t13));
+        const omip_real t15 = OMIP_FABS(t14);
+        const omip_real t16 = F_w[1]*t15;
+        const omip_real t17 = t14*OMIP_FABS(F_w[1]);
+        const omip_real t18 = k[14]*t11;
+        const omip_real t19 = k[14]*t9;
+        const omip_real t20 = k[13]*t2 + k[13]*t3 + t1;
+        const omip_real t21 = F_w[2]*k[7];
+        const omip_real t22 = OMIP_FMIN(OMIP_R(1.0), OMIP_FMAX(OMIP_R(-1.0), -t10 + t12 + t13));
+        const omip_real t23 = OMIP_FABS(t22);
+        const omip_real t24 = F_w[2]*t23;
+        const omip_real t25 = t22*OMIP_FABS(F_w[2]);
+        duty[0] = k[11]*t6 - k[11]*t7 + k[12]*t6 + k[12]*t7 + k[9]*t2 + k[9]*t3 - t0*t5 + t0 + t1;
+        duty[1] = k[11]*t16 - k[11]*t17 + k[12]*t16 + k[12]*t17 - t15*t8 + t18 - t19 + t20 + t8;
+        duty[2] = k[11]*t24 - k[11]*t25 + k[12]*t24 + k[12]*t25 - t18 + t19 + t20 - t21*t23 + t21;
     }
     if (!finite_n(duty, OMIP_N_WHEELS)) {
         zero_duty(duty);

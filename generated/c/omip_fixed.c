@@ -350,8 +350,8 @@ int omip_q_period(const omip_q_state *s, const omip_q_reference *ref,
     default: s84 = -v83; c84 = v76; break;
     }
     const int32_t v85 = (ref->psi_r >> 1) - (s->psi >> 1);
-    const int32_t v86 = omip_q_mul(INT32_C(107374182), s->psidot);
-    const int32_t v87 = v85 - v86;
+    const int32_t v86 = omip_q_mul(INT32_C(1717986918), s->psidot);
+    const int32_t v87 = v85 - omip_q_asr(v86, 4);
     const int32_t v88 = omip_q_mul(Fx, c84);
     const int32_t v89 = omip_q_mul(Fy, s84);
     const int32_t v90 = v88 + v89;
@@ -375,53 +375,53 @@ int omip_q_period(const omip_q_state *s, const omip_q_reference *ref,
     if (w103 > INT32_C(13107200)) {
     int32_t y104c0, y104c1;
     if (w103 <= INT32_C(136314794)) {
-        if (w103 <= INT32_C(42267868)) {
+        if (w103 <= INT32_C(42267869)) {
             if (w103 <= INT32_C(23536616)) {
                 if (w103 <= INT32_C(17563492)) {
-                    y104c0 = INT32_C(9275573); y104c1 = INT32_C(-1298945160);
+                    y104c0 = INT32_C(9275573); y104c1 = INT32_C(-1298945141);
                 } else {
-                    y104c0 = INT32_C(6921618); y104c1 = INT32_C(-723310044);
+                    y104c0 = INT32_C(6921618); y104c1 = INT32_C(-723310034);
                 }
             } else {
-                if (w103 <= INT32_C(31541125)) {
-                    y104c0 = INT32_C(5165049); y104c1 = INT32_C(-402770984);
+                if (w103 <= INT32_C(31541126)) {
+                    y104c0 = INT32_C(5165049); y104c1 = INT32_C(-402770979);
                 } else {
-                    y104c0 = INT32_C(3854262); y104c1 = INT32_C(-224280676);
+                    y104c0 = INT32_C(3854262); y104c1 = INT32_C(-224280673);
                 }
             }
         } else {
-            if (w103 <= INT32_C(75906098)) {
+            if (w103 <= INT32_C(75906099)) {
                 if (w103 <= INT32_C(56642643)) {
-                    y104c0 = INT32_C(2876127); y104c1 = INT32_C(-124889388);
+                    y104c0 = INT32_C(2876127); y104c1 = INT32_C(-124889386);
                 } else {
-                    y104c0 = INT32_C(2146224); y104c1 = INT32_C(-69543928);
+                    y104c0 = INT32_C(2146224); y104c1 = INT32_C(-69543927);
                 }
             } else {
                 if (w103 <= INT32_C(101720815)) {
                     y104c0 = INT32_C(1601555); y104c1 = INT32_C(-38725131);
                 } else {
-                    y104c0 = INT32_C(1195112); y104c1 = INT32_C(-21563864);
+                    y104c0 = INT32_C(1195112); y104c1 = INT32_C(-21563863);
                 }
             }
         }
     } else {
-        if (w103 <= INT32_C(439618167)) {
-            if (w103 <= INT32_C(244798815)) {
+        if (w103 <= INT32_C(439618168)) {
+            if (w103 <= INT32_C(244798816)) {
                 if (w103 <= INT32_C(182673753)) {
                     y104c0 = INT32_C(891816); y104c1 = INT32_C(-12007712);
                 } else {
                     y104c0 = INT32_C(665491); y104c1 = INT32_C(-6686424);
                 }
             } else {
-                if (w103 <= INT32_C(328051835)) {
+                if (w103 <= INT32_C(328051836)) {
                     y104c0 = INT32_C(496603); y104c1 = INT32_C(-3723296);
                 } else {
                     y104c0 = INT32_C(370575); y104c1 = INT32_C(-2073296);
                 }
             }
         } else {
-            if (w103 <= INT32_C(789481489)) {
-                if (w103 <= INT32_C(589126816)) {
+            if (w103 <= INT32_C(789481490)) {
+                if (w103 <= INT32_C(589126817)) {
                     y104c0 = INT32_C(276530); y104c1 = INT32_C(-1154503);
                 } else {
                     y104c0 = INT32_C(206352); y104c1 = INT32_C(-642878);
@@ -482,33 +482,71 @@ int omip_q_period(const omip_q_state *s, const omip_q_reference *ref,
     const int32_t v138 = omip_q_asl(omip_q_shl(v137, 8), 7);
     const int32_t v139 = ly + v138;
     const int32_t v140 = omip_q_clamp(v139, INT32_C(6710887), INT32_C(268435456));
-    const int32_t v141 = omip_q_mul(INT32_C(28334854), s->psidot);
-    const int32_t v142 = omip_q_mul(INT32_C(1412818189), o3);
+    const int32_t v141 = omip_q_mul(INT32_C(1130254552), o3);
+    const int32_t v142 = omip_q_mul(INT32_C(28334854), s->psidot);
     const int32_t v143 = omip_q_mul(c84, velocity[0]);
     const int32_t v144 = omip_q_mul(s84, velocity[1]);
     const int32_t v145 = v143 + v144;
     const int32_t v146 = omip_q_asl(v145, 2);
     const int32_t v147 = omip_q_mul(INT32_C(-1133394148), v146);
-    const int32_t v148 = v141 + v142;
-    const int32_t v149 = v148 + omip_q_asr(v147, 4);
-    const int32_t v150 = omip_q_mul(INT32_C(1412818189), o4);
-    const int32_t v151 = -v147;
-    const int32_t v152 = omip_q_mul(c84, velocity[1]);
-    const int32_t v153 = omip_q_mul(s84, velocity[0]);
-    const int32_t v154 = v152 - v153;
-    const int32_t v155 = omip_q_asl(v154, 2);
-    const int32_t v156 = omip_q_mul(INT32_C(1963096249), v155);
-    const int32_t v157 = v141 + v150;
-    const int32_t v158 = v157 + omip_q_asr(v151, 5);
-    const int32_t v159 = v158 + omip_q_asr(v156, 5);
-    const int32_t v160 = omip_q_mul(INT32_C(1412818189), o5);
-    const int32_t v161 = -v156;
-    const int32_t v162 = v141 + v160;
-    const int32_t v163 = v162 + omip_q_asr(v151, 5);
-    const int32_t v164 = v163 + omip_q_asr(v161, 5);
-    if (v149 > INT32_C(2097152) || v149 < -INT32_C(2097152)) { duty[0] = v149 > 0 ? INT32_C(2097152) : -INT32_C(2097152); status |= OMIP_FAULT_SATURATED; } else { duty[0] = v149; }
-    if (v159 > INT32_C(2097152) || v159 < -INT32_C(2097152)) { duty[1] = v159 > 0 ? INT32_C(2097152) : -INT32_C(2097152); status |= OMIP_FAULT_SATURATED; } else { duty[1] = v159; }
-    if (v164 > INT32_C(2097152) || v164 < -INT32_C(2097152)) { duty[2] = v164 > 0 ? INT32_C(2097152) : -INT32_C(2097152); status |= OMIP_FAULT_SATURATED; } else { duty[2] = v164; }
+    const int32_t v148 = -(omip_q_asl(omip_q_asr(v145, 5), 7));
+    const int32_t v149 = v86 + v148;
+    const int32_t v150 = omip_q_clamp(v149, INT32_C(-1048576), INT32_C(1048576));
+    const int32_t v151 = omip_q_asl(omip_q_shl(v150, 8), 2);
+    const int32_t v152 = omip_q_mul(o3, v151);
+    const int32_t v153 = omip_q_asl(omip_q_shl(v152, 8), 2);
+    const int32_t v154 = omip_q_mul(INT32_C(1808407283), v153);
+    const int32_t v155 = (v150 < 0 ? -v154 : v154);
+    const int32_t v156 = omip_q_mul(INT32_C(2034458193), v153);
+    const int32_t v157 = (o3 < 0 ? -v156 : v156);
+    const int32_t v158 = v141 + v142;
+    const int32_t v159 = v158 + omip_q_asr(v147, 4);
+    const int32_t v160 = v159 + omip_q_asr((v155 >> 8), 6);
+    const int32_t v161 = v160 + omip_q_asr((v157 >> 8), 3);
+    const int32_t v162 = omip_q_mul(INT32_C(1130254552), o4);
+    const int32_t v163 = omip_q_asl(omip_q_asr(v145, 4), 6);
+    const int32_t v164 = omip_q_mul(c84, velocity[1]);
+    const int32_t v165 = omip_q_mul(s84, velocity[0]);
+    const int32_t v166 = v164 - v165;
+    const int32_t v167 = omip_q_asl(v166, 2);
+    const int32_t v168 = omip_q_mul(INT32_C(1859775393), v167);
+    const int32_t v169 = v86 + (v163 >> 1);
+    const int32_t v170 = (v169 >> 1) + v168;
+    const int32_t v171 = omip_q_clamp(v170, INT32_C(-524288), INT32_C(524288));
+    const int32_t v172 = omip_q_asl(omip_q_shl(v171, 8), 3);
+    const int32_t v173 = omip_q_mul(o4, v172);
+    const int32_t v174 = omip_q_asl(omip_q_shl(v173, 8), 2);
+    const int32_t v175 = omip_q_mul(INT32_C(1808407283), v174);
+    const int32_t v176 = (v171 < 0 ? -v175 : v175);
+    const int32_t v177 = omip_q_mul(INT32_C(2034458193), v174);
+    const int32_t v178 = (o4 < 0 ? -v177 : v177);
+    const int32_t v179 = -v147;
+    const int32_t v180 = omip_q_mul(INT32_C(1963096249), v167);
+    const int32_t v181 = v162 + v142;
+    const int32_t v182 = v181 + omip_q_asr((v176 >> 8), 6);
+    const int32_t v183 = v182 + omip_q_asr((v178 >> 8), 3);
+    const int32_t v184 = v183 + omip_q_asr(v179, 5);
+    const int32_t v185 = v184 + omip_q_asr(v180, 5);
+    const int32_t v186 = omip_q_mul(INT32_C(1130254552), o5);
+    const int32_t v187 = -v168;
+    const int32_t v188 = (v169 >> 1) + v187;
+    const int32_t v189 = omip_q_clamp(v188, INT32_C(-524288), INT32_C(524288));
+    const int32_t v190 = omip_q_asl(omip_q_shl(v189, 8), 3);
+    const int32_t v191 = omip_q_mul(o5, v190);
+    const int32_t v192 = omip_q_asl(omip_q_shl(v191, 8), 2);
+    const int32_t v193 = omip_q_mul(INT32_C(1808407283), v192);
+    const int32_t v194 = (v189 < 0 ? -v193 : v193);
+    const int32_t v195 = omip_q_mul(INT32_C(2034458193), v192);
+    const int32_t v196 = (o5 < 0 ? -v195 : v195);
+    const int32_t v197 = -v180;
+    const int32_t v198 = v186 + v142;
+    const int32_t v199 = v198 + omip_q_asr((v194 >> 8), 6);
+    const int32_t v200 = v199 + omip_q_asr((v196 >> 8), 3);
+    const int32_t v201 = v200 + omip_q_asr(v179, 5);
+    const int32_t v202 = v201 + omip_q_asr(v197, 5);
+    if (v161 > INT32_C(2097152) || v161 < -INT32_C(2097152)) { duty[0] = v161 > 0 ? INT32_C(2097152) : -INT32_C(2097152); status |= OMIP_FAULT_SATURATED; } else { duty[0] = v161; }
+    if (v185 > INT32_C(2097152) || v185 < -INT32_C(2097152)) { duty[1] = v185 > 0 ? INT32_C(2097152) : -INT32_C(2097152); status |= OMIP_FAULT_SATURATED; } else { duty[1] = v185; }
+    if (v202 > INT32_C(2097152) || v202 < -INT32_C(2097152)) { duty[2] = v202 > 0 ? INT32_C(2097152) : -INT32_C(2097152); status |= OMIP_FAULT_SATURATED; } else { duty[2] = v202; }
     cmd->F_x = o0;
     cmd->F_y = o1;
     cmd->N_z = o2;
@@ -700,33 +738,71 @@ int omip_q_lqr_period(const omip_q_state *s, const omip_q_platform *pl,
     const int32_t v77 = omip_q_asr(v52, 2);
     o5 = v77;
     }
-    const int32_t v78 = omip_q_mul(INT32_C(1813430636), s->psidot);
-    const int32_t v79 = omip_q_mul(INT32_C(1412818189), o3);
+    const int32_t v78 = omip_q_mul(INT32_C(1130254552), o3);
+    const int32_t v79 = omip_q_mul(INT32_C(1813430636), s->psidot);
     const int32_t v80 = omip_q_mul(c32, velocity[0]);
     const int32_t v81 = omip_q_mul(s32, velocity[1]);
     const int32_t v82 = v80 + v81;
     const int32_t v83 = omip_q_asl(v82, 2);
     const int32_t v84 = omip_q_mul(INT32_C(-1133394148), v83);
-    const int32_t v85 = omip_q_asr(v78, 4) + v79;
-    const int32_t v86 = v85 + omip_q_asr(v84, 2);
-    const int32_t v87 = omip_q_mul(INT32_C(1412818189), o4);
-    const int32_t v88 = -v84;
-    const int32_t v89 = omip_q_mul(c32, velocity[1]);
-    const int32_t v90 = omip_q_mul(s32, velocity[0]);
-    const int32_t v91 = v89 - v90;
-    const int32_t v92 = omip_q_asl(v91, 2);
-    const int32_t v93 = omip_q_mul(INT32_C(1963096249), v92);
-    const int32_t v94 = omip_q_asr(v78, 4) + v87;
-    const int32_t v95 = v94 + omip_q_asr(v88, 3);
-    const int32_t v96 = v95 + omip_q_asr(v93, 3);
-    const int32_t v97 = omip_q_mul(INT32_C(1412818189), o5);
-    const int32_t v98 = -v93;
-    const int32_t v99 = omip_q_asr(v78, 4) + v97;
-    const int32_t v100 = v99 + omip_q_asr(v88, 3);
-    const int32_t v101 = v100 + omip_q_asr(v98, 3);
-    if (v86 > INT32_C(8388608) || v86 < -INT32_C(8388608)) { duty[0] = v86 > 0 ? INT32_C(8388608) : -INT32_C(8388608); status |= OMIP_FAULT_SATURATED; } else { duty[0] = v86; }
-    if (v96 > INT32_C(8388608) || v96 < -INT32_C(8388608)) { duty[1] = v96 > 0 ? INT32_C(8388608) : -INT32_C(8388608); status |= OMIP_FAULT_SATURATED; } else { duty[1] = v96; }
-    if (v101 > INT32_C(8388608) || v101 < -INT32_C(8388608)) { duty[2] = v101 > 0 ? INT32_C(8388608) : -INT32_C(8388608); status |= OMIP_FAULT_SATURATED; } else { duty[2] = v101; }
+    const int32_t v85 = -(omip_q_asl(omip_q_asr(v82, 5), 7));
+    const int32_t v86 = v34 + v85;
+    const int32_t v87 = omip_q_clamp(v86, INT32_C(-1048576), INT32_C(1048576));
+    const int32_t v88 = omip_q_asl(omip_q_shl(v87, 8), 2);
+    const int32_t v89 = omip_q_mul(o3, v88);
+    const int32_t v90 = omip_q_shl(v89, 8);
+    const int32_t v91 = omip_q_mul(INT32_C(1808407283), v90);
+    const int32_t v92 = (v87 < 0 ? -v91 : v91);
+    const int32_t v93 = omip_q_mul(INT32_C(2034458193), v90);
+    const int32_t v94 = (o3 < 0 ? -v93 : v93);
+    const int32_t v95 = v78 + omip_q_asr(v79, 4);
+    const int32_t v96 = v95 + omip_q_asr(v84, 2);
+    const int32_t v97 = v96 + omip_q_asr((v92 >> 8), 4);
+    const int32_t v98 = v97 + ((v94 >> 8) >> 1);
+    const int32_t v99 = omip_q_mul(INT32_C(1130254552), o4);
+    const int32_t v100 = omip_q_asl(omip_q_asr(v82, 4), 6);
+    const int32_t v101 = omip_q_mul(c32, velocity[1]);
+    const int32_t v102 = omip_q_mul(s32, velocity[0]);
+    const int32_t v103 = v101 - v102;
+    const int32_t v104 = omip_q_asl(v103, 2);
+    const int32_t v105 = omip_q_mul(INT32_C(1859775393), v104);
+    const int32_t v106 = v34 + (v100 >> 1);
+    const int32_t v107 = (v106 >> 1) + v105;
+    const int32_t v108 = omip_q_clamp(v107, INT32_C(-524288), INT32_C(524288));
+    const int32_t v109 = omip_q_asl(omip_q_shl(v108, 8), 3);
+    const int32_t v110 = omip_q_mul(o4, v109);
+    const int32_t v111 = omip_q_shl(v110, 8);
+    const int32_t v112 = omip_q_mul(INT32_C(1808407283), v111);
+    const int32_t v113 = (v108 < 0 ? -v112 : v112);
+    const int32_t v114 = omip_q_mul(INT32_C(2034458193), v111);
+    const int32_t v115 = (o4 < 0 ? -v114 : v114);
+    const int32_t v116 = -v84;
+    const int32_t v117 = omip_q_mul(INT32_C(1963096249), v104);
+    const int32_t v118 = v99 + omip_q_asr(v79, 4);
+    const int32_t v119 = v118 + omip_q_asr((v113 >> 8), 4);
+    const int32_t v120 = v119 + ((v115 >> 8) >> 1);
+    const int32_t v121 = v120 + omip_q_asr(v116, 3);
+    const int32_t v122 = v121 + omip_q_asr(v117, 3);
+    const int32_t v123 = omip_q_mul(INT32_C(1130254552), o5);
+    const int32_t v124 = -v105;
+    const int32_t v125 = (v106 >> 1) + v124;
+    const int32_t v126 = omip_q_clamp(v125, INT32_C(-524288), INT32_C(524288));
+    const int32_t v127 = omip_q_asl(omip_q_shl(v126, 8), 3);
+    const int32_t v128 = omip_q_mul(o5, v127);
+    const int32_t v129 = omip_q_shl(v128, 8);
+    const int32_t v130 = omip_q_mul(INT32_C(1808407283), v129);
+    const int32_t v131 = (v126 < 0 ? -v130 : v130);
+    const int32_t v132 = omip_q_mul(INT32_C(2034458193), v129);
+    const int32_t v133 = (o5 < 0 ? -v132 : v132);
+    const int32_t v134 = -v117;
+    const int32_t v135 = v123 + omip_q_asr(v79, 4);
+    const int32_t v136 = v135 + omip_q_asr((v131 >> 8), 4);
+    const int32_t v137 = v136 + ((v133 >> 8) >> 1);
+    const int32_t v138 = v137 + omip_q_asr(v116, 3);
+    const int32_t v139 = v138 + omip_q_asr(v134, 3);
+    if (v98 > INT32_C(8388608) || v98 < -INT32_C(8388608)) { duty[0] = v98 > 0 ? INT32_C(8388608) : -INT32_C(8388608); status |= OMIP_FAULT_SATURATED; } else { duty[0] = v98; }
+    if (v122 > INT32_C(8388608) || v122 < -INT32_C(8388608)) { duty[1] = v122 > 0 ? INT32_C(8388608) : -INT32_C(8388608); status |= OMIP_FAULT_SATURATED; } else { duty[1] = v122; }
+    if (v139 > INT32_C(8388608) || v139 < -INT32_C(8388608)) { duty[2] = v139 > 0 ? INT32_C(8388608) : -INT32_C(8388608); status |= OMIP_FAULT_SATURATED; } else { duty[2] = v139; }
     cmd->F_x = o0;
     cmd->F_y = o1;
     cmd->N_z = o2;
@@ -1019,33 +1095,71 @@ int omip_q_outer_period(const omip_q_state *s, const omip_q_platform *pl,
     const int32_t v135 = omip_q_mul_round(dt, v17);
     const int32_t v136 = omip_q_asl(v135, 5);
     const int32_t v137 = f->refdot_y + v136;
-    const int32_t v138 = omip_q_mul(INT32_C(1813430636), s->psidot);
-    const int32_t v139 = omip_q_mul(INT32_C(1412818189), o3);
+    const int32_t v138 = omip_q_mul(INT32_C(1130254552), o3);
+    const int32_t v139 = omip_q_mul(INT32_C(1813430636), s->psidot);
     const int32_t v140 = omip_q_mul(c82, velocity[0]);
     const int32_t v141 = omip_q_mul(s82, velocity[1]);
     const int32_t v142 = v140 + v141;
     const int32_t v143 = omip_q_asl(v142, 2);
     const int32_t v144 = omip_q_mul(INT32_C(-1133394148), v143);
-    const int32_t v145 = omip_q_asr(v138, 4) + v139;
-    const int32_t v146 = v145 + omip_q_asr(v144, 2);
-    const int32_t v147 = omip_q_mul(INT32_C(1412818189), o4);
-    const int32_t v148 = -v144;
-    const int32_t v149 = omip_q_mul(c82, velocity[1]);
-    const int32_t v150 = omip_q_mul(s82, velocity[0]);
-    const int32_t v151 = v149 - v150;
-    const int32_t v152 = omip_q_asl(v151, 2);
-    const int32_t v153 = omip_q_mul(INT32_C(1963096249), v152);
-    const int32_t v154 = omip_q_asr(v138, 4) + v147;
-    const int32_t v155 = v154 + omip_q_asr(v148, 3);
-    const int32_t v156 = v155 + omip_q_asr(v153, 3);
-    const int32_t v157 = omip_q_mul(INT32_C(1412818189), o5);
-    const int32_t v158 = -v153;
-    const int32_t v159 = omip_q_asr(v138, 4) + v157;
-    const int32_t v160 = v159 + omip_q_asr(v148, 3);
-    const int32_t v161 = v160 + omip_q_asr(v158, 3);
-    if (v146 > INT32_C(8388608) || v146 < -INT32_C(8388608)) { duty[0] = v146 > 0 ? INT32_C(8388608) : -INT32_C(8388608); status |= OMIP_FAULT_SATURATED; } else { duty[0] = v146; }
-    if (v156 > INT32_C(8388608) || v156 < -INT32_C(8388608)) { duty[1] = v156 > 0 ? INT32_C(8388608) : -INT32_C(8388608); status |= OMIP_FAULT_SATURATED; } else { duty[1] = v156; }
-    if (v161 > INT32_C(8388608) || v161 < -INT32_C(8388608)) { duty[2] = v161 > 0 ? INT32_C(8388608) : -INT32_C(8388608); status |= OMIP_FAULT_SATURATED; } else { duty[2] = v161; }
+    const int32_t v145 = -(omip_q_asl(omip_q_asr(v142, 5), 7));
+    const int32_t v146 = v84 + v145;
+    const int32_t v147 = omip_q_clamp(v146, INT32_C(-1048576), INT32_C(1048576));
+    const int32_t v148 = omip_q_asl(omip_q_shl(v147, 8), 2);
+    const int32_t v149 = omip_q_mul(o3, v148);
+    const int32_t v150 = omip_q_shl(v149, 8);
+    const int32_t v151 = omip_q_mul(INT32_C(1808407283), v150);
+    const int32_t v152 = (v147 < 0 ? -v151 : v151);
+    const int32_t v153 = omip_q_mul(INT32_C(2034458193), v150);
+    const int32_t v154 = (o3 < 0 ? -v153 : v153);
+    const int32_t v155 = v138 + omip_q_asr(v139, 4);
+    const int32_t v156 = v155 + omip_q_asr(v144, 2);
+    const int32_t v157 = v156 + omip_q_asr((v152 >> 8), 4);
+    const int32_t v158 = v157 + ((v154 >> 8) >> 1);
+    const int32_t v159 = omip_q_mul(INT32_C(1130254552), o4);
+    const int32_t v160 = omip_q_asl(omip_q_asr(v142, 4), 6);
+    const int32_t v161 = omip_q_mul(c82, velocity[1]);
+    const int32_t v162 = omip_q_mul(s82, velocity[0]);
+    const int32_t v163 = v161 - v162;
+    const int32_t v164 = omip_q_asl(v163, 2);
+    const int32_t v165 = omip_q_mul(INT32_C(1859775393), v164);
+    const int32_t v166 = v84 + (v160 >> 1);
+    const int32_t v167 = (v166 >> 1) + v165;
+    const int32_t v168 = omip_q_clamp(v167, INT32_C(-524288), INT32_C(524288));
+    const int32_t v169 = omip_q_asl(omip_q_shl(v168, 8), 3);
+    const int32_t v170 = omip_q_mul(o4, v169);
+    const int32_t v171 = omip_q_shl(v170, 8);
+    const int32_t v172 = omip_q_mul(INT32_C(1808407283), v171);
+    const int32_t v173 = (v168 < 0 ? -v172 : v172);
+    const int32_t v174 = omip_q_mul(INT32_C(2034458193), v171);
+    const int32_t v175 = (o4 < 0 ? -v174 : v174);
+    const int32_t v176 = -v144;
+    const int32_t v177 = omip_q_mul(INT32_C(1963096249), v164);
+    const int32_t v178 = v159 + omip_q_asr(v139, 4);
+    const int32_t v179 = v178 + omip_q_asr((v173 >> 8), 4);
+    const int32_t v180 = v179 + ((v175 >> 8) >> 1);
+    const int32_t v181 = v180 + omip_q_asr(v176, 3);
+    const int32_t v182 = v181 + omip_q_asr(v177, 3);
+    const int32_t v183 = omip_q_mul(INT32_C(1130254552), o5);
+    const int32_t v184 = -v165;
+    const int32_t v185 = (v166 >> 1) + v184;
+    const int32_t v186 = omip_q_clamp(v185, INT32_C(-524288), INT32_C(524288));
+    const int32_t v187 = omip_q_asl(omip_q_shl(v186, 8), 3);
+    const int32_t v188 = omip_q_mul(o5, v187);
+    const int32_t v189 = omip_q_shl(v188, 8);
+    const int32_t v190 = omip_q_mul(INT32_C(1808407283), v189);
+    const int32_t v191 = (v186 < 0 ? -v190 : v190);
+    const int32_t v192 = omip_q_mul(INT32_C(2034458193), v189);
+    const int32_t v193 = (o5 < 0 ? -v192 : v192);
+    const int32_t v194 = -v177;
+    const int32_t v195 = v183 + omip_q_asr(v139, 4);
+    const int32_t v196 = v195 + omip_q_asr((v191 >> 8), 4);
+    const int32_t v197 = v196 + ((v193 >> 8) >> 1);
+    const int32_t v198 = v197 + omip_q_asr(v176, 3);
+    const int32_t v199 = v198 + omip_q_asr(v194, 3);
+    if (v158 > INT32_C(8388608) || v158 < -INT32_C(8388608)) { duty[0] = v158 > 0 ? INT32_C(8388608) : -INT32_C(8388608); status |= OMIP_FAULT_SATURATED; } else { duty[0] = v158; }
+    if (v182 > INT32_C(8388608) || v182 < -INT32_C(8388608)) { duty[1] = v182 > 0 ? INT32_C(8388608) : -INT32_C(8388608); status |= OMIP_FAULT_SATURATED; } else { duty[1] = v182; }
+    if (v199 > INT32_C(8388608) || v199 < -INT32_C(8388608)) { duty[2] = v199 > 0 ? INT32_C(8388608) : -INT32_C(8388608); status |= OMIP_FAULT_SATURATED; } else { duty[2] = v199; }
     cmd->F_x = o0;
     cmd->F_y = o1;
     cmd->N_z = o2;

@@ -33,9 +33,9 @@
  *   F_w[2]         Q17  wheel 3's force, within 0.00566 N
  *   lhat_x         Q27  the new l^, x-plane, within 0.000337 m
  *   lhat_y         Q27  the new l^, y-plane, within 0.000337 m
- *   duty[0]        Q21  motor 1's duty cycle, within 0.000109
- *   duty[1]        Q21  motor 2's duty cycle, within 0.00012
- *   duty[2]        Q21  motor 3's duty cycle, within 0.00012
+ *   duty[0]        Q21  motor 1's duty cycle, within 0.00015
+ *   duty[1]        Q21  motor 2's duty cycle, within 0.000149
+ *   duty[2]        Q21  motor 3's duty cycle, within 0.000149
  *
  * Use: fill the state from the sensors (omip_q_from(x, OMIP_Q_FRAC_...) on a host), call
  * omip_q_period every period, and feed cmd.lhat_x and cmd.lhat_y back into the state.
@@ -59,9 +59,9 @@
  *   F_w[0]         Q19  wheel 1's force, within 9.45e-05 N
  *   F_w[1]         Q19  wheel 2's force, within 0.000102 N
  *   F_w[2]         Q19  wheel 3's force, within 0.000102 N
- *   duty[0]        Q23  motor 1's duty cycle, within 3.07e-06
- *   duty[1]        Q23  motor 2's duty cycle, within 3.55e-06
- *   duty[2]        Q23  motor 3's duty cycle, within 3.55e-06
+ *   duty[0]        Q23  motor 1's duty cycle, within 4.31e-05
+ *   duty[1]        Q23  motor 2's duty cycle, within 3.13e-05
+ *   duty[2]        Q23  motor 3's duty cycle, within 3.13e-05
  * The guard, the status bits and the zero command are omip_q_period's.
  *
  * omip_q_outer_period: the outer loop of OMIP_LAW_OUTER (the robot's gains and known l): per
@@ -83,9 +83,9 @@
  *   next.refdot_x  Q30  the filter's refdot_x after dt, within 3.29e-08 rad/s
  *   next.ref_y     Q30  the filter's ref_y after dt, within 1.86e-09 rad
  *   next.refdot_y  Q30  the filter's refdot_y after dt, within 3.29e-08 rad/s
- *   duty[0]        Q23  motor 1's duty cycle, within 1.08e-05
- *   duty[1]        Q23  motor 2's duty cycle, within 1.21e-05
- *   duty[2]        Q23  motor 3's duty cycle, within 1.21e-05
+ *   duty[0]        Q23  motor 1's duty cycle, within 5.08e-05
+ *   duty[1]        Q23  motor 2's duty cycle, within 3.98e-05
+ *   duty[2]        Q23  motor 3's duty cycle, within 3.98e-05
  */
 #ifndef OMIP_FIXED_H
 #define OMIP_FIXED_H

@@ -25,6 +25,8 @@
 #define OMIP_ASIN asinf
 #define OMIP_ACOS acosf
 #define OMIP_FABS fabsf
+#define OMIP_FMIN fminf
+#define OMIP_FMAX fmaxf
 #define OMIP_EXP expf
 #define OMIP_LOG logf
 #define OMIP_POW powf
@@ -38,6 +40,8 @@
 #define OMIP_ASIN asin
 #define OMIP_ACOS acos
 #define OMIP_FABS fabs
+#define OMIP_FMIN fmin
+#define OMIP_FMAX fmax
 #define OMIP_EXP exp
 #define OMIP_LOG log
 #define OMIP_POW pow

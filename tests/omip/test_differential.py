@@ -66,6 +66,20 @@ def _rim_speeds(B: np.ndarray, v_world: np.ndarray, psi: float, psidot: float,
     return B[0] * v_body[0] + B[1] * v_body[1] + L * psidot
 
 
+BAND = 1 / 128
+"""The rim speed [m/s] over which a gearbox turns from braking to driving (derive's
+``GEAR_BAND``, the one number taken from the model)."""
+
+
+def _gear(sign_f: np.ndarray, s: np.ndarray, eta: float) -> np.ndarray:
+    """The motor's torque over the lossless one: ``1/eta`` while the motor drives the wheel
+    along its motion, ``eta`` while the wheel drives the gearbox (the force against the
+    motion: the loss is taken from the wheel's power), 1 at standstill and linear in the
+    speed over the band between."""
+    c = np.clip(s / BAND, -1.0, 1.0) * sign_f  # > 0 driving, < 0 braking
+    return 1.0 + (1.0 / eta - 1.0) * np.maximum(c, 0.0) - (1.0 - eta) * np.maximum(-c, 0.0)
+
+
 def test_the_motor_chain_is_the_textbook_one_at_any_heading(tree):
     del tree
     B = _balance()
@@ -73,13 +87,16 @@ def test_the_motor_chain_is_the_textbook_one_at_any_heading(tree):
     order = artifacts.elements("motor_command", "p")
     assert tuple(order) == tuple(artifacts.elements("motor_force", "p"))
     rng = np.random.default_rng(3300)
-    clipped = 0
+    clipped = in_band = 0
     for _ in range(300):
         p = _chain(rng)
         v, psi, psidot = rng.uniform(-1.5, 1.5, 2), rng.uniform(-np.pi, np.pi), rng.uniform(-3, 3)
+        if rng.random() < 0.3:  # slow: the wheels in the band where the regime turns
+            v, psidot = v * BAND, psidot * BAND
         f = rng.uniform(-8, 8, B.shape[1])
         s = _rim_speeds(B, v, psi, psidot, p["L"])
-        current = f * p["r_w"] / (p["eta"] * p["N_g"]) / p["K_t"]
+        in_band += int(np.sum(np.abs(s) < BAND))
+        current = f * p["r_w"] * _gear(np.sign(f), s, p["eta"]) / p["N_g"] / p["K_t"]
         volts = p["R_a"] * current + p["K_t"] * p["N_g"] * s / p["r_w"]
         want = np.clip(volts / p["V_s"], -1.0, 1.0)
         pv = [p[n] for n in order]
@@ -89,8 +106,10 @@ def test_the_motor_chain_is_the_textbook_one_at_any_heading(tree):
         clipped += int(saturated[0])
         back = np.asarray(force(duty, v, psi, psidot, pv)).ravel()  # the chain inverted
         amps = (duty * p["V_s"] - p["K_t"] * p["N_g"] * s / p["r_w"]) / p["R_a"]
-        np.testing.assert_allclose(back, amps * p["K_t"] * p["eta"] * p["N_g"] / p["r_w"],
+        lossless = amps * p["K_t"] * p["N_g"] / p["r_w"]  # = g f, and g > 0
+        np.testing.assert_allclose(back, lossless / _gear(np.sign(lossless), s, p["eta"]),
                                    rtol=0, atol=1e-9)
         if not saturated[0]:
             np.testing.assert_allclose(back, f, rtol=0, atol=1e-9)
     assert 30 < clipped < 270  # both sides of the supply's limit were exercised
+    assert 50 < in_band < 500  # and wheels within the band, as well as driving and braking

@@ -77,6 +77,12 @@ def run(elf: Path, timeout: float = 120.0) -> harness.Calls:
     return harness.parse(text(elf, timeout))
 
 
+FIXED_IMAGES = ("period", "laws")
+"""The fixed-point harness in two images: the three laws with every row no longer fit the
+ATmega328P's 32 KB of flash in one (the gearbox's braking regime lengthened each law's duty
+cycles); a firmware links one law."""
+
+
 def build_fixed(cdir: Path, out: Path, rows, pairs, variant: str = "") -> Path:
     """The fixed-point harness's ELF file (:func:`tests.targets.fixed_harness.build`)."""
     return fixed_harness.build("avr-gcc", FLAGS, PRELUDE, cdir, out, rows, pairs, variant)

@@ -152,9 +152,11 @@ def source(cdir: Path, prelude: str, rows_: Sequence[Sequence[int]],
 #define N_ROWS {len(rows_)}
 #define N_IN {len(names)}
 #define N_PAIRS {len(pairs_)}
+#ifndef OMIP_Q_LAWS_ONLY
 static const int32_t ROWS[N_ROWS][N_IN] FLASH = {{
 {_table(rows_)}
 }};
+#endif
 #if !defined(OMIP_Q_PERIOD_ONLY) && !defined(OMIP_Q_STUB)
 static const int32_t PAIRS[N_PAIRS][2] FLASH = {{
 {_table(pairs_)}
@@ -199,6 +201,7 @@ int main(void)
     int r;
     TARGET_INIT();
     top = STACK_NOW();
+#ifndef OMIP_Q_LAWS_ONLY
     for (r = 0; r < N_ROWS; ++r) {{
         omip_q_state s;
         omip_q_reference ref;
@@ -214,6 +217,7 @@ int main(void)
         cycles = CYCLES_STOP();
         report('P', status, cycles, used(top), &c, duty, 0);
     }}
+#endif
 #if !defined(OMIP_Q_PERIOD_ONLY) && !defined(OMIP_Q_STUB)
     for (r = 0; r < {len(lrows)}; ++r) {{
         omip_q_state s;
@@ -271,8 +275,11 @@ int main(void)
 """
 
 
-BUILDS = {"": [], "period": ["-DOMIP_Q_PERIOD_ONLY"], "stub": ["-DOMIP_Q_STUB"]}
-"""The harness with everything, with the period only (what a firmware links), with nothing."""
+BUILDS = {"": [], "period": ["-DOMIP_Q_PERIOD_ONLY"], "laws": ["-DOMIP_Q_LAWS_ONLY"],
+          "stub": ["-DOMIP_Q_STUB"]}
+"""The harness with everything, with the period only (what a firmware links), with the other
+laws and the products only (the rest of everything, for a target where everything does not
+fit one image), with nothing."""
 
 
 def build(cc: str, flags: Sequence[str], prelude: str, cdir: Path, out: Path,
@@ -287,6 +294,18 @@ def build(cc: str, flags: Sequence[str], prelude: str, cdir: Path, out: Path,
     subprocess.run([cc, *flags, *BUILDS[variant], *link, "-I", str(cdir), "-o", str(exe),
                     str(src)], check=True, capture_output=True, text=True)
     return exe
+
+
+def on_target(target, cdir: Path, out: Path, rows_: Sequence[Sequence[int]],
+              pairs_: Sequence[tuple[int, int]]) -> Lines:
+    """The harness's lines on ``target`` (a module of :mod:`tests.targets`), from as many
+    images as its flash needs (its ``FIXED_IMAGES``; one by default); ``ended`` only when every
+    image ran through."""
+    texts = [target.text(target.build_fixed(cdir, out, rows_, pairs_, variant))
+             for variant in getattr(target, "FIXED_IMAGES", ("",))]
+    lines = parse("\n".join(texts))
+    lines.ended = all(parse(t).ended for t in texts)
+    return lines
 
 
 HOST_FLAGS = ("-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-O2")

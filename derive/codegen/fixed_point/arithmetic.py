@@ -290,6 +290,49 @@ class Builder:
         q = Q(a.c, a.f + k, lo, hi, a.e * 2.0**-k)
         return self.neg(q) if negate else q
 
+    def abs(self, a: Q) -> Q:
+        """``|a|`` (exact; 1-Lipschitz, so the error stays ``a``'s)."""
+        lo = 0.0 if a.lo <= 0.0 <= a.hi else min(abs(a.lo), abs(a.hi))
+        return self.var(f"({a.c} < 0 ? -{a.c} : {a.c})", a.f, lo, a.amax, a.e, "absolute value")
+
+    def negate_if(self, a: Q, x: Q) -> Q:
+        """``a`` negated where ``x < 0``: ``|x| y`` from the product ``x y`` (exact).
+
+        With ``a`` the computed ``x y``, the result is ``|x~| y~`` up to ``a``'s rounding,
+        whose distance from ``|x| y`` is within the product's bound (``||x~| - |x|| <=
+        |x~ - x|``): the error stays ``a``'s.
+        """
+        return self.var(f"({x.c} < 0 ? -{a.c} : {a.c})", a.f, -a.amax, a.amax, a.e,
+                        "conditional negation")
+
+    def clip(self, a: Q, low: Fraction | None, high: Fraction | None) -> Q:
+        """``a`` clamped to ``[low, high]``.
+
+        The bounds are constants representable at ``a``'s point; either may be None. Clamping
+        never moves two values apart, so the error stays ``a``'s.
+        """
+        bounds = []
+        for v in (low, high):
+            if v is None:
+                bounds.append(None)
+                continue
+            raw = v * 2**a.f
+            if raw.denominator != 1:
+                raise ArithmeticError(f"fixed point: the bound {v} is not a value at 2^-{a.f}")
+            bounds.append(int(raw))
+        lo, hi = a.lo, a.hi
+        if low is not None:
+            lo, hi = max(lo, float(low)), max(hi, float(low))
+        if high is not None:
+            lo, hi = min(lo, float(high)), min(hi, float(high))
+        if bounds[0] is not None and bounds[1] is not None:
+            expr = f"omip_q_clamp({a.c}, INT32_C({bounds[0]}), INT32_C({bounds[1]}))"
+        elif bounds[0] is not None:
+            expr = f"({a.c} < INT32_C({bounds[0]}) ? INT32_C({bounds[0]}) : {a.c})"
+        else:
+            expr = f"({a.c} > INT32_C({bounds[1]}) ? INT32_C({bounds[1]}) : {a.c})"
+        return self.var(expr, a.f, lo, hi, a.e, "clamp")
+
     def neg(self, a: Q) -> Q:
         """``-a`` (exact: no value reaches ``INT32_MIN``)."""
         return self.var(f"-{a.c}", a.f, -a.hi, -a.lo, a.e, "negation")

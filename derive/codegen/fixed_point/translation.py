@@ -7,6 +7,7 @@ Sums are aligned, products grouped, and the one reciprocal each plane needs is f
 from __future__ import annotations
 
 from collections.abc import Sequence
+from fractions import Fraction
 
 import sympy as sp
 
@@ -32,6 +33,10 @@ def translate(bld: Builder, e: sp.Expr, env: dict, memo: dict, what: str) -> Q:
         out = _sum(bld, e, env, memo, what)
     elif e.is_Mul:
         out = _product(bld, e, env, memo, what)
+    elif isinstance(e, sp.Abs):
+        out = bld.abs(translate(bld, e.args[0], env, memo, what))
+    elif isinstance(e, (sp.Min, sp.Max)):
+        out = _clamp(bld, e, env, memo, what)
     elif e.is_Pow and e.exp.is_Integer and e.exp > 0:
         base = translate(bld, e.base, env, memo, what)
         out = base
@@ -41,6 +46,29 @@ def translate(bld: Builder, e: sp.Expr, env: dict, memo: dict, what: str) -> Q:
         raise NotImplementedError(f"fixed point: {what}: no rule for {e}")
     memo[e] = out
     return out
+
+
+def _clamp(bld: Builder, e: sp.Expr, env: dict, memo: dict, what: str) -> Q:
+    """``Min(k, x)``, ``Max(k, x)`` and ``Min(k, Max(j, x))``: ``x`` clamped to constants."""
+    numbers = [a for a in e.args if a.is_number]
+    others = [a for a in e.args if not a.is_number]
+    if len(numbers) != 1 or len(others) != 1:
+        raise NotImplementedError(f"fixed point: {what}: no rule for {e} (one constant bound "
+                                  "and one value)")
+    bound = Fraction(int(numbers[0].p), int(numbers[0].q)) if numbers[0].is_Rational else None
+    if bound is None:
+        raise NotImplementedError(f"fixed point: {what}: the bound of {e} is not rational")
+    inner = others[0]
+    low = high = None
+    if isinstance(e, sp.Min):
+        high = bound
+        if isinstance(inner, sp.Max) and len(inner.args) == 2 and any(a.is_Rational
+                                                                      for a in inner.args):
+            j = next(a for a in inner.args if a.is_Rational)
+            low, inner = Fraction(int(j.p), int(j.q)), next(a for a in inner.args if a is not j)
+    else:
+        low = bound
+    return bld.clip(translate(bld, inner, env, memo, what), low, high)
 
 
 def _sum(bld: Builder, e: sp.Add, env: dict, memo: dict, what: str) -> Q:
@@ -70,6 +98,13 @@ def _equals(k: sp.Expr, value: int) -> bool:
 
 
 def _product(bld: Builder, e: sp.Mul, env: dict, memo: dict, what: str) -> Q:
+    absolute = [a for a in e.args if isinstance(a, sp.Abs) and not a.is_number]
+    if absolute:  # |x| y = sign(x) (x y): one product shared with x |y| and x y
+        plain = sp.Mul(*(a.args[0] if a in absolute else a for a in e.args))
+        out = translate(bld, plain, env, memo, what)
+        for a in absolute:
+            out = bld.negate_if(out, translate(bld, a.args[0], env, memo, what))
+        return out
     coeff = sp.Mul(*(a for a in e.args if a.is_number))
     if not _equals(coeff, 1):
         inner = translate(bld, sp.Mul(*(a for a in e.args if not a.is_number)), env, memo,

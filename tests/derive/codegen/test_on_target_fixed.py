@@ -42,8 +42,8 @@ def target_run(request, cdir, inputs, tmp_path_factory):
     if gone:
         pytest.skip(f"{', '.join(gone)} not installed: the {target.NAME} fixed-point tests "
                     "did not run (python3 dev.py test installs them as root)")
-    elf = target.build_fixed(cdir, tmp_path_factory.mktemp(request.param), *inputs)
-    return target, fixed_harness.parse(target.text(elf))
+    return target, fixed_harness.on_target(target, cdir, tmp_path_factory.mktemp(request.param),
+                                           *inputs)
 
 
 def test_the_host_harness_covers_both_branches(host, inputs):
