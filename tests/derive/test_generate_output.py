@@ -4,7 +4,6 @@ line and exit 2 before any work; a tree written again keeps no stale file."""
 from __future__ import annotations
 
 import os
-import time
 
 import pytest
 
@@ -12,18 +11,23 @@ from derive import __main__ as cli
 from derive import generate
 
 
-def _run(argv, capsys) -> tuple[int, str, float]:
-    start = time.monotonic()
+def _run(argv, capsys, monkeypatch=None) -> tuple[int, str]:
+    """The exit status and stderr; with ``monkeypatch``, any rendering fails the test (a
+    refusal comes before the work)."""
+    if monkeypatch is not None:
+        def no_work(*args, **kwargs):
+            raise AssertionError(f"the tree was rendered before the refusal: {args} {kwargs}")
+        monkeypatch.setattr(generate, "generate", no_work)
     try:
         status = cli.main(argv)
     except SystemExit as exc:
         status = int(exc.code)
-    return status, capsys.readouterr().err, time.monotonic() - start
+    return status, capsys.readouterr().err
 
 
 @pytest.mark.parametrize("where", ["a-file", "inside-generated", "someone-elses-files"])
 def test_an_output_it_must_not_write_is_refused_before_any_work(where, root, tmp_path,
-                                                                capsys):
+                                                                capsys, monkeypatch):
     if where == "a-file":
         out = tmp_path / "file"
         out.write_text("mine")
@@ -37,19 +41,42 @@ def test_an_output_it_must_not_write_is_refused_before_any_work(where, root, tmp
         (out / "todo.txt").write_text("mine")
         want = "not a generated tree"
     before = sorted(p.name for p in tmp_path.rglob("*"))
-    status, err, seconds = _run(["generate", "--out", str(out)], capsys)
+    status, err = _run(["generate", "--out", str(out)], capsys, monkeypatch)
     assert status == 2, err
     assert err.count("\n") == 1
     assert want in err
-    assert seconds < 10  # refused up front, not after a minute of rendering
     assert sorted(p.name for p in tmp_path.rglob("*")) == before  # nothing touched
+
+
+@pytest.mark.parametrize("case", ["bad-robot-file", "another-robot-into-generated",
+                                  "robot-without-out"])
+def test_a_robot_it_must_not_generate_there_is_one_line_and_exit_2(case, root, tmp_path, capsys,
+                                                                    monkeypatch):
+    """A robot file that does not load, another robot's tree into generated/ (the paper's),
+    and --robot without --out: refused before any work, one line, exit 2."""
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[platform]\nL = 'wide'\n")
+    argv, want = {
+        "bad-robot-file": (["generate", "--robot", str(bad), "--out", str(tmp_path / "t")],
+                           "python -m derive generate: error: "),
+        "another-robot-into-generated": (["generate", "--robot",
+                                          str(root / "robots" / "four_wheel.toml"), "--out",
+                                          str(root / "generated")],
+                                         "generated/ is the paper's robot"),
+        "robot-without-out": (["generate", "--robot", str(root / "robots" / "four_wheel.toml")],
+                              "--robot needs --out DIR"),
+    }[case]
+    status, err = _run(argv, capsys, monkeypatch)
+    assert status == 2, err
+    assert err.count("\n") == 1
+    assert want in err
 
 
 @pytest.mark.skipif(os.getuid() == 0, reason="root may write anywhere")
 def test_an_unwritable_place_is_refused_before_any_work(tmp_path, capsys):
     locked = tmp_path / "locked"
     locked.mkdir(mode=0o500)
-    status, err, _ = _run(["generate", "--out", str(locked / "tree")], capsys)
+    status, err = _run(["generate", "--out", str(locked / "tree")], capsys)
     assert status == 2
     assert "cannot write" in err
 
