@@ -31,6 +31,9 @@ mutants are written to disk there, never here):
    as survived), ``timeout`` (over ``--timeout`` seconds: reported apart, not counted as
    killed). Each result records which selection ran.
 
+Last, every test that killed a mutant runs on the unmutated tree: a kill by a test that fails
+there anyway counts as ``error``, not as a kill.
+
 Results: ``OUT/results.jsonl`` (one line per mutant, with its diff) and ``OUT/report.md``
 (the score per module and overall, and every survivor's diff). The score is
 ``killed / (killed + survived + uncovered)``.
@@ -78,7 +81,7 @@ def _remove_call_operator():
         def mutate(self, node, index):
             assert index == 0
             none = parso.parse("None").children[0]
-            none.prefix = node.prefix
+            none.prefix = node.get_first_leaf().prefix  # the line's indentation
             return none
 
         @classmethod
@@ -240,6 +243,26 @@ def run_mutant(tree: Path, m: dict, ops: dict, chosen: tuple[list[str], str],
             "seconds": round(time.perf_counter() - start, 1), "diff": diff}
 
 
+def _baseline(tree: Path, results: list[dict], jobs: int) -> None:
+    """Every test that killed a mutant, run on the unmutated tree: a kill by a test that fails
+    there anyway is no kill (its mutants become ``error``)."""
+    killers = sorted({r["detail"].split("[")[0] for r in results
+                      if r["outcome"] == "killed" and "::" in r["detail"]})
+    if not killers:
+        return
+    args = tree / ".mutation-tests"
+    args.write_text("\n".join(killers) + "\n")
+    proc = subprocess.run([sys.executable, "-m", "pytest", "-q", "-n", str(jobs), "-p",
+                           "no:cacheprovider", "-rf", f"@{args}"], cwd=tree, env=_env(tree),
+                          capture_output=True, text=True, check=False)
+    failing = {f.split("[")[0] for f in re.findall(r"^FAILED (\S+)", proc.stdout, re.M)}
+    print(f"mutation: baseline: the {len(killers)} killing tests on the unmutated tree: "
+          f"{'all pass' if proc.returncode == 0 else f'{len(failing)} fail'}", flush=True)
+    for r in results:
+        if r["outcome"] == "killed" and r["detail"].split("[")[0] in failing:
+            r["outcome"], r["detail"] = "error", f"its killing test fails unmutated: {r['detail']}"
+
+
 def report(results: list[dict], out: Path, head: str, seed: int, size: int) -> str:
     per = defaultdict(lambda: defaultdict(int))
     for r in results:
@@ -331,6 +354,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"[{len(done)}/{len(chosen)}] {r['outcome']:>9} {r['seconds']:>6.1f} s "
                   f"{r['module']}:{r['lines'][0]} {r['operator']}", flush=True)
     results = [done[m["module"], m["operator"], m["occurrence"]] for m in chosen]
+    _baseline(trees[0], results, a.jobs)
     print("mutation:", report(results, out, head, a.seed, a.sample))
     return 0
 
