@@ -69,6 +69,7 @@ def test_the_build_raises_no_setuptools_warning(built):
     assert not warnings, "\n".join(warnings)
 
 
+@pytest.mark.slow  # several seconds; CI runs it
 def test_wheel_installs_and_runs_without_sympy_or_the_source_tree(built, tmp_path):
     wheel, _, _ = built
     env_dir = tmp_path / "fresh"

@@ -15,6 +15,7 @@ from derive.model import coupled, linearize, planar
 from derive.model import scenario as SC
 from derive.model import symbols as S
 from derive.symbolic.exact_zero import trig_reduce, zero_check
+from tests.tiers import only
 
 
 @pytest.mark.parametrize("name", ["V2", "V3"])
@@ -88,7 +89,7 @@ def _numeric_coupled_system():
     return control.nlsys(updfcn, None, states=8, inputs=2, outputs=8, name="omip")
 
 
-@pytest.mark.parametrize("which", ["planar", "3d"])
+@pytest.mark.parametrize("which", only(["planar", "3d"], ["planar"]))
 def test_linearization_matches_python_control(which):
     if which == "planar":
         sys_nl, lin = _numeric_planar_system(), linearize.planar_linearization("xz")

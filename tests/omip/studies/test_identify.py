@@ -35,6 +35,7 @@ def fitted(log):
     return I.fit(read_log(log), Params.paper())
 
 
+@pytest.mark.slow  # several seconds; CI runs it
 def test_each_estimate_is_within_its_uncertainty_of_the_virtual_robots_value(fitted):
     """Every parameter the verdict calls identifiable (the rod and the sensors at least) is
     within 3.29 of its standard deviations (its 99.9 % interval) of the truth. One seed: a
@@ -139,6 +140,7 @@ def test_a_parameter_called_unidentifiable_really_is(log, fitted):
     assert longer > 1.1 * here
 
 
+@pytest.mark.slow  # several seconds; CI runs it
 def test_the_gyros_offset_is_found(log):
     """The log's gyro read 0.02 rad/s high: the encoders see the true heading rate, so the
     offset is told apart from the robot's turning, and found within its interval."""
@@ -236,6 +238,7 @@ def test_the_command_refuses_bad_input_in_one_line(log, tmp_path, args, message)
     assert "Traceback" not in proc.stderr
 
 
+@pytest.mark.slow  # several seconds; CI runs it
 def test_the_noise_is_the_residuals_own(fitted):
     """Each output's noise estimate is its residuals' RMS (never below the ADC's step)."""
     for noise, r in zip(fitted.noise, fitted.residuals, strict=True):
