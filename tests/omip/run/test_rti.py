@@ -60,18 +60,22 @@ def test_the_wheel_bound_binds_in_both_and_neither_breaks_it():
     state = np.array([0.0, 0.0, 0.25, -0.2, 0.0, 0.0, 0.0, 0.0])
     a, b = py(state, 0.4), c(state, 0.4)
     np.testing.assert_allclose(b.force, a.force, atol=FORCE)
-    wheels = np.asarray(N.artifacts.function("wheel_forces")(
-        np.r_[np.asarray(N.artifacts.function("world_to_body")(b.force, 0.4)).ravel(), 0.0],
-        py.params.L)).ravel()
+    wheels = _wheels(b.force, 0.4, py.params.L)
     assert np.abs(wheels).max() == pytest.approx(BOUND, rel=1e-5)  # on the bound, not past
 
 
-def _shortcut_pair(**options):
+def _shortcut_pair(params, **options):
     """The same compiled controller twice: the shortcut on (default) and HPIPM on every QP."""
-    _, c = _pair(**options)
+    _, c = _pair(params, **options)
     ref = rti.CompiledNmpc(N.Nmpc(c.mpc.params, 0.01, c.mpc.options))
     ref.shortcut = False
     return c, ref
+
+
+def _wheels(force, psi, L):
+    """The wheel forces of a world-frame platform force at heading ``psi`` (no yaw moment)."""
+    body = np.asarray(N.artifacts.function("world_to_body")(force, psi)).ravel()
+    return np.asarray(N.artifacts.function("wheel_forces")(np.r_[body, 0.0], L)).ravel()
 
 
 def _binds(c, psi):
@@ -79,9 +83,7 @@ def _binds(c, psi):
     g = c.guess()
     u = np.array([g[10 * k + 8:10 * k + 10] for k in range(c.horizon)])
     s = np.array([g[10 * k:10 * k + 8] for k in range(1, c.horizon + 1)])
-    wheels = np.array([np.asarray(N.artifacts.function("wheel_forces")(
-        np.r_[np.asarray(N.artifacts.function("world_to_body")(f, psi)).ravel(), 0.0],
-        c.mpc.params.L)).ravel() for f in u])
+    wheels = np.array([_wheels(f, psi, c.mpc.params.L) for f in u])
     return (np.abs(wheels).max() > c.mpc.params.force_max - 1e-4
             or np.abs(s[:, 2:4]).max() > c.mpc.options.angle_bound - 1e-6)
 
@@ -104,10 +106,7 @@ def test_the_unconstrained_shortcut_is_hpipms_answer_and_yields_where_a_bound_bi
     the lean's 0.05 rad on the way to a far reference): while a bound binds anywhere on the
     horizon, HPIPM answers (the unconstrained minimizer breaks it); where none does, the
     Riccati recursion answers, with HPIPM's forces and the same guess."""
-    mpc = N.Nmpc(Params.paper(force_max=force_max), 0.01, N.NmpcOptions(angle_bound=bound))
-    c = rti.CompiledNmpc(mpc)
-    ref = rti.CompiledNmpc(N.Nmpc(mpc.params, 0.01, mpc.options))
-    ref.shortcut = False
+    c, ref = _shortcut_pair(Params.paper(force_max=force_max), angle_bound=bound)
     state = np.array([0.1, -0.2, *start, 0.0, 0.1, 0.0, 0.0])
     binding, used = [], []
     for k in range(150):
