@@ -250,7 +250,7 @@ def _parser() -> argparse.ArgumentParser:
 def _identify_parser(sub) -> None:
     """``omip identify``'s options."""
     idf = sub.add_parser("identify", help="estimate the robot's parameters from its logs, "
-                         "with 95 % intervals and an identifiability verdict")
+                         "with 95 %% intervals and an identifiability verdict")
     idf.add_argument("--log", action="append", metavar="FILE",
                      help="a log (.csv or .parquet; docs/identify.rst gives the format); "
                      "repeatable; required unless --design")

@@ -70,3 +70,18 @@ def test_planar_linearization_closed_form():
     B = sp.Matrix([0, 0, 1 / M, -1 / (M * l)])
     assert all(is_zero(e) for e in lin.A - A)
     assert all(is_zero(e) for e in lin.B - B)
+
+
+@pytest.mark.parametrize(("det", "ok"), [
+    (S.M * S.l * S.g * S.m, True),  # every parameter the plane has: still decided
+    (S.M**2 * S.g**3 / S.l, True),
+    (S.M - S.m, False),  # not a product of positive factors
+    (S.M * S.K1, False),  # a symbol the plant does not have
+    (sp.Integer(0), False),
+])
+def test_controllability_is_decided_from_the_determinant(monkeypatch, det, ok):
+    """The verdict of :func:`consistency.controllable` on constructed determinants: it says
+    "controllable" only for a product of powers of the plane's positive parameters."""
+    monkeypatch.setattr(linearize, "controllability_matrix",
+                        lambda _lin: sp.diag(det, 1, 1, 1))
+    assert consistency.controllable().ok is ok

@@ -131,3 +131,37 @@ def test_relabelling_the_wheels_permutes_their_forces_and_speeds(deg):
         assert zero_check(speeds_rel[k] - speeds[i]).zero
         diff = (alloc_rel[k, :] - alloc[i, :]).subs(wheels.S.L, 1)
         assert max(abs(float(e)) for e in diff) < 1e-25, (k, i)
+
+
+def _condition_ratio(deg) -> float:
+    """``det(B B^T) / trace(B B^T)^3`` in numpy, from the balance's definition."""
+    a = np.radians(np.asarray(deg, dtype=float))
+    B = np.vstack([-np.sin(a), np.cos(a), np.ones_like(a)])
+    G = B @ B.T
+    return float(np.linalg.det(G) / np.trace(G) ** 3)
+
+
+def _spread_at(ratio: float) -> str:
+    """The spread ``d`` (degrees, four decimals) of wheels at ``0, d, 2 d`` whose condition is
+    ``ratio``: bisection on the numpy ratio, which grows with ``d``."""
+    lo, hi = 1e-3, 60.0
+    for _ in range(80):
+        mid = (lo + hi) / 2
+        lo, hi = (mid, hi) if _condition_ratio((0, mid, 2 * mid)) < ratio else (lo, mid)
+    return f"{hi:.4f}"
+
+
+@pytest.mark.parametrize(("factor", "admitted"), [(0.5, False), (0.9, False), (1.1, True),
+                                                  (2.0, True)])
+def test_the_conditioning_floor_is_where_the_message_says(factor, admitted):
+    """Either side of :data:`wheels.CONDITION_FLOOR`, by the ratio's own definition here: a
+    layout just below is refused with the reason, one just above is built."""
+    d = _spread_at(factor * wheels.CONDITION_FLOOR)
+    deg = (0, d, str(2 * sp.Rational(d)))
+    ratio = _condition_ratio([float(sp.Rational(v)) for v in deg])
+    assert (ratio >= wheels.CONDITION_FLOOR) == admitted  # the rounded angles: same side
+    if admitted:
+        assert _layout(*deg).count == 3
+    else:
+        with pytest.raises(wheels.LayoutError, match="close to one side"):
+            _layout(*deg)

@@ -181,3 +181,23 @@ def test_a_rotated_wheel_layout_inverts_its_balance(monkeypatch):
         wheels.derive.cache_clear()
     assert result.ok, result
     assert "minimal polynomial" in result.detail
+
+
+@pytest.mark.parametrize("fn", ["sin", "cos", "tan", "cot", "sec", "csc"])
+def test_each_trigonometric_atom_becomes_its_value_in_circle_variables(fn):
+    """Every atom the circle variables take (:data:`TRIG`), written in ``s, c`` and put back,
+    is the atom's value at random angles, and the exact test decides the reciprocal
+    identities through it."""
+    from derive.symbolic.circle import circle_variables  # noqa: PLC0415
+
+    a = sp.Symbol("a", real=True)
+    atom = getattr(sp, fn)(a)
+    circ = circle_variables(atom)
+    back = circ.forward[atom].xreplace(circ.back)
+    for v in (0.3, -1.1, 2.5):
+        assert float(back.subs(a, v)) == pytest.approx(float(atom.subs(a, v)), rel=1e-14)
+    identity = {"sin": sp.csc(a) * sp.sin(a) - 1, "cos": sp.sec(a) * sp.cos(a) - 1,
+                "tan": sp.tan(a) * sp.cot(a) - 1, "cot": sp.cot(a) ** 2 + 1 - sp.csc(a) ** 2,
+                "sec": sp.sec(a) ** 2 - sp.tan(a) ** 2 - 1, "csc": sp.csc(a) - 1 / sp.sin(a)}
+    assert zero_check(identity[fn]).zero
+    assert not zero_check(identity[fn] + sp.sec(a) - sp.cos(a)).zero
