@@ -396,8 +396,15 @@ def padded(states: list, rows: list, n: int) -> tuple[np.ndarray, np.ndarray]:
     -------
     tuple of numpy.ndarray
         ``(states, rows)``, one column per sample (``assemble`` cuts at the event).
+
+    Raises
+    ------
+    ValueError
+        For more than ``n`` states or rows.
     """
     S, Y = np.array(states).T, np.array(rows).T
+    if max(S.shape[1], Y.shape[1]) > n:  # a loop that ran past its grid: a bug, not a run
+        raise ValueError(f"{S.shape[1]} states and {Y.shape[1]} rows for a run of {n} samples")
     if S.shape[1] < n:
         S = np.hstack([S, np.repeat(S[:, -1:], n - S.shape[1], axis=1)])
     if Y.shape[1] < n:

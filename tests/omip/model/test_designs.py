@@ -55,3 +55,21 @@ def test_outer_loop_reference_obeys_its_limit():
 def test_bad_lqr_weights_are_refused(field):
     with pytest.raises(ParameterError, match=f"^{field} = "):
         LqrWeights(**{field: 0.0})
+
+
+def test_brysons_rule_gives_each_bound_a_cost_of_one():
+    """The weights' meaning, checked on the matrices: a state at one of its bounds (the
+    others zero) and the force at its bound each cost exactly one, whatever the bounds; and
+    scaling every bound by k scales the cost by 1/k^2."""
+    w = LqrWeights(s_max=0.4, angle_max=0.07, v_max=1.3, rate_max=2.0, force_max=17.0)
+    Q, R = w.matrices()
+    bounds = [w.s_max, w.angle_max, w.v_max, w.rate_max]
+    for i, b in enumerate(bounds):
+        x = np.zeros(4)
+        x[i] = b
+        assert x @ Q @ x == pytest.approx(1.0, rel=1e-14)
+    assert w.force_max * R[0, 0] * w.force_max == pytest.approx(1.0, rel=1e-14)
+    assert np.count_nonzero(Q - np.diag(np.diag(Q))) == 0
+    Q3, R3 = LqrWeights(*(3 * v for v in (*bounds, w.force_max))).matrices()
+    np.testing.assert_allclose(Q3, Q / 9, rtol=1e-14)
+    np.testing.assert_allclose(R3, R / 9, rtol=1e-14)

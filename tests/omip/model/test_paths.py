@@ -100,3 +100,31 @@ def test_bad_path_options_name_the_option(kwargs, needle):
     with pytest.raises(ParameterError) as err:
         ReferencePath(**kwargs)
     assert needle in str(err.value)
+
+
+def _numbers(text: str) -> list[float]:
+    import re  # noqa: PLC0415
+
+    return [float(v) for v in re.findall(r"-?\d+(?:\.\d+)?", text)]
+
+
+@pytest.mark.parametrize("name", PATHS)
+def test_the_description_states_what_the_path_does(name):
+    """The numbers of the report's one line, measured on the motion itself: the move's length
+    and peak speed, the circle's radius and speed, the figure-eight's width and crossing
+    speed, the ramp."""
+    path = ReferencePath(name, size=0.7, speed=0.3, ramp=1.5)
+    t = np.linspace(0.0, 60.0, 60001)
+    p, v, _ = path.motion(t)
+    late, speed = t > 1.5 + 1e-9, np.hypot(v[:, 0], v[:, 1])
+    if name == "point":
+        measured = [p[-1, 0], speed.max()]
+    elif name == "circle":
+        measured = [np.hypot(p[late, 0] - p[late, 0].mean(), p[late, 1] - p[late, 1].mean()).max(),
+                    speed[late].mean()]
+    else:
+        cross = late & (np.hypot(p[:, 0], p[:, 1]) < 2e-3)
+        measured = [np.ptp(p[late, 0]), speed[cross].mean()]
+    stated = _numbers(path.describe())
+    np.testing.assert_allclose(stated[:2], measured, rtol=2e-2)
+    assert stated[-1] == 1.5

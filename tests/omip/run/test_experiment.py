@@ -67,3 +67,43 @@ def test_one_sample_delay_changes_the_response():
 def test_bad_hardware_is_refused(kwargs, name):
     with pytest.raises(ParameterError, match=f"^{name} = .* allowed"):
         Hardware(**kwargs)
+
+
+def _integer_edges():
+    """``(field, value, admitted)`` at both ends of every integer field's range (its own or
+    the range table's), and a fraction and a bool inside it."""
+    from omip.core import artifacts  # noqa: PLC0415
+    from omip.run import experiment  # noqa: PLC0415
+
+    out = []
+    for name, fixed in experiment._INTEGERS.items():
+        r = artifacts.ranges().get(name)
+        low, high = fixed or (int(r["low"]), int(r["high"]))
+        out += [(name, low, True), (name, high, True), (name, low - 1, False),
+                (name, high + 1, False), (name, low + 0.5, False), (name, True, False)]
+    return out
+
+
+@pytest.mark.parametrize(("name", "value", "admitted"), _integer_edges(),
+                         ids=lambda v: repr(v))
+def test_every_integer_field_admits_its_ends_and_refuses_past_them(name, value, admitted):
+    if admitted:
+        assert getattr(Hardware(**{name: value}), name) == value
+    else:
+        with pytest.raises(ParameterError, match=f"^{name} = .* allowed integers in"):
+            Hardware(**{name: value})
+
+
+def test_the_documented_integer_ranges_are_the_checked_ones():
+    """An integer range the module keeps itself (not the table's) is stated in the class's
+    docstring: the two must agree (the check reads one, the user the other)."""
+    import re  # noqa: PLC0415
+
+    from omip.run import experiment  # noqa: PLC0415
+
+    own = {n: r for n, r in experiment._INTEGERS.items() if r is not None}
+    assert own
+    for name, (low, high) in own.items():
+        stated = re.search(rf"{name} : int\n\s+.*?in \[(\d+), (\d+)\]", Hardware.__doc__)
+        assert stated, name
+        assert (int(stated.group(1)), int(stated.group(2))) == (low, high), name

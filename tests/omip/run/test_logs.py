@@ -184,3 +184,15 @@ def test_both_input_kinds_or_a_wrong_type_are_refused(run, tmp_path):
         read_log(tmp_path / "log.txt")
     with pytest.raises(LogError, match="no such file"):
         read_log(tmp_path / "none.csv")
+
+
+def test_the_duration_is_the_periods_logged(run, tmp_path):
+    """``rows`` periods of ``sample_time`` each, from the first period's start, also for a log
+    that does not start at zero."""
+    log = read_log(write_log(run, tmp_path / "run.csv"))
+    ts = float(np.median(np.diff(run.t)))
+    assert log.duration == pytest.approx(log.rows * ts, rel=1e-9)
+    import dataclasses  # noqa: PLC0415
+
+    later = dataclasses.replace(log, t=log.t + 12.5)  # the same periods, logged later
+    assert later.duration == pytest.approx(log.duration, rel=1e-9)

@@ -61,3 +61,12 @@ def test_the_ziggurat_closes_at_the_peak_and_its_base_holds_the_tail():
     tail = math.sqrt(math.pi / 2) * math.erfc(noise.R / math.sqrt(2))
     assert noise.V - noise.R * math.exp(-noise.R**2 / 2) == pytest.approx(tail, rel=1e-9)
     assert all(a > b for a, b in itertools.pairwise(xs))  # the layers narrow, base first
+
+
+def test_without_a_compiler_the_runs_are_the_compiled_ones(monkeypatch):
+    """The Python fallback of :func:`noise.runs` (no C compiler) gives the same numbers, each
+    run scaled by its own sigma."""
+    sigma = np.array([0.5, 1.0, 2.5, 0.0])
+    compiled = noise.runs(5, 7, sigma, 300)
+    monkeypatch.setattr(noise, "_library", lambda: None)
+    np.testing.assert_array_equal(noise.runs(5, 7, sigma, 300), compiled)

@@ -324,3 +324,13 @@ def test_the_control_periods_edges_agree(ts):
     c = rti.CompiledNmpc(N.Nmpc(py.params, ts, py.options), (0.01, 1), "paper")
     state = np.array([0.0, 0.1, 0.12, -0.08, 0.05, 0.0, 0.2, 0.0])
     np.testing.assert_allclose(c(state, 0.4).force, py(state, 0.4).force, atol=FORCE)
+
+
+def test_the_fallback_warning_points_at_the_callers_line(monkeypatch):
+    """The warning is the caller's (``warnings`` filters and the printed location name the
+    line that asked for the run), not a line inside omip."""
+    monkeypatch.setattr(rti, "available", lambda: "no C compiler (test)")
+    with pytest.warns(RuntimeWarning, match="the NMPC runs in Python") as seen:
+        sampled.run("nmpc", Params.paper(), Initial.paper(), duration=0.03,
+                    hardware=Hardware.ideal(), sensing="true")
+    assert [w.filename for w in seen] == [__file__]

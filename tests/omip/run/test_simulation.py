@@ -181,3 +181,17 @@ def test_step_size_control_is_efficient():
     """The 5(4) pair's controller (exponent -1/5): the 20 s paper run in under 350 steps."""
     sim = simulate(Params.paper(), Initial.paper(), controller="adaptive")
     assert 200 < len(sim.t) < 350
+
+
+def test_the_wheel_signals_are_the_robots_wheels_and_nothing_else():
+    """``F1 ... Fn`` for the robot's n wheels, whatever else a run records (a duty ``D1``, an
+    ``E2``, ``F_x``, ``Fmax``)."""
+    import dataclasses  # noqa: PLC0415
+
+    sim = simulate(Params.paper(), duration=0.05)
+    want = tuple(f"F{i + 1}" for i in range(artifacts.wheel_count()))
+    assert sim.wheels == want
+    zero = np.zeros_like(sim.t)
+    more = dataclasses.replace(sim, s={**sim.s, "D1": zero, "E2": zero, "A3": zero,
+                                       "Fmax": zero, "G4": zero})
+    assert more.wheels == want

@@ -202,3 +202,51 @@ def test_a_damaged_or_hostile_stored_run_is_one_line(kind, stored, tmp_path, cap
     capsys.readouterr()
     assert main(["animate", str(path), "--out", str(tmp_path / "gif")]) == 2
     assert capsys.readouterr().err.count("\n") == 1
+
+
+def _synthetic(stored) -> A.Stored:
+    """The stored run with the platform driven along a line and a wide reference, so that the
+    path leaves the view in x and in y."""
+    path, _ = stored
+    run = A.load(path)
+    t = run.t
+    x = {**run.x, "x": 2.0 * t / t[-1], "y": -3.0 * (t / t[-1]) ** 2,
+         "alpha": 0.3 * np.sin(3 * t), "beta": -0.2 * np.cos(2 * t), "psi": 0.7 * t}
+    s = {**run.s, "x_ref": x["x"] + 1.5 * np.sin(5 * t), "y_ref": x["y"] - 1.5 * np.cos(4 * t)}
+    return A.Stored(t, x, s, run.meta)
+
+
+def test_a_drawn_frame_is_the_robot_in_view_with_the_visible_path(stored):
+    """Frame by frame, from the artists: the rod is 2 l long along (tan alpha, tan beta, 1),
+    the platform and the rod's tip are inside the view, the trace is exactly the past path
+    inside the view and the dashed path the reference inside it, and the stamp is the label."""
+    run = _synthetic(stored)
+    _, scene = A._figure(run)
+    state = A._at(run, A.frame_times(run, 10))
+    clipped = []
+    for k in range(0, len(state["t"]), 3):
+        scene.draw(k, state, f"t = {state['t'][k]:.1f} s")
+        x, y = state["x"][k], state["y"][k]
+        (x0, x1), (y0, y1) = scene.ax.get_xlim(), scene.ax.get_ylim()
+        assert x0 < x < x1
+        assert y0 < y < y1
+        rx, ry, rz = (np.asarray(v) for v in scene.rod_line.get_data_3d())
+        tip = np.array([rx[1] - rx[0], ry[1] - ry[0], rz[1] - rz[0]])
+        assert np.linalg.norm(tip) == pytest.approx(2 * run.meta["l"], rel=1e-12)
+        d = np.array([np.tan(state["alpha"][k]), np.tan(state["beta"][k]), 1.0])
+        np.testing.assert_allclose(tip / np.linalg.norm(tip), d / np.linalg.norm(d), atol=1e-12)
+        for px, py in ((rx[1], ry[1]), *zip(*scene.disk.get_data_3d()[:2], strict=True)):
+            assert x0 <= px <= x1
+            assert y0 <= py <= y1
+        past = run.t <= state["t"][k]
+        inside = lambda u, v: (u >= x0) & (u <= x1) & (v >= y0) & (v <= y1)  # noqa: E731
+        want = inside(run.x["x"], run.x["y"]) & past
+        tx, ty, _ = scene.trace.get_data_3d()
+        np.testing.assert_array_equal(tx, run.x["x"][want])
+        np.testing.assert_array_equal(ty, run.x["y"][want])
+        ref = inside(run.s["x_ref"], run.s["y_ref"])
+        clipped.append(0 < ref.sum() < ref.size)
+        np.testing.assert_array_equal(scene.path.get_data_3d()[0], run.s["x_ref"][ref])
+        assert scene.stamp.get_text() == f"t = {state['t'][k]:.1f} s"
+    assert not want.all()  # the path has left the view by the end
+    assert sum(clipped) >= 3  # frames where the reference is partly in view: a real clip

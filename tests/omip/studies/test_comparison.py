@@ -53,7 +53,8 @@ def test_batched_runs_equal_single_runs():
 @pytest.mark.parametrize("controller", ["adaptive", "backstepping-outer"])
 def test_compiled_batch_loop_equals_casadi_mapaccum(controller):
     """omip.run.batch's C loop gives what CasADi's own mapaccum of the step gives, on noisy runs
-    with delay and bias, one of which falls (a large initial angle), whatever the chunking."""
+    with delay and bias, one of which falls (a large initial angle), whatever the chunking; and
+    both report progress at the same runs."""
     samples = round(MC.DURATION / MC.sample_time())
     p = MC.Params.paper()
     w0 = np.stack([MC.sample_state(MC.Initial.paper(alpha0=a, lhat0=0.3))
@@ -63,8 +64,12 @@ def test_compiled_batch_loop_equals_casadi_mapaccum(controller):
     H = np.stack([MC.hardware_vector(b, d)
                   for b, d in ((0.01, 0), (-0.01, 1), (0.0, 0), (0.0, 1))], axis=1)
     noise = 0.005 * np.random.default_rng(2).standard_normal((2, 4 * samples))
-    fin, info = batch.runner(controller, MC.sample_time(), samples)(w0, P, H, noise, chunk_size=3)
-    ref_fin, ref_info = batch.reference(controller, MC.sample_time(), samples)(w0, P, H, noise)
+    done, ref_done = [], []  # the progress callback: the runs complete, chunk by chunk
+    fin, info = batch.runner(controller, MC.sample_time(), samples)(w0, P, H, noise, chunk_size=3,
+                                                                    done=done.append)
+    ref_fin, ref_info = batch.reference(controller, MC.sample_time(), samples)(
+        w0, P, H, noise, chunk_size=3, done=ref_done.append)
+    assert done == ref_done == [3, 4]
     np.testing.assert_allclose(fin, ref_fin, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(info, ref_info, rtol=1e-12, atol=1e-12)
     assert info[0, 2] == 1  # the 1 rad start falls: status "envelope" at the end
