@@ -85,7 +85,7 @@ def _integer_edges():
 
 
 @pytest.mark.parametrize(("name", "value", "admitted"), _integer_edges(),
-                         ids=lambda v: repr(v))
+                         ids=repr)
 def test_every_integer_field_admits_its_ends_and_refuses_past_them(name, value, admitted):
     if admitted:
         assert getattr(Hardware(**{name: value}), name) == value

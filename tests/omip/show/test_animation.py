@@ -216,6 +216,11 @@ def _synthetic(stored) -> A.Stored:
     return A.Stored(t, x, s, run.meta)
 
 
+def _inside(u, v, box):
+    x0, x1, y0, y1 = box
+    return (u >= x0) & (u <= x1) & (v >= y0) & (v <= y1)
+
+
 def test_a_drawn_frame_is_the_robot_in_view_with_the_visible_path(stored):
     """Frame by frame, from the artists: the rod is 2 l long along (tan alpha, tan beta, 1),
     the platform and the rod's tip are inside the view, the trace is exactly the past path
@@ -239,12 +244,12 @@ def test_a_drawn_frame_is_the_robot_in_view_with_the_visible_path(stored):
             assert x0 <= px <= x1
             assert y0 <= py <= y1
         past = run.t <= state["t"][k]
-        inside = lambda u, v: (u >= x0) & (u <= x1) & (v >= y0) & (v <= y1)  # noqa: E731
-        want = inside(run.x["x"], run.x["y"]) & past
+        box = (x0, x1, y0, y1)
+        want = _inside(run.x["x"], run.x["y"], box) & past
         tx, ty, _ = scene.trace.get_data_3d()
         np.testing.assert_array_equal(tx, run.x["x"][want])
         np.testing.assert_array_equal(ty, run.x["y"][want])
-        ref = inside(run.s["x_ref"], run.s["y_ref"])
+        ref = _inside(run.s["x_ref"], run.s["y_ref"], box)
         clipped.append(0 < ref.sum() < ref.size)
         np.testing.assert_array_equal(scene.path.get_data_3d()[0], run.s["x_ref"][ref])
         assert scene.stamp.get_text() == f"t = {state['t'][k]:.1f} s"
