@@ -163,15 +163,15 @@ def _motor_command(rng: random.Random, robot: Robot) -> bytes:
     me = SP.motor_expressions(robot)
     n = len(me.duty)
     p = [robot.symbol_values()[s] for s in SP.MOTOR_P]
+    # mpmath, not subs: SymPy re-decides every Min/Max of the gearbox's regime as the values
+    # go in (its pairwise comparisons took a minute for four wheels)
+    f = _mp((*me.forces, *me.motion, *SP.MOTOR_P), me.duty)
     rows = []
     for _ in range(ROWS):
         fw = [_draw(rng, -8, 8) for _ in range(n)]
         motion = [_draw(rng, -0.8, 0.8), _draw(rng, -0.8, 0.8), _draw(rng, -3.5, 3.5),
                   _draw(rng, -2, 2)]
-        env = {**dict(zip(me.forces, fw, strict=True)),
-               **dict(zip(me.motion, motion, strict=True)),
-               **dict(zip(SP.MOTOR_P, p, strict=True))}
-        raw = [sp.N(d.subs(env), DIGITS) for d in me.duty]
+        raw = f(*fw, *motion, *p)
         duty = [max(-1, min(1, d)) for d in raw]
         rows.append([*fw, *motion, *p, *duty, int(any(abs(d) > 1 for d in raw))])
     return _table([*_vector("F_w", n), *_vector("v", 2), "psi", "psidot", *_vector("p", 7),

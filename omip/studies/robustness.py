@@ -239,7 +239,8 @@ def disk_margins(controller: str) -> dict:
     out = {}
     for k, axis in enumerate(("F_x", "F_y")):
         dm, dgm, dpm = control.disk_margins(L[k, k], omega)
-        out[axis] = {"disk_margin": float(dm), "gain_margin_db": float(20 * np.log10(dgm)),
+        # python-control gives the disk-based gain margin in dB already (mag2db)
+        out[axis] = {"disk_margin": float(dm), "gain_margin_db": float(dgm),
                      "phase_margin_deg": float(dpm)}
     return out  # MIMO disk margins need slycot, which is not a dependency
 

@@ -115,3 +115,27 @@ def test_tracking_rms_is_a_root_mean_square(paper_run):
     assert m["peak_error"] == 4.0
     assert m["motor_saturation_time"] == pytest.approx(0.03)
     assert m["completed"] is True
+
+
+def _ending_at(sim, lx: float, ly: float):
+    """``sim`` with its estimates ending at ``lx``, ``ly`` (the rest of the run unchanged)."""
+    x = dict(sim.x)
+    for key, end in (("lhat_x", lx), ("lhat_y", ly)):
+        x[key] = x[key].copy()
+        x[key][-1] = end
+    return dataclasses.replace(sim, x=x)
+
+
+@pytest.mark.parametrize(("dx", "dy", "holds"), [
+    (0.0, 0.0, True), (0.5, -0.5, True), (-0.99, 0.99, True),  # within the tolerance
+    (1.01, 0.0, False), (0.0, -1.01, False), (-1.5, 1.5, False),
+])
+def test_the_final_estimates_claim_is_decided_by_its_tolerance(paper_run, dx, dy, holds):
+    """The paper's final l^ (0.57 m in x-z, 0.18 m in y-z): the claim holds when each plane's
+    final estimate is within ``LHAT_TOL`` of its printed value, in units of that tolerance
+    here, and not when either is beyond."""
+    tol = claims.LHAT_TOL
+    run = _ending_at(paper_run, 0.57 + dx * tol, 0.18 + dy * tol)
+    (finding,) = [f for f in claims.evaluate(run, None, []) if f.claim.key == "lhat_simulation"]
+    assert finding.holds is holds
+    assert finding.values["final_lhat"] == {"xz": 0.57 + dx * tol, "yz": 0.18 + dy * tol}

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -206,6 +207,13 @@ def test_the_identified_robot_file_is_a_valid_robot_with_each_value_marked(log, 
     report = (tmp_path / "mine-report.md").read_text()
     assert "rank 6 of 6" in report
     assert "nan" not in report.lower()
+    # the replay's two numbers are the metrics' (in mrad, as the line says)
+    rms = {k: 1e3 * v for k, v in metrics["angle_rms"].items()}
+    replay = re.search(r"the assumed robot ([\d.e+-]+) mrad, the identified one \(its "
+                       r"sensors' biases applied\) ([\d.e+-]+) mrad", report)
+    assert replay
+    assert float(replay.group(1)) == pytest.approx(rms["assumed"], rel=1e-3)
+    assert float(replay.group(2)) == pytest.approx(rms["identified"], rel=1e-3)
 
 
 def test_a_robot_file_other_than_the_trees_is_refused(log, tmp_path):

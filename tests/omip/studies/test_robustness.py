@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from omip.run import montecarlo as MC
 from omip.run import noise
@@ -59,3 +60,35 @@ def test_runs_are_classified_by_status_then_by_their_final_state():
     assert [MC.CLASSES[c] for c in MC.classes(finals, status)] == want
     assert [MC.classify(finals[:, k], s) for k, s in enumerate(status)] == want
     assert MC.classify(finals[:, 0], 6) == "qp failure"
+
+
+def test_the_disk_margins_guaranteed_gain_and_phase_are_the_balanced_disks():
+    """A balanced disk of size alpha guarantees gains in [(2 - alpha)/(2 + alpha), (2 +
+    alpha)/(2 - alpha)] and phases up to 2 atan(alpha/2) (Seiler, Packard, Gahinet 2020): the
+    three reported numbers of each axis must be one disk's."""
+    from omip.studies.robustness import disk_margins  # noqa: PLC0415
+
+    for controller in ("lqr", "adaptive"):
+        for axis, m in disk_margins(controller).items():
+            a = m["disk_margin"]
+            assert 0 < a < 2, (controller, axis)
+            assert m["gain_margin_db"] == pytest.approx(20 * np.log10((2 + a) / (2 - a)),
+                                                        rel=1e-6), (controller, axis)
+            assert m["phase_margin_deg"] == pytest.approx(np.degrees(2 * np.arctan(a / 2)),
+                                                          rel=1e-6), (controller, axis)
+
+
+def test_the_nmpc_pairing_names_every_other_controller():
+    """The report's sentence on the runs the NMPC shared: each other controller's failures
+    among them, constructed here (failed run indices below and beyond the NMPC's share)."""
+    from omip.studies.robustness import Study  # noqa: PLC0415
+
+    def mc(runs, failed):
+        return {"runs": runs, "failure_rate": len(failed) / runs, "interval95": (0.0, 0.1),
+                "counts": {"fall": len(failed), "guard trip": 0, "divergence": 0,
+                           "qp failure": 0}, "failed_runs": failed}
+
+    study = Study(mc={"adaptive": mc(100, [1, 5, 60]), "lqr": mc(100, [70]),
+                      "backstepping-outer": mc(100, [2, 3, 4, 99]), "nmpc": mc(50, [7])})
+    text = " ".join(study.markdown())
+    assert "on those 50 runs the others failed: adaptive 2, lqr 0, backstepping-outer 3." in text
