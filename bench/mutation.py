@@ -42,6 +42,7 @@ Results: ``OUT/results.jsonl`` (one line per mutant, with its diff) and ``OUT/re
 from __future__ import annotations
 
 import argparse
+import ast
 import difflib
 import json
 import os
@@ -51,6 +52,7 @@ import shutil
 import subprocess
 import sys
 import time
+import tomllib
 import xml.etree.ElementTree as ET
 from collections import defaultdict
 from concurrent.futures import ThreadPoolExecutor
@@ -60,6 +62,9 @@ ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = ("omip", "derive")
 RANDOM_OPERATORS = {"core/VariableReplacer", "core/VariableInserter"}
 REMOVE_CALL = "omip/RemoveCallStatement"
+EQUIVALENT = Path(__file__).with_name("mutation_equivalent.toml")
+"""The mutants shown equivalent, each with its reason (matched by module, operator and the
+changed line's text, so they hold across commits)."""
 REGENERATION = "tests/derive/test_generated.py"
 """Regenerates the tree in a subprocess and compares every byte: selected for every mutant of
 ``derive/``, whose code coverage cannot attribute to it."""
@@ -137,6 +142,88 @@ def sample(mutants: list[dict], size: int, seed: int) -> list[dict]:
     return sorted(picked, key=lambda m: (m["module"], m["operator"], m["occurrence"]))
 
 
+def _changed(diff: str) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """The removed and the added lines of a unified diff, stripped."""
+    body = [ln for ln in diff.splitlines() if not ln.startswith(("---", "+++", "@@"))]
+    return (tuple(ln[1:].strip() for ln in body if ln.startswith("-")),
+            tuple(ln[1:].strip() for ln in body if ln.startswith("+")))
+
+
+def _diff(module: str, before: str, after: str) -> str:
+    return "".join(difflib.unified_diff(before.splitlines(True), after.splitlines(True),
+                                        module, module, n=1))
+
+
+def _in_annotation(before: str, after: str) -> bool:
+    """Whether the first changed character lies in an annotation of a module that defers them
+    (``from __future__ import annotations``: an annotation is then never evaluated)."""
+    tree = ast.parse(before)
+    if not any(isinstance(n, ast.ImportFrom) and n.module == "__future__"
+               and any(a.name == "annotations" for a in n.names) for n in tree.body):
+        return False
+    at = next((i for i, (a, b) in enumerate(zip(before, after, strict=False)) if a != b),
+              min(len(before), len(after)))
+    line = before.count("\n", 0, at) + 1
+    col = at - (before.rfind("\n", 0, at) + 1)
+    spans = []
+    for node in ast.walk(tree):
+        notes = []
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            notes.append(node.returns)
+        if isinstance(node, ast.arg | ast.AnnAssign):
+            notes.append(node.annotation)
+        spans += [(a.lineno, a.col_offset, a.end_lineno, a.end_col_offset) for a in notes if a]
+    return any((l0, c0) <= (line, col) < (l1, c1) for l0, c0, l1, c1 in spans)
+
+
+def equivalents() -> list[dict]:
+    """The curated equivalent mutants (:data:`EQUIVALENT`)."""
+    return tomllib.loads(EQUIVALENT.read_text())["equivalent"]
+
+
+def equivalent_reason(m: dict, before: str, after: str, known: list[dict]) -> str | None:
+    """Why the mutant ``m`` (``before`` -> ``after``) is equivalent, or None."""
+    if _in_annotation(before, after):
+        return "an annotation, never evaluated (the module defers annotations)"
+    removed, added = _changed(_diff(m["module"], before, after))
+    for e in known:
+        if (e["module"] == m["module"] and e["operator"] == m["operator"]
+                and e["removed"].strip() in removed and e["added"].strip() in added):
+            return e["reason"]
+    return None
+
+
+def relocate(previous: list[dict], tree: Path, mutants: list[dict], ops: dict) -> list[dict]:
+    """The mutants of an earlier run's results, found again in ``tree``: same module and
+    operator, the same changed lines (the nearest to the old line when several match). A
+    mutant whose code is gone is returned with ``"gone": True``."""
+    from cosmic_ray.mutating import mutate_code  # noqa: PLC0415
+
+    by_key = defaultdict(list)
+    for m in mutants:
+        by_key[m["module"], m["operator"]].append(m)
+    code = {}
+    out = []
+    for r in previous:
+        want = _changed(r["diff"])
+        src = code.setdefault(r["module"], (tree / r["module"]).read_text())
+        lines = src.splitlines()
+        found = []
+        for m in by_key.get((r["module"], r["operator"]), []):
+            first = m["lines"][0]
+            if not want[0] or lines[first - 1].strip() not in want[0]:
+                continue
+            after = mutate_code(src, ops[m["operator"]], m["occurrence"])
+            if after is not None and _changed(_diff(m["module"], src, after)) == want:
+                found.append(m)
+        if found:
+            out.append(min(found, key=lambda m: abs(m["lines"][0] - r["lines"][0])))
+        else:
+            out.append({k: r[k] for k in ("module", "operator", "occurrence", "lines")}
+                       | {"gone": True, "diff": r["diff"]})
+    return out
+
+
 def _clone(dest: Path, commit: str) -> None:
     if dest.exists():
         shutil.rmtree(dest)
@@ -193,7 +280,8 @@ def _tests_for(m: dict, lines: dict, durations: dict, tree: Path) -> tuple[list[
     module = Path(m["module"])
     if not tests:
         folder = tree / "tests" / module.parent
-        tests = {str(p.relative_to(tree)) for p in sorted(folder.glob(f"test_{module.stem}*.py"))}
+        stem = module.stem.strip("_")  # __init__, __main__: test_init.py, test_main.py
+        tests = {str(p.relative_to(tree)) for p in sorted(folder.glob(f"test_{stem}*.py"))}
         how = "fallback"
     if module.parts[0] == "derive":  # the generator also runs in the tests' subprocesses
         tests.add(REGENERATION)
@@ -208,18 +296,23 @@ def _tests_for(m: dict, lines: dict, durations: dict, tree: Path) -> tuple[list[
 
 
 def run_mutant(tree: Path, m: dict, ops: dict, chosen: tuple[list[str], str],
-               timeout: float) -> dict:
+               timeout: float, known: list[dict]) -> dict:
     """Apply one mutant in ``tree``, run its tests, put the module back."""
     from cosmic_ray.mutating import use_mutation  # noqa: PLC0415
 
+    if m.get("gone"):
+        return {**m, "outcome": "gone", "tests": 0, "selection": "", "seconds": 0.0,
+                "detail": "the code it changed is no longer there"}
     path = tree / m["module"]
     tests, how = chosen
     start = time.perf_counter()
     with use_mutation(path, ops[m["operator"]], m["occurrence"]) as (before, after):
-        diff = "".join(difflib.unified_diff(before.splitlines(True), (after or "").splitlines(True),
-                                            m["module"], m["module"], n=1))
+        diff = _diff(m["module"], before, after or "")
+        reason = None if after is None else equivalent_reason(m, before, after, known)
         if after is None:
             outcome, detail = "not-applied", ""
+        elif reason:
+            outcome, detail = "equivalent", reason
         elif not tests:
             outcome, detail = "uncovered", ""
         else:
@@ -263,37 +356,72 @@ def _baseline(tree: Path, results: list[dict], jobs: int) -> None:
             r["outcome"], r["detail"] = "error", f"its killing test fails unmutated: {r['detail']}"
 
 
-def report(results: list[dict], out: Path, head: str, seed: int, size: int) -> str:
+def report(results: list[dict], out: Path, head: str, what: str) -> str:
+    """``OUT/report.md``: the score per module and overall, every survivor's diff, every
+    equivalent mutant's reason; returns the summary line."""
     per = defaultdict(lambda: defaultdict(int))
     for r in results:
         per[r["module"]][r["outcome"]] += 1
+
     def score(c):
         n = c["killed"] + c["survived"] + c["uncovered"]
         return c["killed"] / n if n else float("nan")
+
     total = defaultdict(int)
     for c in per.values():
         for k, v in c.items():
             total[k] += v
     lines = ["# Mutation testing: cosmic-ray on a seeded sample", "",
-             (f"Commit {head}, seed {seed}, sample {size}, {len(results)} mutants run. "
-              "Score = killed / (killed + survived + uncovered)."), "",
-             "| module | mutants | killed | survived | uncovered | timeout | score |",
-             "|---|---|---|---|---|---|---|"]
+             (f"Commit {head}, {what}, {len(results)} mutants. Score = killed / (killed + "
+              "survived + uncovered); equivalent mutants (below, each with its reason), "
+              "timeouts and mutants whose code is gone are not scored."), "",
+             "| module | mutants | killed | survived | uncovered | equivalent | timeout | score |",
+             "|---|---|---|---|---|---|---|---|"]
     for mod, c in sorted(per.items()):
         lines.append(f"| {mod} | {sum(c.values())} | {c['killed']} | {c['survived']} | "
-                     f"{c['uncovered']} | {c['timeout']} | {score(c):.0%} |")
+                     f"{c['uncovered']} | {c['equivalent']} | {c['timeout']} | "
+                     f"{score(c):.0%} |")
     lines.append(f"| **all** | {sum(total.values())} | {total['killed']} | {total['survived']} "
-                 f"| {total['uncovered']} | {total['timeout']} | {score(total):.1%} |")
-    lines += ["", "## Survivors", ""]
-    for r in results:
-        if r["outcome"] in ("survived", "uncovered"):
-            title = (f"### {r['module']}:{r['lines'][0]} {r['operator']} #{r['occurrence']} "
-                     f"({r['outcome']}, {r['tests']} tests)")
-            lines += [title, "", "```diff", r["diff"].rstrip(), "```", ""]
+                 f"| {total['uncovered']} | {total['equivalent']} | {total['timeout']} | "
+                 f"{score(total):.1%} |")
+    for title, kinds in (("Survivors", ("survived", "uncovered")), ("Equivalent", ("equivalent",)),
+                         ("Timeouts and gone", ("timeout", "gone"))):
+        lines += ["", f"## {title}", ""]
+        for r in results:
+            if r["outcome"] in kinds:
+                lines += [(f"### {r['module']}:{r['lines'][0]} {r['operator']} #{r['occurrence']} "
+                           f"({r['outcome']}, {r.get('tests', 0)} tests)"), ""]
+                if r["outcome"] not in ("survived", "uncovered"):
+                    lines += [r.get("detail", ""), ""]
+                lines += ["```diff", r["diff"].rstrip(), "```", ""]
     text = "\n".join(lines) + "\n"
     (out / "report.md").write_text(text)
-    scored = sum(total.values()) - total["timeout"] - total["not-applied"]
-    return f"{total['killed']} of {scored} killed ({score(total):.1%}), {total['timeout']} timeouts"
+    scored = total["killed"] + total["survived"] + total["uncovered"]
+    low = sorted(m for m, c in per.items() if score(c) < 0.7)
+    return (f"{total['killed']} of {scored} killed ({score(total):.1%}), {total['equivalent']} "
+            f"equivalent, {total['timeout']} timeouts, {total['gone']} gone; modules under "
+            f"70 %: {', '.join(low) or 'none'}")
+
+
+def _choose(a: argparse.Namespace, tree: Path, ops: dict, out: Path) -> tuple[list, str, Path]:
+    """The mutants to run (a seeded sample, or an earlier run's found again), what they are,
+    and the results file."""
+    mutants = enumerate_mutants(tree, ops)
+    modules = len({m["module"] for m in mutants})
+    if a.sample_from:
+        rows = [json.loads(row) for row in a.sample_from.read_text().splitlines()]
+        previous = list({(r["module"], r["operator"], r["occurrence"]): r  # a resumed run's last
+                         for r in rows}.values())
+        chosen = relocate(previous, tree, mutants, ops)
+        what = f"the mutants of {a.sample_from.parent.name}/{a.sample_from.name}"
+        results = out / f"results-from-{a.sample_from.parent.name}-{a.sample_from.stem}.jsonl"
+    else:
+        chosen = sample(mutants, a.sample, a.seed)
+        what = f"seed {a.seed}, sample {a.sample}"
+        results = out / f"results-{a.seed}-{a.sample}.jsonl"
+    print(f"mutation: {len(mutants)} mutants over {modules} modules; {len(chosen)} to run "
+          f"({what})", flush=True)
+    return chosen, what, results
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -305,6 +433,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--at", default="HEAD", help="the commit to mutate (default HEAD)")
     ap.add_argument("--out", type=Path, default=ROOT / "build" / "mutation")
     ap.add_argument("--list", action="store_true", help="print the sample and stop")
+    ap.add_argument("--sample-from", type=Path, metavar="RESULTS",
+                    help="run the mutants of an earlier run's results file again (found by "
+                    "their changed lines) instead of drawing a sample")
     a = ap.parse_args(argv)
     head = subprocess.run(["git", "rev-parse", "--short", a.at], cwd=ROOT, capture_output=True,
                           text=True, check=True).stdout.strip()
@@ -316,17 +447,14 @@ def main(argv: list[str] | None = None) -> int:
             _clone(t, head)
         subprocess.run(["git", "checkout", "-q", "--", "."], cwd=t, check=True)  # a killed run
     ops = _operators()
-    mutants = enumerate_mutants(trees[0], ops)
-    chosen = sample(mutants, a.sample, a.seed)
-    modules = len({m["module"] for m in mutants})
-    print(f"mutation: {len(mutants)} mutants over {modules} modules; sample {len(chosen)} "
-          f"(seed {a.seed})", flush=True)
+    chosen, what, results_file = _choose(a, trees[0], ops, out)
     if a.list:
         for m in chosen:
-            print(m["module"], m["lines"][0], m["operator"], m["occurrence"])
+            print(m["module"], m["lines"][0], m["operator"], m["occurrence"],
+                  "gone" if m.get("gone") else "")
         return 0
     lines, durations = coverage_map(trees[0], out, a.jobs)
-    results_file = out / f"results-{a.seed}-{a.sample}.jsonl"
+    known = equivalents()
     done = {}
     if results_file.exists():
         for row in results_file.read_text().splitlines():
@@ -342,7 +470,8 @@ def main(argv: list[str] | None = None) -> int:
     def one(m: dict) -> dict:
         tree = free.pop()
         try:
-            return run_mutant(tree, m, ops, _tests_for(m, lines, durations, tree), a.timeout)
+            return run_mutant(tree, m, ops, _tests_for(m, lines, durations, tree), a.timeout,
+                              known)
         finally:
             free.append(tree)
 
@@ -355,7 +484,7 @@ def main(argv: list[str] | None = None) -> int:
                   f"{r['module']}:{r['lines'][0]} {r['operator']}", flush=True)
     results = [done[m["module"], m["operator"], m["occurrence"]] for m in chosen]
     _baseline(trees[0], results, a.jobs)
-    print("mutation:", report(results, out, head, a.seed, a.sample))
+    print("mutation:", report(results, out, head, what))
     return 0
 
 

@@ -88,7 +88,8 @@ def derive(plane: str = "xz") -> PlanarModel:
     moment = rod.planar_moment_residual(G, O, R, e_n, ang)
     plat = platform.newton_residual(s, F, H)
 
-    reactions = sp.solve([rod_h, rod_v], [H, S.V_r], dict=True)[0]
+    # linear in H and V: one solution (unpacking says so, and fails on any other count)
+    (reactions,) = sp.solve([rod_h, rod_v], [H, S.V_r], dict=True)
     eq_platform = sp.expand(plat.subs(reactions))
     eq_rod = sp.expand(sp.trigsimp(sp.expand(moment.subs(reactions))))
 
