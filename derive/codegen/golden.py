@@ -163,8 +163,7 @@ def _motor_command(rng: random.Random, robot: Robot) -> bytes:
     me = SP.motor_expressions(robot)
     n = len(me.duty)
     p = [robot.symbol_values()[s] for s in SP.MOTOR_P]
-    # mpmath, not subs: SymPy re-decides every Min/Max of the gearbox's regime as the values
-    # go in (its pairwise comparisons took a minute for four wheels)
+    # mpmath, not subs: one compiled evaluation instead of SymPy rebuilding each tree
     f = _mp((*me.forces, *me.motion, *SP.MOTOR_P), me.duty)
     rows = []
     for _ in range(ROWS):

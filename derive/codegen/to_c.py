@@ -15,6 +15,8 @@ from collections.abc import Mapping, Sequence
 import sympy as sp
 from sympy.printing.c import C99CodePrinter
 
+from derive.symbolic.clip import Clip
+
 _FUNCS = {"sin": "OMIP_SIN", "cos": "OMIP_COS", "tan": "OMIP_TAN", "sqrt": "OMIP_SQRT",
           "atan": "OMIP_ATAN", "atan2": "OMIP_ATAN2", "fabs": "OMIP_FABS",
           "exp": "OMIP_EXP", "log": "OMIP_LOG", "asin": "OMIP_ASIN", "acos": "OMIP_ACOS"}
@@ -67,6 +69,11 @@ class _Printer(C99CodePrinter):
 
     def _print_Abs(self, expr: sp.Abs) -> str:
         return f"OMIP_FABS({self._print(expr.args[0])})"
+
+    def _print_Clip(self, expr: Clip) -> str:
+        out, (low, high) = self._print(expr.value), expr.bounds
+        out = out if low == -sp.oo else f"OMIP_FMAX({out}, {self._print(low)})"
+        return out if high == sp.oo else f"OMIP_FMIN({out}, {self._print(high)})"
 
     def _print_Min(self, expr: sp.Min) -> str:
         return self._pairwise("OMIP_FMIN", expr.args)

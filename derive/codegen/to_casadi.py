@@ -6,7 +6,8 @@ common subexpression becomes one CasADi node, used wherever it appears.
 
 Supported: symbols, integers, rationals, floats, pi, E, +, *, powers (integer powers as
 repeated products, ``1/2`` as sqrt), sin, cos, tan, asin, acos, atan, atan2, exp, log, Abs,
-sign, sinh, cosh, tanh, Min, Max. Anything else raises ``TypeError`` naming the node.
+sign, sinh, cosh, tanh, Min, Max, Clip (:mod:`derive.symbolic.clip`). Anything
+else raises ``TypeError`` naming the node.
 """
 
 from __future__ import annotations
@@ -15,6 +16,8 @@ from collections.abc import Iterable, Mapping, Sequence
 
 import casadi as ca
 import sympy as sp
+
+from derive.symbolic.clip import Clip
 
 _UNARY = {
     sp.sin: ca.sin, sp.cos: ca.cos, sp.tan: ca.tan, sp.asin: ca.asin, sp.acos: ca.acos,
@@ -41,6 +44,23 @@ def _power(base: ca.SX, exp: sp.Expr, conv) -> ca.SX:  # noqa: PLR0911 - one ret
     if exp.is_Rational:
         return ca.power(base, float(exp))
     return ca.power(base, conv(exp))
+
+
+def _bounded(e: sp.Expr, conv) -> ca.SX:
+    """``Clip`` as one or two of ``fmax``/``fmin``, ``Min``/``Max`` pairwise.
+
+    ``Min``/``Max`` of n arguments go pairwise in SymPy's order.
+    """
+    if e.func is Clip:
+        out, (low, high) = conv(e.value), e.bounds
+        out = out if low == -sp.oo else ca.fmax(out, float(low))
+        return out if high == sp.oo else ca.fmin(out, float(high))
+    pair = ca.fmin if e.func is sp.Min else ca.fmax
+    args = [conv(a) for a in e.args]
+    out = args[0]
+    for a in args[1:]:
+        out = pair(out, a)
+    return out
 
 
 def translate(exprs: Iterable[sp.Expr], mapping: Mapping[sp.Symbol, ca.SX],
@@ -114,13 +134,8 @@ def translate(exprs: Iterable[sp.Expr], mapping: Mapping[sp.Symbol, ca.SX],
             return _UNARY[e.func](conv(e.args[0]))
         if e.func is sp.atan2:
             return ca.atan2(conv(e.args[0]), conv(e.args[1]))
-        if e.func in (sp.Min, sp.Max):  # n arguments: pairwise, in SymPy's order
-            pair = ca.fmin if e.func is sp.Min else ca.fmax
-            args = [conv(a) for a in e.args]
-            out = args[0]
-            for a in args[1:]:
-                out = pair(out, a)
-            return out
+        if e.func in (Clip, sp.Min, sp.Max):
+            return _bounded(e, conv)
         raise TypeError(f"cannot translate {e.func.__name__} node to CasADi: {e}")
 
     defs = list(definitions)

@@ -44,6 +44,7 @@ import sympy as sp
 
 from derive.model import symbols as S
 from derive.model.wheels import WheelLayout, drive_direction
+from derive.symbolic.clip import clip
 
 GEAR_BAND = sp.Rational(1, 128)
 """The rim speed [m/s], about 8 mm/s, over which the gearbox turns from braking to driving (a
@@ -60,7 +61,7 @@ def gear_coefficients() -> tuple[sp.Expr, sp.Expr]:
 
 def gear_regime(speed: sp.Expr) -> sp.Expr:
     """``c = clamp(s / GEAR_BAND, -1, 1)``: -1 moving backwards, 1 forwards, linear between."""
-    return sp.Min(1, sp.Max(-1, speed / GEAR_BAND))
+    return clip(speed / GEAR_BAND, -1, 1)
 
 
 @dataclass(frozen=True)
@@ -95,8 +96,8 @@ class MotorChain:
         lossless = S.K_t * current * S.N_g / S.r_w
         a, b = gear_coefficients()
         c = gear_regime(self.speed)
-        return (sp.Max(lossless, 0) / (1 + a * sp.Abs(c) + b * c)
-                + sp.Min(lossless, 0) / (1 + a * sp.Abs(c) - b * c))
+        return (clip(lossless, 0, sp.oo) / (1 + a * sp.Abs(c) + b * c)
+                + clip(lossless, -sp.oo, 0) / (1 + a * sp.Abs(c) - b * c))
 
     @property
     def gear_loss(self) -> sp.Expr:

@@ -44,7 +44,7 @@ typedef double omip_real;
 #endif
 
 #define OMIP_VERSION "0.1.0"            /* the generator's version */
-#define OMIP_MODEL_SHA256 "60981099592bab1bbb9085bea982cb1acb6a16b54a07c2df674bf949d1151bec"  /* SHA-256 of omip_model.c, this generation's */
+#define OMIP_MODEL_SHA256 "c6f053e340e7b4c3714b887162997095a02ccdd003ed56a7b9dfd9a8e4ac44cd"  /* SHA-256 of omip_model.c, this generation's */
 /* The robot generated for: viet2012, 3 wheels at 90, -30, 210 deg */
 #define OMIP_ROBOT "viet2012"
 #define OMIP_N_WHEELS 3

@@ -386,7 +386,7 @@ static int duty_core(const omip_real *k, const omip_real v[2], omip_real psidot,
         const omip_real t1 = k[8]*psidot;
         const omip_real t2 = sc[1]*v[0];
         const omip_real t3 = sc[0]*v[1];
-        const omip_real t4 = OMIP_FMIN(OMIP_R(1.0), OMIP_FMAX(OMIP_R(-1.0), k[10]*psidot - OMIP_R(128.0)*t2 - OMIP_R(128.0)*t3));
+        const omip_real t4 = OMIP_FMIN(OMIP_FMAX(k[10]*psidot - OMIP_R(128.0)*t2 - OMIP_R(128.0)*t3, OMIP_R(-1.0)), OMIP_R(1.0));
         const omip_real t5 = OMIP_FABS(t4);
         const omip_real t6 = F_w[0]*t5;
         const omip_real t7 = t4*OMIP_FABS(F_w[0]);
@@ -396,7 +396,7 @@ static int duty_core(const omip_real *k, const omip_real v[2], omip_real psidot,
         const omip_real t11 = sc[1]*v[1];
         const omip_real t12 = k[15]*t11;
         const omip_real t13 = k[10]*psidot + OMIP_R(64.0)*t2 + OMIP_R(64.0)*t3;
-        const omip_real t14 = OMIP_FMIN(OMIP_R(1.0), OMIP_FMAX(OMIP_R(-1.0), t10 - t12 + t13));
+        const omip_real t14 = OMIP_FMIN(OMIP_FMAX(t10 - t12 + t13, OMIP_R(-1.0)), OMIP_R(1.0));
         const omip_real t15 = OMIP_FABS(t14);
         const omip_real t16 = F_w[1]*t15;
         const omip_real t17 = t14*OMIP_FABS(F_w[1]);
@@ -404,7 +404,7 @@ static int duty_core(const omip_real *k, const omip_real v[2], omip_real psidot,
         const omip_real t19 = k[14]*t9;
         const omip_real t20 = k[13]*t2 + k[13]*t3 + t1;
         const omip_real t21 = F_w[2]*k[7];
-        const omip_real t22 = OMIP_FMIN(OMIP_R(1.0), OMIP_FMAX(OMIP_R(-1.0), -t10 + t12 + t13));
+        const omip_real t22 = OMIP_FMIN(OMIP_FMAX(-t10 + t12 + t13, OMIP_R(-1.0)), OMIP_R(1.0));
         const omip_real t23 = OMIP_FABS(t22);
         const omip_real t24 = F_w[2]*t23;
         const omip_real t25 = t22*OMIP_FABS(F_w[2]);

@@ -283,7 +283,7 @@ void omip_motor_command(const omip_real F_w[3], const omip_real v[2], omip_real 
     const omip_real t3 = p[0]*psidot;
     const omip_real t4 = t1 + t2 - t3;
     const omip_real t5 = p[4]*p[2]/p[1];
-    const omip_real t6 = OMIP_FMIN(OMIP_R(1.0), OMIP_FMAX(OMIP_R(-1.0), -OMIP_R(128.0)*t4));
+    const omip_real t6 = OMIP_FMIN(OMIP_FMAX(-OMIP_R(128.0)*t4, OMIP_R(-1.0)), OMIP_R(1.0));
     const omip_real t7 = (OMIP_R(1.0)/(p[3]));
     const omip_real t8 = t7*((p[3] + OMIP_R(-1.0))*(p[3] + OMIP_R(-1.0)));
     const omip_real t9 = t7*((p[3]*p[3]) + OMIP_R(-1.0));
@@ -294,11 +294,11 @@ void omip_motor_command(const omip_real F_w[3], const omip_real v[2], omip_real 
     const omip_real t14 = t11*t3;
     const omip_real t15 = OMIP_R(2.0)*t1 + OMIP_R(2.0)*t2 + t3;
     const omip_real t16 = t11*(t12 - t13 + t14) + t15;
-    const omip_real t17 = OMIP_FMIN(OMIP_R(1.0), OMIP_FMAX(OMIP_R(-1.0), OMIP_R(32.0)*t16));
+    const omip_real t17 = OMIP_FMIN(OMIP_FMAX(OMIP_R(32.0)*t16, OMIP_R(-1.0)), OMIP_R(1.0));
     const omip_real t18 = OMIP_R(2.0)*t10;
     const omip_real t19 = ((OMIP_R(1.0)/OMIP_R(4.0)))*t0;
     const omip_real t20 = t11*(-t12 + t13 + t14) + t15;
-    const omip_real t21 = OMIP_FMIN(OMIP_R(1.0), OMIP_FMAX(OMIP_R(-1.0), OMIP_R(32.0)*t20));
+    const omip_real t21 = OMIP_FMIN(OMIP_FMAX(OMIP_R(32.0)*t20, OMIP_R(-1.0)), OMIP_R(1.0));
     duty[0] = -t0*(-(OMIP_R(1.0)/OMIP_R(2.0))*t10*(F_w[0]*t8*OMIP_FABS(t6) + OMIP_R(2.0)*F_w[0] - t6*t9*OMIP_FABS(F_w[0])) + t4*t5);
     duty[1] = t19*(t16*t5 + t18*(F_w[1]*t8*OMIP_FABS(t17) + OMIP_R(2.0)*F_w[1] - t17*t9*OMIP_FABS(F_w[1])));
     duty[2] = t19*(t18*(F_w[2]*t8*OMIP_FABS(t21) + OMIP_R(2.0)*F_w[2] - t21*t9*OMIP_FABS(F_w[2])) + t20*t5);
@@ -333,7 +333,7 @@ void omip_motor_force(const omip_real duty[3], const omip_real v[2], omip_real p
     const omip_real t5 = t4/p[5];
     const omip_real t6 = t5*(p[6]*d[0] + t3*t4);
     const omip_real t7 = (OMIP_R(1.0)/(p[3]));
-    const omip_real t8 = OMIP_FMIN(OMIP_R(1.0), OMIP_FMAX(OMIP_R(-1.0), -OMIP_R(128.0)*t3));
+    const omip_real t8 = OMIP_FMIN(OMIP_FMAX(-OMIP_R(128.0)*t3, OMIP_R(-1.0)), OMIP_R(1.0));
     const omip_real t9 = t7*t8;
     const omip_real t10 = p[3]*t8;
     const omip_real t11 = OMIP_FABS(t8);
@@ -351,20 +351,20 @@ void omip_motor_force(const omip_real duty[3], const omip_real v[2], omip_real p
     const omip_real t23 = t13*t14;
     const omip_real t24 = t13*t16;
     const omip_real t25 = OMIP_R(2.0)*t18 + t2;
-    const omip_real t26 = OMIP_FMIN(OMIP_R(1.0), OMIP_FMAX(OMIP_R(-1.0), OMIP_R(64.0)*t23 - OMIP_R(64.0)*t24 + OMIP_R(64.0)*t25));
+    const omip_real t26 = OMIP_FMIN(OMIP_FMAX(OMIP_R(64.0)*t23 - OMIP_R(64.0)*t24 + OMIP_R(64.0)*t25, OMIP_R(-1.0)), OMIP_R(1.0));
     const omip_real t27 = t26*t7;
     const omip_real t28 = p[3]*t26;
     const omip_real t29 = OMIP_FABS(t26);
     const omip_real t30 = p[3]*t29 + t29*t7 - OMIP_R(2.0)*t29 + OMIP_R(2.0);
     const omip_real t31 = -t5*(-p[6]*d[2] + t21*(t13*(-t15 + t17 + t19) + t20));
-    const omip_real t32 = OMIP_FMIN(OMIP_R(1.0), OMIP_FMAX(OMIP_R(-1.0), -OMIP_R(64.0)*t23 + OMIP_R(64.0)*t24 + OMIP_R(64.0)*t25));
+    const omip_real t32 = OMIP_FMIN(OMIP_FMAX(-OMIP_R(64.0)*t23 + OMIP_R(64.0)*t24 + OMIP_R(64.0)*t25, OMIP_R(-1.0)), OMIP_R(1.0));
     const omip_real t33 = t32*t7;
     const omip_real t34 = p[3]*t32;
     const omip_real t35 = OMIP_FABS(t32);
     const omip_real t36 = p[3]*t35 + t35*t7 - OMIP_R(2.0)*t35 + OMIP_R(2.0);
-    F_w[0] = OMIP_R(2.0)*OMIP_FMIN(OMIP_R(0.0), t6)/(t10 + t12 - t9) + OMIP_R(2.0)*OMIP_FMAX(OMIP_R(0.0), t6)/(-t10 + t12 + t9);
-    F_w[1] = OMIP_R(2.0)*OMIP_FMAX(OMIP_R(0.0), t22)/(t27 - t28 + t30) + OMIP_R(2.0)*OMIP_FMIN(OMIP_R(0.0), t22)/(-t27 + t28 + t30);
-    F_w[2] = OMIP_R(2.0)*OMIP_FMAX(OMIP_R(0.0), t31)/(t33 - t34 + t36) + OMIP_R(2.0)*OMIP_FMIN(OMIP_R(0.0), t31)/(-t33 + t34 + t36);
+    F_w[0] = OMIP_R(2.0)*OMIP_FMIN(t6, OMIP_R(0.0))/(t10 + t12 - t9) + OMIP_R(2.0)*OMIP_FMAX(t6, OMIP_R(0.0))/(-t10 + t12 + t9);
+    F_w[1] = OMIP_R(2.0)*OMIP_FMAX(t22, OMIP_R(0.0))/(t27 - t28 + t30) + OMIP_R(2.0)*OMIP_FMIN(t22, OMIP_R(0.0))/(-t27 + t28 + t30);
+    F_w[2] = OMIP_R(2.0)*OMIP_FMAX(t31, OMIP_R(0.0))/(t33 - t34 + t36) + OMIP_R(2.0)*OMIP_FMIN(t31, OMIP_R(0.0))/(-t33 + t34 + t36);
 }
 
 void omip_world_to_body(const omip_real F[2], omip_real psi, omip_real F_b[2])

@@ -12,6 +12,7 @@ from fractions import Fraction
 import sympy as sp
 
 from derive.codegen.fixed_point.arithmetic import Builder, Q
+from derive.symbolic.clip import Clip
 from derive.symbolic.exact_zero import is_zero
 
 
@@ -35,6 +36,10 @@ def translate(bld: Builder, e: sp.Expr, env: dict, memo: dict, what: str) -> Q:
         out = _product(bld, e, env, memo, what)
     elif isinstance(e, sp.Abs):
         out = bld.abs(translate(bld, e.args[0], env, memo, what))
+    elif isinstance(e, Clip):
+        low, high = (None if b in (sp.oo, -sp.oo) else Fraction(int(b.p), int(b.q))
+                     for b in e.bounds)
+        out = bld.clip(translate(bld, e.value, env, memo, what), low, high)
     elif isinstance(e, (sp.Min, sp.Max)):
         out = _clamp(bld, e, env, memo, what)
     elif e.is_Pow and e.exp.is_Integer and e.exp > 0:
