@@ -84,18 +84,19 @@ def test_wheel_installs_and_runs_without_sympy_or_the_source_tree(built, tmp_pat
                    check=True)
     run_dir = tmp_path / "elsewhere"
     run_dir.mkdir()
+    bare = {"PATH": "/usr/bin:/bin"}  # no PYTHONPATH of the caller's: only the install
     proc = subprocess.run([str(env_dir / "bin" / "omip"), "reproduce", "--out", "out",
                            "--duration", "3"], cwd=run_dir, capture_output=True, text=True,
-                          check=False, env={"PATH": "/usr/bin:/bin"})
+                          check=False, env=bare)
     assert proc.returncode == 0, proc.stderr
     assert (run_dir / "out" / "report.md").is_file()
     probe = ("import importlib.metadata as m, omip, omip.core.artifacts as a; "
              "print(a.generated_dir()); print(omip.__version__ == m.version('omip'))")
     where, same = subprocess.run([str(py), "-c", probe], capture_output=True, text=True,
-                                 check=True, cwd=run_dir).stdout.split()
+                                 check=True, cwd=run_dir, env=bare).stdout.split()
     assert Path(where).is_relative_to(site)
     assert same == "True"
     for module in ("sympy", "derive"):
         blocked = subprocess.run([str(py), "-c", f"import {module}"], capture_output=True,
-                                 check=False, cwd=run_dir)
+                                 check=False, cwd=run_dir, env=bare)
         assert blocked.returncode != 0, module
