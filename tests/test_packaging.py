@@ -8,6 +8,7 @@ has sympy blocked, and gets omip only from the built wheel.
 
 from __future__ import annotations
 
+import os
 import re
 import shutil
 import subprocess
@@ -80,8 +81,9 @@ def test_wheel_installs_and_runs_without_sympy_or_the_source_tree(built, tmp_pat
                                check=True).stdout.strip())
     deps = sysconfig.get_paths()["purelib"]  # numpy, casadi, control, ... of this env
     (site / "zz_deps.pth").write_text(f"{deps}\nimport sys; sys.modules['sympy'] = None\n")
+    own = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}  # pip sees the new env
     subprocess.run([*PIP, "-q", "--python", str(py), "install", "--no-deps", str(wheel)],
-                   check=True)
+                   check=True, env=own)
     run_dir = tmp_path / "elsewhere"
     run_dir.mkdir()
     bare = {"PATH": "/usr/bin:/bin"}  # no PYTHONPATH of the caller's: only the install
