@@ -221,6 +221,23 @@ def relocate(previous: list[dict], tree: Path, mutants: list[dict], ops: dict) -
         else:
             out.append({k: r[k] for k in ("module", "operator", "occurrence", "lines")}
                        | {"gone": True, "diff": r["diff"]})
+    return out + _replacements(out, mutants)
+
+
+def _replacements(chosen: list[dict], mutants: list[dict]) -> list[dict]:
+    """For each mutant whose code is gone, one drawn from the same module's mutants now (seeded
+    by the module and the gone mutant, so the same on every call), that the module keeps its
+    share of the sample."""
+    taken = {(m["module"], m["operator"], m["occurrence"]) for m in chosen}
+    out = []
+    for g in (m for m in chosen if m.get("gone")):
+        pool = [m for m in mutants if m["module"] == g["module"]
+                and (m["module"], m["operator"], m["occurrence"]) not in taken]
+        if pool:
+            rng = random.Random(f"{g['module']}:{g['operator']}:{g['occurrence']}")
+            pick = rng.choice(pool)
+            taken.add((pick["module"], pick["operator"], pick["occurrence"]))
+            out.append({**pick, "replaces": f"{g['operator']} #{g['occurrence']}"})
     return out
 
 
