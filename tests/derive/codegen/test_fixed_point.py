@@ -6,6 +6,7 @@ one reciprocal, the product's error)."""
 from __future__ import annotations
 
 import ctypes
+import functools
 import json
 import math
 import re
@@ -29,7 +30,12 @@ from tests.tiers import only
 
 N_WHEELS = 3  # the paper's robot
 OK, ENVELOPE, SATURATED, NULL, PROJECTED = 0, 2, 4, 16, 32
-NOMINAL = defaults(paper())
+
+
+@functools.cache
+def _nominal() -> dict:
+    """The paper's robot's values (an LQR design: computed on first use, not at collection)."""
+    return defaults(paper())
 
 
 class QState(ctypes.Structure):
@@ -147,7 +153,7 @@ def lib(root, tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def runner(lib, meta):
-    return Runner(lib, meta, NOMINAL)
+    return Runner(lib, meta, _nominal())
 
 
 def _random_inputs(meta, rng, n: int) -> list[dict]:
