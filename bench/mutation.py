@@ -1,7 +1,7 @@
 """Mutation testing by a tool: cosmic-ray's operators on a seeded sample. Prints and writes only.
 
 Run: ``python3 dev.py mutate [--sample 300] [--seed 20261224] [--jobs 2] [--at COMMIT]
-[--out build/mutation]`` (which installs the ``mutation`` extra: cosmic-ray and pytest-cov), or
+[--out build/mutation] [--sample-from RESULTS]`` (which installs the ``mutation`` extra: cosmic-ray and pytest-cov), or
 this script with those installed. Hours, not minutes; resumable: a second call with the same
 commit, sample and seed runs only the mutants without a result.
 
@@ -30,6 +30,17 @@ mutants are written to disk there, never here):
    ``survived`` (every selected test passed), ``uncovered`` (no test selected at all: counted
    as survived), ``timeout`` (over ``--timeout`` seconds: reported apart, not counted as
    killed). Each result records which selection ran.
+
+A mutant shown equivalent is not run: one inside an annotation of a module that defers its
+annotations (``from __future__ import annotations``: never evaluated), or one listed in
+``bench/mutation_equivalent.toml`` with the reason no input tells it from the original
+(matched by module, operator and the changed line's text). Outcome ``equivalent``, with the
+reason; not scored.
+
+``--sample-from RESULTS`` runs the mutants of an earlier run's results file again instead of
+drawing a sample: each is found in the tree by its module, operator and changed lines (the
+nearest to its old line if several match). One whose code is gone is reported ``gone`` and
+replaced by one drawn from the same module's mutants now (seeded by the gone mutant).
 
 Last, every test that killed a mutant runs on the unmutated tree: a kill by a test that fails
 there anyway counts as ``error``, not as a kill.
