@@ -1,8 +1,8 @@
 """Mutation testing by a tool: cosmic-ray's operators on a seeded sample. Prints and writes only.
 
 Run: ``python3 dev.py mutate [--sample 300] [--seed 20261224] [--jobs 2] [--at COMMIT]
-[--out build/mutation] [--sample-from RESULTS]`` (which installs the ``mutation`` extra: cosmic-ray and pytest-cov), or
-this script with those installed. Hours, not minutes; resumable: a second call with the same
+[--out build/mutation] [--sample-from RESULTS]`` (which installs the ``mutation`` extra:
+cosmic-ray and pytest-cov), or this script with those installed. Hours, not minutes; resumable: a second call with the same
 commit, sample and seed runs only the mutants without a result.
 
 What it does, in a clean clone of the checkout's ``HEAD`` (``OUT/tree-J``, one per job; the
