@@ -2,8 +2,9 @@
 
 Run: ``python3 dev.py mutate [--sample 300] [--seed 20261224] [--jobs 2] [--at COMMIT]
 [--out build/mutation] [--sample-from RESULTS]`` (which installs the ``mutation`` extra:
-cosmic-ray and pytest-cov), or this script with those installed. Hours, not minutes; resumable: a second call with the same
-commit, sample and seed runs only the mutants without a result.
+cosmic-ray and pytest-cov), or this script with those installed. Hours, not minutes;
+resumable: a second call with the same commit, sample and seed runs only the mutants without
+a result.
 
 What it does, in a clean clone of the checkout's ``HEAD`` (``OUT/tree-J``, one per job; the
 mutants are written to disk there, never here):
