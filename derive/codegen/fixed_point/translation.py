@@ -36,12 +36,10 @@ def translate(bld: Builder, e: sp.Expr, env: dict, memo: dict, what: str) -> Q:
         out = _product(bld, e, env, memo, what)
     elif isinstance(e, sp.Abs):
         out = bld.abs(translate(bld, e.args[0], env, memo, what))
-    elif isinstance(e, Clip):
+    elif isinstance(e, Clip):  # constant bounds (:mod:`derive.symbolic.clip`)
         low, high = (None if b in (sp.oo, -sp.oo) else Fraction(int(b.p), int(b.q))
                      for b in e.bounds)
         out = bld.clip(translate(bld, e.value, env, memo, what), low, high)
-    elif isinstance(e, (sp.Min, sp.Max)):
-        out = _clamp(bld, e, env, memo, what)
     elif e.is_Pow and e.exp.is_Integer and e.exp > 0:
         base = translate(bld, e.base, env, memo, what)
         out = base
@@ -51,29 +49,6 @@ def translate(bld: Builder, e: sp.Expr, env: dict, memo: dict, what: str) -> Q:
         raise NotImplementedError(f"fixed point: {what}: no rule for {e}")
     memo[e] = out
     return out
-
-
-def _clamp(bld: Builder, e: sp.Expr, env: dict, memo: dict, what: str) -> Q:
-    """``Min(k, x)``, ``Max(k, x)`` and ``Min(k, Max(j, x))``: ``x`` clamped to constants."""
-    numbers = [a for a in e.args if a.is_number]
-    others = [a for a in e.args if not a.is_number]
-    if len(numbers) != 1 or len(others) != 1:
-        raise NotImplementedError(f"fixed point: {what}: no rule for {e} (one constant bound "
-                                  "and one value)")
-    bound = Fraction(int(numbers[0].p), int(numbers[0].q)) if numbers[0].is_Rational else None
-    if bound is None:
-        raise NotImplementedError(f"fixed point: {what}: the bound of {e} is not rational")
-    inner = others[0]
-    low = high = None
-    if isinstance(e, sp.Min):
-        high = bound
-        if isinstance(inner, sp.Max) and len(inner.args) == 2 and any(a.is_Rational
-                                                                      for a in inner.args):
-            j = next(a for a in inner.args if a.is_Rational)
-            low, inner = Fraction(int(j.p), int(j.q)), next(a for a in inner.args if a is not j)
-    else:
-        low = bound
-    return bld.clip(translate(bld, inner, env, memo, what), low, high)
 
 
 def _sum(bld: Builder, e: sp.Add, env: dict, memo: dict, what: str) -> Q:
