@@ -64,7 +64,9 @@ def test_not_a_scheduler_is_one_line_and_exit_2(services, kind, command, tmp_pat
     address = services[kind]
     argv = (["sweep", "--random", "4", "--chunk", "2", "--controller", "lqr"]
             if command == "sweep" else ["compare", "--runs", "10", "--nmpc-runs", "0"])
-    with no_hang(60):  # the 2 s deadline holds whatever the peer does (a hang, not a speed)
+    # the 2 s deadline holds whatever the peer does: without it the call waits for dask's own
+    # connect timeout (30 s), or for ever on a peer that never answers; 20 s is a hang
+    with no_hang(20):
         status = exit_status([*argv, "--out", str(tmp_path / "o"), "--scheduler", address,
                               "--no-progress"])
     gc.collect()  # a half-built client collected now would print its ignored exceptions
