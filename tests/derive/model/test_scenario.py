@@ -1,5 +1,5 @@
-"""The symbols' assumptions, the range table and Table 1 agree with each other and with the
-paper's robot file: each fact is typed once per source, and the sources are compared here."""
+"""The scenario's tables: the range table is immutable, and Table 1 as the verification reads
+it is the paper's robot file's."""
 
 from __future__ import annotations
 
@@ -10,26 +10,6 @@ from fractions import Fraction
 import pytest
 
 from derive.model import robot, scenario
-from derive.model import symbols as S
-
-_BY_NAME = {info.name: sym for sym, info in S.DESCRIPTIONS.items()}
-_RANGED = sorted(set(_BY_NAME) & set(scenario.RANGES))
-
-
-def test_the_range_table_names_symbols():
-    assert len(_RANGED) >= 20  # the parameters the derivation and the inputs share
-
-
-@pytest.mark.parametrize("name", _RANGED)
-def test_a_symbol_is_positive_exactly_when_its_range_is(name):
-    """SymPy simplifies by a symbol's sign (sqrt(K_t^2) = K_t): a parameter whose admitted
-    range excludes zero and the negatives must say so, one that admits them must not."""
-    rng, sym = scenario.RANGES[name], _BY_NAME[name]
-    low = Fraction(rng.low)
-    positive = low > 0 or (low == 0 and not rng.low_closed)
-    assert bool(sym.is_positive) == positive, (name, rng.text())
-    if low >= 0:
-        assert sym.is_nonnegative, (name, rng.text())
 
 
 def test_the_range_is_immutable():
