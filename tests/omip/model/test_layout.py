@@ -62,3 +62,10 @@ def test_packing_designs_nothing_and_never_zeroes_a_needed_gain(monkeypatch):
         assert len(param_vector(Params.paper(), controller=controller)) == param_layout().size
     with pytest.raises(ParameterError, match="needs its gain"):
         param_vector(Params.paper(), controller="lqr")
+
+
+def test_an_unknown_group_is_a_key_error_naming_the_known_ones():
+    layout = param_layout()
+    with pytest.raises(KeyError, match=r"no parameter group 'nope'; known: plant, "):
+        layout["nope"]
+    assert all(g in str(layout.groups) for g in ("plant", "model"))

@@ -9,7 +9,7 @@ import pytest
 from omip.core import artifacts
 from omip.core.params import Params
 from omip.model.layout import param_layout, param_vector
-from omip.model.loop import LoopSpec
+from omip.model.loop import LoopSpec, joint_applies
 
 
 def _P(**slots: float) -> ca.DM:
@@ -66,3 +66,15 @@ def test_the_controller_uses_its_own_model_not_the_plants():
         plant_law = float(law(s, ca.DM.zeros(3), plant.port_vector("backstepping"))[0])
         assert float(force[k]) == want
         assert want != plant_law
+
+
+def test_joint_applies_takes_its_options_by_name():
+    """The public signature: every argument by name, ``yaw_idle`` only by name (a positional
+    boolean after the controller's name reads as another flag), and a heading in motion
+    leaves no joint simplification."""
+    paper = Params.paper()
+    kw = {"params": paper, "controller_params": None, "plant": "decoupled", "saturate": False}
+    assert joint_applies(**kw, controller="adaptive")
+    assert not joint_applies(**kw, controller="adaptive", yaw_idle=False)
+    with pytest.raises(TypeError):
+        joint_applies(paper, None, "decoupled", False, "adaptive", True)
