@@ -379,7 +379,8 @@ def _baseline(tree: Path, results: list[dict], jobs: int) -> None:
                           capture_output=True, text=True, check=False)
     failing = {f.split("[")[0] for f in re.findall(r"^FAILED (\S+)", proc.stdout, re.M)}
     print(f"mutation: baseline: the {len(killers)} killing tests on the unmutated tree: "
-          f"{'all pass' if proc.returncode == 0 else f'{len(failing)} fail'}", flush=True)
+          f"{'all pass' if proc.returncode == 0 else f'{len(failing)} fail'}"
+          + "".join(f"\n  fails unmutated: {t}" for t in sorted(failing)), flush=True)
     for r in results:
         if r["outcome"] == "killed" and r["detail"].split("[")[0] in failing:
             r["outcome"], r["detail"] = "error", f"its killing test fails unmutated: {r['detail']}"
@@ -403,18 +404,19 @@ def report(results: list[dict], out: Path, head: str, what: str) -> str:
     lines = ["# Mutation testing: cosmic-ray on a seeded sample", "",
              (f"Commit {head}, {what}, {len(results)} mutants. Score = killed / (killed + "
               "survived + uncovered); equivalent mutants (below, each with its reason), "
-              "timeouts and mutants whose code is gone are not scored."), "",
-             "| module | mutants | killed | survived | uncovered | equivalent | timeout | score |",
-             "|---|---|---|---|---|---|---|---|"]
+              "timeouts, mutants whose code is gone and errors (a kill by a test that fails "
+              "unmutated) are not scored."), "",
+             ("| module | mutants | killed | survived | uncovered | equivalent | timeout | error | "
+              "score |"), "|---|---|---|---|---|---|---|---|---|"]
     for mod, c in sorted(per.items()):
         lines.append(f"| {mod} | {sum(c.values())} | {c['killed']} | {c['survived']} | "
-                     f"{c['uncovered']} | {c['equivalent']} | {c['timeout']} | "
+                     f"{c['uncovered']} | {c['equivalent']} | {c['timeout']} | {c['error']} | "
                      f"{score(c):.0%} |")
     lines.append(f"| **all** | {sum(total.values())} | {total['killed']} | {total['survived']} "
                  f"| {total['uncovered']} | {total['equivalent']} | {total['timeout']} | "
-                 f"{score(total):.1%} |")
+                 f"{total['error']} | {score(total):.1%} |")
     for title, kinds in (("Survivors", ("survived", "uncovered")), ("Equivalent", ("equivalent",)),
-                         ("Timeouts and gone", ("timeout", "gone"))):
+                         ("Timeouts, gone and errors", ("timeout", "gone", "error"))):
         lines += ["", f"## {title}", ""]
         for r in results:
             if r["outcome"] in kinds:
@@ -428,8 +430,8 @@ def report(results: list[dict], out: Path, head: str, what: str) -> str:
     scored = total["killed"] + total["survived"] + total["uncovered"]
     low = sorted(m for m, c in per.items() if score(c) < 0.7)
     return (f"{total['killed']} of {scored} killed ({score(total):.1%}), {total['equivalent']} "
-            f"equivalent, {total['timeout']} timeouts, {total['gone']} gone; modules under "
-            f"70 %: {', '.join(low) or 'none'}")
+            f"equivalent, {total['timeout']} timeouts, {total['gone']} gone, {total['error']} "
+            f"errors; modules under 70 %: {', '.join(low) or 'none'}")
 
 
 def _choose(a: argparse.Namespace, tree: Path, ops: dict, out: Path) -> tuple[list, str, Path]:
