@@ -261,7 +261,8 @@ def same_equation(r_printed: sp.Expr, r_derived: sp.Expr, seed: int = 0) -> Comp
     if chk.zero and not zero_check(c).zero:
         return Comparison(True, f"printed residual = ({c}) x derived residual, "
                           "a factor free of every unknown", (chk,), ratio=c)
-    ratio = sp.factor(sp.cancel(sp.together(rp / rd)))
+    # for the message only: cancelled, not factored (factoring the whole ratio took seconds)
+    ratio = sp.cancel(sp.together(rp / rd))
     why = "zero" if zero_check(c).zero else "depends on the unknowns"
     # a solution of the derived equation that violates the printed one, or the other way
     # round (the printed one may have extra solutions: F1 (F2 - F_x) = 0 against F2 = F_x)
