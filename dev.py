@@ -152,11 +152,15 @@ def _command(py: str, cmd: str, rest: list[str]) -> list[str]:
 
 
 def _workers(rest: list[str]) -> list[str]:
-    """``-n CORES`` (pytest-xdist) unless the arguments choose the workers or turn xdist off."""
+    """``-n CORES --dist worksteal`` (pytest-xdist), unless the arguments choose the workers.
+
+    Also none when they turn xdist off. Work stealing: an idle worker takes tests queued for
+    the other, so that a few long ones scheduled late do not leave a core idle at the end.
+    """
     if any(a.startswith(("-n", "--numprocesses", "--dist")) or "no:xdist" in a for a in rest):
         return []
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    return ["-n", str(cores or 1)]
+    return ["-n", str(cores or 1), "--dist", "worksteal"]
 
 
 if __name__ == "__main__":
