@@ -204,10 +204,30 @@ def test_a_bad_spec_names_what_is_wrong(bad, match):
         S.SweepSpec(**{**GRID.__dict__, **bad}).check()
 
 
-def test_the_figure_is_drawn_from_the_stored_results(grid_run):
-    out, _ = grid_run
+def test_the_figure_is_drawn_from_the_stored_results(grid_run, monkeypatch):
+    """One panel per controller, titled with its share recovered (the stored results'), each
+    drawn about square (the grid's two axes at one scale), beside one colour bar."""
+    out, results = grid_run
+    drawn = []
+    real = S.Figure.savefig
+
+    def keep(fig, *args, **kwargs):
+        drawn.append(fig)
+        return real(fig, *args, **kwargs)
+
+    monkeypatch.setattr(S.Figure, "savefig", keep)
     assert S.figures(out) == ["roa.png"]
     assert (out / "roa.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    (fig,) = drawn
+    width, height = fig.get_size_inches()
+    panels = [ax for ax in fig.get_axes() if ax.get_title()]
+    assert [ax.get_title().split(":")[0] for ax in panels] == list(GRID.controllers)
+    for ax, c in zip(panels, GRID.controllers, strict=True):
+        ok = np.mean(results[c]["class"] == S.CLASSES.index("ok"))
+        assert ax.get_title() == f"{c}: {ok:.0%} recovered"
+        box = ax.get_position()
+        assert 0.85 < (box.width * width) / (box.height * height) < 1.15, c
+    assert len(fig.get_axes()) == len(panels) + 1  # the colour bar
 
 
 def test_the_command_writes_the_sweep_and_its_figure(tmp_path, capsys):
