@@ -193,11 +193,12 @@ def equivalents() -> list[dict]:
     return tomllib.loads(EQUIVALENT.read_text())["equivalent"]
 
 
-def equivalent_reason(m: dict, before: str, after: str, known: list[dict]) -> str | None:
-    """Why the mutant ``m`` (``before`` -> ``after``) is equivalent, or None."""
+def equivalent_reason(m: dict, before: str, after: str, diff: str,
+                      known: list[dict]) -> str | None:
+    """Why the mutant ``m`` (``before`` -> ``after``, their ``diff``) is equivalent, or None."""
     if _in_annotation(before, after):
         return "an annotation, never evaluated (the module defers annotations)"
-    removed, added = _changed(_diff(m["module"], before, after))
+    removed, added = _changed(diff)
     for e in known:
         if (e["module"] == m["module"] and e["operator"] == m["operator"]
                 and e["removed"].strip() in removed and e["added"].strip() in added):
@@ -231,8 +232,9 @@ def relocate(previous: list[dict], tree: Path, mutants: list[dict], ops: dict) -
         if found:
             out.append(min(found, key=lambda m: abs(m["lines"][0] - r["lines"][0])))
         else:
-            out.append({k: r[k] for k in ("module", "operator", "occurrence", "lines")}
-                       | {"gone": True, "diff": r["diff"]})
+            out.append({"module": r["module"], "operator": r["operator"], "lines": r["lines"],
+                        "occurrence": f"gone {r['occurrence']}",  # no key of a mutant now
+                        "was": r["occurrence"], "gone": True, "diff": r["diff"]})
     return out + _replacements(out, mutants)
 
 
@@ -246,10 +248,10 @@ def _replacements(chosen: list[dict], mutants: list[dict]) -> list[dict]:
         pool = [m for m in mutants if m["module"] == g["module"]
                 and (m["module"], m["operator"], m["occurrence"]) not in taken]
         if pool:
-            rng = random.Random(f"{g['module']}:{g['operator']}:{g['occurrence']}")
+            rng = random.Random(f"{g['module']}:{g['operator']}:{g['was']}")
             pick = rng.choice(pool)
             taken.add((pick["module"], pick["operator"], pick["occurrence"]))
-            out.append({**pick, "replaces": f"{g['operator']} #{g['occurrence']}"})
+            out.append({**pick, "replaces": f"{g['operator']} #{g['was']}"})
     return out
 
 
@@ -337,7 +339,7 @@ def run_mutant(tree: Path, m: dict, ops: dict, chosen: tuple[list[str], str],
     start = time.perf_counter()
     with use_mutation(path, ops[m["operator"]], m["occurrence"]) as (before, after):
         diff = _diff(m["module"], before, after or "")
-        reason = None if after is None else equivalent_reason(m, before, after, known)
+        reason = None if after is None else equivalent_reason(m, before, after, diff, known)
         if after is None:
             outcome, detail = "not-applied", ""
         elif reason:
