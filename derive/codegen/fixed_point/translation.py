@@ -7,11 +7,10 @@ Sums are aligned, products grouped, and the one reciprocal each plane needs is f
 from __future__ import annotations
 
 from collections.abc import Sequence
-from fractions import Fraction
 
 import sympy as sp
 
-from derive.codegen.fixed_point.arithmetic import Builder, Q
+from derive.codegen.fixed_point.arithmetic import Builder, Q, _fraction
 from derive.symbolic.clip import Clip
 from derive.symbolic.exact_zero import is_zero
 
@@ -37,8 +36,7 @@ def translate(bld: Builder, e: sp.Expr, env: dict, memo: dict, what: str) -> Q:
     elif isinstance(e, sp.Abs):
         out = bld.abs(translate(bld, e.args[0], env, memo, what))
     elif isinstance(e, Clip):  # constant bounds (:mod:`derive.symbolic.clip`)
-        low, high = (None if b in (sp.oo, -sp.oo) else Fraction(int(b.p), int(b.q))
-                     for b in e.bounds)
+        low, high = (None if b in (sp.oo, -sp.oo) else _fraction(b) for b in e.bounds)
         out = bld.clip(translate(bld, e.value, env, memo, what), low, high)
     elif e.is_Pow and e.exp.is_Integer and e.exp > 0:
         base = translate(bld, e.base, env, memo, what)
