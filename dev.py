@@ -76,13 +76,16 @@ def ensure_env() -> Path:
 
 TARGET_PACKAGES = {"avr-gcc": "gcc-avr", "avr-size": "binutils-avr", "simavr": "simavr",
                    "/usr/lib/avr/include/avr/io.h": "avr-libc",
+                   "avr-objcopy": "binutils-avr", "make": "make",
+                   "/usr/include/simavr/sim_avr.h": "libsimavr-dev",
                    "arm-none-eabi-gcc": "gcc-arm-none-eabi",
                    "arm-none-eabi-size": "binutils-arm-none-eabi",
                    "/usr/lib/arm-none-eabi/newlib/thumb/v7e-m+fp/hard/libm.a":
                        "libnewlib-arm-none-eabi",
                    "qemu-system-arm": "qemu-system-arm"}
-"""Debian packages of the on-target tests (the ATmega328P in simavr, the Cortex-M4F in QEMU),
-by the tool (or, for a library, the file) they give."""
+"""Debian packages of the on-target tests (the ATmega328P in simavr, the Cortex-M4F in QEMU,
+the reference firmware in the loop through libsimavr), by the tool (or, for a library, the
+file) they give."""
 
 
 def ensure_target_tools() -> None:

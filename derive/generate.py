@@ -16,7 +16,7 @@ from pathlib import Path
 
 import sympy as sp
 
-from derive.codegen import c_library, fixed_point, golden
+from derive.codegen import board, c_library, fixed_point, golden
 from derive.codegen.banner import UPDATE_COMMAND, banner
 from derive.control import lqr
 from derive.model import robot as R
@@ -252,6 +252,7 @@ def render(robot: R.Robot | None = None, fixed_point_artifact: bool = True,
     say("writing the C library")
     files.update(c_library.render(robot, _project_version(), fixed_point=bool(fixed)))
     files.update(fixed)
+    files.update(board.render(robot))
     say("computing the golden vectors")
     files.update(golden.render(robot))
     files["casadi/README.md"] = CASADI_README.encode()

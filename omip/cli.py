@@ -154,11 +154,27 @@ def _track_parser(sub) -> None:
     trk.add_argument("--json", action="store_true", help="print metrics.json to stdout")
 
 
-def _parser() -> argparse.ArgumentParser:
+def _pil_parser(sub) -> None:
     r = range_text
-    top = _Parser(prog="omip", description="Viet et al. 2012 OM-IP: verified, generated, "
-                  "runnable.")
-    sub = top.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    pil_ = sub.add_parser("pil", help="the reference firmware on the simulated ATmega328P "
+                          "(processor in the loop) beside the same code on this computer")
+    pil_.add_argument("--duration", type=_number, default=20.0,
+                      help=f"simulated time [s], in {r('duration')} (default 20)")
+    pil_.add_argument("--alpha0", type=_number, help=f"initial alpha [rad], in {r('alpha0')} "
+                      "(Table 2: 0.2)")
+    pil_.add_argument("--beta0", type=_number, help=f"initial beta [rad], in {r('beta0')} "
+                      "(Table 2: 0.1)")
+    pil_.add_argument("--variant", choices=("fixed", "float"), default="fixed",
+                      help="the firmware's controller (default fixed)")
+    pil_.add_argument("--law", choices=("lqr", "outer", "adaptive"), default="lqr",
+                      help="the firmware's law (default lqr)")
+    pil_.add_argument("--out", default="omip-pil", help="output directory (default: ./omip-pil)")
+    pil_.add_argument("--generated", metavar="DIR", help=GENERATED_HELP)
+    pil_.add_argument("--json", action="store_true", help="print metrics.json to stdout")
+
+
+def _reproduce_parser(sub) -> None:
+    r = range_text
     rep = sub.add_parser("reproduce", help="run the paper's scenario and report claim by claim")
     rep.add_argument("--out", default="omip-reproduce",
                      help="output directory (default: ./omip-reproduce)")
@@ -184,6 +200,15 @@ def _parser() -> argparse.ArgumentParser:
     rep.add_argument("--animate", action="store_true", help="also write animation.gif (and "
                      ".mp4 with ffmpeg) and filmstrip.png")
     rep.add_argument("--json", action="store_true", help="print metrics.json to stdout")
+
+
+def _parser() -> argparse.ArgumentParser:
+    r = range_text
+    top = _Parser(prog="omip", description="Viet et al. 2012 OM-IP: verified, generated, "
+                  "runnable.")
+    sub = top.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    _pil_parser(sub)
+    _reproduce_parser(sub)
     cmp_ = sub.add_parser("compare", help="backstepping, adaptive, outer loop and LQR: nominal "
                           "runs, Monte Carlo, region of attraction, disk margins")
     cmp_.add_argument("--out", default="omip-compare",
@@ -532,8 +557,29 @@ def _design(args: argparse.Namespace) -> int:
     return 0
 
 
-COMMANDS = {"reproduce": _reproduce, "compare": _compare, "track": _track, "sweep": _sweep,
-            "animate": _animate, "identify": _identify}
+def _pil(args: argparse.Namespace) -> int:
+    from omip.studies.processor import processor_in_the_loop  # noqa: PLC0415 - fast --help
+
+    given = {k: getattr(args, k) for k in ("alpha0", "beta0") if getattr(args, k) is not None}
+    initial = Initial.paper(**given)
+    duration = check_named("duration", args.duration)
+    out = _output_dir(args.out)
+    metrics = processor_in_the_loop(out, duration=duration, initial=initial,
+                                    variant=args.variant, law=args.law)
+    if args.json:
+        print(json.dumps(metrics, indent=2, allow_nan=False))
+        return 0
+    t = metrics["timing"]
+    verdict = "agree" if metrics["back_to_back"]["ok"] else "DISAGREE"
+    print(f"omip pil: {metrics['periods']} periods at {metrics['rate_hz']} Hz, tilt within "
+          f"{metrics['settled_tilt']:.3g} rad, step max {t.get('step_cycles', {}).get('max')} "
+          f"cycles, back to back {verdict}")
+    print(f"wrote {out / 'report.md'}, metrics.json and pil.png")
+    return 0 if metrics["completed"] and metrics["back_to_back"]["ok"] else 1
+
+
+COMMANDS = {"reproduce": _reproduce, "pil": _pil, "compare": _compare, "track": _track,
+            "sweep": _sweep, "animate": _animate, "identify": _identify}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -146,6 +146,17 @@ SCHEMA: tuple[Key, ...] = (
        range_key="v_pot", default=_const("0", "a potentiometer across a 0-5 V reference")),
     _k("sensor", "v_max", "potentiometer voltage at the end stop of positive angle",
        range_key="v_pot", default=_const("5", "a potentiometer across a 0-5 V reference")),
+    _k("sensor", "adc_vref", "reference voltage of that ADC: a code is the input voltage "
+       "over it, times 2^adc_bits, rounded down (the firmware's transfer)", range_key="v_ref",
+       default=_const("5", "the 5 V supply of a 5 V microcontroller's ADC (AVcc)")),
+    _k("sensor", "gyro_sensitivity", "output of the heading's analog rate gyro per unit of "
+       "heading rate (the firmware's third ADC channel)",
+       default=_const("0.344", "6 mV per deg/s, an analog MEMS rate gyro of +-300 deg/s")),
+    _k("sensor", "gyro_zero", "output of the rate gyro at rest", range_key="v_pot",
+       default=_const("2.5", "mid-supply of a 5 V gyro")),
+    _k("sensor", "encoder_cpr", "cycles per motor turn of each motor's quadrature encoder "
+       "(the firmware's odometry counts their four edges)",
+       default=_const("12", "a small geared motor's magnetic encoder"), integer=True),
     _k("environment", "g", "gravitational acceleration", S.g),
     _k("control", "K1", "backstepping gain of the tracking error", S.K1),
     _k("control", "K2", "backstepping gain of the backstepping error", S.K2),

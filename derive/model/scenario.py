@@ -96,6 +96,8 @@ RANGES = {
     "wheel_angle_deg": _r("-360", "360", "deg", "[]"), "wheel_count": _r("3", "12", "", "[]"),
     "wheel_gain": _r("0", "2", "", "(]"), "psi0": _r("-3.15", "3.15", "rad", "[]"),
     "adc_bits": _r("6", "16", "", "[]"), "v_pot": _r("-100", "100", "V", "[]"),
+    "v_ref": _r("0", "100", "V"), "gyro_sensitivity": _r("0", "100", "V s/rad"),
+    "encoder_cpr": _r("1", "100000", "", "[]"),
     # the virtual robot's test hardware (robot files' [virtual], omip.Hardware)
     "sample_time": _r("0.001", "0.05", "s", "[]"), "noise_v": _r("0", "1", "V", "[]"),
     "bias": _r("-0.1", "0.1", "rad", "()"), "rate_tau": _r("0", "1", "s", "[]"),

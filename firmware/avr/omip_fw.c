@@ -1,0 +1,341 @@
+/* The reference firmware's portable core (omip_fw.h). */
+#include "omip_fw.h"
+
+#if OMIP_BOARD_N_WHEELS != OMIP_N_WHEELS
+#error "omip_board.h and omip.h come from different generated trees"
+#endif
+
+#define ONE32 (INT64_C(1) << 32)
+#define PI_Q32 INT64_C(13493037705)      /* pi 2^32, rounded */
+#define HALF_PI_Q30 INT64_C(1686629713)  /* pi/2 2^30, rounded */
+#define RATE_LIMIT (INT64_C(1) << 40)    /* 256 rad/s or m/s in Q32: beyond, no sensor */
+#define STEP_LIMIT ONE32                 /* 1 m a period: beyond, no platform */
+
+/* The period's constants from the build's rate (integer constant expressions: exact on every
+ * target; a compiler's floating point would round them differently on each) */
+#define DT_Q24 (((INT64_C(1) << 24) + OMIP_FW_RATE_HZ / 2) / OMIP_FW_RATE_HZ)
+#define PER_DT_Q16 ((int64_t)OMIP_FW_RATE_HZ << 16)
+#define TAU_RATE ((int64_t)OMIP_BOARD_RATE_TAU_US * OMIP_FW_RATE_HZ) /* tau / T, in 1e-6 */
+#define FILTER_Q20 (((INT64_C(1000000) << 20) + (INT64_C(1000000) + TAU_RATE) / 2) \
+                    / (INT64_C(1000000) + TAU_RATE))
+
+static const int64_t odometry[3][OMIP_FW_N] = OMIP_BOARD_ODOMETRY_Q40;
+static const omip_params robot_defaults = OMIP_ROBOT_DEFAULTS;
+
+static int64_t clamp64(int64_t v, int64_t lim)
+{
+    return v > lim ? lim : (v < -lim ? -lim : v);
+}
+
+/* v 2^-shift, rounded to nearest (an arithmetic shift: gcc on every target) */
+static int64_t shr(int64_t v, int shift)
+{
+    return (v + (INT64_C(1) << (shift - 1))) >> shift;
+}
+
+#ifndef OMIP_FW_FLOAT
+/* a Q32 value in Q frac (frac <= 32), saturated to int32 */
+static int32_t to_q(int64_t v32, int frac)
+{
+    const int64_t v = frac < 32 ? shr(v32, 32 - frac) : v32;
+    return (int32_t)clamp64(v, INT64_C(2147483647));
+}
+#endif
+
+static int64_t angle_q32(uint16_t code)
+{
+    return OMIP_BOARD_POT_PER_CODE * (int64_t)code + OMIP_BOARD_POT_AT_CODE0;
+}
+
+/* the filtered backward difference: rate += a ((now - last) / T - rate), all Q32 */
+static int64_t filtered(int64_t rate, int64_t change)
+{
+    const int64_t raw = clamp64(shr(clamp64(change, STEP_LIMIT) * PER_DT_Q16, 16),
+                                RATE_LIMIT);
+    return rate + shr(FILTER_Q20 * (raw - rate), 20);
+}
+
+/* sin t for t in [-pi/2, pi/2], Q30 in and out: Taylor to t^13 (error under 2e-9) */
+static int64_t sin_q30(int64_t t)
+{
+    static const int32_t den[6] = {156, 110, 72, 42, 20, 6}; /* (2k)(2k+1), k = 6 .. 1 */
+    const int64_t t2 = shr(t * t, 30);
+    int64_t s = INT64_C(1) << 30;
+    for (int k = 0; k < 6; ++k) {
+        s = (INT64_C(1) << 30) - shr(t2 * s, 30) / den[k];
+    }
+    return shr(t * s, 30);
+}
+
+/* cos and sin of psi in [-pi, pi) (Q32), Q30 */
+static void cos_sin(int64_t psi, int64_t *c, int64_t *s)
+{
+    int64_t t = shr(psi, 2); /* Q30 */
+    int64_t sign = 1;
+    if (t > HALF_PI_Q30) {  /* sin(pi - t) = sin t, cos(pi - t) = -cos t */
+        t = 2 * HALF_PI_Q30 - t;
+        sign = -1;
+    } else if (t < -HALF_PI_Q30) {
+        t = -2 * HALF_PI_Q30 - t;
+        sign = -1;
+    }
+    *s = sin_q30(t);
+    *c = sign * sin_q30(HALF_PI_Q30 - (t < 0 ? -t : t));
+}
+
+static int64_t wrap_pi(int64_t psi)
+{
+    while (psi >= PI_Q32) {
+        psi -= 2 * PI_Q32;
+    }
+    while (psi < -PI_Q32) {
+        psi += 2 * PI_Q32;
+    }
+    return psi;
+}
+
+static int rail(uint16_t code)
+{
+    return code == 0 || code >= OMIP_FW_ADC_TOP;
+}
+
+void omip_fw_init(omip_fw *fw, const omip_fw_inputs *in)
+{
+    const int32_t l = (int32_t)(robot_defaults.l * (omip_real)(INT32_C(1) << 27));
+    fw->alpha = (int32_t)shr(angle_q32(in->pot_alpha), 2);
+    fw->beta = (int32_t)shr(angle_q32(in->pot_beta), 2);
+    fw->alphadot = fw->betadot = 0;
+    fw->psi = fw->x = fw->y = fw->xdot = fw->ydot = 0;
+    for (int k = 0; k < OMIP_FW_N; ++k) {
+        fw->count[k] = in->count[k];
+    }
+    fw->lhat_x = fw->lhat_y = l; /* Q27: the robot's l, the adaptive law's first guess */
+    for (int k = 0; k < 4; ++k) {
+        fw->ref[k] = 0;
+    }
+    fw->code[0] = in->pot_alpha;
+    fw->code[1] = in->pot_beta;
+    fw->same[0] = fw->same[1] = 0;
+    fw->status = 0;
+}
+
+void omip_fw_fault(omip_fw *fw, uint8_t bits)
+{
+    fw->status = (uint8_t)(fw->status | (bits & OMIP_FW_FAULTS));
+}
+
+/* the sensors into the state kept between periods */
+static void sense(omip_fw *fw, const omip_fw_inputs *in)
+{
+    const int64_t a = angle_q32(in->pot_alpha), b = angle_q32(in->pot_beta);
+    const int64_t psidot = OMIP_BOARD_GYRO_PER_CODE * (int64_t)in->gyro
+                           + OMIP_BOARD_GYRO_AT_CODE0;
+    int64_t ds[3] = {0, 0, 0}, c, s;
+    fw->alphadot = filtered(fw->alphadot, a - ((int64_t)fw->alpha << 2));
+    fw->betadot = filtered(fw->betadot, b - ((int64_t)fw->beta << 2));
+    fw->alpha = (int32_t)clamp64(shr(a, 2), INT64_C(2147483647));
+    fw->beta = (int32_t)clamp64(shr(b, 2), INT64_C(2147483647));
+    for (int k = 0; k < OMIP_FW_N; ++k) {
+        /* the edges since the last period, wrap-safe */
+        const int32_t d = (int32_t)((uint32_t)in->count[k] - (uint32_t)fw->count[k]);
+        fw->count[k] = in->count[k];
+        for (int i = 0; i < 3; ++i) {
+            ds[i] += odometry[i][k] * d;
+        }
+    }
+    /* the heading over the period, and the displacement turned at its middle */
+    const int64_t turn = shr(psidot * DT_Q24, 24);
+    cos_sin(wrap_pi(fw->psi + turn / 2), &c, &s);
+    fw->psi = wrap_pi(fw->psi + turn);
+    fw->psidot = psidot;
+    const int64_t bx = clamp64(shr(ds[0], 8), STEP_LIMIT);  /* Q40 -> Q32 m */
+    const int64_t by = clamp64(shr(ds[1], 8), STEP_LIMIT);
+    const int64_t dx = shr(c * bx - s * by, 30), dy = shr(s * bx + c * by, 30);
+    fw->x += dx;
+    fw->y += dy;
+    fw->xdot = clamp64(shr(clamp64(dx, STEP_LIMIT) * PER_DT_Q16, 16), RATE_LIMIT);
+    fw->ydot = clamp64(shr(clamp64(dy, STEP_LIMIT) * PER_DT_Q16, 16), RATE_LIMIT);
+    const uint16_t codes[2] = {in->pot_alpha, in->pot_beta};
+    for (int i = 0; i < 2; ++i) {
+        fw->same[i] = codes[i] == fw->code[i] ? (uint16_t)(fw->same[i] + 1) : 0;
+        fw->code[i] = codes[i];
+        if (fw->same[i] >= OMIP_FW_STUCK_PERIODS) {
+            fw->status |= OMIP_FW_ADC_STUCK;
+        }
+    }
+    if (rail(in->pot_alpha) || rail(in->pot_beta)) {
+        fw->status |= OMIP_FW_POT_RAIL;
+    }
+    if (rail(in->gyro)) {
+        fw->status |= OMIP_FW_GYRO_RAIL;
+    }
+}
+
+static uint8_t from_controller(int st)
+{
+    uint8_t out = 0;
+    if (st & OMIP_FAULT_ENVELOPE) {
+        out |= OMIP_FW_ENVELOPE;
+    }
+    if (st & (OMIP_FAULT_NONFINITE | OMIP_FAULT_PARAMS | OMIP_FAULT_NULL)) {
+        out |= OMIP_FW_CONTROLLER;
+    }
+    if (st & OMIP_FAULT_SATURATED) {
+        out |= OMIP_FW_SATURATED;
+    }
+    return out;
+}
+
+#ifndef OMIP_FW_FLOAT
+
+#if OMIP_FW_LAW == OMIP_LAW_OUTER
+#define DUTY(k) OMIP_Q_OUTER_FRAC_OUT_DUTY_##k
+#elif OMIP_FW_LAW == OMIP_LAW_LQR
+#define DUTY(k) OMIP_Q_LQR_FRAC_OUT_DUTY_##k
+#elif OMIP_FW_LAW == OMIP_LAW_ADAPTIVE
+#define DUTY(k) OMIP_Q_FRAC_OUT_DUTY_##k
+#else
+#error "OMIP_FW_LAW is one of OMIP_LAW_OUTER, OMIP_LAW_LQR, OMIP_LAW_ADAPTIVE"
+#endif
+#if OMIP_FW_N == 3
+static const uint8_t duty_frac[3] = {DUTY(0), DUTY(1), DUTY(2)};
+#elif OMIP_FW_N == 4
+static const uint8_t duty_frac[4] = {DUTY(0), DUTY(1), DUTY(2), DUTY(3)};
+#else
+#error "the reference firmware drives 3 or 4 motors"
+#endif
+#if OMIP_Q_FRAC_DT < 24 || OMIP_Q_FRAC_ALPHA > 32
+#error "omip_fixed.h's formats are not those this core converts to"
+#endif
+
+/* a Q frac duty cycle in [-1, 1] as a signed compare value, rounded */
+static int16_t compare(int32_t duty, uint8_t frac)
+{
+    const int64_t c = shr((int64_t)duty * OMIP_FW_PWM_TOP, frac);
+    return (int16_t)clamp64(c, OMIP_FW_PWM_TOP);
+}
+
+static uint8_t control(omip_fw *fw, int16_t pwm[OMIP_FW_N])
+{
+    const omip_q_state s = {
+        to_q((int64_t)fw->alpha << 2, OMIP_Q_FRAC_ALPHA), to_q(fw->alphadot, OMIP_Q_FRAC_ALPHADOT),
+        to_q((int64_t)fw->beta << 2, OMIP_Q_FRAC_BETA), to_q(fw->betadot, OMIP_Q_FRAC_BETADOT),
+        fw->lhat_x, fw->lhat_y, to_q(fw->psi, OMIP_Q_FRAC_PSI),
+        to_q(fw->psidot, OMIP_Q_FRAC_PSIDOT)};
+    const omip_q_reference ref = {{0, 0, 0}, {0, 0, 0}, 0}; /* upright, heading 0 */
+#if OMIP_FW_LAW != OMIP_LAW_LQR
+    const int32_t dt = (int32_t)(DT_Q24 << (OMIP_Q_FRAC_DT - 24));
+#endif
+    omip_q_command cmd;
+    int32_t duty[OMIP_FW_N];
+    int st;
+#if OMIP_FW_LAW == OMIP_LAW_ADAPTIVE
+    const int32_t velocity[2] = {to_q(fw->xdot, OMIP_Q_FRAC_VELOCITY_0),
+                                 to_q(fw->ydot, OMIP_Q_FRAC_VELOCITY_1)};
+    st = omip_q_period(&s, &ref, velocity, dt, &cmd, duty);
+    fw->lhat_x = cmd.lhat_x;
+    fw->lhat_y = cmd.lhat_y;
+#else
+    const omip_q_platform pl = {to_q(fw->x, OMIP_Q_FRAC_X), to_q(fw->y, OMIP_Q_FRAC_Y),
+                                to_q(fw->xdot, OMIP_Q_FRAC_XDOT),
+                                to_q(fw->ydot, OMIP_Q_FRAC_YDOT)};
+#if OMIP_FW_LAW == OMIP_LAW_OUTER
+    const omip_q_filter f = {fw->ref[0], fw->ref[1], fw->ref[2], fw->ref[3]};
+    omip_q_filter next;
+    st = omip_q_outer_period(&s, &pl, &f, &ref, dt, &cmd, duty, &next);
+    fw->ref[0] = next.ref_x;
+    fw->ref[1] = next.refdot_x;
+    fw->ref[2] = next.ref_y;
+    fw->ref[3] = next.refdot_y;
+#else
+    st = omip_q_lqr_period(&s, &pl, &ref, &cmd, duty);
+#endif
+#endif
+    for (int k = 0; k < OMIP_FW_N; ++k) {
+        pwm[k] = compare(duty[k], duty_frac[k]);
+    }
+    return from_controller(st);
+}
+
+#else /* OMIP_FW_FLOAT: omip_period in omip_real (single precision with OMIP_SINGLE) */
+
+static omip_real real(int64_t v32)
+{
+    return (omip_real)v32 * (omip_real)(1.0 / 4294967296.0);
+}
+
+static uint8_t control(omip_fw *fw, int16_t pwm[OMIP_FW_N])
+{
+    static omip_controller ctl;
+    static int ready;
+    omip_params p = robot_defaults;
+    omip_state s = {0};
+    const omip_reference ref = OMIP_REFERENCE_UPRIGHT;
+    omip_command cmd;
+    omip_real velocity[2], duty[OMIP_FW_N];
+    p.law = OMIP_FW_LAW;
+    if (!ready) {
+        if (omip_init(&p, &ctl) != OMIP_OK) {
+            return OMIP_FW_CONTROLLER;
+        }
+        ready = 1;
+    }
+    s.alpha = real((int64_t)fw->alpha << 2);
+    s.beta = real((int64_t)fw->beta << 2);
+    s.alphadot = real(fw->alphadot);
+    s.betadot = real(fw->betadot);
+    s.lhat_x = (omip_real)fw->lhat_x / (omip_real)(INT32_C(1) << 27);
+    s.lhat_y = (omip_real)fw->lhat_y / (omip_real)(INT32_C(1) << 27);
+    s.psi = real(fw->psi);
+    s.psidot = real(fw->psidot);
+    s.x = real(fw->x);
+    s.y = real(fw->y);
+    s.xdot = velocity[0] = real(fw->xdot);
+    s.ydot = velocity[1] = real(fw->ydot);
+    s.ref_x = (omip_real)fw->ref[0] / (omip_real)(INT32_C(1) << 30);
+    s.refdot_x = (omip_real)fw->ref[1] / (omip_real)(INT32_C(1) << 30);
+    s.ref_y = (omip_real)fw->ref[2] / (omip_real)(INT32_C(1) << 30);
+    s.refdot_y = (omip_real)fw->ref[3] / (omip_real)(INT32_C(1) << 30);
+    const int st = omip_period(&ctl, &s, &ref, velocity, (omip_real)1 / (omip_real)OMIP_FW_RATE_HZ,
+                               &cmd, duty);
+    fw->lhat_x = (int32_t)(cmd.lhat_x * (omip_real)(INT32_C(1) << 27));
+    fw->lhat_y = (int32_t)(cmd.lhat_y * (omip_real)(INT32_C(1) << 27));
+    fw->ref[0] = (int32_t)(cmd.ref_x * (omip_real)(INT32_C(1) << 30));
+    fw->ref[1] = (int32_t)(cmd.refdot_x * (omip_real)(INT32_C(1) << 30));
+    fw->ref[2] = (int32_t)(cmd.ref_y * (omip_real)(INT32_C(1) << 30));
+    fw->ref[3] = (int32_t)(cmd.refdot_y * (omip_real)(INT32_C(1) << 30));
+    for (int k = 0; k < OMIP_FW_N; ++k) {
+        const omip_real c = duty[k] * (omip_real)OMIP_FW_PWM_TOP;
+        pwm[k] = (int16_t)(c < 0 ? c - (omip_real)0.5 : c + (omip_real)0.5);
+    }
+    return from_controller(st);
+}
+
+#endif
+
+uint8_t omip_fw_step(omip_fw *fw, const omip_fw_inputs *in, omip_fw_outputs *out)
+{
+    sense(fw, in);
+    uint8_t flags = 0;
+    if (!(fw->status & OMIP_FW_FAULTS)) {
+        flags = control(fw, out->pwm);
+        fw->status = (uint8_t)(fw->status | (flags & OMIP_FW_FAULTS));
+    }
+    if (fw->status & OMIP_FW_FAULTS) {  /* latched: the motors stay stopped */
+        for (int k = 0; k < OMIP_FW_N; ++k) {
+            out->pwm[k] = 0;
+        }
+        flags = 0;
+    }
+    out->status = (uint8_t)(fw->status | (flags & OMIP_FW_SATURATED));
+    return out->status;
+}
+
+void omip_fw_state(const omip_fw *fw, int64_t out[10])
+{
+    const int64_t v[10] = {(int64_t)fw->alpha << 2, fw->alphadot, (int64_t)fw->beta << 2,
+                           fw->betadot, fw->psi, fw->psidot, fw->x, fw->y, fw->xdot, fw->ydot};
+    for (int i = 0; i < 10; ++i) {
+        out[i] = v[i];
+    }
+}
