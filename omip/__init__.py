@@ -21,7 +21,9 @@ side (:func:`compare`, :func:`monte_carlo`, :func:`region_of_attraction`,
 parameters identified from them (:func:`read_log`, :func:`write_log`, :class:`Log`,
 :func:`fit_parameters`, :class:`Fit`, :func:`identify`, and the experiment to record for
 them: :func:`design_experiment`, :class:`Design`, :class:`Excitation`), the python-control systems
-(:func:`plant_iosys`, :func:`controller_iosys`, :func:`closed_loop_iosys`), the designs
+(:func:`plant_iosys`, :func:`controller_iosys`, :func:`closed_loop_iosys`), the reference
+firmware on the simulated ATmega328P beside the same code on this computer (:func:`run_pil`,
+:func:`run_sil`, :class:`PilRun`, :func:`processor_in_the_loop`), the designs
 (:func:`lqr_gain`, :class:`OuterLoop`) and the lists of controllers and plants
 (:data:`CONTROLLERS`, :data:`ALL_CONTROLLERS`, :data:`CONTROLLER_TABLE`, :data:`PLANTS`), and
 the generated artifacts
@@ -62,6 +64,7 @@ from omip.model.paths import ReferencePath
 from omip.run.experiment import Hardware, run_experiment
 from omip.run.logs import Log, LogError, read_log, write_log
 from omip.run.metrics import run_metrics
+from omip.run.pil import PilRun, run_pil, run_sil
 from omip.run.sampled import run as run_sampled
 from omip.run.simulation import Simulation, simulate
 from omip.show.animation import AnimationError, animate, filmstrip
@@ -72,6 +75,7 @@ from omip.studies.design import Design, Excitation
 from omip.studies.design import design as design_experiment
 from omip.studies.identify import Fit, IdentifyError, identify
 from omip.studies.identify import fit as fit_parameters
+from omip.studies.processor import processor_in_the_loop
 from omip.studies.reproduction import reproduce
 from omip.studies.robustness import disk_margins, monte_carlo, region_of_attraction
 from omip.studies.sweeps import SweepError, SweepSpec, sweep
@@ -105,6 +109,7 @@ __all__ = [
     "OuterLoop",
     "ParameterError",
     "Params",
+    "PilRun",
     "ReferencePath",
     "Simulation",
     "StepCommand",
@@ -132,12 +137,15 @@ __all__ = [
     "monte_carlo",
     "motor_duty",
     "plant_iosys",
+    "processor_in_the_loop",
     "read_log",
     "region_of_attraction",
     "reproduce",
     "run_experiment",
     "run_metrics",
+    "run_pil",
     "run_sampled",
+    "run_sil",
     "save_simulation",
     "signals",
     "simulate",

@@ -22,6 +22,12 @@
 static const int64_t odometry[3][OMIP_FW_N] = OMIP_BOARD_ODOMETRY_Q40;
 static const omip_params robot_defaults = OMIP_ROBOT_DEFAULTS;
 
+/* a x b, both within 32 bits: the widening multiply (far cheaper than 64 x 64 on AVR) */
+static int64_t mul32(int32_t a, int32_t b)
+{
+    return (int64_t)a * b;
+}
+
 static int64_t clamp64(int64_t v, int64_t lim)
 {
     return v > lim ? lim : (v < -lim ? -lim : v);
@@ -42,9 +48,14 @@ static int32_t to_q(int64_t v32, int frac)
 }
 #endif
 
+#if OMIP_BOARD_POT_PER_CODE > INT32_MAX || OMIP_BOARD_GYRO_PER_CODE > INT32_MAX \
+    || OMIP_BOARD_POT_PER_CODE < -INT32_MAX || OMIP_BOARD_GYRO_PER_CODE < -INT32_MAX
+#error "a sensor's step per code is beyond 32 bits in Q32"
+#endif
+
 static int64_t angle_q32(uint16_t code)
 {
-    return OMIP_BOARD_POT_PER_CODE * (int64_t)code + OMIP_BOARD_POT_AT_CODE0;
+    return mul32((int32_t)OMIP_BOARD_POT_PER_CODE, code) + OMIP_BOARD_POT_AT_CODE0;
 }
 
 /* the filtered backward difference: rate += a ((now - last) / T - rate), all Q32 */
@@ -55,16 +66,20 @@ static int64_t filtered(int64_t rate, int64_t change)
     return rate + shr(FILTER_Q20 * (raw - rate), 20);
 }
 
-/* sin t for t in [-pi/2, pi/2], Q30 in and out: Taylor to t^13 (error under 2e-9) */
+/* sin t for t in [-pi/2, pi/2], Q30 in and out: Taylor to t^13 by Horner's rule in Q28 (every
+ * factor within 32 bits), each division by (2k)(2k+1) a product with its rounded reciprocal (a
+ * 64-bit division costs thousands of cycles on an 8-bit core); error under 1e-8 */
 static int64_t sin_q30(int64_t t)
 {
-    static const int32_t den[6] = {156, 110, 72, 42, 20, 6}; /* (2k)(2k+1), k = 6 .. 1 */
-    const int64_t t2 = shr(t * t, 30);
-    int64_t s = INT64_C(1) << 30;
+    /* 2^28 / ((2k)(2k+1)), rounded, k = 6 .. 1 */
+    static const int32_t inv[6] = {1720740, 2440322, 3728270, 6391320, 13421773, 44739243};
+    const int32_t t28 = (int32_t)shr(t, 2);
+    const int32_t t2 = (int32_t)shr(mul32(t28, t28), 28); /* t^2 <= 2.47: Q28 fits */
+    int32_t s = INT32_C(1) << 28;
     for (int k = 0; k < 6; ++k) {
-        s = (INT64_C(1) << 30) - shr(t2 * s, 30) / den[k];
+        s = (INT32_C(1) << 28) - (int32_t)shr(mul32((int32_t)shr(mul32(t2, s), 28), inv[k]), 28);
     }
-    return shr(t * s, 30);
+    return shr(mul32((int32_t)t, s), 28);
 }
 
 /* cos and sin of psi in [-pi, pi) (Q32), Q30 */
@@ -128,7 +143,7 @@ void omip_fw_fault(omip_fw *fw, uint8_t bits)
 static void sense(omip_fw *fw, const omip_fw_inputs *in)
 {
     const int64_t a = angle_q32(in->pot_alpha), b = angle_q32(in->pot_beta);
-    const int64_t psidot = OMIP_BOARD_GYRO_PER_CODE * (int64_t)in->gyro
+    const int64_t psidot = mul32((int32_t)OMIP_BOARD_GYRO_PER_CODE, in->gyro)
                            + OMIP_BOARD_GYRO_AT_CODE0;
     int64_t ds[3] = {0, 0, 0}, c, s;
     fw->alphadot = filtered(fw->alphadot, a - ((int64_t)fw->alpha << 2));
@@ -148,9 +163,12 @@ static void sense(omip_fw *fw, const omip_fw_inputs *in)
     cos_sin(wrap_pi(fw->psi + turn / 2), &c, &s);
     fw->psi = wrap_pi(fw->psi + turn);
     fw->psidot = psidot;
-    const int64_t bx = clamp64(shr(ds[0], 8), STEP_LIMIT);  /* Q40 -> Q32 m */
-    const int64_t by = clamp64(shr(ds[1], 8), STEP_LIMIT);
-    const int64_t dx = shr(c * bx - s * by, 30), dy = shr(s * bx + c * by, 30);
+    /* Q40 -> Q32 m, within half a metre a period (32 bits) */
+    const int32_t bx = (int32_t)clamp64(shr(ds[0], 8), INT32_MAX);
+    const int32_t by = (int32_t)clamp64(shr(ds[1], 8), INT32_MAX);
+    const int32_t ci = (int32_t)c, si = (int32_t)s;
+    const int64_t dx = shr(mul32(ci, bx) - mul32(si, by), 30);
+    const int64_t dy = shr(mul32(si, bx) + mul32(ci, by), 30);
     fw->x += dx;
     fw->y += dy;
     fw->xdot = clamp64(shr(clamp64(dx, STEP_LIMIT) * PER_DT_Q16, 16), RATE_LIMIT);

@@ -330,8 +330,9 @@ int omip_sil_run(const double *P, const double *cfg, const double *q0, const dou
 }
 
 /* The core over recorded inputs (a chip's telemetry): rows of pot_alpha, pot_beta, gyro and
- * each count, the first row omip_fw_init's; writes each later row's status and compare values. */
-int omip_fw_replay(const int32_t *rows, long n_rows, int16_t *out_rows)
+ * each count, the first row omip_fw_init's; writes each later row's status and compare values,
+ * and the measured state each step acted on (omip_fw_state's ten Q32 values a row). */
+int omip_fw_replay(const int32_t *rows, long n_rows, int16_t *out_rows, int64_t *states)
 {
     omip_fw fw;
     omip_fw_inputs in;
@@ -350,6 +351,7 @@ int omip_fw_replay(const int32_t *rows, long n_rows, int16_t *out_rows)
             continue;
         }
         omip_fw_step(&fw, &in, &out);
+        omip_fw_state(&fw, states + 10 * r);
         o[0] = (int16_t)out.status;
         for (int k = 0; k < OMIP_NW; ++k) o[1 + k] = out.pwm[k];
     }

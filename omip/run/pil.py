@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
+import json
 import shutil
 import subprocess
 import tempfile
@@ -35,11 +36,14 @@ from omip.model.loop import LoopSpec
 from omip.run.experiment import Hardware, travel
 
 __all__ = ["ANGLE_TOLERANCE", "FAULTS", "FIRMWARE", "LAWS", "STATUS_BITS", "VARIANTS", "PilRun",
-           "agree", "build_firmware", "missing", "parse_frames", "plant_function", "replay",
-           "run_pil", "run_sil", "unwrapped"]
+           "agree", "build_firmware", "exact_duty", "missing", "parse_frames", "plant_function",
+           "replay", "run_pil", "run_sil", "unwrapped"]
 
-FIRMWARE = Path(__file__).resolve().parents[2] / "firmware" / "avr"
-"""The reference firmware's sources (the checkout's ``firmware/avr``)."""
+_WHEEL_FIRMWARE = Path(__file__).resolve().parents[1] / "_firmware"
+FIRMWARE = (_WHEEL_FIRMWARE if _WHEEL_FIRMWARE.is_dir()
+            else Path(__file__).resolve().parents[2] / "firmware" / "avr")
+"""The reference firmware's sources: the wheel's copy (``omip/_firmware``) when installed, else
+the checkout's ``firmware/avr``."""
 
 VARIANTS = ("fixed", "float")
 """The firmware's controllers: ``omip_q_*_period`` or ``omip_period`` in single precision."""
@@ -55,6 +59,9 @@ the period on purpose (the firmware built with a delay after the controller)."""
 STATUS_BITS = {"envelope": 1, "pot-rail": 2, "gyro-rail": 4, "controller": 8, "overrun": 16,
                "adc-timeout": 32, "adc-stuck": 64, "saturated": 128}
 """The telemetry's status bits (``firmware/avr/omip_fw.h``)."""
+
+FAULT_MASK = 127
+"""The status bits that latch (every one of :data:`STATUS_BITS` but ``saturated``)."""
 
 F_CPU = 16_000_000
 SLICE = 400
@@ -74,6 +81,8 @@ def missing() -> list[str]:
         The missing tools and libraries.
     """
     gone = [t for t in _TOOLS if shutil.which(t) is None]
+    if not (FIRMWARE / "main.c").is_file():
+        gone.append(f"the firmware's sources ({FIRMWARE})")
     if not Path("/usr/include/simavr/sim_avr.h").is_file():
         gone.append("libsimavr-dev")
     if jit.compiler() is None:
@@ -470,10 +479,80 @@ def replay(run: PilRun, *, variant: str = "fixed", law: str = "lqr") -> dict:
     rows = np.ascontiguousarray(np.hstack([run.frames["adc"], unwrapped(run.frames["counts"])]),
                                 dtype=np.int32)
     out = np.zeros((rows.shape[0], 1 + n), dtype=np.int16)
+    states = np.zeros((rows.shape[0], 10), dtype=np.int64)
     lib = _sil_library((artifacts.generated_dir() / "c").resolve(), variant, law)
     lib.omip_fw_replay(_ptr(rows, ctypes.c_int32), ctypes.c_long(rows.shape[0]),
-                       _ptr(out, ctypes.c_int16))
-    return {"status": out[:, 0].astype(np.int64), "pwm": out[:, 1:].astype(np.int64)}
+                       _ptr(out, ctypes.c_int16), _ptr(states, ctypes.c_int64))
+    return {"status": out[:, 0].astype(np.int64), "pwm": out[:, 1:].astype(np.int64),
+            "state": states}
+
+
+FIRMWARE_STATE = ("alpha", "alphadot", "beta", "betadot", "psi", "psidot", "x", "y", "xdot",
+                  "ydot")
+"""The measured state the firmware's controller acts on (``omip_fw_state``), Q32 each."""
+
+
+@artifacts.cached
+def _exact_duty_function() -> ca.Function:
+    spec = LoopSpec("coupled", "lqr")
+    order = artifacts.state_order("closed_loop")
+    m = ca.SX.sym("m", len(FIRMWARE_STATE))
+    P = ca.SX.sym("P", param_layout().size)
+    value = dict(zip(FIRMWARE_STATE, ca.vertsplit(m), strict=True))
+    z = ca.vertcat(*(value.get(nm, ca.SX(0)) for nm in order))
+    force, _, _ = spec.control(z, ca.vertcat(value["alpha"], value["beta"]),
+                               ca.vertcat(value["alphadot"], value["betadot"]), P)
+    fw, _ = spec.allocate(force, z, P)
+    duty, _ = spec.duty(fw, z, P)
+    return ca.Function("omip_exact_lqr_duty", [m, P], [duty])
+
+
+def exact_duty(run: PilRun, params: Params | None = None) -> dict:
+    """The LQR's exact duty cycles at the inputs the firmware's controller saw, period by period.
+
+    The firmware's core on this computer over the chip's recorded inputs (:func:`replay`)
+    gives the measured state of every period; rounded into ``omip_fixed.h``'s input formats
+    as the core does, it goes through the loop's double-precision LQR, allocation and duty
+    cycles (:class:`omip.model.loop.LoopSpec`, the same generated functions as the virtual
+    experiment). ``omip_fixed.h`` bounds each duty cycle's distance from that exact value for
+    every input in range; the compare value rounds it to 1/255 (half a step).
+
+    Parameters
+    ----------
+    run : PilRun
+        A :func:`run_pil` run of the fixed-point LQR firmware.
+    params : Params, optional
+        The nominal robot (default Table 1).
+
+    Returns
+    -------
+    dict
+        ``exact`` ``(m, n)`` the exact duty cycles (frame 0's row zero), ``chip`` the chip's
+        (compare values over 255), ``bound`` ``(n,)`` the fixed point's bound plus half a
+        compare step, and ``active`` ``(m,)``: the frames with no latched fault.
+    """
+    params = params or Params.paper()
+    fixed = json.loads(artifacts.text("c/omip_fixed.json"))
+    inputs = fixed["lqr"]["inputs"]
+    again = replay(run)
+    scale = []
+    for nm in FIRMWARE_STATE:
+        shift = 32 - int(inputs[nm]["frac"])
+        scale.append(shift)
+    q = again["state"]
+    rounded = np.stack([((q[:, j] + (1 << (s - 1))) >> s) / 2.0 ** (32 - s)
+                        for j, s in enumerate(scale)], axis=1)
+    P = param_vector(params, saturate=True, controller="lqr", lqr=gains_for("lqr", params),
+                     motors=True)
+    fun = _exact_duty_function()
+    exact = np.asarray(fun.map(rounded.shape[0])(rounded.T, P)).T
+    exact[0] = 0.0
+    n = artifacts.wheel_count()
+    bound = np.array([fixed["lqr"]["outputs"][f"duty[{k}]"]["bound"] for k in range(n)])
+    active = (run.frames["status"] & FAULT_MASK) == 0
+    active[0] = False
+    return {"exact": exact, "chip": run.frames["pwm"] / 255.0, "bound": bound + 0.5 / 255,
+            "active": active}
 
 
 ANGLE_TOLERANCE = 0.1

@@ -56,6 +56,17 @@ def test_the_chip_and_the_host_agree_back_to_back(paper_runs):
     assert _settled(host) < 0.02
 
 
+def test_the_chips_duty_cycles_are_the_exact_law_within_the_fixed_point_bound(paper_runs):
+    chip, _ = paper_runs
+    check = pil.exact_duty(chip)
+    active = check["active"]
+    assert active.sum() == len(active) - 1  # every period but frame 0: no fault
+    distance = np.abs(check["chip"][active] - check["exact"][active])
+    assert np.all(distance <= check["bound"]), (distance.max(axis=0), check["bound"])
+    # the bound is not vacuous: the compare value's rounding nearly attains it
+    assert np.all(distance.max(axis=0) > 0.5 * check["bound"])
+
+
 def test_the_timing_is_the_chips_own(paper_runs):
     chip, _ = paper_runs
     timing = chip.timing()
@@ -67,6 +78,17 @@ def test_the_timing_is_the_chips_own(paper_runs):
     assert 0 < timing["load"] < 1
     # the timer's period is exact; a start moves only by the interrupt and wake-up latency
     assert timing["jitter_cycles"] < 1000
+
+
+def test_the_float_firmware_balances_it_too_and_agrees_back_to_back():
+    chip = pil.run_pil(duration=5.0, variant="float")
+    host = pil.run_sil(duration=5.0, variant="float", latency=0.0045)
+    check = pil.agree(chip, host, variant="float")
+    assert check["ok"], check
+    assert _settled(chip) < 0.02
+    # single precision in software costs more cycles than the fixed point's integers
+    fixed = pil.run_pil(duration=1.0)
+    assert chip.timing()["step_cycles"]["median"] > fixed.timing()["step_cycles"]["median"]
 
 
 def _fault_run(fault: str, at: float = 1.0) -> pil.PilRun:
