@@ -574,7 +574,7 @@ def _pil(args: argparse.Namespace) -> int:
     print(f"omip pil: {metrics['periods']} periods at {metrics['rate_hz']} Hz, tilt within "
           f"{metrics['settled_tilt']:.3g} rad, step max {t.get('step_cycles', {}).get('max')} "
           f"cycles, back to back {verdict}")
-    print(f"wrote {out / 'report.md'}, metrics.json and pil.png")
+    print(f"wrote {out / 'report.md'}, metrics.json, " + " and ".join(metrics["figures"]))
     return 0 if metrics["completed"] and metrics["back_to_back"]["ok"] else 1
 
 

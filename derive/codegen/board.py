@@ -58,6 +58,14 @@ def _q(value: sp.Expr, frac: int) -> int:
     return int(r) * (1 if scaled >= 0 else -1)
 
 
+def _odometry_frac(per_edge: sp.Matrix) -> int:
+    """The largest Q up to 40 whose rounded entries of ``per_edge`` all fit in 32 bits."""
+    for frac in range(40, -1, -1):
+        if all(abs(_q(e, frac)) <= 2**31 - 1 for e in per_edge):
+            return frac
+    raise ValueError("an odometry entry is beyond 2^31 even in Q0")
+
+
 def _rows(matrix: sp.Matrix, cell) -> str:
     """A C initializer's rows, continued lines of a macro."""
     rows, cols = matrix.shape
@@ -89,6 +97,8 @@ def render(robot: Robot) -> dict[str, bytes]:
     step = vref / 2**bits
     gyro = (S.V_pot - v("sensor.gyro_zero")) / v("sensor.gyro_sensitivity")
     ts, tau = v("virtual.sample_time"), v("virtual.rate_tau")
+    per_edge = rows * rim
+    frac = _odometry_frac(per_edge)
     ints = {"POT_PER_CODE": _q(slope * step, 32),
             "POT_AT_CODE0": _q(angle.subs(S.V_pot, step / 2), 32),
             "GYRO_PER_CODE": _q(sp.diff(gyro, S.V_pot) * step, 32),
@@ -104,5 +114,6 @@ def render(robot: Robot) -> dict[str, bytes]:
         "GYRO_SENSITIVITY": _c(v("sensor.gyro_sensitivity")),
         "ENCODER_CPR": v("sensor.encoder_cpr"), "RIM_M_PER_COUNT": _c(rim),
         "ODOMETRY": _rows(rows, _c), "ADC_BITS": bits, "ADC_VREF": _c(vref),
-        "ODOMETRY_Q40": _rows(rows * rim, lambda e: f"INT64_C({_q(e, 40)})"), **ints})
+        "ODOMETRY_FRAC": frac, "ODOMETRY_Q": _rows(per_edge, lambda e: str(_q(e, frac))),
+        **ints})
     return {"c/omip_board.h": text.encode()}

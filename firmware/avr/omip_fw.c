@@ -5,11 +5,11 @@
 #error "omip_board.h and omip.h come from different generated trees"
 #endif
 
-#define ONE32 (INT64_C(1) << 32)
+/* a Q24 value in Q32 */
+#define Q24(v) ((int64_t)(v) * 256)
 #define PI_Q32 INT64_C(13493037705)      /* pi 2^32, rounded */
 #define HALF_PI_Q30 INT64_C(1686629713)  /* pi/2 2^30, rounded */
-#define RATE_LIMIT (INT64_C(1) << 40)    /* 256 rad/s or m/s in Q32: beyond, no sensor */
-#define STEP_LIMIT ONE32                 /* 1 m a period: beyond, no platform */
+#define RATE_LIMIT (INT32_C(1) << 29)    /* 32 rad/s or m/s in Q24: beyond, no sensor */
 
 /* The period's constants from the build's rate (integer constant expressions: exact on every
  * target; a compiler's floating point would round them differently on each) */
@@ -19,22 +19,22 @@
 #define FILTER_Q20 (((INT64_C(1000000) << 20) + (INT64_C(1000000) + TAU_RATE) / 2) \
                     / (INT64_C(1000000) + TAU_RATE))
 
-static const int64_t odometry[3][OMIP_FW_N] = OMIP_BOARD_ODOMETRY_Q40;
+static const int32_t odometry[3][OMIP_FW_N] = OMIP_BOARD_ODOMETRY_Q;
 static const omip_params robot_defaults = OMIP_ROBOT_DEFAULTS;
 
 /* a x b, both within 32 bits: the widening multiply (far cheaper than 64 x 64 on AVR) */
-static int64_t mul32(int32_t a, int32_t b)
+static inline int64_t mul32(int32_t a, int32_t b)
 {
     return (int64_t)a * b;
 }
 
-static int64_t clamp64(int64_t v, int64_t lim)
+static inline int64_t clamp64(int64_t v, int64_t lim)
 {
     return v > lim ? lim : (v < -lim ? -lim : v);
 }
 
 /* v 2^-shift, rounded to nearest (an arithmetic shift: gcc on every target) */
-static int64_t shr(int64_t v, int shift)
+static inline int64_t shr(int64_t v, int shift)
 {
     return (v + (INT64_C(1) << (shift - 1))) >> shift;
 }
@@ -58,12 +58,23 @@ static int64_t angle_q32(uint16_t code)
     return mul32((int32_t)OMIP_BOARD_POT_PER_CODE, code) + OMIP_BOARD_POT_AT_CODE0;
 }
 
-/* the filtered backward difference: rate += a ((now - last) / T - rate), all Q32 */
-static int64_t filtered(int64_t rate, int64_t change)
+/* a change over one period (Q32, within half a unit after the clamp) over the period: Q24 */
+static int32_t per_period(int64_t change)
 {
-    const int64_t raw = clamp64(shr(clamp64(change, STEP_LIMIT) * PER_DT_Q16, 16),
-                                RATE_LIMIT);
-    return rate + shr(FILTER_Q20 * (raw - rate), 20);
+    const int32_t c = (int32_t)clamp64(change, INT32_MAX);
+    return (int32_t)clamp64(shr(mul32(c, (int32_t)PER_DT_Q16), 24), RATE_LIMIT);
+}
+
+/* the filtered backward difference: rate += a ((now - last) / T - rate), rate in Q24 */
+static int32_t filtered(int32_t rate, int64_t change)
+{
+    return rate + (int32_t)shr(mul32((int32_t)FILTER_Q20, per_period(change) - rate), 20);
+}
+
+/* a Q frac value (frac >= 0) in Q32 */
+static int64_t to_q32(int64_t v, int frac)
+{
+    return frac > 32 ? shr(v, frac - 32) : v * (INT64_C(1) << (32 - frac));
 }
 
 /* sin t for t in [-pi/2, pi/2], Q30 in and out: Taylor to t^13 by Horner's rule in Q28 (every
@@ -143,8 +154,9 @@ void omip_fw_fault(omip_fw *fw, uint8_t bits)
 static void sense(omip_fw *fw, const omip_fw_inputs *in)
 {
     const int64_t a = angle_q32(in->pot_alpha), b = angle_q32(in->pot_beta);
-    const int64_t psidot = mul32((int32_t)OMIP_BOARD_GYRO_PER_CODE, in->gyro)
-                           + OMIP_BOARD_GYRO_AT_CODE0;
+    const int32_t psidot = (int32_t)clamp64(
+        shr(mul32((int32_t)OMIP_BOARD_GYRO_PER_CODE, in->gyro) + OMIP_BOARD_GYRO_AT_CODE0, 8),
+        RATE_LIMIT); /* Q24 */
     int64_t ds[3] = {0, 0, 0}, c, s;
     fw->alphadot = filtered(fw->alphadot, a - ((int64_t)fw->alpha << 2));
     fw->betadot = filtered(fw->betadot, b - ((int64_t)fw->beta << 2));
@@ -155,24 +167,24 @@ static void sense(omip_fw *fw, const omip_fw_inputs *in)
         const int32_t d = (int32_t)((uint32_t)in->count[k] - (uint32_t)fw->count[k]);
         fw->count[k] = in->count[k];
         for (int i = 0; i < 3; ++i) {
-            ds[i] += odometry[i][k] * d;
+            ds[i] += mul32(odometry[i][k], d);
         }
     }
     /* the heading over the period, and the displacement turned at its middle */
-    const int64_t turn = shr(psidot * DT_Q24, 24);
+    const int64_t turn = shr(mul32(psidot, (int32_t)DT_Q24), 16); /* Q24 Q24 -> Q32 */
     cos_sin(wrap_pi(fw->psi + turn / 2), &c, &s);
     fw->psi = wrap_pi(fw->psi + turn);
     fw->psidot = psidot;
-    /* Q40 -> Q32 m, within half a metre a period (32 bits) */
-    const int32_t bx = (int32_t)clamp64(shr(ds[0], 8), INT32_MAX);
-    const int32_t by = (int32_t)clamp64(shr(ds[1], 8), INT32_MAX);
+    /* in Q32 m, within half a metre a period (32 bits) */
+    const int32_t bx = (int32_t)clamp64(to_q32(ds[0], OMIP_BOARD_ODOMETRY_FRAC), INT32_MAX);
+    const int32_t by = (int32_t)clamp64(to_q32(ds[1], OMIP_BOARD_ODOMETRY_FRAC), INT32_MAX);
     const int32_t ci = (int32_t)c, si = (int32_t)s;
     const int64_t dx = shr(mul32(ci, bx) - mul32(si, by), 30);
     const int64_t dy = shr(mul32(si, bx) + mul32(ci, by), 30);
     fw->x += dx;
     fw->y += dy;
-    fw->xdot = clamp64(shr(clamp64(dx, STEP_LIMIT) * PER_DT_Q16, 16), RATE_LIMIT);
-    fw->ydot = clamp64(shr(clamp64(dy, STEP_LIMIT) * PER_DT_Q16, 16), RATE_LIMIT);
+    fw->xdot = per_period(dx);
+    fw->ydot = per_period(dy);
     const uint16_t codes[2] = {in->pot_alpha, in->pot_beta};
     for (int i = 0; i < 2; ++i) {
         fw->same[i] = codes[i] == fw->code[i] ? (uint16_t)(fw->same[i] + 1) : 0;
@@ -236,10 +248,10 @@ static int16_t compare(int32_t duty, uint8_t frac)
 static uint8_t control(omip_fw *fw, int16_t pwm[OMIP_FW_N])
 {
     const omip_q_state s = {
-        to_q((int64_t)fw->alpha << 2, OMIP_Q_FRAC_ALPHA), to_q(fw->alphadot, OMIP_Q_FRAC_ALPHADOT),
-        to_q((int64_t)fw->beta << 2, OMIP_Q_FRAC_BETA), to_q(fw->betadot, OMIP_Q_FRAC_BETADOT),
+        to_q((int64_t)fw->alpha << 2, OMIP_Q_FRAC_ALPHA), to_q(Q24(fw->alphadot), OMIP_Q_FRAC_ALPHADOT),
+        to_q((int64_t)fw->beta << 2, OMIP_Q_FRAC_BETA), to_q(Q24(fw->betadot), OMIP_Q_FRAC_BETADOT),
         fw->lhat_x, fw->lhat_y, to_q(fw->psi, OMIP_Q_FRAC_PSI),
-        to_q(fw->psidot, OMIP_Q_FRAC_PSIDOT)};
+        to_q(Q24(fw->psidot), OMIP_Q_FRAC_PSIDOT)};
     const omip_q_reference ref = {{0, 0, 0}, {0, 0, 0}, 0}; /* upright, heading 0 */
 #if OMIP_FW_LAW != OMIP_LAW_LQR
     const int32_t dt = (int32_t)(DT_Q24 << (OMIP_Q_FRAC_DT - 24));
@@ -248,15 +260,15 @@ static uint8_t control(omip_fw *fw, int16_t pwm[OMIP_FW_N])
     int32_t duty[OMIP_FW_N];
     int st;
 #if OMIP_FW_LAW == OMIP_LAW_ADAPTIVE
-    const int32_t velocity[2] = {to_q(fw->xdot, OMIP_Q_FRAC_VELOCITY_0),
-                                 to_q(fw->ydot, OMIP_Q_FRAC_VELOCITY_1)};
+    const int32_t velocity[2] = {to_q(Q24(fw->xdot), OMIP_Q_FRAC_VELOCITY_0),
+                                 to_q(Q24(fw->ydot), OMIP_Q_FRAC_VELOCITY_1)};
     st = omip_q_period(&s, &ref, velocity, dt, &cmd, duty);
     fw->lhat_x = cmd.lhat_x;
     fw->lhat_y = cmd.lhat_y;
 #else
     const omip_q_platform pl = {to_q(fw->x, OMIP_Q_FRAC_X), to_q(fw->y, OMIP_Q_FRAC_Y),
-                                to_q(fw->xdot, OMIP_Q_FRAC_XDOT),
-                                to_q(fw->ydot, OMIP_Q_FRAC_YDOT)};
+                                to_q(Q24(fw->xdot), OMIP_Q_FRAC_XDOT),
+                                to_q(Q24(fw->ydot), OMIP_Q_FRAC_YDOT)};
 #if OMIP_FW_LAW == OMIP_LAW_OUTER
     const omip_q_filter f = {fw->ref[0], fw->ref[1], fw->ref[2], fw->ref[3]};
     omip_q_filter next;
@@ -300,16 +312,16 @@ static uint8_t control(omip_fw *fw, int16_t pwm[OMIP_FW_N])
     }
     s.alpha = real((int64_t)fw->alpha << 2);
     s.beta = real((int64_t)fw->beta << 2);
-    s.alphadot = real(fw->alphadot);
-    s.betadot = real(fw->betadot);
+    s.alphadot = real(Q24(fw->alphadot));
+    s.betadot = real(Q24(fw->betadot));
     s.lhat_x = (omip_real)fw->lhat_x / (omip_real)(INT32_C(1) << 27);
     s.lhat_y = (omip_real)fw->lhat_y / (omip_real)(INT32_C(1) << 27);
     s.psi = real(fw->psi);
-    s.psidot = real(fw->psidot);
+    s.psidot = real(Q24(fw->psidot));
     s.x = real(fw->x);
     s.y = real(fw->y);
-    s.xdot = velocity[0] = real(fw->xdot);
-    s.ydot = velocity[1] = real(fw->ydot);
+    s.xdot = velocity[0] = real(Q24(fw->xdot));
+    s.ydot = velocity[1] = real(Q24(fw->ydot));
     s.ref_x = (omip_real)fw->ref[0] / (omip_real)(INT32_C(1) << 30);
     s.refdot_x = (omip_real)fw->ref[1] / (omip_real)(INT32_C(1) << 30);
     s.ref_y = (omip_real)fw->ref[2] / (omip_real)(INT32_C(1) << 30);
@@ -351,8 +363,9 @@ uint8_t omip_fw_step(omip_fw *fw, const omip_fw_inputs *in, omip_fw_outputs *out
 
 void omip_fw_state(const omip_fw *fw, int64_t out[10])
 {
-    const int64_t v[10] = {(int64_t)fw->alpha << 2, fw->alphadot, (int64_t)fw->beta << 2,
-                           fw->betadot, fw->psi, fw->psidot, fw->x, fw->y, fw->xdot, fw->ydot};
+    const int64_t v[10] = {(int64_t)fw->alpha << 2, Q24(fw->alphadot), (int64_t)fw->beta << 2,
+                           Q24(fw->betadot), fw->psi, Q24(fw->psidot), fw->x, fw->y,
+                           Q24(fw->xdot), Q24(fw->ydot)};
     for (int i = 0; i < 10; ++i) {
         out[i] = v[i];
     }

@@ -81,11 +81,11 @@ typedef struct {
 /* The core's state between periods (fill with omip_fw_init only). */
 typedef struct {
     int32_t alpha, beta;          /* the last tilts, Q32 rad >> 2 (Q30) */
-    int64_t alphadot, betadot;    /* filtered rates, Q32 rad/s */
+    int32_t alphadot, betadot;    /* filtered rates, Q24 rad/s */
     int64_t psi;                  /* heading, Q32 rad, in [-pi, pi) */
-    int64_t psidot;               /* heading rate, Q32 rad/s */
+    int32_t psidot;               /* heading rate, Q24 rad/s */
     int64_t x, y;                 /* position from the start, world frame, Q32 m */
-    int64_t xdot, ydot;           /* velocity over the last period, Q32 m/s */
+    int32_t xdot, ydot;           /* velocity over the last period, Q24 m/s */
     int32_t count[OMIP_FW_N];     /* the last counts */
     int32_t lhat_x, lhat_y;       /* OMIP_LAW_ADAPTIVE's estimates, Q of omip_fixed.h */
     int32_t ref[4];               /* OMIP_LAW_OUTER's filter: ref_x, refdot_x, ref_y, refdot_y */

@@ -66,17 +66,20 @@
  * rounded value times 2^Q:
  *   OMIP_BOARD_POT_PER_CODE, _AT_CODE0    Q32 rad: angle = PER_CODE code + AT_CODE0
  *   OMIP_BOARD_GYRO_PER_CODE, _AT_CODE0   Q32 rad/s: psidot = PER_CODE code + AT_CODE0
- *   OMIP_BOARD_ODOMETRY_Q40[i][k]         Q40: OMIP_BOARD_ODOMETRY[i][k] times a rim's
- *                                         travel per edge (m, m, rad per edge)
+ *   OMIP_BOARD_ODOMETRY_Q[i][k]           Q OMIP_BOARD_ODOMETRY_FRAC (the largest up to 40
+ *                                         that keeps every entry within 32 bits):
+ *                                         OMIP_BOARD_ODOMETRY[i][k] times a rim's travel
+ *                                         per edge (m, m, rad per edge)
  */
 #define OMIP_BOARD_POT_PER_CODE INT64_C(4392265)
 #define OMIP_BOARD_POT_AT_CODE0 INT64_C(-2246643485)
 #define OMIP_BOARD_GYRO_PER_CODE INT64_C(60963721)
 #define OMIP_BOARD_GYRO_AT_CODE0 INT64_C(-31182943256)
-#define OMIP_BOARD_ODOMETRY_Q40 { \
-    { INT64_C(-151500774), INT64_C(75750387), INT64_C(75750387) }, \
-    { INT64_C(0), INT64_C(131203519), INT64_C(-131203519) }, \
-    { INT64_C(378751936), INT64_C(378751936), INT64_C(378751936) } \
+#define OMIP_BOARD_ODOMETRY_FRAC 40
+#define OMIP_BOARD_ODOMETRY_Q { \
+    { -151500774, 75750387, 75750387 }, \
+    { 0, 131203519, -131203519 }, \
+    { 378751936, 378751936, 378751936 } \
 }
 
 #endif /* OMIP_BOARD_H */

@@ -346,6 +346,7 @@ int omip_fw_replay(const int32_t *rows, long n_rows, int16_t *out_rows, int64_t 
         int16_t *o = out_rows + r * (1 + OMIP_NW);
         if (r == 0) {
             omip_fw_init(&fw, &in);
+            omip_fw_state(&fw, states);
             o[0] = (int16_t)fw.status;
             for (int k = 0; k < OMIP_NW; ++k) o[1 + k] = 0;
             continue;

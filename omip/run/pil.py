@@ -16,6 +16,7 @@ and counts, its output acting after a chosen latency: the chip's run with the ch
 
 from __future__ import annotations
 
+import atexit
 import ctypes
 import hashlib
 import json
@@ -31,13 +32,14 @@ import numpy as np
 from omip.core import artifacts, jit
 from omip.core.params import Initial, ParameterError, Params, check_named
 from omip.model.designs import gains_for
-from omip.model.layout import param_layout, param_vector
+from omip.model.layout import param_layout, param_vector, signals
 from omip.model.loop import LoopSpec
 from omip.run.experiment import Hardware, travel
+from omip.run.simulation import Simulation, assemble
 
 __all__ = ["ANGLE_TOLERANCE", "FAULTS", "FIRMWARE", "LAWS", "STATUS_BITS", "VARIANTS", "PilRun",
            "agree", "build_firmware", "exact_duty", "missing", "parse_frames", "plant_function",
-           "replay", "run_pil", "run_sil", "unwrapped"]
+           "replay", "run_pil", "run_sil", "simulation", "unwrapped"]
 
 _WHEEL_FIRMWARE = Path(__file__).resolve().parents[1] / "_firmware"
 FIRMWARE = (_WHEEL_FIRMWARE if _WHEEL_FIRMWARE.is_dir()
@@ -239,6 +241,29 @@ def build_firmware(out: Path, *, variant: str = "fixed", law: str = "lqr",
     return out / "omip_fw.elf"
 
 
+def _digest(*dirs: Path) -> str:
+    """The SHA-256 of every file a firmware build reads (a changed source builds again)."""
+    h = hashlib.sha256()
+    for d in dirs:
+        for path in sorted(d.iterdir()):
+            if path.is_file():
+                h.update(path.name.encode() + b"\0" + path.read_bytes())
+    return h.hexdigest()
+
+
+_BUILDS: dict[tuple, Path] = {}
+
+
+def _image(variant: str, law: str, slow_cycles: int, digest: str) -> Path:
+    """The firmware built once per process and sources, in a private temporary directory."""
+    key = (variant, law, slow_cycles, digest)
+    if key not in _BUILDS or not _BUILDS[key].is_file():
+        out = Path(tempfile.mkdtemp(prefix="omip-pil-"))  # 0700, ours; removed at exit
+        atexit.register(shutil.rmtree, out, ignore_errors=True)
+        _BUILDS[key] = build_firmware(out, variant=variant, law=law, slow_cycles=slow_cycles)
+    return _BUILDS[key]
+
+
 @dataclass(frozen=True)
 class PilRun:
     """A processor-in-the-loop (or software-in-the-loop) run.
@@ -263,6 +288,14 @@ class PilRun:
         ``"ATmega328P (simavr)"`` or ``"host"``.
     rate : int
         The control rate [Hz].
+    params : Params or None
+        The virtual robot (the plant), for :func:`simulation`.
+    initial : Initial or None
+        The initial state.
+    P : numpy.ndarray or None
+        The plant's parameter vector.
+    fell : bool
+        The run ended early: the rod fell (a tilt beyond :data:`FALL`).
     """
 
     t: np.ndarray
@@ -272,6 +305,10 @@ class PilRun:
     starts: np.ndarray
     processor: str
     rate: int
+    params: Params | None = None
+    initial: Initial | None = None
+    P: np.ndarray | None = None
+    fell: bool = False
 
     def timing(self) -> dict:
         """The controller's cycles, the CPU load and the timer's jitter (PIL runs).
@@ -331,7 +368,7 @@ def _configuration(duration: float, initial: Initial | None, hardware: Hardware 
     rng = np.random.default_rng(hw.seed)
     noise = np.concatenate([hw.noise_v * rng.standard_normal((periods, 2)),
                             np.zeros((periods, 1))], axis=1).ravel()
-    return periods, rate, P, cfg, q0, noise
+    return periods, rate, P, cfg, q0, noise, plant, initial
 
 
 def _ptr(a: np.ndarray, kind=ctypes.c_double):
@@ -339,12 +376,12 @@ def _ptr(a: np.ndarray, kind=ctypes.c_double):
 
 
 def _result(trace: np.ndarray, rate: int, frames: dict, starts: np.ndarray,
-            processor: str) -> PilRun:
+            processor: str, scenario: tuple, fell: bool) -> PilRun:
     names = _state_names()
     nq = len(names)
     t = np.arange(trace.shape[0]) / rate
     return PilRun(t, {nm: trace[:, j] for j, nm in enumerate(names)}, trace[:, nq:], frames,
-                  starts, processor, rate)
+                  starts, processor, rate, *scenario, fell)
 
 
 def parse_frames(data: bytes, n: int) -> dict:
@@ -419,28 +456,28 @@ def run_pil(duration: float = 20.0, initial: Initial | None = None, *,
     gone = missing()
     if gone:
         raise ParameterError("processor in the loop needs " + ", ".join(gone))
-    periods, rate, P, cfg, q0, noise = _configuration(duration, initial, hardware, law, fault,
-                                                      fault_time, 0.0, params)
+    periods, rate, P, cfg, q0, noise, plant, initial = _configuration(
+        duration, initial, hardware, law, fault, fault_time, 0.0, params)
     n = artifacts.wheel_count()
-    with tempfile.TemporaryDirectory(prefix="omip-pil-") as tmp:
-        image = elf or build_firmware(Path(tmp), variant=variant, law=law,
-                                      slow_cycles=F_CPU // rate if fault == "overrun" else 0)
-        lib = _chip_library()
-        trace = np.zeros((periods, len(q0) + n))
-        cap = periods * (14 + 4 * n) + 4096
-        uart = np.zeros(cap, dtype=np.uint8)
-        starts = np.zeros(periods + 16)
-        n_uart, n_starts = ctypes.c_long(cap), ctypes.c_long(len(starts))
-        done = ctypes.c_long(0)
-        status = lib.omip_pil_run(str(image).encode(), _ptr(P), _ptr(cfg), _ptr(q0),
-                                  _ptr(noise), ctypes.c_long(periods), _ptr(trace),
-                                  _ptr(uart, ctypes.c_uint8), ctypes.byref(n_uart),
-                                  _ptr(starts), ctypes.byref(n_starts), ctypes.byref(done))
+    image = elf or _image(variant, law, F_CPU // rate if fault == "overrun" else 0,
+                          _digest((artifacts.generated_dir() / "c").resolve(), FIRMWARE))
+    lib = _chip_library()
+    trace = np.zeros((periods, len(q0) + n))
+    cap = periods * (14 + 4 * n) + 4096
+    uart = np.zeros(cap, dtype=np.uint8)
+    starts = np.zeros(periods + 16)
+    n_uart, n_starts = ctypes.c_long(cap), ctypes.c_long(len(starts))
+    done = ctypes.c_long(0)
+    status = lib.omip_pil_run(str(image).encode(), _ptr(P), _ptr(cfg), _ptr(q0),
+                              _ptr(noise), ctypes.c_long(periods), _ptr(trace),
+                              _ptr(uart, ctypes.c_uint8), ctypes.byref(n_uart),
+                              _ptr(starts), ctypes.byref(n_starts), ctypes.byref(done))
     trace = trace[:done.value]
     if status not in (0, 5):
         raise ParameterError(f"the co-simulation failed (status {status})")
     frames = parse_frames(uart[:n_uart.value].tobytes(), n)
-    return _result(trace, rate, frames, starts[:n_starts.value], "ATmega328P (simavr)")
+    return _result(trace, rate, frames, starts[:n_starts.value], "ATmega328P (simavr)",
+                   (plant, initial, P), status == 5)
 
 
 def unwrapped(counts: np.ndarray) -> np.ndarray:
@@ -601,6 +638,59 @@ def agree(chip: PilRun, host: PilRun, *, variant: str = "fixed", law: str = "lqr
             "ok": bool(frames and same and diff <= ANGLE_TOLERANCE)}
 
 
+@artifacts.cached
+def _signal_function() -> ca.Function:
+    spec = LoopSpec("coupled", "lqr")
+    order = artifacts.state_order("closed_loop")
+    layout = param_layout()
+    z, P = ca.SX.sym("z", len(order)), ca.SX.sym("P", layout.size)
+    duty = ca.SX.sym("duty", artifacts.wheel_count())
+    i = {nm: j for j, nm in enumerate(order)}
+    fw = artifacts.function("motor_force")(duty, ca.vertcat(z[i["xdot"]], z[i["ydot"]]),
+                                           z[i["psi"]], z[i["psidot"]],
+                                           P[layout["motor"]]) * P[layout["wheel_gain"]]
+    applied, nz, _ = spec.platform(fw, z, P)
+    return ca.Function("omip_pil_signals", [z, duty, P], [ca.vertcat(applied, fw, nz)])
+
+
+def simulation(run: PilRun) -> Simulation:
+    """A chip's run as the virtual experiment's :class:`~omip.run.simulation.Simulation`.
+
+    The states are the robot's (the LQR's and the outer loop's estimates held at the known
+    ``l``); the signals are what the wheels gave at each period's start (``motor_force`` at
+    the chip's duty cycles), the net force and moment, the firmware's saturation flag, and as
+    the errors the firmware's measured tilts and rates (:func:`replay`), the virtual
+    experiment's convention for the LQR; ``alpha_m`` and ``beta_m`` are the measured tilts.
+    So :func:`omip.run_metrics` and the figures read it as any run.
+
+    Parameters
+    ----------
+    run : PilRun
+        A :func:`run_pil` run.
+
+    Returns
+    -------
+    Simulation
+        The run on its periods' grid.
+    """
+    order = artifacts.state_order("closed_loop")
+    m = len(run.t)
+    values = {**run.q, "lhat_x": np.full(m, run.params.l), "lhat_y": np.full(m, run.params.l)}
+    states = np.vstack([values.get(nm, np.zeros(m)) for nm in order])
+    sig = np.asarray(_signal_function().map(m)(states, run.duty.T, run.P[:param_layout().size]))
+    measured = replay(run)["state"][:m] / 2.0**32
+    frames = min(m, len(run.frames["status"]))
+    saturated = np.zeros(m)
+    saturated[:frames] = (run.frames["status"][:frames] & STATUS_BITS["saturated"]) > 0
+    cols = {nm: measured[:, FIRMWARE_STATE.index(nm)] for nm in FIRMWARE_STATE}
+    n = artifacts.wheel_count()
+    rows = [sig[0], sig[1], *sig[2:2 + n], sig[2 + n], saturated, cols["alpha"],
+            cols["alphadot"], cols["beta"], cols["betadot"], cols["alpha"], cols["beta"]]
+    return assemble(run.t, states, np.vstack(rows), (*signals(), "alpha_m", "beta_m"), m - 1,
+                    1 if run.fell else 0, params=run.params, initial=run.initial, plant="pil",
+                    controller="lqr", meta={"processor": run.processor, "rate": run.rate})
+
+
 def run_sil(duration: float = 20.0, initial: Initial | None = None, *,
             variant: str = "fixed", law: str = "lqr", latency: float = 0.0,
             fault: str = "none", fault_time: float = 1.0, hardware: Hardware | None = None,
@@ -621,8 +711,8 @@ def run_sil(duration: float = 20.0, initial: Initial | None = None, *,
     """
     if fault == "overrun":
         raise ParameterError("fault = 'overrun' needs the chip (run_pil)")
-    periods, rate, P, cfg, q0, noise = _configuration(duration, initial, hardware, law, fault,
-                                                      fault_time, latency, params)
+    periods, rate, P, cfg, q0, noise, plant, initial = _configuration(
+        duration, initial, hardware, law, fault, fault_time, latency, params)
     if not 0.0 <= latency < 1.0 / rate:
         raise ParameterError(f"latency = {latency!r} is out of range; allowed [0, {1 / rate:g})")
     n = artifacts.wheel_count()
@@ -637,4 +727,4 @@ def run_sil(duration: float = 20.0, initial: Initial | None = None, *,
         raise ParameterError(f"the software-in-the-loop run failed (status {status})")
     frames = {"status": raw[:, 0].astype(np.int64), "adc": raw[:, 1:4].astype(np.int64),
               "counts": raw[:, 4:4 + n].astype(np.int64), "pwm": raw[:, 4 + n:].astype(np.int64)}
-    return _result(trace, rate, frames, np.zeros(0), "host")
+    return _result(trace, rate, frames, np.zeros(0), "host", (plant, initial, P), status == 5)

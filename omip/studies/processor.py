@@ -1,7 +1,10 @@
 """``omip pil``: the reference firmware on the simulated ATmega328P beside the host's run.
 
-Writes ``report.md`` (what ran, the timing, the back-to-back check), ``metrics.json`` and
-``pil.png`` (the tilts of both runs, the chip's duty cycles, the step's cycles per period).
+Writes ``report.md`` (what ran, the timing, the back-to-back check, the run's metrics),
+``metrics.json`` (with the virtual experiment's metrics of the chip's run,
+:func:`omip.run_metrics`), ``pil.png`` (the tilts of both runs, the chip's duty cycles, the
+step's cycles per period) and ``wheel_forces.png`` (what the chip's duty cycles made the wheels
+give).
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ from matplotlib.figure import Figure
 from omip.core import artifacts
 from omip.core.params import Initial
 from omip.run import pil
+from omip.run.metrics import run_metrics
 from omip.show.figures import plot_finite
 
 __all__ = ["processor_in_the_loop"]
@@ -38,6 +42,21 @@ def _figure(chip: pil.PilRun, host: pil.PilRun, path: Path) -> Path:
     for ax in axes:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    return path
+
+
+def _wheels(sim, path: Path) -> Path:
+    fig = Figure(figsize=(7.0, 3.2))
+    ax = fig.add_subplot(1, 1, 1)
+    for name in sim.wheels:
+        plot_finite(ax, sim.t, sim.s[name], label=name, lw=0.9)
+    ax.set_title("wheel forces on the chip's duty cycles", fontsize=10)
+    ax.set_ylabel("F_i [N]")
+    ax.set_xlabel("t [s]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     return path
@@ -69,6 +88,7 @@ def processor_in_the_loop(out: Path, *, duration: float = 20.0, initial: Initial
     host = pil.run_sil(duration, initial, variant=variant, law=law,
                        latency=min(latency, 0.999 / chip.rate))
     check = pil.agree(chip, host, variant=variant, law=law)
+    sim = pil.simulation(chip)
     timing = chip.timing()
     status = int(np.bitwise_or.reduce(chip.frames["status"])) if len(chip.frames["status"]) else 0
     late = chip.t >= min(3.0, duration / 2)  # after the recovery
@@ -78,7 +98,9 @@ def processor_in_the_loop(out: Path, *, duration: float = 20.0, initial: Initial
                "completed": len(chip.t) == round(duration * chip.rate),
                "status": [name for name, bit in pil.STATUS_BITS.items() if status & bit],
                "settled_tilt": settled, "timing": timing, "back_to_back": check,
-               "figures": [_figure(chip, host, out / "pil.png").name]}
+               "simulation": run_metrics(sim),
+               "figures": [_figure(chip, host, out / "pil.png").name,
+                           _wheels(sim, out / "wheel_forces.png").name]}
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2, allow_nan=False) + "\n")
     step, work_c = timing.get("step_cycles", {}), timing.get("work_cycles", {})
     horizon = min(3.0, duration / 2)
@@ -100,6 +122,8 @@ def processor_in_the_loop(out: Path, *, duration: float = 20.0, initial: Initial
          f"{'yes' if timing['overrun'] else 'no'}"),
         (f"- back to back with the host: replay {replayed}, largest tilt difference "
          f"{check['angle_difference']:.3g} rad (tolerance {pil.ANGLE_TOLERANCE:g}): {verdict}"),
-        "", "![pil](pil.png)", ""]
+        (f"- peak wheel force {metrics['simulation']['peak_wheel_force']:.3g} N; final "
+         f"platform position ({sim.x['x'][-1]:.3g}, {sim.x['y'][-1]:.3g}) m"),
+        "", "![pil](pil.png)", "", "![wheel forces](wheel_forces.png)", ""]
     (out / "report.md").write_text("\n".join(lines))
     return metrics

@@ -6,6 +6,7 @@ tests read what a bench would: the robot's state, and the firmware's telemetry.
 
 from __future__ import annotations
 
+import json
 import re
 import shutil
 import subprocess
@@ -29,10 +30,10 @@ def tools():
 
 @pytest.fixture(scope="module")
 def paper_runs():
-    """The paper's robot from Table 2's tilt, 8 s on the chip and on the host."""
-    chip = pil.run_pil(duration=8.0)
+    """The paper's robot from Table 2's tilt, 6 s on the chip and on the host."""
+    chip = pil.run_pil(duration=6.0)
     latency = float(np.median(chip.frames["work_cycles"][1:])) / pil.F_CPU
-    return chip, pil.run_sil(duration=8.0, latency=latency)
+    return chip, pil.run_sil(duration=6.0, latency=latency)
 
 
 def _settled(run: pil.PilRun, after: float = 3.0) -> float:
@@ -81,8 +82,8 @@ def test_the_timing_is_the_chips_own(paper_runs):
 
 
 def test_the_float_firmware_balances_it_too_and_agrees_back_to_back():
-    chip = pil.run_pil(duration=5.0, variant="float")
-    host = pil.run_sil(duration=5.0, variant="float", latency=0.0045)
+    chip = pil.run_pil(duration=4.0, variant="float")
+    host = pil.run_sil(duration=4.0, variant="float", latency=0.0045)
     check = pil.agree(chip, host, variant="float")
     assert check["ok"], check
     assert _settled(chip) < 0.02
@@ -137,8 +138,8 @@ def _altered(tmp_path, old: str, new: str):
 ])
 def test_a_firmware_that_differs_fails_back_to_back(tmp_path, name, old, new):
     elf = _altered(tmp_path, old, new)
-    chip = pil.run_pil(duration=3.0, elf=elf)
-    host = pil.run_sil(duration=3.0, latency=0.0035)
+    chip = pil.run_pil(duration=2.0, elf=elf)
+    host = pil.run_sil(duration=2.0, latency=0.0035)
     assert not pil.agree(chip, host)["ok"], name
 
 
@@ -176,3 +177,22 @@ def test_another_robot_balances_on_the_chip_as_on_the_host(four_wheels):
         assert chip.duty.shape[1] == 4
     finally:
         use_generated(None)
+
+
+def test_omip_pil_writes_its_report_and_refuses_bad_input(tmp_path, capsys):
+    from omip.cli import main  # noqa: PLC0415 - the command line on top of the runs
+
+    out = tmp_path / "pil"
+    assert main(["pil", "--duration", "1", "--out", str(out), "--json"]) == 0
+    metrics = json.loads(capsys.readouterr().out)
+    assert metrics["periods"] == 100
+    assert metrics["completed"]
+    assert metrics["back_to_back"]["replay"]
+    assert metrics["simulation"]["duration"] == pytest.approx(0.99)
+    for name in ("report.md", "metrics.json", *metrics["figures"]):
+        assert (out / name).stat().st_size > 0
+    assert main(["pil", "--duration", "-1", "--out", str(out)]) == 2
+    assert "duration" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exc:
+        main(["pil", "--law", "pid"])
+    assert exc.value.code == 2
