@@ -20,6 +20,7 @@ import atexit
 import ctypes
 import hashlib
 import json
+import math
 import shutil
 import subprocess
 import tempfile
@@ -110,8 +111,8 @@ def plant_function() -> ca.Function:
     casadi.Function
         ``(q, duty, P, h) -> (q_next, volts)``: ``q`` the 3-D state, the heading and its rate,
         then each rim's travel [m]; ``volts`` the potentiometers' and the gyro's voltages at
-        ``q_next`` (no noise; the bias of :class:`omip.run.experiment.Hardware`'s default
-        is in ``P``'s sensor entries, see :func:`_sensor_vector`).
+        ``q_next`` (no noise). ``P`` is the loop's parameter vector, then the potentiometers'
+        bias [rad], the gyro's zero [V] and its sensitivity [V s/rad].
     """
     spec = LoopSpec("coupled", "lqr")
     order = artifacts.state_order("closed_loop")
@@ -296,6 +297,8 @@ class PilRun:
         The plant's parameter vector.
     fell : bool
         The run ended early: the rod fell (a tilt beyond :data:`FALL`).
+    variant, law : str
+        The firmware's (:data:`VARIANTS`, :data:`LAWS`; for a given image, as given).
     """
 
     t: np.ndarray
@@ -309,6 +312,8 @@ class PilRun:
     initial: Initial | None = None
     P: np.ndarray | None = None
     fell: bool = False
+    variant: str = "fixed"
+    law: str = "lqr"
 
     def timing(self) -> dict:
         """The controller's cycles, the CPU load and the timer's jitter (PIL runs).
@@ -337,17 +342,40 @@ class PilRun:
         return out
 
 
+_BOARD_FIELDS = ("sample_time", "adc_bits", "v_min", "v_max", "rate_tau", "delay", "motors")
+"""Fields of :class:`Hardware` the firmware and its board fix (the robot file's, through
+``omip_board.h``); only the noise, the bias, the seed, the virtual rod and frictions, and the
+wheel-force limit vary a processor-in-the-loop run."""
+
+
+def _check_hardware(hw: Hardware) -> None:
+    board = Hardware()
+    for name in _BOARD_FIELDS:
+        if getattr(hw, name) != getattr(board, name):
+            raise ParameterError(
+                f"hardware {name} = {getattr(hw, name)!r}: the firmware's board fixes it at "
+                f"{getattr(board, name)!r} (the robot file's, in omip_board.h); regenerate "
+                "the tree with another robot file to change it")
+
+
 def _configuration(duration: float, initial: Initial | None, hardware: Hardware | None,
                    law: str, fault: str, fault_time: float, latency: float,
-                   params: Params | None) -> tuple:
+                   params: Params | None, variant: str) -> tuple:
+    if variant not in VARIANTS:
+        raise ParameterError(f"variant = {variant!r} is not one of {', '.join(VARIANTS)}")
+    check_named("duration", duration)
+    if not (isinstance(fault_time, int | float) and math.isfinite(fault_time)
+            and fault_time >= 0):
+        raise ParameterError(f"fault_time = {fault_time!r} is out of range; allowed "
+                             "finite values >= 0")
     if law not in LAWS:
         raise ParameterError(f"law = {law!r} is not one of {', '.join(LAWS)}")
     if fault not in FAULTS:
         raise ParameterError(f"fault = {fault!r} is not one of {', '.join(FAULTS)}")
-    check_named("duration", duration)
     params = params or Params.paper()
     initial = initial or Initial.paper()
     hw = (hardware or Hardware()).resolved(params)
+    _check_hardware(hw)
     rate = round(1.0 / _value("virtual.sample_time"))
     periods = round(duration * rate)
     plant = hw.plant(params)
@@ -376,12 +404,12 @@ def _ptr(a: np.ndarray, kind=ctypes.c_double):
 
 
 def _result(trace: np.ndarray, rate: int, frames: dict, starts: np.ndarray,
-            processor: str, scenario: tuple, fell: bool) -> PilRun:
+            processor: str, scenario: tuple, fell: bool, firmware: tuple[str, str]) -> PilRun:
     names = _state_names()
     nq = len(names)
     t = np.arange(trace.shape[0]) / rate
     return PilRun(t, {nm: trace[:, j] for j, nm in enumerate(names)}, trace[:, nq:], frames,
-                  starts, processor, rate, *scenario, fell)
+                  starts, processor, rate, *scenario, fell, *firmware)
 
 
 def parse_frames(data: bytes, n: int) -> dict:
@@ -457,7 +485,7 @@ def run_pil(duration: float = 20.0, initial: Initial | None = None, *,
     if gone:
         raise ParameterError("processor in the loop needs " + ", ".join(gone))
     periods, rate, P, cfg, q0, noise, plant, initial = _configuration(
-        duration, initial, hardware, law, fault, fault_time, 0.0, params)
+        duration, initial, hardware, law, fault, fault_time, 0.0, params, variant)
     n = artifacts.wheel_count()
     image = elf or _image(variant, law, F_CPU // rate if fault == "overrun" else 0,
                           _digest((artifacts.generated_dir() / "c").resolve(), FIRMWARE))
@@ -477,7 +505,7 @@ def run_pil(duration: float = 20.0, initial: Initial | None = None, *,
         raise ParameterError(f"the co-simulation failed (status {status})")
     frames = parse_frames(uart[:n_uart.value].tobytes(), n)
     return _result(trace, rate, frames, starts[:n_starts.value], "ATmega328P (simavr)",
-                   (plant, initial, P), status == 5)
+                   (plant, initial, P), status == 5, (variant, law))
 
 
 def unwrapped(counts: np.ndarray) -> np.ndarray:
@@ -497,27 +525,28 @@ def unwrapped(counts: np.ndarray) -> np.ndarray:
     return np.vstack([counts[:1], counts[:1] + np.cumsum(steps, axis=0)]).astype(np.int64)
 
 
-def replay(run: PilRun, *, variant: str = "fixed", law: str = "lqr") -> dict:
+def replay(run: PilRun) -> dict:
     """The firmware's core on this computer over a chip's recorded inputs.
 
     Parameters
     ----------
     run : PilRun
-        A :func:`run_pil` run (its telemetry: the first sample's frame, then every period's).
-    variant, law : str, optional
-        The firmware's.
+        A :func:`run_pil` run (its telemetry: the first sample's frame, then every period's),
+        replayed through its own variant and law.
 
     Returns
     -------
     dict
         ``status`` ``(m,)`` and ``pwm`` ``(m, n)`` the host computed, frame by frame.
     """
+    if run.processor == "host":
+        raise ParameterError("replay: the run is the host's own; replay a chip's (run_pil)")
     n = artifacts.wheel_count()
     rows = np.ascontiguousarray(np.hstack([run.frames["adc"], unwrapped(run.frames["counts"])]),
                                 dtype=np.int32)
     out = np.zeros((rows.shape[0], 1 + n), dtype=np.int16)
     states = np.zeros((rows.shape[0], 10), dtype=np.int64)
-    lib = _sil_library((artifacts.generated_dir() / "c").resolve(), variant, law)
+    lib = _sil_library((artifacts.generated_dir() / "c").resolve(), run.variant, run.law)
     lib.omip_fw_replay(_ptr(rows, ctypes.c_int32), ctypes.c_long(rows.shape[0]),
                        _ptr(out, ctypes.c_int16), _ptr(states, ctypes.c_int64))
     return {"status": out[:, 0].astype(np.int64), "pwm": out[:, 1:].astype(np.int64),
@@ -568,6 +597,9 @@ def exact_duty(run: PilRun, params: Params | None = None) -> dict:
         (compare values over 255), ``bound`` ``(n,)`` the fixed point's bound plus half a
         compare step, and ``active`` ``(m,)``: the frames with no latched fault.
     """
+    if (run.variant, run.law) != ("fixed", "lqr"):
+        raise ParameterError(f"exact_duty: the bound is the fixed-point LQR's; the run is "
+                             f"{run.variant} {run.law}")
     params = params or Params.paper()
     fixed = json.loads(artifacts.text("c/omip_fixed.json"))
     inputs = fixed["lqr"]["inputs"]
@@ -605,7 +637,7 @@ robot) over the recovery from Table 2's tilt; a wrong pin, reference or interrup
 by far more, or ends a run (``tests/omip/run/test_pil.py``)."""
 
 
-def agree(chip: PilRun, host: PilRun, *, variant: str = "fixed", law: str = "lqr") -> dict:
+def agree(chip: PilRun, host: PilRun) -> dict:
     """The back-to-back check of a chip's run against the host's same scenario.
 
     Parameters
@@ -613,9 +645,7 @@ def agree(chip: PilRun, host: PilRun, *, variant: str = "fixed", law: str = "lqr
     chip : PilRun
         A :func:`run_pil` run.
     host : PilRun
-        :func:`run_sil`'s run of the same scenario.
-    variant, law : str, optional
-        The firmware's.
+        :func:`run_sil`'s run of the same scenario and firmware.
 
     Returns
     -------
@@ -626,9 +656,12 @@ def agree(chip: PilRun, host: PilRun, *, variant: str = "fixed", law: str = "lqr
         both ran; a run that fell ends early, which ``frames`` reports), ``ok`` (all three:
         the difference within :data:`ANGLE_TOLERANCE`).
     """
+    if (chip.variant, chip.law) != (host.variant, host.law):
+        raise ParameterError(f"agree: the chip ran {chip.variant} {chip.law}, the host "
+                             f"{host.variant} {host.law}")
     periods = len(chip.t)
     frames = len(chip.frames["status"]) >= periods and periods == len(host.t)
-    again = replay(chip, variant=variant, law=law)
+    again = replay(chip)
     same = bool(np.array_equal(again["pwm"], chip.frames["pwm"])
                 and np.array_equal(again["status"], chip.frames["status"]))
     m = min(periods, len(host.t))
@@ -712,7 +745,7 @@ def run_sil(duration: float = 20.0, initial: Initial | None = None, *,
     if fault == "overrun":
         raise ParameterError("fault = 'overrun' needs the chip (run_pil)")
     periods, rate, P, cfg, q0, noise, plant, initial = _configuration(
-        duration, initial, hardware, law, fault, fault_time, latency, params)
+        duration, initial, hardware, law, fault, fault_time, latency, params, variant)
     if not 0.0 <= latency < 1.0 / rate:
         raise ParameterError(f"latency = {latency!r} is out of range; allowed [0, {1 / rate:g})")
     n = artifacts.wheel_count()
@@ -727,4 +760,5 @@ def run_sil(duration: float = 20.0, initial: Initial | None = None, *,
         raise ParameterError(f"the software-in-the-loop run failed (status {status})")
     frames = {"status": raw[:, 0].astype(np.int64), "adc": raw[:, 1:4].astype(np.int64),
               "counts": raw[:, 4:4 + n].astype(np.int64), "pwm": raw[:, 4 + n:].astype(np.int64)}
-    return _result(trace, rate, frames, np.zeros(0), "host", (plant, initial, P), status == 5)
+    return _result(trace, rate, frames, np.zeros(0), "host", (plant, initial, P), status == 5,
+                   (variant, law))

@@ -87,7 +87,7 @@ def processor_in_the_loop(out: Path, *, duration: float = 20.0, initial: Initial
     latency = float(np.median(work)) / pil.F_CPU if len(work) else 0.0
     host = pil.run_sil(duration, initial, variant=variant, law=law,
                        latency=min(latency, 0.999 / chip.rate))
-    check = pil.agree(chip, host, variant=variant, law=law)
+    check = pil.agree(chip, host)
     sim = pil.simulation(chip)
     timing = chip.timing()
     status = int(np.bitwise_or.reduce(chip.frames["status"])) if len(chip.frames["status"]) else 0

@@ -84,7 +84,7 @@ def test_the_timing_is_the_chips_own(paper_runs):
 def test_the_float_firmware_balances_it_too_and_agrees_back_to_back():
     chip = pil.run_pil(duration=4.0, variant="float")
     host = pil.run_sil(duration=4.0, variant="float", latency=0.0045)
-    check = pil.agree(chip, host, variant="float")
+    check = pil.agree(chip, host)
     assert check["ok"], check
     assert _settled(chip) < 0.02
     # single precision in software costs more cycles than the fixed point's integers
@@ -154,6 +154,29 @@ def test_the_firmware_builds_strict_for_every_variant_and_law(tmp_path):
             ram = sections.get("data", 0) + sections.get("bss", 0)
             assert flash <= 32768 - 512, (variant, law, flash)  # beside a 512 B bootloader
             assert ram <= 1024, (variant, law, ram)  # half the RAM left to the stack
+
+
+def test_a_run_refuses_what_the_board_fixes_and_mismatched_runs(paper_runs):
+    from omip import Hardware  # noqa: PLC0415
+
+    for bad in (Hardware(sample_time=0.005), Hardware(motors=False), Hardware(delay=1),
+                Hardware(adc_bits=12)):
+        with pytest.raises(pil.ParameterError, match="board fixes"):
+            pil.run_sil(duration=0.1, hardware=bad)
+    for kwargs, word in (({"variant": "double"}, "variant"), ({"law": "pid"}, "law"),
+                         ({"fault": "fire"}, "fault"), ({"fault_time": -1.0}, "fault_time"),
+                         ({"fault_time": float("nan")}, "fault_time"),
+                         ({"duration": 0.0}, "duration"), ({"latency": 0.01}, "latency")):
+        with pytest.raises(pil.ParameterError, match=word):
+            pil.run_sil(**{"duration": 0.1, **kwargs})
+    chip, host = paper_runs
+    with pytest.raises(pil.ParameterError, match="host's own"):
+        pil.replay(host)
+    outer = pil.run_sil(duration=0.1, law="outer")
+    with pytest.raises(pil.ParameterError, match="outer"):
+        pil.agree(chip, outer)
+    with pytest.raises(pil.ParameterError, match="fixed-point LQR"):
+        pil.exact_duty(pil.PilRun(**{**chip.__dict__, "law": "outer"}))
 
 
 def test_the_makefile_refuses_unknown_choices(tmp_path):
