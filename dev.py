@@ -12,6 +12,8 @@ Usage::
     python3 dev.py mutate   # mutation testing by cosmic-ray on a seeded sample (hours; not
                             # part of the tests): installs the mutation extra, runs
                             # bench/mutation.py with the arguments given
+    python3 dev.py wcet     # the fixed-point periods' static cycle bounds on the ATmega328P
+                            # (tests/targets/wcet.py), each with its worst path
     python3 dev.py shell    # print the path of the environment's python
 
 The first call creates ``.venv/`` beside this file and installs the project with its
@@ -114,8 +116,8 @@ def ensure_target_tools() -> None:
 
 
 def main(argv: list[str]) -> int:
-    """Dispatch ``run``, ``test``, ``generate``, ``mutate`` or ``shell``."""
-    if not argv or argv[0] not in {"run", "test", "generate", "mutate", "shell"}:
+    """Dispatch ``run``, ``test``, ``generate``, ``mutate``, ``wcet`` or ``shell``."""
+    if not argv or argv[0] not in {"run", "test", "generate", "mutate", "wcet", "shell"}:
         print(__doc__, file=sys.stderr)
         return 2
     py = str(ensure_env())
@@ -124,7 +126,7 @@ def main(argv: list[str]) -> int:
     if cmd == "shell":
         print(py)
         return 0
-    if cmd in ("run", "generate", "mutate"):
+    if cmd in ("run", "generate", "mutate", "wcet"):
         return subprocess.call(_command(py, cmd, rest), cwd=ROOT, env=env)
     lint = subprocess.call([py, "-m", "ruff", "check", "."], cwd=ROOT, env=env)
     if lint:
@@ -139,7 +141,7 @@ def main(argv: list[str]) -> int:
 
 
 def _command(py: str, cmd: str, rest: list[str]) -> list[str]:
-    """The command line of ``run``, ``generate`` or ``mutate``.
+    """The command line of ``run``, ``generate``, ``wcet`` or ``mutate``.
 
     ``mutate`` first installs the ``mutation`` extra when it is missing.
     """
@@ -147,6 +149,8 @@ def _command(py: str, cmd: str, rest: list[str]) -> list[str]:
         return [py, "-m", "omip", "reproduce", "--out", "out/reproduce", *rest]
     if cmd == "generate":
         return [py, "-m", "derive", "generate", *rest]
+    if cmd == "wcet":
+        return [py, "-m", "tests.targets.wcet", *rest]
     if subprocess.call([py, "-c", "import cosmic_ray, pytest_cov"], **_QUIET):
         print("dev.py: installing the mutation extra", flush=True)
         subprocess.run([py, "-m", "pip", "--disable-pip-version-check", "-q", "install",

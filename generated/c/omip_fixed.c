@@ -279,12 +279,26 @@ static void plane_law(int32_t angle, int32_t rate, int32_t lhat, const int32_t r
     *lhat_dot = v65;
 }
 
+/* every wheel written out: no loop, so the static cycle bound needs no loop count */
+static void zero_command(omip_q_command *cmd, int32_t duty[OMIP_Q_N_WHEELS])
+{
+    cmd->F_x = 0;
+    cmd->F_y = 0;
+    cmd->N_z = 0;
+    cmd->F_w[0] = 0;
+    duty[0] = 0;
+    cmd->F_w[1] = 0;
+    duty[1] = 0;
+    cmd->F_w[2] = 0;
+    duty[2] = 0;
+}
+
 int omip_q_period(const omip_q_state *s, const omip_q_reference *ref,
                   const int32_t velocity[2], int32_t dt, omip_q_command *cmd,
                   int32_t duty[OMIP_Q_N_WHEELS])
 {
     int32_t Fx, Fy, rx, ry, lx, ly;
-    int status = OMIP_OK, i;
+    int status = OMIP_OK;
     if (s == 0 || ref == 0 || velocity == 0 || cmd == 0 || duty == 0) {
         return OMIP_FAULT_NULL;
     }
@@ -308,13 +322,7 @@ int omip_q_period(const omip_q_state *s, const omip_q_reference *ref,
         || velocity[0] < INT32_C(-1342177280) || velocity[0] > INT32_C(1342177280)
         || velocity[1] < INT32_C(-1342177280) || velocity[1] > INT32_C(1342177280)
         || dt < INT32_C(0) || dt > INT32_C(107374182)) { /* the envelope: as omip_period, OMIP_FAULT_ENVELOPE alone */
-        cmd->F_x = 0;
-        cmd->F_y = 0;
-        cmd->N_z = 0;
-        for (i = 0; i < OMIP_Q_N_WHEELS; ++i) {
-            cmd->F_w[i] = 0;
-            duty[i] = 0;
-        }
+        zero_command(cmd, duty);
         cmd->lhat_x = lx;
         cmd->lhat_y = ly;
         return OMIP_FAULT_ENVELOPE;
@@ -558,17 +566,6 @@ int omip_q_period(const omip_q_state *s, const omip_q_reference *ref,
     return status;
 }
 
-static void zero_command(omip_q_command *cmd, int32_t duty[OMIP_Q_N_WHEELS])
-{
-    int i;
-    cmd->F_x = 0;
-    cmd->F_y = 0;
-    cmd->N_z = 0;
-    for (i = 0; i < OMIP_Q_N_WHEELS; ++i) {
-        cmd->F_w[i] = 0;
-        duty[i] = 0;
-    }
-}
 
 int omip_q_lqr_period(const omip_q_state *s, const omip_q_platform *pl,
                       const omip_q_reference *ref, omip_q_command *cmd,

@@ -162,6 +162,11 @@ def _guard(d: Design) -> str:
     return "\n        || ".join(guard)
 
 
+def _zero_wheels(n: int, indent: str) -> str:
+    """Every wheel's force and duty cycle set to zero, one statement each (no loop)."""
+    return "\n".join(f"{indent}cmd->F_w[{k}] = 0;\n{indent}duty[{k}] = 0;" for k in range(n))
+
+
 def _fracs(prefix: str, names) -> str:
     return "\n".join(f"#define {prefix}{k.upper().replace('[', '_').replace(']', '')} {f}"
                      for k, f in names)
@@ -232,6 +237,7 @@ def render(robot: Robot) -> dict[str, bytes]:
         "PLANE_LAW_KNOWN": body_known,
         "OUTER_GUARD": guard_outer,
         "OUTER_PERIOD": body_outer,
+        "ZERO_WHEELS": _zero_wheels(n, "    "),
     })
     meta = {"_generated": banner("derive/codegen/fixed_point/emission.py"),
             "about": "omip_fixed.c: each value an int32_t V meaning V 2^-frac; bound: the "

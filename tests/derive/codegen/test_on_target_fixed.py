@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import pytest
 
-from tests.targets import avr, cortex_m4, fixed_harness
+from tests.targets import avr, cortex_m4, fixed_harness, wcet
 
 pytestmark = pytest.mark.slow
 
@@ -91,3 +91,28 @@ def test_the_stack_is_measured(target_run):
 def test_cycles_are_counted_on_the_atmega328p(target_run):
     _, calls = target_run
     assert all(2000 < c < 200_000 for _, c, _, _ in calls.periods + calls.lqr + calls.outer)
+
+
+@pytest.fixture(scope="module")
+def static_bounds(cdir, tmp_path_factory):
+    """Each period's static cycle bound (``tests/targets/wcet.py``) in a firmware's image."""
+    if avr.missing():
+        pytest.skip(f"{', '.join(avr.missing())} not installed: the static cycle bound did not "
+                    "run (python3 dev.py test installs them as root)")
+    analysis = wcet.Analysis(wcet.Image(wcet.controller_image(cdir,
+                                                              tmp_path_factory.mktemp("wcet"))))
+    return {name: analysis.bound(name).cycles for name in wcet.LAWS}
+
+
+@pytest.mark.parametrize("target_run", ["atmega328p"], indirect=True)
+def test_the_static_cycle_bound_holds_every_measured_period(target_run, static_bounds):
+    """The bound covers every row the harness ran, each law: the measured window holds the
+    function and its ``call`` (4 cycles) at least, so a measurement above ``bound + 4`` would
+    disprove the bound."""
+    _, calls = target_run
+    for name, rows in (("omip_q_period", calls.periods), ("omip_q_lqr_period", calls.lqr),
+                       ("omip_q_outer_period", calls.outer)):
+        measured = max(c for _, c, _, _ in rows)
+        assert measured <= static_bounds[name] + 4, (name, measured, static_bounds[name])
+        # and a bound of this code, not a number from elsewhere: within half again
+        assert static_bounds[name] < 1.5 * measured, (name, measured, static_bounds[name])

@@ -1,0 +1,59 @@
+"""The static cycle bound (``tests/targets/wcet.py``) on small images: what it must refuse,
+and a path it must count exactly."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+
+import pytest
+
+from tests.targets import avr, wcet
+
+pytestmark = pytest.mark.slow
+
+SOURCE = r"""
+#include <stdint.h>
+void clear(volatile uint8_t *p, uint8_t n) { for (uint8_t i = 0; i < n; ++i) p[i] = 0; }
+typedef void (*fn)(void);
+void jump(fn f) { f(); }
+__attribute__((noinline)) int8_t pick(int8_t a) { return a > 0 ? (int8_t)(a + 1) : 0; }
+int8_t twice(int8_t a) { return (int8_t)(pick(a) + pick((int8_t)-a)); }
+int main(void) { return 0; }
+"""
+
+
+@pytest.fixture(scope="module")
+def image(tmp_path_factory):
+    if avr.missing() or shutil.which("avr-objdump") is None:
+        pytest.skip("avr-gcc, avr-objdump not installed: the static cycle bound's own tests "
+                    "did not run (python3 dev.py test installs them as root)")
+    out = tmp_path_factory.mktemp("static")
+    src = out / "small.c"
+    src.write_text(SOURCE)
+    elf = out / "small.elf"
+    subprocess.run(["avr-gcc", "-mmcu=atmega328p", "-Os", "-o", str(elf), str(src)],
+                   check=True, capture_output=True)
+    return wcet.Analysis(wcet.Image(elf))
+
+
+def test_a_loop_is_refused_with_its_place(image):
+    with pytest.raises(wcet.WcetError, match="loop"):
+        image.bound("clear")
+
+
+def test_an_indirect_call_is_refused(image):
+    with pytest.raises(wcet.WcetError, match="indirect"):
+        image.bound("jump")
+
+
+def test_a_branch_counts_its_longer_side_and_calls_add_their_callees(image):
+    pick = image.bound("pick")
+    code = {a: i for a, i in image.image.code.items()
+            if image.image.symbols["pick"] <= a < image.image.symbols["twice"]}
+    # every instruction once, a taken branch one more: no path is longer than that
+    straight = sum(wcet.CYCLES.get(i.mnemonic, 1) for i in code.values())
+    assert 0 < pick.cycles <= straight + sum(i.mnemonic in wcet.BRANCHES for i in code.values())
+    twice = image.bound("twice")
+    assert [name for name, _ in twice.calls] == ["pick", "pick"]
+    assert twice.cycles > 2 * (pick.cycles + wcet.CYCLES["call"])
