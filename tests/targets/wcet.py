@@ -369,13 +369,19 @@ def controller_image(cdir: Path, out: Path) -> Path:
     return elf
 
 
-def main() -> int:
-    """Print each fixed-point period's bound in ``generated/c`` and its worst path."""
+def main(argv: list[str] | None = None) -> int:
+    """Print each fixed-point period's bound and its worst path: of ``generated/c``, or of the
+    generated tree given as the one argument (``derive generate --robot FILE --out DIR``)."""
     import tempfile  # noqa: PLC0415
 
-    root = Path(__file__).resolve().parents[2]
+    args = sys.argv[1:] if argv is None else argv
+    tree = Path(args[0]) if args else Path(__file__).resolve().parents[2] / "generated"
+    if len(args) > 1 or not (tree / "c" / "omip_fixed.c").is_file():
+        print(f"wcet: {tree}: not a generated tree with a fixed-point controller "
+              "(usage: python3 dev.py wcet [TREE])", file=sys.stderr)
+        return 2
     with tempfile.TemporaryDirectory() as tmp:
-        analysis = Analysis(Image(controller_image(root / "generated" / "c", Path(tmp))))
+        analysis = Analysis(Image(controller_image(tree / "c", Path(tmp))))
         for name in LAWS:
             print(path_text(analysis, name))
             cycles = analysis.bound(name).cycles

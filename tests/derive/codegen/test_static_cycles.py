@@ -57,3 +57,17 @@ def test_a_branch_counts_its_longer_side_and_calls_add_their_callees(image):
     twice = image.bound("twice")
     assert [name for name, _ in twice.calls] == ["pick", "pick"]
     assert twice.cycles > 2 * (pick.cycles + wcet.CYCLES["call"])
+
+
+@pytest.mark.parametrize("robot", ["paper", "four_wheels", "five_wheels"])
+def test_every_robots_periods_have_a_bound(robot, request, root, tmp_path):
+    """The bound needs no loop count on any robot's tree (a generator change that brings a
+    loop back into a period fails here), and the adaptive period is the costliest but the
+    outer loop's."""
+    if avr.missing():
+        pytest.skip(f"{', '.join(avr.missing())} not installed")
+    tree = root / "generated" if robot == "paper" else request.getfixturevalue(robot)
+    analysis = wcet.Analysis(wcet.Image(wcet.controller_image(tree / "c", tmp_path)))
+    bounds = {name: analysis.bound(name).cycles for name in wcet.LAWS}
+    assert bounds["omip_q_lqr_period"] < bounds["omip_q_period"] < bounds["omip_q_outer_period"]
+    assert all(2_000 < b < 100_000 for b in bounds.values()), bounds
