@@ -11,6 +11,10 @@
 #define HALF_PI_Q30 INT64_C(1686629713)  /* pi/2 2^30, rounded */
 #define RATE_LIMIT (INT32_C(1) << 29)    /* 32 rad/s or m/s in Q24: beyond, no sensor */
 
+#if OMIP_FW_RATE_HZ < 1 || OMIP_FW_RATE_HZ > 10000
+#error "OMIP_FW_RATE_HZ is out of range: allowed whole hertz in [1, 10000]"
+#endif
+
 /* The period's constants from the build's rate (integer constant expressions: exact on every
  * target; a compiler's floating point would round them differently on each) */
 #define DT_Q24 (((INT64_C(1) << 24) + OMIP_FW_RATE_HZ / 2) / OMIP_FW_RATE_HZ)
@@ -71,10 +75,14 @@ static int32_t filtered(int32_t rate, int64_t change)
     return rate + (int32_t)shr(mul32((int32_t)FILTER_Q20, per_period(change) - rate), 20);
 }
 
-/* a Q frac value (frac >= 0) in Q32 */
+/* a Q frac value (frac >= 0) in Q32, saturated */
 static int64_t to_q32(int64_t v, int frac)
 {
-    return frac > 32 ? shr(v, frac - 32) : v * (INT64_C(1) << (32 - frac));
+    if (frac > 32) {
+        return shr(v, frac - 32);
+    }
+    const int64_t scale = INT64_C(1) << (32 - frac);
+    return clamp64(v, INT64_MAX / scale) * scale;
 }
 
 /* sin t for t in [-pi/2, pi/2], Q30 in and out: Taylor to t^13 by Horner's rule in Q28 (every
