@@ -14,6 +14,7 @@ Usage::
                             # bench/mutation.py with the arguments given
     python3 dev.py wcet     # the fixed-point periods' static cycle bounds on the ATmega328P
                             # (tests/targets/wcet.py), each with its worst path
+    python3 dev.py eva      # Frama-C's Eva on omip_q_period over its inputs: the alarms
     python3 dev.py shell    # print the path of the environment's python
 
 The first call creates ``.venv/`` beside this file and installs the project with its
@@ -80,14 +81,15 @@ TARGET_PACKAGES = {"avr-gcc": "gcc-avr", "avr-size": "binutils-avr", "simavr": "
                    "/usr/lib/avr/include/avr/io.h": "avr-libc",
                    "avr-objcopy": "binutils-avr", "make": "make",
                    "/usr/include/simavr/sim_avr.h": "libsimavr-dev",
+                   "frama-c": "frama-c-base",
                    "arm-none-eabi-gcc": "gcc-arm-none-eabi",
                    "arm-none-eabi-size": "binutils-arm-none-eabi",
                    "/usr/lib/arm-none-eabi/newlib/thumb/v7e-m+fp/hard/libm.a":
                        "libnewlib-arm-none-eabi",
                    "qemu-system-arm": "qemu-system-arm"}
 """Debian packages of the on-target tests (the ATmega328P in simavr, the Cortex-M4F in QEMU,
-the reference firmware in the loop through libsimavr), by the tool (or, for a library, the
-file) they give."""
+the reference firmware in the loop through libsimavr) and of the static analysis (Frama-C's
+Eva), by the tool (or, for a library, the file) they give."""
 
 
 def ensure_target_tools() -> None:
@@ -116,8 +118,9 @@ def ensure_target_tools() -> None:
 
 
 def main(argv: list[str]) -> int:
-    """Dispatch ``run``, ``test``, ``generate``, ``mutate``, ``wcet`` or ``shell``."""
-    if not argv or argv[0] not in {"run", "test", "generate", "mutate", "wcet", "shell"}:
+    """Dispatch ``run``, ``test``, ``generate``, ``mutate``, ``wcet``, ``eva`` or ``shell``."""
+    if not argv or argv[0] not in {"run", "test", "generate", "mutate", "wcet", "eva",
+                                   "shell"}:
         print(__doc__, file=sys.stderr)
         return 2
     py = str(ensure_env())
@@ -126,7 +129,7 @@ def main(argv: list[str]) -> int:
     if cmd == "shell":
         print(py)
         return 0
-    if cmd in ("run", "generate", "mutate", "wcet"):
+    if cmd in ("run", "generate", "mutate", "wcet", "eva"):
         return subprocess.call(_command(py, cmd, rest), cwd=ROOT, env=env)
     lint = subprocess.call([py, "-m", "ruff", "check", "."], cwd=ROOT, env=env)
     if lint:
@@ -149,8 +152,8 @@ def _command(py: str, cmd: str, rest: list[str]) -> list[str]:
         return [py, "-m", "omip", "reproduce", "--out", "out/reproduce", *rest]
     if cmd == "generate":
         return [py, "-m", "derive", "generate", *rest]
-    if cmd == "wcet":
-        return [py, "-m", "tests.targets.wcet", *rest]
+    if cmd in ("wcet", "eva"):
+        return [py, "-m", f"tests.targets.{cmd}", *rest]
     if subprocess.call([py, "-c", "import cosmic_ray, pytest_cov"], **_QUIET):
         print("dev.py: installing the mutation extra", flush=True)
         subprocess.run([py, "-m", "pip", "--disable-pip-version-check", "-q", "install",

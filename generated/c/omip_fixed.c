@@ -16,8 +16,9 @@ static int32_t omip_q_clamp(int32_t x, int32_t lo, int32_t hi)
     return x < lo ? lo : (x > hi ? hi : x);
 }
 
-/* a left shift as unsigned (defined for negative values; the ranges keep it exact) */
-#define omip_q_shl(x, k) ((int32_t)((uint32_t)(x) << (k)))
+/* a left shift as a product by 2^k: defined for negative values, and an overflow is one an
+ * analysis can see (the ranges keep it exact; compilers emit the same shifts) */
+#define omip_q_shl(x, k) ((int32_t)(x) * (int32_t)(1 << (k)))
 
 /* omip_q_asr(x, k), omip_q_asl(x, k): x >> k and omip_q_shl(x, k), for k = 2, 3, 4, 6, 7
  * (no other k). On the ATmega unrolled, 4 cycles a bit (avr-gcc's loop for -Os takes 7), and
@@ -184,6 +185,14 @@ static int32_t omip_q_mul_round(int32_t a, int32_t b)
 }
 #endif
 
+/* omip_q_sq(a): omip_q_mul(a, a), the same integer, named apart so that its contract can say
+ * what an interval analysis cannot see from two operands: a square is not negative, within
+ * its rounding (more than -2). Inline: the call is omip_q_mul's. */
+static inline int32_t omip_q_sq(int32_t a)
+{
+    return omip_q_mul(a, a);
+}
+
 /* One plane's adaptive law (F and the l^ rate): angle Q30, rate
  * Q27, lhat Q27 (projected), r = (angle, rate, acceleration)
  * references. */
@@ -192,7 +201,7 @@ static void plane_law(int32_t angle, int32_t rate, int32_t lhat, const int32_t r
 {
     const int32_t n0 = (angle > INT32_C(843314856)) - (angle < -INT32_C(843314856));
     const int32_t v1 = omip_q_shl((n0 > 0 ? angle - INT32_C(1686629713) : (n0 < 0 ? angle + INT32_C(1686629713) : angle)), 1);
-    const int32_t v2 = omip_q_mul(v1, v1);
+    const int32_t v2 = omip_q_sq(v1);
     const int32_t v3 = omip_q_shl(v2, 1);
     const int32_t v4 = omip_q_mul_fast(INT32_C(-1714666104), v3);
     const int32_t v5 = omip_q_asr(v4, 5) + INT32_C(1145135585);
@@ -215,7 +224,7 @@ static void plane_law(int32_t angle, int32_t rate, int32_t lhat, const int32_t r
     case 2: s18 = -v10; c18 = -v17; break;
     default: s18 = -v17; c18 = v10; break;
     }
-    const int32_t v19 = omip_q_mul(s18, s18);
+    const int32_t v19 = omip_q_sq(s18);
     const int32_t v20 = omip_q_asl(v19, 5);
     const int32_t v21 = omip_q_mul(INT32_C(429496730), v20);
     const int32_t v22 = INT32_C(1073741824) + v21;
@@ -244,7 +253,7 @@ static void plane_law(int32_t angle, int32_t rate, int32_t lhat, const int32_t r
     const int32_t v32 = omip_q_asl(omip_q_mul(v25, v31), 3);
     const int32_t v33 = (int32_t)(UINT32_C(2147483648) - (uint32_t)v32);
     const int32_t v34 = omip_q_asl(omip_q_mul(v31, v33), 2);
-    const int32_t v35 = omip_q_mul(rate, rate);
+    const int32_t v35 = omip_q_sq(rate);
     const int32_t v36 = omip_q_asl(v35, 2);
     const int32_t v37 = omip_q_mul(v34, v36);
     const int32_t v38 = (INT32_C(1073741824) >> 4) - v19;
@@ -334,7 +343,7 @@ int omip_q_period(const omip_q_state *s, const omip_q_reference *ref,
     plane_law(s->beta, s->betadot, ly, ref->beta_r, &Fy, &ry);
     const int32_t n66 = omip_q_asr(((omip_q_mul(s->psi, INT32_C(1367130551)) >> 16) + INT32_C(64)), 7);
     const int32_t v67 = omip_q_asl((s->psi - n66 * INT32_C(26353589)), 7) - n66 * INT32_C(34);
-    const int32_t v68 = omip_q_mul(v67, v67);
+    const int32_t v68 = omip_q_sq(v67);
     const int32_t v69 = omip_q_shl(v68, 1);
     const int32_t v70 = omip_q_mul_fast(INT32_C(-1714666074), v69);
     const int32_t v71 = omip_q_asr(v70, 5) + INT32_C(1145135584);
@@ -610,7 +619,7 @@ int omip_q_lqr_period(const omip_q_state *s, const omip_q_platform *pl,
     const int32_t v13 = v11 + omip_q_asr(v12, 2);
     const int32_t n14 = omip_q_asr(((omip_q_mul(s->psi, INT32_C(1367130551)) >> 16) + INT32_C(64)), 7);
     const int32_t v15 = omip_q_asl((s->psi - n14 * INT32_C(26353589)), 7) - n14 * INT32_C(34);
-    const int32_t v16 = omip_q_mul(v15, v15);
+    const int32_t v16 = omip_q_sq(v15);
     const int32_t v17 = omip_q_shl(v16, 1);
     const int32_t v18 = omip_q_mul_fast(INT32_C(-1714666074), v17);
     const int32_t v19 = omip_q_asr(v18, 5) + INT32_C(1145135584);
@@ -816,7 +825,7 @@ static void plane_law_known(int32_t angle, int32_t rate, const int32_t r[3], int
 {
     const int32_t n0 = (angle > INT32_C(843314856)) - (angle < -INT32_C(843314856));
     const int32_t v1 = omip_q_shl((n0 > 0 ? angle - INT32_C(1686629713) : (n0 < 0 ? angle + INT32_C(1686629713) : angle)), 1);
-    const int32_t v2 = omip_q_mul(v1, v1);
+    const int32_t v2 = omip_q_sq(v1);
     const int32_t v3 = omip_q_shl(v2, 1);
     const int32_t v4 = omip_q_mul_fast(INT32_C(-1714666104), v3);
     const int32_t v5 = omip_q_asr(v4, 5) + INT32_C(1145135585);
@@ -839,7 +848,7 @@ static void plane_law_known(int32_t angle, int32_t rate, const int32_t r[3], int
     case 2: s18 = -v10; c18 = -v17; break;
     default: s18 = -v17; c18 = v10; break;
     }
-    const int32_t v19 = omip_q_mul(s18, s18);
+    const int32_t v19 = omip_q_sq(s18);
     const int32_t v20 = omip_q_asl(v19, 5);
     const int32_t v21 = omip_q_mul(INT32_C(1717986918), v20);
     const int32_t v22 = INT32_C(1073741824) + omip_q_asr(v21, 2);
@@ -868,7 +877,7 @@ static void plane_law_known(int32_t angle, int32_t rate, const int32_t r[3], int
     const int32_t v32 = omip_q_asl(omip_q_mul(v25, v31), 3);
     const int32_t v33 = (int32_t)(UINT32_C(2147483648) - (uint32_t)v32);
     const int32_t v34 = omip_q_asl(omip_q_mul(v31, v33), 2);
-    const int32_t v35 = omip_q_mul(rate, rate);
+    const int32_t v35 = omip_q_sq(rate);
     const int32_t v36 = omip_q_asl(v35, 2);
     const int32_t v37 = omip_q_mul(v34, v36);
     const int32_t v38 = (INT32_C(1073741824) >> 4) - v19;
@@ -961,7 +970,7 @@ int omip_q_outer_period(const omip_q_state *s, const omip_q_platform *pl,
     plane_law_known(s->beta, s->betadot, ry, &Fy);
     const int32_t n64 = omip_q_asr(((omip_q_mul(s->psi, INT32_C(1367130551)) >> 16) + INT32_C(64)), 7);
     const int32_t v65 = omip_q_asl((s->psi - n64 * INT32_C(26353589)), 7) - n64 * INT32_C(34);
-    const int32_t v66 = omip_q_mul(v65, v65);
+    const int32_t v66 = omip_q_sq(v65);
     const int32_t v67 = omip_q_shl(v66, 1);
     const int32_t v68 = omip_q_mul_fast(INT32_C(-1714666074), v67);
     const int32_t v69 = omip_q_asr(v68, 5) + INT32_C(1145135584);

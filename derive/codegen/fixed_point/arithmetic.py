@@ -249,7 +249,8 @@ class Builder:
             prod = f"omip_q_mul_round({a.c}, {b.c})"
             c = prod if f >= fp else _shr(f"({prod} + INT32_C({1 << (fp - f - 1)}))", fp - f)
         else:
-            prod = f"omip_q_mul{'_fast' if self.fast else ''}({a.c}, {b.c})"
+            prod = (f"omip_q_sq({a.c})" if a is b and not self.fast
+                    else f"omip_q_mul{'_fast' if self.fast else ''}({a.c}, {b.c})")
             c = _shr(prod, fp - f) if f <= fp else prod
         if f > fp:
             c = _shl(c, f - fp)

@@ -1,0 +1,62 @@
+"""Frama-C's Eva on the fixed-point period (``tests/targets/eva.py``), over every input of
+``int32_t``: the alarms left are no more than the recorded ones, and a removed guard is
+caught.
+
+Not yet zero: the alarms left are left shifts after products, where the interval domain
+loses what the generator's own reasoning keeps (the Horner polynomials of the sine over a
+whole octant, the Newton steps of the reciprocals, ``c^2 + s^2 = 1``); one checked by hand,
+``v19`` on the paper's robot, is at most 58,297,262 over the tilts where Eva allows
+150,994,946 (docs/firmware.rst). The test keeps their number from growing.
+"""
+
+from __future__ import annotations
+
+import shutil
+
+import pytest
+
+from tests.targets import eva
+
+pytestmark = pytest.mark.slow
+
+RECORDED = {"paper": 15, "four_wheels": 12, "five_wheels": 19}
+"""The statements with an alarm on 2026-12-24, by robot (``python3 dev.py eva`` lists them)."""
+
+
+@pytest.fixture(scope="module", autouse=True)
+def tool():
+    if eva.missing():
+        pytest.skip(f"{', '.join(eva.missing())} not installed: the absence of runtime errors "
+                    "was not analysed (python3 dev.py test installs it as root)")
+
+
+def _statements(found) -> set[int]:
+    return {line for line, _ in found}
+
+
+def _tree(robot, request, root):
+    return root / "generated" if robot == "paper" else request.getfixturevalue(robot)
+
+
+@pytest.mark.parametrize("robot", list(RECORDED))
+def test_no_more_alarms_than_recorded_and_the_envelope_adds_none(robot, request, root,
+                                                                   tmp_path):
+    cdir = _tree(robot, request, root) / "c"
+    inside = eva.alarms(cdir, tmp_path / "inside")
+    anywhere = eva.alarms(cdir, tmp_path / "anywhere", whole=True)
+    assert len(_statements(anywhere)) <= RECORDED[robot], anywhere
+    assert all("overflow" in text for _, text in anywhere), anywhere
+    # the guard refuses what lies outside the envelope: no alarm more for any int32_t input
+    assert _statements(anywhere) == _statements(inside)
+
+
+def test_eva_catches_the_envelope_guard_removed(root, tmp_path):
+    base = eva.alarms(root / "generated" / "c", tmp_path / "base", whole=True)
+    cdir = tmp_path / "c"
+    shutil.copytree(root / "generated" / "c", cdir)
+    src = cdir / "omip_fixed.c"
+    text = src.read_text()
+    assert "    if (s->alpha < " in text
+    src.write_text(text.replace("    if (s->alpha < ", "    if (0 && s->alpha < ", 1))
+    found = eva.alarms(cdir, tmp_path / "mutant", whole=True)
+    assert len(_statements(found)) > len(_statements(base))
