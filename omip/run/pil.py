@@ -238,7 +238,10 @@ def build_firmware(out: Path, *, variant: str = "fixed", law: str = "lqr",
                            f"VARIANT={variant}", f"LAW={law}", f"SLOW_CYCLES={slow_cycles}"],
                           capture_output=True, text=True, check=False)
     if proc.returncode != 0:
-        raise ParameterError("the firmware did not build: " + proc.stderr.strip()[-400:])
+        said = [ln.split("#error", 1)[1].strip().strip('"') for ln in proc.stderr.splitlines()
+                if "error: #error" in ln]  # the board's own refusals, each once
+        raise ParameterError("the firmware did not build: "
+                             + ("; ".join(dict.fromkeys(said)) or proc.stderr.strip()[-400:]))
     return out / "omip_fw.elf"
 
 

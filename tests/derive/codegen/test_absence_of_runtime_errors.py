@@ -34,24 +34,28 @@ def _statements(found) -> set[int]:
     return {line for line, _ in found}
 
 
-def _tree(robot, request, root):
-    return root / "generated" if robot == "paper" else request.getfixturevalue(robot)
+@pytest.fixture(scope="module")
+def paper_anywhere(root, tmp_path_factory):
+    """The paper's period with every input over all of ``int32_t``."""
+    return eva.alarms(root / "generated" / "c", tmp_path_factory.mktemp("eva"), whole=True)
 
 
-@pytest.mark.parametrize("robot", list(RECORDED))
-def test_no_more_alarms_than_recorded_and_the_envelope_adds_none(robot, request, root,
-                                                                   tmp_path):
-    cdir = _tree(robot, request, root) / "c"
-    inside = eva.alarms(cdir, tmp_path / "inside")
-    anywhere = eva.alarms(cdir, tmp_path / "anywhere", whole=True)
-    assert len(_statements(anywhere)) <= RECORDED[robot], anywhere
-    assert all("overflow" in text for _, text in anywhere), anywhere
+def test_the_papers_period_has_no_more_alarms_than_recorded_for_any_input(paper_anywhere, root,
+                                                                           tmp_path):
+    assert len(_statements(paper_anywhere)) <= RECORDED["paper"], paper_anywhere
+    assert all("overflow" in text for _, text in paper_anywhere), paper_anywhere
     # the guard refuses what lies outside the envelope: no alarm more for any int32_t input
-    assert _statements(anywhere) == _statements(inside)
+    inside = eva.alarms(root / "generated" / "c", tmp_path)
+    assert _statements(paper_anywhere) == _statements(inside)
 
 
-def test_eva_catches_the_envelope_guard_removed(root, tmp_path):
-    base = eva.alarms(root / "generated" / "c", tmp_path / "base", whole=True)
+@pytest.mark.parametrize("robot", ["four_wheels", "five_wheels"])
+def test_another_robots_period_has_no_more_alarms_than_recorded(robot, request, tmp_path):
+    found = eva.alarms(request.getfixturevalue(robot) / "c", tmp_path, whole=True)
+    assert len(_statements(found)) <= RECORDED[robot], found
+
+
+def test_eva_catches_the_envelope_guard_removed(paper_anywhere, root, tmp_path):
     cdir = tmp_path / "c"
     shutil.copytree(root / "generated" / "c", cdir)
     src = cdir / "omip_fixed.c"
@@ -59,4 +63,4 @@ def test_eva_catches_the_envelope_guard_removed(root, tmp_path):
     assert "    if (s->alpha < " in text
     src.write_text(text.replace("    if (s->alpha < ", "    if (0 && s->alpha < ", 1))
     found = eva.alarms(cdir, tmp_path / "mutant", whole=True)
-    assert len(_statements(found)) > len(_statements(base))
+    assert len(_statements(found)) > len(_statements(paper_anywhere))

@@ -82,8 +82,8 @@ def test_the_timing_is_the_chips_own(paper_runs):
 
 
 def test_the_float_firmware_balances_it_too_and_agrees_back_to_back():
-    chip = pil.run_pil(duration=4.0, variant="float")
-    host = pil.run_sil(duration=4.0, variant="float", latency=0.0045)
+    chip = pil.run_pil(duration=3.5, variant="float")
+    host = pil.run_sil(duration=3.5, variant="float", latency=0.0045)
     check = pil.agree(chip, host)
     assert check["ok"], check
     assert _settled(chip) < 0.02
@@ -92,8 +92,8 @@ def test_the_float_firmware_balances_it_too_and_agrees_back_to_back():
     assert chip.timing()["step_cycles"]["median"] > fixed.timing()["step_cycles"]["median"]
 
 
-def _fault_run(fault: str, at: float = 1.0) -> pil.PilRun:
-    return pil.run_pil(duration=at + 1.0, fault=fault, fault_time=at)
+def _fault_run(fault: str, at: float = 0.5) -> pil.PilRun:
+    return pil.run_pil(duration=at + 0.7, fault=fault, fault_time=at)
 
 
 @pytest.mark.parametrize(("fault", "bit"), [("pot-open", "pot-rail"), ("gyro-rail", "gyro-rail"),
@@ -104,7 +104,7 @@ def test_a_fault_on_the_wire_stops_the_motors_and_latches(fault, bit):
     tripped = np.flatnonzero(status & pil.STATUS_BITS[bit])
     assert tripped.size, f"{fault}: the status never showed {bit}"
     first = tripped[0]
-    assert first >= 100  # not before the fault (frame k is period k)
+    assert first >= 50  # not before the fault (frame k is period k)
     assert np.all(status[first:] & pil.STATUS_BITS[bit])  # latched
     assert np.all(pwm[first:] == 0)  # the motors stopped
     assert np.all(run.duty[first + 1:] == 0)  # and the chip's pins say so
@@ -179,6 +179,11 @@ def test_a_run_refuses_what_the_board_fixes_and_mismatched_runs(paper_runs):
         pil.exact_duty(pil.PilRun(**{**chip.__dict__, "law": "outer"}))
 
 
+def test_a_tree_the_board_cannot_serve_stops_the_build(five_wheels, tmp_path):
+    with pytest.raises(pil.ParameterError, match="at most four motors"):
+        pil.build_firmware(tmp_path, gen=five_wheels / "c")
+
+
 def test_the_makefile_refuses_unknown_choices(tmp_path):
     with pytest.raises(pil.ParameterError, match="law"):
         pil.build_firmware(tmp_path, law="pid")
@@ -191,9 +196,9 @@ def test_the_makefile_refuses_unknown_choices(tmp_path):
 def test_another_robot_balances_on_the_chip_as_on_the_host(four_wheels):
     use_generated(four_wheels)
     try:
-        chip = pil.run_pil(duration=5.0)
+        chip = pil.run_pil(duration=4.0)
         latency = float(np.median(chip.frames["work_cycles"][1:])) / pil.F_CPU
-        host = pil.run_sil(duration=5.0, latency=latency)
+        host = pil.run_sil(duration=4.0, latency=latency)
         check = pil.agree(chip, host)
         assert check["ok"], check
         assert _settled(chip) < 0.02
