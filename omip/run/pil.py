@@ -326,7 +326,7 @@ class PilRun:
         dict
             ``step_cycles`` and ``work_cycles`` (min, median, max), ``load`` (the largest
             period's work over the period), ``jitter_cycles`` (the largest distance of a
-            period's start from the grid of the first), ``overrun`` (bool).
+            period's first conversion from the grid of the first tick's), ``overrun`` (bool).
         """
         out = {}
         per = F_CPU / self.rate
@@ -338,9 +338,10 @@ class PilRun:
                             "max": int(v.max())}
         if "work_cycles" in out:
             out["load"] = out["work_cycles"]["max"] / per
-        if len(self.starts) > 1:
-            k = np.arange(len(self.starts))
-            out["jitter_cycles"] = float(np.max(np.abs(self.starts - self.starts[0] - k * per)))
+        ticks = self.starts[1:]  # the first conversion is the boot's sample, before any tick
+        if len(ticks) > 1:
+            k = np.arange(len(ticks))
+            out["jitter_cycles"] = float(np.max(np.abs(ticks - ticks[0] - k * per)))
         out["overrun"] = bool(np.any(self.frames["status"] & STATUS_BITS["overrun"]))
         return out
 

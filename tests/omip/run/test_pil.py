@@ -77,8 +77,9 @@ def test_the_timing_is_the_chips_own(paper_runs):
     assert 0 < timing["step_cycles"]["min"] <= timing["step_cycles"]["max"] < per
     assert timing["work_cycles"]["min"] > timing["step_cycles"]["min"]
     assert 0 < timing["load"] < 1
-    # the timer's period is exact; a start moves only by the interrupt and wake-up latency
-    assert timing["jitter_cycles"] < 1000
+    # the timer's period is exact; a period's first conversion moves by the wake-up and by
+    # the encoders' pin-change interrupts in between: a few hundred cycles, not a period's work
+    assert 0 < timing["jitter_cycles"] < 0.01 * per
 
 
 def test_the_float_firmware_balances_it_too_and_agrees_back_to_back():
