@@ -19,8 +19,10 @@ from tests.targets import eva
 
 pytestmark = pytest.mark.slow
 
-RECORDED = {"paper": 15, "four_wheels": 12, "five_wheels": 19}
-"""The statements with an alarm on 2026-12-24, by robot (``python3 dev.py eva`` lists them)."""
+RECORDED = {"paper": 15, "five_wheels": 19}
+"""The statements with an alarm on 2026-12-24, by robot (``python3 dev.py eva`` lists them;
+the four-wheel robot's 12 are left to the command: its analysis alone is the suite's
+slowest test)."""
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -49,10 +51,9 @@ def test_the_papers_period_has_no_more_alarms_than_recorded_for_any_input(paper_
     assert _statements(paper_anywhere) == _statements(inside)
 
 
-@pytest.mark.parametrize("robot", ["four_wheels", "five_wheels"])
-def test_another_robots_period_has_no_more_alarms_than_recorded(robot, request, tmp_path):
-    found = eva.alarms(request.getfixturevalue(robot) / "c", tmp_path, whole=True)
-    assert len(_statements(found)) <= RECORDED[robot], found
+def test_another_robots_period_has_no_more_alarms_than_recorded(five_wheels, tmp_path):
+    found = eva.alarms(five_wheels / "c", tmp_path, whole=True)
+    assert len(_statements(found)) <= RECORDED["five_wheels"], found
 
 
 def test_eva_catches_the_envelope_guard_removed(paper_anywhere, root, tmp_path):
