@@ -416,6 +416,11 @@ def _result(trace: np.ndarray, rate: int, frames: dict, starts: np.ndarray,
                   starts, processor, rate, *scenario, fell, *firmware)
 
 
+def _frame_size(n: int) -> int:
+    """A telemetry frame's bytes with ``n`` motors (``OMIP_FW_FRAME`` of ``main.c``)."""
+    return 14 + 4 * n
+
+
 def parse_frames(data: bytes, n: int) -> dict:
     """The telemetry frames in the firmware's UART bytes (``firmware/avr/main.c``).
 
@@ -431,7 +436,7 @@ def parse_frames(data: bytes, n: int) -> dict:
     dict
         As :attr:`PilRun.frames`; a frame whose checksum fails is skipped.
     """
-    size = 14 + 4 * n
+    size = _frame_size(n)
     rows, i = [], 0
     while i + size <= len(data):
         frame = data[i:i + size]
@@ -495,7 +500,7 @@ def run_pil(duration: float = 20.0, initial: Initial | None = None, *,
                           _digest((artifacts.generated_dir() / "c").resolve(), FIRMWARE))
     lib = _chip_library()
     trace = np.zeros((periods, len(q0) + n))
-    cap = periods * (14 + 4 * n) + 4096
+    cap = periods * _frame_size(n) + 4096
     uart = np.zeros(cap, dtype=np.uint8)
     starts = np.zeros(periods + 16)
     n_uart, n_starts = ctypes.c_long(cap), ctypes.c_long(len(starts))
