@@ -2,7 +2,8 @@
 
 Not a test: prints, asserts nothing. Builds the golden harness of ``tests/targets`` for the
 ATmega328P (16 MHz, simavr, cycle-accurate: Timer1 counts CPU cycles around each call) and
-the Cortex-M4F (QEMU, which counts no cycles), runs it, and prints one table row per target:
+the Cortex-M4F (QEMU, which counts no cycles: the instructions each call executes are counted
+from QEMU's trace instead), runs it, and prints one table row per target:
 
 - flash: the controller's code and constant data as a firmware links it: a minimal ``main``
   that runs one period (``omip_init`` and ``omip_period``, or ``omip_q_period``) from
@@ -49,7 +50,8 @@ def _by_difference(linked: tuple[int, int, int], stub: tuple[int, int, int]) -> 
 
 def measure(target, cdir: Path, tmp: Path) -> dict:
     """Flash, RAM and cycles of the controller on ``target``."""
-    calls = target.run(target.build(cdir, tmp / "full"))
+    elf = target.build(cdir, tmp / "full")
+    calls = target.run(elf)
     stub = harness.size(target.SIZE, target.build(cdir, tmp / "stub", stub="all"))
     linked = harness.size(target.SIZE, target.build(cdir, tmp / "period", stub="period"))
     step, duty, period = calls.steps, calls.duties, calls.periods
@@ -61,7 +63,20 @@ def measure(target, cdir: Path, tmp: Path) -> dict:
             "stack": max(s for _, _, s, _ in step + duty + period),
             "init": calls.init[1],
             "step": [c for _, c, _, _ in step], "duty": [c for _, c, _, _ in duty],
-            "period": [c for _, c, _, _ in period]}
+            "period": [c for _, c, _, _ in period],
+            "instructions": _instructions(target, elf, [1, len(step), len(duty), len(period)])}
+
+
+def _instructions(target, elf: Path, sizes: list[int]) -> list[list[int]] | None:
+    """The Cortex-M4F's instructions of each measured call (QEMU's trace), cut into the
+    harness's groups of ``sizes`` calls, in its order; None on a target that counts cycles."""
+    if target is not cortex_m4:
+        return None
+    counts, out = cortex_m4.instructions(elf), []
+    for n in sizes:
+        out.append(counts[:n])
+        counts = counts[n:]
+    return out
 
 
 def measure_fixed(target, cdir: Path, tmp: Path) -> dict:
@@ -69,6 +84,14 @@ def measure_fixed(target, cdir: Path, tmp: Path) -> dict:
     whether every row gave the host's integers."""
     rows, pairs = fixed_harness.rows(cdir), fixed_harness.pairs()
     calls = fixed_harness.on_target(target, cdir, tmp / "fx", rows, pairs)
+    counted = {}
+    if target is cortex_m4:  # the word product (the default there) and the byte sums
+        for wide in (1, 0):
+            elf = fixed_harness.build("arm-none-eabi-gcc",
+                                      (*cortex_m4.FLAGS, f"-DOMIP_Q_WIDE_MUL={wide}"),
+                                      cortex_m4.PRELUDE, cdir, tmp / f"fw{wide}", rows, pairs[:1],
+                                      "period", link=["-T", str(cortex_m4.linker(tmp / "ld"))])
+            counted[bool(wide)] = cortex_m4.instructions(elf)
     host = fixed_harness.parse(fixed_harness.host(cdir, tmp / "host", rows, pairs))
     linked = harness.size(target.SIZE, target.build_fixed(cdir, tmp / "fp", rows, pairs,
                                                           "period"))
@@ -82,7 +105,7 @@ def measure_fixed(target, cdir: Path, tmp: Path) -> dict:
             "stack": max(s for _, _, s, _ in calls.periods),
             "period": [c for _, c, _, _ in calls.periods], "rows": len(calls.periods),
             "lqr": [c for _, c, _, _ in calls.lqr],
-            "outer": [c for _, c, _, _ in calls.outer]}
+            "outer": [c for _, c, _, _ in calls.outer], "instructions": counted}
 
 
 def _fixed_row(target, cdir: Path) -> None:
@@ -100,6 +123,11 @@ def _fixed_row(target, cdir: Path) -> None:
               f"{_spread(m['outer'])}; omip_q_period's worst "
               f"{worst / avr.F_CPU * 1e3:.2f} ms, at most {avr.F_CPU / worst:.0f} Hz "
               "(targets: 12000 cycles, 8192 B, 512 B)")
+    else:
+        wide, byte = m["instructions"][True], m["instructions"][False]
+        print(f"  instructions min / median / max: omip_q_period {_spread(wide)} with the word "
+              f"product (SMULL), {_spread(byte)} with the byte sums (OMIP_Q_WIDE_MUL=0): "
+              f"{max(byte) / max(wide):.1f}x")
 
 
 def main() -> int:
@@ -127,6 +155,10 @@ def main() -> int:
             print(f"  full control period (omip_period, worst case): {worst} cycles = "
                   f"{worst / avr.F_CPU * 1e3:.2f} ms at {avr.F_CPU / 1e6:g} MHz, at most "
                   f"{avr.F_CPU / worst:.0f} Hz (targets: 12000 cycles, 8192 B, 512 B)")
+        else:
+            init, step, duty, period = m["instructions"]
+            print(f"  instructions min / median / max: omip_step {_spread(step)}, omip_duty "
+                  f"{_spread(duty)}, omip_period {_spread(period)}; omip_init {init[0]} (once)")
         _fixed_row(target, cdir)
     return 0
 

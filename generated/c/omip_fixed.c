@@ -143,6 +143,42 @@ __attribute__((noinline)) static int32_t omip_q_mul_round(int32_t a, int32_t b)
     return a;
 }
 #else
+/* the byte sums' integers from one word product where the core has a 32 x 32 -> 64 multiply
+ * (ARMv7-M and v8-M Mainline: SMULL; 64-bit hosts), unless OMIP_Q_WIDE_MUL is defined 0; the
+ * byte sums themselves below otherwise. The same integers either way (tested: the host's two
+ * against each other, the Cortex-M4F's against the host's). */
+#if !defined(OMIP_Q_WIDE_MUL)
+#if defined(__ARM_ARCH_7M__) || defined(__ARM_ARCH_7EM__) || defined(__ARM_ARCH_8M_MAIN__) \
+    || defined(__x86_64__) || defined(__aarch64__)
+#define OMIP_Q_WIDE_MUL 1
+#else
+#define OMIP_Q_WIDE_MUL 0
+#endif
+#endif
+#if OMIP_Q_WIDE_MUL
+/* the word product less the six byte products with i + j < 3, plus 2 */
+static int32_t omip_q_mul(int32_t a, int32_t b)
+{
+    const uint32_t ua = (uint32_t)a, ub = (uint32_t)b;
+    const uint64_t dropped = (uint64_t)((ua & 0xFFu) * (ub & 0xFFFFFFu))
+        + ((uint64_t)(((ua >> 8) & 0xFFu) * (ub & 0xFFFFu)) << 8)
+        + ((uint64_t)(((ua >> 16) & 0xFFu) * (ub & 0xFFu)) << 16);
+    const uint64_t p = (uint64_t)((int64_t)a * (int64_t)b);
+    return (int32_t)((uint32_t)((p - dropped) >> 32) + 2u);
+}
+
+/* the word product less the ten byte products with i + j < 4, plus 510 */
+static int32_t omip_q_mul_fast(int32_t a, int32_t b)
+{
+    const uint32_t ua = (uint32_t)a, ub = (uint32_t)b;
+    const uint64_t dropped = (uint64_t)(ua & 0xFFu) * ub
+        + ((uint64_t)(((ua >> 8) & 0xFFu) * (ub & 0xFFFFFFu)) << 8)
+        + ((uint64_t)(((ua >> 16) & 0xFFu) * (ub & 0xFFFFu)) << 16)
+        + ((uint64_t)(((ua >> 24) & 0xFFu) * (ub & 0xFFu)) << 24);
+    const uint64_t p = (uint64_t)((int64_t)a * (int64_t)b);
+    return (int32_t)((uint32_t)((p - dropped) >> 32) + 510u);
+}
+#else
 /* the byte products a_i b_j with i + j >= first, the upper word, plus centre, the sign
  * corrections */
 static int32_t omip_q_upper(int32_t a, int32_t b, int first, uint32_t centre)
@@ -176,6 +212,8 @@ static int32_t omip_q_mul_fast(int32_t a, int32_t b)
 {
     return omip_q_upper(a, b, 4, 510u);
 }
+
+#endif
 
 /* the product's upper word rounded to nearest (half a unit), exact: for what l^ integrates */
 static int32_t omip_q_mul_round(int32_t a, int32_t b)

@@ -308,7 +308,10 @@ def on_target(target, cdir: Path, out: Path, rows_: Sequence[Sequence[int]],
     return lines
 
 
-HOST_FLAGS = ("-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-O2")
+HOST_FLAGS = ("-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-O2",
+              "-DOMIP_Q_WIDE_MUL=0")
+"""The host's harness runs the byte sums (the reference the targets are compared with); the
+Cortex-M4F's, like any build of a 64-bit host, the word product."""
 
 
 def host(cdir: Path, out: Path, rows_: Sequence[Sequence[int]],

@@ -99,6 +99,36 @@ def _avr_product(name: str, first: int, centre: int) -> str:
 }}"""
 
 
+def _wide_product(name: str, first: int, centre: int) -> str:
+    """``name(a, b)`` from one 32 x 32 -> 64 product: :func:`_avr_product`'s integers.
+
+    Bit for bit the byte sums, for a core that multiplies words (SMULL, a 64-bit host's IMUL).
+
+    The byte products a formula drops, ``a_i b_j`` with ``i + j < first``, are ``a_i`` times
+    ``b``'s low ``first - i`` bytes, one product for each ``i``: in 32 bits where it fits
+    (``first - i <= 3``), in 64 otherwise. ``a b`` is ``ua ub - 2^32 ((a < 0) ub + (b < 0)
+    ua)`` modulo 2^64, so the upper word of ``a b`` less them is the byte sums' upper word with
+    the sign corrections: the same integer.
+    """
+    terms = []
+    for i in range(first):
+        mask = (1 << (8 * (first - i))) - 1
+        byte = "(ua & 0xFFu)" if i == 0 else f"((ua >> {8 * i}) & 0xFFu)"
+        if first - i <= 3:
+            term = f"(uint64_t)({byte} * (ub & 0x{mask:X}u))"
+        else:
+            term = f"(uint64_t){byte} * ub"
+        terms.append(term if i == 0 else f"({term} << {8 * i})")
+    dropped = "\n        + ".join(terms)
+    return f"""static int32_t {name}(int32_t a, int32_t b)
+{{
+    const uint32_t ua = (uint32_t)a, ub = (uint32_t)b;
+    const uint64_t dropped = {dropped};
+    const uint64_t p = (uint64_t)((int64_t)a * (int64_t)b);
+    return (int32_t)((uint32_t)((p - dropped) >> 32) + {centre}u);
+}}"""
+
+
 def _runtime(fast: bool) -> str:
     """The C helpers before the period.
 
@@ -119,9 +149,15 @@ def _runtime(fast: bool) -> str:
                 "static int32_t omip_q_mul_fast(int32_t a, int32_t b)\n{\n"
                 f"    return omip_q_upper(a, b, 4, {MUL_FAST_CENTRE}u);\n}}\n") if fast else ""
     flag = "#define OMIP_Q_MUL_FAST 1 /* omip_q_mul_fast is here */\n" if fast else ""
+    wide = [("the word product less the six byte products with i + j < 3, plus 2",
+             _wide_product("omip_q_mul", 3, 2))]
+    if fast:
+        doc = f"the word product less the ten byte products with i + j < 4, plus {MUL_FAST_CENTRE}"
+        wide.append((doc, _wide_product("omip_q_mul_fast", 4, MUL_FAST_CENTRE)))
     return fill("omip_fixed_runtime.c.in", {
         "MUL_DOC": MUL_DOC.replace("\n", "\n * "),
         "AVR": flag + "#if defined(__AVR__) && !defined(OMIP_Q_PORTABLE)\n" + code + "\n",
+        "WIDE": "\n\n".join(f"/* {doc} */\n{fn}" for doc, fn in wide),
         "FAST_PORTABLE": portable})
 
 

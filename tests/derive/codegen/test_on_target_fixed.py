@@ -116,3 +116,33 @@ def test_the_static_cycle_bound_holds_every_measured_period(target_run, static_b
         assert measured <= static_bounds[name] + 4, (name, measured, static_bounds[name])
         # and a bound of this code, not a number from elsewhere: within half again
         assert static_bounds[name] < 1.5 * measured, (name, measured, static_bounds[name])
+
+
+@pytest.fixture(scope="module")
+def m4_instructions(cdir, inputs, tmp_path_factory):
+    """``{word product: [instructions of each omip_q_period]}`` on the Cortex-M4F, the word
+    product (SMULL, the default there) and the byte sums (``OMIP_Q_WIDE_MUL=0``), over the
+    first rows (saturated ones among them)."""
+    if cortex_m4.missing():
+        pytest.skip(f"{', '.join(cortex_m4.missing())} not installed: the Cortex-M4F's "
+                    "instruction count did not run (python3 dev.py test installs them as root)")
+    rows, pairs = inputs
+    counts = {}
+    for wide in (1, 0):
+        elf = fixed_harness.build("arm-none-eabi-gcc",
+                                  (*cortex_m4.FLAGS, f"-DOMIP_Q_WIDE_MUL={wide}"),
+                                  cortex_m4.PRELUDE, cdir, tmp_path_factory.mktemp(f"m4{wide}"),
+                                  rows[:8], pairs[:1], "period",
+                                  link=["-T", str(cortex_m4.linker(tmp_path_factory.mktemp("ld")))])
+        counts[bool(wide)] = cortex_m4.instructions(elf)
+    return counts
+
+
+def test_the_word_product_makes_the_cortex_m4f_period_cheaper(m4_instructions):
+    """One SMULL and a correction a product instead of the byte sums: every period counted
+    (the marks around each call are reached), and the worst at most a quarter of the byte
+    sums' worst (the same integers: test_every_product_gives_the_hosts_integers)."""
+    wide, byte = m4_instructions[True], m4_instructions[False]
+    assert len(wide) == len(byte) == 8
+    assert all(n > 500 for n in wide)
+    assert 4 * max(wide) < max(byte)
