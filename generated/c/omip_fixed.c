@@ -237,7 +237,25 @@ static inline int32_t omip_q_sq(int32_t a)
 static void plane_law(int32_t angle, int32_t rate, int32_t lhat, const int32_t r[3],
                       int32_t *F, int32_t *lhat_dot)
 {
-    const int32_t n0 = (angle > INT32_C(843314856)) - (angle < -INT32_C(843314856));
+    int32_t n0;
+    /*@ split angle < -1235898752; */ /*@ split angle < -1183307316; */ /*@ split angle < -1130715880; */
+    /*@ split angle < -1078124444; */ /*@ split angle < -1025533007; */ /*@ split angle < -972941571; */
+    /*@ split angle < -920350135; */ /*@ split angle < -867758699; */ /*@ split angle < -843314856; */
+    /*@ split angle < -815167262; */ /*@ split angle < -762575826; */ /*@ split angle < -709984390; */
+    /*@ split angle < -657392954; */ /*@ split angle < -604801517; */ /*@ split angle < -552210081; */
+    /*@ split angle < -499618645; */ /*@ split angle < -447027209; */ /*@ split angle < -394435772; */
+    /*@ split angle < -341844336; */ /*@ split angle < -289252900; */ /*@ split angle < -236661464; */
+    /*@ split angle < -184070027; */ /*@ split angle < -131478591; */ /*@ split angle < -78887155; */
+    /*@ split angle < -26295719; */ /*@ split angle < 26295718; */ /*@ split angle < 78887154; */
+    /*@ split angle < 131478590; */ /*@ split angle < 184070026; */ /*@ split angle < 236661463; */
+    /*@ split angle < 289252899; */ /*@ split angle < 341844335; */ /*@ split angle < 394435771; */
+    /*@ split angle < 447027208; */ /*@ split angle < 499618644; */ /*@ split angle < 552210080; */
+    /*@ split angle < 604801516; */ /*@ split angle < 657392953; */ /*@ split angle < 709984389; */
+    /*@ split angle < 762575825; */ /*@ split angle < 815167261; */ /*@ split angle < 843314857; */
+    /*@ split angle < 867758698; */ /*@ split angle < 920350134; */ /*@ split angle < 972941570; */
+    /*@ split angle < 1025533006; */ /*@ split angle < 1078124443; */ /*@ split angle < 1130715879; */
+    /*@ split angle < 1183307315; */ /*@ split angle < 1235898751; */
+    n0 = (angle > INT32_C(843314856)) - (angle < -INT32_C(843314856));
     const int32_t v1 = omip_q_shl((n0 > 0 ? angle - INT32_C(1686629713) : (n0 < 0 ? angle + INT32_C(1686629713) : angle)), 1);
     const int32_t v2 = omip_q_sq(v1);
     const int32_t v3 = omip_q_shl(v2, 1);
@@ -268,6 +286,11 @@ static void plane_law(int32_t angle, int32_t rate, int32_t lhat, const int32_t r
     const int32_t v22 = INT32_C(1073741824) + v21;
     const int32_t v23 = omip_q_mul(v22, c18);
     int32_t y24c0, y24c1;
+    /*@ split v23 <= 52787693; */ /*@ split v23 <= 56940563; */ /*@ split v23 <= 61093432; */
+    /*@ split v23 <= 65246302; */ /*@ split v23 <= 70817606; */ /*@ split v23 <= 76388910; */
+    /*@ split v23 <= 81960214; */ /*@ split v23 <= 87531518; */ /*@ split v23 <= 95005730; */
+    /*@ split v23 <= 102479943; */ /*@ split v23 <= 109954155; */ /*@ split v23 <= 117428368; */
+    /*@ split v23 <= 127455436; */ /*@ split v23 <= 137482505; */ /*@ split v23 <= 147509573; */
     if (v23 <= INT32_C(87531518)) {
         if (v23 <= INT32_C(65246302)) {
             y24c0 = INT32_C(319773914); y24c1 = INT32_C(-1507513311);
@@ -326,6 +349,125 @@ static void plane_law(int32_t angle, int32_t rate, int32_t lhat, const int32_t r
     *lhat_dot = v65;
 }
 
+/* The heading's sine and cosine (hs[0], hs[1]) of psi at Q24: every period's. */
+static void omip_q_heading(int32_t psi, int32_t hs[2])
+{
+    int32_t n0;
+    /*@ split psi < -1675100018; */ /*@ split psi < -1671805819; */ /*@ split psi < -1648746428; */
+    /*@ split psi < -1645452230; */ /*@ split psi < -1622392839; */ /*@ split psi < -1619098641; */
+    /*@ split psi < -1596039250; */ /*@ split psi < -1592745051; */ /*@ split psi < -1569685661; */
+    /*@ split psi < -1566391462; */ /*@ split psi < -1543332071; */ /*@ split psi < -1540037873; */
+    /*@ split psi < -1516978482; */ /*@ split psi < -1513684284; */ /*@ split psi < -1490624893; */
+    /*@ split psi < -1487330694; */ /*@ split psi < -1464271304; */ /*@ split psi < -1460977105; */
+    /*@ split psi < -1437917714; */ /*@ split psi < -1434623516; */ /*@ split psi < -1411564125; */
+    /*@ split psi < -1408269926; */ /*@ split psi < -1385210536; */ /*@ split psi < -1381916337; */
+    /*@ split psi < -1358856947; */ /*@ split psi < -1355562748; */ /*@ split psi < -1332503357; */
+    /*@ split psi < -1329209159; */ /*@ split psi < -1306149768; */ /*@ split psi < -1302855569; */
+    /*@ split psi < -1279796179; */ /*@ split psi < -1276501980; */ /*@ split psi < -1253442589; */
+    /*@ split psi < -1250148391; */ /*@ split psi < -1227089000; */ /*@ split psi < -1223794802; */
+    /*@ split psi < -1200735411; */ /*@ split psi < -1197441212; */ /*@ split psi < -1174381822; */
+    /*@ split psi < -1171087623; */ /*@ split psi < -1148028232; */ /*@ split psi < -1144734034; */
+    /*@ split psi < -1121674643; */ /*@ split psi < -1118380445; */ /*@ split psi < -1095321054; */
+    /*@ split psi < -1092026855; */ /*@ split psi < -1068967465; */ /*@ split psi < -1065673266; */
+    /*@ split psi < -1042613875; */ /*@ split psi < -1039319677; */ /*@ split psi < -1016260286; */
+    /*@ split psi < -1012966087; */ /*@ split psi < -989906697; */ /*@ split psi < -986612498; */
+    /*@ split psi < -963553108; */ /*@ split psi < -960258909; */ /*@ split psi < -937199518; */
+    /*@ split psi < -933905320; */ /*@ split psi < -910845929; */ /*@ split psi < -907551730; */
+    /*@ split psi < -884492340; */ /*@ split psi < -881198141; */ /*@ split psi < -858138750; */
+    /*@ split psi < -854844552; */ /*@ split psi < -831785161; */ /*@ split psi < -828490963; */
+    /*@ split psi < -805431572; */ /*@ split psi < -802137373; */ /*@ split psi < -779077983; */
+    /*@ split psi < -775783784; */ /*@ split psi < -752724393; */ /*@ split psi < -749430195; */
+    /*@ split psi < -726370804; */ /*@ split psi < -723076606; */ /*@ split psi < -700017215; */
+    /*@ split psi < -696723016; */ /*@ split psi < -673663626; */ /*@ split psi < -670369427; */
+    /*@ split psi < -647310036; */ /*@ split psi < -644015838; */ /*@ split psi < -620956447; */
+    /*@ split psi < -617662248; */ /*@ split psi < -594602858; */ /*@ split psi < -591308659; */
+    /*@ split psi < -568249269; */ /*@ split psi < -564955070; */ /*@ split psi < -541895679; */
+    /*@ split psi < -538601481; */ /*@ split psi < -515542090; */ /*@ split psi < -512247891; */
+    /*@ split psi < -489188501; */ /*@ split psi < -485894302; */ /*@ split psi < -462834911; */
+    /*@ split psi < -459540713; */ /*@ split psi < -436481322; */ /*@ split psi < -433187124; */
+    /*@ split psi < -410127733; */ /*@ split psi < -406833534; */ /*@ split psi < -383774144; */
+    /*@ split psi < -380479945; */ /*@ split psi < -357420554; */ /*@ split psi < -354126356; */
+    /*@ split psi < -331066965; */ /*@ split psi < -327772767; */ /*@ split psi < -304713376; */
+    /*@ split psi < -301419177; */ /*@ split psi < -278359787; */ /*@ split psi < -275065588; */
+    /*@ split psi < -252006197; */ /*@ split psi < -248711999; */ /*@ split psi < -225652608; */
+    /*@ split psi < -222358409; */ /*@ split psi < -199299019; */ /*@ split psi < -196004820; */
+    /*@ split psi < -172945430; */ /*@ split psi < -169651231; */ /*@ split psi < -146591840; */
+    /*@ split psi < -143297642; */ /*@ split psi < -120238251; */ /*@ split psi < -116944052; */
+    /*@ split psi < -93884662; */ /*@ split psi < -90590463; */ /*@ split psi < -67531072; */
+    /*@ split psi < -64236874; */ /*@ split psi < -41177483; */ /*@ split psi < -37883285; */
+    /*@ split psi < -14823894; */ /*@ split psi < -11529695; */ /*@ split psi < 11529695; */
+    /*@ split psi < 14823894; */ /*@ split psi < 37883285; */ /*@ split psi < 41177483; */
+    /*@ split psi < 64236874; */ /*@ split psi < 67531072; */ /*@ split psi < 90590463; */
+    /*@ split psi < 93884662; */ /*@ split psi < 116944052; */ /*@ split psi < 120238251; */
+    /*@ split psi < 143297642; */ /*@ split psi < 146591840; */ /*@ split psi < 169651231; */
+    /*@ split psi < 172945430; */ /*@ split psi < 196004820; */ /*@ split psi < 199299019; */
+    /*@ split psi < 222358409; */ /*@ split psi < 225652608; */ /*@ split psi < 248711999; */
+    /*@ split psi < 252006197; */ /*@ split psi < 275065588; */ /*@ split psi < 278359787; */
+    /*@ split psi < 301419177; */ /*@ split psi < 304713376; */ /*@ split psi < 327772767; */
+    /*@ split psi < 331066965; */ /*@ split psi < 354126356; */ /*@ split psi < 357420554; */
+    /*@ split psi < 380479945; */ /*@ split psi < 383774144; */ /*@ split psi < 406833534; */
+    /*@ split psi < 410127733; */ /*@ split psi < 433187124; */ /*@ split psi < 436481322; */
+    /*@ split psi < 459540713; */ /*@ split psi < 462834911; */ /*@ split psi < 485894302; */
+    /*@ split psi < 489188501; */ /*@ split psi < 512247891; */ /*@ split psi < 515542090; */
+    /*@ split psi < 538601481; */ /*@ split psi < 541895679; */ /*@ split psi < 564955070; */
+    /*@ split psi < 568249269; */ /*@ split psi < 591308659; */ /*@ split psi < 594602858; */
+    /*@ split psi < 617662248; */ /*@ split psi < 620956447; */ /*@ split psi < 644015838; */
+    /*@ split psi < 647310036; */ /*@ split psi < 670369427; */ /*@ split psi < 673663626; */
+    /*@ split psi < 696723016; */ /*@ split psi < 700017215; */ /*@ split psi < 723076606; */
+    /*@ split psi < 726370804; */ /*@ split psi < 749430195; */ /*@ split psi < 752724393; */
+    /*@ split psi < 775783784; */ /*@ split psi < 779077983; */ /*@ split psi < 802137373; */
+    /*@ split psi < 805431572; */ /*@ split psi < 828490963; */ /*@ split psi < 831785161; */
+    /*@ split psi < 854844552; */ /*@ split psi < 858138750; */ /*@ split psi < 881198141; */
+    /*@ split psi < 884492340; */ /*@ split psi < 907551730; */ /*@ split psi < 910845929; */
+    /*@ split psi < 933905320; */ /*@ split psi < 937199518; */ /*@ split psi < 960258909; */
+    /*@ split psi < 963553108; */ /*@ split psi < 986612498; */ /*@ split psi < 989906697; */
+    /*@ split psi < 1012966087; */ /*@ split psi < 1016260286; */ /*@ split psi < 1039319677; */
+    /*@ split psi < 1042613875; */ /*@ split psi < 1065673266; */ /*@ split psi < 1068967465; */
+    /*@ split psi < 1092026855; */ /*@ split psi < 1095321054; */ /*@ split psi < 1118380445; */
+    /*@ split psi < 1121674643; */ /*@ split psi < 1144734034; */ /*@ split psi < 1148028232; */
+    /*@ split psi < 1171087623; */ /*@ split psi < 1174381822; */ /*@ split psi < 1197441212; */
+    /*@ split psi < 1200735411; */ /*@ split psi < 1223794802; */ /*@ split psi < 1227089000; */
+    /*@ split psi < 1250148391; */ /*@ split psi < 1253442589; */ /*@ split psi < 1276501980; */
+    /*@ split psi < 1279796179; */ /*@ split psi < 1302855569; */ /*@ split psi < 1306149768; */
+    /*@ split psi < 1329209159; */ /*@ split psi < 1332503357; */ /*@ split psi < 1355562748; */
+    /*@ split psi < 1358856947; */ /*@ split psi < 1381916337; */ /*@ split psi < 1385210536; */
+    /*@ split psi < 1408269926; */ /*@ split psi < 1411564125; */ /*@ split psi < 1434623516; */
+    /*@ split psi < 1437917714; */ /*@ split psi < 1460977105; */ /*@ split psi < 1464271304; */
+    /*@ split psi < 1487330694; */ /*@ split psi < 1490624893; */ /*@ split psi < 1513684284; */
+    /*@ split psi < 1516978482; */ /*@ split psi < 1540037873; */ /*@ split psi < 1543332071; */
+    /*@ split psi < 1566391462; */ /*@ split psi < 1569685661; */ /*@ split psi < 1592745051; */
+    /*@ split psi < 1596039250; */ /*@ split psi < 1619098641; */ /*@ split psi < 1622392839; */
+    /*@ split psi < 1645452230; */ /*@ split psi < 1648746428; */ /*@ split psi < 1671805819; */
+    /*@ split psi < 1675100018; */
+    n0 = omip_q_asr(((omip_q_mul(psi, INT32_C(1367130551)) >> 16) + INT32_C(64)), 7);
+    const int32_t v1 = omip_q_asl((psi - n0 * INT32_C(26353589)), 7) - n0 * INT32_C(34);
+    const int32_t v2 = omip_q_sq(v1);
+    const int32_t v3 = omip_q_shl(v2, 1);
+    const int32_t v4 = omip_q_mul_fast(INT32_C(-1714666074), v3);
+    const int32_t v5 = omip_q_asr(v4, 5) + INT32_C(1145135584);
+    const int32_t v6 = omip_q_mul(v5, v3);
+    const int32_t v7 = omip_q_asr(v6, 3) + INT32_C(-1431654350);
+    const int32_t v8 = omip_q_mul(v7, v3);
+    const int32_t v9 = omip_q_asr(v8, 2) + INT32_C(1073741824);
+    const int32_t v10 = omip_q_mul(v9, v1);
+    const int32_t v11 = omip_q_mul_fast(INT32_C(-1494962424), v3);
+    const int32_t v12 = omip_q_asr(v11, 4) + INT32_C(1431295531);
+    const int32_t v13 = omip_q_mul(v12, v3);
+    const int32_t v14 = omip_q_asr(v13, 2) + INT32_C(-2147479026);
+    const int32_t v15 = omip_q_mul(v14, v3);
+    const int32_t v16 = (v15 >> 1) + INT32_C(1073741824);
+    const int32_t v17 = (v16 >> 1);
+    int32_t s18, c18;
+    switch (n0 & 3) {
+    case 0: s18 = v10; c18 = v17; break;
+    case 1: s18 = v17; c18 = -v10; break;
+    case 2: s18 = -v10; c18 = -v17; break;
+    default: s18 = -v17; c18 = v10; break;
+    }
+    hs[0] = s18;
+    hs[1] = c18;
+}
+
 /* every wheel written out: no loop, so the static cycle bound needs no loop count */
 static void zero_command(omip_q_command *cmd, int32_t duty[OMIP_Q_N_WHEELS])
 {
@@ -379,237 +521,257 @@ int omip_q_period(const omip_q_state *s, const omip_q_reference *ref,
     }
     plane_law(s->alpha, s->alphadot, lx, ref->alpha_r, &Fx, &rx);
     plane_law(s->beta, s->betadot, ly, ref->beta_r, &Fy, &ry);
-    const int32_t n66 = omip_q_asr(((omip_q_mul(s->psi, INT32_C(1367130551)) >> 16) + INT32_C(64)), 7);
-    const int32_t v67 = omip_q_asl((s->psi - n66 * INT32_C(26353589)), 7) - n66 * INT32_C(34);
-    const int32_t v68 = omip_q_sq(v67);
-    const int32_t v69 = omip_q_shl(v68, 1);
-    const int32_t v70 = omip_q_mul_fast(INT32_C(-1714666074), v69);
-    const int32_t v71 = omip_q_asr(v70, 5) + INT32_C(1145135584);
-    const int32_t v72 = omip_q_mul(v71, v69);
-    const int32_t v73 = omip_q_asr(v72, 3) + INT32_C(-1431654350);
-    const int32_t v74 = omip_q_mul(v73, v69);
-    const int32_t v75 = omip_q_asr(v74, 2) + INT32_C(1073741824);
-    const int32_t v76 = omip_q_mul(v75, v67);
-    const int32_t v77 = omip_q_mul_fast(INT32_C(-1494962424), v69);
-    const int32_t v78 = omip_q_asr(v77, 4) + INT32_C(1431295531);
-    const int32_t v79 = omip_q_mul(v78, v69);
-    const int32_t v80 = omip_q_asr(v79, 2) + INT32_C(-2147479026);
-    const int32_t v81 = omip_q_mul(v80, v69);
-    const int32_t v82 = (v81 >> 1) + INT32_C(1073741824);
-    const int32_t v83 = (v82 >> 1);
-    int32_t s84, c84;
-    switch (n66 & 3) {
-    case 0: s84 = v76; c84 = v83; break;
-    case 1: s84 = v83; c84 = -v76; break;
-    case 2: s84 = -v76; c84 = -v83; break;
-    default: s84 = -v83; c84 = v76; break;
-    }
-    const int32_t v85 = (ref->psi_r >> 1) - (s->psi >> 1);
-    const int32_t v86 = omip_q_mul(INT32_C(1717986918), s->psidot);
-    const int32_t v87 = v85 - omip_q_asr(v86, 4);
-    const int32_t v88 = omip_q_mul(Fx, c84);
-    const int32_t v89 = omip_q_mul(Fy, s84);
-    const int32_t v90 = v88 + v89;
-    const int32_t v91 = omip_q_mul(Fy, c84);
-    const int32_t v92 = omip_q_mul(Fx, s84);
-    const int32_t v93 = v91 - v92;
-    const int32_t v94 = omip_q_mul(INT32_C(1789569707), v87);
-    const int32_t v95 = omip_q_asl(v90, 4);
-    const int32_t v96 = omip_q_mul(INT32_C(1431655765), v95);
-    const int32_t v97 = omip_q_asr(v94, 3) - v96;
-    const int32_t v98 = v96 + omip_q_asr(v94, 2);
-    const int32_t v99 = omip_q_asl(v93, 4);
-    const int32_t v100 = omip_q_mul(INT32_C(1239850262), v99);
-    const int32_t v101 = (v98 >> 1) + v100;
-    const int32_t v102 = (v98 >> 1) - v100;
-    int32_t w103 = 0;
-    if (omip_q_abs(v97) > w103) { w103 = omip_q_abs(v97); }
-    if (omip_q_abs(v101) > w103) { w103 = omip_q_abs(v101); }
-    if (omip_q_abs(v102) > w103) { w103 = omip_q_abs(v102); }
+    int32_t hs[2];
+    omip_q_heading(s->psi, hs);
+    const int32_t v66 = (ref->psi_r >> 1) - (s->psi >> 1);
+    const int32_t v67 = omip_q_mul(INT32_C(1717986918), s->psidot);
+    const int32_t v68 = v66 - omip_q_asr(v67, 4);
+    const int32_t v69 = omip_q_mul(Fx, hs[1]);
+    const int32_t v70 = omip_q_mul(Fy, hs[0]);
+    const int32_t v71 = v69 + v70;
+    const int32_t v72 = omip_q_mul(Fy, hs[1]);
+    const int32_t v73 = omip_q_mul(Fx, hs[0]);
+    const int32_t v74 = v72 - v73;
+    const int32_t v75 = omip_q_mul(INT32_C(1789569707), v68);
+    const int32_t v76 = omip_q_asl(v71, 4);
+    const int32_t v77 = omip_q_mul(INT32_C(1431655765), v76);
+    const int32_t v78 = omip_q_asr(v75, 3) - v77;
+    const int32_t v79 = v77 + omip_q_asr(v75, 2);
+    const int32_t v80 = omip_q_asl(v74, 4);
+    const int32_t v81 = omip_q_mul(INT32_C(1239850262), v80);
+    const int32_t v82 = (v79 >> 1) + v81;
+    const int32_t v83 = (v79 >> 1) - v81;
     int32_t o0, o1, o2, o3, o4, o5;
-    if (w103 > INT32_C(13107200)) {
-    int32_t y104c0, y104c1;
-    if (w103 <= INT32_C(136314794)) {
-        if (w103 <= INT32_C(42267869)) {
-            if (w103 <= INT32_C(23536616)) {
-                if (w103 <= INT32_C(17563492)) {
-                    y104c0 = INT32_C(9275573); y104c1 = INT32_C(-1298945141);
+    if (v78 > INT32_C(13107200) || v78 < -INT32_C(13107200) || v82 > INT32_C(13107200) || v82 < -INT32_C(13107200) || v83 > INT32_C(13107200) || v83 < -INT32_C(13107200)) {
+    int32_t w84 = INT32_C(13107201);
+    const int32_t w84a0 = omip_q_abs(v78);
+    if (w84a0 > w84) { w84 = w84a0; }
+    const int32_t w84a1 = omip_q_abs(v82);
+    if (w84a1 > w84) { w84 = w84a1; }
+    const int32_t w84a2 = omip_q_abs(v83);
+    if (w84a2 > w84) { w84 = w84a2; }
+    int32_t y85c0, y85c1;
+    /*@ split w84 <= 14220544; */ /*@ split w84 <= 15334860; */ /*@ split w84 <= 16449176; */
+    /*@ split w84 <= 17563492; */ /*@ split w84 <= 19056773; */ /*@ split w84 <= 20550054; */
+    /*@ split w84 <= 22043335; */ /*@ split w84 <= 23536616; */ /*@ split w84 <= 25537743; */
+    /*@ split w84 <= 27538871; */ /*@ split w84 <= 29539998; */ /*@ split w84 <= 31541126; */
+    /*@ split w84 <= 34222811; */ /*@ split w84 <= 36904497; */ /*@ split w84 <= 39586183; */
+    /*@ split w84 <= 42267869; */ /*@ split w84 <= 45861562; */ /*@ split w84 <= 49455256; */
+    /*@ split w84 <= 53048949; */ /*@ split w84 <= 56642643; */ /*@ split w84 <= 61458507; */
+    /*@ split w84 <= 66274371; */ /*@ split w84 <= 71090235; */ /*@ split w84 <= 75906099; */
+    /*@ split w84 <= 82359778; */ /*@ split w84 <= 88813457; */ /*@ split w84 <= 95267136; */
+    /*@ split w84 <= 101720815; */ /*@ split w84 <= 110369309; */ /*@ split w84 <= 119017804; */
+    /*@ split w84 <= 127666299; */ /*@ split w84 <= 136314794; */ /*@ split w84 <= 147904533; */
+    /*@ split w84 <= 159494273; */ /*@ split w84 <= 171084013; */ /*@ split w84 <= 182673753; */
+    /*@ split w84 <= 198205018; */ /*@ split w84 <= 213736284; */ /*@ split w84 <= 229267550; */
+    /*@ split w84 <= 244798816; */ /*@ split w84 <= 265612071; */ /*@ split w84 <= 286425326; */
+    /*@ split w84 <= 307238581; */ /*@ split w84 <= 328051836; */ /*@ split w84 <= 355943419; */
+    /*@ split w84 <= 383835002; */ /*@ split w84 <= 411726585; */ /*@ split w84 <= 439618168; */
+    /*@ split w84 <= 476995330; */ /*@ split w84 <= 514372492; */ /*@ split w84 <= 551749654; */
+    /*@ split w84 <= 589126817; */ /*@ split w84 <= 639215485; */ /*@ split w84 <= 689304153; */
+    /*@ split w84 <= 739392821; */ /*@ split w84 <= 789481490; */ /*@ split w84 <= 856604688; */
+    /*@ split w84 <= 923727887; */ /*@ split w84 <= 990851086; */
+    if (w84 <= INT32_C(136314794)) {
+        if (w84 <= INT32_C(42267869)) {
+            if (w84 <= INT32_C(23536616)) {
+                if (w84 <= INT32_C(17563492)) {
+                    y85c0 = INT32_C(9275573); y85c1 = INT32_C(-1298945141);
                 } else {
-                    y104c0 = INT32_C(6921618); y104c1 = INT32_C(-723310034);
+                    y85c0 = INT32_C(6921618); y85c1 = INT32_C(-723310034);
                 }
             } else {
-                if (w103 <= INT32_C(31541126)) {
-                    y104c0 = INT32_C(5165049); y104c1 = INT32_C(-402770979);
+                if (w84 <= INT32_C(31541126)) {
+                    y85c0 = INT32_C(5165049); y85c1 = INT32_C(-402770979);
                 } else {
-                    y104c0 = INT32_C(3854262); y104c1 = INT32_C(-224280673);
+                    y85c0 = INT32_C(3854262); y85c1 = INT32_C(-224280673);
                 }
             }
         } else {
-            if (w103 <= INT32_C(75906099)) {
-                if (w103 <= INT32_C(56642643)) {
-                    y104c0 = INT32_C(2876127); y104c1 = INT32_C(-124889386);
+            if (w84 <= INT32_C(75906099)) {
+                if (w84 <= INT32_C(56642643)) {
+                    y85c0 = INT32_C(2876127); y85c1 = INT32_C(-124889386);
                 } else {
-                    y104c0 = INT32_C(2146224); y104c1 = INT32_C(-69543927);
+                    y85c0 = INT32_C(2146224); y85c1 = INT32_C(-69543927);
                 }
             } else {
-                if (w103 <= INT32_C(101720815)) {
-                    y104c0 = INT32_C(1601555); y104c1 = INT32_C(-38725131);
+                if (w84 <= INT32_C(101720815)) {
+                    y85c0 = INT32_C(1601555); y85c1 = INT32_C(-38725131);
                 } else {
-                    y104c0 = INT32_C(1195112); y104c1 = INT32_C(-21563863);
+                    y85c0 = INT32_C(1195112); y85c1 = INT32_C(-21563863);
                 }
             }
         }
     } else {
-        if (w103 <= INT32_C(439618168)) {
-            if (w103 <= INT32_C(244798816)) {
-                if (w103 <= INT32_C(182673753)) {
-                    y104c0 = INT32_C(891816); y104c1 = INT32_C(-12007712);
+        if (w84 <= INT32_C(439618168)) {
+            if (w84 <= INT32_C(244798816)) {
+                if (w84 <= INT32_C(182673753)) {
+                    y85c0 = INT32_C(891816); y85c1 = INT32_C(-12007712);
                 } else {
-                    y104c0 = INT32_C(665491); y104c1 = INT32_C(-6686424);
+                    y85c0 = INT32_C(665491); y85c1 = INT32_C(-6686424);
                 }
             } else {
-                if (w103 <= INT32_C(328051836)) {
-                    y104c0 = INT32_C(496603); y104c1 = INT32_C(-3723296);
+                if (w84 <= INT32_C(328051836)) {
+                    y85c0 = INT32_C(496603); y85c1 = INT32_C(-3723296);
                 } else {
-                    y104c0 = INT32_C(370575); y104c1 = INT32_C(-2073296);
+                    y85c0 = INT32_C(370575); y85c1 = INT32_C(-2073296);
                 }
             }
         } else {
-            if (w103 <= INT32_C(789481490)) {
-                if (w103 <= INT32_C(589126817)) {
-                    y104c0 = INT32_C(276530); y104c1 = INT32_C(-1154503);
+            if (w84 <= INT32_C(789481490)) {
+                if (w84 <= INT32_C(589126817)) {
+                    y85c0 = INT32_C(276530); y85c1 = INT32_C(-1154503);
                 } else {
-                    y104c0 = INT32_C(206352); y104c1 = INT32_C(-642878);
+                    y85c0 = INT32_C(206352); y85c1 = INT32_C(-642878);
                 }
             } else {
-                y104c0 = INT32_C(153984); y104c1 = INT32_C(-357983);
+                y85c0 = INT32_C(153984); y85c1 = INT32_C(-357983);
             }
         }
     }
-    const int32_t v105 = omip_q_mul(y104c1, w103);
-    const int32_t v106 = y104c0 + v105;
-    const int32_t v107 = omip_q_shl(v106, 8);
-    const int32_t v108 = omip_q_shl(omip_q_mul(w103, v107), 8);
-    const int32_t v109 = (int32_t)(UINT32_C(2147483648) - (uint32_t)v108);
-    const int32_t v110 = omip_q_asl(omip_q_mul(v107, v109), 2);
-    const int32_t v111 = omip_q_shl(omip_q_mul(w103, v110), 8);
-    const int32_t v112 = (int32_t)(UINT32_C(2147483648) - (uint32_t)v111);
-    const int32_t v113 = omip_q_asl(omip_q_mul(v110, v112), 2);
-    const int32_t v114 = omip_q_mul(INT32_C(1677721600), v113);
-    const int32_t v115 = omip_q_shl(v114, 1);
-    const int32_t v116 = omip_q_mul(Fx, v115);
-    const int32_t v117 = omip_q_mul(Fy, v115);
-    const int32_t v118 = omip_q_mul(v87, v115);
-    const int32_t v119 = omip_q_shl(v97, 1);
-    const int32_t v120 = omip_q_mul(v119, v115);
-    const int32_t v121 = omip_q_shl(v101, 1);
-    const int32_t v122 = omip_q_mul(v121, v115);
-    const int32_t v123 = omip_q_shl(v102, 1);
-    const int32_t v124 = omip_q_mul(v123, v115);
-    o0 = v116;
-    o1 = v117;
-    o2 = v118;
-    o3 = omip_q_clamp(v120, INT32_C(-6553600), INT32_C(6553600));
-    o4 = omip_q_clamp(v122, INT32_C(-6553600), INT32_C(6553600));
-    o5 = omip_q_clamp(v124, INT32_C(-6553600), INT32_C(6553600));
+    const int32_t v86 = omip_q_mul(y85c1, w84);
+    const int32_t v87 = y85c0 + v86;
+    const int32_t v88 = omip_q_shl(v87, 8);
+    const int32_t v89 = omip_q_shl(omip_q_mul(w84, v88), 8);
+    const int32_t v90 = (int32_t)(UINT32_C(2147483648) - (uint32_t)v89);
+    const int32_t v91 = omip_q_asl(omip_q_mul(v88, v90), 2);
+    const int32_t v92 = omip_q_shl(omip_q_mul(w84, v91), 8);
+    const int32_t v93 = (int32_t)(UINT32_C(2147483648) - (uint32_t)v92);
+    const int32_t v94 = omip_q_asl(omip_q_mul(v91, v93), 2);
+    const int32_t v95 = omip_q_mul(INT32_C(1677721600), v94);
+    const int32_t v96 = omip_q_shl(v95, 1);
+    const int32_t v97 = omip_q_mul(Fx, v96);
+    const int32_t v98 = omip_q_mul(Fy, v96);
+    const int32_t v99 = omip_q_mul(v68, v96);
+    const int32_t v100 = omip_q_shl(v78, 1);
+    const int32_t v101 = omip_q_mul(v100, v96);
+    const int32_t v102 = omip_q_shl(v82, 1);
+    const int32_t v103 = omip_q_mul(v102, v96);
+    const int32_t v104 = omip_q_shl(v83, 1);
+    const int32_t v105 = omip_q_mul(v104, v96);
+    /*@ merge w84 <= 14220544; */ /*@ merge w84 <= 15334860; */ /*@ merge w84 <= 16449176; */
+    /*@ merge w84 <= 17563492; */ /*@ merge w84 <= 19056773; */ /*@ merge w84 <= 20550054; */
+    /*@ merge w84 <= 22043335; */ /*@ merge w84 <= 23536616; */ /*@ merge w84 <= 25537743; */
+    /*@ merge w84 <= 27538871; */ /*@ merge w84 <= 29539998; */ /*@ merge w84 <= 31541126; */
+    /*@ merge w84 <= 34222811; */ /*@ merge w84 <= 36904497; */ /*@ merge w84 <= 39586183; */
+    /*@ merge w84 <= 42267869; */ /*@ merge w84 <= 45861562; */ /*@ merge w84 <= 49455256; */
+    /*@ merge w84 <= 53048949; */ /*@ merge w84 <= 56642643; */ /*@ merge w84 <= 61458507; */
+    /*@ merge w84 <= 66274371; */ /*@ merge w84 <= 71090235; */ /*@ merge w84 <= 75906099; */
+    /*@ merge w84 <= 82359778; */ /*@ merge w84 <= 88813457; */ /*@ merge w84 <= 95267136; */
+    /*@ merge w84 <= 101720815; */ /*@ merge w84 <= 110369309; */ /*@ merge w84 <= 119017804; */
+    /*@ merge w84 <= 127666299; */ /*@ merge w84 <= 136314794; */ /*@ merge w84 <= 147904533; */
+    /*@ merge w84 <= 159494273; */ /*@ merge w84 <= 171084013; */ /*@ merge w84 <= 182673753; */
+    /*@ merge w84 <= 198205018; */ /*@ merge w84 <= 213736284; */ /*@ merge w84 <= 229267550; */
+    /*@ merge w84 <= 244798816; */ /*@ merge w84 <= 265612071; */ /*@ merge w84 <= 286425326; */
+    /*@ merge w84 <= 307238581; */ /*@ merge w84 <= 328051836; */ /*@ merge w84 <= 355943419; */
+    /*@ merge w84 <= 383835002; */ /*@ merge w84 <= 411726585; */ /*@ merge w84 <= 439618168; */
+    /*@ merge w84 <= 476995330; */ /*@ merge w84 <= 514372492; */ /*@ merge w84 <= 551749654; */
+    /*@ merge w84 <= 589126817; */ /*@ merge w84 <= 639215485; */ /*@ merge w84 <= 689304153; */
+    /*@ merge w84 <= 739392821; */ /*@ merge w84 <= 789481490; */ /*@ merge w84 <= 856604688; */
+    /*@ merge w84 <= 923727887; */ /*@ merge w84 <= 990851086; */
+    o0 = v97;
+    o1 = v98;
+    o2 = v99;
+    o3 = omip_q_clamp(v101, INT32_C(-6553600), INT32_C(6553600));
+    o4 = omip_q_clamp(v103, INT32_C(-6553600), INT32_C(6553600));
+    o5 = omip_q_clamp(v105, INT32_C(-6553600), INT32_C(6553600));
     status |= OMIP_FAULT_SATURATED;
     } else {
-    const int32_t v125 = omip_q_asr(Fx, 2);
-    o0 = v125;
-    const int32_t v126 = omip_q_asr(Fy, 2);
-    o1 = v126;
-    const int32_t v127 = omip_q_asr(v87, 2);
-    o2 = v127;
-    const int32_t v128 = (v97 >> 1);
-    o3 = v128;
-    const int32_t v129 = (v101 >> 1);
-    o4 = v129;
-    const int32_t v130 = (v102 >> 1);
-    o5 = v130;
+    const int32_t v106 = omip_q_asr(Fx, 2);
+    o0 = v106;
+    const int32_t v107 = omip_q_asr(Fy, 2);
+    o1 = v107;
+    const int32_t v108 = omip_q_asr(v68, 2);
+    o2 = v108;
+    const int32_t v109 = (v78 >> 1);
+    o3 = v109;
+    const int32_t v110 = (v82 >> 1);
+    o4 = v110;
+    const int32_t v111 = (v83 >> 1);
+    o5 = v111;
     }
-    const int32_t v131 = omip_q_mul_round(dt, rx);
-    const int32_t v132 = omip_q_clamp(v131, INT32_C(-7987), INT32_C(7987));
-    const int32_t v133 = omip_q_asl(omip_q_shl(v132, 8), 7);
-    const int32_t v134 = lx + v133;
-    const int32_t v135 = omip_q_clamp(v134, INT32_C(6710887), INT32_C(268435456));
-    const int32_t v136 = omip_q_mul_round(dt, ry);
-    const int32_t v137 = omip_q_clamp(v136, INT32_C(-7987), INT32_C(7987));
-    const int32_t v138 = omip_q_asl(omip_q_shl(v137, 8), 7);
-    const int32_t v139 = ly + v138;
-    const int32_t v140 = omip_q_clamp(v139, INT32_C(6710887), INT32_C(268435456));
-    const int32_t v141 = omip_q_mul(INT32_C(1130254552), o3);
-    const int32_t v142 = omip_q_mul(INT32_C(28334854), s->psidot);
-    const int32_t v143 = omip_q_mul(c84, velocity[0]);
-    const int32_t v144 = omip_q_mul(s84, velocity[1]);
-    const int32_t v145 = v143 + v144;
-    const int32_t v146 = omip_q_asl(v145, 2);
-    const int32_t v147 = omip_q_mul(INT32_C(-1133394148), v146);
-    const int32_t v148 = -(omip_q_asl(omip_q_asr(v145, 5), 7));
-    const int32_t v149 = v86 + v148;
-    const int32_t v150 = omip_q_clamp(v149, INT32_C(-1048576), INT32_C(1048576));
-    const int32_t v151 = omip_q_asl(omip_q_shl(v150, 8), 2);
-    const int32_t v152 = omip_q_mul(o3, v151);
-    const int32_t v153 = omip_q_asl(omip_q_shl(v152, 8), 2);
-    const int32_t v154 = omip_q_mul(INT32_C(1808407283), v153);
-    const int32_t v155 = (v150 < 0 ? -v154 : v154);
-    const int32_t v156 = omip_q_mul(INT32_C(2034458193), v153);
-    const int32_t v157 = (o3 < 0 ? -v156 : v156);
-    const int32_t v158 = v141 + v142;
-    const int32_t v159 = v158 + omip_q_asr(v147, 4);
-    const int32_t v160 = v159 + omip_q_asr((v155 >> 8), 6);
-    const int32_t v161 = v160 + omip_q_asr((v157 >> 8), 3);
-    const int32_t v162 = omip_q_mul(INT32_C(1130254552), o4);
-    const int32_t v163 = omip_q_asl(omip_q_asr(v145, 4), 6);
-    const int32_t v164 = omip_q_mul(c84, velocity[1]);
-    const int32_t v165 = omip_q_mul(s84, velocity[0]);
-    const int32_t v166 = v164 - v165;
-    const int32_t v167 = omip_q_asl(v166, 2);
-    const int32_t v168 = omip_q_mul(INT32_C(1859775393), v167);
-    const int32_t v169 = v86 + (v163 >> 1);
-    const int32_t v170 = (v169 >> 1) + v168;
-    const int32_t v171 = omip_q_clamp(v170, INT32_C(-524288), INT32_C(524288));
-    const int32_t v172 = omip_q_asl(omip_q_shl(v171, 8), 3);
-    const int32_t v173 = omip_q_mul(o4, v172);
-    const int32_t v174 = omip_q_asl(omip_q_shl(v173, 8), 2);
-    const int32_t v175 = omip_q_mul(INT32_C(1808407283), v174);
-    const int32_t v176 = (v171 < 0 ? -v175 : v175);
-    const int32_t v177 = omip_q_mul(INT32_C(2034458193), v174);
-    const int32_t v178 = (o4 < 0 ? -v177 : v177);
-    const int32_t v179 = -v147;
-    const int32_t v180 = omip_q_mul(INT32_C(1963096249), v167);
-    const int32_t v181 = v162 + v142;
-    const int32_t v182 = v181 + omip_q_asr((v176 >> 8), 6);
-    const int32_t v183 = v182 + omip_q_asr((v178 >> 8), 3);
-    const int32_t v184 = v183 + omip_q_asr(v179, 5);
-    const int32_t v185 = v184 + omip_q_asr(v180, 5);
-    const int32_t v186 = omip_q_mul(INT32_C(1130254552), o5);
-    const int32_t v187 = -v168;
-    const int32_t v188 = (v169 >> 1) + v187;
-    const int32_t v189 = omip_q_clamp(v188, INT32_C(-524288), INT32_C(524288));
-    const int32_t v190 = omip_q_asl(omip_q_shl(v189, 8), 3);
-    const int32_t v191 = omip_q_mul(o5, v190);
-    const int32_t v192 = omip_q_asl(omip_q_shl(v191, 8), 2);
-    const int32_t v193 = omip_q_mul(INT32_C(1808407283), v192);
-    const int32_t v194 = (v189 < 0 ? -v193 : v193);
-    const int32_t v195 = omip_q_mul(INT32_C(2034458193), v192);
-    const int32_t v196 = (o5 < 0 ? -v195 : v195);
-    const int32_t v197 = -v180;
-    const int32_t v198 = v186 + v142;
-    const int32_t v199 = v198 + omip_q_asr((v194 >> 8), 6);
-    const int32_t v200 = v199 + omip_q_asr((v196 >> 8), 3);
-    const int32_t v201 = v200 + omip_q_asr(v179, 5);
-    const int32_t v202 = v201 + omip_q_asr(v197, 5);
-    if (v161 > INT32_C(2097152) || v161 < -INT32_C(2097152)) { duty[0] = v161 > 0 ? INT32_C(2097152) : -INT32_C(2097152); status |= OMIP_FAULT_SATURATED; } else { duty[0] = v161; }
-    if (v185 > INT32_C(2097152) || v185 < -INT32_C(2097152)) { duty[1] = v185 > 0 ? INT32_C(2097152) : -INT32_C(2097152); status |= OMIP_FAULT_SATURATED; } else { duty[1] = v185; }
-    if (v202 > INT32_C(2097152) || v202 < -INT32_C(2097152)) { duty[2] = v202 > 0 ? INT32_C(2097152) : -INT32_C(2097152); status |= OMIP_FAULT_SATURATED; } else { duty[2] = v202; }
+    const int32_t v112 = omip_q_mul_round(dt, rx);
+    const int32_t v113 = omip_q_clamp(v112, INT32_C(-7987), INT32_C(7987));
+    const int32_t v114 = omip_q_asl(omip_q_shl(v113, 8), 7);
+    const int32_t v115 = lx + v114;
+    const int32_t v116 = omip_q_clamp(v115, INT32_C(6710887), INT32_C(268435456));
+    const int32_t v117 = omip_q_mul_round(dt, ry);
+    const int32_t v118 = omip_q_clamp(v117, INT32_C(-7987), INT32_C(7987));
+    const int32_t v119 = omip_q_asl(omip_q_shl(v118, 8), 7);
+    const int32_t v120 = ly + v119;
+    const int32_t v121 = omip_q_clamp(v120, INT32_C(6710887), INT32_C(268435456));
+    const int32_t v122 = omip_q_mul(INT32_C(1130254552), o3);
+    const int32_t v123 = omip_q_mul(INT32_C(28334854), s->psidot);
+    const int32_t v124 = omip_q_mul(hs[1], velocity[0]);
+    const int32_t v125 = omip_q_mul(hs[0], velocity[1]);
+    const int32_t v126 = v124 + v125;
+    const int32_t v127 = omip_q_asl(v126, 2);
+    const int32_t v128 = omip_q_mul(INT32_C(-1133394148), v127);
+    const int32_t v129 = -(omip_q_asl(omip_q_asr(v126, 5), 7));
+    const int32_t v130 = v67 + v129;
+    const int32_t v131 = omip_q_clamp(v130, INT32_C(-1048576), INT32_C(1048576));
+    const int32_t v132 = omip_q_asl(omip_q_shl(v131, 8), 2);
+    const int32_t v133 = omip_q_mul(o3, v132);
+    const int32_t v134 = omip_q_asl(omip_q_shl(v133, 8), 2);
+    const int32_t v135 = omip_q_mul(INT32_C(1808407283), v134);
+    const int32_t v136 = (v131 < 0 ? -v135 : v135);
+    const int32_t v137 = omip_q_mul(INT32_C(2034458193), v134);
+    const int32_t v138 = (o3 < 0 ? -v137 : v137);
+    const int32_t v139 = v122 + v123;
+    const int32_t v140 = v139 + omip_q_asr(v128, 4);
+    const int32_t v141 = v140 + omip_q_asr((v136 >> 8), 6);
+    const int32_t v142 = v141 + omip_q_asr((v138 >> 8), 3);
+    const int32_t v143 = omip_q_mul(INT32_C(1130254552), o4);
+    const int32_t v144 = omip_q_asl(omip_q_asr(v126, 4), 6);
+    const int32_t v145 = omip_q_mul(hs[1], velocity[1]);
+    const int32_t v146 = omip_q_mul(hs[0], velocity[0]);
+    const int32_t v147 = v145 - v146;
+    const int32_t v148 = omip_q_asl(v147, 2);
+    const int32_t v149 = omip_q_mul(INT32_C(1859775393), v148);
+    const int32_t v150 = v67 + (v144 >> 1);
+    const int32_t v151 = (v150 >> 1) + v149;
+    const int32_t v152 = omip_q_clamp(v151, INT32_C(-524288), INT32_C(524288));
+    const int32_t v153 = omip_q_asl(omip_q_shl(v152, 8), 3);
+    const int32_t v154 = omip_q_mul(o4, v153);
+    const int32_t v155 = omip_q_asl(omip_q_shl(v154, 8), 2);
+    const int32_t v156 = omip_q_mul(INT32_C(1808407283), v155);
+    const int32_t v157 = (v152 < 0 ? -v156 : v156);
+    const int32_t v158 = omip_q_mul(INT32_C(2034458193), v155);
+    const int32_t v159 = (o4 < 0 ? -v158 : v158);
+    const int32_t v160 = -v128;
+    const int32_t v161 = omip_q_mul(INT32_C(1963096249), v148);
+    const int32_t v162 = v143 + v123;
+    const int32_t v163 = v162 + omip_q_asr((v157 >> 8), 6);
+    const int32_t v164 = v163 + omip_q_asr((v159 >> 8), 3);
+    const int32_t v165 = v164 + omip_q_asr(v160, 5);
+    const int32_t v166 = v165 + omip_q_asr(v161, 5);
+    const int32_t v167 = omip_q_mul(INT32_C(1130254552), o5);
+    const int32_t v168 = -v149;
+    const int32_t v169 = (v150 >> 1) + v168;
+    const int32_t v170 = omip_q_clamp(v169, INT32_C(-524288), INT32_C(524288));
+    const int32_t v171 = omip_q_asl(omip_q_shl(v170, 8), 3);
+    const int32_t v172 = omip_q_mul(o5, v171);
+    const int32_t v173 = omip_q_asl(omip_q_shl(v172, 8), 2);
+    const int32_t v174 = omip_q_mul(INT32_C(1808407283), v173);
+    const int32_t v175 = (v170 < 0 ? -v174 : v174);
+    const int32_t v176 = omip_q_mul(INT32_C(2034458193), v173);
+    const int32_t v177 = (o5 < 0 ? -v176 : v176);
+    const int32_t v178 = -v161;
+    const int32_t v179 = v167 + v123;
+    const int32_t v180 = v179 + omip_q_asr((v175 >> 8), 6);
+    const int32_t v181 = v180 + omip_q_asr((v177 >> 8), 3);
+    const int32_t v182 = v181 + omip_q_asr(v160, 5);
+    const int32_t v183 = v182 + omip_q_asr(v178, 5);
+    if (v142 > INT32_C(2097152) || v142 < -INT32_C(2097152)) { duty[0] = v142 > 0 ? INT32_C(2097152) : -INT32_C(2097152); status |= OMIP_FAULT_SATURATED; } else { duty[0] = v142; }
+    if (v166 > INT32_C(2097152) || v166 < -INT32_C(2097152)) { duty[1] = v166 > 0 ? INT32_C(2097152) : -INT32_C(2097152); status |= OMIP_FAULT_SATURATED; } else { duty[1] = v166; }
+    if (v183 > INT32_C(2097152) || v183 < -INT32_C(2097152)) { duty[2] = v183 > 0 ? INT32_C(2097152) : -INT32_C(2097152); status |= OMIP_FAULT_SATURATED; } else { duty[2] = v183; }
     cmd->F_x = o0;
     cmd->F_y = o1;
     cmd->N_z = o2;
     cmd->F_w[0] = o3;
     cmd->F_w[1] = o4;
     cmd->F_w[2] = o5;
-    cmd->lhat_x = v135;
-    cmd->lhat_y = v140;
+    cmd->lhat_x = v116;
+    cmd->lhat_y = v121;
     return status;
 }
 
@@ -655,198 +817,204 @@ int omip_q_lqr_period(const omip_q_state *s, const omip_q_platform *pl,
     const int32_t v11 = v9 + omip_q_asr(v10, 3);
     const int32_t v12 = omip_q_mul(INT32_C(2054267156), pl->ydot);
     const int32_t v13 = v11 + omip_q_asr(v12, 2);
-    const int32_t n14 = omip_q_asr(((omip_q_mul(s->psi, INT32_C(1367130551)) >> 16) + INT32_C(64)), 7);
-    const int32_t v15 = omip_q_asl((s->psi - n14 * INT32_C(26353589)), 7) - n14 * INT32_C(34);
-    const int32_t v16 = omip_q_sq(v15);
-    const int32_t v17 = omip_q_shl(v16, 1);
-    const int32_t v18 = omip_q_mul_fast(INT32_C(-1714666074), v17);
-    const int32_t v19 = omip_q_asr(v18, 5) + INT32_C(1145135584);
-    const int32_t v20 = omip_q_mul(v19, v17);
-    const int32_t v21 = omip_q_asr(v20, 3) + INT32_C(-1431654350);
-    const int32_t v22 = omip_q_mul(v21, v17);
-    const int32_t v23 = omip_q_asr(v22, 2) + INT32_C(1073741824);
-    const int32_t v24 = omip_q_mul(v23, v15);
-    const int32_t v25 = omip_q_mul_fast(INT32_C(-1494962424), v17);
-    const int32_t v26 = omip_q_asr(v25, 4) + INT32_C(1431295531);
-    const int32_t v27 = omip_q_mul(v26, v17);
-    const int32_t v28 = omip_q_asr(v27, 2) + INT32_C(-2147479026);
-    const int32_t v29 = omip_q_mul(v28, v17);
-    const int32_t v30 = (v29 >> 1) + INT32_C(1073741824);
-    const int32_t v31 = (v30 >> 1);
-    int32_t s32, c32;
-    switch (n14 & 3) {
-    case 0: s32 = v24; c32 = v31; break;
-    case 1: s32 = v31; c32 = -v24; break;
-    case 2: s32 = -v24; c32 = -v31; break;
-    default: s32 = -v31; c32 = v24; break;
-    }
-    const int32_t v33 = (ref->psi_r >> 1) - (s->psi >> 1);
-    const int32_t v34 = omip_q_mul(INT32_C(1717986918), s->psidot);
-    const int32_t v35 = v33 - omip_q_asr(v34, 4);
-    const int32_t v36 = omip_q_shl(v6, 1);
-    const int32_t v37 = omip_q_mul(v36, c32);
-    const int32_t v38 = omip_q_shl(v13, 1);
-    const int32_t v39 = omip_q_mul(v38, s32);
-    const int32_t v40 = v37 + v39;
-    const int32_t v41 = omip_q_mul(v38, c32);
-    const int32_t v42 = omip_q_mul(v36, s32);
-    const int32_t v43 = v41 - v42;
-    const int32_t v44 = omip_q_mul(INT32_C(1789569707), v35);
-    const int32_t v45 = omip_q_asl(v40, 2);
-    const int32_t v46 = omip_q_mul(INT32_C(1431655765), v45);
-    const int32_t v47 = v44 - v46;
-    const int32_t v48 = (v46 >> 1) + v44;
-    const int32_t v49 = omip_q_asl(v43, 2);
-    const int32_t v50 = omip_q_mul(INT32_C(1239850262), v49);
-    const int32_t v51 = v48 + v50;
-    const int32_t v52 = v48 - v50;
-    int32_t w53 = 0;
-    if (omip_q_abs(v47) > w53) { w53 = omip_q_abs(v47); }
-    if (omip_q_abs(v51) > w53) { w53 = omip_q_abs(v51); }
-    if (omip_q_abs(v52) > w53) { w53 = omip_q_abs(v52); }
+    int32_t hs[2];
+    omip_q_heading(s->psi, hs);
+    const int32_t v14 = (ref->psi_r >> 1) - (s->psi >> 1);
+    const int32_t v15 = omip_q_mul(INT32_C(1717986918), s->psidot);
+    const int32_t v16 = v14 - omip_q_asr(v15, 4);
+    const int32_t v17 = omip_q_shl(v6, 1);
+    const int32_t v18 = omip_q_mul(v17, hs[1]);
+    const int32_t v19 = omip_q_shl(v13, 1);
+    const int32_t v20 = omip_q_mul(v19, hs[0]);
+    const int32_t v21 = v18 + v20;
+    const int32_t v22 = omip_q_mul(v19, hs[1]);
+    const int32_t v23 = omip_q_mul(v17, hs[0]);
+    const int32_t v24 = v22 - v23;
+    const int32_t v25 = omip_q_mul(INT32_C(1789569707), v16);
+    const int32_t v26 = omip_q_asl(v21, 2);
+    const int32_t v27 = omip_q_mul(INT32_C(1431655765), v26);
+    const int32_t v28 = v25 - v27;
+    const int32_t v29 = (v27 >> 1) + v25;
+    const int32_t v30 = omip_q_asl(v24, 2);
+    const int32_t v31 = omip_q_mul(INT32_C(1239850262), v30);
+    const int32_t v32 = v29 + v31;
+    const int32_t v33 = v29 - v31;
     int32_t o0, o1, o2, o3, o4, o5;
-    if (w53 > INT32_C(104857600)) {
-    int32_t y54c0, y54c1;
-    if (w53 <= INT32_C(408350702)) {
-        if (w53 <= INT32_C(237060805)) {
-            if (w53 <= INT32_C(180622970)) {
-                if (w53 <= INT32_C(137621474)) {
-                    y54c0 = INT32_C(74977079); y54c1 = INT32_C(-1328049688);
+    if (v28 > INT32_C(104857600) || v28 < -INT32_C(104857600) || v32 > INT32_C(104857600) || v32 < -INT32_C(104857600) || v33 > INT32_C(104857600) || v33 < -INT32_C(104857600)) {
+    int32_t w34 = INT32_C(104857601);
+    const int32_t w34a0 = omip_q_abs(v28);
+    if (w34a0 > w34) { w34 = w34a0; }
+    const int32_t w34a1 = omip_q_abs(v32);
+    if (w34a1 > w34) { w34 = w34a1; }
+    const int32_t w34a2 = omip_q_abs(v33);
+    if (w34a2 > w34) { w34 = w34a2; }
+    int32_t y35c0, y35c1;
+    /*@ split w34 <= 113048481; */ /*@ split w34 <= 121239479; */ /*@ split w34 <= 129430476; */
+    /*@ split w34 <= 137621474; */ /*@ split w34 <= 148371848; */ /*@ split w34 <= 159122222; */
+    /*@ split w34 <= 169872596; */ /*@ split w34 <= 180622970; */ /*@ split w34 <= 194732428; */
+    /*@ split w34 <= 208841887; */ /*@ split w34 <= 222951346; */ /*@ split w34 <= 237060805; */
+    /*@ split w34 <= 255578935; */ /*@ split w34 <= 274097065; */ /*@ split w34 <= 292615195; */
+    /*@ split w34 <= 311133325; */ /*@ split w34 <= 335437669; */ /*@ split w34 <= 359742013; */
+    /*@ split w34 <= 384046357; */ /*@ split w34 <= 408350702; */ /*@ split w34 <= 440249232; */
+    /*@ split w34 <= 472147763; */ /*@ split w34 <= 504046293; */ /*@ split w34 <= 535944824; */
+    /*@ split w34 <= 577810437; */ /*@ split w34 <= 619676050; */ /*@ split w34 <= 661541663; */
+    /*@ split w34 <= 703407276; */ /*@ split w34 <= 758354307; */ /*@ split w34 <= 813301338; */
+    /*@ split w34 <= 868248369; */ /*@ split w34 <= 923195400; */ /*@ split w34 <= 995311296; */
+    /*@ split w34 <= 1067427192; */ /*@ split w34 <= 1139543088; */ /*@ split w34 <= 1211658984; */
+    /*@ split w34 <= 1306308365; */ /*@ split w34 <= 1400957747; */ /*@ split w34 <= 1495607128; */
+    if (w34 <= INT32_C(408350702)) {
+        if (w34 <= INT32_C(237060805)) {
+            if (w34 <= INT32_C(180622970)) {
+                if (w34 <= INT32_C(137621474)) {
+                    y35c0 = INT32_C(74977079); y35c1 = INT32_C(-1328049688);
                 } else {
-                    y54c0 = INT32_C(57127043); y54c1 = INT32_C(-770975849);
+                    y35c0 = INT32_C(57127043); y35c1 = INT32_C(-770975849);
                 }
             } else {
-                y54c0 = INT32_C(43526623); y54c1 = INT32_C(-447576446);
+                y35c0 = INT32_C(43526623); y35c1 = INT32_C(-447576446);
             }
         } else {
-            if (w53 <= INT32_C(311133325)) {
-                y54c0 = INT32_C(33164098); y54c1 = INT32_C(-259832621);
+            if (w34 <= INT32_C(311133325)) {
+                y35c0 = INT32_C(33164098); y35c1 = INT32_C(-259832621);
             } else {
-                y54c0 = INT32_C(25268614); y54c1 = INT32_C(-150841250);
+                y35c0 = INT32_C(25268614); y35c1 = INT32_C(-150841250);
             }
         }
     } else {
-        if (w53 <= INT32_C(923195400)) {
-            if (w53 <= INT32_C(703407276)) {
-                if (w53 <= INT32_C(535944824)) {
-                    y54c0 = INT32_C(19252833); y54c1 = INT32_C(-87568230);
+        if (w34 <= INT32_C(923195400)) {
+            if (w34 <= INT32_C(703407276)) {
+                if (w34 <= INT32_C(535944824)) {
+                    y35c0 = INT32_C(19252833); y35c1 = INT32_C(-87568230);
                 } else {
-                    y54c0 = INT32_C(14669249); y54c1 = INT32_C(-50836193);
+                    y35c0 = INT32_C(14669249); y35c1 = INT32_C(-50836193);
                 }
             } else {
-                y54c0 = INT32_C(11176893); y54c1 = INT32_C(-29512056);
+                y35c0 = INT32_C(11176893); y35c1 = INT32_C(-29512056);
             }
         } else {
-            if (w53 <= INT32_C(1211658984)) {
-                y54c0 = INT32_C(8515974); y54c1 = INT32_C(-17132704);
+            if (w34 <= INT32_C(1211658984)) {
+                y35c0 = INT32_C(8515974); y35c1 = INT32_C(-17132704);
             } else {
-                y54c0 = INT32_C(6488548); y54c1 = INT32_C(-9946090);
+                y35c0 = INT32_C(6488548); y35c1 = INT32_C(-9946090);
             }
         }
     }
-    const int32_t v55 = omip_q_mul_fast(y54c1, w53);
-    const int32_t v56 = y54c0 + v55;
-    const int32_t v57 = omip_q_asl(v56, 5);
-    const int32_t v58 = omip_q_asl(omip_q_mul_fast(w53, v57), 5);
-    const int32_t v59 = (int32_t)(UINT32_C(2147483648) - (uint32_t)v58);
-    const int32_t v60 = omip_q_asl(omip_q_mul_fast(v57, v59), 2);
-    const int32_t v61 = omip_q_asl(omip_q_mul(w53, v60), 5);
-    const int32_t v62 = (int32_t)(UINT32_C(2147483648) - (uint32_t)v61);
-    const int32_t v63 = omip_q_asl(omip_q_mul(v60, v62), 2);
-    const int32_t v64 = omip_q_mul(INT32_C(1677721600), v63);
-    const int32_t v65 = omip_q_shl(v64, 1);
-    const int32_t v66 = omip_q_mul(v36, v65);
-    const int32_t v67 = omip_q_mul(v38, v65);
-    const int32_t v68 = omip_q_mul(v35, v65);
-    const int32_t v69 = omip_q_mul(v47, v65);
-    const int32_t v70 = omip_q_mul(v51, v65);
-    const int32_t v71 = omip_q_mul(v52, v65);
-    o0 = v66;
-    o1 = v67;
-    o2 = v68;
-    o3 = omip_q_clamp(v69, INT32_C(-26214400), INT32_C(26214400));
-    o4 = omip_q_clamp(v70, INT32_C(-26214400), INT32_C(26214400));
-    o5 = omip_q_clamp(v71, INT32_C(-26214400), INT32_C(26214400));
+    const int32_t v36 = omip_q_mul_fast(y35c1, w34);
+    const int32_t v37 = y35c0 + v36;
+    const int32_t v38 = omip_q_asl(v37, 5);
+    const int32_t v39 = omip_q_asl(omip_q_mul_fast(w34, v38), 5);
+    const int32_t v40 = (int32_t)(UINT32_C(2147483648) - (uint32_t)v39);
+    const int32_t v41 = omip_q_asl(omip_q_mul_fast(v38, v40), 2);
+    const int32_t v42 = omip_q_asl(omip_q_mul(w34, v41), 5);
+    const int32_t v43 = (int32_t)(UINT32_C(2147483648) - (uint32_t)v42);
+    const int32_t v44 = omip_q_asl(omip_q_mul(v41, v43), 2);
+    const int32_t v45 = omip_q_mul(INT32_C(1677721600), v44);
+    const int32_t v46 = omip_q_shl(v45, 1);
+    const int32_t v47 = omip_q_mul(v17, v46);
+    const int32_t v48 = omip_q_mul(v19, v46);
+    const int32_t v49 = omip_q_mul(v16, v46);
+    const int32_t v50 = omip_q_mul(v28, v46);
+    const int32_t v51 = omip_q_mul(v32, v46);
+    const int32_t v52 = omip_q_mul(v33, v46);
+    /*@ merge w34 <= 113048481; */ /*@ merge w34 <= 121239479; */ /*@ merge w34 <= 129430476; */
+    /*@ merge w34 <= 137621474; */ /*@ merge w34 <= 148371848; */ /*@ merge w34 <= 159122222; */
+    /*@ merge w34 <= 169872596; */ /*@ merge w34 <= 180622970; */ /*@ merge w34 <= 194732428; */
+    /*@ merge w34 <= 208841887; */ /*@ merge w34 <= 222951346; */ /*@ merge w34 <= 237060805; */
+    /*@ merge w34 <= 255578935; */ /*@ merge w34 <= 274097065; */ /*@ merge w34 <= 292615195; */
+    /*@ merge w34 <= 311133325; */ /*@ merge w34 <= 335437669; */ /*@ merge w34 <= 359742013; */
+    /*@ merge w34 <= 384046357; */ /*@ merge w34 <= 408350702; */ /*@ merge w34 <= 440249232; */
+    /*@ merge w34 <= 472147763; */ /*@ merge w34 <= 504046293; */ /*@ merge w34 <= 535944824; */
+    /*@ merge w34 <= 577810437; */ /*@ merge w34 <= 619676050; */ /*@ merge w34 <= 661541663; */
+    /*@ merge w34 <= 703407276; */ /*@ merge w34 <= 758354307; */ /*@ merge w34 <= 813301338; */
+    /*@ merge w34 <= 868248369; */ /*@ merge w34 <= 923195400; */ /*@ merge w34 <= 995311296; */
+    /*@ merge w34 <= 1067427192; */ /*@ merge w34 <= 1139543088; */ /*@ merge w34 <= 1211658984; */
+    /*@ merge w34 <= 1306308365; */ /*@ merge w34 <= 1400957747; */ /*@ merge w34 <= 1495607128; */
+    o0 = v47;
+    o1 = v48;
+    o2 = v49;
+    o3 = omip_q_clamp(v50, INT32_C(-26214400), INT32_C(26214400));
+    o4 = omip_q_clamp(v51, INT32_C(-26214400), INT32_C(26214400));
+    o5 = omip_q_clamp(v52, INT32_C(-26214400), INT32_C(26214400));
     status |= OMIP_FAULT_SATURATED;
     } else {
-    const int32_t v72 = (v6 >> 1);
-    o0 = v72;
-    const int32_t v73 = (v13 >> 1);
-    o1 = v73;
-    const int32_t v74 = omip_q_asr(v35, 2);
-    o2 = v74;
-    const int32_t v75 = omip_q_asr(v47, 2);
-    o3 = v75;
-    const int32_t v76 = omip_q_asr(v51, 2);
-    o4 = v76;
-    const int32_t v77 = omip_q_asr(v52, 2);
-    o5 = v77;
+    const int32_t v53 = (v6 >> 1);
+    o0 = v53;
+    const int32_t v54 = (v13 >> 1);
+    o1 = v54;
+    const int32_t v55 = omip_q_asr(v16, 2);
+    o2 = v55;
+    const int32_t v56 = omip_q_asr(v28, 2);
+    o3 = v56;
+    const int32_t v57 = omip_q_asr(v32, 2);
+    o4 = v57;
+    const int32_t v58 = omip_q_asr(v33, 2);
+    o5 = v58;
     }
-    const int32_t v78 = omip_q_mul(INT32_C(1130254552), o3);
-    const int32_t v79 = omip_q_mul(INT32_C(1813430636), s->psidot);
-    const int32_t v80 = omip_q_mul(c32, velocity[0]);
-    const int32_t v81 = omip_q_mul(s32, velocity[1]);
-    const int32_t v82 = v80 + v81;
-    const int32_t v83 = omip_q_asl(v82, 2);
-    const int32_t v84 = omip_q_mul(INT32_C(-1133394148), v83);
-    const int32_t v85 = -(omip_q_asl(omip_q_asr(v82, 5), 7));
-    const int32_t v86 = v34 + v85;
-    const int32_t v87 = omip_q_clamp(v86, INT32_C(-1048576), INT32_C(1048576));
-    const int32_t v88 = omip_q_asl(omip_q_shl(v87, 8), 2);
-    const int32_t v89 = omip_q_mul(o3, v88);
-    const int32_t v90 = omip_q_shl(v89, 8);
-    const int32_t v91 = omip_q_mul(INT32_C(1808407283), v90);
-    const int32_t v92 = (v87 < 0 ? -v91 : v91);
-    const int32_t v93 = omip_q_mul(INT32_C(2034458193), v90);
-    const int32_t v94 = (o3 < 0 ? -v93 : v93);
-    const int32_t v95 = v78 + omip_q_asr(v79, 4);
-    const int32_t v96 = v95 + omip_q_asr(v84, 2);
-    const int32_t v97 = v96 + omip_q_asr((v92 >> 8), 4);
-    const int32_t v98 = v97 + ((v94 >> 8) >> 1);
-    const int32_t v99 = omip_q_mul(INT32_C(1130254552), o4);
-    const int32_t v100 = omip_q_asl(omip_q_asr(v82, 4), 6);
-    const int32_t v101 = omip_q_mul(c32, velocity[1]);
-    const int32_t v102 = omip_q_mul(s32, velocity[0]);
-    const int32_t v103 = v101 - v102;
-    const int32_t v104 = omip_q_asl(v103, 2);
-    const int32_t v105 = omip_q_mul(INT32_C(1859775393), v104);
-    const int32_t v106 = v34 + (v100 >> 1);
-    const int32_t v107 = (v106 >> 1) + v105;
-    const int32_t v108 = omip_q_clamp(v107, INT32_C(-524288), INT32_C(524288));
-    const int32_t v109 = omip_q_asl(omip_q_shl(v108, 8), 3);
-    const int32_t v110 = omip_q_mul(o4, v109);
-    const int32_t v111 = omip_q_shl(v110, 8);
-    const int32_t v112 = omip_q_mul(INT32_C(1808407283), v111);
-    const int32_t v113 = (v108 < 0 ? -v112 : v112);
-    const int32_t v114 = omip_q_mul(INT32_C(2034458193), v111);
-    const int32_t v115 = (o4 < 0 ? -v114 : v114);
-    const int32_t v116 = -v84;
-    const int32_t v117 = omip_q_mul(INT32_C(1963096249), v104);
-    const int32_t v118 = v99 + omip_q_asr(v79, 4);
-    const int32_t v119 = v118 + omip_q_asr((v113 >> 8), 4);
-    const int32_t v120 = v119 + ((v115 >> 8) >> 1);
-    const int32_t v121 = v120 + omip_q_asr(v116, 3);
-    const int32_t v122 = v121 + omip_q_asr(v117, 3);
-    const int32_t v123 = omip_q_mul(INT32_C(1130254552), o5);
-    const int32_t v124 = -v105;
-    const int32_t v125 = (v106 >> 1) + v124;
-    const int32_t v126 = omip_q_clamp(v125, INT32_C(-524288), INT32_C(524288));
-    const int32_t v127 = omip_q_asl(omip_q_shl(v126, 8), 3);
-    const int32_t v128 = omip_q_mul(o5, v127);
-    const int32_t v129 = omip_q_shl(v128, 8);
-    const int32_t v130 = omip_q_mul(INT32_C(1808407283), v129);
-    const int32_t v131 = (v126 < 0 ? -v130 : v130);
-    const int32_t v132 = omip_q_mul(INT32_C(2034458193), v129);
-    const int32_t v133 = (o5 < 0 ? -v132 : v132);
-    const int32_t v134 = -v117;
-    const int32_t v135 = v123 + omip_q_asr(v79, 4);
-    const int32_t v136 = v135 + omip_q_asr((v131 >> 8), 4);
-    const int32_t v137 = v136 + ((v133 >> 8) >> 1);
-    const int32_t v138 = v137 + omip_q_asr(v116, 3);
-    const int32_t v139 = v138 + omip_q_asr(v134, 3);
-    if (v98 > INT32_C(8388608) || v98 < -INT32_C(8388608)) { duty[0] = v98 > 0 ? INT32_C(8388608) : -INT32_C(8388608); status |= OMIP_FAULT_SATURATED; } else { duty[0] = v98; }
-    if (v122 > INT32_C(8388608) || v122 < -INT32_C(8388608)) { duty[1] = v122 > 0 ? INT32_C(8388608) : -INT32_C(8388608); status |= OMIP_FAULT_SATURATED; } else { duty[1] = v122; }
-    if (v139 > INT32_C(8388608) || v139 < -INT32_C(8388608)) { duty[2] = v139 > 0 ? INT32_C(8388608) : -INT32_C(8388608); status |= OMIP_FAULT_SATURATED; } else { duty[2] = v139; }
+    const int32_t v59 = omip_q_mul(INT32_C(1130254552), o3);
+    const int32_t v60 = omip_q_mul(INT32_C(1813430636), s->psidot);
+    const int32_t v61 = omip_q_mul(hs[1], velocity[0]);
+    const int32_t v62 = omip_q_mul(hs[0], velocity[1]);
+    const int32_t v63 = v61 + v62;
+    const int32_t v64 = omip_q_asl(v63, 2);
+    const int32_t v65 = omip_q_mul(INT32_C(-1133394148), v64);
+    const int32_t v66 = -(omip_q_asl(omip_q_asr(v63, 5), 7));
+    const int32_t v67 = v15 + v66;
+    const int32_t v68 = omip_q_clamp(v67, INT32_C(-1048576), INT32_C(1048576));
+    const int32_t v69 = omip_q_asl(omip_q_shl(v68, 8), 2);
+    const int32_t v70 = omip_q_mul(o3, v69);
+    const int32_t v71 = omip_q_shl(v70, 8);
+    const int32_t v72 = omip_q_mul(INT32_C(1808407283), v71);
+    const int32_t v73 = (v68 < 0 ? -v72 : v72);
+    const int32_t v74 = omip_q_mul(INT32_C(2034458193), v71);
+    const int32_t v75 = (o3 < 0 ? -v74 : v74);
+    const int32_t v76 = v59 + omip_q_asr(v60, 4);
+    const int32_t v77 = v76 + omip_q_asr(v65, 2);
+    const int32_t v78 = v77 + omip_q_asr((v73 >> 8), 4);
+    const int32_t v79 = v78 + ((v75 >> 8) >> 1);
+    const int32_t v80 = omip_q_mul(INT32_C(1130254552), o4);
+    const int32_t v81 = omip_q_asl(omip_q_asr(v63, 4), 6);
+    const int32_t v82 = omip_q_mul(hs[1], velocity[1]);
+    const int32_t v83 = omip_q_mul(hs[0], velocity[0]);
+    const int32_t v84 = v82 - v83;
+    const int32_t v85 = omip_q_asl(v84, 2);
+    const int32_t v86 = omip_q_mul(INT32_C(1859775393), v85);
+    const int32_t v87 = v15 + (v81 >> 1);
+    const int32_t v88 = (v87 >> 1) + v86;
+    const int32_t v89 = omip_q_clamp(v88, INT32_C(-524288), INT32_C(524288));
+    const int32_t v90 = omip_q_asl(omip_q_shl(v89, 8), 3);
+    const int32_t v91 = omip_q_mul(o4, v90);
+    const int32_t v92 = omip_q_shl(v91, 8);
+    const int32_t v93 = omip_q_mul(INT32_C(1808407283), v92);
+    const int32_t v94 = (v89 < 0 ? -v93 : v93);
+    const int32_t v95 = omip_q_mul(INT32_C(2034458193), v92);
+    const int32_t v96 = (o4 < 0 ? -v95 : v95);
+    const int32_t v97 = -v65;
+    const int32_t v98 = omip_q_mul(INT32_C(1963096249), v85);
+    const int32_t v99 = v80 + omip_q_asr(v60, 4);
+    const int32_t v100 = v99 + omip_q_asr((v94 >> 8), 4);
+    const int32_t v101 = v100 + ((v96 >> 8) >> 1);
+    const int32_t v102 = v101 + omip_q_asr(v97, 3);
+    const int32_t v103 = v102 + omip_q_asr(v98, 3);
+    const int32_t v104 = omip_q_mul(INT32_C(1130254552), o5);
+    const int32_t v105 = -v86;
+    const int32_t v106 = (v87 >> 1) + v105;
+    const int32_t v107 = omip_q_clamp(v106, INT32_C(-524288), INT32_C(524288));
+    const int32_t v108 = omip_q_asl(omip_q_shl(v107, 8), 3);
+    const int32_t v109 = omip_q_mul(o5, v108);
+    const int32_t v110 = omip_q_shl(v109, 8);
+    const int32_t v111 = omip_q_mul(INT32_C(1808407283), v110);
+    const int32_t v112 = (v107 < 0 ? -v111 : v111);
+    const int32_t v113 = omip_q_mul(INT32_C(2034458193), v110);
+    const int32_t v114 = (o5 < 0 ? -v113 : v113);
+    const int32_t v115 = -v98;
+    const int32_t v116 = v104 + omip_q_asr(v60, 4);
+    const int32_t v117 = v116 + omip_q_asr((v112 >> 8), 4);
+    const int32_t v118 = v117 + ((v114 >> 8) >> 1);
+    const int32_t v119 = v118 + omip_q_asr(v97, 3);
+    const int32_t v120 = v119 + omip_q_asr(v115, 3);
+    if (v79 > INT32_C(8388608) || v79 < -INT32_C(8388608)) { duty[0] = v79 > 0 ? INT32_C(8388608) : -INT32_C(8388608); status |= OMIP_FAULT_SATURATED; } else { duty[0] = v79; }
+    if (v103 > INT32_C(8388608) || v103 < -INT32_C(8388608)) { duty[1] = v103 > 0 ? INT32_C(8388608) : -INT32_C(8388608); status |= OMIP_FAULT_SATURATED; } else { duty[1] = v103; }
+    if (v120 > INT32_C(8388608) || v120 < -INT32_C(8388608)) { duty[2] = v120 > 0 ? INT32_C(8388608) : -INT32_C(8388608); status |= OMIP_FAULT_SATURATED; } else { duty[2] = v120; }
     cmd->F_x = o0;
     cmd->F_y = o1;
     cmd->N_z = o2;
@@ -861,7 +1029,25 @@ int omip_q_lqr_period(const omip_q_state *s, const omip_q_platform *pl,
  * acceleration at Q27). */
 static void plane_law_known(int32_t angle, int32_t rate, const int32_t r[3], int32_t *F)
 {
-    const int32_t n0 = (angle > INT32_C(843314856)) - (angle < -INT32_C(843314856));
+    int32_t n0;
+    /*@ split angle < -1235898752; */ /*@ split angle < -1183307316; */ /*@ split angle < -1130715880; */
+    /*@ split angle < -1078124444; */ /*@ split angle < -1025533007; */ /*@ split angle < -972941571; */
+    /*@ split angle < -920350135; */ /*@ split angle < -867758699; */ /*@ split angle < -843314856; */
+    /*@ split angle < -815167262; */ /*@ split angle < -762575826; */ /*@ split angle < -709984390; */
+    /*@ split angle < -657392954; */ /*@ split angle < -604801517; */ /*@ split angle < -552210081; */
+    /*@ split angle < -499618645; */ /*@ split angle < -447027209; */ /*@ split angle < -394435772; */
+    /*@ split angle < -341844336; */ /*@ split angle < -289252900; */ /*@ split angle < -236661464; */
+    /*@ split angle < -184070027; */ /*@ split angle < -131478591; */ /*@ split angle < -78887155; */
+    /*@ split angle < -26295719; */ /*@ split angle < 26295718; */ /*@ split angle < 78887154; */
+    /*@ split angle < 131478590; */ /*@ split angle < 184070026; */ /*@ split angle < 236661463; */
+    /*@ split angle < 289252899; */ /*@ split angle < 341844335; */ /*@ split angle < 394435771; */
+    /*@ split angle < 447027208; */ /*@ split angle < 499618644; */ /*@ split angle < 552210080; */
+    /*@ split angle < 604801516; */ /*@ split angle < 657392953; */ /*@ split angle < 709984389; */
+    /*@ split angle < 762575825; */ /*@ split angle < 815167261; */ /*@ split angle < 843314857; */
+    /*@ split angle < 867758698; */ /*@ split angle < 920350134; */ /*@ split angle < 972941570; */
+    /*@ split angle < 1025533006; */ /*@ split angle < 1078124443; */ /*@ split angle < 1130715879; */
+    /*@ split angle < 1183307315; */ /*@ split angle < 1235898751; */
+    n0 = (angle > INT32_C(843314856)) - (angle < -INT32_C(843314856));
     const int32_t v1 = omip_q_shl((n0 > 0 ? angle - INT32_C(1686629713) : (n0 < 0 ? angle + INT32_C(1686629713) : angle)), 1);
     const int32_t v2 = omip_q_sq(v1);
     const int32_t v3 = omip_q_shl(v2, 1);
@@ -892,6 +1078,11 @@ static void plane_law_known(int32_t angle, int32_t rate, const int32_t r[3], int
     const int32_t v22 = INT32_C(1073741824) + omip_q_asr(v21, 2);
     const int32_t v23 = omip_q_mul(v22, c18);
     int32_t y24c0, y24c1;
+    /*@ split v23 <= 52787693; */ /*@ split v23 <= 56940563; */ /*@ split v23 <= 61093432; */
+    /*@ split v23 <= 65246302; */ /*@ split v23 <= 70817606; */ /*@ split v23 <= 76388910; */
+    /*@ split v23 <= 81960214; */ /*@ split v23 <= 87531518; */ /*@ split v23 <= 95005730; */
+    /*@ split v23 <= 102479943; */ /*@ split v23 <= 109954155; */ /*@ split v23 <= 117428368; */
+    /*@ split v23 <= 127455436; */ /*@ split v23 <= 137482505; */ /*@ split v23 <= 147509573; */
     if (v23 <= INT32_C(87531518)) {
         if (v23 <= INT32_C(65246302)) {
             y24c0 = INT32_C(319773914); y24c1 = INT32_C(-1507513307);
@@ -1006,213 +1197,217 @@ int omip_q_outer_period(const omip_q_state *s, const omip_q_platform *pl,
     plane_law_known(s->alpha, s->alphadot, rx, &Fx);
     const int32_t ry[3] = {f->ref_y, f->refdot_y, v17};
     plane_law_known(s->beta, s->betadot, ry, &Fy);
-    const int32_t n64 = omip_q_asr(((omip_q_mul(s->psi, INT32_C(1367130551)) >> 16) + INT32_C(64)), 7);
-    const int32_t v65 = omip_q_asl((s->psi - n64 * INT32_C(26353589)), 7) - n64 * INT32_C(34);
-    const int32_t v66 = omip_q_sq(v65);
-    const int32_t v67 = omip_q_shl(v66, 1);
-    const int32_t v68 = omip_q_mul_fast(INT32_C(-1714666074), v67);
-    const int32_t v69 = omip_q_asr(v68, 5) + INT32_C(1145135584);
-    const int32_t v70 = omip_q_mul(v69, v67);
-    const int32_t v71 = omip_q_asr(v70, 3) + INT32_C(-1431654350);
-    const int32_t v72 = omip_q_mul(v71, v67);
-    const int32_t v73 = omip_q_asr(v72, 2) + INT32_C(1073741824);
-    const int32_t v74 = omip_q_mul(v73, v65);
-    const int32_t v75 = omip_q_mul_fast(INT32_C(-1494962424), v67);
-    const int32_t v76 = omip_q_asr(v75, 4) + INT32_C(1431295531);
-    const int32_t v77 = omip_q_mul(v76, v67);
-    const int32_t v78 = omip_q_asr(v77, 2) + INT32_C(-2147479026);
-    const int32_t v79 = omip_q_mul(v78, v67);
-    const int32_t v80 = (v79 >> 1) + INT32_C(1073741824);
-    const int32_t v81 = (v80 >> 1);
-    int32_t s82, c82;
-    switch (n64 & 3) {
-    case 0: s82 = v74; c82 = v81; break;
-    case 1: s82 = v81; c82 = -v74; break;
-    case 2: s82 = -v74; c82 = -v81; break;
-    default: s82 = -v81; c82 = v74; break;
-    }
-    const int32_t v83 = (ref->psi_r >> 1) - (s->psi >> 1);
-    const int32_t v84 = omip_q_mul(INT32_C(1717986918), s->psidot);
-    const int32_t v85 = v83 - omip_q_asr(v84, 4);
-    const int32_t v86 = omip_q_mul(Fx, c82);
-    const int32_t v87 = omip_q_mul(Fy, s82);
-    const int32_t v88 = v86 + v87;
-    const int32_t v89 = omip_q_mul(Fy, c82);
-    const int32_t v90 = omip_q_mul(Fx, s82);
-    const int32_t v91 = v89 - v90;
-    const int32_t v92 = omip_q_mul(INT32_C(1789569707), v85);
-    const int32_t v93 = omip_q_asl(v88, 4);
-    const int32_t v94 = omip_q_mul(INT32_C(1431655765), v93);
-    const int32_t v95 = v92 - v94;
-    const int32_t v96 = (v94 >> 1) + v92;
-    const int32_t v97 = omip_q_asl(v91, 4);
-    const int32_t v98 = omip_q_mul(INT32_C(1239850262), v97);
-    const int32_t v99 = v96 + v98;
-    const int32_t v100 = v96 - v98;
-    int32_t w101 = 0;
-    if (omip_q_abs(v95) > w101) { w101 = omip_q_abs(v95); }
-    if (omip_q_abs(v99) > w101) { w101 = omip_q_abs(v99); }
-    if (omip_q_abs(v100) > w101) { w101 = omip_q_abs(v100); }
+    int32_t hs[2];
+    omip_q_heading(s->psi, hs);
+    const int32_t v64 = (ref->psi_r >> 1) - (s->psi >> 1);
+    const int32_t v65 = omip_q_mul(INT32_C(1717986918), s->psidot);
+    const int32_t v66 = v64 - omip_q_asr(v65, 4);
+    const int32_t v67 = omip_q_mul(Fx, hs[1]);
+    const int32_t v68 = omip_q_mul(Fy, hs[0]);
+    const int32_t v69 = v67 + v68;
+    const int32_t v70 = omip_q_mul(Fy, hs[1]);
+    const int32_t v71 = omip_q_mul(Fx, hs[0]);
+    const int32_t v72 = v70 - v71;
+    const int32_t v73 = omip_q_mul(INT32_C(1789569707), v66);
+    const int32_t v74 = omip_q_asl(v69, 4);
+    const int32_t v75 = omip_q_mul(INT32_C(1431655765), v74);
+    const int32_t v76 = v73 - v75;
+    const int32_t v77 = (v75 >> 1) + v73;
+    const int32_t v78 = omip_q_asl(v72, 4);
+    const int32_t v79 = omip_q_mul(INT32_C(1239850262), v78);
+    const int32_t v80 = v77 + v79;
+    const int32_t v81 = v77 - v79;
     int32_t o0, o1, o2, o3, o4, o5;
-    if (w101 > INT32_C(104857600)) {
-    int32_t y102c0, y102c1;
-    if (w101 <= INT32_C(438655062)) {
-        if (w101 <= INT32_C(247464382)) {
-            if (w101 <= INT32_C(185869220)) {
-                if (w101 <= INT32_C(139605411)) {
-                    y102c0 = INT32_C(74441911); y102c1 = INT32_C(-1307872627);
+    if (v76 > INT32_C(104857600) || v76 < -INT32_C(104857600) || v80 > INT32_C(104857600) || v80 < -INT32_C(104857600) || v81 > INT32_C(104857600) || v81 < -INT32_C(104857600)) {
+    int32_t w82 = INT32_C(104857601);
+    const int32_t w82a0 = omip_q_abs(v76);
+    if (w82a0 > w82) { w82 = w82a0; }
+    const int32_t w82a1 = omip_q_abs(v80);
+    if (w82a1 > w82) { w82 = w82a1; }
+    const int32_t w82a2 = omip_q_abs(v81);
+    if (w82a2 > w82) { w82 = w82a2; }
+    int32_t y83c0, y83c1;
+    /*@ split w82 <= 113544031; */ /*@ split w82 <= 122231158; */ /*@ split w82 <= 130918284; */
+    /*@ split w82 <= 139605411; */ /*@ split w82 <= 151171363; */ /*@ split w82 <= 162737315; */
+    /*@ split w82 <= 174303267; */ /*@ split w82 <= 185869220; */ /*@ split w82 <= 201268010; */
+    /*@ split w82 <= 216666801; */ /*@ split w82 <= 232065591; */ /*@ split w82 <= 247464382; */
+    /*@ split w82 <= 267966174; */ /*@ split w82 <= 288467967; */ /*@ split w82 <= 308969759; */
+    /*@ split w82 <= 329471552; */ /*@ split w82 <= 356767429; */ /*@ split w82 <= 384063307; */
+    /*@ split w82 <= 411359184; */ /*@ split w82 <= 438655062; */ /*@ split w82 <= 474996514; */
+    /*@ split w82 <= 511337967; */ /*@ split w82 <= 547679419; */ /*@ split w82 <= 584020872; */
+    /*@ split w82 <= 632405511; */ /*@ split w82 <= 680790150; */ /*@ split w82 <= 729174789; */
+    /*@ split w82 <= 777559428; */ /*@ split w82 <= 841978242; */ /*@ split w82 <= 906397057; */
+    /*@ split w82 <= 970815871; */ /*@ split w82 <= 1035234686; */ /*@ split w82 <= 1121001237; */
+    /*@ split w82 <= 1206767789; */ /*@ split w82 <= 1292534341; */
+    if (w82 <= INT32_C(438655062)) {
+        if (w82 <= INT32_C(247464382)) {
+            if (w82 <= INT32_C(185869220)) {
+                if (w82 <= INT32_C(139605411)) {
+                    y83c0 = INT32_C(74441911); y83c1 = INT32_C(-1307872627);
                 } else {
-                    y102c0 = INT32_C(55912935); y102c1 = INT32_C(-737827783);
+                    y83c0 = INT32_C(55912935); y83c1 = INT32_C(-737827783);
                 }
             } else {
-                y102c0 = INT32_C(41995917); y102c1 = INT32_C(-416240715);
+                y83c0 = INT32_C(41995917); y83c1 = INT32_C(-416240715);
             }
         } else {
-            if (w101 <= INT32_C(329471552)) {
-                y102c0 = INT32_C(31542916); y102c1 = INT32_C(-234819475);
+            if (w82 <= INT32_C(329471552)) {
+                y83c0 = INT32_C(31542916); y83c1 = INT32_C(-234819475);
             } else {
-                y102c0 = INT32_C(23691722); y102c1 = INT32_C(-132471870);
+                y83c0 = INT32_C(23691722); y83c1 = INT32_C(-132471870);
             }
         }
     } else {
-        if (w101 <= INT32_C(777559428)) {
-            if (w101 <= INT32_C(584020872)) {
-                y102c0 = INT32_C(17794730); y102c1 = INT32_C(-74733138);
+        if (w82 <= INT32_C(777559428)) {
+            if (w82 <= INT32_C(584020872)) {
+                y83c0 = INT32_C(17794730); y83c1 = INT32_C(-74733138);
             } else {
-                y102c0 = INT32_C(13365530); y102c1 = INT32_C(-42160211);
+                y83c0 = INT32_C(13365530); y83c1 = INT32_C(-42160211);
             }
         } else {
-            if (w101 <= INT32_C(1035234686)) {
-                y102c0 = INT32_C(10038780); y102c1 = INT32_C(-23784407);
+            if (w82 <= INT32_C(1035234686)) {
+                y83c0 = INT32_C(10038780); y83c1 = INT32_C(-23784407);
             } else {
-                y102c0 = INT32_C(7540076); y102c1 = INT32_C(-13417818);
+                y83c0 = INT32_C(7540076); y83c1 = INT32_C(-13417818);
             }
         }
     }
-    const int32_t v103 = omip_q_mul_fast(y102c1, w101);
-    const int32_t v104 = y102c0 + v103;
-    const int32_t v105 = omip_q_asl(v104, 5);
-    const int32_t v106 = omip_q_asl(omip_q_mul_fast(w101, v105), 5);
-    const int32_t v107 = (int32_t)(UINT32_C(2147483648) - (uint32_t)v106);
-    const int32_t v108 = omip_q_asl(omip_q_mul_fast(v105, v107), 2);
-    const int32_t v109 = omip_q_asl(omip_q_mul(w101, v108), 5);
-    const int32_t v110 = (int32_t)(UINT32_C(2147483648) - (uint32_t)v109);
-    const int32_t v111 = omip_q_asl(omip_q_mul(v108, v110), 2);
-    const int32_t v112 = omip_q_mul(INT32_C(1677721600), v111);
-    const int32_t v113 = omip_q_shl(v112, 1);
-    const int32_t v114 = omip_q_mul(Fx, v113);
-    const int32_t v115 = omip_q_mul(Fy, v113);
-    const int32_t v116 = omip_q_mul(v85, v113);
-    const int32_t v117 = omip_q_mul(v95, v113);
-    const int32_t v118 = omip_q_mul(v99, v113);
-    const int32_t v119 = omip_q_mul(v100, v113);
-    o0 = v114;
-    o1 = v115;
-    o2 = v116;
-    o3 = omip_q_clamp(v117, INT32_C(-26214400), INT32_C(26214400));
-    o4 = omip_q_clamp(v118, INT32_C(-26214400), INT32_C(26214400));
-    o5 = omip_q_clamp(v119, INT32_C(-26214400), INT32_C(26214400));
+    const int32_t v84 = omip_q_mul_fast(y83c1, w82);
+    const int32_t v85 = y83c0 + v84;
+    const int32_t v86 = omip_q_asl(v85, 5);
+    const int32_t v87 = omip_q_asl(omip_q_mul_fast(w82, v86), 5);
+    const int32_t v88 = (int32_t)(UINT32_C(2147483648) - (uint32_t)v87);
+    const int32_t v89 = omip_q_asl(omip_q_mul_fast(v86, v88), 2);
+    const int32_t v90 = omip_q_asl(omip_q_mul(w82, v89), 5);
+    const int32_t v91 = (int32_t)(UINT32_C(2147483648) - (uint32_t)v90);
+    const int32_t v92 = omip_q_asl(omip_q_mul(v89, v91), 2);
+    const int32_t v93 = omip_q_mul(INT32_C(1677721600), v92);
+    const int32_t v94 = omip_q_shl(v93, 1);
+    const int32_t v95 = omip_q_mul(Fx, v94);
+    const int32_t v96 = omip_q_mul(Fy, v94);
+    const int32_t v97 = omip_q_mul(v66, v94);
+    const int32_t v98 = omip_q_mul(v76, v94);
+    const int32_t v99 = omip_q_mul(v80, v94);
+    const int32_t v100 = omip_q_mul(v81, v94);
+    /*@ merge w82 <= 113544031; */ /*@ merge w82 <= 122231158; */ /*@ merge w82 <= 130918284; */
+    /*@ merge w82 <= 139605411; */ /*@ merge w82 <= 151171363; */ /*@ merge w82 <= 162737315; */
+    /*@ merge w82 <= 174303267; */ /*@ merge w82 <= 185869220; */ /*@ merge w82 <= 201268010; */
+    /*@ merge w82 <= 216666801; */ /*@ merge w82 <= 232065591; */ /*@ merge w82 <= 247464382; */
+    /*@ merge w82 <= 267966174; */ /*@ merge w82 <= 288467967; */ /*@ merge w82 <= 308969759; */
+    /*@ merge w82 <= 329471552; */ /*@ merge w82 <= 356767429; */ /*@ merge w82 <= 384063307; */
+    /*@ merge w82 <= 411359184; */ /*@ merge w82 <= 438655062; */ /*@ merge w82 <= 474996514; */
+    /*@ merge w82 <= 511337967; */ /*@ merge w82 <= 547679419; */ /*@ merge w82 <= 584020872; */
+    /*@ merge w82 <= 632405511; */ /*@ merge w82 <= 680790150; */ /*@ merge w82 <= 729174789; */
+    /*@ merge w82 <= 777559428; */ /*@ merge w82 <= 841978242; */ /*@ merge w82 <= 906397057; */
+    /*@ merge w82 <= 970815871; */ /*@ merge w82 <= 1035234686; */ /*@ merge w82 <= 1121001237; */
+    /*@ merge w82 <= 1206767789; */ /*@ merge w82 <= 1292534341; */
+    o0 = v95;
+    o1 = v96;
+    o2 = v97;
+    o3 = omip_q_clamp(v98, INT32_C(-26214400), INT32_C(26214400));
+    o4 = omip_q_clamp(v99, INT32_C(-26214400), INT32_C(26214400));
+    o5 = omip_q_clamp(v100, INT32_C(-26214400), INT32_C(26214400));
     status |= OMIP_FAULT_SATURATED;
     } else {
-    const int32_t v120 = omip_q_asr(Fx, 2);
-    o0 = v120;
-    const int32_t v121 = omip_q_asr(Fy, 2);
-    o1 = v121;
-    const int32_t v122 = omip_q_asr(v85, 2);
-    o2 = v122;
-    const int32_t v123 = omip_q_asr(v95, 2);
-    o3 = v123;
-    const int32_t v124 = omip_q_asr(v99, 2);
-    o4 = v124;
-    const int32_t v125 = omip_q_asr(v100, 2);
-    o5 = v125;
+    const int32_t v101 = omip_q_asr(Fx, 2);
+    o0 = v101;
+    const int32_t v102 = omip_q_asr(Fy, 2);
+    o1 = v102;
+    const int32_t v103 = omip_q_asr(v66, 2);
+    o2 = v103;
+    const int32_t v104 = omip_q_asr(v76, 2);
+    o3 = v104;
+    const int32_t v105 = omip_q_asr(v80, 2);
+    o4 = v105;
+    const int32_t v106 = omip_q_asr(v81, 2);
+    o5 = v106;
     }
-    const int32_t v126 = omip_q_mul_round(dt, f->refdot_x);
-    const int32_t v127 = omip_q_asl(v126, 2);
-    const int32_t v128 = f->ref_x + v127;
-    const int32_t v129 = omip_q_mul_round(dt, v8);
-    const int32_t v130 = omip_q_asl(v129, 5);
-    const int32_t v131 = f->refdot_x + v130;
-    const int32_t v132 = omip_q_mul_round(dt, f->refdot_y);
-    const int32_t v133 = omip_q_asl(v132, 2);
-    const int32_t v134 = f->ref_y + v133;
-    const int32_t v135 = omip_q_mul_round(dt, v17);
-    const int32_t v136 = omip_q_asl(v135, 5);
-    const int32_t v137 = f->refdot_y + v136;
-    const int32_t v138 = omip_q_mul(INT32_C(1130254552), o3);
-    const int32_t v139 = omip_q_mul(INT32_C(1813430636), s->psidot);
-    const int32_t v140 = omip_q_mul(c82, velocity[0]);
-    const int32_t v141 = omip_q_mul(s82, velocity[1]);
-    const int32_t v142 = v140 + v141;
-    const int32_t v143 = omip_q_asl(v142, 2);
-    const int32_t v144 = omip_q_mul(INT32_C(-1133394148), v143);
-    const int32_t v145 = -(omip_q_asl(omip_q_asr(v142, 5), 7));
-    const int32_t v146 = v84 + v145;
-    const int32_t v147 = omip_q_clamp(v146, INT32_C(-1048576), INT32_C(1048576));
-    const int32_t v148 = omip_q_asl(omip_q_shl(v147, 8), 2);
-    const int32_t v149 = omip_q_mul(o3, v148);
-    const int32_t v150 = omip_q_shl(v149, 8);
-    const int32_t v151 = omip_q_mul(INT32_C(1808407283), v150);
-    const int32_t v152 = (v147 < 0 ? -v151 : v151);
-    const int32_t v153 = omip_q_mul(INT32_C(2034458193), v150);
-    const int32_t v154 = (o3 < 0 ? -v153 : v153);
-    const int32_t v155 = v138 + omip_q_asr(v139, 4);
-    const int32_t v156 = v155 + omip_q_asr(v144, 2);
-    const int32_t v157 = v156 + omip_q_asr((v152 >> 8), 4);
-    const int32_t v158 = v157 + ((v154 >> 8) >> 1);
-    const int32_t v159 = omip_q_mul(INT32_C(1130254552), o4);
-    const int32_t v160 = omip_q_asl(omip_q_asr(v142, 4), 6);
-    const int32_t v161 = omip_q_mul(c82, velocity[1]);
-    const int32_t v162 = omip_q_mul(s82, velocity[0]);
-    const int32_t v163 = v161 - v162;
-    const int32_t v164 = omip_q_asl(v163, 2);
-    const int32_t v165 = omip_q_mul(INT32_C(1859775393), v164);
-    const int32_t v166 = v84 + (v160 >> 1);
-    const int32_t v167 = (v166 >> 1) + v165;
-    const int32_t v168 = omip_q_clamp(v167, INT32_C(-524288), INT32_C(524288));
-    const int32_t v169 = omip_q_asl(omip_q_shl(v168, 8), 3);
-    const int32_t v170 = omip_q_mul(o4, v169);
-    const int32_t v171 = omip_q_shl(v170, 8);
-    const int32_t v172 = omip_q_mul(INT32_C(1808407283), v171);
-    const int32_t v173 = (v168 < 0 ? -v172 : v172);
-    const int32_t v174 = omip_q_mul(INT32_C(2034458193), v171);
-    const int32_t v175 = (o4 < 0 ? -v174 : v174);
-    const int32_t v176 = -v144;
-    const int32_t v177 = omip_q_mul(INT32_C(1963096249), v164);
-    const int32_t v178 = v159 + omip_q_asr(v139, 4);
-    const int32_t v179 = v178 + omip_q_asr((v173 >> 8), 4);
-    const int32_t v180 = v179 + ((v175 >> 8) >> 1);
-    const int32_t v181 = v180 + omip_q_asr(v176, 3);
-    const int32_t v182 = v181 + omip_q_asr(v177, 3);
-    const int32_t v183 = omip_q_mul(INT32_C(1130254552), o5);
-    const int32_t v184 = -v165;
-    const int32_t v185 = (v166 >> 1) + v184;
-    const int32_t v186 = omip_q_clamp(v185, INT32_C(-524288), INT32_C(524288));
-    const int32_t v187 = omip_q_asl(omip_q_shl(v186, 8), 3);
-    const int32_t v188 = omip_q_mul(o5, v187);
-    const int32_t v189 = omip_q_shl(v188, 8);
-    const int32_t v190 = omip_q_mul(INT32_C(1808407283), v189);
-    const int32_t v191 = (v186 < 0 ? -v190 : v190);
-    const int32_t v192 = omip_q_mul(INT32_C(2034458193), v189);
-    const int32_t v193 = (o5 < 0 ? -v192 : v192);
-    const int32_t v194 = -v177;
-    const int32_t v195 = v183 + omip_q_asr(v139, 4);
-    const int32_t v196 = v195 + omip_q_asr((v191 >> 8), 4);
-    const int32_t v197 = v196 + ((v193 >> 8) >> 1);
-    const int32_t v198 = v197 + omip_q_asr(v176, 3);
-    const int32_t v199 = v198 + omip_q_asr(v194, 3);
-    if (v158 > INT32_C(8388608) || v158 < -INT32_C(8388608)) { duty[0] = v158 > 0 ? INT32_C(8388608) : -INT32_C(8388608); status |= OMIP_FAULT_SATURATED; } else { duty[0] = v158; }
-    if (v182 > INT32_C(8388608) || v182 < -INT32_C(8388608)) { duty[1] = v182 > 0 ? INT32_C(8388608) : -INT32_C(8388608); status |= OMIP_FAULT_SATURATED; } else { duty[1] = v182; }
-    if (v199 > INT32_C(8388608) || v199 < -INT32_C(8388608)) { duty[2] = v199 > 0 ? INT32_C(8388608) : -INT32_C(8388608); status |= OMIP_FAULT_SATURATED; } else { duty[2] = v199; }
+    const int32_t v107 = omip_q_mul_round(dt, f->refdot_x);
+    const int32_t v108 = omip_q_asl(v107, 2);
+    const int32_t v109 = f->ref_x + v108;
+    const int32_t v110 = omip_q_mul_round(dt, v8);
+    const int32_t v111 = omip_q_asl(v110, 5);
+    const int32_t v112 = f->refdot_x + v111;
+    const int32_t v113 = omip_q_mul_round(dt, f->refdot_y);
+    const int32_t v114 = omip_q_asl(v113, 2);
+    const int32_t v115 = f->ref_y + v114;
+    const int32_t v116 = omip_q_mul_round(dt, v17);
+    const int32_t v117 = omip_q_asl(v116, 5);
+    const int32_t v118 = f->refdot_y + v117;
+    const int32_t v119 = omip_q_mul(INT32_C(1130254552), o3);
+    const int32_t v120 = omip_q_mul(INT32_C(1813430636), s->psidot);
+    const int32_t v121 = omip_q_mul(hs[1], velocity[0]);
+    const int32_t v122 = omip_q_mul(hs[0], velocity[1]);
+    const int32_t v123 = v121 + v122;
+    const int32_t v124 = omip_q_asl(v123, 2);
+    const int32_t v125 = omip_q_mul(INT32_C(-1133394148), v124);
+    const int32_t v126 = -(omip_q_asl(omip_q_asr(v123, 5), 7));
+    const int32_t v127 = v65 + v126;
+    const int32_t v128 = omip_q_clamp(v127, INT32_C(-1048576), INT32_C(1048576));
+    const int32_t v129 = omip_q_asl(omip_q_shl(v128, 8), 2);
+    const int32_t v130 = omip_q_mul(o3, v129);
+    const int32_t v131 = omip_q_shl(v130, 8);
+    const int32_t v132 = omip_q_mul(INT32_C(1808407283), v131);
+    const int32_t v133 = (v128 < 0 ? -v132 : v132);
+    const int32_t v134 = omip_q_mul(INT32_C(2034458193), v131);
+    const int32_t v135 = (o3 < 0 ? -v134 : v134);
+    const int32_t v136 = v119 + omip_q_asr(v120, 4);
+    const int32_t v137 = v136 + omip_q_asr(v125, 2);
+    const int32_t v138 = v137 + omip_q_asr((v133 >> 8), 4);
+    const int32_t v139 = v138 + ((v135 >> 8) >> 1);
+    const int32_t v140 = omip_q_mul(INT32_C(1130254552), o4);
+    const int32_t v141 = omip_q_asl(omip_q_asr(v123, 4), 6);
+    const int32_t v142 = omip_q_mul(hs[1], velocity[1]);
+    const int32_t v143 = omip_q_mul(hs[0], velocity[0]);
+    const int32_t v144 = v142 - v143;
+    const int32_t v145 = omip_q_asl(v144, 2);
+    const int32_t v146 = omip_q_mul(INT32_C(1859775393), v145);
+    const int32_t v147 = v65 + (v141 >> 1);
+    const int32_t v148 = (v147 >> 1) + v146;
+    const int32_t v149 = omip_q_clamp(v148, INT32_C(-524288), INT32_C(524288));
+    const int32_t v150 = omip_q_asl(omip_q_shl(v149, 8), 3);
+    const int32_t v151 = omip_q_mul(o4, v150);
+    const int32_t v152 = omip_q_shl(v151, 8);
+    const int32_t v153 = omip_q_mul(INT32_C(1808407283), v152);
+    const int32_t v154 = (v149 < 0 ? -v153 : v153);
+    const int32_t v155 = omip_q_mul(INT32_C(2034458193), v152);
+    const int32_t v156 = (o4 < 0 ? -v155 : v155);
+    const int32_t v157 = -v125;
+    const int32_t v158 = omip_q_mul(INT32_C(1963096249), v145);
+    const int32_t v159 = v140 + omip_q_asr(v120, 4);
+    const int32_t v160 = v159 + omip_q_asr((v154 >> 8), 4);
+    const int32_t v161 = v160 + ((v156 >> 8) >> 1);
+    const int32_t v162 = v161 + omip_q_asr(v157, 3);
+    const int32_t v163 = v162 + omip_q_asr(v158, 3);
+    const int32_t v164 = omip_q_mul(INT32_C(1130254552), o5);
+    const int32_t v165 = -v146;
+    const int32_t v166 = (v147 >> 1) + v165;
+    const int32_t v167 = omip_q_clamp(v166, INT32_C(-524288), INT32_C(524288));
+    const int32_t v168 = omip_q_asl(omip_q_shl(v167, 8), 3);
+    const int32_t v169 = omip_q_mul(o5, v168);
+    const int32_t v170 = omip_q_shl(v169, 8);
+    const int32_t v171 = omip_q_mul(INT32_C(1808407283), v170);
+    const int32_t v172 = (v167 < 0 ? -v171 : v171);
+    const int32_t v173 = omip_q_mul(INT32_C(2034458193), v170);
+    const int32_t v174 = (o5 < 0 ? -v173 : v173);
+    const int32_t v175 = -v158;
+    const int32_t v176 = v164 + omip_q_asr(v120, 4);
+    const int32_t v177 = v176 + omip_q_asr((v172 >> 8), 4);
+    const int32_t v178 = v177 + ((v174 >> 8) >> 1);
+    const int32_t v179 = v178 + omip_q_asr(v157, 3);
+    const int32_t v180 = v179 + omip_q_asr(v175, 3);
+    if (v139 > INT32_C(8388608) || v139 < -INT32_C(8388608)) { duty[0] = v139 > 0 ? INT32_C(8388608) : -INT32_C(8388608); status |= OMIP_FAULT_SATURATED; } else { duty[0] = v139; }
+    if (v163 > INT32_C(8388608) || v163 < -INT32_C(8388608)) { duty[1] = v163 > 0 ? INT32_C(8388608) : -INT32_C(8388608); status |= OMIP_FAULT_SATURATED; } else { duty[1] = v163; }
+    if (v180 > INT32_C(8388608) || v180 < -INT32_C(8388608)) { duty[2] = v180 > 0 ? INT32_C(8388608) : -INT32_C(8388608); status |= OMIP_FAULT_SATURATED; } else { duty[2] = v180; }
     cmd->F_x = o0;
     cmd->F_y = o1;
     cmd->N_z = o2;
     cmd->F_w[0] = o3;
     cmd->F_w[1] = o4;
     cmd->F_w[2] = o5;
-    next->ref_x = v128;
-    next->refdot_x = v131;
-    next->ref_y = v134;
-    next->refdot_y = v137;
+    next->ref_x = v109;
+    next->refdot_x = v112;
+    next->ref_y = v115;
+    next->refdot_y = v118;
     return status;
 }

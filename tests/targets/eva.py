@@ -1,19 +1,27 @@
 """Frama-C's Eva on the fixed-point period: runtime errors over the whole input envelope.
 
 Not generated: analysis tooling. The entry point is written from ``omip_fixed.json`` (every
-input of ``omip_q_period`` over its documented range, as ``Frama_C_int_interval``), so it
-follows the generator. The analysis reads the portable C (the ATmega's assembly products and
-shifts are the same integers, checked on the chip by ``test_on_target_fixed.py``).
+input of ``omip_q_period`` over its documented range, as ``Frama_C_int_interval``, or over
+all of ``int32_t``), so it follows the generator. The analysis reads the portable C (the
+ATmega's assembly products and shifts and the word product are the same integers, checked on
+the chips by ``test_on_target_fixed.py`` and on the host by ``test_word_product.py``).
 
-Two things the interval domain cannot see are given to it, each with its justification:
+What the interval domain cannot see is given to it, each part with its justification:
 
 - the product kernels' contracts (``omip_q_mul`` within (a b 2^-32 - 2, a b 2^-32 + 2], the
-  fast one within 511, the rounded one within one half, the square not negative but for its
-  rounding): the generator's derivation (``derive/codegen/fixed_point/arithmetic.py``),
-  checked against exact products by ``test_fixed_point_kernels.py``; Eva takes them as given
-  (``-eva-use-spec``) instead of analysing the byte sums;
-- each tilt's octant, split at +-pi/4 where the law's sine and cosine change quadrant (the
-  generated ``n0``): Eva then analyses each combination apart instead of one hull of all.
+  fast one within 511, the rounded one within one half, the square within 2 of a^2 2^-32 and
+  not below -2): the generator's derivation (``derive/codegen/fixed_point/arithmetic.py``),
+  checked against exact products by ``test_fixed_point_kernels.py`` and
+  ``test_word_product.py``; Eva takes them as given (``-eva-use-spec``) instead of
+  analysing the byte sums;
+- where to take a range apart: the generated C carries ACSL ``split`` annotations (comments
+  to a compiler; ``derive.codegen.fixed_point.approximations.analysis_split``) on each angle
+  a sine and cosine reduce (pieces of ``ANALYSIS_PIECE``, the heading's at its quadrants) and
+  on each reciprocal's divisor (its guess's segments, each in ``ANALYSIS_SUBSEGMENTS``). Eva
+  analyses each piece apart, where one interval over the whole range would lose what the
+  generator's reasoning keeps (that a Horner polynomial over a narrow argument is narrow,
+  that a Newton step's ``d y`` is near 1). The pieces cover the range: splitting is exact,
+  nothing is assumed.
 
 :func:`alarms` runs it and returns each alarm as its source line and assertion.
 """
@@ -40,7 +48,8 @@ static int32_t omip_q_mul_fast(int32_t a, int32_t b);
     ensures (long long)a * b / 4294967296 - 1 <= \result <= (long long)a * b / 4294967296 + 1; */
 static int32_t omip_q_mul_round(int32_t a, int32_t b);
 /*@ assigns \result \from a;
-    ensures -2 <= \result <= (long long)a * a / 4294967296 + 2; */
+    ensures -2 <= \result;
+    ensures (long long)a * a / 4294967296 - 2 <= \result <= (long long)a * a / 4294967296 + 2; */
 static inline int32_t omip_q_sq(int32_t a);
 #include "omip_fixed.c"
 """
@@ -84,7 +93,6 @@ def entry_point(cdir: Path, whole: bool = False) -> str:
         The C source (the contracts, the generated file, ``main``).
     """
     inputs = json.loads((cdir / "omip_fixed.json").read_text())["inputs"]
-    quarter = round(math.pi / 4 * 2**30)  # the generated n0's threshold, Q30
     lines = ["int main(void)", "{",
              "    omip_q_state s; omip_q_reference r; omip_q_command cmd;",
              "    int32_t v[2], dt, duty[OMIP_Q_N_WHEELS];"]
@@ -93,21 +101,13 @@ def entry_point(cdir: Path, whole: bool = False) -> str:
         hi = min(math.floor(spec["high"] * 2**spec["frac"]), 2**31 - 1)
         if whole:
             lo, hi = -2**31, 2**31 - 1
-        target = _target(name)
-        if name in ("alpha", "beta") and spec["frac"] == 30 and -lo > quarter < hi:
-            k = f"k_{name}"
-            lines += [f"    int {k} = Frama_C_int_interval(0, 2);", f"    /*@ split {k}; */",
-                      f"    {target} = {k} == 0 ? Frama_C_int_interval({lo}, {-quarter - 1})",
-                      f"        : {k} == 1 ? Frama_C_int_interval({-quarter}, {quarter})",
-                      f"        : Frama_C_int_interval({quarter + 1}, {hi});"]
-        else:
-            lines.append(f"    {target} = Frama_C_int_interval({lo}, {hi});")
+        lines.append(f"    {_target(name)} = Frama_C_int_interval({lo}, {hi});")
     lines += ["    return omip_q_period(&s, &r, v, dt, &cmd, duty);", "}", ""]
     return CONTRACTS + "\n".join(lines)
 
 
-def alarms(cdir: Path, out: Path, precision: int = 2,
-           whole: bool = False) -> list[tuple[int, str]]:
+def alarms(cdir: Path, out: Path, precision: int = 2, whole: bool = False,
+           first: bool = False) -> list[tuple[int, str]]:
     """Eva's alarms on ``omip_q_period`` over its whole envelope.
 
     Parameters
@@ -120,6 +120,8 @@ def alarms(cdir: Path, out: Path, precision: int = 2,
         ``-eva-precision``.
     whole : bool, optional
         Every input over all of ``int32_t`` (:func:`entry_point`).
+    first : bool, optional
+        Stop at the first alarm (``-eva-stop-at-nth-alarm 1``): whether there is one, fast.
 
     Returns
     -------
@@ -130,29 +132,42 @@ def alarms(cdir: Path, out: Path, precision: int = 2,
     out.mkdir(parents=True, exist_ok=True)
     main = out / "eva_main.c"
     main.write_text(entry_point(cdir, whole))
-    res = subprocess.run(["frama-c", "-eva", "-eva-precision", str(precision), str(main),
-                          f"-cpp-extra-args=-I{cdir}", "-main", "main",
+    stop = ["-eva-stop-at-nth-alarm", "1"] if first else []
+    res = subprocess.run(["frama-c", "-eva", "-eva-precision", str(precision), *stop,
+                          str(main), f"-cpp-extra-args=-I{cdir}", "-main", "main",
                           "-eva-use-spec", KERNELS], capture_output=True, text=True,
                          check=False, cwd=out)
     text = res.stdout + res.stderr
-    if "ANALYSIS SUMMARY" not in text:
+    stopped = first and "[eva:alarm]" in text and "Plug-in eva aborted" in text
+    if "ANALYSIS SUMMARY" not in text and not stopped:
         raise RuntimeError("Eva did not finish: " + text[-600:])
     return sorted({(int(m.group(2)), " ".join(m.group(3).split()))
                    for m in _ALARM.finditer(text)})
 
 
-def main() -> int:
-    """Print Eva's alarms on ``generated/c``'s ``omip_q_period``."""
+def main(argv: list[str] | None = None) -> int:
+    """Print Eva's alarms on ``omip_q_period`` (every input over all of ``int32_t``): of
+    ``generated/c``, or of the generated tree given as the one argument (``derive generate
+    --robot FILE --out DIR``)."""
+    import sys  # noqa: PLC0415
     import tempfile  # noqa: PLC0415
 
-    root = Path(__file__).resolve().parents[2]
-    for whole, what in ((False, "every input over its documented range"),
-                        (True, "every input over all of int32_t")):
-        with tempfile.TemporaryDirectory() as tmp:
-            found = alarms(root / "generated" / "c", Path(tmp), whole=whole)
-        print(f"omip_q_period, {what}: {len(found)} alarms")
-        for line, text in found:
-            print(f"  omip_fixed.c:{line}: {text}")
+    args = sys.argv[1:] if argv is None else argv
+    tree = Path(args[0]) if args else Path(__file__).resolve().parents[2] / "generated"
+    if len(args) > 1 or not (tree / "c" / "omip_fixed.c").is_file():
+        print(f"eva: {tree}: not a generated tree with a fixed-point controller "
+              "(usage: python3 dev.py eva [TREE])", file=sys.stderr)
+        return 2
+    if missing():
+        print(f"eva: {', '.join(missing())} not installed (python3 dev.py test installs it as "
+              "root)", file=sys.stderr)
+        return 2
+    with tempfile.TemporaryDirectory() as tmp:
+        found = alarms(tree / "c", Path(tmp), whole=True)
+    print(f"omip_q_period of {tree}, every input over all of int32_t (the envelope's guard "
+          f"refuses what lies outside it): {len(found)} alarms")
+    for line, text in found:
+        print(f"  omip_fixed.c:{line}: {text}")
     return 0
 
 

@@ -92,13 +92,46 @@ def _guess(bld: Builder, d: Q, dlo: float, dhi: float, what: str) -> tuple[Q, fl
              frac_for((1 + E) / dlo * 1.01))
     c0s = [bld.constant(Fraction(c0), fy) for c0, _ in guesses]
     sets = [f"{name}c0 = {q0.c}; {name}c1 = {q1.c};" for q0, q1 in zip(c0s, c1s, strict=True)]
-    bld.lines[at:at] = _bisect(d.c, edges, sets, 0, len(sets) - 1, "")
+    # the analysis takes each segment apart, and each again into pieces (an interval Newton
+    # step over a whole segment loses y ~ 1/d)
+    pieces = [e0 + (e1 - e0) * k // ANALYSIS_SUBSEGMENTS
+              for e0, e1 in itertools.pairwise([bld.raw(dlo, d.f, up=False), *edges,
+                                                bld.raw(dhi, d.f, up=True)])
+              for k in range(1, ANALYSIS_SUBSEGMENTS)]
+    bld.lines[at:at] = [*analysis_split(d.c, [*edges, *pieces], "<="),
+                        *_bisect(d.c, edges, sets, 0, len(sets) - 1, "")]
     # y0's error against c0 + c1 d (exact d), then r0 = |1 - d y0^| <= E + d_max e(y0)
     e_y0 = max(q.e for q in c0s) + prod.e + (_ulp(fy) if prod.f > fy else 0)
     r = E + dhi * e_y0
     y = bld.var(f"{name}c0 + {_shr(prod.c, prod.f - fy)}", fy, (1 - r) / dhi,
                 (1 + r) / dlo, 0.0, f"{what}: guess")
     return y, r
+
+
+ANALYSIS_PIECE = math.pi / 64
+"""The widest piece of an angle's range [rad] an analysis takes apart (:func:`analysis_split`):
+the tilts' polynomials, evaluated by intervals over one piece, stay within the headroom their
+formats leave."""
+
+ANALYSIS_MARGIN = 1 / 16
+"""Around each point where the heading's quadrant ``n`` changes, a piece of this fraction of
+a quadrant either way: there ``n`` is one of two, and ``x - n pi/2`` stays within
+``pi/4 (1 + 2 ANALYSIS_MARGIN)``; elsewhere ``n`` is one value."""
+
+
+ANALYSIS_SUBSEGMENTS = 4
+"""Into how many pieces an analysis takes each segment of a reciprocal's guess."""
+
+
+def analysis_split(x: str, points: Sequence[int], op: str = "<") -> list[str]:
+    """ACSL ``split`` annotations (comments to a compiler), three a line.
+
+    Frama-C's Eva analyses each piece of ``x``'s range between two ``points`` apart (``x op
+    point`` for each point), so that an interval evaluation over one piece keeps what is true
+    of it. They must come before a statement.
+    """
+    notes = [f"/*@ split {x} {op} {p}; */" for p in sorted(set(points))]
+    return [" ".join(notes[i:i + 3]) for i in range(0, len(notes), 3)]
 
 
 def _bisect(x: str, edges: Sequence[int], sets: Sequence[str], lo: int, hi: int,
@@ -253,6 +286,24 @@ def _trig_interval(lo: float, hi: float, fn: Callable) -> tuple[float, float]:
     return min(vals), max(vals)
 
 
+def _angle_pieces(x: Q, n_max: int) -> list[int]:
+    """Where an analysis takes the range of :func:`sincos`'s argument apart.
+
+    Within ``3 pi/4`` (``n`` by comparisons): at ``+-pi/4`` and every :data:`ANALYSIS_PIECE`.
+    Wider: either side of each point where ``n`` changes, :data:`ANALYSIS_MARGIN` of a quadrant
+    away, so that ``n`` is one value in each piece or one of two in a narrow one.
+    """
+    lo_raw, hi_raw = math.ceil(x.lo * 2**x.f), math.floor(x.hi * 2**x.f)
+    if n_max <= 1:
+        quarter = math.floor(math.pi / 4 * 2**x.f)
+        pieces = math.ceil((x.hi - x.lo) / ANALYSIS_PIECE)
+        return [-quarter, quarter + 1, *(lo_raw + (hi_raw - lo_raw) * k // pieces
+                                         for k in range(1, pieces))]
+    turns = [(k + 0.5 + side * ANALYSIS_MARGIN) * math.pi / 2 * 2**x.f
+             for k in range(-n_max - 1, n_max + 1) for side in (-1, 1)]
+    return [round(p) for p in turns if lo_raw < p < hi_raw]
+
+
 def sincos(bld: Builder, x: Q, what: str) -> tuple[Q, Q]:
     """``(sin x, cos x)`` in fixed point, with their error bound.
 
@@ -266,19 +317,22 @@ def sincos(bld: Builder, x: Q, what: str) -> tuple[Q, Q]:
     bld.count += 1
     if n_max <= 1:  # |x| < 3 pi/4: n by two comparisons with pi/4
         quarter = math.floor(math.pi / 4 * 2**x.f)
-        bld.lines.append(f"const int32_t {tag} = ({x.c} > INT32_C({quarter})) - "
-                         f"({x.c} < -INT32_C({quarter}));")
+        n_c = f"({x.c} > INT32_C({quarter})) - ({x.c} < -INT32_C({quarter}))"
         slack = _ulp(x.f)
     else:
         t = f"omip_q_mul({x.c}, {two_pi.c})"
         if fp > 16:  # the same integer: (t + 2^(fp-1)) >> fp, with the AVR's byte moves first
             inner = f"(({t} >> 16) + INT32_C({1 << (fp - 17)}))"
-            bld.lines.append(f"const int32_t {tag} = {_shr(inner, fp - 16)};")
+            n_c = _shr(inner, fp - 16)
         else:
-            half = f"({t} + INT32_C({1 << (fp - 1)}))"
-            bld.lines.append(f"const int32_t {tag} = {_shr(half, fp)};")
+            n_c = _shr(f"({t} + INT32_C({1 << (fp - 1)}))", fp)
         bld.muls += 1
         slack = math.pi / 2 * (x.mag * two_pi.e + MUL_ULPS * _ulp(fp))
+    if x.c.isidentifier():  # the function's argument: the analysis takes its range apart
+        bld.lines += [f"int32_t {tag};", *analysis_split(x.c, _angle_pieces(x, n_max)),
+                      f"{tag} = {n_c};"]
+    else:
+        bld.lines.append(f"const int32_t {tag} = {n_c};")
     fr = frac_for(math.pi / 4 * 1.001 + x.e)
     p1 = round(Fraction(math.pi / 2) * 2**x.f)
     exact_half_pi = Fraction(str(sp.N(sp.pi / 2, 40)))

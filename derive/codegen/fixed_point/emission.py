@@ -250,6 +250,9 @@ def render(robot: Robot) -> dict[str, bytes]:
         "OUT_FRACS": ofracs,
         "LAW_FRACS": lfracs,
     })
+    if not lq.heading.lines == ou.heading.lines == d.heading.lines:
+        raise AssertionError("fixed point: the periods' headings differ: one omip_q_heading")
+    body_heading = "\n".join("    " + ln for ln in d.heading.lines)
     body_plane = "\n".join("    " + ln for ln in d.plane.lines)
     body = "\n".join("    " + ln for ln in d.period.lines)
     body_lqr = "\n".join("    " + ln for ln in lq.period.lines)
@@ -258,11 +261,13 @@ def render(robot: Robot) -> dict[str, bytes]:
     guard_c, guard_lqr, guard_outer = _guard(d), _guard(lq), _guard(ou)
     source = fill("omip_fixed.c.in", {
         "RUNTIME": _runtime(any("omip_q_mul_fast(" in x for x in d.plane.lines + d.period.lines
-              + lq.period.lines + ou.period.lines + known.lines)),
+              + lq.period.lines + ou.period.lines + known.lines + d.heading.lines)),
         "ANGLE_FRAC": d.inputs["alpha"][0],
         "RATE_FRAC": d.inputs["alphadot"][0],
         "LHAT_FRAC": f_l,
         "PLANE_LAW": body_plane,
+        "HEADING": body_heading,
+        "PSI_FRAC": d.inputs["psi"][0],
         "LHAT_MIN": lmin,
         "LHAT_MAX": lmax,
         "GUARD": guard_c,
@@ -283,6 +288,7 @@ def render(robot: Robot) -> dict[str, bytes]:
             "outputs": {o.field: {"frac": o.frac, "bound": o.bound, "unit": o.unit,
                                   "meaning": o.meaning} for o in d.outputs},
             "multiplications": {"plane_law": d.plane.muls, "omip_q_period": d.period.muls,
+                                "omip_q_heading": d.heading.muls,
                                 "omip_q_lqr_period": lq.period.muls,
                                 "plane_law_known": known.muls,
                                 "omip_q_outer_period": ou.period.muls},

@@ -60,6 +60,8 @@ class Design:
     accel_frac: int = 0
     """The outer loop's acceleration reference's binary point (``plane_law_known``'s
     ``r[2]``)."""
+    heading: Builder | None = None
+    """The body of ``omip_q_heading`` (:func:`_heading_sincos`)."""
 
 
 def _symbol_values(robot: Robot) -> dict:
@@ -168,12 +170,18 @@ def _plane(pd: _Period, known_l: sp.Rational | None = None,
     return bld, F, rate, notes
 
 
-def _max_abs(bld: Builder, qs: Sequence[Q], f: int) -> Q:
+def _max_abs(bld: Builder, qs: Sequence[Q], f: int, floor: int = 0) -> Q:
+    """The largest ``|q|``, starting from ``floor``.
+
+    Where one is known to exceed ``floor - 1``, the same value, and an analysis then knows it
+    is at least ``floor``.
+    """
     name = f"w{bld.count}"
     bld.count += 1
-    bld.lines.append(f"int32_t {name} = 0;")
-    for q in qs:
-        bld.lines.append(f"if (omip_q_abs({q.c}) > {name}) {{ {name} = omip_q_abs({q.c}); }}")
+    bld.lines.append(f"int32_t {name} = INT32_C({floor});")
+    for k, q in enumerate(qs):  # each magnitude once: the value the test compared is kept
+        bld.lines.append(f"const int32_t {name}a{k} = omip_q_abs({q.c});")
+        bld.lines.append(f"if ({name}a{k} > {name}) {{ {name} = {name}a{k}; }}")
     hi = max(q.amax for q in qs)
     return _check(Q(name, f, 0.0, hi, max(q.e for q in qs)), "the largest wheel force")
 
@@ -199,6 +207,20 @@ def _reach(hb, table, subs, fmax: float) -> list[float]:
 
 def _clamp_c(c: str, lo: int, hi: int) -> str:
     return f"omip_q_clamp({c}, INT32_C({lo}), INT32_C({hi}))"
+
+
+def _heading_sincos(pd: _Period) -> tuple[Builder, tuple[Q, Q]]:
+    """The heading's sine and cosine by ``omip_q_heading(s->psi, hs)``: its body, (sin, cos).
+
+    A function of its own, the same for every period: an analysis takes psi's range apart
+    inside it (:func:`~derive.codegen.fixed_point.approximations.analysis_split`), and the
+    pieces join at its return instead of multiplying the period's.
+    """
+    hb = Builder()
+    s, c = sincos(hb, pd.inp("psi", "psi"), "the heading's sine and cosine")
+    hb.lines += [f"hs[0] = {s.c};", f"hs[1] = {c.c};"]
+    pd.bld.lines += ["int32_t hs[2];", "omip_q_heading(s->psi, hs);"]
+    return hb, (Q("hs[0]", s.f, s.lo, s.hi, s.e), Q("hs[1]", c.f, c.lo, c.hi, c.e))
 
 
 def _heading(pd: _Period, F: Sequence[Q], sc: tuple[Q, Q]) -> tuple[Q, list[Q]]:
@@ -230,19 +252,27 @@ def _saturate(pd: _Period, pre: list[Q]) -> list[Q]:
     fw = min(w.f for w in pre[3:])
     pre = pre[:3] + [bld.at(w, fw) for w in pre[3:]]
     fmax = float(pd.vals["force_max"])
-    worst = _max_abs(bld, pre[3:], fw)
     reach = _reach(pd.parts["heading"], pd.table, pd.subs, fmax)
     outs_c = [f"o{i}" for i in range(len(pre))]
     bld.lines.append(f"int32_t {', '.join(outs_c)};")
-    bld.lines.append(f"if ({worst.c} > INT32_C({bld.raw(fmax, fw, up=True)})) {{")
-    w_lo = fmax - worst.e
+    # a wheel beyond the limit, each compared with it (not through the largest magnitude): the
+    # same test, and the other branch then tells an analysis that every wheel is within it
+    lim = bld.raw(fmax, fw, up=True)
+    beyond = " || ".join(f"{w.c} > INT32_C({lim}) || {w.c} < -INT32_C({lim})" for w in pre[3:])
+    bld.lines.append(f"if ({beyond}) {{")
     outer = (dict(bld.seen), dict(bld.scaled))  # the branch's locals are its own
+    worst = _max_abs(bld, pre[3:], fw, lim + 1)  # here a wheel is beyond lim
+    w_lo = fmax - worst.e
+    split_from = len(bld.lines)
     y = reciprocal(bld, Q(worst.c, fw, w_lo, worst.hi, worst.e), "1/(largest wheel force)")
     fmax_q = bld.constant(pd.vals["force_max"])
     q = bld.product(fmax_q, y, fmax / worst.hi, fmax / w_lo, 0.0, "force_max/largest")
     rho = y.e * (w_lo - worst.e) + fmax_q.e / fmax + q.e / (fmax / worst.hi)
     scaled = [bld.product(x, q, -S, S, q.hi * x.e + S * rho, "saturated")
               for x, S in zip(pre, reach, strict=True)]
+    # the reciprocal's pieces joined again before the outputs (one state a branch after it)
+    bld.lines += [ln.replace("/*@ split", "/*@ merge") for ln in bld.lines[split_from:]
+                  if ln.lstrip().startswith("/*@ split")]
     fout = [min(a.f, b.f) for a, b in zip(pre, scaled, strict=True)]
     for i, (v, f) in enumerate(zip(scaled, fout, strict=True)):
         c = bld.at(v, f).c
@@ -353,7 +383,7 @@ def _design(robot: Robot, prescale: dict) -> Design:
     bld.count = plane.count  # the period's locals are numbered after the plane law's
     F = [Q(c, F1.f, F1.lo, F1.hi, F1.e) for c in ("Fx", "Fy")]
     rates = [Q(c, R1.f, R1.lo, R1.hi, R1.e) for c in ("rx", "ry")]
-    sc = sincos(bld, pd.inp("s->psi", "psi"), "the heading's sine and cosine")
+    hb, sc = _heading_sincos(pd)
     Nz, wheels = _heading(pd, F, sc)
     final = _saturate(pd, [*F, Nz, *wheels])
     lhat_new = _lhat_update(pd, rates)
@@ -376,7 +406,7 @@ def _design(robot: Robot, prescale: dict) -> Design:
     for field_, key in (*STATE_INPUTS, *REFERENCE_INPUTS, *OTHER_INPUTS):
         inputs[field_] = (fmt[key], 0.0 if key == "dt" else -env[key], env[key])
     plane.lines += [f"*F = {F1.c};", f"*lhat_dot = {R1.c};"]
-    return Design(inputs, outputs, plane, bld, notes)
+    return Design(inputs, outputs, plane, bld, notes, heading=hb)
 
 
 def lqr_design(robot: Robot) -> Design:
@@ -401,7 +431,7 @@ def lqr_design(robot: Robot) -> Design:
         kinds = ("position", "angle", "velocity", "rate")
         env_q = {v: pd.inp(c, k) for v, c, k in zip(sym, fields, kinds, strict=True)}
         F.append(translate(bld, law, env_q, {}, f"F_{axis}"))
-    sc = sincos(bld, pd.inp("s->psi", "psi"), "the heading's sine and cosine")
+    hb, sc = _heading_sincos(pd)
     Nz, wheels = _heading(pd, F, sc)
     final = _saturate(pd, [*F, Nz, *wheels])
     fd, duties = _duty(pd, sc, final[3:])
@@ -416,7 +446,7 @@ def lqr_design(robot: Robot) -> Design:
     outputs += [Output(f"duty[{i}]", fd, q.e, "1", f"motor {i + 1}'s duty cycle")
                 for i, q in enumerate(duties)]
     inputs = {f: (fmt[k], -env[k], env[k]) for f, k in LQR_INPUTS}
-    return Design(inputs, outputs, Builder(), bld, [])
+    return Design(inputs, outputs, Builder(), bld, [], heading=hb)
 
 
 def _outer_reference(pd: _Period, axis: str) -> tuple[Q, Q, Q]:
@@ -480,7 +510,7 @@ def outer_design(robot: Robot) -> tuple[Design, Builder]:
                          f"{bld.at(acc, f_acc).c}}};")
         bld.lines.append(f"plane_law_known({angle}, {rate}, r{a}, &{out});")
     F = [Q(c, F1.f, F1.lo, F1.hi, F1.e) for c in ("Fx", "Fy")]
-    sc = sincos(bld, pd.inp("s->psi", "psi"), "the heading's sine and cosine")
+    hb, sc = _heading_sincos(pd)
     Nz, wheels = _heading(pd, F, sc)
     final = _saturate(pd, [*F, Nz, *wheels])
     dt = pd.inp("dt", "dt")
@@ -504,4 +534,4 @@ def outer_design(robot: Robot) -> tuple[Design, Builder]:
                 for i, q in enumerate(duties)]
     plane.lines.append(f"*F = {F1.c};")
     inputs = {f: (fmt[k], 0.0 if k == "dt" else -env[k], env[k]) for f, k in OUTER_INPUTS}
-    return Design(inputs, outputs, plane, bld, notes, f_acc), plane
+    return Design(inputs, outputs, plane, bld, notes, f_acc, heading=hb), plane

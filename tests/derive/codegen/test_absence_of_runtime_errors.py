@@ -1,16 +1,21 @@
-"""Frama-C's Eva on the fixed-point period (``tests/targets/eva.py``), over every input of
-``int32_t``: the alarms left are no more than the recorded ones, and a removed guard is
-caught.
+"""Frama-C's Eva on the fixed-point period (``tests/targets/eva.py``): no alarm for any
+``int32_t`` input, on the paper's robot and the four-wheel one, and the analysis sees the
+bugs it is there for.
 
-Not yet zero: the alarms left are left shifts after products, where the interval domain
-loses what the generator's own reasoning keeps (the Horner polynomials of the sine over a
-whole octant, the Newton steps of the reciprocals, ``c^2 + s^2 = 1``); one checked by hand,
-``v19`` on the paper's robot, is at most 58,297,262 over the tilts where Eva allows
-150,994,946 (docs/firmware.rst). The test keeps their number from growing.
+Over all of ``int32_t`` covers the envelope too: the guard refuses what lies outside it, so
+every input that passes it lies inside. The five-wheel robot's tree (0 alarms on
+2026-12-25) is left to ``python3 dev.py eva TREE``, for time.
+
+The mutants are written into a copy of the tree, each one a bug of the kind the generator
+could make: the envelope guard removed, a saturation dropped (l^ no longer projected onto
+its range), a format one bit too narrow (a left shift by one more). Each must raise an alarm
+(the analysis stops at the first: all three lie before or in the plane law, which Eva
+analyses first, so they cost a second or two each).
 """
 
 from __future__ import annotations
 
+import re
 import shutil
 
 import pytest
@@ -18,11 +23,6 @@ import pytest
 from tests.targets import eva
 
 pytestmark = pytest.mark.slow
-
-RECORDED = {"paper": 15, "five_wheels": 19}
-"""The statements with an alarm on 2026-12-24, by robot (``python3 dev.py eva`` lists them;
-the four-wheel robot's 12 are left to the command: its analysis alone is the suite's
-slowest test)."""
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -32,36 +32,40 @@ def tool():
                     "was not analysed (python3 dev.py test installs it as root)")
 
 
-def _statements(found) -> set[int]:
-    return {line for line, _ in found}
+def test_the_papers_period_has_no_runtime_error_for_any_input(root, tmp_path):
+    assert eva.alarms(root / "generated" / "c", tmp_path, whole=True) == []
 
 
-@pytest.fixture(scope="module")
-def paper_anywhere(root, tmp_path_factory):
-    """The paper's period with every input over all of ``int32_t``."""
-    return eva.alarms(root / "generated" / "c", tmp_path_factory.mktemp("eva"), whole=True)
+def test_the_four_wheel_robots_period_has_none_either(four_wheels, tmp_path):
+    assert eva.alarms(four_wheels / "c", tmp_path, whole=True) == []
 
 
-def test_the_papers_period_has_no_more_alarms_than_recorded_for_any_input(paper_anywhere, root,
-                                                                           tmp_path):
-    assert len(_statements(paper_anywhere)) <= RECORDED["paper"], paper_anywhere
-    assert all("overflow" in text for _, text in paper_anywhere), paper_anywhere
-    # the guard refuses what lies outside the envelope: no alarm more for any int32_t input
-    inside = eva.alarms(root / "generated" / "c", tmp_path)
-    assert _statements(paper_anywhere) == _statements(inside)
+def _guard_removed(text: str) -> str:
+    assert "    if (s->alpha < " in text
+    return text.replace("    if (s->alpha < ", "    if (0 && s->alpha < ", 1)
 
 
-def test_another_robots_period_has_no_more_alarms_than_recorded(five_wheels, tmp_path):
-    found = eva.alarms(five_wheels / "c", tmp_path, whole=True)
-    assert len(_statements(found)) <= RECORDED["five_wheels"], found
+def _saturation_dropped(text: str) -> str:
+    """l^ no longer projected onto ``[l_min, l_max]`` before the law uses it."""
+    m = re.compile(r"lx = omip_q_clamp\(s->lhat_x, INT32_C\(\d+\), INT32_C\(\d+\)\);").search(
+        text, text.index("int omip_q_period("))
+    assert m is not None
+    return text[:m.start()] + "lx = s->lhat_x;" + text[m.end():]
 
 
-def test_eva_catches_the_envelope_guard_removed(paper_anywhere, root, tmp_path):
+def _format_narrowed(text: str) -> str:
+    """The plane law's first left shift by one bit more than its range allows."""
+    m = re.compile(r"omip_q_asl\((v\d+), (\d)\)").search(text,
+                                                         text.index("static void plane_law("))
+    assert m is not None
+    return text[:m.start()] + f"omip_q_asl({m.group(1)}, {int(m.group(2)) + 1})" + text[m.end():]
+
+
+@pytest.mark.parametrize("mutant", [_guard_removed, _saturation_dropped, _format_narrowed],
+                         ids=["guard removed", "saturation dropped", "format narrowed"])
+def test_eva_catches_a_bug(mutant, root, tmp_path):
     cdir = tmp_path / "c"
     shutil.copytree(root / "generated" / "c", cdir)
     src = cdir / "omip_fixed.c"
-    text = src.read_text()
-    assert "    if (s->alpha < " in text
-    src.write_text(text.replace("    if (s->alpha < ", "    if (0 && s->alpha < ", 1))
-    found = eva.alarms(cdir, tmp_path / "mutant", whole=True)
-    assert len(_statements(found)) > len(_statements(paper_anywhere))
+    src.write_text(mutant(src.read_text()))
+    assert eva.alarms(cdir, tmp_path / "run", whole=True, first=True)
