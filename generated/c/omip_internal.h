@@ -89,10 +89,11 @@ static inline void omip_trig_poly(double r, double *s, double *c)
  * k is rounded half away from zero, so that sin is odd and cos even exactly. */
 static inline void omip_sincos(omip_real x, omip_real *s, omip_real *c)
 {
-    const omip_real a = OMIP_FABS(x);
-    if (a <= OMIP_QUARTER_PI) {
+    /* x compared both ways, not |x|: the same test (NaN fails each), and an analysis learns
+     * the bound on x itself (the conversion to long below is then provably in range) */
+    if (x >= -OMIP_QUARTER_PI && x <= OMIP_QUARTER_PI) {
         omip_trig_poly(x, s, c);
-    } else if (a <= OMIP_REDUCE_MAX) {
+    } else if (x >= -OMIP_REDUCE_MAX && x <= OMIP_REDUCE_MAX) {
         const long k = (long)(x * OMIP_TWO_OVER_PI + (x < 0 ? OMIP_R(-0.5) : OMIP_R(0.5)));
         const omip_real kf = (omip_real)k;
         omip_real sr, cr;

@@ -14,12 +14,14 @@ writing ``rN`` and no control flow inside: what avr-gcc emits for a shift by a c
 K times. Any other loop (a cycle in the graph) or indirect jump is refused: its bound is not
 derived here, and the error says where.
 
-``python3 dev.py wcet`` (``python -m tests.targets.wcet``) prints the bound of each
-fixed-point period of ``generated/c`` and the path that attains it, function by function.
+``python3 dev.py wcet [TREE]`` (``python -m tests.targets.wcet``) prints the bound of each
+fixed-point period of ``generated/c`` (or of another robot's tree) and the path that attains
+it, function by function, next to the error bounds the generator derived for its outputs.
 """
 
 from __future__ import annotations
 
+import json
 import re
 import subprocess
 import sys
@@ -380,6 +382,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"wcet: {tree}: not a generated tree with a fixed-point controller "
               "(usage: python3 dev.py wcet [TREE])", file=sys.stderr)
         return 2
+    meta = json.loads((tree / "c" / "omip_fixed.json").read_text())
+    bounds = {"omip_q_period": meta["outputs"], "omip_q_lqr_period": meta["lqr"]["outputs"],
+              "omip_q_outer_period": meta["outer"]["outputs"]}
     with tempfile.TemporaryDirectory() as tmp:
         analysis = Analysis(Image(controller_image(tree / "c", Path(tmp))))
         for name in LAWS:
@@ -387,6 +392,9 @@ def main(argv: list[str] | None = None) -> int:
             cycles = analysis.bound(name).cycles
             print(f"  at 16 MHz: {cycles / 16:.0f} us, at most {16e6 / cycles:.0f} periods a "
                   "second for the controller alone")
+            print("  its outputs within (omip_fixed.json): " + ", ".join(
+                f"{field} {o['bound']:.3g}{'' if o['unit'] == '1' else ' ' + o['unit']}"
+                for field, o in bounds[name].items()))
     return 0
 
 

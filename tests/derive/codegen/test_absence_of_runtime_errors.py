@@ -69,3 +69,20 @@ def test_eva_catches_a_bug(mutant, root, tmp_path):
     src = cdir / "omip_fixed.c"
     src.write_text(mutant(src.read_text()))
     assert eva.alarms(cdir, tmp_path / "run", whole=True, first=True)
+
+
+def test_the_float_controllers_alarms_are_non_finite_results_only(root, tmp_path):
+    """Single precision, every parameter over ``params_ok``'s range, every input any finite
+    float: the alarms are results beyond the type (an overflow to an infinity, or NaN from
+    one), each of which the controller tests by its bits before it leaves
+    (docs/firmware.rst). No conversion, shift, division or access alarm. At this analysis's
+    precision one uninitialised read in ``finite_n`` is left from joined states
+    (``FLOAT_PRECISION`` removes it: ``python3 dev.py eva --float``)."""
+    cdir = root / "generated" / "c"
+    found = eva.float_alarms(cdir, tmp_path)
+    assert len(found) > 50  # the analysis reached the law and the duty cycles
+    kinds = {text.split(".")[0] for _, _, text in found}
+    assert kinds <= {"non-finite float value", "accessing uninitialized left-value"}, kinds
+    where = {eva.enclosing(cdir, f, line) for f, line, text in found
+             if text.startswith("accessing uninitialized")}
+    assert where <= {"finite_n"}, where
