@@ -165,7 +165,7 @@ def test_the_command_designs_and_its_log_is_identified(tmp_path):
     out = tmp_path / "design"
     proc = subprocess.run([sys.executable, "-m", "omip", "identify", "--design", "--robot",
                            str(ROOT / "robots" / "viet2012.toml"), "--out", str(out),
-                           "--duration", "5"], capture_output=True, text=True, cwd=tmp_path,
+                           "--duration", "3"], capture_output=True, text=True, cwd=tmp_path,
                           check=False)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.startswith("record: ")
