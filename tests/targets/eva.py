@@ -1,8 +1,10 @@
-"""Frama-C's Eva on the fixed-point period: runtime errors over the whole input envelope.
+"""Frama-C's Eva on the fixed-point periods: runtime errors over the whole input envelope.
 
 Not generated: analysis tooling. The entry point is written from ``omip_fixed.json`` (every
-input of ``omip_q_period`` over its documented range, as ``Frama_C_int_interval``, or over
-all of ``int32_t``), so it follows the generator. The analysis reads the portable C (the
+input of a period, ``omip_q_period``, ``omip_q_lqr_period`` or ``omip_q_outer_period``, over
+its documented range, as ``Frama_C_int_interval``, or over all of ``int32_t``; every field it
+does not take, any ``int32_t``), so it follows the generator. :func:`float_alarms` analyses
+the single-precision controller the same way. The analysis reads the portable C (the
 ATmega's assembly products and shifts and the word product are the same integers, checked on
 the chips by ``test_on_target_fixed.py`` and on the host by ``test_word_product.py``).
 
@@ -59,7 +61,13 @@ KERNELS = "omip_q_mul,omip_q_mul_fast,omip_q_mul_round,omip_q_sq"
 
 _FIELDS = {"alpha": "s.alpha", "alphadot": "s.alphadot", "beta": "s.beta",
            "betadot": "s.betadot", "lhat_x": "s.lhat_x", "lhat_y": "s.lhat_y", "psi": "s.psi",
-           "psidot": "s.psidot", "psi_r": "r.psi_r", "dt": "dt"}
+           "psidot": "s.psidot", "psi_r": "r.psi_r", "dt": "dt", "x": "pl.x", "y": "pl.y",
+           "xdot": "pl.xdot", "ydot": "pl.ydot", "ref_x": "f.ref_x", "ref_y": "f.ref_y",
+           "refdot_x": "f.refdot_x", "refdot_y": "f.refdot_y"}
+LAWS = {"period": "omip_q_period(&s, &r, v, dt, &cmd, duty)",
+        "lqr": "omip_q_lqr_period(&s, &pl, &r, &cmd, duty)",
+        "outer": "omip_q_outer_period(&s, &pl, &f, &r, dt, &cmd, duty, &next)"}
+"""Each fixed-point law's call in the entry point, by its ``omip_fixed.json`` section."""
 _INDEXED = re.compile(r"(alpha_r|beta_r|velocity)\[(\d)\]")
 _ALARM = re.compile(r"\[eva:alarm\] (\S+):(\d+): Warning: \n\s+(.+?)\n", re.S)
 
@@ -77,8 +85,8 @@ def _target(name: str) -> str:
     return _FIELDS[name]
 
 
-def entry_point(cdir: Path, whole: bool = False) -> str:
-    """The analysis's ``main``: every input over its range, the tilts split by octant.
+def entry_point(cdir: Path, whole: bool = False, law: str = "period") -> str:
+    """The analysis's ``main``: every input of ``law`` over its documented range.
 
     Parameters
     ----------
@@ -86,29 +94,37 @@ def entry_point(cdir: Path, whole: bool = False) -> str:
         A generated C tree.
     whole : bool, optional
         Every input over all of ``int32_t`` instead (the guard's business to refuse).
+    law : str, optional
+        A key of :data:`LAWS`: ``omip_q_period``, ``omip_q_lqr_period`` or
+        ``omip_q_outer_period``. Every field the law does not take as an input is any
+        ``int32_t`` too.
 
     Returns
     -------
     str
         The C source (the contracts, the generated file, ``main``).
     """
-    inputs = json.loads((cdir / "omip_fixed.json").read_text())["inputs"]
+    meta = json.loads((cdir / "omip_fixed.json").read_text())
+    inputs = meta["inputs"] if law == "period" else meta[law]["inputs"]
     lines = ["int main(void)", "{",
              "    omip_q_state s; omip_q_reference r; omip_q_command cmd;",
+             "    omip_q_platform pl; omip_q_filter f, next;",
              "    int32_t v[2], dt, duty[OMIP_Q_N_WHEELS];"]
+    every = [*_FIELDS.values(), *(f"r.{a}[{k}]" for a in ("alpha_r", "beta_r")
+                                  for k in range(3)), "v[0]", "v[1]"]
+    lines += [f"    {t} = Frama_C_int_interval({-2**31}, {2**31 - 1});" for t in every]
     for name, spec in inputs.items():
         lo = max(math.ceil(spec["low"] * 2**spec["frac"]), -2**31)
         hi = min(math.floor(spec["high"] * 2**spec["frac"]), 2**31 - 1)
-        if whole:
-            lo, hi = -2**31, 2**31 - 1
-        lines.append(f"    {_target(name)} = Frama_C_int_interval({lo}, {hi});")
-    lines += ["    return omip_q_period(&s, &r, v, dt, &cmd, duty);", "}", ""]
+        if not whole:
+            lines.append(f"    {_target(name)} = Frama_C_int_interval({lo}, {hi});")
+    lines += [f"    return {LAWS[law]};", "}", ""]
     return CONTRACTS + "\n".join(lines)
 
 
 def alarms(cdir: Path, out: Path, precision: int = 2, whole: bool = False,
-           first: bool = False) -> list[tuple[int, str]]:
-    """Eva's alarms on ``omip_q_period`` over its whole envelope.
+           first: bool = False, law: str = "period") -> list[tuple[int, str]]:
+    """Eva's alarms on a fixed-point period over its whole envelope.
 
     Parameters
     ----------
@@ -122,6 +138,8 @@ def alarms(cdir: Path, out: Path, precision: int = 2, whole: bool = False,
         Every input over all of ``int32_t`` (:func:`entry_point`).
     first : bool, optional
         Stop at the first alarm (``-eva-stop-at-nth-alarm 1``): whether there is one, fast.
+    law : str, optional
+        Which period (:data:`LAWS`).
 
     Returns
     -------
@@ -130,7 +148,7 @@ def alarms(cdir: Path, out: Path, precision: int = 2, whole: bool = False,
     """
     cdir = Path(cdir).resolve()
     return [(line, text) for _, line, text in
-            _run(entry_point(cdir, whole), cdir, out, precision, first,
+            _run(entry_point(cdir, whole, law), cdir, out, precision, first,
                  ["-eva-use-spec", KERNELS])]
 
 
@@ -242,7 +260,7 @@ whenever the period reaches ``duty_core``), 40 s on one core."""
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Print Eva's alarms on ``omip_q_period`` (every input over all of ``int32_t``) or, with
+    """Print Eva's alarms on each fixed-point period (every input over all of ``int32_t``) or, with
     ``--float``, on the single-precision ``omip_init`` and ``omip_period`` (grouped by
     function): of ``generated/c``, or of the generated tree given as the argument (``derive
     generate --robot FILE --out DIR``)."""
@@ -274,12 +292,13 @@ def main(argv: list[str] | None = None) -> int:
         for f, line, text in found:
             print(f"  {f}:{line}: {text}")
         return 0
-    with tempfile.TemporaryDirectory() as tmp:
-        found2 = alarms(tree / "c", Path(tmp), whole=True)
-    print(f"omip_q_period of {tree}, every input over all of int32_t (the envelope's guard "
-          f"refuses what lies outside it): {len(found2)} alarms")
-    for line, text in found2:
-        print(f"  omip_fixed.c:{line}: {text}")
+    for law, call in LAWS.items():
+        with tempfile.TemporaryDirectory() as tmp:
+            found2 = alarms(tree / "c", Path(tmp), whole=True, law=law)
+        print(f"{call.split('(')[0]} of {tree}, every input over all of int32_t (the "
+              f"envelope's guard refuses what lies outside it): {len(found2)} alarms")
+        for line, text in found2:
+            print(f"  omip_fixed.c:{line}: {text}")
     return 0
 
 
