@@ -52,6 +52,14 @@ _SYMBOL = re.compile(r"^([0-9a-f]+) <([^>]+)>:$")
 _TARGET = re.compile(r"0x([0-9a-f]+)")
 
 
+def _pair(ins: Instruction, reg: str) -> bool:
+    """Whether a word instruction (``movw rD, rS``, ``adiw``, ``sbiw``) writes ``reg``: the
+    pair it names is ``rD`` and ``rD + 1``."""
+    first = ins.operands.split(",")[0].strip()
+    return first.startswith("r") and reg.startswith("r") and \
+        int(reg[1:]) in (int(first[1:]), int(first[1:]) + 1)
+
+
 class WcetError(ValueError):
     """The image has a construct the bound cannot follow (a loop, an indirect jump)."""
 
@@ -194,16 +202,43 @@ class Analysis:
             ins = self.image.code[a]
             flow = (ins.mnemonic in BRANCHES or ins.mnemonic in SKIPS
                     or ins.mnemonic in {"call", "rcall", "jmp", "rjmp", "ijmp", "ret"})
-            writes = ins.operands.split(",")[0].strip() == reg and ins is not dec
+            writes = ins is not dec and (ins.operands.split(",")[0].strip() == reg or (
+                ins.mnemonic in {"movw", "adiw", "sbiw"} and _pair(ins, reg)))
             if flow or writes or ins.mnemonic not in CYCLES:
                 return None
             body += CYCLES[ins.mnemonic]
             a += 2 * ins.size
-        init = self._previous(head)
-        if init is None or init.mnemonic != "ldi" or not init.operands.startswith(reg + ","):
+        init = self._initial(head, reg)
+        if init is None:
             return None
         k = int(init.operands.split(",")[1], 0) or 256  # dec from 0 wraps: 256 passes
         return k * body + 2 * (k - 1) + 1, end + 2 * branch.size
+
+    def _initial(self, head: int, reg: str) -> Instruction | None:
+        """The ``ldi reg, K`` that sets a loop's count: before ``head``, with only
+        straight-line code between that leaves ``reg`` alone and that nothing jumps into (a
+        struct copy loads its pointers there)."""
+        a = head
+        while True:
+            ins = self._previous(a)
+            if ins is None:
+                return None
+            a = ins.address
+            if ins.mnemonic == "ldi" and ins.operands.startswith(reg + ","):
+                break
+            if (ins.mnemonic in BRANCHES or ins.mnemonic in SKIPS or ins.mnemonic in
+                    {"call", "rcall", "jmp", "rjmp", "ijmp", "icall", "ret", "reti"}
+                    or ins.operands.split(",")[0].strip() == reg
+                    or (ins.mnemonic in {"movw", "adiw", "sbiw"} and _pair(ins, reg))):
+                return None
+        start = a
+        for other in self.image.code.values():  # a jump into the stretch would skip the ldi
+            t = other.target()
+            if (t is not None and start < t < head
+                    and (other.mnemonic in BRANCHES or other.mnemonic in
+                         {"rjmp", "jmp", "call", "rcall"})):
+                return None
+        return self.image.code[start]
 
     def _function(self, entry: int) -> Bound:
         if entry in self.bounds:
@@ -240,7 +275,8 @@ class Analysis:
             if a in memo:
                 return memo[a]
             if a in active:
-                raise WcetError(f"{name}: a loop through 0x{a:x}; the bound needs its count")
+                raise WcetError(f"{name}: a loop through 0x{a:x} that is not a counted one "
+                                "(ldi rN, K ... dec rN; brne): its count is unknown")
             active.add(a)
             ins = self.image.code.get(a)
             if ins is None:
@@ -255,13 +291,9 @@ class Analysis:
             m, t = ins.mnemonic, ins.target()
             if m in {"ret", "reti"}:
                 best = (CYCLES[m], ())
-            elif m in BRANCHES and t is not None and t <= a:  # a backward branch
-                loop = self._counted_loop(ins)
-                if loop is None:
-                    raise WcetError(f"{name}: a loop closed at 0x{a:x} that is not a counted "
-                                    "one (ldi rN, K ... dec rN; brne): its count is unknown")
+            elif m in BRANCHES and t is not None and t <= a and self._counted_loop(ins):
                 raise WcetError(f"{name}: 0x{a:x} reached inside its loop")  # see the head
-            elif m in BRANCHES:
+            elif m in BRANCHES:  # forward, or backward to code shared by paths (a return)
                 taken, fall = longest(t), longest(nxt)
                 best = max((taken[0] + 2, taken[1]), (fall[0] + 1, fall[1]))
             elif m in SKIPS:

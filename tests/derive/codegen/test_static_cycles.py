@@ -19,6 +19,8 @@ typedef void (*fn)(void);
 void jump(fn f) { f(); }
 __attribute__((noinline)) int8_t pick(int8_t a) { return a > 0 ? (int8_t)(a + 1) : 0; }
 int8_t twice(int8_t a) { return (int8_t)(pick(a) + pick((int8_t)-a)); }
+typedef struct { uint8_t b[100]; } blob;
+void copy(blob *dst, const blob *src) { *dst = *src; }
 int main(void) { return 0; }
 """
 
@@ -71,3 +73,13 @@ def test_every_robots_periods_have_a_bound(robot, request, root, tmp_path):
     bounds = {name: analysis.bound(name).cycles for name in wcet.LAWS}
     assert bounds["omip_q_lqr_period"] < bounds["omip_q_period"] < bounds["omip_q_outer_period"]
     assert all(2_000 < b < 100_000 for b in bounds.values()), bounds
+
+
+def test_a_copy_loop_counts_its_passes_from_the_ldi_before_its_pointers(image):
+    """``*dst = *src`` of 100 bytes: ``ldi rN, 100`` with a pointer's ``movw`` between it and
+    the loop's head, then ``ld``, ``st``, ``dec``, ``brne``: exactly 100 passes, the branch
+    taken 99 times (avr-gcc -Os: ``movw``, ``ldi``, ``movw``, the loop, ``ret``)."""
+    code = [i.mnemonic for a, i in sorted(image.image.code.items())
+            if image.image.symbols["copy"] <= a < image.image.symbols["main"]]
+    assert code == ["movw", "ldi", "movw", "ld", "st", "dec", "brne", "ret"], code
+    assert image.bound("copy").cycles == 3 + 100 * (2 + 2 + 1) + 99 * 2 + 1 + 4
