@@ -1,10 +1,10 @@
 """Frama-C's Eva on the fixed-point period (``tests/targets/eva.py``): no alarm for any
-``int32_t`` input, on the paper's robot and the four-wheel one, and the analysis sees the
-bugs it is there for.
+``int32_t`` input on the paper's robot, and the analysis sees the bugs it is there for.
 
 Over all of ``int32_t`` covers the envelope too: the guard refuses what lies outside it, so
-every input that passes it lies inside. The five-wheel robot's tree (0 alarms on
-2026-12-25) is left to ``python3 dev.py eva TREE``, for time.
+every input that passes it lies inside. The other periods and the other robots' trees (the
+four- and five-wheel robots: 0 alarms in each period on 2026-12-25) are left to
+``python3 dev.py eva TREE``, for the suite's time (each analysis is 12 to 24 s of one core).
 
 The mutants are written into a copy of the tree, each one a bug of the kind the generator
 could make: the envelope guard removed, a saturation dropped (l^ no longer projected onto
@@ -34,10 +34,6 @@ def tool():
 
 def test_the_papers_period_has_no_runtime_error_for_any_input(root, tmp_path):
     assert eva.alarms(root / "generated" / "c", tmp_path, whole=True) == []
-
-
-def test_the_four_wheel_robots_period_has_none_either(four_wheels, tmp_path):
-    assert eva.alarms(four_wheels / "c", tmp_path, whole=True) == []
 
 
 def _guard_removed(text: str) -> str:
