@@ -15,6 +15,7 @@ Usage::
     python3 dev.py wcet     # the fixed-point periods' static cycle bounds on the ATmega328P
                             # (tests/targets/wcet.py), each with its worst path
     python3 dev.py eva      # Frama-C's Eva on omip_q_period over its inputs: the alarms
+                            # (wcet and eva, as root, first install their Debian packages)
     python3 dev.py shell    # print the path of the environment's python
 
 The first call creates ``.venv/`` beside this file and installs the project with its
@@ -129,6 +130,8 @@ def main(argv: list[str]) -> int:
     if cmd == "shell":
         print(py)
         return 0
+    if cmd in ("wcet", "eva"):
+        ensure_target_tools()
     if cmd in ("run", "generate", "mutate", "wcet", "eva"):
         return subprocess.call(_command(py, cmd, rest), cwd=ROOT, env=env)
     lint = subprocess.call([py, "-m", "ruff", "check", "."], cwd=ROOT, env=env)
