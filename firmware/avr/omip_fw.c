@@ -26,19 +26,23 @@
 static const int32_t odometry[3][OMIP_FW_N] = OMIP_BOARD_ODOMETRY_Q;
 static const omip_params robot_defaults = OMIP_ROBOT_DEFAULTS;
 
+/* The 64-bit helpers are out of line: each 64-bit operation is tens of bytes of AVR code, and
+ * written out at every use they made omip_fw_step 12 KB (5.5 KB so), flash the fixed-point
+ * controller's inline products need (docs/firmware.rst). */
+
 /* a x b, both within 32 bits: the widening multiply (far cheaper than 64 x 64 on AVR) */
-static inline int64_t mul32(int32_t a, int32_t b)
+__attribute__((noinline)) static int64_t mul32(int32_t a, int32_t b)
 {
     return (int64_t)a * b;
 }
 
-static inline int64_t clamp64(int64_t v, int64_t lim)
+__attribute__((noinline)) static int64_t clamp64(int64_t v, int64_t lim)
 {
     return v > lim ? lim : (v < -lim ? -lim : v);
 }
 
 /* v 2^-shift, rounded to nearest (an arithmetic shift: gcc on every target) */
-static inline int64_t shr(int64_t v, int shift)
+__attribute__((noinline)) static int64_t shr(int64_t v, int shift)
 {
     return (v + (INT64_C(1) << (shift - 1))) >> shift;
 }

@@ -6,12 +6,20 @@
  * otherwise */
 typedef char omip_q_arithmetic_shift[((-3 >> 1) == -2) ? 1 : -1];
 
-static int32_t omip_q_abs(int32_t x)
+/* OMIP_Q_INLINE: a function written where it is called (gcc, clang: always; the ATmega's
+ * call, return and moves into the call's registers cost more than these small bodies) */
+#if defined(__GNUC__)
+#define OMIP_Q_INLINE static inline __attribute__((always_inline))
+#else
+#define OMIP_Q_INLINE static inline
+#endif
+
+OMIP_Q_INLINE int32_t omip_q_abs(int32_t x)
 {
     return x < 0 ? -x : x;
 }
 
-static int32_t omip_q_clamp(int32_t x, int32_t lo, int32_t hi)
+OMIP_Q_INLINE int32_t omip_q_clamp(int32_t x, int32_t lo, int32_t hi)
 {
     return x < lo ? lo : (x > hi ? hi : x);
 }
@@ -51,8 +59,8 @@ static int32_t omip_q_clamp(int32_t x, int32_t lo, int32_t hi)
  * on __AVR__, the same byte sums in C elsewhere. */
 #define OMIP_Q_MUL_FAST 1 /* omip_q_mul_fast is here */
 #if defined(__AVR__) && !defined(OMIP_Q_PORTABLE)
-/* the ATmega's MUL, column by column in call-clobbered registers */
-__attribute__((noinline)) static int32_t omip_q_mul(int32_t a, int32_t b)
+/* the ATmega's MUL, column by column in call-clobbered registers, inline */
+OMIP_Q_INLINE int32_t omip_q_mul(int32_t a, int32_t b)
 {
     __asm__(
         "clr r27\n\t" "ldi r30, 0x02\n\t"
@@ -80,8 +88,8 @@ __attribute__((noinline)) static int32_t omip_q_mul(int32_t a, int32_t b)
     return a;
 }
 
-/* the six byte products with i + j >= 4, plus 510 */
-__attribute__((noinline)) static int32_t omip_q_mul_fast(int32_t a, int32_t b)
+/* the six byte products with i + j >= 4, plus 510, inline */
+OMIP_Q_INLINE int32_t omip_q_mul_fast(int32_t a, int32_t b)
 {
     __asm__(
         "clr r27\n\t" "ldi r30, 0xFE\n\t" "ldi r31, 0x01\n\t"
@@ -225,17 +233,17 @@ static int32_t omip_q_mul_round(int32_t a, int32_t b)
 
 /* omip_q_sq(a): omip_q_mul(a, a), the same integer, named apart so that its contract can say
  * what an interval analysis cannot see from two operands: a square is not negative, within
- * its rounding (more than -2). Inline: the call is omip_q_mul's. */
-static inline int32_t omip_q_sq(int32_t a)
+ * its rounding (more than -2). Inline: the code is omip_q_mul's. */
+OMIP_Q_INLINE int32_t omip_q_sq(int32_t a)
 {
     return omip_q_mul(a, a);
 }
 
 /* One plane's adaptive law (F and the l^ rate): angle Q30, rate
  * Q27, lhat Q27 (projected), r = (angle, rate, acceleration)
- * references. */
-static void plane_law(int32_t angle, int32_t rate, int32_t lhat, const int32_t r[3],
-                      int32_t *F, int32_t *lhat_dot)
+ * references. Inline (its two calls): the period keeps F and the l^ rate in registers. */
+OMIP_Q_INLINE void plane_law(int32_t angle, int32_t rate, int32_t lhat, const int32_t r[3],
+                       int32_t *F, int32_t *lhat_dot)
 {
     int32_t n0;
     /*@ split angle < -1235898752; */ /*@ split angle < -1183307316; */ /*@ split angle < -1130715880; */
@@ -286,67 +294,139 @@ static void plane_law(int32_t angle, int32_t rate, int32_t lhat, const int32_t r
     const int32_t v22 = INT32_C(1073741824) + v21;
     const int32_t v23 = omip_q_mul(v22, c18);
     int32_t y24c0, y24c1;
-    /*@ split v23 <= 52787693; */ /*@ split v23 <= 56940563; */ /*@ split v23 <= 61093432; */
-    /*@ split v23 <= 65246302; */ /*@ split v23 <= 70817606; */ /*@ split v23 <= 76388910; */
-    /*@ split v23 <= 81960214; */ /*@ split v23 <= 87531518; */ /*@ split v23 <= 95005730; */
-    /*@ split v23 <= 102479943; */ /*@ split v23 <= 109954155; */ /*@ split v23 <= 117428368; */
-    /*@ split v23 <= 127455436; */ /*@ split v23 <= 137482505; */ /*@ split v23 <= 147509573; */
-    if (v23 <= INT32_C(87531518)) {
-        if (v23 <= INT32_C(65246302)) {
-            y24c0 = INT32_C(319773914); y24c1 = INT32_C(-1507513311);
+    /*@ split v23 <= 51434406; */ /*@ split v23 <= 54395143; */ /*@ split v23 <= 57526310; */
+    /*@ split v23 <= 60837717; */ /*@ split v23 <= 64339740; */ /*@ split v23 <= 68043351; */
+    /*@ split v23 <= 71960155; */ /*@ split v23 <= 76102422; */ /*@ split v23 <= 80483133; */
+    /*@ split v23 <= 85116012; */ /*@ split v23 <= 90015575; */ /*@ split v23 <= 95197173; */
+    /*@ split v23 <= 100677041; */ /*@ split v23 <= 106472349; */ /*@ split v23 <= 112601255; */
+    /*@ split v23 <= 119082960; */ /*@ split v23 <= 125937775; */ /*@ split v23 <= 133187175; */
+    /*@ split v23 <= 140853875; */ /*@ split v23 <= 148961896; */
+    if (v23 <= INT32_C(90015575)) {
+        if (v23 <= INT32_C(68043351)) {
+            if (v23 <= INT32_C(57526310)) {
+                if (v23 <= INT32_C(54395143)) {
+                    if (v23 <= INT32_C(51434406)) {
+                        y24c0 = INT32_C(360179668); y24c1 = INT32_C(-1932362087);
+                    } else {
+                        y24c0 = INT32_C(340575028); y24c1 = INT32_C(-1727729398);
+                    }
+                } else {
+                    y24c0 = INT32_C(322037471); y24c1 = INT32_C(-1544766839);
+                }
+            } else {
+                if (v23 <= INT32_C(64339740)) {
+                    if (v23 <= INT32_C(60837717)) {
+                        y24c0 = INT32_C(304508918); y24c1 = INT32_C(-1381179593);
+                    } else {
+                        y24c0 = INT32_C(287934446); y24c1 = INT32_C(-1234915859);
+                    }
+                } else {
+                    y24c0 = INT32_C(272262125); y24c1 = INT32_C(-1104141117);
+                }
+            }
         } else {
-            y24c0 = INT32_C(238360601); y24c1 = INT32_C(-837614205);
+            if (v23 <= INT32_C(80483133)) {
+                if (v23 <= INT32_C(76102422)) {
+                    if (v23 <= INT32_C(71960155)) {
+                        y24c0 = INT32_C(257442852); y24c1 = INT32_C(-987215119);
+                    } else {
+                        y24c0 = INT32_C(243430194); y24c1 = INT32_C(-882671314);
+                    }
+                } else {
+                    y24c0 = INT32_C(230180248); y24c1 = INT32_C(-789198458);
+                }
+            } else {
+                if (v23 <= INT32_C(85116012)) {
+                    y24c0 = INT32_C(217651498); y24c1 = INT32_C(-705624161);
+                } else {
+                    y24c0 = INT32_C(205804690); y24c1 = INT32_C(-630900189);
+                }
+            }
         }
     } else {
-        if (v23 <= INT32_C(117428368)) {
-            y24c0 = INT32_C(177674831); y24c1 = INT32_C(-465400572);
+        if (v23 <= INT32_C(119082960)) {
+            if (v23 <= INT32_C(106472349)) {
+                if (v23 <= INT32_C(100677041)) {
+                    if (v23 <= INT32_C(95197173)) {
+                        y24c0 = INT32_C(194602706); y24c1 = INT32_C(-564089314);
+                    } else {
+                        y24c0 = INT32_C(184010448); y24c1 = INT32_C(-504353556);
+                    }
+                } else {
+                    y24c0 = INT32_C(173994728); y24c1 = INT32_C(-450943678);
+                }
+            } else {
+                if (v23 <= INT32_C(112601255)) {
+                    y24c0 = INT32_C(164524166); y24c1 = INT32_C(-403189782);
+                } else {
+                    y24c0 = INT32_C(155569088); y24c1 = INT32_C(-360492914);
+                }
+            }
         } else {
-            y24c0 = INT32_C(132439445); y24c1 = INT32_C(-258588848);
+            if (v23 <= INT32_C(140853875)) {
+                if (v23 <= INT32_C(133187175)) {
+                    if (v23 <= INT32_C(125937775)) {
+                        y24c0 = INT32_C(147101436); y24c1 = INT32_C(-322317546);
+                    } else {
+                        y24c0 = INT32_C(139094680); y24c1 = INT32_C(-288184861);
+                    }
+                } else {
+                    y24c0 = INT32_C(131523733); y24c1 = INT32_C(-257666749);
+                }
+            } else {
+                if (v23 <= INT32_C(148961896)) {
+                    y24c0 = INT32_C(124364874); y24c1 = INT32_C(-230380434);
+                } else {
+                    y24c0 = INT32_C(117595673); y24c1 = INT32_C(-205983677);
+                }
+            }
         }
     }
     const int32_t v25 = omip_q_asl(v23, 3);
     const int32_t v26 = omip_q_mul_fast(y24c1, v25);
     const int32_t v27 = y24c0 + v26;
     const int32_t v28 = omip_q_asl(v27, 3);
-    const int32_t v29 = omip_q_asl(omip_q_mul_fast(v25, v28), 3);
+    const int32_t v29 = omip_q_asl(omip_q_mul(v25, v28), 3);
     const int32_t v30 = (int32_t)(UINT32_C(2147483648) - (uint32_t)v29);
-    const int32_t v31 = omip_q_asl(omip_q_mul_fast(v28, v30), 2);
-    const int32_t v32 = omip_q_asl(omip_q_mul(v25, v31), 3);
-    const int32_t v33 = (int32_t)(UINT32_C(2147483648) - (uint32_t)v32);
-    const int32_t v34 = omip_q_asl(omip_q_mul(v31, v33), 2);
-    const int32_t v35 = omip_q_sq(rate);
-    const int32_t v36 = omip_q_asl(v35, 2);
-    const int32_t v37 = omip_q_mul(v34, v36);
-    const int32_t v38 = (INT32_C(1073741824) >> 4) - v19;
-    const int32_t v39 = omip_q_shl(v37, 1);
-    const int32_t v40 = omip_q_asl(v38, 4);
-    const int32_t v41 = omip_q_mul(v39, v40);
-    const int32_t v42 = omip_q_asl(v41, 2);
-    const int32_t v43 = omip_q_mul(v42, s18);
-    const int32_t v44 = omip_q_asl(v43, 3);
-    const int32_t v45 = omip_q_mul(INT32_C(-858993459), v44);
-    const int32_t v46 = (angle >> 1) - (r[0] >> 1);
-    const int32_t v47 = (rate >> 1) - (r[1] >> 1);
-    const int32_t v48 = omip_q_asr(v46, 2) + omip_q_asl(omip_q_asr(v46, 2), 2);
-    const int32_t v49 = (v47 >> 1) + omip_q_asr(v48, 2);
-    const int32_t v50 = omip_q_shl(omip_q_asr(v49, 3), 1) + omip_q_asl(omip_q_asr(v49, 3), 3);
+    const int32_t v31 = omip_q_asl(omip_q_mul(v28, v30), 2);
+    const int32_t v32 = omip_q_sq(rate);
+    const int32_t v33 = omip_q_asl(v32, 2);
+    const int32_t v34 = omip_q_mul(v31, v33);
+    const int32_t v35 = (INT32_C(1073741824) >> 4) - v19;
+    const int32_t v36 = omip_q_shl(v34, 1);
+    const int32_t v37 = omip_q_asl(v35, 4);
+    const int32_t v38 = omip_q_mul(v36, v37);
+    const int32_t v39 = omip_q_asl(v38, 2);
+    const int32_t v40 = omip_q_mul(v39, s18);
+    const int32_t v41 = omip_q_asl(v40, 3);
+    const int32_t v42 = omip_q_mul(INT32_C(-858993459), v41);
+    const int32_t v43 = (angle >> 1) - (r[0] >> 1);
+    const int32_t v44 = (rate >> 1) - (r[1] >> 1);
+    const int32_t v45 = omip_q_asr(v43, 2);
+    const int32_t v46 = v45 + omip_q_asl(v45, 2);
+    const int32_t v47 = (v44 >> 1) + omip_q_asr(v46, 2);
+    const int32_t v48 = omip_q_asr(v47, 3);
+    const int32_t v49 = omip_q_shl(v48, 1);
+    const int32_t v50 = v49 + omip_q_asl(v49, 2);
     const int32_t v51 = v50 - omip_q_asr(r[2], 2);
-    const int32_t v52 = v51 + v45;
-    const int32_t v53 = omip_q_asl(omip_q_asr(v46, 4), 3) + omip_q_asl(omip_q_asr(v46, 4), 4);
-    const int32_t v54 = (v52 >> 1) - omip_q_asr(v53, 4);
-    const int32_t v55 = omip_q_mul(v54, lhat);
-    const int32_t v56 = omip_q_asl(v55, 4);
-    const int32_t v57 = omip_q_mul(v56, v22);
-    const int32_t v58 = omip_q_mul(INT32_C(24687673), s18);
-    const int32_t v59 = v57 + v58;
-    const int32_t v60 = omip_q_asl(v59, 2);
-    const int32_t v61 = omip_q_mul(v34, v60);
+    const int32_t v52 = v51 + v42;
+    const int32_t v53 = omip_q_asr(v43, 4);
+    const int32_t v54 = omip_q_asl(v53, 3);
+    const int32_t v55 = v54 + omip_q_shl(v54, 1);
+    const int32_t v56 = (v52 >> 1) - omip_q_asr(v55, 4);
+    const int32_t v57 = omip_q_mul(v56, lhat);
+    const int32_t v58 = omip_q_asl(v57, 4);
+    const int32_t v59 = omip_q_mul(v58, v22);
+    const int32_t v60 = omip_q_mul(INT32_C(24687673), s18);
+    const int32_t v61 = v59 + v60;
     const int32_t v62 = omip_q_asl(v61, 2);
-    const int32_t v63 = omip_q_mul(v62, v22);
-    const int32_t v64 = omip_q_mul_round(v54, v49);
-    const int32_t v65 = omip_q_shl(v64, 1);
-    *F = v63;
-    *lhat_dot = v65;
+    const int32_t v63 = omip_q_mul(v31, v62);
+    const int32_t v64 = omip_q_asl(v63, 2);
+    const int32_t v65 = omip_q_mul(v64, v22);
+    const int32_t v66 = omip_q_mul_round(v56, v47);
+    const int32_t v67 = omip_q_shl(v66, 1);
+    *F = v65;
+    *lhat_dot = v67;
 }
 
 /* The heading's sine and cosine (hs[0], hs[1]) of psi at Q24: every period's. */
@@ -521,257 +601,291 @@ int omip_q_period(const omip_q_state *s, const omip_q_reference *ref,
     }
     plane_law(s->alpha, s->alphadot, lx, ref->alpha_r, &Fx, &rx);
     plane_law(s->beta, s->betadot, ly, ref->beta_r, &Fy, &ry);
+    const int32_t v68 = omip_q_mul_round(dt, rx);
+    const int32_t v69 = omip_q_clamp(v68, INT32_C(-7987), INT32_C(7987));
+    const int32_t v70 = omip_q_asl(omip_q_shl(v69, 8), 7);
+    const int32_t v71 = lx + v70;
+    const int32_t v72 = omip_q_clamp(v71, INT32_C(6710887), INT32_C(268435456));
+    const int32_t v73 = omip_q_mul_round(dt, ry);
+    const int32_t v74 = omip_q_clamp(v73, INT32_C(-7987), INT32_C(7987));
+    const int32_t v75 = omip_q_asl(omip_q_shl(v74, 8), 7);
+    const int32_t v76 = ly + v75;
+    const int32_t v77 = omip_q_clamp(v76, INT32_C(6710887), INT32_C(268435456));
+    cmd->lhat_x = v72;
+    cmd->lhat_y = v77;
     int32_t hs[2];
     omip_q_heading(s->psi, hs);
-    const int32_t v66 = (ref->psi_r >> 1) - (s->psi >> 1);
-    const int32_t v67 = omip_q_mul(INT32_C(1717986918), s->psidot);
-    const int32_t v68 = v66 - omip_q_asr(v67, 4);
-    const int32_t v69 = omip_q_mul(Fx, hs[1]);
-    const int32_t v70 = omip_q_mul(Fy, hs[0]);
-    const int32_t v71 = v69 + v70;
-    const int32_t v72 = omip_q_mul(Fy, hs[1]);
-    const int32_t v73 = omip_q_mul(Fx, hs[0]);
-    const int32_t v74 = v72 - v73;
-    const int32_t v75 = omip_q_mul(INT32_C(1789569707), v68);
-    const int32_t v76 = omip_q_asl(v71, 4);
-    const int32_t v77 = omip_q_mul(INT32_C(1431655765), v76);
-    const int32_t v78 = omip_q_asr(v75, 3) - v77;
-    const int32_t v79 = v77 + omip_q_asr(v75, 2);
-    const int32_t v80 = omip_q_asl(v74, 4);
-    const int32_t v81 = omip_q_mul(INT32_C(1239850262), v80);
-    const int32_t v82 = (v79 >> 1) + v81;
-    const int32_t v83 = (v79 >> 1) - v81;
+    const int32_t v78 = (ref->psi_r >> 1) - (s->psi >> 1);
+    const int32_t v79 = omip_q_mul(INT32_C(1717986918), s->psidot);
+    const int32_t v80 = v78 - omip_q_asr(v79, 4);
+    const int32_t v81 = omip_q_mul(Fx, hs[1]);
+    const int32_t v82 = omip_q_mul(Fy, hs[0]);
+    const int32_t v83 = v81 + v82;
+    const int32_t v84 = omip_q_mul(Fy, hs[1]);
+    const int32_t v85 = omip_q_mul(Fx, hs[0]);
+    const int32_t v86 = v84 - v85;
+    const int32_t v87 = omip_q_mul(INT32_C(1789569707), v80);
+    const int32_t v88 = omip_q_asl(v83, 4);
+    const int32_t v89 = omip_q_mul(INT32_C(1431655765), v88);
+    const int32_t v90 = omip_q_asr(v87, 3) - v89;
+    const int32_t v91 = v89 + omip_q_asr(v87, 2);
+    const int32_t v92 = omip_q_asl(v86, 4);
+    const int32_t v93 = omip_q_mul(INT32_C(1239850262), v92);
+    const int32_t v94 = (v91 >> 1) + v93;
+    const int32_t v95 = (v91 >> 1) - v93;
     int32_t o0, o1, o2, o3, o4, o5;
-    if (v78 > INT32_C(13107200) || v78 < -INT32_C(13107200) || v82 > INT32_C(13107200) || v82 < -INT32_C(13107200) || v83 > INT32_C(13107200) || v83 < -INT32_C(13107200)) {
-    int32_t w84 = INT32_C(13107201);
-    const int32_t w84a0 = omip_q_abs(v78);
-    if (w84a0 > w84) { w84 = w84a0; }
-    const int32_t w84a1 = omip_q_abs(v82);
-    if (w84a1 > w84) { w84 = w84a1; }
-    const int32_t w84a2 = omip_q_abs(v83);
-    if (w84a2 > w84) { w84 = w84a2; }
-    int32_t y85c0, y85c1;
-    /*@ split w84 <= 14220544; */ /*@ split w84 <= 15334860; */ /*@ split w84 <= 16449176; */
-    /*@ split w84 <= 17563492; */ /*@ split w84 <= 19056773; */ /*@ split w84 <= 20550054; */
-    /*@ split w84 <= 22043335; */ /*@ split w84 <= 23536616; */ /*@ split w84 <= 25537743; */
-    /*@ split w84 <= 27538871; */ /*@ split w84 <= 29539998; */ /*@ split w84 <= 31541126; */
-    /*@ split w84 <= 34222811; */ /*@ split w84 <= 36904497; */ /*@ split w84 <= 39586183; */
-    /*@ split w84 <= 42267869; */ /*@ split w84 <= 45861562; */ /*@ split w84 <= 49455256; */
-    /*@ split w84 <= 53048949; */ /*@ split w84 <= 56642643; */ /*@ split w84 <= 61458507; */
-    /*@ split w84 <= 66274371; */ /*@ split w84 <= 71090235; */ /*@ split w84 <= 75906099; */
-    /*@ split w84 <= 82359778; */ /*@ split w84 <= 88813457; */ /*@ split w84 <= 95267136; */
-    /*@ split w84 <= 101720815; */ /*@ split w84 <= 110369309; */ /*@ split w84 <= 119017804; */
-    /*@ split w84 <= 127666299; */ /*@ split w84 <= 136314794; */ /*@ split w84 <= 147904533; */
-    /*@ split w84 <= 159494273; */ /*@ split w84 <= 171084013; */ /*@ split w84 <= 182673753; */
-    /*@ split w84 <= 198205018; */ /*@ split w84 <= 213736284; */ /*@ split w84 <= 229267550; */
-    /*@ split w84 <= 244798816; */ /*@ split w84 <= 265612071; */ /*@ split w84 <= 286425326; */
-    /*@ split w84 <= 307238581; */ /*@ split w84 <= 328051836; */ /*@ split w84 <= 355943419; */
-    /*@ split w84 <= 383835002; */ /*@ split w84 <= 411726585; */ /*@ split w84 <= 439618168; */
-    /*@ split w84 <= 476995330; */ /*@ split w84 <= 514372492; */ /*@ split w84 <= 551749654; */
-    /*@ split w84 <= 589126817; */ /*@ split w84 <= 639215485; */ /*@ split w84 <= 689304153; */
-    /*@ split w84 <= 739392821; */ /*@ split w84 <= 789481490; */ /*@ split w84 <= 856604688; */
-    /*@ split w84 <= 923727887; */ /*@ split w84 <= 990851086; */
-    if (w84 <= INT32_C(136314794)) {
-        if (w84 <= INT32_C(42267869)) {
-            if (w84 <= INT32_C(23536616)) {
-                if (w84 <= INT32_C(17563492)) {
-                    y85c0 = INT32_C(9275573); y85c1 = INT32_C(-1298945141);
+    if (v90 > INT32_C(13107200) || v90 < -INT32_C(13107200) || v94 > INT32_C(13107200) || v94 < -INT32_C(13107200) || v95 > INT32_C(13107200) || v95 < -INT32_C(13107200)) {
+    int32_t w96 = INT32_C(13107201);
+    const int32_t w96a0 = omip_q_abs(v90);
+    if (w96a0 > w96) { w96 = w96a0; }
+    const int32_t w96a1 = omip_q_abs(v94);
+    if (w96a1 > w96) { w96 = w96a1; }
+    const int32_t w96a2 = omip_q_abs(v95);
+    if (w96a2 > w96) { w96 = w96a2; }
+    int32_t y97c0, y97c1;
+    /*@ split w96 <= 13944746; */ /*@ split w96 <= 14783573; */ /*@ split w96 <= 15622400; */
+    /*@ split w96 <= 16622291; */ /*@ split w96 <= 17622183; */ /*@ split w96 <= 18622075; */
+    /*@ split w96 <= 19813957; */ /*@ split w96 <= 21005839; */ /*@ split w96 <= 22197721; */
+    /*@ split w96 <= 23618457; */ /*@ split w96 <= 25039193; */ /*@ split w96 <= 26459930; */
+    /*@ split w96 <= 28153463; */ /*@ split w96 <= 29846997; */ /*@ split w96 <= 31540531; */
+    /*@ split w96 <= 33559242; */ /*@ split w96 <= 35577953; */ /*@ split w96 <= 37596664; */
+    /*@ split w96 <= 40002990; */ /*@ split w96 <= 42409316; */ /*@ split w96 <= 44815642; */
+    /*@ split w96 <= 47684009; */ /*@ split w96 <= 50552376; */ /*@ split w96 <= 53420744; */
+    /*@ split w96 <= 56839869; */ /*@ split w96 <= 60258995; */ /*@ split w96 <= 63678121; */
+    /*@ split w96 <= 67753756; */ /*@ split w96 <= 71829392; */ /*@ split w96 <= 75905028; */
+    /*@ split w96 <= 80763231; */ /*@ split w96 <= 85621434; */ /*@ split w96 <= 90479638; */
+    /*@ split w96 <= 96270670; */ /*@ split w96 <= 102061703; */ /*@ split w96 <= 107852736; */
+    /*@ split w96 <= 114755711; */ /*@ split w96 <= 121658686; */ /*@ split w96 <= 128561661; */
+    /*@ split w96 <= 136790084; */ /*@ split w96 <= 145018507; */ /*@ split w96 <= 153246930; */
+    /*@ split w96 <= 163055301; */ /*@ split w96 <= 172863673; */ /*@ split w96 <= 182672045; */
+    /*@ split w96 <= 194363733; */ /*@ split w96 <= 206055421; */ /*@ split w96 <= 217747110; */
+    /*@ split w96 <= 231683732; */ /*@ split w96 <= 245620354; */ /*@ split w96 <= 259556977; */
+    /*@ split w96 <= 276169586; */ /*@ split w96 <= 292782195; */ /*@ split w96 <= 309394804; */
+    /*@ split w96 <= 329197219; */ /*@ split w96 <= 348999634; */ /*@ split w96 <= 368802049; */
+    /*@ split w96 <= 392406747; */ /*@ split w96 <= 416011446; */ /*@ split w96 <= 439616145; */
+    /*@ split w96 <= 467753208; */ /*@ split w96 <= 495890271; */ /*@ split w96 <= 524027335; */
+    /*@ split w96 <= 557567027; */ /*@ split w96 <= 591106720; */ /*@ split w96 <= 624646413; */
+    /*@ split w96 <= 664626099; */ /*@ split w96 <= 704605785; */ /*@ split w96 <= 744585472; */
+    /*@ split w96 <= 792241703; */ /*@ split w96 <= 839897934; */ /*@ split w96 <= 887554166; */
+    /*@ split w96 <= 944360923; */ /*@ split w96 <= 1001167681; */
+    if (w96 <= INT32_C(128561661)) {
+        if (w96 <= INT32_C(44815642)) {
+            if (w96 <= INT32_C(26459930)) {
+                if (w96 <= INT32_C(18622075)) {
+                    if (w96 <= INT32_C(15622400)) {
+                        y97c0 = INT32_C(9835557); y97c1 = INT32_C(-1470444360);
+                    } else {
+                        y97c0 = INT32_C(8251229); y97c1 = INT32_C(-1034875199);
+                    }
                 } else {
-                    y85c0 = INT32_C(6921618); y85c1 = INT32_C(-723310034);
+                    if (w96 <= INT32_C(22197721)) {
+                        y97c0 = INT32_C(6922107); y97c1 = INT32_C(-728328597);
+                    } else {
+                        y97c0 = INT32_C(5807083); y97c1 = INT32_C(-512586006);
+                    }
                 }
             } else {
-                if (w84 <= INT32_C(31541126)) {
-                    y85c0 = INT32_C(5165049); y85c1 = INT32_C(-402770979);
+                if (w96 <= INT32_C(37596664)) {
+                    if (w96 <= INT32_C(31540531)) {
+                        y97c0 = INT32_C(4871668); y97c1 = INT32_C(-360749825);
+                    } else {
+                        y97c0 = INT32_C(4086932); y97c1 = INT32_C(-253889951);
+                    }
                 } else {
-                    y85c0 = INT32_C(3854262); y85c1 = INT32_C(-224280673);
+                    y97c0 = INT32_C(3428602); y97c1 = INT32_C(-178683683);
                 }
             }
         } else {
-            if (w84 <= INT32_C(75906099)) {
-                if (w84 <= INT32_C(56642643)) {
-                    y85c0 = INT32_C(2876127); y85c1 = INT32_C(-124889386);
+            if (w96 <= INT32_C(75905028)) {
+                if (w96 <= INT32_C(63678121)) {
+                    if (w96 <= INT32_C(53420744)) {
+                        y97c0 = INT32_C(2876317); y97c1 = INT32_C(-125754715);
+                    } else {
+                        y97c0 = INT32_C(2412995); y97c1 = INT32_C(-88504155);
+                    }
                 } else {
-                    y85c0 = INT32_C(2146224); y85c1 = INT32_C(-69543927);
+                    y97c0 = INT32_C(2024306); y97c1 = INT32_C(-62287808);
                 }
             } else {
-                if (w84 <= INT32_C(101720815)) {
-                    y85c0 = INT32_C(1601555); y85c1 = INT32_C(-38725131);
+                if (w96 <= INT32_C(107852736)) {
+                    if (w96 <= INT32_C(90479638)) {
+                        y97c0 = INT32_C(1698228); y97c1 = INT32_C(-43837162);
+                    } else {
+                        y97c0 = INT32_C(1424674); y97c1 = INT32_C(-30851893);
+                    }
                 } else {
-                    y85c0 = INT32_C(1195112); y85c1 = INT32_C(-21563863);
+                    y97c0 = INT32_C(1195185); y97c1 = INT32_C(-21713068);
                 }
             }
         }
     } else {
-        if (w84 <= INT32_C(439618168)) {
-            if (w84 <= INT32_C(244798816)) {
-                if (w84 <= INT32_C(182673753)) {
-                    y85c0 = INT32_C(891816); y85c1 = INT32_C(-12007712);
+        if (w96 <= INT32_C(368802049)) {
+            if (w96 <= INT32_C(217747110)) {
+                if (w96 <= INT32_C(182672045)) {
+                    if (w96 <= INT32_C(153246930)) {
+                        y97c0 = INT32_C(1002663); y97c1 = INT32_C(-15281310);
+                    } else {
+                        y97c0 = INT32_C(841152); y97c1 = INT32_C(-10754741);
+                    }
                 } else {
-                    y85c0 = INT32_C(665491); y85c1 = INT32_C(-6686424);
+                    y97c0 = INT32_C(705658); y97c1 = INT32_C(-7569015);
                 }
             } else {
-                if (w84 <= INT32_C(328051836)) {
-                    y85c0 = INT32_C(496603); y85c1 = INT32_C(-3723296);
+                if (w96 <= INT32_C(309394804)) {
+                    if (w96 <= INT32_C(259556977)) {
+                        y97c0 = INT32_C(591990); y97c1 = INT32_C(-5326951);
+                    } else {
+                        y97c0 = INT32_C(496631); y97c1 = INT32_C(-3749023);
+                    }
                 } else {
-                    y85c0 = INT32_C(370575); y85c1 = INT32_C(-2073296);
+                    y97c0 = INT32_C(416633); y97c1 = INT32_C(-2638502);
                 }
             }
         } else {
-            if (w84 <= INT32_C(789481490)) {
-                if (w84 <= INT32_C(589126817)) {
-                    y85c0 = INT32_C(276530); y85c1 = INT32_C(-1154503);
+            if (w96 <= INT32_C(624646413)) {
+                if (w96 <= INT32_C(524027335)) {
+                    if (w96 <= INT32_C(439616145)) {
+                        y97c0 = INT32_C(349521); y97c1 = INT32_C(-1856936);
+                    } else {
+                        y97c0 = INT32_C(293219); y97c1 = INT32_C(-1306882);
+                    }
                 } else {
-                    y85c0 = INT32_C(206352); y85c1 = INT32_C(-642878);
+                    y97c0 = INT32_C(245987); y97c1 = INT32_C(-919762);
                 }
             } else {
-                y85c0 = INT32_C(153984); y85c1 = INT32_C(-357983);
+                if (w96 <= INT32_C(887554166)) {
+                    if (w96 <= INT32_C(744585472)) {
+                        y97c0 = INT32_C(206363); y97c1 = INT32_C(-647314);
+                    } else {
+                        y97c0 = INT32_C(173122); y97c1 = INT32_C(-455569);
+                    }
+                } else {
+                    y97c0 = INT32_C(145235); y97c1 = INT32_C(-320622);
+                }
             }
         }
     }
-    const int32_t v86 = omip_q_mul(y85c1, w84);
-    const int32_t v87 = y85c0 + v86;
-    const int32_t v88 = omip_q_shl(v87, 8);
-    const int32_t v89 = omip_q_shl(omip_q_mul(w84, v88), 8);
-    const int32_t v90 = (int32_t)(UINT32_C(2147483648) - (uint32_t)v89);
-    const int32_t v91 = omip_q_asl(omip_q_mul(v88, v90), 2);
-    const int32_t v92 = omip_q_shl(omip_q_mul(w84, v91), 8);
-    const int32_t v93 = (int32_t)(UINT32_C(2147483648) - (uint32_t)v92);
-    const int32_t v94 = omip_q_asl(omip_q_mul(v91, v93), 2);
-    const int32_t v95 = omip_q_mul(INT32_C(1677721600), v94);
-    const int32_t v96 = omip_q_shl(v95, 1);
-    const int32_t v97 = omip_q_mul(Fx, v96);
-    const int32_t v98 = omip_q_mul(Fy, v96);
-    const int32_t v99 = omip_q_mul(v68, v96);
-    const int32_t v100 = omip_q_shl(v78, 1);
-    const int32_t v101 = omip_q_mul(v100, v96);
-    const int32_t v102 = omip_q_shl(v82, 1);
-    const int32_t v103 = omip_q_mul(v102, v96);
-    const int32_t v104 = omip_q_shl(v83, 1);
-    const int32_t v105 = omip_q_mul(v104, v96);
-    /*@ merge w84 <= 14220544; */ /*@ merge w84 <= 15334860; */ /*@ merge w84 <= 16449176; */
-    /*@ merge w84 <= 17563492; */ /*@ merge w84 <= 19056773; */ /*@ merge w84 <= 20550054; */
-    /*@ merge w84 <= 22043335; */ /*@ merge w84 <= 23536616; */ /*@ merge w84 <= 25537743; */
-    /*@ merge w84 <= 27538871; */ /*@ merge w84 <= 29539998; */ /*@ merge w84 <= 31541126; */
-    /*@ merge w84 <= 34222811; */ /*@ merge w84 <= 36904497; */ /*@ merge w84 <= 39586183; */
-    /*@ merge w84 <= 42267869; */ /*@ merge w84 <= 45861562; */ /*@ merge w84 <= 49455256; */
-    /*@ merge w84 <= 53048949; */ /*@ merge w84 <= 56642643; */ /*@ merge w84 <= 61458507; */
-    /*@ merge w84 <= 66274371; */ /*@ merge w84 <= 71090235; */ /*@ merge w84 <= 75906099; */
-    /*@ merge w84 <= 82359778; */ /*@ merge w84 <= 88813457; */ /*@ merge w84 <= 95267136; */
-    /*@ merge w84 <= 101720815; */ /*@ merge w84 <= 110369309; */ /*@ merge w84 <= 119017804; */
-    /*@ merge w84 <= 127666299; */ /*@ merge w84 <= 136314794; */ /*@ merge w84 <= 147904533; */
-    /*@ merge w84 <= 159494273; */ /*@ merge w84 <= 171084013; */ /*@ merge w84 <= 182673753; */
-    /*@ merge w84 <= 198205018; */ /*@ merge w84 <= 213736284; */ /*@ merge w84 <= 229267550; */
-    /*@ merge w84 <= 244798816; */ /*@ merge w84 <= 265612071; */ /*@ merge w84 <= 286425326; */
-    /*@ merge w84 <= 307238581; */ /*@ merge w84 <= 328051836; */ /*@ merge w84 <= 355943419; */
-    /*@ merge w84 <= 383835002; */ /*@ merge w84 <= 411726585; */ /*@ merge w84 <= 439618168; */
-    /*@ merge w84 <= 476995330; */ /*@ merge w84 <= 514372492; */ /*@ merge w84 <= 551749654; */
-    /*@ merge w84 <= 589126817; */ /*@ merge w84 <= 639215485; */ /*@ merge w84 <= 689304153; */
-    /*@ merge w84 <= 739392821; */ /*@ merge w84 <= 789481490; */ /*@ merge w84 <= 856604688; */
-    /*@ merge w84 <= 923727887; */ /*@ merge w84 <= 990851086; */
-    o0 = v97;
-    o1 = v98;
-    o2 = v99;
-    o3 = omip_q_clamp(v101, INT32_C(-6553600), INT32_C(6553600));
-    o4 = omip_q_clamp(v103, INT32_C(-6553600), INT32_C(6553600));
-    o5 = omip_q_clamp(v105, INT32_C(-6553600), INT32_C(6553600));
+    const int32_t v98 = omip_q_mul(y97c1, w96);
+    const int32_t v99 = y97c0 + v98;
+    const int32_t v100 = omip_q_shl(v99, 8);
+    const int32_t v101 = omip_q_shl(omip_q_mul(w96, v100), 8);
+    const int32_t v102 = (int32_t)(UINT32_C(2147483648) - (uint32_t)v101);
+    const int32_t v103 = omip_q_asl(omip_q_mul(v100, v102), 2);
+    const int32_t v104 = omip_q_shl(omip_q_mul(w96, v103), 8);
+    const int32_t v105 = (int32_t)(UINT32_C(2147483648) - (uint32_t)v104);
+    const int32_t v106 = omip_q_asl(omip_q_mul(v103, v105), 2);
+    const int32_t v107 = omip_q_mul(INT32_C(1677721600), v106);
+    const int32_t v108 = omip_q_shl(v107, 1);
+    const int32_t v109 = omip_q_mul(Fx, v108);
+    const int32_t v110 = omip_q_mul(Fy, v108);
+    const int32_t v111 = omip_q_mul(v80, v108);
+    const int32_t v112 = omip_q_shl(v90, 1);
+    const int32_t v113 = omip_q_mul(v112, v108);
+    const int32_t v114 = omip_q_shl(v94, 1);
+    const int32_t v115 = omip_q_mul(v114, v108);
+    const int32_t v116 = omip_q_shl(v95, 1);
+    const int32_t v117 = omip_q_mul(v116, v108);
+    /*@ merge w96 <= 13944746; */ /*@ merge w96 <= 14783573; */ /*@ merge w96 <= 15622400; */
+    /*@ merge w96 <= 16622291; */ /*@ merge w96 <= 17622183; */ /*@ merge w96 <= 18622075; */
+    /*@ merge w96 <= 19813957; */ /*@ merge w96 <= 21005839; */ /*@ merge w96 <= 22197721; */
+    /*@ merge w96 <= 23618457; */ /*@ merge w96 <= 25039193; */ /*@ merge w96 <= 26459930; */
+    /*@ merge w96 <= 28153463; */ /*@ merge w96 <= 29846997; */ /*@ merge w96 <= 31540531; */
+    /*@ merge w96 <= 33559242; */ /*@ merge w96 <= 35577953; */ /*@ merge w96 <= 37596664; */
+    /*@ merge w96 <= 40002990; */ /*@ merge w96 <= 42409316; */ /*@ merge w96 <= 44815642; */
+    /*@ merge w96 <= 47684009; */ /*@ merge w96 <= 50552376; */ /*@ merge w96 <= 53420744; */
+    /*@ merge w96 <= 56839869; */ /*@ merge w96 <= 60258995; */ /*@ merge w96 <= 63678121; */
+    /*@ merge w96 <= 67753756; */ /*@ merge w96 <= 71829392; */ /*@ merge w96 <= 75905028; */
+    /*@ merge w96 <= 80763231; */ /*@ merge w96 <= 85621434; */ /*@ merge w96 <= 90479638; */
+    /*@ merge w96 <= 96270670; */ /*@ merge w96 <= 102061703; */ /*@ merge w96 <= 107852736; */
+    /*@ merge w96 <= 114755711; */ /*@ merge w96 <= 121658686; */ /*@ merge w96 <= 128561661; */
+    /*@ merge w96 <= 136790084; */ /*@ merge w96 <= 145018507; */ /*@ merge w96 <= 153246930; */
+    /*@ merge w96 <= 163055301; */ /*@ merge w96 <= 172863673; */ /*@ merge w96 <= 182672045; */
+    /*@ merge w96 <= 194363733; */ /*@ merge w96 <= 206055421; */ /*@ merge w96 <= 217747110; */
+    /*@ merge w96 <= 231683732; */ /*@ merge w96 <= 245620354; */ /*@ merge w96 <= 259556977; */
+    /*@ merge w96 <= 276169586; */ /*@ merge w96 <= 292782195; */ /*@ merge w96 <= 309394804; */
+    /*@ merge w96 <= 329197219; */ /*@ merge w96 <= 348999634; */ /*@ merge w96 <= 368802049; */
+    /*@ merge w96 <= 392406747; */ /*@ merge w96 <= 416011446; */ /*@ merge w96 <= 439616145; */
+    /*@ merge w96 <= 467753208; */ /*@ merge w96 <= 495890271; */ /*@ merge w96 <= 524027335; */
+    /*@ merge w96 <= 557567027; */ /*@ merge w96 <= 591106720; */ /*@ merge w96 <= 624646413; */
+    /*@ merge w96 <= 664626099; */ /*@ merge w96 <= 704605785; */ /*@ merge w96 <= 744585472; */
+    /*@ merge w96 <= 792241703; */ /*@ merge w96 <= 839897934; */ /*@ merge w96 <= 887554166; */
+    /*@ merge w96 <= 944360923; */ /*@ merge w96 <= 1001167681; */
+    o0 = v109;
+    o1 = v110;
+    o2 = v111;
+    o3 = omip_q_clamp(v113, INT32_C(-6553600), INT32_C(6553600));
+    o4 = omip_q_clamp(v115, INT32_C(-6553600), INT32_C(6553600));
+    o5 = omip_q_clamp(v117, INT32_C(-6553600), INT32_C(6553600));
     status |= OMIP_FAULT_SATURATED;
     } else {
-    const int32_t v106 = omip_q_asr(Fx, 2);
-    o0 = v106;
-    const int32_t v107 = omip_q_asr(Fy, 2);
-    o1 = v107;
-    const int32_t v108 = omip_q_asr(v68, 2);
-    o2 = v108;
-    const int32_t v109 = (v78 >> 1);
-    o3 = v109;
-    const int32_t v110 = (v82 >> 1);
-    o4 = v110;
-    const int32_t v111 = (v83 >> 1);
-    o5 = v111;
+    const int32_t v118 = omip_q_asr(Fx, 2);
+    o0 = v118;
+    const int32_t v119 = omip_q_asr(Fy, 2);
+    o1 = v119;
+    const int32_t v120 = omip_q_asr(v80, 2);
+    o2 = v120;
+    const int32_t v121 = (v90 >> 1);
+    o3 = v121;
+    const int32_t v122 = (v94 >> 1);
+    o4 = v122;
+    const int32_t v123 = (v95 >> 1);
+    o5 = v123;
     }
-    const int32_t v112 = omip_q_mul_round(dt, rx);
-    const int32_t v113 = omip_q_clamp(v112, INT32_C(-7987), INT32_C(7987));
-    const int32_t v114 = omip_q_asl(omip_q_shl(v113, 8), 7);
-    const int32_t v115 = lx + v114;
-    const int32_t v116 = omip_q_clamp(v115, INT32_C(6710887), INT32_C(268435456));
-    const int32_t v117 = omip_q_mul_round(dt, ry);
-    const int32_t v118 = omip_q_clamp(v117, INT32_C(-7987), INT32_C(7987));
-    const int32_t v119 = omip_q_asl(omip_q_shl(v118, 8), 7);
-    const int32_t v120 = ly + v119;
-    const int32_t v121 = omip_q_clamp(v120, INT32_C(6710887), INT32_C(268435456));
-    const int32_t v122 = omip_q_mul(INT32_C(1130254552), o3);
-    const int32_t v123 = omip_q_mul(INT32_C(28334854), s->psidot);
-    const int32_t v124 = omip_q_mul(hs[1], velocity[0]);
-    const int32_t v125 = omip_q_mul(hs[0], velocity[1]);
-    const int32_t v126 = v124 + v125;
-    const int32_t v127 = omip_q_asl(v126, 2);
-    const int32_t v128 = omip_q_mul(INT32_C(-1133394148), v127);
-    const int32_t v129 = -(omip_q_asl(omip_q_asr(v126, 5), 7));
-    const int32_t v130 = v67 + v129;
-    const int32_t v131 = omip_q_clamp(v130, INT32_C(-1048576), INT32_C(1048576));
-    const int32_t v132 = omip_q_asl(omip_q_shl(v131, 8), 2);
-    const int32_t v133 = omip_q_mul(o3, v132);
-    const int32_t v134 = omip_q_asl(omip_q_shl(v133, 8), 2);
-    const int32_t v135 = omip_q_mul(INT32_C(1808407283), v134);
-    const int32_t v136 = (v131 < 0 ? -v135 : v135);
-    const int32_t v137 = omip_q_mul(INT32_C(2034458193), v134);
-    const int32_t v138 = (o3 < 0 ? -v137 : v137);
-    const int32_t v139 = v122 + v123;
-    const int32_t v140 = v139 + omip_q_asr(v128, 4);
-    const int32_t v141 = v140 + omip_q_asr((v136 >> 8), 6);
-    const int32_t v142 = v141 + omip_q_asr((v138 >> 8), 3);
-    const int32_t v143 = omip_q_mul(INT32_C(1130254552), o4);
-    const int32_t v144 = omip_q_asl(omip_q_asr(v126, 4), 6);
-    const int32_t v145 = omip_q_mul(hs[1], velocity[1]);
-    const int32_t v146 = omip_q_mul(hs[0], velocity[0]);
-    const int32_t v147 = v145 - v146;
-    const int32_t v148 = omip_q_asl(v147, 2);
-    const int32_t v149 = omip_q_mul(INT32_C(1859775393), v148);
-    const int32_t v150 = v67 + (v144 >> 1);
-    const int32_t v151 = (v150 >> 1) + v149;
-    const int32_t v152 = omip_q_clamp(v151, INT32_C(-524288), INT32_C(524288));
-    const int32_t v153 = omip_q_asl(omip_q_shl(v152, 8), 3);
-    const int32_t v154 = omip_q_mul(o4, v153);
-    const int32_t v155 = omip_q_asl(omip_q_shl(v154, 8), 2);
-    const int32_t v156 = omip_q_mul(INT32_C(1808407283), v155);
-    const int32_t v157 = (v152 < 0 ? -v156 : v156);
-    const int32_t v158 = omip_q_mul(INT32_C(2034458193), v155);
-    const int32_t v159 = (o4 < 0 ? -v158 : v158);
-    const int32_t v160 = -v128;
-    const int32_t v161 = omip_q_mul(INT32_C(1963096249), v148);
-    const int32_t v162 = v143 + v123;
-    const int32_t v163 = v162 + omip_q_asr((v157 >> 8), 6);
-    const int32_t v164 = v163 + omip_q_asr((v159 >> 8), 3);
-    const int32_t v165 = v164 + omip_q_asr(v160, 5);
-    const int32_t v166 = v165 + omip_q_asr(v161, 5);
-    const int32_t v167 = omip_q_mul(INT32_C(1130254552), o5);
-    const int32_t v168 = -v149;
-    const int32_t v169 = (v150 >> 1) + v168;
-    const int32_t v170 = omip_q_clamp(v169, INT32_C(-524288), INT32_C(524288));
-    const int32_t v171 = omip_q_asl(omip_q_shl(v170, 8), 3);
-    const int32_t v172 = omip_q_mul(o5, v171);
-    const int32_t v173 = omip_q_asl(omip_q_shl(v172, 8), 2);
-    const int32_t v174 = omip_q_mul(INT32_C(1808407283), v173);
-    const int32_t v175 = (v170 < 0 ? -v174 : v174);
-    const int32_t v176 = omip_q_mul(INT32_C(2034458193), v173);
-    const int32_t v177 = (o5 < 0 ? -v176 : v176);
-    const int32_t v178 = -v161;
-    const int32_t v179 = v167 + v123;
-    const int32_t v180 = v179 + omip_q_asr((v175 >> 8), 6);
-    const int32_t v181 = v180 + omip_q_asr((v177 >> 8), 3);
-    const int32_t v182 = v181 + omip_q_asr(v160, 5);
-    const int32_t v183 = v182 + omip_q_asr(v178, 5);
-    if (v142 > INT32_C(2097152) || v142 < -INT32_C(2097152)) { duty[0] = v142 > 0 ? INT32_C(2097152) : -INT32_C(2097152); status |= OMIP_FAULT_SATURATED; } else { duty[0] = v142; }
-    if (v166 > INT32_C(2097152) || v166 < -INT32_C(2097152)) { duty[1] = v166 > 0 ? INT32_C(2097152) : -INT32_C(2097152); status |= OMIP_FAULT_SATURATED; } else { duty[1] = v166; }
-    if (v183 > INT32_C(2097152) || v183 < -INT32_C(2097152)) { duty[2] = v183 > 0 ? INT32_C(2097152) : -INT32_C(2097152); status |= OMIP_FAULT_SATURATED; } else { duty[2] = v183; }
     cmd->F_x = o0;
     cmd->F_y = o1;
     cmd->N_z = o2;
     cmd->F_w[0] = o3;
     cmd->F_w[1] = o4;
     cmd->F_w[2] = o5;
-    cmd->lhat_x = v116;
-    cmd->lhat_y = v121;
+    const int32_t v124 = omip_q_mul(hs[1], velocity[0]);
+    const int32_t v125 = omip_q_mul(hs[0], velocity[1]);
+    const int32_t v126 = v124 + v125;
+    const int32_t v127 = -(omip_q_asl(omip_q_asr(v126, 5), 7));
+    const int32_t v128 = v79 + v127;
+    const int32_t v129 = omip_q_clamp(v128, INT32_C(-1048576), INT32_C(1048576));
+    const int32_t v130 = (v129 < 0 ? (o3 < 0 ? INT32_C(-1130254552) : INT32_C(904203641)) : (o3 < 0 ? INT32_C(-904203641) : INT32_C(1130254552)));
+    const int32_t v131 = omip_q_asl(omip_q_shl(v129, 8), 2);
+    const int32_t v132 = omip_q_mul(v130, v131);
+    const int32_t v133 = INT32_C(1130254552) + v132;
+    const int32_t v134 = omip_q_mul(o3, v133);
+    const int32_t v135 = omip_q_mul(INT32_C(1813430636), s->psidot);
+    const int32_t v136 = omip_q_asl(v126, 2);
+    const int32_t v137 = omip_q_mul(INT32_C(-1133394148), v136);
+    const int32_t v138 = omip_q_asr(v135, 2) + v137;
+    const int32_t v139 = v134 + omip_q_asr(v138, 4);
+    const int32_t v140 = omip_q_asl(omip_q_asr(v126, 4), 6);
+    const int32_t v141 = omip_q_mul(hs[1], velocity[1]);
+    const int32_t v142 = omip_q_mul(hs[0], velocity[0]);
+    const int32_t v143 = v141 - v142;
+    const int32_t v144 = omip_q_asl(v143, 2);
+    const int32_t v145 = omip_q_mul(INT32_C(1859775393), v144);
+    const int32_t v146 = v79 + (v140 >> 1);
+    const int32_t v147 = (v146 >> 1) + v145;
+    const int32_t v148 = omip_q_clamp(v147, INT32_C(-524288), INT32_C(524288));
+    const int32_t v149 = (v148 < 0 ? (o4 < 0 ? INT32_C(-1130254552) : INT32_C(904203641)) : (o4 < 0 ? INT32_C(-904203641) : INT32_C(1130254552)));
+    const int32_t v150 = omip_q_asl(omip_q_shl(v148, 8), 3);
+    const int32_t v151 = omip_q_mul(v149, v150);
+    const int32_t v152 = INT32_C(1130254552) + v151;
+    const int32_t v153 = omip_q_mul(o4, v152);
+    const int32_t v154 = -v137;
+    const int32_t v155 = omip_q_mul(INT32_C(1963096249), v144);
+    const int32_t v156 = (v135 >> 1) + v154;
+    const int32_t v157 = v156 + v155;
+    const int32_t v158 = v153 + omip_q_asr(v157, 5);
+    const int32_t v159 = -v145;
+    const int32_t v160 = (v146 >> 1) + v159;
+    const int32_t v161 = omip_q_clamp(v160, INT32_C(-524288), INT32_C(524288));
+    const int32_t v162 = (v161 < 0 ? (o5 < 0 ? INT32_C(-1130254552) : INT32_C(904203641)) : (o5 < 0 ? INT32_C(-904203641) : INT32_C(1130254552)));
+    const int32_t v163 = omip_q_asl(omip_q_shl(v161, 8), 3);
+    const int32_t v164 = omip_q_mul(v162, v163);
+    const int32_t v165 = INT32_C(1130254552) + v164;
+    const int32_t v166 = omip_q_mul(o5, v165);
+    const int32_t v167 = -v155;
+    const int32_t v168 = v156 + v167;
+    const int32_t v169 = v166 + omip_q_asr(v168, 5);
+    if (v139 > INT32_C(2097152) || v139 < -INT32_C(2097152)) { duty[0] = v139 > 0 ? INT32_C(2097152) : -INT32_C(2097152); status |= OMIP_FAULT_SATURATED; } else { duty[0] = v139; }
+    if (v158 > INT32_C(2097152) || v158 < -INT32_C(2097152)) { duty[1] = v158 > 0 ? INT32_C(2097152) : -INT32_C(2097152); status |= OMIP_FAULT_SATURATED; } else { duty[1] = v158; }
+    if (v169 > INT32_C(2097152) || v169 < -INT32_C(2097152)) { duty[2] = v169 > 0 ? INT32_C(2097152) : -INT32_C(2097152); status |= OMIP_FAULT_SATURATED; } else { duty[2] = v169; }
     return status;
 }
 
@@ -849,62 +963,84 @@ int omip_q_lqr_period(const omip_q_state *s, const omip_q_platform *pl,
     const int32_t w34a2 = omip_q_abs(v33);
     if (w34a2 > w34) { w34 = w34a2; }
     int32_t y35c0, y35c1;
-    /*@ split w34 <= 113048481; */ /*@ split w34 <= 121239479; */ /*@ split w34 <= 129430476; */
-    /*@ split w34 <= 137621474; */ /*@ split w34 <= 148371848; */ /*@ split w34 <= 159122222; */
-    /*@ split w34 <= 169872596; */ /*@ split w34 <= 180622970; */ /*@ split w34 <= 194732428; */
-    /*@ split w34 <= 208841887; */ /*@ split w34 <= 222951346; */ /*@ split w34 <= 237060805; */
-    /*@ split w34 <= 255578935; */ /*@ split w34 <= 274097065; */ /*@ split w34 <= 292615195; */
-    /*@ split w34 <= 311133325; */ /*@ split w34 <= 335437669; */ /*@ split w34 <= 359742013; */
-    /*@ split w34 <= 384046357; */ /*@ split w34 <= 408350702; */ /*@ split w34 <= 440249232; */
-    /*@ split w34 <= 472147763; */ /*@ split w34 <= 504046293; */ /*@ split w34 <= 535944824; */
-    /*@ split w34 <= 577810437; */ /*@ split w34 <= 619676050; */ /*@ split w34 <= 661541663; */
-    /*@ split w34 <= 703407276; */ /*@ split w34 <= 758354307; */ /*@ split w34 <= 813301338; */
-    /*@ split w34 <= 868248369; */ /*@ split w34 <= 923195400; */ /*@ split w34 <= 995311296; */
-    /*@ split w34 <= 1067427192; */ /*@ split w34 <= 1139543088; */ /*@ split w34 <= 1211658984; */
-    /*@ split w34 <= 1306308365; */ /*@ split w34 <= 1400957747; */ /*@ split w34 <= 1495607128; */
-    if (w34 <= INT32_C(408350702)) {
-        if (w34 <= INT32_C(237060805)) {
-            if (w34 <= INT32_C(180622970)) {
-                if (w34 <= INT32_C(137621474)) {
-                    y35c0 = INT32_C(74977079); y35c1 = INT32_C(-1328049688);
+    /*@ split w34 <= 111803896; */ /*@ split w34 <= 118750308; */ /*@ split w34 <= 125696720; */
+    /*@ split w34 <= 134023653; */ /*@ split w34 <= 142350586; */ /*@ split w34 <= 150677520; */
+    /*@ split w34 <= 160659336; */ /*@ split w34 <= 170641153; */ /*@ split w34 <= 180622970; */
+    /*@ split w34 <= 192588560; */ /*@ split w34 <= 204554150; */ /*@ split w34 <= 216519740; */
+    /*@ split w34 <= 230863355; */ /*@ split w34 <= 245206970; */ /*@ split w34 <= 259550586; */
+    /*@ split w34 <= 276744832; */ /*@ split w34 <= 293939078; */ /*@ split w34 <= 311133325; */
+    /*@ split w34 <= 331744733; */ /*@ split w34 <= 352356141; */ /*@ split w34 <= 372967550; */
+    /*@ split w34 <= 397675242; */ /*@ split w34 <= 422382934; */ /*@ split w34 <= 447090626; */
+    /*@ split w34 <= 476708692; */ /*@ split w34 <= 506326758; */ /*@ split w34 <= 535944824; */
+    /*@ split w34 <= 571449145; */ /*@ split w34 <= 606953466; */ /*@ split w34 <= 642457788; */
+    /*@ split w34 <= 685018191; */ /*@ split w34 <= 727578594; */ /*@ split w34 <= 770138997; */
+    /*@ split w34 <= 821157798; */ /*@ split w34 <= 872176599; */ /*@ split w34 <= 923195400; */
+    /*@ split w34 <= 984353609; */ /*@ split w34 <= 1045511819; */ /*@ split w34 <= 1106670029; */
+    /*@ split w34 <= 1179982740; */ /*@ split w34 <= 1253295451; */ /*@ split w34 <= 1326608163; */
+    /*@ split w34 <= 1414490945; */ /*@ split w34 <= 1502373727; */
+    if (w34 <= INT32_C(447090626)) {
+        if (w34 <= INT32_C(216519740)) {
+            if (w34 <= INT32_C(150677520)) {
+                if (w34 <= INT32_C(125696720)) {
+                    y35c0 = INT32_C(78455687); y35c1 = INT32_C(-1461541806);
                 } else {
-                    y35c0 = INT32_C(57127043); y35c1 = INT32_C(-770975849);
+                    y35c0 = INT32_C(65448532); y35c1 = INT32_C(-1017096615);
                 }
             } else {
-                y35c0 = INT32_C(43526623); y35c1 = INT32_C(-447576446);
+                if (w34 <= INT32_C(180622970)) {
+                    y35c0 = INT32_C(54597832); y35c1 = INT32_C(-707804265);
+                } else {
+                    y35c0 = INT32_C(45546067); y35c1 = INT32_C(-492565672);
+                }
             }
         } else {
             if (w34 <= INT32_C(311133325)) {
-                y35c0 = INT32_C(33164098); y35c1 = INT32_C(-259832621);
+                if (w34 <= INT32_C(259550586)) {
+                    y35c0 = INT32_C(37994992); y35c1 = INT32_C(-342779711);
+                } else {
+                    y35c0 = INT32_C(31695809); y35c1 = INT32_C(-238542669);
+                }
             } else {
-                y35c0 = INT32_C(25268614); y35c1 = INT32_C(-150841250);
+                if (w34 <= INT32_C(372967550)) {
+                    y35c0 = INT32_C(26440967); y35c1 = INT32_C(-166003422);
+                } else {
+                    y35c0 = INT32_C(22057323); y35c1 = INT32_C(-115522880);
+                }
             }
         }
     } else {
         if (w34 <= INT32_C(923195400)) {
-            if (w34 <= INT32_C(703407276)) {
+            if (w34 <= INT32_C(642457788)) {
                 if (w34 <= INT32_C(535944824)) {
-                    y35c0 = INT32_C(19252833); y35c1 = INT32_C(-87568230);
+                    y35c0 = INT32_C(18400444); y35c1 = INT32_C(-80393137);
                 } else {
-                    y35c0 = INT32_C(14669249); y35c1 = INT32_C(-50836193);
+                    y35c0 = INT32_C(15349837); y35c1 = INT32_C(-55946116);
                 }
             } else {
-                y35c0 = INT32_C(11176893); y35c1 = INT32_C(-29512056);
+                if (w34 <= INT32_C(770138997)) {
+                    y35c0 = INT32_C(12804990); y35c1 = INT32_C(-38933272);
+                } else {
+                    y35c0 = INT32_C(10682053); y35c1 = INT32_C(-27093922);
+                }
             }
         } else {
-            if (w34 <= INT32_C(1211658984)) {
-                y35c0 = INT32_C(8515974); y35c1 = INT32_C(-17132704);
+            if (w34 <= INT32_C(1326608163)) {
+                if (w34 <= INT32_C(1106670029)) {
+                    y35c0 = INT32_C(8911078); y35c1 = INT32_C(-18854840);
+                } else {
+                    y35c0 = INT32_C(7433712); y35c1 = INT32_C(-13121208);
+                }
             } else {
-                y35c0 = INT32_C(6488548); y35c1 = INT32_C(-9946090);
+                y35c0 = INT32_C(6201278); y35c1 = INT32_C(-9131135);
             }
         }
     }
     const int32_t v36 = omip_q_mul_fast(y35c1, w34);
     const int32_t v37 = y35c0 + v36;
     const int32_t v38 = omip_q_asl(v37, 5);
-    const int32_t v39 = omip_q_asl(omip_q_mul_fast(w34, v38), 5);
+    const int32_t v39 = omip_q_asl(omip_q_mul(w34, v38), 5);
     const int32_t v40 = (int32_t)(UINT32_C(2147483648) - (uint32_t)v39);
-    const int32_t v41 = omip_q_asl(omip_q_mul_fast(v38, v40), 2);
+    const int32_t v41 = omip_q_asl(omip_q_mul(v38, v40), 2);
     const int32_t v42 = omip_q_asl(omip_q_mul(w34, v41), 5);
     const int32_t v43 = (int32_t)(UINT32_C(2147483648) - (uint32_t)v42);
     const int32_t v44 = omip_q_asl(omip_q_mul(v41, v43), 2);
@@ -916,19 +1052,21 @@ int omip_q_lqr_period(const omip_q_state *s, const omip_q_platform *pl,
     const int32_t v50 = omip_q_mul(v28, v46);
     const int32_t v51 = omip_q_mul(v32, v46);
     const int32_t v52 = omip_q_mul(v33, v46);
-    /*@ merge w34 <= 113048481; */ /*@ merge w34 <= 121239479; */ /*@ merge w34 <= 129430476; */
-    /*@ merge w34 <= 137621474; */ /*@ merge w34 <= 148371848; */ /*@ merge w34 <= 159122222; */
-    /*@ merge w34 <= 169872596; */ /*@ merge w34 <= 180622970; */ /*@ merge w34 <= 194732428; */
-    /*@ merge w34 <= 208841887; */ /*@ merge w34 <= 222951346; */ /*@ merge w34 <= 237060805; */
-    /*@ merge w34 <= 255578935; */ /*@ merge w34 <= 274097065; */ /*@ merge w34 <= 292615195; */
-    /*@ merge w34 <= 311133325; */ /*@ merge w34 <= 335437669; */ /*@ merge w34 <= 359742013; */
-    /*@ merge w34 <= 384046357; */ /*@ merge w34 <= 408350702; */ /*@ merge w34 <= 440249232; */
-    /*@ merge w34 <= 472147763; */ /*@ merge w34 <= 504046293; */ /*@ merge w34 <= 535944824; */
-    /*@ merge w34 <= 577810437; */ /*@ merge w34 <= 619676050; */ /*@ merge w34 <= 661541663; */
-    /*@ merge w34 <= 703407276; */ /*@ merge w34 <= 758354307; */ /*@ merge w34 <= 813301338; */
-    /*@ merge w34 <= 868248369; */ /*@ merge w34 <= 923195400; */ /*@ merge w34 <= 995311296; */
-    /*@ merge w34 <= 1067427192; */ /*@ merge w34 <= 1139543088; */ /*@ merge w34 <= 1211658984; */
-    /*@ merge w34 <= 1306308365; */ /*@ merge w34 <= 1400957747; */ /*@ merge w34 <= 1495607128; */
+    /*@ merge w34 <= 111803896; */ /*@ merge w34 <= 118750308; */ /*@ merge w34 <= 125696720; */
+    /*@ merge w34 <= 134023653; */ /*@ merge w34 <= 142350586; */ /*@ merge w34 <= 150677520; */
+    /*@ merge w34 <= 160659336; */ /*@ merge w34 <= 170641153; */ /*@ merge w34 <= 180622970; */
+    /*@ merge w34 <= 192588560; */ /*@ merge w34 <= 204554150; */ /*@ merge w34 <= 216519740; */
+    /*@ merge w34 <= 230863355; */ /*@ merge w34 <= 245206970; */ /*@ merge w34 <= 259550586; */
+    /*@ merge w34 <= 276744832; */ /*@ merge w34 <= 293939078; */ /*@ merge w34 <= 311133325; */
+    /*@ merge w34 <= 331744733; */ /*@ merge w34 <= 352356141; */ /*@ merge w34 <= 372967550; */
+    /*@ merge w34 <= 397675242; */ /*@ merge w34 <= 422382934; */ /*@ merge w34 <= 447090626; */
+    /*@ merge w34 <= 476708692; */ /*@ merge w34 <= 506326758; */ /*@ merge w34 <= 535944824; */
+    /*@ merge w34 <= 571449145; */ /*@ merge w34 <= 606953466; */ /*@ merge w34 <= 642457788; */
+    /*@ merge w34 <= 685018191; */ /*@ merge w34 <= 727578594; */ /*@ merge w34 <= 770138997; */
+    /*@ merge w34 <= 821157798; */ /*@ merge w34 <= 872176599; */ /*@ merge w34 <= 923195400; */
+    /*@ merge w34 <= 984353609; */ /*@ merge w34 <= 1045511819; */ /*@ merge w34 <= 1106670029; */
+    /*@ merge w34 <= 1179982740; */ /*@ merge w34 <= 1253295451; */ /*@ merge w34 <= 1326608163; */
+    /*@ merge w34 <= 1414490945; */ /*@ merge w34 <= 1502373727; */
     o0 = v47;
     o1 = v48;
     o2 = v49;
@@ -950,71 +1088,55 @@ int omip_q_lqr_period(const omip_q_state *s, const omip_q_platform *pl,
     const int32_t v58 = omip_q_asr(v33, 2);
     o5 = v58;
     }
-    const int32_t v59 = omip_q_mul(INT32_C(1130254552), o3);
-    const int32_t v60 = omip_q_mul(INT32_C(1813430636), s->psidot);
-    const int32_t v61 = omip_q_mul(hs[1], velocity[0]);
-    const int32_t v62 = omip_q_mul(hs[0], velocity[1]);
-    const int32_t v63 = v61 + v62;
-    const int32_t v64 = omip_q_asl(v63, 2);
-    const int32_t v65 = omip_q_mul(INT32_C(-1133394148), v64);
-    const int32_t v66 = -(omip_q_asl(omip_q_asr(v63, 5), 7));
-    const int32_t v67 = v15 + v66;
-    const int32_t v68 = omip_q_clamp(v67, INT32_C(-1048576), INT32_C(1048576));
-    const int32_t v69 = omip_q_asl(omip_q_shl(v68, 8), 2);
-    const int32_t v70 = omip_q_mul(o3, v69);
-    const int32_t v71 = omip_q_shl(v70, 8);
-    const int32_t v72 = omip_q_mul(INT32_C(1808407283), v71);
-    const int32_t v73 = (v68 < 0 ? -v72 : v72);
-    const int32_t v74 = omip_q_mul(INT32_C(2034458193), v71);
-    const int32_t v75 = (o3 < 0 ? -v74 : v74);
-    const int32_t v76 = v59 + omip_q_asr(v60, 4);
-    const int32_t v77 = v76 + omip_q_asr(v65, 2);
-    const int32_t v78 = v77 + omip_q_asr((v73 >> 8), 4);
-    const int32_t v79 = v78 + ((v75 >> 8) >> 1);
-    const int32_t v80 = omip_q_mul(INT32_C(1130254552), o4);
-    const int32_t v81 = omip_q_asl(omip_q_asr(v63, 4), 6);
-    const int32_t v82 = omip_q_mul(hs[1], velocity[1]);
-    const int32_t v83 = omip_q_mul(hs[0], velocity[0]);
-    const int32_t v84 = v82 - v83;
-    const int32_t v85 = omip_q_asl(v84, 2);
-    const int32_t v86 = omip_q_mul(INT32_C(1859775393), v85);
-    const int32_t v87 = v15 + (v81 >> 1);
-    const int32_t v88 = (v87 >> 1) + v86;
-    const int32_t v89 = omip_q_clamp(v88, INT32_C(-524288), INT32_C(524288));
-    const int32_t v90 = omip_q_asl(omip_q_shl(v89, 8), 3);
-    const int32_t v91 = omip_q_mul(o4, v90);
-    const int32_t v92 = omip_q_shl(v91, 8);
-    const int32_t v93 = omip_q_mul(INT32_C(1808407283), v92);
-    const int32_t v94 = (v89 < 0 ? -v93 : v93);
-    const int32_t v95 = omip_q_mul(INT32_C(2034458193), v92);
-    const int32_t v96 = (o4 < 0 ? -v95 : v95);
-    const int32_t v97 = -v65;
-    const int32_t v98 = omip_q_mul(INT32_C(1963096249), v85);
-    const int32_t v99 = v80 + omip_q_asr(v60, 4);
-    const int32_t v100 = v99 + omip_q_asr((v94 >> 8), 4);
-    const int32_t v101 = v100 + ((v96 >> 8) >> 1);
-    const int32_t v102 = v101 + omip_q_asr(v97, 3);
-    const int32_t v103 = v102 + omip_q_asr(v98, 3);
-    const int32_t v104 = omip_q_mul(INT32_C(1130254552), o5);
-    const int32_t v105 = -v86;
-    const int32_t v106 = (v87 >> 1) + v105;
-    const int32_t v107 = omip_q_clamp(v106, INT32_C(-524288), INT32_C(524288));
-    const int32_t v108 = omip_q_asl(omip_q_shl(v107, 8), 3);
-    const int32_t v109 = omip_q_mul(o5, v108);
-    const int32_t v110 = omip_q_shl(v109, 8);
-    const int32_t v111 = omip_q_mul(INT32_C(1808407283), v110);
-    const int32_t v112 = (v107 < 0 ? -v111 : v111);
-    const int32_t v113 = omip_q_mul(INT32_C(2034458193), v110);
-    const int32_t v114 = (o5 < 0 ? -v113 : v113);
-    const int32_t v115 = -v98;
-    const int32_t v116 = v104 + omip_q_asr(v60, 4);
-    const int32_t v117 = v116 + omip_q_asr((v112 >> 8), 4);
-    const int32_t v118 = v117 + ((v114 >> 8) >> 1);
-    const int32_t v119 = v118 + omip_q_asr(v97, 3);
-    const int32_t v120 = v119 + omip_q_asr(v115, 3);
-    if (v79 > INT32_C(8388608) || v79 < -INT32_C(8388608)) { duty[0] = v79 > 0 ? INT32_C(8388608) : -INT32_C(8388608); status |= OMIP_FAULT_SATURATED; } else { duty[0] = v79; }
-    if (v103 > INT32_C(8388608) || v103 < -INT32_C(8388608)) { duty[1] = v103 > 0 ? INT32_C(8388608) : -INT32_C(8388608); status |= OMIP_FAULT_SATURATED; } else { duty[1] = v103; }
-    if (v120 > INT32_C(8388608) || v120 < -INT32_C(8388608)) { duty[2] = v120 > 0 ? INT32_C(8388608) : -INT32_C(8388608); status |= OMIP_FAULT_SATURATED; } else { duty[2] = v120; }
+    const int32_t v59 = omip_q_mul(hs[1], velocity[0]);
+    const int32_t v60 = omip_q_mul(hs[0], velocity[1]);
+    const int32_t v61 = v59 + v60;
+    const int32_t v62 = -(omip_q_asl(omip_q_asr(v61, 5), 7));
+    const int32_t v63 = v15 + v62;
+    const int32_t v64 = omip_q_clamp(v63, INT32_C(-1048576), INT32_C(1048576));
+    const int32_t v65 = (v64 < 0 ? (o3 < 0 ? INT32_C(-1130254552) : INT32_C(904203641)) : (o3 < 0 ? INT32_C(-904203641) : INT32_C(1130254552)));
+    const int32_t v66 = omip_q_asl(omip_q_shl(v64, 8), 2);
+    const int32_t v67 = omip_q_mul(v65, v66);
+    const int32_t v68 = INT32_C(1130254552) + v67;
+    const int32_t v69 = omip_q_mul(o3, v68);
+    const int32_t v70 = omip_q_mul(INT32_C(1813430636), s->psidot);
+    const int32_t v71 = omip_q_asl(v61, 2);
+    const int32_t v72 = omip_q_mul(INT32_C(-1133394148), v71);
+    const int32_t v73 = omip_q_asr(v70, 2) + v72;
+    const int32_t v74 = v69 + omip_q_asr(v73, 2);
+    const int32_t v75 = omip_q_asl(omip_q_asr(v61, 4), 6);
+    const int32_t v76 = omip_q_mul(hs[1], velocity[1]);
+    const int32_t v77 = omip_q_mul(hs[0], velocity[0]);
+    const int32_t v78 = v76 - v77;
+    const int32_t v79 = omip_q_asl(v78, 2);
+    const int32_t v80 = omip_q_mul(INT32_C(1859775393), v79);
+    const int32_t v81 = v15 + (v75 >> 1);
+    const int32_t v82 = (v81 >> 1) + v80;
+    const int32_t v83 = omip_q_clamp(v82, INT32_C(-524288), INT32_C(524288));
+    const int32_t v84 = (v83 < 0 ? (o4 < 0 ? INT32_C(-1130254552) : INT32_C(904203641)) : (o4 < 0 ? INT32_C(-904203641) : INT32_C(1130254552)));
+    const int32_t v85 = omip_q_asl(omip_q_shl(v83, 8), 3);
+    const int32_t v86 = omip_q_mul(v84, v85);
+    const int32_t v87 = INT32_C(1130254552) + v86;
+    const int32_t v88 = omip_q_mul(o4, v87);
+    const int32_t v89 = -v72;
+    const int32_t v90 = omip_q_mul(INT32_C(1963096249), v79);
+    const int32_t v91 = (v70 >> 1) + v89;
+    const int32_t v92 = v91 + v90;
+    const int32_t v93 = v88 + omip_q_asr(v92, 3);
+    const int32_t v94 = -v80;
+    const int32_t v95 = (v81 >> 1) + v94;
+    const int32_t v96 = omip_q_clamp(v95, INT32_C(-524288), INT32_C(524288));
+    const int32_t v97 = (v96 < 0 ? (o5 < 0 ? INT32_C(-1130254552) : INT32_C(904203641)) : (o5 < 0 ? INT32_C(-904203641) : INT32_C(1130254552)));
+    const int32_t v98 = omip_q_asl(omip_q_shl(v96, 8), 3);
+    const int32_t v99 = omip_q_mul(v97, v98);
+    const int32_t v100 = INT32_C(1130254552) + v99;
+    const int32_t v101 = omip_q_mul(o5, v100);
+    const int32_t v102 = -v90;
+    const int32_t v103 = v91 + v102;
+    const int32_t v104 = v101 + omip_q_asr(v103, 3);
+    if (v74 > INT32_C(8388608) || v74 < -INT32_C(8388608)) { duty[0] = v74 > 0 ? INT32_C(8388608) : -INT32_C(8388608); status |= OMIP_FAULT_SATURATED; } else { duty[0] = v74; }
+    if (v93 > INT32_C(8388608) || v93 < -INT32_C(8388608)) { duty[1] = v93 > 0 ? INT32_C(8388608) : -INT32_C(8388608); status |= OMIP_FAULT_SATURATED; } else { duty[1] = v93; }
+    if (v104 > INT32_C(8388608) || v104 < -INT32_C(8388608)) { duty[2] = v104 > 0 ? INT32_C(8388608) : -INT32_C(8388608); status |= OMIP_FAULT_SATURATED; } else { duty[2] = v104; }
     cmd->F_x = o0;
     cmd->F_y = o1;
     cmd->N_z = o2;
@@ -1078,64 +1200,136 @@ static void plane_law_known(int32_t angle, int32_t rate, const int32_t r[3], int
     const int32_t v22 = INT32_C(1073741824) + omip_q_asr(v21, 2);
     const int32_t v23 = omip_q_mul(v22, c18);
     int32_t y24c0, y24c1;
-    /*@ split v23 <= 52787693; */ /*@ split v23 <= 56940563; */ /*@ split v23 <= 61093432; */
-    /*@ split v23 <= 65246302; */ /*@ split v23 <= 70817606; */ /*@ split v23 <= 76388910; */
-    /*@ split v23 <= 81960214; */ /*@ split v23 <= 87531518; */ /*@ split v23 <= 95005730; */
-    /*@ split v23 <= 102479943; */ /*@ split v23 <= 109954155; */ /*@ split v23 <= 117428368; */
-    /*@ split v23 <= 127455436; */ /*@ split v23 <= 137482505; */ /*@ split v23 <= 147509573; */
-    if (v23 <= INT32_C(87531518)) {
-        if (v23 <= INT32_C(65246302)) {
-            y24c0 = INT32_C(319773914); y24c1 = INT32_C(-1507513307);
+    /*@ split v23 <= 51434406; */ /*@ split v23 <= 54395143; */ /*@ split v23 <= 57526310; */
+    /*@ split v23 <= 60837717; */ /*@ split v23 <= 64339740; */ /*@ split v23 <= 68043351; */
+    /*@ split v23 <= 71960155; */ /*@ split v23 <= 76102422; */ /*@ split v23 <= 80483133; */
+    /*@ split v23 <= 85116012; */ /*@ split v23 <= 90015575; */ /*@ split v23 <= 95197173; */
+    /*@ split v23 <= 100677041; */ /*@ split v23 <= 106472349; */ /*@ split v23 <= 112601255; */
+    /*@ split v23 <= 119082960; */ /*@ split v23 <= 125937774; */ /*@ split v23 <= 133187175; */
+    /*@ split v23 <= 140853875; */ /*@ split v23 <= 148961896; */
+    if (v23 <= INT32_C(90015575)) {
+        if (v23 <= INT32_C(68043351)) {
+            if (v23 <= INT32_C(57526310)) {
+                if (v23 <= INT32_C(54395143)) {
+                    if (v23 <= INT32_C(51434406)) {
+                        y24c0 = INT32_C(360179667); y24c1 = INT32_C(-1932362081);
+                    } else {
+                        y24c0 = INT32_C(340575027); y24c1 = INT32_C(-1727729393);
+                    }
+                } else {
+                    y24c0 = INT32_C(322037471); y24c1 = INT32_C(-1544766835);
+                }
+            } else {
+                if (v23 <= INT32_C(64339740)) {
+                    if (v23 <= INT32_C(60837717)) {
+                        y24c0 = INT32_C(304508917); y24c1 = INT32_C(-1381179589);
+                    } else {
+                        y24c0 = INT32_C(287934445); y24c1 = INT32_C(-1234915856);
+                    }
+                } else {
+                    y24c0 = INT32_C(272262125); y24c1 = INT32_C(-1104141115);
+                }
+            }
         } else {
-            y24c0 = INT32_C(238360601); y24c1 = INT32_C(-837614204);
+            if (v23 <= INT32_C(80483133)) {
+                if (v23 <= INT32_C(76102422)) {
+                    if (v23 <= INT32_C(71960155)) {
+                        y24c0 = INT32_C(257442852); y24c1 = INT32_C(-987215117);
+                    } else {
+                        y24c0 = INT32_C(243430194); y24c1 = INT32_C(-882671313);
+                    }
+                } else {
+                    y24c0 = INT32_C(230180247); y24c1 = INT32_C(-789198456);
+                }
+            } else {
+                if (v23 <= INT32_C(85116012)) {
+                    y24c0 = INT32_C(217651498); y24c1 = INT32_C(-705624160);
+                } else {
+                    y24c0 = INT32_C(205804690); y24c1 = INT32_C(-630900189);
+                }
+            }
         }
     } else {
-        if (v23 <= INT32_C(117428368)) {
-            y24c0 = INT32_C(177674831); y24c1 = INT32_C(-465400572);
+        if (v23 <= INT32_C(119082960)) {
+            if (v23 <= INT32_C(106472349)) {
+                if (v23 <= INT32_C(100677041)) {
+                    if (v23 <= INT32_C(95197173)) {
+                        y24c0 = INT32_C(194602706); y24c1 = INT32_C(-564089314);
+                    } else {
+                        y24c0 = INT32_C(184010448); y24c1 = INT32_C(-504353556);
+                    }
+                } else {
+                    y24c0 = INT32_C(173994728); y24c1 = INT32_C(-450943678);
+                }
+            } else {
+                if (v23 <= INT32_C(112601255)) {
+                    y24c0 = INT32_C(164524166); y24c1 = INT32_C(-403189782);
+                } else {
+                    y24c0 = INT32_C(155569088); y24c1 = INT32_C(-360492914);
+                }
+            }
         } else {
-            y24c0 = INT32_C(132439445); y24c1 = INT32_C(-258588848);
+            if (v23 <= INT32_C(140853875)) {
+                if (v23 <= INT32_C(133187175)) {
+                    if (v23 <= INT32_C(125937774)) {
+                        y24c0 = INT32_C(147101436); y24c1 = INT32_C(-322317546);
+                    } else {
+                        y24c0 = INT32_C(139094680); y24c1 = INT32_C(-288184861);
+                    }
+                } else {
+                    y24c0 = INT32_C(131523733); y24c1 = INT32_C(-257666749);
+                }
+            } else {
+                if (v23 <= INT32_C(148961896)) {
+                    y24c0 = INT32_C(124364874); y24c1 = INT32_C(-230380434);
+                } else {
+                    y24c0 = INT32_C(117595673); y24c1 = INT32_C(-205983678);
+                }
+            }
         }
     }
     const int32_t v25 = omip_q_asl(v23, 3);
     const int32_t v26 = omip_q_mul_fast(y24c1, v25);
     const int32_t v27 = y24c0 + v26;
     const int32_t v28 = omip_q_asl(v27, 3);
-    const int32_t v29 = omip_q_asl(omip_q_mul_fast(v25, v28), 3);
+    const int32_t v29 = omip_q_asl(omip_q_mul(v25, v28), 3);
     const int32_t v30 = (int32_t)(UINT32_C(2147483648) - (uint32_t)v29);
-    const int32_t v31 = omip_q_asl(omip_q_mul_fast(v28, v30), 2);
-    const int32_t v32 = omip_q_asl(omip_q_mul(v25, v31), 3);
-    const int32_t v33 = (int32_t)(UINT32_C(2147483648) - (uint32_t)v32);
-    const int32_t v34 = omip_q_asl(omip_q_mul(v31, v33), 2);
-    const int32_t v35 = omip_q_sq(rate);
-    const int32_t v36 = omip_q_asl(v35, 2);
-    const int32_t v37 = omip_q_mul(v34, v36);
-    const int32_t v38 = (INT32_C(1073741824) >> 4) - v19;
-    const int32_t v39 = omip_q_shl(v37, 1);
-    const int32_t v40 = omip_q_asl(v38, 4);
-    const int32_t v41 = omip_q_mul(v39, v40);
-    const int32_t v42 = omip_q_asl(v41, 2);
-    const int32_t v43 = omip_q_mul(v42, s18);
-    const int32_t v44 = omip_q_asl(v43, 3);
-    const int32_t v45 = omip_q_mul(INT32_C(-1717986918), v44);
-    const int32_t v46 = angle - r[0];
-    const int32_t v47 = rate - omip_q_asr(r[1], 3);
-    const int32_t v48 = omip_q_asr(v46, 2) + omip_q_asl(omip_q_asr(v46, 2), 2);
-    const int32_t v49 = (v47 >> 1) + omip_q_asr(v48, 2);
-    const int32_t v50 = omip_q_shl(omip_q_asr(v49, 3), 1) + omip_q_asl(omip_q_asr(v49, 3), 3);
+    const int32_t v31 = omip_q_asl(omip_q_mul(v28, v30), 2);
+    const int32_t v32 = omip_q_sq(rate);
+    const int32_t v33 = omip_q_asl(v32, 2);
+    const int32_t v34 = omip_q_mul(v31, v33);
+    const int32_t v35 = (INT32_C(1073741824) >> 4) - v19;
+    const int32_t v36 = omip_q_shl(v34, 1);
+    const int32_t v37 = omip_q_asl(v35, 4);
+    const int32_t v38 = omip_q_mul(v36, v37);
+    const int32_t v39 = omip_q_asl(v38, 2);
+    const int32_t v40 = omip_q_mul(v39, s18);
+    const int32_t v41 = omip_q_asl(v40, 3);
+    const int32_t v42 = omip_q_mul(INT32_C(-1717986918), v41);
+    const int32_t v43 = angle - r[0];
+    const int32_t v44 = rate - omip_q_asr(r[1], 3);
+    const int32_t v45 = omip_q_asr(v43, 2);
+    const int32_t v46 = v45 + omip_q_asl(v45, 2);
+    const int32_t v47 = (v44 >> 1) + omip_q_asr(v46, 2);
+    const int32_t v48 = omip_q_asr(v47, 3);
+    const int32_t v49 = omip_q_shl(v48, 1);
+    const int32_t v50 = v49 + omip_q_asl(v49, 2);
     const int32_t v51 = v50 - omip_q_asr(r[2], 4);
-    const int32_t v52 = v51 + v45;
-    const int32_t v53 = omip_q_asl(omip_q_asr(v46, 5), 3) + omip_q_asl(omip_q_asr(v46, 5), 4);
-    const int32_t v54 = (v52 >> 1) - omip_q_asr(v53, 3);
-    const int32_t v55 = omip_q_mul(v54, v22);
-    const int32_t v56 = omip_q_asl(v55, 2);
-    const int32_t v57 = omip_q_mul(INT32_C(1288490189), v56);
-    const int32_t v58 = omip_q_mul(INT32_C(1580011094), s18);
-    const int32_t v59 = v57 + omip_q_asr(v58, 2);
-    const int32_t v60 = omip_q_asl(v59, 2);
-    const int32_t v61 = omip_q_mul(v34, v60);
-    const int32_t v62 = omip_q_shl(v61, 1);
-    const int32_t v63 = omip_q_mul(v62, v22);
-    *F = v63;
+    const int32_t v52 = v51 + v42;
+    const int32_t v53 = omip_q_asr(v43, 5);
+    const int32_t v54 = omip_q_asl(v53, 3);
+    const int32_t v55 = v54 + omip_q_shl(v54, 1);
+    const int32_t v56 = (v52 >> 1) - omip_q_asr(v55, 3);
+    const int32_t v57 = omip_q_mul(v56, v22);
+    const int32_t v58 = omip_q_asl(v57, 2);
+    const int32_t v59 = omip_q_mul(INT32_C(1288490189), v58);
+    const int32_t v60 = omip_q_mul(INT32_C(1580011094), s18);
+    const int32_t v61 = v59 + omip_q_asr(v60, 2);
+    const int32_t v62 = omip_q_asl(v61, 2);
+    const int32_t v63 = omip_q_mul(v31, v62);
+    const int32_t v64 = omip_q_shl(v63, 1);
+    const int32_t v65 = omip_q_mul(v64, v22);
+    *F = v65;
 }
 
 int omip_q_outer_period(const omip_q_state *s, const omip_q_platform *pl,
@@ -1199,215 +1393,229 @@ int omip_q_outer_period(const omip_q_state *s, const omip_q_platform *pl,
     plane_law_known(s->beta, s->betadot, ry, &Fy);
     int32_t hs[2];
     omip_q_heading(s->psi, hs);
-    const int32_t v64 = (ref->psi_r >> 1) - (s->psi >> 1);
-    const int32_t v65 = omip_q_mul(INT32_C(1717986918), s->psidot);
-    const int32_t v66 = v64 - omip_q_asr(v65, 4);
-    const int32_t v67 = omip_q_mul(Fx, hs[1]);
-    const int32_t v68 = omip_q_mul(Fy, hs[0]);
-    const int32_t v69 = v67 + v68;
-    const int32_t v70 = omip_q_mul(Fy, hs[1]);
-    const int32_t v71 = omip_q_mul(Fx, hs[0]);
-    const int32_t v72 = v70 - v71;
-    const int32_t v73 = omip_q_mul(INT32_C(1789569707), v66);
-    const int32_t v74 = omip_q_asl(v69, 4);
-    const int32_t v75 = omip_q_mul(INT32_C(1431655765), v74);
-    const int32_t v76 = v73 - v75;
-    const int32_t v77 = (v75 >> 1) + v73;
-    const int32_t v78 = omip_q_asl(v72, 4);
-    const int32_t v79 = omip_q_mul(INT32_C(1239850262), v78);
-    const int32_t v80 = v77 + v79;
-    const int32_t v81 = v77 - v79;
+    const int32_t v66 = (ref->psi_r >> 1) - (s->psi >> 1);
+    const int32_t v67 = omip_q_mul(INT32_C(1717986918), s->psidot);
+    const int32_t v68 = v66 - omip_q_asr(v67, 4);
+    const int32_t v69 = omip_q_mul(Fx, hs[1]);
+    const int32_t v70 = omip_q_mul(Fy, hs[0]);
+    const int32_t v71 = v69 + v70;
+    const int32_t v72 = omip_q_mul(Fy, hs[1]);
+    const int32_t v73 = omip_q_mul(Fx, hs[0]);
+    const int32_t v74 = v72 - v73;
+    const int32_t v75 = omip_q_mul(INT32_C(1789569707), v68);
+    const int32_t v76 = omip_q_asl(v71, 4);
+    const int32_t v77 = omip_q_mul(INT32_C(1431655765), v76);
+    const int32_t v78 = v75 - v77;
+    const int32_t v79 = (v77 >> 1) + v75;
+    const int32_t v80 = omip_q_asl(v74, 4);
+    const int32_t v81 = omip_q_mul(INT32_C(1239850262), v80);
+    const int32_t v82 = v79 + v81;
+    const int32_t v83 = v79 - v81;
     int32_t o0, o1, o2, o3, o4, o5;
-    if (v76 > INT32_C(104857600) || v76 < -INT32_C(104857600) || v80 > INT32_C(104857600) || v80 < -INT32_C(104857600) || v81 > INT32_C(104857600) || v81 < -INT32_C(104857600)) {
-    int32_t w82 = INT32_C(104857601);
-    const int32_t w82a0 = omip_q_abs(v76);
-    if (w82a0 > w82) { w82 = w82a0; }
-    const int32_t w82a1 = omip_q_abs(v80);
-    if (w82a1 > w82) { w82 = w82a1; }
-    const int32_t w82a2 = omip_q_abs(v81);
-    if (w82a2 > w82) { w82 = w82a2; }
-    int32_t y83c0, y83c1;
-    /*@ split w82 <= 113544031; */ /*@ split w82 <= 122231158; */ /*@ split w82 <= 130918284; */
-    /*@ split w82 <= 139605411; */ /*@ split w82 <= 151171363; */ /*@ split w82 <= 162737315; */
-    /*@ split w82 <= 174303267; */ /*@ split w82 <= 185869220; */ /*@ split w82 <= 201268010; */
-    /*@ split w82 <= 216666801; */ /*@ split w82 <= 232065591; */ /*@ split w82 <= 247464382; */
-    /*@ split w82 <= 267966174; */ /*@ split w82 <= 288467967; */ /*@ split w82 <= 308969759; */
-    /*@ split w82 <= 329471552; */ /*@ split w82 <= 356767429; */ /*@ split w82 <= 384063307; */
-    /*@ split w82 <= 411359184; */ /*@ split w82 <= 438655062; */ /*@ split w82 <= 474996514; */
-    /*@ split w82 <= 511337967; */ /*@ split w82 <= 547679419; */ /*@ split w82 <= 584020872; */
-    /*@ split w82 <= 632405511; */ /*@ split w82 <= 680790150; */ /*@ split w82 <= 729174789; */
-    /*@ split w82 <= 777559428; */ /*@ split w82 <= 841978242; */ /*@ split w82 <= 906397057; */
-    /*@ split w82 <= 970815871; */ /*@ split w82 <= 1035234686; */ /*@ split w82 <= 1121001237; */
-    /*@ split w82 <= 1206767789; */ /*@ split w82 <= 1292534341; */
-    if (w82 <= INT32_C(438655062)) {
-        if (w82 <= INT32_C(247464382)) {
-            if (w82 <= INT32_C(185869220)) {
-                if (w82 <= INT32_C(139605411)) {
-                    y83c0 = INT32_C(74441911); y83c1 = INT32_C(-1307872627);
+    if (v78 > INT32_C(104857600) || v78 < -INT32_C(104857600) || v82 > INT32_C(104857600) || v82 < -INT32_C(104857600) || v83 > INT32_C(104857600) || v83 < -INT32_C(104857600)) {
+    int32_t w84 = INT32_C(104857601);
+    const int32_t w84a0 = omip_q_abs(v78);
+    if (w84a0 > w84) { w84 = w84a0; }
+    const int32_t w84a1 = omip_q_abs(v82);
+    if (w84a1 > w84) { w84 = w84a1; }
+    const int32_t w84a2 = omip_q_abs(v83);
+    if (w84a2 > w84) { w84 = w84a2; }
+    int32_t y85c0, y85c1;
+    /*@ split w84 <= 111405401; */ /*@ split w84 <= 117954125; */ /*@ split w84 <= 124502849; */
+    /*@ split w84 <= 132278556; */ /*@ split w84 <= 140054263; */ /*@ split w84 <= 147829970; */
+    /*@ split w84 <= 157062550; */ /*@ split w84 <= 166295130; */ /*@ split w84 <= 175527711; */
+    /*@ split w84 <= 186490127; */ /*@ split w84 <= 197452543; */ /*@ split w84 <= 208414959; */
+    /*@ split w84 <= 221431317; */ /*@ split w84 <= 234447675; */ /*@ split w84 <= 247464033; */
+    /*@ split w84 <= 262919163; */ /*@ split w84 <= 278374294; */ /*@ split w84 <= 293829425; */
+    /*@ split w84 <= 312180262; */ /*@ split w84 <= 330531099; */ /*@ split w84 <= 348881936; */
+    /*@ split w84 <= 370671025; */ /*@ split w84 <= 392460114; */ /*@ split w84 <= 414249204; */
+    /*@ split w84 <= 440120743; */ /*@ split w84 <= 465992283; */ /*@ split w84 <= 491863823; */
+    /*@ split w84 <= 522582710; */ /*@ split w84 <= 553301597; */ /*@ split w84 <= 584020484; */
+    /*@ split w84 <= 620494927; */ /*@ split w84 <= 656969370; */ /*@ split w84 <= 693443814; */
+    /*@ split w84 <= 736752187; */ /*@ split w84 <= 780060561; */ /*@ split w84 <= 823368935; */
+    /*@ split w84 <= 874791658; */ /*@ split w84 <= 926214381; */ /*@ split w84 <= 977637104; */
+    /*@ split w84 <= 1038694499; */ /*@ split w84 <= 1099751894; */ /*@ split w84 <= 1160809289; */
+    /*@ split w84 <= 1233306528; */ /*@ split w84 <= 1305803767; */
+    if (w84 <= INT32_C(414249204)) {
+        if (w84 <= INT32_C(208414959)) {
+            if (w84 <= INT32_C(147829970)) {
+                if (w84 <= INT32_C(124502849)) {
+                    y85c0 = INT32_C(78831381); y85c1 = INT32_C(-1476189831);
                 } else {
-                    y83c0 = INT32_C(55912935); y83c1 = INT32_C(-737827783);
+                    y85c0 = INT32_C(66392028); y85c1 = INT32_C(-1047070230);
                 }
             } else {
-                y83c0 = INT32_C(41995917); y83c1 = INT32_C(-416240715);
+                if (w84 <= INT32_C(175527711)) {
+                    y85c0 = INT32_C(55915567); y85c1 = INT32_C(-742693144);
+                } else {
+                    y85c0 = INT32_C(47092260); y85c1 = INT32_C(-526796665);
+                }
             }
         } else {
-            if (w82 <= INT32_C(329471552)) {
-                y83c0 = INT32_C(31542916); y83c1 = INT32_C(-234819475);
+            if (w84 <= INT32_C(293829425)) {
+                if (w84 <= INT32_C(247464033)) {
+                    y85c0 = INT32_C(39661245); y85c1 = INT32_C(-373660009);
+                } else {
+                    y85c0 = INT32_C(33402821); y85c1 = INT32_C(-265039268);
+                }
             } else {
-                y83c0 = INT32_C(23691722); y83c1 = INT32_C(-132471870);
+                if (w84 <= INT32_C(348881936)) {
+                    y85c0 = INT32_C(28131957); y85c1 = INT32_C(-187993929);
+                } else {
+                    y85c0 = INT32_C(23692819); y85c1 = INT32_C(-133345213);
+                }
             }
         }
     } else {
-        if (w82 <= INT32_C(777559428)) {
-            if (w82 <= INT32_C(584020872)) {
-                y83c0 = INT32_C(17794730); y83c1 = INT32_C(-74733138);
+        if (w84 <= INT32_C(823368935)) {
+            if (w84 <= INT32_C(584020484)) {
+                if (w84 <= INT32_C(491863823)) {
+                    y85c0 = INT32_C(19954164); y85c1 = INT32_C(-94582553);
+                } else {
+                    y85c0 = INT32_C(16805458); y85c1 = INT32_C(-67087967);
+                }
             } else {
-                y83c0 = INT32_C(13365530); y83c1 = INT32_C(-42160211);
+                if (w84 <= INT32_C(693443814)) {
+                    y85c0 = INT32_C(14153607); y85c1 = INT32_C(-47585894);
+                } else {
+                    y85c0 = INT32_C(11920211); y85c1 = INT32_C(-33752958);
+                }
             }
         } else {
-            if (w82 <= INT32_C(1035234686)) {
-                y83c0 = INT32_C(10038780); y83c1 = INT32_C(-23784407);
+            if (w84 <= INT32_C(1160809289)) {
+                if (w84 <= INT32_C(977637104)) {
+                    y85c0 = INT32_C(10039238); y85c1 = INT32_C(-23941174);
+                } else {
+                    y85c0 = INT32_C(8455077); y85c1 = INT32_C(-16981617);
+                }
             } else {
-                y83c0 = INT32_C(7540076); y83c1 = INT32_C(-13417818);
+                y85c0 = INT32_C(7120891); y85c1 = INT32_C(-12045162);
             }
         }
     }
-    const int32_t v84 = omip_q_mul_fast(y83c1, w82);
-    const int32_t v85 = y83c0 + v84;
-    const int32_t v86 = omip_q_asl(v85, 5);
-    const int32_t v87 = omip_q_asl(omip_q_mul_fast(w82, v86), 5);
-    const int32_t v88 = (int32_t)(UINT32_C(2147483648) - (uint32_t)v87);
-    const int32_t v89 = omip_q_asl(omip_q_mul_fast(v86, v88), 2);
-    const int32_t v90 = omip_q_asl(omip_q_mul(w82, v89), 5);
-    const int32_t v91 = (int32_t)(UINT32_C(2147483648) - (uint32_t)v90);
-    const int32_t v92 = omip_q_asl(omip_q_mul(v89, v91), 2);
-    const int32_t v93 = omip_q_mul(INT32_C(1677721600), v92);
-    const int32_t v94 = omip_q_shl(v93, 1);
-    const int32_t v95 = omip_q_mul(Fx, v94);
-    const int32_t v96 = omip_q_mul(Fy, v94);
-    const int32_t v97 = omip_q_mul(v66, v94);
-    const int32_t v98 = omip_q_mul(v76, v94);
-    const int32_t v99 = omip_q_mul(v80, v94);
-    const int32_t v100 = omip_q_mul(v81, v94);
-    /*@ merge w82 <= 113544031; */ /*@ merge w82 <= 122231158; */ /*@ merge w82 <= 130918284; */
-    /*@ merge w82 <= 139605411; */ /*@ merge w82 <= 151171363; */ /*@ merge w82 <= 162737315; */
-    /*@ merge w82 <= 174303267; */ /*@ merge w82 <= 185869220; */ /*@ merge w82 <= 201268010; */
-    /*@ merge w82 <= 216666801; */ /*@ merge w82 <= 232065591; */ /*@ merge w82 <= 247464382; */
-    /*@ merge w82 <= 267966174; */ /*@ merge w82 <= 288467967; */ /*@ merge w82 <= 308969759; */
-    /*@ merge w82 <= 329471552; */ /*@ merge w82 <= 356767429; */ /*@ merge w82 <= 384063307; */
-    /*@ merge w82 <= 411359184; */ /*@ merge w82 <= 438655062; */ /*@ merge w82 <= 474996514; */
-    /*@ merge w82 <= 511337967; */ /*@ merge w82 <= 547679419; */ /*@ merge w82 <= 584020872; */
-    /*@ merge w82 <= 632405511; */ /*@ merge w82 <= 680790150; */ /*@ merge w82 <= 729174789; */
-    /*@ merge w82 <= 777559428; */ /*@ merge w82 <= 841978242; */ /*@ merge w82 <= 906397057; */
-    /*@ merge w82 <= 970815871; */ /*@ merge w82 <= 1035234686; */ /*@ merge w82 <= 1121001237; */
-    /*@ merge w82 <= 1206767789; */ /*@ merge w82 <= 1292534341; */
-    o0 = v95;
-    o1 = v96;
-    o2 = v97;
-    o3 = omip_q_clamp(v98, INT32_C(-26214400), INT32_C(26214400));
-    o4 = omip_q_clamp(v99, INT32_C(-26214400), INT32_C(26214400));
-    o5 = omip_q_clamp(v100, INT32_C(-26214400), INT32_C(26214400));
+    const int32_t v86 = omip_q_mul_fast(y85c1, w84);
+    const int32_t v87 = y85c0 + v86;
+    const int32_t v88 = omip_q_asl(v87, 5);
+    const int32_t v89 = omip_q_asl(omip_q_mul(w84, v88), 5);
+    const int32_t v90 = (int32_t)(UINT32_C(2147483648) - (uint32_t)v89);
+    const int32_t v91 = omip_q_asl(omip_q_mul(v88, v90), 2);
+    const int32_t v92 = omip_q_asl(omip_q_mul(w84, v91), 5);
+    const int32_t v93 = (int32_t)(UINT32_C(2147483648) - (uint32_t)v92);
+    const int32_t v94 = omip_q_asl(omip_q_mul(v91, v93), 2);
+    const int32_t v95 = omip_q_mul(INT32_C(1677721600), v94);
+    const int32_t v96 = omip_q_shl(v95, 1);
+    const int32_t v97 = omip_q_mul(Fx, v96);
+    const int32_t v98 = omip_q_mul(Fy, v96);
+    const int32_t v99 = omip_q_mul(v68, v96);
+    const int32_t v100 = omip_q_mul(v78, v96);
+    const int32_t v101 = omip_q_mul(v82, v96);
+    const int32_t v102 = omip_q_mul(v83, v96);
+    /*@ merge w84 <= 111405401; */ /*@ merge w84 <= 117954125; */ /*@ merge w84 <= 124502849; */
+    /*@ merge w84 <= 132278556; */ /*@ merge w84 <= 140054263; */ /*@ merge w84 <= 147829970; */
+    /*@ merge w84 <= 157062550; */ /*@ merge w84 <= 166295130; */ /*@ merge w84 <= 175527711; */
+    /*@ merge w84 <= 186490127; */ /*@ merge w84 <= 197452543; */ /*@ merge w84 <= 208414959; */
+    /*@ merge w84 <= 221431317; */ /*@ merge w84 <= 234447675; */ /*@ merge w84 <= 247464033; */
+    /*@ merge w84 <= 262919163; */ /*@ merge w84 <= 278374294; */ /*@ merge w84 <= 293829425; */
+    /*@ merge w84 <= 312180262; */ /*@ merge w84 <= 330531099; */ /*@ merge w84 <= 348881936; */
+    /*@ merge w84 <= 370671025; */ /*@ merge w84 <= 392460114; */ /*@ merge w84 <= 414249204; */
+    /*@ merge w84 <= 440120743; */ /*@ merge w84 <= 465992283; */ /*@ merge w84 <= 491863823; */
+    /*@ merge w84 <= 522582710; */ /*@ merge w84 <= 553301597; */ /*@ merge w84 <= 584020484; */
+    /*@ merge w84 <= 620494927; */ /*@ merge w84 <= 656969370; */ /*@ merge w84 <= 693443814; */
+    /*@ merge w84 <= 736752187; */ /*@ merge w84 <= 780060561; */ /*@ merge w84 <= 823368935; */
+    /*@ merge w84 <= 874791658; */ /*@ merge w84 <= 926214381; */ /*@ merge w84 <= 977637104; */
+    /*@ merge w84 <= 1038694499; */ /*@ merge w84 <= 1099751894; */ /*@ merge w84 <= 1160809289; */
+    /*@ merge w84 <= 1233306528; */ /*@ merge w84 <= 1305803767; */
+    o0 = v97;
+    o1 = v98;
+    o2 = v99;
+    o3 = omip_q_clamp(v100, INT32_C(-26214400), INT32_C(26214400));
+    o4 = omip_q_clamp(v101, INT32_C(-26214400), INT32_C(26214400));
+    o5 = omip_q_clamp(v102, INT32_C(-26214400), INT32_C(26214400));
     status |= OMIP_FAULT_SATURATED;
     } else {
-    const int32_t v101 = omip_q_asr(Fx, 2);
-    o0 = v101;
-    const int32_t v102 = omip_q_asr(Fy, 2);
-    o1 = v102;
-    const int32_t v103 = omip_q_asr(v66, 2);
-    o2 = v103;
-    const int32_t v104 = omip_q_asr(v76, 2);
-    o3 = v104;
-    const int32_t v105 = omip_q_asr(v80, 2);
-    o4 = v105;
-    const int32_t v106 = omip_q_asr(v81, 2);
-    o5 = v106;
+    const int32_t v103 = omip_q_asr(Fx, 2);
+    o0 = v103;
+    const int32_t v104 = omip_q_asr(Fy, 2);
+    o1 = v104;
+    const int32_t v105 = omip_q_asr(v68, 2);
+    o2 = v105;
+    const int32_t v106 = omip_q_asr(v78, 2);
+    o3 = v106;
+    const int32_t v107 = omip_q_asr(v82, 2);
+    o4 = v107;
+    const int32_t v108 = omip_q_asr(v83, 2);
+    o5 = v108;
     }
-    const int32_t v107 = omip_q_mul_round(dt, f->refdot_x);
-    const int32_t v108 = omip_q_asl(v107, 2);
-    const int32_t v109 = f->ref_x + v108;
-    const int32_t v110 = omip_q_mul_round(dt, v8);
-    const int32_t v111 = omip_q_asl(v110, 5);
-    const int32_t v112 = f->refdot_x + v111;
-    const int32_t v113 = omip_q_mul_round(dt, f->refdot_y);
-    const int32_t v114 = omip_q_asl(v113, 2);
-    const int32_t v115 = f->ref_y + v114;
-    const int32_t v116 = omip_q_mul_round(dt, v17);
-    const int32_t v117 = omip_q_asl(v116, 5);
-    const int32_t v118 = f->refdot_y + v117;
-    const int32_t v119 = omip_q_mul(INT32_C(1130254552), o3);
-    const int32_t v120 = omip_q_mul(INT32_C(1813430636), s->psidot);
+    const int32_t v109 = omip_q_mul_round(dt, f->refdot_x);
+    const int32_t v110 = omip_q_asl(v109, 2);
+    const int32_t v111 = f->ref_x + v110;
+    const int32_t v112 = omip_q_mul_round(dt, v8);
+    const int32_t v113 = omip_q_asl(v112, 5);
+    const int32_t v114 = f->refdot_x + v113;
+    const int32_t v115 = omip_q_mul_round(dt, f->refdot_y);
+    const int32_t v116 = omip_q_asl(v115, 2);
+    const int32_t v117 = f->ref_y + v116;
+    const int32_t v118 = omip_q_mul_round(dt, v17);
+    const int32_t v119 = omip_q_asl(v118, 5);
+    const int32_t v120 = f->refdot_y + v119;
     const int32_t v121 = omip_q_mul(hs[1], velocity[0]);
     const int32_t v122 = omip_q_mul(hs[0], velocity[1]);
     const int32_t v123 = v121 + v122;
-    const int32_t v124 = omip_q_asl(v123, 2);
-    const int32_t v125 = omip_q_mul(INT32_C(-1133394148), v124);
-    const int32_t v126 = -(omip_q_asl(omip_q_asr(v123, 5), 7));
-    const int32_t v127 = v65 + v126;
-    const int32_t v128 = omip_q_clamp(v127, INT32_C(-1048576), INT32_C(1048576));
-    const int32_t v129 = omip_q_asl(omip_q_shl(v128, 8), 2);
-    const int32_t v130 = omip_q_mul(o3, v129);
-    const int32_t v131 = omip_q_shl(v130, 8);
-    const int32_t v132 = omip_q_mul(INT32_C(1808407283), v131);
-    const int32_t v133 = (v128 < 0 ? -v132 : v132);
-    const int32_t v134 = omip_q_mul(INT32_C(2034458193), v131);
-    const int32_t v135 = (o3 < 0 ? -v134 : v134);
-    const int32_t v136 = v119 + omip_q_asr(v120, 4);
-    const int32_t v137 = v136 + omip_q_asr(v125, 2);
-    const int32_t v138 = v137 + omip_q_asr((v133 >> 8), 4);
-    const int32_t v139 = v138 + ((v135 >> 8) >> 1);
-    const int32_t v140 = omip_q_mul(INT32_C(1130254552), o4);
-    const int32_t v141 = omip_q_asl(omip_q_asr(v123, 4), 6);
-    const int32_t v142 = omip_q_mul(hs[1], velocity[1]);
-    const int32_t v143 = omip_q_mul(hs[0], velocity[0]);
-    const int32_t v144 = v142 - v143;
-    const int32_t v145 = omip_q_asl(v144, 2);
-    const int32_t v146 = omip_q_mul(INT32_C(1859775393), v145);
-    const int32_t v147 = v65 + (v141 >> 1);
-    const int32_t v148 = (v147 >> 1) + v146;
-    const int32_t v149 = omip_q_clamp(v148, INT32_C(-524288), INT32_C(524288));
-    const int32_t v150 = omip_q_asl(omip_q_shl(v149, 8), 3);
-    const int32_t v151 = omip_q_mul(o4, v150);
-    const int32_t v152 = omip_q_shl(v151, 8);
-    const int32_t v153 = omip_q_mul(INT32_C(1808407283), v152);
-    const int32_t v154 = (v149 < 0 ? -v153 : v153);
-    const int32_t v155 = omip_q_mul(INT32_C(2034458193), v152);
-    const int32_t v156 = (o4 < 0 ? -v155 : v155);
-    const int32_t v157 = -v125;
-    const int32_t v158 = omip_q_mul(INT32_C(1963096249), v145);
-    const int32_t v159 = v140 + omip_q_asr(v120, 4);
-    const int32_t v160 = v159 + omip_q_asr((v154 >> 8), 4);
-    const int32_t v161 = v160 + ((v156 >> 8) >> 1);
-    const int32_t v162 = v161 + omip_q_asr(v157, 3);
-    const int32_t v163 = v162 + omip_q_asr(v158, 3);
-    const int32_t v164 = omip_q_mul(INT32_C(1130254552), o5);
-    const int32_t v165 = -v146;
-    const int32_t v166 = (v147 >> 1) + v165;
-    const int32_t v167 = omip_q_clamp(v166, INT32_C(-524288), INT32_C(524288));
-    const int32_t v168 = omip_q_asl(omip_q_shl(v167, 8), 3);
-    const int32_t v169 = omip_q_mul(o5, v168);
-    const int32_t v170 = omip_q_shl(v169, 8);
-    const int32_t v171 = omip_q_mul(INT32_C(1808407283), v170);
-    const int32_t v172 = (v167 < 0 ? -v171 : v171);
-    const int32_t v173 = omip_q_mul(INT32_C(2034458193), v170);
-    const int32_t v174 = (o5 < 0 ? -v173 : v173);
-    const int32_t v175 = -v158;
-    const int32_t v176 = v164 + omip_q_asr(v120, 4);
-    const int32_t v177 = v176 + omip_q_asr((v172 >> 8), 4);
-    const int32_t v178 = v177 + ((v174 >> 8) >> 1);
-    const int32_t v179 = v178 + omip_q_asr(v157, 3);
-    const int32_t v180 = v179 + omip_q_asr(v175, 3);
-    if (v139 > INT32_C(8388608) || v139 < -INT32_C(8388608)) { duty[0] = v139 > 0 ? INT32_C(8388608) : -INT32_C(8388608); status |= OMIP_FAULT_SATURATED; } else { duty[0] = v139; }
-    if (v163 > INT32_C(8388608) || v163 < -INT32_C(8388608)) { duty[1] = v163 > 0 ? INT32_C(8388608) : -INT32_C(8388608); status |= OMIP_FAULT_SATURATED; } else { duty[1] = v163; }
-    if (v180 > INT32_C(8388608) || v180 < -INT32_C(8388608)) { duty[2] = v180 > 0 ? INT32_C(8388608) : -INT32_C(8388608); status |= OMIP_FAULT_SATURATED; } else { duty[2] = v180; }
+    const int32_t v124 = -(omip_q_asl(omip_q_asr(v123, 5), 7));
+    const int32_t v125 = v67 + v124;
+    const int32_t v126 = omip_q_clamp(v125, INT32_C(-1048576), INT32_C(1048576));
+    const int32_t v127 = (v126 < 0 ? (o3 < 0 ? INT32_C(-1130254552) : INT32_C(904203641)) : (o3 < 0 ? INT32_C(-904203641) : INT32_C(1130254552)));
+    const int32_t v128 = omip_q_asl(omip_q_shl(v126, 8), 2);
+    const int32_t v129 = omip_q_mul(v127, v128);
+    const int32_t v130 = INT32_C(1130254552) + v129;
+    const int32_t v131 = omip_q_mul(o3, v130);
+    const int32_t v132 = omip_q_mul(INT32_C(1813430636), s->psidot);
+    const int32_t v133 = omip_q_asl(v123, 2);
+    const int32_t v134 = omip_q_mul(INT32_C(-1133394148), v133);
+    const int32_t v135 = omip_q_asr(v132, 2) + v134;
+    const int32_t v136 = v131 + omip_q_asr(v135, 2);
+    const int32_t v137 = omip_q_asl(omip_q_asr(v123, 4), 6);
+    const int32_t v138 = omip_q_mul(hs[1], velocity[1]);
+    const int32_t v139 = omip_q_mul(hs[0], velocity[0]);
+    const int32_t v140 = v138 - v139;
+    const int32_t v141 = omip_q_asl(v140, 2);
+    const int32_t v142 = omip_q_mul(INT32_C(1859775393), v141);
+    const int32_t v143 = v67 + (v137 >> 1);
+    const int32_t v144 = (v143 >> 1) + v142;
+    const int32_t v145 = omip_q_clamp(v144, INT32_C(-524288), INT32_C(524288));
+    const int32_t v146 = (v145 < 0 ? (o4 < 0 ? INT32_C(-1130254552) : INT32_C(904203641)) : (o4 < 0 ? INT32_C(-904203641) : INT32_C(1130254552)));
+    const int32_t v147 = omip_q_asl(omip_q_shl(v145, 8), 3);
+    const int32_t v148 = omip_q_mul(v146, v147);
+    const int32_t v149 = INT32_C(1130254552) + v148;
+    const int32_t v150 = omip_q_mul(o4, v149);
+    const int32_t v151 = -v134;
+    const int32_t v152 = omip_q_mul(INT32_C(1963096249), v141);
+    const int32_t v153 = (v132 >> 1) + v151;
+    const int32_t v154 = v153 + v152;
+    const int32_t v155 = v150 + omip_q_asr(v154, 3);
+    const int32_t v156 = -v142;
+    const int32_t v157 = (v143 >> 1) + v156;
+    const int32_t v158 = omip_q_clamp(v157, INT32_C(-524288), INT32_C(524288));
+    const int32_t v159 = (v158 < 0 ? (o5 < 0 ? INT32_C(-1130254552) : INT32_C(904203641)) : (o5 < 0 ? INT32_C(-904203641) : INT32_C(1130254552)));
+    const int32_t v160 = omip_q_asl(omip_q_shl(v158, 8), 3);
+    const int32_t v161 = omip_q_mul(v159, v160);
+    const int32_t v162 = INT32_C(1130254552) + v161;
+    const int32_t v163 = omip_q_mul(o5, v162);
+    const int32_t v164 = -v152;
+    const int32_t v165 = v153 + v164;
+    const int32_t v166 = v163 + omip_q_asr(v165, 3);
+    if (v136 > INT32_C(8388608) || v136 < -INT32_C(8388608)) { duty[0] = v136 > 0 ? INT32_C(8388608) : -INT32_C(8388608); status |= OMIP_FAULT_SATURATED; } else { duty[0] = v136; }
+    if (v155 > INT32_C(8388608) || v155 < -INT32_C(8388608)) { duty[1] = v155 > 0 ? INT32_C(8388608) : -INT32_C(8388608); status |= OMIP_FAULT_SATURATED; } else { duty[1] = v155; }
+    if (v166 > INT32_C(8388608) || v166 < -INT32_C(8388608)) { duty[2] = v166 > 0 ? INT32_C(8388608) : -INT32_C(8388608); status |= OMIP_FAULT_SATURATED; } else { duty[2] = v166; }
     cmd->F_x = o0;
     cmd->F_y = o1;
     cmd->N_z = o2;
     cmd->F_w[0] = o3;
     cmd->F_w[1] = o4;
     cmd->F_w[2] = o5;
-    next->ref_x = v109;
-    next->refdot_x = v112;
-    next->ref_y = v115;
-    next->refdot_y = v118;
+    next->ref_x = v111;
+    next->refdot_x = v114;
+    next->ref_y = v117;
+    next->refdot_y = v120;
     return status;
 }

@@ -25,17 +25,17 @@
  *
  * Outputs (Q, meaning, and the bound on their distance from the exact law at the same
  * inputs, derived by derive/codegen/fixed_point/ for every input in range):
- *   F_x            Q16  world-frame force, x, within 0.015 N
- *   F_y            Q16  world-frame force, y, within 0.015 N
- *   N_z            Q21  heading moment, within 0.00227 N m
- *   F_w[0]         Q17  wheel 1's force, within 0.00516 N
- *   F_w[1]         Q17  wheel 2's force, within 0.00566 N
- *   F_w[2]         Q17  wheel 3's force, within 0.00566 N
- *   lhat_x         Q27  the new l^, x-plane, within 0.000337 m
- *   lhat_y         Q27  the new l^, y-plane, within 0.000337 m
- *   duty[0]        Q21  motor 1's duty cycle, within 0.00015
- *   duty[1]        Q21  motor 2's duty cycle, within 0.000149
- *   duty[2]        Q21  motor 3's duty cycle, within 0.000149
+ *   F_x            Q16  world-frame force, x, within 0.0197 N
+ *   F_y            Q16  world-frame force, y, within 0.0197 N
+ *   N_z            Q21  heading moment, within 0.00297 N m
+ *   F_w[0]         Q17  wheel 1's force, within 0.00677 N
+ *   F_w[1]         Q17  wheel 2's force, within 0.00743 N
+ *   F_w[2]         Q17  wheel 3's force, within 0.00743 N
+ *   lhat_x         Q27  the new l^, x-plane, within 0.000385 m
+ *   lhat_y         Q27  the new l^, y-plane, within 0.000385 m
+ *   duty[0]        Q21  motor 1's duty cycle, within 0.000181
+ *   duty[1]        Q21  motor 2's duty cycle, within 0.000182
+ *   duty[2]        Q21  motor 3's duty cycle, within 0.000182
  *
  * Use: fill the state from the sensors (omip_q_from(x, OMIP_Q_FRAC_...) on a host), call
  * omip_q_period every period, and feed cmd.lhat_x and cmd.lhat_y back into the state.
@@ -53,15 +53,15 @@
  *   xdot           Q28  [-5, 5] m/s
  *   ydot           Q28  [-5, 5] m/s
  * ), holds l^ (projected), and writes (Q, meaning, bound):
- *   F_x            Q21  world-frame force, x, within 0.000252 N
- *   F_y            Q21  world-frame force, y, within 0.000252 N
- *   N_z            Q21  heading moment, within 4.22e-05 N m
- *   F_w[0]         Q19  wheel 1's force, within 9.45e-05 N
- *   F_w[1]         Q19  wheel 2's force, within 0.000102 N
- *   F_w[2]         Q19  wheel 3's force, within 0.000102 N
- *   duty[0]        Q23  motor 1's duty cycle, within 4.31e-05
- *   duty[1]        Q23  motor 2's duty cycle, within 3.13e-05
- *   duty[2]        Q23  motor 3's duty cycle, within 3.13e-05
+ *   F_x            Q21  world-frame force, x, within 0.000249 N
+ *   F_y            Q21  world-frame force, y, within 0.000249 N
+ *   N_z            Q21  heading moment, within 4.17e-05 N m
+ *   F_w[0]         Q19  wheel 1's force, within 9.37e-05 N
+ *   F_w[1]         Q19  wheel 2's force, within 0.000101 N
+ *   F_w[2]         Q19  wheel 3's force, within 0.000101 N
+ *   duty[0]        Q23  motor 1's duty cycle, within 4.26e-05
+ *   duty[1]        Q23  motor 2's duty cycle, within 3.08e-05
+ *   duty[2]        Q23  motor 3's duty cycle, within 3.08e-05
  * The guard, the status bits and the zero command are omip_q_period's.
  *
  * omip_q_outer_period: the outer loop of OMIP_LAW_OUTER (the robot's gains and known l): per
@@ -73,19 +73,19 @@
  *   ref_y          Q30  [-0.2, 0.2] rad
  *   refdot_y       Q30  [-0.8, 0.8] rad/s
  * Outputs (Q, meaning, bound):
- *   F_x            Q19  world-frame force, x, within 0.00136 N
- *   F_y            Q19  world-frame force, y, within 0.00136 N
- *   N_z            Q21  heading moment, within 0.000208 N m
- *   F_w[0]         Q19  wheel 1's force, within 0.000471 N
- *   F_w[1]         Q19  wheel 2's force, within 0.000516 N
- *   F_w[2]         Q19  wheel 3's force, within 0.000516 N
+ *   F_x            Q19  world-frame force, x, within 0.00179 N
+ *   F_y            Q19  world-frame force, y, within 0.00179 N
+ *   N_z            Q21  heading moment, within 0.000272 N m
+ *   F_w[0]         Q19  wheel 1's force, within 0.000618 N
+ *   F_w[1]         Q19  wheel 2's force, within 0.000677 N
+ *   F_w[2]         Q19  wheel 3's force, within 0.000677 N
  *   next.ref_x     Q30  the filter's ref_x after dt, within 1.86e-09 rad
  *   next.refdot_x  Q30  the filter's refdot_x after dt, within 3.29e-08 rad/s
  *   next.ref_y     Q30  the filter's ref_y after dt, within 1.86e-09 rad
  *   next.refdot_y  Q30  the filter's refdot_y after dt, within 3.29e-08 rad/s
- *   duty[0]        Q23  motor 1's duty cycle, within 5.08e-05
- *   duty[1]        Q23  motor 2's duty cycle, within 3.98e-05
- *   duty[2]        Q23  motor 3's duty cycle, within 3.98e-05
+ *   duty[0]        Q23  motor 1's duty cycle, within 5.34e-05
+ *   duty[1]        Q23  motor 2's duty cycle, within 4.26e-05
+ *   duty[2]        Q23  motor 3's duty cycle, within 4.26e-05
  */
 #ifndef OMIP_FIXED_H
 #define OMIP_FIXED_H

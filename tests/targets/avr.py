@@ -77,10 +77,10 @@ def run(elf: Path, timeout: float = 120.0) -> harness.Calls:
     return harness.parse(text(elf, timeout))
 
 
-FIXED_IMAGES = ("period", "laws")
-"""The fixed-point harness in two images: the three laws with every row no longer fit the
-ATmega328P's 32 KB of flash in one (the gearbox's braking regime lengthened each law's duty
-cycles); a firmware links one law."""
+FIXED_IMAGES = ("period", "lqr", "outer")
+"""The fixed-point harness in three images, one law each: the three laws with every row do
+not fit the ATmega328P's 32 KB of flash in one (the products written where they are called,
+for the cycles); a firmware links one law."""
 
 
 def build_fixed(cdir: Path, out: Path, rows, pairs, variant: str = "") -> Path:

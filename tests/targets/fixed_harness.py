@@ -161,12 +161,16 @@ static const int32_t ROWS[N_ROWS][N_IN] FLASH = {{
 static const int32_t PAIRS[N_PAIRS][2] FLASH = {{
 {_table(pairs_)}
 }};
+#ifndef OMIP_Q_OUTER_ONLY
 static const int32_t LQR_ROWS[{len(lrows)}][{len(lnames)}] FLASH = {{
 {_table(lrows)}
 }};
+#endif
+#ifndef OMIP_Q_LQR_ONLY
 static const int32_t OUTER_ROWS[{len(orows)}][{len(onames)}] FLASH = {{
 {_table(orows)}
 }};
+#endif
 #endif
 
 {harness.STACK_AND_HEX}
@@ -218,7 +222,7 @@ int main(void)
         report('P', status, cycles, used(top), &c, duty, 0);
     }}
 #endif
-#if !defined(OMIP_Q_PERIOD_ONLY) && !defined(OMIP_Q_STUB)
+#if !defined(OMIP_Q_PERIOD_ONLY) && !defined(OMIP_Q_STUB) && !defined(OMIP_Q_OUTER_ONLY)
     for (r = 0; r < {len(lrows)}; ++r) {{
         omip_q_state s;
         omip_q_platform pl;
@@ -236,6 +240,8 @@ int main(void)
         cycles = CYCLES_STOP();
         report('L', status, cycles, used(top), &c, duty, 0);
     }}
+#endif
+#if !defined(OMIP_Q_PERIOD_ONLY) && !defined(OMIP_Q_STUB) && !defined(OMIP_Q_LQR_ONLY)
     for (r = 0; r < {len(orows)}; ++r) {{
         omip_q_state s;
         omip_q_platform pl;
@@ -254,6 +260,8 @@ int main(void)
         cycles = CYCLES_STOP();
         report('O', status, cycles, used(top), &c, duty, &next);
     }}
+#endif
+#if !defined(OMIP_Q_PERIOD_ONLY) && !defined(OMIP_Q_STUB) && !defined(OMIP_Q_OUTER_ONLY)
     for (r = 0; r < N_PAIRS; ++r) {{
         int32_t ab[2];
         READ_ROW(ab, PAIRS[r], sizeof ab);
@@ -276,10 +284,11 @@ int main(void)
 
 
 BUILDS = {"": [], "period": ["-DOMIP_Q_PERIOD_ONLY"], "laws": ["-DOMIP_Q_LAWS_ONLY"],
-          "stub": ["-DOMIP_Q_STUB"]}
+          "lqr": ["-DOMIP_Q_LAWS_ONLY", "-DOMIP_Q_LQR_ONLY"],
+          "outer": ["-DOMIP_Q_LAWS_ONLY", "-DOMIP_Q_OUTER_ONLY"], "stub": ["-DOMIP_Q_STUB"]}
 """The harness with everything, with the period only (what a firmware links), with the other
-laws and the products only (the rest of everything, for a target where everything does not
-fit one image), with nothing."""
+laws and the products only (the rest of everything), with the LQR law and the products, with
+the outer loop alone (for a target where everything does not fit one image), with nothing."""
 
 
 def build(cc: str, flags: Sequence[str], prelude: str, cdir: Path, out: Path,

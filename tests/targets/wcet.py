@@ -301,6 +301,9 @@ class Analysis:
                 over = longest(nxt + 2 * skipped.size)
                 fall = longest(nxt)
                 best = max((over[0] + 1 + skipped.size, over[1]), (fall[0] + 1, fall[1]))
+            elif m == "rcall" and t == nxt:  # "rcall .+0": two bytes of frame, no callee
+                rest = longest(nxt)
+                best = (CYCLES[m] + rest[0], rest[1])
             elif m in {"call", "rcall"}:
                 callee = self._function(t)
                 rest = longest(nxt)
@@ -363,22 +366,27 @@ int main(void)
     omip_q_state s = {in[0], in[1], in[2], in[3], in[4], in[5], in[6], in[7]};
     omip_q_reference r = {{in[8], in[9], in[10]}, {in[11], in[12], in[13]}, in[14]};
     omip_q_platform pl = {in[15], in[16], in[17], in[18]};
-    omip_q_filter f = {in[19], in[20], in[21], in[22]}, next;
+    omip_q_filter f = {in[19], in[20], in[21], in[22]}, next = {0, 0, 0, 0};
     int32_t v[2] = {in[23], in[24]}, duty[OMIP_Q_N_WHEELS];
     omip_q_command c;
-    int st = omip_q_period(&s, &r, v, in[25], &c, duty);
-    st |= omip_q_lqr_period(&s, &pl, &r, &c, duty);
-    st |= omip_q_outer_period(&s, &pl, &f, &r, in[26], &c, duty, &next);
+    int st = 0;
+    (void)s; (void)r; (void)pl; (void)f; (void)v;
+    st |= CALL;
     in[27] = st + c.F_x + duty[0] + next.ref_x;
     for (;;) {
     }
 }
 """
+_CALLS = {"omip_q_period": "omip_q_period(&s, &r, v, in[25], &c, duty)",
+          "omip_q_lqr_period": "omip_q_lqr_period(&s, &pl, &r, &c, duty)",
+          "omip_q_outer_period": "omip_q_outer_period(&s, &pl, &f, &r, in[26], &c, duty, &next)"}
+"""Each law's call in :data:`_CALLER`: a firmware links one law (``LAW=``), so each is bounded
+in an image of its own."""
 
 
-def controller_image(cdir: Path, out: Path) -> Path:
-    """The three periods as a firmware links them: ``omip_fixed.c`` compiled apart (no
-    inlining into the caller) with the ATmega328P firmware flags, and a ``main`` calling each.
+def controller_image(cdir: Path, out: Path, law: str) -> Path:
+    """One period as a firmware links it: ``omip_fixed.c`` compiled apart (no inlining into
+    the caller) with the ATmega328P firmware flags, and a ``main`` calling it.
 
     Parameters
     ----------
@@ -386,6 +394,8 @@ def controller_image(cdir: Path, out: Path) -> Path:
         A generated C tree.
     out : pathlib.Path
         A directory for the build.
+    law : str
+        One of :data:`LAWS`.
 
     Returns
     -------
@@ -395,12 +405,30 @@ def controller_image(cdir: Path, out: Path) -> Path:
     from tests.targets import avr  # noqa: PLC0415
 
     out.mkdir(parents=True, exist_ok=True)
-    caller = out / "caller.c"
-    caller.write_text(_CALLER)
-    elf = out / "controller.elf"
+    caller = out / f"{law}_caller.c"
+    caller.write_text(_CALLER.replace("CALL", _CALLS[law]))
+    elf = out / f"{law}.elf"
     subprocess.run(["avr-gcc", *avr.FLAGS, "-I", str(cdir), "-o", str(elf), str(caller),
                     str(cdir / "omip_fixed.c")], check=True, capture_output=True, text=True)
     return elf
+
+
+def analyses(cdir: Path, out: Path) -> dict[str, Analysis]:
+    """Each of :data:`LAWS` in its own image (:func:`controller_image`), analysed.
+
+    Parameters
+    ----------
+    cdir : pathlib.Path
+        A generated C tree.
+    out : pathlib.Path
+        A directory for the builds.
+
+    Returns
+    -------
+    dict
+        :class:`Analysis` by law.
+    """
+    return {law: Analysis(Image(controller_image(cdir, out, law))) for law in LAWS}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -418,8 +446,7 @@ def main(argv: list[str] | None = None) -> int:
     bounds = {"omip_q_period": meta["outputs"], "omip_q_lqr_period": meta["lqr"]["outputs"],
               "omip_q_outer_period": meta["outer"]["outputs"]}
     with tempfile.TemporaryDirectory() as tmp:
-        analysis = Analysis(Image(controller_image(tree / "c", Path(tmp))))
-        for name in LAWS:
+        for name, analysis in analyses(tree / "c", Path(tmp)).items():
             print(path_text(analysis, name))
             cycles = analysis.bound(name).cycles
             print(f"  at 16 MHz: {cycles / 16:.0f} us, at most {16e6 / cycles:.0f} periods a "

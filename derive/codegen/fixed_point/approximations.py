@@ -34,8 +34,8 @@ from derive.codegen.fixed_point.arithmetic import (
 )
 
 
-def _segments(lo: float, hi: float) -> list[tuple[float, float]]:
-    n = max(1, math.ceil(math.log(hi / lo) / math.log(SEGMENT_RATIO)))
+def _segments(lo: float, hi: float, ratio: float) -> list[tuple[float, float]]:
+    n = max(1, math.ceil(math.log(hi / lo) / math.log(ratio)))
     edges = [lo * (hi / lo) ** (i / n) for i in range(n + 1)]
     edges[-1] = hi
     return list(itertools.pairwise(edges))
@@ -59,14 +59,15 @@ def _quad_max(c0: float, c1: float, a: float, b: float) -> float:
     return max(abs(1 - c0 * d - c1 * d * d) for d in pts)
 
 
-def _guess(bld: Builder, d: Q, dlo: float, dhi: float, what: str) -> tuple[Q, float]:
+def _guess(bld: Builder, d: Q, dlo: float, dhi: float, what: str,
+           ratio: float) -> tuple[Q, float]:
     """The first ``y ~ 1/d`` and ``r``, a bound of ``|1 - d y|``.
 
     The segment of ``d`` comes from comparisons, then ``y = c0 + c1 d``; ``r`` is the largest
     over the segments (exact: a quadratic), plus the roundings. ``c0`` is written at ``y``'s
     own point (no shift at run time, and half a unit instead of a floor's one).
     """
-    segs = _segments(dlo, dhi)
+    segs = _segments(dlo, dhi, ratio)
     guesses = [_linear_guess(a, b) for a, b in segs]
     f1 = frac_for(max(abs(g[1]) for g in guesses))
     c1s = [bld.constant(Fraction(c1), f1) for _, c1 in guesses]
@@ -94,10 +95,11 @@ def _guess(bld: Builder, d: Q, dlo: float, dhi: float, what: str) -> tuple[Q, fl
     sets = [f"{name}c0 = {q0.c}; {name}c1 = {q1.c};" for q0, q1 in zip(c0s, c1s, strict=True)]
     # the analysis takes each segment apart, and each again into pieces (an interval Newton
     # step over a whole segment loses y ~ 1/d)
-    pieces = [e0 + (e1 - e0) * k // ANALYSIS_SUBSEGMENTS
+    n = max(1, math.ceil(math.log(ratio) / math.log(ANALYSIS_PIECE_RATIO) - 1e-9))
+    pieces = [e0 + (e1 - e0) * k // n
               for e0, e1 in itertools.pairwise([bld.raw(dlo, d.f, up=False), *edges,
                                                 bld.raw(dhi, d.f, up=True)])
-              for k in range(1, ANALYSIS_SUBSEGMENTS)]
+              for k in range(1, n)]
     bld.lines[at:at] = [*analysis_split(d.c, [*edges, *pieces], "<="),
                         *_bisect(d.c, edges, sets, 0, len(sets) - 1, "")]
     # y0's error against c0 + c1 d (exact d), then r0 = |1 - d y0^| <= E + d_max e(y0)
@@ -119,8 +121,11 @@ a quadrant either way: there ``n`` is one of two, and ``x - n pi/2`` stays withi
 ``pi/4 (1 + 2 ANALYSIS_MARGIN)``; elsewhere ``n`` is one value."""
 
 
-ANALYSIS_SUBSEGMENTS = 4
-"""Into how many pieces an analysis takes each segment of a reciprocal's guess."""
+ANALYSIS_PIECE_RATIO = 1.08
+"""The widest ratio of a piece of a reciprocal's divisor an analysis takes apart: each guess
+segment in as many pieces as it takes (one at :data:`~derive.codegen.fixed_point.arithmetic.
+SEGMENT_RATIO`, three at :data:`~derive.codegen.fixed_point.arithmetic.COARSE_SEGMENT_RATIO`):
+over one, Eva's interval Newton step keeps ``y ~ 1/d``."""
 
 
 def analysis_split(x: str, points: Sequence[int], op: str = "<") -> list[str]:
@@ -149,19 +154,20 @@ def _bisect(x: str, edges: Sequence[int], sets: Sequence[str], lo: int, hi: int,
             *_bisect(x, edges, sets, mid + 1, hi, inner), f"{indent}}}"]
 
 
-def reciprocal(bld: Builder, d: Q, what: str) -> Q:
+def reciprocal(bld: Builder, d: Q, what: str, ratio: float = SEGMENT_RATIO) -> Q:
     """``1/d`` for ``d`` of positive interval: segment guess, then Newton steps.
 
     With ``r = |1 - d y|`` for the exact ``d`` and the computed ``y``, one step
     ``y' = y (2 - d^ y)`` (``d^`` the computed ``d``) gives
     ``r' <= r^2 + (1 + r) e_d |y| + (1 + r) eta_1 + d_max eta_2``, ``eta_1``, ``eta_2`` the two
-    products' rounding; the result's error is ``r / d_min``.
+    products' rounding; the result's error is ``r / d_min``. ``ratio``: of the guess's
+    segments (finer: more comparisons and code, fewer steps).
     """
     dlo, dhi = d.lo - d.e, d.hi + d.e
     if dlo <= 0:
         raise ArithmeticError(f"fixed point: {what}: the divisor's range [{dlo}, {dhi}] "
                               "reaches zero")
-    y, r = _guess(bld, d, dlo, dhi, what)
+    y, r = _guess(bld, d, dlo, dhi, what, ratio)
     while r > NEWTON_TARGET:
         ymax = (1 + r) / dlo
         span = r + d.e * ymax + 1e-9  # |1 - d^ y| <= r + e_d |y|

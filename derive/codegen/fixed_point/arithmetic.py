@@ -57,7 +57,15 @@ guard refuses an input outside (``OMIP_FAULT_ENVELOPE``, zero command). A name a
 robot's own value (:func:`derive.codegen.spec.defaults`); a function: of those values."""
 
 NEWTON_TARGET = 2.0**-30
-SEGMENT_RATIO = 1.35
+SEGMENT_RATIO = 1.06
+"""The ratio of a reciprocal's guess segments (:func:`~derive.codegen.fixed_point.
+approximations.reciprocal`): fine enough that one Newton step reaches the products' rounding
+(a guess within 2.2e-4, a step within 5e-8), so each reciprocal takes one step, two products
+fewer than at 1.35's two, for a few more comparisons (the segment by halving)."""
+COARSE_SEGMENT_RATIO = 1.2
+"""The saturation's reciprocal's: its divisor spans a factor of some 76, 74 segments at
+:data:`SEGMENT_RATIO` against 24 here (2 KB less of the ATmega's flash, for about 160 cycles
+on the paper's robot: a second Newton step)."""
 
 
 def frac_for(mag: float) -> int:
@@ -279,8 +287,14 @@ class Builder:
         f = min(moved.f, frac_for(max(abs(lo), abs(hi)) + moved.e * num + _ulp(moved.f) * num))
         e = (moved.e + (_ulp(f) if f < moved.f else 0.0)) * num
         x = _shr(moved.c, moved.f - f)
-        terms = [_shl(x, b) for b in bits]
-        expr = " + ".join(terms)
+        if len(bits) == 2 and x != moved.c:  # the shifted operand once, then 2^b1 from 2^b0
+            x = self.var(x, f, moved.lo, moved.hi, e / num, "shifted").c
+        if len(bits) == 2 and bits[0]:
+            t = self.var(_shl(x, bits[0]), f, moved.lo * 2**bits[0], moved.hi * 2**bits[0],
+                         e / num * 2**bits[0], "shifted").c
+            expr = f"{t} + {_shl(t, bits[1] - bits[0])}"
+        else:
+            expr = " + ".join(_shl(x, b) for b in bits)
         if k < 0:
             expr = f"-({expr})"
         return self.var(expr, f, lo, hi, e, what)

@@ -35,7 +35,7 @@ def _avr_byte(k: int) -> str:
     return "r27" if k == 7 else ("r26", "r30", "r31")[k % 3]
 
 
-def _avr_product(name: str, first: int, centre: int) -> str:
+def _avr_product(name: str, first: int, centre: int, inline: bool = False) -> str:
     """The ATmega's routine ``name(a, b)``: the upper word of ``a b`` from some byte products.
 
     The byte products ``a_i b_j`` with ``i + j >= first``.
@@ -43,7 +43,9 @@ def _avr_product(name: str, first: int, centre: int) -> str:
     Column by column: a product's low byte into byte ``i + j``, its high byte into the next,
     the carry into the one after (the first product moved, not added), in call-clobbered
     registers only (r26, r27, r30, r31: a call saves nothing), byte 7's register serving as
-    the zero until column 5 starts it (then r1, cleared after its MUL). With
+    the zero until column 5 starts it (then r1, cleared after its MUL). ``inline``: written
+    where it is called (the ``call`` and ``ret``, 7 or 8 cycles, and the operands' moves into
+    the call's registers saved, some 120 bytes of flash a call; a firmware links one law). With
     ``first = 0`` byte 3 starts at 0x80 (``+ 2^31``: rounding to nearest), otherwise bytes 4
     and 5 start at ``centre``; then the sign corrections ``-(a < 0) b - (b < 0) a``. The same
     sum as the portable C, so the same integer.
@@ -90,7 +92,8 @@ def _avr_product(name: str, first: int, centre: int) -> str:
         ops.append([f"{label}:"])
     ops.append([f"movw %A0, {w[0]}", f"movw %C0, {w[2]}"])
     body = "\n".join("        " + " ".join(f'"{o}\\n\\t"' for o in line) for line in ops)
-    return f"""__attribute__((noinline)) static int32_t {name}(int32_t a, int32_t b)
+    kind = "OMIP_Q_INLINE" if inline else "__attribute__((noinline)) static"
+    return f"""{kind} int32_t {name}(int32_t a, int32_t b)
 {{
     __asm__(
 {body}
@@ -136,11 +139,11 @@ def _runtime(fast: bool) -> str:
     product routines in place, with ``omip_q_mul_fast`` (:data:`MUL_FAST_ULPS`) if the
     period uses it.
     """
-    avr = [("the ATmega's MUL, column by column in call-clobbered registers",
-            _avr_product("omip_q_mul", 3, 2))]
+    avr = [("the ATmega's MUL, column by column in call-clobbered registers, inline",
+            _avr_product("omip_q_mul", 3, 2, inline=True))]
     if fast:
-        avr.append((f"the six byte products with i + j >= 4, plus {MUL_FAST_CENTRE}",
-                    _avr_product("omip_q_mul_fast", 4, MUL_FAST_CENTRE)))
+        avr.append((f"the six byte products with i + j >= 4, plus {MUL_FAST_CENTRE}, inline",
+                    _avr_product("omip_q_mul_fast", 4, MUL_FAST_CENTRE, inline=True)))
     avr.append((("all sixteen byte products with 2^31 in byte 3, the upper word, the sign "
                  "corrections:\n * exactly floor((a b + 2^31) / 2^32)"),
                 _avr_product("omip_q_mul_round", 0, 0)))

@@ -19,7 +19,15 @@ import sympy as sp
 from derive.codegen import controller_c
 from derive.codegen import spec as SP
 from derive.codegen.fixed_point.approximations import reciprocal, sincos
-from derive.codegen.fixed_point.arithmetic import ENVELOPE, Builder, Q, _check, _ulp, frac_for
+from derive.codegen.fixed_point.arithmetic import (
+    COARSE_SEGMENT_RATIO,
+    ENVELOPE,
+    Builder,
+    Q,
+    _check,
+    _ulp,
+    frac_for,
+)
 from derive.codegen.fixed_point.translation import Y_SYM, one_reciprocal, translate
 from derive.control import lqr
 from derive.model.robot import Robot
@@ -264,7 +272,8 @@ def _saturate(pd: _Period, pre: list[Q]) -> list[Q]:
     worst = _max_abs(bld, pre[3:], fw, lim + 1)  # here a wheel is beyond lim
     w_lo = fmax - worst.e
     split_from = len(bld.lines)
-    y = reciprocal(bld, Q(worst.c, fw, w_lo, worst.hi, worst.e), "1/(largest wheel force)")
+    y = reciprocal(bld, Q(worst.c, fw, w_lo, worst.hi, worst.e), "1/(largest wheel force)",
+                   COARSE_SEGMENT_RATIO)
     fmax_q = bld.constant(pd.vals["force_max"])
     q = bld.product(fmax_q, y, fmax / worst.hi, fmax / w_lo, 0.0, "force_max/largest")
     rho = y.e * (w_lo - worst.e) + fmax_q.e / fmax + q.e / (fmax / worst.hi)
@@ -330,8 +339,8 @@ def _duty(pd: _Period, sc: tuple[Q, Q], wheels: Sequence[Q]) -> tuple[int, list[
              inv["psidot"]: pd.inp("s->psidot", "psidot"), inv["sc[0]"]: sc[0],
              inv["sc[1]"]: sc[1], **{inv[f"F_w[{i}]"]: w for i, w in enumerate(wheels)}}
     memo: dict = {}
-    duties = [translate(bld, pd.law(e), names, memo, t)
-              for e, t in zip(db.outputs, db.targets, strict=True)]
+    duties = [_wheel_duty(bld, pd.law(e), inv[f"F_w[{i}]"], names, memo, t)
+              for i, (e, t) in enumerate(zip(db.outputs, db.targets, strict=True))]
     fd = min(*(q.f for q in duties), 29)
     duties = [bld.at(q, fd) for q in duties]
     one = 1 << fd
@@ -340,6 +349,90 @@ def _duty(pd: _Period, sc: tuple[Q, Q], wheels: Sequence[Q]) -> tuple[int, list[
                          f"duty[{i}] = {q.c} > 0 ? INT32_C({one}) : -INT32_C({one}); "
                          f"status |= OMIP_FAULT_SATURATED; }} else {{ duty[{i}] = {q.c}; }}")
     return fd, duties
+
+
+def _wheel_duty(bld: Builder, e: sp.Expr, F: sp.Symbol, names: dict, memo: dict,
+                what: str) -> Q:
+    """One wheel's duty ``e``, its force ``F``'s terms as one product ``F T``.
+
+    A motor's duty is ``F (k0 + k1 |w|) + k2 |F| w`` plus terms free of ``F`` (``w`` the
+    wheel's clipped speed): written ``F T`` with ``T = k0 + k1 |w| + sign(F) k2 w``, two
+    products a wheel (``k2 w``, ``F T``) instead of four. Sound as a product of the computed
+    ``F~`` and ``T~``: where ``sign(F~)`` is ``sign(F)``, ``T~``'s error is that of its terms;
+    where it is not, ``|F| + |F~| = |F~ - F| <= e_F``, so ``|F~ T~ - F T| <= e_F max|T|``,
+    within the product's bound ``e_F max|T| + max|F| e_T``. Any other form: term by term.
+    """
+    plain, signed, rest = [], [], []
+    for t in sp.Add.make_args(e):
+        fs = sp.Mul.make_args(t)
+        other = sp.Mul(*(a for a in fs if a not in (F, sp.Abs(F))))
+        if F in other.free_symbols:
+            return translate(bld, e, names, memo, what)  # F beyond the first power
+        (plain if F in fs else signed if sp.Abs(F) in fs else rest).append(other)
+    if not plain and not signed:
+        return translate(bld, e, names, memo, what)
+    Fq = names[F]
+    T = _signed_line(bld, plain, signed, F, names, memo, what)
+    if T is None:
+        parts = []
+        if plain:
+            parts.append(translate(bld, sp.Add(*plain), names, memo, what))
+        if signed:
+            parts.append(bld.negate_if(translate(bld, sp.Add(*signed), names, memo, what),
+                                       Fq))
+        T = parts[0] if len(parts) == 1 else bld.add(parts[0], parts[1], 1, what)
+    out = bld.mul(Fq, T, what)
+    if rest:
+        out = bld.add(out, translate(bld, sp.Add(*rest), names, memo, what), 1, what)
+    return out
+
+
+def _signed_line(bld: Builder, plain: list, signed: list, F: sp.Symbol, names: dict,
+                 memo: dict, what: str) -> Q | None:
+    """``T = k0 + K w`` of :func:`_wheel_duty`: one product, ``K`` chosen by two signs.
+
+    ``K`` is one of four constants by the signs of ``w`` and ``F``, when every term of ``T``
+    but ``k0`` is ``k w``, ``k |w|`` or, in ``signed`` (times ``sign(F)``), one of those, for
+    one ``w``; else ``None``.
+
+    A sign of ``w~`` that is not ``w``'s changes ``K``, but then ``|w| + |w~| <= e_w`` and
+    ``|K~ w~ - K w| <= max|K| e_w``: within the product's bound. ``F``'s sign: as in
+    :func:`_wheel_duty`.
+    """
+    k0, line, w = sp.Integer(0), [], None
+    for t, by_f in [*((t, False) for t in plain), *((t, True) for t in signed)]:
+        if t.is_number:
+            if by_f:
+                return None
+            k0 += t
+            continue
+        k = sp.Mul(*(a for a in sp.Mul.make_args(t) if a.is_number))
+        rest = t / k
+        by_w = isinstance(rest, sp.Abs)
+        base = rest.args[0] if by_w else rest
+        if w is None:
+            w = base
+        if base != w or base.is_number:
+            return None
+        line.append((k, by_w, by_f))
+    if w is None:
+        return None
+    wq = translate(bld, w, names, memo, what)
+    Fq = names[F]
+    ks = {(sw, sf): sum((k * (sw if by_w else 1) * (sf if by_f else 1)
+                         for k, by_w, by_f in line), sp.Integer(0))
+          for sw in (1, -1) for sf in (1, -1)}
+    f = frac_for(max(abs(float(v)) for v in ks.values()))
+    qs = {key: bld.constant(v, f) for key, v in ks.items()}
+
+    def pick(sw: int) -> str:
+        return f"({Fq.c} < 0 ? {qs[(sw, -1)].c} : {qs[(sw, 1)].c})"
+
+    kq = bld.var(f"({wq.c} < 0 ? {pick(-1)} : {pick(1)})", f,
+                 min(float(v) for v in ks.values()), max(float(v) for v in ks.values()),
+                 max(q.e for q in qs.values()), "the duty's slope")
+    out = bld.mul(kq, wq, what)
+    return out if k0 == 0 else bld.add(bld.constant(k0), out, 1, what)
 
 
 def _prescales(blds: Sequence[Builder]) -> dict[tuple[str, str], int]:
@@ -383,16 +476,18 @@ def _design(robot: Robot, prescale: dict) -> Design:
     bld.count = plane.count  # the period's locals are numbered after the plane law's
     F = [Q(c, F1.f, F1.lo, F1.hi, F1.e) for c in ("Fx", "Fy")]
     rates = [Q(c, R1.f, R1.lo, R1.hi, R1.e) for c in ("rx", "ry")]
+    # each output stored as soon as it is known: fewer values live across the products
+    # (a frame within the 64 bytes the ATmega's Y+q addressing reaches)
+    lhat_new = _lhat_update(pd, rates)
+    bld.lines += [f"cmd->{f} = {q.c};" for f, q in
+                  zip(("lhat_x", "lhat_y"), lhat_new, strict=True)]
     hb, sc = _heading_sincos(pd)
     Nz, wheels = _heading(pd, F, sc)
     final = _saturate(pd, [*F, Nz, *wheels])
-    lhat_new = _lhat_update(pd, rates)
-    fd, duties = _duty(pd, sc, final[3:])
     n = len(wheels)
     cmd = ["F_x", "F_y", "N_z", *(f"F_w[{i}]" for i in range(n))]
     bld.lines += [f"cmd->{f} = {q.c};" for f, q in zip(cmd, final, strict=True)]
-    bld.lines += [f"cmd->{f} = {q.c};" for f, q in
-                  zip(("lhat_x", "lhat_y"), lhat_new, strict=True)]
+    fd, duties = _duty(pd, sc, final[3:])
     units = ["N", "N", "N m", *(["N"] * n)]
     meanings = ["world-frame force, x", "world-frame force, y", "heading moment",
                 *(f"wheel {i + 1}'s force" for i in range(n))]

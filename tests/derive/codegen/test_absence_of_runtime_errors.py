@@ -52,7 +52,7 @@ def _saturation_dropped(text: str) -> str:
 def _format_narrowed(text: str) -> str:
     """The plane law's first left shift by one bit more than its range allows."""
     m = re.compile(r"omip_q_asl\((v\d+), (\d)\)").search(text,
-                                                         text.index("static void plane_law("))
+                                                         text.index(" void plane_law("))
     assert m is not None
     return text[:m.start()] + f"omip_q_asl({m.group(1)}, {int(m.group(2)) + 1})" + text[m.end():]
 

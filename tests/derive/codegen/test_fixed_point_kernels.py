@@ -17,6 +17,7 @@ from fractions import Fraction
 
 import numpy as np
 import pytest
+import sympy as sp
 
 from derive.codegen.c_library import STRICT_CFLAGS
 from derive.codegen.fixed_point import approximations as A
@@ -24,20 +25,28 @@ from derive.codegen.fixed_point.arithmetic import Builder, frac_for
 from derive.codegen.fixed_point.emission import _runtime
 
 
-def _compile(bld: Builder, outs, tmp_path, name: str):
-    """``void k(const int32_t *x, int32_t *out, int n)``: the kernel on ``n`` inputs."""
-    body = "\n        ".join(bld.lines)
-    stores = " ".join(f"out[{len(outs)} * i + {j}] = {q.c};" for j, q in enumerate(outs))
-    src = (f"#include <stdint.h>\n{_runtime(fast=True)}\n"
-           "void k(const int32_t *xs, int32_t *out, int n);\n"
-           "void k(const int32_t *xs, int32_t *out, int n)\n{\n    int i;\n"
-           "    for (i = 0; i < n; ++i) {\n        const int32_t x = xs[i];\n"
-           f"        {body}\n        {stores}\n    }}\n}}\n")
+def _library(src: str, tmp_path, name: str) -> ctypes.CDLL:
+    """``src`` compiled by gcc under the strict flags, loaded."""
     c, so = tmp_path / f"{name}.c", tmp_path / f"{name}.so"
     c.write_text(src)
     subprocess.run(["gcc", *STRICT_CFLAGS, "-Wno-unused-function", "-O1", "-fPIC", "-shared",
                     str(c), "-o", str(so)], check=True)
-    lib = ctypes.CDLL(str(so))
+    return ctypes.CDLL(str(so))
+
+
+def _compile(bld: Builder, outs, tmp_path, name: str, pairs: bool = False):
+    """``void k(const int32_t *xs, int32_t *out, int n)``: the kernel on ``n`` inputs ``x``
+    (or, with ``pairs``, ``n`` pairs ``(x, y)``)."""
+    body = "\n        ".join(bld.lines)
+    stores = " ".join(f"out[{len(outs)} * i + {j}] = {q.c};" for j, q in enumerate(outs))
+    read = ("const int32_t x = xs[2 * i], y = xs[2 * i + 1];" if pairs
+            else "const int32_t x = xs[i];")
+    src = (f"#include <stdint.h>\n{_runtime(fast=True)}\n"
+           "void k(const int32_t *xs, int32_t *out, int n);\n"
+           "void k(const int32_t *xs, int32_t *out, int n)\n{\n    int i;\n"
+           f"    for (i = 0; i < n; ++i) {{\n        {read}\n"
+           f"        {body}\n        {stores}\n    }}\n}}\n")
+    lib = _library(src, tmp_path, name)
 
     def run(raw: np.ndarray) -> np.ndarray:
         xs = np.ascontiguousarray(raw, dtype=np.int32)
@@ -137,3 +146,41 @@ def test_the_rounded_product_is_within_half_a_unit(tmp_path, mag, k, f_out):
     _within(got, want, p, f"rounded product at Q{p.f}")
     if f_out is not None and f_out < f + 28 - 32:
         assert np.abs(got - want).max() <= 0.5 * 2.0**-f_out + 0.5 * 2.0**-(f + 28 - 32)
+
+
+F_S, W_S = sp.symbols("F w")
+DUTIES = {  # a motor's duty in the gearbox's form, and forms the one product must not take
+    "gearbox": (5 * F_S / 304 + F_S * sp.Abs(W_S) / 2432 + 9 * sp.Abs(F_S) * W_S / 2432
+                - 19 * W_S / 18),
+    "no braking": F_S / 40 + F_S * sp.Abs(W_S) / 512 + W_S / 3,
+    "braking only": 3 * sp.Abs(F_S) * W_S / 1000 + F_S / 70,
+    "another speed": F_S / 50 + sp.Abs(F_S) * W_S ** 2 / 300 - W_S / 7,
+}
+
+
+@pytest.mark.parametrize("form", DUTIES)
+def test_a_wheels_duty_holds_its_bound_where_the_signs_flip(tmp_path, form):
+    """The duty's force terms as one product ``F T`` (:func:`period._wheel_duty`): the
+    computed force and speed each carry an error, so near zero their signs may be the wrong
+    ones (``T``'s constant chosen by them). Every exact ``(F, w)`` within the carried errors of
+    the integers given must be within the output's bound, the sign flips included."""
+    from derive.codegen.fixed_point.period import _wheel_duty  # noqa: PLC0415
+
+    e_f, e_w = 3e-3, 2e-6
+    bld = Builder()
+    fq = bld.var("x", 24, -100.0, 100.0, e_f, "F")
+    wq = bld.var("y", 30, -1.0, 1.0, e_w, "w")
+    out = _wheel_duty(bld, DUTIES[form], F_S, {F_S: fq, W_S: wq}, {}, "duty")
+    run = _compile(bld, (out,), tmp_path, "duty", pairs=True)
+    rng = np.random.default_rng(7)
+    near = [(f, w) for f in (-2, -1, 0, 1, 2, 100, -100) for w in (-3, 0, 3, 1 << 29)]
+    pairs = np.r_[near, np.c_[rng.integers(-100 << 24, 100 << 24, 3000),
+                              rng.integers(-1 << 30, 1 << 30, 3000)],
+                  np.c_[rng.integers(-(1 << 16), 1 << 16, 1000),
+                        rng.integers(-(1 << 12), 1 << 12, 1000)]].astype(np.int64)
+    got = run(pairs)[:, 0] / 2.0**out.f
+    fn = sp.lambdify((F_S, W_S), DUTIES[form], "numpy")
+    for df, dw in ((0.0, 0.0), (e_f, e_w), (-e_f, -e_w), (e_f, -e_w), (-e_f, e_w)):
+        want = fn(pairs[:, 0] / 2.0**24 + df, pairs[:, 1] / 2.0**30 + dw)
+        err = np.abs(got - want)
+        assert err.max() <= out.e, f"{form}: error {err.max():.3g} over its bound {out.e:.3g}"

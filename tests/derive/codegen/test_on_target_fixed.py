@@ -99,9 +99,8 @@ def static_bounds(cdir, tmp_path_factory):
     if avr.missing():
         pytest.skip(f"{', '.join(avr.missing())} not installed: the static cycle bound did not "
                     "run (python3 dev.py test installs them as root)")
-    analysis = wcet.Analysis(wcet.Image(wcet.controller_image(cdir,
-                                                              tmp_path_factory.mktemp("wcet"))))
-    return {name: analysis.bound(name).cycles for name in wcet.LAWS}
+    return {name: a.bound(name).cycles
+            for name, a in wcet.analyses(cdir, tmp_path_factory.mktemp("wcet")).items()}
 
 
 @pytest.mark.parametrize("target_run", ["atmega328p"], indirect=True)

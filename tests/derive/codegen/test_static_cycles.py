@@ -21,6 +21,8 @@ __attribute__((noinline)) int8_t pick(int8_t a) { return a > 0 ? (int8_t)(a + 1)
 int8_t twice(int8_t a) { return (int8_t)(pick(a) + pick((int8_t)-a)); }
 typedef struct { uint8_t b[100]; } blob;
 void copy(blob *dst, const blob *src) { *dst = *src; }
+__attribute__((noinline)) void fill(volatile int32_t *p) { *p = 3; }
+int32_t frame(void) { int32_t t; fill(&t); return t; }
 int main(void) { return 0; }
 """
 
@@ -69,10 +71,17 @@ def test_every_robots_periods_have_a_bound(robot, request, root, tmp_path):
     if avr.missing():
         pytest.skip(f"{', '.join(avr.missing())} not installed")
     tree = root / "generated" if robot == "paper" else request.getfixturevalue(robot)
-    analysis = wcet.Analysis(wcet.Image(wcet.controller_image(tree / "c", tmp_path)))
-    bounds = {name: analysis.bound(name).cycles for name in wcet.LAWS}
+    bounds = {name: a.bound(name).cycles
+              for name, a in wcet.analyses(tree / "c", tmp_path).items()}
     assert bounds["omip_q_lqr_period"] < bounds["omip_q_period"] < bounds["omip_q_outer_period"]
     assert all(2_000 < b < 100_000 for b in bounds.values()), bounds
+    if robot in PROVEN_UNDER:  # the adaptive period's target, proven (docs/firmware.rst)
+        assert bounds["omip_q_period"] <= PROVEN_UNDER[robot], bounds
+
+
+PROVEN_UNDER = {"paper": 12_000, "four_wheels": 12_000}
+"""The cycles ``omip_q_period`` is proven within, by robot: the target (1,333 periods a second
+at 16 MHz with the controller alone). The five-wheel robot's irregular layout has none."""
 
 
 def test_a_copy_loop_counts_its_passes_from_the_ldi_before_its_pointers(image):
@@ -80,6 +89,20 @@ def test_a_copy_loop_counts_its_passes_from_the_ldi_before_its_pointers(image):
     the loop's head, then ``ld``, ``st``, ``dec``, ``brne``: exactly 100 passes, the branch
     taken 99 times (avr-gcc -Os: ``movw``, ``ldi``, ``movw``, the loop, ``ret``)."""
     code = [i.mnemonic for a, i in sorted(image.image.code.items())
-            if image.image.symbols["copy"] <= a < image.image.symbols["main"]]
+            if image.image.symbols["copy"] <= a < image.image.symbols["fill"]]
     assert code == ["movw", "ldi", "movw", "ld", "st", "dec", "brne", "ret"], code
     assert image.bound("copy").cycles == 3 + 100 * (2 + 2 + 1) + 99 * 2 + 1 + 4
+
+
+def test_a_frame_made_by_rcall_to_the_next_word_is_no_call(image):
+    """``rcall .+0`` (avr-gcc's two bytes of frame for ``frame``'s local) pushes a return
+    address nothing returns to: three cycles, not a call of the rest of the function (which
+    counted that rest twice, once for each)."""
+    code = [i for a, i in sorted(image.image.code.items())
+            if image.image.symbols["frame"] <= a < image.image.symbols["main"]]
+    assert [i.mnemonic for i in code].count("rcall") == 2, [i.mnemonic for i in code]
+    bound = image.bound("frame")
+    assert [name for name, _ in bound.calls] == ["fill"]
+    fill = image.bound("fill").cycles
+    own = sum(wcet.CYCLES[i.mnemonic] for i in code if i.mnemonic != "call")
+    assert bound.cycles == own + wcet.CYCLES["call"] + fill
