@@ -3,6 +3,8 @@
 #   make -C firmware/avr GEN=/path/to/c       another robot's generated tree
 #   make -C firmware/avr VARIANT=float        the float controller (omip_period, single)
 #   make -C firmware/avr LAW=outer RATE_HZ=200  another law (lqr, outer, adaptive), rate
+#   make -C firmware/avr SMALL=1              the fixed point's products called (less flash,
+#                                             more cycles: docs/firmware.rst)
 #   make -C firmware/avr flash PORT=/dev/ttyUSB0   avrdude over an Arduino-style bootloader
 # Debian: gcc-avr, avr-libc, binutils-avr (avrdude to flash).
 GEN ?= ../../generated/c
@@ -11,6 +13,7 @@ VARIANT ?= fixed
 LAW ?= lqr
 RATE_HZ ?=
 SLOW_CYCLES ?= 0
+SMALL ?=
 MCU = atmega328p
 F_CPU = 16000000UL
 CC = avr-gcc
@@ -34,7 +37,7 @@ endif
 
 CFLAGS = -mmcu=$(MCU) -DF_CPU=$(F_CPU) -Os -mcall-prologues -mrelax -std=c99 \
 	-Wall -Wextra -Werror -DOMIP_SINGLE -DOMIP_FW_LAW=$(LAW_$(LAW)) -DOMIP_FW_SLOW_CYCLES=$(SLOW_CYCLES) \
-	$(if $(RATE_HZ),-DOMIP_FW_RATE_HZ=$(RATE_HZ)) $(VARIANT_FLAGS) \
+	$(if $(RATE_HZ),-DOMIP_FW_RATE_HZ=$(RATE_HZ)) $(if $(SMALL),-DOMIP_Q_SMALL) $(VARIANT_FLAGS) \
 	-ffunction-sections -fdata-sections -I. -I$(GEN)
 # the firmware's own sources: stricter still (the generated ones are checked by their tests)
 OWN_FLAGS = -Wshadow -Wstrict-prototypes -Wconversion -Wno-sign-conversion

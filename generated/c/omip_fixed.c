@@ -14,6 +14,14 @@ typedef char omip_q_arithmetic_shift[((-3 >> 1) == -2) ? 1 : -1];
 #define OMIP_Q_INLINE static inline
 #endif
 
+/* OMIP_Q_HOT: the ATmega's products and the plane law, inline for the cycles, unless
+ * OMIP_Q_SMALL is defined: then called, for flash (docs/firmware.rst gives both) */
+#if defined(OMIP_Q_SMALL) && defined(__GNUC__)
+#define OMIP_Q_HOT __attribute__((noinline)) static
+#else
+#define OMIP_Q_HOT OMIP_Q_INLINE
+#endif
+
 OMIP_Q_INLINE int32_t omip_q_abs(int32_t x)
 {
     return x < 0 ? -x : x;
@@ -60,7 +68,7 @@ OMIP_Q_INLINE int32_t omip_q_clamp(int32_t x, int32_t lo, int32_t hi)
 #define OMIP_Q_MUL_FAST 1 /* omip_q_mul_fast is here */
 #if defined(__AVR__) && !defined(OMIP_Q_PORTABLE)
 /* the ATmega's MUL, column by column in call-clobbered registers, inline */
-OMIP_Q_INLINE int32_t omip_q_mul(int32_t a, int32_t b)
+OMIP_Q_HOT int32_t omip_q_mul(int32_t a, int32_t b)
 {
     __asm__(
         "clr r27\n\t" "ldi r30, 0x02\n\t"
@@ -89,7 +97,7 @@ OMIP_Q_INLINE int32_t omip_q_mul(int32_t a, int32_t b)
 }
 
 /* the six byte products with i + j >= 4, plus 510, inline */
-OMIP_Q_INLINE int32_t omip_q_mul_fast(int32_t a, int32_t b)
+OMIP_Q_HOT int32_t omip_q_mul_fast(int32_t a, int32_t b)
 {
     __asm__(
         "clr r27\n\t" "ldi r30, 0xFE\n\t" "ldi r31, 0x01\n\t"
@@ -241,9 +249,10 @@ OMIP_Q_INLINE int32_t omip_q_sq(int32_t a)
 
 /* One plane's adaptive law (F and the l^ rate): angle Q30, rate
  * Q27, lhat Q27 (projected), r = (angle, rate, acceleration)
- * references. Inline (its two calls): the period keeps F and the l^ rate in registers. */
-OMIP_Q_INLINE void plane_law(int32_t angle, int32_t rate, int32_t lhat, const int32_t r[3],
-                       int32_t *F, int32_t *lhat_dot)
+ * references. Inline (OMIP_Q_HOT, its two calls): the period keeps F and the l^ rate in
+ * registers. */
+OMIP_Q_HOT void plane_law(int32_t angle, int32_t rate, int32_t lhat, const int32_t r[3],
+                    int32_t *F, int32_t *lhat_dot)
 {
     int32_t n0;
     /*@ split angle < -1235898752; */ /*@ split angle < -1183307316; */ /*@ split angle < -1130715880; */

@@ -25,6 +25,7 @@ import json
 import re
 import subprocess
 import sys
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -384,7 +385,7 @@ _CALLS = {"omip_q_period": "omip_q_period(&s, &r, v, in[25], &c, duty)",
 in an image of its own."""
 
 
-def controller_image(cdir: Path, out: Path, law: str) -> Path:
+def controller_image(cdir: Path, out: Path, law: str, flags: Sequence[str] = ()) -> Path:
     """One period as a firmware links it: ``omip_fixed.c`` compiled apart (no inlining into
     the caller) with the ATmega328P firmware flags, and a ``main`` calling it.
 
@@ -396,6 +397,8 @@ def controller_image(cdir: Path, out: Path, law: str) -> Path:
         A directory for the build.
     law : str
         One of :data:`LAWS`.
+    flags : sequence of str, optional
+        More compiler flags (``-DOMIP_Q_SMALL``: the products called).
 
     Returns
     -------
@@ -408,7 +411,7 @@ def controller_image(cdir: Path, out: Path, law: str) -> Path:
     caller = out / f"{law}_caller.c"
     caller.write_text(_CALLER.replace("CALL", _CALLS[law]))
     elf = out / f"{law}.elf"
-    subprocess.run(["avr-gcc", *avr.FLAGS, "-I", str(cdir), "-o", str(elf), str(caller),
+    subprocess.run(["avr-gcc", *avr.FLAGS, *flags, "-I", str(cdir), "-o", str(elf), str(caller),
                     str(cdir / "omip_fixed.c")], check=True, capture_output=True, text=True)
     return elf
 

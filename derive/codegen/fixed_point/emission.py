@@ -45,7 +45,8 @@ def _avr_product(name: str, first: int, centre: int, inline: bool = False) -> st
     registers only (r26, r27, r30, r31: a call saves nothing), byte 7's register serving as
     the zero until column 5 starts it (then r1, cleared after its MUL). ``inline``: written
     where it is called (the ``call`` and ``ret``, 7 or 8 cycles, and the operands' moves into
-    the call's registers saved, some 120 bytes of flash a call; a firmware links one law). With
+    the call's registers saved, some 120 bytes of flash a call; a firmware links one law),
+    unless the build defines ``OMIP_Q_SMALL``. With
     ``first = 0`` byte 3 starts at 0x80 (``+ 2^31``: rounding to nearest), otherwise bytes 4
     and 5 start at ``centre``; then the sign corrections ``-(a < 0) b - (b < 0) a``. The same
     sum as the portable C, so the same integer.
@@ -92,7 +93,7 @@ def _avr_product(name: str, first: int, centre: int, inline: bool = False) -> st
         ops.append([f"{label}:"])
     ops.append([f"movw %A0, {w[0]}", f"movw %C0, {w[2]}"])
     body = "\n".join("        " + " ".join(f'"{o}\\n\\t"' for o in line) for line in ops)
-    kind = "OMIP_Q_INLINE" if inline else "__attribute__((noinline)) static"
+    kind = "OMIP_Q_HOT" if inline else "__attribute__((noinline)) static"
     return f"""{kind} int32_t {name}(int32_t a, int32_t b)
 {{
     __asm__(

@@ -106,3 +106,21 @@ def test_a_frame_made_by_rcall_to_the_next_word_is_no_call(image):
     fill = image.bound("fill").cycles
     own = sum(wcet.CYCLES[i.mnemonic] for i in code if i.mnemonic != "call")
     assert bound.cycles == own + wcet.CYCLES["call"] + fill
+
+
+def test_the_small_build_trades_cycles_for_flash(root, tmp_path):
+    """``-DOMIP_Q_SMALL`` (``make -C firmware/avr SMALL=1``) calls the products and the plane
+    law instead of writing them out: less flash and more cycles, both counted here."""
+    if avr.missing():
+        pytest.skip(f"{', '.join(avr.missing())} not installed")
+    cdir = root / "generated" / "c"
+    fast = wcet.controller_image(cdir, tmp_path / "fast", "omip_q_period")
+    small = wcet.controller_image(cdir, tmp_path / "small", "omip_q_period", ["-DOMIP_Q_SMALL"])
+    cycles = [wcet.Analysis(wcet.Image(e)).bound("omip_q_period").cycles for e in (fast, small)]
+    sizes = [subprocess.run(["avr-size", str(e)], capture_output=True, text=True,
+                            check=True).stdout for e in (fast, small)]
+    flash = [int(text.split("\n")[1].split()[0]) for text in sizes]
+    assert cycles[0] < cycles[1], cycles
+    assert flash[1] < flash[0], flash
+    calls = {name for name, _ in wcet.Analysis(wcet.Image(small)).bound("omip_q_period").calls}
+    assert {"omip_q_mul", "plane_law"} <= calls, calls
