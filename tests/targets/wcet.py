@@ -16,7 +16,8 @@ derived here, and the error says where.
 
 ``python3 dev.py wcet [TREE]`` (``python -m tests.targets.wcet``) prints the bound of each
 fixed-point period of ``generated/c`` (or of another robot's tree) and the path that attains
-it, function by function, next to the error bounds the generator derived for its outputs.
+it, function by function, the maximum simavr measured over the fixed-point harness's rows,
+and the error bounds the generator derived for its outputs.
 """
 
 from __future__ import annotations
@@ -434,6 +435,21 @@ def analyses(cdir: Path, out: Path) -> dict[str, Analysis]:
     return {law: Analysis(Image(controller_image(cdir, out, law))) for law in LAWS}
 
 
+def _measured(cdir: Path, out: Path) -> dict[str, str]:
+    """Each law's measured maximum over the fixed-point harness's rows, in simavr (the
+    ``call`` into it counted too: up to 4 cycles more than the bound counts)."""
+    from tests.targets import avr, fixed_harness  # noqa: PLC0415
+
+    if avr.missing():
+        return dict.fromkeys(LAWS, f"not run ({', '.join(avr.missing())} not installed)")
+    lines = fixed_harness.on_target(avr, cdir, out, fixed_harness.rows(cdir),
+                                    fixed_harness.pairs())
+    rows = {"omip_q_period": lines.periods, "omip_q_lqr_period": lines.lqr,
+            "omip_q_outer_period": lines.outer}
+    return {name: f"at most {max(c for _, c, _, _ in r)} cycles over {len(r)} rows"
+            for name, r in rows.items()}
+
+
 def main(argv: list[str] | None = None) -> int:
     """Print each fixed-point period's bound and its worst path: of ``generated/c``, or of the
     generated tree given as the one argument (``derive generate --robot FILE --out DIR``)."""
@@ -449,8 +465,10 @@ def main(argv: list[str] | None = None) -> int:
     bounds = {"omip_q_period": meta["outputs"], "omip_q_lqr_period": meta["lqr"]["outputs"],
               "omip_q_outer_period": meta["outer"]["outputs"]}
     with tempfile.TemporaryDirectory() as tmp:
+        measured = _measured(tree / "c", Path(tmp) / "harness")
         for name, analysis in analyses(tree / "c", Path(tmp)).items():
             print(path_text(analysis, name))
+            print(f"  measured in simavr: {measured[name]}")
             cycles = analysis.bound(name).cycles
             print(f"  at 16 MHz: {cycles / 16:.0f} us, at most {16e6 / cycles:.0f} periods a "
                   "second for the controller alone")

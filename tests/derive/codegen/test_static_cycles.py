@@ -3,6 +3,7 @@ and a path it must count exactly."""
 
 from __future__ import annotations
 
+import re
 import shutil
 import subprocess
 
@@ -124,3 +125,21 @@ def test_the_small_build_trades_cycles_for_flash(root, tmp_path):
     assert flash[1] < flash[0], flash
     calls = {name for name, _ in wcet.Analysis(wcet.Image(small)).bound("omip_q_period").calls}
     assert {"omip_q_mul", "plane_law"} <= calls, calls
+
+
+def test_the_command_prints_each_bound_beside_what_simavr_measured(root, capsys):
+    """``python3 dev.py wcet``: each period's bound, then the measured maximum over the
+    harness's rows, which the bound holds (the measured window counts the ``call``, 4
+    cycles); a tree that is not one: one line, exit 2."""
+    if avr.missing():
+        pytest.skip(f"{', '.join(avr.missing())} not installed")
+    assert wcet.main([]) == 0
+    out = capsys.readouterr().out
+    bounds = [int(b) for b in re.findall(r"^omip_q_\w+: at most (\d+) cycles", out, re.M)]
+    measured = [int(m) for m in re.findall(r"measured in simavr: at most (\d+) cycles", out)]
+    assert len(bounds) == len(measured) == len(wcet.LAWS), out
+    assert all(m <= b + 4 for b, m in zip(bounds, measured, strict=True)), out
+    assert wcet.main([str(root / "docs")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1, err
+    assert "not a generated tree" in err
