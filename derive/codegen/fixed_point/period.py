@@ -357,7 +357,8 @@ def _wheel_duty(bld: Builder, e: sp.Expr, F: sp.Symbol, names: dict, memo: dict,
 
     A motor's duty is ``F (k0 + k1 |w|) + k2 |F| w`` plus terms free of ``F`` (``w`` the
     wheel's clipped speed): written ``F T`` with ``T = k0 + k1 |w| + sign(F) k2 w``, two
-    products a wheel (``k2 w``, ``F T``) instead of four. Sound as a product of the computed
+    products a wheel (``K w`` of :func:`_signed_line`, ``F T``) instead of four. Sound as a
+    product of the computed
     ``F~`` and ``T~``: where ``sign(F~)`` is ``sign(F)``, ``T~``'s error is that of its terms;
     where it is not, ``|F| + |F~| = |F~ - F| <= e_F``, so ``|F~ T~ - F T| <= e_F max|T|``,
     within the product's bound ``e_F max|T| + max|F| e_T``. Any other form: term by term.
@@ -366,7 +367,7 @@ def _wheel_duty(bld: Builder, e: sp.Expr, F: sp.Symbol, names: dict, memo: dict,
     for t in sp.Add.make_args(e):
         fs = sp.Mul.make_args(t)
         other = sp.Mul(*(a for a in fs if a not in (F, sp.Abs(F))))
-        if F in other.free_symbols:
+        if F in other.free_symbols or (F in fs and sp.Abs(F) in fs):
             return translate(bld, e, names, memo, what)  # F beyond the first power
         (plain if F in fs else signed if sp.Abs(F) in fs else rest).append(other)
     if not plain and not signed:

@@ -155,6 +155,7 @@ DUTIES = {  # a motor's duty in the gearbox's form, and forms the one product mu
     "no braking": F_S / 40 + F_S * sp.Abs(W_S) / 512 + W_S / 3,
     "braking only": 3 * sp.Abs(F_S) * W_S / 1000 + F_S / 70,
     "another speed": F_S / 50 + sp.Abs(F_S) * W_S ** 2 / 300 - W_S / 7,
+    "not linear in F": F_S / 60 + F_S * sp.Abs(F_S) / 9000 + W_S / 5,
 }
 
 
@@ -163,7 +164,8 @@ def test_a_wheels_duty_holds_its_bound_where_the_signs_flip(tmp_path, form):
     """The duty's force terms as one product ``F T`` (:func:`period._wheel_duty`): the
     computed force and speed each carry an error, so near zero their signs may be the wrong
     ones (``T``'s constant chosen by them). Every exact ``(F, w)`` within the carried errors of
-    the integers given must be within the output's bound, the sign flips included."""
+    the integers given must be within the output's bound, the sign flips included; a form not
+    linear in ``F`` (``F |F|``) must go term by term."""
     from derive.codegen.fixed_point.period import _wheel_duty  # noqa: PLC0415
 
     e_f, e_w = 3e-3, 2e-6
