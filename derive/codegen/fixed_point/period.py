@@ -478,7 +478,7 @@ def _design(robot: Robot, prescale: dict) -> Design:
     F = [Q(c, F1.f, F1.lo, F1.hi, F1.e) for c in ("Fx", "Fy")]
     rates = [Q(c, R1.f, R1.lo, R1.hi, R1.e) for c in ("rx", "ry")]
     # each output stored as soon as it is known: fewer values live across the products
-    # (a frame within the 64 bytes the ATmega's Y+q addressing reaches)
+    # (fewer spills to the ATmega's stack)
     lhat_new = _lhat_update(pd, rates)
     bld.lines += [f"cmd->{f} = {q.c};" for f, q in
                   zip(("lhat_x", "lhat_y"), lhat_new, strict=True)]
