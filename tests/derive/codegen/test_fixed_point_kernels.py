@@ -163,9 +163,10 @@ DUTIES = {  # a motor's duty in the gearbox's form, and forms the one product mu
 def test_a_wheels_duty_holds_its_bound_where_the_signs_flip(tmp_path, form):
     """The duty's force terms as one product ``F T`` (:func:`period._wheel_duty`): the
     computed force and speed each carry an error, so near zero their signs may be the wrong
-    ones (``T``'s constant chosen by them). Every exact ``(F, w)`` within the carried errors of
-    the integers given must be within the output's bound, the sign flips included; a form not
-    linear in ``F`` (``F |F|``) must go term by term."""
+    ones (``T``'s constant chosen by them). The exact ``(F, w)`` at the integers given and at
+    the corners of their carried errors must each be within the output's bound, the sign flips
+    included (edge and small integers among them); a form not linear in ``F`` (``F |F|``) must
+    go term by term."""
     from derive.codegen.fixed_point.period import _wheel_duty  # noqa: PLC0415
 
     e_f, e_w = 3e-3, 2e-6
