@@ -118,7 +118,7 @@ class Runner:
         return out
 
 
-TREES = ("paper", "four-wheel")
+TREES = ("paper", "four-wheel", "five-wheel")
 
 
 def tree_of(request, root, name: str | None = None):
@@ -133,7 +133,8 @@ def tree_of(request, root, name: str | None = None):
 
 @pytest.fixture(scope="module", params=only(TREES, ["paper"]))
 def tree(request, root, tmp_path_factory):
-    """``(runner, meta, force_max)`` of the paper's tree and of ``robots/four_wheel.toml``'s."""
+    """``(runner, meta, force_max)`` of the paper's tree, ``robots/four_wheel.toml``'s and
+    ``robots/five_wheel.toml``'s (irregular wheels, its own motors and potentiometers)."""
     cdir, robot = tree_of(request, root)
     meta = json.loads((cdir / "omip_fixed.json").read_text())
     params = defaults(robot)
