@@ -12,8 +12,8 @@ Usage::
     python3 dev.py mutate   # mutation testing by cosmic-ray on a seeded sample (hours; not
                             # part of the tests): installs the mutation extra, runs
                             # bench/mutation.py with the arguments given
-    python3 dev.py wcet     # the fixed-point periods' static cycle bounds on the ATmega328P
-                            # (tests/targets/wcet.py), each with its worst path
+    python3 dev.py wcet     # the fixed-point periods' and omip_init's static cycle bounds on
+                            # the ATmega328P (tests/targets/wcet.py), each with its worst path
     python3 dev.py eva      # Frama-C's Eva on omip_q_period over its inputs: the alarms
                             # (wcet and eva, as root, first install their Debian packages)
     python3 dev.py shell    # print the path of the environment's python

@@ -485,7 +485,7 @@ def render(robot: Robot, version: str, fixed_point: bool = True) -> dict[str, by
         "@BANNER@", banner("derive/codegen/templates/omip_internal.h.in"))
     internal = internal.replace("@TRIG_KERNEL@", trig_kernel.c_source())
     pieces = controller_c.render(robot)
-    header = header.replace("@N_K@", pieces.pop("@N_K@"))
+    header = header.replace("@N_K@", pieces["@N_K@"])
     controller = (TEMPLATES / "omip_controller.c.in").read_text().replace(
         "@BANNER@", banner("derive/codegen/templates/omip_controller.c.in"))
     for key, val in {**pieces, "@PARAMS_OK@": _params_ok()}.items():

@@ -208,6 +208,9 @@ def render(robot: Robot) -> dict[str, str]:
         ``@HEADING@`` and ``@DUTY@``.
     """
     table, parts = blocks(robot)
+    if not 0 < len(table.definitions) < 256:  # omip_init counts them down in a byte
+        raise ValueError(f"{len(table.definitions)} controller constants: omip_init checks "
+                         "from 1 to 255")
     return {"@PLANE_LAW@": code(parts["plane"], table),
             "@HEADING@": code(parts["heading"], table),
             "@DUTY@": code(parts["duty"], table, indent="        "),

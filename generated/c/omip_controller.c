@@ -171,13 +171,16 @@ int omip_init(const omip_params *params, omip_controller *ctl)
         ctl->k[15] = -OMIP_R(64.0)*t0;
     }
     {   /* in-range parameters can still give constants beyond the type (a subnormal V_s,
-         * whose reciprocal overflows): then every period would fault, so refuse them here */
-        int i;
-        for (i = 0; i < (int)(sizeof ctl->k / sizeof ctl->k[0]); ++i) {
-            if (!omip_finite(ctl->k[i])) {
+         * whose reciprocal overflows): then every period would fault, so refuse them here.
+         * Counted down in a byte: the ATmega's static cycle bound derives its 16 passes
+         * from that count (an index compiles to a pointer compare, whose count it cannot) */
+        unsigned char n = 16;
+        do {
+            --n;
+            if (!omip_finite(ctl->k[n])) {
                 return OMIP_FAULT_PARAMS;
             }
-        }
+        } while (n != 0);
     }
     ctl->ready = OMIP_READY;
     return OMIP_OK;

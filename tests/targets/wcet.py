@@ -9,15 +9,22 @@ jump; a call adds the callee's own bound (the call graph, each function once); t
 prologue and epilogue of ``-mcall-prologues`` are followed as the jumps they are (the
 prologue returns through ``ijmp`` to the address its caller loaded into ``Z``, read from the
 ``ldi r30``/``ldi r31`` before the jump). The bound is the longest path through the graph.
-A counted loop (``ldi rN, K`` before its head, ``dec rN; brne head`` at its end, nothing else
-writing ``rN`` and no control flow inside: what avr-gcc emits for a shift by a constant) runs
-K times. Any other loop (a cycle in the graph) or indirect jump is refused: its bound is not
-derived here, and the error says where.
+A loop (a cycle in the graph, entered at one head, no loop inside it) runs at most as many
+passes as :mod:`tests.targets.wcet_loops` derives by executing it on abstract bytes from the
+values the straight-line code before it (or the call site's) gives its registers: a count
+loaded before it (``ldi rN, K ... dec rN; brne``: K passes), a counter of any start (256),
+a sentinel bit shifted out. Its bound is all its passes but the last around its longest
+cycle, then its longest way out. A loop no register bounds takes a stated fact
+(:data:`tests.targets.wcet_loops.FACTS`: three in avr-libc's float routines, each argued and
+pinned to the routine's bytes), and the bound names the facts it rests on. Any other loop or
+indirect jump is refused: its bound is not derived here, and the error says where.
 
 ``python3 dev.py wcet [TREE]`` (``python -m tests.targets.wcet``) prints the bound of each
 fixed-point period of ``generated/c`` (or of another robot's tree) and the path that attains
 it, function by function, the maximum simavr measured over the fixed-point harness's rows,
-and the error bounds the generator derived for its outputs.
+and the error bounds the generator derived for its outputs; then the bound of the float
+controller's ``omip_init`` (once at start-up) beside the cycles simavr measured for it on the
+robot's defaults.
 """
 
 from __future__ import annotations
@@ -26,10 +33,12 @@ import json
 import re
 import subprocess
 import sys
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from functools import cached_property
+from functools import cached_property, partial
 from pathlib import Path
+
+from tests.targets import wcet_loops
 
 
 def _words(text: str) -> frozenset[str]:
@@ -62,6 +71,41 @@ def _pair(ins: Instruction, reg: str) -> bool:
         int(reg[1:]) in (int(first[1:]), int(first[1:]) + 1)
 
 
+_NO_WRITE = _words("cp cpc cpi tst st std out push sts sbrc sbrs cpse bst")
+"""Instructions whose first operand is a register they read only."""
+
+
+def _effect(ins: Instruction, reg: int, after: int) -> tuple[str, int | None]:
+    """What ``ins`` (falling through to ``after``) does to ``r{reg}``: ``("keep", None)``,
+    ``("set", byte)`` (None: a byte not known here), or ``("copy", register)``."""
+    m = ins.mnemonic
+    ops = [o.strip() for o in ins.operands.split(",")]
+    dest = ops[0] if ops and ops[0].startswith("r") and ops[0][1:].isdigit() else ""
+    pointers = [b for o in ops if m in {"ld", "st", "lpm", "elpm"} and o != o.strip("+-")
+                for b in (wcet_loops.POINTERS.get(o.strip("+-")),) if b is not None]
+    effect: tuple[str, int | None] = ("keep", None)
+    if m in {"ret", "reti", "rjmp", "jmp", "ijmp", "eijmp", "icall", "eicall"} or (
+            m in {"call", "rcall"} and ins.target() != after):
+        effect = ("set", None)  # no way through, or a callee that may write it
+    elif m in {"movw", "adiw", "sbiw"} and _pair(ins, f"r{reg}"):
+        effect = ("copy", int(ops[1][1:]) + reg - int(dest[1:])) if m == "movw" else ("set",
+                                                                                    None)
+    elif m in {"mul", "muls", "mulsu", "fmul", "fmuls", "fmulsu"}:
+        effect = ("set", None) if reg in (0, 1) else effect
+    elif dest == f"r{reg}" and m not in _NO_WRITE:
+        constants = {"ldi": lambda: int(ops[1], 0) & 0xFF, "ser": lambda: 0xFF,
+                     "clr": lambda: 0}
+        if m == "mov":
+            effect = ("copy", int(ops[1][1:]))
+        elif m in {"eor", "sub"} and ops[1] == ops[0]:
+            effect = ("set", 0)
+        else:
+            effect = ("set", constants[m]() if m in constants else None)
+    elif any(reg in (b, b + 1) for b in pointers):  # X+, -Y and so on
+        effect = ("set", None)
+    return effect
+
+
 class WcetError(ValueError):
     """The image has a construct the bound cannot follow (a loop, an indirect jump)."""
 
@@ -75,6 +119,7 @@ class Instruction:
     mnemonic: str
     operands: str
     comment: str
+    encoding: str = ""  # its bytes as objdump prints them
 
     def target(self) -> int | None:
         """The absolute address a jump, branch or call goes to (objdump's comment)."""
@@ -103,7 +148,8 @@ class Image:
             if m:
                 addr = int(m.group(1), 16)
                 self.code[addr] = Instruction(addr, len(m.group(2).split()) // 2, m.group(3),
-                                              m.group(4).strip(), (m.group(5) or "").strip())
+                                              m.group(4).strip(), (m.group(5) or "").strip(),
+                                              m.group(2).strip())
 
     @cached_property
     def names(self) -> dict[int, str]:
@@ -118,6 +164,12 @@ class Bound:
     name: str
     cycles: int
     calls: tuple[tuple[str, int], ...]  # the callees on the worst path, with their bounds
+    facts: frozenset = frozenset()  # the wcet_loops.Fact entries the bound rests on
+
+
+Edge = tuple[int, int | None, tuple[tuple[str, int], ...], frozenset]
+"""One way out of an instruction: its cycles (a callee's included), the next address (None:
+the function returns), the calls made and the stated loop facts they rest on."""
 
 
 class Analysis:
@@ -125,7 +177,67 @@ class Analysis:
 
     def __init__(self, image: Image):
         self.image = image
-        self.bounds: dict[int, Bound] = {}
+        self.bounds: dict[tuple[int, tuple], Bound] = {}
+
+    @cached_property
+    def joins(self) -> frozenset[int]:
+        """Every address some jump, branch, call or skip can go to other than falling
+        through: where straight-line code before it is not the only way in."""
+        out = set()
+        for ins in self.image.code.values():
+            t = ins.target()
+            if t is not None and (ins.mnemonic in BRANCHES or ins.mnemonic in {
+                    "rjmp", "jmp", "call", "rcall"}):
+                out.add(t)
+            if ins.mnemonic in SKIPS:
+                nxt = self.image.code.get(ins.address + 2 * ins.size)
+                if nxt is not None:
+                    out.add(nxt.address + 2 * nxt.size)
+        return frozenset(out)
+
+    def value_before(self, end: int, reg: int, entry: int, context: dict[int, int],
+                     fallthrough: bool = False) -> int | None:
+        """The byte in ``r{reg}`` just before the instruction at ``end``, when straight-line
+        code before it decides it (``ldi``, a register cleared, a ``mov`` of such a byte),
+        else None.
+
+        Parameters
+        ----------
+        end : int
+            The instruction's address.
+        reg : int
+            The register's number.
+        entry : int
+            The entry of the function being bounded: the scan stops there and takes
+            ``context``, what the call site's own straight-line code decided.
+        context : dict
+            Register values at ``entry``.
+        fallthrough : bool, optional
+            Only the way in from the instruction before ``end`` (a loop's entry beside its
+            back edge), not every way into ``end``.
+
+        Returns
+        -------
+        int or None
+            The byte, or None where another path joins or something else wrote it.
+        """
+        a, first = end, True
+        for _ in range(200):
+            if a == entry:
+                return context.get(reg)
+            if a in self.joins and not (first and fallthrough):
+                return None
+            first = False
+            prev = self._previous(a)
+            if prev is None:
+                return None
+            kind, value = _effect(prev, reg, a)
+            if kind == "set":
+                return value
+            if kind == "copy":
+                return self.value_before(prev.address, value, entry, context)
+            a = prev.address
+        return None
 
     def _ldi_z(self, addr: int) -> int:
         """The word address loaded into r31:r30 by the ldi pair just before ``addr``."""
@@ -186,148 +298,283 @@ class Analysis:
                 return ins
         return None
 
-    def _counted_loop(self, branch: Instruction) -> tuple[int, int] | None:
-        """``(cycles, exit address)`` of a counted loop closed by ``branch``, else None.
+    def _callee(self, target: int, site: int, entry: int, context: dict[int, int]) -> Bound:
+        """A called function's bound: for any entry state, or else (a loop whose count the
+        caller sets) for the registers the caller's straight-line code decides."""
+        try:
+            return self._function(target)
+        except WcetError:
+            known = {r: v for r in range(32)
+                     if (v := self.value_before(site, r, entry, context)) is not None}
+            if not known:
+                raise
+            return self._function(target, tuple(sorted(known.items())))
 
-        The pattern avr-gcc emits for a shift by a constant, among others: ``ldi rN, K`` just
-        before the loop's head, then straight-line code that leaves ``rN`` alone, ``dec rN``
-        and ``brne head``: K passes, the branch taken K - 1 times.
-        """
-        head, end = branch.target(), branch.address
-        dec = self._previous(end)
-        if (branch.mnemonic != "brne" or head is None or head > end or dec is None
-                or dec.mnemonic != "dec"):
-            return None
-        reg = dec.operands.split(",")[0].strip()
-        body, a = 0, head
-        while a < end:
-            ins = self.image.code[a]
-            flow = (ins.mnemonic in BRANCHES or ins.mnemonic in SKIPS
-                    or ins.mnemonic in {"call", "rcall", "jmp", "rjmp", "ijmp", "ret"})
-            writes = ins is not dec and (ins.operands.split(",")[0].strip() == reg or (
-                ins.mnemonic in {"movw", "adiw", "sbiw"} and _pair(ins, reg)))
-            if flow or writes or ins.mnemonic not in CYCLES:
-                return None
-            body += CYCLES[ins.mnemonic]
-            a += 2 * ins.size
-        init = self._initial(head, reg)
-        if init is None:
-            return None
-        k = int(init.operands.split(",")[1], 0) or 256  # dec from 0 wraps: 256 passes
-        return k * body + 2 * (k - 1) + 1, end + 2 * branch.size
-
-    def _initial(self, head: int, reg: str) -> Instruction | None:
-        """The ``ldi reg, K`` that sets a loop's count: before ``head``, with only
-        straight-line code between that leaves ``reg`` alone and that nothing jumps into (a
-        struct copy loads its pointers there)."""
-        a = head
-        while True:
-            ins = self._previous(a)
-            if ins is None:
-                return None
-            a = ins.address
-            if ins.mnemonic == "ldi" and ins.operands.startswith(reg + ","):
-                break
-            if (ins.mnemonic in BRANCHES or ins.mnemonic in SKIPS or ins.mnemonic in
-                    {"call", "rcall", "jmp", "rjmp", "ijmp", "icall", "ret", "reti"}
-                    or ins.operands.split(",")[0].strip() == reg
-                    or (ins.mnemonic in {"movw", "adiw", "sbiw"} and _pair(ins, reg))):
-                return None
-        start = a
-        for other in self.image.code.values():  # a jump into the stretch would skip the ldi
-            t = other.target()
-            if (t is not None and start < t < head
-                    and (other.mnemonic in BRANCHES or other.mnemonic in
-                         {"rjmp", "jmp", "call", "rcall"})):
-                return None
-        return self.image.code[start]
-
-    def _function(self, entry: int) -> Bound:
-        if entry in self.bounds:
-            return self.bounds[entry]
+    def _edges(self, a: int, entry: int, context: dict[int, int]) -> list[Edge]:  # noqa: PLR0911
+        """Every way out of the instruction at ``a`` in the function entered at ``entry``."""
+        ins = self.image.code.get(a)
         name = self.image.names.get(entry, f"0x{entry:x}")
-        stop = min((a for a in self.image.names if a > entry), default=max(self.image.code) + 2)
-        heads = {}
-        for a in range(entry, stop, 2):
-            ins = self.image.code.get(a)
-            if ins is not None and ins.mnemonic in BRANCHES and (ins.target() or a + 1) <= a:
-                loop = self._counted_loop(ins)
-                if loop is not None:
-                    heads[ins.target()] = loop
-        memo: dict[int, tuple[int, tuple]] = {}
-        active: set[int] = set()
-
-        def jump(a: int, m: str, t: int) -> tuple[int, tuple]:
-            """A jump: into the shared prologue (back to Z) or epilogue (a return), a tail
-            call, or within the function."""
+        if ins is None:
+            raise WcetError(f"{name}: no instruction at 0x{a:x}")
+        nxt, m, t = a + 2 * ins.size, ins.mnemonic, ins.target()
+        none: frozenset = frozenset()
+        if m in {"ret", "reti"}:
+            return [(CYCLES[m], None, (), none)]
+        if m in BRANCHES:
+            return [(2, t, (), none), (1, nxt, (), none)]
+        if m in SKIPS:
+            skipped = self.image.code[nxt]
+            return [(1 + skipped.size, nxt + 2 * skipped.size, (), none), (1, nxt, (), none)]
+        if m == "rcall" and t == nxt:  # "rcall .+0": two bytes of frame, no callee
+            return [(CYCLES[m], nxt, (), none)]
+        if m in {"call", "rcall"}:
+            callee = self._callee(t, a, entry, context)
+            return [(CYCLES[m] + callee.cycles, nxt, ((callee.name, callee.cycles),),
+                     callee.facts)]
+        if m in {"jmp", "rjmp"}:
             pro = self._shared("__prologue_saves__", t, "ijmp")
-            if pro is not None:
-                rest = longest(self._ldi_z(a))
-                return CYCLES[m] + pro + rest[0], rest[1]
+            if pro is not None:  # the shared prologue returns through Z
+                return [(CYCLES[m] + pro, self._ldi_z(a), (), none)]
             epi = self._shared("__epilogue_restores__", t, "ret")
             if epi is not None:
-                return CYCLES[m] + epi, ()
-            if t in self.image.names and t != entry:
-                callee = self._function(t)
-                return CYCLES[m] + callee.cycles, ((callee.name, callee.cycles),)
-            rest = longest(t)
-            return CYCLES[m] + rest[0], rest[1]
+                return [(CYCLES[m] + epi, None, (), none)]
+            if t in self.image.names and t != entry:  # a tail call
+                callee = self._callee(t, a, entry, context)
+                return [(CYCLES[m] + callee.cycles, None, ((callee.name, callee.cycles),),
+                         callee.facts)]
+            return [(CYCLES[m], t, (), none)]
+        if m in {"ijmp", "icall", "eijmp", "eicall"}:
+            raise WcetError(f"{name}: an indirect jump at 0x{a:x}")
+        if m not in CYCLES:
+            raise WcetError(f"{name}: no cycle count for {m!r} at 0x{a:x}")
+        return [(CYCLES[m], nxt, (), none)]
 
-        def longest(a: int) -> tuple[int, tuple]:  # noqa: PLR0912 - one case a kind
+    def _graph(self, entry: int, context: dict[int, int]) -> dict[int, list[Edge]]:
+        """The function's control-flow graph: its reachable instructions' edges."""
+        graph: dict[int, list[Edge]] = {}
+        todo = [entry]
+        while todo:
+            a = todo.pop()
+            if a in graph:
+                continue
+            graph[a] = self._edges(a, entry, context)
+            todo.extend(t for _, t, _, _ in graph[a] if t is not None and t not in graph)
+        return graph
+
+    def _loops(self, entry: int, context: dict[int, int],
+               graph: dict[int, list[Edge]]) -> dict[int, tuple[int, frozenset[int], frozenset]]:
+        """Each loop by its head: its most arrivals at the head, its instructions and the
+        facts its count rests on (one entry a loop, no loop inside another)."""
+        name = self.image.names.get(entry, f"0x{entry:x}")
+        preds: dict[int, set[int]] = {a: set() for a in graph}
+        for a, edges in graph.items():
+            for _, t, _, _ in edges:
+                if t is not None:
+                    preds[t].add(a)
+        loops = {}
+        for scc in _components(graph):
+            if len(scc) == 1 and not any(a in preds[a] for a in scc):
+                continue
+            heads = {a for a in scc if a == entry or preds[a] - scc}
+            if len(heads) != 1:
+                raise WcetError(f"{name}: a loop through 0x{min(scc):x} entered at "
+                                f"{len(heads)} places")
+            head = heads.pop()
+            inner = {a: [t for _, t, _, _ in graph[a] if t in scc and t != head] for a in scc}
+            if _components(inner, cyclic_only=True):
+                raise WcetError(f"{name}: a loop inside the loop at 0x{head:x}")
+            outside = sorted(preds[head] - scc)
+            loops[head] = self._arrivals(name, graph, head, frozenset(scc), outside, entry,
+                                         context)
+        return loops
+
+    def _arrivals(self, name: str, graph: dict[int, list[Edge]], head: int,
+                  body: frozenset[int], outside: list[int], entry: int,
+                  context: dict[int, int]) -> tuple[int, frozenset[int], frozenset]:
+        """A loop's most arrivals at its head: derived (:func:`wcet_loops.passes`), else a
+        stated fact for its routine's exact bytes."""
+
+        def entering(reg: int) -> int | None:
+            """The register's value on every way into the loop, if one and known."""
+            ways = [context.get(reg)] if head == entry else []
+            for p in outside:
+                ins = self.image.code[p]
+                if ins.mnemonic in {"rjmp", "jmp"} and ins.target() != head:
+                    ways.append(None)  # through the shared prologue: Y and more rewritten
+                elif p + 2 * ins.size == head:  # falls through (or is a call's return)
+                    ways.append(self.value_before(head, reg, entry, context, fallthrough=True))
+                else:  # a branch, jump or skip over one: it writes no register
+                    ways.append(self.value_before(p, reg, entry, context))
+            return ways[0] if ways and all(w == ways[0] for w in ways) else None
+
+        start = wcet_loops.UNKNOWN.set({r: entering(r) for r in range(32)})
+        written = sorted({int(o[1:]) for a in body
+                          for o in self.image.code[a].operands.split(",")[:1]
+                          if o.strip().startswith("r") and o.strip()[1:].isdigit()
+                          and start.regs[int(o.strip()[1:])] is None})
+        found, why = None, "no register's values bound it"
+        for reg in (None, *written):
+            states = [start] if reg is None else [start.set({reg: v}) for v in range(256)]
+            try:
+                n = wcet_loops.passes(head, body, partial(self._abstract, graph), states)
+            except (wcet_loops.UnboundedError, wcet_loops.UnmodelledError) as e:
+                why = str(e) if reg is None else why
+                continue
+            found = n if found is None else min(found, n)
+        if found is not None:
+            return found, body, frozenset()
+        fact = self._fact(head)
+        if fact is None:
+            raise WcetError(f"{name}: a loop at 0x{head:x} whose count is not derived ({why}) "
+                            "and has no stated bound: its count is unknown")
+        return fact.arrivals, body, frozenset({fact})
+
+    def _abstract(self, graph: dict[int, list[Edge]], a: int,
+                  s: wcet_loops.State) -> list[tuple[int | None, wcet_loops.State]]:
+        """Where the instruction at ``a`` goes from the abstract state ``s``: the graph's
+        edges (None: the function returns), those its known flags rule out dropped."""
+        ins = self.image.code[a]
+        m, nxt = ins.mnemonic, a + 2 * ins.size
+        edges = [t for _, t, _, _ in graph[a]]
+        if m in BRANCHES:  # edges: taken, then not
+            k = wcet_loops.taken(s, m)
+            return [(t, s) for t, take in zip(edges, (1, 0), strict=True)
+                    if k is None or k == take]
+        if m in SKIPS:  # edges: skipped over, then not
+            k = wcet_loops.skips(s, m, ins.operands)
+            return [(t, s) for t, skip in zip(edges, (1, 0), strict=True)
+                    if k is None or k == skip]
+        if m in {"call", "rcall", "rjmp", "jmp"}:
+            # a jump keeps the state, "rcall .+0" too (it pushes only); a callee or a shared
+            # prologue may write anything (a return leaves the loop: no edge)
+            keeps = (ins.target() == nxt) if m in {"call", "rcall"} else None
+            return [(t, s if (keeps if keeps is not None else t == ins.target())
+                     else wcet_loops.UNKNOWN) for t in edges]
+        return [(t, wcet_loops.step(u, m, ins.operands)) for t in edges if t is not None
+                for u in wcet_loops.split(s, m, ins.operands)]
+
+    def _fact(self, head: int) -> wcet_loops.Fact | None:
+        """The stated bound of the loop at ``head``, if its routine's bytes are the ones the
+        fact was argued on."""
+        base = max((a for a in self.image.names if a <= head), default=None)
+        if base is None:
+            return None
+        routine = self.image.names[base]
+        stop = min((a for a in self.image.names if a > base), default=max(self.image.code) + 2)
+        dig = wcet_loops.digest(self.image.code[a].encoding for a in sorted(self.image.code)
+                                if base <= a < stop)
+        for fact in wcet_loops.FACTS:
+            if (fact.routine, fact.offset, fact.sha256) == (routine, head - base, dig):
+                return fact
+        return None
+
+    def _function(self, entry: int, context: tuple = ()) -> Bound:
+        if (entry, context) in self.bounds:
+            return self.bounds[(entry, context)]
+        name = self.image.names.get(entry, f"0x{entry:x}")
+        ctx = dict(context)
+        graph = self._graph(entry, ctx)
+        loops = self._loops(entry, ctx, graph)
+        memo: dict[int | None, tuple[int, tuple, frozenset]] = {None: (0, (), frozenset())}
+
+        def best(paths):
+            return max(paths, key=lambda p: p[0])
+
+        def longest(a: int | None) -> tuple[int, tuple, frozenset]:
+            """Cycles from ``a`` to the return, the calls on that path and its facts."""
             if a in memo:
                 return memo[a]
-            if a in active:
-                raise WcetError(f"{name}: a loop through 0x{a:x} that is not a counted one "
-                                "(ldi rN, K ... dec rN; brne): its count is unknown")
-            active.add(a)
-            ins = self.image.code.get(a)
-            if ins is None:
-                raise WcetError(f"{name}: no instruction at 0x{a:x}")
-            if a in heads:  # a counted loop: all its passes, then what follows it
-                cycles, exit_ = heads[a]
-                rest = longest(exit_)
-                active.discard(a)
-                memo[a] = (cycles + rest[0], rest[1])
+            if a in loops:
+                memo[a] = through(a)
                 return memo[a]
-            nxt = a + 2 * ins.size
-            m, t = ins.mnemonic, ins.target()
-            if m in {"ret", "reti"}:
-                best = (CYCLES[m], ())
-            elif m in BRANCHES and t is not None and t <= a and self._counted_loop(ins):
-                raise WcetError(f"{name}: 0x{a:x} reached inside its loop")  # see the head
-            elif m in BRANCHES:  # forward, or backward to code shared by paths (a return)
-                taken, fall = longest(t), longest(nxt)
-                best = max((taken[0] + 2, taken[1]), (fall[0] + 1, fall[1]))
-            elif m in SKIPS:
-                skipped = self.image.code[nxt]
-                over = longest(nxt + 2 * skipped.size)
-                fall = longest(nxt)
-                best = max((over[0] + 1 + skipped.size, over[1]), (fall[0] + 1, fall[1]))
-            elif m == "rcall" and t == nxt:  # "rcall .+0": two bytes of frame, no callee
-                rest = longest(nxt)
-                best = (CYCLES[m] + rest[0], rest[1])
-            elif m in {"call", "rcall"}:
-                callee = self._function(t)
-                rest = longest(nxt)
-                best = (CYCLES[m] + callee.cycles + rest[0],
-                        ((callee.name, callee.cycles), *rest[1]))
-            elif m in {"jmp", "rjmp"}:
-                best = jump(a, m, t)
-            elif m in {"ijmp", "icall", "eijmp", "eicall"}:
-                raise WcetError(f"{name}: an indirect jump at 0x{a:x}")
-            else:
-                if m not in CYCLES:
-                    raise WcetError(f"{name}: no cycle count for {m!r} at 0x{a:x}")
-                rest = longest(nxt)
-                best = (CYCLES[m] + rest[0], rest[1])
-            active.discard(a)
-            memo[a] = best
-            return best
+            memo[a] = best([(c + r[0], calls + r[1], facts | r[2])
+                            for c, t, calls, facts in graph[a] for r in (longest(t),)])
+            return memo[a]
+
+        def through(head: int) -> tuple[int, tuple, frozenset]:
+            """A loop: all its passes but the last around it, then the longest way out."""
+            arrivals, body, stated = loops[head]
+            around: dict[int, tuple | None] = {}
+            out: dict[int, tuple] = {}
+
+            def cycle(a: int) -> tuple | None:  # the longest way from a back to the head
+                if a not in around:
+                    ways = [(c + r[0], calls + r[1], facts | r[2])
+                            for c, t, calls, facts in graph[a] if t in body
+                            for r in ((0, (), frozenset()) if t == head else cycle(t),)
+                            if r is not None]
+                    around[a] = best(ways) if ways else None
+                return around[a]
+
+            def leave(a: int) -> tuple:  # the longest way from a out of the loop, and on
+                if a not in out:
+                    ways = [(c + r[0], calls + r[1], facts | r[2])
+                            for c, t, calls, facts in graph[a] if t != head
+                            for r in ((leave(t) if t in body else longest(t)),)
+                            if r is not None]
+                    out[a] = best(ways) if ways else None
+                return out[a]
+
+            once, last = cycle(head), leave(head)
+            if once is None or last is None:  # no way around or no way out: not a loop
+                raise WcetError(f"{name}: the loop at 0x{head:x} has no way out")
+            return ((arrivals - 1) * once[0] + last[0], once[1] * (arrivals - 1) + last[1],
+                    stated | once[2] | last[2])
 
         sys.setrecursionlimit(max(sys.getrecursionlimit(), 100_000))
-        cycles, calls = longest(entry)
-        self.bounds[entry] = Bound(name, cycles, calls)
-        return self.bounds[entry]
+        cycles, calls, _ = longest(entry)
+        facts = frozenset().union(*(stated for _, _, stated in loops.values()),
+                                  *(f for edges in graph.values() for _, _, _, f in edges))
+        self.bounds[(entry, context)] = Bound(name, cycles, calls, facts)
+        return self.bounds[(entry, context)]
+
+
+def _components(graph: Mapping[int, Sequence[Edge] | Sequence[int]],
+                cyclic_only: bool = False) -> list[set[int]]:
+    """The strongly connected components of a graph (Tarjan's algorithm, iterative); with
+    ``cyclic_only``, only those with a cycle."""
+    def targets(a: int) -> list[int]:
+        return [t for e in graph[a] if (t := e if isinstance(e, int) else e[1]) in graph]
+
+    index: dict[int, int] = {}
+    low: dict[int, int] = {}
+    stack: list[int] = []
+    on: set[int] = set()
+    out: list[set[int]] = []
+
+    def visit(v: int) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+
+    def close(v: int) -> None:  # v's component is complete when v is its root
+        if low[v] != index[v]:
+            return
+        comp = set(stack[stack.index(v):])
+        del stack[stack.index(v):]
+        on.difference_update(comp)
+        if not cyclic_only or len(comp) > 1 or v in targets(v):
+            out.append(comp)
+
+    for root in graph:
+        if root in index:
+            continue
+        visit(root)
+        work = [(root, iter(targets(root)))]
+        while work:
+            v, it = work[-1]
+            w = next((w for w in it if w not in index or w in on), None)
+            if w is None:
+                work.pop()
+                if work:
+                    low[work[-1][0]] = min(low[work[-1][0]], low[v])
+                close(v)
+            elif w in index:  # on the stack: a way back
+                low[v] = min(low[v], index[w])
+            else:
+                visit(w)
+                work.append((w, iter(targets(w))))
+    return out
 
 
 def path_text(analysis: Analysis, name: str) -> str:
@@ -347,14 +594,16 @@ def path_text(analysis: Analysis, name: str) -> str:
     """
     b = analysis.bound(name)
     lines = [f"{name}: at most {b.cycles} cycles (the call into it not counted)"]
-    counts: dict[str, tuple[int, int]] = {}
-    for callee, cycles in b.calls:
-        n, _ = counts.get(callee, (0, cycles))
-        counts[callee] = (n + 1, cycles)
-    own = b.cycles - sum(n * (c + 4) for n, c in counts.values())
+    counts: dict[tuple[str, int], int] = {}
+    for call in b.calls:
+        counts[call] = counts.get(call, 0) + 1
+    own = b.cycles - sum(n * (c + 4) for (_, c), n in counts.items())
     lines.append(f"  {own} cycles in {name} itself")
-    for callee, (n, cycles) in counts.items():
+    for (callee, cycles), n in counts.items():
         lines.append(f"  {n} x {callee}: {cycles} cycles each (and its call)")
+    for fact in sorted(b.facts, key=lambda f: (f.routine, f.offset)):
+        lines.append(f"  rests on the stated bound of {fact.routine}+0x{fact.offset:x}: at most "
+                     f"{fact.arrivals} passes (tests/targets/wcet_loops.py FACTS)")
     return "\n".join(lines)
 
 
@@ -408,13 +657,74 @@ def controller_image(cdir: Path, out: Path, law: str, flags: Sequence[str] = ())
     """
     from tests.targets import avr  # noqa: PLC0415
 
+    return compile_image(out, law, _CALLER.replace("CALL", _CALLS[law]),
+                         [*avr.FLAGS, *flags, "-I", str(cdir), str(cdir / "omip_fixed.c")])
+
+
+def compile_image(out: Path, name: str, main: str, args: Sequence[str]) -> Path:
+    """``name.elf`` in ``out``: the C text ``main`` compiled by avr-gcc with ``args`` (flags
+    and more sources).
+
+    Parameters
+    ----------
+    out : pathlib.Path
+        A directory for the build (made if missing).
+    name : str
+        The image's name.
+    main : str
+        C source with ``main``.
+    args : sequence of str
+        avr-gcc's other arguments (``-mmcu=`` among them).
+
+    Returns
+    -------
+    pathlib.Path
+        The ELF file.
+    """
     out.mkdir(parents=True, exist_ok=True)
-    caller = out / f"{law}_caller.c"
-    caller.write_text(_CALLER.replace("CALL", _CALLS[law]))
-    elf = out / f"{law}.elf"
-    subprocess.run(["avr-gcc", *avr.FLAGS, *flags, "-I", str(cdir), "-o", str(elf), str(caller),
-                    str(cdir / "omip_fixed.c")], check=True, capture_output=True, text=True)
+    caller = out / f"{name}_caller.c"
+    caller.write_text(main)
+    elf = out / f"{name}.elf"
+    subprocess.run(["avr-gcc", "-o", str(elf), str(caller), *args], check=True,
+                   capture_output=True, text=True)
     return elf
+
+
+_INIT_CALLER = r"""#include <stdint.h>
+#include "omip.h"
+static omip_controller ctl;
+int main(void)
+{
+    omip_params p = OMIP_ROBOT_DEFAULTS;
+    volatile int st = omip_init(&p, &ctl);
+    (void)st;
+    for (;;) {
+    }
+}
+"""
+
+
+def init_image(cdir: Path, out: Path) -> Path:
+    """The float controller's ``omip_init`` as a firmware links it: ``omip_controller.c``
+    compiled apart with the ATmega328P firmware flags (single precision), and a ``main``
+    calling it on the robot's defaults.
+
+    Parameters
+    ----------
+    cdir : pathlib.Path
+        A generated C tree.
+    out : pathlib.Path
+        A directory for the build.
+
+    Returns
+    -------
+    pathlib.Path
+        The ELF file.
+    """
+    from tests.targets import avr  # noqa: PLC0415
+
+    return compile_image(out, "init", _INIT_CALLER,
+                         [*avr.FLAGS, "-I", str(cdir), str(cdir / "omip_controller.c")])
 
 
 def analyses(cdir: Path, out: Path) -> dict[str, Analysis]:
@@ -441,18 +751,23 @@ def _measured(cdir: Path, out: Path) -> dict[str, str]:
     from tests.targets import avr, fixed_harness  # noqa: PLC0415
 
     if avr.missing():
-        return dict.fromkeys(LAWS, f"not run ({', '.join(avr.missing())} not installed)")
+        return dict.fromkeys((*LAWS, "omip_init"),
+                             f"not run ({', '.join(avr.missing())} not installed)")
     lines = fixed_harness.on_target(avr, cdir, out, fixed_harness.rows(cdir),
                                     fixed_harness.pairs())
     rows = {"omip_q_period": lines.periods, "omip_q_lqr_period": lines.lqr,
             "omip_q_outer_period": lines.outer}
-    return {name: f"at most {max(c for _, c, _, _ in r)} cycles over {len(r)} rows"
+    out_ = {name: f"at most {max(c for _, c, _, _ in r)} cycles over {len(r)} rows"
             for name, r in rows.items()}
+    init = avr.run(avr.build(cdir, out / "float")).init
+    out_["omip_init"] = f"{init[1]} cycles on the robot's defaults"
+    return out_
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Print each fixed-point period's bound and its worst path: of ``generated/c``, or of the
-    generated tree given as the one argument (``derive generate --robot FILE --out DIR``)."""
+    """Print each fixed-point period's bound and its worst path, then ``omip_init``'s: of
+    ``generated/c``, or of the generated tree given as the one argument (``derive generate
+    --robot FILE --out DIR``)."""
     import tempfile  # noqa: PLC0415
 
     args = sys.argv[1:] if argv is None else argv
@@ -475,6 +790,11 @@ def main(argv: list[str] | None = None) -> int:
             print("  its outputs within (omip_fixed.json): " + ", ".join(
                 f"{field} {o['bound']:.3g}{'' if o['unit'] == '1' else ' ' + o['unit']}"
                 for field, o in bounds[name].items()))
+        init = Analysis(Image(init_image(tree / "c", Path(tmp) / "init")))
+        print(path_text(init, "omip_init"))
+        print(f"  measured in simavr: {measured['omip_init']}")
+        cycles = init.bound("omip_init").cycles
+        print(f"  at 16 MHz: {cycles / 16e3:.1f} ms, once at start-up")
     return 0
 
 

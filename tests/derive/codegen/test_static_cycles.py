@@ -9,12 +9,18 @@ import subprocess
 
 import pytest
 
-from tests.targets import avr, wcet
+from tests.targets import avr, wcet, wcet_loops
 
 pytestmark = pytest.mark.slow
 
 SOURCE = r"""
 #include <stdint.h>
+void spin(volatile uint8_t *p, uint8_t n) { do { *p = n; } while (--n); }
+void nest(volatile uint8_t *p)
+{
+    for (uint8_t i = 0; i < 5; ++i) { for (uint8_t j = 0; j < 7; ++j) { *p = j; } }
+}
+void scan(volatile uint8_t *p) { while (*p) { ++p; } }
 void clear(volatile uint8_t *p, uint8_t n) { for (uint8_t i = 0; i < n; ++i) p[i] = 0; }
 typedef void (*fn)(void);
 void jump(fn f) { f(); }
@@ -33,18 +39,35 @@ def image(tmp_path_factory):
     if avr.missing() or shutil.which("avr-objdump") is None:
         pytest.skip("avr-gcc, avr-objdump not installed: the static cycle bound's own tests "
                     "did not run (python3 dev.py test installs them as root)")
-    out = tmp_path_factory.mktemp("static")
-    src = out / "small.c"
-    src.write_text(SOURCE)
-    elf = out / "small.elf"
-    subprocess.run(["avr-gcc", "-mmcu=atmega328p", "-Os", "-o", str(elf), str(src)],
-                   check=True, capture_output=True)
+    elf = wcet.compile_image(tmp_path_factory.mktemp("static"), "small", SOURCE,
+                             ["-mmcu=atmega328p", "-Os"])
     return wcet.Analysis(wcet.Image(elf))
 
 
 def test_a_loop_is_refused_with_its_place(image):
-    with pytest.raises(wcet.WcetError, match="loop"):
+    """``p[i] = 0`` for ``i < n``: a pointer compared with an end pointer, whose count no
+    byte of the loop decides."""
+    with pytest.raises(wcet.WcetError, match=r"clear: a loop at 0x[0-9a-f]+ whose count"):
         image.bound("clear")
+
+
+def test_a_counter_of_any_start_runs_at_most_256_passes(image):
+    """``do { *p = n; } while (--n)`` with ``n`` the caller's: from every start the counter
+    reaches zero within 256 passes (n = 0 wraps first), the branch taken 255 times."""
+    code = [i for a, i in sorted(image.image.code.items())
+            if image.image.symbols["spin"] <= a < image.image.symbols["nest"]]
+    assert [i.mnemonic for i in code] == ["movw", "st", "subi", "brne", "ret"], code
+    body = sum(wcet.CYCLES[i.mnemonic] for i in code[:3])
+    assert image.bound("spin").cycles == 255 * (body + 2) + body + 1 + 4
+    assert image.bound("spin").facts == frozenset()
+
+
+def test_a_loop_inside_a_loop_and_a_data_dependent_one_are_refused(image):
+    with pytest.raises(wcet.WcetError, match="a loop inside the loop"):
+        image.bound("nest")
+    with pytest.raises(wcet.WcetError, match=r"scan: a loop at 0x[0-9a-f]+ whose count is not "
+                                             "derived"):
+        image.bound("scan")
 
 
 def test_an_indirect_call_is_refused(image):
@@ -66,14 +89,15 @@ def test_a_branch_counts_its_longer_side_and_calls_add_their_callees(image):
 
 @pytest.mark.parametrize("robot", ["paper", "four_wheels", "five_wheels"])
 def test_every_robots_periods_have_a_bound(robot, request, root, tmp_path):
-    """The bound needs no loop count on any robot's tree (a generator change that brings a
-    loop back into a period fails here), and the adaptive period is the costliest but the
-    outer loop's."""
+    """Every robot's periods have a bound that rests on no stated loop fact (a generator
+    change that brings an underived loop into a period fails here), and the adaptive period
+    is the costliest but the outer loop's."""
     if avr.missing():
         pytest.skip(f"{', '.join(avr.missing())} not installed")
     tree = root / "generated" if robot == "paper" else request.getfixturevalue(robot)
-    bounds = {name: a.bound(name).cycles
-              for name, a in wcet.analyses(tree / "c", tmp_path).items()}
+    found = {name: a.bound(name) for name, a in wcet.analyses(tree / "c", tmp_path).items()}
+    assert all(b.facts == frozenset() for b in found.values()), found
+    bounds = {name: b.cycles for name, b in found.items()}
     assert bounds["omip_q_lqr_period"] < bounds["omip_q_period"] < bounds["omip_q_outer_period"]
     assert all(2_000 < b < 100_000 for b in bounds.values()), bounds
     if robot in PROVEN_UNDER:  # the adaptive period's target, proven (docs/firmware.rst)
@@ -130,15 +154,18 @@ def test_the_small_build_trades_cycles_for_flash(root, tmp_path):
 def test_the_command_prints_each_bound_beside_what_simavr_measured(root, capsys):
     """``python3 dev.py wcet``: each period's bound, then the measured maximum over the
     harness's rows, which the bound holds (the measured window counts the ``call``, 4
-    cycles); a tree that is not one: one line, exit 2."""
+    cycles); then ``omip_init``'s, with the facts it rests on; a tree that is not one: one
+    line, exit 2."""
     if avr.missing():
         pytest.skip(f"{', '.join(avr.missing())} not installed")
     assert wcet.main([]) == 0
     out = capsys.readouterr().out
-    bounds = [int(b) for b in re.findall(r"^omip_q_\w+: at most (\d+) cycles", out, re.M)]
-    measured = [int(m) for m in re.findall(r"measured in simavr: at most (\d+) cycles", out)]
-    assert len(bounds) == len(measured) == len(wcet.LAWS), out
+    bounds = [int(b) for b in re.findall(r"^omip_\w+: at most (\d+) cycles", out, re.M)]
+    measured = [int(m) for m in re.findall(r"measured in simavr: (?:at most )?(\d+) cycles",
+                                           out)]
+    assert len(bounds) == len(measured) == len(wcet.LAWS) + 1, out
     assert all(m <= b + 4 for b, m in zip(bounds, measured, strict=True)), out
+    assert out.count("rests on the stated bound of") == len(wcet_loops.FACTS), out
     assert wcet.main([str(root / "docs")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1, err
