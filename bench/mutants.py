@@ -401,7 +401,7 @@ MUTANTS: tuple[Mutant, ...] = (
       'fun = ca.StringDeserializer(data.decode("ascii")).unpack()',
       "fun = ca.Function.load(str(path))", TRUST),
     M("c-init-constants-unchecked", "derive/codegen/templates/omip_controller.c.in",
-      "            if (!omip_finite(ctl->k[i])) {", "            if (0) {",
+      "            if (!omip_finite(ctl->k[n])) {", "            if (0) {",
       (D + "codegen/test_c_hardening.py",)),
     M("generate-stale-files-kept", "derive/generate.py", "            shutil.rmtree(old)\n",
       "            shutil.copytree(old / 'tree', output_dir, dirs_exist_ok=True)\n"
