@@ -180,20 +180,22 @@ class Analysis:
         self.bounds: dict[tuple[int, tuple], Bound] = {}
 
     @cached_property
-    def joins(self) -> frozenset[int]:
-        """Every address some jump, branch, call or skip can go to other than falling
-        through: where straight-line code before it is not the only way in."""
-        out = set()
+    def joins(self) -> tuple[frozenset[int], frozenset[int]]:
+        """``(jumped, called)``: every address a jump, branch or skip can go to other than
+        by falling through, and every address a call goes to: where the straight-line code
+        before it is not the only way in."""
+        jumped, called = set(), set()
         for ins in self.image.code.values():
             t = ins.target()
-            if t is not None and (ins.mnemonic in BRANCHES or ins.mnemonic in {
-                    "rjmp", "jmp", "call", "rcall"}):
-                out.add(t)
+            if t is not None and (ins.mnemonic in BRANCHES or ins.mnemonic in {"rjmp", "jmp"}):
+                jumped.add(t)
+            if t is not None and ins.mnemonic in {"call", "rcall"}:
+                called.add(t)
             if ins.mnemonic in SKIPS:
                 nxt = self.image.code.get(ins.address + 2 * ins.size)
                 if nxt is not None:
-                    out.add(nxt.address + 2 * nxt.size)
-        return frozenset(out)
+                    jumped.add(nxt.address + 2 * nxt.size)
+        return frozenset(jumped), frozenset(called)
 
     def value_before(self, end: int, reg: int, entry: int, context: dict[int, int],
                      fallthrough: bool = False) -> int | None:
@@ -209,7 +211,8 @@ class Analysis:
             The register's number.
         entry : int
             The entry of the function being bounded: the scan stops there and takes
-            ``context``, what the call site's own straight-line code decided.
+            ``context``, what the call site's own straight-line code decided (unless a jump
+            comes back to the entry).
         context : dict
             Register values at ``entry``.
         fallthrough : bool, optional
@@ -221,16 +224,16 @@ class Analysis:
         int or None
             The byte, or None where another path joins or something else wrote it.
         """
+        jumped, called = self.joins
         a, first = end, True
         for _ in range(200):
-            if a == entry:
+            joined = not (first and fallthrough) and (a in jumped or (a in called and a != entry))
+            if a == entry and not joined:  # (a jump back to the entry: not only the caller's)
                 return context.get(reg)
-            if a in self.joins and not (first and fallthrough):
-                return None
-            first = False
-            prev = self._previous(a)
+            prev = None if joined else self._previous(a)
             if prev is None:
                 return None
+            first = False
             kind, value = _effect(prev, reg, a)
             if kind == "set":
                 return value
