@@ -178,6 +178,9 @@ class Analysis:
     def __init__(self, image: Image):
         self.image = image
         self.bounds: dict[tuple[int, tuple], Bound] = {}
+        self.loops: dict[int, tuple[int, frozenset[int]]] = {}
+        """Every loop bounded so far, by its head: the most arrivals at the head on one entry
+        into the loop (the largest over the contexts it was bounded in), its instructions."""
 
     @cached_property
     def joins(self) -> tuple[frozenset[int], frozenset[int]]:
@@ -389,6 +392,8 @@ class Analysis:
             outside = sorted(preds[head] - scc)
             loops[head] = self._arrivals(name, graph, head, frozenset(scc), outside, entry,
                                          context)
+            before = self.loops.get(head, (0, frozenset()))[0]
+            self.loops[head] = (max(before, loops[head][0]), loops[head][1])
         return loops
 
     def _arrivals(self, name: str, graph: dict[int, list[Edge]], head: int,
@@ -457,15 +462,25 @@ class Analysis:
                 for u in wcet_loops.split(s, m, ins.operands)]
 
     def _fact(self, head: int) -> wcet_loops.Fact | None:
-        """The stated bound of the loop at ``head``, if its routine's bytes are the ones the
-        fact was argued on."""
+        """The stated bound of the loop at ``head``, if its routine is the code the fact was
+        argued on: its instructions' bytes, a jump's or call's by where it goes (its
+        routine and the offset in it, whatever the routines' places in the image)."""
         base = max((a for a in self.image.names if a <= head), default=None)
         if base is None:
             return None
         routine = self.image.names[base]
         stop = min((a for a in self.image.names if a > base), default=max(self.image.code) + 2)
-        dig = wcet_loops.digest(self.image.code[a].encoding for a in sorted(self.image.code)
-                                if base <= a < stop)
+
+        def where(t: int) -> str:  # a target by its routine: the same wherever it is linked
+            if base <= t < stop:
+                return f"+0x{t - base:x}"
+            sym = max((a for a in self.image.names if a <= t), default=0)
+            return f"{self.image.names.get(sym, '?')}+0x{t - sym:x}"
+
+        dig = wcet_loops.digest(
+            ins.encoding if ins.target() is None else f"{ins.mnemonic} {where(ins.target())}"
+            for a in sorted(self.image.code) if base <= a < stop
+            for ins in (self.image.code[a],))
         for fact in wcet_loops.FACTS:
             if (fact.routine, fact.offset, fact.sha256) == (routine, head - base, dig):
                 return fact
@@ -578,6 +593,68 @@ def _components(graph: Mapping[int, Sequence[Edge] | Sequence[int]],
                 visit(w)
                 work.append((w, iter(targets(w))))
     return out
+
+
+def emulate(analysis: Analysis, name: str, regs: Mapping[int, int],
+            limit: int = 1_000_000) -> tuple[int, dict[int, int]]:
+    """Run the function ``name`` instruction by instruction from known registers, with the
+    bound's own cycle table and :mod:`tests.targets.wcet_loops`' rules on bytes all known: a
+    second account of a path's cycles, to hold against the chip's (simavr's), and of each
+    loop's passes, to hold against its bound.
+
+    Parameters
+    ----------
+    analysis : Analysis
+        The image's analysis (its loops, found by bounding ``name``).
+    name : str
+        A symbol of the image: a routine that returns, with no memory but its registers.
+    regs : mapping
+        Register values at entry (the others 0, every flag clear).
+    limit : int, optional
+        The most instructions run.
+
+    Returns
+    -------
+    cycles : int
+        From entry to the return, the ``ret`` included.
+    passes : dict
+        By loop head reached: the most arrivals at it on one entry into its loop.
+    """
+    code = analysis.image.code
+    s = wcet_loops.UNKNOWN.set({i: regs.get(i, 0) for i in range(32)},
+                               **dict.fromkeys(wcet_loops.FLAGS, 0))
+    pc, prev, stack, cycles = analysis.image.symbols[name], None, [], 0
+    run: dict[int, int] = {}
+    passes: dict[int, int] = {}
+    for _ in range(limit):
+        ins = code[pc]
+        m, nxt, t = ins.mnemonic, pc + 2 * ins.size, ins.target()
+        if pc in analysis.loops:  # a new entry when the last instruction was outside it
+            body = analysis.loops[pc][1]
+            run[pc] = run.get(pc, 0) + 1 if prev in body else 1
+            passes[pc] = max(passes.get(pc, 0), run[pc])
+        prev = pc
+        if m in BRANCHES or m in SKIPS:
+            k = (wcet_loops.taken(s, m) if m in BRANCHES
+                 else wcet_loops.skips(s, m, ins.operands))
+            if k is None:
+                raise WcetError(f"{name}: 0x{pc:x} decided by an unknown flag or byte")
+            over = 0 if m in BRANCHES else code[nxt].size
+            cycles += 1 + (k if m in BRANCHES else k * over)
+            pc = (t if m in BRANCHES else nxt + 2 * over) if k else nxt
+        elif m in {"call", "rcall", "ret"}:
+            cycles += CYCLES[m]
+            if m == "ret" and not stack:
+                return cycles, passes
+            pc = stack.pop() if m == "ret" else t
+            if m != "ret":
+                stack.append(nxt)
+        elif m in {"jmp", "rjmp"}:
+            cycles, pc = cycles + CYCLES[m], t
+        else:
+            cycles, pc = cycles + CYCLES[m], nxt
+            s = wcet_loops.step(s, m, ins.operands)
+    raise WcetError(f"{name}: more than {limit} instructions")
 
 
 def path_text(analysis: Analysis, name: str) -> str:

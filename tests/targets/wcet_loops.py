@@ -390,30 +390,30 @@ class Fact:
 
     routine: str
     offset: int  # of the loop's head from the routine's symbol
-    sha256: str  # of the routine's bytes (its instructions' encodings, in order)
+    sha256: str  # of the routine's code (digest(): each instruction's bytes or target)
     arrivals: int
     why: str
 
 
 def digest(encodings: Iterable[str]) -> str:
-    """The SHA-256 (its first 16 hex digits) of a routine's instruction encodings."""
+    """The SHA-256 (its first 16 hex digits) of a routine's instructions, one text each."""
     return hashlib.sha256(" ".join(encodings).encode()).hexdigest()[:16]
 
 
 FACTS = (
-    Fact("__divsf3_pse", 0x10, "6aedd8646edc2463", 24,
+    Fact("__divsf3_pse", 0x10, "8eafdb6b78be8e9a", 24,
          "B's mantissa (r20:r19:r18) is nonzero: a zero exponent (r21) after __fp_split3 "
          "means the value is zero, and +0x4 sends that to the infinite result. Each pass "
          "doubles B into r26:r20:r19:r18 with r26 = 0 at entry; the pass whose doubling "
          "carries a one into r26 leaves the loop (breq), so a 24-bit nonzero B leaves it "
          "within 24 passes, if A < B has not left it before."),
-    Fact("__divsf3_pse", 0x2c, "6aedd8646edc2463", 24,
+    Fact("__divsf3_pse", 0x2c, "8eafdb6b78be8e9a", 24,
          "A restoring division: each pass adds one quotient bit to r0 and leaves the loop once "
          "r0's top bit is one. A's mantissa is at least 1 (+0x0 sends a zero A away, as for "
          "B) and B is below 2**25 after the loop at +0x10, so the k-th quotient bit of A/B is "
          "one for some k <= 25; the call before the loop gave the first 8 bits, the top one "
          "the first, so at most 24 passes bring a one to r0's top."),
-    Fact("__mulsf3_pse", 0x64, "5f31d395002a9fa1", 48,
+    Fact("__mulsf3_pse", 0x64, "31f89e49a467f6d8", 48,
          "Normalisation of the 48-bit product r24:r23:r22:r27:r31:r30: each pass shifts it "
          "left by one and the loop is left once its top bit is one (brmi) or the exponent "
          "count reaches zero. Both mantissas are at least 1 (+0x0: a zero exponent is the "

@@ -186,3 +186,102 @@ def test_a_fact_for_other_bytes_is_not_taken(init_bounds, monkeypatch):
     monkeypatch.setattr(wcet_loops, "FACTS", tuple(stale))
     with pytest.raises(wcet.WcetError, match="whose count is not derived"):
         wcet.Analysis(analysis.image).bound("omip_init")
+
+
+_FLOATS = r"""#include <stdint.h>
+#include <string.h>
+PRELUDE
+static const uint32_t pairs[][2] FLASH = {
+PAIRS
+};
+static volatile float a, b, r;
+static void hex32(uint32_t v)
+{
+    int8_t i;
+    for (i = 28; i >= 0; i -= 4) {
+        put("0123456789abcdef"[(v >> i) & 15u]);
+    }
+}
+#define TIME(expr) do { CYCLES_START(); expr; t = CYCLES_STOP(); hex32(t); put(' '); } while (0)
+int main(void)
+{
+    uint16_t i;
+    uint32_t t, row[2];
+    TARGET_INIT();
+    for (i = 0; i < sizeof pairs / sizeof pairs[0]; ++i) {
+        READ_ROW(row, pairs[i], sizeof row);
+        memcpy((void *)&a, &row[0], 4);
+        memcpy((void *)&b, &row[1], 4);
+        TIME(r = a);
+        TIME(r = a * b);
+        TIME(r = a / b);
+        TIME(r = a + b);
+        TIME(r = a - b);
+        put('\n');
+    }
+    TARGET_DONE();
+    return 0;
+}
+"""
+
+
+def _hard_pairs(seed: int = 3) -> list[tuple[int, int]]:
+    """Float pairs (their bits) at the routines' long paths: subnormals (the divisor's
+    doubling, the quotient's first one bit), products and quotients that underflow (the
+    shifts right), sums that cancel (the normalisation) or whose exponents are far apart
+    (the alignment), the largest and smallest values, and random bits."""
+    import struct  # noqa: PLC0415
+
+    def bits(x: float) -> int:
+        return struct.unpack("<I", struct.pack("<f", x))[0]
+
+    special = [1.0, 1.5, 3.0, 2.0**-149, 3 * 2.0**-149, 2.0**-126, 2.0**-127, 1.1754942e-38,
+               3.4028235e38, 1e-30, 1e-20, 1e20, 1.0000001, 0.99999994, 7.0, -2.5, 123456.79]
+    pairs = [(bits(x), bits(y)) for x in special for y in special]
+    pairs += [(bits(x), (bits(x) - 1) ^ 0x80000000) for x in special]  # x - (x - 1 ulp)
+    rng = random.Random(seed)
+    pairs += [(rng.getrandbits(32) & 0xFF7FFFFF, rng.getrandbits(32) & 0xFF7FFFFF)
+              for _ in range(120)]  # random, no infinity or NaN exponent
+    return pairs
+
+
+def test_the_float_routines_run_as_simavr_runs_them_within_their_loops_bounds(tmp_path):
+    """Each routine ``omip_init`` calls (multiplication, division, addition, subtraction)
+    on operands that take its long paths, three ways: timed in simavr; emulated instruction
+    by instruction with the bound's cycle table and the abstract execution's rules on known
+    bytes (``wcet.emulate``), which must give simavr's cycles on every pair, one constant
+    apart (the window's own loads and call); and bounded. Every loop the emulation enters
+    stays within its bound's passes, the stated facts' among them: where an argument of
+    ``FACTS`` were wrong, this is where it would show."""
+    if avr.missing():
+        pytest.skip(f"{', '.join(avr.missing())} not installed")
+    pairs = _hard_pairs()
+    body = _FLOATS.replace("PRELUDE", avr.PRELUDE).replace("PAIRS", ",\n".join(
+        f"    {{0x{x:08x}UL, 0x{y:08x}UL}}" for x, y in pairs))
+    elf = wcet.compile_image(tmp_path, "floats", body, [*avr.FLAGS])
+    rows = [[int(w, 16) for w in ln.split()]
+            for ln in re.findall(r"^((?:[0-9a-f]{8} ){5})", avr.text(elf), re.M)]
+    assert len(rows) == len(pairs)
+    analysis = wcet.Analysis(wcet.Image(elf))
+    routines = ("__mulsf3", "__divsf3", "__addsf3", "__subsf3")
+    bounds = {name: analysis.bound(name).cycles for name in routines}
+    apart, over, most = set(), [], {}
+    for (x, y), row in zip(pairs, rows, strict=True):
+        regs = {18 + i: (y >> 8 * i) & 0xFF for i in range(4)}
+        regs.update({22 + i: (x >> 8 * i) & 0xFF for i in range(4)})
+        for name, measured in zip(routines, row[1:], strict=True):
+            cycles, passes = wcet.emulate(analysis, name, regs)
+            apart.add(measured - row[0] - cycles)
+            if cycles > bounds[name]:
+                over.append(f"{name}(0x{x:08x}, 0x{y:08x}): {cycles} > {bounds[name]}")
+            for head, n in passes.items():
+                most[head] = max(most.get(head, 0), n)
+                if n > analysis.loops[head][0]:
+                    over.append(f"{name}(0x{x:08x}, 0x{y:08x}): loop 0x{head:x} {n} passes")
+    assert len(apart) == 1, apart
+    assert 0 <= min(apart) <= 20, apart
+    assert not over, "\n".join(over[:10])
+    symbols = analysis.image.symbols
+    stated = {symbols[f.routine] + f.offset: f.arrivals for f in wcet_loops.FACTS}
+    seen = {head: most.get(head, 0) for head in stated}
+    assert all(n > 1 for n in seen.values()), seen  # the hard operands reach every fact
