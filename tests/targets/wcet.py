@@ -16,7 +16,7 @@ loaded before it (``ldi rN, K ... dec rN; brne``: K passes), a counter of any st
 a sentinel bit shifted out. Its bound is all its passes but the last around its longest
 cycle, then its longest way out. A loop no register bounds takes a stated fact
 (:data:`tests.targets.wcet_loops.FACTS`: three in avr-libc's float routines, each argued and
-pinned to the routine's bytes), and the bound names the facts it rests on. Any other loop or
+pinned to the routine's code), and the bound names the facts it rests on. Any other loop or
 indirect jump is refused: its bound is not derived here, and the error says where.
 
 ``python3 dev.py wcet [TREE]`` (``python -m tests.targets.wcet``) prints the bound of each

@@ -18,7 +18,8 @@ interrupt returns every register and flag as it found them.
 
 A loop that no register bounds this way (its exit depends on a number spread over several
 bytes, or on an invariant of the data) needs a :data:`FACTS` entry: a bound with its argument,
-for the exact bytes of the routine it is in, so that another build of that routine has none.
+for the exact code of the routine it is in (:func:`digest`), so that another build of that
+routine has none.
 """
 
 from __future__ import annotations
