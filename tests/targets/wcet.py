@@ -400,7 +400,7 @@ class Analysis:
                   body: frozenset[int], outside: list[int], entry: int,
                   context: dict[int, int]) -> tuple[int, frozenset[int], frozenset]:
         """A loop's most arrivals at its head: derived (:func:`wcet_loops.passes`), else a
-        stated fact for its routine's exact bytes."""
+        stated fact for its routine's exact code."""
 
         def entering(reg: int) -> int | None:
             """The register's value on every way into the loop, if one and known."""
