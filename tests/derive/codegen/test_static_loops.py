@@ -177,8 +177,8 @@ def test_omip_init_has_a_bound_above_what_simavr_measured(robot, init_bounds):
     assert {"__divsf3", "__mulsf3", "in_range"} <= names, names
 
 
-def test_a_fact_for_other_bytes_is_not_taken(init_bounds, monkeypatch):
-    """A stated bound holds for the bytes it was argued on: with the digest of another
+def test_a_fact_for_other_code_is_not_taken(init_bounds, monkeypatch):
+    """A stated bound holds for the code it was argued on: with the digest of another
     build, the division's loop has no bound and the error names where it is."""
     analysis, _ = init_bounds["paper"]
     stale = [f if f.routine != "__divsf3_pse" else wcet_loops.Fact(
