@@ -75,12 +75,18 @@ _NO_WRITE = _words("cp cpc cpi tst st std out push sts sbrc sbrs cpse bst")
 """Instructions whose first operand is a register they read only."""
 
 
+def _first_register(ins: Instruction) -> int | None:
+    """The number of the register an instruction names first (most write it), if any."""
+    first = ins.operands.split(",")[0].strip()
+    return int(first[1:]) if first.startswith("r") and first[1:].isdigit() else None
+
+
 def _effect(ins: Instruction, reg: int, after: int) -> tuple[str, int | None]:
     """What ``ins`` (falling through to ``after``) does to ``r{reg}``: ``("keep", None)``,
     ``("set", byte)`` (None: a byte not known here), or ``("copy", register)``."""
     m = ins.mnemonic
     ops = [o.strip() for o in ins.operands.split(",")]
-    dest = ops[0] if ops and ops[0].startswith("r") and ops[0][1:].isdigit() else ""
+    dest = f"r{_first_register(ins)}" if _first_register(ins) is not None else ""
     pointers = [b for o in ops if m in {"ld", "st", "lpm", "elpm"} and o != o.strip("+-")
                 for b in (wcet_loops.POINTERS.get(o.strip("+-")),) if b is not None]
     effect: tuple[str, int | None] = ("keep", None)
@@ -416,10 +422,8 @@ class Analysis:
             return ways[0] if ways and all(w == ways[0] for w in ways) else None
 
         start = wcet_loops.UNKNOWN.set({r: entering(r) for r in range(32)})
-        written = sorted({int(o[1:]) for a in body
-                          for o in self.image.code[a].operands.split(",")[:1]
-                          if o.strip().startswith("r") and o.strip()[1:].isdigit()
-                          and start.regs[int(o.strip()[1:])] is None})
+        written = sorted({r for a in body if (r := _first_register(self.image.code[a]))
+                          is not None and start.regs[r] is None})
         found, why = None, "no register's values bound it"
         for reg in (None, *written):
             states = [start] if reg is None else [start.set({reg: v}) for v in range(256)]
@@ -493,41 +497,35 @@ class Analysis:
         ctx = dict(context)
         graph = self._graph(entry, ctx)
         loops = self._loops(entry, ctx, graph)
-        memo: dict[int | None, tuple[int, tuple, frozenset]] = {None: (0, (), frozenset())}
+        memo: dict[int | None, tuple[int, tuple]] = {None: (0, ())}
 
         def best(paths):
             return max(paths, key=lambda p: p[0])
 
-        def longest(a: int | None) -> tuple[int, tuple, frozenset]:
-            """Cycles from ``a`` to the return, the calls on that path and its facts."""
-            if a in memo:
-                return memo[a]
-            if a in loops:
-                memo[a] = through(a)
-                return memo[a]
-            memo[a] = best([(c + r[0], calls + r[1], facts | r[2])
-                            for c, t, calls, facts in graph[a] for r in (longest(t),)])
+        def longest(a: int | None) -> tuple[int, tuple]:
+            """Cycles from ``a`` to the return, and the calls on that path."""
+            if a not in memo:
+                memo[a] = through(a) if a in loops else best(
+                    [(c + r[0], calls + r[1]) for c, t, calls, _ in graph[a]
+                     for r in (longest(t),)])
             return memo[a]
 
-        def through(head: int) -> tuple[int, tuple, frozenset]:
+        def through(head: int) -> tuple[int, tuple]:
             """A loop: all its passes but the last around it, then the longest way out."""
-            arrivals, body, stated = loops[head]
+            arrivals, body, _ = loops[head]
             around: dict[int, tuple | None] = {}
-            out: dict[int, tuple] = {}
+            out: dict[int, tuple | None] = {}
 
             def cycle(a: int) -> tuple | None:  # the longest way from a back to the head
                 if a not in around:
-                    ways = [(c + r[0], calls + r[1], facts | r[2])
-                            for c, t, calls, facts in graph[a] if t in body
-                            for r in ((0, (), frozenset()) if t == head else cycle(t),)
-                            if r is not None]
+                    ways = [(c + r[0], calls + r[1]) for c, t, calls, _ in graph[a] if t in body
+                            for r in ((0, ()) if t == head else cycle(t),) if r is not None]
                     around[a] = best(ways) if ways else None
                 return around[a]
 
-            def leave(a: int) -> tuple:  # the longest way from a out of the loop, and on
+            def leave(a: int) -> tuple | None:  # the longest way from a out of the loop, on
                 if a not in out:
-                    ways = [(c + r[0], calls + r[1], facts | r[2])
-                            for c, t, calls, facts in graph[a] if t != head
+                    ways = [(c + r[0], calls + r[1]) for c, t, calls, _ in graph[a] if t != head
                             for r in ((leave(t) if t in body else longest(t)),)
                             if r is not None]
                     out[a] = best(ways) if ways else None
@@ -536,11 +534,11 @@ class Analysis:
             once, last = cycle(head), leave(head)
             if once is None or last is None:  # no way around or no way out: not a loop
                 raise WcetError(f"{name}: the loop at 0x{head:x} has no way out")
-            return ((arrivals - 1) * once[0] + last[0], once[1] * (arrivals - 1) + last[1],
-                    stated | once[2] | last[2])
+            return (arrivals - 1) * once[0] + last[0], once[1] * (arrivals - 1) + last[1]
 
         sys.setrecursionlimit(max(sys.getrecursionlimit(), 100_000))
-        cycles, calls, _ = longest(entry)
+        cycles, calls = longest(entry)
+        # every fact a loop or callee of the function rests on (on its worst path or not)
         facts = frozenset().union(*(stated for _, _, stated in loops.values()),
                                   *(f for edges in graph.values() for _, _, _, f in edges))
         self.bounds[(entry, context)] = Bound(name, cycles, calls, facts)

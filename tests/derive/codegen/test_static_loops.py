@@ -153,7 +153,7 @@ def init_bounds(request, tmp_path_factory):
     if avr.missing():
         pytest.skip(f"{', '.join(avr.missing())} not installed")
     out = {}
-    for robot in ("paper", "four_wheels"):
+    for robot in ("paper", "four_wheels", "five_wheels"):
         tree = (request.getfixturevalue("root") / "generated" if robot == "paper"
                 else request.getfixturevalue(robot))
         tmp = tmp_path_factory.mktemp(robot)
@@ -163,11 +163,13 @@ def init_bounds(request, tmp_path_factory):
     return out
 
 
-@pytest.mark.parametrize("robot", ["paper", "four_wheels"])
+@pytest.mark.parametrize("robot", ["paper", "four_wheels", "five_wheels"])
 def test_omip_init_has_a_bound_above_what_simavr_measured(robot, init_bounds):
     """The float controller's ``omip_init``, every loop bounded (its own check counted
     down, the struct copy, avr-libc's float routines): at least the cycles simavr counted
-    for it on the robot's defaults, and resting on every stated fact (none stale)."""
+    for it on the robot's defaults, and resting on every stated fact (none stale); on the
+    five-wheel robot too (irregular wheels, its own motors and potentiometer: another
+    ``omip_params``, other constants)."""
     analysis, (status, cycles, _) = init_bounds[robot]
     bound = analysis.bound("omip_init")
     assert status == 0
